@@ -1,0 +1,178 @@
+"""Devices and arrays: quiet Warp start-up, ``device=`` resolution, numpy <-> Warp.
+
+Every public op of vpaccel takes ``device=None``:
+
+* ``None``: where the input lives for a Warp array; for a numpy array the default device,
+  which is ``$VPACCEL_DEVICE`` if set, else ``"cuda:0"`` when CUDA is present, else ``"cpu"``.
+* ``"cpu"``: Warp's CPU backend (one core per launch; for tests and for CUDA-less checks).
+* ``"cuda"`` / ``"cuda:N"``: that CUDA device; asking for one where there is none raises
+  :class:`DeviceError` (a ``ValueError``).
+
+numpy in gives numpy out; Warp arrays in give Warp arrays out, on their device.
+
+The Warp kernel cache is Warp's default (``~/.cache/warp/<version>``) unless
+``$VPACCEL_KERNEL_CACHE`` names another folder. Warp's banner and module-load lines are
+not printed (log level WARNING).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "DeviceError",
+    "init",
+    "resolve_device",
+    "default_device",
+    "cuda_devices",
+    "is_warp_array",
+    "Io",
+]
+
+_init_lock = threading.Lock()
+_initialised = False
+
+KERNEL_CACHE_ENV = "VPACCEL_KERNEL_CACHE"
+DEVICE_ENV = "VPACCEL_DEVICE"
+
+
+class DeviceError(ValueError):
+    """A device was asked for that this machine does not have, or devices were mixed."""
+
+
+def init():
+    """Import and initialise Warp once, quietly; return the ``warp`` module."""
+    global _initialised
+    import warp as wp
+
+    if _initialised:
+        return wp
+    with _init_lock:
+        if not _initialised:
+            wp.config.log_level = wp.LOG_WARNING
+            wp.config.quiet = True  # older Warp releases read this instead of log_level
+            cache = os.environ.get(KERNEL_CACHE_ENV)
+            if cache:
+                wp.config.kernel_cache_dir = os.path.abspath(os.path.expanduser(cache))
+            wp.init()
+            _initialised = True
+    return wp
+
+
+def cuda_devices() -> list[str]:
+    """Aliases of the CUDA devices present (``["cuda:0", ...]``), empty without CUDA."""
+    wp = init()
+    if not wp.is_cuda_available():
+        return []
+    return [d.alias for d in wp.get_cuda_devices()]
+
+
+def default_device() -> str:
+    """The device used for host (numpy) input when ``device=None``."""
+    env = os.environ.get(DEVICE_ENV)
+    if env:
+        return resolve_device(env).alias
+    cuda = cuda_devices()
+    return cuda[0] if cuda else "cpu"
+
+
+def resolve_device(device: Any = None, *, like: Any = None):
+    """Resolve a ``device=`` argument to a ``warp.Device``.
+
+    Parameters
+    ----------
+    device : None, str or warp Device
+        ``None`` means ``like``'s device when ``like`` is a Warp array, else
+        :func:`default_device`.
+    like : optional
+        An input array whose device decides when ``device`` is None.
+    """
+    wp = init()
+    if device is None:
+        if is_warp_array(like):
+            return like.device
+        device = default_device()
+    if isinstance(device, wp.Device):
+        return device
+    if not isinstance(device, str):
+        raise TypeError(
+            f"`device` must be None, 'cpu', 'cuda', 'cuda:N' or a warp Device; got {type(device).__name__}"
+        )
+    name = device.strip().lower()
+    if name == "cpu":
+        return wp.get_device("cpu")
+    if name == "cuda" or name.startswith("cuda:"):
+        present = cuda_devices()
+        if not present:
+            raise DeviceError(f"`device`={device!r} asks for CUDA, but no CUDA device is present on this machine")
+        if name == "cuda":
+            return wp.get_device(present[0])
+        if name not in present:
+            raise DeviceError(f"`device`={device!r} is not present; CUDA devices here: {', '.join(present)}")
+        return wp.get_device(name)
+    raise ValueError(f"`device` must be 'cpu', 'cuda' or 'cuda:N'; got {device!r}")
+
+
+def is_warp_array(x: Any) -> bool:
+    if x is None or isinstance(x, np.ndarray):
+        return False
+    wp = init()
+    return isinstance(x, wp.array)
+
+
+@dataclass
+class Io:
+    """How an op's input arrived, so that its output leaves the same way.
+
+    ``Io.of(image, device)`` picks the device; ``io.put(a)`` gives a Warp array on it (zero
+    copy for host numpy on the CPU device); ``io.out(arr)`` returns numpy for numpy input
+    and the Warp array otherwise.
+    """
+
+    device: Any
+    host: bool  # the input was numpy
+
+    @classmethod
+    def of(cls, x: Any, device: Any = None, name: str = "image") -> "Io":
+        wp = init()
+        dev = resolve_device(device, like=x)
+        if is_warp_array(x):
+            if x.device != dev:
+                raise DeviceError(f"`{name}` lives on {x.device.alias} but `device` is {dev.alias}; move it first")
+            return cls(dev, False)
+        return cls(dev, True)
+
+    def put(self, x: Any):
+        """A Warp array of ``x`` on this device (no copy when that is possible)."""
+        wp = init()
+        if is_warp_array(x):
+            return x
+        return wp.array(x, dtype=_warp_scalar(x.dtype), device=self.device, copy=not self.device.is_cpu)
+
+    def empty(self, shape, dtype):
+        wp = init()
+        return wp.empty(shape, dtype=_warp_scalar(np.dtype(dtype)), device=self.device)
+
+    def out(self, arr):
+        return arr.numpy() if self.host else arr
+
+
+def _warp_scalar(dtype: np.dtype):
+    wp = init()
+    table = {
+        np.dtype(np.uint8): wp.uint8,
+        np.dtype(np.int32): wp.int32,
+        np.dtype(np.uint32): wp.uint32,
+        np.dtype(np.int64): wp.int64,
+        np.dtype(np.float32): wp.float32,
+        np.dtype(np.float64): wp.float64,
+    }
+    try:
+        return table[np.dtype(dtype)]
+    except KeyError:
+        raise TypeError(f"no Warp scalar type for dtype {np.dtype(dtype)}") from None

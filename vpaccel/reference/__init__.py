@@ -1,0 +1,10 @@
+"""OpenCV/numpy twins of vpaccel's Warp ops: the same names, signatures and outputs.
+
+Each family lives in its own module (``imgproc`` here); this package re-exports them so
+that ``vpaccel.reference.<op>`` mirrors ``vpaccel.<op>``.
+"""
+
+from .imgproc import *  # noqa: F401,F403  (re-export; each module defines __all__)
+from .imgproc import __all__ as _imgproc_all
+
+__all__ = list(_imgproc_all)
