@@ -1,0 +1,637 @@
+"""Vanishing points from lines: the thesis's rule and a robust, accurate estimator.
+
+Lines are a few dozen per frame, so this runs on the host in numpy float64 whatever the
+detector's device: the same input gives the same answer on every machine (no randomness;
+ties go to the lower index).
+
+* :func:`vp_thesis` is the thesis's rule (chapter 3, Appendix B ``HoughDetect``): keep lines
+  with 0.2 < |angle| < 1.3 rad, intersect consecutive lines, keep intersections with
+  x >= 0 and y >= 0, take the median of x and the median of y.
+* :func:`vp_robust` is the default: candidate intersections of all informative line pairs,
+  vote-weighted consensus under a residual that mixes a pixel and an angular tolerance,
+  then an iteratively reweighted least-squares refinement on the inlier lines. It works in
+  homogeneous coordinates throughout, so a VP far outside the image or at infinity (parallel
+  lines) is neither an overflow nor a NaN.
+
+Conventions: pixel coordinates, origin top-left, x right, y down, pixel centres at
+integers. A line is a row ``(a, b, c)`` of ``a x + b y + c = 0`` with ``a^2 + b^2 = 1``
+(rows that are not unit-normal are normalised here). A segment is a row
+``(x1, y1, x2, y2)``.
+
+References
+----------
+The thesis (``shared/seed/thesis.txt``), chapter 3 and Appendix B (``HoughDetect``,
+``intersection_library``). Hartley and Zisserman, *Multiple View Geometry*, 2nd ed.,
+sections 2.2 (homogeneous lines and points) and 4.4 (normalisation).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "VPEstimate",
+    "vp_thesis",
+    "vp_robust",
+    "segments_to_lines",
+    "angular_error_deg",
+]
+
+#: Coordinates beyond this many pixels from the image centre are reported as "at infinity"
+#: (``vp=None``, ``at_infinity=True``, the direction kept in ``vp_h``).
+MAX_COORD = 1e7
+
+
+@dataclass(frozen=True)
+class VPEstimate:
+    """A vanishing point estimate.
+
+    Attributes
+    ----------
+    vp : (float, float) or None
+        The VP in pixels, or None when there is none (too few lines, no consensus) or when it
+        lies at infinity.
+    vp_h : (3,) float64 array or None
+        The VP in homogeneous pixel coordinates ``(X, Y, W)``, unit norm, ``W >= 0``; set
+        also when the VP is at infinity (then ``W`` is about 0 and ``(X, Y)`` its direction).
+    inliers : (N,) bool array
+        Which input lines support the VP.
+    confidence : float
+        In [0, 1]: 0 means "do not trust this", 1 a well-supported, well-conditioned VP.
+    sigma_px : float or None
+        One-sigma uncertainty of the VP along its worst axis, in pixels (finite VPs only).
+    sigma_angle : float or None
+        The same as an angle in radians seen from the camera (needs ``camera``).
+    at_infinity : bool
+        True when the VP is at (or numerically beyond ``MAX_COORD`` towards) infinity.
+    method : str
+        ``"thesis"`` or ``"robust"``.
+    """
+
+    vp: tuple | None
+    vp_h: np.ndarray | None
+    inliers: np.ndarray
+    confidence: float
+    sigma_px: float | None = None
+    sigma_angle: float | None = None
+    at_infinity: bool = False
+    method: str = "robust"
+    info: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def __bool__(self) -> bool:  # `if est:` reads "a finite VP was found"
+        return self.vp is not None
+
+
+# ----------------------------------------------------------------------------- checks
+
+
+def _as_rows(x: Any, name: str, width: tuple) -> np.ndarray:
+    """(N, k) finite float64 with k in ``width``; None or empty gives (0, width[0])."""
+    if x is None:
+        return np.zeros((0, width[0]))
+    if isinstance(x, (list, tuple)) and len(x) == 0:
+        return np.zeros((0, width[0]))
+    if not isinstance(x, (np.ndarray, list, tuple)):
+        raise TypeError(f"`{name}` must be an (N, {' or '.join(map(str, width))}) array; got {type(x).__name__}")
+    a = np.asarray(x)
+    if a.dtype.kind not in "fiu":
+        raise TypeError(f"`{name}` must be a real (N, {' or '.join(map(str, width))}) array; got dtype {a.dtype}")
+    if a.ndim == 3 and a.shape[1] == 1:  # OpenCV 4 HoughLinesP / LSD give (N, 1, 4)
+        a = a[:, 0]
+    if a.size == 0:
+        return np.zeros((0, a.shape[-1] if a.ndim == 2 and a.shape[-1] in width else width[0]))
+    if a.ndim != 2 or a.shape[1] not in width:
+        raise ValueError(f"`{name}` must be an (N, {' or '.join(map(str, width))}) array; got shape {a.shape}")
+    a = a.astype(np.float64)
+    if not np.isfinite(a).all():
+        raise ValueError(f"`{name}` must hold finite values; got NaN or infinite values")
+    return a
+
+
+def _votes(votes: Any, n: int) -> np.ndarray:
+    if votes is None:
+        return np.ones(n)
+    if not isinstance(votes, (np.ndarray, list, tuple)):
+        raise TypeError(f"`votes` must be an (N,) array of non-negative numbers; got {type(votes).__name__}")
+    v = np.asarray(votes)
+    if v.dtype.kind not in "fiu":
+        raise TypeError(f"`votes` must be an (N,) array of non-negative numbers; got dtype {v.dtype}")
+    v = v.astype(np.float64).reshape(-1) if v.ndim <= 2 and v.size == n else v
+    if v.shape != (n,):
+        raise ValueError(f"`votes` must have one entry per line, shape ({n},); got shape {np.shape(votes)}")
+    if not np.isfinite(v).all() or (v < 0).any():
+        raise ValueError("`votes` must be finite and non-negative")
+    return v
+
+
+def _pos(value: Any, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"`{name}` must be a real number; got {type(value).__name__} {value!r}")
+    v = float(value)
+    if not (np.isfinite(v) and v > 0):
+        raise ValueError(f"`{name}` must be finite and > 0; got {v}")
+    return v
+
+
+def _camera_matrix(camera: Any) -> np.ndarray | None:
+    """K (3x3) from a 3x3 array, an object with ``.K`` or with ``fx, fy, cx, cy``."""
+    if camera is None:
+        return None
+    if hasattr(camera, "K"):
+        camera = camera.K() if callable(camera.K) else camera.K
+    elif all(hasattr(camera, k) for k in ("fx", "fy", "cx", "cy")):
+        camera = [[camera.fx, 0.0, camera.cx], [0.0, camera.fy, camera.cy], [0.0, 0.0, 1.0]]
+    K = np.asarray(camera, dtype=np.float64) if not isinstance(camera, str) else None
+    if K is None or K.shape != (3, 3) or not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0 \
+            or abs(K[2, 2]) < 1e-12:
+        raise ValueError("`camera` must be a 3x3 intrinsic matrix K (fx, fy > 0), or an object with "
+                         f"`K` or `fx, fy, cx, cy`; got {camera!r}")
+    return K / K[2, 2]
+
+
+def _image_shape(shape: Any) -> tuple | None:
+    if shape is None:
+        return None
+    try:
+        h, w = int(shape[0]), int(shape[1])
+    except Exception:
+        raise TypeError(f"`image_shape` must be (height, width, ...); got {shape!r}") from None
+    if h <= 0 or w <= 0:
+        raise ValueError(f"`image_shape` must be positive (height, width); got {shape!r}")
+    return h, w
+
+
+def segments_to_lines(segments: Any) -> np.ndarray:
+    """Segments ``(x1, y1, x2, y2)`` to unit-normal lines ``(a, b, c)``.
+
+    Degenerate (zero-length) segments give rows of zeros.
+
+    Examples
+    --------
+    >>> segments_to_lines([[0, 0, 10, 0]]).round(6).tolist()
+    [[0.0, 1.0, 0.0]]
+    """
+    s = _as_rows(segments, "segments", (4,))
+    p1 = np.column_stack([s[:, :2], np.ones(len(s))])
+    p2 = np.column_stack([s[:, 2:], np.ones(len(s))])
+    l = np.cross(p1, p2)
+    n = np.hypot(l[:, 0], l[:, 1])
+    ok = n > 1e-12
+    out = np.zeros_like(l)
+    out[ok] = l[ok] / n[ok, None]
+    return out
+
+
+def _unit_lines(lines: np.ndarray) -> tuple:
+    n = np.hypot(lines[:, 0], lines[:, 1])
+    ok = n > 1e-12
+    out = np.zeros_like(lines)
+    out[ok] = lines[ok] / n[ok, None]
+    return out, ok
+
+
+def _to_pixel_point(v: np.ndarray) -> tuple:
+    """(X, Y, W) homogeneous pixel point -> ((x, y) or None, at_infinity)."""
+    X, Y, W = (float(t) for t in v)
+    if abs(W) * MAX_COORD > math.hypot(X, Y):
+        return (X / W, Y / W), False
+    return None, True
+
+
+def _canon_sign(v: np.ndarray) -> np.ndarray:
+    """Unit norm and W >= 0 (or the first non-zero entry positive when W == 0)."""
+    v = v / np.linalg.norm(v)
+    for t in (v[2], v[0], v[1]):
+        if t != 0:
+            return v if t > 0 else -v
+    return v
+
+
+def angular_error_deg(vp_px: Any, direction: Any, K: Any) -> float:
+    """Angle in degrees between the ray ``K^-1 [u, v, 1]`` and a 3-D direction, sign ignored.
+
+    ``vp_px`` may be a pixel pair or a homogeneous triple (for a VP at infinity).
+    """
+    K = _camera_matrix(K)
+    p = np.asarray(vp_px, dtype=np.float64).reshape(-1)
+    p = np.append(p, 1.0) if p.size == 2 else p
+    d = np.linalg.solve(K, p)
+    g = np.asarray(direction, dtype=np.float64).reshape(3)
+    c = abs(float(d @ g)) / (np.linalg.norm(d) * np.linalg.norm(g))
+    return math.degrees(math.acos(min(1.0, c)))
+
+
+# ----------------------------------------------------------------------------- thesis
+
+
+def vp_thesis(
+    lines_or_segments: Any,
+    *,
+    min_angle: float = 0.2,
+    max_angle: float = 1.3,
+    min_length: float = 20.0,
+    arithmetic: str = "float",
+) -> VPEstimate:
+    """The thesis's vanishing-point rule, exactly.
+
+    Parameters
+    ----------
+    lines_or_segments : (N, 4) segments ``(x1, y1, x2, y2)`` or (N, 3) lines ``(a, b, c)``
+        In the order the line detector gave them (the rule intersects *consecutive* lines).
+    min_angle, max_angle : float
+        Radians; a line is kept when ``min_angle < |theta| < max_angle``. For segments
+        ``theta = atan2(y2 - y1, x2 - x1)`` in the given endpoint order, as the thesis does
+        (so the same line can pass or fail with its endpoints swapped); for lines, theta is
+        the line's angle to the x axis in [-pi/2, pi/2].
+    min_length : float
+        Segments must be longer than this (the thesis's ``l_mag > 20``; at resolution factor
+        r the thesis still uses 20). Ignored for lines.
+    arithmetic : {"float", "python2"}
+        ``"float"``: float64 throughout. ``"python2"``: the integer semantics of the thesis's
+        Python 2 listing, for segments only: each kept segment is extended to
+        ``x1 +- 1000`` with ``int()`` truncation, lines and intersections are integer cross
+        products, the "slopes differ" test and the division by W are Python 2 integer (floor)
+        divisions, and the medians are truncated with ``int()``.
+
+    Returns
+    -------
+    VPEstimate
+        ``vp`` is ``(median x, median y)`` of the kept intersections, or None when none is
+        kept; ``inliers`` marks the lines that passed the angle filter; ``confidence`` is
+        ``k / (k + 2)`` for k kept intersections (the thesis has no confidence; this is ours).
+
+    Notes
+    -----
+    Pixel coordinates, origin top-left, x right, y down. Only x >= 0 and y >= 0 are
+    required of an intersection, as in the thesis (not that it lies in the image).
+
+    References
+    ----------
+    Thesis, chapter 3 and Appendix B, ``HoughDetect`` and ``intersection_library``.
+
+    Examples
+    --------
+    >>> segs = [[0, 0, 100, 100], [200, 0, 100, 100], [0, 50, 100, 100]]
+    >>> [round(t, 6) for t in vp_thesis(segs).vp]
+    [100.0, 100.0]
+    """
+    a = _as_rows(lines_or_segments, "lines_or_segments", (4, 3))
+    mode = arithmetic.lower() if isinstance(arithmetic, str) else arithmetic
+    if mode not in ("float", "python2"):
+        raise ValueError(f"`arithmetic` must be one of 'float', 'python2'; got {arithmetic!r}")
+    lo, hi = float(min_angle), float(max_angle)
+    n = len(a)
+    kept = np.zeros(n, dtype=bool)
+    if n == 0:
+        return VPEstimate(None, None, kept, 0.0, method="thesis")
+    is_seg = a.shape[1] == 4
+    if mode == "python2" and not is_seg:
+        raise ValueError("`arithmetic='python2'` needs segments (N, 4): the thesis's integer "
+                         "arithmetic starts from segment end points; got lines (N, 3)")
+
+    if is_seg:
+        dx, dy = a[:, 2] - a[:, 0], a[:, 3] - a[:, 1]
+        theta = np.arctan2(dy, dx)
+        length = np.hypot(dx, dy)
+        # the thesis skips x1 == x2 before computing the slope (tan of the angle)
+        kept = (dx != 0) & (np.abs(theta) > lo) & (np.abs(theta) < hi) & (length > float(min_length))
+    else:
+        l, ok = _unit_lines(a)
+        # direction (b, -a) turned so that dx >= 0: theta in [-pi/2, pi/2]
+        dxl, dyl = l[:, 1], -l[:, 0]
+        flip = dxl < 0
+        dxl, dyl = np.where(flip, -dxl, dxl), np.where(flip, -dyl, dyl)
+        theta = np.arctan2(dyl, dxl)
+        kept = ok & (np.abs(theta) > lo) & (np.abs(theta) < hi)
+
+    idx = np.flatnonzero(kept)
+    xs: list = []
+    ys: list = []
+    if mode == "python2":
+        xs, ys = _thesis_py2_intersections(a[idx])
+    else:
+        if is_seg:
+            L = segments_to_lines(a[idx])
+        else:
+            L = _unit_lines(a[idx])[0]
+        for j in range(len(L) - 1):
+            v = np.cross(L[j], L[j + 1])
+            # "slopes differ" is exactly "W != 0" in float arithmetic
+            if v[2] == 0 or not np.isfinite(v).all():
+                continue
+            p, inf = _to_pixel_point(v)
+            if p is None:
+                continue
+            if p[0] >= 0 and p[1] >= 0:
+                xs.append(p[0])
+                ys.append(p[1])
+    k = len(xs)
+    if k == 0:
+        return VPEstimate(None, None, kept, 0.0, method="thesis", info={"n_intersections": 0})
+    mx, my = float(np.median(xs)), float(np.median(ys))
+    if mode == "python2":
+        mx, my = float(int(mx)), float(int(my))
+    vh = _canon_sign(np.array([mx, my, 1.0]))
+    return VPEstimate((mx, my), vh, kept, k / (k + 2.0), method="thesis",
+                      info={"n_intersections": k})
+
+
+def _thesis_py2_intersections(segs: np.ndarray) -> tuple:
+    """Python 2 integer semantics of ``intersection_library`` over kept segments."""
+    pts = []
+    for x1, y1, x2, y2 in segs.tolist():
+        theta = math.atan2(y2 - y1, x2 - x1)
+        m = math.tan(theta)
+        c = y1 - m * x1
+        x3 = int(1000 + x1)
+        y3 = int(m * x3 + c)
+        x4 = int(x1 - 1000)
+        y4 = int(m * x4 + c)
+        pts.append((x3, y3, x4, y4))
+    lines = []
+    for x3, y3, x4, y4 in pts:  # l = (x3, y3, 1) x (x4, y4, 1), integer
+        lines.append((y3 - y4, x4 - x3, x3 * y4 - x4 * y3))
+    xs, ys = [], []
+    for r, l in zip(lines[:-1], lines[1:]):
+        # slope = -(a / b) with Python 2 integer division (floor); b = x4 - x3 = -2000 != 0
+        rs, ls = -(r[0] // r[1]), -(l[0] // l[1])
+        X = r[1] * l[2] - r[2] * l[1]
+        Y = r[2] * l[0] - r[0] * l[2]
+        W = r[0] * l[1] - r[1] * l[0]
+        if W != 0 and ls != rs:
+            x, y = X // W, Y // W  # numpy int64 floor division in Python 2
+            if x >= 0 and y >= 0:
+                xs.append(x)
+                ys.append(y)
+    return xs, ys
+
+
+# ----------------------------------------------------------------------------- robust
+
+
+def vp_robust(
+    lines: Any,
+    votes: Any = None,
+    *,
+    camera: Any = None,
+    image_shape: Any = None,
+    points: Any = None,
+    target: str = "auto",
+    sigma_px: float = 1.5,
+    sigma_deg: float = 0.5,
+    chi: float = 3.0,
+    forward_deg: float = 50.0,
+    forward_radius: float = 1.5,
+    max_pair_lines: int = 80,
+    min_inliers: int = 2,
+    max_iter: int = 20,
+) -> VPEstimate:
+    """A robust, accurate vanishing point from lines (the default estimator).
+
+    Parameters
+    ----------
+    lines : (N, 3) array
+        Lines ``a x + b y + c = 0`` in pixels (normalised here to ``a^2 + b^2 = 1``).
+    votes : (N,) array, optional
+        Non-negative weights, e.g. Hough votes or support lengths; default all 1.
+    camera : 3x3 K, or an object with ``K`` or ``fx, fy, cx, cy``, optional
+        Intrinsics: the "forward" search region becomes a cone of ``forward_deg`` around the
+        optical axis, and ``sigma_angle`` is reported.
+    image_shape : (height, width), optional
+        Sets the normalisation and, without ``camera``, the forward region: a disc of
+        ``forward_radius`` half-diagonals around the image centre.
+    points : (N, 2) array, optional
+        A point on each line where its evidence lies (e.g. segment midpoints); angular
+        residuals are measured from it. Default: the foot of the perpendicular from the
+        image centre (or from the centre of the lines when no shape is given).
+    target : {"auto", "forward", "dominant"}
+        ``"forward"``: the best-supported VP within the forward region (the corridor's
+        VP); VPs at infinity and far off-axis are not candidates. ``"dominant"``: the
+        best-supported VP anywhere, infinity included. ``"auto"``: forward when
+        ``camera`` or ``image_shape`` is given, else dominant.
+    sigma_px, sigma_deg : float
+        The noise of a line near its evidence (pixels) and of its angle (degrees). A line
+        is an inlier of VP ``v`` when its residual ``|l . v| / sqrt(W^2 sigma_px^2 +
+        |v - W p|^2 sigma_theta^2)`` is under ``chi``: within ``chi * sigma_px`` pixels of a
+        nearby VP, within ``chi * sigma_deg`` degrees of a far one.
+    chi : float
+        Inlier threshold on that residual.
+    forward_deg, forward_radius : float
+        The forward region (see ``target``).
+    max_pair_lines : int
+        Candidate pairs come from the ``max_pair_lines`` lines with the most votes (all
+        lines still vote); 80 lines give 3160 pairs.
+    min_inliers : int
+        Fewer inlier lines than this gives ``vp=None``.
+    max_iter : int
+        Refinement iterations (it usually converges in 3 to 6).
+
+    Returns
+    -------
+    VPEstimate
+
+    Notes
+    -----
+    Method. Lines are normalised (centre and scale of the image, Hartley's conditioning),
+    every pair of the strongest lines gives a candidate ``l_i x l_j`` (homogeneous, so a
+    pair of parallel lines gives a point at infinity, not an overflow). Each candidate is
+    scored by the vote-weighted truncated-quadratic consensus ``sum_k w_k max(0, 1 -
+    (r_k / chi)^2)`` of all lines; the best (ties: the lowest pair index) is refined by
+    iteratively reweighted least squares (Tukey weights) as the smallest right singular
+    vector of the stacked, weighted lines ``w_k l_k / s_k``. A badly conditioned pair (near
+    parallel lines meeting far away) gives a badly placed candidate, which loses to a
+    well-conditioned one with the same support through the residuals themselves.
+
+    Confidence is the product of the inlier vote share, a support term
+    ``1 - exp(-(n - 2) / 2)`` for n inlier lines (two lines always meet) and a
+    conditioning term (the spread of the inlier lines' directions: near-parallel inliers
+    locate a VP poorly). Deterministic: no random sampling, ties broken by index.
+
+    Pixel coordinates, origin top-left, x right, y down, pixel centres at integers.
+
+    References
+    ----------
+    Thesis, chapter 3 (the median-of-intersections rule this replaces). Hartley and
+    Zisserman, *Multiple View Geometry*, 2nd ed., 2.2 and 4.4.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> vp = np.array([320.0, 200.0])
+    >>> ang = np.radians([20, 50, 130, 160, 75])
+    >>> lines = np.column_stack([np.sin(ang), -np.cos(ang), -(np.sin(ang) * vp[0] - np.cos(ang) * vp[1])])
+    >>> est = vp_robust(lines, image_shape=(480, 640))
+    >>> bool(np.allclose(est.vp, vp)), bool(est.inliers.all())
+    (True, True)
+    """
+    L0 = _as_rows(lines, "lines", (3,))
+    n = len(L0)
+    w_all = _votes(votes, n)
+    K = _camera_matrix(camera)
+    shape = _image_shape(image_shape)
+    P = None if points is None else _as_rows(points, "points", (2,))
+    if P is not None and len(P) != n:
+        raise ValueError(f"`points` must have one row per line, shape ({n}, 2); got shape {P.shape}")
+    if not isinstance(target, str) or target.lower() not in ("auto", "forward", "dominant"):
+        raise ValueError(f"`target` must be one of 'auto', 'forward', 'dominant'; got {target!r}")
+    target = target.lower()
+    if target == "auto":
+        target = "forward" if (K is not None or shape is not None) else "dominant"
+    if target == "forward" and K is None and shape is None:
+        raise ValueError("`target='forward'` needs `camera` or `image_shape` (where is forward?)")
+    s_px, s_th, chi = _pos(sigma_px, "sigma_px"), math.radians(_pos(sigma_deg, "sigma_deg")), _pos(chi, "chi")
+    fwd_cos = math.cos(math.radians(_pos(forward_deg, "forward_deg")))
+    fwd_r = _pos(forward_radius, "forward_radius")
+    if isinstance(max_pair_lines, bool) or not isinstance(max_pair_lines, numbers.Integral) or max_pair_lines < 2:
+        raise ValueError(f"`max_pair_lines` must be an integer >= 2; got {max_pair_lines!r}")
+    if isinstance(min_inliers, bool) or not isinstance(min_inliers, numbers.Integral) or min_inliers < 2:
+        raise ValueError(f"`min_inliers` must be an integer >= 2; got {min_inliers!r}")
+
+    none = VPEstimate(None, None, np.zeros(n, dtype=bool), 0.0, method="robust")
+    L, ok = _unit_lines(L0)
+    ok &= w_all > 0
+    if ok.sum() < 2:
+        return none
+
+    # normalisation: u = (p - centre) / scale
+    if shape is not None:
+        h, w = shape
+        centre = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+        scale = max(h, w) / 2.0
+    elif K is not None:
+        centre, scale = K[:2, 2].copy(), float(K[0, 0])
+    else:
+        feet = -L[ok, 2:3] * L[ok, :2]
+        centre = np.median(feet, axis=0)
+        scale = max(1.0, float(np.median(np.hypot(*(feet - centre).T))))
+    Ln = L.copy()
+    Ln[:, 2] = (L[:, :2] @ centre + L[:, 2]) / scale
+    if P is not None:
+        Pn = (P - centre) / scale
+    else:
+        Pn = -Ln[:, 2:3] * Ln[:, :2]  # foot of the perpendicular from the centre
+    s_pxn = s_px / scale
+
+    wts = np.where(ok, w_all, 0.0)
+    wts = wts / wts.max()
+
+    def residuals(V: np.ndarray) -> np.ndarray:
+        """(M, 3) unit candidates -> (M, N) normalised residuals."""
+        num = V @ Ln.T
+        dx = V[:, 0:1] - V[:, 2:3] * Pn[None, :, 0]
+        dy = V[:, 1:2] - V[:, 2:3] * Pn[None, :, 1]
+        var = (V[:, 2:3] * s_pxn) ** 2 + (dx * dx + dy * dy) * s_th ** 2
+        return num / np.sqrt(var)
+
+    # candidates: all pairs of the strongest lines
+    cand_lines = np.flatnonzero(ok)
+    if len(cand_lines) > max_pair_lines:
+        order = np.lexsort((cand_lines, -wts[cand_lines]))  # most votes first, ties by index
+        cand_lines = np.sort(cand_lines[order[:max_pair_lines]])
+    ii, jj = np.triu_indices(len(cand_lines), k=1)
+    ii, jj = cand_lines[ii], cand_lines[jj]
+    V = np.cross(Ln[ii], Ln[jj])
+    nv = np.linalg.norm(V, axis=1)
+    good = nv > 1e-12  # identical lines give no point
+    V, ii, jj, nv = V[good], ii[good], jj[good], nv[good]
+    if len(V) == 0:
+        return none
+    V = V / nv[:, None]
+    V = V * np.where(V[:, 2:3] < 0, -1.0, 1.0)
+    if target == "forward":
+        inside = _forward_mask(V, K, centre, scale, fwd_cos, fwd_r, shape)
+        V, ii, jj = V[inside], ii[inside], jj[inside]
+        if len(V) == 0:
+            return none
+
+    best_score, best = -1.0, None
+    for start in range(0, len(V), 4096):  # bounded memory for many lines
+        R = residuals(V[start:start + 4096])
+        score = (np.clip(1.0 - (R / chi) ** 2, 0.0, None) * wts).sum(axis=1)
+        k = int(np.argmax(score))  # first maximum: ties go to the lowest pair index
+        if score[k] > best_score + 1e-12:
+            best_score, best = float(score[k]), start + k
+    v = V[best].copy()
+
+    # refinement: IRLS with Tukey weights, residual scales from the current estimate
+    c_tukey = chi * 4.685 / 3.0
+    for _ in range(max_iter):
+        r = residuals(v[None])[0]
+        t = np.clip(1.0 - (r / c_tukey) ** 2, 0.0, None) ** 2
+        omega = wts * t
+        if (omega > 0).sum() < 2:
+            break
+        dx = v[0] - v[2] * Pn[:, 0]
+        dy = v[1] - v[2] * Pn[:, 1]
+        sk = np.sqrt((v[2] * s_pxn) ** 2 + (dx * dx + dy * dy) * s_th ** 2)
+        A = Ln * (np.sqrt(omega) / sk)[:, None]
+        A = A[omega > 0]
+        _, _, vt = np.linalg.svd(A, full_matrices=True)
+        v_new = vt[-1]
+        v_new = v_new if v_new @ v >= 0 else -v_new
+        step = float(np.linalg.norm(v_new - v))
+        v = v_new
+        if step < 1e-13:
+            break
+    r = residuals(v[None])[0]
+    inl = ok & (np.abs(r) < chi)
+    n_in = int(inl.sum())
+    if n_in < min_inliers:
+        return none
+
+    # back to pixels
+    vp_h = np.array([scale * v[0] + centre[0] * v[2], scale * v[1] + centre[1] * v[2], v[2]])
+    vp_h = _canon_sign(vp_h)
+    vp, at_inf = _to_pixel_point(vp_h)
+    if target == "forward" and vp is None:
+        return none
+
+    # confidence and uncertainty
+    share = float(wts[inl].sum() / wts[ok].sum())
+    support = 1.0 - math.exp(-(n_in - 2) / 2.0)
+    nrm = L[inl, :2]
+    M = (nrm * wts[inl, None]).T @ nrm
+    ev = np.linalg.eigvalsh(M)
+    spread = math.sqrt(max(ev[0], 0.0) / ev[1]) if ev[1] > 0 else 0.0
+    cond = min(1.0, spread / math.sin(math.radians(5.0)))
+    conf = float(np.clip(share * support * cond, 0.0, 1.0))
+
+    sig_px = sig_ang = None
+    if vp is not None:
+        pv = np.array(vp)
+        Ppx = Pn * scale + centre
+        Lk = np.hypot(*(pv - Ppx[inl]).T)
+        var = s_px ** 2 + (Lk * s_th) ** 2
+        H = (nrm / var[:, None]).T @ nrm
+        evh = np.linalg.eigvalsh(H)
+        if evh[0] > 0:
+            dof = max(1, n_in - 2)
+            s2 = max(1.0, float((r[inl] ** 2).sum()) / dof)
+            sig_px = float(math.sqrt(s2 / evh[0]))
+            if K is not None:
+                rho = math.hypot(pv[0] - K[0, 2], pv[1] - K[1, 2])
+                sig_ang = sig_px / math.hypot(K[0, 0], rho)
+    return VPEstimate(vp, vp_h, inl, conf, sig_px, sig_ang, at_inf, "robust",
+                      info={"score": best_score, "pair": (int(ii[best]), int(jj[best])),
+                            "n_inliers": n_in, "share": share, "spread": spread})
+
+
+def _forward_mask(V, K, centre, scale, fwd_cos, fwd_r, shape) -> np.ndarray:
+    """Which normalised candidates lie in the forward region."""
+    X = scale * V[:, 0] + centre[0] * V[:, 2]
+    Y = scale * V[:, 1] + centre[1] * V[:, 2]
+    W = V[:, 2]
+    if K is not None:
+        D = np.linalg.solve(K, np.vstack([X, Y, W])).T
+        cosz = np.abs(D[:, 2]) / np.linalg.norm(D, axis=1)
+        return cosz >= fwd_cos
+    h, w = shape
+    half_diag = 0.5 * math.hypot(h, w)
+    c = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+    dx, dy = X - c[0] * W, Y - c[1] * W
+    return np.hypot(dx, dy) <= fwd_r * half_diag * W
