@@ -39,7 +39,6 @@ __all__ = [
     "vp_thesis",
     "vp_robust",
     "segments_to_lines",
-    "angular_error_deg",
 ]
 
 #: Coordinates beyond this many pixels from the image centre are reported as "at infinity"
@@ -210,20 +209,6 @@ def _canon_sign(v: np.ndarray) -> np.ndarray:
         if t != 0:
             return v if t > 0 else -v
     return v
-
-
-def angular_error_deg(vp_px: Any, direction: Any, K: Any) -> float:
-    """Angle in degrees between the ray ``K^-1 [u, v, 1]`` and a 3-D direction, sign ignored.
-
-    ``vp_px`` may be a pixel pair or a homogeneous triple (for a VP at infinity).
-    """
-    K = _camera_matrix(K)
-    p = np.asarray(vp_px, dtype=np.float64).reshape(-1)
-    p = np.append(p, 1.0) if p.size == 2 else p
-    d = np.linalg.solve(K, p)
-    g = np.asarray(direction, dtype=np.float64).reshape(3)
-    c = abs(float(d @ g)) / (np.linalg.norm(d) * np.linalg.norm(g))
-    return math.degrees(math.acos(min(1.0, c)))
 
 
 # ----------------------------------------------------------------------------- thesis

@@ -1,0 +1,96 @@
+"""Edge-pixel compaction kernels: binary edge map -> dense list of edge coordinates.
+
+Thesis 7.5, first kernel. Three launches, no atomics:
+
+1. ``count_chunks``: one thread per run of ``CHUNK`` consecutive pixels of a row counts
+   the edge pixels of its run into ``counts``;
+2. an exclusive scan of ``counts`` (``wp.utils.array_scan``, CUB on CUDA) gives each run
+   its first slot -- one reservation per run, the role the thesis's per-block shared-memory
+   list plays;
+3. ``write_points`` / ``write_points_grad``: each thread writes its run's points from its
+   slot on and the last thread writes the total.
+
+Why not one ``atomic_add`` per pixel or per block: a scan-based reservation is
+deterministic and keeps row-major order on every device (CPU and CUDA give the same list
+as ``np.nonzero``, in the same order), so the float reductions done later over the list
+(line refinement) are reproducible bit for bit, and the kernels capture into a CUDA graph.
+Writes past ``capacity`` are dropped; the total is still counted so the caller sees the
+overflow.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+# Pixels per thread. 32 keeps the per-run counts array small (1/32 of the image) and one
+# run's reads within one or two cache lines.
+CHUNK = wp.constant(32)
+
+
+@wp.kernel
+def count_chunks(edges: wp.array2d(dtype=wp.uint8), nchunk: int, counts: wp.array(dtype=wp.int32)):
+    tid = wp.tid()
+    y = tid // nchunk
+    x0 = (tid - y * nchunk) * CHUNK
+    x1 = wp.min(x0 + CHUNK, edges.shape[1])
+    n = int(0)
+    for x in range(x0, x1):
+        if edges[y, x] != wp.uint8(0):
+            n += 1
+    counts[tid] = n
+
+
+@wp.kernel
+def write_points(
+    edges: wp.array2d(dtype=wp.uint8),
+    nchunk: int,
+    counts: wp.array(dtype=wp.int32),
+    offsets: wp.array(dtype=wp.int32),
+    capacity: int,
+    points: wp.array(dtype=wp.vec2i),
+    total: wp.array(dtype=wp.int32),
+):
+    tid = wp.tid()
+    slot = offsets[tid]
+    if tid == counts.shape[0] - 1:
+        total[0] = slot + counts[tid]
+    if counts[tid] == 0:
+        return
+    y = tid // nchunk
+    x0 = (tid - y * nchunk) * CHUNK
+    x1 = wp.min(x0 + CHUNK, edges.shape[1])
+    for x in range(x0, x1):
+        if edges[y, x] != wp.uint8(0):
+            if slot < capacity:
+                points[slot] = wp.vec2i(x, y)
+            slot += 1
+
+
+@wp.kernel
+def write_points_grad(
+    edges: wp.array2d(dtype=wp.uint8),
+    gx: wp.array2d(dtype=wp.float32),
+    gy: wp.array2d(dtype=wp.float32),
+    nchunk: int,
+    counts: wp.array(dtype=wp.int32),
+    offsets: wp.array(dtype=wp.int32),
+    capacity: int,
+    points: wp.array(dtype=wp.vec2i),
+    grads: wp.array(dtype=wp.vec2f),
+    total: wp.array(dtype=wp.int32),
+):
+    tid = wp.tid()
+    slot = offsets[tid]
+    if tid == counts.shape[0] - 1:
+        total[0] = slot + counts[tid]
+    if counts[tid] == 0:
+        return
+    y = tid // nchunk
+    x0 = (tid - y * nchunk) * CHUNK
+    x1 = wp.min(x0 + CHUNK, edges.shape[1])
+    for x in range(x0, x1):
+        if edges[y, x] != wp.uint8(0):
+            if slot < capacity:
+                points[slot] = wp.vec2i(x, y)
+                grads[slot] = wp.vec2f(gx[y, x], gy[y, x])
+            slot += 1

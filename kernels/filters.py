@@ -1,0 +1,126 @@
+"""Linear filters: generic 2-D correlation (thesis 7.4) and its separable form.
+
+The kernels are generic over the pixel type (uint8 or float32 in, uint8 or float32 out);
+the sums are float32, as in OpenCV's filter engine, and uint8 results are rounded half to
+even and saturated as ``cv::saturate_cast`` does.
+"""
+
+from typing import Any
+
+import warp as wp
+
+from .border import BORDER_CONSTANT, border_index
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def store(dst: wp.array2d(dtype=wp.uint8), y: int, x: int, v: float):
+    dst[y, x] = wp.uint8(wp.clamp(wp.rint(v), 0.0, 255.0))
+
+
+@wp.func
+def store(dst: wp.array2d(dtype=wp.float32), y: int, x: int, v: float):
+    dst[y, x] = v
+
+
+@wp.func
+def fetch(src: wp.array2d(dtype=Any), y: int, x: int, border: int, value: float) -> float:
+    """``src[y, x]`` as float with OpenCV's border rule; ``value`` outside a constant border."""
+    yy = border_index(y, src.shape[0], border)
+    xx = border_index(x, src.shape[1], border)
+    if yy < 0 or xx < 0:
+        return value
+    return float(src[yy, xx])
+
+
+@wp.kernel
+def filter2d(
+    src: wp.array2d(dtype=Any),
+    weights: wp.array2d(dtype=wp.float32),
+    border: int,
+    value: float,
+    dst: wp.array2d(dtype=Any),
+):
+    """Correlation (not convolution) with anchor at (kw // 2, kh // 2), as cv2.filter2D."""
+    y, x = wp.tid()
+    h = src.shape[0]
+    w = src.shape[1]
+    kh = weights.shape[0]
+    kw = weights.shape[1]
+    y0 = y - kh // 2
+    x0 = x - kw // 2
+    acc = float(0.0)
+    if y0 >= 0 and y0 + kh <= h and x0 >= 0 and x0 + kw <= w:
+        # interior: no border arithmetic per tap
+        for i in range(kh):
+            for j in range(kw):
+                acc += weights[i, j] * float(src[y0 + i, x0 + j])
+    else:
+        for i in range(kh):
+            for j in range(kw):
+                acc += weights[i, j] * fetch(src, y0 + i, x0 + j, border, value)
+    store(dst, y, x, acc)
+
+
+@wp.kernel
+def sep_rows(
+    src: wp.array2d(dtype=Any),
+    kx: wp.array(dtype=wp.float32),
+    border: int,
+    value: float,
+    tmp: wp.array2d(dtype=wp.float32),
+):
+    """Horizontal pass of a separable filter into a float32 buffer."""
+    y, x = wp.tid()
+    w = src.shape[1]
+    k = kx.shape[0]
+    x0 = x - k // 2
+    acc = float(0.0)
+    if x0 >= 0 and x0 + k <= w:
+        for j in range(k):
+            acc += kx[j] * float(src[y, x0 + j])
+    else:
+        for j in range(k):
+            xx = border_index(x0 + j, w, border)
+            v = value
+            if xx >= 0:
+                v = float(src[y, xx])
+            acc += kx[j] * v
+    tmp[y, x] = acc
+
+
+@wp.kernel
+def sep_cols(
+    tmp: wp.array2d(dtype=wp.float32),
+    ky: wp.array(dtype=wp.float32),
+    border: int,
+    value: float,
+    dst: wp.array2d(dtype=Any),
+):
+    """Vertical pass; ``value`` is the constant border already filtered by the row kernel."""
+    y, x = wp.tid()
+    h = tmp.shape[0]
+    k = ky.shape[0]
+    y0 = y - k // 2
+    acc = float(0.0)
+    if y0 >= 0 and y0 + k <= h:
+        for i in range(k):
+            acc += ky[i] * tmp[y0 + i, x]
+    else:
+        for i in range(k):
+            yy = border_index(y0 + i, h, border)
+            v = value
+            if yy >= 0:
+                v = tmp[yy, x]
+            acc += ky[i] * v
+    store(dst, y, x, acc)
+
+
+_U8 = wp.array2d(dtype=wp.uint8)
+_F32 = wp.array2d(dtype=wp.float32)
+for _s, _d in ((_U8, _U8), (_F32, _F32), (_U8, _F32)):
+    wp.overload(filter2d, {"src": _s, "dst": _d})
+    wp.overload(sep_cols, {"dst": _d})
+for _s in (_U8, _F32):
+    wp.overload(sep_rows, {"src": _s})

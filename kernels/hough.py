@@ -1,0 +1,115 @@
+"""Hough voting kernels: dual-space (two Cartesian accumulators) and polar (OpenCV's).
+
+Thesis 7.5, second kernel. Every kernel reads a compacted point list (see
+``kernels/compact.py``) and the number of valid points from a one-element device array,
+so that a launch sized for the list's capacity can be captured into a CUDA graph; threads
+beyond the count return at once.
+
+Dual space (thesis 7.5): with slopes ``m_k = k / K`` (``k = -K..K``), a point ``(u, v)``
+votes in row ``k`` for the intercept ``c = v - m_k u``; ``c * K = v K - k u`` is an
+integer, so the intercept bin ``floor((v K - k u + off) / S)`` is exact integer arithmetic
+on every device and in numpy (``S / K`` is the intercept step in pixels, ``off`` makes the
+numerator non-negative and centres the bins). The "shallow" space (lines within 45 degrees
+of horizontal, ``y = m x + c``) uses ``(u, v) = (x, y)``; the "steep" one (``x = m y + c``)
+is the same computation on swapped coordinates. No trigonometry, integer atomics.
+
+Gradient gating (optional): a point votes only for the slopes whose direction ``(K, k)`` is
+within ``delta`` of the line through it that is normal to its gradient ``g``, i.e.
+``(g . (K, k))^2 <= sin^2(delta) |g|^2 (K^2 + k^2)``, evaluated in float32.
+
+Polar: OpenCV's ``HoughLinesStandard`` vote, ``r = cvRound(x * cos_n + y * sin_n) +
+(numrho - 1) / 2`` with OpenCV's float32 tables built on the host. The float32 arithmetic
+must be IEEE-exact, un-fused, for the bins to equal OpenCV's (and numpy's) bit for bit:
+this module therefore compiles with ``fuse_fp=False`` (no FMA contraction, on CPU and
+CUDA). ``wp.rint`` rounds half to even, as ``cvRound`` does.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False, "fuse_fp": False})
+
+
+@wp.func
+def _n_valid(points: wp.array(dtype=wp.vec2i), count: wp.array(dtype=wp.int32)) -> int:
+    return wp.min(count[0], points.shape[0])
+
+
+@wp.kernel
+def vote_polar(
+    points: wp.array(dtype=wp.vec2i),
+    count: wp.array(dtype=wp.int32),
+    tab_cos: wp.array(dtype=wp.float32),
+    tab_sin: wp.array(dtype=wp.float32),
+    rho_offset: int,
+    acc: wp.array2d(dtype=wp.int32),
+):
+    i, n = wp.tid()
+    if i >= _n_valid(points, count):
+        return
+    p = points[i]
+    r = int(wp.rint(float(p[0]) * tab_cos[n] + float(p[1]) * tab_sin[n])) + rho_offset
+    if r >= 0 and r < acc.shape[1]:
+        wp.atomic_add(acc, n, r, 1)
+
+
+@wp.func
+def _dual_bin(u: int, v: int, k: int, slopes: int, step: int, offset: int) -> int:
+    # c * K = v K - k u, shifted non-negative: floor division equals C division here.
+    return (v * slopes - k * u + offset) // step
+
+
+@wp.kernel
+def vote_dual(
+    points: wp.array(dtype=wp.vec2i),
+    count: wp.array(dtype=wp.int32),
+    slopes: int,
+    step: int,
+    offset_shallow: int,
+    offset_steep: int,
+    acc_shallow: wp.array2d(dtype=wp.int32),
+    acc_steep: wp.array2d(dtype=wp.int32),
+):
+    i, space, j = wp.tid()
+    if i >= _n_valid(points, count):
+        return
+    p = points[i]
+    k = j - slopes
+    if space == 0:
+        wp.atomic_add(acc_shallow, j, _dual_bin(p[0], p[1], k, slopes, step, offset_shallow), 1)
+    else:
+        wp.atomic_add(acc_steep, j, _dual_bin(p[1], p[0], k, slopes, step, offset_steep), 1)
+
+
+@wp.kernel
+def vote_dual_gated(
+    points: wp.array(dtype=wp.vec2i),
+    grads: wp.array(dtype=wp.vec2f),
+    count: wp.array(dtype=wp.int32),
+    slopes: int,
+    step: int,
+    offset_shallow: int,
+    offset_steep: int,
+    sin2: wp.float32,
+    acc_shallow: wp.array2d(dtype=wp.int32),
+    acc_steep: wp.array2d(dtype=wp.int32),
+):
+    i, space, j = wp.tid()
+    if i >= _n_valid(points, count):
+        return
+    p = points[i]
+    g = grads[i]
+    gu = g[0]
+    gv = g[1]
+    if space == 1:
+        gu = g[1]
+        gv = g[0]
+    k = j - slopes
+    kf = float(k)
+    big = float(slopes)
+    t = gu * big + gv * kf
+    if t * t > sin2 * ((gu * gu + gv * gv) * (big * big + kf * kf)):
+        return
+    if space == 0:
+        wp.atomic_add(acc_shallow, j, _dual_bin(p[0], p[1], k, slopes, step, offset_shallow), 1)
+    else:
+        wp.atomic_add(acc_steep, j, _dual_bin(p[1], p[0], k, slopes, step, offset_steep), 1)

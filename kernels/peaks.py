@@ -1,0 +1,109 @@
+"""Hough-space post-processing kernels: peak extraction and line-refinement moments.
+
+``find_peaks``: one thread per accumulator cell; a cell is a peak when it has at least
+``threshold`` votes and is the maximum of its ``(2 radius + 1)^2`` window, ties broken by
+raster order (a peak must beat the cells before it and equal-or-beat the cells after it,
+OpenCV's rule in ``HoughLinesStandard`` extended to a window), so a plateau gives one peak.
+Peaks are appended to a small list through one atomic counter, each with its 3x3
+neighbourhood of votes (zeros outside the accumulator) for sub-bin refinement on the host.
+The list's order depends on the device; its set does not (the host sorts it).
+
+``line_moments``: for every (line, point) pair whose point lies within ``tol`` pixels of
+the line and, with gradients, whose gradient is within the angle of the line's normal,
+accumulates integer weighted moments (sum w, w x, w y, w x^2, w x y, w y^2) with int64
+atomics: integer sums are exact and order-free, so CPU and CUDA give the same fit.
+Compiled without FMA contraction, so the float64 inlier tests equal numpy's.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False, "fuse_fp": False})
+
+
+@wp.kernel
+def find_peaks(
+    acc: wp.array2d(dtype=wp.int32),
+    threshold: int,
+    radius: int,
+    capacity: int,
+    count: wp.array(dtype=wp.int32),
+    cells: wp.array(dtype=wp.vec2i),
+    votes: wp.array(dtype=wp.int32),
+    hood: wp.array2d(dtype=wp.int32),
+):
+    r, c = wp.tid()
+    v = acc[r, c]
+    if v < threshold:
+        return
+    rows = acc.shape[0]
+    cols = acc.shape[1]
+    for dr in range(-radius, radius + 1):
+        rr = r + dr
+        if rr < 0 or rr >= rows:
+            continue
+        for dc in range(-radius, radius + 1):
+            cc = c + dc
+            if cc < 0 or cc >= cols:
+                continue
+            w = acc[rr, cc]
+            if dr < 0 or (dr == 0 and dc < 0):
+                if w >= v:
+                    return
+            elif w > v:
+                return
+    slot = wp.atomic_add(count, 0, 1)
+    if slot >= capacity:
+        return
+    cells[slot] = wp.vec2i(r, c)
+    votes[slot] = v
+    for dr in range(-1, 2):
+        for dc in range(-1, 2):
+            rr = r + dr
+            cc = c + dc
+            w = int(0)
+            if rr >= 0 and rr < rows and cc >= 0 and cc < cols:
+                w = acc[rr, cc]
+            hood[slot, (dr + 1) * 3 + dc + 1] = w
+
+
+@wp.kernel
+def line_moments(
+    points: wp.array(dtype=wp.vec2i),
+    grads: wp.array(dtype=wp.vec2f),
+    use_grad: int,
+    count: wp.array(dtype=wp.int32),
+    lines: wp.array(dtype=wp.vec3d),
+    tol: wp.float64,
+    cos2: wp.float64,
+    weight_scale: wp.float64,
+    moments: wp.array2d(dtype=wp.int64),
+):
+    l, i = wp.tid()
+    if i >= wp.min(count[0], points.shape[0]):
+        return
+    p = points[i]
+    ln = lines[l]
+    x = wp.float64(p[0])
+    y = wp.float64(p[1])
+    d = ln[0] * x + ln[1] * y + ln[2]
+    if wp.abs(d) > tol:
+        return
+    w = wp.int64(1)
+    if use_grad != 0:
+        g = grads[i]
+        gx = wp.float64(g[0])
+        gy = wp.float64(g[1])
+        gn = gx * ln[0] + gy * ln[1]
+        if gn * gn < cos2 * (gx * gx + gy * gy):
+            return
+        w = wp.int64(wp.rint(wp.abs(gn) * weight_scale))
+        if w <= wp.int64(0):
+            return
+    xi = wp.int64(p[0])
+    yi = wp.int64(p[1])
+    wp.atomic_add(moments, l, 0, w)
+    wp.atomic_add(moments, l, 1, w * xi)
+    wp.atomic_add(moments, l, 2, w * yi)
+    wp.atomic_add(moments, l, 3, w * xi * xi)
+    wp.atomic_add(moments, l, 4, w * xi * yi)
+    wp.atomic_add(moments, l, 5, w * yi * yi)

@@ -1,0 +1,535 @@
+"""Ray-casting corridor renderer and imaging effects (Warp device code only).
+
+One thread per pixel casts ``ss * ss`` rays (a rotated grid with the n-rooks property:
+every sample has its own x and its own y offset, and the set is point-symmetric about the
+pixel centre, so anti-aliased edges are not biased) into a box corridor and averages
+their linear radiance. Geometry and texture coordinates are float64, so that CPU and CUDA
+decide every texture cell and every edge alike; shading is float32.
+
+World frame (see ``vpaccel/camera.py``): X along the corridor (entrance wall ``X = 0``, end
+wall ``X = length``), Y to the left (walls ``Y = +-width / 2``), Z up (floor ``Z = 0``,
+ceiling ``Z = height``). Pixel centres are at integer coordinates. Radial distortion
+(OpenCV ``k1``, ``k2``) is rendered exactly in the forward sense: each sample's observed
+normalised coordinate is undistorted by Newton's method on the radius (12 steps) and the
+undistorted ray is cast.
+
+Face codes: 0 left wall (+Y), 1 right wall (-Y), 2 floor, 3 ceiling, 4 end wall,
+5 entrance wall.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+F64_ZERO = wp.constant(wp.float64(0.0))
+F64_HALF = wp.constant(wp.float64(0.5))
+F64_ONE = wp.constant(wp.float64(1.0))
+F64_BIG = wp.constant(wp.float64(1.0e30))
+UNDISTORT_STEPS = wp.constant(12)
+# Lights farther than this many spacings along X do not light a point (with a linear taper
+# over the last spacing, so that the cut leaves no step).
+LIGHT_REACH = wp.constant(4)
+
+
+@wp.struct
+class Scene:
+    width: wp.float64
+    height: wp.float64
+    length: wp.float64
+    seed: int
+    textured: int
+    # floor tiles
+    tile: wp.float64
+    grout: wp.float64  # half the grout width, metres
+    tile_off_x: wp.float64
+    tile_off_y: wp.float64
+    checker: int
+    tile_var: wp.float32
+    speckle: wp.float32
+    gloss: wp.float32
+    floor_a: wp.vec3
+    floor_b: wp.vec3
+    grout_c: wp.vec3
+    # walls, skirting, doors
+    wall_c: wp.vec3
+    wall_noise: wp.float32
+    skirt_h: wp.float64
+    skirt_c: wp.vec3
+    door_c: wp.vec3
+    frame_c: wp.vec3
+    handle_c: wp.vec3
+    frame_w: wp.float64
+    wood: int
+    doors: wp.array(dtype=wp.vec4d)  # (side +1 left / -1 right, x0, x1, door height)
+    n_doors: int
+    end_c: wp.vec3
+    end_door_w: wp.float64
+    end_door_h: wp.float64
+    # ceiling and lights
+    ceil_c: wp.vec3
+    tbar_c: wp.vec3
+    ceil_tile: wp.float64
+    tbar_w: wp.float64
+    light_x0: wp.float64
+    light_dx: wp.float64
+    light_n: int
+    light_len: wp.float64
+    light_wid: wp.float64
+    light_c: wp.vec3  # emitted radiance of a panel
+    light_i: wp.float32  # illuminance coefficient of one panel
+    ambient: wp.float32
+    ceil_bounce: wp.float32
+    falloff: wp.float32  # distance (m) at which the camera-distance falloff halves; 0: off
+
+
+@wp.struct
+class View:
+    fx: wp.float64
+    fy: wp.float64
+    cx: wp.float64
+    cy: wp.float64
+    k1: wp.float64
+    k2: wp.float64
+    R_wc: wp.mat33d  # camera -> world rotation (the transpose of Pose.R)
+    C: wp.vec3d  # camera centre
+    ss: int  # ss x ss samples per pixel
+    exposure: wp.float32
+    vignette: wp.float32
+    gain: wp.float32
+    inv_gamma: wp.float32
+    noise: wp.float32  # sigma, grey levels
+    noise_seed: int
+
+
+# ----------------------------------------------------------------------------- hashing
+
+
+@wp.func
+def hash_u32(x: wp.uint32) -> wp.uint32:
+    # "lowbias32" (C. Wellons): integer-only, so CPU and CUDA agree bit for bit.
+    x = x ^ (x >> wp.uint32(16))
+    x = x * wp.uint32(0x7FEB352D)
+    x = x ^ (x >> wp.uint32(15))
+    x = x * wp.uint32(0x846CA68B)
+    x = x ^ (x >> wp.uint32(16))
+    return x
+
+
+@wp.func
+def hash3(i: int, j: int, k: int) -> float:
+    """Uniform in [0, 1) from three integers."""
+    h = hash_u32(wp.uint32(i) + hash_u32(wp.uint32(j) + hash_u32(wp.uint32(k) + wp.uint32(0x9E3779B9))))
+    return float(h >> wp.uint32(8)) * (1.0 / 16777216.0)
+
+
+@wp.func
+def vnoise(x: wp.float64, y: wp.float64, s: int) -> float:
+    """Smooth value noise in [0, 1), one cell per unit."""
+    fx = wp.floor(x)
+    fy = wp.floor(y)
+    ix = int(fx)
+    iy = int(fy)
+    tx = float(x - fx)
+    ty = float(y - fy)
+    tx = tx * tx * (3.0 - 2.0 * tx)
+    ty = ty * ty * (3.0 - 2.0 * ty)
+    a = hash3(ix, iy, s)
+    b = hash3(ix + 1, iy, s)
+    c = hash3(ix, iy + 1, s)
+    d = hash3(ix + 1, iy + 1, s)
+    return wp.lerp(wp.lerp(a, b, tx), wp.lerp(c, d, tx), ty)
+
+
+@wp.func
+def fbm(x: wp.float64, y: wp.float64, s: int) -> float:
+    """Three octaves of value noise, in [0, 1)."""
+    two = wp.float64(2.03)
+    v = 0.5 * vnoise(x, y, s)
+    v += 0.25 * vnoise(x * two, y * two, s + 17)
+    v += 0.125 * vnoise(x * two * two, y * two * two, s + 31)
+    return v * (1.0 / 0.875)
+
+
+# ----------------------------------------------------------------------------- geometry
+
+
+@wp.func
+def sample_offset(s: int, n: int) -> wp.vec2d:
+    """Offset of sample ``s`` of ``n * n`` from the pixel centre: an n x n grid rotated by
+    atan(1/n) and scaled so that the n^2 x (and y) offsets are equally spaced by 1/n^2."""
+    i = s % n
+    j = s // n
+    half = wp.float64(n - 1) * F64_HALF
+    ci = wp.float64(i) - half
+    cj = wp.float64(j) - half
+    nn = wp.float64(n * n)
+    return wp.vec2d((wp.float64(n) * ci - cj) / nn, (ci + wp.float64(n) * cj) / nn)
+
+
+@wp.func
+def undistort_scale(rd: wp.float64, k1: wp.float64, k2: wp.float64) -> wp.float64:
+    """r_u / r_d for the observed normalised radius r_d (Newton on r (1 + k1 r^2 + k2 r^4))."""
+    if rd <= F64_ZERO:
+        return F64_ONE
+    r = rd
+    for _it in range(UNDISTORT_STEPS):
+        r2 = r * r
+        f = r * (F64_ONE + k1 * r2 + k2 * r2 * r2) - rd
+        df = F64_ONE + wp.float64(3.0) * k1 * r2 + wp.float64(5.0) * k2 * r2 * r2
+        if df > wp.float64(1.0e-9):
+            r = r - f / df
+    return r / rd
+
+
+@wp.func
+def light_panel(scene: Scene, x: wp.float64, y: wp.float64, margin: wp.float64) -> int:
+    """1 if (x, y) on the ceiling lies in a light panel grown by ``margin``."""
+    if scene.light_n <= 0:
+        return 0
+    k = int(wp.floor((x - scene.light_x0) / scene.light_dx + F64_HALF))
+    if k < 0 or k >= scene.light_n:
+        return 0
+    lx = scene.light_x0 + wp.float64(k) * scene.light_dx
+    if wp.abs(x - lx) <= scene.light_len * F64_HALF + margin and wp.abs(y) <= scene.light_wid * F64_HALF + margin:
+        return 1
+    return 0
+
+
+@wp.func
+def illuminance(scene: Scene, p: wp.vec3, n: wp.vec3) -> float:
+    """Irradiance from the ceiling panels (downward Lambertian emitters) plus ambient."""
+    e = scene.ambient
+    if scene.light_n <= 0:
+        return e
+    x0 = float(scene.light_x0)
+    dx = float(scene.light_dx)
+    lz = float(scene.height) - 0.01
+    k0 = int(wp.floor((p[0] - x0) / dx + 0.5))
+    for k in range(k0 - LIGHT_REACH - 1, k0 + LIGHT_REACH + 2):
+        if k >= 0 and k < scene.light_n:
+            lx = x0 + float(k) * dx
+            taper = wp.clamp(float(LIGHT_REACH) + 0.5 - wp.abs(lx - p[0]) / dx, 0.0, 1.0)
+            l = wp.vec3(lx, 0.0, lz) - p
+            r2 = wp.dot(l, l)
+            r = wp.sqrt(r2)
+            cos_s = wp.dot(n, l) / r
+            cos_l = (lz - p[2]) / r
+            if cos_s > 0.0 and cos_l > 0.0 and taper > 0.0:
+                e += scene.light_i * cos_s * cos_l / (r2 + 0.05) * taper
+    return e
+
+
+@wp.func
+def wall_albedo(scene: Scene, side: int, a: wp.float64, b: wp.float64) -> wp.vec3:
+    """Albedo of a side wall at (a, b) = (X along the corridor, Z up)."""
+    if scene.textured == 0:
+        return scene.wall_c
+    s = scene.seed * 7 + side * 3
+    fw = scene.frame_w
+    for i in range(scene.n_doors):
+        dd = scene.doors[i]
+        if int(dd[0]) == side:
+            if a >= dd[1] - fw and a <= dd[2] + fw and b <= dd[3] + fw:
+                if a >= dd[1] and a <= dd[2] and b <= dd[3]:
+                    # the door leaf
+                    c = scene.door_c * (1.0 + 0.1 * (hash3(i, side, scene.seed) - 0.5))
+                    if scene.wood != 0:
+                        g = fbm(a * wp.float64(40.0), b * wp.float64(1.5), s + i)
+                        c = c * (0.85 + 0.3 * g)
+                    else:
+                        c = c * (0.97 + 0.06 * vnoise(a * wp.float64(30.0), b * wp.float64(30.0), s + i))
+                    hx = dd[2] - wp.float64(0.09)
+                    if hash3(i, 5, scene.seed) < 0.5:
+                        hx = dd[1] + wp.float64(0.05)
+                    if a >= hx and a <= hx + wp.float64(0.04) and b >= wp.float64(0.98) and b <= wp.float64(1.06):
+                        c = scene.handle_c
+                    return c
+                return scene.frame_c
+    if b <= scene.skirt_h:
+        return scene.skirt_c * (0.95 + 0.1 * vnoise(a * wp.float64(20.0), b * wp.float64(20.0), s + 101))
+    g = 1.0 + scene.wall_noise * (fbm(a * wp.float64(3.0), b * wp.float64(3.0), s + 7) - 0.5)
+    g = g + 0.5 * scene.wall_noise * (vnoise(a * wp.float64(90.0), b * wp.float64(90.0), s + 9) - 0.5)
+    return scene.wall_c * g
+
+
+@wp.func
+def end_albedo(scene: Scene, face: int, a: wp.float64, b: wp.float64) -> wp.vec3:
+    """Albedo of an end wall at (a, b) = (Y across, Z up)."""
+    if scene.textured == 0:
+        return scene.end_c
+    s = scene.seed * 11 + face
+    hw = scene.end_door_w * F64_HALF
+    fw = scene.frame_w
+    if face == 4 and hw > F64_ZERO:
+        if wp.abs(a) <= hw + fw and b <= scene.end_door_h + fw:
+            if wp.abs(a) <= hw and b <= scene.end_door_h:
+                c = scene.door_c
+                if wp.abs(a) < wp.float64(0.006):
+                    c = scene.frame_c * 0.6  # the gap of a double door
+                if wp.abs(wp.abs(a) - wp.float64(0.06)) < wp.float64(0.02) and wp.abs(b - wp.float64(1.0)) < wp.float64(0.1):
+                    c = scene.handle_c
+                return c * (0.95 + 0.1 * vnoise(a * wp.float64(30.0), b * wp.float64(30.0), s))
+            return scene.frame_c
+    if b <= scene.skirt_h:
+        return scene.skirt_c
+    return scene.end_c * (1.0 + scene.wall_noise * (fbm(a * wp.float64(3.0), b * wp.float64(3.0), s + 3) - 0.5))
+
+
+@wp.func
+def floor_albedo(scene: Scene, x: wp.float64, y: wp.float64) -> wp.vec3:
+    if scene.textured == 0:
+        return scene.floor_a
+    u = x + scene.tile_off_x
+    w = y + scene.tile_off_y
+    cu = wp.floor(u / scene.tile)
+    cw = wp.floor(w / scene.tile)
+    fu = u - cu * scene.tile
+    fw = w - cw * scene.tile
+    g = scene.grout
+    if fu < g or fu > scene.tile - g or fw < g or fw > scene.tile - g:
+        return scene.grout_c * (0.9 + 0.2 * vnoise(x * wp.float64(60.0), y * wp.float64(60.0), scene.seed + 5))
+    iu = int(cu)
+    iw = int(cw)
+    c = scene.floor_a
+    if scene.checker != 0 and ((iu + iw) & 1) == 1:
+        c = scene.floor_b
+    c = c * (1.0 + scene.tile_var * (hash3(iu, iw, scene.seed + 77) - 0.5))
+    sp = fbm(x * wp.float64(25.0), y * wp.float64(25.0), scene.seed + 13 + iu * 5 + iw)
+    c = c * (1.0 + scene.speckle * (sp - 0.5))
+    return c
+
+
+@wp.func
+def ceiling_albedo(scene: Scene, x: wp.float64, y: wp.float64) -> wp.vec3:
+    if scene.textured == 0:
+        return scene.ceil_c
+    u = x - scene.light_x0 + scene.ceil_tile * F64_HALF
+    w = y + scene.ceil_tile * F64_HALF
+    fu = u - wp.floor(u / scene.ceil_tile) * scene.ceil_tile
+    fw = w - wp.floor(w / scene.ceil_tile) * scene.ceil_tile
+    t = scene.tbar_w * F64_HALF
+    if fu < t or fu > scene.ceil_tile - t or fw < t or fw > scene.ceil_tile - t:
+        return scene.tbar_c
+    return scene.ceil_c * (0.94 + 0.12 * fbm(x * wp.float64(40.0), y * wp.float64(40.0), scene.seed + 3))
+
+
+@wp.func
+def trace(scene: Scene, o: wp.vec3d, d: wp.vec3d) -> wp.vec3:
+    """Linear radiance seen along the ray o + t d (o inside the corridor)."""
+    hw = scene.width * F64_HALF
+    t = F64_BIG
+    face = int(-1)
+    if d[1] > F64_ZERO:
+        tt = (hw - o[1]) / d[1]
+        if tt < t:
+            t = tt
+            face = 0
+    if d[1] < F64_ZERO:
+        tt = (-hw - o[1]) / d[1]
+        if tt < t:
+            t = tt
+            face = 1
+    if d[2] < F64_ZERO:
+        tt = -o[2] / d[2]
+        if tt < t:
+            t = tt
+            face = 2
+    if d[2] > F64_ZERO:
+        tt = (scene.height - o[2]) / d[2]
+        if tt < t:
+            t = tt
+            face = 3
+    if d[0] > F64_ZERO:
+        tt = (scene.length - o[0]) / d[0]
+        if tt < t:
+            t = tt
+            face = 4
+    if d[0] < F64_ZERO:
+        tt = -o[0] / d[0]
+        if tt < t:
+            t = tt
+            face = 5
+    if face < 0:
+        return wp.vec3(0.0, 0.0, 0.0)
+    p = o + t * d
+    pf = wp.vec3(float(p[0]), float(p[1]), float(p[2]))
+    n = wp.vec3(0.0, 0.0, 0.0)
+    alb = wp.vec3(0.0, 0.0, 0.0)
+    emit = wp.vec3(0.0, 0.0, 0.0)
+    extra = float(0.0)
+    if face == 0:
+        n = wp.vec3(0.0, -1.0, 0.0)
+        alb = wall_albedo(scene, 1, p[0], p[2])
+    elif face == 1:
+        n = wp.vec3(0.0, 1.0, 0.0)
+        alb = wall_albedo(scene, -1, p[0], p[2])
+    elif face == 2:
+        n = wp.vec3(0.0, 0.0, 1.0)
+        alb = floor_albedo(scene, p[0], p[1])
+        if scene.gloss > 0.0 and scene.textured != 0:
+            # mirror image of the light panels in a glossy floor
+            if d[2] < F64_ZERO:
+                s = scene.height / (-d[2])
+                qx = p[0] + s * d[0]
+                qy = p[1] + s * d[1]
+                if qx > F64_ZERO and qx < scene.length and wp.abs(qy) < scene.width * F64_HALF:
+                    if light_panel(scene, qx, qy, F64_ZERO) == 1:
+                        emit = scene.light_c * scene.gloss
+    elif face == 3:
+        n = wp.vec3(0.0, 0.0, -1.0)
+        extra = scene.ceil_bounce
+        if light_panel(scene, p[0], p[1], F64_ZERO) == 1:
+            emit = scene.light_c
+            alb = wp.vec3(0.0, 0.0, 0.0)
+        elif light_panel(scene, p[0], p[1], wp.float64(0.025)) == 1 and scene.textured != 0:
+            alb = scene.tbar_c
+        else:
+            alb = ceiling_albedo(scene, p[0], p[1])
+    elif face == 4:
+        n = wp.vec3(-1.0, 0.0, 0.0)
+        alb = end_albedo(scene, 4, p[1], p[2])
+    else:
+        n = wp.vec3(1.0, 0.0, 0.0)
+        alb = end_albedo(scene, 5, p[1], p[2])
+    e = illuminance(scene, pf, n) + extra
+    rad = alb * e + emit
+    if scene.falloff > 0.0:
+        dist = float(t * wp.length(d)) / scene.falloff
+        rad = rad / (1.0 + dist * dist)
+    return rad
+
+
+@wp.func
+def pixel_radiance(scene: Scene, view: View, u: int, v: int) -> wp.vec3:
+    acc = wp.vec3(0.0, 0.0, 0.0)
+    ns = view.ss * view.ss
+    for s in range(ns):
+        off = sample_offset(s, view.ss)
+        xd = (wp.float64(u) + off[0] - view.cx) / view.fx
+        yd = (wp.float64(v) + off[1] - view.cy) / view.fy
+        if view.k1 != F64_ZERO or view.k2 != F64_ZERO:
+            sc = undistort_scale(wp.sqrt(xd * xd + yd * yd), view.k1, view.k2)
+            xd = xd * sc
+            yd = yd * sc
+        d = view.R_wc * wp.vec3d(xd, yd, F64_ONE)
+        acc += trace(scene, view.C, d)
+    acc = acc * (view.exposure / float(ns))
+    if view.vignette > 0.0:
+        rx = float((wp.float64(u) - view.cx) / view.fx)
+        ry = float((wp.float64(v) - view.cy) / view.fy)
+        acc = acc / (1.0 + view.vignette * (rx * rx + ry * ry))
+    return acc
+
+
+@wp.func
+def encode(view: View, c: float, state: wp.uint32) -> wp.uint8:
+    """Linear value -> gamma-encoded, gained, noisy, rounded grey level."""
+    g = 255.0 * view.gain * wp.pow(wp.max(c, 0.0), view.inv_gamma)
+    if view.noise > 0.0:
+        g += view.noise * wp.randn(state)
+    return wp.uint8(wp.clamp(wp.floor(g + 0.5), 0.0, 255.0))
+
+
+@wp.func
+def write_bgr(view: View, rgb: wp.vec3, out: wp.array3d(dtype=wp.uint8), v: int, u: int):
+    state = wp.rand_init(view.noise_seed, v * out.shape[1] + u)
+    out[v, u, 2] = encode(view, rgb[0], state)
+    state = wp.rand_init(view.noise_seed, v * out.shape[1] + u + out.shape[0] * out.shape[1])
+    out[v, u, 1] = encode(view, rgb[1], state)
+    state = wp.rand_init(view.noise_seed, v * out.shape[1] + u + 2 * out.shape[0] * out.shape[1])
+    out[v, u, 0] = encode(view, rgb[2], state)
+
+
+# ----------------------------------------------------------------------------- kernels
+
+
+@wp.kernel
+def render_bgr8(scene: Scene, view: View, out: wp.array3d(dtype=wp.uint8)):
+    """The whole frame in one launch: rays, shading, exposure, gamma, noise, BGR uint8."""
+    v, u = wp.tid()
+    write_bgr(view, pixel_radiance(scene, view, u, v), out, v, u)
+
+
+@wp.kernel
+def render_linear(scene: Scene, view: View, out: wp.array3d(dtype=wp.float32)):
+    """Linear (exposed, vignetted) radiance, RGB float32, for the optical effects."""
+    v, u = wp.tid()
+    c = pixel_radiance(scene, view, u, v)
+    out[v, u, 0] = c[0]
+    out[v, u, 1] = c[1]
+    out[v, u, 2] = c[2]
+
+
+@wp.kernel
+def finish_bgr8(view: View, src: wp.array3d(dtype=wp.float32), out: wp.array3d(dtype=wp.uint8)):
+    """Linear RGB float32 -> gamma, gain, noise, BGR uint8 (the tail of ``render_bgr8``)."""
+    v, u = wp.tid()
+    write_bgr(view, wp.vec3(src[v, u, 0], src[v, u, 1], src[v, u, 2]), out, v, u)
+
+
+@wp.kernel
+def blur_rows(src: wp.array3d(dtype=wp.float32), weights: wp.array(dtype=wp.float32), radius: int,
+              dst: wp.array3d(dtype=wp.float32)):
+    """Horizontal 1-D filter, replicated border."""
+    y, x, c = wp.tid()
+    w = src.shape[1]
+    acc = float(0.0)
+    for k in range(-radius, radius + 1):
+        acc += weights[k + radius] * src[y, wp.clamp(x + k, 0, w - 1), c]
+    dst[y, x, c] = acc
+
+
+@wp.kernel
+def blur_cols(src: wp.array3d(dtype=wp.float32), weights: wp.array(dtype=wp.float32), radius: int,
+              dst: wp.array3d(dtype=wp.float32)):
+    """Vertical 1-D filter, replicated border."""
+    y, x, c = wp.tid()
+    h = src.shape[0]
+    acc = float(0.0)
+    for k in range(-radius, radius + 1):
+        acc += weights[k + radius] * src[wp.clamp(y + k, 0, h - 1), x, c]
+    dst[y, x, c] = acc
+
+
+@wp.func
+def bilinear(src: wp.array3d(dtype=wp.float32), x: float, y: float, c: int) -> float:
+    h = src.shape[0]
+    w = src.shape[1]
+    x = wp.clamp(x, 0.0, float(w - 1))
+    y = wp.clamp(y, 0.0, float(h - 1))
+    x0 = int(wp.floor(x))
+    y0 = int(wp.floor(y))
+    x1 = wp.min(x0 + 1, w - 1)
+    y1 = wp.min(y0 + 1, h - 1)
+    tx = x - float(x0)
+    ty = y - float(y0)
+    top = wp.lerp(src[y0, x0, c], src[y0, x1, c], tx)
+    bot = wp.lerp(src[y1, x0, c], src[y1, x1, c], tx)
+    return wp.lerp(top, bot, ty)
+
+
+@wp.kernel
+def motion_blur(src: wp.array3d(dtype=wp.float32), dx: float, dy: float, taps: int,
+                dst: wp.array3d(dtype=wp.float32)):
+    """Mean over ``taps`` bilinear samples on the segment centre +- (dx, dy) / 2 (centred,
+    so that blur does not shift edges)."""
+    y, x, c = wp.tid()
+    acc = float(0.0)
+    for i in range(taps):
+        f = 0.0
+        if taps > 1:
+            f = float(i) / float(taps - 1) - 0.5
+        acc += bilinear(src, float(x) + f * dx, float(y) + f * dy, c)
+    dst[y, x, c] = acc / float(taps)
+
+
+@wp.kernel
+def bright_pass(src: wp.array3d(dtype=wp.float32), threshold: float, dst: wp.array3d(dtype=wp.float32)):
+    y, x, c = wp.tid()
+    dst[y, x, c] = wp.max(src[y, x, c] - threshold, 0.0)
+
+
+@wp.kernel
+def add_scaled(dst: wp.array3d(dtype=wp.float32), src: wp.array3d(dtype=wp.float32), scale: float):
+    y, x, c = wp.tid()
+    dst[y, x, c] = dst[y, x, c] + scale * src[y, x, c]

@@ -1,0 +1,439 @@
+"""Pinhole camera geometry of a corridor flight (plain numpy, float64, no Warp).
+
+Frames
+------
+World (right-handed, the drone's flight frame, ROS REP 103 style):
+
+* ``X`` along the corridor, from its entrance (``X = 0``) towards its end wall;
+* ``Y`` across it, positive to the **left** when looking down ``+X``; the corridor's
+  centre line is ``Y = 0``;
+* ``Z`` up; the floor is ``Z = 0``.
+
+Body (a :class:`Pose`): forward-left-up axes, rotated from the world by yaw about ``Z``,
+then pitch about the new ``Y``, then roll about the new ``X`` (intrinsic Z-Y-X, as
+``scipy.spatial.transform.Rotation.from_euler("ZYX", [yaw, pitch, roll])``). By the
+right-hand rule: ``yaw > 0`` turns left, ``pitch > 0`` tilts the nose **down**,
+``roll > 0`` lowers the right side. Angles are in radians.
+
+Camera (OpenCV): ``x`` right, ``y`` down, ``z`` forward (the optical axis, along the body's
+forward axis). Pixels: origin top-left, ``x`` right, ``y`` down, pixel centres at integer
+coordinates, so the image spans ``[-0.5, w - 0.5] x [-0.5, h - 0.5]`` and the principal
+point of a centred camera is ``((w - 1) / 2, (h - 1) / 2)``.
+
+A world point ``X`` maps to camera coordinates ``R @ X + t`` with ``R = Pose.R`` (world to
+camera) and ``t = -R @ C``, ``C`` the camera centre; its ideal pixel is
+``K @ (R @ X + t)`` dehomogenised, and its observed pixel applies the radial distortion
+``x_d = x_u (1 + k1 r^2 + k2 r^4)`` (OpenCV's model with ``p1 = p2 = k3 = 0``) on
+normalised coordinates.
+
+Lines are homogeneous ``(a, b, c)`` with ``a x + b y + c = 0`` and ``a^2 + b^2 = 1``, so
+``a x + b y + c`` is the signed distance in pixels.
+
+References
+----------
+The thesis, chapter 3 (the vanishing point of a corridor seen by the AR.Drone 2.0 front
+camera) and chapter 5 (the camera angles ``pan = atan((vx - cx) / fx)``).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "ARDRONE2_HFOV_DEG",
+    "CAM_FROM_BODY",
+    "CORRIDOR_DIRECTION",
+    "Camera",
+    "Pose",
+    "rotation_body_to_world",
+    "line_through",
+    "normalize_line",
+    "intersect_lines",
+    "dehomogenize",
+    "point_line_distance",
+]
+
+#: Horizontal field of view of the AR.Drone 2.0 front camera used by default, degrees.
+ARDRONE2_HFOV_DEG = 92.0
+
+#: Rotation taking body (forward, left, up) coordinates to OpenCV camera coordinates
+#: (right, down, forward).
+CAM_FROM_BODY = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
+CAM_FROM_BODY.setflags(write=False)
+
+#: The corridor's direction in the world frame.
+CORRIDOR_DIRECTION = np.array([1.0, 0.0, 0.0])
+CORRIDOR_DIRECTION.setflags(write=False)
+
+
+def _real(value: Any, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"`{name}` must be a real number; got {type(value).__name__} {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"`{name}` must be finite; got {v}")
+    return v
+
+
+def _points(x: Any, name: str, dim: int) -> np.ndarray:
+    a = np.asarray(x, dtype=np.float64)
+    if a.ndim == 1 and a.shape[0] == dim:
+        a = a[None, :]
+    if a.ndim != 2 or a.shape[1] != dim:
+        raise ValueError(f"`{name}` must have shape ({dim},) or (N, {dim}); got shape {np.shape(x)}")
+    return a
+
+
+def rotation_body_to_world(yaw: float, pitch: float, roll: float) -> np.ndarray:
+    """``Rz(yaw) @ Ry(pitch) @ Rx(roll)``: body (forward-left-up) to world, 3x3 float64."""
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cr, sr = math.cos(roll), math.sin(roll)
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    return rz @ ry @ rx
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Camera pose in the corridor's world frame (see the module notes for the frames).
+
+    Parameters
+    ----------
+    x : float
+        Distance along the corridor from its entrance, metres.
+    y : float
+        Lateral offset from the centre line, metres, positive to the left.
+    z : float
+        Height above the floor, metres.
+    yaw, pitch, roll : float
+        Radians; intrinsic Z-Y-X. ``yaw > 0`` looks left, ``pitch > 0`` looks down,
+        ``roll > 0`` lowers the right side.
+    """
+
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 1.0
+    yaw: float = 0.0
+    pitch: float = 0.0
+    roll: float = 0.0
+
+    def __post_init__(self):
+        for name in ("x", "y", "z", "yaw", "pitch", "roll"):
+            object.__setattr__(self, name, _real(getattr(self, name), name))
+
+    @classmethod
+    def from_degrees(cls, x=0.0, y=0.0, z=1.0, yaw=0.0, pitch=0.0, roll=0.0) -> "Pose":
+        """A pose with its angles given in degrees."""
+        return cls(x, y, z, math.radians(_real(yaw, "yaw")), math.radians(_real(pitch, "pitch")),
+                   math.radians(_real(roll, "roll")))
+
+    def replace(self, **changes) -> "Pose":
+        """A copy with some fields changed (``dataclasses.replace``)."""
+        return replace(self, **changes)
+
+    @property
+    def position(self) -> np.ndarray:
+        """Camera centre ``C`` in the world, (3,) float64."""
+        return np.array([self.x, self.y, self.z])
+
+    @property
+    def R_wb(self) -> np.ndarray:
+        """Body to world rotation, 3x3."""
+        return rotation_body_to_world(self.yaw, self.pitch, self.roll)
+
+    @property
+    def R(self) -> np.ndarray:
+        """World to camera rotation (OpenCV camera axes), 3x3: ``X_cam = R @ (X - C)``."""
+        return CAM_FROM_BODY @ self.R_wb.T
+
+    @property
+    def t(self) -> np.ndarray:
+        """Translation of ``[R | t]``: ``-R @ C``."""
+        return -self.R @ self.position
+
+    @property
+    def Rt(self) -> np.ndarray:
+        """The 3x4 extrinsic matrix ``[R | t]``."""
+        return np.hstack([self.R, self.t[:, None]])
+
+    def world_to_camera(self, points: Any) -> np.ndarray:
+        """World points (N, 3) to camera coordinates (N, 3)."""
+        p = _points(points, "points", 3)
+        return (p - self.position) @ self.R.T
+
+    def camera_to_world(self, points: Any) -> np.ndarray:
+        """Camera-frame points (N, 3) to world coordinates (N, 3)."""
+        p = _points(points, "points", 3)
+        return p @ self.R + self.position
+
+
+@dataclass(frozen=True)
+class Camera:
+    """Intrinsics of a pinhole camera with optional radial distortion.
+
+    Parameters
+    ----------
+    width, height : int
+        Image size in pixels.
+    fx, fy : float
+        Focal lengths in pixels.
+    cx, cy : float
+        Principal point in pixels (pixel centres at integers: a centred camera has
+        ``cx = (width - 1) / 2``).
+    k1, k2 : float
+        Radial distortion of OpenCV's model on normalised coordinates,
+        ``x_d = x_u (1 + k1 r^2 + k2 r^4)``; ``dist`` gives OpenCV's 5-vector.
+
+    Examples
+    --------
+    >>> cam = Camera.ardrone2(576, 324)
+    >>> round(cam.hfov_deg, 6), cam.cx, cam.cy
+    (92.0, 287.5, 161.5)
+    """
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    k1: float = 0.0
+    k2: float = 0.0
+
+    def __post_init__(self):
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+                raise TypeError(f"`{name}` must be an integer; got {type(v).__name__} {v!r}")
+            if v < 1:
+                raise ValueError(f"`{name}` must be >= 1; got {v}")
+            object.__setattr__(self, name, int(v))
+        for name in ("fx", "fy", "cx", "cy", "k1", "k2"):
+            object.__setattr__(self, name, _real(getattr(self, name), name))
+        for name in ("fx", "fy"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"`{name}` must be > 0; got {getattr(self, name)}")
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_hfov(cls, width: int, height: int, hfov_deg: float, *, k1: float = 0.0, k2: float = 0.0) -> "Camera":
+        """Square pixels (``fx = fy``), centred principal point, horizontal FOV in degrees.
+
+        The horizontal field of view spans the image's full width ``width`` pixels (from
+        the left edge of pixel 0 to the right edge of the last pixel):
+        ``fx = (width / 2) / tan(hfov / 2)``.
+        """
+        for name, v in (("width", width), ("height", height)):
+            if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+                raise TypeError(f"`{name}` must be an integer; got {type(v).__name__} {v!r}")
+            if v < 1:
+                raise ValueError(f"`{name}` must be >= 1; got {v}")
+        h = _real(hfov_deg, "hfov_deg")
+        if not 0.0 < h < 180.0:
+            raise ValueError(f"`hfov_deg` must be in (0, 180); got {h}")
+        f = (width / 2.0) / math.tan(math.radians(h) / 2.0)
+        return cls(int(width), int(height), f, f, (width - 1) / 2.0, (height - 1) / 2.0, k1, k2)
+
+    @classmethod
+    def ardrone2(cls, width: int = 640, height: int | None = None, *, k1: float = 0.0, k2: float = 0.0) -> "Camera":
+        """The AR.Drone 2.0 front camera: 92 degrees horizontal FOV, 16:9, any resolution.
+
+        ``height`` defaults to ``round(width * 9 / 16)``. The thesis's code ran at 640x360
+        (the 1280x720 sensor image resized); its GPU timings used 576x324.
+        """
+        if height is None:
+            if isinstance(width, bool) or not isinstance(width, numbers.Integral):
+                raise TypeError(f"`width` must be an integer; got {type(width).__name__} {width!r}")
+            height = max(1, int(round(width * 9 / 16)))
+        return cls.from_hfov(width, height, ARDRONE2_HFOV_DEG, k1=k1, k2=k2)
+
+    def resized(self, width: int, height: int) -> "Camera":
+        """The same camera imaging at another resolution (pixel-centre aware scaling)."""
+        sx, sy = width / self.width, height / self.height
+        return Camera(int(width), int(height), self.fx * sx, self.fy * sy,
+                      (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5, self.k1, self.k2)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def K(self) -> np.ndarray:
+        """The 3x3 calibration matrix, float64."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    @property
+    def dist(self) -> np.ndarray:
+        """OpenCV distortion coefficients ``(k1, k2, p1, p2, k3)``."""
+        return np.array([self.k1, self.k2, 0.0, 0.0, 0.0])
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """``(width, height)``, OpenCV's order."""
+        return (self.width, self.height)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(height, width)``, numpy's order."""
+        return (self.height, self.width)
+
+    @property
+    def hfov_deg(self) -> float:
+        return math.degrees(2.0 * math.atan((self.width / 2.0) / self.fx))
+
+    @property
+    def vfov_deg(self) -> float:
+        return math.degrees(2.0 * math.atan((self.height / 2.0) / self.fy))
+
+    @property
+    def distorted(self) -> bool:
+        return self.k1 != 0.0 or self.k2 != 0.0
+
+    # ------------------------------------------------------------------ distortion
+    def distort(self, pixels: Any) -> np.ndarray:
+        """Ideal (pinhole) pixel coordinates (N, 2) to observed (distorted) ones."""
+        p = _points(pixels, "pixels", 2)
+        if not self.distorted:
+            return p.copy()
+        x = (p[:, 0] - self.cx) / self.fx
+        y = (p[:, 1] - self.cy) / self.fy
+        r2 = x * x + y * y
+        s = 1.0 + self.k1 * r2 + self.k2 * r2 * r2
+        return np.stack([x * s * self.fx + self.cx, y * s * self.fy + self.cy], axis=1)
+
+    def undistort(self, pixels: Any, *, iterations: int = 20) -> np.ndarray:
+        """Observed pixel coordinates (N, 2) to ideal ones: Newton's method on the radius.
+
+        The renderer uses the same inversion per sample (``kernels/render.py``).
+        """
+        p = _points(pixels, "pixels", 2)
+        if not self.distorted:
+            return p.copy()
+        xd = (p[:, 0] - self.cx) / self.fx
+        yd = (p[:, 1] - self.cy) / self.fy
+        rd = np.hypot(xd, yd)
+        r = rd.copy()
+        for _ in range(iterations):
+            r2 = r * r
+            f = r * (1.0 + self.k1 * r2 + self.k2 * r2 * r2) - rd
+            df = 1.0 + 3.0 * self.k1 * r2 + 5.0 * self.k2 * r2 * r2
+            r = r - f / df
+        scale = np.where(rd > 0, r / np.where(rd > 0, rd, 1.0), 1.0)
+        return np.stack([xd * scale * self.fx + self.cx, yd * scale * self.fy + self.cy], axis=1)
+
+    # ------------------------------------------------------------------ projection
+    def project(self, points: Any, pose: Pose, *, distort: bool = True) -> np.ndarray:
+        """World points (N, 3) to pixels (N, 2); points not in front of the camera give NaN.
+
+        ``distort=False`` gives ideal pinhole pixels (``K [R | t] X`` dehomogenised).
+        """
+        pc = pose.world_to_camera(points)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = pc[:, 0] / pc[:, 2]
+            y = pc[:, 1] / pc[:, 2]
+        bad = ~(pc[:, 2] > 0)
+        x[bad] = np.nan
+        y[bad] = np.nan
+        uv = np.stack([self.fx * x + self.cx, self.fy * y + self.cy], axis=1)
+        return self.distort(uv) if distort and self.distorted else uv
+
+    def project_h(self, points: Any, pose: Pose) -> np.ndarray:
+        """Homogeneous ideal image points ``K [R | t] X`` (N, 3), not dehomogenised."""
+        return pose.world_to_camera(points) @ self.K.T
+
+    def vanishing_point_h(self, direction: Any, pose: Pose) -> np.ndarray:
+        """Homogeneous vanishing point ``K R d`` of a world direction, (3,) float64.
+
+        Its third coordinate is positive when ``d`` points in front of the camera, negative
+        when behind (the image point is the same for ``d`` and ``-d``) and zero when ``d``
+        is parallel to the image plane (a point at infinity of the image).
+        """
+        d = np.asarray(direction, dtype=np.float64).reshape(-1)
+        if d.shape != (3,) or not np.isfinite(d).all() or not np.any(d):
+            raise ValueError(f"`direction` must be a finite non-zero 3-vector; got {direction!r}")
+        return self.K @ (pose.R @ d)
+
+    def vanishing_point(self, direction: Any = CORRIDOR_DIRECTION, pose: Pose | None = None) -> np.ndarray:
+        """Ideal pixel (x, y) of a direction's vanishing point; ``(inf, inf)``-like if at infinity.
+
+        See :func:`dehomogenize` for the point-at-infinity case. The default direction is
+        the corridor's (``+X``).
+        """
+        if pose is None:
+            raise TypeError("`pose` is required")
+        return dehomogenize(self.vanishing_point_h(direction, pose))
+
+    def image_line(self, point: Any, direction: Any, pose: Pose) -> np.ndarray:
+        """Ideal image line ``(a, b, c)`` of the 3-D line ``point + s * direction``.
+
+        It is ``x0 x v`` with ``x0 = K [R | t] point`` and ``v = K R direction`` (the line's
+        vanishing point), exact for any camera pose that is not on the 3-D line itself, even
+        when ``point`` is behind the camera. Normalised as :func:`normalize_line`.
+        """
+        x0 = self.project_h(point, pose)[0]
+        v = self.vanishing_point_h(direction, pose)
+        return normalize_line(np.cross(x0, v))
+
+    def pixel_rays(self, pixels: Any, pose: Pose) -> np.ndarray:
+        """Unit world directions of the rays through observed pixels (N, 2) -> (N, 3)."""
+        p = self.undistort(pixels) if self.distorted else _points(pixels, "pixels", 2)
+        d = np.stack([(p[:, 0] - self.cx) / self.fx, (p[:, 1] - self.cy) / self.fy, np.ones(len(p))], axis=1)
+        d = d @ pose.R  # R^T d: camera -> world
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+# ---------------------------------------------------------------------- lines and points
+
+
+def normalize_line(line: Any) -> np.ndarray:
+    """Scale a homogeneous line so that ``a^2 + b^2 = 1`` and its sign is canonical.
+
+    The sign makes ``a > 0`` (or ``b > 0`` when ``a == 0``); it flips only for lines
+    through horizontal, which corridor boundaries seldom are. Raises ``ValueError`` for
+    the line at infinity (``a = b = 0``).
+    """
+    l = np.asarray(line, dtype=np.float64).reshape(3)
+    n = math.hypot(l[0], l[1])
+    if not n > 0 or not math.isfinite(n):
+        raise ValueError(f"`line` must have (a, b) != (0, 0); got {l!r}")
+    l = l / n
+    if l[0] < 0 or (l[0] == 0 and l[1] < 0):
+        l = -l
+    return l
+
+
+def line_through(p: Any, q: Any) -> np.ndarray:
+    """The normalised line ``(a, b, c)`` through two image points (x, y)."""
+    pp = np.asarray(p, dtype=np.float64).reshape(-1)
+    qq = np.asarray(q, dtype=np.float64).reshape(-1)
+    if pp.shape != (2,) or qq.shape != (2,):
+        raise ValueError(f"`p` and `q` must be 2-vectors; got shapes {pp.shape} and {qq.shape}")
+    if np.allclose(pp, qq, rtol=0, atol=0):
+        raise ValueError(f"`p` and `q` must differ; both are {pp!r}")
+    return normalize_line(np.cross([pp[0], pp[1], 1.0], [qq[0], qq[1], 1.0]))
+
+
+def intersect_lines(l1: Any, l2: Any) -> np.ndarray:
+    """Homogeneous intersection ``l1 x l2`` of two lines, (3,); see :func:`dehomogenize`."""
+    return np.cross(np.asarray(l1, dtype=np.float64).reshape(3), np.asarray(l2, dtype=np.float64).reshape(3))
+
+
+def dehomogenize(h: Any) -> np.ndarray:
+    """``(x / w, y / w)`` of a homogeneous image point; a point at infinity (``w == 0``)
+    gives ``inf`` with the sign of its direction (``nan`` for a zero component)."""
+    h = np.asarray(h, dtype=np.float64).reshape(3)
+    if h[2] != 0.0:
+        return h[:2] / h[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(h[:2] == 0.0, np.nan, np.sign(h[:2]) * np.inf)
+
+
+def point_line_distance(points: Any, line: Any) -> np.ndarray:
+    """Signed distances (N,) of points (N, 2) from a line (normalised inside)."""
+    p = _points(points, "points", 2)
+    l = normalize_line(line)
+    return p[:, 0] * l[0] + p[:, 1] * l[1] + l[2]
