@@ -26,6 +26,13 @@ F64_HALF = wp.constant(wp.float64(0.5))
 F64_ONE = wp.constant(wp.float64(1.0))
 F64_BIG = wp.constant(wp.float64(1.0e30))
 UNDISTORT_STEPS = wp.constant(12)
+HASH_M1 = wp.constant(wp.uint32(0x7FEB352D))
+HASH_M2 = wp.constant(wp.uint32(0x846CA68B))
+HASH_GOLDEN = wp.constant(wp.uint32(0x9E3779B9))
+# Softening of the inverse-square law (m^2): the panels are about a metre across, not points.
+LIGHT_SOFT = wp.constant(0.6)
+# Blur (m) of the lights' mirror image in a glossy floor.
+GLOSS_BLUR = wp.constant(0.2)
 # Lights farther than this many spacings along X do not light a point (with a linear taper
 # over the last spacing, so that the cut leaves no step).
 LIGHT_REACH = wp.constant(4)
@@ -108,9 +115,9 @@ class View:
 def hash_u32(x: wp.uint32) -> wp.uint32:
     # "lowbias32" (C. Wellons): integer-only, so CPU and CUDA agree bit for bit.
     x = x ^ (x >> wp.uint32(16))
-    x = x * wp.uint32(0x7FEB352D)
+    x = x * HASH_M1
     x = x ^ (x >> wp.uint32(15))
-    x = x * wp.uint32(0x846CA68B)
+    x = x * HASH_M2
     x = x ^ (x >> wp.uint32(16))
     return x
 
@@ -118,7 +125,7 @@ def hash_u32(x: wp.uint32) -> wp.uint32:
 @wp.func
 def hash3(i: int, j: int, k: int) -> float:
     """Uniform in [0, 1) from three integers."""
-    h = hash_u32(wp.uint32(i) + hash_u32(wp.uint32(j) + hash_u32(wp.uint32(k) + wp.uint32(0x9E3779B9))))
+    h = hash_u32(wp.uint32(i) + hash_u32(wp.uint32(j) + hash_u32(wp.uint32(k) + HASH_GOLDEN)))
     return float(h >> wp.uint32(8)) * (1.0 / 16777216.0)
 
 
@@ -196,6 +203,20 @@ def light_panel(scene: Scene, x: wp.float64, y: wp.float64, margin: wp.float64) 
 
 
 @wp.func
+def panel_soft(scene: Scene, x: wp.float64, y: wp.float64) -> float:
+    """1 inside the nearest light panel, falling off as a Gaussian of the distance outside
+    it (a blurred mirror image of the panels)."""
+    if scene.light_n <= 0:
+        return 0.0
+    k = int(wp.floor((x - scene.light_x0) / scene.light_dx + F64_HALF))
+    k = wp.clamp(k, 0, scene.light_n - 1)
+    lx = scene.light_x0 + wp.float64(k) * scene.light_dx
+    ox = wp.max(float(wp.abs(x - lx) - scene.light_len * F64_HALF), 0.0)
+    oy = wp.max(float(wp.abs(y) - scene.light_wid * F64_HALF), 0.0)
+    return wp.exp(-(ox * ox + oy * oy) / (GLOSS_BLUR * GLOSS_BLUR))
+
+
+@wp.func
 def illuminance(scene: Scene, p: wp.vec3, n: wp.vec3) -> float:
     """Irradiance from the ceiling panels (downward Lambertian emitters) plus ambient."""
     e = scene.ambient
@@ -215,7 +236,7 @@ def illuminance(scene: Scene, p: wp.vec3, n: wp.vec3) -> float:
             cos_s = wp.dot(n, l) / r
             cos_l = (lz - p[2]) / r
             if cos_s > 0.0 and cos_l > 0.0 and taper > 0.0:
-                e += scene.light_i * cos_s * cos_l / (r2 + 0.05) * taper
+                e += scene.light_i * cos_s * cos_l / (r2 + LIGHT_SOFT) * taper
     return e
 
 
@@ -373,8 +394,7 @@ def trace(scene: Scene, o: wp.vec3d, d: wp.vec3d) -> wp.vec3:
                 qx = p[0] + s * d[0]
                 qy = p[1] + s * d[1]
                 if qx > F64_ZERO and qx < scene.length and wp.abs(qy) < scene.width * F64_HALF:
-                    if light_panel(scene, qx, qy, F64_ZERO) == 1:
-                        emit = scene.light_c * scene.gloss
+                    emit = scene.light_c * (scene.gloss * panel_soft(scene, qx, qy))
     elif face == 3:
         n = wp.vec3(0.0, 0.0, -1.0)
         extra = scene.ceil_bounce
