@@ -124,3 +124,36 @@ for _s, _d in ((_U8, _U8), (_F32, _F32), (_U8, _F32)):
     wp.overload(sep_cols, {"dst": _d})
 for _s in (_U8, _F32):
     wp.overload(sep_rows, {"src": _s})
+
+
+# OpenCV blurs uint8 with a Gaussian in fixed point (GaussianBlurFixedPoint): Q8 weights,
+# a 16-bit row pass, a 32-bit column pass and a final (v + 2^15) >> 16. Reproducing the
+# integer arithmetic makes gaussian_blur bit-exact for uint8.
+@wp.kernel
+def sep_rows_q8(src: wp.array2d(dtype=wp.uint8), kx: wp.array(dtype=wp.int32), border: int,
+                tmp: wp.array2d(dtype=wp.int32)):
+    y, x = wp.tid()
+    w = src.shape[1]
+    k = kx.shape[0]
+    x0 = x - k // 2
+    acc = int(0)
+    for j in range(k):
+        xx = border_index(x0 + j, w, border)
+        if xx >= 0:
+            acc += kx[j] * int(src[y, xx])
+    tmp[y, x] = acc
+
+
+@wp.kernel
+def sep_cols_q8(tmp: wp.array2d(dtype=wp.int32), ky: wp.array(dtype=wp.int32), border: int,
+                dst: wp.array2d(dtype=wp.uint8)):
+    y, x = wp.tid()
+    h = tmp.shape[0]
+    k = ky.shape[0]
+    y0 = y - k // 2
+    acc = int(0)
+    for i in range(k):
+        yy = border_index(y0 + i, h, border)
+        if yy >= 0:
+            acc += ky[i] * tmp[yy, x]
+    dst[y, x] = wp.uint8(wp.min((acc + 32768) >> 16, 255))

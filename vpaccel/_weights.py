@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["gaussian_sigma", "gaussian_kernel", "sobel_kernels"]
+__all__ = ["gaussian_sigma", "gaussian_kernel", "gaussian_kernel_q8", "sobel_kernels"]
 
 # OpenCV's fixed kernels for small sizes when sigma <= 0 (smooth.dispatch.cpp); OpenCV 5
 # added the 9-tap one ([4, 13, 30, 51, 60, 51, 30, 13, 4] / 256), which the thesis's
@@ -42,6 +42,24 @@ def sobel_kernels(dx: int, dy: int, ksize: int = 3) -> tuple[np.ndarray, np.ndar
     kx_size = 3 if (ksize == 1 and dx > 0) else ksize
     ky_size = 3 if (ksize == 1 and dy > 0) else ksize
     return _deriv(dx, kx_size), _deriv(dy, ky_size)
+
+
+def gaussian_kernel_q8(ksize: int, sigma: float = 0.0) -> np.ndarray:
+    """Q8 integer Gaussian weights (sum 256) by OpenCV's error diffusion
+    (``getGaussianKernelFixedPoint_ED``): the outer taps are rounded half to even with the
+    rounding error carried inwards, and the centre tap takes what is left.
+    """
+    k = gaussian_kernel(ksize, sigma)
+    half = ksize // 2
+    out = np.zeros(ksize, dtype=np.int64)
+    err = 0.0
+    for i in range(half):
+        adj = k[i] * 256.0 + err
+        v = int(np.rint(adj))
+        err = adj - v
+        out[i] = out[ksize - 1 - i] = v
+    out[half] = 256 - 2 * int(out[:half].sum())
+    return out.astype(np.int32)
 
 
 def _deriv(order: int, ksize: int) -> np.ndarray:

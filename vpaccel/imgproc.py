@@ -388,8 +388,9 @@ def gaussian_blur(image: Any, ksize, sigma: float = 0.0, *, sigma_y: float = 0.0
     Notes
     -----
     Weights are OpenCV's (``vpaccel._weights.gaussian_kernel``, including its fixed small
-    kernels for sigma 0). OpenCV blurs uint8 in 16-bit fixed point; here the sums are
-    float32, so uint8 results are within 1 grey level (float32 within 1e-4 relative).
+    kernels for sigma 0). uint8 runs OpenCV's fixed-point algorithm (Q8 weights by error
+    diffusion, integer row and column passes), bit-exact with OpenCV; float32 sums in
+    float32 (within 1e-4 relative).
     Like OpenCV, a 1-row (1-column) image is not filtered vertically (horizontally)
     unless the border is constant.
     """
@@ -398,9 +399,26 @@ def gaussian_blur(image: Any, ksize, sigma: float = 0.0, *, sigma_y: float = 0.0
     if border != "constant":
         kh = 1 if info.h == 1 else kh
         kw = 1 if info.w == 1 else kw
+    if info.dtype == np.uint8:
+        code = _border_code(border)
+        io = Io.of(image, device)
+        src = io.put(image)
+        tmp = io.empty((info.h, info.w), np.int32)
+        dst = io.empty((info.h, info.w), np.uint8)
+        kx = wp.array(_weights.gaussian_kernel_q8(kw, sx), dtype=wp.int32, device=io.device)
+        ky = wp.array(_weights.gaussian_kernel_q8(kh, sy), dtype=wp.int32, device=io.device)
+        _launch_gaussian_u8(src, tmp, dst, kx, ky, code)
+        return io.out(dst)
     kx = _weights.gaussian_kernel(kw, sx).astype(np.float32)
     ky = _weights.gaussian_kernel(kh, sy).astype(np.float32)
     return _separable(image, kx, ky, border, 0.0, device)
+
+
+def _launch_gaussian_u8(src, tmp, dst, kx, ky, border: int) -> None:
+    """OpenCV's fixed-point Gaussian: Q8 int32 weights ``kx``/``ky``, int32 ``tmp``."""
+    dev = dst.device
+    wp.launch(_kf.sep_rows_q8, dim=tmp.shape, inputs=[src, kx, border], outputs=[tmp], device=dev)
+    wp.launch(_kf.sep_cols_q8, dim=dst.shape, inputs=[tmp, ky, border], outputs=[dst], device=dev)
 
 
 def sep_filter2d(image: Any, kx, ky, *, border: str = "reflect101", border_value: float = 0.0, device: Any = None):
