@@ -1,0 +1,282 @@
+"""Camera paths through a corridor, rendered sequences and video files.
+
+* :func:`sideways_sweep`: the thesis's test sequence (chapter 4, figure 4.2): the camera at
+  a fixed distance along the corridor moves sideways, centre -> left -> centre -> right.
+* :func:`forward_flight`: flying down the corridor at a constant speed with lateral drift,
+  a slow heading drift and a smooth wobble of the attitude (seeded).
+* :func:`render_sequence`: an iterator of :class:`~vpaccel.sim.render.Frame` over a path,
+  one :class:`~vpaccel.sim.render.Renderer` (buffers allocated once).
+* :func:`write_video`: frames to a video file with OpenCV (MJPG in ``.avi``, mp4v in
+  ``.mp4``).
+
+Poses use the world frame of :mod:`vpaccel.camera` (X along the corridor, Y to the left,
+Z up; radians).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any
+
+import cv2
+import numpy as np
+
+from .._checks import check_int, check_number
+from ..camera import Camera, Pose
+from .effects import Effects
+from .render import Corridor, Frame, Renderer
+
+__all__ = ["sideways_sweep", "forward_flight", "render_sequence", "write_video"]
+
+
+def _corridor(corridor: Any) -> Corridor:
+    if corridor is None:
+        return Corridor()
+    if not isinstance(corridor, Corridor):
+        raise TypeError(f"`corridor` must be a vpaccel.sim.Corridor or None; got {type(corridor).__name__}")
+    return corridor
+
+
+def sideways_sweep(
+    corridor: Corridor | None = None,
+    *,
+    x: float = 3.0,
+    z: float = 1.0,
+    amplitude: float | None = None,
+    n_frames: int = 121,
+    waypoints: Sequence[float] = (0.0, 1.0, 0.0, -1.0),
+    yaw: float = 0.0,
+    pitch: float = 0.0,
+    roll: float = 0.0,
+) -> list[Pose]:
+    """The thesis's sideways sweep: centre -> left -> centre -> right at a fixed distance.
+
+    Parameters
+    ----------
+    corridor : Corridor or None
+        Its width bounds the sweep (default ``Corridor()``, 1.5 m wide).
+    x, z : float
+        Distance along the corridor and height of the camera, metres.
+    amplitude : float or None
+        Lateral excursion, metres; default ``width / 2 - 0.15`` (0.6 m in the thesis's
+        corridor).
+    n_frames : int
+        Number of poses (>= 2), spread evenly in time over the legs.
+    waypoints : sequence of float
+        Lateral positions in units of ``amplitude`` (positive: left), joined by straight
+        legs at constant speed; append ``0.0`` to come back to the centre.
+    yaw, pitch, roll : float
+        Fixed attitude, radians.
+
+    Returns
+    -------
+    list of Pose
+    """
+    cor = _corridor(corridor)
+    n = check_int(n_frames, "n_frames", lo=2)
+    amp = cor.width / 2 - 0.15 if amplitude is None else check_number(amplitude, "amplitude", lo=0.0)
+    if amp >= cor.width / 2:
+        raise ValueError(f"`amplitude` must be < width / 2 = {cor.width / 2}; got {amp}")
+    wps = np.asarray(waypoints, dtype=np.float64).reshape(-1)
+    if wps.size < 2 or not np.isfinite(wps).all() or np.abs(wps).max() > 1:
+        raise ValueError(f"`waypoints` must hold >= 2 values in [-1, 1]; got {waypoints!r}")
+    s = np.linspace(0.0, len(wps) - 1, n)
+    ys = amp * np.interp(s, np.arange(len(wps)), wps)
+    poses = [Pose(float(x), float(y), float(z), yaw, pitch, roll) for y in ys]
+    for p in (poses[0], poses[int(np.argmax(np.abs(ys)))]):
+        if not cor.contains(p):
+            raise ValueError(f"`x` and `z` must put the camera inside the corridor; got x={x}, z={z}")
+    return poses
+
+
+def forward_flight(
+    corridor: Corridor | None = None,
+    *,
+    start: float = 1.0,
+    distance: float | None = None,
+    speed: float = 0.5,
+    fps: float = 30.0,
+    z: float = 1.0,
+    y0: float = 0.0,
+    drift: float = 0.05,
+    yaw0: float = 0.0,
+    yaw_rate: float = 0.0,
+    wobble: float = 0.01,
+    seed: int = 0,
+    margin: float = 0.3,
+) -> list[Pose]:
+    """A forward flight down the corridor with drift.
+
+    Parameters
+    ----------
+    corridor : Corridor or None
+    start : float
+        Starting distance along the corridor, metres.
+    distance : float or None
+        Length of the flight; default: to 2 m before the end wall.
+    speed : float
+        Forward speed, m/s (the thesis flew at 0.3 to 0.7 m/s).
+    fps : float
+        Frames per second (the AR.Drone streams 30).
+    z, y0, yaw0 : float
+        Starting height, lateral offset (m) and heading (rad).
+    drift : float
+        Lateral drift speed, m/s (positive: left); the path bounces off ``margin``
+        metres from the walls.
+    yaw_rate : float
+        Heading drift, rad/s.
+    wobble : float
+        Amplitude (rad) of a smooth attitude wobble (sum of three sines per angle,
+        0.2..1.5 Hz, phases from ``seed``), and a tenth of it in metres on the height.
+    seed : int
+    margin : float
+        Closest approach to a wall, metres.
+
+    Returns
+    -------
+    list of Pose
+        ``ceil(distance / speed * fps) + 1`` poses, ``1 / fps`` seconds apart.
+    """
+    cor = _corridor(corridor)
+    start = check_number(start, "start", lo=0.0)
+    speed = check_number(speed, "speed", lo=0.0)
+    if speed <= 0:
+        raise ValueError(f"`speed` must be > 0; got {speed}")
+    fps = check_number(fps, "fps", lo=0.0)
+    if fps <= 0:
+        raise ValueError(f"`fps` must be > 0; got {fps}")
+    dist = cor.length - 2.0 - start if distance is None else check_number(distance, "distance", lo=0.0)
+    if start + dist >= cor.length or dist <= 0:
+        raise ValueError(f"`start` + `distance` must lie inside the corridor (0, {cor.length}); got {start} + {dist}")
+    margin = check_number(margin, "margin", lo=0.0)
+    lim = cor.width / 2 - margin
+    if lim <= 0:
+        raise ValueError(f"`margin` must be < width / 2 = {cor.width / 2}; got {margin}")
+    for name, v in (("z", z), ("y0", y0), ("drift", drift), ("yaw0", yaw0), ("yaw_rate", yaw_rate)):
+        check_number(v, name)
+    wobble = check_number(wobble, "wobble", lo=0.0)
+    seed = check_int(seed, "seed", lo=0)
+    n = int(math.ceil(dist / speed * fps)) + 1
+    t = np.arange(n) / fps
+    rng = np.random.default_rng([seed, 0xF11E])
+    freqs = rng.uniform(0.2, 1.5, size=(4, 3))
+    phases = rng.uniform(0, 2 * np.pi, size=(4, 3))
+
+    def wob(i):
+        return wobble / 3 * np.sin(2 * np.pi * freqs[i][:, None] * t[None, :] + phases[i][:, None]).sum(axis=0)
+
+    xs = np.minimum(start + speed * t, start + dist)
+    # lateral drift reflected at +-lim (a triangle wave), so the camera stays inside
+    raw = y0 + drift * t
+    period = 4 * lim
+    ph = np.mod(raw + lim, period)
+    ys = np.where(ph < 2 * lim, ph - lim, 3 * lim - ph)
+    zs = np.clip(z + 0.1 * wob(3), 0.05, cor.height - 0.05)
+    yaw = yaw0 + yaw_rate * t + wob(0)
+    pitch, roll = wob(1), wob(2)
+    return [Pose(float(xs[i]), float(ys[i]), float(zs[i]), float(yaw[i]), float(pitch[i]), float(roll[i]))
+            for i in range(n)]
+
+
+def render_sequence(
+    corridor: Corridor,
+    camera: Camera,
+    poses: Iterable[Pose],
+    *,
+    effects: Effects | Sequence[Effects] | Callable[[int, Pose], Effects] | None = None,
+    device: Any = None,
+    supersample: int = 3,
+    output: str = "numpy",
+) -> Iterator[Frame]:
+    """Render a path frame by frame (lazily), reusing one :class:`Renderer`.
+
+    Parameters
+    ----------
+    corridor : Corridor
+    camera : Camera
+    poses : iterable of Pose
+    effects : Effects, sequence of Effects, callable ``(index, pose) -> Effects`` or None
+        One set for all frames, one per frame, or computed per frame (e.g. an exposure
+        that changes over time, or a noise seed per frame).
+    device : None, "cpu", "cuda" or "cuda:N"
+    supersample : int
+    output : {"numpy", "warp"}
+
+    Yields
+    ------
+    Frame
+        With ``index`` counting from 0.
+    """
+    if not isinstance(corridor, Corridor):
+        raise TypeError(f"`corridor` must be a vpaccel.sim.Corridor; got {type(corridor).__name__}")
+    renderer = Renderer(camera, device=device, supersample=supersample)
+    if effects is not None and not isinstance(effects, Effects) and not callable(effects):
+        effects = list(effects)
+    for i, pose in enumerate(poses):
+        if effects is None or isinstance(effects, Effects):
+            eff = effects
+        elif callable(effects):
+            eff = effects(i, pose)
+        else:
+            if i >= len(effects):
+                raise ValueError(f"`effects` holds {len(effects)} entries, fewer than the poses")
+            eff = effects[i]
+        yield renderer.render(corridor, pose, effects=eff, output=output, index=i)
+
+
+_FOURCC = {".avi": "MJPG", ".mp4": "mp4v", ".mkv": "MJPG"}
+
+
+def write_video(frames: Iterable[Any], path: str | os.PathLike, fps: float = 30.0, *, fourcc: str | None = None) -> int:
+    """Write frames (``Frame`` objects or BGR uint8 arrays) to a video file with OpenCV.
+
+    Parameters
+    ----------
+    frames : iterable of Frame or (H, W, 3) uint8 arrays
+        All of one size.
+    path : str or path
+        ``.avi`` (MJPG), ``.mp4`` (mp4v) or ``.mkv`` (MJPG) unless ``fourcc`` says otherwise.
+    fps : float
+    fourcc : str or None
+        A four-character codec code.
+
+    Returns
+    -------
+    int
+        The number of frames written.
+    """
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lower()
+    code = fourcc if fourcc is not None else _FOURCC.get(ext)
+    if code is None:
+        raise ValueError(f"`path` must end in one of {', '.join(sorted(_FOURCC))} (or pass `fourcc`); got {path!r}")
+    if not isinstance(code, str) or len(code) != 4:
+        raise ValueError(f"`fourcc` must be a four-character string; got {code!r}")
+    fps = check_number(fps, "fps", lo=0.0)
+    if fps <= 0:
+        raise ValueError(f"`fps` must be > 0; got {fps}")
+    writer = None
+    count = 0
+    size = None
+    try:
+        for f in frames:
+            img = f.image if isinstance(f, Frame) else f
+            if not isinstance(img, np.ndarray):
+                img = img.numpy()
+            if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
+                raise TypeError(f"`frames` must hold BGR uint8 (H, W, 3) images; got {img.dtype} {img.shape}")
+            if writer is None:
+                size = (img.shape[1], img.shape[0])
+                writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*code), fps, size)
+                if not writer.isOpened():
+                    raise ValueError(f"OpenCV cannot open a {code!r} writer for `path` {path!r}")
+            elif (img.shape[1], img.shape[0]) != size:
+                raise ValueError(f"`frames` must all be {size[0]}x{size[1]}; frame {count} is {img.shape[1]}x{img.shape[0]}")
+            writer.write(np.ascontiguousarray(img))
+            count += 1
+    finally:
+        if writer is not None:
+            writer.release()
+    return count
