@@ -40,12 +40,14 @@ __all__ = [
     "otsu_threshold",
     "scale_abs_u8",
     "thesis_edges",
+    "nms_edges",
 ]
 
 wp = init()
 
 from .kernels import border as _kb  # noqa: E402  (Warp must be initialised quietly first)
 from .kernels import color as _kc  # noqa: E402
+from .kernels import edges as _ke  # noqa: E402
 from .kernels import filters as _kf  # noqa: E402
 from .kernels import gradients as _kg  # noqa: E402
 from .kernels import median as _km  # noqa: E402
@@ -666,4 +668,34 @@ def thesis_edges(gy: Any, *, level: int = 10, device: Any = None):
     amax = wp.zeros(1, dtype=wp.float32, device=io.device)
     dst = io.empty((info.h, info.w), np.uint8)
     _launch_thesis_edges(src, amax, dst, level)
+    return io.out(dst)
+
+
+def _launch_nms_edges(gx, gy, dst, threshold: float) -> None:
+    wp.launch(_ke.nms_edges, dim=dst.shape, inputs=[gx, gy, float(threshold)], outputs=[dst], device=dst.device)
+
+
+def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None):
+    """Thin edges: 255 where |g| >= ``threshold`` and is a local maximum across the edge.
+
+    Parameters
+    ----------
+    gx, gy : (H, W) float32 gradients (e.g. :func:`sobel`)
+    threshold : float, on sqrt(gx^2 + gy^2) in the gradients' units (a 3x3 Sobel of
+        uint8 reaches 1020)
+
+    Notes
+    -----
+    Canny's non-maximum suppression without its hysteresis: the direction is quantised
+    to four sectors; a pixel must exceed its neighbour behind strictly and at least equal
+    the one ahead, so a two-pixel plateau gives one edge pixel. One edge pixel per edge
+    crossing gives sharp Hough peaks and unbiased line fits.
+    """
+    info = _gradient_pair(gx, gy)
+    threshold = check_number(threshold, "threshold", lo=0.0)
+    io = Io.of(gx, device, "gx")
+    a, b = io.put(gx), io.put(gy)
+    _same_device(io, b, "gy")
+    dst = io.empty((info.h, info.w), np.uint8)
+    _launch_nms_edges(a, b, dst, threshold)
     return io.out(dst)

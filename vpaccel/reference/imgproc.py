@@ -28,6 +28,7 @@ __all__ = [
     "otsu_threshold",
     "scale_abs_u8",
     "thesis_edges",
+    "nms_edges",
 ]
 
 _BORDERS = {"constant": cv2.BORDER_CONSTANT, "replicate": cv2.BORDER_REPLICATE,
@@ -174,3 +175,33 @@ def thesis_edges(gy: Any, *, level: int = 10, device: Any = None) -> np.ndarray:
     """255 where the thesis's |gy|8u >= level."""
     _cpu(device)
     return np.where(scale_abs_u8(gy) >= level, np.uint8(255), np.uint8(0))
+
+
+def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) -> np.ndarray:
+    """numpy twin of :func:`vpaccel.imgproc.nms_edges` (the same sectors and tie rule)."""
+    _cpu(device)
+    _ops._gradient_pair(gx, gy)
+    threshold = check_number(threshold, "threshold", lo=0.0)
+    gx = np.ascontiguousarray(gx, dtype=np.float32)
+    gy = np.ascontiguousarray(gy, dtype=np.float32)
+    m = cv2.magnitude(gx, gy)
+    h, w = m.shape
+    out = np.zeros((h, w), np.uint8)
+    # Only pixels over the threshold can be edges: work on that sparse set (fast on a CPU).
+    idx = np.flatnonzero((m >= threshold) & (m > 0))
+    if idx.size == 0:
+        return out
+    y, x = np.divmod(idx, w)
+    a, b = gx.ravel()[idx], gy.ravel()[idx]
+    ax, ay = np.abs(a), np.abs(b)
+    horiz = ay <= ax * np.float32(0.41421356237309503)
+    vert = ~horiz & (ay >= ax * np.float32(2.414213562373095))
+    diag = ~horiz & ~vert
+    dx = (horiz | diag).astype(np.int64)
+    dy = np.where(vert | (diag & ((a > 0) == (b > 0))), 1, np.where(diag, -1, 0))
+    back = m[np.clip(y - dy, 0, h - 1), np.clip(x - dx, 0, w - 1)]
+    ahead = m[np.clip(y + dy, 0, h - 1), np.clip(x + dx, 0, w - 1)]
+    mv = m.ravel()[idx]
+    keep = idx[(mv > back) & (mv >= ahead)]
+    out.ravel()[keep] = 255
+    return out

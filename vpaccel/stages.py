@@ -1,0 +1,264 @@
+"""The pipeline as a list of stages, shared by the detector, the tests and the benchmarks.
+
+Stage names are the rows of the thesis's Table 7.1 (image resizing, noise removal, image
+gradients, thresholding, Hough detection) plus the vanishing-point step. Each stage has
+two implementations with the same inputs and outputs:
+
+* ``warp(state)``: Warp kernels on the detector's device, writing into the detector's
+  preallocated buffers (no per-frame allocation in the pre-processing stages);
+* ``reference(state)``: the OpenCV/numpy twins of :mod:`vpaccel.reference`, on the CPU.
+
+A ``state`` is a :class:`State`: the frame, the preset, the per-frame products named by
+``STAGE_OUTPUTS`` and, for Warp, the buffers. ``Detector`` runs the stages in order; a
+test compares each stage's output between the two implementations; a benchmark times one
+stage on a state prepared by the stages before it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from . import hough as _hough
+from . import imgproc as _ops
+from . import reference as _ref
+from .reference import hough as _ref_hough
+from .vp import vp_robust, vp_thesis
+
+__all__ = ["Preset", "PRESETS", "Stage", "STAGES", "STAGE_OUTPUTS", "State", "stage"]
+
+
+@dataclass(frozen=True)
+class Preset:
+    """Parameters of one pipeline.
+
+    ``work_width``: frames wider than this are shrunk to it (INTER_AREA, aspect kept)
+    before anything else, and lines and VP are reported in the input's pixels; ``r``
+    multiplies the width instead (the thesis's resolution factor) when ``work_width`` is
+    None. ``median_ksize`` 0 skips the median. ``edges`` is ``"thesis"`` (|gy|8u >= 10)
+    or ``"nms"`` (|g| >= ``edge_threshold``, thinned). ``hough`` is ``"dual"`` (two
+    Cartesian spaces, optional gradient gating) or ``"polar"`` (OpenCV's accumulator).
+    ``vp`` is ``"robust"`` or ``"thesis"``.
+    """
+
+    name: str
+    work_width: int | None = 640
+    r: float = 1.0
+    median_ksize: int = 0
+    gauss_ksize: int = 5
+    edges: str = "nms"
+    edge_threshold: float = 60.0
+    thesis_level: int = 10
+    hough: str = "dual"
+    slope_steps: int = 256
+    intercept_step: float = 1.0
+    gate_deg: float | None = 4.0
+    rho: float = 1.0
+    theta: float = np.pi / 180
+    peak_threshold: int = 25
+    peak_radius: int = 2
+    max_lines: int = 48
+    refine: bool = True
+    vp: str = "robust"
+
+
+PRESETS: dict[str, Preset] = {
+    "default": Preset("default"),
+    # The thesis's pipeline and parameters (THESIS-NOTES.md section 1): median 7, Gaussian
+    # 9x9, Sobel, |gy|8u >= 10, Hough with rho 1 px, theta 1 degree, 250 votes; full
+    # lines stand in for HoughLinesP's segments; the thesis's VP rule.
+    "thesis": Preset(
+        "thesis", work_width=None, r=1.0, median_ksize=7, gauss_ksize=9, edges="thesis",
+        hough="polar", gate_deg=None, peak_threshold=250, peak_radius=2, max_lines=64, refine=False, vp="thesis",
+    ),
+}
+
+#: What each stage adds to the state (by key); the tests compare these between backends.
+STAGE_OUTPUTS = {
+    "image resizing": ("small", "gray"),
+    "noise removal": ("denoised",),
+    "image gradients": ("gx", "gy"),
+    "thresholding": ("edges",),
+    "Hough detection": ("lines",),
+    "vanishing point": ("vp",),
+}
+
+
+@dataclass
+class State:
+    """One frame in flight: the frame, the preset, the products of the stages so far.
+
+    ``data`` maps a product name (``STAGE_OUTPUTS``) to numpy (reference) or Warp arrays
+    (warp); ``lines`` and ``vp`` are host objects on both. ``buffers`` are the Warp
+    detector's preallocated arrays (empty for the reference).
+    """
+
+    preset: Preset
+    frame: Any
+    work_shape: tuple[int, int]
+    camera: Any = None
+    device: Any = None
+    buffers: dict = field(default_factory=dict)
+    data: dict = field(default_factory=dict)
+
+    @property
+    def scale(self) -> tuple[float, float]:
+        """Input pixels per working pixel, (x, y)."""
+        h, w = self.frame.shape[:2]
+        return (w / self.work_shape[1], h / self.work_shape[0])
+
+
+@dataclass(frozen=True)
+class Stage:
+    name: str
+    warp: Callable[[State], None]
+    reference: Callable[[State], None]
+
+
+# ----------------------------------------------------------------------------- image resizing
+
+
+def _resize_warp(st: State) -> None:
+    b, d = st.buffers, st.data
+    src = b["frame"]
+    if src.shape[:2] != st.work_shape:
+        _ops._launch_resize(src, b["small"], "area")
+        src = b["small"]
+    d["small"] = src
+    if src.ndim == 3:
+        _ops._launch_gray(src, b["gray"], 0)
+        d["gray"] = b["gray"]
+    else:
+        d["gray"] = src
+
+
+def _resize_ref(st: State) -> None:
+    d = st.data
+    src = st.frame
+    if src.shape[:2] != st.work_shape:
+        src = _ref.resize(src, (st.work_shape[1], st.work_shape[0]), interpolation="area")
+    d["small"] = src
+    d["gray"] = _ref.to_gray(src) if src.ndim == 3 else src
+
+
+# ----------------------------------------------------------------------------- noise removal
+
+
+def _denoise_warp(st: State) -> None:
+    p, b, d = st.preset, st.buffers, st.data
+    src = d["gray"]
+    if p.median_ksize:
+        _ops._launch_median(src, b["median"], p.median_ksize)
+        src = b["median"]
+    if p.gauss_ksize > 1:
+        _ops._launch_gaussian_u8(src, b["tmp_i32"], b["denoised"], b["gauss_q8"], b["gauss_q8"], 4)
+        src = b["denoised"]
+    d["denoised"] = src
+
+
+def _denoise_ref(st: State) -> None:
+    p, d = st.preset, st.data
+    src = d["gray"]
+    if p.median_ksize:
+        src = _ref.median_blur(src, p.median_ksize)
+    if p.gauss_ksize > 1:
+        src = _ref.gaussian_blur(src, p.gauss_ksize, 0.0)
+    d["denoised"] = src
+
+
+# ----------------------------------------------------------------------------- image gradients
+
+
+def _gradients_warp(st: State) -> None:
+    b, d = st.buffers, st.data
+    src = d["denoised"]
+    _ops._launch_sep(src, b["tmp_f32"], b["gx"], b["sobel_d"], b["sobel_s"], 4, 0.0, 0.0)
+    _ops._launch_sep(src, b["tmp_f32"], b["gy"], b["sobel_s"], b["sobel_d"], 4, 0.0, 0.0)
+    d["gx"], d["gy"] = b["gx"], b["gy"]
+
+
+def _gradients_ref(st: State) -> None:
+    d = st.data
+    d["gx"] = _ref.sobel(d["denoised"], dx=1, dy=0)
+    d["gy"] = _ref.sobel(d["denoised"], dx=0, dy=1)
+
+
+# ----------------------------------------------------------------------------- thresholding
+
+
+def _threshold_warp(st: State) -> None:
+    p, b, d = st.preset, st.buffers, st.data
+    if p.edges == "thesis":
+        _ops._launch_thesis_edges(d["gy"], b["amax"], b["edges"], p.thesis_level)
+    else:
+        _ops._launch_nms_edges(d["gx"], d["gy"], b["edges"], p.edge_threshold)
+    d["edges"] = b["edges"]
+
+
+def _threshold_ref(st: State) -> None:
+    p, d = st.preset, st.data
+    if p.edges == "thesis":
+        d["edges"] = _ref.thesis_edges(d["gy"], level=p.thesis_level)
+    else:
+        d["edges"] = _ref.nms_edges(d["gx"], d["gy"], threshold=p.edge_threshold)
+
+
+# ----------------------------------------------------------------------------- Hough detection
+
+
+def _hough_stage(st: State, mod) -> None:
+    p, d = st.preset, st.data
+    if p.hough == "polar":
+        polar = mod.hough_polar(d["edges"], rho=p.rho, theta=p.theta)
+        peaks = mod.hough_peaks(polar.votes, threshold=p.peak_threshold, radius=p.peak_radius, max_peaks=p.max_lines)
+        lines = mod.lines_from_peaks(peaks, polar.geometry, scale=st.scale, max_lines=p.max_lines)
+    else:
+        pts = mod.compact_edges(d["edges"], gx=d["gx"], gy=d["gy"])
+        lines = mod.hough_lines(
+            pts.points, st.work_shape, count=pts.count, grads=pts.grads, slope_steps=p.slope_steps,
+            intercept_step=p.intercept_step, gate_deg=p.gate_deg, threshold=p.peak_threshold,
+            radius=p.peak_radius, max_lines=p.max_lines, refine=p.refine, scale=st.scale,
+        )
+    d["lines"] = lines
+
+
+def _hough_warp(st: State) -> None:
+    _hough_stage(st, _hough)  # Warp arrays in: every op runs on their device
+
+
+def _hough_ref(st: State) -> None:
+    _hough_stage(st, _ref_hough)
+
+
+# ----------------------------------------------------------------------------- vanishing point
+
+
+def _vp(st: State) -> None:
+    p, d = st.preset, st.data
+    lines = d["lines"]
+    h, w = st.frame.shape[:2]
+    if p.vp == "thesis":
+        d["vp"] = vp_thesis(lines.lines)
+    else:
+        d["vp"] = vp_robust(lines.lines, lines.votes if lines.support is None else lines.support,
+                            camera=st.camera, image_shape=(h, w))
+
+
+STAGES: tuple[Stage, ...] = (
+    Stage("image resizing", _resize_warp, _resize_ref),
+    Stage("noise removal", _denoise_warp, _denoise_ref),
+    Stage("image gradients", _gradients_warp, _gradients_ref),
+    Stage("thresholding", _threshold_warp, _threshold_ref),
+    Stage("Hough detection", _hough_warp, _hough_ref),
+    Stage("vanishing point", _vp, _vp),
+)
+
+
+def stage(name: str) -> Stage:
+    """The stage of that name (a row of the thesis's Table 7.1, or "vanishing point")."""
+    for s in STAGES:
+        if s.name == name:
+            return s
+    raise ValueError(f"`name` must be one of {', '.join(repr(s.name) for s in STAGES)}; got {name!r}")
