@@ -6,9 +6,11 @@ so that a launch sized for the list's capacity can be captured into a CUDA graph
 beyond the count return at once.
 
 Dual space (thesis 7.5): with slopes ``m_k = k / K`` (``k = -K..K``), a point ``(u, v)``
-votes in row ``k`` for the intercept ``c = v - m_k u``; ``c * K = v K - k u`` is an
-integer, so the intercept bin ``floor((v K - k u + off) / S)`` is exact integer arithmetic
-on every device and in numpy (``S / K`` is the intercept step in pixels, ``off`` makes the
+votes in row ``k`` for the intercept ``c = v - m_k (u - u0)``, measured at the image's
+middle column ``u0`` (so that a slope error spreads a line's votes symmetrically about its
+peak, which keeps sub-bin refinement unbiased); ``c K = v K - k (u - u0)`` is an integer,
+so the bin ``floor((v K - k (u - u0) + off) / S)`` is exact integer arithmetic on every
+device and in numpy (``S / K`` is the intercept step in pixels, ``off`` makes the
 numerator non-negative and centres the bins). The "shallow" space (lines within 45 degrees
 of horizontal, ``y = m x + c``) uses ``(u, v) = (x, y)``; the "steep" one (``x = m y + c``)
 is the same computation on swapped coordinates. No trigonometry, integer atomics.
@@ -53,9 +55,15 @@ def vote_polar(
 
 
 @wp.func
-def _dual_bin(u: int, v: int, k: int, slopes: int, step: int, offset: int) -> int:
-    # c * K = v K - k u, shifted non-negative: floor division equals C division here.
-    return (v * slopes - k * u + offset) // step
+def _dual_bin(u: int, v: int, k: int, slopes: int, step: int, centre: int, offset: int) -> int:
+    # c K = v K - k (u - centre), shifted non-negative: floor division equals C division.
+    return (v * slopes - k * (u - centre) + offset) // step
+
+
+@wp.func
+def _vote(acc: wp.array2d(dtype=wp.int32), j: int, b: int):
+    if b >= 0 and b < acc.shape[1]:  # points outside the image must not write out of bounds
+        wp.atomic_add(acc, j, b, 1)
 
 
 @wp.kernel
@@ -64,6 +72,8 @@ def vote_dual(
     count: wp.array(dtype=wp.int32),
     slopes: int,
     step: int,
+    centre_shallow: int,
+    centre_steep: int,
     offset_shallow: int,
     offset_steep: int,
     acc_shallow: wp.array2d(dtype=wp.int32),
@@ -75,9 +85,9 @@ def vote_dual(
     p = points[i]
     k = j - slopes
     if space == 0:
-        wp.atomic_add(acc_shallow, j, _dual_bin(p[0], p[1], k, slopes, step, offset_shallow), 1)
+        _vote(acc_shallow, j, _dual_bin(p[0], p[1], k, slopes, step, centre_shallow, offset_shallow))
     else:
-        wp.atomic_add(acc_steep, j, _dual_bin(p[1], p[0], k, slopes, step, offset_steep), 1)
+        _vote(acc_steep, j, _dual_bin(p[1], p[0], k, slopes, step, centre_steep, offset_steep))
 
 
 @wp.kernel
@@ -87,6 +97,8 @@ def vote_dual_gated(
     count: wp.array(dtype=wp.int32),
     slopes: int,
     step: int,
+    centre_shallow: int,
+    centre_steep: int,
     offset_shallow: int,
     offset_steep: int,
     sin2: wp.float32,
@@ -110,6 +122,6 @@ def vote_dual_gated(
     if t * t > sin2 * ((gu * gu + gv * gv) * (big * big + kf * kf)):
         return
     if space == 0:
-        wp.atomic_add(acc_shallow, j, _dual_bin(p[0], p[1], k, slopes, step, offset_shallow), 1)
+        _vote(acc_shallow, j, _dual_bin(p[0], p[1], k, slopes, step, centre_shallow, offset_shallow))
     else:
-        wp.atomic_add(acc_steep, j, _dual_bin(p[1], p[0], k, slopes, step, offset_steep), 1)
+        _vote(acc_steep, j, _dual_bin(p[1], p[0], k, slopes, step, centre_steep, offset_steep))

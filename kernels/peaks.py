@@ -96,9 +96,10 @@ def line_moments(
         gn = gx * ln[0] + gy * ln[1]
         if gn * gn < cos2 * (gx * gx + gy * gy):
             return
-        w = wp.int64(wp.rint(wp.abs(gn) * weight_scale))
-        if w <= wp.int64(0):
-            return
+        if weight_scale > wp.float64(0.0):
+            w = wp.int64(wp.rint(wp.abs(gn) * weight_scale))
+            if w <= wp.int64(0):
+                return
     xi = wp.int64(p[0])
     yi = wp.int64(p[1])
     wp.atomic_add(moments, l, 0, w)
