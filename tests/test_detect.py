@@ -1,0 +1,135 @@
+"""The detector: every stage on Warp against its OpenCV/numpy twin, the API, the edge cases."""
+
+import numpy as np
+import pytest
+
+import vpaccel
+from vpaccel.camera import Camera, Pose
+from vpaccel.detect import Detection, Detector
+from vpaccel.sim.render import Corridor, render
+from vpaccel.stages import PRESETS, STAGE_OUTPUTS, STAGES
+
+SHAPE = (144, 256, 3)
+
+
+@pytest.fixture(scope="module")
+def corridor_frame():
+    cam = Camera.ardrone2(SHAPE[1], SHAPE[0])
+    return render(Corridor(seed=3), cam, Pose(x=2.0, y=0.2, z=1.1, yaw=0.1, pitch=0.05, roll=0.03),
+                  device="cpu", supersample=2)
+
+
+def _host(x):
+    return x.numpy() if hasattr(x, "numpy") and not isinstance(x, np.ndarray) else x
+
+
+@pytest.mark.parametrize("preset", sorted(PRESETS))
+def test_every_stage_equals_its_twin(device, corridor_frame, preset):
+    """Warp on `device` and the OpenCV/numpy reference agree stage by stage."""
+    frame = corridor_frame.image
+    warp = Detector(SHAPE, device=device, preset=preset, backend="warp").run(frame)
+    ref = Detector(SHAPE, preset=preset, backend="reference").run(frame)
+    for stage in STAGES:
+        for key in STAGE_OUTPUTS[stage.name]:
+            a, b = warp.data[key], ref.data[key]
+            if key == "lines":
+                assert a.lines.shape == b.lines.shape, stage.name
+                np.testing.assert_allclose(a.lines, b.lines, atol=1e-6, err_msg=stage.name)
+                assert np.array_equal(a.votes, b.votes), stage.name
+            elif key == "vp":
+                assert (a.vp is None) == (b.vp is None)
+                if a.vp is not None:
+                    np.testing.assert_allclose(a.vp, b.vp, atol=1e-6)
+            else:
+                assert np.array_equal(_host(a), _host(b)), f"{stage.name}: {key}"
+
+
+def test_detect_finds_the_rendered_vp(corridor_frame):
+    det = vpaccel.detect(corridor_frame.image)
+    assert isinstance(det, Detection)
+    assert det.vp is not None and det.confidence > 0.3
+    assert np.hypot(*(np.array(det.vp) - corridor_frame.truth.vp)) < 2.0
+    n = len(det.lines)
+    assert det.lines.shape == (n, 3) and det.votes.shape == (n,) and det.inliers.shape == (n,)
+    np.testing.assert_allclose(np.hypot(det.lines[:, 0], det.lines[:, 1]), 1.0, atol=1e-9)
+
+
+def test_detect_reuses_a_cached_detector(corridor_frame):
+    import importlib
+
+    D = importlib.import_module("vpaccel.detect")  # the module, not the function of that name
+    vpaccel.detect(corridor_frame.image)
+    n = len(D._cache)
+    vpaccel.detect(corridor_frame.image)
+    assert len(D._cache) == n
+
+
+def test_backends_agree(corridor_frame):
+    a = vpaccel.detect(corridor_frame.image, backend="reference")
+    b = vpaccel.detect(corridor_frame.image, backend="warp", device="cpu")
+    assert b.backend == "warp" and a.backend == "reference"
+    np.testing.assert_allclose(a.vp, b.vp, atol=1e-6)
+
+
+def test_cpu_and_cuda_agree(cuda_device, corridor_frame):
+    a = vpaccel.detect(corridor_frame.image, backend="warp", device="cpu")
+    b = vpaccel.detect(corridor_frame.image, backend="warp", device=cuda_device)
+    np.testing.assert_allclose(a.lines, b.lines, atol=1e-6)
+    np.testing.assert_allclose(a.vp, b.vp, atol=1e-6)
+
+
+def test_gray_frames(corridor_frame):
+    import cv2
+
+    gray = cv2.cvtColor(corridor_frame.image, cv2.COLOR_BGR2GRAY)
+    det = vpaccel.detect(gray)
+    assert det.vp is not None
+
+
+@pytest.mark.parametrize("preset", sorted(PRESETS))
+@pytest.mark.parametrize("kind", ["blank", "noise", "one line", "parallel"])
+def test_degenerate_frames_do_not_fail(rng, preset, kind):
+    import cv2
+
+    img = np.full((120, 200, 3), 90, np.uint8)
+    if kind == "noise":
+        img = rng.integers(0, 256, img.shape, dtype=np.uint8)
+    elif kind == "one line":
+        cv2.line(img, (10, 20), (190, 100), (255, 255, 255), 2)
+    elif kind == "parallel":
+        for y in range(10, 120, 25):
+            cv2.line(img, (0, y), (199, y + 30), (255, 255, 255), 2)
+    det = vpaccel.detect(img, preset=preset)
+    assert det.vp is None or det.confidence < 0.5
+    assert np.isfinite(det.confidence)
+    assert np.isfinite(det.lines).all()
+
+
+def test_camera_intrinsics_are_accepted(corridor_frame):
+    cam = Camera.ardrone2(SHAPE[1], SHAPE[0])
+    a = vpaccel.detect(corridor_frame.image, camera=cam.K)
+    b = vpaccel.detect(corridor_frame.image, camera=(cam.fx, cam.cx, cam.cy))
+    assert a.vp is not None and b.vp is not None
+
+
+def test_bad_frames():
+    det = Detector((40, 60, 3), backend="reference")
+    with pytest.raises(ValueError, match=r"`frame` must have this detector's shape"):
+        det.detect(np.zeros((40, 61, 3), np.uint8))
+    with pytest.raises(TypeError, match=r"`frame`.*float32"):
+        det.detect(np.zeros((40, 60, 3), np.float32))
+    with pytest.raises(TypeError, match="`image`"):
+        vpaccel.detect("frame.png")
+
+
+def test_bad_options():
+    with pytest.raises(ValueError, match="`preset`"):
+        Detector((40, 60, 3), preset="fast")
+    with pytest.raises(ValueError, match="`backend`"):
+        Detector((40, 60, 3), backend="torch")
+    with pytest.raises(ValueError, match="`camera`"):
+        Detector((40, 60, 3), camera=np.eye(2))
+    with pytest.raises(ValueError, match="`shape`"):
+        Detector((0, 60, 3))
+    with pytest.raises(vpaccel.DeviceError, match="reference"):
+        Detector((40, 60, 3), backend="reference", device="cuda")
