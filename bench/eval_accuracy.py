@@ -300,7 +300,7 @@ DEFAULT_METHODS = ("thesis-opencv", "lu-vp-detect", "vpaccel-default", "vpaccel-
 # ----------------------------------------------------------------------------- data
 
 
-def yud_frames(root: str, limit: int | None = None) -> list:
+def yud_frames(root: str, limit: int | None = None, near_deg: float = 20.0) -> list:
     import cv2
 
     from vpaccel.datasets import yud_images
@@ -310,8 +310,9 @@ def yud_frames(root: str, limit: int | None = None) -> list:
         img = cv2.imread(item.path, cv2.IMREAD_COLOR)
         if img is None:
             raise OSError(f"cannot read {item.path}")
-        frames.append(Frame(item.id, img, item.K, item.forward_vp, item.forward_direction, "yud",
-                            ("corridor",) if item.corridor else (), item.path))
+        axis = math.degrees(math.acos(min(1.0, abs(float(item.forward_direction[2])))))
+        tags = (("corridor",) if item.corridor else ()) + (("near_axis",) if axis <= near_deg else ())
+        frames.append(Frame(item.id, img, item.K, item.forward_vp, item.forward_direction, "yud", tags, item.path))
     return frames
 
 
@@ -408,6 +409,7 @@ def score_yud(frames, results) -> dict:
 
     ms = [r.ms for r in results if r.ms is not None]
     return {"all": share(lambda f: True), "corridor": share(lambda f: "corridor" in f.tags),
+            "near_axis": share(lambda f: "near_axis" in f.tags),
             "ms_mean": float(np.mean(ms)) if ms else None,
             "per_image": {f.id: {"vp": r.vp, "deg": _deg_err(r.vp, f), "note": r.note} for f, r in zip(frames, results)}}
 
@@ -462,7 +464,8 @@ def markdown(report: dict) -> str:
     if report.get("yud"):
         y = report["yud"]
         lines.append(f"YUD ({y['path_name']}, {y['n_frames']} images; forward VP = ground-truth VP nearest the "
-                     "optical axis; share of images within the angle; no VP counts as a failure):")
+                     f"optical axis; near_axis = forward VP within {y['near_deg']:g} deg of the axis; share of "
+                     "images within the angle; no VP counts as a failure):")
         lines.append("")
         lines.append("| method | set | <= 1 deg | <= 3 deg | <= 5 deg | <= 10 deg | median deg | no VP | ms/frame |")
         lines.append("|---|---|---|---|---|---|---|---|---|")
@@ -470,7 +473,7 @@ def markdown(report: dict) -> str:
             if "skipped" in s:
                 lines.append(f"| {name} | skipped: {s['skipped']} | | | | | | | |")
                 continue
-            for part in ("all", "corridor"):
+            for part in ("all", "corridor", "near_axis"):
                 d = s[part]
                 if d is None:
                     continue
@@ -507,6 +510,8 @@ def main(argv=None) -> int:
     ap.add_argument("--miss-px", type=float, default=20.0, help="render error counted as a miss")
     ap.add_argument("--methods", default=",".join(DEFAULT_METHODS),
                     help=f"comma separated, or 'all'; known: {', '.join(METHODS)}")
+    ap.add_argument("--near-deg", type=float, default=20.0,
+                    help="YUD subset 'near_axis': forward VP within this angle of the optical axis")
     ap.add_argument("--limit", type=int, default=None, help="only the first N YUD images")
     ap.add_argument("--out", default=None, help="write the full results (per frame) as JSON here")
     ap.add_argument("--markdown", nargs="?", const="-", default=None,
@@ -526,8 +531,9 @@ def main(argv=None) -> int:
     if args.data != "-":
         if not os.path.isdir(args.data):
             ap.error(f"data folder {args.data!r} does not exist")
-        fr = yud_frames(args.data, args.limit)
-        report["yud"] = {"path_name": os.path.basename(os.path.normpath(args.data)), "n_frames": len(fr), "methods": {}}
+        fr = yud_frames(args.data, args.limit, args.near_deg)
+        report["yud"] = {"path_name": os.path.basename(os.path.normpath(args.data)), "n_frames": len(fr),
+                         "near_deg": args.near_deg, "methods": {}}
         sets.append(("yud", fr))
     if args.renders > 0:
         w, h = (int(t) for t in args.size.lower().split("x"))

@@ -370,9 +370,13 @@ def vp_robust(
     sigma_px: float = 1.5,
     sigma_deg: float = 0.5,
     chi: float = 3.0,
-    forward_deg: float = 50.0,
+    forward_deg: float = 60.0,
     forward_radius: float = 1.5,
     max_pair_lines: int = 80,
+    n_vps: int = 3,
+    forward_share: float = 0.3,
+    orth_deg: float = 3.0,
+    manhattan: bool = True,
     min_inliers: int = 2,
     max_iter: int = 20,
 ) -> VPEstimate:
@@ -528,41 +532,149 @@ def vp_robust(
         return none
     V = V / nv[:, None]
     V = V * np.where(V[:, 2:3] < 0, -1.0, 1.0)
-    if target == "forward":
-        inside = _forward_mask(V, K, centre, scale, fwd_cos, fwd_r, shape)
-        V, ii, jj = V[inside], ii[inside], jj[inside]
-        if len(V) == 0:
-            return none
+    inside = _forward_mask(V, K, centre, scale, fwd_cos, fwd_r, shape) if target == "forward" else None
 
-    best_score, best = -1.0, None
-    for start in range(0, len(V), 4096):  # bounded memory for many lines
-        R = residuals(V[start:start + 4096])
-        score = (np.clip(1.0 - (R / chi) ** 2, 0.0, None) * wts).sum(axis=1)
-        k = int(np.argmax(score))  # first maximum: ties go to the lowest pair index
-        if score[k] > best_score + 1e-12:
-            best_score, best = float(score[k]), start + k
-    v = V[best].copy()
+    def best_candidate(w: np.ndarray, allowed: np.ndarray | None) -> tuple:
+        """Index and score of the best candidate under line weights ``w``."""
+        best_score, best = -1.0, -1
+        idx = np.arange(len(V)) if allowed is None else np.flatnonzero(allowed)
+        for start in range(0, len(idx), 4096):  # bounded memory for many lines
+            sel = idx[start:start + 4096]
+            R = residuals(V[sel])
+            score = (np.clip(1.0 - (R / chi) ** 2, 0.0, None) * w).sum(axis=1)
+            k = int(np.argmax(score))  # first maximum: ties go to the lowest pair index
+            if score[k] > best_score + 1e-12:
+                best_score, best = float(score[k]), int(sel[k])
+        return best, best_score
 
-    # refinement: IRLS with Tukey weights, residual scales from the current estimate
     c_tukey = chi * 4.685 / 3.0
-    for _ in range(max_iter):
+
+    def refine(v: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """IRLS with Tukey weights; residual scales from the current estimate."""
+        for _ in range(max_iter):
+            r = residuals(v[None])[0]
+            omega = w * np.clip(1.0 - (r / c_tukey) ** 2, 0.0, None) ** 2
+            use = omega > 0
+            if use.sum() < 2:
+                break
+            dx = v[0] - v[2] * Pn[:, 0]
+            dy = v[1] - v[2] * Pn[:, 1]
+            sk = np.sqrt((v[2] * s_pxn) ** 2 + (dx * dx + dy * dy) * s_th ** 2)
+            A = (Ln * (np.sqrt(omega) / sk)[:, None])[use]
+            v_new = np.linalg.svd(A, full_matrices=True)[2][-1]
+            v_new = v_new if v_new @ v >= 0 else -v_new
+            step = float(np.linalg.norm(v_new - v))
+            v = v_new
+            if step < 1e-13:
+                break
+        return v
+
+    def to_dir(Vn: np.ndarray) -> np.ndarray:
+        """Normalised homogeneous points (M, 3) -> unit camera directions (M, 3)."""
+        Vp = np.column_stack([scale * Vn[:, 0] + centre[0] * Vn[:, 2], scale * Vn[:, 1] + centre[1] * Vn[:, 2], Vn[:, 2]])
+        D = np.linalg.solve(K, Vp.T).T
+        return D / np.linalg.norm(D, axis=1, keepdims=True)
+
+    def from_dir(D: np.ndarray) -> np.ndarray:
+        """Unit camera directions (M, 3) -> normalised homogeneous points (M, 3), W >= 0."""
+        Vp = (K @ D.T).T
+        Vn = np.column_stack([(Vp[:, 0] - centre[0] * Vp[:, 2]) / scale, (Vp[:, 1] - centre[1] * Vp[:, 2]) / scale, Vp[:, 2]])
+        Vn = Vn / np.linalg.norm(Vn, axis=1, keepdims=True)
+        return Vn * np.where(Vn[:, 2:3] < 0, -1.0, 1.0)
+
+    def manhattan_forward():
+        """Best Manhattan triplet seeded by the dominant VPs; its member nearest the axis.
+
+        For a seed direction d1 and each strong line k, d2 = d1 x n_k (orthogonal to d1, on
+        line k's interpretation plane, n_k = K^T l_k) and d3 = d1 x d2; the triplet's score
+        is the vote-weighted consensus of each line with the best of its three VPs.
+        """
+        G = np.linalg.solve(K, np.array([[scale, 0.0, centre[0]], [0.0, scale, centre[1]], [0.0, 0.0, 1.0]]))
+        Nk = np.linalg.solve(G.T, Ln.T).T  # interpretation-plane normals, G^-T l
+        Nk = Nk / np.linalg.norm(Nk, axis=1, keepdims=True)
+        best = (-1.0, None)
+        for si, seed in enumerate(found):
+            d1 = to_dir(seed[0][None])[0]
+            D2 = np.cross(d1[None], Nk[cand_lines])
+            n2 = np.linalg.norm(D2, axis=1)
+            use = n2 > 1e-6
+            if not use.any():
+                continue
+            D2 = D2[use] / n2[use, None]
+            D3 = np.cross(d1[None], D2)
+            rho1 = np.clip(1.0 - (residuals(seed[0][None])[0] / chi) ** 2, 0.0, None)
+            rho2 = np.clip(1.0 - (residuals(from_dir(D2)) / chi) ** 2, 0.0, None)
+            rho3 = np.clip(1.0 - (residuals(from_dir(D3)) / chi) ** 2, 0.0, None)
+            score = (np.maximum(np.maximum(rho2, rho3), rho1[None]) * wts).sum(axis=1)
+            k = int(np.argmax(score))
+            if score[k] > best[0] + 1e-12:
+                best = (float(score[k]), (si, d1, D2[k], D3[k]))
+        if best[1] is None:
+            return None
+        si, d1, d2, d3 = best[1]
+        Vt = from_dir(np.vstack([d1, d2, d3]))
+        rho = np.clip(1.0 - (residuals(Vt) / chi) ** 2, 0.0, None)  # (3, N)
+        label = np.where(rho.max(axis=0) > 0, np.argmax(rho, axis=0), -1)
+        members = []
+        for j in range(3):
+            wj = np.where(label == j, wts, 0.0)
+            vj = refine(Vt[j].copy(), wj) if (wj > 0).sum() >= 2 else Vt[j]
+            rj = residuals(vj[None])[0]
+            inl = ok & (label == j) & (np.abs(rj) < chi)
+            members.append([vj, inl, float((wj * np.clip(1.0 - (rj / chi) ** 2, 0.0, None)).sum())])
+        dirs = to_dir(np.vstack([m[0] for m in members]))
+        f = int(np.argmax(np.abs(dirs[:, 2])))
+        if members[f][1].sum() < min_inliers:
+            # too little support of its own: the direction orthogonal to the other two
+            a, b = [m for j, m in enumerate(members) if j != f]
+            if a[1].sum() >= min_inliers and b[1].sum() >= min_inliers:
+                da, db = to_dir(np.vstack([a[0], b[0]]))
+                members[f][0] = from_dir(np.cross(da, db)[None] / np.linalg.norm(np.cross(da, db)))[0]
+        return (members[f][0], int(seed_pair[si]), members[f][2], members[f][1])
+
+    # The dominant VPs one after the other (each takes its inlier lines away): a corridor's
+    # forward VP competes with the vertical family and with the lateral one.
+    found = []
+    seed_pair = []
+    w_left = wts.copy()
+    for _ in range(max(1, int(n_vps))):
+        if (w_left > 0).sum() < 2:
+            break
+        k, sc = best_candidate(w_left, None)
+        if k < 0 or sc <= 0:
+            break
+        v = refine(V[k].copy(), w_left)
         r = residuals(v[None])[0]
-        t = np.clip(1.0 - (r / c_tukey) ** 2, 0.0, None) ** 2
-        omega = wts * t
-        if (omega > 0).sum() < 2:
-            break
-        dx = v[0] - v[2] * Pn[:, 0]
-        dy = v[1] - v[2] * Pn[:, 1]
-        sk = np.sqrt((v[2] * s_pxn) ** 2 + (dx * dx + dy * dy) * s_th ** 2)
-        A = Ln * (np.sqrt(omega) / sk)[:, None]
-        A = A[omega > 0]
-        _, _, vt = np.linalg.svd(A, full_matrices=True)
-        v_new = vt[-1]
-        v_new = v_new if v_new @ v >= 0 else -v_new
-        step = float(np.linalg.norm(v_new - v))
-        v = v_new
-        if step < 1e-13:
-            break
+        inl = (np.abs(r) < chi) & (w_left > 0)
+        found.append((v, k, float((wts * np.clip(1.0 - (r / chi) ** 2, 0.0, None)).sum()), inl))
+        seed_pair.append(k)
+        w_left = np.where(inl, 0.0, w_left)
+
+    chosen = None
+    if target == "dominant":
+        chosen = found[0] if found else None
+    elif K is not None and manhattan and found:
+        chosen = manhattan_forward()
+    if chosen is None and target == "forward":
+        chosen = _choose_forward(found, K, centre, scale, fwd_cos, fwd_r, shape, forward_share, orth_deg)
+        if chosen is None and inside.any():
+            k, sc = best_candidate(wts, inside)
+            if k >= 0 and sc > 0:
+                v = refine(V[k].copy(), wts)
+                r = residuals(v[None])[0]
+                chosen = (v, k, sc, ok & (np.abs(r) < chi))
+    if chosen is None:
+        return none
+    v, best, best_score = chosen[0], chosen[1], chosen[2]
+    # final fit on every line not claimed by another dominant VP (lines an earlier VP took
+    # may support this one too; lines nearer another VP would bias it)
+    claimed = np.zeros(n, dtype=bool)
+    for f in found:
+        if f is not chosen:
+            claimed |= f[3]
+    v_fit = refine(v, np.where(claimed & ~chosen[3], 0.0, wts))
+    if _forward_ok(v_fit, target, K, centre, scale, fwd_cos, fwd_r, shape):
+        v = v_fit
     r = residuals(v[None])[0]
     inl = ok & (np.abs(r) < chi)
     n_in = int(inl.sum())
@@ -573,7 +685,7 @@ def vp_robust(
     vp_h = np.array([scale * v[0] + centre[0] * v[2], scale * v[1] + centre[1] * v[2], v[2]])
     vp_h = _canon_sign(vp_h)
     vp, at_inf = _to_pixel_point(vp_h)
-    if target == "forward" and vp is None:
+    if target == "forward" and (vp is None or not _forward_ok(v, target, K, centre, scale, fwd_cos, fwd_r, shape)):
         return none
 
     # confidence and uncertainty
@@ -601,9 +713,56 @@ def vp_robust(
             if K is not None:
                 rho = math.hypot(pv[0] - K[0, 2], pv[1] - K[1, 2])
                 sig_ang = sig_px / math.hypot(K[0, 0], rho)
+    others = [(_canon_sign(np.array([scale * f[0][0] + centre[0] * f[0][2], scale * f[0][1] + centre[1] * f[0][2],
+                                     f[0][2]])), f[2]) for f in found]
     return VPEstimate(vp, vp_h, inl, conf, sig_px, sig_ang, at_inf, "robust",
                       info={"score": best_score, "pair": (int(ii[best]), int(jj[best])),
-                            "n_inliers": n_in, "share": share, "spread": spread})
+                            "n_inliers": n_in, "share": share, "spread": spread, "dominant": others})
+
+
+def _forward_ok(v, target, K, centre, scale, fwd_cos, fwd_r, shape) -> bool:
+    return target != "forward" or bool(_forward_mask(v[None], K, centre, scale, fwd_cos, fwd_r, shape)[0])
+
+
+def _direction(v, K, centre, scale) -> np.ndarray:
+    X = scale * v[0] + centre[0] * v[2]
+    Y = scale * v[1] + centre[1] * v[2]
+    D = np.linalg.solve(K, np.array([X, Y, v[2]]))
+    return D / np.linalg.norm(D)
+
+
+def _choose_forward(found, K, centre, scale, fwd_cos, fwd_r, shape, share, orth_deg):
+    """The forward VP among the dominant ones: inside the forward region, supported (a
+    ``share`` of the best in-region support, or, with K, orthogonal within ``orth_deg`` to
+    one of the two best-supported VPs: a Manhattan partner), nearest the optical axis."""
+    ins = [f for f in found if _forward_mask(f[0][None], K, centre, scale, fwd_cos, fwd_r, shape)[0]]
+    if not ins:
+        return None
+    top = max(f[2] for f in ins)
+    keep = [f for f in ins if f[2] >= share * top]
+    if K is not None and orth_deg > 0:
+        strong = sorted(found, key=lambda f: -f[2])[:2]
+        tol = math.sin(math.radians(orth_deg))
+        for f in ins:
+            if any(f is k for k in keep):
+                continue
+            d = _direction(f[0], K, centre, scale)
+            if any(g is not f and abs(float(d @ _direction(g[0], K, centre, scale))) < tol for g in strong):
+                keep.append(f)
+    return min(keep, key=lambda f: (_axis_cost(f[0], K, centre, scale), f[1]))
+
+
+def _axis_cost(v, K, centre, scale) -> float:
+    """Angle to the optical axis (with K) or normalised distance to the centre of a VP."""
+    X = scale * v[0] + centre[0] * v[2]
+    Y = scale * v[1] + centre[1] * v[2]
+    W = v[2]
+    if K is not None:
+        D = np.linalg.solve(K, np.array([X, Y, W]))
+        return math.acos(min(1.0, abs(D[2]) / float(np.linalg.norm(D))))
+    if abs(W) < 1e-15:
+        return math.inf
+    return math.hypot(X / W - centre[0], Y / W - centre[1]) / scale
 
 
 def _forward_mask(V, K, centre, scale, fwd_cos, fwd_r, shape) -> np.ndarray:
