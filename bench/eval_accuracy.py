@@ -316,67 +316,49 @@ def yud_frames(root: str, limit: int | None = None, near_deg: float = 20.0) -> l
     return frames
 
 
-def render_frames(n: int, *, width: int = 576, height: int = 324, seed: int = 2026) -> tuple:
+def render_frames(n: int, *, width: int = 576, height: int = 324, seed: int = 2026, supersample: int = 3,
+                  device: str | None = None) -> tuple:
     """``n`` rendered corridor frames with exact ground truth, or ([], why) without a renderer.
 
-    Poses and effects come from one seeded generator, so the set is the same on every run.
+    Poses (position along and across the corridor, height, yaw, pitch, roll), corridors
+    (materials seed, width) and imaging effects (exposure, noise, defocus, motion blur,
+    vignetting, JPEG) all come from one seeded generator: the same set on every run.
     """
     try:
-        from vpaccel.sim import render as R  # noqa: F401
-        from vpaccel.camera import Camera, Pose, CORRIDOR_DIRECTION
+        from vpaccel.camera import Camera, Pose
+        from vpaccel.sim.effects import Effects
+        from vpaccel.sim.render import Corridor, render
     except ImportError as exc:
         return [], f"no renderer ({exc})"
-    fn = getattr(R, "render_corridor", None) or getattr(R, "render", None)
-    if fn is None:
-        return [], "vpaccel.sim.render has no render_corridor()/render()"
     rng = np.random.default_rng(seed)
-    cam0 = Camera.ardrone2(width, height) if hasattr(Camera, "ardrone2") else Camera.from_hfov(width, height, 92.0)
+    cam = Camera.ardrone2(width, height)
     frames = []
     for i in range(n):
+        cw = float(rng.uniform(1.3, 2.4))
+        corridor = Corridor(width=cw, height=float(rng.uniform(2.3, 3.0)), seed=int(rng.integers(0, 2**31 - 1)))
         pose = Pose.from_degrees(
-            x=float(rng.uniform(1.0, 8.0)), y=float(rng.uniform(-0.45, 0.45)), z=float(rng.uniform(0.6, 1.8)),
-            yaw=float(rng.uniform(-20, 20)), pitch=float(rng.uniform(-8, 8)), roll=float(rng.uniform(-6, 6)))
-        effects = _effects_for(R, rng, i)
-        cam = cam0
+            x=float(rng.uniform(0.5, 10.0)), y=float(rng.uniform(-0.35, 0.35)) * cw,
+            z=float(rng.uniform(0.5, 1.9)), yaw=float(rng.uniform(-25, 25)), pitch=float(rng.uniform(-10, 10)),
+            roll=float(rng.uniform(-8, 8)))
+        effects = Effects(
+            exposure=float(np.exp(rng.uniform(np.log(0.5), np.log(1.6)))),
+            vignette=float(rng.uniform(0.0, 0.4)),
+            noise_sigma=float(rng.choice([0.0, 2.0, 5.0, 8.0])), noise_seed=i,
+            defocus_sigma=float(rng.choice([0.0, 0.0, 0.8, 1.5])),
+            motion_length=float(rng.choice([0.0, 0.0, 3.0, 6.0])), motion_angle=float(rng.uniform(0, 180)),
+            jpeg_quality=None if rng.random() < 0.5 else int(rng.integers(40, 95)))
         try:
-            img = _call_render(fn, cam, pose, effects, seed + i)
+            fr = render(corridor, cam, pose, effects=effects, device=device, supersample=supersample)
         except Exception as exc:
             return frames, f"render failed: {type(exc).__name__}: {exc}"
-        img = np.asarray(img)
-        if img.dtype != np.uint8:
-            img = np.clip(np.asarray(img, np.float64) * (255.0 if img.max() <= 1.0 else 1.0) + 0.5, 0, 255).astype(np.uint8)
-        if img.ndim == 2:
-            import cv2
-
-            img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
-        gt = np.asarray(cam.vanishing_point(CORRIDOR_DIRECTION, pose), dtype=np.float64).reshape(-1)
-        d = np.linalg.solve(cam.K, np.append(gt[:2], 1.0))
-        frames.append(Frame(f"render-{i:03d}", np.ascontiguousarray(img[..., :3]), cam.K, (gt[0], gt[1]),
-                            d / np.linalg.norm(d), "render", tuple(sorted(effects)) if isinstance(effects, dict) else ()))
+        gt = np.asarray(fr.truth.vp_distorted, dtype=np.float64)
+        d = np.linalg.solve(cam.K, fr.truth.vp_h)
+        tags = tuple(k for k, on in (("noise", effects.noise_sigma > 0), ("defocus", effects.defocus_sigma > 0),
+                                     ("motion", effects.motion_length > 0), ("jpeg", effects.jpeg_quality is not None))
+                     if on)
+        frames.append(Frame(f"render-{i:03d}", np.ascontiguousarray(np.asarray(fr.image)[..., :3]), cam.K,
+                            (float(gt[0]), float(gt[1])), d / np.linalg.norm(d), "render", tags))
     return frames, ""
-
-
-def _effects_for(R, rng, i):
-    """A seeded mix of imaging effects, in whatever form the renderer takes them."""
-    mk = getattr(R, "random_effects", None)
-    if callable(mk):
-        return mk(rng)
-    return {}
-
-
-def _call_render(fn, cam, pose, effects, seed):
-    import inspect
-
-    params = inspect.signature(fn).parameters
-    kw = {}
-    if "effects" in params and effects:
-        kw["effects"] = effects
-    if "seed" in params:
-        kw["seed"] = seed
-    if "device" in params:
-        kw["device"] = os.environ.get("VPACCEL_EVAL_DEVICE", None)
-    out = fn(cam, pose, **kw)
-    return getattr(out, "image", out)
 
 
 # ----------------------------------------------------------------------------- scoring
@@ -458,7 +440,7 @@ def markdown(report: dict) -> str:
             lines.append(f"| {name} | {_fmt(s['median_px'])} | {_fmt(s['p90_px'])} | {_fmt(s['median_deg'])} | "
                          f"{_fmt(s['p90_deg'])} | {s['misses']}/{s['n']} | {_fmt(s['ms_mean'], '{:.1f}')} |")
         lines.append("")
-    elif report.get("renders_note"):
+    if report.get("renders_note"):
         lines.append(f"Rendered corridors: not run ({report['renders_note']}).")
         lines.append("")
     if report.get("yud"):
@@ -507,6 +489,9 @@ def main(argv=None) -> int:
     ap.add_argument("--renders", type=int, default=0, help="number of rendered frames (0: none)")
     ap.add_argument("--size", default="576x324", help="render size WxH")
     ap.add_argument("--seed", type=int, default=2026, help="seed of the render poses and effects")
+    ap.add_argument("--supersample", type=int, default=3, help="renderer rays per pixel: n x n")
+    ap.add_argument("--render-device", default=None, help="device of the renderer (default: vpaccel's)")
+    ap.add_argument("--save-renders", default=None, help="write the rendered frames as PNG into this folder")
     ap.add_argument("--miss-px", type=float, default=20.0, help="render error counted as a miss")
     ap.add_argument("--methods", default=",".join(DEFAULT_METHODS),
                     help=f"comma separated, or 'all'; known: {', '.join(METHODS)}")
@@ -537,7 +522,12 @@ def main(argv=None) -> int:
         sets.append(("yud", fr))
     if args.renders > 0:
         w, h = (int(t) for t in args.size.lower().split("x"))
-        fr, why = render_frames(args.renders, width=w, height=h, seed=args.seed)
+        fr, why = render_frames(args.renders, width=w, height=h, seed=args.seed, supersample=args.supersample,
+                                device=args.render_device)
+        if fr and args.save_renders:
+            os.makedirs(args.save_renders, exist_ok=True)
+            for f in fr:
+                cv2.imwrite(os.path.join(args.save_renders, f"{f.id}.png"), f.image)
         if fr:
             report["renders"] = {"n_frames": len(fr), "size": f"{w}x{h}", "seed": args.seed,
                                  "miss_px": args.miss_px, "methods": {}}
