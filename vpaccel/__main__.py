@@ -1,0 +1,7 @@
+"""``python -m vpaccel`` is the ``vpaccel`` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
