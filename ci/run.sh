@@ -15,7 +15,7 @@ rm -rf "$venv"
 source "$venv/bin/activate"
 python -m pip install -q --upgrade pip
 # Warp's kernel cache goes to a folder of this run (one cache per concurrently compiling process).
-export VPACCEL_KERNEL_CACHE="$root/.ci-venv/warp-cache"
+export VPACCEL_KERNEL_CACHE="$venv/warp-cache"
 
 echo "== normal install with the test extra"
 python -m pip install -q ".[test]"
