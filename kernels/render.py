@@ -33,6 +33,8 @@ HASH_GOLDEN = wp.constant(wp.uint32(0x9E3779B9))
 LIGHT_SOFT = wp.constant(0.6)
 # Blur (m) of the lights' mirror image in a glossy floor.
 GLOSS_BLUR = wp.constant(0.2)
+# Reach (m) of the darkening of indirect light in the corners.
+AO_RADIUS = wp.constant(0.3)
 # Lights farther than this many spacings along X do not light a point (with a linear taper
 # over the last spacing, so that the cut leaves no step).
 LIGHT_REACH = wp.constant(4)
@@ -218,8 +220,8 @@ def panel_soft(scene: Scene, x: wp.float64, y: wp.float64) -> float:
 
 @wp.func
 def illuminance(scene: Scene, p: wp.vec3, n: wp.vec3) -> float:
-    """Irradiance from the ceiling panels (downward Lambertian emitters) plus ambient."""
-    e = scene.ambient
+    """Direct irradiance from the ceiling panels (downward Lambertian emitters)."""
+    e = float(0.0)
     if scene.light_n <= 0:
         return e
     x0 = float(scene.light_x0)
@@ -238,6 +240,29 @@ def illuminance(scene: Scene, p: wp.vec3, n: wp.vec3) -> float:
             if cos_s > 0.0 and cos_l > 0.0 and taper > 0.0:
                 e += scene.light_i * cos_s * cos_l / (r2 + LIGHT_SOFT) * taper
     return e
+
+
+@wp.func
+def corner_occlusion(scene: Scene, face: int, p: wp.vec3) -> float:
+    """1 - 0.5 * sum(exp(-d / AO_RADIUS)) over the faces meeting this one, ``d`` the distance
+    to their corner: half the hemisphere is hidden right at a right-angled corner. Off for
+    untextured (flat) scenes, whose faces stay uniform."""
+    if scene.textured == 0:
+        return 1.0
+    hw = float(scene.width) * 0.5
+    h = float(scene.height)
+    ln = float(scene.length)
+    a = float(0.0)
+    if face <= 1:
+        a = wp.exp(-p[2] / AO_RADIUS) + wp.exp(-(h - p[2]) / AO_RADIUS)
+        a += wp.exp(-(ln - p[0]) / AO_RADIUS) + wp.exp(-p[0] / AO_RADIUS)
+    elif face <= 3:
+        a = wp.exp(-(hw - p[1]) / AO_RADIUS) + wp.exp(-(hw + p[1]) / AO_RADIUS)
+        a += wp.exp(-(ln - p[0]) / AO_RADIUS) + wp.exp(-p[0] / AO_RADIUS)
+    else:
+        a = wp.exp(-(hw - p[1]) / AO_RADIUS) + wp.exp(-(hw + p[1]) / AO_RADIUS)
+        a += wp.exp(-p[2] / AO_RADIUS) + wp.exp(-(h - p[2]) / AO_RADIUS)
+    return wp.max(1.0 - 0.5 * a, 0.2)
 
 
 @wp.func
@@ -411,7 +436,9 @@ def trace(scene: Scene, o: wp.vec3d, d: wp.vec3d) -> wp.vec3:
     else:
         n = wp.vec3(1.0, 0.0, 0.0)
         alb = end_albedo(scene, 5, p[1], p[2])
-    e = illuminance(scene, pf, n) + extra
+    # indirect light is occluded near the corridor's inner corners (ambient occlusion);
+    # direct light is not (every panel sees every point of the box)
+    e = illuminance(scene, pf, n) + (scene.ambient + extra) * corner_occlusion(scene, face, pf)
     rad = alb * e + emit
     if scene.falloff > 0.0:
         dist = float(t * wp.length(d)) / scene.falloff

@@ -105,6 +105,10 @@ def test_ground_truth_is_exact(rng, width, height):
         far, _ = independent_projection(cam, pose, [[pose.x + 1e8, pose.y, pose.z]])
         np.testing.assert_allclose(far[0], gt.vp, atol=1e-4)
         assert gt.vp_ahead
+        # the horizon holds the VP and the vanishing point of the lateral direction
+        side = cam.vanishing_point_h([0.0, 1.0, 0.0], pose)
+        assert abs(gt.horizon @ [*gt.vp, 1.0]) < 1e-6
+        assert abs(gt.horizon @ side) / abs(side[2]) < 1e-6 * max(1.0, abs(side[0] / side[2]) / 1e3)
 
 
 def test_ground_truth_segments(rng):

@@ -10,6 +10,7 @@ The corridor: floor tiles with grout (plain or chequered, per-tile shade, speckl
 optional gloss that mirrors the lights), painted walls with doors in frames (wood or
 painted leaves, handles), skirting boards, a ceiling of acoustic tiles on a T-bar grid
 with emissive light panels along the centre line, an end wall with a double door.
+Ambient light darkens near the inner corners (a closed-form ambient occlusion).
 Colours, tile sizes, door positions and light spacing vary with ``seed``. Shading is
 Lambertian under the panels (cosine-weighted inverse-square) plus ambient, and falls off
 with the distance from the camera.
@@ -34,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from .._checks import check_int, check_number
-from ..camera import CORRIDOR_DIRECTION, Camera, Pose, dehomogenize
+from ..camera import CORRIDOR_DIRECTION, Camera, Pose, dehomogenize, normalize_line
 from ..devices import init, is_warp_array, resolve_device
 from .effects import Effects, _check_effects, gaussian_weights, jpeg_roundtrip
 
@@ -96,8 +97,8 @@ class Corridor:
     seed : int
         Varies colours, tile size and pattern, door positions, light spacing, noise.
     textured : bool
-        False gives flat, untextured surfaces (one albedo per face; lights still shade),
-        for edge-position tests.
+        False gives flat, untextured surfaces (one albedo per face, no doors, skirting or
+        corner darkening; lights still shade), for edge-position tests.
     lights : bool
         Ceiling light panels (emissive, and the main illumination); False leaves ambient.
     doors : bool
@@ -264,6 +265,12 @@ class GroundTruth:
     K: np.ndarray
     dist: np.ndarray
     camera: Camera
+
+    @property
+    def horizon(self) -> np.ndarray:
+        """The horizon: the ideal image line ``(a, b, c)`` where every horizontal direction
+        vanishes (the floor's vanishing line ``K^-T R (0, 0, 1)``); the VP lies on it."""
+        return normalize_line(np.linalg.solve(self.K.T, self.pose.R @ np.array([0.0, 0.0, 1.0])))
 
     @property
     def vp_ahead(self) -> bool:
