@@ -697,12 +697,17 @@ def _refine_offsets(hood: np.ndarray, how: str) -> tuple[np.ndarray, np.ndarray]
     return para(h[:, 0, 1], h[:, 1, 1], h[:, 2, 1]), para(h[:, 1, 0], h[:, 1, 1], h[:, 1, 2])
 
 
-def _finish_peaks(n: int, cells: np.ndarray, votes: np.ndarray, hood: np.ndarray, max_peaks: int, how: str) -> Peaks:
+def _finish_peaks(n: int, cells: np.ndarray, votes: np.ndarray, hood: np.ndarray, max_peaks: int, how: str,
+                  shape: tuple[int, int]) -> Peaks:
     m = min(n, cells.shape[0])
     cells, votes, hood = cells[:m].reshape(m, 2).astype(np.int64), votes[:m].astype(np.int64), hood[:m]
     order = np.lexsort((cells[:, 1], cells[:, 0], -votes))[:max_peaks]
     cells, votes, hood = cells[order], votes[order], hood[order]
     dr, dc = _refine_offsets(hood, how)
+    # on the accumulator's edge one neighbour is missing (not zero): no refinement across
+    # it (a dual-space line at exactly 45 degrees would otherwise be pulled inwards)
+    dr = np.where((cells[:, 0] == 0) | (cells[:, 0] == shape[0] - 1), 0.0, dr)
+    dc = np.where((cells[:, 1] == 0) | (cells[:, 1] == shape[1] - 1), 0.0, dc)
     return Peaks(cells, cells[:, 0] + dr, cells[:, 1] + dc, votes, n)
 
 
@@ -751,11 +756,10 @@ def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: 
     cells = wp.empty(cap, dtype=wp.vec2i, device=io.device)
     pv = wp.empty(cap, dtype=wp.int32, device=io.device)
     hood = wp.empty((cap, 9), dtype=wp.int32, device=io.device)
-    del info
     _launch_peaks(acc, t, r, count, cells, pv, hood)
     n = int(count.numpy()[0])
     m = min(n, cap)
-    return _finish_peaks(n, cells.numpy()[:m], pv.numpy()[:m], hood.numpy()[:m], k, how)
+    return _finish_peaks(n, cells.numpy()[:m], pv.numpy()[:m], hood.numpy()[:m], k, how, (info.h, info.w))
 
 
 # ============================================================================ lines
@@ -991,6 +995,7 @@ def hough_lines(points: Any, shape: Any, *, count: Any = None, grads: Any = None
     pk = tuple(hough_peaks(acc, threshold=threshold, radius=radius, max_peaks=4 * ml, device=device)
                for acc in (dual.shallow, dual.steep))
     lines = lines_from_peaks(pk, dual.geometry, max_lines=ml)
-    if refine and lines.lines.shape[0]:
-        lines = refine_lines(lines, points, count=count, grads=grads, device=device)
+    if refine:
+        lines = (refine_lines(lines, points, count=count, grads=grads, device=device) if lines.lines.shape[0]
+                 else Lines(lines.lines, lines.votes, np.zeros(0, np.int64)))
     return Lines(_scale_lines(lines.lines, _check_scale(scale)), lines.votes, lines.support)

@@ -206,7 +206,7 @@ def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: 
     cr, cc, v = cr[order], cc[order], v[order]
     hood = np.stack([padded[cr + pad + i, cc + pad + j] for i in (-1, 0, 1) for j in (-1, 0, 1)], axis=1)
     hood = np.maximum(hood, 0)
-    return _finish_peaks(n, np.stack([cr, cc], axis=1), v, hood, k, how)
+    return _finish_peaks(n, np.stack([cr, cc], axis=1), v, hood, k, how, acc.shape)
 
 
 def _moments(abc: np.ndarray, pts: np.ndarray, grads, tol: float, cos2: float, wscale: float) -> np.ndarray:
@@ -272,6 +272,7 @@ def hough_lines(points: Any, shape: Any, *, count: Any = None, grads: Any = None
     pk = tuple(hough_peaks(acc, threshold=threshold, radius=radius, max_peaks=4 * ml)
                for acc in (dual.shallow, dual.steep))
     lines = lines_from_peaks(pk, dual.geometry, max_lines=ml)
-    if refine and lines.lines.shape[0]:
-        lines = refine_lines(lines, points, count=count, grads=grads)
+    if refine:
+        lines = (refine_lines(lines, points, count=count, grads=grads) if lines.lines.shape[0]
+                 else Lines(lines.lines, lines.votes, np.zeros(0, np.int64)))
     return Lines(_scale_lines(lines.lines, _check_scale(scale)), lines.votes, lines.support)
