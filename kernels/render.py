@@ -84,6 +84,7 @@ class Scene:
     light_n: int
     light_len: wp.float64
     light_wid: wp.float64
+    lights_off: wp.float32  # fraction of panels that are off (chosen by hashing their index)
     light_c: wp.vec3  # emitted radiance of a panel
     light_i: wp.float32  # illuminance coefficient of one panel
     ambient: wp.float32
@@ -191,8 +192,17 @@ def undistort_scale(rd: wp.float64, k1: wp.float64, k2: wp.float64) -> wp.float6
 
 
 @wp.func
+def light_on(scene: Scene, k: int) -> float:
+    """1 if panel ``k`` is lit, 0 if it is one of the ``lights_off`` fraction."""
+    if scene.lights_off > 0.0 and hash3(k, scene.seed, 4242) < scene.lights_off:
+        return 0.0
+    return 1.0
+
+
+@wp.func
 def light_panel(scene: Scene, x: wp.float64, y: wp.float64, margin: wp.float64) -> int:
-    """1 if (x, y) on the ceiling lies in a light panel grown by ``margin``."""
+    """1 if (x, y) on the ceiling lies in a lit light panel grown by ``margin``, 2 if in an
+    unlit one, else 0."""
     if scene.light_n <= 0:
         return 0
     k = int(wp.floor((x - scene.light_x0) / scene.light_dx + F64_HALF))
@@ -200,7 +210,9 @@ def light_panel(scene: Scene, x: wp.float64, y: wp.float64, margin: wp.float64) 
         return 0
     lx = scene.light_x0 + wp.float64(k) * scene.light_dx
     if wp.abs(x - lx) <= scene.light_len * F64_HALF + margin and wp.abs(y) <= scene.light_wid * F64_HALF + margin:
-        return 1
+        if light_on(scene, k) > 0.0:
+            return 1
+        return 2
     return 0
 
 
@@ -215,7 +227,7 @@ def panel_soft(scene: Scene, x: wp.float64, y: wp.float64) -> float:
     lx = scene.light_x0 + wp.float64(k) * scene.light_dx
     ox = wp.max(float(wp.abs(x - lx) - scene.light_len * F64_HALF), 0.0)
     oy = wp.max(float(wp.abs(y) - scene.light_wid * F64_HALF), 0.0)
-    return wp.exp(-(ox * ox + oy * oy) / (GLOSS_BLUR * GLOSS_BLUR))
+    return light_on(scene, k) * wp.exp(-(ox * ox + oy * oy) / (GLOSS_BLUR * GLOSS_BLUR))
 
 
 @wp.func
@@ -237,7 +249,7 @@ def illuminance(scene: Scene, p: wp.vec3, n: wp.vec3) -> float:
             r = wp.sqrt(r2)
             cos_s = wp.dot(n, l) / r
             cos_l = (lz - p[2]) / r
-            if cos_s > 0.0 and cos_l > 0.0 and taper > 0.0:
+            if cos_s > 0.0 and cos_l > 0.0 and taper > 0.0 and light_on(scene, k) > 0.0:
                 e += scene.light_i * cos_s * cos_l / (r2 + LIGHT_SOFT) * taper
     return e
 
@@ -423,10 +435,13 @@ def trace(scene: Scene, o: wp.vec3d, d: wp.vec3d) -> wp.vec3:
     elif face == 3:
         n = wp.vec3(0.0, 0.0, -1.0)
         extra = scene.ceil_bounce
-        if light_panel(scene, p[0], p[1], F64_ZERO) == 1:
+        lp = light_panel(scene, p[0], p[1], F64_ZERO)
+        if lp == 1:
             emit = scene.light_c
             alb = wp.vec3(0.0, 0.0, 0.0)
-        elif light_panel(scene, p[0], p[1], wp.float64(0.025)) == 1 and scene.textured != 0:
+        elif lp == 2:
+            alb = wp.vec3(0.45, 0.45, 0.45)  # an unlit diffuser
+        elif light_panel(scene, p[0], p[1], wp.float64(0.025)) != 0 and scene.textured != 0:
             alb = scene.tbar_c
         else:
             alb = ceiling_albedo(scene, p[0], p[1])

@@ -15,6 +15,7 @@ from vpaccel.sim import (
     Corridor,
     Effects,
     Renderer,
+    exposure_schedule,
     forward_flight,
     ground_truth,
     jpeg_roundtrip,
@@ -447,6 +448,28 @@ def test_forward_flight_path():
     assert forward_flight(cor, seed=3, distance=5.0) == forward_flight(cor, seed=3, distance=5.0)
 
 
+def test_exposure_schedule():
+    e = exposure_schedule(300, seed=2, low=0.5, high=2.0, step_every=30, drift=0.0, flicker=0.0)
+    assert e.shape == (300,) and e.min() >= 0.5 - 1e-12 and e.max() <= 2.0 + 1e-12
+    assert 3 <= len(np.unique(e)) <= 30  # piecewise constant: a few auto-exposure steps
+    np.testing.assert_array_equal(e, exposure_schedule(300, seed=2, low=0.5, high=2.0, drift=0.0, flicker=0.0))
+    f = exposure_schedule(300, seed=2, flicker=0.05, drift=0.0)
+    r = np.diff(np.log(f))
+    assert 0.03 < np.median(np.abs(r)) < 0.1
+    with pytest.raises(ValueError, match="`low` and `high`"):
+        exposure_schedule(10, low=2.0, high=1.0)
+
+
+def test_lights_off_darkens_the_corridor():
+    cam = Camera.ardrone2(160, 90)
+    pose = Pose(x=2.0, z=1.2, pitch=-0.1)
+    on = render_frame(Corridor(seed=3), cam, pose, device="cpu", supersample=1).image
+    half = render_frame(Corridor(seed=3, lights_off=0.5), cam, pose, device="cpu", supersample=1).image
+    off = render_frame(Corridor(seed=3, lights_off=1.0), cam, pose, device="cpu", supersample=1).image
+    assert on.mean() > half.mean() > off.mean()
+    assert (off == 255).sum() == 0 and (on.min(axis=2) == 255).sum() > 0
+
+
 def test_render_sequence_and_video(tmp_path):
     cam = Camera.ardrone2(64, 36)
     cor = Corridor(seed=2)
@@ -486,6 +509,7 @@ def test_render_sequence_and_video(tmp_path):
         (dict(textured=1), TypeError, "textured"),
         (dict(gloss=2.0), ValueError, "gloss"),
         (dict(light_spacing=0.0), ValueError, "light_spacing"),
+        (dict(lights_off=1.5), ValueError, "lights_off"),
     ],
 )
 def test_corridor_bad_arguments(kwargs, exc, name):

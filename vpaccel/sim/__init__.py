@@ -8,7 +8,7 @@
 """
 
 from .effects import Effects, gaussian_weights, jpeg_roundtrip
-from .paths import forward_flight, render_sequence, sideways_sweep, write_video
+from .paths import exposure_schedule, forward_flight, render_sequence, sideways_sweep, write_video
 from .render import LINE_NAMES, Corridor, Frame, GroundTruth, Renderer, boundary_edges, ground_truth
 from .render import render as render_frame
 
@@ -22,6 +22,7 @@ __all__ = [
     "GroundTruth",
     "Renderer",
     "boundary_edges",
+    "exposure_schedule",
     "forward_flight",
     "gaussian_weights",
     "ground_truth",

@@ -4,6 +4,8 @@
   a fixed distance along the corridor moves sideways, centre -> left -> centre -> right.
 * :func:`forward_flight`: flying down the corridor at a constant speed with lateral drift,
   a slow heading drift and a smooth wobble of the attitude (seeded).
+* :func:`exposure_schedule`: per-frame exposures for the thesis's illumination problem
+  (auto-exposure steps, slow drifts, flicker), to feed ``Effects(exposure=...)``.
 * :func:`render_sequence`: an iterator of :class:`~vpaccel.sim.render.Frame` over a path,
   one :class:`~vpaccel.sim.render.Renderer` (buffers allocated once).
 * :func:`write_video`: frames to a video file with OpenCV (MJPG in ``.avi``, mp4v in
@@ -28,7 +30,7 @@ from ..camera import Camera, Pose
 from .effects import Effects
 from .render import Corridor, Frame, Renderer
 
-__all__ = ["sideways_sweep", "forward_flight", "render_sequence", "write_video"]
+__all__ = ["sideways_sweep", "forward_flight", "exposure_schedule", "render_sequence", "write_video"]
 
 
 def _corridor(corridor: Any) -> Corridor:
@@ -178,6 +180,51 @@ def forward_flight(
     pitch, roll = wob(1), wob(2)
     return [Pose(float(xs[i]), float(ys[i]), float(zs[i]), float(yaw[i]), float(pitch[i]), float(roll[i]))
             for i in range(n)]
+
+
+def exposure_schedule(
+    n_frames: int,
+    *,
+    seed: int = 0,
+    low: float = 0.5,
+    high: float = 1.8,
+    step_every: float = 30.0,
+    drift: float = 0.2,
+    flicker: float = 0.03,
+) -> np.ndarray:
+    """Per-frame exposure factors of a camera under changing illumination.
+
+    A product of three seeded parts: steps (an auto-exposure that jumps to a new level in
+    ``[low, high]`` on average every ``step_every`` frames), a slow sinusoidal drift of
+    relative amplitude ``drift``, and frame-to-frame flicker (log-normal, ``flicker``).
+
+    Returns
+    -------
+    (n_frames,) float64, every value > 0.
+
+    Examples
+    --------
+    >>> e = exposure_schedule(90, seed=1)
+    >>> e.shape, bool((e > 0).all())
+    ((90,), True)
+    """
+    n = check_int(n_frames, "n_frames", lo=1)
+    seed = check_int(seed, "seed", lo=0)
+    low = check_number(low, "low", lo=0.0)
+    high = check_number(high, "high", lo=0.0)
+    if not 0 < low <= high:
+        raise ValueError(f"`low` and `high` must satisfy 0 < low <= high; got {low}, {high}")
+    step_every = check_number(step_every, "step_every", lo=1.0)
+    drift = check_number(drift, "drift", lo=0.0)
+    flicker = check_number(flicker, "flicker", lo=0.0)
+    rng = np.random.default_rng([seed, 0xE4B0])
+    jumps = rng.random(n) < 1.0 / step_every
+    jumps[0] = True
+    levels = np.exp(rng.uniform(np.log(low), np.log(high), size=n))
+    level = levels[np.maximum.accumulate(np.where(jumps, np.arange(n), 0))]
+    t = np.arange(n)
+    slow = 1.0 + drift * np.sin(2 * np.pi * t / max(4.0 * step_every, 8.0) + rng.uniform(0, 2 * np.pi))
+    return level * np.maximum(slow, 0.05) * np.exp(flicker * rng.standard_normal(n))
 
 
 def render_sequence(

@@ -108,6 +108,8 @@ class Corridor:
         the panels, 0..1).
     light_intensity : float
         Scales the panels' emission and the light they cast.
+    lights_off : float
+        Fraction (0..1) of the panels that are off, chosen by the seed: uneven lighting.
     ambient : float
         Irradiance that reaches every surface (indirect light).
     falloff : float
@@ -127,6 +129,7 @@ class Corridor:
     tile_size: float | None = None
     gloss: float | None = None
     light_intensity: float = 1.0
+    lights_off: float = 0.0
     ambient: float = 0.22
     falloff: float = 30.0
 
@@ -146,6 +149,10 @@ class Corridor:
             if g > 1.0:
                 raise ValueError(f"`gloss` must be in [0, 1]; got {g}")
             object.__setattr__(self, "gloss", g)
+        lo = _real(self.lights_off, "lights_off", 0.0)
+        if lo > 1.0:
+            raise ValueError(f"`lights_off` must be in [0, 1]; got {lo}")
+        object.__setattr__(self, "lights_off", lo)
         for name in ("light_intensity", "ambient", "falloff"):
             object.__setattr__(self, name, _real(getattr(self, name), name, 0.0))
 
@@ -211,6 +218,7 @@ class Corridor:
         m["light_len"] = min(1.2, 0.8 * ls)
         m["light_wid"] = min(float(pick([0.3, 0.6])), 0.6 * W)
         lc = pick(_LIGHTS)
+        m["lights_off"] = self.lights_off
         m["light_c"] = tuple(2.6 * self.light_intensity * c for c in lc)
         m["light_i"] = 0.5 * self.light_intensity * H * H * (3.0 / ls)
         m["ambient"] = self.ambient
@@ -409,7 +417,8 @@ class Renderer:
             setattr(s, name, f64(m[name]))
         for name in ("checker", "wood", "light_n"):
             setattr(s, name, int(m[name]))
-        for name in ("tile_var", "speckle", "gloss", "wall_noise", "light_i", "ambient", "ceil_bounce", "falloff"):
+        for name in ("tile_var", "speckle", "gloss", "wall_noise", "light_i", "ambient", "ceil_bounce", "falloff",
+                     "lights_off"):
             setattr(s, name, float(m[name]))
         for name in ("floor_a", "floor_b", "grout_c", "wall_c", "skirt_c", "door_c", "frame_c", "handle_c",
                      "end_c", "ceil_c", "tbar_c", "light_c"):
