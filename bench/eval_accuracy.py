@@ -223,8 +223,11 @@ def _lu_vp_detect(frames):
 
 
 def _detect_module():
+    import importlib
+
     try:
-        import vpaccel.detect as d  # noqa: F401
+        # the module, not the function `vpaccel.detect` that the package exports
+        d = importlib.import_module("vpaccel.detect")
     except ImportError as exc:
         return None, f"vpaccel.detect not importable ({exc})"
     return d, ""
