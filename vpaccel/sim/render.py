@@ -372,10 +372,17 @@ class Renderer:
 
     Notes
     -----
-    Without optical effects a frame is one kernel launch (``render_bgr8``); motion blur,
-    defocus and bloom add a few launches on the same device; JPEG runs on the host.
+    Without optical effects a frame is one kernel launch (``render_bgr8``: rays, shading,
+    exposure, tone curve, noise, BGR uint8); motion blur, defocus and bloom add a few
+    launches on the same device (float32 linear buffers allocated once, by
+    :meth:`prepare`); JPEG runs on the host. :func:`_launch_render` only launches. The
+    pose travels by value in the ``View`` struct, so a captured CUDA graph would replay
+    its pose: launch per frame instead (one launch costs ~17 us on an H100).
     Images returned as numpy are copies; ``output="warp"`` returns a new device array
     unless ``out`` is given.
+
+    Timing (576x324, Warp CPU backend, one core of a 2-core x86 VM, Warp 1.19): about
+    45 ms per frame at ``supersample=1``, 125 ms at 2, 290 ms at 3 (the default).
 
     Examples
     --------
@@ -447,50 +454,27 @@ class Renderer:
         v.noise_seed = int(effects.noise_seed)
         return v
 
-    def _linear_buffers(self):
-        if self._lin is None:
+    def prepare(self, effects: Effects | None = None) -> "_Buffers":
+        """Allocate (once) what ``effects`` needs: float buffers for the optical stages and
+        the Gaussian taps of its blurs. Then :func:`_launch_render` allocates nothing."""
+        eff = _check_effects(effects)
+        if eff.optical and self._lin is None:
             shape = (self.camera.height, self.camera.width, 3)
             self._lin = wp.empty(shape, dtype=wp.float32, device=self.device)
             self._tmp = wp.empty(shape, dtype=wp.float32, device=self.device)
             self._tmp2 = wp.empty(shape, dtype=wp.float32, device=self.device)
-        return self._lin, self._tmp, self._tmp2
+        return _Buffers(self._lin, self._tmp, self._tmp2,
+                        self._gauss(eff.defocus_sigma) if eff.defocus_sigma > 0 else None,
+                        self._gauss(eff.bloom_sigma) if eff.bloom > 0 else None)
 
     def _gauss(self, sigma: float):
         w = self._weights.get(sigma)
         if w is None:
+            if len(self._weights) > 32:
+                self._weights.clear()
             w = wp.array(gaussian_weights(sigma), dtype=wp.float32, device=self.device)
             self._weights[sigma] = w
         return w
-
-    # ------------------------------------------------------------------ launches
-    def _launch(self, scene, view, effects: Effects, out) -> None:
-        """Launch the frame's kernels into ``out`` (H, W, 3) uint8 on the device: no checks,
-        no host sync."""
-        h, w = self.camera.height, self.camera.width
-        dev = self.device
-        if not effects.optical:
-            wp.launch(_kr.render_bgr8, dim=(h, w), inputs=[scene, view], outputs=[out], device=dev)
-            return
-        lin, tmp, tmp2 = self._linear_buffers()
-        wp.launch(_kr.render_linear, dim=(h, w), inputs=[scene, view], outputs=[lin], device=dev)
-        if effects.motion_length > 0:
-            dx, dy = effects.motion_vector
-            taps = max(2, int(math.ceil(effects.motion_length * 2)) + 1)
-            wp.launch(_kr.motion_blur, dim=(h, w, 3), inputs=[lin, float(dx), float(dy), taps], outputs=[tmp], device=dev)
-            lin, tmp = tmp, lin
-        if effects.defocus_sigma > 0:
-            wts = self._gauss(effects.defocus_sigma)
-            r = (wts.shape[0] - 1) // 2
-            wp.launch(_kr.blur_rows, dim=(h, w, 3), inputs=[lin, wts, r], outputs=[tmp], device=dev)
-            wp.launch(_kr.blur_cols, dim=(h, w, 3), inputs=[tmp, wts, r], outputs=[lin], device=dev)
-        if effects.bloom > 0:
-            wts = self._gauss(effects.bloom_sigma)
-            r = (wts.shape[0] - 1) // 2
-            wp.launch(_kr.bright_pass, dim=(h, w, 3), inputs=[lin, float(effects.bloom_threshold)], outputs=[tmp], device=dev)
-            wp.launch(_kr.blur_rows, dim=(h, w, 3), inputs=[tmp, wts, r], outputs=[tmp2], device=dev)
-            wp.launch(_kr.blur_cols, dim=(h, w, 3), inputs=[tmp2, wts, r], outputs=[tmp], device=dev)
-            wp.launch(_kr.add_scaled, dim=(h, w, 3), inputs=[lin, tmp, float(effects.bloom)], device=dev)
-        wp.launch(_kr.finish_bgr8, dim=(h, w), inputs=[view, lin], outputs=[out], device=dev)
 
     def render(self, corridor: Corridor, pose: Pose, *, effects: Effects | None = None,
                output: str = "numpy", out: Any = None, index: int = 0) -> Frame:
@@ -527,7 +511,7 @@ class Renderer:
                 raise ValueError(f"`out` lives on {out.device.alias} but the renderer on {self.device.alias}")
             output = "warp"
         target = out if out is not None else self._u8
-        self._launch(self.scene(corridor), self.view(pose, eff), eff, target)
+        _launch_render(self.scene(corridor), self.view(pose, eff), eff, self.prepare(eff), target)
         if eff.jpeg_quality is not None:
             img = jpeg_roundtrip(np.ascontiguousarray(target.numpy()), eff.jpeg_quality)
             if output == "numpy":
@@ -537,6 +521,44 @@ class Renderer:
             img = target.numpy()
             return Frame(img.copy() if self.device.is_cpu else img, truth, index, eff)
         return Frame(target if out is not None else wp.clone(target), truth, index, eff)
+
+
+@dataclass
+class _Buffers:
+    lin: Any
+    tmp: Any
+    tmp2: Any
+    defocus: Any  # Gaussian taps (device array) or None
+    bloom: Any
+
+
+def _launch_render(scene, view, effects: Effects, bufs: _Buffers, out) -> None:
+    """Launch one frame's kernels into ``out`` ((H, W, 3) uint8 on the device): no checks,
+    no allocation, no host sync (so a CUDA graph can capture it). ``bufs`` comes from
+    :meth:`Renderer.prepare` for these ``effects``."""
+    h, w = out.shape[0], out.shape[1]
+    dev = out.device
+    if not effects.optical:
+        wp.launch(_kr.render_bgr8, dim=(h, w), inputs=[scene, view], outputs=[out], device=dev)
+        return
+    lin, tmp, tmp2 = bufs.lin, bufs.tmp, bufs.tmp2
+    wp.launch(_kr.render_linear, dim=(h, w), inputs=[scene, view], outputs=[lin], device=dev)
+    if effects.motion_length > 0:
+        dx, dy = effects.motion_vector
+        taps = max(2, int(math.ceil(effects.motion_length * 2)) + 1)
+        wp.launch(_kr.motion_blur, dim=(h, w, 3), inputs=[lin, float(dx), float(dy), taps], outputs=[tmp], device=dev)
+        lin, tmp = tmp, lin
+    if effects.defocus_sigma > 0:
+        r = (bufs.defocus.shape[0] - 1) // 2
+        wp.launch(_kr.blur_rows, dim=(h, w, 3), inputs=[lin, bufs.defocus, r], outputs=[tmp], device=dev)
+        wp.launch(_kr.blur_cols, dim=(h, w, 3), inputs=[tmp, bufs.defocus, r], outputs=[lin], device=dev)
+    if effects.bloom > 0:
+        r = (bufs.bloom.shape[0] - 1) // 2
+        wp.launch(_kr.bright_pass, dim=(h, w, 3), inputs=[lin, float(effects.bloom_threshold)], outputs=[tmp], device=dev)
+        wp.launch(_kr.blur_rows, dim=(h, w, 3), inputs=[tmp, bufs.bloom, r], outputs=[tmp2], device=dev)
+        wp.launch(_kr.blur_cols, dim=(h, w, 3), inputs=[tmp2, bufs.bloom, r], outputs=[tmp], device=dev)
+        wp.launch(_kr.add_scaled, dim=(h, w, 3), inputs=[lin, tmp, float(effects.bloom)], device=dev)
+    wp.launch(_kr.finish_bgr8, dim=(h, w), inputs=[view, lin], outputs=[out], device=dev)
 
 
 _cache: dict = {}
