@@ -13,6 +13,12 @@ ceiling ``Z = height``). Pixel centres are at integer coordinates. Radial distor
 normalised coordinate is undistorted by Newton's method on the radius (12 steps) and the
 undistorted ray is cast.
 
+Shading: albedo x (direct light of the ceiling panels, cosine-weighted and softened
+inverse-square, + ambient darkened near the inner corners) + emission (lit panels, and
+their blurred mirror image in a glossy floor), times ``1 / (1 + (d / falloff)^2)`` of the
+camera distance ``d``. Every texture is a pure function of the hit point and the seed
+(integer hashing, value noise), so frames are deterministic and identical on CPU and CUDA.
+
 Face codes: 0 left wall (+Y), 1 right wall (-Y), 2 floor, 3 ceiling, 4 end wall,
 5 entrance wall.
 """
