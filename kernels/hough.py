@@ -30,6 +30,12 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
+# Angles (polar) or slopes (dual) per thread. Launches are sized for the point list's
+# capacity (graph capture: the count stays on the device), so most threads may find no
+# point and return; looping over a run of bins per thread keeps those idle threads 32x
+# fewer than one thread per (point, bin), at the same work per point.
+RUN = wp.constant(32)
+
 
 @wp.func
 def _n_valid(points: wp.array(dtype=wp.vec2i), count: wp.array(dtype=wp.int32)) -> int:
@@ -45,13 +51,17 @@ def vote_polar(
     rho_offset: int,
     acc: wp.array2d(dtype=wp.int32),
 ):
-    i, n = wp.tid()
+    i, chunk = wp.tid()
     if i >= _n_valid(points, count):
         return
     p = points[i]
-    r = int(wp.rint(float(p[0]) * tab_cos[n] + float(p[1]) * tab_sin[n])) + rho_offset
-    if r >= 0 and r < acc.shape[1]:
-        wp.atomic_add(acc, n, r, 1)
+    x = float(p[0])
+    y = float(p[1])
+    n0 = chunk * RUN
+    for n in range(n0, wp.min(n0 + RUN, acc.shape[0])):
+        r = int(wp.rint(x * tab_cos[n] + y * tab_sin[n])) + rho_offset
+        if r >= 0 and r < acc.shape[1]:
+            wp.atomic_add(acc, n, r, 1)
 
 
 @wp.func
@@ -79,15 +89,27 @@ def vote_dual(
     acc_shallow: wp.array2d(dtype=wp.int32),
     acc_steep: wp.array2d(dtype=wp.int32),
 ):
-    i, space, j = wp.tid()
+    i, space, chunk = wp.tid()
     if i >= _n_valid(points, count):
         return
     p = points[i]
-    k = j - slopes
+    j0 = chunk * RUN
+    j1 = wp.min(j0 + RUN, 2 * slopes + 1)
     if space == 0:
-        _vote(acc_shallow, j, _dual_bin(p[0], p[1], k, slopes, step, centre_shallow, offset_shallow))
+        for j in range(j0, j1):
+            _vote(acc_shallow, j, _dual_bin(p[0], p[1], j - slopes, slopes, step, centre_shallow, offset_shallow))
     else:
-        _vote(acc_steep, j, _dual_bin(p[1], p[0], k, slopes, step, centre_steep, offset_steep))
+        for j in range(j0, j1):
+            _vote(acc_steep, j, _dual_bin(p[1], p[0], j - slopes, slopes, step, centre_steep, offset_steep))
+
+
+@wp.func
+def _gate(gu: float, gv: float, k: int, slopes: int, sin2: float) -> bool:
+    # |g . (K, k)|^2 <= sin^2(delta) |g|^2 |(K, k)|^2, float32, un-fused (numpy replays it)
+    kf = float(k)
+    big = float(slopes)
+    t = gu * big + gv * kf
+    return not (t * t > sin2 * ((gu * gu + gv * gv) * (big * big + kf * kf)))
 
 
 @wp.kernel
@@ -105,23 +127,18 @@ def vote_dual_gated(
     acc_shallow: wp.array2d(dtype=wp.int32),
     acc_steep: wp.array2d(dtype=wp.int32),
 ):
-    i, space, j = wp.tid()
+    i, space, chunk = wp.tid()
     if i >= _n_valid(points, count):
         return
     p = points[i]
     g = grads[i]
-    gu = g[0]
-    gv = g[1]
-    if space == 1:
-        gu = g[1]
-        gv = g[0]
-    k = j - slopes
-    kf = float(k)
-    big = float(slopes)
-    t = gu * big + gv * kf
-    if t * t > sin2 * ((gu * gu + gv * gv) * (big * big + kf * kf)):
-        return
+    j0 = chunk * RUN
+    j1 = wp.min(j0 + RUN, 2 * slopes + 1)
     if space == 0:
-        _vote(acc_shallow, j, _dual_bin(p[0], p[1], k, slopes, step, centre_shallow, offset_shallow))
+        for j in range(j0, j1):
+            if _gate(g[0], g[1], j - slopes, slopes, sin2):
+                _vote(acc_shallow, j, _dual_bin(p[0], p[1], j - slopes, slopes, step, centre_shallow, offset_shallow))
     else:
-        _vote(acc_steep, j, _dual_bin(p[1], p[0], k, slopes, step, centre_steep, offset_steep))
+        for j in range(j0, j1):
+            if _gate(g[1], g[0], j - slopes, slopes, sin2):
+                _vote(acc_steep, j, _dual_bin(p[1], p[0], j - slopes, slopes, step, centre_steep, offset_steep))

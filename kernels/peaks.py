@@ -8,7 +8,7 @@ Peaks are appended to a small list through one atomic counter, each with its 3x3
 neighbourhood of votes (zeros outside the accumulator) for sub-bin refinement on the host.
 The list's order depends on the device; its set does not (the host sorts it).
 
-``line_moments``: for every (line, point) pair whose point lies within ``tol`` pixels of
+``line_moments``: for every (point, line) pair whose point lies within ``tol`` pixels of
 the line and, with gradients, whose gradient is within the angle of the line's normal,
 accumulates integer weighted moments (sum w, w x, w y, w x^2, w x y, w y^2) with int64
 atomics: integer sums are exact and order-free, so CPU and CUDA give the same fit.
@@ -78,33 +78,41 @@ def line_moments(
     weight_scale: wp.float64,
     moments: wp.array2d(dtype=wp.int64),
 ):
-    l, i = wp.tid()
+    # one thread per point, looping over the (few dozen) lines: the launch is sized for the
+    # list's capacity and idle threads stay one per slot
+    i = wp.tid()
     if i >= wp.min(count[0], points.shape[0]):
         return
     p = points[i]
-    ln = lines[l]
     x = wp.float64(p[0])
     y = wp.float64(p[1])
-    d = ln[0] * x + ln[1] * y + ln[2]
-    if wp.abs(d) > tol:
-        return
-    w = wp.int64(1)
+    xi = wp.int64(p[0])
+    yi = wp.int64(p[1])
+    gx = wp.float64(0.0)
+    gy = wp.float64(0.0)
     if use_grad != 0:
         g = grads[i]
         gx = wp.float64(g[0])
         gy = wp.float64(g[1])
-        gn = gx * ln[0] + gy * ln[1]
-        if gn * gn < cos2 * (gx * gx + gy * gy):
-            return
-        if weight_scale > wp.float64(0.0):
-            w = wp.int64(wp.rint(wp.abs(gn) * weight_scale))
-            if w <= wp.int64(0):
-                return
-    xi = wp.int64(p[0])
-    yi = wp.int64(p[1])
-    wp.atomic_add(moments, l, 0, w)
-    wp.atomic_add(moments, l, 1, w * xi)
-    wp.atomic_add(moments, l, 2, w * yi)
-    wp.atomic_add(moments, l, 3, w * xi * xi)
-    wp.atomic_add(moments, l, 4, w * xi * yi)
-    wp.atomic_add(moments, l, 5, w * yi * yi)
+    gg = cos2 * (gx * gx + gy * gy)
+    for l in range(lines.shape[0]):
+        ln = lines[l]
+        d = ln[0] * x + ln[1] * y + ln[2]
+        if wp.abs(d) <= tol:
+            w = wp.int64(1)
+            ok = True
+            if use_grad != 0:
+                gn = gx * ln[0] + gy * ln[1]
+                if gn * gn < gg:
+                    ok = False
+                elif weight_scale > wp.float64(0.0):
+                    w = wp.int64(wp.rint(wp.abs(gn) * weight_scale))
+                    if w <= wp.int64(0):
+                        ok = False
+            if ok:
+                wp.atomic_add(moments, l, 0, w)
+                wp.atomic_add(moments, l, 1, w * xi)
+                wp.atomic_add(moments, l, 2, w * yi)
+                wp.atomic_add(moments, l, 3, w * xi * xi)
+                wp.atomic_add(moments, l, 4, w * xi * yi)
+                wp.atomic_add(moments, l, 5, w * yi * yi)

@@ -347,6 +347,17 @@ def _device_of(points_is_warp: bool, points: Any, device: Any):
     return Io.of(None, device)
 
 
+def _launch_size(points, count) -> int:
+    """Threads to launch for a Warp point list: the count when it is known on the host or
+    cheap to read (the CPU device runs launches synchronously), else the capacity (CUDA:
+    no host sync; threads past the device count return)."""
+    if not is_warp_array(count):
+        return min(int(count), points.shape[0])
+    if points.device.is_cpu:
+        return min(int(count.numpy()[0]), points.shape[0])
+    return points.shape[0]
+
+
 def _count_array(io: Io, count: Any):
     if is_warp_array(count):
         return count
@@ -487,7 +498,7 @@ def _launch_dual(points, count, geo: DualGeometry, acc_shallow, acc_steep, n_lau
     """Dual-space vote on ready arrays (accumulators must be zeroed by the caller)."""
     if n_launch <= 0:
         return
-    dim = (n_launch, 2, geo.n_slopes)
+    dim = (n_launch, 2, (geo.n_slopes + _kh.RUN - 1) // _kh.RUN)
     dev = points.device
     if grads is None:
         wp.launch(_kh.vote_dual, dim=dim,
@@ -562,7 +573,7 @@ def hough_dual(points: Any, shape: Any, *, count: Any = None, grads: Any = None,
     acc0 = wp.zeros(geo.shape(0), dtype=wp.int32, device=io.device)
     acc1 = wp.zeros(geo.shape(1), dtype=wp.int32, device=io.device)
     if on_warp:
-        n_launch = pts.shape[0] if is_warp_array(cnt) else min(cnt, pts.shape[0])
+        n_launch = _launch_size(pts, cnt)
         wpts, wgrd = pts, grd
     else:
         n_launch = cnt
@@ -609,7 +620,7 @@ def _launch_polar(points, count, tab_cos, tab_sin, rho_offset: int, acc, n_launc
     """Polar vote on ready arrays (``acc`` zeroed by the caller)."""
     if n_launch <= 0:
         return
-    wp.launch(_kh.vote_polar, dim=(n_launch, acc.shape[0]),
+    wp.launch(_kh.vote_polar, dim=(n_launch, (acc.shape[0] + _kh.RUN - 1) // _kh.RUN),
               inputs=[points, count, tab_cos, tab_sin, rho_offset], outputs=[acc], device=acc.device)
 
 
@@ -657,9 +668,10 @@ def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min
     points = wp.empty(info.h * info.w, dtype=wp.vec2i, device=io.device)
     total = wp.zeros(1, dtype=wp.int32, device=io.device)
     _launch_compact(io.put(edges), None, None, counts, offsets, points, None, total)
-    # numpy input syncs anyway: size the launch by the count; Warp input launches for
-    # every pixel (threads past the count return) and stays asynchronous
-    n_launch = int(total.numpy()[0]) if io.host else points.shape[0]
+    # numpy input syncs anyway and CPU launches are synchronous: size the launch by the
+    # count; Warp input on CUDA launches for every pixel (threads past the count return)
+    # and stays asynchronous
+    n_launch = int(total.numpy()[0]) if (io.host or io.device.is_cpu) else points.shape[0]
     _launch_polar(points, total, tab_cos, tab_sin, geo.rho_offset, acc, n_launch)
     return PolarVotes(io.out(acc), geo)
 
@@ -890,15 +902,14 @@ def _check_refine_args(lines, distance, max_angle_deg, iterations, weights, weig
     return _canonical(arr), np.asarray(votes, np.int64), d, a, it, wmode, ws, ms, sc
 
 
-def _launch_line_moments(points, grads, count, lines, tol: float, cos2: float, weight_scale: float, moments,
-                         n_launch: int) -> None:
-    """Line-support moments on ready arrays (``moments`` (L, 6) int64 zeroed by the caller)."""
+def _launch_line_moments(points, grads, use_grad: bool, count, lines, tol: float, cos2: float, weight_scale: float,
+                         moments, n_launch: int) -> None:
+    """Line-support moments on ready arrays (``moments`` (L, 6) int64 zeroed by the caller;
+    ``grads`` any wp.vec2f array when ``use_grad`` is False)."""
     if n_launch <= 0 or lines.shape[0] == 0:
         return
-    use_grad = 1 if grads is not None else 0
-    g = grads if grads is not None else wp.empty(1, dtype=wp.vec2f, device=points.device)
-    wp.launch(_kp.line_moments, dim=(lines.shape[0], n_launch),
-              inputs=[points, g, use_grad, count, lines, float(tol), float(cos2), float(weight_scale)],
+    wp.launch(_kp.line_moments, dim=n_launch,
+              inputs=[points, grads, 1 if use_grad else 0, count, lines, float(tol), float(cos2), float(weight_scale)],
               outputs=[moments], device=points.device)
 
 
@@ -956,7 +967,7 @@ def refine_lines(lines: Any, points: Any, *, count: Any = None, grads: Any = Non
     cos2 = math.cos(math.radians(a)) ** 2
     wscale = ws if (use_grad and wmode == "gradient") else 0.0
     if on_warp:
-        n_launch = pts.shape[0] if is_warp_array(cnt) else min(cnt, pts.shape[0])
+        n_launch = _launch_size(pts, cnt)
         wpts, wgrd = pts, grd
     else:
         n_launch = cnt
@@ -967,10 +978,12 @@ def refine_lines(lines: Any, points: Any, *, count: Any = None, grads: Any = Non
     support = np.zeros(L, np.int64)
     if L and n_launch:
         mom = wp.zeros((L, 6), dtype=wp.int64, device=io.device)
+        dummy = wp.empty(1, dtype=wp.vec2f, device=io.device)
         for _ in range(it):
             mom.zero_()
             wl = wp.array(abc, dtype=wp.vec3d, device=io.device)
-            _launch_line_moments(wpts, wgrd, wcnt, wl, d, cos2 if use_grad else 0.0, wscale, mom, n_launch)
+            _launch_line_moments(wpts, wgrd if use_grad else dummy, use_grad, wcnt, wl, d, cos2 if use_grad else 0.0,
+                                 wscale, mom, n_launch)
             abc, support = _fit_moments(mom.numpy(), abc, ms)
     return Lines(_scale_lines(abc, sc), votes, support)
 
