@@ -494,6 +494,12 @@ def test_render_sequence_and_video(tmp_path):
         cap.release()
         assert len(got) == 6 and got[0].shape == (36, 64, 3)
         assert np.abs(got[2].astype(int) - frames[2].image).mean() < 12
+    # written on request while iterating
+    path = tmp_path / "live.avi"
+    again = list(render_sequence(cor, cam, poses[:3], device="cpu", supersample=1, video=path, fps=5))
+    cap = cv2.VideoCapture(str(path))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 3 and len(again) == 3
+    cap.release()
 
 
 # ----------------------------------------------------------------------------- bad arguments

@@ -236,6 +236,8 @@ def render_sequence(
     device: Any = None,
     supersample: int = 3,
     output: str = "numpy",
+    video: str | os.PathLike | None = None,
+    fps: float = 30.0,
 ) -> Iterator[Frame]:
     """Render a path frame by frame (lazily), reusing one :class:`Renderer`.
 
@@ -246,34 +248,97 @@ def render_sequence(
     poses : iterable of Pose
     effects : Effects, sequence of Effects, callable ``(index, pose) -> Effects`` or None
         One set for all frames, one per frame, or computed per frame (e.g. an exposure
-        that changes over time, or a noise seed per frame).
+        that changes over time, see :func:`exposure_schedule`, or a noise seed per frame).
     device : None, "cpu", "cuda" or "cuda:N"
     supersample : int
     output : {"numpy", "warp"}
+    video : str, path or None
+        Also write the frames to this video file as they are rendered (see
+        :func:`write_video`); the file is closed when the iterator ends or is closed.
+    fps : float
+        Frame rate of ``video``.
 
     Yields
     ------
     Frame
         With ``index`` counting from 0.
+
+    Examples
+    --------
+    >>> from vpaccel.camera import Camera
+    >>> frames = render_sequence(Corridor(), Camera.ardrone2(32, 18), sideways_sweep(n_frames=4),
+    ...                          device="cpu", supersample=1)
+    >>> [round(f.pose.y, 3) for f in frames]
+    [0.0, 0.6, 0.0, -0.6]
     """
     if not isinstance(corridor, Corridor):
         raise TypeError(f"`corridor` must be a vpaccel.sim.Corridor; got {type(corridor).__name__}")
     renderer = Renderer(camera, device=device, supersample=supersample)
     if effects is not None and not isinstance(effects, Effects) and not callable(effects):
         effects = list(effects)
-    for i, pose in enumerate(poses):
-        if effects is None or isinstance(effects, Effects):
-            eff = effects
-        elif callable(effects):
-            eff = effects(i, pose)
-        else:
-            if i >= len(effects):
-                raise ValueError(f"`effects` holds {len(effects)} entries, fewer than the poses")
-            eff = effects[i]
-        yield renderer.render(corridor, pose, effects=eff, output=output, index=i)
+    writer = _Writer(video, fps) if video is not None else None
+    try:
+        for i, pose in enumerate(poses):
+            if effects is None or isinstance(effects, Effects):
+                eff = effects
+            elif callable(effects):
+                eff = effects(i, pose)
+            else:
+                if i >= len(effects):
+                    raise ValueError(f"`effects` holds {len(effects)} entries, fewer than the poses")
+                eff = effects[i]
+            frame = renderer.render(corridor, pose, effects=eff, output=output, index=i)
+            if writer is not None:
+                writer.write(frame)
+            yield frame
+    finally:
+        if writer is not None:
+            writer.close()
 
 
 _FOURCC = {".avi": "MJPG", ".mp4": "mp4v", ".mkv": "MJPG"}
+
+
+class _Writer:
+    """cv2.VideoWriter opened at the first frame, with checked arguments."""
+
+    def __init__(self, path: str | os.PathLike, fps: float, fourcc: str | None = None):
+        self.path = os.fspath(path)
+        ext = os.path.splitext(self.path)[1].lower()
+        code = fourcc if fourcc is not None else _FOURCC.get(ext)
+        if code is None:
+            raise ValueError(f"`path` must end in one of {', '.join(sorted(_FOURCC))} (or pass `fourcc`); got {self.path!r}")
+        if not isinstance(code, str) or len(code) != 4:
+            raise ValueError(f"`fourcc` must be a four-character string; got {code!r}")
+        fps = check_number(fps, "fps", lo=0.0)
+        if fps <= 0:
+            raise ValueError(f"`fps` must be > 0; got {fps}")
+        self.code, self.fps = code, fps
+        self.writer = None
+        self.size = None
+        self.count = 0
+
+    def write(self, f: Any) -> None:
+        img = f.image if isinstance(f, Frame) else f
+        if not isinstance(img, np.ndarray):
+            img = img.numpy()
+        if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
+            raise TypeError(f"`frames` must hold BGR uint8 (H, W, 3) images; got {img.dtype} {img.shape}")
+        if self.writer is None:
+            self.size = (img.shape[1], img.shape[0])
+            self.writer = cv2.VideoWriter(self.path, cv2.VideoWriter_fourcc(*self.code), self.fps, self.size)
+            if not self.writer.isOpened():
+                raise ValueError(f"OpenCV cannot open a {self.code!r} writer for `path` {self.path!r}")
+        elif (img.shape[1], img.shape[0]) != self.size:
+            raise ValueError(f"`frames` must all be {self.size[0]}x{self.size[1]}; frame {self.count} is "
+                             f"{img.shape[1]}x{img.shape[0]}")
+        self.writer.write(np.ascontiguousarray(img))
+        self.count += 1
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.release()
+            self.writer = None
 
 
 def write_video(frames: Iterable[Any], path: str | os.PathLike, fps: float = 30.0, *, fourcc: str | None = None) -> int:
@@ -282,7 +347,7 @@ def write_video(frames: Iterable[Any], path: str | os.PathLike, fps: float = 30.
     Parameters
     ----------
     frames : iterable of Frame or (H, W, 3) uint8 arrays
-        All of one size.
+        All of one size (numpy or Warp arrays).
     path : str or path
         ``.avi`` (MJPG), ``.mp4`` (mp4v) or ``.mkv`` (MJPG) unless ``fourcc`` says otherwise.
     fps : float
@@ -294,36 +359,10 @@ def write_video(frames: Iterable[Any], path: str | os.PathLike, fps: float = 30.
     int
         The number of frames written.
     """
-    path = os.fspath(path)
-    ext = os.path.splitext(path)[1].lower()
-    code = fourcc if fourcc is not None else _FOURCC.get(ext)
-    if code is None:
-        raise ValueError(f"`path` must end in one of {', '.join(sorted(_FOURCC))} (or pass `fourcc`); got {path!r}")
-    if not isinstance(code, str) or len(code) != 4:
-        raise ValueError(f"`fourcc` must be a four-character string; got {code!r}")
-    fps = check_number(fps, "fps", lo=0.0)
-    if fps <= 0:
-        raise ValueError(f"`fps` must be > 0; got {fps}")
-    writer = None
-    count = 0
-    size = None
+    w = _Writer(path, fps, fourcc)
     try:
         for f in frames:
-            img = f.image if isinstance(f, Frame) else f
-            if not isinstance(img, np.ndarray):
-                img = img.numpy()
-            if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
-                raise TypeError(f"`frames` must hold BGR uint8 (H, W, 3) images; got {img.dtype} {img.shape}")
-            if writer is None:
-                size = (img.shape[1], img.shape[0])
-                writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*code), fps, size)
-                if not writer.isOpened():
-                    raise ValueError(f"OpenCV cannot open a {code!r} writer for `path` {path!r}")
-            elif (img.shape[1], img.shape[0]) != size:
-                raise ValueError(f"`frames` must all be {size[0]}x{size[1]}; frame {count} is {img.shape[1]}x{img.shape[0]}")
-            writer.write(np.ascontiguousarray(img))
-            count += 1
+            w.write(f)
     finally:
-        if writer is not None:
-            writer.release()
-    return count
+        w.close()
+    return w.count
