@@ -377,6 +377,7 @@ def vp_robust(
     forward_share: float = 0.3,
     orth_deg: float = 3.0,
     manhattan: bool = True,
+    min_scale: float = 0.1,
     min_inliers: int = 2,
     max_iter: int = 20,
 ) -> VPEstimate:
@@ -472,7 +473,7 @@ def vp_robust(
     if target == "auto":
         target = "forward" if (K is not None or shape is not None) else "dominant"
     if target == "forward" and K is None and shape is None:
-        raise ValueError("`target='forward'` needs `camera` or `image_shape` (where is forward?)")
+        raise ValueError("`target` 'forward' needs `camera` or `image_shape` (where is forward?)")
     s_px, s_th, chi = _pos(sigma_px, "sigma_px"), math.radians(_pos(sigma_deg, "sigma_deg")), _pos(chi, "chi")
     fwd_cos = math.cos(math.radians(_pos(forward_deg, "forward_deg")))
     fwd_r = _pos(forward_radius, "forward_radius")
@@ -549,10 +550,11 @@ def vp_robust(
 
     c_tukey = chi * 4.685 / 3.0
 
-    def refine(v: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """IRLS with Tukey weights; residual scales from the current estimate."""
+    def refine(v: np.ndarray, w: np.ndarray, s: float = 1.0) -> np.ndarray:
+        """IRLS with Tukey weights (residuals in units of ``s`` times the prior noise);
+        residual scales from the current estimate."""
         for _ in range(max_iter):
-            r = residuals(v[None])[0]
+            r = residuals(v[None])[0] / s
             omega = w * np.clip(1.0 - (r / c_tukey) ** 2, 0.0, None) ** 2
             use = omega > 0
             if use.sum() < 2:
@@ -672,11 +674,28 @@ def vp_robust(
     for f in found:
         if f is not chosen:
             claimed |= f[3]
-    v_fit = refine(v, np.where(claimed & ~chosen[3], 0.0, wts))
+    w_fit = np.where(claimed & ~chosen[3], 0.0, wts)
+    v_fit = refine(v, w_fit)
     if _forward_ok(v_fit, target, K, centre, scale, fwd_cos, fwd_r, shape):
         v = v_fit
+    # Adaptive scale: when the inliers fit much tighter than the prior noise, tighten the
+    # inlier band to match (never below `min_scale` of the prior, never looser), so that a
+    # stray line passing a few pixels off does not pull a precise VP.
+    s_fit = 1.0
+    for _ in range(2):
+        r = residuals(v[None])[0]
+        cur = ok & (w_fit > 0) & (np.abs(r) < chi * s_fit)
+        if cur.sum() < 4:
+            break
+        s_new = float(np.clip(1.4826 * np.median(np.abs(r[cur])), min_scale, 1.0))
+        if s_new >= s_fit * 0.95:
+            break
+        v_new = refine(v, w_fit, s_new)
+        if not _forward_ok(v_new, target, K, centre, scale, fwd_cos, fwd_r, shape):
+            break
+        v, s_fit = v_new, s_new
     r = residuals(v[None])[0]
-    inl = ok & (np.abs(r) < chi)
+    inl = ok & (np.abs(r) < chi * s_fit)
     n_in = int(inl.sum())
     if n_in < min_inliers:
         return none
@@ -708,7 +727,7 @@ def vp_robust(
         evh = np.linalg.eigvalsh(H)
         if evh[0] > 0:
             dof = max(1, n_in - 2)
-            s2 = max(1.0, float((r[inl] ** 2).sum()) / dof)
+            s2 = max(s_fit ** 2, float((r[inl] ** 2).sum()) / dof)
             sig_px = float(math.sqrt(s2 / evh[0]))
             if K is not None:
                 rho = math.hypot(pv[0] - K[0, 2], pv[1] - K[1, 2])
@@ -717,7 +736,7 @@ def vp_robust(
                                      f[0][2]])), f[2]) for f in found]
     return VPEstimate(vp, vp_h, inl, conf, sig_px, sig_ang, at_inf, "robust",
                       info={"score": best_score, "pair": (int(ii[best]), int(jj[best])),
-                            "n_inliers": n_in, "share": share, "spread": spread, "dominant": others})
+                            "n_inliers": n_in, "share": share, "spread": spread, "scale": s_fit, "dominant": others})
 
 
 def _forward_ok(v, target, K, centre, scale, fwd_cos, fwd_r, shape) -> bool:
