@@ -425,6 +425,20 @@ def test_jpeg_and_vignette(fx_renderer):
     np.testing.assert_allclose(v[54, 96], c[54, 96] / (1 + 0.8 * ((96 - cam.cx) / cam.fx) ** 2 + 0.8 * ((54 - cam.cy) / cam.fy) ** 2), atol=1.0)
 
 
+def test_tiny_images_with_every_effect():
+    eff = Effects(defocus_sigma=2.0, motion_length=3.0, bloom=0.5, jpeg_quality=50, noise_sigma=1.0, vignette=0.2)
+    for w, h in ((1, 1), (3, 2), (1, 7)):
+        f = render_frame(Corridor(), Camera.from_hfov(w, h, 92.0), Pose(x=2.0, z=1.0), device="cpu", effects=eff)
+        assert f.image.shape == (h, w, 3) and f.image.dtype == np.uint8
+
+
+def test_ardrone2_look(fx_renderer):
+    clean = fx_renderer.render(FX_COR, FX_POSE).image.astype(int)
+    look = fx_renderer.render(FX_COR, FX_POSE, effects=Effects.ardrone2(noise_seed=1))
+    assert look.effects.jpeg_quality == 75
+    assert 1.0 < np.abs(look.image.astype(int) - clean).mean() < 8.0
+
+
 # ----------------------------------------------------------------------------- sequences
 
 

@@ -105,6 +105,13 @@ class Effects:
     def replace(self, **changes) -> "Effects":
         return replace(self, **changes)
 
+    @classmethod
+    def ardrone2(cls, noise_seed: int = 0) -> "Effects":
+        """A plausible look of the AR.Drone 2.0 video stream: slight softness, mild
+        vignetting, sensor noise and compression. Chosen by eye, not fitted to real
+        footage."""
+        return cls(vignette=0.25, noise_sigma=2.5, noise_seed=noise_seed, defocus_sigma=0.6, jpeg_quality=75)
+
     @property
     def optical(self) -> bool:
         """True when a blur or glare stage runs (the frame then takes several launches)."""
