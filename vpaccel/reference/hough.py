@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import cv2
 import numpy as np
 
 from .._checks import check_image, check_int
@@ -191,15 +192,21 @@ def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: 
     pad = max(r, 1)
     padded = np.full((rows + 2 * pad, cols + 2 * pad), -1, np.int64)
     padded[pad:pad + rows, pad:pad + cols] = acc
-    cr, cc = np.nonzero(acc >= t)
+    if r > 0 and acc.size and int(acc.max()) < 2**24:
+        # window maxima by a float32 dilation (exact below 2^24 votes), then the raster
+        # tie-break on the few survivors: no equal cell before them in the window
+        f = acc.astype(np.float32)
+        big = cv2.dilate(f, np.ones((2 * r + 1, 2 * r + 1), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=-1.0)
+        cr, cc = np.nonzero((acc >= t) & (f >= big))
+        offsets = [(dr, dc) for dr in range(-r, 1) for dc in range(-r, r + 1) if dr < 0 or dc < 0]
+    else:
+        cr, cc = np.nonzero(acc >= t)
+        offsets = [(dr, dc) for dr in range(-r, r + 1) for dc in range(-r, r + 1) if (dr, dc) != (0, 0)]
     v = acc[cr, cc].astype(np.int64)
     keep = np.ones(cr.size, bool)
-    for dr in range(-r, r + 1):
-        for dc in range(-r, r + 1):
-            if dr == 0 and dc == 0:
-                continue
-            w = padded[cr + pad + dr, cc + pad + dc]
-            keep &= (v > w) if (dr < 0 or (dr == 0 and dc < 0)) else (v >= w)
+    for dr, dc in offsets:
+        w = padded[cr + pad + dr, cc + pad + dc]
+        keep &= (v > w) if (dr < 0 or (dr == 0 and dc < 0)) else (v >= w)
     cr, cc, v = cr[keep], cc[keep], v[keep]
     n = cr.size
     order = np.lexsort((cc, cr))[:cap]  # the device keeps an arbitrary `cap`; same when n <= cap
@@ -210,32 +217,34 @@ def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: 
 
 
 def _moments(abc: np.ndarray, pts: np.ndarray, grads, tol: float, cos2: float, wscale: float) -> np.ndarray:
-    """The kernel's int64 moments, per line, by the same float64 tests."""
+    """The kernel's int64 moments, by the same float64 tests on an (L, N) grid."""
     L = abc.shape[0]
     mom = np.zeros((L, 6), np.int64)
-    if pts.shape[0] == 0:
+    if pts.shape[0] == 0 or L == 0:
         return mom
     x = pts[:, 0].astype(np.float64)
     y = pts[:, 1].astype(np.float64)
-    xi = pts[:, 0].astype(np.int64)
-    yi = pts[:, 1].astype(np.int64)
-    if grads is not None:
-        gx = grads[:, 0].astype(np.float64)
-        gy = grads[:, 1].astype(np.float64)
-        gg = cos2 * (gx * gx + gy * gy)
-    for l in range(L):
-        a, b, c = abc[l]
-        d = a * x + b * y + c
-        ok = np.abs(d) <= tol
-        w = np.ones(x.size, np.int64)
-        if grads is not None:
-            gn = gx * a + gy * b
-            ok &= ~(gn * gn < gg)
-            if wscale > 0:
-                w = np.rint(np.abs(gn) * wscale).astype(np.int64)
-                ok &= w > 0
-        w, px, py = w[ok], xi[ok], yi[ok]
-        mom[l] = [w.sum(), (w * px).sum(), (w * py).sum(), (w * px * px).sum(), (w * px * py).sum(), (w * py * py).sum()]
+    a, b, c = abc[:, 0:1], abc[:, 1:2], abc[:, 2:3]
+    li, pi = np.nonzero(np.abs(a * x + b * y + c) <= tol)  # (a x + b y) + c, the kernel's order
+    wv = np.ones(li.size, np.int64)
+    if grads is not None:  # the gradient tests on the few (line, point) pairs left
+        gx = grads[pi, 0].astype(np.float64)
+        gy = grads[pi, 1].astype(np.float64)
+        gn = gx * abc[li, 0] + gy * abc[li, 1]
+        ok = ~(gn * gn < cos2 * (gx * gx + gy * gy))
+        if wscale > 0:
+            wv = np.rint(np.abs(gn) * wscale).astype(np.int64)
+            ok &= wv > 0
+        li, pi, wv = li[ok], pi[ok], wv[ok]
+    px = pts[pi, 0].astype(np.int64)
+    py = pts[pi, 1].astype(np.int64)
+    terms = (wv, wv * px, wv * py, wv * px * px, wv * px * py, wv * py * py)
+    top = int(wv.sum()) * max(int(pts.max()), 1) ** 2 if li.size else 0
+    for j, t in enumerate(terms):
+        if top < 2**53:  # float64 sums of these integers are exact
+            mom[:, j] = np.rint(np.bincount(li, weights=t.astype(np.float64), minlength=L)).astype(np.int64)
+        else:
+            np.add.at(mom[:, j], li, t)
     return mom
 
 
