@@ -75,7 +75,7 @@ class Scene:
     handle_c: wp.vec3
     frame_w: wp.float64
     wood: int
-    doors: wp.array(dtype=wp.vec4d)  # (side +1 left / -1 right, x0, x1, door height)
+    doors: wp.array(dtype=wp.vec4d)  # (side +1 left / -1 right, x0, x1, door height), sorted by x0
     n_doors: int
     end_c: wp.vec3
     end_door_w: wp.float64
@@ -292,6 +292,8 @@ def wall_albedo(scene: Scene, side: int, a: wp.float64, b: wp.float64) -> wp.vec
     fw = scene.frame_w
     for i in range(scene.n_doors):
         dd = scene.doors[i]
+        if dd[1] - fw > a:
+            break  # doors are sorted by their start along X
         if int(dd[0]) == side:
             if a >= dd[1] - fw and a <= dd[2] + fw and b <= dd[3] + fw:
                 if a >= dd[1] and a <= dd[2] and b <= dd[3]:

@@ -204,7 +204,7 @@ class Corridor:
                         break
                     doors.append((float(side), x, x + dw, door_h))
                     x += dw + spacing * float(rng.uniform(0.6, 1.4))
-        m["doors"] = doors
+        m["doors"] = sorted(doors, key=lambda d: d[1])  # the kernel stops at the first door past a point
         m["end_door_w"] = min(1.3, 0.7 * W) if self.doors else 0.0
         m["end_door_h"] = door_h
         m["ceil_c"] = pick(_CEILINGS)
