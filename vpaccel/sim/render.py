@@ -255,8 +255,10 @@ class GroundTruth:
         With distortion they are the lines of the undistorted image (the rendered edges are
         their curved images; see ``Camera.distort``).
     segments : (4, 2, 2) float64
-        Ideal pixel end points of the part of each boundary in front of the camera
-        (``depth >= near``), from its near end to the end wall; NaN where none is.
+        Ideal pixel end points of the part of each boundary (``0 <= X <= length``) in front
+        of the camera (``depth >= near``), the nearer end first when looking down the
+        corridor, the end-wall corner second; NaN where no part is in front. Not clipped
+        to the image (``cv2.clipLine`` does that).
     pose : Pose
     K : (3, 3) float64
     dist : (5,) float64
