@@ -408,6 +408,30 @@ def test_bloom_glows_around_the_lights(fx_renderer):
     assert far.any() and np.abs(glow - base)[far].max() <= 1
 
 
+def test_bloom_equals_opencv_reference(fx_renderer):
+    r = fx_renderer
+    pose = FX_POSE.replace(pitch=-0.3)
+    sharp = r.render(FX_COR, pose, effects=UNCLIPPED).image.astype(np.float32) / 255.0
+    assert sharp.max() < 1.0
+    eff = UNCLIPPED.replace(bloom=0.5, bloom_threshold=0.5, bloom_sigma=3.0)
+    got = r.render(FX_COR, pose, effects=eff).image.astype(np.float32)
+    k = 2 * int(math.ceil(3 * 3.0)) + 1
+    glow = cv2.GaussianBlur(np.maximum(sharp - 0.5, 0), (k, k), 3.0, borderType=cv2.BORDER_REPLICATE)
+    ref = np.clip(255.0 * (sharp + 0.5 * glow), 0, 255)
+    assert np.abs(got - ref).max() <= 1.5
+    assert (got - 255.0 * sharp).max() > 10  # and the glow is there
+
+
+def test_optical_path_matches_fused_path(fx_renderer):
+    """With an optical stage that changes nothing (bloom above every value), the multi-
+    launch path (linear buffer -> finish kernel) gives the one-launch frame exactly."""
+    r = fx_renderer
+    for eff in (Effects(), Effects(noise_sigma=3.0, noise_seed=5, exposure=1.3, vignette=0.2, gain=0.9)):
+        fused = r.render(FX_COR, FX_POSE, effects=eff).image
+        split = r.render(FX_COR, FX_POSE, effects=eff.replace(bloom=1.0, bloom_threshold=1e6)).image
+        np.testing.assert_array_equal(split, fused)
+
+
 def test_jpeg_and_vignette(fx_renderer):
     r = fx_renderer
     clean = r.render(FX_COR, FX_POSE).image
