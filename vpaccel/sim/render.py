@@ -365,7 +365,8 @@ class Renderer:
 
     Parameters
     ----------
-    camera : Camera
+    camera : Camera or None
+        None: ``Camera.ardrone2()`` (640x360, 92 degrees horizontal FOV).
     device : None, "cpu", "cuda" or "cuda:N"
         None: :func:`vpaccel.devices.default_device`.
     supersample : int
@@ -395,7 +396,9 @@ class Renderer:
     ((36, 64, 3), dtype('uint8'))
     """
 
-    def __init__(self, camera: Camera, *, device: Any = None, supersample: int = 3):
+    def __init__(self, camera: Camera | None = None, *, device: Any = None, supersample: int = 3):
+        if camera is None:
+            camera = Camera.ardrone2()
         if not isinstance(camera, Camera):
             raise TypeError(f"`camera` must be a vpaccel.camera.Camera; got {type(camera).__name__}")
         self.camera = camera
@@ -566,7 +569,7 @@ def _launch_render(scene, view, effects: Effects, bufs: _Buffers, out) -> None:
 _cache: dict = {}
 
 
-def render(corridor: Corridor, camera: Camera, pose: Pose, *, effects: Effects | None = None,
+def render(corridor: Corridor, camera: Camera | None, pose: Pose, *, effects: Effects | None = None,
            device: Any = None, supersample: int = 3, output: str = "numpy") -> Frame:
     """Render one frame of ``corridor`` seen by ``camera`` at ``pose`` (see :class:`Renderer`).
 
@@ -575,7 +578,8 @@ def render(corridor: Corridor, camera: Camera, pose: Pose, *, effects: Effects |
     Parameters
     ----------
     corridor : Corridor
-    camera : Camera
+    camera : Camera or None
+        None: ``Camera.ardrone2()`` (640x360).
     pose : Pose
     effects : Effects or None
     device : None, "cpu", "cuda" or "cuda:N"
@@ -599,6 +603,8 @@ def render(corridor: Corridor, camera: Camera, pose: Pose, *, effects: Effects |
     >>> [round(float(v), 6) for v in f.truth.vp]
     [31.5, 17.5]
     """
+    if camera is None:
+        camera = Camera.ardrone2()
     _check_scene(corridor, camera, pose)
     dev = resolve_device(device)
     key = (camera, dev.alias, int(supersample) if isinstance(supersample, numbers.Integral) else supersample)
