@@ -371,7 +371,9 @@ class Renderer:
         None: :func:`vpaccel.devices.default_device`.
     supersample : int
         ``n`` gives ``n * n`` rays per pixel on a rotated grid (1..8); 3 by default, which
-        puts an edge's anti-aliased position within about 1/18 px.
+        gives 9 distinct sample rows and columns per pixel: edge positions measured from
+        the anti-aliased coverage come out unbiased (mean error below 0.01 px, single
+        columns within 0.2 px, in ``tests/test_render.py``).
 
     Notes
     -----
