@@ -254,7 +254,7 @@ def _canonical(abc: np.ndarray) -> np.ndarray:
     out = abc / np.where(norm > 0, norm, 1.0)[..., None]
     flip = (out[..., 1] < 0) | ((out[..., 1] == 0) & (out[..., 0] < 0))
     out[flip] *= -1.0
-    return out
+    return out + 0.0  # no negative zeros
 
 
 def _check_shape(shape: Any, name: str = "shape") -> tuple[int, int]:
@@ -759,6 +759,21 @@ def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: 
     -------
     Peaks
         Host numpy, strongest first (ties by row, then column): equal on every device.
+
+    Notes
+    -----
+    A peak has ``votes >= threshold`` and is the maximum of a square window; OpenCV's
+    ``HoughLines`` keeps ``votes > threshold`` with a 4-neighbour test (reproduce it with
+    ``threshold + 1`` and ``radius=1`` up to the window's corners). Only the candidate list
+    (``capacity`` entries of 12 int32) is copied to the host.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> acc = np.zeros((5, 7), np.int32); acc[2, 3] = 9; acc[2, 4] = 3
+    >>> pk = hough_peaks(acc, threshold=5, device="cpu")
+    >>> pk.cells.tolist(), pk.votes.tolist(), round(float(pk.cols[0]), 3)
+    ([[2, 3]], [9], 3.1)
     """
     t, r, k, cap, how = _check_peak_args(threshold, radius, max_peaks, capacity, refine)
     info = check_image(votes, "votes", dtypes=(np.int32,))
@@ -998,8 +1013,18 @@ def hough_lines(points: Any, shape: Any, *, count: Any = None, grads: Any = None
     """Points to image lines: :func:`hough_dual`, :func:`hough_peaks` on both spaces,
     :func:`lines_from_peaks` and (``refine``) :func:`refine_lines`.
 
-    Parameters are those of the steps; ``max_lines`` bounds the peaks per space and the
-    lines returned. Returns :class:`Lines` in output pixels (``scale``).
+    Parameters are those of the steps; ``max_lines`` bounds the lines returned (4 x that
+    many peaks per space are considered). Returns :class:`Lines` in output pixels
+    (``scale``); with ``refine`` (the default) lines are refined on the points' pixels
+    first and ``support`` is set.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> e = np.zeros((60, 80), np.uint8); e[20, :] = 255  # the line y = 20
+    >>> lines = hough_lines(compact_edges(e, device="cpu"), e.shape, threshold=40, device="cpu")
+    >>> np.round(lines.lines, 6).tolist(), lines.votes.tolist()
+    ([[0.0, 1.0, -20.0]], [80])
     """
     shp = _check_shape(shape)
     ml = check_int(max_lines, "max_lines", lo=1)
