@@ -28,6 +28,14 @@ def store3(dst: wp.array3d(dtype=wp.float32), y: int, x: int, c: int, v: float):
     dst[y, x, c] = v
 
 
+@wp.func
+def mul_rounded(a: float, b: float) -> float:
+    """a * b rounded to float32 on its own, so that CUDA cannot fuse it with the following
+    add into an FMA (the float64 product of two float32 values is exact): sums then round
+    as OpenCV's CPU code does, bit for bit."""
+    return wp.float32(wp.float64(a) * wp.float64(b))
+
+
 @wp.kernel
 def linear_u8(
     src: wp.array3d(dtype=wp.uint8),
@@ -116,7 +124,7 @@ def area_general(
     """Fractional-factor area averaging with OpenCV's tables (CSR: start[i]..start[i+1]).
 
     The sums run in OpenCV's order (each source row weighted across, then rows weighted
-    down) so that float32 rounding matches as closely as the hardware allows.
+    down), without FMA contraction, so that float32 rounding matches OpenCV's.
     """
     y, x = wp.tid()
     for c in range(src.shape[2]):
@@ -124,8 +132,8 @@ def area_general(
         for j in range(ystart[y], ystart[y + 1]):
             row = float(0.0)
             for k in range(xstart[x], xstart[x + 1]):
-                row += float(src[ysrc[j], xsrc[k], c]) * xalpha[k]
-            acc += yalpha[j] * row
+                row += mul_rounded(float(src[ysrc[j], xsrc[k], c]), xalpha[k])
+            acc += mul_rounded(yalpha[j], row)
         store3(dst, y, x, c, acc)
 
 

@@ -262,8 +262,8 @@ def resize(image: Any, dsize=None, *, fx=None, fy=None, interpolation: str = "ar
     Coordinates and weights are OpenCV's (pixel centres at integers, so a source pixel
     centre maps to ``(x + 0.5) * scale - 0.5``). uint8 INTER_LINEAR and enlarging
     INTER_AREA use OpenCV's Q11 fixed point and are bit-exact. Shrinking INTER_AREA sums
-    in float32 in OpenCV's order; with FMA contraction (CUDA) a sum that lands exactly on
-    a .5 can round the other way, so uint8 results are within 1 grey level (the tests
+    float32 products in OpenCV's order with each product rounded on its own (no FMA on
+    CUDA), so uint8 results are within 1 grey level and in practice equal (the tests
     measure how often they differ at all).
     """
     info = check_image(image, "image", channels=(1, 3, 4))
