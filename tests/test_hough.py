@@ -418,6 +418,27 @@ def test_hough_lines_chain_equals_twin(device, rng):
     assert _errors(a, truth).max() < 0.06
 
 
+def test_warp_arrays_through_the_chain(device, rng):
+    """Warp edge map and gradients in: device point list and count, Warp accumulators,
+    host lines equal to the numpy chain's."""
+    import warp as wp
+
+    img, _ = _step_scene(rng, n=3, shape=(120, 200))
+    gx, gy = _sobel(img)
+    edges = (np.hypot(gx, gy) > 40).astype(np.uint8)
+    put = lambda a, t: wp.array(a, dtype=t, device=device)  # noqa: E731
+    wep = vh.compact_edges(put(edges, wp.uint8), gx=put(gx, wp.float32), gy=put(gy, wp.float32),
+                           capacity=4000, device=device)
+    pv = vh.hough_polar(put(edges, wp.uint8), device=device)
+    assert isinstance(pv.votes, wp.array)
+    np.testing.assert_array_equal(pv.votes.numpy(), rh.hough_polar(edges).votes)
+    a = vh.hough_lines(wep, edges.shape, gate_deg=6.0, threshold=40, max_lines=6, device=device)
+    ep = rh.compact_edges(edges, gx=gx, gy=gy)
+    b = rh.hough_lines(ep, edges.shape, gate_deg=6.0, threshold=40, max_lines=6)
+    np.testing.assert_array_equal(a.lines, b.lines)
+    np.testing.assert_array_equal(a.support, b.support)
+
+
 def test_merge_removes_45_degree_duplicate(device):
     edges = np.zeros((300, 300), np.uint8)
     idx = np.arange(300)

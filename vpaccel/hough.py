@@ -786,7 +786,11 @@ def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: 
     _launch_peaks(acc, t, r, count, cells, pv, hood)
     n = int(count.numpy()[0])
     m = min(n, cap)
-    return _finish_peaks(n, cells.numpy()[:m], pv.numpy()[:m], hood.numpy()[:m], k, how, (info.h, info.w))
+    if m == 0:
+        return _finish_peaks(0, np.zeros((0, 2), np.int32), np.zeros(0, np.int32), np.zeros((0, 9), np.int32), k, how,
+                             (info.h, info.w))
+    # only the m candidates cross to the host
+    return _finish_peaks(n, cells[:m].numpy(), pv[:m].numpy(), hood[:m].numpy(), k, how, (info.h, info.w))
 
 
 # ============================================================================ lines
