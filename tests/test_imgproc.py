@@ -8,6 +8,8 @@ keyed by dtype.
 import cv2
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import vpaccel
 from vpaccel import imgproc as ops
@@ -326,6 +328,40 @@ def test_thesis_preprocessing_1080p(device, rng):
     assert np.array_equal(ops.thesis_edges(gy, device=device), ref.thesis_edges(gy))
     small = ops.resize(frame, (576, 324), device=device)
     assert np.abs(small.astype(int) - cv2.resize(frame, (576, 324), interpolation=cv2.INTER_AREA)).max() <= 1
+
+
+@pytest.mark.slow
+def test_other_kernels_1080p(device, rng):
+    gray = _image(rng, (1080, 1920), np.uint8)
+    assert ops.otsu_threshold(gray, device=device) == ref.otsu_threshold(gray)
+    assert np.array_equal(ops.threshold(gray, 127.5, 255, device=device), ref.threshold(gray, 127.5, 255))
+    k = rng.standard_normal((3, 5)).astype(np.float32) / 15
+    _close(ops.filter2d(gray, k, device=device), ref.filter2d(gray, k), np.uint8)
+    f = _image(rng, (1080, 1920), np.float32)
+    _close(ops.sep_filter2d(f, k[0], k[:, 0], device=device), ref.sep_filter2d(f, k[0], k[:, 0]), np.float32)
+    assert np.array_equal(ops.sobel(gray, dx=1, dy=0, ksize=5, device=device), ref.sobel(gray, dx=1, dy=0, ksize=5))
+
+
+# ----------------------------------------------------------------------------- properties
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(h=st.integers(1, 40), w=st.integers(1, 40), ksize=st.sampled_from([3, 5, 7]), seed=st.integers(0, 2**16),
+       levels=st.sampled_from([2, 7, 256]))
+def test_median_property(h, w, ksize, seed, levels):
+    """Any shape, any number of grey levels: the median equals OpenCV's (CPU backend)."""
+    img = (np.random.default_rng(seed).integers(0, levels, (h, w)) * (255 // max(levels - 1, 1))).astype(np.uint8)
+    assert np.array_equal(ops.median_blur(img, ksize, device="cpu"), cv2.medianBlur(img, ksize))
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(h=st.integers(1, 40), w=st.integers(1, 40), ksize=st.sampled_from([1, 3, 5, 9, 13]),
+       sigma=st.sampled_from([0.0, 0.7, 2.5]), seed=st.integers(0, 2**16),
+       border=st.sampled_from(BORDERS))
+def test_gaussian_property(h, w, ksize, sigma, seed, border):
+    img = np.random.default_rng(seed).integers(0, 256, (h, w)).astype(np.uint8)
+    assert np.array_equal(ops.gaussian_blur(img, ksize, sigma, border=border, device="cpu"),
+                          ref.gaussian_blur(img, ksize, sigma, border=border))
 
 
 # ----------------------------------------------------------------------------- arrays and devices
