@@ -5,6 +5,7 @@
 <function to_gray at ...>
 """
 
+from .camera import Camera, Pose
 from .detect import Detection, Detector, detect
 from .devices import DeviceError, cuda_devices, default_device, resolve_device
 from .imgproc import (
@@ -27,6 +28,8 @@ from .imgproc import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "Camera",
+    "Pose",
     "Detection",
     "Detector",
     "detect",
