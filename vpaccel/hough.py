@@ -36,7 +36,6 @@ Thesis, chapter 7.5 (compaction and dual-space voting on the GPU), eq. 3.4 (pola
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -299,7 +298,8 @@ def _check_points(points: Any, count: Any, grads: Any, shape: tuple[int, int] | 
         points = points.points
     if is_warp_array(points):
         if points.dtype != wp.vec2i or points.ndim != 1:
-            raise TypeError(f"`points` as a Warp array must be a 1-D wp.vec2i array; got ndim {points.ndim} dtype {points.dtype.__name__}")
+            raise TypeError("`points` as a Warp array must be a 1-D wp.vec2i array; "
+                            f"got ndim {points.ndim} dtype {points.dtype.__name__}")
         if grads is not None:
             if not is_warp_array(grads) or grads.dtype != wp.vec2f or grads.shape[0] < points.shape[0]:
                 raise TypeError("`grads` with Warp `points` must be a wp.vec2f array at least as long as `points`")
@@ -316,9 +316,11 @@ def _check_points(points: Any, count: Any, grads: Any, shape: tuple[int, int] | 
             count = check_int(count, "count", lo=0)
         return points, count, grads, True
     if not isinstance(points, np.ndarray):
-        raise TypeError(f"`points` must be an (N, 2) integer numpy array, a wp.vec2i array or EdgePoints; got {type(points).__name__}")
+        raise TypeError("`points` must be an (N, 2) integer numpy array, a wp.vec2i array or EdgePoints; "
+                        f"got {type(points).__name__}")
     if points.ndim != 2 or points.shape[1] != 2 or points.dtype.kind not in "iu":
-        raise ValueError(f"`points` must be an (N, 2) integer array of (x, y); got shape {points.shape} and dtype {points.dtype}")
+        raise ValueError("`points` must be an (N, 2) integer array of (x, y); "
+                         f"got shape {points.shape} and dtype {points.dtype}")
     n = points.shape[0]
     if count is None:
         count = n
@@ -334,7 +336,8 @@ def _check_points(points: Any, count: Any, grads: Any, shape: tuple[int, int] | 
     if grads is not None:
         grads = np.asarray(grads)
         if grads.ndim != 2 or grads.shape[1] != 2 or grads.shape[0] < count or grads.dtype.kind != "f":
-            raise ValueError(f"`grads` must be an (N, 2) float array of (gx, gy) matching `points`; got shape {grads.shape} and dtype {grads.dtype}")
+            raise ValueError("`grads` must be an (N, 2) float array of (gx, gy) matching `points`; "
+                             f"got shape {grads.shape} and dtype {grads.dtype}")
         grads = np.ascontiguousarray(grads[:count], dtype=np.float32)
         if not np.isfinite(grads).all():
             raise ValueError("`grads` must hold finite values")
@@ -494,7 +497,8 @@ def dual_geometry(shape: Any, *, slope_steps: int = DEFAULT_SLOPE_STEPS, interce
     return DualGeometry(h, w, k, step)
 
 
-def _launch_dual(points, count, geo: DualGeometry, acc_shallow, acc_steep, n_launch: int, grads=None, sin2=None) -> None:
+def _launch_dual(points, count, geo: DualGeometry, acc_shallow, acc_steep, n_launch: int, grads=None,
+                 sin2=None) -> None:
     """Dual-space vote on ready arrays (accumulators must be zeroed by the caller)."""
     if n_launch <= 0:
         return
@@ -502,7 +506,8 @@ def _launch_dual(points, count, geo: DualGeometry, acc_shallow, acc_steep, n_lau
     dev = points.device
     if grads is None:
         wp.launch(_kh.vote_dual, dim=dim,
-                  inputs=[points, count, geo.slopes, geo.step, geo.centre(0), geo.centre(1), geo.offset(0), geo.offset(1)],
+                  inputs=[points, count, geo.slopes, geo.step, geo.centre(0), geo.centre(1), geo.offset(0),
+                          geo.offset(1)],
                   outputs=[acc_shallow, acc_steep], device=dev)
     else:
         wp.launch(_kh.vote_dual_gated, dim=dim,
@@ -578,7 +583,9 @@ def hough_dual(points: Any, shape: Any, *, count: Any = None, grads: Any = None,
     else:
         n_launch = cnt
         wpts = wp.array(pts.reshape(-1, 2) if cnt else np.zeros((1, 2), np.int32), dtype=wp.vec2i, device=io.device)
-        wgrd = wp.array(grd if cnt else np.zeros((1, 2), np.float32), dtype=wp.vec2f, device=io.device) if grd is not None else None
+        wgrd = None
+        if grd is not None:
+            wgrd = wp.array(grd if cnt else np.zeros((1, 2), np.float32), dtype=wp.vec2f, device=io.device)
     _launch_dual(wpts, _count_array(io, cnt), geo, acc0, acc1, n_launch,
                  grads=wgrd if sin2 is not None else None, sin2=sin2)
     if on_warp:
@@ -900,7 +907,8 @@ def _check_refine_args(lines, distance, max_angle_deg, iterations, weights, weig
         lines = lines.lines
     arr = np.asarray(lines, dtype=np.float64) if not is_warp_array(lines) else None
     if arr is None or arr.ndim != 2 or arr.shape[1] != 3:
-        raise ValueError(f"`lines` must be an (n, 3) array of (a, b, c) or Lines; got {getattr(lines, 'shape', type(lines).__name__)}")
+        got = getattr(lines, "shape", type(lines).__name__)
+        raise ValueError(f"`lines` must be an (n, 3) array of (a, b, c) or Lines; got {got}")
     if not np.isfinite(arr).all():
         raise ValueError("`lines` must hold finite values")
     d = check_number(distance, "distance")
@@ -991,7 +999,9 @@ def refine_lines(lines: Any, points: Any, *, count: Any = None, grads: Any = Non
     else:
         n_launch = cnt
         wpts = wp.array(pts if cnt else np.zeros((1, 2), np.int32), dtype=wp.vec2i, device=io.device)
-        wgrd = wp.array(grd if cnt else np.zeros((1, 2), np.float32), dtype=wp.vec2f, device=io.device) if use_grad else None
+        wgrd = None
+        if use_grad:
+            wgrd = wp.array(grd if cnt else np.zeros((1, 2), np.float32), dtype=wp.vec2f, device=io.device)
     wcnt = _count_array(io, cnt)
     L = abc.shape[0]
     support = np.zeros(L, np.int64)

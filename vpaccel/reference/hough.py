@@ -22,7 +22,6 @@ from ..hough import (
     DualVotes,
     EdgePoints,
     Lines,
-    PolarGeometry,
     PolarVotes,
     _as_edges,
     _check_peak_args,
@@ -70,7 +69,8 @@ def compact_edges(edges: Any, *, gx: Any = None, gy: Any = None, capacity: int |
         for name, g in (("gx", gx), ("gy", gy)):
             if not isinstance(g, np.ndarray) or g.shape != (info.h, info.w):
                 raise ValueError(f"`{name}` must be a numpy array of the shape of `edges` {(info.h, info.w)}")
-        grads = np.stack([np.asarray(gx, np.float32)[ys[:m], xs[:m]], np.asarray(gy, np.float32)[ys[:m], xs[:m]]], axis=1)
+        sel = (ys[:m], xs[:m])
+        grads = np.stack([np.asarray(gx, np.float32)[sel], np.asarray(gy, np.float32)[sel]], axis=1)
     return EdgePoints(pts, grads, n)
 
 
