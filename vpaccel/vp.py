@@ -416,6 +416,20 @@ def vp_robust(
     max_pair_lines : int
         Candidate pairs come from the ``max_pair_lines`` lines with the most votes (all
         lines still vote); 80 lines give 3160 pairs.
+    n_vps : int
+        How many dominant VPs are extracted one after the other (3: a Manhattan world).
+    forward_share : float
+        Without a Manhattan answer, a dominant VP in the forward region counts as forward
+        only with at least this share of the best in-region support.
+    orth_deg : float
+        With ``camera``: a weaker in-region VP still counts when its direction is within
+        this many degrees of orthogonal to one of the two strongest VPs (0: off).
+    manhattan : bool
+        With ``camera`` and ``target="forward"``: choose the forward VP from the best
+        Manhattan triplet (see Notes).
+    min_scale : float
+        Adaptive scale: the inlier band tightens to the inliers' own spread, but not below
+        this fraction of the prior (``sigma_px``, ``sigma_deg``).
     min_inliers : int
         Fewer inlier lines than this gives ``vp=None``.
     max_iter : int
@@ -424,6 +438,8 @@ def vp_robust(
     Returns
     -------
     VPEstimate
+        ``info`` holds the chosen candidate pair, its score, the inlier count, the adaptive
+        scale and the dominant VPs found (homogeneous, with their support).
 
     Notes
     -----
@@ -431,16 +447,33 @@ def vp_robust(
     every pair of the strongest lines gives a candidate ``l_i x l_j`` (homogeneous, so a
     pair of parallel lines gives a point at infinity, not an overflow). Each candidate is
     scored by the vote-weighted truncated-quadratic consensus ``sum_k w_k max(0, 1 -
-    (r_k / chi)^2)`` of all lines; the best (ties: the lowest pair index) is refined by
-    iteratively reweighted least squares (Tukey weights) as the smallest right singular
-    vector of the stacked, weighted lines ``w_k l_k / s_k``. A badly conditioned pair (near
-    parallel lines meeting far away) gives a badly placed candidate, which loses to a
-    well-conditioned one with the same support through the residuals themselves.
+    (r_k / chi)^2)``; the best (ties: the lowest pair index) is refined by iteratively
+    reweighted least squares (Tukey weights) as the smallest right singular vector of the
+    stacked, weighted lines ``w_k l_k / s_k``, where ``s_k`` is the residual's scale at the
+    current estimate. A badly conditioned pair (near-parallel lines meeting far away) gives
+    a badly placed candidate, which loses to a well-conditioned one with the same support
+    through the residuals themselves. Its inliers are then taken away and the next
+    dominant VP is found, ``n_vps`` times: a corridor's forward VP competes with the
+    vertical family (door edges) and the lateral one (end wall, door tops).
+
+    The forward VP. With ``camera`` (``manhattan=True``), every dominant VP seeds Manhattan
+    triplets: for each strong line k, ``d2 = d1 x n_k`` (orthogonal to the seed direction
+    ``d1``, on line k's interpretation plane ``n_k = K^T l_k``) and ``d3 = d1 x d2``; a
+    triplet scores the consensus of each line with the best of its three VPs. Of the best
+    triplet, each VP is refined on its own lines and the one nearest the optical axis is
+    the forward VP (with under ``min_inliers`` lines of its own, it is taken orthogonal to
+    the other two). Without ``camera``: the dominant VP in the forward region with a fair
+    share of support that lies nearest the image centre; failing that, the best candidate in
+    the region. A last fit uses every line that no other dominant VP claimed, then tightens
+    the inlier band to the inliers' own spread (adaptive scale).
 
     Confidence is the product of the inlier vote share, a support term
     ``1 - exp(-(n - 2) / 2)`` for n inlier lines (two lines always meet) and a
     conditioning term (the spread of the inlier lines' directions: near-parallel inliers
-    locate a VP poorly). Deterministic: no random sampling, ties broken by index.
+    locate a VP poorly). ``sigma_px`` comes from the inverse normal matrix of the fit, scaled
+    by the residuals; ``sigma_angle`` divides it by the distance ``sqrt(f^2 + rho^2)`` of the
+    VP from the camera centre in pixels. Deterministic: no random sampling, ties broken by
+    index.
 
     Pixel coordinates, origin top-left, x right, y down, pixel centres at integers.
 
