@@ -546,7 +546,10 @@ def hough_dual(points: Any, shape: Any, *, count: Any = None, grads: Any = None,
         Intercept bin width in pixels (rounded to a multiple of ``1 / K``).
     gate_deg : float, optional
         When given (and ``grads``), a point votes only for slopes within ``gate_deg``
-        degrees of the line normal to its gradient, in each space.
+        degrees of the line normal to its gradient, in each space (a point with a zero
+        gradient votes for every slope). About ``gate_deg / 90`` of the votes remain;
+        needs gradients that are normal to the edges (step edges, thinned edges), not
+        those of the centre pixels of thin ridge lines.
     device : None, "cpu", "cuda" or "cuda:N"
 
     Returns
