@@ -568,15 +568,26 @@ def vp_robust(
     V = V * np.where(V[:, 2:3] < 0, -1.0, 1.0)
     inside = _forward_mask(V, K, centre, scale, fwd_cos, fwd_r, shape) if target == "forward" else None
 
+    # consensus kernel of every candidate with every line, computed once when it fits in
+    # memory (the dominant VPs are then matrix-vector products)
+    rho_all = None
+    if len(V) * n <= 4_000_000:
+        rho_all = np.clip(1.0 - (residuals(V) / chi) ** 2, 0.0, None)
+
     def best_candidate(w: np.ndarray, allowed: np.ndarray | None) -> tuple:
         """Index and score of the best candidate under line weights ``w``."""
+        if rho_all is not None:
+            score = rho_all @ w
+            if allowed is not None:
+                score = np.where(allowed, score, -1.0)
+            k = int(np.argmax(score))  # first maximum: ties go to the lowest pair index
+            return (k, float(score[k])) if score[k] >= 0 else (-1, -1.0)
         best_score, best = -1.0, -1
         idx = np.arange(len(V)) if allowed is None else np.flatnonzero(allowed)
         for start in range(0, len(idx), 4096):  # bounded memory for many lines
             sel = idx[start:start + 4096]
-            R = residuals(V[sel])
-            score = (np.clip(1.0 - (R / chi) ** 2, 0.0, None) * w).sum(axis=1)
-            k = int(np.argmax(score))  # first maximum: ties go to the lowest pair index
+            score = (np.clip(1.0 - (residuals(V[sel]) / chi) ** 2, 0.0, None) * w).sum(axis=1)
+            k = int(np.argmax(score))
             if score[k] > best_score + 1e-12:
                 best_score, best = float(score[k]), int(sel[k])
         return best, best_score
