@@ -4,7 +4,9 @@ Each family lives in its own module (``imgproc`` here); this package re-exports 
 that ``vpaccel.reference.<op>`` mirrors ``vpaccel.<op>``.
 """
 
+from .hough import *  # noqa: F401,F403
+from .hough import __all__ as _hough_all
 from .imgproc import *  # noqa: F401,F403  (re-export; each module defines __all__)
 from .imgproc import __all__ as _imgproc_all
 
-__all__ = list(_imgproc_all)
+__all__ = list(_imgproc_all) + list(_hough_all)
