@@ -661,19 +661,20 @@ def vp_robust(
         Vt = from_dir(np.vstack([d1, d2, d3]))
         rho = np.clip(1.0 - (residuals(Vt) / chi) ** 2, 0.0, None)  # (3, N)
         label = np.where(rho.max(axis=0) > 0, np.argmax(rho, axis=0), -1)
+        # which member is forward is decided on the orthogonal triplet itself: a member
+        # refined on two or three stray lines could wander anywhere, the triplet cannot
+        f = int(np.argmax(np.abs(np.array([d1[2], d2[2], d3[2]]))))
         members = []
         for j in range(3):
             wj = np.where(label == j, wts, 0.0)
-            vj = refine(Vt[j].copy(), wj) if (wj > 0).sum() >= 2 else Vt[j]
+            vj = refine(Vt[j].copy(), wj) if (wj > 0).sum() >= max(3, min_inliers) else Vt[j]
             rj = residuals(vj[None])[0]
             inl = ok & (label == j) & (np.abs(rj) < chi)
             members.append([vj, inl, float((wj * np.clip(1.0 - (rj / chi) ** 2, 0.0, None)).sum())])
-        dirs = to_dir(np.vstack([m[0] for m in members]))
-        f = int(np.argmax(np.abs(dirs[:, 2])))
-        if members[f][1].sum() < min_inliers:
+        if members[f][1].sum() < max(3, min_inliers):
             # too little support of its own: the direction orthogonal to the other two
             a, b = [m for j, m in enumerate(members) if j != f]
-            if a[1].sum() >= min_inliers and b[1].sum() >= min_inliers:
+            if a[1].sum() >= max(3, min_inliers) and b[1].sum() >= max(3, min_inliers):
                 da, db = to_dir(np.vstack([a[0], b[0]]))
                 members[f][0] = from_dir(np.cross(da, db)[None] / np.linalg.norm(np.cross(da, db)))[0]
         return (members[f][0], int(seed_pair[si]), members[f][2], members[f][1])
@@ -696,91 +697,100 @@ def vp_robust(
         seed_pair.append(k)
         w_left = np.where(inl, 0.0, w_left)
 
-    chosen = None
-    if target == "dominant":
-        chosen = found[0] if found else None
-    elif K is not None and manhattan and found:
-        chosen = manhattan_forward()
-    if chosen is None and target == "forward":
-        chosen = _choose_forward(found, K, centre, scale, fwd_cos, fwd_r, shape, forward_share, orth_deg)
-        if chosen is None and inside.any():
-            k, sc = best_candidate(wts, inside)
-            if k >= 0 and sc > 0:
-                v = refine(V[k].copy(), wts)
-                r = residuals(v[None])[0]
-                chosen = (v, k, sc, ok & (np.abs(r) < chi))
-    if chosen is None:
-        return none
-    v, best, best_score = chosen[0], chosen[1], chosen[2]
-    # final fit on every line not claimed by another dominant VP (lines an earlier VP took
-    # may support this one too; lines nearer another VP would bias it)
-    claimed = np.zeros(n, dtype=bool)
-    for f in found:
-        if f is not chosen:
-            claimed |= f[3]
-    w_fit = np.where(claimed & ~chosen[3], 0.0, wts)
-    v_fit = refine(v, w_fit)
-    if _forward_ok(v_fit, target, K, centre, scale, fwd_cos, fwd_r, shape):
-        v = v_fit
-    # Adaptive scale: when the inliers fit much tighter than the prior noise, tighten the
-    # inlier band to match (never below `min_scale` of the prior, never looser), so that a
-    # stray line passing a few pixels off does not pull a precise VP.
-    s_fit = 1.0
-    for _ in range(2):
+    def finish(chosen):
+        """The estimate from a chosen VP, or None when it does not hold up."""
+        v, best, best_score = chosen[0], chosen[1], chosen[2]
+        # final fit on every line not claimed by another dominant VP (lines an earlier VP took
+        # may support this one too; lines nearer another VP would bias it)
+        claimed = np.zeros(n, dtype=bool)
+        for f in found:
+            if f is not chosen:
+                claimed |= f[3]
+        w_fit = np.where(claimed & ~chosen[3], 0.0, wts)
+        v_fit = refine(v, w_fit)
+        if _forward_ok(v_fit, target, K, centre, scale, fwd_cos, fwd_r, shape):
+            v = v_fit
+        # Adaptive scale: when the inliers fit much tighter than the prior noise, tighten the
+        # inlier band to match (never below `min_scale` of the prior, never looser), so that a
+        # stray line passing a few pixels off does not pull a precise VP.
+        s_fit = 1.0
+        for _ in range(2):
+            r = residuals(v[None])[0]
+            cur = ok & (w_fit > 0) & (np.abs(r) < chi * s_fit)
+            if cur.sum() < 4:
+                break
+            s_new = float(np.clip(1.4826 * np.median(np.abs(r[cur])), min_scale, 1.0))
+            if s_new >= s_fit * 0.95:
+                break
+            v_new = refine(v, w_fit, s_new)
+            if not _forward_ok(v_new, target, K, centre, scale, fwd_cos, fwd_r, shape):
+                break
+            v, s_fit = v_new, s_new
         r = residuals(v[None])[0]
-        cur = ok & (w_fit > 0) & (np.abs(r) < chi * s_fit)
-        if cur.sum() < 4:
-            break
-        s_new = float(np.clip(1.4826 * np.median(np.abs(r[cur])), min_scale, 1.0))
-        if s_new >= s_fit * 0.95:
-            break
-        v_new = refine(v, w_fit, s_new)
-        if not _forward_ok(v_new, target, K, centre, scale, fwd_cos, fwd_r, shape):
-            break
-        v, s_fit = v_new, s_new
-    r = residuals(v[None])[0]
-    inl = ok & (np.abs(r) < chi * s_fit)
-    n_in = int(inl.sum())
-    if n_in < min_inliers:
-        return none
+        inl = ok & (np.abs(r) < chi * s_fit)
+        n_in = int(inl.sum())
+        if n_in < min_inliers:
+            return None
 
-    # back to pixels
-    vp_h = np.array([scale * v[0] + centre[0] * v[2], scale * v[1] + centre[1] * v[2], v[2]])
-    vp_h = _canon_sign(vp_h)
-    vp, at_inf = _to_pixel_point(vp_h)
-    if target == "forward" and (vp is None or not _forward_ok(v, target, K, centre, scale, fwd_cos, fwd_r, shape)):
-        return none
+        # back to pixels
+        vp_h = np.array([scale * v[0] + centre[0] * v[2], scale * v[1] + centre[1] * v[2], v[2]])
+        vp_h = _canon_sign(vp_h)
+        vp, at_inf = _to_pixel_point(vp_h)
+        if target == "forward" and (vp is None or not _forward_ok(v, target, K, centre, scale, fwd_cos, fwd_r, shape)):
+            return None
 
-    # confidence and uncertainty
-    share = float(wts[inl].sum() / wts[ok].sum())
-    support = 1.0 - math.exp(-(n_in - 2) / 2.0)
-    nrm = L[inl, :2]
-    M = (nrm * wts[inl, None]).T @ nrm
-    ev = np.linalg.eigvalsh(M)
-    spread = math.sqrt(max(ev[0], 0.0) / ev[1]) if ev[1] > 0 else 0.0
-    cond = min(1.0, spread / math.sin(math.radians(5.0)))
-    conf = float(np.clip(share * support * cond, 0.0, 1.0))
+        # confidence and uncertainty
+        share = float(wts[inl].sum() / wts[ok].sum())
+        support = 1.0 - math.exp(-(n_in - 2) / 2.0)
+        nrm = L[inl, :2]
+        M = (nrm * wts[inl, None]).T @ nrm
+        ev = np.linalg.eigvalsh(M)
+        spread = math.sqrt(max(ev[0], 0.0) / ev[1]) if ev[1] > 0 else 0.0
+        cond = min(1.0, spread / math.sin(math.radians(5.0)))
+        conf = float(np.clip(share * support * cond, 0.0, 1.0))
 
-    sig_px = sig_ang = None
-    if vp is not None:
-        pv = np.array(vp)
-        Ppx = Pn * scale + centre
-        Lk = np.hypot(*(pv - Ppx[inl]).T)
-        var = s_px ** 2 + (Lk * s_th) ** 2
-        H = (nrm / var[:, None]).T @ nrm
-        evh = np.linalg.eigvalsh(H)
-        if evh[0] > 0:
-            dof = max(1, n_in - 2)
-            s2 = max(s_fit ** 2, float((r[inl] ** 2).sum()) / dof)
-            sig_px = float(math.sqrt(s2 / evh[0]))
-            if K is not None:
-                rho = math.hypot(pv[0] - K[0, 2], pv[1] - K[1, 2])
-                sig_ang = sig_px / math.hypot(K[0, 0], rho)
-    others = [(_canon_sign(np.array([scale * f[0][0] + centre[0] * f[0][2], scale * f[0][1] + centre[1] * f[0][2],
-                                     f[0][2]])), f[2]) for f in found]
-    return VPEstimate(vp, vp_h, inl, conf, sig_px, sig_ang, at_inf, "robust",
-                      info={"score": best_score, "pair": (int(ii[best]), int(jj[best])),
-                            "n_inliers": n_in, "share": share, "spread": spread, "scale": s_fit, "dominant": others})
+        sig_px = sig_ang = None
+        if vp is not None:
+            pv = np.array(vp)
+            Ppx = Pn * scale + centre
+            Lk = np.hypot(*(pv - Ppx[inl]).T)
+            var = s_px ** 2 + (Lk * s_th) ** 2
+            H = (nrm / var[:, None]).T @ nrm
+            evh = np.linalg.eigvalsh(H)
+            if evh[0] > 0:
+                dof = max(1, n_in - 2)
+                s2 = max(s_fit ** 2, float((r[inl] ** 2).sum()) / dof)
+                sig_px = float(math.sqrt(s2 / evh[0]))
+                if K is not None:
+                    rho = math.hypot(pv[0] - K[0, 2], pv[1] - K[1, 2])
+                    sig_ang = sig_px / math.hypot(K[0, 0], rho)
+        others = [(_canon_sign(np.array([scale * f[0][0] + centre[0] * f[0][2], scale * f[0][1] + centre[1] * f[0][2],
+                                         f[0][2]])), f[2]) for f in found]
+        return VPEstimate(vp, vp_h, inl, conf, sig_px, sig_ang, at_inf, "robust",
+                          info={"score": best_score, "pair": (int(ii[best]), int(jj[best])),
+                                "n_inliers": n_in, "share": share, "spread": spread, "scale": s_fit, "dominant": others})
+
+    def best_in_region():
+        k, sc = best_candidate(wts, inside)
+        if k < 0 or sc <= 0:
+            return None
+        v = refine(V[k].copy(), wts)
+        r = residuals(v[None])[0]
+        return (v, k, sc, ok & (np.abs(r) < chi))
+
+    if target == "dominant":
+        strategies = [lambda: found[0] if found else None]
+    else:
+        strategies = [manhattan_forward] if (K is not None and manhattan and found) else []
+        strategies += [lambda: _choose_forward(found, K, centre, scale, fwd_cos, fwd_r, shape, forward_share, orth_deg),
+                       best_in_region if inside.any() else (lambda: None)]
+    for strategy in strategies:
+        chosen = strategy()
+        if chosen is not None:
+            est = finish(chosen)
+            if est is not None:
+                return est
+    return none
 
 
 def _forward_ok(v, target, K, centre, scale, fwd_cos, fwd_r, shape) -> bool:
