@@ -12,7 +12,9 @@ Two data sets:
 * **YUD** (the folder given, e.g. ``../shared/data/yud-train``; ``-`` skips it): the share of
   images whose forward VP (the ground-truth VP nearest the optical axis) is estimated within
   1, 3, 5 and 10 degrees (angle between ``K^-1 [u, v, 1]`` and the true direction, sign
-  ignored; no VP counts as a failure), all images and the corridor photos separately.
+  ignored; no VP counts as a failure), all images, the corridor photos (the data's README
+  lists them) and the photos whose forward VP lies within ``--near-deg`` (20) degrees of the
+  optical axis, separately. Every method is given YUD's intrinsics where it takes them.
 * **Renders** (``--renders N``, when ``vpaccel.sim.render`` exists): N frames of corridors
   from a fixed seeded set of poses (yaw, pitch, roll, lateral offset, height) and imaging
   effects, at 576x324 by default, with exact ground truth: error in pixels and degrees
@@ -33,7 +35,8 @@ Methods (``--methods``, comma separated, or ``all``):
     ``bash bench/peers/setup_lu_vp_detect.sh``) through ``bench/peers/lu_vp_adapter.py``;
     given the true focal length and principal point; seed 0.
 ``vpaccel-default``, ``vpaccel-thesis``
-    ``vpaccel.detect(image, preset=...)``, when that exists (skipped with a note otherwise).
+    ``vpaccel.detect(image, preset=..., camera=K)``, when that exists (skipped with a note
+    otherwise); one warm-up call per frame shape runs outside the timed calls.
 
 Methods are a registry (:data:`METHODS`): a new one is a function from a list of
 :class:`Frame` to a list of :class:`Result`. Timings are single-process wall time on this
