@@ -78,6 +78,7 @@ __all__ = [
     "opencv_threads",
     "rounds_for",
     "measure",
+    "run_cases",
     "machine_info",
     "safe_speed",
     "records_from_pytest_json",
@@ -543,7 +544,7 @@ def rounds_for(seconds_per_call: float, budget_s: float, *, min_rounds: int = 3,
     """Rounds that fill ``budget_s`` at ``seconds_per_call``, within [min_rounds, max_rounds]."""
     if seconds_per_call <= 0:
         return max_rounds
-    return int(max(min_rounds, min(max_rounds, budget_s // seconds_per_call)))
+    return int(max(min_rounds, min(max_rounds, math.floor(budget_s / seconds_per_call + 1e-9))))
 
 
 def _stats(times_s: Sequence[float]) -> dict:
@@ -569,6 +570,31 @@ def measure(case: Case, *, budget_s: float = 0.5, min_rounds: int = 3, max_round
         if check:
             case.check()
     return Record(**_record_keys(case.info), **_stats(times))
+
+
+def run_cases(cases: Iterable[tuple[str, str, str, str]], *, budget_s: float = 0.15,
+              workbench: "Workbench | None" = None, budget_for: Callable[[tuple], float] | None = None,
+              progress: Callable[[int, int, tuple, "Record | None", str | None], None] | None = None,
+              ) -> tuple[list["Record"], list[tuple[tuple, str]]]:
+    """Measure and check each (preset, size, backend, stage); return (records, failures).
+
+    A failed check keeps the case out of the records and lists it in ``failures`` with its
+    message; ``progress(i, n, key, record, error)`` is called after each case.
+    """
+    cases = list(cases)
+    wb = workbench or Workbench()
+    recs, fails = [], []
+    for i, key in enumerate(cases, 1):
+        rec, err = None, None
+        try:
+            rec = measure(wb.case(*key), budget_s=budget_for(key) if budget_for else budget_s)
+            recs.append(rec)
+        except AssertionError as e:
+            err = str(e).splitlines()[0] if str(e) else "check failed"
+            fails.append((key, err))
+        if progress is not None:
+            progress(i, len(cases), key, rec, err)
+    return recs, fails
 
 
 # ============================================================================ records
@@ -995,7 +1021,8 @@ def _machine_lines(machine: dict) -> list[str]:
 
 
 def report_markdown(records: Sequence[Record], machine: dict | None = None, *, title: str | None = None,
-                    command: str | None = None, sizes: Iterable[str] | None = None, notes: Iterable[str] = ()) -> str:
+                    command: str | None = None, sizes: Iterable[str] | None = None, notes: Iterable[str] = (),
+                    link_s: float = 0.050) -> str:
     """The thesis-style tables in Markdown: per stage at each size (Table 7.1's layout, the
     thesis's columns at 576x324), the update rate by resolution (Table 4.1's), and eq. 5.1.
 
@@ -1015,15 +1042,15 @@ def report_markdown(records: Sequence[Record], machine: dict | None = None, *, t
         "Medians of the timed rounds. In brackets: the speed-up against OpenCV on one thread "
         "(the thesis's baseline) and, for Warp, against OpenCV on all threads. The working size is the "
         "image the stages process; frames come in at working size / 0.9 (640x360 for 576x324, the thesis's "
-        "r = 0.9), so image resizing always resizes. \"—\": not run (Warp CPU, one core per launch, "
-        f"runs at {WARP_CPU_MAX_MPX} Mpx and below in the full grid).",
+        "r = 0.9), so image resizing always resizes. \"—\": not run (Warp's CPU backend, one core per "
+        "launch, runs at small sizes only).",
         "",
     ]
     for preset in presets:
         for s in stage_sizes:
             if not any(r.preset == preset and r.size == s for r in records):
                 continue
-            tag = "Table 7.1 layout, " if s == THESIS_SIZE else ""
+            tag = "Table 7.1 layout, " if s == THESIS_SIZE and preset == "thesis" else ""
             out += [f"### Per stage, preset `{preset}`, {s} ({tag}{_size(s).mpx:.3g} Mpx)", "",
                     stage_table(records, preset, s, machine=machine), ""]
     if any(r.stage == DETECT for r in records):
@@ -1031,7 +1058,7 @@ def report_markdown(records: Sequence[Record], machine: dict | None = None, *, t
             if any(r.preset == preset and r.stage == DETECT for r in records):
                 out += [f"### Update rate by resolution, preset `{preset}` (Table 4.1 layout)", "",
                         rate_table(records, preset, machine=machine), ""]
-        out += ["### Safe corridor speed (eq. 5.1)", "", safe_speed_table(records, presets, machine=machine), "",
+        out += ["### Safe corridor speed (eq. 5.1)", "", safe_speed_table(records, presets, machine=machine, link_s=link_s), "",
                 SAFE_SPEED_NOTE, ""]
     if "thesis" in presets and any(r.size == THESIS_SIZE for r in records):
         out += ["Thesis columns: Table 7.1 (Intel i7 1.73 GHz, one thread, Python + OpenCV; GeForce GTX 970M), "

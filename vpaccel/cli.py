@@ -44,6 +44,21 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--out", default=None, help="folder for annotated frames (PNG)")
     t.add_argument("--max-frames", type=int, default=0, help="stop after this many frames (0: all)")
     sub.add_parser("info", help="devices and versions")
+    b = sub.add_parser("bench", help="time every stage on the backends present; print the thesis-style tables",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    b.add_argument("--full", action="store_true",
+                   help="every size of Table 4.1, 576x324, 1080p and 4K; Warp CPU up to 0.45 Mpx")
+    b.add_argument("--sizes", default=None, help="comma-separated working sizes WxH (default: 576x324,1280x720; "
+                   "with --full all)")
+    b.add_argument("--backends", default=None, help="comma-separated subset of opencv-1t,opencv-mt,warp-cpu,"
+                   "warp-cuda (default: those present; Warp CPU at 576x324 only unless --full)")
+    b.add_argument("--presets", default="thesis,default", help="comma-separated presets")
+    b.add_argument("--stages", default=None, help="comma-separated stage names (underscores for spaces) or detect")
+    b.add_argument("--time", type=float, default=None, help="seconds of timed rounds per case (default 0.15; "
+                   "0.3 with --full)")
+    b.add_argument("--link-ms", type=float, default=50.0, help="radio link time for eq. 5.1's safe speed")
+    b.add_argument("--out", default=None, help="also write the records and machine facts to this JSON file")
+    b.add_argument("--json", action="store_true", help="print JSON (records, machine, safe speeds) instead of Markdown")
     return ap
 
 
@@ -171,9 +186,78 @@ def _info(args) -> int:
     return 0
 
 
+def _bench(args) -> int:
+    from . import bench as B
+    from .stages import PRESETS
+
+    def items(text):
+        return [t.strip() for t in str(text).split(",") if t.strip()]
+
+    try:
+        sizes = items(args.sizes) if args.sizes else (list(B.SIZES) if args.full else ["576x324", "1280x720"])
+        for s in sizes:
+            B.parse_size(s)
+    except ValueError as e:
+        raise SystemExit(f"vpaccel: --sizes: {e}")
+    present = B.available_backends()
+    backends = items(args.backends) if args.backends else present
+    for name, got, valid in (("--backends", backends, B.BACKENDS), ("--presets", items(args.presets), tuple(PRESETS)),
+                             ("--stages", [t.replace("_", " ") for t in items(args.stages or "")], B.case_names())):
+        bad = [g for g in got if g not in valid]
+        if bad:
+            raise SystemExit(f"vpaccel: {name} must be among {', '.join(valid)}; got {', '.join(bad)}")
+    missing = [b for b in backends if b not in present]
+    if missing:
+        raise SystemExit(f"vpaccel: --backends: {', '.join(missing)} not available on this machine "
+                         f"(present: {', '.join(present)})")
+    stages = [t.replace("_", " ") for t in items(args.stages)] if args.stages else None
+    cases = B.grid(sizes, backends, items(args.presets), stages,
+                   warp_cpu_max_mpx=B.WARP_CPU_MAX_MPX if args.full else 0.2)
+    budget = args.time if args.time is not None else (0.3 if args.full else 0.15)
+    if budget <= 0:
+        raise SystemExit(f"vpaccel: --time must be positive; got {budget}")
+
+    def budget_for(key):  # Warp's CPU backend (one core) gets a few rounds only
+        return budget if key[2] != "warp-cpu" or args.full else min(budget, 0.05)
+
+    def progress(i, n, key, rec, err):
+        what = f"{key[0]} {key[1]} {key[2]} {key[3]}"
+        res = f"FAILED: {err}" if err else f"{rec.median_ms:10.3f} ms (x{rec.rounds})"
+        print(f"[{i:3d}/{n}] {what:52s} {res}", file=sys.stderr, flush=True)
+
+    t0 = time.perf_counter()
+    machine = B.machine_info()
+    records, failures = B.run_cases(cases, budget_s=budget, budget_for=budget_for, progress=progress)
+    machine["wall_s"] = round(time.perf_counter() - t0, 1)
+    command = "vpaccel bench" + (" --full" if args.full else "")
+    safe = []
+    for r in records:
+        if r.stage == B.DETECT:
+            t = r.median_ms / 1e3
+            safe.append({"preset": r.preset, "size": r.size, "backend": r.backend, "frame_ms": round(r.median_ms, 3),
+                         "v_max_link_m_s": round(B.safe_speed(t, args.link_ms / 1e3), 3),
+                         "v_max_onboard_m_s": round(B.safe_speed(t), 3)})
+    blob = {"machine": machine, "command": command, "records": [r.as_dict() for r in records], "safe_speed": safe,
+            "link_ms": args.link_ms, "failures": [{"case": list(k), "error": e} for k, e in failures]}
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(blob, f, indent=1)
+    if args.json:
+        print(json.dumps(blob))
+    else:
+        notes = [f"{len(records)} cases in {machine['wall_s']} s; Warp CPU at "
+                 f"{B.WARP_CPU_MAX_MPX if args.full else 0.2} Mpx and below"]
+        print(B.report_markdown(records, machine, title=f"vpaccel bench on {machine['cpu']}"
+                                + ("" if machine["gpu"] == "none" else f" + {machine['gpu'].split(' (')[0]}"),
+                                command=command, notes=notes, link_s=args.link_ms / 1e3), end="")
+    for key, err in failures:
+        print(f"vpaccel: check failed: {' '.join(key)}: {err}", file=sys.stderr)
+    return 1 if failures else 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    return {"demo": _demo, "detect": _detect, "info": _info}[args.cmd](args)
+    return {"demo": _demo, "detect": _detect, "info": _info, "bench": _bench}[args.cmd](args)
 
 
 if __name__ == "__main__":
