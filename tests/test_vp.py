@@ -424,3 +424,35 @@ def test_yud_reader_bad_folder(tmp_path):
         yud_images(str(tmp_path))
     with pytest.raises(TypeError, match="`root`"):
         yud_images(3)
+
+
+# ----------------------------------------------------------------------------- degenerate, with a camera
+
+
+K_TEST = np.array([[400.0, 0, 319.5], [0, 400.0, 239.5], [0, 0, 1]])
+
+
+def test_degenerate_inputs_with_camera(rng):
+    """The Manhattan path sees the same degenerate inputs: None or low confidence, no NaN."""
+    with np.errstate(all="raise"):
+        assert vp_robust(np.zeros((0, 3)), camera=K_TEST).vp is None
+        assert vp_robust([[0.6, 0.8, -100.0]], camera=K_TEST).vp is None
+        th = 0.3
+        nrm = np.array([math.sin(th), -math.cos(th)])
+        par = np.column_stack([np.tile(nrm, (12, 1)), np.arange(12) * 25.0 - 100.0])
+        est = vp_robust(par, camera=K_TEST, image_shape=SHAPE)
+        assert_sane(est, 12)
+        assert est.vp is None or est.confidence < 0.3
+    for _ in range(10):
+        est = vp_robust(random_lines(rng, 30), rng.uniform(50, 150, 30), camera=K_TEST, image_shape=SHAPE)
+        assert_sane(est, 30)
+        assert est.vp is None or est.confidence < 0.3
+
+
+def test_camera_exact_lines_within_0p1_px(rng):
+    """Lines through one point (no Manhattan partner) with a camera: the point, exactly."""
+    vp = (350.25, 210.75)
+    good, _ = lines_through(vp, rng.uniform(0.05, np.pi - 0.05, 20), rng=rng)
+    lines = np.vstack([good, random_lines(rng, 8)])
+    est = vp_robust(lines, camera=K_TEST, image_shape=SHAPE)
+    assert np.hypot(est.vp[0] - vp[0], est.vp[1] - vp[1]) < 1e-6
