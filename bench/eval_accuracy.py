@@ -160,12 +160,12 @@ def _ref_lsd_robust(frames):
 def _ref_hough_robust(frames):
     import cv2
 
-    from vpaccel.reference.thesis import thesis_edges
+    from vpaccel.reference.thesis import thesis_direction_image
     from vpaccel.vp import segments_to_lines, vp_robust
 
     def one(f):
         gray = cv2.cvtColor(f.image, cv2.COLOR_BGR2GRAY)
-        edges = thesis_edges(gray)
+        edges = thesis_direction_image(gray)
         segs = cv2.HoughLinesP(edges, 1, np.pi / 180, 250, minLineLength=100, maxLineGap=2)
         if segs is None:
             return None

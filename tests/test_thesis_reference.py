@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 import pytest
 
-from vpaccel.reference.thesis import ThesisResult, thesis_edges, thesis_pipeline
+from vpaccel.reference.thesis import ThesisResult, thesis_direction_image, thesis_pipeline
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 YUD = os.path.join(ROOT, "..", "shared", "data", "yud-train")
@@ -67,7 +67,7 @@ def test_edges_are_vertical_gradient_over_10():
     rng = np.random.default_rng(7)
     gray = cv2.GaussianBlur(rng.integers(0, 256, (120, 160), dtype=np.uint8), (0, 0), 2)
     cv2.line(gray, (0, 30), (159, 90), 255, 2)
-    d = thesis_edges(gray)
+    d = thesis_direction_image(gray)
     g = cv2.GaussianBlur(cv2.medianBlur(gray, 7), (9, 9), 0)
     sy = np.abs(cv2.Sobel(g, cv2.CV_64F, 0, 1, ksize=3))
     sy8 = np.uint8(sy / sy.max() * 255)
@@ -79,7 +79,7 @@ def test_positional_call_is_what_the_listing_ran():
     """The listing's cv2.HoughLinesP(img, 1, pi/180, 250, minLineLength, maxLineGap) passes
     minLineLength as the output array: OpenCV runs minLineLength=maxLineGap, maxLineGap=0."""
     img = corridor_sketch()
-    edges = thesis_edges(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY))
+    edges = thesis_direction_image(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY))
     literal = cv2.HoughLinesP(edges, 1, np.pi / 180, 250, 100, 2)
     literal = np.zeros((0, 4), np.int32) if literal is None else literal.reshape(-1, 4)
     res = thesis_pipeline(img, hough_call="positional")

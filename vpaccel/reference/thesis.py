@@ -46,7 +46,7 @@ import numpy as np
 from .._checks import check_choice, check_image, check_number
 from ..vp import VPEstimate, vp_thesis
 
-__all__ = ["ThesisResult", "thesis_pipeline", "thesis_edges"]
+__all__ = ["ThesisResult", "thesis_pipeline", "thesis_direction_image"]
 
 
 @dataclass(frozen=True)
@@ -90,7 +90,7 @@ def _resize_width(img: np.ndarray, width: int) -> np.ndarray:
     return cv2.resize(img, (width, height), interpolation=cv2.INTER_AREA)
 
 
-def thesis_edges(gray: np.ndarray) -> np.ndarray:
+def thesis_direction_image(gray: np.ndarray) -> np.ndarray:
     """Steps 2 (blurs) to 4 on a uint8 gray image: the uint8 direction image fed to Hough.
 
     Returns all zeros when the image has no vertical gradient at all (the listing would
@@ -174,7 +174,7 @@ def thesis_pipeline(
     img = _resize_width(frame_bgr, int(W * r))
     h_r, w_r = img.shape[:2]
     gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if img.ndim == 3 else img
-    edges = thesis_edges(gray)
+    edges = thesis_direction_image(gray)
 
     mll = int(100 * r) if min_line_length is None else int(min_line_length)
     if call == "keywords":
