@@ -26,6 +26,7 @@ from .hough import (
     polar_geometry,
     refine_lines,
 )
+from .vp import VPEstimate, segments_to_lines, vp_robust, vp_thesis
 from .imgproc import (
     direction,
     filter2d,
@@ -71,6 +72,10 @@ __all__ = [
     "lines_from_peaks",
     "polar_geometry",
     "refine_lines",
+    "VPEstimate",
+    "segments_to_lines",
+    "vp_robust",
+    "vp_thesis",
     "direction",
     "filter2d",
     "gaussian_blur",

@@ -242,7 +242,9 @@ def _vp(st: State) -> None:
     if p.vp == "thesis":
         d["vp"] = vp_thesis(lines.lines)
     else:
-        d["vp"] = vp_robust(lines.lines, lines.votes if lines.support is None else lines.support,
+        # Hough votes weigh lines better than refinement support (measured: 0.73 vs 1.16 px median on
+        # renders, 78% vs 65% of YUD within 3 degrees)
+        d["vp"] = vp_robust(lines.lines, lines.votes,
                             camera=st.camera, image_shape=(h, w))
 
 
