@@ -5,6 +5,7 @@ Run from the repository root (``bench/`` is outside the default test run)::
     pytest bench/ --benchmark-disable -q                 # smoke run: every case once, checked
     pytest bench/ --benchmark-json=out.json              # the quick grid (576x324), timed
     pytest bench/ --bench-full --benchmark-json=out.json # every size of Table 4.1, 1080p, 4K
+    pytest bench/ --benchmark-group-by=group,param:size  # terminal tables per stage and size
     python bench/report.py out.json                      # the thesis-style tables
 
 Options (also as environment variables, for CI):
@@ -93,7 +94,7 @@ def _id(text: str) -> str:
 
 
 def pytest_generate_tests(metafunc):
-    if "bench_case" not in metafunc.fixturenames:
+    if not {"preset", "size", "backend", "stage"} <= set(metafunc.fixturenames):
         return
     sizes, backends, presets, stages = _selection(metafunc.config)
     want = getattr(metafunc.module, "STAGE_KIND", "stages")
@@ -102,7 +103,8 @@ def pytest_generate_tests(metafunc):
     else:
         names = [s for s in B.case_names() if s != B.DETECT and (stages is None or s in stages)]
     cases = B.grid(sizes, backends, presets, names) if names else []
-    metafunc.parametrize("bench_case", cases, ids=["-".join(map(_id, c)) for c in cases])
+    # four parameters, so that `--benchmark-group-by=group,param:size` (or param:preset) works
+    metafunc.parametrize("preset,size,backend,stage", cases, ids=["-".join(map(_id, c)) for c in cases])
 
 
 @pytest.fixture(scope="session")
@@ -118,10 +120,10 @@ def machine():
 
 @pytest.fixture
 def run_case(benchmark, workbench, machine, request):
-    """``run_case((preset, size, backend, stage))``: prepare, warm up, time, check."""
+    """``run_case(preset, size, backend, stage)``: prepare, warm up, time, check; returns the Case."""
     budget = request.config.getoption("bench_time")
 
-    def run(key):
+    def run(*key):
         case = workbench.case(*key)  # prepares (and compiles) outside the timed region
         benchmark.group = case.stage
         benchmark.extra_info.update(case.info)

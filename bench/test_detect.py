@@ -9,6 +9,6 @@ OpenCV/numpy reference's VP. pytest-benchmark group: ``detect``.
 STAGE_KIND = "detect"
 
 
-def test_detect(run_case, bench_case):
-    case = run_case(bench_case)
-    assert case.stage == "detect"
+def test_detect(run_case, preset, size, backend, stage):
+    case = run_case(preset, size, backend, stage)  # raises AssertionError when the VP is wrong
+    assert case.stage == "detect" and case.info["work"] == [int(v) for v in size.split("x")]

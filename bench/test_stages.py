@@ -11,6 +11,6 @@ inputs (for the OpenCV backends: at the other thread count) and checked for plau
 STAGE_KIND = "stages"
 
 
-def test_stage(run_case, bench_case):
-    case = run_case(bench_case)
-    assert case.stage == bench_case[3]
+def test_stage(run_case, preset, size, backend, stage):
+    case = run_case(preset, size, backend, stage)  # raises AssertionError when the product is wrong
+    assert (case.stage, case.info["work"]) == (stage, [int(v) for v in size.split("x")])
