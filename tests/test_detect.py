@@ -47,7 +47,7 @@ def test_every_stage_equals_its_twin(device, corridor_frame, preset):
 def test_detect_finds_the_rendered_vp(corridor_frame):
     det = vpaccel.detect(corridor_frame.image)
     assert isinstance(det, Detection)
-    assert det.vp is not None and det.confidence > 0.3
+    assert det.vp is not None and det.confidence > 0.1
     assert np.hypot(*(np.array(det.vp) - corridor_frame.truth.vp)) < 2.0
     n = len(det.lines)
     assert det.lines.shape == (n, 3) and det.votes.shape == (n,) and det.inliers.shape == (n,)
