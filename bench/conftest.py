@@ -18,7 +18,7 @@ Options (also as environment variables, for CI):
     default the ones present; presets ``thesis,default``; stage names with ``_`` for spaces).
 ``--bench-time`` (``VPACCEL_BENCH_TIME``)
     Seconds of timed rounds per case (default 0.3; at least 3 rounds, 5 for calls under
-    50 ms).
+    50 ms, at most 200).
 
 Kernels compile and warm up outside the timed region (a full ``Detector.run`` prepares
 each state, then one more untimed call); CUDA cases synchronise inside it; every case
@@ -136,7 +136,7 @@ def run_case(benchmark, workbench, machine, request):
                 t0 = time.perf_counter()
                 case.fn()  # warm-up, untimed; estimates one call
                 est = time.perf_counter() - t0
-                rounds = B.rounds_for(est, budget, min_rounds=5 if est < 0.05 else 3)
+                rounds = B.rounds_for(est, budget, min_rounds=5 if est < 0.05 else 3, max_rounds=200)
                 benchmark.pedantic(case.fn, rounds=rounds, iterations=1, warmup_rounds=0)
             else:
                 benchmark.pedantic(case.fn, rounds=1)  # --benchmark-disable: one call

@@ -555,13 +555,18 @@ def _stats(times_s: Sequence[float]) -> dict:
             "stddev_ms": float(t.std(ddof=1)) if len(t) > 1 else 0.0, "rounds": int(len(t))}
 
 
-def measure(case: Case, *, budget_s: float = 0.5, min_rounds: int = 3, max_rounds: int = 1000,
+def measure(case: Case, *, budget_s: float = 0.5, min_rounds: int | None = None, max_rounds: int = 200,
             check: bool = True) -> "Record":
-    """Time ``case`` (one warm-up call, then rounds filling ``budget_s``), check, return a Record."""
+    """Time ``case`` (one warm-up call, then rounds filling ``budget_s``), check, return a Record.
+
+    ``min_rounds`` defaults to 5 for calls under 50 ms and 3 otherwise (as ``bench/``).
+    """
     with case.context():
         t0 = time.perf_counter()
         case.fn()  # warm-up, outside the timing; also the estimate of one call
         est = time.perf_counter() - t0
+        if min_rounds is None:
+            min_rounds = 5 if est < 0.05 else 3
         times = []
         for _ in range(rounds_for(est, budget_s, min_rounds=min_rounds, max_rounds=max_rounds)):
             t0 = time.perf_counter()

@@ -48,13 +48,14 @@ def _parser() -> argparse.ArgumentParser:
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     b.add_argument("--full", action="store_true",
                    help="every size of Table 4.1, 576x324, 1080p and 4K; Warp CPU up to 0.45 Mpx")
-    b.add_argument("--sizes", default=None, help="comma-separated working sizes WxH (default: 576x324,1280x720; "
-                   "with --full all)")
-    b.add_argument("--backends", default=None, help="comma-separated subset of opencv-1t,opencv-mt,warp-cpu,"
-                   "warp-cuda (default: those present; Warp CPU at 576x324 only unless --full)")
+    b.add_argument("--sizes", default=argparse.SUPPRESS, help="comma-separated working sizes WxH (default: "
+                   "576x324,1280x720; with --full all)")
+    b.add_argument("--backends", default=argparse.SUPPRESS, help="comma-separated subset of opencv-1t,opencv-mt,warp-cpu,"
+                   "warp-cuda (default: those present; Warp CPU only at 0.2 Mpx and below unless --full)")
     b.add_argument("--presets", default="thesis,default", help="comma-separated presets")
-    b.add_argument("--stages", default=None, help="comma-separated stage names (underscores for spaces) or detect")
-    b.add_argument("--time", type=float, default=None, help="seconds of timed rounds per case (default 0.15; "
+    b.add_argument("--stages", default=argparse.SUPPRESS,
+                   help="comma-separated stage names (underscores for spaces) and/or detect (default: all)")
+    b.add_argument("--time", type=float, default=argparse.SUPPRESS, help="seconds of timed rounds per case (default 0.15; "
                    "0.3 with --full)")
     b.add_argument("--link-ms", type=float, default=50.0, help="radio link time for eq. 5.1's safe speed")
     b.add_argument("--out", default=None, help="also write the records and machine facts to this JSON file")
@@ -189,6 +190,10 @@ def _info(args) -> int:
 def _bench(args) -> int:
     from . import bench as B
     from .stages import PRESETS
+
+    for name in ("sizes", "backends", "stages", "time"):  # SUPPRESSed defaults (documented in --help)
+        if not hasattr(args, name):
+            setattr(args, name, None)
 
     def items(text):
         return [t.strip() for t in str(text).split(",") if t.strip()]
