@@ -53,24 +53,29 @@ __all__ = [
 
 def compact_edges(edges: Any, *, gx: Any = None, gy: Any = None, capacity: int | None = None,
                   device: Any = None) -> EdgePoints:
-    """``np.nonzero`` of the edge map as (x, y) int32 pairs (row-major), gradients gathered."""
+    """The edge pixels as (x, y) int32 pairs in row-major order (``cv2.findNonZero``, the
+    order of ``np.nonzero``), gradients gathered."""
     edges, info = _as_edges(edges)
     if not isinstance(edges, np.ndarray):
         raise TypeError("`edges` must be a numpy array for the numpy twin")
     if (gx is None) != (gy is None):
         raise ValueError("`gx` and `gy` must be given together (both or neither)")
     cap = info.h * info.w if capacity is None else check_int(capacity, "capacity", lo=1)
-    ys, xs = np.nonzero(edges)
-    n = xs.size
-    m = min(n, cap)
-    pts = np.stack([xs[:m], ys[:m]], axis=1).astype(np.int32)
-    grads = None
     if gx is not None:
         for name, g in (("gx", gx), ("gy", gy)):
             if not isinstance(g, np.ndarray) or g.shape != (info.h, info.w):
                 raise ValueError(f"`{name}` must be a numpy array of the shape of `edges` {(info.h, info.w)}")
-        sel = (ys[:m], xs[:m])
-        grads = np.stack([np.asarray(gx, np.float32)[sel], np.asarray(gy, np.float32)[sel]], axis=1)
+    found = cv2.findNonZero(edges)
+    pts = np.zeros((0, 2), np.int32) if found is None else found.reshape(-1, 2)
+    n = pts.shape[0]
+    m = min(n, cap)
+    pts = np.ascontiguousarray(pts[:m], dtype=np.int32)
+    grads = None
+    if gx is not None:
+        flat = pts[:, 1] * np.intp(info.w) + pts[:, 0]
+        grads = np.empty((m, 2), np.float32)
+        grads[:, 0] = np.ravel(gx).take(flat)  # float32 of the gathered value == gathered float32 value
+        grads[:, 1] = np.ravel(gy).take(flat)
     return EdgePoints(pts, grads, n)
 
 
@@ -81,74 +86,229 @@ def _uv(pts: np.ndarray, grads: np.ndarray | None, space: int):
 
 
 def _gate_ok(gu: np.ndarray, gv: np.ndarray, k: np.ndarray, slopes: int, sin2: float) -> np.ndarray:
-    """The kernel's float32 gate, operation for operation."""
+    """The kernel's float32 gate, operation for operation (arrays broadcast)."""
     kf = k.astype(np.float32)
     big = np.float32(slopes)
     t = gu * big + gv * kf
     return ~(t * t > np.float32(sin2) * ((gu * gu + gv * gv) * (big * big + kf * kf)))
 
 
-def _gated_pairs(gu: np.ndarray, gv: np.ndarray, slopes: int, sin2: float, gate_deg: float):
-    """(point index, k) pairs that pass the gate: candidates from the analytic slope
-    interval (padded by 2), then the exact float32 test."""
+def _band_margin(slopes: int, sin2: float) -> int | None:
+    """Slopes tested on either side of each analytic end of a point's gate interval.
+
+    A slope ``m + 1`` or more steps (``>= (m + 1) / (2 K)`` rad of direction) from an end
+    has ``|sin^2(delta) - cos^2(theta)| >= sin(delta) sin((m + 1) / (2 K)) >= 1e-4`` (theta:
+    the angle between the gradient and the slope's direction), some 100 times the float32
+    rounding of the gate (< 2e-6 of ``|g|^2 |(K, k)|^2``): the kernel's test cannot flip
+    there, so such slopes pass inside the interval and fail outside it without a test.
+    None when no margin gives that (a gate under about 0.006 degrees).
+    """
+    s = math.sqrt(sin2)
+    if not 0.0 < s < 1.0 or 1e-4 / s >= 1.0:
+        return None
+    return max(2, math.ceil(2.0 * slopes * math.asin(1e-4 / s)) - 1)
+
+
+def _brute_ranges(gu, gv, K, sin2):
+    """(point index, k) pairs of every slope that passes the gate (all 2K + 1 tested)."""
+    k = np.arange(-K, K + 1)
+    idx, j = np.nonzero(_gate_ok(gu[:, None], gv[:, None], k[None, :], K, sin2))
+    return idx, j - K
+
+
+def _bits(ok: np.ndarray) -> np.ndarray:
+    """(n, W <= 64) bool -> (n,) int64 with bit i = ``ok[:, i]``."""
+    pb = np.packbits(ok, axis=1, bitorder="little")
+    out = np.zeros((ok.shape[0], 8), np.uint8)
+    out[:, :pb.shape[1]] = pb
+    return out.view("<i8").ravel()
+
+
+def _low(x: np.ndarray) -> np.ndarray:
+    """Index of the lowest set bit (64 for 0)."""
+    return np.bitwise_count((x & -x) - 1).astype(np.int64)
+
+
+def _run(x: np.ndarray) -> np.ndarray:
+    """True where the set bits of x are one run (or none)."""
+    return (x & (x + (x & -x))) == 0
+
+
+def _window_pairs(gu, gv, idx, lo, hi, K, sin2):
+    """(point, k) pairs passing the gate among ``lo[i] <= k <= hi[i]`` of points ``idx``."""
+    lo = np.maximum(lo, -K)
+    cnt = np.maximum(np.minimum(hi, K) - lo + 1, 0)
+    k, owner = _ranges(lo, cnt)
+    p = idx[owner]
+    ok = _gate_ok(gu[p], gv[p], k, K, sin2)
+    return p[ok], k[ok]
+
+
+def _gate_ranges(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: float):
+    """The slopes that pass the kernel's float32 gate, per point.
+
+    Returns ``(klo, khi, pi, pk)``: point ``i`` passes for ``klo[i] <= k <= khi[i]``
+    (empty when ``klo > khi``) and for the extra pairs ``(pi, pk)``. The interval is the
+    analytic one (the directions within ``delta`` of the normal of the gradient, float64,
+    ``delta`` from the float32 ``sin2``), the float32 test applied to the ``2 m + 2``
+    slopes about each end (:func:`_band_margin`): the slopes between the bands pass, those
+    beyond fail. A point whose tested slopes do not form one interval with the untested
+    inner ones (none seen), or a wide band, gets every slope of its padded interval
+    tested; gradients whose float32 squares could under- or overflow, and gates over 40
+    degrees (whose slopes may form two intervals), get all ``2 K + 1`` slopes tested.
+    """
     n = gu.size
-    K = slopes
+    m = _band_margin(K, sin2) if gate_deg <= 40.0 else None
+    klo = np.zeros(n, np.int64)
+    khi = np.full(n, -1, np.int64)
+    if m is None:
+        pi, pk = _brute_ranges(gu, gv, K, sin2)
+        return klo, khi, pi, pk
     zero = (gu == 0) & (gv == 0)
-    if gate_deg > 40.0:
-        # wide gates can meet the slope range in two pieces: test every slope
-        idx = np.repeat(np.arange(n), 2 * K + 1)
-        k = np.tile(np.arange(-K, K + 1), n)
-    else:
-        # direction of the line normal to g, as an angle in (-90, 90]
-        phi = np.arctan2(gu.astype(np.float64), -gv.astype(np.float64))
-        phi = np.where(phi > np.pi / 2, phi - np.pi, np.where(phi <= -np.pi / 2, phi + np.pi, phi))
-        d = math.radians(gate_deg)
-        lo = np.clip(phi - d, -np.pi / 4, np.pi / 4)
-        hi = np.clip(phi + d, -np.pi / 4, np.pi / 4)
-        klo = np.floor(K * np.tan(lo)).astype(np.int64) - 2
-        khi = np.ceil(K * np.tan(hi)).astype(np.int64) + 2
-        empty = (phi - d > np.pi / 4 + 1e-3) | (phi + d < -np.pi / 4 - 1e-3)
-        klo = np.where(zero, -K, np.clip(klo, -K, K))
-        khi = np.where(zero, K, np.where(empty & ~zero, klo - 1, np.clip(khi, -K, K)))
-        cnt = np.maximum(khi - klo + 1, 0)
-        idx = np.repeat(np.arange(n), cnt)
-        start = np.repeat(np.cumsum(cnt) - cnt, cnt)
-        k = klo[idx] + (np.arange(idx.size) - start)
-    ok = _gate_ok(gu[idx], gv[idx], k, K, sin2)
-    return idx[ok], k[ok]
+    klo[zero], khi[zero] = -K, K
+    amax = np.maximum(np.abs(gu), np.abs(gv))
+    dom = (amax >= np.float32(1e-10)) & (amax <= np.float32(1e15))  # float32 squares stay normal
+    d = math.asin(math.sqrt(sin2))
+    phi = np.arctan2(gu.astype(np.float64), -gv.astype(np.float64))  # the line normal to g, (-pi, pi]
+    phi = np.where(phi > np.pi / 2, phi - np.pi, np.where(phi <= -np.pi / 2, phi + np.pi, phi))
+    # the closest slope direction (+-45 deg) lies m + 1 steps or more outside the arc: no slope passes
+    far = math.pi / 4 + (m + 1) / (2.0 * K)
+    sel = np.flatnonzero(dom & (phi - d <= far) & (phi + d >= -far))
+    extra = []
+    if sel.size:
+        q = math.pi / 4
+        a = np.floor(K * np.tan(np.clip(phi[sel] - d, -q, q))).astype(np.int64) - m  # lower band start
+        b = np.ceil(K * np.tan(np.clip(phi[sel] + d, -q, q))).astype(np.int64) + m  # upper band end
+        W = 2 * m + 2
+        if W <= 30:
+            c = b - W + 1  # upper band start
+            ar = np.arange(W)
+            su, sv = gu[sel, None], gv[sel, None]
+            kl = a[:, None] + ar
+            ku = c[:, None] + ar
+            L = _bits(_gate_ok(su, sv, kl, K, sin2) & (kl >= -K) & (kl <= K))
+            U = _bits(_gate_ok(su, sv, ku, K, sin2) & (ku >= -K) & (ku <= K))
+            gap = c > a + W  # untested inner slopes a + W .. c - 1
+            # gap: L's run ends at its top bit, U's starts at bit 0
+            top = np.int64(1) << np.int64(W)
+            g_ok = ((L == 0) | (L + (L & -L) == top)) & ((U & (U + 1)) == 0)
+            g_lo = np.where(L != 0, a + _low(L), a + W)
+            g_hi = np.where(U != 0, c + np.bitwise_count(U).astype(np.int64) - 1, c - 1)
+            # no gap: one window from min(a, c) (c >= a - 1)
+            s0 = np.minimum(a, c)
+            X = (L << (a - s0)) | (U << (c - s0))
+            x_ok = _run(X)
+            x_lo = s0 + _low(X)
+            x_hi = np.where(X != 0, x_lo + np.bitwise_count(X).astype(np.int64) - 1, x_lo - 1)
+            good = np.where(gap, g_ok, x_ok)
+            klo[sel] = np.where(gap, g_lo, x_lo)
+            khi[sel] = np.where(gap, g_hi, x_hi)
+            bad = ~good
+            klo[sel[bad]], khi[sel[bad]] = 0, -1
+            if bad.any():
+                extra.append(_window_pairs(gu, gv, sel[bad], a[bad], b[bad], K, sin2))
+        else:
+            extra.append(_window_pairs(gu, gv, sel, a, b, K, sin2))
+    out = np.flatnonzero(~dom & ~zero)
+    if out.size:
+        bi, bk = _brute_ranges(gu[out], gv[out], K, sin2)
+        extra.append((out[bi], bk))
+    if not extra:
+        return klo, khi, np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return klo, khi, np.concatenate([e[0] for e in extra]), np.concatenate([e[1] for e in extra])
 
 
-def _dual_space(pts, grads, geo: DualGeometry, space: int, sin2, gate_deg) -> np.ndarray:
+_TABLES: dict = {}
+
+
+def _bin_table(geo: DualGeometry, space: int, it) -> np.ndarray | None:
+    """``T[u, j] = j C + (off - (j - K)(u - u0)) // S`` flattened, when ``S`` divides ``K``
+    (then a point's flat bin is ``T[u, j] + v K / S``); None when it does not or is big."""
+    K, S = geo.slopes, geo.step
+    U = geo.width if space == 0 else geo.height
+    if K % S or U * (2 * K + 1) > 1 << 22:
+        return None
+    key = (geo, space, np.dtype(it).name)
+    t = _TABLES.get(key)
+    if t is None:
+        C = geo.shape(space)[1]
+        j = np.arange(2 * K + 1, dtype=np.int64)
+        du = np.arange(U, dtype=np.int64) - geo.centre(space)
+        t = (j[None, :] * C + (geo.offset(space) - (j[None, :] - K) * du[:, None]) // S).astype(it).ravel()
+        if len(_TABLES) > 16:
+            _TABLES.clear()
+        _TABLES[key] = t
+    return t
+
+
+def _ranges(starts: np.ndarray, counts: np.ndarray):
+    """Concatenation of the integer ranges ``starts[i] + (0 .. counts[i] - 1)`` and the
+    index ``i`` of each element's range (counts >= 0)."""
+    total = int(counts.sum())
+    csum = np.cumsum(counts) - counts
+    owner = np.repeat(np.arange(counts.size), counts)
+    pos = np.arange(total, dtype=np.int64)
+    pos += (starts - csum)[owner]
+    return pos, owner
+
+
+def _dual_flat(pts, grads, geo: DualGeometry, space: int, sin2, gate_deg) -> np.ndarray:
+    """Flat accumulator index of every vote of one space (any order)."""
     u, v, gu, gv = _uv(pts, grads, space)
     K, S = geo.slopes, geo.step
     shape = geo.shape(space)
-    if u.size == 0:
-        return np.zeros(shape, np.int32)
+    n = u.size
     # int32 is enough for every bin and flat index unless the accumulator is huge
     it = np.int32 if shape[0] * shape[1] < 2**31 - 1 else np.int64
-    base = v.astype(it) * it(K) + it(geo.offset(space))
-    du = u.astype(it) - it(geo.centre(space))
+    table = _bin_table(geo, space, it)
+    J = 2 * K + 1
     if sin2 is None:
-        k = np.arange(-K, K + 1, dtype=it)
-        num = base[:, None] - du[:, None] * k[None, :]
-        rows = np.arange(2 * K + 1, dtype=it)[None, :]
+        if table is not None:
+            out = table.reshape(-1, J)[u]
+            out += (v.astype(it) * it(K // S))[:, None]
+            return out.ravel()
+        idx = np.repeat(np.arange(n), J)
+        k = np.tile(np.arange(-K, K + 1, dtype=it), n)
+        parts, out = [(idx, k)], []
     else:
-        idx, k = _gated_pairs(gu, gv, K, sin2, gate_deg)
-        k = k.astype(it)
-        num = base[idx] - du[idx] * k
-        rows = k + it(K)
-    if S & (S - 1) == 0:  # power of two: a shift is floor division for non-negative values
-        num >>= it(S.bit_length() - 1)
-    else:
-        num //= it(S)
-    num += rows * it(shape[1])
-    return np.bincount(num.ravel(), minlength=shape[0] * shape[1]).astype(np.int32).reshape(shape)
+        klo, khi, pi, pk = _gate_ranges(gu, gv, K, sin2, gate_deg)
+        cnt = np.maximum(khi - klo + 1, 0)
+        parts = []
+        if table is not None:
+            pos, owner = _ranges(u.astype(np.int64) * J + (klo + K), cnt)
+            flat = table[pos]
+            flat += (v.astype(it) * it(K // S))[owner]
+            out = [flat]
+        else:
+            pos, owner = _ranges(klo, cnt)
+            parts.append((owner, pos.astype(it)))
+            out = []
+        if pi.size:
+            parts.append((pi, pk.astype(it)))
+    for idx, k in parts:
+        base = v[idx].astype(it) * it(K) + it(geo.offset(space))
+        num = base - (u[idx].astype(it) - it(geo.centre(space))) * k
+        if S & (S - 1) == 0:  # power of two: a shift is floor division for non-negative values
+            num >>= it(S.bit_length() - 1)
+        else:
+            num //= it(S)
+        num += (k + it(K)) * it(shape[1])
+        out.append(num)
+    if not out:
+        return np.zeros(0, it)
+    return out[0] if len(out) == 1 else np.concatenate(out)
 
 
-def hough_dual(points: Any, shape: Any, *, count: Any = None, grads: Any = None,
-               slope_steps: int = DEFAULT_SLOPE_STEPS, intercept_step: float = 1.0,
-               gate_deg: float | None = None, device: Any = None) -> DualVotes:
-    """Dual-space votes by ``np.bincount`` of the integer bins of every (point, slope)."""
+def _dual_counts(pts, grads, geo: DualGeometry, space: int, sin2, gate_deg) -> np.ndarray:
+    """One space's votes, int64 (``np.bincount``)."""
+    shape = geo.shape(space)
+    if pts.shape[0] == 0:
+        return np.zeros(shape, np.int64)
+    flat = _dual_flat(pts, grads, geo, space, sin2, gate_deg)
+    return np.bincount(flat, minlength=shape[0] * shape[1]).reshape(shape)
+
+
+def _dual_prepare(points, shape, count, grads, slope_steps, intercept_step, gate_deg):
     shp = _check_shape(shape)
     pts, cnt, grd, on_warp = _check_points(points, count, grads, shp)
     if on_warp:
@@ -158,7 +318,20 @@ def hough_dual(points: Any, shape: Any, *, count: Any = None, grads: Any = None,
     if sin2 is not None and grd is None:
         raise ValueError("`gate_deg` needs `grads` (the gradient of every point)")
     g = float(gate_deg) if gate_deg is not None else None
-    return DualVotes(_dual_space(pts, grd, geo, 0, sin2, g), _dual_space(pts, grd, geo, 1, sin2, g), geo)
+    return pts, grd, geo, sin2, g
+
+
+def hough_dual(points: Any, shape: Any, *, count: Any = None, grads: Any = None,
+               slope_steps: int = DEFAULT_SLOPE_STEPS, intercept_step: float = 1.0,
+               gate_deg: float | None = None, device: Any = None) -> DualVotes:
+    """Dual-space votes by ``np.bincount`` of the integer bins of every (point, slope).
+
+    With a gate, each point's passing slopes are one interval found analytically, the
+    float32 gate applied only at its ends (:func:`_gate_ranges`); with ``S | K`` a bin is a
+    table look-up plus ``v K / S``.
+    """
+    pts, grd, geo, sin2, g = _dual_prepare(points, shape, count, grads, slope_steps, intercept_step, gate_deg)
+    return DualVotes(*(_dual_counts(pts, grd, geo, s, sin2, g).astype(np.int32) for s in (0, 1)), geo)
 
 
 def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min_theta: float = 0.0,
@@ -180,6 +353,59 @@ def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min
     return PolarVotes(np.bincount(flat, minlength=shape[0] * shape[1]).astype(np.int32).reshape(shape), geo)
 
 
+def _window(r: int):
+    """The (dr, dc) offsets of a (2r+1)^2 window but the centre, and which come before it
+    in raster order (those a peak must beat strictly)."""
+    off = [(dr, dc) for dr in range(-r, r + 1) for dc in range(-r, r + 1) if (dr, dc) != (0, 0)]
+    dr = np.array([o[0] for o in off], np.int64)
+    dc = np.array([o[1] for o in off], np.int64)
+    return dr, dc, (dr < 0) | ((dr == 0) & (dc < 0))
+
+
+def _gather(acc_flat: np.ndarray, rows: np.ndarray, cols: np.ndarray, dr, dc, shape, fill: int):
+    """``acc[rows + dr, cols + dc]`` for every (cell, offset), ``fill`` outside."""
+    R, C = shape
+    rr = rows[:, None] + dr[None, :]
+    cc = cols[:, None] + dc[None, :]
+    inside = (rr >= 0) & (rr < R) & (cc >= 0) & (cc < C)
+    w = acc_flat.take(np.where(inside, rr * C + cc, 0))
+    return np.where(inside, w, fill)
+
+
+# candidates up to which the window test runs on all cells over the threshold; beyond,
+# a float32 dilation prunes them to the window maxima first
+_DIRECT_MAX = 3000
+
+
+def _peaks(acc: np.ndarray, t: int, r: int, k: int, cap: int, how: str):
+    """:func:`hough_peaks` on a checked int accumulator (int32 or int64)."""
+    R, C = acc.shape
+    flat = acc.ravel()
+    cand = np.flatnonzero(flat >= t)  # raster order
+    if r > 0 and cand.size > _DIRECT_MAX and int(flat[cand].max()) < 2**24:
+        # window maxima by a float32 dilation (exact below 2^24 votes)
+        f = acc.astype(np.float32)
+        big = cv2.dilate(f, np.ones((2 * r + 1, 2 * r + 1), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                         borderValue=-1.0)
+        cand = cand[f.ravel()[cand] >= big.ravel()[cand]]
+    rows, cols = np.divmod(cand, C)
+    v = flat[cand]
+    if r > 0 and cand.size:
+        # the kernel's rule: no cell of the window before it in raster order with >= votes,
+        # none after it with more (cells outside the accumulator never block)
+        dr, dc, before = _window(r)
+        w = _gather(flat, rows, cols, dr, dc, (R, C), -1)
+        vv = v[:, None]
+        keep = ~((w > vv) | ((w == vv) & before[None, :])).any(axis=1)
+        rows, cols, v = rows[keep], cols[keep], v[keep]
+    n = rows.size
+    rows, cols, v = rows[:cap], cols[:cap], v[:cap]  # the device keeps an arbitrary `cap`; same when n <= cap
+    d3 = np.array([-1, -1, -1, 0, 0, 0, 1, 1, 1], np.int64)
+    c3 = np.array([-1, 0, 1, -1, 0, 1, -1, 0, 1], np.int64)
+    hood = _gather(flat, rows, cols, d3, c3, (R, C), 0)
+    return _finish_peaks(n, np.stack([rows, cols], axis=1), v, hood, k, how, (R, C))
+
+
 def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: int = 64,
                 capacity: int = 4096, refine: str = "parabola", device: Any = None):
     """The kernel's window maximum with raster-order tie-breaking, on candidate cells only."""
@@ -187,65 +413,97 @@ def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: 
     check_image(votes, "votes", dtypes=(np.int32,))
     if not isinstance(votes, np.ndarray):
         raise TypeError("`votes` must be a numpy array for the numpy twin")
-    acc = votes
-    rows, cols = acc.shape
-    pad = max(r, 1)
-    padded = np.full((rows + 2 * pad, cols + 2 * pad), -1, np.int64)
-    padded[pad:pad + rows, pad:pad + cols] = acc
-    if r > 0 and acc.size and int(acc.max()) < 2**24:
-        # window maxima by a float32 dilation (exact below 2^24 votes), then the raster
-        # tie-break on the few survivors: no equal cell before them in the window
-        f = acc.astype(np.float32)
-        big = cv2.dilate(f, np.ones((2 * r + 1, 2 * r + 1), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=-1.0)
-        cr, cc = np.nonzero((acc >= t) & (f >= big))
-        offsets = [(dr, dc) for dr in range(-r, 1) for dc in range(-r, r + 1) if dr < 0 or dc < 0]
-    else:
-        cr, cc = np.nonzero(acc >= t)
-        offsets = [(dr, dc) for dr in range(-r, r + 1) for dc in range(-r, r + 1) if (dr, dc) != (0, 0)]
-    v = acc[cr, cc].astype(np.int64)
-    keep = np.ones(cr.size, bool)
-    for dr, dc in offsets:
-        w = padded[cr + pad + dr, cc + pad + dc]
-        keep &= (v > w) if (dr < 0 or (dr == 0 and dc < 0)) else (v >= w)
-    cr, cc, v = cr[keep], cc[keep], v[keep]
-    n = cr.size
-    order = np.lexsort((cc, cr))[:cap]  # the device keeps an arbitrary `cap`; same when n <= cap
-    cr, cc, v = cr[order], cc[order], v[order]
-    hood = np.stack([padded[cr + pad + i, cc + pad + j] for i in (-1, 0, 1) for j in (-1, 0, 1)], axis=1)
-    hood = np.maximum(hood, 0)
-    return _finish_peaks(n, np.stack([cr, cc], axis=1), v, hood, k, how, acc.shape)
+    return _peaks(votes, t, r, k, cap, how)
 
 
-def _moments(abc: np.ndarray, pts: np.ndarray, grads, tol: float, cos2: float, wscale: float) -> np.ndarray:
-    """The kernel's int64 moments, by the same float64 tests on an (L, N) grid."""
-    L = abc.shape[0]
-    mom = np.zeros((L, 6), np.int64)
-    if pts.shape[0] == 0 or L == 0:
-        return mom
-    x = pts[:, 0].astype(np.float64)
-    y = pts[:, 1].astype(np.float64)
-    a, b, c = abc[:, 0:1], abc[:, 1:2], abc[:, 2:3]
-    li, pi = np.nonzero(np.abs(a * x + b * y + c) <= tol)  # (a x + b y) + c, the kernel's order
-    wv = np.ones(li.size, np.int64)
-    if grads is not None:  # the gradient tests on the few (line, point) pairs left
-        gx = grads[pi, 0].astype(np.float64)
-        gy = grads[pi, 1].astype(np.float64)
-        gn = gx * abc[li, 0] + gy * abc[li, 1]
-        ok = ~(gn * gn < cos2 * (gx * gx + gy * gy))
-        if wscale > 0:
-            wv = np.rint(np.abs(gn) * wscale).astype(np.int64)
-            ok &= wv > 0
-        li, pi, wv = li[ok], pi[ok], wv[ok]
-    px = pts[pi, 0].astype(np.int64)
-    py = pts[pi, 1].astype(np.int64)
-    terms = (wv, wv * px, wv * py, wv * px * px, wv * px * py, wv * py * py)
-    top = int(wv.sum()) * max(int(pts.max()), 1) ** 2 if li.size else 0
-    for j, t in enumerate(terms):
-        if top < 2**53:  # float64 sums of these integers are exact
-            mom[:, j] = np.rint(np.bincount(li, weights=t.astype(np.float64), minlength=L)).astype(np.int64)
+# Distance slack (pixels) of the candidate (line, point) pairs kept for the refinement's
+# later iterations: a line that moves less than this over the points' bounding box needs
+# only its candidates tested again.
+_NEAR_MARGIN = 3.0
+
+
+class _Refiner:
+    """The kernel's int64 moments for changing lines over fixed points, exactly.
+
+    The kernel tests every (line, point) pair: ``|(a x + b y) + c| <= tol`` in float64,
+    then the gradient angle and weight. Here the exact float64 test runs only on candidate
+    pairs: those within ``tol + _NEAR_MARGIN`` of reference lines (a matrix product, whose
+    rounding is far below the slack), kept while no line has moved more than the margin
+    anywhere on the points' bounding box since (a corner bound, exact for a linear
+    function). Moments are exact integer sums (``cumsum`` per line), as the int64 atomics.
+    """
+
+    def __init__(self, pts: np.ndarray, grads, tol: float, cos2: float, wscale: float):
+        self.x = pts[:, 0].astype(np.float64)
+        self.y = pts[:, 1].astype(np.float64)
+        self.xi = pts[:, 0].astype(np.int64)
+        self.yi = pts[:, 1].astype(np.int64)
+        self.grads = grads
+        self.tol, self.cos2, self.wscale = tol, cos2, wscale
+        self.xyz = np.stack([self.x, self.y, np.ones_like(self.x)])
+        x0, x1, y0, y1 = self.x.min(), self.x.max(), self.y.min(), self.y.max()
+        self.corners = np.array([[x0, x1, x0, x1], [y0, y0, y1, y1], [1.0, 1.0, 1.0, 1.0]])
+        self.ref = None
+
+    def _candidates(self, abc: np.ndarray) -> None:
+        d = abc @ self.xyz
+        scale = np.abs(abc) @ np.abs(self.corners).max(axis=1) + 1.0
+        lim = self.tol + _NEAR_MARGIN + 1e-9 * scale
+        cl, cp = np.nonzero(np.abs(d) <= lim[:, None])  # sorted by line
+        self.ref = abc.copy()
+        self.counts = np.bincount(cl, minlength=abc.shape[0])
+        self.cp = cp
+        self.cx, self.cy = self.x[cp], self.y[cp]
+        self.cxi, self.cyi = self.xi[cp], self.yi[cp]
+        if self.grads is not None:
+            self.cgx = self.grads[cp, 0].astype(np.float64)
+            self.cgy = self.grads[cp, 1].astype(np.float64)
+
+    def moments(self, abc: np.ndarray) -> np.ndarray:
+        L = abc.shape[0]
+        if self.ref is None or (np.abs((abc - self.ref) @ self.corners).max(axis=1) > _NEAR_MARGIN - 1e-6).any():
+            self._candidates(abc)
+        cnt = self.counts
+        a = np.repeat(abc[:, 0], cnt)
+        b = np.repeat(abc[:, 1], cnt)
+        d = a * self.cx
+        d += b * self.cy
+        d += np.repeat(abc[:, 2], cnt)  # (a x + b y) + c, the kernel's order
+        sel = np.flatnonzero(np.abs(d) <= self.tol)
+        line = np.repeat(np.arange(L), cnt)[sel]
+        if self.grads is not None:  # the gradient tests on the pairs left
+            gx, gy = self.cgx[sel], self.cgy[sel]
+            gn = gx * a[sel] + gy * b[sel]
+            ok = ~(gn * gn < self.cos2 * (gx * gx + gy * gy))
+            if self.wscale > 0:
+                w = np.rint(np.abs(gn) * self.wscale).astype(np.int64)
+                ok &= w > 0
+                w = w[ok]
+            else:
+                w = np.ones(int(ok.sum()), np.int64)
+            sel, line = sel[ok], line[ok]
         else:
-            np.add.at(mom[:, j], li, t)
-    return mom
+            w = np.ones(sel.size, np.int64)
+        px, py = self.cxi[sel], self.cyi[sel]
+        terms = np.empty((sel.size + 1, 6), np.int64)
+        terms[0] = 0
+        wx, wy = w * px, w * py
+        terms[1:, 0], terms[1:, 1], terms[1:, 2] = w, wx, wy
+        terms[1:, 3], terms[1:, 4], terms[1:, 5] = wx * px, wx * py, wy * py
+        np.cumsum(terms, axis=0, out=terms)  # int64: exact (and wrapping like the atomics)
+        end = np.cumsum(np.bincount(line, minlength=L))
+        return terms[end] - terms[end - np.bincount(line, minlength=L)]
+
+
+def _refine(abc: np.ndarray, pts: np.ndarray, grads, it: int, tol: float, cos2: float, wscale: float,
+            min_support: int):
+    """``iterations`` fits of :func:`refine_lines` on checked arguments."""
+    support = np.zeros(abc.shape[0], np.int64)
+    if abc.shape[0] and pts.shape[0]:
+        ref = _Refiner(pts, grads, tol, cos2, wscale)
+        for _ in range(it):
+            abc, support = _fit_moments(ref.moments(abc), abc, min_support)
+    return abc, support
 
 
 def refine_lines(lines: Any, points: Any, *, count: Any = None, grads: Any = None, distance: float = 2.0,
@@ -260,12 +518,7 @@ def refine_lines(lines: Any, points: Any, *, count: Any = None, grads: Any = Non
     use_grad = grd is not None
     cos2 = math.cos(math.radians(a)) ** 2
     wscale = ws if (use_grad and wmode == "gradient") else 0.0
-    support = np.zeros(abc.shape[0], np.int64)
-    if abc.shape[0] and cnt:
-        g = grd if use_grad else None
-        for _ in range(it):
-            mom = _moments(abc, pts, g, d, cos2 if use_grad else 0.0, wscale)
-            abc, support = _fit_moments(mom, abc, ms)
+    abc, support = _refine(abc, pts, grd if use_grad else None, it, d, cos2 if use_grad else 0.0, wscale, ms)
     return Lines(_scale_lines(abc, sc), votes, support)
 
 
@@ -273,15 +526,21 @@ def hough_lines(points: Any, shape: Any, *, count: Any = None, grads: Any = None
                 slope_steps: int = DEFAULT_SLOPE_STEPS, intercept_step: float = 1.0, gate_deg: float | None = None,
                 threshold: int = 20, radius: int = 2, max_lines: int = 32, refine: bool = True,
                 scale: Any = 1.0, device: Any = None) -> Lines:
-    """The numpy chain: votes, peaks of both spaces, merged lines, refinement."""
+    """The numpy chain: votes, peaks of both spaces, merged lines, refinement (the steps'
+    internals, arguments checked once)."""
     shp = _check_shape(shape)
     ml = check_int(max_lines, "max_lines", lo=1)
-    dual = hough_dual(points, shp, count=count, grads=grads, slope_steps=slope_steps,
-                      intercept_step=intercept_step, gate_deg=gate_deg)
-    pk = tuple(hough_peaks(acc, threshold=threshold, radius=radius, max_peaks=4 * ml)
-               for acc in (dual.shallow, dual.steep))
-    lines = lines_from_peaks(pk, dual.geometry, max_lines=ml)
+    pts, grd, geo, sin2, g = _dual_prepare(points, shp, count, grads, slope_steps, intercept_step, gate_deg)
+    t, r, k, cap, how = _check_peak_args(threshold, radius, 4 * ml, 4096, "parabola")
+    pk = tuple(_peaks(_dual_counts(pts, grd, geo, s, sin2, g), t, r, k, cap, how) for s in (0, 1))
+    lines = lines_from_peaks(pk, geo, max_lines=ml)
     if refine:
-        lines = (refine_lines(lines, points, count=count, grads=grads) if lines.lines.shape[0]
-                 else Lines(lines.lines, lines.votes, np.zeros(0, np.int64)))
+        if lines.lines.shape[0]:
+            abc, votes, d, a, it, wmode, ws, ms, _ = _check_refine_args(lines, 2.0, 20.0, 3, "gradient", 1.0, 8, 1.0)
+            use_grad = grd is not None
+            cos2 = math.cos(math.radians(a)) ** 2 if use_grad else 0.0
+            abc, support = _refine(abc, pts, grd, it, d, cos2, ws if use_grad else 0.0, ms)
+            lines = Lines(abc, votes, support)
+        else:
+            lines = Lines(lines.lines, lines.votes, np.zeros(0, np.int64))
     return Lines(_scale_lines(lines.lines, _check_scale(scale)), lines.votes, lines.support)
