@@ -407,6 +407,8 @@ class Workbench:
                 d = holder.get("det") or fn()
                 ref_vp = self.state(preset, size, "opencv-1t").data["vp"].vp
                 _check_vp(d.vp, fr, preset, det.work_shape[1], f"{preset} {size} {backend} detect")
+                if not ref:
+                    assert (d.vp is None) == (ref_vp is None), f"{backend} detect VP {d.vp}, the reference's {ref_vp}"
                 if not ref and ref_vp is not None and d.vp is not None:
                     err = math.hypot(d.vp[0] - ref_vp[0], d.vp[1] - ref_vp[1])
                     assert err < 0.5, f"{backend} detect VP {d.vp} is {err:.3f} px from the reference's {ref_vp}"
@@ -766,18 +768,20 @@ def safe_speed(t_image_s: float, t_link_s: float = 0.0, *, corridor_width: float
     Returns
     -------
     float
-        The margin in metres divided by ``sin(omega dT)``, read as metres per second.
+        The margin in metres divided by ``sin(omega dT)``, as m/s (see Notes).
 
     Notes
     -----
     The thesis (chapter 5.3) computes, with ``dT = 10 (t_image + t_link)``:
     80 ms + 50 ms -> dT 1.3 s -> 0.97 m/s ("1 m/s"); 11.43 ms + 50 ms -> 0.6143 s ->
     2.00 m/s ("about 2 m/s"); 30.21 ms on board -> 0.3021 s (printed as 300.21 ms) ->
-    4.04 m/s ("about 4 m/s"). This function reproduces those numbers. Dimensionally the
-    right-hand side is a length: the distance flown before a heading error of
-    ``omega dT`` uses up the lateral margin (0.425 m). The thesis reads that number of
-    metres as metres per second (the distance of one second's flight); we keep its
-    reading so its results reproduce, and say so wherever the value is printed.
+    4.04 m/s ("about 4 m/s"). This function reproduces those numbers.
+
+    Units: the right-hand side is a length (margin over a sine). It is a speed when read
+    as "flying at ``v`` with a heading error ``omega dT``, the sideways drift
+    ``v sin(omega dT)`` over one second stays within the 0.425 m margin": the thesis's
+    formula carries an implicit one-second horizon, kept here so that its results
+    reproduce (and stated wherever the value is printed).
 
     References
     ----------
@@ -1005,9 +1009,9 @@ def safe_speed_table(records: Sequence[Record], presets: Sequence[str] | None = 
 #: Printed under every eq. 5.1 table.
 SAFE_SPEED_NOTE = (
     "v_max = (W_C/2 - W_D/2 - Y_M) / sin(omega dT), dT = 10 (t_image + t_link); W_C 1.50 m, W_D 0.55 m, "
-    "Y_M 0.05 m, omega 20 deg/s (thesis chapter 5.3). The right-hand side is a length (the distance flown "
-    "before the heading drift uses up the 0.425 m margin); the thesis reads it as m/s, and so does this "
-    "table, so that the thesis's three results reproduce.")
+    "Y_M 0.05 m, omega 20 deg/s (thesis chapter 5.3): the speed whose sideways drift v sin(omega dT) over "
+    "one second stays within the 0.425 m margin (the formula's implicit one-second horizon, kept so that the "
+    "thesis's three results reproduce).")
 
 
 def _machine_lines(machine: dict) -> list[str]:
