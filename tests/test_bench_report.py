@@ -155,8 +155,10 @@ def test_stage_table_missing_cells():
 
 
 def test_rate_table():
-    recs = [_rec("thesis", "1200x675", "opencv-1t", "detect", 500.0), _rec("thesis", "208x117", "opencv-1t", "detect", 25.0),
-            _rec("thesis", "1920x1080", "opencv-1t", "detect", 1000.0), _rec("thesis", "208x117", "warp-cuda", "detect", 2.0)]
+    recs = [_rec("thesis", "1200x675", "opencv-1t", "detect", 500.0),
+            _rec("thesis", "208x117", "opencv-1t", "detect", 25.0),
+            _rec("thesis", "1920x1080", "opencv-1t", "detect", 1000.0),
+            _rec("thesis", "208x117", "warp-cuda", "detect", 2.0)]
     rows = _table_rows(B.rate_table(recs, "thesis"))
     assert [r[1] for r in rows] == ["1920x1080", "1200x675", "208x117"]  # largest first
     assert rows[0] == ["2.07", "1920x1080", "—", "1.00", "—"]

@@ -43,7 +43,6 @@ import datetime as _dt
 import math
 import os
 import platform
-import statistics
 import subprocess
 import time
 from dataclasses import dataclass, field
@@ -383,7 +382,8 @@ class Workbench:
         sync = _syncer(det)
         s = _size(size)
         info = {
-            "preset": preset, "size": size, "stage": stage, "backend": backend, "backend_label": BACKEND_LABELS[backend],
+            "preset": preset, "size": size, "stage": stage, "backend": backend,
+            "backend_label": BACKEND_LABELS[backend],
             "work": [det.work_shape[1], det.work_shape[0]], "input": [fr.image.shape[1], fr.image.shape[0]],
             "mpx": round(s.mpx, 4), "opencv_threads": threads,
             "device": "cpu" if det.device is None else det.device.alias,
@@ -1024,7 +1024,8 @@ def _machine_lines(machine: dict) -> list[str]:
     return [
         f"- Date: {m.get('date', '?')}; commit `{m.get('commit', '?')}`",
         f"- CPU: {m.get('cpu', '?')} ({m.get('cpu_count', '?')} cores seen); GPU: {gpu}",
-        f"- Warp {m.get('warp', '?')}, OpenCV {m.get('opencv', '?')} ({m.get('opencv_threads', '?')} threads by default), "
+        f"- Warp {m.get('warp', '?')}, OpenCV {m.get('opencv', '?')} "
+        f"({m.get('opencv_threads', '?')} threads by default), "
         f"numpy {m.get('numpy', '?')}, Python {m.get('python', '?')}; {m.get('platform', '?')}",
     ]
 
@@ -1067,7 +1068,8 @@ def report_markdown(records: Sequence[Record], machine: dict | None = None, *, t
             if any(r.preset == preset and r.stage == DETECT for r in records):
                 out += [f"### Update rate by resolution, preset `{preset}` (Table 4.1 layout)", "",
                         rate_table(records, preset, machine=machine), ""]
-        out += ["### Safe corridor speed (eq. 5.1)", "", safe_speed_table(records, presets, machine=machine, link_s=link_s), "",
+        out += ["### Safe corridor speed (eq. 5.1)", "",
+                safe_speed_table(records, presets, machine=machine, link_s=link_s), "",
                 SAFE_SPEED_NOTE, ""]
     if "thesis" in presets and any(r.size == THESIS_SIZE for r in records):
         out += ["Thesis columns: Table 7.1 (Intel i7 1.73 GHz, one thread, Python + OpenCV; GeForce GTX 970M), "

@@ -50,13 +50,14 @@ def _parser() -> argparse.ArgumentParser:
                    help="every size of Table 4.1, 576x324, 1080p and 4K; Warp CPU up to 0.45 Mpx")
     b.add_argument("--sizes", default=argparse.SUPPRESS, help="comma-separated working sizes WxH (default: "
                    "576x324,1280x720; with --full all)")
-    b.add_argument("--backends", default=argparse.SUPPRESS, help="comma-separated subset of opencv-1t,opencv-mt,warp-cpu,"
-                   "warp-cuda (default: those present; Warp CPU only at 0.2 Mpx and below unless --full)")
+    b.add_argument("--backends", default=argparse.SUPPRESS,
+                   help="comma-separated subset of opencv-1t,opencv-mt,warp-cpu,warp-cuda (default: those "
+                   "present; Warp CPU only at 0.2 Mpx and below unless --full)")
     b.add_argument("--presets", default="thesis,default", help="comma-separated presets")
     b.add_argument("--stages", default=argparse.SUPPRESS,
                    help="comma-separated stage names (underscores for spaces) and/or detect (default: all)")
-    b.add_argument("--time", type=float, default=argparse.SUPPRESS, help="seconds of timed rounds per case (default 0.15; "
-                   "0.3 with --full)")
+    b.add_argument("--time", type=float, default=argparse.SUPPRESS,
+                   help="seconds of timed rounds per case (default 0.15; 0.3 with --full)")
     b.add_argument("--link-ms", type=float, default=50.0, help="radio link time for eq. 5.1's safe speed")
     b.add_argument("--out", default=None, help="also write the records and machine facts to this JSON file")
     b.add_argument("--json", action="store_true", help="print JSON (records, machine, safe speeds) instead of Markdown")
