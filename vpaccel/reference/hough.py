@@ -221,23 +221,29 @@ def _gate_ranges(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: 
 _TABLES: dict = {}
 
 
-def _bin_table(geo: DualGeometry, space: int, it) -> np.ndarray | None:
-    """``T[u, j] = j C + (off - (j - K)(u - u0)) // S`` flattened, when ``S`` divides ``K``
-    (then a point's flat bin is ``T[u, j] + v K / S``); None when it does not or is big."""
+def _bin_table(geo: DualGeometry) -> np.ndarray | None:
+    """Flat bins of both spaces when the step ``S`` divides ``K``, None otherwise (or when
+    big): ``T[u, j] = j C0 + (off0 - (j - K)(u - u0)) // S`` for the shallow space's
+    ``u < W``, and ``R C0 + j C1 + (off1 - (j - K)(u - W - u1)) // S`` for the steep
+    space's rows ``W + u``: a vote's index in the two accumulators laid end to end is
+    ``T[u, j] + v K / S`` (``v K`` is then a multiple of ``S``)."""
     K, S = geo.slopes, geo.step
-    U = geo.width if space == 0 else geo.height
-    if K % S or U * (2 * K + 1) > 1 << 22:
+    J = 2 * K + 1
+    (R, C0), (_, C1) = geo.shape(0), geo.shape(1)
+    if K % S or (geo.width + geo.height) * J > 1 << 22 or R * (C0 + C1) >= 2**31 - 1:
         return None
-    key = (geo, space, np.dtype(it).name)
-    t = _TABLES.get(key)
+    t = _TABLES.get(geo)
     if t is None:
-        C = geo.shape(space)[1]
-        j = np.arange(2 * K + 1, dtype=np.int64)
-        du = np.arange(U, dtype=np.int64) - geo.centre(space)
-        t = (j[None, :] * C + (geo.offset(space) - (j[None, :] - K) * du[:, None]) // S).astype(it).ravel()
-        if len(_TABLES) > 16:
+        j = np.arange(J, dtype=np.int64)[None, :]
+        parts = []
+        for space, base in ((0, 0), (1, R * C0)):
+            U = geo.width if space == 0 else geo.height
+            du = np.arange(U, dtype=np.int64)[:, None] - geo.centre(space)
+            parts.append(base + j * geo.shape(space)[1] + (geo.offset(space) - (j - K) * du) // S)
+        t = np.concatenate(parts).astype(np.int32).ravel()
+        if len(_TABLES) > 8:
             _TABLES.clear()
-        _TABLES[key] = t
+        _TABLES[geo] = t
     return t
 
 
@@ -252,60 +258,84 @@ def _ranges(starts: np.ndarray, counts: np.ndarray):
     return pos, owner
 
 
-def _dual_flat(pts, grads, geo: DualGeometry, space: int, sin2, gate_deg) -> np.ndarray:
-    """Flat accumulator index of every vote of one space (any order)."""
+def _both(pts, grads):
+    """(u, v, gu, gv) of the shallow space's points followed by the steep space's."""
+    x, y = pts[:, 0], pts[:, 1]
+    u, v = np.concatenate([x, y]), np.concatenate([y, x])
+    if grads is None:
+        return u, v, None, None
+    gx, gy = grads[:, 0], grads[:, 1]
+    return u, v, np.concatenate([gx, gy]), np.concatenate([gy, gx])
+
+
+def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.ndarray:
+    """Flat indices (both spaces end to end) of every vote, by the bin table."""
+    K, J = geo.slopes, 2 * geo.slopes + 1
+    n = pts.shape[0]
+    u, v, gu, gv = _both(pts, grads)
+    row = u.astype(np.int64)
+    row[n:] += geo.width  # the steep space's rows of the table
+    vq = v.astype(np.int32) * np.int32(K // geo.step)
+    if sin2 is None:
+        out = table.reshape(-1, J)[row]
+        out += vq[:, None]
+        return out.ravel()
+    klo, khi, pi, pk = _gate_ranges(gu, gv, K, sin2, gate_deg)
+    cnt = np.maximum(khi - klo + 1, 0)
+    total = int(cnt.sum())
+    csum = np.cumsum(cnt) - cnt
+    pos = np.repeat(row * J + (klo + K) - csum, cnt)
+    pos += np.arange(total, dtype=np.int64)
+    flat = table.take(pos)
+    flat += np.repeat(vq, cnt)
+    if pi.size:
+        extra = table.take(row[pi] * J + (pk + K))
+        extra += vq[pi]
+        flat = np.concatenate([flat, extra])
+    return flat
+
+
+def _votes_space(pts, grads, geo: DualGeometry, space: int, sin2, gate_deg) -> np.ndarray:
+    """Flat indices of every vote of one space by the kernel's integer formula (any ``S``)."""
     u, v, gu, gv = _uv(pts, grads, space)
     K, S = geo.slopes, geo.step
     shape = geo.shape(space)
     n = u.size
     # int32 is enough for every bin and flat index unless the accumulator is huge
     it = np.int32 if shape[0] * shape[1] < 2**31 - 1 else np.int64
-    table = _bin_table(geo, space, it)
-    J = 2 * K + 1
     if sin2 is None:
-        if table is not None:
-            out = table.reshape(-1, J)[u]
-            out += (v.astype(it) * it(K // S))[:, None]
-            return out.ravel()
-        idx = np.repeat(np.arange(n), J)
-        k = np.tile(np.arange(-K, K + 1, dtype=it), n)
-        parts, out = [(idx, k)], []
+        parts = [(np.repeat(np.arange(n), 2 * K + 1), np.tile(np.arange(-K, K + 1, dtype=it), n))]
     else:
         klo, khi, pi, pk = _gate_ranges(gu, gv, K, sin2, gate_deg)
-        cnt = np.maximum(khi - klo + 1, 0)
-        parts = []
-        if table is not None:
-            pos, owner = _ranges(u.astype(np.int64) * J + (klo + K), cnt)
-            flat = table[pos]
-            flat += (v.astype(it) * it(K // S))[owner]
-            out = [flat]
-        else:
-            pos, owner = _ranges(klo, cnt)
-            parts.append((owner, pos.astype(it)))
-            out = []
+        k, owner = _ranges(klo, np.maximum(khi - klo + 1, 0))
+        parts = [(owner, k.astype(it))]
         if pi.size:
             parts.append((pi, pk.astype(it)))
+    out = []
     for idx, k in parts:
-        base = v[idx].astype(it) * it(K) + it(geo.offset(space))
-        num = base - (u[idx].astype(it) - it(geo.centre(space))) * k
+        num = v[idx].astype(it) * it(K) + it(geo.offset(space))
+        num -= (u[idx].astype(it) - it(geo.centre(space))) * k
         if S & (S - 1) == 0:  # power of two: a shift is floor division for non-negative values
             num >>= it(S.bit_length() - 1)
         else:
             num //= it(S)
         num += (k + it(K)) * it(shape[1])
         out.append(num)
-    if not out:
-        return np.zeros(0, it)
     return out[0] if len(out) == 1 else np.concatenate(out)
 
 
-def _dual_counts(pts, grads, geo: DualGeometry, space: int, sin2, gate_deg) -> np.ndarray:
-    """One space's votes, int64 (``np.bincount``)."""
-    shape = geo.shape(space)
+def _dual_counts(pts, grads, geo: DualGeometry, sin2, gate_deg) -> tuple[np.ndarray, np.ndarray]:
+    """Both spaces' votes, int64 (``np.bincount`` of flat indices)."""
+    s0, s1 = geo.shape(0), geo.shape(1)
+    n0, n1 = s0[0] * s0[1], s1[0] * s1[1]
     if pts.shape[0] == 0:
-        return np.zeros(shape, np.int64)
-    flat = _dual_flat(pts, grads, geo, space, sin2, gate_deg)
-    return np.bincount(flat, minlength=shape[0] * shape[1]).reshape(shape)
+        return np.zeros(s0, np.int64), np.zeros(s1, np.int64)
+    table = _bin_table(geo)
+    if table is not None:
+        both = np.bincount(_votes_table(pts, grads, geo, table, sin2, gate_deg), minlength=n0 + n1)
+        return both[:n0].reshape(s0), both[n0:].reshape(s1)
+    return tuple(np.bincount(_votes_space(pts, grads, geo, s, sin2, gate_deg), minlength=n).reshape(shp)
+                 for s, n, shp in ((0, n0, s0), (1, n1, s1)))
 
 
 def _dual_prepare(points, shape, count, grads, slope_steps, intercept_step, gate_deg):
@@ -331,7 +361,7 @@ def hough_dual(points: Any, shape: Any, *, count: Any = None, grads: Any = None,
     table look-up plus ``v K / S``.
     """
     pts, grd, geo, sin2, g = _dual_prepare(points, shape, count, grads, slope_steps, intercept_step, gate_deg)
-    return DualVotes(*(_dual_counts(pts, grd, geo, s, sin2, g).astype(np.int32) for s in (0, 1)), geo)
+    return DualVotes(*(c.astype(np.int32) for c in _dual_counts(pts, grd, geo, sin2, g)), geo)
 
 
 def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min_theta: float = 0.0,
@@ -444,15 +474,22 @@ class _Refiner:
         x0, x1, y0, y1 = self.x.min(), self.x.max(), self.y.min(), self.y.max()
         self.corners = np.array([[x0, x1, x0, x1], [y0, y0, y1, y1], [1.0, 1.0, 1.0, 1.0]])
         self.ref = None
+        self.cand: list = []
 
-    def _candidates(self, abc: np.ndarray) -> None:
-        d = abc @ self.xyz
-        scale = np.abs(abc) @ np.abs(self.corners).max(axis=1) + 1.0
+    def _candidates(self, abc: np.ndarray, lines: np.ndarray) -> None:
+        """(Re)build the candidate points of ``lines`` (indices) about their current values."""
+        sub = abc[lines]
+        d = sub @ self.xyz
+        scale = np.abs(sub) @ np.abs(self.corners).max(axis=1) + 1.0
         lim = self.tol + _NEAR_MARGIN + 1e-9 * scale
-        cl, cp = np.nonzero(np.abs(d) <= lim[:, None])  # sorted by line
-        self.ref = abc.copy()
-        self.counts = np.bincount(cl, minlength=abc.shape[0])
-        self.cp = cp
+        n = self.x.size
+        f = np.flatnonzero(np.abs(d) <= lim[:, None])
+        cut = np.searchsorted(f, np.arange(1, lines.size) * n)
+        for i, (l, part) in enumerate(zip(lines.tolist(), np.split(f, cut))):
+            self.cand[l] = part - i * n  # row i of `d` is line l
+        self.ref[lines] = sub
+        cp = np.concatenate(self.cand)
+        self.counts = np.array([c.size for c in self.cand])
         self.cx, self.cy = self.x[cp], self.y[cp]
         self.cxi, self.cyi = self.xi[cp], self.yi[cp]
         if self.grads is not None:
@@ -461,8 +498,14 @@ class _Refiner:
 
     def moments(self, abc: np.ndarray) -> np.ndarray:
         L = abc.shape[0]
-        if self.ref is None or (np.abs((abc - self.ref) @ self.corners).max(axis=1) > _NEAR_MARGIN - 1e-6).any():
-            self._candidates(abc)
+        if self.ref is None:
+            self.ref = abc.copy()
+            self.cand = [None] * L
+            self._candidates(abc, np.arange(L))
+        else:
+            moved = np.flatnonzero(np.abs((abc - self.ref) @ self.corners).max(axis=1) > _NEAR_MARGIN - 1e-6)
+            if moved.size:
+                self._candidates(abc, moved)
         cnt = self.counts
         a = np.repeat(abc[:, 0], cnt)
         b = np.repeat(abc[:, 1], cnt)
@@ -491,8 +534,9 @@ class _Refiner:
         terms[1:, 0], terms[1:, 1], terms[1:, 2] = w, wx, wy
         terms[1:, 3], terms[1:, 4], terms[1:, 5] = wx * px, wx * py, wy * py
         np.cumsum(terms, axis=0, out=terms)  # int64: exact (and wrapping like the atomics)
-        end = np.cumsum(np.bincount(line, minlength=L))
-        return terms[end] - terms[end - np.bincount(line, minlength=L)]
+        per = np.bincount(line, minlength=L)
+        end = np.cumsum(per)
+        return terms[end] - terms[end - per]
 
 
 def _refine(abc: np.ndarray, pts: np.ndarray, grads, it: int, tol: float, cos2: float, wscale: float,
@@ -532,7 +576,7 @@ def hough_lines(points: Any, shape: Any, *, count: Any = None, grads: Any = None
     ml = check_int(max_lines, "max_lines", lo=1)
     pts, grd, geo, sin2, g = _dual_prepare(points, shp, count, grads, slope_steps, intercept_step, gate_deg)
     t, r, k, cap, how = _check_peak_args(threshold, radius, 4 * ml, 4096, "parabola")
-    pk = tuple(_peaks(_dual_counts(pts, grd, geo, s, sin2, g), t, r, k, cap, how) for s in (0, 1))
+    pk = tuple(_peaks(c, t, r, k, cap, how) for c in _dual_counts(pts, grd, geo, sin2, g))
     lines = lines_from_peaks(pk, geo, max_lines=ml)
     if refine:
         if lines.lines.shape[0]:
