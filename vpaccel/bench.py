@@ -1068,6 +1068,8 @@ def report_markdown(records: Sequence[Record], machine: dict | None = None, *, t
             if any(r.preset == preset and r.stage == DETECT for r in records):
                 out += [f"### Update rate by resolution, preset `{preset}` (Table 4.1 layout)", "",
                         rate_table(records, preset, machine=machine), ""]
+        out += ["Update rate: 1000 / the median of the whole `detect` in ms. Thesis column: Table 4.1 (its "
+                "pipeline, Python, one CPU core), at its six resolutions.", ""]
         out += ["### Safe corridor speed (eq. 5.1)", "",
                 safe_speed_table(records, presets, machine=machine, link_s=link_s), "",
                 SAFE_SPEED_NOTE, ""]
