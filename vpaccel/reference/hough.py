@@ -10,6 +10,7 @@ Warp results equal them exactly, and they are fast enough to be the detector's C
 from __future__ import annotations
 
 import math
+import threading
 from typing import Any
 
 import cv2
@@ -116,12 +117,36 @@ def _brute_ranges(gu, gv, K, sin2):
     return idx, j - K
 
 
-def _bits(ok: np.ndarray) -> np.ndarray:
-    """(n, W <= 64) bool -> (n,) int64 with bit i = ``ok[:, i]``."""
-    pb = np.packbits(ok, axis=1, bitorder="little")
-    out = np.zeros((ok.shape[0], 8), np.uint8)
-    out[:, :pb.shape[1]] = pb
-    return out.view("<i8").ravel()
+def _valid_bits(start: np.ndarray, W: int, K: int) -> np.ndarray:
+    """Bit i set where ``-K <= start + i <= K`` (0 <= i < W)."""
+    lo = np.clip(-K - start, 0, W)
+    hi = np.clip(K - start + 1, 0, W)  # bits below `hi`
+    return ((np.int64(1) << hi) - 1) & ~((np.int64(1) << lo) - 1)
+
+
+def _band_bits(gu: np.ndarray, gv: np.ndarray, a: np.ndarray, c: np.ndarray, W: int, K: int, sin2: float):
+    """The kernel's gate for ``k = a + i`` (bits i of L) and ``k = c + i`` (of U),
+    ``0 <= i < W <= 26``; slopes outside ``[-K, K]`` fail. The float32 operations are the
+    kernel's, with the point's terms computed once (IEEE products and sums commute)."""
+    ar = np.arange(W, dtype=np.float32)[:, None]
+    k = np.empty((2 * W, a.size), np.float32)  # (slope, point): long rows
+    np.add(a.astype(np.float32), ar, out=k[:W])  # exact: |k| < 2^24
+    np.add(c.astype(np.float32), ar, out=k[W:])
+    big = np.float32(K)
+    t = k * gv  # gv * kf
+    t += gu * big  # gu * K + gv * kf
+    t *= t
+    rhs = k * k
+    rhs += big * big  # K^2 + kf^2
+    rhs *= gu * gu + gv * gv
+    rhs *= np.float32(sin2)
+    # bits by a product with powers of two: sums of distinct powers of two below 2^24
+    # (float32) or 2^53 (float64) are exact in any order
+    ft = np.float32 if 2 * W <= 24 else np.float64
+    ok = (t <= rhs).astype(ft)  # == not (t * t > rhs): every value is finite here
+    X = (np.exp2(np.arange(2 * W, dtype=ft)) @ ok).astype(np.int64)
+    full = np.int64((1 << W) - 1)
+    return X & full & _valid_bits(a, W, K), (X >> np.int64(W)) & full & _valid_bits(c, W, K)
 
 
 def _low(x: np.ndarray) -> np.ndarray:
@@ -180,14 +205,9 @@ def _gate_ranges(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: 
         a = np.floor(K * np.tan(np.clip(phi[sel] - d, -q, q))).astype(np.int64) - m  # lower band start
         b = np.ceil(K * np.tan(np.clip(phi[sel] + d, -q, q))).astype(np.int64) + m  # upper band end
         W = 2 * m + 2
-        if W <= 30:
+        if W <= 26:
             c = b - W + 1  # upper band start
-            ar = np.arange(W)
-            su, sv = gu[sel, None], gv[sel, None]
-            kl = a[:, None] + ar
-            ku = c[:, None] + ar
-            L = _bits(_gate_ok(su, sv, kl, K, sin2) & (kl >= -K) & (kl <= K))
-            U = _bits(_gate_ok(su, sv, ku, K, sin2) & (ku >= -K) & (ku <= K))
+            L, U = _band_bits(gu[sel], gv[sel], a, c, W, K, sin2)
             gap = c > a + W  # untested inner slopes a + W .. c - 1
             # gap: L's run ends at its top bit, U's starts at bit 0
             top = np.int64(1) << np.int64(W)
@@ -436,6 +456,74 @@ def _peaks(acc: np.ndarray, t: int, r: int, k: int, cap: int, how: str):
     return _finish_peaks(n, np.stack([rows, cols], axis=1), v, hood, k, how, (R, C))
 
 
+_LOCAL = threading.local()
+
+
+def _scratch(n: int) -> np.ndarray:
+    """A zeroed int64 buffer of at least ``n`` cells, kept per thread (the caller zeroes
+    what it wrote): no fresh pages per frame."""
+    buf = getattr(_LOCAL, "buf", None)
+    if buf is None or buf.size < n:
+        buf = _LOCAL.buf = np.zeros(n, np.int64)
+    return buf
+
+
+def _peaks_sparse(cells: np.ndarray, votes: np.ndarray, shape, t: int, r: int, k: int, cap: int, how: str):
+    """:func:`_peaks` from the voted cells of one accumulator (flat indices, sorted,
+    unique) and their votes, written into a zero-padded scratch accumulator (the padding
+    never blocks a peak, ``t >= 1``, and reads as the kernel's zeros outside)."""
+    R, C = shape
+    p = max(r, 1)
+    Cp = C + 2 * p
+    buf = _scratch((R + 2 * p) * Cp)
+    rows, cols = np.divmod(cells.astype(np.int64), C)
+    at = (rows + p) * Cp + (cols + p)
+    buf[at] = votes
+    try:
+        sel = np.flatnonzero(votes >= t)  # raster order
+        at_c, v, rows, cols = at[sel], votes[sel], rows[sel], cols[sel]
+        if r > 0 and sel.size:
+            dr, dc, before = _window(r)
+            off = dr * Cp + dc
+            # the kernel's rule: no cell before it in raster order with >= votes, none after with more
+            wb = buf.take(at_c[:, None] + off[before]).max(axis=1)
+            wa = buf.take(at_c[:, None] + off[~before]).max(axis=1)
+            keep = (wb < v) & (wa <= v)
+            at_c, v, rows, cols = at_c[keep], v[keep], rows[keep], cols[keep]
+        n = v.size
+        at_c, v, rows, cols = at_c[:cap], v[:cap], rows[:cap], cols[:cap]
+        off3 = (np.array([-1, -1, -1, 0, 0, 0, 1, 1, 1]) * Cp + np.array([-1, 0, 1, -1, 0, 1, -1, 0, 1]))
+        hood = buf.take(at_c[:, None] + off3)
+    finally:
+        buf[at] = 0
+    return _finish_peaks(n, np.stack([rows, cols], axis=1), v, hood, k, how, (R, C))
+
+
+# most cells over the threshold for the chain's sparse peak search (else dense accumulators)
+_SPARSE_MAX = 20000
+
+
+def _dual_peaks(pts, grads, geo: DualGeometry, sin2, gate_deg, t, r, k, cap, how):
+    """Peaks of both spaces, without dense accumulators when the bin table applies: the
+    sorted flat votes give the voted cells and their counts."""
+    table = _bin_table(geo) if pts.shape[0] else None
+    if table is not None:
+        flat = np.sort(_votes_table(pts, grads, geo, table, sin2, gate_deg))
+        if flat.size:
+            brk = np.flatnonzero(flat[1:] != flat[:-1]) + 1
+            starts = np.concatenate([[0], brk])
+            cells = flat[starts]
+            votes = np.diff(np.append(starts, flat.size))
+        else:
+            cells, votes = flat, np.zeros(0, np.int64)
+        if np.count_nonzero(votes >= t) <= _SPARSE_MAX:
+            n0 = geo.shape(0)[0] * geo.shape(0)[1]
+            cut = int(np.searchsorted(cells, n0))
+            return (_peaks_sparse(cells[:cut], votes[:cut], geo.shape(0), t, r, k, cap, how),
+                    _peaks_sparse(cells[cut:] - np.int32(n0), votes[cut:], geo.shape(1), t, r, k, cap, how))
+    return tuple(_peaks(c, t, r, k, cap, how) for c in _dual_counts(pts, grads, geo, sin2, gate_deg))
+
+
 def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: int = 64,
                 capacity: int = 4096, refine: str = "parabola", device: Any = None):
     """The kernel's window maximum with raster-order tie-breaking, on candidate cells only."""
@@ -576,7 +664,7 @@ def hough_lines(points: Any, shape: Any, *, count: Any = None, grads: Any = None
     ml = check_int(max_lines, "max_lines", lo=1)
     pts, grd, geo, sin2, g = _dual_prepare(points, shp, count, grads, slope_steps, intercept_step, gate_deg)
     t, r, k, cap, how = _check_peak_args(threshold, radius, 4 * ml, 4096, "parabola")
-    pk = tuple(_peaks(c, t, r, k, cap, how) for c in _dual_counts(pts, grd, geo, sin2, g))
+    pk = _dual_peaks(pts, grd, geo, sin2, g, t, r, k, cap, how)
     lines = lines_from_peaks(pk, geo, max_lines=ml)
     if refine:
         if lines.lines.shape[0]:
