@@ -5,54 +5,72 @@ Renders corridor frames at 576x324, runs the reference detector with
 inside "Hough detection" (compaction, dual voting, peaks of both spaces, lines, refinement)
 and the thresholding twin ``nms_edges``.
 
-Usage: ``python bench/profile_cpu_path.py [--runs N] [--seeds 2 3 ...]``. Numbers on a
-shared machine are noisy: compare medians of many runs taken back to back.
+Usage: ``python bench/profile_cpu_path.py [--runs N] [--blocks B] [--seeds 2 3 ...]``.
+Every number is the smallest of ``B`` medians of ``N`` runs (a shared machine is noisy:
+the minimum of medians is the most repeatable figure). One core: OpenCV's threads and
+OpenBLAS's are set to 1 (the latter before numpy loads).
 """
 
 from __future__ import annotations
 
-import argparse
-import time
+import os
 
-import cv2
-import numpy as np
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from vpaccel.camera import Camera, Pose
-from vpaccel.detect import Detector
-from vpaccel.reference import hough as RH
-from vpaccel.reference import imgproc as RI
-from vpaccel.sim import Corridor, render_frame
+import argparse  # noqa: E402
+import time  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from vpaccel.camera import Camera, Pose  # noqa: E402
+from vpaccel.detect import Detector  # noqa: E402
+from vpaccel.reference import hough as RH  # noqa: E402
+from vpaccel.reference import imgproc as RI  # noqa: E402
+from vpaccel.sim import Corridor, render_frame  # noqa: E402
 
 POSES = (Pose(x=2.5, y=0.2, z=1.2, yaw=0.1, pitch=0.05), Pose(x=5.0, y=-0.3, z=1.0, yaw=-0.15, pitch=0.0),
          Pose(x=1.0, y=0.4, z=1.5, yaw=0.25, pitch=-0.05))
 
 
+BLOCKS = 5
+
+
 def median_ms(fn, runs: int) -> float:
+    """Smallest of BLOCKS medians of `runs` calls, in ms."""
     fn()
-    ts = []
-    for _ in range(runs):
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-    return float(np.median(ts)) * 1e3
+    best = float("inf")
+    for _ in range(BLOCKS):
+        ts = []
+        for _ in range(runs):
+            t = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t)
+        best = min(best, float(np.median(ts)))
+    return best * 1e3
 
 
 def profile_frame(image: np.ndarray, runs: int) -> dict[str, float]:
-    h, w = image.shape[:2]
     det = Detector(image.shape, backend="reference")
     p = det.preset
     for _ in range(3):
         det.detect(image, profile=True)
-    per: dict[str, list[float]] = {}
-    tot = []
-    for _ in range(runs):
-        t = time.perf_counter()
-        d = det.detect(image, profile=True)
-        tot.append(time.perf_counter() - t)
-        for k, v in d.timings.items():
-            per.setdefault(k, []).append(v)
-    out = {k: float(np.median(v)) for k, v in per.items()}
-    out["detect (wall)"] = float(np.median(tot)) * 1e3
+    out: dict[str, float] = {}
+    wall = float("inf")
+    for _ in range(BLOCKS):
+        per: dict[str, list[float]] = {}
+        tot = []
+        for _ in range(runs):
+            t = time.perf_counter()
+            d = det.detect(image, profile=True)
+            tot.append(time.perf_counter() - t)
+            for k, v in d.timings.items():
+                per.setdefault(k, []).append(v)
+        for k, v in per.items():
+            out[k] = min(out.get(k, float("inf")), float(np.median(v)))
+        wall = min(wall, float(np.median(tot)) * 1e3)
+    out["detect (wall)"] = wall
     st = det.run(image, upto="thresholding")
     gx, gy, edges = st.data["gx"], st.data["gy"], st.data["edges"]
     shape = st.work_shape
@@ -90,10 +108,13 @@ def profile_frame(image: np.ndarray, runs: int) -> dict[str, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=50)
+    ap.add_argument("--runs", type=int, default=30)
+    ap.add_argument("--blocks", type=int, default=5)
     ap.add_argument("--seeds", type=int, nargs="+", default=[2])
     ap.add_argument("--threads", type=int, default=1)
     a = ap.parse_args()
+    global BLOCKS
+    BLOCKS = a.blocks
     cv2.setNumThreads(a.threads)
     cam = Camera.ardrone2(576, 324)
     for s in a.seeds:

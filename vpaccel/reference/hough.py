@@ -544,87 +544,89 @@ class _Refiner:
     """The kernel's int64 moments for changing lines over fixed points, exactly.
 
     The kernel tests every (line, point) pair: ``|(a x + b y) + c| <= tol`` in float64,
-    then the gradient angle and weight. Here the exact float64 test runs only on candidate
-    pairs: those within ``tol + _NEAR_MARGIN`` of reference lines (a matrix product, whose
-    rounding is far below the slack), kept while no line has moved more than the margin
-    anywhere on the points' bounding box since (a corner bound, exact for a linear
-    function). Moments are exact integer sums (``cumsum`` per line), as the int64 atomics.
+    then the gradient angle and weight. Here the same float64 tests run only on candidate
+    pairs: those within ``tol + _NEAR_MARGIN`` of a reference line (found by a matrix
+    product, whose rounding is far below the slack), kept while the line has not moved
+    more than the margin anywhere on the points' bounding box since (a corner bound, exact
+    for a linear function), rebuilt for the lines that have. The moments are integer sums:
+    ``np.bincount`` in float64 while every sum stays below 2^53 (exact), else int64.
     """
 
     def __init__(self, pts: np.ndarray, grads, tol: float, cos2: float, wscale: float):
         self.x = pts[:, 0].astype(np.float64)
         self.y = pts[:, 1].astype(np.float64)
-        self.xi = pts[:, 0].astype(np.int64)
-        self.yi = pts[:, 1].astype(np.int64)
-        self.grads = grads
-        self.tol, self.cos2, self.wscale = tol, cos2, wscale
+        self.grads = grads is not None
+        if self.grads:
+            self.gx = grads[:, 0].astype(np.float64)
+            self.gy = grads[:, 1].astype(np.float64)
+            self.gg = cos2 * (self.gx * self.gx + self.gy * self.gy)  # the kernel's cos2 |g|^2
+        self.tol, self.wscale = tol, wscale
         self.xyz = np.stack([self.x, self.y, np.ones_like(self.x)])
         x0, x1, y0, y1 = self.x.min(), self.x.max(), self.y.min(), self.y.max()
         self.corners = np.array([[x0, x1, x0, x1], [y0, y0, y1, y1], [1.0, 1.0, 1.0, 1.0]])
+        self.big = max(abs(x0), abs(x1), abs(y0), abs(y1), 1.0) ** 2  # bound of x^2, x y, y^2
         self.ref = None
-        self.cand: list = []
 
     def _candidates(self, abc: np.ndarray, lines: np.ndarray) -> None:
-        """(Re)build the candidate points of ``lines`` (indices) about their current values."""
+        """(Re)build the candidate pairs of ``lines`` (indices) about their current values."""
         sub = abc[lines]
         d = sub @ self.xyz
         scale = np.abs(sub) @ np.abs(self.corners).max(axis=1) + 1.0
-        lim = self.tol + _NEAR_MARGIN + 1e-9 * scale
+        d = np.abs(d, out=d)
+        d -= (self.tol + _NEAR_MARGIN + 1e-9 * scale)[:, None]
+        f = np.flatnonzero(d <= 0.0)
         n = self.x.size
-        f = np.flatnonzero(np.abs(d) <= lim[:, None])
-        cut = np.searchsorted(f, np.arange(1, lines.size) * n)
-        for i, (l, part) in enumerate(zip(lines.tolist(), np.split(f, cut))):
-            self.cand[l] = part - i * n  # row i of `d` is line l
-        self.ref[lines] = sub
-        cp = np.concatenate(self.cand)
-        self.counts = np.array([c.size for c in self.cand])
+        cl, cp = lines[f // n], f % n
+        if self.ref is None:
+            self.ref = abc.copy()
+        else:
+            self.ref[lines] = sub
+            keep = np.ones(abc.shape[0], bool)
+            keep[lines] = False
+            old = keep[self.cl]
+            cl, cp = np.concatenate([self.cl[old], cl]), np.concatenate([self.cp[old], cp])
+        self.cl, self.cp = cl, cp
         self.cx, self.cy = self.x[cp], self.y[cp]
-        self.cxi, self.cyi = self.xi[cp], self.yi[cp]
-        if self.grads is not None:
-            self.cgx = self.grads[cp, 0].astype(np.float64)
-            self.cgy = self.grads[cp, 1].astype(np.float64)
+        if self.grads:
+            self.cgx, self.cgy, self.cgg = self.gx[cp], self.gy[cp], self.gg[cp]
 
     def moments(self, abc: np.ndarray) -> np.ndarray:
         L = abc.shape[0]
         if self.ref is None:
-            self.ref = abc.copy()
-            self.cand = [None] * L
             self._candidates(abc, np.arange(L))
         else:
             moved = np.flatnonzero(np.abs((abc - self.ref) @ self.corners).max(axis=1) > _NEAR_MARGIN - 1e-6)
             if moved.size:
                 self._candidates(abc, moved)
-        cnt = self.counts
-        a = np.repeat(abc[:, 0], cnt)
-        b = np.repeat(abc[:, 1], cnt)
+        cl = self.cl
+        a, b = abc[cl, 0], abc[cl, 1]
         d = a * self.cx
         d += b * self.cy
-        d += np.repeat(abc[:, 2], cnt)  # (a x + b y) + c, the kernel's order
-        sel = np.flatnonzero(np.abs(d) <= self.tol)
-        line = np.repeat(np.arange(L), cnt)[sel]
-        if self.grads is not None:  # the gradient tests on the pairs left
-            gx, gy = self.cgx[sel], self.cgy[sel]
-            gn = gx * a[sel] + gy * b[sel]
-            ok = ~(gn * gn < self.cos2 * (gx * gx + gy * gy))
+        d += abc[cl, 2]  # (a x + b y) + c, the kernel's order
+        ok = np.abs(d, out=d) <= self.tol
+        w = None
+        if self.grads:  # the kernel's gradient tests
+            gn = self.cgx * a
+            gn += self.cgy * b  # gx a + gy b
+            ok &= ~(gn * gn < self.cgg)
             if self.wscale > 0:
-                w = np.rint(np.abs(gn) * self.wscale).astype(np.int64)
+                w = np.rint(np.abs(gn, out=gn) * self.wscale, out=gn)  # integers, exact in float64
                 ok &= w > 0
-                w = w[ok]
-            else:
-                w = np.ones(int(ok.sum()), np.int64)
-            sel, line = sel[ok], line[ok]
+        sel = np.flatnonzero(ok)
+        line = cl[sel]
+        x, y = self.cx[sel], self.cy[sel]
+        w = np.ones(sel.size) if w is None else w[sel]
+        mom = np.zeros((L, 6), np.int64)
+        if w.sum() * self.big < 2.0**53:  # every sum and term an exact float64 integer
+            wx, wy = w * x, w * y
+            for j, t in enumerate((w, wx, wy, wx * x, wx * y, wy * y)):
+                mom[:, j] = np.bincount(line, weights=t, minlength=L)
         else:
-            w = np.ones(sel.size, np.int64)
-        px, py = self.cxi[sel], self.cyi[sel]
-        terms = np.empty((sel.size + 1, 6), np.int64)
-        terms[0] = 0
-        wx, wy = w * px, w * py
-        terms[1:, 0], terms[1:, 1], terms[1:, 2] = w, wx, wy
-        terms[1:, 3], terms[1:, 4], terms[1:, 5] = wx * px, wx * py, wy * py
-        np.cumsum(terms, axis=0, out=terms)  # int64: exact (and wrapping like the atomics)
-        per = np.bincount(line, minlength=L)
-        end = np.cumsum(per)
-        return terms[end] - terms[end - per]
+            wi, xi, yi = w.astype(np.int64), x.astype(np.int64), y.astype(np.int64)
+            wx, wy = wi * xi, wi * yi
+            for j, t in enumerate((wi, wx, wy, wx * xi, wx * yi, wy * yi)):
+                np.add.at(mom[:, j], line, t)
+        return mom
 
 
 def _refine(abc: np.ndarray, pts: np.ndarray, grads, it: int, tol: float, cos2: float, wscale: float,
