@@ -1,0 +1,202 @@
+"""Line-segment kernels: edge points split into contiguous runs along candidate lines.
+
+Three launches between the Hough lines and the VP (see :mod:`vpaccel.segments`):
+
+1. ``occupancy``: one thread per edge point tests the (up to a few hundred) candidate
+   lines; on every line where the point is *admissible* -- within ``tol`` pixels, its
+   gradient within the angle of the line's normal (either sign), a non-zero weight -- it
+   adds one to the cell (line, bin) of the occupancy histogram, ``bin`` its position along
+   the line, quantised (int32 atomics: order-free, so exact on every device). A point may
+   count on several lines: near-duplicate candidates each get the whole edge, and the
+   host keeps the best of the duplicate segments;
+2. ``find_runs``: one thread per line scans its histogram row; occupied bins separated by
+   at most ``max_gap`` empty bins form one run; a run of at least ``min_bins`` bins whose
+   occupied share is at least ``min_fill`` is kept, the first ``max_runs`` of a line (by
+   position) get a slot;
+3. ``run_moments``: one thread per point repeats the test of 1. (the same ``wp.func``), looks
+   each bin up in that line's runs and adds its
+   integer weighted moments (count, w, w dx, w dy, w dx^2, w dx dy, w dy^2 about an integer
+   origin) to the run's row with int64 atomics: integer sums, so CPU and CUDA agree bit
+   for bit and the host fit (tiny) is the same everywhere.
+
+Compiled without FMA contraction, so the float64 tests and bins equal numpy's evaluated
+operation for operation (``(a x + b y) + c``, ``a y - b x``, ``floor((t - t0) / bin)``).
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False, "fuse_fp": False})
+
+
+@wp.func
+def _bin_of(
+    x: wp.float64,
+    y: wp.float64,
+    gx: wp.float64,
+    gy: wp.float64,
+    use_grad: int,
+    ln: wp.vec3d,
+    t0: wp.float64,
+    tol: wp.float64,
+    cos2: wp.float64,
+    weight_scale: wp.float64,
+    bin_px: wp.float64,
+    nbins: int,
+) -> int:
+    # the bin of the point on the line, or -1 when the point is not admissible
+    if wp.abs(ln[0] * x + ln[1] * y + ln[2]) > tol:
+        return -1
+    if use_grad != 0:
+        gn = gx * ln[0] + gy * ln[1]
+        if gn * gn < cos2 * (gx * gx + gy * gy):
+            return -1
+        if weight_scale > wp.float64(0.0):
+            if wp.rint(wp.abs(gn) * weight_scale) <= wp.float64(0.0):
+                return -1
+    t = ln[1] * x - ln[0] * y
+    b = int(wp.floor((t - t0) / bin_px))
+    return wp.clamp(b, 0, nbins - 1)
+
+
+@wp.kernel
+def occupancy(
+    points: wp.array(dtype=wp.vec2i),
+    grads: wp.array(dtype=wp.vec2f),
+    use_grad: int,
+    count: wp.array(dtype=wp.int32),
+    lines: wp.array(dtype=wp.vec3d),
+    t0: wp.array(dtype=wp.float64),
+    tol: wp.float64,
+    cos2: wp.float64,
+    weight_scale: wp.float64,
+    bin_px: wp.float64,
+    hist: wp.array2d(dtype=wp.int32),
+):
+    # one thread per point, looping over the lines (a few hundred at most): the launch may
+    # be sized for the list's capacity on CUDA, threads past the count return
+    i = wp.tid()
+    if i >= wp.min(count[0], points.shape[0]):
+        return
+    p = points[i]
+    x = wp.float64(p[0])
+    y = wp.float64(p[1])
+    gx = wp.float64(0.0)
+    gy = wp.float64(0.0)
+    if use_grad != 0:
+        g = grads[i]
+        gx = wp.float64(g[0])
+        gy = wp.float64(g[1])
+    nbins = hist.shape[1]
+    for l in range(lines.shape[0]):
+        b = _bin_of(x, y, gx, gy, use_grad, lines[l], t0[l], tol, cos2, weight_scale, bin_px, nbins)
+        if b >= 0:
+            wp.atomic_add(hist, l, b, 1)
+
+
+@wp.func
+def _close_run(
+    runs: wp.array2d(dtype=wp.vec2i),
+    l: int,
+    n: int,
+    start: int,
+    last: int,
+    occ: int,
+    min_bins: int,
+    min_fill: wp.float64,
+    max_runs: int,
+) -> int:
+    span = last - start + 1
+    if span >= min_bins and wp.float64(occ) >= min_fill * wp.float64(span) and n < max_runs:
+        runs[l, n] = wp.vec2i(start, last)
+        return n + 1
+    return n
+
+
+@wp.kernel
+def find_runs(
+    hist: wp.array2d(dtype=wp.int32),
+    max_gap: int,
+    min_bins: int,
+    min_fill: wp.float64,
+    max_runs: int,
+    runs: wp.array2d(dtype=wp.vec2i),
+    nruns: wp.array(dtype=wp.int32),
+):
+    # one thread per line: a row is a few hundred bins, and only L threads run, so a
+    # sequential scan beats a segmented scan over lines x bins at these sizes
+    l = wp.tid()
+    n = int(0)
+    start = int(-1)
+    last = int(-1)
+    occ = int(0)
+    for b in range(hist.shape[1]):
+        if hist[l, b] > 0:
+            if start >= 0 and b - last > max_gap + 1:
+                n = _close_run(runs, l, n, start, last, occ, min_bins, min_fill, max_runs)
+                start = int(-1)
+            if start < 0:
+                start = b
+                occ = int(0)
+            last = b
+            occ += 1
+    if start >= 0:
+        n = _close_run(runs, l, n, start, last, occ, min_bins, min_fill, max_runs)
+    nruns[l] = n
+
+
+@wp.kernel
+def run_moments(
+    points: wp.array(dtype=wp.vec2i),
+    grads: wp.array(dtype=wp.vec2f),
+    use_grad: int,
+    count: wp.array(dtype=wp.int32),
+    lines: wp.array(dtype=wp.vec3d),
+    t0: wp.array(dtype=wp.float64),
+    tol: wp.float64,
+    cos2: wp.float64,
+    weight_scale: wp.float64,
+    bin_px: wp.float64,
+    nbins: int,
+    runs: wp.array2d(dtype=wp.vec2i),
+    nruns: wp.array(dtype=wp.int32),
+    ox: int,
+    oy: int,
+    moments: wp.array2d(dtype=wp.int64),
+):
+    i = wp.tid()
+    if i >= wp.min(count[0], points.shape[0]):
+        return
+    p = points[i]
+    x = wp.float64(p[0])
+    y = wp.float64(p[1])
+    gx = wp.float64(0.0)
+    gy = wp.float64(0.0)
+    if use_grad != 0:
+        g = grads[i]
+        gx = wp.float64(g[0])
+        gy = wp.float64(g[1])
+    dx = wp.int64(p[0] - ox)
+    dy = wp.int64(p[1] - oy)
+    for l in range(lines.shape[0]):
+        ln = lines[l]
+        b = _bin_of(x, y, gx, gy, use_grad, ln, t0[l], tol, cos2, weight_scale, bin_px, nbins)
+        if b < 0:
+            continue
+        slot = int(-1)
+        for r in range(nruns[l]):
+            se = runs[l, r]
+            if b >= se[0] and b <= se[1]:
+                slot = r
+        if slot < 0:
+            continue
+        row = l * runs.shape[1] + slot
+        w = wp.int64(1)
+        if use_grad != 0 and weight_scale > wp.float64(0.0):
+            w = wp.int64(wp.rint(wp.abs(gx * ln[0] + gy * ln[1]) * weight_scale))
+        wp.atomic_add(moments, row, 0, wp.int64(1))
+        wp.atomic_add(moments, row, 1, w)
+        wp.atomic_add(moments, row, 2, w * dx)
+        wp.atomic_add(moments, row, 3, w * dy)
+        wp.atomic_add(moments, row, 4, w * dx * dx)
+        wp.atomic_add(moments, row, 5, w * dx * dy)
+        wp.atomic_add(moments, row, 6, w * dy * dy)

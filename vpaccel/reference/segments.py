@@ -1,0 +1,161 @@
+"""numpy twin of :mod:`vpaccel.segments` (CPU, numpy in and out), vectorised.
+
+Same name, signature and output as the Warp op; ``device`` is accepted for signature
+parity and ignored. It replays the kernels' float64 tests and bins operation for operation
+and sums the same integer moments, so the segments equal the Warp ones exactly.
+
+Speed: the kernels test every (point, line) pair; here each line only tests the points of
+the pixels in its band, found through an index image (see :func:`_band_pairs`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..hough import _check_points
+from ..segments import _NMOM, Segments, _check_segment_args, _empty, _finish, _moment_origin, _origins
+
+__all__ = ["line_segments"]
+
+def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
+    """(line, point) pairs whose point may lie within ``tol`` of the line: a superset,
+    each pair once.
+
+    The kernel tests every pair; here each line walks its major axis (x for lines within
+    45 degrees of horizontal, y otherwise) and looks up, in an index image of the points,
+    the few pixels of the band ``|minor - centre| <= tol / |cos|`` (widened by a hair, the
+    exact test follows), so the cost is the lines' length times the band's width, not
+    points times lines.
+    """
+    h, w = shape
+    idx = np.full(h * w, -1, np.int32)
+    idx[pts[:, 1].astype(np.intp) * w + pts[:, 0]] = np.arange(pts.shape[0], dtype=np.int32)
+    a, b, c = abc[:, 0], abc[:, 1], abc[:, 2]
+    shallow = np.abs(b) >= np.abs(a)
+    out_l, out_p = [], []
+    for is_shallow, major, minor in ((True, w, h), (False, h, w)):
+        ls = np.flatnonzero(shallow == is_shallow)
+        if ls.size == 0:
+            continue
+        # minor = -(p u + c) / q along the major coordinate u
+        p, q = (a[ls], b[ls]) if is_shallow else (b[ls], a[ls])
+        r = tol / np.abs(q) + 1e-6
+        u = np.arange(major, dtype=np.float64)
+        mc = -(p[:, None] * u[None, :] + c[ls, None]) / q[:, None]  # (l, major)
+        lo = np.ceil(mc - r[:, None]).astype(np.int64)
+        hi = np.floor(mc + r[:, None]).astype(np.int64)
+        lo = np.maximum(lo, 0)
+        hi = np.minimum(hi, minor - 1)
+        k = int(np.floor(2.0 * r.max())) + 1
+        m = lo[:, :, None] + np.arange(k)[None, None, :]  # (l, major, k)
+        ok = m <= hi[:, :, None]
+        ui = np.broadcast_to(np.arange(major)[None, :, None], m.shape)
+        flat = m * w + ui if is_shallow else ui * w + m
+        flat = np.where(ok, flat, 0)
+        hit = idx[flat]
+        hit = np.where(ok, hit, -1)
+        li, _, _ = np.nonzero(hit >= 0)
+        out_l.append(ls[li])
+        out_p.append(hit[hit >= 0])
+    if not out_l:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(out_l), np.concatenate(out_p).astype(np.int64)
+
+
+def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, grads: Any = None,
+                  distance: float = 1.0, max_angle_deg: float = 6.0, bin_px: float = 1.0, max_gap: float = 3.0,
+                  min_length: float = 12.0, min_fill: float = 0.3, max_runs: int = 16, weights: str = "gradient",
+                  weight_scale: float = 1.0, min_support: int = 8, merge_px: float = 1.5, merge_deg: float = 2.0,
+                  merge_overlap: float = 0.5, scale: Any = 1.0, device: Any = None) -> Segments:
+    """Segments of candidate lines from their edge points (numpy); see the Warp op."""
+    a = _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, min_length, min_fill, max_runs,
+                            weights, weight_scale, min_support, merge_px, merge_deg, merge_overlap, scale)
+    pts, cnt, grd, on_warp = _check_points(points, count, grads, a.shape)
+    if on_warp:
+        raise TypeError("`points` must be numpy for the numpy twin")
+    L, n = a.abc.shape[0], int(cnt)
+    if L == 0 or n == 0:
+        return _empty()
+    use_grad = grd is not None
+    wscale = a.weight_scale if (use_grad and a.wmode == "gradient") else 0.0
+    cos2 = a.cos2 if use_grad else 0.0
+    abc = a.abc
+    t0 = _origins(abc, a.shape, a.bin_px)
+    B, R = a.nbins, a.max_runs
+
+    # -- occupancy: every admissible (line, point) pair, the kernel's tests in its order
+    li, pi = _band_pairs(abc, pts, a.shape, a.tol)
+    x = pts[pi, 0].astype(np.float64)
+    y = pts[pi, 1].astype(np.float64)
+    la, lb = abc[li, 0], abc[li, 1]
+    ok = np.abs(la * x + lb * y + abc[li, 2]) <= a.tol
+    gn = None
+    if use_grad:
+        gx = grd[pi, 0].astype(np.float64)
+        gy = grd[pi, 1].astype(np.float64)
+        gn = gx * la + gy * lb
+        ok &= ~(gn * gn < cos2 * (gx * gx + gy * gy))
+        if wscale > 0:
+            ok &= np.rint(np.abs(gn) * wscale) > 0.0
+    sel = np.flatnonzero(ok)
+    if sel.size == 0:
+        return _empty()
+    li, pi, x, y = li[sel], pi[sel], x[sel], y[sel]
+    t = abc[li, 1] * x - abc[li, 0] * y
+    key = li * B + np.clip(np.floor((t - t0[li]) / a.bin_px).astype(np.int64), 0, B - 1)
+    hist = np.bincount(key, minlength=L * B)
+
+    # -- find_runs: occupied bins, more than max_gap empty bins between two end a run
+    occ = np.flatnonzero(hist)
+    ol, ob = occ // B, occ % B
+    new = np.ones(occ.size, bool)
+    new[1:] = (ol[1:] != ol[:-1]) | (ob[1:] - ob[:-1] > a.max_gap + 1)
+    rid = np.cumsum(new) - 1
+    starts = np.flatnonzero(new)
+    ends = np.append(starts[1:], occ.size) - 1
+    r_line, r_start, r_end = ol[starts], ob[starts], ob[ends]
+    span = r_end - r_start + 1
+    nocc = ends - starts + 1
+    keep = (span >= a.min_bins) & (nocc.astype(np.float64) >= a.min_fill * span.astype(np.float64))
+    # the first R kept runs of each line get slots 0..R-1
+    kept = np.flatnonzero(keep)
+    kl = r_line[kept]
+    first_of_line = np.ones(kept.size, bool)
+    first_of_line[1:] = kl[1:] != kl[:-1]
+    rank = np.arange(kept.size) - np.flatnonzero(first_of_line)[np.cumsum(first_of_line) - 1]
+    slot = np.full(r_line.size, -1, np.int64)
+    slot[kept] = np.where(rank < R, rank, -1)
+    nruns = np.minimum(np.bincount(kl, minlength=L), R).astype(np.int32)
+    runs = np.zeros((L, R, 2), np.int32)
+    good = slot >= 0
+    runs[r_line[good], slot[good], 0] = r_start[good]
+    runs[r_line[good], slot[good], 1] = r_end[good]
+
+    # -- run_moments: each pair's bin -> its run (every occupied bin is in one run)
+    bin_run = np.full(L * B, -1, np.int64)
+    bin_run[occ] = np.where(slot[rid] >= 0, r_line[rid] * R + slot[rid], -1)
+    row = bin_run[key]
+    m = np.flatnonzero(row >= 0)
+    row, pi = row[m], pi[m]
+    if wscale > 0:
+        wv = np.rint(np.abs(gn[sel[m]]) * wscale).astype(np.int64)
+    else:
+        wv = np.ones(row.size, np.int64)
+    ox, oy = _moment_origin(a.shape)
+    dx = pts[pi, 0].astype(np.int64) - ox
+    dy = pts[pi, 1].astype(np.int64) - oy
+    mom = np.zeros((L * R, _NMOM), np.int64)
+    mom[:, 0] = np.bincount(row, minlength=L * R)
+    wx, wy = wv * dx, wv * dy
+    terms = (wv, wx, wy, wx * dx, wx * dy, wy * dy)
+    # float64 sums of these integers are exact below 2^53
+    top = int(wv.sum()) * max(int(np.abs(dx).max(initial=0)), int(np.abs(dy).max(initial=0)), 1) ** 2
+    for j, tm in enumerate(terms, start=1):
+        if top < 2**53:
+            mom[:, j] = np.rint(np.bincount(row, weights=tm.astype(np.float64), minlength=L * R)).astype(np.int64)
+        else:
+            np.add.at(mom[:, j], row, tm)
+    return _finish(mom, runs, nruns, a, t0)

@@ -1,0 +1,428 @@
+"""Line segments on Warp: the edge points of candidate lines split into contiguous runs.
+
+The Hough stage gives infinite lines; a corridor's evidence is segments (skirting boards,
+door frames, ceiling edges), and an infinite line often gathers points of several
+collinear-ish structures and of texture. :func:`line_segments` turns candidate lines into
+segments, each with its own fit, as LSD would give them:
+
+1. every edge point counts on each candidate line where it is admissible (within
+   ``distance`` pixels, gradient within ``max_angle_deg`` of the normal): its position
+   along the line, quantised in ``bin_px`` bins, goes into a per-line occupancy histogram
+   (one kernel, integer atomics);
+2. each line's occupied bins form runs, broken by more than ``max_gap`` pixels without a
+   point; runs shorter than ``min_length`` or sparser than ``min_fill`` are dropped (one
+   kernel, a thread per line);
+3. the points of each run give exact integer weighted moments (one kernel, int64
+   atomics), from which the host fits each segment by weighted total least squares: its
+   line, endpoints, length and residual;
+4. near-duplicate candidates (the Hough stage often gives two or three lines for one
+   blurred edge, crossing it at small angles) give overlapping segments of one edge: the
+   host keeps the strongest of each group (:func:`_dedupe`).
+
+Why not give each point to its nearest candidate only: near-duplicate candidates then
+split one edge into short pieces, each a digital straight run with a quantised angle
+(measured on renders: 0.81 px median VP error against 0.66 px with shared points).
+
+Only the run table and the moments (lines x ``max_runs`` x 7 int64) cross to the host.
+The numpy twin of the same name and signature is in :mod:`vpaccel.reference.segments`;
+both give the same segments, bit for bit. ``_launch_segments`` takes ready Warp arrays and
+only launches (no checks, no allocation, no host sync), for a ``Detector`` that reuses
+buffers and captures CUDA graphs.
+
+Conventions: images are HxW, origin top-left, x right, y down, pixel centres at integer
+coordinates; points are ``(x, y)`` int32 pairs; lines are ``(a, b, c)`` with ``a x + b y +
+c = 0``, ``a^2 + b^2 = 1`` (canonical: ``(a, b) = (cos t, sin t)``, ``t`` in ``[0, pi)``);
+the position along a line is ``t = b x - a y`` (the direction ``(b, -a)``: left to right on a
+near-horizontal line, upwards on a vertical one).
+
+References
+----------
+Thesis, chapter 7.5 (the GPU Hough stage this follows; its ``HoughLinesP`` gave segments).
+Grompone von Gioi et al., "LSD: a fast line segment detector with a false detection
+control", IEEE TPAMI 32(4), 2010 (segments as the better evidence for vanishing points).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ._checks import check_choice, check_int, check_number
+from .devices import init, is_warp_array
+from .hough import (
+    Lines,
+    _canonical,
+    _scale_lines,
+    _check_points,
+    _check_scale,
+    _check_shape,
+    _count_array,
+    _device_of,
+    _launch_size,
+)
+
+__all__ = ["Segments", "line_segments"]
+
+wp = init()
+
+from .kernels import segments as _ks  # noqa: E402  (Warp must be initialised quietly first)
+
+_WEIGHTS = ("gradient", "unit")
+#: Columns of the run moments: count, w, w dx, w dy, w dx^2, w dx dy, w dy^2 (int64).
+_NMOM = 7
+
+
+class Segments(NamedTuple):
+    """Line segments, host numpy, ordered by candidate line, then position along it.
+
+    ``lines`` (n, 3) float64 ``(a, b, c)`` (canonical, fitted to the segment's points);
+    ``endpoints`` (n, 4) float64 ``(x1, y1, x2, y2)`` on the fitted line, in the order of
+    ``t = b x - a y`` along the candidate line; ``lengths`` (n,) float64 pixels; ``counts``
+    (n,) int64 points; ``weights`` (n,) int64 total weight of the fit; ``residuals`` (n,)
+    float64 weighted RMS distance of the points from the fitted line (pixels of the fit);
+    ``parents`` (n,) int64 index of the candidate line each segment came from.
+    """
+
+    lines: np.ndarray
+    endpoints: np.ndarray
+    lengths: np.ndarray
+    counts: np.ndarray
+    weights: np.ndarray
+    residuals: np.ndarray
+    parents: np.ndarray
+
+    @property
+    def midpoints(self) -> np.ndarray:
+        """(n, 2) float64 centres of the segments."""
+        return 0.5 * (self.endpoints[:, :2] + self.endpoints[:, 2:])
+
+    def as_lines(self) -> Lines:
+        """The segments as :class:`vpaccel.hough.Lines`: ``votes`` the point counts,
+        ``support`` the fit weights."""
+        return Lines(self.lines, self.counts.astype(np.int64), self.weights.astype(np.int64))
+
+
+class _Args(NamedTuple):
+    abc: np.ndarray
+    shape: tuple
+    tol: float
+    cos2: float
+    bin_px: float
+    nbins: int
+    max_gap: int
+    min_bins: int
+    min_fill: float
+    max_runs: int
+    wmode: str
+    weight_scale: float
+    min_support: int
+    merge_px: float
+    merge_cos: float
+    merge_overlap: float
+    scale: tuple
+
+
+def _empty(n: int = 0) -> Segments:
+    return Segments(np.zeros((n, 3)), np.zeros((n, 4)), np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.int64),
+                    np.zeros(n), np.zeros(n, np.int64))
+
+
+def _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, min_length, min_fill, max_runs,
+                        weights, weight_scale, min_support, merge_px, merge_deg, merge_overlap, scale) -> _Args:
+    if isinstance(lines, Lines):
+        lines = lines.lines
+    if is_warp_array(lines):
+        raise TypeError("`lines` must be a host (n, 3) array of (a, b, c) or Lines (lines are small); "
+                        "got a Warp array")
+    arr = np.asarray(lines, dtype=np.float64) if isinstance(lines, (np.ndarray, list, tuple)) else None
+    if arr is None or arr.ndim != 2 or arr.shape[1] != 3:
+        got = getattr(arr if arr is not None else lines, "shape", type(lines).__name__)
+        raise ValueError(f"`lines` must be an (n, 3) array of (a, b, c) or Lines; got {got}")
+    if not np.isfinite(arr).all():
+        raise ValueError("`lines` must hold finite values")
+    if arr.shape[0] and (np.hypot(arr[:, 0], arr[:, 1]) == 0).any():
+        raise ValueError("`lines` must have (a, b) != (0, 0) in every row")
+    shp = _check_shape(shape)
+    tol = check_number(distance, "distance")
+    if tol <= 0:
+        raise ValueError(f"`distance` must be > 0; got {tol}")
+    ang = check_number(max_angle_deg, "max_angle_deg", lo=0.0)
+    if ang > 90:
+        raise ValueError(f"`max_angle_deg` must be in [0, 90]; got {ang}")
+    bpx = check_number(bin_px, "bin_px")
+    if not 0.25 <= bpx <= 16:
+        raise ValueError(f"`bin_px` must be in [0.25, 16] pixels; got {bpx}")
+    gap = check_number(max_gap, "max_gap", lo=0.0)
+    mlen = check_number(min_length, "min_length", lo=0.0)
+    fill = check_number(min_fill, "min_fill", lo=0.0)
+    if fill > 1:
+        raise ValueError(f"`min_fill` must be in [0, 1]; got {fill}")
+    mr = check_int(max_runs, "max_runs", lo=1, hi=256)
+    wmode = check_choice(weights, "weights", _WEIGHTS)
+    ws = check_number(weight_scale, "weight_scale")
+    if ws <= 0:
+        raise ValueError(f"`weight_scale` must be > 0; got {ws}")
+    ms = check_int(min_support, "min_support", lo=1)
+    mpx = check_number(merge_px, "merge_px", lo=0.0)
+    mdeg = check_number(merge_deg, "merge_deg", lo=0.0)
+    if mdeg > 90:
+        raise ValueError(f"`merge_deg` must be in [0, 90]; got {mdeg}")
+    mov = check_number(merge_overlap, "merge_overlap", lo=0.0)
+    if mov > 1:
+        raise ValueError(f"`merge_overlap` must be in [0, 1]; got {mov}")
+    sc = _check_scale(scale)
+    h, w = shp
+    nbins = int(math.ceil(math.hypot(w - 1, h - 1) / bpx)) + 2
+    if arr.shape[0] * nbins >= 2**31 - 1:
+        raise ValueError(f"`lines` ({arr.shape[0]}) x bins ({nbins}) is too large for one histogram")
+    return _Args(_canonical(arr), shp, tol, math.cos(math.radians(ang)) ** 2, bpx, nbins,
+                 int(math.floor(gap / bpx + 1e-9)), max(1, int(math.ceil(mlen / bpx - 1e-9))), fill, mr, wmode, ws,
+                 ms, mpx, math.cos(math.radians(mdeg)), mov, sc)
+
+
+def _origins(abc: np.ndarray, shape: tuple, bin_px: float) -> np.ndarray:
+    """Position ``t0`` of bin 0 of each line: half a bin before the least ``t = b x - a y``
+    over the image corners, so that every pixel of the image falls in a bin and a pixel
+    centre on an axis-aligned line sits in the middle of one (float64, shared by both
+    implementations)."""
+    h, w = shape
+    cx = np.array([0.0, w - 1.0, 0.0, w - 1.0])
+    cy = np.array([0.0, 0.0, h - 1.0, h - 1.0])
+    t = abc[:, 1:2] * cx - abc[:, 0:1] * cy
+    return np.ascontiguousarray(t.min(axis=1) - 0.5 * bin_px)
+
+
+def _moment_origin(shape: tuple) -> tuple[int, int]:
+    h, w = shape
+    return (w - 1) // 2, (h - 1) // 2
+
+
+def _fit_runs(mom: np.ndarray, runs: np.ndarray, nruns: np.ndarray, a: _Args, t0: np.ndarray) -> Segments:
+    """Segments (point pixels) from the run table and the (L * R, 7) int64 run moments."""
+    L, R = a.abc.shape[0], a.max_runs
+    slot = np.arange(R)[None, :] < np.minimum(nruns, R)[:, None]  # (L, R)
+    rows = np.flatnonzero(slot.ravel())
+    m = mom.reshape(L * R, _NMOM)[rows]
+    ok = (m[:, 1] >= a.min_support) & (m[:, 0] >= 2)
+    rows, m = rows[ok], m[ok]
+    if rows.size == 0:
+        return _empty()
+    li = rows // R
+    se = runs.reshape(L * R, 2)[rows].astype(np.float64)
+    ox, oy = _moment_origin(a.shape)
+    f = m.astype(np.float64)
+    wt = f[:, 1]
+    mx, my = f[:, 2] / wt, f[:, 3] / wt
+    sxx = f[:, 4] / wt - mx * mx
+    sxy = f[:, 5] / wt - mx * my
+    syy = f[:, 6] / wt - my * my
+    ang = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)  # direction of the fitted line
+    nx, ny = -np.sin(ang), np.cos(ang)
+    par = a.abc[li]
+    flip = nx * par[:, 0] + ny * par[:, 1] < 0
+    nx, ny = np.where(flip, -nx, nx), np.where(flip, -ny, ny)
+    fc = -(nx * (mx + ox) + ny * (my + oy))
+    lam = 0.5 * (sxx + syy - np.sqrt((sxx - syy) ** 2 + 4.0 * sxy * sxy))
+    resid = np.sqrt(np.maximum(lam, 0.0))
+    # endpoints: the outer edges of the run's first and last bins on the candidate line,
+    # projected on the fit
+    pa, pb, pc = par[:, 0], par[:, 1], par[:, 2]
+    ends = []
+    for t in (t0[li] + se[:, 0] * a.bin_px, t0[li] + (se[:, 1] + 1.0) * a.bin_px):
+        x, y = -pc * pa + t * pb, -pc * pb - t * pa
+        d = nx * x + ny * y + fc
+        ends += [x - d * nx, y - d * ny]
+    ends = np.stack(ends, axis=1)
+    lengths = np.hypot(ends[:, 2] - ends[:, 0], ends[:, 3] - ends[:, 1])
+    return Segments(_canonical(np.stack([nx, ny, fc], axis=1)), ends, lengths, m[:, 0].astype(np.int64),
+                    m[:, 1].astype(np.int64), resid, li.astype(np.int64))
+
+
+def _dedupe(seg: Segments, a: _Args) -> Segments:
+    """Drop the segments that a stronger one covers: within ``merge_deg`` of its direction,
+    both endpoints within ``merge_px`` of its line, and more than ``merge_overlap`` of the
+    length inside its extent. Stronger: more weight, ties to the lower index. One pass over
+    all pairs (a segment covered by a dropped one is dropped too: they are one edge)."""
+    n = seg.lines.shape[0]
+    if n < 2 or a.merge_px <= 0:
+        return seg
+    Ln, E, w = seg.lines, seg.endpoints, seg.weights
+    cosang = np.abs(Ln[:, None, 0] * Ln[None, :, 0] + Ln[:, None, 1] * Ln[None, :, 1])  # [k, i]
+    d1 = np.abs(Ln[:, None, 0] * E[None, :, 0] + Ln[:, None, 1] * E[None, :, 1] + Ln[:, None, 2])
+    d2 = np.abs(Ln[:, None, 0] * E[None, :, 2] + Ln[:, None, 1] * E[None, :, 3] + Ln[:, None, 2])
+    # extents along k's direction (b, -a)
+    ua, ub = Ln[:, 1:2], -Ln[:, 0:1]
+    k0, k1 = ua[:, 0] * E[:, 0] + ub[:, 0] * E[:, 1], ua[:, 0] * E[:, 2] + ub[:, 0] * E[:, 3]
+    i0, i1 = ua * E[None, :, 0] + ub * E[None, :, 1], ua * E[None, :, 2] + ub * E[None, :, 3]
+    inter = (np.minimum(np.maximum(k0, k1)[:, None], np.maximum(i0, i1))
+             - np.maximum(np.minimum(k0, k1)[:, None], np.minimum(i0, i1)))
+    idx = np.arange(n)
+    stronger = (w[:, None] > w[None, :]) | ((w[:, None] == w[None, :]) & (idx[:, None] < idx[None, :]))
+    cover = (stronger & (cosang >= a.merge_cos) & (d1 <= a.merge_px) & (d2 <= a.merge_px)
+             & (inter > a.merge_overlap * np.abs(i1 - i0)))
+    keep = ~cover.any(axis=0)
+    return Segments(*(x[keep] for x in seg))
+
+
+def _scale_segments(seg: Segments, scale: tuple) -> Segments:
+    """Segments of an image resized by ``scale`` (original / resized) in the original's pixels."""
+    sx, sy = scale
+    if (sx, sy) == (1.0, 1.0) or seg.lines.shape[0] == 0:
+        return seg
+    e = seg.endpoints
+    ends = np.stack([(e[:, 0] + 0.5) * sx - 0.5, (e[:, 1] + 0.5) * sy - 0.5, (e[:, 2] + 0.5) * sx - 0.5,
+                     (e[:, 3] + 0.5) * sy - 0.5], axis=1)
+    lengths = np.hypot(ends[:, 2] - ends[:, 0], ends[:, 3] - ends[:, 1])
+    return seg._replace(lines=_scale_lines(seg.lines, scale), endpoints=ends, lengths=lengths)
+
+
+def _finish(mom: np.ndarray, runs: np.ndarray, nruns: np.ndarray, a: _Args, t0: np.ndarray) -> Segments:
+    """The host step shared by both implementations: fit, de-duplicate, scale."""
+    return _scale_segments(_dedupe(_fit_runs(mom, runs, nruns, a, t0), a), a.scale)
+
+
+def _launch_segments(points, grads, use_grad: bool, count, lines, t0, tol: float, cos2: float, weight_scale: float,
+                     bin_px: float, max_gap: int, min_bins: int, min_fill: float, origin: tuple, hist, runs, nruns,
+                     moments, n_launch: int) -> None:
+    """The three segment launches on ready arrays.
+
+    ``lines`` (L,) vec3d and ``t0`` (L,) float64 on the device; ``hist`` (L, nbins) int32
+    and ``moments`` (L * R, 7) int64 are zeroed here (memsets, capturable); ``runs`` (L, R)
+    vec2i and ``nruns`` (L,) int32 are written; ``origin`` is the integer ``(ox, oy)`` of
+    the moments. ``grads`` may be any vec2f array when ``use_grad`` is False;
+    ``weight_scale`` 0 means unit weights. ``n_launch`` threads run over the points
+    (threads past the device ``count`` return).
+    """
+    hist.zero_()
+    moments.zero_()
+    L = lines.shape[0]
+    if L == 0:
+        return
+    dev = points.device
+    ug = 1 if use_grad else 0
+    common = [float(tol), float(cos2), float(weight_scale), float(bin_px)]
+    if n_launch > 0:
+        wp.launch(_ks.occupancy, dim=n_launch, inputs=[points, grads, ug, count, lines, t0, *common],
+                  outputs=[hist], device=dev)
+    wp.launch(_ks.find_runs, dim=L, inputs=[hist, int(max_gap), int(min_bins), float(min_fill), runs.shape[1]],
+              outputs=[runs, nruns], device=dev)
+    if n_launch > 0:
+        wp.launch(_ks.run_moments, dim=n_launch,
+                  inputs=[points, grads, ug, count, lines, t0, *common, hist.shape[1], runs, nruns, int(origin[0]),
+                          int(origin[1])],
+                  outputs=[moments], device=dev)
+
+
+def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, grads: Any = None,
+                  distance: float = 1.0, max_angle_deg: float = 6.0, bin_px: float = 1.0, max_gap: float = 3.0,
+                  min_length: float = 12.0, min_fill: float = 0.3, max_runs: int = 16, weights: str = "gradient",
+                  weight_scale: float = 1.0, min_support: int = 8, merge_px: float = 1.5, merge_deg: float = 2.0,
+                  merge_overlap: float = 0.5, scale: Any = 1.0, device: Any = None) -> Segments:
+    """Split the edge points of candidate lines into segments and fit each one.
+
+    Parameters
+    ----------
+    lines : (L, 3) float array of (a, b, c), or Lines
+        Candidate lines in the points' pixels (for example :func:`vpaccel.hough.hough_lines`
+        with ``scale=1``); host data (lines are few).
+    points : (N, 2) integer numpy array, ``wp.vec2i`` array, or EdgePoints
+        Edge points (:func:`vpaccel.hough.compact_edges`), inside the image.
+    shape : (H, W)
+        Image shape of the points.
+    count, grads
+        As in :func:`vpaccel.hough.hough_dual` (taken from EdgePoints when given).
+    distance : float
+        A point within ``distance`` pixels of a candidate line may join it (and may join
+        several lines).
+    max_angle_deg : float
+        With ``grads``: the point's gradient must be within this angle of the line's
+        normal (either sign, so both flanks of a thin line count).
+    bin_px : float
+        Bin width along a line, pixels, in [0.25, 16].
+    max_gap : float
+        A stretch of more than ``max_gap`` pixels (``floor(max_gap / bin_px)`` bins)
+        without a point ends a run.
+    min_length : float
+        Shortest run kept, pixels (``ceil(min_length / bin_px)`` bins).
+    min_fill : float
+        Least share of occupied bins in a run kept, in [0, 1].
+    max_runs : int
+        Most segments per candidate line (the first by position are kept).
+    weights : {"gradient", "unit"}
+        Fit weight of a point: ``rint(|g . n| * weight_scale)`` with ``n`` the candidate
+        line's normal (points of weight 0 take no part), or 1. Without ``grads``: 1.
+    weight_scale : float
+        Scale of the integer gradient weights (1 suits Sobel of 8-bit images).
+    min_support : int
+        Least total weight of a segment kept.
+    merge_px, merge_deg, merge_overlap : float
+        De-duplication: a segment within ``merge_deg`` degrees of a stronger one (more
+        weight), both endpoints within ``merge_px`` pixels of its line and more than
+        ``merge_overlap`` of its length beside it, is dropped. ``merge_px=0`` keeps all.
+    scale : float or (sx, sy)
+        Output pixels per point pixel, as :func:`vpaccel.hough.lines_from_peaks` (lines
+        and endpoints are mapped as ``cv2.resize`` maps pixel centres).
+    device : None, "cpu", "cuda" or "cuda:N"
+
+    Returns
+    -------
+    Segments
+        Host numpy, ordered by candidate line then position; identical on every device
+        and equal to the numpy twin's.
+
+    Notes
+    -----
+    Bin 0 of a line starts half a bin before the least ``t = b x - a y`` over the image
+    corners and there are ``ceil(hypot(W - 1, H - 1) / bin_px) + 2`` bins per line.
+    Endpoints are the outer edges of the run's first and last bins on the candidate line,
+    projected on the fitted line. Moments are int64 about the pixel ``((W - 1) // 2,
+    (H - 1) // 2)``; the fit, the de-duplication and the scaling (``L * max_runs`` small
+    problems) run on the host in float64. Origin top-left, x right, y down, pixel centres
+    at integers.
+
+    References
+    ----------
+    Thesis, chapter 7.5; Grompone von Gioi et al., LSD, TPAMI 2010.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> pts = np.array([[x, 20] for x in list(range(10, 40)) + list(range(60, 90))], np.int32)
+    >>> seg = line_segments(np.array([[0.0, 1.0, -20.0]]), pts, (40, 100), device="cpu")
+    >>> seg.endpoints.round(3).tolist(), seg.counts.tolist()
+    [[[9.5, 20.0, 39.5, 20.0], [59.5, 20.0, 89.5, 20.0]], [30, 30]]
+    """
+    a = _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, min_length, min_fill, max_runs,
+                            weights, weight_scale, min_support, merge_px, merge_deg, merge_overlap, scale)
+    pts, cnt, grd, on_warp = _check_points(points, count, grads, a.shape)
+    io = _device_of(on_warp, pts, device)
+    L = a.abc.shape[0]
+    if L == 0:
+        return _empty()
+    use_grad = grd is not None
+    wscale = a.weight_scale if (use_grad and a.wmode == "gradient") else 0.0
+    dev = io.device
+    if on_warp:
+        n_launch = _launch_size(pts, cnt)
+        wpts, wgrd = pts, grd
+    else:
+        n_launch = cnt
+        wpts = wp.array(pts if cnt else np.zeros((1, 2), np.int32), dtype=wp.vec2i, device=dev)
+        wgrd = None
+        if use_grad:
+            wgrd = wp.array(grd if cnt else np.zeros((1, 2), np.float32), dtype=wp.vec2f, device=dev)
+    if wgrd is None:
+        wgrd = wp.empty(1, dtype=wp.vec2f, device=dev)
+    t0 = _origins(a.abc, a.shape, a.bin_px)
+    hist = wp.empty((L, a.nbins), dtype=wp.int32, device=dev)
+    runs = wp.empty((L, a.max_runs), dtype=wp.vec2i, device=dev)
+    nruns = wp.empty(L, dtype=wp.int32, device=dev)
+    mom = wp.empty((L * a.max_runs, _NMOM), dtype=wp.int64, device=dev)
+    _launch_segments(wpts, wgrd, use_grad, _count_array(io, cnt), wp.array(a.abc, dtype=wp.vec3d, device=dev),
+                     wp.array(t0, dtype=wp.float64, device=dev), a.tol, a.cos2 if use_grad else 0.0, wscale,
+                     a.bin_px, a.max_gap, a.min_bins, a.min_fill, _moment_origin(a.shape), hist, runs, nruns, mom,
+                     n_launch)
+    # only the run table and the moments cross to the host
+    return _finish(mom.numpy(), runs.numpy().reshape(L, a.max_runs, 2), nruns.numpy(), a, t0)
