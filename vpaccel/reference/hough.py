@@ -605,11 +605,12 @@ class _Refiner:
 
     The kernel tests every (line, point) pair: ``|(a x + b y) + c| <= tol`` in float64,
     then the gradient angle and weight. Here the same float64 tests run only on candidate
-    pairs: those within ``tol + _NEAR_MARGIN`` of a reference line (found by a matrix
-    product, whose rounding is far below the slack), kept while the line has not moved
-    more than the margin anywhere on the points' bounding box since (a corner bound, exact
-    for a linear function), rebuilt for the lines that have. The moments are integer sums:
-    ``np.bincount`` in float64 while every sum stays below 2^53 (exact), else int64.
+    pairs: those within ``tol + _NEAR_MARGIN`` of a reference line (found in float32,
+    whose rounding, under ``4e-7 (|a| |x| + |b| |y| + |c|)``, is far below the slack
+    added), kept while the line has not moved more than the margin anywhere on the points'
+    bounding box since (a corner bound, exact for a linear function), rebuilt for the lines
+    that have. The moments are integer sums, in float64 while every sum stays below 2^53
+    (exact in any order), else in int64.
     """
 
     def __init__(self, pts: np.ndarray, grads, tol: float, cos2: float, wscale: float):
@@ -621,19 +622,35 @@ class _Refiner:
             self.gy = grads[:, 1].astype(np.float64)
             self.gg = cos2 * (self.gx * self.gx + self.gy * self.gy)  # the kernel's cos2 |g|^2
         self.tol, self.wscale = tol, wscale
-        self.xyz = np.stack([self.x, self.y, np.ones_like(self.x)])
+        self.xyz = np.stack([self.x, self.y, np.ones_like(self.x)]).astype(np.float32)  # exact below 2^24
         x0, x1, y0, y1 = self.x.min(), self.x.max(), self.y.min(), self.y.max()
         self.corners = np.array([[x0, x1, x0, x1], [y0, y0, y1, y1], [1.0, 1.0, 1.0, 1.0]])
         self.big = max(abs(x0), abs(x1), abs(y0), abs(y1), 1.0) ** 2  # bound of x^2, x y, y^2
         self.ref = None
 
+    def _distances32(self, sub: np.ndarray) -> np.ndarray:
+        """|a x + b y + c| of ``sub`` lines and every point, float32 (matrix products small
+        enough that OpenBLAS runs them on one thread)."""
+        n = self.x.size
+        a32 = sub.astype(np.float32)
+        d = np.empty((sub.shape[0], n), np.float32)
+        step = 65536 // n
+        if step >= 1:
+            for i in range(0, sub.shape[0], step):
+                np.matmul(a32[i:i + step], self.xyz, out=d[i:i + step])
+        else:
+            for i in range(sub.shape[0]):
+                np.multiply(self.xyz[0], a32[i, 0], out=d[i])
+                d[i] += self.xyz[1] * a32[i, 1]
+                d[i] += a32[i, 2]
+        return np.abs(d, out=d)
+
     def _candidates(self, abc: np.ndarray, lines: np.ndarray) -> None:
         """(Re)build the candidate pairs of ``lines`` (indices) about their current values."""
         sub = abc[lines]
-        d = sub @ self.xyz
         scale = float((np.abs(sub) @ np.abs(self.corners).max(axis=1)).max()) + 1.0
-        f = np.flatnonzero(np.abs(d, out=d) <= self.tol + _NEAR_MARGIN + 1e-9 * scale)
-        row, cp = np.divmod(f, self.x.size)
+        lim = self.tol + _NEAR_MARGIN + 1e-6 * scale + 1e-5
+        row, cp = np.divmod(np.flatnonzero(self._distances32(sub) <= lim), self.x.size)
         cl = lines[row]
         if self.ref is None:
             self.ref = abc.copy()
@@ -643,7 +660,9 @@ class _Refiner:
             keep[lines] = False
             old = keep[self.cl]
             cl, cp = np.concatenate([self.cl[old], cl]), np.concatenate([self.cp[old], cp])
-        self.cl, self.cp = cl, cp
+            order = np.argsort(cl, kind="stable")
+            cl, cp = cl[order], cp[order]
+        self.cl, self.cp = cl, cp  # sorted by line
         self.cx, self.cy = self.x[cp], self.y[cp]
         if self.grads:
             self.cgx, self.cgy, self.cgg = self.gx[cp], self.gy[cp], self.gg[cp]
@@ -672,19 +691,24 @@ class _Refiner:
                 w = np.rint(np.abs(gn, out=gn) * self.wscale, out=gn)  # integers, exact in float64
                 ok &= w > 0
         sel = np.flatnonzero(ok)
-        line = cl[sel]
+        line = cl[sel]  # sorted
         x, y = self.cx[sel], self.cy[sel]
         w = np.ones(sel.size) if w is None else w[sel]
         mom = np.zeros((L, 6), np.int64)
-        if w.sum() * self.big < 2.0**53:  # every sum and term an exact float64 integer
+        per = np.bincount(line, minlength=L)
+        some = np.flatnonzero(per)
+        if some.size == 0:
+            return mom
+        starts = (np.cumsum(per) - per)[some]
+        if float(w.sum()) * self.big < 2.0**53:  # every term and sum an exact float64 integer
             wx, wy = w * x, w * y
-            for j, t in enumerate((w, wx, wy, wx * x, wx * y, wy * y)):
-                mom[:, j] = np.bincount(line, weights=t, minlength=L)
+            terms = (w, wx, wy, wx * x, wx * y, wy * y)
         else:
             wi, xi, yi = w.astype(np.int64), x.astype(np.int64), y.astype(np.int64)
             wx, wy = wi * xi, wi * yi
-            for j, t in enumerate((wi, wx, wy, wx * xi, wx * yi, wy * yi)):
-                np.add.at(mom[:, j], line, t)
+            terms = (wi, wx, wy, wx * xi, wx * yi, wy * yi)
+        for j, t in enumerate(terms):
+            mom[some, j] = np.add.reduceat(t, starts)
         return mom
 
 
