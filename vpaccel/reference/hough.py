@@ -242,29 +242,32 @@ def _gate_ranges(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: 
 _TABLES: dict = {}
 
 
-def _bin_table(geo: DualGeometry) -> np.ndarray | None:
+def _bin_table(geo: DualGeometry, pad: int = 0) -> np.ndarray | None:
     """Flat bins of both spaces when the step ``S`` divides ``K``, None otherwise (or when
-    big): ``T[u, j] = j C0 + (off0 - (j - K)(u - u0)) // S`` for the shallow space's
-    ``u < W``, and ``R C0 + j C1 + (off1 - (j - K)(u - W - u1)) // S`` for the steep
-    space's rows ``W + u``: a vote's index in the two accumulators laid end to end is
-    ``T[u, j] + v K / S`` (``v K`` is then a multiple of ``S``)."""
+    big). The two accumulators are laid end to end, each with ``pad`` cells of border
+    (``Rp = R + 2 pad`` rows of ``Cp = C + 2 pad``): ``T[u, j] = base + (j + pad) Cp + pad +
+    (off - (j - K)(u' - u0)) // S`` with ``u' = u`` for the shallow space (table rows
+    ``u < W``) and ``u' = u - W`` for the steep one (``base = Rp (C0 + 2 pad)``); a vote's
+    index is ``T[u, j] + v K / S`` (``v K`` is then a multiple of ``S``)."""
     K, S = geo.slopes, geo.step
     J = 2 * K + 1
-    (R, C0), (_, C1) = geo.shape(0), geo.shape(1)
-    if K % S or (geo.width + geo.height) * J > 1 << 22 or R * (C0 + C1) >= 2**31 - 1:
+    sizes = [(geo.shape(s)[0] + 2 * pad) * (geo.shape(s)[1] + 2 * pad) for s in (0, 1)]
+    if K % S or (geo.width + geo.height) * J > 1 << 22 or sum(sizes) >= 2**31 - 1:
         return None
-    t = _TABLES.get(geo)
+    key = (geo, pad)
+    t = _TABLES.get(key)
     if t is None:
         j = np.arange(J, dtype=np.int64)[None, :]
         parts = []
-        for space, base in ((0, 0), (1, R * C0)):
+        for space, base in ((0, 0), (1, sizes[0])):
             U = geo.width if space == 0 else geo.height
             du = np.arange(U, dtype=np.int64)[:, None] - geo.centre(space)
-            parts.append(base + j * geo.shape(space)[1] + (geo.offset(space) - (j - K) * du) // S)
+            cp = geo.shape(space)[1] + 2 * pad
+            parts.append(base + (j + pad) * cp + pad + (geo.offset(space) - (j - K) * du) // S)
         t = np.concatenate(parts).astype(np.int32).ravel()
         if len(_TABLES) > 8:
             _TABLES.clear()
-        _TABLES[geo] = t
+        _TABLES[key] = t
     return t
 
 
@@ -461,43 +464,38 @@ _LOCAL = threading.local()
 
 
 def _scratch(n: int) -> np.ndarray:
-    """A zeroed int64 buffer of at least ``n`` cells, kept per thread (the caller zeroes
+    """A zeroed int32 buffer of at least ``n`` cells, kept per thread (the caller zeroes
     what it wrote): no fresh pages per frame."""
     buf = getattr(_LOCAL, "buf", None)
     if buf is None or buf.size < n:
-        buf = _LOCAL.buf = np.zeros(n, np.int64)
+        buf = _LOCAL.buf = np.zeros(n, np.int32)
     return buf
 
 
-def _peaks_sparse(cells: np.ndarray, votes: np.ndarray, shape, t: int, r: int, k: int, cap: int, how: str):
-    """:func:`_peaks` from the voted cells of one accumulator (flat indices, sorted,
-    unique) and their votes, written into a zero-padded scratch accumulator (the padding
-    never blocks a peak, ``t >= 1``, and reads as the kernel's zeros outside)."""
+def _peaks_sparse(buf: np.ndarray, at: np.ndarray, votes: np.ndarray, base: int, shape, pad: int,
+                  t: int, r: int, k: int, cap: int, how: str):
+    """:func:`_peaks` of one accumulator held sparsely: its voted cells ``at`` (sorted
+    indices into ``buf``, where the accumulator lies from ``base`` with ``pad >= max(r, 1)``
+    cells of zero border) and their votes, written into ``buf``. The border never blocks a
+    peak (``t >= 1``) and reads as the kernel's zeros outside."""
     R, C = shape
-    p = max(r, 1)
-    Cp = C + 2 * p
-    buf = _scratch((R + 2 * p) * Cp)
-    rows, cols = np.divmod(cells.astype(np.int64), C)
-    at = (rows + p) * Cp + (cols + p)
-    buf[at] = votes
-    try:
-        sel = np.flatnonzero(votes >= t)  # raster order
-        at_c, v, rows, cols = at[sel], votes[sel], rows[sel], cols[sel]
-        if r > 0 and sel.size:
-            dr, dc, before = _window(r)
-            off = dr * Cp + dc
-            # the kernel's rule: no cell before it in raster order with >= votes, none after with more
-            wb = buf.take(at_c[:, None] + off[before]).max(axis=1)
-            wa = buf.take(at_c[:, None] + off[~before]).max(axis=1)
-            keep = (wb < v) & (wa <= v)
-            at_c, v, rows, cols = at_c[keep], v[keep], rows[keep], cols[keep]
-        n = v.size
-        at_c, v, rows, cols = at_c[:cap], v[:cap], rows[:cap], cols[:cap]
-        off3 = (np.array([-1, -1, -1, 0, 0, 0, 1, 1, 1]) * Cp + np.array([-1, 0, 1, -1, 0, 1, -1, 0, 1]))
-        hood = buf.take(at_c[:, None] + off3)
-    finally:
-        buf[at] = 0
-    return _finish_peaks(n, np.stack([rows, cols], axis=1), v, hood, k, how, (R, C))
+    Cp = C + 2 * pad
+    sel = np.flatnonzero(votes >= t)  # raster order
+    at_c, v = at[sel].astype(np.int64), votes[sel]
+    if r > 0 and sel.size:
+        dr, dc, before = _window(r)
+        off = (dr * Cp + dc)[:, None]
+        # the kernel's rule: no cell before it in raster order with >= votes, none after with more
+        wb = buf.take(off[before] + at_c).max(axis=0)
+        wa = buf.take(off[~before] + at_c).max(axis=0)
+        keep = (wb < v) & (wa <= v)
+        at_c, v = at_c[keep], v[keep]
+    n = v.size
+    at_c, v = at_c[:cap], v[:cap]
+    off3 = (np.array([-1, -1, -1, 0, 0, 0, 1, 1, 1]) * Cp + np.array([-1, 0, 1, -1, 0, 1, -1, 0, 1]))
+    hood = buf.take(at_c[:, None] + off3)
+    rows, cols = np.divmod(at_c - base, Cp)
+    return _finish_peaks(n, np.stack([rows - pad, cols - pad], axis=1), v, hood, k, how, (R, C))
 
 
 # most cells over the threshold for the chain's sparse peak search (else dense accumulators)
@@ -506,22 +504,29 @@ _SPARSE_MAX = 20000
 
 def _dual_peaks(pts, grads, geo: DualGeometry, sin2, gate_deg, t, r, k, cap, how):
     """Peaks of both spaces, without dense accumulators when the bin table applies: the
-    sorted flat votes give the voted cells and their counts."""
-    table = _bin_table(geo) if pts.shape[0] else None
+    sorted flat votes (in padded accumulators) give the voted cells and their counts."""
+    pad = max(r, 1)
+    table = _bin_table(geo, pad) if pts.shape[0] else None
     if table is not None:
         flat = np.sort(_votes_table(pts, grads, geo, table, sin2, gate_deg))
         if flat.size:
             brk = np.flatnonzero(flat[1:] != flat[:-1]) + 1
             starts = np.concatenate([[0], brk])
             cells = flat[starts]
-            votes = np.diff(np.append(starts, flat.size))
+            votes = np.diff(np.append(starts, flat.size)).astype(np.int32)
         else:
-            cells, votes = flat, np.zeros(0, np.int64)
+            cells, votes = flat, np.zeros(0, np.int32)
         if np.count_nonzero(votes >= t) <= _SPARSE_MAX:
-            n0 = geo.shape(0)[0] * geo.shape(0)[1]
-            cut = int(np.searchsorted(cells, n0))
-            return (_peaks_sparse(cells[:cut], votes[:cut], geo.shape(0), t, r, k, cap, how),
-                    _peaks_sparse(cells[cut:] - np.int32(n0), votes[cut:], geo.shape(1), t, r, k, cap, how))
+            (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
+            n0 = (R0 + 2 * pad) * (C0 + 2 * pad)
+            buf = _scratch(n0 + (R1 + 2 * pad) * (C1 + 2 * pad))
+            buf[cells] = votes
+            try:
+                cut = int(np.searchsorted(cells, n0))
+                return (_peaks_sparse(buf, cells[:cut], votes[:cut], 0, (R0, C0), pad, t, r, k, cap, how),
+                        _peaks_sparse(buf, cells[cut:], votes[cut:], n0, (R1, C1), pad, t, r, k, cap, how))
+            finally:
+                buf[cells] = 0
     return tuple(_peaks(c, t, r, k, cap, how) for c in _dual_counts(pts, grads, geo, sin2, gate_deg))
 
 
