@@ -178,30 +178,58 @@ def thesis_edges(gy: Any, *, level: int = 10, device: Any = None) -> np.ndarray:
 
 
 def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) -> np.ndarray:
-    """numpy twin of :func:`vpaccel.imgproc.nms_edges` (the same sectors and tie rule)."""
+    """numpy twin of :func:`vpaccel.imgproc.nms_edges` (the same sectors and tie rule).
+
+    The magnitude is the kernel's ``sqrt(gx * gx + gy * gy)`` in float32 (IEEE, equal to
+    the kernel's bit for bit; ``cv2.magnitude`` is not: its vector and scalar paths can
+    differ by an ulp, which flips the tie rule). Only the pixels over the threshold are
+    examined; the finiteness check of the inputs is folded into the magnitude (a NaN or
+    infinity there sends the inputs through the op's own checks, for its error).
+    """
     _cpu(device)
-    _ops._gradient_pair(gx, gy)
-    threshold = check_number(threshold, "threshold", lo=0.0)
+    try:  # shapes, dtypes, layout; the NaN/inf scan is done by the magnitude below
+        ix = check_image(gx, "gx", dtypes=(np.float32,), allow_nan=True)
+        iy = check_image(gy, "gy", dtypes=(np.float32,), allow_nan=True)
+        light = (ix.h, ix.w) == (iy.h, iy.w)
+    except (TypeError, ValueError):
+        light = False
+    if not light:
+        _ops._gradient_pair(gx, gy)  # raises the op's own error
     gx = np.ascontiguousarray(gx, dtype=np.float32)
     gy = np.ascontiguousarray(gy, dtype=np.float32)
-    m = cv2.magnitude(gx, gy)
+    with np.errstate(over="ignore", invalid="ignore"):
+        m = gx * gx
+        m += gy * gy
+        finite = bool(np.isfinite(m.max()))
+    if not finite:
+        _ops._gradient_pair(gx, gy)  # NaN or infinite input: the op's error (else squares overflowed)
+    np.sqrt(m, out=m)
+    threshold = check_number(threshold, "threshold", lo=0.0)
     h, w = m.shape
     out = np.zeros((h, w), np.uint8)
-    # Only pixels over the threshold can be edges: work on that sparse set (fast on a CPU).
-    idx = np.flatnonzero((m >= threshold) & (m > 0))
+    # the kernel: m >= threshold (a float32 argument) and m > 0; only those pixels can be edges
+    t32 = np.float32(threshold)
+    idx = np.flatnonzero(m >= t32) if t32 > 0 else np.flatnonzero(m > 0)
     if idx.size == 0:
         return out
-    y, x = np.divmod(idx, w)
     a, b = gx.ravel()[idx], gy.ravel()[idx]
     ax, ay = np.abs(a), np.abs(b)
     horiz = ay <= ax * np.float32(0.41421356237309503)
     vert = ~horiz & (ay >= ax * np.float32(2.414213562373095))
-    diag = ~horiz & ~vert
-    dx = (horiz | diag).astype(np.int64)
-    dy = np.where(vert | (diag & ((a > 0) == (b > 0))), 1, np.where(diag, -1, 0))
-    back = m[np.clip(y - dy, 0, h - 1), np.clip(x - dx, 0, w - 1)]
-    ahead = m[np.clip(y + dy, 0, h - 1), np.clip(x + dx, 0, w - 1)]
-    mv = m.ravel()[idx]
-    keep = idx[(mv > back) & (mv >= ahead)]
-    out.ravel()[keep] = 255
+    # flat step to the neighbour ahead: (dy, dx) = (0, 1), (1, 0), (1, 1) or (-1, 1)
+    diag_up = ~horiz & ~vert & ((a > 0) != (b > 0))
+    step = np.where(horiz, 1, np.where(vert, w, np.where(diag_up, 1 - w, w + 1)))
+    mf = m.ravel()
+    back = mf.take(idx - step, mode="clip")
+    ahead = mf.take(idx + step, mode="clip")
+    y, x = np.divmod(idx, w)
+    edge = np.flatnonzero((y == 0) | (y == h - 1) | (x == 0) | (x == w - 1))
+    if edge.size:  # neighbours outside the image are replicated (clamped)
+        ye, xe = y[edge], x[edge]
+        dx = (~vert[edge]).astype(np.int64)
+        dy = np.where(horiz[edge], 0, np.where(diag_up[edge], -1, 1))
+        back[edge] = m[np.clip(ye - dy, 0, h - 1), np.clip(xe - dx, 0, w - 1)]
+        ahead[edge] = m[np.clip(ye + dy, 0, h - 1), np.clip(xe + dx, 0, w - 1)]
+    mv = mf[idx]
+    out.ravel()[idx[(mv > back) & (mv >= ahead)]] = 255
     return out
