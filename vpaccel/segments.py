@@ -249,20 +249,24 @@ def _dedupe(seg: Segments, a: _Args) -> Segments:
     if n < 2 or a.merge_px <= 0:
         return seg
     Ln, E, w = seg.lines, seg.endpoints, seg.weights
-    cosang = np.abs(Ln[:, None, 0] * Ln[None, :, 0] + Ln[:, None, 1] * Ln[None, :, 1])  # [k, i]
-    d1 = np.abs(Ln[:, None, 0] * E[None, :, 0] + Ln[:, None, 1] * E[None, :, 1] + Ln[:, None, 2])
-    d2 = np.abs(Ln[:, None, 0] * E[None, :, 2] + Ln[:, None, 1] * E[None, :, 3] + Ln[:, None, 2])
+    # candidate pairs (k covers i) by direction first: few survive
+    cosang = np.abs(Ln[:, 0:1] * Ln[None, :, 0] + Ln[:, 1:2] * Ln[None, :, 1])
+    k, i = np.nonzero(cosang >= a.merge_cos)
+    diff = k != i
+    k, i = k[diff], i[diff]
+    lk = Ln[k]
+    d1 = np.abs(lk[:, 0] * E[i, 0] + lk[:, 1] * E[i, 1] + lk[:, 2])
+    d2 = np.abs(lk[:, 0] * E[i, 2] + lk[:, 1] * E[i, 3] + lk[:, 2])
     # extents along k's direction (b, -a)
-    ua, ub = Ln[:, 1:2], -Ln[:, 0:1]
-    k0, k1 = ua[:, 0] * E[:, 0] + ub[:, 0] * E[:, 1], ua[:, 0] * E[:, 2] + ub[:, 0] * E[:, 3]
-    i0, i1 = ua * E[None, :, 0] + ub * E[None, :, 1], ua * E[None, :, 2] + ub * E[None, :, 3]
-    inter = (np.minimum(np.maximum(k0, k1)[:, None], np.maximum(i0, i1))
-             - np.maximum(np.minimum(k0, k1)[:, None], np.minimum(i0, i1)))
-    idx = np.arange(n)
-    stronger = (w[:, None] > w[None, :]) | ((w[:, None] == w[None, :]) & (idx[:, None] < idx[None, :]))
-    cover = (stronger & (cosang >= a.merge_cos) & (d1 <= a.merge_px) & (d2 <= a.merge_px)
-             & (inter > a.merge_overlap * np.abs(i1 - i0)))
-    keep = ~cover.any(axis=0)
+    k0 = lk[:, 1] * E[k, 0] - lk[:, 0] * E[k, 1]
+    k1 = lk[:, 1] * E[k, 2] - lk[:, 0] * E[k, 3]
+    i0 = lk[:, 1] * E[i, 0] - lk[:, 0] * E[i, 1]
+    i1 = lk[:, 1] * E[i, 2] - lk[:, 0] * E[i, 3]
+    inter = np.minimum(np.maximum(k0, k1), np.maximum(i0, i1)) - np.maximum(np.minimum(k0, k1), np.minimum(i0, i1))
+    stronger = (w[k] > w[i]) | ((w[k] == w[i]) & (k < i))
+    cover = stronger & (d1 <= a.merge_px) & (d2 <= a.merge_px) & (inter > a.merge_overlap * np.abs(i1 - i0))
+    keep = np.ones(n, bool)
+    keep[i[cover]] = False
     return Segments(*(x[keep] for x in seg))
 
 
@@ -392,7 +396,7 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     >>> pts = np.array([[x, 20] for x in list(range(10, 40)) + list(range(60, 90))], np.int32)
     >>> seg = line_segments(np.array([[0.0, 1.0, -20.0]]), pts, (40, 100), device="cpu")
     >>> seg.endpoints.round(3).tolist(), seg.counts.tolist()
-    [[[9.5, 20.0, 39.5, 20.0], [59.5, 20.0, 89.5, 20.0]], [30, 30]]
+    ([[9.5, 20.0, 39.5, 20.0], [59.5, 20.0, 89.5, 20.0]], [30, 30])
     """
     a = _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, min_length, min_fill, max_runs,
                             weights, weight_scale, min_support, merge_px, merge_deg, merge_overlap, scale)

@@ -24,7 +24,9 @@ import numpy as np
 from . import hough as _hough
 from . import imgproc as _ops
 from . import reference as _ref
+from . import segments as _segments
 from .reference import hough as _ref_hough
+from .reference import segments as _ref_segments
 from .vp import vp_robust, vp_thesis
 
 __all__ = ["Preset", "PRESETS", "Stage", "STAGES", "STAGE_OUTPUTS", "State", "stage"]
@@ -40,7 +42,10 @@ class Preset:
     None. ``median_ksize`` 0 skips the median. ``edges`` is ``"thesis"`` (|gy|8u >= 10)
     or ``"nms"`` (|g| >= ``edge_threshold``, thinned). ``hough`` is ``"dual"`` (two
     Cartesian spaces, optional gradient gating) or ``"polar"`` (OpenCV's accumulator).
-    ``vp`` is ``"robust"`` or ``"thesis"``.
+    ``segments`` (dual Hough only): the Hough lines are candidates, split into fitted
+    segments by :func:`vpaccel.segments.line_segments` with the ``seg_*`` parameters, and
+    the segments are the stage's lines (``votes`` their point counts). ``vp`` is
+    ``"robust"`` or ``"thesis"``.
     """
 
     name: str
@@ -61,11 +66,21 @@ class Preset:
     peak_radius: int = 2
     max_lines: int = 48
     refine: bool = True
+    segments: bool = False
+    seg_distance: float = 1.0
+    seg_angle_deg: float = 6.0
+    seg_max_gap: float = 3.0
+    seg_min_length: float = 12.0
+    seg_min_fill: float = 0.3
     vp: str = "robust"
 
 
 PRESETS: dict[str, Preset] = {
-    "default": Preset("default"),
+    # Segments from up to 128 unrefined candidate lines (the segments are fitted anyway; the
+    # refinement changed nothing measurable and cost 1.5 ms): bench/eval_accuracy.py, 60
+    # renders at 576x324, VP error 0.73 -> 0.41 px median, 2.0 -> 1.1 px p90; YUD 78% -> 94%
+    # within 3 degrees (corridor and near-axis photos 100%)
+    "default": Preset("default", peak_threshold=15, max_lines=128, refine=False, segments=True),
     # The thesis's pipeline and parameters (THESIS-NOTES.md section 1): median 7, Gaussian
     # 9x9, Sobel, |gy|8u >= 10, Hough with rho 1 px, theta 1 degree, 250 votes; full
     # lines stand in for HoughLinesP's segments; the thesis's VP rule.
@@ -208,7 +223,7 @@ def _threshold_ref(st: State) -> None:
 # ----------------------------------------------------------------------------- Hough detection
 
 
-def _hough_stage(st: State, mod) -> None:
+def _hough_stage(st: State, mod, seg_mod) -> None:
     p, d = st.preset, st.data
     if p.hough == "polar":
         polar = mod.hough_polar(d["edges"], rho=p.rho, theta=p.theta)
@@ -219,17 +234,26 @@ def _hough_stage(st: State, mod) -> None:
         lines = mod.hough_lines(
             pts.points, st.work_shape, count=pts.count, grads=pts.grads, slope_steps=p.slope_steps,
             intercept_step=p.intercept_step, gate_deg=p.gate_deg, threshold=p.peak_threshold,
-            radius=p.peak_radius, max_lines=p.max_lines, refine=p.refine, scale=st.scale,
+            radius=p.peak_radius, max_lines=p.max_lines, refine=p.refine, scale=1.0 if p.segments else st.scale,
         )
+        if p.segments:
+            # the Hough lines are candidates; their segments are the evidence
+            seg = seg_mod.line_segments(
+                lines, pts.points, st.work_shape, count=pts.count, grads=pts.grads, distance=p.seg_distance,
+                max_angle_deg=p.seg_angle_deg, max_gap=p.seg_max_gap, min_length=p.seg_min_length,
+                min_fill=p.seg_min_fill, scale=st.scale,
+            )
+            d["segments"] = seg
+            lines = seg.as_lines()
     d["lines"] = lines
 
 
 def _hough_warp(st: State) -> None:
-    _hough_stage(st, _hough)  # Warp arrays in: every op runs on their device
+    _hough_stage(st, _hough, _segments)  # Warp arrays in: every op runs on their device
 
 
 def _hough_ref(st: State) -> None:
-    _hough_stage(st, _ref_hough)
+    _hough_stage(st, _ref_hough, _ref_segments)
 
 
 # ----------------------------------------------------------------------------- vanishing point
@@ -241,6 +265,13 @@ def _vp(st: State) -> None:
     h, w = st.frame.shape[:2]
     if p.vp == "thesis":
         d["vp"] = vp_thesis(lines.lines)
+    elif "segments" in d:
+        # a segment weighs the geometric mean of its length and its gradient support: length
+        # alone trusts faint texture, support alone short strong edges (measured on renders:
+        # 0.50 / 0.38 / 0.42 px median; YUD near-axis 100% / 94% / 100% within 3 degrees)
+        seg = d["segments"]
+        d["vp"] = vp_robust(seg.lines, np.sqrt(seg.lengths * seg.weights), points=seg.midpoints,
+                            camera=st.camera, image_shape=(h, w))
     else:
         # Hough votes weigh lines better than refinement support (measured: 0.73 vs 1.16 px median on
         # renders, 78% vs 65% of YUD within 3 degrees)

@@ -26,40 +26,53 @@ def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
 
     The kernel tests every pair; here each line walks its major axis (x for lines within
     45 degrees of horizontal, y otherwise) and looks up, in an index image of the points,
-    the few pixels of the band ``|minor - centre| <= tol / |cos|`` (widened by a hair, the
-    exact test follows), so the cost is the lines' length times the band's width, not
-    points times lines.
+    the ``k = floor(2 r) + 1`` pixels from ``ceil(centre - r)`` on, ``r = tol / |cos|``
+    widened by a hair (the exact test follows), so the cost is the lines' length times the
+    band's width, not points times lines. The index image has a border of -1 ``k`` pixels
+    wide, so band pixels off the image need no test: a band start is clipped to the border
+    only when its whole band is off the image. Points listed more than once (the kernels
+    count each copy) are paired with every line.
     """
     h, w = shape
-    idx = np.full(h * w, -1, np.int32)
-    idx[pts[:, 1].astype(np.intp) * w + pts[:, 0]] = np.arange(pts.shape[0], dtype=np.int32)
     a, b, c = abc[:, 0], abc[:, 1], abc[:, 2]
+    kmax = int(math.floor(2.0 * (tol * math.sqrt(2.0) + 1e-6))) + 1
+    pad = kmax
+    wpad = w + 2 * pad
+    idx = np.full((h + 2 * pad) * wpad, -1, np.int32)
+    flat = (pts[:, 1].astype(np.intp) + pad) * wpad + (pts[:, 0] + pad)
+    idx[flat] = np.arange(pts.shape[0], dtype=np.int32)
+    # a pixel listed twice holds one index: its other copies are tested against every line
+    extra = np.flatnonzero(idx[flat] != np.arange(pts.shape[0]))
     shallow = np.abs(b) >= np.abs(a)
     out_l, out_p = [], []
     for is_shallow, major, minor in ((True, w, h), (False, h, w)):
         ls = np.flatnonzero(shallow == is_shallow)
         if ls.size == 0:
             continue
-        # minor = -(p u + c) / q along the major coordinate u
+        # minor = -(p u + c) / q along the major coordinate u; band start ceil(minor - r)
         p, q = (a[ls], b[ls]) if is_shallow else (b[ls], a[ls])
         r = tol / np.abs(q) + 1e-6
-        u = np.arange(major, dtype=np.float64)
-        mc = -(p[:, None] * u[None, :] + c[ls, None]) / q[:, None]  # (l, major)
-        lo = np.ceil(mc - r[:, None]).astype(np.int64)
-        hi = np.floor(mc + r[:, None]).astype(np.int64)
-        lo = np.maximum(lo, 0)
-        hi = np.minimum(hi, minor - 1)
         k = int(np.floor(2.0 * r.max())) + 1
-        m = lo[:, :, None] + np.arange(k)[None, None, :]  # (l, major, k)
-        ok = m <= hi[:, :, None]
-        ui = np.broadcast_to(np.arange(major)[None, :, None], m.shape)
-        flat = m * w + ui if is_shallow else ui * w + m
-        flat = np.where(ok, flat, 0)
-        hit = idx[flat]
-        hit = np.where(ok, hit, -1)
-        li, _, _ = np.nonzero(hit >= 0)
-        out_l.append(ls[li])
-        out_p.append(hit[hit >= 0])
+        u = np.arange(major, dtype=np.float64)
+        lo = (-p / q)[:, None] * u[None, :]
+        lo += (-c[ls] / q - r)[:, None]
+        np.ceil(lo, out=lo)
+        np.clip(lo, -pad, minor + pad - k, out=lo)
+        if is_shallow:  # pixels (x = u, y = lo + j): flat (lo + pad) * wpad + u + pad
+            lo *= wpad
+            lo += u + (pad * wpad + pad)
+            step = wpad
+        else:  # pixels (x = lo + j, y = u): flat (u + pad) * wpad + lo + pad
+            lo += u * wpad + (pad * wpad + pad)
+            step = 1
+        base = lo.astype(np.intp)
+        hit = np.stack([idx[base + j * step] for j in range(k)], axis=-1)  # (l, major, k)
+        sel = np.flatnonzero(hit >= 0)
+        out_l.append(ls[sel // (major * k)])
+        out_p.append(hit.ravel()[sel])
+    if extra.size:
+        out_l.append(np.repeat(np.arange(abc.shape[0]), extra.size))
+        out_p.append(np.tile(extra, abc.shape[0]))
     if not out_l:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     return np.concatenate(out_l), np.concatenate(out_p).astype(np.int64)
