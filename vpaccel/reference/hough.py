@@ -308,8 +308,8 @@ def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.nda
     cnt = np.maximum(khi - klo + 1, 0)
     total = int(cnt.sum())
     csum = np.cumsum(cnt) - cnt
-    pos = np.repeat(row * J + (klo + K) - csum, cnt)
-    pos += np.arange(total, dtype=np.int64)
+    pos = np.repeat((row * J + (klo + K) - csum).astype(np.int32), cnt)  # table index < 2^22
+    pos += np.arange(total, dtype=np.int32)
     flat = table.take(pos)
     flat += np.repeat(vq, cnt)
     if pi.size:
