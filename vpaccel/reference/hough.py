@@ -127,7 +127,7 @@ def _valid_bits(start: np.ndarray, W: int, K: int) -> np.ndarray:
 
 def _band_bits(gu: np.ndarray, gv: np.ndarray, a: np.ndarray, c: np.ndarray, W: int, K: int, sin2: float):
     """The kernel's gate for ``k = a + i`` (bits i of L) and ``k = c + i`` (of U),
-    ``0 <= i < W <= 26``; slopes outside ``[-K, K]`` fail. The float32 operations are the
+    ``0 <= i < W <= 26`` (2 W bits in an int64); slopes outside ``[-K, K]`` fail. The float32 operations are the
     kernel's, with the point's terms computed once (IEEE products and sums commute)."""
     ar = np.arange(W, dtype=np.float32)[:, None]
     k = np.empty((2 * W, a.size), np.float32)  # (slope, point): long rows
@@ -141,11 +141,9 @@ def _band_bits(gu: np.ndarray, gv: np.ndarray, a: np.ndarray, c: np.ndarray, W: 
     rhs += big * big  # K^2 + kf^2
     rhs *= gu * gu + gv * gv
     rhs *= np.float32(sin2)
-    # bits by a product with powers of two: sums of distinct powers of two below 2^24
-    # (float32) or 2^53 (float64) are exact in any order
-    ft = np.float32 if 2 * W <= 24 else np.float64
-    ok = (t <= rhs).astype(ft)  # == not (t * t > rhs): every value is finite here
-    X = (np.exp2(np.arange(2 * W, dtype=ft)) @ ok).astype(np.int64)
+    ok = t <= rhs  # == not (t * t > rhs): every value is finite here
+    # bits: an integer product with powers of two (numpy's own loop, no BLAS threads)
+    X = (np.int64(1) << np.arange(2 * W, dtype=np.int64)) @ ok.view(np.uint8)
     full = np.int64((1 << W) - 1)
     return X & full & _valid_bits(a, W, K), (X >> np.int64(W)) & full & _valid_bits(c, W, K)
 
