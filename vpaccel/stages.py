@@ -268,10 +268,12 @@ def _vp(st: State) -> None:
     elif "segments" in d:
         # a segment weighs the geometric mean of its length and its gradient support: length
         # alone trusts faint texture, support alone short strong edges (measured on renders:
-        # 0.50 / 0.38 / 0.42 px median; YUD near-axis 100% / 94% / 100% within 3 degrees)
+        # 0.50 / 0.38 / 0.42 px median; YUD near-axis 100% / 94% / 100% within 3 degrees).
+        # Candidate pairs from the 48 strongest (80 by default): the same VPs on renders and
+        # YUD, and the worst frames (over 100 segments of floor tiles) 32 -> 13 ms on one core
         seg = d["segments"]
         d["vp"] = vp_robust(seg.lines, np.sqrt(seg.lengths * seg.weights), points=seg.midpoints,
-                            camera=st.camera, image_shape=(h, w))
+                            camera=st.camera, image_shape=(h, w), max_pair_lines=48)
     else:
         # Hough votes weigh lines better than refinement support (measured: 0.73 vs 1.16 px median on
         # renders, 78% vs 65% of YUD within 3 degrees)

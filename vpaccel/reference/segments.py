@@ -66,10 +66,12 @@ def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
             lo += u * wpad + (pad * wpad + pad)
             step = 1
         base = lo.astype(np.intp)
-        hit = np.stack([idx[base + j * step] for j in range(k)], axis=-1)  # (l, major, k)
-        sel = np.flatnonzero(hit >= 0)
-        out_l.append(ls[sel // (major * k)])
-        out_p.append(hit.ravel()[sel])
+        base = base.ravel()
+        for j in range(k):  # the j-th pixel of every band
+            hit = idx.take(base + j * step if j else base)
+            sel = np.flatnonzero(hit >= 0)
+            out_l.append(ls[sel // major])
+            out_p.append(hit[sel])
     if extra.size:
         out_l.append(np.repeat(np.arange(abc.shape[0]), extra.size))
         out_p.append(np.tile(extra, abc.shape[0]))
@@ -119,7 +121,8 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     li, pi, x, y = li[sel], pi[sel], x[sel], y[sel]
     t = abc[li, 1] * x - abc[li, 0] * y
     key = li * B + np.clip(np.floor((t - t0[li]) / a.bin_px).astype(np.int64), 0, B - 1)
-    hist = np.bincount(key, minlength=L * B)
+    hist = np.zeros(L * B, bool)  # the runs need occupancy only, not the counts
+    hist[key] = True
 
     # -- find_runs: occupied bins, more than max_gap empty bins between two end a run
     occ = np.flatnonzero(hist)
