@@ -394,15 +394,31 @@ def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min
         raise TypeError("`edges` must be a numpy array for the numpy twin")
     geo = polar_geometry((info.h, info.w), rho=rho, theta=theta, min_theta=min_theta, max_theta=max_theta)
     _, tab_cos, tab_sin = geo.tables()
-    ys, xs = np.nonzero(edges)
+    found = cv2.findNonZero(edges)
     shape = (geo.numangle, geo.numrho)
-    if xs.size == 0:
+    if found is None:
         return PolarVotes(np.zeros(shape, np.int32), geo)
-    r = np.rint(xs.astype(np.float32)[:, None] * tab_cos[None, :] + ys.astype(np.float32)[:, None] * tab_sin[None, :])
-    r = r.astype(np.int64) + geo.rho_offset
-    flat = np.arange(geo.numangle, dtype=np.int64)[None, :] * geo.numrho + r
-    flat = flat[(r >= 0) & (r < geo.numrho)]
-    return PolarVotes(np.bincount(flat, minlength=shape[0] * shape[1]).astype(np.int32).reshape(shape), geo)
+    xy = found.reshape(-1, 2).astype(np.float32)  # exact: coordinates < 2^24
+    x, y = xy[:, 0].copy(), xy[:, 1].copy()
+    out = np.empty(shape, np.int32)
+    # blocks of angles in (angle, point) layout (long rows, cache-sized temporaries)
+    step = max(1, (1 << 18) // x.size)
+    for n0 in range(0, geo.numangle, step):
+        n1 = min(n0 + step, geo.numangle)
+        t = np.multiply.outer(tab_cos[n0:n1], x)
+        t += np.multiply.outer(tab_sin[n0:n1], y)  # x cos_n + y sin_n, each product rounded, as OpenCV
+        r = np.rint(t, out=t).astype(np.int32)  # half to even, as cvRound
+        r += np.int32(geo.rho_offset)
+        if r.min() < 0 or r.max() >= geo.numrho:
+            r[(r < 0) | (r >= geo.numrho)] = -1
+            r += 1  # votes out of range go to a bin dropped below
+            r += (np.arange(n1 - n0, dtype=np.int32) * np.int32(geo.numrho + 1))[:, None]
+            out[n0:n1] = np.bincount(r.ravel(), minlength=(n1 - n0) * (geo.numrho + 1)).reshape(
+                n1 - n0, geo.numrho + 1)[:, 1:]
+        else:
+            r += (np.arange(n1 - n0, dtype=np.int32) * np.int32(geo.numrho))[:, None]
+            out[n0:n1] = np.bincount(r.ravel(), minlength=(n1 - n0) * geo.numrho).reshape(n1 - n0, geo.numrho)
+    return PolarVotes(out, geo)
 
 
 def _window(r: int):
