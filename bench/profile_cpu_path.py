@@ -1,14 +1,23 @@
 """Profile the CPU fast path (backend "reference") of ``vpaccel.detect`` on one core.
 
-Renders corridor frames at 576x324, runs the reference detector with
-``cv2.setNumThreads(1)`` and prints the median milliseconds per stage, then the steps
-inside "Hough detection" (compaction, dual voting, peaks of both spaces, lines, refinement)
-and the thresholding twin ``nms_edges``.
+Renders corridor frames at 576x324, runs the reference detector and prints the
+milliseconds per stage and of the whole ``detect``, then the steps of the stages this
+script watches: the thresholding twin ``nms_edges``, and inside "Hough detection" the
+compaction, dual voting, peaks of both spaces, lines, refinement, the stage's
+``hough_lines`` call and (when the preset has them) the line segments.
 
-Usage: ``python bench/profile_cpu_path.py [--runs N] [--blocks B] [--seeds 2 3 ...]``.
-Every number is the smallest of ``B`` medians of ``N`` runs (a shared machine is noisy:
-the minimum of medians is the most repeatable figure). One core: OpenCV's threads and
-OpenBLAS's are set to 1 (the latter before numpy loads).
+Usage::
+
+    python bench/profile_cpu_path.py [--runs N] [--blocks B] [--seeds 2 5] [--all-poses]
+        [--preset default|thesis|legacy] [--baseline-hough F.py] [--baseline-imgproc F.py]
+
+Every number is the smallest of ``B`` medians of ``N`` runs: on a shared machine the
+minimum of medians is the most repeatable figure. One core: OpenCV's threads and
+OpenBLAS's are set to 1 (the latter before numpy loads). ``--baseline-*`` load another
+version of ``vpaccel/reference/hough.py`` / ``imgproc.py`` (e.g. ``git show
+c0d4904:vpaccel/reference/hough.py > /tmp/h.py``) in place of the package's, for
+before/after tables on the same machine. ``legacy`` is the default preset of 2026-12-12
+07:50 (peaks >= 25 votes, 48 lines, refined, no segments).
 """
 
 from __future__ import annotations
@@ -19,20 +28,24 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import importlib.util  # noqa: E402
 import time  # noqa: E402
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+import vpaccel.reference as _ref  # noqa: E402
+import vpaccel.stages as _stages  # noqa: E402
 from vpaccel.camera import Camera, Pose  # noqa: E402
 from vpaccel.detect import Detector  # noqa: E402
 from vpaccel.reference import hough as RH  # noqa: E402
 from vpaccel.reference import imgproc as RI  # noqa: E402
 from vpaccel.sim import Corridor, render_frame  # noqa: E402
+from vpaccel.stages import PRESETS, Preset  # noqa: E402
 
 POSES = (Pose(x=2.5, y=0.2, z=1.2, yaw=0.1, pitch=0.05), Pose(x=5.0, y=-0.3, z=1.0, yaw=-0.15, pitch=0.0),
          Pose(x=1.0, y=0.4, z=1.5, yaw=0.25, pitch=-0.05))
-
 
 BLOCKS = 5
 
@@ -51,8 +64,23 @@ def median_ms(fn, runs: int) -> float:
     return best * 1e3
 
 
-def profile_frame(image: np.ndarray, runs: int) -> dict[str, float]:
-    det = Detector(image.shape, backend="reference")
+def _load(path: str, name: str):
+    """A module from a file, as a sibling of vpaccel.reference's modules (relative imports work)."""
+    spec = importlib.util.spec_from_file_location(f"vpaccel.reference.{name}", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _preset(name: str) -> Preset:
+    if name == "legacy":
+        return dataclasses.replace(PRESETS["default"], name="legacy", peak_threshold=25, max_lines=48, refine=True,
+                                   **({"segments": False} if hasattr(PRESETS["default"], "segments") else {}))
+    return PRESETS[name]
+
+
+def profile_frame(image: np.ndarray, runs: int, preset: Preset, RH=RH, RI=RI) -> dict[str, float]:
+    det = Detector(image.shape, backend="reference", preset=preset)
     p = det.preset
     for _ in range(3):
         det.detect(image, profile=True)
@@ -74,7 +102,10 @@ def profile_frame(image: np.ndarray, runs: int) -> dict[str, float]:
     st = det.run(image, upto="thresholding")
     gx, gy, edges = st.data["gx"], st.data["gy"], st.data["edges"]
     shape = st.work_shape
-    out["  nms_edges"] = median_ms(lambda: RI.nms_edges(gx, gy, threshold=p.edge_threshold), runs)
+    if p.edges == "nms":
+        out["  nms_edges"] = median_ms(lambda: RI.nms_edges(gx, gy, threshold=p.edge_threshold), runs)
+    if p.hough != "dual":
+        return out
     pts = RH.compact_edges(edges, gx=gx, gy=gy)
     out["  points"] = pts.count
     out["  compact"] = median_ms(lambda: RH.compact_edges(edges, gx=gx, gy=gy), runs)
@@ -94,36 +125,61 @@ def profile_frame(image: np.ndarray, runs: int) -> dict[str, float]:
     out["  hough_peaks x2"] = median_ms(peaks, runs)
     lines = RH.lines_from_peaks(pk, dv.geometry, max_lines=p.max_lines)
     out["  lines_from_peaks"] = median_ms(lambda: RH.lines_from_peaks(pk, dv.geometry, max_lines=p.max_lines), runs)
-    out["  refine_lines"] = median_ms(lambda: RH.refine_lines(lines, pts.points, grads=pts.grads), runs)
+    out["  refine_lines" + ("" if p.refine else " (off)")] = median_ms(
+        lambda: RH.refine_lines(lines, pts.points, grads=pts.grads), runs)
     out["  lines"] = lines.lines.shape[0]
+    segments = getattr(p, "segments", False)
 
-    def chain():
+    def chain():  # the stage's call (vpaccel/stages.py, _hough_stage)
         return RH.hough_lines(pts.points, shape, count=pts.count, grads=pts.grads, slope_steps=p.slope_steps,
                               intercept_step=p.intercept_step, gate_deg=p.gate_deg, threshold=p.peak_threshold,
-                              radius=p.peak_radius, max_lines=p.max_lines, refine=p.refine, scale=st.scale)
+                              radius=p.peak_radius, max_lines=p.max_lines, refine=p.refine,
+                              scale=1.0 if segments else st.scale)
 
     out["  hough_lines (chain)"] = median_ms(chain, runs)
+    if segments:  # another helper's step inside the stage
+        from vpaccel.reference import segments as RS
+
+        cand = chain()
+        out["  line_segments (not this)"] = median_ms(lambda: RS.line_segments(
+            cand, pts.points, shape, count=pts.count, grads=pts.grads, distance=p.seg_distance,
+            max_angle_deg=p.seg_angle_deg, max_gap=p.seg_max_gap, min_length=p.seg_min_length,
+            min_fill=p.seg_min_fill, scale=st.scale), runs)
     return out
 
 
 def main() -> None:
+    global BLOCKS
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=30)
     ap.add_argument("--blocks", type=int, default=5)
     ap.add_argument("--seeds", type=int, nargs="+", default=[2])
+    ap.add_argument("--all-poses", action="store_true")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--preset", default="default", choices=sorted(PRESETS) + ["legacy"])
+    ap.add_argument("--baseline-hough", help="another vpaccel/reference/hough.py to time instead")
+    ap.add_argument("--baseline-imgproc", help="another vpaccel/reference/imgproc.py (its nms_edges) instead")
     a = ap.parse_args()
-    global BLOCKS
     BLOCKS = a.blocks
     cv2.setNumThreads(a.threads)
+    rh, ri = RH, RI
+    if a.baseline_hough:
+        rh = _load(a.baseline_hough, "_baseline_hough")
+        _stages._ref_hough = rh
+    if a.baseline_imgproc:
+        ri = _load(a.baseline_imgproc, "_baseline_imgproc")
+        _ref.nms_edges = ri.nms_edges
     cam = Camera.ardrone2(576, 324)
+    preset = _preset(a.preset)
+    print(f"preset {preset.name}; hough twin {a.baseline_hough or 'package'}; nms twin "
+          f"{a.baseline_imgproc or 'package'}; cv2 threads {cv2.getNumThreads()}")
     for s in a.seeds:
-        for pose in POSES[:1] if len(a.seeds) == 1 else POSES:
+        for pose in POSES if a.all_poses else POSES[:1]:
             f = render_frame(Corridor(seed=s), cam, pose, device="cpu")
-            res = profile_frame(f.image, a.runs)
+            res = profile_frame(f.image, a.runs, preset, rh, ri)
             print(f"seed {s} pose {pose}")
             for k, v in res.items():
-                print(f"  {k:26s} {v:8.3f}" if isinstance(v, float) else f"  {k:26s} {v:8d}")
+                print(f"  {k:28s} {v:8.3f}" if isinstance(v, float) else f"  {k:28s} {v:8d}")
 
 
 if __name__ == "__main__":
