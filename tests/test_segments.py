@@ -266,6 +266,42 @@ def test_duplicate_candidates_give_one_segment(device):
     _assert_equal(seg, rs.line_segments(lines, pts, shape, grads=grads))
 
 
+@pytest.mark.parametrize("n", [60, 400])  # the dense and the sorted pair search
+def test_dedupe_equals_brute_force(rng, n):
+    """The de-duplication against a plain double loop over segment pairs, on bundles of
+    near-parallel segments (hundreds in one direction, as the verticals of a photo)."""
+    shape = (300, 400)
+    a = vs._check_segment_args(np.zeros((1, 3)) + [0, 1, 0], shape, 1.0, 6.0, 1.0, 3.0, 12.0, 0.3, 16, "gradient",
+                               1.0, 8, 1.5, 2.0, 0.5, 1.0)
+    th = np.where(rng.random(n) < 0.5, rng.normal(0.0, 0.01, n) % np.pi, rng.uniform(0, np.pi, n))
+    th[:5] = [0.0, np.pi - 1e-17, 1e-17, np.pi / 2, np.pi - 0.01]
+    mid = rng.uniform([0, 0], [399, 299], (n, 2))
+    mid[n // 2:] = mid[: n - n // 2] + rng.normal(0, 0.7, (n - n // 2, 2))  # close pairs
+    nrm = np.stack([np.cos(th), np.sin(th)], 1)
+    half = rng.uniform(5, 60, n)[:, None] * np.stack([nrm[:, 1], -nrm[:, 0]], 1)
+    ends = np.concatenate([mid - half, mid + half], 1)
+    lines = np.concatenate([nrm, -(nrm * mid).sum(1, keepdims=True)], 1)
+    seg = vs.Segments(lines, ends, 2 * np.hypot(*half.T), np.full(n, 10, np.int64), rng.integers(50, 60, n),
+                      np.zeros(n), np.arange(n))
+    keep = np.ones(n, bool)
+    for k in range(n):
+        for i in range(n):
+            lk, ek, ei = lines[k], ends[k], ends[i]
+            if k == i or abs(lk[0] * lines[i, 0] + lk[1] * lines[i, 1]) < a.merge_cos:
+                continue
+            if not (seg.weights[k] > seg.weights[i] or (seg.weights[k] == seg.weights[i] and k < i)):
+                continue
+            if max(abs(lk[0] * ei[0] + lk[1] * ei[1] + lk[2]), abs(lk[0] * ei[2] + lk[1] * ei[3] + lk[2])) > 1.5:
+                continue
+            u = np.array([lk[1], -lk[0]])
+            k0, k1, i0, i1 = ek[:2] @ u, ek[2:] @ u, ei[:2] @ u, ei[2:] @ u
+            if min(max(k0, k1), max(i0, i1)) - max(min(k0, k1), min(i0, i1)) > 0.5 * abs(i1 - i0):
+                keep[i] = False
+    out = vs._dedupe(seg, a)
+    assert 0 < (~keep).sum() < n
+    np.testing.assert_array_equal(out.parents, np.flatnonzero(keep))
+
+
 def test_gradient_gate_and_weights(device):
     """A point whose gradient is off the normal takes no part; weights are |g . n|."""
     pts = np.array([[x, 10] for x in range(0, 30)], np.int32)

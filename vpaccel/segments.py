@@ -240,6 +240,63 @@ def _fit_runs(mom: np.ndarray, runs: np.ndarray, nruns: np.ndarray, a: _Args, t0
                     m[:, 1].astype(np.int64), resid, li.astype(np.int64))
 
 
+def _cover_pairs(seg: Segments, cos_min: float, px: float, centre: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs ``(k, i)``, ``k != i``, that may pass the cover test of :func:`_dedupe`:
+    lines within ``acos(cos_min)`` of each other (tested exactly) and a superset of those
+    with i's midpoint within ``px`` of k's line.
+
+    Found through the lines sorted by (direction bucket, value ``rho`` of the line at the
+    image centre): the line of k at i's midpoint ``m`` is ``rho_k - rho_i + (n_k - n_i) .
+    (m - centre)``, so it can be within ``px`` only when ``|rho_k - rho_i| <= px + angle *
+    |m - centre|``. The cost follows the number of close pairs, not ``n^2`` (hundreds of
+    vertical segments in a photo share one direction bucket but not one offset). Up to
+    160 lines a dense direction test is cheaper and gives the same pairs' outcome.
+    """
+    Ln = seg.lines
+    n = Ln.shape[0]
+    half = math.acos(min(1.0, cos_min))
+    if n <= 160 or half >= math.pi / 8:  # few lines or wide windows: all pairs by direction
+        cosang = np.abs(Ln[:, 0:1] * Ln[None, :, 0] + Ln[:, 1:2] * Ln[None, :, 1])
+        np.fill_diagonal(cosang, -1.0)
+        return np.nonzero(cosang >= cos_min)
+    else:
+        wnd = half + 1e-6  # a hair wider: the exact tests follow
+        # direction in [0, pi) and rho for the normal (cos th, sin th): flip both together
+        th = np.arctan2(Ln[:, 1], Ln[:, 0])
+        rho = Ln[:, 0] * centre[0] + Ln[:, 1] * centre[1] + Ln[:, 2]
+        for flip, turn in ((th < 0, np.pi), (None, -np.pi)):  # th + pi may round to pi
+            flip = th >= np.pi if flip is None else flip
+            th = np.where(flip, th + turn, th)
+            rho = np.where(flip, -rho, rho)
+        mid = seg.midpoints
+        reach = px + 1e-6 + 2.0 * math.sin(0.5 * wnd) * np.hypot(mid[:, 0] - centre[0], mid[:, 1] - centre[1])
+        # near 0 and pi the same line is (theta +- pi, -rho): add those copies
+        lo_w, hi_w = np.flatnonzero(th < wnd), np.flatnonzero(th > np.pi - wnd)
+        src = np.concatenate([np.arange(n), lo_w, hi_w])
+        eth = np.concatenate([th, th[lo_w] + np.pi, th[hi_w] - np.pi])
+        erho = np.concatenate([rho, -rho[lo_w], -rho[hi_w]])
+        q = np.floor((eth + np.pi) / wnd)  # buckets of the window's width
+        big = 4.0 * (np.abs(erho).max() + reach.max() + 1.0)
+        key = q * big + erho
+        order = np.argsort(key, kind="stable")
+        skey = key[order]
+        qi = np.floor((th + np.pi) / wnd)
+        los, cnts = [], []
+        for dq in (-1.0, 0.0, 1.0):
+            base = (qi + dq) * big + rho
+            lo = np.searchsorted(skey, base - reach, side="left")
+            los.append(lo)
+            cnts.append(np.searchsorted(skey, base + reach, side="right") - lo)
+        lo, cnt = np.concatenate(los), np.concatenate(cnts)
+        i = np.repeat(np.tile(np.arange(n), 3), cnt)
+        k = src[order[np.arange(int(cnt.sum())) + np.repeat(lo - (np.cumsum(cnt) - cnt), cnt)]]
+        keep = k != i
+        k, i = k[keep], i[keep]
+    cosang = np.abs(Ln[k, 0] * Ln[i, 0] + Ln[k, 1] * Ln[i, 1])
+    ok = cosang >= cos_min
+    return k[ok], i[ok]
+
+
 def _dedupe(seg: Segments, a: _Args) -> Segments:
     """Drop the segments that a stronger one covers: within ``merge_deg`` of its direction,
     both endpoints within ``merge_px`` of its line, and more than ``merge_overlap`` of the
@@ -249,11 +306,8 @@ def _dedupe(seg: Segments, a: _Args) -> Segments:
     if n < 2 or a.merge_px <= 0:
         return seg
     Ln, E, w = seg.lines, seg.endpoints, seg.weights
-    # candidate pairs (k covers i) by direction first: few survive
-    cosang = np.abs(Ln[:, 0:1] * Ln[None, :, 0] + Ln[:, 1:2] * Ln[None, :, 1])
-    k, i = np.nonzero(cosang >= a.merge_cos)
-    diff = k != i
-    k, i = k[diff], i[diff]
+    h, w_ = a.shape
+    k, i = _cover_pairs(seg, a.merge_cos, a.merge_px, ((w_ - 1) / 2.0, (h - 1) / 2.0))
     lk = Ln[k]
     d1 = np.abs(lk[:, 0] * E[i, 0] + lk[:, 1] * E[i, 1] + lk[:, 2])
     d2 = np.abs(lk[:, 0] * E[i, 2] + lk[:, 1] * E[i, 3] + lk[:, 2])
