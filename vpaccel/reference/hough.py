@@ -1,10 +1,25 @@
-"""numpy twins of :mod:`vpaccel.hough` (CPU, numpy in and out), vectorized.
+"""numpy twins of :mod:`vpaccel.hough` (CPU, numpy in and out): the detector's CPU path.
 
 Same names, signatures and outputs as the Warp ops; ``device`` is accepted for signature
 parity and ignored. They replay the kernels' arithmetic exactly (integer bins, float32
-gates and OpenCV's float32 polar tables evaluated un-fused, float64 inlier tests), so the
-Warp results equal them exactly, and they are fast enough to be the detector's CPU path
-(``np.bincount`` on flat indices; no per-point Python).
+gates and OpenCV's float32 polar tables evaluated un-fused, float64 inlier tests, integer
+moments), so the Warp results equal them bit for bit, and they take shortcuts that cannot
+change a result (``tests/test_cpu_path.py`` checks each against brute force):
+
+* compaction: ``cv2.findNonZero`` (row-major, as ``np.nonzero``);
+* gated dual votes: each point's passing slopes are one interval, found analytically and
+  fixed by the kernel's float32 test on a few slopes about each end (:func:`_gate_ranges`);
+  the bins come from a per-geometry table (``S | K``), both spaces in one pass;
+* :func:`hough_lines` keeps no dense accumulators: the sorted flat votes give the voted
+  cells and their counts, written into a padded per-thread scratch accumulator where the
+  window test and the 3x3 neighbourhoods of the few cells over the threshold are read;
+* :func:`hough_peaks` tests the window only on the cells over the threshold (a float32
+  dilation prunes them first when there are many);
+* refinement: the float64 inlier tests on candidate pairs only (found in float32 with a
+  slack, reused while a line moves less than a margin), exact integer moments;
+* polar votes: blocks of angles of cache size.
+
+Matrix products are kept small enough for OpenBLAS to run them on one thread.
 """
 
 from __future__ import annotations
