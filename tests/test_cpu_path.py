@@ -104,6 +104,19 @@ def test_sparse_chain_equals_warp_chain_on_a_rendered_frame(device, frame_points
     assert b.lines.shape[0] > 20
 
 
+def test_chain_dense_fallback_equals_the_sparse_search(monkeypatch, frame_points):
+    """With more cells over the threshold than the sparse search takes, the chain falls
+    back to dense accumulators: the same lines."""
+    ep, shape, _, _ = frame_points
+    kw = dict(gate_deg=4.0, threshold=15, max_lines=128, refine=False)
+    sparse = rh.hough_lines(ep, shape, **kw)
+    monkeypatch.setattr(rh, "_SPARSE_MAX", 0)
+    dense = rh.hough_lines(ep, shape, **kw)
+    np.testing.assert_array_equal(sparse.lines, dense.lines)
+    np.testing.assert_array_equal(sparse.votes, dense.votes)
+    assert sparse.lines.shape[0] > 40
+
+
 def _moments_every_pair(abc, pts, grads, tol, cos2, wscale):
     """kernels/peaks.py ``line_moments`` on the full (line, point) grid, float64 tests,
     Python-integer sums."""
