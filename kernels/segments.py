@@ -13,14 +13,14 @@ Three launches between the Hough lines and the VP (see :mod:`vpaccel.segments`):
    at most ``max_gap`` empty bins form one run; a run of at least ``min_bins`` bins whose
    occupied share is at least ``min_fill`` is kept, the first ``max_runs`` of a line (by
    position) get a slot;
-3. ``run_moments``: one thread per point repeats the test of 1. (the same ``wp.func``), looks
-   each bin up in that line's runs and adds its
-   integer weighted moments (count, w, w dx, w dy, w dx^2, w dx dy, w dy^2 about an integer
-   origin) to the run's row with int64 atomics: integer sums, so CPU and CUDA agree bit
-   for bit and the host fit (tiny) is the same everywhere.
+3. ``run_moments``: one thread per point repeats the test of 1. (the same ``wp.func``),
+   looks each bin up in that line's runs and adds its integer weighted moments (count, w,
+   w dx, w dy, w dx^2, w dx dy, w dy^2 about an integer origin) to the run's row with int64
+   atomics: integer sums, so CPU and CUDA agree bit for bit and the host fit (tiny) is the
+   same everywhere.
 
 Compiled without FMA contraction, so the float64 tests and bins equal numpy's evaluated
-operation for operation (``(a x + b y) + c``, ``a y - b x``, ``floor((t - t0) / bin)``).
+operation for operation (``(a x + b y) + c``, ``b x - a y``, ``floor((t - t0) / bin)``).
 """
 
 import warp as wp

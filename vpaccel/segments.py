@@ -21,7 +21,8 @@ segments, each with its own fit, as LSD would give them:
 
 Why not give each point to its nearest candidate only: near-duplicate candidates then
 split one edge into short pieces, each a digital straight run with a quantised angle
-(measured on renders: 0.81 px median VP error against 0.66 px with shared points).
+(measured on 60 renders in an early configuration: 0.81 / 2.1 px median / p90 VP error,
+against 0.66 / 1.5 px with shared points and de-duplication).
 
 Only the run table and the moments (lines x ``max_runs`` x 7 int64) cross to the host.
 The numpy twin of the same name and signature is in :mod:`vpaccel.reference.segments`;
@@ -351,7 +352,9 @@ def _launch_segments(points, grads, use_grad: bool, count, lines, t0, tol: float
     vec2i and ``nruns`` (L,) int32 are written; ``origin`` is the integer ``(ox, oy)`` of
     the moments. ``grads`` may be any vec2f array when ``use_grad`` is False;
     ``weight_scale`` 0 means unit weights. ``n_launch`` threads run over the points
-    (threads past the device ``count`` return).
+    (threads past the device ``count`` return). For buffers of a fixed size (a captured
+    graph), pad ``lines`` with lines that meet no point, e.g. ``(0, 1, -1e9)``: they get
+    no run and no segment.
     """
     hist.zero_()
     moments.zero_()
