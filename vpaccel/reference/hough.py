@@ -492,12 +492,14 @@ def _peaks(acc: np.ndarray, t: int, r: int, k: int, cap: int, how: str):
 _LOCAL = threading.local()
 
 
-def _scratch(n: int) -> np.ndarray:
-    """A zeroed int32 buffer of at least ``n`` cells, kept per thread (the caller zeroes
-    what it wrote): no fresh pages per frame."""
-    buf = getattr(_LOCAL, "buf", None)
+def _scratch(n: int, dtype) -> np.ndarray:
+    """A zeroed buffer of at least ``n`` cells, kept per thread and dtype (the caller
+    zeroes what it wrote): no fresh pages per frame, a small cache footprint."""
+    key = "buf_" + np.dtype(dtype).name
+    buf = getattr(_LOCAL, key, None)
     if buf is None or buf.size < n:
-        buf = _LOCAL.buf = np.zeros(n, np.int32)
+        buf = np.zeros(n, dtype)
+        setattr(_LOCAL, key, buf)
     return buf
 
 
@@ -548,7 +550,8 @@ def _dual_peaks(pts, grads, geo: DualGeometry, sin2, gate_deg, t, r, k, cap, how
         if np.count_nonzero(votes >= t) <= _SPARSE_MAX:
             (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
             n0 = (R0 + 2 * pad) * (C0 + 2 * pad)
-            buf = _scratch(n0 + (R1 + 2 * pad) * (C1 + 2 * pad))
+            # a cell has at most one vote per point
+            buf = _scratch(n0 + (R1 + 2 * pad) * (C1 + 2 * pad), np.int16 if pts.shape[0] < 2**15 else np.int32)
             buf[cells] = votes
             try:
                 cut = int(np.searchsorted(cells, n0))
