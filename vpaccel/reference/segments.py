@@ -103,24 +103,26 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
 
     # -- occupancy: every admissible (line, point) pair, the kernel's tests in its order
     li, pi = _band_pairs(abc, pts, a.shape, a.tol)
-    x = pts[pi, 0].astype(np.float64)
-    y = pts[pi, 1].astype(np.float64)
-    la, lb = abc[li, 0], abc[li, 1]
-    ok = np.abs(la * x + lb * y + abc[li, 2]) <= a.tol
+    la, lb, lc = (np.ascontiguousarray(abc[:, j]) for j in range(3))
+    x = pts[:, 0].astype(np.float64).take(pi)
+    y = pts[:, 1].astype(np.float64).take(pi)
+    pa, pb = la.take(li), lb.take(li)
+    s1 = np.flatnonzero(np.abs(pa * x + pb * y + lc.take(li)) <= a.tol)  # distance first: half the pairs go
+    li, pi, x, y, pa, pb = (v.take(s1) for v in (li, pi, x, y, pa, pb))
     gn = None
     if use_grad:
-        gx = grd[pi, 0].astype(np.float64)
-        gy = grd[pi, 1].astype(np.float64)
-        gn = gx * la + gy * lb
-        ok &= ~(gn * gn < cos2 * (gx * gx + gy * gy))
+        gx = grd[:, 0].astype(np.float64).take(pi)
+        gy = grd[:, 1].astype(np.float64).take(pi)
+        gn = gx * pa + gy * pb
+        ok = ~(gn * gn < cos2 * (gx * gx + gy * gy))
         if wscale > 0:
             ok &= np.rint(np.abs(gn) * wscale) > 0.0
-    sel = np.flatnonzero(ok)
-    if sel.size == 0:
+        s2 = np.flatnonzero(ok)
+        li, pi, x, y, pa, pb, gn = (v.take(s2) for v in (li, pi, x, y, pa, pb, gn))
+    if li.size == 0:
         return _empty()
-    li, pi, x, y = li[sel], pi[sel], x[sel], y[sel]
-    t = abc[li, 1] * x - abc[li, 0] * y
-    key = li * B + np.clip(np.floor((t - t0[li]) / a.bin_px).astype(np.int64), 0, B - 1)
+    t = pb * x - pa * y
+    key = li * B + np.clip(np.floor((t - t0.take(li)) / a.bin_px).astype(np.int64), 0, B - 1)
     hist = np.zeros(L * B, bool)  # the runs need occupancy only, not the counts
     hist[key] = True
 
@@ -155,23 +157,21 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     bin_run[occ] = np.where(slot[rid] >= 0, r_line[rid] * R + slot[rid], -1)
     row = bin_run[key]
     m = np.flatnonzero(row >= 0)
-    row, pi = row[m], pi[m]
-    if wscale > 0:
-        wv = np.rint(np.abs(gn[sel[m]]) * wscale).astype(np.int64)
-    else:
-        wv = np.ones(row.size, np.int64)
+    row = row.take(m)
     ox, oy = _moment_origin(a.shape)
-    dx = pts[pi, 0].astype(np.int64) - ox
-    dy = pts[pi, 1].astype(np.int64) - oy
+    # x, y hold integers and the weights are integers: float64 products and sums are exact
+    # while the largest possible sum stays below 2^53 (else int64 sums)
+    dx, dy = x.take(m) - ox, y.take(m) - oy
+    wv = np.rint(np.abs(gn.take(m)) * wscale) if wscale > 0 else np.ones(m.size)
+    top = float(wv.sum()) * max(float(np.abs(dx).max(initial=0.0)), float(np.abs(dy).max(initial=0.0)), 1.0) ** 2
     mom = np.zeros((L * R, _NMOM), np.int64)
     mom[:, 0] = np.bincount(row, minlength=L * R)
-    wx, wy = wv * dx, wv * dy
-    terms = (wv, wx, wy, wx * dx, wx * dy, wy * dy)
-    # float64 sums of these integers are exact below 2^53
-    top = int(wv.sum()) * max(int(np.abs(dx).max(initial=0)), int(np.abs(dy).max(initial=0)), 1) ** 2
-    for j, tm in enumerate(terms, start=1):
-        if top < 2**53:
-            mom[:, j] = np.rint(np.bincount(row, weights=tm.astype(np.float64), minlength=L * R)).astype(np.int64)
-        else:
+    if top < 2**53:
+        wx, wy = wv * dx, wv * dy
+        for j, tm in enumerate((wv, wx, wy, wx * dx, wx * dy, wy * dy), start=1):
+            mom[:, j] = np.bincount(row, weights=tm, minlength=L * R).astype(np.int64)
+    else:
+        wi, xi, yi = wv.astype(np.int64), dx.astype(np.int64), dy.astype(np.int64)
+        for j, tm in enumerate((wi, wi * xi, wi * yi, wi * xi * xi, wi * xi * yi, wi * yi * yi), start=1):
             np.add.at(mom[:, j], row, tm)
     return _finish(mom, runs, nruns, a, t0)
