@@ -503,17 +503,19 @@ def _scratch(n: int, dtype) -> np.ndarray:
     return buf
 
 
-def _peaks_sparse(buf: np.ndarray, at: np.ndarray, votes: np.ndarray, base: int, shape, pad: int,
-                  t: int, r: int, k: int, cap: int, how: str):
-    """:func:`_peaks` of one accumulator held sparsely: its voted cells ``at`` (sorted
-    indices into ``buf``, where the accumulator lies from ``base`` with ``pad >= max(r, 1)``
-    cells of zero border) and their votes, written into ``buf``. The border never blocks a
-    peak (``t >= 1``) and reads as the kernel's zeros outside."""
+def _peaks_sparse(buf: np.ndarray, cells: np.ndarray, votes: np.ndarray, cand: np.ndarray, base: int, shape,
+                  pad: int, r: int, k: int, cap: int, how: str):
+    """:func:`_peaks` of one accumulator held sparsely: its voted ``cells`` (sorted flat
+    indices of a layout where it lies from ``base`` with ``pad >= max(r, 1)`` cells of
+    border), their ``votes``, and ``cand`` the indices of those over the threshold, whose
+    votes are written in the zeroed scratch ``buf`` of that layout. The window test reads
+    only those (a cell under the threshold cannot block one over it; neither can the
+    border); the peaks' 3x3 neighbourhoods are looked up in ``cells`` (zero elsewhere, as
+    the kernel's outside)."""
     R, C = shape
     Cp = C + 2 * pad
-    sel = np.flatnonzero(votes >= t)  # raster order
-    at_c, v = at[sel].astype(np.int64), votes[sel]
-    if r > 0 and sel.size:
+    at_c, v = cells[cand].astype(np.int64), votes[cand]  # raster order
+    if r > 0 and at_c.size:
         dr, dc, before = _window(r)
         off = (dr * Cp + dc)[:, None]
         # the kernel's rule: no cell before it in raster order with >= votes, none after with more
@@ -524,7 +526,12 @@ def _peaks_sparse(buf: np.ndarray, at: np.ndarray, votes: np.ndarray, base: int,
     n = v.size
     at_c, v = at_c[:cap], v[:cap]
     off3 = (np.array([-1, -1, -1, 0, 0, 0, 1, 1, 1]) * Cp + np.array([-1, 0, 1, -1, 0, 1, -1, 0, 1]))
-    hood = buf.take(at_c[:, None] + off3)
+    q = at_c[:, None] + off3
+    if cells.size:
+        i = np.minimum(np.searchsorted(cells, q), cells.size - 1)
+        hood = np.where(cells[i] == q, votes[i], 0)
+    else:
+        hood = np.zeros(q.shape, np.int32)
     rows, cols = np.divmod(at_c - base, Cp)
     return _finish_peaks(n, np.stack([rows - pad, cols - pad], axis=1), v, hood, k, how, (R, C))
 
@@ -547,18 +554,21 @@ def _dual_peaks(pts, grads, geo: DualGeometry, sin2, gate_deg, t, r, k, cap, how
             votes = np.diff(np.append(starts, flat.size)).astype(np.int32)
         else:
             cells, votes = flat, np.zeros(0, np.int32)
-        if np.count_nonzero(votes >= t) <= _SPARSE_MAX:
+        cand = np.flatnonzero(votes >= t)
+        if cand.size <= _SPARSE_MAX:
             (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
             n0 = (R0 + 2 * pad) * (C0 + 2 * pad)
             # a cell has at most one vote per point
             buf = _scratch(n0 + (R1 + 2 * pad) * (C1 + 2 * pad), np.int16 if pts.shape[0] < 2**15 else np.int32)
-            buf[cells] = votes
+            at = cells[cand]
+            buf[at] = votes[cand]
             try:
-                cut = int(np.searchsorted(cells, n0))
-                return (_peaks_sparse(buf, cells[:cut], votes[:cut], 0, (R0, C0), pad, t, r, k, cap, how),
-                        _peaks_sparse(buf, cells[cut:], votes[cut:], n0, (R1, C1), pad, t, r, k, cap, how))
+                cut, cc = int(np.searchsorted(cells, n0)), int(np.searchsorted(at, n0))
+                return (_peaks_sparse(buf, cells[:cut], votes[:cut], cand[:cc], 0, (R0, C0), pad, r, k, cap, how),
+                        _peaks_sparse(buf, cells[cut:], votes[cut:], cand[cc:] - cut, n0, (R1, C1), pad, r, k, cap,
+                                      how))
             finally:
-                buf[cells] = 0
+                buf[at] = 0
     return tuple(_peaks(c, t, r, k, cap, how) for c in _dual_counts(pts, grads, geo, sin2, gate_deg))
 
 
