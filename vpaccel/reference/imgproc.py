@@ -177,14 +177,43 @@ def thesis_edges(gy: Any, *, level: int = 10, device: Any = None) -> np.ndarray:
     return np.where(scale_abs_u8(gy) >= level, np.uint8(255), np.uint8(0))
 
 
+def _sqrt_bound(t: np.float32) -> np.float32:
+    """The least float32 ``s`` with ``float32 sqrt(s) >= t`` (t > 0)."""
+    with np.errstate(over="ignore"):
+        s = np.float32(np.float64(t) * np.float64(t))
+    lo = np.float32(0.0)
+    while np.sqrt(s) < t:  # a few ulps at most
+        s = np.nextafter(s, np.float32(np.inf))
+    while s > lo and np.sqrt(np.nextafter(s, lo)) >= t:
+        s = np.nextafter(s, lo)
+    return s
+
+
+_RIMS: dict = {}
+
+
+def _rim(h: int, w: int) -> np.ndarray:
+    """Flat uint8 mask of the outermost rows and columns of an h x w image (cached)."""
+    m = _RIMS.get((h, w))
+    if m is None:
+        m = np.zeros((h, w), np.uint8)
+        m[0, :] = m[-1, :] = m[:, 0] = m[:, -1] = 1
+        m = m.ravel()
+        if len(_RIMS) > 16:
+            _RIMS.clear()
+        _RIMS[(h, w)] = m
+    return m
+
+
 def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) -> np.ndarray:
     """numpy twin of :func:`vpaccel.imgproc.nms_edges` (the same sectors and tie rule).
 
     The magnitude is the kernel's ``sqrt(gx * gx + gy * gy)`` in float32 (IEEE, equal to
     the kernel's bit for bit; ``cv2.magnitude`` is not: its vector and scalar paths can
-    differ by an ulp, which flips the tie rule). Only the pixels over the threshold are
-    examined; the finiteness check of the inputs is folded into the magnitude (a NaN or
-    infinity there sends the inputs through the op's own checks, for its error).
+    differ by an ulp, which flips the tie rule), taken only where compared: the threshold
+    is applied to the squares (the float32 square root is monotonic). The finiteness check
+    of the inputs is folded into the squares (a NaN or infinity there sends the inputs
+    through the op's own checks, for its error).
     """
     _cpu(device)
     try:  # shapes, dtypes, layout; the NaN/inf scan is done by the magnitude below
@@ -198,18 +227,19 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
     gx = np.ascontiguousarray(gx, dtype=np.float32)
     gy = np.ascontiguousarray(gy, dtype=np.float32)
     with np.errstate(over="ignore", invalid="ignore"):
-        m = gx * gx
-        m += gy * gy
-        finite = bool(np.isfinite(m.max()))
+        sq = gx * gx
+        sq += gy * gy  # the kernel's a * a + b * b (float32)
+        finite = bool(np.isfinite(sq.max()))
     if not finite:
         _ops._gradient_pair(gx, gy)  # NaN or infinite input: the op's error (else squares overflowed)
-    np.sqrt(m, out=m)
     threshold = check_number(threshold, "threshold", lo=0.0)
-    h, w = m.shape
+    h, w = sq.shape
     out = np.zeros((h, w), np.uint8)
-    # the kernel: m >= threshold (a float32 argument) and m > 0; only those pixels can be edges
+    # the kernel: m = sqrt(sq) >= threshold (a float32 argument) and m > 0; the float32 sqrt
+    # is monotonic, so that is sq >= the least float32 whose sqrt reaches the threshold
     t32 = np.float32(threshold)
-    idx = np.flatnonzero(m >= t32) if t32 > 0 else np.flatnonzero(m > 0)
+    sqf = sq.ravel()
+    idx = np.flatnonzero(sqf >= _sqrt_bound(t32)) if t32 > 0 else np.flatnonzero(sqf > 0)
     if idx.size == 0:
         return out
     a, b = gx.ravel()[idx], gy.ravel()[idx]
@@ -219,17 +249,18 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
     # flat step to the neighbour ahead: (dy, dx) = (0, 1), (1, 0), (1, 1) or (-1, 1)
     diag_up = ~horiz & ~vert & ((a > 0) != (b > 0))
     step = np.where(horiz, 1, np.where(vert, w, np.where(diag_up, 1 - w, w + 1)))
-    mf = m.ravel()
-    back = mf.take(idx - step, mode="clip")
-    ahead = mf.take(idx + step, mode="clip")
-    y, x = np.divmod(idx, w)
-    edge = np.flatnonzero((y == 0) | (y == h - 1) | (x == 0) | (x == w - 1))
+    back = sqf.take(idx - step, mode="clip")
+    ahead = sqf.take(idx + step, mode="clip")
+    edge = np.flatnonzero(_rim(h, w).take(idx))
     if edge.size:  # neighbours outside the image are replicated (clamped)
-        ye, xe = y[edge], x[edge]
+        ye, xe = np.divmod(idx[edge], w)
         dx = (~vert[edge]).astype(np.int64)
         dy = np.where(horiz[edge], 0, np.where(diag_up[edge], -1, 1))
-        back[edge] = m[np.clip(ye - dy, 0, h - 1), np.clip(xe - dx, 0, w - 1)]
-        ahead[edge] = m[np.clip(ye + dy, 0, h - 1), np.clip(xe + dx, 0, w - 1)]
-    mv = mf[idx]
+        back[edge] = sq[np.clip(ye - dy, 0, h - 1), np.clip(xe - dx, 0, w - 1)]
+        ahead[edge] = sq[np.clip(ye + dy, 0, h - 1), np.clip(xe + dx, 0, w - 1)]
+    # magnitudes where compared (ties are ties of the rounded square roots)
+    mv = np.sqrt(sqf[idx])
+    back = np.sqrt(back, out=back)
+    ahead = np.sqrt(ahead, out=ahead)
     out.ravel()[idx[(mv > back) & (mv >= ahead)]] = 255
     return out
