@@ -607,11 +607,11 @@ def vp_robust(
             dy = v[1] - v[2] * Pn[:, 1]
             sk = np.sqrt((v[2] * s_pxn) ** 2 + (dx * dx + dy * dy) * s_th ** 2)
             A = (Ln * (np.sqrt(omega) / sk)[:, None])[use]
-            v_new = np.linalg.svd(A, full_matrices=True)[2][-1]
+            v_new = np.linalg.svd(A, full_matrices=len(A) < 3)[2][-1]  # no N x N U unless V needs it
             v_new = v_new if v_new @ v >= 0 else -v_new
             step = float(np.linalg.norm(v_new - v))
             v = v_new
-            if step < 1e-13:
+            if step < 1e-10:  # unit vector: far below a millionth of a pixel
                 break
         return v
 
