@@ -695,10 +695,14 @@ class _Refiner:
     def _candidates(self, abc: np.ndarray, lines: np.ndarray) -> None:
         """(Re)build the candidate pairs of ``lines`` (indices) about their current values."""
         sub = abc[lines]
-        scale = float((np.abs(sub) @ np.abs(self.corners).max(axis=1)).max()) + 1.0
+        big = np.abs(self.corners).max(axis=1)
+        scale = float((np.abs(sub[:, 0]) * big[0] + np.abs(sub[:, 1]) * big[1] + np.abs(sub[:, 2])).max()) + 1.0
         lim = self.tol + _NEAR_MARGIN + 1e-6 * scale + 1e-5
-        row, cp = np.divmod(np.flatnonzero(self._distances32(sub) <= lim), self.x.size)
-        cl = lines[row]
+        n = self.x.size
+        f = np.flatnonzero(self._distances32(sub) <= lim)  # row-major: line by line
+        per = np.diff(np.searchsorted(f, np.arange(lines.size + 1) * n))
+        cl = np.repeat(lines, per)
+        cp = f - np.repeat(np.arange(lines.size) * n, per)
         if self.ref is None:
             self.ref = abc.copy()
         else:
