@@ -17,7 +17,9 @@ Three launches between the Hough lines and the VP (see :mod:`vpaccel.segments`):
    looks each bin up in that line's runs and adds its integer weighted moments (count, w,
    w dx, w dy, w dx^2, w dx dy, w dy^2 about an integer origin) to the run's row with int64
    atomics: integer sums, so CPU and CUDA agree bit for bit and the host fit (tiny) is the
-   same everywhere.
+   same everywhere. With the gradient images, a point's position is refined to sub-pixel
+   precision first (Devernay's parabola of the gradient magnitude across the edge, along x
+   or y) and the moments are taken in fixed point, ``q`` steps per pixel.
 
 Compiled without FMA contraction, so the float64 tests and bins equal numpy's evaluated
 operation for operation (``(a x + b y) + c``, ``b x - a y``, ``floor((t - t0) / bin)``).
@@ -144,6 +146,22 @@ def find_runs(
     nruns[l] = n
 
 
+@wp.func
+def _magnitude(gxi: wp.array2d(dtype=wp.float32), gyi: wp.array2d(dtype=wp.float32), x: int, y: int) -> wp.float64:
+    gx = wp.float64(gxi[y, x])
+    gy = wp.float64(gyi[y, x])
+    return wp.sqrt(gx * gx + gy * gy)
+
+
+@wp.func
+def _peak_offset(mm: wp.float64, m0: wp.float64, mp: wp.float64) -> wp.float64:
+    # vertex of the parabola through (-1, mm), (0, m0), (1, mp), within half a pixel
+    den = mm - wp.float64(2.0) * m0 + mp
+    if den >= wp.float64(0.0):
+        return wp.float64(0.0)
+    return wp.clamp(wp.float64(0.5) * (mm - mp) / den, wp.float64(-0.5), wp.float64(0.5))
+
+
 @wp.kernel
 def run_moments(
     points: wp.array(dtype=wp.vec2i),
@@ -161,6 +179,10 @@ def run_moments(
     nruns: wp.array(dtype=wp.int32),
     ox: int,
     oy: int,
+    gxi: wp.array2d(dtype=wp.float32),
+    gyi: wp.array2d(dtype=wp.float32),
+    subpixel: int,
+    q: wp.float64,
     moments: wp.array2d(dtype=wp.int64),
 ):
     i = wp.tid()
@@ -175,8 +197,22 @@ def run_moments(
         g = grads[i]
         gx = wp.float64(g[0])
         gy = wp.float64(g[1])
-    dx = wp.int64(p[0] - ox)
-    dy = wp.int64(p[1] - oy)
+    # sub-pixel position (Devernay): the gradient magnitude's parabola across the edge,
+    # along x where the gradient is mostly horizontal, else along y
+    sx = wp.float64(0.0)
+    sy = wp.float64(0.0)
+    if subpixel != 0:
+        if wp.abs(gx) >= wp.abs(gy):
+            if p[0] > 0 and p[0] < gxi.shape[1] - 1:
+                sx = _peak_offset(_magnitude(gxi, gyi, p[0] - 1, p[1]), _magnitude(gxi, gyi, p[0], p[1]),
+                                  _magnitude(gxi, gyi, p[0] + 1, p[1]))
+        else:
+            if p[1] > 0 and p[1] < gxi.shape[0] - 1:
+                sy = _peak_offset(_magnitude(gxi, gyi, p[0], p[1] - 1), _magnitude(gxi, gyi, p[0], p[1]),
+                                  _magnitude(gxi, gyi, p[0], p[1] + 1))
+    # fixed point (q steps per pixel) about the origin: integer moments stay exact
+    dx = wp.int64(wp.rint((x + sx - wp.float64(ox)) * q))
+    dy = wp.int64(wp.rint((y + sy - wp.float64(oy)) * q))
     for l in range(lines.shape[0]):
         ln = lines[l]
         b = _bin_of(x, y, gx, gy, use_grad, ln, t0[l], tol, cos2, weight_scale, bin_px, nbins)

@@ -51,7 +51,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ._checks import check_choice, check_int, check_number
-from .devices import init, is_warp_array
+from .devices import DeviceError, init, is_warp_array
 from .hough import (
     Lines,
     _canonical,
@@ -64,13 +64,16 @@ from .hough import (
     _launch_size,
 )
 
-__all__ = ["Segments", "line_segments"]
+__all__ = ["SUBPIXEL_STEPS", "Segments", "line_segments"]
 
 wp = init()
 
 from .kernels import segments as _ks  # noqa: E402  (Warp must be initialised quietly first)
 
 _WEIGHTS = ("gradient", "unit")
+#: Fixed-point steps per pixel of the moments of sub-pixel positions (1/64 px: integer sums
+#: stay below 2^53 for runs of thousands of points in a 640-pixel image).
+SUBPIXEL_STEPS = 64
 #: Columns of the run moments: count, w, w dx, w dy, w dx^2, w dx dy, w dy^2 (int64).
 _NMOM = 7
 
@@ -200,8 +203,9 @@ def _moment_origin(shape: tuple) -> tuple[int, int]:
     return (w - 1) // 2, (h - 1) // 2
 
 
-def _fit_runs(mom: np.ndarray, runs: np.ndarray, nruns: np.ndarray, a: _Args, t0: np.ndarray) -> Segments:
-    """Segments (point pixels) from the run table and the (L * R, 7) int64 run moments."""
+def _fit_runs(mom: np.ndarray, runs: np.ndarray, nruns: np.ndarray, a: _Args, t0: np.ndarray, q: int) -> Segments:
+    """Segments (point pixels) from the run table and the (L * R, 7) int64 run moments
+    (coordinates in ``q`` steps per pixel about the moment origin)."""
     L, R = a.abc.shape[0], a.max_runs
     slot = np.arange(R)[None, :] < np.minimum(nruns, R)[:, None]  # (L, R)
     rows = np.flatnonzero(slot.ravel())
@@ -219,6 +223,8 @@ def _fit_runs(mom: np.ndarray, runs: np.ndarray, nruns: np.ndarray, a: _Args, t0
     sxx = f[:, 4] / wt - mx * mx
     sxy = f[:, 5] / wt - mx * my
     syy = f[:, 6] / wt - my * my
+    if q != 1:  # back to pixels (the direction does not depend on the scale)
+        mx, my, sxx, sxy, syy = mx / q, my / q, sxx / (q * q), sxy / (q * q), syy / (q * q)
     ang = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)  # direction of the fitted line
     nx, ny = -np.sin(ang), np.cos(ang)
     par = a.abc[li]
@@ -337,20 +343,54 @@ def _scale_segments(seg: Segments, scale: tuple) -> Segments:
     return seg._replace(lines=_scale_lines(seg.lines, scale), endpoints=ends, lengths=lengths)
 
 
-def _finish(mom: np.ndarray, runs: np.ndarray, nruns: np.ndarray, a: _Args, t0: np.ndarray) -> Segments:
+def _finish(mom: np.ndarray, runs: np.ndarray, nruns: np.ndarray, a: _Args, t0: np.ndarray, q: int) -> Segments:
     """The host step shared by both implementations: fit, de-duplicate, scale."""
-    return _scale_segments(_dedupe(_fit_runs(mom, runs, nruns, a, t0), a), a.scale)
+    return _scale_segments(_dedupe(_fit_runs(mom, runs, nruns, a, t0, q), a), a.scale)
+
+
+def _check_gradient_images(gx: Any, gy: Any, shape: tuple, warp_ok: bool, device=None):
+    """``gx``/``gy`` both or neither, float32 images of ``shape`` (numpy, or Warp on the
+    points' device when ``warp_ok``); returns them (or None, None)."""
+    if gx is None and gy is None:
+        return None, None
+    if (gx is None) != (gy is None):
+        raise ValueError("`gx` and `gy` must be given together (both or neither)")
+    out = []
+    for name, g in (("gx", gx), ("gy", gy)):
+        if is_warp_array(g):
+            if not warp_ok:
+                raise TypeError(f"`{name}` must be a numpy array with numpy `points`; got a Warp array")
+            if g.dtype != wp.float32 or g.ndim != 2:
+                raise TypeError(f"`{name}` as a Warp array must be a 2-D float32 array; got {g.ndim}-D {g.dtype.__name__}")
+            if device is not None and g.device != device:
+                raise DeviceError(f"`{name}` lives on {g.device.alias} but `points` on {device.alias}")
+            shp = tuple(g.shape)
+        elif isinstance(g, np.ndarray):
+            if g.dtype != np.float32:
+                raise TypeError(f"`{name}` must be a float32 image; got dtype {g.dtype}")
+            if not np.isfinite(g).all():
+                raise ValueError(f"`{name}` must hold finite values")
+            g = np.ascontiguousarray(g)
+            shp = g.shape
+        else:
+            raise TypeError(f"`{name}` must be an (H, W) float32 array; got {type(g).__name__}")
+        if shp != tuple(shape):
+            raise ValueError(f"`{name}` must have the points' image shape {tuple(shape)}; got {shp}")
+        out.append(g)
+    return out[0], out[1]
 
 
 def _launch_segments(points, grads, use_grad: bool, count, lines, t0, tol: float, cos2: float, weight_scale: float,
-                     bin_px: float, max_gap: int, min_bins: int, min_fill: float, origin: tuple, hist, runs, nruns,
-                     moments, n_launch: int) -> None:
+                     bin_px: float, max_gap: int, min_bins: int, min_fill: float, origin: tuple, gxi, gyi,
+                     subpixel: bool, q: int, hist, runs, nruns, moments, n_launch: int) -> None:
     """The three segment launches on ready arrays.
 
     ``lines`` (L,) vec3d and ``t0`` (L,) float64 on the device; ``hist`` (L, nbins) int32
     and ``moments`` (L * R, 7) int64 are zeroed here (memsets, capturable); ``runs`` (L, R)
     vec2i and ``nruns`` (L,) int32 are written; ``origin`` is the integer ``(ox, oy)`` of
-    the moments. ``grads`` may be any vec2f array when ``use_grad`` is False;
+    the moments, taken in ``q`` steps per pixel; with ``subpixel`` the points' positions
+    are refined on the gradient images ``gxi``, ``gyi`` (H, W) float32 (any 2-D float32
+    arrays otherwise). ``grads`` may be any vec2f array when ``use_grad`` is False;
     ``weight_scale`` 0 means unit weights. ``n_launch`` threads run over the points
     (threads past the device ``count`` return). For buffers of a fixed size (a captured
     graph), pad ``lines`` with lines that meet no point, e.g. ``(0, 1, -1e9)``: they get
@@ -372,7 +412,7 @@ def _launch_segments(points, grads, use_grad: bool, count, lines, t0, tol: float
     if n_launch > 0:
         wp.launch(_ks.run_moments, dim=n_launch,
                   inputs=[points, grads, ug, count, lines, t0, *common, hist.shape[1], runs, nruns, int(origin[0]),
-                          int(origin[1])],
+                          int(origin[1]), gxi, gyi, 1 if subpixel else 0, float(q)],
                   outputs=[moments], device=dev)
 
 
@@ -380,7 +420,8 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
                   distance: float = 1.0, max_angle_deg: float = 6.0, bin_px: float = 1.0, max_gap: float = 3.0,
                   min_length: float = 12.0, min_fill: float = 0.3, max_runs: int = 16, weights: str = "gradient",
                   weight_scale: float = 1.0, min_support: int = 8, merge_px: float = 1.5, merge_deg: float = 2.0,
-                  merge_overlap: float = 0.5, scale: Any = 1.0, device: Any = None) -> Segments:
+                  merge_overlap: float = 0.5, gx: Any = None, gy: Any = None, scale: Any = 1.0,
+                  device: Any = None) -> Segments:
     """Split the edge points of candidate lines into segments and fit each one.
 
     Parameters
@@ -422,6 +463,12 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
         De-duplication: a segment within ``merge_deg`` degrees of a stronger one (more
         weight), both endpoints within ``merge_px`` pixels of its line and more than
         ``merge_overlap`` of its length beside it, is dropped. ``merge_px=0`` keeps all.
+    gx, gy : (H, W) float32 arrays, optional
+        The gradient images the points came from (numpy, or Warp on the points' device).
+        When given (needs ``grads``), the fits use sub-pixel positions: each point moves
+        to the vertex of the parabola through the gradient magnitude at it and its two
+        neighbours along x (a mostly horizontal gradient) or y, by at most half a pixel
+        (Devernay's refinement of thinned edges). Runs and lengths still use the pixels.
     scale : float or (sx, sy)
         Output pixels per point pixel, as :func:`vpaccel.hough.lines_from_peaks` (lines
         and endpoints are mapped as ``cv2.resize`` maps pixel centres).
@@ -459,6 +506,11 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
                             weights, weight_scale, min_support, merge_px, merge_deg, merge_overlap, scale)
     pts, cnt, grd, on_warp = _check_points(points, count, grads, a.shape)
     io = _device_of(on_warp, pts, device)
+    gxi, gyi = _check_gradient_images(gx, gy, a.shape, on_warp, io.device if on_warp else None)
+    sub = gxi is not None
+    if sub and grd is None:
+        raise ValueError("`gx`/`gy` (sub-pixel positions) need `grads`")
+    q = SUBPIXEL_STEPS if sub else 1
     L = a.abc.shape[0]
     if L == 0:
         return _empty()
@@ -476,6 +528,10 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
             wgrd = wp.array(grd if cnt else np.zeros((1, 2), np.float32), dtype=wp.vec2f, device=dev)
     if wgrd is None:
         wgrd = wp.empty(1, dtype=wp.vec2f, device=dev)
+    if sub:
+        gxi, gyi = io.put(gxi), io.put(gyi)
+    else:
+        gxi = gyi = wp.empty((1, 1), dtype=wp.float32, device=dev)
     t0 = _origins(a.abc, a.shape, a.bin_px)
     hist = wp.empty((L, a.nbins), dtype=wp.int32, device=dev)
     runs = wp.empty((L, a.max_runs), dtype=wp.vec2i, device=dev)
@@ -483,7 +539,7 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     mom = wp.empty((L * a.max_runs, _NMOM), dtype=wp.int64, device=dev)
     _launch_segments(wpts, wgrd, use_grad, _count_array(io, cnt), wp.array(a.abc, dtype=wp.vec3d, device=dev),
                      wp.array(t0, dtype=wp.float64, device=dev), a.tol, a.cos2 if use_grad else 0.0, wscale,
-                     a.bin_px, a.max_gap, a.min_bins, a.min_fill, _moment_origin(a.shape), hist, runs, nruns, mom,
-                     n_launch)
+                     a.bin_px, a.max_gap, a.min_bins, a.min_fill, _moment_origin(a.shape), gxi, gyi, sub, q, hist,
+                     runs, nruns, mom, n_launch)
     # only the run table and the moments cross to the host
-    return _finish(mom.numpy(), runs.numpy().reshape(L, a.max_runs, 2), nruns.numpy(), a, t0)
+    return _finish(mom.numpy(), runs.numpy().reshape(L, a.max_runs, 2), nruns.numpy(), a, t0, q)

@@ -43,8 +43,9 @@ class Preset:
     or ``"nms"`` (|g| >= ``edge_threshold``, thinned). ``hough`` is ``"dual"`` (two
     Cartesian spaces, optional gradient gating) or ``"polar"`` (OpenCV's accumulator).
     ``segments`` (dual Hough only): the Hough lines are candidates, split into fitted
-    segments by :func:`vpaccel.segments.line_segments` with the ``seg_*`` parameters, and
-    the segments are the stage's lines (``votes`` their point counts). ``vp`` is
+    segments by :func:`vpaccel.segments.line_segments` with the ``seg_*`` parameters
+    (``seg_subpixel``: fits on sub-pixel edge positions), and the segments are the stage's
+    lines (``votes`` their point counts). ``vp`` is
     ``"robust"`` or ``"thesis"``.
     """
 
@@ -72,14 +73,16 @@ class Preset:
     seg_max_gap: float = 3.0
     seg_min_length: float = 12.0
     seg_min_fill: float = 0.3
+    seg_subpixel: bool = True
     vp: str = "robust"
 
 
 PRESETS: dict[str, Preset] = {
     # Segments from up to 128 unrefined candidate lines (the segments are fitted anyway; the
-    # refinement changed nothing measurable and cost 1.5 ms): bench/eval_accuracy.py, 60
-    # renders at 576x324, VP error 0.73 -> 0.41 px median, 2.0 -> 1.1 px p90; YUD 78% -> 94%
-    # within 3 degrees (corridor and near-axis photos 100%)
+    # refinement changed nothing measurable and cost 1.5 ms), fitted on sub-pixel edge
+    # positions: bench/eval_accuracy.py, 60 renders at 576x324, VP error 0.73 -> 0.38 px
+    # median, 2.0 -> 0.92 px p90; YUD 78% -> 94% within 3 degrees (corridor and near-axis
+    # photos 100%). Pixel positions: 0.41 px / 1.12 px on the renders.
     "default": Preset("default", peak_threshold=15, max_lines=128, refine=False, segments=True),
     # The thesis's pipeline and parameters (THESIS-NOTES.md section 1): median 7, Gaussian
     # 9x9, Sobel, |gy|8u >= 10, Hough with rho 1 px, theta 1 degree, 250 votes; full
@@ -241,7 +244,8 @@ def _hough_stage(st: State, mod, seg_mod) -> None:
             seg = seg_mod.line_segments(
                 lines, pts.points, st.work_shape, count=pts.count, grads=pts.grads, distance=p.seg_distance,
                 max_angle_deg=p.seg_angle_deg, max_gap=p.seg_max_gap, min_length=p.seg_min_length,
-                min_fill=p.seg_min_fill, scale=st.scale,
+                min_fill=p.seg_min_fill, gx=d["gx"] if p.seg_subpixel else None,
+                gy=d["gy"] if p.seg_subpixel else None, scale=st.scale,
             )
             d["segments"] = seg
             lines = seg.as_lines()

@@ -16,7 +16,17 @@ from typing import Any
 import numpy as np
 
 from ..hough import _check_points
-from ..segments import _NMOM, Segments, _check_segment_args, _empty, _finish, _moment_origin, _origins
+from ..segments import (
+    _NMOM,
+    SUBPIXEL_STEPS,
+    Segments,
+    _check_gradient_images,
+    _check_segment_args,
+    _empty,
+    _finish,
+    _moment_origin,
+    _origins,
+)
 
 __all__ = ["line_segments"]
 
@@ -80,17 +90,47 @@ def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
     return np.concatenate(out_l), np.concatenate(out_p).astype(np.int64)
 
 
+def _subpixel(pts: np.ndarray, grd: np.ndarray, gxi: np.ndarray, gyi: np.ndarray, sel: np.ndarray):
+    """The kernel's sub-pixel offsets (x, y) of the points ``sel`` (float64, same order of
+    operations): the parabola of the gradient magnitude along x or y."""
+    h, w = gxi.shape
+    X, Y = pts[sel, 0].astype(np.intp), pts[sel, 1].astype(np.intp)
+    gx, gy = grd[sel, 0].astype(np.float64), grd[sel, 1].astype(np.float64)
+    horiz = np.abs(gx) >= np.abs(gy)
+    inside = np.where(horiz, (X > 0) & (X < w - 1), (Y > 0) & (Y < h - 1))
+    ux, uy = horiz.astype(np.intp), (~horiz).astype(np.intp)
+    fx, fy = gxi.ravel(), gyi.ravel()
+
+    def mag(xx, yy):
+        flat = np.clip(yy, 0, h - 1) * w + np.clip(xx, 0, w - 1)
+        a, b = fx.take(flat).astype(np.float64), fy.take(flat).astype(np.float64)
+        return np.sqrt(a * a + b * b)
+
+    mm, m0, mp = mag(X - ux, Y - uy), mag(X, Y), mag(X + ux, Y + uy)
+    den = mm - 2.0 * m0 + mp
+    ok = inside & (den < 0.0)
+    off = np.clip(0.5 * (mm - mp) / np.where(ok, den, -1.0), -0.5, 0.5)
+    off = np.where(ok, off, 0.0)
+    return np.where(horiz, off, 0.0), np.where(horiz, 0.0, off)
+
+
 def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, grads: Any = None,
                   distance: float = 1.0, max_angle_deg: float = 6.0, bin_px: float = 1.0, max_gap: float = 3.0,
                   min_length: float = 12.0, min_fill: float = 0.3, max_runs: int = 16, weights: str = "gradient",
                   weight_scale: float = 1.0, min_support: int = 8, merge_px: float = 1.5, merge_deg: float = 2.0,
-                  merge_overlap: float = 0.5, scale: Any = 1.0, device: Any = None) -> Segments:
+                  merge_overlap: float = 0.5, gx: Any = None, gy: Any = None, scale: Any = 1.0,
+                  device: Any = None) -> Segments:
     """Segments of candidate lines from their edge points (numpy); see the Warp op."""
     a = _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, min_length, min_fill, max_runs,
                             weights, weight_scale, min_support, merge_px, merge_deg, merge_overlap, scale)
     pts, cnt, grd, on_warp = _check_points(points, count, grads, a.shape)
     if on_warp:
         raise TypeError("`points` must be numpy for the numpy twin")
+    gxi, gyi = _check_gradient_images(gx, gy, a.shape, False)
+    sub = gxi is not None
+    if sub and grd is None:
+        raise ValueError("`gx`/`gy` (sub-pixel positions) need `grads`")
+    q = SUBPIXEL_STEPS if sub else 1
     L, n = a.abc.shape[0], int(cnt)
     if L == 0 or n == 0:
         return _empty()
@@ -159,9 +199,15 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     m = np.flatnonzero(row >= 0)
     row = row.take(m)
     ox, oy = _moment_origin(a.shape)
-    # x, y hold integers and the weights are integers: float64 products and sums are exact
-    # while the largest possible sum stays below 2^53 (else int64 sums)
-    dx, dy = x.take(m) - ox, y.take(m) - oy
+    # the kernel's fixed-point positions; integers (as float64), like the weights
+    px, py = x.take(m), y.take(m)
+    if sub:
+        sx, sy = _subpixel(pts, grd, gxi, gyi, pi.take(m))
+        px, py = px + sx, py + sy
+    dx = np.rint((px - ox) * q)
+    dy = np.rint((py - oy) * q)
+    # float64 products and sums of these integers are exact while the largest possible sum
+    # stays below 2^53 (else int64 sums)
     wv = np.rint(np.abs(gn.take(m)) * wscale) if wscale > 0 else np.ones(m.size)
     top = float(wv.sum()) * max(float(np.abs(dx).max(initial=0.0)), float(np.abs(dy).max(initial=0.0)), 1.0) ** 2
     mom = np.zeros((L * R, _NMOM), np.int64)
@@ -174,4 +220,4 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
         wi, xi, yi = wv.astype(np.int64), dx.astype(np.int64), dy.astype(np.int64)
         for j, tm in enumerate((wi, wi * xi, wi * yi, wi * xi * xi, wi * xi * yi, wi * yi * yi), start=1):
             np.add.at(mom[:, j], row, tm)
-    return _finish(mom, runs, nruns, a, t0)
+    return _finish(mom, runs, nruns, a, t0, q)
