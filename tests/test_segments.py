@@ -57,10 +57,27 @@ def _assert_equal(a, b):
         np.testing.assert_array_equal(x, y, err_msg=name)
 
 
+def _subpixel_points(pts, grads, gx, gy):
+    """Devernay's positions, written here: the parabola of np.hypot(gx, gy) at the point
+    and its neighbours along x (|gx| >= |gy|) or y, vertex within half a pixel."""
+    mag = np.hypot(gx.astype(np.float64), gy.astype(np.float64))
+    h, w = mag.shape
+    out = pts.astype(np.float64).copy()
+    for j, (x, y) in enumerate(pts):
+        ax = abs(float(grads[j, 0])) >= abs(float(grads[j, 1]))
+        if (ax and 0 < x < w - 1) or (not ax and 0 < y < h - 1):
+            mm, m0, mp = (mag[y, x - 1], mag[y, x], mag[y, x + 1]) if ax else (mag[y - 1, x], mag[y, x], mag[y + 1, x])
+            den = mm - 2 * m0 + mp
+            if den < 0:
+                out[j, 0 if ax else 1] += min(0.5, max(-0.5, 0.5 * (mm - mp) / den))
+    return out
+
+
 def _brute(lines, pts, grads, shape, *, distance=1.0, max_angle_deg=6.0, bin_px=1.0, max_gap=3.0, min_length=12.0,
-           min_fill=0.3, max_runs=16, min_support=8, unit=False):
+           min_fill=0.3, max_runs=16, min_support=8, unit=False, fit_pts=None):
     """Every (line, point) pair in float64, runs by a Python scan: (line, start, end, count,
-    weight, fitted line) per kept run, no de-duplication."""
+    weight, fitted line) per kept run, no de-duplication; fits on ``fit_pts`` (default the
+    points)."""
     h, w = shape
     gap = int(math.floor(max_gap / bin_px + 1e-9))
     min_bins = max(1, int(math.ceil(min_length / bin_px - 1e-9)))
@@ -96,7 +113,7 @@ def _brute(lines, pts, grads, shape, *, distance=1.0, max_angle_deg=6.0, bin_px=
             ww = wt[m].astype(np.float64)
             if ww.sum() < min_support or m.sum() < 2:
                 continue
-            px, py = x[m], y[m]
+            px, py = (x[m], y[m]) if fit_pts is None else (fit_pts[m, 0], fit_pts[m, 1])
             mx, my = np.average(px, weights=ww), np.average(py, weights=ww)
             cov = np.cov(np.stack([px - mx, py - my]), aweights=ww, bias=True)
             nrm = np.linalg.eigh(cov)[1][:, 0]
@@ -137,13 +154,43 @@ def test_equals_brute_force_reference(device, rng, opts):
     {"bin_px": 3.0, "max_gap": 7.0, "min_fill": 0.0, "max_runs": 1},
     {"weights": "unit", "merge_overlap": 0.0, "merge_deg": 10.0},
     {"scale": (1.6, 2.0)},
+    {"subpixel": True},
+    {"subpixel": True, "weights": "unit", "scale": 0.5, "bin_px": 2.0},
 ])
 def test_warp_equals_twin(device, rng, opts):
     edges, gx, gy, ep, lines = _edges_and_lines(rng)
+    opts = dict(opts)
+    if opts.pop("subpixel", False):
+        opts.update(gx=gx, gy=gy)
     a = vs.line_segments(lines, ep, edges.shape, device=device, **opts)
     b = rs.line_segments(lines, ep, edges.shape, **opts)
     assert a.lines.shape[0] >= 5
     _assert_equal(a, b)
+
+
+def test_subpixel_fits_equal_brute_force(device, rng):
+    """With the gradient images, the fits equal a float64 fit of sub-pixel positions
+    computed here (to the op's 1/64-pixel fixed point), and on thinned edges (the
+    detector's) they are straighter."""
+    from vpaccel.reference import nms_edges
+
+    img = _scene(rng, (H, W), 6)
+    gx, gy = _sobel(img)
+    edges = nms_edges(gx, gy, threshold=60)
+    ep = rh.compact_edges(edges, gx=gx, gy=gy)
+    lines = rh.hough_lines(ep, edges.shape, gate_deg=4.0, threshold=15, max_lines=40, refine=False)
+    seg = vs.line_segments(lines, ep, edges.shape, gx=gx, gy=gy, merge_px=0.0, device=device)
+    sub = _subpixel_points(ep.points, ep.grads, gx, gy)
+    ref = _brute(lines.lines, ep.points, ep.grads, edges.shape, fit_pts=sub)
+    assert len(ref) >= 10 and seg.lines.shape[0] == len(ref)
+    np.testing.assert_array_equal(seg.counts, [r[3] for r in ref])
+    got, want = seg.lines, np.stack([r[5] for r in ref])
+    mid = seg.midpoints
+    # same line: directions within 1e-3 rad, offsets at the midpoint within 0.01 px
+    assert np.abs(got[:, 0] * want[:, 1] - got[:, 1] * want[:, 0]).max() < 1e-3
+    assert np.abs(want[:, 0] * mid[:, 0] + want[:, 1] * mid[:, 1] + want[:, 2]).max() < 0.01
+    plain = vs.line_segments(lines, ep, edges.shape, merge_px=0.0, device=device)
+    assert np.median(seg.residuals) < 0.6 * np.median(plain.residuals)
 
 
 def test_warp_equals_twin_without_gradients(device, rng):
@@ -186,12 +233,16 @@ def test_warp_arrays_in(device, rng):
     wep = vh.compact_edges(put(edges, wp.uint8), gx=put(gx, wp.float32), gy=put(gy, wp.float32), device=device)
     a = vs.line_segments(lines, wep, edges.shape, device=device)
     _assert_equal(a, rs.line_segments(lines, ep, edges.shape))
+    a = vs.line_segments(lines, wep, edges.shape, gx=put(gx, wp.float32), gy=put(gy, wp.float32), device=device)
+    _assert_equal(a, rs.line_segments(lines, ep, edges.shape, gx=gx, gy=gy))
 
 
 def test_cpu_equals_cuda(cuda_device, rng):
-    edges, _, _, ep, lines = _edges_and_lines(rng)
+    edges, gx, gy, ep, lines = _edges_and_lines(rng)
     _assert_equal(vs.line_segments(lines, ep, edges.shape, device="cpu"),
                   vs.line_segments(lines, ep, edges.shape, device=cuda_device))
+    _assert_equal(vs.line_segments(lines, ep, edges.shape, gx=gx, gy=gy, device="cpu"),
+                  vs.line_segments(lines, ep, edges.shape, gx=gx, gy=gy, device=cuda_device))
 
 
 # ============================================================================ ground truth
@@ -229,6 +280,33 @@ def test_recovers_drawn_segments(device):
         ends = sorted([e[:2] @ d, e[2:] @ d])
         assert abs(ends[0] - np.array([x1, y1]) @ d) < 3 and abs(ends[1] - np.array([x2, y2]) @ d) < 3
     assert 4.5 < abs(offs[0]) < 7 and abs(offs[0] + offs[1]) < 0.1, offs
+
+
+def test_subpixel_recovers_a_slanted_step_edge(device):
+    """A step edge at a known slant and offset (area-sampled, then blurred): with sub-pixel
+    positions the line is within 0.005 px of the truth along its length (0.02 px seen
+    without them)."""
+    from vpaccel.reference import nms_edges
+
+    shape = (160, 240)
+    ang = math.radians(7.0)  # normal of the edge
+    n = np.array([math.cos(ang), math.sin(ang)])
+    c = -(n @ np.array([120.3, 80.0]))
+    ss = 8  # supersampled step image, area-averaged: the true edge is the line n . p + c = 0
+    yy, xx = np.mgrid[0:shape[0] * ss, 0:shape[1] * ss]
+    big = np.where(n[0] * ((xx + 0.5) / ss - 0.5) + n[1] * ((yy + 0.5) / ss - 0.5) + c > 0, 200.0, 50.0)
+    img = big.reshape(shape[0], ss, shape[1], ss).mean(axis=(1, 3))
+    img = cv2.GaussianBlur(img.astype(np.float32), (5, 5), 0)
+    gx, gy = _sobel(img)
+    ep = rh.compact_edges(nms_edges(gx, gy, threshold=60), gx=gx, gy=gy)
+    lines = rh.hough_lines(ep, shape, gate_deg=4.0, threshold=40, max_lines=4, refine=False)
+    for kw, tol in (({"gx": gx, "gy": gy}, 0.005), ({}, 0.05)):
+        seg = vs.line_segments(lines, ep, shape, min_length=40.0, device=device, **kw)
+        assert seg.lines.shape[0] == 1
+        ln = seg.lines[0]
+        for p in seg.endpoints[0].reshape(2, 2):  # the fit at its ends, against the truth
+            q = p - (ln[:2] @ p + ln[2]) * ln[:2]
+            assert abs(n @ q + c) < tol, (kw.keys(), n @ q + c)
 
 
 def test_gaps_split_and_min_length_drops():
@@ -407,6 +485,23 @@ def test_bad_points_and_shape(mod):
         mod.line_segments(lines, pts, 20)
     with pytest.raises(ValueError, match=r"`shape\[0\]`"):
         mod.line_segments(lines, pts, (0, 30))
+
+
+@pytest.mark.parametrize("mod", [vs, rs], ids=["warp", "twin"])
+def test_bad_gradient_images(mod):
+    lines, pts, shape = _ok()
+    grads = np.ones((2, 2), np.float32)
+    g = np.zeros(shape, np.float32)
+    with pytest.raises(ValueError, match="`gx` and `gy`"):
+        mod.line_segments(lines, pts, shape, grads=grads, gx=g)
+    with pytest.raises(ValueError, match="`gx`"):
+        mod.line_segments(lines, pts, shape, grads=grads, gx=np.zeros((3, 3), np.float32), gy=g)
+    with pytest.raises(TypeError, match="`gy`"):
+        mod.line_segments(lines, pts, shape, grads=grads, gx=g, gy=g.astype(np.float64))
+    with pytest.raises(ValueError, match="`grads`"):
+        mod.line_segments(lines, pts, shape, gx=g, gy=g)
+    with pytest.raises(ValueError, match="`gx`"):
+        mod.line_segments(lines, pts, shape, grads=grads, gx=np.full(shape, np.nan, np.float32), gy=g)
 
 
 def test_twin_refuses_warp_points():
