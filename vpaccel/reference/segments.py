@@ -90,20 +90,20 @@ def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
     return np.concatenate(out_l), np.concatenate(out_p).astype(np.int64)
 
 
-def _subpixel(pts: np.ndarray, grd: np.ndarray, gxi: np.ndarray, gyi: np.ndarray, sel: np.ndarray):
-    """The kernel's sub-pixel offsets (x, y) of the points ``sel`` (float64, same order of
+def _subpixel(pts: np.ndarray, grd: np.ndarray, gxi: np.ndarray, gyi: np.ndarray):
+    """The kernel's sub-pixel offsets (x, y) of every point (float64, the same order of
     operations): the parabola of the gradient magnitude along x or y."""
     h, w = gxi.shape
-    X, Y = pts[sel, 0].astype(np.intp), pts[sel, 1].astype(np.intp)
-    gx, gy = grd[sel, 0].astype(np.float64), grd[sel, 1].astype(np.float64)
+    X, Y = pts[:, 0].astype(np.intp), pts[:, 1].astype(np.intp)
+    gx, gy = grd[:, 0].astype(np.float64), grd[:, 1].astype(np.float64)
     horiz = np.abs(gx) >= np.abs(gy)
     inside = np.where(horiz, (X > 0) & (X < w - 1), (Y > 0) & (Y < h - 1))
     ux, uy = horiz.astype(np.intp), (~horiz).astype(np.intp)
     fx, fy = gxi.ravel(), gyi.ravel()
 
-    def mag(xx, yy):
-        flat = np.clip(yy, 0, h - 1) * w + np.clip(xx, 0, w - 1)
-        a, b = fx.take(flat).astype(np.float64), fy.take(flat).astype(np.float64)
+    def mag(xx, yy):  # off-image neighbours read some pixel (clipped index): not used
+        flat = yy * w + xx
+        a, b = fx.take(flat, mode="clip").astype(np.float64), fy.take(flat, mode="clip").astype(np.float64)
         return np.sqrt(a * a + b * b)
 
     mm, m0, mp = mag(X - ux, Y - uy), mag(X, Y), mag(X + ux, Y + uy)
@@ -202,8 +202,9 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     # the kernel's fixed-point positions; integers (as float64), like the weights
     px, py = x.take(m), y.take(m)
     if sub:
-        sx, sy = _subpixel(pts, grd, gxi, gyi, pi.take(m))
-        px, py = px + sx, py + sy
+        sx, sy = _subpixel(pts, grd, gxi, gyi)
+        pm = pi.take(m)
+        px, py = px + sx.take(pm), py + sy.take(pm)
     dx = np.rint((px - ox) * q)
     dy = np.rint((py - oy) * q)
     # float64 products and sums of these integers are exact while the largest possible sum
