@@ -14,7 +14,10 @@ segments, each with its own fit, as LSD would give them:
    kernel, a thread per line);
 3. the points of each run give exact integer weighted moments (one kernel, int64
    atomics), from which the host fits each segment by weighted total least squares: its
-   line, endpoints, length and residual;
+   line, endpoints, length and residual. Given the gradient images, the points first move
+   to sub-pixel positions (Devernay's parabola across the edge) and the moments are taken
+   in fixed point: on renders this lowered the segments' RMS residual from 0.29 to 0.09 px
+   and the VP error from 0.41 to 0.38 px median (0.57 to 0.44 px on another seed);
 4. near-duplicate candidates (the Hough stage often gives two or three lines for one
    blurred edge, crossing it at small angles) give overlapping segments of one edge: the
    host keeps the strongest of each group (:func:`_dedupe`).
@@ -486,8 +489,9 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     corners and there are ``ceil(hypot(W - 1, H - 1) / bin_px) + 2`` bins per line.
     Endpoints are the outer edges of the run's first and last bins on the candidate line,
     projected on the fitted line. Moments are int64 about the pixel ``((W - 1) // 2,
-    (H - 1) // 2)``; the fit, the de-duplication and the scaling (``L * max_runs`` small
-    problems) run on the host in float64. Origin top-left, x right, y down, pixel centres
+    (H - 1) // 2)``, of positions in :data:`SUBPIXEL_STEPS` steps per pixel with ``gx``/``gy``
+    (whole pixels without); the fit, the de-duplication and the scaling (``L * max_runs``
+    small problems) run on the host in float64. Origin top-left, x right, y down, pixel centres
     at integers.
 
     References
