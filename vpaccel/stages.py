@@ -45,8 +45,7 @@ class Preset:
     ``segments`` (dual Hough only): the Hough lines are candidates, split into fitted
     segments by :func:`vpaccel.segments.line_segments` with the ``seg_*`` parameters
     (``seg_subpixel``: fits on sub-pixel edge positions), and the segments are the stage's
-    lines (``votes`` their point counts). ``vp`` is
-    ``"robust"`` or ``"thesis"``.
+    lines (``votes`` their point counts). ``vp`` is ``"robust"`` or ``"thesis"``.
     """
 
     name: str
@@ -271,8 +270,9 @@ def _vp(st: State) -> None:
         d["vp"] = vp_thesis(lines.lines)
     elif "segments" in d:
         # a segment weighs the geometric mean of its length and its gradient support: length
-        # alone trusts faint texture, support alone short strong edges (measured on renders:
-        # 0.50 / 0.38 / 0.42 px median; YUD near-axis 100% / 94% / 100% within 3 degrees).
+        # alone trusts faint texture, support alone short strong edges (measured on renders,
+        # pixel positions, length / support / mean: 0.50 / 0.38 / 0.42 px median; YUD
+        # near-axis 100% / 94% / 100% within 3 degrees).
         # Candidate pairs from the 48 strongest (80 by default): the same VPs on renders and
         # YUD, and the worst frames (over 100 segments of floor tiles) 32 -> 13 ms on one core
         seg = d["segments"]
