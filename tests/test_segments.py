@@ -504,6 +504,15 @@ def test_bad_gradient_images(mod):
         mod.line_segments(lines, pts, shape, grads=grads, gx=np.full(shape, np.nan, np.float32), gy=g)
 
 
+def test_bad_warp_gradient_images_with_numpy_points():
+    import warp as wp
+
+    lines, pts, shape = _ok()
+    g = wp.zeros(shape, dtype=wp.float32, device="cpu")
+    with pytest.raises(TypeError, match="`gx`"):
+        vs.line_segments(lines, pts, shape, grads=np.ones((2, 2), np.float32), gx=g, gy=g)
+
+
 def test_twin_refuses_warp_points():
     import warp as wp
 
