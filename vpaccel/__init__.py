@@ -26,6 +26,7 @@ from .hough import (
     polar_geometry,
     refine_lines,
 )
+from .segments import SUBPIXEL_STEPS, Segments, line_segments
 from .vp import VPEstimate, segments_to_lines, vp_robust, vp_thesis
 from .imgproc import (
     direction,
@@ -72,6 +73,9 @@ __all__ = [
     "lines_from_peaks",
     "polar_geometry",
     "refine_lines",
+    "SUBPIXEL_STEPS",
+    "Segments",
+    "line_segments",
     "VPEstimate",
     "segments_to_lines",
     "vp_robust",

@@ -35,9 +35,10 @@ class Detection:
     vp : (float, float) or None
         The vanishing point; None when there is none or it lies at infinity.
     lines : (N, 3) float64
-        Image lines ``a x + b y + c = 0`` with ``a^2 + b^2 = 1``.
+        Image lines ``a x + b y + c = 0`` with ``a^2 + b^2 = 1``. With a preset that
+        fits segments (the default) these are the segments' lines.
     votes : (N,) int64
-        Hough votes of each line.
+        Hough votes of each line, or the segment's edge-point count for segment presets.
     inliers : (N,) bool
         The lines that support ``vp``.
     confidence : float
@@ -50,6 +51,8 @@ class Detection:
         How it was computed.
     timings : dict
         Milliseconds per stage (only with ``profile=True``).
+    segments : Segments or None
+        The fitted segments (endpoints, lengths, residuals) for segment presets.
     """
 
     vp: tuple | None
@@ -63,6 +66,7 @@ class Detection:
     backend: str = "reference"
     device: str = "cpu"
     timings: dict = field(default_factory=dict)
+    segments: Any = None
 
 
 def _camera_k(camera: Any) -> np.ndarray | None:
@@ -217,7 +221,7 @@ class Detector:
             vp=est.vp, lines=lines.lines, votes=np.asarray(lines.votes, np.int64), inliers=est.inliers,
             confidence=float(est.confidence), vp_h=est.vp_h, sigma_px=est.sigma_px, preset=self.preset.name,
             backend=self.backend, device=self.device.alias if self.device is not None else "cpu",
-            timings=dict(st.data["_timings"]),
+            timings=dict(st.data["_timings"]), segments=st.data.get("segments"),
         )
 
     __call__ = detect
