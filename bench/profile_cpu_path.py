@@ -144,7 +144,8 @@ def profile_frame(image: np.ndarray, runs: int, preset: Preset, RH=RH, RI=RI) ->
         out["  line_segments (not this)"] = median_ms(lambda: RS.line_segments(
             cand, pts.points, shape, count=pts.count, grads=pts.grads, distance=p.seg_distance,
             max_angle_deg=p.seg_angle_deg, max_gap=p.seg_max_gap, min_length=p.seg_min_length,
-            min_fill=p.seg_min_fill, scale=st.scale), runs)
+            min_fill=p.seg_min_fill, scale=st.scale,
+            **({"gx": gx, "gy": gy} if getattr(p, "seg_subpixel", False) else {})), runs)
     return out
 
 
