@@ -2,7 +2,8 @@
 
 import warp as wp
 
-wp.set_module_options({"enable_backward": False})
+# fuse_fp off: no FMA contraction on CUDA, so float results round as on the CPU (and as OpenCV)
+wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
 # tan(22.5 deg) and tan(67.5 deg): the sector borders of the gradient direction
 TAN22 = wp.constant(0.41421356237309503)

@@ -11,7 +11,8 @@ import warp as wp
 
 from .border import BORDER_CONSTANT, border_index
 
-wp.set_module_options({"enable_backward": False})
+# fuse_fp off: no FMA contraction on CUDA, so float results round as on the CPU (and as OpenCV)
+wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
 
 @wp.func

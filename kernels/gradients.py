@@ -6,7 +6,8 @@ with OpenCV's Sobel weights.
 
 import warp as wp
 
-wp.set_module_options({"enable_backward": False})
+# fuse_fp off: no FMA contraction on CUDA, so float results round as on the CPU (and as OpenCV)
+wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
 
 @wp.kernel

@@ -11,7 +11,8 @@ import warp as wp
 
 
 
-wp.set_module_options({"enable_backward": False})
+# fuse_fp off: no FMA contraction on CUDA, so float results round as on the CPU (and as OpenCV)
+wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
 COEF_BITS = wp.constant(11)  # INTER_RESIZE_COEF_BITS
 
