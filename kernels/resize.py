@@ -31,9 +31,10 @@ def store3(dst: wp.array3d(dtype=wp.float32), y: int, x: int, c: int, v: float):
 
 @wp.func
 def mul_rounded(a: float, b: float) -> float:
-    """a * b rounded to float32 on its own, so that CUDA cannot fuse it with the following
-    add into an FMA (the float64 product of two float32 values is exact): sums then round
-    as OpenCV's CPU code does, bit for bit."""
+    """a * b rounded to float32 on its own (the float64 product of two float32 values is
+    exact). On its own this did not make CUDA match OpenCV (measured on the H100: 0.15% of
+    pixels 1 level off at 1080p -> 576x324); with the module's ``fuse_fp`` off as well, CUDA
+    and CPU equal OpenCV bit for bit (2026-12-12)."""
     return wp.float32(wp.float64(a) * wp.float64(b))
 
 
