@@ -155,7 +155,29 @@ def test_refinement_candidates_give_every_pairs_moments(rng, frame_points):
             abc = vh._canonical(abc + move)
 
 
-def test_line_merge_equals_the_ops(rng):
+def _merge_loop(abc, votes, shape, merge_deg, merge_px, max_lines):
+    """The greedy duplicate removal written as the plain loop (strongest first)."""
+    order = np.argsort(-votes, kind="stable")
+    abc, votes = abc[order], votes[order]
+    cx, cy = (shape[1] - 1) / 2.0, (shape[0] - 1) / 2.0
+    rc = abc[:, 0] * cx + abc[:, 1] * cy + abc[:, 2]
+    cos_tol = math.cos(math.radians(merge_deg))
+    keep = []
+    for i in range(abc.shape[0]):
+        if keep:
+            kk = np.asarray(keep)
+            dot = abc[kk, 0] * abc[i, 0] + abc[kk, 1] * abc[i, 1]
+            sign = np.where(dot < 0, -1.0, 1.0)
+            if ((np.abs(dot) >= cos_tol) & (np.abs(rc[kk] - sign * rc[i]) < merge_px)).any():
+                continue
+        keep.append(i)
+        if max_lines is not None and len(keep) >= max_lines:
+            break
+    kk = np.asarray(keep, dtype=np.int64)
+    return abc[kk], votes[kk]
+
+
+def test_line_merge_equals_the_loop(rng):
     for trial in range(60):
         geo = vh.dual_geometry((int(rng.integers(20, 300)), int(rng.integers(20, 500))), slope_steps=64)
         peaks = []
@@ -170,9 +192,14 @@ def test_line_merge_equals_the_ops(rng):
             peaks.append(vh.Peaks(cells, rows, cols, rng.integers(1, 30, n), n))
         kw = dict(max_lines=[None, 3, 40][trial % 3], merge_deg=float(rng.choice([1.0, 5.0])),
                   merge_px=float(rng.choice([2.0, 20.0])))
-        a, b = vh.lines_from_peaks(tuple(peaks), geo, **kw), rh.lines_from_peaks(tuple(peaks), geo, **kw)
-        np.testing.assert_array_equal(a.lines, b.lines)
-        np.testing.assert_array_equal(a.votes, b.votes)
+        got = vh.lines_from_peaks(tuple(peaks), geo, **kw)
+        parts = [geo.lines(s, p.rows, p.cols).reshape(-1, 3) for s, p in enumerate(peaks)]
+        abc, votes = np.concatenate(parts), np.concatenate([p.votes for p in peaks]).astype(np.int64)
+        if len(abc):
+            abc, votes = _merge_loop(abc, votes, (geo.height, geo.width), kw["merge_deg"], kw["merge_px"],
+                                     kw["max_lines"])
+        np.testing.assert_array_equal(got.lines, abc)
+        np.testing.assert_array_equal(got.votes, votes)
 
 
 def test_nms_edges_tie_equals_the_kernel(device):

@@ -810,7 +810,8 @@ def _merge_lines(abc: np.ndarray, votes: np.ndarray, shape: tuple[int, int], mer
                  merge_px: float, max_lines: int | None) -> tuple[np.ndarray, np.ndarray]:
     """Greedy duplicate removal, strongest first: drop a line whose angle is within
     ``merge_deg`` of a kept one and whose distance from the image centre differs by less
-    than ``merge_px``."""
+    than ``merge_px``. The duplicate tests of all pairs are evaluated at once and the greedy
+    pass runs over Python integer bit sets (the loop form is in tests/test_cpu_path.py)."""
     if abc.shape[0] == 0:
         return abc, votes
     order = np.argsort(-votes, kind="stable")
@@ -818,16 +819,22 @@ def _merge_lines(abc: np.ndarray, votes: np.ndarray, shape: tuple[int, int], mer
     cx, cy = (shape[1] - 1) / 2.0, (shape[0] - 1) / 2.0
     rc = abc[:, 0] * cx + abc[:, 1] * cy + abc[:, 2]
     cos_tol = math.cos(math.radians(merge_deg))
+    n = abc.shape[0]
+    a, b = abc[:, 0], abc[:, 1]
+    # dup[i, j]: line i duplicates the earlier line j (j < i), as the loop tests it
+    dot = np.multiply.outer(a, a)
+    dot += np.multiply.outer(b, b)  # a_j a_i + b_j b_i
+    sign = np.where(dot < 0, -1.0, 1.0)
+    dup = (np.abs(dot) >= cos_tol) & (np.abs(rc[None, :] - sign * rc[:, None]) < merge_px)
+    dup &= np.tri(n, n, -1, dtype=bool)
+    rows = [int.from_bytes(r.tobytes(), "little") for r in np.packbits(dup, axis=1, bitorder="little")]
     keep: list[int] = []
-    for i in range(abc.shape[0]):
-        if keep:
-            kk = np.asarray(keep)
-            dot = abc[kk, 0] * abc[i, 0] + abc[kk, 1] * abc[i, 1]
-            sign = np.where(dot < 0, -1.0, 1.0)
-            dup = (np.abs(dot) >= cos_tol) & (np.abs(rc[kk] - sign * rc[i]) < merge_px)
-            if dup.any():
-                continue
+    kept = 0
+    for i in range(n):
+        if rows[i] & kept:
+            continue
         keep.append(i)
+        kept |= 1 << i
         if max_lines is not None and len(keep) >= max_lines:
             break
     kk = np.asarray(keep, dtype=np.int64)

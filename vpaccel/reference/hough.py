@@ -32,8 +32,9 @@ import cv2
 import numpy as np
 
 from .._checks import check_image, check_int, check_number
-from ..hough import (
+from ..hough import (  # lines_from_peaks is host numpy on both sides: one implementation
     DEFAULT_SLOPE_STEPS,
+    lines_from_peaks,
     DualGeometry,
     DualVotes,
     EdgePoints,
@@ -580,65 +581,6 @@ def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: 
     if not isinstance(votes, np.ndarray):
         raise TypeError("`votes` must be a numpy array for the numpy twin")
     return _peaks(votes, t, r, k, cap, how)
-
-
-def _merge_lines(abc: np.ndarray, votes: np.ndarray, shape: tuple[int, int], merge_deg: float,
-                 merge_px: float, max_lines: int | None) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`vpaccel.hough._merge_lines` (greedy duplicate removal, strongest first) with
-    the duplicate tests of all pairs evaluated at once (the same float64 operations) and
-    the greedy pass over Python integer bit sets."""
-    if abc.shape[0] == 0:
-        return abc, votes
-    order = np.argsort(-votes, kind="stable")
-    abc, votes = abc[order], votes[order]
-    cx, cy = (shape[1] - 1) / 2.0, (shape[0] - 1) / 2.0
-    rc = abc[:, 0] * cx + abc[:, 1] * cy + abc[:, 2]
-    cos_tol = math.cos(math.radians(merge_deg))
-    n = abc.shape[0]
-    a, b = abc[:, 0], abc[:, 1]
-    # dup[i, j]: line i duplicates the earlier line j (j < i), as the loop tests it
-    dot = np.multiply.outer(a, a)
-    dot += np.multiply.outer(b, b)  # a_j a_i + b_j b_i
-    sign = np.where(dot < 0, -1.0, 1.0)
-    dup = (np.abs(dot) >= cos_tol) & (np.abs(rc[None, :] - sign * rc[:, None]) < merge_px)
-    dup &= np.tri(n, n, -1, dtype=bool)
-    rows = [int.from_bytes(r.tobytes(), "little") for r in np.packbits(dup, axis=1, bitorder="little")]
-    keep: list[int] = []
-    kept = 0
-    for i in range(n):
-        if rows[i] & kept:
-            continue
-        keep.append(i)
-        kept |= 1 << i
-        if max_lines is not None and len(keep) >= max_lines:
-            break
-    kk = np.asarray(keep, dtype=np.int64)
-    return abc[kk], votes[kk]
-
-
-def lines_from_peaks(peaks: Any, geometry: Any, *, scale: Any = 1.0, max_lines: int | None = None,
-                     merge_deg: float = 1.0, merge_px: float = 2.0) -> Lines:
-    """:func:`vpaccel.hough.lines_from_peaks` (the same lines, bit for bit), with a
-    vectorized duplicate merge."""
-    sc = _check_scale(scale)
-    md = check_number(merge_deg, "merge_deg", lo=0.0)
-    mp = check_number(merge_px, "merge_px", lo=0.0)
-    ml = None if max_lines is None else check_int(max_lines, "max_lines", lo=1)
-    if isinstance(geometry, DualGeometry):
-        if not (isinstance(peaks, (tuple, list)) and len(peaks) == 2 and all(isinstance(p, Peaks) for p in peaks)):
-            raise TypeError("`peaks` must be a pair (shallow Peaks, steep Peaks) for a DualGeometry")
-        parts = [geometry.lines(s, p.rows, p.cols) for s, p in enumerate(peaks)]
-        votes = np.concatenate([p.votes for p in peaks]).astype(np.int64)
-        abc = np.concatenate([x.reshape(-1, 3) for x in parts])
-    elif isinstance(geometry, PolarGeometry):
-        if not isinstance(peaks, Peaks):
-            raise TypeError("`peaks` must be Peaks for a PolarGeometry")
-        abc = geometry.lines(peaks.rows, peaks.cols).reshape(-1, 3)
-        votes = peaks.votes.astype(np.int64)
-    else:
-        raise TypeError(f"`geometry` must be a DualGeometry or PolarGeometry; got {type(geometry).__name__}")
-    abc, votes = _merge_lines(abc, votes, (geometry.height, geometry.width), md, mp, ml)
-    return Lines(_scale_lines(abc, sc), votes)
 
 
 # Distance slack (pixels) of the candidate (line, point) pairs kept for the refinement's

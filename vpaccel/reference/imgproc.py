@@ -14,22 +14,8 @@ import numpy as np
 from .. import imgproc as _ops
 from .._checks import check_choice, check_image, check_number
 
-__all__ = [
-    "to_gray",
-    "resize",
-    "median_blur",
-    "gaussian_blur",
-    "filter2d",
-    "sep_filter2d",
-    "sobel",
-    "magnitude",
-    "direction",
-    "threshold",
-    "otsu_threshold",
-    "scale_abs_u8",
-    "thesis_edges",
-    "nms_edges",
-]
+# the same op names as vpaccel.imgproc (its constants aside)
+__all__ = [name for name in _ops.__all__ if name.islower()]
 
 _BORDERS = {"constant": cv2.BORDER_CONSTANT, "replicate": cv2.BORDER_REPLICATE,
             "reflect": cv2.BORDER_REFLECT, "reflect101": cv2.BORDER_REFLECT_101}
