@@ -45,6 +45,11 @@ __all__ = [
 #: (``vp=None``, ``at_infinity=True``, the direction kept in ``vp_h``).
 MAX_COORD = 1e7
 
+try:  # np.linalg.eigh without its per-call wrapper (same LAPACK routine, same result)
+    from numpy.linalg._umath_linalg import eigh_lo as _eigh_lo
+except ImportError:  # pragma: no cover - other numpy versions
+    _eigh_lo = np.linalg.eigh
+
 
 @dataclass(frozen=True)
 class VPEstimate:
@@ -543,13 +548,33 @@ def vp_robust(
     wts = np.where(ok, w_all, 0.0)
     wts = wts / wts.max()
 
+    # The residual of line k at candidate V is (l_k . V) / sqrt(var_k(V)) with
+    # var_k = (W s_px)^2 + |(X, Y) - W p_k|^2 s_th^2, a quadratic form in V that is linear in
+    # the per-line constants (1, p_x, p_y, |p|^2): numerators and variances of M candidates
+    # against all lines are two matrix products.
+    s_th2, s_pxn2 = s_th * s_th, s_pxn * s_pxn
+    LnT = np.ascontiguousarray(Ln.T)
+    BT = np.ascontiguousarray(np.vstack([np.ones(n), Pn[:, 0], Pn[:, 1], Pn[:, 0] ** 2 + Pn[:, 1] ** 2]))
+    GT = np.vstack([LnT, BT])  # (7, N)
+    WT = np.zeros((2, 7))  # refine's [v, 0; 0, q(v)], rewritten each step
+
+    def num_var(V: np.ndarray) -> tuple:
+        """(M, 3) unit candidates -> (M, N) numerators ``l . V`` and variances."""
+        X, Y, W = V[:, 0:1], V[:, 1:2], V[:, 2:3]
+        tw = (-2.0 * s_th2) * W
+        Q = np.hstack([s_th2 * (X * X + Y * Y) + s_pxn2 * (W * W), tw * X, tw * Y, s_th2 * (W * W)])
+        return V @ LnT, Q @ BT
+
     def residuals(V: np.ndarray) -> np.ndarray:
         """(M, 3) unit candidates -> (M, N) normalised residuals."""
-        num = V @ Ln.T
-        dx = V[:, 0:1] - V[:, 2:3] * Pn[None, :, 0]
-        dy = V[:, 1:2] - V[:, 2:3] * Pn[None, :, 1]
-        var = (V[:, 2:3] * s_pxn) ** 2 + (dx * dx + dy * dy) * s_th ** 2
+        num, var = num_var(V)
         return num / np.sqrt(var)
+
+    def kernel(V: np.ndarray) -> np.ndarray:
+        """(M, 3) unit candidates -> (M, N) consensus kernel ``max(0, 1 - (r / chi)^2)``."""
+        num, var = num_var(V)
+        out = 1.0 - (num * num) / (var * (chi * chi))
+        return np.maximum(out, 0.0, out=out)
 
     # candidates: all pairs of the strongest lines
     cand_lines = np.flatnonzero(ok)
@@ -572,7 +597,7 @@ def vp_robust(
     # memory (the dominant VPs are then matrix-vector products)
     rho_all = None
     if len(V) * n <= 4_000_000:
-        rho_all = np.clip(1.0 - (residuals(V) / chi) ** 2, 0.0, None)
+        rho_all = kernel(V)
 
     def best_candidate(w: np.ndarray, allowed: np.ndarray | None) -> tuple:
         """Index and score of the best candidate under line weights ``w``."""
@@ -586,7 +611,7 @@ def vp_robust(
         idx = np.arange(len(V)) if allowed is None else np.flatnonzero(allowed)
         for start in range(0, len(idx), 4096):  # bounded memory for many lines
             sel = idx[start:start + 4096]
-            score = (np.clip(1.0 - (residuals(V[sel]) / chi) ** 2, 0.0, None) * w).sum(axis=1)
+            score = (kernel(V[sel]) * w).sum(axis=1)
             k = int(np.argmax(score))
             if score[k] > best_score + 1e-12:
                 best_score, best = float(score[k]), int(sel[k])
@@ -596,24 +621,40 @@ def vp_robust(
 
     def refine(v: np.ndarray, w: np.ndarray, s: float = 1.0) -> np.ndarray:
         """IRLS with Tukey weights (residuals in units of ``s`` times the prior noise);
-        residual scales from the current estimate."""
+        residual scales from the current estimate.
+
+        Each step is the smallest eigenvector of the 3x3 weighted normal matrix
+        ``sum_k omega_k / s_k^2 l_k l_k^T`` (the smallest right singular vector of the stacked
+        rows ``sqrt(omega_k) l_k / s_k``)."""
+        k2 = 1.0 / (s * s * c_tukey * c_tukey)
+        v0, v1, v2 = (float(t) for t in v)
         for _ in range(max_iter):
-            r = residuals(v[None])[0] / s
-            omega = w * np.clip(1.0 - (r / c_tukey) ** 2, 0.0, None) ** 2
-            use = omega > 0
-            if use.sum() < 2:
+            # numerators and variances at v in one product: [l . v, var(v)] = WT @ GT
+            tw = -2.0 * s_th2 * v2
+            WT[0, :3] = v0, v1, v2
+            WT[1, 3:] = s_th2 * (v0 * v0 + v1 * v1) + s_pxn2 * v2 * v2, tw * v0, tw * v1, s_th2 * v2 * v2
+            num, var = WT @ GT
+            t = num * num
+            t *= k2
+            t /= var
+            np.subtract(1.0, t, out=t)
+            np.maximum(t, 0.0, out=t)
+            t *= t
+            t *= w  # omega, the Tukey weights
+            if np.count_nonzero(t) < 2:
                 break
-            dx = v[0] - v[2] * Pn[:, 0]
-            dy = v[1] - v[2] * Pn[:, 1]
-            sk = np.sqrt((v[2] * s_pxn) ** 2 + (dx * dx + dy * dy) * s_th ** 2)
-            A = (Ln * (np.sqrt(omega) / sk)[:, None])[use]
-            v_new = np.linalg.svd(A, full_matrices=len(A) < 3)[2][-1]  # no N x N U unless V needs it
-            v_new = v_new if v_new @ v >= 0 else -v_new
-            step = float(np.linalg.norm(v_new - v))
-            v = v_new
+            t /= var
+            E = _eigh_lo((LnT * t) @ Ln)[1]
+            e0, e1, e2 = E[:, 0].tolist()
+            if not (math.isfinite(e0) and math.isfinite(e1) and math.isfinite(e2)):
+                e0, e1, e2 = np.linalg.eigh((LnT * t) @ Ln)[1][:, 0].tolist()  # raises LinAlgError
+            if e0 * v0 + e1 * v1 + e2 * v2 < 0:
+                e0, e1, e2 = -e0, -e1, -e2
+            step = math.sqrt((e0 - v0) ** 2 + (e1 - v1) ** 2 + (e2 - v2) ** 2)
+            v0, v1, v2 = e0, e1, e2
             if step < 1e-10:  # unit vector: far below a millionth of a pixel
                 break
-        return v
+        return np.array([v0, v1, v2])
 
     def to_dir(Vn: np.ndarray) -> np.ndarray:
         """Normalised homogeneous points (M, 3) -> unit camera directions (M, 3)."""
@@ -648,9 +689,9 @@ def vp_robust(
                 continue
             D2 = D2[use] / n2[use, None]
             D3 = np.cross(d1[None], D2)
-            rho1 = np.clip(1.0 - (residuals(seed[0][None])[0] / chi) ** 2, 0.0, None)
-            rho2 = np.clip(1.0 - (residuals(from_dir(D2)) / chi) ** 2, 0.0, None)
-            rho3 = np.clip(1.0 - (residuals(from_dir(D3)) / chi) ** 2, 0.0, None)
+            rho1 = kernel(seed[0][None])[0]
+            rho2 = kernel(from_dir(D2))
+            rho3 = kernel(from_dir(D3))
             score = (np.maximum(np.maximum(rho2, rho3), rho1[None]) * wts).sum(axis=1)
             k = int(np.argmax(score))
             if score[k] > best[0] + 1e-12:
@@ -659,7 +700,7 @@ def vp_robust(
             return None
         si, d1, d2, d3 = best[1]
         Vt = from_dir(np.vstack([d1, d2, d3]))
-        rho = np.clip(1.0 - (residuals(Vt) / chi) ** 2, 0.0, None)  # (3, N)
+        rho = kernel(Vt)  # (3, N)
         label = np.where(rho.max(axis=0) > 0, np.argmax(rho, axis=0), -1)
         # which member is forward is decided on the orthogonal triplet itself: a member
         # refined on two or three stray lines could wander anywhere, the triplet cannot
