@@ -199,6 +199,27 @@ def _unit_lines(lines: np.ndarray) -> tuple:
     return out, ok
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (M, 3) / (1, 3) arrays, the same arithmetic as ``np.cross``."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    out = np.empty((max(len(a), len(b)), 3))
+    np.multiply(a1, b2, out=out[:, 0])
+    out[:, 0] -= a2 * b1
+    np.multiply(a2, b0, out=out[:, 1])
+    out[:, 1] -= a0 * b2
+    np.multiply(a0, b1, out=out[:, 2])
+    out[:, 2] -= a1 * b0
+    return out
+
+
+def _median(x: np.ndarray) -> float:
+    """``float(np.median(x))`` of a non-empty 1-D array, without its overhead."""
+    s = np.sort(x)
+    m = len(s) // 2
+    return float(s[m]) if len(s) % 2 else float((s[m - 1] + s[m]) / 2.0)
+
+
 def _to_pixel_point(v: np.ndarray) -> tuple:
     """(X, Y, W) homogeneous pixel point -> ((x, y) or None, at_infinity)."""
     X, Y, W = (float(t) for t in v)
@@ -573,8 +594,11 @@ def vp_robust(
     def kernel(V: np.ndarray) -> np.ndarray:
         """(M, 3) unit candidates -> (M, N) consensus kernel ``max(0, 1 - (r / chi)^2)``."""
         num, var = num_var(V)
-        out = 1.0 - (num * num) / (var * (chi * chi))
-        return np.maximum(out, 0.0, out=out)
+        num *= num
+        var *= chi * chi
+        num /= var
+        np.subtract(1.0, num, out=num)
+        return np.maximum(num, 0.0, out=num)
 
     # candidates: all pairs of the strongest lines
     cand_lines = np.flatnonzero(ok)
@@ -583,7 +607,7 @@ def vp_robust(
         cand_lines = np.sort(cand_lines[order[:max_pair_lines]])
     ii, jj = np.triu_indices(len(cand_lines), k=1)
     ii, jj = cand_lines[ii], cand_lines[jj]
-    V = np.cross(Ln[ii], Ln[jj])
+    V = _cross(Ln[ii], Ln[jj])
     nv = np.linalg.norm(V, axis=1)
     good = nv > 1e-12  # identical lines give no point
     V, ii, jj, nv = V[good], ii[good], jj[good], nv[good]
@@ -682,13 +706,13 @@ def vp_robust(
         best = (-1.0, None)
         for si, seed in enumerate(found):
             d1 = to_dir(seed[0][None])[0]
-            D2 = np.cross(d1[None], Nk[cand_lines])
+            D2 = _cross(d1[None], Nk[cand_lines])
             n2 = np.linalg.norm(D2, axis=1)
             use = n2 > 1e-6
             if not use.any():
                 continue
             D2 = D2[use] / n2[use, None]
-            D3 = np.cross(d1[None], D2)
+            D3 = _cross(d1[None], D2)
             rho1 = kernel(seed[0][None])[0]
             rho2 = kernel(from_dir(D2))
             rho3 = kernel(from_dir(D3))
@@ -760,7 +784,7 @@ def vp_robust(
             cur = ok & (w_fit > 0) & (np.abs(r) < chi * s_fit)
             if cur.sum() < 4:
                 break
-            s_new = float(np.clip(1.4826 * np.median(np.abs(r[cur])), min_scale, 1.0))
+            s_new = min(max(1.4826 * _median(np.abs(r[cur])), min_scale), 1.0)
             if s_new >= s_fit * 0.95:
                 break
             v_new = refine(v, w_fit, s_new)
