@@ -7,7 +7,7 @@ import vpaccel
 from vpaccel.camera import Camera, Pose
 from vpaccel.detect import Detection, Detector
 from vpaccel.sim.render import Corridor, render
-from vpaccel.stages import PRESETS, STAGE_OUTPUTS, STAGES
+from vpaccel.stages import PRESETS, STAGE_OUTPUTS, STAGES, Preset
 
 SHAPE = (144, 256, 3)
 
@@ -133,3 +133,117 @@ def test_bad_options():
         Detector((0, 60, 3))
     with pytest.raises(vpaccel.DeviceError, match="reference"):
         Detector((40, 60, 3), backend="reference", device="cuda")
+
+
+# ----------------------------------------------------------------------------- buffer reuse
+
+
+def _lines_frame():
+    """Long straight edges: lines for both presets (the thesis's 250 votes included)."""
+    import cv2
+
+    img = np.full(SHAPE, 70, np.uint8)
+    for y0, y1 in ((20, 60), (120, 80), (10, 140)):
+        cv2.line(img, (0, y0), (255, y1), (230, 230, 230), 3)
+    cv2.line(img, (0, 100), (255, 100), (20, 20, 20), 5)
+    return img
+
+
+def _public_hough(st):
+    """The Hough stage through the public ops (which allocate their own arrays) on the
+    products of ``st``'s earlier stages."""
+    from vpaccel import hough, segments
+    from vpaccel.stages import State, _hough_stage
+
+    fresh = State(st.preset, st.frame, st.work_shape, camera=st.camera, device=st.device, data=dict(st.data))
+    fresh.data.pop("segments", None)
+    _hough_stage(fresh, hough, segments)
+    return fresh.data
+
+
+def _assert_same_hough(got, want):
+    assert np.array_equal(got["lines"].lines, want["lines"].lines)
+    assert np.array_equal(got["lines"].votes, want["lines"].votes)
+    assert ("segments" in got) == ("segments" in want)
+    if "segments" in want:
+        for a, b in zip(got["segments"], want["segments"]):
+            assert np.array_equal(a, b)
+
+
+class _AllocCounter:
+    """Counts device and host allocations through Warp's allocators (``wp.empty``,
+    ``wp.zeros``, ``wp.array`` copies, ``.numpy()`` of device arrays all go through them)."""
+
+    def __init__(self, monkeypatch, device):
+        import warp as wp
+
+        self.n = 0
+        devs = [wp.get_device(device), wp.get_device("cpu")]
+        allocs = {}
+        for d in devs:
+            for pinned in (False, True):
+                try:
+                    a = d.get_allocator(pinned=pinned)
+                except Exception:  # no pinned memory without a CUDA driver
+                    continue
+                if a is not None:
+                    allocs[id(a)] = a
+        for a in allocs.values():
+            monkeypatch.setattr(a, "allocate", self._wrap(a.allocate))
+
+    def _wrap(self, fn):
+        def allocate(*args, **kw):
+            self.n += 1
+            return fn(*args, **kw)
+
+        return allocate
+
+
+# the two presets, and the host steps they skip: refinement, pixel (not sub-pixel) segments,
+# a resized frame (lines scaled back to the input's pixels)
+BUFFER_PRESETS = [PRESETS[k] for k in sorted(PRESETS)] + [
+    Preset("refined", work_width=200, peak_threshold=15, refine=True),
+    Preset("pixel segments", work_width=200, peak_threshold=15, max_lines=32, refine=True, segments=True,
+           seg_subpixel=False),
+]
+
+
+@pytest.mark.parametrize("preset", BUFFER_PRESETS, ids=lambda p: p.name)
+def test_hough_reuses_its_buffers(monkeypatch, device, corridor_frame, preset):
+    """Two frames, twice each, on one detector: the Hough stage on the detector's buffers
+    equals the public ops on fresh arrays every time, and no frame after the first
+    allocates any memory through Warp."""
+    frames = [corridor_frame.image, _lines_frame()]
+    det = Detector(SHAPE, device=device, preset=preset, backend="warp")
+    det.detect(frames[0])  # first frame: compiles and warms up
+    counter = _AllocCounter(monkeypatch, device)
+    found = []
+    for frame in frames + frames:
+        before = counter.n
+        det.detect(frame)
+        assert counter.n == before, "a frame allocated Warp memory"
+        st = det.run(frame)
+        monkeypatch.undo()  # the public ops allocate
+        _assert_same_hough(st.data, _public_hough(st))
+        found.append(len(st.data["lines"].lines))
+        counter = _AllocCounter(monkeypatch, device)
+    assert found[1] > 0  # the lines frame has lines on both presets
+    assert found[:2] == found[2:]
+
+
+@pytest.mark.parametrize("preset", BUFFER_PRESETS, ids=lambda p: p.name)
+def test_hough_point_overflow_grows_the_list(device, corridor_frame, preset):
+    """A frame with more edge pixels than the point list holds is redone with a list of
+    every pixel: the results are the public ops' (which never cut the list)."""
+    from vpaccel.devices import init
+    from vpaccel.stages import _point_buffers
+
+    det = Detector(SHAPE, device=device, preset=preset, backend="warp")
+    det._buffers.update(_point_buffers(init(), det.device, 16, "grads" in det._buffers))
+    st = det.run(_lines_frame())
+    n_edges = int(np.count_nonzero(st.data["edges"].numpy()))
+    assert n_edges > 16
+    h, w = det.work_shape
+    assert det._buffers["points"].shape[0] == h * w
+    _assert_same_hough(st.data, _public_hough(st))
+    assert len(st.data["lines"].lines) > 0

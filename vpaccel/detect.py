@@ -19,7 +19,7 @@ import numpy as np
 from . import _weights
 from ._checks import check_choice, check_image
 from .devices import DeviceError, init, is_warp_array, resolve_device
-from .stages import PRESETS, STAGES, Preset, State
+from .stages import PRESETS, STAGES, Preset, State, _hough_buffers
 
 __all__ = ["Detection", "Detector", "detect", "BACKENDS"]
 
@@ -120,8 +120,12 @@ class Detector:
 
     Notes
     -----
-    The Warp backend allocates its pre-processing buffers once, here; the Hough step
-    allocates its small buffers per frame (roadmap: one CUDA graph per frame).
+    The Warp backend allocates its buffers once, here, and then allocates no device memory
+    per frame: the edge-point list holds a quarter of the working pixels (a frame with more
+    edge pixels grows it to every pixel, once, and is redone), the accumulators, the
+    candidate-peak tables and the segment tables are sized for the preset's ``max_lines``.
+    Only the small count, peak and segment tables come back to the host (roadmap: one CUDA
+    graph per frame).
     """
 
     def __init__(self, shape, *, device: Any = None, preset: Any = "default", backend: str = "auto",
@@ -174,6 +178,7 @@ class Detector:
         kx, ky = _weights.sobel_kernels(1, 0, 3)
         b["sobel_d"] = wp.array(kx.astype(np.float32), dtype=wp.float32, device=dev)
         b["sobel_s"] = wp.array(ky.astype(np.float32), dtype=wp.float32, device=dev)
+        b.update(_hough_buffers(wp, dev, (h, w), p))  # points, accumulators, peak and segment tables
         return b
 
     # -- running ------------------------------------------------------------------------
