@@ -5,7 +5,8 @@ gradients, thresholding, Hough detection) plus the vanishing-point step. Each st
 two implementations with the same inputs and outputs:
 
 * ``warp(state)``: Warp kernels on the detector's device, writing into the detector's
-  preallocated buffers (no per-frame allocation in the pre-processing stages);
+  preallocated buffers (no per-frame allocation after the first frame; the Hough stage's
+  point list grows once if a frame overflows it);
 * ``reference(state)``: the OpenCV/numpy twins of :mod:`vpaccel.reference`, on the CPU.
 
 A ``state`` is a :class:`State`: the frame, the preset, the per-frame products named by
