@@ -703,20 +703,32 @@ def vp_robust(
         G = np.linalg.solve(K, np.array([[scale, 0.0, centre[0]], [0.0, scale, centre[1]], [0.0, 0.0, 1.0]]))
         Nk = np.linalg.solve(G.T, Ln.T).T  # interpretation-plane normals, G^-T l
         Nk = Nk / np.linalg.norm(Nk, axis=1, keepdims=True)
-        best = (-1.0, None)
-        for si, seed in enumerate(found):
-            d1 = to_dir(seed[0][None])[0]
-            D2 = _cross(d1[None], Nk[cand_lines])
+        # all seeds' candidate triplets at once
+        seeds = np.array([fd[0] for fd in found])
+        D1 = to_dir(seeds)
+        rho1 = kernel(seeds)  # (S, N)
+        Nc = Nk[cand_lines]
+        parts, stack = [], []
+        for si in range(len(found)):
+            d1 = D1[si]
+            D2 = _cross(d1[None], Nc)
             n2 = np.linalg.norm(D2, axis=1)
             use = n2 > 1e-6
             if not use.any():
                 continue
             D2 = D2[use] / n2[use, None]
             D3 = _cross(d1[None], D2)
-            rho1 = kernel(seed[0][None])[0]
-            rho2 = kernel(from_dir(D2))
-            rho3 = kernel(from_dir(D3))
-            score = (np.maximum(np.maximum(rho2, rho3), rho1[None]) * wts).sum(axis=1)
+            parts.append((si, d1, D2, D3))
+            stack += [D2, D3]
+        if not parts:
+            return None
+        R = kernel(from_dir(np.vstack(stack)))
+        best, o = (-1.0, None), 0
+        for si, d1, D2, D3 in parts:
+            m = len(D2)
+            rho2, rho3 = R[o:o + m], R[o + m:o + 2 * m]
+            o += 2 * m
+            score = (np.maximum(np.maximum(rho2, rho3), rho1[si][None]) * wts).sum(axis=1)
             k = int(np.argmax(score))
             if score[k] > best[0] + 1e-12:
                 best = (float(score[k]), (si, d1, D2[k], D3[k]))
@@ -729,20 +741,24 @@ def vp_robust(
         # which member is forward is decided on the orthogonal triplet itself: a member
         # refined on two or three stray lines could wander anywhere, the triplet cannot
         f = int(np.argmax(np.abs(np.array([d1[2], d2[2], d3[2]]))))
-        members = []
-        for j in range(3):
+        need = max(3, min_inliers)
+
+        def member(j):
             wj = np.where(label == j, wts, 0.0)
-            vj = refine(Vt[j].copy(), wj) if (wj > 0).sum() >= max(3, min_inliers) else Vt[j]
+            vj = refine(Vt[j].copy(), wj) if np.count_nonzero(wj > 0) >= need else Vt[j]
             rj = residuals(vj[None])[0]
             inl = ok & (label == j) & (np.abs(rj) < chi)
-            members.append([vj, inl, float((wj * np.clip(1.0 - (rj / chi) ** 2, 0.0, None)).sum())])
-        if members[f][1].sum() < max(3, min_inliers):
+            return [vj, inl, float((wj * np.clip(1.0 - (rj / chi) ** 2, 0.0, None)).sum())]
+
+        mf = member(f)
+        if mf[1].sum() < need:
             # too little support of its own: the direction orthogonal to the other two
-            a, b = [m for j, m in enumerate(members) if j != f]
-            if a[1].sum() >= max(3, min_inliers) and b[1].sum() >= max(3, min_inliers):
+            # (only then are the other two members needed)
+            a, b = [member(j) for j in range(3) if j != f]
+            if a[1].sum() >= need and b[1].sum() >= need:
                 da, db = to_dir(np.vstack([a[0], b[0]]))
-                members[f][0] = from_dir(np.cross(da, db)[None] / np.linalg.norm(np.cross(da, db)))[0]
-        return (members[f][0], int(seed_pair[si]), members[f][2], members[f][1])
+                mf[0] = from_dir(np.cross(da, db)[None] / np.linalg.norm(np.cross(da, db)))[0]
+        return (mf[0], int(seed_pair[si]), mf[2], mf[1])
 
     # The dominant VPs one after the other (each takes its inlier lines away): a corridor's
     # forward VP competes with the vertical family and with the lateral one.
