@@ -4,11 +4,12 @@
 Usage::
 
     python bench/compare_vp.py [--rev 5e0ce83] [--yud /work/shared/data/yud-train] \\
-        [--renders 60] [--cache /tmp/vp_inputs.pkl] [--repeat 5]
+        [--renders 60] [--seed 2026] [--backend reference] [--cache /tmp/vp_inputs.pkl] [--repeat 5]
 
 The inputs are the exact ``vp_robust`` calls of the detector's VP stage (``vpaccel.stages._vp``
 is intercepted): rendered corridors (``bench/eval_accuracy.render_frames``, 576x324, each
-run with its camera K and again with ``camera=None``) and the YUD photos (at their size, with
+run with its camera K, again with ``camera=None`` and again with neither ``points`` nor
+``max_pair_lines``, as the VP stage calls it on Hough lines) and the YUD photos (at their size, with
 K). The old function is loaded from ``git show REV:vpaccel/vp.py``. Equal means: both VPs None
 or within 1e-6 px, identical inliers, confidence within 1e-9. Timings: median over the calls
 of the best of ``--repeat`` runs, one thread (``OPENBLAS_NUM_THREADS=1``, ``cv2.setNumThreads(1)``).
@@ -36,7 +37,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
 
-def capture(yud: str | None, n_renders: int) -> list:
+def capture(yud: str | None, n_renders: int, *, seed: int = 2026, backend: str = "reference") -> list:
     """The VP stage's ``vp_robust`` calls as (name, args, kwargs)."""
     import vpaccel.stages as stages
     from vpaccel.detect import Detector
@@ -56,7 +57,7 @@ def capture(yud: str | None, n_renders: int) -> list:
     try:
         frames = []
         if n_renders:
-            fr, why = render_frames(n_renders, device="cpu")
+            fr, why = render_frames(n_renders, seed=seed, device="cpu")
             if why:
                 print("renders:", why, file=sys.stderr)
             frames += [(f.id, f.image, f.K) for f in fr]
@@ -69,13 +70,15 @@ def capture(yud: str | None, n_renders: int) -> list:
         for name, img, K in frames:
             key = (img.shape, None if K is None else tuple(np.asarray(K).ravel()))
             if key not in dets:
-                dets[key] = Detector(img.shape, backend="reference", camera=K)
+                dets[key] = Detector(img.shape, backend=backend, camera=K)
             calls.clear()
             dets[key].run(img)
             for a, kw in calls:
                 out.append((name, a, kw))
                 if name.startswith("render"):
                     out.append((name + "-noK", a, {**kw, "camera": None}))
+                    # the Hough-lines call of the VP stage: no points, 80 pair lines
+                    out.append((name + "-noP", a, {k: v for k, v in kw.items() if k not in ("points", "max_pair_lines")}))
     finally:
         stages.vp_robust = real
     return out
@@ -121,6 +124,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rev", default="5e0ce83", help="git revision of the old vpaccel/vp.py")
     ap.add_argument("--yud", default="/work/shared/data/yud-train")
     ap.add_argument("--renders", type=int, default=60)
+    ap.add_argument("--seed", type=int, default=2026, help="seed of the render poses and effects")
+    ap.add_argument("--backend", default="reference", help="detector backend that makes the lines")
     ap.add_argument("--cache", default="/tmp/vp_inputs.pkl", help="pickle of the captured calls ('' : none)")
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args(argv)
@@ -129,7 +134,7 @@ def main(argv=None) -> int:
         with open(args.cache, "rb") as fh:
             calls = pickle.load(fh)
     else:
-        calls = capture(args.yud, args.renders)
+        calls = capture(args.yud, args.renders, seed=args.seed, backend=args.backend)
         if args.cache:
             with open(args.cache, "wb") as fh:
                 pickle.dump(calls, fh)
@@ -146,7 +151,7 @@ def main(argv=None) -> int:
             bad.append((name, why))
         elif en.vp is not None:
             maxd = max(maxd, float(np.hypot(eo.vp[0] - en.vp[0], eo.vp[1] - en.vp[1])))
-        group = "yud" if name.startswith("yud") else ("render-noK" if name.endswith("-noK") else "render-K")
+        group = "yud" if name.startswith("yud") else "render" + next((t for t in ("-noK", "-noP") if name.endswith(t)), "-K")
         t_old.setdefault(group, []).append(best_ms(lambda: old(*a, **kw), args.repeat))
         t_new.setdefault(group, []).append(best_ms(lambda: new(*a, **kw), args.repeat))
     print(f"{len(calls)} calls ({n_none} without a VP): {len(calls) - len(bad)} equal, {len(bad)} differ; "
