@@ -255,6 +255,44 @@ def test_deterministic(rng):
         assert np.array_equal(a.inliers, b.inliers) and np.array_equal(a.vp_h, b.vp_h)
 
 
+@pytest.mark.parametrize("vp", [(301.7, 203.2), (900.0, -300.0)])
+def test_answer_is_the_svd_irls_fixed_point(vp, rng):
+    # The documented refinement, written out with the SVD of the stacked weighted lines
+    # (not the normal-matrix eigenvector the implementation uses): one more step at the
+    # answer must not move it.
+    good, anchor = lines_through(vp, rng.uniform(0, np.pi, 25), rng=rng, noise_px=0.4, noise_deg=0.2)
+    bad = random_lines(rng, 8)
+    lines = np.vstack([good, bad])
+    points = np.vstack([anchor, -(bad[:, 2:3] * bad[:, :2])])
+    votes = rng.uniform(20, 200, len(lines))
+    est = vp_robust(lines, votes, points=points, image_shape=SHAPE, target="dominant", n_vps=1)
+    assert est.vp is not None and np.hypot(*(np.array(est.vp) - vp)) < 2.0
+    h, w = SHAPE
+    cx, cy, scale = (w - 1) / 2.0, (h - 1) / 2.0, max(h, w) / 2.0
+    X, Y, W = est.vp_h
+    v = np.array([(X - cx * W) / scale, (Y - cy * W) / scale, W])
+    v /= np.linalg.norm(v)
+    Ln = np.column_stack([lines[:, :2], (lines[:, 0] * cx + lines[:, 1] * cy + lines[:, 2]) / scale])
+    Pn = (points - [cx, cy]) / scale
+    sk = np.sqrt((v[2] * 1.5 / scale) ** 2 + ((v[:2] - v[2] * Pn) ** 2).sum(axis=1) * math.radians(0.5) ** 2)
+    r = Ln @ v / sk / est.info["scale"]
+    omega = votes / votes.max() * np.clip(1.0 - (r / 4.685) ** 2, 0.0, None) ** 2
+    v_svd = np.linalg.svd(Ln * (np.sqrt(omega) / sk)[:, None])[2][-1]
+    v_svd = v_svd if v_svd @ v >= 0 else -v_svd
+    assert np.linalg.norm(v_svd - v) < 1e-9
+
+
+def test_fast_helpers_match_numpy(rng):
+    from vpaccel.vp import _cross, _median
+
+    for n in (1, 2, 7, 50):
+        a, b = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+        assert np.array_equal(_cross(a, b), np.cross(a, b))  # bitwise: the same arithmetic
+        assert np.array_equal(_cross(a[:1], b), np.cross(a[:1], b))
+        x = rng.normal(size=n)
+        assert _median(x) == float(np.median(x))
+
+
 def test_many_lines_use_the_strongest_for_pairs(rng):
     good, _ = lines_through((320.0, 200.0), rng.uniform(0, np.pi, 60), rng=rng)
     lines = np.vstack([good, random_lines(rng, 140)])
