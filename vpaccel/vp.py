@@ -588,6 +588,15 @@ def vp_robust(
 
     def residuals(V: np.ndarray) -> np.ndarray:
         """(M, 3) unit candidates -> (M, N) normalised residuals."""
+        if len(V) == 1:  # one candidate: refine's product, without building Q
+            v0, v1, v2 = V[0].tolist()
+            tw = -2.0 * s_th2 * v2
+            WT[0, :3] = v0, v1, v2
+            WT[1, 3:] = s_th2 * (v0 * v0 + v1 * v1) + s_pxn2 * v2 * v2, tw * v0, tw * v1, s_th2 * v2 * v2
+            num, var = WT @ GT
+            np.sqrt(var, out=var)
+            num /= var
+            return num[None]
         num, var = num_var(V)
         return num / np.sqrt(var)
 
@@ -650,16 +659,16 @@ def vp_robust(
         Each step is the smallest eigenvector of the 3x3 weighted normal matrix
         ``sum_k omega_k / s_k^2 l_k l_k^T`` (the smallest right singular vector of the stacked
         rows ``sqrt(omega_k) l_k / s_k``)."""
-        k2 = 1.0 / (s * s * c_tukey * c_tukey)
+        ks = s * s * c_tukey * c_tukey  # 1 / k2
         v0, v1, v2 = (float(t) for t in v)
         for _ in range(max_iter):
             # numerators and variances at v in one product: [l . v, var(v)] = WT @ GT
             tw = -2.0 * s_th2 * v2
             WT[0, :3] = v0, v1, v2
-            WT[1, 3:] = s_th2 * (v0 * v0 + v1 * v1) + s_pxn2 * v2 * v2, tw * v0, tw * v1, s_th2 * v2 * v2
-            num, var = WT @ GT
+            WT[1, 3:] = ks * (s_th2 * (v0 * v0 + v1 * v1) + s_pxn2 * v2 * v2), ks * (tw * v0), ks * (tw * v1), \
+                ks * (s_th2 * v2 * v2)
+            num, var = WT @ GT  # var / k2: the normal matrix below is scaled by k2, same eigenvectors
             t = num * num
-            t *= k2
             t /= var
             np.subtract(1.0, t, out=t)
             np.maximum(t, 0.0, out=t)
