@@ -476,7 +476,7 @@ def vp_robust(
     (r_k / chi)^2)``; the best (ties: the lowest pair index) is refined by iteratively
     reweighted least squares (Tukey weights) as the smallest right singular vector of the
     stacked, weighted lines ``w_k l_k / s_k``, where ``s_k`` is the residual's scale at the
-    current estimate. A badly conditioned pair (near-parallel lines meeting far away) gives
+    current estimate (computed as the smallest eigenvector of their 3x3 normal matrix). A badly conditioned pair (near-parallel lines meeting far away) gives
     a badly placed candidate, which loses to a well-conditioned one with the same support
     through the residuals themselves. Its inliers are then taken away and the next
     dominant VP is found, ``n_vps`` times: a corridor's forward VP competes with the
