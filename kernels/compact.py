@@ -27,6 +27,20 @@ wp.set_module_options({"enable_backward": False})
 CHUNK = wp.constant(32)
 
 
+
+@wp.func
+def point_and_gradient(points: wp.array(dtype=wp.vec2i), grads: wp.array(dtype=wp.vec2f), use_grad: int, i: int):
+    """Point ``i`` of a compacted list as float64 (x, y, gx, gy); the gradient is zero
+    unless ``use_grad`` (the list was compacted with gradients)."""
+    p = points[i]
+    gx = wp.float64(0.0)
+    gy = wp.float64(0.0)
+    if use_grad != 0:
+        g = grads[i]
+        gx = wp.float64(g[0])
+        gy = wp.float64(g[1])
+    return wp.float64(p[0]), wp.float64(p[1]), gx, gy
+
 @wp.kernel
 def count_chunks(edges: wp.array2d(dtype=wp.uint8), nchunk: int, counts: wp.array(dtype=wp.int32)):
     tid = wp.tid()

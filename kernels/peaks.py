@@ -17,6 +17,8 @@ Compiled without FMA contraction, so the float64 inlier tests equal numpy's.
 
 import warp as wp
 
+from .compact import point_and_gradient
+
 wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
 
@@ -84,16 +86,9 @@ def line_moments(
     if i >= wp.min(count[0], points.shape[0]):
         return
     p = points[i]
-    x = wp.float64(p[0])
-    y = wp.float64(p[1])
+    x, y, gx, gy = point_and_gradient(points, grads, use_grad, i)
     xi = wp.int64(p[0])
     yi = wp.int64(p[1])
-    gx = wp.float64(0.0)
-    gy = wp.float64(0.0)
-    if use_grad != 0:
-        g = grads[i]
-        gx = wp.float64(g[0])
-        gy = wp.float64(g[1])
     gg = cos2 * (gx * gx + gy * gy)
     for l in range(lines.shape[0]):
         ln = lines[l]

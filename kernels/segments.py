@@ -27,6 +27,8 @@ operation for operation (``(a x + b y) + c``, ``b x - a y``, ``floor((t - t0) / 
 
 import warp as wp
 
+from .compact import point_and_gradient
+
 wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
 
@@ -79,15 +81,7 @@ def occupancy(
     i = wp.tid()
     if i >= wp.min(count[0], points.shape[0]):
         return
-    p = points[i]
-    x = wp.float64(p[0])
-    y = wp.float64(p[1])
-    gx = wp.float64(0.0)
-    gy = wp.float64(0.0)
-    if use_grad != 0:
-        g = grads[i]
-        gx = wp.float64(g[0])
-        gy = wp.float64(g[1])
+    x, y, gx, gy = point_and_gradient(points, grads, use_grad, i)
     nbins = hist.shape[1]
     for l in range(lines.shape[0]):
         b = _bin_of(x, y, gx, gy, use_grad, lines[l], t0[l], tol, cos2, weight_scale, bin_px, nbins)
@@ -189,14 +183,7 @@ def run_moments(
     if i >= wp.min(count[0], points.shape[0]):
         return
     p = points[i]
-    x = wp.float64(p[0])
-    y = wp.float64(p[1])
-    gx = wp.float64(0.0)
-    gy = wp.float64(0.0)
-    if use_grad != 0:
-        g = grads[i]
-        gx = wp.float64(g[0])
-        gy = wp.float64(g[1])
+    x, y, gx, gy = point_and_gradient(points, grads, use_grad, i)
     # sub-pixel position (Devernay): the gradient magnitude's parabola across the edge,
     # along x where the gradient is mostly horizontal, else along y
     sx = wp.float64(0.0)
