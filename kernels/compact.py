@@ -41,6 +41,7 @@ def point_and_gradient(points: wp.array(dtype=wp.vec2i), grads: wp.array(dtype=w
         gy = wp.float64(g[1])
     return wp.float64(p[0]), wp.float64(p[1]), gx, gy
 
+
 @wp.kernel
 def count_chunks(edges: wp.array2d(dtype=wp.uint8), nchunk: int, counts: wp.array(dtype=wp.int32)):
     tid = wp.tid()
@@ -57,34 +58,9 @@ def count_chunks(edges: wp.array2d(dtype=wp.uint8), nchunk: int, counts: wp.arra
 @wp.kernel
 def write_points(
     edges: wp.array2d(dtype=wp.uint8),
-    nchunk: int,
-    counts: wp.array(dtype=wp.int32),
-    offsets: wp.array(dtype=wp.int32),
-    capacity: int,
-    points: wp.array(dtype=wp.vec2i),
-    total: wp.array(dtype=wp.int32),
-):
-    tid = wp.tid()
-    slot = offsets[tid]
-    if tid == counts.shape[0] - 1:
-        total[0] = slot + counts[tid]
-    if counts[tid] == 0:
-        return
-    y = tid // nchunk
-    x0 = (tid - y * nchunk) * CHUNK
-    x1 = wp.min(x0 + CHUNK, edges.shape[1])
-    for x in range(x0, x1):
-        if edges[y, x] != wp.uint8(0):
-            if slot < capacity:
-                points[slot] = wp.vec2i(x, y)
-            slot += 1
-
-
-@wp.kernel
-def write_points_grad(
-    edges: wp.array2d(dtype=wp.uint8),
     gx: wp.array2d(dtype=wp.float32),
     gy: wp.array2d(dtype=wp.float32),
+    use_grad: int,
     nchunk: int,
     counts: wp.array(dtype=wp.int32),
     offsets: wp.array(dtype=wp.int32),
@@ -93,6 +69,9 @@ def write_points_grad(
     grads: wp.array(dtype=wp.vec2f),
     total: wp.array(dtype=wp.int32),
 ):
+    """Each run writes its points from its offset; with ``use_grad`` also (gx, gy) per point
+    (else ``gx``, ``gy`` and ``grads`` may be empty). Slots past ``capacity`` are counted in
+    ``total`` but not written."""
     tid = wp.tid()
     slot = offsets[tid]
     if tid == counts.shape[0] - 1:
@@ -106,5 +85,6 @@ def write_points_grad(
         if edges[y, x] != wp.uint8(0):
             if slot < capacity:
                 points[slot] = wp.vec2i(x, y)
-                grads[slot] = wp.vec2f(gx[y, x], gy[y, x])
+                if use_grad != 0:
+                    grads[slot] = wp.vec2f(gx[y, x], gy[y, x])
             slot += 1

@@ -380,13 +380,25 @@ def _launch_compact(edges, gx, gy, counts, offsets, points, grads, total) -> Non
     dev = edges.device
     wp.launch(_kc.count_chunks, dim=counts.shape[0], inputs=[edges, nchunk], outputs=[counts], device=dev)
     wp.utils.array_scan(counts, offsets, inclusive=False)
-    if grads is None:
-        wp.launch(_kc.write_points, dim=counts.shape[0],
-                  inputs=[edges, nchunk, counts, offsets, points.shape[0]], outputs=[points, total], device=dev)
-    else:
-        wp.launch(_kc.write_points_grad, dim=counts.shape[0],
-                  inputs=[edges, gx, gy, nchunk, counts, offsets, points.shape[0]],
-                  outputs=[points, grads, total], device=dev)
+    use_grad = grads is not None
+    if not use_grad:
+        gx, gy, grads = _no_gradients(dev)
+    wp.launch(_kc.write_points, dim=counts.shape[0],
+              inputs=[edges, gx, gy, int(use_grad), nchunk, counts, offsets, points.shape[0]],
+              outputs=[points, grads, total], device=dev)
+
+
+_empty_gradients: dict = {}
+
+
+def _no_gradients(device):
+    """Empty (gx, gy, grads) placeholders for a compaction without gradients, one set per device."""
+    hit = _empty_gradients.get(device.alias)
+    if hit is None:
+        hit = (wp.empty((0, 0), dtype=wp.float32, device=device), wp.empty((0, 0), dtype=wp.float32, device=device),
+               wp.empty(0, dtype=wp.vec2f, device=device))
+        _empty_gradients[device.alias] = hit
+    return hit
 
 
 def _as_edges(edges: Any):
