@@ -133,15 +133,23 @@ def check_ksize(value: Any, name: str = "ksize", *, lo: int = 1, hi: int = 31, o
     return v
 
 
-def check_number(value: Any, name: str, *, lo: float | None = None, finite: bool = True) -> float:
-    """A real number (not bool), finite, >= lo when given."""
+def check_number(value: Any, name: str, *, lo: float | None = None, hi: float | None = None,
+                 positive: bool = False, finite: bool = True) -> float:
+    """A real number (not bool), finite; > 0 when ``positive``; within [lo, hi] when given."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"`{name}` must be a real number; got {type(value).__name__} {value!r}")
     v = float(value)
     if finite and not np.isfinite(v):
         raise ValueError(f"`{name}` must be finite; got {v}")
-    if lo is not None and v < lo:
+    if positive and not v > 0:
+        raise ValueError(f"`{name}` must be > 0; got {v}")
+    if lo is not None and hi is not None:
+        if not lo <= v <= hi:
+            raise ValueError(f"`{name}` must be in [{lo:g}, {hi:g}]; got {v}")
+    elif lo is not None and v < lo:
         raise ValueError(f"`{name}` must be >= {lo}; got {v}")
+    elif hi is not None and v > hi:
+        raise ValueError(f"`{name}` must be <= {hi}; got {v}")
     return v
 
 

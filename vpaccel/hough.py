@@ -500,9 +500,7 @@ def dual_geometry(shape: Any, *, slope_steps: int = DEFAULT_SLOPE_STEPS, interce
     """
     h, w = _check_shape(shape)
     k = check_int(slope_steps, "slope_steps", lo=1, hi=4096)
-    dc = check_number(intercept_step, "intercept_step")
-    if dc <= 0:
-        raise ValueError(f"`intercept_step` must be > 0; got {dc}")
+    dc = check_number(intercept_step, "intercept_step", positive=True)
     step = max(1, int(round(dc * k)))
     if (h + 2 * w) * k >= 2**31 - 1 or (w + 2 * h) * k >= 2**31 - 1:
         raise ValueError(f"`slope_steps`={k} is too large for an image of shape {(h, w)} (int32 bins)")
@@ -933,17 +931,11 @@ def _check_refine_args(lines, distance, max_angle_deg, iterations, weights, weig
         raise ValueError(f"`lines` must be an (n, 3) array of (a, b, c) or Lines; got {got}")
     if not np.isfinite(arr).all():
         raise ValueError("`lines` must hold finite values")
-    d = check_number(distance, "distance")
-    if d <= 0:
-        raise ValueError(f"`distance` must be > 0; got {d}")
-    a = check_number(max_angle_deg, "max_angle_deg", lo=0.0)
-    if a > 90:
-        raise ValueError(f"`max_angle_deg` must be in [0, 90]; got {a}")
+    d = check_number(distance, "distance", positive=True)
+    a = check_number(max_angle_deg, "max_angle_deg", lo=0.0, hi=90.0)
     it = check_int(iterations, "iterations", lo=1, hi=20)
     wmode = check_choice(weights, "weights", _WEIGHTS)
-    ws = check_number(weight_scale, "weight_scale")
-    if ws <= 0:
-        raise ValueError(f"`weight_scale` must be > 0; got {ws}")
+    ws = check_number(weight_scale, "weight_scale", positive=True)
     ms = check_int(min_support, "min_support", lo=1)
     sc = _check_scale(scale)
     if votes is None:

@@ -152,33 +152,19 @@ def _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, 
     if arr.shape[0] and (np.hypot(arr[:, 0], arr[:, 1]) == 0).any():
         raise ValueError("`lines` must have (a, b) != (0, 0) in every row")
     shp = _check_shape(shape)
-    tol = check_number(distance, "distance")
-    if tol <= 0:
-        raise ValueError(f"`distance` must be > 0; got {tol}")
-    ang = check_number(max_angle_deg, "max_angle_deg", lo=0.0)
-    if ang > 90:
-        raise ValueError(f"`max_angle_deg` must be in [0, 90]; got {ang}")
-    bpx = check_number(bin_px, "bin_px")
-    if not 0.25 <= bpx <= 16:
-        raise ValueError(f"`bin_px` must be in [0.25, 16] pixels; got {bpx}")
+    tol = check_number(distance, "distance", positive=True)
+    ang = check_number(max_angle_deg, "max_angle_deg", lo=0.0, hi=90.0)
+    bpx = check_number(bin_px, "bin_px", lo=0.25, hi=16.0)  # pixels
     gap = check_number(max_gap, "max_gap", lo=0.0)
     mlen = check_number(min_length, "min_length", lo=0.0)
-    fill = check_number(min_fill, "min_fill", lo=0.0)
-    if fill > 1:
-        raise ValueError(f"`min_fill` must be in [0, 1]; got {fill}")
+    fill = check_number(min_fill, "min_fill", lo=0.0, hi=1.0)
     mr = check_int(max_runs, "max_runs", lo=1, hi=256)
     wmode = check_choice(weights, "weights", _WEIGHTS)
-    ws = check_number(weight_scale, "weight_scale")
-    if ws <= 0:
-        raise ValueError(f"`weight_scale` must be > 0; got {ws}")
+    ws = check_number(weight_scale, "weight_scale", positive=True)
     ms = check_int(min_support, "min_support", lo=1)
     mpx = check_number(merge_px, "merge_px", lo=0.0)
-    mdeg = check_number(merge_deg, "merge_deg", lo=0.0)
-    if mdeg > 90:
-        raise ValueError(f"`merge_deg` must be in [0, 90]; got {mdeg}")
-    mov = check_number(merge_overlap, "merge_overlap", lo=0.0)
-    if mov > 1:
-        raise ValueError(f"`merge_overlap` must be in [0, 1]; got {mov}")
+    mdeg = check_number(merge_deg, "merge_deg", lo=0.0, hi=90.0)
+    mov = check_number(merge_overlap, "merge_overlap", lo=0.0, hi=1.0)
     sc = _check_scale(scale)
     h, w = shp
     nbins = int(math.ceil(math.hypot(w - 1, h - 1) / bpx)) + 2
