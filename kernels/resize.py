@@ -30,12 +30,11 @@ def store3(dst: wp.array3d(dtype=wp.float32), y: int, x: int, c: int, v: float):
 
 
 @wp.func
-def mul_rounded(a: float, b: float) -> float:
-    """a * b rounded to float32 on its own (the float64 product of two float32 values is
-    exact). On its own this did not make CUDA match OpenCV (measured on the H100: 0.15% of
-    pixels 1 level off at 1080p -> 576x324); with the module's ``fuse_fp`` off as well, CUDA
-    and CPU equal OpenCV bit for bit (2026-12-12)."""
-    return wp.float32(wp.float64(a) * wp.float64(b))
+def linear_taps(xofs: wp.array(dtype=wp.int32), yofs: wp.array(dtype=wp.int32), h: int, w: int, x: int, y: int):
+    """The two source columns and two source rows of output pixel (x, y); columns past the
+    right edge and rows outside the image are replicated."""
+    sx0 = xofs[x]
+    return sx0, wp.min(sx0 + 1, w - 1), wp.clamp(yofs[y], 0, h - 1), wp.clamp(yofs[y] + 1, 0, h - 1)
 
 
 @wp.kernel
@@ -49,12 +48,7 @@ def linear_u8(
 ):
     """Two-tap interpolation with Q11 weights; rows outside the image are replicated."""
     y, x = wp.tid()
-    h = src.shape[0]
-    w = src.shape[1]
-    sx0 = xofs[x]
-    sx1 = wp.min(sx0 + 1, w - 1)
-    sy0 = wp.clamp(yofs[y], 0, h - 1)
-    sy1 = wp.clamp(yofs[y] + 1, 0, h - 1)
+    sx0, sx1, sy0, sy1 = linear_taps(xofs, yofs, src.shape[0], src.shape[1], x, y)
     a0 = xw[x, 0]
     a1 = xw[x, 1]
     b0 = yw[y, 0]
@@ -77,12 +71,7 @@ def linear_f32(
     dst: wp.array3d(dtype=wp.float32),
 ):
     y, x = wp.tid()
-    h = src.shape[0]
-    w = src.shape[1]
-    sx0 = xofs[x]
-    sx1 = wp.min(sx0 + 1, w - 1)
-    sy0 = wp.clamp(yofs[y], 0, h - 1)
-    sy1 = wp.clamp(yofs[y] + 1, 0, h - 1)
+    sx0, sx1, sy0, sy1 = linear_taps(xofs, yofs, src.shape[0], src.shape[1], x, y)
     for c in range(src.shape[2]):
         r0 = src[sy0, sx0, c] * xw[x, 0] + src[sy0, sx1, c] * xw[x, 1]
         r1 = src[sy1, sx0, c] * xw[x, 0] + src[sy1, sx1, c] * xw[x, 1]
@@ -134,8 +123,8 @@ def area_general(
         for j in range(ystart[y], ystart[y + 1]):
             row = float(0.0)
             for k in range(xstart[x], xstart[x + 1]):
-                row += mul_rounded(float(src[ysrc[j], xsrc[k], c]), xalpha[k])
-            acc += mul_rounded(yalpha[j], row)
+                row += float(src[ysrc[j], xsrc[k], c]) * xalpha[k]
+            acc += yalpha[j] * row
         store3(dst, y, x, c, acc)
 
 

@@ -32,6 +32,7 @@ import cv2
 import numpy as np
 
 from .._checks import check_image, check_int, check_number
+from .. import hough as _hough
 from ..hough import (  # lines_from_peaks is host numpy on both sides: one implementation
     DEFAULT_SLOPE_STEPS,
     lines_from_peaks,
@@ -56,17 +57,8 @@ from ..hough import (  # lines_from_peaks is host numpy on both sides: one imple
     polar_geometry,
 )
 
-__all__ = [
-    "compact_edges",
-    "dual_geometry",
-    "polar_geometry",
-    "hough_dual",
-    "hough_polar",
-    "hough_peaks",
-    "lines_from_peaks",
-    "refine_lines",
-    "hough_lines",
-]
+# the same op names as vpaccel.hough (its classes and constants aside)
+__all__ = [name for name in _hough.__all__ if name.islower()]
 
 
 def compact_edges(edges: Any, *, gx: Any = None, gy: Any = None, capacity: int | None = None,
