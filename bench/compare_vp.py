@@ -40,7 +40,7 @@ ROOT = os.path.dirname(HERE)
 def capture(yud: str | None, n_renders: int, *, seed: int = 2026, backend: str = "reference") -> list:
     """The VP stage's ``vp_robust`` calls as (name, args, kwargs)."""
     import vpaccel.stages as stages
-    from vpaccel.detect import Detector
+    from vpaccel.detector import Detector
 
     sys.path.insert(0, HERE)
     from eval_accuracy import render_frames

@@ -230,9 +230,9 @@ def _detect_module():
 
     try:
         # the module, not the function `vpaccel.detect` that the package exports
-        d = importlib.import_module("vpaccel.detect")
+        d = importlib.import_module("vpaccel.detector")
     except ImportError as exc:
-        return None, f"vpaccel.detect not importable ({exc})"
+        return None, f"vpaccel.detector not importable ({exc})"
     return d, ""
 
 

@@ -38,7 +38,7 @@ import numpy as np  # noqa: E402
 import vpaccel.reference as _ref  # noqa: E402
 import vpaccel.stages as _stages  # noqa: E402
 from vpaccel.camera import Camera, Pose  # noqa: E402
-from vpaccel.detect import Detector  # noqa: E402
+from vpaccel.detector import Detector  # noqa: E402
 from vpaccel.reference import hough as RH  # noqa: E402
 from vpaccel.reference import imgproc as RI  # noqa: E402
 from vpaccel.sim import Corridor, render_frame  # noqa: E402

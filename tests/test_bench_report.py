@@ -75,7 +75,7 @@ def test_sizes():
 @pytest.mark.parametrize("label", list(B.SIZES))
 def test_input_frames_shrink_to_the_working_size(label):
     """Each frame is working size / 0.9, and the preset's resize brings it back exactly."""
-    from vpaccel.detect import _work_shape
+    from vpaccel.detector import _work_shape
 
     s = B.SIZES[label]
     w_in, h_in = B.input_size(s.width, s.height)

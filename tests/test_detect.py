@@ -5,7 +5,7 @@ import pytest
 
 import vpaccel
 from vpaccel.camera import Camera, Pose
-from vpaccel.detect import Detection, Detector
+from vpaccel.detector import Detection, Detector
 from vpaccel.sim.render import Corridor, render
 from vpaccel.stages import PRESETS, STAGE_OUTPUTS, STAGES, Preset
 
@@ -57,7 +57,7 @@ def test_detect_finds_the_rendered_vp(corridor_frame):
 def test_detect_reuses_a_cached_detector(corridor_frame):
     import importlib
 
-    D = importlib.import_module("vpaccel.detect")  # the module, not the function of that name
+    D = importlib.import_module("vpaccel.detector")  # the module, not the function of that name
     vpaccel.detect(corridor_frame.image)
     n = len(D._cache)
     vpaccel.detect(corridor_frame.image)
@@ -236,7 +236,7 @@ def test_hough_point_overflow_grows_the_list(device, corridor_frame, preset):
     """A frame with more edge pixels than the point list holds is redone with a list of
     every pixel: the results are the public ops' (which never cut the list)."""
     from vpaccel.devices import init
-    from vpaccel.stages import _point_buffers
+    from vpaccel._warp_stages import _point_buffers
 
     det = Detector(SHAPE, device=device, preset=preset, backend="warp")
     det._buffers.update(_point_buffers(init(), det.device, 16, "grads" in det._buffers))

@@ -16,6 +16,7 @@ import vpaccel.hough as vh
 import vpaccel.reference.hough as rh
 import vpaccel.reference.segments as rs
 import vpaccel.segments as vs
+import vpaccel.core.segments
 
 H, W = 180, 320
 
@@ -349,7 +350,7 @@ def test_dedupe_equals_brute_force(rng, n):
     """The de-duplication against a plain double loop over segment pairs, on bundles of
     near-parallel segments (hundreds in one direction, as the verticals of a photo)."""
     shape = (300, 400)
-    a = vs._check_segment_args(np.zeros((1, 3)) + [0, 1, 0], shape, 1.0, 6.0, 1.0, 3.0, 12.0, 0.3, 16, "gradient",
+    a = vpaccel.core.segments._check_segment_args(np.zeros((1, 3)) + [0, 1, 0], shape, 1.0, 6.0, 1.0, 3.0, 12.0, 0.3, 16, "gradient",
                                1.0, 8, 1.5, 2.0, 0.5, 1.0)
     th = np.where(rng.random(n) < 0.5, rng.normal(0.0, 0.01, n) % np.pi, rng.uniform(0, np.pi, n))
     th[:5] = [0.0, np.pi - 1e-17, 1e-17, np.pi / 2, np.pi - 0.01]
@@ -375,7 +376,7 @@ def test_dedupe_equals_brute_force(rng, n):
             k0, k1, i0, i1 = ek[:2] @ u, ek[2:] @ u, ei[:2] @ u, ei[2:] @ u
             if min(max(k0, k1), max(i0, i1)) - max(min(k0, k1), min(i0, i1)) > 0.5 * abs(i1 - i0):
                 keep[i] = False
-    out = vs._dedupe(seg, a)
+    out = vpaccel.core.segments._dedupe(seg, a)
     assert 0 < (~keep).sum() < n
     np.testing.assert_array_equal(out.parents, np.flatnonzero(keep))
 
@@ -415,7 +416,7 @@ def test_empty_inputs(device):
 
 def test_detector_stage_uses_segments():
     """The default preset's Hough stage gives segments; their lines are the stage's lines."""
-    from vpaccel.detect import Detector
+    from vpaccel.detector import Detector
 
     img = cv2.cvtColor(_scene(np.random.default_rng(5), n=8), cv2.COLOR_GRAY2BGR)
     st = Detector(img.shape, backend="reference").run(img, upto="Hough detection")

@@ -337,7 +337,7 @@ class Workbench:
     def detector(self, preset: str, size: str, backend: str):
         key = (preset, size, "reference" if backend.startswith("opencv") else backend)
         if key not in self._dets:
-            from .detect import Detector
+            from .detector import Detector
 
             fr = self.frame(size)
             p = bench_preset(preset, _size(size).width)

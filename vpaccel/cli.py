@@ -95,7 +95,7 @@ def _size(text: str) -> tuple[int, int]:
 
 def _demo(args) -> int:
     from .camera import Camera
-    from .detect import Detector
+    from .detector import Detector
     from .draw import draw_detection
     from .sim import Corridor, render_sequence, sideways_sweep
 
@@ -147,7 +147,7 @@ def _detect(args) -> int:
 
     import cv2
 
-    from .detect import detect
+    from .detector import detect
     from .draw import draw_detection
     from .io import frames_from
 

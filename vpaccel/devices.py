@@ -10,15 +10,25 @@ Every public op of vpaccel takes ``device=None``:
 
 numpy in gives numpy out; Warp arrays in give Warp arrays out, on their device.
 
+Warp is imported and initialised on first need, never at ``import vpaccel``: whether
+CUDA is present is first asked of the CUDA driver itself (``libcuda``, through ctypes),
+so that a machine without a GPU never loads Warp for a question it can answer alone (and
+never prints Warp's "CUDA driver not found" line for it).
+
 The Warp kernel cache is Warp's default (``~/.cache/warp/<version>``) unless
-``$VPACCEL_KERNEL_CACHE`` names another folder. Warp's banner and module-load lines are
-not printed (log level WARNING).
+``$VPACCEL_KERNEL_CACHE`` names another folder. A cache folder that cannot be written
+falls back to a fresh temporary folder, with a warning. Warp's banner and module-load
+lines are not printed (log level WARNING).
 """
 
 from __future__ import annotations
 
+import ctypes
 import os
+import sys
+import tempfile
 import threading
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,6 +41,8 @@ __all__ = [
     "default_device",
     "cuda_devices",
     "is_warp_array",
+    "cuda_driver_devices",
+    "device_name",
     "Io",
 ]
 
@@ -45,27 +57,88 @@ class DeviceError(ValueError):
     """A device was asked for that this machine does not have, or devices were mixed."""
 
 
+def _writable_dir(path: str) -> bool:
+    try:
+        os.makedirs(path, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+        return True
+    except OSError:
+        return False
+
+
+def _kernel_cache_dir(wp) -> str | None:
+    """The kernel cache folder to give Warp: ``$VPACCEL_KERNEL_CACHE``, else Warp's own;
+    a temporary folder (with a warning) when the chosen one cannot be written."""
+    cache = os.environ.get(KERNEL_CACHE_ENV)
+    chosen = os.path.abspath(os.path.expanduser(cache)) if cache else None
+    probe = chosen or getattr(wp.config, "kernel_cache_dir", None) or os.environ.get("WARP_CACHE_PATH")
+    if probe is None:
+        try:  # Warp's default, ~/.cache/warp/<version>, computed as Warp does
+            from warp._src.build import get_default_kernel_cache_dir  # type: ignore[attr-defined]
+
+            probe = get_default_kernel_cache_dir()
+        except Exception:  # pragma: no cover - other Warp versions
+            probe = os.path.join(os.path.expanduser("~"), ".cache", "warp")
+    if _writable_dir(probe):
+        return chosen
+    fallback = tempfile.mkdtemp(prefix="vpaccel-warp-cache-")
+    warnings.warn(f"Warp's kernel cache {probe!r} cannot be written; using {fallback!r} for this process "
+                  f"(set ${KERNEL_CACHE_ENV} to a writable folder to keep compiled kernels)", RuntimeWarning,
+                  stacklevel=3)
+    return fallback
+
+
 def init():
     """Import and initialise Warp once, quietly; return the ``warp`` module."""
     global _initialised
-    import warp as wp
-
     if _initialised:
-        return wp
+        return sys.modules["warp"]
     with _init_lock:
+        import warp as wp
+
         if not _initialised:
             wp.config.log_level = wp.LOG_WARNING
             wp.config.quiet = True  # older Warp releases read this instead of log_level
-            cache = os.environ.get(KERNEL_CACHE_ENV)
+            cache = _kernel_cache_dir(wp)
             if cache:
-                wp.config.kernel_cache_dir = os.path.abspath(os.path.expanduser(cache))
+                wp.config.kernel_cache_dir = cache
             wp.init()
             _initialised = True
     return wp
 
 
+_driver_count: int | None = None
+
+
+def cuda_driver_devices() -> int:
+    """How many CUDA devices the CUDA driver reports (0 without a driver), asked of
+    ``libcuda`` directly: no Warp import, no output. Cached per process."""
+    global _driver_count
+    if _driver_count is None:
+        count = 0
+        for name in ("libcuda.so.1", "libcuda.so", "nvcuda.dll", "libcuda.dylib"):
+            try:
+                lib = ctypes.CDLL(name)
+            except OSError:
+                continue
+            n = ctypes.c_int(0)
+            try:
+                if lib.cuInit(0) == 0 and lib.cuDeviceGetCount(ctypes.byref(n)) == 0:
+                    count = int(n.value)
+            except AttributeError:  # pragma: no cover - not a CUDA driver
+                count = 0
+            break
+        _driver_count = count
+    return _driver_count
+
+
 def cuda_devices() -> list[str]:
-    """Aliases of the CUDA devices present (``["cuda:0", ...]``), empty without CUDA."""
+    """Aliases of the CUDA devices present (``["cuda:0", ...]``), empty without CUDA.
+
+    Without a CUDA driver this answers without importing Warp."""
+    if not cuda_driver_devices():
+        return []
     wp = init()
     if not wp.is_cuda_available():
         return []
@@ -73,12 +146,39 @@ def cuda_devices() -> list[str]:
 
 
 def default_device() -> str:
-    """The device used for host (numpy) input when ``device=None``."""
+    """The device used for host (numpy) input when ``device=None``: ``$VPACCEL_DEVICE``,
+    else the first CUDA device when CUDA works, else ``"cpu"``."""
     env = os.environ.get(DEVICE_ENV)
     if env:
-        return resolve_device(env).alias
+        return device_name(env)
     cuda = cuda_devices()
     return cuda[0] if cuda else "cpu"
+
+
+def _check_device_arg(device: Any) -> str:
+    if not isinstance(device, str):
+        raise TypeError(
+            f"`device` must be None, 'cpu', 'cuda', 'cuda:N' or a warp Device; got {type(device).__name__}"
+        )
+    name = device.strip().lower()
+    if name != "cpu" and name != "cuda" and not name.startswith("cuda:"):
+        raise ValueError(f"`device` must be 'cpu', 'cuda' or 'cuda:N'; got {device!r}")
+    return name
+
+
+def device_name(device: Any = None, *, like: Any = None) -> str:
+    """The alias (``"cpu"``, ``"cuda:0"``, ...) that :func:`resolve_device` would give,
+    without importing Warp where the answer is the CPU."""
+    if device is None:
+        if is_warp_array(like):
+            return like.device.alias
+        return default_device()
+    wp = sys.modules.get("warp")
+    if wp is not None and isinstance(device, wp.Device):
+        return device.alias
+    if _check_device_arg(device) == "cpu":
+        return "cpu"
+    return resolve_device(device).alias
 
 
 def resolve_device(device: Any = None, *, like: Any = None):
@@ -99,30 +199,25 @@ def resolve_device(device: Any = None, *, like: Any = None):
         device = default_device()
     if isinstance(device, wp.Device):
         return device
-    if not isinstance(device, str):
-        raise TypeError(
-            f"`device` must be None, 'cpu', 'cuda', 'cuda:N' or a warp Device; got {type(device).__name__}"
-        )
-    name = device.strip().lower()
+    name = _check_device_arg(device)
     if name == "cpu":
         return wp.get_device("cpu")
-    if name == "cuda" or name.startswith("cuda:"):
-        present = cuda_devices()
-        if not present:
-            raise DeviceError(f"`device`={device!r} asks for CUDA, but no CUDA device is present on this machine")
-        if name == "cuda":
-            return wp.get_device(present[0])
-        if name not in present:
-            raise DeviceError(f"`device`={device!r} is not present; CUDA devices here: {', '.join(present)}")
-        return wp.get_device(name)
-    raise ValueError(f"`device` must be 'cpu', 'cuda' or 'cuda:N'; got {device!r}")
+    present = cuda_devices()
+    if not present:
+        raise DeviceError(f"`device`={device!r} asks for CUDA, but no CUDA device is present on this machine")
+    if name == "cuda":
+        return wp.get_device(present[0])
+    if name not in present:
+        raise DeviceError(f"`device`={device!r} is not present; CUDA devices here: {', '.join(present)}")
+    return wp.get_device(name)
 
 
 def is_warp_array(x: Any) -> bool:
+    """True for a ``warp.array``; never imports Warp (no Warp array exists before it is)."""
     if x is None or isinstance(x, np.ndarray):
         return False
-    wp = init()
-    return isinstance(x, wp.array)
+    wp = sys.modules.get("warp")
+    return wp is not None and isinstance(x, wp.array)
 
 
 @dataclass

@@ -22,26 +22,20 @@ import functools
 
 from . import _weights
 from ._checks import check_choice, check_image, check_int, check_ksize, check_number
+from .core.imgproc import (  # noqa: F401  (the Warp-free argument rules, shared with the twins; re-exported)
+    BORDERS,
+    INTERPOLATIONS,
+    OPS,
+    THRESHOLD_KINDS,
+    _border_code,
+    _gaussian_ksizes,
+    _gradient_pair,
+    _kernel_1d,
+    resize_shape,
+)
 from .devices import DeviceError, Io, init
 
-__all__ = [
-    "BORDERS",
-    "THRESHOLD_KINDS",
-    "to_gray",
-    "resize",
-    "median_blur",
-    "gaussian_blur",
-    "filter2d",
-    "sep_filter2d",
-    "sobel",
-    "magnitude",
-    "direction",
-    "threshold",
-    "otsu_threshold",
-    "scale_abs_u8",
-    "thesis_edges",
-    "nms_edges",
-]
+__all__ = ["BORDERS", "THRESHOLD_KINDS", *OPS]
 
 wp = init()
 
@@ -53,18 +47,6 @@ from .kernels import gradients as _kg  # noqa: E402
 from .kernels import median as _km  # noqa: E402
 from .kernels import resize as _kr  # noqa: E402
 from .kernels import threshold as _kt  # noqa: E402
-
-#: Border names and their OpenCV codes.
-BORDERS = {
-    "constant": 0,
-    "replicate": 1,
-    "reflect": 2,
-    "reflect101": 4,
-}
-
-
-def _border_code(border: str) -> int:
-    return BORDERS[check_choice(border, "border", tuple(BORDERS))]
 
 
 # ----------------------------------------------------------------------------- colour
@@ -117,8 +99,6 @@ def _same_device(io: Io, arr, name: str) -> None:
 
 
 # ----------------------------------------------------------------------------- resize
-
-INTERPOLATIONS = ("area", "linear")
 
 
 @functools.lru_cache(maxsize=64)
@@ -221,26 +201,6 @@ def _launch_resize(src, dst, interpolation: str) -> None:
     wp.launch(kernel, dim=(dh, dw), inputs=[s3, *xt, *yt], outputs=[d3], device=dev)
 
 
-def resize_shape(h: int, w: int, dsize=None, fx=None, fy=None) -> tuple[int, int]:
-    """Output (height, width) by OpenCV's rule: ``dsize`` (width, height), else round(w fx), round(h fy)."""
-    if dsize is not None:
-        if not (isinstance(dsize, (tuple, list)) and len(dsize) == 2):
-            raise TypeError(f"`dsize` must be a (width, height) pair; got {dsize!r}")
-        dw = check_int(dsize[0], "dsize[0] (width)", lo=1)
-        dh = check_int(dsize[1], "dsize[1] (height)", lo=1)
-        return dh, dw
-    if fx is None:
-        raise ValueError("`dsize` or `fx` (and optionally `fy`) must be given")
-    fx = check_number(fx, "fx")
-    fy = fx if fy is None else check_number(fy, "fy")
-    if fx <= 0 or fy <= 0:
-        raise ValueError(f"`fx` and `fy` must be > 0; got fx={fx}, fy={fy}")
-    dw, dh = int(round(w * fx)), int(round(h * fy))
-    if dw < 1 or dh < 1:
-        raise ValueError(f"`fx`/`fy` give an empty output ({dh}x{dw}) for a {h}x{w} image")
-    return dh, dw
-
-
 def resize(image: Any, dsize=None, *, fx=None, fy=None, interpolation: str = "area", device: Any = None):
     """Resize like ``cv2.resize`` with INTER_AREA (default, as the thesis) or INTER_LINEAR.
 
@@ -311,19 +271,6 @@ def median_blur(image: Any, ksize: int, *, device: Any = None):
 # ----------------------------------------------------------------------------- linear filters
 
 
-def _kernel_1d(k: Any, name: str) -> np.ndarray:
-    arr = np.asarray(k, dtype=np.float64)
-    if arr.ndim == 2 and 1 in arr.shape:
-        arr = arr.ravel()
-    if arr.ndim != 1 or arr.size == 0:
-        raise ValueError(f"`{name}` must be a non-empty 1-D kernel (or a 1xN / Nx1 array); got shape {np.shape(k)}")
-    if arr.size > 31:
-        raise ValueError(f"`{name}` may have at most 31 taps; got {arr.size}")
-    if not np.isfinite(arr).all():
-        raise ValueError(f"`{name}` must hold finite values")
-    return arr.astype(np.float32)
-
-
 def _launch_sep(src, tmp, dst, kx, ky, border: int, value: float, col_value: float) -> None:
     """Separable filter: rows into float32 ``tmp``, then columns into ``dst``.
 
@@ -345,32 +292,6 @@ def _separable(image, kx: np.ndarray, ky: np.ndarray, border: str, value: float,
     wky = wp.array(ky, dtype=wp.float32, device=io.device)
     _launch_sep(src, tmp, dst, wkx, wky, code, float(value), float(value) * float(kx.astype(np.float64).sum()))
     return io.out(dst)
-
-
-def _gaussian_ksizes(ksize, sigma: float, sigma_y: float, u8: bool) -> tuple[int, int, float, float]:
-    if isinstance(ksize, (tuple, list)):
-        if len(ksize) != 2:
-            raise ValueError(f"`ksize` must be an int or a (width, height) pair; got {ksize!r}")
-        kw, kh = ksize
-    else:
-        kw = kh = ksize
-    sx = check_number(sigma, "sigma", lo=0.0)
-    sy = check_number(sigma_y, "sigma_y", lo=0.0) or sx
-    # ksize 0 means "from sigma", OpenCV's rule: round(sigma * (3 for uint8 else 4) * 2 + 1) | 1
-    kw = check_ksize(kw, "ksize", lo=0, hi=31, odd=False) if kw == 0 else check_ksize(kw, "ksize", lo=1, hi=31)
-    kh = check_ksize(kh, "ksize", lo=0, hi=31, odd=False) if kh == 0 else check_ksize(kh, "ksize", lo=1, hi=31)
-    mult = 3 if u8 else 4
-    if kw == 0:
-        if sx <= 0:
-            raise ValueError("`ksize` 0 needs `sigma` > 0")
-        kw = int(np.rint(sx * mult * 2 + 1)) | 1
-    if kh == 0:
-        if sy <= 0:
-            raise ValueError("`ksize` 0 needs `sigma` > 0")
-        kh = int(np.rint(sy * mult * 2 + 1)) | 1
-    if kw > 31 or kh > 31:
-        raise ValueError(f"`sigma` gives a kernel over 31 taps ({kw}x{kh}); pass a smaller sigma or ksize")
-    return kw, kh, sx, sy
 
 
 def gaussian_blur(image: Any, ksize, sigma: float = 0.0, *, sigma_y: float = 0.0,
@@ -510,14 +431,6 @@ def sobel(image: Any, *, dx: int = 1, dy: int = 0, ksize: int = 3, border: str =
     return _separable(image, kx.astype(np.float32), ky.astype(np.float32), border, 0.0, device, np.float32)
 
 
-def _gradient_pair(gx: Any, gy: Any):
-    ix = check_image(gx, "gx", dtypes=(np.float32,))
-    iy = check_image(gy, "gy", dtypes=(np.float32,))
-    if (ix.h, ix.w) != (iy.h, iy.w):
-        raise ValueError(f"`gx` and `gy` must have one shape; got {ix.shape} and {iy.shape}")
-    return ix
-
-
 def magnitude(gx: Any, gy: Any, *, device: Any = None):
     """sqrt(gx^2 + gy^2), float32, as ``cv2.magnitude``."""
     info = _gradient_pair(gx, gy)
@@ -547,8 +460,6 @@ def direction(gx: Any, gy: Any, *, degrees: bool = False, device: Any = None):
 
 
 # ----------------------------------------------------------------------------- thresholds
-
-THRESHOLD_KINDS = ("binary", "binary_inv", "trunc", "tozero", "tozero_inv")
 
 
 def _launch_threshold(src, thresh_dev, dst, maxval: float, kind: int) -> None:

@@ -32,8 +32,8 @@ import cv2
 import numpy as np
 
 from .._checks import check_image, check_int, check_number
-from .. import hough as _hough
-from ..hough import (  # lines_from_peaks is host numpy on both sides: one implementation
+from ..core import hough as _hough
+from ..core.hough import (  # lines_from_peaks is host numpy on both sides: one implementation
     DEFAULT_SLOPE_STEPS,
     lines_from_peaks,
     DualGeometry,
@@ -58,7 +58,7 @@ from ..hough import (  # lines_from_peaks is host numpy on both sides: one imple
 )
 
 # the same op names as vpaccel.hough (its classes and constants aside)
-__all__ = [name for name in _hough.__all__ if name.islower()]
+__all__ = list(_hough.OPS)
 
 
 def compact_edges(edges: Any, *, gx: Any = None, gy: Any = None, capacity: int | None = None,

@@ -11,11 +11,11 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .. import imgproc as _ops
 from .._checks import check_choice, check_image, check_number
+from ..core import imgproc as _ops
 
 # the same op names as vpaccel.imgproc (its constants aside)
-__all__ = [name for name in _ops.__all__ if name.islower()]
+__all__ = list(_ops.OPS)
 
 _BORDERS = {"constant": cv2.BORDER_CONSTANT, "replicate": cv2.BORDER_REPLICATE,
             "reflect": cv2.BORDER_REFLECT, "reflect101": cv2.BORDER_REFLECT_101}

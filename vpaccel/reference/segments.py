@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from ..hough import _check_points
-from ..segments import (
+from ..core.hough import _check_points
+from ..core.segments import (
     _NMOM,
     SUBPIXEL_STEPS,
     Segments,

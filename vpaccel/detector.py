@@ -18,8 +18,8 @@ import numpy as np
 
 from . import _weights
 from ._checks import check_choice, check_image
-from .devices import DeviceError, init, is_warp_array, resolve_device
-from .stages import PRESETS, STAGES, Preset, State, _hough_buffers
+from .devices import DeviceError, device_name, init, is_warp_array, resolve_device
+from .stages import PRESETS, STAGES, Preset, State
 
 __all__ = ["Detection", "Detector", "detect", "BACKENDS"]
 
@@ -148,6 +148,9 @@ class Detector:
             if device is not None and str(device) != "cpu":
                 raise DeviceError(f"`backend`='reference' runs on the CPU; got `device`={device!r}")
             self.device = None
+        elif backend == "auto" and device_name(device) == "cpu":
+            self.device = None  # the twins: Warp is not even imported
+            backend = "reference"
         else:
             self.device = resolve_device(device)
             if backend == "auto":
@@ -178,7 +181,9 @@ class Detector:
         kx, ky = _weights.sobel_kernels(1, 0, 3)
         b["sobel_d"] = wp.array(kx.astype(np.float32), dtype=wp.float32, device=dev)
         b["sobel_s"] = wp.array(ky.astype(np.float32), dtype=wp.float32, device=dev)
-        b.update(_hough_buffers(wp, dev, (h, w), p))  # points, accumulators, peak and segment tables
+        from ._warp_stages import hough_buffers
+
+        b.update(hough_buffers(wp, dev, (h, w), p))  # points, accumulators, peak and segment tables
         return b
 
     # -- running ------------------------------------------------------------------------

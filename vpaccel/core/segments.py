@@ -1,0 +1,331 @@
+"""Line segments: the result type, argument checks and the host finishing steps (no Warp).
+
+Shared by :mod:`vpaccel.segments` (Warp) and :mod:`vpaccel.reference.segments` (numpy);
+see :mod:`vpaccel.segments` for the method.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .._checks import check_choice, check_int, check_number
+from ..devices import DeviceError, is_warp_array
+from .hough import Lines, _canonical, _check_scale, _check_shape, _scale_lines
+
+
+class SegmentOptions(NamedTuple):
+    """Defaults of :func:`vpaccel.segments.line_segments` that a preset does not set (the
+    preset's ``seg_*`` fields set the others)."""
+
+    bin_px: float = 1.0
+    max_runs: int = 16
+    weights: str = "gradient"
+    weight_scale: float = 1.0
+    min_support: int = 8
+    merge_px: float = 1.5
+    merge_deg: float = 2.0
+    merge_overlap: float = 0.5
+
+
+_WEIGHTS = ("gradient", "unit")
+
+
+#: Fixed-point steps per pixel of the moments of sub-pixel positions (1/64 px: integer sums
+#: stay below 2^53 for runs of thousands of points in a 640-pixel image).
+SUBPIXEL_STEPS = 64
+
+
+#: Columns of the run moments: count, w, w dx, w dy, w dx^2, w dx dy, w dy^2 (int64).
+_NMOM = 7
+
+
+class Segments(NamedTuple):
+    """Line segments, host numpy, ordered by candidate line, then position along it.
+
+    ``lines`` (n, 3) float64 ``(a, b, c)`` (canonical, fitted to the segment's points);
+    ``endpoints`` (n, 4) float64 ``(x1, y1, x2, y2)`` on the fitted line, in the order of
+    ``t = b x - a y`` along the candidate line; ``lengths`` (n,) float64 pixels; ``counts``
+    (n,) int64 points; ``weights`` (n,) int64 total weight of the fit; ``residuals`` (n,)
+    float64 weighted RMS distance of the points from the fitted line (pixels of the fit);
+    ``parents`` (n,) int64 index of the candidate line each segment came from.
+    """
+
+    lines: np.ndarray
+    endpoints: np.ndarray
+    lengths: np.ndarray
+    counts: np.ndarray
+    weights: np.ndarray
+    residuals: np.ndarray
+    parents: np.ndarray
+
+    @property
+    def midpoints(self) -> np.ndarray:
+        """(n, 2) float64 centres of the segments."""
+        return 0.5 * (self.endpoints[:, :2] + self.endpoints[:, 2:])
+
+    def as_lines(self) -> Lines:
+        """The segments as :class:`vpaccel.hough.Lines`: ``votes`` the point counts,
+        ``support`` the fit weights."""
+        return Lines(self.lines, self.counts.astype(np.int64), self.weights.astype(np.int64))
+
+
+class _Args(NamedTuple):
+    abc: np.ndarray
+    shape: tuple
+    tol: float
+    cos2: float
+    bin_px: float
+    nbins: int
+    max_gap: int
+    min_bins: int
+    min_fill: float
+    max_runs: int
+    wmode: str
+    weight_scale: float
+    min_support: int
+    merge_px: float
+    merge_cos: float
+    merge_overlap: float
+    scale: tuple
+
+
+def _empty(n: int = 0) -> Segments:
+    return Segments(np.zeros((n, 3)), np.zeros((n, 4)), np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.int64),
+                    np.zeros(n), np.zeros(n, np.int64))
+
+
+def _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, min_length, min_fill, max_runs,
+                        weights, weight_scale, min_support, merge_px, merge_deg, merge_overlap, scale) -> _Args:
+    if isinstance(lines, Lines):
+        lines = lines.lines
+    if is_warp_array(lines):
+        raise TypeError("`lines` must be a host (n, 3) array of (a, b, c) or Lines (lines are small); "
+                        "got a Warp array")
+    arr = np.asarray(lines, dtype=np.float64) if isinstance(lines, (np.ndarray, list, tuple)) else None
+    if arr is None or arr.ndim != 2 or arr.shape[1] != 3:
+        got = getattr(arr if arr is not None else lines, "shape", type(lines).__name__)
+        raise ValueError(f"`lines` must be an (n, 3) array of (a, b, c) or Lines; got {got}")
+    if not np.isfinite(arr).all():
+        raise ValueError("`lines` must hold finite values")
+    if arr.shape[0] and (np.hypot(arr[:, 0], arr[:, 1]) == 0).any():
+        raise ValueError("`lines` must have (a, b) != (0, 0) in every row")
+    shp = _check_shape(shape)
+    tol = check_number(distance, "distance", positive=True)
+    ang = check_number(max_angle_deg, "max_angle_deg", lo=0.0, hi=90.0)
+    bpx = check_number(bin_px, "bin_px", lo=0.25, hi=16.0)  # pixels
+    gap = check_number(max_gap, "max_gap", lo=0.0)
+    mlen = check_number(min_length, "min_length", lo=0.0)
+    fill = check_number(min_fill, "min_fill", lo=0.0, hi=1.0)
+    mr = check_int(max_runs, "max_runs", lo=1, hi=256)
+    wmode = check_choice(weights, "weights", _WEIGHTS)
+    ws = check_number(weight_scale, "weight_scale", positive=True)
+    ms = check_int(min_support, "min_support", lo=1)
+    mpx = check_number(merge_px, "merge_px", lo=0.0)
+    mdeg = check_number(merge_deg, "merge_deg", lo=0.0, hi=90.0)
+    mov = check_number(merge_overlap, "merge_overlap", lo=0.0, hi=1.0)
+    sc = _check_scale(scale)
+    h, w = shp
+    nbins = int(math.ceil(math.hypot(w - 1, h - 1) / bpx)) + 2
+    if arr.shape[0] * nbins >= 2**31 - 1:
+        raise ValueError(f"`lines` ({arr.shape[0]}) x bins ({nbins}) is too large for one histogram")
+    return _Args(_canonical(arr), shp, tol, math.cos(math.radians(ang)) ** 2, bpx, nbins,
+                 int(math.floor(gap / bpx + 1e-9)), max(1, int(math.ceil(mlen / bpx - 1e-9))), fill, mr, wmode, ws,
+                 ms, mpx, math.cos(math.radians(mdeg)), mov, sc)
+
+
+def _origins(abc: np.ndarray, shape: tuple, bin_px: float) -> np.ndarray:
+    """Position ``t0`` of bin 0 of each line: half a bin before the least ``t = b x - a y``
+    over the image corners, so that every pixel of the image falls in a bin and a pixel
+    centre on an axis-aligned line sits in the middle of one (float64, shared by both
+    implementations)."""
+    h, w = shape
+    cx = np.array([0.0, w - 1.0, 0.0, w - 1.0])
+    cy = np.array([0.0, 0.0, h - 1.0, h - 1.0])
+    t = abc[:, 1:2] * cx - abc[:, 0:1] * cy
+    return np.ascontiguousarray(t.min(axis=1) - 0.5 * bin_px)
+
+
+def _moment_origin(shape: tuple) -> tuple[int, int]:
+    h, w = shape
+    return (w - 1) // 2, (h - 1) // 2
+
+
+def _fit_runs(mom: np.ndarray, runs: np.ndarray, nruns: np.ndarray, a: _Args, t0: np.ndarray, q: int) -> Segments:
+    """Segments (point pixels) from the run table and the (L * R, 7) int64 run moments
+    (coordinates in ``q`` steps per pixel about the moment origin)."""
+    L, R = a.abc.shape[0], a.max_runs
+    slot = np.arange(R)[None, :] < np.minimum(nruns, R)[:, None]  # (L, R)
+    rows = np.flatnonzero(slot.ravel())
+    m = mom.reshape(L * R, _NMOM)[rows]
+    ok = (m[:, 1] >= a.min_support) & (m[:, 0] >= 2)
+    rows, m = rows[ok], m[ok]
+    if rows.size == 0:
+        return _empty()
+    li = rows // R
+    se = runs.reshape(L * R, 2)[rows].astype(np.float64)
+    ox, oy = _moment_origin(a.shape)
+    f = m.astype(np.float64)
+    wt = f[:, 1]
+    mx, my = f[:, 2] / wt, f[:, 3] / wt
+    sxx = f[:, 4] / wt - mx * mx
+    sxy = f[:, 5] / wt - mx * my
+    syy = f[:, 6] / wt - my * my
+    if q != 1:  # back to pixels (the direction does not depend on the scale)
+        mx, my, sxx, sxy, syy = mx / q, my / q, sxx / (q * q), sxy / (q * q), syy / (q * q)
+    ang = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)  # direction of the fitted line
+    nx, ny = -np.sin(ang), np.cos(ang)
+    par = a.abc[li]
+    flip = nx * par[:, 0] + ny * par[:, 1] < 0
+    nx, ny = np.where(flip, -nx, nx), np.where(flip, -ny, ny)
+    fc = -(nx * (mx + ox) + ny * (my + oy))
+    lam = 0.5 * (sxx + syy - np.sqrt((sxx - syy) ** 2 + 4.0 * sxy * sxy))
+    resid = np.sqrt(np.maximum(lam, 0.0))
+    # endpoints: the outer edges of the run's first and last bins on the candidate line,
+    # projected on the fit
+    pa, pb, pc = par[:, 0], par[:, 1], par[:, 2]
+    ends = []
+    for t in (t0[li] + se[:, 0] * a.bin_px, t0[li] + (se[:, 1] + 1.0) * a.bin_px):
+        x, y = -pc * pa + t * pb, -pc * pb - t * pa
+        d = nx * x + ny * y + fc
+        ends += [x - d * nx, y - d * ny]
+    ends = np.stack(ends, axis=1)
+    lengths = np.hypot(ends[:, 2] - ends[:, 0], ends[:, 3] - ends[:, 1])
+    return Segments(_canonical(np.stack([nx, ny, fc], axis=1)), ends, lengths, m[:, 0].astype(np.int64),
+                    m[:, 1].astype(np.int64), resid, li.astype(np.int64))
+
+
+def _cover_pairs(seg: Segments, cos_min: float, px: float, centre: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs ``(k, i)``, ``k != i``, that may pass the cover test of :func:`_dedupe`:
+    lines within ``acos(cos_min)`` of each other (tested exactly) and a superset of those
+    with i's midpoint within ``px`` of k's line.
+
+    Found through the lines sorted by (direction bucket, value ``rho`` of the line at the
+    image centre): the line of k at i's midpoint ``m`` is ``rho_k - rho_i + (n_k - n_i) .
+    (m - centre)``, so it can be within ``px`` only when ``|rho_k - rho_i| <= px + angle *
+    |m - centre|``. The cost follows the number of close pairs, not ``n^2`` (hundreds of
+    vertical segments in a photo share one direction bucket but not one offset). Up to
+    160 lines a dense direction test is cheaper and gives the same pairs' outcome.
+    """
+    Ln = seg.lines
+    n = Ln.shape[0]
+    half = math.acos(min(1.0, cos_min))
+    if n <= 160 or half >= math.pi / 8:  # few lines or wide windows: all pairs by direction
+        cosang = np.abs(Ln[:, 0:1] * Ln[None, :, 0] + Ln[:, 1:2] * Ln[None, :, 1])
+        np.fill_diagonal(cosang, -1.0)
+        return np.nonzero(cosang >= cos_min)
+    else:
+        wnd = half + 1e-6  # a hair wider: the exact tests follow
+        # direction in [0, pi) and rho for the normal (cos th, sin th): flip both together
+        th = np.arctan2(Ln[:, 1], Ln[:, 0])
+        rho = Ln[:, 0] * centre[0] + Ln[:, 1] * centre[1] + Ln[:, 2]
+        for flip, turn in ((th < 0, np.pi), (None, -np.pi)):  # th + pi may round to pi
+            flip = th >= np.pi if flip is None else flip
+            th = np.where(flip, th + turn, th)
+            rho = np.where(flip, -rho, rho)
+        mid = seg.midpoints
+        reach = px + 1e-6 + 2.0 * math.sin(0.5 * wnd) * np.hypot(mid[:, 0] - centre[0], mid[:, 1] - centre[1])
+        # near 0 and pi the same line is (theta +- pi, -rho): add those copies
+        lo_w, hi_w = np.flatnonzero(th < wnd), np.flatnonzero(th > np.pi - wnd)
+        src = np.concatenate([np.arange(n), lo_w, hi_w])
+        eth = np.concatenate([th, th[lo_w] + np.pi, th[hi_w] - np.pi])
+        erho = np.concatenate([rho, -rho[lo_w], -rho[hi_w]])
+        q = np.floor((eth + np.pi) / wnd)  # buckets of the window's width
+        big = 4.0 * (np.abs(erho).max() + reach.max() + 1.0)
+        key = q * big + erho
+        order = np.argsort(key, kind="stable")
+        skey = key[order]
+        qi = np.floor((th + np.pi) / wnd)
+        los, cnts = [], []
+        for dq in (-1.0, 0.0, 1.0):
+            base = (qi + dq) * big + rho
+            lo = np.searchsorted(skey, base - reach, side="left")
+            los.append(lo)
+            cnts.append(np.searchsorted(skey, base + reach, side="right") - lo)
+        lo, cnt = np.concatenate(los), np.concatenate(cnts)
+        i = np.repeat(np.tile(np.arange(n), 3), cnt)
+        k = src[order[np.arange(int(cnt.sum())) + np.repeat(lo - (np.cumsum(cnt) - cnt), cnt)]]
+        keep = k != i
+        k, i = k[keep], i[keep]
+    cosang = np.abs(Ln[k, 0] * Ln[i, 0] + Ln[k, 1] * Ln[i, 1])
+    ok = cosang >= cos_min
+    return k[ok], i[ok]
+
+
+def _dedupe(seg: Segments, a: _Args) -> Segments:
+    """Drop the segments that a stronger one covers: within ``merge_deg`` of its direction,
+    both endpoints within ``merge_px`` of its line, and more than ``merge_overlap`` of the
+    length inside its extent. Stronger: more weight, ties to the lower index. One pass over
+    all pairs (a segment covered by a dropped one is dropped too: they are one edge)."""
+    n = seg.lines.shape[0]
+    if n < 2 or a.merge_px <= 0:
+        return seg
+    Ln, E, w = seg.lines, seg.endpoints, seg.weights
+    h, w_ = a.shape
+    k, i = _cover_pairs(seg, a.merge_cos, a.merge_px, ((w_ - 1) / 2.0, (h - 1) / 2.0))
+    lk = Ln[k]
+    d1 = np.abs(lk[:, 0] * E[i, 0] + lk[:, 1] * E[i, 1] + lk[:, 2])
+    d2 = np.abs(lk[:, 0] * E[i, 2] + lk[:, 1] * E[i, 3] + lk[:, 2])
+    # extents along k's direction (b, -a)
+    k0 = lk[:, 1] * E[k, 0] - lk[:, 0] * E[k, 1]
+    k1 = lk[:, 1] * E[k, 2] - lk[:, 0] * E[k, 3]
+    i0 = lk[:, 1] * E[i, 0] - lk[:, 0] * E[i, 1]
+    i1 = lk[:, 1] * E[i, 2] - lk[:, 0] * E[i, 3]
+    inter = np.minimum(np.maximum(k0, k1), np.maximum(i0, i1)) - np.maximum(np.minimum(k0, k1), np.minimum(i0, i1))
+    stronger = (w[k] > w[i]) | ((w[k] == w[i]) & (k < i))
+    cover = stronger & (d1 <= a.merge_px) & (d2 <= a.merge_px) & (inter > a.merge_overlap * np.abs(i1 - i0))
+    keep = np.ones(n, bool)
+    keep[i[cover]] = False
+    return Segments(*(x[keep] for x in seg))
+
+
+def _scale_segments(seg: Segments, scale: tuple) -> Segments:
+    """Segments of an image resized by ``scale`` (original / resized) in the original's pixels."""
+    sx, sy = scale
+    if (sx, sy) == (1.0, 1.0) or seg.lines.shape[0] == 0:
+        return seg
+    e = seg.endpoints
+    ends = np.stack([(e[:, 0] + 0.5) * sx - 0.5, (e[:, 1] + 0.5) * sy - 0.5, (e[:, 2] + 0.5) * sx - 0.5,
+                     (e[:, 3] + 0.5) * sy - 0.5], axis=1)
+    lengths = np.hypot(ends[:, 2] - ends[:, 0], ends[:, 3] - ends[:, 1])
+    return seg._replace(lines=_scale_lines(seg.lines, scale), endpoints=ends, lengths=lengths)
+
+
+def _finish(mom: np.ndarray, runs: np.ndarray, nruns: np.ndarray, a: _Args, t0: np.ndarray, q: int) -> Segments:
+    """The host step shared by both implementations: fit, de-duplicate, scale."""
+    return _scale_segments(_dedupe(_fit_runs(mom, runs, nruns, a, t0, q), a), a.scale)
+
+
+def _check_gradient_images(gx: Any, gy: Any, shape: tuple, warp_ok: bool, device=None):
+    """``gx``/``gy`` both or neither, float32 images of ``shape`` (numpy, or Warp on the
+    points' device when ``warp_ok``); returns them (or None, None)."""
+    if gx is None and gy is None:
+        return None, None
+    if (gx is None) != (gy is None):
+        raise ValueError("`gx` and `gy` must be given together (both or neither)")
+    out = []
+    for name, g in (("gx", gx), ("gy", gy)):
+        if is_warp_array(g):
+            if not warp_ok:
+                raise TypeError(f"`{name}` must be a numpy array with numpy `points`; got a Warp array")
+            if g.dtype != sys.modules["warp"].float32 or g.ndim != 2:
+                raise TypeError(f"`{name}` as a Warp array must be a 2-D float32 array; got {g.ndim}-D {g.dtype.__name__}")
+            if device is not None and g.device != device:
+                raise DeviceError(f"`{name}` lives on {g.device.alias} but `points` on {device.alias}")
+            shp = tuple(g.shape)
+        elif isinstance(g, np.ndarray):
+            if g.dtype != np.float32:
+                raise TypeError(f"`{name}` must be a float32 image; got dtype {g.dtype}")
+            if not np.isfinite(g).all():
+                raise ValueError(f"`{name}` must hold finite values")
+            g = np.ascontiguousarray(g)
+            shp = g.shape
+        else:
+            raise TypeError(f"`{name}` must be an (H, W) float32 array; got {type(g).__name__}")
+        if shp != tuple(shape):
+            raise ValueError(f"`{name}` must have the points' image shape {tuple(shape)}; got {shp}")
+        out.append(g)
+    return out[0], out[1]
