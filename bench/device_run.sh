@@ -7,8 +7,10 @@ what=${1:-all}; shift || true
 out=${OUT:-/tmp/out}; mkdir -p "$out"
 if [ ! -d /tmp/site/warp ]; then
   if ls /tmp/w/warp.part.* >/dev/null 2>&1; then
-    cat /tmp/w/warp.part.* > /tmp/w/warp.whl.zip && mv /tmp/w/warp.whl.zip /tmp/w/warp_lang-1.19.0-py3-none-manylinux_2_28_x86_64.whl
-    python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site /tmp/w/warp_lang-1.19.0-py3-none-manylinux_2_28_x86_64.whl
+    # the wheel's file name (pip checks it against the wheel's metadata) comes in .whl/NAME
+    name=$(cat /tmp/w/NAME 2>/dev/null || echo warp_lang-1.20.1-py3-none-manylinux_2_28_x86_64.whl)
+    cat /tmp/w/warp.part.* > "/tmp/w/$name"
+    python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site "/tmp/w/$name"
   fi
 fi
 [ -d /tmp/site/warp ] || { echo 'warp is missing: bring the parts over again'; exit 3; }

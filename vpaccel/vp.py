@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -518,6 +518,8 @@ def vp_robust(
     >>> bool(np.allclose(est.vp, vp)), bool(est.inliers.all())
     (True, True)
     """
+    o = _robust_options(sigma_px, sigma_deg, chi, forward_deg, forward_radius, max_pair_lines, n_vps,
+                        forward_share, orth_deg, manhattan, min_scale, min_inliers, max_iter)
     L0 = _as_rows(lines, "lines", (3,))
     n = len(L0)
     w_all = _votes(votes, n)
@@ -533,141 +535,189 @@ def vp_robust(
         target = "forward" if (K is not None or shape is not None) else "dominant"
     if target == "forward" and K is None and shape is None:
         raise ValueError("`target` 'forward' needs `camera` or `image_shape` (where is forward?)")
-    s_px, s_th, chi = _pos(sigma_px, "sigma_px"), math.radians(_pos(sigma_deg, "sigma_deg")), _pos(chi, "chi")
-    fwd_cos = math.cos(math.radians(_pos(forward_deg, "forward_deg")))
-    fwd_r = _pos(forward_radius, "forward_radius")
-    if isinstance(max_pair_lines, bool) or not isinstance(max_pair_lines, numbers.Integral) or max_pair_lines < 2:
-        raise ValueError(f"`max_pair_lines` must be an integer >= 2; got {max_pair_lines!r}")
-    if isinstance(min_inliers, bool) or not isinstance(min_inliers, numbers.Integral) or min_inliers < 2:
-        raise ValueError(f"`min_inliers` must be an integer >= 2; got {min_inliers!r}")
-
     none = VPEstimate(None, None, np.zeros(n, dtype=bool), 0.0, method="robust")
     L, ok = _unit_lines(L0)
     ok &= w_all > 0
     if ok.sum() < 2:
         return none
+    est = _RobustVP(L, ok, w_all, P, K, shape, target, o).estimate()
+    return none if est is None else est  # (an estimate at infinity is falsy but kept)
 
-    # normalisation: u = (p - centre) / scale
-    if shape is not None:
-        h, w = shape
-        centre = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
-        scale = max(h, w) / 2.0
-    elif K is not None:
-        centre, scale = K[:2, 2].copy(), float(K[0, 0])
-    else:
+
+class _Options(NamedTuple):
+    """``vp_robust``'s options, checked (angles in radians, cosines where they are used)."""
+
+    s_px: float
+    s_th: float
+    chi: float
+    fwd_cos: float
+    fwd_r: float
+    max_pair_lines: int
+    n_vps: int
+    share: float
+    orth_deg: float
+    manhattan: bool
+    min_scale: float
+    min_inliers: int
+    max_iter: int
+
+
+def _robust_options(sigma_px, sigma_deg, chi, forward_deg, forward_radius, max_pair_lines, n_vps, forward_share,
+                    orth_deg, manhattan, min_scale, min_inliers, max_iter) -> _Options:
+    for name, value in (("max_pair_lines", max_pair_lines), ("min_inliers", min_inliers)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 2:
+            raise ValueError(f"`{name}` must be an integer >= 2; got {value!r}")
+    return _Options(_pos(sigma_px, "sigma_px"), math.radians(_pos(sigma_deg, "sigma_deg")), _pos(chi, "chi"),
+                    math.cos(math.radians(_pos(forward_deg, "forward_deg"))), _pos(forward_radius, "forward_radius"),
+                    int(max_pair_lines), max(1, int(n_vps)), forward_share, orth_deg, bool(manhattan), min_scale,
+                    int(min_inliers), max_iter)
+
+
+class _Dominant(NamedTuple):
+    """A VP found on the lines: normalised homogeneous ``v``, the candidate pair it came
+    from, its consensus score and its inlier lines."""
+
+    v: np.ndarray
+    pair: int
+    score: float
+    inliers: np.ndarray
+
+
+class _RobustVP:
+    """One call of :func:`vp_robust`: the normalised lines, the candidates and the method's
+    named steps (see its Notes). Deterministic: no sampling, ties broken by index."""
+
+    def __init__(self, L, ok, w_all, P, K, shape, target: str, o: _Options):
+        self.L, self.ok, self.K, self.shape, self.target, self.o = L, ok, K, shape, target, o
+        self.n = n = len(L)
+        self.centre, self.scale = self._normalisation(L, ok, K, shape)
+        self.Ln = Ln = L.copy()
+        Ln[:, 2] = (L[:, :2] @ self.centre + L[:, 2]) / self.scale
+        # a point on each line where its evidence lies: given, or the foot of the perpendicular
+        self.Pn = (P - self.centre) / self.scale if P is not None else -Ln[:, 2:3] * Ln[:, :2]
+        wts = np.where(ok, w_all, 0.0)
+        self.wts = wts / wts.max()
+        # The residual of line k at candidate V is (l_k . V) / sqrt(var_k(V)) with
+        # var_k = (W s_px)^2 + |(X, Y) - W p_k|^2 s_th^2, a quadratic form in V that is linear in
+        # the per-line constants (1, p_x, p_y, |p|^2): numerators and variances of M candidates
+        # against all lines are two matrix products.
+        self.s_th2 = o.s_th * o.s_th
+        self.s_pxn2 = (o.s_px / self.scale) ** 2
+        self.LnT = np.ascontiguousarray(Ln.T)
+        Pn = self.Pn
+        self.BT = np.ascontiguousarray(np.vstack([np.ones(n), Pn[:, 0], Pn[:, 1], Pn[:, 0] ** 2 + Pn[:, 1] ** 2]))
+        self.GT = np.vstack([self.LnT, self.BT])  # (7, N)
+        self.WT = np.zeros((2, 7))  # [v, 0; 0, q(v)], rewritten for each single candidate
+        self.c_tukey = o.chi * 4.685 / 3.0
+
+    @staticmethod
+    def _normalisation(L, ok, K, shape) -> tuple[np.ndarray, float]:
+        """Centre and scale of Hartley's conditioning: u = (p - centre) / scale."""
+        if shape is not None:
+            h, w = shape
+            return np.array([(w - 1) / 2.0, (h - 1) / 2.0]), max(h, w) / 2.0
+        if K is not None:
+            return K[:2, 2].copy(), float(K[0, 0])
         feet = -L[ok, 2:3] * L[ok, :2]
         centre = np.median(feet, axis=0)
-        scale = max(1.0, float(np.median(np.hypot(*(feet - centre).T))))
-    Ln = L.copy()
-    Ln[:, 2] = (L[:, :2] @ centre + L[:, 2]) / scale
-    if P is not None:
-        Pn = (P - centre) / scale
-    else:
-        Pn = -Ln[:, 2:3] * Ln[:, :2]  # foot of the perpendicular from the centre
-    s_pxn = s_px / scale
+        return centre, max(1.0, float(np.median(np.hypot(*(feet - centre).T))))
 
-    wts = np.where(ok, w_all, 0.0)
-    wts = wts / wts.max()
+    # -- residuals ------------------------------------------------------------------------
 
-    # The residual of line k at candidate V is (l_k . V) / sqrt(var_k(V)) with
-    # var_k = (W s_px)^2 + |(X, Y) - W p_k|^2 s_th^2, a quadratic form in V that is linear in
-    # the per-line constants (1, p_x, p_y, |p|^2): numerators and variances of M candidates
-    # against all lines are two matrix products.
-    s_th2, s_pxn2 = s_th * s_th, s_pxn * s_pxn
-    LnT = np.ascontiguousarray(Ln.T)
-    BT = np.ascontiguousarray(np.vstack([np.ones(n), Pn[:, 0], Pn[:, 1], Pn[:, 0] ** 2 + Pn[:, 1] ** 2]))
-    GT = np.vstack([LnT, BT])  # (7, N)
-    WT = np.zeros((2, 7))  # refine's [v, 0; 0, q(v)], rewritten each step
-
-    def num_var(V: np.ndarray) -> tuple:
+    def num_var(self, V: np.ndarray) -> tuple:
         """(M, 3) unit candidates -> (M, N) numerators ``l . V`` and variances."""
+        s_th2, s_pxn2 = self.s_th2, self.s_pxn2
         X, Y, W = V[:, 0:1], V[:, 1:2], V[:, 2:3]
         tw = (-2.0 * s_th2) * W
         Q = np.hstack([s_th2 * (X * X + Y * Y) + s_pxn2 * (W * W), tw * X, tw * Y, s_th2 * (W * W)])
-        return V @ LnT, Q @ BT
+        return V @ self.LnT, Q @ self.BT
 
-    def residuals(V: np.ndarray) -> np.ndarray:
-        """(M, 3) unit candidates -> (M, N) normalised residuals."""
-        if len(V) == 1:  # one candidate: refine's product, without building Q
-            v0, v1, v2 = V[0].tolist()
-            tw = -2.0 * s_th2 * v2
-            WT[0, :3] = v0, v1, v2
-            WT[1, 3:] = s_th2 * (v0 * v0 + v1 * v1) + s_pxn2 * v2 * v2, tw * v0, tw * v1, s_th2 * v2 * v2
-            num, var = WT @ GT
-            np.sqrt(var, out=var)
-            num /= var
-            return num[None]
-        num, var = num_var(V)
-        return num / np.sqrt(var)
+    def _single(self, v0: float, v1: float, v2: float, k: float = 1.0) -> tuple:
+        """Numerators and ``k`` times the variances of one candidate: one product."""
+        s_th2, WT = self.s_th2, self.WT
+        tw = -2.0 * s_th2 * v2
+        WT[0, :3] = v0, v1, v2
+        WT[1, 3:] = (k * (s_th2 * (v0 * v0 + v1 * v1) + self.s_pxn2 * v2 * v2), k * (tw * v0), k * (tw * v1),
+                     k * (s_th2 * v2 * v2))
+        num, var = WT @ self.GT
+        return num, var
 
-    def kernel(V: np.ndarray) -> np.ndarray:
+    def residuals(self, v: np.ndarray) -> np.ndarray:
+        """(3,) unit candidate -> (N,) normalised residuals."""
+        num, var = self._single(*v.tolist())
+        np.sqrt(var, out=var)
+        num /= var
+        return num
+
+    def kernel(self, V: np.ndarray) -> np.ndarray:
         """(M, 3) unit candidates -> (M, N) consensus kernel ``max(0, 1 - (r / chi)^2)``."""
-        num, var = num_var(V)
+        num, var = self.num_var(V)
         num *= num
-        var *= chi * chi
+        var *= self.o.chi * self.o.chi
         num /= var
         np.subtract(1.0, num, out=num)
         return np.maximum(num, 0.0, out=num)
 
-    # candidates: all pairs of the strongest lines
-    cand_lines = np.flatnonzero(ok)
-    if len(cand_lines) > max_pair_lines:
-        order = np.lexsort((cand_lines, -wts[cand_lines]))  # most votes first, ties by index
-        cand_lines = np.sort(cand_lines[order[:max_pair_lines]])
-    ii, jj = np.triu_indices(len(cand_lines), k=1)
-    ii, jj = cand_lines[ii], cand_lines[jj]
-    V = _cross(Ln[ii], Ln[jj])
-    nv = np.linalg.norm(V, axis=1)
-    good = nv > 1e-12  # identical lines give no point
-    V, ii, jj, nv = V[good], ii[good], jj[good], nv[good]
-    if len(V) == 0:
-        return none
-    V = V / nv[:, None]
-    V = V * np.where(V[:, 2:3] < 0, -1.0, 1.0)
-    inside = _forward_mask(V, K, centre, scale, fwd_cos, fwd_r, shape) if target == "forward" else None
+    def support(self, r: np.ndarray, w: np.ndarray) -> float:
+        """Consensus of residuals ``r`` under line weights ``w``."""
+        return float((w * np.clip(1.0 - (r / self.o.chi) ** 2, 0.0, None)).sum())
 
-    # consensus kernel of every candidate with every line, computed once when it fits in
-    # memory (the dominant VPs are then matrix-vector products)
-    rho_all = None
-    if len(V) * n <= 4_000_000:
-        rho_all = kernel(V)
+    # -- candidates -----------------------------------------------------------------------
 
-    def best_candidate(w: np.ndarray, allowed: np.ndarray | None) -> tuple:
+    def candidates(self) -> bool:
+        """All pairs of the strongest lines, their intersections (unit, W >= 0) and, when it
+        fits in memory, their consensus kernel against every line; False without any."""
+        ok, wts, Ln = self.ok, self.wts, self.Ln
+        cand = np.flatnonzero(ok)
+        if len(cand) > self.o.max_pair_lines:
+            order = np.lexsort((cand, -wts[cand]))  # most votes first, ties by index
+            cand = np.sort(cand[order[:self.o.max_pair_lines]])
+        ii, jj = np.triu_indices(len(cand), k=1)
+        ii, jj = cand[ii], cand[jj]
+        V = _cross(Ln[ii], Ln[jj])
+        nv = np.linalg.norm(V, axis=1)
+        good = nv > 1e-12  # identical lines give no point
+        V, self.ii, self.jj, nv = V[good], ii[good], jj[good], nv[good]
+        if len(V) == 0:
+            return False
+        V = V / nv[:, None]
+        self.V = V * np.where(V[:, 2:3] < 0, -1.0, 1.0)
+        self.cand_lines = cand
+        self.inside = self.in_region(self.V) if self.target == "forward" else None
+        # the dominant VPs are then matrix-vector products
+        self.rho_all = self.kernel(self.V) if len(self.V) * self.n <= 4_000_000 else None
+        return True
+
+    def best_candidate(self, w: np.ndarray, allowed: np.ndarray | None) -> tuple:
         """Index and score of the best candidate under line weights ``w``."""
-        if rho_all is not None:
-            score = rho_all @ w
+        if self.rho_all is not None:
+            score = self.rho_all @ w
             if allowed is not None:
                 score = np.where(allowed, score, -1.0)
             k = int(np.argmax(score))  # first maximum: ties go to the lowest pair index
             return (k, float(score[k])) if score[k] >= 0 else (-1, -1.0)
         best_score, best = -1.0, -1
-        idx = np.arange(len(V)) if allowed is None else np.flatnonzero(allowed)
+        idx = np.arange(len(self.V)) if allowed is None else np.flatnonzero(allowed)
         for start in range(0, len(idx), 4096):  # bounded memory for many lines
             sel = idx[start:start + 4096]
-            score = (kernel(V[sel]) * w).sum(axis=1)
+            score = (self.kernel(self.V[sel]) * w).sum(axis=1)
             k = int(np.argmax(score))
             if score[k] > best_score + 1e-12:
                 best_score, best = float(score[k]), int(sel[k])
         return best, best_score
 
-    c_tukey = chi * 4.685 / 3.0
-
-    def refine(v: np.ndarray, w: np.ndarray, s: float = 1.0) -> np.ndarray:
+    def refine(self, v: np.ndarray, w: np.ndarray, s: float = 1.0) -> np.ndarray:
         """IRLS with Tukey weights (residuals in units of ``s`` times the prior noise);
         residual scales from the current estimate.
 
         Each step is the smallest eigenvector of the 3x3 weighted normal matrix
         ``sum_k omega_k / s_k^2 l_k l_k^T`` (the smallest right singular vector of the stacked
         rows ``sqrt(omega_k) l_k / s_k``)."""
-        ks = s * s * c_tukey * c_tukey  # 1 / k2
+        ks = s * s * self.c_tukey * self.c_tukey  # 1 / k2
+        LnT, Ln = self.LnT, self.Ln
         v0, v1, v2 = (float(t) for t in v)
-        for _ in range(max_iter):
-            # numerators and variances at v in one product: [l . v, var(v)] = WT @ GT
-            tw = -2.0 * s_th2 * v2
-            WT[0, :3] = v0, v1, v2
-            WT[1, 3:] = ks * (s_th2 * (v0 * v0 + v1 * v1) + s_pxn2 * v2 * v2), ks * (tw * v0), ks * (tw * v1), \
-                ks * (s_th2 * v2 * v2)
-            num, var = WT @ GT  # var / k2: the normal matrix below is scaled by k2, same eigenvectors
+        for _ in range(self.o.max_iter):
+            num, var = self._single(v0, v1, v2, ks)  # var / k2: same eigenvectors, scaled matrix
             t = num * num
             t /= var
             np.subtract(1.0, t, out=t)
@@ -689,75 +739,111 @@ def vp_robust(
                 break
         return np.array([v0, v1, v2])
 
-    def to_dir(Vn: np.ndarray) -> np.ndarray:
+    # -- geometry of the forward region -----------------------------------------------------
+
+    def in_region(self, V: np.ndarray) -> np.ndarray:
+        return _forward_mask(V, self.K, self.centre, self.scale, self.o.fwd_cos, self.o.fwd_r, self.shape)
+
+    def forward_ok(self, v: np.ndarray) -> bool:
+        return self.target != "forward" or bool(self.in_region(v[None])[0])
+
+    def to_dir(self, Vn: np.ndarray) -> np.ndarray:
         """Normalised homogeneous points (M, 3) -> unit camera directions (M, 3)."""
-        Vp = np.column_stack([scale * Vn[:, 0] + centre[0] * Vn[:, 2], scale * Vn[:, 1] + centre[1] * Vn[:, 2], Vn[:, 2]])
-        D = np.linalg.solve(K, Vp.T).T
+        c, s = self.centre, self.scale
+        Vp = np.column_stack([s * Vn[:, 0] + c[0] * Vn[:, 2], s * Vn[:, 1] + c[1] * Vn[:, 2], Vn[:, 2]])
+        D = np.linalg.solve(self.K, Vp.T).T
         return D / np.linalg.norm(D, axis=1, keepdims=True)
 
-    def from_dir(D: np.ndarray) -> np.ndarray:
+    def from_dir(self, D: np.ndarray) -> np.ndarray:
         """Unit camera directions (M, 3) -> normalised homogeneous points (M, 3), W >= 0."""
-        Vp = (K @ D.T).T
-        Vn = np.column_stack([(Vp[:, 0] - centre[0] * Vp[:, 2]) / scale, (Vp[:, 1] - centre[1] * Vp[:, 2]) / scale, Vp[:, 2]])
+        c, s = self.centre, self.scale
+        Vp = (self.K @ D.T).T
+        Vn = np.column_stack([(Vp[:, 0] - c[0] * Vp[:, 2]) / s, (Vp[:, 1] - c[1] * Vp[:, 2]) / s, Vp[:, 2]])
         Vn = Vn / np.linalg.norm(Vn, axis=1, keepdims=True)
         return Vn * np.where(Vn[:, 2:3] < 0, -1.0, 1.0)
 
-    def manhattan_forward():
-        """Best Manhattan triplet seeded by the dominant VPs; its member nearest the axis.
+    def to_pixels(self, v: np.ndarray) -> np.ndarray:
+        c, s = self.centre, self.scale
+        return _canon_sign(np.array([s * v[0] + c[0] * v[2], s * v[1] + c[1] * v[2], v[2]]))
+
+    # -- the steps --------------------------------------------------------------------------
+
+    def dominant_vps(self) -> None:
+        """The dominant VPs one after the other, each taking its inlier lines away: a
+        corridor's forward VP competes with the vertical family and the lateral one."""
+        self.found: list[_Dominant] = []
+        w_left = self.wts.copy()
+        for _ in range(self.o.n_vps):
+            if (w_left > 0).sum() < 2:
+                break
+            k, sc = self.best_candidate(w_left, None)
+            if k < 0 or sc <= 0:
+                break
+            v = self.refine(self.V[k].copy(), w_left)
+            r = self.residuals(v)
+            inl = (np.abs(r) < self.o.chi) & (w_left > 0)
+            self.found.append(_Dominant(v, k, self.support(r, self.wts), inl))
+            w_left = np.where(inl, 0.0, w_left)
+
+    def manhattan_triplet(self):
+        """The best Manhattan triplet seeded by the dominant VPs, ``(seed, d1, d2, d3)``.
 
         For a seed direction d1 and each strong line k, d2 = d1 x n_k (orthogonal to d1, on
         line k's interpretation plane, n_k = K^T l_k) and d3 = d1 x d2; the triplet's score
         is the vote-weighted consensus of each line with the best of its three VPs.
         """
-        G = np.linalg.solve(K, np.array([[scale, 0.0, centre[0]], [0.0, scale, centre[1]], [0.0, 0.0, 1.0]]))
-        Nk = np.linalg.solve(G.T, Ln.T).T  # interpretation-plane normals, G^-T l
+        c, s = self.centre, self.scale
+        G = np.linalg.solve(self.K, np.array([[s, 0.0, c[0]], [0.0, s, c[1]], [0.0, 0.0, 1.0]]))
+        Nk = np.linalg.solve(G.T, self.Ln.T).T  # interpretation-plane normals, G^-T l
         Nk = Nk / np.linalg.norm(Nk, axis=1, keepdims=True)
-        # all seeds' candidate triplets at once
-        seeds = np.array([fd[0] for fd in found])
-        D1 = to_dir(seeds)
-        rho1 = kernel(seeds)  # (S, N)
-        Nc = Nk[cand_lines]
+        seeds = np.array([f.v for f in self.found])  # all seeds' candidate triplets at once
+        D1 = self.to_dir(seeds)
+        rho1 = self.kernel(seeds)  # (S, N)
+        Nc = Nk[self.cand_lines]
         parts, stack = [], []
-        for si in range(len(found)):
-            d1 = D1[si]
+        for si, d1 in enumerate(D1):
             D2 = _cross(d1[None], Nc)
             n2 = np.linalg.norm(D2, axis=1)
             use = n2 > 1e-6
-            if not use.any():
-                continue
-            D2 = D2[use] / n2[use, None]
-            D3 = _cross(d1[None], D2)
-            parts.append((si, d1, D2, D3))
-            stack += [D2, D3]
+            if use.any():
+                D2 = D2[use] / n2[use, None]
+                D3 = _cross(d1[None], D2)
+                parts.append((si, d1, D2, D3))
+                stack += [D2, D3]
         if not parts:
             return None
-        R = kernel(from_dir(np.vstack(stack)))
+        R = self.kernel(self.from_dir(np.vstack(stack)))
         best, o = (-1.0, None), 0
         for si, d1, D2, D3 in parts:
             m = len(D2)
             rho2, rho3 = R[o:o + m], R[o + m:o + 2 * m]
             o += 2 * m
-            score = (np.maximum(np.maximum(rho2, rho3), rho1[si][None]) * wts).sum(axis=1)
+            score = (np.maximum(np.maximum(rho2, rho3), rho1[si][None]) * self.wts).sum(axis=1)
             k = int(np.argmax(score))
             if score[k] > best[0] + 1e-12:
                 best = (float(score[k]), (si, d1, D2[k], D3[k]))
-        if best[1] is None:
+        return best[1]
+
+    def manhattan_forward(self):
+        """The member of the best Manhattan triplet nearest the optical axis, refined on
+        its own lines (orthogonal to the other two when it has too few)."""
+        triplet = self.manhattan_triplet()
+        if triplet is None:
             return None
-        si, d1, d2, d3 = best[1]
-        Vt = from_dir(np.vstack([d1, d2, d3]))
-        rho = kernel(Vt)  # (3, N)
+        si, d1, d2, d3 = triplet
+        Vt = self.from_dir(np.vstack([d1, d2, d3]))
+        rho = self.kernel(Vt)  # (3, N)
         label = np.where(rho.max(axis=0) > 0, np.argmax(rho, axis=0), -1)
         # which member is forward is decided on the orthogonal triplet itself: a member
         # refined on two or three stray lines could wander anywhere, the triplet cannot
         f = int(np.argmax(np.abs(np.array([d1[2], d2[2], d3[2]]))))
-        need = max(3, min_inliers)
+        need = max(3, self.o.min_inliers)
 
         def member(j):
-            wj = np.where(label == j, wts, 0.0)
-            vj = refine(Vt[j].copy(), wj) if np.count_nonzero(wj > 0) >= need else Vt[j]
-            rj = residuals(vj[None])[0]
-            inl = ok & (label == j) & (np.abs(rj) < chi)
-            return [vj, inl, float((wj * np.clip(1.0 - (rj / chi) ** 2, 0.0, None)).sum())]
+            wj = np.where(label == j, self.wts, 0.0)
+            vj = self.refine(Vt[j].copy(), wj) if np.count_nonzero(wj > 0) >= need else Vt[j]
+            rj = self.residuals(vj)
+            return [vj, self.ok & (label == j) & (np.abs(rj) < self.o.chi), self.support(rj, wj)]
 
         mf = member(f)
         if mf[1].sum() < need:
@@ -765,122 +851,119 @@ def vp_robust(
             # (only then are the other two members needed)
             a, b = [member(j) for j in range(3) if j != f]
             if a[1].sum() >= need and b[1].sum() >= need:
-                da, db = to_dir(np.vstack([a[0], b[0]]))
-                mf[0] = from_dir(np.cross(da, db)[None] / np.linalg.norm(np.cross(da, db)))[0]
-        return (mf[0], int(seed_pair[si]), mf[2], mf[1])
+                da, db = self.to_dir(np.vstack([a[0], b[0]]))
+                mf[0] = self.from_dir(np.cross(da, db)[None] / np.linalg.norm(np.cross(da, db)))[0]
+        return _Dominant(mf[0], int(self.found[si].pair), mf[2], mf[1])
 
-    # The dominant VPs one after the other (each takes its inlier lines away): a corridor's
-    # forward VP competes with the vertical family and with the lateral one.
-    found = []
-    seed_pair = []
-    w_left = wts.copy()
-    for _ in range(max(1, int(n_vps))):
-        if (w_left > 0).sum() < 2:
-            break
-        k, sc = best_candidate(w_left, None)
+    def choose_forward(self):
+        return _choose_forward(self.found, self.K, self.centre, self.scale, self.o.fwd_cos, self.o.fwd_r,
+                               self.shape, self.o.share, self.o.orth_deg)
+
+    def best_in_region(self):
+        if not self.inside.any():
+            return None
+        k, sc = self.best_candidate(self.wts, self.inside)
         if k < 0 or sc <= 0:
-            break
-        v = refine(V[k].copy(), w_left)
-        r = residuals(v[None])[0]
-        inl = (np.abs(r) < chi) & (w_left > 0)
-        found.append((v, k, float((wts * np.clip(1.0 - (r / chi) ** 2, 0.0, None)).sum()), inl))
-        seed_pair.append(k)
-        w_left = np.where(inl, 0.0, w_left)
+            return None
+        v = self.refine(self.V[k].copy(), self.wts)
+        return _Dominant(v, k, sc, self.ok & (np.abs(self.residuals(v)) < self.o.chi))
 
-    def finish(chosen):
-        """The estimate from a chosen VP, or None when it does not hold up."""
-        v, best, best_score = chosen[0], chosen[1], chosen[2]
-        # final fit on every line not claimed by another dominant VP (lines an earlier VP took
-        # may support this one too; lines nearer another VP would bias it)
-        claimed = np.zeros(n, dtype=bool)
-        for f in found:
+    def final_fit(self, chosen: _Dominant) -> tuple[np.ndarray, np.ndarray, float]:
+        """The chosen VP refitted on every line that no other dominant VP claimed (lines an
+        earlier VP took may support this one too; lines nearer another VP would bias it),
+        then the adaptive scale: when the inliers fit much tighter than the prior noise, the
+        inlier band tightens to match (never below ``min_scale`` of the prior, never
+        looser), so that a stray line passing a few pixels off does not pull a precise VP.
+        Returns ``(v, fit weights, scale)``."""
+        claimed = np.zeros(self.n, dtype=bool)
+        for f in self.found:
             if f is not chosen:
-                claimed |= f[3]
-        w_fit = np.where(claimed & ~chosen[3], 0.0, wts)
-        v_fit = refine(v, w_fit)
-        if _forward_ok(v_fit, target, K, centre, scale, fwd_cos, fwd_r, shape):
+                claimed |= f.inliers
+        w_fit = np.where(claimed & ~chosen.inliers, 0.0, self.wts)
+        v = chosen.v
+        v_fit = self.refine(v, w_fit)
+        if self.forward_ok(v_fit):
             v = v_fit
-        # Adaptive scale: when the inliers fit much tighter than the prior noise, tighten the
-        # inlier band to match (never below `min_scale` of the prior, never looser), so that a
-        # stray line passing a few pixels off does not pull a precise VP.
-        s_fit = 1.0
+        s_fit, chi = 1.0, self.o.chi
         for _ in range(2):
-            r = residuals(v[None])[0]
-            cur = ok & (w_fit > 0) & (np.abs(r) < chi * s_fit)
+            r = self.residuals(v)
+            cur = self.ok & (w_fit > 0) & (np.abs(r) < chi * s_fit)
             if cur.sum() < 4:
                 break
-            s_new = min(max(1.4826 * _median(np.abs(r[cur])), min_scale), 1.0)
+            s_new = min(max(1.4826 * _median(np.abs(r[cur])), self.o.min_scale), 1.0)
             if s_new >= s_fit * 0.95:
                 break
-            v_new = refine(v, w_fit, s_new)
-            if not _forward_ok(v_new, target, K, centre, scale, fwd_cos, fwd_r, shape):
+            v_new = self.refine(v, w_fit, s_new)
+            if not self.forward_ok(v_new):
                 break
             v, s_fit = v_new, s_new
-        r = residuals(v[None])[0]
-        inl = ok & (np.abs(r) < chi * s_fit)
-        n_in = int(inl.sum())
-        if n_in < min_inliers:
-            return None
+        return v, w_fit, s_fit
 
-        # back to pixels
-        vp_h = np.array([scale * v[0] + centre[0] * v[2], scale * v[1] + centre[1] * v[2], v[2]])
-        vp_h = _canon_sign(vp_h)
-        vp, at_inf = _to_pixel_point(vp_h)
-        if target == "forward" and (vp is None or not _forward_ok(v, target, K, centre, scale, fwd_cos, fwd_r, shape)):
-            return None
-
-        # confidence and uncertainty
-        share = float(wts[inl].sum() / wts[ok].sum())
-        support = 1.0 - math.exp(-(n_in - 2) / 2.0)
-        nrm = L[inl, :2]
-        M = (nrm * wts[inl, None]).T @ nrm
-        ev = np.linalg.eigvalsh(M)
+    def confidence(self, inl: np.ndarray) -> tuple[float, float, float]:
+        """``(confidence, vote share, direction spread)`` of an inlier set (see Notes)."""
+        wts = self.wts
+        share = float(wts[inl].sum() / wts[self.ok].sum())
+        support = 1.0 - math.exp(-(int(inl.sum()) - 2) / 2.0)
+        nrm = self.L[inl, :2]
+        ev = np.linalg.eigvalsh((nrm * wts[inl, None]).T @ nrm)
         spread = math.sqrt(max(ev[0], 0.0) / ev[1]) if ev[1] > 0 else 0.0
         cond = min(1.0, spread / math.sin(math.radians(5.0)))
-        conf = float(np.clip(share * support * cond, 0.0, 1.0))
+        return float(np.clip(share * support * cond, 0.0, 1.0)), share, spread
 
-        sig_px = sig_ang = None
-        if vp is not None:
-            pv = np.array(vp)
-            Ppx = Pn * scale + centre
-            Lk = np.hypot(*(pv - Ppx[inl]).T)
-            var = s_px ** 2 + (Lk * s_th) ** 2
-            H = (nrm / var[:, None]).T @ nrm
-            evh = np.linalg.eigvalsh(H)
-            if evh[0] > 0:
-                dof = max(1, n_in - 2)
-                s2 = max(s_fit ** 2, float((r[inl] ** 2).sum()) / dof)
-                sig_px = float(math.sqrt(s2 / evh[0]))
-                if K is not None:
-                    rho = math.hypot(pv[0] - K[0, 2], pv[1] - K[1, 2])
-                    sig_ang = sig_px / math.hypot(K[0, 0], rho)
-        others = [(_canon_sign(np.array([scale * f[0][0] + centre[0] * f[0][2], scale * f[0][1] + centre[1] * f[0][2],
-                                         f[0][2]])), f[2]) for f in found]
-        return VPEstimate(vp, vp_h, inl, conf, sig_px, sig_ang, at_inf, "robust",
-                          info={"score": best_score, "pair": (int(ii[best]), int(jj[best])),
-                                "n_inliers": n_in, "share": share, "spread": spread, "scale": s_fit, "dominant": others})
+    def uncertainty(self, vp: tuple, inl: np.ndarray, r: np.ndarray, s_fit: float) -> tuple:
+        """``(sigma_px, sigma_angle)`` from the inverse normal matrix, scaled by the residuals."""
+        o, K = self.o, self.K
+        pv = np.array(vp)
+        nrm = self.L[inl, :2]
+        Lk = np.hypot(*(pv - (self.Pn * self.scale + self.centre)[inl]).T)
+        var = o.s_px ** 2 + (Lk * o.s_th) ** 2
+        evh = np.linalg.eigvalsh((nrm / var[:, None]).T @ nrm)
+        if evh[0] <= 0:
+            return None, None
+        s2 = max(s_fit ** 2, float((r[inl] ** 2).sum()) / max(1, int(inl.sum()) - 2))
+        sig_px = float(math.sqrt(s2 / evh[0]))
+        if K is None:
+            return sig_px, None
+        return sig_px, sig_px / math.hypot(K[0, 0], math.hypot(pv[0] - K[0, 2], pv[1] - K[1, 2]))
 
-    def best_in_region():
-        k, sc = best_candidate(wts, inside)
-        if k < 0 or sc <= 0:
+    def finish(self, chosen: _Dominant) -> VPEstimate | None:
+        """The estimate from a chosen VP, or None when it does not hold up."""
+        v, w_fit, s_fit = self.final_fit(chosen)
+        r = self.residuals(v)
+        inl = self.ok & (np.abs(r) < self.o.chi * s_fit)
+        n_in = int(inl.sum())
+        if n_in < self.o.min_inliers:
             return None
-        v = refine(V[k].copy(), wts)
-        r = residuals(v[None])[0]
-        return (v, k, sc, ok & (np.abs(r) < chi))
+        vp_h = self.to_pixels(v)
+        vp, at_inf = _to_pixel_point(vp_h)
+        if self.target == "forward" and (vp is None or not self.forward_ok(v)):
+            return None
+        conf, share, spread = self.confidence(inl)
+        sig_px, sig_ang = self.uncertainty(vp, inl, r, s_fit) if vp is not None else (None, None)
+        others = [(self.to_pixels(f.v), f.score) for f in self.found]
+        pair = (int(self.ii[chosen.pair]), int(self.jj[chosen.pair]))
+        return VPEstimate(vp, vp_h, inl, conf, sig_px, sig_ang, at_inf, "robust",
+                          info={"score": chosen.score, "pair": pair, "n_inliers": n_in, "share": share,
+                                "spread": spread, "scale": s_fit, "dominant": others})
 
-    if target == "dominant":
-        strategies = [lambda: found[0] if found else None]
-    else:
-        strategies = [manhattan_forward] if (K is not None and manhattan and found) else []
-        strategies += [lambda: _choose_forward(found, K, centre, scale, fwd_cos, fwd_r, shape, forward_share, orth_deg),
-                       best_in_region if inside.any() else (lambda: None)]
-    for strategy in strategies:
-        chosen = strategy()
-        if chosen is not None:
-            est = finish(chosen)
-            if est is not None:
-                return est
-    return none
+    def estimate(self) -> VPEstimate | None:
+        """Candidates, dominant VPs, then the first strategy whose choice holds up."""
+        if not self.candidates():
+            return None
+        self.dominant_vps()
+        if self.target == "dominant":
+            strategies = [lambda: self.found[0] if self.found else None]
+        else:
+            use_manhattan = self.K is not None and self.o.manhattan and self.found
+            strategies = ([self.manhattan_forward] if use_manhattan else []) + [self.choose_forward,
+                                                                                  self.best_in_region]
+        for strategy in strategies:
+            chosen = strategy()
+            if chosen is not None:
+                est = self.finish(chosen)
+                if est is not None:
+                    return est
+        return None
 
 
 def _forward_ok(v, target, K, centre, scale, fwd_cos, fwd_r, shape) -> bool:
