@@ -235,15 +235,12 @@ def test_hough_reuses_its_buffers(monkeypatch, device, corridor_frame, preset):
 def test_hough_point_overflow_grows_the_list(device, corridor_frame, preset):
     """A frame with more edge pixels than the point list holds is redone with a list of
     every pixel: the results are the public ops' (which never cut the list)."""
-    from vpaccel.devices import init
-    from vpaccel._warp_stages import _point_buffers
-
     det = Detector(SHAPE, device=device, preset=preset, backend="warp")
-    det._buffers.update(_point_buffers(init(), det.device, 16, "grads" in det._buffers))
+    det._buffers.hough.grow(16)
     st = det.run(_lines_frame())
     n_edges = int(np.count_nonzero(st.data["edges"].numpy()))
     assert n_edges > 16
     h, w = det.work_shape
-    assert det._buffers["points"].shape[0] == h * w
+    assert det._buffers.hough.points.shape[0] == h * w
     _assert_same_hough(st.data, _public_hough(st))
     assert len(st.data["lines"].lines) > 0

@@ -454,7 +454,7 @@ def _host_copy(st):
     data = {k: _host(v) for k, v in st.data.items() if k != "_timings"}
     data = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in data.items()}
     frame = _host(st.frame)
-    return State(st.preset, frame, st.work_shape, camera=st.camera, device=None, buffers={}, data=data)
+    return State(st.preset, frame, st.work_shape, camera=st.camera, device=None, buffers=None, data=data)
 
 
 def _compare(key: str, got: Any, want: Any, label: str) -> None:

@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 
-from . import _weights
 from ._checks import check_choice, check_image
 from .devices import DeviceError, device_name, init, is_warp_array, resolve_device
 from .stages import PRESETS, STAGES, Preset, State
@@ -156,35 +155,15 @@ class Detector:
             if backend == "auto":
                 backend = "warp" if self.device.is_cuda else "reference"
         self.backend = backend
-        self._buffers = self._allocate() if backend == "warp" else {}
+        self._buffers = self._allocate() if backend == "warp" else None
         self._lock = threading.Lock()
 
     # -- buffers ------------------------------------------------------------------------
 
-    def _allocate(self) -> dict:
-        wp = init()
-        dev = self.device
-        h, w = self.work_shape
-        p = self.preset
-        b: dict = {}
-        c = self.shape[2] if len(self.shape) == 3 else 0
-        b["frame"] = wp.empty(self.shape, dtype=wp.uint8, device=dev)
-        if (h, w) != self.shape[:2]:
-            b["small"] = wp.empty((h, w, c) if c else (h, w), dtype=wp.uint8, device=dev)
-        for name in ("gray", "median", "denoised", "edges"):
-            b[name] = wp.empty((h, w), dtype=wp.uint8, device=dev)
-        b["tmp_i32"] = wp.empty((h, w), dtype=wp.int32, device=dev)
-        for name in ("tmp_f32", "gx", "gy"):
-            b[name] = wp.empty((h, w), dtype=wp.float32, device=dev)
-        b["amax"] = wp.zeros(1, dtype=wp.float32, device=dev)
-        b["gauss_q8"] = wp.array(_weights.gaussian_kernel_q8(max(p.gauss_ksize, 1)), dtype=wp.int32, device=dev)
-        kx, ky = _weights.sobel_kernels(1, 0, 3)
-        b["sobel_d"] = wp.array(kx.astype(np.float32), dtype=wp.float32, device=dev)
-        b["sobel_s"] = wp.array(ky.astype(np.float32), dtype=wp.float32, device=dev)
-        from ._warp_stages import hough_buffers
+    def _allocate(self):
+        from ._warp_stages import Workspace
 
-        b.update(hough_buffers(wp, dev, (h, w), p))  # points, accumulators, peak and segment tables
-        return b
+        return Workspace.allocate(self.shape, self.work_shape, self.preset, self.device)
 
     # -- running ------------------------------------------------------------------------
 
@@ -202,7 +181,7 @@ class Detector:
         st = State(self.preset, frame, self.work_shape, camera=self.K, device=self.device, buffers=self._buffers)
         warp = self.backend == "warp"
         if warp:
-            buf = self._buffers["frame"]
+            buf = self._buffers.frame
             if is_warp_array(frame):
                 if frame.device != self.device:
                     raise DeviceError(f"`frame` lives on {frame.device.alias} but the detector on {self.device.alias}")

@@ -43,6 +43,7 @@ __all__ = [
     "is_warp_array",
     "cuda_driver_devices",
     "device_name",
+    "HostMirror",
     "Io",
 ]
 
@@ -271,3 +272,35 @@ def _warp_scalar(dtype: np.dtype):
         return table[np.dtype(dtype)]
     except KeyError:
         raise TypeError(f"no Warp scalar type for dtype {np.dtype(dtype)}") from None
+
+
+class HostMirror:
+    """Reads the first rows of named device arrays back to the host, many in one
+    synchronisation: on CUDA through pinned host arrays allocated once (no per-frame
+    allocation, asynchronous copies); on the CPU device the arrays are host memory already
+    and the rows are copied out (the next frame overwrites them).
+
+    Parameters
+    ----------
+    arrays : dict of name -> Warp array
+        The device arrays that may be read back (all on one device).
+    """
+
+    def __init__(self, arrays: dict):
+        wp = init()
+        self.arrays = dict(arrays)
+        self.device = next(iter(self.arrays.values())).device if self.arrays else None
+        pinned = self.device is not None and not self.device.is_cpu
+        self.host = {k: wp.empty(a.shape, dtype=a.dtype, device="cpu", pinned=True) if pinned else None
+                     for k, a in self.arrays.items()}
+
+    def fetch(self, *items: tuple[str, int]) -> list[np.ndarray]:
+        """Host numpy copies of ``arrays[name][:n]`` for each ``(name, n)``."""
+        if self.device is None or self.device.is_cpu:
+            return [self.arrays[k][:max(n, 1)].numpy()[:n].copy() for k, n in items]
+        wp = init()
+        for k, n in items:
+            if n:
+                wp.copy(self.host[k][:n], self.arrays[k][:n])
+        wp.synchronize_device(self.device)
+        return [self.host[k][:max(n, 1)].numpy()[:n].copy() for k, n in items]

@@ -36,16 +36,19 @@ Thesis, chapter 7.5 (compaction and dual-space voting on the GPU), eq. 3.4 (pola
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from ._checks import check_image, check_int
+from ._checks import check_choice, check_image, check_int
 from .core.hough import (  # noqa: F401  (the Warp-free half, shared with the numpy twins; re-exported)
     COMPACT_CHUNK,
     DEFAULT_SLOPE_STEPS,
     OPS,
     DualGeometry,
+    PeakOptions,
+    PolarOptions,
     DualVotes,
     EdgePoints,
     Lines,
@@ -72,7 +75,7 @@ from .core.hough import (  # noqa: F401  (the Warp-free half, shared with the nu
     lines_from_peaks,
     polar_geometry,
 )
-from .devices import DeviceError, Io, init, is_warp_array
+from .devices import DeviceError, HostMirror, Io, init, is_warp_array, resolve_device
 
 __all__ = [
     "DEFAULT_SLOPE_STEPS",
@@ -83,6 +86,7 @@ __all__ = [
     "PolarVotes",
     "Peaks",
     "Lines",
+    "HoughWorkspace",
     *OPS,
 ]
 
@@ -122,6 +126,133 @@ def _count_array(io: Io, count: Any):
     if is_warp_array(count):
         return count
     return wp.array(np.array([count], np.int32), dtype=wp.int32, device=io.device)
+
+
+# ============================================================================ workspace
+
+
+@dataclass(eq=False)
+class HoughWorkspace:
+    """Device arrays of the Hough chain for one working-image shape, kept across frames.
+
+    Passed as ``workspace=`` to :func:`compact_edges`, :func:`hough_dual`,
+    :func:`hough_polar`, :func:`hough_peaks`, :func:`refine_lines` and :func:`hough_lines`,
+    the ops write into these arrays instead of allocating (a ``Detector`` allocates one per
+    shape, device and preset, so that a frame allocates nothing) and read back through
+    pinned host mirrors in one synchronisation per step. Results are those of the same
+    ops without a workspace, with one difference: the point list holds ``capacity``
+    points; :attr:`overflowed` tells when a frame had more edge pixels (the caller then
+    calls :meth:`grow` and runs the frame again; see ``vpaccel.stages``).
+
+    Create it with :meth:`allocate`. ``counts`` is int32 (3,): the edge-pixel total of the
+    last compaction and the candidate peaks found in space 0 and 1; ``total`` is the edge
+    total as last read back (-1 until then).
+    """
+
+    shape: tuple
+    geometry: Any
+    points: Any
+    grads: Any
+    runc: Any
+    runo: Any
+    counts: Any
+    acc: tuple
+    cells: tuple
+    pv: tuple
+    hood: tuple
+    tables: Any
+    rlines: Any
+    rmom: Any
+    mirror: HostMirror
+    total: int = -1
+
+    @classmethod
+    def allocate(cls, shape: Any, *, device: Any = None, method: str = "dual", gradients: bool = True,
+                 capacity: int | None = None, slope_steps: int = DEFAULT_SLOPE_STEPS, intercept_step: float = 1.0,
+                 rho: float = 1.0, theta: float = np.pi / 180, max_lines: int = 32,
+                 peak_capacity: int = PeakOptions().capacity) -> "HoughWorkspace":
+        """Arrays for images of ``shape`` (H, W) on ``device``.
+
+        ``method`` "dual" (with the dual geometry of ``slope_steps``, ``intercept_step``,
+        gradients kept with the points when ``gradients``) or "polar" (``rho``,
+        ``theta``, points only); ``capacity`` points (default every pixel); candidate-peak
+        tables of ``peak_capacity``; refinement tables for ``max_lines`` lines.
+        """
+        h, w = _check_shape(shape)
+        method = check_choice(method, "method", ("dual", "polar"))
+        cap = h * w if capacity is None else check_int(capacity, "capacity", lo=1)
+        ml = check_int(max_lines, "max_lines", lo=1)
+        pcap = check_int(peak_capacity, "peak_capacity", lo=1)
+        dev = resolve_device(device)
+        dual = method == "dual"
+        if dual:
+            geo = dual_geometry((h, w), slope_steps=slope_steps, intercept_step=intercept_step)
+            acc = tuple(wp.zeros(geo.shape(s), dtype=wp.int32, device=dev) for s in (0, 1))
+            tables = None
+        else:
+            geo = polar_geometry((h, w), rho=rho, theta=theta, **PolarOptions()._asdict())
+            acc = (wp.zeros((geo.numangle, geo.numrho), dtype=wp.int32, device=dev),)
+            tables = tuple(wp.array(t, dtype=wp.float32, device=dev) for t in geo.tables()[1:])
+        nrun = h * _n_chunks(w)
+        counts = wp.zeros(3, dtype=wp.int32, device=dev)
+        cells = tuple(wp.empty(pcap, dtype=wp.vec2i, device=dev) for _ in acc)
+        pv = tuple(wp.empty(pcap, dtype=wp.int32, device=dev) for _ in acc)
+        hood = tuple(wp.empty((pcap, 9), dtype=wp.int32, device=dev) for _ in acc)
+        rlines = wp.empty(ml, dtype=wp.vec3d, device=dev) if dual else None
+        rmom = wp.empty((ml, 6), dtype=wp.int64, device=dev) if dual else None
+        back = {"counts": counts, **({"rmom": rmom} if dual else {})}
+        for s in range(len(acc)):
+            back.update({f"cells{s}": cells[s], f"pv{s}": pv[s], f"hood{s}": hood[s]})
+        return cls((h, w), geo, wp.empty(cap, dtype=wp.vec2i, device=dev),
+                   wp.empty(cap, dtype=wp.vec2f, device=dev) if (dual and gradients) else None,
+                   wp.empty(nrun, dtype=wp.int32, device=dev), wp.empty(nrun, dtype=wp.int32, device=dev), counts,
+                   acc, cells, pv, hood, tables, rlines, rmom, HostMirror(back))
+
+    @property
+    def device(self):
+        return self.counts.device
+
+    @property
+    def capacity(self) -> int:
+        return self.points.shape[0]
+
+    @property
+    def overflowed(self) -> bool:
+        """The last frame had more edge pixels than the point list holds."""
+        return self.total > self.capacity
+
+    def grow(self, capacity: int | None = None) -> None:
+        """Replace the point list by one of ``capacity`` points (default every pixel)."""
+        h, w = self.shape
+        cap = h * w if capacity is None else check_int(capacity, "capacity", lo=1)
+        self.points = wp.empty(cap, dtype=wp.vec2i, device=self.device)
+        if self.grads is not None:
+            self.grads = wp.empty(cap, dtype=wp.vec2f, device=self.device)
+
+    def space_of(self, votes: Any) -> int:
+        for s, a in enumerate(self.acc):
+            if votes is a:
+                return s
+        raise ValueError("`votes` must be an accumulator of this `workspace` (`workspace.acc[s]`)")
+
+
+def _check_workspace(ws: Any, shape: tuple | None, device: Any, name: str = "workspace") -> HoughWorkspace:
+    if not isinstance(ws, HoughWorkspace):
+        raise TypeError(f"`{name}` must be a HoughWorkspace; got {type(ws).__name__}")
+    if shape is not None and tuple(shape) != ws.shape:
+        raise ValueError(f"`{name}` is for images of shape {ws.shape}; got {tuple(shape)}")
+    if device is not None and resolve_device(device) != ws.device:
+        raise DeviceError(f"`{name}` lives on {ws.device.alias} but `device` is {device!r}")
+    return ws
+
+
+def _on_workspace(x: Any, name: str, ws: HoughWorkspace):
+    """``x`` as a Warp array on the workspace's device (numpy is uploaded)."""
+    if is_warp_array(x):
+        if x.device != ws.device:
+            raise DeviceError(f"`{name}` lives on {x.device.alias} but `workspace` on {ws.device.alias}")
+        return x
+    return Io(ws.device, True).put(np.ascontiguousarray(x))
 
 
 # ============================================================================ compaction
@@ -170,7 +301,7 @@ def _as_grad(g: Any, name: str, info, io: Io):
 
 
 def compact_edges(edges: Any, *, gx: Any = None, gy: Any = None, capacity: int | None = None,
-                  device: Any = None) -> EdgePoints:
+                  device: Any = None, workspace: HoughWorkspace | None = None) -> EdgePoints:
     """Dense list of the edge pixels of a binary edge map, with their gradients if given.
 
     Parameters
@@ -184,6 +315,10 @@ def compact_edges(edges: Any, *, gx: Any = None, gy: Any = None, capacity: int |
         Most points stored (default H * W, never overflows). With more edge pixels the
         list is cut at ``capacity`` and ``count`` still tells the true number.
     device : None, "cpu", "cuda" or "cuda:N"
+    workspace : HoughWorkspace, optional
+        Write into its point list (its capacity) instead of allocating; the result is
+        then always the workspace's Warp arrays (numpy input is uploaded), and on the CPU
+        device ``workspace.total`` is the count at once.
 
     Returns
     -------
@@ -212,6 +347,8 @@ def compact_edges(edges: Any, *, gx: Any = None, gy: Any = None, capacity: int |
     edges, info = _as_edges(edges)
     if (gx is None) != (gy is None):
         raise ValueError("`gx` and `gy` must be given together (both or neither)")
+    if workspace is not None:
+        return _compact_ws(edges, gx, gy, info, _check_workspace(workspace, (info.h, info.w), device))
     cap = info.h * info.w if capacity is None else check_int(capacity, "capacity", lo=1)
     io = Io.of(edges, device, name="edges")
     src = io.put(edges)
@@ -233,6 +370,22 @@ def compact_edges(edges: Any, *, gx: Any = None, gy: Any = None, capacity: int |
     pts = points.numpy()[:m].reshape(m, 2)
     grd = grads.numpy()[:m].reshape(m, 2) if grads is not None else None
     return EdgePoints(pts, grd, n)
+
+
+def _compact_ws(edges, gx, gy, info, ws: HoughWorkspace) -> EdgePoints:
+    """``compact_edges`` into a workspace (its counts are zeroed: a frame starts here)."""
+    use_grad = gx is not None
+    if use_grad and ws.grads is None:
+        raise ValueError("`gx`/`gy` need a `workspace` that keeps gradients (allocate(..., gradients=True))")
+    io = Io(ws.device, False)
+    src = _on_workspace(edges, "edges", ws)
+    wgx = _as_grad(gx, "gx", info, io) if use_grad else None
+    wgy = _as_grad(gy, "gy", info, io) if use_grad else None
+    ws.counts.zero_()
+    total = ws.counts[0:1]
+    _launch_compact(src, wgx, wgy, ws.runc, ws.runo, ws.points, ws.grads if use_grad else None, total)
+    ws.total = int(total.numpy()[0]) if ws.device.is_cpu else -1  # CPU launches are synchronous
+    return EdgePoints(ws.points, ws.grads if use_grad else None, total)
 
 
 # ============================================================================ voting
@@ -259,7 +412,8 @@ def _launch_dual(points, count, geo: DualGeometry, acc_shallow, acc_steep, n_lau
 
 def hough_dual(points: Any, shape: Any, *, count: Any = None, grads: Any = None,
                slope_steps: int = DEFAULT_SLOPE_STEPS, intercept_step: float = 1.0,
-               gate_deg: float | None = None, device: Any = None) -> DualVotes:
+               gate_deg: float | None = None, device: Any = None,
+               workspace: HoughWorkspace | None = None) -> DualVotes:
     """Dual-space Hough votes: two Cartesian accumulators, no trigonometry.
 
     Parameters
@@ -283,6 +437,9 @@ def hough_dual(points: Any, shape: Any, *, count: Any = None, grads: Any = None,
         needs gradients that are normal to the edges (step edges, thinned edges), not
         those of the centre pixels of thin ridge lines.
     device : None, "cpu", "cuda" or "cuda:N"
+    workspace : HoughWorkspace, optional
+        Vote into its accumulators (Warp ``points`` on its device; its geometry must be
+        this one); the result holds them.
 
     Returns
     -------
@@ -309,6 +466,8 @@ def hough_dual(points: Any, shape: Any, *, count: Any = None, grads: Any = None,
     sin2 = _gate_sin2(gate_deg)
     if sin2 is not None and grd is None:
         raise ValueError("`gate_deg` needs `grads` (the gradient of every point)")
+    if workspace is not None:
+        return _dual_ws(pts, cnt, grd, on_warp, geo, sin2, _check_workspace(workspace, shp, device))
     io = _device_of(on_warp, pts, device)
     acc0 = wp.zeros(geo.shape(0), dtype=wp.int32, device=io.device)
     acc1 = wp.zeros(geo.shape(1), dtype=wp.int32, device=io.device)
@@ -336,8 +495,20 @@ def _launch_polar(points, count, tab_cos, tab_sin, rho_offset: int, acc, n_launc
               inputs=[points, count, tab_cos, tab_sin, rho_offset], outputs=[acc], device=acc.device)
 
 
+def _dual_ws(pts, cnt, grd, on_warp: bool, geo: DualGeometry, sin2, ws: HoughWorkspace) -> DualVotes:
+    if not on_warp:
+        raise TypeError("`points` with a `workspace` must be Warp arrays (from compact_edges(..., workspace=))")
+    if ws.geometry != geo:
+        raise ValueError(f"`workspace` holds the dual geometry {ws.geometry}; the arguments give {geo}")
+    for acc in ws.acc:
+        acc.zero_()
+    _launch_dual(pts, _count_array(Io(ws.device, False), cnt), geo, ws.acc[0], ws.acc[1], _launch_size(pts, cnt),
+                 grads=grd if sin2 is not None else None, sin2=sin2)
+    return DualVotes(ws.acc[0], ws.acc[1], geo)
+
+
 def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min_theta: float = 0.0,
-                max_theta: float = np.pi, device: Any = None) -> PolarVotes:
+                max_theta: float = np.pi, device: Any = None, workspace: HoughWorkspace | None = None) -> PolarVotes:
     """Standard polar Hough accumulator, vote for vote equal to OpenCV's ``HoughLines``.
 
     Parameters
@@ -347,6 +518,9 @@ def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min
     rho, theta, min_theta, max_theta : float
         As ``cv2.HoughLines`` (pixels, radians).
     device : None, "cpu", "cuda" or "cuda:N"
+    workspace : HoughWorkspace, optional
+        Compact into its point list and vote into its accumulator (its geometry must be
+        this one); the result holds it.
 
     Returns
     -------
@@ -368,6 +542,8 @@ def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min
     """
     edges, info = _as_edges(edges)
     geo = polar_geometry((info.h, info.w), rho=rho, theta=theta, min_theta=min_theta, max_theta=max_theta)
+    if workspace is not None:
+        return _polar_ws(edges, geo, _check_workspace(workspace, (info.h, info.w), device))
     io = Io.of(edges, device, name="edges")
     _, tc, ts = geo.tables()
     tab_cos = wp.array(tc, dtype=wp.float32, device=io.device)
@@ -388,6 +564,16 @@ def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min
     return PolarVotes(io.out(acc), geo)
 
 
+def _polar_ws(edges, geo: PolarGeometry, ws: HoughWorkspace) -> PolarVotes:
+    if ws.geometry != geo:
+        raise ValueError(f"`workspace` holds the polar geometry {ws.geometry}; the arguments give {geo}")
+    pts = _compact_ws(edges, None, None, None, ws)
+    ws.acc[0].zero_()
+    _launch_polar(pts.points, pts.count, ws.tables[0], ws.tables[1], geo.rho_offset, ws.acc[0],
+                  _launch_size(pts.points, pts.count))
+    return PolarVotes(ws.acc[0], geo)
+
+
 # ============================================================================ peaks
 
 
@@ -398,7 +584,8 @@ def _launch_peaks(acc, threshold: int, radius: int, count, cells, votes, hood) -
 
 
 def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: int = 64,
-                capacity: int = 4096, refine: str = "parabola", device: Any = None) -> Peaks:
+                capacity: int = 4096, refine: str = "parabola", device: Any = None,
+                workspace: HoughWorkspace | None = None) -> Peaks:
     """Peaks of a Hough accumulator: threshold, non-maximum suppression, top-K, sub-bin.
 
     Parameters
@@ -419,6 +606,10 @@ def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: 
         on each axis (the default: more accurate on rendered edges, see the tests), or the
         vote-weighted centroid.
     device : None, "cpu", "cuda" or "cuda:N"
+    workspace : HoughWorkspace, optional
+        ``votes`` is one of its accumulators: search it into the workspace's candidate
+        tables (their ``capacity``) and read back through its host mirrors; also reads
+        the last compaction's total into ``workspace.total``.
 
     Returns
     -------
@@ -441,6 +632,9 @@ def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: 
     ([[2, 3]], [9], 3.1)
     """
     t, r, k, cap, how = _check_peak_args(threshold, radius, max_peaks, capacity, refine)
+    if workspace is not None:
+        ws = _check_workspace(workspace, None, device)
+        return _peaks_ws(ws, (ws.space_of(votes),), t, r, k, how)[0]
     info = check_image(votes, "votes", dtypes=(np.int32,))
     io = Io.of(votes, device, name="votes")
     acc = io.put(votes)
@@ -456,6 +650,26 @@ def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: 
                              (info.h, info.w))
     # only the m candidates cross to the host
     return _finish_peaks(n, cells[:m].numpy(), pv[:m].numpy(), hood[:m].numpy(), k, how, (info.h, info.w))
+
+
+def _peaks_ws(ws: HoughWorkspace, spaces: tuple, t: int, r: int, k: int, how: str,
+              stop_on_overflow: bool = False) -> list[Peaks] | None:
+    """Peaks of the workspace's ``spaces`` with two read-backs in all (the counts with the
+    edge total, then every candidate table); None when ``stop_on_overflow`` and the point
+    list overflowed."""
+    for s in spaces:
+        n = ws.counts[s + 1:s + 2]
+        n.zero_()
+        _launch_peaks(ws.acc[s], t, r, n, ws.cells[s], ws.pv[s], ws.hood[s])
+    counts = ws.mirror.fetch(("counts", 3))[0]
+    ws.total = int(counts[0])
+    if stop_on_overflow and ws.overflowed:
+        return None
+    found = [int(counts[s + 1]) for s in spaces]
+    m = [min(n, ws.cells[s].shape[0]) for n, s in zip(found, spaces)]
+    tabs = ws.mirror.fetch(*[(f"{name}{s}", ms) for s, ms in zip(spaces, m) for name in ("cells", "pv", "hood")])
+    return [_finish_peaks(n, *tabs[3 * i:3 * i + 3], k, how, tuple(ws.acc[s].shape))
+            for i, (n, s) in enumerate(zip(found, spaces))]
 
 
 # ============================================================================ lines
@@ -474,7 +688,8 @@ def _launch_line_moments(points, grads, use_grad: bool, count, lines, tol: float
 
 def refine_lines(lines: Any, points: Any, *, count: Any = None, grads: Any = None, distance: float = 2.0,
                  max_angle_deg: float = 20.0, iterations: int = 3, weights: str = "gradient",
-                 weight_scale: float = 1.0, min_support: int = 8, scale: Any = 1.0, device: Any = None) -> Lines:
+                 weight_scale: float = 1.0, min_support: int = 8, scale: Any = 1.0, device: Any = None,
+                 workspace: HoughWorkspace | None = None) -> Lines:
     """Fit each line by weighted total least squares to the edge points near it.
 
     Parameters
@@ -506,6 +721,8 @@ def refine_lines(lines: Any, points: Any, *, count: Any = None, grads: Any = Non
         As :func:`lines_from_peaks`: scale of the returned lines (the fit is in the
         points' pixels).
     device : None, "cpu", "cuda" or "cuda:N"
+    workspace : HoughWorkspace, optional
+        Use its line and moment tables (up to its ``max_lines`` lines; Warp ``points``).
 
     Returns
     -------
@@ -537,15 +754,22 @@ def refine_lines(lines: Any, points: Any, *, count: Any = None, grads: Any = Non
     wcnt = _count_array(io, cnt)
     L = abc.shape[0]
     support = np.zeros(L, np.int64)
+    if workspace is not None:
+        workspace = _check_workspace(workspace, None, device)
+        if not on_warp or L > workspace.rlines.shape[0] or not use_grad:
+            workspace = None  # not what the workspace was made for: the allocating path
     if L and n_launch:
-        mom = wp.zeros((L, 6), dtype=wp.int64, device=io.device)
-        dummy = wp.empty(1, dtype=wp.vec2f, device=io.device)
+        if workspace is not None:
+            mom, wl, back = workspace.rmom[:L], workspace.rlines[:L], workspace.mirror
+        else:
+            mom, wl, back = (wp.empty((L, 6), dtype=wp.int64, device=io.device),
+                             wp.empty(L, dtype=wp.vec3d, device=io.device), HostMirror({}))
+        dummy = wgrd if use_grad else wp.empty(1, dtype=wp.vec2f, device=io.device)
         for _ in range(it):
             mom.zero_()
-            wl = wp.array(abc, dtype=wp.vec3d, device=io.device)
-            _launch_line_moments(wpts, wgrd if use_grad else dummy, use_grad, wcnt, wl, d, cos2 if use_grad else 0.0,
-                                 wscale, mom, n_launch)
-            abc, support = _fit_moments(mom.numpy(), abc, ms)
+            wl.assign(abc)
+            _launch_line_moments(wpts, dummy, use_grad, wcnt, wl, d, cos2 if use_grad else 0.0, wscale, mom, n_launch)
+            abc, support = _fit_moments(back.fetch(("rmom", L))[0] if workspace is not None else mom.numpy(), abc, ms)
     return Lines(_scale_lines(abc, sc), votes, support)
 
 
@@ -555,7 +779,7 @@ def refine_lines(lines: Any, points: Any, *, count: Any = None, grads: Any = Non
 def hough_lines(points: Any, shape: Any, *, count: Any = None, grads: Any = None,
                 slope_steps: int = DEFAULT_SLOPE_STEPS, intercept_step: float = 1.0, gate_deg: float | None = None,
                 threshold: int = 20, radius: int = 2, max_lines: int = 32, refine: bool = True,
-                scale: Any = 1.0, device: Any = None) -> Lines:
+                scale: Any = 1.0, device: Any = None, workspace: HoughWorkspace | None = None) -> Lines:
     """Points to image lines: :func:`hough_dual`, :func:`hough_peaks` on both spaces,
     :func:`lines_from_peaks` and (``refine``) :func:`refine_lines`.
 
@@ -563,6 +787,11 @@ def hough_lines(points: Any, shape: Any, *, count: Any = None, grads: Any = None
     many peaks per space are considered). Returns :class:`Lines` in output pixels
     (``scale``); with ``refine`` (the default) lines are refined on the points' pixels
     first and ``support`` is set.
+
+    With ``workspace`` (``points`` from :func:`compact_edges` into the same workspace)
+    every step runs on its arrays, with three read-backs before refinement (counts,
+    candidate tables, and one per refinement pass); when the point list overflowed, the
+    result is empty and ``workspace.overflowed`` is True (grow it and run the frame again).
 
     Examples
     --------
@@ -575,11 +804,17 @@ def hough_lines(points: Any, shape: Any, *, count: Any = None, grads: Any = None
     shp = _check_shape(shape)
     ml = check_int(max_lines, "max_lines", lo=1)
     dual = hough_dual(points, shp, count=count, grads=grads, slope_steps=slope_steps,
-                      intercept_step=intercept_step, gate_deg=gate_deg, device=device)
-    pk = tuple(hough_peaks(acc, threshold=threshold, radius=radius, max_peaks=4 * ml, device=device)
-               for acc in (dual.shallow, dual.steep))
-    lines = lines_from_peaks(pk, dual.geometry, max_lines=ml)
+                      intercept_step=intercept_step, gate_deg=gate_deg, device=device, workspace=workspace)
+    if workspace is None:
+        pk = tuple(hough_peaks(acc, threshold=threshold, radius=radius, max_peaks=4 * ml, device=device)
+                   for acc in (dual.shallow, dual.steep))
+    else:
+        t, r, k, _, how = _check_peak_args(threshold, radius, 4 * ml, PeakOptions().capacity, PeakOptions().refine)
+        pk = _peaks_ws(workspace, (0, 1), t, r, k, how, stop_on_overflow=True)
+        if pk is None:
+            return Lines(np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64) if refine else None)
+    lines = lines_from_peaks(tuple(pk), dual.geometry, max_lines=ml)
     if refine:
-        lines = (refine_lines(lines, points, count=count, grads=grads, device=device) if lines.lines.shape[0]
-                 else Lines(lines.lines, lines.votes, np.zeros(0, np.int64)))
+        lines = (refine_lines(lines, points, count=count, grads=grads, device=device, workspace=workspace)
+                 if lines.lines.shape[0] else Lines(lines.lines, lines.votes, np.zeros(0, np.int64)))
     return Lines(_scale_lines(lines.lines, _check_scale(scale)), lines.votes, lines.support)

@@ -48,6 +48,7 @@ control", IEEE TPAMI 32(4), 2010 (segments as the better evidence for vanishing 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -62,11 +63,14 @@ from .core.segments import (  # noqa: F401  (the Warp-free half, shared with the
     _finish,
     _moment_origin,
     _origins,
+    SegmentOptions,
+    n_bins,
 )
-from .devices import init
+from ._checks import check_int, check_number
+from .devices import DeviceError, HostMirror, init, resolve_device
 from .hough import _check_points, _count_array, _device_of, _launch_size
 
-__all__ = ["SUBPIXEL_STEPS", "Segments", "line_segments"]
+__all__ = ["SUBPIXEL_STEPS", "Segments", "SegmentWorkspace", "line_segments"]
 
 wp = init()
 
@@ -109,12 +113,72 @@ def _launch_segments(points, grads, use_grad: bool, count, lines, t0, tol: float
                   outputs=[moments], device=dev)
 
 
+@dataclass(eq=False)
+class SegmentWorkspace:
+    """Device arrays of :func:`line_segments` for one image shape, kept across frames:
+    up to ``max_lines`` candidate lines of ``max_runs`` runs each, histograms of
+    ``bin_px`` bins, pinned host mirrors for the run table and the moments. Create it
+    with :meth:`allocate` and pass it as ``workspace=``."""
+
+    shape: tuple
+    bin_px: float
+    lines: Any
+    t0: Any
+    hist: Any
+    runs: Any
+    nruns: Any
+    moments: Any
+    no_grads: Any
+    no_image: Any
+    mirror: HostMirror
+
+    @classmethod
+    def allocate(cls, shape: Any, *, device: Any = None, max_lines: int = 64,
+                 max_runs: int = SegmentOptions().max_runs, bin_px: float = SegmentOptions().bin_px
+                 ) -> "SegmentWorkspace":
+        h, w = (check_int(shape[0], "shape[0]", lo=1), check_int(shape[1], "shape[1]", lo=1))
+        ml = check_int(max_lines, "max_lines", lo=1)
+        mr = check_int(max_runs, "max_runs", lo=1, hi=256)
+        bpx = check_number(bin_px, "bin_px", lo=0.25, hi=16.0)
+        dev = resolve_device(device)
+        runs = wp.empty((ml, mr), dtype=wp.vec2i, device=dev)
+        nruns = wp.empty(ml, dtype=wp.int32, device=dev)
+        moments = wp.empty((ml * mr, _NMOM), dtype=wp.int64, device=dev)
+        return cls((h, w), bpx, wp.empty(ml, dtype=wp.vec3d, device=dev), wp.empty(ml, dtype=wp.float64, device=dev),
+                   wp.empty((ml, n_bins((h, w), bpx)), dtype=wp.int32, device=dev), runs, nruns, moments,
+                   wp.empty(1, dtype=wp.vec2f, device=dev), wp.empty((1, 1), dtype=wp.float32, device=dev),
+                   HostMirror({"runs": runs, "nruns": nruns, "moments": moments}))
+
+    @property
+    def device(self):
+        return self.runs.device
+
+    @property
+    def max_lines(self) -> int:
+        return self.runs.shape[0]
+
+    @property
+    def max_runs(self) -> int:
+        return self.runs.shape[1]
+
+    def check(self, a, n_lines: int, device) -> "SegmentWorkspace":
+        """This workspace for checked arguments ``a`` and ``n_lines`` lines on ``device``."""
+        if a.shape != self.shape or a.max_runs != self.max_runs or a.bin_px != self.bin_px:
+            raise ValueError(f"`workspace` is for shape {self.shape}, max_runs {self.max_runs}, bin_px "
+                             f"{self.bin_px}; the arguments give {a.shape}, {a.max_runs}, {a.bin_px}")
+        if n_lines > self.max_lines:
+            raise ValueError(f"`workspace` holds {self.max_lines} lines; got {n_lines}")
+        if device != self.device:
+            raise DeviceError(f"`workspace` lives on {self.device.alias} but the points on {device.alias}")
+        return self
+
+
 def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, grads: Any = None,
                   distance: float = 1.0, max_angle_deg: float = 6.0, bin_px: float = 1.0, max_gap: float = 3.0,
                   min_length: float = 12.0, min_fill: float = 0.3, max_runs: int = 16, weights: str = "gradient",
                   weight_scale: float = 1.0, min_support: int = 8, merge_px: float = 1.5, merge_deg: float = 2.0,
                   merge_overlap: float = 0.5, gx: Any = None, gy: Any = None, scale: Any = 1.0,
-                  device: Any = None) -> Segments:
+                  device: Any = None, workspace: SegmentWorkspace | None = None) -> Segments:
     """Split the edge points of candidate lines into segments and fit each one.
 
     Parameters
@@ -166,6 +230,9 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
         Output pixels per point pixel, as :func:`vpaccel.hough.lines_from_peaks` (lines
         and endpoints are mapped as ``cv2.resize`` maps pixel centres).
     device : None, "cpu", "cuda" or "cuda:N"
+    workspace : SegmentWorkspace, optional
+        Run on its arrays (Warp ``points``; at most its ``max_lines`` lines) instead of
+        allocating; the same segments.
 
     Returns
     -------
@@ -220,20 +287,38 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
         wgrd = None
         if use_grad:
             wgrd = wp.array(grd if cnt else np.zeros((1, 2), np.float32), dtype=wp.vec2f, device=dev)
+    ws = None if workspace is None else _as_segment_workspace(workspace).check(a, L, dev)
     if wgrd is None:
-        wgrd = wp.empty(1, dtype=wp.vec2f, device=dev)
+        wgrd = ws.no_grads if ws is not None else wp.empty(1, dtype=wp.vec2f, device=dev)
     if sub:
         gxi, gyi = io.put(gxi), io.put(gyi)
     else:
-        gxi = gyi = wp.empty((1, 1), dtype=wp.float32, device=dev)
+        gxi = gyi = ws.no_image if ws is not None else wp.empty((1, 1), dtype=wp.float32, device=dev)
     t0 = _origins(a.abc, a.shape, a.bin_px)
-    hist = wp.empty((L, a.nbins), dtype=wp.int32, device=dev)
-    runs = wp.empty((L, a.max_runs), dtype=wp.vec2i, device=dev)
-    nruns = wp.empty(L, dtype=wp.int32, device=dev)
-    mom = wp.empty((L * a.max_runs, _NMOM), dtype=wp.int64, device=dev)
-    _launch_segments(wpts, wgrd, use_grad, _count_array(io, cnt), wp.array(a.abc, dtype=wp.vec3d, device=dev),
-                     wp.array(t0, dtype=wp.float64, device=dev), a.tol, a.cos2 if use_grad else 0.0, wscale,
+    R = a.max_runs
+    if ws is not None:
+        wl, wt0, hist = ws.lines[:L], ws.t0[:L], ws.hist[:L]
+        runs, nruns, mom = ws.runs[:L], ws.nruns[:L], ws.moments[:L * R]
+        wl.assign(a.abc)
+        wt0.assign(t0)
+    else:
+        wl, wt0 = wp.array(a.abc, dtype=wp.vec3d, device=dev), wp.array(t0, dtype=wp.float64, device=dev)
+        hist = wp.empty((L, a.nbins), dtype=wp.int32, device=dev)
+        runs = wp.empty((L, R), dtype=wp.vec2i, device=dev)
+        nruns = wp.empty(L, dtype=wp.int32, device=dev)
+        mom = wp.empty((L * R, _NMOM), dtype=wp.int64, device=dev)
+    _launch_segments(wpts, wgrd, use_grad, _count_array(io, cnt), wl, wt0, a.tol, a.cos2 if use_grad else 0.0, wscale,
                      a.bin_px, a.max_gap, a.min_bins, a.min_fill, _moment_origin(a.shape), gxi, gyi, sub, q, hist,
                      runs, nruns, mom, n_launch)
     # only the run table and the moments cross to the host
-    return _finish(mom.numpy(), runs.numpy().reshape(L, a.max_runs, 2), nruns.numpy(), a, t0, q)
+    if ws is not None:
+        mom, runs, nruns = ws.mirror.fetch(("moments", L * R), ("runs", L), ("nruns", L))
+    else:
+        mom, runs, nruns = mom.numpy(), runs.numpy(), nruns.numpy()
+    return _finish(mom, runs.reshape(L, R, 2), nruns, a, t0, q)
+
+
+def _as_segment_workspace(ws: Any) -> SegmentWorkspace:
+    if not isinstance(ws, SegmentWorkspace):
+        raise TypeError(f"`workspace` must be a SegmentWorkspace; got {type(ws).__name__}")
+    return ws

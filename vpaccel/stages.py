@@ -106,8 +106,9 @@ class State:
     """One frame in flight: the frame, the preset, the products of the stages so far.
 
     ``data`` maps a product name (``STAGE_OUTPUTS``) to numpy (reference) or Warp arrays
-    (warp); ``lines`` and ``vp`` are host objects on both. ``buffers`` are the Warp
-    detector's preallocated arrays (empty for the reference).
+    (warp); ``lines`` and ``vp`` are host objects on both. ``buffers`` is the Warp
+    detector's :class:`vpaccel._warp_stages.Workspace` (None for the reference, and for a
+    state built by hand: the Warp ops then allocate their own).
     """
 
     preset: Preset
@@ -115,7 +116,7 @@ class State:
     work_shape: tuple[int, int]
     camera: Any = None
     device: Any = None
-    buffers: dict = field(default_factory=dict)
+    buffers: Any = None
     data: dict = field(default_factory=dict)
 
     @property
@@ -180,18 +181,22 @@ def _threshold_ref(st: State) -> None:
 # ----------------------------------------------------------------------------- Hough detection
 
 
-def _hough_stage(st: State, mod, seg_mod) -> None:
+def _hough_stage(st: State, mod, seg_mod, workspace=None, seg_workspace=None) -> None:
+    """The stage as a chain of public ops of ``mod`` (``vpaccel.hough`` or its twin
+    ``vpaccel.reference.hough``) and ``seg_mod``; the Warp detector passes its workspaces."""
     p, d = st.preset, st.data
+    ws = {} if workspace is None else {"workspace": workspace}
     if p.hough == "polar":
-        polar = mod.hough_polar(d["edges"], rho=p.rho, theta=p.theta)
-        peaks = mod.hough_peaks(polar.votes, threshold=p.peak_threshold, radius=p.peak_radius, max_peaks=p.max_lines)
+        polar = mod.hough_polar(d["edges"], rho=p.rho, theta=p.theta, **ws)
+        peaks = mod.hough_peaks(polar.votes, threshold=p.peak_threshold, radius=p.peak_radius, max_peaks=p.max_lines,
+                                **ws)
         lines = mod.lines_from_peaks(peaks, polar.geometry, scale=st.scale, max_lines=p.max_lines)
     else:
-        pts = mod.compact_edges(d["edges"], gx=d["gx"], gy=d["gy"])
+        pts = mod.compact_edges(d["edges"], gx=d["gx"], gy=d["gy"], **ws)
         lines = mod.hough_lines(
             pts.points, st.work_shape, count=pts.count, grads=pts.grads, slope_steps=p.slope_steps,
             intercept_step=p.intercept_step, gate_deg=p.gate_deg, threshold=p.peak_threshold,
-            radius=p.peak_radius, max_lines=p.max_lines, refine=p.refine, scale=1.0 if p.segments else st.scale,
+            radius=p.peak_radius, max_lines=p.max_lines, refine=p.refine, scale=1.0 if p.segments else st.scale, **ws,
         )
         if p.segments:
             # the Hough lines are candidates; their segments are the evidence
@@ -200,16 +205,11 @@ def _hough_stage(st: State, mod, seg_mod) -> None:
                 max_angle_deg=p.seg_angle_deg, max_gap=p.seg_max_gap, min_length=p.seg_min_length,
                 min_fill=p.seg_min_fill, gx=d["gx"] if p.seg_subpixel else None,
                 gy=d["gy"] if p.seg_subpixel else None, scale=st.scale,
+                **({} if seg_workspace is None else {"workspace": seg_workspace}),
             )
             d["segments"] = seg
             lines = seg.as_lines()
     d["lines"] = lines
-
-
-# The Warp side runs the ops' ``_launch_*`` functions on the detector's buffers
-# (``_hough_buffers``) and repeats the host steps of the public ops it stands for
-# (``compact_edges``, ``hough_lines``, ``hough_polar``, ``hough_peaks``, ``lines_from_peaks``,
-# ``line_segments``) with those ops' default options, so that its results are theirs.
 
 
 def _hough_ref(st: State) -> None:

@@ -17,6 +17,12 @@ from ..devices import DeviceError, is_warp_array
 from .hough import Lines, _canonical, _check_scale, _check_shape, _scale_lines
 
 
+def n_bins(shape: tuple, bin_px: float) -> int:
+    """Bins per candidate line of an image ``shape``: ``ceil(hypot(W - 1, H - 1) / bin_px) + 2``."""
+    h, w = shape
+    return int(math.ceil(math.hypot(w - 1, h - 1) / bin_px)) + 2
+
+
 class SegmentOptions(NamedTuple):
     """Defaults of :func:`vpaccel.segments.line_segments` that a preset does not set (the
     preset's ``seg_*`` fields set the others)."""
@@ -129,7 +135,7 @@ def _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, 
     mov = check_number(merge_overlap, "merge_overlap", lo=0.0, hi=1.0)
     sc = _check_scale(scale)
     h, w = shp
-    nbins = int(math.ceil(math.hypot(w - 1, h - 1) / bpx)) + 2
+    nbins = n_bins((h, w), bpx)
     if arr.shape[0] * nbins >= 2**31 - 1:
         raise ValueError(f"`lines` ({arr.shape[0]}) x bins ({nbins}) is too large for one histogram")
     return _Args(_canonical(arr), shp, tol, math.cos(math.radians(ang)) ** 2, bpx, nbins,
