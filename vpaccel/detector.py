@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ._checks import check_choice, check_image
-from .devices import DeviceError, device_name, init, is_warp_array, resolve_device
+from .devices import DeviceError, as_array, device_name, init, is_warp_array, resolve_device
 from .stages import PRESETS, STAGES, Preset, State
 
 __all__ = ["Detection", "Detector", "detect", "BACKENDS"]
@@ -177,6 +177,7 @@ class Detector:
 
         The state's ``data`` holds every stage's product (Warp arrays on the Warp backend).
         """
+        frame = as_array(frame)  # PyTorch, CuPy, DLPack: shared, not copied
         self._check_frame(frame)
         st = State(self.preset, frame, self.work_shape, camera=self.K, device=self.device, buffers=self._buffers)
         warp = self.backend == "warp"
@@ -213,6 +214,24 @@ class Detector:
             timings=dict(st.data["_timings"]), segments=st.data.get("segments"),
         )
 
+    def detect_batch(self, frames: Any, *, profile: bool = False) -> list[Detection]:
+        """Detections of several frames of this detector's shape, in order.
+
+        ``frames``: a (B, H, W[, C]) array (numpy, Warp, PyTorch, CuPy) or a sequence of
+        frames. The frames run one after the other through this detector's workspace;
+        batched kernels (B frames per launch, one graph) are not written yet, so this is a
+        convenience, not yet a speed-up.
+        """
+        frames = as_array(frames)
+        if isinstance(frames, np.ndarray) or is_warp_array(frames):
+            if frames.ndim != len(self.shape) + 1:
+                raise ValueError(f"`frames` must be (B, {', '.join(map(str, self.shape))}); got shape "
+                                 f"{tuple(frames.shape)}")
+            frames = [frames[i] for i in range(frames.shape[0])]
+        elif not isinstance(frames, (list, tuple)):
+            raise TypeError(f"`frames` must be an array of frames or a sequence of frames; got {type(frames).__name__}")
+        return [self.detect(f, profile=profile) for f in frames]
+
     __call__ = detect
 
 
@@ -226,7 +245,10 @@ def detect(image: Any, *, device: Any = None, preset: Any = "default", camera: A
 
     Parameters
     ----------
-    image : (H, W, 3) BGR or (H, W) gray uint8 array, numpy or Warp
+    image : (H, W, 3) BGR or (H, W) gray uint8 array
+        numpy, Warp, a PyTorch tensor, or any array with DLPack or
+        ``__cuda_array_interface__`` (CuPy, JAX, ...): device arrays are used where they
+        are, without a copy (:func:`vpaccel.devices.as_array`).
     device : None, "cpu", "cuda" or "cuda:N"
     preset : {"default", "thesis"}
     camera : optional intrinsics (3x3 K, or (f, cx, cy) / (fx, fy, cx, cy))
@@ -236,6 +258,7 @@ def detect(image: Any, *, device: Any = None, preset: Any = "default", camera: A
     -------
     Detection
     """
+    image = as_array(image)  # PyTorch, CuPy, DLPack: shared, not copied
     info = check_image(image, "image", dtypes=(np.uint8,), channels=(1, 3, 4))
     if device is None and is_warp_array(image):
         device = image.device

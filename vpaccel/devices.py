@@ -45,6 +45,7 @@ __all__ = [
     "device_name",
     "HostMirror",
     "Io",
+    "as_array",
 ]
 
 _init_lock = threading.Lock()
@@ -304,3 +305,27 @@ class HostMirror:
                 wp.copy(self.host[k][:n], self.arrays[k][:n])
         wp.synchronize_device(self.device)
         return [self.host[k][:max(n, 1)].numpy()[:n].copy() for k, n in items]
+
+
+def as_array(x: Any) -> Any:
+    """An image array as vpaccel takes it, without a copy where the library allows:
+    numpy and Warp arrays as they are; a PyTorch tensor as numpy (CPU, ``Tensor.numpy``)
+    or a Warp array sharing its memory (CUDA, ``warp.from_torch``); any other array with
+    ``__dlpack__`` (CuPy, JAX, ...) as numpy (CPU, ``np.from_dlpack``) or Warp
+    (``warp.from_dlpack``); one with only ``__cuda_array_interface__`` as a Warp alias on the current CUDA device.
+    Anything else is returned unchanged (the checks then name what it is)."""
+    if x is None or isinstance(x, np.ndarray) or is_warp_array(x):
+        return x
+    if type(x).__module__.split(".")[0] == "torch" and hasattr(x, "device"):
+        x = x.detach()
+        if x.device.type == "cpu":
+            return x.numpy()
+        return init().from_torch(x)
+    if hasattr(x, "__dlpack__") and hasattr(x, "__dlpack_device__"):
+        if int(x.__dlpack_device__()[0]) in (1, 3):  # kDLCPU, kDLCUDAHost
+            return np.from_dlpack(x)
+        return init().from_dlpack(x)
+    if hasattr(x, "__cuda_array_interface__"):  # no device id in the protocol: the current CUDA device
+        wp = init()
+        return wp.array(x, device=wp.get_cuda_device(), copy=False)
+    return x
