@@ -23,7 +23,7 @@ from . import segments as _segments
 from .devices import init
 from .stages import Preset, State, _hough_stage
 
-__all__ = ["STAGE_FUNCTIONS", "Workspace"]
+__all__ = ["STAGE_FUNCTIONS", "FrameGraph", "Workspace"]
 
 #: Edge-point capacity of a detector, as a share of the working pixels, by ``Preset.edges``:
 #: thinned edges are a few percent of the pixels; the thesis's unthinned |gy| bands are
@@ -142,6 +142,78 @@ def _hough_warp(st: State) -> None:
         if not ws.hough.overflowed:
             return
         ws.hough.grow()  # more edge pixels than the list holds: every pixel from now on, and redo
+        st.data.pop("points", None)
+        st.data.pop("votes", None)
+
+
+def _hough_votes(st: State) -> None:
+    """The device half of the Hough stage (compaction and votes into the workspace, no
+    host synchronisation on CUDA): what a captured graph ends with."""
+    p, ws, d = st.preset, st.buffers, st.data
+    if p.hough == "polar":
+        d["votes"] = _hough.hough_polar(d["edges"], rho=p.rho, theta=p.theta, workspace=ws.hough)
+        return
+    pts = d["points"] = _hough.compact_edges(d["edges"], gx=d["gx"], gy=d["gy"], workspace=ws.hough)
+    d["votes"] = _hough.hough_dual(pts.points, st.work_shape, count=pts.count, grads=pts.grads,
+                                   slope_steps=p.slope_steps, intercept_step=p.intercept_step, gate_deg=p.gate_deg,
+                                   workspace=ws.hough)
+
+
+#: The device part of a frame: the image stages, then compaction and votes.
+_DEVICE_PART = ("image resizing", "noise removal", "image gradients", "thresholding")
+
+
+class FrameGraph:
+    """The device part of a frame -- the image stages, compaction and the Hough votes,
+    about twenty launches -- captured once as a graph (CUDA graph; Warp's CPU graphs on
+    the CPU device, for the tests) and replayed for every later frame: one launch instead
+    of twenty. The host frame goes through pinned staging memory (an asynchronous copy).
+
+    The graph reads and writes only the workspace's arrays, so it stays valid until the
+    workspace's point list grows (:meth:`valid` is then False and the detector captures
+    again). The products (``gray`` ... ``edges``, ``points``, ``votes``) are the
+    workspace's arrays: every replay refreshes them in place.
+    """
+
+    def __init__(self, ws: Workspace, st: State):
+        """Run the device part on ``st`` (its frame uploaded; this loads the kernels), then
+        capture the same launches for the frames after it."""
+        wp = init()
+        self.ws = ws
+        self.points = ws.hough.points
+        dev = ws.frame.device
+        self.staging = None if dev.is_cpu else wp.empty(ws.frame.shape, dtype=wp.uint8, device="cpu", pinned=True)
+        self._device_part(st)
+        scratch = State(st.preset, st.frame, st.work_shape, camera=st.camera, device=st.device, buffers=ws)
+        with wp.ScopedCapture(device=dev, force_module_load=False) as cap:
+            self._device_part(scratch)
+        self.graph = cap.graph
+        self.products = dict(scratch.data)
+
+    @staticmethod
+    def _device_part(st: State) -> None:
+        for name in _DEVICE_PART:
+            STAGE_FUNCTIONS[name](st)
+        _hough_votes(st)
+
+    def valid(self) -> bool:
+        return self.ws.hough.points is self.points
+
+    def upload(self, frame: Any) -> None:
+        """The frame into the workspace (device arrays: a device copy; host: via pinned memory)."""
+        wp = init()
+        if not isinstance(frame, np.ndarray):
+            wp.copy(self.ws.frame, frame)
+        elif self.staging is None:
+            self.ws.frame.assign(frame)
+        else:
+            np.copyto(self.staging.numpy(), frame)
+            wp.copy(self.ws.frame, self.staging)
+
+    def replay(self, st: State) -> None:
+        """Run the captured device part; ``st.data`` gets its products."""
+        init().capture_launch(self.graph)
+        st.data.update(self.products)
 
 
 #: The Warp implementation of each stage of :data:`vpaccel.stages.STAGES`, by name.

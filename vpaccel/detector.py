@@ -116,6 +116,10 @@ class Detector:
         Warp's CPU backend runs each launch on one core and is far slower than OpenCV.
     camera : optional intrinsics (3x3 K, or (f, cx, cy) / (fx, fy, cx, cy)) in input pixels;
         the VP search then knows the optical axis (the forward direction).
+    graph : bool, optional
+        Warp backend: capture the device part of a frame (image stages, compaction, Hough
+        votes) once as a graph and replay it (default: on CUDA). ``profile=True`` and
+        ``run(upto=...)`` run the stages one by one instead.
 
     Notes
     -----
@@ -128,7 +132,7 @@ class Detector:
     """
 
     def __init__(self, shape, *, device: Any = None, preset: Any = "default", backend: str = "auto",
-                 camera: Any = None):
+                 camera: Any = None, graph: bool | None = None):
         if not isinstance(shape, (tuple, list)) or len(shape) not in (2, 3):
             raise TypeError(f"`shape` must be (H, W) or (H, W, C); got {shape!r}")
         shape = tuple(int(s) for s in shape)
@@ -156,6 +160,10 @@ class Detector:
                 backend = "warp" if self.device.is_cuda else "reference"
         self.backend = backend
         self._buffers = self._allocate() if backend == "warp" else None
+        # the device part of a frame as one captured graph: CUDA only by default (on the CPU
+        # device Warp's graphs work but save nothing; the tests switch them on there)
+        self.graph = backend == "warp" and self.device.is_cuda if graph is None else bool(graph)
+        self._graph = None
         self._lock = threading.Lock()
 
     # -- buffers ------------------------------------------------------------------------
@@ -181,7 +189,9 @@ class Detector:
         self._check_frame(frame)
         st = State(self.preset, frame, self.work_shape, camera=self.K, device=self.device, buffers=self._buffers)
         warp = self.backend == "warp"
-        if warp:
+        if warp and self.graph and upto is None and not profile:
+            pass  # the graph's upload (pinned staging), in _replay_device_part
+        elif warp:
             buf = self._buffers.frame
             if is_warp_array(frame):
                 if frame.device != self.device:
@@ -190,7 +200,10 @@ class Detector:
             else:
                 buf.assign(frame)
         timings = st.data.setdefault("_timings", {})
-        for s in STAGES:
+        stages = STAGES
+        if warp and self.graph and upto is None and not profile:
+            stages = self._replay_device_part(st, frame)
+        for s in stages:
             t0 = time.perf_counter()
             (s.warp if warp else s.reference)(st)
             if profile:
@@ -200,6 +213,22 @@ class Detector:
             if s.name == upto:
                 break
         return st
+
+    def _replay_device_part(self, st: State, frame: Any) -> tuple:
+        """The frame's device part from the captured graph (captured on the first frame, and
+        again after the point list grew); returns the stages left to run on the host side."""
+        from ._warp_stages import FrameGraph
+
+        if is_warp_array(frame) and frame.device != self.device:
+            raise DeviceError(f"`frame` lives on {frame.device.alias} but the detector on {self.device.alias}")
+        g = self._graph
+        if g is not None and g.valid():
+            g.upload(frame)
+            g.replay(st)
+        else:
+            init().copy(self._buffers.frame, frame) if is_warp_array(frame) else self._buffers.frame.assign(frame)
+            self._graph = FrameGraph(self._buffers, st)
+        return tuple(s for s in STAGES if s.name in ("Hough detection", "vanishing point"))
 
     def detect(self, frame: Any, *, profile: bool = False) -> Detection:
         """Find the vanishing point in ``frame`` (uint8, this detector's shape)."""

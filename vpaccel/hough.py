@@ -87,6 +87,7 @@ __all__ = [
     "Peaks",
     "Lines",
     "HoughWorkspace",
+    "lines_from_votes",
     *OPS,
 ]
 
@@ -117,7 +118,7 @@ def _launch_size(points, count) -> int:
     no host sync; threads past the device count return)."""
     if not is_warp_array(count):
         return min(int(count), points.shape[0])
-    if points.device.is_cpu:
+    if points.device.is_cpu and not points.device.is_capturing:  # (a graph replays later frames)
         return min(int(count.numpy()[0]), points.shape[0])
     return points.shape[0]
 
@@ -384,7 +385,8 @@ def _compact_ws(edges, gx, gy, info, ws: HoughWorkspace) -> EdgePoints:
     ws.counts.zero_()
     total = ws.counts[0:1]
     _launch_compact(src, wgx, wgy, ws.runc, ws.runo, ws.points, ws.grads if use_grad else None, total)
-    ws.total = int(total.numpy()[0]) if ws.device.is_cpu else -1  # CPU launches are synchronous
+    # CPU launches are synchronous: the count is known now (not while capturing a graph)
+    ws.total = int(total.numpy()[0]) if (ws.device.is_cpu and not ws.device.is_capturing) else -1
     return EdgePoints(ws.points, ws.grads if use_grad else None, total)
 
 
@@ -802,18 +804,36 @@ def hough_lines(points: Any, shape: Any, *, count: Any = None, grads: Any = None
     ([[0.0, 1.0, -20.0]], [80])
     """
     shp = _check_shape(shape)
-    ml = check_int(max_lines, "max_lines", lo=1)
+    check_int(max_lines, "max_lines", lo=1)
     dual = hough_dual(points, shp, count=count, grads=grads, slope_steps=slope_steps,
                       intercept_step=intercept_step, gate_deg=gate_deg, device=device, workspace=workspace)
+    return lines_from_votes(dual, points, count=count, grads=grads, threshold=threshold, radius=radius,
+                            max_lines=max_lines, refine=refine, scale=scale, device=device, workspace=workspace)
+
+
+def lines_from_votes(votes: DualVotes, points: Any, *, count: Any = None, grads: Any = None, threshold: int = 20,
+                     radius: int = 2, max_lines: int = 32, refine: bool = True, scale: Any = 1.0, device: Any = None,
+                     workspace: HoughWorkspace | None = None) -> Lines:
+    """The second half of :func:`hough_lines`, from :func:`hough_dual`'s votes: peaks of
+    both spaces (4 x ``max_lines`` each), :func:`lines_from_peaks`, and (``refine``)
+    :func:`refine_lines` on ``points``. ``hough_lines = lines_from_votes(hough_dual(...))``;
+    a captured CUDA graph runs :func:`hough_dual` and this runs after it.
+    """
+    if not isinstance(votes, DualVotes):
+        raise TypeError(f"`votes` must be DualVotes (from hough_dual); got {type(votes).__name__}")
+    ml = check_int(max_lines, "max_lines", lo=1)
     if workspace is None:
         pk = tuple(hough_peaks(acc, threshold=threshold, radius=radius, max_peaks=4 * ml, device=device)
-                   for acc in (dual.shallow, dual.steep))
+                   for acc in (votes.shallow, votes.steep))
     else:
+        ws = _check_workspace(workspace, None, device)
+        if votes.shallow is not ws.acc[0] or votes.steep is not ws.acc[1]:
+            raise ValueError("`votes` must be the accumulators of `workspace` (hough_dual(..., workspace=))")
         t, r, k, _, how = _check_peak_args(threshold, radius, 4 * ml, PeakOptions().capacity, PeakOptions().refine)
-        pk = _peaks_ws(workspace, (0, 1), t, r, k, how, stop_on_overflow=True)
+        pk = _peaks_ws(ws, (0, 1), t, r, k, how, stop_on_overflow=True)
         if pk is None:
             return Lines(np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64) if refine else None)
-    lines = lines_from_peaks(tuple(pk), dual.geometry, max_lines=ml)
+    lines = lines_from_peaks(tuple(pk), votes.geometry, max_lines=ml)
     if refine:
         lines = (refine_lines(lines, points, count=count, grads=grads, device=device, workspace=workspace)
                  if lines.lines.shape[0] else Lines(lines.lines, lines.votes, np.zeros(0, np.int64)))

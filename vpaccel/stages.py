@@ -187,17 +187,19 @@ def _hough_stage(st: State, mod, seg_mod, workspace=None, seg_workspace=None) ->
     p, d = st.preset, st.data
     ws = {} if workspace is None else {"workspace": workspace}
     if p.hough == "polar":
-        polar = mod.hough_polar(d["edges"], rho=p.rho, theta=p.theta, **ws)
+        polar = d["votes"] if "votes" in d else mod.hough_polar(d["edges"], rho=p.rho, theta=p.theta, **ws)
         peaks = mod.hough_peaks(polar.votes, threshold=p.peak_threshold, radius=p.peak_radius, max_peaks=p.max_lines,
                                 **ws)
         lines = mod.lines_from_peaks(peaks, polar.geometry, scale=st.scale, max_lines=p.max_lines)
     else:
-        pts = mod.compact_edges(d["edges"], gx=d["gx"], gy=d["gy"], **ws)
-        lines = mod.hough_lines(
-            pts.points, st.work_shape, count=pts.count, grads=pts.grads, slope_steps=p.slope_steps,
-            intercept_step=p.intercept_step, gate_deg=p.gate_deg, threshold=p.peak_threshold,
-            radius=p.peak_radius, max_lines=p.max_lines, refine=p.refine, scale=1.0 if p.segments else st.scale, **ws,
-        )
+        pts = d["points"] if "points" in d else mod.compact_edges(d["edges"], gx=d["gx"], gy=d["gy"], **ws)
+        common = dict(count=pts.count, grads=pts.grads, threshold=p.peak_threshold, radius=p.peak_radius,
+                      max_lines=p.max_lines, refine=p.refine, scale=1.0 if p.segments else st.scale, **ws)
+        if "votes" in d:  # voted already (the device part of a captured frame: vpaccel._warp_stages.FrameGraph)
+            lines = mod.lines_from_votes(d["votes"], pts.points, **common)
+        else:
+            lines = mod.hough_lines(pts.points, st.work_shape, slope_steps=p.slope_steps,
+                                    intercept_step=p.intercept_step, gate_deg=p.gate_deg, **common)
         if p.segments:
             # the Hough lines are candidates; their segments are the evidence
             seg = seg_mod.line_segments(

@@ -1,0 +1,61 @@
+"""The device part of a frame captured once as a graph and replayed (CUDA by default; on
+the CPU device here through Warp's CPU graphs): the same lines and VP as the stages run
+one by one, frame after frame, through a point-list growth and on every device present."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vpaccel.camera import Camera, Pose
+from vpaccel.detector import Detector
+from vpaccel.sim import Corridor, render_frame
+from vpaccel.stages import PRESETS, Preset
+
+SHAPE = (144, 256, 3)
+PRESET_CASES = [PRESETS["default"], PRESETS["thesis"], Preset("refined", work_width=200, peak_threshold=15,
+                                                               refine=True)]
+
+
+@pytest.fixture(scope="module")
+def frames():
+    cam = Camera.ardrone2(SHAPE[1], SHAPE[0])
+    poses = [Pose(x=2.0, y=0.2, z=1.1, yaw=0.1), Pose(x=4.0, y=-0.3, z=1.3, yaw=-0.2, pitch=0.05),
+             Pose(x=1.0, y=0.1, z=0.9, yaw=0.25, roll=0.05)]
+    return [render_frame(Corridor(seed=3 + i), cam, p, device="cpu", supersample=1).image for i, p in enumerate(poses)]
+
+
+def _same(a, b):
+    assert np.array_equal(a.lines, b.lines) and np.array_equal(a.votes, b.votes)
+    assert a.vp == b.vp and a.confidence == b.confidence
+
+
+@pytest.mark.parametrize("preset", PRESET_CASES, ids=lambda p: p.name)
+def test_replayed_frames_equal_stage_by_stage(device, frames, preset):
+    plain = Detector(SHAPE, device=device, preset=preset, backend="warp", graph=False)
+    graphed = Detector(SHAPE, device=device, preset=preset, backend="warp", graph=True)
+    for frame in frames + frames[::-1]:
+        _same(graphed.detect(frame), plain.detect(frame))
+    assert graphed._graph is not None and graphed._graph.valid()
+
+
+def test_graph_is_captured_again_after_the_point_list_grows(device, frames):
+    plain = Detector(SHAPE, device=device, backend="warp", graph=False)
+    graphed = Detector(SHAPE, device=device, backend="warp", graph=True)
+    _same(graphed.detect(frames[0]), plain.detect(frames[0]))
+    first = graphed._graph
+    graphed._buffers.hough.grow(16)  # the next frame overflows: grows again, redoes, recaptures
+    assert not first.valid()
+    for frame in frames:
+        _same(graphed.detect(frame), plain.detect(frame))
+    assert graphed._graph is not first and graphed._graph.valid()
+    h, w = graphed.work_shape
+    assert graphed._buffers.hough.capacity == h * w
+
+
+def test_profile_and_upto_run_stage_by_stage(frames):
+    det = Detector(SHAPE, device="cpu", backend="warp", graph=True)
+    st = det.run(frames[0], upto="thresholding")
+    assert "edges" in st.data and "lines" not in st.data and det._graph is None
+    d = det.detect(frames[0], profile=True)
+    assert set(d.timings) >= {"image resizing", "Hough detection", "vanishing point"} and det._graph is None
