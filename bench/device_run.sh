@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One call on the H100 machine (see shared/device/H100.md): install Warp from the carried
 # wheel parts and vpaccel into /tmp, then run the CUDA tests and (optionally) benchmarks.
-# Logs and results go to $OUT. Usage: bash bench/device_run.sh [tests|bench|all] [pytest args...]
+# Logs and results go to $OUT. Usage: bash bench/device_run.sh [tests|gpu|bench|all] [pytest args...]
 set -uo pipefail
 what=${1:-all}; shift || true
 out=${OUT:-/tmp/out}; mkdir -p "$out"
@@ -24,6 +24,13 @@ rc=0
 if [ "$what" = tests ] || [ "$what" = all ]; then
   python3 -m pytest "$repo/tests" -q -x --rootdir "$repo" -p no:cacheprovider "$@" 2>&1 | tee "$out/tests.log" | tail -40
   rc=${PIPESTATUS[0]}
+fi
+if [ "$what" = gpu ] || [ "$what" = all ]; then
+  # issue 8's goal table: frame on the device / from numpy, graph or not, batch, per stage
+  python3 "$repo/bench/gpu_frame.py" --json "$out/gpu-frame.json" 2>&1 | tee "$out/gpu-frame.md"
+  # the GPU peers (CuPy + PyTorch) of shared/device, same machine, same run
+  mkdir -p /tmp/peer/probe && cp "$repo"/bench/peers/gpu/*.py /tmp/peer/probe/ && \
+    (cd /tmp/peer && python3 probe/gpu_peers.py 2>&1 | tee "$out/gpu-peers.log" | tail -20)
 fi
 if [ "$what" = bench ] || [ "$what" = all ]; then
   python3 -m pytest "$repo/bench" -q --rootdir "$repo" -p no:cacheprovider --benchmark-json="$out/bench-h100.json" "$@" \
