@@ -23,6 +23,7 @@ from typing import Any, Callable
 import numpy as np
 
 from . import reference as _ref
+from ._checks import check_choice, check_int, check_ksize, check_number
 from .reference import hough as _ref_hough
 from .reference import segments as _ref_segments
 from .vp import vp_robust, vp_thesis
@@ -72,6 +73,40 @@ class Preset:
     seg_min_fill: float = 0.3
     seg_subpixel: bool = True
     vp: str = "robust"
+
+    def __post_init__(self):
+        """Checked once, here, so that a bad preset fails when it is made, naming the field
+        (not frames later inside a kernel)."""
+        if not isinstance(self.name, str) or not self.name:
+            raise TypeError(f"`name` must be a non-empty string; got {self.name!r}")
+        if self.work_width is not None:
+            check_int(self.work_width, "work_width", lo=8)
+        check_number(self.r, "r", positive=True, hi=4.0)
+        if self.median_ksize:
+            check_ksize(self.median_ksize, "median_ksize", lo=3, hi=255)
+        if self.gauss_ksize > 1:
+            check_ksize(self.gauss_ksize, "gauss_ksize", lo=3, hi=31)
+        check_choice(self.edges, "edges", ("nms", "thesis"))
+        check_number(self.edge_threshold, "edge_threshold", positive=True)
+        check_int(self.thesis_level, "thesis_level", lo=0, hi=255)
+        check_choice(self.hough, "hough", ("dual", "polar"))
+        check_choice(self.vp, "vp", ("robust", "thesis"))
+        check_int(self.slope_steps, "slope_steps", lo=1, hi=4096)
+        check_number(self.intercept_step, "intercept_step", positive=True)
+        if self.gate_deg is not None:
+            check_number(self.gate_deg, "gate_deg", positive=True, hi=90.0)
+        check_number(self.rho, "rho", positive=True)
+        check_number(self.theta, "theta", positive=True)
+        check_int(self.peak_threshold, "peak_threshold", lo=1)
+        check_int(self.peak_radius, "peak_radius", lo=0, hi=32)
+        check_int(self.max_lines, "max_lines", lo=1, hi=4096)
+        if self.segments and self.hough == "polar":
+            raise ValueError("`segments` needs `hough`='dual' (segments split the dual-space lines)")
+        check_number(self.seg_distance, "seg_distance", positive=True)
+        check_number(self.seg_angle_deg, "seg_angle_deg", lo=0.0, hi=90.0)
+        check_number(self.seg_max_gap, "seg_max_gap", lo=0.0)
+        check_number(self.seg_min_length, "seg_min_length", lo=0.0)
+        check_number(self.seg_min_fill, "seg_min_fill", lo=0.0, hi=1.0)
 
 
 PRESETS: dict[str, Preset] = {
