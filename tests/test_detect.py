@@ -156,7 +156,8 @@ def _public_hough(st):
     from vpaccel.stages import State, _hough_stage
 
     fresh = State(st.preset, st.frame, st.work_shape, camera=st.camera, device=st.device, data=dict(st.data))
-    fresh.data.pop("segments", None)
+    for key in ("segments", "points", "votes"):  # (the last two: a captured graph's device part)
+        fresh.data.pop(key, None)
     _hough_stage(fresh, hough, segments)
     return fresh.data
 
