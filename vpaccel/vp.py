@@ -706,9 +706,10 @@ class _RobustVP:
                 best_score, best = float(score[k]), int(sel[k])
         return best, best_score
 
-    def refine(self, v: np.ndarray, w: np.ndarray, s: float = 1.0) -> np.ndarray:
+    def refine(self, v: np.ndarray, w: np.ndarray, s: float = 1.0, tol: float = 1e-10) -> np.ndarray:
         """IRLS with Tukey weights (residuals in units of ``s`` times the prior noise);
-        residual scales from the current estimate.
+        residual scales from the current estimate; stops when a step moves the unit vector
+        less than ``tol``.
 
         Each step is the smallest eigenvector of the 3x3 weighted normal matrix
         ``sum_k omega_k / s_k^2 l_k l_k^T`` (the smallest right singular vector of the stacked
@@ -735,7 +736,7 @@ class _RobustVP:
                 e0, e1, e2 = -e0, -e1, -e2
             step = math.sqrt((e0 - v0) ** 2 + (e1 - v1) ** 2 + (e2 - v2) ** 2)
             v0, v1, v2 = e0, e1, e2
-            if step < 1e-10:  # unit vector: far below a millionth of a pixel
+            if step < tol:  # 1e-10 on a unit vector: far below a millionth of a pixel
                 break
         return np.array([v0, v1, v2])
 
@@ -779,7 +780,9 @@ class _RobustVP:
             k, sc = self.best_candidate(w_left, None)
             if k < 0 or sc <= 0:
                 break
-            v = self.refine(self.V[k].copy(), w_left)
+            # to 1e-7 (~1e-4 px near the image): these take lines away and seed the choice;
+            # the chosen VP is refitted to 1e-10 in final_fit
+            v = self.refine(self.V[k].copy(), w_left, tol=1e-7)
             r = self.residuals(v)
             inl = (np.abs(r) < self.o.chi) & (w_left > 0)
             self.found.append(_Dominant(v, k, self.support(r, self.wts), inl))
