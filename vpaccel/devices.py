@@ -294,17 +294,19 @@ class HostMirror:
         pinned = self.device is not None and not self.device.is_cpu
         self.host = {k: wp.empty(a.shape, dtype=a.dtype, device="cpu", pinned=True) if pinned else None
                      for k, a in self.arrays.items()}
+        # numpy views made once (a Warp slice or .numpy() per frame costs tens of microseconds)
+        self._views = {k: (h if pinned else self.arrays[k]).numpy() for k, h in self.host.items()}
+        self._row = {k: int(np.prod(a.shape[1:], dtype=np.int64)) for k, a in self.arrays.items()}
 
     def fetch(self, *items: tuple[str, int]) -> list[np.ndarray]:
         """Host numpy copies of ``arrays[name][:n]`` for each ``(name, n)``."""
-        if self.device is None or self.device.is_cpu:
-            return [self.arrays[k][:max(n, 1)].numpy()[:n].copy() for k, n in items]
-        wp = init()
-        for k, n in items:
-            if n:
-                wp.copy(self.host[k][:n], self.arrays[k][:n])
-        wp.synchronize_device(self.device)
-        return [self.host[k][:max(n, 1)].numpy()[:n].copy() for k, n in items]
+        if self.device is not None and not self.device.is_cpu:
+            wp = init()
+            for k, n in items:
+                if n:
+                    wp.copy(self.host[k], self.arrays[k], count=n * self._row[k])
+            wp.synchronize_device(self.device)
+        return [self._views[k][:n].copy() for k, n in items]
 
 
 def as_array(x: Any) -> Any:

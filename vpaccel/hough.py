@@ -165,7 +165,12 @@ class HoughWorkspace:
     rlines: Any
     rmom: Any
     mirror: HostMirror
+    count_views: tuple = ()
     total: int = -1
+
+    def __post_init__(self):
+        # one-element views of ``counts`` made once (a Warp slice costs tens of microseconds)
+        self.count_views = tuple(self.counts[i:i + 1] for i in range(3))
 
     @classmethod
     def allocate(cls, shape: Any, *, device: Any = None, method: str = "dual", gradients: bool = True,
@@ -383,7 +388,7 @@ def _compact_ws(edges, gx, gy, info, ws: HoughWorkspace) -> EdgePoints:
     wgx = _as_grad(gx, "gx", info, io) if use_grad else None
     wgy = _as_grad(gy, "gy", info, io) if use_grad else None
     ws.counts.zero_()
-    total = ws.counts[0:1]
+    total = ws.count_views[0]
     _launch_compact(src, wgx, wgy, ws.runc, ws.runo, ws.points, ws.grads if use_grad else None, total)
     # CPU launches are synchronous: the count is known now (not while capturing a graph)
     ws.total = int(total.numpy()[0]) if (ws.device.is_cpu and not ws.device.is_capturing) else -1
@@ -660,7 +665,7 @@ def _peaks_ws(ws: HoughWorkspace, spaces: tuple, t: int, r: int, k: int, how: st
     edge total, then every candidate table); None when ``stop_on_overflow`` and the point
     list overflowed."""
     for s in spaces:
-        n = ws.counts[s + 1:s + 2]
+        n = ws.count_views[s + 1]
         n.zero_()
         _launch_peaks(ws.acc[s], t, r, n, ws.cells[s], ws.pv[s], ws.hood[s])
     counts = ws.mirror.fetch(("counts", 3))[0]
