@@ -607,6 +607,8 @@ class _RobustVP:
         Pn = self.Pn
         self.BT = np.ascontiguousarray(np.vstack([np.ones(n), Pn[:, 0], Pn[:, 1], Pn[:, 0] ** 2 + Pn[:, 1] ** 2]))
         self.GT = np.vstack([self.LnT, self.BT])  # (7, N)
+        # the lines' outer products l_k l_k^T as rows: a weighted normal matrix is one product
+        self.O = np.ascontiguousarray((Ln[:, :, None] * Ln[:, None, :]).reshape(n, 9))
         self.WT = np.zeros((2, 7))  # [v, 0; 0, q(v)], rewritten for each single candidate
         self.c_tukey = o.chi * 4.685 / 3.0
 
@@ -715,7 +717,7 @@ class _RobustVP:
         ``sum_k omega_k / s_k^2 l_k l_k^T`` (the smallest right singular vector of the stacked
         rows ``sqrt(omega_k) l_k / s_k``)."""
         ks = s * s * self.c_tukey * self.c_tukey  # 1 / k2
-        LnT, Ln = self.LnT, self.Ln
+        O = self.O
         v0, v1, v2 = (float(t) for t in v)
         for _ in range(self.o.max_iter):
             num, var = self._single(v0, v1, v2, ks)  # var / k2: same eigenvectors, scaled matrix
@@ -728,10 +730,10 @@ class _RobustVP:
             if np.count_nonzero(t) < 2:
                 break
             t /= var
-            E = _eigh_lo((LnT * t) @ Ln)[1]
-            e0, e1, e2 = E[:, 0].tolist()
+            M = (t @ O).reshape(3, 3)  # sum_k t_k l_k l_k^T
+            e0, e1, e2 = _eigh_lo(M)[1][:, 0].tolist()
             if not (math.isfinite(e0) and math.isfinite(e1) and math.isfinite(e2)):
-                e0, e1, e2 = np.linalg.eigh((LnT * t) @ Ln)[1][:, 0].tolist()  # raises LinAlgError
+                e0, e1, e2 = np.linalg.eigh(M)[1][:, 0].tolist()  # raises LinAlgError
             if e0 * v0 + e1 * v1 + e2 * v2 < 0:
                 e0, e1, e2 = -e0, -e1, -e2
             step = math.sqrt((e0 - v0) ** 2 + (e1 - v1) ** 2 + (e2 - v2) ** 2)
