@@ -37,8 +37,10 @@ def _host(x):
     return x.numpy() if hasattr(x, "numpy") and not isinstance(x, np.ndarray) else x
 
 
-@pytest.mark.parametrize("capacity", [None, 64])
-def test_dual_chain_equals_the_allocating_ops(device, images, capacity):
+@pytest.mark.parametrize("capacity, prefetch", [(None, H.PEAK_PREFETCH), (64, H.PEAK_PREFETCH), (None, 1)])
+def test_dual_chain_equals_the_allocating_ops(device, images, capacity, prefetch, monkeypatch):
+    """(prefetch 1: the candidate tables need the second read-back)"""
+    monkeypatch.setattr(H, "PEAK_PREFETCH", prefetch)
     edges, gx, gy = images
     ws = H.HoughWorkspace.allocate(edges.shape, device=device, capacity=capacity, max_lines=16)
     e, x, y = (_dev(a, device) for a in images)

@@ -659,24 +659,32 @@ def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: 
     return _finish_peaks(n, cells[:m].numpy(), pv[:m].numpy(), hood[:m].numpy(), k, how, (info.h, info.w))
 
 
+#: Candidate-table rows read back with the counts, in the same synchronisation (corridor
+#: frames have tens to a few hundred candidates per space; more are read in a second one).
+PEAK_PREFETCH = 256
+
+
 def _peaks_ws(ws: HoughWorkspace, spaces: tuple, t: int, r: int, k: int, how: str,
               stop_on_overflow: bool = False) -> list[Peaks] | None:
-    """Peaks of the workspace's ``spaces`` with two read-backs in all (the counts with the
-    edge total, then every candidate table); None when ``stop_on_overflow`` and the point
-    list overflowed."""
+    """Peaks of the workspace's ``spaces``: the counts (with the edge total) and the first
+    :data:`PEAK_PREFETCH` rows of every candidate table in one read-back, the rest (rarely)
+    in a second; None when ``stop_on_overflow`` and the point list overflowed."""
     for s in spaces:
         n = ws.count_views[s + 1]
         n.zero_()
         _launch_peaks(ws.acc[s], t, r, n, ws.cells[s], ws.pv[s], ws.hood[s])
-    counts = ws.mirror.fetch(("counts", 3))[0]
+    pre = min(PEAK_PREFETCH, ws.cells[0].shape[0])
+    names = [[f"{name}{s}" for name in ("cells", "pv", "hood")] for s in spaces]
+    counts, *tabs = ws.mirror.fetch(("counts", 3), *[(nm, pre) for group in names for nm in group])
     ws.total = int(counts[0])
     if stop_on_overflow and ws.overflowed:
         return None
     found = [int(counts[s + 1]) for s in spaces]
     m = [min(n, ws.cells[s].shape[0]) for n, s in zip(found, spaces)]
-    tabs = ws.mirror.fetch(*[(f"{name}{s}", ms) for s, ms in zip(spaces, m) for name in ("cells", "pv", "hood")])
-    return [_finish_peaks(n, *tabs[3 * i:3 * i + 3], k, how, tuple(ws.acc[s].shape))
-            for i, (n, s) in enumerate(zip(found, spaces))]
+    if max(m) > pre:
+        tabs = ws.mirror.fetch(*[(nm, ms) for ms, group in zip(m, names) for nm in group])
+    return [_finish_peaks(n, *[tab[:ms] for tab in tabs[3 * i:3 * i + 3]], k, how, tuple(ws.acc[s].shape))
+            for i, (n, ms, s) in enumerate(zip(found, m, spaces))]
 
 
 # ============================================================================ lines
