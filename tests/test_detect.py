@@ -116,8 +116,8 @@ def test_bad_frames():
     det = Detector((40, 60, 3), backend="reference")
     with pytest.raises(ValueError, match=r"`frame` must have this detector's shape"):
         det.detect(np.zeros((40, 61, 3), np.uint8))
-    with pytest.raises(TypeError, match=r"`frame`.*float32"):
-        det.detect(np.zeros((40, 60, 3), np.float32))
+    with pytest.raises(TypeError, match=r"`frame`.*int32"):
+        det.detect(np.zeros((40, 60, 3), np.int32))
     with pytest.raises(TypeError, match="`image`"):
         vpaccel.detect("frame.png")
 

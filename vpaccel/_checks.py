@@ -21,6 +21,9 @@ __all__ = [
     "check_number",
     "check_int",
     "ImageInfo",
+    "prepare_frame",
+    "FRAME_DTYPES",
+    "CHANNEL_ORDERS",
 ]
 
 
@@ -161,3 +164,82 @@ def check_choice(value: Any, name: str, choices: Sequence[str]) -> str:
     if v not in choices:
         raise ValueError(f"`{name}` must be one of {', '.join(map(repr, choices))}; got {value!r}")
     return v
+
+
+#: dtypes that :func:`prepare_frame` takes (all but uint8 are converted on the host).
+FRAME_DTYPES = (np.uint8, np.uint16, np.float16, np.float32, np.float64)
+CHANNEL_ORDERS = ("bgr", "rgb")
+
+
+def prepare_frame(x: Any, name: str = "image", *, channel_order: str = "bgr", host: bool = False) -> Any:
+    """A frame as the detector reads it: uint8, C-contiguous, (H, W) gray or (H, W, 3|4) BGR(A).
+
+    Parameters
+    ----------
+    x : numpy or Warp array, (H, W), (H, W, 1), (H, W, 3) or (H, W, 4)
+        uint8 as it is; uint16 keeps its high byte (``x >> 8``, the full 16-bit range onto
+        0..255, as OpenCV's ``convertScaleAbs(x, alpha=1/256)`` up to rounding); float16/32/64
+        must lie in [0, 1] (scikit-image's convention) and becomes ``rint(x * 255)``; NaN,
+        infinite or out-of-range floats raise ``ValueError``. (H, W, 1) is gray. Strided
+        views (crops, ``x[..., ::-1]``) are copied.
+    name : str
+        The argument's name in error messages.
+    channel_order : {"bgr", "rgb"}
+        Of colour input (OpenCV's order is BGR; scikit-image and PIL give RGB). RGB and RGBA
+        are reordered to BGR and BGRA.
+    host : bool
+        Always return numpy (a Warp array is copied to the host), for the OpenCV backend.
+
+    Returns
+    -------
+    numpy array, or the Warp array itself when it is already a uint8 C-contiguous frame in BGR
+    order and ``host`` is False. Warp arrays that need a conversion are converted on the host.
+    """
+    order = check_choice(channel_order, "channel_order", CHANNEL_ORDERS)
+    if is_warp_array(x):
+        shape = tuple(x.shape)
+        if x.dtype not in _scalar_warp_types():
+            raise TypeError(f"`{name}` must be a Warp array of a scalar dtype (uint8, shape HxWxC); "
+                            f"got dtype {getattr(x.dtype, '__name__', x.dtype)}")
+        _check_frame_layout(shape, _np_dtype_of(x), name)
+        c = shape[2] if len(shape) == 3 else 1
+        if not host and x.is_contiguous and _np_dtype_of(x) == np.uint8 and (order == "bgr" or c == 1):
+            return x.reshape(shape[:2]) if c == 1 and len(shape) == 3 else x
+        x = x.numpy()
+    elif not isinstance(x, np.ndarray):
+        raise TypeError(f"`{name}` must be a numpy or Warp array (H, W), (H, W, 1), (H, W, 3) or (H, W, 4); "
+                        f"got {type(x).__name__}")
+    _check_frame_layout(x.shape, x.dtype, name)
+    if x.ndim == 3 and x.shape[2] == 1:
+        x = x[:, :, 0]
+    x = _to_u8(x, name)
+    if order == "rgb" and x.ndim == 3:
+        x = x[:, :, [2, 1, 0, 3][: x.shape[2]]]  # fancy indexing: a new contiguous array
+    return np.ascontiguousarray(x)
+
+
+def _check_frame_layout(shape: tuple, dtype: np.dtype, name: str) -> None:
+    want = (f"`{name}` must be an (H, W), (H, W, 1), (H, W, 3) or (H, W, 4) array of dtype "
+            f"{_fmt_dtypes(FRAME_DTYPES)}")
+    if len(shape) not in (2, 3) or (len(shape) == 3 and shape[2] not in (1, 3, 4)):
+        raise ValueError(f"{want}; got shape {tuple(shape)} and dtype {dtype}")
+    if np.dtype(dtype) not in FRAME_DTYPES:
+        raise TypeError(f"{want}; got shape {tuple(shape)} and dtype {dtype}")
+    if shape[0] == 0 or shape[1] == 0:
+        raise ValueError(f"`{name}` must not be empty; got shape {tuple(shape)}")
+
+
+def _to_u8(x: np.ndarray, name: str) -> np.ndarray:
+    if x.dtype == np.uint8:
+        return x
+    if x.dtype == np.uint16:
+        return (x >> 8).astype(np.uint8)
+    # float: one pass for the range check (NaN fails both comparisons)
+    lo, hi = (float(x.min()), float(x.max())) if x.size else (0.0, 0.0)
+    if not (0.0 <= lo and hi <= 1.0):
+        if not np.isfinite(x).all():
+            bad = "NaN" if np.isnan(x).any() else "infinite values"
+            raise ValueError(f"`{name}` of dtype {x.dtype} must hold values in [0, 1]; got {bad}")
+        raise ValueError(f"`{name}` of dtype {x.dtype} must hold values in [0, 1] (scale it, e.g. "
+                         f"image / 255); got values in [{lo:g}, {hi:g}]")
+    return np.rint(x.astype(np.float32) * np.float32(255.0)).astype(np.uint8)

@@ -56,6 +56,8 @@ __all__ = [
     "intersect_lines",
     "dehomogenize",
     "point_line_distance",
+    "camera_matrix",
+    "FOCAL_RANGE_PX",
 ]
 
 #: Horizontal field of view of the AR.Drone 2.0 front camera used by default, degrees.
@@ -87,6 +89,106 @@ def _points(x: Any, name: str, dim: int) -> np.ndarray:
     if a.ndim != 2 or a.shape[1] != dim:
         raise ValueError(f"`{name}` must have shape ({dim},) or (N, {dim}); got shape {np.shape(x)}")
     return a
+
+
+#: Focal lengths (and |skew|, |principal point|) accepted by :func:`camera_matrix`, pixels:
+#: from a fisheye on a thumbnail to a long telephoto on an 8K sensor, with room on both sides.
+FOCAL_RANGE_PX = (1e-3, 1e7)
+
+
+def camera_matrix(camera: Any, name: str = "camera") -> np.ndarray | None:
+    """The checked 3x3 calibration matrix ``K`` (float64, a new array) of a ``camera=`` argument.
+
+    Parameters
+    ----------
+    camera : None, Camera, object, array-like
+        ``None`` (no intrinsics: returns None); a :class:`Camera` or any object with ``K``
+        (an attribute or a method) or with ``fx, fy, cx, cy``; a 3x3 ``K``; ``(f, cx, cy)``;
+        or ``(fx, fy, cx, cy)``, all in pixels.
+    name : str
+        The argument's name in error messages.
+
+    Returns
+    -------
+    (3, 3) float64 or None
+
+    Raises
+    ------
+    TypeError
+        Strings, mappings, sets, complex, boolean or non-numeric values.
+    ValueError
+        A wrong shape, NaN or infinite entries, a matrix that is not a calibration matrix
+        (lower triangle not zero, last row not ``(0, 0, 1)``), focal lengths not in
+        :data:`FOCAL_RANGE_PX`, or a principal point or skew beyond its upper end. Such a
+        K is invertible with a bounded condition number, so no ``LinAlgError`` can follow.
+
+    Examples
+    --------
+    >>> camera_matrix((500.0, 320.0, 180.0))[0]
+    array([500.,   0., 320.])
+    >>> camera_matrix("500,320,180")
+    Traceback (most recent call last):
+    ...
+    TypeError: `camera` must be a Camera, a 3x3 K, (f, cx, cy) or (fx, fy, cx, cy) of real numbers; got str '500,320,180'
+    """
+    if camera is None:
+        return None
+    K = _as_k(_camera_values(camera, name), name)
+    _check_k(K, name)
+    return K
+
+
+_CAMERA_FORMS = "a Camera, a 3x3 K, (f, cx, cy) or (fx, fy, cx, cy) of real numbers"
+
+
+def _camera_values(camera: Any, name: str) -> np.ndarray:
+    """The numbers of a camera argument as a float64 array (any shape), or a TypeError."""
+    if hasattr(camera, "K"):
+        camera = camera.K() if callable(camera.K) else camera.K
+    elif all(hasattr(camera, k) for k in ("fx", "fy", "cx", "cy")):
+        camera = [[camera.fx, 0.0, camera.cx], [0.0, camera.fy, camera.cy], [0.0, 0.0, 1.0]]
+    if isinstance(camera, (str, bytes, dict, set, frozenset)) or not hasattr(camera, "__len__") \
+            and not isinstance(camera, np.ndarray):
+        raise TypeError(f"`{name}` must be {_CAMERA_FORMS}; got {type(camera).__name__} {_short(camera)}")
+    try:
+        arr = np.asarray(camera)
+    except ValueError:  # ragged nesting
+        raise ValueError(f"`{name}` must be {_CAMERA_FORMS}; got a ragged sequence {_short(camera)}") from None
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(f"`{name}` must be {_CAMERA_FORMS}; got values of dtype {arr.dtype} {_short(camera)}")
+    return arr.astype(np.float64)
+
+
+def _as_k(arr: np.ndarray, name: str) -> np.ndarray:
+    if arr.shape == (3, 3):
+        return arr.copy()
+    if arr.shape == (3,):
+        f, cx, cy = arr
+        return np.array([[f, 0, cx], [0, f, cy], [0, 0, 1]], np.float64)
+    if arr.shape == (4,):
+        fx, fy, cx, cy = arr
+        return np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]], np.float64)
+    raise ValueError(f"`{name}` must be {_CAMERA_FORMS}; got shape {arr.shape}")
+
+
+def _check_k(K: np.ndarray, name: str) -> None:
+    if not np.isfinite(K).all():
+        raise ValueError(f"`{name}` must hold finite values; got K = {_short(K.tolist())}")
+    if K[1, 0] != 0 or K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] != 1:
+        raise ValueError(f"`{name}` must be a calibration matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]] "
+                         f"(divide K by K[2, 2] if it is scaled); got K = {_short(K.tolist())}")
+    lo, hi = FOCAL_RANGE_PX
+    for label, v in (("fx", K[0, 0]), ("fy", K[1, 1])):
+        if not lo <= v <= hi:
+            raise ValueError(f"`{name}` must have focal lengths in [{lo:g}, {hi:g}] px; got {label} = {v:g}")
+    for label, v in (("skew", K[0, 1]), ("cx", K[0, 2]), ("cy", K[1, 2])):
+        if abs(v) > hi:
+            raise ValueError(f"`{name}` must have |{label}| <= {hi:g} px; got {v:g}")
+
+
+def _short(x: Any, limit: int = 80) -> str:
+    text = repr(x)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def rotation_body_to_world(yaw: float, pitch: float, roll: float) -> np.ndarray:

@@ -8,8 +8,10 @@ True
 
 from __future__ import annotations
 
+import os
 import threading
 import time
+import warnings
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,16 +19,38 @@ from typing import Any
 import numpy as np
 
 from . import _weights
-from ._checks import check_choice, check_image
+from ._checks import CHANNEL_ORDERS, check_choice, check_int, prepare_frame
+from .camera import camera_matrix
 from .devices import DeviceError, init, is_warp_array, resolve_device
 from .stages import PRESETS, STAGES, Preset, State, _hough_buffers
 
-__all__ = ["Detection", "Detector", "detect", "BACKENDS"]
+__all__ = ["Detection", "Detector", "detect", "BACKENDS", "SlowFrameWarning", "LARGE_WORK_PIXELS", "POOL_SIZE"]
 
 BACKENDS = ("auto", "warp", "reference")
 
+#: A working frame larger than this (1280x720) gets a :class:`SlowFrameWarning`: the thesis
+#: preset works at full resolution and takes seconds per 1-2 Mpx frame (20 ms at 576x324).
+LARGE_WORK_PIXELS = 1280 * 720
 
-@dataclass(frozen=True)
+#: Detectors that :func:`detect` keeps per shape and settings on the CPU path, so that
+#: threads run frames side by side (OpenCV and Warp's CPU kernels release the GIL). CUDA
+#: keeps one: its launches share one stream, so more would only hold more memory.
+POOL_SIZE = max(1, min(4, os.cpu_count() or 1))
+
+# Working-frame bytes per pixel that a detector may hold, both backends: the Warp buffers
+# (4 uint8, 1 int32, 3 float32 planes = 20 B) plus the edge-point list grown to every pixel
+# with its gradients (16 B), and headroom for the accumulators and OpenCV's temporaries.
+_BYTES_PER_WORK_PIXEL = 48
+_FIXED_BYTES = 16 << 20
+# Warp kernels index arrays with 32-bit integers
+_MAX_ELEMENTS = 2**31 - 1
+
+
+class SlowFrameWarning(UserWarning):
+    """A preset works on a frame so large that each one takes seconds."""
+
+
+@dataclass(frozen=True, eq=False)
 class Detection:
     """What ``detect`` found in one frame (host numpy, input-image pixels).
 
@@ -53,6 +77,8 @@ class Detection:
         Milliseconds per stage (only with ``profile=True``).
     segments : Segments or None
         The fitted segments (endpoints, lengths, residuals) for segment presets.
+
+    Two detections compare by identity (their arrays have no single truth value).
     """
 
     vp: tuple | None
@@ -68,27 +94,12 @@ class Detection:
     timings: dict = field(default_factory=dict)
     segments: Any = None
 
-
-def _camera_k(camera: Any) -> np.ndarray | None:
-    """A 3x3 K from a K matrix, an object with ``K``, or (f, cx, cy) / (fx, fy, cx, cy)."""
-    if camera is None:
-        return None
-    if hasattr(camera, "K"):
-        camera = camera.K
-    arr = np.asarray(camera, dtype=np.float64)
-    if arr.shape == (3, 3):
-        K = arr
-    elif arr.shape == (3,):
-        f, cx, cy = arr
-        K = np.array([[f, 0, cx], [0, f, cy], [0, 0, 1]], np.float64)
-    elif arr.shape == (4,):
-        fx, fy, cx, cy = arr
-        K = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]], np.float64)
-    else:
-        raise ValueError(f"`camera` must be a 3x3 K, (f, cx, cy) or (fx, fy, cx, cy); got shape {arr.shape}")
-    if not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0:
-        raise ValueError("`camera` must have finite values and positive focal lengths")
-    return K
+    def __repr__(self) -> str:
+        vp = "None" if self.vp is None else f"({self.vp[0]:.2f}, {self.vp[1]:.2f})"
+        sigma = "None" if self.sigma_px is None else f"{self.sigma_px:.3g}"
+        return (f"Detection(vp={vp}, confidence={self.confidence:.3f}, sigma_px={sigma}, "
+                f"lines={len(self.lines)}, inliers={int(np.count_nonzero(self.inliers))}, "
+                f"preset={self.preset!r}, backend={self.backend!r}, device={self.device!r})")
 
 
 def _work_shape(h: int, w: int, p: Preset) -> tuple[int, int]:
@@ -101,22 +112,109 @@ def _work_shape(h: int, w: int, p: Preset) -> tuple[int, int]:
     return max(1, int(round(h * ww / w))), ww
 
 
+def _check_shape(shape: Any) -> tuple:
+    """(H, W) or (H, W, 3|4) from a ``shape=`` argument; (H, W, 1) is gray, (H, W)."""
+    if isinstance(shape, np.ndarray) or is_warp_array(shape):
+        raise TypeError(f"`shape` must be a tuple (H, W) or (H, W, C), not an image; got an array of shape "
+                        f"{tuple(shape.shape)} (pass image.shape)")
+    if not isinstance(shape, (tuple, list)) or len(shape) not in (2, 3):
+        text = repr(shape)
+        raise TypeError(f"`shape` must be a tuple (H, W) or (H, W, C); got {type(shape).__name__} "
+                        f"{text if len(text) <= 60 else text[:57] + '...'}")
+    dims = tuple(check_int(s, "shape") for s in shape)
+    if min(dims[:2]) < 1 or (len(dims) == 3 and dims[2] not in (1, 3, 4)):
+        raise ValueError(f"`shape` must be (H, W) or (H, W, 1|3|4) with H, W >= 1; got {dims}")
+    return dims[:2] if len(dims) == 3 and dims[2] == 1 else dims
+
+
+def _need_bytes(shape: tuple, work: tuple) -> int:
+    frame = int(np.prod(shape))
+    small = work[0] * work[1] * (shape[2] if len(shape) == 3 else 1) if work != shape[:2] else 0
+    return _FIXED_BYTES + frame + small + _BYTES_PER_WORK_PIXEL * work[0] * work[1]
+
+
+def _available_bytes(device: Any) -> int | None:
+    """Free memory of a device (host memory for the CPU); None when it cannot be told."""
+    if device is not None and getattr(device, "is_cuda", False):
+        free = int(getattr(device, "free_memory", 0) or 0)
+        return free or None
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _check_fits(shape: tuple, preset: Preset, device: Any, warp: bool) -> None:
+    """Refuse, before anything is allocated, a frame shape that this device cannot hold."""
+    h, w = shape[:2]
+    where = device.alias if device is not None else "cpu"
+    if warp and max(int(np.prod(shape)), 2 * h * w) > _MAX_ELEMENTS:  # the point list holds (x, y) per pixel
+        s = (_MAX_ELEMENTS / max(int(np.prod(shape)), 2 * h * w)) ** 0.5
+        raise ValueError(f"`shape` {shape} is too large for the Warp backend (32-bit indices): frames up to "
+                         f"about {int(w * s)}x{int(h * s)} fit at this aspect ratio")
+    free = _available_bytes(device if warp else None)
+    need = _need_bytes(shape, _work_shape(h, w, preset))
+    if free is None or need <= free:
+        return
+    lo, hi = 0.0, 1.0  # the largest scale of this shape that fits
+    for _ in range(40):
+        mid = (lo + hi) / 2
+        hh, ww = max(1, int(h * mid)), max(1, int(w * mid))
+        lo, hi = (mid, hi) if _need_bytes((hh, ww) + shape[2:], _work_shape(hh, ww, preset)) <= free else (lo, mid)
+    raise ValueError(f"`shape` {shape} needs about {need / 2**20:,.0f} MiB on {where} for preset "
+                     f"{preset.name!r} but {free / 2**20:,.0f} MiB is free: frames up to about "
+                     f"{max(1, int(w * lo))}x{max(1, int(h * lo))} fit")
+
+
+def _warn_if_slow(shape: tuple, work: tuple, preset: Preset) -> None:
+    if work[0] * work[1] > LARGE_WORK_PIXELS:
+        warnings.warn(
+            f"preset {preset.name!r} works on {work[1]}x{work[0]} pixels of a {shape[1]}x{shape[0]} frame: "
+            f"expect seconds per frame (about 20 ms at 576x324); give the preset a working size, e.g. "
+            f"preset=dataclasses.replace(vpaccel.stages.PRESETS[{preset.name!r}], work_width=640)",
+            SlowFrameWarning, stacklevel=4)
+
+
 class Detector:
     """Detects the vanishing point in frames of one shape on one device.
 
     Parameters
     ----------
-    shape : (H, W) or (H, W, C)
-        Frame shape (C 3 for BGR, absent for gray), uint8 frames.
+    shape : (H, W), (H, W, 1) or (H, W, C)
+        Frame shape: C 3 for BGR (4 for BGRA), (H, W) or (H, W, 1) for gray. Frames are
+        uint8, or uint16 / float in [0, 1], converted as :func:`vpaccel._checks.prepare_frame`
+        says.
     device : None, "cpu", "cuda" or "cuda:N"
-        Where the Warp backend runs (default: CUDA if present, else CPU).
+        Where the Warp backend runs. None: CUDA if present and working (a detector that
+        cannot be set up there falls back to the CPU with a ``RuntimeWarning``), else CPU.
     preset : {"default", "thesis"} or a :class:`vpaccel.stages.Preset`
     backend : {"auto", "warp", "reference"}
         ``"warp"``: the Warp kernels on ``device``. ``"reference"``: the OpenCV/numpy twins
         on the CPU. ``"auto"``: Warp on CUDA, the reference on a CPU-only device, since
         Warp's CPU backend runs each launch on one core and is far slower than OpenCV.
-    camera : optional intrinsics (3x3 K, or (f, cx, cy) / (fx, fy, cx, cy)) in input pixels;
-        the VP search then knows the optical axis (the forward direction).
+    camera : optional intrinsics in input pixels: a :class:`vpaccel.Camera`, a 3x3 K, or
+        (f, cx, cy) / (fx, fy, cx, cy), checked by :func:`vpaccel.camera.camera_matrix`; the
+        VP search then knows the optical axis (the forward direction).
+    channel_order : {"bgr", "rgb"}
+        Of colour frames (OpenCV gives BGR; scikit-image and PIL give RGB).
+
+    Raises
+    ------
+    ValueError
+        Also for a shape that the device cannot hold (the message gives the size that fits).
+
+    Warns
+    -----
+    SlowFrameWarning
+        When the preset's working frame exceeds :data:`LARGE_WORK_PIXELS` (the thesis preset
+        on 1-2 Mpx frames: seconds per frame).
 
     Notes
     -----
@@ -126,35 +224,69 @@ class Detector:
     candidate-peak tables and the segment tables are sized for the preset's ``max_lines``.
     Only the small count, peak and segment tables come back to the host (roadmap: one CUDA
     graph per frame).
+
+    One detector serves one frame at a time: :meth:`detect` and :meth:`run` take its lock,
+    so threads sharing a detector wait for each other. For frames side by side, give each
+    thread its own detector, or call :func:`detect`, which keeps a small pool of them.
     """
 
     def __init__(self, shape, *, device: Any = None, preset: Any = "default", backend: str = "auto",
-                 camera: Any = None):
-        if not isinstance(shape, (tuple, list)) or len(shape) not in (2, 3):
-            raise TypeError(f"`shape` must be (H, W) or (H, W, C); got {shape!r}")
-        shape = tuple(int(s) for s in shape)
-        if min(shape[:2]) < 1 or (len(shape) == 3 and shape[2] not in (3, 4)):
-            raise ValueError(f"`shape` must be (H, W) or (H, W, 3|4) with H, W >= 1; got {shape}")
+                 camera: Any = None, channel_order: str = "bgr"):
+        shape = _check_shape(shape)
         if isinstance(preset, str):
             preset = PRESETS[check_choice(preset, "preset", tuple(PRESETS))]
         elif not isinstance(preset, Preset):
             raise TypeError(f"`preset` must be one of {tuple(PRESETS)} or a Preset; got {type(preset).__name__}")
         backend = check_choice(backend, "backend", BACKENDS)
+        self.channel_order = check_choice(channel_order, "channel_order", CHANNEL_ORDERS)
         self.shape = shape
         self.preset = preset
-        self.K = _camera_k(camera)
+        self.K = camera_matrix(camera)
         self.work_shape = _work_shape(shape[0], shape[1], preset)
+        self._lock = threading.Lock()
         if backend == "reference":
             if device is not None and str(device) != "cpu":
                 raise DeviceError(f"`backend`='reference' runs on the CPU; got `device`={device!r}")
-            self.device = None
+            self._setup(None, backend)
+        elif device is None:
+            self._setup_default(backend)
         else:
-            self.device = resolve_device(device)
-            if backend == "auto":
-                backend = "warp" if self.device.is_cuda else "reference"
+            self._setup(resolve_device(device), backend)
+        _warn_if_slow(shape, self.work_shape, preset)
+
+    def _setup(self, device: Any, backend: str) -> None:
+        """Pick the backend for ``device`` (None: the reference), check the size, allocate."""
+        if backend == "auto":
+            backend = "warp" if device is not None and device.is_cuda else "reference"
+        warp = backend == "warp"
+        _check_fits(self.shape, self.preset, device if warp else None, warp)
+        self.device = device if warp else None
         self.backend = backend
-        self._buffers = self._allocate() if backend == "warp" else {}
-        self._lock = threading.Lock()
+        self._buffers = self._allocate() if warp else {}
+
+    def _setup_default(self, backend: str) -> None:
+        """``device=None``: the default device, and the CPU when a CUDA one does not work."""
+        dev = resolve_device(None)
+        if not dev.is_cuda:
+            self._setup(dev, backend)
+            return
+        try:
+            self._setup(dev, backend)
+        except (RuntimeError, OSError, MemoryError, ValueError) as exc:  # driver, launch, memory
+            warnings.warn(f"{dev.alias} could not take a {self.shape} detector ({type(exc).__name__}: {exc}); "
+                          "using the CPU", RuntimeWarning, stacklevel=3)
+            self._setup(resolve_device("cpu"), backend)
+
+    def __repr__(self) -> str:
+        return (f"Detector(shape={self.shape}, work_shape={self.work_shape}, preset={self.preset.name!r}, "
+                f"backend={self.backend!r}, device={self.device_name!r}"
+                + (", camera=K" if self.K is not None else "")
+                + (f", channel_order={self.channel_order!r}" if self.channel_order != "bgr" else "") + ")")
+
+    @property
+    def device_name(self) -> str:
+        """Where the frames run: ``"cpu"`` or ``"cuda:N"``."""
+        return self.device.alias if self.device is not None else "cpu"
 
     # -- buffers ------------------------------------------------------------------------
 
@@ -183,24 +315,32 @@ class Detector:
 
     # -- running ------------------------------------------------------------------------
 
-    def _check_frame(self, frame: Any) -> None:
-        info = check_image(frame, "frame", dtypes=(np.uint8,), channels=(1, 3, 4))
-        if info.shape != self.shape:
-            raise ValueError(f"`frame` must have this detector's shape {self.shape}; got {info.shape}")
+    def _prepare(self, frame: Any) -> Any:
+        """The frame as uint8 BGR of this detector's shape (numpy, or a Warp array on its device)."""
+        frame = prepare_frame(frame, "frame", channel_order=self.channel_order, host=self.backend != "warp")
+        shape = tuple(frame.shape)
+        if shape != self.shape:
+            raise ValueError(f"`frame` must have this detector's shape {self.shape}; got {shape}")
+        if is_warp_array(frame) and frame.device != self.device:
+            raise DeviceError(f"`frame` lives on {frame.device.alias} but the detector on {self.device.alias}")
+        return frame
 
     def run(self, frame: Any, *, upto: str | None = None, profile: bool = False) -> State:
         """Run the stages on ``frame`` (up to and including ``upto``); return the state.
 
-        The state's ``data`` holds every stage's product (Warp arrays on the Warp backend).
+        The state's ``data`` holds every stage's product. On the Warp backend these are the
+        detector's own buffers: they hold this frame until the next one starts on this
+        detector (copy them first when other threads share it).
         """
-        self._check_frame(frame)
+        with self._lock:
+            return self._run(self._prepare(frame), upto=upto, profile=profile)
+
+    def _run(self, frame: Any, *, upto: str | None = None, profile: bool = False) -> State:
         st = State(self.preset, frame, self.work_shape, camera=self.K, device=self.device, buffers=self._buffers)
         warp = self.backend == "warp"
         if warp:
             buf = self._buffers["frame"]
             if is_warp_array(frame):
-                if frame.device != self.device:
-                    raise DeviceError(f"`frame` lives on {frame.device.alias} but the detector on {self.device.alias}")
                 init().copy(buf, frame)
             else:
                 buf.assign(frame)
@@ -217,54 +357,126 @@ class Detector:
         return st
 
     def detect(self, frame: Any, *, profile: bool = False) -> Detection:
-        """Find the vanishing point in ``frame`` (uint8, this detector's shape)."""
+        """Find the vanishing point in ``frame`` (this detector's shape; see the class notes)."""
+        frame = self._prepare(frame)
         with self._lock:  # the buffers serve one frame at a time
-            st = self.run(frame, profile=profile)
+            st = self._run(frame, profile=profile)
+            return self._detection(st)
+
+    def _detection(self, st: State) -> Detection:
+        """The host result of a finished state."""
         est = st.data["vp"]
         lines = st.data["lines"]
         return Detection(
             vp=est.vp, lines=lines.lines, votes=np.asarray(lines.votes, np.int64), inliers=est.inliers,
             confidence=float(est.confidence), vp_h=est.vp_h, sigma_px=est.sigma_px, preset=self.preset.name,
-            backend=self.backend, device=self.device.alias if self.device is not None else "cpu",
-            timings=dict(st.data["_timings"]), segments=st.data.get("segments"),
+            backend=self.backend, device=self.device_name, timings=dict(st.data["_timings"]),
+            segments=st.data.get("segments"),
         )
 
     __call__ = detect
 
 
-_cache: OrderedDict = OrderedDict()
+class _Pool:
+    """Up to ``size`` detectors of one key, lent to one thread at a time."""
+
+    def __init__(self, make, size: int):
+        self._make, self.size = make, size
+        self._idle: list = []
+        self._made = 0
+        self._cond = threading.Condition()
+
+    def acquire(self) -> Detector:
+        with self._cond:
+            while not self._idle and self._made >= self.size:
+                self._cond.wait()
+            if self._idle:
+                return self._idle.pop()
+            self._made += 1
+        try:  # set up outside the lock: a Warp detector allocates (and may compile)
+            return self._make()
+        except BaseException:
+            with self._cond:
+                self._made -= 1
+                self._cond.notify()
+            raise
+
+    def release(self, det: Detector) -> None:
+        with self._cond:
+            self._idle.append(det)
+            self._cond.notify()
+
+
+_cache: OrderedDict = OrderedDict()  # key -> _Pool, least recently used first
 _cache_lock = threading.Lock()
+_MAX_KEYS = 8
+
+
+def _pool_for(key: tuple, make, size: int) -> _Pool:
+    with _cache_lock:
+        pool = _cache.get(key)
+        if pool is None:
+            pool = _cache[key] = _Pool(make, size)
+            while len(_cache) > _MAX_KEYS:
+                _cache.popitem(last=False)  # lent detectors come back to the dropped pool, then go
+        else:
+            _cache.move_to_end(key)
+        return pool
 
 
 def detect(image: Any, *, device: Any = None, preset: Any = "default", camera: Any = None,
-           backend: str = "auto") -> Detection:
-    """Find the vanishing point of a frame; a cached :class:`Detector` per shape and settings.
+           backend: str = "auto", channel_order: str = "bgr") -> Detection:
+    """Find the vanishing point of a frame, on a cached :class:`Detector` per shape and settings.
 
     Parameters
     ----------
-    image : (H, W, 3) BGR or (H, W) gray uint8 array, numpy or Warp
+    image : numpy or Warp array
+        (H, W, 3) BGR, (H, W, 4) BGRA, (H, W) or (H, W, 1) gray; uint8, uint16 (high byte
+        kept) or float in [0, 1] (times 255, rounded); strided views are copied.
     device : None, "cpu", "cuda" or "cuda:N"
-    preset : {"default", "thesis"}
-    camera : optional intrinsics (3x3 K, or (f, cx, cy) / (fx, fy, cx, cy))
+        None: a Warp array's own device, else CUDA when it works, else the CPU.
+    preset : {"default", "thesis"} or a Preset
+    camera : optional intrinsics (a Camera, a 3x3 K, or (f, cx, cy) / (fx, fy, cx, cy))
     backend : {"auto", "warp", "reference"}; see :class:`Detector`
+    channel_order : {"bgr", "rgb"}
 
     Returns
     -------
     Detection
+
+    Notes
+    -----
+    Safe from several threads: each call borrows a detector of its key (shape, device,
+    preset, backend, camera) from a pool of up to :data:`POOL_SIZE` on the CPU path (one on
+    CUDA), so threads run frames side by side; the eight keys used last are kept.
     """
-    info = check_image(image, "image", dtypes=(np.uint8,), channels=(1, 3, 4))
-    if device is None and is_warp_array(image):
-        device = image.device
-    K = _camera_k(camera)
-    key = (info.shape, str(device), preset if isinstance(preset, str) else id(preset), backend,
-           None if K is None else K.tobytes())
-    with _cache_lock:
-        det = _cache.get(key)
-        if det is None:
-            det = Detector(info.shape, device=device, preset=preset, backend=backend, camera=K)
-            _cache[key] = det
-            while len(_cache) > 8:
-                _cache.popitem(last=False)
-        else:
-            _cache.move_to_end(key)
-    return det.detect(image)
+    frame = prepare_frame(image, "image", channel_order=channel_order)
+    if device is None and is_warp_array(frame):
+        device = frame.device
+    K = camera_matrix(camera)
+    if isinstance(preset, str):
+        preset = check_choice(preset, "preset", tuple(PRESETS))
+    backend = check_choice(backend, "backend", BACKENDS)
+    shape = tuple(frame.shape)
+    key = (shape, str(device), preset, backend, None if K is None else K.tobytes())
+    size = 1 if _on_cuda(device, backend) else POOL_SIZE
+
+    def make() -> Detector:
+        return Detector(shape, device=device, preset=preset, backend=backend, camera=K)
+
+    pool = _pool_for(key, make, size)
+    det = pool.acquire()
+    try:
+        return det.detect(frame)
+    finally:
+        pool.release(det)
+
+
+def _on_cuda(device: Any, backend: str) -> bool:
+    if backend == "reference":
+        return False
+    if device is None:
+        from .devices import default_device
+
+        return default_device().startswith("cuda")
+    return "cuda" in str(device).lower()
