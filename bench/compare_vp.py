@@ -4,7 +4,7 @@
 Usage::
 
     python bench/compare_vp.py [--rev 5e0ce83] [--yud /work/shared/data/yud-train] \\
-        [--renders 60] [--seed 2026] [--backend reference] [--cache /tmp/vp_inputs.pkl] [--repeat 5]
+        [--renders 60] [--seed 2026] [--backend reference] [--cache PATH | --no-cache] [--repeat 5]
 
 The inputs are the exact ``vp_robust`` calls of the detector's VP stage (``vpaccel.stages._vp``
 is intercepted): rendered corridors (``bench/eval_accuracy.render_frames``, 576x324, each
@@ -13,6 +13,11 @@ run with its camera K, again with ``camera=None`` and again with neither ``point
 K). The old function is loaded from ``git show REV:vpaccel/vp.py``. Equal means: both VPs None
 or within 1e-6 px, identical inliers, confidence within 1e-9. Timings: median over the calls
 of the best of ``--repeat`` runs, one thread (``OPENBLAS_NUM_THREADS=1``, ``cv2.setNumThreads(1)``).
+
+The captured calls are cached as a pickle in the user's cache folder
+(``$XDG_CACHE_HOME/vpaccel`` or ``~/.cache/vpaccel``, mode 0700, one file per set of inputs);
+unpickling runs code, so a cache file is read only when it and its folder belong to this
+user and nobody else can write them (never from a shared temporary folder).
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import argparse
 import importlib.util
 import pickle
+import stat
 import subprocess
 import sys
 import time
@@ -84,6 +90,53 @@ def capture(yud: str | None, n_renders: int, *, seed: int = 2026, backend: str =
     return out
 
 
+def cache_folder() -> str:
+    """The user's own cache folder for vpaccel (``$XDG_CACHE_HOME/vpaccel``, ``~/.cache/vpaccel``)."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "vpaccel")
+
+
+def default_cache_path(yud: str | None, renders: int, seed: int, backend: str) -> str:
+    """One cache file per set of inputs, so that other options never read a stale one."""
+    tag = f"{os.path.basename(os.path.normpath(yud)) if yud and yud != '-' else 'noyud'}-r{renders}-s{seed}-{backend}"
+    return os.path.join(cache_folder(), f"compare_vp-{tag}.pkl")
+
+
+def _private(path: str, *, folder: bool = False) -> str | None:
+    """Why ``path`` may not be trusted (None: owned by this user, writable by nobody else)."""
+    st = os.stat(path) if folder else os.lstat(path)  # the file itself must not be a link
+    if not (stat.S_ISDIR(st.st_mode) if folder else stat.S_ISREG(st.st_mode)):
+        return "not a folder" if folder else "not a regular file"
+    if st.st_uid != os.getuid():
+        return f"owned by uid {st.st_uid}, not {os.getuid()}"
+    if st.st_mode & 0o022:
+        return f"writable by group or others (mode {st.st_mode & 0o777:o})"
+    return None
+
+
+def read_cache(path: str):
+    """The cached calls at ``path``, or None when there are none or they cannot be trusted."""
+    if not os.path.exists(path):
+        return None
+    why = _private(path) or _private(os.path.dirname(os.path.abspath(path)), folder=True)
+    if why:
+        print(f"compare_vp: not reading cache {path}: {why}", file=sys.stderr)
+        return None
+    with open(path, "rb") as fh:
+        return pickle.load(fh)
+
+
+def write_cache(path: str, calls) -> None:
+    """Write the calls at ``path``, readable and writable by this user only."""
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, mode=0o700, exist_ok=True)
+    tmp = f"{path}.{os.getpid()}.tmp"
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o600)
+    with os.fdopen(fd, "wb") as fh:
+        pickle.dump(calls, fh)
+    os.replace(tmp, path)
+
+
 def load_old(rev: str):
     src = subprocess.run(["git", "show", f"{rev}:vpaccel/vp.py"], cwd=ROOT, check=True,
                          capture_output=True, text=True).stdout
@@ -126,18 +179,19 @@ def main(argv=None) -> int:
     ap.add_argument("--renders", type=int, default=60)
     ap.add_argument("--seed", type=int, default=2026, help="seed of the render poses and effects")
     ap.add_argument("--backend", default="reference", help="detector backend that makes the lines")
-    ap.add_argument("--cache", default="/tmp/vp_inputs.pkl", help="pickle of the captured calls ('' : none)")
+    ap.add_argument("--cache", default=None,
+                    help="pickle of the captured calls (default: one per input set in the user's cache folder)")
+    ap.add_argument("--no-cache", action="store_true", help="capture the calls again and write no cache")
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args(argv)
 
-    if args.cache and os.path.exists(args.cache):
-        with open(args.cache, "rb") as fh:
-            calls = pickle.load(fh)
-    else:
+    path = None if args.no_cache else (args.cache or default_cache_path(args.yud, args.renders, args.seed,
+                                                                         args.backend))
+    calls = read_cache(path) if path else None
+    if calls is None:
         calls = capture(args.yud, args.renders, seed=args.seed, backend=args.backend)
-        if args.cache:
-            with open(args.cache, "wb") as fh:
-                pickle.dump(calls, fh)
+        if path:
+            write_cache(path, calls)
     from vpaccel.vp import vp_robust as new
     old = load_old(args.rev).vp_robust
 
