@@ -72,9 +72,8 @@ def check_image(
     """
     dtypes = tuple(np.dtype(d) for d in dtypes)
     ch = tuple(channels)
-    want_shape = " or ".join(
-        (["HxW"] if 1 in ch else []) + ([f"HxWxC with C in {tuple(c for c in ch if c != 1)}"] if any(c != 1 for c in ch) else [])
-    )
+    multi = tuple(c for c in ch if c != 1)
+    want_shape = " or ".join((["HxW"] if 1 in ch else []) + ([f"HxWxC with C in {multi}"] if multi else []))
     want = f"`{name}` must be a {want_shape} array of dtype {_fmt_dtypes(dtypes)}"
     if is_warp_array(x):
         shape = tuple(x.shape)
@@ -89,6 +88,8 @@ def check_image(
 
     if len(shape) not in (2, 3) or (len(shape) == 2 and 1 not in ch) or (len(shape) == 3 and shape[2] not in ch):
         raise ValueError(f"{want}; got shape {shape} and dtype {dtype}")
+    if len(shape) == 3 and shape[2] == 1:  # one channel is HxW here: the kernels index two axes
+        raise ValueError(f"{want}; got shape {shape} (pass `{name}`[..., 0] for one channel)")
     if dtype not in dtypes:
         raise TypeError(f"{want}; got shape {shape} and dtype {dtype}")
     if shape[0] == 0 or shape[1] == 0:

@@ -82,8 +82,32 @@ def _real(value: Any, name: str) -> float:
     return v
 
 
+def _numbers(x: Any, name: str, want: str) -> np.ndarray:
+    """``x`` as a finite float64 array, or a ValueError / TypeError naming ``name``."""
+    if x is None or isinstance(x, (str, bytes, dict, set)):
+        raise TypeError(f"`{name}` must be {want}; got {type(x).__name__} {_short(x)}")
+    try:
+        a = np.asarray(x)
+    except ValueError:  # ragged nesting
+        raise ValueError(f"`{name}` must be {want}; got a ragged sequence {_short(x)}") from None
+    if a.dtype.kind not in "iuf":
+        raise TypeError(f"`{name}` must be {want} of real numbers; got dtype {a.dtype} {_short(x)}")
+    a = a.astype(np.float64)
+    if not np.isfinite(a).all():
+        raise ValueError(f"`{name}` must hold finite values; got {_short(a.tolist())}")
+    return a
+
+
+def _vector(x: Any, name: str, n: int) -> np.ndarray:
+    """A finite float64 ``n``-vector (any array of ``n`` numbers)."""
+    a = _numbers(x, name, f"a {n}-vector").reshape(-1)
+    if a.shape != (n,):
+        raise ValueError(f"`{name}` must be a {n}-vector; got shape {np.shape(x)}")
+    return a
+
+
 def _points(x: Any, name: str, dim: int) -> np.ndarray:
-    a = np.asarray(x, dtype=np.float64)
+    a = _numbers(x, name, f"({dim},) or (N, {dim}) points")
     if a.ndim == 1 and a.shape[0] == dim:
         a = a[None, :]
     if a.ndim != 2 or a.shape[1] != dim:
@@ -193,6 +217,7 @@ def _short(x: Any, limit: int = 80) -> str:
 
 def rotation_body_to_world(yaw: float, pitch: float, roll: float) -> np.ndarray:
     """``Rz(yaw) @ Ry(pitch) @ Rx(roll)``: body (forward-left-up) to world, 3x3 float64."""
+    yaw, pitch, roll = _real(yaw, "yaw"), _real(pitch, "pitch"), _real(roll, "roll")
     cy, sy = math.cos(yaw), math.sin(yaw)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cr, sr = math.cos(roll), math.sin(roll)
@@ -454,8 +479,8 @@ class Camera:
         when behind (the image point is the same for ``d`` and ``-d``) and zero when ``d``
         is parallel to the image plane (a point at infinity of the image).
         """
-        d = np.asarray(direction, dtype=np.float64).reshape(-1)
-        if d.shape != (3,) or not np.isfinite(d).all() or not np.any(d):
+        d = _vector(direction, "direction", 3)
+        if not np.any(d):
             raise ValueError(f"`direction` must be a finite non-zero 3-vector; got {direction!r}")
         return self.K @ (pose.R @ d)
 
@@ -498,7 +523,7 @@ def normalize_line(line: Any) -> np.ndarray:
     through horizontal, which corridor boundaries seldom are. Raises ``ValueError`` for
     the line at infinity (``a = b = 0``).
     """
-    l = np.asarray(line, dtype=np.float64).reshape(3)
+    l = _vector(line, "line", 3)
     n = math.hypot(l[0], l[1])
     if not n > 0 or not math.isfinite(n):
         raise ValueError(f"`line` must have (a, b) != (0, 0); got {l!r}")
@@ -510,10 +535,7 @@ def normalize_line(line: Any) -> np.ndarray:
 
 def line_through(p: Any, q: Any) -> np.ndarray:
     """The normalised line ``(a, b, c)`` through two image points (x, y)."""
-    pp = np.asarray(p, dtype=np.float64).reshape(-1)
-    qq = np.asarray(q, dtype=np.float64).reshape(-1)
-    if pp.shape != (2,) or qq.shape != (2,):
-        raise ValueError(f"`p` and `q` must be 2-vectors; got shapes {pp.shape} and {qq.shape}")
+    pp, qq = _vector(p, "p", 2), _vector(q, "q", 2)
     if np.allclose(pp, qq, rtol=0, atol=0):
         raise ValueError(f"`p` and `q` must differ; both are {pp!r}")
     return normalize_line(np.cross([pp[0], pp[1], 1.0], [qq[0], qq[1], 1.0]))
@@ -521,13 +543,13 @@ def line_through(p: Any, q: Any) -> np.ndarray:
 
 def intersect_lines(l1: Any, l2: Any) -> np.ndarray:
     """Homogeneous intersection ``l1 x l2`` of two lines, (3,); see :func:`dehomogenize`."""
-    return np.cross(np.asarray(l1, dtype=np.float64).reshape(3), np.asarray(l2, dtype=np.float64).reshape(3))
+    return np.cross(_vector(l1, "l1", 3), _vector(l2, "l2", 3))
 
 
 def dehomogenize(h: Any) -> np.ndarray:
     """``(x / w, y / w)`` of a homogeneous image point; a point at infinity (``w == 0``)
     gives ``inf`` with the sign of its direction (``nan`` for a zero component)."""
-    h = np.asarray(h, dtype=np.float64).reshape(3)
+    h = _vector(h, "h", 3)
     if h[2] != 0.0:
         return h[:2] / h[2]
     with np.errstate(divide="ignore", invalid="ignore"):
