@@ -62,13 +62,15 @@ def check_image(
     dtypes: Sequence = (np.uint8, np.float32),
     channels: Sequence[int] = (1,),
     allow_nan: bool = False,
+    warp: bool = True,
 ) -> ImageInfo:
     """Check an image argument and return its :class:`ImageInfo`.
 
     ``x`` must be a numpy or Warp array of shape HxW (one channel) or HxWxC with C in
     ``channels``, one of ``dtypes``, non-empty and C-contiguous; float numpy input must
     not hold NaN unless ``allow_nan``. (Device arrays are not scanned for NaN: that would
-    cost a host round trip per call.)
+    cost a host round trip per call.) ``warp=False`` refuses Warp arrays with a
+    ``TypeError`` (the OpenCV twins take numpy only).
     """
     dtypes = tuple(np.dtype(d) for d in dtypes)
     ch = tuple(channels)
@@ -76,6 +78,9 @@ def check_image(
     want_shape = " or ".join((["HxW"] if 1 in ch else []) + ([f"HxWxC with C in {multi}"] if multi else []))
     want = f"`{name}` must be a {want_shape} array of dtype {_fmt_dtypes(dtypes)}"
     if is_warp_array(x):
+        if not warp:
+            raise TypeError(f"{want} in numpy (the OpenCV twins run on the host); got a Warp array on "
+                            f"{x.device.alias} (pass `{name}`.numpy())")
         shape = tuple(x.shape)
         contiguous = x.is_contiguous
         dtype = _np_dtype_of(x)

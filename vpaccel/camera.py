@@ -211,7 +211,7 @@ def _check_k(K: np.ndarray, name: str) -> None:
 
 
 def _short(x: Any, limit: int = 80) -> str:
-    text = repr(x)
+    text = " ".join(repr(x).split())  # one line, whatever numpy's repr wraps
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
