@@ -14,8 +14,7 @@ Profiles
   in all, small frames);
 * ``slow`` marker: the same properties on larger frames with every preset, backend and
   device; ``VPACCEL_SLOW_EXAMPLES`` examples per test (default 25, the shortened form
-  that CI runs; the long run is ``VPACCEL_SLOW_EXAMPLES=2000 pytest -m slow
-  tests/test_properties.py``).
+  that CI runs; the long run, 2000 per test, is ``VPACCEL_LONG=1 pytest -m slow``).
 
 ``VPACCEL_PROPERTY_REPORT=path.json`` writes how the inputs were answered (per function:
 results, ValueError, TypeError) at the end of the module, for the README's figures.
@@ -41,7 +40,7 @@ from vpaccel import camera as cam_mod
 from vpaccel.detect import Detection, Detector
 
 EXAMPLES = int(os.environ.get("VPACCEL_PROPERTY_EXAMPLES", "6"))
-SLOW_EXAMPLES = int(os.environ.get("VPACCEL_SLOW_EXAMPLES", "25"))
+SLOW_EXAMPLES = int(os.environ.get("VPACCEL_SLOW_EXAMPLES", "2000" if os.environ.get("VPACCEL_LONG") == "1" else "25"))
 _COMMON = dict(deadline=None, derandomize=True, database=None, print_blob=True,
                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                       HealthCheck.filter_too_much, HealthCheck.function_scoped_fixture])
@@ -119,6 +118,13 @@ def images(draw, max_side=40, dtypes=DTYPES, channels=CHANNELS, values=VALUES, l
     kind = draw(st.sampled_from(values))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     return _layout(_values(kind, shape, dtype, rng), draw(st.sampled_from(layouts)), device)
+
+
+def mixed_images(max_side=40, device="cpu"):
+    """Half hostile, half the dtypes and layouts that the ops take (so that results are checked too)."""
+    return st.one_of(images(max_side, device=device),
+                     images(max_side, dtypes=(np.uint8, np.float32, np.int32), channels=(None, 3),
+                            values=("constant", "noise", "lines", "unit"), layouts=("c", "warp"), device=device))
 
 
 def good_frames(max_side=40):
@@ -258,14 +264,14 @@ def check_detector(img, camera, backend, device, preset):
 
 
 @FAST
-@given(img=images(), camera=CAMERAS, backend=st.sampled_from(["reference", "warp", "auto"]),
+@given(img=mixed_images(), camera=st.one_of(GOOD_CAMERAS, CAMERAS), backend=st.sampled_from(["reference", "warp", "auto"]),
        order=st.sampled_from(["bgr", "rgb"]))
 def test_detect_answers_every_input(img, camera, backend, order):
     check_detect(img, camera, backend, "cpu", "default", order)
 
 
 @FAST
-@given(img=images(), camera=GOOD_CAMERAS, backend=st.sampled_from(["reference", "warp"]))
+@given(img=mixed_images(), camera=GOOD_CAMERAS, backend=st.sampled_from(["reference", "warp"]))
 def test_detector_answers_every_input(img, camera, backend):
     check_detector(img, camera, backend, "cpu", "default")
 
@@ -346,7 +352,7 @@ def check_op(name, side, img, k, device):
 
 
 @FAST
-@given(name=st.sampled_from(sorted(IMAGE_OPS)), side=st.sampled_from(["warp", "reference"]), img=images(),
+@given(name=st.sampled_from(sorted(IMAGE_OPS)), side=st.sampled_from(["warp", "reference"]), img=mixed_images(),
        k=KSIZES)
 def test_image_ops_answer_every_input(name, side, img, k):
     check_op(name, side, img, k, "cpu")
@@ -525,10 +531,10 @@ def test_resolve_device(device):
 
 @pytest.mark.slow
 @SLOW
-@given(data=st.data(), camera=CAMERAS, backend=st.sampled_from(["reference", "warp", "auto"]),
+@given(data=st.data(), camera=st.one_of(GOOD_CAMERAS, CAMERAS), backend=st.sampled_from(["reference", "warp", "auto"]),
        preset=st.sampled_from(["default", "thesis"]), order=st.sampled_from(["bgr", "rgb"]))
 def test_slow_detect_answers_every_input(device, data, camera, backend, preset, order):
-    img = data.draw(images(max_side=160, device=device))
+    img = data.draw(mixed_images(max_side=160, device=device))
     check_detect(img, camera, backend, device, preset, order)
 
 
@@ -537,7 +543,7 @@ def test_slow_detect_answers_every_input(device, data, camera, backend, preset, 
 @given(data=st.data(), camera=GOOD_CAMERAS, backend=st.sampled_from(["reference", "warp"]),
        preset=st.sampled_from(["default", "thesis"]))
 def test_slow_detector_answers_every_input(device, data, camera, backend, preset):
-    img = data.draw(images(max_side=160, device=device))
+    img = data.draw(mixed_images(max_side=160, device=device))
     check_detector(img, camera, backend, device, preset)
 
 
@@ -545,7 +551,7 @@ def test_slow_detector_answers_every_input(device, data, camera, backend, preset
 @SLOW
 @given(data=st.data(), name=st.sampled_from(sorted(IMAGE_OPS)), side=st.sampled_from(["warp", "reference"]), k=KSIZES)
 def test_slow_image_ops_answer_every_input(device, data, name, side, k):
-    img = data.draw(images(max_side=120, device=device))
+    img = data.draw(mixed_images(max_side=120, device=device))
     check_op(name, side, img, k, device)
 
 

@@ -397,3 +397,38 @@ def test_regression_compare_vp_cache_is_private(tmp_path, monkeypatch):
     link = os.path.join(os.path.dirname(path), "link.pkl")
     os.symlink(path, link)
     assert cv.read_cache(link) is None
+
+
+# ----------------------------------------------------------------------------- long runs
+
+LONG = os.environ.get("VPACCEL_LONG", "") == "1"
+SOAK_FRAMES = int(os.environ.get("VPACCEL_SOAK_FRAMES", "10000" if LONG else "1000"))
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.path.exists("/proc/self/statm"), reason="reads /proc/self/statm (Linux)")
+@pytest.mark.parametrize("api", ["Detector", "detect"])
+def test_soak_on_the_cpu_memory_stays_flat(api):
+    """``VPACCEL_SOAK_FRAMES`` frames (10,000 with ``VPACCEL_LONG=1``; 1,000 in the default,
+    shortened run) through one detector on the CPU path: resident memory after the first
+    tenth grows by less than 2 MiB, and every frame gives the same answer each time round."""
+    rng = np.random.default_rng(11)
+    frames = [converging_frame((60, 96, 3), (rng.uniform(10, 86), rng.uniform(5, 55)), seed=i) for i in range(8)]
+    det = Detector(frames[0].shape, backend="reference")
+    run = det.detect if api == "Detector" else (lambda f: vpaccel.detect(f, backend="reference"))
+    first = [run(f).vp for f in frames]
+    assert sum(v is not None for v in first) >= 6
+    warm = max(SOAK_FRAMES // 10, 100)
+    base = None
+    for i in range(SOAK_FRAMES):
+        vp = run(frames[i % 8]).vp
+        assert vp == first[i % 8], f"frame {i}: {vp} != {first[i % 8]}"
+        if i + 1 == warm:
+            base = _rss_mb()
+    growth = _rss_mb() - base
+    assert growth < 2.0, f"resident memory grew {growth:.2f} MiB over {SOAK_FRAMES - warm} frames"
