@@ -253,3 +253,54 @@ def test_geometry_bad_arguments():
         normalize_line([0, 0, 1])
     with pytest.raises(TypeError, match="`pose`"):
         cam.vanishing_point([1, 0, 0])
+
+
+# ----------------------------------------------------------------------------- argument checks
+
+
+@pytest.mark.parametrize("fn,args,name", [
+    (normalize_line, ((0.0, 1.0, float("inf")),), "line"),
+    (normalize_line, ((1.0, 2.0),), "line"),
+    (normalize_line, ("abc",), "line"),
+    (line_through, ((0, 0), None), "q"),
+    (line_through, (("a", "b"), (1, 1)), "p"),
+    (intersect_lines, ((1, 0, 0), (1, 2)), "l2"),
+    (intersect_lines, ((1, 0, float("nan")), (0, 1, 0)), "l1"),
+    (dehomogenize, ([1, 2],), "h"),
+    (point_line_distance, ([[0, 0], [1, float("nan")]], (1, 0, 0)), "points"),
+    (point_line_distance, ("", (1, 0, 0)), "points"),
+])
+def test_geometry_helpers_name_their_bad_argument(fn, args, name):
+    with pytest.raises((ValueError, TypeError), match=f"`{name}`"):
+        fn(*args)
+
+
+def test_rotation_checks_its_angles():
+    from vpaccel.camera import rotation_body_to_world
+
+    with pytest.raises(TypeError, match="`yaw`"):
+        rotation_body_to_world(None, 0.0, 0.0)
+    with pytest.raises(ValueError, match="`roll`"):
+        rotation_body_to_world(0.0, 0.0, float("nan"))
+    np.testing.assert_allclose(rotation_body_to_world(0, 0, 0), np.eye(3))
+
+
+def test_camera_matrix_of_every_form():
+    from vpaccel.camera import camera_matrix
+
+    cam = Camera.ardrone2(576, 324)
+    want = cam.K
+    for form in (cam, cam.K, cam.K.tolist(), (cam.fx, cam.cx, cam.cy), (cam.fx, cam.fy, cam.cx, cam.cy)):
+        np.testing.assert_array_equal(camera_matrix(form), want)
+    assert camera_matrix(None) is None
+    k = camera_matrix(cam.K)
+    k[0, 0] = 1.0  # a copy: the caller's matrix is not changed
+    assert cam.K[0, 0] != 1.0
+
+    class WithMethod:
+        def K(self):
+            return want
+
+    np.testing.assert_array_equal(camera_matrix(WithMethod()), want)
+    with pytest.raises(ValueError, match="`intrinsics`"):
+        camera_matrix(np.zeros((3, 3)), "intrinsics")

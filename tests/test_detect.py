@@ -120,6 +120,10 @@ def test_bad_frames():
         det.detect(np.zeros((40, 60, 3), np.int32))
     with pytest.raises(TypeError, match="`image`"):
         vpaccel.detect("frame.png")
+    with pytest.raises(ValueError, match="`upto`.*'thresholding'"):
+        det.run(np.zeros((40, 60, 3), np.uint8), upto="edges")
+    st = det.run(np.zeros((40, 60, 3), np.uint8), upto="thresholding")
+    assert "edges" in st.data and "lines" not in st.data
 
 
 def test_bad_options():

@@ -42,6 +42,7 @@ POOL_SIZE = max(1, min(4, os.cpu_count() or 1))
 # with its gradients (16 B), and headroom for the accumulators and OpenCV's temporaries.
 _BYTES_PER_WORK_PIXEL = 48
 _FIXED_BYTES = 16 << 20
+_STAGE_NAMES = tuple(s.name for s in STAGES)
 # Warp kernels index arrays with 32-bit integers
 _MAX_ELEMENTS = 2**31 - 1
 
@@ -332,8 +333,12 @@ class Detector:
         detector's own buffers: they hold this frame until the next one starts on this
         detector (copy them first when other threads share it).
         """
+        if upto is not None and upto not in _STAGE_NAMES:
+            raise (TypeError if not isinstance(upto, str) else ValueError)(
+                f"`upto` must be None or one of {', '.join(map(repr, _STAGE_NAMES))}; got {upto!r}")
+        frame = self._prepare(frame)
         with self._lock:
-            return self._run(self._prepare(frame), upto=upto, profile=profile)
+            return self._run(frame, upto=upto, profile=profile)
 
     def _run(self, frame: Any, *, upto: str | None = None, profile: bool = False) -> State:
         st = State(self.preset, frame, self.work_shape, camera=self.K, device=self.device, buffers=self._buffers)
