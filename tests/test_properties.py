@@ -167,13 +167,15 @@ def _named(exc: Exception, names) -> bool:
 KNOWN = {
     # vp._as_rows: np.asarray of a ragged sequence (e.g. a Segments tuple) is not caught
     r"segments_to_lines": ("ValueError", r"inhomogeneous shape"),
-    # the OpenCV twins pass a Warp array on to OpenCV (fix: check_image(..., warp=False) there)
-    r"reference\..*": ("error", r"Bad argument|Expected Ptr|not a numpy array"),
+    # the OpenCV twins pass a Warp array on to OpenCV or numpy (fix: check_image(..., warp=False)
+    # there), and reference.sobel hands an even ksize to OpenCV (fix: check_ksize as vpaccel.sobel)
+    r"reference\..*": ("error|AttributeError", r"Bad argument|Expected Ptr|not a numpy array|has no attribute"
+                                               r"|kernel size must be odd"),
 }
 
 
 def _known(label: str, exc: BaseException) -> bool:
-    return any(re.fullmatch(pat, label) and type(exc).__name__ == kind and re.search(msg, str(exc))
+    return any(re.fullmatch(pat, label) and re.fullmatch(kind, type(exc).__name__) and re.search(msg, str(exc))
                for pat, (kind, msg) in KNOWN.items())
 
 
