@@ -180,7 +180,7 @@ def _warn_if_slow(shape: tuple, work: tuple, preset: Preset) -> None:
             f"preset {preset.name!r} works on {work[1]}x{work[0]} pixels of a {shape[1]}x{shape[0]} frame: "
             f"expect seconds per frame (about 20 ms at 576x324); give the preset a working size, e.g. "
             f"preset=dataclasses.replace(vpaccel.stages.PRESETS[{preset.name!r}], work_width=640)",
-            SlowFrameWarning, stacklevel=4)
+            SlowFrameWarning, stacklevel=3)
 
 
 class Detector:
