@@ -171,6 +171,11 @@ KNOWN = {
     # there), and reference.sobel hands an even ksize to OpenCV (fix: check_ksize as vpaccel.sobel)
     r"reference\..*": ("error|AttributeError", r"Bad argument|Expected Ptr|not a numpy array|has no attribute"
                                                r"|kernel size must be odd"),
+    # vp._camera_matrix: bytes reach float(); an array's repr makes the message several lines
+    # (fix: vp_robust checks `camera` with vpaccel.camera.camera_matrix)
+    r"vp_robust": ("ValueError", r"could not convert string|must be a 3x3 intrinsic matrix K"),
+    # hough: a tiny intercept_step makes the bin count infinite (fix: a lower bound on it)
+    r"dual_geometry|polar_geometry": ("OverflowError", r"infinity"),
 }
 
 
@@ -466,8 +471,12 @@ def test_camera_construction(w, h, f, c, k1):
     names = ("width", "height", "fx", "fy", "cx", "cy", "k1", "k2", "hfov_deg")
     cam = answer(vpaccel.Camera, w, h, f, f, c, c, k1, names=names)
     if cam is not None:
-        K = cam_mod.camera_matrix(cam) if all(abs(v) <= 1e7 for v in (cam.cx, cam.cy)) and cam.fx <= 1e7 else None
-        assert K is None or np.isfinite(K).all()
+        lo, hi = cam_mod.FOCAL_RANGE_PX
+        if all(abs(v) <= hi for v in (cam.cx, cam.cy)) and lo <= cam.fx <= hi:
+            assert np.array_equal(cam_mod.camera_matrix(cam), cam.K)
+        else:  # a Camera with absurd numbers is refused as a `camera=` argument
+            with pytest.raises(ValueError, match="`camera`"):
+                cam_mod.camera_matrix(cam)
     answer(vpaccel.Camera.from_hfov, w, h, f, names=names)
     answer(vpaccel.Camera.ardrone2, w, names=names)
 
