@@ -171,9 +171,11 @@ KNOWN = {
     # there), and reference.sobel hands an even ksize to OpenCV (fix: check_ksize as vpaccel.sobel)
     r"reference\..*": ("error|AttributeError", r"Bad argument|Expected Ptr|not a numpy array|has no attribute"
                                                r"|kernel size must be odd"),
-    # vp._camera_matrix: bytes reach float(); an array's repr makes the message several lines
-    # (fix: vp_robust checks `camera` with vpaccel.camera.camera_matrix)
-    r"vp_robust": ("ValueError", r"could not convert string|must be a 3x3 intrinsic matrix K"),
+    # vp._camera_matrix: bytes and dicts reach float(), a singular K numpy's solver, an array's
+    # repr makes the message several lines (fix: vp_robust checks `camera` with
+    # vpaccel.camera.camera_matrix, as detect does)
+    r"vp_robust": ("ValueError|TypeError|LinAlgError", r"could not convert string|must be a 3x3 intrinsic matrix K"
+                                                       r"|Singular matrix|float\(\) argument"),
     # hough: a tiny intercept_step makes the bin count infinite (fix: a lower bound on it)
     r"dual_geometry|polar_geometry": ("OverflowError", r"infinity"),
 }
