@@ -56,6 +56,8 @@ __all__ = [
     "intersect_lines",
     "dehomogenize",
     "point_line_distance",
+    "camera_matrix",
+    "FOCAL_RANGE_PX",
 ]
 
 #: Horizontal field of view of the AR.Drone 2.0 front camera used by default, degrees.
@@ -80,8 +82,32 @@ def _real(value: Any, name: str) -> float:
     return v
 
 
+def _numbers(x: Any, name: str, want: str) -> np.ndarray:
+    """``x`` as a finite float64 array, or a ValueError / TypeError naming ``name``."""
+    if x is None or isinstance(x, (str, bytes, dict, set)):
+        raise TypeError(f"`{name}` must be {want}; got {type(x).__name__} {_short(x)}")
+    try:
+        a = np.asarray(x)
+    except ValueError:  # ragged nesting
+        raise ValueError(f"`{name}` must be {want}; got a ragged sequence {_short(x)}") from None
+    if a.dtype.kind not in "iuf":
+        raise TypeError(f"`{name}` must be {want} of real numbers; got dtype {a.dtype} {_short(x)}")
+    a = a.astype(np.float64)
+    if not np.isfinite(a).all():
+        raise ValueError(f"`{name}` must hold finite values; got {_short(a.tolist())}")
+    return a
+
+
+def _vector(x: Any, name: str, n: int) -> np.ndarray:
+    """A finite float64 ``n``-vector (any array of ``n`` numbers)."""
+    a = _numbers(x, name, f"a {n}-vector").reshape(-1)
+    if a.shape != (n,):
+        raise ValueError(f"`{name}` must be a {n}-vector; got shape {np.shape(x)}")
+    return a
+
+
 def _points(x: Any, name: str, dim: int) -> np.ndarray:
-    a = np.asarray(x, dtype=np.float64)
+    a = _numbers(x, name, f"({dim},) or (N, {dim}) points")
     if a.ndim == 1 and a.shape[0] == dim:
         a = a[None, :]
     if a.ndim != 2 or a.shape[1] != dim:
@@ -89,8 +115,109 @@ def _points(x: Any, name: str, dim: int) -> np.ndarray:
     return a
 
 
+#: Focal lengths (and |skew|, |principal point|) accepted by :func:`camera_matrix`, pixels:
+#: from a fisheye on a thumbnail to a long telephoto on an 8K sensor, with room on both sides.
+FOCAL_RANGE_PX = (1e-3, 1e7)
+
+
+def camera_matrix(camera: Any, name: str = "camera") -> np.ndarray | None:
+    """The checked 3x3 calibration matrix ``K`` (float64, a new array) of a ``camera=`` argument.
+
+    Parameters
+    ----------
+    camera : None, Camera, object, array-like
+        ``None`` (no intrinsics: returns None); a :class:`Camera` or any object with ``K``
+        (an attribute or a method) or with ``fx, fy, cx, cy``; a 3x3 ``K``; ``(f, cx, cy)``;
+        or ``(fx, fy, cx, cy)``, all in pixels.
+    name : str
+        The argument's name in error messages.
+
+    Returns
+    -------
+    (3, 3) float64 or None
+
+    Raises
+    ------
+    TypeError
+        Strings, mappings, sets, complex, boolean or non-numeric values.
+    ValueError
+        A wrong shape, NaN or infinite entries, a matrix that is not a calibration matrix
+        (lower triangle not zero, last row not ``(0, 0, 1)``), focal lengths not in
+        :data:`FOCAL_RANGE_PX`, or a principal point or skew beyond its upper end. Such a
+        K is invertible with a bounded condition number, so no ``LinAlgError`` can follow.
+
+    Examples
+    --------
+    >>> camera_matrix((500.0, 320.0, 180.0))[0]
+    array([500.,   0., 320.])
+    >>> camera_matrix("500,320,180")
+    Traceback (most recent call last):
+    ...
+    TypeError: `camera` must be a Camera, a 3x3 K, (f, cx, cy) or (fx, fy, cx, cy) of real numbers; got str '500,320,180'
+    """
+    if camera is None:
+        return None
+    K = _as_k(_camera_values(camera, name), name)
+    _check_k(K, name)
+    return K
+
+
+_CAMERA_FORMS = "a Camera, a 3x3 K, (f, cx, cy) or (fx, fy, cx, cy) of real numbers"
+
+
+def _camera_values(camera: Any, name: str) -> np.ndarray:
+    """The numbers of a camera argument as a float64 array (any shape), or a TypeError."""
+    if hasattr(camera, "K"):
+        camera = camera.K() if callable(camera.K) else camera.K
+    elif all(hasattr(camera, k) for k in ("fx", "fy", "cx", "cy")):
+        camera = [[camera.fx, 0.0, camera.cx], [0.0, camera.fy, camera.cy], [0.0, 0.0, 1.0]]
+    if isinstance(camera, (str, bytes, dict, set, frozenset)) or not hasattr(camera, "__len__") \
+            and not isinstance(camera, np.ndarray):
+        raise TypeError(f"`{name}` must be {_CAMERA_FORMS}; got {type(camera).__name__} {_short(camera)}")
+    try:
+        arr = np.asarray(camera)
+    except ValueError:  # ragged nesting
+        raise ValueError(f"`{name}` must be {_CAMERA_FORMS}; got a ragged sequence {_short(camera)}") from None
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(f"`{name}` must be {_CAMERA_FORMS}; got values of dtype {arr.dtype} {_short(camera)}")
+    return arr.astype(np.float64)
+
+
+def _as_k(arr: np.ndarray, name: str) -> np.ndarray:
+    if arr.shape == (3, 3):
+        return arr.copy()
+    if arr.shape == (3,):
+        f, cx, cy = arr
+        return np.array([[f, 0, cx], [0, f, cy], [0, 0, 1]], np.float64)
+    if arr.shape == (4,):
+        fx, fy, cx, cy = arr
+        return np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]], np.float64)
+    raise ValueError(f"`{name}` must be {_CAMERA_FORMS}; got shape {arr.shape}")
+
+
+def _check_k(K: np.ndarray, name: str) -> None:
+    if not np.isfinite(K).all():
+        raise ValueError(f"`{name}` must hold finite values; got K = {_short(K.tolist())}")
+    if K[1, 0] != 0 or K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] != 1:
+        raise ValueError(f"`{name}` must be a calibration matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]] "
+                         f"(divide K by K[2, 2] if it is scaled); got K = {_short(K.tolist())}")
+    lo, hi = FOCAL_RANGE_PX
+    for label, v in (("fx", K[0, 0]), ("fy", K[1, 1])):
+        if not lo <= v <= hi:
+            raise ValueError(f"`{name}` must have focal lengths in [{lo:g}, {hi:g}] px; got {label} = {v:g}")
+    for label, v in (("skew", K[0, 1]), ("cx", K[0, 2]), ("cy", K[1, 2])):
+        if abs(v) > hi:
+            raise ValueError(f"`{name}` must have |{label}| <= {hi:g} px; got {v:g}")
+
+
+def _short(x: Any, limit: int = 80) -> str:
+    text = " ".join(repr(x).split())  # one line, whatever numpy's repr wraps
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def rotation_body_to_world(yaw: float, pitch: float, roll: float) -> np.ndarray:
     """``Rz(yaw) @ Ry(pitch) @ Rx(roll)``: body (forward-left-up) to world, 3x3 float64."""
+    yaw, pitch, roll = _real(yaw, "yaw"), _real(pitch, "pitch"), _real(roll, "roll")
     cy, sy = math.cos(yaw), math.sin(yaw)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cr, sr = math.cos(roll), math.sin(roll)
@@ -352,8 +479,8 @@ class Camera:
         when behind (the image point is the same for ``d`` and ``-d``) and zero when ``d``
         is parallel to the image plane (a point at infinity of the image).
         """
-        d = np.asarray(direction, dtype=np.float64).reshape(-1)
-        if d.shape != (3,) or not np.isfinite(d).all() or not np.any(d):
+        d = _vector(direction, "direction", 3)
+        if not np.any(d):
             raise ValueError(f"`direction` must be a finite non-zero 3-vector; got {direction!r}")
         return self.K @ (pose.R @ d)
 
@@ -396,7 +523,7 @@ def normalize_line(line: Any) -> np.ndarray:
     through horizontal, which corridor boundaries seldom are. Raises ``ValueError`` for
     the line at infinity (``a = b = 0``).
     """
-    l = np.asarray(line, dtype=np.float64).reshape(3)
+    l = _vector(line, "line", 3)
     n = math.hypot(l[0], l[1])
     if not n > 0 or not math.isfinite(n):
         raise ValueError(f"`line` must have (a, b) != (0, 0); got {l!r}")
@@ -408,10 +535,7 @@ def normalize_line(line: Any) -> np.ndarray:
 
 def line_through(p: Any, q: Any) -> np.ndarray:
     """The normalised line ``(a, b, c)`` through two image points (x, y)."""
-    pp = np.asarray(p, dtype=np.float64).reshape(-1)
-    qq = np.asarray(q, dtype=np.float64).reshape(-1)
-    if pp.shape != (2,) or qq.shape != (2,):
-        raise ValueError(f"`p` and `q` must be 2-vectors; got shapes {pp.shape} and {qq.shape}")
+    pp, qq = _vector(p, "p", 2), _vector(q, "q", 2)
     if np.allclose(pp, qq, rtol=0, atol=0):
         raise ValueError(f"`p` and `q` must differ; both are {pp!r}")
     return normalize_line(np.cross([pp[0], pp[1], 1.0], [qq[0], qq[1], 1.0]))
@@ -419,13 +543,13 @@ def line_through(p: Any, q: Any) -> np.ndarray:
 
 def intersect_lines(l1: Any, l2: Any) -> np.ndarray:
     """Homogeneous intersection ``l1 x l2`` of two lines, (3,); see :func:`dehomogenize`."""
-    return np.cross(np.asarray(l1, dtype=np.float64).reshape(3), np.asarray(l2, dtype=np.float64).reshape(3))
+    return np.cross(_vector(l1, "l1", 3), _vector(l2, "l2", 3))
 
 
 def dehomogenize(h: Any) -> np.ndarray:
     """``(x / w, y / w)`` of a homogeneous image point; a point at infinity (``w == 0``)
     gives ``inf`` with the sign of its direction (``nan`` for a zero component)."""
-    h = np.asarray(h, dtype=np.float64).reshape(3)
+    h = _vector(h, "h", 3)
     if h[2] != 0.0:
         return h[:2] / h[2]
     with np.errstate(divide="ignore", invalid="ignore"):
