@@ -165,19 +165,10 @@ def _named(exc: Exception, names) -> bool:
 #: tests and reported to their owner; each is counted as "known" until it is fixed (then
 #: remove its entry: the test fails again if it comes back).
 KNOWN = {
-    # vp._as_rows: np.asarray of a ragged sequence (e.g. a Segments tuple) is not caught
-    r"segments_to_lines": ("ValueError", r"inhomogeneous shape"),
     # the OpenCV twins pass a Warp array on to OpenCV or numpy (fix: check_image(..., warp=False)
     # there), and reference.sobel hands an even ksize to OpenCV (fix: check_ksize as vpaccel.sobel)
     r"reference\..*": ("error|AttributeError", r"Bad argument|Expected Ptr|not a numpy array|has no attribute"
                                                r"|kernel size must be odd"),
-    # vp._camera_matrix: bytes and dicts reach float(), a singular K numpy's solver, an array's
-    # repr makes the message several lines (fix: vp_robust checks `camera` with
-    # vpaccel.camera.camera_matrix, as detect does)
-    r"vp_robust": ("ValueError|TypeError|LinAlgError", r"could not convert string|must be a 3x3 intrinsic matrix K"
-                                                       r"|Singular matrix|float\(\) argument"),
-    # hough: a tiny intercept_step makes the bin count infinite (fix: a lower bound on it)
-    r"dual_geometry|polar_geometry": ("OverflowError", r"infinity"),
 }
 
 

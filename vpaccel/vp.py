@@ -102,7 +102,11 @@ def _as_rows(x: Any, name: str, width: tuple) -> np.ndarray:
         return np.zeros((0, width[0]))
     if not isinstance(x, (np.ndarray, list, tuple)):
         raise TypeError(f"`{name}` must be an (N, {' or '.join(map(str, width))}) array; got {type(x).__name__}")
-    a = np.asarray(x)
+    try:
+        a = np.asarray(x)
+    except ValueError:  # a ragged sequence
+        raise ValueError(f"`{name}` must be an (N, {' or '.join(map(str, width))}) array; got a ragged sequence") \
+            from None
     if a.dtype.kind not in "fiu":
         raise TypeError(f"`{name}` must be a real (N, {' or '.join(map(str, width))}) array; got dtype {a.dtype}")
     if a.ndim == 3 and a.shape[1] == 1:  # OpenCV 4 HoughLinesP / LSD give (N, 1, 4)
@@ -143,19 +147,10 @@ def _pos(value: Any, name: str) -> float:
 
 
 def _camera_matrix(camera: Any) -> np.ndarray | None:
-    """K (3x3) from a 3x3 array, an object with ``.K`` or with ``fx, fy, cx, cy``."""
-    if camera is None:
-        return None
-    if hasattr(camera, "K"):
-        camera = camera.K() if callable(camera.K) else camera.K
-    elif all(hasattr(camera, k) for k in ("fx", "fy", "cx", "cy")):
-        camera = [[camera.fx, 0.0, camera.cx], [0.0, camera.fy, camera.cy], [0.0, 0.0, 1.0]]
-    K = np.asarray(camera, dtype=np.float64) if not isinstance(camera, str) else None
-    if K is None or K.shape != (3, 3) or not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0 \
-            or abs(K[2, 2]) < 1e-12:
-        raise ValueError("`camera` must be a 3x3 intrinsic matrix K (fx, fy > 0), or an object with "
-                         f"`K` or `fx, fy, cx, cy`; got {camera!r}")
-    return K / K[2, 2]
+    """K (3x3) of a ``camera=`` argument, checked as :func:`vpaccel.detect` checks it."""
+    from .camera import camera_matrix
+
+    return camera_matrix(camera)
 
 
 def _image_shape(shape: Any) -> tuple | None:

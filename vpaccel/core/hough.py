@@ -337,7 +337,7 @@ def dual_geometry(shape: Any, *, slope_steps: int = DEFAULT_SLOPE_STEPS, interce
     """
     h, w = _check_shape(shape)
     k = check_int(slope_steps, "slope_steps", lo=1, hi=4096)
-    dc = check_number(intercept_step, "intercept_step", positive=True)
+    dc = check_number(intercept_step, "intercept_step", positive=True, hi=1e6)
     step = max(1, int(round(dc * k)))
     if (h + 2 * w) * k >= 2**31 - 1 or (w + 2 * h) * k >= 2**31 - 1:
         raise ValueError(f"`slope_steps`={k} is too large for an image of shape {(h, w)} (int32 bins)")
@@ -374,6 +374,9 @@ def polar_geometry(shape: Any, *, rho: float = 1.0, theta: float = np.pi / 180, 
         raise ValueError(f"`max_theta` must be >= `min_theta`; got {hi} < {lo}")
     r32 = float(np.float32(r))
     t32 = float(np.float32(t))
+    if r32 < 1e-3 or t32 < 1e-6 or (hi - lo) / t32 > 2**28 or (2 * (w + h) + 1) / r32 > 2**28:
+        raise ValueError(f"`rho`={r} / `theta`={t} give an accumulator too large to hold; use rho >= 1e-3 px and "
+                         "theta >= 1e-6 rad")
     numangle = math.floor((hi - lo) / t32) + 1
     if numangle > 1 and abs(math.pi - (numangle - 1) * t32) < t32 / 2:
         numangle -= 1
