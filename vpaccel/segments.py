@@ -39,6 +39,17 @@ c = 0``, ``a^2 + b^2 = 1`` (canonical: ``(a, b) = (cos t, sin t)``, ``t`` in ``[
 the position along a line is ``t = b x - a y`` (the direction ``(b, -a)``: left to right on a
 near-horizontal line, upwards on a vertical one).
 
+Bins, endpoints, moments
+------------------------
+Bin 0 of a line starts half a bin before the least ``t = b x - a y`` over the image
+corners and there are ``ceil(hypot(W - 1, H - 1) / bin_px) + 2`` bins per line.
+Endpoints are the outer edges of the run's first and last bins on the candidate line,
+projected on the fitted line. Moments are int64 about the pixel ``((W - 1) // 2,
+(H - 1) // 2)``, of positions in :data:`SUBPIXEL_STEPS` steps per pixel with ``gx``/``gy``
+(whole pixels without); the fit, the de-duplication and the scaling (``L * max_runs``
+small problems) run on the host in float64. Origin top-left, x right, y down, pixel centres
+at integers.
+
 References
 ----------
 Thesis, chapter 7.5 (the GPU Hough stage this follows; its ``HoughLinesP`` gave segments).
@@ -242,14 +253,8 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
 
     Notes
     -----
-    Bin 0 of a line starts half a bin before the least ``t = b x - a y`` over the image
-    corners and there are ``ceil(hypot(W - 1, H - 1) / bin_px) + 2`` bins per line.
-    Endpoints are the outer edges of the run's first and last bins on the candidate line,
-    projected on the fitted line. Moments are int64 about the pixel ``((W - 1) // 2,
-    (H - 1) // 2)``, of positions in :data:`SUBPIXEL_STEPS` steps per pixel with ``gx``/``gy``
-    (whole pixels without); the fit, the de-duplication and the scaling (``L * max_runs``
-    small problems) run on the host in float64. Origin top-left, x right, y down, pixel centres
-    at integers.
+    The bins, endpoints and fixed-point moments are described in this module's docstring
+    ("Bins, endpoints, moments").
 
     References
     ----------

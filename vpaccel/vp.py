@@ -18,6 +18,42 @@ integers. A line is a row ``(a, b, c)`` of ``a x + b y + c = 0`` with ``a^2 + b^
 (rows that are not unit-normal are normalised here). A segment is a row
 ``(x1, y1, x2, y2)``.
 
+The robust estimator
+--------------------
+Method. Lines are normalised (centre and scale of the image, Hartley's conditioning),
+every pair of the strongest lines gives a candidate ``l_i x l_j`` (homogeneous, so a
+pair of parallel lines gives a point at infinity, not an overflow). Each candidate is
+scored by the vote-weighted truncated-quadratic consensus ``sum_k w_k max(0, 1 -
+(r_k / chi)^2)``; the best (ties: the lowest pair index) is refined by iteratively
+reweighted least squares (Tukey weights) as the smallest right singular vector of the
+stacked, weighted lines ``w_k l_k / s_k``, where ``s_k`` is the residual's scale at the
+current estimate (computed as the smallest eigenvector of their 3x3 normal matrix). A
+badly conditioned pair (near-parallel lines meeting far away) gives a badly placed candidate, which loses to a well-conditioned one with the same support
+through the residuals themselves. Its inliers are then taken away and the next
+dominant VP is found, ``n_vps`` times: a corridor's forward VP competes with the
+vertical family (door edges) and the lateral one (end wall, door tops).
+
+The forward VP. With ``camera`` (``manhattan=True``), every dominant VP seeds Manhattan
+triplets: for each strong line k, ``d2 = d1 x n_k`` (orthogonal to the seed direction
+``d1``, on line k's interpretation plane ``n_k = K^T l_k``) and ``d3 = d1 x d2``; a
+triplet scores the consensus of each line with the best of its three VPs. Of the best
+triplet, each VP is refined on its own lines and the one nearest the optical axis is
+the forward VP (with under ``min_inliers`` lines of its own, it is taken orthogonal to
+the other two). Without ``camera``: the dominant VP in the forward region with a fair
+share of support that lies nearest the image centre; failing that, the best candidate in
+the region. A last fit uses every line that no other dominant VP claimed, then tightens
+the inlier band to the inliers' own spread (adaptive scale).
+
+Confidence is the product of the inlier vote share, a support term
+``1 - exp(-(n - 2) / 2)`` for n inlier lines (two lines always meet) and a
+conditioning term (the spread of the inlier lines' directions: near-parallel inliers
+locate a VP poorly). ``sigma_px`` comes from the inverse normal matrix of the fit, scaled
+by the residuals; ``sigma_angle`` divides it by the distance ``sqrt(f^2 + rho^2)`` of the
+VP from the camera centre in pixels. Deterministic: no random sampling, ties broken by
+index.
+
+Pixel coordinates, origin top-left, x right, y down, pixel centres at integers.
+
 References
 ----------
 The thesis (``shared/seed/thesis.txt``), chapter 3 and Appendix B (``HoughDetect``,
@@ -464,39 +500,10 @@ def vp_robust(
 
     Notes
     -----
-    Method. Lines are normalised (centre and scale of the image, Hartley's conditioning),
-    every pair of the strongest lines gives a candidate ``l_i x l_j`` (homogeneous, so a
-    pair of parallel lines gives a point at infinity, not an overflow). Each candidate is
-    scored by the vote-weighted truncated-quadratic consensus ``sum_k w_k max(0, 1 -
-    (r_k / chi)^2)``; the best (ties: the lowest pair index) is refined by iteratively
-    reweighted least squares (Tukey weights) as the smallest right singular vector of the
-    stacked, weighted lines ``w_k l_k / s_k``, where ``s_k`` is the residual's scale at the
-    current estimate (computed as the smallest eigenvector of their 3x3 normal matrix). A badly conditioned pair (near-parallel lines meeting far away) gives
-    a badly placed candidate, which loses to a well-conditioned one with the same support
-    through the residuals themselves. Its inliers are then taken away and the next
-    dominant VP is found, ``n_vps`` times: a corridor's forward VP competes with the
-    vertical family (door edges) and the lateral one (end wall, door tops).
-
-    The forward VP. With ``camera`` (``manhattan=True``), every dominant VP seeds Manhattan
-    triplets: for each strong line k, ``d2 = d1 x n_k`` (orthogonal to the seed direction
-    ``d1``, on line k's interpretation plane ``n_k = K^T l_k``) and ``d3 = d1 x d2``; a
-    triplet scores the consensus of each line with the best of its three VPs. Of the best
-    triplet, each VP is refined on its own lines and the one nearest the optical axis is
-    the forward VP (with under ``min_inliers`` lines of its own, it is taken orthogonal to
-    the other two). Without ``camera``: the dominant VP in the forward region with a fair
-    share of support that lies nearest the image centre; failing that, the best candidate in
-    the region. A last fit uses every line that no other dominant VP claimed, then tightens
-    the inlier band to the inliers' own spread (adaptive scale).
-
-    Confidence is the product of the inlier vote share, a support term
-    ``1 - exp(-(n - 2) / 2)`` for n inlier lines (two lines always meet) and a
-    conditioning term (the spread of the inlier lines' directions: near-parallel inliers
-    locate a VP poorly). ``sigma_px`` comes from the inverse normal matrix of the fit, scaled
-    by the residuals; ``sigma_angle`` divides it by the distance ``sqrt(f^2 + rho^2)`` of the
-    VP from the camera centre in pixels. Deterministic: no random sampling, ties broken by
-    index.
-
-    Pixel coordinates, origin top-left, x right, y down, pixel centres at integers.
+    The method step by step (normalisation, candidate pairs, consensus, IRLS, dominant VPs,
+    Manhattan triplets, the forward VP, adaptive scale, confidence and ``sigma_px``) is in
+    this module's docstring, section "The robust estimator". Deterministic: no random
+    sampling, ties broken by index. Pixel coordinates, origin top-left, x right, y down.
 
     References
     ----------
