@@ -59,3 +59,15 @@ def test_profile_and_upto_run_stage_by_stage(frames):
     assert "edges" in st.data and "lines" not in st.data and det._graph is None
     d = det.detect(frames[0], profile=True)
     assert set(d.timings) >= {"image resizing", "Hough detection", "vanishing point"} and det._graph is None
+
+
+def test_replayed_frames_allocate_nothing(monkeypatch, frames):
+    """After the frame that captures the graph, a frame allocates no Warp memory at all."""
+    from test_detect import _AllocCounter
+
+    det = Detector(SHAPE, device="cpu", backend="warp", graph=True)
+    det.detect(frames[0])  # compiles, captures
+    counter = _AllocCounter(monkeypatch, "cpu")
+    for frame in frames + frames:
+        det.detect(frame)
+    assert counter.n == 0, f"{counter.n} Warp allocations in {2 * len(frames)} replayed frames"
