@@ -15,8 +15,13 @@ import vpaccel
 
 
 def _run(code: str, **env) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True,
-                          env={**os.environ, **env}, timeout=120)
+    """``code`` in a fresh interpreter, from a folder outside the checkout (the installed
+    package, not the source tree, is imported)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cwd:
+        return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True,
+                              env={**os.environ, **env}, timeout=120, cwd=cwd)
 
 
 def test_import_loads_no_warp_no_cv2_and_prints_nothing():
