@@ -71,3 +71,15 @@ def test_replayed_frames_allocate_nothing(monkeypatch, frames):
     for frame in frames + frames:
         det.detect(frame)
     assert counter.n == 0, f"{counter.n} Warp allocations in {2 * len(frames)} replayed frames"
+
+
+def test_warp_array_frames_and_batches_replay_too(device, frames):
+    import warp as wp
+
+    plain = Detector(SHAPE, device=device, backend="warp", graph=False)
+    graphed = Detector(SHAPE, device=device, backend="warp", graph=True)
+    on_dev = [wp.array(f, dtype=wp.uint8, device=device) for f in frames]
+    for f, w in zip(frames, on_dev):
+        _same(graphed.detect(w), plain.detect(f))
+    for a, b in zip(graphed.detect_batch(on_dev), plain.detect_batch(np.stack(frames))):
+        _same(a, b)
