@@ -83,3 +83,24 @@ def test_warp_array_frames_and_batches_replay_too(device, frames):
         _same(graphed.detect(w), plain.detect(f))
     for a, b in zip(graphed.detect_batch(on_dev), plain.detect_batch(np.stack(frames))):
         _same(a, b)
+
+
+def test_submit_returns_a_handle_read_later(device, frames):
+    plain = Detector(SHAPE, device=device, backend="warp", graph=False)
+    det = Detector(SHAPE, device=device, backend="warp", graph=True)
+    want = [plain.detect(f) for f in frames]
+    h0 = det.submit(frames[0])  # (captures the graph: runs at once)
+    h1 = det.submit(frames[1])  # finishes frame 0 first, then queues frame 1
+    assert h0.done
+    _same(h1.result(), want[1])
+    _same(h0.result(), want[0])
+    h2 = det.submit(frames[2])
+    _same(det.detect(frames[0]), want[0])  # a detect finishes the pending frame first
+    assert h2.done
+    _same(h2.result(), want[2])
+
+
+def test_submit_on_the_cpu_path_runs_at_once(frames):
+    det = Detector(SHAPE, backend="reference")
+    h = det.submit(frames[0])
+    assert h.done and h.result().vp == det.detect(frames[0]).vp

@@ -23,7 +23,7 @@ from .camera import camera_matrix
 from .devices import DeviceError, as_array, device_name, init, is_warp_array, resolve_device
 from .stages import PRESETS, STAGES, Preset, State
 
-__all__ = ["Detection", "Detector", "detect", "BACKENDS", "SlowFrameWarning", "LARGE_WORK_PIXELS", "POOL_SIZE"]
+__all__ = ["Detection", "Detector", "PendingDetection", "detect", "BACKENDS", "SlowFrameWarning", "LARGE_WORK_PIXELS", "POOL_SIZE"]
 
 BACKENDS = ("auto", "warp", "reference")
 
@@ -249,6 +249,7 @@ class Detector:
         self.K = camera_matrix(camera)
         self.work_shape = _work_shape(shape[0], shape[1], preset)
         self._lock = threading.Lock()
+        self._pending = None  # a submitted frame whose host part has not run
         if backend == "reference":
             if device is not None and str(device) != "cpu":
                 raise DeviceError(f"`backend`='reference' runs on the CPU; got `device`={device!r}")
@@ -334,20 +335,29 @@ class Detector:
             return self._run(frame, upto=upto, profile=profile)
 
     def _run(self, frame: Any, *, upto: str | None = None, profile: bool = False) -> State:
+        self._complete_pending()
+        st, stages = self._start(frame, upto=upto, profile=profile)
+        return self._finish(st, stages, upto=upto, profile=profile)
+
+    def _start(self, frame: Any, *, upto: str | None = None, profile: bool = False) -> tuple:
+        """The frame uploaded and, on a captured graph, its device part queued (nothing waits);
+        returns the state and the stages left to run."""
         st = State(self.preset, frame, self.work_shape, camera=self.K, device=self.device, buffers=self._buffers)
+        st.data["_timings"] = {}
         warp = self.backend == "warp"
         if warp and self.graph and upto is None and not profile:
-            pass  # the graph's upload (pinned staging), in _replay_device_part
-        elif warp:
+            return st, self._replay_device_part(st, frame)  # upload through pinned staging, then the graph
+        if warp:
             buf = self._buffers.frame
             if is_warp_array(frame):
                 init().copy(buf, frame)
             else:
                 buf.assign(frame)
-        timings = st.data.setdefault("_timings", {})
-        stages = STAGES
-        if warp and self.graph and upto is None and not profile:
-            stages = self._replay_device_part(st, frame)
+        return st, STAGES
+
+    def _finish(self, st: State, stages: tuple, *, upto: str | None = None, profile: bool = False) -> State:
+        warp = self.backend == "warp"
+        timings = st.data["_timings"]
         for s in stages:
             t0 = time.perf_counter()
             (s.warp if warp else s.reference)(st)
@@ -358,6 +368,33 @@ class Detector:
             if s.name == upto:
                 break
         return st
+
+    def submit(self, frame: Any) -> "PendingDetection":
+        """Start ``frame`` and return at once: a handle whose :meth:`~PendingDetection.result`
+        gives the :class:`Detection`.
+
+        On CUDA with a captured graph the upload and the frame's device part are queued
+        (asynchronous) and the host part runs when the result is asked for, so the caller's
+        own work (reading the next frame, the tracker, the controller) overlaps the GPU's.
+        Elsewhere the frame runs here. One frame is in flight per detector: the next
+        ``submit``, ``detect`` or ``run`` finishes a pending frame first (its handle keeps
+        the result).
+        """
+        frame = self._prepare(frame)
+        with self._lock:
+            self._complete_pending()
+            st, stages = self._start(frame)
+            pending = PendingDetection(self, st, stages)
+            if stages is STAGES:  # nothing asynchronous to wait for: finish now
+                pending._complete()
+            else:
+                self._pending = pending
+            return pending
+
+    def _complete_pending(self) -> None:
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            pending._complete()
 
     def _replay_device_part(self, st: State, frame: Any) -> tuple:
         """The frame's device part from the captured graph (captured on the first frame, and
@@ -412,6 +449,34 @@ class Detector:
         return [self.detect(f, profile=profile) for f in frames]
 
     __call__ = detect
+
+
+class PendingDetection:
+    """A frame started by :meth:`Detector.submit`; :meth:`result` gives its Detection."""
+
+    def __init__(self, detector: Detector, st: State, stages: tuple):
+        self._detector, self._st, self._stages = detector, st, stages
+        self._detection: Detection | None = None
+
+    @property
+    def done(self) -> bool:
+        return self._detection is not None
+
+    def _complete(self) -> None:
+        if self._detection is None:  # (under the detector's lock)
+            det = self._detector
+            self._detection = det._detection(det._finish(self._st, self._stages))
+            self._st = None
+
+    def result(self) -> Detection:
+        """The detection (runs the host part now if it has not run yet)."""
+        if self._detection is None:
+            det = self._detector
+            with det._lock:
+                if det._pending is self:
+                    det._pending = None
+                self._complete()
+        return self._detection
 
 
 class _Pool:
