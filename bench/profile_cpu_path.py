@@ -1,15 +1,25 @@
 """Profile the CPU fast path (backend "reference") of ``vpaccel.detect`` on one core.
 
-Renders corridor frames at 576x324, runs the reference detector and prints the
+Renders corridor frames at 576x324 (clean, or with ``--effects`` the imaging effects of
+frames the project did not render: sensor noise, defocus or motion blur, JPEG), or reads
+them from a folder (``--frames``), runs the reference detector and prints the
 milliseconds per stage and of the whole ``detect``, then the steps of the stages this
 script watches: the thresholding twin ``nms_edges``, and inside "Hough detection" the
 compaction, dual voting, peaks of both spaces, lines, refinement, the stage's
-``hough_lines`` call and (when the preset has them) the line segments.
+``hough_lines`` call and (when the preset has them) the line segments. With several
+frames the table gives the median and the 90th percentile over the frames.
 
 Usage::
 
     python bench/profile_cpu_path.py [--runs N] [--blocks B] [--seeds 2 5] [--all-poses]
+        [--effects] [--frames DIR] [--per-frame] [--quick]
         [--preset default|thesis|legacy] [--baseline-hough F.py] [--baseline-imgproc F.py]
+        [--baseline-segments F.py]
+
+The frames of ``bench/eval_accuracy.py`` (60 renders with random noise, blur, vignetting,
+exposure and JPEG) are written with ``python bench/eval_accuracy.py - --renders 60
+--methods vpaccel-default --save-renders DIR``; ``--frames DIR --quick`` then times only
+``detect`` and its stages on each.
 
 Every number is the smallest of ``B`` medians of ``N`` runs: on a shared machine the
 minimum of medians is the most repeatable figure. One core: OpenCV's threads and
@@ -42,10 +52,17 @@ from vpaccel.detect import Detector  # noqa: E402
 from vpaccel.reference import hough as RH  # noqa: E402
 from vpaccel.reference import imgproc as RI  # noqa: E402
 from vpaccel.sim import Corridor, render_frame  # noqa: E402
+from vpaccel.sim.effects import Effects  # noqa: E402
 from vpaccel.stages import PRESETS, Preset  # noqa: E402
 
 POSES = (Pose(x=2.5, y=0.2, z=1.2, yaw=0.1, pitch=0.05), Pose(x=5.0, y=-0.3, z=1.0, yaw=-0.15, pitch=0.0),
          Pose(x=1.0, y=0.4, z=1.5, yaw=0.25, pitch=-0.05))
+
+#: Imaging effects of ``--effects``, one per pose (cycled): noise, blur and JPEG as in frames
+#: from real cameras (the ranges of bench/eval_accuracy.py's renders).
+EFFECTS = (Effects(noise_sigma=5.0, noise_seed=1, defocus_sigma=0.8, jpeg_quality=70),
+           Effects(noise_sigma=8.0, noise_seed=2, motion_length=3.0, motion_angle=30.0, jpeg_quality=50),
+           Effects(noise_sigma=2.0, noise_seed=3, defocus_sigma=1.5, vignette=0.3, jpeg_quality=85))
 
 BLOCKS = 5
 
@@ -79,8 +96,12 @@ def _preset(name: str) -> Preset:
     return PRESETS[name]
 
 
-def profile_frame(image: np.ndarray, runs: int, preset: Preset, RH=RH, RI=RI) -> dict[str, float]:
-    det = Detector(image.shape, backend="reference", preset=preset)
+def profile_frame(image: np.ndarray, runs: int, preset: Preset, RH=RH, RI=RI, RS=None,
+                  quick: bool = False) -> dict[str, float]:
+    """Milliseconds of ``detect``, of its stages and (unless ``quick``) of the steps watched."""
+    det = _DETECTORS.get((image.shape, preset))
+    if det is None:
+        det = _DETECTORS[(image.shape, preset)] = Detector(image.shape, backend="reference", preset=preset)
     p = det.preset
     for _ in range(3):
         det.detect(image, profile=True)
@@ -99,6 +120,8 @@ def profile_frame(image: np.ndarray, runs: int, preset: Preset, RH=RH, RI=RI) ->
             out[k] = min(out.get(k, float("inf")), float(np.median(v)))
         wall = min(wall, float(np.median(tot)) * 1e3)
     out["detect (wall)"] = wall
+    if quick:
+        return out
     st = det.run(image, upto="thresholding")
     gx, gy, edges = st.data["gx"], st.data["gy"], st.data["edges"]
     shape = st.work_shape
@@ -137,16 +160,45 @@ def profile_frame(image: np.ndarray, runs: int, preset: Preset, RH=RH, RI=RI) ->
                               scale=1.0 if segments else st.scale)
 
     out["  hough_lines (chain)"] = median_ms(chain, runs)
-    if segments:  # another helper's step inside the stage
-        from vpaccel.reference import segments as RS
+    if segments:
+        if RS is None:
+            from vpaccel.reference import segments as RS
 
         cand = chain()
-        out["  line_segments (not this)"] = median_ms(lambda: RS.line_segments(
+        out["  line_segments"] = median_ms(lambda: RS.line_segments(
             cand, pts.points, shape, count=pts.count, grads=pts.grads, distance=p.seg_distance,
             max_angle_deg=p.seg_angle_deg, max_gap=p.seg_max_gap, min_length=p.seg_min_length,
             min_fill=p.seg_min_fill, scale=st.scale,
             **({"gx": gx, "gy": gy} if getattr(p, "seg_subpixel", False) else {})), runs)
     return out
+
+
+_DETECTORS: dict = {}
+
+
+def _frames(a) -> list[tuple[str, np.ndarray]]:
+    """(name, BGR image) of the frames to time."""
+    if a.frames:
+        names = sorted(n for n in os.listdir(a.frames) if n.lower().endswith((".png", ".jpg", ".jpeg")))
+        if not names:
+            raise SystemExit(f"no .png/.jpg frames in {a.frames!r}")
+        return [(n, cv2.imread(os.path.join(a.frames, n), cv2.IMREAD_COLOR)) for n in names[:a.limit]]
+    cam = Camera.ardrone2(576, 324)
+    out = []
+    for s in a.seeds:
+        for i, pose in enumerate(POSES if a.all_poses else POSES[:1]):
+            fx = EFFECTS[(i + s) % len(EFFECTS)] if a.effects else None
+            f = render_frame(Corridor(seed=s), cam, pose, effects=fx, device="cpu")
+            out.append((f"seed {s} pose {pose}" + (f" {fx}" if fx else ""), f.image))
+    return out
+
+
+def _summary(results: list[dict]) -> None:
+    """Median and 90th percentile over the frames of every key."""
+    print(f"over {len(results)} frames: {'median':>8s} {'p90':>8s} {'max':>8s}")
+    for k in results[0]:
+        v = np.array([r.get(k, np.nan) for r in results], dtype=np.float64)
+        print(f"  {k:28s} {np.nanmedian(v):8.3f} {np.nanpercentile(v, 90):8.3f} {np.nanmax(v):8.3f}")
 
 
 def main() -> None:
@@ -160,6 +212,12 @@ def main() -> None:
     ap.add_argument("--preset", default="default", choices=sorted(PRESETS) + ["legacy"])
     ap.add_argument("--baseline-hough", help="another vpaccel/reference/hough.py to time instead")
     ap.add_argument("--baseline-imgproc", help="another vpaccel/reference/imgproc.py (its nms_edges) instead")
+    ap.add_argument("--baseline-segments", help="another vpaccel/reference/segments.py to time instead")
+    ap.add_argument("--effects", action="store_true", help="render with noise, blur and JPEG (EFFECTS)")
+    ap.add_argument("--frames", help="time the images of this folder instead of rendering")
+    ap.add_argument("--limit", type=int, default=None, help="only the first N frames of --frames")
+    ap.add_argument("--quick", action="store_true", help="only detect and its stages (no steps)")
+    ap.add_argument("--per-frame", action="store_true", help="print every frame's table too")
     a = ap.parse_args()
     BLOCKS = a.blocks
     cv2.setNumThreads(a.threads)
@@ -170,17 +228,24 @@ def main() -> None:
     if a.baseline_imgproc:
         ri = _load(a.baseline_imgproc, "_baseline_imgproc")
         _ref.nms_edges = ri.nms_edges
-    cam = Camera.ardrone2(576, 324)
+    rs = None
+    if a.baseline_segments:
+        rs = _load(a.baseline_segments, "_baseline_segments")
+        _stages._ref_segments = rs
     preset = _preset(a.preset)
     print(f"preset {preset.name}; hough twin {a.baseline_hough or 'package'}; nms twin "
-          f"{a.baseline_imgproc or 'package'}; cv2 threads {cv2.getNumThreads()}")
-    for s in a.seeds:
-        for pose in POSES if a.all_poses else POSES[:1]:
-            f = render_frame(Corridor(seed=s), cam, pose, device="cpu")
-            res = profile_frame(f.image, a.runs, preset, rh, ri)
-            print(f"seed {s} pose {pose}")
+          f"{a.baseline_imgproc or 'package'}; segments twin {a.baseline_segments or 'package'}; "
+          f"cv2 threads {cv2.getNumThreads()}; OPENBLAS_NUM_THREADS {os.environ.get('OPENBLAS_NUM_THREADS')}")
+    results = []
+    for name, image in _frames(a):
+        res = profile_frame(image, a.runs, preset, rh, ri, rs, quick=a.quick)
+        results.append(res)
+        if a.per_frame or len(results) == 1 and not a.frames:
+            print(name)
             for k, v in res.items():
                 print(f"  {k:28s} {v:8.3f}" if isinstance(v, float) else f"  {k:28s} {v:8d}")
+    if len(results) > 1:
+        _summary(results)
 
 
 if __name__ == "__main__":
