@@ -6,6 +6,7 @@ both sides. ``device`` is accepted for signature parity and must be None or "cpu
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import cv2
@@ -175,20 +176,18 @@ def _sqrt_bound(t: np.float32) -> np.float32:
     return s
 
 
-_RIMS: dict = {}
+_NMS_LOCAL = threading.local()
 
 
-def _rim(h: int, w: int) -> np.ndarray:
-    """Flat uint8 mask of the outermost rows and columns of an h x w image (cached)."""
-    m = _RIMS.get((h, w))
-    if m is None:
-        m = np.zeros((h, w), np.uint8)
-        m[0, :] = m[-1, :] = m[:, 0] = m[:, -1] = 1
-        m = m.ravel()
-        if len(_RIMS) > 16:
-            _RIMS.clear()
-        _RIMS[(h, w)] = m
-    return m
+def _nms_scratch(h: int, w: int):
+    """Per-thread float32 buffers of one shape: the squares (h, w), a product (h, w) and
+    the squares with a replicated border of one pixel (h + 2, w + 2); reused across frames
+    (no fresh pages per frame)."""
+    bufs = getattr(_NMS_LOCAL, "bufs", None)
+    if bufs is None or bufs[0].shape != (h, w):
+        bufs = (np.empty((h, w), np.float32), np.empty((h, w), np.float32), np.empty((h + 2, w + 2), np.float32))
+        _NMS_LOCAL.bufs = bufs
+    return bufs
 
 
 def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) -> np.ndarray:
@@ -212,14 +211,15 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
         _ops._gradient_pair(gx, gy)  # raises the op's own error
     gx = np.ascontiguousarray(gx, dtype=np.float32)
     gy = np.ascontiguousarray(gy, dtype=np.float32)
+    h, w = gx.shape
+    sq, t, pad = _nms_scratch(h, w)
     with np.errstate(over="ignore", invalid="ignore"):
-        sq = gx * gx
-        sq += gy * gy  # the kernel's a * a + b * b (float32)
+        np.multiply(gx, gx, out=sq)
+        sq += np.multiply(gy, gy, out=t)  # the kernel's a * a + b * b (float32)
         finite = bool(np.isfinite(sq.max()))
     if not finite:
         _ops._gradient_pair(gx, gy)  # NaN or infinite input: the op's error (else squares overflowed)
     threshold = check_number(threshold, "threshold", lo=0.0)
-    h, w = sq.shape
     out = np.zeros((h, w), np.uint8)
     # the kernel: m = sqrt(sq) >= threshold (a float32 argument) and m > 0; the float32 sqrt
     # is monotonic, so that is sq >= the least float32 whose sqrt reaches the threshold
@@ -228,24 +228,23 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
     idx = np.flatnonzero(sqf >= _sqrt_bound(t32)) if t32 > 0 else np.flatnonzero(sqf > 0)
     if idx.size == 0:
         return out
-    a, b = gx.ravel()[idx], gy.ravel()[idx]
+    a, b = gx.ravel().take(idx), gy.ravel().take(idx)
     ax, ay = np.abs(a), np.abs(b)
     horiz = ay <= ax * np.float32(0.41421356237309503)
     vert = ~horiz & (ay >= ax * np.float32(2.414213562373095))
-    # flat step to the neighbour ahead: (dy, dx) = (0, 1), (1, 0), (1, 1) or (-1, 1)
     diag_up = ~horiz & ~vert & ((a > 0) != (b > 0))
-    step = np.where(horiz, 1, np.where(vert, w, np.where(diag_up, 1 - w, w + 1)))
-    back = sqf.take(idx - step, mode="clip")
-    ahead = sqf.take(idx + step, mode="clip")
-    edge = np.flatnonzero(_rim(h, w).take(idx))
-    if edge.size:  # neighbours outside the image are replicated (clamped)
-        ye, xe = np.divmod(idx[edge], w)
-        dx = (~vert[edge]).astype(np.int64)
-        dy = np.where(horiz[edge], 0, np.where(diag_up[edge], -1, 1))
-        back[edge] = sq[np.clip(ye - dy, 0, h - 1), np.clip(xe - dx, 0, w - 1)]
-        ahead[edge] = sq[np.clip(ye + dy, 0, h - 1), np.clip(xe + dx, 0, w - 1)]
+    # neighbours outside the image are the kernel's clamped ones: those of a border of one
+    # replicated pixel (each axis clamped on its own), so no pixel needs a special case
+    cv2.copyMakeBorder(sq, 1, 1, 1, 1, cv2.BORDER_REPLICATE, dst=pad)
+    wp = w + 2
+    # flat step to the neighbour ahead: (dy, dx) = (0, 1), (1, 0), (-1, 1) or (1, 1)
+    step = np.array([wp + 1, 1, wp, 0, 1 - wp], np.intp).take(horiz + 2 * vert + 4 * diag_up)
+    at = idx + (idx // w) * 2 + (wp + 1)  # the pixel in the padded layout
+    pf = pad.ravel()
+    back = pf.take(at - step)
+    ahead = pf.take(at + step)
     # magnitudes where compared (ties are ties of the rounded square roots)
-    mv = np.sqrt(sqf[idx])
+    mv = np.sqrt(sqf.take(idx))
     back = np.sqrt(back, out=back)
     ahead = np.sqrt(ahead, out=ahead)
     out.ravel()[idx[(mv > back) & (mv >= ahead)]] = 255
