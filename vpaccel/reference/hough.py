@@ -60,6 +60,8 @@ from ..hough import (  # lines_from_peaks is host numpy on both sides: one imple
 # the same op names as vpaccel.hough (its classes and constants aside)
 __all__ = [name for name in _hough.__all__ if name.islower()]
 
+_LOCAL = threading.local()  # per-thread scratch (see _scratch, _iota)
+
 
 def compact_edges(edges: Any, *, gx: Any = None, gy: Any = None, capacity: int | None = None,
                   device: Any = None) -> EdgePoints:
@@ -298,6 +300,16 @@ def _both(pts, grads):
     return u, v, np.concatenate([gx, gy]), np.concatenate([gy, gx])
 
 
+def _iota(n: int) -> np.ndarray:
+    """``np.arange(n)`` (intp), a read-only view of a per-thread table grown as needed."""
+    a = getattr(_LOCAL, "iota", None)
+    if a is None or a.size < n:
+        a = np.arange(max(n, 1 << 16, 0 if a is None else 2 * a.size), dtype=np.intp)
+        a.flags.writeable = False
+        _LOCAL.iota = a
+    return a[:n]
+
+
 def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.ndarray:
     """Flat indices (both spaces end to end) of every vote, by the bin table."""
     K, J = geo.slopes, 2 * geo.slopes + 1
@@ -314,8 +326,8 @@ def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.nda
     cnt = np.maximum(khi - klo + 1, 0)
     total = int(cnt.sum())
     csum = np.cumsum(cnt) - cnt
-    pos = np.repeat((row * J + (klo + K) - csum).astype(np.int32), cnt)  # table index < 2^22
-    pos += np.arange(total, dtype=np.int32)
+    pos = np.repeat(row * J + (klo + K) - csum, cnt)  # intp: what take would convert int32 indices to
+    pos += _iota(total)
     flat = table.take(pos)
     flat += np.repeat(vq, cnt)
     if pi.size:
@@ -429,13 +441,25 @@ def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min
     return PolarVotes(out, geo)
 
 
+_WINDOWS: dict = {}
+
+
 def _window(r: int):
     """The (dr, dc) offsets of a (2r+1)^2 window but the centre, and which come before it
-    in raster order (those a peak must beat strictly)."""
+    in raster order (those a peak must beat strictly); cached, read-only."""
+    got = _WINDOWS.get(r)
+    if got is not None:
+        return got
     off = [(dr, dc) for dr in range(-r, r + 1) for dc in range(-r, r + 1) if (dr, dc) != (0, 0)]
     dr = np.array([o[0] for o in off], np.int64)
     dc = np.array([o[1] for o in off], np.int64)
-    return dr, dc, (dr < 0) | ((dr == 0) & (dc < 0))
+    before = (dr < 0) | ((dr == 0) & (dc < 0))
+    for a in (dr, dc, before):
+        a.flags.writeable = False  # shared by every call
+    if len(_WINDOWS) > 16:
+        _WINDOWS.clear()
+    _WINDOWS[r] = dr, dc, before
+    return dr, dc, before
 
 
 def _gather(acc_flat: np.ndarray, rows: np.ndarray, cols: np.ndarray, dr, dc, shape, fill: int):
@@ -480,9 +504,6 @@ def _peaks(acc: np.ndarray, t: int, r: int, k: int, cap: int, how: str):
     c3 = np.array([-1, 0, 1, -1, 0, 1, -1, 0, 1], np.int64)
     hood = _gather(flat, rows, cols, d3, c3, (R, C), 0)
     return _finish_peaks(n, np.stack([rows, cols], axis=1), v, hood, k, how, (R, C))
-
-
-_LOCAL = threading.local()
 
 
 def _scratch(n: int, dtype) -> np.ndarray:
@@ -539,7 +560,8 @@ def _dual_peaks(pts, grads, geo: DualGeometry, sin2, gate_deg, t, r, k, cap, how
     pad = max(r, 1)
     table = _bin_table(geo, pad) if pts.shape[0] else None
     if table is not None:
-        flat = np.sort(_votes_table(pts, grads, geo, table, sin2, gate_deg))
+        flat = _votes_table(pts, grads, geo, table, sin2, gate_deg)
+        flat.sort()  # in place: the votes are this function's own array
         if flat.size:
             brk = np.flatnonzero(flat[1:] != flat[:-1]) + 1
             starts = np.concatenate([[0], brk])

@@ -13,6 +13,7 @@ frame, 3 ms for the heaviest.
 from __future__ import annotations
 
 import math
+import threading
 from typing import Any
 
 import numpy as np
@@ -32,6 +33,19 @@ from ..segments import (
 
 __all__ = ["line_segments"]
 
+_LOCAL = threading.local()  # per-thread scratch: the index image of _band_pairs
+
+
+def _index_image(n: int) -> np.ndarray:
+    """A per-thread int32 image of ``n`` cells holding -1 (its users put back the -1s they
+    overwrite): no fresh pages per frame."""
+    img = getattr(_LOCAL, "idx", None)
+    if img is None or img.size < n:
+        img = np.full(n, -1, np.int32)
+        _LOCAL.idx = img
+    return img[:n]
+
+
 def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
     """(line, point) pairs whose point may lie within ``tol`` of the line: a superset,
     each pair once.
@@ -50,40 +64,42 @@ def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
     kmax = int(math.floor(2.0 * (tol * math.sqrt(2.0) + 1e-6))) + 1
     pad = kmax
     wpad = w + 2 * pad
-    idx = np.full((h + 2 * pad) * wpad, -1, np.int32)
+    idx = _index_image((h + 2 * pad) * wpad)
     flat = (pts[:, 1].astype(np.intp) + pad) * wpad + (pts[:, 0] + pad)
     idx[flat] = np.arange(pts.shape[0], dtype=np.int32)
-    # a pixel listed twice holds one index: its other copies are tested against every line
-    extra = np.flatnonzero(idx[flat] != np.arange(pts.shape[0]))
-    shallow = np.abs(b) >= np.abs(a)
-    out_l, out_p = [], []
-    for is_shallow, major, minor in ((True, w, h), (False, h, w)):
-        ls = np.flatnonzero(shallow == is_shallow)
-        if ls.size == 0:
-            continue
-        # minor = -(p u + c) / q along the major coordinate u; band start ceil(minor - r)
-        p, q = (a[ls], b[ls]) if is_shallow else (b[ls], a[ls])
-        r = tol / np.abs(q) + 1e-6
-        k = int(np.floor(2.0 * r.max())) + 1
-        u = np.arange(major, dtype=np.float64)
-        lo = (-p / q)[:, None] * u[None, :]
-        lo += (-c[ls] / q - r)[:, None]
-        np.ceil(lo, out=lo)
-        np.clip(lo, -pad, minor + pad - k, out=lo)
-        if is_shallow:  # pixels (x = u, y = lo + j): flat (lo + pad) * wpad + u + pad
-            lo *= wpad
-            lo += u + (pad * wpad + pad)
-            step = wpad
-        else:  # pixels (x = lo + j, y = u): flat (u + pad) * wpad + lo + pad
-            lo += u * wpad + (pad * wpad + pad)
-            step = 1
-        base = lo.astype(np.intp)
-        base = base.ravel()
-        for j in range(k):  # the j-th pixel of every band
-            hit = idx.take(base + j * step if j else base)
-            sel = np.flatnonzero(hit >= 0)
-            out_l.append(ls[sel // major])
-            out_p.append(hit[sel])
+    try:
+        # a pixel listed twice holds one index: its other copies are tested against every line
+        extra = np.flatnonzero(idx.take(flat) != np.arange(pts.shape[0]))
+        shallow = np.abs(b) >= np.abs(a)
+        out_l, out_p = [], []
+        for is_shallow, major, minor in ((True, w, h), (False, h, w)):
+            ls = np.flatnonzero(shallow == is_shallow)
+            if ls.size == 0:
+                continue
+            # minor = -(p u + c) / q along the major coordinate u; band start ceil(minor - r)
+            p, q = (a[ls], b[ls]) if is_shallow else (b[ls], a[ls])
+            r = tol / np.abs(q) + 1e-6
+            k = int(np.floor(2.0 * r.max())) + 1
+            u = np.arange(major, dtype=np.float64)
+            lo = (-p / q)[:, None] * u[None, :]
+            lo += (-c[ls] / q - r)[:, None]
+            np.ceil(lo, out=lo)
+            np.clip(lo, -pad, minor + pad - k, out=lo)
+            if is_shallow:  # pixels (x = u, y = lo + j): flat (lo + pad) * wpad + u + pad
+                lo *= wpad
+                lo += u + (pad * wpad + pad)
+                step = wpad
+            else:  # pixels (x = lo + j, y = u): flat (u + pad) * wpad + lo + pad
+                lo += u * wpad + (pad * wpad + pad)
+                step = 1
+            base = lo.astype(np.intp).ravel()
+            for j in range(k):  # the j-th pixel of every band
+                hit = idx.take(base + j * step if j else base)
+                sel = np.flatnonzero(hit >= 0)
+                out_l.append(ls[sel // major])
+                out_p.append(hit[sel])
+    finally:
+        idx[flat] = -1
     if extra.size:
         out_l.append(np.repeat(np.arange(abc.shape[0]), extra.size))
         out_p.append(np.tile(extra, abc.shape[0]))
@@ -94,21 +110,22 @@ def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
 
 def _subpixel(pts: np.ndarray, grd: np.ndarray, gxi: np.ndarray, gyi: np.ndarray):
     """The kernel's sub-pixel offsets (x, y) of every point (float64, the same order of
-    operations): the parabola of the gradient magnitude along x or y."""
+    operations): the parabola of the gradient magnitude along x or y (all three read from
+    the images, as the kernel's)."""
     h, w = gxi.shape
     X, Y = pts[:, 0].astype(np.intp), pts[:, 1].astype(np.intp)
     gx, gy = grd[:, 0].astype(np.float64), grd[:, 1].astype(np.float64)
     horiz = np.abs(gx) >= np.abs(gy)
     inside = np.where(horiz, (X > 0) & (X < w - 1), (Y > 0) & (Y < h - 1))
-    ux, uy = horiz.astype(np.intp), (~horiz).astype(np.intp)
+    at = Y * w + X
+    step = np.where(horiz, 1, w)
     fx, fy = gxi.ravel(), gyi.ravel()
 
-    def mag(xx, yy):  # off-image neighbours read some pixel (clipped index): not used
-        flat = yy * w + xx
+    def mag(flat):  # off-image neighbours read some pixel (clipped index): not used
         a, b = fx.take(flat, mode="clip").astype(np.float64), fy.take(flat, mode="clip").astype(np.float64)
         return np.sqrt(a * a + b * b)
 
-    mm, m0, mp = mag(X - ux, Y - uy), mag(X, Y), mag(X + ux, Y + uy)
+    mm, m0, mp = mag(at - step), mag(at), mag(at + step)
     den = mm - 2.0 * m0 + mp
     ok = inside & (den < 0.0)
     off = np.clip(0.5 * (mm - mp) / np.where(ok, den, -1.0), -0.5, 0.5)
