@@ -155,7 +155,13 @@ def _band_bits(gu: np.ndarray, gv: np.ndarray, a: np.ndarray, c: np.ndarray, W: 
     # bits: an integer product with powers of two (numpy's own loop, no BLAS threads)
     X = (np.int64(1) << np.arange(2 * W, dtype=np.int64)) @ ok.view(np.uint8)
     full = np.int64((1 << W) - 1)
-    return X & full & _valid_bits(a, W, K), (X >> np.int64(W)) & full & _valid_bits(c, W, K)
+    L, U = X & full, (X >> np.int64(W)) & full
+    # slopes outside [-K, K] fail: only bands that reach past an end need the mask
+    e = np.flatnonzero((np.minimum(a, c) < -K) | (np.maximum(a, c) > K - W + 1))
+    if e.size:
+        L[e] &= _valid_bits(a[e], W, K)
+        U[e] &= _valid_bits(c[e], W, K)
+    return L, U
 
 
 def _low(x: np.ndarray) -> np.ndarray:
@@ -176,6 +182,27 @@ def _window_pairs(gu, gv, idx, lo, hi, K, sin2):
     p = idx[owner]
     ok = _gate_ok(gu[p], gv[p], k, K, sin2)
     return p[ok], k[ok]
+
+
+def _band_intervals(gu, gv, a, c, W: int, K: int, sin2: float):
+    """Each point's passing slopes ``lo .. hi`` from the kernel's gate on its two bands
+    (slopes ``a + i`` and ``c + i``, ``0 <= i < W``), and whether the tested slopes agree
+    with one interval (``good``)."""
+    L, U = _band_bits(gu, gv, a, c, W, K, sin2)
+    # a gap (untested inner slopes a + W .. c - 1): L's run ends at its top bit, U's starts at bit 0
+    top = np.int64(1) << np.int64(W)
+    good = ((L == 0) | (L + (L & -L) == top)) & ((U & (U + 1)) == 0)
+    lo = np.where(L != 0, a + _low(L), a + W)
+    hi = np.where(U != 0, c + np.bitwise_count(U).astype(np.int64) - 1, c - 1)
+    ng = np.flatnonzero(c <= a + W)  # no gap (near the ends of the slopes): one window from min(a, c)
+    if ng.size:
+        an, cn = a[ng], c[ng]
+        s0 = np.minimum(an, cn)
+        X = (L[ng] << (an - s0)) | (U[ng] << (cn - s0))
+        good[ng] = _run(X)
+        lo[ng] = s0 + _low(X)
+        hi[ng] = np.where(X != 0, lo[ng] + np.bitwise_count(X).astype(np.int64) - 1, lo[ng] - 1)
+    return lo, hi, good
 
 
 def _gate_ranges(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: float):
@@ -215,23 +242,8 @@ def _gate_ranges(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: 
         b = np.ceil(K * np.tan(np.clip(phi[sel] + d, -q, q))).astype(np.int64) + m  # upper band end
         W = 2 * m + 2
         if W <= 26:
-            c = b - W + 1  # upper band start
-            L, U = _band_bits(gu[sel], gv[sel], a, c, W, K, sin2)
-            gap = c > a + W  # untested inner slopes a + W .. c - 1
-            # gap: L's run ends at its top bit, U's starts at bit 0
-            top = np.int64(1) << np.int64(W)
-            g_ok = ((L == 0) | (L + (L & -L) == top)) & ((U & (U + 1)) == 0)
-            g_lo = np.where(L != 0, a + _low(L), a + W)
-            g_hi = np.where(U != 0, c + np.bitwise_count(U).astype(np.int64) - 1, c - 1)
-            # no gap: one window from min(a, c) (c >= a - 1)
-            s0 = np.minimum(a, c)
-            X = (L << (a - s0)) | (U << (c - s0))
-            x_ok = _run(X)
-            x_lo = s0 + _low(X)
-            x_hi = np.where(X != 0, x_lo + np.bitwise_count(X).astype(np.int64) - 1, x_lo - 1)
-            good = np.where(gap, g_ok, x_ok)
-            klo[sel] = np.where(gap, g_lo, x_lo)
-            khi[sel] = np.where(gap, g_hi, x_hi)
+            lo, hi, good = _band_intervals(gu[sel], gv[sel], a, b - W + 1, W, K, sin2)
+            klo[sel], khi[sel] = lo, hi
             bad = ~good
             klo[sel[bad]], khi[sel[bad]] = 0, -1
             if bad.any():
