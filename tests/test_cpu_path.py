@@ -271,3 +271,25 @@ def test_band_pairs_hold_every_pair_within_the_distance(rng):
             d = np.abs(abc[:, 0:1] * pts[:, 0] + abc[:, 1:2] * pts[:, 1] + abc[:, 2:3])
             want = set(zip(*(v.tolist() for v in np.nonzero(d <= tol))))
             assert want <= got
+
+
+def _passing(klo, khi, pi, pk, K):
+    k = np.arange(-K, K + 1)
+    got = (k[None, :] >= klo[:, None]) & (k[None, :] <= khi[:, None])
+    got[pi, pk + K] = True
+    return got
+
+
+@pytest.mark.parametrize("K,gate", [(256, 4.0), (64, 10.0), (256, 0.5)])
+def test_gate_lookup_equals_the_computed_intervals(rng, K, gate):
+    """The look-up table of integer gradients (filled row by row over calls, symmetric in
+    the signs) gives every point the slopes of :func:`_gate_ranges`; other gradients are
+    computed."""
+    sin2 = vh._gate_sin2(gate)
+    cases = [rng.integers(-1020, 1021, (3000, 2)), rng.integers(-40, 41, (3000, 2)),
+             np.array([[0, 0], [0, 7], [-7, 0], [1020, -1020], [-1020, 1], [3, -3], [-3, 3]])]
+    for g in cases + [rng.integers(-1020, 1021, (500, 2)) + 0.5, rng.normal(size=(300, 2)) * 1e3]:
+        g = g.astype(np.float32)
+        for gu, gv in ((g[:, 0], g[:, 1]), (g[:, 1], g[:, 0])):
+            want = _passing(*rh._gate_ranges(gu, gv, K, sin2, gate), K)
+            np.testing.assert_array_equal(_passing(*rh._gate_lookup(gu, gv, K, sin2, gate), K), want)

@@ -259,6 +259,75 @@ def _gate_ranges(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: 
     return klo, khi, np.concatenate([e[0] for e in extra]), np.concatenate([e[1] for e in extra])
 
 
+# Gate look-up: the intervals of every integer gradient (|g_u|, |g_v|) <= _GATE_MAX (Sobel
+# 3x3 of 8-bit images: 4 * 255), per (K, sin2), rows filled on first use
+_GATE_MAX = 1020
+_GATE_LUTS: dict = {}
+
+
+def _gate_table(K: int, sin2: float, gate_deg: float):
+    """The (codes, rows filled) of one gate's look-up table; a code is ``(klo + K) << 16 |
+    (khi + K + 1)`` (-1: not filled, or a gradient whose slopes are not one interval)."""
+    key = (K, sin2, gate_deg)
+    lut = _GATE_LUTS.get(key)
+    if lut is None:
+        if len(_GATE_LUTS) >= 4:
+            _GATE_LUTS.clear()
+        n = _GATE_MAX + 1
+        lut = _GATE_LUTS[key] = (np.full(n * n, -1, np.int32), np.zeros(n, bool))
+    return lut
+
+
+def _gate_fill(codes: np.ndarray, done: np.ndarray, rows: np.ndarray, K: int, sin2: float, gate_deg: float):
+    """Fill the table's rows ``rows`` (|g_u|) by :func:`_gate_ranges`, 64 rows at a time."""
+    n = _GATE_MAX + 1
+    col = np.arange(n, dtype=np.float32)
+    for i in range(0, rows.size, 64):
+        r = rows[i:i + 64]
+        gu = np.repeat(r.astype(np.float32), n)
+        klo, khi, pi, _ = _gate_ranges(gu, np.tile(col, r.size), K, sin2, gate_deg)
+        empty = khi < klo
+        klo[empty], khi[empty] = 0, -1
+        code = ((klo + K) << 16) | (khi + K + 1)
+        code[pi] = -1  # extra pairs: computed directly each time
+        codes[(r[:, None] * n + np.arange(n)).ravel()] = code
+        done[r] = True
+
+
+def _gate_lookup(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: float):
+    """:func:`_gate_ranges` by the gate's look-up table when every gradient is an integer
+    of at most ``_GATE_MAX`` (else computed). The float32 gate is symmetric: ``(-g_u,
+    -g_v)`` passes the slopes of ``(g_u, g_v)``, and ``(g_u, -g_v)`` their negatives (IEEE
+    negation is exact), so the table holds ``(|g_u|, |g_v|)`` only. Empty intervals may
+    come as ``klo = khi + 1`` other than ``(0, -1)``."""
+    au, av = np.abs(gu), np.abs(gv)
+    with np.errstate(invalid="ignore"):
+        fits = (np.maximum(au, av) <= _GATE_MAX) & (np.rint(au) == au) & (np.rint(av) == av)
+    if K >= 32767 or not fits.all():
+        return _gate_ranges(gu, gv, K, sin2, gate_deg)
+    codes, done = _gate_table(K, sin2, gate_deg)
+    key = au.astype(np.intp) * (_GATE_MAX + 1) + av.astype(np.intp)
+    c = codes.take(key)
+    miss = np.flatnonzero(c < 0)
+    if miss.size:
+        rows = np.unique(key[miss] // (_GATE_MAX + 1))
+        rows = rows[~done[rows]]
+        if rows.size:
+            _gate_fill(codes, done, rows, K, sin2, gate_deg)
+            c[miss] = codes.take(key[miss])
+        miss = miss[c[miss] < 0]  # gradients the table cannot hold (none from Sobel)
+    lo = (c >> 16).astype(np.int64) - K
+    hi = (c & 0xFFFF).astype(np.int64) - (K + 1)
+    flip = ((gu < 0) != (gv < 0)) & (gu != 0) & (gv != 0)
+    klo, khi = np.where(flip, -hi, lo), np.where(flip, -lo, hi)
+    if miss.size:
+        mlo, mhi, pi, pk = _gate_ranges(gu[miss], gv[miss], K, sin2, gate_deg)
+        klo[miss], khi[miss] = mlo, mhi
+        return klo, khi, miss[pi], pk
+    none = np.zeros(0, np.int64)
+    return klo, khi, none, none
+
+
 _TABLES: dict = {}
 
 
@@ -334,7 +403,7 @@ def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.nda
         out = table.reshape(-1, J)[row]
         out += vq[:, None]
         return out.ravel()
-    klo, khi, pi, pk = _gate_ranges(gu, gv, K, sin2, gate_deg)
+    klo, khi, pi, pk = _gate_lookup(gu, gv, K, sin2, gate_deg)
     cnt = np.maximum(khi - klo + 1, 0)
     total = int(cnt.sum())
     csum = np.cumsum(cnt) - cnt
@@ -360,7 +429,7 @@ def _votes_space(pts, grads, geo: DualGeometry, space: int, sin2, gate_deg) -> n
     if sin2 is None:
         parts = [(np.repeat(np.arange(n), 2 * K + 1), np.tile(np.arange(-K, K + 1, dtype=it), n))]
     else:
-        klo, khi, pi, pk = _gate_ranges(gu, gv, K, sin2, gate_deg)
+        klo, khi, pi, pk = _gate_lookup(gu, gv, K, sin2, gate_deg)
         k, owner = _ranges(klo, np.maximum(khi - klo + 1, 0))
         parts = [(owner, k.astype(it))]
         if pi.size:
