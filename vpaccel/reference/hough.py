@@ -643,13 +643,13 @@ def _dual_peaks(pts, grads, geo: DualGeometry, sin2, gate_deg, t, r, k, cap, how
     if table is not None:
         flat = _votes_table(pts, grads, geo, table, sin2, gate_deg)
         flat.sort()  # in place: the votes are this function's own array
-        if flat.size:
-            brk = np.flatnonzero(flat[1:] != flat[:-1]) + 1
-            starts = np.concatenate([[0], brk])
-            cells = flat[starts]
-            votes = np.diff(np.append(starts, flat.size)).astype(np.int32)
-        else:
-            cells, votes = flat, np.zeros(0, np.int32)
+        # run lengths: the breaks between cells, with both ends, in one boolean pass
+        brk = np.empty(flat.size + 1, bool)
+        brk[0] = brk[-1] = True
+        np.not_equal(flat[1:], flat[:-1], out=brk[1:-1])
+        starts = np.flatnonzero(brk)
+        cells = flat.take(starts[:-1])
+        votes = np.diff(starts).astype(np.int32)
         cand = np.flatnonzero(votes >= t)
         if cand.size <= _SPARSE_MAX:
             (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
