@@ -78,11 +78,15 @@ def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
                 continue
             # minor = -(p u + c) / q along the major coordinate u; band start ceil(minor - r)
             p, q = (a[ls], b[ls]) if is_shallow else (b[ls], a[ls])
+            slope, off = -p / q, -c[ls] / q
             r = tol / np.abs(q) + 1e-6
+            # float32 band starts: their rounding (a few ulps of |slope| major + |off| + r,
+            # each under 2^-23 of it) is covered by widening the band by some 16 such ulps
+            r += 2e-6 * (np.abs(slope) * major + np.abs(off) + r + 1.0)
             k = int(np.floor(2.0 * r.max())) + 1
-            u = np.arange(major, dtype=np.float64)
-            lo = (-p / q)[:, None] * u[None, :]
-            lo += (-c[ls] / q - r)[:, None]
+            u = np.arange(major, dtype=np.float32)
+            lo = slope.astype(np.float32)[:, None] * u[None, :]
+            lo += (off - r).astype(np.float32)[:, None]
             np.ceil(lo, out=lo)
             np.clip(lo, -pad, minor + pad - k, out=lo)
             if is_shallow:  # pixels (x = u, y = lo + j): flat (lo + pad) * wpad + u + pad
