@@ -254,8 +254,9 @@ def test_nms_edges_equals_the_kernel_on_thin_images(device, rng, shape):
 
 
 def test_band_pairs_hold_every_pair_within_the_distance(rng):
-    """The segment twin's candidate pairs against every (line, point) pair, on two image
-    shapes in turn (its index image is kept between calls) and with points listed twice."""
+    """The segment twin's candidate pairs (float32 band starts, widened by their rounding)
+    against every (line, point) pair, on two image shapes in turn and with points listed
+    twice."""
     import vpaccel.reference.segments as rs
 
     for h, w in ((40, 70), (90, 30), (40, 70)):

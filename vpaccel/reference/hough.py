@@ -60,8 +60,6 @@ from ..hough import (  # lines_from_peaks is host numpy on both sides: one imple
 # the same op names as vpaccel.hough (its classes and constants aside)
 __all__ = [name for name in _hough.__all__ if name.islower()]
 
-_LOCAL = threading.local()  # per-thread scratch (see _scratch, _iota)
-
 
 def compact_edges(edges: Any, *, gx: Any = None, gy: Any = None, capacity: int | None = None,
                   device: Any = None) -> EdgePoints:
@@ -381,16 +379,6 @@ def _both(pts, grads):
     return u, v, np.concatenate([gx, gy]), np.concatenate([gy, gx])
 
 
-def _iota(n: int) -> np.ndarray:
-    """``np.arange(n)`` (intp), a read-only view of a per-thread table grown as needed."""
-    a = getattr(_LOCAL, "iota", None)
-    if a is None or a.size < n:
-        a = np.arange(max(n, 1 << 16, 0 if a is None else 2 * a.size), dtype=np.intp)
-        a.flags.writeable = False
-        _LOCAL.iota = a
-    return a[:n]
-
-
 def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.ndarray:
     """Flat indices (both spaces end to end) of every vote, by the bin table."""
     K, J = geo.slopes, 2 * geo.slopes + 1
@@ -408,7 +396,7 @@ def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.nda
     total = int(cnt.sum())
     csum = np.cumsum(cnt) - cnt
     pos = np.repeat(row * J + (klo + K) - csum, cnt)  # intp: what take would convert int32 indices to
-    pos += _iota(total)
+    pos += np.arange(total)
     flat = table.take(pos)
     flat += np.repeat(vq, cnt)
     if pi.size:
@@ -585,6 +573,9 @@ def _peaks(acc: np.ndarray, t: int, r: int, k: int, cap: int, how: str):
     c3 = np.array([-1, 0, 1, -1, 0, 1, -1, 0, 1], np.int64)
     hood = _gather(flat, rows, cols, d3, c3, (R, C), 0)
     return _finish_peaks(n, np.stack([rows, cols], axis=1), v, hood, k, how, (R, C))
+
+
+_LOCAL = threading.local()
 
 
 def _scratch(n: int, dtype) -> np.ndarray:

@@ -6,7 +6,6 @@ both sides. ``device`` is accepted for signature parity and must be None or "cpu
 
 from __future__ import annotations
 
-import threading
 from typing import Any
 
 import cv2
@@ -176,20 +175,6 @@ def _sqrt_bound(t: np.float32) -> np.float32:
     return s
 
 
-_NMS_LOCAL = threading.local()
-
-
-def _nms_scratch(h: int, w: int):
-    """Per-thread float32 buffers of one shape: the squares (h, w), a product (h, w) and
-    the squares with a replicated border of one pixel (h + 2, w + 2); reused across frames
-    (no fresh pages per frame)."""
-    bufs = getattr(_NMS_LOCAL, "bufs", None)
-    if bufs is None or bufs[0].shape != (h, w):
-        bufs = (np.empty((h, w), np.float32), np.empty((h, w), np.float32), np.empty((h + 2, w + 2), np.float32))
-        _NMS_LOCAL.bufs = bufs
-    return bufs
-
-
 def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) -> np.ndarray:
     """numpy twin of :func:`vpaccel.imgproc.nms_edges` (the same sectors and tie rule).
 
@@ -212,10 +197,9 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
     gx = np.ascontiguousarray(gx, dtype=np.float32)
     gy = np.ascontiguousarray(gy, dtype=np.float32)
     h, w = gx.shape
-    sq, t, pad = _nms_scratch(h, w)
     with np.errstate(over="ignore", invalid="ignore"):
-        np.multiply(gx, gx, out=sq)
-        sq += np.multiply(gy, gy, out=t)  # the kernel's a * a + b * b (float32)
+        sq = gx * gx
+        sq += gy * gy  # the kernel's a * a + b * b (float32)
         finite = bool(np.isfinite(sq.max()))
     if not finite:
         _ops._gradient_pair(gx, gy)  # NaN or infinite input: the op's error (else squares overflowed)
@@ -235,7 +219,7 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
     diag_up = ~horiz & ~vert & ((a > 0) != (b > 0))
     # neighbours outside the image are the kernel's clamped ones: those of a border of one
     # replicated pixel (each axis clamped on its own), so no pixel needs a special case
-    cv2.copyMakeBorder(sq, 1, 1, 1, 1, cv2.BORDER_REPLICATE, dst=pad)
+    pad = cv2.copyMakeBorder(sq, 1, 1, 1, 1, cv2.BORDER_REPLICATE)
     wp = w + 2
     # flat step to the neighbour ahead: (dy, dx) = (0, 1), (1, 0), (-1, 1) or (1, 1)
     step = np.array([wp + 1, 1, wp, 0, 1 - wp], np.intp).take(horiz + 2 * vert + 4 * diag_up)

@@ -13,7 +13,6 @@ frame, 3 ms for the heaviest.
 from __future__ import annotations
 
 import math
-import threading
 from typing import Any
 
 import numpy as np
@@ -33,19 +32,6 @@ from ..segments import (
 
 __all__ = ["line_segments"]
 
-_LOCAL = threading.local()  # per-thread scratch: the index image of _band_pairs
-
-
-def _index_image(n: int) -> np.ndarray:
-    """A per-thread int32 image of ``n`` cells holding -1 (its users put back the -1s they
-    overwrite): no fresh pages per frame."""
-    img = getattr(_LOCAL, "idx", None)
-    if img is None or img.size < n:
-        img = np.full(n, -1, np.int32)
-        _LOCAL.idx = img
-    return img[:n]
-
-
 def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
     """(line, point) pairs whose point may lie within ``tol`` of the line: a superset,
     each pair once.
@@ -64,46 +50,43 @@ def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
     kmax = int(math.floor(2.0 * (tol * math.sqrt(2.0) + 1e-6))) + 1
     pad = kmax
     wpad = w + 2 * pad
-    idx = _index_image((h + 2 * pad) * wpad)
+    idx = np.full((h + 2 * pad) * wpad, -1, np.int32)
     flat = (pts[:, 1].astype(np.intp) + pad) * wpad + (pts[:, 0] + pad)
     idx[flat] = np.arange(pts.shape[0], dtype=np.int32)
-    try:
-        # a pixel listed twice holds one index: its other copies are tested against every line
-        extra = np.flatnonzero(idx.take(flat) != np.arange(pts.shape[0]))
-        shallow = np.abs(b) >= np.abs(a)
-        out_l, out_p = [], []
-        for is_shallow, major, minor in ((True, w, h), (False, h, w)):
-            ls = np.flatnonzero(shallow == is_shallow)
-            if ls.size == 0:
-                continue
-            # minor = -(p u + c) / q along the major coordinate u; band start ceil(minor - r)
-            p, q = (a[ls], b[ls]) if is_shallow else (b[ls], a[ls])
-            slope, off = -p / q, -c[ls] / q
-            r = tol / np.abs(q) + 1e-6
-            # float32 band starts: their rounding (a few ulps of |slope| major + |off| + r,
-            # each under 2^-23 of it) is covered by widening the band by some 16 such ulps
-            r += 2e-6 * (np.abs(slope) * major + np.abs(off) + r + 1.0)
-            k = int(np.floor(2.0 * r.max())) + 1
-            u = np.arange(major, dtype=np.float32)
-            lo = slope.astype(np.float32)[:, None] * u[None, :]
-            lo += (off - r).astype(np.float32)[:, None]
-            np.ceil(lo, out=lo)
-            np.clip(lo, -pad, minor + pad - k, out=lo)
-            if is_shallow:  # pixels (x = u, y = lo + j): flat (lo + pad) * wpad + u + pad
-                lo *= wpad
-                lo += u + (pad * wpad + pad)
-                step = wpad
-            else:  # pixels (x = lo + j, y = u): flat (u + pad) * wpad + lo + pad
-                lo += u * wpad + (pad * wpad + pad)
-                step = 1
-            base = lo.astype(np.intp).ravel()
-            for j in range(k):  # the j-th pixel of every band
-                hit = idx.take(base + j * step if j else base)
-                sel = np.flatnonzero(hit >= 0)
-                out_l.append(ls[sel // major])
-                out_p.append(hit[sel])
-    finally:
-        idx[flat] = -1
+    # a pixel listed twice holds one index: its other copies are tested against every line
+    extra = np.flatnonzero(idx.take(flat) != np.arange(pts.shape[0]))
+    shallow = np.abs(b) >= np.abs(a)
+    out_l, out_p = [], []
+    for is_shallow, major, minor in ((True, w, h), (False, h, w)):
+        ls = np.flatnonzero(shallow == is_shallow)
+        if ls.size == 0:
+            continue
+        # minor = -(p u + c) / q along the major coordinate u; band start ceil(minor - r)
+        p, q = (a[ls], b[ls]) if is_shallow else (b[ls], a[ls])
+        slope, off = -p / q, -c[ls] / q
+        r = tol / np.abs(q) + 1e-6
+        # float32 band starts: their rounding (a few ulps of |slope| major + |off| + r,
+        # each under 2^-23 of it) is covered by widening the band by some 16 such ulps
+        r += 2e-6 * (np.abs(slope) * major + np.abs(off) + r + 1.0)
+        k = int(np.floor(2.0 * r.max())) + 1
+        u = np.arange(major, dtype=np.float32)
+        lo = slope.astype(np.float32)[:, None] * u[None, :]
+        lo += (off - r).astype(np.float32)[:, None]
+        np.ceil(lo, out=lo)
+        np.clip(lo, -pad, minor + pad - k, out=lo)
+        if is_shallow:  # pixels (x = u, y = lo + j): flat (lo + pad) * wpad + u + pad
+            lo *= wpad
+            lo += u + (pad * wpad + pad)
+            step = wpad
+        else:  # pixels (x = lo + j, y = u): flat (u + pad) * wpad + lo + pad
+            lo += u * wpad + (pad * wpad + pad)
+            step = 1
+        base = lo.astype(np.intp).ravel()
+        for j in range(k):  # the j-th pixel of every band
+            hit = idx.take(base + j * step if j else base)
+            sel = np.flatnonzero(hit >= 0)
+            out_l.append(ls[sel // major])
+            out_p.append(hit[sel])
     if extra.size:
         out_l.append(np.repeat(np.arange(abc.shape[0]), extra.size))
         out_p.append(np.tile(extra, abc.shape[0]))
