@@ -258,7 +258,7 @@ def _gate_ranges(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: 
 
 
 # Gate look-up: the intervals of every integer gradient (|g_u|, |g_v|) <= _GATE_MAX (Sobel
-# 3x3 of 8-bit images: 4 * 255), per (K, sin2), rows filled on first use
+# 3x3 of 8-bit images: 4 * 255), per (K, sin2), filled on first use (4 MB each)
 _GATE_MAX = 1020
 _GATE_LUTS: dict = {}
 
@@ -276,20 +276,36 @@ def _gate_table(K: int, sin2: float, gate_deg: float):
     return lut
 
 
-def _gate_fill(codes: np.ndarray, done: np.ndarray, rows: np.ndarray, K: int, sin2: float, gate_deg: float):
-    """Fill the table's rows ``rows`` (|g_u|) by :func:`_gate_ranges`, 64 rows at a time."""
+def _gate_store(codes: np.ndarray, cells: np.ndarray, K: int, sin2: float, gate_deg: float) -> None:
+    """Fill the table's ``cells`` (flat ``|g_u| (_GATE_MAX + 1) + |g_v|``) by :func:`_gate_ranges`."""
+    gu, gv = np.divmod(cells, _GATE_MAX + 1)
+    klo, khi, pi, _ = _gate_ranges(gu.astype(np.float32), gv.astype(np.float32), K, sin2, gate_deg)
+    empty = khi < klo
+    klo[empty], khi[empty] = 0, -1
+    code = ((klo + K) << 16) | (khi + K + 1)
+    code[pi] = -1  # extra pairs: computed directly each time
+    codes[cells] = code
+
+
+# rows of the table filled whole per call at most (the rows most missed first); other
+# missing cells are filled alone. A frame needs some 400 rows; all at once cost ~0.1 s.
+_GATE_ROWS = 8
+
+
+def _gate_update(codes: np.ndarray, done: np.ndarray, missing: np.ndarray, K: int, sin2: float, gate_deg: float):
+    """Fill the ``missing`` cells of the table: whole rows for up to ``_GATE_ROWS`` of
+    their rows not yet done, the cells alone for the others."""
     n = _GATE_MAX + 1
-    col = np.arange(n, dtype=np.float32)
-    for i in range(0, rows.size, 64):
-        r = rows[i:i + 64]
-        gu = np.repeat(r.astype(np.float32), n)
-        klo, khi, pi, _ = _gate_ranges(gu, np.tile(col, r.size), K, sin2, gate_deg)
-        empty = khi < klo
-        klo[empty], khi[empty] = 0, -1
-        code = ((klo + K) << 16) | (khi + K + 1)
-        code[pi] = -1  # extra pairs: computed directly each time
-        codes[(r[:, None] * n + np.arange(n)).ravel()] = code
-        done[r] = True
+    rows, hits = np.unique(missing // n, return_counts=True)
+    new = ~done[rows]
+    rows, hits = rows[new], hits[new]
+    whole = rows[np.argsort(-hits, kind="stable")[:_GATE_ROWS]]
+    if whole.size:
+        _gate_store(codes, (whole[:, None] * n + np.arange(n)).ravel(), K, sin2, gate_deg)
+        done[whole] = True
+    rest = np.unique(missing[~done[missing // n]])
+    if rest.size:
+        _gate_store(codes, rest, K, sin2, gate_deg)
 
 
 def _gate_lookup(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: float):
@@ -308,11 +324,8 @@ def _gate_lookup(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: 
     c = codes.take(key)
     miss = np.flatnonzero(c < 0)
     if miss.size:
-        rows = np.unique(key[miss] // (_GATE_MAX + 1))
-        rows = rows[~done[rows]]
-        if rows.size:
-            _gate_fill(codes, done, rows, K, sin2, gate_deg)
-            c[miss] = codes.take(key[miss])
+        _gate_update(codes, done, key[miss], K, sin2, gate_deg)
+        c[miss] = codes.take(key[miss])
         miss = miss[c[miss] < 0]  # gradients the table cannot hold (none from Sobel)
     lo = (c >> 16).astype(np.int64) - K
     hi = (c & 0xFFFF).astype(np.int64) - (K + 1)
