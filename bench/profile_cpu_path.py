@@ -14,12 +14,15 @@ Usage::
     python bench/profile_cpu_path.py [--runs N] [--blocks B] [--seeds 2 5] [--all-poses]
         [--effects] [--frames DIR] [--per-frame] [--quick]
         [--preset default|thesis|legacy] [--baseline-hough F.py] [--baseline-imgproc F.py]
-        [--baseline-segments F.py]
+        [--baseline-segments F.py] [--interleave]
 
 The frames of ``bench/eval_accuracy.py`` (60 renders with random noise, blur, vignetting,
 exposure and JPEG) are written with ``python bench/eval_accuracy.py - --renders 60
 --methods vpaccel-default --save-renders DIR``; ``--frames DIR --quick`` then times only
-``detect`` and its stages on each.
+``detect`` and its stages on each. ``--interleave`` (with a ``--baseline-*``) times the
+baseline and the package twins alternately, frame by frame in one process, and prints
+both and the median of the per-frame ratios: the comparison to trust on a shared machine,
+where two runs one after the other can differ by more than the change.
 
 Every number is the smallest of ``B`` medians of ``N`` runs: on a shared machine the
 minimum of medians is the most repeatable figure. One core: OpenCV's threads and
@@ -201,6 +204,49 @@ def _summary(results: list[dict]) -> None:
         print(f"  {k:28s} {np.nanmedian(v):8.3f} {np.nanpercentile(v, 90):8.3f} {np.nanmax(v):8.3f}")
 
 
+def _install(rh, ri, rs) -> None:
+    """The twins the detector's reference stages call (``vpaccel.stages``' module names)."""
+    _stages._ref_hough = rh
+    _ref.nms_edges = ri.nms_edges
+    if rs is not None:
+        _stages._ref_segments = rs
+
+
+def interleaved(frames, preset: Preset, runs: int, before: tuple, after: tuple) -> None:
+    """Per stage and frame the smallest of BLOCKS medians of ``runs`` calls, ``before`` and
+    ``after`` (each (hough, imgproc, segments) modules) alternating block by block."""
+    det = Detector(frames[0][1].shape, backend="reference", preset=preset)
+    res: list[list[dict]] = [[], []]
+    for _, image in frames:
+        best: list[dict] = [{}, {}]
+        for v in (0, 1):
+            _install(*(before, after)[v])
+            for _ in range(3):
+                det.detect(image)
+        for _ in range(BLOCKS):
+            for v in (0, 1):
+                _install(*(before, after)[v])
+                per: dict[str, list[float]] = {}
+                for _ in range(runs):
+                    t = time.perf_counter()
+                    d = det.detect(image, profile=True)
+                    per.setdefault("detect (wall)", []).append((time.perf_counter() - t) * 1e3)
+                    for k, x in d.timings.items():
+                        per.setdefault(k, []).append(x)
+                for k, x in per.items():
+                    best[v][k] = min(best[v].get(k, float("inf")), float(np.median(x)))
+        res[0].append(best[0])
+        res[1].append(best[1])
+    _install(*after)
+    print(f"over {len(frames)} frames (ms): {'before':>8s} {'after':>8s} {'p90 bef':>8s} {'p90 aft':>8s} "
+          f"{'after/before':>12s}")
+    for k in res[0][0]:
+        a = np.array([r[k] for r in res[0]])
+        b = np.array([r[k] for r in res[1]])
+        print(f"  {k:26s} {np.median(a):8.3f} {np.median(b):8.3f} {np.percentile(a, 90):8.3f} "
+              f"{np.percentile(b, 90):8.3f} {np.median(b / a):12.3f}")
+
+
 def main() -> None:
     global BLOCKS
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -218,6 +264,8 @@ def main() -> None:
     ap.add_argument("--limit", type=int, default=None, help="only the first N frames of --frames")
     ap.add_argument("--quick", action="store_true", help="only detect and its stages (no steps)")
     ap.add_argument("--per-frame", action="store_true", help="print every frame's table too")
+    ap.add_argument("--interleave", action="store_true",
+                    help="baseline and package twins alternately per frame (needs a --baseline-*)")
     a = ap.parse_args()
     BLOCKS = a.blocks
     cv2.setNumThreads(a.threads)
@@ -233,6 +281,16 @@ def main() -> None:
         rs = _load(a.baseline_segments, "_baseline_segments")
         _stages._ref_segments = rs
     preset = _preset(a.preset)
+    if a.interleave:
+        if not (a.baseline_hough or a.baseline_imgproc or a.baseline_segments):
+            ap.error("--interleave needs --baseline-hough, --baseline-imgproc or --baseline-segments")
+        from vpaccel.reference import segments as pkg_rs
+
+        print(f"preset {preset.name}; before: {a.baseline_hough}, {a.baseline_imgproc}, {a.baseline_segments} "
+              f"(package where none); after: the package; cv2 threads {cv2.getNumThreads()}; "
+              f"OPENBLAS_NUM_THREADS {os.environ.get('OPENBLAS_NUM_THREADS')}")
+        interleaved(_frames(a), preset, a.runs, (rh, ri, rs or pkg_rs), (RH, RI, pkg_rs))
+        return
     print(f"preset {preset.name}; hough twin {a.baseline_hough or 'package'}; nms twin "
           f"{a.baseline_imgproc or 'package'}; segments twin {a.baseline_segments or 'package'}; "
           f"cv2 threads {cv2.getNumThreads()}; OPENBLAS_NUM_THREADS {os.environ.get('OPENBLAS_NUM_THREADS')}")

@@ -9,6 +9,9 @@ change a result (``tests/test_cpu_path.py`` checks each against brute force):
 * compaction: ``cv2.findNonZero`` (row-major, as ``np.nonzero``);
 * gated dual votes: each point's passing slopes are one interval, found analytically and
   fixed by the kernel's float32 test on a few slopes about each end (:func:`_gate_ranges`);
+  for integer gradients (Sobel of 8-bit images) the intervals come from a table of every
+  ``(|g_u|, |g_v|) <= 1020`` per gate, filled from that function on first use, the signs by
+  the gate's exact symmetry (:func:`_gate_lookup`);
   the bins come from a per-geometry table (``S | K``), both spaces in one pass;
 * :func:`hough_lines` keeps no dense accumulators: the sorted flat votes give the voted
   cells and their counts, written into a padded per-thread scratch accumulator where the
