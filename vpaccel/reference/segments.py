@@ -120,34 +120,11 @@ def _subpixel(pts: np.ndarray, grd: np.ndarray, gxi: np.ndarray, gyi: np.ndarray
     return np.where(horiz, off, 0.0), np.where(horiz, 0.0, off)
 
 
-def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, grads: Any = None,
-                  distance: float = 1.0, max_angle_deg: float = 6.0, bin_px: float = 1.0, max_gap: float = 3.0,
-                  min_length: float = 12.0, min_fill: float = 0.3, max_runs: int = 16, weights: str = "gradient",
-                  weight_scale: float = 1.0, min_support: int = 8, merge_px: float = 1.5, merge_deg: float = 2.0,
-                  merge_overlap: float = 0.5, gx: Any = None, gy: Any = None, scale: Any = 1.0,
-                  device: Any = None) -> Segments:
-    """Segments of candidate lines from their edge points (numpy); see the Warp op."""
-    a = _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, min_length, min_fill, max_runs,
-                            weights, weight_scale, min_support, merge_px, merge_deg, merge_overlap, scale)
-    pts, cnt, grd, on_warp = _check_points(points, count, grads, a.shape)
-    if on_warp:
-        raise TypeError("`points` must be numpy for the numpy twin")
-    gxi, gyi = _check_gradient_images(gx, gy, a.shape, False)
-    sub = gxi is not None
-    if sub and grd is None:
-        raise ValueError("`gx`/`gy` (sub-pixel positions) need `grads`")
-    q = SUBPIXEL_STEPS if sub else 1
-    L, n = a.abc.shape[0], int(cnt)
-    if L == 0 or n == 0:
-        return _empty()
-    use_grad = grd is not None
-    wscale = a.weight_scale if (use_grad and a.wmode == "gradient") else 0.0
-    cos2 = a.cos2 if use_grad else 0.0
-    abc = a.abc
-    t0 = _origins(abc, a.shape, a.bin_px)
-    B, R = a.nbins, a.max_runs
-
-    # -- occupancy: every admissible (line, point) pair, the kernel's tests in its order
+def _occupancy(abc, pts, grd, a, cos2: float, wscale: float, t0):
+    """Every admissible (line, point) pair, the kernel's tests in its order: the pairs'
+    lines, points, coordinates, ``g . n`` (None without gradients) and flat histogram
+    bins ``line * nbins + bin``; None when no pair passes."""
+    B = a.nbins
     li, pi = _band_pairs(abc, pts, a.shape, a.tol)
     la, lb, lc = (np.ascontiguousarray(abc[:, j]) for j in range(3))
     x = pts[:, 0].astype(np.float64).take(pi)
@@ -156,7 +133,7 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     s1 = np.flatnonzero(np.abs(pa * x + pb * y + lc.take(li)) <= a.tol)  # distance first: half the pairs go
     li, pi, x, y, pa, pb = (v.take(s1) for v in (li, pi, x, y, pa, pb))
     gn = None
-    if use_grad:
+    if grd is not None:
         gx = grd[:, 0].astype(np.float64).take(pi)
         gy = grd[:, 1].astype(np.float64).take(pi)
         gn = gx * pa + gy * pb
@@ -166,13 +143,20 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
         s2 = np.flatnonzero(ok)
         li, pi, x, y, pa, pb, gn = (v.take(s2) for v in (li, pi, x, y, pa, pb, gn))
     if li.size == 0:
-        return _empty()
+        return None
     t = pb * x - pa * y
     key = li * B + np.clip(np.floor((t - t0.take(li)) / a.bin_px).astype(np.int64), 0, B - 1)
+    return pi, x, y, gn, key
+
+
+def _find_runs(key: np.ndarray, L: int, a):
+    """The kernel's ``find_runs`` on the occupied bins ``key``: more than ``max_gap`` empty
+    bins between two end a run; the first ``max_runs`` kept runs of each line get slots.
+    Returns the run table, the runs per line and the run row (``line * R + slot``, -1 for
+    none) of every flat bin."""
+    B, R = a.nbins, a.max_runs
     hist = np.zeros(L * B, bool)  # the runs need occupancy only, not the counts
     hist[key] = True
-
-    # -- find_runs: occupied bins, more than max_gap empty bins between two end a run
     occ = np.flatnonzero(hist)
     ol, ob = occ // B, occ % B
     new = np.ones(occ.size, bool)
@@ -197,34 +181,72 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     good = slot >= 0
     runs[r_line[good], slot[good], 0] = r_start[good]
     runs[r_line[good], slot[good], 1] = r_end[good]
-
-    # -- run_moments: each pair's bin -> its run (every occupied bin is in one run)
+    # every occupied bin is in one run
     bin_run = np.full(L * B, -1, np.int64)
     bin_run[occ] = np.where(slot[rid] >= 0, r_line[rid] * R + slot[rid], -1)
+    return runs, nruns, bin_run
+
+
+def _run_moments(row: np.ndarray, px: np.ndarray, py: np.ndarray, wv: np.ndarray, origin, q: int, rows: int):
+    """The kernel's ``run_moments``: count and the weighted moments of the fixed-point
+    positions (``q`` steps per pixel about ``origin``) per run row, int64."""
+    ox, oy = origin
+    dx = np.rint((px - ox) * q)
+    dy = np.rint((py - oy) * q)
+    # float64 products and sums of these integers are exact while the largest possible sum
+    # stays below 2^53 (else int64 sums)
+    top = float(wv.sum()) * max(float(np.abs(dx).max(initial=0.0)), float(np.abs(dy).max(initial=0.0)), 1.0) ** 2
+    mom = np.zeros((rows, _NMOM), np.int64)
+    mom[:, 0] = np.bincount(row, minlength=rows)
+    if top < 2**53:
+        wx, wy = wv * dx, wv * dy
+        for j, tm in enumerate((wv, wx, wy, wx * dx, wx * dy, wy * dy), start=1):
+            mom[:, j] = np.bincount(row, weights=tm, minlength=rows).astype(np.int64)
+    else:
+        wi, xi, yi = wv.astype(np.int64), dx.astype(np.int64), dy.astype(np.int64)
+        for j, tm in enumerate((wi, wi * xi, wi * yi, wi * xi * xi, wi * xi * yi, wi * yi * yi), start=1):
+            np.add.at(mom[:, j], row, tm)
+    return mom
+
+
+def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, grads: Any = None,
+                  distance: float = 1.0, max_angle_deg: float = 6.0, bin_px: float = 1.0, max_gap: float = 3.0,
+                  min_length: float = 12.0, min_fill: float = 0.3, max_runs: int = 16, weights: str = "gradient",
+                  weight_scale: float = 1.0, min_support: int = 8, merge_px: float = 1.5, merge_deg: float = 2.0,
+                  merge_overlap: float = 0.5, gx: Any = None, gy: Any = None, scale: Any = 1.0,
+                  device: Any = None) -> Segments:
+    """Segments of candidate lines from their edge points (numpy); see the Warp op."""
+    a = _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, min_length, min_fill, max_runs,
+                            weights, weight_scale, min_support, merge_px, merge_deg, merge_overlap, scale)
+    pts, cnt, grd, on_warp = _check_points(points, count, grads, a.shape)
+    if on_warp:
+        raise TypeError("`points` must be numpy for the numpy twin")
+    gxi, gyi = _check_gradient_images(gx, gy, a.shape, False)
+    sub = gxi is not None
+    if sub and grd is None:
+        raise ValueError("`gx`/`gy` (sub-pixel positions) need `grads`")
+    q = SUBPIXEL_STEPS if sub else 1
+    L, n = a.abc.shape[0], int(cnt)
+    if L == 0 or n == 0:
+        return _empty()
+    use_grad = grd is not None
+    wscale = a.weight_scale if (use_grad and a.wmode == "gradient") else 0.0
+    t0 = _origins(a.abc, a.shape, a.bin_px)
+    pairs = _occupancy(a.abc, pts, grd, a, a.cos2 if use_grad else 0.0, wscale, t0)
+    if pairs is None:
+        return _empty()
+    pi, x, y, gn, key = pairs
+    runs, nruns, bin_run = _find_runs(key, L, a)
+    # each pair's bin -> its run
     row = bin_run[key]
     m = np.flatnonzero(row >= 0)
     row = row.take(m)
-    ox, oy = _moment_origin(a.shape)
     # the kernel's fixed-point positions; integers (as float64), like the weights
     px, py = x.take(m), y.take(m)
     if sub:
         sx, sy = _subpixel(pts, grd, gxi, gyi)
         pm = pi.take(m)
         px, py = px + sx.take(pm), py + sy.take(pm)
-    dx = np.rint((px - ox) * q)
-    dy = np.rint((py - oy) * q)
-    # float64 products and sums of these integers are exact while the largest possible sum
-    # stays below 2^53 (else int64 sums)
     wv = np.rint(np.abs(gn.take(m)) * wscale) if wscale > 0 else np.ones(m.size)
-    top = float(wv.sum()) * max(float(np.abs(dx).max(initial=0.0)), float(np.abs(dy).max(initial=0.0)), 1.0) ** 2
-    mom = np.zeros((L * R, _NMOM), np.int64)
-    mom[:, 0] = np.bincount(row, minlength=L * R)
-    if top < 2**53:
-        wx, wy = wv * dx, wv * dy
-        for j, tm in enumerate((wv, wx, wy, wx * dx, wx * dy, wy * dy), start=1):
-            mom[:, j] = np.bincount(row, weights=tm, minlength=L * R).astype(np.int64)
-    else:
-        wi, xi, yi = wv.astype(np.int64), dx.astype(np.int64), dy.astype(np.int64)
-        for j, tm in enumerate((wi, wi * xi, wi * yi, wi * xi * xi, wi * xi * yi, wi * yi * yi), start=1):
-            np.add.at(mom[:, j], row, tm)
+    mom = _run_moments(row, px, py, wv, _moment_origin(a.shape), q, L * a.max_runs)
     return _finish(mom, runs, nruns, a, t0, q)
