@@ -120,6 +120,49 @@ def _subpixel(pts: np.ndarray, grd: np.ndarray, gxi: np.ndarray, gyi: np.ndarray
     return np.where(horiz, off, 0.0), np.where(horiz, 0.0, off)
 
 
+def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, grads: Any = None,
+                  distance: float = 1.0, max_angle_deg: float = 6.0, bin_px: float = 1.0, max_gap: float = 3.0,
+                  min_length: float = 12.0, min_fill: float = 0.3, max_runs: int = 16, weights: str = "gradient",
+                  weight_scale: float = 1.0, min_support: int = 8, merge_px: float = 1.5, merge_deg: float = 2.0,
+                  merge_overlap: float = 0.5, gx: Any = None, gy: Any = None, scale: Any = 1.0,
+                  device: Any = None) -> Segments:
+    """Segments of candidate lines from their edge points (numpy); see the Warp op."""
+    a = _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, min_length, min_fill, max_runs,
+                            weights, weight_scale, min_support, merge_px, merge_deg, merge_overlap, scale)
+    pts, cnt, grd, on_warp = _check_points(points, count, grads, a.shape)
+    if on_warp:
+        raise TypeError("`points` must be numpy for the numpy twin")
+    gxi, gyi = _check_gradient_images(gx, gy, a.shape, False)
+    sub = gxi is not None
+    if sub and grd is None:
+        raise ValueError("`gx`/`gy` (sub-pixel positions) need `grads`")
+    q = SUBPIXEL_STEPS if sub else 1
+    L, n = a.abc.shape[0], int(cnt)
+    if L == 0 or n == 0:
+        return _empty()
+    use_grad = grd is not None
+    wscale = a.weight_scale if (use_grad and a.wmode == "gradient") else 0.0
+    t0 = _origins(a.abc, a.shape, a.bin_px)
+    pairs = _occupancy(a.abc, pts, grd, a, a.cos2 if use_grad else 0.0, wscale, t0)
+    if pairs is None:
+        return _empty()
+    pi, x, y, gn, key = pairs
+    runs, nruns, bin_run = _find_runs(key, L, a)
+    # each pair's bin -> its run
+    row = bin_run[key]
+    m = np.flatnonzero(row >= 0)
+    row = row.take(m)
+    # the kernel's fixed-point positions; integers (as float64), like the weights
+    px, py = x.take(m), y.take(m)
+    if sub:
+        sx, sy = _subpixel(pts, grd, gxi, gyi)
+        pm = pi.take(m)
+        px, py = px + sx.take(pm), py + sy.take(pm)
+    wv = np.rint(np.abs(gn.take(m)) * wscale) if wscale > 0 else np.ones(m.size)
+    mom = _run_moments(row, px, py, wv, _moment_origin(a.shape), q, L * a.max_runs)
+    return _finish(mom, runs, nruns, a, t0, q)
+
+
 def _occupancy(abc, pts, grd, a, cos2: float, wscale: float, t0):
     """Every admissible (line, point) pair, the kernel's tests in its order: the pairs'
     lines, points, coordinates, ``g . n`` (None without gradients) and flat histogram
@@ -207,46 +250,3 @@ def _run_moments(row: np.ndarray, px: np.ndarray, py: np.ndarray, wv: np.ndarray
         for j, tm in enumerate((wi, wi * xi, wi * yi, wi * xi * xi, wi * xi * yi, wi * yi * yi), start=1):
             np.add.at(mom[:, j], row, tm)
     return mom
-
-
-def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, grads: Any = None,
-                  distance: float = 1.0, max_angle_deg: float = 6.0, bin_px: float = 1.0, max_gap: float = 3.0,
-                  min_length: float = 12.0, min_fill: float = 0.3, max_runs: int = 16, weights: str = "gradient",
-                  weight_scale: float = 1.0, min_support: int = 8, merge_px: float = 1.5, merge_deg: float = 2.0,
-                  merge_overlap: float = 0.5, gx: Any = None, gy: Any = None, scale: Any = 1.0,
-                  device: Any = None) -> Segments:
-    """Segments of candidate lines from their edge points (numpy); see the Warp op."""
-    a = _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, min_length, min_fill, max_runs,
-                            weights, weight_scale, min_support, merge_px, merge_deg, merge_overlap, scale)
-    pts, cnt, grd, on_warp = _check_points(points, count, grads, a.shape)
-    if on_warp:
-        raise TypeError("`points` must be numpy for the numpy twin")
-    gxi, gyi = _check_gradient_images(gx, gy, a.shape, False)
-    sub = gxi is not None
-    if sub and grd is None:
-        raise ValueError("`gx`/`gy` (sub-pixel positions) need `grads`")
-    q = SUBPIXEL_STEPS if sub else 1
-    L, n = a.abc.shape[0], int(cnt)
-    if L == 0 or n == 0:
-        return _empty()
-    use_grad = grd is not None
-    wscale = a.weight_scale if (use_grad and a.wmode == "gradient") else 0.0
-    t0 = _origins(a.abc, a.shape, a.bin_px)
-    pairs = _occupancy(a.abc, pts, grd, a, a.cos2 if use_grad else 0.0, wscale, t0)
-    if pairs is None:
-        return _empty()
-    pi, x, y, gn, key = pairs
-    runs, nruns, bin_run = _find_runs(key, L, a)
-    # each pair's bin -> its run
-    row = bin_run[key]
-    m = np.flatnonzero(row >= 0)
-    row = row.take(m)
-    # the kernel's fixed-point positions; integers (as float64), like the weights
-    px, py = x.take(m), y.take(m)
-    if sub:
-        sx, sy = _subpixel(pts, grd, gxi, gyi)
-        pm = pi.take(m)
-        px, py = px + sx.take(pm), py + sy.take(pm)
-    wv = np.rint(np.abs(gn.take(m)) * wscale) if wscale > 0 else np.ones(m.size)
-    mom = _run_moments(row, px, py, wv, _moment_origin(a.shape), q, L * a.max_runs)
-    return _finish(mom, runs, nruns, a, t0, q)
