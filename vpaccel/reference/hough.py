@@ -9,6 +9,9 @@ change a result (``tests/test_cpu_path.py`` checks each against brute force):
 * compaction: ``cv2.findNonZero`` (row-major, as ``np.nonzero``);
 * gated dual votes: each point's passing slopes are one interval, found analytically and
   fixed by the kernel's float32 test on a few slopes about each end (:func:`_gate_ranges`);
+  for integer gradients (Sobel of 8-bit images) the intervals come from a table of every
+  ``(|g_u|, |g_v|) <= 1020`` per gate, filled from that function on first use, the signs by
+  the gate's exact symmetry (:func:`_gate_lookup`);
   the bins come from a per-geometry table (``S | K``), both spaces in one pass;
 * :func:`hough_lines` keeps no dense accumulators: the sorted flat votes give the voted
   cells and their counts, written into a padded per-thread scratch accumulator where the
@@ -153,7 +156,13 @@ def _band_bits(gu: np.ndarray, gv: np.ndarray, a: np.ndarray, c: np.ndarray, W: 
     # bits: an integer product with powers of two (numpy's own loop, no BLAS threads)
     X = (np.int64(1) << np.arange(2 * W, dtype=np.int64)) @ ok.view(np.uint8)
     full = np.int64((1 << W) - 1)
-    return X & full & _valid_bits(a, W, K), (X >> np.int64(W)) & full & _valid_bits(c, W, K)
+    L, U = X & full, (X >> np.int64(W)) & full
+    # slopes outside [-K, K] fail: only bands that reach past an end need the mask
+    e = np.flatnonzero((np.minimum(a, c) < -K) | (np.maximum(a, c) > K - W + 1))
+    if e.size:
+        L[e] &= _valid_bits(a[e], W, K)
+        U[e] &= _valid_bits(c[e], W, K)
+    return L, U
 
 
 def _low(x: np.ndarray) -> np.ndarray:
@@ -174,6 +183,27 @@ def _window_pairs(gu, gv, idx, lo, hi, K, sin2):
     p = idx[owner]
     ok = _gate_ok(gu[p], gv[p], k, K, sin2)
     return p[ok], k[ok]
+
+
+def _band_intervals(gu, gv, a, c, W: int, K: int, sin2: float):
+    """Each point's passing slopes ``lo .. hi`` from the kernel's gate on its two bands
+    (slopes ``a + i`` and ``c + i``, ``0 <= i < W``), and whether the tested slopes agree
+    with one interval (``good``)."""
+    L, U = _band_bits(gu, gv, a, c, W, K, sin2)
+    # a gap (untested inner slopes a + W .. c - 1): L's run ends at its top bit, U's starts at bit 0
+    top = np.int64(1) << np.int64(W)
+    good = ((L == 0) | (L + (L & -L) == top)) & ((U & (U + 1)) == 0)
+    lo = np.where(L != 0, a + _low(L), a + W)
+    hi = np.where(U != 0, c + np.bitwise_count(U).astype(np.int64) - 1, c - 1)
+    ng = np.flatnonzero(c <= a + W)  # no gap (near the ends of the slopes): one window from min(a, c)
+    if ng.size:
+        an, cn = a[ng], c[ng]
+        s0 = np.minimum(an, cn)
+        X = (L[ng] << (an - s0)) | (U[ng] << (cn - s0))
+        good[ng] = _run(X)
+        lo[ng] = s0 + _low(X)
+        hi[ng] = np.where(X != 0, lo[ng] + np.bitwise_count(X).astype(np.int64) - 1, lo[ng] - 1)
+    return lo, hi, good
 
 
 def _gate_ranges(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: float):
@@ -213,23 +243,8 @@ def _gate_ranges(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: 
         b = np.ceil(K * np.tan(np.clip(phi[sel] + d, -q, q))).astype(np.int64) + m  # upper band end
         W = 2 * m + 2
         if W <= 26:
-            c = b - W + 1  # upper band start
-            L, U = _band_bits(gu[sel], gv[sel], a, c, W, K, sin2)
-            gap = c > a + W  # untested inner slopes a + W .. c - 1
-            # gap: L's run ends at its top bit, U's starts at bit 0
-            top = np.int64(1) << np.int64(W)
-            g_ok = ((L == 0) | (L + (L & -L) == top)) & ((U & (U + 1)) == 0)
-            g_lo = np.where(L != 0, a + _low(L), a + W)
-            g_hi = np.where(U != 0, c + np.bitwise_count(U).astype(np.int64) - 1, c - 1)
-            # no gap: one window from min(a, c) (c >= a - 1)
-            s0 = np.minimum(a, c)
-            X = (L << (a - s0)) | (U << (c - s0))
-            x_ok = _run(X)
-            x_lo = s0 + _low(X)
-            x_hi = np.where(X != 0, x_lo + np.bitwise_count(X).astype(np.int64) - 1, x_lo - 1)
-            good = np.where(gap, g_ok, x_ok)
-            klo[sel] = np.where(gap, g_lo, x_lo)
-            khi[sel] = np.where(gap, g_hi, x_hi)
+            lo, hi, good = _band_intervals(gu[sel], gv[sel], a, b - W + 1, W, K, sin2)
+            klo[sel], khi[sel] = lo, hi
             bad = ~good
             klo[sel[bad]], khi[sel[bad]] = 0, -1
             if bad.any():
@@ -243,6 +258,88 @@ def _gate_ranges(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: 
     if not extra:
         return klo, khi, np.zeros(0, np.int64), np.zeros(0, np.int64)
     return klo, khi, np.concatenate([e[0] for e in extra]), np.concatenate([e[1] for e in extra])
+
+
+# Gate look-up: the intervals of every integer gradient (|g_u|, |g_v|) <= _GATE_MAX (Sobel
+# 3x3 of 8-bit images: 4 * 255), per (K, sin2), filled on first use (4 MB each)
+_GATE_MAX = 1020
+_GATE_LUTS: dict = {}
+
+
+def _gate_table(K: int, sin2: float, gate_deg: float):
+    """The (codes, rows filled) of one gate's look-up table; a code is ``(klo + K) << 16 |
+    (khi + K + 1)`` (-1: not filled, or a gradient whose slopes are not one interval)."""
+    key = (K, sin2, gate_deg)
+    lut = _GATE_LUTS.get(key)
+    if lut is None:
+        if len(_GATE_LUTS) >= 4:
+            _GATE_LUTS.clear()
+        n = _GATE_MAX + 1
+        lut = _GATE_LUTS[key] = (np.full(n * n, -1, np.int32), np.zeros(n, bool))
+    return lut
+
+
+def _gate_store(codes: np.ndarray, cells: np.ndarray, K: int, sin2: float, gate_deg: float) -> None:
+    """Fill the table's ``cells`` (flat ``|g_u| (_GATE_MAX + 1) + |g_v|``) by :func:`_gate_ranges`."""
+    gu, gv = np.divmod(cells, _GATE_MAX + 1)
+    klo, khi, pi, _ = _gate_ranges(gu.astype(np.float32), gv.astype(np.float32), K, sin2, gate_deg)
+    empty = khi < klo
+    klo[empty], khi[empty] = 0, -1
+    code = ((klo + K) << 16) | (khi + K + 1)
+    code[pi] = -1  # extra pairs: computed directly each time
+    codes[cells] = code
+
+
+# rows of the table filled whole per call at most (the rows most missed first); other
+# missing cells are filled alone. A frame needs some 400 rows; all at once cost ~0.1 s.
+_GATE_ROWS = 8
+
+
+def _gate_update(codes: np.ndarray, done: np.ndarray, missing: np.ndarray, K: int, sin2: float, gate_deg: float):
+    """Fill the ``missing`` cells of the table: whole rows for up to ``_GATE_ROWS`` of
+    their rows not yet done, the cells alone for the others."""
+    n = _GATE_MAX + 1
+    rows, hits = np.unique(missing // n, return_counts=True)
+    new = ~done[rows]
+    rows, hits = rows[new], hits[new]
+    whole = rows[np.argsort(-hits, kind="stable")[:_GATE_ROWS]]
+    if whole.size:
+        _gate_store(codes, (whole[:, None] * n + np.arange(n)).ravel(), K, sin2, gate_deg)
+        done[whole] = True
+    rest = np.unique(missing[~done[missing // n]])
+    if rest.size:
+        _gate_store(codes, rest, K, sin2, gate_deg)
+
+
+def _gate_lookup(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: float):
+    """:func:`_gate_ranges` by the gate's look-up table when every gradient is an integer
+    of at most ``_GATE_MAX`` (else computed). The float32 gate is symmetric: ``(-g_u,
+    -g_v)`` passes the slopes of ``(g_u, g_v)``, and ``(g_u, -g_v)`` their negatives (IEEE
+    negation is exact), so the table holds ``(|g_u|, |g_v|)`` only. Empty intervals may
+    come as ``klo = khi + 1`` other than ``(0, -1)``."""
+    au, av = np.abs(gu), np.abs(gv)
+    with np.errstate(invalid="ignore"):
+        fits = (np.maximum(au, av) <= _GATE_MAX) & (np.rint(au) == au) & (np.rint(av) == av)
+    if K >= 32767 or not fits.all():
+        return _gate_ranges(gu, gv, K, sin2, gate_deg)
+    codes, done = _gate_table(K, sin2, gate_deg)
+    key = au.astype(np.intp) * (_GATE_MAX + 1) + av.astype(np.intp)
+    c = codes.take(key)
+    miss = np.flatnonzero(c < 0)
+    if miss.size:
+        _gate_update(codes, done, key[miss], K, sin2, gate_deg)
+        c[miss] = codes.take(key[miss])
+        miss = miss[c[miss] < 0]  # gradients the table cannot hold (none from Sobel)
+    lo = (c >> 16).astype(np.int64) - K
+    hi = (c & 0xFFFF).astype(np.int64) - (K + 1)
+    flip = ((gu < 0) != (gv < 0)) & (gu != 0) & (gv != 0)
+    klo, khi = np.where(flip, -hi, lo), np.where(flip, -lo, hi)
+    if miss.size:
+        mlo, mhi, pi, pk = _gate_ranges(gu[miss], gv[miss], K, sin2, gate_deg)
+        klo[miss], khi[miss] = mlo, mhi
+        return klo, khi, miss[pi], pk
+    none = np.zeros(0, np.int64)
+    return klo, khi, none, none
 
 
 _TABLES: dict = {}
@@ -310,12 +407,12 @@ def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.nda
         out = table.reshape(-1, J)[row]
         out += vq[:, None]
         return out.ravel()
-    klo, khi, pi, pk = _gate_ranges(gu, gv, K, sin2, gate_deg)
+    klo, khi, pi, pk = _gate_lookup(gu, gv, K, sin2, gate_deg)
     cnt = np.maximum(khi - klo + 1, 0)
     total = int(cnt.sum())
     csum = np.cumsum(cnt) - cnt
-    pos = np.repeat((row * J + (klo + K) - csum).astype(np.int32), cnt)  # table index < 2^22
-    pos += np.arange(total, dtype=np.int32)
+    pos = np.repeat(row * J + (klo + K) - csum, cnt)  # intp: what take would convert int32 indices to
+    pos += np.arange(total)
     flat = table.take(pos)
     flat += np.repeat(vq, cnt)
     if pi.size:
@@ -336,7 +433,7 @@ def _votes_space(pts, grads, geo: DualGeometry, space: int, sin2, gate_deg) -> n
     if sin2 is None:
         parts = [(np.repeat(np.arange(n), 2 * K + 1), np.tile(np.arange(-K, K + 1, dtype=it), n))]
     else:
-        klo, khi, pi, pk = _gate_ranges(gu, gv, K, sin2, gate_deg)
+        klo, khi, pi, pk = _gate_lookup(gu, gv, K, sin2, gate_deg)
         k, owner = _ranges(klo, np.maximum(khi - klo + 1, 0))
         parts = [(owner, k.astype(it))]
         if pi.size:
@@ -429,13 +526,25 @@ def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min
     return PolarVotes(out, geo)
 
 
+_WINDOWS: dict = {}
+
+
 def _window(r: int):
     """The (dr, dc) offsets of a (2r+1)^2 window but the centre, and which come before it
-    in raster order (those a peak must beat strictly)."""
+    in raster order (those a peak must beat strictly); cached, read-only."""
+    got = _WINDOWS.get(r)
+    if got is not None:
+        return got
     off = [(dr, dc) for dr in range(-r, r + 1) for dc in range(-r, r + 1) if (dr, dc) != (0, 0)]
     dr = np.array([o[0] for o in off], np.int64)
     dc = np.array([o[1] for o in off], np.int64)
-    return dr, dc, (dr < 0) | ((dr == 0) & (dc < 0))
+    before = (dr < 0) | ((dr == 0) & (dc < 0))
+    for a in (dr, dc, before):
+        a.flags.writeable = False  # shared by every call
+    if len(_WINDOWS) > 16:
+        _WINDOWS.clear()
+    _WINDOWS[r] = dr, dc, before
+    return dr, dc, before
 
 
 def _gather(acc_flat: np.ndarray, rows: np.ndarray, cols: np.ndarray, dr, dc, shape, fill: int):
@@ -539,14 +648,15 @@ def _dual_peaks(pts, grads, geo: DualGeometry, sin2, gate_deg, t, r, k, cap, how
     pad = max(r, 1)
     table = _bin_table(geo, pad) if pts.shape[0] else None
     if table is not None:
-        flat = np.sort(_votes_table(pts, grads, geo, table, sin2, gate_deg))
-        if flat.size:
-            brk = np.flatnonzero(flat[1:] != flat[:-1]) + 1
-            starts = np.concatenate([[0], brk])
-            cells = flat[starts]
-            votes = np.diff(np.append(starts, flat.size)).astype(np.int32)
-        else:
-            cells, votes = flat, np.zeros(0, np.int32)
+        flat = _votes_table(pts, grads, geo, table, sin2, gate_deg)
+        flat.sort()  # in place: the votes are this function's own array
+        # run lengths: the breaks between cells, with both ends, in one boolean pass
+        brk = np.empty(flat.size + 1, bool)
+        brk[0] = brk[-1] = True
+        np.not_equal(flat[1:], flat[:-1], out=brk[1:-1])
+        starts = np.flatnonzero(brk)
+        cells = flat.take(starts[:-1])
+        votes = np.diff(starts).astype(np.int32)
         cand = np.flatnonzero(votes >= t)
         if cand.size <= _SPARSE_MAX:
             (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)

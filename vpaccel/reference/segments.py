@@ -54,7 +54,7 @@ def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
     flat = (pts[:, 1].astype(np.intp) + pad) * wpad + (pts[:, 0] + pad)
     idx[flat] = np.arange(pts.shape[0], dtype=np.int32)
     # a pixel listed twice holds one index: its other copies are tested against every line
-    extra = np.flatnonzero(idx[flat] != np.arange(pts.shape[0]))
+    extra = np.flatnonzero(idx.take(flat) != np.arange(pts.shape[0]))
     shallow = np.abs(b) >= np.abs(a)
     out_l, out_p = [], []
     for is_shallow, major, minor in ((True, w, h), (False, h, w)):
@@ -63,11 +63,15 @@ def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
             continue
         # minor = -(p u + c) / q along the major coordinate u; band start ceil(minor - r)
         p, q = (a[ls], b[ls]) if is_shallow else (b[ls], a[ls])
+        slope, off = -p / q, -c[ls] / q
         r = tol / np.abs(q) + 1e-6
+        # float32 band starts: their rounding (a few ulps of |slope| major + |off| + r,
+        # each under 2^-23 of it) is covered by widening the band by some 16 such ulps
+        r += 2e-6 * (np.abs(slope) * major + np.abs(off) + r + 1.0)
         k = int(np.floor(2.0 * r.max())) + 1
-        u = np.arange(major, dtype=np.float64)
-        lo = (-p / q)[:, None] * u[None, :]
-        lo += (-c[ls] / q - r)[:, None]
+        u = np.arange(major, dtype=np.float32)
+        lo = slope.astype(np.float32)[:, None] * u[None, :]
+        lo += (off - r).astype(np.float32)[:, None]
         np.ceil(lo, out=lo)
         np.clip(lo, -pad, minor + pad - k, out=lo)
         if is_shallow:  # pixels (x = u, y = lo + j): flat (lo + pad) * wpad + u + pad
@@ -77,8 +81,7 @@ def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
         else:  # pixels (x = lo + j, y = u): flat (u + pad) * wpad + lo + pad
             lo += u * wpad + (pad * wpad + pad)
             step = 1
-        base = lo.astype(np.intp)
-        base = base.ravel()
+        base = lo.astype(np.intp).ravel()
         for j in range(k):  # the j-th pixel of every band
             hit = idx.take(base + j * step if j else base)
             sel = np.flatnonzero(hit >= 0)
@@ -94,21 +97,22 @@ def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
 
 def _subpixel(pts: np.ndarray, grd: np.ndarray, gxi: np.ndarray, gyi: np.ndarray):
     """The kernel's sub-pixel offsets (x, y) of every point (float64, the same order of
-    operations): the parabola of the gradient magnitude along x or y."""
+    operations): the parabola of the gradient magnitude along x or y (all three read from
+    the images, as the kernel's)."""
     h, w = gxi.shape
     X, Y = pts[:, 0].astype(np.intp), pts[:, 1].astype(np.intp)
     gx, gy = grd[:, 0].astype(np.float64), grd[:, 1].astype(np.float64)
     horiz = np.abs(gx) >= np.abs(gy)
     inside = np.where(horiz, (X > 0) & (X < w - 1), (Y > 0) & (Y < h - 1))
-    ux, uy = horiz.astype(np.intp), (~horiz).astype(np.intp)
+    at = Y * w + X
+    step = np.where(horiz, 1, w)
     fx, fy = gxi.ravel(), gyi.ravel()
 
-    def mag(xx, yy):  # off-image neighbours read some pixel (clipped index): not used
-        flat = yy * w + xx
+    def mag(flat):  # off-image neighbours read some pixel (clipped index): not used
         a, b = fx.take(flat, mode="clip").astype(np.float64), fy.take(flat, mode="clip").astype(np.float64)
         return np.sqrt(a * a + b * b)
 
-    mm, m0, mp = mag(X - ux, Y - uy), mag(X, Y), mag(X + ux, Y + uy)
+    mm, m0, mp = mag(at - step), mag(at), mag(at + step)
     den = mm - 2.0 * m0 + mp
     ok = inside & (den < 0.0)
     off = np.clip(0.5 * (mm - mp) / np.where(ok, den, -1.0), -0.5, 0.5)
@@ -138,12 +142,32 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
         return _empty()
     use_grad = grd is not None
     wscale = a.weight_scale if (use_grad and a.wmode == "gradient") else 0.0
-    cos2 = a.cos2 if use_grad else 0.0
-    abc = a.abc
-    t0 = _origins(abc, a.shape, a.bin_px)
-    B, R = a.nbins, a.max_runs
+    t0 = _origins(a.abc, a.shape, a.bin_px)
+    pairs = _occupancy(a.abc, pts, grd, a, a.cos2 if use_grad else 0.0, wscale, t0)
+    if pairs is None:
+        return _empty()
+    pi, x, y, gn, key = pairs
+    runs, nruns, bin_run = _find_runs(key, L, a)
+    # each pair's bin -> its run
+    row = bin_run[key]
+    m = np.flatnonzero(row >= 0)
+    row = row.take(m)
+    # the kernel's fixed-point positions; integers (as float64), like the weights
+    px, py = x.take(m), y.take(m)
+    if sub:
+        sx, sy = _subpixel(pts, grd, gxi, gyi)
+        pm = pi.take(m)
+        px, py = px + sx.take(pm), py + sy.take(pm)
+    wv = np.rint(np.abs(gn.take(m)) * wscale) if wscale > 0 else np.ones(m.size)
+    mom = _run_moments(row, px, py, wv, _moment_origin(a.shape), q, L * a.max_runs)
+    return _finish(mom, runs, nruns, a, t0, q)
 
-    # -- occupancy: every admissible (line, point) pair, the kernel's tests in its order
+
+def _occupancy(abc, pts, grd, a, cos2: float, wscale: float, t0):
+    """Every admissible (line, point) pair, the kernel's tests in its order: the pairs'
+    lines, points, coordinates, ``g . n`` (None without gradients) and flat histogram
+    bins ``line * nbins + bin``; None when no pair passes."""
+    B = a.nbins
     li, pi = _band_pairs(abc, pts, a.shape, a.tol)
     la, lb, lc = (np.ascontiguousarray(abc[:, j]) for j in range(3))
     x = pts[:, 0].astype(np.float64).take(pi)
@@ -152,7 +176,7 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     s1 = np.flatnonzero(np.abs(pa * x + pb * y + lc.take(li)) <= a.tol)  # distance first: half the pairs go
     li, pi, x, y, pa, pb = (v.take(s1) for v in (li, pi, x, y, pa, pb))
     gn = None
-    if use_grad:
+    if grd is not None:
         gx = grd[:, 0].astype(np.float64).take(pi)
         gy = grd[:, 1].astype(np.float64).take(pi)
         gn = gx * pa + gy * pb
@@ -162,13 +186,20 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
         s2 = np.flatnonzero(ok)
         li, pi, x, y, pa, pb, gn = (v.take(s2) for v in (li, pi, x, y, pa, pb, gn))
     if li.size == 0:
-        return _empty()
+        return None
     t = pb * x - pa * y
     key = li * B + np.clip(np.floor((t - t0.take(li)) / a.bin_px).astype(np.int64), 0, B - 1)
+    return pi, x, y, gn, key
+
+
+def _find_runs(key: np.ndarray, L: int, a):
+    """The kernel's ``find_runs`` on the occupied bins ``key``: more than ``max_gap`` empty
+    bins between two end a run; the first ``max_runs`` kept runs of each line get slots.
+    Returns the run table, the runs per line and the run row (``line * R + slot``, -1 for
+    none) of every flat bin."""
+    B, R = a.nbins, a.max_runs
     hist = np.zeros(L * B, bool)  # the runs need occupancy only, not the counts
     hist[key] = True
-
-    # -- find_runs: occupied bins, more than max_gap empty bins between two end a run
     occ = np.flatnonzero(hist)
     ol, ob = occ // B, occ % B
     new = np.ones(occ.size, bool)
@@ -193,34 +224,29 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     good = slot >= 0
     runs[r_line[good], slot[good], 0] = r_start[good]
     runs[r_line[good], slot[good], 1] = r_end[good]
-
-    # -- run_moments: each pair's bin -> its run (every occupied bin is in one run)
+    # every occupied bin is in one run
     bin_run = np.full(L * B, -1, np.int64)
     bin_run[occ] = np.where(slot[rid] >= 0, r_line[rid] * R + slot[rid], -1)
-    row = bin_run[key]
-    m = np.flatnonzero(row >= 0)
-    row = row.take(m)
-    ox, oy = _moment_origin(a.shape)
-    # the kernel's fixed-point positions; integers (as float64), like the weights
-    px, py = x.take(m), y.take(m)
-    if sub:
-        sx, sy = _subpixel(pts, grd, gxi, gyi)
-        pm = pi.take(m)
-        px, py = px + sx.take(pm), py + sy.take(pm)
+    return runs, nruns, bin_run
+
+
+def _run_moments(row: np.ndarray, px: np.ndarray, py: np.ndarray, wv: np.ndarray, origin, q: int, rows: int):
+    """The kernel's ``run_moments``: count and the weighted moments of the fixed-point
+    positions (``q`` steps per pixel about ``origin``) per run row, int64."""
+    ox, oy = origin
     dx = np.rint((px - ox) * q)
     dy = np.rint((py - oy) * q)
     # float64 products and sums of these integers are exact while the largest possible sum
     # stays below 2^53 (else int64 sums)
-    wv = np.rint(np.abs(gn.take(m)) * wscale) if wscale > 0 else np.ones(m.size)
     top = float(wv.sum()) * max(float(np.abs(dx).max(initial=0.0)), float(np.abs(dy).max(initial=0.0)), 1.0) ** 2
-    mom = np.zeros((L * R, _NMOM), np.int64)
-    mom[:, 0] = np.bincount(row, minlength=L * R)
+    mom = np.zeros((rows, _NMOM), np.int64)
+    mom[:, 0] = np.bincount(row, minlength=rows)
     if top < 2**53:
         wx, wy = wv * dx, wv * dy
         for j, tm in enumerate((wv, wx, wy, wx * dx, wx * dy, wy * dy), start=1):
-            mom[:, j] = np.bincount(row, weights=tm, minlength=L * R).astype(np.int64)
+            mom[:, j] = np.bincount(row, weights=tm, minlength=rows).astype(np.int64)
     else:
         wi, xi, yi = wv.astype(np.int64), dx.astype(np.int64), dy.astype(np.int64)
         for j, tm in enumerate((wi, wi * xi, wi * yi, wi * xi * xi, wi * xi * yi, wi * yi * yi), start=1):
             np.add.at(mom[:, j], row, tm)
-    return _finish(mom, runs, nruns, a, t0, q)
+    return mom
