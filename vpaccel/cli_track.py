@@ -1,0 +1,219 @@
+"""``vpaccel track SOURCE``: per frame the measured and tracked VP, heading, offset, height.
+
+Registered by ``vpaccel/cli.py``'s subcommand table, which adds the common options
+(``--json``, ``-q``, ``-v``, ``--debug``, ``--device``, ``--backend``, ``--preset``); this
+module adds its own. Nothing heavy is imported at module level.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+__all__ = ["HELP", "add_arguments", "run"]
+
+HELP = "track the vanishing point through a video or image folder: VP, heading, offset, height"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``track`` subcommand's own options."""
+    parser.add_argument("source", help="image file, folder of images, video file, or camera index")
+    parser.add_argument("--mode", default="default", choices=["default", "thesis"],
+                        help="tracker: a proper EKF (default) or the thesis's exactly")
+    parser.add_argument("--camera", default=None, metavar="F,CX,CY",
+                        help="intrinsics f,cx,cy or fx,fy,cx,cy in pixels (default: from --hfov)")
+    parser.add_argument("--hfov", type=float, default=92.0,
+                        help="horizontal field of view in degrees when --camera is not given (AR.Drone 2.0: 92)")
+    parser.add_argument("--dist", default=None, metavar="K1,K2[,P1,P2[,K3]]",
+                        help="OpenCV distortion coefficients (lines are undistorted, not images)")
+    parser.add_argument("--width", type=float, default=None,
+                        help="corridor width in metres: offset and height in metres (else the offset ratio only)")
+    parser.add_argument("--fps", type=float, default=30.0, help="frame rate of the source (for the filter's dt)")
+    parser.add_argument("--out", default=None, help="write an overlay video here (.avi, .mp4 or .mkv)")
+    parser.add_argument("--max-frames", type=int, default=0, help="stop after this many frames (0: all)")
+
+
+def _floats(text, option: str, sizes: tuple) -> list | None:
+    if text is None:
+        return None
+    try:
+        vals = [float(v) for v in str(text).split(",")]
+    except ValueError:
+        raise ValueError(f"`{option}` must be comma-separated numbers; got {text!r}") from None
+    if len(vals) not in sizes or not all(math.isfinite(v) for v in vals):
+        raise ValueError(f"`{option}` must hold {' or '.join(map(str, sizes))} finite numbers; got {text!r}")
+    return vals
+
+
+def _camera(args, shape):
+    """(K, dist) for frames of ``shape``; a Camera from the FOV when no K is given."""
+    import numpy as np
+
+    from .camera import Camera
+
+    h, w = shape[:2]
+    vals = _floats(getattr(args, "camera", None), "--camera", (3, 4))
+    if vals is None:
+        hfov = float(args.hfov)
+        if not 0 < hfov < 180:
+            raise ValueError(f"`--hfov` must be in (0, 180) degrees; got {hfov}")
+        K = Camera.from_hfov(w, h, hfov).K
+    else:
+        fx, fy, cx, cy = (vals[0], vals[0], vals[1], vals[2]) if len(vals) == 3 else vals
+        if fx <= 0 or fy <= 0:
+            raise ValueError(f"`--camera` focal lengths must be > 0; got {args.camera!r}")
+        K = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
+    dist = _floats(getattr(args, "dist", None), "--dist", (2, 4, 5))
+    if dist is not None:
+        dist = np.array((dist + [0.0, 0.0, 0.0])[:5])
+    return K, dist
+
+
+def _check(args) -> None:
+    if args.fps is None or not args.fps > 0:
+        raise ValueError(f"`--fps` must be > 0; got {args.fps}")
+    if args.width is not None and not args.width > 0:
+        raise ValueError(f"`--width` must be > 0 metres; got {args.width}")
+    if args.max_frames is None or args.max_frames < 0:
+        raise ValueError(f"`--max-frames` must be >= 0; got {args.max_frames}")
+    if args.out is not None and not str(args.out).lower().endswith((".avi", ".mp4", ".mkv")):
+        raise ValueError(f"`--out` must end in .avi, .mp4 or .mkv; got {args.out!r}")
+
+
+def _rnd(v, nd=3):
+    return None if v is None else round(float(v), nd)
+
+
+def _record(name, det, upd, pose, ms) -> dict:
+    rec = {
+        "frame": name,
+        "measured_vp": None if det.vp is None else [_rnd(v) for v in det.vp],
+        "tracked_vp": [_rnd(v) for v in upd.vp],
+        "lines": int(len(det.lines)), "used": upd.used, "rejected": upd.rejected,
+        "heading_deg": None, "pitch_deg": None, "offset_ratio": None, "offset_m": None, "height_m": None,
+        "ms": round(ms, 2),
+    }
+    if pose is not None:
+        rec.update(heading_deg=_rnd(math.degrees(pose.heading)), pitch_deg=_rnd(math.degrees(pose.pitch)),
+                   offset_ratio=_rnd(pose.offset_ratio, 4), offset_m=_rnd(pose.offset, 4),
+                   height_m=_rnd(pose.height, 4))
+    return rec
+
+
+def _text(rec: dict) -> str:
+    def f(v, fmt):
+        return "   --" if v is None else format(v, fmt)
+
+    m = rec["measured_vp"]
+    ms = "      none      " if m is None else f"({m[0]:7.1f},{m[1]:7.1f})"
+    t = rec["tracked_vp"]
+    return (f"{rec['frame']:>16s}  measured {ms}  tracked ({t[0]:7.1f},{t[1]:7.1f})  "
+            f"heading {f(rec['heading_deg'], '6.2f')} deg  offset {f(rec['offset_ratio'], '6.3f')} W"
+            f" {f(rec['offset_m'], '6.3f')} m  height {f(rec['height_m'], '5.2f')} m  {rec['ms']:6.1f} ms")
+
+
+def _overlay(frame, det, upd, pose, K, dist):
+    """The frame with the detection, the measured (yellow) and tracked (green) VP and text."""
+    import cv2
+    import numpy as np
+
+    from .draw import draw_detection
+
+    out = draw_detection(frame, det)
+    h, w = out.shape[:2]
+    tv = upd.vp
+    if all(math.isfinite(v) and abs(v) < 1e5 for v in tv):
+        cv2.circle(out, (int(round(tv[0])), int(round(tv[1]))), max(4, w // 60), (0, 255, 0), 2, cv2.LINE_AA)
+    if pose is not None and pose.lines:
+        from .draw import line_endpoints
+
+        for line in pose.lines.values():
+            ends = line_endpoints(line, w, h)  # ideal pixels; close enough to draw for small distortion
+            if ends is not None:
+                p1, p2 = ((int(round(x)), int(round(y))) for x, y in ends)
+                cv2.line(out, p1, p2, (255, 0, 255), 2, cv2.LINE_AA)
+    if pose is not None:
+        txt = f"heading {math.degrees(pose.heading):+.1f} deg"
+        if pose.offset_ratio is not None:
+            txt += f"  offset {pose.offset_ratio:+.3f} W" + ("" if pose.offset is None else f" {pose.offset:+.2f} m")
+        if pose.height is not None:
+            txt += f"  height {pose.height:.2f} m"
+        cv2.putText(out, txt, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(out, txt, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    return np.ascontiguousarray(out)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``vpaccel track``; returns the exit code (user mistakes raise ValueError)."""
+    _check(args)
+    from .detect import Detector
+    from .io import frames_from
+    from .track import VPTracker
+
+    as_json = bool(getattr(args, "json", False))
+    quiet = bool(getattr(args, "q", False) or getattr(args, "quiet", False))
+    preset = getattr(args, "preset", None) or "default"
+    det_obj = tracker = K = dist = writer = shape = None
+    pose = None
+    n = 0
+    try:
+        for i, (name, frame) in enumerate(frames_from(args.source)):
+            if args.max_frames and i >= args.max_frames:
+                break
+            t0 = time.perf_counter()
+            if det_obj is None:
+                shape = frame.shape
+                K, dist = _camera(args, frame.shape)
+                det_obj = Detector(frame.shape, device=getattr(args, "device", None), preset=preset,
+                                   backend=getattr(args, "backend", None) or "auto", camera=K)
+                tracker = VPTracker(frame.shape[:2], mode=args.mode, camera=K, dt=1.0 / args.fps)
+            elif frame.shape != shape:
+                raise ValueError(f"`source` frames must all have one size; frame {name} is {frame.shape}")
+            det = det_obj.detect(frame)
+            upd = tracker.step(det)
+            cam = K if dist is None else (K, dist)
+            pose = _pose(det, cam, args.width, upd, pose) if det.segments is not None else _pose_lines(det, cam, upd)
+            ms = (time.perf_counter() - t0) * 1e3
+            rec = _record(name, det, upd, pose, ms)
+            if as_json:
+                print(json.dumps(rec), flush=True)
+            elif not quiet:
+                print(_text(rec), flush=True)
+            if args.out:
+                writer = writer or _open_writer(args.out, args.fps, frame.shape)
+                writer.write(_overlay(frame, det, upd, pose, K, dist))
+            n += 1
+    finally:
+        if writer is not None:
+            writer.release()
+    if n == 0:
+        raise ValueError(f"`source` {args.source!r} gave no frames")
+    if args.out and not quiet:
+        print(f"wrote {args.out} ({n} frames)", file=sys.stderr)
+    return 0
+
+
+def _open_writer(path, fps, shape):
+    import cv2
+
+    code = {".avi": "MJPG", ".mp4": "mp4v", ".mkv": "MJPG"}[str(path).lower()[-4:]]
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*code), float(fps), (shape[1], shape[0]))
+    if not w.isOpened():
+        raise OSError(f"OpenCV cannot open a {code} video writer for `--out` {path!r}")
+    return w
+
+
+def _pose(det, cam, width, upd, prior):
+    from .geometry import corridor_pose
+
+    return corridor_pose(det, cam, width=width, vp=upd.vp, vp_cov=upd.vp_cov, prior=prior)
+
+
+def _pose_lines(det, cam, upd):
+    """Full-line presets (thesis) carry no segments: heading and pitch only."""
+    from .geometry import corridor_pose
+
+    return corridor_pose([], cam, vp=upd.vp, vp_cov=upd.vp_cov)

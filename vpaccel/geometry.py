@@ -1,0 +1,651 @@
+"""Corridor geometry from one frame: heading and pitch from the VP, offset and height from
+the corridor's boundary lines.
+
+A pure sideways translation does not move a vanishing point (it depends on the rotation
+only), so the lateral offset cannot come from the VP. It comes from the four boundary lines
+(floor-wall and ceiling-wall edges, all parallel to the corridor): once the VP fixes the
+camera's rotation ``R`` relative to the corridor, each image line ``l`` back-projects to the
+plane through the camera with world normal ``n = R^T K^T l``; that plane cuts the
+corridor's cross-section (the plane ``X = const`` through the camera) along the direction
+``u = (-n_z, n_y)``, and for a boundary edge at ``(Y_e, Z_e)`` that direction points from the
+camera ``(y, z)`` to the edge: ``(Y_e - y) u_z - (Z_e - z) u_y = 0``. This is linear in
+``y``, ``z`` and the corridor height ``H`` (``Z_e = H`` for the ceiling edges), in units of
+the corridor width ``W`` (``Y_e = +-W / 2``): two edges on opposite walls fix ``y / W``, three
+or four are solved by least squares. A known width gives metres, a known altitude or
+ceiling height adds a constraint (one edge is then enough).
+
+Which line is which edge: a candidate must pass through the VP; its cross-section direction
+``u`` puts it in one of four quadrants (floor or ceiling, left or right wall). Parallel lines
+of one quadrant (a skirting board's top edge, door bottoms and tops, floor seams, ceiling
+lights) are told apart by a joint choice over the quadrants: each combination (a quadrant
+may also be missing) is solved and scored by the length of its lines, its residual and
+whether the solution is a possible camera position (inside the corridor, the floor below
+and the ceiling above it); a previous pose (``prior=``) adds continuity.
+
+The thesis's own method (chapter 3) is here too, for comparison:
+:func:`calibrate_vp_offset` fits pixels of VP displacement per metre of lateral offset
+from a calibration sweep, and :class:`VPOffsetCalibration` applies it.
+
+Frames and signs as :mod:`vpaccel.camera`: world X along the corridor, Y to the left, Z up;
+``heading`` is the camera's yaw relative to the corridor axis (positive looking left, the VP
+then lies right of the principal point), ``pitch`` positive nose down (the VP above it).
+
+References
+----------
+Thesis, chapter 3 (the VP's displacement per centimetre of lateral motion) and chapter 5
+(camera angles from the VP); Hartley and Zisserman, *Multiple View Geometry*, 8.6
+(vanishing points and the back-projected plane of an image line, ``K^T l``).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ._checks import check_number
+from .camera import CAM_FROM_BODY, Camera, Pose
+
+__all__ = [
+    "CorridorPose",
+    "BoundaryLine",
+    "VPOffsetCalibration",
+    "corridor_pose",
+    "classify_boundaries",
+    "rotation_from_vp",
+    "undistort_segments",
+    "calibrate_vp_offset",
+    "QUADRANTS",
+]
+
+#: Quadrant names of the cross-section, in :data:`vpaccel.sim.LINE_NAMES` order.
+QUADRANTS = ("floor_left", "floor_right", "ceiling_left", "ceiling_right")
+
+
+@dataclass(frozen=True)
+class CorridorPose:
+    """The camera's pose relative to the corridor, from one frame.
+
+    Attributes
+    ----------
+    heading, pitch : float
+        Radians, the camera's yaw and pitch relative to the corridor axis (signs as
+        ``vpaccel.Pose``: heading > 0 looks left, pitch > 0 looks down).
+    offset_ratio : float or None
+        Lateral offset from the centre line over the corridor width, positive to the left
+        (0.5 is the left wall); None when the lines seen do not fix it.
+    offset, height : float or None
+        Metres (only with a known ``width``): the lateral offset and the camera's height
+        above the floor.
+    heading_std, pitch_std, offset_ratio_std, offset_std, height_std : float or None
+        One-sigma uncertainties, same units.
+    vp : (float, float)
+        The VP used, ideal (undistorted) pixels.
+    lines : dict
+        The boundary lines used, ``{quadrant name: (3,) ideal image line}``.
+    ceiling : float or None
+        The corridor height the fit found (metres with ``width``, else in widths).
+    residual : float or None
+        RMS misfit of the edge equations (width units) when they are redundant.
+    """
+
+    heading: float
+    pitch: float
+    offset_ratio: float | None
+    offset: float | None
+    height: float | None
+    heading_std: float
+    pitch_std: float
+    offset_ratio_std: float | None
+    offset_std: float | None
+    height_std: float | None
+    vp: tuple
+    lines: dict | None = None
+    ceiling: float | None = None
+    residual: float | None = None
+
+
+@dataclass(frozen=True)
+class BoundaryLine:
+    """A candidate boundary edge: lines through the VP merged by their cross-section angle.
+
+    ``beta`` is ``atan2(u_z, u_y)`` of the cross-section direction (radians), ``u`` its unit
+    vector, ``line`` the ideal image line through the VP, ``length`` the summed segment
+    length (px), ``sigma`` the standard deviation of ``beta`` (rad).
+    """
+
+    quadrant: str
+    beta: float
+    u: tuple
+    line: np.ndarray
+    length: float
+    sigma: float
+
+
+# ----------------------------------------------------------------------------- intrinsics
+
+
+def _intrinsics(camera: Any) -> tuple[np.ndarray, np.ndarray | None]:
+    """(K, dist or None) from a Camera, a 3x3 K, or a (K, dist) pair."""
+    if isinstance(camera, Camera):
+        return camera.K, (camera.dist if camera.distorted else None)
+    dist = None
+    if isinstance(camera, tuple) and len(camera) == 2:
+        camera, dist = camera
+    K = np.asarray(getattr(camera, "K", camera), dtype=np.float64)
+    if K.shape != (3, 3) or not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0 or K[2, 2] != 1:
+        raise ValueError(f"`camera` must be a vpaccel.Camera, a 3x3 K (K[2, 2] = 1, positive focal lengths) "
+                         f"or a (K, dist) pair; got {type(camera).__name__}")
+    if dist is not None:
+        dist = np.asarray(dist, dtype=np.float64).reshape(-1)
+        if dist.size not in (4, 5, 8, 12, 14) or not np.isfinite(dist).all():
+            raise ValueError(f"`camera` distortion must be OpenCV's 4, 5, 8, 12 or 14 coefficients; got {dist.size}")
+        if not dist.any():
+            dist = None
+    return K, dist
+
+
+def undistort_points(points: Any, K: np.ndarray, dist: np.ndarray | None) -> np.ndarray:
+    """Observed pixels (N, 2) to ideal pinhole pixels with OpenCV's full distortion model."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if dist is None or len(p) == 0:
+        return p.copy()
+    import cv2
+
+    return cv2.undistortPoints(p.reshape(-1, 1, 2), K, dist, P=K).reshape(-1, 2)
+
+
+def undistort_segments(segments: Any, camera: Any) -> np.ndarray:
+    """Segments (N, 4) of the observed image to ideal pixels (lines, not images, undistorted).
+
+    A straight edge images as a curve under distortion; its segment's end points and middle
+    are undistorted and the returned ends lie on the best line through the three.
+    """
+    K, dist = _intrinsics(camera)
+    s = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+    if dist is None or len(s) == 0:
+        return s.copy()
+    pts = np.concatenate([s[:, :2], 0.5 * (s[:, :2] + s[:, 2:]), s[:, 2:]])
+    u = undistort_points(pts, K, dist).reshape(3, -1, 2)
+    c = u.mean(axis=0)
+    d = u[2] - u[0]
+    d /= np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
+    t0 = ((u[0] - c) * d).sum(axis=1)
+    t2 = ((u[2] - c) * d).sum(axis=1)
+    return np.hstack([c + t0[:, None] * d, c + t2[:, None] * d])
+
+
+# ----------------------------------------------------------------------------- rotation
+
+
+def rotation_from_vp(vp: Any, K: np.ndarray, *, roll: float = 0.0) -> tuple[float, float, np.ndarray]:
+    """Heading, pitch and the world-to-camera rotation that put the corridor's VP at ``vp``.
+
+    Parameters
+    ----------
+    vp : (2,) ideal pixels
+    K : (3, 3)
+    roll : float
+        The camera's roll (radians, from the IMU; a VP alone cannot tell it).
+
+    Returns
+    -------
+    heading, pitch : float
+    R : (3, 3) ndarray
+        ``vpaccel.Pose(yaw=heading, pitch=pitch, roll=roll).R``; ``K R (1, 0, 0)`` is
+        parallel to ``(vx, vy, 1)``.
+    """
+    d = np.linalg.solve(K, np.array([float(vp[0]), float(vp[1]), 1.0]))
+    d /= np.linalg.norm(d)
+    cr, sr = math.cos(roll), math.sin(roll)
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    b = rx @ (CAM_FROM_BODY.T @ d)  # (cos p cos h, -sin h, sin p cos h)
+    heading = math.atan2(-b[1], math.hypot(b[0], b[2]))
+    pitch = math.atan2(b[2], b[0])
+    return heading, pitch, Pose(yaw=heading, pitch=pitch, roll=roll).R
+
+
+# ----------------------------------------------------------------------------- classification
+
+
+def _segments_of(detection: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 4) segments and (N,) lengths of a Detection, segments array or (N, 3) lines."""
+    seg = getattr(detection, "segments", None)
+    if seg is not None:
+        e = np.asarray(seg.endpoints, np.float64).reshape(-1, 4)
+        return e, np.asarray(seg.lengths, np.float64).reshape(-1)
+    lines = getattr(detection, "lines", detection)
+    arr = np.asarray(lines, dtype=np.float64)
+    if arr.ndim == 2 and arr.shape[1] == 4:
+        return arr, np.hypot(arr[:, 2] - arr[:, 0], arr[:, 3] - arr[:, 1])
+    if arr.size == 0:
+        return np.zeros((0, 4)), np.zeros(0)
+    raise ValueError("`detection` must carry segments (a Detection of a segment preset, or (N, 4) end points); "
+                     f"full lines give no extent to classify; got {type(detection).__name__} of shape {arr.shape}")
+
+
+def classify_boundaries(segments: np.ndarray, lengths: np.ndarray, vp: tuple, K: np.ndarray, R: np.ndarray, *,
+                        vp_sigma: float = 1.0, tol_deg: float = 1.5, merge_deg: float = 0.6,
+                        sigma_px: float = 1.0) -> list[BoundaryLine]:
+    """Segments that pass through the VP, merged by cross-section angle, with their quadrant.
+
+    Parameters
+    ----------
+    segments : (N, 4) ideal pixels
+    lengths : (N,)
+    vp : (2,) ideal pixels
+    K, R : intrinsics and world-to-camera rotation (:func:`rotation_from_vp`)
+    vp_sigma : float
+        The VP's uncertainty, px: widens the through-the-VP test.
+    tol_deg : float
+        How far (degrees, seen from the segment) a segment may point beside the VP.
+    merge_deg : float
+        Candidates closer than this in cross-section angle are one edge.
+    sigma_px : float
+        Position noise of a segment's points, px.
+
+    Returns
+    -------
+    list of BoundaryLine, longest first.
+    """
+    if len(segments) == 0:
+        return []
+    v = np.array([float(vp[0]), float(vp[1])])
+    p1, p2 = segments[:, :2], segments[:, 2:]
+    mid = 0.5 * (p1 + p2)
+    d1, d2 = np.hypot(*(p1 - v).T), np.hypot(*(p2 - v).T)
+    far = np.where((d1 >= d2)[:, None], p1, p2)
+    dfar, dnear = np.maximum(d1, d2), np.minimum(d1, d2)
+    dirs = (p2 - p1) / np.maximum(lengths, 1e-9)[:, None]
+    to_vp = v - mid
+    dmid = np.hypot(*to_vp.T)
+    perp = np.abs(dirs[:, 0] * to_vp[:, 1] - dirs[:, 1] * to_vp[:, 0])  # VP's distance from the line
+    ok = (perp <= math.tan(math.radians(tol_deg)) * dmid + 2.0 * vp_sigma) & (dfar - dnear > 0.5 * lengths) & (dmid > 10.0)
+    if not ok.any():
+        return []
+    far, dfar, L = far[ok], dfar[ok], lengths[ok]
+    Kinv = np.linalg.inv(K)
+    # the line re-anchored through the VP: the VP and the far end fix it best
+    lines = np.cross(np.c_[far, np.ones(len(far))], np.array([v[0], v[1], 1.0]))
+    lines /= np.hypot(lines[:, 0], lines[:, 1])[:, None]
+    n_w = (lines @ K) @ R  # rows: (K^T l)^T R = (R^T K^T l)^T
+    u = np.stack([-n_w[:, 2], n_w[:, 1]], axis=1)
+    ray = (np.c_[far, np.ones(len(far))] @ Kinv.T) @ R  # rows: R^T K^-1 p
+    flip = (u[:, 0] * ray[:, 1] + u[:, 1] * ray[:, 2]) < 0
+    u[flip] *= -1
+    u /= np.maximum(np.hypot(u[:, 0], u[:, 1]), 1e-15)[:, None]
+    beta = np.arctan2(u[:, 1], u[:, 0])
+    # beta's noise: the segment's points (sigma / sqrt(L)) over the lever from the VP,
+    # mapped through d(beta)/d(image angle) measured by turning the line about the VP
+    sig_img = np.hypot(sigma_px / np.sqrt(np.maximum(L, 1.0)) / dfar, vp_sigma / dfar)
+    gain = _beta_gain(far, v, K, R, beta)
+    sig_beta = np.maximum(np.abs(gain) * sig_img, 1e-6)
+    return _merge(beta, u, lines, L, sig_beta, math.radians(merge_deg))
+
+
+def _beta_gain(far: np.ndarray, v: np.ndarray, K: np.ndarray, R: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    """d(beta) / d(image angle of the line about the VP), by a small turn of the far end."""
+    eps = 1e-4
+    r = far - v
+    c, s = math.cos(eps), math.sin(eps)
+    far2 = v + np.stack([c * r[:, 0] - s * r[:, 1], s * r[:, 0] + c * r[:, 1]], axis=1)
+    l2 = np.cross(np.c_[far2, np.ones(len(far2))], np.array([v[0], v[1], 1.0]))
+    n2 = (l2 @ K) @ R
+    b2 = np.arctan2(n2[:, 1], -n2[:, 2])
+    db = np.mod(b2 - beta + math.pi / 2, math.pi) - math.pi / 2
+    return db / eps
+
+
+def _merge(beta, u, lines, L, sig, merge) -> list[BoundaryLine]:
+    order = np.argsort(-L)
+    groups: list[list[int]] = []
+    for i in order:
+        for g in groups:
+            if abs(beta[i] - beta[g[0]]) < merge:
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    out = []
+    for g in groups:
+        g = np.asarray(g)
+        w = L[g] / sig[g] ** 2
+        b = float(np.sum(w * beta[g]) / np.sum(w))
+        uu = (math.cos(b), math.sin(b))
+        q = ("floor" if uu[1] < 0 else "ceiling") + ("_left" if uu[0] > 0 else "_right")
+        s = float(1.0 / math.sqrt(np.sum(1.0 / sig[g] ** 2)))
+        out.append(BoundaryLine(q, b, uu, lines[g[0]].copy(), float(L[g].sum()), s))
+    return out
+
+
+# ----------------------------------------------------------------------------- the solve
+
+_EDGE_Y = {"floor_left": 0.5, "floor_right": -0.5, "ceiling_left": 0.5, "ceiling_right": -0.5}
+
+
+@dataclass
+class _Fit:
+    params: np.ndarray  # (y, z, H) in widths (H NaN when not fitted)
+    cov: np.ndarray
+    identifiable: np.ndarray  # (3,) bool
+    residual: float | None
+    rms: float
+
+
+def _solve(chosen: list[BoundaryLine], *, z_known=None, h_known=None, rho=None) -> _Fit | None:
+    """Least squares of ``(Y_e - y) u_z - (Z_e - z) u_y = 0`` over the chosen edges.
+
+    Unknowns (y, z, H) in corridor widths; each row is weighted by the distance it spans
+    (``rho`` times the angle noise is its error in widths). Known z or H enter as rows.
+    """
+    rows, rhs, sig = [], [], []
+    for e in chosen:
+        uy, uz = e.u
+        ceil = e.quadrant.startswith("ceiling")
+        rows.append([-uz, uy, -uy if ceil else 0.0])
+        rhs.append(-_EDGE_Y[e.quadrant] * uz)
+        r = 1.0 if rho is None else rho.get(e.quadrant, 1.0)
+        sig.append(max(r * e.sigma, 1e-6))
+    for val, col in ((z_known, 1), (h_known, 2)):
+        if val is not None:
+            row = [0.0, 0.0, 0.0]
+            row[col] = 1.0
+            rows.append(row)
+            rhs.append(val[0])
+            sig.append(max(val[1], 1e-6))
+    if not rows:
+        return None
+    A, b, s = np.array(rows), np.array(rhs), np.array(sig)
+    Aw, bw = A / s[:, None], b / s
+    U, S, Vt = np.linalg.svd(Aw, full_matrices=False)
+    rank = int(np.sum(S > 1e-9 * max(S[0], 1e-300)))
+    if rank == 0:
+        return None
+    Sinv = np.where(S > 1e-9 * S[0], 1.0 / np.where(S > 0, S, 1.0), 0.0)
+    x = Vt.T @ (Sinv * (U.T @ bw))
+    cov = (Vt.T * Sinv ** 2) @ Vt
+    null = Vt[rank:]
+    ident = np.all(np.abs(null) < 1e-6, axis=0) if len(null) else np.ones(3, bool)
+    res = Aw @ x - bw
+    dof = len(b) - rank
+    residual = float(np.sqrt(np.mean((A @ x - b) ** 2))) if dof > 0 else None
+    return _Fit(x, cov, ident, residual, float(np.sum(res ** 2)))
+
+
+def _plausible(fit: _Fit, h_known) -> bool:
+    y, z, H = fit.params
+    if fit.identifiable[0] and not abs(y) < 0.5:
+        return False
+    if fit.identifiable[1] and not z > 0:
+        return False
+    if fit.identifiable[1] and fit.identifiable[2] and not H > z:
+        return False
+    return True
+
+
+def _choose(cands: list[BoundaryLine], *, z_known, h_known, prior, max_per_quadrant: int = 4):
+    """The combination of at most one candidate per quadrant that scores best."""
+    per = {q: [c for c in cands if c.quadrant == q][:max_per_quadrant] for q in QUADRANTS}
+    total = sum(c.length for c in cands) or 1.0
+    best, best_score = None, -math.inf
+    for combo in itertools.product(*[[None] + per[q] for q in QUADRANTS]):
+        chosen = [c for c in combo if c is not None]
+        if not chosen:
+            continue
+        fit = _solve(chosen, z_known=z_known, h_known=h_known)
+        if fit is None or not fit.identifiable[0] or not _plausible(fit, h_known):
+            continue
+        # lines seen (their length), minus misfit (chi-square of the redundant rows), minus
+        # the distance from the previous pose in its standard deviations
+        score = sum(c.length for c in chosen) / total - 0.02 * fit.rms
+        if prior is not None:
+            py, ps = prior
+            score -= 0.02 * ((fit.params[0] - py) / ps) ** 2
+        if score > best_score:
+            best, best_score = (chosen, fit), score
+    return best
+
+
+# ----------------------------------------------------------------------------- public
+
+
+def _vp_of(detection: Any, vp: Any, K: np.ndarray, dist) -> tuple | None:
+    if vp is None:
+        vp = getattr(detection, "vp", None)
+        if vp is None:
+            return None
+    v = np.asarray(vp, dtype=np.float64).reshape(-1)
+    if v.shape != (2,):
+        raise ValueError(f"`vp` must be (vx, vy); got {vp!r}")
+    if not np.isfinite(v).all():
+        return None
+    v = undistort_points(v, K, dist)[0]
+    return float(v[0]), float(v[1])
+
+
+def _vp_covariance(detection: Any, vp_cov: Any) -> np.ndarray:
+    if vp_cov is not None:
+        c = np.asarray(vp_cov, dtype=np.float64)
+        if c.shape != (2, 2) or not np.isfinite(c).all():
+            raise ValueError(f"`vp_cov` must be a finite (2, 2) covariance; got shape {c.shape}")
+        return 0.5 * (c + c.T)
+    s = getattr(detection, "sigma_px", None)
+    s = 1.0 if s is None or not math.isfinite(s) else max(float(s), 0.25)
+    return np.eye(2) * s * s
+
+
+def _angles_std(vp: tuple, K: np.ndarray, roll: float, cov: np.ndarray) -> tuple[float, float]:
+    eps = 0.5
+    J = np.zeros((2, 2))
+    for k in range(2):
+        a = list(vp)
+        b = list(vp)
+        a[k] += eps
+        b[k] -= eps
+        ha, pa, _ = rotation_from_vp(a, K, roll=roll)
+        hb, pb, _ = rotation_from_vp(b, K, roll=roll)
+        J[:, k] = [(ha - hb) / (2 * eps), (pa - pb) / (2 * eps)]
+    C = J @ cov @ J.T
+    return math.sqrt(max(C[0, 0], 0.0)), math.sqrt(max(C[1, 1], 0.0))
+
+
+def corridor_pose(detection: Any, camera: Any, *, width: float | None = None, vp: Any = None, vp_cov: Any = None,
+                  roll: float = 0.0, altitude: float | None = None, altitude_std: float = 0.05,
+                  ceiling_height: float | None = None, prior: CorridorPose | None = None,
+                  prior_std: float = 0.05) -> CorridorPose | None:
+    """Heading, pitch, lateral offset and height of the camera in a corridor, from one frame.
+
+    Parameters
+    ----------
+    detection : Detection, or (N, 4) segments
+        Observed pixels (lens-distorted where the camera is); the segments are undistorted
+        here (lines, not images). A Detection's ``vp`` and ``sigma_px`` are used unless
+        ``vp`` / ``vp_cov`` are given.
+    camera : vpaccel.Camera, (3, 3) K, or (K, dist) with OpenCV distortion coefficients
+        From a field of view: ``vpaccel.Camera.from_hfov(w, h, hfov_deg)``.
+    width : float, optional
+        Corridor width, metres: gives ``offset`` and ``height`` in metres.
+    vp : (2,), optional
+        The VP to use (a tracked one, :attr:`vpaccel.track.VPTracker.vp`), observed pixels.
+    vp_cov : (2, 2), optional
+        Its covariance (:attr:`~vpaccel.track.VPTracker.vp_cov`).
+    roll : float
+        The camera's roll from the IMU, radians (default level).
+    altitude, altitude_std : float, optional
+        A measured height above the floor (metres, needs ``width``), e.g. the ultrasonic
+        altimeter, and its standard deviation: lets one boundary line fix the offset.
+    ceiling_height : float, optional
+        The corridor's height (metres, needs ``width``), when known.
+    prior : CorridorPose, optional
+        The previous frame's pose: among ambiguous line choices the one nearer to it wins.
+    prior_std : float
+        How far (in corridor widths) the offset may move between frames for ``prior``.
+
+    Returns
+    -------
+    CorridorPose or None
+        None when there is no finite VP (in front of the camera). ``offset_ratio`` and the
+        metric fields are None when the boundary lines seen do not determine them.
+    """
+    K, dist = _intrinsics(camera)
+    W = None if width is None else check_number(width, "width", positive=True)
+    roll = check_number(roll, "roll")
+    for name, val in (("altitude", altitude), ("ceiling_height", ceiling_height)):
+        if val is not None and W is None:
+            raise ValueError(f"`{name}` needs `width` (it is in metres)")
+    v = _vp_of(detection, vp, K, dist)
+    if v is None:
+        return None
+    cov = _vp_covariance(detection, vp_cov)
+    heading, pitch, R = rotation_from_vp(v, K, roll=roll)
+    h_std, p_std = _angles_std(v, K, roll, cov)
+    segs, lengths = _segments_of(detection)
+    segs = undistort_segments(segs, (K, dist))
+    vp_sigma = math.sqrt(max(np.linalg.eigvalsh(cov)[-1], 0.0))
+    cands = classify_boundaries(segs, lengths, v, K, R, vp_sigma=vp_sigma)
+    z_known = None if altitude is None else (check_number(altitude, "altitude") / W,
+                                             check_number(altitude_std, "altitude_std", positive=True) / W)
+    h_known = None if ceiling_height is None else (check_number(ceiling_height, "ceiling_height", positive=True) / W,
+                                                   0.01 / W)
+    pr = None
+    if prior is not None and prior.offset_ratio is not None:
+        pr = (prior.offset_ratio, check_number(prior_std, "prior_std", positive=True))
+    best = _choose(cands, z_known=z_known, h_known=h_known, prior=pr)
+    base = dict(heading=heading, pitch=pitch, heading_std=h_std, pitch_std=p_std, vp=v)
+    if best is None:
+        return CorridorPose(offset_ratio=None, offset=None, height=None, offset_ratio_std=None, offset_std=None,
+                            height_std=None, **base)
+    chosen, fit = best
+    fit, cov_p = _with_vp_uncertainty(chosen, fit, segs, lengths, v, cov, K, roll, z_known, h_known)
+    y, z, H = fit.params
+    sy, sz, sH = np.sqrt(np.maximum(np.diag(cov_p), 0.0))
+    zi, Hi = bool(fit.identifiable[1]), bool(fit.identifiable[2])
+    scale = W if W is not None else None
+    return CorridorPose(
+        offset_ratio=float(y), offset=None if scale is None else float(y * scale),
+        height=None if scale is None or not zi else float(z * scale),
+        offset_ratio_std=float(sy), offset_std=None if scale is None else float(sy * scale),
+        height_std=None if scale is None or not zi else float(sz * scale),
+        lines={c.quadrant: c.line for c in chosen},
+        ceiling=None if not Hi else float(H * (scale or 1.0)), residual=fit.residual, **base)
+
+
+def _with_vp_uncertainty(chosen, fit, segs, lengths, v, cov, K, roll, z_known, h_known):
+    """Scale the line-noise covariance by the distances, and add the VP's part by re-solving
+    with the VP moved (the same edges, re-derived through the moved VP)."""
+    y, z, H = fit.params
+    rho = {}
+    for c in chosen:
+        zz = z if not c.quadrant.startswith("ceiling") else (H - z if np.isfinite(H) else 1.0)
+        rho[c.quadrant] = math.hypot(0.5, abs(zz) if np.isfinite(zz) else 1.0)
+    fit = _solve(chosen, z_known=z_known, h_known=h_known, rho=rho) or fit
+    J = np.zeros((3, 2))
+    eps = 0.5
+    for k in range(2):
+        out = []
+        for sgn in (1.0, -1.0):
+            vv = list(v)
+            vv[k] += sgn * eps
+            _, _, R2 = rotation_from_vp(vv, K, roll=roll)
+            moved = _reclassify(chosen, segs, lengths, vv, K, R2)
+            f2 = _solve(moved, z_known=z_known, h_known=h_known, rho=rho) if moved else None
+            out.append(f2.params if f2 is not None else fit.params)
+        J[:, k] = (np.nan_to_num(out[0]) - np.nan_to_num(out[1])) / (2 * eps)
+    return fit, fit.cov + J @ cov @ J.T
+
+
+def _reclassify(chosen, segs, lengths, vv, K, R2):
+    """The chosen edges' cross-section directions seen through a moved VP."""
+    out = []
+    for c in chosen:
+        # a point far along the chosen line stands for its segments
+        a, b, cc = c.line
+        d = np.array([b, -a])
+        p = np.asarray(vv) + 200.0 * d
+        ray = R2.T @ np.linalg.solve(K, np.array([p[0], p[1], 1.0]))
+        ray_m = R2.T @ np.linalg.solve(K, np.array([vv[0] - 200.0 * d[0], vv[1] - 200.0 * d[1], 1.0]))
+        # pick the side of the line on the edge's quadrant
+        for r in (ray, ray_m):
+            u = np.array([r[1], r[2]])
+            if np.dot(u, c.u) > 0:
+                break
+        n = np.hypot(*u)
+        if n == 0:
+            continue
+        u = u / n
+        out.append(BoundaryLine(c.quadrant, math.atan2(u[1], u[0]), (float(u[0]), float(u[1])), c.line, c.length,
+                                c.sigma))
+    return out
+
+
+# ----------------------------------------------------------------------------- the thesis's method
+
+
+@dataclass(frozen=True)
+class VPOffsetCalibration:
+    """The thesis's offset from the VP (chapter 3): ``offset = (vx - vx0) / px_per_m``.
+
+    Attributes
+    ----------
+    px_per_m : float
+        VP displacement per metre of lateral camera motion (the thesis: 3 px per cm at
+        1.2 Mpx, about 1 px per cm at 0.5 Mpx). Its sign carries the direction.
+    vx0 : float
+        The VP's x at the centre line, pixels.
+    residual_std : float
+        RMS misfit of the calibration, metres.
+    n : int
+        Calibration samples.
+    """
+
+    px_per_m: float
+    vx0: float
+    residual_std: float
+    n: int
+
+    def offset(self, vp: Any) -> float:
+        """Lateral offset (metres, + left) of a VP ``(vx, vy)`` or of ``vx`` alone."""
+        vx = float(np.asarray(vp, dtype=np.float64).reshape(-1)[0])
+        if self.px_per_m == 0:
+            raise ValueError("the calibration has px_per_m = 0 (the VP did not move): it cannot give an offset")
+        return (vx - self.vx0) / self.px_per_m
+
+
+def calibrate_vp_offset(vp_x: Any, offsets: Any) -> VPOffsetCalibration:
+    """Fit the thesis's cm-per-pixel factor from a calibration sweep.
+
+    Parameters
+    ----------
+    vp_x : (N,) float
+        The measured (or tracked) VP's x at each calibration position, pixels.
+    offsets : (N,) float
+        The known lateral offsets there, metres (+ left).
+
+    Returns
+    -------
+    VPOffsetCalibration
+        Least squares of ``vx = vx0 + px_per_m * offset``.
+
+    Notes
+    -----
+    The thesis moved the camera sideways by known distances and read the VP's shift. A pure
+    translation does not move a true vanishing point, so what this calibrates is whatever
+    the measured VP does with the offset (line-selection bias, small rotations); on an ideal
+    sweep ``px_per_m`` is about 0 and the factor is meaningless (``offset`` then raises).
+    """
+    x = np.asarray(vp_x, dtype=np.float64).reshape(-1)
+    o = np.asarray(offsets, dtype=np.float64).reshape(-1)
+    if x.shape != o.shape or len(x) < 2:
+        raise ValueError(f"`vp_x` and `offsets` must be two equal-length sequences of >= 2 values; got {x.shape} "
+                         f"and {o.shape}")
+    ok = np.isfinite(x) & np.isfinite(o)
+    if ok.sum() < 2 or np.ptp(o[ok]) == 0:
+        raise ValueError("`offsets` must hold at least two different finite values with finite `vp_x`")
+    A = np.c_[np.ones(ok.sum()), o[ok]]
+    (vx0, k), *_ = np.linalg.lstsq(A, x[ok], rcond=None)
+    res = x[ok] - A @ np.array([vx0, k])
+    rs = float(np.sqrt(np.mean(res ** 2)) / abs(k)) if k != 0 else math.inf
+    return VPOffsetCalibration(float(k), float(vx0), rs, int(ok.sum()))
