@@ -228,23 +228,35 @@ def _image_shape(image_shape: Any) -> tuple:
 _DEFAULT_TUNING = {
     # process noise density, (fraction of the image width)^2 per second: the VP of a
     # hovering drone wanders by a few pixels a frame, a turn is followed through the yaw rate
-    "q": 0.03 ** 2,
+    "q": 0.01 ** 2,
     # initial variance and covariance ceiling, (fraction of the width)^2
     "p0": 0.5 ** 2,
     # re-initialise from a consensus while the VP's standard deviation exceeds this fraction
     "reinit": 0.1,
-    # angle noise: a floor for model error (rad) and the end-point noise of a segment (px)
-    "sigma_angle": 0.01,
-    "sigma_px": 1.0,
-    # Mahalanobis gate on one line's NIS (chi-square, 1 dof: 9 is 3 sigma)
+    # angle noise: a floor for model error (rad) and the end-point noise of a segment (px):
+    # a segment of length L measures its angle to 2 sigma_px^2 / L^2 (measured on renders
+    # at 0.2 Mpx: about 0.15 px, so 0.25 leaves room for real sensors)
+    "sigma_angle": 0.002,
+    "sigma_px": 0.25,
+    # a floor on a line's position error at the VP, px (sigma_perp / distance joins the angle noise)
+    "sigma_perp": 0.5,
+    # Mahalanobis gate on one line's NIS (chi-square, 1 dof: 9 is 3 sigma), and the Huber
+    # threshold (in standard deviations) beyond which a gated line's weight falls off
     "gate": 9.0,
+    "huber": 2.0,
+    # Tukey's biweight (in standard deviations) on the residuals at each relinearisation:
+    # measured on the rendered sweep at 0.2 Mpx, 0.56 -> 0.39 px RMS against Huber alone
+    "tukey": 3.0,
     # lines whose point lies closer than this to the VP (px, and than 3 standard deviations
     # of the VP) carry no usable angle: the linearisation fails there
     "min_distance": 8.0,
     # an innovation beyond this (rad) is another direction's line whatever its NIS
     "max_innovation": 0.25,
-    # iterated EKF: relinearisations per frame
-    "iterations": 2,
+    # frames in a row whose lines mostly disagree with the state before a re-initialisation
+    "lost_after": 3,
+    # iterated EKF: linearisations per frame (the first one gates and Huber-weighs, the
+    # later ones relinearise and reweigh)
+    "iterations": 3,
 }
 
 _THESIS_TUNING = {"p0": 1000.0, "reset": 1250.0, "r": 0.01, "gates": (1.0, 0.2), "first": 5,
@@ -268,8 +280,9 @@ class VPTracker:
     **tuning
         Default mode: ``q`` (process noise density, (fraction of the width)^2 per second),
         ``p0`` (initial variance and ceiling, (fraction of the width)^2), ``reinit``,
-        ``sigma_angle`` (rad), ``sigma_px``, ``gate`` (NIS), ``min_distance`` (px),
-        ``max_innovation`` (rad), ``iterations``. Thesis mode: ``p0`` (px^2, 1000), ``reset`` (1250), ``r`` (0.01),
+        ``sigma_angle`` (rad), ``sigma_px``, ``sigma_perp`` (px), ``gate`` (NIS), ``huber``,
+        ``tukey`` (0: off), ``min_distance`` (px), ``max_innovation`` (rad), ``lost_after``
+        (frames), ``iterations``. Thesis mode: ``p0`` (px^2, 1000), ``reset`` (1250), ``r`` (0.01),
         ``gates`` ((1.0, 0.2)), ``first`` (5), ``min_angle``, ``max_angle``, ``min_length``.
 
     Attributes
@@ -313,6 +326,7 @@ class VPTracker:
         self.x_post, self.P_post = self.x.copy(), self.P.copy()
         self.nis: list[float] = []
         self.frames = 0
+        self._misses = 0
 
     # ------------------------------------------------------------------ properties
     @property
@@ -448,10 +462,10 @@ class VPTracker:
 
     # ------------------------------------------------------------------ default
     def _noise(self, m: _Lines) -> np.ndarray:
-        """Angle variance per line: model floor plus a fitted segment's 12 sigma^2 / L^3."""
+        """Angle variance per line: a model floor plus the end points' ``2 sigma_px^2 / L^2``."""
         t = self.tuning
         L = np.where(np.isfinite(m.length) & (m.length > 1.0), m.length, 30.0)
-        return t["sigma_angle"] ** 2 + 12.0 * t["sigma_px"] ** 2 / L ** 3
+        return t["sigma_angle"] ** 2 + 2.0 * t["sigma_px"] ** 2 / L ** 2
 
     def _consensus(self, m: _Lines, R: np.ndarray) -> tuple | None:
         """A VP hypothesis while none is known: the detection's, or the pairwise intersection
@@ -482,14 +496,20 @@ class VPTracker:
             return 0, 0, [], None
         R = self._noise(m)
         meas = None
-        if not self.initialized:
+        if not self.initialized or self._misses >= self.tuning["lost_after"]:
             meas = self._consensus(m, R)
             if meas is None:
                 return 0, len(m.lines), [], None
             sig = m.sigma if m.sigma is not None else 0.02 * self.shape[1]
             self.x = np.array(meas, dtype=np.float64)
             self.P = np.eye(2) * max(2.0 * sig, 1.0) ** 2
-        return self._iterated(m, R, meas)
+            self._misses = 0
+        out = self._iterated(m, R, meas)
+        # lost: frames whose lines mostly disagree with the state (the VP jumped during an
+        # outage, or a wrong lock); after `lost_after` of them in a row, re-initialise
+        enough = out[0] >= max(2, 0.2 * len(m.lines))
+        self._misses = 0 if enough else self._misses + 1
+        return out
 
     def _iterated(self, m: _Lines, R: np.ndarray, meas) -> tuple:
         t = self.tuning
@@ -509,12 +529,22 @@ class VPTracker:
             # innovation at the linearisation point x, referred to the prior (iterated EKF)
             yv = wrap_half_pi(m.angle - np.arctan2(dy, dx)) + h0 * (x[0] - x_pr[0]) + h1 * (x[1] - x_pr[1])
             if keep is None:
+                # a segment's position noise seen as an angle from the VP: near lines would
+                # otherwise pin the VP to within a fraction of a pixel
+                R = R + t["sigma_perp"] ** 2 / d2
                 S = h0 * h0 * a + 2 * h0 * h1 * b + h1 * h1 * c + R
                 nis_all = yv * yv / S
                 keep = far & (nis_all < t["gate"]) & (np.abs(yv) < t["max_innovation"])
                 if not keep.any():
                     return 0, int(len(R)), [], meas
-            wv = keep / R
+                # Huber weights on the gated lines: one line inside the gate but off the
+                # consensus cannot pull like a good one
+                wv = keep * np.minimum(1.0, t["huber"] / np.sqrt(np.maximum(nis_all, 1e-300))) / R
+            elif t["tukey"] > 0:
+                # redescending weights on the residuals at the current iterate: lines that the
+                # consensus leaves behind stop pulling (the gate decided on the prior alone)
+                rr = (yv - h0 * (x[0] - x_pr[0]) - h1 * (x[1] - x_pr[1])) / np.sqrt(R)
+                wv = keep * np.maximum(0.0, 1.0 - (rr / t["tukey"]) ** 2) ** 2 / R
             J00, J01, J11 = (wv * h0 * h0).sum(), (wv * h0 * h1).sum(), (wv * h1 * h1).sum()
             g0, g1 = (wv * h0 * yv).sum(), (wv * h1 * yv).sum()
             Pp = _inv2(Pi[0, 0] + J00, Pi[0, 1] + J01, Pi[1, 1] + J11)

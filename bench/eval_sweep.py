@@ -1,0 +1,244 @@
+#!/usr/bin/env python
+"""The thesis's sideways sweep (figure 4.2), measured: lateral-offset, height, VP and heading
+errors of the raw per-frame measurement, the default tracker and the thesis mode.
+
+Usage::
+
+    python bench/eval_sweep.py [--sizes 596x336,298x168] [--frames 121] [--device cpu]
+                               [--noise 2] [--jpeg 85] [--cache /tmp/vpaccel-sweep] [--json FILE]
+
+Prints a Markdown table per frame size. The sweep: ``vpaccel.sim.sideways_sweep`` in the
+default ``Corridor()`` (1.5 m wide, 2.5 m high, seed 0: tiles, doors, skirting boards,
+ceiling lights), 3 m from the entrance at 1 m height, centre -> left 0.6 m -> centre ->
+right 0.6 m, the AR.Drone 2.0 camera (92 degrees) at the given size; sensor noise
+(``--noise`` grey levels) and a JPEG round trip (``--jpeg``) as a video link would add.
+
+Columns (all from ``vpaccel.detect``'s default preset on the CPU reference backend, unless
+said):
+
+``raw``
+    Per frame, no memory: the detection's own VP, :func:`vpaccel.geometry.corridor_pose`
+    with ``width=1.5``.
+``tracker``
+    :class:`vpaccel.track.VPTracker` (default mode) on the detections; the tracked VP and
+    the previous frame's pose (``prior=``) into ``corridor_pose``.
+``thesis``
+    The thesis's method end to end: the ``thesis`` preset's detection, the thesis-mode EKF,
+    and the offset from the VP's displacement times a cm-per-pixel factor calibrated, as in
+    the thesis, on a separate calibration sweep of 13 known positions
+    (:func:`vpaccel.geometry.calibrate_vp_offset`).
+``thesis EKF + lines``
+    The thesis-mode EKF on the default detections, its VP into ``corridor_pose``: what the
+    thesis's filter gives with this project's geometry.
+
+Heading error is ``|heading - 0|`` (the sweep is at zero yaw); the VP error is the distance
+to the renderer's exact VP. Frames where a method gives no offset count as misses (left out
+of the RMS, listed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+WIDTH = 1.5  # metres, the thesis's corridor
+
+
+def _size(text):
+    w, h = (int(v) for v in text.lower().split("x"))
+    return w, h
+
+
+def render(size, poses, *, device, noise, jpeg, cache, tag):
+    """Frames of ``poses`` at ``size`` (cached as .npz under ``cache``) and their truths."""
+    from vpaccel.camera import Camera
+    from vpaccel.sim import Corridor, Effects, ground_truth, render_sequence
+
+    cam = Camera.ardrone2(*size)
+    cor = Corridor()
+    key = hashlib.sha1(repr((size, [tuple(vars(p).values()) for p in poses], noise, jpeg)).encode()).hexdigest()[:12]
+    path = None if not cache else os.path.join(cache, f"{tag}_{size[0]}x{size[1]}_{key}.npz")
+    truths = [ground_truth(cor, cam, p) for p in poses]
+    if path and os.path.exists(path):
+        return np.load(path)["images"], truths, cam
+
+    def eff(i, pose):
+        return Effects(noise_sigma=noise, noise_seed=i + 1, jpeg_quality=jpeg)
+
+    images = np.stack([f.image for f in render_sequence(cor, cam, poses, effects=eff, device=device)])
+    if path:
+        os.makedirs(cache, exist_ok=True)
+        np.savez_compressed(path, images=images)
+    return images, truths, cam
+
+
+def detect_all(images, cam, preset):
+    from vpaccel.detect import Detector
+
+    det = Detector(images.shape[1:], preset=preset, backend="reference", camera=cam.K)
+    return [det.detect(im) for im in images]
+
+
+def run_raw(dets, cam):
+    from vpaccel.geometry import corridor_pose
+
+    return [corridor_pose(d, cam, width=WIDTH) for d in dets], [d.vp for d in dets]
+
+
+def run_tracked(dets, cam, mode):
+    from vpaccel.geometry import corridor_pose
+    from vpaccel.track import VPTracker
+
+    trk = VPTracker(cam.shape, mode=mode, camera=cam)
+    poses, vps, prior = [], [], None
+    for d in dets:
+        u = trk.step(d)
+        p = corridor_pose(d, cam, width=WIDTH, vp=u.vp, vp_cov=u.vp_cov, prior=prior)
+        prior = p if p is not None and p.offset is not None else prior
+        poses.append(p)
+        vps.append(u.vp)
+    return poses, vps
+
+
+def run_thesis(dets, cam, calib):
+    """Thesis EKF on the thesis preset; offset = VP displacement / calibrated px per metre."""
+    from vpaccel.geometry import rotation_from_vp
+    from vpaccel.track import VPTracker
+
+    trk = VPTracker(cam.shape, mode="thesis")
+    offsets, vps, headings = [], [], []
+    for d in dets:
+        u = trk.step(d)
+        vps.append(u.vp)
+        headings.append(rotation_from_vp(u.vp, cam.K)[0])
+        offsets.append(calib.offset(u.vp) if calib.px_per_m != 0 else None)
+    return offsets, vps, headings
+
+
+def calibrate(size, args):
+    """The thesis's calibration: the thesis pipeline's tracked VP at 13 known offsets."""
+    from vpaccel.geometry import calibrate_vp_offset
+    from vpaccel.sim import Corridor, sideways_sweep
+    from vpaccel.track import VPTracker
+
+    poses = sideways_sweep(Corridor(), n_frames=13, waypoints=(-1.0, 1.0))
+    images, truths, cam = render(size, poses, device=args.device, noise=args.noise, jpeg=args.jpeg,
+                                 cache=args.cache, tag="calib")
+    dets = detect_all(images, cam, "thesis")
+    vx = []
+    for d in dets:  # the thesis settles its filter at each position (30 frames of the same view)
+        trk = VPTracker(cam.shape, mode="thesis")
+        for _ in range(30):
+            u = trk.step(d)
+        vx.append(u.vp[0])
+    return calibrate_vp_offset(vx, [p.y for p in poses])
+
+
+def _stats(err):
+    e = np.asarray([v for v in err if v is not None and np.isfinite(v)], dtype=np.float64)
+    if len(e) == 0:
+        return math.nan, math.nan
+    return float(np.sqrt(np.mean(e ** 2))), float(np.max(np.abs(e)))
+
+
+def evaluate(size, args) -> dict:
+    from vpaccel.sim import Corridor, sideways_sweep
+
+    poses = sideways_sweep(Corridor(), n_frames=args.frames)
+    t0 = time.time()
+    images, truths, cam = render(size, poses, device=args.device, noise=args.noise, jpeg=args.jpeg,
+                                 cache=args.cache, tag="sweep")
+    t_render = time.time() - t0
+    dets = detect_all(images, cam, "default")
+    dets_thesis = detect_all(images, cam, "thesis")
+    calib = calibrate(size, args)
+    true_y = np.array([p.y for p in poses])
+    true_z = np.array([p.z for p in poses])
+    true_vp = np.array([t.vp for t in truths])
+    cols = {}
+    for name, (pp, vps) in (("raw", run_raw(dets, cam)), ("tracker", run_tracked(dets, cam, "default")),
+                            ("thesis EKF + lines", run_tracked(dets, cam, "thesis"))):
+        off = [None if p is None or p.offset is None else p.offset for p in pp]
+        hgt = [None if p is None or p.height is None else p.height for p in pp]
+        hd = [None if p is None else math.degrees(p.heading) for p in pp]
+        cols[name] = _column(off, hgt, hd, vps, true_y, true_z, true_vp)
+    off, vps, hd = run_thesis(dets_thesis, cam, calib)
+    cols["thesis"] = _column(off, [None] * len(off), [math.degrees(h) for h in hd], vps, true_y, true_z, true_vp)
+    cols["thesis"]["px_per_cm"] = calib.px_per_m / 100.0
+    return {"size": f"{size[0]}x{size[1]}", "mpx": size[0] * size[1] / 1e6, "frames": len(poses),
+            "render_s": round(t_render, 1), "columns": cols}
+
+
+def _column(off, hgt, hd, vps, true_y, true_z, true_vp) -> dict:
+    n = len(true_y)
+    oe = [None if off[i] is None else 100.0 * (off[i] - true_y[i]) for i in range(n)]
+    he = [None if hgt[i] is None else 100.0 * (hgt[i] - true_z[i]) for i in range(n)]
+    ve = [None if vps[i] is None else float(np.hypot(*(np.asarray(vps[i]) - true_vp[i]))) for i in range(n)]
+    hde = [None if hd[i] is None else abs(hd[i]) for i in range(n)]
+    o_rms, o_max = _stats(oe)
+    z_rms, z_max = _stats(he)
+    v_rms, v_max = _stats(ve)
+    h_rms, h_max = _stats(hde)
+    return {"offset_rms_cm": o_rms, "offset_max_cm": o_max, "height_rms_cm": z_rms, "height_max_cm": z_max,
+            "vp_rms_px": v_rms, "vp_max_px": v_max, "heading_rms_deg": h_rms, "heading_max_deg": h_max,
+            "offset_misses": sum(v is None for v in oe), "offset_err_cm": oe}
+
+
+def markdown(res: dict) -> str:
+    cols = ["raw", "tracker", "thesis", "thesis EKF + lines"]
+    c = res["columns"]
+
+    def f(v, nd=2):
+        return "n/a" if v is None or not np.isfinite(v) else f"{v:.{nd}f}"
+
+    rows = [
+        ("lateral offset RMS (cm)", "offset_rms_cm"), ("lateral offset max (cm)", "offset_max_cm"),
+        ("frames without an offset", "offset_misses"),
+        ("height RMS (cm)", "height_rms_cm"), ("height max (cm)", "height_max_cm"),
+        ("VP error RMS (px)", "vp_rms_px"), ("VP error max (px)", "vp_max_px"),
+        ("heading error RMS (deg)", "heading_rms_deg"), ("heading error max (deg)", "heading_max_deg"),
+    ]
+    out = [f"**{res['size']} ({res['mpx']:.2f} Mpx), {res['frames']} frames**", "",
+           "| | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    for label, key in rows:
+        vals = [str(c[k][key]) if key == "offset_misses" else f(c[k][key], 3 if "deg" in key else 2) for k in cols]
+        out.append(f"| {label} | " + " | ".join(vals) + " |")
+    out.append("")
+    out.append(f"Thesis calibration: {f(c['thesis']['px_per_cm'], 3)} px of VP shift per cm of offset.")
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sizes", default="596x336,298x168", help="frame sizes WxH (0.2 and 0.05 Mpx)")
+    ap.add_argument("--frames", type=int, default=121)
+    ap.add_argument("--device", default="cpu", help="render device")
+    ap.add_argument("--noise", type=float, default=2.0, help="sensor noise, grey levels")
+    ap.add_argument("--jpeg", type=int, default=85, help="JPEG quality (0: off)")
+    ap.add_argument("--cache", default="/tmp/vpaccel-sweep", help="folder for rendered frames ('' : none)")
+    ap.add_argument("--json", default=None, help="also write the results to this JSON file")
+    args = ap.parse_args(argv)
+    args.jpeg = None if not args.jpeg else args.jpeg
+    results = []
+    print(f"Sideways sweep, {args.frames} frames, noise {args.noise} grey levels, JPEG {args.jpeg}; "
+          f"{platform.processor() or platform.machine()}, Python {platform.python_version()}\n")
+    for s in args.sizes.split(","):
+        res = evaluate(_size(s), args)
+        results.append(res)
+        print(markdown(res), "\n", flush=True)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
