@@ -360,13 +360,12 @@ def _solve(chosen: list[BoundaryLine], *, z_known=None, h_known=None, rho=None) 
         return None
     A, b, s = np.array(rows), np.array(rhs), np.array(sig)
     Aw, bw = A / s[:, None], b / s
-    U, S, Vt = np.linalg.svd(Aw, full_matrices=False)
+    _, S, Vt = np.linalg.svd(Aw, full_matrices=True)  # Vt (3, 3): its last rows span the null space
     rank = int(np.sum(S > 1e-9 * max(S[0], 1e-300)))
     if rank == 0:
         return None
-    Sinv = np.where(S > 1e-9 * S[0], 1.0 / np.where(S > 0, S, 1.0), 0.0)
-    x = Vt.T @ (Sinv * (U.T @ bw))
-    cov = (Vt.T * Sinv ** 2) @ Vt
+    x = np.linalg.pinv(Aw, rcond=1e-9) @ bw  # the minimum-norm solution
+    cov = np.linalg.pinv(Aw.T @ Aw, rcond=1e-12)
     null = Vt[rank:]
     ident = np.all(np.abs(null) < 1e-6, axis=0) if len(null) else np.ones(3, bool)
     res = Aw @ x - bw
@@ -375,7 +374,8 @@ def _solve(chosen: list[BoundaryLine], *, z_known=None, h_known=None, rho=None) 
     return _Fit(x, cov, ident, residual, float(np.sum(res ** 2)))
 
 
-def _plausible(fit: _Fit, h_known) -> bool:
+def _plausible(fit: _Fit, h_range) -> bool:
+    """A camera inside the corridor, above the floor, below a ceiling of a corridor's height."""
     y, z, H = fit.params
     if fit.identifiable[0] and not abs(y) < 0.5:
         return False
@@ -383,11 +383,20 @@ def _plausible(fit: _Fit, h_known) -> bool:
         return False
     if fit.identifiable[1] and fit.identifiable[2] and not H > z:
         return False
+    if fit.identifiable[2] and not h_range[0] < H < h_range[1]:
+        return False
     return True
 
 
-def _choose(cands: list[BoundaryLine], *, z_known, h_known, prior, max_per_quadrant: int = 4):
-    """The combination of at most one candidate per quadrant that scores best."""
+def _choose(cands: list[BoundaryLine], *, z_known, h_known, prior, band, h_range, max_per_quadrant: int = 4,
+            misfit: float = 0.1, skirting: float = 0.5, per_line: float = 0.1):
+    """The combination of at most one candidate per quadrant that scores best.
+
+    Score: the share of the candidates' length it uses, plus ``per_line`` per edge, minus ``misfit`` times the
+    chi-square of its redundant equations, minus ``skirting`` per floor edge that has a
+    parallel line just below it (:func:`_skirting_tops`), minus the squared distance from
+    the ``prior`` offset in its standard deviations times ``misfit``.
+    """
     per = {q: [c for c in cands if c.quadrant == q][:max_per_quadrant] for q in QUADRANTS}
     total = sum(c.length for c in cands) or 1.0
     best, best_score = None, -math.inf
@@ -396,17 +405,48 @@ def _choose(cands: list[BoundaryLine], *, z_known, h_known, prior, max_per_quadr
         if not chosen:
             continue
         fit = _solve(chosen, z_known=z_known, h_known=h_known)
-        if fit is None or not fit.identifiable[0] or not _plausible(fit, h_known):
+        if fit is None or not fit.identifiable[0] or not _plausible(fit, h_range):
             continue
-        # lines seen (their length), minus misfit (chi-square of the redundant rows), minus
-        # the distance from the previous pose in its standard deviations
-        score = sum(c.length for c in chosen) / total - 0.02 * fit.rms
+        # every edge explained is evidence beyond its length (a short true corner against
+        # a long parallel distractor)
+        score = sum(c.length for c in chosen) / total + per_line * len(chosen) - misfit * fit.rms
+        score -= skirting * _skirting_tops(chosen, per, fit, band)
         if prior is not None:
             py, ps = prior
-            score -= 0.02 * ((fit.params[0] - py) / ps) ** 2
+            score -= misfit * ((fit.params[0] - py) / ps) ** 2
         if score > best_score:
             best, best_score = (chosen, fit), score
     return best
+
+
+def _skirting_tops(chosen, per: dict, fit, band) -> int:
+    """How many chosen floor edges have a parallel line just below them on the same wall.
+
+    A skirting board's top edge and the floor edge under it both pass through the VP and
+    fit the rectangle equally well (the floor seems raised by the board's height), so the
+    geometry alone cannot tell them apart; of two wall lines a board's height apart, the
+    lower is the floor's edge. "Just below" is judged twice: in the fit's geometry (the
+    lower line meets the chosen wall's plane ``band`` widths below the floor, boards being
+    5-20 cm), or, when the fit itself is off, as a line within 5 degrees of the chosen one
+    in the cross-section, nearer the straight-down direction. Boards are often the stronger
+    edge (dark against a light wall), so this cannot be left to the lines' lengths.
+    """
+    y, z, _ = fit.params
+    n = 0
+    for c in chosen:
+        if not c.quadrant.startswith("floor"):
+            continue
+        y_e = _EDGE_Y[c.quadrant]
+        down = abs(c.beta + math.pi / 2)
+        for o in per[c.quadrant]:
+            if o is c or o.length < 0.15 * c.length or abs(o.u[0]) < 1e-9:
+                continue
+            zh = z + (y_e - y) / o.u[0] * o.u[1]  # where o's ray meets the chosen wall (floor at 0)
+            near = 0 < down - abs(o.beta + math.pi / 2) < math.radians(5.0)
+            if -band[1] < zh < -band[0] or near:
+                n += 1
+                break
+    return n
 
 
 # ----------------------------------------------------------------------------- public
@@ -513,7 +553,11 @@ def corridor_pose(detection: Any, camera: Any, *, width: float | None = None, vp
     pr = None
     if prior is not None and prior.offset_ratio is not None:
         pr = (prior.offset_ratio, check_number(prior_std, "prior_std", positive=True))
-    best = _choose(cands, z_known=z_known, h_known=h_known, prior=pr)
+    band = (0.03 / W, 0.2 / W) if W is not None else (0.02, 0.13)  # skirting boards, in widths
+    # corridors are 1.9 to 4.5 m high (or 0.8 to 3.5 widths when the width is not known): a
+    # wider range lets ceiling lights (parallel lines inside the ceiling) pose as its edges
+    h_range = (1.9 / W, 4.5 / W) if W is not None else (0.8, 3.5)
+    best = _choose(cands, z_known=z_known, h_known=h_known, prior=pr, band=band, h_range=h_range)
     base = dict(heading=heading, pitch=pitch, heading_std=h_std, pitch_std=p_std, vp=v)
     if best is None:
         return CorridorPose(offset_ratio=None, offset=None, height=None, offset_ratio_std=None, offset_std=None,
