@@ -90,7 +90,7 @@ def detect_all(images, cam, preset):
 def run_raw(dets, cam):
     from vpaccel.geometry import corridor_pose
 
-    return [corridor_pose(d, cam, width=WIDTH) for d in dets], [d.vp for d in dets]
+    return [corridor_pose(d, cam, width=WIDTH) for d in dets], [d.vp for d in dets], sum(d.vp is not None for d in dets)
 
 
 def run_tracked(dets, cam, mode):
@@ -98,14 +98,15 @@ def run_tracked(dets, cam, mode):
     from vpaccel.track import VPTracker
 
     trk = VPTracker(cam.shape, mode=mode, camera=cam)
-    poses, vps, prior = [], [], None
+    poses, vps, prior, n = [], [], None, 0
     for d in dets:
         u = trk.step(d)
+        n += u.used > 0
         p = corridor_pose(d, cam, width=WIDTH, vp=u.vp, vp_cov=u.vp_cov, prior=prior)
         prior = p if p is not None and p.offset is not None else prior
         poses.append(p)
         vps.append(u.vp)
-    return poses, vps
+    return poses, vps, n
 
 
 def run_thesis(dets, cam, calib):
@@ -114,13 +115,17 @@ def run_thesis(dets, cam, calib):
     from vpaccel.track import VPTracker
 
     trk = VPTracker(cam.shape, mode="thesis")
-    offsets, vps, headings = [], [], []
+    offsets, vps, headings, n = [], [], [], 0
     for d in dets:
         u = trk.step(d)
+        n += u.used > 0
         vps.append(u.vp)
         headings.append(rotation_from_vp(u.vp, cam.K)[0])
-        offsets.append(calib.offset(u.vp) if calib.px_per_m != 0 else None)
-    return offsets, vps, headings
+        # no calibration without a VP that moves (the thesis preset finding no lines)
+        offsets.append(calib.offset(u.vp) if abs(calib.px_per_m) > 1e-6 else None)
+    if n == 0:  # the filter never updated: its "VP" is its starting point, not a measurement
+        vps = headings = [None] * len(dets)
+    return offsets, vps, headings, n
 
 
 def calibrate(size, args):
@@ -164,14 +169,17 @@ def evaluate(size, args) -> dict:
     true_z = np.array([p.z for p in poses])
     true_vp = np.array([t.vp for t in truths])
     cols = {}
-    for name, (pp, vps) in (("raw", run_raw(dets, cam)), ("tracker", run_tracked(dets, cam, "default")),
-                            ("thesis EKF + lines", run_tracked(dets, cam, "thesis"))):
+    for name, (pp, vps, n) in (("raw", run_raw(dets, cam)), ("tracker", run_tracked(dets, cam, "default")),
+                               ("thesis EKF + lines", run_tracked(dets, cam, "thesis"))):
         off = [None if p is None or p.offset is None else p.offset for p in pp]
         hgt = [None if p is None or p.height is None else p.height for p in pp]
         hd = [None if p is None else math.degrees(p.heading) for p in pp]
         cols[name] = _column(off, hgt, hd, vps, true_y, true_z, true_vp)
-    off, vps, hd = run_thesis(dets_thesis, cam, calib)
-    cols["thesis"] = _column(off, [None] * len(off), [math.degrees(h) for h in hd], vps, true_y, true_z, true_vp)
+        cols[name]["measured"] = n
+    off, vps, hd, n = run_thesis(dets_thesis, cam, calib)
+    cols["thesis"] = _column(off, [None] * len(off), [None if h is None else math.degrees(h) for h in hd], vps,
+                             true_y, true_z, true_vp)
+    cols["thesis"]["measured"] = n
     cols["thesis"]["px_per_cm"] = calib.px_per_m / 100.0
     return {"size": f"{size[0]}x{size[1]}", "mpx": size[0] * size[1] / 1e6, "frames": len(poses),
             "render_s": round(t_render, 1), "columns": cols}
@@ -200,6 +208,7 @@ def markdown(res: dict) -> str:
         return "n/a" if v is None or not np.isfinite(v) else f"{v:.{nd}f}"
 
     rows = [
+        ("frames with a VP measurement", "measured"),
         ("lateral offset RMS (cm)", "offset_rms_cm"), ("lateral offset max (cm)", "offset_max_cm"),
         ("frames without an offset", "offset_misses"),
         ("height RMS (cm)", "height_rms_cm"), ("height max (cm)", "height_max_cm"),
@@ -209,7 +218,8 @@ def markdown(res: dict) -> str:
     out = [f"**{res['size']} ({res['mpx']:.2f} Mpx), {res['frames']} frames**", "",
            "| | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
     for label, key in rows:
-        vals = [str(c[k][key]) if key == "offset_misses" else f(c[k][key], 3 if "deg" in key else 2) for k in cols]
+        vals = [str(c[k][key]) if key in ("offset_misses", "measured") else f(c[k][key], 3 if "deg" in key else 2)
+                for k in cols]
         out.append(f"| {label} | " + " | ".join(vals) + " |")
     out.append("")
     out.append(f"Thesis calibration: {f(c['thesis']['px_per_cm'], 3)} px of VP shift per cm of offset.")

@@ -374,10 +374,11 @@ def _solve(chosen: list[BoundaryLine], *, z_known=None, h_known=None, rho=None) 
     return _Fit(x, cov, ident, residual, float(np.sum(res ** 2)))
 
 
-def _plausible(fit: _Fit, h_range) -> bool:
-    """A camera inside the corridor, above the floor, below a ceiling of a corridor's height."""
+def _plausible(fit: _Fit, h_range, margin: float = 0.0) -> bool:
+    """A camera inside the corridor (``margin`` widths off the walls), above the floor, below
+    a ceiling of a corridor's height."""
     y, z, H = fit.params
-    if fit.identifiable[0] and not abs(y) < 0.5:
+    if fit.identifiable[0] and not abs(y) < 0.5 - margin:
         return False
     if fit.identifiable[1] and not z > 0:
         return False
@@ -388,14 +389,17 @@ def _plausible(fit: _Fit, h_range) -> bool:
     return True
 
 
-def _choose(cands: list[BoundaryLine], *, z_known, h_known, prior, band, h_range, max_per_quadrant: int = 4,
+def _choose(cands: list[BoundaryLine], *, z_known, h_known, prior, band, h_range, margin=0.0,
+            max_per_quadrant: int = 4,
             misfit: float = 0.1, skirting: float = 0.5, per_line: float = 0.1):
     """The combination of at most one candidate per quadrant that scores best.
 
-    Score: the share of the candidates' length it uses, plus ``per_line`` per edge, minus ``misfit`` times the
+    Score: the share of the candidates' length it uses, plus ``per_line`` per edge (1.25 times
+    that for a floor edge, 0.75 for a ceiling edge), minus ``misfit`` times the
     chi-square of its redundant equations, minus ``skirting`` per floor edge that has a
-    parallel line just below it (:func:`_skirting_tops`), minus the squared distance from
-    the ``prior`` offset in its standard deviations times ``misfit``.
+    parallel line just below it (:func:`_skirting_tops`), minus ``misfit`` times the squared
+    distance, in standard deviations, of the offset from the ``prior`` one. Combinations of
+    three edges fit exactly, so for them the evidence terms and the prior decide.
     """
     per = {q: [c for c in cands if c.quadrant == q][:max_per_quadrant] for q in QUADRANTS}
     total = sum(c.length for c in cands) or 1.0
@@ -405,11 +409,14 @@ def _choose(cands: list[BoundaryLine], *, z_known, h_known, prior, band, h_range
         if not chosen:
             continue
         fit = _solve(chosen, z_known=z_known, h_known=h_known)
-        if fit is None or not fit.identifiable[0] or not _plausible(fit, h_range):
+        if fit is None or not fit.identifiable[0] or not _plausible(fit, h_range, margin):
             continue
         # every edge explained is evidence beyond its length (a short true corner against
-        # a long parallel distractor)
-        score = sum(c.length for c in chosen) / total + per_line * len(chosen) - misfit * fit.rms
+        # a long parallel distractor); a floor edge more than a ceiling edge, since ceilings
+        # carry lights, vents and T-bars parallel to the corridor that pose as their edges
+        n_floor = sum(c.quadrant.startswith("floor") for c in chosen)
+        score = (sum(c.length for c in chosen) / total + per_line * (1.25 * n_floor + 0.75 * (len(chosen) - n_floor))
+                 - misfit * fit.rms)
         score -= skirting * _skirting_tops(chosen, per, fit, band)
         if prior is not None:
             py, ps = prior
@@ -495,7 +502,7 @@ def _angles_std(vp: tuple, K: np.ndarray, roll: float, cov: np.ndarray) -> tuple
 def corridor_pose(detection: Any, camera: Any, *, width: float | None = None, vp: Any = None, vp_cov: Any = None,
                   roll: float = 0.0, altitude: float | None = None, altitude_std: float = 0.05,
                   ceiling_height: float | None = None, prior: CorridorPose | None = None,
-                  prior_std: float = 0.05) -> CorridorPose | None:
+                  prior_std: float = 0.05, margin: float | None = None) -> CorridorPose | None:
     """Heading, pitch, lateral offset and height of the camera in a corridor, from one frame.
 
     Parameters
@@ -523,6 +530,11 @@ def corridor_pose(detection: Any, camera: Any, *, width: float | None = None, vp
         The previous frame's pose: among ambiguous line choices the one nearer to it wins.
     prior_std : float
         How far (in corridor widths) the offset may move between frames for ``prior``.
+    margin : float, optional
+        The camera keeps this far from the walls (metres with ``width``, else widths):
+        solutions closer are not considered. Default 0.1 m (0.07 widths): a drone's camera
+        sits at least half the drone's width from a wall, and a line pair that puts it
+        nearer is a ceiling light or floor seam taken for an edge.
 
     Returns
     -------
@@ -557,7 +569,11 @@ def corridor_pose(detection: Any, camera: Any, *, width: float | None = None, vp
     # corridors are 1.9 to 4.5 m high (or 0.8 to 3.5 widths when the width is not known): a
     # wider range lets ceiling lights (parallel lines inside the ceiling) pose as its edges
     h_range = (1.9 / W, 4.5 / W) if W is not None else (0.8, 3.5)
-    best = _choose(cands, z_known=z_known, h_known=h_known, prior=pr, band=band, h_range=h_range)
+    if margin is None:
+        m = 0.1 / W if W is not None else 0.07
+    else:
+        m = check_number(margin, "margin", lo=0.0) / (W if W is not None else 1.0)
+    best = _choose(cands, z_known=z_known, h_known=h_known, prior=pr, band=band, h_range=h_range, margin=m)
     base = dict(heading=heading, pitch=pitch, heading_std=h_std, pitch_std=p_std, vp=v)
     if best is None:
         return CorridorPose(offset_ratio=None, offset=None, height=None, offset_ratio_std=None, offset_std=None,
