@@ -175,7 +175,10 @@ def run(args: argparse.Namespace) -> int:
             det = det_obj.detect(frame)
             upd = tracker.step(det)
             cam = K if dist is None else (K, dist)
-            pose = _pose(det, cam, args.width, upd, pose) if det.segments is not None else _pose_lines(det, cam, upd)
+            if det.segments is not None:
+                pose = _pose(det, cam, args.width, upd, pose, args.fps)
+            else:
+                pose = _pose_lines(det, cam, upd)
             ms = (time.perf_counter() - t0) * 1e3
             rec = _record(name, det, upd, pose, ms)
             if as_json:
@@ -206,10 +209,13 @@ def _open_writer(path, fps, shape):
     return w
 
 
-def _pose(det, cam, width, upd, prior):
+def _pose(det, cam, width, upd, prior, fps):
     from .geometry import corridor_pose
 
-    return corridor_pose(det, cam, width=width, vp=upd.vp, vp_cov=upd.vp_cov, prior=prior)
+    # the previous frame's offset as a prior: a drone moves sideways at up to ~1.5 m/s
+    # (in widths of the corridor; 0.05 when the width is not known)
+    std = 0.05 if width is None else max(0.05, 1.5 / fps / width)
+    return corridor_pose(det, cam, width=width, vp=upd.vp, vp_cov=upd.vp_cov, prior=prior, prior_std=std)
 
 
 def _pose_lines(det, cam, upd):

@@ -263,7 +263,9 @@ def classify_boundaries(segments: np.ndarray, lengths: np.ndarray, vp: tuple, K:
     to_vp = v - mid
     dmid = np.hypot(*to_vp.T)
     perp = np.abs(dirs[:, 0] * to_vp[:, 1] - dirs[:, 1] * to_vp[:, 0])  # VP's distance from the line
-    ok = (perp <= math.tan(math.radians(tol_deg)) * dmid + 2.0 * vp_sigma) & (dfar - dnear > 0.5 * lengths) & (dmid > 10.0)
+    # the VP's own uncertainty widens the test, by at most 2 px: an uncertain VP (a tracker
+    # after frames without lines) would otherwise let every line near it in
+    ok = (perp <= math.tan(math.radians(tol_deg)) * dmid + 2.0 * min(vp_sigma, 1.0)) & (dfar - dnear > 0.5 * lengths) & (dmid > 10.0)
     if not ok.any():
         return []
     far, dfar, L = far[ok], dfar[ok], lengths[ok]
@@ -397,8 +399,9 @@ def _choose(cands: list[BoundaryLine], *, z_known, h_known, prior, band, h_range
     Score: the share of the candidates' length it uses, plus ``per_line`` per edge (1.25 times
     that for a floor edge, 0.75 for a ceiling edge), minus ``misfit`` times the
     chi-square of its redundant equations, minus ``skirting`` per floor edge that has a
-    parallel line just below it (:func:`_skirting_tops`), minus ``misfit`` times the squared
-    distance, in standard deviations, of the offset from the ``prior`` one. Combinations of
+    parallel line just below it, plus the share of the skirting tops just above its floor
+    edges (:func:`_skirting`), minus ``misfit`` times the squared
+    distance (capped at 3), in standard deviations, of the offset from the ``prior`` one. Combinations of
     three edges fit exactly, so for them the evidence terms and the prior decide.
     """
     per = {q: [c for c in cands if c.quadrant == q][:max_per_quadrant] for q in QUADRANTS}
@@ -417,43 +420,56 @@ def _choose(cands: list[BoundaryLine], *, z_known, h_known, prior, band, h_range
         n_floor = sum(c.quadrant.startswith("floor") for c in chosen)
         score = (sum(c.length for c in chosen) / total + per_line * (1.25 * n_floor + 0.75 * (len(chosen) - n_floor))
                  - misfit * fit.rms)
-        score -= skirting * _skirting_tops(chosen, per, fit, band)
+        below, above = _skirting(chosen, per, fit, band)
+        score += above / total - skirting * below
         if prior is not None:
             py, ps = prior
-            score -= misfit * ((fit.params[0] - py) / ps) ** 2
+            # capped at 3 sigma: strong evidence in the frame may overrule a stale prior
+            score -= misfit * min(((fit.params[0] - py) / ps) ** 2, 9.0)
         if score > best_score:
             best, best_score = (chosen, fit), score
     return best
 
 
-def _skirting_tops(chosen, per: dict, fit, band) -> int:
-    """How many chosen floor edges have a parallel line just below them on the same wall.
+def _neighbour(c: BoundaryLine, o: BoundaryLine, fit, band) -> int:
+    """+1 if ``o`` lies a skirting board's height above the floor edge ``c`` on its wall,
+    -1 if below, 0 otherwise.
+
+    Judged twice: in the fit's geometry (``o``'s ray meets the wall's plane ``band``
+    widths above or below ``c``'s floor level), or, when the fit itself is off, as a line
+    within 5 degrees of ``c`` in the cross-section, farther from or nearer to the
+    straight-down direction.
+    """
+    if o is c or o.quadrant != c.quadrant or abs(o.u[0]) < 1e-9:
+        return 0
+    y, z, _ = fit.params
+    zh = z + (_EDGE_Y[c.quadrant] - y) / o.u[0] * o.u[1]  # where o's ray meets c's wall (floor at 0)
+    tilt = abs(o.beta + math.pi / 2) - abs(c.beta + math.pi / 2)  # > 0: o is farther from straight down
+    if band[0] < zh < band[1] or 0 < tilt < math.radians(5.0):
+        return 1
+    if -band[1] < zh < -band[0] or 0 < -tilt < math.radians(5.0):
+        return -1
+    return 0
+
+
+def _skirting(chosen, per: dict, fit, band) -> tuple[int, float]:
+    """Skirting boards: (chosen floor edges with a parallel line just below them, the length
+    of the lines just above the chosen floor edges).
 
     A skirting board's top edge and the floor edge under it both pass through the VP and
     fit the rectangle equally well (the floor seems raised by the board's height), so the
-    geometry alone cannot tell them apart; of two wall lines a board's height apart, the
-    lower is the floor's edge. "Just below" is judged twice: in the fit's geometry (the
-    lower line meets the chosen wall's plane ``band`` widths below the floor, boards being
-    5-20 cm), or, when the fit itself is off, as a line within 5 degrees of the chosen one
-    in the cross-section, nearer the straight-down direction. Boards are often the stronger
-    edge (dark against a light wall), so this cannot be left to the lines' lengths.
+    geometry alone cannot tell them apart; of two wall lines a board's height (5-20 cm)
+    apart, the lower is the floor's edge, and the board's top, often the stronger edge (dark
+    against a light wall), is evidence for the edge under it.
     """
-    y, z, _ = fit.params
-    n = 0
+    below, above = 0, 0.0
     for c in chosen:
         if not c.quadrant.startswith("floor"):
             continue
-        y_e = _EDGE_Y[c.quadrant]
-        down = abs(c.beta + math.pi / 2)
-        for o in per[c.quadrant]:
-            if o is c or o.length < 0.15 * c.length or abs(o.u[0]) < 1e-9:
-                continue
-            zh = z + (y_e - y) / o.u[0] * o.u[1]  # where o's ray meets the chosen wall (floor at 0)
-            near = 0 < down - abs(o.beta + math.pi / 2) < math.radians(5.0)
-            if -band[1] < zh < -band[0] or near:
-                n += 1
-                break
-    return n
+        sides = [(o, _neighbour(c, o, fit, band)) for o in per[c.quadrant]]
+        below += any(k < 0 and o.length >= 0.15 * c.length for o, k in sides)
+        above += max([o.length for o, k in sides if k > 0], default=0.0)
+    return below, above
 
 
 # ----------------------------------------------------------------------------- public

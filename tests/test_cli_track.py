@@ -1,0 +1,125 @@
+"""``vpaccel track``: run() on rendered frames, with the parser the cli branch builds."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from vpaccel import cli_track
+
+
+def _parser() -> argparse.ArgumentParser:
+    """The subcommand's parser as cli.py's table makes it: its own options plus the common ones."""
+    p = argparse.ArgumentParser(prog="vpaccel track")
+    cli_track.add_arguments(p)
+    p.add_argument("--json", action="store_true")
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.add_argument("--device", default=None)
+    p.add_argument("--backend", default="reference")
+    p.add_argument("--preset", default="default")
+    return p
+
+
+@pytest.fixture(scope="module")
+def frames(tmp_path_factory):
+    pytest.importorskip("warp")
+    import cv2
+
+    from vpaccel.camera import Camera
+    from vpaccel.sim import Corridor, render_sequence, sideways_sweep
+
+    cam = Camera.ardrone2(320, 180)
+    cor = Corridor()
+    poses = sideways_sweep(cor, n_frames=5)
+    folder = tmp_path_factory.mktemp("sweep")
+    truths = []
+    for f in render_sequence(cor, cam, poses, device="cpu", supersample=2):
+        cv2.imwrite(str(folder / f"{f.index:03d}.png"), f.image)
+        truths.append(f.truth)
+    return folder, truths
+
+
+def test_help_and_light_import():
+    assert isinstance(cli_track.HELP, str) and cli_track.HELP
+    code = ("import sys, vpaccel; before = set(sys.modules); import vpaccel.cli_track; "
+            "new = set(sys.modules) - before; "
+            "bad = [m for m in new if m.split('.')[0] in ('warp', 'cv2')]; print(bad); sys.exit(1 if bad else 0)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_json_lines_per_frame(frames, capsys):
+    folder, truths = frames
+    # the frames are 0.6 m apart: a 2 fps "video" of the sweep
+    args = _parser().parse_args([str(folder), "--json", "--width", "1.5", "--fps", "2"])
+    assert cli_track.run(args) == 0
+    recs = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [r["frame"] for r in recs] == [f"{i:03d}.png" for i in range(5)]
+    for r, t in zip(recs, truths):
+        assert set(r) >= {"measured_vp", "tracked_vp", "heading_deg", "pitch_deg", "offset_ratio", "offset_m",
+                          "height_m", "used", "rejected"}
+        assert np.hypot(*(np.array(r["tracked_vp"]) - t.vp)) < 3.0
+        assert abs(r["heading_deg"]) < 1.0
+    offsets = [r["offset_m"] for r in recs]
+    found = [(o, t.pose.y) for o, t in zip(offsets, truths) if o is not None]
+    assert len(found) >= 4
+    # plumbing, not accuracy (bench/eval_sweep.py measures that): most frames within 5 cm
+    errs = sorted(abs(o - y) for o, y in found)
+    assert errs[len(errs) // 2] < 0.05 and errs[2] < 0.05
+
+
+def test_text_output_and_overlay_video(frames, capsys, tmp_path):
+    import cv2
+
+    folder, _ = frames
+    out = tmp_path / "overlay.avi"
+    args = _parser().parse_args([str(folder), "--out", str(out), "--mode", "thesis", "--max-frames", "3"])
+    assert cli_track.run(args) == 0
+    text = capsys.readouterr().out.splitlines()
+    assert len(text) == 3 and "tracked" in text[0] and "heading" in text[0]
+    cap = cv2.VideoCapture(str(out))
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    cap.release()
+    assert n == 3
+
+
+def test_camera_options(frames, capsys):
+    folder, truths = frames
+    K = truths[0].K
+    args = _parser().parse_args([str(folder), "--json", "--camera", f"{K[0, 0]},{K[0, 2]},{K[1, 2]}",
+                                 "--dist", "0,0", "--max-frames", "1"])
+    assert cli_track.run(args) == 0
+    rec = json.loads(capsys.readouterr().out.splitlines()[0])
+    assert rec["offset_m"] is None and rec["offset_ratio"] is not None  # no width: the ratio only
+    assert math.isfinite(rec["heading_deg"])
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--fps", "0"], "--fps"),
+    (["--width", "-1"], "--width"),
+    (["--camera", "1,2"], "--camera"),
+    (["--camera", "a,b,c"], "--camera"),
+    (["--dist", "1,2,3"], "--dist"),
+    (["--out", "x.gif"], "--out"),
+    (["--max-frames", "-1"], "--max-frames"),
+    (["--hfov", "190"], "--hfov"),
+])
+def test_user_mistakes_raise_value_errors(frames, argv, match):
+    folder, _ = frames
+    args = _parser().parse_args([str(folder)] + argv)
+    with pytest.raises(ValueError, match=match):
+        cli_track.run(args)
+
+
+def test_missing_source(tmp_path):
+    args = _parser().parse_args([str(tmp_path / "nope.mp4")])
+    with pytest.raises(ValueError, match="source"):
+        cli_track.run(args)
