@@ -65,6 +65,7 @@ __all__ = ["VPTracker", "TrackUpdate", "TRACKER_MODES", "wrap_half_pi"]
 TRACKER_MODES = ("default", "thesis")
 
 _HALF_PI = 0.5 * math.pi
+_SWAP = np.array([[-1.0], [1.0]])  # (dy, dx) -> (-dy, dx)
 
 
 @dataclass(frozen=True)
@@ -239,7 +240,7 @@ _DEFAULT_TUNING = {
     "sigma_angle": 0.002,
     "sigma_px": 0.25,
     # a floor on a line's position error at the VP, px (sigma_perp / distance joins the angle noise)
-    "sigma_perp": 0.5,
+    "sigma_perp": 1.0,
     # Mahalanobis gate on one line's NIS (chi-square, 1 dof: 9 is 3 sigma), and the Huber
     # threshold (in standard deviations) beyond which a gated line's weight falls off
     "gate": 9.0,
@@ -256,7 +257,7 @@ _DEFAULT_TUNING = {
     "lost_after": 3,
     # iterated EKF: linearisations per frame (the first one gates and Huber-weighs, the
     # later ones relinearise and reweigh)
-    "iterations": 3,
+    "iterations": 2,
 }
 
 _THESIS_TUNING = {"p0": 1000.0, "reset": 1250.0, "r": 0.01, "gates": (1.0, 0.2), "first": 5,
@@ -512,51 +513,79 @@ class VPTracker:
         return out
 
     def _iterated(self, m: _Lines, R: np.ndarray, meas) -> tuple:
+        """Gate every line against the prior, then iterate the joint update on the kept ones.
+
+        Written for speed (about 45 numpy calls a frame on (2, N) arrays, the 2x2 algebra in
+        Python floats): the tracker must cost well under 0.1 ms a frame (``bench/test_track.py``).
+        """
         t = self.tuning
-        x_pr, P_pr = self.x.copy(), self.P.copy()
-        px, py = m.points[:, 0], m.points[:, 1]
-        (a, b), (_, c) = P_pr.tolist()
-        Pi = _inv2(a, b, c)  # the prior's information matrix
-        x = x_pr
-        keep = None
+        (xp0, xp1) = self.x.tolist()
+        P = self.P
+        (a, b), (_, c) = P.tolist()
+        pts = m.points.T  # (2, N)
+        X = self.x[:, None] - pts  # rows dx, dy: from each line's point to the VP
+        d2 = (X * X).sum(axis=0)
         dmin2 = max(t["min_distance"], 3.0 * math.sqrt(max(a, c))) ** 2
+        far = d2 > dmin2
+        d2 = np.maximum(d2, dmin2)  # the near lines are dropped below; keep their H finite
+        H = X[::-1] * _SWAP / d2  # rows h0 = -dy / d^2, h1 = dx / d^2
+        # wrapped to (-pi/2, pi/2): a line has no orientation (atan(tan()) is two ufunc calls)
+        r = np.arctan(np.tan(m.angle - np.arctan2(X[1], X[0])))
+        # a segment's position noise seen as an angle from the VP: near lines would
+        # otherwise pin the VP to within a fraction of a pixel
+        R = R + t["sigma_perp"] ** 2 / d2
+        S = ((P @ H) * H).sum(axis=0) + R
+        nis_all = r * r / S
+        keep = far & (nis_all < t["gate"]) & (np.abs(r) < t["max_innovation"])
+        idx = np.flatnonzero(keep)
+        n_used = len(idx)
+        if n_used == 0:
+            return 0, len(R), [], meas
+        rows = np.vstack([pts, m.angle, R, H, r, nis_all])[:, idx]
+        pts, ang, R, H, yv, nis = rows[:2], rows[2], rows[3], rows[4:6], rows[6], rows[7]
+        iR = 1.0 / R
+        tk = iR / t["tukey"] ** 2 if t["tukey"] > 0 else None
+        if t["iterations"] <= 1 and tk is not None:
+            w = np.maximum(0.0, 1.0 - nis / t["tukey"] ** 2) ** 2 * iR
+        else:
+            # Huber weights on the gated lines: one line inside the gate but off the
+            # consensus cannot pull like a good one
+            w = np.minimum(1.0, t["huber"] / np.sqrt(np.maximum(nis, 1e-300))) * iR
+        det = a * c - b * b
+        i00, i01, i11 = c / det, -b / det, a / det  # the prior's information
+        x0, x1 = xp0, xp1
         for it in range(max(1, int(t["iterations"]))):
-            dx, dy = x[0] - px, x[1] - py
-            d2 = dx * dx + dy * dy
-            far = d2 > dmin2
-            d2 = np.where(far, d2, 1.0)
-            h0, h1 = -dy / d2, dx / d2
-            # innovation at the linearisation point x, referred to the prior (iterated EKF)
-            yv = wrap_half_pi(m.angle - np.arctan2(dy, dx)) + h0 * (x[0] - x_pr[0]) + h1 * (x[1] - x_pr[1])
-            if keep is None:
-                # a segment's position noise seen as an angle from the VP: near lines would
-                # otherwise pin the VP to within a fraction of a pixel
-                R = R + t["sigma_perp"] ** 2 / d2
-                S = h0 * h0 * a + 2 * h0 * h1 * b + h1 * h1 * c + R
-                nis_all = yv * yv / S
-                keep = far & (nis_all < t["gate"]) & (np.abs(yv) < t["max_innovation"])
-                if not keep.any():
-                    return 0, int(len(R)), [], meas
-                # Huber weights on the gated lines: one line inside the gate but off the
-                # consensus cannot pull like a good one
-                wv = keep * np.minimum(1.0, t["huber"] / np.sqrt(np.maximum(nis_all, 1e-300))) / R
-            elif t["tukey"] > 0:
-                # redescending weights on the residuals at the current iterate: lines that the
-                # consensus leaves behind stop pulling (the gate decided on the prior alone)
-                rr = (yv - h0 * (x[0] - x_pr[0]) - h1 * (x[1] - x_pr[1])) / np.sqrt(R)
-                wv = keep * np.maximum(0.0, 1.0 - (rr / t["tukey"]) ** 2) ** 2 / R
-            J00, J01, J11 = (wv * h0 * h0).sum(), (wv * h0 * h1).sum(), (wv * h1 * h1).sum()
-            g0, g1 = (wv * h0 * yv).sum(), (wv * h1 * yv).sum()
-            Pp = _inv2(Pi[0, 0] + J00, Pi[0, 1] + J01, Pi[1, 1] + J11)
-            x = x_pr + Pp @ np.array([g0, g1])
-        J = np.array([[J00, J01], [J01, J11]])
-        IKH = np.eye(2) - Pp @ J
-        # Joseph form: (I - K H) P (I - K H)^T + K R K^T, with K R K^T = Pp J Pp
-        self.P = IKH @ P_pr @ IKH.T + Pp @ J @ Pp
-        self.P = 0.5 * (self.P + self.P.T)
-        self.x = x
-        nis = nis_all[keep].tolist()
-        return int(keep.sum()), int(len(R) - keep.sum()), nis, meas
+            if it:
+                # relinearise at the iterate (iterated EKF); innovations referred to the prior
+                X = np.array([[x0], [x1]]) - pts
+                d2 = (X * X).sum(axis=0)
+                H = X[::-1] * _SWAP / d2
+                r = np.arctan(np.tan(ang - np.arctan2(X[1], X[0])))
+                yv = r + np.array([x0 - xp0, x1 - xp1]) @ H
+                if tk is not None:
+                    # redescending weights on the residuals at the iterate: lines that the
+                    # consensus leaves behind stop pulling (the gate decided on the prior alone)
+                    w = np.square(np.maximum(0.0, 1.0 - r * r * tk)) * iR
+            WH = H * w
+            (J00, J01), (_, J11) = (WH @ H.T).tolist()
+            g0, g1 = (WH @ yv).tolist()
+            A00, A01, A11 = i00 + J00, i01 + J01, i11 + J11
+            dA = A00 * A11 - A01 * A01
+            q00, q01, q11 = A11 / dA, -A01 / dA, A00 / dA  # the posterior covariance
+            x0, x1 = xp0 + q00 * g0 + q01 * g1, xp1 + q01 * g0 + q11 * g1
+        # Joseph form, (I - K H) P (I - K H)^T + K R K^T with K H = Pp J and K R K^T = Pp J Pp:
+        # symmetric and positive by construction, unlike (I - K H) P in floating point
+        u00, u01 = q00 * J00 + q01 * J01, q00 * J01 + q01 * J11  # U = Pp J
+        u10, u11 = q01 * J00 + q11 * J01, q01 * J01 + q11 * J11
+        k00, k01, k10, k11 = 1.0 - u00, -u01, -u10, 1.0 - u11  # I - U
+        t00, t01, t10, t11 = k00 * a + k01 * b, k00 * b + k01 * c, k10 * a + k11 * b, k10 * b + k11 * c
+        m00, m11 = t00 * k00 + t01 * k01, t10 * k10 + t11 * k11
+        m01 = 0.5 * ((t00 * k10 + t01 * k11) + (t10 * k00 + t11 * k01))
+        n00, n11 = u00 * q00 + u01 * q01, u10 * q01 + u11 * q11
+        n01 = 0.5 * ((u00 * q01 + u01 * q11) + (u10 * q00 + u11 * q01))
+        self.P = np.array([[m00 + n00, m01 + n01], [m01 + n01, m11 + n11]])
+        self.x = np.array([x0, x1])
+        return n_used, len(keep) - n_used, nis.tolist(), meas
 
 
 def _inv2(a: float, b: float, c: float) -> np.ndarray:
