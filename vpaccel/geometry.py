@@ -376,103 +376,139 @@ def _solve(chosen: list[BoundaryLine], *, z_known=None, h_known=None, rho=None) 
     return _Fit(x, cov, ident, residual, float(np.sum(res ** 2)))
 
 
-def _plausible(fit: _Fit, h_range, margin: float = 0.0) -> bool:
-    """A camera inside the corridor (``margin`` widths off the walls), above the floor, below
-    a ceiling of a corridor's height."""
-    y, z, H = fit.params
-    if fit.identifiable[0] and not abs(y) < 0.5 - margin:
-        return False
-    if fit.identifiable[1] and not z > 0:
-        return False
-    if fit.identifiable[1] and fit.identifiable[2] and not H > z:
-        return False
-    if fit.identifiable[2] and not h_range[0] < H < h_range[1]:
-        return False
-    return True
+def _rows(c: BoundaryLine) -> tuple[list, float]:
+    """One edge's equation ``(Y_e - y) u_z - (Z_e - z) u_y = 0`` as a row over (y, z, H)."""
+    uy, uz = c.u
+    return [-uz, uy, -uy if c.quadrant.startswith("ceiling") else 0.0], -_EDGE_Y[c.quadrant] * uz
 
 
-def _choose(cands: list[BoundaryLine], *, z_known, h_known, prior, band, h_range, margin=0.0,
-            max_per_quadrant: int = 4,
-            misfit: float = 0.1, skirting: float = 0.5, per_line: float = 0.1):
-    """The combination of at most one candidate per quadrant that scores best.
+def _batch_solve(per: dict, combos: np.ndarray, z_known, h_known):
+    """Weighted least squares of every combination at once (batched SVD, M x 6 x 3).
 
-    Score: the share of the candidates' length it uses, plus ``per_line`` per edge (1.25 times
-    that for a floor edge, 0.75 for a ceiling edge), minus ``misfit`` times the
-    chi-square of its redundant equations, minus ``skirting`` per floor edge that has a
-    parallel line just below it, plus the share of the skirting tops just above its floor
-    edges (:func:`_skirting`), minus ``misfit`` times the squared
-    distance (capped at 3), in standard deviations, of the offset from the ``prior`` one. Combinations of
-    three edges fit exactly, so for them the evidence terms and the prior decide.
+    Returns the solutions (M, 3), their identifiability (M, 3), chi-square (M,) and the
+    number of edges (M,).
     """
-    per = {q: [c for c in cands if c.quadrant == q][:max_per_quadrant] for q in QUADRANTS}
-    total = sum(c.length for c in cands) or 1.0
-    best, best_score = None, -math.inf
-    for combo in itertools.product(*[[None] + per[q] for q in QUADRANTS]):
-        chosen = [c for c in combo if c is not None]
-        if not chosen:
+    M = len(combos)
+    A = np.zeros((M, 6, 3))
+    B = np.zeros((M, 6))
+    for k, q in enumerate(QUADRANTS):
+        if not per[q]:
             continue
-        fit = _solve(chosen, z_known=z_known, h_known=h_known)
-        if fit is None or not fit.identifiable[0] or not _plausible(fit, h_range, margin):
-            continue
-        # every edge explained is evidence beyond its length (a short true corner against
-        # a long parallel distractor); a floor edge more than a ceiling edge, since ceilings
-        # carry lights, vents and T-bars parallel to the corridor that pose as their edges
-        n_floor = sum(c.quadrant.startswith("floor") for c in chosen)
-        score = (sum(c.length for c in chosen) / total + per_line * (1.25 * n_floor + 0.75 * (len(chosen) - n_floor))
-                 - misfit * fit.rms)
-        below, above = _skirting(chosen, per, fit, band)
-        score += above / total - skirting * below
-        if prior is not None:
-            py, ps = prior
-            # capped at 3 sigma: strong evidence in the frame may overrule a stale prior
-            score -= misfit * min(((fit.params[0] - py) / ps) ** 2, 9.0)
-        if score > best_score:
-            best, best_score = (chosen, fit), score
-    return best
+        rows = np.array([_rows(c)[0] for c in per[q]] + [[0.0, 0.0, 0.0]])
+        rhs = np.array([_rows(c)[1] for c in per[q]] + [0.0])
+        sig = np.array([max(c.sigma, 1e-6) for c in per[q]] + [1.0])
+        idx = combos[:, k]  # -1 (no edge) picks the zero row
+        A[:, k] = rows[idx] / sig[idx, None]
+        B[:, k] = rhs[idx] / sig[idx]
+    for k, (val, col) in enumerate(((z_known, 1), (h_known, 2))):
+        if val is not None:
+            A[:, 4 + k, col] = 1.0 / max(val[1], 1e-6)
+            B[:, 4 + k] = val[0] / max(val[1], 1e-6)
+    U, S, Vt = np.linalg.svd(A, full_matrices=True)
+    big = S > 1e-9 * np.maximum(S[:, :1], 1e-300)
+    Sinv = np.where(big, 1.0 / np.where(big, S, 1.0), 0.0)
+    x = np.einsum("mji,mj->mi", Vt, Sinv * np.einsum("mji,mj->mi", U[:, :, :3], B))
+    null = ~big  # rows of Vt beyond the rank span the null space
+    ident = ~np.any(null[:, :, None] & (np.abs(Vt) > 1e-6), axis=1)
+    res = np.einsum("mij,mj->mi", A, x) - B
+    return x, ident, (res * res).sum(axis=1)
 
 
-def _neighbour(c: BoundaryLine, o: BoundaryLine, fit, band) -> int:
-    """+1 if ``o`` lies a skirting board's height above the floor edge ``c`` on its wall,
-    -1 if below, 0 otherwise.
-
-    Judged twice: in the fit's geometry (``o``'s ray meets the wall's plane ``band``
-    widths above or below ``c``'s floor level), or, when the fit itself is off, as a line
-    within 5 degrees of ``c`` in the cross-section, farther from or nearer to the
-    straight-down direction.
-    """
-    if o is c or o.quadrant != c.quadrant or abs(o.u[0]) < 1e-9:
-        return 0
-    y, z, _ = fit.params
-    zh = z + (_EDGE_Y[c.quadrant] - y) / o.u[0] * o.u[1]  # where o's ray meets c's wall (floor at 0)
-    tilt = abs(o.beta + math.pi / 2) - abs(c.beta + math.pi / 2)  # > 0: o is farther from straight down
-    if band[0] < zh < band[1] or 0 < tilt < math.radians(5.0):
-        return 1
-    if -band[1] < zh < -band[0] or 0 < -tilt < math.radians(5.0):
-        return -1
-    return 0
-
-
-def _skirting(chosen, per: dict, fit, band) -> tuple[int, float]:
-    """Skirting boards: (chosen floor edges with a parallel line just below them, the length
-    of the lines just above the chosen floor edges).
+def _skirting_terms(per: dict, combos: np.ndarray, x: np.ndarray, band) -> tuple[np.ndarray, np.ndarray]:
+    """Skirting boards, for every combination: (floor edges with a parallel line just below
+    them, the length of the lines just above its floor edges).
 
     A skirting board's top edge and the floor edge under it both pass through the VP and
     fit the rectangle equally well (the floor seems raised by the board's height), so the
     geometry alone cannot tell them apart; of two wall lines a board's height (5-20 cm)
     apart, the lower is the floor's edge, and the board's top, often the stronger edge (dark
-    against a light wall), is evidence for the edge under it.
+    against a light wall), is evidence for the edge under it. "Just above / below" is
+    judged twice: in the combination's geometry (the other line's ray meets the wall's plane
+    ``band`` widths above or below the floor), or, when that geometry is itself off, as a
+    line within 5 degrees in the cross-section, farther from or nearer to straight down.
     """
-    below, above = 0, 0.0
-    for c in chosen:
-        if not c.quadrant.startswith("floor"):
+    M = len(combos)
+    below, above = np.zeros(M), np.zeros(M)
+    for k, q in enumerate(QUADRANTS[:2]):
+        cs = per[q]
+        if len(cs) < 2:
             continue
-        sides = [(o, _neighbour(c, o, fit, band)) for o in per[c.quadrant]]
-        below += any(k < 0 and o.length >= 0.15 * c.length for o, k in sides)
-        above += max([o.length for o, k in sides if k > 0], default=0.0)
+        n = len(cs)
+        down = np.array([abs(c.beta + math.pi / 2) for c in cs])
+        tilt = down[None, :] - down[:, None]  # [c, o] > 0: o farther from straight down than c
+        t_up = (tilt > 0) & (tilt < math.radians(5.0))
+        t_dn = (tilt < 0) & (tilt > -math.radians(5.0))
+        L = np.array([c.length for c in cs])
+        u0 = np.array([c.u[0] for c in cs])
+        slope = np.where(np.abs(u0) > 1e-9, np.array([c.u[1] for c in cs]) / np.where(np.abs(u0) > 1e-9, u0, 1.0), np.nan)
+        sel = combos[:, k]
+        has = sel >= 0
+        ci = np.where(has, sel, 0)
+        zh = x[:, 1:2] + (_EDGE_Y[q] - x[:, 0:1]) * slope[None, :]  # (M, n): where o meets c's wall
+        with np.errstate(invalid="ignore"):
+            b_up = (zh > band[0]) & (zh < band[1])
+            b_dn = (zh > -band[1]) & (zh < -band[0])
+        other = np.arange(n)[None, :] != ci[:, None]
+        up = (b_up | t_up[ci]) & other & has[:, None]
+        dn = (b_dn | t_dn[ci]) & ~up & other & has[:, None] & (L[None, :] >= 0.15 * L[ci][:, None])
+        below += dn.any(axis=1)
+        above += np.where(up, L[None, :], 0.0).max(axis=1)
     return below, above
 
 
-# ----------------------------------------------------------------------------- public
+def _choose(cands: list[BoundaryLine], *, z_known, h_known, prior, band, h_range, margin=0.0,
+            max_per_quadrant: int = 4, misfit: float = 0.1, skirting: float = 0.5, per_line: float = 0.1):
+    """The combination of at most one candidate per quadrant that scores best.
+
+    Every combination (up to 5^4) is solved at once (:func:`_batch_solve`), those that put
+    the camera outside the corridor (``margin`` widths off the walls), under the floor, over
+    the ceiling or under a ceiling outside ``h_range`` are dropped, and the rest are scored:
+    the share of the candidates' length it uses, plus ``per_line`` per edge (1.25 times that
+    for a floor edge, 0.75 for a ceiling edge: ceilings carry lights, vents and T-bars
+    parallel to the corridor that pose as their edges), minus ``misfit`` times the
+    chi-square of its redundant equations, minus ``skirting`` per floor edge that has a
+    parallel line just below it, plus the share of the skirting tops just above its floor
+    edges (:func:`_skirting_terms`), minus ``misfit`` times the squared distance (capped at
+    3), in standard deviations, of the offset from the ``prior`` one. Combinations of three
+    edges fit exactly, so for them the evidence terms and the prior decide.
+    """
+    per = {q: [c for c in cands if c.quadrant == q][:max_per_quadrant] for q in QUADRANTS}
+    combos = np.array(list(itertools.product(*[range(-1, len(per[q])) for q in QUADRANTS])))[1:]  # not "none at all"
+    if len(combos) == 0:
+        return None
+    x, ident, chi2 = _batch_solve(per, combos, z_known, h_known)
+    y, z, H = x.T
+    ok = ident[:, 0] & (np.abs(y) < 0.5 - margin)
+    ok &= ~ident[:, 1] | (z > 0)
+    ok &= ~(ident[:, 1] & ident[:, 2]) | (H > z)
+    ok &= ~ident[:, 2] | ((H > h_range[0]) & (H < h_range[1]))
+    if not ok.any():
+        return None
+    total = sum(c.length for c in cands) or 1.0
+    lengths = np.zeros(len(combos))
+    n_floor = np.zeros(len(combos))
+    n_all = np.zeros(len(combos))
+    for k, q in enumerate(QUADRANTS):
+        L = np.array([c.length for c in per[q]] + [0.0])
+        lengths += L[combos[:, k]]
+        present = combos[:, k] >= 0
+        n_all += present
+        if q.startswith("floor"):
+            n_floor += present
+    below, above = _skirting_terms(per, combos, x, band)
+    # every edge explained is evidence beyond its length (a short true corner against a
+    # long parallel distractor)
+    score = ((lengths + above) / total + per_line * (1.25 * n_floor + 0.75 * (n_all - n_floor))
+             - misfit * chi2 - skirting * below)
+    if prior is not None:
+        py, ps = prior
+        # capped at 3 sigma: strong evidence in the frame may overrule a stale prior
+        score -= misfit * np.minimum(((y - py) / ps) ** 2, 9.0)
+    score = np.where(ok, score, -np.inf)
+    best = combos[int(np.argmax(score))]
+    chosen = [per[q][i] for q, i in zip(QUADRANTS, best) if i >= 0]
+    fit = _solve(chosen, z_known=z_known, h_known=h_known)
+    return None if fit is None else (chosen, fit)
 
 
 def _vp_of(detection: Any, vp: Any, K: np.ndarray, dist) -> tuple | None:
