@@ -226,6 +226,70 @@ def markdown(res: dict) -> str:
     return "\n".join(out)
 
 
+def _yud_truth(img):
+    """Heading, pitch, roll (vpaccel.Pose's ZYX) of a YUD photo from its Manhattan frame:
+    the corridor axis is the forward VP's direction, up the one nearest the image's -y."""
+    from scipy.spatial.transform import Rotation
+
+    from vpaccel.camera import CAM_FROM_BODY
+
+    D = img.directions
+    fwd = D[:, img.forward] * np.sign(D[2, img.forward])
+    others = [k for k in range(3) if k != img.forward]
+    k_up = max(others, key=lambda k: abs(D[1, k]))
+    up = D[:, k_up] * -np.sign(D[1, k_up])  # camera y points down
+    up = up - fwd * (fwd @ up)
+    up /= np.linalg.norm(up)
+    left = np.cross(up, fwd)
+    R = np.stack([fwd, left, up], axis=1)  # world (corridor) axes in camera coordinates
+    R_wb = (CAM_FROM_BODY.T @ R).T
+    yaw, pitch, roll = Rotation.from_matrix(R_wb).as_euler("ZYX")
+    return yaw, pitch, roll
+
+
+def yud_check(root: str) -> str:
+    """Heading and pitch from the detected VP on YUD photos, against their ground truth."""
+    import vpaccel
+    from vpaccel.datasets import yud_images
+    from vpaccel.geometry import rotation_from_vp
+
+    rows = []
+    for img in yud_images(root):
+        h_t, p_t, r_t = _yud_truth(img)
+        # the geometry itself on real intrinsics: the true VP gives the true angles
+        h_g, p_g, _ = rotation_from_vp(img.forward_vp, img.K, roll=r_t)
+        d = vpaccel.detect(img.load(), backend="reference", camera=img.K)
+        if d.vp is None:
+            rows.append((img, math.inf, math.inf, math.inf, abs(h_g - h_t), abs(p_g - p_t), r_t))
+            continue
+        h_e, p_e, _ = rotation_from_vp(d.vp, img.K, roll=r_t)  # roll from the IMU
+        h_0, p_0, _ = rotation_from_vp(d.vp, img.K, roll=0.0)  # roll unknown, assumed level
+        rows.append((img, abs(h_e - h_t), abs(p_e - p_t), max(abs(h_0 - h_t), abs(p_0 - p_t)),
+                     abs(h_g - h_t), abs(p_g - p_t), r_t))
+
+    def summary(sel, label):
+        if not sel:
+            return f"| {label} | 0 | | | | | |"
+        he = np.degrees([r[1] for r in sel])
+        pe = np.degrees([r[2] for r in sel])
+        ze = np.degrees([r[3] for r in sel])
+        both = np.maximum(he, pe)
+        return (f"| {label} | {len(sel)} | {np.median(he):.2f} | {np.median(pe):.2f} | "
+                f"{100 * np.mean(both < 0.5):.0f} % | {100 * np.mean(both < 2.0):.0f} % | {100 * np.mean(ze < 0.5):.0f} % |")
+
+    near = [r for r in rows if math.degrees(math.acos(min(1.0, abs(r[0].forward_direction[2])))) < 20]
+    geo = max(max(r[4], r[5]) for r in rows)
+    out = ["**YUD training photos (real camera, ground-truth Manhattan frames)**", "",
+           "| images | n | heading err median (deg) | pitch err median (deg) | both < 0.5 deg | both < 2 deg "
+           "| both < 0.5 deg, roll assumed 0 |", "|---|---|---|---|---|---|---|",
+           summary([r for r in rows if r[0].corridor], "corridor photos"),
+           summary(near, "forward VP within 20 deg of the axis"), summary(rows, "all"), "",
+           f"Heading and pitch from the true VP against the true frame (the geometry alone, roll given): "
+           f"largest difference {math.degrees(geo):.1e} deg. Roll from the ground truth stands in for the "
+           f"AR.Drone's IMU; median |roll| of the photos {np.degrees(np.median([abs(r[6]) for r in rows])):.2f} deg."]
+    return "\n".join(out)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", default="596x336,298x168", help="frame sizes WxH (0.2 and 0.05 Mpx)")
@@ -235,6 +299,8 @@ def main(argv=None) -> int:
     ap.add_argument("--jpeg", type=int, default=85, help="JPEG quality (0: off)")
     ap.add_argument("--cache", default="/tmp/vpaccel-sweep", help="folder for rendered frames ('' : none)")
     ap.add_argument("--json", default=None, help="also write the results to this JSON file")
+    ap.add_argument("--yud", default=os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "yud-train"),
+                    help="YUD folder for the heading/pitch check on real photos ('-': skip)")
     args = ap.parse_args(argv)
     args.jpeg = None if not args.jpeg else args.jpeg
     results = []
@@ -244,6 +310,10 @@ def main(argv=None) -> int:
         res = evaluate(_size(s), args)
         results.append(res)
         print(markdown(res), "\n", flush=True)
+    if args.yud != "-" and os.path.isdir(args.yud):
+        print(yud_check(args.yud), "\n", flush=True)
+    elif args.yud != "-":
+        print(f"(YUD not found at {args.yud}: the real-photo check is skipped)")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=1)

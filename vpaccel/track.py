@@ -20,13 +20,16 @@ Two modes:
     density (px^2 per second, times the frame interval, so a frame-rate change does not
     retune it), optionally the IMU's yaw rate as a control input; the measured angle is the
     line's own direction, and the innovation is wrapped to ``(-pi/2, pi/2]`` (a line has no
-    orientation); per-line noise from the segment length; Mahalanobis gating of each line
-    against the prior; the kept lines applied jointly (one scalar measurement per line, the
-    same as sequential updates at one linearisation point) with one relinearisation
-    (iterated EKF) and the Joseph-form covariance update; no covariance reset on a bad
+    orientation); per-line noise from the segment length and distance; Mahalanobis gating
+    of each line against the prior; the kept lines applied jointly (one scalar measurement
+    per line, the same as sequential updates at one linearisation point), Huber-weighted,
+    then reweighted once with Tukey's biweight on the residuals the update leaves
+    (relinearised at the iterate, an iterated EKF step, when the update moved the VP by
+    more than a pixel); the Joseph-form covariance update; no covariance reset on a bad
     line; predict-only frames when there are no lines; a covariance ceiling so that a long
     outage cannot make it unbounded; a robust (consensus) re-initialisation while the VP is
-    unknown; the normalised innovation squared of every kept line exposed as :attr:`nis`.
+    unknown or lost; the normalised innovation squared of every kept line exposed as
+    :attr:`nis`.
 
 Coordinates: pixels, origin top-left, x right, y down, pixel centres at integers.
 
@@ -506,9 +509,16 @@ class VPTracker:
             self.P = np.eye(2) * max(2.0 * sig, 1.0) ** 2
             self._misses = 0
         out = self._iterated(m, R, meas)
-        # lost: frames whose lines mostly disagree with the state (the VP jumped during an
-        # outage, or a wrong lock); after `lost_after` of them in a row, re-initialise
+        # lost: frames whose lines mostly disagree with the state, or whose detection's own VP
+        # lies over 5 sigma away (the VP jumped during an outage, or a wrong lock); after
+        # `lost_after` of them in a row, re-initialise
         enough = out[0] >= max(2, 0.2 * len(m.lines))
+        if enough and m.vp is not None and m.sigma is not None:
+            (p00, p01), (_, p11) = self.P.tolist()
+            s2 = m.sigma * m.sigma + 1.0
+            a, b, c = p00 + s2, p01, p11 + s2
+            ex, ey = m.vp[0] - self.x[0], m.vp[1] - self.x[1]
+            enough = (c * ex * ex - 2 * b * ex * ey + a * ey * ey) / (a * c - b * b) < 25.0
         self._misses = 0 if enough else self._misses + 1
         return out
 
@@ -541,8 +551,8 @@ class VPTracker:
         n_used = len(idx)
         if n_used == 0:
             return 0, len(R), [], meas
-        rows = np.vstack([pts, m.angle, R, H, r, nis_all])[:, idx]
-        pts, ang, R, H, yv, nis = rows[:2], rows[2], rows[3], rows[4:6], rows[6], rows[7]
+        R, H, yv, nis = R[idx], H[:, idx], r[idx], nis_all[idx]  # (np.vstack first costs more)
+        pts, ang = pts[:, idx], m.angle[idx]
         iR = 1.0 / R
         tk = iR / t["tukey"] ** 2 if t["tukey"] > 0 else None
         if t["iterations"] <= 1 and tk is not None:
@@ -556,16 +566,23 @@ class VPTracker:
         x0, x1 = xp0, xp1
         for it in range(max(1, int(t["iterations"]))):
             if it:
-                # relinearise at the iterate (iterated EKF); innovations referred to the prior
-                X = np.array([[x0], [x1]]) - pts
-                d2 = (X * X).sum(axis=0)
-                H = X[::-1] * _SWAP / d2
-                r = np.arctan(np.tan(ang - np.arctan2(X[1], X[0])))
-                yv = r + np.array([x0 - xp0, x1 - xp1]) @ H
+                e = np.array([x0 - xp0, x1 - xp1])
+                if abs(e[0]) + abs(e[1]) > 1.0:
+                    # moved by more than a pixel (a transient): relinearise at the iterate
+                    # (iterated EKF), innovations referred to the prior
+                    X = np.array([[x0], [x1]]) - pts
+                    H = X[::-1] * _SWAP / (X * X).sum(axis=0)
+                    res = np.arctan(np.tan(ang - np.arctan2(X[1], X[0])))
+                    yv = res + e @ H
+                else:
+                    # steady state: the same linearisation (the lines are >= min_distance
+                    # away and the VP moved by a fraction of a pixel; relinearising costs
+                    # twice the time for no measured gain), residuals left by the update
+                    res = yv - e @ H
                 if tk is not None:
-                    # redescending weights on the residuals at the iterate: lines that the
-                    # consensus leaves behind stop pulling (the gate decided on the prior alone)
-                    w = np.square(np.maximum(0.0, 1.0 - r * r * tk)) * iR
+                    # Tukey's redescending weights (IRLS): the lines the consensus leaves
+                    # behind stop pulling (the gate decided on the prior alone)
+                    w = np.square(np.maximum(0.0, 1.0 - res * res * tk)) * iR
             WH = H * w
             (J00, J01), (_, J11) = (WH @ H.T).tolist()
             g0, g1 = (WH @ yv).tolist()
