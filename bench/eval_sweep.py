@@ -49,7 +49,14 @@ import time
 
 import numpy as np
 
-WIDTH = 1.5  # metres, the thesis's corridor
+WIDTH = 1.5  # metres, the thesis's corridor (``--width``)
+SEED = 0  # the corridor's materials (``--seed``)
+
+
+def _corridor():
+    from vpaccel.sim import Corridor
+
+    return Corridor(width=WIDTH, seed=SEED)
 
 
 def _size(text):
@@ -60,11 +67,12 @@ def _size(text):
 def render(size, poses, *, device, noise, jpeg, cache, tag):
     """Frames of ``poses`` at ``size`` (cached as .npz under ``cache``) and their truths."""
     from vpaccel.camera import Camera
-    from vpaccel.sim import Corridor, Effects, ground_truth, render_sequence
+    from vpaccel.sim import Effects, ground_truth, render_sequence
 
     cam = Camera.ardrone2(*size)
-    cor = Corridor()
-    key = hashlib.sha1(repr((size, [tuple(vars(p).values()) for p in poses], noise, jpeg)).encode()).hexdigest()[:12]
+    cor = _corridor()
+    key = hashlib.sha1(repr((size, [tuple(vars(p).values()) for p in poses], noise, jpeg)
+                            + ((WIDTH, SEED) if (WIDTH, SEED) != (1.5, 0) else ())).encode()).hexdigest()[:12]
     path = None if not cache else os.path.join(cache, f"{tag}_{size[0]}x{size[1]}_{key}.npz")
     truths = [ground_truth(cor, cam, p) for p in poses]
     if path and os.path.exists(path):
@@ -131,10 +139,10 @@ def run_thesis(dets, cam, calib):
 def calibrate(size, args):
     """The thesis's calibration: the thesis pipeline's tracked VP at 13 known offsets."""
     from vpaccel.geometry import calibrate_vp_offset
-    from vpaccel.sim import Corridor, sideways_sweep
+    from vpaccel.sim import sideways_sweep
     from vpaccel.track import VPTracker
 
-    poses = sideways_sweep(Corridor(), n_frames=13, waypoints=(-1.0, 1.0))
+    poses = sideways_sweep(_corridor(), n_frames=13, waypoints=(-1.0, 1.0))
     images, truths, cam = render(size, poses, device=args.device, noise=args.noise, jpeg=args.jpeg,
                                  cache=args.cache, tag="calib")
     dets = detect_all(images, cam, "thesis")
@@ -155,9 +163,9 @@ def _stats(err):
 
 
 def evaluate(size, args) -> dict:
-    from vpaccel.sim import Corridor, sideways_sweep
+    from vpaccel.sim import sideways_sweep
 
-    poses = sideways_sweep(Corridor(), n_frames=args.frames)
+    poses = sideways_sweep(_corridor(), n_frames=args.frames)
     t0 = time.time()
     images, truths, cam = render(size, poses, device=args.device, noise=args.noise, jpeg=args.jpeg,
                                  cache=args.cache, tag="sweep")
@@ -222,7 +230,10 @@ def markdown(res: dict) -> str:
                 for k in cols]
         out.append(f"| {label} | " + " | ".join(vals) + " |")
     out.append("")
-    out.append(f"Thesis calibration: {f(c['thesis']['px_per_cm'], 3)} px of VP shift per cm of offset.")
+    if c["thesis"]["measured"]:
+        out.append(f"Thesis calibration: {f(c['thesis']['px_per_cm'], 3)} px of VP shift per cm of offset.")
+    else:
+        out.append("The thesis preset found no lines at this size (its Hough threshold of 250 votes): no VP, no offset.")
     return "\n".join(out)
 
 
@@ -298,13 +309,18 @@ def main(argv=None) -> int:
     ap.add_argument("--noise", type=float, default=2.0, help="sensor noise, grey levels")
     ap.add_argument("--jpeg", type=int, default=85, help="JPEG quality (0: off)")
     ap.add_argument("--cache", default="/tmp/vpaccel-sweep", help="folder for rendered frames ('' : none)")
+    ap.add_argument("--seed", type=int, default=0, help="corridor seed (colours, tiles, doors, lights, skirting)")
+    ap.add_argument("--width", type=float, default=1.5, help="corridor width, metres (the sweep's amplitude follows)")
     ap.add_argument("--json", default=None, help="also write the results to this JSON file")
     ap.add_argument("--yud", default=os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "yud-train"),
                     help="YUD folder for the heading/pitch check on real photos ('-': skip)")
     args = ap.parse_args(argv)
     args.jpeg = None if not args.jpeg else args.jpeg
+    global WIDTH, SEED
+    WIDTH, SEED = args.width, args.seed
     results = []
-    print(f"Sideways sweep, {args.frames} frames, noise {args.noise} grey levels, JPEG {args.jpeg}; "
+    print(f"Sideways sweep, corridor seed {SEED}, {WIDTH} m wide, {args.frames} frames, noise {args.noise} grey levels, "
+          f"JPEG {args.jpeg}; "
           f"{platform.processor() or platform.machine()}, Python {platform.python_version()}\n")
     for s in args.sizes.split(","):
         res = evaluate(_size(s), args)

@@ -17,10 +17,12 @@ ceiling height adds a constraint (one edge is then enough).
 Which line is which edge: a candidate must pass through the VP; its cross-section direction
 ``u`` puts it in one of four quadrants (floor or ceiling, left or right wall). Parallel lines
 of one quadrant (a skirting board's top edge, door bottoms and tops, floor seams, ceiling
-lights) are told apart by a joint choice over the quadrants: each combination (a quadrant
-may also be missing) is solved and scored by the length of its lines, its residual and
-whether the solution is a possible camera position (inside the corridor, the floor below
-and the ceiling above it); a previous pose (``prior=``) adds continuity.
+lights) are told apart by a joint choice over the quadrants: every combination (a quadrant
+may also be missing) is solved at once and scored by the length of its lines, the edges it
+explains (floor edges more than ceiling edges), its misfit, a skirting-board rule and
+whether the solution is a possible camera position (off the walls, above the floor, under
+a ceiling of a corridor's height); a previous pose (``prior=``) adds continuity. See
+:func:`_choose` for the score.
 
 The thesis's own method (chapter 3) is here too, for comparison:
 :func:`calibrate_vp_offset` fits pixels of VP displacement per metre of lateral offset
@@ -57,6 +59,7 @@ __all__ = [
     "classify_boundaries",
     "rotation_from_vp",
     "undistort_segments",
+    "undistort_points",
     "calibrate_vp_offset",
     "QUADRANTS",
 ]

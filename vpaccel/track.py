@@ -248,7 +248,7 @@ _DEFAULT_TUNING = {
     # threshold (in standard deviations) beyond which a gated line's weight falls off
     "gate": 9.0,
     "huber": 2.0,
-    # Tukey's biweight (in standard deviations) on the residuals at each relinearisation:
+    # Tukey's biweight (in standard deviations) on the residuals the first pass leaves:
     # measured on the rendered sweep at 0.2 Mpx, 0.56 -> 0.39 px RMS against Huber alone
     "tukey": 3.0,
     # lines whose point lies closer than this to the VP (px, and than 3 standard deviations
@@ -258,8 +258,8 @@ _DEFAULT_TUNING = {
     "max_innovation": 0.25,
     # frames in a row whose lines mostly disagree with the state before a re-initialisation
     "lost_after": 3,
-    # iterated EKF: linearisations per frame (the first one gates and Huber-weighs, the
-    # later ones relinearise and reweigh)
+    # passes per frame: the first gates and Huber-weighs, the later ones reweigh with Tukey
+    # (and relinearise when the VP moved by more than a pixel); 1: Tukey on the prior alone
     "iterations": 2,
 }
 
@@ -603,12 +603,6 @@ class VPTracker:
         self.P = np.array([[m00 + n00, m01 + n01], [m01 + n01, m11 + n11]])
         self.x = np.array([x0, x1])
         return n_used, len(keep) - n_used, nis.tolist(), meas
-
-
-def _inv2(a: float, b: float, c: float) -> np.ndarray:
-    """Inverse of the symmetric 2x2 ``[[a, b], [b, c]]`` (a 2x2 by hand beats np.linalg here)."""
-    det = a * c - b * b
-    return np.array([[c, -b], [-b, a]]) / det
 
 
 def _k_matrix(camera: Any) -> np.ndarray:
