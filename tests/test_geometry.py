@@ -169,6 +169,17 @@ def test_one_line_and_the_altimeter_fix_the_offset():
     assert r.offset == pytest.approx(pose.y, abs=1e-3)
 
 
+def test_full_line_detections_give_angles_only():
+    from vpaccel.detect import Detection
+
+    pose = POSES[1]
+    vp = CAM.vanishing_point(pose=pose)
+    det = Detection(vp=tuple(vp), lines=np.array([[1.0, 0.0, -10.0]]), votes=np.array([300]),
+                    inliers=np.array([True]), confidence=0.5, sigma_px=0.5)
+    r = corridor_pose(det, CAM, width=W)
+    assert r.heading == pytest.approx(pose.yaw, abs=1e-9) and r.offset is None
+
+
 def test_no_vp_no_pose_and_no_lines_no_offset():
     assert corridor_pose(np.zeros((0, 4)), CAM, vp=(np.inf, 10.0)) is None
     r = corridor_pose(np.zeros((0, 4)), CAM, vp=(400.0, 150.0))

@@ -84,6 +84,27 @@ def test_yaw_rate_input_leads_the_vp():
         VPTracker(SHAPE).predict(yaw_rate=0.1)
 
 
+def test_yaw_rate_input_follows_a_turn_without_lag():
+    """A turn at 0.3 rad/s (the VP moves about 100 px/s at 640 px): fed the IMU's yaw rate,
+    the filter leads with the prediction; without it, it lags behind the lines."""
+    cam = Camera.ardrone2(640, 360)
+    rate, dt = 0.3, 1 / 30
+    errs = {}
+    for use in (True, False):
+        rng = np.random.default_rng(10)
+        trk = VPTracker(SHAPE, camera=cam, dt=dt)
+        yaw, e = -0.2, []
+        for k in range(60):
+            yaw += rate * dt
+            vp = (cam.cx + cam.fx * math.tan(yaw), cam.cy)  # level camera: pure heading
+            trk.step(_segments(vp, rng, angle_noise=0.003), yaw_rate=rate if use else None)
+            if k >= 15:
+                e.append(trk.vp[0] - vp[0])
+        errs[use] = np.array(e)
+    assert np.abs(errs[True]).max() < 1.0
+    assert np.abs(errs[True]).mean() < 0.5 * np.abs(errs[False]).mean()
+
+
 def test_rejects_outlier_lines():
     rng = np.random.default_rng(3)
     vp = (300.0, 190.0)

@@ -175,10 +175,7 @@ def run(args: argparse.Namespace) -> int:
             det = det_obj.detect(frame)
             upd = tracker.step(det)
             cam = K if dist is None else (K, dist)
-            if det.segments is not None:
-                pose = _pose(det, cam, args.width, upd, pose, args.fps)
-            else:
-                pose = _pose_lines(det, cam, upd)
+            pose = _pose(det, cam, args.width, upd, pose, args.fps)
             ms = (time.perf_counter() - t0) * 1e3
             rec = _record(name, det, upd, pose, ms)
             if as_json:
@@ -216,10 +213,3 @@ def _pose(det, cam, width, upd, prior, fps):
     # (in widths of the corridor; 0.05 when the width is not known)
     std = 0.05 if width is None else max(0.05, 1.5 / fps / width)
     return corridor_pose(det, cam, width=width, vp=upd.vp, vp_cov=upd.vp_cov, prior=prior, prior_std=std)
-
-
-def _pose_lines(det, cam, upd):
-    """Full-line presets (thesis) carry no segments: heading and pitch only."""
-    from .geometry import corridor_pose
-
-    return corridor_pose([], cam, vp=upd.vp, vp_cov=upd.vp_cov)

@@ -220,7 +220,10 @@ def _segments_of(detection: Any) -> tuple[np.ndarray, np.ndarray]:
     if seg is not None:
         e = np.asarray(seg.endpoints, np.float64).reshape(-1, 4)
         return e, np.asarray(seg.lengths, np.float64).reshape(-1)
-    lines = getattr(detection, "lines", detection)
+    if hasattr(detection, "lines") and hasattr(detection, "vp"):
+        # a full-line preset (the thesis's): no extents, so heading and pitch only
+        return np.zeros((0, 4)), np.zeros(0)
+    lines = detection
     arr = np.asarray(lines, dtype=np.float64)
     if arr.ndim == 2 and arr.shape[1] == 4:
         return arr, np.hypot(arr[:, 2] - arr[:, 0], arr[:, 3] - arr[:, 1])
@@ -565,7 +568,8 @@ def corridor_pose(detection: Any, camera: Any, *, width: float | None = None, vp
     detection : Detection, or (N, 4) segments
         Observed pixels (lens-distorted where the camera is); the segments are undistorted
         here (lines, not images). A Detection's ``vp`` and ``sigma_px`` are used unless
-        ``vp`` / ``vp_cov`` are given.
+        ``vp`` / ``vp_cov`` are given. A Detection of a full-line preset (``"thesis"``)
+        has no segment extents: it gives heading and pitch, and no offset.
     camera : vpaccel.Camera, (3, 3) K, or (K, dist) with OpenCV distortion coefficients
         From a field of view: ``vpaccel.Camera.from_hfov(w, h, hfov_deg)``.
     width : float, optional
