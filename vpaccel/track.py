@@ -373,8 +373,12 @@ class VPTracker:
                 u = (self.x[0] - (self.shape[1] - 1) / 2.0) / self.fx
                 self.x = self.x + np.array([self.fx * (1.0 + u * u) * r * dt, 0.0])
             q = self.tuning["q"] * self.shape[1] ** 2 * dt
-            self.P = self.P + np.eye(2) * q
-            self._ceiling()
+            P = self.P.copy()
+            P[0, 0] += q
+            P[1, 1] += q
+            self.P = P
+            if P[0, 0] > self._p0 or P[1, 1] > self._p0:
+                self._ceiling()
         self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
 
     def _ceiling(self) -> None:
