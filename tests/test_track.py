@@ -82,6 +82,10 @@ def test_yaw_rate_input_leads_the_vp():
     assert trk.x_prior[0] == trk.x[0]
     with pytest.raises(ValueError, match="camera"):
         VPTracker(SHAPE).predict(yaw_rate=0.1)
+    # nose down: the VP moves up by fy * pitch_rate * dt at the principal point
+    trk2 = VPTracker(SHAPE, camera=cam, x0=(cam.cx, cam.cy), p0=0.01)
+    trk2.predict(dt=0.1, pitch_rate=0.2)
+    assert cam.cy - trk2.vp[1] == pytest.approx(cam.fy * 0.2 * 0.1)
 
 
 def test_yaw_rate_input_follows_a_turn_without_lag():

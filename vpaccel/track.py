@@ -276,7 +276,8 @@ class VPTracker:
         Shape of the frames in the detection's pixels.
     mode : {"default", "thesis"}
     camera : vpaccel.Camera or (3, 3) K, optional
-        Needed only for ``yaw_rate`` (the focal length turns a yaw rate into a VP speed).
+        Needed only for ``yaw_rate`` and ``pitch_rate`` (the intrinsics turn a body rate
+        into a VP speed).
     dt : float
         Default frame interval, seconds.
     x0 : (2,) optional
@@ -305,7 +306,11 @@ class VPTracker:
         self.shape = _image_shape(image_shape)
         self.mode = check_choice(mode, "mode", TRACKER_MODES)
         self.dt = check_number(dt, "dt", positive=True)
-        self.fx = None if camera is None else float(_k_matrix(camera)[0, 0])
+        K = None if camera is None else _k_matrix(camera)
+        self.fx = None if K is None else float(K[0, 0])
+        self.fy = None if K is None else float(K[1, 1])
+        self.cx = None if K is None else float(K[0, 2])
+        self.cy = None if K is None else float(K[1, 2])
         base = dict(_THESIS_TUNING if self.mode == "thesis" else _DEFAULT_TUNING)
         for k, v in tuning.items():
             if k not in base:
@@ -352,7 +357,8 @@ class VPTracker:
         return max(self.P[0, 0], self.P[1, 1]) <= lim
 
     # ------------------------------------------------------------------ predict
-    def predict(self, dt: float | None = None, yaw_rate: float | None = None) -> None:
+    def predict(self, dt: float | None = None, yaw_rate: float | None = None, *,
+                pitch_rate: float | None = None) -> None:
         """Propagate the state by one frame.
 
         Parameters
@@ -363,15 +369,24 @@ class VPTracker:
             The body's yaw rate, rad/s, positive turning left (``vpaccel.Pose``'s yaw): the
             VP moves right by ``fx (1 + u^2) yaw_rate dt``, ``u = (vx - cx) / fx``. Needs
             ``camera``. Ignored in thesis mode (the thesis has no control input).
+        pitch_rate : float, optional
+            The body's pitch rate, rad/s, positive nose down: the VP moves up by
+            ``fy (1 + v^2) pitch_rate dt``, ``v = (vy - cy) / fy`` (small roll assumed).
         """
         dt = self.dt if dt is None else check_number(dt, "dt", positive=True)
         if self.mode == "default":
-            if yaw_rate is not None:
-                r = check_number(yaw_rate, "yaw_rate")
+            for name, rate in (("yaw_rate", yaw_rate), ("pitch_rate", pitch_rate)):
+                if rate is None:
+                    continue
+                r = check_number(rate, name)
                 if self.fx is None:
-                    raise ValueError("`yaw_rate` needs the tracker's `camera` (its focal length)")
-                u = (self.x[0] - (self.shape[1] - 1) / 2.0) / self.fx
-                self.x = self.x + np.array([self.fx * (1.0 + u * u) * r * dt, 0.0])
+                    raise ValueError(f"`{name}` needs the tracker's `camera` (its focal length)")
+                if name == "yaw_rate":
+                    u = (self.x[0] - self.cx) / self.fx
+                    self.x = self.x + np.array([self.fx * (1.0 + u * u) * r * dt, 0.0])
+                else:
+                    v = (self.x[1] - self.cy) / self.fy
+                    self.x = self.x - np.array([0.0, self.fy * (1.0 + v * v) * r * dt])
             q = self.tuning["q"] * self.shape[1] ** 2 * dt
             P = self.P.copy()
             P[0, 0] += q
@@ -410,9 +425,10 @@ class VPTracker:
         self.x_post, self.P_post = self.x.copy(), self.P.copy()
         return TrackUpdate(self.vp, self.P.copy(), used, rej, tuple(nis), meas)
 
-    def step(self, measurement: Any = None, *, dt: float | None = None, yaw_rate: float | None = None) -> TrackUpdate:
+    def step(self, measurement: Any = None, *, dt: float | None = None, yaw_rate: float | None = None,
+             pitch_rate: float | None = None) -> TrackUpdate:
         """:meth:`predict` then :meth:`update`."""
-        self.predict(dt, yaw_rate)
+        self.predict(dt, yaw_rate, pitch_rate=pitch_rate)
         return self.update(measurement)
 
     # ------------------------------------------------------------------ thesis
