@@ -617,6 +617,20 @@ def corridor_pose(detection: Any, camera: Any, *, width: float | None = None, vp
     segs = undistort_segments(segs, (K, dist))
     vp_sigma = math.sqrt(max(np.linalg.eigvalsh(cov)[-1], 0.0))
     cands = classify_boundaries(segs, lengths, v, K, R, vp_sigma=vp_sigma)
+    opts = _choice_options(W, altitude, altitude_std, ceiling_height, prior, prior_std, margin)
+    z_known, h_known = opts["z_known"], opts["h_known"]
+    best = _choose(cands, **opts)
+    base = dict(heading=heading, pitch=pitch, heading_std=h_std, pitch_std=p_std, vp=v)
+    if best is None:
+        return CorridorPose(offset_ratio=None, offset=None, height=None, offset_ratio_std=None, offset_std=None,
+                            height_std=None, **base)
+    chosen, fit = best
+    fit, cov_p = _with_vp_uncertainty(chosen, fit, segs, lengths, v, cov, K, roll, z_known, h_known)
+    return _pose_of(chosen, fit, cov_p, W, base)
+
+
+def _choice_options(W, altitude, altitude_std, ceiling_height, prior, prior_std, margin) -> dict:
+    """The keyword arguments of :func:`_choose`, in corridor widths."""
     z_known = None if altitude is None else (check_number(altitude, "altitude") / W,
                                              check_number(altitude_std, "altitude_std", positive=True) / W)
     h_known = None if ceiling_height is None else (check_number(ceiling_height, "ceiling_height", positive=True) / W,
@@ -632,17 +646,15 @@ def corridor_pose(detection: Any, camera: Any, *, width: float | None = None, vp
         m = 0.1 / W if W is not None else 0.07
     else:
         m = check_number(margin, "margin", lo=0.0) / (W if W is not None else 1.0)
-    best = _choose(cands, z_known=z_known, h_known=h_known, prior=pr, band=band, h_range=h_range, margin=m)
-    base = dict(heading=heading, pitch=pitch, heading_std=h_std, pitch_std=p_std, vp=v)
-    if best is None:
-        return CorridorPose(offset_ratio=None, offset=None, height=None, offset_ratio_std=None, offset_std=None,
-                            height_std=None, **base)
-    chosen, fit = best
-    fit, cov_p = _with_vp_uncertainty(chosen, fit, segs, lengths, v, cov, K, roll, z_known, h_known)
+    return dict(z_known=z_known, h_known=h_known, prior=pr, band=band, h_range=h_range, margin=m)
+
+
+def _pose_of(chosen, fit, cov_p, W, base) -> CorridorPose:
+    """The CorridorPose of a fit (widths) in metres when the width is known."""
     y, z, H = fit.params
     sy, sz, sH = np.sqrt(np.maximum(np.diag(cov_p), 0.0))
     zi, Hi = bool(fit.identifiable[1]), bool(fit.identifiable[2])
-    scale = W if W is not None else None
+    scale = W
     return CorridorPose(
         offset_ratio=float(y), offset=None if scale is None else float(y * scale),
         height=None if scale is None or not zi else float(z * scale),
