@@ -32,7 +32,10 @@ said):
     thesis's filter gives with this project's geometry.
 
 Heading error is ``|heading - 0|`` (the sweep is at zero yaw); the VP error is the distance
-to the renderer's exact VP. Frames where a method gives no offset count as misses (left out
+to the renderer's exact VP. A second table per size follows a forward flight
+(``vpaccel.sim.forward_flight``: lateral drift, heading drift, attitude wobble), where the VP
+moves: raw, the default tracker, the tracker fed the true body rates as an IMU would
+(``yaw_rate``, ``pitch_rate``), and the thesis's filter. Frames where a method gives no offset count as misses (left out
 of the RMS, listed).
 """
 
@@ -237,6 +240,45 @@ def markdown(res: dict) -> str:
     return "\n".join(out)
 
 
+def flight(size, args) -> str:
+    """A forward flight (moving VP): where a filter earns its keep, with and without the IMU."""
+    from vpaccel.geometry import corridor_pose
+    from vpaccel.sim import forward_flight
+    from vpaccel.track import VPTracker
+
+    poses = forward_flight(_corridor(), start=2.0, distance=3.0, speed=0.5, fps=30, drift=0.1, yaw_rate=0.05,
+                           wobble=0.02, seed=3)
+    images, truths, cam = render(size, poses, device=args.device, noise=args.noise, jpeg=args.jpeg,
+                                 cache=args.cache, tag="flight")
+    dets = detect_all(images, cam, "default")
+    true_vp = np.array([t.vp for t in truths])
+    yaw_rate = np.gradient([p.yaw for p in poses], 1 / 30)
+    pitch_rate = np.gradient([p.pitch for p in poses], 1 / 30)
+    rows = []
+    for name in ("raw", "tracker", "tracker + IMU rates", "thesis EKF"):
+        trk = VPTracker(cam.shape, camera=cam, mode="thesis" if name == "thesis EKF" else "default")
+        ev, eo, eh, prior = [], [], [], None
+        for i, d in enumerate(dets):
+            if name == "raw":
+                vp, cov = d.vp, None
+            else:
+                kw = dict(yaw_rate=yaw_rate[i], pitch_rate=pitch_rate[i]) if "IMU" in name else {}
+                u = trk.step(d, **kw)
+                vp, cov = u.vp, u.vp_cov
+            r = corridor_pose(d, cam, width=WIDTH, vp=vp, vp_cov=cov, roll=poses[i].roll, prior=prior)
+            prior = r if name != "raw" and r is not None and r.offset is not None else prior
+            ev.append(None if vp is None else float(np.hypot(*(np.asarray(vp) - true_vp[i]))))
+            eo.append(None if r is None or r.offset is None else 100 * (r.offset - poses[i].y))
+            eh.append(None if r is None else math.degrees(abs(r.heading - poses[i].yaw)))
+        (vr, vm), (orr, om), (hr, hm) = _stats(ev), _stats(eo), _stats(eh)
+        rows.append(f"| {name} | {vr:.2f} / {vm:.2f} | {orr:.2f} / {om:.2f} | {sum(v is None for v in eo)} | "
+                    f"{hr:.3f} / {hm:.3f} |")
+    return "\n".join([f"**Forward flight, {size[0]}x{size[1]}: {len(poses)} frames at 30 fps, 0.5 m/s, lateral drift "
+                      "0.1 m/s, heading drift 0.05 rad/s, attitude wobble 0.02 rad**", "",
+                      "| | VP error RMS / max (px) | offset RMS / max (cm) | frames without an offset | "
+                      "heading error RMS / max (deg) |", "|---|---|---|---|---|"] + rows)
+
+
 def _yud_truth(img):
     """Heading, pitch, roll (vpaccel.Pose's ZYX) of a YUD photo from its Manhattan frame:
     the corridor axis is the forward VP's direction, up the one nearest the image's -y."""
@@ -309,6 +351,7 @@ def main(argv=None) -> int:
     ap.add_argument("--noise", type=float, default=2.0, help="sensor noise, grey levels")
     ap.add_argument("--jpeg", type=int, default=85, help="JPEG quality (0: off)")
     ap.add_argument("--cache", default="/tmp/vpaccel-sweep", help="folder for rendered frames ('' : none)")
+    ap.add_argument("--no-flight", action="store_true", help="skip the forward-flight table")
     ap.add_argument("--seed", type=int, default=0, help="corridor seed (colours, tiles, doors, lights, skirting)")
     ap.add_argument("--width", type=float, default=1.5, help="corridor width, metres (the sweep's amplitude follows)")
     ap.add_argument("--json", default=None, help="also write the results to this JSON file")
@@ -326,6 +369,9 @@ def main(argv=None) -> int:
         res = evaluate(_size(s), args)
         results.append(res)
         print(markdown(res), "\n", flush=True)
+    if not args.no_flight:
+        for sz in args.sizes.split(","):
+            print(flight(_size(sz), args), "\n", flush=True)
     if args.yud != "-" and os.path.isdir(args.yud):
         print(yud_check(args.yud), "\n", flush=True)
     elif args.yud != "-":
