@@ -22,6 +22,9 @@ said):
 ``tracker``
     :class:`vpaccel.track.VPTracker` (default mode) on the detections; the tracked VP and
     the previous frame's pose (``prior=``) into ``corridor_pose``.
+``tracker (vp)``
+    The same with ``measurement="vp"``: the detection's own VP as a point measurement
+    instead of one angle per line.
 ``thesis``
     The thesis's method end to end: the ``thesis`` preset's detection, the thesis-mode EKF,
     and the offset from the VP's displacement times a cm-per-pixel factor calibrated, as in
@@ -104,11 +107,11 @@ def run_raw(dets, cam):
     return [corridor_pose(d, cam, width=WIDTH) for d in dets], [d.vp for d in dets], sum(d.vp is not None for d in dets)
 
 
-def run_tracked(dets, cam, mode):
+def run_tracked(dets, cam, mode, measurement="lines"):
     from vpaccel.geometry import corridor_pose
     from vpaccel.track import VPTracker
 
-    trk = VPTracker(cam.shape, mode=mode, camera=cam)
+    trk = VPTracker(cam.shape, mode=mode, camera=cam, measurement=measurement)
     poses, vps, prior, n = [], [], None, 0
     for d in dets:
         u = trk.step(d)
@@ -181,6 +184,7 @@ def evaluate(size, args) -> dict:
     true_vp = np.array([t.vp for t in truths])
     cols = {}
     for name, (pp, vps, n) in (("raw", run_raw(dets, cam)), ("tracker", run_tracked(dets, cam, "default")),
+                               ("tracker (vp)", run_tracked(dets, cam, "default", "vp")),
                                ("thesis EKF + lines", run_tracked(dets, cam, "thesis"))):
         off = [None if p is None or p.offset is None else p.offset for p in pp]
         hgt = [None if p is None or p.height is None else p.height for p in pp]
@@ -212,7 +216,7 @@ def _column(off, hgt, hd, vps, true_y, true_z, true_vp) -> dict:
 
 
 def markdown(res: dict) -> str:
-    cols = ["raw", "tracker", "thesis", "thesis EKF + lines"]
+    cols = ["raw", "tracker", "tracker (vp)", "thesis", "thesis EKF + lines"]
     c = res["columns"]
 
     def f(v, nd=2):
@@ -255,8 +259,9 @@ def flight(size, args) -> str:
     yaw_rate = np.gradient([p.yaw for p in poses], 1 / 30)
     pitch_rate = np.gradient([p.pitch for p in poses], 1 / 30)
     rows = []
-    for name in ("raw", "tracker", "tracker + IMU rates", "thesis EKF"):
-        trk = VPTracker(cam.shape, camera=cam, mode="thesis" if name == "thesis EKF" else "default")
+    for name in ("raw", "tracker", "tracker + IMU rates", "tracker (vp)", "tracker (vp) + IMU rates", "thesis EKF"):
+        trk = VPTracker(cam.shape, camera=cam, mode="thesis" if name == "thesis EKF" else "default",
+                        measurement="vp" if "(vp)" in name else "lines")
         ev, eo, eh, prior = [], [], [], None
         for i, d in enumerate(dets):
             if name == "raw":

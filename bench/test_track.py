@@ -59,8 +59,8 @@ def _detection(seed: int = 0, n_good: int = 25, n_bad: int = 35) -> Detection:
 FRAMES = [_detection(seed) for seed in range(8)]
 
 
-def _run_tracker(benchmark, mode):
-    trk = VPTracker((H, W), mode=mode, camera=CAM)
+def _run_tracker(benchmark, mode, measurement="lines"):
+    trk = VPTracker((H, W), mode=mode, camera=CAM, measurement=measurement)
     for d in FRAMES * 4:  # converge, outside the timed region
         trk.step(d)
     it = iter(range(10 ** 9))
@@ -78,6 +78,12 @@ def test_tracker_default_step(benchmark):
     """predict + update of the default filter on a 60-segment frame."""
     u = _run_tracker(benchmark, "default")
     assert u.used >= 15 and u.rejected >= 25
+
+
+@pytest.mark.benchmark(group="front")
+def test_tracker_vp_measurement_step(benchmark):
+    """predict + update with the detection's VP as the measurement (``measurement="vp"``)."""
+    _run_tracker(benchmark, "default", "vp")
 
 
 @pytest.mark.benchmark(group="front")

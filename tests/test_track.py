@@ -278,9 +278,35 @@ def test_thesis_mode_keeps_the_state_without_intersections():
     assert np.array_equal(trk.P, P)
 
 
+def test_vp_measurement_mode_smooths_and_gates_the_detections_vp():
+    from vpaccel.detect import Detection
+
+    rng = np.random.default_rng(11)
+    trk = VPTracker(SHAPE, measurement="vp", q=1e-8)
+    lines = np.array([[1.0, 0.0, -100.0]])
+    errs = []
+    for k in range(60):
+        vp = (400.0 + rng.normal(0, 0.5), 150.0 + rng.normal(0, 0.5))
+        if k == 40:
+            vp = (100.0, 300.0)  # one wild detection
+        det = Detection(vp=vp, lines=lines, votes=np.array([100]), inliers=np.array([True]), confidence=0.9,
+                        sigma_px=0.5)
+        u = trk.step(det)
+        if k == 40:
+            assert u.used == 0  # gated
+        if k > 10:
+            errs.append(np.hypot(trk.vp[0] - 400.0, trk.vp[1] - 150.0))
+    assert max(errs) < 0.5 and np.median(errs) < 0.25  # smoother than one detection (0.7 px)
+    # bare lines have no VP of their own: the line model stands in
+    u = trk.step(_segments((400.0, 150.0), rng, angle_noise=0.003))
+    assert u.used > 0 and len(u.nis) == u.used
+
+
 def test_bad_arguments():
     with pytest.raises(ValueError, match="mode"):
         VPTracker(SHAPE, mode="fancy")
+    with pytest.raises(ValueError, match="measurement"):
+        VPTracker(SHAPE, measurement="points")
     with pytest.raises(ValueError, match="image_shape"):
         VPTracker((0, 10))
     with pytest.raises(TypeError, match="image_shape"):

@@ -85,7 +85,9 @@ class TrackUpdate:
         Lines applied and lines gated out.
     nis : tuple of float
         Normalised innovation squared ``y^2 / S`` of each applied line (against the prior);
-        about chi-square with one degree of freedom when the filter is consistent.
+        about chi-square with one degree of freedom when the filter is consistent. With
+        ``measurement="vp"``, the one NIS of the point (two degrees of freedom), and
+        ``used`` counts the detection's lines.
     measured : (float, float) or None
         The frame's own VP measurement when one was formed (the detection's VP, the
         thesis's median intersection, or the consensus initialisation), else None.
@@ -282,6 +284,13 @@ class VPTracker:
         Default frame interval, seconds.
     x0 : (2,) optional
         Initial VP; default the image centre ``((W - 1) / 2, (H - 1) / 2)``.
+    measurement : {"lines", "vp"}
+        Default mode: ``"lines"``, Seo's model, one angle measurement per line; ``"vp"``,
+        the detection's own VP as one point measurement (covariance ``sigma_px^2 I``,
+        chi-square gate at 2 dof), falling back to the lines when a frame has no VP or
+        comes as bare lines. The detector's robust estimator weighs lines better than one
+        angle model can, so at resolutions where it is precise ``"vp"`` tracks better
+        (``bench/eval_sweep.py``).
     **tuning
         Default mode: ``q`` (process noise density, (fraction of the width)^2 per second),
         ``p0`` (initial variance and ceiling, (fraction of the width)^2), ``reinit``,
@@ -302,9 +311,10 @@ class VPTracker:
     """
 
     def __init__(self, image_shape, *, mode: str = "default", camera: Any = None, dt: float = 1 / 30,
-                 x0: Any = None, **tuning):
+                 x0: Any = None, measurement: str = "lines", **tuning):
         self.shape = _image_shape(image_shape)
         self.mode = check_choice(mode, "mode", TRACKER_MODES)
+        self.measurement = check_choice(measurement, "measurement", ("lines", "vp"))
         self.dt = check_number(dt, "dt", positive=True)
         K = None if camera is None else _k_matrix(camera)
         self.fx = None if K is None else float(K[0, 0])
@@ -528,11 +538,12 @@ class VPTracker:
             self.x = np.array(meas, dtype=np.float64)
             self.P = np.eye(2) * max(2.0 * sig, 1.0) ** 2
             self._misses = 0
-        out = self._iterated(m, R, meas)
+        point = self.measurement == "vp" and m.vp is not None and m.sigma is not None and meas is None
+        out = self._point(m) if point else self._iterated(m, R, meas)
         # lost: frames whose lines mostly disagree with the state, or whose detection's own VP
         # lies over 5 sigma away (the VP jumped during an outage, or a wrong lock); after
         # `lost_after` of them in a row, re-initialise
-        enough = out[0] >= max(2, 0.2 * len(m.lines))
+        enough = out[0] > 0 if point else out[0] >= max(2, 0.2 * len(m.lines))
         if enough and m.vp is not None and m.sigma is not None:
             (p00, p01), (_, p11) = self.P.tolist()
             s2 = m.sigma * m.sigma + 1.0
@@ -541,6 +552,41 @@ class VPTracker:
             enough = (c * ex * ex - 2 * b * ex * ey + a * ey * ey) / (a * c - b * b) < 25.0
         self._misses = 0 if enough else self._misses + 1
         return out
+
+    def _point(self, m: _Lines) -> tuple:
+        """The detection's VP as a point measurement: a 2x2 Kalman update, Joseph form."""
+        (a, b), (_, c) = self.P.tolist()
+        r = max(m.sigma, 0.1) ** 2
+        ex, ey = m.vp[0] - float(self.x[0]), m.vp[1] - float(self.x[1])
+        s00, s01, s11 = a + r, b, c + r
+        det = s00 * s11 - s01 * s01
+        nis = (s11 * ex * ex - 2 * s01 * ex * ey + s00 * ey * ey) / det
+        if nis > 13.8:  # chi-square, 2 dof, 99.9 %
+            return 0, len(m.lines), [], m.vp
+        used = len(m.lines)
+        # information form of the same update: J = I / r, g = e / r
+        i00, i01, i11 = c / (a * c - b * b), -b / (a * c - b * b), a / (a * c - b * b)
+        A00, A01, A11 = i00 + 1 / r, i01, i11 + 1 / r
+        dA = A00 * A11 - A01 * A01
+        q00, q01, q11 = A11 / dA, -A01 / dA, A00 / dA
+        g0, g1 = ex / r, ey / r
+        x0, x1 = float(self.x[0]) + q00 * g0 + q01 * g1, float(self.x[1]) + q01 * g0 + q11 * g1
+        self._joseph(a, b, c, q00, q01, q11, 1 / r, 0.0, 1 / r)
+        self.x = np.array([x0, x1])
+        return max(used, 1), 0, [nis], m.vp
+
+    def _joseph(self, a, b, c, q00, q01, q11, J00, J01, J11) -> None:
+        """``P = (I - K H) P (I - K H)^T + K R K^T`` with ``K H = Pp J`` and ``K R K^T = Pp J Pp``,
+        in Python floats: symmetric and positive by construction, unlike ``(I - K H) P``."""
+        u00, u01 = q00 * J00 + q01 * J01, q00 * J01 + q01 * J11  # U = Pp J
+        u10, u11 = q01 * J00 + q11 * J01, q01 * J01 + q11 * J11
+        k00, k01, k10, k11 = 1.0 - u00, -u01, -u10, 1.0 - u11  # I - U
+        t00, t01, t10, t11 = k00 * a + k01 * b, k00 * b + k01 * c, k10 * a + k11 * b, k10 * b + k11 * c
+        m00, m11 = t00 * k00 + t01 * k01, t10 * k10 + t11 * k11
+        m01 = 0.5 * ((t00 * k10 + t01 * k11) + (t10 * k00 + t11 * k01))
+        n00, n11 = u00 * q00 + u01 * q01, u10 * q01 + u11 * q11
+        n01 = 0.5 * ((u00 * q01 + u01 * q11) + (u10 * q00 + u11 * q01))
+        self.P = np.array([[m00 + n00, m01 + n01], [m01 + n01, m11 + n11]])
 
     def _iterated(self, m: _Lines, R: np.ndarray, meas) -> tuple:
         """Gate every line against the prior, then iterate the joint update on the kept ones.
@@ -610,17 +656,7 @@ class VPTracker:
             dA = A00 * A11 - A01 * A01
             q00, q01, q11 = A11 / dA, -A01 / dA, A00 / dA  # the posterior covariance
             x0, x1 = xp0 + q00 * g0 + q01 * g1, xp1 + q01 * g0 + q11 * g1
-        # Joseph form, (I - K H) P (I - K H)^T + K R K^T with K H = Pp J and K R K^T = Pp J Pp:
-        # symmetric and positive by construction, unlike (I - K H) P in floating point
-        u00, u01 = q00 * J00 + q01 * J01, q00 * J01 + q01 * J11  # U = Pp J
-        u10, u11 = q01 * J00 + q11 * J01, q01 * J01 + q11 * J11
-        k00, k01, k10, k11 = 1.0 - u00, -u01, -u10, 1.0 - u11  # I - U
-        t00, t01, t10, t11 = k00 * a + k01 * b, k00 * b + k01 * c, k10 * a + k11 * b, k10 * b + k11 * c
-        m00, m11 = t00 * k00 + t01 * k01, t10 * k10 + t11 * k11
-        m01 = 0.5 * ((t00 * k10 + t01 * k11) + (t10 * k00 + t11 * k01))
-        n00, n11 = u00 * q00 + u01 * q01, u10 * q01 + u11 * q11
-        n01 = 0.5 * ((u00 * q01 + u01 * q11) + (u10 * q00 + u11 * q01))
-        self.P = np.array([[m00 + n00, m01 + n01], [m01 + n01, m11 + n11]])
+        self._joseph(a, b, c, q00, q01, q11, J00, J01, J11)
         self.x = np.array([x0, x1])
         return n_used, len(keep) - n_used, nis.tolist(), meas
 
