@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from vpaccel.camera import Camera, Pose
-from vpaccel.detect import Detection
+from vpaccel.detector import Detection
 from vpaccel.segments import Segments
 from vpaccel.track import VPTracker
 

@@ -170,7 +170,7 @@ def test_one_line_and_the_altimeter_fix_the_offset():
 
 
 def test_full_line_detections_give_angles_only():
-    from vpaccel.detect import Detection
+    from vpaccel.detector import Detection
 
     pose = POSES[1]
     vp = CAM.vanishing_point(pose=pose)
@@ -190,7 +190,7 @@ def test_no_vp_no_pose_and_no_lines_no_offset():
 @pytest.fixture(scope="module")
 def rendered():
     pytest.importorskip("warp")
-    from vpaccel.detect import Detector
+    from vpaccel.detector import Detector
     from vpaccel.sim import Corridor, render_frame
 
     cam = Camera.ardrone2(480, 270)

@@ -279,7 +279,7 @@ def test_thesis_mode_keeps_the_state_without_intersections():
 
 
 def test_vp_measurement_mode_smooths_and_gates_the_detections_vp():
-    from vpaccel.detect import Detection
+    from vpaccel.detector import Detection
 
     rng = np.random.default_rng(11)
     trk = VPTracker(SHAPE, measurement="vp", q=1e-8)

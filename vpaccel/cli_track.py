@@ -149,7 +149,7 @@ def _overlay(frame, det, upd, pose, K, dist):
 def run(args: argparse.Namespace) -> int:
     """Run ``vpaccel track``; returns the exit code (user mistakes raise ValueError)."""
     _check(args)
-    from .detect import Detector
+    from .detector import Detector
     from .io import frames_from
     from .track import VPTracker
 

@@ -325,7 +325,7 @@ def _check_gradient_images(gx: Any, gy: Any, shape: tuple, warp_ok: bool, device
         elif isinstance(g, np.ndarray):
             if g.dtype != np.float32:
                 raise TypeError(f"`{name}` must be a float32 image; got dtype {g.dtype}")
-            if not np.isfinite(g).all():
+            if not (np.isfinite(g.min()) and np.isfinite(g.max())):  # (NaN carries through min and max)
                 raise ValueError(f"`{name}` must hold finite values")
             g = np.ascontiguousarray(g)
             shp = g.shape
