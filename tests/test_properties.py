@@ -164,11 +164,8 @@ def _named(exc: Exception, names) -> bool:
 #: Errors of functions outside this helper's files that name no argument, found by these
 #: tests and reported to their owner; each is counted as "known" until it is fixed (then
 #: remove its entry: the test fails again if it comes back).
-KNOWN = {
-    # the OpenCV twins pass a Warp array on to OpenCV or numpy (fix: check_image(..., warp=False)
-    # there), and reference.sobel hands an even ksize to OpenCV (fix: check_ksize as vpaccel.sobel)
-    r"reference\..*": ("error|AttributeError", r"Bad argument|Expected Ptr|not a numpy array|has no attribute"
-                                               r"|kernel size must be odd"),
+KNOWN: dict = {
+    # (label pattern: (exception type pattern, message pattern)) for findings not fixed yet; empty now
 }
 
 

@@ -31,6 +31,7 @@ from .core.imgproc import (  # noqa: F401  (the Warp-free argument rules, shared
     _gaussian_ksizes,
     _gradient_pair,
     _kernel_1d,
+    _sobel_args,
     resize_shape,
 )
 from .devices import DeviceError, Io, init
@@ -416,17 +417,7 @@ def sobel(image: Any, *, dx: int = 1, dy: int = 0, ksize: int = 3, border: str =
     where the image gets brighter downwards.
     """
     info = check_image(image, "image")
-    dx = check_int(dx, "dx", lo=0, hi=2)
-    dy = check_int(dy, "dy", lo=0, hi=2)
-    if dx + dy == 0:
-        raise ValueError("`dx` + `dy` must be >= 1; got dx=0, dy=0")
-    ksize = check_int(ksize, "ksize")
-    if ksize not in (1, 3, 5, 7):
-        raise ValueError(f"`ksize` must be 1, 3, 5 or 7; got {ksize}")
-    if ksize > 1 and max(dx, dy) >= ksize:
-        raise ValueError(f"derivative order must be < `ksize`; got dx={dx}, dy={dy}, ksize={ksize}")
-    if ksize == 1 and max(dx, dy) > 1:
-        raise ValueError(f"`ksize` 1 supports first derivatives only; got dx={dx}, dy={dy}")
+    dx, dy, ksize = _sobel_args(dx, dy, ksize)
     kx, ky = _weights.sobel_kernels(dx, dy, ksize)
     return _separable(image, kx.astype(np.float32), ky.astype(np.float32), border, 0.0, device, np.float32)
 

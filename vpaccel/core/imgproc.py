@@ -89,12 +89,28 @@ def _gaussian_ksizes(ksize, sigma: float, sigma_y: float, u8: bool) -> tuple[int
     return kw, kh, sx, sy
 
 
-def _gradient_pair(gx: Any, gy: Any):
-    ix = check_image(gx, "gx", dtypes=(np.float32,))
-    iy = check_image(gy, "gy", dtypes=(np.float32,))
+def _gradient_pair(gx: Any, gy: Any, warp: bool = True):
+    ix = check_image(gx, "gx", dtypes=(np.float32,), warp=warp)
+    iy = check_image(gy, "gy", dtypes=(np.float32,), warp=warp)
     if (ix.h, ix.w) != (iy.h, iy.w):
         raise ValueError(f"`gx` and `gy` must have one shape; got {ix.shape} and {iy.shape}")
     return ix
 
 
 THRESHOLD_KINDS = ("binary", "binary_inv", "trunc", "tozero", "tozero_inv")
+
+
+def _sobel_args(dx: Any, dy: Any, ksize: Any) -> tuple[int, int, int]:
+    """``sobel``'s derivative orders and aperture, as OpenCV accepts them."""
+    dx = check_int(dx, "dx", lo=0, hi=2)
+    dy = check_int(dy, "dy", lo=0, hi=2)
+    if dx + dy == 0:
+        raise ValueError("`dx` + `dy` must be >= 1; got dx=0, dy=0")
+    ksize = check_int(ksize, "ksize")
+    if ksize not in (1, 3, 5, 7):
+        raise ValueError(f"`ksize` must be 1, 3, 5 or 7; got {ksize}")
+    if ksize > 1 and max(dx, dy) >= ksize:
+        raise ValueError(f"derivative order must be < `ksize`; got dx={dx}, dy={dy}, ksize={ksize}")
+    if ksize == 1 and max(dx, dy) > 1:
+        raise ValueError(f"`ksize` 1 supports first derivatives only; got dx={dx}, dy={dy}")
+    return dx, dy, ksize

@@ -27,6 +27,7 @@ Matrix products are kept small enough for OpenBLAS to run them on one thread.
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 from typing import Any
@@ -34,7 +35,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .._checks import check_image, check_int, check_number
+from .._checks import check_image as _check_image
+from .._checks import check_int, check_number
 from ..core import hough as _hough
 from ..core.hough import (  # lines_from_peaks is host numpy on both sides: one implementation
     DEFAULT_SLOPE_STEPS,
@@ -62,6 +64,9 @@ from ..core.hough import (  # lines_from_peaks is host numpy on both sides: one 
 
 # the same op names as vpaccel.hough (its classes and constants aside)
 __all__ = list(_hough.OPS)
+
+#: numpy only: a Warp array is refused by name (the twins never hand one to OpenCV)
+check_image = functools.partial(_check_image, warp=False)
 
 
 def compact_edges(edges: Any, *, gx: Any = None, gy: Any = None, capacity: int | None = None,

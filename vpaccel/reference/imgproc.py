@@ -6,13 +6,18 @@ both sides. ``device`` is accepted for signature parity and must be None or "cpu
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import cv2
 import numpy as np
 
-from .._checks import check_choice, check_image, check_number
+from .._checks import check_choice, check_number
+from .._checks import check_image as _check_image
 from ..core import imgproc as _ops
+
+#: numpy only: a Warp array is refused by name (the twins never hand one to OpenCV)
+check_image = functools.partial(_check_image, warp=False)
 
 # the same op names as vpaccel.imgproc (its constants aside)
 __all__ = list(_ops.OPS)
@@ -109,20 +114,21 @@ def sobel(image: Any, *, dx: int = 1, dy: int = 0, ksize: int = 3, border: str =
     """``cv2.Sobel(image, cv2.CV_32F, dx, dy, ksize=ksize)``."""
     _cpu(device)
     check_image(image, "image")
-    return cv2.Sobel(image, cv2.CV_32F, int(dx), int(dy), ksize=int(ksize), borderType=_border(border))
+    dx, dy, ksize = _ops._sobel_args(dx, dy, ksize)
+    return cv2.Sobel(image, cv2.CV_32F, dx, dy, ksize=ksize, borderType=_border(border))
 
 
 def magnitude(gx: Any, gy: Any, *, device: Any = None) -> np.ndarray:
     """``cv2.magnitude``."""
     _cpu(device)
-    _ops._gradient_pair(gx, gy)
+    _ops._gradient_pair(gx, gy, warp=False)
     return cv2.magnitude(gx, gy)
 
 
 def direction(gx: Any, gy: Any, *, degrees: bool = False, device: Any = None) -> np.ndarray:
     """``np.arctan2(gy, gx)`` in float64, cast to float32 (degrees on request)."""
     _cpu(device)
-    _ops._gradient_pair(gx, gy)
+    _ops._gradient_pair(gx, gy, warp=False)
     a = np.arctan2(gy.astype(np.float64), gx.astype(np.float64))
     return (np.degrees(a) if degrees else a).astype(np.float32)
 
@@ -193,7 +199,7 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
     except (TypeError, ValueError):
         light = False
     if not light:
-        _ops._gradient_pair(gx, gy)  # raises the op's own error
+        _ops._gradient_pair(gx, gy, warp=False)  # raises the op's own error
     gx = np.ascontiguousarray(gx, dtype=np.float32)
     gy = np.ascontiguousarray(gy, dtype=np.float32)
     h, w = gx.shape
@@ -202,7 +208,7 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
         sq += gy * gy  # the kernel's a * a + b * b (float32)
         finite = bool(np.isfinite(sq.max()))
     if not finite:
-        _ops._gradient_pair(gx, gy)  # NaN or infinite input: the op's error (else squares overflowed)
+        _ops._gradient_pair(gx, gy, warp=False)  # NaN or infinite input: the op's error (else squares overflowed)
     threshold = check_number(threshold, "threshold", lo=0.0)
     out = np.zeros((h, w), np.uint8)
     # the kernel: m = sqrt(sq) >= threshold (a float32 argument) and m > 0; the float32 sqrt

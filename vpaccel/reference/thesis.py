@@ -37,14 +37,19 @@ Thesis (``shared/seed/thesis.txt``), chapter 3 and Appendix B (``HoughDetect_May
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
 import cv2
 import numpy as np
 
-from .._checks import check_choice, check_image, check_number
+from .._checks import check_choice, check_number
+from .._checks import check_image as _check_image
 from ..vp import VPEstimate, vp_thesis
+
+#: numpy only: a Warp array is refused by name
+check_image = functools.partial(_check_image, warp=False)
 
 __all__ = ["ThesisResult", "thesis_pipeline", "thesis_direction_image"]
 
