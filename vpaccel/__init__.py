@@ -5,6 +5,12 @@
 <function to_gray at ...>
 """
 
+# A source checkout maps its top-level kernels/ folder to vpaccel.kernels as an install does.
+from ._layout import install as _install_layout  # noqa: E402
+
+_install_layout(__path__[0])
+del _install_layout
+
 from .camera import Camera, Pose
 from .detect import Detection, Detector, detect
 from .devices import DeviceError, cuda_devices, default_device, resolve_device
