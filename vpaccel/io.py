@@ -1,65 +1,418 @@
-"""Frame sources: an image file, a folder of images, a video file or a camera index."""
+"""Frame sources: image files, folders, globs, videos, cameras and network streams.
+
+Everything that ``cv2.VideoCapture`` opens is a source: video files, URLs (``tcp://``,
+``rtsp://``, ``http://``, ...; the AR.Drone 2.0's own stream is ``tcp://192.168.1.1:5555``),
+camera indices (``0``) and device paths (``/dev/video0``). Images (by suffix) are decoded
+with ``cv2.imdecode``; folders are searched recursively, in sorted order; a pattern with
+``*``, ``?`` or ``[`` that names no file is expanded as a glob (``**`` included).
+
+Integrity: a frame is yielded with ``damaged`` set (and, where nothing could be decoded,
+``image=None``) when the decoder complained (libjpeg's "Premature end of JPEG file",
+FFmpeg's "overread", "ac-tex damaged", ...: their messages on the process's standard error
+are captured around each decode), when a JPEG lacks its end-of-image marker, or when a video
+file ends before the frame count its container declares (``CAP_PROP_FRAME_COUNT``: then
+the last frame read is marked too, since a cut file usually ends inside it, and one more
+record names the frames that are missing). A damaged frame is never passed off as clean.
+
+>>> import numpy as np, cv2, tempfile, pathlib
+>>> d = pathlib.Path(tempfile.mkdtemp())
+>>> ok = cv2.imwrite(str(d / "a.png"), np.zeros((8, 8, 3), np.uint8))
+>>> [(f.name, f.image.shape, f.damaged) for f in iter_frames([str(d)])]
+[('a.png', (8, 8, 3), None)]
+"""
 
 from __future__ import annotations
 
+import glob
 import os
+import re
+import sys
+import tempfile
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterable, Iterator, Sequence
 
-import cv2
 import numpy as np
 
-__all__ = ["IMAGE_SUFFIXES", "frames_from"]
+__all__ = [
+    "IMAGE_SUFFIXES",
+    "VIDEO_SUFFIXES",
+    "ARDRONE2_STREAM",
+    "Frame",
+    "Source",
+    "expand_sources",
+    "iter_frames",
+    "read_image",
+]
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm", ".pnm")
+VIDEO_SUFFIXES = (".avi", ".mp4", ".m4v", ".mov", ".mkv", ".webm", ".mpg", ".mpeg", ".ts", ".flv", ".wmv",
+                  ".h264", ".264", ".mjpg", ".mjpeg", ".ogv", ".3gp")
+#: The AR.Drone 2.0's front-camera stream (PaVE-framed H.264 on TCP port 5555; FFmpeg reads it).
+ARDRONE2_STREAM = "tcp://192.168.1.1:5555"
+# Containers whose frame count is exact (written in the header or index); others estimate it
+# from duration and rate, so a short read there is only flagged when clearly short.
+_EXACT_COUNT = (".avi", ".mp4", ".m4v", ".mov", ".3gp")
+_URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*://")
+_GLOB = re.compile(r"[*?\[]")
 
 
-def frames_from(source: str | os.PathLike | int) -> Iterator[tuple[str, np.ndarray]]:
-    """Yield ``(name, BGR uint8 frame)`` from a source.
+@dataclass(frozen=True)
+class Frame:
+    """One frame of a source, or the report of one that could not be read.
 
-    ``source``: an image file, a folder (its images in name order), a video file, or a
-    camera index (an int, or a string of digits) opened with ``cv2.VideoCapture``.
-    Raises ``ValueError`` naming the source when it cannot be read.
+    Attributes
+    ----------
+    image : (H, W, 3) uint8 BGR ndarray or None
+        None when nothing could be decoded (then ``damaged`` says why).
+    source : str
+        The path, URL or ``camera<N>`` it came from.
+    index : int
+        Frame index within its source (0 for an image file).
+    name : str
+        ``"relative/path.png"`` for images, ``"clip.avi:17"`` for video frames.
+    time_s : float or None
+        Timestamp in the stream (``CAP_PROP_POS_MSEC``), None for images.
+    damaged : str or None
+        Why this frame is not clean (decoder complaint, truncation, unreadable file); None
+        for a clean frame.
     """
-    if isinstance(source, int) or (isinstance(source, str) and source.isdigit()):
-        yield from _video(int(source), f"camera{int(source)}")
-        return
-    path = Path(source)
+
+    image: np.ndarray | None
+    source: str
+    index: int
+    name: str
+    time_s: float | None = None
+    damaged: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        """True for a clean, decoded frame."""
+        return self.damaged is None and self.image is not None
+
+
+@dataclass(frozen=True)
+class Source:
+    """One input after expansion: ``kind`` is ``"image"``, ``"video"``, ``"stream"`` (URL)
+    or ``"camera"``; ``target`` what is opened (a path, URL or camera index); ``name`` the
+    label of its frames; ``group`` the folder or pattern it came from (for output names)."""
+
+    kind: str
+    target: Any
+    name: str
+    group: str | None = None
+
+    @property
+    def live(self) -> bool:
+        return self.kind in ("stream", "camera")
+
+
+# ----------------------------------------------------------------------------- expansion
+
+
+def expand_sources(items: Sequence[str | os.PathLike | int], *, stdin: Iterable[str] | None = None) -> list[Source]:
+    """Turn command-line inputs into a list of :class:`Source`.
+
+    Parameters
+    ----------
+    items : sequence of str, path or int
+        Paths (files or folders, searched recursively), globs, URLs, camera indices,
+        device paths, or ``"-"``: read one input per line from ``stdin``.
+    stdin : iterable of str, optional
+        Where ``"-"`` reads from (default ``sys.stdin``).
+
+    Raises
+    ------
+    ValueError
+        Naming every input that does not exist, matches nothing or holds no frames; before
+        anything is opened, so that a typo costs nothing.
+    """
+    if isinstance(items, (str, os.PathLike, int)):
+        items = [items]
+    out: list[Source] = []
+    bad: list[str] = []
+    for item in items:
+        if isinstance(item, str) and item == "-":
+            lines = [ln.strip() for ln in (sys.stdin if stdin is None else stdin)]
+            out += expand_sources([ln for ln in lines if ln and ln != "-"]) if any(lines) else []
+            continue
+        try:
+            out += _expand_one(item)
+        except ValueError as exc:
+            bad.append(str(exc))
+    if bad:
+        raise ValueError("; ".join(bad))
+    if not out:
+        raise ValueError("`source`: no inputs given (stdin gave no paths)" if items else "`source`: no inputs given")
+    return out
+
+
+def _expand_one(item: str | os.PathLike | int) -> list[Source]:
+    if isinstance(item, int) or (isinstance(item, str) and item.isdigit()):
+        return [Source("camera", int(item), f"camera{int(item)}")]
+    text = os.fspath(item)
+    if _URL.match(text):  # kept verbatim: Path() would collapse the `//`
+        return [Source("stream", text, text)]
+    path = Path(text)
     if path.is_dir():
-        files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+        files = _folder_files(path)
         if not files:
-            raise ValueError(f"`source` folder {str(path)!r} holds no images ({', '.join(IMAGE_SUFFIXES)})")
-        for p in files:
-            yield p.name, _image(p)
-        return
-    if not path.exists():
-        raise ValueError(f"`source` {str(path)!r} does not exist")
-    if path.suffix.lower() in IMAGE_SUFFIXES:
-        yield path.name, _image(path)
-        return
-    yield from _video(str(path), path.name)
+            raise ValueError(f"`source` folder {text!r} holds no images or videos "
+                             f"({', '.join(IMAGE_SUFFIXES + VIDEO_SUFFIXES)})")
+        return [_file_source(p, p.relative_to(path).as_posix(), group=text) for p in files]
+    if path.exists():
+        if text.startswith("/dev/"):
+            return [Source("camera", text, path.name)]
+        return [_file_source(path, path.name)]
+    if text.startswith("/dev/video"):
+        raise ValueError(f"`source` {text!r}: no such camera device (is it plugged in? `ls /dev/video*`)")
+    if _GLOB.search(text):
+        hits = sorted(Path(p) for p in glob.glob(text, recursive=True))
+        files = [p for p in hits if p.is_file() and _suffix_kind(p)] + [q for p in hits if p.is_dir()
+                                                                       for q in _folder_files(p)]
+        if not files:
+            raise ValueError(f"`source` pattern {text!r} matches no image or video")
+        return [_file_source(p, p.as_posix(), group=text) for p in files]
+    raise ValueError(f"`source` {text!r} does not exist (give an image, video, folder, glob, URL or camera index)")
 
 
-def _image(path: Path) -> np.ndarray:
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None:
-        raise ValueError(f"`source` {str(path)!r} could not be read as an image")
-    return img
+def _suffix_kind(path: Path) -> str | None:
+    s = path.suffix.lower()
+    return "image" if s in IMAGE_SUFFIXES else "video" if s in VIDEO_SUFFIXES else None
 
 
-def _video(src, name: str) -> Iterator[tuple[str, np.ndarray]]:
-    cap = cv2.VideoCapture(src)
-    if not cap.isOpened():
-        raise ValueError(f"`source` {src!r} could not be opened as a video or camera")
-    i = 0
+def _folder_files(folder: Path) -> list[Path]:
+    """Images and videos below ``folder``, recursively, sorted by relative path; hidden
+    files and folders (``.git``, ``._x.jpg``) are skipped."""
+    found = []
+    for root, dirs, names in os.walk(folder):
+        dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+        for n in names:
+            p = Path(root, n)
+            if not n.startswith(".") and _suffix_kind(p):
+                found.append(p)
+    return sorted(found, key=lambda p: p.relative_to(folder).parts)
+
+
+def _file_source(path: Path, name: str, group: str | None = None) -> Source:
+    # A file of unknown suffix is tried as a video: that is what VideoCapture opens.
+    return Source("image" if _suffix_kind(path) == "image" else "video", str(path), name, group)
+
+
+# ----------------------------------------------------------------------------- decoder complaints
+
+
+class _StderrTap:
+    """Captures what C libraries (libjpeg, libpng, FFmpeg, OpenCV's log) write to file
+    descriptor 2 during a call: their warnings are how a damaged frame shows itself.
+
+    The descriptor is redirected only for the duration of :meth:`call` (one decode), so
+    Python's own messages, the progress bar included, are never swallowed. Where fd 2 cannot
+    be redirected (no such descriptor), calls run untapped and nothing is captured.
+    """
+
+    def __init__(self):
+        self._file = None
+        try:
+            self._file = tempfile.TemporaryFile()
+            os.fstat(2)
+        except OSError:
+            self._file = None
+
+    def call(self, fn, *args) -> tuple[Any, str]:
+        if self._file is None:
+            return fn(*args), ""
+        fd = self._file.fileno()
+        os.ftruncate(fd, 0)
+        os.lseek(fd, 0, os.SEEK_SET)
+        try:
+            sys.stderr.flush()
+        except (OSError, ValueError, AttributeError):
+            pass
+        saved = os.dup(2)
+        try:
+            os.dup2(fd, 2)
+            try:
+                result = fn(*args)
+            finally:
+                os.dup2(saved, 2)
+        finally:
+            os.close(saved)
+        os.lseek(fd, 0, os.SEEK_SET)
+        return result, os.read(fd, 1 << 16).decode("utf-8", "replace")
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+_OPENCV_PREFIX = re.compile(r"^\[\s*(WARN|ERROR|INFO)[^\]]*\]\s*(global\s+\S+\s+)?")
+_FFMPEG_PREFIX = re.compile(r"^\[(\w[\w,.-]*) @ 0x[0-9a-f]+\]\s*")
+
+
+def _complaint(text: str) -> str:
+    """A one-line digest of captured decoder output: ``"mjpeg: overread 8; ..."``."""
+    parts = []
+    for line in text.splitlines():
+        line = line.strip()
+        if not line:
+            continue
+        m = _FFMPEG_PREFIX.match(line)
+        line = f"{m.group(1)}: {line[m.end():]}" if m else _OPENCV_PREFIX.sub("", line)
+        if line and line not in parts:
+            parts.append(line)
+    digest = "; ".join(parts)
+    return digest if len(digest) <= 240 else digest[:237] + "..."
+
+
+# ----------------------------------------------------------------------------- images
+
+
+def _jpeg_truncated(data: np.ndarray) -> bool:
+    """A JPEG (starts with SOI ``FF D8``) whose last bytes, trailing padding aside, are not
+    the EOI marker ``FF D9``. An EOI inside the file proves nothing (EXIF thumbnails have
+    their own), so only the end is looked at."""
+    if data.size < 4 or data[0] != 0xFF or data[1] != 0xD8:
+        return False
+    return not bytes(data[-4096:]).rstrip(b"\x00\r\n ").endswith(b"\xff\xd9")
+
+
+def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tuple[np.ndarray | None, str | None]:
+    """Decode an image file as BGR uint8; return ``(image, damaged)``.
+
+    ``damaged`` is None for a clean decode, else the reason: unreadable, not decodable,
+    decoder complaints (a cut JPEG decodes to a grey-filled frame with libjpeg's "Premature
+    end of JPEG file"), or a JPEG without its end-of-image marker. A partly decoded image is
+    returned with its reason, never as clean.
+    """
+    import cv2
+
     try:
-        while True:
-            ok, frame = cap.read()
+        data = np.fromfile(os.fspath(path), dtype=np.uint8)
+    except OSError as exc:
+        return None, f"cannot be read: {exc.strerror or exc}"
+    if data.size == 0:
+        return None, "empty file"
+    own = tap is None
+    tap = _StderrTap() if own else tap
+    try:
+        img, said = tap.call(cv2.imdecode, data, cv2.IMREAD_COLOR)
+    finally:
+        if own:
+            tap.close()
+    said = _complaint(said)
+    if _jpeg_truncated(data):
+        return img, "JPEG ends without its end-of-image marker (truncated file)" + (f"; {said}" if said else "")
+    if img is None:
+        return None, "not decodable as an image" + (f" ({said})" if said else "")
+    return img, f"decoder: {said}" if said else None
+
+
+# ----------------------------------------------------------------------------- iteration
+
+
+def iter_frames(sources: Sequence[Source] | Sequence[str], *, timeout_s: float = 10.0,
+                max_frames: int | None = None) -> Iterator[Frame]:
+    """Yield every :class:`Frame` of ``sources`` in order, damaged ones included.
+
+    Parameters
+    ----------
+    sources : list of :class:`Source`, or inputs for :func:`expand_sources`
+    timeout_s : float
+        How long a network stream may take to open and to deliver each frame before it is
+        given up (FFmpeg's interrupt callback, ``CAP_PROP_OPEN_TIMEOUT_MSEC`` and
+        ``CAP_PROP_READ_TIMEOUT_MSEC``).
+    max_frames : int, optional
+        Stop each video or stream after this many frames.
+
+    Notes
+    -----
+    A source that cannot be opened at all gives one record with ``image=None`` and
+    ``index=-1``; the iteration goes on with the next source.
+    """
+    if sources and not isinstance(sources[0], Source):
+        sources = expand_sources(list(sources))
+    tap = _StderrTap()
+    try:
+        for src in sources:
+            if src.kind == "image":
+                img, why = read_image(src.target, tap=tap)
+                yield Frame(img, src.target, 0, src.name, None, why)
+            else:
+                yield from _video_frames(src, tap, timeout_s, max_frames)
+    finally:
+        tap.close()
+
+
+def _open_capture(src: Source, tap: _StderrTap, timeout_s: float):
+    import cv2
+
+    ms = int(max(1.0, timeout_s * 1000))
+    params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms]
+    api = cv2.CAP_FFMPEG if src.kind == "stream" else cv2.CAP_ANY
+    cap, said = tap.call(cv2.VideoCapture, src.target, api, params)
+    if cap.isOpened():
+        return cap, None
+    said = _complaint(said)
+    said = ", ".join(s for s in said.split("; ") if "can't be used to capture by name" not in s) or said
+    if src.kind == "stream":
+        if "timeout" in said.lower():
+            why = f"no answer within {timeout_s:g} s (--timeout); is the stream running and reachable?"
+        else:
+            why = f"cannot connect ({said or 'FFmpeg could not open it'})"
+    elif src.kind == "camera":
+        why = f"camera cannot be opened ({said or 'busy, absent, or no permission'})"
+    else:
+        why = f"cannot be opened as a video ({said or 'unknown format or damaged file'})"
+    cap.release()
+    return None, why
+
+
+def _video_frames(src: Source, tap: _StderrTap, timeout_s: float, max_frames: int | None) -> Iterator[Frame]:
+    import cv2
+
+    cap, why = _open_capture(src, tap, timeout_s)
+    if cap is None:
+        yield Frame(None, str(src.target), -1, src.name, None, why)
+        return
+    try:
+        count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if not src.live else 0
+        pending: Frame | None = None  # one frame of look-ahead: a short read damages the last one
+        i, said = 0, ""
+        while max_frames is None or i < max_frames:
+            ok, said = tap.call(cap.read)
+            ok, img = ok
+            said = _complaint(said)
             if not ok:
                 break
-            yield f"{name}:{i}", frame
+            if pending is not None:
+                yield pending
+            t = cap.get(cv2.CAP_PROP_POS_MSEC)
+            pending = Frame(img, str(src.target), i, f"{src.name}:{i}", round(t / 1e3, 6) if t >= 0 else None,
+                            f"decoder: {said}" if said else None)
             i += 1
+        yield from _finish(src, pending, i, count, said, limited=max_frames is not None and i >= max_frames)
     finally:
         cap.release()
-    if i == 0:
-        raise ValueError(f"`source` {src!r} gave no frames")
+
+
+def _finish(src: Source, last: Frame | None, n: int, count: int, said: str, *, limited: bool) -> Iterator[Frame]:
+    """The last frame and what the end of the stream tells: a short read, a failed read."""
+    short = not limited and count > 0 and n < count
+    if short and Path(str(src.target)).suffix.lower() not in _EXACT_COUNT:
+        short = n < count - max(2, round(0.02 * count))  # counts estimated from the duration
+    if last is not None:
+        if short and last.damaged is None:
+            last = Frame(last.image, last.source, last.index, last.name, last.time_s,
+                         f"last frame before the video ended early ({n} of {count} frames read)")
+        yield last
+    if short:
+        yield Frame(None, str(src.target), n, f"{src.name}:{n}", None,
+                    f"video ended after {n} of the {count} frames its container declares "
+                    f"(frames {n}..{count - 1} missing: truncated file?)" + (f"; {said}" if said else ""))
+    elif n == 0 and not limited:
+        yield Frame(None, str(src.target), 0, f"{src.name}:0", None,
+                    "gave no frames" + (f" ({said})" if said else ""))
+    elif said and not limited:
+        yield Frame(None, str(src.target), n, f"{src.name}:{n}", None, f"stream stopped: {said}")
