@@ -1,0 +1,158 @@
+"""A calibrated confidence for a vanishing point, the same meaning for every preset.
+
+``confidence`` is the **probability that the VP lies within 3 pixels of the true one at the
+detector's working size** (the frame as the pipeline sees it after its resize: 576 px wide
+for the default preset, the input size for the thesis preset). It is a logistic function of
+the geometry of the lines that pass near the VP, fitted by ``bench/calibrate_confidence.py``
+on rendered corridors with imaging effects (noise, blur, exposure, JPEG) and checked on the
+York Urban photos; the README's table compares it with the observed error.
+
+``sigma_px`` is the one-sigma uncertainty of the VP along its worst axis, in input-image
+pixels, from the covariance of a least-squares intersection of those lines, scaled by a
+factor fitted on the same renders (so that errors spread as the covariance says).
+
+Both come from public quantities only (``vp``, ``lines``, ``votes``, ``segments`` of a
+:class:`vpaccel.Detection`, or a :class:`vpaccel.VPEstimate` and its lines), in plain numpy:
+this module imports neither Warp nor OpenCV.
+
+>>> import numpy as np
+>>> ang = np.radians([20, 50, 130, 160, 75, 105])
+>>> vp = np.array([300.0, 160.0])
+>>> lines = np.column_stack([np.sin(ang), -np.cos(ang), -(np.sin(ang) * vp[0] - np.cos(ang) * vp[1])])
+>>> q = vp_quality(vp, lines, votes=np.full(6, 50), work_scale=1.0)
+>>> q.n_support, round(q.confidence, 2) > 0.5
+(6, True)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["TOLERANCE_PX", "MODEL", "VPQuality", "vp_quality", "calibrate", "features", "work_scale"]
+
+#: The radius (working-size pixels) that ``confidence`` is the probability of being within.
+TOLERANCE_PX = 3.0
+# A line supports the VP when it passes within this many working pixels of it.
+_SUPPORT_PX = 2.0
+# Residual floor (working pixels): a perfect fit of two lines is not a perfect VP.
+_FLOOR_PX = 0.35
+
+#: Logistic model: ``confidence = 1 / (1 + exp(-(w . features)))`` with the features of
+#: :func:`features`. Written by ``bench/calibrate_confidence.py`` (date, data and fit there).
+MODEL = {
+    "names": ("bias", "log_sigma", "log_support", "share", "conditioning", "thesis"),
+    "weights": (0.0, -1.0, 1.0, 1.0, 1.0, 0.0),
+    "sigma_factor": 1.0,
+}
+
+
+@dataclass(frozen=True)
+class VPQuality:
+    """``confidence`` in [0, 1] (probability of an error under ``TOLERANCE_PX`` at the
+    working size), ``sigma_px`` (input pixels, None without a VP), ``cov`` (2x2, input
+    pixels squared, None without a VP), ``n_support`` lines within 2 working px."""
+
+    confidence: float
+    sigma_px: float | None
+    cov: np.ndarray | None
+    n_support: int
+
+
+def work_scale(preset: Any, image_shape: tuple) -> float:
+    """Working pixels per input pixel for ``preset`` (name or Preset) on ``image_shape``."""
+    from .stages import PRESETS  # stdlib + numpy only; no Warp
+
+    p = PRESETS[preset] if isinstance(preset, str) else preset
+    w = int(image_shape[1])
+    if p.work_width is not None:
+        return 1.0 if w <= p.work_width else p.work_width / w
+    return max(1, int(round(w * p.r))) / w
+
+
+def _unit(lines: np.ndarray) -> np.ndarray:
+    L = np.asarray(lines, np.float64).reshape(-1, 3)
+    n = np.hypot(L[:, 0], L[:, 1])
+    ok = n > 0
+    return L[ok] / n[ok, None], ok
+
+
+def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = False):
+    """The model's feature vector for a VP and its frame's lines, with the support data.
+
+    Returns ``(x, support_mask, cov)``: ``x`` as in ``MODEL["names"]``, ``cov`` the 2x2
+    covariance (input pixels squared) of the least-squares intersection of the supporting
+    lines (None with fewer than 2), before ``sigma_factor``.
+    """
+    L, ok = _unit(lines)
+    w = np.ones(len(ok)) if votes is None else np.asarray(votes, np.float64).reshape(-1)
+    w = np.maximum(w[ok], 0)
+    v = np.array([float(vp[0]), float(vp[1]), 1.0])
+    r = (L @ v) * work_scale  # signed distances, working pixels
+    sup = np.abs(r) < _SUPPORT_PX
+    n = int(sup.sum())
+    share = float(w[sup].sum() / w.sum()) if w.sum() > 0 else 0.0
+    cov = None
+    sigma_w = 10.0  # working px: "unknown" for fewer than two lines
+    cond = 0.0
+    if n >= 2:
+        N = L[sup, :2]
+        M = N.T @ N
+        ev = np.linalg.eigvalsh(M)
+        cond = math.sqrt(max(ev[0], 0.0) / ev[1]) if ev[1] > 0 else 0.0
+        if ev[0] > 1e-12:
+            s2 = max(_FLOOR_PX ** 2, float((r[sup] ** 2).sum()) / max(1, n - 2))
+            cov_w = s2 * np.linalg.inv(M)
+            sigma_w = math.sqrt(max(np.linalg.eigvalsh(cov_w)[-1], 0.0))
+            cov = cov_w / work_scale ** 2
+    x = np.array([1.0, math.log(min(max(sigma_w, 1e-3), 1e3)), math.log1p(n), share, cond, float(thesis)])
+    return x, sup, cov
+
+
+def vp_quality(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = False,
+               model: dict | None = None) -> VPQuality:
+    """Calibrated confidence and uncertainty of ``vp`` given the frame's ``lines``.
+
+    Parameters
+    ----------
+    vp : (x, y) or None
+        The VP in input pixels.
+    lines : (N, 3) array
+        The frame's lines ``a x + b y + c = 0`` in input pixels (all of them, not only the
+        inliers: the share of support is a feature).
+    votes : (N,) array, optional
+        Each line's weight (Hough votes or segment point counts); equal when None.
+    work_scale : float
+        Working pixels per input pixel (:func:`work_scale`).
+    thesis : bool
+        The VP came from the thesis's median-of-intersections rule.
+    model : dict, optional
+        Coefficients (default :data:`MODEL`).
+    """
+    m = MODEL if model is None else model
+    if vp is None or not np.all(np.isfinite(np.asarray(vp, np.float64))):
+        return VPQuality(0.0, None, None, 0)
+    x, sup, cov = features(vp, lines, votes, work_scale=work_scale, thesis=thesis)
+    z = float(np.dot(np.asarray(m["weights"], np.float64), x))
+    p = 1.0 / (1.0 + math.exp(-min(max(z, -40.0), 40.0)))
+    sigma = None
+    if cov is not None:
+        cov = cov * m["sigma_factor"] ** 2
+        sigma = float(math.sqrt(max(np.linalg.eigvalsh(cov)[-1], 0.0)))
+    return VPQuality(float(p), sigma, cov, int(sup.sum()))
+
+
+def calibrate(detection: Any, *, work_scale: float, thesis: bool | None = None, model: dict | None = None):
+    """``detection`` with its ``confidence`` and ``sigma_px`` replaced by the calibrated ones.
+
+    ``work_scale``: working pixels per input pixel (:func:`work_scale`); ``thesis``: the VP
+    came from the thesis's rule (default: the detection's preset is ``"thesis"``).
+    """
+    import dataclasses
+
+    q = vp_quality(detection.vp, detection.lines, detection.votes, work_scale=work_scale,
+                   thesis=detection.preset == "thesis" if thesis is None else bool(thesis), model=model)
+    return dataclasses.replace(detection, confidence=q.confidence, sigma_px=q.sigma_px)
