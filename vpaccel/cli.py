@@ -1,248 +1,624 @@
-"""The ``vpaccel`` command: ``demo`` (built-in corridor), ``detect`` (your images, video or
-camera), ``info`` (devices and versions).
+"""The ``vpaccel`` command: ``demo``, ``detect``, ``info``, ``bench`` (and ``track`` and
+``fly`` where those modules are installed).
 
-``main(argv=None) -> int``; every subcommand has ``--json`` for machine-readable output.
+``main(argv=None) -> int``. Exit codes: 0 success; 1 a runtime failure (a file or stream that
+could not be read, a damaged frame, a failed write); 2 a usage error (a bad option value,
+a missing input); 130 interrupted (Ctrl-C). A user mistake ends in one line on stderr that
+names the argument; ``--debug`` shows the traceback. A closed pipe (``| head``) ends quietly.
+
+Nothing heavy is imported here at module level (no Warp, no OpenCV, no detector): each
+subcommand imports what it needs when it runs, so ``vpaccel --help`` answers at once.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import importlib.util
 import json
+import os
 import sys
 import time
-from typing import Sequence
+from typing import Callable, Sequence
 
-import numpy as np
+from . import __version__
 
-__all__ = ["main"]
+__all__ = ["main", "COMMANDS", "COMMON_OPTIONS"]
 
-
-def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: CUDA if present, else cpu)")
-    p.add_argument("--preset", default="default", choices=["default", "thesis"], help="pipeline preset")
-    p.add_argument("--backend", default="auto", choices=["auto", "warp", "reference"],
-                   help="auto: Warp on CUDA, the OpenCV/numpy twins on a CPU")
-    p.add_argument("--json", action="store_true", help="print one JSON object per frame")
+PRESETS = ("default", "thesis")  # kept equal to vpaccel.stages.PRESETS (a test checks)
+BACKENDS = ("auto", "warp", "reference")
 
 
-def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="vpaccel", description="Vanishing-point detection for corridor flight.",
-                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    sub = ap.add_subparsers(dest="cmd", required=True)
-    d = sub.add_parser("demo", help="render a corridor sweep with exact ground truth and detect its VP",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    _common(d)
-    d.add_argument("--frames", type=int, default=9, help="frames of the thesis's sideways sweep")
-    d.add_argument("--size", default="576x324", help="frame size WxH")
-    d.add_argument("--seed", type=int, default=0, help="corridor texture seed")
-    d.add_argument("--out", default=None, help="write the first frame with its detection to this PNG")
-    t = sub.add_parser("detect", help="detect the VP in an image, a folder, a video or a camera",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    _common(t)
-    t.add_argument("source", help="image file, folder of images, video file, or camera index")
-    t.add_argument("--camera", default=None, help="intrinsics f,cx,cy or fx,fy,cx,cy in pixels")
-    t.add_argument("--out", default=None, help="folder for annotated frames (PNG)")
-    t.add_argument("--max-frames", type=int, default=0, help="stop after this many frames (0: all)")
-    sub.add_parser("info", help="devices and versions")
-    b = sub.add_parser("bench", help="time every stage on the backends present; print the thesis-style tables",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+class UsageError(ValueError):
+    """A user mistake found while running (exit 2)."""
+
+
+# ----------------------------------------------------------------------------- argument types
+
+
+def _type(fn: Callable, what: str) -> Callable:
+    def conv(text):
+        try:
+            return fn(text)
+        except (ValueError, TypeError) as exc:
+            raise argparse.ArgumentTypeError(f"{what}; got {text!r}" + (f" ({exc})" if str(exc) else "")) from None
+    conv.__name__ = what
+    return conv
+
+
+def _positive_int(text: str) -> int:
+    v = int(text)
+    if v < 1:
+        raise ValueError("")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    v = float(text)
+    if not v > 0 or v == float("inf"):
+        raise ValueError("")
+    return v
+
+
+def _size(text: str) -> tuple[int, int]:
+    w, h = (int(v) for v in text.lower().split("x"))
+    if w < 16 or h < 16 or w > 8192 or h > 8192:
+        raise ValueError("each side 16..8192")
+    return w, h
+
+
+def _camera(text: str) -> list[float]:
+    vals = [float(v) for v in text.split(",")]
+    if len(vals) not in (3, 4) or not all(v == v and abs(v) != float("inf") for v in vals):
+        raise ValueError("")
+    return vals
+
+
+def _device(text: str) -> str:
+    t = text.strip().lower()
+    if t == "cpu" or t == "cuda" or (t.startswith("cuda:") and t[5:].isdigit()):
+        return t
+    raise ValueError("")
+
+
+positive_int = _type(_positive_int, "must be a whole number >= 1")
+positive_float = _type(_positive_float, "must be a number > 0")
+size_type = _type(_size, "must be WxH, e.g. 576x324")
+camera_type = _type(_camera, "must be f,cx,cy or fx,fy,cx,cy in pixels")
+device_type = _type(_device, "must be cpu, cuda or cuda:N")
+
+
+class _Help(argparse.RawDescriptionHelpFormatter):
+    """Appends "(default: X)" once, only where the help does not already say it."""
+
+    def _get_help_string(self, action):
+        h = action.help or ""
+        if "default" in h.lower() or action.default in (None, False, argparse.SUPPRESS) or not action.option_strings:
+            return h
+        return f"{h} (default: {action.default})"
+
+
+# ----------------------------------------------------------------------------- option table
+
+
+COMMON_OPTIONS: dict[str, Callable[[argparse.ArgumentParser], None]] = {
+    "json": lambda p: p.add_argument("--json", action="store_true", help="print one JSON object per line"),
+    "quiet": lambda p: p.add_argument("-q", "--quiet", action="store_true",
+                                      help="no progress bar, no per-frame lines, no notices; errors only"),
+    "verbose": lambda p: p.add_argument("-v", "--verbose", action="count", default=0,
+                                        help="say what runs where (-vv: per-stage times)"),
+    "debug": lambda p: p.add_argument("--debug", action="store_true", help="show the traceback of an error"),
+    "device": lambda p: p.add_argument("--device", type=device_type, default=None,
+                                       help="cpu, cuda or cuda:N (default: CUDA if present, else cpu)"),
+    "backend": lambda p: p.add_argument("--backend", default="auto", choices=BACKENDS,
+                                        help="auto: Warp on CUDA, the OpenCV/numpy twins on a CPU"),
+    "preset": lambda p: p.add_argument("--preset", default="default", choices=PRESETS, help="pipeline preset"),
+}
+_ALL = tuple(COMMON_OPTIONS)
+
+
+def _demo_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--frames", type=positive_int, default=9, help="frames of the thesis's sideways sweep")
+    p.add_argument("--size", type=size_type, default=(576, 324), metavar="WxH", help="frame size (default: 576x324)")
+    p.add_argument("--seed", type=int, default=0, help="corridor texture seed")
+    p.add_argument("--out", default=None, help="write the annotated sweep: a video (.mp4, .avi, ...) or the "
+                   "first frame as an image (.png, .jpg)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --out")
+
+
+def _detect_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("sources", nargs="+", metavar="SOURCE",
+                   help="image, folder (recursive), glob, video, URL (tcp://, rtsp://, http://; the AR.Drone 2.0: "
+                   "tcp://192.168.1.1:5555), camera index (0) or device (/dev/video0); - reads paths from stdin")
+    p.add_argument("--camera", type=camera_type, default=None, metavar="F,CX,CY",
+                   help="intrinsics f,cx,cy or fx,fy,cx,cy in pixels")
+    p.add_argument("--out", default=None, help="a video file (.mp4, .avi, .mkv, .mov, .webm: codec from the "
+                   "extension) for every frame; or a folder: one annotated PNG per image, one .mp4 per video")
+    p.add_argument("--force", action="store_true", help="overwrite existing output files")
+    p.add_argument("--show", action="store_true", help="show each annotated frame in a window (q or Esc stops)")
+    p.add_argument("--max-frames", type=positive_int, default=None, metavar="N", help="stop after N frames in all")
+    p.add_argument("--timeout", type=positive_float, default=10.0, metavar="S",
+                   help="seconds a network stream may take to open or to send a frame")
+    p.add_argument("--strict", action="store_true", help="stop at the first damaged frame or unreadable file")
+
+
+def _bench_args(b: argparse.ArgumentParser) -> None:
     b.add_argument("--full", action="store_true",
                    help="every size of Table 4.1, 576x324, 1080p and 4K; Warp CPU up to 0.45 Mpx")
-    b.add_argument("--sizes", default=argparse.SUPPRESS, help="comma-separated working sizes WxH (default: "
-                   "576x324,1280x720; with --full all)")
-    b.add_argument("--backends", default=argparse.SUPPRESS,
-                   help="comma-separated subset of opencv-1t,opencv-mt,warp-cpu,warp-cuda (default: those "
-                   "present; Warp CPU only at 0.2 Mpx and below unless --full)")
+    b.add_argument("--sizes", default=None, help="comma-separated working sizes WxH (default: 576x324,1280x720; "
+                   "with --full all)")
+    b.add_argument("--backends", default=None, help="comma-separated subset of opencv-1t,opencv-mt,warp-cpu,"
+                   "warp-cuda (default: those present; Warp CPU only at 0.2 Mpx and below unless --full)")
     b.add_argument("--presets", default="thesis,default", help="comma-separated presets")
-    b.add_argument("--stages", default=argparse.SUPPRESS,
-                   help="comma-separated stage names (underscores for spaces) and/or detect (default: all)")
-    b.add_argument("--time", type=float, default=argparse.SUPPRESS,
-                   help="seconds of timed rounds per case (default 0.15; 0.3 with --full)")
-    b.add_argument("--link-ms", type=float, default=50.0, help="radio link time for eq. 5.1's safe speed")
+    b.add_argument("--stages", default=None, help="comma-separated stage names (underscores for spaces) and/or "
+                   "detect (default: all)")
+    b.add_argument("--time", type=positive_float, default=None,
+                   help="seconds of timed rounds per case (default: 0.15; 0.3 with --full)")
+    b.add_argument("--link-ms", type=positive_float, default=50.0, help="radio link time for eq. 5.1's safe speed")
     b.add_argument("--out", default=None, help="also write the records and machine facts to this JSON file")
-    b.add_argument("--json", action="store_true", help="print JSON (records, machine, safe speeds) instead of Markdown")
+
+
+def _lazy(module: str, name: str) -> Callable:
+    def run(args):
+        return getattr(importlib.import_module(module, __package__), name)(args)
+    return run
+
+
+#: name -> (help, add_arguments, run, common options it takes). ``run`` imports its module
+#: only when called: ``_cmd_detect`` and friends live below, plugins in their own modules.
+COMMANDS: dict[str, tuple] = {
+    "demo": ("render a corridor sweep with exact ground truth and detect its VP", _demo_args,
+             lambda a: _demo(a), _ALL),
+    "detect": ("detect the VP in images, folders, videos, streams or cameras", _detect_args,
+               lambda a: _detect(a), _ALL),
+    "info": ("devices, versions and installation checks (JSON)", None, lambda a: _info(a), ("json", "debug", "verbose")),
+    "bench": ("time every stage on the backends present; print the thesis-style tables", _bench_args,
+              lambda a: _bench(a), ("json", "debug", "quiet")),
+}
+_PLUGINS = {"track": "vpaccel.cli_track", "fly": "vpaccel.cli_fly"}
+
+
+def _plugins() -> dict:
+    """``track`` and ``fly``: registered only when their module exists and imports."""
+    found = {}
+    for name, mod in _PLUGINS.items():
+        try:
+            if importlib.util.find_spec(mod) is None:
+                continue
+            m = importlib.import_module(mod)
+            found[name] = (m.HELP, m.add_arguments, m.run, tuple(getattr(m, "COMMON", _ALL)))
+        except Exception:  # a module of another branch that does not import yet: leave it out
+            continue
+    return found
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="vpaccel", formatter_class=_Help,
+                                 description="Vanishing-point detection for corridor flight (NVIDIA Warp, OpenCV).",
+                                 epilog="exit codes: 0 ok, 1 runtime failure or damaged input, 2 usage error, "
+                                 "130 interrupted")
+    ap.add_argument("--version", action="version", version=f"vpaccel {__version__}")
+    sub = ap.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
+    for name, (help_, add, run, common) in {**COMMANDS, **_plugins()}.items():
+        p = sub.add_parser(name, help=help_, description=help_, formatter_class=_Help)
+        for opt in common:
+            COMMON_OPTIONS[opt](p)
+        if add is not None:
+            add(p)
+        p.set_defaults(_run=run)
     return ap
 
 
-def _record(name, det, ms, truth=None) -> dict:
-    rec = {"frame": name, "vp": None if det.vp is None else [round(float(v), 3) for v in det.vp],
-           "confidence": round(det.confidence, 3), "lines": int(len(det.lines)), "inliers": int(det.inliers.sum()),
-           "ms": round(ms, 2), "backend": det.backend, "device": det.device, "preset": det.preset}
+# ----------------------------------------------------------------------------- main
+
+
+def _say(args, text: str, *, level: int = 0) -> None:
+    """A notice on stderr: level 0 unless --quiet, level n with -v n times."""
+    if getattr(args, "quiet", False) or getattr(args, "verbose", 0) < level:
+        return
+    print(f"vpaccel: {text}", file=sys.stderr, flush=True)
+
+
+def _error(args, cmd: str | None, text: str, code: int) -> int:
+    if getattr(args, "debug", False):
+        import traceback
+
+        traceback.print_exc()
+    where = f"vpaccel {cmd}" if cmd else "vpaccel"
+    hint = "" if getattr(args, "debug", False) or code == 2 else " (--debug shows the traceback)"
+    print(f"{where}: error: {text}{hint}", file=sys.stderr, flush=True)
+    return code
+
+
+def _quiet_pipe() -> None:
+    """stdout's reader went away: point stdout at /dev/null so the exit flush is silent."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``vpaccel`` command; return its exit code."""
+    args = None
+    try:
+        args = build_parser().parse_args(argv)
+        code = args._run(args)
+        sys.stdout.flush()
+        return int(code or 0)
+    except SystemExit as exc:  # argparse: usage errors exit 2, --help and --version 0
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else _error(args, None, exc.code, 2))
+    except KeyboardInterrupt:
+        print("\nvpaccel: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        _quiet_pipe()
+        return 0
+    except (ValueError, TypeError) as exc:  # DeviceError and the library's argument checks
+        return _error(args, getattr(args, "cmd", None), str(exc), 2)
+    except OSError as exc:
+        return _error(args, getattr(args, "cmd", None), f"{exc.strerror or exc}"
+                      + (f": {exc.filename}" if getattr(exc, "filename", None) else ""), 1)
+    except Exception as exc:  # noqa: BLE001 - last resort: one line, not a traceback
+        return _error(args, getattr(args, "cmd", None), f"{type(exc).__name__}: {exc}", 1)
+
+
+def _detect_fn(args) -> Callable:
+    from .detect import detect
+
+    def run(image):
+        return detect(image, device=args.device, preset=args.preset, camera=args.camera, backend=args.backend)
+    return run
+
+
+# ----------------------------------------------------------------------------- demo
+
+
+def _demo(args) -> int:
+    from .camera import Camera
+    from .detect import Detector
+    from .io import FrameWriter
+    from .draw import draw_detection
+    from .sim import Corridor, render_sequence, sideways_sweep
+
+    import numpy as np
+
+    w, h = args.size
+    writer = FrameWriter.plan(args.out, force=args.force, single_image=True, fps=10.0) if args.out else None
+    corridor = Corridor(seed=args.seed)
+    camera = Camera.ardrone2(w, h)
+    poses = sideways_sweep(corridor, n_frames=args.frames)
+    det = Detector((h, w, 3), device=args.device, preset=args.preset, backend=args.backend)
+    _say(args, f"{det.backend} backend on {det.device.alias if det.device is not None else 'cpu'}, "
+         f"preset {args.preset}", level=1)
+    errs = []
+    for i, frame in enumerate(render_sequence(corridor, camera, poses, device=args.device)):
+        det.detect(frame.image)  # warm-up (kernel compilation) stays out of the timing
+        t0 = time.perf_counter()
+        d = det.detect(frame.image)
+        ms = (time.perf_counter() - t0) * 1e3
+        rec = _record(f"sweep:{i}", d, ms, truth=frame.truth.vp)
+        errs.append(np.inf if rec["error_px"] is None else rec["error_px"])
+        if not args.quiet or args.json:
+            print(json.dumps(rec) if args.json else _text_line(rec), flush=True)
+        if writer is not None:
+            writer.write(0, draw_detection(frame.image, d, truth_vp=frame.truth.vp, truth_lines=frame.truth.lines,
+                                           ms=ms, label=f"sweep frame {i}"), name=f"sweep:{i}")
+    if writer is not None:
+        for path in writer.close():
+            _say(args, f"wrote {path}")
+    e = np.array(errs)
+    summary = {"frames": len(e), "median_error_px": round(float(np.median(e)), 3), "max_error_px":
+               round(float(e.max()), 3), "misses": int(np.isinf(e).sum()), "backend": det.backend,
+               "device": det.device.alias if det.device is not None else "cpu"}
+    print(json.dumps({"summary": summary}) if args.json else
+          f"{summary['frames']} frames: median error {summary['median_error_px']:.2f} px, "
+          f"max {summary['max_error_px']:.2f} px, misses {summary['misses']} ({det.backend} on {summary['device']})")
+    return 0
+
+
+# ----------------------------------------------------------------------------- detect
+
+
+def _r(v, nd=3):
+    return None if v is None else round(float(v), nd)
+
+
+def _record(name, det, ms, *, truth=None, frame=None) -> dict:
+    """One frame's JSON object: the VP, its calibrated confidence and sigma_px, timing."""
+    rec = {"frame": name}
+    if frame is not None:
+        rec.update(source=frame.source, index=frame.index, time_s=_r(frame.time_s, 4))
+    rec.update(vp=None if det.vp is None else [_r(v) for v in det.vp], sigma_px=_r(det.sigma_px),
+               confidence=_r(det.confidence), lines=int(len(det.lines)), inliers=int(det.inliers.sum()),
+               ms=_r(ms, 2), backend=det.backend, device=det.device, preset=det.preset)
     if truth is not None:
-        rec["truth"] = [round(float(v), 3) for v in truth]
-        rec["error_px"] = None if det.vp is None else round(float(np.hypot(*(np.array(det.vp) - truth))), 3)
+        import numpy as np
+
+        rec["truth"] = [_r(v) for v in truth]
+        rec["error_px"] = None if det.vp is None else _r(np.hypot(det.vp[0] - truth[0], det.vp[1] - truth[1]))
     return rec
 
 
-def _line(rec: dict) -> str:
+def _text_line(rec: dict) -> str:
     vp = "none" if rec["vp"] is None else f"({rec['vp'][0]:8.2f}, {rec['vp'][1]:8.2f})"
-    s = f"{rec['frame']:>16s}  vp {vp}  conf {rec['confidence']:.2f}  lines {rec['lines']:3d}  {rec['ms']:7.2f} ms"
+    sig = f" +-{rec['sigma_px']:5.2f} px" if rec.get("sigma_px") is not None else " " * 11
+    s = f"{rec['frame']:>16s}  vp {vp}{sig}  conf {rec['confidence']:.2f}  lines {rec['lines']:3d}  {rec['ms']:7.2f} ms"
     if "truth" in rec:
         err = "miss" if rec["error_px"] is None else f"{rec['error_px']:.2f} px"
         s += f"  truth ({rec['truth'][0]:8.2f}, {rec['truth'][1]:8.2f})  error {err}"
     return s
 
 
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise SystemExit(f"vpaccel: --size must be WxH, e.g. 576x324; got {text!r}")
-    if w < 16 or h < 16:
-        raise SystemExit(f"vpaccel: --size must be at least 16x16; got {text!r}")
-    return w, h
+def _gui_available() -> bool:
+    import cv2
+
+    for line in cv2.getBuildInformation().splitlines():
+        if line.strip().startswith("GUI:"):
+            return line.split(":", 1)[1].strip().upper() != "NONE"
+    return True
 
 
-def _demo(args) -> int:
-    from .camera import Camera
-    from .detect import Detector
-    from .draw import draw_detection
-    from .sim import Corridor, render_sequence, sideways_sweep
+class _Window:
+    """``--show``: a live OpenCV window, or a UsageError that says how to get one."""
 
-    w, h = _size(args.size)
-    corridor = Corridor(seed=args.seed)
-    camera = Camera.ardrone2(w, h)
-    poses = sideways_sweep(corridor, n_frames=max(1, args.frames))
-    det = Detector((h, w, 3), device=args.device, preset=args.preset, backend=args.backend)
-    errs, first = [], None
-    for i, frame in enumerate(render_sequence(corridor, camera, poses, device=args.device)):
-        det.detect(frame.image)  # warm-up (kernel compilation) stays out of the timing
-        t0 = time.perf_counter()
-        d = det.detect(frame.image)
-        ms = (time.perf_counter() - t0) * 1e3
-        rec = _record(f"sweep:{i}", d, ms, frame.truth.vp)
-        errs.append(np.inf if rec["error_px"] is None else rec["error_px"])
-        print(json.dumps(rec) if args.json else _line(rec))
-        if first is None:
-            first = draw_detection(frame.image, d, truth_vp=frame.truth.vp, truth_lines=frame.truth.lines)
-    e = np.array(errs)
-    summary = {"frames": len(e), "median_error_px": float(np.median(e)), "max_error_px": float(e.max()),
-               "misses": int(np.isinf(e).sum()), "backend": det.backend,
-               "device": det.device.alias if det.device is not None else "cpu"}
-    print(json.dumps({"summary": summary}) if args.json else
-          f"{summary['frames']} frames: median error {summary['median_error_px']:.2f} px, "
-          f"max {summary['max_error_px']:.2f} px, misses {summary['misses']} ({det.backend} on {summary['device']})")
-    if args.out:
+    def __init__(self):
         import cv2
 
-        cv2.imwrite(args.out, first)
-        print(f"wrote {args.out}", file=sys.stderr)
-    return 0
+        if not _gui_available():
+            raise UsageError("--show needs OpenCV with windows, and this one is a headless build: "
+                             "pip uninstall -y opencv-python-headless opencv-python && pip install opencv-python "
+                             "(the README's 'Choosing the OpenCV build'); or write the frames with --out")
+        if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise UsageError("--show needs a display, and DISPLAY is not set (ssh -X, or --out to a file instead)")
+        cv2.namedWindow("vpaccel", cv2.WINDOW_NORMAL)
+
+    def show(self, image) -> bool:
+        """Show ``image``; False when the user pressed q or Esc."""
+        import cv2
+
+        cv2.imshow("vpaccel", image)
+        return (cv2.waitKey(1) & 0xFF) not in (ord("q"), 27)
+
+    def close(self) -> None:
+        import cv2
+
+        cv2.destroyAllWindows()
 
 
-def _camera_arg(text):
-    if text is None:
-        return None
-    try:
-        vals = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise SystemExit(f"vpaccel: --camera must be f,cx,cy or fx,fy,cx,cy; got {text!r}")
-    if len(vals) not in (3, 4):
-        raise SystemExit(f"vpaccel: --camera must be f,cx,cy or fx,fy,cx,cy; got {text!r}")
-    return vals
+class _Progress:
+    """A tqdm bar on stderr when it is a terminal (and tqdm is installed); per-frame lines
+    go through it so that they do not tear the bar."""
+
+    def __init__(self, args, sources):
+        self.bar = None
+        if args.quiet or not sys.stderr.isatty():
+            return
+        try:
+            from tqdm import tqdm
+        except ImportError:
+            return
+        from .io import frame_count
+
+        counts = [frame_count(s) for s in sources] if len(sources) <= 1000 else [None]
+        total = None if any(c is None for c in counts) else sum(counts)
+        if args.max_frames is not None and total is not None:
+            total = min(total, args.max_frames)
+        self.bar = tqdm(total=total, unit="frame", file=sys.stderr, dynamic_ncols=True, leave=False)
+
+    def line(self, text: str) -> None:
+        if self.bar is not None and sys.stdout.isatty():
+            self.bar.write(text, file=sys.stdout)
+        else:
+            print(text, flush=True)
+
+    def step(self) -> None:
+        if self.bar is not None:
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+class DetectRun:
+    """``vpaccel detect``: every frame of every source detected, reported and written."""
+
+    def __init__(self, args, detect_fn: Callable, *, say: Callable):
+        from .io import FrameWriter, expand_sources
+
+        self.args, self.detect_fn, self.say = args, detect_fn, say
+        self.sources = expand_sources(args.sources)  # ValueError (exit 2) before anything opens
+        self.writer = FrameWriter.plan(args.out, force=args.force, sources=self.sources) if args.out else None
+        self.window = _Window() if args.show else None
+        self.ms: list = []
+        self.n_vp = self.n_miss = self.n_damaged = 0
+
+    def run(self) -> int:
+        from .io import iter_frames
+
+        a = self.args
+        self.say(f"{len(self.sources)} source(s); preset {a.preset}, backend {a.backend}, "
+                 f"device {a.device or 'auto'}", level=1)
+        bar = _Progress(a, self.sources)
+        t0 = time.perf_counter()
+        stopped = ""
+        try:
+            for n, frame in enumerate(iter_frames(self.sources, timeout_s=a.timeout)):
+                if a.max_frames is not None and n >= a.max_frames:
+                    break
+                more = self._one(frame, bar)
+                bar.step()
+                if not more:
+                    stopped = "stopped at the first damaged frame (--strict)" if a.strict else "window closed"
+                    break
+        finally:
+            bar.close()
+            written = self.writer.close() if self.writer is not None else []
+            if self.window is not None:
+                self.window.close()
+        for path in written:
+            self.say(f"wrote {path}")
+        if stopped:
+            self.say(stopped)
+        self._summary(time.perf_counter() - t0)
+        return 1 if self.n_damaged else 0
+
+    def _one(self, frame, bar) -> bool:
+        """Detect, report and write one frame; False to stop the run."""
+        a = self.args
+        if not frame.ok:
+            self.n_damaged += 1
+            where = frame.source if frame.index < 0 or frame.kind == "image" else f"{frame.source} frame {frame.index}"
+            self.say(f"damaged: {where}: {frame.damaged}; skipped")
+            if a.json:
+                bar.line(json.dumps({"frame": frame.name, "source": frame.source, "index": frame.index,
+                                     "damaged": frame.damaged, "skipped": True}))
+            return not a.strict
+        t0 = time.perf_counter()
+        det = self.detect_fn(frame.image)
+        ms = (time.perf_counter() - t0) * 1e3
+        self.ms.append(ms)
+        if det.vp is None:
+            self.n_miss += 1
+        else:
+            self.n_vp += 1
+        rec = _record(frame.name, det, ms, frame=frame)
+        if a.json:
+            bar.line(json.dumps(rec))
+        elif not a.quiet:
+            bar.line(_text_line(rec))
+        if self.writer is None and self.window is None:
+            return True
+        from .draw import draw_detection
+
+        img = draw_detection(frame.image, det, time_s=frame.time_s, ms=ms, label=frame.name)
+        if self.writer is not None:
+            self.writer.write(frame.source, img, name=frame.name, fps=frame.fps)
+        return self.window is None or self.window.show(img)
+
+    def _summary(self, wall: float) -> None:
+        import numpy as np
+
+        done = len(self.ms)
+        s = {"frames": done + self.n_damaged, "detected": done, "with_vp": self.n_vp, "misses": self.n_miss,
+             "damaged": self.n_damaged, "median_ms": _r(np.median(self.ms), 2) if done else None,
+             "fps": _r(done / wall, 1) if done and wall > 0 else None, "wall_s": _r(wall, 2)}
+        if self.args.json:
+            print(json.dumps({"summary": s}), flush=True)
+            return
+        med = f"; median {s['median_ms']:.2f} ms per frame, {s['fps']:.1f} fps" if done else ""
+        print(f"{s['frames']} frames: {self.n_vp} with a VP, {self.n_miss} misses, {self.n_damaged} damaged "
+              f"(skipped){med}", flush=True)
 
 
 def _detect(args) -> int:
-    import os
+    return DetectRun(args, _detect_fn(args), say=lambda t, level=0: _say(args, t, level=level)).run()
 
-    import cv2
 
-    from .detect import detect
-    from .draw import draw_detection
-    from .io import frames_from
+# ----------------------------------------------------------------------------- info
 
-    camera = _camera_arg(args.camera)
-    if args.out:
-        os.makedirs(args.out, exist_ok=True)
-    try:
-        for i, (name, frame) in enumerate(frames_from(args.source)):
-            if args.max_frames and i >= args.max_frames:
-                break
-            t0 = time.perf_counter()
-            d = detect(frame, device=args.device, preset=args.preset, camera=camera, backend=args.backend)
-            rec = _record(name, d, (time.perf_counter() - t0) * 1e3)
-            print(json.dumps(rec) if args.json else _line(rec), flush=True)
-            if args.out:
-                stem = name.replace(":", "_").rsplit(".", 1)[0]
-                cv2.imwrite(os.path.join(args.out, f"{stem}.png"), draw_detection(frame, d))
-    except ValueError as e:
-        print(f"vpaccel: {e}", file=sys.stderr)
-        return 2
-    return 0
+
+def _opencv_distributions() -> list[str]:
+    from importlib import metadata
+
+    names = ("opencv-python", "opencv-python-headless", "opencv-contrib-python", "opencv-contrib-python-headless")
+    found = []
+    for n in names:
+        try:
+            found.append(f"{n}=={metadata.version(n)}")
+        except metadata.PackageNotFoundError:
+            continue
+    return found
 
 
 def _info(args) -> int:
     import platform
 
     import cv2
-    import warp as wp
+    import numpy as np
 
-    from . import __version__
-    from .devices import cuda_devices, default_device, init
+    from .devices import cuda_devices, default_device
 
-    init()
-    info = {"vpaccel": __version__, "python": platform.python_version(), "warp": wp.__version__,
-            "opencv": cv2.__version__, "numpy": np.__version__, "cuda_devices": cuda_devices(),
-            "default_device": default_device(), "cpu": platform.processor() or platform.machine()}
+    dists = _opencv_distributions()
+    gui = "GUI:                           NONE" not in cv2.getBuildInformation()
+    info = {"vpaccel": __version__, "python": platform.python_version(), "opencv": cv2.__version__,
+            "opencv_distributions": dists, "opencv_gui": gui, "numpy": np.__version__,
+            "cpu": platform.processor() or platform.machine()}
+    try:
+        import warp as wp
+
+        info["warp"] = wp.__version__
+        info["cuda_devices"] = cuda_devices()
+    except Exception as exc:  # noqa: BLE001 - info reports what is broken instead of dying of it
+        info["warp"] = f"error: {exc}"
+        info["cuda_devices"] = []
+    try:
+        info["default_device"] = str(default_device())
+    except (ValueError, RuntimeError) as exc:
+        info["default_device"] = None
+        print(f"vpaccel info: warning: {exc} (check VPACCEL_DEVICE)", file=sys.stderr)
     print(json.dumps(info, indent=2))
+    if len(dists) > 1:
+        print(f"vpaccel info: warning: {len(dists)} OpenCV distributions are installed ({', '.join(dists)}); they "
+              "overwrite each other's cv2 folder. Keep one: pip uninstall -y " + " ".join(d.split("==")[0] for d in dists)
+              + " && pip install opencv-python (with windows, for --show) or opencv-python-headless", file=sys.stderr)
     return 0
+
+
+# ----------------------------------------------------------------------------- bench
+
+
+def _items(text) -> list[str]:
+    return [t.strip() for t in str(text).split(",") if t.strip()]
+
+
+def _bench_cases(args, B, PRESETS_):
+    sizes = _items(args.sizes) if args.sizes else (list(B.SIZES) if args.full else ["576x324", "1280x720"])
+    for s in sizes:
+        try:
+            B.parse_size(s)
+        except ValueError as e:
+            raise UsageError(f"--sizes: {e}") from None
+    present = B.available_backends()
+    backends = _items(args.backends) if args.backends else present
+    for name, got, valid in (("--backends", backends, B.BACKENDS), ("--presets", _items(args.presets), tuple(PRESETS_)),
+                             ("--stages", [t.replace("_", " ") for t in _items(args.stages or "")], B.case_names())):
+        bad = [g for g in got if g not in valid]
+        if bad:
+            raise UsageError(f"{name} must be among {', '.join(valid)}; got {', '.join(bad)}")
+    missing = [b for b in backends if b not in present]
+    if missing:
+        raise UsageError(f"--backends: {', '.join(missing)} not available on this machine (present: {', '.join(present)})")
+    stages = [t.replace("_", " ") for t in _items(args.stages)] if args.stages else None
+    return B.grid(sizes, backends, _items(args.presets), stages,
+                  warp_cpu_max_mpx=B.WARP_CPU_MAX_MPX if args.full else 0.2)
 
 
 def _bench(args) -> int:
     from . import bench as B
-    from .stages import PRESETS
+    from .stages import PRESETS as PRESETS_
 
-    for name in ("sizes", "backends", "stages", "time"):  # SUPPRESSed defaults (documented in --help)
-        if not hasattr(args, name):
-            setattr(args, name, None)
-
-    def items(text):
-        return [t.strip() for t in str(text).split(",") if t.strip()]
-
-    try:
-        sizes = items(args.sizes) if args.sizes else (list(B.SIZES) if args.full else ["576x324", "1280x720"])
-        for s in sizes:
-            B.parse_size(s)
-    except ValueError as e:
-        raise SystemExit(f"vpaccel: --sizes: {e}")
-    present = B.available_backends()
-    backends = items(args.backends) if args.backends else present
-    for name, got, valid in (("--backends", backends, B.BACKENDS), ("--presets", items(args.presets), tuple(PRESETS)),
-                             ("--stages", [t.replace("_", " ") for t in items(args.stages or "")], B.case_names())):
-        bad = [g for g in got if g not in valid]
-        if bad:
-            raise SystemExit(f"vpaccel: {name} must be among {', '.join(valid)}; got {', '.join(bad)}")
-    missing = [b for b in backends if b not in present]
-    if missing:
-        raise SystemExit(f"vpaccel: --backends: {', '.join(missing)} not available on this machine "
-                         f"(present: {', '.join(present)})")
-    stages = [t.replace("_", " ") for t in items(args.stages)] if args.stages else None
-    cases = B.grid(sizes, backends, items(args.presets), stages,
-                   warp_cpu_max_mpx=B.WARP_CPU_MAX_MPX if args.full else 0.2)
+    cases = _bench_cases(args, B, PRESETS_)
     budget = args.time if args.time is not None else (0.3 if args.full else 0.15)
-    if budget <= 0:
-        raise SystemExit(f"vpaccel: --time must be positive; got {budget}")
 
     def budget_for(key):  # Warp's CPU backend (one core) gets a few rounds only
         return budget if key[2] != "warp-cpu" or args.full else min(budget, 0.05)
 
     def progress(i, n, key, rec, err):
-        what = f"{key[0]} {key[1]} {key[2]} {key[3]}"
-        res = f"FAILED: {err}" if err else f"{rec.median_ms:10.3f} ms (x{rec.rounds})"
-        print(f"[{i:3d}/{n}] {what:52s} {res}", file=sys.stderr, flush=True)
+        if not args.quiet:
+            res = f"FAILED: {err}" if err else f"{rec.median_ms:10.3f} ms (x{rec.rounds})"
+            print(f"[{i:3d}/{n}] {' '.join(key):52s} {res}", file=sys.stderr, flush=True)
 
     t0 = time.perf_counter()
     machine = B.machine_info()
     records, failures = B.run_cases(cases, budget_s=budget, budget_for=budget_for, progress=progress)
     machine["wall_s"] = round(time.perf_counter() - t0, 1)
     command = "vpaccel bench" + (" --full" if args.full else "")
-    safe = []
-    for r in records:
-        if r.stage == B.DETECT:
-            t = r.median_ms / 1e3
-            safe.append({"preset": r.preset, "size": r.size, "backend": r.backend, "frame_ms": round(r.median_ms, 3),
-                         "v_max_link_m_s": round(B.safe_speed(t, args.link_ms / 1e3), 3),
-                         "v_max_onboard_m_s": round(B.safe_speed(t), 3)})
+    safe = [{"preset": r.preset, "size": r.size, "backend": r.backend, "frame_ms": round(r.median_ms, 3),
+             "v_max_link_m_s": round(B.safe_speed(r.median_ms / 1e3, args.link_ms / 1e3), 3),
+             "v_max_onboard_m_s": round(B.safe_speed(r.median_ms / 1e3), 3)} for r in records if r.stage == B.DETECT]
     blob = {"machine": machine, "command": command, "records": [r.as_dict() for r in records], "safe_speed": safe,
             "link_ms": args.link_ms, "failures": [{"case": list(k), "error": e} for k, e in failures]}
     if args.out:
@@ -253,17 +629,13 @@ def _bench(args) -> int:
     else:
         notes = [f"{len(records)} cases in {machine['wall_s']} s; Warp CPU at "
                  f"{B.WARP_CPU_MAX_MPX if args.full else 0.2} Mpx and below"]
-        print(B.report_markdown(records, machine, title=f"vpaccel bench on {machine['cpu']}"
-                                + ("" if machine["gpu"] == "none" else f" + {machine['gpu'].split(' (')[0]}"),
-                                command=command, notes=notes, link_s=args.link_ms / 1e3), end="")
+        title = f"vpaccel bench on {machine['cpu']}" + ("" if machine["gpu"] == "none" else
+                                                        f" + {machine['gpu'].split(' (')[0]}")
+        print(B.report_markdown(records, machine, title=title, command=command, notes=notes,
+                                link_s=args.link_ms / 1e3), end="")
     for key, err in failures:
-        print(f"vpaccel: check failed: {' '.join(key)}: {err}", file=sys.stderr)
+        print(f"vpaccel bench: check failed: {' '.join(key)}: {err}", file=sys.stderr)
     return 1 if failures else 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    return {"demo": _demo, "detect": _detect, "info": _info, "bench": _bench}[args.cmd](args)
 
 
 if __name__ == "__main__":

@@ -45,8 +45,8 @@ _FLOOR_PX = 0.35
 #: :func:`features`. Written by ``bench/calibrate_confidence.py`` (date, data and fit there).
 MODEL = {
     "names": ("bias", "log_sigma", "log_support", "share", "conditioning", "thesis"),
-    "weights": (0.0, -1.0, 1.0, 1.0, 1.0, 0.0),
-    "sigma_factor": 1.0,
+    "weights": (-5.112, 0.275, 2.155, 2.08, 5.229, -4.93),
+    "sigma_factor": 0.70,
 }
 
 

@@ -1,13 +1,22 @@
-"""Overlays: a Detection (and optionally the ground truth) drawn on a frame (OpenCV, host)."""
+"""Overlays: a Detection drawn on its frame (OpenCV, host).
+
+:func:`draw_detection` draws the fitted segments (green: inliers of the VP, red: the
+others; presets without segments draw their lines clipped to the frame), the VP as a
+cross inside its uncertainty ellipse (2 sigma, from :func:`vpaccel.confidence.vp_quality`),
+optionally the ground truth (blue), and a legend: VP, confidence, sigma, frame time and
+detection time.
+"""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
-import cv2
 import numpy as np
 
-__all__ = ["line_endpoints", "draw_detection"]
+__all__ = ["line_endpoints", "draw_detection", "draw_legend", "legend_lines"]
+
+GREEN, RED, YELLOW, BLUE, WHITE, BLACK = (0, 200, 0), (0, 0, 255), (0, 255, 255), (255, 128, 0), (255, 255, 255), (0, 0, 0)
 
 
 def line_endpoints(line, width: int, height: int):
@@ -31,24 +40,119 @@ def line_endpoints(line, width: int, height: int):
 
 
 def _pt(p) -> tuple[int, int]:
-    return int(round(p[0])), int(round(p[1]))
+    big = 1 << 20  # cv2's drawing takes int32 coordinates; far points are clipped by it anyway
+    return int(round(min(max(p[0], -big), big))), int(round(min(max(p[1], -big), big)))
 
 
-def draw_detection(image: np.ndarray, detection: Any, *, truth_vp=None, truth_lines=None) -> np.ndarray:
-    """A BGR copy of ``image`` with the lines (green inliers, red others), the VP (yellow)
-    and, when given, the true VP (blue ring) and true lines (blue)."""
-    out = image.copy() if image.ndim == 3 else cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+def _as_bgr(image: np.ndarray) -> np.ndarray:
+    import cv2
+
+    img = np.asarray(image)
+    if img.ndim == 2 or (img.ndim == 3 and img.shape[2] == 1):
+        return cv2.cvtColor(np.ascontiguousarray(img.reshape(img.shape[:2])), cv2.COLOR_GRAY2BGR)
+    if img.shape[2] == 4:
+        return cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_BGRA2BGR)
+    return np.ascontiguousarray(img).copy()
+
+
+def _draw_lines(out, detection, thick: int) -> None:
+    import cv2
+
     h, w = out.shape[:2]
+    inl = np.asarray(detection.inliers, bool)
+    segs = getattr(detection, "segments", None)
+    if segs is not None and len(segs.endpoints) == len(inl):
+        for (x1, y1, x2, y2), ok in zip(segs.endpoints, inl):
+            cv2.line(out, _pt((x1, y1)), _pt((x2, y2)), GREEN if ok else RED, thick, cv2.LINE_AA)
+        return
+    for line, ok in zip(detection.lines, inl):
+        ends = line_endpoints(line, w, h)
+        if ends:
+            cv2.line(out, _pt(ends[0]), _pt(ends[1]), GREEN if ok else RED, 1, cv2.LINE_AA)
+
+
+def _draw_vp(out, vp, cov, thick: int) -> None:
+    import cv2
+
+    if cov is not None and np.all(np.isfinite(cov)):
+        ev, evec = np.linalg.eigh(np.asarray(cov, np.float64))
+        ax = [max(1, int(round(2.0 * math.sqrt(max(e, 0.0))))) for e in ev]  # 2 sigma
+        if max(ax) < 4 * max(out.shape):
+            ang = math.degrees(math.atan2(evec[1, 0], evec[0, 0]))
+            cv2.ellipse(out, _pt(vp), (ax[0], ax[1]), ang, 0, 360, YELLOW, 1, cv2.LINE_AA)
+    cv2.drawMarker(out, _pt(vp), YELLOW, cv2.MARKER_CROSS, 10 + 4 * thick, thick + 1, cv2.LINE_AA)
+
+
+def draw_legend(out: np.ndarray, lines: list[str]) -> np.ndarray:
+    """Write ``lines`` in a dark box in the top-left corner of ``out`` (in place)."""
+    import cv2
+
+    scale = max(0.35, min(1.0, out.shape[1] / 1200))
+    th = 1
+    sizes = [cv2.getTextSize(t, cv2.FONT_HERSHEY_SIMPLEX, scale, th)[0] for t in lines]
+    if not sizes:
+        return out
+    lh = max(s[1] for s in sizes) + int(8 * scale) + 2
+    box_w = max(s[0] for s in sizes) + 10
+    sub = out[0:min(out.shape[0], lh * len(lines) + 6), 0:min(out.shape[1], box_w)]
+    sub[:] = (sub * 0.35).astype(out.dtype)  # darken, so text reads on any background
+    for i, t in enumerate(lines):
+        cv2.putText(out, t, (5, (i + 1) * lh), cv2.FONT_HERSHEY_SIMPLEX, scale, WHITE, th, cv2.LINE_AA)
+    return out
+
+
+def legend_lines(detection: Any, *, time_s: float | None = None, ms: float | None = None,
+                 label: str | None = None) -> list[str]:
+    """The legend's text: VP and sigma, confidence, frame time, detection time."""
+    vp = detection.vp
+    sig = getattr(detection, "sigma_px", None)
+    first = "no VP" if vp is None else f"VP ({vp[0]:.1f}, {vp[1]:.1f})" + (f" +-{sig:.1f} px" if sig else "")
+    out = [first, f"confidence {detection.confidence:.2f} (P err<3px)"]
+    timing = []
+    if time_s is not None:
+        timing.append(f"t {time_s:.2f} s")
+    if ms is not None:
+        timing.append(f"{ms:.1f} ms")
+    if timing:
+        out.append("  ".join(timing))
+    if label:
+        out.insert(0, label)
+    return out
+
+
+def draw_detection(image: np.ndarray, detection: Any, *, truth_vp=None, truth_lines=None,
+                   time_s: float | None = None, ms: float | None = None, label: str | None = None,
+                   legend: bool = True) -> np.ndarray:
+    """A BGR copy of ``image`` with ``detection`` drawn on it.
+
+    Parameters
+    ----------
+    image : (H, W), (H, W, 1|3|4) uint8
+    detection : Detection
+    truth_vp, truth_lines : optional ground truth (blue ring and lines)
+    time_s : frame time in the stream (legend), ms : detection time (legend)
+    label : a first legend line (e.g. the frame name); legend : draw the legend
+    """
+    from .confidence import vp_quality
+
+    out = _as_bgr(image)
+    h, w = out.shape[:2]
+    thick = 1 if max(h, w) < 900 else 2
+    import cv2
+
     for line in () if truth_lines is None else truth_lines:
         ends = line_endpoints(line, w, h)
         if ends:
-            cv2.line(out, _pt(ends[0]), _pt(ends[1]), (255, 128, 0), 1, cv2.LINE_AA)
-    for line, ok in zip(detection.lines, detection.inliers):
-        ends = line_endpoints(line, w, h)
-        if ends:
-            cv2.line(out, _pt(ends[0]), _pt(ends[1]), (0, 200, 0) if ok else (0, 0, 255), 1, cv2.LINE_AA)
+            cv2.line(out, _pt(ends[0]), _pt(ends[1]), BLUE, 1, cv2.LINE_AA)
+    _draw_lines(out, detection, thick)
     if truth_vp is not None and np.all(np.isfinite(truth_vp)):
-        cv2.circle(out, _pt(truth_vp), 7, (255, 128, 0), 2, cv2.LINE_AA)
+        cv2.circle(out, _pt(truth_vp), 7, BLUE, 2, cv2.LINE_AA)
     if detection.vp is not None:
-        cv2.drawMarker(out, _pt(detection.vp), (0, 255, 255), cv2.MARKER_CROSS, 14, 2, cv2.LINE_AA)
+        cov = vp_quality(detection.vp, detection.lines, detection.votes).cov
+        sig = getattr(detection, "sigma_px", None)
+        if cov is not None and sig:  # the ellipse's shape, the detection's own worst-axis sigma
+            cov = cov * (sig ** 2 / max(float(np.linalg.eigvalsh(cov)[-1]), 1e-12))
+        _draw_vp(out, detection.vp, cov, thick)
+    if legend:
+        draw_legend(out, legend_lines(detection, time_s=time_s, ms=ms, label=label))
     return out

@@ -23,6 +23,7 @@ record names the frames that are missing). A damaged frame is never passed off a
 
 from __future__ import annotations
 
+import dataclasses
 import glob
 import os
 import re
@@ -40,7 +41,11 @@ __all__ = [
     "ARDRONE2_STREAM",
     "Frame",
     "Source",
+    "FOURCC",
+    "FrameWriter",
+    "WRITE_IMAGE_SUFFIXES",
     "expand_sources",
+    "frame_count",
     "iter_frames",
     "read_image",
 ]
@@ -76,6 +81,10 @@ class Frame:
     damaged : str or None
         Why this frame is not clean (decoder complaint, truncation, unreadable file); None
         for a clean frame.
+    fps : float or None
+        The source's frame rate (``CAP_PROP_FPS``) for videos and streams, when known.
+    kind : str
+        The source's kind: ``"image"``, ``"video"``, ``"stream"`` or ``"camera"``.
     """
 
     image: np.ndarray | None
@@ -84,6 +93,8 @@ class Frame:
     name: str
     time_s: float | None = None
     damaged: str | None = None
+    fps: float | None = None
+    kind: str = "image"
 
     @property
     def ok(self) -> bool:
@@ -374,10 +385,12 @@ def _video_frames(src: Source, tap: _StderrTap, timeout_s: float, max_frames: in
 
     cap, why = _open_capture(src, tap, timeout_s)
     if cap is None:
-        yield Frame(None, str(src.target), -1, src.name, None, why)
+        yield Frame(None, str(src.target), -1, src.name, None, why, kind=src.kind)
         return
     try:
         count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if not src.live else 0
+        fps = cap.get(cv2.CAP_PROP_FPS)
+        fps = float(fps) if 0 < fps < 1000 else None
         pending: Frame | None = None  # one frame of look-ahead: a short read damages the last one
         i, said = 0, ""
         while max_frames is None or i < max_frames:
@@ -390,7 +403,7 @@ def _video_frames(src: Source, tap: _StderrTap, timeout_s: float, max_frames: in
                 yield pending
             t = cap.get(cv2.CAP_PROP_POS_MSEC)
             pending = Frame(img, str(src.target), i, f"{src.name}:{i}", round(t / 1e3, 6) if t >= 0 else None,
-                            f"decoder: {said}" if said else None)
+                            f"decoder: {said}" if said else None, fps, src.kind)
             i += 1
         yield from _finish(src, pending, i, count, said, limited=max_frames is not None and i >= max_frames)
     finally:
@@ -404,15 +417,182 @@ def _finish(src: Source, last: Frame | None, n: int, count: int, said: str, *, l
         short = n < count - max(2, round(0.02 * count))  # counts estimated from the duration
     if last is not None:
         if short and last.damaged is None:
-            last = Frame(last.image, last.source, last.index, last.name, last.time_s,
-                         f"last frame before the video ended early ({n} of {count} frames read)")
+            last = dataclasses.replace(last, damaged=f"last frame before the video ended early ({n} of {count} "
+                                                     "frames read)")
         yield last
     if short:
-        yield Frame(None, str(src.target), n, f"{src.name}:{n}", None,
+        yield Frame(None, str(src.target), n, f"{src.name}:{n}", None, kind=src.kind, damaged=
                     f"video ended after {n} of the {count} frames its container declares "
                     f"(frames {n}..{count - 1} missing: truncated file?)" + (f"; {said}" if said else ""))
     elif n == 0 and not limited:
-        yield Frame(None, str(src.target), 0, f"{src.name}:0", None,
-                    "gave no frames" + (f" ({said})" if said else ""))
+        yield Frame(None, str(src.target), 0, f"{src.name}:0", None, "gave no frames" + (f" ({said})" if said else ""),
+                    kind=src.kind)
     elif said and not limited:
-        yield Frame(None, str(src.target), n, f"{src.name}:{n}", None, f"stream stopped: {said}")
+        yield Frame(None, str(src.target), n, f"{src.name}:{n}", None, f"stream stopped: {said}", kind=src.kind)
+
+
+# ----------------------------------------------------------------------------- writers
+
+WRITE_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
+#: Codec for each video extension (all in opencv-python's FFmpeg).
+FOURCC = {".mp4": "mp4v", ".m4v": "mp4v", ".mov": "mp4v", ".avi": "MJPG", ".mkv": "XVID", ".webm": "VP80"}
+
+
+class FrameWriter:
+    """Writes annotated frames to one video file, one image file, or a folder.
+
+    Make it with :meth:`plan`, which checks the output path before anything runs. Modes:
+
+    ``"video"`` (``out`` ends in a :data:`FOURCC` extension)
+        every frame goes into one video, codec from the extension, at the first source's
+        frame rate; frames of another size are resized to the first one's.
+    ``"image"`` (``out`` ends in an image extension)
+        one image: allowed for a single image source (or ``single_image=True``).
+    ``"folder"`` (anything else without an extension, or an existing folder)
+        one PNG per input image, named after its path below the folder it came from, and
+        one ``.mp4`` per video or stream; clashing names get ``-2``, ``-3``.
+
+    Existing files are an error unless ``force``; missing parent folders are created.
+    """
+
+    def __init__(self, mode: str, out: Path, targets: dict, fps: float):
+        self.mode, self.out, self.targets, self.fps = mode, out, targets, fps
+        self._videos: dict = {}
+        self._sizes: dict = {}
+        self._written: list = []
+        self._taken = {p for p in targets.values()}
+
+    @classmethod
+    def plan(cls, out: str | os.PathLike, *, force: bool = False, sources: Sequence[Source] | None = None,
+             single_image: bool = False, fps: float = 30.0) -> "FrameWriter":
+        """Check ``out`` (the ``--out`` option) and decide where every source's frames go.
+
+        Raises ``ValueError`` naming ``--out`` for an unknown extension, an image file for
+        several frames, or files that exist (without ``force``).
+        """
+        path = Path(os.fspath(out))
+        suffix = path.suffix.lower()
+        if suffix in FOURCC and not path.is_dir():
+            mode, targets = "video", {}
+            clash = [path] if path.exists() else []
+        elif suffix in WRITE_IMAGE_SUFFIXES and not path.is_dir():
+            if not single_image and (sources is None or len(sources) != 1 or sources[0].kind != "image"):
+                raise ValueError(f"`--out` {str(path)!r} is one image, but the input has several frames: give a "
+                                 f"folder or a video file ({', '.join(FOURCC)})")
+            mode, targets = "image", {}
+            clash = [path] if path.exists() else []
+        elif suffix and not path.is_dir() and not suffix[1:].isdigit():
+            raise ValueError(f"`--out` {str(path)!r}: unknown extension {suffix!r}; give a folder, a video "
+                             f"({', '.join(FOURCC)}) or an image ({', '.join(WRITE_IMAGE_SUFFIXES)})")
+        else:
+            if path.exists() and not path.is_dir():
+                raise ValueError(f"`--out` {str(path)!r} is a file, not a folder")
+            mode, targets = "folder", _folder_targets(path, sources or [])
+            clash = [p for p in targets.values() if p.exists()]
+        if clash and not force:
+            raise ValueError(f"`--out`: {str(clash[0])!r} exists" + (f" (and {len(clash) - 1} more)" if len(clash) > 1
+                                                                      else "") + "; pass --force to overwrite")
+        return cls(mode, path, targets, fps)
+
+    def write(self, source: str, image: np.ndarray, *, name: str, fps: float | None = None) -> None:
+        """Add one annotated frame of ``source`` (its target string) named ``name``."""
+        import cv2
+
+        if self.mode == "image":
+            if not self._written:
+                self._imwrite(self.out, image)
+            return
+        if self.mode == "folder" and (source not in self.targets or self.targets[source].suffix == ".png"):
+            target = self.targets.get(source) or self._unique(self.out / (_safe_name(name) + ".png"))
+            self._imwrite(target, image)
+            return
+        key = "all" if self.mode == "video" else source
+        vw = self._videos.get(key)
+        if vw is None:
+            target = self.out if self.mode == "video" else self.targets[source]
+            vw = self._videos[key] = self._open_video(target, image.shape[1], image.shape[0], fps or self.fps)
+            self._sizes[key] = (image.shape[1], image.shape[0])
+        if (image.shape[1], image.shape[0]) != self._sizes[key]:
+            image = cv2.resize(image, self._sizes[key], interpolation=cv2.INTER_AREA)
+        vw.write(np.ascontiguousarray(image))
+
+    def close(self) -> list[str]:
+        """Finish the videos; return every path written."""
+        for vw in self._videos.values():
+            vw.release()
+        self._videos.clear()
+        return [str(p) for p in self._written]
+
+    def _unique(self, p: Path) -> Path:
+        base, k = p, 2
+        while p in self._taken:
+            p = base.with_name(f"{base.stem}-{k}{base.suffix}")
+            k += 1
+        self._taken.add(p)
+        return p
+
+    def _imwrite(self, path: Path, image: np.ndarray) -> None:
+        import cv2
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if not cv2.imwrite(str(path), image):
+            raise OSError(f"could not write the image {str(path)!r}")
+        self._written.append(path)
+
+    def _open_video(self, path: Path, w: int, h: int, fps: float):
+        import cv2
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        code = FOURCC[path.suffix.lower()]
+        tap = _StderrTap()  # FFmpeg's chatter about tags it remaps is not the user's business
+        try:
+            vw, _ = tap.call(cv2.VideoWriter, str(path), cv2.VideoWriter_fourcc(*code), float(fps), (w, h))
+        finally:
+            tap.close()
+        if not vw.isOpened():
+            raise OSError(f"could not open {str(path)!r} for writing with codec {code}")
+        self._written.append(path)
+        return vw
+
+
+def _safe_name(name: str) -> str:
+    """A relative file path from a frame or source name (no ``..``, no absolute part)."""
+    parts = [p for p in re.split(r"[\\/]+", name.replace(":", "_")) if p not in ("", ".", "..")]
+    return "/".join(parts) or "frame"
+
+
+def _folder_targets(folder: Path, sources: Sequence[Source]) -> dict:
+    targets: dict = {}
+    taken: set = set()
+    for s in sources:
+        key = str(s.target)
+        if key in targets:
+            continue
+        stem = _safe_name(s.name)
+        stem = stem.rsplit(".", 1)[0] if "." in stem.rsplit("/", 1)[-1] else stem
+        p = folder / (stem + (".png" if s.kind == "image" else ".mp4"))
+        base, k = p, 2
+        while p in taken:
+            p = base.with_name(f"{base.stem}-{k}{base.suffix}")
+            k += 1
+        taken.add(p)
+        targets[key] = p
+    return targets
+
+
+def frame_count(source: Source) -> int | None:
+    """The number of frames ``source`` declares (1 for an image), None when unknown."""
+    if source.kind == "image":
+        return 1
+    if source.live:
+        return None
+    import cv2
+
+    tap = _StderrTap()
+    try:
+        cap, _ = tap.call(cv2.VideoCapture, str(source.target))
+        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if cap.isOpened() else 0
+        cap.release()
+    finally:
+        tap.close()
+    return n if n > 0 else None
