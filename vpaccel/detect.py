@@ -18,6 +18,7 @@ import numpy as np
 
 from . import _weights
 from ._checks import check_choice, check_image
+from .confidence import calibrate
 from .devices import DeviceError, init, is_warp_array, resolve_device
 from .stages import PRESETS, STAGES, Preset, State, _hough_buffers
 
@@ -42,11 +43,12 @@ class Detection:
     inliers : (N,) bool
         The lines that support ``vp``.
     confidence : float
-        In [0, 1]; 0 means "do not trust this".
+        The probability that ``vp`` is within 3 px of the true VP at the working size
+        (calibrated on renders; :mod:`vpaccel.confidence`); 0 without a VP.
     vp_h : (3,) float64 or None
         The VP in homogeneous coordinates (kept when it is at infinity).
     sigma_px : float or None
-        One-sigma uncertainty of ``vp`` in pixels.
+        One-sigma uncertainty of ``vp`` along its worst axis, input pixels (calibrated).
     preset, backend, device : str
         How it was computed.
     timings : dict
@@ -222,12 +224,14 @@ class Detector:
             st = self.run(frame, profile=profile)
         est = st.data["vp"]
         lines = st.data["lines"]
-        return Detection(
+        det = Detection(
             vp=est.vp, lines=lines.lines, votes=np.asarray(lines.votes, np.int64), inliers=est.inliers,
             confidence=float(est.confidence), vp_h=est.vp_h, sigma_px=est.sigma_px, preset=self.preset.name,
             backend=self.backend, device=self.device.alias if self.device is not None else "cpu",
             timings=dict(st.data["_timings"]), segments=st.data.get("segments"),
         )
+        # confidence: P(VP within 3 working px), the same meaning for every preset (vpaccel.confidence)
+        return calibrate(det, work_scale=self.work_shape[1] / self.shape[1], thesis=self.preset.vp == "thesis")
 
     __call__ = detect
 
