@@ -46,11 +46,13 @@ def _type(fn: Callable, what: str) -> Callable:
     return conv
 
 
-def _positive_int(text: str) -> int:
-    v = int(text)
-    if v < 1:
-        raise ValueError("")
-    return v
+def _int_at_least(lo: int) -> Callable:
+    def conv(text: str) -> int:
+        v = int(text)
+        if v < lo:
+            raise ValueError("")
+        return v
+    return conv
 
 
 def _positive_float(text: str) -> float:
@@ -81,7 +83,8 @@ def _device(text: str) -> str:
     raise ValueError("")
 
 
-positive_int = _type(_positive_int, "must be a whole number >= 1")
+positive_int = _type(_int_at_least(1), "must be a whole number >= 1")
+frames_type = _type(_int_at_least(2), "must be a whole number >= 2 (a sweep has two ends)")
 positive_float = _type(_positive_float, "must be a number > 0")
 size_type = _type(_size, "must be WxH, e.g. 576x324")
 camera_type = _type(_camera, "must be f,cx,cy or fx,fy,cx,cy in pixels")
@@ -118,7 +121,7 @@ _ALL = tuple(COMMON_OPTIONS)
 
 
 def _demo_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--frames", type=positive_int, default=9, help="frames of the thesis's sideways sweep")
+    p.add_argument("--frames", type=frames_type, default=9, help="frames of the thesis's sideways sweep")
     p.add_argument("--size", type=size_type, default=(576, 324), metavar="WxH", help="frame size (default: 576x324)")
     p.add_argument("--seed", type=int, default=0, help="corridor texture seed")
     p.add_argument("--out", default=None, help="write the annotated sweep: a video (.mp4, .avi, ...) or the "

@@ -83,21 +83,29 @@ def _draw_vp(out, vp, cov, thick: int) -> None:
     cv2.drawMarker(out, _pt(vp), YELLOW, cv2.MARKER_CROSS, 10 + 4 * thick, thick + 1, cv2.LINE_AA)
 
 
-def draw_legend(out: np.ndarray, lines: list[str]) -> np.ndarray:
-    """Write ``lines`` in a dark box in the top-left corner of ``out`` (in place)."""
+def draw_legend(out: np.ndarray, lines: list[str], *, avoid=None) -> np.ndarray:
+    """Write ``lines`` in a darkened box (in place) in the first corner of ``out`` (top-left,
+    top-right, bottom-left, bottom-right) that does not cover the point ``avoid``."""
     import cv2
 
-    scale = max(0.35, min(1.0, out.shape[1] / 1200))
-    th = 1
-    sizes = [cv2.getTextSize(t, cv2.FONT_HERSHEY_SIMPLEX, scale, th)[0] for t in lines]
-    if not sizes:
+    if not lines:
         return out
+    h, w = out.shape[:2]
+    scale = max(0.35, min(1.0, w / 1200))
+    sizes = [cv2.getTextSize(t, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0] for t in lines]
     lh = max(s[1] for s in sizes) + int(8 * scale) + 2
-    box_w = max(s[0] for s in sizes) + 10
-    sub = out[0:min(out.shape[0], lh * len(lines) + 6), 0:min(out.shape[1], box_w)]
-    sub[:] = (sub * 0.35).astype(out.dtype)  # darken, so text reads on any background
+    bw, bh = min(w, max(s[0] for s in sizes) + 10), min(h, lh * len(lines) + 6)
+    corners = [(0, 0), (w - bw, 0), (0, h - bh), (w - bw, h - bh)]
+    x0, y0 = corners[0]
+    if avoid is not None:
+        for cx, cy in corners:
+            if not (cx - 8 <= avoid[0] <= cx + bw + 8 and cy - 8 <= avoid[1] <= cy + bh + 8):
+                x0, y0 = cx, cy
+                break
+    sub = out[y0:y0 + bh, x0:x0 + bw]
+    sub[:] = (sub * 0.35).astype(out.dtype)  # darken, so that the text reads on any background
     for i, t in enumerate(lines):
-        cv2.putText(out, t, (5, (i + 1) * lh), cv2.FONT_HERSHEY_SIMPLEX, scale, WHITE, th, cv2.LINE_AA)
+        cv2.putText(out, t, (x0 + 5, y0 + (i + 1) * lh), cv2.FONT_HERSHEY_SIMPLEX, scale, WHITE, 1, cv2.LINE_AA)
     return out
 
 
@@ -154,5 +162,5 @@ def draw_detection(image: np.ndarray, detection: Any, *, truth_vp=None, truth_li
             cov = cov * (sig ** 2 / max(float(np.linalg.eigvalsh(cov)[-1]), 1e-12))
         _draw_vp(out, detection.vp, cov, thick)
     if legend:
-        draw_legend(out, legend_lines(detection, time_s=time_s, ms=ms, label=label))
+        draw_legend(out, legend_lines(detection, time_s=time_s, ms=ms, label=label), avoid=detection.vp)
     return out

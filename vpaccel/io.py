@@ -29,6 +29,7 @@ import os
 import re
 import sys
 import tempfile
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence
@@ -230,9 +231,13 @@ class _StderrTap:
         except OSError:
             self._file = None
 
-    def call(self, fn, *args) -> tuple[Any, str]:
+    def call(self, fn, *args, interruptible: bool = False) -> tuple[Any, str]:
+        """``fn(*args)`` and what it wrote to fd 2. ``interruptible``: run it in a worker
+        thread, so that Ctrl-C stops a blocking open or read of a stream at once (the C call
+        cannot be interrupted; it is left to finish, or to time out, on its own)."""
+        run = _interruptibly if interruptible else (lambda f, *a: f(*a))
         if self._file is None:
-            return fn(*args), ""
+            return run(fn, *args), ""
         fd = self._file.fileno()
         os.ftruncate(fd, 0)
         os.lseek(fd, 0, os.SEEK_SET)
@@ -244,7 +249,7 @@ class _StderrTap:
         try:
             os.dup2(fd, 2)
             try:
-                result = fn(*args)
+                result = run(fn, *args)
             finally:
                 os.dup2(saved, 2)
         finally:
@@ -256,6 +261,24 @@ class _StderrTap:
         if self._file is not None:
             self._file.close()
             self._file = None
+
+
+def _interruptibly(fn, *args):
+    box: dict = {}
+
+    def work():
+        try:
+            box["result"] = fn(*args)
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread
+            box["error"] = exc
+
+    t = threading.Thread(target=work, name="vpaccel-capture", daemon=True)
+    t.start()
+    while t.is_alive():
+        t.join(0.05)  # a timed join lets KeyboardInterrupt through
+    if "error" in box:
+        raise box["error"]
+    return box["result"]
 
 
 _OPENCV_PREFIX = re.compile(r"^\[\s*(WARN|ERROR|INFO)[^\]]*\]\s*(global\s+\S+\s+)?")
@@ -362,7 +385,7 @@ def _open_capture(src: Source, tap: _StderrTap, timeout_s: float):
     ms = int(max(1.0, timeout_s * 1000))
     params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms]
     api = cv2.CAP_FFMPEG if src.kind == "stream" else cv2.CAP_ANY
-    cap, said = tap.call(cv2.VideoCapture, src.target, api, params)
+    cap, said = tap.call(cv2.VideoCapture, src.target, api, params, interruptible=src.live)
     if cap.isOpened():
         return cap, None
     said = _complaint(said)
@@ -394,7 +417,7 @@ def _video_frames(src: Source, tap: _StderrTap, timeout_s: float, max_frames: in
         pending: Frame | None = None  # one frame of look-ahead: a short read damages the last one
         i, said = 0, ""
         while max_frames is None or i < max_frames:
-            ok, said = tap.call(cap.read)
+            ok, said = tap.call(cap.read, interruptible=src.live)
             ok, img = ok
             said = _complaint(said)
             if not ok:
