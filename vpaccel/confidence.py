@@ -1,8 +1,8 @@
 """A calibrated confidence for a vanishing point, the same meaning for every preset.
 
 ``confidence`` is the **probability that the VP lies within 3 pixels of the true one at the
-detector's working size** (the frame as the pipeline sees it after its resize: 576 px wide
-for the default preset, the input size for the thesis preset). It is a logistic function of
+detector's working size** (the frame as the pipeline sees it after its resize: at most 640
+px wide for the default preset, the input size for the thesis preset). It is a logistic function of
 the geometry of the lines that pass near the VP, fitted by ``bench/calibrate_confidence.py``
 on rendered corridors with imaging effects (noise, blur, exposure, JPEG) and checked on the
 York Urban photos; the README's table compares it with the observed error.

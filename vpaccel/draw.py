@@ -160,6 +160,8 @@ def draw_detection(image: np.ndarray, detection: Any, *, truth_vp=None, truth_li
         sig = getattr(detection, "sigma_px", None)
         if cov is not None and sig:  # the ellipse's shape, the detection's own worst-axis sigma
             cov = cov * (sig ** 2 / max(float(np.linalg.eigvalsh(cov)[-1]), 1e-12))
+        elif sig:  # no shape known: a circle of the detection's sigma
+            cov = np.eye(2) * sig ** 2
         _draw_vp(out, detection.vp, cov, thick)
     if legend:
         draw_legend(out, legend_lines(detection, time_s=time_s, ms=ms, label=label), avoid=detection.vp)

@@ -1,0 +1,181 @@
+"""Frame sources and writers (vpaccel.io): expansion, integrity of decoded frames, outputs."""
+
+import io as _io
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from vpaccel.io import FrameWriter, Source, expand_sources, frame_count, iter_frames, read_image
+
+
+def _img(seed=0, h=48, w=64):
+    return np.random.default_rng(seed).integers(0, 256, (h, w, 3), dtype=np.uint8)
+
+
+def _video(path, n, fourcc="MJPG", fps=10.0, size=(64, 48)):
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), fps, size)
+    for i in range(n):
+        vw.write(np.roll(_img(1, size[1], size[0]), 3 * i, axis=1))
+    vw.release()
+    return path
+
+
+# ----------------------------------------------------------------------------- expansion
+
+
+def test_folder_is_recursive_sorted_and_skips_hidden(tmp_path):
+    (tmp_path / "b" / "c").mkdir(parents=True)
+    (tmp_path / ".git").mkdir()
+    for rel in ("z.png", "b/y.jpg", "b/c/x.png", "a.png", ".git/h.png", "._a.png", "b/readme.txt"):
+        p = tmp_path / rel
+        if p.suffix == ".txt":
+            p.write_text("x")
+        else:
+            cv2.imwrite(str(p), _img())
+    got = [s.name for s in expand_sources([tmp_path])]
+    assert got == ["a.png", "b/c/x.png", "b/y.jpg", "z.png"]
+
+
+def test_kinds_urls_cameras_and_globs(tmp_path):
+    cv2.imwrite(str(tmp_path / "a.png"), _img())
+    _video(tmp_path / "v.avi", 3)
+    got = expand_sources(["tcp://192.168.1.1:5555", "rtsp://cam/x", "0", 2, str(tmp_path / "*.*")])
+    assert [(s.kind, s.target) for s in got[:4]] == [("stream", "tcp://192.168.1.1:5555"), ("stream", "rtsp://cam/x"),
+                                                     ("camera", 0), ("camera", 2)]
+    assert [(s.kind, Path(s.target).name) for s in got[4:]] == [("image", "a.png"), ("video", "v.avi")]
+
+
+def test_stdin_lists_paths(tmp_path):
+    cv2.imwrite(str(tmp_path / "a.png"), _img())
+    cv2.imwrite(str(tmp_path / "b.png"), _img())
+    got = expand_sources(["-"], stdin=_io.StringIO(f"{tmp_path / 'b.png'}\n\n{tmp_path / 'a.png'}\n"))
+    assert [s.name for s in got] == ["b.png", "a.png"]
+
+
+def test_missing_inputs_are_named_together(tmp_path):
+    with pytest.raises(ValueError) as e:
+        expand_sources([str(tmp_path / "nope.png"), str(tmp_path / "n*.jpg"), "/dev/video93"])
+    msg = str(e.value)
+    assert "nope.png" in msg and "does not exist" in msg and "matches no" in msg and "/dev/video93" in msg
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="holds no images"):
+        expand_sources([str(tmp_path / "empty")])
+    with pytest.raises(ValueError, match="no inputs"):
+        expand_sources(["-"], stdin=_io.StringIO(""))
+
+
+# ----------------------------------------------------------------------------- integrity
+
+
+def test_clean_images_are_clean(tmp_path):
+    for ext in (".png", ".jpg", ".bmp", ".tif"):
+        p = tmp_path / f"a{ext}"
+        cv2.imwrite(str(p), _img())
+        img, why = read_image(p)
+        assert why is None and img.shape == (48, 64, 3), ext
+
+
+@pytest.mark.parametrize("keep", [0.5, 0.9, -2])
+def test_cut_jpeg_is_damaged(tmp_path, keep):
+    p = tmp_path / "a.jpg"
+    cv2.imwrite(str(p), _img(3, 240, 320), [cv2.IMWRITE_JPEG_QUALITY, 90])
+    data = p.read_bytes()
+    cut = tmp_path / "cut.jpg"
+    cut.write_bytes(data[: int(len(data) * keep)] if keep > 0 else data[:keep])
+    img, why = read_image(cut)
+    assert why is not None and "end-of-image" in why
+
+
+def test_cut_png_and_garbage_are_damaged(tmp_path):
+    p = tmp_path / "a.png"
+    cv2.imwrite(str(p), _img())
+    data = p.read_bytes()
+    (tmp_path / "cut.png").write_bytes(data[: len(data) // 2])
+    (tmp_path / "junk.png").write_bytes(b"hello")
+    (tmp_path / "empty.png").write_bytes(b"")
+    for name in ("cut.png", "junk.png", "empty.png"):
+        img, why = read_image(tmp_path / name)
+        assert img is None and why, name
+    frames = list(iter_frames([str(tmp_path)]))
+    assert [(f.name, f.ok) for f in frames] == [("a.png", True), ("cut.png", False), ("empty.png", False),
+                                                ("junk.png", False)]
+
+
+def test_video_frames_times_and_rate(tmp_path):
+    v = _video(tmp_path / "v.avi", 7, fps=20.0)
+    frames = list(iter_frames([str(v)]))
+    assert [f.index for f in frames] == list(range(7)) and all(f.ok for f in frames)
+    assert [f.time_s for f in frames[:3]] == pytest.approx([0.0, 0.05, 0.1])
+    assert frames[0].fps == pytest.approx(20.0) and frames[0].kind == "video"
+    assert frame_count(Source("video", str(v), "v.avi")) == 7
+    assert [f.index for f in iter_frames([str(v)], max_frames=3)] == [0, 1, 2]
+
+
+@pytest.mark.parametrize("fourcc, ext", [("MJPG", ".avi"), ("XVID", ".avi")])
+def test_cut_video_is_noticed(tmp_path, fourcc, ext):
+    v = _video(tmp_path / f"v{ext}", 30, fourcc=fourcc, size=(160, 120))
+    data = v.read_bytes()
+    cut = tmp_path / f"cut{ext}"
+    cut.write_bytes(data[: len(data) // 2])
+    frames = list(iter_frames([str(cut)]))
+    clean = [f for f in frames if f.ok]
+    bad = [f for f in frames if not f.ok]
+    assert 0 < len(clean) < 29
+    assert bad[-1].image is None and "of the 30 frames" in bad[-1].damaged
+    # the last frame read before the cut is not passed off as clean
+    assert frames[-2].damaged is not None
+
+
+def test_cut_mp4_cannot_open(tmp_path):
+    v = _video(tmp_path / "v.mp4", 10, fourcc="mp4v")
+    data = v.read_bytes()
+    (tmp_path / "cut.mp4").write_bytes(data[: len(data) // 2])
+    (f,) = iter_frames([str(tmp_path / "cut.mp4")])
+    assert f.image is None and f.index == -1 and "cannot be opened" in f.damaged
+
+
+def test_camera_that_is_absent(tmp_path):
+    (f,) = iter_frames([Source("camera", 37, "camera37")])
+    assert f.image is None and "camera" in f.damaged
+
+
+# ----------------------------------------------------------------------------- writers
+
+
+def test_writer_plans(tmp_path):
+    srcs = [Source("image", "/x/a.png", "a.png"), Source("image", "/y/a.png", "sub/a.png"),
+            Source("image", "/z/a.jpg", "a.jpg"), Source("video", "/v/clip.avi", "clip.avi")]
+    w = FrameWriter.plan(tmp_path / "out", sources=srcs)
+    assert w.mode == "folder"
+    names = sorted(p.relative_to(tmp_path / "out").as_posix() for p in w.targets.values())
+    assert names == ["a-2.png", "a.png", "clip.mp4", "sub/a.png"]  # unique names
+    assert FrameWriter.plan(tmp_path / "o.mkv").mode == "video"
+    assert FrameWriter.plan(tmp_path / "o.png", sources=srcs[:1]).mode == "image"
+    with pytest.raises(ValueError, match="--out.*several frames"):
+        FrameWriter.plan(tmp_path / "o.png", sources=srcs)
+    with pytest.raises(ValueError, match="unknown extension"):
+        FrameWriter.plan(tmp_path / "o.gif2")
+    (tmp_path / "o.avi").write_bytes(b"")
+    with pytest.raises(ValueError, match="exists.*--force"):
+        FrameWriter.plan(tmp_path / "o.avi")
+    assert FrameWriter.plan(tmp_path / "o.avi", force=True).mode == "video"
+
+
+@pytest.mark.parametrize("ext", [".mp4", ".avi", ".mkv", ".mov"])
+def test_video_writer_round_trip(tmp_path, ext):
+    w = FrameWriter.plan(tmp_path / f"o{ext}", fps=12.0)
+    for i in range(5):
+        w.write("s", _img(i), name=f"s:{i}")
+    w.write("s", _img(9, 30, 40), name="s:5")  # another size: resized to the first one's
+    assert w.close() == [str(tmp_path / f"o{ext}")]
+    cap = cv2.VideoCapture(str(tmp_path / f"o{ext}"))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 6 and cap.get(cv2.CAP_PROP_FPS) == pytest.approx(12.0)
+
+
+def test_unwritable_output_is_an_oserror(tmp_path):
+    (tmp_path / "file").write_text("a file where a folder should be")
+    w = FrameWriter.plan(tmp_path / "file" / "x.png", single_image=True)
+    with pytest.raises(OSError):
+        w.write("s", _img(), name="s")
