@@ -29,6 +29,21 @@ python -m pip check
   fi
 )
 
+echo "== python -m pytest from the checkout (the source tree shadows the install; vpaccel._layout maps kernels/)"
+python -m pytest -q -x tests/test_io.py tests/test_draw.py
+
+echo "== vpaccel --help answers quickly (measured, not asserted)"
+(cd /tmp && python - <<'PY'
+import subprocess, sys, time, shutil
+exe = shutil.which("vpaccel")
+runs = []
+for _ in range(3):
+    t0 = time.perf_counter(); subprocess.run([exe, "--help"], check=True, capture_output=True)
+    runs.append(time.perf_counter() - t0)
+print(f"vpaccel --help: best of 3 {min(runs):.3f} s")
+PY
+)
+
 echo "== the README's test command"
 # (kept equal to the README's "Run the tests" line)
 pytest
@@ -48,4 +63,20 @@ python -m pip install -q --no-deps -e .
     exit 1
   fi
 )
+echo "== editable install (strict mode) run from the clone's parent folder"
+# `python -c ...` in the folder that holds a clone named vpaccel/ would see the clone as a
+# namespace package; the strict editable mode puts a link tree on sys.path, which wins.
+par=$(mktemp -d)
+git clone -q "$root" "$par/vpaccel"
+python -m pip install -q --no-deps -e "$par/vpaccel" --config-settings editable_mode=strict
+(
+  cd "$par"
+  python -c "import vpaccel, vpaccel.kernels.filters as k, vpaccel.io; assert vpaccel.__file__, 'namespace package'; print('from the parent folder:', k.__file__)"
+  if python -c "import kernels" 2>/dev/null; then
+    echo "FAIL: a top-level module 'kernels' is importable in a strict editable install" >&2
+    exit 1
+  fi
+)
+python -m pip install -q --no-deps -e .
+rm -rf "$par"
 echo "== CI passed"

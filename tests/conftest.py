@@ -4,8 +4,18 @@ No GPU work happens at import or collection time: devices are listed lazily in
 ``pytest_generate_tests`` only through Warp's device query, and arrays are made in tests.
 """
 
+import importlib.util
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
+
+# `pytest` in a checkout where vpaccel is not installed: test the checkout itself (its
+# kernels/ folder is mapped to vpaccel.kernels by vpaccel/_layout.py). An installed vpaccel,
+# editable or not, is left to be the one tested.
+if importlib.util.find_spec("vpaccel") is None:
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def _devices():

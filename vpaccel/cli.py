@@ -267,11 +267,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _error(args, getattr(args, "cmd", None), f"{type(exc).__name__}: {exc}", 1)
 
 
-def _detect_fn(args) -> Callable:
-    from .detect import detect
+def _detect_fn(args, say: Callable | None = None) -> Callable:
+    """``image -> Detection`` with one :class:`Detector` per frame shape (a folder of mixed
+    sizes keeps each warm); with ``-vv`` the per-stage times go to stderr."""
+    from .detect import Detector
+
+    detectors: dict = {}
+    profile = getattr(args, "verbose", 0) >= 2 and say is not None
 
     def run(image):
-        return detect(image, device=args.device, preset=args.preset, camera=args.camera, backend=args.backend)
+        det = detectors.get(image.shape)
+        if det is None:
+            det = detectors[image.shape] = Detector(image.shape, device=args.device, preset=args.preset,
+                                                    backend=args.backend, camera=args.camera)
+            if say is not None:
+                where = det.device.alias if det.device is not None else "cpu"
+                say(f"detector for {image.shape[1]}x{image.shape[0]}: {det.backend} backend on {where}, "
+                    f"working size {det.work_shape[1]}x{det.work_shape[0]}", level=1)
+        d = det.detect(image, profile=profile)
+        if profile:
+            say("  ".join(f"{k} {v:.2f}" for k, v in d.timings.items()) + " ms", level=2)
+        return d
     return run
 
 
@@ -517,7 +533,10 @@ class DetectRun:
 
 
 def _detect(args) -> int:
-    return DetectRun(args, _detect_fn(args), say=lambda t, level=0: _say(args, t, level=level)).run()
+    def say(text, level=0):
+        _say(args, text, level=level)
+
+    return DetectRun(args, _detect_fn(args, say), say=say).run()
 
 
 # ----------------------------------------------------------------------------- info
