@@ -8,8 +8,11 @@ Usage::
 
 1. ``--renders`` corridor frames (576x324, poses and imaging effects from
    ``bench/eval_accuracy.render_frames``: exposure, vignetting, noise, defocus, motion blur,
-   JPEG), seeds 1000 + 20 k, are run through both presets, with and without the camera
-   intrinsics (the CLI's usual case has none): four samples per frame.
+   JPEG), seeds 1000 + 20 k, each as rendered and with clutter drawn in (5-40 distractor
+   segments and 0-5 near-vertical edges of random grey, as doors, posters and cables give a
+   real corridor: without them every render is easy and the fit trusts photos too much), are
+   run through both presets, with and without the camera intrinsics (the CLI's usual case
+   has none): eight samples per rendered frame.
 2. A logistic regression (Newton's method, small L2 penalty, numpy) of "error under 3
    working pixels" on :func:`vpaccel.confidence.features` gives the weights; the sigma factor
    makes the median of error / sigma over the frames within 10 px equal to the Rayleigh
@@ -59,15 +62,38 @@ def _samples(frames):
     return rows
 
 
+def clutter(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """``image`` with distractor segments and near-vertical edges drawn in."""
+    import cv2
+
+    h, w = image.shape[:2]
+    img = image.copy()
+    for _ in range(int(rng.integers(5, 40))):
+        x, y, n, a = rng.uniform(0, w), rng.uniform(0, h), rng.uniform(15, 150), rng.uniform(0, math.pi)
+        g = int(rng.integers(0, 256))
+        cv2.line(img, (int(x), int(y)), (int(x + n * math.cos(a)), int(y + n * math.sin(a))), (g, g, g),
+                 int(rng.integers(1, 3)), cv2.LINE_AA)
+    for _ in range(int(rng.integers(0, 6))):
+        x, y0, n, g = rng.uniform(0, w), rng.uniform(0, h / 2), rng.uniform(40, h), int(rng.integers(0, 256))
+        cv2.line(img, (int(x), int(y0)), (int(x + rng.normal(0, 3)), int(y0 + n)), (g, g, g),
+                 int(rng.integers(1, 4)), cv2.LINE_AA)
+    return img
+
+
 def render_set(n: int, seed0: int):
+    """``n`` renders, each also with clutter (seeded by ``seed0``): 2 n frames."""
+    import dataclasses
+
     from eval_accuracy import render_frames
 
+    rng = np.random.default_rng(seed0)
     frames = []
     for k in range(0, n, 20):
         got, why = render_frames(min(20, n - k), seed=seed0 + k, device="cpu")
         if why:
             raise SystemExit(f"calibrate_confidence: renders failed: {why}")
-        frames += got
+        for f in got:
+            frames += [f, dataclasses.replace(f, id=f"{f.id}-clutter", image=clutter(f.image, rng))]
     return frames
 
 
@@ -138,7 +164,7 @@ def yud_set(root: str):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--renders", type=int, default=400, help="calibration renders")
+    ap.add_argument("--renders", type=int, default=400, help="calibration renders (each also with clutter)")
     ap.add_argument("--check", type=int, default=300, help="held-out renders")
     ap.add_argument("--yud", default=os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "yud-train"))
     ap.add_argument("--markdown", default=None, help="also write the tables to this file")
@@ -146,10 +172,11 @@ def main(argv=None) -> int:
     train = _samples(render_set(a.renders, 1000))
     model = fit(train)
     print("MODEL =", model)
-    parts = [f"Fitted {datetime.date.today()} on {a.renders} renders x 2 presets x (with, without camera), "
+    parts = [f"Fitted {datetime.date.today()} on {a.renders} renders x (as rendered, with clutter) x 2 presets x "
+             "(with, without camera), "
              f"{platform.processor() or platform.machine()}, `python bench/calibrate_confidence.py "
              f"--renders {a.renders} --check {a.check}`.\n",
-             table(f"Renders, held out ({a.check} frames x 4)", reliability(_samples(render_set(a.check, 5000)), model))]
+             table(f"Renders, held out ({a.check} frames x 2 x 4)", reliability(_samples(render_set(a.check, 5000)), model))]
     if a.yud and os.path.isdir(a.yud):
         yud = _samples(yud_set(a.yud))
         parts.append(table("York Urban photos (51 x 4; ground truth: the forward VP)", reliability(yud, model)))
