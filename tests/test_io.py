@@ -88,6 +88,16 @@ def test_cut_jpeg_is_damaged(tmp_path, keep):
     assert why is not None and "end-of-image" in why
 
 
+def test_phone_trailers_after_the_jpeg_are_not_damage(tmp_path):
+    p = tmp_path / "a.jpg"
+    cv2.imwrite(str(p), _img(3, 60, 80))
+    data = p.read_bytes()
+    for name, trailer in (("motion.jpg", b"\x00\x00\x00\x18ftypmp42" + bytes(200)), ("seft.jpg", b"xyz" * 9 + b"SEFT")):
+        (tmp_path / name).write_bytes(data + trailer)
+        img, why = read_image(tmp_path / name)
+        assert why is None and img.shape == (60, 80, 3), name
+
+
 def test_cut_png_and_garbage_are_damaged(tmp_path):
     p = tmp_path / "a.png"
     cv2.imwrite(str(p), _img())
@@ -161,6 +171,8 @@ def test_writer_plans(tmp_path):
     with pytest.raises(ValueError, match="exists.*--force"):
         FrameWriter.plan(tmp_path / "o.avi")
     assert FrameWriter.plan(tmp_path / "o.avi", force=True).mode == "video"
+    with pytest.raises(ValueError, match="own input"):
+        FrameWriter.plan(tmp_path / "o.avi", force=True, sources=[Source("video", str(tmp_path / "o.avi"), "o.avi")])
 
 
 @pytest.mark.parametrize("ext", [".mp4", ".avi", ".mkv", ".mov"])

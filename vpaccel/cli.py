@@ -490,7 +490,7 @@ class DetectRun:
         if not frame.ok:
             self.n_damaged += 1
             where = frame.source if frame.index < 0 or frame.kind == "image" else f"{frame.source} frame {frame.index}"
-            self.say(f"damaged: {where}: {frame.damaged}; skipped")
+            print(f"vpaccel: damaged: {where}: {frame.damaged}; skipped", file=sys.stderr, flush=True)  # even with -q
             if a.json:
                 bar.line(json.dumps({"frame": frame.name, "source": frame.source, "index": frame.index,
                                      "damaged": frame.damaged, "skipped": True}))

@@ -306,10 +306,16 @@ def _complaint(text: str) -> str:
 def _jpeg_truncated(data: np.ndarray) -> bool:
     """A JPEG (starts with SOI ``FF D8``) whose last bytes, trailing padding aside, are not
     the EOI marker ``FF D9``. An EOI inside the file proves nothing (EXIF thumbnails have
-    their own), so only the end is looked at."""
+    their own), so only the end is looked at; the trailers phones append after the image
+    (a motion photo's MP4 with its ``ftyp`` box, Samsung's ``SEFT`` block) are let pass."""
     if data.size < 4 or data[0] != 0xFF or data[1] != 0xD8:
         return False
-    return not bytes(data[-4096:]).rstrip(b"\x00\r\n ").endswith(b"\xff\xd9")
+    tail = bytes(data[-4096:]).rstrip(b"\x00\r\n ")
+    if tail.endswith(b"\xff\xd9") or tail.endswith(b"SEFT"):
+        return False
+    raw = data.tobytes()
+    eoi = raw.rfind(b"\xff\xd9")
+    return not (eoi > 0 and raw.find(b"ftyp", eoi, eoi + 16) > 0)
 
 
 def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tuple[np.ndarray | None, str | None]:
@@ -495,6 +501,7 @@ class FrameWriter:
         """
         path = Path(os.fspath(out))
         suffix = path.suffix.lower()
+        inputs = {Path(str(s.target)).resolve() for s in sources or [] if not s.live}
         if suffix in FOURCC and not path.is_dir():
             mode, targets = "video", {}
             clash = [path] if path.exists() else []
@@ -512,6 +519,9 @@ class FrameWriter:
                 raise ValueError(f"`--out` {str(path)!r} is a file, not a folder")
             mode, targets = "folder", _folder_targets(path, sources or [])
             clash = [p for p in targets.values() if p.exists()]
+        mine = [p for p in ([path] if mode != "folder" else list(targets.values())) if p.resolve() in inputs]
+        if mine:
+            raise ValueError(f"`--out` would overwrite its own input {str(mine[0])!r}; choose another name or folder")
         if clash and not force:
             raise ValueError(f"`--out`: {str(clash[0])!r} exists" + (f" (and {len(clash) - 1} more)" if len(clash) > 1
                                                                       else "") + "; pass --force to overwrite")
