@@ -56,6 +56,13 @@ def test_vp_cross_and_uncertainty_ellipse(vp):
     assert not ((r > 2 * 12 + 3) & (r < 60)).any()   # nothing yellow beyond it
 
 
+def test_vp_outside_gets_an_arrow_at_the_border():
+    out = draw_detection(np.zeros((120, 240, 3), np.uint8), _detection(vp=(600.0, 60.0)), legend=False)
+    yellow = np.all(np.abs(out.astype(int) - np.array(YELLOW)) < 90, axis=2)
+    ys, xs = np.nonzero(yellow)
+    assert len(xs) > 10 and xs.max() >= 230 and xs.min() > 180 and abs(ys.mean() - 60) < 8
+
+
 def test_legend_avoids_the_vp():
     img = np.full((120, 240, 3), 200, np.uint8)
     top_left = draw_detection(img, _detection(vp=(100.0, 60.0)))

@@ -477,8 +477,11 @@ class DetectRun:
             written = self.writer.close() if self.writer is not None else []
             if self.window is not None:
                 self.window.close()
-        for path in written:
-            self.say(f"wrote {path}")
+        if len(written) > 3:
+            self.say(f"wrote {len(written)} files under {self.args.out}")
+        else:
+            for path in written:
+                self.say(f"wrote {path}")
         if stopped:
             self.say(stopped)
         self._summary(time.perf_counter() - t0)

@@ -2,7 +2,8 @@
 
 :func:`draw_detection` draws the fitted segments (green: inliers of the VP, red: the
 others; presets without segments draw their lines clipped to the frame), the VP as a
-cross inside its uncertainty ellipse (2 sigma, from :func:`vpaccel.confidence.vp_quality`),
+cross inside its uncertainty ellipse (2 sigma, from :func:`vpaccel.confidence.vp_quality`;
+an arrow at the border when it lies outside the frame),
 optionally the ground truth (blue), and a legend: VP, confidence, sigma, frame time and
 detection time.
 """
@@ -73,6 +74,16 @@ def _draw_lines(out, detection, thick: int) -> None:
 
 def _draw_vp(out, vp, cov, thick: int) -> None:
     import cv2
+
+    h, w = out.shape[:2]
+    if not (0 <= vp[0] < w and 0 <= vp[1] < h):  # outside: an arrow at the border points to it
+        c = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+        d = np.array(vp, np.float64) - c
+        t = min((c[0] - 6) / max(abs(d[0]), 1e-9), (c[1] - 6) / max(abs(d[1]), 1e-9))
+        tip = c + d * t
+        tail = tip - d / np.linalg.norm(d) * max(20, min(h, w) // 8)
+        cv2.arrowedLine(out, _pt(tail), _pt(tip), YELLOW, thick + 1, cv2.LINE_AA, tipLength=0.35)
+        return
 
     if cov is not None and np.all(np.isfinite(cov)):
         ev, evec = np.linalg.eigh(np.asarray(cov, np.float64))
