@@ -161,14 +161,8 @@ def _bench_args(b: argparse.ArgumentParser) -> None:
     b.add_argument("--out", default=None, help="also write the records and machine facts to this JSON file")
 
 
-def _lazy(module: str, name: str) -> Callable:
-    def run(args):
-        return getattr(importlib.import_module(module, __package__), name)(args)
-    return run
-
-
-#: name -> (help, add_arguments, run, common options it takes). ``run`` imports its module
-#: only when called: ``_cmd_detect`` and friends live below, plugins in their own modules.
+#: name -> (help, add_arguments, run, common options it takes). Each ``run`` imports what it
+#: needs only when called; ``track`` and ``fly`` come from their own modules (``_PLUGINS``).
 COMMANDS: dict[str, tuple] = {
     "demo": ("render a corridor sweep with exact ground truth and detect its VP", _demo_args,
              lambda a: _demo(a), _ALL),
@@ -493,7 +487,8 @@ class DetectRun:
         if not frame.ok:
             self.n_damaged += 1
             where = frame.source if frame.index < 0 or frame.kind == "image" else f"{frame.source} frame {frame.index}"
-            print(f"vpaccel: damaged: {where}: {frame.damaged}; skipped", file=sys.stderr, flush=True)  # even with -q
+            what = "cannot read" if frame.index < 0 else "damaged"
+            print(f"vpaccel: {what}: {where}: {frame.damaged}; skipped", file=sys.stderr, flush=True)  # even with -q
             if a.json:
                 bar.line(json.dumps({"frame": frame.name, "source": frame.source, "index": frame.index,
                                      "damaged": frame.damaged, "skipped": True}))
@@ -531,8 +526,9 @@ class DetectRun:
             print(json.dumps({"summary": s}), flush=True)
             return
         med = f"; median {s['median_ms']:.2f} ms per frame, {s['fps']:.1f} fps" if done else ""
-        print(f"{s['frames']} frames: {self.n_vp} with a VP, {self.n_miss} misses, {self.n_damaged} damaged "
-              f"(skipped){med}", flush=True)
+        print(f"{s['frames']} frame{'' if s['frames'] == 1 else 's'}: {self.n_vp} with a VP, {self.n_miss} "
+              f"miss{'' if self.n_miss == 1 else 'es'}, {self.n_damaged} damaged or unreadable (skipped){med}",
+              flush=True)
 
 
 def _detect(args) -> int:

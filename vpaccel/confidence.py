@@ -42,11 +42,12 @@ _SUPPORT_PX = 2.0
 _FLOOR_PX = 0.35
 
 #: Logistic model: ``confidence = 1 / (1 + exp(-(w . features)))`` with the features of
-#: :func:`features`. Written by ``bench/calibrate_confidence.py`` (date, data and fit there).
+#: :func:`features`. Fitted 2026-12-15 by ``python bench/calibrate_confidence.py`` (400
+#: renders, each as rendered and with clutter, x 2 presets x with/without camera).
 MODEL = {
     "names": ("bias", "log_sigma", "log_support", "share", "conditioning", "thesis"),
-    "weights": (-5.112, 0.275, 2.155, 2.08, 5.229, -4.93),
-    "sigma_factor": 0.70,
+    "weights": (-6.3558, -0.3815, 2.2539, 6.1433, 1.6033, -3.6521),
+    "sigma_factor": 0.784,
 }
 
 
