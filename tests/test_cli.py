@@ -259,6 +259,46 @@ def test_video_in_annotated_video_out(tmp_path):
     assert ((patch[:, 1] > 180) & (patch[:, 2] > 180) & (patch[:, 0] < 120)).any()
 
 
+def test_quiet_verbose_and_max_frames(tmp_path):
+    src = write_video(tmp_path / "clip.avi", n=8)
+    r = run("detect", src, "--max-frames", "3", "-q", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines() == [r.stdout.strip()] and r.stdout.startswith("3 frames: ")
+    r = run("detect", src, "--max-frames", "2", "-vv", cwd=tmp_path)
+    assert r.returncode == 0 and len(r.stdout.splitlines()) == 3  # two frames and the summary
+    assert "detector for 200x120" in r.stderr and "Hough detection" in r.stderr
+
+
+def test_progress_bar_on_a_terminal(tmp_path):
+    pytest.importorskip("tqdm")
+    import pty
+
+    src = write_video(tmp_path / "clip.avi", n=6)
+    import fcntl
+    import struct
+    import termios
+
+    master, slave = pty.openpty()  # stderr is a terminal, stdout a pipe
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # a new pty is 0 columns wide
+    p = subprocess.Popen(_command() + ["detect", str(src)], cwd=tmp_path, env=_env(), stdout=subprocess.PIPE,
+                         stderr=slave)
+    os.close(slave)
+    err = b""
+    while True:
+        try:
+            chunk = os.read(master, 4096)
+        except OSError:  # the child closed the terminal
+            break
+        if not chunk:
+            break
+        err += chunk
+    out = p.communicate(timeout=120)[0].decode()
+    os.close(master)
+    assert p.returncode == 0
+    assert b"/6" in err and b"frame" in err  # tqdm: "3/6 [00:00<00:00, 9.8frame/s]"
+    assert len(out.splitlines()) == 7  # the per-frame lines are not torn by the bar
+
+
 def test_truncated_video_is_noticed(tmp_path):
     src = write_video(tmp_path / "clip.avi", n=30)
     data = src.read_bytes()
