@@ -81,6 +81,12 @@ def _unit(lines: np.ndarray) -> np.ndarray:
     return L[ok] / n[ok, None], ok
 
 
+def _eig2(a: float, b: float, d: float) -> tuple[float, float]:
+    """Eigenvalues (low, high) of the symmetric 2x2 matrix ``[[a, b], [b, d]]``."""
+    half, rad = 0.5 * (a + d), math.hypot(0.5 * (a - d), b)
+    return half - rad, half + rad
+
+
 def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = False):
     """The model's feature vector for a VP and its frame's lines, with the support data.
 
@@ -101,14 +107,13 @@ def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = F
     cond = 0.0
     if n >= 2:
         N = L[sup, :2]
-        M = N.T @ N
-        ev = np.linalg.eigvalsh(M)
-        cond = math.sqrt(max(ev[0], 0.0) / ev[1]) if ev[1] > 0 else 0.0
-        if ev[0] > 1e-12:
+        a, b, d = float(N[:, 0] @ N[:, 0]), float(N[:, 0] @ N[:, 1]), float(N[:, 1] @ N[:, 1])
+        lo, hi = _eig2(a, b, d)  # the normal matrix N^T N, in closed form (2x2)
+        cond = math.sqrt(max(lo, 0.0) / hi) if hi > 0 else 0.0
+        if lo > 1e-12:
             s2 = max(_FLOOR_PX ** 2, float((r[sup] ** 2).sum()) / max(1, n - 2))
-            cov_w = s2 * np.linalg.inv(M)
-            sigma_w = math.sqrt(max(np.linalg.eigvalsh(cov_w)[-1], 0.0))
-            cov = cov_w / work_scale ** 2
+            sigma_w = math.sqrt(s2 / lo)  # worst axis of s2 (N^T N)^-1
+            cov = (s2 / (a * d - b * b) / work_scale ** 2) * np.array([[d, -b], [-b, a]])
     x = np.array([1.0, math.log(min(max(sigma_w, 1e-3), 1e3)), math.log1p(n), share, cond, float(thesis)])
     return x, sup, cov
 
@@ -142,7 +147,7 @@ def vp_quality(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool =
     sigma = None
     if cov is not None:
         cov = cov * m["sigma_factor"] ** 2
-        sigma = float(math.sqrt(max(np.linalg.eigvalsh(cov)[-1], 0.0)))
+        sigma = math.sqrt(max(_eig2(cov[0, 0], cov[0, 1], cov[1, 1])[1], 0.0))
     return VPQuality(float(p), sigma, cov, int(sup.sum()))
 
 
