@@ -9,8 +9,9 @@ Usage::
 1. ``--renders`` corridor frames (576x324, poses and imaging effects from
    ``bench/eval_accuracy.render_frames``: exposure, vignetting, noise, defocus, motion blur,
    JPEG), seeds 1000 + 20 k, each as rendered and with clutter drawn in (5-40 distractor
-   segments and 0-5 near-vertical edges of random grey, as doors, posters and cables give a
-   real corridor: without them every render is easy and the fit trusts photos too much), are
+   segments, 0-5 near-vertical edges and, in 70 % of frames, a second family of 3-8 lines
+   through another point, of random grey, as doors, posters, cables and side corridors give
+   a real corridor: without them every render is easy and the fit trusts photos too much), are
    run through both presets, with and without the camera intrinsics (the CLI's usual case
    has none): eight samples per rendered frame.
 2. A logistic regression (Newton's method, small L2 penalty, numpy) of "error under 3
@@ -63,7 +64,7 @@ def _samples(frames):
 
 
 def clutter(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """``image`` with distractor segments and near-vertical edges drawn in."""
+    """``image`` with distractor segments, near-vertical edges and a second line family drawn in."""
     import cv2
 
     h, w = image.shape[:2]
@@ -77,7 +78,21 @@ def clutter(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         x, y0, n, g = rng.uniform(0, w), rng.uniform(0, h / 2), rng.uniform(40, h), int(rng.integers(0, 256))
         cv2.line(img, (int(x), int(y0)), (int(x + rng.normal(0, 3)), int(y0 + n)), (g, g, g),
                  int(rng.integers(1, 4)), cv2.LINE_AA)
+    if rng.random() < 0.7:  # a second family of lines through another point (a side corridor, a door)
+        p = np.array([rng.uniform(-0.5 * w, 1.5 * w), rng.uniform(-0.5 * h, 1.5 * h)])
+        for _ in range(int(rng.integers(3, 9))):
+            a = rng.uniform(0, math.pi)
+            d = np.array([math.cos(a), math.sin(a)])
+            t0, t1 = sorted(rng.uniform(-1.2 * w, 1.2 * w, 2))
+            if t1 - t0 < 30:
+                continue
+            g = int(rng.integers(0, 256))
+            cv2.line(img, _ipt(p + t0 * d), _ipt(p + t1 * d), (g, g, g), int(rng.integers(1, 3)), cv2.LINE_AA)
     return img
+
+
+def _ipt(p) -> tuple[int, int]:
+    return int(round(p[0])), int(round(p[1]))
 
 
 def render_set(n: int, seed0: int):
