@@ -191,7 +191,8 @@ def main(argv=None) -> int:
              "(with, without camera), "
              f"{platform.processor() or platform.machine()}, `python bench/calibrate_confidence.py "
              f"--renders {a.renders} --check {a.check}`.\n",
-             table(f"Renders, held out ({a.check} frames x 2 x 4)", reliability(_samples(render_set(a.check, 5000)), model))]
+             table(f"Renders, held out ({a.check} frames x 2 x 4)",
+                   reliability(_samples(render_set(a.check, 5000)), model))]
     if a.yud and os.path.isdir(a.yud):
         yud = _samples(yud_set(a.yud))
         parts.append(table("York Urban photos (51 x 4; ground truth: the forward VP)", reliability(yud, model)))

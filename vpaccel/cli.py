@@ -107,7 +107,8 @@ class _Help(argparse.RawDescriptionHelpFormatter):
 COMMON_OPTIONS: dict[str, Callable[[argparse.ArgumentParser], None]] = {
     "json": lambda p: p.add_argument("--json", action="store_true", help="print one JSON object per line"),
     "quiet": lambda p: p.add_argument("-q", "--quiet", action="store_true",
-                                      help="no progress bar, no per-frame lines, no notices; errors only"),
+                                      help="no progress bar and no per-frame lines: the summary, damaged "
+                                      "input and errors only"),
     "verbose": lambda p: p.add_argument("-v", "--verbose", action="count", default=0,
                                         help="say what runs where (-vv: per-stage times)"),
     "debug": lambda p: p.add_argument("--debug", action="store_true", help="show the traceback of an error"),
@@ -124,8 +125,9 @@ def _demo_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--frames", type=frames_type, default=9, help="frames of the thesis's sideways sweep")
     p.add_argument("--size", type=size_type, default=(576, 324), metavar="WxH", help="frame size (default: 576x324)")
     p.add_argument("--seed", type=int, default=0, help="corridor texture seed")
-    p.add_argument("--out", default=None, help="write the annotated sweep: a video (.mp4, .avi, ...) or the "
-                   "first frame as an image (.png, .jpg)")
+    p.add_argument("--out", default=None, metavar="PATH",
+                   help="write the annotated sweep: a video (.mp4, .avi, ...) or the first frame as an image "
+                   "(.png, .jpg)")
     p.add_argument("--force", action="store_true", help="overwrite an existing --out")
 
 
@@ -135,8 +137,9 @@ def _detect_args(p: argparse.ArgumentParser) -> None:
                    "tcp://192.168.1.1:5555), camera index (0) or device (/dev/video0); - reads paths from stdin")
     p.add_argument("--camera", type=camera_type, default=None, metavar="F,CX,CY",
                    help="intrinsics f,cx,cy or fx,fy,cx,cy in pixels")
-    p.add_argument("--out", default=None, help="a video file (.mp4, .avi, .mkv, .mov, .webm: codec from the "
-                   "extension) for every frame; or a folder: one annotated PNG per image, one .mp4 per video")
+    p.add_argument("--out", default=None, metavar="PATH",
+                   help="a video file (.mp4, .avi, .mkv, .mov, .webm: codec from the extension) for every frame; "
+                   "or a folder: one annotated PNG per image, one .mp4 per video")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     p.add_argument("--show", action="store_true", help="show each annotated frame in a window (q or Esc stops)")
     p.add_argument("--max-frames", type=positive_int, default=None, metavar="N", help="stop after N frames in all")
@@ -168,7 +171,8 @@ COMMANDS: dict[str, tuple] = {
              lambda a: _demo(a), _ALL),
     "detect": ("detect the VP in images, folders, videos, streams or cameras", _detect_args,
                lambda a: _detect(a), _ALL),
-    "info": ("devices, versions and installation checks (JSON)", None, lambda a: _info(a), ("json", "debug", "verbose")),
+    "info": ("devices, versions and installation checks (JSON)", None, lambda a: _info(a),
+             ("json", "debug", "verbose")),
     "bench": ("time every stage on the backends present; print the thesis-style tables", _bench_args,
               lambda a: _bench(a), ("json", "debug", "quiet")),
 }
@@ -189,15 +193,17 @@ def _plugins() -> dict:
     return found
 
 
+_EXIT_CODES = "exit codes: 0 ok, 1 runtime failure or damaged input, 2 usage error, 130 interrupted"
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="vpaccel", formatter_class=_Help,
                                  description="Vanishing-point detection for corridor flight (NVIDIA Warp, OpenCV).",
-                                 epilog="exit codes: 0 ok, 1 runtime failure or damaged input, 2 usage error, "
-                                 "130 interrupted")
+                                 epilog=_EXIT_CODES)
     ap.add_argument("--version", action="version", version=f"vpaccel {__version__}")
     sub = ap.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
     for name, (help_, add, run, common) in {**COMMANDS, **_plugins()}.items():
-        p = sub.add_parser(name, help=help_, description=help_, formatter_class=_Help)
+        p = sub.add_parser(name, help=help_, description=help_, formatter_class=_Help, epilog=_EXIT_CODES)
         for opt in common:
             COMMON_OPTIONS[opt](p)
         if add is not None:
@@ -583,7 +589,8 @@ def _info(args) -> int:
     print(json.dumps(info, indent=2))
     if len(dists) > 1:
         print(f"vpaccel info: warning: {len(dists)} OpenCV distributions are installed ({', '.join(dists)}); they "
-              "overwrite each other's cv2 folder. Keep one: pip uninstall -y " + " ".join(d.split("==")[0] for d in dists)
+              "overwrite each other's cv2 folder. Keep one: pip uninstall -y "
+              + " ".join(d.split("==")[0] for d in dists)
               + " && pip install opencv-python (with windows, for --show) or opencv-python-headless", file=sys.stderr)
     return 0
 
@@ -611,7 +618,8 @@ def _bench_cases(args, B, PRESETS_):
             raise UsageError(f"{name} must be among {', '.join(valid)}; got {', '.join(bad)}")
     missing = [b for b in backends if b not in present]
     if missing:
-        raise UsageError(f"--backends: {', '.join(missing)} not available on this machine (present: {', '.join(present)})")
+        raise UsageError(f"--backends: {', '.join(missing)} not available on this machine "
+                         f"(present: {', '.join(present)})")
     stages = [t.replace("_", " ") for t in _items(args.stages)] if args.stages else None
     return B.grid(sizes, backends, _items(args.presets), stages,
                   warp_cpu_max_mpx=B.WARP_CPU_MAX_MPX if args.full else 0.2)

@@ -17,7 +17,8 @@ import numpy as np
 
 __all__ = ["line_endpoints", "draw_detection", "draw_legend", "legend_lines"]
 
-GREEN, RED, YELLOW, BLUE, WHITE, BLACK = (0, 200, 0), (0, 0, 255), (0, 255, 255), (255, 128, 0), (255, 255, 255), (0, 0, 0)
+# BGR
+GREEN, RED, YELLOW, BLUE, WHITE = (0, 200, 0), (0, 0, 255), (0, 255, 255), (255, 128, 0), (255, 255, 255)
 
 
 def line_endpoints(line, width: int, height: int):
