@@ -46,8 +46,8 @@ _FLOOR_PX = 0.35
 #: renders, each as rendered and with clutter, x 2 presets x with/without camera).
 MODEL = {
     "names": ("bias", "log_sigma", "log_support", "share", "conditioning", "thesis"),
-    "weights": (-6.3558, -0.3815, 2.2539, 6.1433, 1.6033, -3.6521),
-    "sigma_factor": 0.784,
+    "weights": (-1.809, -1.3073, 0.3901, 5.8914, 0.3754, -4.0863),
+    "sigma_factor": 0.7979,
 }
 
 
