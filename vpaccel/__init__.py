@@ -5,6 +5,12 @@
 <function to_gray at ...>
 """
 
+# A source checkout maps its top-level kernels/ folder to vpaccel.kernels as an install does.
+from ._layout import install as _install_layout  # noqa: E402
+
+_install_layout(__path__[0])
+del _install_layout
+
 import importlib
 from typing import TYPE_CHECKING
 

@@ -150,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``vpaccel track``; returns the exit code (user mistakes raise ValueError)."""
     _check(args)
     from .detector import Detector
-    from .io import frames_from
+    from .io import iter_frames
     from .track import VPTracker
 
     as_json = bool(getattr(args, "json", False))
@@ -160,9 +160,13 @@ def run(args: argparse.Namespace) -> int:
     pose = None
     n = 0
     try:
-        for i, (name, frame) in enumerate(frames_from(args.source)):
+        for i, fr in enumerate(iter_frames([args.source])):
             if args.max_frames and i >= args.max_frames:
                 break
+            if not fr.ok:  # damaged or unreadable: named, skipped, never tracked as clean
+                print(f"vpaccel track: {fr.name}: {fr.damaged}; skipped", file=sys.stderr)
+                continue
+            name, frame = fr.name, fr.image
             t0 = time.perf_counter()
             if det_obj is None:
                 shape = frame.shape
