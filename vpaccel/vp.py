@@ -336,42 +336,12 @@ def vp_thesis(
         raise ValueError("`arithmetic='python2'` needs segments (N, 4): the thesis's integer "
                          "arithmetic starts from segment end points; got lines (N, 3)")
 
-    if is_seg:
-        dx, dy = a[:, 2] - a[:, 0], a[:, 3] - a[:, 1]
-        theta = np.arctan2(dy, dx)
-        length = np.hypot(dx, dy)
-        # the thesis skips x1 == x2 before computing the slope (tan of the angle)
-        kept = (dx != 0) & (np.abs(theta) > lo) & (np.abs(theta) < hi) & (length > float(min_length))
-    else:
-        l, ok = _unit_lines(a)
-        # direction (b, -a) turned so that dx >= 0: theta in [-pi/2, pi/2]
-        dxl, dyl = l[:, 1], -l[:, 0]
-        flip = dxl < 0
-        dxl, dyl = np.where(flip, -dxl, dxl), np.where(flip, -dyl, dyl)
-        theta = np.arctan2(dyl, dxl)
-        kept = ok & (np.abs(theta) > lo) & (np.abs(theta) < hi)
-
+    kept = _thesis_kept(a, is_seg, lo, hi, float(min_length))
     idx = np.flatnonzero(kept)
-    xs: list = []
-    ys: list = []
     if mode == "python2":
         xs, ys = _thesis_py2_intersections(a[idx])
     else:
-        if is_seg:
-            L = segments_to_lines(a[idx])
-        else:
-            L = _unit_lines(a[idx])[0]
-        for j in range(len(L) - 1):
-            v = np.cross(L[j], L[j + 1])
-            # "slopes differ" is exactly "W != 0" in float arithmetic
-            if v[2] == 0 or not np.isfinite(v).all():
-                continue
-            p, inf = _to_pixel_point(v)
-            if p is None:
-                continue
-            if p[0] >= 0 and p[1] >= 0:
-                xs.append(p[0])
-                ys.append(p[1])
+        xs, ys = _thesis_float_intersections(a[idx], is_seg)
     k = len(xs)
     if k == 0:
         return VPEstimate(None, None, kept, 0.0, method="thesis", info={"n_intersections": 0})
@@ -381,6 +351,38 @@ def vp_thesis(
     vh = _canon_sign(np.array([mx, my, 1.0]))
     return VPEstimate((mx, my), vh, kept, k / (k + 2.0), method="thesis",
                       info={"n_intersections": k})
+
+
+def _thesis_kept(a: np.ndarray, is_seg: bool, lo: float, hi: float, min_length: float) -> np.ndarray:
+    """The thesis's line filter: lo < |angle| < hi (and, for segments, longer than
+    ``min_length`` and not vertical: it skips x1 == x2 before taking the slope)."""
+    if is_seg:
+        dx, dy = a[:, 2] - a[:, 0], a[:, 3] - a[:, 1]
+        theta = np.arctan2(dy, dx)
+        return (dx != 0) & (np.abs(theta) > lo) & (np.abs(theta) < hi) & (np.hypot(dx, dy) > min_length)
+    l, ok = _unit_lines(a)
+    # direction (b, -a) turned so that dx >= 0: theta in [-pi/2, pi/2]
+    dxl, dyl = l[:, 1], -l[:, 0]
+    flip = dxl < 0
+    theta = np.arctan2(np.where(flip, -dyl, dyl), np.where(flip, -dxl, dxl))
+    return ok & (np.abs(theta) > lo) & (np.abs(theta) < hi)
+
+
+def _thesis_float_intersections(a: np.ndarray, is_seg: bool) -> tuple[list, list]:
+    """Intersections of consecutive kept lines with x >= 0 and y >= 0 (float arithmetic)."""
+    L = segments_to_lines(a) if is_seg else _unit_lines(a)[0]
+    xs: list = []
+    ys: list = []
+    for j in range(len(L) - 1):
+        v = np.cross(L[j], L[j + 1])
+        # "slopes differ" is exactly "W != 0" in float arithmetic
+        if v[2] == 0 or not np.isfinite(v).all():
+            continue
+        p, _ = _to_pixel_point(v)
+        if p is not None and p[0] >= 0 and p[1] >= 0:
+            xs.append(p[0])
+            ys.append(p[1])
+    return xs, ys
 
 
 def _thesis_py2_intersections(segs: np.ndarray) -> tuple:
