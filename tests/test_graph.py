@@ -104,3 +104,25 @@ def test_submit_on_the_cpu_path_runs_at_once(frames):
     det = Detector(SHAPE, backend="reference")
     h = det.submit(frames[0])
     assert h.done and h.result().vp == det.detect(frames[0]).vp
+
+
+def test_a_capture_that_fails_falls_back_to_stage_by_stage(monkeypatch, frames):
+    import warp as wp
+
+    class Refused:
+        def __init__(self, *a, **k):
+            pass
+
+        def __enter__(self):
+            raise RuntimeError("graph capture is not supported here")
+
+        def __exit__(self, *exc):
+            return False
+
+    monkeypatch.setattr(wp, "ScopedCapture", Refused)
+    plain = Detector(SHAPE, device="cpu", backend="warp", graph=False)
+    det = Detector(SHAPE, device="cpu", backend="warp", graph=True)
+    with pytest.warns(RuntimeWarning, match="could not be captured.*one by one"):
+        _same(det.detect(frames[0]), plain.detect(frames[0]))
+    assert det.graph is False
+    _same(det.detect(frames[1]), plain.detect(frames[1]))

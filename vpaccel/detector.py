@@ -411,7 +411,14 @@ class Detector:
             g.replay(st)
         else:
             init().copy(self._buffers.frame, frame) if is_warp_array(frame) else self._buffers.frame.assign(frame)
-            self._graph = FrameGraph(self._buffers, st)
+            try:
+                self._graph = FrameGraph(self._buffers, st)
+            except Exception as exc:  # a driver or Warp build that cannot capture: stage by stage
+                if "votes" not in st.data:
+                    raise  # the device part itself failed, not the capture
+                self.graph, self._graph = False, None
+                warnings.warn(f"{self.device_name}: the frame's graph could not be captured ({type(exc).__name__}: "
+                              f"{exc}); running the stages one by one", RuntimeWarning, stacklevel=4)
         return tuple(s for s in STAGES if s.name in ("Hough detection", "vanishing point"))
 
     def detect(self, frame: Any, *, profile: bool = False) -> Detection:
