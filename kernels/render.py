@@ -20,7 +20,11 @@ camera distance ``d``. Every texture is a pure function of the hit point and the
 (integer hashing, value noise), so frames are deterministic and identical on CPU and CUDA.
 
 Face codes: 0 left wall (+Y), 1 right wall (-Y), 2 floor, 3 ceiling, 4 end wall,
-5 entrance wall.
+5 entrance wall; with a junction (``Scene.junction`` > 0) the end wall is open and a cross
+corridor ``length <= X <= jx1``, ``jy0 <= Y <= jy1`` continues it: 6 its far wall
+(``X = jx1``), 7 its near wall (``X = length``, beside the opening), 8 and 9 the ends of
+its arms (``Y = jy1``, ``Y = jy0``). A ray leaving one box through the opening continues
+in the other, so the camera may be in either.
 """
 
 import warp as wp
@@ -96,6 +100,11 @@ class Scene:
     ambient: wp.float32
     ceil_bounce: wp.float32
     falloff: wp.float32  # distance (m) at which the camera-distance falloff halves; 0: off
+    # junction at the end: 0 none (closed end wall), 1 T, 2 turn left (+Y), 3 turn right
+    junction: int
+    jx1: wp.float64  # far wall of the cross corridor
+    jy0: wp.float64  # its arms' ends (jy0 = -width / 2 for a left turn)
+    jy1: wp.float64
 
 
 @wp.struct
@@ -264,22 +273,37 @@ def illuminance(scene: Scene, p: wp.vec3, n: wp.vec3) -> float:
 def corner_occlusion(scene: Scene, face: int, p: wp.vec3) -> float:
     """1 - 0.5 * sum(exp(-d / AO_RADIUS)) over the faces meeting this one, ``d`` the distance
     to their corner: half the hemisphere is hidden right at a right-angled corner. Off for
-    untextured (flat) scenes, whose faces stay uniform."""
+    untextured (flat) scenes, whose faces stay uniform. With a junction the main corridor's
+    end is open (no corner there) and the cross corridor's box gives the corners of its
+    faces."""
     if scene.textured == 0:
         return 1.0
-    hw = float(scene.width) * 0.5
     h = float(scene.height)
-    ln = float(scene.length)
+    x0 = float(0.0)
+    x1 = float(scene.length)
+    y0 = -float(scene.width) * 0.5
+    y1 = float(scene.width) * 0.5
+    open_lo = float(0.0)  # 1 where a box face along X is an opening, not a wall
+    open_hi = float(0.0)
+    if scene.junction != 0:
+        if face >= 6 or float(p[0]) > x1:
+            x0 = x1
+            x1 = float(scene.jx1)
+            y0 = float(scene.jy0)
+            y1 = float(scene.jy1)
+            open_lo = 1.0
+        else:
+            open_hi = 1.0
     a = float(0.0)
-    if face <= 1:
-        a = wp.exp(-p[2] / AO_RADIUS) + wp.exp(-(h - p[2]) / AO_RADIUS)
-        a += wp.exp(-(ln - p[0]) / AO_RADIUS) + wp.exp(-p[0] / AO_RADIUS)
+    ex = (1.0 - open_hi) * wp.exp(-(x1 - p[0]) / AO_RADIUS) + (1.0 - open_lo) * wp.exp(-(p[0] - x0) / AO_RADIUS)
+    ey = wp.exp(-(y1 - p[1]) / AO_RADIUS) + wp.exp(-(p[1] - y0) / AO_RADIUS)
+    ez = wp.exp(-p[2] / AO_RADIUS) + wp.exp(-(h - p[2]) / AO_RADIUS)
+    if face <= 1 or face >= 8:
+        a = ez + ex
     elif face <= 3:
-        a = wp.exp(-(hw - p[1]) / AO_RADIUS) + wp.exp(-(hw + p[1]) / AO_RADIUS)
-        a += wp.exp(-(ln - p[0]) / AO_RADIUS) + wp.exp(-p[0] / AO_RADIUS)
+        a = ey + ex
     else:
-        a = wp.exp(-(hw - p[1]) / AO_RADIUS) + wp.exp(-(hw + p[1]) / AO_RADIUS)
-        a += wp.exp(-p[2] / AO_RADIUS) + wp.exp(-(h - p[2]) / AO_RADIUS)
+        a = ey + ez
     return wp.max(1.0 - 0.5 * a, 0.2)
 
 
@@ -380,57 +404,116 @@ def ceiling_albedo(scene: Scene, x: wp.float64, y: wp.float64) -> wp.vec3:
 
 
 @wp.func
-def trace(scene: Scene, o: wp.vec3d, d: wp.vec3d) -> wp.vec3:
-    """Linear radiance seen along the ray o + t d (o inside the corridor)."""
-    hw = scene.width * F64_HALF
+def box_exit(o: wp.vec3d, d: wp.vec3d, x0: wp.float64, x1: wp.float64, y0: wp.float64, y1: wp.float64,
+             h: wp.float64) -> wp.vec2d:
+    """(t, face) where the ray o + t d leaves the box through one of the planes it moves
+    towards (face codes 0..5 as the main corridor's); o inside the box, or outside it but
+    on a ray that is inside before it leaves. Face -1: the ray does not move."""
     t = F64_BIG
-    face = int(-1)
+    face = wp.float64(-1.0)
     if d[1] > F64_ZERO:
-        tt = (hw - o[1]) / d[1]
+        tt = (y1 - o[1]) / d[1]
         if tt < t:
             t = tt
-            face = 0
+            face = wp.float64(0.0)
     if d[1] < F64_ZERO:
-        tt = (-hw - o[1]) / d[1]
+        tt = (y0 - o[1]) / d[1]
         if tt < t:
             t = tt
-            face = 1
+            face = wp.float64(1.0)
     if d[2] < F64_ZERO:
         tt = -o[2] / d[2]
         if tt < t:
             t = tt
-            face = 2
+            face = wp.float64(2.0)
     if d[2] > F64_ZERO:
-        tt = (scene.height - o[2]) / d[2]
+        tt = (h - o[2]) / d[2]
         if tt < t:
             t = tt
-            face = 3
+            face = wp.float64(3.0)
     if d[0] > F64_ZERO:
-        tt = (scene.length - o[0]) / d[0]
+        tt = (x1 - o[0]) / d[0]
         if tt < t:
             t = tt
-            face = 4
+            face = wp.float64(4.0)
     if d[0] < F64_ZERO:
-        tt = -o[0] / d[0]
+        tt = (x0 - o[0]) / d[0]
         if tt < t:
             t = tt
-            face = 5
+            face = wp.float64(5.0)
+    return wp.vec2d(t, face)
+
+
+@wp.func
+def cross_face(f: int) -> int:
+    """A face code of the cross corridor's box (0..5 as from :func:`box_exit`) as a scene face."""
+    if f == 0:
+        return 8
+    if f == 1:
+        return 9
+    if f == 4:
+        return 6
+    if f == 5:
+        return 7
+    return f
+
+
+@wp.func
+def hit(scene: Scene, o: wp.vec3d, d: wp.vec3d) -> wp.vec2d:
+    """(t, scene face) of the first surface along the ray: the main corridor's box, and with a
+    junction the cross corridor's box, a ray passing the opening at X = length continuing
+    from one into the other."""
+    hw = scene.width * F64_HALF
+    L = scene.length
+    if scene.junction == 0 or o[0] <= L:
+        r = box_exit(o, d, F64_ZERO, L, -hw, hw, scene.height)
+        if scene.junction == 0 or int(r[1]) != 4:
+            return r
+        q = box_exit(o, d, L, scene.jx1, scene.jy0, scene.jy1, scene.height)
+        return wp.vec2d(q[0], wp.float64(cross_face(int(q[1]))))
+    q = box_exit(o, d, L, scene.jx1, scene.jy0, scene.jy1, scene.height)
+    f = int(q[1])
+    if f == 5:
+        py = o[1] + q[0] * d[1]
+        if wp.abs(py) <= hw:
+            return box_exit(o, d, F64_ZERO, L, -hw, hw, scene.height)
+    return wp.vec2d(q[0], wp.float64(cross_face(f)))
+
+
+@wp.func
+def face_normal(face: int) -> wp.vec3:
+    if face == 0 or face == 8:
+        return wp.vec3(0.0, -1.0, 0.0)
+    if face == 1 or face == 9:
+        return wp.vec3(0.0, 1.0, 0.0)
+    if face == 2:
+        return wp.vec3(0.0, 0.0, 1.0)
+    if face == 3:
+        return wp.vec3(0.0, 0.0, -1.0)
+    if face == 4 or face == 6:
+        return wp.vec3(-1.0, 0.0, 0.0)
+    return wp.vec3(1.0, 0.0, 0.0)
+
+
+@wp.func
+def trace(scene: Scene, o: wp.vec3d, d: wp.vec3d) -> wp.vec3:
+    """Linear radiance seen along the ray o + t d (o inside the corridor)."""
+    r = hit(scene, o, d)
+    t = r[0]
+    face = int(r[1])
     if face < 0:
         return wp.vec3(0.0, 0.0, 0.0)
     p = o + t * d
     pf = wp.vec3(float(p[0]), float(p[1]), float(p[2]))
-    n = wp.vec3(0.0, 0.0, 0.0)
+    n = face_normal(face)
     alb = wp.vec3(0.0, 0.0, 0.0)
     emit = wp.vec3(0.0, 0.0, 0.0)
     extra = float(0.0)
     if face == 0:
-        n = wp.vec3(0.0, -1.0, 0.0)
         alb = wall_albedo(scene, 1, p[0], p[2])
     elif face == 1:
-        n = wp.vec3(0.0, 1.0, 0.0)
         alb = wall_albedo(scene, -1, p[0], p[2])
     elif face == 2:
-        n = wp.vec3(0.0, 0.0, 1.0)
         alb = floor_albedo(scene, p[0], p[1])
         if scene.gloss > 0.0 and scene.textured != 0:
             # mirror image of the light panels in a glossy floor
@@ -441,7 +524,6 @@ def trace(scene: Scene, o: wp.vec3d, d: wp.vec3d) -> wp.vec3:
                 if qx > F64_ZERO and qx < scene.length and wp.abs(qy) < scene.width * F64_HALF:
                     emit = scene.light_c * (scene.gloss * panel_soft(scene, qx, qy))
     elif face == 3:
-        n = wp.vec3(0.0, 0.0, -1.0)
         extra = scene.ceil_bounce
         lp = light_panel(scene, p[0], p[1], F64_ZERO)
         if lp == 1:
@@ -453,12 +535,12 @@ def trace(scene: Scene, o: wp.vec3d, d: wp.vec3d) -> wp.vec3:
             alb = scene.tbar_c
         else:
             alb = ceiling_albedo(scene, p[0], p[1])
-    elif face == 4:
-        n = wp.vec3(-1.0, 0.0, 0.0)
-        alb = end_albedo(scene, 4, p[1], p[2])
+    elif face == 4 or face == 5 or face == 6:
+        alb = end_albedo(scene, face, p[1], p[2])  # only face 4 has the double door
+    elif face == 7:
+        alb = wall_albedo(scene, 2, p[1], p[2])  # side codes other than +-1 have no doors
     else:
-        n = wp.vec3(1.0, 0.0, 0.0)
-        alb = end_albedo(scene, 5, p[1], p[2])
+        alb = wall_albedo(scene, face - 5, p[0], p[2])
     # indirect light is occluded near the corridor's inner corners (ambient occlusion);
     # direct light is not (every panel sees every point of the box)
     e = illuminance(scene, pf, n) + (scene.ambient + extra) * corner_occlusion(scene, face, pf)

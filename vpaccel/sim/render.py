@@ -40,6 +40,7 @@ from ..devices import init, is_warp_array, resolve_device
 from .effects import Effects, _check_effects, gaussian_weights, jpeg_roundtrip
 
 __all__ = [
+    "JUNCTIONS",
     "LINE_NAMES",
     "Corridor",
     "GroundTruth",
@@ -59,6 +60,9 @@ from ..kernels import render as _kr  # noqa: E402  (Warp must be initialised qui
 LINE_NAMES = ("floor_left", "floor_right", "ceiling_left", "ceiling_right")
 
 _MAX_DOORS = 256
+
+#: :attr:`Corridor.junction` values: a closed end, a T-junction, a turn left or right.
+JUNCTIONS = (None, "t", "left", "right")
 
 
 def _srgb(*c: float) -> tuple[float, float, float]:
@@ -115,6 +119,20 @@ class Corridor:
     falloff : float
         Distance from the camera (metres) at which shading is halved,
         ``1 / (1 + (d / falloff)^2)``; 0 turns the falloff off.
+    junction : {None, "t", "left", "right"}
+        None: a closed end wall at ``X = length``. Otherwise the end is open onto a cross
+        corridor ``junction_width`` deep (along X) running to both sides (a T-junction) or
+        to one side (a turn): there the corridor's four boundary lines end, as they do in
+        a real corridor, and a vanishing-point follower runs out of lines.
+    junction_width : float or None
+        Depth of the cross corridor along X; None: ``width``.
+    arm_length : float
+        How far the cross corridor reaches beyond the side wall on each open side, metres.
+
+    Notes
+    -----
+    The ground truth is the same with and without a junction: the boundaries run from
+    ``X = 0`` to ``X = length``, where the side walls end.
     """
 
     width: float = 1.5
@@ -132,6 +150,9 @@ class Corridor:
     lights_off: float = 0.0
     ambient: float = 0.22
     falloff: float = 30.0
+    junction: str | None = None
+    junction_width: float | None = None
+    arm_length: float = 4.0
 
     def __post_init__(self):
         for name in ("width", "height", "length"):
@@ -155,14 +176,39 @@ class Corridor:
         object.__setattr__(self, "lights_off", lo)
         for name in ("light_intensity", "ambient", "falloff"):
             object.__setattr__(self, name, _real(getattr(self, name), name, 0.0))
+        if self.junction not in JUNCTIONS:
+            raise ValueError(f"`junction` must be one of {JUNCTIONS}; got {self.junction!r}")
+        if self.junction_width is not None:
+            object.__setattr__(self, "junction_width", _real(self.junction_width, "junction_width", 0.0, strict=True))
+        object.__setattr__(self, "arm_length", _real(self.arm_length, "arm_length", 0.0, strict=True))
+
+    @property
+    def cross_box(self) -> tuple[float, float, float, float] | None:
+        """The cross corridor ``(x0, x1, y0, y1)`` of a junction, None without one."""
+        if self.junction is None:
+            return None
+        hw = self.width / 2
+        depth = self.junction_width if self.junction_width is not None else self.width
+        y0 = -hw if self.junction == "left" else -hw - self.arm_length
+        y1 = hw if self.junction == "right" else hw + self.arm_length
+        return self.length, self.length + depth, y0, y1
 
     def replace(self, **changes) -> "Corridor":
         return replace(self, **changes)
 
     def contains(self, pose: Pose, margin: float = 0.0) -> bool:
-        """Whether the camera centre is inside the corridor by at least ``margin`` metres."""
-        return (margin < pose.x < self.length - margin and abs(pose.y) < self.width / 2 - margin
-                and margin < pose.z < self.height - margin)
+        """Whether the camera centre is inside the corridor (with a junction: the main or the
+        cross corridor) by at least ``margin`` metres."""
+        if not margin < pose.z < self.height - margin:
+            return False
+        x, y, hw = pose.x, pose.y, self.width / 2
+        if self.junction is None:
+            return margin < x < self.length - margin and abs(y) < hw - margin
+        if margin < x <= self.length and abs(y) < hw - margin:
+            return True
+        x0, x1, y0, y1 = self.cross_box
+        return (x0 <= x < x1 - margin and y0 + margin < y < y1 - margin
+                and (abs(y) < hw - margin or x > x0 + margin))
 
     def materials(self) -> dict:
         """The seeded material and layout parameters (a plain dict; what the kernel gets)."""
@@ -205,7 +251,7 @@ class Corridor:
                     doors.append((float(side), x, x + dw, door_h))
                     x += dw + spacing * float(rng.uniform(0.6, 1.4))
         m["doors"] = sorted(doors, key=lambda d: d[1])  # the kernel stops at the first door past a point
-        m["end_door_w"] = min(1.3, 0.7 * W) if self.doors else 0.0
+        m["end_door_w"] = min(1.3, 0.7 * W) if self.doors and self.junction is None else 0.0
         m["end_door_h"] = door_h
         m["ceil_c"] = pick(_CEILINGS)
         m["tbar_c"] = pick(_TBARS)
@@ -439,6 +485,10 @@ class Renderer:
             setattr(s, name, wp.vec3(*[float(c) for c in m[name]]))
         doors = np.array(m["doors"], dtype=np.float64).reshape(-1, 4)
         s.n_doors = len(doors)
+        box = corridor.cross_box
+        s.junction = 0 if box is None else 1 + JUNCTIONS[1:].index(corridor.junction)
+        x1, y0, y1 = (corridor.length, 0.0, 0.0) if box is None else box[1:]
+        s.jx1, s.jy0, s.jy1 = f64(x1), f64(y0), f64(y1)
         s.doors = wp.array(doors if len(doors) else np.zeros((1, 4)), dtype=wp.vec4d, device=self.device)
         self._scene_key, self._scene = corridor, s
         return s
