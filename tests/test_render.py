@@ -604,3 +604,102 @@ def test_render_bad_arguments(tmp_path):
         sideways_sweep(Corridor(width=1.5), amplitude=0.8)
     with pytest.raises(ValueError, match="`speed`"):
         forward_flight(speed=0.0)
+
+
+# ----------------------------------------------------------------------------- junctions
+
+FACE_CLASS = {0: "wall_c", 1: "wall_c", 7: "wall_c", 8: "wall_c", 9: "wall_c", 2: "floor_a", 3: "ceil_c",
+              4: "end_c", 5: "end_c", 6: "end_c"}
+
+
+def _box_exit(o, d, x0, x1, y0, y1, h):
+    """Vectorised exit (t, face 0..5) of rays o + t d from a box, numpy float64 (the reference)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cand = np.stack([
+            np.where(d[:, 1] > 0, (y1 - o[1]) / d[:, 1], np.inf), np.where(d[:, 1] < 0, (y0 - o[1]) / d[:, 1], np.inf),
+            np.where(d[:, 2] < 0, -o[2] / d[:, 2], np.inf), np.where(d[:, 2] > 0, (h - o[2]) / d[:, 2], np.inf),
+            np.where(d[:, 0] > 0, (x1 - o[0]) / d[:, 0], np.inf), np.where(d[:, 0] < 0, (x0 - o[0]) / d[:, 0], np.inf),
+        ], axis=1)
+    return cand.min(axis=1), cand.argmin(axis=1)
+
+
+def expected_faces(cor, cam, pose):
+    """The scene face (0..9) each pixel centre sees, traced here through the two boxes."""
+    u, v = np.meshgrid(np.arange(cam.width), np.arange(cam.height))
+    d = cam.pixel_rays(np.stack([u.ravel(), v.ravel()], axis=1).astype(float), pose)
+    o, hw, H = pose.position, cor.width / 2, cor.height
+    a = (0.0, cor.length, -hw, hw, H)
+    b = (*cor.cross_box, H) if cor.junction else None
+    to_cross = np.array([8, 9, 2, 3, 6, 7])
+    if pose.x <= cor.length:
+        t, f = _box_exit(o, d, *a)
+        if b is not None:
+            tb, fb = _box_exit(o, d, *b)
+            f = np.where(f == 4, to_cross[fb], f)
+    else:
+        tb, fb = _box_exit(o, d, *b)
+        y_at = o[1] + tb * d[:, 1]
+        ta, fa = _box_exit(o, d, *a)
+        f = np.where((fb == 5) & (np.abs(y_at) <= hw), fa, to_cross[fb])
+    return f.reshape(cam.height, cam.width)
+
+
+def _flat_colours(cor):
+    m = cor.materials()
+    enc = lambda c: np.floor(255.0 * np.power(np.float32(c), np.float32(1 / 2.2)) + 0.5)  # noqa: E731
+    return {k: enc(np.array(m[k], np.float32))[::-1] for k in ("wall_c", "floor_a", "ceil_c", "end_c")}
+
+
+JUNCTION_VIEWS = [
+    ("t", Pose(x=5.0, y=0.2, z=1.1, yaw=0.1)),
+    ("left", Pose(x=6.2, y=-0.3, z=0.9, yaw=0.35, pitch=0.05)),
+    ("right", Pose(x=7.0, y=0.4, z=1.4, yaw=-0.5, pitch=-0.1, roll=0.05)),
+    ("t", Pose(x=8.8, y=1.5, z=1.0, yaw=math.pi - 0.4)),  # inside the cross corridor, looking back
+    ("left", Pose(x=8.6, y=0.1, z=1.2, yaw=2.0)),
+]
+
+
+@pytest.mark.parametrize("junction,pose", JUNCTION_VIEWS)
+def test_junction_faces_are_where_the_reference_trace_says(junction, pose):
+    """Every pixel of a flat corridor with a junction shows the albedo of the face that an
+    independent numpy trace through the two boxes finds (one ray per pixel, at its centre)."""
+    cor = FLAT.replace(length=8.0, junction=junction, arm_length=3.0)
+    assert cor.contains(pose)
+    cam = Camera.ardrone2(160, 90)
+    img = Renderer(cam, device="cpu", supersample=1).render(cor, pose).image.astype(float)
+    faces = expected_faces(cor, cam, pose)
+    colours = _flat_colours(cor)
+    want = np.zeros_like(img)
+    for f, name in FACE_CLASS.items():
+        want[faces == f] = colours[name]
+    bad = np.abs(img - want).max(axis=2) > 1
+    assert bad.sum() <= 2, bad.sum()  # ties at a face boundary may go either way
+    seen = set(np.unique(faces).tolist())
+    assert seen & {6, 7, 8, 9} or pose.x > cor.length  # the cross corridor is in view
+
+
+def test_junction_leaves_the_rest_of_the_frame_and_the_truth_alone():
+    cam = Camera.ardrone2(160, 90)
+    pose = Pose(x=4.0, y=-0.2, z=1.0, yaw=-0.05)
+    closed, open_ = FLAT.replace(length=8.0), FLAT.replace(length=8.0, junction="t")
+    r = Renderer(cam, device="cpu", supersample=1)
+    a, b = r.render(closed, pose), r.render(open_, pose)
+    through = expected_faces(closed, cam, pose) == 4  # pixels that see the closed end wall
+    np.testing.assert_array_equal(a.image[~through], b.image[~through])
+    assert (np.abs(a.image.astype(int) - b.image)[through].max(axis=1) > 1).sum() > 20
+    for name in ("vp", "lines", "segments"):
+        np.testing.assert_array_equal(getattr(a.truth, name), getattr(b.truth, name))
+
+
+def test_textured_junction_renders_and_contains():
+    cor = Corridor(seed=3, length=6.0, junction="right", arm_length=2.0)
+    x0, x1, y0, y1 = cor.cross_box
+    assert (x0, y1) == (6.0, 0.75) and y0 == pytest.approx(-2.75) and x1 == pytest.approx(7.5)
+    assert cor.contains(Pose(x=6.5, y=-2.0, z=1.0)) and not cor.contains(Pose(x=6.5, y=2.0, z=1.0))
+    assert not cor.contains(Pose(x=7.6, y=0.0, z=1.0)) and not Corridor(length=6.0).contains(Pose(x=6.5, z=1.0))
+    f = render_frame(cor, Camera.ardrone2(64, 36), Pose(x=6.5, y=-1.0, z=1.0, yaw=-1.2), device="cpu", supersample=1)
+    assert f.image.std() > 3
+    with pytest.raises(ValueError, match="`junction`"):
+        Corridor(junction="x")
+    with pytest.raises(ValueError, match="`arm_length`"):
+        Corridor(junction="t", arm_length=0.0)
