@@ -197,8 +197,9 @@ class LinearDrone:
     def yaw_rate(self, s: np.ndarray) -> float:
         return float(s[7])
 
-    def attitude(self, s: np.ndarray, u: np.ndarray) -> tuple[float, float, float]:
-        """(yaw, pitch, roll) of the body, radians."""
+    def attitude(self, s: np.ndarray, u: Any) -> tuple[float, float, float]:
+        """(yaw, pitch, roll) of the body, radians, under the command ``u`` in force."""
+        u = _command_vector(u)
         return (float(s[3]), math.atan(self.ka[0] * u[1] / GRAVITY), -math.atan(self.ka[1] * u[0] / GRAVITY))
 
     def pose(self, s: np.ndarray, u: np.ndarray) -> Pose:

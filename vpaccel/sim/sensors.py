@@ -39,6 +39,8 @@ class Sensors:
         Random walk of that bias, m/s per sqrt(s) (the optical-flow odometry wanders).
     gyro_sigma : float
         Yaw-rate noise, rad/s.
+    attitude_sigma : float
+        Noise of the IMU's roll, rad.
     image_noise : float
         Sensor noise of the camera, grey levels (one sigma, ``Effects.noise_sigma``).
     exposure_changes : bool
@@ -50,6 +52,7 @@ class Sensors:
     velocity_bias: float = 0.03
     velocity_bias_walk: float = 0.005
     gyro_sigma: float = 0.005
+    attitude_sigma: float = 0.003
     image_noise: float = 2.0
     exposure_changes: bool = True
 
@@ -64,7 +67,8 @@ class Sensors:
     @classmethod
     def ideal(cls) -> "Sensors":
         """Noise-free sensors and a constant exposure (for tests that isolate the dynamics)."""
-        return cls(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False)
+        return cls(altitude_sigma=0.0, velocity_sigma=0.0, velocity_bias=0.0, velocity_bias_walk=0.0, gyro_sigma=0.0,
+                   attitude_sigma=0.0, image_noise=0.0, exposure_changes=False)
 
     def model(self, *, seed: int, fps: float = FPS, n_frames: int = 100_000) -> "SensorModel":
         return SensorModel(self, seed=seed, fps=fps, n_frames=n_frames)
@@ -93,10 +97,13 @@ class SensorModel:
         return round(z + s.altitude_sigma * float(self._rng.standard_normal()), 3)
 
     def velocity(self, v_body) -> np.ndarray:
-        """Measured (forward, left) body velocity, m/s: truth + bias + noise; the bias walks."""
+        """Measured (forward, left, up) body velocity, m/s: truth + noise, and a bias that
+        walks on the horizontal axes (the optical-flow odometry)."""
         s = self.sensors
         self._bias = self._bias + s.velocity_bias_walk * math.sqrt(self.dt) * self._rng.standard_normal(2)
-        return np.asarray(v_body, np.float64)[:2] + self._bias + s.velocity_sigma * self._rng.standard_normal(2)
+        v = np.asarray(v_body, np.float64)[:3] + s.velocity_sigma * self._rng.standard_normal(3)
+        v[:2] += self._bias
+        return v
 
     @property
     def velocity_bias_now(self) -> np.ndarray:
@@ -104,6 +111,10 @@ class SensorModel:
 
     def yaw_rate(self, r: float) -> float:
         return float(r + self.sensors.gyro_sigma * self._rng.standard_normal())
+
+    def roll(self, roll: float) -> float:
+        """The IMU's roll, rad."""
+        return float(roll + self.sensors.attitude_sigma * self._rng.standard_normal())
 
     def effects(self, k: int) -> Effects:
         """The camera's imaging effects of frame ``k``: exposure and noise (seeded per frame)."""

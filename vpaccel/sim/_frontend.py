@@ -1,0 +1,157 @@
+"""The flight loop's use of the front end (tracker, geometry, controllers) of branch front.
+
+Kept in one place so that the loop (:mod:`vpaccel.sim.flight`) does not depend on how the
+front end spells its options: :class:`FrontEnd` turns a :class:`vpaccel.Detection` and the
+navdata of one frame into a command and the log entries of the estimates.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["CONTROLLERS", "DRONE_HALF_WIDTH", "FrontEnd", "Step", "hover"]
+
+#: ``--controller`` choices: ours (position control on the corridor geometry) and the thesis's.
+CONTROLLERS = ("default", "thesis")
+#: Half the AR.Drone 2.0's width with its indoor hull (the thesis's W_D = 55 cm): a wall
+#: contact is the centre coming this close to a wall.
+DRONE_HALF_WIDTH = 0.275
+
+
+def hover():
+    """The all-zero command (the AR.Drone hovers)."""
+    from ..control import Command
+
+    return Command(roll=0.0, pitch=0.0, vz=0.0, yaw_rate=0.0)
+
+
+@dataclass(frozen=True)
+class Step:
+    command: Any
+    log: dict
+
+
+class FrontEnd:
+    """Tracker + geometry + controller for one flight.
+
+    Parameters
+    ----------
+    controller : {"default", "thesis"}
+    camera : vpaccel.Camera
+    corridor_width : float
+        Known corridor width (m), for the metric lateral offset.
+    altitude : float
+        Desired height, m.
+    speed : float
+        Desired forward speed, m/s.
+    goal_x, start_x : float
+        The run's goal and start along the corridor (odometry starts at ``start_x``).
+    dt : float
+        Camera period, s.
+    min_lines : int
+        Fewer supporting lines than this, for ``lines_out_s`` seconds in a row, lands the
+        drone (the thesis lands when it sees fewer than 10 lines).
+    lines_out_s : float
+    """
+
+    def __init__(self, controller: str, *, camera, corridor_width: float, altitude: float, speed: float,
+                 goal_x: float, start_x: float, dt: float, min_lines: int = 2, lines_out_s: float = 1.0):
+        from ..track import VPTracker
+
+        if controller not in CONTROLLERS:
+            raise ValueError(f"`controller` must be one of {CONTROLLERS}; got {controller!r}")
+        self.name = controller
+        self.camera = camera
+        self.width = corridor_width
+        self.altitude = altitude
+        self.speed = speed
+        self.goal_x = goal_x
+        self.dt = dt
+        # the thesis's controller flies with the thesis's EKF, ours with the default tracker
+        self.tracker = VPTracker((camera.height, camera.width), mode=controller, camera=camera, dt=dt)
+        self.controller = self._make_controller()
+        self.start_x = start_x
+        self._prior = None
+        self.t_start = None
+        self.t_last = None
+        self.min_lines = min_lines
+        self.lines_out_frames = max(1, int(round(lines_out_s / dt)))
+        self._few = 0
+        self.landed = False
+
+    def _make_controller(self):
+        from .. import control
+
+        model = control.LinearModel.thesis()
+        if self.name == "thesis":
+            # the listing's forward pitch (0.1) scaled so that the model's steady speed is `speed`
+            return control.ThesisController(forward=min(self.speed * model.kb[0] / model.ka[0], 1.0),
+                                            altitude_target_m=self.altitude)
+        return control.PositionController(model)
+
+    def target(self, t: float):
+        """The desired state at ``t`` s after the start: ``[start + speed t, 0, altitude, 0]``,
+        holding at the goal."""
+        from ..control import Target
+
+        run = self.goal_x - self.start_x
+        x = min(self.speed * t, run)
+        return Target(x=x, y=0.0, z=self.altitude, vx=self.speed if x < run else 0.0)
+
+    def step(self, det, *, t: float, altitude: float, velocity: np.ndarray, yaw_rate: float,
+             roll: float = 0.0) -> Step:
+        """One processed frame: track, estimate the pose, control.
+
+        ``velocity`` is navdata's (forward, left, up) body velocity, ``yaw_rate`` the gyro's,
+        ``roll`` the IMU's roll (rad).
+        """
+        from ..geometry import corridor_pose
+
+        dt = self.dt if self.t_last is None else max(t - self.t_last, 1e-6)
+        self.t_start = t if self.t_start is None else self.t_start
+        self.t_last = t
+        log: dict = {}
+        t0 = time.perf_counter()
+        self.tracker.step(det, dt=dt, yaw_rate=yaw_rate if self.name == "default" else None)
+        vp = self.tracker.vp
+        cp = None
+        if np.isfinite(vp).all():
+            cp = corridor_pose(det, self.camera, width=self.width, vp=vp, vp_cov=self.tracker.vp_cov, roll=roll,
+                               altitude=altitude, prior=self._prior)
+        if cp is not None and cp.offset is not None:
+            self._prior = cp
+        log["track_ms"] = 1e3 * (time.perf_counter() - t0)
+        n_in = int(np.count_nonzero(det.inliers)) if det.vp is not None else 0
+        log.update(lines=len(det.lines), inliers=n_in, confidence=det.confidence,
+                   vp_track_x=vp[0], vp_track_y=vp[1])
+        if det.vp is not None:
+            log["vp_meas_x"], log["vp_meas_y"] = (float(v) for v in det.vp)
+        if cp is not None:
+            log["heading_est_rad"] = cp.heading
+            log["offset_est_m"] = cp.offset if cp.offset is not None else math.nan
+        t0 = time.perf_counter()
+        cmd = self._control(cp, vp, altitude, velocity, yaw_rate, dt, len(det.lines), n_in, t - self.t_start)
+        log["control_ms"] = 1e3 * (time.perf_counter() - t0)
+        if getattr(cmd, "land", False):
+            self.landed = True
+        return Step(cmd, log)
+
+    def _lines_out(self, n_in: int, t_run: float) -> bool:
+        """Our landing rule: fewer than ``min_lines`` supporting lines for ``lines_out_s``."""
+        self._few = self._few + 1 if n_in < self.min_lines else 0
+        return self._few >= self.lines_out_frames and t_run > 1.0
+
+    def _control(self, cp, vp, altitude, velocity, yaw_rate, dt, n_lines, n_in, t_run):
+        from ..control import Command
+
+        if self.name == "thesis":
+            return self.controller.update(vp=vp, camera=self.camera, altitude_m=altitude, lines_seen=n_lines, dt=dt)
+        if self._lines_out(n_in, t_run):
+            return Command(0.0, 0.0, 0.0, 0.0, land=True)
+        v = np.array([velocity[0], velocity[1], velocity[2], yaw_rate], np.float64)
+        return self.controller.update(pose=cp, velocity_body=v, altitude_m=altitude, dt=dt, target=self.target(t_run))
