@@ -22,7 +22,7 @@ HELP = "fly the simulated AR.Drone down a rendered corridor: render, detect, tra
 _OPTIONS = {
     "distance": "--distance", "speed": "--speed", "controller": "--controller", "resolution": "--resolution",
     "latency_ms": "--latency-ms", "frame_ms": "--frame-ms", "seed": "--seed", "dynamics": "--dynamics",
-    "corridor": "--corridor", "junction": "--junction", "supersample": "--supersample", "preset": "--preset",
+    "corridor": "--corridor", "junction": "--junction", "end_gap": "--end-gap", "supersample": "--supersample", "preset": "--preset",
     "backend": "--backend", "device": "--device", "gusts": "--gusts", "max_time_s": "--max-time",
 }
 
@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed", type=float, default=0.3, help="desired forward speed, m/s")
     parser.add_argument("--controller", default="default", choices=["default", "thesis"],
                         help="ours (position control on the corridor geometry) or the thesis's VP steering")
-    parser.add_argument("--resolution", default="192x108",
+    parser.add_argument("--resolution", default="256x144",
                         help="camera and detection size WxH, or megapixels (16:9); small sizes keep CPU runs fast")
     parser.add_argument("--latency-ms", type=float, default=60.0,
                         help="camera-to-command latency: image time + link time (eq. 5.1)")
@@ -45,7 +45,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the thesis's linear model (eqs. 5.8-5.11) or Newton-Euler (eqs. 5.2-5.7)")
     parser.add_argument("--corridor", default="thesis", help="corridor preset: thesis, office, narrow, dim, plain")
     parser.add_argument("--junction", default="t", choices=["t", "left", "right", "none"],
-                        help="what ends the corridor 1.5 m past the goal")
+                        help="what ends the corridor (--end-gap past the goal)")
+    parser.add_argument("--end-gap", type=float, default=4.0,
+                        help="metres from the goal to the junction; negative: the goal lies in the cross corridor")
     parser.add_argument("--supersample", type=int, default=1, help="renderer rays per pixel, squared")
     parser.add_argument("--max-time", type=float, default=None, help="simulated seconds before giving up")
     parser.add_argument("--out", default=None, help="folder for flight.csv, summary.json and the PNG plots")
@@ -57,7 +59,7 @@ def _config(args: argparse.Namespace):
 
     kw = dict(distance=args.distance, speed=args.speed, controller=args.controller, resolution=args.resolution,
               latency_ms=args.latency_ms, frame_ms=args.frame_ms, gusts=bool(args.gusts), seed=args.seed,
-              dynamics=args.dynamics, corridor=args.corridor,
+              dynamics=args.dynamics, corridor=args.corridor, end_gap=args.end_gap,
               junction=None if args.junction == "none" else args.junction, supersample=args.supersample,
               max_time_s=args.max_time, device=getattr(args, "device", None),
               backend=getattr(args, "backend", None) or "auto", preset=getattr(args, "preset", None) or "default")

@@ -60,7 +60,7 @@ class FrontEnd:
     """
 
     def __init__(self, controller: str, *, camera, corridor_width: float, altitude: float, speed: float,
-                 goal_x: float, start_x: float, dt: float, min_lines: int = 2, lines_out_s: float = 1.0):
+                 goal_x: float, start_x: float, dt: float, min_lines: int = 3, lines_out_s: float = 1.0):
         from ..track import VPTracker
 
         if controller not in CONTROLLERS:
@@ -74,7 +74,6 @@ class FrontEnd:
         self.dt = dt
         # the thesis's controller flies with the thesis's EKF, ours with the default tracker
         self.tracker = VPTracker((camera.height, camera.width), mode=controller, camera=camera, dt=dt)
-        self.controller = self._make_controller()
         self.start_x = start_x
         self._prior = None
         self.t_start = None
@@ -83,6 +82,7 @@ class FrontEnd:
         self.lines_out_frames = max(1, int(round(lines_out_s / dt)))
         self._few = 0
         self.landed = False
+        self.controller = self._make_controller()
 
     def _make_controller(self):
         from .. import control
@@ -90,8 +90,10 @@ class FrontEnd:
         model = control.LinearModel.thesis()
         if self.name == "thesis":
             # the listing's forward pitch (0.1) scaled so that the model's steady speed is `speed`
+            # and its landing rule (fewer than 10 lines after 1000 cycles) counted in our
+            # detector's lines, which are fitted segments, fewer than HoughLinesP's pieces
             return control.ThesisController(forward=min(self.speed * model.kb[0] / model.ka[0], 1.0),
-                                            altitude_target_m=self.altitude)
+                                            altitude_target_m=self.altitude, land_lines=self.min_lines)
         return control.PositionController(model)
 
     def target(self, t: float):

@@ -142,7 +142,11 @@ class FlightConfig:
     junction : {"t", "left", "right", None}
         What lies ``end_gap`` metres past the goal.
     end_gap : float
-        Metres from the goal to the junction (or the closed end wall).
+        Metres from the goal to the junction (or the closed end wall). The boundary lines
+        run out about 2.5 m before a junction (the camera's field of view no longer reaches
+        the floor and ceiling edges): 4 m keeps them in view up to the goal; a negative
+        gap puts the goal inside the cross corridor, so that a run ends with the lines
+        running out (``ended == "lines_out"``) or at the far wall.
     start_x, altitude : float
         Start position along the corridor and flight height (the thesis flew at 1 m).
     start_y, start_yaw : float
@@ -163,7 +167,7 @@ class FlightConfig:
     distance: float = 5.0
     speed: float = 0.3
     controller: str = "default"
-    resolution: Any = (192, 108)
+    resolution: Any = (256, 144)
     latency_ms: float = 60.0
     frame_ms: float = 0.0
     gusts: bool = False
@@ -171,7 +175,7 @@ class FlightConfig:
     dynamics: str = "linear"
     corridor: str = "thesis"
     junction: str | None = "t"
-    end_gap: float = 1.5
+    end_gap: float = 4.0
     start_x: float = 1.0
     start_y: float = 0.0
     start_yaw: float = 0.0
@@ -199,8 +203,9 @@ class FlightConfig:
         s(self, "seed", check_int(self.seed, "seed", lo=0, hi=2**31 - 1))
         s(self, "dynamics", check_choice(self.dynamics, "dynamics", DYNAMICS))
         s(self, "corridor", check_choice(self.corridor, "corridor", tuple(CORRIDOR_PRESETS)))
-        for name in ("end_gap", "start_x", "altitude"):
+        for name in ("start_x", "altitude"):
             s(self, name, check_number(getattr(self, name), name, lo=0.0, positive=True))
+        s(self, "end_gap", check_number(self.end_gap, "end_gap", lo=-1.0 if self.junction else 0.3))
         s(self, "start_y", check_number(self.start_y, "start_y"))
         s(self, "start_yaw", check_number(self.start_yaw, "start_yaw", lo=-1.0, hi=1.0))
         s(self, "supersample", check_int(self.supersample, "supersample", lo=1, hi=8))
