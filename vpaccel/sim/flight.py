@@ -111,7 +111,7 @@ def parse_resolution(value: Any) -> tuple[int, int]:
         w, h = (check_int(int(x) if isinstance(x, np.integer) else x, "resolution", lo=16, hi=8192) for x in value)
         return w, h
     mp = check_number(value, "resolution", lo=0.001, hi=40.0)
-    w = int(round(math.sqrt(mp * 1e6 * 16 / 9) / 8)) * 8
+    w = max(16, int(round(math.sqrt(mp * 1e6 * 16 / 9) / 16)) * 16)  # vpaccel.bench.TABLE_4_1_SIZES' rule
     return w, int(round(w * 9 / 16))
 
 
@@ -304,6 +304,10 @@ class Flight:
         self.camera = Camera.ardrone2(w, h)
         self.renderer = Renderer(self.camera, device=c.device, supersample=c.supersample)
         self.detector = Detector((h, w, 3), device=c.device, preset=c.preset, backend=c.backend, camera=self.camera)
+        # on CUDA the frame stays on the device from the renderer to the Warp detector
+        same = self.detector.device is not None and self.detector.device == self.renderer.device
+        self._image_output = "warp" if self.detector.backend == "warp" and same and self.renderer.device.is_cuda \
+            else "numpy"
         self.frontend = _frontend.FrontEnd(c.controller, camera=self.camera, corridor_width=self.corridor.width,
                                            altitude=c.altitude, speed=c.speed, goal_x=c.goal_x,
                                            start_x=c.start_x, dt=self.dt)
@@ -327,7 +331,8 @@ class Flight:
         dyn, s = self.dynamics, self.state
         pose = dyn.pose(s, self._applied)
         t0 = time.perf_counter()
-        frame = self.renderer.render(self.corridor, pose, effects=self.sensors.effects(k), index=k)
+        frame = self.renderer.render(self.corridor, pose, effects=self.sensors.effects(k), index=k,
+                                     output=self._image_output)
         row["render_ms"] = 1e3 * (time.perf_counter() - t0)
         row["vp_true_x"], row["vp_true_y"] = (float(v) for v in frame.truth.vp)
         alt = self.sensors.altitude(float(dyn.position(s)[2]))
