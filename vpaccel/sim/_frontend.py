@@ -57,10 +57,18 @@ class FrontEnd:
         Fewer supporting lines than this, for ``lines_out_s`` seconds in a row, lands the
         drone (the thesis lands when it sees fewer than 10 lines).
     lines_out_s : float
+    watch_px, watch_frames : float, int
+        The tracker watchdog (default tracker only): when the detector's VP, supported by at
+        least ``min_lines`` lines, lies farther than ``max(watch_px, 4 sigma)`` from the
+        tracker's in ``watch_frames`` of the last ``watch_frames + 3`` processed frames, and
+        those detections lie within ``watch_px`` of their median (one point, seen again and
+        again), the tracker has locked onto something else (it then gates the right lines
+        out) and is restarted there. Counted in the log's ``tracker_resets``.
     """
 
     def __init__(self, controller: str, *, camera, corridor_width: float, altitude: float, speed: float,
-                 goal_x: float, start_x: float, dt: float, min_lines: int = 3, lines_out_s: float = 1.0):
+                 goal_x: float, start_x: float, dt: float, min_lines: int = 3, lines_out_s: float = 1.0,
+                 watch_px: float = 12.0, watch_frames: int = 7):
         from ..track import VPTracker
 
         if controller not in CONTROLLERS:
@@ -83,6 +91,9 @@ class FrontEnd:
         self._few = 0
         self.landed = False
         self.controller = self._make_controller()
+        self.watch_px, self.watch_frames = watch_px, watch_frames
+        self._disagree: list[bool] = []
+        self.resets = 0
 
     def _make_controller(self):
         from .. import control
@@ -120,6 +131,7 @@ class FrontEnd:
         log: dict = {}
         t0 = time.perf_counter()
         self.tracker.step(det, dt=dt, yaw_rate=yaw_rate if self.name == "default" else None)
+        self._watchdog(det)
         vp = self.tracker.vp
         cp = None
         if np.isfinite(vp).all():
@@ -130,7 +142,7 @@ class FrontEnd:
         log["track_ms"] = 1e3 * (time.perf_counter() - t0)
         n_in = int(np.count_nonzero(det.inliers)) if det.vp is not None else 0
         log.update(lines=len(det.lines), inliers=n_in, confidence=det.confidence,
-                   vp_track_x=vp[0], vp_track_y=vp[1])
+                   vp_track_x=vp[0], vp_track_y=vp[1], tracker_resets=self.resets)
         if det.vp is not None:
             log["vp_meas_x"], log["vp_meas_y"] = (float(v) for v in det.vp)
         if cp is not None:
@@ -142,6 +154,31 @@ class FrontEnd:
         if getattr(cmd, "land", False):
             self.landed = True
         return Step(cmd, log)
+
+    def _watchdog(self, det) -> None:
+        if self.name != "default":
+            return  # the thesis's EKF runs as the thesis wrote it
+        n_in = int(np.count_nonzero(det.inliers)) if det.vp is not None else 0
+        if n_in < self.min_lines:
+            return
+        from ..track import VPTracker
+
+        sigma = math.sqrt(max(float(np.linalg.eigvalsh(self.tracker.P)[-1]), 0.0))
+        vp = np.array(det.vp, np.float64)
+        off = float(np.hypot(*(vp - self.tracker.x)))
+        self._disagree = (self._disagree + [(vp, off > max(self.watch_px, 4.0 * sigma))])[-(self.watch_frames + 3):]
+        # a restart needs the detections that disagree to agree with each other (a VP the
+        # camera keeps seeing); a detector that jumps between wrong points must not win
+        pts = np.array([p for p, _ in self._disagree])
+        med = np.median(pts, axis=0)
+        close = np.hypot(*(pts - med).T) < self.watch_px
+        if int(np.count_nonzero(close & np.array([d for _, d in self._disagree]))) >= self.watch_frames:
+            cam = self.camera
+            self.tracker = VPTracker((cam.height, cam.width), mode=self.name, camera=cam, dt=self.dt,
+                                     x0=tuple(pts[close][-1]))
+            self.tracker.update(det)
+            self._disagree = []
+            self.resets += 1
 
     def _lines_out(self, n_in: int, t_run: float) -> bool:
         """Our landing rule: fewer than ``min_lines`` supporting lines for ``lines_out_s``."""

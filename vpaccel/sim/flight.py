@@ -64,6 +64,7 @@ LOG_COLUMNS: dict[str, str] = {
     "vp_track_x": "VP of the tracker after this frame, px",
     "vp_track_y": "",
     "processed": "1 when the pipeline took this frame (0: busy with an earlier one)",
+    "tracker_resets": "restarts of the tracker by the loop's watchdog so far (see vpaccel.sim._frontend)",
     "lines": "lines the detector found",
     "inliers": "lines supporting its VP",
     "confidence": "detector confidence, 0..1",
@@ -247,7 +248,7 @@ class FlightResult:
             w = csv.writer(fh)
             w.writerow(cols)
             data = np.column_stack([self.log[c].astype(np.float64) for c in cols])
-            ints = {"frame", "processed", "lines", "inliers"}
+            ints = {"frame", "processed", "lines", "inliers", "tracker_resets"}
             for row in data:
                 w.writerow([str(int(v)) if c in ints else (f"{v:.6g}" if np.isfinite(v) else "nan")
                             for c, v in zip(cols, row)])
@@ -381,7 +382,8 @@ class Flight:
         c = self.config
         row = dict.fromkeys(LOG_COLUMNS, math.nan)
         row.update(frame=k, t_s=t, x_m=p[0], y_m=p[1], z_m=p[2], yaw_rad=yaw, pitch_rad=pitch, roll_rad=roll,
-                   vx_mps=v[0], vy_mps=v[1], x_des_m=min(c.start_x + c.speed * t, c.goal_x), lines=0, inliers=0)
+                   vx_mps=v[0], vy_mps=v[1], x_des_m=min(c.start_x + c.speed * t, c.goal_x), lines=0, inliers=0,
+                   tracker_resets=self.frontend.resets)
         a = self._applied
         row.update(applied_roll=a.roll, applied_pitch=a.pitch, applied_vz=a.vz, applied_yaw_rate=a.yaw_rate)
         return row
@@ -477,6 +479,7 @@ def summarize(log: dict[str, np.ndarray], config: FlightConfig, ended: str, corr
         "x_reached_m": round(float(log["x_m"][-1]), 3),
         "vp_meas_err_px": vp_err("vp_meas"),
         "vp_track_err_px": vp_err("vp_track"),
+        "tracker_resets": int(log["tracker_resets"][-1]),
         "render_ms": med("render_ms", np.ones_like(proc)),
         "detect_ms": med("detect_ms"),
         "track_ms": med("track_ms"),
