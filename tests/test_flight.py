@@ -12,7 +12,7 @@ from vpaccel.sim import ground_truth
 from vpaccel.sim.flight import LOG_COLUMNS, Flight, FlightConfig, fly, parse_resolution, read_csv
 from vpaccel.sim.world import Disturbances
 
-SMALL = dict(resolution=(192, 108), distance=1.5, speed=0.5, device="cpu")
+SMALL = dict(resolution=(256, 144), distance=1.5, speed=0.5, device="cpu")
 
 
 @pytest.fixture(scope="module")

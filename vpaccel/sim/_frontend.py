@@ -62,8 +62,10 @@ class FrontEnd:
         least ``min_lines`` lines, lies farther than ``max(watch_px, 4 sigma)`` from the
         tracker's in ``watch_frames`` of the last ``watch_frames + 3`` processed frames, and
         those detections lie within ``watch_px`` of their median (one point, seen again and
-        again), the tracker has locked onto something else (it then gates the right lines
-        out) and is restarted there. Counted in the log's ``tracker_resets``.
+        again) and near the horizon's row that the IMU's pitch gives, the tracker has locked
+        onto something else (it then gates the right lines out) and is restarted there; so it
+        is at once when its own VP leaves that row and the frame's VP lies on it. Counted in
+        the log's ``tracker_resets``.
     """
 
     def __init__(self, controller: str, *, camera, corridor_width: float, altitude: float, speed: float,
@@ -117,11 +119,11 @@ class FrontEnd:
         return Target(x=x, y=0.0, z=self.altitude, vx=self.speed if x < run else 0.0)
 
     def step(self, det, *, t: float, altitude: float, velocity: np.ndarray, yaw_rate: float,
-             roll: float = 0.0) -> Step:
+             roll: float = 0.0, pitch: float | None = None) -> Step:
         """One processed frame: track, estimate the pose, control.
 
         ``velocity`` is navdata's (forward, left, up) body velocity, ``yaw_rate`` the gyro's,
-        ``roll`` the IMU's roll (rad).
+        ``roll`` and ``pitch`` the IMU's (rad; the pitch places the VP's row for the watchdog).
         """
         from ..geometry import corridor_pose
 
@@ -131,7 +133,7 @@ class FrontEnd:
         log: dict = {}
         t0 = time.perf_counter()
         self.tracker.step(det, dt=dt, yaw_rate=yaw_rate if self.name == "default" else None)
-        self._watchdog(det)
+        self._watchdog(det, pitch)
         vp = self.tracker.vp
         cp = None
         if np.isfinite(vp).all():
@@ -155,30 +157,47 @@ class FrontEnd:
             self.landed = True
         return Step(cmd, log)
 
-    def _watchdog(self, det) -> None:
+    def _watchdog(self, det, pitch: float | None) -> None:
         if self.name != "default":
             return  # the thesis's EKF runs as the thesis wrote it
         n_in = int(np.count_nonzero(det.inliers)) if det.vp is not None else 0
         if n_in < self.min_lines:
             return
-        from ..track import VPTracker
-
         sigma = math.sqrt(max(float(np.linalg.eigvalsh(self.tracker.P)[-1]), 0.0))
         vp = np.array(det.vp, np.float64)
         off = float(np.hypot(*(vp - self.tracker.x)))
         self._disagree = (self._disagree + [(vp, off > max(self.watch_px, 4.0 * sigma))])[-(self.watch_frames + 3):]
+        pts = np.array([p for p, _ in self._disagree])
+        disagree = np.array([d for _, d in self._disagree])
+        plausible = np.ones(len(pts), bool)
+        tracker_off_horizon = False
+        if pitch is not None:
+            # a corridor's VP lies on the horizon, whose row the IMU's pitch gives (pitch > 0
+            # looks down, the horizon rises): a point far off it is no corridor VP
+            row = self.camera.cy - self.camera.fy * math.tan(pitch)
+            tol = max(self.watch_px, 0.08 * self.camera.height)
+            plausible = np.abs(pts[:, 1] - row) < tol
+            tracker_off_horizon = abs(self.tracker.x[1] - row) > tol
+        if tracker_off_horizon and plausible[-1]:
+            self._restart(det, pts[-1])
+            return
+        if not plausible.any():
+            return
         # a restart needs the detections that disagree to agree with each other (a VP the
         # camera keeps seeing); a detector that jumps between wrong points must not win
-        pts = np.array([p for p, _ in self._disagree])
-        med = np.median(pts, axis=0)
-        close = np.hypot(*(pts - med).T) < self.watch_px
-        if int(np.count_nonzero(close & np.array([d for _, d in self._disagree]))) >= self.watch_frames:
-            cam = self.camera
-            self.tracker = VPTracker((cam.height, cam.width), mode=self.name, camera=cam, dt=self.dt,
-                                     x0=tuple(pts[close][-1]))
-            self.tracker.update(det)
-            self._disagree = []
-            self.resets += 1
+        med = np.median(pts[plausible], axis=0)
+        close = plausible & (np.hypot(*(pts - med).T) < self.watch_px)
+        if int(np.count_nonzero(close & disagree)) >= self.watch_frames:
+            self._restart(det, pts[close][-1])
+
+    def _restart(self, det, vp) -> None:
+        from ..track import VPTracker
+
+        cam = self.camera
+        self.tracker = VPTracker((cam.height, cam.width), mode=self.name, camera=cam, dt=self.dt, x0=tuple(vp))
+        self.tracker.update(det)
+        self._disagree = []
+        self.resets += 1
 
     def _lines_out(self, n_in: int, t_run: float) -> bool:
         """Our landing rule: fewer than ``min_lines`` supporting lines for ``lines_out_s``."""

@@ -348,8 +348,9 @@ class Flight:
         t0 = time.perf_counter()
         det = self.detector.detect(frame.image)
         row["detect_ms"] = 1e3 * (time.perf_counter() - t0)
-        roll_imu = self.sensors.roll(dyn.attitude(s, self._applied)[2])
-        out = self.frontend.step(det, t=t, altitude=alt, velocity=vmeas, yaw_rate=yaw_rate, roll=roll_imu)
+        _, pitch, roll = dyn.attitude(s, self._applied)
+        out = self.frontend.step(det, t=t, altitude=alt, velocity=vmeas, yaw_rate=yaw_rate,
+                                 roll=self.sensors.roll(roll), pitch=self.sensors.roll(pitch))
         row.update(out.log)
         return out.command
 

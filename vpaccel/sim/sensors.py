@@ -40,7 +40,7 @@ class Sensors:
     gyro_sigma : float
         Yaw-rate noise, rad/s.
     attitude_sigma : float
-        Noise of the IMU's roll, rad.
+        Noise of the IMU's roll and pitch, rad.
     image_noise : float
         Sensor noise of the camera, grey levels (one sigma, ``Effects.noise_sigma``).
     exposure_changes : bool
@@ -112,9 +112,9 @@ class SensorModel:
     def yaw_rate(self, r: float) -> float:
         return float(r + self.sensors.gyro_sigma * self._rng.standard_normal())
 
-    def roll(self, roll: float) -> float:
-        """The IMU's roll, rad."""
-        return float(roll + self.sensors.attitude_sigma * self._rng.standard_normal())
+    def roll(self, angle: float) -> float:
+        """The IMU's roll or pitch, rad."""
+        return float(angle + self.sensors.attitude_sigma * self._rng.standard_normal())
 
     def effects(self, k: int) -> Effects:
         """The camera's imaging effects of frame ``k``: exposure and noise (seeded per frame)."""
