@@ -322,6 +322,8 @@ def main(argv=None) -> int:
         raise SystemExit(f"fly_tables: unknown --tables {sorted(bad)}")
     print(_header(args, machine_info(), argv))
     base = dict(resolution=args.resolution, device=args.device, backend=args.backend)
+    if args.jobs > 1:  # compile the kernels once, here, before the workers load them from the cache
+        _run_one({**base, "distance": 0.2, "speed": 0.5, "controller": "default", "seed": 0})
     run = Runner(args.jobs, base)
     raw: dict = {}
     try:
