@@ -17,10 +17,12 @@ ceiling height adds a constraint (one edge is then enough).
 Which line is which edge: a candidate must pass through the VP; its cross-section direction
 ``u`` puts it in one of four quadrants (floor or ceiling, left or right wall). Parallel lines
 of one quadrant (a skirting board's top edge, door bottoms and tops, floor seams, ceiling
-lights) are told apart by a joint choice over the quadrants: each combination (a quadrant
-may also be missing) is solved and scored by the length of its lines, its residual and
-whether the solution is a possible camera position (inside the corridor, the floor below
-and the ceiling above it); a previous pose (``prior=``) adds continuity.
+lights) are told apart by a joint choice over the quadrants: every combination (a quadrant
+may also be missing) is solved at once and scored by the length of its lines, the edges it
+explains (floor edges more than ceiling edges), its misfit, a skirting-board rule and
+whether the solution is a possible camera position (off the walls, above the floor, under
+a ceiling of a corridor's height); a previous pose (``prior=``) adds continuity. See
+:func:`_choose` for the score.
 
 The thesis's own method (chapter 3) is here too, for comparison:
 :func:`calibrate_vp_offset` fits pixels of VP displacement per metre of lateral offset
@@ -57,6 +59,7 @@ __all__ = [
     "classify_boundaries",
     "rotation_from_vp",
     "undistort_segments",
+    "undistort_points",
     "calibrate_vp_offset",
     "QUADRANTS",
 ]
@@ -217,7 +220,10 @@ def _segments_of(detection: Any) -> tuple[np.ndarray, np.ndarray]:
     if seg is not None:
         e = np.asarray(seg.endpoints, np.float64).reshape(-1, 4)
         return e, np.asarray(seg.lengths, np.float64).reshape(-1)
-    lines = getattr(detection, "lines", detection)
+    if hasattr(detection, "lines") and hasattr(detection, "vp"):
+        # a full-line preset (the thesis's): no extents, so heading and pitch only
+        return np.zeros((0, 4)), np.zeros(0)
+    lines = detection
     arr = np.asarray(lines, dtype=np.float64)
     if arr.ndim == 2 and arr.shape[1] == 4:
         return arr, np.hypot(arr[:, 2] - arr[:, 0], arr[:, 3] - arr[:, 1])
@@ -263,7 +269,9 @@ def classify_boundaries(segments: np.ndarray, lengths: np.ndarray, vp: tuple, K:
     to_vp = v - mid
     dmid = np.hypot(*to_vp.T)
     perp = np.abs(dirs[:, 0] * to_vp[:, 1] - dirs[:, 1] * to_vp[:, 0])  # VP's distance from the line
-    ok = (perp <= math.tan(math.radians(tol_deg)) * dmid + 2.0 * vp_sigma) & (dfar - dnear > 0.5 * lengths) & (dmid > 10.0)
+    # the VP's own uncertainty widens the test, by at most 2 px: an uncertain VP (a tracker
+    # after frames without lines) would otherwise let every line near it in
+    ok = (perp <= math.tan(math.radians(tol_deg)) * dmid + 2.0 * min(vp_sigma, 1.0)) & (dfar - dnear > 0.5 * lengths) & (dmid > 10.0)
     if not ok.any():
         return []
     far, dfar, L = far[ok], dfar[ok], lengths[ok]
@@ -360,13 +368,12 @@ def _solve(chosen: list[BoundaryLine], *, z_known=None, h_known=None, rho=None) 
         return None
     A, b, s = np.array(rows), np.array(rhs), np.array(sig)
     Aw, bw = A / s[:, None], b / s
-    U, S, Vt = np.linalg.svd(Aw, full_matrices=False)
+    _, S, Vt = np.linalg.svd(Aw, full_matrices=True)  # Vt (3, 3): its last rows span the null space
     rank = int(np.sum(S > 1e-9 * max(S[0], 1e-300)))
     if rank == 0:
         return None
-    Sinv = np.where(S > 1e-9 * S[0], 1.0 / np.where(S > 0, S, 1.0), 0.0)
-    x = Vt.T @ (Sinv * (U.T @ bw))
-    cov = (Vt.T * Sinv ** 2) @ Vt
+    x = np.linalg.pinv(Aw, rcond=1e-9) @ bw  # the minimum-norm solution
+    cov = np.linalg.pinv(Aw.T @ Aw, rcond=1e-12)
     null = Vt[rank:]
     ident = np.all(np.abs(null) < 1e-6, axis=0) if len(null) else np.ones(3, bool)
     res = Aw @ x - bw
@@ -375,41 +382,139 @@ def _solve(chosen: list[BoundaryLine], *, z_known=None, h_known=None, rho=None) 
     return _Fit(x, cov, ident, residual, float(np.sum(res ** 2)))
 
 
-def _plausible(fit: _Fit, h_known) -> bool:
-    y, z, H = fit.params
-    if fit.identifiable[0] and not abs(y) < 0.5:
-        return False
-    if fit.identifiable[1] and not z > 0:
-        return False
-    if fit.identifiable[1] and fit.identifiable[2] and not H > z:
-        return False
-    return True
+def _rows(c: BoundaryLine) -> tuple[list, float]:
+    """One edge's equation ``(Y_e - y) u_z - (Z_e - z) u_y = 0`` as a row over (y, z, H)."""
+    uy, uz = c.u
+    return [-uz, uy, -uy if c.quadrant.startswith("ceiling") else 0.0], -_EDGE_Y[c.quadrant] * uz
 
 
-def _choose(cands: list[BoundaryLine], *, z_known, h_known, prior, max_per_quadrant: int = 4):
-    """The combination of at most one candidate per quadrant that scores best."""
+def _batch_solve(per: dict, combos: np.ndarray, z_known, h_known):
+    """Weighted least squares of every combination at once (batched SVD, M x 6 x 3).
+
+    Returns the solutions (M, 3), their identifiability (M, 3), chi-square (M,) and the
+    number of edges (M,).
+    """
+    M = len(combos)
+    A = np.zeros((M, 6, 3))
+    B = np.zeros((M, 6))
+    for k, q in enumerate(QUADRANTS):
+        if not per[q]:
+            continue
+        rows = np.array([_rows(c)[0] for c in per[q]] + [[0.0, 0.0, 0.0]])
+        rhs = np.array([_rows(c)[1] for c in per[q]] + [0.0])
+        sig = np.array([max(c.sigma, 1e-6) for c in per[q]] + [1.0])
+        idx = combos[:, k]  # -1 (no edge) picks the zero row
+        A[:, k] = rows[idx] / sig[idx, None]
+        B[:, k] = rhs[idx] / sig[idx]
+    for k, (val, col) in enumerate(((z_known, 1), (h_known, 2))):
+        if val is not None:
+            A[:, 4 + k, col] = 1.0 / max(val[1], 1e-6)
+            B[:, 4 + k] = val[0] / max(val[1], 1e-6)
+    U, S, Vt = np.linalg.svd(A, full_matrices=True)
+    big = S > 1e-9 * np.maximum(S[:, :1], 1e-300)
+    Sinv = np.where(big, 1.0 / np.where(big, S, 1.0), 0.0)
+    x = np.einsum("mji,mj->mi", Vt, Sinv * np.einsum("mji,mj->mi", U[:, :, :3], B))
+    null = ~big  # rows of Vt beyond the rank span the null space
+    ident = ~np.any(null[:, :, None] & (np.abs(Vt) > 1e-6), axis=1)
+    res = np.einsum("mij,mj->mi", A, x) - B
+    return x, ident, (res * res).sum(axis=1)
+
+
+def _skirting_terms(per: dict, combos: np.ndarray, x: np.ndarray, band) -> tuple[np.ndarray, np.ndarray]:
+    """Skirting boards, for every combination: (floor edges with a parallel line just below
+    them, the length of the lines just above its floor edges).
+
+    A skirting board's top edge and the floor edge under it both pass through the VP and
+    fit the rectangle equally well (the floor seems raised by the board's height), so the
+    geometry alone cannot tell them apart; of two wall lines a board's height (5-20 cm)
+    apart, the lower is the floor's edge, and the board's top, often the stronger edge (dark
+    against a light wall), is evidence for the edge under it. "Just above / below" is
+    judged twice: in the combination's geometry (the other line's ray meets the wall's plane
+    ``band`` widths above or below the floor), or, when that geometry is itself off, as a
+    line within 5 degrees in the cross-section, farther from or nearer to straight down.
+    """
+    M = len(combos)
+    below, above = np.zeros(M), np.zeros(M)
+    for k, q in enumerate(QUADRANTS[:2]):
+        cs = per[q]
+        if len(cs) < 2:
+            continue
+        n = len(cs)
+        down = np.array([abs(c.beta + math.pi / 2) for c in cs])
+        tilt = down[None, :] - down[:, None]  # [c, o] > 0: o farther from straight down than c
+        t_up = (tilt > 0) & (tilt < math.radians(5.0))
+        t_dn = (tilt < 0) & (tilt > -math.radians(5.0))
+        L = np.array([c.length for c in cs])
+        u0 = np.array([c.u[0] for c in cs])
+        slope = np.where(np.abs(u0) > 1e-9, np.array([c.u[1] for c in cs]) / np.where(np.abs(u0) > 1e-9, u0, 1.0), np.nan)
+        sel = combos[:, k]
+        has = sel >= 0
+        ci = np.where(has, sel, 0)
+        zh = x[:, 1:2] + (_EDGE_Y[q] - x[:, 0:1]) * slope[None, :]  # (M, n): where o meets c's wall
+        with np.errstate(invalid="ignore"):
+            b_up = (zh > band[0]) & (zh < band[1])
+            b_dn = (zh > -band[1]) & (zh < -band[0])
+        other = np.arange(n)[None, :] != ci[:, None]
+        up = (b_up | t_up[ci]) & other & has[:, None]
+        dn = (b_dn | t_dn[ci]) & ~up & other & has[:, None] & (L[None, :] >= 0.15 * L[ci][:, None])
+        below += dn.any(axis=1)
+        above += np.where(up, L[None, :], 0.0).max(axis=1)
+    return below, above
+
+
+def _choose(cands: list[BoundaryLine], *, z_known, h_known, prior, band, h_range, margin=0.0,
+            max_per_quadrant: int = 4, misfit: float = 0.1, skirting: float = 0.5, per_line: float = 0.1):
+    """The combination of at most one candidate per quadrant that scores best.
+
+    Every combination (up to 5^4) is solved at once (:func:`_batch_solve`), those that put
+    the camera outside the corridor (``margin`` widths off the walls), under the floor, over
+    the ceiling or under a ceiling outside ``h_range`` are dropped, and the rest are scored:
+    the share of the candidates' length it uses, plus ``per_line`` per edge (1.25 times that
+    for a floor edge, 0.75 for a ceiling edge: ceilings carry lights, vents and T-bars
+    parallel to the corridor that pose as their edges), minus ``misfit`` times the
+    chi-square of its redundant equations, minus ``skirting`` per floor edge that has a
+    parallel line just below it, plus the share of the skirting tops just above its floor
+    edges (:func:`_skirting_terms`), minus ``misfit`` times the squared distance (capped at
+    3), in standard deviations, of the offset from the ``prior`` one. Combinations of three
+    edges fit exactly, so for them the evidence terms and the prior decide.
+    """
     per = {q: [c for c in cands if c.quadrant == q][:max_per_quadrant] for q in QUADRANTS}
+    combos = np.array(list(itertools.product(*[range(-1, len(per[q])) for q in QUADRANTS])))[1:]  # not "none at all"
+    if len(combos) == 0:
+        return None
+    x, ident, chi2 = _batch_solve(per, combos, z_known, h_known)
+    y, z, H = x.T
+    ok = ident[:, 0] & (np.abs(y) < 0.5 - margin)
+    ok &= ~ident[:, 1] | (z > 0)
+    ok &= ~(ident[:, 1] & ident[:, 2]) | (H > z)
+    ok &= ~ident[:, 2] | ((H > h_range[0]) & (H < h_range[1]))
+    if not ok.any():
+        return None
     total = sum(c.length for c in cands) or 1.0
-    best, best_score = None, -math.inf
-    for combo in itertools.product(*[[None] + per[q] for q in QUADRANTS]):
-        chosen = [c for c in combo if c is not None]
-        if not chosen:
-            continue
-        fit = _solve(chosen, z_known=z_known, h_known=h_known)
-        if fit is None or not fit.identifiable[0] or not _plausible(fit, h_known):
-            continue
-        # lines seen (their length), minus misfit (chi-square of the redundant rows), minus
-        # the distance from the previous pose in its standard deviations
-        score = sum(c.length for c in chosen) / total - 0.02 * fit.rms
-        if prior is not None:
-            py, ps = prior
-            score -= 0.02 * ((fit.params[0] - py) / ps) ** 2
-        if score > best_score:
-            best, best_score = (chosen, fit), score
-    return best
-
-
-# ----------------------------------------------------------------------------- public
+    lengths = np.zeros(len(combos))
+    n_floor = np.zeros(len(combos))
+    n_all = np.zeros(len(combos))
+    for k, q in enumerate(QUADRANTS):
+        L = np.array([c.length for c in per[q]] + [0.0])
+        lengths += L[combos[:, k]]
+        present = combos[:, k] >= 0
+        n_all += present
+        if q.startswith("floor"):
+            n_floor += present
+    below, above = _skirting_terms(per, combos, x, band)
+    # every edge explained is evidence beyond its length (a short true corner against a
+    # long parallel distractor)
+    score = ((lengths + above) / total + per_line * (1.25 * n_floor + 0.75 * (n_all - n_floor))
+             - misfit * chi2 - skirting * below)
+    if prior is not None:
+        py, ps = prior
+        # capped at 3 sigma: strong evidence in the frame may overrule a stale prior
+        score -= misfit * np.minimum(((y - py) / ps) ** 2, 9.0)
+    score = np.where(ok, score, -np.inf)
+    best = combos[int(np.argmax(score))]
+    chosen = [per[q][i] for q, i in zip(QUADRANTS, best) if i >= 0]
+    fit = _solve(chosen, z_known=z_known, h_known=h_known)
+    return None if fit is None else (chosen, fit)
 
 
 def _vp_of(detection: Any, vp: Any, K: np.ndarray, dist) -> tuple | None:
@@ -455,7 +560,7 @@ def _angles_std(vp: tuple, K: np.ndarray, roll: float, cov: np.ndarray) -> tuple
 def corridor_pose(detection: Any, camera: Any, *, width: float | None = None, vp: Any = None, vp_cov: Any = None,
                   roll: float = 0.0, altitude: float | None = None, altitude_std: float = 0.05,
                   ceiling_height: float | None = None, prior: CorridorPose | None = None,
-                  prior_std: float = 0.05) -> CorridorPose | None:
+                  prior_std: float = 0.05, margin: float | None = None) -> CorridorPose | None:
     """Heading, pitch, lateral offset and height of the camera in a corridor, from one frame.
 
     Parameters
@@ -463,7 +568,8 @@ def corridor_pose(detection: Any, camera: Any, *, width: float | None = None, vp
     detection : Detection, or (N, 4) segments
         Observed pixels (lens-distorted where the camera is); the segments are undistorted
         here (lines, not images). A Detection's ``vp`` and ``sigma_px`` are used unless
-        ``vp`` / ``vp_cov`` are given.
+        ``vp`` / ``vp_cov`` are given. A Detection of a full-line preset (``"thesis"``)
+        has no segment extents: it gives heading and pitch, and no offset.
     camera : vpaccel.Camera, (3, 3) K, or (K, dist) with OpenCV distortion coefficients
         From a field of view: ``vpaccel.Camera.from_hfov(w, h, hfov_deg)``.
     width : float, optional
@@ -483,6 +589,11 @@ def corridor_pose(detection: Any, camera: Any, *, width: float | None = None, vp
         The previous frame's pose: among ambiguous line choices the one nearer to it wins.
     prior_std : float
         How far (in corridor widths) the offset may move between frames for ``prior``.
+    margin : float, optional
+        The camera keeps this far from the walls (metres with ``width``, else widths):
+        solutions closer are not considered. Default 0.1 m (0.07 widths): a drone's camera
+        sits at least half the drone's width from a wall, and a line pair that puts it
+        nearer is a ceiling light or floor seam taken for an edge.
 
     Returns
     -------
@@ -506,6 +617,20 @@ def corridor_pose(detection: Any, camera: Any, *, width: float | None = None, vp
     segs = undistort_segments(segs, (K, dist))
     vp_sigma = math.sqrt(max(np.linalg.eigvalsh(cov)[-1], 0.0))
     cands = classify_boundaries(segs, lengths, v, K, R, vp_sigma=vp_sigma)
+    opts = _choice_options(W, altitude, altitude_std, ceiling_height, prior, prior_std, margin)
+    z_known, h_known = opts["z_known"], opts["h_known"]
+    best = _choose(cands, **opts)
+    base = dict(heading=heading, pitch=pitch, heading_std=h_std, pitch_std=p_std, vp=v)
+    if best is None:
+        return CorridorPose(offset_ratio=None, offset=None, height=None, offset_ratio_std=None, offset_std=None,
+                            height_std=None, **base)
+    chosen, fit = best
+    fit, cov_p = _with_vp_uncertainty(chosen, fit, segs, lengths, v, cov, K, roll, z_known, h_known)
+    return _pose_of(chosen, fit, cov_p, W, base)
+
+
+def _choice_options(W, altitude, altitude_std, ceiling_height, prior, prior_std, margin) -> dict:
+    """The keyword arguments of :func:`_choose`, in corridor widths."""
     z_known = None if altitude is None else (check_number(altitude, "altitude") / W,
                                              check_number(altitude_std, "altitude_std", positive=True) / W)
     h_known = None if ceiling_height is None else (check_number(ceiling_height, "ceiling_height", positive=True) / W,
@@ -513,17 +638,23 @@ def corridor_pose(detection: Any, camera: Any, *, width: float | None = None, vp
     pr = None
     if prior is not None and prior.offset_ratio is not None:
         pr = (prior.offset_ratio, check_number(prior_std, "prior_std", positive=True))
-    best = _choose(cands, z_known=z_known, h_known=h_known, prior=pr)
-    base = dict(heading=heading, pitch=pitch, heading_std=h_std, pitch_std=p_std, vp=v)
-    if best is None:
-        return CorridorPose(offset_ratio=None, offset=None, height=None, offset_ratio_std=None, offset_std=None,
-                            height_std=None, **base)
-    chosen, fit = best
-    fit, cov_p = _with_vp_uncertainty(chosen, fit, segs, lengths, v, cov, K, roll, z_known, h_known)
+    band = (0.03 / W, 0.2 / W) if W is not None else (0.02, 0.13)  # skirting boards, in widths
+    # corridors are 1.9 to 4.5 m high (or 0.8 to 3.5 widths when the width is not known): a
+    # wider range lets ceiling lights (parallel lines inside the ceiling) pose as its edges
+    h_range = (1.9 / W, 4.5 / W) if W is not None else (0.8, 3.5)
+    if margin is None:
+        m = 0.1 / W if W is not None else 0.07
+    else:
+        m = check_number(margin, "margin", lo=0.0) / (W if W is not None else 1.0)
+    return dict(z_known=z_known, h_known=h_known, prior=pr, band=band, h_range=h_range, margin=m)
+
+
+def _pose_of(chosen, fit, cov_p, W, base) -> CorridorPose:
+    """The CorridorPose of a fit (widths) in metres when the width is known."""
     y, z, H = fit.params
     sy, sz, sH = np.sqrt(np.maximum(np.diag(cov_p), 0.0))
     zi, Hi = bool(fit.identifiable[1]), bool(fit.identifiable[2])
-    scale = W if W is not None else None
+    scale = W
     return CorridorPose(
         offset_ratio=float(y), offset=None if scale is None else float(y * scale),
         height=None if scale is None or not zi else float(z * scale),

@@ -20,13 +20,16 @@ Two modes:
     density (px^2 per second, times the frame interval, so a frame-rate change does not
     retune it), optionally the IMU's yaw rate as a control input; the measured angle is the
     line's own direction, and the innovation is wrapped to ``(-pi/2, pi/2]`` (a line has no
-    orientation); per-line noise from the segment length; Mahalanobis gating of each line
-    against the prior; the kept lines applied jointly (one scalar measurement per line, the
-    same as sequential updates at one linearisation point) with one relinearisation
-    (iterated EKF) and the Joseph-form covariance update; no covariance reset on a bad
+    orientation); per-line noise from the segment length and distance; Mahalanobis gating
+    of each line against the prior; the kept lines applied jointly (one scalar measurement
+    per line, the same as sequential updates at one linearisation point), Huber-weighted,
+    then reweighted once with Tukey's biweight on the residuals the update leaves
+    (relinearised at the iterate, an iterated EKF step, when the update moved the VP by
+    more than a pixel); the Joseph-form covariance update; no covariance reset on a bad
     line; predict-only frames when there are no lines; a covariance ceiling so that a long
     outage cannot make it unbounded; a robust (consensus) re-initialisation while the VP is
-    unknown; the normalised innovation squared of every kept line exposed as :attr:`nis`.
+    unknown or lost; the normalised innovation squared of every kept line exposed as
+    :attr:`nis`.
 
 Coordinates: pixels, origin top-left, x right, y down, pixel centres at integers.
 
@@ -65,6 +68,7 @@ __all__ = ["VPTracker", "TrackUpdate", "TRACKER_MODES", "wrap_half_pi"]
 TRACKER_MODES = ("default", "thesis")
 
 _HALF_PI = 0.5 * math.pi
+_SWAP = np.array([[-1.0], [1.0]])  # (dy, dx) -> (-dy, dx)
 
 
 @dataclass(frozen=True)
@@ -228,22 +232,34 @@ def _image_shape(image_shape: Any) -> tuple:
 _DEFAULT_TUNING = {
     # process noise density, (fraction of the image width)^2 per second: the VP of a
     # hovering drone wanders by a few pixels a frame, a turn is followed through the yaw rate
-    "q": 0.03 ** 2,
+    "q": 0.01 ** 2,
     # initial variance and covariance ceiling, (fraction of the width)^2
     "p0": 0.5 ** 2,
     # re-initialise from a consensus while the VP's standard deviation exceeds this fraction
     "reinit": 0.1,
-    # angle noise: a floor for model error (rad) and the end-point noise of a segment (px)
-    "sigma_angle": 0.01,
-    "sigma_px": 1.0,
-    # Mahalanobis gate on one line's NIS (chi-square, 1 dof: 9 is 3 sigma)
+    # angle noise: a floor for model error (rad) and the end-point noise of a segment (px):
+    # a segment of length L measures its angle to 2 sigma_px^2 / L^2 (measured on renders
+    # at 0.2 Mpx: about 0.15 px, so 0.25 leaves room for real sensors)
+    "sigma_angle": 0.002,
+    "sigma_px": 0.25,
+    # a floor on a line's position error at the VP, px (sigma_perp / distance joins the angle noise)
+    "sigma_perp": 1.0,
+    # Mahalanobis gate on one line's NIS (chi-square, 1 dof: 9 is 3 sigma), and the Huber
+    # threshold (in standard deviations) beyond which a gated line's weight falls off
     "gate": 9.0,
+    "huber": 2.0,
+    # Tukey's biweight (in standard deviations) on the residuals the first pass leaves:
+    # measured on the rendered sweep at 0.2 Mpx, 0.56 -> 0.39 px RMS against Huber alone
+    "tukey": 3.0,
     # lines whose point lies closer than this to the VP (px, and than 3 standard deviations
     # of the VP) carry no usable angle: the linearisation fails there
     "min_distance": 8.0,
     # an innovation beyond this (rad) is another direction's line whatever its NIS
     "max_innovation": 0.25,
-    # iterated EKF: relinearisations per frame
+    # frames in a row whose lines mostly disagree with the state before a re-initialisation
+    "lost_after": 3,
+    # passes per frame: the first gates and Huber-weighs, the later ones reweigh with Tukey
+    # (and relinearise when the VP moved by more than a pixel); 1: Tukey on the prior alone
     "iterations": 2,
 }
 
@@ -260,7 +276,8 @@ class VPTracker:
         Shape of the frames in the detection's pixels.
     mode : {"default", "thesis"}
     camera : vpaccel.Camera or (3, 3) K, optional
-        Needed only for ``yaw_rate`` (the focal length turns a yaw rate into a VP speed).
+        Needed only for ``yaw_rate`` and ``pitch_rate`` (the intrinsics turn a body rate
+        into a VP speed).
     dt : float
         Default frame interval, seconds.
     x0 : (2,) optional
@@ -268,8 +285,9 @@ class VPTracker:
     **tuning
         Default mode: ``q`` (process noise density, (fraction of the width)^2 per second),
         ``p0`` (initial variance and ceiling, (fraction of the width)^2), ``reinit``,
-        ``sigma_angle`` (rad), ``sigma_px``, ``gate`` (NIS), ``min_distance`` (px),
-        ``max_innovation`` (rad), ``iterations``. Thesis mode: ``p0`` (px^2, 1000), ``reset`` (1250), ``r`` (0.01),
+        ``sigma_angle`` (rad), ``sigma_px``, ``sigma_perp`` (px), ``gate`` (NIS), ``huber``,
+        ``tukey`` (0: off), ``min_distance`` (px), ``max_innovation`` (rad), ``lost_after``
+        (frames), ``iterations``. Thesis mode: ``p0`` (px^2, 1000), ``reset`` (1250), ``r`` (0.01),
         ``gates`` ((1.0, 0.2)), ``first`` (5), ``min_angle``, ``max_angle``, ``min_length``.
 
     Attributes
@@ -288,7 +306,11 @@ class VPTracker:
         self.shape = _image_shape(image_shape)
         self.mode = check_choice(mode, "mode", TRACKER_MODES)
         self.dt = check_number(dt, "dt", positive=True)
-        self.fx = None if camera is None else float(_k_matrix(camera)[0, 0])
+        K = None if camera is None else _k_matrix(camera)
+        self.fx = None if K is None else float(K[0, 0])
+        self.fy = None if K is None else float(K[1, 1])
+        self.cx = None if K is None else float(K[0, 2])
+        self.cy = None if K is None else float(K[1, 2])
         base = dict(_THESIS_TUNING if self.mode == "thesis" else _DEFAULT_TUNING)
         for k, v in tuning.items():
             if k not in base:
@@ -313,6 +335,7 @@ class VPTracker:
         self.x_post, self.P_post = self.x.copy(), self.P.copy()
         self.nis: list[float] = []
         self.frames = 0
+        self._misses = 0
 
     # ------------------------------------------------------------------ properties
     @property
@@ -334,7 +357,8 @@ class VPTracker:
         return max(self.P[0, 0], self.P[1, 1]) <= lim
 
     # ------------------------------------------------------------------ predict
-    def predict(self, dt: float | None = None, yaw_rate: float | None = None) -> None:
+    def predict(self, dt: float | None = None, yaw_rate: float | None = None, *,
+                pitch_rate: float | None = None) -> None:
         """Propagate the state by one frame.
 
         Parameters
@@ -345,18 +369,31 @@ class VPTracker:
             The body's yaw rate, rad/s, positive turning left (``vpaccel.Pose``'s yaw): the
             VP moves right by ``fx (1 + u^2) yaw_rate dt``, ``u = (vx - cx) / fx``. Needs
             ``camera``. Ignored in thesis mode (the thesis has no control input).
+        pitch_rate : float, optional
+            The body's pitch rate, rad/s, positive nose down: the VP moves up by
+            ``fy (1 + v^2) pitch_rate dt``, ``v = (vy - cy) / fy`` (small roll assumed).
         """
         dt = self.dt if dt is None else check_number(dt, "dt", positive=True)
         if self.mode == "default":
-            if yaw_rate is not None:
-                r = check_number(yaw_rate, "yaw_rate")
+            for name, rate in (("yaw_rate", yaw_rate), ("pitch_rate", pitch_rate)):
+                if rate is None:
+                    continue
+                r = check_number(rate, name)
                 if self.fx is None:
-                    raise ValueError("`yaw_rate` needs the tracker's `camera` (its focal length)")
-                u = (self.x[0] - (self.shape[1] - 1) / 2.0) / self.fx
-                self.x = self.x + np.array([self.fx * (1.0 + u * u) * r * dt, 0.0])
+                    raise ValueError(f"`{name}` needs the tracker's `camera` (its focal length)")
+                if name == "yaw_rate":
+                    u = (self.x[0] - self.cx) / self.fx
+                    self.x = self.x + np.array([self.fx * (1.0 + u * u) * r * dt, 0.0])
+                else:
+                    v = (self.x[1] - self.cy) / self.fy
+                    self.x = self.x - np.array([0.0, self.fy * (1.0 + v * v) * r * dt])
             q = self.tuning["q"] * self.shape[1] ** 2 * dt
-            self.P = self.P + np.eye(2) * q
-            self._ceiling()
+            P = self.P.copy()
+            P[0, 0] += q
+            P[1, 1] += q
+            self.P = P
+            if P[0, 0] > self._p0 or P[1, 1] > self._p0:
+                self._ceiling()
         self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
 
     def _ceiling(self) -> None:
@@ -388,9 +425,10 @@ class VPTracker:
         self.x_post, self.P_post = self.x.copy(), self.P.copy()
         return TrackUpdate(self.vp, self.P.copy(), used, rej, tuple(nis), meas)
 
-    def step(self, measurement: Any = None, *, dt: float | None = None, yaw_rate: float | None = None) -> TrackUpdate:
+    def step(self, measurement: Any = None, *, dt: float | None = None, yaw_rate: float | None = None,
+             pitch_rate: float | None = None) -> TrackUpdate:
         """:meth:`predict` then :meth:`update`."""
-        self.predict(dt, yaw_rate)
+        self.predict(dt, yaw_rate, pitch_rate=pitch_rate)
         return self.update(measurement)
 
     # ------------------------------------------------------------------ thesis
@@ -448,10 +486,10 @@ class VPTracker:
 
     # ------------------------------------------------------------------ default
     def _noise(self, m: _Lines) -> np.ndarray:
-        """Angle variance per line: model floor plus a fitted segment's 12 sigma^2 / L^3."""
+        """Angle variance per line: a model floor plus the end points' ``2 sigma_px^2 / L^2``."""
         t = self.tuning
         L = np.where(np.isfinite(m.length) & (m.length > 1.0), m.length, 30.0)
-        return t["sigma_angle"] ** 2 + 12.0 * t["sigma_px"] ** 2 / L ** 3
+        return t["sigma_angle"] ** 2 + 2.0 * t["sigma_px"] ** 2 / L ** 2
 
     def _consensus(self, m: _Lines, R: np.ndarray) -> tuple | None:
         """A VP hypothesis while none is known: the detection's, or the pairwise intersection
@@ -482,57 +520,109 @@ class VPTracker:
             return 0, 0, [], None
         R = self._noise(m)
         meas = None
-        if not self.initialized:
+        if not self.initialized or self._misses >= self.tuning["lost_after"]:
             meas = self._consensus(m, R)
             if meas is None:
                 return 0, len(m.lines), [], None
             sig = m.sigma if m.sigma is not None else 0.02 * self.shape[1]
             self.x = np.array(meas, dtype=np.float64)
             self.P = np.eye(2) * max(2.0 * sig, 1.0) ** 2
-        return self._iterated(m, R, meas)
+            self._misses = 0
+        out = self._iterated(m, R, meas)
+        # lost: frames whose lines mostly disagree with the state, or whose detection's own VP
+        # lies over 5 sigma away (the VP jumped during an outage, or a wrong lock); after
+        # `lost_after` of them in a row, re-initialise
+        enough = out[0] >= max(2, 0.2 * len(m.lines))
+        if enough and m.vp is not None and m.sigma is not None:
+            (p00, p01), (_, p11) = self.P.tolist()
+            s2 = m.sigma * m.sigma + 1.0
+            a, b, c = p00 + s2, p01, p11 + s2
+            ex, ey = m.vp[0] - self.x[0], m.vp[1] - self.x[1]
+            enough = (c * ex * ex - 2 * b * ex * ey + a * ey * ey) / (a * c - b * b) < 25.0
+        self._misses = 0 if enough else self._misses + 1
+        return out
 
     def _iterated(self, m: _Lines, R: np.ndarray, meas) -> tuple:
+        """Gate every line against the prior, then iterate the joint update on the kept ones.
+
+        Written for speed (about 45 numpy calls a frame on (2, N) arrays, the 2x2 algebra in
+        Python floats): the tracker must cost well under 0.1 ms a frame (``bench/test_track.py``).
+        """
         t = self.tuning
-        x_pr, P_pr = self.x.copy(), self.P.copy()
-        px, py = m.points[:, 0], m.points[:, 1]
-        (a, b), (_, c) = P_pr.tolist()
-        Pi = _inv2(a, b, c)  # the prior's information matrix
-        x = x_pr
-        keep = None
+        (xp0, xp1) = self.x.tolist()
+        P = self.P
+        (a, b), (_, c) = P.tolist()
+        pts = m.points.T  # (2, N)
+        X = self.x[:, None] - pts  # rows dx, dy: from each line's point to the VP
+        d2 = (X * X).sum(axis=0)
         dmin2 = max(t["min_distance"], 3.0 * math.sqrt(max(a, c))) ** 2
+        far = d2 > dmin2
+        d2 = np.maximum(d2, dmin2)  # the near lines are dropped below; keep their H finite
+        H = X[::-1] * _SWAP / d2  # rows h0 = -dy / d^2, h1 = dx / d^2
+        # wrapped to (-pi/2, pi/2): a line has no orientation (atan(tan()) is two ufunc calls)
+        r = np.arctan(np.tan(m.angle - np.arctan2(X[1], X[0])))
+        # a segment's position noise seen as an angle from the VP: near lines would
+        # otherwise pin the VP to within a fraction of a pixel
+        R = R + t["sigma_perp"] ** 2 / d2
+        S = ((P @ H) * H).sum(axis=0) + R
+        nis_all = r * r / S
+        keep = far & (nis_all < t["gate"]) & (np.abs(r) < t["max_innovation"])
+        idx = np.flatnonzero(keep)
+        n_used = len(idx)
+        if n_used == 0:
+            return 0, len(R), [], meas
+        R, H, yv, nis = R[idx], H[:, idx], r[idx], nis_all[idx]  # (np.vstack first costs more)
+        pts, ang = pts[:, idx], m.angle[idx]
+        iR = 1.0 / R
+        tk = iR / t["tukey"] ** 2 if t["tukey"] > 0 else None
+        if t["iterations"] <= 1 and tk is not None:
+            w = np.maximum(0.0, 1.0 - nis / t["tukey"] ** 2) ** 2 * iR
+        else:
+            # Huber weights on the gated lines: one line inside the gate but off the
+            # consensus cannot pull like a good one
+            w = np.minimum(1.0, t["huber"] / np.sqrt(np.maximum(nis, 1e-300))) * iR
+        det = a * c - b * b
+        i00, i01, i11 = c / det, -b / det, a / det  # the prior's information
+        x0, x1 = xp0, xp1
         for it in range(max(1, int(t["iterations"]))):
-            dx, dy = x[0] - px, x[1] - py
-            d2 = dx * dx + dy * dy
-            far = d2 > dmin2
-            d2 = np.where(far, d2, 1.0)
-            h0, h1 = -dy / d2, dx / d2
-            # innovation at the linearisation point x, referred to the prior (iterated EKF)
-            yv = wrap_half_pi(m.angle - np.arctan2(dy, dx)) + h0 * (x[0] - x_pr[0]) + h1 * (x[1] - x_pr[1])
-            if keep is None:
-                S = h0 * h0 * a + 2 * h0 * h1 * b + h1 * h1 * c + R
-                nis_all = yv * yv / S
-                keep = far & (nis_all < t["gate"]) & (np.abs(yv) < t["max_innovation"])
-                if not keep.any():
-                    return 0, int(len(R)), [], meas
-            wv = keep / R
-            J00, J01, J11 = (wv * h0 * h0).sum(), (wv * h0 * h1).sum(), (wv * h1 * h1).sum()
-            g0, g1 = (wv * h0 * yv).sum(), (wv * h1 * yv).sum()
-            Pp = _inv2(Pi[0, 0] + J00, Pi[0, 1] + J01, Pi[1, 1] + J11)
-            x = x_pr + Pp @ np.array([g0, g1])
-        J = np.array([[J00, J01], [J01, J11]])
-        IKH = np.eye(2) - Pp @ J
-        # Joseph form: (I - K H) P (I - K H)^T + K R K^T, with K R K^T = Pp J Pp
-        self.P = IKH @ P_pr @ IKH.T + Pp @ J @ Pp
-        self.P = 0.5 * (self.P + self.P.T)
-        self.x = x
-        nis = nis_all[keep].tolist()
-        return int(keep.sum()), int(len(R) - keep.sum()), nis, meas
-
-
-def _inv2(a: float, b: float, c: float) -> np.ndarray:
-    """Inverse of the symmetric 2x2 ``[[a, b], [b, c]]`` (a 2x2 by hand beats np.linalg here)."""
-    det = a * c - b * b
-    return np.array([[c, -b], [-b, a]]) / det
+            if it:
+                e = np.array([x0 - xp0, x1 - xp1])
+                if abs(e[0]) + abs(e[1]) > 1.0:
+                    # moved by more than a pixel (a transient): relinearise at the iterate
+                    # (iterated EKF), innovations referred to the prior
+                    X = np.array([[x0], [x1]]) - pts
+                    H = X[::-1] * _SWAP / (X * X).sum(axis=0)
+                    res = np.arctan(np.tan(ang - np.arctan2(X[1], X[0])))
+                    yv = res + e @ H
+                else:
+                    # steady state: the same linearisation (the lines are >= min_distance
+                    # away and the VP moved by a fraction of a pixel; relinearising costs
+                    # twice the time for no measured gain), residuals left by the update
+                    res = yv - e @ H
+                if tk is not None:
+                    # Tukey's redescending weights (IRLS): the lines the consensus leaves
+                    # behind stop pulling (the gate decided on the prior alone)
+                    w = np.square(np.maximum(0.0, 1.0 - res * res * tk)) * iR
+            WH = H * w
+            (J00, J01), (_, J11) = (WH @ H.T).tolist()
+            g0, g1 = (WH @ yv).tolist()
+            A00, A01, A11 = i00 + J00, i01 + J01, i11 + J11
+            dA = A00 * A11 - A01 * A01
+            q00, q01, q11 = A11 / dA, -A01 / dA, A00 / dA  # the posterior covariance
+            x0, x1 = xp0 + q00 * g0 + q01 * g1, xp1 + q01 * g0 + q11 * g1
+        # Joseph form, (I - K H) P (I - K H)^T + K R K^T with K H = Pp J and K R K^T = Pp J Pp:
+        # symmetric and positive by construction, unlike (I - K H) P in floating point
+        u00, u01 = q00 * J00 + q01 * J01, q00 * J01 + q01 * J11  # U = Pp J
+        u10, u11 = q01 * J00 + q11 * J01, q01 * J01 + q11 * J11
+        k00, k01, k10, k11 = 1.0 - u00, -u01, -u10, 1.0 - u11  # I - U
+        t00, t01, t10, t11 = k00 * a + k01 * b, k00 * b + k01 * c, k10 * a + k11 * b, k10 * b + k11 * c
+        m00, m11 = t00 * k00 + t01 * k01, t10 * k10 + t11 * k11
+        m01 = 0.5 * ((t00 * k10 + t01 * k11) + (t10 * k00 + t11 * k01))
+        n00, n11 = u00 * q00 + u01 * q01, u10 * q01 + u11 * q11
+        n01 = 0.5 * ((u00 * q01 + u01 * q11) + (u10 * q00 + u11 * q01))
+        self.P = np.array([[m00 + n00, m01 + n01], [m01 + n01, m11 + n11]])
+        self.x = np.array([x0, x1])
+        return n_used, len(keep) - n_used, nis.tolist(), meas
 
 
 def _k_matrix(camera: Any) -> np.ndarray:
