@@ -94,7 +94,8 @@ class FrontEnd:
         self.landed = False
         self.controller = self._make_controller()
         self.watch_px, self.watch_frames = watch_px, watch_frames
-        self._disagree: list[bool] = []
+        self._disagree: list = []
+        self._pitch_prev = None
         self.resets = 0
 
     def _make_controller(self):
@@ -132,7 +133,16 @@ class FrontEnd:
         self.t_last = t
         log: dict = {}
         t0 = time.perf_counter()
-        self.tracker.step(det, dt=dt, yaw_rate=yaw_rate if self.name == "default" else None)
+        # the gyro's rates move the VP in the default tracker's prediction; the pitch rate is the
+        # IMU's pitch change over the frame (the linear model's tilt steps with the command)
+        pitch_rate = None
+        if pitch is not None and self._pitch_prev is not None:
+            pitch_rate = (pitch - self._pitch_prev) / dt
+        self._pitch_prev = pitch
+        if self.name == "default":
+            self.tracker.step(det, dt=dt, yaw_rate=yaw_rate, pitch_rate=pitch_rate)
+        else:
+            self.tracker.step(det, dt=dt)
         self._watchdog(det, pitch)
         vp = self.tracker.vp
         cp = None
