@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -66,11 +66,14 @@ class FrontEnd:
         onto something else (it then gates the right lines out) and is restarted there; so it
         is at once when its own VP leaves that row and the frame's VP lies on it. Counted in
         the log's ``tracker_resets``.
+    gate_rad, resync_s : float
+        The gyro gate (default tracker only, :meth:`_gyro_gate`): the IMU's yaw rate is part
+        of the thesis's state vector (eq. 5.14); a VP that jumps without a turn is undone.
     """
 
     def __init__(self, controller: str, *, camera, corridor_width: float, altitude: float, speed: float,
                  goal_x: float, start_x: float, dt: float, min_lines: int = 3, lines_out_s: float = 1.0,
-                 watch_px: float = 12.0, watch_frames: int = 7):
+                 watch_px: float = 12.0, watch_frames: int = 7, gate_rad: float = 0.05, resync_s: float = 2.0):
         from ..track import VPTracker
 
         if controller not in CONTROLLERS:
@@ -96,6 +99,9 @@ class FrontEnd:
         self.watch_px, self.watch_frames = watch_px, watch_frames
         self._disagree: list = []
         self._pitch_prev = None
+        self.gate_rad, self.resync_s = gate_rad, resync_s
+        self._psi = None  # the heading held by the gyro (pan angle of the tracked VP), rad
+        self._bad_s = 0.0
         self.resets = 0
 
     def _make_controller(self):
@@ -139,18 +145,23 @@ class FrontEnd:
         if pitch is not None and self._pitch_prev is not None:
             pitch_rate = (pitch - self._pitch_prev) / dt
         self._pitch_prev = pitch
+        gated = False
         if self.name == "default":
             self.tracker.step(det, dt=dt, yaw_rate=yaw_rate, pitch_rate=pitch_rate)
+            gated = self._gyro_gate(yaw_rate, dt)
+            self._watchdog(det, pitch)
         else:
             self.tracker.step(det, dt=dt)
-        self._watchdog(det, pitch)
         vp = self.tracker.vp
         cp = None
         if np.isfinite(vp).all():
             cp = corridor_pose(det, self.camera, width=self.width, vp=vp, vp_cov=self.tracker.vp_cov, roll=roll,
                                altitude=altitude, prior=self._prior)
+        if cp is not None and gated:  # this frame's lines disagree with the gyro: no offset from them
+            cp = replace(cp, offset=None, offset_ratio=None, offset_std=None, offset_ratio_std=None)
         if cp is not None and cp.offset is not None:
             self._prior = cp
+        log["gated"] = int(gated)
         log["track_ms"] = 1e3 * (time.perf_counter() - t0)
         n_in = int(np.count_nonzero(det.inliers)) if det.vp is not None else 0
         log.update(lines=len(det.lines), inliers=n_in, confidence=det.confidence,
@@ -166,6 +177,28 @@ class FrontEnd:
         if getattr(cmd, "land", False):
             self.landed = True
         return Step(cmd, log)
+
+    def _gyro_gate(self, yaw_rate: float, dt: float) -> bool:
+        """Hold the tracker to the gyro: a VP whose heading jumps away from the gyro-propagated
+        heading by more than ``gate_rad`` in one frame (the drone did not turn) is undone
+        (the tracker goes back to its prior, which the gyro moved), until the vision has
+        disagreed for ``resync_s`` seconds in a row. Returns True for a rejected frame."""
+        cam = self.camera
+        pan = math.atan((self.tracker.x[0] - cam.cx) / cam.fx)
+        if self._psi is None:
+            self._psi = pan
+            return False
+        pred = self._psi + yaw_rate * dt
+        if abs(pan - pred) <= self.gate_rad:
+            self._psi, self._bad_s = pred + 0.5 * (pan - pred), 0.0
+            return False
+        if self._bad_s >= self.resync_s:
+            self._psi, self._bad_s = pan, 0.0
+            return False
+        self.tracker.x, self.tracker.P = self.tracker.x_prior.copy(), self.tracker.P_prior.copy()
+        self._psi = pred
+        self._bad_s += dt
+        return True
 
     def _watchdog(self, det, pitch: float | None) -> None:
         if self.name != "default":
@@ -207,6 +240,7 @@ class FrontEnd:
         self.tracker = VPTracker((cam.height, cam.width), mode=self.name, camera=cam, dt=self.dt, x0=tuple(vp))
         self.tracker.update(det)
         self._disagree = []
+        self._psi = None  # the gyro-held heading follows the restarted tracker
         self.resets += 1
 
     def _lines_out(self, n_in: int, t_run: float) -> bool:

@@ -65,6 +65,7 @@ LOG_COLUMNS: dict[str, str] = {
     "vp_track_y": "",
     "processed": "1 when the pipeline took this frame (0: busy with an earlier one)",
     "tracker_resets": "restarts of the tracker by the loop's watchdog so far (see vpaccel.sim._frontend)",
+    "gated": "1 when the gyro gate undid this frame's tracker update (the VP jumped, the drone did not turn)",
     "lines": "lines the detector found",
     "inliers": "lines supporting its VP",
     "confidence": "detector confidence, 0..1",
@@ -248,7 +249,7 @@ class FlightResult:
             w = csv.writer(fh)
             w.writerow(cols)
             data = np.column_stack([self.log[c].astype(np.float64) for c in cols])
-            ints = {"frame", "processed", "lines", "inliers", "tracker_resets"}
+            ints = {"frame", "processed", "lines", "inliers", "tracker_resets", "gated"}
             for row in data:
                 w.writerow([str(int(v)) if c in ints else (f"{v:.6g}" if np.isfinite(v) else "nan")
                             for c, v in zip(cols, row)])
@@ -481,6 +482,7 @@ def summarize(log: dict[str, np.ndarray], config: FlightConfig, ended: str, corr
         "vp_meas_err_px": vp_err("vp_meas"),
         "vp_track_err_px": vp_err("vp_track"),
         "tracker_resets": int(log["tracker_resets"][-1]),
+        "gated_frames": int(np.nansum(log["gated"])),
         "render_ms": med("render_ms", np.ones_like(proc)),
         "detect_ms": med("detect_ms"),
         "track_ms": med("track_ms"),
