@@ -385,7 +385,7 @@ class Flight:
         row = dict.fromkeys(LOG_COLUMNS, math.nan)
         row.update(frame=k, t_s=t, x_m=p[0], y_m=p[1], z_m=p[2], yaw_rad=yaw, pitch_rad=pitch, roll_rad=roll,
                    vx_mps=v[0], vy_mps=v[1], x_des_m=min(c.start_x + c.speed * t, c.goal_x), lines=0, inliers=0,
-                   tracker_resets=self.frontend.resets)
+                   tracker_resets=self.frontend.resets, gated=0)
         a = self._applied
         row.update(applied_roll=a.roll, applied_pitch=a.pitch, applied_vz=a.vz, applied_yaw_rate=a.yaw_rate)
         return row
