@@ -139,3 +139,28 @@ def test_config_errors_name_the_option():
     assert parse_resolution(0.2) == (592, 333) and parse_resolution(0.025) == (208, 117)  # Table 4.1 sizes
     assert FlightConfig(disturbances=Disturbances.calm()).to_dict()["disturbances"]["gust_sigma"] == 0.0
     assert Camera.ardrone2(*parse_resolution("256x144")).hfov_deg == pytest.approx(92.0)
+
+
+def test_gyro_gate_undoes_a_jump_without_a_turn():
+    from types import SimpleNamespace
+
+    from vpaccel.sim._frontend import FrontEnd
+
+    cam = Camera.ardrone2(256, 144)
+    fe = FrontEnd("default", camera=cam, corridor_width=1.5, altitude=1.0, speed=0.3, goal_x=5.0, start_x=1.0,
+                  dt=1 / 30)
+    trk = SimpleNamespace(x=np.array([cam.cx, 71.5]), P=np.eye(2), x_prior=None, P_prior=np.eye(2) * 2)
+    fe.tracker = trk
+
+    def frame(vp_x, yaw_rate):
+        trk.x_prior, trk.x = trk.x.copy(), np.array([vp_x, 71.5])
+        return fe._gyro_gate(yaw_rate, 1 / 30)
+
+    assert not frame(cam.cx, 0.0)  # the first frame sets the heading
+    assert frame(cam.cx + 60.0, 0.0) and trk.x[0] == cam.cx  # a 0.4 rad jump, the gyro still: undone
+    np.testing.assert_array_equal(trk.P, np.eye(2) * 2)
+    assert not frame(cam.cx + cam.fx * math.tan(0.01), 0.3)  # a real turn of 0.01 rad in a frame
+    for _ in range(70):  # a disagreement that lasts 2 s is accepted
+        if not frame(cam.cx + 60.0, 0.0):
+            break
+    assert trk.x[0] == cam.cx + 60.0
