@@ -39,7 +39,7 @@ def test_log_columns_and_clock(flight):
     np.testing.assert_allclose(np.diff(r.log["t_s"][:-1]), 1 / 30, atol=1e-12)
     np.testing.assert_array_equal(r.log["frame"], np.arange(n))
     t = r.log["t_s"]
-    np.testing.assert_allclose(r.log["x_des_m"], np.minimum(1.0 + 0.5 * t, 2.5), atol=1e-12)
+    np.testing.assert_allclose(r.log["x_des_m"], 1.0 + 0.5 * t, atol=1e-12)
     assert (r.log["processed"][:-1] == 1).all()  # frame_ms 0: every frame; the last row is the end state
     y = r.log["y_m"]
     assert r.summary["rms_y_m"] == pytest.approx(math.sqrt(np.mean(y * y)), abs=1e-4)

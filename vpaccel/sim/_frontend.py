@@ -117,13 +117,12 @@ class FrontEnd:
         return control.PositionController(model)
 
     def target(self, t: float):
-        """The desired state at ``t`` s after the start: ``[start + speed t, 0, altitude, 0]``,
-        holding at the goal."""
+        """The desired state at ``t`` s after the start: ``[start + speed t, 0, altitude, 0]``
+        (the thesis's ``[0.3 t, 0, 1, 0]``). It does not stop at the goal: the odometry that
+        the controller integrates drifts, and the run ends where the drone really crosses it."""
         from ..control import Target
 
-        run = self.goal_x - self.start_x
-        x = min(self.speed * t, run)
-        return Target(x=x, y=0.0, z=self.altitude, vx=self.speed if x < run else 0.0)
+        return Target(x=self.speed * t, y=0.0, z=self.altitude, vx=self.speed)
 
     def step(self, det, *, t: float, altitude: float, velocity: np.ndarray, yaw_rate: float,
              roll: float = 0.0, pitch: float | None = None) -> Step:

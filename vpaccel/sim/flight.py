@@ -56,7 +56,7 @@ LOG_COLUMNS: dict[str, str] = {
     "roll_rad": "true roll (camera), rad (+ right side down)",
     "vx_mps": "true forward body velocity, m/s",
     "vy_mps": "true left body velocity, m/s",
-    "x_des_m": "desired position along the corridor (start + speed t, up to the goal), m",
+    "x_des_m": "desired position along the corridor (start + speed t), m",
     "vp_true_x": "exact vanishing point (renderer's ground truth), px",
     "vp_true_y": "",
     "vp_meas_x": "VP measured by the detector this frame, px (NaN: none or not processed)",
@@ -384,7 +384,7 @@ class Flight:
         c = self.config
         row = dict.fromkeys(LOG_COLUMNS, math.nan)
         row.update(frame=k, t_s=t, x_m=p[0], y_m=p[1], z_m=p[2], yaw_rad=yaw, pitch_rad=pitch, roll_rad=roll,
-                   vx_mps=v[0], vy_mps=v[1], x_des_m=min(c.start_x + c.speed * t, c.goal_x), lines=0, inliers=0,
+                   vx_mps=v[0], vy_mps=v[1], x_des_m=c.start_x + c.speed * t, lines=0, inliers=0,
                    tracker_resets=self.frontend.resets, gated=0)
         a = self._applied
         row.update(applied_roll=a.roll, applied_pitch=a.pitch, applied_vz=a.vz, applied_yaw_rate=a.yaw_rate)
@@ -440,7 +440,8 @@ class Flight:
 def summarize(log: dict[str, np.ndarray], config: FlightConfig, ended: str, corridor: Any = None) -> dict:
     """The run's summary: the errors of Table 6.1 and how the run ended.
 
-    ``max_abs_x_m`` is the largest ``|x - x_des|`` (x_des = start + speed t, up to the goal),
+    ``max_abs_x_m`` is the largest ``|x - x_des|`` (x_des = start + speed t, the thesis's
+    desired trajectory; the run ends when the drone crosses the goal),
     ``max_abs_y_m`` and ``rms_y_m`` the lateral offset from the centre line, over every
     logged frame (the last row is the state where the run ended).
     """
