@@ -95,7 +95,7 @@ def render(size, poses, *, device, noise, jpeg, cache, tag):
 
 
 def detect_all(images, cam, preset):
-    from vpaccel.detect import Detector
+    from vpaccel.detector import Detector
 
     det = Detector(images.shape[1:], preset=preset, backend="reference", camera=cam.K)
     return [det.detect(im) for im in images]

@@ -147,7 +147,7 @@ def _cm(v: float) -> str:
 def sweep_errors(mpx: float, *, device, backend: str, frames: int, seed: int) -> dict:
     """The thesis's sideways sweep at one resolution: offset and VP errors, update rate."""
     from vpaccel.camera import Camera
-    from vpaccel.detect import Detector
+    from vpaccel.detector import Detector
     from vpaccel.geometry import corridor_pose
     from vpaccel.sim import Effects, Renderer, ground_truth, sideways_sweep
     from vpaccel.sim.flight import parse_resolution
@@ -198,7 +198,7 @@ def sweep_errors(mpx: float, *, device, backend: str, frames: int, seed: int) ->
 def frame_ms(device, backend: str, preset: str = "default", n: int = 20) -> float:
     """Median ``detect`` time (ms) of rendered 576x324 frames, warmed up."""
     from vpaccel.camera import Camera, Pose
-    from vpaccel.detect import Detector
+    from vpaccel.detector import Detector
     from vpaccel.sim import Effects, Renderer
     from vpaccel.sim.world import corridor_preset
 

@@ -298,7 +298,7 @@ class Flight:
 
     def _build_camera_and_pipeline(self) -> None:
         from ..camera import Camera
-        from ..detect import Detector
+        from ..detector import Detector
         from .render import Renderer
 
         c = self.config
