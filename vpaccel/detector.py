@@ -403,8 +403,6 @@ class Detector:
         again after the point list grew); returns the stages left to run on the host side."""
         from ._warp_stages import FrameGraph
 
-        if is_warp_array(frame) and frame.device != self.device:
-            raise DeviceError(f"`frame` lives on {frame.device.alias} but the detector on {self.device.alias}")
         g = self._graph
         if g is not None and g.valid():
             g.upload(frame)
