@@ -123,6 +123,18 @@ def _launch_size(points, count) -> int:
     return points.shape[0]
 
 
+def _points_on(device, pts, cnt, grd, on_warp: bool) -> tuple:
+    """Checked points (and gradients) as Warp arrays on ``device`` with the launch size:
+    Warp input as it is, numpy uploaded (one dummy row when empty)."""
+    if on_warp:
+        return pts, grd, _launch_size(pts, cnt)
+    wpts = wp.array(pts.reshape(-1, 2) if cnt else np.zeros((1, 2), np.int32), dtype=wp.vec2i, device=device)
+    wgrd = None
+    if grd is not None:
+        wgrd = wp.array(grd if cnt else np.zeros((1, 2), np.float32), dtype=wp.vec2f, device=device)
+    return wpts, wgrd, cnt
+
+
 def _count_array(io: Io, count: Any):
     if is_warp_array(count):
         return count
@@ -478,15 +490,7 @@ def hough_dual(points: Any, shape: Any, *, count: Any = None, grads: Any = None,
     io = _device_of(on_warp, pts, device)
     acc0 = wp.zeros(geo.shape(0), dtype=wp.int32, device=io.device)
     acc1 = wp.zeros(geo.shape(1), dtype=wp.int32, device=io.device)
-    if on_warp:
-        n_launch = _launch_size(pts, cnt)
-        wpts, wgrd = pts, grd
-    else:
-        n_launch = cnt
-        wpts = wp.array(pts.reshape(-1, 2) if cnt else np.zeros((1, 2), np.int32), dtype=wp.vec2i, device=io.device)
-        wgrd = None
-        if grd is not None:
-            wgrd = wp.array(grd if cnt else np.zeros((1, 2), np.float32), dtype=wp.vec2f, device=io.device)
+    wpts, wgrd, n_launch = _points_on(io.device, pts, cnt, grd, on_warp)
     _launch_dual(wpts, _count_array(io, cnt), geo, acc0, acc1, n_launch,
                  grads=wgrd if sin2 is not None else None, sin2=sin2)
     if on_warp:
@@ -757,15 +761,7 @@ def refine_lines(lines: Any, points: Any, *, count: Any = None, grads: Any = Non
     use_grad = grd is not None
     cos2 = math.cos(math.radians(a)) ** 2
     wscale = ws if (use_grad and wmode == "gradient") else 0.0
-    if on_warp:
-        n_launch = _launch_size(pts, cnt)
-        wpts, wgrd = pts, grd
-    else:
-        n_launch = cnt
-        wpts = wp.array(pts if cnt else np.zeros((1, 2), np.int32), dtype=wp.vec2i, device=io.device)
-        wgrd = None
-        if use_grad:
-            wgrd = wp.array(grd if cnt else np.zeros((1, 2), np.float32), dtype=wp.vec2f, device=io.device)
+    wpts, wgrd, n_launch = _points_on(io.device, pts, cnt, grd, on_warp)
     wcnt = _count_array(io, cnt)
     L = abc.shape[0]
     support = np.zeros(L, np.int64)

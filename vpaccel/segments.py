@@ -50,6 +50,37 @@ projected on the fitted line. Moments are int64 about the pixel ``((W - 1) // 2,
 small problems) run on the host in float64. Origin top-left, x right, y down, pixel centres
 at integers.
 
+Options of line_segments
+------------------------
+distance : float
+    A point within ``distance`` pixels of a candidate line may join it (and may join
+    several lines).
+max_angle_deg : float
+    With ``grads``: the point's gradient must be within this angle of the line's
+    normal (either sign, so both flanks of a thin line count).
+bin_px : float
+    Bin width along a line, pixels, in [0.25, 16].
+max_gap : float
+    A stretch of more than ``max_gap`` pixels (``floor(max_gap / bin_px)`` bins)
+    without a point ends a run.
+min_length : float
+    Shortest run kept, pixels (``ceil(min_length / bin_px)`` bins).
+min_fill : float
+    Least share of occupied bins in a run kept, in [0, 1].
+max_runs : int
+    Most segments per candidate line (the first by position are kept).
+weights : {"gradient", "unit"}
+    Fit weight of a point: ``rint(|g . n| * weight_scale)`` with ``n`` the candidate
+    line's normal (points of weight 0 take no part), or 1. Without ``grads``: 1.
+weight_scale : float
+    Scale of the integer gradient weights (1 suits Sobel of 8-bit images).
+min_support : int
+    Least total weight of a segment kept.
+merge_px, merge_deg, merge_overlap : float
+    De-duplication: a segment within ``merge_deg`` degrees of a stronger one (more
+    weight), both endpoints within ``merge_px`` pixels of its line and more than
+    ``merge_overlap`` of its length beside it, is dropped. ``merge_px=0`` keeps all.
+
 References
 ----------
 Thesis, chapter 7.5 (the GPU Hough stage this follows; its ``HoughLinesP`` gave segments).
@@ -79,7 +110,7 @@ from .core.segments import (  # noqa: F401  (the Warp-free half, shared with the
 )
 from ._checks import check_int, check_number
 from .devices import DeviceError, HostMirror, init, resolve_device
-from .hough import _check_points, _count_array, _device_of, _launch_size
+from .hough import _check_points, _count_array, _device_of, _points_on
 
 __all__ = ["SUBPIXEL_STEPS", "Segments", "SegmentWorkspace", "line_segments"]
 
@@ -203,34 +234,11 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
         Image shape of the points.
     count, grads
         As in :func:`vpaccel.hough.hough_dual` (taken from EdgePoints when given).
-    distance : float
-        A point within ``distance`` pixels of a candidate line may join it (and may join
-        several lines).
-    max_angle_deg : float
-        With ``grads``: the point's gradient must be within this angle of the line's
-        normal (either sign, so both flanks of a thin line count).
-    bin_px : float
-        Bin width along a line, pixels, in [0.25, 16].
-    max_gap : float
-        A stretch of more than ``max_gap`` pixels (``floor(max_gap / bin_px)`` bins)
-        without a point ends a run.
-    min_length : float
-        Shortest run kept, pixels (``ceil(min_length / bin_px)`` bins).
-    min_fill : float
-        Least share of occupied bins in a run kept, in [0, 1].
-    max_runs : int
-        Most segments per candidate line (the first by position are kept).
-    weights : {"gradient", "unit"}
-        Fit weight of a point: ``rint(|g . n| * weight_scale)`` with ``n`` the candidate
-        line's normal (points of weight 0 take no part), or 1. Without ``grads``: 1.
-    weight_scale : float
-        Scale of the integer gradient weights (1 suits Sobel of 8-bit images).
-    min_support : int
-        Least total weight of a segment kept.
-    merge_px, merge_deg, merge_overlap : float
-        De-duplication: a segment within ``merge_deg`` degrees of a stronger one (more
-        weight), both endpoints within ``merge_px`` pixels of its line and more than
-        ``merge_overlap`` of its length beside it, is dropped. ``merge_px=0`` keeps all.
+    distance, max_angle_deg, bin_px, max_gap, min_length, min_fill, max_runs, weights,
+    weight_scale, min_support, merge_px, merge_deg, merge_overlap
+        Which points join a line, the bins and runs, the fit weights, the segments kept and
+        their de-duplication: each is described in this module's docstring, section
+        "Options of line_segments".
     gx, gy : (H, W) float32 arrays, optional
         The gradient images the points came from (numpy, or Warp on the points' device).
         When given (needs ``grads``), the fits use sub-pixel positions: each point moves
@@ -283,15 +291,7 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     use_grad = grd is not None
     wscale = a.weight_scale if (use_grad and a.wmode == "gradient") else 0.0
     dev = io.device
-    if on_warp:
-        n_launch = _launch_size(pts, cnt)
-        wpts, wgrd = pts, grd
-    else:
-        n_launch = cnt
-        wpts = wp.array(pts if cnt else np.zeros((1, 2), np.int32), dtype=wp.vec2i, device=dev)
-        wgrd = None
-        if use_grad:
-            wgrd = wp.array(grd if cnt else np.zeros((1, 2), np.float32), dtype=wp.vec2f, device=dev)
+    wpts, wgrd, n_launch = _points_on(dev, pts, cnt, grd, on_warp)
     ws = None if workspace is None else _as_segment_workspace(workspace).check(a, L, dev)
     if wgrd is None:
         wgrd = ws.no_grads if ws is not None else wp.empty(1, dtype=wp.vec2f, device=dev)
@@ -301,17 +301,7 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
         gxi = gyi = ws.no_image if ws is not None else wp.empty((1, 1), dtype=wp.float32, device=dev)
     t0 = _origins(a.abc, a.shape, a.bin_px)
     R = a.max_runs
-    if ws is not None:
-        wl, wt0, hist = ws.lines[:L], ws.t0[:L], ws.hist[:L]
-        runs, nruns, mom = ws.runs[:L], ws.nruns[:L], ws.moments[:L * R]
-        wl.assign(a.abc)
-        wt0.assign(t0)
-    else:
-        wl, wt0 = wp.array(a.abc, dtype=wp.vec3d, device=dev), wp.array(t0, dtype=wp.float64, device=dev)
-        hist = wp.empty((L, a.nbins), dtype=wp.int32, device=dev)
-        runs = wp.empty((L, R), dtype=wp.vec2i, device=dev)
-        nruns = wp.empty(L, dtype=wp.int32, device=dev)
-        mom = wp.empty((L * R, _NMOM), dtype=wp.int64, device=dev)
+    wl, wt0, hist, runs, nruns, mom = _line_arrays(ws, a, t0, dev)
     _launch_segments(wpts, wgrd, use_grad, _count_array(io, cnt), wl, wt0, a.tol, a.cos2 if use_grad else 0.0, wscale,
                      a.bin_px, a.max_gap, a.min_bins, a.min_fill, _moment_origin(a.shape), gxi, gyi, sub, q, hist,
                      runs, nruns, mom, n_launch)
@@ -321,6 +311,20 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     else:
         mom, runs, nruns = mom.numpy(), runs.numpy(), nruns.numpy()
     return _finish(mom, runs.reshape(L, R, 2), nruns, a, t0, q)
+
+
+def _line_arrays(ws: SegmentWorkspace | None, a, t0: np.ndarray, dev) -> tuple:
+    """The launch's per-line arrays (lines, origins, histograms, runs, run counts,
+    moments): the workspace's first rows, or new ones without a workspace."""
+    L, R = a.abc.shape[0], a.max_runs
+    if ws is not None:
+        wl, wt0 = ws.lines[:L], ws.t0[:L]
+        wl.assign(a.abc)
+        wt0.assign(t0)
+        return wl, wt0, ws.hist[:L], ws.runs[:L], ws.nruns[:L], ws.moments[:L * R]
+    return (wp.array(a.abc, dtype=wp.vec3d, device=dev), wp.array(t0, dtype=wp.float64, device=dev),
+            wp.empty((L, a.nbins), dtype=wp.int32, device=dev), wp.empty((L, R), dtype=wp.vec2i, device=dev),
+            wp.empty(L, dtype=wp.int32, device=dev), wp.empty((L * R, _NMOM), dtype=wp.int64, device=dev))
 
 
 def _as_segment_workspace(ws: Any) -> SegmentWorkspace:

@@ -54,6 +54,39 @@ index.
 
 Pixel coordinates, origin top-left, x right, y down, pixel centres at integers.
 
+Options of vp_robust
+--------------------
+sigma_px, sigma_deg : float
+    The noise of a line near its evidence (pixels) and of its angle (degrees). A line
+    is an inlier of VP ``v`` when its residual ``|l . v| / sqrt(W^2 sigma_px^2 +
+    |v - W p|^2 sigma_theta^2)`` is under ``chi``: within ``chi * sigma_px`` pixels of a
+    nearby VP, within ``chi * sigma_deg`` degrees of a far one.
+chi : float
+    Inlier threshold on that residual.
+forward_deg, forward_radius : float
+    The forward region (see ``target``).
+max_pair_lines : int
+    Candidate pairs come from the ``max_pair_lines`` lines with the most votes (all
+    lines still vote); 80 lines give 3160 pairs.
+n_vps : int
+    How many dominant VPs are extracted one after the other (3: a Manhattan world).
+forward_share : float
+    Without a Manhattan answer, a dominant VP in the forward region counts as forward
+    only with at least this share of the best in-region support.
+orth_deg : float
+    With ``camera``: a weaker in-region VP still counts when its direction is within
+    this many degrees of orthogonal to one of the two strongest VPs (0: off).
+manhattan : bool
+    With ``camera`` and ``target="forward"``: choose the forward VP from the best
+    Manhattan triplet (see Notes).
+min_scale : float
+    Adaptive scale: the inlier band tightens to the inliers' own spread, but not below
+    this fraction of the prior (``sigma_px``, ``sigma_deg``).
+min_inliers : int
+    Fewer inlier lines than this gives ``vp=None``.
+max_iter : int
+    Refinement iterations (it usually converges in 3 to 6).
+
 References
 ----------
 The thesis (``shared/seed/thesis.txt``), chapter 3 and Appendix B (``HoughDetect``,
@@ -418,28 +451,11 @@ def _thesis_py2_intersections(segs: np.ndarray) -> tuple:
 # ----------------------------------------------------------------------------- robust
 
 
-def vp_robust(
-    lines: Any,
-    votes: Any = None,
-    *,
-    camera: Any = None,
-    image_shape: Any = None,
-    points: Any = None,
-    target: str = "auto",
-    sigma_px: float = 1.5,
-    sigma_deg: float = 0.5,
-    chi: float = 3.0,
-    forward_deg: float = 60.0,
-    forward_radius: float = 1.5,
-    max_pair_lines: int = 80,
-    n_vps: int = 3,
-    forward_share: float = 0.3,
-    orth_deg: float = 3.0,
-    manhattan: bool = True,
-    min_scale: float = 0.1,
-    min_inliers: int = 2,
-    max_iter: int = 20,
-) -> VPEstimate:
+def vp_robust(lines: Any, votes: Any = None, *, camera: Any = None, image_shape: Any = None, points: Any = None,
+              target: str = "auto", sigma_px: float = 1.5, sigma_deg: float = 0.5, chi: float = 3.0,
+              forward_deg: float = 60.0, forward_radius: float = 1.5, max_pair_lines: int = 80, n_vps: int = 3,
+              forward_share: float = 0.3, orth_deg: float = 3.0, manhattan: bool = True, min_scale: float = 0.1,
+              min_inliers: int = 2, max_iter: int = 20) -> VPEstimate:
     """A robust, accurate vanishing point from lines (the default estimator).
 
     Parameters
@@ -463,36 +479,11 @@ def vp_robust(
         VP); VPs at infinity and far off-axis are not candidates. ``"dominant"``: the
         best-supported VP anywhere, infinity included. ``"auto"``: forward when
         ``camera`` or ``image_shape`` is given, else dominant.
-    sigma_px, sigma_deg : float
-        The noise of a line near its evidence (pixels) and of its angle (degrees). A line
-        is an inlier of VP ``v`` when its residual ``|l . v| / sqrt(W^2 sigma_px^2 +
-        |v - W p|^2 sigma_theta^2)`` is under ``chi``: within ``chi * sigma_px`` pixels of a
-        nearby VP, within ``chi * sigma_deg`` degrees of a far one.
-    chi : float
-        Inlier threshold on that residual.
-    forward_deg, forward_radius : float
-        The forward region (see ``target``).
-    max_pair_lines : int
-        Candidate pairs come from the ``max_pair_lines`` lines with the most votes (all
-        lines still vote); 80 lines give 3160 pairs.
-    n_vps : int
-        How many dominant VPs are extracted one after the other (3: a Manhattan world).
-    forward_share : float
-        Without a Manhattan answer, a dominant VP in the forward region counts as forward
-        only with at least this share of the best in-region support.
-    orth_deg : float
-        With ``camera``: a weaker in-region VP still counts when its direction is within
-        this many degrees of orthogonal to one of the two strongest VPs (0: off).
-    manhattan : bool
-        With ``camera`` and ``target="forward"``: choose the forward VP from the best
-        Manhattan triplet (see Notes).
-    min_scale : float
-        Adaptive scale: the inlier band tightens to the inliers' own spread, but not below
-        this fraction of the prior (``sigma_px``, ``sigma_deg``).
-    min_inliers : int
-        Fewer inlier lines than this gives ``vp=None``.
-    max_iter : int
-        Refinement iterations (it usually converges in 3 to 6).
+    sigma_px, sigma_deg, chi, forward_deg, forward_radius, max_pair_lines, n_vps, forward_share,
+    orth_deg, manhattan, min_scale, min_inliers, max_iter
+        The method's tuning: noise model and inlier threshold, forward region, candidate
+        pairs, dominant VPs, Manhattan triplets, adaptive scale, refinement; each is
+        described in this module's docstring, section "Options of vp_robust".
 
     Returns
     -------
