@@ -1,7 +1,6 @@
 """``vpaccel fly`` through its module's ``run()`` (cli.py registers it): a short flight, the
 JSON line, the files it writes, errors that name the option, a light import."""
 
-import argparse
 import json
 import subprocess
 import sys
@@ -15,15 +14,10 @@ from vpaccel.sim.plots import have_matplotlib
 
 
 def parse(argv):
-    p = argparse.ArgumentParser()
-    cli_fly.add_arguments(p)
-    # the common options cli.py adds for every subcommand
-    p.add_argument("--json", action="store_true")
-    p.add_argument("-q", "--quiet", action="store_true")
-    p.add_argument("--device", default=None)
-    p.add_argument("--backend", default="auto")
-    p.add_argument("--preset", default="default")
-    return p.parse_args(argv)
+    """``vpaccel fly``'s arguments as the real command line parses them (cli.build_parser)."""
+    from vpaccel.cli import build_parser
+
+    return build_parser().parse_args(["fly", *argv])
 
 
 SHORT = ["--distance", "0.6", "--speed", "0.5", "--resolution", "160x90", "--device", "cpu", "--seed", "7"]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import subprocess
@@ -14,16 +13,19 @@ import pytest
 from vpaccel import cli_track
 
 
-def _parser() -> argparse.ArgumentParser:
-    """The subcommand's parser as cli.py's table makes it: its own options plus the common ones."""
-    p = argparse.ArgumentParser(prog="vpaccel track")
-    cli_track.add_arguments(p)
-    p.add_argument("--json", action="store_true")
-    p.add_argument("-q", "--quiet", action="store_true")
-    p.add_argument("--device", default=None)
-    p.add_argument("--backend", default="reference")
-    p.add_argument("--preset", default="default")
-    return p
+class _Parser:
+    """``vpaccel track``'s arguments as the real command line parses them (cli.build_parser),
+    on the OpenCV backend."""
+
+    @staticmethod
+    def parse_args(argv):
+        from vpaccel.cli import build_parser
+
+        return build_parser().parse_args(["track", *argv, "--backend", "reference"])
+
+
+def _parser() -> _Parser:
+    return _Parser()
 
 
 @pytest.fixture(scope="module")
