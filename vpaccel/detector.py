@@ -350,12 +350,16 @@ class Detector:
         if warp and self.graph and upto is None and not profile:
             return st, self._replay_device_part(st, frame)  # upload through pinned staging, then the graph
         if warp:
-            buf = self._buffers.frame
-            if is_warp_array(frame):
-                init().copy(buf, frame)
-            else:
-                buf.assign(frame)
+            self._upload(frame)
         return st, STAGES
+
+    def _upload(self, frame: Any) -> None:
+        """The frame into the workspace (a device copy for a Warp array)."""
+        buf = self._buffers.frame
+        if is_warp_array(frame):
+            init().copy(buf, frame)
+        else:
+            buf.assign(frame)
 
     def _finish(self, st: State, stages: tuple, *, upto: str | None = None, profile: bool = False) -> State:
         warp = self.backend == "warp"
@@ -408,7 +412,7 @@ class Detector:
             g.upload(frame)
             g.replay(st)
         else:
-            init().copy(self._buffers.frame, frame) if is_warp_array(frame) else self._buffers.frame.assign(frame)
+            self._upload(frame)
             try:
                 self._graph = FrameGraph(self._buffers, st)
             except Exception as exc:  # a driver or Warp build that cannot capture: stage by stage
