@@ -28,6 +28,7 @@ operation for operation (``(a x + b y) + c``, ``b x - a y``, ``floor((t - t0) / 
 import warp as wp
 
 from .compact import point_and_gradient
+from .peaklines import canonical
 
 wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
@@ -223,3 +224,25 @@ def run_moments(
         wp.atomic_add(moments, row, 4, w * dx * dx)
         wp.atomic_add(moments, row, 5, w * dx * dy)
         wp.atomic_add(moments, row, 6, w * dy * dy)
+
+
+@wp.kernel
+def line_origins(
+    src: wp.array(dtype=wp.vec3d),
+    w1: wp.float64,
+    h1: wp.float64,
+    bin_px: wp.float64,
+    lines: wp.array(dtype=wp.vec3d),
+    t0: wp.array(dtype=wp.float64),
+):
+    # candidate lines from the device (vpaccel.hough.device_lines): canonical as the host's
+    # _check_segment_args makes them, and the position t0 of bin 0 as core.segments._origins
+    # computes it (half a bin before the least b x - a y over the image corners)
+    i = wp.tid()
+    s = src[i]
+    ln = canonical(s[0], s[1], s[2])
+    lines[i] = ln
+    zero = wp.float64(0.0)
+    t = wp.min(wp.min(ln[1] * zero - ln[0] * zero, ln[1] * w1 - ln[0] * zero),
+               wp.min(ln[1] * zero - ln[0] * h1, ln[1] * w1 - ln[0] * h1))
+    t0[i] = t - wp.float64(0.5) * bin_px

@@ -21,7 +21,7 @@ from . import hough as _hough
 from . import imgproc as _ops
 from . import segments as _segments
 from .devices import init
-from .stages import Preset, State, _hough_stage
+from .stages import Preset, State, _hough_stage, _peak_args, _segments_of, on_device
 
 __all__ = ["STAGE_FUNCTIONS", "FrameGraph", "Workspace"]
 
@@ -142,21 +142,25 @@ def _hough_warp(st: State) -> None:
         if not ws.hough.overflowed:
             return
         ws.hough.grow()  # more edge pixels than the list holds: every pixel from now on, and redo
-        st.data.pop("points", None)
-        st.data.pop("votes", None)
+        for key in ("points", "votes", "pending"):
+            st.data.pop(key, None)
 
 
 def _hough_votes(st: State) -> None:
-    """The device half of the Hough stage (compaction and votes into the workspace, no
-    host synchronisation on CUDA): what a captured graph ends with."""
+    """The device half of the Hough stage (compaction and votes into the workspace; for
+    the default preset also the device lines and their segments, up to the read-back's
+    queued copies; no host synchronisation on CUDA): what a captured graph ends with."""
     p, ws, d = st.preset, st.buffers, st.data
     if p.hough == "polar":
         d["votes"] = _hough.hough_polar(d["edges"], rho=p.rho, theta=p.theta, workspace=ws.hough)
         return
     pts = d["points"] = _hough.compact_edges(d["edges"], gx=d["gx"], gy=d["gy"], workspace=ws.hough)
-    d["votes"] = _hough.hough_dual(pts.points, st.work_shape, count=pts.count, grads=pts.grads,
-                                   slope_steps=p.slope_steps, intercept_step=p.intercept_step, gate_deg=p.gate_deg,
-                                   workspace=ws.hough)
+    votes = d["votes"] = _hough.hough_dual(pts.points, st.work_shape, count=pts.count, grads=pts.grads,
+                                           slope_steps=p.slope_steps, intercept_step=p.intercept_step,
+                                           gate_deg=p.gate_deg, workspace=ws.hough)
+    if on_device(p, ws.hough):  # on to the segments' read-back: the frame's one synchronisation
+        dl = _hough.device_lines(votes, **_peak_args(p), workspace=ws.hough)
+        d["pending"] = _segments_of(st, _segments, dl, pts, ws.segments, defer=True)
 
 
 #: The device part of a frame: the image stages, then compaction and votes.

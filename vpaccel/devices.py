@@ -300,12 +300,22 @@ class HostMirror:
 
     def fetch(self, *items: tuple[str, int]) -> list[np.ndarray]:
         """Host numpy copies of ``arrays[name][:n]`` for each ``(name, n)``."""
+        self.queue(*items)
+        return self.read(*items)
+
+    def queue(self, *items: tuple[str, int]) -> None:
+        """Start the copies of :meth:`fetch` without waiting (on CUDA, asynchronous copies
+        into the pinned arrays, which a graph capture records; nothing on the CPU device)."""
         if self.device is not None and not self.device.is_cpu:
             wp = init()
             for k, n in items:
                 if n:
                     wp.copy(self.host[k], self.arrays[k], count=n * self._row[k])
-            wp.synchronize_device(self.device)
+
+    def read(self, *items: tuple[str, int]) -> list[np.ndarray]:
+        """Wait for the device, then the host copies of what :meth:`queue` started."""
+        if self.device is not None and not self.device.is_cpu:
+            init().synchronize_device(self.device)
         return [self._views[k][:n].copy() for k, n in items]
 
 

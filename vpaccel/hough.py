@@ -37,11 +37,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from ._checks import check_choice, check_image, check_int
+from ._checks import check_choice, check_image, check_int, check_number
 from .core.hough import (  # noqa: F401  (the Warp-free half, shared with the numpy twins; re-exported)
     COMPACT_CHUNK,
     DEFAULT_SLOPE_STEPS,
@@ -87,6 +87,8 @@ __all__ = [
     "Peaks",
     "Lines",
     "HoughWorkspace",
+    "DeviceLines",
+    "device_lines",
     "lines_from_votes",
     *OPS,
 ]
@@ -95,6 +97,7 @@ wp = init()
 
 from .kernels import compact as _kc  # noqa: E402  (Warp must be initialised quietly first)
 from .kernels import hough as _kh  # noqa: E402
+from .kernels import peaklines as _kl  # noqa: E402
 from .kernels import peaks as _kp  # noqa: E402
 
 assert _kc.CHUNK == COMPACT_CHUNK, "kernels.compact.CHUNK and core.hough.COMPACT_CHUNK must agree"
@@ -145,6 +148,48 @@ def _count_array(io: Io, count: Any):
 
 
 @dataclass(eq=False)
+class _LineTables:
+    """Device tables of :func:`device_lines` for up to ``max_lines`` lines (4 x that many
+    ranked peaks per space): the ranked peaks' lines and votes of both spaces, the merged
+    order with each line's offset ``rc`` at the image centre and its merge state, the kept
+    lines (the output), and the counters ``counts`` (int32: ranked peaks of space 0 and 1,
+    lines of both, lines left undecided by the rounds, lines kept), with one-element views
+    made once."""
+
+    peak_lines: Any
+    peak_votes: Any
+    lines: Any
+    votes: Any
+    rc: Any
+    state: Any
+    out_lines: Any
+    out_votes: Any
+    counts: Any
+    views: tuple = ()
+
+    def __post_init__(self):
+        self.views = tuple(self.counts[i:i + 1] for i in range(5))
+
+    @classmethod
+    def allocate(cls, max_lines: int, device) -> "_LineTables":
+        n = 8 * max_lines
+
+        def a(dtype, m=n):
+            return wp.empty(m, dtype=dtype, device=device)
+
+        return cls(a(wp.vec3d), a(wp.int32), a(wp.vec3d), a(wp.int32), a(wp.float64), a(wp.int32),
+                   a(wp.vec3d, max_lines), a(wp.int32, max_lines), wp.zeros(5, dtype=wp.int32, device=device))
+
+    @property
+    def max_lines(self) -> int:
+        return self.out_lines.shape[0]
+
+    def read_back(self) -> dict:
+        """The arrays a host read-back of the lines needs, by mirror name."""
+        return {"merge_counts": self.counts, "merge_lines": self.out_lines, "merge_votes": self.out_votes}
+
+
+@dataclass(eq=False)
 class HoughWorkspace:
     """Device arrays of the Hough chain for one working-image shape, kept across frames.
 
@@ -179,6 +224,7 @@ class HoughWorkspace:
     mirror: HostMirror
     count_views: tuple = ()
     total: int = -1
+    merge: "_LineTables | None" = None
 
     def __post_init__(self):
         # one-element views of ``counts`` made once (a Warp slice costs tens of microseconds)
@@ -218,13 +264,14 @@ class HoughWorkspace:
         hood = tuple(wp.empty((pcap, 9), dtype=wp.int32, device=dev) for _ in acc)
         rlines = wp.empty(ml, dtype=wp.vec3d, device=dev) if dual else None
         rmom = wp.empty((ml, 6), dtype=wp.int64, device=dev) if dual else None
-        back = {"counts": counts, **({"rmom": rmom} if dual else {})}
+        merge = _LineTables.allocate(ml, dev) if dual else None
+        back = {"counts": counts, **({"rmom": rmom, **merge.read_back()} if dual else {})}
         for s in range(len(acc)):
             back.update({f"cells{s}": cells[s], f"pv{s}": pv[s], f"hood{s}": hood[s]})
         return cls((h, w), geo, wp.empty(cap, dtype=wp.vec2i, device=dev),
                    wp.empty(cap, dtype=wp.vec2f, device=dev) if (dual and gradients) else None,
                    wp.empty(nrun, dtype=wp.int32, device=dev), wp.empty(nrun, dtype=wp.int32, device=dev), counts,
-                   acc, cells, pv, hood, tables, rlines, rmom, HostMirror(back))
+                   acc, cells, pv, hood, tables, rlines, rmom, HostMirror(back), merge=merge)
 
     @property
     def device(self):
@@ -691,6 +738,120 @@ def _peaks_ws(ws: HoughWorkspace, spaces: tuple, t: int, r: int, k: int, how: st
             for i, (n, ms, s) in enumerate(zip(found, m, spaces))]
 
 
+class DeviceLines(NamedTuple):
+    """Image lines left on the device by :func:`device_lines` (working-image pixels).
+
+    ``lines`` (M,) ``wp.vec3d`` and ``votes`` (M,) int32, strongest first, M the
+    workspace's ``max_lines``; ``count`` a one-element int32 device array: the lines kept
+    before ``max_lines`` cut them (the first ``min(count, max_lines)`` rows are lines, the
+    rest meet no pixel); ``max_lines`` the cut; ``workspace`` the HoughWorkspace (its
+    ``counts[0]`` is the edge-pixel total of the compaction they came from)."""
+
+    lines: Any
+    votes: Any
+    count: Any
+    max_lines: int
+    workspace: Any
+
+
+#: Rounds of the parallel duplicate removal before the one-thread rest (kernels/peaklines.py):
+#: each round decides at least one more link of a chain of duplicates. Measured chains (rounds
+#: where every thread sees only the last round's decisions, the slowest order): 3-8 on 25
+#: YUD photos and 10 renders (/tmp-style script in bench/NOTES.md), so 12 leave the slow
+#: one-thread rest idle on such frames.
+MERGE_ROUNDS = 12
+_HOW = {"none": 0, "centroid": 1, "parabola": 2}
+
+
+def device_lines(votes: DualVotes, *, threshold: int = 20, radius: int = 2, max_lines: int = 32,
+                 refine: str = "parabola", merge_deg: float = 1.0, merge_px: float = 2.0,
+                 workspace: HoughWorkspace) -> DeviceLines:
+    """The lines of :func:`lines_from_votes` (without refinement), left on the device.
+
+    Peaks of both spaces (:func:`hough_peaks`: 4 x ``max_lines`` each), then their ranks,
+    sub-bin positions and lines, the greedy duplicate removal of :func:`lines_from_peaks`
+    (``merge_deg``, ``merge_px``) and the first ``max_lines`` kept lines, in
+    ``workspace``'s tables: device kernels only, no host synchronisation, so that a
+    captured graph can run from the votes to the segments (:func:`vpaccel.segments.line_segments`
+    takes the result). The lines equal the host path's bit for bit (the tests compare them).
+
+    Parameters
+    ----------
+    votes : DualVotes
+        :func:`hough_dual`'s votes into ``workspace``.
+    threshold, radius, refine
+        As in :func:`hough_peaks`.
+    max_lines : int
+        At most the workspace's ``max_lines``.
+    merge_deg, merge_px : float
+        As in :func:`lines_from_peaks`.
+    workspace : HoughWorkspace
+        A dual-space workspace.
+
+    Returns
+    -------
+    DeviceLines
+    """
+    ws = _check_workspace(workspace, None, None)
+    if ws.merge is None:
+        raise ValueError("`workspace` must be a dual-space HoughWorkspace (method='dual')")
+    if not isinstance(votes, DualVotes) or votes.shallow is not ws.acc[0] or votes.steep is not ws.acc[1]:
+        raise ValueError("`votes` must be the DualVotes of `workspace` (hough_dual(..., workspace=))")
+    ml = check_int(max_lines, "max_lines", lo=1, hi=ws.merge.max_lines)
+    t, r, k, _, how = _check_peak_args(threshold, radius, 4 * ml, PeakOptions().capacity, refine)
+    md = check_number(merge_deg, "merge_deg", lo=0.0)
+    mp = check_number(merge_px, "merge_px", lo=0.0)
+    _launch_device_lines(ws, t, r, ml, _HOW[how], math.cos(math.radians(md)), mp)
+    tb = ws.merge
+    return DeviceLines(tb.out_lines, tb.out_votes, tb.views[4], ml, ws)
+
+
+def _launch_device_lines(ws: HoughWorkspace, t: int, r: int, ml: int, how: int, cos_tol: float,
+                         merge_px: float) -> None:
+    """The launches of :func:`device_lines` on ready arrays (capturable)."""
+    tb, geo, dev = ws.merge, ws.geometry, ws.device
+    k = 4 * ml
+    for s in (0, 1):
+        n = ws.count_views[s + 1]
+        n.zero_()
+        _launch_peaks(ws.acc[s], t, r, n, ws.cells[s], ws.pv[s], ws.hood[s])
+    for s in (0, 1):
+        rows, cols = ws.acc[s].shape
+        u0 = geo.centre(s)
+        span = geo._uv(s)[0] - 1 - u0
+        wp.launch(_kl.rank_peaks, dim=ws.cells[s].shape[0],
+                  inputs=[ws.count_views[s + 1], ws.cells[s], ws.pv[s], ws.hood[s], s, k, how, rows, cols, geo.slopes,
+                          geo.step, u0, span], outputs=[tb.counts, tb.peak_lines, tb.peak_votes], device=dev)
+    cx, cy = (geo.width - 1) / 2.0, (geo.height - 1) / 2.0
+    n_all, left, kept = tb.views[2], tb.views[3], tb.views[4]
+    wp.launch(_kl.merge_order, dim=2 * k, inputs=[tb.counts, tb.peak_lines, tb.peak_votes, k, cx, cy],
+              outputs=[n_all, tb.lines, tb.votes, tb.rc], device=dev)
+    tb.state.zero_()
+    left.zero_()
+    kept.zero_()
+    for rnd in range(MERGE_ROUNDS):
+        wp.launch(_kl.merge_round, dim=2 * k,
+                  inputs=[n_all, tb.lines, tb.rc, cos_tol, merge_px, int(rnd == MERGE_ROUNDS - 1)],
+                  outputs=[tb.state, left], device=dev)
+    wp.launch(_kl.merge_rest, dim=1, inputs=[n_all, tb.lines, tb.rc, cos_tol, merge_px],
+              outputs=[tb.state, left], device=dev)
+    wp.launch(_kl.pad_lines, dim=tb.max_lines, outputs=[tb.out_lines, tb.out_votes], device=dev)
+    wp.launch(_kl.compact_kept, dim=2 * k, inputs=[n_all, tb.lines, tb.votes, tb.state, ml],
+              outputs=[kept, tb.out_lines, tb.out_votes], device=dev)
+
+
+def _fetch_lines(ws: HoughWorkspace, ml: int) -> Lines | None:
+    """:func:`device_lines`' lines read back (one synchronisation, with the edge total);
+    None when the point list overflowed."""
+    counts, merged, lines, votes = ws.mirror.fetch(("counts", 1), ("merge_counts", 5), ("merge_lines", ml),
+                                                   ("merge_votes", ml))
+    ws.total = int(counts[0])
+    if ws.overflowed:
+        return None
+    n = min(int(merged[4]), ml)
+    return Lines(lines[:n].reshape(n, 3).astype(np.float64), votes[:n].astype(np.int64))
+
+
 # ============================================================================ lines
 
 
@@ -838,6 +999,14 @@ def lines_from_votes(votes: DualVotes, points: Any, *, count: Any = None, grads:
         ws = _check_workspace(workspace, None, device)
         if votes.shallow is not ws.acc[0] or votes.steep is not ws.acc[1]:
             raise ValueError("`votes` must be the accumulators of `workspace` (hough_dual(..., workspace=))")
+        if not refine and ws.merge is not None and ml <= ws.merge.max_lines:
+            # the lines on the device, one read-back
+            device_lines(votes, threshold=threshold, radius=radius, max_lines=ml, refine=PeakOptions().refine,
+                         workspace=ws)
+            lines = _fetch_lines(ws, ml)
+            if lines is None:
+                return Lines(np.zeros((0, 3)), np.zeros(0, np.int64))
+            return Lines(_scale_lines(lines.lines, _check_scale(scale)), lines.votes)
         t, r, k, _, how = _check_peak_args(threshold, radius, 4 * ml, PeakOptions().capacity, PeakOptions().refine)
         pk = _peaks_ws(ws, (0, 1), t, r, k, how, stop_on_overflow=True)
         if pk is None:

@@ -109,10 +109,10 @@ from .core.segments import (  # noqa: F401  (the Warp-free half, shared with the
     n_bins,
 )
 from ._checks import check_int, check_number
-from .devices import DeviceError, HostMirror, init, resolve_device
-from .hough import _check_points, _count_array, _device_of, _points_on
+from .devices import DeviceError, HostMirror, init, is_warp_array, resolve_device
+from .hough import DeviceLines, _check_points, _count_array, _device_of, _points_on
 
-__all__ = ["SUBPIXEL_STEPS", "Segments", "SegmentWorkspace", "line_segments"]
+__all__ = ["SUBPIXEL_STEPS", "Segments", "SegmentWorkspace", "PendingSegments", "line_segments"]
 
 wp = init()
 
@@ -173,6 +173,7 @@ class SegmentWorkspace:
     no_grads: Any
     no_image: Any
     mirror: HostMirror
+    info: Any = None
 
     @classmethod
     def allocate(cls, shape: Any, *, device: Any = None, max_lines: int = 64,
@@ -186,10 +187,14 @@ class SegmentWorkspace:
         runs = wp.empty((ml, mr), dtype=wp.vec2i, device=dev)
         nruns = wp.empty(ml, dtype=wp.int32, device=dev)
         moments = wp.empty((ml * mr, _NMOM), dtype=wp.int64, device=dev)
-        return cls((h, w), bpx, wp.empty(ml, dtype=wp.vec3d, device=dev), wp.empty(ml, dtype=wp.float64, device=dev),
-                   wp.empty((ml, n_bins((h, w), bpx)), dtype=wp.int32, device=dev), runs, nruns, moments,
-                   wp.empty(1, dtype=wp.vec2f, device=dev), wp.empty((1, 1), dtype=wp.float32, device=dev),
-                   HostMirror({"runs": runs, "nruns": nruns, "moments": moments}))
+        lines, t0 = wp.empty(ml, dtype=wp.vec3d, device=dev), wp.empty(ml, dtype=wp.float64, device=dev)
+        # info: the device lines' kept count and the edge total, read back with the runs
+        info = wp.zeros(2, dtype=wp.int32, device=dev)
+        return cls((h, w), bpx, lines, t0, wp.empty((ml, n_bins((h, w), bpx)), dtype=wp.int32, device=dev), runs,
+                   nruns, moments, wp.empty(1, dtype=wp.vec2f, device=dev),
+                   wp.empty((1, 1), dtype=wp.float32, device=dev),
+                   HostMirror({"runs": runs, "nruns": nruns, "moments": moments, "lines": lines, "t0": t0,
+                               "info": info}), info)
 
     @property
     def device(self):
@@ -220,14 +225,16 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
                   min_length: float = 12.0, min_fill: float = 0.3, max_runs: int = 16, weights: str = "gradient",
                   weight_scale: float = 1.0, min_support: int = 8, merge_px: float = 1.5, merge_deg: float = 2.0,
                   merge_overlap: float = 0.5, gx: Any = None, gy: Any = None, scale: Any = 1.0,
-                  device: Any = None, workspace: SegmentWorkspace | None = None) -> Segments:
+                  device: Any = None, workspace: SegmentWorkspace | None = None, defer: bool = False) -> Segments:
     """Split the edge points of candidate lines into segments and fit each one.
 
     Parameters
     ----------
-    lines : (L, 3) float array of (a, b, c), or Lines
+    lines : (L, 3) float array of (a, b, c), Lines, or DeviceLines
         Candidate lines in the points' pixels (for example :func:`vpaccel.hough.hough_lines`
-        with ``scale=1``); host data (lines are few).
+        with ``scale=1``), host data; or the lines :func:`vpaccel.hough.device_lines` left
+        on the device (with Warp ``points`` and ``workspace``): then the frame's lines
+        never visit the host before the one read-back of the runs and moments.
     points : (N, 2) integer numpy array, ``wp.vec2i`` array, or EdgePoints
         Edge points (:func:`vpaccel.hough.compact_edges`), inside the image.
     shape : (H, W)
@@ -252,6 +259,9 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     workspace : SegmentWorkspace, optional
         Run on its arrays (Warp ``points``; at most its ``max_lines`` lines) instead of
         allocating; the same segments.
+    defer : bool
+        With :class:`~vpaccel.hough.DeviceLines`: return a :class:`PendingSegments` at once
+        (launched, nothing waited for); its ``result()`` gives the segments.
 
     Returns
     -------
@@ -276,8 +286,14 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     >>> seg.endpoints.round(3).tolist(), seg.counts.tolist()
     ([[9.5, 20.0, 39.5, 20.0], [59.5, 20.0, 89.5, 20.0]], [30, 30])
     """
-    a = _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, min_length, min_fill, max_runs,
-                            weights, weight_scale, min_support, merge_px, merge_deg, merge_overlap, scale)
+    dl = lines if isinstance(lines, DeviceLines) else None
+    a = _check_segment_args(_NO_LINES if dl is not None else lines, shape, distance, max_angle_deg, bin_px, max_gap,
+                            min_length, min_fill, max_runs, weights, weight_scale, min_support, merge_px, merge_deg,
+                            merge_overlap, scale)
+    if dl is not None and (workspace is None or not is_warp_array(getattr(points, "points", points))):
+        raise ValueError("DeviceLines `lines` need Warp `points` and a SegmentWorkspace `workspace`")
+    if dl is None and defer:
+        raise ValueError("`defer=True` needs DeviceLines `lines` (vpaccel.hough.device_lines)")
     pts, cnt, grd, on_warp = _check_points(points, count, grads, a.shape)
     io = _device_of(on_warp, pts, device)
     gxi, gyi = _check_gradient_images(gx, gy, a.shape, on_warp, io.device if on_warp else None)
@@ -285,7 +301,7 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     if sub and grd is None:
         raise ValueError("`gx`/`gy` (sub-pixel positions) need `grads`")
     q = SUBPIXEL_STEPS if sub else 1
-    L = a.abc.shape[0]
+    L = a.abc.shape[0] if dl is None else dl.max_lines
     if L == 0:
         return _empty()
     use_grad = grd is not None
@@ -299,18 +315,72 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
         gxi, gyi = io.put(gxi), io.put(gyi)
     else:
         gxi = gyi = ws.no_image if ws is not None else wp.empty((1, 1), dtype=wp.float32, device=dev)
-    t0 = _origins(a.abc, a.shape, a.bin_px)
     R = a.max_runs
-    wl, wt0, hist, runs, nruns, mom = _line_arrays(ws, a, t0, dev)
+    if dl is None:
+        t0 = _origins(a.abc, a.shape, a.bin_px)
+        wl, wt0, hist, runs, nruns, mom = _line_arrays(ws, a, t0, dev)
+    else:
+        wl, wt0, hist, runs, nruns, mom = _device_line_arrays(ws, dl, a)
     _launch_segments(wpts, wgrd, use_grad, _count_array(io, cnt), wl, wt0, a.tol, a.cos2 if use_grad else 0.0, wscale,
                      a.bin_px, a.max_gap, a.min_bins, a.min_fill, _moment_origin(a.shape), gxi, gyi, sub, q, hist,
                      runs, nruns, mom, n_launch)
+    if dl is not None:
+        pending = PendingSegments(ws, dl, a, q)
+        return pending if defer else pending.result()
     # only the run table and the moments cross to the host
     if ws is not None:
         mom, runs, nruns = ws.mirror.fetch(("moments", L * R), ("runs", L), ("nruns", L))
     else:
         mom, runs, nruns = mom.numpy(), runs.numpy(), nruns.numpy()
     return _finish(mom, runs.reshape(L, R, 2), nruns, a, t0, q)
+
+
+#: A placeholder for the argument checks when the lines are on the device.
+_NO_LINES = np.zeros((0, 3))
+
+
+def _device_line_arrays(ws: SegmentWorkspace, dl: DeviceLines, a) -> tuple:
+    """The launch's per-line arrays for device lines: the lines made canonical and their
+    origins on the device (``max_lines`` of them, unused rows meeting no pixel)."""
+    L, R = dl.max_lines, a.max_runs
+    if L > ws.max_lines:
+        raise ValueError(f"`workspace` holds {ws.max_lines} lines; the device lines have {L}")
+    full = L == ws.max_lines  # (a Warp slice costs tens of microseconds: none for the usual case)
+    wl, wt0 = (ws.lines, ws.t0) if full else (ws.lines[:L], ws.t0[:L])
+    h, w = a.shape
+    wp.launch(_ks.line_origins, dim=L, inputs=[dl.lines, float(w - 1), float(h - 1), float(a.bin_px)],
+              outputs=[wl, wt0], device=ws.device)
+    # the kept count and the edge total join the one read-back
+    wp.copy(ws.info, dl.count, dest_offset=0, src_offset=0, count=1)
+    wp.copy(ws.info, dl.workspace.counts, dest_offset=1, src_offset=0, count=1)
+    if full:
+        return wl, wt0, ws.hist, ws.runs, ws.nruns, ws.moments
+    return wl, wt0, ws.hist[:L], ws.runs[:L], ws.nruns[:L], ws.moments[:L * R]
+
+
+class PendingSegments:
+    """Segments of device lines, launched (and, on CUDA, their read-back queued) but not
+    waited for: :meth:`result` synchronises once and finishes on the host. A captured
+    graph records the launches and copies; every replay refreshes what :meth:`result`
+    reads, so it may be called once per replay."""
+
+    def __init__(self, ws: SegmentWorkspace, dl: DeviceLines, a, q: int):
+        self.ws, self.dl, self.a, self.q = ws, dl, a, q
+        self.items = (("info", 2), ("lines", dl.max_lines), ("t0", dl.max_lines), ("runs", dl.max_lines),
+                      ("nruns", dl.max_lines), ("moments", dl.max_lines * a.max_runs))
+        ws.mirror.queue(*self.items)
+
+    def result(self) -> Segments:
+        """The segments (empty when the point list overflowed: ``workspace.overflowed`` of
+        the Hough workspace is then True)."""
+        info, lines, t0, runs, nruns, mom = self.ws.mirror.read(*self.items)
+        hws = self.dl.workspace
+        hws.total = int(info[1])
+        n = min(int(info[0]), self.dl.max_lines)
+        if hws.overflowed or n == 0:
+            return _empty()
+        a, R = self.a._replace(abc=lines[:n].reshape(n, 3).astype(np.float64)), self.a.max_runs
+        return _finish(mom[:n * R], runs[:n].reshape(n, R, 2), nruns[:n], a, t0[:n], self.q)
 
 
 def _line_arrays(ws: SegmentWorkspace | None, a, t0: np.ndarray, dev) -> tuple:

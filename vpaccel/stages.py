@@ -226,27 +226,51 @@ def _hough_stage(st: State, mod, seg_mod, workspace=None, seg_workspace=None) ->
         peaks = mod.hough_peaks(polar.votes, threshold=p.peak_threshold, radius=p.peak_radius, max_peaks=p.max_lines,
                                 **ws)
         lines = mod.lines_from_peaks(peaks, polar.geometry, scale=st.scale, max_lines=p.max_lines)
+    elif "pending" in d:  # a captured frame ran to the segments' read-back (vpaccel._warp_stages.FrameGraph)
+        d["segments"] = d["pending"].result()
+        lines = d["segments"].as_lines()
     else:
         pts = d["points"] if "points" in d else mod.compact_edges(d["edges"], gx=d["gx"], gy=d["gy"], **ws)
-        common = dict(count=pts.count, grads=pts.grads, threshold=p.peak_threshold, radius=p.peak_radius,
-                      max_lines=p.max_lines, refine=p.refine, scale=1.0 if p.segments else st.scale, **ws)
+        dual = dict(slope_steps=p.slope_steps, intercept_step=p.intercept_step, gate_deg=p.gate_deg)
+        if on_device(p, workspace):
+            # candidate lines stay on the device for the segments: one read-back
+            votes = d["votes"] if "votes" in d else mod.hough_dual(pts.points, st.work_shape, count=pts.count,
+                                                                   grads=pts.grads, **dual, **ws)
+            d["segments"] = _segments_of(st, seg_mod, mod.device_lines(votes, **_peak_args(p), workspace=workspace),
+                                         pts, seg_workspace)
+            d["lines"] = d["segments"].as_lines()
+            return
+        common = dict(count=pts.count, grads=pts.grads, refine=p.refine, scale=1.0 if p.segments else st.scale,
+                      **_peak_args(p), **ws)
         if "votes" in d:  # voted already (the device part of a captured frame: vpaccel._warp_stages.FrameGraph)
             lines = mod.lines_from_votes(d["votes"], pts.points, **common)
         else:
-            lines = mod.hough_lines(pts.points, st.work_shape, slope_steps=p.slope_steps,
-                                    intercept_step=p.intercept_step, gate_deg=p.gate_deg, **common)
+            lines = mod.hough_lines(pts.points, st.work_shape, **dual, **common)
         if p.segments:
             # the Hough lines are candidates; their segments are the evidence
-            seg = seg_mod.line_segments(
-                lines, pts.points, st.work_shape, count=pts.count, grads=pts.grads, distance=p.seg_distance,
-                max_angle_deg=p.seg_angle_deg, max_gap=p.seg_max_gap, min_length=p.seg_min_length,
-                min_fill=p.seg_min_fill, gx=d["gx"] if p.seg_subpixel else None,
-                gy=d["gy"] if p.seg_subpixel else None, scale=st.scale,
-                **({} if seg_workspace is None else {"workspace": seg_workspace}),
-            )
-            d["segments"] = seg
-            lines = seg.as_lines()
+            d["segments"] = _segments_of(st, seg_mod, lines, pts, seg_workspace)
+            lines = d["segments"].as_lines()
     d["lines"] = lines
+
+
+def on_device(p: Preset, workspace) -> bool:
+    """The Hough lines go from the votes to the segments on the device (Warp workspaces,
+    segments of unrefined lines: the default preset)."""
+    return workspace is not None and p.hough == "dual" and p.segments and not p.refine
+
+
+def _peak_args(p: Preset) -> dict:
+    return dict(threshold=p.peak_threshold, radius=p.peak_radius, max_lines=p.max_lines)
+
+
+def _segments_of(st: State, seg_mod, lines, pts, seg_workspace, defer: bool = False):
+    """The candidate lines' segments (``seg_mod.line_segments`` with the preset's options)."""
+    p, d = st.preset, st.data
+    return seg_mod.line_segments(
+        lines, pts.points, st.work_shape, count=pts.count, grads=pts.grads, distance=p.seg_distance,
+        max_angle_deg=p.seg_angle_deg, max_gap=p.seg_max_gap, min_length=p.seg_min_length, min_fill=p.seg_min_fill,
+        gx=d["gx"] if p.seg_subpixel else None, gy=d["gy"] if p.seg_subpixel else None, scale=st.scale,
+        **({} if seg_workspace is None else {"workspace": seg_workspace}), **({"defer": True} if defer else {}))
 
 
 def _hough_ref(st: State) -> None:

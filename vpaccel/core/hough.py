@@ -135,7 +135,7 @@ class DualGeometry:
         one = np.ones_like(m)
         # shallow: m x - y + c = 0; steep: -x + m y + c = 0
         abc = np.stack([m, -one, c], axis=-1) if space == 0 else np.stack([-one, m, c], axis=-1)
-        return _canonical(abc)
+        return _canonical(abc, hypot=False)
 
 
 class DualVotes(NamedTuple):
@@ -219,10 +219,20 @@ class Lines(NamedTuple):
     support: Any = None
 
 
-def _canonical(abc: np.ndarray) -> np.ndarray:
-    """Normalise (..., 3) lines to a^2 + b^2 = 1 with (a, b) = (cos t, sin t), t in [0, pi)."""
+def _canonical(abc: np.ndarray, *, hypot: bool = True) -> np.ndarray:
+    """Normalise (..., 3) lines to a^2 + b^2 = 1 with (a, b) = (cos t, sin t), t in [0, pi).
+
+    ``hypot=False`` takes the norm as ``sqrt(a a + b b)`` (``hypot`` only where the squares
+    over- or underflow), the operations the device lines of ``kernels/peaklines.py``
+    evaluate, so that host and device agree bit for bit."""
     abc = np.asarray(abc, np.float64)
-    norm = np.hypot(abc[..., 0], abc[..., 1])
+    if hypot:
+        norm = np.hypot(abc[..., 0], abc[..., 1])
+    else:
+        norm = np.sqrt(abc[..., 0] * abc[..., 0] + abc[..., 1] * abc[..., 1])
+        odd = ~np.isfinite(norm) | (norm < 1e-150)  # over- or underflow of the squares
+        if odd.any():
+            norm = np.where(odd, np.hypot(abc[..., 0], abc[..., 1]), norm)
     out = abc / np.where(norm > 0, norm, 1.0)[..., None]
     flip = (out[..., 1] < 0) | ((out[..., 1] == 0) & (out[..., 0] < 0))
     out[flip] *= -1.0

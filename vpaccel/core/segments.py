@@ -138,7 +138,7 @@ def _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, 
     nbins = n_bins((h, w), bpx)
     if arr.shape[0] * nbins >= 2**31 - 1:
         raise ValueError(f"`lines` ({arr.shape[0]}) x bins ({nbins}) is too large for one histogram")
-    return _Args(_canonical(arr), shp, tol, math.cos(math.radians(ang)) ** 2, bpx, nbins,
+    return _Args(_canonical(arr, hypot=False), shp, tol, math.cos(math.radians(ang)) ** 2, bpx, nbins,
                  int(math.floor(gap / bpx + 1e-9)), max(1, int(math.ceil(mlen / bpx - 1e-9))), fill, mr, wmode, ws,
                  ms, mpx, math.cos(math.radians(mdeg)), mov, sc)
 
