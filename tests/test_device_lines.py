@@ -218,3 +218,34 @@ def test_detector_default_preset_equals_the_twins(device, graph, monkeypatch):
         assert a.vp is not None and np.allclose(a.vp, b.vp, rtol=0, atol=1e-6 if device != "cpu" else 1e-9)
     # the device path ran (captured once with a graph, else every frame)
     assert len(calls) == (2 if graph else 4)
+
+
+def test_a_replayed_frame_reads_back_once(monkeypatch):
+    """Issue 8's "one host synchronisation per frame at most": with the graph, a frame after
+    the first makes one read-back (the segments' HostMirror.read) and no other wait on the
+    device (counted on Warp's CPU graphs; on CUDA the same calls are the only synchronisations)."""
+    import vpaccel
+    from vpaccel.devices import HostMirror
+
+    wp = init()
+    frames = [_corridor(s) for s in (8, 9)]
+    det = vpaccel.Detector(frames[0].shape, backend="warp", device="cpu", graph=True)
+    det.detect(frames[0])  # captures the graph
+    counts = {"read": 0, "fetch": 0, "sync": 0, "numpy": 0}
+
+    def counting(name, fn):
+        def wrapped(*a, **k):
+            counts[name] += 1
+            return fn(*a, **k)
+        return wrapped
+
+    monkeypatch.setattr(HostMirror, "read", counting("read", HostMirror.read))
+    monkeypatch.setattr(HostMirror, "fetch", counting("fetch", HostMirror.fetch))
+    monkeypatch.setattr(wp, "synchronize_device", counting("sync", wp.synchronize_device))
+    monkeypatch.setattr(wp, "synchronize", counting("sync", wp.synchronize))
+    monkeypatch.setattr(wp.array, "numpy", counting("numpy", wp.array.numpy))
+    for f in frames:
+        counts.update(read=0, fetch=0, sync=0, numpy=0)
+        d = det.detect(f)
+        assert d.vp is not None
+        assert counts == {"read": 1, "fetch": 0, "sync": 0, "numpy": 0}, counts
