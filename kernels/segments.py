@@ -246,3 +246,186 @@ def line_origins(
     t = wp.min(wp.min(ln[1] * zero - ln[0] * zero, ln[1] * w1 - ln[0] * zero),
                wp.min(ln[1] * zero - ln[0] * h1, ln[1] * w1 - ln[0] * h1))
     t0[i] = t - wp.float64(0.5) * bin_px
+
+
+# ----------------------------------------------------------------------------- fits on the device
+# The host's finishing step (vpaccel.core.segments._finish: fit, de-duplicate, scale) as four
+# launches and two scans, operation for operation in float64 (no FMA contraction), so the
+# segments equal the host's bit for bit: fit_runs (one thread per run slot), a scan of the
+# valid slots, cover (one thread per valid segment against all others), a scan of the kept
+# ones, write_segments (scaled into the output).
+
+
+@wp.func
+def fit_direction(sxx: wp.float64, sxy: wp.float64, syy: wp.float64) -> wp.vec2d:
+    """(cos a, sin a) of the direction a of the covariance's major axis (tan 2a = 2 sxy /
+    (sxx - syy)), up to sign, without trigonometry: the half angle of (d, e) is the angle of
+    (r + d, e), or of (e, r - d) when d < 0 (no cancellation either way)."""
+    d = sxx - syy
+    e = wp.float64(2.0) * sxy
+    r = wp.sqrt(d * d + e * e)
+    u = e
+    v = r - d
+    if d >= wp.float64(0.0):
+        u = r + d
+        v = e
+    n = wp.sqrt(u * u + v * v)
+    if not (n > wp.float64(0.0)):
+        return wp.vec2d(wp.float64(1.0), wp.float64(0.0))
+    return wp.vec2d(u / n, v / n)
+
+
+@wp.kernel
+def fit_runs(
+    moments: wp.array2d(dtype=wp.int64),
+    runs: wp.array2d(dtype=wp.vec2i),
+    nruns: wp.array(dtype=wp.int32),
+    lines: wp.array(dtype=wp.vec3d),
+    t0: wp.array(dtype=wp.float64),
+    n_lines: wp.array(dtype=wp.int32),
+    min_support: wp.int64,
+    q: wp.float64,
+    ox: wp.float64,
+    oy: wp.float64,
+    bin_px: wp.float64,
+    valid: wp.array(dtype=wp.int32),
+    seg_lines: wp.array(dtype=wp.vec3d),
+    seg_ends: wp.array(dtype=wp.vec4d),
+    seg_res: wp.array(dtype=wp.float64),
+):
+    s = wp.tid()
+    R = runs.shape[1]
+    li = s // R
+    r = s - li * R
+    valid[s] = 0
+    if li >= wp.min(n_lines[0], lines.shape[0]) or r >= wp.min(nruns[li], R):
+        return
+    if not (moments[s, 1] >= min_support and moments[s, 0] >= wp.int64(2)):
+        return
+    wt = wp.float64(moments[s, 1])
+    mx = wp.float64(moments[s, 2]) / wt
+    my = wp.float64(moments[s, 3]) / wt
+    sxx = wp.float64(moments[s, 4]) / wt - mx * mx
+    sxy = wp.float64(moments[s, 5]) / wt - mx * my
+    syy = wp.float64(moments[s, 6]) / wt - my * my
+    if q != wp.float64(1.0):  # back to pixels
+        q2 = q * q
+        mx = mx / q
+        my = my / q
+        sxx = sxx / q2
+        sxy = sxy / q2
+        syy = syy / q2
+    cs = fit_direction(sxx, sxy, syy)
+    nx = -cs[1]
+    ny = cs[0]
+    par = lines[li]
+    if nx * par[0] + ny * par[1] < wp.float64(0.0):
+        nx = -nx
+        ny = -ny
+    fc = -(nx * (mx + ox) + ny * (my + oy))
+    dd = sxx - syy
+    lam = wp.float64(0.5) * (sxx + syy - wp.sqrt(dd * dd + wp.float64(4.0) * sxy * sxy))
+    seg_res[s] = wp.sqrt(wp.max(lam, wp.float64(0.0)))
+    # endpoints: the outer edges of the run's first and last bins on the candidate line,
+    # projected on the fit
+    se = runs[li, r]
+    ta = t0[li] + wp.float64(se[0]) * bin_px
+    tb = t0[li] + (wp.float64(se[1]) + wp.float64(1.0)) * bin_px
+    xa = -par[2] * par[0] + ta * par[1]
+    ya = -par[2] * par[1] - ta * par[0]
+    da = nx * xa + ny * ya + fc
+    xb = -par[2] * par[0] + tb * par[1]
+    yb = -par[2] * par[1] - tb * par[0]
+    db = nx * xb + ny * yb + fc
+    seg_ends[s] = wp.vec4d(xa - da * nx, ya - da * ny, xb - db * nx, yb - db * ny)
+    seg_lines[s] = canonical(nx, ny, fc)
+    valid[s] = 1
+
+
+@wp.kernel
+def gather_valid(valid: wp.array(dtype=wp.int32), offsets: wp.array(dtype=wp.int32),
+                 dense: wp.array(dtype=wp.int32), n_valid: wp.array(dtype=wp.int32)):
+    s = wp.tid()
+    if valid[s] != 0:
+        dense[offsets[s]] = s
+        wp.atomic_add(n_valid, 0, 1)
+
+
+@wp.func
+def _covers(k: int, i: int, lines: wp.array(dtype=wp.vec3d), ends: wp.array(dtype=wp.vec4d),
+            wi: wp.int64, wk: wp.int64, jk: int, ji: int, merge_cos: wp.float64, merge_px: wp.float64,
+            merge_overlap: wp.float64) -> bool:
+    # segment k (weight wk, dense index jk) covers segment i (wi, ji): vpaccel.core.segments._dedupe
+    lk = lines[k]
+    li = lines[i]
+    if not (wp.abs(lk[0] * li[0] + lk[1] * li[1]) >= merge_cos):
+        return False
+    if not (wk > wi or (wk == wi and jk < ji)):
+        return False
+    ek = ends[k]
+    ei = ends[i]
+    d1 = wp.abs(lk[0] * ei[0] + lk[1] * ei[1] + lk[2])
+    d2 = wp.abs(lk[0] * ei[2] + lk[1] * ei[3] + lk[2])
+    if not (d1 <= merge_px and d2 <= merge_px):
+        return False
+    k0 = lk[1] * ek[0] - lk[0] * ek[1]
+    k1 = lk[1] * ek[2] - lk[0] * ek[3]
+    i0 = lk[1] * ei[0] - lk[0] * ei[1]
+    i1 = lk[1] * ei[2] - lk[0] * ei[3]
+    inter = wp.min(wp.max(k0, k1), wp.max(i0, i1)) - wp.max(wp.min(k0, k1), wp.min(i0, i1))
+    return inter > merge_overlap * wp.abs(i1 - i0)
+
+
+@wp.kernel
+def cover(dense: wp.array(dtype=wp.int32), n_valid: wp.array(dtype=wp.int32), lines: wp.array(dtype=wp.vec3d),
+          ends: wp.array(dtype=wp.vec4d), moments: wp.array2d(dtype=wp.int64), merge_cos: wp.float64,
+          merge_px: wp.float64, merge_overlap: wp.float64, dedupe: int, kept: wp.array(dtype=wp.int32)):
+    j = wp.tid()
+    n = n_valid[0]
+    if j >= n:
+        kept[j] = 0
+        return
+    kept[j] = 1
+    if dedupe == 0 or n < 2:
+        return
+    i = dense[j]
+    wi = moments[i, 1]
+    for jj in range(n):
+        if jj != j:
+            k = dense[jj]
+            if _covers(k, i, lines, ends, wi, moments[k, 1], jj, j, merge_cos, merge_px, merge_overlap):
+                kept[j] = 0
+                return
+
+
+@wp.kernel
+def write_segments(dense: wp.array(dtype=wp.int32), kept: wp.array(dtype=wp.int32),
+                   offsets: wp.array(dtype=wp.int32), R: int, lines: wp.array(dtype=wp.vec3d),
+                   ends: wp.array(dtype=wp.vec4d), res: wp.array(dtype=wp.float64),
+                   moments: wp.array2d(dtype=wp.int64), sx: wp.float64, sy: wp.float64,
+                   n_out: wp.array(dtype=wp.int32), out_lines: wp.array(dtype=wp.vec3d),
+                   out_ends: wp.array(dtype=wp.vec4d), out_len: wp.array(dtype=wp.float64),
+                   out_cw: wp.array(dtype=wp.vec2l), out_res: wp.array(dtype=wp.float64),
+                   out_parent: wp.array(dtype=wp.int32)):
+    # the kept segments in order, in output pixels (core.segments._scale_segments)
+    j = wp.tid()
+    if kept[j] == 0:
+        return
+    wp.atomic_add(n_out, 0, 1)
+    o = offsets[j]
+    s = dense[j]
+    e = ends[s]
+    ln = lines[s]
+    half = wp.float64(0.5)
+    if not (sx == wp.float64(1.0) and sy == wp.float64(1.0)):
+        e = wp.vec4d((e[0] + half) * sx - half, (e[1] + half) * sy - half, (e[2] + half) * sx - half,
+                     (e[3] + half) * sy - half)
+        ln = canonical(ln[0] / sx, ln[1] / sy, ln[2] + ln[0] * (half / sx - half) + ln[1] * (half / sy - half))
+    dx = e[2] - e[0]
+    dy = e[3] - e[1]
+    out_lines[o] = ln
+    out_ends[o] = e
+    out_len[o] = wp.sqrt(dx * dx + dy * dy)
+    out_cw[o] = wp.vec2l(moments[s, 0], moments[s, 1])
+    out_res[o] = res[s]
+    out_parent[o] = s // R

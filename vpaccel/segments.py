@@ -156,6 +156,38 @@ def _launch_segments(points, grads, use_grad: bool, count, lines, t0, tol: float
 
 
 @dataclass(eq=False)
+class _FitTables:
+    """Device tables of the segment fits on the device, one row per run slot (``max_lines``
+    x ``max_runs``): the valid flags and their scan, the dense list of valid slots, the
+    kept flags and their scan, the fits, and the output segments (read back once)."""
+
+    valid: Any
+    offsets: Any
+    dense: Any
+    kept: Any
+    kept_offsets: Any
+    lines: Any
+    ends: Any
+    res: Any
+    out_lines: Any
+    out_ends: Any
+    out_len: Any
+    out_cw: Any
+    out_res: Any
+    out_parent: Any
+
+    @classmethod
+    def allocate(cls, n: int, device) -> "_FitTables":
+        types = (wp.int32,) * 5 + (wp.vec3d, wp.vec4d, wp.float64, wp.vec3d, wp.vec4d, wp.float64, wp.vec2l,
+                                   wp.float64, wp.int32)
+        return cls(*(wp.empty(n, dtype=t, device=device) for t in types))
+
+    def read_back(self) -> dict:
+        return {"seg_lines": self.out_lines, "seg_ends": self.out_ends, "seg_len": self.out_len,
+                "seg_cw": self.out_cw, "seg_res": self.out_res, "seg_parent": self.out_parent}
+
+
+@dataclass(eq=False)
 class SegmentWorkspace:
     """Device arrays of :func:`line_segments` for one image shape, kept across frames:
     up to ``max_lines`` candidate lines of ``max_runs`` runs each, histograms of
@@ -174,6 +206,12 @@ class SegmentWorkspace:
     no_image: Any
     mirror: HostMirror
     info: Any = None
+    fits: _FitTables | None = None
+    info_views: tuple = ()
+
+    def __post_init__(self):
+        if self.info is not None:  # one-element views made once (a Warp slice costs tens of microseconds)
+            self.info_views = tuple(self.info[i:i + 1] for i in range(self.info.shape[0]))
 
     @classmethod
     def allocate(cls, shape: Any, *, device: Any = None, max_lines: int = 64,
@@ -188,13 +226,15 @@ class SegmentWorkspace:
         nruns = wp.empty(ml, dtype=wp.int32, device=dev)
         moments = wp.empty((ml * mr, _NMOM), dtype=wp.int64, device=dev)
         lines, t0 = wp.empty(ml, dtype=wp.vec3d, device=dev), wp.empty(ml, dtype=wp.float64, device=dev)
-        # info: the device lines' kept count and the edge total, read back with the runs
-        info = wp.zeros(2, dtype=wp.int32, device=dev)
+        # info: the device lines' kept count, the edge total, the valid runs and the segments
+        # written, read back with the segments
+        info = wp.zeros(4, dtype=wp.int32, device=dev)
+        fits = _FitTables.allocate(ml * mr, dev)
         return cls((h, w), bpx, lines, t0, wp.empty((ml, n_bins((h, w), bpx)), dtype=wp.int32, device=dev), runs,
                    nruns, moments, wp.empty(1, dtype=wp.vec2f, device=dev),
                    wp.empty((1, 1), dtype=wp.float32, device=dev),
-                   HostMirror({"runs": runs, "nruns": nruns, "moments": moments, "lines": lines, "t0": t0,
-                               "info": info}), info)
+                   HostMirror({"runs": runs, "nruns": nruns, "moments": moments, "info": info, **fits.read_back()}),
+                   info, fits)
 
     @property
     def device(self):
@@ -325,7 +365,8 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
                      a.bin_px, a.max_gap, a.min_bins, a.min_fill, _moment_origin(a.shape), gxi, gyi, sub, q, hist,
                      runs, nruns, mom, n_launch)
     if dl is not None:
-        pending = PendingSegments(ws, dl, a, q)
+        _launch_fits(ws, wl, wt0, a, q, ws.info_views[0])
+        pending = PendingSegments(ws, dl.workspace)
         return pending if defer else pending.result()
     # only the run table and the moments cross to the host
     if ws is not None:
@@ -353,34 +394,62 @@ def _device_line_arrays(ws: SegmentWorkspace, dl: DeviceLines, a) -> tuple:
     # the kept count and the edge total join the one read-back
     wp.copy(ws.info, dl.count, dest_offset=0, src_offset=0, count=1)
     wp.copy(ws.info, dl.workspace.counts, dest_offset=1, src_offset=0, count=1)
+    ws.info_views[2].zero_()
+    ws.info_views[3].zero_()
     if full:
         return wl, wt0, ws.hist, ws.runs, ws.nruns, ws.moments
     return wl, wt0, ws.hist[:L], ws.runs[:L], ws.nruns[:L], ws.moments[:L * R]
 
 
-class PendingSegments:
-    """Segments of device lines, launched (and, on CUDA, their read-back queued) but not
-    waited for: :meth:`result` synchronises once and finishes on the host. A captured
-    graph records the launches and copies; every replay refreshes what :meth:`result`
-    reads, so it may be called once per replay."""
+def _launch_fits(ws: SegmentWorkspace, wl, wt0, a, q: int, n_lines) -> None:
+    """The host's ``_finish`` (fit, de-duplicate, scale) on the device, into the fit tables
+    (``n_lines``: the device count of lines; capturable)."""
+    ft, dev, n = ws.fits, ws.device, ws.runs.shape[0] * ws.runs.shape[1]
+    ox, oy = _moment_origin(a.shape)
+    wp.launch(_ks.fit_runs, dim=n, inputs=[ws.moments, ws.runs, ws.nruns, wl, wt0, n_lines, a.min_support, float(q),
+                                           float(ox), float(oy), float(a.bin_px)],
+              outputs=[ft.valid, ft.lines, ft.ends, ft.res], device=dev)
+    wp.utils.array_scan(ft.valid, ft.offsets, inclusive=False)
+    wp.launch(_ks.gather_valid, dim=n, inputs=[ft.valid, ft.offsets], outputs=[ft.dense, ws.info_views[2]],
+              device=dev)
+    dedupe = int(a.merge_px > 0)
+    wp.launch(_ks.cover, dim=n, inputs=[ft.dense, ws.info_views[2], ft.lines, ft.ends, ws.moments, a.merge_cos,
+                                        a.merge_px, a.merge_overlap, dedupe], outputs=[ft.kept], device=dev)
+    wp.utils.array_scan(ft.kept, ft.kept_offsets, inclusive=False)
+    sx, sy = a.scale
+    wp.launch(_ks.write_segments, dim=n,
+              inputs=[ft.dense, ft.kept, ft.kept_offsets, ws.runs.shape[1], ft.lines, ft.ends, ft.res, ws.moments,
+                      float(sx), float(sy)],
+              outputs=[ws.info_views[3], ft.out_lines, ft.out_ends, ft.out_len, ft.out_cw, ft.out_res,
+                       ft.out_parent], device=dev)
 
-    def __init__(self, ws: SegmentWorkspace, dl: DeviceLines, a, q: int):
-        self.ws, self.dl, self.a, self.q = ws, dl, a, q
-        self.items = (("info", 2), ("lines", dl.max_lines), ("t0", dl.max_lines), ("runs", dl.max_lines),
-                      ("nruns", dl.max_lines), ("moments", dl.max_lines * a.max_runs))
+
+class PendingSegments:
+    """Segments of device lines, fitted on the device and their read-back queued (on CUDA)
+    but not waited for: :meth:`result` synchronises once. A captured graph records the
+    launches and copies; every replay refreshes what :meth:`result` reads, so it may be
+    called once per replay."""
+
+    _NAMES = ("seg_lines", "seg_ends", "seg_len", "seg_cw", "seg_res", "seg_parent")
+
+    def __init__(self, ws: SegmentWorkspace, hough_workspace):
+        self.ws, self.hough_workspace = ws, hough_workspace
+        rows = ws.runs.shape[0] * ws.runs.shape[1]
+        self.items = (("info", 4), *((name, rows) for name in self._NAMES))
         ws.mirror.queue(*self.items)
 
     def result(self) -> Segments:
         """The segments (empty when the point list overflowed: ``workspace.overflowed`` of
         the Hough workspace is then True)."""
-        info, lines, t0, runs, nruns, mom = self.ws.mirror.read(*self.items)
-        hws = self.dl.workspace
+        info, lines, ends, lengths, cw, res, parent = self.ws.mirror.read(*self.items)
+        hws = self.hough_workspace
         hws.total = int(info[1])
-        n = min(int(info[0]), self.dl.max_lines)
+        n = int(info[3])
         if hws.overflowed or n == 0:
             return _empty()
-        a, R = self.a._replace(abc=lines[:n].reshape(n, 3).astype(np.float64)), self.a.max_runs
-        return _finish(mom[:n * R], runs[:n].reshape(n, R, 2), nruns[:n], a, t0[:n], self.q)
+        cw = cw[:n].reshape(n, 2)
+        return Segments(lines[:n].reshape(n, 3), ends[:n].reshape(n, 4), lengths[:n], cw[:, 0].astype(np.int64),
+                        cw[:, 1].astype(np.int64), res[:n], parent[:n].astype(np.int64))
 
 
 def _line_arrays(ws: SegmentWorkspace | None, a, t0: np.ndarray, dev) -> tuple:

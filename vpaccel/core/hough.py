@@ -268,7 +268,7 @@ def _scale_lines(abc: np.ndarray, scale: tuple[float, float]) -> np.ndarray:
         return abc
     a, b, c = abc[..., 0], abc[..., 1], abc[..., 2]
     out = np.stack([a / sx, b / sy, c + a * (0.5 / sx - 0.5) + b * (0.5 / sy - 0.5)], axis=-1)
-    return _canonical(out)
+    return _canonical(out, hypot=False)
 
 
 def _check_points(points: Any, count: Any, grads: Any, shape: tuple[int, int] | None):

@@ -182,8 +182,8 @@ def _fit_runs(mom: np.ndarray, runs: np.ndarray, nruns: np.ndarray, a: _Args, t0
     syy = f[:, 6] / wt - my * my
     if q != 1:  # back to pixels (the direction does not depend on the scale)
         mx, my, sxx, sxy, syy = mx / q, my / q, sxx / (q * q), sxy / (q * q), syy / (q * q)
-    ang = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)  # direction of the fitted line
-    nx, ny = -np.sin(ang), np.cos(ang)
+    cs, sn = _fit_direction(sxx, sxy, syy)  # direction of the fitted line
+    nx, ny = -sn, cs
     par = a.abc[li]
     flip = nx * par[:, 0] + ny * par[:, 1] < 0
     nx, ny = np.where(flip, -nx, nx), np.where(flip, -ny, ny)
@@ -199,9 +199,32 @@ def _fit_runs(mom: np.ndarray, runs: np.ndarray, nruns: np.ndarray, a: _Args, t0
         d = nx * x + ny * y + fc
         ends += [x - d * nx, y - d * ny]
     ends = np.stack(ends, axis=1)
-    lengths = np.hypot(ends[:, 2] - ends[:, 0], ends[:, 3] - ends[:, 1])
-    return Segments(_canonical(np.stack([nx, ny, fc], axis=1)), ends, lengths, m[:, 0].astype(np.int64),
-                    m[:, 1].astype(np.int64), resid, li.astype(np.int64))
+    return Segments(_canonical(np.stack([nx, ny, fc], axis=1), hypot=False), ends, _lengths(ends),
+                    m[:, 0].astype(np.int64), m[:, 1].astype(np.int64), resid, li.astype(np.int64))
+
+
+def _fit_direction(sxx: np.ndarray, sxy: np.ndarray, syy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(cos a, sin a) of the covariance's major axis, ``tan 2a = 2 sxy / (sxx - syy)``, up to
+    sign, without trigonometry: the half angle of ``(d, e)`` is the angle of ``(r + d, e)``,
+    or of ``(e, r - d)`` when ``d < 0`` (no cancellation either way); ``(1, 0)`` for an
+    isotropic spread. The operations of ``kernels/segments.py``'s ``fit_direction``, so
+    that device fits equal these bit for bit."""
+    d = sxx - syy
+    e = 2.0 * sxy
+    r = np.sqrt(d * d + e * e)
+    pos = d >= 0.0
+    u = np.where(pos, r + d, e)
+    v = np.where(pos, e, r - d)
+    n = np.sqrt(u * u + v * v)
+    ok = n > 0.0
+    n = np.where(ok, n, 1.0)
+    return np.where(ok, u / n, 1.0), np.where(ok, v / n, 0.0)
+
+
+def _lengths(ends: np.ndarray) -> np.ndarray:
+    """Lengths of (n, 4) endpoint rows (``sqrt``, as the device evaluates them)."""
+    dx, dy = ends[:, 2] - ends[:, 0], ends[:, 3] - ends[:, 1]
+    return np.sqrt(dx * dx + dy * dy)
 
 
 def _cover_pairs(seg: Segments, cos_min: float, px: float, centre: tuple) -> tuple[np.ndarray, np.ndarray]:
@@ -296,8 +319,7 @@ def _scale_segments(seg: Segments, scale: tuple) -> Segments:
     e = seg.endpoints
     ends = np.stack([(e[:, 0] + 0.5) * sx - 0.5, (e[:, 1] + 0.5) * sy - 0.5, (e[:, 2] + 0.5) * sx - 0.5,
                      (e[:, 3] + 0.5) * sy - 0.5], axis=1)
-    lengths = np.hypot(ends[:, 2] - ends[:, 0], ends[:, 3] - ends[:, 1])
-    return seg._replace(lines=_scale_lines(seg.lines, scale), endpoints=ends, lengths=lengths)
+    return seg._replace(lines=_scale_lines(seg.lines, scale), endpoints=ends, lengths=_lengths(ends))
 
 
 def _finish(mom: np.ndarray, runs: np.ndarray, nruns: np.ndarray, a: _Args, t0: np.ndarray, q: int) -> Segments:
