@@ -28,7 +28,11 @@ split one edge into short pieces, each a digital straight run with a quantised a
 against 0.66 / 1.5 px with shared points and de-duplication).
 
 Only the run table and the moments (lines x ``max_runs`` x 7 int64) cross to the host.
-The numpy twin of the same name and signature is in :mod:`vpaccel.reference.segments`;
+With the candidate lines on the device (:class:`~vpaccel.hough.DeviceLines`, from
+:func:`vpaccel.hough.device_lines`) steps 3 and 4 run on the device too (``fit_runs``,
+``cover``, ``write_segments`` in ``kernels/segments.py``, the host's operations in the same
+order) and only the final segments cross, in the frame's one read-back; ``defer=True``
+queues that read-back for a captured graph (:class:`PendingSegments`). The numpy twin of the same name and signature is in :mod:`vpaccel.reference.segments`;
 both give the same segments, bit for bit. ``_launch_segments`` takes ready Warp arrays and
 only launches (no checks, no allocation, no host sync), for a ``Detector`` that reuses
 buffers and captures CUDA graphs.
@@ -91,7 +95,7 @@ control", IEEE TPAMI 32(4), 2010 (segments as the better evidence for vanishing 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -287,11 +291,9 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
         their de-duplication: each is described in this module's docstring, section
         "Options of line_segments".
     gx, gy : (H, W) float32 arrays, optional
-        The gradient images the points came from (numpy, or Warp on the points' device).
-        When given (needs ``grads``), the fits use sub-pixel positions: each point moves
-        to the vertex of the parabola through the gradient magnitude at it and its two
-        neighbours along x (a mostly horizontal gradient) or y, by at most half a pixel
-        (Devernay's refinement of thinned edges). Runs and lengths still use the pixels.
+        The gradient images the points came from (numpy, or Warp on the points' device):
+        with them (and ``grads``) the fits use sub-pixel positions (Devernay's parabola
+        across the edge, at most half a pixel; see the module docstring).
     scale : float or (sx, sy)
         Output pixels per point pixel, as :func:`vpaccel.hough.lines_from_peaks` (lines
         and endpoints are mapped as ``cv2.resize`` maps pixel centres).
@@ -311,12 +313,8 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
 
     Notes
     -----
-    The bins, endpoints and fixed-point moments are described in this module's docstring
-    ("Bins, endpoints, moments").
-
-    References
-    ----------
-    Thesis, chapter 7.5; Grompone von Gioi et al., LSD, TPAMI 2010.
+    Bins, endpoints and fixed-point moments: the module docstring. References: thesis
+    chapter 7.5; Grompone von Gioi et al., LSD, TPAMI 2010.
 
     Examples
     --------
@@ -334,18 +332,58 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
         raise ValueError("DeviceLines `lines` need Warp `points` and a SegmentWorkspace `workspace`")
     if dl is None and defer:
         raise ValueError("`defer=True` needs DeviceLines `lines` (vpaccel.hough.device_lines)")
+    L = a.abc.shape[0] if dl is None else dl.max_lines
+    g = _launch_inputs(a, L, points, count, grads, gx, gy, device, workspace)
+    if L == 0:
+        return _empty()
+    ws, R = g.ws, a.max_runs
+    if dl is None:
+        t0 = _origins(a.abc, a.shape, a.bin_px)
+        wl, wt0, hist, runs, nruns, mom = _line_arrays(ws, a, t0, g.device)
+    else:
+        wl, wt0, hist, runs, nruns, mom = _device_line_arrays(ws, dl, a)
+    _launch_segments(g.points, g.grads, g.use_grad, g.count, wl, wt0, a.tol, a.cos2 if g.use_grad else 0.0,
+                     g.weight_scale, a.bin_px, a.max_gap, a.min_bins, a.min_fill, _moment_origin(a.shape), g.gx, g.gy,
+                     g.q > 1, g.q, hist, runs, nruns, mom, g.n_launch)
+    if dl is not None:  # fitted on the device too: the segments are the one read-back
+        _launch_fits(ws, wl, wt0, a, g.q, ws.info_views[0])
+        pending = PendingSegments(ws, dl.workspace)
+        return pending if defer else pending.result()
+    # only the run table and the moments cross to the host
+    if ws is not None:
+        mom, runs, nruns = ws.mirror.fetch(("moments", L * R), ("runs", L), ("nruns", L))
+    else:
+        mom, runs, nruns = mom.numpy(), runs.numpy(), nruns.numpy()
+    return _finish(mom, runs.reshape(L, R, 2), nruns, a, t0, g.q)
+
+
+class _Inputs(NamedTuple):
+    """The launch's inputs, checked and on the device."""
+
+    device: Any
+    points: Any
+    grads: Any
+    count: Any
+    n_launch: int
+    use_grad: bool
+    weight_scale: float
+    gx: Any
+    gy: Any
+    q: int
+    ws: "SegmentWorkspace | None"
+
+
+def _launch_inputs(a, L: int, points, count, grads, gx, gy, device, workspace) -> _Inputs:
+    """Points, gradients, gradient images and workspace checked against the arguments ``a``
+    and put on the points' device (gradient weights only with ``grads``; sub-pixel fits,
+    ``q`` steps per pixel, only with the gradient images)."""
     pts, cnt, grd, on_warp = _check_points(points, count, grads, a.shape)
     io = _device_of(on_warp, pts, device)
     gxi, gyi = _check_gradient_images(gx, gy, a.shape, on_warp, io.device if on_warp else None)
     sub = gxi is not None
     if sub and grd is None:
         raise ValueError("`gx`/`gy` (sub-pixel positions) need `grads`")
-    q = SUBPIXEL_STEPS if sub else 1
-    L = a.abc.shape[0] if dl is None else dl.max_lines
-    if L == 0:
-        return _empty()
     use_grad = grd is not None
-    wscale = a.weight_scale if (use_grad and a.wmode == "gradient") else 0.0
     dev = io.device
     wpts, wgrd, n_launch = _points_on(dev, pts, cnt, grd, on_warp)
     ws = None if workspace is None else _as_segment_workspace(workspace).check(a, L, dev)
@@ -355,25 +393,9 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
         gxi, gyi = io.put(gxi), io.put(gyi)
     else:
         gxi = gyi = ws.no_image if ws is not None else wp.empty((1, 1), dtype=wp.float32, device=dev)
-    R = a.max_runs
-    if dl is None:
-        t0 = _origins(a.abc, a.shape, a.bin_px)
-        wl, wt0, hist, runs, nruns, mom = _line_arrays(ws, a, t0, dev)
-    else:
-        wl, wt0, hist, runs, nruns, mom = _device_line_arrays(ws, dl, a)
-    _launch_segments(wpts, wgrd, use_grad, _count_array(io, cnt), wl, wt0, a.tol, a.cos2 if use_grad else 0.0, wscale,
-                     a.bin_px, a.max_gap, a.min_bins, a.min_fill, _moment_origin(a.shape), gxi, gyi, sub, q, hist,
-                     runs, nruns, mom, n_launch)
-    if dl is not None:
-        _launch_fits(ws, wl, wt0, a, q, ws.info_views[0])
-        pending = PendingSegments(ws, dl.workspace)
-        return pending if defer else pending.result()
-    # only the run table and the moments cross to the host
-    if ws is not None:
-        mom, runs, nruns = ws.mirror.fetch(("moments", L * R), ("runs", L), ("nruns", L))
-    else:
-        mom, runs, nruns = mom.numpy(), runs.numpy(), nruns.numpy()
-    return _finish(mom, runs.reshape(L, R, 2), nruns, a, t0, q)
+    return _Inputs(dev, wpts, wgrd, _count_array(io, cnt), n_launch, use_grad,
+                   a.weight_scale if (use_grad and a.wmode == "gradient") else 0.0, gxi, gyi,
+                   SUBPIXEL_STEPS if sub else 1, ws)
 
 
 #: A placeholder for the argument checks when the lines are on the device.
