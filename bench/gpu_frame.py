@@ -2,7 +2,8 @@
 
 For each working size: the whole ``Detector.detect`` with the frame already on the device
 (a Warp array) and from a numpy frame on the host (upload and result included), with the
-device part captured as a graph and without; 64 frames back to back (frames per second);
+device part captured as a graph and without, and (side by side) with the lines and the
+segment fits on the host, the design before they moved to the device; 64 frames back to back (frames per second);
 and the per-stage split (``profile=True``: a synchronisation after every stage, so the
 sum is above the frame time). Frames are rendered corridors at the working size (no
 resize), preset ``default`` unless ``--preset``. Medians of ``--reps`` calls after a
@@ -17,6 +18,7 @@ Usage (on the device machine, see bench/device_run.sh)::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
@@ -44,6 +46,20 @@ def _median_ms(fn, reps: int, sync) -> float:
     return 1e3 * statistics.median(ts)
 
 
+@contextlib.contextmanager
+def _host_lines():
+    """The Hough lines and the segment fits on the host (two read-backs a frame): the
+    design before the lines moved to the device, for an A/B in the same run."""
+    from vpaccel import _warp_stages, stages
+
+    saved = stages.on_device
+    stages.on_device = _warp_stages.on_device = lambda p, workspace: False
+    try:
+        yield
+    finally:
+        stages.on_device = _warp_stages.on_device = saved
+
+
 def measure(size: str, preset: str, reps: int, device: str) -> dict:
     wp = init()
     w, h = (int(v) for v in size.split("x"))
@@ -57,6 +73,9 @@ def measure(size: str, preset: str, reps: int, device: str) -> dict:
         tag = "graph" if graph else "nograph"
         row[f"device_frame_ms_{tag}"] = _median_ms(lambda: det.detect(on_dev), reps, sync)
         row[f"host_frame_ms_{tag}"] = _median_ms(lambda: det.detect(frame), reps, sync)
+    with _host_lines():  # the previous design, side by side: lines and segment fits on the host
+        det = Detector(frame.shape, device=device, preset=preset, backend="warp", graph=True)
+        row["host_frame_ms_graph_host_lines"] = _median_ms(lambda: det.detect(frame), reps, sync)
     det = Detector(frame.shape, device=device, preset=preset, backend="warp")
     batch = [on_dev] * 64
     t = _median_ms(lambda: det.detect_batch(batch), max(3, reps // 32), sync)
@@ -71,11 +90,13 @@ def measure(size: str, preset: str, reps: int, device: str) -> dict:
 def markdown(rows: list[dict], card: str) -> str:
     out = [f"Card: {card}. Medians; `detect` returns a host `Detection` (one read-back of the results).", "",
            "| working size | frame on the device, graph (ms) | same, no graph (ms) | numpy frame, graph (ms) "
-           "| numpy frame, no graph (ms) | 64 frames back to back (fps) |",
-           "|---|---:|---:|---:|---:|---:|"]
+           "| numpy frame, no graph (ms) | numpy frame, graph, lines on the host (ms) "
+           "| 64 frames back to back (fps) |",
+           "|---|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         out.append(f"| {r['size']} | {r['device_frame_ms_graph']:.3f} | {r['device_frame_ms_nograph']:.3f} | "
-                   f"{r['host_frame_ms_graph']:.3f} | {r['host_frame_ms_nograph']:.3f} | {r['batch64_fps']:.0f} |")
+                   f"{r['host_frame_ms_graph']:.3f} | {r['host_frame_ms_nograph']:.3f} | "
+                   f"{r['host_frame_ms_graph_host_lines']:.3f} | {r['batch64_fps']:.0f} |")
     out += ["", "Per stage (`profile=True`, a synchronisation after each stage), ms:", ""]
     names = list(rows[0]["stages_ms"])
     out.append("| working size | " + " | ".join(names) + " |")
