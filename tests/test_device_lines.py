@@ -249,3 +249,54 @@ def test_a_replayed_frame_reads_back_once(monkeypatch):
         d = det.detect(f)
         assert d.vp is not None
         assert counts == {"read": 1, "fetch": 0, "sync": 0, "numpy": 0}, counts
+
+
+# ----------------------------------------------------------------------------- property: any edge map
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@st.composite
+def _edge_maps(draw):
+    """Edge maps from blank to dense: shapes with sides 1 to 200, drawn lines at any angle,
+    sprinkled noise; gradients from the drawn image."""
+    import cv2
+
+    h = draw(st.integers(1, 120))
+    w = draw(st.integers(1, 200))
+    rng = np.random.default_rng(draw(st.integers(0, 2**31 - 1)))
+    img = np.full((h, w), 100, np.uint8)
+    for _ in range(draw(st.integers(0, 30))):
+        x0, x1 = (int(v) for v in rng.integers(-20, w + 20, 2))
+        y0, y1 = (int(v) for v in rng.integers(-20, h + 20, 2))
+        cv2.line(img, (x0, y0), (x1, y1), int(rng.integers(0, 256)), int(rng.integers(1, 3)))
+    density = draw(st.sampled_from([0.0, 0.0, 0.01, 0.2]))
+    noise = rng.random((h, w)) < density
+    img[noise] = rng.integers(0, 256, int(noise.sum()), dtype=np.uint8)
+    return _edges(img)
+
+
+@settings(max_examples=int(__import__("os").environ.get("VPACCEL_PROPERTY_EXAMPLES", "6")) * 3, deadline=None,
+          derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow])
+@given(maps=_edge_maps(), max_lines=st.sampled_from([1, 3, 16, 64]), threshold=st.integers(1, 40),
+       radius=st.integers(0, 3), refine=st.sampled_from(["parabola", "centroid", "none"]),
+       merge_px=st.sampled_from([0.0, 1.5]))
+def test_any_edge_map_gives_the_host_lines_and_segments(maps, max_lines, threshold, radius, refine, merge_px):
+    edges, gx, gy = maps
+    ws = H.HoughWorkspace.allocate(edges.shape, device="cpu", max_lines=64)
+    sws = S.SegmentWorkspace.allocate(edges.shape, device="cpu", max_lines=64)
+    e, x, y = _on("cpu", edges, gx, gy)
+    pts, votes = _votes(ws, e, x, y)
+    pk = tuple(H.hough_peaks(acc, threshold=threshold, radius=radius, max_peaks=4 * max_lines, refine=refine)
+               for acc in (votes.shallow, votes.steep))
+    want = H.lines_from_peaks(pk, votes.geometry, max_lines=max_lines)
+    dl = H.device_lines(votes, threshold=threshold, radius=radius, max_lines=max_lines, refine=refine, workspace=ws)
+    got = H._fetch_lines(ws, max_lines)
+    assert np.array_equal(got.lines, want.lines) and np.array_equal(got.votes, want.votes)
+    seg = S.line_segments(dl, pts.points, edges.shape, count=pts.count, grads=pts.grads, gx=x, gy=y,
+                          merge_px=merge_px, workspace=sws)
+    host = S.line_segments(want.lines, pts.points, edges.shape, count=pts.count, grads=pts.grads, gx=x, gy=y,
+                           merge_px=merge_px) if len(want.lines) else S._empty()
+    for name, a, b in zip(host._fields, seg, host):
+        assert np.array_equal(a, b), name
