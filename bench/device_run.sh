@@ -22,7 +22,7 @@ python3 -c "import vpaccel, warp as wp; print('vpaccel', vpaccel.__file__); prin
 nvidia-smi --query-gpu=name,driver_version,clocks.sm,temperature.gpu --format=csv,noheader
 rc=0
 if [ "$what" = tests ] || [ "$what" = all ]; then
-  python3 -m pytest "$repo/tests" -q -x --rootdir "$repo" -p no:cacheprovider "$@" 2>&1 | tee "$out/tests.log" | tail -40
+  python3 -m pytest "$repo/tests" -q --maxfail=25 --rootdir "$repo" -p no:cacheprovider "$@" 2>&1 | tee "$out/tests.log" | tail -40
   rc=${PIPESTATUS[0]}
 fi
 if [ "$what" = gpu ] || [ "$what" = all ]; then

@@ -7,7 +7,7 @@ set -uo pipefail
 out=${OUT:-/tmp/out}; mkdir -p "$out"
 repo=$(pwd)
 export OPENBLAS_NUM_THREADS=1
-timeout 200 bash bench/device_run.sh tests -k cuda --continue-on-collection-errors 2>&1 | tail -15
+timeout 220 bash bench/device_run.sh tests -k cuda --continue-on-collection-errors -rf 2>&1 | tail -40
 export PYTHONPATH=/tmp/vp:/tmp/site VPACCEL_KERNEL_CACHE=/tmp/warpcache PYTHONUNBUFFERED=1
 cd /tmp
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader | tee "$out/card.txt"
