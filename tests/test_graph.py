@@ -90,8 +90,8 @@ def test_submit_returns_a_handle_read_later(device, frames):
     det = Detector(SHAPE, device=device, backend="warp", graph=True)
     want = [plain.detect(f) for f in frames]
     h0 = det.submit(frames[0])  # (captures the graph: runs at once)
-    h1 = det.submit(frames[1])  # finishes frame 0 first, then queues frame 1
-    assert h0.done
+    h1 = det.submit(frames[1])  # reads frame 0 back first (its VP waits for its result), then queues frame 1
+    assert not h0.done and h0._st.data.get("segments") is not None
     _same(h1.result(), want[1])
     _same(h0.result(), want[0])
     h2 = det.submit(frames[2])
@@ -126,3 +126,22 @@ def test_a_capture_that_fails_falls_back_to_stage_by_stage(monkeypatch, frames):
         _same(det.detect(frames[0]), plain.detect(frames[0]))
     assert det.graph is False
     _same(det.detect(frames[1]), plain.detect(frames[1]))
+
+
+def test_detect_batch_runs_each_vp_beside_the_next_frames_device_part(monkeypatch, frames):
+    """Pipelined batches: frame i's VP (host) runs after frame i + 1 was queued on the device;
+    the detections equal frame-by-frame ones."""
+    from vpaccel import stages
+    from vpaccel._warp_stages import FrameGraph
+
+    want = [Detector(SHAPE, device="cpu", backend="warp", graph=False).detect(f) for f in frames]
+    det = Detector(SHAPE, device="cpu", backend="warp", graph=True)
+    log = []
+    replay, vp = FrameGraph.replay, stages.vp_robust
+    monkeypatch.setattr(FrameGraph, "replay", lambda self, st: (log.append("device"), replay(self, st))[1])
+    monkeypatch.setattr(stages, "vp_robust", lambda *a, **k: (log.append("vp"), vp(*a, **k))[1])
+    got = det.detect_batch(list(frames))
+    for a, b in zip(got, want):
+        _same(a, b)
+    n = len(frames)  # the first frame captures the graph (no replay)
+    assert log == ["device", "vp"] * (n - 1) + ["vp"], log

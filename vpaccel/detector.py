@@ -382,13 +382,16 @@ class Detector:
         On CUDA with a captured graph the upload and the frame's device part are queued
         (asynchronous) and the host part runs when the result is asked for, so the caller's
         own work (reading the next frame, the tracker, the controller) overlaps the GPU's.
-        Elsewhere the frame runs here. One frame is in flight per detector: the next
-        ``submit``, ``detect`` or ``run`` finishes a pending frame first (its handle keeps
-        the result).
+        Elsewhere the frame runs here. One frame is on the device per detector: the next
+        ``submit`` first reads the pending frame's segments back (freeing the workspace)
+        and leaves its VP to its ``result()``, so that ``h1 = submit(f1); d0 = h0.result()``
+        runs frame 0's VP on the host while frame 1 runs on the GPU (what
+        :meth:`detect_batch` does); ``detect`` and ``run`` finish a pending frame first
+        (its handle keeps the result).
         """
         frame = self._prepare(frame)
         with self._lock:
-            self._complete_pending()
+            self._release_pending()
             st, stages = self._start(frame)
             pending = PendingDetection(self, st, stages)
             if stages is STAGES:  # nothing asynchronous to wait for: finish now
@@ -396,6 +399,14 @@ class Detector:
             else:
                 self._pending = pending
             return pending
+
+    def _release_pending(self) -> None:
+        """The pending frame's read-back, which frees the workspace for the next frame; its
+        host-only stages (the VP) wait for its ``result()``, so they overlap the next
+        frame's device part."""
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            pending._release()
 
     def _complete_pending(self) -> None:
         pending, self._pending = self._pending, None
@@ -447,9 +458,10 @@ class Detector:
         """Detections of several frames of this detector's shape, in order.
 
         ``frames``: a (B, H, W[, C]) array (numpy, Warp, PyTorch, CuPy) or a sequence of
-        frames. The frames run one after the other through this detector's workspace;
-        batched kernels (B frames per launch, one graph) are not written yet, so this is a
-        convenience, not yet a speed-up.
+        frames. The frames run one after the other through this detector's workspace; with
+        a captured graph (CUDA) they are pipelined through :meth:`submit`: frame i's VP runs
+        on the host while frame i + 1 runs on the device. Batched kernels (B frames per
+        launch) are not written yet.
         """
         frames = as_array(frames)
         if isinstance(frames, np.ndarray) or is_warp_array(frames):
@@ -459,7 +471,15 @@ class Detector:
             frames = [frames[i] for i in range(frames.shape[0])]
         elif not isinstance(frames, (list, tuple)):
             raise TypeError(f"`frames` must be an array of frames or a sequence of frames; got {type(frames).__name__}")
-        return [self.detect(f, profile=profile) for f in frames]
+        if profile or not (self.backend == "warp" and self.graph):
+            return [self.detect(f, profile=profile) for f in frames]
+        out, prev = [], None
+        for f in frames:
+            handle = self.submit(f)  # reads the previous frame back, then queues this one
+            if prev is not None:
+                out.append(prev.result())  # the previous frame's VP, beside this frame's device part
+            prev = handle
+        return out + ([prev.result()] if prev is not None else [])
 
     __call__ = detect
 
@@ -468,17 +488,27 @@ class PendingDetection:
     """A frame started by :meth:`Detector.submit`; :meth:`result` gives its Detection."""
 
     def __init__(self, detector: Detector, st: State, stages: tuple):
-        self._detector, self._st, self._stages = detector, st, stages
+        self._detector, self._st = detector, st
+        # the stages that read the device (up to the Hough stage's read-back), then the host's
+        cut = next((i + 1 for i, s in enumerate(stages) if s.name == "Hough detection"), len(stages))
+        self._device_stages, self._host_stages = stages[:cut], stages[cut:]
         self._detection: Detection | None = None
 
     @property
     def done(self) -> bool:
         return self._detection is not None
 
+    def _release(self) -> None:
+        """Run the stages that read the workspace (under the detector's lock)."""
+        if self._device_stages:
+            self._detector._finish(self._st, self._device_stages)
+            self._device_stages = ()
+
     def _complete(self) -> None:
         if self._detection is None:  # (under the detector's lock)
             det = self._detector
-            self._detection = det._detection(det._finish(self._st, self._stages))
+            self._release()
+            self._detection = det._detection(det._finish(self._st, self._host_stages))
             self._st = None
 
     def result(self) -> Detection:
