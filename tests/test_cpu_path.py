@@ -294,3 +294,27 @@ def test_gate_lookup_equals_the_computed_intervals(rng, K, gate):
         for gu, gv in ((g[:, 0], g[:, 1]), (g[:, 1], g[:, 0])):
             want = _passing(*rh._gate_ranges(gu, gv, K, sin2, gate), K)
             np.testing.assert_array_equal(_passing(*rh._gate_lookup(gu, gv, K, sin2, gate), K), want)
+
+
+def test_line_merge_equals_the_loop_across_the_wrap_and_wide_windows(rng):
+    """Lines near 0 and pi (the same direction, opposite normals), chains of near-equal
+    lines, windows from 0.5 to 60 degrees: the sparse pairs and the rounds give the loop's
+    answer."""
+    from vpaccel.core.hough import _canonical, _merge_lines
+
+    for trial in range(80):
+        n = int(rng.integers(1, 300))
+        t = np.concatenate([rng.uniform(0, 0.03, n // 3), rng.uniform(np.pi - 0.03, np.pi, n // 3),
+                            rng.uniform(0, np.pi, n - 2 * (n // 3))])
+        r = rng.uniform(-50, 50, n)
+        if trial % 2:  # chains: each line a small step from the one before
+            t = np.mod(np.cumsum(rng.normal(0, 0.01, n)), np.pi)
+            r = np.cumsum(rng.normal(0, 0.8, n))
+        abc = _canonical(np.stack([np.cos(t), np.sin(t), -r], axis=1))
+        votes = rng.integers(1, 20, n)
+        kw = dict(merge_deg=float(rng.choice([0.5, 1.0, 5.0, 60.0])), merge_px=float(rng.choice([2.0, 10.0])),
+                  max_lines=[None, 5, 50][trial % 3])
+        got = _merge_lines(abc, votes, (200, 300), kw["merge_deg"], kw["merge_px"], kw["max_lines"])
+        want = _merge_loop(abc, votes, (200, 300), kw["merge_deg"], kw["merge_px"], kw["max_lines"])
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])
