@@ -7,12 +7,12 @@ set -uo pipefail
 out=${OUT:-/tmp/out}; mkdir -p "$out"
 repo=$(pwd)
 export OPENBLAS_NUM_THREADS=1
-timeout 180 bash bench/device_run.sh tests -k cuda --continue-on-collection-errors -rf 2>&1 | tail -40
+timeout 150 bash bench/device_run.sh tests -k cuda --continue-on-collection-errors -rf 2>&1 | tail -40
 export PYTHONPATH=/tmp/vp:/tmp/site VPACCEL_KERNEL_CACHE=/tmp/warpcache PYTHONUNBUFFERED=1
 cd /tmp
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader | tee "$out/card.txt"
-timeout 90 python3 "$repo/bench/gpu_frame.py" --reps 40 --json "$out/gpu-frame.json" > "$out/gpu-frame.md" 2>&1
+timeout 80 python3 "$repo/bench/gpu_frame.py" --reps 30 --json "$out/gpu-frame.json" > "$out/gpu-frame.md" 2>&1
 cat "$out/gpu-frame.md"
-timeout 50 python3 "$repo/bench/parity.py" --frames "${1:-100}" --json "$out/parity.json" --md "$out/parity.md" 2>&1 | tail -8
-timeout 50 python3 "$repo/bench/soak.py" --frames "${2:-10000}" --device cuda --every 5000 --json "$out/soak.json" \
+timeout 40 python3 "$repo/bench/parity.py" --frames "${1:-100}" --json "$out/parity.json" --md "$out/parity.md" 2>&1 | tail -8
+timeout 35 python3 "$repo/bench/soak.py" --frames "${2:-10000}" --device cuda --every 5000 --json "$out/soak.json" \
     --md "$out/soak.md" 2>&1 | tail -8
