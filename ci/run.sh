@@ -63,20 +63,30 @@ python -m pip install -q --no-deps -e .
     exit 1
   fi
 )
-echo "== editable install (strict mode) run from the clone's parent folder"
-# `python -c ...` in the folder that holds a clone named vpaccel/ would see the clone as a
-# namespace package; the strict editable mode puts a link tree on sys.path, which wins.
+echo "== editable install (plain pip install -e) run from the clone's parent folder"
+# `python -c ...` in the folder that holds a clone named vpaccel/ sees the clone as a namespace
+# package; setuptools' own editable finder is asked only after that (pypa/setuptools#3557).
+# build_support/vpaccel_build.py makes the editable install a sys.path entry, which wins.
 par=$(mktemp -d)
 git clone -q "$root" "$par/vpaccel"
+parent_checks() {  # $1: the mode's name, for the messages
+  (
+    cd "$par"
+    python -c "import vpaccel, vpaccel.kernels.filters as k, vpaccel.io; assert vpaccel.__file__, 'namespace package'; print('$1, from the parent folder:', vpaccel.__file__, k.__file__)"
+    python -c "import numpy as np, vpaccel; r = vpaccel.detect(np.zeros((48, 64, 3), np.uint8)); assert r.vp is None, r; print('$1: vpaccel.detect ->', r)"
+    if python -c "import kernels" 2>/dev/null; then
+      echo "FAIL: a top-level module 'kernels' is importable in a $1 editable install" >&2
+      exit 1
+    fi
+  )
+}
+(cd "$par/vpaccel" && python -m pip install -q --no-deps -e .)
+parent_checks plain
+echo "== editable install (strict mode) run from the clone's parent folder"
 python -m pip install -q --no-deps -e "$par/vpaccel" --config-settings editable_mode=strict
-(
-  cd "$par"
-  python -c "import vpaccel, vpaccel.kernels.filters as k, vpaccel.io; assert vpaccel.__file__, 'namespace package'; print('from the parent folder:', k.__file__)"
-  if python -c "import kernels" 2>/dev/null; then
-    echo "FAIL: a top-level module 'kernels' is importable in a strict editable install" >&2
-    exit 1
-  fi
-)
+parent_checks strict
+echo "== python -m pytest from a fresh clone (editable install of that clone)"
+(cd "$par/vpaccel" && python -m pip install -q --no-deps -e . && python -m pytest -q -x tests/test_io.py tests/test_packaging.py)
 python -m pip install -q --no-deps -e .
 rm -rf "$par"
 echo "== CI passed"
