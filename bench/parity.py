@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import os
 import platform
 import sys
@@ -33,6 +32,9 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+if HERE not in sys.path:  # the bench folder's helpers, also when this file is imported
+    sys.path.insert(0, HERE)
+from _emit import add_output_options, emit  # noqa: E402
 
 
 def host(x):
@@ -159,18 +161,10 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--vp-tol", type=float, default=1e-3)
     ap.add_argument("--line-tol", type=float, default=1e-6)
-    ap.add_argument("--json")
-    ap.add_argument("--md")
+    add_output_options(ap)
     args = ap.parse_args(argv)
     r = run(args)
-    md = markdown(r)
-    print(md)
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(r, fh, indent=1)
-    if args.md:
-        with open(args.md, "w") as fh:
-            fh.write(md)
+    emit(r, markdown(r), json_path=args.json, md_path=args.md)
     return 0 if r["ok"] else 1
 
 

@@ -33,6 +33,9 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+if HERE not in sys.path:  # the bench folder's helpers, also when this file is imported
+    sys.path.insert(0, HERE)
+from _emit import add_output_options, emit  # noqa: E402
 
 
 def rss_mb() -> float:
@@ -179,8 +182,7 @@ def main(argv=None) -> int:
     ap.add_argument("--every", type=int, default=10_000, help="frames between memory checkpoints")
     ap.add_argument("--host-tol-mb", type=float, default=8.0)
     ap.add_argument("--device-tol-mb", type=float, default=2.0)
-    ap.add_argument("--json", help="write the summary (with every checkpoint) here")
-    ap.add_argument("--md", help="write the Markdown table here")
+    add_output_options(ap, json_help="write the summary (with every checkpoint) here")
     ap.add_argument("--progress", action="store_true", help="print each checkpoint to stderr")
     args = ap.parse_args(argv)
     if args.frames < 1 or args.every < 1 or args.distinct < 1:
@@ -188,14 +190,7 @@ def main(argv=None) -> int:
     if args.backend == "reference":
         args.device = None
     s = soak(args)
-    md = markdown(s)
-    print(md)
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(s, fh, indent=1)
-    if args.md:
-        with open(args.md, "w") as fh:
-            fh.write(md)
+    emit(s, markdown(s), json_path=args.json, md_path=args.md)
     return 0 if s["ok"] else 1
 
 
