@@ -2,6 +2,7 @@
 undistortPoints, scipy's rotations, and plain geometry."""
 
 import math
+import re
 
 import cv2
 import numpy as np
@@ -304,3 +305,18 @@ def test_camera_matrix_of_every_form():
     np.testing.assert_array_equal(camera_matrix(WithMethod()), want)
     with pytest.raises(ValueError, match="`intrinsics`"):
         camera_matrix(np.zeros((3, 3)), "intrinsics")
+
+
+@pytest.mark.parametrize("bad, kind, words", [
+    ([1j, 2.0, 3.0], TypeError, "of real numbers; got values of dtype complex128"),
+    ([[1.0, 2.0], [3.0]], ValueError, "got a ragged sequence"),
+])
+def test_vectors_and_cameras_refuse_alike(bad, kind, words):
+    # One helper (camera._real_array) answers for both the camera argument and the
+    # geometry functions' vectors: the same error type and wording, each naming its argument.
+    from vpaccel.camera import camera_matrix, normalize_line
+
+    with pytest.raises(kind, match=r"^`camera` .*" + re.escape(words)):
+        camera_matrix(bad)
+    with pytest.raises(kind, match=r"^`line` .*" + re.escape(words)):
+        normalize_line(bad)

@@ -82,17 +82,24 @@ def _real(value: Any, name: str) -> float:
     return v
 
 
-def _numbers(x: Any, name: str, want: str) -> np.ndarray:
-    """``x`` as a finite float64 array, or a ValueError / TypeError naming ``name``."""
-    if x is None or isinstance(x, (str, bytes, dict, set)):
-        raise TypeError(f"`{name}` must be {want}; got {type(x).__name__} {_short(x)}")
+def _real_array(x: Any, name: str, want: str) -> np.ndarray:
+    """``x`` as a float64 array of any shape, or a ValueError (ragged nesting) / TypeError
+    (values that are not real numbers) naming ``name``; ``want`` says what was expected."""
     try:
         a = np.asarray(x)
     except ValueError:  # ragged nesting
         raise ValueError(f"`{name}` must be {want}; got a ragged sequence {_short(x)}") from None
     if a.dtype.kind not in "iuf":
-        raise TypeError(f"`{name}` must be {want} of real numbers; got dtype {a.dtype} {_short(x)}")
-    a = a.astype(np.float64)
+        what = want.removesuffix(" of real numbers")
+        raise TypeError(f"`{name}` must be {what} of real numbers; got values of dtype {a.dtype} {_short(x)}")
+    return a.astype(np.float64)
+
+
+def _numbers(x: Any, name: str, want: str) -> np.ndarray:
+    """``x`` as a finite float64 array, or a ValueError / TypeError naming ``name``."""
+    if x is None or isinstance(x, (str, bytes, dict, set)):
+        raise TypeError(f"`{name}` must be {want}; got {type(x).__name__} {_short(x)}")
+    a = _real_array(x, name, want)
     if not np.isfinite(a).all():
         raise ValueError(f"`{name}` must hold finite values; got {_short(a.tolist())}")
     return a
@@ -174,13 +181,7 @@ def _camera_values(camera: Any, name: str) -> np.ndarray:
     if isinstance(camera, (str, bytes, dict, set, frozenset)) or not hasattr(camera, "__len__") \
             and not isinstance(camera, np.ndarray):
         raise TypeError(f"`{name}` must be {_CAMERA_FORMS}; got {type(camera).__name__} {_short(camera)}")
-    try:
-        arr = np.asarray(camera)
-    except ValueError:  # ragged nesting
-        raise ValueError(f"`{name}` must be {_CAMERA_FORMS}; got a ragged sequence {_short(camera)}") from None
-    if arr.dtype.kind not in "iuf":
-        raise TypeError(f"`{name}` must be {_CAMERA_FORMS}; got values of dtype {arr.dtype} {_short(camera)}")
-    return arr.astype(np.float64)
+    return _real_array(camera, name, _CAMERA_FORMS)
 
 
 def _as_k(arr: np.ndarray, name: str) -> np.ndarray:
