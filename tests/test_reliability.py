@@ -178,6 +178,26 @@ def test_the_pool_lends_distinct_detectors_up_to_its_size():
     assert got == [a] and len(made) == 2
 
 
+@pytest.mark.skipif(POOL_SIZE < 2, reason="a pool of one detector on a one-CPU machine")
+@pytest.mark.parametrize("backend", ["reference", "warp"])
+def test_detect_runs_same_shape_frames_side_by_side(backend, frame, monkeypatch):
+    """No lock is held across a whole frame: two threads calling ``vpaccel.detect`` with the
+    same key are inside a detector's frame at the same time (each waits for the other there;
+    a lock around the frame would break the barrier after its timeout)."""
+    dev = "cpu" if backend == "warp" else None
+    vpaccel.detect(frame, backend=backend, device=dev)  # the pool's first detector, compiled
+    barrier = threading.Barrier(2, timeout=10)
+    run = Detector._run
+
+    def meeting_run(self, *args, **kwargs):
+        barrier.wait()
+        return run(self, *args, **kwargs)
+
+    monkeypatch.setattr(Detector, "_run", meeting_run)
+    got = _threads(lambda f: vpaccel.detect(f, backend=backend, device=dev), [frame, frame], n_threads=2)
+    _same(got[0], got[1])
+
+
 def test_detect_keeps_a_pool_per_key(frame):
     vpaccel.detect(frame, backend="reference")
     pools = [p for k, p in D._cache.items() if k[0] == frame.shape and k[3] == "reference" and k[4] is None]
