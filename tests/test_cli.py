@@ -269,6 +269,45 @@ def test_quiet_verbose_and_max_frames(tmp_path):
     assert "detector for 200x120" in r.stderr and "Hough detection" in r.stderr
 
 
+def test_summary_line_and_verbose_device(tmp_path):
+    """Issue 11, Deliver 2 and issue 12, Deliver 7: the text summary says frames, misses,
+    median time and fps; ``-v`` says which backend and device the detector runs on (the one
+    ``device=None`` picked), the same as the JSON's ``device``."""
+    import re
+
+    img = tmp_path / "a.png"
+    cv2.imwrite(str(img), corridor_image())
+    r = run("detect", img, img, "-v", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    last = r.stdout.strip().splitlines()[-1]
+    assert re.fullmatch(r"2 frames: 2 with a VP, 0 misses, 0 damaged or unreadable \(skipped\); "
+                        r"median [0-9.]+ ms per frame, [0-9.]+ fps", last), last
+    said = re.search(r"detector for 200x120: (\w+) backend on (\S+),", r.stderr)
+    assert said, r.stderr
+    rec = records(run("detect", img, "--json", cwd=tmp_path).stdout)[0][0]
+    assert (rec["backend"], rec["device"]) == said.groups()
+
+
+def test_commands_that_need_no_kernel_leave_warp_alone(tmp_path):
+    """Issue 11, Deliver 6: Warp is not initialised until a kernel is needed, so its CUDA
+    warning (and its start-up lines) never appear on a command that launches none."""
+    import re
+
+    from vpaccel.devices import cuda_devices
+
+    img = tmp_path / "a.png"
+    cv2.imwrite(str(img), corridor_image())
+    commands = [("--help",), ("detect", "--help"), ("detect", img, "--backend", "reference")]
+    if not cuda_devices():  # without CUDA, auto runs the OpenCV twins and `info` needs no Warp
+        commands += [("detect", img), ("info",)]
+    for args in commands:
+        r = run(*args, cwd=tmp_path)
+        assert r.returncode == 0, (args, r.stderr)
+        # Warp's own lines: "Warp 1.x.y initialized:", "Warp CUDA warning: ...", "Warp UserWarning: ..."
+        said = re.findall(r"^Warp (?:\d|CUDA|\w*Warning).*", r.stdout + r.stderr, re.M)
+        assert not said, (args, said)
+
+
 def test_progress_bar_on_a_terminal(tmp_path):
     pytest.importorskip("tqdm")
     import pty
