@@ -8,18 +8,23 @@ Usage::
 
 1. ``--renders`` corridor frames (576x324, poses and imaging effects from
    ``bench/eval_accuracy.render_frames``: exposure, vignetting, noise, defocus, motion blur,
-   JPEG), seeds 1000 + 20 k, each as rendered and with clutter drawn in (5-40 distractor
-   segments, 0-5 near-vertical edges and, in 70 % of frames, a second family of 3-8 lines
-   through another point, of random grey, as doors, posters, cables and side corridors give
-   a real corridor: without them every render is easy and the fit trusts photos too much), are
-   run through both presets, with and without the camera intrinsics (the CLI's usual case
-   has none): eight samples per rendered frame.
+   JPEG), seeds 1000 + 20 k, each in three kinds (:data:`KINDS`): as rendered; with clutter
+   drawn in (5-40 distractor segments, 0-5 near-vertical edges and, in 70 % of frames, a
+   second family of 3-8 lines through another point, of random grey, as doors, posters,
+   cables and side corridors give a real corridor); and photo-like (:func:`photo_like`: the
+   clutter, then band-limited texture over part of the frame, occluders and a soft shadow, a
+   radial lens distortion with the ground truth moved exactly, a JPEG round trip, each by
+   chance). Without the harder kinds every render is easy and the fit trusts photos too
+   much. Each is run through both presets, with and without the camera intrinsics (the
+   CLI's usual case has none): twelve samples per rendered frame.
 2. A logistic regression (Newton's method, small L2 penalty, numpy) of "error under 3
    working pixels" on :func:`vpaccel.confidence.features` gives the weights; the sigma factor
    makes the median of error / sigma over the frames within 10 px equal to the Rayleigh
    median (1.1774): errors then spread as the covariance says.
-3. The fit is checked on ``--check`` other renders (seeds 5000 + 20 k) and on the York Urban
-   photos (``--yud``; skipped when absent): a reliability table (confidence bin, frames, mean
+3. The fit is checked on ``--check`` other renders (seeds 5000 + 20 k), kind by kind, and on
+   the York Urban photos (``--yud``; skipped when absent), which are never fitted on (no
+   weight, feature or effect was chosen by them): mean confidence against the observed share
+   within 3 px, the log loss, and a reliability table (confidence bin, samples, mean
    confidence, observed share within 3 px, median error) for the README.
 
 It prints the ``MODEL`` dict to paste into ``vpaccel/confidence.py`` and the tables.
@@ -95,8 +100,102 @@ def _ipt(p) -> tuple[int, int]:
     return int(round(p[0])), int(round(p[1]))
 
 
-def render_set(n: int, seed0: int):
-    """``n`` renders, each also with clutter (seeded by ``seed0``): 2 n frames."""
+def _lens(image: np.ndarray, gt, K: np.ndarray, rng: np.random.Generator):
+    """``image`` through a radial lens distortion (k1 in [-0.15, 0.03]), zoomed so that the
+    frame stays filled (a barrel lens sees wider): returns (image, ground truth, new K).
+
+    The ground truth moves exactly: the ideal VP's normalised coordinates through the same
+    distortion. The detector (which has no lens model) meets curved lines, as in a photo.
+    """
+    import cv2
+
+    from vpaccel.camera import Camera
+
+    h, w = image.shape[:2]
+    k1 = float(rng.uniform(-0.15, 0.03))
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    r0 = math.hypot(max(cx, w - 1 - cx) / fx, max(cy, h - 1 - cy) / fy)  # the frame's corner
+    zoom = 1.0 / (1.0 + k1 * r0 * r0) if k1 < 0 else 1.0
+    out_cam = Camera(w, h, fx * zoom, fy * zoom, cx, cy, k1, 0.0)
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    ideal = out_cam.undistort(np.column_stack([u.ravel(), v.ravel()]))
+    src_x = (cx + (ideal[:, 0] - cx) / zoom).reshape(h, w).astype(np.float32)
+    src_y = (cy + (ideal[:, 1] - cy) / zoom).reshape(h, w).astype(np.float32)
+    out = cv2.remap(image, src_x, src_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+    ideal_gt = np.array([[cx + (gt[0] - cx) * zoom, cy + (gt[1] - cy) * zoom]])
+    g = out_cam.distort(ideal_gt)[0]
+    return out, (float(g[0]), float(g[1])), out_cam.K
+
+
+def _texture(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Band-limited noise (foliage, brick, carpet, print) over a random part of the frame."""
+    import cv2
+
+    h, w = image.shape[:2]
+    scale = float(rng.choice([1.5, 3.0, 6.0]))
+    noise = cv2.GaussianBlur(rng.standard_normal((h, w)).astype(np.float32), (0, 0), scale)
+    noise *= float(rng.uniform(10, 45)) / (noise.std() + 1e-6)
+    if rng.random() < 0.5:  # hard-edged blobs rather than soft shading
+        noise = np.sign(noise) * float(rng.uniform(8, 30))
+    a = rng.uniform(0, 2 * math.pi)
+    x, y = np.meshgrid(np.arange(w) - rng.uniform(0, w), np.arange(h) - rng.uniform(0, h))
+    mask = (x * math.cos(a) + y * math.sin(a)) > 0  # a half-plane: one wall, the ground, a tree
+    out = image.astype(np.float32) + (noise * mask)[..., None]
+    return np.clip(out, 0, 255).astype(np.uint8)
+
+
+def _occluders(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """1-3 filled shapes of random grey (people, furniture, cars, pillars) and a soft shadow."""
+    import cv2
+
+    h, w = image.shape[:2]
+    img = image.copy()
+    for _ in range(int(rng.integers(1, 4))):
+        g = int(rng.integers(0, 256))
+        c = (int(rng.uniform(0, w)), int(rng.uniform(0, h)))
+        if rng.random() < 0.5:
+            axes = (int(rng.uniform(0.03, 0.15) * w), int(rng.uniform(0.1, 0.4) * h))
+            cv2.ellipse(img, c, axes, float(rng.uniform(-20, 20)), 0, 360, (g, g, g), -1, cv2.LINE_AA)
+        else:
+            d = (int(rng.uniform(0.03, 0.2) * w), int(rng.uniform(0.05, 0.5) * h))
+            cv2.rectangle(img, c, (c[0] + d[0], c[1] + d[1]), (g, g, g), -1, cv2.LINE_AA)
+    if rng.random() < 0.6:  # a shadow or a bright patch with a soft edge across the frame
+        a = rng.uniform(0, 2 * math.pi)
+        x, y = np.meshgrid(np.arange(w) - rng.uniform(0, w), np.arange(h) - rng.uniform(0, h))
+        t = 1.0 / (1.0 + np.exp(-(x * math.cos(a) + y * math.sin(a)) / rng.uniform(2, 30)))
+        f = 1.0 + (rng.uniform(0.35, 1.6) - 1.0) * t
+        img = np.clip(img.astype(np.float32) * f[..., None], 0, 255).astype(np.uint8)
+    return img
+
+
+def photo_like(frame, rng: np.random.Generator):
+    """A render made harder in the ways a photo is: clutter (:func:`clutter`), texture over
+    part of the frame, occluders and a shadow, a lens distortion and a JPEG round trip, each
+    with its own chance. Returns a frame with the moved ground truth and camera."""
+    import dataclasses
+
+    from vpaccel.sim.effects import jpeg_roundtrip
+
+    img = clutter(frame.image, rng)
+    if rng.random() < 0.6:
+        img = _texture(img, rng)
+    if rng.random() < 0.6:
+        img = _occluders(img, rng)
+    gt, K = frame.gt_px, frame.K
+    if rng.random() < 0.8:
+        img, gt, K = _lens(img, gt, K, rng)
+    if rng.random() < 0.5:
+        img = jpeg_roundtrip(img, int(rng.integers(40, 95)))
+    return dataclasses.replace(frame, id=f"{frame.id}-photo", image=img, gt_px=gt, K=K,
+                               tags=frame.tags + ("photo-like",))
+
+
+#: The kinds of sample each render gives: as rendered, with clutter, photo-like.
+KINDS = ("rendered", "clutter", "photo-like")
+
+
+def render_set(n: int, seed0: int, kinds=KINDS):
+    """``n`` renders, each in every one of ``kinds`` (seeded by ``seed0``): ``n * len(kinds)`` frames."""
     import dataclasses
 
     from eval_accuracy import render_frames
@@ -108,7 +207,11 @@ def render_set(n: int, seed0: int):
         if why:
             raise SystemExit(f"calibrate_confidence: renders failed: {why}")
         for f in got:
-            frames += [f, dataclasses.replace(f, id=f"{f.id}-clutter", image=clutter(f.image, rng))]
+            # every kind draws from rng, so a frame's clutter does not depend on `kinds`
+            made = {"rendered": f,
+                    "clutter": dataclasses.replace(f, id=f"{f.id}-clutter", image=clutter(f.image, rng)),
+                    "photo-like": photo_like(f, rng)}
+            frames += [made[kind] for kind in kinds]
     return frames
 
 
@@ -177,9 +280,39 @@ def yud_set(root: str):
     return frames
 
 
+def _probabilities(rows, model) -> np.ndarray:
+    w = np.asarray(model["weights"])
+    return np.array([0.0 if r[0] is None else 1 / (1 + math.exp(-float(w @ r[0]))) for r in rows])
+
+
+def summary_table(title: str, groups: dict, model) -> str:
+    """One row per group of samples: mean confidence against the observed share within 3 px,
+    and the log loss (lower is better; 0.69 is a coin)."""
+    from vpaccel.confidence import TOLERANCE_PX
+
+    lines = [f"**{title}**", "", "| samples | n | mean confidence | within 3 px | log loss |", "|---|---:|---:|---:|---:|"]
+    for name, rows in groups.items():
+        if not rows:
+            continue
+        p = np.clip(_probabilities(rows, model), 1e-6, 1 - 1e-6)
+        y = np.array([r[1] < TOLERANCE_PX for r in rows], float)
+        ll = float(-np.mean(y * np.log(p) + (1 - y) * np.log(1 - p)))
+        lines.append(f"| {name} | {len(rows)} | {p.mean():.3f} | {y.mean():.3f} | {ll:.3f} |")
+    return "\n".join(lines) + "\n"
+
+
+def _by_kind(frames, rows) -> dict:
+    """``rows`` (four per frame, in :func:`_samples` order) grouped by the frame's kind."""
+    kind = [next((k for k in KINDS[1:] if f.id.endswith("-" + k.split("-")[0])), KINDS[0]) for f in frames]
+    groups = {k: [] for k in KINDS}
+    for i, r in enumerate(rows):
+        groups[kind[i // 4]].append(r)
+    return {**groups, "all": list(rows)}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--renders", type=int, default=400, help="calibration renders (each also with clutter)")
+    ap.add_argument("--renders", type=int, default=400, help="calibration renders (each in every kind)")
     ap.add_argument("--check", type=int, default=300, help="held-out renders")
     ap.add_argument("--yud", default=os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "yud-train"))
     ap.add_argument("--markdown", default=None, help="also write the tables to this file")
@@ -187,17 +320,21 @@ def main(argv=None) -> int:
     train = _samples(render_set(a.renders, 1000))
     model = fit(train)
     print("MODEL =", model)
-    parts = [f"Fitted {datetime.date.today()} on {a.renders} renders x (as rendered, with clutter) x 2 presets x "
+    check_frames = render_set(a.check, 5000)
+    check = _samples(check_frames)
+    kinds = ", ".join(KINDS)
+    parts = [f"Fitted {datetime.date.today()} on {a.renders} renders x ({kinds}) x 2 presets x "
              "(with, without camera), "
              f"{platform.processor() or platform.machine()}, `python bench/calibrate_confidence.py "
              f"--renders {a.renders} --check {a.check}`.\n",
-             table(f"Renders, held out ({a.check} frames x 2 x 4)",
-                   reliability(_samples(render_set(a.check, 5000)), model))]
-    if a.yud and os.path.isdir(a.yud):
+             summary_table(f"Held-out renders ({a.check} x {len(KINDS)} kinds x 2 presets x 2)",
+                           _by_kind(check_frames, check), model),
+             table("Held-out renders, every kind", reliability(check, model))]
+    if a.yud and os.path.isdir(a.yud):  # a check only: nothing is fitted on the photos
         yud = _samples(yud_set(a.yud))
-        parts.append(table("York Urban photos (51 x 4; ground truth: the forward VP)", reliability(yud, model)))
-        for preset in ("default", "thesis"):
-            parts.append(table(f"York Urban, {preset} preset", reliability([r for r in yud if r[3] == preset], model)))
+        groups = {f"York Urban, {p} preset": [r for r in yud if r[3] == p] for p in ("default", "thesis")}
+        parts.append(summary_table("York Urban photos, held out (51 x 2 presets x 2)", groups, model))
+        parts.append(table("York Urban, default preset", reliability(groups["York Urban, default preset"], model)))
     text = "\n".join(parts)
     print(text)
     if a.markdown:
