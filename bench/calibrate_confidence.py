@@ -228,15 +228,23 @@ def fit_logistic(X: np.ndarray, y: np.ndarray, l2: float = 1e-2) -> np.ndarray:
     return w
 
 
-def fit(rows) -> dict:
+def _sigma_ratios(rows) -> np.ndarray:
+    """Error / unscaled sigma (worst axis) of the samples found within 10 px."""
+    return np.array([r[1] / math.sqrt(np.linalg.eigvalsh(r[2])[-1]) for r in rows
+                     if r[0] is not None and r[2] is not None and r[1] < 10])
+
+
+def fit(rows, sigma_rows=None) -> dict:
+    """The logistic weights from ``rows``; the sigma factor from ``sigma_rows`` (default
+    ``rows``): the median of error / sigma there made the Rayleigh median."""
     from vpaccel.confidence import MODEL, TOLERANCE_PX
 
     ok = [r for r in rows if r[0] is not None]
     X = np.array([r[0] for r in ok])
     y = np.array([r[1] < TOLERANCE_PX for r in ok], float)
     w = fit_logistic(X, y)
-    ratios = [r[1] / math.sqrt(np.linalg.eigvalsh(r[2])[-1]) for r in ok if r[2] is not None and r[1] < 10]
-    factor = float(np.median(ratios) / RAYLEIGH_MEDIAN) if ratios else 1.0
+    ratios = _sigma_ratios(rows if sigma_rows is None else sigma_rows)
+    factor = float(np.median(ratios) / RAYLEIGH_MEDIAN) if len(ratios) else 1.0
     return {"names": MODEL["names"], "weights": tuple(round(float(v), 4) for v in w),
             "sigma_factor": round(factor, 4)}
 
@@ -301,6 +309,18 @@ def summary_table(title: str, groups: dict, model) -> str:
     return "\n".join(lines) + "\n"
 
 
+def sigma_table(title: str, groups: dict, model) -> str:
+    """How errors spread against ``sigma_px`` (samples within 10 px): the median of error /
+    sigma over the Rayleigh median (1.00: as stated) and the share within 2 sigma (0.86)."""
+    lines = [f"**{title}**", "", "| samples | found within 10 px | median error / sigma (1.00 = as stated) "
+             "| within 2 sigma (0.86 = as stated) |", "|---|---:|---:|---:|"]
+    for name, rows in groups.items():
+        q = _sigma_ratios(rows) / model["sigma_factor"]
+        if len(q):
+            lines.append(f"| {name} | {len(q)} | {np.median(q) / RAYLEIGH_MEDIAN:.2f} | {(q < 2).mean():.2f} |")
+    return "\n".join(lines) + "\n"
+
+
 def _by_kind(frames, rows) -> dict:
     """``rows`` (four per frame, in :func:`_samples` order) grouped by the frame's kind."""
     kind = [next((k for k in KINDS[1:] if f.id.endswith("-" + k.split("-")[0])), KINDS[0]) for f in frames]
@@ -317,24 +337,33 @@ def main(argv=None) -> int:
     ap.add_argument("--yud", default=os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "yud-train"))
     ap.add_argument("--markdown", default=None, help="also write the tables to this file")
     a = ap.parse_args(argv)
-    train = _samples(render_set(a.renders, 1000))
-    model = fit(train)
+    train_frames = render_set(a.renders, 1000)
+    train = _samples(train_frames)
+    # sigma_px is scaled on the renders as rendered and with clutter only (as before the
+    # photo-like kind came): the tracker weighs each VP by it, and the harder kinds are
+    # reported below rather than folded in.
+    kinds = _by_kind(train_frames, train)
+    model = fit(train, kinds["rendered"] + kinds["clutter"])
     print("MODEL =", model)
     check_frames = render_set(a.check, 5000)
     check = _samples(check_frames)
-    kinds = ", ".join(KINDS)
-    parts = [f"Fitted {datetime.date.today()} on {a.renders} renders x ({kinds}) x 2 presets x "
+    parts = [f"Fitted {datetime.date.today()} on {a.renders} renders x ({', '.join(KINDS)}) x 2 presets x "
              "(with, without camera), "
              f"{platform.processor() or platform.machine()}, `python bench/calibrate_confidence.py "
              f"--renders {a.renders} --check {a.check}`.\n",
              summary_table(f"Held-out renders ({a.check} x {len(KINDS)} kinds x 2 presets x 2)",
                            _by_kind(check_frames, check), model),
-             table("Held-out renders, every kind", reliability(check, model))]
+             table("Held-out renders, every kind", reliability(check, model)),
+             sigma_table("sigma_px, held-out renders, default preset",
+                         {k: [r for r in v if r[3] == "default"] for k, v in _by_kind(check_frames, check).items()},
+                         model)]
     if a.yud and os.path.isdir(a.yud):  # a check only: nothing is fitted on the photos
         yud = _samples(yud_set(a.yud))
         groups = {f"York Urban, {p} preset": [r for r in yud if r[3] == p] for p in ("default", "thesis")}
         parts.append(summary_table("York Urban photos, held out (51 x 2 presets x 2)", groups, model))
         parts.append(table("York Urban, default preset", reliability(groups["York Urban, default preset"], model)))
+        parts.append(sigma_table("sigma_px, York Urban", {"York Urban, default preset":
+                                                         groups["York Urban, default preset"]}, model))
     text = "\n".join(parts)
     print(text)
     if a.markdown:

@@ -4,8 +4,11 @@
 detector's working size** (the frame as the pipeline sees it after its resize: at most 640
 px wide for the default preset, the input size for the thesis preset). It is a logistic function of
 the geometry of the lines that pass near the VP, fitted by ``bench/calibrate_confidence.py``
-on rendered corridors with imaging effects (noise, blur, exposure, JPEG) and checked on the
-York Urban photos; the README's table compares it with the observed error.
+on rendered corridors with imaging effects (noise, blur, exposure, JPEG), each also with
+clutter drawn in and made photo-like (texture, occluders, shadow, lens distortion), and
+checked, never fitted, on the York Urban photos; the README's tables compare it with the
+observed error. It is a probability for frames like those: on photos it is somewhat
+optimistic in its middle range (README, "Confidence").
 
 ``sigma_px`` is the one-sigma uncertainty of the VP along its worst axis, in input-image
 pixels, from the covariance of a least-squares intersection of those lines, scaled by a
@@ -42,12 +45,13 @@ _SUPPORT_PX = 2.0
 _FLOOR_PX = 0.35
 
 #: Logistic model: ``confidence = 1 / (1 + exp(-(w . features)))`` with the features of
-#: :func:`features`. Fitted 2026-12-15 by ``python bench/calibrate_confidence.py`` (400
-#: renders, each as rendered and with clutter, x 2 presets x with/without camera).
+#: :func:`features`. Fitted 2026-12-15 by ``python bench/calibrate_confidence.py --renders
+#: 400`` (400 renders, each as rendered, with clutter and photo-like, x 2 presets x with and
+#: without camera).
 MODEL = {
     "names": ("bias", "log_sigma", "log_support", "share", "conditioning", "thesis"),
-    "weights": (-1.809, -1.3073, 0.3901, 5.8914, 0.3754, -4.0863),
-    "sigma_factor": 0.7979,
+    "weights": (-1.5786, -1.9151, 0.2394, 5.112, -0.2189, -4.0799),
+    "sigma_factor": 0.8871,
 }
 
 
