@@ -163,6 +163,23 @@ def test_detect_from_threads_equals_serial(backend):
         _same(g, w)
 
 
+@pytest.mark.parametrize("backend", ["reference", "warp"])
+def test_submit_and_detect_batch_from_threads_equal_serial(backend):
+    """Issue 12, Deliver 4 (every public entry point): ``Detector.submit`` / ``result`` and
+    ``Detector.detect_batch`` on one shared detector from four threads give the serial answers."""
+    frames = _frames(12)
+    dev = "cpu" if backend == "warp" else None
+    det = Detector(frames[0].shape, backend=backend, device=dev)
+    want = [det.detect(f) for f in frames]
+    for g, w in zip(_threads(lambda f: det.submit(f).result(), frames), want):
+        _same(g, w)
+    pairs = [frames[i:i + 2] for i in range(0, len(frames), 2)]
+    got = _threads(det.detect_batch, pairs)
+    for k, batch in enumerate(got):
+        for g, w in zip(batch, want[2 * k:2 * k + 2]):
+            _same(g, w)
+
+
 def test_the_pool_lends_distinct_detectors_up_to_its_size():
     made = []
     pool = D._Pool(lambda: made.append(object()) or made[-1], 2)

@@ -51,7 +51,7 @@ _FLOOR_PX = 0.35
 MODEL = {
     "names": ("bias", "log_sigma", "log_support", "share", "conditioning", "thesis"),
     "weights": (-1.5786, -1.9151, 0.2394, 5.112, -0.2189, -4.0799),
-    "sigma_factor": 0.8871,
+    "sigma_factor": 0.7979,
 }
 
 
