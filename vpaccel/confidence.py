@@ -47,11 +47,11 @@ _FLOOR_PX = 0.35
 #: Logistic model: ``confidence = 1 / (1 + exp(-(w . features)))`` with the features of
 #: :func:`features`. Fitted 2026-12-15 by ``python bench/calibrate_confidence.py --renders
 #: 400`` (400 renders, each as rendered, with clutter and photo-like, x 2 presets x with and
-#: without camera).
+#: without camera; ``sigma_factor`` on the rendered and cluttered kinds only).
 MODEL = {
     "names": ("bias", "log_sigma", "log_support", "share", "conditioning", "thesis"),
     "weights": (-1.5786, -1.9151, 0.2394, 5.112, -0.2189, -4.0799),
-    "sigma_factor": 0.7979,
+    "sigma_factor": 0.7999,
 }
 
 
