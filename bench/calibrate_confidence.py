@@ -298,7 +298,8 @@ def summary_table(title: str, groups: dict, model) -> str:
     and the log loss (lower is better; 0.69 is a coin)."""
     from vpaccel.confidence import TOLERANCE_PX
 
-    lines = [f"**{title}**", "", "| samples | n | mean confidence | within 3 px | log loss |", "|---|---:|---:|---:|---:|"]
+    lines = [f"**{title}**", "", "| samples | n | mean confidence | within 3 px | log loss |",
+             "|---|---:|---:|---:|---:|"]
     for name, rows in groups.items():
         if not rows:
             continue

@@ -182,11 +182,13 @@ def main(argv=None) -> int:
         free.append(_gil_free_share(args.seconds, pooled, frames))
     load1 = os.getloadavg()
     print(f"{os.cpu_count()} CPUs; load average {load0[0]:.2f} before, {load1[0]:.2f} after; "
-          f"backend {args.backend}, {len(frames)} frames {frames[0].shape[1]}x{frames[0].shape[0]}, cv2 threads {args.cv_threads}, "
+          f"backend {args.backend}, {len(frames)} frames {frames[0].shape[1]}x{frames[0].shape[0]}, "
+          f"cv2 threads {args.cv_threads}, "
           f"{args.rounds} rounds x {args.seconds:g} s per mode")
     med = {m: statistics.median(v) for m, v in fps.items()}
     for m, v in fps.items():
-        print(f"  {m:26s} {med[m]:7.1f} {'blurs' if 'blur' in m else 'frames'}/s (rounds: {', '.join(f'{x:.1f}' for x in v)})")
+        unit = "blurs" if "blur" in m else "frames"
+        print(f"  {m:26s} {med[m]:7.1f} {unit}/s (rounds: {', '.join(f'{x:.1f}' for x in v)})")
     print(f"  2 threads / 1 thread: pool {med['pool, 2 threads'] / med['pool, 1 thread']:.2f}x, "
           f"GIL-free blur {med['GIL-free blur, 2 threads'] / med['GIL-free blur, 1 thread']:.2f}x "
           f"(what this machine gives two threads now); pool / one Detector at 2 threads: "
