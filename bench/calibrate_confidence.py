@@ -100,9 +100,9 @@ def _ipt(p) -> tuple[int, int]:
     return int(round(p[0])), int(round(p[1]))
 
 
-def _lens(image: np.ndarray, gt, K: np.ndarray, rng: np.random.Generator):
-    """``image`` through a radial lens distortion (k1 in [-0.15, 0.03]), zoomed so that the
-    frame stays filled (a barrel lens sees wider): returns (image, ground truth, new K).
+def lens(image: np.ndarray, gt, K: np.ndarray, k1: float):
+    """``image`` through a radial lens distortion ``k1``, zoomed so that the frame stays
+    filled (a barrel lens sees wider): returns (image, ground truth, camera of the result).
 
     The ground truth moves exactly: the ideal VP's normalised coordinates through the same
     distortion. The detector (which has no lens model) meets curved lines, as in a photo.
@@ -112,7 +112,6 @@ def _lens(image: np.ndarray, gt, K: np.ndarray, rng: np.random.Generator):
     from vpaccel.camera import Camera
 
     h, w = image.shape[:2]
-    k1 = float(rng.uniform(-0.15, 0.03))
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
     r0 = math.hypot(max(cx, w - 1 - cx) / fx, max(cy, h - 1 - cy) / fy)  # the frame's corner
     zoom = 1.0 / (1.0 + k1 * r0 * r0) if k1 < 0 else 1.0
@@ -124,7 +123,7 @@ def _lens(image: np.ndarray, gt, K: np.ndarray, rng: np.random.Generator):
     out = cv2.remap(image, src_x, src_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
     ideal_gt = np.array([[cx + (gt[0] - cx) * zoom, cy + (gt[1] - cy) * zoom]])
     g = out_cam.distort(ideal_gt)[0]
-    return out, (float(g[0]), float(g[1])), out_cam.K
+    return out, (float(g[0]), float(g[1])), out_cam
 
 
 def _texture(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -183,7 +182,8 @@ def photo_like(frame, rng: np.random.Generator):
         img = _occluders(img, rng)
     gt, K = frame.gt_px, frame.K
     if rng.random() < 0.8:
-        img, gt, K = _lens(img, gt, K, rng)
+        img, gt, cam = lens(img, gt, K, float(rng.uniform(-0.15, 0.03)))
+        K = cam.K
     if rng.random() < 0.5:
         img = jpeg_roundtrip(img, int(rng.integers(40, 95)))
     return dataclasses.replace(frame, id=f"{frame.id}-photo", image=img, gt_px=gt, K=K,
