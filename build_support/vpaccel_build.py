@@ -80,6 +80,11 @@ class _Finder:
     def invalidate_caches(self):
         pass
 
+    def iter_modules(self, prefix=""):
+        # pkgutil.iter_modules() (pydoc, plugin scans) lists the packages as a folder would.
+        for name in sorted(PACKAGES):
+            yield prefix + name, True
+
 
 def _hook(path):
     if path == PATH_ENTRY:

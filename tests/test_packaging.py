@@ -79,11 +79,12 @@ def _install_top_level(wheel: Path, site: Path) -> list[str]:
 
 
 _PROBE = """
-import importlib.util, json, site, sys
+import importlib.util, json, pkgutil, site, sys
 site.addsitedir({site!r})      # the editable install first, then this venv's packages
 site.addsitedir({venv_site!r})
 import vpaccel
 out = {{"file": vpaccel.__file__,
+        "listed": [m.ispkg for m in pkgutil.iter_modules() if m.name == "vpaccel"],
         "kernels": importlib.util.find_spec("vpaccel.kernels.filters").origin,
         "top_level_kernels": importlib.util.find_spec("kernels") is not None}}
 print(json.dumps(out))
@@ -126,6 +127,7 @@ def test_imports_from_the_clones_parent_folder(editable):
     assert got["file"] == str(checkout / "vpaccel" / "__init__.py")  # not a namespace package
     assert got["kernels"] == str(checkout / "kernels" / "filters.py")
     assert not got["top_level_kernels"]
+    assert got["listed"] == [True]  # pkgutil sees one package vpaccel (the clone folder is none)
 
 
 def test_a_checkout_first_on_sys_path_still_wins(editable, tmp_path):
