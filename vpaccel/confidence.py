@@ -41,6 +41,9 @@ __all__ = ["TOLERANCE_PX", "MODEL", "VPQuality", "vp_quality", "calibrate", "fea
 TOLERANCE_PX = 3.0
 # A line supports the VP when it passes within this many working pixels of it.
 _SUPPORT_PX = 2.0
+# Lines passing between _SUPPORT_PX and this many working pixels of the VP are near misses:
+# curved (a lens), from a competing point close by, or badly fitted; their share is a feature.
+_NEAR_PX = 10.0
 # Residual floor (working pixels): a perfect fit of two lines is not a perfect VP.
 _FLOOR_PX = 0.35
 
@@ -49,8 +52,8 @@ _FLOOR_PX = 0.35
 #: 400`` (400 renders, each as rendered, with clutter and photo-like, x 2 presets x with and
 #: without camera; ``sigma_factor`` on the rendered and cluttered kinds only).
 MODEL = {
-    "names": ("bias", "log_sigma", "log_support", "share", "conditioning", "thesis"),
-    "weights": (-1.5786, -1.9151, 0.2394, 5.112, -0.2189, -4.0799),
+    "names": ("bias", "log_sigma", "log_support", "share", "conditioning", "thesis", "near_share"),
+    "weights": (-1.5786, -1.9151, 0.2394, 5.112, -0.2189, -4.0799, 0.0),
     "sigma_factor": 0.7999,
 }
 
@@ -106,6 +109,7 @@ def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = F
     sup = np.abs(r) < _SUPPORT_PX
     n = int(sup.sum())
     share = float(w[sup].sum() / w.sum()) if w.sum() > 0 else 0.0
+    near = float(((np.abs(r) >= _SUPPORT_PX) & (np.abs(r) < _NEAR_PX)).sum()) / max(1, len(r))
     cov = None
     sigma_w = 10.0  # working px: "unknown" for fewer than two lines
     cond = 0.0
@@ -118,7 +122,7 @@ def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = F
             s2 = max(_FLOOR_PX ** 2, float((r[sup] ** 2).sum()) / max(1, n - 2))
             sigma_w = math.sqrt(s2 / lo)  # worst axis of s2 (N^T N)^-1
             cov = (s2 / (a * d - b * b) / work_scale ** 2) * np.array([[d, -b], [-b, a]])
-    x = np.array([1.0, math.log(min(max(sigma_w, 1e-3), 1e3)), math.log1p(n), share, cond, float(thesis)])
+    x = np.array([1.0, math.log(min(max(sigma_w, 1e-3), 1e3)), math.log1p(n), share, cond, float(thesis), near])
     return x, sup, cov
 
 
