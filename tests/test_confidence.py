@@ -109,3 +109,16 @@ def test_detect_reports_the_calibrated_values():
     err = math.hypot(d.vp[0] - frame.truth.vp[0], d.vp[1] - frame.truth.vp[1])
     # a clean render found to well under 3 px is trusted, as the calibration says it should be
     assert err < TOLERANCE_PX and d.confidence > 0.7
+
+
+def test_near_share_counts_the_lines_passing_2_to_10_px_away():
+    vp = (200.0, 120.0)
+    offsets = np.array([0.0, 0.5, -1.5, 3.0, -6.0, 9.5, 12.0, -40.0])  # signed distances, px
+    L = _lines_through(vp, ANGLES, offsets)
+    names = list(MODEL["names"])
+    x, sup, _ = features(vp, L)
+    assert len(x) == len(names) and sup.tolist() == [True, True, True, False, False, False, False, False]
+    assert x[names.index("near_share")] == pytest.approx(3 / 8)  # 3.0, -6.0 and 9.5 px
+    # at the working size: half the input's pixels, so the same lines are nearer
+    x2, sup2, _ = features(vp, L, work_scale=0.5)
+    assert sup2.sum() == 4 and x2[names.index("near_share")] == pytest.approx(3 / 8)  # 3->1.5 supports; 12->6 near

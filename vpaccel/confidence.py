@@ -41,8 +41,11 @@ __all__ = ["TOLERANCE_PX", "MODEL", "VPQuality", "vp_quality", "calibrate", "fea
 TOLERANCE_PX = 3.0
 # A line supports the VP when it passes within this many working pixels of it.
 _SUPPORT_PX = 2.0
-# Lines passing between _SUPPORT_PX and this many working pixels of the VP are near misses:
-# curved (a lens), from a competing point close by, or badly fitted; their share is a feature.
+# Lines passing between _SUPPORT_PX and this many working pixels of the VP are near misses;
+# their share of the frame's lines is a feature. Its fitted weight is positive: on the renders
+# they are mostly lines of the same convergence just outside the strict support (short or
+# slightly curved edges), which corroborate the VP. It was chosen on held-out renders and
+# because photos show the same range of it as renders (no ground truth needed to check that).
 _NEAR_PX = 10.0
 # Residual floor (working pixels): a perfect fit of two lines is not a perfect VP.
 _FLOOR_PX = 0.35
@@ -53,7 +56,7 @@ _FLOOR_PX = 0.35
 #: without camera; ``sigma_factor`` on the rendered and cluttered kinds only).
 MODEL = {
     "names": ("bias", "log_sigma", "log_support", "share", "conditioning", "thesis", "near_share"),
-    "weights": (-1.5786, -1.9151, 0.2394, 5.112, -0.2189, -4.0799, 0.0),
+    "weights": (-3.0227, -1.9834, 0.3244, 5.8323, 0.0131, -5.6096, 8.5758),
     "sigma_factor": 0.7999,
 }
 
