@@ -7,8 +7,9 @@ the geometry of the lines that pass near the VP, fitted by ``bench/calibrate_con
 on rendered corridors with imaging effects (noise, blur, exposure, JPEG), each also with
 clutter drawn in and made photo-like (texture, occluders, shadow, lens distortion), and
 checked, never fitted, on the York Urban photos; the README's tables compare it with the
-observed error. It is a probability for frames like those: on photos it is somewhat
-optimistic in its middle range (README, "Confidence").
+observed error. It is a probability for frames like those: on the photos its mean is right
+(0.32 predicted, 0.31 observed) while some of its bins are optimistic, and ``sigma_px`` is
+too small there (README, "Confidence").
 
 ``sigma_px`` is the one-sigma uncertainty of the VP along its worst axis, in input-image
 pixels, from the covariance of a least-squares intersection of those lines, scaled by a
