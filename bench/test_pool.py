@@ -167,9 +167,17 @@ def main(argv=None) -> int:
         got = list(ex.map(lambda f: pooled(f).vp, frames))
     assert all((g is None) == (w is None) and (g is None or np.allclose(g, w)) for g, w in zip(got, want))
     # The machine's own ceiling at the same moment: a loop that holds no GIL at all (one
-    # OpenCV blur of a 1080p frame per call) from 1 and 2 threads.
+    # OpenCV blur of a 1080p frame per call, into a buffer of the thread's own: a fresh 2 MB
+    # output per call would be mapped and faulted in each time, and page faults of one
+    # process's threads take turns) from 1 and 2 threads.
     big = np.random.default_rng(0).integers(0, 256, (1080, 1920), np.uint8)
-    blur = lambda f: cv2.GaussianBlur(big, (9, 9), 2.0)  # noqa: E731
+    local = threading.local()
+
+    def blur(_frame) -> None:
+        if not hasattr(local, "out"):
+            local.out = np.empty_like(big)
+        cv2.GaussianBlur(big, (9, 9), 2.0, dst=local.out)
+
     modes = {"pool, 1 thread": (pooled, 1), "pool, 2 threads": (pooled, 2),
              "one Detector, 2 threads": (shared.detect, 2),
              "GIL-free blur, 1 thread": (blur, 1), "GIL-free blur, 2 threads": (blur, 2)}
