@@ -163,6 +163,23 @@ def test_detect_from_threads_equals_serial(backend):
         _same(g, w)
 
 
+@pytest.mark.parametrize("backend", ["reference", "warp"])
+def test_submit_and_detect_batch_from_threads_equal_serial(backend):
+    """Issue 12, Deliver 4 (every public entry point): ``Detector.submit`` / ``result`` and
+    ``Detector.detect_batch`` on one shared detector from four threads give the serial answers."""
+    frames = _frames(12)
+    dev = "cpu" if backend == "warp" else None
+    det = Detector(frames[0].shape, backend=backend, device=dev)
+    want = [det.detect(f) for f in frames]
+    for g, w in zip(_threads(lambda f: det.submit(f).result(), frames), want):
+        _same(g, w)
+    pairs = [frames[i:i + 2] for i in range(0, len(frames), 2)]
+    got = _threads(det.detect_batch, pairs)
+    for k, batch in enumerate(got):
+        for g, w in zip(batch, want[2 * k:2 * k + 2]):
+            _same(g, w)
+
+
 def test_the_pool_lends_distinct_detectors_up_to_its_size():
     made = []
     pool = D._Pool(lambda: made.append(object()) or made[-1], 2)
@@ -176,6 +193,26 @@ def test_the_pool_lends_distinct_detectors_up_to_its_size():
     pool.release(a)
     t.join(5)
     assert got == [a] and len(made) == 2
+
+
+@pytest.mark.skipif(POOL_SIZE < 2, reason="a pool of one detector on a one-CPU machine")
+@pytest.mark.parametrize("backend", ["reference", "warp"])
+def test_detect_runs_same_shape_frames_side_by_side(backend, frame, monkeypatch):
+    """No lock is held across a whole frame: two threads calling ``vpaccel.detect`` with the
+    same key are inside a detector's frame at the same time (each waits for the other there;
+    a lock around the frame would break the barrier after its timeout)."""
+    dev = "cpu" if backend == "warp" else None
+    vpaccel.detect(frame, backend=backend, device=dev)  # the pool's first detector, compiled
+    barrier = threading.Barrier(2, timeout=10)
+    run = Detector._run
+
+    def meeting_run(self, *args, **kwargs):
+        barrier.wait()
+        return run(self, *args, **kwargs)
+
+    monkeypatch.setattr(Detector, "_run", meeting_run)
+    got = _threads(lambda f: vpaccel.detect(f, backend=backend, device=dev), [frame, frame], n_threads=2)
+    _same(got[0], got[1])
 
 
 def test_detect_keeps_a_pool_per_key(frame):

@@ -4,8 +4,12 @@
 detector's working size** (the frame as the pipeline sees it after its resize: at most 640
 px wide for the default preset, the input size for the thesis preset). It is a logistic function of
 the geometry of the lines that pass near the VP, fitted by ``bench/calibrate_confidence.py``
-on rendered corridors with imaging effects (noise, blur, exposure, JPEG) and checked on the
-York Urban photos; the README's table compares it with the observed error.
+on rendered corridors with imaging effects (noise, blur, exposure, JPEG), each also with
+clutter drawn in and made photo-like (texture, occluders, shadow, lens distortion), and
+checked, never fitted, on the York Urban photos; the README's tables compare it with the
+observed error. It is a probability for frames like those: on the photos its mean is right
+(0.32 predicted, 0.31 observed) while some of its bins are optimistic, and ``sigma_px`` is
+too small there (README, "Confidence").
 
 ``sigma_px`` is the one-sigma uncertainty of the VP along its worst axis, in input-image
 pixels, from the covariance of a least-squares intersection of those lines, scaled by a
@@ -38,16 +42,23 @@ __all__ = ["TOLERANCE_PX", "MODEL", "VPQuality", "vp_quality", "calibrate", "fea
 TOLERANCE_PX = 3.0
 # A line supports the VP when it passes within this many working pixels of it.
 _SUPPORT_PX = 2.0
+# Lines passing between _SUPPORT_PX and this many working pixels of the VP are near misses;
+# their share of the frame's lines is a feature. Its fitted weight is positive: on the renders
+# they are mostly lines of the same convergence just outside the strict support (short or
+# slightly curved edges), which corroborate the VP. It was chosen on held-out renders and
+# because photos show the same range of it as renders (no ground truth needed to check that).
+_NEAR_PX = 10.0
 # Residual floor (working pixels): a perfect fit of two lines is not a perfect VP.
 _FLOOR_PX = 0.35
 
 #: Logistic model: ``confidence = 1 / (1 + exp(-(w . features)))`` with the features of
-#: :func:`features`. Fitted 2026-12-15 by ``python bench/calibrate_confidence.py`` (400
-#: renders, each as rendered and with clutter, x 2 presets x with/without camera).
+#: :func:`features`. Fitted 2026-12-15 by ``python bench/calibrate_confidence.py --renders
+#: 400`` (400 renders, each as rendered, with clutter and photo-like, x 2 presets x with and
+#: without camera; ``sigma_factor`` on the rendered and cluttered kinds only).
 MODEL = {
-    "names": ("bias", "log_sigma", "log_support", "share", "conditioning", "thesis"),
-    "weights": (-1.809, -1.3073, 0.3901, 5.8914, 0.3754, -4.0863),
-    "sigma_factor": 0.7979,
+    "names": ("bias", "log_sigma", "log_support", "share", "conditioning", "thesis", "near_share"),
+    "weights": (-3.0227, -1.9834, 0.3244, 5.8323, 0.0131, -5.6096, 8.5758),
+    "sigma_factor": 0.7999,
 }
 
 
@@ -102,6 +113,7 @@ def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = F
     sup = np.abs(r) < _SUPPORT_PX
     n = int(sup.sum())
     share = float(w[sup].sum() / w.sum()) if w.sum() > 0 else 0.0
+    near = float(((np.abs(r) >= _SUPPORT_PX) & (np.abs(r) < _NEAR_PX)).sum()) / max(1, len(r))
     cov = None
     sigma_w = 10.0  # working px: "unknown" for fewer than two lines
     cond = 0.0
@@ -114,7 +126,7 @@ def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = F
             s2 = max(_FLOOR_PX ** 2, float((r[sup] ** 2).sum()) / max(1, n - 2))
             sigma_w = math.sqrt(s2 / lo)  # worst axis of s2 (N^T N)^-1
             cov = (s2 / (a * d - b * b) / work_scale ** 2) * np.array([[d, -b], [-b, a]])
-    x = np.array([1.0, math.log(min(max(sigma_w, 1e-3), 1e3)), math.log1p(n), share, cond, float(thesis)])
+    x = np.array([1.0, math.log(min(max(sigma_w, 1e-3), 1e3)), math.log1p(n), share, cond, float(thesis), near])
     return x, sup, cov
 
 
