@@ -91,14 +91,17 @@ def test_device_lines_equal_the_host_path_bit_for_bit(device, scenes, max_lines,
         assert np.all(pad[:, 2] == -1e9)
 
 
-def test_device_lines_merge_duplicates_like_the_greedy_pass(scenes):
-    """Frames whose candidates include duplicates: some lines are dropped, as the host drops them."""
-    edges, gx, gy = scenes[0]
+def _merged(edges, gx, gy):
+    """The merge tables of a many-candidate frame (threshold 10, radius 1) and their line count."""
     ws = H.HoughWorkspace.allocate(edges.shape, device="cpu", max_lines=128)
     _, votes = _votes(ws, *_on("cpu", edges, gx, gy))
     H.device_lines(votes, threshold=10, radius=1, max_lines=128, workspace=ws)
-    tb = ws.merge
-    n_all = int(tb.counts.numpy()[2])
+    return ws.merge, int(ws.merge.counts.numpy()[2])
+
+
+def test_device_lines_merge_duplicates_like_the_greedy_pass(scenes):
+    """Frames whose candidates include duplicates: some lines are dropped, as the host drops them."""
+    tb, n_all = _merged(*scenes[0])
     state = tb.state.numpy()[:n_all]
     assert (state == 2).sum() > 0 and (state == 1).sum() > 0 and (state == 0).sum() == 0
 
@@ -109,12 +112,8 @@ def test_the_one_thread_rest_alone_is_the_greedy_pass(scenes):
     from vpaccel.kernels import peaklines as K
 
     wp = init()
-    edges, gx, gy = scenes[0]
-    ws = H.HoughWorkspace.allocate(edges.shape, device="cpu", max_lines=128)
-    _, votes = _votes(ws, *_on("cpu", edges, gx, gy))
-    H.device_lines(votes, threshold=10, radius=1, max_lines=128, workspace=ws)
-    tb = ws.merge
-    n_all = int(tb.counts.numpy()[2])
+    edges = scenes[0][0]
+    tb, n_all = _merged(*scenes[0])
     lines, lv = tb.lines.numpy()[:n_all].copy(), tb.votes.numpy()[:n_all].copy()
     tb.state.zero_()
     tb.views[3].fill_(1)
