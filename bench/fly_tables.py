@@ -219,14 +219,21 @@ def frame_ms(device, backend: str, preset: str = "default", n: int = 20) -> floa
 
 def speed_sweep(run: Runner, times: dict, *, runs: int, distance: float, link_ms: float,
                 speeds=SPEEDS) -> tuple[str, list]:
+    """Per frame time and controller, speeds in increasing order until one fails.
+
+    ``speeds`` is one sequence for both controllers or a dict ``{controller: sequence}``
+    (a grid that starts near the known edge saves the slow, long runs below it).
+    """
     from vpaccel.bench import safe_speed
+
+    grids = speeds if isinstance(speeds, dict) else dict.fromkeys(CONTROLLERS, speeds)
 
     rows, raw = [], []
     for label, ms in times.items():
         pred = safe_speed(ms / 1e3, link_ms / 1e3)
         for c in CONTROLLERS:
             best, tried = None, []
-            for v in speeds:
+            for v in sorted(grids[c]):
                 res = run([dict(distance=distance, speed=v, controller=c, seed=1000 + s, gusts=True,
                                 latency_ms=ms + link_ms, frame_ms=ms) for s in range(runs)])
                 raw += res
@@ -261,6 +268,16 @@ def goals(run: Runner, *, goal_runs: int, goal_distance: float) -> tuple[str, li
     return "\n".join(lines), [a, b] + c
 
 
+def _speeds(text: str) -> tuple[float, ...]:
+    try:
+        v = tuple(float(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        raise SystemExit(f"fly_tables: speeds must be comma-separated numbers (m/s); got {text!r}") from None
+    if not v or min(v) <= 0:
+        raise SystemExit(f"fly_tables: speeds must be > 0 m/s; got {text!r}")
+    return v
+
+
 def _yes(v: bool) -> str:
     return "yes" if v else "no"
 
@@ -282,6 +299,10 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--goal-runs", type=int, default=100, help="seeded gusty runs at 0.5 m/s for the contact goal")
     ap.add_argument("--goal-distance", type=float, default=10.0, help="metres per goal run")
     ap.add_argument("--sweep-frames", type=int, default=61, help="frames of Table 4.1's sideways sweep")
+    ap.add_argument("--speeds", default=",".join(f"{v:g}" for v in SPEEDS),
+                    help="speed-sweep grid (m/s, comma-separated), both controllers")
+    ap.add_argument("--speeds-thesis", default=None, help="speed-sweep grid for the thesis's controller (else --speeds)")
+    ap.add_argument("--speeds-default", default=None, help="speed-sweep grid for ours (else --speeds)")
     ap.add_argument("--link-ms", type=float, default=50.0, help="radio link time (eq. 5.1's 50 ms Wi-Fi)")
     ap.add_argument("--cpu-ms", type=float, default=None, help="CPU frame time (default: measured here)")
     ap.add_argument("--gpu-ms", type=float, default=None,
@@ -354,8 +375,9 @@ def _tables(args, tables: list[str], run: Runner, on_cuda: bool) -> dict:
             times["GPU (Warp CUDA), 576x324"] = frame_ms(args.device, "warp")
         else:
             times["GPU (H100, README's measurement), 576x324"] = 6.69 if args.gpu_ms is None else args.gpu_ms
+        grids = {c: _speeds(getattr(args, f"speeds_{c}") or args.speeds) for c in CONTROLLERS}
         md, raw["speed"] = speed_sweep(run, times, runs=args.sweep_runs, distance=args.sweep_distance,
-                                       link_ms=args.link_ms)
+                                       link_ms=args.link_ms, speeds=grids)
         print(f"## Speed sweep: {args.sweep_runs} seeded runs of {args.sweep_distance:g} m with gusts per speed "
               f"(seeds 1000-{1000 + args.sweep_runs - 1})\n\n{md}\n", flush=True)
         raw["frame_ms"] = times

@@ -102,6 +102,18 @@ def test_wall_contact_ends_the_run():
     assert (np.abs(r.log["y_m"][:-1]) < 0.475).all()
 
 
+def test_back_wall_contact_ends_the_run():
+    """A gust pushes a slow drone that starts near the corridor's closed start back into it:
+    a contact (the drone's edge at the back wall), not a camera outside the corridor."""
+    r = fly(seed=1, controller="thesis", gusts=True, start_x=0.35, max_time_s=4.0, **{**SMALL, "speed": 0.2})
+    s = r.summary
+    assert s["wall_contact"] and s["ended"] == "wall" and not s["reached_end"]
+    assert r.log["x_m"][-1] == pytest.approx(0.275, abs=1e-6)
+    assert (r.log["x_m"][:-1] > 0.275).all()
+    with pytest.raises(ValueError, match="start_x"):
+        FlightConfig(start_x=0.2)
+
+
 def test_thesis_controller_and_newton_euler_stay_in_the_corridor():
     for kw in (dict(controller="thesis"), dict(dynamics="newton-euler", gusts=True)):
         r = fly(seed=5, **SMALL, **kw)

@@ -150,7 +150,9 @@ class FlightConfig:
         gap puts the goal inside the cross corridor, so that a run ends with the lines
         running out (``ended == "lines_out"``) or at the far wall.
     start_x, altitude : float
-        Start position along the corridor and flight height (the thesis flew at 1 m).
+        Start position along the corridor (from its closed start; at least the drone's half
+        width, 0.275 m: closer is a contact with the back wall) and flight height (the
+        thesis flew at 1 m).
     start_y, start_yaw : float
         Initial lateral offset (m) and heading (rad).
     device : str or None
@@ -205,8 +207,8 @@ class FlightConfig:
         s(self, "seed", check_int(self.seed, "seed", lo=0, hi=2**31 - 1))
         s(self, "dynamics", check_choice(self.dynamics, "dynamics", DYNAMICS))
         s(self, "corridor", check_choice(self.corridor, "corridor", tuple(CORRIDOR_PRESETS)))
-        for name in ("start_x", "altitude"):
-            s(self, name, check_number(getattr(self, name), name, lo=0.0, positive=True))
+        s(self, "start_x", check_number(self.start_x, "start_x", lo=_frontend.DRONE_HALF_WIDTH, positive=True))
+        s(self, "altitude", check_number(self.altitude, "altitude", lo=0.0, positive=True))
         s(self, "end_gap", check_number(self.end_gap, "end_gap", lo=-1.0 if self.junction else 0.3))
         s(self, "start_y", check_number(self.start_y, "start_y"))
         s(self, "start_yaw", check_number(self.start_yaw, "start_yaw", lo=-1.0, hi=1.0))
@@ -325,6 +327,8 @@ class Flight:
             "floor": lambda t, s: dyn.position(s)[2] - 0.05,
             "ceiling": lambda t, s: cor.height - 0.1 - dyn.position(s)[2],
             "far_wall": lambda t, s: far - dyn.position(s)[0],
+            # the corridor's closed start: a gust can push a slow drone back past its start
+            "back_wall": lambda t, s: dyn.position(s)[0] - margin,
             "goal": lambda t, s: c.goal_x - dyn.position(s)[0],
         }
 
