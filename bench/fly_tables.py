@@ -325,7 +325,19 @@ def _header(args, machine: dict, argv: list[str]) -> str:
         f"OpenCV {machine['opencv']}, commit {machine['commit']}",
         f"- command: `python bench/fly_tables.py {' '.join(argv)}`",
         f"- flights: {args.resolution}, renderer {args.device} (1 ray per pixel), detector backend {args.backend}, "
+        f"preset {_preset_name(args.resolution)}, "
         "linear dynamics (eqs. 5.8-5.11, LinearModel.thesis()), 30 Hz camera, T-junction 4 m past the goal", ""])
+
+
+def _preset_name(resolution: str) -> str:
+    from vpaccel.sim._frontend import detector_preset
+    from vpaccel.sim.flight import parse_resolution
+
+    p = detector_preset("default", parse_resolution(resolution)[0])
+    if isinstance(p, str):
+        return p
+    return (f"{p.name} (default scaled: peak {p.peak_threshold}, segment {p.seg_min_length:.1f} px, "
+            f"blur {p.gauss_ksize}x{p.gauss_ksize}, edges {p.edge_threshold:g})")
 
 
 def main(argv=None) -> int:

@@ -127,8 +127,10 @@ def test_lines_run_out_at_a_junction():
     r = fly(seed=1, resolution=(256, 144), distance=5.0, speed=0.5, end_gap=-0.8, device="cpu")
     s = r.summary
     assert s["ended"] == "lines_out" and not s["wall_contact"] and not s["reached_end"], s
-    assert (r.log["inliers"][-30:] < 3).all()  # a second of too few lines
-    assert 5.2 - 1.0 < r.log["x_m"][-1] < 5.2 + 1.5 - 0.275  # near the opening, short of the far wall
+    assert (r.log["support"][-30:] < 3).all()  # a second of too few lines that agree with the tracker
+    # where the camera loses the floor and ceiling edges (about 2.5 m before the opening at 5.2 m),
+    # short of the far wall
+    assert 5.2 - 2.5 < r.log["x_m"][-1] < 5.2 + 1.5 - 0.275
     assert r.summary["max_abs_y_m"] < 0.3
 
 
@@ -176,3 +178,45 @@ def test_gyro_gate_undoes_a_jump_without_a_turn():
         if not frame(cam.cx + 60.0, 0.0):
             break
     assert trk.x[0] == cam.cx + 60.0
+
+
+def test_detector_preset_scales_the_default_to_small_frames():
+    from vpaccel.sim._frontend import detector_preset
+    from vpaccel.stages import PRESETS
+
+    assert detector_preset("default", 576) == "default" and detector_preset("thesis", 256) == "thesis"
+    p, d = detector_preset("default", 256), PRESETS["default"]
+    assert p.peak_threshold == 7 and p.seg_min_length == pytest.approx(12 * 256 / 576)
+    assert p.gauss_ksize == 3 and p.edge_threshold == 30.0
+    assert (p.vp, p.segments, p.max_lines) == (d.vp, d.segments, d.max_lines)
+
+
+def test_small_frame_preset_finds_the_corridor_vp_past_doors():
+    """At 256x144 along the thesis's corridor (doors on both walls), the scaled preset's VP
+    gives the heading and pitch to 0.05 rad of the renderer's exact VP in nearly every frame
+    (the unscaled default preset: in about 9 of 10; its misses sit on door frames)."""
+    from vpaccel.detector import Detector
+    from vpaccel.sim import Effects, Renderer
+    from vpaccel.sim._frontend import detector_preset
+    from vpaccel.sim.world import corridor_preset
+
+    cam = Camera.ardrone2(256, 144)
+    ren = Renderer(cam, device="cpu", supersample=1)
+    det = Detector((144, 256, 3), device="cpu", preset=detector_preset("default", 256), camera=cam)
+    bad = n = 0
+    for seed in (0, 2, 4):
+        cor = corridor_preset("thesis", seed=seed, length=15.0, junction="t")
+        rng = np.random.default_rng(seed)
+        for k, x in enumerate(np.arange(1.0, 11.01, 0.25)):
+            pose = Pose(x=float(x), y=float(rng.uniform(-0.3, 0.3)), z=float(rng.uniform(0.9, 1.1)),
+                        yaw=float(rng.uniform(-0.1, 0.1)), pitch=float(rng.uniform(-0.05, 0.05)))
+            d = det.detect(ren.render(cor, pose, effects=Effects(noise_sigma=2.0, noise_seed=k)).image)
+            vt = ground_truth(cor, cam, pose).vp
+            n += 1
+            if d.vp is None:
+                bad += 1
+                continue
+            pan = [math.atan((v - cam.cx) / cam.fx) for v in (d.vp[0], vt[0])]
+            tilt = [math.atan((v - cam.cy) / cam.fy) for v in (d.vp[1], vt[1])]
+            bad += max(abs(pan[0] - pan[1]), abs(tilt[0] - tilt[1])) > 0.05
+    assert n == 123 and bad <= 2, bad

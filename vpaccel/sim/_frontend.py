@@ -14,13 +14,51 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["CONTROLLERS", "DRONE_HALF_WIDTH", "FrontEnd", "Step", "hover"]
+__all__ = ["CONTROLLERS", "DRONE_HALF_WIDTH", "FrontEnd", "Step", "detector_preset", "hover"]
 
 #: ``--controller`` choices: ours (position control on the corridor geometry) and the thesis's.
 CONTROLLERS = ("default", "thesis")
 #: Half the AR.Drone 2.0's width with its indoor hull (the thesis's W_D = 55 cm): a wall
 #: contact is the centre coming this close to a wall.
 DRONE_HALF_WIDTH = 0.275
+
+
+#: The frame width (px) at which the detector's default preset was tuned (bench/eval_accuracy.py's
+#: 576x324 renders); its thresholds in pixels and votes are scaled below it.
+PRESET_WIDTH = 576
+
+
+def detector_preset(name: str, width: int):
+    """The detector preset a flight uses at ``width`` px: ``name`` itself, except the default
+    preset on frames narrower than 0.8 of :data:`PRESET_WIDTH`, which gets its pixel-sized
+    thresholds scaled to the frame.
+
+    Why: the default preset's thresholds are counts of pixels (a Hough peak needs 15 edge
+    points, a segment 12 px) and a 5x5 blur, chosen at 576x324. At 256x144 a corridor
+    boundary line has about 0.44 times the edge points, so the detector keeps only one to
+    three of the four boundary lines, while a door frame close to the camera stays a long
+    vertical line (often two door edges merged into one of 100-150 votes); the robust VP
+    then wins at the door frame's crossing with one or two nearly parallel boundary lines
+    (and a lintel), away from the corridor's VP. On the renders of the thesis's corridor,
+    heading error over 0.05 rad: 28 of 246 frames at 256x144 with the default preset, 3 at
+    576x324, and none with this scaling at 256x144 (the office, narrow and dim corridors:
+    110 of 738 -> 15; ``tests/test_flight.py`` checks it against the renderer's truth).
+    Scaled: peak threshold and segment length by ``s = width / 576``; the blur to 3x3 (a 5x5
+    blur at 0.44 scale smooths over about 2.3 of the 576 frame's pixels); the edge
+    threshold by ``s`` but not below 30 (a thin feature loses contrast when it covers less
+    than a pixel; measured, not derived).
+
+    Returns the preset's name or a :class:`vpaccel.stages.Preset`.
+    """
+    from ..stages import PRESETS
+
+    if name != "default" or width >= 0.8 * PRESET_WIDTH:
+        return name
+    s = width / PRESET_WIDTH
+    p = PRESETS["default"]
+    return replace(p, name=f"default@{width}px", peak_threshold=max(4, round(p.peak_threshold * s)),
+                   seg_min_length=max(3.0, p.seg_min_length * s), gauss_ksize=3,
+                   edge_threshold=max(30.0, p.edge_threshold * s))
 
 
 def hover():
@@ -54,7 +92,8 @@ class FrontEnd:
     dt : float
         Camera period, s.
     min_lines : int
-        Fewer supporting lines than this, for ``lines_out_s`` seconds in a row, lands the
+        Fewer lines supporting the tracked VP (the thesis's controller: the detection's
+        inliers) than this, for ``lines_out_s`` seconds in a row, lands the
         drone (the thesis lands when it sees fewer than 10 lines).
     lines_out_s : float
     watch_px, watch_frames : float, int
@@ -100,6 +139,9 @@ class FrontEnd:
         self._disagree: list = []
         self._pitch_prev = None
         self.gate_rad, self.resync_s = gate_rad, resync_s
+        # a resync takes a VP inside the image only (where the lines have run out, the
+        # tracker's VP wanders off it)
+        self._half_fov = math.atan(0.5 * camera.width / camera.fx)
         self._psi = None  # the heading held by the gyro (pan angle of the tracked VP), rad
         self._bad_s = 0.0
         self.resets = 0
@@ -146,9 +188,11 @@ class FrontEnd:
         self._pitch_prev = pitch
         gated = False
         if self.name == "default":
-            self.tracker.step(det, dt=dt, yaw_rate=yaw_rate, pitch_rate=pitch_rate)
+            upd = self.tracker.step(det, dt=dt, yaw_rate=yaw_rate, pitch_rate=pitch_rate)
             gated = self._gyro_gate(yaw_rate, dt)
             self._watchdog(det, pitch)
+            # the lines that agree with the tracked VP (none in a frame the gyro undid)
+            support = 0 if gated else int(upd.used)
         else:
             self.tracker.step(det, dt=dt)
         vp = self.tracker.vp
@@ -163,7 +207,9 @@ class FrontEnd:
         log["gated"] = int(gated)
         log["track_ms"] = 1e3 * (time.perf_counter() - t0)
         n_in = int(np.count_nonzero(det.inliers)) if det.vp is not None else 0
-        log.update(lines=len(det.lines), inliers=n_in, confidence=det.confidence,
+        if self.name != "default":
+            support = n_in
+        log.update(lines=len(det.lines), inliers=n_in, support=support, confidence=det.confidence,
                    vp_track_x=vp[0], vp_track_y=vp[1], tracker_resets=self.resets)
         if det.vp is not None:
             log["vp_meas_x"], log["vp_meas_y"] = (float(v) for v in det.vp)
@@ -171,7 +217,7 @@ class FrontEnd:
             log["heading_est_rad"] = cp.heading
             log["offset_est_m"] = cp.offset if cp.offset is not None else math.nan
         t0 = time.perf_counter()
-        cmd = self._control(cp, vp, altitude, velocity, yaw_rate, dt, len(det.lines), n_in, t - self.t_start)
+        cmd = self._control(cp, vp, altitude, velocity, yaw_rate, dt, len(det.lines), support, t - self.t_start)
         log["control_ms"] = 1e3 * (time.perf_counter() - t0)
         if getattr(cmd, "land", False):
             self.landed = True
@@ -191,7 +237,7 @@ class FrontEnd:
         if abs(pan - pred) <= self.gate_rad:
             self._psi, self._bad_s = pred + 0.5 * (pan - pred), 0.0
             return False
-        if self._bad_s >= self.resync_s:
+        if self._bad_s >= self.resync_s and abs(pan) < self._half_fov:
             self._psi, self._bad_s = pan, 0.0
             return False
         self.tracker.x, self.tracker.P = self.tracker.x_prior.copy(), self.tracker.P_prior.copy()
@@ -243,7 +289,9 @@ class FrontEnd:
         self.resets += 1
 
     def _lines_out(self, n_in: int, t_run: float) -> bool:
-        """Our landing rule: fewer than ``min_lines`` supporting lines for ``lines_out_s``."""
+        """Our landing rule: fewer than ``min_lines`` lines that support the tracked VP (the
+        tracker's applied lines; the detector's inliers would count a wrong VP's lines, which
+        the far wall of a junction gives) for ``lines_out_s``."""
         self._few = self._few + 1 if n_in < self.min_lines else 0
         return self._few >= self.lines_out_frames and t_run > 1.0
 

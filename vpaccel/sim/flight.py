@@ -68,6 +68,7 @@ LOG_COLUMNS: dict[str, str] = {
     "gated": "1 when the gyro gate undid this frame's tracker update (the VP jumped, the drone did not turn)",
     "lines": "lines the detector found",
     "inliers": "lines supporting its VP",
+    "support": "lines supporting the tracked VP (the tracker's applied lines; thesis: the inliers); the landing rule's count",
     "confidence": "detector confidence, 0..1",
     "heading_est_rad": "heading estimated from the VP, rad",
     "offset_est_m": "lateral offset estimated by the geometry, m (NaN: none)",
@@ -160,7 +161,8 @@ class FlightConfig:
     backend : {"auto", "warp", "reference"}
         Detector backend.
     preset : str
-        Detector preset.
+        Detector preset; ``"default"`` is scaled to frames narrower than 460 px
+        (:func:`vpaccel.sim._frontend.detector_preset`: its thresholds are in pixels).
     supersample : int
         Rays per pixel of the renderer, squared (1 keeps CPU runs fast).
     disturbances, sensors : optional overrides.
@@ -251,7 +253,7 @@ class FlightResult:
             w = csv.writer(fh)
             w.writerow(cols)
             data = np.column_stack([self.log[c].astype(np.float64) for c in cols])
-            ints = {"frame", "processed", "lines", "inliers", "tracker_resets", "gated"}
+            ints = {"frame", "processed", "lines", "inliers", "support", "tracker_resets", "gated"}
             for row in data:
                 w.writerow([str(int(v)) if c in ints else (f"{v:.6g}" if np.isfinite(v) else "nan")
                             for c, v in zip(cols, row)])
@@ -307,7 +309,8 @@ class Flight:
         w, h = c.resolution
         self.camera = Camera.ardrone2(w, h)
         self.renderer = Renderer(self.camera, device=c.device, supersample=c.supersample)
-        self.detector = Detector((h, w, 3), device=c.device, preset=c.preset, backend=c.backend, camera=self.camera)
+        self.detector = Detector((h, w, 3), device=c.device, preset=_frontend.detector_preset(c.preset, w),
+                                 backend=c.backend, camera=self.camera)
         # on CUDA the frame stays on the device from the renderer to the Warp detector
         same = self.detector.device is not None and self.detector.device == self.renderer.device
         self._image_output = "warp" if self.detector.backend == "warp" and same and self.renderer.device.is_cuda \
@@ -388,7 +391,7 @@ class Flight:
         c = self.config
         row = dict.fromkeys(LOG_COLUMNS, math.nan)
         row.update(frame=k, t_s=t, x_m=p[0], y_m=p[1], z_m=p[2], yaw_rad=yaw, pitch_rad=pitch, roll_rad=roll,
-                   vx_mps=v[0], vy_mps=v[1], x_des_m=c.start_x + c.speed * t, lines=0, inliers=0,
+                   vx_mps=v[0], vy_mps=v[1], x_des_m=c.start_x + c.speed * t, lines=0, inliers=0, support=0,
                    tracker_resets=self.frontend.resets, gated=0)
         a = self._applied
         row.update(applied_roll=a.roll, applied_pitch=a.pitch, applied_vz=a.vz, applied_yaw_rate=a.yaw_rate)
