@@ -41,8 +41,9 @@ def detector_preset(name: str, width: int):
     then wins at the door frame's crossing with one or two nearly parallel boundary lines
     (and a lintel), away from the corridor's VP. On the renders of the thesis's corridor,
     heading error over 0.05 rad: 28 of 246 frames at 256x144 with the default preset, 3 at
-    576x324, and none with this scaling at 256x144 (the office, narrow and dim corridors:
-    110 of 738 -> 15; ``tests/test_flight.py`` checks it against the renderer's truth).
+    576x324, 1 with this scaling at 256x144 (held-out seeds of the thesis, office, narrow
+    and dim corridors: 134 of 984 -> 24; ``tests/test_flight.py`` checks it against the
+    renderer's truth).
     Scaled: peak threshold and segment length by ``s = width / 576``; the blur to 3x3 (a 5x5
     blur at 0.44 scale smooths over about 2.3 of the 576 frame's pixels); the edge
     threshold by ``s`` but not below 30 (a thin feature loses contrast when it covers less
