@@ -292,7 +292,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--backend", default="auto", help="detector backend (auto: Warp on CUDA, OpenCV twins on a CPU)")
     ap.add_argument("--resolution", default=None, help="flight resolution WxH (default 256x144 on a CPU, 576x324 on CUDA)")
     ap.add_argument("--jobs", type=int, default=1, help="flights in parallel (processes)")
-    ap.add_argument("--seeds", type=int, default=1, help="Table 6.1 runs per row (seeds 0..N-1)")
+    ap.add_argument("--seeds", type=int, default=1, help="Table 6.1 runs per row (seeds S..S+N-1)")
+    ap.add_argument("--first-seed", type=int, default=0, help="Table 6.1's first seed S (to add seeds to a run)")
     ap.add_argument("--distances", default="15,25", help="Table 6.1's distances, m")
     ap.add_argument("--sweep-runs", type=int, default=20, help="seeded runs per speed in the speed sweep")
     ap.add_argument("--sweep-distance", type=float, default=10.0, help="metres per speed-sweep run")
@@ -374,7 +375,7 @@ def _tables(args, tables: list[str], run: Runner, on_cuda: bool) -> dict:
     t0 = time.perf_counter()
     if "6.1" in tables:
         dists = (5.0,) if args.quick else tuple(float(v) for v in args.distances.split(","))
-        md, raw["6.1"] = table_6_1(run, list(range(args.seeds)), dists)
+        md, raw["6.1"] = table_6_1(run, list(range(args.first_seed, args.first_seed + args.seeds)), dists)
         print(f"## Table 6.1: position error of the simulated AR.Drone\n\n{md}\n", flush=True)
     if "4.1" in tables:
         md, raw["4.1"] = table_4_1(args.device, args.backend, args.sweep_frames, seed=3)
