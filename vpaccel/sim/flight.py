@@ -161,7 +161,7 @@ class FlightConfig:
     backend : {"auto", "warp", "reference"}
         Detector backend.
     preset : str
-        Detector preset; ``"default"`` is scaled to frames narrower than 460 px
+        Detector preset; ``"default"`` is scaled to frames narrower than 461 px
         (:func:`vpaccel.sim._frontend.detector_preset`: its thresholds are in pixels).
     supersample : int
         Rays per pixel of the renderer, squared (1 keeps CPU runs fast).
