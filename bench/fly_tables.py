@@ -219,14 +219,21 @@ def frame_ms(device, backend: str, preset: str = "default", n: int = 20) -> floa
 
 def speed_sweep(run: Runner, times: dict, *, runs: int, distance: float, link_ms: float,
                 speeds=SPEEDS) -> tuple[str, list]:
+    """Per frame time and controller, speeds in increasing order until one fails.
+
+    ``speeds`` is one sequence for both controllers or a dict ``{controller: sequence}``
+    (a grid that starts near the known edge saves the slow, long runs below it).
+    """
     from vpaccel.bench import safe_speed
+
+    grids = speeds if isinstance(speeds, dict) else dict.fromkeys(CONTROLLERS, speeds)
 
     rows, raw = [], []
     for label, ms in times.items():
         pred = safe_speed(ms / 1e3, link_ms / 1e3)
         for c in CONTROLLERS:
             best, tried = None, []
-            for v in speeds:
+            for v in sorted(grids[c]):
                 res = run([dict(distance=distance, speed=v, controller=c, seed=1000 + s, gusts=True,
                                 latency_ms=ms + link_ms, frame_ms=ms) for s in range(runs)])
                 raw += res
@@ -261,6 +268,16 @@ def goals(run: Runner, *, goal_runs: int, goal_distance: float) -> tuple[str, li
     return "\n".join(lines), [a, b] + c
 
 
+def _speeds(text: str) -> tuple[float, ...]:
+    try:
+        v = tuple(float(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        raise SystemExit(f"fly_tables: speeds must be comma-separated numbers (m/s); got {text!r}") from None
+    if not v or min(v) <= 0:
+        raise SystemExit(f"fly_tables: speeds must be > 0 m/s; got {text!r}")
+    return v
+
+
 def _yes(v: bool) -> str:
     return "yes" if v else "no"
 
@@ -275,13 +292,18 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--backend", default="auto", help="detector backend (auto: Warp on CUDA, OpenCV twins on a CPU)")
     ap.add_argument("--resolution", default=None, help="flight resolution WxH (default 256x144 on a CPU, 576x324 on CUDA)")
     ap.add_argument("--jobs", type=int, default=1, help="flights in parallel (processes)")
-    ap.add_argument("--seeds", type=int, default=1, help="Table 6.1 runs per row (seeds 0..N-1)")
+    ap.add_argument("--seeds", type=int, default=1, help="Table 6.1 runs per row (seeds S..S+N-1)")
+    ap.add_argument("--first-seed", type=int, default=0, help="Table 6.1's first seed S (to add seeds to a run)")
     ap.add_argument("--distances", default="15,25", help="Table 6.1's distances, m")
     ap.add_argument("--sweep-runs", type=int, default=20, help="seeded runs per speed in the speed sweep")
     ap.add_argument("--sweep-distance", type=float, default=10.0, help="metres per speed-sweep run")
     ap.add_argument("--goal-runs", type=int, default=100, help="seeded gusty runs at 0.5 m/s for the contact goal")
     ap.add_argument("--goal-distance", type=float, default=10.0, help="metres per goal run")
     ap.add_argument("--sweep-frames", type=int, default=61, help="frames of Table 4.1's sideways sweep")
+    ap.add_argument("--speeds", default=",".join(f"{v:g}" for v in SPEEDS),
+                    help="speed-sweep grid (m/s, comma-separated), both controllers")
+    ap.add_argument("--speeds-thesis", default=None, help="speed-sweep grid for the thesis's controller (else --speeds)")
+    ap.add_argument("--speeds-default", default=None, help="speed-sweep grid for ours (else --speeds)")
     ap.add_argument("--link-ms", type=float, default=50.0, help="radio link time (eq. 5.1's 50 ms Wi-Fi)")
     ap.add_argument("--cpu-ms", type=float, default=None, help="CPU frame time (default: measured here)")
     ap.add_argument("--gpu-ms", type=float, default=None,
@@ -304,7 +326,19 @@ def _header(args, machine: dict, argv: list[str]) -> str:
         f"OpenCV {machine['opencv']}, commit {machine['commit']}",
         f"- command: `python bench/fly_tables.py {' '.join(argv)}`",
         f"- flights: {args.resolution}, renderer {args.device} (1 ray per pixel), detector backend {args.backend}, "
+        f"preset {_preset_name(args.resolution)}, "
         "linear dynamics (eqs. 5.8-5.11, LinearModel.thesis()), 30 Hz camera, T-junction 4 m past the goal", ""])
+
+
+def _preset_name(resolution: str) -> str:
+    from vpaccel.sim._frontend import detector_preset
+    from vpaccel.sim.flight import parse_resolution
+
+    p = detector_preset("default", parse_resolution(resolution)[0])
+    if isinstance(p, str):
+        return p
+    return (f"{p.name} (default scaled: peak {p.peak_threshold}, segment {p.seg_min_length:.1f} px, "
+            f"blur {p.gauss_ksize}x{p.gauss_ksize}, edges {p.edge_threshold:g})")
 
 
 def main(argv=None) -> int:
@@ -341,7 +375,7 @@ def _tables(args, tables: list[str], run: Runner, on_cuda: bool) -> dict:
     t0 = time.perf_counter()
     if "6.1" in tables:
         dists = (5.0,) if args.quick else tuple(float(v) for v in args.distances.split(","))
-        md, raw["6.1"] = table_6_1(run, list(range(args.seeds)), dists)
+        md, raw["6.1"] = table_6_1(run, list(range(args.first_seed, args.first_seed + args.seeds)), dists)
         print(f"## Table 6.1: position error of the simulated AR.Drone\n\n{md}\n", flush=True)
     if "4.1" in tables:
         md, raw["4.1"] = table_4_1(args.device, args.backend, args.sweep_frames, seed=3)
@@ -354,8 +388,9 @@ def _tables(args, tables: list[str], run: Runner, on_cuda: bool) -> dict:
             times["GPU (Warp CUDA), 576x324"] = frame_ms(args.device, "warp")
         else:
             times["GPU (H100, README's measurement), 576x324"] = 6.69 if args.gpu_ms is None else args.gpu_ms
+        grids = {c: _speeds(getattr(args, f"speeds_{c}") or args.speeds) for c in CONTROLLERS}
         md, raw["speed"] = speed_sweep(run, times, runs=args.sweep_runs, distance=args.sweep_distance,
-                                       link_ms=args.link_ms)
+                                       link_ms=args.link_ms, speeds=grids)
         print(f"## Speed sweep: {args.sweep_runs} seeded runs of {args.sweep_distance:g} m with gusts per speed "
               f"(seeds 1000-{1000 + args.sweep_runs - 1})\n\n{md}\n", flush=True)
         raw["frame_ms"] = times
