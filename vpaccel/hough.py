@@ -204,7 +204,8 @@ class HoughWorkspace:
 
     Create it with :meth:`allocate`. ``counts`` is int32 (3,): the edge-pixel total of the
     last compaction and the candidate peaks found in space 0 and 1; ``total`` is the edge
-    total as last read back (-1 until then).
+    total as last read back (-1 until then); ``merge`` (dual space) the tables of
+    :func:`device_lines`.
     """
 
     shape: tuple
