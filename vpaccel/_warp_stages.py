@@ -163,20 +163,24 @@ def _hough_votes(st: State) -> None:
         d["pending"] = _segments_of(st, _segments, dl, pts, ws.segments, defer=True)
 
 
-#: The device part of a frame: the image stages, then compaction and votes.
+#: The device part of a frame: the image stages, then (``_hough_votes``) compaction, votes
+#: and, for the default preset, the device lines and segments up to their read-back.
 _DEVICE_PART = ("image resizing", "noise removal", "image gradients", "thresholding")
 
 
 class FrameGraph:
-    """The device part of a frame -- the image stages, compaction and the Hough votes,
-    about twenty launches -- captured once as a graph (CUDA graph; Warp's CPU graphs on
-    the CPU device, for the tests) and replayed for every later frame: one launch instead
-    of twenty. The host frame goes through pinned staging memory (an asynchronous copy).
+    """The device part of a frame -- the image stages, compaction and the Hough votes
+    (about twenty launches) and, for the default preset, the device lines, the segments
+    and the queued copies of their read-back (about 45 in all) -- captured once as a graph
+    (CUDA graph; Warp's CPU graphs on the CPU device, for the tests) and replayed for every
+    later frame: one launch instead of dozens. The host frame goes through pinned staging
+    memory (an asynchronous copy).
 
     The graph reads and writes only the workspace's arrays, so it stays valid until the
     workspace's point list grows (:meth:`valid` is then False and the detector captures
-    again). The products (``gray`` ... ``edges``, ``points``, ``votes``) are the
-    workspace's arrays: every replay refreshes them in place.
+    again). The products (``gray`` ... ``edges``, ``points``, ``votes``, ``pending``) are
+    the workspace's arrays and a :class:`~vpaccel.segments.PendingSegments` reading the
+    pinned read-back: every replay refreshes them in place.
     """
 
     def __init__(self, ws: Workspace, st: State):

@@ -208,7 +208,8 @@ class Detector:
         Of colour frames (OpenCV gives BGR; scikit-image and PIL give RGB).
     graph : bool, optional
         Warp backend: capture the device part of a frame (image stages, compaction, Hough
-        votes) once as a graph and replay it (default: on CUDA). ``profile=True`` and
+        votes; for the default preset also the lines and fitted segments, up to the one
+        read-back) once as a graph and replay it (default: on CUDA). ``profile=True`` and
         ``run(upto=...)`` run the stages one by one instead.
 
     Raises
@@ -228,8 +229,8 @@ class Detector:
     per frame: the edge-point list holds a quarter of the working pixels (a frame with more
     edge pixels grows it to every pixel, once, and is redone), the accumulators, the
     candidate-peak tables and the segment tables are sized for the preset's ``max_lines``.
-    Only the small count, peak and segment tables come back to the host (roadmap: one CUDA
-    graph per frame).
+    For the default preset only the final segments come back to the host, once per frame
+    (other presets: the count, peak and segment tables); the VP runs on the host.
 
     One detector serves one frame at a time: :meth:`detect` and :meth:`run` take its lock,
     so threads sharing a detector wait for each other. For frames side by side, give each
