@@ -16,6 +16,11 @@ step:
    weighted total least squares to the edge points near it (moments on the device);
    :func:`hough_lines` chains the lot.
 
+:func:`device_lines` does steps 3 and 4 (without refinement) on the device instead,
+leaving the lines there for :func:`vpaccel.segments.line_segments` (``kernels/peaklines.py``;
+the same lines, bit for bit): the default preset's path, with nothing read back before the
+segments.
+
 Each op checks its arguments, takes numpy or Warp input and returns numpy for numpy input
 and Warp arrays for Warp input (points, accumulators); peaks and lines are small and are
 always returned as numpy. Each op has a numpy twin of the same name and signature in
