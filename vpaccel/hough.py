@@ -763,8 +763,8 @@ class DeviceLines(NamedTuple):
 #: Rounds of the parallel duplicate removal before the one-thread rest (kernels/peaklines.py):
 #: each round decides at least one more link of a chain of duplicates. Measured chains (rounds
 #: where every thread sees only the last round's decisions, the slowest order): 3-8 on 25
-#: YUD photos and 10 renders (/tmp-style script in bench/NOTES.md), so 12 leave the slow
-#: one-thread rest idle on such frames.
+#: YUD photos and 10 renders (bench/NOTES.md, session 3), so 12 leave the slow one-thread
+#: rest idle on such frames.
 MERGE_ROUNDS = 12
 _HOW = {"none": 0, "centroid": 1, "parabola": 2}
 
