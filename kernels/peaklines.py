@@ -249,11 +249,8 @@ def merge_rest(
     if left[0] == 0:
         return
     for i in range(n_all[0]):
-        if state[i] == UNDECIDED:
-            d = _decide(lines, rc, state, i, cos_tol, merge_px)
-            if d == UNDECIDED:  # every earlier line is decided now: no kept duplicate
-                d = KEEP
-            state[i] = d
+        if state[i] == UNDECIDED:  # every earlier line is decided by now: KEEP or DROP
+            state[i] = _decide(lines, rc, state, i, cos_tol, merge_px)
 
 
 @wp.kernel

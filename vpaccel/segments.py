@@ -32,8 +32,9 @@ With the candidate lines on the device (:class:`~vpaccel.hough.DeviceLines`, fro
 :func:`vpaccel.hough.device_lines`) steps 3 and 4 run on the device too (``fit_runs``,
 ``cover``, ``write_segments`` in ``kernels/segments.py``, the host's operations in the same
 order) and only the final segments cross, in the frame's one read-back; ``defer=True``
-queues that read-back for a captured graph (:class:`PendingSegments`). The numpy twin of the same name and signature is in :mod:`vpaccel.reference.segments`;
-both give the same segments, bit for bit. ``_launch_segments`` takes ready Warp arrays and
+queues that read-back for a captured graph (:class:`PendingSegments`). The numpy twin of
+the same name and signature is in :mod:`vpaccel.reference.segments`; both give the same
+segments, bit for bit. ``_launch_segments`` takes ready Warp arrays and
 only launches (no checks, no allocation, no host sync), for a ``Detector`` that reuses
 buffers and captures CUDA graphs.
 
@@ -277,8 +278,8 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     lines : (L, 3) float array of (a, b, c), Lines, or DeviceLines
         Candidate lines in the points' pixels (for example :func:`vpaccel.hough.hough_lines`
         with ``scale=1``), host data; or the lines :func:`vpaccel.hough.device_lines` left
-        on the device (with Warp ``points`` and ``workspace``): then the frame's lines
-        never visit the host before the one read-back of the runs and moments.
+        on the device (with Warp ``points`` and ``workspace``): then the lines never visit
+        the host, and the segments are fitted on the device and read back once.
     points : (N, 2) integer numpy array, ``wp.vec2i`` array, or EdgePoints
         Edge points (:func:`vpaccel.hough.compact_edges`), inside the image.
     shape : (H, W)
@@ -452,12 +453,10 @@ class PendingSegments:
     launches and copies; every replay refreshes what :meth:`result` reads, so it may be
     called once per replay."""
 
-    _NAMES = ("seg_lines", "seg_ends", "seg_len", "seg_cw", "seg_res", "seg_parent")
-
     def __init__(self, ws: SegmentWorkspace, hough_workspace):
         self.ws, self.hough_workspace = ws, hough_workspace
         rows = ws.runs.shape[0] * ws.runs.shape[1]
-        self.items = (("info", 4), *((name, rows) for name in self._NAMES))
+        self.items = (("info", 4), *((name, rows) for name in ws.fits.read_back()))
         ws.mirror.queue(*self.items)
 
     def result(self) -> Segments:
