@@ -292,6 +292,13 @@ def _to_pixel_point(v: np.ndarray) -> tuple:
     return None, True
 
 
+def _pixels_of(v: np.ndarray, centre: np.ndarray, scale: float) -> np.ndarray:
+    """A normalised homogeneous point (Hartley's ``centre``, ``scale``) in homogeneous pixels,
+    unit norm, ``W >= 0``."""
+    c, s = centre, scale
+    return _canon_sign(np.array([s * v[0] + c[0] * v[2], s * v[1] + c[1] * v[2], v[2]]))
+
+
 def _canon_sign(v: np.ndarray) -> np.ndarray:
     """Unit norm and W >= 0 (or the first non-zero entry positive when W == 0)."""
     v = v / np.linalg.norm(v)
@@ -761,8 +768,7 @@ class _RobustVP:
         return Vn * np.where(Vn[:, 2:3] < 0, -1.0, 1.0)
 
     def to_pixels(self, v: np.ndarray) -> np.ndarray:
-        c, s = self.centre, self.scale
-        return _canon_sign(np.array([s * v[0] + c[0] * v[2], s * v[1] + c[1] * v[2], v[2]]))
+        return _pixels_of(v, self.centre, self.scale)
 
     # -- the steps --------------------------------------------------------------------------
 

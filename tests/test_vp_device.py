@@ -1,0 +1,196 @@
+"""The robust VP on the device (vpaccel.vp_device): the host estimator's VP (within 1e-6 px),
+inliers, confidence and sigma_px on synthetic line sets with exact ground truth and on the
+segments of rendered corridors, on every device present and with Warp's cooperative CPU
+blocks (many threads a block, as on a GPU); misuse refused by name."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vpaccel.vp import vp_robust
+
+SHAPE = (324, 576)
+
+
+def _line(angle: float, through) -> list:
+    a, b = np.sin(angle), -np.cos(angle)
+    return [a, b, -(a * through[0] + b * through[1])]
+
+
+def _scene(rng, n_vp=(4, 30), n_vert=(0, 15), n_clutter=(0, 30)):
+    """Lines through a VP (0.7 px noise), near-vertical lines, clutter; votes; a point on
+    each line. Returns (lines, votes, points, vp)."""
+    h, w = SHAPE
+    vp = np.array([rng.uniform(100, w - 100), rng.uniform(60, h - 60)])
+    rows = [_line(rng.uniform(0, np.pi), vp + rng.normal(0, 0.7, 2)) for _ in range(rng.integers(*n_vp))]
+    rows += [_line(np.pi / 2 + rng.normal(0, 0.01), (rng.uniform(0, w), rng.uniform(0, h)))
+             for _ in range(rng.integers(*n_vert))]
+    rows += [_line(rng.uniform(0, np.pi), rng.uniform((0, 0), (w, h))) for _ in range(rng.integers(*n_clutter))]
+    L = np.array(rows)
+    P = rng.uniform((0, 0), (w, h), (len(L), 2))
+    P -= ((P * L[:, :2]).sum(1) + L[:, 2])[:, None] * L[:, :2]  # onto the lines
+    return L, rng.uniform(1, 50, len(L)).round(), P, vp
+
+
+def _assert_same(a, b, tol_px=1e-6):
+    assert (a.vp is None) == (b.vp is None)
+    assert a.inliers.shape == b.inliers.shape
+    if a.vp is None:
+        return
+    assert np.hypot(*np.subtract(a.vp, b.vp)) < tol_px
+    np.testing.assert_array_equal(a.inliers, b.inliers)
+    assert a.confidence == pytest.approx(b.confidence, abs=1e-9)
+    assert (a.sigma_px is None) == (b.sigma_px is None)
+    if a.sigma_px is not None:
+        assert a.sigma_px == pytest.approx(b.sigma_px, rel=1e-6)
+    for key in ("n_inliers", "share", "spread", "scale"):
+        assert a.info[key] == pytest.approx(b.info[key], rel=1e-9, abs=1e-12), key
+    assert len(a.info["dominant"]) == len(b.info["dominant"])
+
+
+@pytest.fixture(scope="module")
+def workspaces():
+    from vpaccel.vp_device import VPWorkspace
+
+    cache = {}
+
+    def get(device):
+        if device not in cache:
+            cache[device] = VPWorkspace.allocate(256, device=device, max_pair_lines=48)
+        return cache[device]
+
+    return get
+
+
+def test_device_vp_equals_the_host_estimator(device, workspaces):
+    from vpaccel.vp_device import device_vp
+
+    rng = np.random.default_rng(5)
+    found = 0
+    for _ in range(40):
+        L, votes, P, vp = _scene(rng)
+        host = vp_robust(L, votes, points=P, image_shape=SHAPE, max_pair_lines=48)
+        dev = device_vp(L, votes, points=P, image_shape=SHAPE, workspace=workspaces(device), max_pair_lines=48)
+        _assert_same(host, dev)
+        found += dev.vp is not None and np.hypot(*np.subtract(dev.vp, vp)) < 2.0
+    assert found >= 30  # and it is the true VP (exact ground truth), not only the host's answer
+
+
+@pytest.mark.parametrize("options", [dict(), dict(n_vps=1, chi=2.0), dict(min_inliers=6, forward_radius=0.4),
+                                     dict(sigma_px=3.0, sigma_deg=1.0, min_scale=0.5, forward_share=0.9)])
+def test_device_vp_follows_the_options(device, workspaces, options):
+    from vpaccel.vp_device import device_vp
+
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        L, votes, P, _ = _scene(rng)
+        host = vp_robust(L, votes, points=P, image_shape=SHAPE, max_pair_lines=48, **options)
+        _assert_same(host, device_vp(L, votes, points=P, image_shape=SHAPE, workspace=workspaces(device),
+                                     max_pair_lines=48, **options))
+
+
+def test_default_points_and_votes_and_few_lines(device, workspaces):
+    from vpaccel.vp_device import device_vp
+
+    ws = workspaces(device)
+    rng = np.random.default_rng(3)
+    L, _, _, _ = _scene(rng, n_clutter=(0, 3))
+    _assert_same(vp_robust(L, image_shape=SHAPE, max_pair_lines=48), device_vp(L, image_shape=SHAPE, workspace=ws))
+    for n in (0, 1):  # fewer than two lines: no VP, one inlier flag per line
+        est = device_vp(L[:n], image_shape=SHAPE, workspace=ws)
+        assert est.vp is None and est.inliers.shape == (n,) and est.confidence == 0.0
+    par = np.array([[0.0, 1.0, -10.0 * k] for k in range(1, 6)])  # parallel: the VP at infinity, not forward
+    _assert_same(vp_robust(par, image_shape=SHAPE), device_vp(par, image_shape=SHAPE, workspace=ws))
+
+
+def test_many_threads_a_block_give_the_same_vp(workspaces, monkeypatch):
+    """Warp's cooperative CPU blocks run the solve with BLOCK_DIM threads sharing out the
+    lines and pairs, as on a GPU: the same VP as one thread and as the host."""
+    import warp as wp
+
+    from vpaccel.vp_device import VPWorkspace, device_vp
+
+    monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
+    ws = VPWorkspace.allocate(128, device="cpu", max_pair_lines=24)
+    rng = np.random.default_rng(8)
+    for _ in range(4):
+        L, votes, P, _ = _scene(rng, n_vp=(6, 20), n_clutter=(5, 20))
+        host = vp_robust(L, votes, points=P, image_shape=SHAPE, max_pair_lines=24)
+        _assert_same(host, device_vp(L, votes, points=P, image_shape=SHAPE, workspace=ws, max_pair_lines=24))
+
+
+def test_the_smallest_eigenvector_matches_lapack():
+    import warp as wp
+
+    from vpaccel.kernels import vp as kv
+
+    @wp.kernel
+    def eig(m: wp.array(dtype=wp.mat33d), out: wp.array(dtype=wp.vec3d)):
+        i = wp.tid()
+        e, _frame = kv.smallest_eigvec(m[i], wp.identity(3, dtype=wp.float64))
+        out[i] = e
+
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(200, 3, 3))
+    M = A @ A.transpose(0, 2, 1)
+    for i in range(50):  # near-singular, as the IRLS normal matrix of nearly concurrent lines
+        Q = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+        M[i] = Q @ np.diag([3.0, 10.0 ** rng.uniform(-3, 1), 10.0 ** rng.uniform(-12, -6)]) @ Q.T
+    out = wp.zeros(len(M), dtype=wp.vec3d, device="cpu")
+    wp.launch(eig, dim=len(M), inputs=[wp.array(M, dtype=wp.mat33d, device="cpu")], outputs=[out], device="cpu")
+    ref = np.linalg.eigh(M)[1][:, :, 0]
+    got = out.numpy()
+    assert np.abs(np.abs((ref * got).sum(1)) - 1.0).max() < 1e-12
+
+
+def test_segments_vp_on_rendered_corridors_equals_the_host(device):
+    """The detector's inputs: segments of device lines, never read back for the VP."""
+    from vpaccel import hough as H
+    from vpaccel import segments as S
+    from vpaccel.vp_device import VPWorkspace, segments_vp
+
+    from test_device_lines import _corridor, _edges
+
+    import cv2
+
+    for seed in (1, 4, 7):
+        gray = cv2.cvtColor(_corridor(seed), cv2.COLOR_BGR2GRAY)
+        e, gx, gy = _edges(gray)
+        h, w = e.shape
+        hws = H.HoughWorkspace.allocate((h, w), device=device, method="dual", gradients=True, max_lines=48)
+        sws = S.SegmentWorkspace.allocate((h, w), device=device, max_lines=48)
+        vws = VPWorkspace.allocate(sws.fits.out_lines.shape[0], device=device, max_pair_lines=48)
+        pts = H.compact_edges(e, gx=gx, gy=gy, workspace=hws)
+        votes = H.hough_dual(pts.points, (h, w), count=pts.count, grads=pts.grads, gate_deg=4.0, workspace=hws)
+        dl = H.device_lines(votes, threshold=25, radius=2, max_lines=48, workspace=hws)
+        seg = S.line_segments(dl, pts.points, (h, w), count=pts.count, grads=pts.grads, gx=gx, gy=gy,
+                              workspace=sws)
+        host = vp_robust(seg.lines, np.sqrt(seg.lengths * seg.weights), points=seg.midpoints, image_shape=(h, w),
+                         max_pair_lines=48)
+        dev = segments_vp(sws, image_shape=(h, w), workspace=vws, max_pair_lines=48)
+        assert host.vp is not None
+        _assert_same(host, dev)
+
+
+def test_device_vp_misuse_is_refused_by_name(workspaces):
+    from vpaccel.vp_device import VPWorkspace, device_vp
+
+    ws = workspaces("cpu")
+    L = np.array([[1.0, 0.0, -5.0], [0.0, 1.0, -7.0], [0.6, 0.8, -3.0]])
+    with pytest.raises(TypeError, match="workspace"):
+        device_vp(L, image_shape=SHAPE, workspace=None)
+    with pytest.raises(ValueError, match="image_shape"):
+        device_vp(L, image_shape=None, workspace=ws)
+    with pytest.raises(TypeError, match="camera"):
+        device_vp(L, image_shape=SHAPE, workspace=ws, camera=np.eye(3))
+    with pytest.raises(ValueError, match="max_pair_lines"):
+        device_vp(L, image_shape=SHAPE, workspace=ws, max_pair_lines=80)  # the workspace's 48
+    with pytest.raises(ValueError, match="holds 256"):
+        device_vp(np.tile(L, (100, 1)), image_shape=SHAPE, workspace=ws)
+    with pytest.raises(ValueError, match="points"):
+        device_vp(L, image_shape=SHAPE, points=np.zeros((2, 2)), workspace=ws)
+    with pytest.raises(ValueError, match="votes"):
+        device_vp(L, [1.0, -1.0, 2.0], image_shape=SHAPE, workspace=ws)
+    with pytest.raises(ValueError, match="capacity"):
+        VPWorkspace.allocate(1, device="cpu")
