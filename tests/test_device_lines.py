@@ -221,7 +221,8 @@ def test_detector_default_preset_equals_the_twins(device, graph, monkeypatch):
 
 def test_a_replayed_frame_reads_back_once(monkeypatch):
     """Issue 8's "one host synchronisation per frame at most": with the graph, a frame after
-    the first makes one read-back (the segments' HostMirror.read) and no other wait on the
+    the first makes one read-back (the segments' HostMirror.read, then the device VP's without
+    a second wait) and no other wait on the
     device (counted on Warp's CPU graphs; on CUDA the same calls are the only synchronisations)."""
     import vpaccel
     from vpaccel.devices import HostMirror
@@ -234,7 +235,7 @@ def test_a_replayed_frame_reads_back_once(monkeypatch):
 
     def counting(name, fn):
         def wrapped(*a, **k):
-            counts[name] += 1
+            counts[name] += k.get("wait", True)  # (a read that waits; the VP's comes after the segments')
             return fn(*a, **k)
         return wrapped
 

@@ -21,7 +21,7 @@ from . import hough as _hough
 from . import imgproc as _ops
 from . import segments as _segments
 from .devices import init
-from .stages import Preset, State, _hough_stage, _peak_args, _segments_of, on_device
+from .stages import SEGMENT_VP_ARGS, Preset, State, _hough_stage, _peak_args, _segments_of, _vp, on_device
 
 __all__ = ["STAGE_FUNCTIONS", "FrameGraph", "Workspace"]
 
@@ -42,7 +42,8 @@ class Workspace:
     at working size); ``gray``, ``median``, ``denoised``, ``edges`` uint8 working images;
     ``tmp_i32``/``tmp_f32`` the separable filters' intermediate rows; ``gx``, ``gy`` the
     float32 gradients; ``amax`` the thesis threshold's maximum; the Q8 Gaussian and the
-    Sobel taps; the Hough and segment workspaces.
+    Sobel taps; the Hough and segment workspaces; the device VP's workspace (the default
+    preset: segments on the device, the robust VP).
     """
 
     frame: Any
@@ -61,6 +62,7 @@ class Workspace:
     sobel_s: Any
     hough: _hough.HoughWorkspace
     segments: _segments.SegmentWorkspace | None
+    vp: Any = None
 
     @classmethod
     def allocate(cls, shape: tuple, work_shape: tuple, p: Preset, device) -> "Workspace":
@@ -80,11 +82,16 @@ class Workspace:
             intercept_step=p.intercept_step, rho=p.rho, theta=p.theta, max_lines=p.max_lines)
         seg = _segments.SegmentWorkspace.allocate((h, w), device=device, max_lines=p.max_lines) \
             if (dual and p.segments) else None
+        vp = None
+        if on_device(p, hough) and p.vp == "robust":
+            from .vp_device import VPWorkspace
+
+            vp = VPWorkspace.allocate(seg.fits.out_lines.shape[0], device=device, **SEGMENT_VP_ARGS)
         return cls(wp.empty(shape, dtype=wp.uint8, device=device), small, img(), img(), img(), img(), img(wp.int32),
                    img(wp.float32), img(wp.float32), img(wp.float32), wp.zeros(1, dtype=wp.float32, device=device),
                    wp.array(_weights.gaussian_kernel_q8(max(p.gauss_ksize, 1)), dtype=wp.int32, device=device),
                    wp.array(kx.astype(np.float32), dtype=wp.float32, device=device),
-                   wp.array(ky.astype(np.float32), dtype=wp.float32, device=device), hough, seg)
+                   wp.array(ky.astype(np.float32), dtype=wp.float32, device=device), hough, seg, vp)
 
 
 def _resize_warp(st: State) -> None:
@@ -142,7 +149,7 @@ def _hough_warp(st: State) -> None:
         if not ws.hough.overflowed:
             return
         ws.hough.grow()  # more edge pixels than the list holds: every pixel from now on, and redo
-        for key in ("points", "votes", "pending"):
+        for key in ("points", "votes", "pending", "pending_vp", "device_vp"):
             st.data.pop(key, None)
 
 
@@ -161,6 +168,31 @@ def _hough_votes(st: State) -> None:
     if on_device(p, ws.hough):  # on to the segments' read-back: the frame's one synchronisation
         dl = _hough.device_lines(votes, **_peak_args(p), workspace=ws.hough)
         d["pending"] = _segments_of(st, _segments, dl, pts, ws.segments, defer=True)
+        if _vp_on_device(st):  # and the VP of those segments, read back with them
+            d["pending_vp"] = _segments_vp(st, defer=True)
+
+
+def _vp_on_device(st: State) -> bool:
+    """The VP runs on the device: the robust VP of segments fitted on the device, without a
+    camera (the Manhattan step with a camera runs on the host, vpaccel.vp.vp_robust)."""
+    ws = st.buffers
+    return ws is not None and ws.vp is not None and st.camera is None
+
+
+def _segments_vp(st: State, defer: bool = False):
+    from .vp_device import segments_vp
+
+    return segments_vp(st.buffers.segments, image_shape=st.frame.shape[:2], workspace=st.buffers.vp,
+                       defer=defer, **SEGMENT_VP_ARGS)
+
+
+def _vp_warp(st: State) -> None:
+    """The VP stage: read back with the segments (a captured frame), run on the device (the
+    segments of this frame are in the workspace), or the host's (:func:`vpaccel.stages._vp`)."""
+    if "device_vp" not in st.data and "segments" in st.data and _vp_on_device(st):
+        st.data["vp"] = _segments_vp(st)
+        return
+    _vp(st)
 
 
 #: The device part of a frame: the image stages, then (``_hough_votes``) compaction, votes
@@ -170,17 +202,19 @@ _DEVICE_PART = ("image resizing", "noise removal", "image gradients", "threshold
 
 class FrameGraph:
     """The device part of a frame -- the image stages, compaction and the Hough votes
-    (about twenty launches) and, for the default preset, the device lines, the segments
-    and the queued copies of their read-back (about 45 in all) -- captured once as a graph
+    (about twenty launches) and, for the default preset, the device lines, the segments,
+    their VP (without a camera) and the queued copies of the read-back (about 55 in all) --
+    captured once as a graph
     (CUDA graph; Warp's CPU graphs on the CPU device, for the tests) and replayed for every
     later frame: one launch instead of dozens. The host frame goes through pinned staging
     memory (an asynchronous copy).
 
     The graph reads and writes only the workspace's arrays, so it stays valid until the
     workspace's point list grows (:meth:`valid` is then False and the detector captures
-    again). The products (``gray`` ... ``edges``, ``points``, ``votes``, ``pending``) are
-    the workspace's arrays and a :class:`~vpaccel.segments.PendingSegments` reading the
-    pinned read-back: every replay refreshes them in place.
+    again). The products (``gray`` ... ``edges``, ``points``, ``votes``, ``pending``,
+    ``pending_vp``) are the workspace's arrays, a :class:`~vpaccel.segments.PendingSegments`
+    and a :class:`~vpaccel.vp_device.PendingVP` reading the pinned read-back: every replay
+    refreshes them in place.
     """
 
     def __init__(self, ws: Workspace, st: State):
@@ -231,4 +265,5 @@ STAGE_FUNCTIONS = {
     "image gradients": _gradients_warp,
     "thresholding": _threshold_warp,
     "Hough detection": _hough_warp,
+    "vanishing point": _vp_warp,
 }

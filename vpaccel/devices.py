@@ -312,9 +312,11 @@ class HostMirror:
                 if n:
                     wp.copy(self.host[k], self.arrays[k], count=n * self._row[k])
 
-    def read(self, *items: tuple[str, int]) -> list[np.ndarray]:
-        """Wait for the device, then the host copies of what :meth:`queue` started."""
-        if self.device is not None and not self.device.is_cpu:
+    def read(self, *items: tuple[str, int], wait: bool = True) -> list[np.ndarray]:
+        """Wait for the device, then the host copies of what :meth:`queue` started
+        (``wait=False``: the caller synchronised the device after the copies were queued,
+        e.g. by reading another mirror whose copies were queued after these)."""
+        if wait and self.device is not None and not self.device.is_cpu:
             init().synchronize_device(self.device)
         return [self._views[k][:n].copy() for k, n in items]
 

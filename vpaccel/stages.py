@@ -228,6 +228,8 @@ def _hough_stage(st: State, mod, seg_mod, workspace=None, seg_workspace=None) ->
         lines = mod.lines_from_peaks(peaks, polar.geometry, scale=st.scale, max_lines=p.max_lines)
     elif "pending" in d:  # a captured frame ran to the segments' read-back (vpaccel._warp_stages.FrameGraph)
         d["segments"] = d["pending"].result()
+        if "pending_vp" in d:  # the device VP, queued after the segments: no second wait
+            d["device_vp"] = d["pending_vp"].result(wait=False)
         lines = d["segments"].as_lines()
     else:
         pts = d["points"] if "points" in d else mod.compact_edges(d["edges"], gx=d["gx"], gy=d["gy"], **ws)
@@ -280,8 +282,16 @@ def _hough_ref(st: State) -> None:
 # ----------------------------------------------------------------------------- vanishing point
 
 
+#: The VP options for segments (vpaccel.vp.vp_robust on the host, vpaccel.vp_device.segments_vp
+#: on the device): candidate pairs from the 48 strongest segments (see _vp).
+SEGMENT_VP_ARGS = {"max_pair_lines": 48}
+
+
 def _vp(st: State) -> None:
     p, d = st.preset, st.data
+    if "device_vp" in d:  # the device VP, read back with the segments (vpaccel._warp_stages)
+        d["vp"] = d["device_vp"]
+        return
     lines = d["lines"]
     h, w = st.frame.shape[:2]
     if p.vp == "thesis":
@@ -295,7 +305,7 @@ def _vp(st: State) -> None:
         # YUD, and the worst frames (over 100 segments of floor tiles) 32 -> 13 ms on one core
         seg = d["segments"]
         d["vp"] = vp_robust(seg.lines, np.sqrt(seg.lengths * seg.weights), points=seg.midpoints,
-                            camera=st.camera, image_shape=(h, w), max_pair_lines=48)
+                            camera=st.camera, image_shape=(h, w), **SEGMENT_VP_ARGS)
     else:
         # Hough votes weigh lines better than refinement support (measured: 0.73 vs 1.16 px median on
         # renders, 78% vs 65% of YUD within 3 degrees)
@@ -322,7 +332,7 @@ STAGES: tuple[Stage, ...] = (
     Stage("image gradients", _on_warp("image gradients"), _gradients_ref),
     Stage("thresholding", _on_warp("thresholding"), _threshold_ref),
     Stage("Hough detection", _on_warp("Hough detection"), _hough_ref),
-    Stage("vanishing point", _vp, _vp),
+    Stage("vanishing point", _on_warp("vanishing point"), _vp),
 )
 
 

@@ -163,8 +163,10 @@ class PendingVP:
         self.items = (("rec", ws.rec.shape[0]), ("inl", ws.capacity), ("count", 1))
         ws.mirror.queue(*self.items)
 
-    def result(self) -> VPEstimate:
-        rec, inl, count = self.ws.mirror.read(*self.items)
+    def result(self, *, wait: bool = True) -> VPEstimate:
+        """The estimate (``wait=False``: the device was synchronised after this VP's copies
+        were queued, as by the frame's segment read-back queued before them)."""
+        rec, inl, count = self.ws.mirror.read(*self.items, wait=wait)
         return _estimate(rec, inl[:int(count[0])].astype(bool), self.setup)
 
 
