@@ -37,6 +37,8 @@ def main(argv=None) -> int:
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--reps", type=int, default=30)
     ap.add_argument("--seeds", type=int, nargs="*", default=[1, 4, 7])
+    ap.add_argument("--block-dims", type=int, nargs="*", default=[],
+                    help="also time the solve with these threads a block (vpaccel.vp_device.BLOCK_DIM)")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
     import cv2
@@ -45,6 +47,7 @@ def main(argv=None) -> int:
 
     from vpaccel import hough as H
     from vpaccel import segments as S
+    from vpaccel import vp_device
     from vpaccel.vp import vp_robust
     from vpaccel.vp_device import VPWorkspace, segments_vp
 
@@ -71,7 +74,12 @@ def main(argv=None) -> int:
             return segments_vp(sws, workspace=vws, **args)
 
         row = {"seed": seed, "segments": len(seg.lines), "host_ms": _median_ms(host, a.reps),
-               "device_ms": _median_ms(device, a.reps)}
+               "device_ms": _median_ms(device, a.reps), "block_dim": vp_device.BLOCK_DIM}
+        default_dim = vp_device.BLOCK_DIM
+        for bd in a.block_dims:  # launch + read-back with another block size (compiles once each)
+            vp_device.BLOCK_DIM = bd
+            row[f"device_ms_block{bd}"] = _median_ms(device, a.reps)
+        vp_device.BLOCK_DIM = default_dim
         d = device()
         h = host()
         row["diff_px"] = float(np.hypot(*np.subtract(h.vp, d.vp))) if h.vp and d.vp else None
