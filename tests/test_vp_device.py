@@ -104,18 +104,22 @@ def test_default_points_and_votes_and_few_lines(device, workspaces):
     _assert_same(vp_robust(par, image_shape=SHAPE), device_vp(par, image_shape=SHAPE, workspace=ws))
 
 
-def test_many_threads_a_block_give_the_same_vp(workspaces, monkeypatch):
+@pytest.mark.parametrize("block_dim", [32, 128])
+def test_many_threads_a_block_give_the_same_vp(workspaces, monkeypatch, block_dim):
     """Warp's cooperative CPU blocks run the solve with BLOCK_DIM threads sharing out the
-    lines and pairs, as on a GPU: the same VP as one thread and as the host."""
+    lines and pairs, as on a GPU (fewer lines than threads, and more): the same VP as one
+    thread and as the host."""
     import warp as wp
 
+    from vpaccel import vp_device
     from vpaccel.vp_device import VPWorkspace, device_vp
 
     monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
+    monkeypatch.setattr(vp_device, "BLOCK_DIM", block_dim)
     ws = VPWorkspace.allocate(128, device="cpu", max_pair_lines=24)
-    rng = np.random.default_rng(8)
-    for _ in range(4):
-        L, votes, P, _ = _scene(rng, n_vp=(6, 20), n_clutter=(5, 20))
+    rng = np.random.default_rng(8 + block_dim)
+    for _ in range(3):
+        L, votes, P, _ = _scene(rng, n_vp=(6, 40), n_clutter=(5, 50))
         host = vp_robust(L, votes, points=P, image_shape=SHAPE, max_pair_lines=24)
         _assert_same(host, device_vp(L, votes, points=P, image_shape=SHAPE, workspace=ws, max_pair_lines=24))
 
@@ -194,3 +198,22 @@ def test_device_vp_misuse_is_refused_by_name(workspaces):
         device_vp(L, [1.0, -1.0, 2.0], image_shape=SHAPE, workspace=ws)
     with pytest.raises(ValueError, match="capacity"):
         VPWorkspace.allocate(1, device="cpu")
+
+
+def test_detector_frames_with_cooperative_blocks_equal_the_twins(monkeypatch):
+    """The default detector's captured frame (Warp CPU graph) with the solve's block of
+    threads, as on a GPU: the OpenCV/numpy twins' VP."""
+    import warp as wp
+
+    import vpaccel
+    from test_device_lines import _corridor
+
+    monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
+    frames = [_corridor(s) for s in (2, 5)]
+    det = vpaccel.Detector(frames[0].shape, backend="warp", device="cpu", graph=True)
+    ref = vpaccel.Detector(frames[0].shape, backend="reference")
+    for f in frames + frames[:1]:  # the first frame captures, the others replay
+        a, b = det.detect(f), ref.detect(f)
+        assert a.vp is not None and np.allclose(a.vp, b.vp, rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(a.inliers, b.inliers)
+        assert a.confidence == pytest.approx(b.confidence, abs=1e-9)
