@@ -225,6 +225,9 @@ class FrameGraph:
         self.points = ws.hough.points
         dev = ws.frame.device
         self.staging = None if dev.is_cpu else wp.empty(ws.frame.shape, dtype=wp.uint8, device="cpu", pinned=True)
+        # where a host frame is written: the CPU workspace itself, or the pinned staging array
+        # (numpy views made once: Warp's assign would build a temporary array every frame)
+        self._host_view = (ws.frame if dev.is_cpu else self.staging).numpy()
         self._device_part(st)
         scratch = State(st.preset, st.frame, st.work_shape, camera=st.camera, device=st.device, buffers=ws)
         with wp.ScopedCapture(device=dev, force_module_load=False) as cap:
@@ -246,10 +249,9 @@ class FrameGraph:
         wp = init()
         if not isinstance(frame, np.ndarray):
             wp.copy(self.ws.frame, frame)
-        elif self.staging is None:
-            self.ws.frame.assign(frame)
-        else:
-            np.copyto(self.staging.numpy(), frame)
+            return
+        np.copyto(self._host_view, frame)
+        if self.staging is not None:
             wp.copy(self.ws.frame, self.staging)
 
     def replay(self, st: State) -> None:
