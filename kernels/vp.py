@@ -655,3 +655,106 @@ def vp_solve(count: wp.array(dtype=wp.int32), meta: wp.array(dtype=wp.int32), n_
                 rec[R_PAIR_I] = wp.float64(pair[k][0])
                 rec[R_PAIR_J] = wp.float64(pair[k][1])
             return
+
+
+# ----------------------------------------------------------------------------- confidence
+
+#: Fields of the confidence features (float64), by index: the model's feature vector
+#: (vpaccel.confidence.MODEL["names"], 7 entries), the covariance [[a, b], [b, d]] of the
+#: supporting lines' intersection (input pixels squared, before the model's factor; NaN
+#: without), the count of supporting lines (-1: no VP).
+Q_X = wp.constant(0)
+Q_COV = wp.constant(7)
+Q_N = wp.constant(10)
+QUALITY = 11
+
+
+@wp.kernel
+def quality_features(count: wp.array(dtype=wp.int32), unit: wp.array(dtype=wp.vec3d),
+                     seg_cw: wp.array(dtype=wp.vec2l), rec: wp.array(dtype=wp.float64), p: VPParams,
+                     work_scale: wp.float64, support_px: wp.float64, near_px: wp.float64, floor_px: wp.float64,
+                     out: wp.array(dtype=wp.float64)):
+    # vpaccel.confidence.features of the VP in `rec` and the segments (votes: their point
+    # counts), thesis = 0
+    _b, t = wp.tid()
+    nt = wp.block_dim()
+    n = count[0]
+    v = wp.vec3d(rec[R_V], rec[R_V + 1], rec[R_V + 2])
+    X = p.scale * v[0] + p.cx * v[2]
+    Y = p.scale * v[1] + p.cy * v[2]
+    found = rec[R_STATUS] != wp.float64(0.0)
+    vx = wp.float64(0.0)
+    vy = wp.float64(0.0)
+    if found:
+        vx = X / v[2]
+        vy = Y / v[2]
+    zero = wp.float64(0.0)
+    n_sup = int(0)
+    n_near = int(0)
+    n_lines = int(0)
+    w_sup = zero
+    w_all = zero
+    a = zero
+    b = zero
+    d = zero
+    r2 = zero
+    j = t
+    while j < n:
+        u = unit[j]
+        if u[0] != zero or u[1] != zero:
+            n_lines += 1
+            w = wp.max(wp.float64(seg_cw[j][0]), zero)
+            r = (u[0] * vx + u[1] * vy + u[2]) * work_scale
+            w_all += w
+            if wp.abs(r) < support_px:
+                n_sup += 1
+                w_sup += w
+                a += u[0] * u[0]
+                b += u[0] * u[1]
+                d += u[1] * u[1]
+                r2 += r * r
+            elif wp.abs(r) < near_px:
+                n_near += 1
+        j += nt
+    n_sup = _bsum_i(n_sup)
+    n_near = _bsum_i(n_near)
+    n_lines = _bsum_i(n_lines)
+    w_sup = _bsum(w_sup)
+    w_all = _bsum(w_all)
+    a = _bsum(a)
+    b = _bsum(b)
+    d = _bsum(d)
+    r2 = _bsum(r2)
+    if t != 0:
+        return
+    nan = wp.float64(wp.nan)
+    out[Q_COV] = nan
+    out[Q_COV + 1] = nan
+    out[Q_COV + 2] = nan
+    if not found:
+        out[Q_N] = wp.float64(-1.0)
+        return
+    share = zero
+    if w_all > zero:
+        share = w_sup / w_all
+    sigma_w = wp.float64(10.0)  # working px: "unknown" for fewer than two lines
+    cond = zero
+    if n_sup >= 2:
+        lo, hi = _sym2_eig(a, b, d)
+        if hi > zero:
+            cond = wp.sqrt(wp.max(lo, zero) / hi)
+        if lo > wp.float64(1e-12):
+            s2 = wp.max(floor_px * floor_px, r2 / wp.float64(wp.max(1, n_sup - 2)))
+            sigma_w = wp.sqrt(s2 / lo)
+            k = s2 / (a * d - b * b) / (work_scale * work_scale)
+            out[Q_COV] = k * d
+            out[Q_COV + 1] = -k * b
+            out[Q_COV + 2] = k * a
+    out[Q_X] = wp.float64(1.0)
+    out[Q_X + 1] = wp.log(wp.min(wp.max(sigma_w, wp.float64(1e-3)), wp.float64(1e3)))
+    out[Q_X + 2] = wp.log(wp.float64(1.0) + wp.float64(n_sup))
+    out[Q_X + 3] = share
+    out[Q_X + 4] = cond
+    out[Q_X + 5] = zero
+    out[Q_X + 6] = wp.float64(n_near) / wp.float64(wp.max(1, n_lines))
+    out[Q_N] = wp.float64(n_sup)

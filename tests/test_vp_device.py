@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from vpaccel.confidence import vp_quality
 from vpaccel.vp import vp_robust
 
 SHAPE = (324, 576)
@@ -172,9 +173,15 @@ def test_segments_vp_on_rendered_corridors_equals_the_host(device):
                               workspace=sws)
         host = vp_robust(seg.lines, np.sqrt(seg.lengths * seg.weights), points=seg.midpoints, image_shape=(h, w),
                          max_pair_lines=48)
-        dev = segments_vp(sws, image_shape=(h, w), workspace=vws, max_pair_lines=48)
+        dev = segments_vp(sws, image_shape=(h, w), workspace=vws, max_pair_lines=48, work_scale=0.5)
         assert host.vp is not None
         _assert_same(host, dev)
+        # the calibrated confidence from features computed on the device
+        want = vp_quality(host.vp, seg.lines, seg.counts, work_scale=0.5)
+        got = dev.info["quality"]
+        assert got.n_support == want.n_support and got.confidence == pytest.approx(want.confidence, abs=1e-9)
+        assert got.sigma_px == pytest.approx(want.sigma_px, rel=1e-9)
+        np.testing.assert_allclose(got.cov, want.cov, rtol=1e-9)
 
 
 def test_device_vp_misuse_is_refused_by_name(workspaces):

@@ -183,7 +183,7 @@ def _segments_vp(st: State, defer: bool = False):
     from .vp_device import segments_vp
 
     return segments_vp(st.buffers.segments, image_shape=st.frame.shape[:2], workspace=st.buffers.vp,
-                       defer=defer, **SEGMENT_VP_ARGS)
+                       defer=defer, work_scale=st.work_shape[1] / st.frame.shape[1], **SEGMENT_VP_ARGS)
 
 
 def _vp_warp(st: State) -> None:

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["TOLERANCE_PX", "MODEL", "VPQuality", "vp_quality", "calibrate", "features", "work_scale"]
+__all__ = ["TOLERANCE_PX", "MODEL", "VPQuality", "vp_quality", "quality_of", "calibrate", "features", "work_scale"]
 
 #: The radius (working-size pixels) that ``confidence`` is the probability of being within.
 TOLERANCE_PX = 3.0
@@ -150,27 +150,36 @@ def vp_quality(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool =
     model : dict, optional
         Coefficients (default :data:`MODEL`).
     """
-    m = MODEL if model is None else model
     if vp is None or not np.all(np.isfinite(np.asarray(vp, np.float64))):
         return VPQuality(0.0, None, None, 0)
     x, sup, cov = features(vp, lines, votes, work_scale=work_scale, thesis=thesis)
+    return quality_of(x, cov, int(sup.sum()), model=model)
+
+
+def quality_of(x: np.ndarray, cov: np.ndarray | None, n_support: int, *, model: dict | None = None) -> VPQuality:
+    """The calibrated :class:`VPQuality` of a feature vector ``x`` and covariance ``cov``
+    (:func:`features`'s, or the device's: ``vpaccel.vp_device``)."""
+    m = MODEL if model is None else model
     z = float(np.dot(np.asarray(m["weights"], np.float64), x))
     p = 1.0 / (1.0 + math.exp(-min(max(z, -40.0), 40.0)))
     sigma = None
     if cov is not None:
         cov = cov * m["sigma_factor"] ** 2
         sigma = math.sqrt(max(_eig2(cov[0, 0], cov[0, 1], cov[1, 1])[1], 0.0))
-    return VPQuality(float(p), sigma, cov, int(sup.sum()))
+    return VPQuality(float(p), sigma, cov, int(n_support))
 
 
-def calibrate(detection: Any, *, work_scale: float, thesis: bool | None = None, model: dict | None = None):
+def calibrate(detection: Any, *, work_scale: float, thesis: bool | None = None, model: dict | None = None,
+              quality: VPQuality | None = None):
     """``detection`` with its ``confidence`` and ``sigma_px`` replaced by the calibrated ones.
 
     ``work_scale``: working pixels per input pixel (:func:`work_scale`); ``thesis``: the VP
-    came from the thesis's rule (default: the detection's preset is ``"thesis"``).
+    came from the thesis's rule (default: the detection's preset is ``"thesis"``);
+    ``quality``: computed already (on the device), used as it is.
     """
     import dataclasses
 
-    q = vp_quality(detection.vp, detection.lines, detection.votes, work_scale=work_scale,
-                   thesis=detection.preset == "thesis" if thesis is None else bool(thesis), model=model)
+    q = quality if quality is not None else vp_quality(
+        detection.vp, detection.lines, detection.votes, work_scale=work_scale,
+        thesis=detection.preset == "thesis" if thesis is None else bool(thesis), model=model)
     return dataclasses.replace(detection, confidence=q.confidence, sigma_px=q.sigma_px)

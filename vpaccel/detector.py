@@ -453,7 +453,8 @@ class Detector:
             segments=st.data.get("segments"),
         )
         # confidence: P(VP within 3 working px), the same meaning for every preset (vpaccel.confidence)
-        return calibrate(det, work_scale=self.work_shape[1] / self.shape[1], thesis=self.preset.vp == "thesis")
+        return calibrate(det, work_scale=self.work_shape[1] / self.shape[1], thesis=self.preset.vp == "thesis",
+                         quality=est.info.get("quality"))  # (computed on the device with the VP)
 
     def detect_batch(self, frames: Any, *, profile: bool = False) -> list[Detection]:
         """Detections of several frames of this detector's shape, in order.

@@ -61,6 +61,7 @@ class VPWorkspace:
     found_pair: Any
     rec: Any
     mirror: HostMirror
+    quality: Any = None
 
     @classmethod
     def allocate(cls, capacity: int, *, device: Any = None, max_pair_lines: int = 48,
@@ -79,11 +80,12 @@ class VPWorkspace:
             ("V", wp.vec3d), ("good", i32), ("inside", i32), ("pair", wp.vec2i))}
         count = wp.zeros(1, dtype=i32, device=dev)
         rec = wp.zeros(_kv.RECORD + 4 * k, dtype=f64, device=dev)
+        quality = wp.zeros(_kv.QUALITY, dtype=f64, device=dev)
         return cls(m, k, count, wp.zeros(n, dtype=wp.vec3d, device=dev), wp.zeros(n, dtype=f64, device=dev),
                    wp.zeros(n, dtype=wp.vec2d, device=dev), per_line, per_pair,
                    wp.zeros((n, pairs), dtype=f64, device=dev), wp.zeros(2, dtype=i32, device=dev),
                    wp.zeros(1, dtype=f64, device=dev), wp.zeros(k, dtype=i32, device=dev), rec,
-                   HostMirror({"rec": rec, "inl": per_line["inl"], "count": count}))
+                   HostMirror({"rec": rec, "inl": per_line["inl"], "count": count, "quality": quality}), quality)
 
     @property
     def capacity(self) -> int:
@@ -158,16 +160,31 @@ class PendingVP:
     captured graph records the launches and copies; every replay refreshes what
     :meth:`result` reads."""
 
-    def __init__(self, ws: VPWorkspace, setup: _Setup):
+    def __init__(self, ws: VPWorkspace, setup: _Setup, quality: bool = False):
         self.ws, self.setup = ws, setup
-        self.items = (("rec", ws.rec.shape[0]), ("inl", ws.capacity), ("count", 1))
+        self.items = (("rec", ws.rec.shape[0]), ("inl", ws.capacity), ("count", 1)) + \
+            ((("quality", _kv.QUALITY),) if quality else ())
         ws.mirror.queue(*self.items)
 
     def result(self, *, wait: bool = True) -> VPEstimate:
         """The estimate (``wait=False``: the device was synchronised after this VP's copies
         were queued, as by the frame's segment read-back queued before them)."""
-        rec, inl, count = self.ws.mirror.read(*self.items, wait=wait)
-        return _estimate(rec, inl[:int(count[0])].astype(bool), self.setup)
+        rec, inl, count, *q = self.ws.mirror.read(*self.items, wait=wait)
+        est = _estimate(rec, inl[:int(count[0])].astype(bool), self.setup)
+        if q:
+            est.info["quality"] = _quality(q[0])
+        return est
+
+
+def _quality(f: np.ndarray):
+    """The calibrated confidence of the device's features (vpaccel.confidence.quality_of)."""
+    from .confidence import VPQuality, quality_of
+
+    if f[_kv.Q_N] < 0:
+        return VPQuality(0.0, None, None, 0)
+    a, b, d = f[_kv.Q_COV:_kv.Q_COV + 3]
+    cov = None if np.isnan(a) else np.array([[a, b], [b, d]])
+    return quality_of(f[_kv.Q_X:_kv.Q_X + 7].copy(), cov, int(f[_kv.Q_N]))
 
 
 def _estimate(rec: np.ndarray, inliers: np.ndarray, s: _Setup) -> VPEstimate:
@@ -245,12 +262,17 @@ def device_vp(lines: Any, votes: Any = None, *, image_shape: Any, points: Any = 
 
 
 def segments_vp(seg_workspace: Any, *, image_shape: Any, workspace: VPWorkspace, defer: bool = False,
-                **options: Any) -> VPEstimate | PendingVP:
+                work_scale: float | None = None, **options: Any) -> VPEstimate | PendingVP:
     """The detector's VP of the segments fitted on the device (a
     :class:`~vpaccel.segments.SegmentWorkspace` after ``line_segments`` of device lines):
     ``vp_robust(seg.lines, sqrt(seg.lengths * seg.weights), points=seg.midpoints,
     image_shape=image_shape, **options)`` without the segments leaving the device.
-    Capturable (no checks past the first, no allocation, no host synchronisation)."""
+    Capturable (no checks past the first, no allocation, no host synchronisation).
+
+    ``work_scale`` (working pixels per input pixel): also the calibrated confidence of the
+    VP on the segments, ``vpaccel.confidence.vp_quality(vp, seg.lines, seg.counts,
+    work_scale=work_scale)`` with its features computed on the device, in the estimate's
+    ``info["quality"]``."""
     ws = _as_workspace(workspace)
     s = _Setup(image_shape, ws, options)
     ft = seg_workspace.fits
@@ -261,7 +283,13 @@ def segments_vp(seg_workspace: Any, *, image_shape: Any, workspace: VPWorkspace,
               inputs=[seg_workspace.info, 3, ft.out_lines, ft.out_ends, ft.out_len, ft.out_cw],
               outputs=[ws.count, ws.lines, ws.votes, ws.points], device=ws.device)
     _launch(ws, s, ws.lines, ws.votes, ws.points, ws.count)
-    pending = PendingVP(ws, s)
+    if work_scale is not None:
+        from .confidence import _FLOOR_PX, _NEAR_PX, _SUPPORT_PX
+
+        wp.launch_tiled(_kv.quality_features, dim=[1], block_dim=BLOCK_DIM, device=ws.device, inputs=[
+            ws.count, ws.per_line["unit"], ft.out_cw, ws.rec, s.params, float(work_scale), _SUPPORT_PX, _NEAR_PX,
+            _FLOOR_PX, ws.quality])
+    pending = PendingVP(ws, s, quality=work_scale is not None)
     return pending if defer else pending.result()
 
 
