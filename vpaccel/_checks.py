@@ -225,12 +225,14 @@ def prepare_frame(x: Any, name: str = "image", *, channel_order: str = "bgr", ho
 
 
 def _check_frame_layout(shape: tuple, dtype: np.dtype, name: str) -> None:
-    want = (f"`{name}` must be an (H, W), (H, W, 1), (H, W, 3) or (H, W, 4) array of dtype "
-            f"{_fmt_dtypes(FRAME_DTYPES)}")
+    def want():  # (formatted only for an error: this check runs on every frame)
+        return (f"`{name}` must be an (H, W), (H, W, 1), (H, W, 3) or (H, W, 4) array of dtype "
+                f"{_fmt_dtypes(FRAME_DTYPES)}; got shape {tuple(shape)} and dtype {dtype}")
+
     if len(shape) not in (2, 3) or (len(shape) == 3 and shape[2] not in (1, 3, 4)):
-        raise ValueError(f"{want}; got shape {tuple(shape)} and dtype {dtype}")
+        raise ValueError(want())
     if np.dtype(dtype) not in FRAME_DTYPES:
-        raise TypeError(f"{want}; got shape {tuple(shape)} and dtype {dtype}")
+        raise TypeError(want())
     if shape[0] == 0 or shape[1] == 0:
         raise ValueError(f"`{name}` must not be empty; got shape {tuple(shape)}")
 

@@ -301,7 +301,7 @@ def _pixels_of(v: np.ndarray, centre: np.ndarray, scale: float) -> np.ndarray:
 
 def _canon_sign(v: np.ndarray) -> np.ndarray:
     """Unit norm and W >= 0 (or the first non-zero entry positive when W == 0)."""
-    v = v / np.linalg.norm(v)
+    v = v / math.sqrt(float(v @ v))  # (np.linalg.norm's arithmetic, without its overhead)
     for t in (v[2], v[0], v[1]):
         if t != 0:
             return v if t > 0 else -v
