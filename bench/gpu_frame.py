@@ -47,6 +47,20 @@ def _median_ms(fn, reps: int, sync) -> float:
 
 
 @contextlib.contextmanager
+def _host_vp():
+    """The VP on the host (the segments read back, then vp_robust): the design of the
+    previous session, for an A/B in the same run."""
+    from vpaccel import _warp_stages
+
+    saved = _warp_stages._vp_on_device
+    _warp_stages._vp_on_device = lambda st: False
+    try:
+        yield
+    finally:
+        _warp_stages._vp_on_device = saved
+
+
+@contextlib.contextmanager
 def _host_lines():
     """The Hough lines and the segment fits on the host (two read-backs a frame): the
     design before the lines moved to the device, for an A/B in the same run."""
@@ -73,7 +87,11 @@ def measure(size: str, preset: str, reps: int, device: str) -> dict:
         tag = "graph" if graph else "nograph"
         row[f"device_frame_ms_{tag}"] = _median_ms(lambda: det.detect(on_dev), reps, sync)
         row[f"host_frame_ms_{tag}"] = _median_ms(lambda: det.detect(frame), reps, sync)
-    with _host_lines():  # the previous design, side by side: lines and segment fits on the host
+    with _host_vp():  # the previous design, side by side: the VP on the host
+        det = Detector(frame.shape, device=device, preset=preset, backend="warp", graph=True)
+        row["host_frame_ms_graph_host_vp"] = _median_ms(lambda: det.detect(frame), reps, sync)
+        row["device_frame_ms_graph_host_vp"] = _median_ms(lambda: det.detect(on_dev), reps, sync)
+    with _host_lines():  # the design before: lines and segment fits on the host
         det = Detector(frame.shape, device=device, preset=preset, backend="warp", graph=True)
         row["host_frame_ms_graph_host_lines"] = _median_ms(lambda: det.detect(frame), reps, sync)
     det = Detector(frame.shape, device=device, preset=preset, backend="warp")
@@ -90,12 +108,13 @@ def measure(size: str, preset: str, reps: int, device: str) -> dict:
 def markdown(rows: list[dict], card: str) -> str:
     out = [f"Card: {card}. Medians; `detect` returns a host `Detection` (one read-back of the results).", "",
            "| working size | frame on the device, graph (ms) | same, no graph (ms) | numpy frame, graph (ms) "
-           "| numpy frame, no graph (ms) | numpy frame, graph, lines on the host (ms) "
-           "| 64 frames back to back (fps) |",
-           "|---|---:|---:|---:|---:|---:|---:|"]
+           "| numpy frame, no graph (ms) | device frame, graph, VP on the host (ms) | numpy frame, graph, VP on "
+           "the host (ms) | numpy frame, graph, lines on the host (ms) | 64 frames back to back (fps) |",
+           "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         out.append(f"| {r['size']} | {r['device_frame_ms_graph']:.3f} | {r['device_frame_ms_nograph']:.3f} | "
                    f"{r['host_frame_ms_graph']:.3f} | {r['host_frame_ms_nograph']:.3f} | "
+                   f"{r['device_frame_ms_graph_host_vp']:.3f} | {r['host_frame_ms_graph_host_vp']:.3f} | "
                    f"{r['host_frame_ms_graph_host_lines']:.3f} | {r['batch64_fps']:.0f} |")
     out += ["", "Per stage (`profile=True`, a synchronisation after each stage), ms:", ""]
     names = list(rows[0]["stages_ms"])
