@@ -224,3 +224,26 @@ def test_detector_frames_with_cooperative_blocks_equal_the_twins(monkeypatch):
         assert a.vp is not None and np.allclose(a.vp, b.vp, rtol=0, atol=1e-9)
         np.testing.assert_array_equal(a.inliers, b.inliers)
         assert a.confidence == pytest.approx(b.confidence, abs=1e-9)
+
+
+def test_a_device_that_refuses_the_vp_kernels_falls_back_to_the_host(monkeypatch):
+    """A launch error of the device VP (a device without the solve's resources): one
+    warning, then the host VP, the same answer as the twins."""
+    import vpaccel
+    from vpaccel import vp_device
+    from test_device_lines import _corridor
+
+    def refuse(*a, **k):
+        raise RuntimeError("too many resources requested for launch")
+
+    monkeypatch.setattr(vp_device, "segments_vp", refuse)
+    frames = [_corridor(s) for s in (3, 4)]
+    ref = vpaccel.Detector(frames[0].shape, backend="reference")
+    for graph in (True, False):
+        det = vpaccel.Detector(frames[0].shape, backend="warp", device="cpu", graph=graph)
+        with pytest.warns(RuntimeWarning, match="VP could not run on the device"):
+            a = det.detect(frames[0])
+        assert det._buffers.vp is None
+        b = det.detect(frames[1])  # no second warning: the host VP from now on
+        for got, f in ((a, frames[0]), (b, frames[1])):
+            assert np.allclose(got.vp, ref.detect(f).vp, rtol=0, atol=1e-9)

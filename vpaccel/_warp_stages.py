@@ -11,6 +11,7 @@ that the OpenCV/numpy path never loads Warp. The Hough stage is the public ops' 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -169,7 +170,9 @@ def _hough_votes(st: State) -> None:
         dl = _hough.device_lines(votes, **_peak_args(p), workspace=ws.hough)
         d["pending"] = _segments_of(st, _segments, dl, pts, ws.segments, defer=True)
         if _vp_on_device(st):  # and the VP of those segments, read back with them
-            d["pending_vp"] = _segments_vp(st, defer=True)
+            pending = _segments_vp(st, defer=True)
+            if pending is not None:
+                d["pending_vp"] = pending
 
 
 def _vp_on_device(st: State) -> bool:
@@ -180,18 +183,30 @@ def _vp_on_device(st: State) -> bool:
 
 
 def _segments_vp(st: State, defer: bool = False):
+    """The device VP of the workspace's segments; if the device refuses its kernels (a
+    launch error: the solve's block needs more resources than a device offers), the
+    detector warns once and keeps the host VP from then on (None is returned)."""
     from .vp_device import segments_vp
 
-    return segments_vp(st.buffers.segments, image_shape=st.frame.shape[:2], workspace=st.buffers.vp,
-                       defer=defer, work_scale=st.work_shape[1] / st.frame.shape[1], **SEGMENT_VP_ARGS)
+    ws = st.buffers
+    try:
+        return segments_vp(ws.segments, image_shape=st.frame.shape[:2], workspace=ws.vp, defer=defer,
+                           work_scale=st.work_shape[1] / st.frame.shape[1], **SEGMENT_VP_ARGS)
+    except RuntimeError as exc:
+        ws.vp = None
+        warnings.warn(f"{ws.frame.device}: the VP could not run on the device ({exc}); it runs on the host",
+                      RuntimeWarning, stacklevel=2)
+        return None
 
 
 def _vp_warp(st: State) -> None:
     """The VP stage: read back with the segments (a captured frame), run on the device (the
     segments of this frame are in the workspace), or the host's (:func:`vpaccel.stages._vp`)."""
     if "device_vp" not in st.data and "segments" in st.data and _vp_on_device(st):
-        st.data["vp"] = _segments_vp(st)
-        return
+        est = _segments_vp(st)
+        if est is not None:
+            st.data["vp"] = est
+            return
     _vp(st)
 
 
