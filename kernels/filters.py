@@ -158,3 +158,63 @@ def sep_cols_q8(tmp: wp.array2d(dtype=wp.int32), ky: wp.array(dtype=wp.int32), b
         if yy >= 0:
             acc += ky[i] * tmp[yy, x]
     dst[y, x] = wp.uint8(wp.min((acc + 32768) >> 16, 255))
+
+
+# The default preset's denoise and gradients in one pass (thesis 7.4's fusion): OpenCV's
+# fixed-point Gaussian and the 3x3 Sobel pair of its result, without the intermediate
+# images' round trips through memory. Each thread recomputes the blurred 3x3 neighbourhood
+# it needs (a few hundred integer operations a pixel, from the cache); every sum is exact
+# (integers, in float32 below 2^24), so the results equal sep_rows_q8 / sep_cols_q8 then
+# sep_rows / sep_cols bit for bit.
+@wp.func
+def _blurred(src: wp.array2d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int, y: int, x: int) -> float:
+    # sep_cols_q8 of sep_rows_q8 at (y, x): the column pass reads row sums of border rows
+    h = src.shape[0]
+    w = src.shape[1]
+    k = q8.shape[0]
+    acc = int(0)
+    for i in range(k):
+        yy = border_index(y - k // 2 + i, h, border)
+        if yy >= 0:
+            row = int(0)
+            for j in range(k):
+                xx = border_index(x - k // 2 + j, w, border)
+                if xx >= 0:
+                    row += q8[j] * int(src[yy, xx])
+            acc += q8[i] * row
+    return float(wp.min((acc + 32768) >> 16, 255))
+
+
+@wp.kernel
+def blur_sobel(src: wp.array2d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int,
+               deriv: wp.array(dtype=wp.float32), smooth: wp.array(dtype=wp.float32),
+               blurred: wp.array2d(dtype=wp.uint8), gx: wp.array2d(dtype=wp.float32),
+               gy: wp.array2d(dtype=wp.float32)):
+    """``blurred`` = the Q8 Gaussian of ``src``; ``gx`` = rows ``deriv`` then columns
+    ``smooth`` of ``blurred``, ``gy`` = rows ``smooth`` then columns ``deriv`` (3 taps),
+    with the same border rule at every step."""
+    y, x = wp.tid()
+    h = src.shape[0]
+    w = src.shape[1]
+    b = wp.mat33f()
+    for i in range(3):
+        yy = border_index(y - 1 + i, h, border)
+        for j in range(3):
+            xx = border_index(x - 1 + j, w, border)
+            v = float(0.0)  # (a constant border of the blurred image is 0 for the Sobel pass)
+            if yy >= 0 and xx >= 0:
+                v = _blurred(src, q8, border, yy, xx)
+            b[i, j] = v
+    ax = float(0.0)
+    ay = float(0.0)
+    for i in range(3):
+        rx = float(0.0)
+        ry = float(0.0)
+        for j in range(3):
+            rx += deriv[j] * b[i, j]
+            ry += smooth[j] * b[i, j]
+        ax += smooth[i] * rx
+        ay += deriv[i] * ry
+    blurred[y, x] = wp.uint8(b[1, 1])
+    gx[y, x] = ax
+    gy[y, x] = ay

@@ -129,6 +129,20 @@ def _gradients_warp(st: State) -> None:
     d["gx"], d["gy"] = b.gx, b.gy
 
 
+def _fusable(p: Preset) -> bool:
+    """Denoise and gradients run as one kernel: a Q8 Gaussian alone (no median) then Sobel."""
+    return p.median_ksize == 0 and p.gauss_ksize > 1
+
+
+def _denoise_gradients_fused(st: State) -> None:
+    """The "noise removal" and "image gradients" stages in one kernel (the same images, bit
+    for bit: ``tests/test_fused.py``): the captured frame's way; the stages stay separate
+    for the stage-by-stage tests and benchmarks."""
+    b, d = st.buffers, st.data
+    _ops._launch_blur_sobel(d["gray"], b.gauss_q8, 4, b.sobel_d, b.sobel_s, b.denoised, b.gx, b.gy)
+    d["denoised"], d["gx"], d["gy"] = b.denoised, b.gx, b.gy
+
+
 def _threshold_warp(st: State) -> None:
     p, b, d = st.preset, st.buffers, st.data
     if p.edges == "thesis":
@@ -252,8 +266,12 @@ class FrameGraph:
 
     @staticmethod
     def _device_part(st: State) -> None:
+        fuse = _fusable(st.preset)
         for name in _DEVICE_PART:
-            STAGE_FUNCTIONS[name](st)
+            if fuse and name == "noise removal":
+                _denoise_gradients_fused(st)
+            elif not (fuse and name == "image gradients"):
+                STAGE_FUNCTIONS[name](st)
         _hough_votes(st)
 
     def valid(self) -> bool:

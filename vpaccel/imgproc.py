@@ -345,6 +345,13 @@ def _launch_gaussian_u8(src, tmp, dst, kx, ky, border: int) -> None:
     wp.launch(_kf.sep_cols_q8, dim=dst.shape, inputs=[tmp, ky, border], outputs=[dst], device=dev)
 
 
+def _launch_blur_sobel(src, q8, border: int, deriv, smooth, blurred, gx, gy) -> None:
+    """``_launch_gaussian_u8`` then the two ``_launch_sep`` Sobel passes (3 taps) in one
+    kernel: the same images, bit for bit (kernels/filters.py ``blur_sobel``)."""
+    wp.launch(_kf.blur_sobel, dim=src.shape, inputs=[src, q8, border, deriv, smooth], outputs=[blurred, gx, gy],
+              device=src.device)
+
+
 def sep_filter2d(image: Any, kx, ky, *, border: str = "reflect101", border_value: float = 0.0, device: Any = None):
     """Separable correlation, ``cv2.sepFilter2D(image, -1, kx, ky)``: rows by kx, then columns by ky.
 
