@@ -247,3 +247,30 @@ def test_a_device_that_refuses_the_vp_kernels_falls_back_to_the_host(monkeypatch
         b = det.detect(frames[1])  # no second warning: the host VP from now on
         for got, f in ((a, frames[0]), (b, frames[1])):
             assert np.allclose(got.vp, ref.detect(f).vp, rtol=0, atol=1e-9)
+
+
+def test_warp_inputs_stay_on_the_device(device, workspaces):
+    """Lines, votes and points as Warp arrays on the workspace's device (both layouts): the
+    numpy inputs' estimate, with no read-back of the inputs."""
+    import warp as wp
+
+    from vpaccel.vp_device import device_vp
+
+    ws = workspaces(device)
+    rng = np.random.default_rng(21)
+    L, votes, P, _ = _scene(rng)
+    want = device_vp(L, votes, points=P, image_shape=SHAPE, workspace=ws)
+    for lay in ("vec", "rows"):
+        wl = wp.array(L, dtype=wp.vec3d if lay == "vec" else wp.float64, device=device)
+        wpnt = wp.array(P, dtype=wp.vec2d if lay == "vec" else wp.float64, device=device)
+        got = device_vp(wl, wp.array(votes, dtype=wp.float64, device=device), points=wpnt, image_shape=SHAPE,
+                        workspace=ws)
+        _assert_same(want, got, tol_px=0.0 + 1e-12)
+    with pytest.raises(TypeError, match="points"):
+        device_vp(wl, wp.array(votes, dtype=wp.float64, device=device), points=P, image_shape=SHAPE, workspace=ws)
+    with pytest.raises(TypeError, match="votes"):
+        device_vp(wl, wp.array(votes, dtype=wp.float32, device=device), points=wpnt, image_shape=SHAPE,
+                  workspace=ws)
+    with pytest.raises(ValueError, match="one row per line"):
+        device_vp(wl, wp.array(votes[:-1], dtype=wp.float64, device=device), points=wpnt, image_shape=SHAPE,
+                  workspace=ws)

@@ -213,7 +213,9 @@ def device_vp(lines: Any, votes: Any = None, *, image_shape: Any, points: Any = 
     lines, votes, points : arrays
         As for ``vp_robust``: (N, 3) lines, (N,) votes (default all 1), (N, 2) points of
         their evidence (default: the feet of the perpendiculars from the image centre);
-        numpy, copied into the workspace, N up to ``workspace.capacity``.
+        numpy (checked as ``vp_robust`` checks them), or all three Warp arrays on the
+        workspace's device (vec3d / float64 / vec2d, or (N, 3) and (N, 2) float64; copied
+        device to device, never read back); N up to ``workspace.capacity``.
     image_shape : (height, width)
         Sets the normalisation and the forward region.
     workspace : VPWorkspace
@@ -237,9 +239,20 @@ def device_vp(lines: Any, votes: Any = None, *, image_shape: Any, points: Any = 
         raise TypeError(f"device_vp() got unexpected options {', '.join(map(repr, unknown))}; it takes "
                         f"{', '.join(_OPTIONS)} (a camera needs vpaccel.vp.vp_robust)")
     s = _Setup(image_shape, ws, options)
-    for name, x in (("lines", lines), ("votes", votes), ("points", points)):
+    if is_warp_array(lines):
+        _put_device_inputs(ws, lines, votes, points)
+    else:
+        _put_host_inputs(ws, s, lines, votes, points)
+    _launch(ws, s, ws.lines, ws.votes, ws.points, ws.count)
+    pending = PendingVP(ws, s)
+    return pending if defer else pending.result()
+
+
+def _put_host_inputs(ws: VPWorkspace, s: _Setup, lines, votes, points) -> None:
+    """Checked numpy inputs into the workspace (the checks of vp_robust)."""
+    for name, x in (("votes", votes), ("points", points)):
         if is_warp_array(x):
-            raise TypeError(f"`{name}` must be a numpy array here (device segments: segments_vp)")
+            raise TypeError(f"`{name}` must be numpy like `lines` (or all three Warp arrays); got a Warp array")
     L = _as_rows(lines, "lines", (3,))
     n = len(L)
     if n > ws.capacity:
@@ -256,9 +269,39 @@ def device_vp(lines: Any, votes: Any = None, *, image_shape: Any, points: Any = 
         if n:
             dst[:n].assign(np.ascontiguousarray(src))
     ws.count.assign(np.array([n], dtype=np.int32))
-    _launch(ws, s, ws.lines, ws.votes, ws.points, ws.count)
-    pending = PendingVP(ws, s)
-    return pending if defer else pending.result()
+
+
+def _put_device_inputs(ws: VPWorkspace, lines, votes, points) -> None:
+    """Warp inputs on the workspace's device, copied there device to device: ``lines`` (N,)
+    vec3d or (N, 3) float64, ``votes`` (N,) float64, ``points`` (N,) vec2d or (N, 2) float64
+    (votes and points required: no host step to default them). Values are not inspected
+    (that would read them back): lines of zero normal or non-positive or non-finite votes
+    do not count, as on the host."""
+    wp = init()
+    specs = (("lines", lines, wp.vec3d, 3, ws.lines), ("votes", votes, wp.float64, 1, ws.votes),
+             ("points", points, wp.vec2d, 2, ws.points))
+    n = None
+    for name, x, vec, k, dst in specs:
+        if not is_warp_array(x):
+            raise TypeError(f"`{name}` must be a Warp array like `lines`; got {type(x).__name__}")
+        if x.device != ws.device:
+            raise ValueError(f"`{name}` must be on the workspace's device {ws.device}; got {x.device}")
+        flat = x.dtype == vec or (k == 1 and x.ndim == 1 and x.dtype == wp.float64)
+        rows = x.ndim == 2 and x.shape[1] == k and x.dtype == wp.float64
+        if not (flat and x.ndim == 1) and not rows:
+            raise TypeError(f"`{name}` must be a Warp array of {vec.__name__} or (N, {k}) float64; got dtype "
+                            f"{getattr(x.dtype, '__name__', x.dtype)} and shape {tuple(x.shape)}")
+        if n is not None and x.shape[0] != n:
+            raise ValueError(f"`{name}` must have one row per line ({n}); got {x.shape[0]}")
+        n = x.shape[0]
+        if n > ws.capacity:
+            raise ValueError(f"`{name}` has {n} rows; the workspace holds {ws.capacity}")
+        if n and not x.is_contiguous:
+            raise ValueError(f"`{name}` must be contiguous")
+        if n:
+            src = x if flat else wp.array(ptr=x.ptr, dtype=vec, shape=(n,), device=x.device, copy=False)
+            wp.copy(dst, src, count=n)
+    ws.count.fill_(n)
 
 
 def segments_vp(seg_workspace: Any, *, image_shape: Any, workspace: VPWorkspace, defer: bool = False,
