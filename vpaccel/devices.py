@@ -275,6 +275,26 @@ def _warp_scalar(dtype: np.dtype):
         raise TypeError(f"no Warp scalar type for dtype {np.dtype(dtype)}") from None
 
 
+def scan_storage(count: int, device) -> Any:
+    """Temporary storage for exclusive int32 scans of up to ``count`` elements on ``device``,
+    allocated once (a scan then allocates nothing, also inside a captured graph); None on
+    the CPU (no storage needed) or with a Warp that does not take it."""
+    wp = init()
+    size = getattr(wp.utils, "array_scan_temp_storage_size", None)
+    if size is None or device.is_cpu:
+        return None
+    return wp.empty(max(1, int(size(max(1, count), wp.int32, device))), dtype=wp.uint8, device=device)
+
+
+def exclusive_scan(src, dst, storage=None) -> None:
+    """``wp.utils.array_scan(src, dst, inclusive=False)`` with ``storage`` from :func:`scan_storage`."""
+    wp = init()
+    if storage is None:
+        wp.utils.array_scan(src, dst, inclusive=False)
+    else:
+        wp.utils.array_scan(src, dst, inclusive=False, temp_storage=storage)
+
+
 class HostMirror:
     """Reads the first rows of named device arrays back to the host, many in one
     synchronisation: on CUDA through pinned host arrays allocated once (no per-frame

@@ -80,7 +80,7 @@ from .core.hough import (  # noqa: F401  (the Warp-free half, shared with the nu
     lines_from_peaks,
     polar_geometry,
 )
-from .devices import DeviceError, HostMirror, Io, init, is_warp_array, resolve_device
+from .devices import DeviceError, HostMirror, Io, exclusive_scan, init, is_warp_array, resolve_device, scan_storage
 
 __all__ = [
     "DEFAULT_SLOPE_STEPS",
@@ -231,6 +231,7 @@ class HoughWorkspace:
     count_views: tuple = ()
     total: int = -1
     merge: "_LineTables | None" = None
+    scan_tmp: Any = None
 
     def __post_init__(self):
         # one-element views of ``counts`` made once (a Warp slice costs tens of microseconds)
@@ -277,7 +278,8 @@ class HoughWorkspace:
         return cls((h, w), geo, wp.empty(cap, dtype=wp.vec2i, device=dev),
                    wp.empty(cap, dtype=wp.vec2f, device=dev) if (dual and gradients) else None,
                    wp.empty(nrun, dtype=wp.int32, device=dev), wp.empty(nrun, dtype=wp.int32, device=dev), counts,
-                   acc, cells, pv, hood, tables, rlines, rmom, HostMirror(back), merge=merge)
+                   acc, cells, pv, hood, tables, rlines, rmom, HostMirror(back), merge=merge,
+                   scan_tmp=scan_storage(nrun, dev))
 
     @property
     def device(self):
@@ -329,12 +331,13 @@ def _on_workspace(x: Any, name: str, ws: HoughWorkspace):
 # ============================================================================ compaction
 
 
-def _launch_compact(edges, gx, gy, counts, offsets, points, grads, total) -> None:
-    """Compaction launches on ready arrays (``counts``/``offsets``: H * ceil(W/32) int32)."""
+def _launch_compact(edges, gx, gy, counts, offsets, points, grads, total, scan_tmp=None) -> None:
+    """Compaction launches on ready arrays (``counts``/``offsets``: H * ceil(W/32) int32;
+    ``scan_tmp``: the scan's storage, :func:`vpaccel.devices.scan_storage`)."""
     nchunk = _n_chunks(edges.shape[1])
     dev = edges.device
     wp.launch(_kc.count_chunks, dim=counts.shape[0], inputs=[edges, nchunk], outputs=[counts], device=dev)
-    wp.utils.array_scan(counts, offsets, inclusive=False)
+    exclusive_scan(counts, offsets, scan_tmp)
     use_grad = grads is not None
     if not use_grad:
         gx, gy, grads = _no_gradients(dev)
@@ -454,7 +457,7 @@ def _compact_ws(edges, gx, gy, info, ws: HoughWorkspace) -> EdgePoints:
     wgy = _as_grad(gy, "gy", info, io) if use_grad else None
     ws.counts.zero_()
     total = ws.count_views[0]
-    _launch_compact(src, wgx, wgy, ws.runc, ws.runo, ws.points, ws.grads if use_grad else None, total)
+    _launch_compact(src, wgx, wgy, ws.runc, ws.runo, ws.points, ws.grads if use_grad else None, total, ws.scan_tmp)
     # CPU launches are synchronous: the count is known now (not while capturing a graph)
     ws.total = int(total.numpy()[0]) if (ws.device.is_cpu and not ws.device.is_capturing) else -1
     return EdgePoints(ws.points, ws.grads if use_grad else None, total)

@@ -114,7 +114,7 @@ from .core.segments import (  # noqa: F401  (the Warp-free half, shared with the
     n_bins,
 )
 from ._checks import check_int, check_number
-from .devices import DeviceError, HostMirror, init, is_warp_array, resolve_device
+from .devices import DeviceError, HostMirror, exclusive_scan, init, is_warp_array, resolve_device, scan_storage
 from .hough import DeviceLines, _check_points, _count_array, _device_of, _points_on
 
 __all__ = ["SUBPIXEL_STEPS", "Segments", "SegmentWorkspace", "PendingSegments", "line_segments"]
@@ -213,6 +213,7 @@ class SegmentWorkspace:
     info: Any = None
     fits: _FitTables | None = None
     info_views: tuple = ()
+    scan_tmp: Any = None
 
     def __post_init__(self):
         if self.info is not None:  # one-element views made once (a Warp slice costs tens of microseconds)
@@ -239,7 +240,7 @@ class SegmentWorkspace:
                    nruns, moments, wp.empty(1, dtype=wp.vec2f, device=dev),
                    wp.empty((1, 1), dtype=wp.float32, device=dev),
                    HostMirror({"runs": runs, "nruns": nruns, "moments": moments, "info": info, **fits.read_back()}),
-                   info, fits)
+                   info, fits, scan_tmp=scan_storage(ml * mr, dev))
 
     @property
     def device(self):
@@ -432,13 +433,13 @@ def _launch_fits(ws: SegmentWorkspace, wl, wt0, a, q: int, n_lines) -> None:
     wp.launch(_ks.fit_runs, dim=n, inputs=[ws.moments, ws.runs, ws.nruns, wl, wt0, n_lines, a.min_support, float(q),
                                            float(ox), float(oy), float(a.bin_px)],
               outputs=[ft.valid, ft.lines, ft.ends, ft.res], device=dev)
-    wp.utils.array_scan(ft.valid, ft.offsets, inclusive=False)
+    exclusive_scan(ft.valid, ft.offsets, ws.scan_tmp)
     wp.launch(_ks.gather_valid, dim=n, inputs=[ft.valid, ft.offsets], outputs=[ft.dense, ws.info_views[2]],
               device=dev)
     dedupe = int(a.merge_px > 0)
     wp.launch(_ks.cover, dim=n, inputs=[ft.dense, ws.info_views[2], ft.lines, ft.ends, ws.moments, a.merge_cos,
                                         a.merge_px, a.merge_overlap, dedupe], outputs=[ft.kept], device=dev)
-    wp.utils.array_scan(ft.kept, ft.kept_offsets, inclusive=False)
+    exclusive_scan(ft.kept, ft.kept_offsets, ws.scan_tmp)
     sx, sy = a.scale
     wp.launch(_ks.write_segments, dim=n,
               inputs=[ft.dense, ft.kept, ft.kept_offsets, ws.runs.shape[1], ft.lines, ft.ends, ft.res, ws.moments,

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from ._checks import check_int
-from .devices import HostMirror, init, is_warp_array, resolve_device
+from .devices import HostMirror, exclusive_scan, init, is_warp_array, resolve_device, scan_storage
 from .vp import VPEstimate, _as_rows, _image_shape, _robust_options, _pixels_of, _to_pixel_point, _votes
 
 __all__ = ["VPWorkspace", "PendingVP", "device_vp", "segments_vp"]
@@ -62,6 +62,7 @@ class VPWorkspace:
     rec: Any
     mirror: HostMirror
     quality: Any = None
+    scan_tmp: Any = None
 
     @classmethod
     def allocate(cls, capacity: int, *, device: Any = None, max_pair_lines: int = 48,
@@ -85,7 +86,8 @@ class VPWorkspace:
                    wp.zeros(n, dtype=wp.vec2d, device=dev), per_line, per_pair,
                    wp.zeros((n, pairs), dtype=f64, device=dev), wp.zeros(2, dtype=i32, device=dev),
                    wp.zeros(1, dtype=f64, device=dev), wp.zeros(k, dtype=i32, device=dev), rec,
-                   HostMirror({"rec": rec, "inl": per_line["inl"], "count": count, "quality": quality}), quality)
+                   HostMirror({"rec": rec, "inl": per_line["inl"], "count": count, "quality": quality}), quality,
+                   scan_storage(n, dev))
 
     @property
     def capacity(self) -> int:
@@ -141,7 +143,7 @@ def _launch(ws: VPWorkspace, s: _Setup, lines, votes, points, count) -> None:
               outputs=[L["unit"], L["ln"], L["basis"], L["w_raw"], L["ok"]], device=dev)
     wp.launch(_kv.vp_rank, dim=n, inputs=[count, L["ok"], L["w_raw"], p.max_pair_lines],
               outputs=[L["sel"], ws.meta, ws.w_max], device=dev)
-    wp.utils.array_scan(L["sel"], L["offsets"], inclusive=False)
+    exclusive_scan(L["sel"], L["offsets"], ws.scan_tmp)
     wp.launch(_kv.vp_candidates, dim=n, inputs=[count, L["sel"], L["offsets"], L["w_raw"], ws.w_max],
               outputs=[L["cand"], L["wts"]], device=dev)
     wp.launch(_kv.vp_pairs, dim=n_pairs, inputs=[ws.meta, L["cand"], L["ln"], p],
