@@ -478,6 +478,47 @@ def _sym2_eig(a: wp.float64, b: wp.float64, d: wp.float64):
 
 
 @wp.func
+def _inlier_sums(v: wp.vec3d, x: wp.float64, y: wp.float64, s_fit: wp.float64, t: int, nt: int, n: int,
+                 ok: wp.array(dtype=wp.int32), wts: wp.array(dtype=wp.float64), unit: wp.array(dtype=wp.vec3d),
+                 ln: wp.array(dtype=wp.vec3d), basis: wp.array(dtype=wp.vec4d), points: wp.array(dtype=wp.vec2d),
+                 p: VPParams, inl: wp.array(dtype=wp.int32)) -> wp.mat33d:
+    # the inlier flags, and in one block reduction the sums of confidence() and
+    # uncertainty(), as rows: the weighted normals' moments (a, b, d), the normals' moments
+    # over their variances, (inlier weight, weight of all lines that count, squared
+    # residuals); the inlier count is summed apart from the flags (_count_inliers)
+    m = wp.mat33d()
+    j = t
+    while j < n:
+        r = _residual(v, ln[j], basis[j], p)
+        inl[j] = 0
+        if ok[j] != 0:
+            m[2, 1] = m[2, 1] + wts[j]
+            if wp.abs(r) < p.chi * s_fit:
+                inl[j] = 1
+                wj = wts[j]
+                u = unit[j]
+                q = points[j]
+                dx = x - q[0]
+                dy = y - q[1]
+                var = p.s_px * p.s_px + (dx * dx + dy * dy) * p.s_th2
+                m += wp.mat33d(wj * u[0] * u[0], wj * u[0] * u[1], wj * u[1] * u[1],
+                               u[0] * u[0] / var, u[0] * u[1] / var, u[1] * u[1] / var,
+                               wj, wp.float64(0.0), r * r)
+        j += nt
+    return wp.tile_extract(wp.tile_sum(wp.tile(m, preserve_type=True)), 0)
+
+
+@wp.func
+def _count_inliers(t: int, nt: int, n: int, inl: wp.array(dtype=wp.int32)) -> int:
+    c = int(0)
+    j = t
+    while j < n:
+        c += inl[j]
+        j += nt
+    return _bsum_i(c)
+
+
+@wp.func
 def _finish(v0: wp.vec3d, t: int, nt: int, n: int, ok: wp.array(dtype=wp.int32), wts: wp.array(dtype=wp.float64),
             w_fit: wp.array(dtype=wp.float64), absr: wp.array(dtype=wp.float64), unit: wp.array(dtype=wp.vec3d),
             ln: wp.array(dtype=wp.vec3d), basis: wp.array(dtype=wp.vec4d), points: wp.array(dtype=wp.vec2d),
@@ -486,65 +527,21 @@ def _finish(v0: wp.vec3d, t: int, nt: int, n: int, ok: wp.array(dtype=wp.int32),
     v, s_fit = _final_fit(v0, t, nt, n, ok, w_fit, absr, ln, basis, p)
     X = p.scale * v[0] + p.cx * v[2]
     Y = p.scale * v[1] + p.cy * v[2]
-    W = v[2]
     # the host's to_pixels, _to_pixel_point (1e7: vp.MAX_COORD)
-    finite = wp.abs(W) * wp.float64(1e7) > wp.sqrt(X * X + Y * Y)
+    finite = wp.abs(v[2]) * wp.float64(1e7) > wp.sqrt(X * X + Y * Y)
     x = wp.float64(0.0)
     y = wp.float64(0.0)
     if finite:
-        x = X / W
-        y = Y / W
-    cnt = int(0)
-    w_in = wp.float64(0.0)
-    w_ok = wp.float64(0.0)
-    sa = wp.float64(0.0)
-    sb = wp.float64(0.0)
-    sd = wp.float64(0.0)
-    ua = wp.float64(0.0)
-    ub = wp.float64(0.0)
-    ud = wp.float64(0.0)
-    r2 = wp.float64(0.0)
-    j = t
-    while j < n:
-        r = _residual(v, ln[j], basis[j], p)
-        inl[j] = 0
-        if ok[j] != 0:
-            w_ok += wts[j]
-        if ok[j] != 0 and wp.abs(r) < p.chi * s_fit:
-            inl[j] = 1
-            cnt += 1
-            wj = wts[j]
-            w_in += wj
-            u = unit[j]
-            sa += wj * u[0] * u[0]
-            sb += wj * u[0] * u[1]
-            sd += wj * u[1] * u[1]
-            q = points[j]
-            dx = x - q[0]
-            dy = y - q[1]
-            lk2 = dx * dx + dy * dy
-            var = p.s_px * p.s_px + lk2 * p.s_th2
-            ua += u[0] * u[0] / var
-            ub += u[0] * u[1] / var
-            ud += u[1] * u[1] / var
-            r2 += r * r
-        j += nt
-    n_in = _bsum_i(cnt)
-    w_in = _bsum(w_in)
-    w_ok = _bsum(w_ok)
-    sa = _bsum(sa)
-    sb = _bsum(sb)
-    sd = _bsum(sd)
-    ua = _bsum(ua)
-    ub = _bsum(ub)
-    ud = _bsum(ud)
-    r2 = _bsum(r2)
+        x = X / v[2]
+        y = Y / v[2]
+    m = _inlier_sums(v, x, y, s_fit, t, nt, n, ok, wts, unit, ln, basis, points, p, inl)
+    n_in = _count_inliers(t, nt, n, inl)
     if n_in < p.min_inliers or not finite or not _in_region(v, p):
         return False
     if t == 0:
-        share = w_in / w_ok
+        share = m[2, 0] / m[2, 1]
         support = wp.float64(1.0) - wp.exp(-wp.float64(n_in - 2) / wp.float64(2.0))
-        e0, e1 = _sym2_eig(sa, sb, sd)
+        e0, e1 = _sym2_eig(m[0, 0], m[0, 1], m[0, 2])
         spread = wp.float64(0.0)
         if e1 > wp.float64(0.0):
             spread = wp.sqrt(wp.max(e0, wp.float64(0.0)) / e1)
@@ -558,38 +555,21 @@ def _finish(v0: wp.vec3d, t: int, nt: int, n: int, ok: wp.array(dtype=wp.int32),
         rec[R_SPREAD] = spread
         rec[R_CONF] = wp.clamp(share * support * cond, wp.float64(0.0), wp.float64(1.0))
         rec[R_SCALE] = s_fit
-        h0, h1 = _sym2_eig(ua, ub, ud)
+        h0, _h1 = _sym2_eig(m[1, 0], m[1, 1], m[1, 2])
         rec[R_SIGMA] = wp.float64(-1.0)
         if h0 > wp.float64(0.0):
-            s2 = wp.max(s_fit * s_fit, r2 / wp.float64(wp.max(1, n_in - 2)))
+            s2 = wp.max(s_fit * s_fit, m[2, 2] / wp.float64(wp.max(1, n_in - 2)))
             rec[R_SIGMA] = wp.sqrt(s2 / h0)
     return True
 
 
-@wp.kernel
-def vp_solve(count: wp.array(dtype=wp.int32), meta: wp.array(dtype=wp.int32), n_pairs: int, p: VPParams,
-             ok: wp.array(dtype=wp.int32), wts: wp.array(dtype=wp.float64), unit: wp.array(dtype=wp.vec3d),
-             ln: wp.array(dtype=wp.vec3d), basis: wp.array(dtype=wp.vec4d), points: wp.array(dtype=wp.vec2d),
-             V: wp.array(dtype=wp.vec3d), good: wp.array(dtype=wp.int32), inside: wp.array(dtype=wp.int32),
-             pair: wp.array(dtype=wp.vec2i), rho: wp.array2d(dtype=wp.float64), w_left: wp.array(dtype=wp.float64),
-             w_fit: wp.array(dtype=wp.float64), label: wp.array(dtype=wp.int32), absr: wp.array(dtype=wp.float64),
-             found_pair: wp.array(dtype=wp.int32), inl: wp.array(dtype=wp.int32), rec: wp.array(dtype=wp.float64)):
-    _b, t = wp.tid()
-    nt = wp.block_dim()
-    n = count[0]
-    if t == 0:
-        for i in range(RECORD + 4 * p.n_vps):
-            rec[i] = wp.float64(0.0)
-        rec[R_SIGMA] = wp.float64(-1.0)
-    j = t
-    while j < n:
-        w_left[j] = wts[j]
-        label[j] = -1
-        inl[j] = 0
-        j += nt
-    if meta[0] < 2 or _bsum_i(0) != 0:  # (the sum: a barrier after the writes above)
-        return
-    # -- the dominant VPs, each taking its inlier lines away
+@wp.func
+def _dominant_vps(t: int, nt: int, n: int, n_pairs: int, p: VPParams, wts: wp.array(dtype=wp.float64),
+                  ln: wp.array(dtype=wp.vec3d), basis: wp.array(dtype=wp.vec4d), V: wp.array(dtype=wp.vec3d),
+                  good: wp.array(dtype=wp.int32), inside: wp.array(dtype=wp.int32), rho: wp.array2d(dtype=wp.float64),
+                  w_left: wp.array(dtype=wp.float64), label: wp.array(dtype=wp.int32),
+                  found_pair: wp.array(dtype=wp.int32), rec: wp.array(dtype=wp.float64)) -> int:
+    # the host's dominant_vps: each VP takes its inlier lines away (label: which VP took a line)
     n_found = int(0)
     for _round in range(p.n_vps):
         left = int(0)
@@ -619,9 +599,52 @@ def vp_solve(count: wp.array(dtype=wp.int32), meta: wp.array(dtype=wp.int32), n_
             found_pair[n_found] = k
         n_found += 1
         _bsum_i(0)  # barrier: the record and the labels before anyone reads them
+    return n_found
+
+
+@wp.func
+def _fit_weights(v: wp.vec3d, chosen: int, t: int, nt: int, n: int, p: VPParams, ok: wp.array(dtype=wp.int32),
+                 wts: wp.array(dtype=wp.float64), ln: wp.array(dtype=wp.vec3d), basis: wp.array(dtype=wp.vec4d),
+                 label: wp.array(dtype=wp.int32), w_fit: wp.array(dtype=wp.float64)):
+    # the host's final_fit weights: zero for a line that another dominant VP claimed and the
+    # chosen one (dominant VP `chosen`, or -1: a candidate at v) does not hold
+    j = t
+    while j < n:
+        w_fit[j] = wts[j]
+        if label[j] >= 0 and label[j] != chosen:
+            if chosen >= 0 or not (ok[j] != 0 and wp.abs(_residual(v, ln[j], basis[j], p)) < p.chi):
+                w_fit[j] = wp.float64(0.0)
+        j += nt
+
+
+@wp.kernel
+def vp_solve(count: wp.array(dtype=wp.int32), meta: wp.array(dtype=wp.int32), n_pairs: int, p: VPParams,
+             ok: wp.array(dtype=wp.int32), wts: wp.array(dtype=wp.float64), unit: wp.array(dtype=wp.vec3d),
+             ln: wp.array(dtype=wp.vec3d), basis: wp.array(dtype=wp.vec4d), points: wp.array(dtype=wp.vec2d),
+             V: wp.array(dtype=wp.vec3d), good: wp.array(dtype=wp.int32), inside: wp.array(dtype=wp.int32),
+             pair: wp.array(dtype=wp.vec2i), rho: wp.array2d(dtype=wp.float64), w_left: wp.array(dtype=wp.float64),
+             w_fit: wp.array(dtype=wp.float64), label: wp.array(dtype=wp.int32), absr: wp.array(dtype=wp.float64),
+             found_pair: wp.array(dtype=wp.int32), inl: wp.array(dtype=wp.int32), rec: wp.array(dtype=wp.float64)):
+    _b, t = wp.tid()
+    nt = wp.block_dim()
+    n = count[0]
+    if t == 0:
+        for i in range(RECORD + 4 * p.n_vps):
+            rec[i] = wp.float64(0.0)
+        rec[R_SIGMA] = wp.float64(-1.0)
+    j = t
+    while j < n:
+        w_left[j] = wts[j]
+        label[j] = -1
+        inl[j] = 0
+        j += nt
+    if meta[0] < 2 or _bsum_i(0) != 0:  # (the sum: a barrier after the writes above)
+        return
+    n_found = _dominant_vps(t, nt, n, n_pairs, p, wts, ln, basis, V, good, inside, rho, w_left, label, found_pair,
+                            rec)
     if t == 0:
         rec[R_N_FOUND] = wp.float64(n_found)
-    # -- the forward choice, then the best candidate in the region
+    # the forward choice among the dominant VPs, else the best candidate in the region
     for strategy in range(2):
         k = int(-1)
         sc = wp.float64(0.0)
@@ -641,14 +664,7 @@ def vp_solve(count: wp.array(dtype=wp.int32), meta: wp.array(dtype=wp.int32), n_
                 v = _refine(V[k], t, nt, n, wts, ln, basis, p, wp.float64(1.0), wp.float64(1e-10))
         if k < 0:
             continue
-        # fit weights: lines that another dominant VP claimed and this one does not hold
-        j = t
-        while j < n:
-            w_fit[j] = wts[j]
-            if label[j] >= 0 and label[j] != chosen:
-                if chosen >= 0 or not (ok[j] != 0 and wp.abs(_residual(v, ln[j], basis[j], p)) < p.chi):
-                    w_fit[j] = wp.float64(0.0)
-            j += nt
+        _fit_weights(v, chosen, t, nt, n, p, ok, wts, ln, basis, label, w_fit)
         if _finish(v, t, nt, n, ok, wts, w_fit, absr, unit, ln, basis, points, p, inl, rec):
             if t == 0:
                 rec[R_SCORE] = sc
@@ -669,6 +685,31 @@ Q_N = wp.constant(10)
 QUALITY = 11
 
 
+@wp.func
+def _support_sums(vx: wp.float64, vy: wp.float64, t: int, nt: int, n: int, unit: wp.array(dtype=wp.vec3d),
+                  seg_cw: wp.array(dtype=wp.vec2l), work_scale: wp.float64, support_px: wp.float64,
+                  near_px: wp.float64) -> wp.mat33d:
+    # one block reduction, as rows: the supporting normals' moments (a, b, d); (supporting
+    # weight, all weight, squared residuals); (supporting, near and all lines: counts)
+    zero = wp.float64(0.0)
+    one = wp.float64(1.0)
+    m = wp.mat33d()
+    j = t
+    while j < n:
+        u = unit[j]
+        if u[0] != zero or u[1] != zero:
+            w = wp.max(wp.float64(seg_cw[j][0]), zero)
+            r = (u[0] * vx + u[1] * vy + u[2]) * work_scale
+            if wp.abs(r) < support_px:
+                m += wp.mat33d(u[0] * u[0], u[0] * u[1], u[1] * u[1], w, w, r * r, one, zero, one)
+            elif wp.abs(r) < near_px:
+                m += wp.mat33d(zero, zero, zero, zero, w, zero, zero, one, one)
+            else:
+                m += wp.mat33d(zero, zero, zero, zero, w, zero, zero, zero, one)
+        j += nt
+    return wp.tile_extract(wp.tile_sum(wp.tile(m, preserve_type=True)), 0)
+
+
 @wp.kernel
 def quality_features(count: wp.array(dtype=wp.int32), unit: wp.array(dtype=wp.vec3d),
                      seg_cw: wp.array(dtype=wp.vec2l), rec: wp.array(dtype=wp.float64), p: VPParams,
@@ -677,66 +718,29 @@ def quality_features(count: wp.array(dtype=wp.int32), unit: wp.array(dtype=wp.ve
     # vpaccel.confidence.features of the VP in `rec` and the segments (votes: their point
     # counts), thesis = 0
     _b, t = wp.tid()
-    nt = wp.block_dim()
-    n = count[0]
     v = wp.vec3d(rec[R_V], rec[R_V + 1], rec[R_V + 2])
-    X = p.scale * v[0] + p.cx * v[2]
-    Y = p.scale * v[1] + p.cy * v[2]
     found = rec[R_STATUS] != wp.float64(0.0)
     vx = wp.float64(0.0)
     vy = wp.float64(0.0)
     if found:
-        vx = X / v[2]
-        vy = Y / v[2]
-    zero = wp.float64(0.0)
-    n_sup = int(0)
-    n_near = int(0)
-    n_lines = int(0)
-    w_sup = zero
-    w_all = zero
-    a = zero
-    b = zero
-    d = zero
-    r2 = zero
-    j = t
-    while j < n:
-        u = unit[j]
-        if u[0] != zero or u[1] != zero:
-            n_lines += 1
-            w = wp.max(wp.float64(seg_cw[j][0]), zero)
-            r = (u[0] * vx + u[1] * vy + u[2]) * work_scale
-            w_all += w
-            if wp.abs(r) < support_px:
-                n_sup += 1
-                w_sup += w
-                a += u[0] * u[0]
-                b += u[0] * u[1]
-                d += u[1] * u[1]
-                r2 += r * r
-            elif wp.abs(r) < near_px:
-                n_near += 1
-        j += nt
-    n_sup = _bsum_i(n_sup)
-    n_near = _bsum_i(n_near)
-    n_lines = _bsum_i(n_lines)
-    w_sup = _bsum(w_sup)
-    w_all = _bsum(w_all)
-    a = _bsum(a)
-    b = _bsum(b)
-    d = _bsum(d)
-    r2 = _bsum(r2)
+        vx = (p.scale * v[0] + p.cx * v[2]) / v[2]
+        vy = (p.scale * v[1] + p.cy * v[2]) / v[2]
+    m = _support_sums(vx, vy, t, wp.block_dim(), count[0], unit, seg_cw, work_scale, support_px, near_px)
     if t != 0:
         return
-    nan = wp.float64(wp.nan)
-    out[Q_COV] = nan
-    out[Q_COV + 1] = nan
-    out[Q_COV + 2] = nan
+    zero = wp.float64(0.0)
+    for i in range(3):
+        out[Q_COV + i] = wp.float64(wp.nan)
     if not found:
         out[Q_N] = wp.float64(-1.0)
         return
+    a = m[0, 0]
+    b = m[0, 1]
+    d = m[0, 2]
+    n_sup = int(m[2, 0])
     share = zero
-    if w_all > zero:
-        share = w_sup / w_all
+    if m[1, 1] > zero:
+        share = m[1, 0] / m[1, 1]
     sigma_w = wp.float64(10.0)  # working px: "unknown" for fewer than two lines
     cond = zero
     if n_sup >= 2:
@@ -744,7 +748,7 @@ def quality_features(count: wp.array(dtype=wp.int32), unit: wp.array(dtype=wp.ve
         if hi > zero:
             cond = wp.sqrt(wp.max(lo, zero) / hi)
         if lo > wp.float64(1e-12):
-            s2 = wp.max(floor_px * floor_px, r2 / wp.float64(wp.max(1, n_sup - 2)))
+            s2 = wp.max(floor_px * floor_px, m[1, 2] / wp.float64(wp.max(1, n_sup - 2)))
             sigma_w = wp.sqrt(s2 / lo)
             k = s2 / (a * d - b * b) / (work_scale * work_scale)
             out[Q_COV] = k * d
@@ -756,5 +760,5 @@ def quality_features(count: wp.array(dtype=wp.int32), unit: wp.array(dtype=wp.ve
     out[Q_X + 3] = share
     out[Q_X + 4] = cond
     out[Q_X + 5] = zero
-    out[Q_X + 6] = wp.float64(n_near) / wp.float64(wp.max(1, n_lines))
+    out[Q_X + 6] = m[2, 1] / wp.max(wp.float64(1.0), m[2, 2])
     out[Q_N] = wp.float64(n_sup)
