@@ -21,6 +21,9 @@ the image centre (``image_shape``, no camera), step for step in float64:
    (``wp.tile_sum`` of per-thread partials) give every thread the same totals, so that
    every thread takes the same branch and computes the same VP, and they are the
    barriers between a step that writes per-line values and one that reads all of them.
+5. ``quality_features`` (one block): the calibrated confidence's features of that VP on
+   the segments (``vpaccel.confidence.features``), so that the host only applies the
+   logistic model.
 
 The smallest eigenvector of the 3x3 IRLS normal matrix comes from cyclic Jacobi
 rotations (the host uses LAPACK), and block sums add in another order than numpy: the
