@@ -15,7 +15,7 @@ export PYTHONPATH=/tmp/vp:/tmp/site VPACCEL_KERNEL_CACHE=/tmp/warpcache PYTHONUN
  timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 30 --json "$out/gpu-frame-576.json" \
      > "$out/gpu-frame-576.md" 2>&1; cat "$out/gpu-frame-576.md")
 timeout 120 bash bench/device_run.sh tests -rf \
-    -k "cuda and (test_vp_device or test_device_lines or test_graph or test_workspace or test_detect or test_interop)" 2>&1 | tail -25
+    -k "cuda and (test_vp_device or test_fused or test_device_lines or test_graph or test_workspace or test_detect or test_interop)" 2>&1 | tail -25
 (cd /tmp && timeout 60 python3 "$repo/bench/vp_device_time.py" --device cuda --reps 50 --block-dims 32 64 256 --json "$out/vp-device.json" 2>&1 | tail -5)
 cd /tmp
 timeout 40 python3 "$repo/bench/gpu_frame.py" --sizes 1920x1080 --reps 20 --json "$out/gpu-frame-1080.json" \
