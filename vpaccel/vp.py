@@ -114,6 +114,18 @@ __all__ = [
 #: (``vp=None``, ``at_infinity=True``, the direction kept in ``vp_h``).
 MAX_COORD = 1e7
 
+#: Manhattan triplets (with ``camera``): besides the dominant VPs, this many of the
+#: best-supported candidate intersections seed them, each at least ``SEED_SEP_DEG`` degrees
+#: from every seed before it (:meth:`_RobustVP.triplet_seeds`).
+EXTRA_SEEDS = 8
+SEED_SEP_DEG = 3.0
+#: Triplets scoring within this fraction of the best are a tie, broken by the forward member
+#: nearest the optical axis.
+TRIPLET_TIE = 0.05
+#: The forward VP is the best-supported candidate within this many degrees of the triplet's
+#: forward member (:meth:`_RobustVP.near_forward`).
+SNAP_DEG = 6.0
+
 try:  # np.linalg.eigh without its per-call wrapper (same LAPACK routine, same result)
     from numpy.linalg._umath_linalg import eigh_lo as _eigh_lo
 except ImportError:  # pragma: no cover - other numpy versions
@@ -785,20 +797,62 @@ class _RobustVP:
             self.found.append(_Dominant(v, k, self.support(r, self.wts), inl))
             w_left = np.where(inl, 0.0, w_left)
 
+    def triplet_seeds(self) -> list:
+        """Seeds of the Manhattan triplets, ``(v, pair)``: the dominant VPs, then the
+        best-supported candidate intersections (consensus over all lines), each at least
+        ``SEED_SEP_DEG`` from every seed before it.
+
+        The dominant VPs alone are not enough: each takes its inlier lines away, so a strong
+        false crossing (a door frame's long vertical edge, often in several collinear
+        pieces, across a floor boundary) can take the lines of the true forward VP, which is
+        then no dominant VP and seeds no triplet.
+        """
+        seeds = [(f.v, int(f.pair)) for f in self.found]
+        if EXTRA_SEEDS <= 0:
+            return seeds
+        score = self.candidate_scores(self.wts)
+        D = self.cand_dirs()
+        cos_sep = math.cos(math.radians(SEED_SEP_DEG))
+        alive = score > 0
+        for v, _ in seeds:
+            alive &= np.abs(D @ self.to_dir(v[None])[0]) < cos_sep
+        for _ in range(EXTRA_SEEDS):
+            if not alive.any():
+                break
+            k = int(np.argmax(np.where(alive, score, -1.0)))  # first maximum: ties by index
+            seeds.append((self.V[k], k))
+            alive &= np.abs(D @ D[k]) < cos_sep
+        return seeds
+
+    def candidate_scores(self, w: np.ndarray) -> np.ndarray:
+        """Consensus of every candidate under line weights ``w``."""
+        if self.rho_all is not None:
+            return self.rho_all @ w
+        return np.concatenate([self.kernel(self.V[s:s + 4096]) @ w for s in range(0, len(self.V), 4096)])
+
+    def cand_dirs(self) -> np.ndarray:
+        """Unit camera directions of the candidates (computed once)."""
+        if getattr(self, "_cand_dirs", None) is None:
+            self._cand_dirs = self.to_dir(self.V)
+        return self._cand_dirs
+
     def manhattan_triplet(self):
-        """The best Manhattan triplet seeded by the dominant VPs, ``(seed, d1, d2, d3)``.
+        """The best Manhattan triplet, ``(pair, d1, d2, d3)``, seeded by :meth:`triplet_seeds`.
 
         For a seed direction d1 and each strong line k, d2 = d1 x n_k (orthogonal to d1, on
         line k's interpretation plane, n_k = K^T l_k) and d3 = d1 x d2; the triplet's score
-        is the vote-weighted consensus of each line with the best of its three VPs.
+        is the vote-weighted consensus of each line with the best of its three VPs. Of the
+        seeds' best triplets, those within ``TRIPLET_TIE`` of the best score are a tie (few
+        lines fit several triplets alike), broken by :func:`_break_tie`.
         """
         c, s = self.centre, self.scale
         G = np.linalg.solve(self.K, np.array([[s, 0.0, c[0]], [0.0, s, c[1]], [0.0, 0.0, 1.0]]))
         Nk = np.linalg.solve(G.T, self.Ln.T).T  # interpretation-plane normals, G^-T l
         Nk = Nk / np.linalg.norm(Nk, axis=1, keepdims=True)
-        seeds = np.array([f.v for f in self.found])  # all seeds' candidate triplets at once
-        D1 = self.to_dir(seeds)
-        rho1 = self.kernel(seeds)  # (S, N)
+        seeds = self.triplet_seeds()
+        S = np.array([v for v, _ in seeds])  # all seeds' candidate triplets at once
+        D1 = self.to_dir(S)
+        rho1 = self.kernel(S)  # (S, N)
         Nc = Nk[self.cand_lines]
         parts, stack = [], []
         for si, d1 in enumerate(D1):
@@ -813,24 +867,24 @@ class _RobustVP:
         if not parts:
             return None
         R = self.kernel(self.from_dir(np.vstack(stack)))
-        best, o = (-1.0, None), 0
+        best, o = [], 0
         for si, d1, D2, D3 in parts:
             m = len(D2)
             rho2, rho3 = R[o:o + m], R[o + m:o + 2 * m]
             o += 2 * m
             score = (np.maximum(np.maximum(rho2, rho3), rho1[si][None]) * self.wts).sum(axis=1)
             k = int(np.argmax(score))
-            if score[k] > best[0] + 1e-12:
-                best = (float(score[k]), (si, d1, D2[k], D3[k]))
-        return best[1]
+            best.append((float(score[k]), seeds[si][1], d1, D2[k], D3[k]))
+        return _break_tie(best, TRIPLET_TIE)[1:]
 
     def manhattan_forward(self):
-        """The member of the best Manhattan triplet nearest the optical axis, refined on
-        its own lines (orthogonal to the other two when it has too few)."""
+        """The forward member of the best Manhattan triplet (the member nearest the optical
+        axis), located on its own lines by :meth:`near_forward` (orthogonal to the other two
+        members when it has too few)."""
         triplet = self.manhattan_triplet()
         if triplet is None:
             return None
-        si, d1, d2, d3 = triplet
+        pair, d1, d2, d3 = triplet
         Vt = self.from_dir(np.vstack([d1, d2, d3]))
         rho = self.kernel(Vt)  # (3, N)
         label = np.where(rho.max(axis=0) > 0, np.argmax(rho, axis=0), -1)
@@ -845,7 +899,9 @@ class _RobustVP:
             rj = self.residuals(vj)
             return [vj, self.ok & (label == j) & (np.abs(rj) < self.o.chi), self.support(rj, wj)]
 
-        mf = member(f)
+        mf = self.near_forward((d1, d2, d3)[f], (label == f) | (label < 0), max(2, self.o.min_inliers))
+        if mf is None:
+            mf = member(f)
         if mf[1].sum() < need:
             # too little support of its own: the direction orthogonal to the other two
             # (only then are the other two members needed)
@@ -853,7 +909,33 @@ class _RobustVP:
             if a[1].sum() >= need and b[1].sum() >= need:
                 da, db = self.to_dir(np.vstack([a[0], b[0]]))
                 mf[0] = self.from_dir(np.cross(da, db)[None] / np.linalg.norm(np.cross(da, db)))[0]
-        return _Dominant(mf[0], int(self.found[si].pair), mf[2], mf[1])
+        return _Dominant(mf[0], int(pair), mf[2], mf[1])
+
+    def near_forward(self, d: np.ndarray, free: np.ndarray, need: int):
+        """The best-supported VP within ``SNAP_DEG`` of the triplet's forward direction ``d``
+        on the lines ``free`` of the other two members, refined; ``[v, inliers, support]``
+        or None with fewer than ``need`` inliers.
+
+        The triplet places its forward member only as well as its seed allows: seeded by
+        the vertical VP (short, nearly parallel lines at a small pitch: its tilt is barely
+        measured), the forward member, orthogonal to it, lies a few degrees off, where its
+        own lines do not reach; the corridor's boundary lines locate it themselves.
+        """
+        w = np.where(free, self.wts, 0.0)
+        near = np.abs(self.cand_dirs() @ d) >= math.cos(math.radians(SNAP_DEG))
+        if self.inside is not None:
+            near &= self.inside
+        if not near.any():
+            return None
+        idx = np.flatnonzero(near)
+        sc = self.rho_all[idx] @ w if self.rho_all is not None else self.kernel(self.V[idx]) @ w
+        k = int(idx[int(np.argmax(sc))])
+        v = self.refine(self.V[k].copy(), w)
+        r = self.residuals(v)
+        inl = self.ok & free & (np.abs(r) < self.o.chi)
+        if inl.sum() < need or float(self.to_dir(v[None])[0] @ d) ** 2 < math.cos(math.radians(2 * SNAP_DEG)) ** 2:
+            return None
+        return [v, inl, self.support(r, w)]
 
     def choose_forward(self):
         return _choose_forward(self.found, self.K, self.centre, self.scale, self.o.fwd_cos, self.o.fwd_r,
@@ -964,6 +1046,28 @@ class _RobustVP:
                 if est is not None:
                     return est
         return None
+
+
+def _break_tie(triplets: list, tie: float):
+    """Of ``(score, pair, d1, d2, d3)`` triplets, the most plausible for an upright camera
+    among those scoring within ``tie`` (a fraction) of the best; ties by order.
+
+    A few lines often fit two triplets alike (a door frame's edge and a floor boundary
+    explain each other's lines in a frame tilted by tens of degrees). A camera is held, or
+    flown, nearly upright, while its heading against the corridor is free: the cost is
+    ``4 (1 - |vert_y|) + (1 - |fwd_z|)`` (about ``2 pitch^2 + yaw^2 / 2`` for small angles:
+    a pitch prior half as wide as the heading's), with the forward member the one of
+    largest ``|z|`` and the vertical the other of largest ``|y|``.
+    """
+    top = max(t[0] for t in triplets)
+
+    def cost(t):
+        D = np.abs(np.vstack(t[2:5]))
+        f = int(np.argmax(D[:, 2]))
+        vert = max(D[j, 1] for j in range(3) if j != f)
+        return 4.0 * (1.0 - float(vert)) + (1.0 - float(D[f, 2]))
+
+    return min((t for t in triplets if t[0] >= (1.0 - tie) * top), key=cost)
 
 
 def _forward_ok(v, target, K, centre, scale, fwd_cos, fwd_r, shape) -> bool:
