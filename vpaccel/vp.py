@@ -119,12 +119,14 @@ MAX_COORD = 1e7
 #: from every seed before it (:meth:`_RobustVP.triplet_seeds`).
 EXTRA_SEEDS = 8
 SEED_SEP_DEG = 3.0
-#: Triplets scoring within this fraction of the best are a tie, broken by the forward member
-#: nearest the optical axis.
+#: Triplets scoring within this fraction of the best are a tie, broken by the most upright
+#: vertical member (within ``UPRIGHT_DEG``; :func:`_break_tie`).
 TRIPLET_TIE = 0.05
-#: The forward VP is the best-supported candidate within this many degrees of the triplet's
-#: forward member (:meth:`_RobustVP.near_forward`).
+UPRIGHT_DEG = 2.0
+#: A triplet's forward member derived by orthogonality gives way to a VP within ``SNAP_DEG``
+#: degrees of it with ``SNAP_GAIN`` times its support (:meth:`_RobustVP.locate_forward`).
 SNAP_DEG = 6.0
+SNAP_GAIN = 1.25
 
 try:  # np.linalg.eigh without its per-call wrapper (same LAPACK routine, same result)
     from numpy.linalg._umath_linalg import eigh_lo as _eigh_lo
@@ -879,7 +881,7 @@ class _RobustVP:
 
     def manhattan_forward(self):
         """The forward member of the best Manhattan triplet (the member nearest the optical
-        axis), located on its own lines by :meth:`near_forward` (orthogonal to the other two
+        axis), located on its own lines (:meth:`locate_forward`; orthogonal to the other two
         members when it has too few)."""
         triplet = self.manhattan_triplet()
         if triplet is None:
@@ -899,9 +901,9 @@ class _RobustVP:
             rj = self.residuals(vj)
             return [vj, self.ok & (label == j) & (np.abs(rj) < self.o.chi), self.support(rj, wj)]
 
-        mf = self.near_forward((d1, d2, d3)[f], (label == f) | (label < 0), max(2, self.o.min_inliers))
-        if mf is None:
-            mf = member(f)
+        mf = member(f)
+        if f != 0:  # derived from the seed by orthogonality, not from lines of its own
+            mf = self.locate_forward((d1, d2, d3)[f], (label == f) | (label < 0), mf, need)
         if mf[1].sum() < need:
             # too little support of its own: the direction orthogonal to the other two
             # (only then are the other two members needed)
@@ -911,31 +913,43 @@ class _RobustVP:
                 mf[0] = self.from_dir(np.cross(da, db)[None] / np.linalg.norm(np.cross(da, db)))[0]
         return _Dominant(mf[0], int(pair), mf[2], mf[1])
 
-    def near_forward(self, d: np.ndarray, free: np.ndarray, need: int):
-        """The best-supported VP within ``SNAP_DEG`` of the triplet's forward direction ``d``
-        on the lines ``free`` of the other two members, refined; ``[v, inliers, support]``
-        or None with fewer than ``need`` inliers.
+    def locate_forward(self, d: np.ndarray, free: np.ndarray, mf: list, need: int) -> list:
+        """The forward VP near the triplet's forward direction ``d``, ``[v, inliers,
+        support]``: the member ``mf`` (refined from ``d`` on its own lines), unless a dominant
+        VP within ``SNAP_DEG`` of ``d``, refined on the lines ``free`` of the other two
+        members, has ``SNAP_GAIN`` times its support on those lines; a member with fewer
+        than ``need`` inliers gives way to any better-supported one of those or of the best
+        candidate intersection within ``SNAP_DEG``.
 
-        The triplet places its forward member only as well as its seed allows: seeded by
-        the vertical VP (short, nearly parallel lines at a small pitch: its tilt is barely
-        measured), the forward member, orthogonal to it, lies a few degrees off, where its
-        own lines do not reach; the corridor's boundary lines locate it themselves.
+        The triplet places a member it derived by orthogonality only as well as its seed
+        allows: seeded by the vertical VP (short, nearly parallel lines at a small pitch:
+        its tilt is barely measured) the forward member lies a few degrees off, where its
+        own lines do not reach, and its refinement finds a local fit of a few stray lines;
+        the corridor's boundary lines, a dominant VP of their own, locate it themselves. A
+        member that fits nearly as well as such a VP is kept: it is the one orthogonal to
+        the other two.
         """
         w = np.where(free, self.wts, 0.0)
-        near = np.abs(self.cand_dirs() @ d) >= math.cos(math.radians(SNAP_DEG))
+        cos_snap = math.cos(math.radians(SNAP_DEG))
+        best = [mf[0], mf[1], self.support(self.residuals(mf[0]), w)]
+        bar = best[2] * (SNAP_GAIN if best[1].sum() >= need else 1.0)
+        starts = [g.v for g in self.found if abs(float(self.to_dir(g.v[None])[0] @ d)) >= cos_snap]
+        cone = np.abs(self.cand_dirs() @ d) >= cos_snap
         if self.inside is not None:
-            near &= self.inside
-        if not near.any():
-            return None
-        idx = np.flatnonzero(near)
-        sc = self.rho_all[idx] @ w if self.rho_all is not None else self.kernel(self.V[idx]) @ w
-        k = int(idx[int(np.argmax(sc))])
-        v = self.refine(self.V[k].copy(), w)
-        r = self.residuals(v)
-        inl = self.ok & free & (np.abs(r) < self.o.chi)
-        if inl.sum() < need or float(self.to_dir(v[None])[0] @ d) ** 2 < math.cos(math.radians(2 * SNAP_DEG)) ** 2:
-            return None
-        return [v, inl, self.support(r, w)]
+            cone &= self.inside
+        if best[1].sum() < need and cone.any():  # (with enough lines, a photo's clutter wins there)
+            idx = np.flatnonzero(cone)
+            starts.append(self.V[int(idx[int(np.argmax(self.candidate_scores(w)[idx]))])])
+        for v0 in starts:
+            v = self.refine(v0.copy(), w)
+            if abs(float(self.to_dir(v[None])[0] @ d)) < cos_snap or not self.forward_ok(v):
+                continue
+            r = self.residuals(v)
+            inl = self.ok & free & (np.abs(r) < self.o.chi)
+            sup = self.support(r, w)
+            if inl.sum() >= min(need, max(2, self.o.min_inliers)) and sup > bar + 1e-12:
+                best, bar = [v, inl, sup], sup
+        return best
 
     def choose_forward(self):
         return _choose_forward(self.found, self.K, self.centre, self.scale, self.o.fwd_cos, self.o.fwd_r,
@@ -1049,25 +1063,28 @@ class _RobustVP:
 
 
 def _break_tie(triplets: list, tie: float):
-    """Of ``(score, pair, d1, d2, d3)`` triplets, the most plausible for an upright camera
-    among those scoring within ``tie`` (a fraction) of the best; ties by order.
+    """Of ``(score, pair, d1, d2, d3)`` triplets, the best-scoring among those within ``tie``
+    (a fraction) of the best score whose vertical member is within ``UPRIGHT_DEG`` of the
+    most upright one's; ties by order.
 
-    A few lines often fit two triplets alike (a door frame's edge and a floor boundary
-    explain each other's lines in a frame tilted by tens of degrees). A camera is held, or
-    flown, nearly upright, while its heading against the corridor is free: the cost is
-    ``4 (1 - |vert_y|) + (1 - |fwd_z|)`` (about ``2 pitch^2 + yaw^2 / 2`` for small angles:
-    a pitch prior half as wide as the heading's), with the forward member the one of
-    largest ``|z|`` and the vertical the other of largest ``|y|``.
+    A few lines often fit two triplets alike: a door frame's edge and a floor boundary
+    explain each other's lines in a frame tilted by tens of degrees, or an edge near the
+    VP in one pitched by a few. A camera is held, or flown, nearly upright, while its
+    heading against the corridor is free: the tilt that decides is the vertical member's
+    (of the two members other than the forward one, largest ``|z|``, the one of largest
+    ``|y|``) from the camera's y axis; triplets tilted alike are told apart by their score.
     """
     top = max(t[0] for t in triplets)
+    near = [t for t in triplets if t[0] >= (1.0 - tie) * top]
 
-    def cost(t):
+    def tilt(t):
         D = np.abs(np.vstack(t[2:5]))
         f = int(np.argmax(D[:, 2]))
-        vert = max(D[j, 1] for j in range(3) if j != f)
-        return 4.0 * (1.0 - float(vert)) + (1.0 - float(D[f, 2]))
+        return math.degrees(math.acos(min(1.0, max(float(D[j, 1]) for j in range(3) if j != f))))
 
-    return min((t for t in triplets if t[0] >= (1.0 - tie) * top), key=cost)
+    tilts = [tilt(t) for t in near]
+    lo = min(tilts)
+    return max((t for t, a in zip(near, tilts) if a <= lo + UPRIGHT_DEG), key=lambda t: t[0])
 
 
 def _forward_ok(v, target, K, centre, scale, fwd_cos, fwd_r, shape) -> bool:
