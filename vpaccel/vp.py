@@ -123,6 +123,10 @@ SEED_SEP_DEG = 3.0
 #: vertical member (within ``UPRIGHT_DEG``; :func:`_break_tie`).
 TRIPLET_TIE = 0.05
 UPRIGHT_DEG = 2.0
+#: Triplets whose vertical member is tilted more than this from the image's vertical compete
+#: only when no other does (an upright camera: a drone, a robot, a hand-held one; YUD's
+#: photos: at most 17 degrees).
+MAX_TILT_DEG = 30.0
 #: A triplet's forward member derived by orthogonality gives way to a VP within ``SNAP_DEG``
 #: degrees of it with ``SNAP_GAIN`` times its support (:meth:`_RobustVP.locate_forward`).
 SNAP_DEG = 6.0
@@ -1062,29 +1066,32 @@ class _RobustVP:
         return None
 
 
+def _triplet_tilt(t) -> float:
+    """Degrees from the camera's y axis of a ``(score, pair, d1, d2, d3)`` triplet's vertical
+    member: of the two members other than the forward one (largest ``|z|``), the one of
+    largest ``|y|``."""
+    D = np.abs(np.vstack(t[2:5]))
+    f = int(np.argmax(D[:, 2]))
+    return math.degrees(math.acos(min(1.0, max(float(D[j, 1]) for j in range(3) if j != f))))
+
+
 def _break_tie(triplets: list, tie: float):
-    """Of ``(score, pair, d1, d2, d3)`` triplets, the best-scoring among those within ``tie``
-    (a fraction) of the best score whose vertical member is within ``UPRIGHT_DEG`` of the
-    most upright one's; ties by order.
+    """The most plausible of ``(score, pair, d1, d2, d3)`` triplets for an upright camera.
 
-    A few lines often fit two triplets alike: a door frame's edge and a floor boundary
-    explain each other's lines in a frame tilted by tens of degrees, or an edge near the
-    VP in one pitched by a few. A camera is held, or flown, nearly upright, while its
-    heading against the corridor is free: the tilt that decides is the vertical member's
-    (of the two members other than the forward one, largest ``|z|``, the one of largest
-    ``|y|``) from the camera's y axis; triplets tilted alike are told apart by their score.
+    A camera is held, or flown, nearly upright, while its heading against the corridor is
+    free; a few lines often fit a triplet tilted by tens of degrees as well as the right
+    one (a door frame's edge and a floor boundary explain each other's lines). So:
+    triplets whose vertical member is tilted more than ``MAX_TILT_DEG`` (:func:`_triplet_tilt`)
+    compete only when there is no other; of those within ``tie`` (a fraction) of the best
+    score, those within ``UPRIGHT_DEG`` of the most upright one's tilt; of them, the best
+    score (ties by order).
     """
-    top = max(t[0] for t in triplets)
-    near = [t for t in triplets if t[0] >= (1.0 - tie) * top]
-
-    def tilt(t):
-        D = np.abs(np.vstack(t[2:5]))
-        f = int(np.argmax(D[:, 2]))
-        return math.degrees(math.acos(min(1.0, max(float(D[j, 1]) for j in range(3) if j != f))))
-
-    tilts = [tilt(t) for t in near]
-    lo = min(tilts)
-    return max((t for t, a in zip(near, tilts) if a <= lo + UPRIGHT_DEG), key=lambda t: t[0])
+    tilts = [_triplet_tilt(t) for t in triplets]
+    cand = [(t, a) for t, a in zip(triplets, tilts) if a <= MAX_TILT_DEG] or list(zip(triplets, tilts))
+    top = max(t[0] for t, _ in cand)
+    cand = [(t, a) for t, a in cand if t[0] >= (1.0 - tie) * top]
+    lo = min(a for _, a in cand)
+    return max((t for t, a in cand if a <= lo + UPRIGHT_DEG), key=lambda t: t[0])
 
 
 def _forward_ok(v, target, K, centre, scale, fwd_cos, fwd_r, shape) -> bool:
