@@ -123,10 +123,11 @@ SEED_SEP_DEG = 3.0
 #: vertical member (within ``UPRIGHT_DEG``; :func:`_break_tie`).
 TRIPLET_TIE = 0.05
 UPRIGHT_DEG = 2.0
-#: Triplets whose vertical member is tilted more than this from the image's vertical compete
-#: only when no other does (an upright camera: a drone, a robot, a hand-held one; YUD's
-#: photos: at most 17 degrees).
+#: A triplet whose vertical member is tilted more than this from the image's vertical gives
+#: way to an upright one scoring within ``TILTED_MARGIN`` of it (an upright camera: a drone,
+#: a robot, a hand-held one; YUD's photos: at most 17 degrees).
 MAX_TILT_DEG = 30.0
+TILTED_MARGIN = 0.2
 #: A triplet's forward member derived by orthogonality gives way to a VP within ``SNAP_DEG``
 #: degrees of it with ``SNAP_GAIN`` times its support (:meth:`_RobustVP.locate_forward`).
 SNAP_DEG = 6.0
@@ -881,6 +882,10 @@ class _RobustVP:
             score = (np.maximum(np.maximum(rho2, rho3), rho1[si][None]) * self.wts).sum(axis=1)
             k = int(np.argmax(score))
             best.append((float(score[k]), seeds[si][1], d1, D2[k], D3[k]))
+            up = _tilts(d1, D2, D3) <= MAX_TILT_DEG  # and the seed's best upright triplet
+            if not up[k] and up.any():
+                k = int(np.argmax(np.where(up, score, -1.0)))
+                best.append((float(score[k]), seeds[si][1], d1, D2[k], D3[k]))
         return _break_tie(best, TRIPLET_TIE)[1:]
 
     def manhattan_forward(self):
@@ -1066,13 +1071,14 @@ class _RobustVP:
         return None
 
 
-def _triplet_tilt(t) -> float:
-    """Degrees from the camera's y axis of a ``(score, pair, d1, d2, d3)`` triplet's vertical
-    member: of the two members other than the forward one (largest ``|z|``), the one of
+def _tilts(d1: np.ndarray, D2: np.ndarray, D3: np.ndarray) -> np.ndarray:
+    """Degrees from the camera's y axis of the vertical members of triplets ``(d1, D2[i],
+    D3[i])``: of the two members other than the forward one (largest ``|z|``), the one of
     largest ``|y|``."""
-    D = np.abs(np.vstack(t[2:5]))
-    f = int(np.argmax(D[:, 2]))
-    return math.degrees(math.acos(min(1.0, max(float(D[j, 1]) for j in range(3) if j != f))))
+    A = np.abs(np.stack([np.broadcast_to(d1, D2.shape), D2, D3], axis=1))  # (m, member, xyz)
+    Y = A[:, :, 1].copy()
+    Y[np.arange(len(A)), np.argmax(A[:, :, 2], axis=1)] = -1.0
+    return np.degrees(np.arccos(np.minimum(1.0, Y.max(axis=1))))
 
 
 def _break_tie(triplets: list, tie: float):
@@ -1080,18 +1086,21 @@ def _break_tie(triplets: list, tie: float):
 
     A camera is held, or flown, nearly upright, while its heading against the corridor is
     free; a few lines often fit a triplet tilted by tens of degrees as well as the right
-    one (a door frame's edge and a floor boundary explain each other's lines). So:
-    triplets whose vertical member is tilted more than ``MAX_TILT_DEG`` (:func:`_triplet_tilt`)
-    compete only when there is no other; of those within ``tie`` (a fraction) of the best
-    score, those within ``UPRIGHT_DEG`` of the most upright one's tilt; of them, the best
-    score (ties by order).
+    one (a door frame's edge and a floor boundary explain each other's lines). So: when
+    the best-scoring triplet's vertical member is tilted more than ``MAX_TILT_DEG``
+    (:func:`_tilts`), the upright ones scoring within ``TILTED_MARGIN`` of it compete in
+    its place; of the competitors within ``tie`` (a fraction) of their best score, those
+    within ``UPRIGHT_DEG`` of the most upright one's tilt; of them, the best score (ties
+    by order).
     """
-    tilts = [_triplet_tilt(t) for t in triplets]
-    cand = [(t, a) for t, a in zip(triplets, tilts) if a <= MAX_TILT_DEG] or list(zip(triplets, tilts))
-    top = max(t[0] for t, _ in cand)
-    cand = [(t, a) for t, a in cand if t[0] >= (1.0 - tie) * top]
-    lo = min(a for _, a in cand)
-    return max((t for t, a in cand if a <= lo + UPRIGHT_DEG), key=lambda t: t[0])
+    score = np.array([t[0] for t in triplets])
+    tilt = np.array([_tilts(t[2], t[3][None], t[4][None])[0] for t in triplets])
+    pool = (tilt <= MAX_TILT_DEG) & (score >= (1.0 - TILTED_MARGIN) * score.max())
+    if not pool.any():
+        pool[:] = True
+    pool &= score >= (1.0 - tie) * score[pool].max()
+    pool &= tilt <= tilt[pool].min() + UPRIGHT_DEG
+    return triplets[int(np.argmax(np.where(pool, score, -np.inf)))]
 
 
 def _forward_ok(v, target, K, centre, scale, fwd_cos, fwd_r, shape) -> bool:
