@@ -120,7 +120,9 @@ def run_frames(rows: list, args) -> list:
         img, vt = sc.frame(p)
         d = sc.det.detect(img)
         err = sc.error(d.vp, vt)
-        out.append(dict(p, err_now=err, conf_now=float(d.confidence)))
+        px = math.inf if d.vp is None else float(math.hypot(d.vp[0] - vt[0], d.vp[1] - vt[1]))
+        out.append(dict(p, err_now=err, px_now=px, conf_now=float(d.confidence),
+                        vp_now=None if d.vp is None else [float(t) for t in d.vp], vt_now=[float(t) for t in vt]))
         if not args.quiet:
             vp = None if d.vp is None else np.round(d.vp, 1).tolist()
             was = f"was {p['err_rad']:.3f}/{p['conf']:.2f}" if "err_rad" in p else ""
