@@ -33,13 +33,22 @@ through the residuals themselves. Its inliers are then taken away and the next
 dominant VP is found, ``n_vps`` times: a corridor's forward VP competes with the
 vertical family (door edges) and the lateral one (end wall, door tops).
 
-The forward VP. With ``camera`` (``manhattan=True``), every dominant VP seeds Manhattan
-triplets: for each strong line k, ``d2 = d1 x n_k`` (orthogonal to the seed direction
-``d1``, on line k's interpretation plane ``n_k = K^T l_k``) and ``d3 = d1 x d2``; a
-triplet scores the consensus of each line with the best of its three VPs. Of the best
-triplet, each VP is refined on its own lines and the one nearest the optical axis is
-the forward VP (with under ``min_inliers`` lines of its own, it is taken orthogonal to
-the other two). Without ``camera``: the dominant VP in the forward region with a fair
+The forward VP. With ``camera`` (``manhattan=True``), Manhattan triplets are seeded by
+every dominant VP and by the ``EXTRA_SEEDS`` best-supported candidate intersections (a
+dominant VP takes its lines away, so a strong false crossing, a door frame's edge across a
+floor boundary, can take the forward VP's lines before it is found): for each strong line
+k, ``d2 = d1 x n_k`` (orthogonal to the seed direction ``d1``, on line k's interpretation
+plane ``n_k = K^T l_k``) and ``d3 = d1 x d2``; a triplet scores the consensus of each line
+with the best of its three VPs. A few lines often fit several triplets alike; an upright
+camera decides (:func:`_break_tie`): a best triplet whose vertical member is tilted more
+than ``MAX_TILT_DEG`` gives way to an upright one within ``TILTED_MARGIN`` of its score, and
+of the triplets within ``TRIPLET_TIE`` of the best, those tilted within ``UPRIGHT_DEG`` of
+the most upright compete by score. The member nearest the optical axis is the forward VP,
+refined on its own lines. A member the triplet derived by orthogonality (seeded by the
+vertical VP, whose tilt short nearly parallel lines measure poorly) gives way to a dominant
+VP within ``SNAP_DEG`` with ``SNAP_GAIN`` times its support; with too few lines of its own,
+to the best candidate within ``SNAP_DEG``, or else to the direction orthogonal to the other
+two. Without ``camera``: the dominant VP in the forward region with a fair
 share of support that lies nearest the image centre; failing that, the best candidate in
 the region. A last fit uses every line that no other dominant VP claimed, then tightens
 the inlier band to the inliers' own spread (adaptive scale).
@@ -861,31 +870,27 @@ class _RobustVP:
         D1 = self.to_dir(S)
         rho1 = self.kernel(S)  # (S, N)
         Nc = Nk[self.cand_lines]
-        parts, stack = [], []
-        for si, d1 in enumerate(D1):
-            D2 = _cross(d1[None], Nc)
-            n2 = np.linalg.norm(D2, axis=1)
-            use = n2 > 1e-6
-            if use.any():
-                D2 = D2[use] / n2[use, None]
-                D3 = _cross(d1[None], D2)
-                parts.append((si, d1, D2, D3))
-                stack += [D2, D3]
-        if not parts:
+        D2 = np.cross(D1[:, None, :], Nc[None, :, :])  # (S, M, 3)
+        n2 = np.linalg.norm(D2, axis=2)
+        use = n2 > 1e-6
+        if not use.any():
             return None
-        R = self.kernel(self.from_dir(np.vstack(stack)))
-        best, o = [], 0
-        for si, d1, D2, D3 in parts:
-            m = len(D2)
-            rho2, rho3 = R[o:o + m], R[o + m:o + 2 * m]
-            o += 2 * m
-            score = (np.maximum(np.maximum(rho2, rho3), rho1[si][None]) * self.wts).sum(axis=1)
-            k = int(np.argmax(score))
-            best.append((float(score[k]), seeds[si][1], d1, D2[k], D3[k]))
-            up = _tilts(d1, D2, D3) <= MAX_TILT_DEG  # and the seed's best upright triplet
-            if not up[k] and up.any():
-                k = int(np.argmax(np.where(up, score, -1.0)))
-                best.append((float(score[k]), seeds[si][1], d1, D2[k], D3[k]))
+        D2 = np.where(use[:, :, None], D2 / np.where(use, n2, 1.0)[:, :, None], D1[:, None, [1, 2, 0]])
+        D3 = np.cross(D1[:, None, :], D2)
+        ns, m = use.shape
+        R = self.kernel(self.from_dir(np.vstack([D2.reshape(-1, 3), D3.reshape(-1, 3)])))
+        rho = np.maximum(np.maximum(R[:ns * m].reshape(ns, m, -1), R[ns * m:].reshape(ns, m, -1)), rho1[:, None, :])
+        score = np.where(use, (rho * self.wts).sum(axis=2), -1.0)  # (S, M)
+        upright = _tilts(D1[:, None, :], D2, D3) <= MAX_TILT_DEG
+        best = []
+        for si in range(ns):
+            if not use[si].any():
+                continue
+            # the seed's best triplet, and its best upright one (a tilted best may give way)
+            ks = [int(np.argmax(score[si]))]
+            if not upright[si, ks[0]] and (upright[si] & use[si]).any():
+                ks.append(int(np.argmax(np.where(upright[si] & use[si], score[si], -1.0))))
+            best += [(float(score[si, k]), seeds[si][1], D1[si], D2[si, k], D3[si, k]) for k in ks]
         return _break_tie(best, TRIPLET_TIE)[1:]
 
     def manhattan_forward(self):
@@ -1071,14 +1076,13 @@ class _RobustVP:
         return None
 
 
-def _tilts(d1: np.ndarray, D2: np.ndarray, D3: np.ndarray) -> np.ndarray:
-    """Degrees from the camera's y axis of the vertical members of triplets ``(d1, D2[i],
-    D3[i])``: of the two members other than the forward one (largest ``|z|``), the one of
-    largest ``|y|``."""
-    A = np.abs(np.stack([np.broadcast_to(d1, D2.shape), D2, D3], axis=1))  # (m, member, xyz)
-    Y = A[:, :, 1].copy()
-    Y[np.arange(len(A)), np.argmax(A[:, :, 2], axis=1)] = -1.0
-    return np.degrees(np.arccos(np.minimum(1.0, Y.max(axis=1))))
+def _tilts(D1: np.ndarray, D2: np.ndarray, D3: np.ndarray) -> np.ndarray:
+    """Degrees from the camera's y axis of the vertical members of triplets ``(D1, D2, D3)``
+    (arrays of unit directions that broadcast to ``(..., 3)``): of the two members other than
+    the forward one (largest ``|z|``), the one of largest ``|y|``."""
+    A = np.abs(np.stack(np.broadcast_arrays(D1, D2, D3), axis=-2))  # (..., member, xyz)
+    Y = np.where(np.arange(3) == np.argmax(A[..., 2], axis=-1)[..., None], -1.0, A[..., 1])
+    return np.degrees(np.arccos(np.minimum(1.0, Y.max(axis=-1))))
 
 
 def _break_tie(triplets: list, tie: float):
@@ -1094,7 +1098,7 @@ def _break_tie(triplets: list, tie: float):
     by order).
     """
     score = np.array([t[0] for t in triplets])
-    tilt = np.array([_tilts(t[2], t[3][None], t[4][None])[0] for t in triplets])
+    tilt = _tilts(*(np.array([t[j] for t in triplets]) for j in (2, 3, 4)))
     pool = (tilt <= MAX_TILT_DEG) & (score >= (1.0 - TILTED_MARGIN) * score.max())
     if not pool.any():
         pool[:] = True
