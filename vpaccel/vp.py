@@ -875,7 +875,9 @@ class _RobustVP:
         use = n2 > 1e-6
         if not use.any():
             return None
-        D2 = np.where(use[:, :, None], D2 / np.where(use, n2, 1.0)[:, :, None], D1[:, None, [1, 2, 0]])
+        alt = np.cross(D1, np.eye(3)[np.argmin(np.abs(D1), axis=1)])  # unused slots: any unit normal
+        alt /= np.linalg.norm(alt, axis=1, keepdims=True)
+        D2 = np.where(use[:, :, None], D2 / np.where(use, n2, 1.0)[:, :, None], alt[:, None, :])
         D3 = np.cross(D1[:, None, :], D2)
         ns, m = use.shape
         R = self.kernel(self.from_dir(np.vstack([D2.reshape(-1, 3), D3.reshape(-1, 3)])))
