@@ -950,12 +950,13 @@ class _RobustVP:
         best = [mf[0], mf[1], self.support(self.residuals(mf[0]), w)]
         bar = best[2] * (SNAP_GAIN if best[1].sum() >= need else 1.0)
         starts = [g.v for g in self.found if abs(float(self.to_dir(g.v[None])[0] @ d)) >= cos_snap]
-        cone = np.abs(self.cand_dirs() @ d) >= cos_snap
-        if self.inside is not None:
-            cone &= self.inside
-        if best[1].sum() < need and cone.any():  # (with enough lines, a photo's clutter wins there)
-            idx = np.flatnonzero(cone)
-            starts.append(self.V[int(idx[int(np.argmax(self.candidate_scores(w)[idx]))])])
+        if best[1].sum() < need:  # (not otherwise: with many lines, a photo's clutter wins there)
+            cone = np.abs(self.cand_dirs() @ d) >= cos_snap
+            if self.inside is not None:
+                cone &= self.inside
+            if cone.any():
+                idx = np.flatnonzero(cone)
+                starts.append(self.V[int(idx[int(np.argmax(self.candidate_scores(w)[idx]))])])
         for v0 in starts:
             v = self.refine(v0.copy(), w)
             if abs(float(self.to_dir(v[None])[0] @ d)) < cos_snap or not self.forward_ok(v):
