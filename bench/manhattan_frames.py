@@ -83,22 +83,40 @@ class Scene:
 
 
 def why(scene: Scene, det, vt) -> None:
-    """The robust estimator's steps on this detection's segments."""
+    """The robust estimator's steps on this detection's segments, as the default preset
+    calls it (``vpaccel.stages``: segment weights ``sqrt(length * support)``, midpoints,
+    48 pair lines; every other option at ``vp_robust``'s default)."""
+    import inspect
+
     from vpaccel import vp as V
 
     seg = det.segments
-    lines, votes, pts = seg.lines, np.sqrt(seg.lengths * seg.weights), seg.midpoints
-    h, w = int(scene.cam.height), int(scene.cam.width)
-    o = V._robust_options(1.5, 0.5, 3.0, 60.0, 1.5, 48, 3, 0.3, 3.0, True, 0.1, 2, 20)
-    L, ok = V._unit_lines(np.asarray(lines, float))
-    r = V._RobustVP(L, ok, np.asarray(votes, float), np.asarray(pts, float), scene.cam.K, (h, w), "forward", o)
+    defaults = {k: p.default for k, p in inspect.signature(V.vp_robust).parameters.items()
+                if p.default is not inspect.Parameter.empty}
+    defaults["max_pair_lines"] = 48
+    names = ("sigma_px", "sigma_deg", "chi", "forward_deg", "forward_radius", "max_pair_lines", "n_vps",
+             "forward_share", "orth_deg", "manhattan", "min_scale", "min_inliers", "max_iter")
+    o = V._robust_options(*(defaults[k] for k in names))
+    L, ok = V._unit_lines(np.asarray(seg.lines, float))
+    votes = np.sqrt(seg.lengths * seg.weights)
+    r = V._RobustVP(L, ok, votes, seg.midpoints, scene.cam.K, (scene.cam.height, scene.cam.width), "forward", o)
     r.candidates()
     r.dominant_vps()
-    px = lambda v: np.round(V._to_pixel_point(r.to_pixels(v))[0] or (np.inf, np.inf), 1)  # noqa: E731
+
+    def px(v):
+        return np.round(V._to_pixel_point(r.to_pixels(v))[0] or (np.inf, np.inf), 1)
+
     print(f"  true VP {np.round(vt, 1)}; {int(ok.sum())} lines")
     for i, f in enumerate(r.found):
         d = r.to_dir(f.v[None])[0]
         print(f"  dominant {i}: {px(f.v)} score {f.score:.2f} n_in {int(f.inliers.sum())} dir {np.round(d, 3)}")
+    t = r.manhattan_triplet()
+    if t is not None:
+        D = np.vstack(t[1:])
+        f = int(np.argmax(np.abs(D[:, 2])))
+        tilt = float(V._tilts(D[0], D[1], D[2]))
+        print(f"  triplet: pair {t[0]}, forward member {px(r.from_dir(D[f][None])[0])} "
+              f"({'the seed' if f == 0 else 'derived'}), vertical tilted {tilt:.1f} deg")
     for name in ("manhattan_forward", "choose_forward", "best_in_region"):
         c = getattr(r, name)()
         if c is None:
@@ -107,6 +125,7 @@ def why(scene: Scene, det, vt) -> None:
         est = r.finish(c)
         print(f"  {name}: chosen {px(c.v)} n_in {int(c.inliers.sum())} -> "
               f"{None if est is None else np.round(est.vp, 1)}")
+    print("  (the estimate is the first of these that holds up)")
 
 
 def run_frames(rows: list, args) -> list:
@@ -126,8 +145,8 @@ def run_frames(rows: list, args) -> list:
         if not args.quiet:
             vp = None if d.vp is None else np.round(d.vp, 1).tolist()
             was = f"was {p['err_rad']:.3f}/{p['conf']:.2f}" if "err_rad" in p else ""
-            print(f"{i:2d} {p['res']} {p.get('corridor', 'thesis')} seed {p['seed']} k {p['k']:2d} x {p['x']:5.2f}: err {err:.3f} rad conf "
-                  f"{d.confidence:.2f} vp {vp} vt {np.round(vt, 1).tolist()} {was}")
+            print(f"{i:2d} {p['res']} {p.get('corridor', 'thesis')} seed {p['seed']} k {p['k']:2d} x {p['x']:5.2f}: "
+                  f"err {err:.3f} rad conf {d.confidence:.2f} vp {vp} vt {np.round(vt, 1).tolist()} {was}")
         if args.why:
             why(sc, d, vt)
     return out
