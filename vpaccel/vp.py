@@ -875,17 +875,16 @@ class _RobustVP:
         use = n2 > 1e-6
         if not use.any():
             return None
-        alt = np.cross(D1, np.eye(3)[np.argmin(np.abs(D1), axis=1)])  # unused slots: any unit normal
-        alt /= np.linalg.norm(alt, axis=1, keepdims=True)
-        D2 = np.where(use[:, :, None], D2 / np.where(use, n2, 1.0)[:, :, None], alt[:, None, :])
+        D2 = D2 / np.where(use, n2, 1.0)[:, :, None]
         D3 = np.cross(D1[:, None, :], D2)
-        ns, m = use.shape
-        R = self.kernel(self.from_dir(np.vstack([D2.reshape(-1, 3), D3.reshape(-1, 3)])))
-        rho = np.maximum(np.maximum(R[:ns * m].reshape(ns, m, -1), R[ns * m:].reshape(ns, m, -1)), rho1[:, None, :])
-        score = np.where(use, (rho * self.wts).sum(axis=2), -1.0)  # (S, M)
+        si_, k_ = np.nonzero(use)  # the triplets that exist, scored against every line
+        u = len(si_)
+        R = self.kernel(self.from_dir(np.vstack([D2[si_, k_], D3[si_, k_]])))
+        score = np.full(use.shape, -1.0)  # (S, M)
+        score[si_, k_] = (np.maximum(np.maximum(R[:u], R[u:]), rho1[si_]) * self.wts).sum(axis=1)
         upright = _tilts(D1[:, None, :], D2, D3) <= MAX_TILT_DEG
         best = []
-        for si in range(ns):
+        for si in range(len(D1)):
             if not use[si].any():
                 continue
             # the seed's best triplet, and its best upright one (a tilted best may give way)
