@@ -125,9 +125,13 @@ MAX_COORD = 1e7
 
 #: Manhattan triplets (with ``camera``): besides the dominant VPs, this many of the
 #: best-supported candidate intersections seed them, each at least ``SEED_SEP_DEG`` degrees
-#: from every seed before it (:meth:`_RobustVP.triplet_seeds`).
+#: from every seed before it (:meth:`_RobustVP.triplet_seeds`); their second member comes
+#: from the ``EXTRA_SEED_LINES`` strongest lines (the dominant VPs': from all pair lines).
+#: 24 instead of 48 lines changed no answer on the renders, YUD or the flight poses measured
+#: (docs/readme-manhattan.md) and saves a sixth of the step's time.
 EXTRA_SEEDS = 8
 SEED_SEP_DEG = 3.0
+EXTRA_SEED_LINES = 24
 #: Triplets scoring within this fraction of the best are a tie, broken by the most upright
 #: vertical member (within ``UPRIGHT_DEG``; :func:`_break_tie`).
 TRIPLET_TIE = 0.05
@@ -873,6 +877,10 @@ class _RobustVP:
         D2 = np.cross(D1[:, None, :], Nc[None, :, :])  # (S, M, 3)
         n2 = np.linalg.norm(D2, axis=2)
         use = n2 > 1e-6
+        if EXTRA_SEED_LINES < len(Nc):  # the extra seeds' d2 on the strongest lines only
+            wc = self.wts[self.cand_lines]
+            weak = np.lexsort((np.arange(len(wc)), -wc))[EXTRA_SEED_LINES:]
+            use[len(self.found):, weak] = False
         if not use.any():
             return None
         D2 = D2 / np.where(use, n2, 1.0)[:, :, None]
