@@ -33,13 +33,22 @@ through the residuals themselves. Its inliers are then taken away and the next
 dominant VP is found, ``n_vps`` times: a corridor's forward VP competes with the
 vertical family (door edges) and the lateral one (end wall, door tops).
 
-The forward VP. With ``camera`` (``manhattan=True``), every dominant VP seeds Manhattan
-triplets: for each strong line k, ``d2 = d1 x n_k`` (orthogonal to the seed direction
-``d1``, on line k's interpretation plane ``n_k = K^T l_k``) and ``d3 = d1 x d2``; a
-triplet scores the consensus of each line with the best of its three VPs. Of the best
-triplet, each VP is refined on its own lines and the one nearest the optical axis is
-the forward VP (with under ``min_inliers`` lines of its own, it is taken orthogonal to
-the other two). Without ``camera``: the dominant VP in the forward region with a fair
+The forward VP. With ``camera`` (``manhattan=True``), Manhattan triplets are seeded by
+every dominant VP and by the ``EXTRA_SEEDS`` best-supported candidate intersections (a
+dominant VP takes its lines away, so a strong false crossing, a door frame's edge across a
+floor boundary, can take the forward VP's lines before it is found): for each strong line
+k, ``d2 = d1 x n_k`` (orthogonal to the seed direction ``d1``, on line k's interpretation
+plane ``n_k = K^T l_k``) and ``d3 = d1 x d2``; a triplet scores the consensus of each line
+with the best of its three VPs. A few lines often fit several triplets alike; an upright
+camera decides (:func:`_break_tie`): a best triplet whose vertical member is tilted more
+than ``MAX_TILT_DEG`` gives way to an upright one within ``TILTED_MARGIN`` of its score, and
+of the triplets within ``TRIPLET_TIE`` of the best, those tilted within ``UPRIGHT_DEG`` of
+the most upright compete by score. The member nearest the optical axis is the forward VP,
+refined on its own lines. A member the triplet derived by orthogonality (seeded by the
+vertical VP, whose tilt short nearly parallel lines measure poorly) gives way to a dominant
+VP within ``SNAP_DEG`` with ``SNAP_GAIN`` times its support; with too few lines of its own,
+to the best candidate within ``SNAP_DEG``, or else to the direction orthogonal to the other
+two. Without ``camera``: the dominant VP in the forward region with a fair
 share of support that lies nearest the image centre; failing that, the best candidate in
 the region. A last fit uses every line that no other dominant VP claimed, then tightens
 the inlier band to the inliers' own spread (adaptive scale).
@@ -113,6 +122,29 @@ __all__ = [
 #: Coordinates beyond this many pixels from the image centre are reported as "at infinity"
 #: (``vp=None``, ``at_infinity=True``, the direction kept in ``vp_h``).
 MAX_COORD = 1e7
+
+#: Manhattan triplets (with ``camera``): besides the dominant VPs, this many of the
+#: best-supported candidate intersections seed them, each at least ``SEED_SEP_DEG`` degrees
+#: from every seed before it (:meth:`_RobustVP.triplet_seeds`); their second member comes
+#: from the ``EXTRA_SEED_LINES`` strongest lines (the dominant VPs': from all pair lines).
+#: 24 instead of 48 lines changed no answer on the renders, YUD or the flight poses measured
+#: (docs/readme-manhattan.md) and saves a sixth of the step's time.
+EXTRA_SEEDS = 8
+SEED_SEP_DEG = 3.0
+EXTRA_SEED_LINES = 24
+#: Triplets scoring within this fraction of the best are a tie, broken by the most upright
+#: vertical member (within ``UPRIGHT_DEG``; :func:`_break_tie`).
+TRIPLET_TIE = 0.05
+UPRIGHT_DEG = 2.0
+#: A triplet whose vertical member is tilted more than this from the image's vertical gives
+#: way to an upright one scoring within ``TILTED_MARGIN`` of it (an upright camera: a drone,
+#: a robot, a hand-held one; YUD's photos: at most 17 degrees).
+MAX_TILT_DEG = 30.0
+TILTED_MARGIN = 0.2
+#: A triplet's forward member derived by orthogonality gives way to a VP within ``SNAP_DEG``
+#: degrees of it with ``SNAP_GAIN`` times its support (:meth:`_RobustVP.locate_forward`).
+SNAP_DEG = 6.0
+SNAP_GAIN = 1.25
 
 try:  # np.linalg.eigh without its per-call wrapper (same LAPACK routine, same result)
     from numpy.linalg._umath_linalg import eigh_lo as _eigh_lo
@@ -791,52 +823,99 @@ class _RobustVP:
             self.found.append(_Dominant(v, k, self.support(r, self.wts), inl))
             w_left = np.where(inl, 0.0, w_left)
 
+    def triplet_seeds(self) -> list:
+        """Seeds of the Manhattan triplets, ``(v, pair)``: the dominant VPs, then the
+        best-supported candidate intersections (consensus over all lines), each at least
+        ``SEED_SEP_DEG`` from every seed before it.
+
+        The dominant VPs alone are not enough: each takes its inlier lines away, so a strong
+        false crossing (a door frame's long vertical edge, often in several collinear
+        pieces, across a floor boundary) can take the lines of the true forward VP, which is
+        then no dominant VP and seeds no triplet.
+        """
+        seeds = [(f.v, int(f.pair)) for f in self.found]
+        if EXTRA_SEEDS <= 0:
+            return seeds
+        score = self.candidate_scores(self.wts)
+        D = self.cand_dirs()
+        cos_sep = math.cos(math.radians(SEED_SEP_DEG))
+        alive = score > 0
+        for v, _ in seeds:
+            alive &= np.abs(D @ self.to_dir(v[None])[0]) < cos_sep
+        for _ in range(EXTRA_SEEDS):
+            if not alive.any():
+                break
+            k = int(np.argmax(np.where(alive, score, -1.0)))  # first maximum: ties by index
+            seeds.append((self.V[k], k))
+            alive &= np.abs(D @ D[k]) < cos_sep
+        return seeds
+
+    def candidate_scores(self, w: np.ndarray) -> np.ndarray:
+        """Consensus of every candidate under line weights ``w``."""
+        if self.rho_all is not None:
+            return self.rho_all @ w
+        return np.concatenate([self.kernel(self.V[s:s + 4096]) @ w for s in range(0, len(self.V), 4096)])
+
+    def cand_dirs(self) -> np.ndarray:
+        """Unit camera directions of the candidates (computed once)."""
+        if getattr(self, "_cand_dirs", None) is None:
+            self._cand_dirs = self.to_dir(self.V)
+        return self._cand_dirs
+
     def manhattan_triplet(self):
-        """The best Manhattan triplet seeded by the dominant VPs, ``(seed, d1, d2, d3)``.
+        """The best Manhattan triplet, ``(pair, d1, d2, d3)``, seeded by :meth:`triplet_seeds`.
 
         For a seed direction d1 and each strong line k, d2 = d1 x n_k (orthogonal to d1, on
         line k's interpretation plane, n_k = K^T l_k) and d3 = d1 x d2; the triplet's score
-        is the vote-weighted consensus of each line with the best of its three VPs.
+        is the vote-weighted consensus of each line with the best of its three VPs. Of the
+        seeds' best triplets, those within ``TRIPLET_TIE`` of the best score are a tie (few
+        lines fit several triplets alike), broken by :func:`_break_tie`.
         """
         c, s = self.centre, self.scale
         G = np.linalg.solve(self.K, np.array([[s, 0.0, c[0]], [0.0, s, c[1]], [0.0, 0.0, 1.0]]))
         Nk = np.linalg.solve(G.T, self.Ln.T).T  # interpretation-plane normals, G^-T l
         Nk = Nk / np.linalg.norm(Nk, axis=1, keepdims=True)
-        seeds = np.array([f.v for f in self.found])  # all seeds' candidate triplets at once
-        D1 = self.to_dir(seeds)
-        rho1 = self.kernel(seeds)  # (S, N)
+        seeds = self.triplet_seeds()
+        S = np.array([v for v, _ in seeds])  # all seeds' candidate triplets at once
+        D1 = self.to_dir(S)
+        rho1 = self.kernel(S)  # (S, N)
         Nc = Nk[self.cand_lines]
-        parts, stack = [], []
-        for si, d1 in enumerate(D1):
-            D2 = _cross(d1[None], Nc)
-            n2 = np.linalg.norm(D2, axis=1)
-            use = n2 > 1e-6
-            if use.any():
-                D2 = D2[use] / n2[use, None]
-                D3 = _cross(d1[None], D2)
-                parts.append((si, d1, D2, D3))
-                stack += [D2, D3]
-        if not parts:
+        D2 = np.cross(D1[:, None, :], Nc[None, :, :])  # (S, M, 3)
+        n2 = np.linalg.norm(D2, axis=2)
+        use = n2 > 1e-6
+        if EXTRA_SEED_LINES < len(Nc):  # the extra seeds' d2 on the strongest lines only
+            wc = self.wts[self.cand_lines]
+            weak = np.lexsort((np.arange(len(wc)), -wc))[EXTRA_SEED_LINES:]
+            use[len(self.found):, weak] = False
+        if not use.any():
             return None
-        R = self.kernel(self.from_dir(np.vstack(stack)))
-        best, o = (-1.0, None), 0
-        for si, d1, D2, D3 in parts:
-            m = len(D2)
-            rho2, rho3 = R[o:o + m], R[o + m:o + 2 * m]
-            o += 2 * m
-            score = (np.maximum(np.maximum(rho2, rho3), rho1[si][None]) * self.wts).sum(axis=1)
-            k = int(np.argmax(score))
-            if score[k] > best[0] + 1e-12:
-                best = (float(score[k]), (si, d1, D2[k], D3[k]))
-        return best[1]
+        D2 = D2 / np.where(use, n2, 1.0)[:, :, None]
+        D3 = np.cross(D1[:, None, :], D2)
+        si_, k_ = np.nonzero(use)  # the triplets that exist, scored against every line
+        u = len(si_)
+        R = self.kernel(self.from_dir(np.vstack([D2[si_, k_], D3[si_, k_]])))
+        score = np.full(use.shape, -1.0)  # (S, M)
+        score[si_, k_] = (np.maximum(np.maximum(R[:u], R[u:]), rho1[si_]) * self.wts).sum(axis=1)
+        upright = _tilts(D1[:, None, :], D2, D3) <= MAX_TILT_DEG
+        best = []
+        for si in range(len(D1)):
+            if not use[si].any():
+                continue
+            # the seed's best triplet, and its best upright one (a tilted best may give way)
+            ks = [int(np.argmax(score[si]))]
+            if not upright[si, ks[0]] and (upright[si] & use[si]).any():
+                ks.append(int(np.argmax(np.where(upright[si] & use[si], score[si], -1.0))))
+            best += [(float(score[si, k]), seeds[si][1], D1[si], D2[si, k], D3[si, k]) for k in ks]
+        return _break_tie(best, TRIPLET_TIE)[1:]
 
     def manhattan_forward(self):
-        """The member of the best Manhattan triplet nearest the optical axis, refined on
-        its own lines (orthogonal to the other two when it has too few)."""
+        """The forward member of the best Manhattan triplet (the member nearest the optical
+        axis), located on its own lines (:meth:`locate_forward`; orthogonal to the other two
+        members when it has too few)."""
         triplet = self.manhattan_triplet()
         if triplet is None:
             return None
-        si, d1, d2, d3 = triplet
+        pair, d1, d2, d3 = triplet
         Vt = self.from_dir(np.vstack([d1, d2, d3]))
         rho = self.kernel(Vt)  # (3, N)
         label = np.where(rho.max(axis=0) > 0, np.argmax(rho, axis=0), -1)
@@ -852,6 +931,8 @@ class _RobustVP:
             return [vj, self.ok & (label == j) & (np.abs(rj) < self.o.chi), self.support(rj, wj)]
 
         mf = member(f)
+        if f != 0:  # derived from the seed by orthogonality, not from lines of its own
+            mf = self.locate_forward((d1, d2, d3)[f], (label == f) | (label < 0), mf, need)
         if mf[1].sum() < need:
             # too little support of its own: the direction orthogonal to the other two
             # (only then are the other two members needed)
@@ -859,7 +940,46 @@ class _RobustVP:
             if a[1].sum() >= need and b[1].sum() >= need:
                 da, db = self.to_dir(np.vstack([a[0], b[0]]))
                 mf[0] = self.from_dir(np.cross(da, db)[None] / np.linalg.norm(np.cross(da, db)))[0]
-        return _Dominant(mf[0], int(self.found[si].pair), mf[2], mf[1])
+        return _Dominant(mf[0], int(pair), mf[2], mf[1])
+
+    def locate_forward(self, d: np.ndarray, free: np.ndarray, mf: list, need: int) -> list:
+        """The forward VP near the triplet's forward direction ``d``, ``[v, inliers,
+        support]``: the member ``mf`` (refined from ``d`` on its own lines), unless a dominant
+        VP within ``SNAP_DEG`` of ``d``, refined on the lines ``free`` of the other two
+        members, has ``SNAP_GAIN`` times its support on those lines; a member with fewer
+        than ``need`` inliers gives way to any better-supported one of those or of the best
+        candidate intersection within ``SNAP_DEG``.
+
+        The triplet places a member it derived by orthogonality only as well as its seed
+        allows: seeded by the vertical VP (short, nearly parallel lines at a small pitch:
+        its tilt is barely measured) the forward member lies a few degrees off, where its
+        own lines do not reach, and its refinement finds a local fit of a few stray lines;
+        the corridor's boundary lines, a dominant VP of their own, locate it themselves. A
+        member that fits nearly as well as such a VP is kept: it is the one orthogonal to
+        the other two.
+        """
+        w = np.where(free, self.wts, 0.0)
+        cos_snap = math.cos(math.radians(SNAP_DEG))
+        best = [mf[0], mf[1], self.support(self.residuals(mf[0]), w)]
+        bar = best[2] * (SNAP_GAIN if best[1].sum() >= need else 1.0)
+        starts = [g.v for g in self.found if abs(float(self.to_dir(g.v[None])[0] @ d)) >= cos_snap]
+        if best[1].sum() < need:  # (not otherwise: with many lines, a photo's clutter wins there)
+            cone = np.abs(self.cand_dirs() @ d) >= cos_snap
+            if self.inside is not None:
+                cone &= self.inside
+            if cone.any():
+                idx = np.flatnonzero(cone)
+                starts.append(self.V[int(idx[int(np.argmax(self.candidate_scores(w)[idx]))])])
+        for v0 in starts:
+            v = self.refine(v0.copy(), w)
+            if abs(float(self.to_dir(v[None])[0] @ d)) < cos_snap or not self.forward_ok(v):
+                continue
+            r = self.residuals(v)
+            inl = self.ok & free & (np.abs(r) < self.o.chi)
+            sup = self.support(r, w)
+            if inl.sum() >= min(need, max(2, self.o.min_inliers)) and sup > bar + 1e-12:
+                best, bar = [v, inl, sup], sup
+        return best
 
     def choose_forward(self):
         return _choose_forward(self.found, self.K, self.centre, self.scale, self.o.fwd_cos, self.o.fwd_r,
@@ -970,6 +1090,37 @@ class _RobustVP:
                 if est is not None:
                     return est
         return None
+
+
+def _tilts(D1: np.ndarray, D2: np.ndarray, D3: np.ndarray) -> np.ndarray:
+    """Degrees from the camera's y axis of the vertical members of triplets ``(D1, D2, D3)``
+    (arrays of unit directions that broadcast to ``(..., 3)``): of the two members other than
+    the forward one (largest ``|z|``), the one of largest ``|y|``."""
+    A = np.abs(np.stack(np.broadcast_arrays(D1, D2, D3), axis=-2))  # (..., member, xyz)
+    Y = np.where(np.arange(3) == np.argmax(A[..., 2], axis=-1)[..., None], -1.0, A[..., 1])
+    return np.degrees(np.arccos(np.minimum(1.0, Y.max(axis=-1))))
+
+
+def _break_tie(triplets: list, tie: float):
+    """The most plausible of ``(score, pair, d1, d2, d3)`` triplets for an upright camera.
+
+    A camera is held, or flown, nearly upright, while its heading against the corridor is
+    free; a few lines often fit a triplet tilted by tens of degrees as well as the right
+    one (a door frame's edge and a floor boundary explain each other's lines). So: when
+    the best-scoring triplet's vertical member is tilted more than ``MAX_TILT_DEG``
+    (:func:`_tilts`), the upright ones scoring within ``TILTED_MARGIN`` of it compete in
+    its place; of the competitors within ``tie`` (a fraction) of their best score, those
+    within ``UPRIGHT_DEG`` of the most upright one's tilt; of them, the best score (ties
+    by order).
+    """
+    score = np.array([t[0] for t in triplets])
+    tilt = _tilts(*(np.array([t[j] for t in triplets]) for j in (2, 3, 4)))
+    pool = (tilt <= MAX_TILT_DEG) & (score >= (1.0 - TILTED_MARGIN) * score.max())
+    if not pool.any():
+        pool[:] = True
+    pool &= score >= (1.0 - tie) * score[pool].max()
+    pool &= tilt <= tilt[pool].min() + UPRIGHT_DEG
+    return triplets[int(np.argmax(np.where(pool, score, -np.inf)))]
 
 
 def _forward_ok(v, target, K, centre, scale, fwd_cos, fwd_r, shape) -> bool:
