@@ -74,7 +74,8 @@ def _where(exc: BaseException) -> str:
 
 
 def _defect(section: str, entry: str, what: str, answer: str) -> None:
-    DEFECTS.append((section, entry, what, (" ".join(answer.split())[:240] + answer[answer.rfind(" [at "):] if " [at " in answer else " ".join(answer.split())[:300])))
+    head, at, tail = answer.partition(" [at ")
+    DEFECTS.append((section, entry, what, " ".join(head.split())[:240] + (at + tail if at else "")))
     OUTCOMES[entry]["DEFECT"] += 1
 
 
@@ -137,7 +138,7 @@ def invalid(out: Any, *, finite_arrays: bool = False, depth: int = 0) -> str | N
     if name in ("Command", "TrackUpdate", "CorridorPose", "VPOffsetCalibration", "Pose", "LinearModel"):
         for f in dataclasses.fields(out):
             v = getattr(out, f.name)
-            if v is None or isinstance(v, (str, bool, dict)) or f.name in ("fits", "nis"):
+            if v is None or isinstance(v, (str, bool, dict)) or f.name in ("fits", "nis", "residual_std"):
                 continue
             if not _finite(v):
                 return f"{name}.{f.name} = {v!r}"

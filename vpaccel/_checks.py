@@ -20,6 +20,11 @@ __all__ = [
     "check_choice",
     "check_number",
     "check_int",
+    "check_flag",
+    "check_text",
+    "check_point",
+    "real_array",
+    "describe",
     "ImageInfo",
     "prepare_frame",
     "FRAME_DTYPES",
@@ -123,10 +128,25 @@ def _scalar_warp_types() -> tuple:
     return _scalar_cache
 
 
+def describe(value: Any, limit: int = 60) -> str:
+    """A short, one-line account of ``value`` for an error message: an array by its type,
+    shape and dtype (never its values), anything else by its type and a cut ``repr``."""
+    if isinstance(value, np.ndarray) or is_warp_array(value):
+        kind = "a Warp array" if is_warp_array(value) else "an array"
+        return f"{kind} of shape {tuple(value.shape)} and dtype {getattr(value.dtype, '__name__', value.dtype)}"
+    try:
+        text = " ".join(repr(value).split())
+    except Exception:  # noqa: BLE001 - a repr that raises still gets a message
+        text = "?"
+    if len(text) > limit:
+        text = text[: limit - 3] + "..."
+    return f"{type(value).__name__} {text}"
+
+
 def check_int(value: Any, name: str, *, lo: int | None = None, hi: int | None = None) -> int:
     """An integer (not bool) within [lo, hi]."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"`{name}` must be an integer; got {type(value).__name__} {value!r}")
+        raise TypeError(f"`{name}` must be an integer; got {describe(value)}")
     v = int(value)
     if (lo is not None and v < lo) or (hi is not None and v > hi):
         rng = f"in [{lo}, {hi}]" if lo is not None and hi is not None else (f">= {lo}" if lo is not None else f"<= {hi}")
@@ -146,7 +166,7 @@ def check_number(value: Any, name: str, *, lo: float | None = None, hi: float | 
                  positive: bool = False, finite: bool = True) -> float:
     """A real number (not bool), finite; > 0 when ``positive``; within [lo, hi] when given."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"`{name}` must be a real number; got {type(value).__name__} {value!r}")
+        raise TypeError(f"`{name}` must be a real number; got {describe(value)}")
     v = float(value)
     if finite and not np.isfinite(v):
         raise ValueError(f"`{name}` must be finite; got {v}")
@@ -165,11 +185,71 @@ def check_number(value: Any, name: str, *, lo: float | None = None, hi: float | 
 def check_choice(value: Any, name: str, choices: Sequence[str]) -> str:
     """One of ``choices`` (strings, case-insensitive)."""
     if not isinstance(value, str):
-        raise TypeError(f"`{name}` must be one of {', '.join(map(repr, choices))}; got {type(value).__name__} {value!r}")
+        raise TypeError(f"`{name}` must be one of {', '.join(map(repr, choices))}; got {describe(value)}")
     v = value.lower()
     if v not in choices:
-        raise ValueError(f"`{name}` must be one of {', '.join(map(repr, choices))}; got {value!r}")
+        raise ValueError(f"`{name}` must be one of {', '.join(map(repr, choices))}; got {describe(value)[4:]}")
     return v
+
+
+def check_flag(value: Any, name: str) -> bool:
+    """A bool (or numpy bool): ``if array:`` would raise numpy's ambiguity error instead."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"`{name}` must be True or False; got {describe(value)}")
+    return bool(value)
+
+
+def check_text(value: Any, name: str, *, optional: bool = False) -> str | None:
+    """A str (or None when ``optional``)."""
+    if value is None and optional:
+        return None
+    if not isinstance(value, str):
+        raise TypeError(f"`{name}` must be a str{' or None' if optional else ''}; got {describe(value)}")
+    return value
+
+
+def real_array(value: Any, name: str, *, shape: Sequence = (), finite: bool = True, what: str | None = None) -> np.ndarray:
+    """``value`` (array-like of real numbers) as a float64 numpy array, checked.
+
+    ``shape``: the allowed shapes, each a tuple with ``None`` for any length (``((None, 3),)``
+    for (N, 3) rows; ``((2,), (3,))`` for a point or a homogeneous point); empty: any shape.
+    Strings, bytes, None, dicts, ragged sequences, complex, bool and object values that are
+    not numbers raise ``TypeError``; a wrong shape or (with ``finite``) NaN/inf raise
+    ``ValueError``. ``what``: the expectation in words for the message (default from ``shape``).
+    """
+    shapes = [tuple(sh) for sh in shape]
+    want = what or (" or ".join("(" + ", ".join("N" if n is None else str(n) for n in sh) + ("," if len(sh) == 1 else "") + ")"
+                                for sh in shapes) + " array" if shapes else "an array")
+    want = f"`{name}` must be {'a ' if shapes and not what else ''}{want} of real numbers"
+    if is_warp_array(value):
+        value = value.numpy()
+    if value is None or isinstance(value, (str, bytes, dict, set)):
+        raise TypeError(f"{want}; got {describe(value)}")
+    try:
+        a = np.asarray(value)
+    except (ValueError, TypeError):
+        raise TypeError(f"{want}; got a ragged sequence ({describe(value)})") from None
+    if a.dtype.kind == "O":
+        try:
+            a = a.astype(np.float64)
+        except (ValueError, TypeError):
+            raise TypeError(f"{want}; got {describe(value)}") from None
+    if a.dtype.kind not in "iuf":
+        raise TypeError(f"{want}; got {describe(a)}")
+    if shapes and not any(len(sh) == a.ndim and all(n is None or n == m for n, m in zip(sh, a.shape)) for sh in shapes):
+        raise ValueError(f"{want}; got shape {a.shape}")
+    a = a.astype(np.float64, copy=False)
+    if finite and not np.isfinite(a).all():
+        raise ValueError(f"`{name}` must hold finite values; got {'NaN' if np.isnan(a).any() else 'infinite values'}")
+    return a
+
+
+def check_point(value: Any, name: str, *, optional: bool = False) -> tuple | None:
+    """A finite image point ``(x, y)`` as a tuple of floats (None passes when ``optional``)."""
+    if value is None and optional:
+        return None
+    p = real_array(value, name, shape=((2,),), what="a finite point (x, y)")
+    return float(p[0]), float(p[1])
 
 
 #: dtypes that :func:`prepare_frame` takes (all but uint8 are converted on the host).

@@ -158,13 +158,16 @@ def run(args: argparse.Namespace) -> int:
     preset = getattr(args, "preset", None) or "default"
     det_obj = tracker = K = dist = writer = shape = None
     pose = None
-    n = 0
+    n = damaged = 0
     try:
         for i, fr in enumerate(iter_frames([args.source])):
             if args.max_frames and i >= args.max_frames:
                 break
             if not fr.ok:  # damaged or unreadable: named, skipped, never tracked as clean
+                damaged += 1
                 print(f"vpaccel track: {fr.name}: {fr.damaged}; skipped", file=sys.stderr)
+                if as_json:
+                    print(json.dumps({"frame": fr.name, "damaged": fr.damaged, "skipped": True}), flush=True)
                 continue
             name, frame = fr.name, fr.image
             t0 = time.perf_counter()
@@ -197,7 +200,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"`source` {args.source!r} gave no frames")
     if args.out and not quiet:
         print(f"wrote {args.out} ({n} frames)", file=sys.stderr)
-    return 0
+    return 1 if damaged else 0  # as ``detect``: damaged input is exit 1, its good frames kept
 
 
 def _open_writer(path, fps, shape):

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import check_number
+from ._checks import check_flag, check_int, check_number, check_point, describe, real_array
 
 __all__ = [
     "Command",
@@ -76,8 +76,9 @@ class Command:
         for name in ("roll", "pitch", "vz", "yaw_rate"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
-                raise TypeError(f"`{name}` must be a finite real number; got {v!r}")
+                raise TypeError(f"`{name}` must be a finite real number; got {describe(v)}")
             object.__setattr__(self, name, _clip1(v))
+        object.__setattr__(self, "land", check_flag(self.land, "land"))
 
     def as_array(self) -> np.ndarray:
         """``(pitch, roll, vz, yaw_rate)``: the command on the model's axes x, y, z, yaw."""
@@ -104,12 +105,12 @@ ARDRONE2_LIMITS = Limits()
 
 def _pan_tilt(vp: Any, camera: Any) -> tuple[float, float]:
     """The camera angles of the VP, ``atan((vx - cx) / fx)`` and ``atan((vy - cy) / fy)``."""
-    K = np.asarray(getattr(camera, "K", camera), dtype=np.float64)
-    if K.shape != (3, 3):
-        raise ValueError(f"`camera` must be a vpaccel.Camera or a 3x3 K; got {type(camera).__name__}")
-    v = np.asarray(vp, dtype=np.float64).reshape(-1)
-    if v.shape != (2,) or not np.isfinite(v).all():
-        raise ValueError(f"`vp` must be a finite (vx, vy); got {vp!r}")
+    from .camera import camera_matrix  # the one check of ``camera=`` arguments
+
+    K = camera_matrix(camera, "camera")
+    if K is None:
+        raise TypeError("`camera` must be a vpaccel.Camera or a 3x3 K; got None")
+    v = check_point(vp, "vp")
     return math.atan((v[0] - K[0, 2]) / K[0, 0]), math.atan((v[1] - K[1, 2]) / K[1, 1])
 
 
@@ -151,8 +152,8 @@ class ThesisController:
         self.kp = check_number(kp, "kp")
         self.kd = check_number(kd, "kd")
         self.vz_limit = check_number(vz_limit, "vz_limit", lo=0.0, hi=1.0)
-        self.land_lines = int(land_lines)
-        self.land_after = int(land_after)
+        self.land_lines = check_int(land_lines, "land_lines", lo=0)
+        self.land_after = check_int(land_after, "land_after", lo=0)
         self.count = 0
         self.past_altd = 0.0  # the listing starts from past_altd = 0
         self.landed = False
@@ -188,7 +189,7 @@ class ThesisController:
         target = self.altitude_target_m * 1000.0
         vz = self.kp * (target - altd) / 100.0 + self.kd * (self.past_altd - altd) / 100.0
         vz = max(min(vz, self.vz_limit), -self.vz_limit)
-        land = int(lines_seen) < self.land_lines and self.count > self.land_after
+        land = check_int(lines_seen, "lines_seen", lo=0) < self.land_lines and self.count > self.land_after
         self.count += 1
         self.past_altd = altd
         if land or self.landed:
@@ -234,10 +235,8 @@ class LinearModel:
 
     def __post_init__(self):
         for name in ("ka", "kb"):
-            v = tuple(float(x) for x in getattr(self, name))
-            if len(v) != 4 or not all(math.isfinite(x) for x in v):
-                raise ValueError(f"`{name}` must hold 4 finite values (x, y, z, yaw); got {getattr(self, name)!r}")
-            object.__setattr__(self, name, v)
+            v = real_array(getattr(self, name), name, shape=((4,),), what="4 finite values (x, y, z, yaw)")
+            object.__setattr__(self, name, tuple(float(x) for x in v))
         if any(k == 0 for k in self.ka):
             raise ValueError(f"`ka` must be non-zero on every axis (the controller inverts it); got {self.ka}")
 
@@ -259,16 +258,14 @@ class LinearModel:
 
     def accel(self, v: Any, u: Any) -> np.ndarray:
         """``dv/dt`` for velocities ``v`` (..., 4) and commands ``u`` (..., 4)."""
-        v = np.asarray(v, dtype=np.float64)
-        u = np.asarray(u, dtype=np.float64)
-        if v.shape[-1:] != (4,) or u.shape[-1:] != (4,):
-            raise ValueError(f"`v` and `u` must end in 4 axes (x, y, z, yaw); got {v.shape} and {u.shape}")
+        v, u = _axes4(v, "v"), _axes4(u, "u")
         return np.asarray(self.ka) * u - np.asarray(self.kb) * v
 
     def step(self, v: Any, u: Any, dt: float) -> np.ndarray:
         """Velocities after ``dt`` seconds of constant ``u`` (the exact solution of the ODE)."""
-        v = np.asarray(v, dtype=np.float64)
-        u = np.clip(np.asarray(u, dtype=np.float64), -1.0, 1.0)
+        v = _axes4(v, "v")
+        u = np.clip(_axes4(u, "u"), -1.0, 1.0)
+        dt = check_number(dt, "dt", lo=0.0)
         ka, kb = np.asarray(self.ka), np.asarray(self.kb)
         e = np.exp(-kb * dt)
         # (ka u / kb) (1 - e) is the steady state approached; kb = 0 integrates ka u
@@ -278,17 +275,24 @@ class LinearModel:
 
     def command(self, accel: Any, v: Any) -> np.ndarray:
         """``U = f1^-1 (a + f2 v)`` (eq. 5.22): the command that gives acceleration ``a``."""
-        a = np.asarray(accel, dtype=np.float64)
-        v = np.asarray(v, dtype=np.float64)
+        a, v = _axes4(accel, "accel"), _axes4(v, "v")
         return (a + np.asarray(self.kb) * v) / np.asarray(self.ka)
+
+
+def _axes4(x: Any, name: str) -> np.ndarray:
+    """Finite values on the model's 4 axes: (4,) or (..., 4)."""
+    a = real_array(x, name, what="(..., 4) values on the axes x, y, z, yaw")
+    if a.ndim == 0 or a.shape[-1] != 4:
+        raise ValueError(f"`{name}` must end in 4 axes (x, y, z, yaw); got shape {a.shape}")
+    return a
 
 
 def _accelerations(vel: np.ndarray, dt: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Central-difference accelerations at the interior samples, with the velocities there."""
     if np.ndim(dt) == 0:
-        t = np.arange(len(vel)) * float(dt)
+        t = np.arange(len(vel)) * check_number(dt, "dt", positive=True)
     else:
-        t = np.asarray(dt, dtype=np.float64).reshape(-1)
+        t = real_array(dt, "dt").reshape(-1)
         if t.shape != (len(vel),) or not np.all(np.diff(t) > 0):
             raise ValueError(f"`dt` must be a positive interval or ({len(vel)},) increasing times; got {np.shape(dt)}")
     a = (vel[2:] - vel[:-2]) / (t[2:] - t[:-2])[:, None]
@@ -318,10 +322,10 @@ def identify(commands: Any, velocities: Any, dt: Any) -> LinearModel:
     side is averaged over the same two intervals (the command held between samples), which
     keeps the fit free of the half-sample bias of forward differences.
     """
-    if len(commands) and isinstance(commands[0], Command):
+    if isinstance(commands, (list, tuple)) and commands and isinstance(commands[0], Command):
         commands = [c.as_array() for c in commands]
-    U = np.asarray(commands, dtype=np.float64)
-    V = np.asarray(velocities, dtype=np.float64)
+    U = real_array(commands, "commands", finite=False)
+    V = real_array(velocities, "velocities", finite=False)
     if U.ndim != 2 or U.shape[1] != 4 or V.shape != U.shape:
         raise ValueError(f"`commands` and `velocities` must both be (N, 4); got {U.shape} and {V.shape}")
     if len(U) < 5 or not (np.isfinite(U).all() and np.isfinite(V).all()):
@@ -409,7 +413,7 @@ class LateralFusion:
         if self.mode == "thesis":
             self.y = self.weight * self.y + (1.0 - self.weight) * y_vp
             return self.y
-        r = 0.05 ** 2 if y_vp_std is None else max(check_number(y_vp_std, "y_vp_std", lo=0.0), 1e-4) ** 2
+        r = 0.05 ** 2 if y_vp_std is None else max(check_number(y_vp_std, "y_vp_std", lo=0.0, hi=1e6), 1e-4) ** 2
         k = self.p / (self.p + r)
         self.y += k * (y_vp - self.y)
         self.p *= 1.0 - k
@@ -438,8 +442,8 @@ class PositionController:
         self.model = LinearModel.thesis() if model is None else model
         if not isinstance(self.model, LinearModel):
             raise TypeError(f"`model` must be a LinearModel; got {type(model).__name__}")
-        self.kp = np.asarray(kp, dtype=np.float64).reshape(-1)
-        self.kd = np.asarray(kd, dtype=np.float64).reshape(-1)
+        self.kp = real_array(kp, "kp").reshape(-1)
+        self.kd = real_array(kd, "kd").reshape(-1)
         if self.kp.shape != (4,) or self.kd.shape != (4,) or (self.kp <= 0).any() or (self.kd < 0).any():
             raise ValueError("`kp` must be 4 gains > 0 and `kd` 4 gains >= 0 (x, y, z, yaw)")
         self.fusion = LateralFusion() if fusion is None else fusion
@@ -469,12 +473,14 @@ class PositionController:
         Command
         """
         dt = check_number(dt, "dt", positive=True)
-        v = np.asarray(velocity_body, dtype=np.float64).reshape(-1)
-        if v.shape != (4,) or not np.isfinite(v).all():
-            raise ValueError(f"`velocity_body` must be 4 finite values (vx, vy, vz, yaw rate); got {velocity_body!r}")
+        v = real_array(velocity_body, "velocity_body", shape=((4,),), what="4 finite values (vx, vy, vz, yaw rate)")
+        if pose is not None and not hasattr(pose, "heading"):
+            raise TypeError(f"`pose` must be a CorridorPose (with `heading`) or None; got {describe(pose)}")
+        if altitude_m is not None:
+            altitude_m = check_number(altitude_m, "altitude_m")
         self.t += dt
         tgt = Target.cruise(self.t) if target is None else target
-        heading = 0.0 if pose is None else float(pose.heading)
+        heading = 0.0 if pose is None else check_number(pose.heading, "pose.heading")
         c, s = math.cos(heading), math.sin(heading)
         vw = np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])  # body to corridor frame
         self.x += vw[0] * dt

@@ -48,8 +48,8 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import check_number
-from .camera import CAM_FROM_BODY, Camera, Pose
+from ._checks import check_number, check_point, real_array
+from .camera import CAM_FROM_BODY, Camera, Pose, camera_matrix
 
 __all__ = [
     "CorridorPose",
@@ -138,23 +138,31 @@ def _intrinsics(camera: Any) -> tuple[np.ndarray, np.ndarray | None]:
     dist = None
     if isinstance(camera, tuple) and len(camera) == 2:
         camera, dist = camera
-    K = np.asarray(getattr(camera, "K", camera), dtype=np.float64)
-    if K.shape != (3, 3) or not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0 or K[2, 2] != 1:
-        raise ValueError(f"`camera` must be a vpaccel.Camera, a 3x3 K (K[2, 2] = 1, positive focal lengths) "
-                         f"or a (K, dist) pair; got {type(camera).__name__}")
-    if dist is not None:
-        dist = np.asarray(dist, dtype=np.float64).reshape(-1)
-        if dist.size not in (4, 5, 8, 12, 14) or not np.isfinite(dist).all():
-            raise ValueError(f"`camera` distortion must be OpenCV's 4, 5, 8, 12 or 14 coefficients; got {dist.size}")
-        if not dist.any():
-            dist = None
-    return K, dist
+    K = camera_matrix(camera, "camera")
+    if K is None:
+        raise TypeError("`camera` must be a vpaccel.Camera, a 3x3 K or a (K, dist) pair; got None")
+    return K, _distortion(dist, "camera")
+
+
+def _distortion(dist: Any, name: str) -> np.ndarray | None:
+    """OpenCV's distortion coefficients, checked; None for none (or all zero)."""
+    if dist is None:
+        return None
+    d = real_array(dist, name, what="OpenCV's 4, 5, 8, 12 or 14 distortion coefficients").reshape(-1)
+    if d.size not in (4, 5, 8, 12, 14):
+        raise ValueError(f"`{name}` distortion must be OpenCV's 4, 5, 8, 12 or 14 coefficients; got {d.size}")
+    return d if d.any() else None
 
 
 def undistort_points(points: Any, K: np.ndarray, dist: np.ndarray | None) -> np.ndarray:
     """Observed pixels (N, 2) to ideal pinhole pixels with OpenCV's full distortion model."""
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    if dist is None or len(p) == 0:
+    p = real_array(points, "points", what="(N, 2) pixels")
+    if p.size % 2 or (p.ndim > 1 and p.shape[-1] != 2):
+        raise ValueError(f"`points` must be (N, 2) pixels; got shape {p.shape}")
+    p = p.reshape(-1, 2)
+    K = camera_matrix(K, "K")
+    dist = _distortion(dist, "dist")
+    if dist is None or len(p) == 0 or K is None:
         return p.copy()
     import cv2
 
@@ -168,7 +176,10 @@ def undistort_segments(segments: Any, camera: Any) -> np.ndarray:
     are undistorted and the returned ends lie on the best line through the three.
     """
     K, dist = _intrinsics(camera)
-    s = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+    s = real_array(segments, "segments", what="(N, 4) segments x1, y1, x2, y2")
+    if s.size % 4 or (s.ndim > 1 and s.shape[-1] != 4):
+        raise ValueError(f"`segments` must be (N, 4) segments x1, y1, x2, y2; got shape {s.shape}")
+    s = s.reshape(-1, 4)
     if dist is None or len(s) == 0:
         return s.copy()
     pts = np.concatenate([s[:, :2], 0.5 * (s[:, :2] + s[:, 2:]), s[:, 2:]])
@@ -201,7 +212,12 @@ def rotation_from_vp(vp: Any, K: np.ndarray, *, roll: float = 0.0) -> tuple[floa
         ``vpaccel.Pose(yaw=heading, pitch=pitch, roll=roll).R``; ``K R (1, 0, 0)`` is
         parallel to ``(vx, vy, 1)``.
     """
-    d = np.linalg.solve(K, np.array([float(vp[0]), float(vp[1]), 1.0]))
+    vx, vy = check_point(vp, "vp")
+    K = camera_matrix(K, "K")
+    if K is None:
+        raise TypeError("`K` must be a 3x3 calibration matrix; got None")
+    roll = check_number(roll, "roll")
+    d = np.linalg.solve(K, np.array([vx, vy, 1.0]))
     d /= np.linalg.norm(d)
     cr, sr = math.cos(roll), math.sin(roll)
     rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
@@ -257,9 +273,13 @@ def classify_boundaries(segments: np.ndarray, lengths: np.ndarray, vp: tuple, K:
     -------
     list of BoundaryLine, longest first.
     """
+    segments, lengths, v, K, R = _boundary_args(segments, lengths, vp, K, R)
+    vp_sigma = check_number(vp_sigma, "vp_sigma", lo=0.0, hi=1e6)
+    tol_deg = check_number(tol_deg, "tol_deg", lo=0.0, hi=89.0)
+    merge_deg = check_number(merge_deg, "merge_deg", lo=0.0, hi=180.0)
+    sigma_px = check_number(sigma_px, "sigma_px", lo=0.0, hi=1e6)
     if len(segments) == 0:
         return []
-    v = np.array([float(vp[0]), float(vp[1])])
     p1, p2 = segments[:, :2], segments[:, 2:]
     mid = 0.5 * (p1 + p2)
     d1, d2 = np.hypot(*(p1 - v).T), np.hypot(*(p2 - v).T)
@@ -292,6 +312,21 @@ def classify_boundaries(segments: np.ndarray, lengths: np.ndarray, vp: tuple, K:
     gain = _beta_gain(far, v, K, R, beta)
     sig_beta = np.maximum(np.abs(gain) * sig_img, 1e-6)
     return _merge(beta, u, lines, L, sig_beta, math.radians(merge_deg))
+
+
+def _boundary_args(segments, lengths, vp, K, R) -> tuple:
+    """:func:`classify_boundaries`' arrays, checked: finite, of matching lengths."""
+    seg = real_array(segments, "segments", shape=((None, 4),))
+    L = real_array(lengths, "lengths", shape=((len(seg),),), what=f"({len(seg)},) lengths, one per segment")
+    if (L < 0).any():
+        raise ValueError("`lengths` must be >= 0")
+    K = camera_matrix(K, "K")
+    if K is None:
+        raise TypeError("`K` must be a 3x3 calibration matrix; got None")
+    R = real_array(R, "R", shape=((3, 3),))
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6):
+        raise ValueError("`R` must be a rotation matrix (R R^T = I)")
+    return seg, L, np.array(check_point(vp, "vp")), K, R
 
 
 def _beta_gain(far: np.ndarray, v: np.ndarray, K: np.ndarray, R: np.ndarray, beta: np.ndarray) -> np.ndarray:
@@ -522,9 +557,7 @@ def _vp_of(detection: Any, vp: Any, K: np.ndarray, dist) -> tuple | None:
         vp = getattr(detection, "vp", None)
         if vp is None:
             return None
-    v = np.asarray(vp, dtype=np.float64).reshape(-1)
-    if v.shape != (2,):
-        raise ValueError(f"`vp` must be (vx, vy); got {vp!r}")
+    v = real_array(vp, "vp", shape=((2,),), finite=False, what="(vx, vy)")
     if not np.isfinite(v).all():
         return None
     v = undistort_points(v, K, dist)[0]
@@ -533,9 +566,7 @@ def _vp_of(detection: Any, vp: Any, K: np.ndarray, dist) -> tuple | None:
 
 def _vp_covariance(detection: Any, vp_cov: Any) -> np.ndarray:
     if vp_cov is not None:
-        c = np.asarray(vp_cov, dtype=np.float64)
-        if c.shape != (2, 2) or not np.isfinite(c).all():
-            raise ValueError(f"`vp_cov` must be a finite (2, 2) covariance; got shape {c.shape}")
+        c = real_array(vp_cov, "vp_cov", shape=((2, 2),), what="a finite (2, 2) covariance")
         return 0.5 * (c + c.T)
     s = getattr(detection, "sigma_px", None)
     s = 1.0 if s is None or not math.isfinite(s) else max(float(s), 0.25)
@@ -767,8 +798,8 @@ def calibrate_vp_offset(vp_x: Any, offsets: Any) -> VPOffsetCalibration:
     the measured VP does with the offset (line-selection bias, small rotations); on an ideal
     sweep ``px_per_m`` is about 0 and the factor is meaningless (``offset`` then raises).
     """
-    x = np.asarray(vp_x, dtype=np.float64).reshape(-1)
-    o = np.asarray(offsets, dtype=np.float64).reshape(-1)
+    x = real_array(vp_x, "vp_x", finite=False).reshape(-1)
+    o = real_array(offsets, "offsets", finite=False).reshape(-1)
     if x.shape != o.shape or len(x) < 2:
         raise ValueError(f"`vp_x` and `offsets` must be two equal-length sequences of >= 2 values; got {x.shape} "
                          f"and {o.shape}")

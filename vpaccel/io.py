@@ -214,13 +214,21 @@ def _file_source(path: Path, name: str, group: str | None = None) -> Source:
 # ----------------------------------------------------------------------------- decoder complaints
 
 
+#: File descriptor 2 is one per process: two taps redirecting it at once would swap their
+#: captures (a thread's "Premature end of JPEG file" read as another's), passing a damaged
+#: frame off as clean. Every tapped call holds this lock (re-entrant: a decoder may log).
+_FD2_LOCK = threading.RLock()
+
+
 class _StderrTap:
     """Captures what C libraries (libjpeg, libpng, FFmpeg, OpenCV's log) write to file
     descriptor 2 during a call: their warnings are how a damaged frame shows itself.
 
     The descriptor is redirected only for the duration of :meth:`call` (one decode), so
     Python's own messages, the progress bar included, are never swallowed. Where fd 2 cannot
-    be redirected (no such descriptor), calls run untapped and nothing is captured.
+    be redirected (no such descriptor), calls run untapped and nothing is captured. Tapped
+    calls of all threads take turns (:data:`_FD2_LOCK`): decodes from several threads are
+    serialised, so that each one's complaints are its own.
     """
 
     def __init__(self):
@@ -238,6 +246,10 @@ class _StderrTap:
         run = _interruptibly if interruptible else (lambda f, *a: f(*a))
         if self._file is None:
             return run(fn, *args), ""
+        with _FD2_LOCK:
+            return self._tapped(run, fn, args)
+
+    def _tapped(self, run, fn, args) -> tuple[Any, str]:
         fd = self._file.fileno()
         os.ftruncate(fd, 0)
         os.lseek(fd, 0, os.SEEK_SET)

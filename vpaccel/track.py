@@ -61,7 +61,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import check_choice, check_number
+from ._checks import check_choice, check_number, real_array
 
 __all__ = ["VPTracker", "TrackUpdate", "TRACKER_MODES", "wrap_half_pi"]
 
@@ -103,7 +103,7 @@ class TrackUpdate:
 
 def wrap_half_pi(angle):
     """Angles wrapped to ``(-pi/2, pi/2]`` (a line's direction is defined modulo pi)."""
-    a = np.asarray(angle, dtype=np.float64)
+    a = real_array(angle, "angle", finite=False)
     w = _HALF_PI - np.mod(_HALF_PI - a, math.pi)
     return float(w) if w.ndim == 0 else w
 
@@ -175,7 +175,7 @@ def _from_array(arr: np.ndarray, shape: tuple, points: Any = None) -> _Lines:
         return _Lines(lines, 0.5 * (p1 + p2), length, start=p1, segments=True)
     lines = _unit_rows(arr, "measurement")
     if points is not None:
-        pts = np.asarray(points, dtype=np.float64)
+        pts = real_array(points, "measurement", finite=False)
         if pts.shape != (len(arr), 2) or not np.isfinite(pts).all():
             raise ValueError(f"`measurement` points must be finite (N, 2) = ({len(arr)}, 2); got {pts.shape}")
         return _Lines(lines, pts, np.full(len(arr), np.nan), start=pts)
@@ -210,8 +210,8 @@ def as_lines(measurement: Any, shape: tuple) -> _Lines | None:
         out.sigma = None if sp is None or not math.isfinite(sp) else float(sp)
         return out
     if isinstance(measurement, tuple) and len(measurement) == 2:
-        return _from_array(np.asarray(measurement[0], np.float64), shape, points=measurement[1])
-    arr = np.asarray(measurement, dtype=np.float64)
+        return _from_array(real_array(measurement[0], "measurement", finite=False), shape, points=measurement[1])
+    arr = real_array(measurement, "measurement", finite=False, what="a Detection, (N, 3) lines or (N, 4) segments")
     if arr.size == 0:
         return _Lines(np.zeros((0, 3)), np.zeros((0, 2)), np.zeros(0), start=np.zeros((0, 2)))
     return _from_array(arr, shape)
@@ -331,9 +331,7 @@ class VPTracker:
         if x0 is None:
             x = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
         else:
-            x = np.asarray(x0, dtype=np.float64).reshape(-1)
-            if x.shape != (2,) or not np.isfinite(x).all():
-                raise ValueError(f"`x0` must be a finite (vx, vy); got {x0!r}")
+            x = real_array(x0, "x0", shape=((2,),), what="a finite (vx, vy)")
         if self.mode == "thesis":
             p0 = base["p0"]
         else:
@@ -662,9 +660,6 @@ class VPTracker:
 
 
 def _k_matrix(camera: Any) -> np.ndarray:
-    K = getattr(camera, "K", camera)
-    K = np.asarray(K, dtype=np.float64)
-    if K.shape != (3, 3) or not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0:
-        raise ValueError(f"`camera` must be a vpaccel.Camera or a 3x3 K with positive focal lengths; "
-                         f"got {type(camera).__name__}")
-    return K
+    from .camera import camera_matrix  # the one check of ``camera=`` arguments
+
+    return camera_matrix(camera, "camera")

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import threading
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -460,6 +461,8 @@ class Renderer:
         self._scene_key = None
         self._scene = None
         self._weights: dict[float, Any] = {}
+        # one set of device buffers: frames rendered from several threads take turns
+        self._lock = threading.RLock()
 
     # ------------------------------------------------------------------ state
     def scene(self, corridor: Corridor):
@@ -567,6 +570,10 @@ class Renderer:
             if out.device != self.device:
                 raise ValueError(f"`out` lives on {out.device.alias} but the renderer on {self.device.alias}")
             output = "warp"
+        with self._lock:  # the scene, the buffers and ``_u8`` are shared until the copy out
+            return self._render(corridor, pose, eff, truth, output, out, index)
+
+    def _render(self, corridor, pose, eff, truth, output, out, index) -> Frame:
         target = out if out is not None else self._u8
         _launch_render(self.scene(corridor), self.view(pose, eff), eff, self.prepare(eff), target)
         if eff.jpeg_quality is not None:
@@ -619,6 +626,7 @@ def _launch_render(scene, view, effects: Effects, bufs: _Buffers, out) -> None:
 
 
 _cache: dict = {}
+_cache_lock = threading.Lock()
 
 
 def render(corridor: Corridor, camera: Camera | None, pose: Pose, *, effects: Effects | None = None,
@@ -659,12 +667,13 @@ def render(corridor: Corridor, camera: Camera | None, pose: Pose, *, effects: Ef
         camera = Camera.ardrone2()
     _check_scene(corridor, camera, pose)
     dev = resolve_device(device)
-    key = (camera, dev.alias, int(supersample) if isinstance(supersample, numbers.Integral) else supersample)
-    r = _cache.get(key)
-    if r is None:
-        r = Renderer(camera, device=dev, supersample=supersample)
-        if len(_cache) > 8:
-            _cache.clear()
-        _cache[key] = r
+    key = (camera, dev.alias, check_int(supersample, "supersample", lo=1, hi=8))
+    with _cache_lock:  # one renderer per key, also when threads ask for it at once
+        r = _cache.get(key)
+        if r is None:
+            r = Renderer(camera, device=dev, supersample=supersample)
+            if len(_cache) > 8:
+                _cache.clear()
+            _cache[key] = r
     return r.render(corridor, pose, effects=effects, output=output)
 
