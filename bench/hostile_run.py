@@ -82,7 +82,7 @@ def _defect(section: str, entry: str, what: str, answer: str) -> None:
 def _named(exc: BaseException) -> bool:
     """One line naming an argument in backticks (``shape``, ``camera[2]``, ``Effects.gamma``)."""
     msg = str(exc).strip()
-    return bool(re.search(r"`[A-Za-z_][\w.\[\]\-]*`", msg)) and "\n" not in msg
+    return bool(re.search(r"`-{0,2}[A-Za-z_][\w.\[\]\-]*`", msg)) and "\n" not in msg
 
 
 @contextlib.contextmanager

@@ -127,7 +127,7 @@ def _points(x: Any, name: str, dim: int) -> np.ndarray:
 FOCAL_RANGE_PX = (1e-3, 1e7)
 
 
-def camera_matrix(camera: Any, name: str = "camera") -> np.ndarray | None:
+def camera_matrix(camera: Any, name: str = "camera", *, required: bool = False) -> np.ndarray | None:
     """The checked 3x3 calibration matrix ``K`` (float64, a new array) of a ``camera=`` argument.
 
     Parameters
@@ -138,6 +138,8 @@ def camera_matrix(camera: Any, name: str = "camera") -> np.ndarray | None:
         or ``(fx, fy, cx, cy)``, all in pixels.
     name : str
         The argument's name in error messages.
+    required : bool
+        None is refused (``TypeError``) instead of giving None.
 
     Returns
     -------
@@ -163,6 +165,8 @@ def camera_matrix(camera: Any, name: str = "camera") -> np.ndarray | None:
     TypeError: `camera` must be a Camera, a 3x3 K, (f, cx, cy) or (fx, fy, cx, cy) of real numbers; got str '500,320,180'
     """
     if camera is None:
+        if required:
+            raise TypeError(f"`{name}` must be a Camera, a 3x3 K, (f, cx, cy) or (fx, fy, cx, cy); got None")
         return None
     K = _as_k(_camera_values(camera, name), name)
     _check_k(K, name)

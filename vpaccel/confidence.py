@@ -20,6 +20,8 @@ Both come from public quantities only (``vp``, ``lines``, ``votes``, ``segments`
 this module imports neither Warp nor OpenCV.
 
 >>> import numpy as np
+
+from ._checks import check_choice, check_flag, check_number, describe, real_array
 >>> ang = np.radians([20, 50, 130, 160, 75, 105])
 >>> vp = np.array([300.0, 160.0])
 >>> lines = np.column_stack([np.sin(ang), -np.cos(ang), -(np.sin(ang) * vp[0] - np.cos(ang) * vp[1])])
@@ -35,6 +37,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from ._checks import check_choice, check_flag, check_number, describe, real_array
 
 __all__ = ["TOLERANCE_PX", "MODEL", "VPQuality", "vp_quality", "calibrate", "features", "work_scale"]
 
@@ -76,10 +80,15 @@ class VPQuality:
 
 def work_scale(preset: Any, image_shape: tuple) -> float:
     """Working pixels per input pixel for ``preset`` (name or Preset) on ``image_shape``."""
-    from .stages import PRESETS  # stdlib + numpy only; no Warp
+    from .stages import PRESETS, Preset  # stdlib + numpy only; no Warp
 
-    p = PRESETS[preset] if isinstance(preset, str) else preset
-    w = int(image_shape[1])
+    p = PRESETS[check_choice(preset, "preset", tuple(PRESETS))] if isinstance(preset, str) else preset
+    if not isinstance(p, Preset):
+        raise TypeError(f"`preset` must be one of {', '.join(map(repr, PRESETS))} or a Preset; got {describe(preset)}")
+    shape = real_array(image_shape, "image_shape", what="(H, W) or (H, W, C)")
+    if shape.ndim != 1 or len(shape) not in (2, 3) or not (shape[:2] >= 1).all() or (shape != np.round(shape)).any():
+        raise ValueError(f"`image_shape` must be (H, W) or (H, W, C) positive integers; got {describe(image_shape)}")
+    w = int(shape[1])
     if p.work_width is not None:
         return 1.0 if w <= p.work_width else p.work_width / w
     return max(1, int(round(w * p.r))) / w
@@ -90,6 +99,18 @@ def _unit(lines: np.ndarray) -> np.ndarray:
     n = np.hypot(L[:, 0], L[:, 1])
     ok = n > 0
     return L[ok] / n[ok, None], ok
+
+
+def _check_args(vp, lines, votes, work_scale) -> tuple:
+    """The VP as a finite pair, ``lines`` as finite (N, 3), ``votes`` as finite (N,) >= 0."""
+    v = real_array(vp, "vp", shape=((2,),), what="a finite (x, y)")
+    L = real_array(lines, "lines", shape=((None, 3), (3,)), what="(N, 3) lines a x + b y + c = 0").reshape(-1, 3)
+    if votes is not None:
+        votes = real_array(votes, "votes", what=f"({len(L)},) line weights").reshape(-1)
+        if votes.shape != (len(L),) or (votes < 0).any():
+            raise ValueError(f"`votes` must be ({len(L)},) weights >= 0, one per line; got {describe(votes)}")
+    ws = check_number(work_scale, "work_scale", positive=True, hi=1e6)
+    return (float(v[0]), float(v[1])), L, votes, ws
 
 
 def _eig2(a: float, b: float, d: float) -> tuple[float, float]:
@@ -105,10 +126,12 @@ def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = F
     covariance (input pixels squared) of the least-squares intersection of the supporting
     lines (None with fewer than 2), before ``sigma_factor``.
     """
+    vp, lines, votes, work_scale = _check_args(vp, lines, votes, work_scale)
+    thesis = check_flag(thesis, "thesis")
     L, ok = _unit(lines)
-    w = np.ones(len(ok)) if votes is None else np.asarray(votes, np.float64).reshape(-1)
+    w = np.ones(len(ok)) if votes is None else votes
     w = np.maximum(w[ok], 0)
-    v = np.array([float(vp[0]), float(vp[1]), 1.0])
+    v = np.array([vp[0], vp[1], 1.0])
     r = (L @ v) * work_scale  # signed distances, working pixels
     sup = np.abs(r) < _SUPPORT_PX
     n = int(sup.sum())
@@ -151,7 +174,7 @@ def vp_quality(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool =
         Coefficients (default :data:`MODEL`).
     """
     m = MODEL if model is None else model
-    if vp is None or not np.all(np.isfinite(np.asarray(vp, np.float64))):
+    if vp is None or not np.all(np.isfinite(real_array(vp, "vp", shape=((2,),), finite=False, what="(x, y) or None"))):
         return VPQuality(0.0, None, None, 0)
     x, sup, cov = features(vp, lines, votes, work_scale=work_scale, thesis=thesis)
     z = float(np.dot(np.asarray(m["weights"], np.float64), x))
@@ -171,6 +194,10 @@ def calibrate(detection: Any, *, work_scale: float, thesis: bool | None = None, 
     """
     import dataclasses
 
+    if not (dataclasses.is_dataclass(detection) and all(hasattr(detection, a) for a in ("vp", "lines", "votes", "preset"))):
+        raise TypeError(f"`detection` must be a Detection; got {describe(detection)}")
+    if thesis is not None:
+        thesis = check_flag(thesis, "thesis")
     q = vp_quality(detection.vp, detection.lines, detection.votes, work_scale=work_scale,
                    thesis=detection.preset == "thesis" if thesis is None else bool(thesis), model=model)
     return dataclasses.replace(detection, confidence=q.confidence, sigma_px=q.sigma_px)

@@ -107,9 +107,7 @@ def _pan_tilt(vp: Any, camera: Any) -> tuple[float, float]:
     """The camera angles of the VP, ``atan((vx - cx) / fx)`` and ``atan((vy - cy) / fy)``."""
     from .camera import camera_matrix  # the one check of ``camera=`` arguments
 
-    K = camera_matrix(camera, "camera")
-    if K is None:
-        raise TypeError("`camera` must be a vpaccel.Camera or a 3x3 K; got None")
+    K = camera_matrix(camera, "camera", required=True)
     v = check_point(vp, "vp")
     return math.atan((v[0] - K[0, 2]) / K[0, 0]), math.atan((v[1] - K[1, 2]) / K[1, 1])
 

@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from ._checks import describe, real_array
+
 __all__ = [
     "YUD_CORRIDORS",
     "YudImage",
@@ -104,8 +106,14 @@ class YudImage:
 
 
 def yud_camera(root: str) -> np.ndarray:
-    """K from ``cameraParameters.mat`` in ``root``, principal point made 0-based."""
-    p = os.path.join(root, "cameraParameters.mat")
+    """K from ``cameraParameters.mat`` in ``root``, principal point made 0-based.
+
+    Raises ``TypeError`` for a ``root`` that is not a path, ``FileNotFoundError`` where
+    the file is missing.
+    """
+    if not isinstance(root, (str, os.PathLike)):
+        raise TypeError(f"`root` must be a path; got {describe(root)}")
+    p = os.path.join(os.fspath(root), "cameraParameters.mat")
     if not os.path.isfile(p):
         raise FileNotFoundError(f"`root` must be a YUD folder with cameraParameters.mat; not found in {root!r}")
     m = _loadmat(p)
@@ -127,9 +135,18 @@ def yud_images(root: str, *, ids: Any = None) -> list:
     Returns
     -------
     list of YudImage
+
+    Raises
+    ------
+    TypeError
+        ``root`` is not a path, or ``ids`` not an iterable of str.
+    FileNotFoundError
+        ``root`` is not a folder, or has no ``cameraParameters.mat``.
     """
     if not isinstance(root, (str, os.PathLike)):
-        raise TypeError(f"`root` must be a path; got {type(root).__name__}")
+        raise TypeError(f"`root` must be a path; got {describe(root)}")
+    if ids is not None and (isinstance(ids, (str, bytes)) or not hasattr(ids, "__iter__")):
+        raise TypeError(f"`ids` must be an iterable of str (image ids) or None; got {describe(ids)}")
     root = os.fspath(root)
     if not os.path.isdir(root):
         raise FileNotFoundError(f"`root` must be a YUD folder; {root!r} is not a directory")
@@ -137,6 +154,8 @@ def yud_images(root: str, *, ids: Any = None) -> list:
     names = sorted(d for d in os.listdir(root) if os.path.isfile(os.path.join(root, d, f"{d}GroundTruthVP_CamParams.mat")))
     if ids is not None:
         want = set(ids)
+        if not all(isinstance(i, str) for i in want):
+            raise TypeError(f"`ids` must hold str image ids; got {describe(ids)}")
         names = [d for d in names if d in want]
     out = []
     for d in names:
@@ -156,9 +175,15 @@ def angular_error_deg(vp: Any, direction: Any, K: Any) -> float:
     ``vp`` is a pixel pair or a homogeneous triple (a VP at infinity); ``direction`` is in
     the image's camera frame (y down).
     """
-    p = np.asarray(vp, dtype=np.float64).reshape(-1)
+    from .camera import camera_matrix  # the one check of calibration matrices
+
+    p = real_array(vp, "vp", shape=((2,), (3,)), what="a pixel pair (u, v) or a homogeneous triple")
+    if p.size == 3 and not np.any(p):
+        raise ValueError("`vp` must not be (0, 0, 0)")
     p = np.append(p, 1.0) if p.size == 2 else p
-    d = np.linalg.solve(np.asarray(K, dtype=np.float64), p)
-    g = np.asarray(direction, dtype=np.float64).reshape(3)
+    d = np.linalg.solve(camera_matrix(K, "K", required=True), p)
+    g = real_array(direction, "direction", shape=((3,),))
+    if not np.any(g):
+        raise ValueError("`direction` must not be (0, 0, 0)")
     c = abs(float(d @ g)) / (float(np.linalg.norm(d)) * float(np.linalg.norm(g)))
     return math.degrees(math.acos(min(1.0, c)))

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from ._checks import check_flag, check_int, check_number, check_point, check_text, describe, real_array
+
 __all__ = ["line_endpoints", "draw_detection", "draw_legend", "legend_lines"]
 
 # BGR
@@ -23,7 +25,8 @@ GREEN, RED, YELLOW, BLUE, WHITE = (0, 200, 0), (0, 0, 255), (0, 255, 255), (255,
 
 def line_endpoints(line, width: int, height: int):
     """The two points where ``a x + b y + c = 0`` crosses the image border, or None."""
-    a, b, c = (float(v) for v in line)
+    a, b, c = (float(v) for v in real_array(line, "line", shape=((3,),), what="a line (a, b, c)"))
+    width, height = check_int(width, "width", lo=1), check_int(height, "height", lo=1)
     pts = []
     if abs(b) > 1e-12:
         for x in (0.0, width - 1.0):
@@ -46,10 +49,35 @@ def _pt(p) -> tuple[int, int]:
     return int(round(min(max(p[0], -big), big))), int(round(min(max(p[1], -big), big)))
 
 
+def _check_canvas(image: Any, name: str) -> np.ndarray:
+    """A drawable uint8 image: (H, W) or (H, W, 1|3|4), not empty."""
+    want = f"`{name}` must be an (H, W) or (H, W, 1|3|4) uint8 numpy array"
+    if not isinstance(image, np.ndarray):
+        raise TypeError(f"{want}; got {describe(image)}")
+    if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] not in (1, 3, 4)) or 0 in image.shape:
+        raise ValueError(f"{want}; got shape {image.shape}")
+    if image.dtype != np.uint8:
+        raise TypeError(f"{want}; got dtype {image.dtype}")
+    return image
+
+
+def _check_detection(detection: Any) -> None:
+    """What drawing reads of a Detection: a VP (None or finite), lines and their flags."""
+    if not all(hasattr(detection, a) for a in ("vp", "lines", "votes", "inliers", "confidence")):
+        raise TypeError(f"`detection` must be a Detection (vp, lines, votes, inliers, confidence); got {describe(detection)}")
+    if detection.vp is not None:
+        check_point(detection.vp, "detection.vp")
+    lines = real_array(detection.lines, "detection.lines", shape=((None, 3),))
+    if np.shape(detection.inliers) != (len(lines),):
+        raise ValueError(f"`detection.inliers` must be ({len(lines)},), one flag per line; got shape "
+                         f"{np.shape(detection.inliers)}")
+    check_number(detection.confidence, "detection.confidence", lo=0.0, hi=1.0)
+
+
 def _as_bgr(image: np.ndarray) -> np.ndarray:
     import cv2
 
-    img = np.asarray(image)
+    img = _check_canvas(image, "image")
     if img.ndim == 2 or (img.ndim == 3 and img.shape[2] == 1):
         return cv2.cvtColor(np.ascontiguousarray(img.reshape(img.shape[:2])), cv2.COLOR_GRAY2BGR)
     if img.shape[2] == 4:
@@ -100,6 +128,13 @@ def draw_legend(out: np.ndarray, lines: list[str], *, avoid=None) -> np.ndarray:
     top-right, bottom-left, bottom-right) that does not cover the point ``avoid``."""
     import cv2
 
+    _check_canvas(out, "out")
+    if not (out.flags.writeable and out.flags.c_contiguous):
+        raise ValueError("`out` must be a writable C-contiguous array (the legend is drawn in place); "
+                         "pass np.ascontiguousarray(out) and use what comes back")
+    if not isinstance(lines, (list, tuple)) or not all(isinstance(t, str) for t in lines):
+        raise TypeError(f"`lines` must be a list of str; got {describe(lines)}")
+    avoid = check_point(avoid, "avoid", optional=True)
     if not lines:
         return out
     h, w = out.shape[:2]
@@ -124,6 +159,10 @@ def draw_legend(out: np.ndarray, lines: list[str], *, avoid=None) -> np.ndarray:
 def legend_lines(detection: Any, *, time_s: float | None = None, ms: float | None = None,
                  label: str | None = None) -> list[str]:
     """The legend's text: VP and sigma, confidence, frame time, detection time."""
+    _check_detection(detection)
+    time_s = None if time_s is None else check_number(time_s, "time_s", finite=False)
+    ms = None if ms is None else check_number(ms, "ms", finite=False)
+    label = check_text(label, "label", optional=True)
     vp = detection.vp
     sig = getattr(detection, "sigma_px", None)
     first = "no VP" if vp is None else f"VP ({vp[0]:.1f}, {vp[1]:.1f})" + (f" +-{sig:.1f} px" if sig else "")
@@ -155,6 +194,12 @@ def draw_detection(image: np.ndarray, detection: Any, *, truth_vp=None, truth_li
     """
     from .confidence import vp_quality
 
+    _check_detection(detection)
+    legend = check_flag(legend, "legend")
+    if truth_vp is not None:
+        truth_vp = real_array(truth_vp, "truth_vp", shape=((2,),), finite=False, what="(x, y) or None")
+    if truth_lines is not None:
+        truth_lines = real_array(truth_lines, "truth_lines", shape=((None, 3),), what="(N, 3) lines")
     out = _as_bgr(image)
     h, w = out.shape[:2]
     thick = 1 if max(h, w) < 900 else 2

@@ -138,9 +138,7 @@ def _intrinsics(camera: Any) -> tuple[np.ndarray, np.ndarray | None]:
     dist = None
     if isinstance(camera, tuple) and len(camera) == 2:
         camera, dist = camera
-    K = camera_matrix(camera, "camera")
-    if K is None:
-        raise TypeError("`camera` must be a vpaccel.Camera, a 3x3 K or a (K, dist) pair; got None")
+    K = camera_matrix(camera, "camera", required=True)
     return K, _distortion(dist, "camera")
 
 
@@ -213,9 +211,7 @@ def rotation_from_vp(vp: Any, K: np.ndarray, *, roll: float = 0.0) -> tuple[floa
         parallel to ``(vx, vy, 1)``.
     """
     vx, vy = check_point(vp, "vp")
-    K = camera_matrix(K, "K")
-    if K is None:
-        raise TypeError("`K` must be a 3x3 calibration matrix; got None")
+    K = camera_matrix(K, "K", required=True)
     roll = check_number(roll, "roll")
     d = np.linalg.solve(K, np.array([vx, vy, 1.0]))
     d /= np.linalg.norm(d)
@@ -320,9 +316,7 @@ def _boundary_args(segments, lengths, vp, K, R) -> tuple:
     L = real_array(lengths, "lengths", shape=((len(seg),),), what=f"({len(seg)},) lengths, one per segment")
     if (L < 0).any():
         raise ValueError("`lengths` must be >= 0")
-    K = camera_matrix(K, "K")
-    if K is None:
-        raise TypeError("`K` must be a 3x3 calibration matrix; got None")
+    K = camera_matrix(K, "K", required=True)
     R = real_array(R, "R", shape=((3, 3),))
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-6):
         raise ValueError("`R` must be a rotation matrix (R R^T = I)")

@@ -36,6 +36,8 @@ from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 
+from ._checks import check_flag, check_int, check_number, describe
+
 __all__ = [
     "IMAGE_SUFFIXES",
     "VIDEO_SUFFIXES",
@@ -139,8 +141,13 @@ def expand_sources(items: Sequence[str | os.PathLike | int], *, stdin: Iterable[
         Naming every input that does not exist, matches nothing or holds no frames; before
         anything is opened, so that a typo costs nothing.
     """
-    if isinstance(items, (str, os.PathLike, int)):
+    if isinstance(items, (str, os.PathLike, int)) and not isinstance(items, bool):
         items = [items]
+    if not isinstance(items, (list, tuple)):
+        raise TypeError(f"`source` must be a path, URL, camera index or a list of them; got {describe(items)}")
+    for item in items:
+        if isinstance(item, bool) or not isinstance(item, (str, os.PathLike, int)):
+            raise TypeError(f"`source` items must be paths, URLs or camera indices (str, path or int); got {describe(item)}")
     out: list[Source] = []
     bad: list[str] = []
     for item in items:
@@ -340,6 +347,8 @@ def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tup
     """
     import cv2
 
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"`path` must be a str or os.PathLike; got {describe(path)}")
     try:
         data = np.fromfile(os.fspath(path), dtype=np.uint8)
     except OSError as exc:
@@ -383,7 +392,14 @@ def iter_frames(sources: Sequence[Source] | Sequence[str], *, timeout_s: float =
     A source that cannot be opened at all gives one record with ``image=None`` and
     ``index=-1``; the iteration goes on with the next source.
     """
-    if sources and not isinstance(sources[0], Source):
+    # ~24 days: OpenCV takes the timeouts as int32 milliseconds
+    timeout_s = check_number(timeout_s, "timeout_s", positive=True, hi=2e6)
+    max_frames = None if max_frames is None else check_int(max_frames, "max_frames", lo=0)
+    if isinstance(sources, (str, os.PathLike, Source)):
+        sources = [sources]
+    if not isinstance(sources, (list, tuple)):
+        raise TypeError(f"`sources` must be a list of Source or of inputs for expand_sources; got {describe(sources)}")
+    if sources and not all(isinstance(x, Source) for x in sources):
         sources = expand_sources(list(sources))
     tap = _StderrTap()
     try:
@@ -511,6 +527,10 @@ class FrameWriter:
         Raises ``ValueError`` naming ``--out`` for an unknown extension, an image file for
         several frames, or files that exist (without ``force``).
         """
+        if not isinstance(out, (str, os.PathLike)):
+            raise TypeError(f"`--out` must be a path; got {describe(out)}")
+        force, single_image = check_flag(force, "force"), check_flag(single_image, "single_image")
+        fps = check_number(fps, "fps", positive=True, hi=1e4)
         path = Path(os.fspath(out))
         suffix = path.suffix.lower()
         inputs = {Path(str(s.target)).resolve() for s in sources or [] if not s.live}

@@ -109,7 +109,9 @@ def _limits(limits: Any) -> tuple[float, float, float]:
     vz = get("max_vz") or get("control_vz_max") or get("vz")
     yaw = get("max_yaw_rate") or get("control_yaw") or get("yaw_rate")
     if None in (tilt, vz, yaw):
-        raise TypeError(f"`limits` must give the max tilt, vertical speed and yaw rate; got {limits!r}")
+        from .._checks import describe
+
+        raise TypeError(f"`limits` must give the max tilt, vertical speed and yaw rate; got {describe(limits)}")
     return float(tilt), float(vz), float(yaw)
 
 

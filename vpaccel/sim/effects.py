@@ -125,7 +125,7 @@ class Effects:
 
 def gaussian_weights(sigma: float) -> np.ndarray:
     """Normalised 1-D Gaussian taps, radius ``ceil(3 sigma)``, float32."""
-    sigma = check_number(sigma, "sigma", lo=0.0)
+    sigma = check_number(sigma, "sigma", lo=0.0, hi=1000.0)  # px: 6001 taps; more is no blur but a hang
     r = max(1, int(math.ceil(3.0 * sigma)))
     x = np.arange(-r, r + 1, dtype=np.float64)
     w = np.exp(-0.5 * (x / max(sigma, 1e-6)) ** 2)
@@ -138,6 +138,8 @@ def jpeg_roundtrip(image: np.ndarray, quality: int) -> np.ndarray:
     if not isinstance(image, np.ndarray) or image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
         raise TypeError(f"`image` must be an HxWx3 uint8 numpy array; got {type(image).__name__} "
                         f"{getattr(image, 'shape', None)} {getattr(image, 'dtype', None)}")
+    if image.shape[0] == 0 or image.shape[1] == 0:
+        raise ValueError(f"`image` must not be empty; got shape {image.shape}")
     ok, buf = cv2.imencode(".jpg", image, [int(cv2.IMWRITE_JPEG_QUALITY), q])
     if not ok:  # pragma: no cover (OpenCV always encodes a valid uint8 image)
         raise RuntimeError("cv2.imencode failed")

@@ -25,7 +25,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .._checks import check_int, check_number
+from .._checks import check_int, check_number, describe, real_array
 from ..camera import Camera, Pose
 from .effects import Effects
 from .render import Corridor, Frame, Renderer
@@ -39,6 +39,11 @@ def _corridor(corridor: Any) -> Corridor:
     if not isinstance(corridor, Corridor):
         raise TypeError(f"`corridor` must be a vpaccel.sim.Corridor or None; got {type(corridor).__name__}")
     return corridor
+
+
+#: The most poses one path may hold (a day at 30 fps is 2.6 million): more is a typo, and
+#: would otherwise end in numpy's MemoryError.
+MAX_POSES = 10_000_000
 
 
 def sideways_sweep(
@@ -77,13 +82,15 @@ def sideways_sweep(
     list of Pose
     """
     cor = _corridor(corridor)
-    n = check_int(n_frames, "n_frames", lo=2)
+    n = check_int(n_frames, "n_frames", lo=2, hi=MAX_POSES)
+    x, z = check_number(x, "x"), check_number(z, "z")
+    yaw, pitch, roll = check_number(yaw, "yaw"), check_number(pitch, "pitch"), check_number(roll, "roll")
     amp = cor.width / 2 - 0.15 if amplitude is None else check_number(amplitude, "amplitude", lo=0.0)
     if amp >= cor.width / 2:
         raise ValueError(f"`amplitude` must be < width / 2 = {cor.width / 2}; got {amp}")
-    wps = np.asarray(waypoints, dtype=np.float64).reshape(-1)
+    wps = real_array(waypoints, "waypoints", finite=False).reshape(-1)
     if wps.size < 2 or not np.isfinite(wps).all() or np.abs(wps).max() > 1:
-        raise ValueError(f"`waypoints` must hold >= 2 values in [-1, 1]; got {waypoints!r}")
+        raise ValueError(f"`waypoints` must hold >= 2 values in [-1, 1]; got {describe(waypoints)}")
     s = np.linspace(0.0, len(wps) - 1, n)
     ys = amp * np.interp(s, np.arange(len(wps)), wps)
     poses = [Pose(float(x), float(y), float(z), yaw, pitch, roll) for y in ys]
@@ -146,7 +153,7 @@ def forward_flight(
     speed = check_number(speed, "speed", lo=0.0)
     if speed <= 0:
         raise ValueError(f"`speed` must be > 0; got {speed}")
-    fps = check_number(fps, "fps", lo=0.0)
+    fps = check_number(fps, "fps", lo=0.0, hi=1e4)
     if fps <= 0:
         raise ValueError(f"`fps` must be > 0; got {fps}")
     dist = cor.length - 2.0 - start if distance is None else check_number(distance, "distance", lo=0.0)
@@ -161,6 +168,9 @@ def forward_flight(
     wobble = check_number(wobble, "wobble", lo=0.0)
     seed = check_int(seed, "seed", lo=0)
     n = int(math.ceil(dist / speed * fps)) + 1
+    if n > MAX_POSES:
+        raise ValueError(f"`distance` / `speed` * `fps` must give at most {MAX_POSES} poses; got {n} "
+                         f"({dist:g} m at {speed:g} m/s and {fps:g} fps)")
     t = np.arange(n) / fps
     rng = np.random.default_rng([seed, 0xF11E])
     freqs = rng.uniform(0.2, 1.5, size=(4, 3))
@@ -208,7 +218,7 @@ def exposure_schedule(
     >>> e.shape, bool((e > 0).all())
     ((90,), True)
     """
-    n = check_int(n_frames, "n_frames", lo=1)
+    n = check_int(n_frames, "n_frames", lo=1, hi=MAX_POSES)
     seed = check_int(seed, "seed", lo=0)
     low = check_number(low, "low", lo=0.0)
     high = check_number(high, "high", lo=0.0)
@@ -303,6 +313,8 @@ class _Writer:
     """cv2.VideoWriter opened at the first frame, with checked arguments."""
 
     def __init__(self, path: str | os.PathLike, fps: float, fourcc: str | None = None):
+        if not isinstance(path, (str, os.PathLike)):
+            raise TypeError(f"`path` must be a str or os.PathLike; got {describe(path)}")
         self.path = os.fspath(path)
         ext = os.path.splitext(self.path)[1].lower()
         code = fourcc if fourcc is not None else _FOURCC.get(ext)
@@ -321,6 +333,8 @@ class _Writer:
     def write(self, f: Any) -> None:
         img = f.image if isinstance(f, Frame) else f
         if not isinstance(img, np.ndarray):
+            if not hasattr(img, "numpy"):
+                raise TypeError(f"`frames` must hold Frames or BGR uint8 (H, W, 3) arrays; got {describe(img)}")
             img = img.numpy()
         if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
             raise TypeError(f"`frames` must hold BGR uint8 (H, W, 3) images; got {img.dtype} {img.shape}")
@@ -360,6 +374,8 @@ def write_video(frames: Iterable[Any], path: str | os.PathLike, fps: float = 30.
         The number of frames written.
     """
     w = _Writer(path, fps, fourcc)
+    if isinstance(frames, (str, bytes, np.ndarray)) or not hasattr(frames, "__iter__"):
+        raise TypeError(f"`frames` must be an iterable of Frames or (H, W, 3) uint8 arrays; got {describe(frames)}")
     try:
         for f in frames:
             w.write(f)

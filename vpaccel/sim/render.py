@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import check_int, check_number
+from .._checks import check_choice, check_int, check_number
 from ..camera import CORRIDOR_DIRECTION, Camera, Pose, dehomogenize, normalize_line
 from ..devices import init, is_warp_array, resolve_device
 from .effects import Effects, _check_effects, gaussian_weights, jpeg_roundtrip
@@ -344,6 +344,7 @@ class GroundTruth:
 def ground_truth(corridor: Corridor, camera: Camera, pose: Pose, *, near: float = 0.01) -> GroundTruth:
     """The exact :class:`GroundTruth` of a view, without rendering it."""
     _check_scene(corridor, camera, pose)
+    near = check_number(near, "near", positive=True)
     vp_h = camera.vanishing_point_h(CORRIDOR_DIRECTION, pose)
     vp = dehomogenize(vp_h)
     vp_d = camera.distort(vp)[0] if camera.distorted and np.isfinite(vp).all() else vp.copy()
@@ -560,8 +561,8 @@ class Renderer:
         """
         truth = ground_truth(corridor, self.camera, pose)
         eff = _check_effects(effects)
-        if output not in ("numpy", "warp"):
-            raise ValueError(f"`output` must be 'numpy' or 'warp'; got {output!r}")
+        output = check_choice(output, "output", ("numpy", "warp"))
+        index = check_int(index, "index")
         h, w = self.camera.height, self.camera.width
         if out is not None:
             if not is_warp_array(out) or out.dtype != wp.uint8 or tuple(out.shape) != (h, w, 3):

@@ -40,8 +40,9 @@ def corridor_preset(name: str = "thesis", **overrides):
     (``length``, ``seed``, ``junction``, ...)."""
     from .render import Corridor
 
-    if name not in CORRIDOR_PRESETS:
-        raise ValueError(f"`preset` must be one of {tuple(CORRIDOR_PRESETS)}; got {name!r}")
+    from .._checks import check_choice
+
+    name = check_choice(name, "name", tuple(CORRIDOR_PRESETS))
     return Corridor(**{**CORRIDOR_PRESETS[name], **overrides})
 
 
