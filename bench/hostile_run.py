@@ -52,6 +52,7 @@ from typing import Any, Callable
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+YUD = os.environ.get("VPACCEL_YUD", str(ROOT.parent / "shared" / "data" / "yud-train"))
 
 OUTCOMES: dict = defaultdict(Counter)  # entry point -> answer -> count
 DEFECTS: list = []  # (section, entry point, input, answer)
@@ -82,7 +83,7 @@ def _defect(section: str, entry: str, what: str, answer: str) -> None:
 def _named(exc: BaseException) -> bool:
     """One line naming an argument in backticks (``shape``, ``camera[2]``, ``Effects.gamma``)."""
     msg = str(exc).strip()
-    return bool(re.search(r"`-{0,2}[A-Za-z_][\w.\[\]\-]*`", msg)) and "\n" not in msg
+    return bool(re.search(r"`-{0,2}[A-Za-z_][^`\n]*`", msg)) and "\n" not in msg
 
 
 @contextlib.contextmanager
@@ -153,8 +154,9 @@ def invalid(out: Any, *, finite_arrays: bool = False, depth: int = 0) -> str | N
 
 
 def answer(section: str, entry: str, what: str, call: Callable[[], Any], *,
-           check: Callable[[Any], str | None] | None = None, finite_arrays: bool = False) -> Any:
-    """Call, class the answer, record it; return the result (or None)."""
+           check: Callable[[Any], str | None] | None = None, finite_arrays: bool = False, accept: tuple = ()) -> Any:
+    """Call, class the answer, record it; return the result (or None). ``accept``: further
+    exception types the entry point documents (counted by name when they name an argument)."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -168,6 +170,12 @@ def answer(section: str, entry: str, what: str, call: Callable[[], Any], *,
         return None
     except Hang as exc:
         _defect(section, entry, what, f"hang: {exc}")
+        return None
+    except accept as exc:
+        if _named(exc):
+            OUTCOMES[entry][type(exc).__name__] += 1
+        else:
+            _defect(section, entry, what, f"{type(exc).__name__} naming no argument: {exc}{_where(exc)}")
         return None
     except Exception as exc:  # noqa: BLE001 - classing every other answer is the point
         _defect(section, entry, what, f"{type(exc).__module__}.{type(exc).__name__}: {exc}{_where(exc)}")
@@ -278,6 +286,7 @@ class Spec:
     finite_arrays: bool = False
     check: Callable | None = None
     bend: tuple | None = None  # names to bend (default: all)
+    accept: tuple = ()  # documented exception types beyond ValueError and TypeError
 
 
 def _base_objects() -> dict:
@@ -398,7 +407,7 @@ def _specs(b: dict) -> list:  # noqa: PLR0915 - one table of entry points
         Spec("line_through", C.line_through, [("p", np.array([1.0, 2.0])), ("q", np.array([5.0, 7.0]))], {}, finite_arrays=True),
         Spec("normalize_line", C.normalize_line, [("line", np.array([1.0, 2.0, 3.0]))], {}, finite_arrays=True),
         Spec("intersect_lines", C.intersect_lines, [("l1", np.array([1.0, 0.0, -5.0])), ("l2", np.array([0.0, 1.0, -3.0]))], {}, finite_arrays=True),
-        Spec("dehomogenize", C.dehomogenize, [("h", np.array([2.0, 4.0, 2.0]))], {}, finite_arrays=True),
+        Spec("dehomogenize", C.dehomogenize, [("h", np.array([2.0, 4.0, 2.0]))], {}),  # w = 0 gives inf: documented
         Spec("point_line_distance", C.point_line_distance, [("points", np.array([[1.0, 2.0], [3.0, 4.0]])), ("line", np.array([1.0, 0.0, -5.0]))], {}, finite_arrays=True),
         Spec("rotation_body_to_world", C.rotation_body_to_world, [("yaw", 0.1), ("pitch", 0.0), ("roll", 0.0)], {}, finite_arrays=True),
         # confidence, draw
@@ -433,8 +442,8 @@ def _specs(b: dict) -> list:  # noqa: PLR0915 - one table of entry points
         Spec("LinearDrone", S.LinearDrone, [], dict(model=None, limits=None)),
         Spec("Sensors.model", lambda **k: S.Sensors().model(**k), [], dict(seed=0, fps=30.0, n_frames=100)),
         # datasets
-        Spec("yud_images", D.yud_images, [("root", "/work/shared/data/yud-train")], dict(ids=None)),
-        Spec("yud_camera", D.yud_camera, [("root", "/work/shared/data/yud-train")], {}),
+        Spec("yud_images", D.yud_images, [("root", YUD)], dict(ids=None), accept=(FileNotFoundError,)),
+        Spec("yud_camera", D.yud_camera, [("root", YUD)], {}, accept=(FileNotFoundError,)),
         Spec("angular_error_deg", D.angular_error_deg, [("vp", (300.0, 250.0)), ("direction", np.array([0.0, 0.0, 1.0])), ("K", np.array([[674.9, 0, 307.6], [0, 674.9, 251.5], [0, 0, 1]]))], {}, finite_arrays=True),
     ]
     return specs
@@ -451,7 +460,7 @@ def run_api(quick: bool) -> None:
     for spec in _specs(base):
         t0 = time.perf_counter()
         good = answer("api", spec.entry, "documented arguments", _call_with(spec, "", None),
-                      finite_arrays=spec.finite_arrays, check=spec.check)
+                      finite_arrays=spec.finite_arrays, check=spec.check, accept=spec.accept)
         if good is None and not OUTCOMES[spec.entry]["result"]:
             DEFECTS.append(("api", spec.entry, "documented arguments", "no result for the good call"))
         names = [n for n, _ in spec.args] + list(spec.kwargs)
@@ -462,7 +471,7 @@ def run_api(quick: bool) -> None:
                 pool = pool[::3]
             for label, value in pool:
                 answer("api", spec.entry, f"{name}={label}", _call_with(spec, name, value),
-                       finite_arrays=spec.finite_arrays, check=spec.check)
+                       finite_arrays=spec.finite_arrays, check=spec.check, accept=spec.accept)
         print(f"  api {spec.entry:28s} {sum(OUTCOMES[spec.entry].values()):5d} inputs  {time.perf_counter() - t0:6.2f} s",
               file=sys.stderr, flush=True)
 

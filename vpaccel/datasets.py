@@ -145,8 +145,12 @@ def yud_images(root: str, *, ids: Any = None) -> list:
     """
     if not isinstance(root, (str, os.PathLike)):
         raise TypeError(f"`root` must be a path; got {describe(root)}")
-    if ids is not None and (isinstance(ids, (str, bytes)) or not hasattr(ids, "__iter__")):
-        raise TypeError(f"`ids` must be an iterable of str (image ids) or None; got {describe(ids)}")
+    if ids is not None:
+        if isinstance(ids, (str, bytes, np.ndarray)) or not hasattr(ids, "__iter__"):
+            raise TypeError(f"`ids` must be an iterable of str (image ids) or None; got {describe(ids)}")
+        ids = list(ids)
+        if not all(isinstance(i, str) for i in ids):
+            raise TypeError(f"`ids` must hold str image ids; got {describe(ids)}")
     root = os.fspath(root)
     if not os.path.isdir(root):
         raise FileNotFoundError(f"`root` must be a YUD folder; {root!r} is not a directory")
@@ -154,8 +158,6 @@ def yud_images(root: str, *, ids: Any = None) -> list:
     names = sorted(d for d in os.listdir(root) if os.path.isfile(os.path.join(root, d, f"{d}GroundTruthVP_CamParams.mat")))
     if ids is not None:
         want = set(ids)
-        if not all(isinstance(i, str) for i in want):
-            raise TypeError(f"`ids` must hold str image ids; got {describe(ids)}")
         names = [d for d in names if d in want]
     out = []
     for d in names:

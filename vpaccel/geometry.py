@@ -152,8 +152,15 @@ def _distortion(dist: Any, name: str) -> np.ndarray | None:
     return d if d.any() else None
 
 
+#: Pixels farther than this from the principal point are returned as they are by
+#: :func:`undistort_points`: the distortion polynomial means nothing there (OpenCV's
+#: iteration diverges to inf), and a VP that far is one near infinity either way.
+FAR_PX = 1e8
+
+
 def undistort_points(points: Any, K: np.ndarray, dist: np.ndarray | None) -> np.ndarray:
-    """Observed pixels (N, 2) to ideal pinhole pixels with OpenCV's full distortion model."""
+    """Observed pixels (N, 2) to ideal pinhole pixels with OpenCV's full distortion model
+    (points beyond :data:`FAR_PX` from the principal point unchanged)."""
     p = real_array(points, "points", what="(N, 2) pixels")
     if p.size % 2 or (p.ndim > 1 and p.shape[-1] != 2):
         raise ValueError(f"`points` must be (N, 2) pixels; got shape {p.shape}")
@@ -164,7 +171,11 @@ def undistort_points(points: Any, K: np.ndarray, dist: np.ndarray | None) -> np.
         return p.copy()
     import cv2
 
-    return cv2.undistortPoints(p.reshape(-1, 1, 2), K, dist, P=K).reshape(-1, 2)
+    out = p.copy()
+    near = np.hypot(p[:, 0] - K[0, 2], p[:, 1] - K[1, 2]) <= FAR_PX
+    if near.any():
+        out[near] = cv2.undistortPoints(p[near].reshape(-1, 1, 2), K, dist, P=K).reshape(-1, 2)
+    return out
 
 
 def undistort_segments(segments: Any, camera: Any) -> np.ndarray:
