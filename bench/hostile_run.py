@@ -516,6 +516,10 @@ def _fixtures(d: Path) -> dict:
     cv2.imwrite(str(d / "mixed" / "c.png"), img)
     (d / "locked.png").write_bytes((d / "good.png").read_bytes())
     os.chmod(d / "locked.png", 0)
+    os.mkfifo(d / "fifo.jpg")
+    os.symlink("loop2.png", d / "loop1.png")
+    os.symlink("loop1.png", d / "loop2.png")
+    os.symlink("/dev/zero", d / "zero.jpg")
     (d / "rodir").mkdir()
     os.chmod(d / "rodir", 0o555)
     return {"img": img}
@@ -569,11 +573,13 @@ def _cli_cases(d: Path) -> list:
     cases += [(c, [c, "--help"], "ok") for c in ("demo", "detect", "info", "bench", "track", "fly")]
     good = ["good.png", "good.jpg", "good.avi", "good.mp4", "mixed/a.png", "mixed/[ac].png", "emptydir/../good.png"]
     cases += [("detect", det + [g], "ok") for g in good]
-    bad_in = ["missing.png", "emptydir", "nomatch*.png", "-"]
+    bad_in = ["missing.png", "emptydir", "nomatch*.png", "-", "/dev/video9", "loop1.png"]
     cases += [("detect", det + ["--timeout", "2", b], "error") for b in bad_in]
+    cases += [("detect --out", det + ["--out", "nodir/sub/x.mp4", "--force", "good.png"], "ok")]
     for suf in ("png", "jpg", "avi", "mp4"):
         cases += [("detect", det + [f"{k}.{suf}"], "damaged") for k in ("half", "cut90", "empty", "text", "flipped")]
-    cases += [("detect", det + ["--timeout", "2", b], "damaged") for b in ("textdir", "7", "/dev/video9", "tcp://127.0.0.1:9")]
+    cases += [("detect", det + ["--timeout", "2", b], "damaged") for b in ("textdir", "7", "tcp://127.0.0.1:9", "fifo.jpg",
+                                                                        "zero.jpg")]
     cases += [("detect", det + ["mixed"], "damaged"), ("detect", det + ["--strict", "mixed"], "damaged"),
               ("detect", det + ["good.png", "half.jpg", "good.jpg"], "damaged")]
     cams = ["abc", "1,2", "nan,100,50", "0,100,50", "-5,100,50", "1e400,100,50", "inf,1,2", "", "1,,2",
@@ -583,7 +589,7 @@ def _cli_cases(d: Path) -> list:
     opts = [["--max-frames", "-1"], ["--max-frames", "abc"], ["--max-frames", "1e3"], ["--timeout", "-1"],
             ["--timeout", "nan"], ["--timeout", "0"], ["--device", "cuda"], ["--device", "cuda:7"], ["--device", "gpu9"],
             ["--device", ""], ["--preset", "bogus"], ["--backend", "bogus"], ["--out", "/proc/x.png"],
-            ["--out", "nodir/sub/x.mp4"], ["--out", "x.xyz"], ["--out", "rodir/x.png"], ["--out", "good.jpg"]]
+            ["--out", "x.xyz"], ["--out", "good.jpg"], ["--out", "/dev/null/x.png"]]
     cases += [("detect " + o[0], det + o + ["good.png"], "error") for o in opts]
     cases += [("detect --max-frames", det + ["--max-frames", "0", "good.png"], "any"),
               ("detect --out", det + ["--out", str(d / "outdir"), "--force", "good.png", "good.avi"], "ok"),
@@ -844,6 +850,11 @@ def run_env(quick: bool) -> None:
             ("env read-only cwd", ["demo", "-q", "--frames", "1", "--size", "96x54", "--out", "x.png"], {}, "65534", d / "rodir", "error"),
             ("env read-only cwd", ["fly", "-q", "--resolution", "64x36", "--distance", "0.3", "--out", "f"], {}, "65534", d / "rodir", "error"),
             ("env read-only cwd", ["detect", "-q", "--out", "o", str(d / "good.png")], {}, "65534", d / "rodir", "error"),
+            ("env read-only cwd", ["detect", "-q", "--out", "x.png", str(d / "good.png")], {}, "65534", d / "rodir", "error"),
+            ("env read-only cwd", ["detect", "-q", "--out", "x.mp4", str(d / "good.avi")], {}, "65534", d / "rodir", "error"),
+            ("env read-only cwd", ["track", "-q", "--out", "x.avi", str(d / "good.avi")], {}, "65534", d / "rodir", "error"),
+            ("env read-only cwd", ["bench", "-q", "--sizes", "256x144", "--backends", "opencv-1t", "--presets", "default",
+                                   "--stages", "detect", "--time", "0.01", "--out", "b.json"], {}, "65534", d / "rodir", "error"),
         ]
         for entry, args, env, user, cwd, want in cases:
             rc, out, err = _vpaccel(args, cwd=cwd, env=env, user=user)

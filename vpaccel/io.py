@@ -27,6 +27,7 @@ import dataclasses
 import glob
 import os
 import re
+import stat
 import sys
 import tempfile
 import threading
@@ -350,6 +351,8 @@ def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tup
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"`path` must be a str or os.PathLike; got {describe(path)}")
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):  # a FIFO would block the read forever
+            return None, "not a regular file (a FIFO, device or socket); not read"
         data = np.fromfile(os.fspath(path), dtype=np.uint8)
     except OSError as exc:
         return None, f"cannot be read: {exc.strerror or exc}"
