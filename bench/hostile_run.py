@@ -220,7 +220,9 @@ def _array_variants(base: np.ndarray) -> list:
     out = []
     for dt in (bool, np.float16, np.int64, object, np.complex128, np.uint16, np.int8, np.float32):
         try:
-            out.append((f"astype({np.dtype(dt).name})", base.astype(dt)))
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the casts overflow on purpose
+                out.append((f"astype({np.dtype(dt).name})", base.astype(dt)))
         except (TypeError, ValueError):
             pass
     if base.size:
