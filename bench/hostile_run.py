@@ -240,6 +240,13 @@ def _array_variants(base: np.ndarray) -> list:
             ("transposed", base.T)]
     if base.ndim >= 2 and base.shape[-1] > 1:
         out.append(("last column dropped", base[..., :-1]))
+    if base.dtype == np.uint8 and base.ndim in (2, 3) and min(base.shape[:2]) > 8:  # an image: its extremes
+        c = base.shape[2:]
+        rng = np.random.default_rng(3)
+        out += [(f"shape {sh}", rng.integers(0, 256, sh + c, dtype=np.uint8)) for sh in ((1, 1), (1, 3000), (3000, 1), (2, 2), (7, 5))]
+        out += [("HxWx1", base[..., :1]), ("HxWx2", base[..., :2]) if base.ndim == 3 else ("HxWx1 of gray", base[..., None]),
+                ("HxWx4", np.dstack([base] + [base[..., :1]] * (4 - base.shape[2])) if base.ndim == 3 else base[..., None].repeat(4, 2)),
+                ("1500x2000 noise", rng.integers(0, 256, (1500, 2000) + c, dtype=np.uint8))]
     return out
 
 
@@ -314,21 +321,22 @@ def _base_objects() -> dict:
                 corridor=corridor)
 
 
-def _specs(b: dict) -> list:  # noqa: PLR0915 - one table of entry points
+def _specs(b: dict) -> list:
+    """Every entry point with good arguments: the front door and the ops, the front end,
+    the helpers and the simulation."""
+    return _door_specs(b) + _front_end_specs(b) + _helper_specs(b)
+
+
+def _door_specs(b: dict) -> list:
     import vpaccel as v
-    from vpaccel import camera as C, confidence as Q, control as K, datasets as D, draw as W, geometry as G
-    from vpaccel import imgproc as I, io as IO, sim as S, track as T
-    from vpaccel.sim import flight as F
+    from vpaccel import imgproc as I
 
     img, gray, gx, gy, edges = b["img"], b["gray"], b["gx"], b["gy"], b["edges"]
-    pts, grads, lines, segs, det, cam = b["pts"], b["grads"], b["lines"], b["segs"], b["det"], b["cam"]
-    shape = gray.shape
-    seg_arr = np.asarray(segs.endpoints)
+    pts, grads, lines, segs, cam = b["pts"], b["grads"], b["lines"], b["segs"], b["cam"]
+    shape, seg_arr = gray.shape, np.asarray(segs.endpoints)
     small = np.ascontiguousarray(img[:40, :64])
     pose = v.Pose(x=3.0, y=0.0, z=1.0)
-    cor = b["corridor"]
-    K3 = np.asarray(b["K"], float)
-    specs = [
+    return [
         # the front door
         Spec("detect", v.detect, [("image", img)], dict(backend="reference", preset="default", camera=None,
                                                         channel_order="bgr", device=None)),
@@ -379,7 +387,16 @@ def _specs(b: dict) -> list:  # noqa: PLR0915 - one table of entry points
         Spec("segments_to_lines", v.segments_to_lines, [("segments", seg_arr)], {}),
         Spec("vp_robust", v.vp_robust, [("lines", segs.lines), ("votes", segs.weights)], dict(camera=None, image_shape=shape, target="auto", sigma_px=1.5, sigma_deg=0.5)),
         Spec("vp_thesis", v.vp_thesis, [("lines_or_segments", seg_arr)], dict(min_angle=0.2, max_angle=1.3, min_length=20.0, arithmetic="float")),
-        # the front end
+    ]
+
+
+def _front_end_specs(b: dict) -> list:
+    import vpaccel as v
+    from vpaccel import camera as C, control as K, geometry as G, track as T
+
+    det, cam, pts, segs = b["det"], b["cam"], b["pts"], b["segs"]
+    shape, seg_arr, K3 = b["gray"].shape, np.asarray(b["segs"].endpoints), np.asarray(b["K"], float)
+    return [
         Spec("VPTracker", T.VPTracker, [("image_shape", shape)], dict(mode="default", camera=None, dt=1 / 30, x0=None, measurement="lines")),
         Spec("VPTracker.step", lambda measurement, **k: T.VPTracker(shape, camera=cam).step(measurement, **k), [("measurement", det)], dict(dt=1 / 30, yaw_rate=0.0, pitch_rate=0.0)),
         Spec("VPTracker.step[thesis]", lambda measurement, **k: T.VPTracker(shape, mode="thesis").step(measurement, **k), [("measurement", det)], dict(dt=1 / 30)),
@@ -412,7 +429,17 @@ def _specs(b: dict) -> list:  # noqa: PLR0915 - one table of entry points
         Spec("dehomogenize", C.dehomogenize, [("h", np.array([2.0, 4.0, 2.0]))], {}),  # w = 0 gives inf: documented
         Spec("point_line_distance", C.point_line_distance, [("points", np.array([[1.0, 2.0], [3.0, 4.0]])), ("line", np.array([1.0, 0.0, -5.0]))], {}, finite_arrays=True),
         Spec("rotation_body_to_world", C.rotation_body_to_world, [("yaw", 0.1), ("pitch", 0.0), ("roll", 0.0)], {}, finite_arrays=True),
-        # confidence, draw
+    ]
+
+
+def _helper_specs(b: dict) -> list:
+    import vpaccel as v
+    from vpaccel import confidence as Q, datasets as D, draw as W, io as IO, sim as S
+    from vpaccel.sim import flight as F
+
+    img, det, cam, segs, cor = b["img"], b["det"], b["cam"], b["segs"], b["corridor"]
+    pose = v.Pose(x=3.0, y=0.0, z=1.0)
+    return [
         Spec("vp_quality", Q.vp_quality, [("vp", det.vp), ("lines", segs.lines), ("votes", segs.weights)], dict(work_scale=1.0, thesis=False)),
         Spec("confidence.features", Q.features, [("vp", det.vp), ("lines", segs.lines), ("votes", segs.weights)], dict(work_scale=1.0), finite_arrays=True),
         Spec("confidence.calibrate", Q.calibrate, [("detection", det)], dict(work_scale=1.0, thesis=None)),
@@ -448,7 +475,6 @@ def _specs(b: dict) -> list:  # noqa: PLR0915 - one table of entry points
         Spec("yud_camera", D.yud_camera, [("root", YUD)], {}, accept=(FileNotFoundError,)),
         Spec("angular_error_deg", D.angular_error_deg, [("vp", (300.0, 250.0)), ("direction", np.array([0.0, 0.0, 1.0])), ("K", np.array([[674.9, 0, 307.6], [0, 674.9, 251.5], [0, 0, 1]]))], {}, finite_arrays=True),
     ]
-    return specs
 
 
 def _call_with(spec: Spec, name: str, value: Any) -> Callable[[], Any]:

@@ -46,6 +46,14 @@ def _corridor(corridor: Any) -> Corridor:
 MAX_POSES = 10_000_000
 
 
+def _pose_count(dist: float, speed: float, fps: float) -> int:
+    n = int(math.ceil(dist / speed * fps)) + 1
+    if n > MAX_POSES:
+        raise ValueError(f"`distance` / `speed` * `fps` must give at most {MAX_POSES} poses; got {n} "
+                         f"({dist:g} m at {speed:g} m/s and {fps:g} fps)")
+    return n
+
+
 def sideways_sweep(
     corridor: Corridor | None = None,
     *,
@@ -167,10 +175,7 @@ def forward_flight(
         check_number(v, name)
     wobble = check_number(wobble, "wobble", lo=0.0)
     seed = check_int(seed, "seed", lo=0)
-    n = int(math.ceil(dist / speed * fps)) + 1
-    if n > MAX_POSES:
-        raise ValueError(f"`distance` / `speed` * `fps` must give at most {MAX_POSES} poses; got {n} "
-                         f"({dist:g} m at {speed:g} m/s and {fps:g} fps)")
+    n = _pose_count(dist, speed, fps)
     t = np.arange(n) / fps
     rng = np.random.default_rng([seed, 0xF11E])
     freqs = rng.uniform(0.2, 1.5, size=(4, 3))
