@@ -771,11 +771,40 @@ def _threaded(entry: str, items: list, fn: Callable[[Any], Any], *, n_threads: i
     OUTCOMES[entry]["same as serial"] += n - len(wrong) - len(errors)
 
 
+_FIRST_USE = """
+import sys, threading, numpy as np
+sys.path.insert(0, {bench!r})
+import hostile_run as H, vpaccel
+frames = [H.converging_frame((96, 160, 3), vp=(60.0 + 9 * k, 40.0), seed=k) for k in range(4)]
+out = [None] * 4
+def go(i):
+    out[i] = vpaccel.detect(frames[i], backend="warp", device="cpu").vp
+ts = [threading.Thread(target=go, args=(i,)) for i in range(4)]
+[t.start() for t in ts]; [t.join() for t in ts]
+ref = [vpaccel.detect(f, backend="warp", device="cpu").vp for f in frames]
+print("same" if out == ref else f"different: {{out}} vs {{ref}}")
+"""
+
+
+def _first_use_from_threads() -> None:
+    """Warp's first use (module load, kernels from the cache) from four threads at once, in a
+    fresh process: the answers against one thread's."""
+    entry = "threads first Warp use"
+    p = subprocess.run([sys.executable, "-c", _FIRST_USE.format(bench=str(Path(__file__).parent))],
+                       capture_output=True, text=True, timeout=600)
+    if p.returncode != 0 or p.stdout.strip() != "same":
+        _defect("threads", entry, "4 threads in a fresh process",
+                f"exit {p.returncode}: {p.stdout.strip()[-200:]} {p.stderr.strip().splitlines()[-1:]}")
+    else:
+        OUTCOMES[entry]["same as serial"] += 4
+
+
 def run_threads(quick: bool) -> None:
     import cv2
     import vpaccel as v
     from vpaccel import control as K, geometry as G, io as IO, sim as S, track as T
 
+    _first_use_from_threads()
     frames = [converging_frame((96, 160, 3), vp=(60.0 + 9 * k, 40.0 + 3 * k), seed=k) for k in range(6)]
     cam = v.Camera.from_hfov(160, 96, 92.0)
     _threaded("threads detect[reference]", frames, lambda f: v.detect(f, backend="reference"))

@@ -415,3 +415,31 @@ def test_slow_hostile_threads_run_agrees_with_one_thread():
     h = _hostile()
     h.run_threads(quick=True)
     assert not h.DEFECTS, h.DEFECTS
+
+
+_IMPORT_RACE = """
+import sys, threading
+from vpaccel.devices import is_warp_array
+errors, done = [], threading.Event()
+def probe():
+    while not done.is_set():
+        try:
+            is_warp_array(object())
+        except Exception as exc:
+            errors.append(repr(exc))
+            return
+t = threading.Thread(target=probe)
+t.start()
+import warp  # another thread imports Warp meanwhile
+done.set()
+t.join()
+print(errors[:1] or "ok")
+"""
+
+
+def test_regression_warp_half_imported_by_another_thread():
+    """Regression: ``is_warp_array`` read ``sys.modules["warp"].array`` while another thread
+    was importing Warp: AttributeError on a half-made module. A first ``detect`` from four
+    threads at once (Warp backend) lost three of its four frames that way."""
+    p = subprocess.run([sys.executable, "-c", _IMPORT_RACE], capture_output=True, text=True, timeout=120)
+    assert p.stdout.strip() == "ok", p.stdout + p.stderr[-500:]

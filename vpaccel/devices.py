@@ -175,8 +175,8 @@ def device_name(device: Any = None, *, like: Any = None) -> str:
         if is_warp_array(like):
             return like.device.alias
         return default_device()
-    wp = sys.modules.get("warp")
-    if wp is not None and isinstance(device, wp.Device):
+    device_type = _warp_attr("Device")
+    if device_type is not None and isinstance(device, device_type):
         return device.alias
     if _check_device_arg(device) == "cpu":
         return "cpu"
@@ -218,8 +218,20 @@ def is_warp_array(x: Any) -> bool:
     """True for a ``warp.array``; never imports Warp (no Warp array exists before it is)."""
     if x is None or isinstance(x, np.ndarray):
         return False
+    array_type = _warp_attr("array")
+    return array_type is not None and isinstance(x, array_type)
+
+
+def _warp_attr(name: str):
+    """``warp.<name>`` if Warp is imported (by anyone) far enough to have it, else None.
+
+    Not ``sys.modules["warp"].<name>``: while one thread imports Warp, the module is in
+    ``sys.modules`` half made, and another thread's look-up would raise AttributeError (a
+    first ``detect`` from four threads at once lost three frames that way). No Warp array
+    or device exists before those names do, so None answers "not one of them" truly."""
     wp = sys.modules.get("warp")
-    return wp is not None and isinstance(x, wp.array)
+    value = getattr(wp, name, None) if wp is not None else None
+    return value if isinstance(value, type) else None
 
 
 @dataclass
