@@ -799,6 +799,24 @@ def _first_use_from_threads() -> None:
         OUTCOMES[entry]["same as serial"] += 4
 
 
+def _submit_orders(frames: list, dets: list) -> None:
+    """One detector, frames submitted before earlier results are read, results read in
+    reverse order and after other calls: each result is its own frame's."""
+    import vpaccel as v
+
+    entry = "Detector.submit orders"
+    for backend, dev in (("reference", None), ("warp", "cpu")):
+        d = v.Detector(frames[0].shape, backend=backend, device=dev)
+        pend = [d.submit(f) for f in frames[:3]]
+        mid = d.detect(frames[3])
+        got = [p.result() for p in reversed(pend)][::-1] + [mid, d.submit(frames[4]).result()]
+        for i, g in enumerate(got):
+            if _same(g.vp, dets[i].vp) and g.confidence == dets[i].confidence:
+                OUTCOMES[entry]["same as serial"] += 1
+            else:
+                _defect("threads", entry, f"{backend}: frame {i}", f"vp {g.vp} for {dets[i].vp}")
+
+
 def run_threads(quick: bool) -> None:
     import cv2
     import vpaccel as v
@@ -820,6 +838,7 @@ def run_threads(quick: bool) -> None:
         _threaded(f"threads Detector.submit[{backend}]", fs, lambda f, d=shared: d.submit(f).result(), rounds=r)
         _threaded(f"threads Detector.detect_batch[{backend}]", [fs[:2], fs[1:3]], shared.detect_batch, rounds=r)
     dets = [v.detect(f) for f in frames]
+    _submit_orders(frames, dets)
 
     def track(mode):
         def go(_):
@@ -847,6 +866,58 @@ def run_threads(quick: bool) -> None:
         _threaded("threads read_image", files, lambda p: IO.read_image(p)[1] is None, rounds=4)
         _threaded("threads iter_frames", [[f] for f in files] + [[str(d / "half.avi")], [str(d / "good.avi")]],
                   lambda srcs: [fr.damaged is None for fr in IO.iter_frames(srcs)], rounds=2)
+
+
+# ----------------------------------------------------------------------------- integrity
+
+
+def _corruptions(data: bytes, rng) -> dict:
+    L = len(data)
+    noise = bytes(rng.integers(0, 256, 1024, dtype=np.uint8))
+    return {"cut at 1/2": data[: L // 2], "cut at 9/10": data[: L * 9 // 10], "cut 2 bytes": data[:-2],
+            "1 KB zeroed": data[: L // 2] + b"\0" * 1024 + data[L // 2 + 1024:],
+            "1 KB noise": data[: L // 2] + noise + data[L // 2 + 1024:], "1 KB deleted": data[: L // 2] + data[L // 2 + 1024:],
+            "1 KB repeated": data[: L // 2] + data[L // 2 - 1024:], "header byte flipped": data[:20] + bytes([data[20] ^ 0xFF]) + data[21:],
+            "empty": b"", "text": b"not an image\n"}
+
+
+def run_integrity(quick: bool) -> None:
+    """Damaged image files: every decoded frame that differs from the clean decode must be
+    marked damaged. Bit flips inside a JPEG's coded data are counted apart: JPEG has no
+    checksum, so a flip that leaves valid Huffman codes decodes without a complaint."""
+    import cv2
+    from vpaccel import io as IO
+
+    img = converging_frame((288, 512, 3), vp=(260.0, 120.0))
+    rng = np.random.default_rng(11)
+    with tempfile.TemporaryDirectory() as tmp:
+        for ext in (".jpg", ".png"):
+            ok, buf = cv2.imencode(ext, img)
+            data, ref = buf.tobytes(), cv2.imdecode(buf, cv2.IMREAD_COLOR)
+            for kind, bad in _corruptions(data, rng).items():
+                path = Path(tmp) / f"x{ext}"
+                path.write_bytes(bad)
+                im, why = IO.read_image(path)
+                entry = f"integrity {ext[1:]}"
+                if why is None and (im is None or not np.array_equal(im, ref)):
+                    _defect("integrity", entry, kind, "a damaged file decoded as clean")
+                else:
+                    OUTCOMES[entry]["damaged named"] += 1
+            flips = {"named": 0, "clean, pixels differ": 0, "clean, pixels same": 0}
+            for seed in range(60 if quick else 200):
+                r = np.random.default_rng(seed)
+                b = bytearray(data)
+                for i in r.integers(len(data) // 4, len(data) - 10, int(r.integers(1, 4))):
+                    b[i] ^= int(r.integers(1, 256))
+                path = Path(tmp) / f"f{ext}"
+                path.write_bytes(bytes(b))
+                im, why = IO.read_image(path)
+                flips["named" if why else "clean, pixels same" if im is not None and np.array_equal(im, ref)
+                      else "clean, pixels differ"] += 1
+            FLIPS[ext[1:]] = flips
+
+
+FLIPS: dict = {}  # format -> outcomes of 1-3 random byte flips in the coded data (a known limit)
 
 
 # ----------------------------------------------------------------------------- devices, environment
@@ -929,7 +1000,8 @@ def run_env(quick: bool) -> None:
 # ----------------------------------------------------------------------------- the report
 
 
-SECTIONS: dict = {"api": run_api, "cli": run_cli, "threads": run_threads, "device": run_device, "env": run_env}
+SECTIONS: dict = {"api": run_api, "cli": run_cli, "threads": run_threads, "integrity": run_integrity,
+                  "device": run_device, "env": run_env}
 
 
 def table() -> str:
@@ -963,9 +1035,14 @@ def main(argv=None) -> int:
           f" ({time.strftime('%Y-%m-%d %H:%M')}, `python bench/hostile_run.py {' '.join(argv or sys.argv[1:])}`)")
     for d in DEFECTS[: args.max_defects]:
         print(" - [%s] %s (%s): %s" % d)
+    for fmt, c in FLIPS.items():
+        n = sum(c.values())
+        print(f"byte flips: 1-3 random bytes changed in a {fmt.upper()}'s coded data, {n} files: {c['named']} named damaged, "
+              f"{c['clean, pixels differ']} decoded clean with changed pixels"
+              + (" (a known limit: JPEG has no checksum)" if c["clean, pixels differ"] else " (its CRCs catch them)"))
     if args.json:
         Path(args.json).write_text(json.dumps({"outcomes": {k: dict(v) for k, v in OUTCOMES.items()},
-                                               "defects": DEFECTS}, indent=1))
+                                               "defects": DEFECTS, "byte_flips": FLIPS}, indent=1))
     return 1 if DEFECTS else 0
 
 
