@@ -676,11 +676,30 @@ def _cli_special(d: Path) -> None:
     rc, out, err = _vpaccel(["detect", "--json", "-q", "locked.png", "good.png"], cwd=d, user="65534")
     why = _cli_verdict(rc, out, err, "damaged")
     (_defect("cli", "cli detect", "unreadable file (as nobody)", why) if why else OUTCOMES["cli detect"].update(["damaged named"]))
-    # SIGINT after the first frames: exit 130, the lines so far flushed, no traceback
-    p = subprocess.Popen([sys.executable, "-m", "vpaccel", "detect", "--json", "long.avi"], cwd=d, stdout=subprocess.PIPE,
+    for args in (["detect", "--json", "long.avi"], ["track", "--json", "long.avi", "--out", "t.avi"],
+                 ["detect", "--json", "long.avi", "--out", "d.mp4", "--force"]):
+        _sigint(d, args, wait_line=True)
+    for args in (["demo", "--frames", "400", "--size", "256x144"], ["fly", "--resolution", "256x144", "--distance", "25",
+                                                                  "--no-plots"], ["bench", "--time", "2"]):
+        _sigint(d, args, wait_line=False)
+    # stdout closed early: no traceback, quiet end
+    for args in (["detect", "--json", "long.avi"], ["detect", "good.png", "mixed", "good.avi"], ["info", "--json"],
+                 ["track", "--json", "good.avi"], ["--help"]):
+        p = subprocess.run(f"{sys.executable} -m vpaccel {' '.join(args)} | head -c 20 >/dev/null; echo ${{PIPESTATUS[0]}}",
+                           shell=True, executable="/bin/bash", cwd=d, capture_output=True, text=True, timeout=120)
+        rc = int(p.stdout.strip().splitlines()[-1])
+        if "Traceback" in p.stderr or "Broken pipe" in p.stderr or rc not in (0, 1, 141):
+            _defect("cli", "cli " + args[0], " ".join(args) + " | head", f"exit {rc}: {p.stderr.strip().splitlines()[-1:]}")
+        else:
+            OUTCOMES["cli " + args[0]]["closed pipe: quiet"] += 1
+
+
+def _sigint(d: Path, args: list, *, wait_line: bool) -> None:
+    """SIGINT in the middle of a run: exit 130, the lines so far flushed, no traceback."""
+    p = subprocess.Popen([sys.executable, "-m", "vpaccel", *args], cwd=d, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
-    first = p.stdout.readline()
-    time.sleep(0.3)
+    first = p.stdout.readline() if wait_line else ""
+    time.sleep(0.3 if wait_line else 4.0)
     p.send_signal(signal.SIGINT)
     try:
         rest, err = p.communicate(timeout=30)
@@ -694,19 +713,18 @@ def _cli_special(d: Path) -> None:
         bad = f"traceback or hang after SIGINT: {err.splitlines()[-1:]}"
     elif p.returncode != 130:
         bad = f"exit {p.returncode} after SIGINT, wanted 130"
-    elif not lines or any(json.loads(ln) is None for ln in lines):
+    elif wait_line and (not lines or any(json.loads(ln) is None for ln in lines)):
         bad = "no JSON lines flushed before SIGINT"
-    (_defect("cli", "cli detect", "SIGINT mid-run", bad) if bad else OUTCOMES["cli detect"].update(["SIGINT: 130"]))
-    # stdout closed early: no traceback, quiet end
-    for args in (["detect", "--json", "long.avi"], ["detect", "good.png", "mixed", "good.avi"], ["info", "--json"],
-                 ["track", "--json", "good.avi"], ["--help"]):
-        p = subprocess.run(f"{sys.executable} -m vpaccel {' '.join(args)} | head -c 20 >/dev/null; echo ${{PIPESTATUS[0]}}",
-                           shell=True, executable="/bin/bash", cwd=d, capture_output=True, text=True, timeout=120)
-        rc = int(p.stdout.strip().splitlines()[-1])
-        if "Traceback" in p.stderr or "Broken pipe" in p.stderr or rc not in (0, 1, 141):
-            _defect("cli", "cli " + args[0], " ".join(args) + " | head", f"exit {rc}: {p.stderr.strip().splitlines()[-1:]}")
-        else:
-            OUTCOMES["cli " + args[0]]["closed pipe: quiet"] += 1
+    elif "--out" in args:
+        import cv2
+
+        cap, n = cv2.VideoCapture(str(d / args[args.index("--out") + 1])), 0
+        while cap.read()[0]:
+            n += 1
+        if n < len(lines) - 1:  # the writer closed: what was detected is in the video
+            bad = f"--out holds {n} frames after SIGINT, {len(lines)} were detected"
+    entry = "cli " + args[0]
+    (_defect("cli", entry, "SIGINT mid-run: " + " ".join(args), bad) if bad else OUTCOMES[entry].update(["SIGINT: 130"]))
 
 
 # ----------------------------------------------------------------------------- threads
