@@ -323,8 +323,51 @@ def _base_objects() -> dict:
 
 def _specs(b: dict) -> list:
     """Every entry point with good arguments: the front door and the ops, the front end,
-    the helpers and the simulation."""
-    return _door_specs(b) + _front_end_specs(b) + _helper_specs(b)
+    the helpers and the simulation, the methods of the value types."""
+    return _door_specs(b) + _front_end_specs(b) + _helper_specs(b) + _method_specs(b)
+
+
+def _method_specs(b: dict) -> list:
+    import vpaccel as v
+    from vpaccel import sim as S
+
+    cam, cor = b["cam"], b["corridor"]
+    pose = v.Pose(x=3.0, y=0.1, z=1.0, yaw=0.05)
+    dcam = v.Camera.from_hfov(200, 120, 92.0, k1=-0.1, k2=0.01)
+    px = np.array([[10.0, 20.0], [150.0, 90.0]])
+    drone = S.LinearDrone()
+    return [
+        Spec("Camera.ardrone2", v.Camera.ardrone2, [("width", 320), ("height", 180)], dict(k1=0.0, k2=0.0)),
+        Spec("Camera.distort", lambda pixels: dcam.distort(pixels), [("pixels", px)], {}, finite_arrays=True),
+        Spec("Camera.undistort", lambda pixels, **k: dcam.undistort(pixels, **k), [("pixels", px)], dict(iterations=20),
+             finite_arrays=True),
+        Spec("Camera.image_line", lambda point, direction, pose: cam.image_line(point, direction, pose),
+             [("point", np.array([0.0, 0.75, 0.0])), ("direction", np.array([1.0, 0.0, 0.0])), ("pose", pose)], {},
+             finite_arrays=True),
+        Spec("Camera.pixel_rays", lambda pixels, pose: cam.pixel_rays(pixels, pose), [("pixels", px), ("pose", pose)], {},
+             finite_arrays=True),
+        Spec("Camera.project_h", lambda points, pose: cam.project_h(points, pose),
+             [("points", np.array([[8.0, 0.2, 1.0]])), ("pose", pose)], {}),
+        Spec("Camera.resized", lambda width, height: cam.resized(width, height), [("width", 100), ("height", 60)], {}),
+        Spec("Camera.vanishing_point", lambda direction, pose: cam.vanishing_point(direction, pose),
+             [("direction", np.array([1.0, 0.0, 0.0])), ("pose", pose)], {}),
+        Spec("Pose.from_degrees", v.Pose.from_degrees, [("x", 1.0), ("y", 0.0), ("z", 1.0), ("yaw", 10.0), ("pitch", 0.0),
+                                                        ("roll", 0.0)], {}),
+        Spec("Pose.camera_to_world", lambda points: pose.camera_to_world(points), [("points", np.array([[0.1, 0.2, 3.0]]))],
+             {}, finite_arrays=True),
+        Spec("Pose.world_to_camera", lambda points: pose.world_to_camera(points), [("points", np.array([[5.0, 0.2, 1.0]]))],
+             {}, finite_arrays=True),
+        Spec("Pose.replace", lambda **k: pose.replace(**k), [], dict(x=2.0, yaw=0.1)),
+        Spec("Corridor.contains", lambda pose, **k: cor.contains(pose, **k), [("pose", pose)], dict(margin=0.0)),
+        Spec("Corridor.replace", lambda **k: cor.replace(**k), [], dict(width=2.0, seed=3)),
+        Spec("Effects.replace", lambda **k: S.Effects().replace(**k), [], dict(gamma=2.0, noise_sigma=1.0)),
+        Spec("Disturbances.sampler", lambda **k: next(S.Disturbances().sampler(**k)), [], dict(seed=0, dt=0.03)),
+        Spec("NewtonEulerDrone", S.NewtonEulerDrone, [], dict(model=None, limits=None)),
+        Spec("LinearDrone.initial_state", lambda **k: drone.initial_state(**k), [], dict(x=1.0, y=0.0, z=1.0, yaw=0.0),
+             finite_arrays=True),
+        Spec("LinearDrone.pose", lambda s, u: drone.pose(s, u), [("s", drone.initial_state(x=1.0, y=0.0, z=1.0)),
+                                                                ("u", np.zeros(4))], {}),
+    ]
 
 
 def _door_specs(b: dict) -> list:

@@ -234,6 +234,12 @@ CASES = [
      "direction"),
     ("yud_images(ids=0)", lambda d, c: D.yud_images(str(ROOT), ids=0), TypeError, "ids"),
     ("yud_camera(root=None)", lambda d, c: D.yud_camera(None), TypeError, "root"),
+    ("Camera.resized(width=nan)", lambda d, c: c.resized(float("nan"), 10), TypeError, "width"),
+    ("Camera.undistort(iterations=10**30)", lambda d, c: C.Camera.from_hfov(64, 36, 90.0, k1=-0.1).undistort(
+        [[1.0, 2.0]], iterations=10 ** 30), ValueError, "iterations"),
+    ("Camera.project_h(pose='x')", lambda d, c: c.project_h([[8.0, 0.0, 1.0]], "x"), TypeError, "pose"),
+    ("Camera.vanishing_point(pose='x')", lambda d, c: c.vanishing_point(np.array([1.0, 0, 0]), "x"), TypeError, "pose"),
+    ("Camera.pixel_rays(pose=None)", lambda d, c: c.pixel_rays([[1.0, 2.0]], None), TypeError, "pose"),
 ]
 
 
@@ -260,6 +266,11 @@ def _sim_cases():
         ("render_frame(output=array)", lambda: sim.Renderer(cam, device="cpu", supersample=1).render(
             cor, vpaccel.Pose(x=2.0), output=np.array([1.0, 2.0])), TypeError, "output"),
         ("LinearDrone(limits=5-d)", lambda: dynamics.LinearDrone(limits=np.zeros((2,) * 5)), TypeError, "limits"),
+        ("NewtonEulerDrone(model='x')", lambda: dynamics.NewtonEulerDrone(model="x"), TypeError, "model"),
+        ("LinearDrone.initial_state(x='x')", lambda: dynamics.LinearDrone().initial_state(x="x", y=0, z=1), TypeError, "x"),
+        ("LinearDrone.pose(s=[1])", lambda: dynamics.LinearDrone().pose([1.0], np.zeros(4)), ValueError, "s"),
+        ("LinearDrone.pose(u='abc')", lambda: dynamics.LinearDrone().pose(np.zeros(8), "abc"), TypeError, "command"),
+        ("Corridor.contains(pose=None)", lambda: cor.contains(None), TypeError, "pose"),
     ]
 
 
@@ -271,7 +282,7 @@ def test_regression_bad_arguments_are_named(label, call, kind, arg, det, cam):
     assert _named(e.value) and f"`{arg}" in str(e.value), str(e.value)
 
 
-@pytest.mark.parametrize("i", range(14), ids=lambda i: f"sim{i}")
+@pytest.mark.parametrize("i", range(19), ids=lambda i: f"sim{i}")
 def test_regression_bad_simulation_arguments_are_named(i):
     """Regression: as above, for vpaccel.sim (MemoryError, numpy's size errors, a
     multi-line array repr, unhashable keys, AttributeError)."""
@@ -289,6 +300,17 @@ def test_regression_far_points_stay_finite_under_undistortion(cam):
     out = G.undistort_points(p, cam.K, dist)
     assert np.isfinite(out).all() and out[0, 0] == 1e300
     assert np.allclose(out[1:], cv2.undistortPoints(p[1:].reshape(-1, 1, 2), cam.K, dist, P=cam.K).reshape(-1, 2))
+
+
+def test_regression_distortion_of_far_pixels_stays_finite():
+    """Regression: ``Camera.distort``/``undistort`` of a pixel 1e300 away gave inf (r^5
+    overflows); such pixels now pass unchanged, near ones as before."""
+    cam = C.Camera.from_hfov(64, 36, 90.0, k1=-0.1, k2=0.01)
+    p = np.array([[1e300, 3.0], [10.0, 12.0]])
+    for f in (cam.distort, cam.undistort):
+        out = f(p)
+        assert np.isfinite(out).all() and out[0, 0] == 1e300 and not np.allclose(out[1], p[1])
+    assert np.allclose(cam.undistort(cam.distort(p[1:])), p[1:], atol=1e-6)
 
 
 def test_regression_messages_are_one_line():

@@ -105,6 +105,13 @@ def _numbers(x: Any, name: str, want: str) -> np.ndarray:
     return a
 
 
+def _pose(pose: Any) -> "Pose":
+    """``pose``, checked to be a :class:`Pose` (its ``R`` and ``world_to_camera`` are read)."""
+    if not isinstance(pose, Pose):
+        raise TypeError(f"`pose` must be a vpaccel.Pose; got {type(pose).__name__} {_short(pose)}")
+    return pose
+
+
 def _vector(x: Any, name: str, n: int) -> np.ndarray:
     """A finite float64 ``n``-vector (any array of ``n`` numbers)."""
     a = _numbers(x, name, f"a {n}-vector").reshape(-1)
@@ -388,6 +395,9 @@ class Camera:
 
     def resized(self, width: int, height: int) -> "Camera":
         """The same camera imaging at another resolution (pixel-centre aware scaling)."""
+        from ._checks import check_int
+
+        width, height = check_int(width, "width", lo=1), check_int(height, "height", lo=1)
         sx, sy = width / self.width, height / self.height
         return Camera(int(width), int(height), self.fx * sx, self.fy * sy,
                       (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5, self.k1, self.k2)
@@ -435,13 +445,19 @@ class Camera:
         y = (p[:, 1] - self.cy) / self.fy
         r2 = x * x + y * y
         s = 1.0 + self.k1 * r2 + self.k2 * r2 * r2
-        return np.stack([x * s * self.fx + self.cx, y * s * self.fy + self.cy], axis=1)
+        out = np.stack([x * s * self.fx + self.cx, y * s * self.fy + self.cy], axis=1)
+        far = ~np.isfinite(out).all(axis=1)  # r^5 overflows: the model means nothing that far out
+        out[far] = p[far]
+        return out
 
     def undistort(self, pixels: Any, *, iterations: int = 20) -> np.ndarray:
         """Observed pixel coordinates (N, 2) to ideal ones: Newton's method on the radius.
 
         The renderer uses the same inversion per sample (``kernels/render.py``).
         """
+        from ._checks import check_int
+
+        iterations = check_int(iterations, "iterations", lo=0, hi=1000)
         p = _points(pixels, "pixels", 2)
         if not self.distorted:
             return p.copy()
@@ -455,7 +471,10 @@ class Camera:
             df = 1.0 + 3.0 * self.k1 * r2 + 5.0 * self.k2 * r2 * r2
             r = r - f / df
         scale = np.where(rd > 0, r / np.where(rd > 0, rd, 1.0), 1.0)
-        return np.stack([xd * scale * self.fx + self.cx, yd * scale * self.fy + self.cy], axis=1)
+        out = np.stack([xd * scale * self.fx + self.cx, yd * scale * self.fy + self.cy], axis=1)
+        far = ~np.isfinite(out).all(axis=1)  # as in distort: far points pass unchanged
+        out[far] = p[far]
+        return out
 
     # ------------------------------------------------------------------ projection
     def project(self, points: Any, pose: Pose, *, distort: bool = True) -> np.ndarray:
@@ -463,7 +482,7 @@ class Camera:
 
         ``distort=False`` gives ideal pinhole pixels (``K [R | t] X`` dehomogenised).
         """
-        pc = pose.world_to_camera(points)
+        pc = _pose(pose).world_to_camera(points)
         with np.errstate(divide="ignore", invalid="ignore"):
             x = pc[:, 0] / pc[:, 2]
             y = pc[:, 1] / pc[:, 2]
@@ -475,7 +494,7 @@ class Camera:
 
     def project_h(self, points: Any, pose: Pose) -> np.ndarray:
         """Homogeneous ideal image points ``K [R | t] X`` (N, 3), not dehomogenised."""
-        return pose.world_to_camera(points) @ self.K.T
+        return _pose(pose).world_to_camera(points) @ self.K.T
 
     def vanishing_point_h(self, direction: Any, pose: Pose) -> np.ndarray:
         """Homogeneous vanishing point ``K R d`` of a world direction, (3,) float64.
@@ -487,7 +506,7 @@ class Camera:
         d = _vector(direction, "direction", 3)
         if not np.any(d):
             raise ValueError(f"`direction` must be a finite non-zero 3-vector; got {direction!r}")
-        return self.K @ (pose.R @ d)
+        return self.K @ (_pose(pose).R @ d)
 
     def vanishing_point(self, direction: Any = CORRIDOR_DIRECTION, pose: Pose | None = None) -> np.ndarray:
         """Ideal pixel (x, y) of a direction's vanishing point; ``(inf, inf)``-like if at infinity.
@@ -514,7 +533,7 @@ class Camera:
         """Unit world directions of the rays through observed pixels (N, 2) -> (N, 3)."""
         p = self.undistort(pixels) if self.distorted else _points(pixels, "pixels", 2)
         d = np.stack([(p[:, 0] - self.cx) / self.fx, (p[:, 1] - self.cy) / self.fy, np.ones(len(p))], axis=1)
-        d = d @ pose.R  # R^T d: camera -> world
+        d = d @ _pose(pose).R  # R^T d: camera -> world
         return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 

@@ -90,12 +90,28 @@ def _command_vector(command: Any) -> np.ndarray:
     if hasattr(command, "roll"):
         u = np.array([command.roll, command.pitch, command.vz, command.yaw_rate], np.float64)
     else:
-        u = np.asarray(command, np.float64).reshape(-1)
+        from .._checks import real_array
+
+        u = real_array(command, "command", finite=False, what="a Command or 4 numbers (roll, pitch, vz, yaw_rate)").reshape(-1)
         if u.shape != (4,):
             raise ValueError(f"`command` must be a Command or 4 numbers (roll, pitch, vz, yaw_rate); got shape {u.shape}")
     if not np.isfinite(u).all():
         raise ValueError(f"`command` must be finite; got {u.tolist()}")
     return np.clip(u, -1.0, 1.0)
+
+
+def _start(x: Any, y: Any, z: Any, yaw: Any) -> tuple:
+    """A start position and heading, each a finite real number."""
+    from .._checks import check_number
+
+    return tuple(check_number(v, n) for v, n in ((x, "x"), (y, "y"), (z, "z"), (yaw, "yaw")))
+
+
+def _state(s: Any, n: int) -> np.ndarray:
+    """A finite state vector of ``n`` values (what ``initial_state`` gives)."""
+    from .._checks import real_array
+
+    return real_array(s, "s", shape=((n,),), what=f"a finite state of {n} values (from initial_state)")
 
 
 def _limits(limits: Any) -> tuple[float, float, float]:
@@ -122,6 +138,8 @@ def _gains(model: Any) -> tuple[np.ndarray, np.ndarray]:
     parametrisation of the model gives the same numbers: ``accel(0, e_i) = K_a``,
     ``accel(e_i, 0) = -K_b``.
     """
+    if not callable(getattr(model, "accel", None)):
+        raise TypeError(f"`model` must be a vpaccel.control.LinearModel (with `accel`); got {type(model).__name__}")
     eye = np.eye(4)
     zero = np.zeros(4)
     ka = np.array([float(np.asarray(model.accel(zero, eye[i]), np.float64).reshape(-1)[i]) for i in range(4)])
@@ -175,6 +193,7 @@ class LinearDrone:
         self.max_tilt, self.max_vz, self.max_yaw_rate = _limits(limits)
 
     def initial_state(self, *, x: float, y: float, z: float, yaw: float = 0.0) -> np.ndarray:
+        x, y, z, yaw = _start(x, y, z, yaw)
         return np.array([x, y, z, yaw, 0.0, 0.0, 0.0, 0.0], np.float64)
 
     def derivative(self, t: float, s: np.ndarray, u: np.ndarray, env: Environment) -> np.ndarray:
@@ -205,6 +224,7 @@ class LinearDrone:
         return (float(s[3]), math.atan(self.ka[0] * u[1] / GRAVITY), -math.atan(self.ka[1] * u[0] / GRAVITY))
 
     def pose(self, s: np.ndarray, u: np.ndarray) -> Pose:
+        s = _state(s, 8)
         yaw, pitch, roll = self.attitude(s, u)
         return Pose(x=float(s[0]), y=float(s[1]), z=float(s[2]), yaw=yaw, pitch=pitch, roll=roll)
 
@@ -268,6 +288,7 @@ class NewtonEulerDrone:
             raise TypeError(f"`airframe` must be an Airframe; got {type(self.airframe).__name__}")
 
     def initial_state(self, *, x: float, y: float, z: float, yaw: float = 0.0) -> np.ndarray:
+        x, y, z, yaw = _start(x, y, z, yaw)
         s = np.zeros(12)
         s[:3] = (x, y, z)
         s[8] = yaw
@@ -321,6 +342,7 @@ class NewtonEulerDrone:
         return float(s[8]), float(s[7]), float(s[6])
 
     def pose(self, s: np.ndarray, u: np.ndarray) -> Pose:
+        s = _state(s, 12)
         return Pose(x=float(s[0]), y=float(s[1]), z=float(s[2]), yaw=float(s[8]), pitch=float(s[7]),
                     roll=float(s[6]))
 

@@ -200,6 +200,9 @@ class Corridor:
     def contains(self, pose: Pose, margin: float = 0.0) -> bool:
         """Whether the camera centre is inside the corridor (with a junction: the main or the
         cross corridor) by at least ``margin`` metres."""
+        if not isinstance(pose, Pose):
+            raise TypeError(f"`pose` must be a vpaccel.Pose; got {type(pose).__name__}")
+        margin = check_number(margin, "margin", lo=0.0)
         if not margin < pose.z < self.height - margin:
             return False
         x, y, hw = pose.x, pose.y, self.width / 2
