@@ -437,15 +437,20 @@ class Camera:
 
     # ------------------------------------------------------------------ distortion
     def distort(self, pixels: Any) -> np.ndarray:
-        """Ideal (pinhole) pixel coordinates (N, 2) to observed (distorted) ones."""
+        """Ideal (pinhole) pixel coordinates (N, 2) to observed (distorted) ones.
+
+        Pixels so far out (around 1e75 radii) that ``r^5`` overflows come back unchanged:
+        the lens model means nothing there, and a finite answer keeps a far VP usable.
+        """
         p = _points(pixels, "pixels", 2)
         if not self.distorted:
             return p.copy()
         x = (p[:, 0] - self.cx) / self.fx
         y = (p[:, 1] - self.cy) / self.fy
-        r2 = x * x + y * y
-        s = 1.0 + self.k1 * r2 + self.k2 * r2 * r2
-        out = np.stack([x * s * self.fx + self.cx, y * s * self.fy + self.cy], axis=1)
+        with np.errstate(over="ignore", invalid="ignore"):  # far pixels: handled below
+            r2 = x * x + y * y
+            s = 1.0 + self.k1 * r2 + self.k2 * r2 * r2
+            out = np.stack([x * s * self.fx + self.cx, y * s * self.fy + self.cy], axis=1)
         far = ~np.isfinite(out).all(axis=1)  # r^5 overflows: the model means nothing that far out
         out[far] = p[far]
         return out
@@ -453,7 +458,8 @@ class Camera:
     def undistort(self, pixels: Any, *, iterations: int = 20) -> np.ndarray:
         """Observed pixel coordinates (N, 2) to ideal ones: Newton's method on the radius.
 
-        The renderer uses the same inversion per sample (``kernels/render.py``).
+        The renderer uses the same inversion per sample (``kernels/render.py``). Pixels so
+        far out that the polynomial overflows (as :meth:`distort`) come back unchanged.
         """
         from ._checks import check_int
 
@@ -465,13 +471,14 @@ class Camera:
         yd = (p[:, 1] - self.cy) / self.fy
         rd = np.hypot(xd, yd)
         r = rd.copy()
-        for _ in range(iterations):
-            r2 = r * r
-            f = r * (1.0 + self.k1 * r2 + self.k2 * r2 * r2) - rd
-            df = 1.0 + 3.0 * self.k1 * r2 + 5.0 * self.k2 * r2 * r2
-            r = r - f / df
-        scale = np.where(rd > 0, r / np.where(rd > 0, rd, 1.0), 1.0)
-        out = np.stack([xd * scale * self.fx + self.cx, yd * scale * self.fy + self.cy], axis=1)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # far pixels: handled below
+            for _ in range(iterations):
+                r2 = r * r
+                f = r * (1.0 + self.k1 * r2 + self.k2 * r2 * r2) - rd
+                df = 1.0 + 3.0 * self.k1 * r2 + 5.0 * self.k2 * r2 * r2
+                r = r - f / df
+            scale = np.where(rd > 0, r / np.where(rd > 0, rd, 1.0), 1.0)
+            out = np.stack([xd * scale * self.fx + self.cx, yd * scale * self.fy + self.cy], axis=1)
         far = ~np.isfinite(out).all(axis=1)  # as in distort: far points pass unchanged
         out[far] = p[far]
         return out
