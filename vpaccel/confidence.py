@@ -20,8 +20,6 @@ Both come from public quantities only (``vp``, ``lines``, ``votes``, ``segments`
 this module imports neither Warp nor OpenCV.
 
 >>> import numpy as np
-
-from ._checks import check_choice, check_flag, check_number, describe, real_array
 >>> ang = np.radians([20, 50, 130, 160, 75, 105])
 >>> vp = np.array([300.0, 160.0])
 >>> lines = np.column_stack([np.sin(ang), -np.cos(ang), -(np.sin(ang) * vp[0] - np.cos(ang) * vp[1])])
