@@ -247,6 +247,12 @@ def _array_variants(base: np.ndarray) -> list:
         out += [("HxWx1", base[..., :1]), ("HxWx2", base[..., :2]) if base.ndim == 3 else ("HxWx1 of gray", base[..., None]),
                 ("HxWx4", np.dstack([base] + [base[..., :1]] * (4 - base.shape[2])) if base.ndim == 3 else base[..., None].repeat(4, 2)),
                 ("1500x2000 noise", rng.integers(0, 256, (1500, 2000) + c, dtype=np.uint8))]
+    if base.ndim in (2, 3) and base.dtype.kind in "uif" and base.size:  # the documented device input
+        from vpaccel.devices import init
+
+        wp = init()
+        out += [("Warp array (cpu)", wp.array(np.ascontiguousarray(base), device="cpu")),
+                ("Warp array, float64", wp.array(np.ascontiguousarray(base, dtype=np.float64), device="cpu"))]
     return out
 
 
@@ -887,6 +893,10 @@ def run_threads(quick: bool) -> None:
     frames = [converging_frame((96, 160, 3), vp=(60.0 + 9 * k, 40.0 + 3 * k), seed=k) for k in range(6)]
     cam = v.Camera.from_hfov(160, 96, 92.0)
     _threaded("threads detect[reference]", frames, lambda f: v.detect(f, backend="reference"))
+    _threaded("threads detect[thesis, camera]", frames, lambda f: v.detect(f, backend="reference", preset="thesis",
+                                                                          camera=(150.0, 80.0, 48.0)), rounds=2)
+    _threaded("threads detect[rgb, gray, float]", [frames[0], frames[1][..., 0].copy(), frames[2] / 255.0],
+              lambda f: v.detect(f, backend="reference", channel_order="rgb"), rounds=2)
     _threaded("threads detect[warp cpu]", frames[:3], lambda f: v.detect(f, backend="warp", device="cpu"), rounds=1)
     shapes = [converging_frame((40 + 8 * k, 64 + 8 * k, 3), seed=k) for k in range(10)]  # > the pool's 8 keys
     _threaded("threads detect[10 shapes]", shapes, lambda f: v.detect(f, backend="reference"), rounds=2)
