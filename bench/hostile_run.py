@@ -650,7 +650,7 @@ def _cli_cases(d: Path) -> list:
     cases += [(c, [c, "--help"], "ok") for c in ("demo", "detect", "info", "bench", "track", "fly")]
     good = ["good.png", "good.jpg", "good.avi", "good.mp4", "mixed/a.png", "mixed/[ac].png", "emptydir/../good.png"]
     cases += [("detect", det + [g], "ok") for g in good]
-    bad_in = ["missing.png", "emptydir", "nomatch*.png", "-", "/dev/video9", "loop1.png"]
+    bad_in = ["missing.png", "emptydir", "nomatch*.png", "-", "/dev/video9", "loop1.png", "a" * 300 + ".png"]
     cases += [("detect", det + ["--timeout", "2", b], "error") for b in bad_in]
     cases += [("detect --out", det + ["--out", "nodir/sub/x.mp4", "--force", "good.png"], "ok")]
     for suf in ("png", "jpg", "avi", "mp4"):
@@ -673,7 +673,8 @@ def _cli_cases(d: Path) -> list:
               ("detect --out", det + ["--out", str(d / "o.avi"), "--force", "good.avi"], "ok"),
               ("detect --device", det + ["--device", "cpu", "--backend", "warp", "good.png"], "ok"),
               ("detect -", det + ["-"], "ok", {"stdin": "good.png\nmixed/a.png\n"}),
-              ("detect -", det + ["-"], "error", {"stdin": "good.png\nmissing.png\n\n"})]
+              ("detect -", det + ["-"], "error", {"stdin": "good.png\nmissing.png\n\n"}),
+              ("detect -", det + ["-"], "error", {"stdin": (d / "good.png").read_bytes().decode("latin-1")})]
     cases += [("demo", demo + o, "error") for o in (["--frames", "0"], ["--frames", "-1"], ["--frames", "abc"],
               ["--size", "0x0"], ["--size", "abc"], ["--size", "-5x5"], ["--size", "99999x99999"], ["--seed", "abc"],
               ["--out", "/proc/x.png"], ["--out", "x.xyz"], ["--device", "cuda:7"])]

@@ -167,6 +167,26 @@ def test_regression_track_exits_1_on_damaged_input(tmp_path, frame):
     assert any(r.get("damaged") for r in rows) and any("tracked_vp" in r for r in rows)
 
 
+def test_regression_stdin_closed_or_binary(tmp_path, frame):
+    """Regression: ``vpaccel detect -`` with stdin closed said "'NoneType' object is not
+    iterable"; with binary junk on stdin its error line ran to tens of kilobytes."""
+    p = subprocess.run([sys.executable, "-m", "vpaccel", "detect", "-q", "-"], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=60, stdin=subprocess.DEVNULL, preexec_fn=lambda: os.close(0))
+    assert p.returncode == 2 and "stdin is closed" in p.stderr and "Traceback" not in p.stderr
+    ok, buf = cv2.imencode(".png", frame)
+    p = subprocess.run([sys.executable, "-m", "vpaccel", "detect", "-q", "-"], cwd=tmp_path, capture_output=True,
+                       timeout=60, input=buf.tobytes())
+    err = p.stderr.decode("utf-8", "replace")
+    assert p.returncode == 2 and len(err) < 3000 and "more" in err and "Traceback" not in err
+
+
+def test_regression_a_name_too_long_is_a_named_error():
+    """Regression: a path longer than the system's name limit raised OSError from
+    ``expand_sources`` (exit 1 "File name too long" in the CLI) instead of naming `source`."""
+    with pytest.raises(ValueError, match="`source`.*too long"):
+        IO.expand_sources(["a" * 300 + ".png"])
+
+
 # ----------------------------------------------------------------------------- named errors
 
 

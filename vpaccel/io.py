@@ -153,21 +153,40 @@ def expand_sources(items: Sequence[str | os.PathLike | int], *, stdin: Iterable[
     bad: list[str] = []
     for item in items:
         if isinstance(item, str) and item == "-":
-            lines = [ln.strip() for ln in (sys.stdin if stdin is None else stdin)]
+            src = sys.stdin if stdin is None else stdin
+            if src is None:  # the process was started with its stdin closed
+                raise ValueError("`source` '-' reads paths from stdin, but stdin is closed")
+            lines = [ln.strip() for ln in src]
             out += expand_sources([ln for ln in lines if ln and ln != "-"]) if any(lines) else []
             continue
         try:
             out += _expand_one(item)
         except ValueError as exc:
             bad.append(str(exc))
-    if bad:
-        raise ValueError("; ".join(bad))
+    if bad:  # all of them, up to a screenful (binary junk on stdin is thousands of "paths")
+        more = f"; and {len(bad) - _MAX_NAMED} more" if len(bad) > _MAX_NAMED else ""
+        raise ValueError("; ".join(b if len(b) <= 300 else b[:297] + "..." for b in bad[:_MAX_NAMED]) + more)
     if not out:
         raise ValueError("`source`: no inputs given (stdin gave no paths)" if items else "`source`: no inputs given")
     return out
 
 
+_MAX_NAMED = 5  # inputs named in one error message
+
+
 def _expand_one(item: str | os.PathLike | int) -> list[Source]:
+    try:
+        return _expand_path(item)
+    except OSError as exc:  # a name too long, a folder that cannot be listed, ...
+        raise ValueError(f"`source` {_short_name(item)}: {exc.strerror or exc}") from None
+
+
+def _short_name(item: Any) -> str:
+    text = repr(os.fspath(item)) if isinstance(item, (str, os.PathLike)) else repr(item)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _expand_path(item: str | os.PathLike | int) -> list[Source]:
     if isinstance(item, int) or (isinstance(item, str) and item.isdigit()):
         return [Source("camera", int(item), f"camera{int(item)}")]
     text = os.fspath(item)
