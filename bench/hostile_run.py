@@ -5,8 +5,9 @@ class and method is called with its documented arguments and then with each argu
 replaced, one at a time, by hostile values (wrong types, shapes and dtypes, NaN/inf, empty,
 huge, views, read-only, negative strides, 0-d, lists, strings, None, options out of range);
 the command line is run as a subprocess on missing, empty, truncated and mislabelled files,
-bad options, unwritable outputs, SIGINT and a closed pipe; entry points are called from four
-threads at once against their one-thread answers; the device and the environment are bent.
+FIFOs, bad options, unwritable outputs, SIGINT and a closed pipe; entry points are called
+from four threads at once against their one-thread answers; damaged JPEG/PNG files must be
+named damaged; the device and the environment are bent.
 
 Each answer is classed:
 
@@ -21,8 +22,12 @@ Each answer is classed:
 Run::
 
     python bench/hostile_run.py                 # everything (about 2-4 minutes on a CPU)
-    python bench/hostile_run.py --only api      # or cli, threads, device, env
+    python bench/hostile_run.py --only api      # or cli, threads, integrity, device, env
     python bench/hostile_run.py --json out.json # also the table and defects as JSON
+
+A defect's text ends with ``[at file:line function]``, the innermost frame of vpaccel's own
+code that the exception passed: who is to fix it. The run needs ``setpriv`` and a ``nobody``
+user (uid 65534) for the unreadable-file and read-only-folder cases (it runs as root here).
 
 The exit status is 1 when a defect was found. The summary table lists, per entry point, the
 inputs tried and how they were answered.
