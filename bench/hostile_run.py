@@ -26,8 +26,9 @@ Run::
     python bench/hostile_run.py --json out.json # also the table and defects as JSON
 
 A defect's text ends with ``[at file:line function]``, the innermost frame of vpaccel's own
-code that the exception passed: who is to fix it. The run needs ``setpriv`` and a ``nobody``
-user (uid 65534) for the unreadable-file and read-only-folder cases (it runs as root here).
+code that the exception passed: who is to fix it. Run as root, the unreadable-file and
+read-only-folder cases run their commands as uid 65534 (``setpriv``), since root may read
+and write anything.
 
 The exit status is 1 when a defect was found. The summary table lists, per entry point, the
 inputs tried and how they were answered.
@@ -610,7 +611,7 @@ def _fixtures(d: Path) -> dict:
 def _vpaccel(args: list, *, cwd: Path, env: dict | None = None, user: str | None = None, timeout: float = 120,
              stdin: str | None = None) -> tuple[int, str, str]:
     cmd = [sys.executable, "-m", "vpaccel", *args]
-    if user:
+    if user and os.geteuid() == 0:  # root reads and writes anything: be nobody (others already are)
         cmd = ["setpriv", f"--reuid={user}", f"--regid={user}", "--clear-groups", *cmd]
     e = dict(os.environ, **(env or {}))
     try:
