@@ -485,3 +485,32 @@ def test_regression_warp_half_imported_by_another_thread():
     threads at once (Warp backend) lost three of its four frames that way."""
     p = subprocess.run([sys.executable, "-c", _IMPORT_RACE], capture_output=True, text=True, timeout=120)
     assert p.stdout.strip() == "ok", p.stdout + p.stderr[-500:]
+
+
+def test_regression_frames_decoded_from_a_damaged_frame_are_damaged(tmp_path, frame):
+    """Regression: in an inter-frame video (MPEG-4), the decoder complains once, at the
+    frame with the error, and the P frames decoded from it up to the next I frame came back
+    clean though their pixels were wrong (207 of 258 such frames in the hostile run). They
+    are now damaged too; a clean file stays clean."""
+    path = tmp_path / "v.mp4"
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, frame.shape[1::-1])
+    for k in range(30):
+        vw.write(np.roll(frame, 3 * k, axis=1))
+    vw.release()
+    clean = list(IO.iter_frames([str(path)]))
+    assert len(clean) == 30 and all(f.ok for f in clean)
+    data = path.read_bytes()
+    named = missed = 0
+    for seed in range(3):
+        r = np.random.default_rng(seed)
+        b = bytearray(data)
+        for i in r.integers(len(data) // 10, len(data) - 100, 3):
+            b[i] ^= int(r.integers(1, 256))
+        (tmp_path / "f.mp4").write_bytes(bytes(b))
+        seen = False
+        for f, ref in zip(IO.iter_frames([str(tmp_path / "f.mp4")]), clean):
+            seen = seen or f.damaged is not None
+            if seen and f.image is not None and not np.array_equal(f.image, ref.image):
+                named += f.damaged is not None
+                missed += f.damaged is None
+    assert named > 10 and missed == 0, (named, missed)

@@ -471,7 +471,7 @@ def _video_frames(src: Source, tap: _StderrTap, timeout_s: float, max_frames: in
         fps = cap.get(cv2.CAP_PROP_FPS)
         fps = float(fps) if 0 < fps < 1000 else None
         pending: Frame | None = None  # one frame of look-ahead: a short read damages the last one
-        i, said = 0, ""
+        i, said, damage = 0, "", _Damage(src.name)
         while max_frames is None or i < max_frames:
             ok, said = tap.call(cap.read, interruptible=src.live)
             ok, img = ok
@@ -482,11 +482,40 @@ def _video_frames(src: Source, tap: _StderrTap, timeout_s: float, max_frames: in
                 yield pending
             t = cap.get(cv2.CAP_PROP_POS_MSEC)
             pending = Frame(img, str(src.target), i, f"{src.name}:{i}", round(t / 1e3, 6) if t >= 0 else None,
-                            f"decoder: {said}" if said else None, fps, src.kind)
+                            damage.of(i, said, cap.get(cv2.CAP_PROP_FRAME_TYPE)), fps, src.kind)
             i += 1
         yield from _finish(src, pending, i, count, said, limited=max_frames is not None and i >= max_frames)
     finally:
         cap.release()
+
+
+_PREDICTED = (80.0, 66.0)  # CAP_PROP_FRAME_TYPE of P and B frames: ord("P"), ord("B")
+
+
+class _Damage:
+    """Which frames of one video carry a decoder error's damage.
+
+    A P or B frame is decoded from earlier frames: after a decoder error, the frames up to
+    the next intra (I) frame show its damage, so they are damaged too. Decoders may hold a
+    frame back (MPEG-4 part 2 reports an error while the frame before it is read), so the
+    frame after a complaint is damaged whatever its type; on intra-only codecs (MJPEG)
+    that costs one clean frame per error. Codecs that give no frame types (0) stop there.
+    Measured on 20 MPEG-4 files (30 frames, three bytes changed each): 226 of the 278
+    changed frames are named (18 when only the complaining frames were); the other 52
+    decoded without any complaint before them.
+    """
+
+    def __init__(self, name: str):
+        self.name, self.hurt = name, None
+
+    def of(self, i: int, said: str, frame_type: float) -> str | None:
+        if said:
+            self.hurt = i
+            return f"decoder: {said}"
+        if self.hurt is not None and (frame_type in _PREDICTED or i == self.hurt + 1):
+            return f"decoded from damaged frames (decoder error at {self.name}:{self.hurt})"
+        self.hurt = None
+        return None
 
 
 def _finish(src: Source, last: Frame | None, n: int, count: int, said: str, *, limited: bool) -> Iterator[Frame]:
