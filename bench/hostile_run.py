@@ -993,6 +993,33 @@ def run_integrity(quick: bool) -> None:
                 flips["named" if why else "clean, pixels same" if im is not None and np.array_equal(im, ref)
                       else "clean, pixels differ"] += 1
             FLIPS[ext[1:]] = flips
+        for name, fourcc in (("v.avi", "MJPG"), ("v.mp4", "mp4v")):
+            FLIPS[name[2:]] = _video_flips(Path(tmp) / name, fourcc, img, 8 if quick else 20)
+
+
+def _video_flips(path: Path, fourcc: str, img: np.ndarray, n: int) -> dict:
+    """Videos with 3 random bytes changed: each frame that differs from the clean decode,
+    named damaged or decoded clean ("clean, pixels differ": no complaint before it)."""
+    import cv2
+    from vpaccel import io as IO
+
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), 10.0, (img.shape[1], img.shape[0]))
+    for k in range(30):
+        vw.write(np.roll(img, 5 * k, axis=1))
+    vw.release()
+    ref = [f.image for f in IO.iter_frames([str(path)])]
+    data, out = path.read_bytes(), {"named": 0, "clean, pixels differ": 0, "clean, pixels same": 0}
+    bad = path.with_name("f" + path.name)
+    for seed in range(n):
+        r = np.random.default_rng(seed)
+        b = bytearray(data)
+        for i in r.integers(len(data) // 10, len(data) - 100, 3):
+            b[i] ^= int(r.integers(1, 256))
+        bad.write_bytes(bytes(b))
+        for f, g in zip(IO.iter_frames([str(bad)]), ref):
+            if f.image is not None and not np.array_equal(f.image, g):
+                out["named" if f.damaged else "clean, pixels differ"] += 1
+    return out
 
 
 FLIPS: dict = {}  # format -> outcomes of 1-3 random byte flips in the coded data (a known limit)
@@ -1114,6 +1141,10 @@ def main(argv=None) -> int:
     for d in DEFECTS[: args.max_defects]:
         print(" - [%s] %s (%s): %s" % d)
     for fmt, c in FLIPS.items():
+        if fmt in ("avi", "mp4"):
+            print(f"byte flips: 3 random bytes changed in {fmt.upper()} videos: of the frames that differ, {c['named']} named "
+                  f"damaged, {c['clean, pixels differ']} decoded clean (no decoder complaint since the last intra frame: a known limit)")
+            continue
         n = sum(c.values())
         print(f"byte flips: 1-3 random bytes changed in a {fmt.upper()}'s coded data, {n} files: {c['named']} named damaged, "
               f"{c['clean, pixels differ']} decoded clean with changed pixels"
