@@ -291,6 +291,10 @@ def _sim_cases():
         ("LinearDrone.pose(s=[1])", lambda: dynamics.LinearDrone().pose([1.0], np.zeros(4)), ValueError, "s"),
         ("LinearDrone.pose(u='abc')", lambda: dynamics.LinearDrone().pose(np.zeros(8), "abc"), TypeError, "command"),
         ("Corridor.contains(pose=None)", lambda: cor.contains(None), TypeError, "pose"),
+        ("fly(bogus=1)", lambda: sim.fly(bogus=1), TypeError, "bogus"),
+        ("Flight(config, distance=1)", lambda: sim.Flight(sim.FlightConfig(), distance=1.0), TypeError, "config"),
+        ("Flight.run(progress=3)", lambda: sim.Flight(sim.FlightConfig(distance=0.3, resolution=(64, 36))).run(progress=3),
+         TypeError, "progress"),
     ]
 
 
@@ -302,7 +306,7 @@ def test_regression_bad_arguments_are_named(label, call, kind, arg, det, cam):
     assert _named(e.value) and f"`{arg}" in str(e.value), str(e.value)
 
 
-@pytest.mark.parametrize("i", range(19), ids=lambda i: f"sim{i}")
+@pytest.mark.parametrize("i", range(22), ids=lambda i: f"sim{i}")
 def test_regression_bad_simulation_arguments_are_named(i):
     """Regression: as above, for vpaccel.sim (MemoryError, numpy's size errors, a
     multi-line array repr, unhashable keys, AttributeError)."""

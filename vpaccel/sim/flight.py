@@ -282,9 +282,9 @@ class Flight:
 
     def __init__(self, config: FlightConfig | None = None, **kwargs):
         if config is None:
-            config = FlightConfig(**kwargs)
+            config = _config(kwargs)
         elif kwargs:
-            raise TypeError("give either a FlightConfig or keyword arguments, not both")
+            raise TypeError(f"give either `config` or keyword arguments, not both; got `config` and {', '.join(kwargs)}")
         if not isinstance(config, FlightConfig):
             raise TypeError(f"`config` must be a FlightConfig; got {type(config).__name__}")
         self.config = c = config
@@ -406,6 +406,8 @@ class Flight:
         progress : callable(frame_index, row) or None
             Called after every frame (``row`` is that frame's log entry).
         """
+        if progress is not None and not callable(progress):
+            raise TypeError(f"`progress` must be a callable(frame_index, row) or None; got {type(progress).__name__}")
         self._applied = _frontend.hover()
         self._queue: list = []
         self._busy_until = 0.0
@@ -501,4 +503,15 @@ def summarize(log: dict[str, np.ndarray], config: FlightConfig, ended: str, corr
 
 def fly(**kwargs) -> FlightResult:
     """Fly one run with :class:`FlightConfig` keyword arguments; returns its result."""
-    return Flight(FlightConfig(**kwargs)).run()
+    return Flight(_config(kwargs)).run()
+
+
+def _config(kwargs: dict) -> FlightConfig:
+    """A FlightConfig of keyword arguments; an unknown one is named with the valid ones."""
+    import dataclasses
+
+    known = {f.name for f in dataclasses.fields(FlightConfig)}
+    unknown = [k for k in kwargs if k not in known]
+    if unknown:
+        raise TypeError(f"`{unknown[0]}` is not an option of FlightConfig; valid: {', '.join(sorted(known))}")
+    return FlightConfig(**kwargs)
