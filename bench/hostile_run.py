@@ -508,6 +508,10 @@ def _helper_specs(b: dict) -> list:
         Spec("read_image", lambda path: IO.read_image(path), [("path", str(ROOT / "README.md"))], {}),
         Spec("iter_frames", lambda sources, **k: list(IO.iter_frames(sources, **k)), [("sources", [str(ROOT / "README.md")])], dict(timeout_s=1.0, max_frames=3)),
         Spec("FrameWriter.plan", lambda out, **k: IO.FrameWriter.plan(out, **k), [("out", str(Path(tempfile.gettempdir()) / "hostile-out.png"))], dict(force=True, single_image=True, fps=30.0)),
+        Spec("FrameWriter.write[video]", lambda source, image, **k: _write_once("hostile-out.avi", source, image, **k),
+             [("source", "src"), ("image", img)], dict(name="f", fps=10.0)),
+        Spec("FrameWriter.write[folder]", lambda source, image, **k: _write_once("hostile-out-dir", source, image, **k),
+             [("source", "src"), ("image", img)], dict(name="f", fps=None)),
         # sim
         Spec("Corridor", S.Corridor, [], dict(width=1.5, height=2.5, length=30.0, seed=0, textured=True, lights=True, doors=True)),
         Spec("corridor_preset", S.corridor_preset, [("name", "thesis")], {}),
@@ -530,6 +534,18 @@ def _helper_specs(b: dict) -> list:
         Spec("yud_camera", D.yud_camera, [("root", YUD)], {}, accept=(FileNotFoundError,)),
         Spec("angular_error_deg", D.angular_error_deg, [("vp", (300.0, 250.0)), ("direction", np.array([0.0, 0.0, 1.0])), ("K", np.array([[674.9, 0, 307.6], [0, 674.9, 251.5], [0, 0, 1]]))], {}, finite_arrays=True),
     ]
+
+
+def _write_once(out: str, source: Any, image: Any, **kw) -> list:
+    """A fresh FrameWriter (in the temporary folder) that writes one frame, then closes."""
+    from vpaccel import io as IO
+
+    w = IO.FrameWriter.plan(str(Path(tempfile.gettempdir()) / out), force=True, single_image=True)
+    try:
+        w.write(source, image, **kw)
+    finally:
+        written = w.close()
+    return written
 
 
 def _call_with(spec: Spec, name: str, value: Any) -> Callable[[], Any]:

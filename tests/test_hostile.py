@@ -249,6 +249,10 @@ CASES = [
      ValueError, "timeout_s"),
     ("iter_frames(sources=3)", lambda d, c: list(IO.iter_frames(3)), TypeError, "sources"),
     ("FrameWriter.plan(out=None)", lambda d, c: IO.FrameWriter.plan(None), TypeError, "--out"),
+    ("FrameWriter.write(image=None)", lambda d, c: IO.FrameWriter.plan(str(ROOT / "no-such-dir" / "x.avi")).write(
+        "s", None, name="f"), TypeError, "image"),
+    ("FrameWriter.write(image=empty)", lambda d, c: IO.FrameWriter.plan(str(ROOT / "no-such-dir" / "x.avi")).write(
+        "s", np.zeros((0, 0, 3), np.uint8), name="f"), ValueError, "image"),
     ("angular_error_deg(vp='x')", lambda d, c: D.angular_error_deg("x", np.array([0, 0, 1.0]), c.K), TypeError, "vp"),
     ("angular_error_deg(direction=0)", lambda d, c: D.angular_error_deg((1.0, 2.0), np.zeros(3), c.K), ValueError,
      "direction"),

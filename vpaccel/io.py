@@ -611,9 +611,26 @@ class FrameWriter:
         return cls(mode, path, targets, fps)
 
     def write(self, source: str, image: np.ndarray, *, name: str, fps: float | None = None) -> None:
-        """Add one annotated frame of ``source`` (its target string) named ``name``."""
+        """Add one annotated frame of ``source`` (its target string) named ``name``.
+
+        ``image``: uint8 (H, W), (H, W, 3) BGR or (H, W, 4) BGRA, not empty; a video gets
+        it as BGR (resized to the video's first frame size).
+        """
         import cv2
 
+        if not isinstance(name, str):
+            raise TypeError(f"`name` must be a str; got {describe(name)}")
+        try:
+            hash(source)  # the key of its output
+        except TypeError:
+            raise TypeError(f"`source` must be its source's target (a str or int); got {describe(source)}") from None
+        if fps is not None:
+            fps = check_number(fps, "fps", positive=True, hi=1e4)
+        want = "`image` must be a uint8 numpy array (H, W), (H, W, 3) or (H, W, 4), not empty"
+        if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
+            raise TypeError(f"{want}; got {describe(image)}")
+        if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] not in (3, 4)) or 0 in image.shape:
+            raise ValueError(f"{want}; got shape {image.shape}")
         if self.mode == "image":
             if not self._written:
                 self._imwrite(self.out, image)
@@ -623,6 +640,8 @@ class FrameWriter:
             self._imwrite(target, image)
             return
         key = "all" if self.mode == "video" else source
+        if image.ndim == 2 or image.shape[2] == 4:  # a video takes BGR
+            image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR if image.ndim == 2 else cv2.COLOR_BGRA2BGR)
         vw = self._videos.get(key)
         if vw is None:
             target = self.out if self.mode == "video" else self.targets[source]
