@@ -27,6 +27,7 @@ import dataclasses
 import glob
 import os
 import re
+import stat
 import sys
 import tempfile
 import threading
@@ -35,6 +36,8 @@ from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
+
+from ._checks import check_flag, check_int, check_number, describe
 
 __all__ = [
     "IMAGE_SUFFIXES",
@@ -139,27 +142,51 @@ def expand_sources(items: Sequence[str | os.PathLike | int], *, stdin: Iterable[
         Naming every input that does not exist, matches nothing or holds no frames; before
         anything is opened, so that a typo costs nothing.
     """
-    if isinstance(items, (str, os.PathLike, int)):
+    if isinstance(items, (str, os.PathLike, int)) and not isinstance(items, bool):
         items = [items]
+    if not isinstance(items, (list, tuple)):
+        raise TypeError(f"`source` must be a path, URL, camera index or a list of them; got {describe(items)}")
+    for item in items:
+        if isinstance(item, bool) or not isinstance(item, (str, os.PathLike, int)):
+            raise TypeError(f"`source` items must be paths, URLs or camera indices (str, path or int); got {describe(item)}")
     out: list[Source] = []
     bad: list[str] = []
     for item in items:
         if isinstance(item, str) and item == "-":
-            lines = [ln.strip() for ln in (sys.stdin if stdin is None else stdin)]
+            src = sys.stdin if stdin is None else stdin
+            if src is None:  # the process was started with its stdin closed
+                raise ValueError("`source` '-' reads paths from stdin, but stdin is closed")
+            lines = [ln.strip() for ln in src]
             out += expand_sources([ln for ln in lines if ln and ln != "-"]) if any(lines) else []
             continue
         try:
             out += _expand_one(item)
         except ValueError as exc:
             bad.append(str(exc))
-    if bad:
-        raise ValueError("; ".join(bad))
+    if bad:  # all of them, up to a screenful (binary junk on stdin is thousands of "paths")
+        more = f"; and {len(bad) - _MAX_NAMED} more" if len(bad) > _MAX_NAMED else ""
+        raise ValueError("; ".join(b if len(b) <= 300 else b[:297] + "..." for b in bad[:_MAX_NAMED]) + more)
     if not out:
         raise ValueError("`source`: no inputs given (stdin gave no paths)" if items else "`source`: no inputs given")
     return out
 
 
+_MAX_NAMED = 5  # inputs named in one error message
+
+
 def _expand_one(item: str | os.PathLike | int) -> list[Source]:
+    try:
+        return _expand_path(item)
+    except OSError as exc:  # a name too long, a folder that cannot be listed, ...
+        raise ValueError(f"`source` {_short_name(item)}: {exc.strerror or exc}") from None
+
+
+def _short_name(item: Any) -> str:
+    text = repr(os.fspath(item)) if isinstance(item, (str, os.PathLike)) else repr(item)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _expand_path(item: str | os.PathLike | int) -> list[Source]:
     if isinstance(item, int) or (isinstance(item, str) and item.isdigit()):
         return [Source("camera", int(item), f"camera{int(item)}")]
     text = os.fspath(item)
@@ -214,13 +241,21 @@ def _file_source(path: Path, name: str, group: str | None = None) -> Source:
 # ----------------------------------------------------------------------------- decoder complaints
 
 
+#: File descriptor 2 is one per process: two taps redirecting it at once would swap their
+#: captures (a thread's "Premature end of JPEG file" read as another's), passing a damaged
+#: frame off as clean. Every tapped call holds this lock (re-entrant: a decoder may log).
+_FD2_LOCK = threading.RLock()
+
+
 class _StderrTap:
     """Captures what C libraries (libjpeg, libpng, FFmpeg, OpenCV's log) write to file
     descriptor 2 during a call: their warnings are how a damaged frame shows itself.
 
     The descriptor is redirected only for the duration of :meth:`call` (one decode), so
     Python's own messages, the progress bar included, are never swallowed. Where fd 2 cannot
-    be redirected (no such descriptor), calls run untapped and nothing is captured.
+    be redirected (no such descriptor), calls run untapped and nothing is captured. Tapped
+    calls of all threads take turns (:data:`_FD2_LOCK`): decodes from several threads are
+    serialised, so that each one's complaints are its own.
     """
 
     def __init__(self):
@@ -238,6 +273,10 @@ class _StderrTap:
         run = _interruptibly if interruptible else (lambda f, *a: f(*a))
         if self._file is None:
             return run(fn, *args), ""
+        with _FD2_LOCK:
+            return self._tapped(run, fn, args)
+
+    def _tapped(self, run, fn, args) -> tuple[Any, str]:
         fd = self._file.fileno()
         os.ftruncate(fd, 0)
         os.lseek(fd, 0, os.SEEK_SET)
@@ -328,7 +367,11 @@ def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tup
     """
     import cv2
 
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"`path` must be a str or os.PathLike; got {describe(path)}")
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):  # a FIFO would block the read forever
+            return None, "not a regular file (a FIFO, device or socket); not read"
         data = np.fromfile(os.fspath(path), dtype=np.uint8)
     except OSError as exc:
         return None, f"cannot be read: {exc.strerror or exc}"
@@ -371,7 +414,14 @@ def iter_frames(sources: Sequence[Source] | Sequence[str], *, timeout_s: float =
     A source that cannot be opened at all gives one record with ``image=None`` and
     ``index=-1``; the iteration goes on with the next source.
     """
-    if sources and not isinstance(sources[0], Source):
+    # ~24 days: OpenCV takes the timeouts as int32 milliseconds
+    timeout_s = check_number(timeout_s, "timeout_s", positive=True, hi=2e6)
+    max_frames = None if max_frames is None else check_int(max_frames, "max_frames", lo=0)
+    if isinstance(sources, (str, os.PathLike, Source)):
+        sources = [sources]
+    if not isinstance(sources, (list, tuple)):
+        raise TypeError(f"`sources` must be a list of Source or of inputs for expand_sources; got {describe(sources)}")
+    if sources and not all(isinstance(x, Source) for x in sources):
         sources = expand_sources(list(sources))
     tap = _StderrTap()
     try:
@@ -421,7 +471,7 @@ def _video_frames(src: Source, tap: _StderrTap, timeout_s: float, max_frames: in
         fps = cap.get(cv2.CAP_PROP_FPS)
         fps = float(fps) if 0 < fps < 1000 else None
         pending: Frame | None = None  # one frame of look-ahead: a short read damages the last one
-        i, said = 0, ""
+        i, said, damage = 0, "", _Damage(src.name)
         while max_frames is None or i < max_frames:
             ok, said = tap.call(cap.read, interruptible=src.live)
             ok, img = ok
@@ -432,11 +482,40 @@ def _video_frames(src: Source, tap: _StderrTap, timeout_s: float, max_frames: in
                 yield pending
             t = cap.get(cv2.CAP_PROP_POS_MSEC)
             pending = Frame(img, str(src.target), i, f"{src.name}:{i}", round(t / 1e3, 6) if t >= 0 else None,
-                            f"decoder: {said}" if said else None, fps, src.kind)
+                            damage.of(i, said, cap.get(cv2.CAP_PROP_FRAME_TYPE)), fps, src.kind)
             i += 1
         yield from _finish(src, pending, i, count, said, limited=max_frames is not None and i >= max_frames)
     finally:
         cap.release()
+
+
+_PREDICTED = (80.0, 66.0)  # CAP_PROP_FRAME_TYPE of P and B frames: ord("P"), ord("B")
+
+
+class _Damage:
+    """Which frames of one video carry a decoder error's damage.
+
+    A P or B frame is decoded from earlier frames: after a decoder error, the frames up to
+    the next intra (I) frame show its damage, so they are damaged too. Decoders may hold a
+    frame back (MPEG-4 part 2 reports an error while the frame before it is read), so the
+    frame after a complaint is damaged whatever its type; on intra-only codecs (MJPEG)
+    that costs one clean frame per error. Codecs that give no frame types (0) stop there.
+    Measured on 20 MPEG-4 files (30 frames, three bytes changed each): 226 of the 278
+    changed frames are named (18 when only the complaining frames were); the other 52
+    decoded without any complaint before them.
+    """
+
+    def __init__(self, name: str):
+        self.name, self.hurt = name, None
+
+    def of(self, i: int, said: str, frame_type: float) -> str | None:
+        if said:
+            self.hurt = i
+            return f"decoder: {said}"
+        if self.hurt is not None and (frame_type in _PREDICTED or i == self.hurt + 1):
+            return f"decoded from damaged frames (decoder error at {self.name}:{self.hurt})"
+        self.hurt = None
+        return None
 
 
 def _finish(src: Source, last: Frame | None, n: int, count: int, said: str, *, limited: bool) -> Iterator[Frame]:
@@ -499,6 +578,10 @@ class FrameWriter:
         Raises ``ValueError`` naming ``--out`` for an unknown extension, an image file for
         several frames, or files that exist (without ``force``).
         """
+        if not isinstance(out, (str, os.PathLike)):
+            raise TypeError(f"`--out` must be a path; got {describe(out)}")
+        force, single_image = check_flag(force, "force"), check_flag(single_image, "single_image")
+        fps = check_number(fps, "fps", positive=True, hi=1e4)
         path = Path(os.fspath(out))
         suffix = path.suffix.lower()
         inputs = {Path(str(s.target)).resolve() for s in sources or [] if not s.live}
@@ -528,9 +611,26 @@ class FrameWriter:
         return cls(mode, path, targets, fps)
 
     def write(self, source: str, image: np.ndarray, *, name: str, fps: float | None = None) -> None:
-        """Add one annotated frame of ``source`` (its target string) named ``name``."""
+        """Add one annotated frame of ``source`` (its target string) named ``name``.
+
+        ``image``: uint8 (H, W), (H, W, 3) BGR or (H, W, 4) BGRA, not empty; a video gets
+        it as BGR (resized to the video's first frame size).
+        """
         import cv2
 
+        if not isinstance(name, str):
+            raise TypeError(f"`name` must be a str; got {describe(name)}")
+        try:
+            hash(source)  # the key of its output
+        except TypeError:
+            raise TypeError(f"`source` must be its source's target (a str or int); got {describe(source)}") from None
+        if fps is not None:
+            fps = check_number(fps, "fps", positive=True, hi=1e4)
+        want = "`image` must be a uint8 numpy array (H, W), (H, W, 3) or (H, W, 4), not empty"
+        if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
+            raise TypeError(f"{want}; got {describe(image)}")
+        if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] not in (3, 4)) or 0 in image.shape:
+            raise ValueError(f"{want}; got shape {image.shape}")
         if self.mode == "image":
             if not self._written:
                 self._imwrite(self.out, image)
@@ -540,6 +640,8 @@ class FrameWriter:
             self._imwrite(target, image)
             return
         key = "all" if self.mode == "video" else source
+        if image.ndim == 2 or image.shape[2] == 4:  # a video takes BGR
+            image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR if image.ndim == 2 else cv2.COLOR_BGRA2BGR)
         vw = self._videos.get(key)
         if vw is None:
             target = self.out if self.mode == "video" else self.targets[source]

@@ -29,12 +29,13 @@ from __future__ import annotations
 
 import math
 import numbers
+import threading
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
-from .._checks import check_int, check_number
+from .._checks import check_choice, check_int, check_number
 from ..camera import CORRIDOR_DIRECTION, Camera, Pose, dehomogenize, normalize_line
 from ..devices import init, is_warp_array, resolve_device
 from .effects import Effects, _check_effects, gaussian_weights, jpeg_roundtrip
@@ -199,6 +200,9 @@ class Corridor:
     def contains(self, pose: Pose, margin: float = 0.0) -> bool:
         """Whether the camera centre is inside the corridor (with a junction: the main or the
         cross corridor) by at least ``margin`` metres."""
+        if not isinstance(pose, Pose):
+            raise TypeError(f"`pose` must be a vpaccel.Pose; got {type(pose).__name__}")
+        margin = check_number(margin, "margin", lo=0.0)
         if not margin < pose.z < self.height - margin:
             return False
         x, y, hw = pose.x, pose.y, self.width / 2
@@ -343,6 +347,7 @@ class GroundTruth:
 def ground_truth(corridor: Corridor, camera: Camera, pose: Pose, *, near: float = 0.01) -> GroundTruth:
     """The exact :class:`GroundTruth` of a view, without rendering it."""
     _check_scene(corridor, camera, pose)
+    near = check_number(near, "near", positive=True)
     vp_h = camera.vanishing_point_h(CORRIDOR_DIRECTION, pose)
     vp = dehomogenize(vp_h)
     vp_d = camera.distort(vp)[0] if camera.distorted and np.isfinite(vp).all() else vp.copy()
@@ -460,6 +465,8 @@ class Renderer:
         self._scene_key = None
         self._scene = None
         self._weights: dict[float, Any] = {}
+        # one set of device buffers: frames rendered from several threads take turns
+        self._lock = threading.RLock()
 
     # ------------------------------------------------------------------ state
     def scene(self, corridor: Corridor):
@@ -557,8 +564,8 @@ class Renderer:
         """
         truth = ground_truth(corridor, self.camera, pose)
         eff = _check_effects(effects)
-        if output not in ("numpy", "warp"):
-            raise ValueError(f"`output` must be 'numpy' or 'warp'; got {output!r}")
+        output = check_choice(output, "output", ("numpy", "warp"))
+        index = check_int(index, "index")
         h, w = self.camera.height, self.camera.width
         if out is not None:
             if not is_warp_array(out) or out.dtype != wp.uint8 or tuple(out.shape) != (h, w, 3):
@@ -567,6 +574,10 @@ class Renderer:
             if out.device != self.device:
                 raise ValueError(f"`out` lives on {out.device.alias} but the renderer on {self.device.alias}")
             output = "warp"
+        with self._lock:  # the scene, the buffers and ``_u8`` are shared until the copy out
+            return self._render(corridor, pose, eff, truth, output, out, index)
+
+    def _render(self, corridor, pose, eff, truth, output, out, index) -> Frame:
         target = out if out is not None else self._u8
         _launch_render(self.scene(corridor), self.view(pose, eff), eff, self.prepare(eff), target)
         if eff.jpeg_quality is not None:
@@ -619,6 +630,7 @@ def _launch_render(scene, view, effects: Effects, bufs: _Buffers, out) -> None:
 
 
 _cache: dict = {}
+_cache_lock = threading.Lock()
 
 
 def render(corridor: Corridor, camera: Camera | None, pose: Pose, *, effects: Effects | None = None,
@@ -659,12 +671,13 @@ def render(corridor: Corridor, camera: Camera | None, pose: Pose, *, effects: Ef
         camera = Camera.ardrone2()
     _check_scene(corridor, camera, pose)
     dev = resolve_device(device)
-    key = (camera, dev.alias, int(supersample) if isinstance(supersample, numbers.Integral) else supersample)
-    r = _cache.get(key)
-    if r is None:
-        r = Renderer(camera, device=dev, supersample=supersample)
-        if len(_cache) > 8:
-            _cache.clear()
-        _cache[key] = r
+    key = (camera, dev.alias, check_int(supersample, "supersample", lo=1, hi=8))
+    with _cache_lock:  # one renderer per key, also when threads ask for it at once
+        r = _cache.get(key)
+        if r is None:
+            r = Renderer(camera, device=dev, supersample=supersample)
+            if len(_cache) > 8:
+                _cache.clear()
+            _cache[key] = r
     return r.render(corridor, pose, effects=effects, output=output)
 
