@@ -1,0 +1,92 @@
+"""Turns: how frames of the OpenCV/numpy path share the interpreter between threads.
+
+A frame of the twins is some 650 short GIL releases (numpy calls of a few microseconds)
+and a dozen long ones (the OpenCV image ops, the sort and gathers of the Hough votes).
+Left to the GIL, a second thread waiting for it is woken by every short release, mostly
+loses the race for it, and the two threads end up taking turns anyway, each hand-over
+paid for (measured: two threads 0.85-0.90x of one, the cores busy 1.0 of 2). Here a frame
+runs holding a *turn* (one process-wide lock) and gives it up only around the long native
+calls (:func:`native`), where another thread's frame can run its Python meanwhile. A
+thread waiting for the turn sleeps on the lock, not on the GIL, so the short releases of
+the thread in turn wake nobody.
+
+Only a thread inside :func:`frame_turn` (a :class:`vpaccel.Detector` frame on the
+reference backend) ever waits: :func:`native` does nothing elsewhere, so a direct call of
+a twin from any thread runs as before. Nothing here changes what is computed.
+"""
+
+from __future__ import annotations
+
+import threading
+
+__all__ = ["frame_turn", "native", "released", "holds_turn"]
+
+_TURN = threading.Lock()
+_LOCAL = threading.local()
+
+
+def holds_turn() -> bool:
+    """Whether the calling thread runs a frame in turn now."""
+    return getattr(_LOCAL, "held", False)
+
+
+class _FrameTurn:
+    """The calling thread's frame holds the turn (re-entrant: an inner one does nothing)."""
+
+    __slots__ = ("_outer",)
+
+    def __enter__(self) -> None:
+        self._outer = not getattr(_LOCAL, "held", False)
+        if self._outer:
+            _TURN.acquire()
+            _LOCAL.held = True
+
+    def __exit__(self, *exc) -> None:
+        if self._outer and getattr(_LOCAL, "held", False):  # (not when an interrupt hit a take-back)
+            _LOCAL.held = False
+            _TURN.release()
+
+
+class _Native:
+    """Give up the turn (when held) for a long call that releases the GIL, take it back after."""
+
+    __slots__ = ("_gave",)
+
+    def __enter__(self) -> None:
+        self._gave = getattr(_LOCAL, "held", False)
+        if self._gave:
+            _LOCAL.held = False
+            _TURN.release()
+
+    def __exit__(self, *exc) -> None:
+        if self._gave:
+            _TURN.acquire()
+            _LOCAL.held = True
+
+
+def frame_turn() -> _FrameTurn:
+    """Context manager: run a frame in turn with the other threads' frames."""
+    return _FrameTurn()
+
+
+def native() -> _Native:
+    """Context manager around a long GIL-free call (or a block of them): another thread's
+    frame may run its Python meanwhile. Does nothing outside :func:`frame_turn`."""
+    return _Native()
+
+
+def released(fn, /, *args, **kwargs):
+    """``fn(*args, **kwargs)``, one long GIL-free call, with the turn given up meanwhile.
+
+    One call, not a block: a thread out of turn needs the GIL again after each call of a
+    block, and gets it only when the thread in turn releases it for long (its own next
+    long call, when the turn is free and both threads run native code, the turn idle)."""
+    if not getattr(_LOCAL, "held", False):
+        return fn(*args, **kwargs)
+    _LOCAL.held = False
+    _TURN.release()
+    try:
+        return fn(*args, **kwargs)
+    finally:
+        _TURN.acquire()
+        _LOCAL.held = True
