@@ -22,6 +22,7 @@ import pytest
 import vpaccel
 from vpaccel.camera import camera_matrix
 from vpaccel.detector import POOL_SIZE, Detector, SlowFrameWarning
+from vpaccel.reference._turns import native
 
 D = importlib.import_module("vpaccel.detector")  # the module, not the function of that name
 ROOT = Path(__file__).resolve().parents[1]
@@ -207,7 +208,8 @@ def test_detect_runs_same_shape_frames_side_by_side(backend, frame, monkeypatch)
     run = Detector._run
 
     def meeting_run(self, *args, **kwargs):
-        barrier.wait()
+        with native():  # a wait inside a frame of the twins gives up its turn (vpaccel.reference._turns)
+            barrier.wait()
         return run(self, *args, **kwargs)
 
     monkeypatch.setattr(Detector, "_run", meeting_run)
