@@ -94,8 +94,9 @@ def test_threads(benchmark, frames, one_cv_thread, mode, threads):
 
 # ---- frames/s, side by side (python bench/test_pool.py) ----
 
-def _fps(call, frames, threads: int, seconds: float) -> float:
-    """Frames per second of ``call`` over ``frames`` from ``threads`` threads for ``seconds``."""
+def _fps(call, frames, threads: int, seconds: float, busy: list | None = None) -> float:
+    """Frames per second of ``call`` over ``frames`` from ``threads`` threads for ``seconds``
+    (``busy``: appends the cores kept busy, the process's CPU time over the wall time)."""
     done = [0] * threads
     stop = time.perf_counter() + seconds
 
@@ -107,12 +108,15 @@ def _fps(call, frames, threads: int, seconds: float) -> float:
             done[i] += 1
 
     ts = [threading.Thread(target=worker, args=(i,)) for i in range(threads)]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for t in ts:
         t.start()
     for t in ts:
         t.join()
-    return sum(done) / (time.perf_counter() - t0)
+    wall = time.perf_counter() - t0
+    if busy is not None:
+        busy.append((time.process_time() - c0) / wall)
+    return sum(done) / wall
 
 
 def _wakeup_latencies(seconds: float, beside=None) -> np.ndarray:
@@ -147,6 +151,7 @@ def _gil_free_share(seconds: float, call, frames) -> float:
 def main(argv=None) -> int:
     import cv2
     import vpaccel
+    from vpaccel.reference._turns import set_enabled
 
     ap = argparse.ArgumentParser(description="frames/s of detect() from 1 and 2 threads, side by side")
     ap.add_argument("--seconds", type=float, default=3.0, help="per mode and round")
@@ -178,15 +183,31 @@ def main(argv=None) -> int:
             local.out = np.empty_like(big)
         cv2.GaussianBlur(big, (9, 9), 2.0, dst=local.out)
 
+    def untimed(f):  # the pool with turns off (vpaccel.reference._turns): the GIL alone
+        old = set_enabled(False)
+        try:
+            return pooled(f)
+        finally:
+            set_enabled(old)
+
     modes = {"pool, 1 thread": (pooled, 1), "pool, 2 threads": (pooled, 2),
+             "no turns, 1 thread": (untimed, 1), "no turns, 2 threads": (untimed, 2),
              "one Detector, 2 threads": (shared.detect, 2),
              "GIL-free blur, 1 thread": (blur, 1), "GIL-free blur, 2 threads": (blur, 2)}
+    _report(args, frames, modes, pooled)
+    return 0
+
+
+def _report(args, frames, modes: dict, pooled) -> None:
+    """Run the modes round after round (interleaved) and print frames/s, the per-round ratios
+    of 2 threads to 1, the cores kept busy and the GIL-free share of a frame."""
     load0 = os.getloadavg()
     fps = {m: [] for m in modes}
+    busy = {m: [] for m in modes}
     free = []
     for _ in range(args.rounds):
         for m, (call, n) in modes.items():
-            fps[m].append(_fps(call, frames, n, args.seconds))
+            fps[m].append(_fps(call, frames, n, args.seconds, busy[m]))
         free.append(_gil_free_share(args.seconds, pooled, frames))
     load1 = os.getloadavg()
     print(f"{os.cpu_count()} CPUs; load average {load0[0]:.2f} before, {load1[0]:.2f} after; "
@@ -196,15 +217,24 @@ def main(argv=None) -> int:
     med = {m: statistics.median(v) for m, v in fps.items()}
     for m, v in fps.items():
         unit = "blurs" if "blur" in m else "frames"
-        print(f"  {m:26s} {med[m]:7.1f} {unit}/s (rounds: {', '.join(f'{x:.1f}' for x in v)})")
-    print(f"  2 threads / 1 thread: pool {med['pool, 2 threads'] / med['pool, 1 thread']:.2f}x, "
-          f"GIL-free blur {med['GIL-free blur, 2 threads'] / med['GIL-free blur, 1 thread']:.2f}x "
-          f"(what this machine gives two threads now); pool / one Detector at 2 threads: "
-          f"{med['pool, 2 threads'] / med['one Detector, 2 threads']:.2f}x")
+        print(f"  {m:26s} {med[m]:7.1f} {unit}/s, cores busy {statistics.median(busy[m]):.2f} "
+              f"(rounds: {', '.join(f'{x:.1f}' for x in v)})")
+
+    def ratio(two: str, one: str) -> list:  # per round: the modes ran seconds apart
+        return [b / a for a, b in zip(fps[one], fps[two])]
+
+    pool, plain = ratio("pool, 2 threads", "pool, 1 thread"), ratio("no turns, 2 threads", "no turns, 1 thread")
+    blur = ratio("GIL-free blur, 2 threads", "GIL-free blur, 1 thread")
+    fmt = lambda v: f"{statistics.median(v):.2f}x (rounds: {', '.join(f'{x:.2f}' for x in v)})"  # noqa: E731
+    print(f"  2 threads / 1 thread, median of the rounds' ratios: pool {fmt(pool)}; turns off {fmt(plain)}; "
+          f"GIL-free blur {fmt(blur)} (what this machine gives two threads now)")
+    calm = [p for p, b in zip(pool, blur) if b >= 1.8]
+    print(f"  rounds with the blur ceiling >= 1.8x: {len(calm)} of {len(pool)}"
+          + (f", pool 2/1 there: {fmt(calm)}" if calm else " (inconclusive: the machine was busy)"))
+    print(f"  pool / one Detector at 2 threads: {med['pool, 2 threads'] / med['one Detector, 2 threads']:.2f}x; "
+          f"1 thread, turns / no turns: {med['pool, 1 thread'] / med['no turns, 1 thread']:.3f}")
     print(f"  GIL released during a frame (sampled by a waking thread): {statistics.median(free):.2f} "
-          f"(rounds: {', '.join(f'{x:.2f}' for x in free)}); the most 2 threads can give with that "
-          f"share held: {1 / (1 - statistics.median(free) / 2):.2f}x")
-    return 0
+          f"(rounds: {', '.join(f'{x:.2f}' for x in free)})")
 
 
 if __name__ == "__main__":

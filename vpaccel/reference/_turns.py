@@ -19,10 +19,22 @@ from __future__ import annotations
 
 import threading
 
-__all__ = ["frame_turn", "native", "released", "holds_turn"]
+__all__ = ["frame_turn", "native", "released", "holds_turn", "set_enabled"]
 
 _TURN = threading.Lock()
 _LOCAL = threading.local()
+_ENABLED = True
+
+
+def set_enabled(flag: bool) -> bool:
+    """Switch turns on or off (on by default) for frames started from now; returns the
+    previous setting. Off, a frame's threads share the GIL alone, as before turns
+    (``bench/test_pool.py`` compares the two in one process)."""
+    global _ENABLED
+    if not isinstance(flag, bool):
+        raise TypeError(f"`flag` must be a bool; got {type(flag).__name__}")
+    old, _ENABLED = _ENABLED, flag
+    return old
 
 
 def holds_turn() -> bool:
@@ -36,7 +48,7 @@ class _FrameTurn:
     __slots__ = ("_outer",)
 
     def __enter__(self) -> None:
-        self._outer = not getattr(_LOCAL, "held", False)
+        self._outer = _ENABLED and not getattr(_LOCAL, "held", False)
         if self._outer:
             _TURN.acquire()
             _LOCAL.held = True
