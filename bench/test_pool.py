@@ -148,6 +148,67 @@ def _gil_free_share(seconds: float, call, frames) -> float:
     return float(np.mean(beside <= np.percentile(alone, 95)))
 
 
+def turn_shares(frames, call, n_frames: int = 160) -> dict:
+    """Milliseconds per frame, one thread: in turn (Python and short numpy calls: serial
+    whatever the threads), out of turn (the long native calls, each call site apart), and
+    the frame. ``frame / in turn`` is the most any number of threads can give."""
+    import vpaccel.reference as R
+    from vpaccel.reference import _turns as T
+
+    ms: dict = {}
+    calls: dict = {}
+    clock = time.perf_counter
+    real = T.released
+
+    def timed(fn, /, *args, **kwargs):
+        owner = getattr(fn, "__self__", None)  # a method's object; None for OpenCV's functions
+        owner = getattr(fn, "__module__", None) or ("cv2" if owner is None else type(owner).__name__)
+        site = f"{owner}.{getattr(fn, '__name__', fn)}"
+        t0 = clock()
+        try:
+            return real(fn, *args, **kwargs)
+        finally:
+            ms[site] = ms.get(site, 0.0) + clock() - t0
+            calls[site] = calls.get(site, 0) + 1
+
+    class Native(T._Native):  # the image ops: blocks around one OpenCV call
+        __slots__ = ("t0", "site")
+
+        def __enter__(self):
+            self.site = f"cv2 in {sys._getframe(1).f_code.co_name}"
+            self.t0 = clock()
+            return super().__enter__()
+
+        def __exit__(self, *exc):
+            ms[self.site] = ms.get(self.site, 0.0) + clock() - self.t0
+            calls[self.site] = calls.get(self.site, 0) + 1
+            return super().__exit__(*exc)
+
+    mods = (R.imgproc, R.hough, R.segments)
+    saved = [m.released for m in mods], T._Native
+    for m in mods:
+        m.released = timed
+    T._Native = Native
+    try:
+        for f in frames:
+            call(f)  # warm
+        ms.clear()
+        calls.clear()
+        t0 = clock()
+        for k in range(n_frames):
+            call(frames[k % len(frames)])
+        frame = clock() - t0
+    finally:
+        for m, r in zip(mods, saved[0]):
+            m.released = r
+        T._Native = saved[1]
+    out = {site: 1e3 * v / n_frames for site, v in sorted(ms.items(), key=lambda kv: -kv[1])}
+    native = sum(out.values())
+    per_call = {site: (out[site], calls[site] / n_frames) for site in out}
+    return {"frame": 1e3 * frame / n_frames, "in turn": 1e3 * frame / n_frames - native, "out of turn": native,
+            **per_call}
+
+
 def main(argv=None) -> int:
     import cv2
     import vpaccel
@@ -159,12 +220,26 @@ def main(argv=None) -> int:
     ap.add_argument("--cv-threads", type=int, default=1, help="cv2.setNumThreads during the run")
     ap.add_argument("--backend", default="reference", choices=("reference", "warp"),
                     help="warp: Warp's CPU backend (device cpu)")
+    ap.add_argument("--switch-interval", type=float, default=None,
+                    help="sys.setswitchinterval during the run (seconds; Python's default 0.005)")
+    ap.add_argument("--turns", action="store_true",
+                    help="only the time per frame in turn and out of turn (one thread), per call site")
     args = ap.parse_args(argv)
     opts = {"backend": args.backend, "device": "cpu" if args.backend == "warp" else None}
     frames, why = _frames()
     if why:
         raise SystemExit(f"test_pool: {why}")
     cv2.setNumThreads(args.cv_threads)
+    if args.switch_interval is not None:
+        sys.setswitchinterval(args.switch_interval)
+    if args.turns:
+        sh = turn_shares(frames, lambda f: vpaccel.detect(f, **opts))
+        print(f"ms per frame, one thread (load average {os.getloadavg()[0]:.2f}): " + ", ".join(
+            f"{k} {v:.3f}" for k, v in list(sh.items())[:3]) + f"; the most threads can give: "
+              f"{sh['frame'] / sh['in turn']:.2f}x")
+        for k, (v, n) in list(sh.items())[3:]:
+            print(f"  {v:7.3f} ms in {n:4.1f} calls ({1e3 * v / n:6.1f} us each)  {k}")
+        return 0
     want = [vpaccel.detect(f, **opts).vp for f in frames]
     shared = vpaccel.Detector(frames[0].shape, **opts)
     pooled = lambda f: vpaccel.detect(f, **opts)  # noqa: E731
@@ -212,7 +287,7 @@ def _report(args, frames, modes: dict, pooled) -> None:
     load1 = os.getloadavg()
     print(f"{os.cpu_count()} CPUs; load average {load0[0]:.2f} before, {load1[0]:.2f} after; "
           f"backend {args.backend}, {len(frames)} frames {frames[0].shape[1]}x{frames[0].shape[0]}, "
-          f"cv2 threads {args.cv_threads}, "
+          f"cv2 threads {args.cv_threads}, switch interval {sys.getswitchinterval() * 1e3:g} ms, "
           f"{args.rounds} rounds x {args.seconds:g} s per mode")
     med = {m: statistics.median(v) for m, v in fps.items()}
     for m, v in fps.items():

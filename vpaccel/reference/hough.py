@@ -419,9 +419,9 @@ def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.nda
     csum = np.cumsum(cnt) - cnt
     # the long calls over every vote run out of turn
     pos = released(np.repeat, row * J + (klo + K) - csum, cnt)  # intp: what take would convert int32 indices to
-    released(np.add, pos, released(np.arange, total), out=pos)
+    pos += released(np.arange, total)
     flat = released(table.take, pos)
-    released(np.add, flat, released(np.repeat, vq, cnt), out=flat)
+    flat += released(np.repeat, vq, cnt)
     if pi.size:
         extra = table.take(row[pi] * J + (pk + K))
         extra += vq[pi]
@@ -660,7 +660,7 @@ def _dual_peaks(pts, grads, geo: DualGeometry, sin2, gate_deg, t, r, k, cap, how
         # run lengths: the breaks between cells, with both ends, in one boolean pass
         brk = np.empty(flat.size + 1, bool)
         brk[0] = brk[-1] = True
-        released(np.not_equal, flat[1:], flat[:-1], out=brk[1:-1])
+        np.not_equal(flat[1:], flat[:-1], out=brk[1:-1])
         starts = released(np.flatnonzero, brk)
         cells = flat.take(starts[:-1])
         votes = np.diff(starts).astype(np.int32)

@@ -209,11 +209,12 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
     gx = np.ascontiguousarray(gx, dtype=np.float32)
     gy = np.ascontiguousarray(gy, dtype=np.float32)
     h, w = gx.shape
-    # the whole-image calls run out of turn (another thread's frame may run its Python meanwhile)
+    # the longest whole-image calls run out of turn (another thread's frame runs its Python
+    # meanwhile; calls under some 30 us gain less than the hand-over costs: vpaccel.reference._turns)
     with np.errstate(over="ignore", invalid="ignore"):
         sq = released(np.multiply, gx, gx)
-        released(np.add, sq, released(np.multiply, gy, gy), out=sq)  # the kernel's a * a + b * b (float32)
-        finite = bool(np.isfinite(released(sq.max)))
+        sq += released(np.multiply, gy, gy)  # the kernel's a * a + b * b (float32)
+        finite = bool(np.isfinite(sq.max()))
     if not finite:
         _ops._gradient_pair(gx, gy, warp=False)  # NaN or infinite input: the op's error (else squares overflowed)
     threshold = check_number(threshold, "threshold", lo=0.0)
@@ -222,7 +223,7 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
     # is monotonic, so that is sq >= the least float32 whose sqrt reaches the threshold
     t32 = np.float32(threshold)
     sqf = sq.ravel()
-    idx = released(np.flatnonzero, released(np.greater_equal, sqf, _sqrt_bound(t32)) if t32 > 0 else sqf > 0)
+    idx = released(np.flatnonzero, sqf >= _sqrt_bound(t32) if t32 > 0 else sqf > 0)
     if idx.size == 0:
         return out
     a, b = gx.ravel().take(idx), gy.ravel().take(idx)
@@ -232,7 +233,7 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
     diag_up = ~horiz & ~vert & ((a > 0) != (b > 0))
     # neighbours outside the image are the kernel's clamped ones: those of a border of one
     # replicated pixel (each axis clamped on its own), so no pixel needs a special case
-    pad = released(cv2.copyMakeBorder, sq, 1, 1, 1, 1, cv2.BORDER_REPLICATE)
+    pad = cv2.copyMakeBorder(sq, 1, 1, 1, 1, cv2.BORDER_REPLICATE)
     wp = w + 2
     # flat step to the neighbour ahead: (dy, dx) = (0, 1), (1, 0), (-1, 1) or (1, 1)
     step = np.array([wp + 1, 1, wp, 0, 1 - wp], np.intp).take(horiz + 2 * vert + 4 * diag_up)
