@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 
 from ..core.hough import _check_points
-from ._turns import released
 from ..core.segments import (
     _NMOM,
     SUBPIXEL_STEPS,
@@ -82,13 +81,12 @@ def _band_pairs(abc: np.ndarray, pts: np.ndarray, shape: tuple, tol: float):
         else:  # pixels (x = lo + j, y = u): flat (u + pad) * wpad + lo + pad
             lo += u * wpad + (pad * wpad + pad)
             step = 1
-        # every band's k pixels in one gather (j-major: the order of a loop over j), out of turn
         base = lo.astype(np.intp).ravel()
-        at = np.add.outer(np.arange(0, k * step, step, dtype=np.intp), base).ravel()
-        hit = released(idx.take, at)
-        sel = released(np.flatnonzero, hit >= 0)
-        out_l.append(np.tile(ls, k)[sel // major])  # row j * lines + line of the (k, lines, major) gather
-        out_p.append(hit[sel])
+        for j in range(k):  # the j-th pixel of every band
+            hit = idx.take(base + j * step if j else base)
+            sel = np.flatnonzero(hit >= 0)
+            out_l.append(ls[sel // major])
+            out_p.append(hit[sel])
     if extra.size:
         out_l.append(np.repeat(np.arange(abc.shape[0]), extra.size))
         out_p.append(np.tile(extra, abc.shape[0]))
