@@ -207,3 +207,34 @@ def test_warp_frames_run_out_of_turn(frames, monkeypatch):
     monkeypatch.setattr(Detector, "_run", run)
     vpaccel.detect(frames[0], backend="warp", device="cpu")
     assert seen == [False]
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="no fork here")
+def test_a_child_forked_while_a_thread_is_in_turn_can_detect(frames):
+    import os
+
+    held, done = threading.Event(), threading.Event()
+
+    def in_turn():
+        with T.frame_turn():
+            held.set()
+            done.wait(30)
+
+    t = threading.Thread(target=in_turn)
+    t.start()
+    try:
+        assert held.wait(10)
+        pid = os.fork()
+        if pid == 0:  # the child: that thread does not exist here; its turn must not either
+            import signal
+
+            signal.alarm(20)  # a deadlock ends the child (SIGALRM), not the test run
+            try:
+                ok = vpaccel.detect(frames[0], backend="reference") is not None and not T._TURN.locked()
+            finally:
+                os._exit(0 if ok else 3)
+        _, status = os.waitpid(pid, 0)
+        assert os.waitstatus_to_exitcode(status) == 0
+    finally:
+        done.set()
+        t.join()

@@ -17,6 +17,7 @@ a twin from any thread runs as before. Nothing here changes what is computed.
 
 from __future__ import annotations
 
+import os
 import threading
 
 __all__ = ["frame_turn", "native", "released", "holds_turn", "set_enabled"]
@@ -24,6 +25,17 @@ __all__ = ["frame_turn", "native", "released", "holds_turn", "set_enabled"]
 _TURN = threading.Lock()
 _LOCAL = threading.local()
 _ENABLED = True
+
+
+def _after_fork() -> None:
+    """A child forked while some thread was in turn starts with a free turn (that thread
+    does not exist in the child)."""
+    global _TURN, _LOCAL
+    _TURN, _LOCAL = threading.Lock(), threading.local()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork)
 
 
 def set_enabled(flag: bool) -> bool:
