@@ -27,6 +27,7 @@ counter has a core of its own):
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import statistics
 import sys
@@ -148,65 +149,106 @@ def _gil_free_share(seconds: float, call, frames) -> float:
     return float(np.mean(beside <= np.percentile(alone, 95)))
 
 
+class _TurnClock:
+    """Times the calls that give the turn up, per call site and per stage (one thread)."""
+
+    def __init__(self):
+        self.ms: dict = {}  # call site -> seconds
+        self.calls: dict = {}
+        self.stage_ms: dict = {}  # stage -> (seconds, of which out of turn)
+        self.stage = "outside the stages"
+
+    def add(self, site: str, dt: float) -> None:
+        self.ms[site] = self.ms.get(site, 0.0) + dt
+        self.calls[site] = self.calls.get(site, 0) + 1
+        tot, out = self.stage_ms.get(self.stage, (0.0, 0.0))
+        self.stage_ms[self.stage] = (tot, out + dt)
+
+    def released(self, real):
+        def timed(fn, /, *args, **kwargs):
+            owner = getattr(fn, "__self__", None)  # a method's object; None for OpenCV's functions
+            owner = getattr(fn, "__module__", None) or ("cv2" if owner is None else type(owner).__name__)
+            t0 = time.perf_counter()
+            try:
+                return real(fn, *args, **kwargs)
+            finally:
+                self.add(f"{owner}.{getattr(fn, '__name__', fn)}", time.perf_counter() - t0)
+        return timed
+
+    def native(self, base):
+        clock = self
+
+        class Native(base):  # the image ops: a block around one OpenCV call
+            __slots__ = ("t0", "site")
+
+            def __enter__(self):
+                self.site, self.t0 = f"cv2 in {sys._getframe(1).f_code.co_name}", time.perf_counter()
+                return super().__enter__()
+
+            def __exit__(self, *exc):
+                clock.add(self.site, time.perf_counter() - self.t0)
+                return super().__exit__(*exc)
+        return Native
+
+    def stage_fn(self, stage):
+        def run(st):
+            outer, self.stage = self.stage, stage.name
+            t0 = time.perf_counter()
+            try:
+                stage.reference(st)
+            finally:
+                tot, out = self.stage_ms.get(stage.name, (0.0, 0.0))
+                self.stage_ms[stage.name] = (tot + time.perf_counter() - t0, out)
+                self.stage = outer
+        return dataclasses.replace(stage, reference=run)
+
+
 def turn_shares(frames, call, n_frames: int = 160) -> dict:
-    """Milliseconds per frame, one thread: in turn (Python and short numpy calls: serial
-    whatever the threads), out of turn (the long native calls, each call site apart), and
-    the frame. ``frame / in turn`` is the most any number of threads can give."""
+    """Milliseconds per frame, one thread: ``frame``, ``in turn`` (Python and short numpy
+    calls: one thread at a time whatever the threads), ``out of turn`` (the long native
+    calls), ``sites`` (call site -> (ms, calls) per frame) and ``stages`` (stage -> (ms, of
+    which out of turn)). ``frame / in turn`` is the most any number of threads can give."""
+    import vpaccel.detector as D
     import vpaccel.reference as R
     from vpaccel.reference import _turns as T
 
-    ms: dict = {}
-    calls: dict = {}
-    clock = time.perf_counter
-    real = T.released
-
-    def timed(fn, /, *args, **kwargs):
-        owner = getattr(fn, "__self__", None)  # a method's object; None for OpenCV's functions
-        owner = getattr(fn, "__module__", None) or ("cv2" if owner is None else type(owner).__name__)
-        site = f"{owner}.{getattr(fn, '__name__', fn)}"
-        t0 = clock()
-        try:
-            return real(fn, *args, **kwargs)
-        finally:
-            ms[site] = ms.get(site, 0.0) + clock() - t0
-            calls[site] = calls.get(site, 0) + 1
-
-    class Native(T._Native):  # the image ops: blocks around one OpenCV call
-        __slots__ = ("t0", "site")
-
-        def __enter__(self):
-            self.site = f"cv2 in {sys._getframe(1).f_code.co_name}"
-            self.t0 = clock()
-            return super().__enter__()
-
-        def __exit__(self, *exc):
-            ms[self.site] = ms.get(self.site, 0.0) + clock() - self.t0
-            calls[self.site] = calls.get(self.site, 0) + 1
-            return super().__exit__(*exc)
-
-    mods = (R.imgproc, R.hough, R.segments)
-    saved = [m.released for m in mods], T._Native
+    clock = _TurnClock()
+    mods = tuple(m for m in (R.imgproc, R.hough, R.segments) if hasattr(m, "released"))
+    saved = [m.released for m in mods], T._Native, D.STAGES
     for m in mods:
-        m.released = timed
-    T._Native = Native
+        m.released = clock.released(T.released)
+    T._Native = clock.native(T._Native)
+    D.STAGES = tuple(clock.stage_fn(s) for s in D.STAGES)
     try:
         for f in frames:
             call(f)  # warm
-        ms.clear()
-        calls.clear()
-        t0 = clock()
+        clock.__init__()
+        t0 = time.perf_counter()
         for k in range(n_frames):
             call(frames[k % len(frames)])
-        frame = clock() - t0
+        frame = time.perf_counter() - t0
     finally:
         for m, r in zip(mods, saved[0]):
             m.released = r
-        T._Native = saved[1]
-    out = {site: 1e3 * v / n_frames for site, v in sorted(ms.items(), key=lambda kv: -kv[1])}
-    native = sum(out.values())
-    per_call = {site: (out[site], calls[site] / n_frames) for site in out}
-    return {"frame": 1e3 * frame / n_frames, "in turn": 1e3 * frame / n_frames - native, "out of turn": native,
-            **per_call}
+        T._Native, D.STAGES = saved[1], saved[2]
+    per = 1e3 / n_frames
+    native = sum(clock.ms.values()) * per
+    sites = {k: (v * per, clock.calls[k] / n_frames) for k, v in sorted(clock.ms.items(), key=lambda kv: -kv[1])}
+    return {"frame": frame * per, "in turn": frame * per - native, "out of turn": native, "sites": sites,
+            "stages": {k: (a * per, b * per) for k, (a, b) in clock.stage_ms.items()}}
+
+
+def _print_shares(sh: dict) -> None:
+    print(f"ms per frame, one thread (load average {os.getloadavg()[0]:.2f}): frame {sh['frame']:.3f}, "
+          f"in turn {sh['in turn']:.3f}, out of turn {sh['out of turn']:.3f} in "
+          f"{sum(n for _, n in sh['sites'].values()):.0f} calls; the most threads can give: "
+          f"{sh['frame'] / sh['in turn']:.2f}x")
+    print("  per stage: ms, of which out of turn, in turn")
+    for k, (tot, out) in sh["stages"].items():
+        print(f"    {tot:7.3f} {out:7.3f} {tot - out:7.3f}  {k}")
+    print("  per call site out of turn:")
+    for k, (v, n) in sh["sites"].items():
+        print(f"    {v:7.3f} ms in {n:4.1f} calls ({1e3 * v / n:6.1f} us each)  {k}")
 
 
 def main(argv=None) -> int:
@@ -233,12 +275,7 @@ def main(argv=None) -> int:
     if args.switch_interval is not None:
         sys.setswitchinterval(args.switch_interval)
     if args.turns:
-        sh = turn_shares(frames, lambda f: vpaccel.detect(f, **opts))
-        print(f"ms per frame, one thread (load average {os.getloadavg()[0]:.2f}): " + ", ".join(
-            f"{k} {v:.3f}" for k, v in list(sh.items())[:3]) + f"; the most threads can give: "
-              f"{sh['frame'] / sh['in turn']:.2f}x")
-        for k, (v, n) in list(sh.items())[3:]:
-            print(f"  {v:7.3f} ms in {n:4.1f} calls ({1e3 * v / n:6.1f} us each)  {k}")
+        _print_shares(turn_shares(frames, lambda f: vpaccel.detect(f, **opts)))
         return 0
     want = [vpaccel.detect(f, **opts).vp for f in frames]
     shared = vpaccel.Detector(frames[0].shape, **opts)
