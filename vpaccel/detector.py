@@ -370,17 +370,12 @@ class Detector:
         threads then overlap instead of trading the GIL thousands of times per frame."""
         return frame_turn() if self.backend == "reference" else contextlib.nullcontext()
 
-    @contextlib.contextmanager
-    def _locked(self):
-        """The detector's lock, waited for out of turn: a thread in turn never waits for
-        another lock (its holder may be waiting for the turn)."""
+    def _acquire(self) -> None:
+        """Take the detector's lock, waiting for it out of turn: a thread in turn never waits
+        for another lock (its holder may be waiting for the turn)."""
         if not self._lock.acquire(blocking=False):
             with native():
                 self._lock.acquire()
-        try:
-            yield
-        finally:
-            self._lock.release()
 
     def _finish(self, st: State, stages: tuple, *, upto: str | None = None, profile: bool = False) -> State:
         with self._turn():  # (re-entrant: detect() holds it already)
@@ -463,9 +458,11 @@ class Detector:
         """Find the vanishing point in ``frame`` (this detector's shape; see the class notes)."""
         with self._turn():
             frame = self._prepare(frame)
-            with self._locked():  # the buffers serve one frame at a time
-                st = self._run(frame, profile=profile)
-                return self._detection(st)
+            self._acquire()  # the buffers serve one frame at a time
+            try:
+                return self._detection(self._run(frame, profile=profile))
+            finally:
+                self._lock.release()
 
     def _detection(self, st: State) -> Detection:
         """The host result of a finished state."""
