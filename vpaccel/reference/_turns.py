@@ -1,30 +1,39 @@
 """Turns: how frames of the OpenCV/numpy path share the interpreter between threads.
 
-A frame of the twins is some 650 short GIL releases (numpy calls of a few microseconds)
-and a dozen long ones (the OpenCV image ops, the sort and gathers of the Hough votes).
-Left to the GIL, a second thread waiting for it is woken by every short release, mostly
-loses the race for it, and the two threads end up taking turns anyway, each hand-over
-paid for (measured: two threads 0.85-0.90x of one, the cores busy 1.0 of 2). Here a frame
-runs holding a *turn* (one process-wide lock) and gives it up only around the long native
-calls (:func:`native`), where another thread's frame can run its Python meanwhile. A
-thread waiting for the turn sleeps on the lock, not on the GIL, so the short releases of
-the thread in turn wake nobody.
+A frame of the twins (576x324, 6.2 ms on this project's 2-core machine) releases the GIL
+some 650 times, nearly all for a few microseconds (small numpy calls), a dozen times for
+long (the OpenCV image ops, the whole-image numpy calls of the thresholding, the gathers
+and the sort of the Hough votes). Left to the GIL, a second thread that waits for it is
+woken when it is released but mostly finds it taken again (waking takes longer than those
+releases last), and gets it only at a long release, which then leaves the first thread
+waiting for it: measured, two threads gave 0.85-0.90x of one. Here a frame runs holding a
+*turn* (one process-wide lock) and gives it up only around the long native calls
+(:func:`released`, :func:`native`), where another thread's frame runs its Python
+meanwhile; a thread waiting for the turn sleeps on the lock, not on the GIL.
+
+The Python of a frame still runs one thread at a time: ``bench/test_pool.py --turns``
+prints how much of a frame that is (4.7 of 6.2 ms at 576x324, so at most 1.31x from any
+number of threads), ``bench/test_pool.py`` what two threads give (``docs/readme-threads.md``).
 
 Only a thread inside :func:`frame_turn` (a :class:`vpaccel.Detector` frame on the
-reference backend) ever waits: :func:`native` does nothing elsewhere, so a direct call of
-a twin from any thread runs as before. Nothing here changes what is computed.
+reference backend) ever waits, and it waits for nothing else while in turn (the detector
+pool and a detector's lock are waited for out of turn): :func:`native` and
+:func:`released` do nothing elsewhere, so a direct call of a twin from any thread runs as
+before. Nothing here changes what is computed.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 import threading
 
 __all__ = ["frame_turn", "native", "released", "holds_turn", "set_enabled"]
 
 _TURN = threading.Lock()
 _LOCAL = threading.local()
-_ENABLED = True
+# on a free-threaded Python (3.13t, the GIL off) frames run their Python side by side: no turns
+_ENABLED = bool(getattr(sys, "_is_gil_enabled", lambda: True)())
 
 
 def _after_fork() -> None:
@@ -39,9 +48,9 @@ if hasattr(os, "register_at_fork"):
 
 
 def set_enabled(flag: bool) -> bool:
-    """Switch turns on or off (on by default) for frames started from now; returns the
-    previous setting. Off, a frame's threads share the GIL alone, as before turns
-    (``bench/test_pool.py`` compares the two in one process)."""
+    """Switch turns on or off (on by default where Python has a GIL) for frames started
+    from now; returns the previous setting. Off, a frame's threads share the GIL alone, as
+    before turns (``bench/test_pool.py`` compares the two in one process)."""
     global _ENABLED
     if not isinstance(flag, bool):
         raise TypeError(f"`flag` must be a bool; got {type(flag).__name__}")
