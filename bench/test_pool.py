@@ -16,12 +16,15 @@ the speed-up measured is the pool's, not OpenCV's own parallel loops. The benchm
     pytest bench/test_pool.py --benchmark-group-by=param:mode --benchmark-columns=median,iqr
 
 Run as a script it prints frames/s side by side in one process (the modes interleaved, round
-after round, so that a change in the machine's load hits them alike), the load average before
-and after, and the share of a frame's time during which the GIL is free (a pure-Python counter
-thread's rate beside one detecting thread, against its rate alone; meaningful only where the
-counter has a core of its own):
+after round, so that a change in the machine's load hits them alike): the pool from 1 and 2
+threads with turns (``vpaccel/reference/_turns.py``) and without, one shared detector, and the
+machine's ceiling at the same moment (GIL-free OpenCV blurs from 1 and 2 threads); per round
+the ratios of 2 threads to 1 (only rounds whose ceiling is >= 1.8x say anything about
+threads), the cores kept busy, the load average, and a sampled share of a frame's time with
+the GIL free (a waking thread's promptness beside a detecting thread):
 
-    python bench/test_pool.py --seconds 3 --rounds 5
+    python bench/test_pool.py --seconds 2 --rounds 5
+    python bench/test_pool.py --turns        # one thread: ms in turn / out of turn, per stage and call site
 """
 
 from __future__ import annotations
