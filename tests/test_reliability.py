@@ -22,7 +22,6 @@ import pytest
 import vpaccel
 from vpaccel.camera import camera_matrix
 from vpaccel.detector import POOL_SIZE, Detector, SlowFrameWarning
-from vpaccel.reference._turns import native
 
 D = importlib.import_module("vpaccel.detector")  # the module, not the function of that name
 ROOT = Path(__file__).resolve().parents[1]
@@ -208,8 +207,7 @@ def test_detect_runs_same_shape_frames_side_by_side(backend, frame, monkeypatch)
     run = Detector._run
 
     def meeting_run(self, *args, **kwargs):
-        with native():  # a wait inside a frame of the twins gives up its turn (vpaccel.reference._turns)
-            barrier.wait()
+        barrier.wait()
         return run(self, *args, **kwargs)
 
     monkeypatch.setattr(Detector, "_run", meeting_run)

@@ -8,7 +8,6 @@ True
 
 from __future__ import annotations
 
-import contextlib
 import os
 import threading
 import time
@@ -23,7 +22,6 @@ from ._checks import CHANNEL_ORDERS, check_choice, check_int, prepare_frame
 from .camera import camera_matrix
 from .confidence import calibrate
 from .devices import DeviceError, as_array, device_name, init, is_warp_array, resolve_device
-from .reference._turns import frame_turn, native
 from .stages import PRESETS, STAGES, Preset, State
 
 __all__ = ["Detection", "Detector", "PendingDetection", "detect", "BACKENDS", "SlowFrameWarning", "LARGE_WORK_PIXELS", "POOL_SIZE"]
@@ -364,24 +362,7 @@ class Detector:
         else:
             buf.assign(frame)
 
-    def _turn(self):
-        """The twins' frames take turns with other threads' frames for their Python, and
-        give the turn up around their long native calls (:mod:`vpaccel.reference._turns`):
-        threads then overlap instead of trading the GIL thousands of times per frame."""
-        return frame_turn() if self.backend == "reference" else contextlib.nullcontext()
-
-    def _acquire(self) -> None:
-        """Take the detector's lock, waiting for it out of turn: a thread in turn never waits
-        for another lock (its holder may be waiting for the turn)."""
-        if not self._lock.acquire(blocking=False):
-            with native():
-                self._lock.acquire()
-
     def _finish(self, st: State, stages: tuple, *, upto: str | None = None, profile: bool = False) -> State:
-        with self._turn():  # (re-entrant: detect() holds it already)
-            return self._stages(st, stages, upto=upto, profile=profile)
-
-    def _stages(self, st: State, stages: tuple, *, upto: str | None = None, profile: bool = False) -> State:
         warp = self.backend == "warp"
         timings = st.data["_timings"]
         for s in stages:
@@ -456,13 +437,10 @@ class Detector:
 
     def detect(self, frame: Any, *, profile: bool = False) -> Detection:
         """Find the vanishing point in ``frame`` (this detector's shape; see the class notes)."""
-        with self._turn():
-            frame = self._prepare(frame)
-            self._acquire()  # the buffers serve one frame at a time
-            try:
-                return self._detection(self._run(frame, profile=profile))
-            finally:
-                self._lock.release()
+        frame = self._prepare(frame)
+        with self._lock:  # the buffers serve one frame at a time
+            st = self._run(frame, profile=profile)
+            return self._detection(st)
 
     def _detection(self, st: State) -> Detection:
         """The host result of a finished state."""
@@ -555,12 +533,8 @@ class _Pool:
         self._made = 0
         self._cond = threading.Condition()
 
-    def acquire(self, blocking: bool = True) -> Detector | None:
-        """An idle detector, else a new one while fewer than ``size`` exist, else the next
-        one given back; ``blocking=False``: only an idle one, else None."""
+    def acquire(self) -> Detector:
         with self._cond:
-            if not blocking:
-                return self._idle.pop() if self._idle else None
             while not self._idle and self._made >= self.size:
                 self._cond.wait()
             if self._idle:
@@ -624,12 +598,6 @@ def detect(image: Any, *, device: Any = None, preset: Any = "default", camera: A
     preset, backend, camera) from a pool of up to :data:`POOL_SIZE` on the CPU path (one on
     CUDA), so threads run frames side by side; the eight keys used last are kept.
     """
-    with frame_turn():  # the CPU path's Python takes turns with other threads' frames (Detector._turn)
-        return _detect(image, device, preset, camera, backend, channel_order)
-
-
-def _detect(image: Any, device: Any, preset: Any, camera: Any, backend: str, channel_order: str) -> Detection:
-    """:func:`detect`, in turn."""
     frame = prepare_frame(as_array(image), "image", channel_order=channel_order)
     if device is None and is_warp_array(frame):
         device = frame.device
@@ -645,15 +613,9 @@ def _detect(image: Any, device: Any, preset: Any, camera: Any, backend: str, cha
         return Detector(shape, device=device, preset=preset, backend=backend, camera=K)
 
     pool = _pool_for(key, make, size)
-    det = pool.acquire(blocking=False)
-    if det is None:
-        with native():  # waited for, or made (a Warp detector allocates, may compile), out of turn
-            det = pool.acquire()
+    det = pool.acquire()
     try:
-        if det.backend == "reference":
-            return det.detect(frame)
-        with native():  # Warp's kernels release the GIL: its frames run out of turn
-            return det.detect(frame)
+        return det.detect(frame)
     finally:
         pool.release(det)
 

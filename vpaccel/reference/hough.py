@@ -38,7 +38,6 @@ import numpy as np
 from .._checks import check_image as _check_image
 from .._checks import check_int, check_number
 from ..core import hough as _hough
-from ._turns import released
 from ..core.hough import (  # lines_from_peaks is host numpy on both sides: one implementation
     DEFAULT_SLOPE_STEPS,
     lines_from_peaks,
@@ -84,7 +83,7 @@ def compact_edges(edges: Any, *, gx: Any = None, gy: Any = None, capacity: int |
         for name, g in (("gx", gx), ("gy", gy)):
             if not isinstance(g, np.ndarray) or g.shape != (info.h, info.w):
                 raise ValueError(f"`{name}` must be a numpy array of the shape of `edges` {(info.h, info.w)}")
-    found = released(cv2.findNonZero, edges)
+    found = cv2.findNonZero(edges)
     pts = np.zeros((0, 2), np.int32) if found is None else found.reshape(-1, 2)
     n = pts.shape[0]
     m = min(n, cap)
@@ -417,11 +416,10 @@ def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.nda
     cnt = np.maximum(khi - klo + 1, 0)
     total = int(cnt.sum())
     csum = np.cumsum(cnt) - cnt
-    # the long calls over every vote run out of turn
-    pos = released(np.repeat, row * J + (klo + K) - csum, cnt)  # intp: what take would convert int32 indices to
-    pos += released(np.arange, total)
-    flat = released(table.take, pos)
-    flat += released(np.repeat, vq, cnt)
+    pos = np.repeat(row * J + (klo + K) - csum, cnt)  # intp: what take would convert int32 indices to
+    pos += np.arange(total)
+    flat = table.take(pos)
+    flat += np.repeat(vq, cnt)
     if pi.size:
         extra = table.take(row[pi] * J + (pk + K))
         extra += vq[pi]
@@ -656,12 +654,12 @@ def _dual_peaks(pts, grads, geo: DualGeometry, sin2, gate_deg, t, r, k, cap, how
     table = _bin_table(geo, pad) if pts.shape[0] else None
     if table is not None:
         flat = _votes_table(pts, grads, geo, table, sin2, gate_deg)
-        released(flat.sort)  # in place: the votes are this function's own array
+        flat.sort()  # in place: the votes are this function's own array
         # run lengths: the breaks between cells, with both ends, in one boolean pass
         brk = np.empty(flat.size + 1, bool)
         brk[0] = brk[-1] = True
         np.not_equal(flat[1:], flat[:-1], out=brk[1:-1])
-        starts = released(np.flatnonzero, brk)
+        starts = np.flatnonzero(brk)
         cells = flat.take(starts[:-1])
         votes = np.diff(starts).astype(np.int32)
         cand = np.flatnonzero(votes >= t)

@@ -15,7 +15,6 @@ import numpy as np
 from .._checks import check_choice, check_number
 from .._checks import check_image as _check_image
 from ..core import imgproc as _ops
-from ._turns import native, released
 
 #: numpy only: a Warp array is refused by name (the twins never hand one to OpenCV)
 check_image = functools.partial(_check_image, warp=False)
@@ -45,8 +44,7 @@ def to_gray(image: Any, *, order: str = "bgr", device: Any = None) -> np.ndarray
     rgb = check_choice(order, "order", ("bgr", "rgb")) == "rgb"
     code = {(3, False): cv2.COLOR_BGR2GRAY, (3, True): cv2.COLOR_RGB2GRAY,
             (4, False): cv2.COLOR_BGRA2GRAY, (4, True): cv2.COLOR_RGBA2GRAY}[(info.c, rgb)]
-    with native():
-        return cv2.cvtColor(image, code)
+    return cv2.cvtColor(image, code)
 
 
 def resize(image: Any, dsize=None, *, fx=None, fy=None, interpolation: str = "area", device: Any = None) -> np.ndarray:
@@ -56,8 +54,7 @@ def resize(image: Any, dsize=None, *, fx=None, fy=None, interpolation: str = "ar
     interp = check_choice(interpolation, "interpolation", _ops.INTERPOLATIONS)
     dh, dw = _ops.resize_shape(info.h, info.w, dsize, fx, fy)
     flag = cv2.INTER_AREA if interp == "area" else cv2.INTER_LINEAR
-    with native():
-        return cv2.resize(image, (dw, dh), interpolation=flag)
+    return cv2.resize(image, (dw, dh), interpolation=flag)
 
 
 def median_blur(image: Any, ksize: int, *, device: Any = None) -> np.ndarray:
@@ -67,8 +64,7 @@ def median_blur(image: Any, ksize: int, *, device: Any = None) -> np.ndarray:
     from .._checks import check_ksize
 
     check_ksize(ksize, "ksize", lo=3, hi=255 if info.dtype == np.uint8 else 5)
-    with native():
-        return cv2.medianBlur(image, int(ksize))
+    return cv2.medianBlur(image, int(ksize))
 
 
 def gaussian_blur(image: Any, ksize, sigma: float = 0.0, *, sigma_y: float = 0.0,
@@ -77,8 +73,7 @@ def gaussian_blur(image: Any, ksize, sigma: float = 0.0, *, sigma_y: float = 0.0
     _cpu(device)
     info = check_image(image, "image")
     kw, kh, sx, sy = _ops._gaussian_ksizes(ksize, sigma, sigma_y, info.dtype == np.uint8)
-    with native():
-        return cv2.GaussianBlur(image, (kw, kh), sx, sigmaY=sy, borderType=_border(border))
+    return cv2.GaussianBlur(image, (kw, kh), sx, sigmaY=sy, borderType=_border(border))
 
 
 def filter2d(image: Any, kernel, *, border: str = "reflect101", border_value: float = 0.0,
@@ -120,8 +115,7 @@ def sobel(image: Any, *, dx: int = 1, dy: int = 0, ksize: int = 3, border: str =
     _cpu(device)
     check_image(image, "image")
     dx, dy, ksize = _ops._sobel_args(dx, dy, ksize)
-    with native():
-        return cv2.Sobel(image, cv2.CV_32F, dx, dy, ksize=ksize, borderType=_border(border))
+    return cv2.Sobel(image, cv2.CV_32F, dx, dy, ksize=ksize, borderType=_border(border))
 
 
 def magnitude(gx: Any, gy: Any, *, device: Any = None) -> np.ndarray:
@@ -209,11 +203,9 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
     gx = np.ascontiguousarray(gx, dtype=np.float32)
     gy = np.ascontiguousarray(gy, dtype=np.float32)
     h, w = gx.shape
-    # the longest whole-image calls run out of turn (another thread's frame runs its Python
-    # meanwhile; calls under some 30 us gain less than the hand-over costs: vpaccel.reference._turns)
     with np.errstate(over="ignore", invalid="ignore"):
-        sq = released(np.multiply, gx, gx)
-        sq += released(np.multiply, gy, gy)  # the kernel's a * a + b * b (float32)
+        sq = gx * gx
+        sq += gy * gy  # the kernel's a * a + b * b (float32)
         finite = bool(np.isfinite(sq.max()))
     if not finite:
         _ops._gradient_pair(gx, gy, warp=False)  # NaN or infinite input: the op's error (else squares overflowed)
@@ -223,7 +215,7 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
     # is monotonic, so that is sq >= the least float32 whose sqrt reaches the threshold
     t32 = np.float32(threshold)
     sqf = sq.ravel()
-    idx = released(np.flatnonzero, sqf >= _sqrt_bound(t32) if t32 > 0 else sqf > 0)
+    idx = np.flatnonzero(sqf >= _sqrt_bound(t32)) if t32 > 0 else np.flatnonzero(sqf > 0)
     if idx.size == 0:
         return out
     a, b = gx.ravel().take(idx), gy.ravel().take(idx)
