@@ -896,6 +896,9 @@ def _submit_orders(frames: list, dets: list) -> None:
 
     entry = "Detector.submit orders"
     for backend, dev in (("reference", None), ("warp", "cpu")):
+        if backend == "warp":  # (the device VP equals the host's to ~1e-13 px, not bit for bit)
+            serial = v.Detector(frames[0].shape, backend=backend, device=dev)
+            dets = [serial.detect(f) for f in frames]
         d = v.Detector(frames[0].shape, backend=backend, device=dev)
         pend = [d.submit(f) for f in frames[:3]]
         mid = d.detect(frames[3])
