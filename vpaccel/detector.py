@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import CHANNEL_ORDERS, check_choice, check_int, prepare_frame
+from ._checks import CHANNEL_ORDERS, check_choice, check_flag, check_int, describe, prepare_frame
 from .camera import camera_matrix
 from .confidence import calibrate
 from .devices import DeviceError, as_array, device_name, init, is_warp_array, resolve_device
@@ -255,7 +255,7 @@ class Detector:
         self._pending = None  # a submitted frame whose host part has not run
         if backend == "reference":
             if device is not None and str(device) != "cpu":
-                raise DeviceError(f"`backend`='reference' runs on the CPU; got `device`={device!r}")
+                raise DeviceError(f"`backend`='reference' runs on the CPU; got `device`={describe(device)}")
             self._setup(None, backend)
         elif backend == "auto" and device_name(device) == "cpu":
             self._setup(None, backend)  # the twins: Warp is not even imported
@@ -330,9 +330,10 @@ class Detector:
         detector's own buffers: they hold this frame until the next one starts on this
         detector (copy them first when other threads share it).
         """
-        if upto is not None and upto not in _STAGE_NAMES:
+        if upto is not None and (not isinstance(upto, str) or upto not in _STAGE_NAMES):
             raise (TypeError if not isinstance(upto, str) else ValueError)(
-                f"`upto` must be None or one of {', '.join(map(repr, _STAGE_NAMES))}; got {upto!r}")
+                f"`upto` must be None or one of {', '.join(map(repr, _STAGE_NAMES))}; got {describe(upto)}")
+        profile = check_flag(profile, "profile")
         frame = self._prepare(frame)
         with self._lock:
             return self._run(frame, upto=upto, profile=profile)
@@ -437,6 +438,7 @@ class Detector:
 
     def detect(self, frame: Any, *, profile: bool = False) -> Detection:
         """Find the vanishing point in ``frame`` (this detector's shape; see the class notes)."""
+        profile = check_flag(profile, "profile")
         frame = self._prepare(frame)
         with self._lock:  # the buffers serve one frame at a time
             st = self._run(frame, profile=profile)
@@ -604,6 +606,8 @@ def detect(image: Any, *, device: Any = None, preset: Any = "default", camera: A
     K = camera_matrix(camera)
     if isinstance(preset, str):
         preset = check_choice(preset, "preset", tuple(PRESETS))
+    elif not isinstance(preset, Preset):  # (before it goes into the pool's key)
+        raise TypeError(f"`preset` must be one of {', '.join(map(repr, PRESETS))} or a Preset; got {describe(preset)}")
     backend = check_choice(backend, "backend", BACKENDS)
     shape = tuple(frame.shape)
     key = (shape, str(device), preset, backend, None if K is None else K.tobytes())

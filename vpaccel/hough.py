@@ -251,7 +251,7 @@ class HoughWorkspace:
         """
         h, w = _check_shape(shape)
         method = check_choice(method, "method", ("dual", "polar"))
-        cap = h * w if capacity is None else check_int(capacity, "capacity", lo=1)
+        cap = h * w if capacity is None else check_int(capacity, "capacity", lo=1, hi=2**31 - 1)
         ml = check_int(max_lines, "max_lines", lo=1)
         pcap = check_int(peak_capacity, "peak_capacity", lo=1)
         dev = resolve_device(device)
@@ -297,7 +297,7 @@ class HoughWorkspace:
     def grow(self, capacity: int | None = None) -> None:
         """Replace the point list by one of ``capacity`` points (default every pixel)."""
         h, w = self.shape
-        cap = h * w if capacity is None else check_int(capacity, "capacity", lo=1)
+        cap = h * w if capacity is None else check_int(capacity, "capacity", lo=1, hi=2**31 - 1)
         self.points = wp.empty(cap, dtype=wp.vec2i, device=self.device)
         if self.grads is not None:
             self.grads = wp.empty(cap, dtype=wp.vec2f, device=self.device)
@@ -423,7 +423,7 @@ def compact_edges(edges: Any, *, gx: Any = None, gy: Any = None, capacity: int |
         raise ValueError("`gx` and `gy` must be given together (both or neither)")
     if workspace is not None:
         return _compact_ws(edges, gx, gy, info, _check_workspace(workspace, (info.h, info.w), device))
-    cap = info.h * info.w if capacity is None else check_int(capacity, "capacity", lo=1)
+    cap = info.h * info.w if capacity is None else check_int(capacity, "capacity", lo=1, hi=2**31 - 1)
     io = Io.of(edges, device, name="edges")
     src = io.put(edges)
     wgx = wgy = None

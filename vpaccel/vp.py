@@ -112,6 +112,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ._checks import check_choice, check_number
+
 __all__ = [
     "VPEstimate",
     "vp_thesis",
@@ -227,7 +229,10 @@ def _votes(votes: Any, n: int) -> np.ndarray:
         return np.ones(n)
     if not isinstance(votes, (np.ndarray, list, tuple)):
         raise TypeError(f"`votes` must be an (N,) array of non-negative numbers; got {type(votes).__name__}")
-    v = np.asarray(votes)
+    try:
+        v = np.asarray(votes)
+    except ValueError:  # a ragged sequence
+        raise TypeError("`votes` must be an (N,) array of non-negative numbers; got a ragged sequence") from None
     if v.dtype.kind not in "fiu":
         raise TypeError(f"`votes` must be an (N,) array of non-negative numbers; got dtype {v.dtype}")
     v = v.astype(np.float64).reshape(-1) if v.ndim <= 2 and v.size == n else v
@@ -239,11 +244,12 @@ def _votes(votes: Any, n: int) -> np.ndarray:
 
 
 def _pos(value: Any, name: str) -> float:
+    # (at most 1e6: noise or thresholds beyond it mean nothing and overflow once squared)
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"`{name}` must be a real number; got {type(value).__name__} {value!r}")
     v = float(value)
-    if not (np.isfinite(v) and v > 0):
-        raise ValueError(f"`{name}` must be finite and > 0; got {v}")
+    if not (np.isfinite(v) and 0 < v <= 1e6):
+        raise ValueError(f"`{name}` must be finite, > 0 and <= 1e6; got {v}")
     return v
 
 
@@ -395,10 +401,9 @@ def vp_thesis(
     [100.0, 100.0]
     """
     a = _as_rows(lines_or_segments, "lines_or_segments", (4, 3))
-    mode = arithmetic.lower() if isinstance(arithmetic, str) else arithmetic
-    if mode not in ("float", "python2"):
-        raise ValueError(f"`arithmetic` must be one of 'float', 'python2'; got {arithmetic!r}")
-    lo, hi = float(min_angle), float(max_angle)
+    mode = check_choice(arithmetic, "arithmetic", ("float", "python2"))
+    lo, hi = check_number(min_angle, "min_angle"), check_number(max_angle, "max_angle")
+    min_length = check_number(min_length, "min_length")
     n = len(a)
     kept = np.zeros(n, dtype=bool)
     if n == 0:

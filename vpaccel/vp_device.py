@@ -67,7 +67,7 @@ class VPWorkspace:
     @classmethod
     def allocate(cls, capacity: int, *, device: Any = None, max_pair_lines: int = 48,
                  n_vps: int = 3) -> "VPWorkspace":
-        n = check_int(capacity, "capacity", lo=2)
+        n = check_int(capacity, "capacity", lo=2, hi=2**20)
         m = check_int(max_pair_lines, "max_pair_lines", lo=2)
         k = check_int(n_vps, "n_vps", lo=1, hi=16)
         dev = resolve_device(device)

@@ -438,7 +438,7 @@ def _check_peak_args(threshold, radius, max_peaks, capacity, refine):
     t = check_int(threshold, "threshold", lo=1)
     r = check_int(radius, "radius", lo=0, hi=32)
     k = check_int(max_peaks, "max_peaks", lo=1)
-    cap = check_int(capacity, "capacity", lo=1)
+    cap = check_int(capacity, "capacity", lo=1, hi=2**31 - 1)
     how = check_choice(refine, "refine", _PEAK_REFINE)
     return t, r, k, cap, how
 
