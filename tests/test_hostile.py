@@ -428,20 +428,11 @@ OTHERS = [
 ]
 
 
-#: Fixed since (by the lead, the same session): regression tests now, no longer xfails.
-FIXED = {"detector.py detect: unhashable preset", "detector.py Detector.run: upto=array",
-         "detector.py Detector.detect: profile=array", "detector.py Detector: device repr",
-         "hough.py compact_edges: capacity=10**30", "vp.py vp_thesis: min_angle=None",
-         "vp.py vp_thesis: arithmetic=array", "vp.py vp_robust: ragged votes", "vp.py vp_robust: sigma_px=1e300"}
-
-
-@pytest.mark.parametrize("label, call", [
-    pytest.param(o[0], o[1], marks=() if o[0] in FIXED else pytest.mark.xfail(strict=True, reason=o[2]))
-    for o in OTHERS], ids=[o[0] for o in OTHERS])
+@pytest.mark.parametrize("label, call", [pytest.param(o[0], o[1]) for o in OTHERS], ids=[o[0] for o in OTHERS])
 def test_defects_in_files_of_others(label, call, frame):
-    """Found by the hostile run in files this helper does not own: each should raise a
-    ValueError/TypeError naming its argument (the reason says what it did, and a fix).
-    Strict: once fixed, the test passes and goes into FIXED."""
+    """Found by the hostile run in files the helper who wrote it did not own, and fixed by
+    their owner the same session: each raises a ValueError/TypeError naming its argument
+    (the third entry of each row says what it did before, and the fix)."""
     try:
         call(frame)
     except (ValueError, TypeError) as exc:

@@ -21,7 +21,7 @@ import numpy as np
 import functools
 
 from . import _weights
-from ._checks import check_choice, check_image, check_int, check_ksize, check_number
+from ._checks import check_choice, check_image, check_int, check_ksize, check_number, real_array
 from .core.imgproc import (  # noqa: F401  (the Warp-free argument rules, shared with the twins; re-exported)
     BORDERS,
     INTERPOLATIONS,
@@ -320,11 +320,11 @@ def gaussian_blur(image: Any, ksize, sigma: float = 0.0, *, sigma_y: float = 0.0
     """
     info = check_image(image, "image")
     kw, kh, sx, sy = _gaussian_ksizes(ksize, sigma, sigma_y, info.dtype == np.uint8)
+    code = _border_code(border)  # (checked before it is compared)
     if border != "constant":
         kh = 1 if info.h == 1 else kh
         kw = 1 if info.w == 1 else kw
     if info.dtype == np.uint8:
-        code = _border_code(border)
         io = Io.of(image, device)
         src = io.put(image)
         tmp = io.empty((info.h, info.w), np.int32)
@@ -385,7 +385,7 @@ def filter2d(image: Any, kernel, *, border: str = "reflect101", border_value: fl
     float32 rounding, not bit for bit. For a rank-1 kernel use :func:`sep_filter2d`.
     """
     info = check_image(image, "image")
-    k = np.asarray(kernel, dtype=np.float64)
+    k = real_array(kernel, "kernel", finite=False, what="a 2-D array of 1..31 x 1..31 taps")
     if k.ndim != 2 or k.shape[0] < 1 or k.shape[1] < 1 or k.shape[0] > 31 or k.shape[1] > 31:
         raise ValueError(f"`kernel` must be a 2-D array of 1..31 x 1..31 taps; got shape {np.shape(kernel)}")
     if not np.isfinite(k).all():

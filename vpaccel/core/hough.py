@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._checks import check_choice, check_image, check_int, check_number
+from .._checks import check_choice, check_image, check_int, check_number, real_array
 from ..devices import DeviceError, is_warp_array
 
 #: The Hough ops, by name: the same names in vpaccel.hough (Warp) and vpaccel.reference.hough.
@@ -318,7 +318,8 @@ def _check_points(points: Any, count: Any, grads: Any, shape: tuple[int, int] | 
         if pts[:, 0].min() < 0 or pts[:, 0].max() >= w or pts[:, 1].min() < 0 or pts[:, 1].max() >= h:
             raise ValueError(f"`points` must lie inside the image of `shape` {(h, w)} (0 <= x < {w}, 0 <= y < {h})")
     if grads is not None:
-        grads = np.asarray(grads)
+        grads = real_array(grads, "grads", finite=False, what="an (N, 2) float array of (gx, gy)") \
+            if not isinstance(grads, np.ndarray) else grads
         if grads.ndim != 2 or grads.shape[1] != 2 or grads.shape[0] < count or grads.dtype.kind != "f":
             raise ValueError("`grads` must be an (N, 2) float array of (gx, gy) matching `points`; "
                              f"got shape {grads.shape} and dtype {grads.dtype}")
@@ -588,7 +589,8 @@ def _check_refine_args(lines, distance, max_angle_deg, iterations, weights, weig
     if isinstance(lines, Lines):
         votes = lines.votes
         lines = lines.lines
-    arr = np.asarray(lines, dtype=np.float64) if not is_warp_array(lines) else None
+    arr = real_array(lines, "lines", finite=False, what="an (n, 3) array of (a, b, c) or Lines") \
+        if not is_warp_array(lines) else None
     if arr is None or arr.ndim != 2 or arr.shape[1] != 3:
         got = getattr(lines, "shape", type(lines).__name__)
         raise ValueError(f"`lines` must be an (n, 3) array of (a, b, c) or Lines; got {got}")

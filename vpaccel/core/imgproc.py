@@ -3,11 +3,12 @@
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import numpy as np
 
-from .._checks import check_choice, check_image, check_int, check_ksize, check_number
+from .._checks import check_choice, check_image, check_int, check_ksize, check_number, describe, real_array
 
 #: The image ops, by name: the same names in vpaccel (Warp) and vpaccel.reference (OpenCV).
 OPS = ("to_gray", "resize", "median_blur", "gaussian_blur", "filter2d", "sep_filter2d", "sobel", "magnitude",
@@ -51,7 +52,7 @@ def resize_shape(h: int, w: int, dsize=None, fx=None, fy=None) -> tuple[int, int
 
 
 def _kernel_1d(k: Any, name: str) -> np.ndarray:
-    arr = np.asarray(k, dtype=np.float64)
+    arr = real_array(k, name, finite=False, what="a non-empty 1-D kernel (or a 1xN / Nx1 array)")
     if arr.ndim == 2 and 1 in arr.shape:
         arr = arr.ravel()
     if arr.ndim != 1 or arr.size == 0:
@@ -66,10 +67,13 @@ def _kernel_1d(k: Any, name: str) -> np.ndarray:
 def _gaussian_ksizes(ksize, sigma: float, sigma_y: float, u8: bool) -> tuple[int, int, float, float]:
     if isinstance(ksize, (tuple, list)):
         if len(ksize) != 2:
-            raise ValueError(f"`ksize` must be an int or a (width, height) pair; got {ksize!r}")
+            raise ValueError(f"`ksize` must be an int or a (width, height) pair; got {describe(ksize)}")
         kw, kh = ksize
     else:
         kw = kh = ksize
+    for v in (kw, kh):  # (before `== 0` below: an array there would be ambiguous)
+        if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+            raise TypeError(f"`ksize` must be an int or a (width, height) pair of ints; got {describe(ksize)}")
     sx = check_number(sigma, "sigma", lo=0.0)
     sy = check_number(sigma_y, "sigma_y", lo=0.0) or sx
     # ksize 0 means "from sigma", OpenCV's rule: round(sigma * (3 for uint8 else 4) * 2 + 1) | 1

@@ -12,7 +12,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._checks import check_choice, check_int, check_number
+from .._checks import check_choice, check_int, check_number, real_array
 from ..devices import DeviceError, is_warp_array
 from .hough import Lines, _canonical, _check_scale, _check_shape, _scale_lines
 
@@ -111,7 +111,8 @@ def _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, 
     if is_warp_array(lines):
         raise TypeError("`lines` must be a host (n, 3) array of (a, b, c) or Lines (lines are small); "
                         "got a Warp array")
-    arr = np.asarray(lines, dtype=np.float64) if isinstance(lines, (np.ndarray, list, tuple)) else None
+    arr = real_array(lines, "lines", finite=False, what="an (n, 3) array of (a, b, c) or Lines") \
+        if isinstance(lines, (np.ndarray, list, tuple)) else None
     if arr is None or arr.ndim != 2 or arr.shape[1] != 3:
         got = getattr(arr if arr is not None else lines, "shape", type(lines).__name__)
         raise ValueError(f"`lines` must be an (n, 3) array of (a, b, c) or Lines; got {got}")
