@@ -561,6 +561,8 @@ def run_api(quick: bool) -> None:
         good = answer("api", spec.entry, "documented arguments", _call_with(spec, "", None),
                       finite_arrays=spec.finite_arrays, check=spec.check, accept=spec.accept)
         if good is None and not OUTCOMES[spec.entry]["result"]:
+            if spec.entry.startswith("yud_") and not Path(YUD).is_dir():
+                continue  # no data set here (a clean clone): its documented FileNotFoundError, not a defect
             DEFECTS.append(("api", spec.entry, "documented arguments", "no result for the good call"))
         names = [n for n, _ in spec.args] + list(spec.kwargs)
         for name in spec.bend or names:
