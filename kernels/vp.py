@@ -51,6 +51,8 @@ R_FOUND = wp.constant(14)  # 4 entries per dominant VP: v (3) and its score
 RECORD = 14  # + 4 * n_vps
 
 BIG = wp.constant(2147483647)
+TIE_REL = wp.constant(wp.float64(1e-9))  # vpaccel.vp.TIE_REL
+RANK_REL = wp.constant(wp.float64(1e-12))  # vpaccel.vp.RANK_REL
 
 
 @wp.struct
@@ -141,8 +143,8 @@ def _rotate(a: wp.mat33d, vec: wp.mat33d, i: int, j: int):
 def smallest_eigvec(m: wp.mat33d, start: wp.mat33d):
     """Unit eigenvector of the smallest eigenvalue of a symmetric 3x3 matrix by cyclic Jacobi
     rotations, started from the orthonormal ``start`` (the previous IRLS step's eigenvectors:
-    the matrix is then nearly diagonal and one or two sweeps suffice); returns the vector
-    and the eigenvectors."""
+    the matrix is then nearly diagonal and one or two sweeps suffice); returns the vector,
+    the eigenvectors, and the middle and largest eigenvalues."""
     vec = start
     a = wp.transpose(vec) * m * vec
     for _sweep in range(24):
@@ -158,7 +160,19 @@ def smallest_eigvec(m: wp.mat33d, start: wp.mat33d):
         k = 1
     if a[2, 2] < a[k, k]:
         k = 2
-    return wp.vec3d(vec[0, k], vec[1, k], vec[2, k]), vec
+    # the other two eigenvalues, for the rank test of the caller
+    lo = wp.float64(0.0)
+    hi = wp.float64(0.0)
+    if k == 0:
+        lo = wp.min(a[1, 1], a[2, 2])
+        hi = wp.max(a[1, 1], a[2, 2])
+    elif k == 1:
+        lo = wp.min(a[0, 0], a[2, 2])
+        hi = wp.max(a[0, 0], a[2, 2])
+    else:
+        lo = wp.min(a[0, 0], a[1, 1])
+        hi = wp.max(a[0, 0], a[1, 1])
+    return wp.vec3d(vec[0, k], vec[1, k], vec[2, k]), vec, lo, hi
 
 
 @wp.kernel
@@ -311,26 +325,34 @@ def _bsum_i(x: int) -> int:
 @wp.func
 def _best_pair(t: int, nt: int, n: int, n_pairs: int, good: wp.array(dtype=wp.int32),
                inside: wp.array(dtype=wp.int32), only_inside: int, rho: wp.array2d(dtype=wp.float64),
-               w: wp.array(dtype=wp.float64)):
-    # the host's best_candidate: scores rho @ w, the first maximum (lowest pair index)
+               w: wp.array(dtype=wp.float64), score: wp.array(dtype=wp.float64)):
+    # the host's best_candidate: scores rho @ w, then the first candidate (lowest pair
+    # index) within TIE_REL of the best
     best = wp.float64(-1.0)
-    bi = BIG
     q = t
     while q < n_pairs:
+        s = wp.float64(-1.0)
         if good[q] != 0 and (only_inside == 0 or inside[q] != 0):
             s = wp.float64(0.0)
             for j in range(n):
                 s += rho[j, q] * w[j]
-            if s > best:
-                best = s
-                bi = q
+        score[q] = s  # (read back below by this thread only)
+        best = wp.max(best, s)
         q += nt
     top = wp.tile_extract(wp.tile_max(wp.tile(best)), 0)
     mine = BIG
-    if best == top:
-        mine = bi
+    if top >= wp.float64(0.0):
+        floor = top - TIE_REL * wp.abs(top)
+        q = t
+        while q < n_pairs and mine == BIG:
+            if score[q] >= floor:
+                mine = q
+            q += nt
     k = wp.tile_extract(wp.tile_min(wp.tile(mine)), 0)
-    return k, top
+    sc = wp.float64(-1.0)
+    if k != BIG:
+        sc = score[k]  # (written by its owner before the reductions above: a barrier)
+    return k, sc
 
 
 @wp.func
@@ -360,9 +382,11 @@ def _refine(v0: wp.vec3d, t: int, nt: int, n: int, w: wp.array(dtype=wp.float64)
         if m[1, 0] < wp.float64(1.5):  # fewer than two lines of non-zero weight
             break
         m[1, 0] = m[0, 1]
-        e, frame = smallest_eigvec(m, frame)
+        e, frame, lam_mid, lam_max = smallest_eigvec(m, frame)
         if not (wp.isfinite(e[0]) and wp.isfinite(e[1]) and wp.isfinite(e[2])):
             break
+        if lam_mid <= RANK_REL * lam_max:
+            break  # the weighted lines are one line (duplicates): no point to move to
         if wp.dot(e, v) < wp.float64(0.0):
             e = -e
         step = wp.length(e - v)
@@ -571,7 +595,8 @@ def _dominant_vps(t: int, nt: int, n: int, n_pairs: int, p: VPParams, wts: wp.ar
                   ln: wp.array(dtype=wp.vec3d), basis: wp.array(dtype=wp.vec4d), V: wp.array(dtype=wp.vec3d),
                   good: wp.array(dtype=wp.int32), inside: wp.array(dtype=wp.int32), rho: wp.array2d(dtype=wp.float64),
                   w_left: wp.array(dtype=wp.float64), label: wp.array(dtype=wp.int32),
-                  found_pair: wp.array(dtype=wp.int32), rec: wp.array(dtype=wp.float64)) -> int:
+                  found_pair: wp.array(dtype=wp.int32), rec: wp.array(dtype=wp.float64),
+                  score: wp.array(dtype=wp.float64)) -> int:
     # the host's dominant_vps: each VP takes its inlier lines away (label: which VP took a line)
     n_found = int(0)
     for _round in range(p.n_vps):
@@ -583,7 +608,7 @@ def _dominant_vps(t: int, nt: int, n: int, n_pairs: int, p: VPParams, wts: wp.ar
             j += nt
         if _bsum_i(left) < 2:
             break
-        k, sc = _best_pair(t, nt, n, n_pairs, good, inside, 0, rho, w_left)
+        k, sc = _best_pair(t, nt, n, n_pairs, good, inside, 0, rho, w_left, score)
         if k == BIG or not (sc > wp.float64(0.0)):
             break
         v = _refine(V[k], t, nt, n, w_left, ln, basis, p, wp.float64(1.0), wp.float64(1e-7))
@@ -627,7 +652,8 @@ def vp_solve(count: wp.array(dtype=wp.int32), meta: wp.array(dtype=wp.int32), n_
              V: wp.array(dtype=wp.vec3d), good: wp.array(dtype=wp.int32), inside: wp.array(dtype=wp.int32),
              pair: wp.array(dtype=wp.vec2i), rho: wp.array2d(dtype=wp.float64), w_left: wp.array(dtype=wp.float64),
              w_fit: wp.array(dtype=wp.float64), label: wp.array(dtype=wp.int32), absr: wp.array(dtype=wp.float64),
-             found_pair: wp.array(dtype=wp.int32), inl: wp.array(dtype=wp.int32), rec: wp.array(dtype=wp.float64)):
+             found_pair: wp.array(dtype=wp.int32), inl: wp.array(dtype=wp.int32), rec: wp.array(dtype=wp.float64),
+             score: wp.array(dtype=wp.float64)):
     _b, t = wp.tid()
     nt = wp.block_dim()
     n = count[0]
@@ -644,7 +670,7 @@ def vp_solve(count: wp.array(dtype=wp.int32), meta: wp.array(dtype=wp.int32), n_
     if meta[0] < 2 or _bsum_i(0) != 0:  # (the sum: a barrier after the writes above)
         return
     n_found = _dominant_vps(t, nt, n, n_pairs, p, wts, ln, basis, V, good, inside, rho, w_left, label, found_pair,
-                            rec)
+                            rec, score)
     if t == 0:
         rec[R_N_FOUND] = wp.float64(n_found)
     # the forward choice among the dominant VPs, else the best candidate in the region
@@ -660,7 +686,7 @@ def vp_solve(count: wp.array(dtype=wp.int32), meta: wp.array(dtype=wp.int32), n_
                 sc = rec[R_FOUND + 4 * chosen + 3]
                 v = wp.vec3d(rec[R_FOUND + 4 * chosen], rec[R_FOUND + 4 * chosen + 1], rec[R_FOUND + 4 * chosen + 2])
         else:
-            k, sc = _best_pair(t, nt, n, n_pairs, good, inside, 1, rho, wts)
+            k, sc = _best_pair(t, nt, n, n_pairs, good, inside, 1, rho, wts, score)
             if k == BIG or not (sc > wp.float64(0.0)):
                 k = -1
             else:

@@ -133,7 +133,7 @@ def test_the_smallest_eigenvector_matches_lapack():
     @wp.kernel
     def eig(m: wp.array(dtype=wp.mat33d), out: wp.array(dtype=wp.vec3d)):
         i = wp.tid()
-        e, _frame = kv.smallest_eigvec(m[i], wp.identity(3, dtype=wp.float64))
+        e, _frame, _mid, _hi = kv.smallest_eigvec(m[i], wp.identity(3, dtype=wp.float64))
         out[i] = e
 
     rng = np.random.default_rng(0)
@@ -274,3 +274,50 @@ def test_warp_inputs_stay_on_the_device(device, workspaces):
     with pytest.raises(ValueError, match="one row per line"):
         device_vp(wl, wp.array(votes[:-1], dtype=wp.float64, device=device), points=wpnt, image_shape=SHAPE,
                   workspace=ws)
+
+
+# ----------------------------------------------------------------------------- property: any line set
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@st.composite
+def _line_sets(draw):
+    """Line sets from empty to 80 lines: exactly concurrent families (exact ties between
+    pairs), parallel families (VPs at infinity), duplicated lines, horizontal and vertical
+    lines, clutter; integer votes with zeros; points on the lines or none."""
+    rng = np.random.default_rng(draw(st.integers(0, 2**31 - 1)))
+    h, w = SHAPE
+    rows = []
+    for _ in range(draw(st.integers(0, 3))):  # concurrent families, exact or noisy
+        vp = rng.uniform((-200, -200), (w + 200, h + 200))
+        noise = draw(st.sampled_from([0.0, 0.0, 0.5, 2.0]))
+        rows += [_line(rng.uniform(0, np.pi), vp + rng.normal(0, noise, 2) if noise else vp)
+                 for _ in range(draw(st.integers(2, 20)))]
+    for _ in range(draw(st.integers(0, 2))):  # parallel families
+        ang = draw(st.sampled_from([0.0, np.pi / 2, float(rng.uniform(0, np.pi))]))
+        rows += [_line(ang, rng.uniform((0, 0), (w, h))) for _ in range(draw(st.integers(2, 8)))]
+    rows += [_line(rng.uniform(0, np.pi), rng.uniform((0, 0), (w, h))) for _ in range(draw(st.integers(0, 20)))]
+    L = np.array(rows, dtype=np.float64).reshape(-1, 3)
+    if len(L) and draw(st.booleans()):  # duplicates
+        L = np.vstack([L, L[rng.integers(0, len(L), draw(st.integers(1, 5)))]])
+    L = L[:80]
+    votes = rng.integers(0, 50, len(L)).astype(np.float64) if draw(st.booleans()) else None
+    P = None
+    if draw(st.booleans()) and len(L):
+        P = rng.uniform((0, 0), (w, h), (len(L), 2))
+        P -= ((P * L[:, :2]).sum(1) + L[:, 2])[:, None] * L[:, :2]
+    return L, votes, P
+
+
+@settings(max_examples=int(__import__("os").environ.get("VPACCEL_PROPERTY_EXAMPLES", "6")) * 10, deadline=None,
+          derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(case=_line_sets())
+def test_any_line_set_gives_the_host_estimate(case, workspaces):
+    from vpaccel.vp_device import device_vp
+
+    L, votes, P = case
+    host = vp_robust(L, votes, points=P, image_shape=SHAPE, max_pair_lines=48)
+    dev = device_vp(L, votes, points=P, image_shape=SHAPE, workspace=workspaces("cpu"))
+    _assert_same(host, dev, tol_px=1e-6)

@@ -125,6 +125,15 @@ __all__ = [
 #: (``vp=None``, ``at_infinity=True``, the direction kept in ``vp_h``).
 MAX_COORD = 1e7
 
+#: Candidate scores within this relative distance of the best are tied; the lowest pair
+#: index wins (the host's and the device's sums round differently, ~1e-16 relative).
+TIE_REL = 1e-9
+
+#: IRLS stops when the weighted normal matrix has rank one (its middle eigenvalue under this
+#: share of the largest): the lines of non-zero weight are copies of one line, and the
+#: smallest eigenvector, any point of that line, is not defined.
+RANK_REL = 1e-12
+
 #: Manhattan triplets (with ``camera``): besides the dominant VPs, this many of the
 #: best-supported candidate intersections seed them, each at least ``SEED_SEP_DEG`` degrees
 #: from every seed before it (:meth:`_RobustVP.triplet_seeds`); their second member comes
@@ -730,22 +739,23 @@ class _RobustVP:
         return True
 
     def best_candidate(self, w: np.ndarray, allowed: np.ndarray | None) -> tuple:
-        """Index and score of the best candidate under line weights ``w``."""
+        """Index and score of the best candidate under line weights ``w``: the first (lowest
+        pair index) whose score is within ``TIE_REL`` of the best, so that candidates of
+        equal support (duplicated or exactly concurrent lines) are told apart by index and
+        not by the rounding of their sums, which differs between BLAS and the device."""
         if self.rho_all is not None:
             score = self.rho_all @ w
-            if allowed is not None:
-                score = np.where(allowed, score, -1.0)
-            k = int(np.argmax(score))  # first maximum: ties go to the lowest pair index
-            return (k, float(score[k])) if score[k] >= 0 else (-1, -1.0)
-        best_score, best = -1.0, -1
-        idx = np.arange(len(self.V)) if allowed is None else np.flatnonzero(allowed)
-        for start in range(0, len(idx), 4096):  # bounded memory for many lines
-            sel = idx[start:start + 4096]
-            score = (self.kernel(self.V[sel]) * w).sum(axis=1)
-            k = int(np.argmax(score))
-            if score[k] > best_score + 1e-12:
-                best_score, best = float(score[k]), int(sel[k])
-        return best, best_score
+        else:
+            score = np.empty(len(self.V))
+            for start in range(0, len(self.V), 4096):  # bounded memory for many lines
+                score[start:start + 4096] = (self.kernel(self.V[start:start + 4096]) * w).sum(axis=1)
+        if allowed is not None:
+            score = np.where(allowed, score, -1.0)
+        top = float(score.max())
+        if top < 0:
+            return -1, -1.0
+        k = int(np.argmax(score >= top - TIE_REL * abs(top)))
+        return k, float(score[k])
 
     def refine(self, v: np.ndarray, w: np.ndarray, s: float = 1.0, tol: float = 1e-10) -> np.ndarray:
         """IRLS with Tukey weights (residuals in units of ``s`` times the prior noise);
@@ -770,9 +780,13 @@ class _RobustVP:
                 break
             t /= var
             M = (t @ O).reshape(3, 3)  # sum_k t_k l_k l_k^T
-            e0, e1, e2 = _eigh_lo(M)[1][:, 0].tolist()
+            ev, vec = _eigh_lo(M)
+            e0, e1, e2 = vec[:, 0].tolist()
             if not (math.isfinite(e0) and math.isfinite(e1) and math.isfinite(e2)):
-                e0, e1, e2 = np.linalg.eigh(M)[1][:, 0].tolist()  # raises LinAlgError
+                ev, vec = np.linalg.eigh(M)  # raises LinAlgError
+                e0, e1, e2 = vec[:, 0].tolist()
+            if ev[1] <= RANK_REL * ev[2]:
+                break  # the weighted lines are one line (duplicates): no point to move to
             if e0 * v0 + e1 * v1 + e2 * v2 < 0:
                 e0, e1, e2 = -e0, -e1, -e2
             step = math.sqrt((e0 - v0) ** 2 + (e1 - v1) ** 2 + (e2 - v2) ** 2)

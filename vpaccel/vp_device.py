@@ -78,7 +78,7 @@ class VPWorkspace:
             ("sel", i32), ("offsets", i32), ("cand", i32), ("wts", f64), ("w_left", f64), ("w_fit", f64),
             ("label", i32), ("absr", f64), ("inl", i32))}
         per_pair = {name: wp.zeros(pairs, dtype=t, device=dev) for name, t in (
-            ("V", wp.vec3d), ("good", i32), ("inside", i32), ("pair", wp.vec2i))}
+            ("V", wp.vec3d), ("good", i32), ("inside", i32), ("pair", wp.vec2i), ("score", f64))}
         count = wp.zeros(1, dtype=i32, device=dev)
         rec = wp.zeros(_kv.RECORD + 4 * k, dtype=f64, device=dev)
         quality = wp.zeros(_kv.QUALITY, dtype=f64, device=dev)
@@ -153,7 +153,7 @@ def _launch(ws: VPWorkspace, s: _Setup, lines, votes, points, count) -> None:
     wp.launch_tiled(_kv.vp_solve, dim=[1], block_dim=BLOCK_DIM, device=dev, inputs=[
         count, ws.meta, n_pairs, p, L["ok"], L["wts"], L["unit"], L["ln"], L["basis"], points, P["V"], P["good"],
         P["inside"], P["pair"], ws.rho, L["w_left"], L["w_fit"], L["label"], L["absr"], ws.found_pair, L["inl"],
-        ws.rec])
+        ws.rec, P["score"]])
 
 
 class PendingVP:
