@@ -21,4 +21,5 @@ cd /tmp
 timeout 40 python3 "$repo/bench/gpu_frame.py" --sizes 1920x1080 --reps 20 --json "$out/gpu-frame-1080.json" \
     > "$out/gpu-frame-1080.md" 2>&1
 cat "$out/gpu-frame-1080.md"
+timeout 40 python3 "$repo/bench/kernel_times.py" --json "$out/kernel-times.json" 2>&1 | tail -24
 timeout 30 python3 "$repo/bench/parity.py" --frames "${1:-30}" --json "$out/parity.json" --md "$out/parity.md" 2>&1 | tail -8

@@ -1,0 +1,71 @@
+"""Device time of a detector frame, kernel by kernel (Warp's CUDA activity timing).
+
+    python bench/kernel_times.py [--size 576x324] [--frames 10] [--top 22] [--json out.json]
+
+A `Detector(graph=False)` (launches one by one, so that each kernel, memset and copy is
+timed on its own) runs ``--frames`` frames of a rendered corridor, already on the device,
+between ``wp.timing_begin(cuda_filter=wp.TIMING_ALL)`` and ``wp.timing_end()``; prints the
+device milliseconds per frame of each item, largest first. It is how the H100 run of
+2026-12-15 found what holds the frame back (`bench/NOTES.md`; `bench/device_quick.sh`
+runs it). CUDA only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--size", default="576x324")
+    ap.add_argument("--frames", type=int, default=10)
+    ap.add_argument("--top", type=int, default=22)
+    ap.add_argument("--preset", default="default")
+    ap.add_argument("--json")
+    a = ap.parse_args(argv)
+    from vpaccel.camera import Camera, Pose
+    from vpaccel.detector import Detector
+    from vpaccel.devices import cuda_devices, init
+    from vpaccel.sim import Corridor, render_frame
+
+    if not cuda_devices():
+        print("kernel_times: no CUDA device (Warp's activity timing is CUDA only)")
+        return 2
+    wp = init()
+    w, h = (int(v) for v in a.size.split("x"))
+    frame = render_frame(Corridor(seed=5), Camera.ardrone2(w, h), Pose(x=3.0, y=0.2, z=1.2, yaw=0.08),
+                         device="cuda", supersample=1).image
+    on_dev = wp.array(frame, dtype=wp.uint8, device="cuda")
+    det = Detector(frame.shape, device="cuda", preset=a.preset, backend="warp", graph=False)
+    for _ in range(5):  # compile, allocate, settle
+        det.detect(on_dev)
+    wp.synchronize()
+    wp.timing_begin(cuda_filter=wp.TIMING_ALL)
+    for _ in range(a.frames):
+        det.detect(on_dev)
+    results = wp.timing_end()
+    total, count = collections.defaultdict(float), collections.Counter()
+    for r in results:
+        # "forward kernel vp_solve_b37b4305": the kernel without its module hash
+        name = r.name.rsplit("_", 1)[0] if r.name.startswith("forward kernel") else r.name
+        total[name] += r.elapsed
+        count[name] += 1
+    rows = sorted(total.items(), key=lambda kv: -kv[1])
+    print(f"{a.size}, preset {a.preset}: {sum(total.values()) / a.frames:.4f} ms of device work a frame")
+    for name, ms in rows[:a.top]:
+        print(f"{ms / a.frames:8.4f} ms  x{count[name] // a.frames:<3d} {name}")
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump({"size": a.size, "preset": a.preset, "frames": a.frames,
+                       "ms_per_frame": {k: v / a.frames for k, v in rows},
+                       "launches_per_frame": {k: count[k] // a.frames for k, _ in rows}}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
