@@ -15,14 +15,15 @@ the segments, and the lines equal the host's bit for bit.
 2. ``merge_order`` (one thread per ranked line of both spaces): the line's place in the
    stable order by votes of the two lists one after the other, which is the host's
    ``argsort(-votes, kind="stable")``; also its offset ``rc`` at the image centre.
-3. ``merge_round`` (one thread per line, launched a few times): line ``i`` is dropped when
-   a kept earlier line duplicates it, kept when every earlier duplicate is dropped, and
-   stays undecided otherwise. Decisions are final once made (they depend only on earlier,
-   decided lines), so any interleaving of threads gives the greedy pass's answer; rounds
-   decide a chain of duplicates one link at a time (on Warp's CPU backend threads run in
-   order and one round decides everything).
-4. ``merge_rest`` (one thread): lines still undecided after the rounds (a long chain of
-   duplicates, rare) are decided one by one in order; it returns at once when there are none.
+3. ``merge_block`` (one block, its threads sharing out the lines): line ``i`` is dropped
+   when a kept earlier line duplicates it, kept when every earlier duplicate is dropped,
+   and stays undecided otherwise. Decisions are final once made (they depend only on
+   earlier, decided lines), so any interleaving of threads gives the greedy pass's answer;
+   the block repeats its pass until nothing is undecided (a chain of duplicates is decided
+   one link a round; 3-8 rounds on photos and renders; on Warp's CPU backend one thread
+   runs in order and one round decides everything).
+4. (there is no step 4 any more: rounds of launches and a one-thread rest were replaced by
+   the one block, which stops as soon as everything is decided.)
 5. ``compact_kept``: the kept lines in order into the output, the first ``max_lines``;
    slots past them hold a line that meets no pixel.
 """
@@ -217,40 +218,33 @@ def _decide(lines: wp.array(dtype=wp.vec3d), rc: wp.array(dtype=wp.float64), sta
 
 
 @wp.kernel
-def merge_round(
-    n_all: wp.array(dtype=wp.int32),
-    lines: wp.array(dtype=wp.vec3d),
-    rc: wp.array(dtype=wp.float64),
-    cos_tol: wp.float64,
-    merge_px: wp.float64,
-    last: int,
-    state: wp.array(dtype=wp.int32),
-    left: wp.array(dtype=wp.int32),
-):
-    i = wp.tid()
-    if i >= n_all[0] or state[i] != UNDECIDED:
-        return
-    d = _decide(lines, rc, state, i, cos_tol, merge_px)
-    state[i] = d
-    if last != 0 and d == UNDECIDED:
-        wp.atomic_add(left, 0, 1)
-
-
-@wp.kernel
-def merge_rest(
+def merge_block(
     n_all: wp.array(dtype=wp.int32),
     lines: wp.array(dtype=wp.vec3d),
     rc: wp.array(dtype=wp.float64),
     cos_tol: wp.float64,
     merge_px: wp.float64,
     state: wp.array(dtype=wp.int32),
-    left: wp.array(dtype=wp.int32),
 ):
-    if left[0] == 0:
-        return
-    for i in range(n_all[0]):
-        if state[i] == UNDECIDED:  # every earlier line is decided by now: KEEP or DROP
-            state[i] = _decide(lines, rc, state, i, cos_tol, merge_px)
+    # one block (wp.launch_tiled): rounds until every line is decided, each round a pass of
+    # the block's threads over the undecided lines, then a block reduction of the lines
+    # still undecided (also the barrier between rounds). The lowest undecided line has
+    # every earlier line decided, so each round decides at least one: it ends.
+    _b, t = wp.tid()
+    nt = wp.block_dim()
+    n = n_all[0]
+    left = int(1)
+    while left > 0:
+        c = int(0)
+        i = t
+        while i < n:
+            if state[i] == UNDECIDED:
+                d = _decide(lines, rc, state, i, cos_tol, merge_px)
+                state[i] = d
+                if d == UNDECIDED:
+                    c += 1
+            i += nt
+        left = wp.tile_extract(wp.tile_sum(wp.tile(c)), 0)
 
 
 @wp.kernel

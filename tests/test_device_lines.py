@@ -106,23 +106,26 @@ def test_device_lines_merge_duplicates_like_the_greedy_pass(scenes):
     assert (state == 2).sum() > 0 and (state == 1).sum() > 0 and (state == 0).sum() == 0
 
 
-def test_the_one_thread_rest_alone_is_the_greedy_pass(scenes):
-    """Every line left undecided (as after rounds that decided nothing): merge_rest alone
-    gives the host's greedy answer."""
+@pytest.mark.parametrize("block_dim", [1, 32, 256])
+def test_the_merge_block_from_all_undecided_is_the_greedy_pass(scenes, monkeypatch, block_dim):
+    """Every line undecided, the block's threads sharing out the lines (Warp's cooperative
+    CPU blocks interleave them at each round's barrier, as a GPU block would run them):
+    the host's greedy answer."""
     from vpaccel.kernels import peaklines as K
 
     wp = init()
-    edges = scenes[0][0]
-    tb, n_all = _merged(*scenes[0])
-    lines, lv = tb.lines.numpy()[:n_all].copy(), tb.votes.numpy()[:n_all].copy()
-    tb.state.zero_()
-    tb.views[3].fill_(1)
-    cos_tol = math.cos(math.radians(1.0))
-    wp.launch(K.merge_rest, dim=1, inputs=[tb.views[2], tb.lines, tb.rc, cos_tol, 2.0], outputs=[tb.state, tb.views[3]],
-              device="cpu")
-    kept = np.flatnonzero(tb.state.numpy()[:n_all] == 1)
-    want, _ = _merge_lines(lines, lv.astype(np.int64), edges.shape, 1.0, 2.0, None)
-    assert np.array_equal(lines[kept], want)
+    monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
+    for edges, gx, gy in scenes[:2]:
+        tb, n_all = _merged(edges, gx, gy)
+        lines, lv = tb.lines.numpy()[:n_all].copy(), tb.votes.numpy()[:n_all].copy()
+        tb.state.zero_()
+        cos_tol = math.cos(math.radians(1.0))
+        wp.launch_tiled(K.merge_block, dim=[1], block_dim=block_dim, device="cpu",
+                        inputs=[tb.views[2], tb.lines, tb.rc, cos_tol, 2.0, tb.state])
+        state = tb.state.numpy()[:n_all]
+        assert (state != 0).all()
+        want, _ = _merge_lines(lines, lv.astype(np.int64), edges.shape, 1.0, 2.0, None)
+        assert np.array_equal(lines[state == 1], want)
 
 
 def test_segments_of_device_lines_equal_the_twins(device, scenes):

@@ -763,12 +763,11 @@ class DeviceLines(NamedTuple):
     workspace: Any
 
 
-#: Rounds of the parallel duplicate removal before the one-thread rest (kernels/peaklines.py):
-#: each round decides at least one more link of a chain of duplicates. Measured chains (rounds
-#: where every thread sees only the last round's decisions, the slowest order): 3-8 on 25
-#: YUD photos and 10 renders (bench/NOTES.md, session 3), so 12 leave the slow one-thread
-#: rest idle on such frames.
-MERGE_ROUNDS = 12
+#: Threads of the block that removes duplicate lines (kernels/peaklines.py ``merge_block``):
+#: it repeats its pass until every line is decided (3-8 passes on photos and renders,
+#: bench/NOTES.md, session 3), in one launch; on the H100 the twelve launches of rounds it
+#: replaces took 0.13 ms a frame.
+MERGE_BLOCK = 256
 _HOW = {"none": 0, "centroid": 1, "parabola": 2}
 
 
@@ -838,12 +837,8 @@ def _launch_device_lines(ws: HoughWorkspace, t: int, r: int, ml: int, how: int, 
     tb.state.zero_()
     left.zero_()
     kept.zero_()
-    for rnd in range(MERGE_ROUNDS):
-        wp.launch(_kl.merge_round, dim=2 * k,
-                  inputs=[n_all, tb.lines, tb.rc, cos_tol, merge_px, int(rnd == MERGE_ROUNDS - 1)],
-                  outputs=[tb.state, left], device=dev)
-    wp.launch(_kl.merge_rest, dim=1, inputs=[n_all, tb.lines, tb.rc, cos_tol, merge_px],
-              outputs=[tb.state, left], device=dev)
+    wp.launch_tiled(_kl.merge_block, dim=[1], block_dim=MERGE_BLOCK, device=dev,
+                    inputs=[n_all, tb.lines, tb.rc, cos_tol, merge_px, tb.state])
     wp.launch(_kl.pad_lines, dim=tb.max_lines, outputs=[tb.out_lines, tb.out_votes], device=dev)
     wp.launch(_kl.compact_kept, dim=2 * k, inputs=[n_all, tb.lines, tb.votes, tb.state, ml],
               outputs=[kept, tb.out_lines, tb.out_votes], device=dev)
