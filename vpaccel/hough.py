@@ -763,11 +763,12 @@ class DeviceLines(NamedTuple):
     workspace: Any
 
 
-#: Threads of the block that removes duplicate lines (kernels/peaklines.py ``merge_block``):
+#: The most threads of the block that removes duplicate lines (kernels/peaklines.py
+#: ``merge_block``; a thread per candidate line up to this, 2 x 4 x max_lines candidates):
 #: it repeats its pass until every line is decided (3-8 passes on photos and renders,
 #: bench/NOTES.md, session 3), in one launch; on the H100 the twelve launches of rounds it
 #: replaces took 0.13 ms a frame.
-MERGE_BLOCK = 256
+MERGE_BLOCK = 1024
 _HOW = {"none": 0, "centroid": 1, "parabola": 2}
 
 
@@ -837,7 +838,7 @@ def _launch_device_lines(ws: HoughWorkspace, t: int, r: int, ml: int, how: int, 
     tb.state.zero_()
     left.zero_()
     kept.zero_()
-    wp.launch_tiled(_kl.merge_block, dim=[1], block_dim=MERGE_BLOCK, device=dev,
+    wp.launch_tiled(_kl.merge_block, dim=[1], block_dim=min(MERGE_BLOCK, 32 * -(-2 * k // 32)), device=dev,
                     inputs=[n_all, tb.lines, tb.rc, cos_tol, merge_px, tb.state])
     wp.launch(_kl.pad_lines, dim=tb.max_lines, outputs=[tb.out_lines, tb.out_votes], device=dev)
     wp.launch(_kl.compact_kept, dim=2 * k, inputs=[n_all, tb.lines, tb.votes, tb.state, ml],
