@@ -282,18 +282,14 @@ def _variants(base: Any) -> list:
 # ----------------------------------------------------------------------------- the API specs
 
 
-def converging_frame(shape=(120, 200, 3), vp=(110.0, 50.0), n=7, seed=0) -> np.ndarray:
-    """Bright lines through ``vp`` on a dark textured floor (tests/test_reliability.py's)."""
-    import cv2
+def converging_frame(*args, **kwargs) -> np.ndarray:
+    """Bright lines through ``vp`` on a dark textured floor: the test suite's frame
+    (``tests/test_reliability.py``), one definition for both."""
+    if str(ROOT / "tests") not in sys.path:
+        sys.path.insert(0, str(ROOT / "tests"))
+    from test_reliability import converging_frame as frame
 
-    rng = np.random.default_rng(seed)
-    img = np.full(shape, 40, np.uint8)
-    img += rng.integers(0, 6, shape, dtype=np.uint8)
-    r = 4 * max(shape[:2])
-    for a in np.linspace(0.35, 2 * np.pi - 0.35, n) + rng.uniform(-0.1, 0.1, n):
-        p = (int(round(vp[0] + r * np.cos(a))), int(round(vp[1] + r * np.sin(a))))
-        cv2.line(img, (int(round(vp[0])), int(round(vp[1]))), p, (230,) * 3 if len(shape) == 3 else 230, 2, cv2.LINE_AA)
-    return img
+    return frame(*args, **kwargs)
 
 
 @dataclasses.dataclass
