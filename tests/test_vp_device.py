@@ -321,3 +321,15 @@ def test_any_line_set_gives_the_host_estimate(case, workspaces):
     host = vp_robust(L, votes, points=P, image_shape=SHAPE, max_pair_lines=48)
     dev = device_vp(L, votes, points=P, image_shape=SHAPE, workspace=workspaces("cpu"))
     _assert_same(host, dev, tol_px=1e-6)
+
+
+def test_the_device_defaults_are_vp_robusts():
+    """device_vp's option defaults are vp_robust's (written out once more in vp_device: a
+    change to one must reach the other)."""
+    import inspect
+
+    from vpaccel import vp_device
+
+    sig = inspect.signature(vp_robust).parameters
+    assert vp_device._DEFAULTS == {k: sig[k].default for k in vp_device._DEFAULTS}
+    assert set(vp_device._OPTIONS) - {"max_pair_lines"} <= set(vp_device._DEFAULTS)
