@@ -22,9 +22,7 @@ the segments, and the lines equal the host's bit for bit.
    the block repeats its pass until nothing is undecided (a chain of duplicates is decided
    one link a round; 3-8 rounds on photos and renders; on Warp's CPU backend one thread
    runs in order and one round decides everything).
-4. (there is no step 4 any more: rounds of launches and a one-thread rest were replaced by
-   the one block, which stops as soon as everything is decided.)
-5. ``compact_kept``: the kept lines in order into the output, the first ``max_lines``;
+4. ``compact_kept``: the kept lines in order into the output, the first ``max_lines``;
    slots past them hold a line that meets no pixel.
 """
 

@@ -158,8 +158,7 @@ class _LineTables:
     ranked peaks per space): the ranked peaks' lines and votes of both spaces, the merged
     order with each line's offset ``rc`` at the image centre and its merge state, the kept
     lines (the output), and the counters ``counts`` (int32: ranked peaks of space 0 and 1,
-    lines of both, lines left undecided by the rounds, lines kept), with one-element views
-    made once."""
+    lines of both, lines kept), with one-element views made once."""
 
     peak_lines: Any
     peak_votes: Any
@@ -173,7 +172,7 @@ class _LineTables:
     views: tuple = ()
 
     def __post_init__(self):
-        self.views = tuple(self.counts[i:i + 1] for i in range(5))
+        self.views = tuple(self.counts[i:i + 1] for i in range(4))
 
     @classmethod
     def allocate(cls, max_lines: int, device) -> "_LineTables":
@@ -183,7 +182,7 @@ class _LineTables:
             return wp.empty(m, dtype=dtype, device=device)
 
         return cls(a(wp.vec3d), a(wp.int32), a(wp.vec3d), a(wp.int32), a(wp.float64), a(wp.int32),
-                   a(wp.vec3d, max_lines), a(wp.int32, max_lines), wp.zeros(5, dtype=wp.int32, device=device))
+                   a(wp.vec3d, max_lines), a(wp.int32, max_lines), wp.zeros(4, dtype=wp.int32, device=device))
 
     @property
     def max_lines(self) -> int:
@@ -812,7 +811,7 @@ def device_lines(votes: DualVotes, *, threshold: int = 20, radius: int = 2, max_
     mp = check_number(merge_px, "merge_px", lo=0.0)
     _launch_device_lines(ws, t, r, ml, _HOW[how], math.cos(math.radians(md)), mp)
     tb = ws.merge
-    return DeviceLines(tb.out_lines, tb.out_votes, tb.views[4], ml, ws)
+    return DeviceLines(tb.out_lines, tb.out_votes, tb.views[3], ml, ws)
 
 
 def _launch_device_lines(ws: HoughWorkspace, t: int, r: int, ml: int, how: int, cos_tol: float,
@@ -832,11 +831,10 @@ def _launch_device_lines(ws: HoughWorkspace, t: int, r: int, ml: int, how: int, 
                   inputs=[ws.count_views[s + 1], ws.cells[s], ws.pv[s], ws.hood[s], s, k, how, rows, cols, geo.slopes,
                           geo.step, u0, span], outputs=[tb.counts, tb.peak_lines, tb.peak_votes], device=dev)
     cx, cy = (geo.width - 1) / 2.0, (geo.height - 1) / 2.0
-    n_all, left, kept = tb.views[2], tb.views[3], tb.views[4]
+    n_all, kept = tb.views[2], tb.views[3]
     wp.launch(_kl.merge_order, dim=2 * k, inputs=[tb.counts, tb.peak_lines, tb.peak_votes, k, cx, cy],
               outputs=[n_all, tb.lines, tb.votes, tb.rc], device=dev)
     tb.state.zero_()
-    left.zero_()
     kept.zero_()
     wp.launch_tiled(_kl.merge_block, dim=[1], block_dim=min(MERGE_BLOCK, 32 * -(-2 * k // 32)), device=dev,
                     inputs=[n_all, tb.lines, tb.rc, cos_tol, merge_px, tb.state])
@@ -848,12 +846,12 @@ def _launch_device_lines(ws: HoughWorkspace, t: int, r: int, ml: int, how: int, 
 def _fetch_lines(ws: HoughWorkspace, ml: int) -> Lines | None:
     """:func:`device_lines`' lines read back (one synchronisation, with the edge total);
     None when the point list overflowed."""
-    counts, merged, lines, votes = ws.mirror.fetch(("counts", 1), ("merge_counts", 5), ("merge_lines", ml),
+    counts, merged, lines, votes = ws.mirror.fetch(("counts", 1), ("merge_counts", 4), ("merge_lines", ml),
                                                    ("merge_votes", ml))
     ws.total = int(counts[0])
     if ws.overflowed:
         return None
-    n = min(int(merged[4]), ml)
+    n = min(int(merged[3]), ml)
     return Lines(lines[:n].reshape(n, 3).astype(np.float64), votes[:n].astype(np.int64))
 
 

@@ -254,12 +254,7 @@ def _votes(votes: Any, n: int) -> np.ndarray:
 
 def _pos(value: Any, name: str) -> float:
     # (at most 1e6: noise or thresholds beyond it mean nothing and overflow once squared)
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"`{name}` must be a real number; got {type(value).__name__} {value!r}")
-    v = float(value)
-    if not (np.isfinite(v) and 0 < v <= 1e6):
-        raise ValueError(f"`{name}` must be finite, > 0 and <= 1e6; got {v}")
-    return v
+    return check_number(value, name, positive=True, hi=1e6)
 
 
 def _camera_matrix(camera: Any) -> np.ndarray | None:

@@ -121,7 +121,7 @@ class _Setup:
         p.share, p.min_scale = float(o.share), float(o.min_scale)
         p.min_inliers, p.max_iter, p.n_vps, p.max_pair_lines = o.min_inliers, int(o.max_iter), o.n_vps, \
             o.max_pair_lines
-        self.params, self.n_vps = p, o.n_vps
+        self.params = p
 
 
 #: vp_robust's defaults for the options device_vp takes (the others need a camera).
