@@ -126,25 +126,3 @@ def test_a_capture_that_fails_falls_back_to_stage_by_stage(monkeypatch, frames):
         _same(det.detect(frames[0]), plain.detect(frames[0]))
     assert det.graph is False
     _same(det.detect(frames[1]), plain.detect(frames[1]))
-
-
-@pytest.mark.parametrize("with_camera", [True, False])
-def test_detect_batch_runs_each_vp_beside_the_next_frames_device_part(monkeypatch, frames, with_camera):
-    """Pipelined batches: with a camera (the Manhattan step runs on the host) frame i's VP
-    runs after frame i + 1 was queued on the device; without one the VP is part of the
-    device part and no host VP runs. The detections equal frame-by-frame ones."""
-    from vpaccel import stages
-    from vpaccel._warp_stages import FrameGraph
-
-    cam = Camera.ardrone2(SHAPE[1], SHAPE[0]).K if with_camera else None
-    want = [Detector(SHAPE, device="cpu", backend="warp", graph=False, camera=cam).detect(f) for f in frames]
-    det = Detector(SHAPE, device="cpu", backend="warp", graph=True, camera=cam)
-    log = []
-    replay, vp = FrameGraph.replay, stages.vp_robust
-    monkeypatch.setattr(FrameGraph, "replay", lambda self, st: (log.append("device"), replay(self, st))[1])
-    monkeypatch.setattr(stages, "vp_robust", lambda *a, **k: (log.append("vp"), vp(*a, **k))[1])
-    got = det.detect_batch(list(frames))
-    for a, b in zip(got, want):
-        _same(a, b)
-    n = len(frames)  # the first frame captures the graph (no replay)
-    assert log == (["device", "vp"] * (n - 1) + ["vp"] if with_camera else ["device"] * (n - 1)), log

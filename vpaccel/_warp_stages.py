@@ -21,10 +21,10 @@ from . import _weights
 from . import hough as _hough
 from . import imgproc as _ops
 from . import segments as _segments
-from .devices import init
+from .devices import init, is_warp_array
 from .stages import SEGMENT_VP_ARGS, Preset, State, _hough_stage, _peak_args, _segments_of, _vp, on_device
 
-__all__ = ["STAGE_FUNCTIONS", "FrameGraph", "Workspace"]
+__all__ = ["STAGE_FUNCTIONS", "BatchGraph", "FrameGraph", "Workspace"]
 
 #: Edge-point capacity of a detector, as a share of the working pixels, by ``Preset.edges``:
 #: thinned edges are a few percent of the pixels; the thesis's unthinned |gy| bands are
@@ -291,6 +291,81 @@ class FrameGraph:
         """Run the captured device part; ``st.data`` gets its products."""
         init().capture_launch(self.graph)
         st.data.update(self.products)
+
+
+class BatchGraph:
+    """The device parts of B frames of one shape in one captured graph: B workspaces (one
+    per frame, their ``frame`` arrays views of one (B, ...) device array, so that the batch
+    is one upload), each frame's launches on a stream of its own on CUDA (forked from the
+    capturing stream and joined back), so that the graph has B independent branches that
+    the GPU runs side by side: the latency-bound one-block kernels of one frame (the line
+    merge, the VP's solve) overlap the other frames' work. On the CPU device the frames are
+    captured one after the other (Warp's CPU graphs, for the tests).
+
+    Like :class:`FrameGraph`, valid until a workspace's point list grows.
+    """
+
+    def __init__(self, workspaces: list, frames: Any, states: list, batch: Any):
+        """Upload ``batch``, then capture the device parts of ``states`` (``states[i].buffers``
+        is ``workspaces[i]``, whose ``frame`` is the view ``frames[i]``); the first state's
+        device part runs before the capture (it loads the kernels)."""
+        wp = init()
+        dev = frames.device
+        self.ws, self.frames = workspaces, frames
+        self.points = [w.hough.points for w in workspaces]
+        self.staging = None if dev.is_cpu else wp.empty(frames.shape, dtype=wp.uint8, device="cpu", pinned=True)
+        self._host_view = (frames if dev.is_cpu else self.staging).numpy()
+        self.streams = [] if dev.is_cpu else [wp.Stream(dev) for _ in workspaces]
+        self.upload(batch)
+        FrameGraph._device_part(states[0])
+        scratch = [State(s.preset, s.frame, s.work_shape, camera=s.camera, device=s.device, buffers=s.buffers)
+                   for s in states]
+        with wp.ScopedCapture(device=dev, force_module_load=False) as cap:
+            self._branches(scratch)
+        self.graph = cap.graph
+        self.products = [dict(s.data) for s in scratch]
+
+    def _branches(self, states: list) -> None:
+        if not self.streams:
+            for st in states:
+                FrameGraph._device_part(st)
+            return
+        wp = init()
+        main = wp.get_stream(self.frames.device)
+        for st, stream in zip(states, self.streams):
+            with wp.ScopedStream(stream, sync_enter=True):  # the fork: waits for the capture's start
+                FrameGraph._device_part(st)
+        for stream in self.streams:  # the join: the capture ends after every branch
+            main.wait_stream(stream)
+
+    def valid(self) -> bool:
+        return all(w.hough.points is p for w, p in zip(self.ws, self.points))
+
+    def upload(self, frames: Any) -> None:
+        """The B frames (one (B, ...) array or a sequence of frames, numpy or Warp arrays on
+        this device) into the workspaces: one copy per batch where the frames are one array."""
+        wp = init()
+        if is_warp_array(frames):
+            wp.copy(self.frames, frames)
+            return
+        if isinstance(frames, np.ndarray) or all(isinstance(f, np.ndarray) for f in frames):
+            for view, f in zip(self._host_view, frames):
+                np.copyto(view, f)
+            if self.staging is not None:
+                wp.copy(self.frames, self.staging)
+            return
+        for i, f in enumerate(frames):  # numpy and device frames mixed: frame by frame
+            if isinstance(f, np.ndarray):
+                np.copyto(self._host_view[i], f)
+                f = self.staging[i] if self.staging is not None else None
+            if f is not None:
+                wp.copy(self.ws[i].frame, f)
+
+    def replay(self, states: list) -> None:
+        """Run the captured device parts; each ``states[i].data`` gets frame i's products."""
+        init().capture_launch(self.graph)
+        for st, products in zip(states, self.products):
+            st.data.update(products)
 
 
 #: The Warp implementation of each stage of :data:`vpaccel.stages.STAGES`, by name.

@@ -211,6 +211,9 @@ class Detector:
         votes; for the default preset also the lines and fitted segments, up to the one
         read-back) once as a graph and replay it (default: on CUDA). ``profile=True`` and
         ``run(upto=...)`` run the stages one by one instead.
+    batch_size : int
+        Frames per graph of :meth:`detect_batch` (each holds a workspace of its own; fewer
+        where the device cannot hold that many).
 
     Raises
     ------
@@ -238,9 +241,10 @@ class Detector:
     """
 
     def __init__(self, shape, *, device: Any = None, preset: Any = "default", backend: str = "auto",
-                 camera: Any = None, channel_order: str = "bgr", graph: bool | None = None):
+                 camera: Any = None, channel_order: str = "bgr", graph: bool | None = None, batch_size: int = 64):
         shape = _check_shape(shape)
         self._graph_option = graph
+        self.batch_size = check_int(batch_size, "batch_size", lo=1)
         if isinstance(preset, str):
             preset = PRESETS[check_choice(preset, "preset", tuple(PRESETS))]
         elif not isinstance(preset, Preset):
@@ -279,6 +283,9 @@ class Detector:
         opt = self._graph_option
         self.graph = warp and (self.device.is_cuda if opt is None else bool(opt))
         self._graph = None
+        self._batch_ws: list = []  # detect_batch's workspaces and graphs, made on first use
+        self._batch_buffer = None
+        self._batch_graphs: dict = {}
 
     def _setup_default(self, backend: str) -> None:
         """``device=None``: the default device, and the CPU when a CUDA one does not work."""
@@ -462,28 +469,90 @@ class Detector:
         """Detections of several frames of this detector's shape, in order.
 
         ``frames``: a (B, H, W[, C]) array (numpy, Warp, PyTorch, CuPy) or a sequence of
-        frames. The frames run one after the other through this detector's workspace; with
-        a captured graph (CUDA) they are pipelined through :meth:`submit`: frame i's VP runs
-        on the host while frame i + 1 runs on the device. Batched kernels (B frames per
-        launch) are not written yet.
+        frames. With a captured graph (the Warp backend on CUDA by default) up to
+        :attr:`batch_size` frames run as one graph: one upload, one replay of B independent
+        branches (the frames side by side on the GPU), one synchronisation, then each
+        frame's host part. Elsewhere (and with ``profile=True``) the frames run one by one.
+        The detections equal those of :meth:`detect` frame by frame.
         """
+        frames, whole = self._batch_frames(frames)
+        profile = check_flag(profile, "profile")
+        if profile or not (self.backend == "warp" and self.graph) or not frames:
+            return [self.detect(f, profile=profile) for f in frames]
+        n, step = len(frames), self._batch_step(len(frames))
+        with self._lock:
+            self._complete_pending()
+            out: list[Detection] = []
+            for i in range(0, n, step):
+                j = min(n, i + step)
+                out += self._run_batch(whole[i:j] if whole is not None else frames[i:j], j - i)
+            return out
+
+    def _batch_step(self, n: int) -> int:
+        """Frames per graph: :attr:`batch_size`, fewer where the device cannot hold that many
+        more workspaces (at least one)."""
+        step = self.batch_size
+        more = min(n, step) - len(self._batch_ws)
+        free = _available_bytes(self.device) if more > 0 else None
+        if free is not None:
+            need = _need_bytes(self.shape, self.work_shape) + int(np.prod(self.shape))
+            step = max(1, min(step, len(self._batch_ws) + int(0.8 * free) // need))
+        return step
+
+    def _batch_frames(self, frames: Any) -> tuple[list, Any]:
+        """The frames checked one by one, and the batch as one array when it can be copied
+        to the device in one go (uint8, contiguous, this detector's shape, BGR or gray)."""
         frames = as_array(frames)
+        whole = None
         if isinstance(frames, np.ndarray) or is_warp_array(frames):
             if frames.ndim != len(self.shape) + 1:
                 raise ValueError(f"`frames` must be (B, {', '.join(map(str, self.shape))}); got shape "
                                  f"{tuple(frames.shape)}")
+            whole = frames
             frames = [frames[i] for i in range(frames.shape[0])]
         elif not isinstance(frames, (list, tuple)):
             raise TypeError(f"`frames` must be an array of frames or a sequence of frames; got {type(frames).__name__}")
-        if profile or not (self.backend == "warp" and self.graph):
-            return [self.detect(f, profile=profile) for f in frames]
-        out, prev = [], None
-        for f in frames:
-            handle = self.submit(f)  # reads the previous frame back, then queues this one
-            if prev is not None:
-                out.append(prev.result())  # the previous frame's VP, beside this frame's device part
-            prev = handle
-        return out + ([prev.result()] if prev is not None else [])
+        prepared = [self._prepare(f) for f in frames]
+        if whole is not None and not all(p is f for p, f in zip(prepared, frames)):
+            whole = None  # converted or reordered frame by frame: uploaded frame by frame
+        if is_warp_array(whole) and (whole.device != self.device or not whole.is_contiguous):
+            whole = None
+        return prepared, whole
+
+    def _run_batch(self, frames: Any, n: int) -> list[Detection]:
+        """``n`` frames through the batch graph of ``n`` frames (captured on first use, and
+        again after a workspace's point list grew); the two sizes used last are kept."""
+        from ._warp_stages import BatchGraph
+
+        states = [State(self.preset, ws.frame, self.work_shape, camera=self.K, device=self.device, buffers=ws)
+                  for ws in self._batch_workspaces(n)]
+        for st in states:
+            st.data["_timings"] = {}
+        g = self._batch_graphs.pop(n, None)
+        if g is not None and g.valid():
+            g.upload(frames)
+        else:
+            while len(self._batch_graphs) > 1:
+                self._batch_graphs.pop(next(iter(self._batch_graphs)))
+            g = BatchGraph([st.buffers for st in states], self._batch_buffer[:n], states, frames)
+        self._batch_graphs[n] = g
+        g.replay(states)
+        stages = tuple(s for s in STAGES if s.name in ("Hough detection", "vanishing point"))
+        return [self._detection(self._finish(st, stages)) for st in states]
+
+    def _batch_workspaces(self, n: int) -> list:
+        """``n`` workspaces whose frames are views of one (n_max, ...) device array."""
+        if len(self._batch_ws) < n:
+            wp = init()
+            size = max(n, len(self._batch_ws))
+            frames = wp.empty((size, *self.shape), dtype=wp.uint8, device=self.device)
+            while len(self._batch_ws) < size:
+                self._batch_ws.append(self._allocate())
+            for i, ws in enumerate(self._batch_ws):
+                ws.frame = frames[i]  # the batch is one upload
+            self._batch_buffer = frames
+            self._batch_graphs.clear()  # they read the old frame array
+        return self._batch_ws[:n]
 
     __call__ = detect
 

@@ -1,0 +1,123 @@
+"""Batches on the GPU: ``Detector.detect_batch`` (B frames' device parts in one captured
+graph of B branches) against the frames one after the other, in frames per second.
+
+For each working size and batch size B: B distinct rendered corridors as one (B, H, W, 3)
+array on the device (Warp) and on the host (numpy); the batch's graph replay alone (the
+device part of B frames: upload, B branches, read-backs; no host part); the design before
+(frames one after the other through one workspace, ``submit`` pipelining frame i's host
+part beside frame i + 1's device part); and ``detect`` frame by frame. Checks that every
+batch detection equals ``detect``'s. Medians of ``--reps`` batches after a warm-up. Prints
+Markdown; ``--json PATH`` writes the numbers.
+
+Usage (on the device machine, see bench/device_run.sh)::
+
+    OPENBLAS_NUM_THREADS=1 python bench/batch_time.py [--sizes 576x324,1920x1080]
+        [--batches 1,8,32,64] [--reps 20] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from vpaccel.camera import Camera, Pose  # noqa: E402
+from vpaccel.detector import Detector  # noqa: E402
+from vpaccel.devices import init  # noqa: E402
+from vpaccel.sim import Corridor, render_frame  # noqa: E402
+
+
+def _median_s(fn, reps: int, sync) -> float:
+    fn()
+    sync()
+    ts = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        fn()
+        sync()
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts)
+
+
+def _frames(w: int, h: int, n: int) -> np.ndarray:
+    cam = Camera.ardrone2(w, h)
+    return np.stack([render_frame(Corridor(seed=11 + i), cam, Pose(x=1.5 + 0.4 * i, y=0.25 * np.sin(i), z=1.2,
+                                                                    yaw=0.12 * np.cos(1.7 * i)),
+                                  device="cpu", supersample=1).image for i in range(n)])
+
+
+def _one_by_one(det: Detector, frames) -> list:
+    """The design before batches: frames through one workspace, pipelined by ``submit``."""
+    out, prev = [], None
+    for f in frames:
+        handle = det.submit(f)
+        if prev is not None:
+            out.append(prev.result())
+        prev = handle
+    return out + [prev.result()]
+
+
+def measure(size: str, batches: list[int], reps: int, device: str) -> list[dict]:
+    wp = init()
+    w, h = (int(v) for v in size.split("x"))
+    host = _frames(w, h, max(batches))
+    dev = wp.array(host, dtype=wp.uint8, device=device)
+    sync = (lambda: wp.synchronize_device(device))
+    single = Detector(host.shape[1:], device=device, backend="warp", graph=True)
+    want = [single.detect(f) for f in host]
+    rows = []
+    for b in batches:
+        det = Detector(host.shape[1:], device=device, backend="warp", graph=True, batch_size=b)
+        got = det.detect_batch(dev[:b])
+        same = all(a.vp == c.vp and np.array_equal(a.lines, c.lines) for a, c in zip(got, want[:b]))
+        g = det._batch_graphs[b]
+        row = {"size": size, "batch": b, "equal_to_detect": same,
+               "device_fps": b / _median_s(lambda: det.detect_batch(dev[:b]), reps, sync),
+               "host_fps": b / _median_s(lambda: det.detect_batch(host[:b]), reps, sync),
+               "replay_only_fps": b / _median_s(lambda: wp.capture_launch(g.graph), reps, sync),
+               "one_by_one_fps": b / _median_s(lambda: _one_by_one(single, [dev[i] for i in range(b)]), reps, sync),
+               "detect_fps": b / _median_s(lambda: [single.detect(dev[i]) for i in range(b)], reps, sync)}
+        rows.append(row)
+        del det, g
+    return rows
+
+
+def markdown(rows: list[dict], card: str) -> str:
+    out = [f"Card: {card}. Frames per second, medians; preset `default`; distinct rendered corridors.", "",
+           "| working size | B | batch, frames on the device | batch, numpy frames | graph replay alone "
+           "| one by one, pipelined (before) | `detect` frame by frame | equal to `detect` |",
+           "|---|---:|---:|---:|---:|---:|---:|---|"]
+    for r in rows:
+        out.append(f"| {r['size']} | {r['batch']} | {r['device_fps']:.0f} | {r['host_fps']:.0f} | "
+                   f"{r['replay_only_fps']:.0f} | {r['one_by_one_fps']:.0f} | {r['detect_fps']:.0f} | "
+                   f"{'yes' if r['equal_to_detect'] else 'NO'} |")
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="576x324,1920x1080")
+    ap.add_argument("--batches", default="1,8,32,64")
+    ap.add_argument("--reps", type=int, default=20)
+    ap.add_argument("--device", default="cuda")
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+    wp = init()
+    card = wp.get_device(a.device).name
+    batches = [int(b) for b in a.batches.split(",")]
+    rows = [r for s in a.sizes.split(",") for r in measure(s, batches, a.reps, a.device)]
+    print(markdown(rows, card))
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump({"card": card, "warp": wp.__version__, "rows": rows}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,141 @@
+"""``Detector.detect_batch`` with a captured graph: B frames' device parts in one graph (B
+workspaces, B independent branches on CUDA), replayed for every later batch of that size;
+the detections equal ``detect`` frame by frame on every device present, through chunks,
+mixed inputs, conversions, a point-list growth, and without allocating after the capture."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vpaccel.camera import Camera, Pose
+from vpaccel.detector import Detector
+from vpaccel.sim import Corridor, render_frame
+
+SHAPE = (144, 256, 3)
+
+
+@pytest.fixture(scope="module")
+def frames():
+    cam = Camera.ardrone2(SHAPE[1], SHAPE[0])
+    poses = [Pose(x=1.0 + i, y=0.1 * (i % 3 - 1), z=1.1, yaw=0.1 * (i % 5 - 2)) for i in range(5)]
+    return [render_frame(Corridor(seed=3 + i), cam, p, device="cpu", supersample=1).image for i, p in enumerate(poses)]
+
+
+@pytest.fixture(scope="module")
+def want(frames):
+    plain = Detector(SHAPE, device="cpu", backend="warp", graph=False)
+    return [plain.detect(f) for f in frames]
+
+
+def _same(got, want):
+    assert len(got) == len(want)
+    for a, b in zip(got, want):
+        assert np.array_equal(a.lines, b.lines) and np.array_equal(a.votes, b.votes)
+        assert a.vp == b.vp and a.confidence == b.confidence and a.sigma_px == b.sigma_px
+
+
+def test_batches_equal_frame_by_frame_in_chunks(device, frames, want):
+    """Five frames in chunks of two: graphs of two and one frames, each replayed again."""
+    if device != "cpu":  # CUDA and the CPU give the same lines and VP: compare with CUDA's own
+        plain = Detector(SHAPE, device=device, backend="warp", graph=False)
+        want = [plain.detect(f) for f in frames]
+    det = Detector(SHAPE, device=device, backend="warp", graph=True, batch_size=2)
+    for _ in range(2):
+        _same(det.detect_batch(np.stack(frames)), want)
+    assert sorted(det._batch_graphs) == [1, 2] and all(g.valid() for g in det._batch_graphs.values())
+    assert len(det._batch_ws) == 2
+
+
+def test_one_replay_per_batch_then_each_frames_host_part(monkeypatch, frames, want):
+    """With a camera the VP (the Manhattan step) runs on the host after the batch's one
+    replay; without one the VP is in the graph and no host VP runs."""
+    from vpaccel import stages
+    from vpaccel._warp_stages import BatchGraph
+
+    for cam in (Camera.ardrone2(SHAPE[1], SHAPE[0]).K, None):
+        ref = want if cam is None else [Detector(SHAPE, device="cpu", backend="warp", graph=False, camera=cam)
+                                        .detect(f) for f in frames]
+        det = Detector(SHAPE, device="cpu", backend="warp", graph=True, camera=cam)
+        det.detect_batch(frames)  # captures
+        log = []
+        replay, vp = BatchGraph.replay, stages.vp_robust
+        monkeypatch.setattr(BatchGraph, "replay", lambda self, sts: (log.append("replay"), replay(self, sts))[1])
+        monkeypatch.setattr(stages, "vp_robust", lambda *a, **k: (log.append("vp"), vp(*a, **k))[1])
+        _same(det.detect_batch(frames), ref)
+        assert log == ["replay"] + (["vp"] * len(frames) if cam is not None else []), log
+        monkeypatch.undo()
+
+
+def test_mixed_and_converted_frames(device, frames, want):
+    """A list of numpy and Warp frames, RGB frames and float frames: uploaded frame by frame."""
+    import warp as wp
+
+    if device != "cpu":
+        plain = Detector(SHAPE, device=device, backend="warp", graph=False)
+        want = [plain.detect(f) for f in frames]
+    det = Detector(SHAPE, device=device, backend="warp", graph=True)
+    mixed = [wp.array(f, dtype=wp.uint8, device=device) if i % 2 else f for i, f in enumerate(frames)]
+    _same(det.detect_batch(mixed), want)
+    _same(det.detect_batch(wp.array(np.stack(frames), dtype=wp.uint8, device=device)), want)
+    rgb = Detector(SHAPE, device=device, backend="warp", graph=True, channel_order="rgb")
+    _same(rgb.detect_batch(np.stack(frames)[..., ::-1]), want)
+    _same(det.detect_batch(np.stack(frames).astype(np.float32) / 255.0), want)
+
+
+def test_a_batch_frame_that_overflows_grows_and_recaptures(frames, want):
+    det = Detector(SHAPE, device="cpu", backend="warp", graph=True)
+    _same(det.detect_batch(frames[:3]), want[:3])
+    g = det._batch_graphs[3]
+    det._batch_ws[1].hough.grow(16)  # frame 1 of the next batch overflows: it is redone alone
+    assert not g.valid()
+    _same(det.detect_batch(frames[:3]), want[:3])
+    _same(det.detect_batch(frames[:3]), want[:3])
+    assert det._batch_graphs[3] is not g and det._batch_graphs[3].valid()
+    h, w = det.work_shape
+    assert det._batch_ws[1].hough.capacity == h * w
+
+
+def test_replayed_batches_allocate_nothing(monkeypatch, frames):
+    from test_detect import _AllocCounter
+
+    det = Detector(SHAPE, device="cpu", backend="warp", graph=True)
+    det.detect_batch(frames)  # compiles, captures
+    counter = _AllocCounter(monkeypatch, "cpu")
+    det.detect_batch(frames)
+    det.detect_batch(np.stack(frames))
+    assert counter.n == 0, f"{counter.n} Warp allocations in two replayed batches"
+
+
+def test_batch_and_single_frames_interleave(frames, want):
+    """A batch's workspaces are its own: single frames, submitted frames and batches mix."""
+    det = Detector(SHAPE, device="cpu", backend="warp", graph=True)
+    h = det.submit(frames[4])
+    _same(det.detect_batch(frames[:2]), want[:2])
+    _same([h.result(), det.detect(frames[3])], [want[4], want[3]])
+    _same(det.detect_batch(frames[2:4]), want[2:4])
+
+
+def test_empty_and_bad_batches(frames):
+    det = Detector(SHAPE, device="cpu", backend="warp", graph=True)
+    assert det.detect_batch([]) == []
+    with pytest.raises(ValueError, match="`frames` must be"):
+        det.detect_batch(frames[0])
+    with pytest.raises(ValueError, match="`frame` must have this detector's shape"):
+        det.detect_batch([frames[0], frames[0][:, :100]])
+    with pytest.raises(TypeError, match="`frames` must be"):
+        det.detect_batch(7)
+    assert det._batch_graphs == {}
+    for bad, err in ((0, ValueError), (2.0, TypeError), (True, TypeError)):
+        with pytest.raises(err, match="`batch_size`"):
+            Detector(SHAPE, device="cpu", backend="warp", batch_size=bad)
+
+
+def test_a_batch_larger_than_the_device_holds_runs_in_chunks_that_fit(monkeypatch, frames, want):
+    from vpaccel import detector
+
+    det = Detector(SHAPE, device="cpu", backend="warp", graph=True)
+    one = detector._need_bytes(det.shape, det.work_shape) + int(np.prod(det.shape))
+    monkeypatch.setattr(detector, "_available_bytes", lambda device: int(2.6 * one / 0.8))
+    _same(det.detect_batch(frames), want)
+    assert sorted(det._batch_graphs) == [1, 2] and len(det._batch_ws) == 2
