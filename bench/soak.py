@@ -5,6 +5,7 @@ Usage (the H100 run of issue 12, item 6; about 1,000,000 x 1.5 ms on CUDA)::
 
     python bench/soak.py --frames 1000000 --device cuda --json soak-h100.json --md soak-h100.md
     python bench/soak.py --frames 20000 --device cpu --backend reference   # the CPU path
+    python bench/soak.py --frames 1000000 --device cuda --api batch --batch 64   # batches
 
 A few rendered corridors (``bench/eval_accuracy.render_frames``, fixed seed) are cycled
 through one :class:`vpaccel.Detector` (or :func:`vpaccel.detect` with ``--api detect``,
@@ -83,13 +84,23 @@ def soak(args) -> dict:
 
     w, h = (int(v) for v in args.size.lower().split("x"))
     images = frames_for(args.distinct, w, h, args.seed)
-    if args.api == "detector":
-        det = vpaccel.Detector(images[0].shape, device=args.device, preset=args.preset, backend=args.backend)
-        run = det.detect
+    step = args.batch if args.api == "batch" else 1
+    if args.api in ("detector", "batch"):
+        det = vpaccel.Detector(images[0].shape, device=args.device, preset=args.preset, backend=args.backend,
+                               batch_size=step)
         device = det.device
+        if args.api == "batch":  # one (B, H, W, 3) array of the frames cycled, B frames a call
+            batch = np.stack([images[i % len(images)] for i in range(step)])
+
+            def run(i):
+                return det.detect_batch(batch)
+        else:
+            def run(i):
+                return [det.detect(images[i % len(images)])]
     else:
-        def run(img):
-            return vpaccel.detect(img, device=args.device, preset=args.preset, backend=args.backend)
+        def run(i):
+            return [vpaccel.detect(images[i % len(images)], device=args.device, preset=args.preset,
+                                   backend=args.backend)]
         device = None if args.backend == "reference" else vpaccel.resolve_device(args.device)
     if device is not None and getattr(device, "is_cuda", False):
         init()
@@ -98,20 +109,22 @@ def soak(args) -> dict:
     changed = misses = 0
     points = []
     t0 = time.perf_counter()
-    for i in range(args.frames):
-        k = i % len(images)
-        d = run(images[k])
-        vp = d.vp
-        if vp is None:
-            misses += 1
-        if not seen[k]:
-            first[k], seen[k] = vp, True
-        elif not _same(vp, first[k]):
-            changed += 1
-        if (i + 1) % args.every == 0 or i + 1 == args.frames:
+    done = 0
+    while done < args.frames:
+        for j, d in enumerate(run(done)[:args.frames - done]):
+            k = (done + j) % len(images) if args.api != "batch" else j % len(images)
+            vp = d.vp
+            if vp is None:
+                misses += 1
+            if not seen[k]:
+                first[k], seen[k] = vp, True
+            elif not _same(vp, first[k]):
+                changed += 1
+        before, done = done, min(args.frames, done + step)
+        if done // args.every > before // args.every or done == args.frames:
             if device is not None and getattr(device, "is_cuda", False):
                 init().synchronize_device(device)
-            pt = {"frame": i + 1, "s": round(time.perf_counter() - t0, 3), "rss_mb": round(rss_mb(), 2)}
+            pt = {"frame": done, "s": round(time.perf_counter() - t0, 3), "rss_mb": round(rss_mb(), 2)}
             pt.update({k2: round(v, 2) for k2, v in device_mb(device).items()})
             points.append(pt)
             if args.progress:
@@ -176,7 +189,9 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", default="warp", choices=("warp", "reference", "auto"))
     ap.add_argument("--preset", default="default")
     ap.add_argument("--size", default="576x324", help="frame size WxH")
-    ap.add_argument("--api", default="detector", choices=("detector", "detect"))
+    ap.add_argument("--api", default="detector", choices=("detector", "detect", "batch"),
+                    help="Detector.detect per frame, vpaccel.detect, or Detector.detect_batch of --batch frames")
+    ap.add_argument("--batch", type=int, default=64, help="frames per detect_batch call (--api batch)")
     ap.add_argument("--distinct", type=int, default=8, help="rendered frames cycled through")
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--every", type=int, default=10_000, help="frames between memory checkpoints")
@@ -185,8 +200,8 @@ def main(argv=None) -> int:
     add_output_options(ap, json_help="write the summary (with every checkpoint) here")
     ap.add_argument("--progress", action="store_true", help="print each checkpoint to stderr")
     args = ap.parse_args(argv)
-    if args.frames < 1 or args.every < 1 or args.distinct < 1:
-        ap.error("--frames, --every and --distinct must be >= 1")
+    if min(args.frames, args.every, args.distinct, args.batch) < 1:
+        ap.error("--frames, --every, --distinct and --batch must be >= 1")
     if args.backend == "reference":
         args.device = None
     s = soak(args)
