@@ -109,6 +109,35 @@ def _close_run(
     return n
 
 
+@wp.func
+def _run_step(
+    runs: wp.array2d(dtype=wp.vec2i),
+    l: int,
+    b: int,
+    h: int,
+    n: int,
+    start: int,
+    last: int,
+    occ: int,
+    max_gap: int,
+    min_bins: int,
+    min_fill: wp.float64,
+    max_runs: int,
+):
+    # bin b of line l into the open run (start .. last, occ occupied bins): more than
+    # max_gap empty bins since the last occupied one close it
+    if h > 0:
+        if start >= 0 and b - last > max_gap + 1:
+            n = _close_run(runs, l, n, start, last, occ, min_bins, min_fill, max_runs)
+            start = int(-1)
+        if start < 0:
+            start = b
+            occ = int(0)
+        last = b
+        occ += 1
+    return n, start, last, occ
+
+
 @wp.kernel
 def find_runs(
     hist: wp.array2d(dtype=wp.int32),
@@ -120,22 +149,36 @@ def find_runs(
     nruns: wp.array(dtype=wp.int32),
 ):
     # one thread per line: a row is a few hundred bins, and only L threads run, so a
-    # sequential scan beats a segmented scan over lines x bins at these sizes
+    # sequential walk beats a segmented scan over lines x bins at these sizes. The walk
+    # loads 8 bins before it uses them: 8 loads in flight instead of one dependent load a
+    # bin (the walk was latency-bound: ~0.12 ms for ~700 bins on the H100)
     l = wp.tid()
     n = int(0)
     start = int(-1)
     last = int(-1)
     occ = int(0)
-    for b in range(hist.shape[1]):
-        if hist[l, b] > 0:
-            if start >= 0 and b - last > max_gap + 1:
-                n = _close_run(runs, l, n, start, last, occ, min_bins, min_fill, max_runs)
-                start = int(-1)
-            if start < 0:
-                start = b
-                occ = int(0)
-            last = b
-            occ += 1
+    nb = hist.shape[1]
+    for g in range(nb // 8):
+        b = g * 8
+        h0 = hist[l, b]
+        h1 = hist[l, b + 1]
+        h2 = hist[l, b + 2]
+        h3 = hist[l, b + 3]
+        h4 = hist[l, b + 4]
+        h5 = hist[l, b + 5]
+        h6 = hist[l, b + 6]
+        h7 = hist[l, b + 7]
+        n, start, last, occ = _run_step(runs, l, b, h0, n, start, last, occ, max_gap, min_bins, min_fill, max_runs)
+        n, start, last, occ = _run_step(runs, l, b + 1, h1, n, start, last, occ, max_gap, min_bins, min_fill, max_runs)
+        n, start, last, occ = _run_step(runs, l, b + 2, h2, n, start, last, occ, max_gap, min_bins, min_fill, max_runs)
+        n, start, last, occ = _run_step(runs, l, b + 3, h3, n, start, last, occ, max_gap, min_bins, min_fill, max_runs)
+        n, start, last, occ = _run_step(runs, l, b + 4, h4, n, start, last, occ, max_gap, min_bins, min_fill, max_runs)
+        n, start, last, occ = _run_step(runs, l, b + 5, h5, n, start, last, occ, max_gap, min_bins, min_fill, max_runs)
+        n, start, last, occ = _run_step(runs, l, b + 6, h6, n, start, last, occ, max_gap, min_bins, min_fill, max_runs)
+        n, start, last, occ = _run_step(runs, l, b + 7, h7, n, start, last, occ, max_gap, min_bins, min_fill, max_runs)
+    for b in range(nb - nb % 8, nb):
+        n, start, last, occ = _run_step(runs, l, b, hist[l, b], n, start, last, occ, max_gap, min_bins, min_fill,
+                                        max_runs)
     if start >= 0:
         n = _close_run(runs, l, n, start, last, occ, min_bins, min_fill, max_runs)
     nruns[l] = n

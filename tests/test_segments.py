@@ -520,3 +520,35 @@ def test_twin_refuses_warp_points():
     lines, pts, shape = _ok()
     with pytest.raises(TypeError, match="`points`"):
         rs.line_segments(lines, wp.array(pts, dtype=wp.vec2i, device="cpu"), shape)
+
+
+@pytest.mark.parametrize("nbins", [1, 7, 8, 9, 64, 701])
+def test_find_runs_kernel_equals_the_twins_runs(device, rng, nbins):
+    """The kernel's walk (8 bins loaded at a time, then the rest) against the twin's
+    vectorised runs, on random occupancy of every density, gaps and run limits."""
+    from types import SimpleNamespace
+
+    import warp as wp
+
+    from vpaccel.kernels import segments as ks
+    from vpaccel.reference.segments import _find_runs
+
+    L = 12
+    for max_gap, min_bins, min_fill, max_runs in ((0, 1, 0.0, 16), (2, 3, 0.5, 4), (5, 1, 0.9, 1)):
+        dens = rng.uniform(0.0, 1.0, size=(L, 1))
+        hist = (rng.random((L, nbins)) < dens) * rng.integers(1, 5, size=(L, nbins))
+        hist[0] = 0
+        hist[1] = 1
+        a = SimpleNamespace(nbins=nbins, max_runs=max_runs, max_gap=max_gap, min_bins=min_bins, min_fill=min_fill)
+        key = np.flatnonzero(hist.ravel())
+        want_runs, want_n, _ = _find_runs(key, L, a)
+        runs = wp.zeros((L, max_runs), dtype=wp.vec2i, device=device)
+        nruns = wp.zeros(L, dtype=wp.int32, device=device)
+        wp.launch(ks.find_runs, dim=L, inputs=[wp.array(hist.astype(np.int32), dtype=wp.int32, device=device),
+                                              max_gap, min_bins, float(min_fill), max_runs],
+                  outputs=[runs, nruns], device=device)
+        got_n = nruns.numpy()
+        assert np.array_equal(got_n, want_n)
+        got = runs.numpy()
+        for li in range(L):
+            assert np.array_equal(got[li, :got_n[li]], want_runs[li, :got_n[li]])
