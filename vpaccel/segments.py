@@ -463,12 +463,14 @@ class PendingSegments:
     def result(self) -> Segments:
         """The segments (empty when the point list overflowed: ``workspace.overflowed`` of
         the Hough workspace is then True)."""
-        info, lines, ends, lengths, cw, res, parent = self.ws.mirror.read(*self.items)
+        info, = self.ws.mirror.read(self.items[0])
         hws = self.hough_workspace
         hws.total = int(info[1])
         n = int(info[3])
         if hws.overflowed or n == 0:
             return _empty()
+        # only the n rows of the segments are copied out of the pinned tables
+        lines, ends, lengths, cw, res, parent = self.ws.mirror.read(*((k, n) for k, _ in self.items[1:]), wait=False)
         cw = cw[:n].reshape(n, 2)
         return Segments(lines[:n].reshape(n, 3), ends[:n].reshape(n, 4), lengths[:n], cw[:, 0].astype(np.int64),
                         cw[:, 1].astype(np.int64), res[:n], parent[:n].astype(np.int64))
