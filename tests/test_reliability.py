@@ -163,13 +163,14 @@ def test_detect_from_threads_equals_serial(backend):
         _same(g, w)
 
 
-@pytest.mark.parametrize("backend", ["reference", "warp"])
-def test_submit_and_detect_batch_from_threads_equal_serial(backend):
+@pytest.mark.parametrize("backend,graph", [("reference", None), ("warp", None), ("warp", True)])
+def test_submit_and_detect_batch_from_threads_equal_serial(backend, graph):
     """Issue 12, Deliver 4 (every public entry point): ``Detector.submit`` / ``result`` and
-    ``Detector.detect_batch`` on one shared detector from four threads give the serial answers."""
+    ``Detector.detect_batch`` (with a graph: the batch graphs) on one shared detector from
+    four threads give the serial answers."""
     frames = _frames(12)
     dev = "cpu" if backend == "warp" else None
-    det = Detector(frames[0].shape, backend=backend, device=dev)
+    det = Detector(frames[0].shape, backend=backend, device=dev, graph=graph)
     want = [det.detect(f) for f in frames]
     for g, w in zip(_threads(lambda f: det.submit(f).result(), frames), want):
         _same(g, w)
