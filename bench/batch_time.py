@@ -45,11 +45,13 @@ def _median_s(fn, reps: int, sync) -> float:
     return statistics.median(ts)
 
 
-def _frames(w: int, h: int, n: int) -> np.ndarray:
+def _frames(w: int, h: int, n: int, device: str, distinct: int = 16) -> np.ndarray:
+    """``n`` frames: ``distinct`` rendered corridors (on ``device``), cycled."""
     cam = Camera.ardrone2(w, h)
-    return np.stack([render_frame(Corridor(seed=11 + i), cam, Pose(x=1.5 + 0.4 * i, y=0.25 * np.sin(i), z=1.2,
-                                                                    yaw=0.12 * np.cos(1.7 * i)),
-                                  device="cpu", supersample=1).image for i in range(n)])
+    made = [render_frame(Corridor(seed=11 + i), cam, Pose(x=1.5 + 0.4 * i, y=0.25 * np.sin(i), z=1.2,
+                                                          yaw=0.12 * np.cos(1.7 * i)),
+                         device=device, supersample=1).image for i in range(min(n, distinct))]
+    return np.stack([made[i % len(made)] for i in range(n)])
 
 
 def _one_by_one(det: Detector, frames) -> list:
@@ -66,11 +68,11 @@ def _one_by_one(det: Detector, frames) -> list:
 def measure(size: str, batches: list[int], reps: int, device: str) -> list[dict]:
     wp = init()
     w, h = (int(v) for v in size.split("x"))
-    host = _frames(w, h, max(batches))
+    host = _frames(w, h, max(batches), device)
     dev = wp.array(host, dtype=wp.uint8, device=device)
     sync = (lambda: wp.synchronize_device(device))
     single = Detector(host.shape[1:], device=device, backend="warp", graph=True)
-    want = [single.detect(f) for f in host]
+    want = [single.detect(f) for f in host[:16]] * (len(host) // 16 + 1)
     rows = []
     for b in batches:
         det = Detector(host.shape[1:], device=device, backend="warp", graph=True, batch_size=b)
