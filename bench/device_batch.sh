@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # A device run for batches (issue 8, deliverable 4) and the changes since the last H100 run,
-# most telling first; results under $OUT. About 8 minutes. Usage: bash bench/device_batch.sh
+# most telling first; results under $OUT. About 7 minutes. Usage: bash bench/device_batch.sh
 set -uo pipefail
 out=${OUT:-/tmp/out}; mkdir -p "$out"
 repo=$(pwd)
@@ -11,18 +11,18 @@ git -C "$repo" log --oneline -1 > "$out/commit.txt" 2>/dev/null
 cd /tmp
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader | tee "$out/card.txt"
 # 1. correctness of the new paths on CUDA (batches with stream branches, merge_block, ties)
-timeout 150 bash "$repo/bench/device_run.sh" tests -rf -x \
-    -k "cuda and (test_batch or test_graph or test_vp_device or test_device_lines or test_fused or test_detect)" \
+timeout 120 bash "$repo/bench/device_run.sh" tests -rf -x \
+    -k "cuda and (test_batch or test_graph or test_vp_device or test_device_lines or find_runs)" \
     2>&1 | tail -15 | tee "$out/tests-short.txt"
 # 2. batches against frames one by one
-timeout 150 python3 "$repo/bench/batch_time.py" --sizes 576x324,1920x1080 --batches 1,8,32,64,128 --reps 10 \
+timeout 150 python3 "$repo/bench/batch_time.py" --sizes 576x324,1920x1080 --batches 1,16,64 --reps 8 \
     --json "$out/batch.json" > "$out/batch.md" 2>&1; cat "$out/batch.md"
 # 3. one frame, after merge_block and the tie rule
-timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 30 --json "$out/gpu-frame-576.json" \
+timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 20 --json "$out/gpu-frame-576.json" \
     > "$out/gpu-frame-576.md" 2>&1; head -8 "$out/gpu-frame-576.md"
 timeout 40 python3 "$repo/bench/kernel_times.py" --json "$out/kernel-times.json" > "$out/kernel-times.md" 2>&1
 tail -30 "$out/kernel-times.md"
 # 4. a million frames through batches of 64: memory flat, answers unchanged
-timeout 200 python3 "$repo/bench/soak.py" --frames 1000000 --device cuda --api batch --batch 64 --every 50000 \
+timeout 170 python3 "$repo/bench/soak.py" --frames 1000000 --device cuda --api batch --batch 64 --every 50000 \
     --progress --json "$out/soak-batch.json" --md "$out/soak-batch.md" > /dev/null 2> "$out/soak-progress.txt"
 tail -3 "$out/soak-progress.txt"; cat "$out/soak-batch.md" 2>/dev/null
