@@ -36,15 +36,16 @@ def _same(got, want):
 
 
 def test_batches_equal_frame_by_frame_in_chunks(device, frames, want):
-    """Five frames in chunks of two: graphs of two and one frames, each replayed again."""
+    """Five frames in chunks of two on two alternating sets of workspaces (0-1, 2-3, then
+    0 again): graphs of two, two and one frames, each replayed again."""
     if device != "cpu":  # CUDA and the CPU give the same lines and VP: compare with CUDA's own
         plain = Detector(SHAPE, device=device, backend="warp", graph=False)
         want = [plain.detect(f) for f in frames]
     det = Detector(SHAPE, device=device, backend="warp", graph=True, batch_size=2)
     for _ in range(2):
         _same(det.detect_batch(np.stack(frames)), want)
-    assert sorted(det._batch_graphs) == [1, 2] and all(g.valid() for g in det._batch_graphs.values())
-    assert len(det._batch_ws) == 2
+    assert sorted(det._batch_graphs) == [(0, 1), (0, 2), (2, 2)]
+    assert all(g.valid() for g in det._batch_graphs.values()) and len(det._batch_ws) == 4
 
 
 def test_one_replay_per_batch_then_each_frames_host_part(monkeypatch, frames, want):
@@ -67,6 +68,19 @@ def test_one_replay_per_batch_then_each_frames_host_part(monkeypatch, frames, wa
         monkeypatch.undo()
 
 
+def test_each_chunks_host_part_runs_beside_the_next_chunks_device_part(monkeypatch, frames, want):
+    from vpaccel._warp_stages import BatchGraph
+
+    det = Detector(SHAPE, device="cpu", backend="warp", graph=True, batch_size=2)
+    log = []
+    replay, finish = BatchGraph.replay, Detector._finish_batch
+    monkeypatch.setattr(BatchGraph, "replay", lambda self, sts: (log.append(f"device {len(sts)}"), replay(self, sts))[1])
+    monkeypatch.setattr(Detector, "_finish_batch",
+                        lambda self, sts: (log.append(f"host {len(sts)}"), finish(self, sts))[1])
+    _same(det.detect_batch(frames), want)
+    assert log == ["device 2", "device 2", "host 2", "device 1", "host 2", "host 1"], log
+
+
 def test_mixed_and_converted_frames(device, frames, want):
     """A list of numpy and Warp frames, RGB frames and float frames: uploaded frame by frame."""
     import warp as wp
@@ -86,12 +100,12 @@ def test_mixed_and_converted_frames(device, frames, want):
 def test_a_batch_frame_that_overflows_grows_and_recaptures(frames, want):
     det = Detector(SHAPE, device="cpu", backend="warp", graph=True)
     _same(det.detect_batch(frames[:3]), want[:3])
-    g = det._batch_graphs[3]
+    g = det._batch_graphs[0, 3]
     det._batch_ws[1].hough.grow(16)  # frame 1 of the next batch overflows: it is redone alone
     assert not g.valid()
     _same(det.detect_batch(frames[:3]), want[:3])
     _same(det.detect_batch(frames[:3]), want[:3])
-    assert det._batch_graphs[3] is not g and det._batch_graphs[3].valid()
+    assert det._batch_graphs[0, 3] is not g and det._batch_graphs[0, 3].valid()
     h, w = det.work_shape
     assert det._batch_ws[1].hough.capacity == h * w
 
@@ -137,5 +151,5 @@ def test_a_batch_larger_than_the_device_holds_runs_in_chunks_that_fit(monkeypatc
     det = Detector(SHAPE, device="cpu", backend="warp", graph=True)
     one = detector._need_bytes(det.shape, det.work_shape) + int(np.prod(det.shape))
     monkeypatch.setattr(detector, "_available_bytes", lambda device: int(2.6 * one / 0.8))
-    _same(det.detect_batch(frames), want)
-    assert sorted(det._batch_graphs) == [1, 2] and len(det._batch_ws) == 2
+    _same(det.detect_batch(frames), want)  # room for two workspaces: chunks of one, alternating
+    assert sorted(det._batch_graphs) == [(0, 1), (1, 1)] and len(det._batch_ws) == 2

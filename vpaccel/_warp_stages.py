@@ -316,6 +316,7 @@ class BatchGraph:
         self.staging = None if dev.is_cpu else wp.empty(frames.shape, dtype=wp.uint8, device="cpu", pinned=True)
         self._host_view = (frames if dev.is_cpu else self.staging).numpy()
         self.streams = [] if dev.is_cpu else [wp.Stream(dev) for _ in workspaces]
+        self._event = None if dev.is_cpu else wp.Event(dev)
         self.upload(batch)
         FrameGraph._device_part(states[0])
         scratch = [State(s.preset, s.frame, s.work_shape, camera=s.camera, device=s.device, buffers=s.buffers)
@@ -362,8 +363,16 @@ class BatchGraph:
                 wp.copy(self.ws[i].frame, f)
 
     def replay(self, states: list) -> None:
-        """Run the captured device parts; each ``states[i].data`` gets frame i's products."""
-        init().capture_launch(self.graph)
+        """Queue the captured device parts; each ``states[i].data`` gets frame i's products.
+        On CUDA an event recorded after the graph is what each frame's read-back waits for
+        (not the whole device: the next chunk's graph may be running by then)."""
+        wp = init()
+        wp.capture_launch(self.graph)
+        if self.streams:
+            event = wp.get_stream(self.frames.device).record_event(self._event)
+            for w in self.ws:  # (the default preset's first read; others wait for the device)
+                if w.segments is not None:
+                    w.segments.mirror.event = event
         for st, products in zip(states, self.products):
             st.data.update(products)
 

@@ -471,32 +471,41 @@ class Detector:
         ``frames``: a (B, H, W[, C]) array (numpy, Warp, PyTorch, CuPy) or a sequence of
         frames. With a captured graph (the Warp backend on CUDA by default) up to
         :attr:`batch_size` frames run as one graph: one upload, one replay of B independent
-        branches (the frames side by side on the GPU), one synchronisation, then each
-        frame's host part. Elsewhere (and with ``profile=True``) the frames run one by one.
-        The detections equal those of :meth:`detect` frame by frame.
+        branches (the frames side by side on the GPU), then each frame's host part. Longer
+        batches run in chunks on two alternating sets of workspaces, each chunk's host part
+        beside the next chunk's device part. Elsewhere (and with ``profile=True``) the
+        frames run one by one. The detections equal those of :meth:`detect` frame by frame.
         """
         frames, whole = self._batch_frames(frames)
         profile = check_flag(profile, "profile")
         if profile or not (self.backend == "warp" and self.graph) or not frames:
             return [self.detect(f, profile=profile) for f in frames]
-        n, step = len(frames), self._batch_step(len(frames))
+        n = len(frames)
         with self._lock:
             self._complete_pending()
+            step = self._batch_step(n)
+            self._batch_workspaces(n if n <= step else 2 * step)
             out: list[Detection] = []
-            for i in range(0, n, step):
+            pending = None
+            for k, i in enumerate(range(0, n, step)):
                 j = min(n, i + step)
-                out += self._run_batch(whole[i:j] if whole is not None else frames[i:j], j - i)
-            return out
+                states = self._launch_batch(whole[i:j] if whole is not None else frames[i:j], (k % 2) * step)
+                if pending is not None:
+                    out += self._finish_batch(pending)  # beside this chunk's device part
+                pending = states
+            return out + self._finish_batch(pending)
 
     def _batch_step(self, n: int) -> int:
-        """Frames per graph: :attr:`batch_size`, fewer where the device cannot hold that many
-        more workspaces (at least one)."""
+        """Frames per chunk: :attr:`batch_size`, fewer where the device cannot hold the
+        workspaces (one chunk: n of them; more: two sets of a chunk each); at least one."""
         step = self.batch_size
-        more = min(n, step) - len(self._batch_ws)
-        free = _available_bytes(self.device) if more > 0 else None
+        want = n if n <= step else 2 * step
+        free = _available_bytes(self.device) if want > len(self._batch_ws) else None
         if free is not None:
             need = _need_bytes(self.shape, self.work_shape) + int(np.prod(self.shape))
-            step = max(1, min(step, len(self._batch_ws) + int(0.8 * free) // need))
+            fit = len(self._batch_ws) + int(0.8 * free) // need
+            if fit < want:
+                step = max(1, min(step, fit // 2))
         return step
 
     def _batch_frames(self, frames: Any) -> tuple[list, Any]:
@@ -519,40 +528,45 @@ class Detector:
             whole = None
         return prepared, whole
 
-    def _run_batch(self, frames: Any, n: int) -> list[Detection]:
-        """``n`` frames through the batch graph of ``n`` frames (captured on first use, and
-        again after a workspace's point list grew); the two sizes used last are kept."""
+    def _launch_batch(self, frames: Any, first: int) -> list[State]:
+        """Upload ``frames`` into the workspaces from ``first`` on and replay their graph
+        (captured on first use, and again after a workspace's point list grew; the four
+        used last are kept); returns the frames' states, their device part queued."""
         from ._warp_stages import BatchGraph
 
+        n = len(frames)
         states = [State(self.preset, ws.frame, self.work_shape, camera=self.K, device=self.device, buffers=ws)
-                  for ws in self._batch_workspaces(n)]
+                  for ws in self._batch_ws[first:first + n]]
         for st in states:
             st.data["_timings"] = {}
-        g = self._batch_graphs.pop(n, None)
+        key = (first, n)
+        g = self._batch_graphs.pop(key, None)
         if g is not None and g.valid():
             g.upload(frames)
         else:
-            while len(self._batch_graphs) > 1:
+            while len(self._batch_graphs) > 3:
                 self._batch_graphs.pop(next(iter(self._batch_graphs)))
-            g = BatchGraph([st.buffers for st in states], self._batch_buffer[:n], states, frames)
-        self._batch_graphs[n] = g
+            g = BatchGraph([st.buffers for st in states], self._batch_buffer[first:first + n], states, frames)
+        self._batch_graphs[key] = g
         g.replay(states)
+        return states
+
+    def _finish_batch(self, states: list[State]) -> list[Detection]:
+        """The host part of a launched chunk (its read-back waits for that chunk only)."""
         stages = tuple(s for s in STAGES if s.name in ("Hough detection", "vanishing point"))
         return [self._detection(self._finish(st, stages)) for st in states]
 
-    def _batch_workspaces(self, n: int) -> list:
-        """``n`` workspaces whose frames are views of one (n_max, ...) device array."""
+    def _batch_workspaces(self, n: int) -> None:
+        """At least ``n`` workspaces whose frames are views of one device array."""
         if len(self._batch_ws) < n:
             wp = init()
-            size = max(n, len(self._batch_ws))
-            frames = wp.empty((size, *self.shape), dtype=wp.uint8, device=self.device)
-            while len(self._batch_ws) < size:
+            frames = wp.empty((n, *self.shape), dtype=wp.uint8, device=self.device)
+            while len(self._batch_ws) < n:
                 self._batch_ws.append(self._allocate())
             for i, ws in enumerate(self._batch_ws):
-                ws.frame = frames[i]  # the batch is one upload
+                ws.frame = frames[i]  # a chunk is one upload
             self._batch_buffer = frames
             self._batch_graphs.clear()  # they read the old frame array
-        return self._batch_ws[:n]
 
     __call__ = detect
 

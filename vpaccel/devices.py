@@ -329,6 +329,10 @@ class HostMirror:
         # numpy views made once (a Warp slice or .numpy() per frame costs tens of microseconds)
         self._views = {k: (h if pinned else self.arrays[k]).numpy() for k, h in self.host.items()}
         self._row = {k: int(np.prod(a.shape[1:], dtype=np.int64)) for k, a in self.arrays.items()}
+        #: An event that the next waiting :meth:`read` waits for instead of the whole device
+        #: (then cleared): set by a batch graph, whose frames' read-backs are done when the
+        #: graph is, while the device may already run the next chunk.
+        self.event = None
 
     def fetch(self, *items: tuple[str, int]) -> list[np.ndarray]:
         """Host numpy copies of ``arrays[name][:n]`` for each ``(name, n)``."""
@@ -349,7 +353,11 @@ class HostMirror:
         (``wait=False``: the caller synchronised the device after the copies were queued,
         e.g. by reading another mirror whose copies were queued after these)."""
         if wait and self.device is not None and not self.device.is_cpu:
-            init().synchronize_device(self.device)
+            event, self.event = self.event, None
+            if event is not None:
+                init().synchronize_event(event)
+            else:
+                init().synchronize_device(self.device)
         return [self._views[k][:n].copy() for k, n in items]
 
 
