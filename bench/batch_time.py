@@ -3,7 +3,8 @@ graph of B branches) against the frames one after the other, in frames per secon
 
 For each working size and batch size B: B distinct rendered corridors as one (B, H, W, 3)
 array on the device (Warp) and on the host (numpy); the batch's graph replay alone (the
-device part of B frames: upload, B branches, read-backs; no host part); the design before
+device part of B frames: B branches, read-backs; no upload, no host part); the same B
+frames as two chunks of B/2 (the first chunk's host part beside the second's device part); the design before
 (frames one after the other through one workspace, ``submit`` pipelining frame i's host
 part beside frame i + 1's device part); and ``detect`` frame by frame. Checks that every
 batch detection equals ``detect``'s. Medians of ``--reps`` batches after a warm-up. Prints
@@ -85,6 +86,12 @@ def measure(size: str, batches: list[int], reps: int, device: str) -> list[dict]
                "replay_only_fps": b / _median_s(lambda: wp.capture_launch(g.graph), reps, sync),
                "one_by_one_fps": b / _median_s(lambda: _one_by_one(single, [dev[i] for i in range(b)]), reps, sync),
                "detect_fps": b / _median_s(lambda: [single.detect(dev[i]) for i in range(b)], reps, sync)}
+        if b >= 2:  # the same B frames as two chunks of B/2: the first's host part beside the second's device part
+            halves = Detector(host.shape[1:], device=device, backend="warp", graph=True, batch_size=b // 2)
+            got = halves.detect_batch(dev[:b])
+            row["equal_to_detect"] &= all(a.vp == c.vp for a, c in zip(got, want[:b]))
+            row["two_chunks_fps"] = b / _median_s(lambda: halves.detect_batch(dev[:b]), reps, sync)
+            del halves
         rows.append(row)
         del det, g
     return rows
@@ -93,11 +100,13 @@ def measure(size: str, batches: list[int], reps: int, device: str) -> list[dict]
 def markdown(rows: list[dict], card: str) -> str:
     out = [f"Card: {card}. Frames per second, medians; preset `default`; distinct rendered corridors.", "",
            "| working size | B | batch, frames on the device | batch, numpy frames | graph replay alone "
-           "| one by one, pipelined (before) | `detect` frame by frame | equal to `detect` |",
-           "|---|---:|---:|---:|---:|---:|---:|---|"]
+           "| two chunks of B/2, overlapped, frames on the device | one by one, pipelined (before) "
+           "| `detect` frame by frame | equal to `detect` |",
+           "|---|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
         out.append(f"| {r['size']} | {r['batch']} | {r['device_fps']:.0f} | {r['host_fps']:.0f} | "
-                   f"{r['replay_only_fps']:.0f} | {r['one_by_one_fps']:.0f} | {r['detect_fps']:.0f} | "
+                   f"{r['replay_only_fps']:.0f} | {r.get('two_chunks_fps', float('nan')):.0f} | "
+                   f"{r['one_by_one_fps']:.0f} | {r['detect_fps']:.0f} | "
                    f"{'yes' if r['equal_to_detect'] else 'NO'} |")
     return "\n".join(out)
 
