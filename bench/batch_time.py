@@ -79,7 +79,7 @@ def measure(size: str, batches: list[int], reps: int, device: str) -> list[dict]
         det = Detector(host.shape[1:], device=device, backend="warp", graph=True, batch_size=b)
         got = det.detect_batch(dev[:b])
         same = all(a.vp == c.vp and np.array_equal(a.lines, c.lines) for a, c in zip(got, want[:b]))
-        g = det._batch_graphs[b]
+        g = det._batch_graphs[0, b]
         row = {"size": size, "batch": b, "equal_to_detect": same,
                "device_fps": b / _median_s(lambda: det.detect_batch(dev[:b]), reps, sync),
                "host_fps": b / _median_s(lambda: det.detect_batch(host[:b]), reps, sync),
