@@ -157,20 +157,7 @@ def forward_flight(
         ``ceil(distance / speed * fps) + 1`` poses, ``1 / fps`` seconds apart.
     """
     cor = _corridor(corridor)
-    start = check_number(start, "start", lo=0.0)
-    speed = check_number(speed, "speed", lo=0.0)
-    if speed <= 0:
-        raise ValueError(f"`speed` must be > 0; got {speed}")
-    fps = check_number(fps, "fps", lo=0.0, hi=1e4)
-    if fps <= 0:
-        raise ValueError(f"`fps` must be > 0; got {fps}")
-    dist = cor.length - 2.0 - start if distance is None else check_number(distance, "distance", lo=0.0)
-    if start + dist >= cor.length or dist <= 0:
-        raise ValueError(f"`start` + `distance` must lie inside the corridor (0, {cor.length}); got {start} + {dist}")
-    margin = check_number(margin, "margin", lo=0.0)
-    lim = cor.width / 2 - margin
-    if lim <= 0:
-        raise ValueError(f"`margin` must be < width / 2 = {cor.width / 2}; got {margin}")
+    start, dist, speed, fps, lim = _flight_limits(cor, start, distance, speed, fps, margin)
     for name, v in (("z", z), ("y0", y0), ("drift", drift), ("yaw0", yaw0), ("yaw_rate", yaw_rate)):
         check_number(v, name)
     wobble = check_number(wobble, "wobble", lo=0.0)
@@ -195,6 +182,25 @@ def forward_flight(
     pitch, roll = wob(1), wob(2)
     return [Pose(float(xs[i]), float(ys[i]), float(zs[i]), float(yaw[i]), float(pitch[i]), float(roll[i]))
             for i in range(n)]
+
+
+def _flight_limits(cor: Corridor, start, distance, speed, fps, margin) -> tuple:
+    """``forward_flight``'s checked start, distance, speed, fps and lateral limit (m)."""
+    start = check_number(start, "start", lo=0.0)
+    speed = check_number(speed, "speed", lo=0.0)
+    if speed <= 0:
+        raise ValueError(f"`speed` must be > 0; got {speed}")
+    fps = check_number(fps, "fps", lo=0.0, hi=1e4)
+    if fps <= 0:
+        raise ValueError(f"`fps` must be > 0; got {fps}")
+    dist = cor.length - 2.0 - start if distance is None else check_number(distance, "distance", lo=0.0)
+    if start + dist >= cor.length or dist <= 0:
+        raise ValueError(f"`start` + `distance` must lie inside the corridor (0, {cor.length}); got {start} + {dist}")
+    margin = check_number(margin, "margin", lo=0.0)
+    lim = cor.width / 2 - margin
+    if lim <= 0:
+        raise ValueError(f"`margin` must be < width / 2 = {cor.width / 2}; got {margin}")
+    return start, dist, speed, fps, lim
 
 
 def exposure_schedule(
