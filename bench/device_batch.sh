@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # A device run for batches (issue 8, deliverable 4) and the changes since the last H100 run,
-# most telling first; results under $OUT. About 7 minutes. Usage: bash bench/device_batch.sh
+# most telling first; results under $OUT. Usage: bash bench/device_batch.sh [main|soak]
+# (main: about 5 minutes; soak: a million frames through batches of 64, about 3-4 minutes)
 set -uo pipefail
+part=${1:-main}
 out=${OUT:-/tmp/out}; mkdir -p "$out"
 repo=$(pwd)
 export OPENBLAS_NUM_THREADS=1
@@ -9,20 +11,24 @@ timeout 90 bash bench/device_run.sh none > "$out/install.txt" 2>&1
 export PYTHONPATH=/tmp/vp:/tmp/site VPACCEL_KERNEL_CACHE=/tmp/warpcache PYTHONUNBUFFERED=1
 git -C "$repo" log --oneline -1 > "$out/commit.txt" 2>/dev/null
 cd /tmp
+if [ "$part" = main ]; then
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader | tee "$out/card.txt"
 # 1. correctness of the new paths on CUDA (batches with stream branches, merge_block, ties)
-timeout 120 bash "$repo/bench/device_run.sh" tests -rf -x \
+timeout 110 bash "$repo/bench/device_run.sh" tests -rf -x \
     -k "cuda and (test_batch or test_graph or test_vp_device or test_device_lines or find_runs)" \
     2>&1 | tail -15 | tee "$out/tests-short.txt"
 # 2. batches against frames one by one
-timeout 150 python3 "$repo/bench/batch_time.py" --sizes 576x324,1920x1080 --batches 1,16,64 --reps 8 \
+timeout 130 python3 "$repo/bench/batch_time.py" --sizes 576x324,1920x1080 --batches 1,16,64 --reps 8 \
     --json "$out/batch.json" > "$out/batch.md" 2>&1; cat "$out/batch.md"
 # 3. one frame, after merge_block and the tie rule
 timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 20 --json "$out/gpu-frame-576.json" \
     > "$out/gpu-frame-576.md" 2>&1; head -8 "$out/gpu-frame-576.md"
 timeout 40 python3 "$repo/bench/kernel_times.py" --json "$out/kernel-times.json" > "$out/kernel-times.md" 2>&1
 tail -30 "$out/kernel-times.md"
+fi
+if [ "$part" = soak ]; then
 # 4. a million frames through batches of 64: memory flat, answers unchanged
-timeout 170 python3 "$repo/bench/soak.py" --frames 1000000 --device cuda --api batch --batch 64 --every 50000 \
+timeout 280 python3 "$repo/bench/soak.py" --frames 1000000 --device cuda --api batch --batch 64 --every 50000 \
     --progress --json "$out/soak-batch.json" --md "$out/soak-batch.md" > /dev/null 2> "$out/soak-progress.txt"
 tail -3 "$out/soak-progress.txt"; cat "$out/soak-batch.md" 2>/dev/null
+fi
