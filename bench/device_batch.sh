@@ -14,9 +14,9 @@ cd /tmp
 if [ "$part" = main ]; then
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader | tee "$out/card.txt"
 # 1. correctness of the new paths on CUDA (batches with stream branches, merge_block, ties)
-timeout 110 bash "$repo/bench/device_run.sh" tests -rf -x \
+(cd "$repo" && timeout 110 bash bench/device_run.sh tests -rf -x \
     -k "cuda and (test_batch or test_graph or test_vp_device or test_device_lines or find_runs)" \
-    2>&1 | tail -15 | tee "$out/tests-short.txt"
+    2>&1) | tail -15 | tee "$out/tests-short.txt"
 # 2. batches against frames one by one
 timeout 130 python3 "$repo/bench/batch_time.py" --sizes 576x324,1920x1080 --batches 1,16,64 --reps 8 \
     --json "$out/batch.json" > "$out/batch.md" 2>&1; cat "$out/batch.md"
