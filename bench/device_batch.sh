@@ -28,7 +28,7 @@ tail -30 "$out/kernel-times.md"
 fi
 if [ "$part" = soak ]; then
 # 4. a million frames through batches of 64: memory flat, answers unchanged
-timeout 545 python3 "$repo/bench/soak.py" --frames 1000000 --device cuda --api batch --batch 64 --every 50000 \
+timeout 400 python3 "$repo/bench/soak.py" --frames 1000000 --device cuda --api batch --batch 128 --chunk 64 --on-device --every 50000 \
     --progress --json "$out/soak-batch.json" --md "$out/soak-batch.md" > /dev/null 2> "$out/soak-progress.txt"
 tail -3 "$out/soak-progress.txt"; cat "$out/soak-batch.md" 2>/dev/null
 fi

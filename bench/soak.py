@@ -5,7 +5,7 @@ Usage (the H100 run of issue 12, item 6; about 1,000,000 x 1.5 ms on CUDA)::
 
     python bench/soak.py --frames 1000000 --device cuda --json soak-h100.json --md soak-h100.md
     python bench/soak.py --frames 20000 --device cpu --backend reference   # the CPU path
-    python bench/soak.py --frames 1000000 --device cuda --api batch --batch 64   # batches
+    python bench/soak.py --frames 1000000 --device cuda --api batch --batch 128 --on-device   # batches
 
 A few rendered corridors (``bench/eval_accuracy.render_frames``, fixed seed) are cycled
 through one :class:`vpaccel.Detector` (or :func:`vpaccel.detect` with ``--api detect``,
@@ -87,10 +87,12 @@ def soak(args) -> dict:
     step = args.batch if args.api == "batch" else 1
     if args.api in ("detector", "batch"):
         det = vpaccel.Detector(images[0].shape, device=args.device, preset=args.preset, backend=args.backend,
-                               batch_size=step)
+                               batch_size=min(step, args.chunk))
         device = det.device
         if args.api == "batch":  # one (B, H, W, 3) array of the frames cycled, B frames a call
             batch = np.stack([images[i % len(images)] for i in range(step)])
+            if args.on_device:
+                batch = init().array(batch, dtype=init().uint8, device=device)
 
             def run(i):
                 return det.detect_batch(batch)
@@ -192,6 +194,8 @@ def main(argv=None) -> int:
     ap.add_argument("--api", default="detector", choices=("detector", "detect", "batch"),
                     help="Detector.detect per frame, vpaccel.detect, or Detector.detect_batch of --batch frames")
     ap.add_argument("--batch", type=int, default=64, help="frames per detect_batch call (--api batch)")
+    ap.add_argument("--chunk", type=int, default=64, help="the detector's batch_size (--api batch)")
+    ap.add_argument("--on-device", action="store_true", help="--api batch: the frames as one device array")
     ap.add_argument("--distinct", type=int, default=8, help="rendered frames cycled through")
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--every", type=int, default=10_000, help="frames between memory checkpoints")
@@ -200,8 +204,8 @@ def main(argv=None) -> int:
     add_output_options(ap, json_help="write the summary (with every checkpoint) here")
     ap.add_argument("--progress", action="store_true", help="print each checkpoint to stderr")
     args = ap.parse_args(argv)
-    if min(args.frames, args.every, args.distinct, args.batch) < 1:
-        ap.error("--frames, --every, --distinct and --batch must be >= 1")
+    if min(args.frames, args.every, args.distinct, args.batch, args.chunk) < 1:
+        ap.error("--frames, --every, --distinct, --batch and --chunk must be >= 1")
     if args.backend == "reference":
         args.device = None
     s = soak(args)
