@@ -64,6 +64,16 @@ def _bin_of(
 
 
 @wp.kernel
+def start_info(count: wp.array(dtype=wp.int32), counts: wp.array(dtype=wp.int32), info: wp.array(dtype=wp.int32)):
+    # the frame's read-back record: the device lines' kept count, the edge total, and the
+    # valid runs and segments written (zero until the fits write them)
+    info[0] = count[0]
+    info[1] = counts[0]
+    info[2] = 0
+    info[3] = 0
+
+
+@wp.kernel
 def occupancy(
     points: wp.array(dtype=wp.vec2i),
     grads: wp.array(dtype=wp.vec2f),

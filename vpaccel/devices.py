@@ -43,7 +43,7 @@ __all__ = [
     "is_warp_array",
     "cuda_driver_devices",
     "device_name",
-    "HostMirror",
+    "HostMirror", "packed_arrays",
     "Io",
     "as_array",
 ]
@@ -307,6 +307,24 @@ def exclusive_scan(src, dst, storage=None) -> None:
         wp.utils.array_scan(src, dst, inclusive=False, temp_storage=storage)
 
 
+def packed_arrays(specs: dict, device) -> tuple[Any, dict]:
+    """Several device arrays as views of one zeroed allocation: ``specs`` maps a name to
+    ``(shape, dtype)``; returns the owning uint8 array and the views by name. One copy then
+    reads them all back (:class:`HostMirror` with ``packed=``), one memset zeroes them all:
+    in a captured graph, one node instead of one per array. The views do not own memory:
+    keep the owner as long as they are used."""
+    wp = init()
+    layout, size = {}, 0
+    for name, (shape, dtype) in specs.items():
+        shape = (shape,) if isinstance(shape, int) else tuple(shape)
+        layout[name] = (size, shape, dtype)
+        size += -(-int(np.prod(shape, dtype=np.int64)) * wp.types.type_size_in_bytes(dtype) // 16) * 16
+    base = wp.zeros(max(16, size), dtype=wp.uint8, device=device)
+    views = {name: wp.array(ptr=base.ptr + off, dtype=dtype, shape=shape, device=base.device)
+             for name, (off, shape, dtype) in layout.items()}
+    return base, views
+
+
 class HostMirror:
     """Reads the first rows of named device arrays back to the host, many in one
     synchronisation: on CUDA through pinned host arrays allocated once (no per-frame
@@ -317,18 +335,30 @@ class HostMirror:
     ----------
     arrays : dict of name -> Warp array
         The device arrays that may be read back (all on one device).
+    packed : (owner, dict of name -> view), optional
+        Arrays of :func:`packed_arrays`: read back together by one copy of the owner.
     """
 
-    def __init__(self, arrays: dict):
+    def __init__(self, arrays: dict, *, packed: tuple | None = None):
         wp = init()
-        self.arrays = dict(arrays)
+        owner, views = packed if packed is not None else (None, {})
+        self.arrays = {**arrays, **views}
         self.device = next(iter(self.arrays.values())).device if self.arrays else None
         pinned = self.device is not None and not self.device.is_cpu
+        self._owner = owner
+        self._owner_host = wp.empty(owner.shape, dtype=wp.uint8, device="cpu", pinned=True) \
+            if (pinned and owner is not None) else None
         self.host = {k: wp.empty(a.shape, dtype=a.dtype, device="cpu", pinned=True) if pinned else None
-                     for k, a in self.arrays.items()}
+                     for k, a in arrays.items()}
+        if self._owner_host is not None:  # the packed arrays' pinned twins: views of one pinned buffer
+            self.host.update({k: wp.array(ptr=self._owner_host.ptr + (v.ptr - owner.ptr), dtype=v.dtype,
+                                          shape=v.shape, device="cpu") for k, v in views.items()})
+        else:
+            self.host.update({k: None for k in views})
         # numpy views made once (a Warp slice or .numpy() per frame costs tens of microseconds)
         self._views = {k: (h if pinned else self.arrays[k]).numpy() for k, h in self.host.items()}
         self._row = {k: int(np.prod(a.shape[1:], dtype=np.int64)) for k, a in self.arrays.items()}
+        self._packed = frozenset(views) if self._owner_host is not None else frozenset()
         #: An event that the next waiting :meth:`read` waits for instead of the whole device
         #: (then cleared): set by a batch graph, whose frames' read-backs are done when the
         #: graph is, while the device may already run the next chunk.
@@ -344,8 +374,10 @@ class HostMirror:
         into the pinned arrays, which a graph capture records; nothing on the CPU device)."""
         if self.device is not None and not self.device.is_cpu:
             wp = init()
+            if any(k in self._packed for k, _ in items):  # all packed arrays: one copy
+                wp.copy(self._owner_host, self._owner)
             for k, n in items:
-                if n:
+                if n and k not in self._packed:
                     wp.copy(self.host[k], self.arrays[k], count=n * self._row[k])
 
     def read(self, *items: tuple[str, int], wait: bool = True) -> list[np.ndarray]:

@@ -114,7 +114,8 @@ from .core.segments import (  # noqa: F401  (the Warp-free half, shared with the
     n_bins,
 )
 from ._checks import check_int, check_number
-from .devices import DeviceError, HostMirror, exclusive_scan, init, is_warp_array, resolve_device, scan_storage
+from .devices import (DeviceError, HostMirror, exclusive_scan, init, is_warp_array, packed_arrays, resolve_device,
+                      scan_storage)
 from .hough import DeviceLines, _check_points, _count_array, _device_of, _points_on
 
 __all__ = ["SUBPIXEL_STEPS", "Segments", "SegmentWorkspace", "PendingSegments", "line_segments"]
@@ -160,6 +161,11 @@ def _launch_segments(points, grads, use_grad: bool, count, lines, t0, tol: float
                   outputs=[moments], device=dev)
 
 
+#: The output tables of the device fits (read back once a frame), their dtypes.
+_OUT_TABLES = {"seg_lines": wp.vec3d, "seg_ends": wp.vec4d, "seg_len": wp.float64, "seg_cw": wp.vec2l,
+               "seg_res": wp.float64, "seg_parent": wp.int32}
+
+
 @dataclass(eq=False)
 class _FitTables:
     """Device tables of the segment fits on the device, one row per run slot (``max_lines``
@@ -182,10 +188,10 @@ class _FitTables:
     out_parent: Any
 
     @classmethod
-    def allocate(cls, n: int, device) -> "_FitTables":
-        types = (wp.int32,) * 5 + (wp.vec3d, wp.vec4d, wp.float64, wp.vec3d, wp.vec4d, wp.float64, wp.vec2l,
-                                   wp.float64, wp.int32)
-        return cls(*(wp.empty(n, dtype=t, device=device) for t in types))
+    def allocate(cls, n: int, device, out: dict) -> "_FitTables":
+        """``out``: the output tables (views of the workspace's packed read-back)."""
+        types = (wp.int32,) * 5 + (wp.vec3d, wp.vec4d, wp.float64)
+        return cls(*(wp.empty(n, dtype=t, device=device) for t in types), *(out[k] for k in _OUT_TABLES))
 
     def read_back(self) -> dict:
         return {"seg_lines": self.out_lines, "seg_ends": self.out_ends, "seg_len": self.out_len,
@@ -214,6 +220,7 @@ class SegmentWorkspace:
     fits: _FitTables | None = None
     info_views: tuple = ()
     scan_tmp: Any = None
+    packed: Any = None  # the allocation that ``info`` and the fits' output tables are views of
 
     def __post_init__(self):
         if self.info is not None:  # one-element views made once (a Warp slice costs tens of microseconds)
@@ -233,14 +240,15 @@ class SegmentWorkspace:
         moments = wp.empty((ml * mr, _NMOM), dtype=wp.int64, device=dev)
         lines, t0 = wp.empty(ml, dtype=wp.vec3d, device=dev), wp.empty(ml, dtype=wp.float64, device=dev)
         # info: the device lines' kept count, the edge total, the valid runs and the segments
-        # written, read back with the segments
-        info = wp.zeros(4, dtype=wp.int32, device=dev)
-        fits = _FitTables.allocate(ml * mr, dev)
+        # written, read back with the segments: all of them one allocation, one copy a frame
+        packed = packed_arrays({"info": (4, wp.int32), **{k: (ml * mr, t) for k, t in _OUT_TABLES.items()}}, dev)
+        info = packed[1]["info"]
+        fits = _FitTables.allocate(ml * mr, dev, packed[1])
         return cls((h, w), bpx, lines, t0, wp.empty((ml, n_bins((h, w), bpx)), dtype=wp.int32, device=dev), runs,
                    nruns, moments, wp.empty(1, dtype=wp.vec2f, device=dev),
                    wp.empty((1, 1), dtype=wp.float32, device=dev),
-                   HostMirror({"runs": runs, "nruns": nruns, "moments": moments, "info": info, **fits.read_back()}),
-                   info, fits, scan_tmp=scan_storage(ml * mr, dev))
+                   HostMirror({"runs": runs, "nruns": nruns, "moments": moments}, packed=packed),
+                   info, fits, scan_tmp=scan_storage(ml * mr, dev), packed=packed[0])
 
     @property
     def device(self):
@@ -415,11 +423,8 @@ def _device_line_arrays(ws: SegmentWorkspace, dl: DeviceLines, a) -> tuple:
     h, w = a.shape
     wp.launch(_ks.line_origins, dim=L, inputs=[dl.lines, float(w - 1), float(h - 1), float(a.bin_px)],
               outputs=[wl, wt0], device=ws.device)
-    # the kept count and the edge total join the one read-back
-    wp.copy(ws.info, dl.count, dest_offset=0, src_offset=0, count=1)
-    wp.copy(ws.info, dl.workspace.counts, dest_offset=1, src_offset=0, count=1)
-    ws.info_views[2].zero_()
-    ws.info_views[3].zero_()
+    # the kept count and the edge total join the one read-back (one launch, not four nodes)
+    wp.launch(_ks.start_info, dim=1, inputs=[dl.count, dl.workspace.counts], outputs=[ws.info], device=ws.device)
     if full:
         return wl, wt0, ws.hist, ws.runs, ws.nruns, ws.moments
     return wl, wt0, ws.hist[:L], ws.runs[:L], ws.nruns[:L], ws.moments[:L * R]

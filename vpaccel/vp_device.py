@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from ._checks import check_int
-from .devices import HostMirror, exclusive_scan, init, is_warp_array, resolve_device, scan_storage
+from .devices import HostMirror, exclusive_scan, init, is_warp_array, packed_arrays, resolve_device, scan_storage
 from .vp import VPEstimate, _as_rows, _image_shape, _robust_options, _pixels_of, _to_pixel_point, _votes
 
 __all__ = ["VPWorkspace", "PendingVP", "device_vp", "segments_vp"]
@@ -63,6 +63,7 @@ class VPWorkspace:
     mirror: HostMirror
     quality: Any = None
     scan_tmp: Any = None
+    packed: Any = None  # the allocation that the read-back arrays (rec, inl, count, quality) are views of
 
     @classmethod
     def allocate(cls, capacity: int, *, device: Any = None, max_pair_lines: int = 48,
@@ -73,21 +74,23 @@ class VPWorkspace:
         dev = resolve_device(device)
         pairs = m * (m - 1) // 2
         f64, i32 = wp.float64, wp.int32
+        # what is read back (the record, the inlier flags, the line count, the confidence's
+        # features): one allocation, one copy
+        packed = packed_arrays({"rec": (_kv.RECORD + 4 * k, f64), "inl": (n, i32), "count": (1, i32),
+                                "quality": (_kv.QUALITY, f64)}, dev)
+        out = packed[1]
         per_line = {name: wp.zeros(n, dtype=t, device=dev) for name, t in (
             ("unit", wp.vec3d), ("ln", wp.vec3d), ("basis", wp.vec4d), ("w_raw", f64), ("ok", i32),
             ("sel", i32), ("offsets", i32), ("cand", i32), ("wts", f64), ("w_left", f64), ("w_fit", f64),
-            ("label", i32), ("absr", f64), ("inl", i32))}
+            ("label", i32), ("absr", f64))}
+        per_line["inl"] = out["inl"]
         per_pair = {name: wp.zeros(pairs, dtype=t, device=dev) for name, t in (
             ("V", wp.vec3d), ("good", i32), ("inside", i32), ("pair", wp.vec2i), ("score", f64))}
-        count = wp.zeros(1, dtype=i32, device=dev)
-        rec = wp.zeros(_kv.RECORD + 4 * k, dtype=f64, device=dev)
-        quality = wp.zeros(_kv.QUALITY, dtype=f64, device=dev)
-        return cls(m, k, count, wp.zeros(n, dtype=wp.vec3d, device=dev), wp.zeros(n, dtype=f64, device=dev),
+        return cls(m, k, out["count"], wp.zeros(n, dtype=wp.vec3d, device=dev), wp.zeros(n, dtype=f64, device=dev),
                    wp.zeros(n, dtype=wp.vec2d, device=dev), per_line, per_pair,
                    wp.zeros((n, pairs), dtype=f64, device=dev), wp.zeros(2, dtype=i32, device=dev),
-                   wp.zeros(1, dtype=f64, device=dev), wp.zeros(k, dtype=i32, device=dev), rec,
-                   HostMirror({"rec": rec, "inl": per_line["inl"], "count": count, "quality": quality}), quality,
-                   scan_storage(n, dev))
+                   wp.zeros(1, dtype=f64, device=dev), wp.zeros(k, dtype=i32, device=dev), out["rec"],
+                   HostMirror({}, packed=packed), out["quality"], scan_storage(n, dev), packed[0])
 
     @property
     def capacity(self) -> int:
