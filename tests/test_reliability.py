@@ -181,6 +181,38 @@ def test_submit_and_detect_batch_from_threads_equal_serial(backend, graph):
             _same(g, w)
 
 
+def test_warp_cpu_detectors_of_their_own_in_four_threads_equal_serial():
+    """Four Warp CPU detectors side by side (the device VP's and the line merge's tile
+    kernels in every frame): Warp's CPU tile modules are serialised
+    (``vpaccel.devices.cpu_tile_scope``); without that, three or four threads crashed the
+    process (segfaults, "tile shared-memory allocation exceeds the 256 KiB arena")."""
+    from vpaccel.vp_device import VPWorkspace, device_vp
+
+    frames = _frames(16)
+    dets = [Detector(frames[0].shape, backend="warp", device="cpu") for _ in range(4)]
+    want = [dets[0].detect(f) for f in frames]
+    got = [None] * len(frames)
+
+    def work(k):
+        for i in range(k, len(frames), 4):
+            got[i] = dets[k].detect(frames[i])
+
+    ts = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    for g, w in zip(got, want):
+        _same(g, w)
+    lines = [d.lines for d in want if len(d.lines) >= 2]
+    ws = [VPWorkspace.allocate(256, device="cpu") for _ in range(4)]
+    serial = [device_vp(ln, image_shape=frames[0].shape[:2], workspace=ws[0]).vp for ln in lines]
+    calls = list(range(240))  # (the crash needed a few hundred launches side by side)
+    para = _threads(lambda i: device_vp(lines[i % len(lines)], image_shape=frames[0].shape[:2],
+                                        workspace=ws[i % 4]).vp, calls)
+    assert para == [serial[i % len(lines)] for i in calls]
+
+
 def test_the_pool_lends_distinct_detectors_up_to_its_size():
     made = []
     pool = D._Pool(lambda: made.append(object()) or made[-1], 2)

@@ -21,7 +21,7 @@ from . import _weights
 from . import hough as _hough
 from . import imgproc as _ops
 from . import segments as _segments
-from .devices import init, is_warp_array
+from .devices import capture_launch, init, is_warp_array
 from .stages import SEGMENT_VP_ARGS, Preset, State, _hough_stage, _peak_args, _segments_of, _vp, on_device
 
 __all__ = ["STAGE_FUNCTIONS", "BatchGraph", "FrameGraph", "Workspace"]
@@ -289,7 +289,7 @@ class FrameGraph:
 
     def replay(self, st: State) -> None:
         """Run the captured device part; ``st.data`` gets its products."""
-        init().capture_launch(self.graph)
+        capture_launch(self.graph, self.ws.frame.device)
         st.data.update(self.products)
 
 
@@ -367,7 +367,7 @@ class BatchGraph:
         On CUDA an event recorded after the graph is what each frame's read-back waits for
         (not the whole device: the next chunk's graph may be running by then)."""
         wp = init()
-        wp.capture_launch(self.graph)
+        capture_launch(self.graph, self.frames.device)
         if self.streams:
             event = wp.get_stream(self.frames.device).record_event(self._event)
             for w in self.ws:  # (the default preset's first read; others wait for the device)

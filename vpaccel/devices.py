@@ -23,6 +23,7 @@ lines are not printed (log level WARNING).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
 import sys
@@ -305,6 +306,27 @@ def exclusive_scan(src, dst, storage=None) -> None:
         wp.utils.array_scan(src, dst, inclusive=False)
     else:
         wp.utils.array_scan(src, dst, inclusive=False, temp_storage=storage)
+
+
+#: Held around Warp CPU launches of the kernels of modules with tile kernels (the device VP,
+#: the device lines' merge) and replays of CPU graphs (which contain them): with several
+#: threads in such a module at once the CPU backend corrupts its tile storage (segfaults and
+#: "tile shared-memory allocation exceeds the 256 KiB arena" with 3-4 threads, 2026-12-15;
+#: locking the tile launch alone was not enough). Reentrant: a captured CPU graph replays
+#: under it. CUDA does not take it.
+_CPU_TILE_LOCK = threading.RLock()
+
+
+def cpu_tile_scope(device) -> Any:
+    """A context that serialises Warp CPU launches of tile modules (see ``_CPU_TILE_LOCK``);
+    nothing on CUDA."""
+    return _CPU_TILE_LOCK if device.is_cpu else contextlib.nullcontext()
+
+
+def capture_launch(graph, device) -> None:
+    """``wp.capture_launch``, one thread at a time for CPU graphs (see ``_CPU_TILE_LOCK``)."""
+    with cpu_tile_scope(device):
+        init().capture_launch(graph)
 
 
 def packed_arrays(specs: dict, device) -> tuple[Any, dict]:

@@ -80,7 +80,8 @@ from .core.hough import (  # noqa: F401  (the Warp-free half, shared with the nu
     lines_from_peaks,
     polar_geometry,
 )
-from .devices import DeviceError, HostMirror, Io, exclusive_scan, init, is_warp_array, resolve_device, scan_storage
+from .devices import (DeviceError, HostMirror, Io, cpu_tile_scope, exclusive_scan, init, is_warp_array, resolve_device,
+                      scan_storage)
 
 __all__ = [
     "DEFAULT_SLOPE_STEPS",
@@ -817,30 +818,32 @@ def device_lines(votes: DualVotes, *, threshold: int = 20, radius: int = 2, max_
 def _launch_device_lines(ws: HoughWorkspace, t: int, r: int, ml: int, how: int, cos_tol: float,
                          merge_px: float) -> None:
     """The launches of :func:`device_lines` on ready arrays (capturable)."""
-    tb, geo, dev = ws.merge, ws.geometry, ws.device
-    k = 4 * ml
-    for s in (0, 1):
-        n = ws.count_views[s + 1]
-        n.zero_()
-        _launch_peaks(ws.acc[s], t, r, n, ws.cells[s], ws.pv[s], ws.hood[s])
-    for s in (0, 1):
-        rows, cols = ws.acc[s].shape
-        u0 = geo.centre(s)
-        span = geo._uv(s)[0] - 1 - u0
-        wp.launch(_kl.rank_peaks, dim=ws.cells[s].shape[0],
-                  inputs=[ws.count_views[s + 1], ws.cells[s], ws.pv[s], ws.hood[s], s, k, how, rows, cols, geo.slopes,
-                          geo.step, u0, span], outputs=[tb.counts, tb.peak_lines, tb.peak_votes], device=dev)
-    cx, cy = (geo.width - 1) / 2.0, (geo.height - 1) / 2.0
-    n_all, kept = tb.views[2], tb.views[3]
-    wp.launch(_kl.merge_order, dim=2 * k, inputs=[tb.counts, tb.peak_lines, tb.peak_votes, k, cx, cy],
-              outputs=[n_all, tb.lines, tb.votes, tb.rc], device=dev)
-    tb.state.zero_()
-    kept.zero_()
-    wp.launch_tiled(_kl.merge_block, dim=[1], block_dim=min(MERGE_BLOCK, 32 * -(-2 * k // 32)), device=dev,
-                    inputs=[n_all, tb.lines, tb.rc, cos_tol, merge_px, tb.state])
-    wp.launch(_kl.pad_lines, dim=tb.max_lines, outputs=[tb.out_lines, tb.out_votes], device=dev)
-    wp.launch(_kl.compact_kept, dim=2 * k, inputs=[n_all, tb.lines, tb.votes, tb.state, ml],
-              outputs=[kept, tb.out_lines, tb.out_votes], device=dev)
+    with cpu_tile_scope(ws.device):  # (a tile module: one thread at a time on Warp's CPU)
+        tb, geo, dev = ws.merge, ws.geometry, ws.device
+        k = 4 * ml
+        for s in (0, 1):
+            n = ws.count_views[s + 1]
+            n.zero_()
+            _launch_peaks(ws.acc[s], t, r, n, ws.cells[s], ws.pv[s], ws.hood[s])
+        for s in (0, 1):
+            rows, cols = ws.acc[s].shape
+            u0 = geo.centre(s)
+            span = geo._uv(s)[0] - 1 - u0
+            wp.launch(_kl.rank_peaks, dim=ws.cells[s].shape[0],
+                      inputs=[ws.count_views[s + 1], ws.cells[s], ws.pv[s], ws.hood[s], s, k, how, rows, cols,
+                              geo.slopes, geo.step, u0, span], outputs=[tb.counts, tb.peak_lines, tb.peak_votes],
+                      device=dev)
+        cx, cy = (geo.width - 1) / 2.0, (geo.height - 1) / 2.0
+        n_all, kept = tb.views[2], tb.views[3]
+        wp.launch(_kl.merge_order, dim=2 * k, inputs=[tb.counts, tb.peak_lines, tb.peak_votes, k, cx, cy],
+                  outputs=[n_all, tb.lines, tb.votes, tb.rc], device=dev)
+        tb.state.zero_()
+        kept.zero_()
+        wp.launch_tiled(_kl.merge_block, dim=[1], block_dim=min(MERGE_BLOCK, 32 * -(-2 * k // 32)), device=dev,
+                        inputs=[n_all, tb.lines, tb.rc, cos_tol, merge_px, tb.state])
+        wp.launch(_kl.pad_lines, dim=tb.max_lines, outputs=[tb.out_lines, tb.out_votes], device=dev)
+        wp.launch(_kl.compact_kept, dim=2 * k, inputs=[n_all, tb.lines, tb.votes, tb.state, ml],
+                  outputs=[kept, tb.out_lines, tb.out_votes], device=dev)
 
 
 def _fetch_lines(ws: HoughWorkspace, ml: int) -> Lines | None:

@@ -26,7 +26,8 @@ from typing import Any
 import numpy as np
 
 from ._checks import check_int
-from .devices import HostMirror, exclusive_scan, init, is_warp_array, packed_arrays, resolve_device, scan_storage
+from .devices import (HostMirror, cpu_tile_scope, exclusive_scan, init, is_warp_array, packed_arrays,
+                      resolve_device, scan_storage)
 from .vp import VPEstimate, _as_rows, _image_shape, _robust_options, _pixels_of, _to_pixel_point, _votes
 
 __all__ = ["VPWorkspace", "PendingVP", "device_vp", "segments_vp"]
@@ -138,25 +139,26 @@ _OPTIONS = ("sigma_px", "sigma_deg", "chi", "forward_radius", "max_pair_lines", 
 def _launch(ws: VPWorkspace, s: _Setup, lines, votes, points, count) -> None:
     """The kernels on ready arrays (``count``: a one-element device array); no checks, no
     allocation, no host synchronisation: capturable."""
-    L, P = ws.per_line, ws.per_pair
-    n, dev, p = ws.capacity, ws.device, s.params
-    n_pairs = P["V"].shape[0]
-    ws.meta.zero_()
-    wp.launch(_kv.vp_prepare, dim=n, inputs=[count, lines, votes, points, p],
-              outputs=[L["unit"], L["ln"], L["basis"], L["w_raw"], L["ok"]], device=dev)
-    wp.launch(_kv.vp_rank, dim=n, inputs=[count, L["ok"], L["w_raw"], p.max_pair_lines],
-              outputs=[L["sel"], ws.meta, ws.w_max], device=dev)
-    exclusive_scan(L["sel"], L["offsets"], ws.scan_tmp)
-    wp.launch(_kv.vp_candidates, dim=n, inputs=[count, L["sel"], L["offsets"], L["w_raw"], ws.w_max],
-              outputs=[L["cand"], L["wts"]], device=dev)
-    wp.launch(_kv.vp_pairs, dim=n_pairs, inputs=[ws.meta, L["cand"], L["ln"], p],
-              outputs=[P["V"], P["good"], P["inside"], P["pair"]], device=dev)
-    wp.launch(_kv.vp_rho, dim=(n, n_pairs), inputs=[count, P["good"], P["V"], L["ln"], L["basis"], p],
-              outputs=[ws.rho], device=dev)
-    wp.launch_tiled(_kv.vp_solve, dim=[1], block_dim=BLOCK_DIM, device=dev, inputs=[
-        count, ws.meta, n_pairs, p, L["ok"], L["wts"], L["unit"], L["ln"], L["basis"], points, P["V"], P["good"],
-        P["inside"], P["pair"], ws.rho, L["w_left"], L["w_fit"], L["label"], L["absr"], ws.found_pair, L["inl"],
-        ws.rec, P["score"]])
+    with cpu_tile_scope(ws.device):  # (Warp's CPU tile modules: one thread at a time)
+        L, P = ws.per_line, ws.per_pair
+        n, dev, p = ws.capacity, ws.device, s.params
+        n_pairs = P["V"].shape[0]
+        ws.meta.zero_()
+        wp.launch(_kv.vp_prepare, dim=n, inputs=[count, lines, votes, points, p],
+                  outputs=[L["unit"], L["ln"], L["basis"], L["w_raw"], L["ok"]], device=dev)
+        wp.launch(_kv.vp_rank, dim=n, inputs=[count, L["ok"], L["w_raw"], p.max_pair_lines],
+                  outputs=[L["sel"], ws.meta, ws.w_max], device=dev)
+        exclusive_scan(L["sel"], L["offsets"], ws.scan_tmp)
+        wp.launch(_kv.vp_candidates, dim=n, inputs=[count, L["sel"], L["offsets"], L["w_raw"], ws.w_max],
+                  outputs=[L["cand"], L["wts"]], device=dev)
+        wp.launch(_kv.vp_pairs, dim=n_pairs, inputs=[ws.meta, L["cand"], L["ln"], p],
+                  outputs=[P["V"], P["good"], P["inside"], P["pair"]], device=dev)
+        wp.launch(_kv.vp_rho, dim=(n, n_pairs), inputs=[count, P["good"], P["V"], L["ln"], L["basis"], p],
+                  outputs=[ws.rho], device=dev)
+        wp.launch_tiled(_kv.vp_solve, dim=[1], block_dim=BLOCK_DIM, device=dev, inputs=[
+            count, ws.meta, n_pairs, p, L["ok"], L["wts"], L["unit"], L["ln"], L["basis"], points, P["V"], P["good"],
+            P["inside"], P["pair"], ws.rho, L["w_left"], L["w_fit"], L["label"], L["absr"], ws.found_pair, L["inl"],
+            ws.rec, P["score"]])
 
 
 class PendingVP:
@@ -327,16 +329,17 @@ def segments_vp(seg_workspace: Any, *, image_shape: Any, workspace: VPWorkspace,
     if ft.out_lines.shape[0] > ws.capacity or ft.out_lines.device != ws.device:
         raise ValueError(f"`workspace` holds {ws.capacity} lines on {ws.device}; the segments are "
                          f"{ft.out_lines.shape[0]} rows on {ft.out_lines.device}")
-    wp.launch(_kv.segment_inputs, dim=ft.out_lines.shape[0],
-              inputs=[seg_workspace.info, 3, ft.out_lines, ft.out_ends, ft.out_len, ft.out_cw],
-              outputs=[ws.count, ws.lines, ws.votes, ws.points], device=ws.device)
-    _launch(ws, s, ws.lines, ws.votes, ws.points, ws.count)
-    if work_scale is not None:
-        from .confidence import _FLOOR_PX, _NEAR_PX, _SUPPORT_PX
+    with cpu_tile_scope(ws.device):  # (Warp's CPU tile modules: one thread at a time)
+        wp.launch(_kv.segment_inputs, dim=ft.out_lines.shape[0],
+                  inputs=[seg_workspace.info, 3, ft.out_lines, ft.out_ends, ft.out_len, ft.out_cw],
+                  outputs=[ws.count, ws.lines, ws.votes, ws.points], device=ws.device)
+        _launch(ws, s, ws.lines, ws.votes, ws.points, ws.count)
+        if work_scale is not None:
+            from .confidence import _FLOOR_PX, _NEAR_PX, _SUPPORT_PX
 
-        wp.launch_tiled(_kv.quality_features, dim=[1], block_dim=BLOCK_DIM, device=ws.device, inputs=[
-            ws.count, ws.per_line["unit"], ft.out_cw, ws.rec, s.params, float(work_scale), _SUPPORT_PX, _NEAR_PX,
-            _FLOOR_PX, ws.quality])
+            wp.launch_tiled(_kv.quality_features, dim=[1], block_dim=BLOCK_DIM, device=ws.device, inputs=[
+                ws.count, ws.per_line["unit"], ft.out_cw, ws.rec, s.params, float(work_scale), _SUPPORT_PX,
+                _NEAR_PX, _FLOOR_PX, ws.quality])
     pending = PendingVP(ws, s, quality=work_scale is not None)
     return pending if defer else pending.result()
 
