@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # A device run for batches (issue 8, deliverable 4) and the changes since the last H100 run,
-# most telling first; results under $OUT. Usage: bash bench/device_batch.sh [main|soak]
-# (main: about 5 minutes; soak: a million frames through batches of 64, about 3-4 minutes)
+# most telling first; results under $OUT. Usage: bash bench/device_batch.sh [main|soak|final]
+# (main: about 5 minutes; soak: a million frames through batches of 64, about 3-5 minutes;
+# final: the CUDA tests, the 576x324 frame and batch tables, kernel times, then the soak)
 set -uo pipefail
 part=${1:-main}
 out=${OUT:-/tmp/out}; mkdir -p "$out"
@@ -11,14 +12,15 @@ timeout 90 bash bench/device_run.sh none > "$out/install.txt" 2>&1
 export PYTHONPATH=/tmp/vp:/tmp/site VPACCEL_KERNEL_CACHE=/tmp/warpcache PYTHONUNBUFFERED=1
 git -C "$repo" log --oneline -1 > "$out/commit.txt" 2>/dev/null
 cd /tmp
-if [ "$part" = main ]; then
+if [ "$part" = main ] || [ "$part" = final ]; then
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader | tee "$out/card.txt"
 # 1. correctness of the new paths on CUDA (batches with stream branches, merge_block, ties)
 (cd "$repo" && timeout 110 bash bench/device_run.sh tests -rf -x \
     -k "cuda and (test_batch or test_graph or test_vp_device or test_device_lines or find_runs)" \
     2>&1) | tail -15 | tee "$out/tests-short.txt"
 # 2. batches against frames one by one
-timeout 130 python3 "$repo/bench/batch_time.py" --sizes 576x324,1920x1080 --batches 1,16,64 --reps 8 \
+sizes=576x324,1920x1080; batches=1,16,64; [ "$part" = final ] && sizes=576x324 && batches=16,64
+timeout 130 python3 "$repo/bench/batch_time.py" --sizes $sizes --batches $batches --reps 8 \
     --json "$out/batch.json" > "$out/batch.md" 2>&1; cat "$out/batch.md"
 # 3. one frame, after merge_block and the tie rule
 timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 20 --json "$out/gpu-frame-576.json" \
@@ -26,9 +28,9 @@ timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 20 --json "
 timeout 40 python3 "$repo/bench/kernel_times.py" --json "$out/kernel-times.json" > "$out/kernel-times.md" 2>&1
 tail -30 "$out/kernel-times.md"
 fi
-if [ "$part" = soak ]; then
+if [ "$part" = soak ] || [ "$part" = final ]; then
 # 4. a million frames through batches of 64: memory flat, answers unchanged
-timeout 400 python3 "$repo/bench/soak.py" --frames 1000000 --device cuda --api batch --batch 128 --chunk 64 --on-device --every 50000 \
+timeout 360 python3 "$repo/bench/soak.py" --frames 1000000 --device cuda --api batch --batch 128 --chunk 64 --on-device --every 50000 \
     --progress --json "$out/soak-batch.json" --md "$out/soak-batch.md" > /dev/null 2> "$out/soak-progress.txt"
 tail -3 "$out/soak-progress.txt"; cat "$out/soak-batch.md" 2>/dev/null
 fi
