@@ -8,25 +8,25 @@ part=${1:-main}
 out=${OUT:-/tmp/out}; mkdir -p "$out"
 repo=$(pwd)
 export OPENBLAS_NUM_THREADS=1
-timeout 90 bash bench/device_run.sh none > "$out/install.txt" 2>&1
+# (the device machine brings back at most 8 files: the installs' logs stay in /tmp)
+OUT=/tmp/logs timeout 90 bash bench/device_run.sh none > /tmp/install.txt 2>&1
 export PYTHONPATH=/tmp/vp:/tmp/site VPACCEL_KERNEL_CACHE=/tmp/warpcache PYTHONUNBUFFERED=1
-git -C "$repo" log --oneline -1 > "$out/commit.txt" 2>/dev/null
+git -C "$repo" log --oneline -1 2>/dev/null
 cd /tmp
 if [ "$part" = main ] || [ "$part" = final ]; then
-nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader | tee "$out/card.txt"
+nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
 # 1. correctness of the new paths on CUDA (batches with stream branches, merge_block, ties)
-(cd "$repo" && timeout 110 bash bench/device_run.sh tests -rf -x \
+(cd "$repo" && OUT=/tmp/logs timeout 110 bash bench/device_run.sh tests -rf -x \
     -k "cuda and (test_batch or test_graph or test_vp_device or test_device_lines or find_runs)" \
-    2>&1) | tail -15 | tee "$out/tests-short.txt"
+    2>&1) | tail -15
 # 2. batches against frames one by one
 sizes=576x324,1920x1080; batches=1,16,64; [ "$part" = final ] && sizes=576x324 && batches=16,64
 timeout 130 python3 "$repo/bench/batch_time.py" --sizes $sizes --batches $batches --reps 8 \
-    --json "$out/batch.json" > "$out/batch.md" 2>&1; cat "$out/batch.md"
+    --json "$out/batch.json" 2>&1
 # 3. one frame, after merge_block and the tie rule
-timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 20 --json "$out/gpu-frame-576.json" \
-    > "$out/gpu-frame-576.md" 2>&1; head -8 "$out/gpu-frame-576.md"
-timeout 40 python3 "$repo/bench/kernel_times.py" --json "$out/kernel-times.json" > "$out/kernel-times.md" 2>&1
-tail -30 "$out/kernel-times.md"
+timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 20 --json "$out/gpu-frame-576.json" 2>&1 | head -8
+timeout 40 python3 "$repo/bench/kernel_times.py" --top 40 > "$out/kernel-times.md" 2>&1
+head -30 "$out/kernel-times.md"
 fi
 if [ "$part" = soak ] || [ "$part" = final ]; then
 # 4. a million frames through batches of 64: memory flat, answers unchanged
