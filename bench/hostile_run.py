@@ -764,12 +764,44 @@ def _cli_special(d: Path) -> None:
             OUTCOMES["cli " + args[0]]["closed pipe: quiet"] += 1
 
 
+@contextlib.contextmanager
+def _sigint_deliverable():
+    """Children started inside get SIGINT with its default action, whatever this process got.
+
+    A process inherits ignored signals and its signal mask. A job started with ``&`` by a
+    shell without job control (a script, ``cmd | tee log &``) has SIGINT ignored, and so has
+    every child it starts: Python then installs no KeyboardInterrupt handler, and the SIGINT
+    the test sends is dropped (the run goes on to its end, exit 0, or past the timeout). The
+    full run of 2026-12-15 20:27 met exactly that: all six SIGINT cases. Here SIGINT gets a
+    handler for the moment of the fork (a handled signal is reset to its default by exec),
+    and is unblocked.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.getsignal(signal.SIGINT)
+    blocked = signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    if old == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    if blocked:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT])
+    try:
+        yield
+    finally:
+        if blocked:
+            signal.pthread_sigmask(signal.SIG_BLOCK, [signal.SIGINT])
+        if old == signal.SIG_IGN:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _sigint(d: Path, args: list, *, wait_line: bool) -> None:
     """SIGINT in the middle of a run: exit 130, the lines so far flushed, no traceback."""
-    p = subprocess.Popen([sys.executable, "-m", "vpaccel", *args], cwd=d, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+    with _sigint_deliverable():
+        p = subprocess.Popen([sys.executable, "-m", "vpaccel", *args], cwd=d, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
     first = p.stdout.readline() if wait_line else ""
     time.sleep(0.3 if wait_line else 4.0)
+    ended_first = p.poll() is not None  # then exit 0 would be right: the harness was late
     p.send_signal(signal.SIGINT)
     try:
         rest, err = p.communicate(timeout=30)
@@ -779,12 +811,17 @@ def _sigint(d: Path, args: list, *, wait_line: bool) -> None:
         err = "hang after SIGINT " + err
     lines = [ln for ln in (first + rest).splitlines() if ln.startswith("{")]
     bad = None
-    if "Traceback" in err or "hang" in err:
+    summary = [json.loads(ln)["summary"] for ln in lines if ln.startswith('{"summary"')]
+    if ended_first:
+        bad = f"the run ended (exit {p.returncode}) before the SIGINT was sent: this case's input is too short"
+    elif "Traceback" in err or "hang" in err:
         bad = f"traceback or hang after SIGINT: {err.splitlines()[-1:]}"
     elif p.returncode != 130:
         bad = f"exit {p.returncode} after SIGINT, wanted 130"
     elif wait_line and (not lines or any(json.loads(ln) is None for ln in lines)):
         bad = "no JSON lines flushed before SIGINT"
+    elif args[0] == "detect" and (len(summary) != 1 or summary[0]["frames"] != len(lines) - 1):
+        bad = f"no summary, or one that does not count the {len(lines) - 1} frames reported, after SIGINT: {summary}"
     elif "--out" in args:
         import cv2
 

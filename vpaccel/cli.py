@@ -3,8 +3,14 @@
 
 ``main(argv=None) -> int``. Exit codes: 0 success; 1 a runtime failure (a file or stream that
 could not be read, a damaged frame, a failed write); 2 a usage error (a bad option value,
-a missing input); 130 interrupted (Ctrl-C). A user mistake ends in one line on stderr that
-names the argument; ``--debug`` shows the traceback. A closed pipe (``| head``) ends quietly.
+a missing input); 130 interrupted (Ctrl-C, SIGINT), 143 stopped by SIGTERM. A user mistake
+ends in one line on stderr that names the argument; ``--debug`` shows the traceback. A closed
+pipe (``| head``) ends quietly.
+
+Ctrl-C (or SIGTERM) during a frame loop stops the run after the frame in hand: its outputs
+are closed (the ``--out`` video holds every frame reported), the summary is printed, and
+the exit status is 130 (143). Before the loop starts, while a live stream sends nothing, and
+on a second Ctrl-C, the command stops at once (:class:`Stop`).
 
 Nothing heavy is imported here at module level (no Warp, no OpenCV, no detector): each
 subcommand imports what it needs when it runs, so ``vpaccel --help`` answers at once.
@@ -17,13 +23,15 @@ import importlib
 import importlib.util
 import json
 import os
+import signal
 import sys
+import threading
 import time
 from typing import Callable, Sequence
 
 from . import __version__
 
-__all__ = ["main", "COMMANDS", "COMMON_OPTIONS"]
+__all__ = ["main", "COMMANDS", "COMMON_OPTIONS", "Stop", "stop_of"]
 
 PRESETS = ("default", "thesis")  # kept equal to vpaccel.stages.PRESETS (a test checks)
 BACKENDS = ("auto", "warp", "reference")
@@ -193,7 +201,8 @@ def _plugins() -> dict:
     return found
 
 
-_EXIT_CODES = "exit codes: 0 ok, 1 runtime failure or damaged input, 2 usage error, 130 interrupted"
+_EXIT_CODES = ("exit codes: 0 ok, 1 runtime failure or damaged input, 2 usage error, 130 interrupted (Ctrl-C: "
+               "stops after the current frame, outputs closed, summary printed), 143 SIGTERM (the same)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -210,6 +219,82 @@ def build_parser() -> argparse.ArgumentParser:
             add(p)
         p.set_defaults(_run=run)
     return ap
+
+
+# ----------------------------------------------------------------------------- interrupts
+
+
+class Stop:
+    """What a SIGINT (Ctrl-C) or a SIGTERM asks of the running command.
+
+    The first signal sets :attr:`signum`. While a command's frame loop runs (:attr:`armed`)
+    that is all it does: the loop ends after the frame in hand, closes its outputs and
+    prints its summary, and :func:`main` exits ``128 + signum`` (130, or 143 for SIGTERM).
+    Outside the loop (imports, setup, Warp's first compile), while the loop waits on a
+    live stream that sends nothing (``vpaccel.io``'s interruptible reads), and on a second
+    signal, the handler raises ``KeyboardInterrupt`` at once.
+
+    A flag and not an exception inside the loop: an exception raised between two bytecodes
+    may land in a finaliser (an array's ``__del__``), where Python prints and drops it and
+    the run goes on. Signals that the parent process set to be ignored stay ignored, as for
+    any program: a job started with ``&`` by a shell without job control (a script) or by
+    ``nohup`` inherits SIGINT ignored; SIGTERM still stops it the same way.
+    """
+
+    def __init__(self):
+        self.signum: int | None = None
+        self.armed = False
+        self._old: dict = {}
+
+    def __enter__(self) -> "Stop":
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                if signal.getsignal(sig) in (signal.default_int_handler, signal.SIG_DFL):
+                    self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        self._old.clear()
+        self.armed = False
+        return False
+
+    def _handle(self, signum, frame) -> None:
+        first = self.signum is None
+        if first:
+            self.signum = signum
+        if not first or not self.armed or _waiting_on_stream():
+            raise KeyboardInterrupt
+
+    @property
+    def requested(self) -> bool:
+        """A signal came: the frame loop ends after the frame in hand."""
+        return self.signum is not None
+
+    @property
+    def code(self) -> int:
+        """The exit status: 128 + the signal's number (130 for SIGINT)."""
+        return 128 + int(self.signum or signal.SIGINT)
+
+    def notice(self, what: str) -> str:
+        """The stderr line of a stop: which signal, and what was done."""
+        name = "Ctrl-C" if self.signum in (None, signal.SIGINT) else signal.Signals(self.signum).name
+        return f"interrupted ({name}): {what}"
+
+
+def _waiting_on_stream() -> bool:
+    """The main thread waits in ``vpaccel.io`` for a live stream's frame (no import here:
+    this runs inside a signal handler)."""
+    io = sys.modules.get(f"{__package__}.io")
+    return bool(getattr(io, "_main_waits", 0))
+
+
+def stop_of(args) -> Stop:
+    """The :class:`Stop` that :func:`main` gave the command (an inert one otherwise, when a
+    command's ``run`` is called directly)."""
+    stop = getattr(args, "_stop", None)
+    return stop if isinstance(stop, Stop) else Stop()
 
 
 # ----------------------------------------------------------------------------- main
@@ -245,16 +330,19 @@ def _quiet_pipe() -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``vpaccel`` command; return its exit code."""
     args = None
+    stop = Stop()
     try:
         args = build_parser().parse_args(argv)
-        code = args._run(args)
+        args._stop = stop
+        with stop:
+            code = args._run(args)
         sys.stdout.flush()
-        return int(code or 0)
+        return stop.code if stop.requested else int(code or 0)
     except SystemExit as exc:  # argparse: usage errors exit 2, --help and --version 0
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else _error(args, None, exc.code, 2))
     except KeyboardInterrupt:
-        print("\nvpaccel: interrupted", file=sys.stderr)
-        return 130
+        print(f"\nvpaccel: {stop.notice('stopped at once')}", file=sys.stderr, flush=True)
+        return stop.code
     except BrokenPipeError:
         _quiet_pipe()
         return 0
@@ -298,8 +386,7 @@ def _demo(args) -> int:
     from .camera import Camera
     from .detector import Detector
     from .io import FrameWriter
-    from .draw import draw_detection
-    from .sim import Corridor, render_sequence, sideways_sweep
+    from .sim import Corridor, sideways_sweep
 
     import numpy as np
 
@@ -311,8 +398,45 @@ def _demo(args) -> int:
     det = Detector((h, w, 3), device=args.device, preset=args.preset, backend=args.backend)
     _say(args, f"{det.backend} backend on {det.device.alias if det.device is not None else 'cpu'}, "
          f"preset {args.preset}", level=1)
-    errs = []
+    stop = stop_of(args)
+    errs: list = []
+    try:
+        stop.armed = True
+        _demo_frames(args, det, corridor, camera, poses, writer, errs, stop)
+    except KeyboardInterrupt:  # a second Ctrl-C: the frames so far are still closed and summed up
+        if not stop.requested:
+            raise
+    finally:
+        stop.armed = False
+        for path in writer.close() if writer is not None else []:
+            _say(args, f"wrote {path}")
+    if stop.requested:
+        print(f"vpaccel: {stop.notice(f'stopped after {len(errs)} of {args.frames} frames')}", file=sys.stderr,
+              flush=True)
+        if not errs:
+            return 0
+    e = np.array(errs)
+    summary = {"frames": len(e), "median_error_px": round(float(np.median(e)), 3), "max_error_px":
+               round(float(e.max()), 3), "misses": int(np.isinf(e).sum()), "backend": det.backend,
+               "device": det.device.alias if det.device is not None else "cpu"}
+    print(json.dumps({"summary": summary}) if args.json else
+          f"{summary['frames']} frames: median error {summary['median_error_px']:.2f} px, "
+          f"max {summary['max_error_px']:.2f} px, misses {summary['misses']} ({det.backend} on {summary['device']})",
+          flush=True)
+    return 0
+
+
+def _demo_frames(args, det, corridor, camera, poses, writer, errs: list, stop: Stop) -> None:
+    """Render, detect, report and write each frame of the sweep (its error into ``errs``)
+    until the sweep ends or a stop is asked for."""
+    import numpy as np
+
+    from .draw import draw_detection
+    from .sim import render_sequence
+
     for i, frame in enumerate(render_sequence(corridor, camera, poses, device=args.device)):
+        if stop.requested:
+            return
         det.detect(frame.image)  # warm-up (kernel compilation) stays out of the timing
         t0 = time.perf_counter()
         d = det.detect(frame.image)
@@ -324,17 +448,6 @@ def _demo(args) -> int:
         if writer is not None:
             writer.write(0, draw_detection(frame.image, d, truth_vp=frame.truth.vp, truth_lines=frame.truth.lines,
                                            ms=ms, label=f"sweep frame {i}"), name=f"sweep:{i}")
-    if writer is not None:
-        for path in writer.close():
-            _say(args, f"wrote {path}")
-    e = np.array(errs)
-    summary = {"frames": len(e), "median_error_px": round(float(np.median(e)), 3), "max_error_px":
-               round(float(e.max()), 3), "misses": int(np.isinf(e).sum()), "backend": det.backend,
-               "device": det.device.alias if det.device is not None else "cpu"}
-    print(json.dumps({"summary": summary}) if args.json else
-          f"{summary['frames']} frames: median error {summary['median_error_px']:.2f} px, "
-          f"max {summary['max_error_px']:.2f} px, misses {summary['misses']} ({det.backend} on {summary['device']})")
-    return 0
 
 
 # ----------------------------------------------------------------------------- detect
@@ -463,16 +576,22 @@ class DetectRun:
         bar = _Progress(a, self.sources)
         t0 = time.perf_counter()
         stopped = ""
+        stop = stop_of(a)
         try:
+            stop.armed = True
             for n, frame in enumerate(iter_frames(self.sources, timeout_s=a.timeout)):
-                if a.max_frames is not None and n >= a.max_frames:
+                if stop.requested or (a.max_frames is not None and n >= a.max_frames):
                     break
                 more = self._one(frame, bar)
                 bar.step()
                 if not more:
                     stopped = "stopped at the first damaged frame (--strict)" if a.strict else "window closed"
                     break
+        except KeyboardInterrupt:  # a live stream that sent nothing, or a second Ctrl-C
+            if not stop.requested:
+                raise
         finally:
+            stop.armed = False
             bar.close()
             written = self.writer.close() if self.writer is not None else []
             if self.window is not None:
@@ -482,7 +601,11 @@ class DetectRun:
         else:
             for path in written:
                 self.say(f"wrote {path}")
-        if stopped:
+        if stop.requested:
+            n = len(self.ms) + self.n_damaged
+            print(f"vpaccel: {stop.notice(f'stopped after {n} frame' + ('' if n == 1 else 's'))}",
+                  file=sys.stderr, flush=True)  # even with -q
+        elif stopped:
             self.say(stopped)
         self._summary(time.perf_counter() - t0)
         return 1 if self.n_damaged else 0
@@ -625,6 +748,39 @@ def _bench_cases(args, B, PRESETS_):
                   warp_cpu_max_mpx=B.WARP_CPU_MAX_MPX if args.full else 0.2)
 
 
+class _Stopped(Exception):
+    """Raised from a progress callback to end a library loop where a stop was asked for."""
+
+
+def _bench_run(args, B, cases, budget, budget_for) -> tuple[list, list, int]:
+    """``B.run_cases`` with a progress line per case; a Ctrl-C ends it after the case in
+    hand with the records so far. Returns (records, failures, cases done)."""
+    stop = stop_of(args)
+    seen: list = []
+
+    def progress(i, n, key, rec, err):
+        seen.append((key, rec, err))
+        if not args.quiet:
+            res = f"FAILED: {err}" if err else f"{rec.median_ms:10.3f} ms (x{rec.rounds})"
+            print(f"[{i:3d}/{n}] {' '.join(key):52s} {res}", file=sys.stderr, flush=True)
+        if stop.requested:
+            raise _Stopped
+
+    try:
+        stop.armed = True
+        records, failures = B.run_cases(cases, budget_s=budget, budget_for=budget_for, progress=progress)
+    except (_Stopped, KeyboardInterrupt):
+        if not stop.requested:
+            raise
+        records = [rec for _, rec, err in seen if err is None]
+        failures = [(key, err) for key, _, err in seen if err is not None]
+        print(f"vpaccel bench: {stop.notice(f'stopped after {len(seen)} of {len(cases)} cases')}",
+              file=sys.stderr, flush=True)
+    finally:
+        stop.armed = False
+    return records, failures, len(seen)
+
+
 def _bench(args) -> int:
     from . import bench as B
     from .stages import PRESETS as PRESETS_
@@ -635,16 +791,13 @@ def _bench(args) -> int:
     def budget_for(key):  # Warp's CPU backend (one core) gets a few rounds only
         return budget if key[2] != "warp-cpu" or args.full else min(budget, 0.05)
 
-    def progress(i, n, key, rec, err):
-        if not args.quiet:
-            res = f"FAILED: {err}" if err else f"{rec.median_ms:10.3f} ms (x{rec.rounds})"
-            print(f"[{i:3d}/{n}] {' '.join(key):52s} {res}", file=sys.stderr, flush=True)
-
     t0 = time.perf_counter()
     machine = B.machine_info()
-    records, failures = B.run_cases(cases, budget_s=budget, budget_for=budget_for, progress=progress)
+    records, failures, done = _bench_run(args, B, cases, budget, budget_for)
     machine["wall_s"] = round(time.perf_counter() - t0, 1)
     command = "vpaccel bench" + (" --full" if args.full else "")
+    if done < len(cases):
+        command += f" (interrupted after {done} of {len(cases)} cases)"
     safe = [{"preset": r.preset, "size": r.size, "backend": r.backend, "frame_ms": round(r.median_ms, 3),
              "v_max_link_m_s": round(B.safe_speed(r.median_ms / 1e3, args.link_ms / 1e3), 3),
              "v_max_onboard_m_s": round(B.safe_speed(r.median_ms / 1e3), 3)} for r in records if r.stage == B.DETECT]

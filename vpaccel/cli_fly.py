@@ -5,7 +5,8 @@ options ``--json``, ``-q``, ``--device``, ``--backend``, ``--preset`` come from 
 Prints the run's errors (Table 6.1's max |x| and |y|), writes the per-frame log
 (``flight.csv``), the summary (``summary.json``) and, with matplotlib, the plots
 (``trajectory.png``, ``vp.png``) into ``--out DIR``; with ``--json`` the last line of
-stdout is the summary as one JSON object.
+stdout is the summary as one JSON object. A Ctrl-C (or SIGTERM) ends the flight after the
+frame in hand, with no summary and nothing written (exit 130, or 143).
 """
 
 from __future__ import annotations
@@ -116,13 +117,32 @@ def run(args: argparse.Namespace) -> int:
     """Fly one run; print the errors (or the JSON summary) and write the outputs."""
     from .sim.flight import Flight
 
+    from .cli import stop_of
+
     config = _config(args)
     quiet = bool(getattr(args, "quiet", False))
     as_json = bool(getattr(args, "json", False))
     bar = _Progress(config.goal_x, config.start_x, enabled=sys.stderr.isatty() and not quiet)
+    stop = stop_of(args)
+    seen = [0]
+
+    def progress(k: int, row: dict) -> None:
+        seen[0] = k + 1
+        bar(k, row)
+        if stop.requested:  # a flight cut short has no result: stop at this frame's end
+            raise KeyboardInterrupt
+
     try:
-        result = Flight(config).run(progress=bar)
+        stop.armed = True
+        result = Flight(config).run(progress=progress)
+    except KeyboardInterrupt:
+        if not stop.requested:
+            raise
+        print(f"\nvpaccel fly: {stop.notice(f'flight cut short after {seen[0]} frames; nothing written')}",
+              file=sys.stderr, flush=True)
+        return stop.code
     finally:
+        stop.armed = False
         bar.close()
     written = _write_outputs(result, args.out, not args.no_plots) if args.out else []
     s = result.summary

@@ -147,60 +147,95 @@ def _overlay(frame, det, upd, pose, K, dist):
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``vpaccel track``; returns the exit code (user mistakes raise ValueError)."""
-    _check(args)
-    from .detector import Detector
-    from .io import iter_frames
-    from .track import VPTracker
+    """Run ``vpaccel track``; returns the exit code (user mistakes raise ValueError).
 
-    as_json = bool(getattr(args, "json", False))
-    quiet = bool(getattr(args, "q", False) or getattr(args, "quiet", False))
-    preset = getattr(args, "preset", None) or "default"
-    det_obj = tracker = K = dist = writer = shape = None
-    pose = None
-    n = damaged = 0
+    A Ctrl-C (or SIGTERM) stops the run after the frame in hand: the ``--out`` video is
+    closed with every frame reported, and ``vpaccel`` exits 130 (143).
+    """
+    _check(args)
+    from .cli import stop_of
+
+    run_ = _Run(args)
+    stop = stop_of(args)
     try:
-        for i, fr in enumerate(iter_frames([args.source])):
-            if args.max_frames and i >= args.max_frames:
-                break
+        stop.armed = True
+        run_.frames(stop)
+    except KeyboardInterrupt:  # a second Ctrl-C: still close the video
+        if not stop.requested:
+            raise
+    finally:
+        stop.armed = False
+        if run_.writer is not None:
+            run_.writer.release()
+    if stop.requested:
+        print(f"vpaccel track: {stop.notice(f'stopped after {run_.n + run_.damaged} frames')}", file=sys.stderr,
+              flush=True)
+    elif run_.n == 0:
+        raise ValueError(f"`source` {args.source!r} gave no frames")
+    if args.out and not run_.quiet and run_.n:
+        print(f"wrote {args.out} ({run_.n} frames)", file=sys.stderr)
+    return 1 if run_.damaged else 0  # as ``detect``: damaged input is exit 1, its good frames kept
+
+
+class _Run:
+    """One ``vpaccel track`` run: the detector, tracker and writer, made at the first frame."""
+
+    def __init__(self, args):
+        self.args = args
+        self.as_json = bool(getattr(args, "json", False))
+        self.quiet = bool(getattr(args, "q", False) or getattr(args, "quiet", False))
+        self.preset = getattr(args, "preset", None) or "default"
+        self.det = self.tracker = self.K = self.dist = self.writer = self.shape = self.pose = None
+        self.n = self.damaged = 0
+
+    def frames(self, stop) -> None:
+        """Every frame of the source, until it ends, ``--max-frames`` or a stop."""
+        from .io import iter_frames
+
+        for i, fr in enumerate(iter_frames([self.args.source])):
+            if stop.requested or (self.args.max_frames and i >= self.args.max_frames):
+                return
             if not fr.ok:  # damaged or unreadable: named, skipped, never tracked as clean
-                damaged += 1
+                self.damaged += 1
                 print(f"vpaccel track: {fr.name}: {fr.damaged}; skipped", file=sys.stderr)
-                if as_json:
+                if self.as_json:
                     print(json.dumps({"frame": fr.name, "damaged": fr.damaged, "skipped": True}), flush=True)
                 continue
-            name, frame = fr.name, fr.image
-            t0 = time.perf_counter()
-            if det_obj is None:
-                shape = frame.shape
-                K, dist = _camera(args, frame.shape)
-                det_obj = Detector(frame.shape, device=getattr(args, "device", None), preset=preset,
-                                   backend=getattr(args, "backend", None) or "auto", camera=K)
-                tracker = VPTracker(frame.shape[:2], mode=args.mode, camera=K, dt=1.0 / args.fps)
-            elif frame.shape != shape:
-                raise ValueError(f"`source` frames must all have one size; frame {name} is {frame.shape}")
-            det = det_obj.detect(frame)
-            upd = tracker.step(det)
-            cam = K if dist is None else (K, dist)
-            pose = _pose(det, cam, args.width, upd, pose, args.fps)
-            ms = (time.perf_counter() - t0) * 1e3
-            rec = _record(name, det, upd, pose, ms)
-            if as_json:
-                print(json.dumps(rec), flush=True)
-            elif not quiet:
-                print(_text(rec), flush=True)
-            if args.out:
-                writer = writer or _open_writer(args.out, args.fps, frame.shape)
-                writer.write(_overlay(frame, det, upd, pose, K, dist))
-            n += 1
-    finally:
-        if writer is not None:
-            writer.release()
-    if n == 0:
-        raise ValueError(f"`source` {args.source!r} gave no frames")
-    if args.out and not quiet:
-        print(f"wrote {args.out} ({n} frames)", file=sys.stderr)
-    return 1 if damaged else 0  # as ``detect``: damaged input is exit 1, its good frames kept
+            self.one(fr.name, fr.image)
+
+    def _setup(self, frame) -> None:
+        from .detector import Detector
+        from .track import VPTracker
+
+        a = self.args
+        self.shape = frame.shape
+        self.K, self.dist = _camera(a, frame.shape)
+        self.det = Detector(frame.shape, device=getattr(a, "device", None), preset=self.preset,
+                            backend=getattr(a, "backend", None) or "auto", camera=self.K)
+        self.tracker = VPTracker(frame.shape[:2], mode=a.mode, camera=self.K, dt=1.0 / a.fps)
+
+    def one(self, name: str, frame) -> None:
+        """Detect, track, report and write one frame."""
+        a = self.args
+        t0 = time.perf_counter()
+        if self.det is None:
+            self._setup(frame)
+        elif frame.shape != self.shape:
+            raise ValueError(f"`source` frames must all have one size; frame {name} is {frame.shape}")
+        det = self.det.detect(frame)
+        upd = self.tracker.step(det)
+        cam = self.K if self.dist is None else (self.K, self.dist)
+        self.pose = _pose(det, cam, a.width, upd, self.pose, a.fps)
+        ms = (time.perf_counter() - t0) * 1e3
+        rec = _record(name, det, upd, self.pose, ms)
+        if self.as_json:
+            print(json.dumps(rec), flush=True)
+        elif not self.quiet:
+            print(_text(rec), flush=True)
+        if a.out:
+            self.writer = self.writer or _open_writer(a.out, a.fps, frame.shape)
+            self.writer.write(_overlay(frame, det, upd, self.pose, self.K, self.dist))
+        self.n += 1
 
 
 def _open_writer(path, fps, shape):

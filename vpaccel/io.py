@@ -302,7 +302,14 @@ class _StderrTap:
             self._file = None
 
 
+#: How many times the main thread is waiting in :func:`_interruptibly` (0 or 1): a signal
+#: handler that defers Ctrl-C to the end of a frame (``vpaccel.cli.Stop``) reads it to stop at
+#: once instead while a live stream sends nothing.
+_main_waits = 0
+
+
 def _interruptibly(fn, *args):
+    global _main_waits
     box: dict = {}
 
     def work():
@@ -313,8 +320,13 @@ def _interruptibly(fn, *args):
 
     t = threading.Thread(target=work, name="vpaccel-capture", daemon=True)
     t.start()
-    while t.is_alive():
-        t.join(0.05)  # a timed join lets KeyboardInterrupt through
+    main = threading.current_thread() is threading.main_thread()
+    _main_waits += main
+    try:
+        while t.is_alive():
+            t.join(0.05)  # a timed join lets KeyboardInterrupt through
+    finally:
+        _main_waits -= main
     if "error" in box:
         raise box["error"]
     return box["result"]
