@@ -187,6 +187,38 @@ def test_regression_a_name_too_long_is_a_named_error():
         IO.expand_sources(["a" * 300 + ".png"])
 
 
+
+_IGNORING_SIGINT = ("import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+                    "os.execv(sys.executable, sys.argv[1:])")  # as `cmd &` in a script starts cmd
+
+
+def test_regression_the_sigint_cases_of_a_background_run(tmp_path):
+    """Regression: the full run of 20:27, started as a background job, had SIGINT ignored,
+    and so had every CLI it started: all six SIGINT cases ran on (exit 0, or past the 30 s
+    wait) and were reported as CLI defects. The harness now gives its children a SIGINT
+    they can receive, and the case here stops with 130 as it does in the foreground."""
+    img = np.full((72, 128, 3), 70, np.uint8)
+    cv2.line(img, (64, 20), (0, 71), (255, 255, 255), 2)
+    vw = cv2.VideoWriter(str(tmp_path / "long.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (128, 72))
+    for k in range(1500):  # seconds of run: far more than the 0.3 s the case waits
+        vw.write(np.roll(img, k % 7, axis=1))
+    vw.release()
+    script = (f"import importlib.util, json, sys; from pathlib import Path\n"
+              f"spec = importlib.util.spec_from_file_location('hostile_run', {str(ROOT / 'bench' / 'hostile_run.py')!r})\n"
+              "H = importlib.util.module_from_spec(spec); sys.modules['hostile_run'] = H; spec.loader.exec_module(H)\n"
+              f"H._sigint(Path({str(tmp_path)!r}), ['detect', '--json', 'long.avi'], wait_line=True)\n"
+              "with H._sigint_deliverable():\n"
+              "    import subprocess\n"
+              "    child = subprocess.run([sys.executable, '-c', 'import signal; print(signal.getsignal(signal.SIGINT))'],"
+              " capture_output=True, text=True).stdout.strip()\n"
+              "print(json.dumps({'defects': H.DEFECTS, 'outcomes': H.OUTCOMES, 'child': child}))\n")
+    p = subprocess.run([sys.executable, "-c", _IGNORING_SIGINT, sys.executable, "-c", script], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=180)
+    assert p.returncode == 0, p.stderr
+    got = json.loads(p.stdout.splitlines()[-1])
+    assert got["defects"] == [] and got["outcomes"]["cli detect"] == {"SIGINT: 130": 1}, got
+    assert got["child"] == "<built-in function default_int_handler>"
+
 # ----------------------------------------------------------------------------- named errors
 
 
