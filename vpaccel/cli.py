@@ -27,11 +27,12 @@ import signal
 import sys
 import threading
 import time
+import warnings
 from typing import Callable, Sequence
 
 from . import __version__
 
-__all__ = ["main", "COMMANDS", "COMMON_OPTIONS", "Stop", "stop_of"]
+__all__ = ["main", "COMMANDS", "COMMON_OPTIONS", "Stop", "stop_of", "device_words"]
 
 PRESETS = ("default", "thesis")  # kept equal to vpaccel.stages.PRESETS (a test checks)
 BACKENDS = ("auto", "warp", "reference")
@@ -307,6 +308,29 @@ def _say(args, text: str, *, level: int = 0) -> None:
     print(f"vpaccel: {text}", file=sys.stderr, flush=True)
 
 
+def device_words(device: str | None) -> str:
+    """``--device`` in words for ``-v``: the one given, or what ``device=None`` picks and why
+    (``device cpu (auto: no CUDA driver or device on this machine)``)."""
+    if device:
+        return f"device {device}"
+    from .devices import default_device_choice
+
+    try:
+        dev, why = default_device_choice()
+    except (ValueError, TypeError) as exc:  # a bad $VPACCEL_DEVICE: the run itself will say so
+        return f"device auto ({exc})"
+    return f"device {dev} (auto: {why})"
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A library warning (an unwritable kernel cache, a huge frame on the thesis preset) as
+    one ``vpaccel: warning:`` line, without the source line Python shows."""
+    try:
+        print(f"vpaccel: warning: {message}", file=sys.stderr if file is None else file, flush=True)
+    except (OSError, ValueError):
+        pass
+
+
 def _error(args, cmd: str | None, text: str, code: int) -> int:
     if getattr(args, "debug", False):
         import traceback
@@ -334,7 +358,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         args._stop = stop
-        with stop:
+        with stop, warnings.catch_warnings():
+            if not getattr(args, "debug", False):  # --debug: Python's own form, with the source line
+                warnings.showwarning = _one_line_warning
             code = args._run(args)
         sys.stdout.flush()
         return stop.code if stop.requested else int(code or 0)
@@ -396,8 +422,8 @@ def _demo(args) -> int:
     camera = Camera.ardrone2(w, h)
     poses = sideways_sweep(corridor, n_frames=args.frames)
     det = Detector((h, w, 3), device=args.device, preset=args.preset, backend=args.backend)
-    _say(args, f"{det.backend} backend on {det.device.alias if det.device is not None else 'cpu'}, "
-         f"preset {args.preset}", level=1)
+    _say(args, f"{device_words(args.device)}; {det.backend} backend on "
+         f"{det.device.alias if det.device is not None else 'cpu'}, preset {args.preset}", level=1)
     stop = stop_of(args)
     errs: list = []
     try:
@@ -572,7 +598,7 @@ class DetectRun:
 
         a = self.args
         self.say(f"{len(self.sources)} source(s); preset {a.preset}, backend {a.backend}, "
-                 f"device {a.device or 'auto'}", level=1)
+                 f"{device_words(a.device)}", level=1)
         bar = _Progress(a, self.sources)
         t0 = time.perf_counter()
         stopped = ""

@@ -123,6 +123,11 @@ def run(args: argparse.Namespace) -> int:
     quiet = bool(getattr(args, "quiet", False))
     as_json = bool(getattr(args, "json", False))
     bar = _Progress(config.goal_x, config.start_x, enabled=sys.stderr.isatty() and not quiet)
+    if not quiet and getattr(args, "verbose", 0) >= 1:
+        from .cli import device_words
+
+        print(f"vpaccel fly: {device_words(config.device)}; backend {config.backend}, preset {config.preset}, "
+              f"{config.resolution[0]}x{config.resolution[1]}", file=sys.stderr, flush=True)
     stop = stop_of(args)
     seen = [0]
 

@@ -213,6 +213,13 @@ class _Run:
         self.det = Detector(frame.shape, device=getattr(a, "device", None), preset=self.preset,
                             backend=getattr(a, "backend", None) or "auto", camera=self.K)
         self.tracker = VPTracker(frame.shape[:2], mode=a.mode, camera=self.K, dt=1.0 / a.fps)
+        if not self.quiet and getattr(a, "verbose", 0) >= 1:
+            from .cli import device_words
+
+            d = self.det
+            print(f"vpaccel track: {device_words(getattr(a, 'device', None))}; detector for {frame.shape[1]}x"
+                  f"{frame.shape[0]}: {d.backend} backend on {d.device.alias if d.device is not None else 'cpu'}, "
+                  f"working size {d.work_shape[1]}x{d.work_shape[0]}, tracker {a.mode}", file=sys.stderr, flush=True)
 
     def one(self, name: str, frame) -> None:
         """Detect, track, report and write one frame."""

@@ -17,14 +17,16 @@ never prints Warp's "CUDA driver not found" line for it).
 
 The Warp kernel cache is Warp's default (``~/.cache/warp/<version>``) unless
 ``$VPACCEL_KERNEL_CACHE`` names another folder. A cache folder that cannot be written
-falls back to a fresh temporary folder, with a warning. Warp's banner and module-load
-lines are not printed (log level WARNING).
+falls back to a fresh temporary folder of the process (removed at exit), with a warning.
+Warp's banner and module-load lines are not printed (log level WARNING).
 """
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import os
+import shutil
 import sys
 import tempfile
 import threading
@@ -39,6 +41,7 @@ __all__ = [
     "init",
     "resolve_device",
     "default_device",
+    "default_device_choice",
     "cuda_devices",
     "is_warp_array",
     "cuda_driver_devices",
@@ -84,7 +87,10 @@ def _kernel_cache_dir(wp) -> str | None:
             probe = os.path.join(os.path.expanduser("~"), ".cache", "warp")
     if _writable_dir(probe):
         return chosen
+    # A fresh folder of this process only (mode 0700): a fixed name in /tmp could be made
+    # by another user first, and Warp loads compiled code from its cache. Removed at exit.
     fallback = tempfile.mkdtemp(prefix="vpaccel-warp-cache-")
+    atexit.register(shutil.rmtree, fallback, ignore_errors=True)
     warnings.warn(f"Warp's kernel cache {probe!r} cannot be written; using {fallback!r} for this process "
                   f"(set ${KERNEL_CACHE_ENV} to a writable folder to keep compiled kernels)", RuntimeWarning,
                   stacklevel=3)
@@ -150,11 +156,23 @@ def cuda_devices() -> list[str]:
 def default_device() -> str:
     """The device used for host (numpy) input when ``device=None``: ``$VPACCEL_DEVICE``,
     else the first CUDA device when CUDA works, else ``"cpu"``."""
+    return default_device_choice()[0]
+
+
+def default_device_choice() -> tuple[str, str]:
+    """``(device, why)``: what :func:`default_device` picks and the reason, in words (for
+    ``vpaccel -v``): ``$VPACCEL_DEVICE``, CUDA working, no CUDA driver, or a driver whose
+    devices Warp cannot use."""
     env = os.environ.get(DEVICE_ENV)
     if env:
-        return device_name(env)
+        return device_name(env), f"${DEVICE_ENV}={env}"
+    n = cuda_driver_devices()
+    if not n:
+        return "cpu", "no CUDA driver or device on this machine"
     cuda = cuda_devices()
-    return cuda[0] if cuda else "cpu"
+    if not cuda:
+        return "cpu", f"the CUDA driver reports {n} device(s), but Warp cannot use CUDA"
+    return cuda[0], f"CUDA works ({len(cuda)} device(s))"
 
 
 def _check_device_arg(device: Any) -> str:
