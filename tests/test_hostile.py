@@ -14,6 +14,7 @@ import os
 import re
 import subprocess
 import sys
+import textwrap
 import threading
 from pathlib import Path
 
@@ -203,15 +204,19 @@ def test_regression_the_sigint_cases_of_a_background_run(tmp_path):
     for k in range(1500):  # seconds of run: far more than the 0.3 s the case waits
         vw.write(np.roll(img, k % 7, axis=1))
     vw.release()
-    script = (f"import importlib.util, json, sys; from pathlib import Path\n"
-              f"spec = importlib.util.spec_from_file_location('hostile_run', {str(ROOT / 'bench' / 'hostile_run.py')!r})\n"
-              "H = importlib.util.module_from_spec(spec); sys.modules['hostile_run'] = H; spec.loader.exec_module(H)\n"
-              f"H._sigint(Path({str(tmp_path)!r}), ['detect', '--json', 'long.avi'], wait_line=True)\n"
-              "with H._sigint_deliverable():\n"
-              "    import subprocess\n"
-              "    child = subprocess.run([sys.executable, '-c', 'import signal; print(signal.getsignal(signal.SIGINT))'],"
-              " capture_output=True, text=True).stdout.strip()\n"
-              "print(json.dumps({'defects': H.DEFECTS, 'outcomes': H.OUTCOMES, 'child': child}))\n")
+    script = textwrap.dedent(f"""
+        import importlib.util, json, subprocess, sys
+        from pathlib import Path
+        spec = importlib.util.spec_from_file_location("hostile_run", {str(ROOT / "bench" / "hostile_run.py")!r})
+        H = importlib.util.module_from_spec(spec)
+        sys.modules["hostile_run"] = H
+        spec.loader.exec_module(H)
+        H._sigint(Path({str(tmp_path)!r}), ["detect", "--json", "long.avi"], wait_line=True)
+        with H._sigint_deliverable():
+            child = subprocess.run([sys.executable, "-c", "import signal; print(signal.getsignal(signal.SIGINT))"],
+                                   capture_output=True, text=True).stdout.strip()
+        print(json.dumps({{"defects": H.DEFECTS, "outcomes": H.OUTCOMES, "child": child}}))
+    """)
     p = subprocess.run([sys.executable, "-c", _IGNORING_SIGINT, sys.executable, "-c", script], cwd=tmp_path,
                        capture_output=True, text=True, timeout=180)
     assert p.returncode == 0, p.stderr

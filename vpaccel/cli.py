@@ -7,10 +7,10 @@ a missing input); 130 interrupted (Ctrl-C, SIGINT), 143 stopped by SIGTERM. A us
 ends in one line on stderr that names the argument; ``--debug`` shows the traceback. A closed
 pipe (``| head``) ends quietly.
 
-Ctrl-C (or SIGTERM) during a frame loop stops the run after the frame in hand: its outputs
+Ctrl-C (or SIGTERM) once frames flow stops the run after the frame in hand: its outputs
 are closed (the ``--out`` video holds every frame reported), the summary is printed, and
-the exit status is 130 (143). Before the loop starts, while a live stream sends nothing, and
-on a second Ctrl-C, the command stops at once (:class:`Stop`).
+the exit status is 130 (143). Before the first frame is done, while a live stream sends
+nothing, and on a second Ctrl-C, the command stops at once (:class:`Stop`).
 
 Nothing heavy is imported here at module level (no Warp, no OpenCV, no detector): each
 subcommand imports what it needs when it runs, so ``vpaccel --help`` answers at once.
@@ -228,12 +228,13 @@ def build_parser() -> argparse.ArgumentParser:
 class Stop:
     """What a SIGINT (Ctrl-C) or a SIGTERM asks of the running command.
 
-    The first signal sets :attr:`signum`. While a command's frame loop runs (:attr:`armed`)
-    that is all it does: the loop ends after the frame in hand, closes its outputs and
-    prints its summary, and :func:`main` exits ``128 + signum`` (130, or 143 for SIGTERM).
-    Outside the loop (imports, setup, Warp's first compile), while the loop waits on a
-    live stream that sends nothing (``vpaccel.io``'s interruptible reads), and on a second
-    signal, the handler raises ``KeyboardInterrupt`` at once.
+    The first signal sets :attr:`signum`. Once a command's first frame is done (it sets
+    :attr:`armed`) that is all it does: the loop ends after the frame in hand, closes its
+    outputs and prints its summary, and :func:`main` exits ``128 + signum`` (130, or 143
+    for SIGTERM). Before that (imports, setup, the first frame with Warp's first compile,
+    which may take a minute), while the loop waits on a live stream that sends nothing
+    (``vpaccel.io``'s interruptible reads), and on a second signal, the handler raises
+    ``KeyboardInterrupt`` at once; the command still closes what it opened and sums up.
 
     A flag and not an exception inside the loop: an exception raised between two bytecodes
     may land in a finaliser (an array's ``__del__``), where Python prints and drops it and
@@ -427,7 +428,6 @@ def _demo(args) -> int:
     stop = stop_of(args)
     errs: list = []
     try:
-        stop.armed = True
         _demo_frames(args, det, corridor, camera, poses, writer, errs, stop)
     except KeyboardInterrupt:  # a second Ctrl-C: the frames so far are still closed and summed up
         if not stop.requested:
@@ -467,6 +467,7 @@ def _demo_frames(args, det, corridor, camera, poses, writer, errs: list, stop: S
         t0 = time.perf_counter()
         d = det.detect(frame.image)
         ms = (time.perf_counter() - t0) * 1e3
+        stop.armed = True  # detections flow: a Ctrl-C now ends the sweep after this frame's outputs
         rec = _record(f"sweep:{i}", d, ms, truth=frame.truth.vp)
         errs.append(np.inf if rec["error_px"] is None else rec["error_px"])
         if not args.quiet or args.json:
@@ -592,6 +593,7 @@ class DetectRun:
         self.window = _Window() if args.show else None
         self.ms: list = []
         self.n_vp = self.n_miss = self.n_damaged = 0
+        self.stop = stop_of(args)
 
     def run(self) -> int:
         from .io import iter_frames
@@ -602,9 +604,8 @@ class DetectRun:
         bar = _Progress(a, self.sources)
         t0 = time.perf_counter()
         stopped = ""
-        stop = stop_of(a)
+        stop = self.stop
         try:
-            stop.armed = True
             for n, frame in enumerate(iter_frames(self.sources, timeout_s=a.timeout)):
                 if stop.requested or (a.max_frames is not None and n >= a.max_frames):
                     break
@@ -651,6 +652,7 @@ class DetectRun:
         t0 = time.perf_counter()
         det = self.detect_fn(frame.image)
         ms = (time.perf_counter() - t0) * 1e3
+        self.stop.armed = True  # detections flow: a Ctrl-C now ends the run after this frame's outputs
         self.ms.append(ms)
         if det.vp is None:
             self.n_miss += 1
@@ -786,6 +788,7 @@ def _bench_run(args, B, cases, budget, budget_for) -> tuple[list, list, int]:
 
     def progress(i, n, key, rec, err):
         seen.append((key, rec, err))
+        stop.armed = True  # after the first case (and its compiles): stop after the case in hand
         if not args.quiet:
             res = f"FAILED: {err}" if err else f"{rec.median_ms:10.3f} ms (x{rec.rounds})"
             print(f"[{i:3d}/{n}] {' '.join(key):52s} {res}", file=sys.stderr, flush=True)
@@ -793,7 +796,6 @@ def _bench_run(args, B, cases, budget, budget_for) -> tuple[list, list, int]:
             raise _Stopped
 
     try:
-        stop.armed = True
         records, failures = B.run_cases(cases, budget_s=budget, budget_for=budget_for, progress=progress)
     except (_Stopped, KeyboardInterrupt):
         if not stop.requested:

@@ -133,12 +133,12 @@ def run(args: argparse.Namespace) -> int:
 
     def progress(k: int, row: dict) -> None:
         seen[0] = k + 1
+        stop.armed = True  # after the first frame (and the first compiles): stop at a frame's end
         bar(k, row)
         if stop.requested:  # a flight cut short has no result: stop at this frame's end
             raise KeyboardInterrupt
 
     try:
-        stop.armed = True
         result = Flight(config).run(progress=progress)
     except KeyboardInterrupt:
         if not stop.requested:

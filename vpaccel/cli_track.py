@@ -158,7 +158,6 @@ def run(args: argparse.Namespace) -> int:
     run_ = _Run(args)
     stop = stop_of(args)
     try:
-        stop.armed = True
         run_.frames(stop)
     except KeyboardInterrupt:  # a second Ctrl-C: still close the video
         if not stop.requested:
@@ -201,7 +200,7 @@ class _Run:
                 if self.as_json:
                     print(json.dumps({"frame": fr.name, "damaged": fr.damaged, "skipped": True}), flush=True)
                 continue
-            self.one(fr.name, fr.image)
+            self.one(fr.name, fr.image, stop)
 
     def _setup(self, frame) -> None:
         from .detector import Detector
@@ -221,7 +220,7 @@ class _Run:
                   f"{frame.shape[0]}: {d.backend} backend on {d.device.alias if d.device is not None else 'cpu'}, "
                   f"working size {d.work_shape[1]}x{d.work_shape[0]}, tracker {a.mode}", file=sys.stderr, flush=True)
 
-    def one(self, name: str, frame) -> None:
+    def one(self, name: str, frame, stop) -> None:
         """Detect, track, report and write one frame."""
         a = self.args
         t0 = time.perf_counter()
@@ -230,6 +229,7 @@ class _Run:
         elif frame.shape != self.shape:
             raise ValueError(f"`source` frames must all have one size; frame {name} is {frame.shape}")
         det = self.det.detect(frame)
+        stop.armed = True  # detections flow: a Ctrl-C now ends the run after this frame's outputs
         upd = self.tracker.step(det)
         cam = self.K if self.dist is None else (self.K, self.dist)
         self.pose = _pose(det, cam, a.width, upd, self.pose, a.fps)
