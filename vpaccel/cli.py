@@ -357,9 +357,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = None
     stop = Stop()
     try:
-        args = build_parser().parse_args(argv)
-        args._stop = stop
-        with stop, warnings.catch_warnings():
+        with stop, warnings.catch_warnings():  # first: a Ctrl-C while the parser imports track and fly is ours too
+            args = build_parser().parse_args(argv)
+            args._stop = stop
             if not getattr(args, "debug", False):  # --debug: Python's own form, with the source line
                 warnings.showwarning = _one_line_warning
             code = args._run(args)
