@@ -1117,6 +1117,20 @@ def run_device(quick: bool) -> None:
                  else OUTCOMES[entry].update(["result" if want == "ok" else "usage/input error"]))
 
 
+def _cache_fallback_verdict(err: str, *, must_warn: bool) -> str | None:
+    """An unwritable kernel cache: one ``vpaccel: warning:`` line naming the temporary
+    folder used instead, and that folder gone once the process has ended."""
+    said = [ln for ln in err.splitlines() if "kernel cache" in ln and "cannot be written" in ln]
+    if not said:
+        return "an unwritable kernel cache without a warning" if must_warn else None
+    if len(said) != 1 or not said[0].startswith("vpaccel: warning: "):
+        return f"the cache warning is not one `vpaccel: warning:` line: {said}"
+    m = re.search(r"using '([^']+)'", said[0])
+    if m is None or os.path.exists(m.group(1)):
+        return f"the temporary kernel cache outlived its process: {m.group(1) if m else said[0]}"
+    return None
+
+
 def run_env(quick: bool) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
@@ -1143,9 +1157,9 @@ def run_env(quick: bool) -> None:
             ("env read-only cwd", ["bench", "-q", "--sizes", "256x144", "--backends", "opencv-1t", "--presets", "default",
                                    "--stages", "detect", "--time", "0.01", "--out", "b.json"], {}, "65534", d / "rodir", "error"),
         ]
-        for entry, args, env, user, cwd, want in cases:
+        for k, (entry, args, env, user, cwd, want) in enumerate(cases):
             rc, out, err = _vpaccel(args, cwd=cwd, env=env, user=user)
-            why = _cli_verdict(rc, out, err, want)
+            why = _cli_verdict(rc, out, err, want) or _cache_fallback_verdict(err, must_warn=k < 3)
             what = " ".join(f"{k}={v!r}" for k, v in env.items()) + (" as nobody " if user else " ") + "vpaccel " + " ".join(args)
             (_defect("env", entry, what, why) if why else OUTCOMES[entry].update(["result" if want == "ok" else "usage/input error"]))
         p = subprocess.run([sys.executable, "-c", "import vpaccel, sys; print('warp' in sys.modules)"], cwd=d / "rodir",
@@ -1177,6 +1191,11 @@ def table() -> str:
     return "\n".join(rows)
 
 
+def _inputs() -> int:
+    """Inputs answered so far, over every entry point (``other`` is the table's own sum)."""
+    return sum(n for c in OUTCOMES.values() for k, n in c.items() if k != "other")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--only", default=",".join(SECTIONS), help="comma-separated sections: " + ",".join(SECTIONS))
@@ -1186,10 +1205,20 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     os.environ.setdefault("VPACCEL_KERNEL_CACHE", str(Path(tempfile.gettempdir()) / "vpaccel-hostile-cache"))
     t0 = time.perf_counter()
+    sections = {}
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        print("note: this run inherited SIGINT ignored (a background job); the SIGINT cases restore it for their "
+              "children", file=sys.stderr, flush=True)
     for name in args.only.split(","):
         print(f"== {name}", file=sys.stderr, flush=True)
+        before, n_def, t1 = _inputs(), len(DEFECTS), time.perf_counter()
         SECTIONS[name](args.quick)
+        sections[name] = {"inputs": _inputs() - before, "defects": len(DEFECTS) - n_def,
+                          "seconds": round(time.perf_counter() - t1, 1)}
     print(table())
+    print("\n| section | inputs | defects | seconds |\n|---|---:|---:|---:|")
+    for name, c in sections.items():
+        print(f"| {name} | {c['inputs']} | {c['defects']} | {c['seconds']} |")
     print(f"\n{len(DEFECTS)} defects in {time.perf_counter() - t0:.0f} s"
           f" ({time.strftime('%Y-%m-%d %H:%M')}, `python bench/hostile_run.py {' '.join(argv or sys.argv[1:])}`)")
     for d in DEFECTS[: args.max_defects]:
@@ -1205,7 +1234,8 @@ def main(argv=None) -> int:
               + (" (a known limit: JPEG has no checksum)" if c["clean, pixels differ"] else " (its CRCs catch them)"))
     if args.json:
         Path(args.json).write_text(json.dumps({"outcomes": {k: dict(v) for k, v in OUTCOMES.items()},
-                                               "defects": DEFECTS, "byte_flips": FLIPS}, indent=1))
+                                               "defects": DEFECTS, "byte_flips": FLIPS, "sections": sections},
+                                              indent=1))
     return 1 if DEFECTS else 0
 
 
