@@ -915,11 +915,14 @@ def _first_use_from_threads() -> None:
     """Warp's first use (module load, kernels from the cache) from four threads at once, in a
     fresh process: the answers against one thread's."""
     entry = "threads first Warp use"
-    p = subprocess.run([sys.executable, "-c", _FIRST_USE.format(bench=str(Path(__file__).parent))],
+    # -X faulthandler: a crash (it was seen once, exit -11, on a loaded machine) names its frames
+    p = subprocess.run([sys.executable, "-X", "faulthandler", "-c", _FIRST_USE.format(bench=str(Path(__file__).parent))],
                        capture_output=True, text=True, timeout=600)
     if p.returncode != 0 or p.stdout.strip() != "same":
+        crash = re.split(r"\n(?=Thread 0x|Current thread 0x)", p.stderr)
+        where = [c for c in crash if c.startswith("Current thread")][:1] or [p.stderr.strip().splitlines()[-1:]]
         _defect("threads", entry, "4 threads in a fresh process",
-                f"exit {p.returncode}: {p.stdout.strip()[-200:]} {p.stderr.strip().splitlines()[-1:]}")
+                f"exit {p.returncode}: {p.stdout.strip()[-200:]} {' / '.join(str(where[0]).splitlines()[:6])}")
     else:
         OUTCOMES[entry]["same as serial"] += 4
 
