@@ -154,4 +154,5 @@ def test_stop_keeps_what_the_parent_chose_and_restores_handlers():
 def test_help_states_what_a_ctrl_c_does(capsys):
     assert cli.main(["detect", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
-    assert "130 interrupted (Ctrl-C: stops after the current frame, outputs closed, summary printed)" in text
+    assert ("130 interrupted (Ctrl-C: the run stops after the frame in hand, closes its outputs and prints its "
+            "summary), 143 SIGTERM (the same)") in text

@@ -203,17 +203,21 @@ def _plugins() -> dict:
 
 
 _EXIT_CODES = ("exit codes: 0 ok, 1 runtime failure or damaged input, 2 usage error, 130 interrupted (Ctrl-C: "
-               "stops after the current frame, outputs closed, summary printed), 143 SIGTERM (the same)")
+               "{stop}), 143 SIGTERM (the same)")
+_STOPS = {"": "the run stops after the frame in hand, closes its outputs and prints its summary",
+          "fly": "the flight is cut short after the frame in hand; nothing is written",
+          "bench": "the run stops after the case in hand and reports the cases done", "info": "stops at once"}
 
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="vpaccel", formatter_class=_Help,
                                  description="Vanishing-point detection for corridor flight (NVIDIA Warp, OpenCV).",
-                                 epilog=_EXIT_CODES)
+                                 epilog=_EXIT_CODES.format(stop=_STOPS[""]))
     ap.add_argument("--version", action="version", version=f"vpaccel {__version__}")
     sub = ap.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
     for name, (help_, add, run, common) in {**COMMANDS, **_plugins()}.items():
-        p = sub.add_parser(name, help=help_, description=help_, formatter_class=_Help, epilog=_EXIT_CODES)
+        p = sub.add_parser(name, help=help_, description=help_, formatter_class=_Help,
+                           epilog=_EXIT_CODES.format(stop=_STOPS.get(name, _STOPS[""])))
         for opt in common:
             COMMON_OPTIONS[opt](p)
         if add is not None:
