@@ -916,8 +916,8 @@ def _first_use_from_threads() -> None:
     fresh process: the answers against one thread's."""
     entry = "threads first Warp use"
     # -X faulthandler: a crash (it was seen once, exit -11, on a loaded machine) names its frames
-    p = subprocess.run([sys.executable, "-X", "faulthandler", "-c", _FIRST_USE.format(bench=str(Path(__file__).parent))],
-                       capture_output=True, text=True, timeout=600)
+    code = _FIRST_USE.format(bench=str(Path(__file__).parent))
+    p = subprocess.run([sys.executable, "-X", "faulthandler", "-c", code], capture_output=True, text=True, timeout=600)
     if p.returncode != 0 or p.stdout.strip() != "same":
         crash = re.split(r"\n(?=Thread 0x|Current thread 0x)", p.stderr)
         where = [c for c in crash if c.startswith("Current thread")][:1] or [p.stderr.strip().splitlines()[-1:]]
