@@ -764,12 +764,44 @@ def _cli_special(d: Path) -> None:
             OUTCOMES["cli " + args[0]]["closed pipe: quiet"] += 1
 
 
+@contextlib.contextmanager
+def _sigint_deliverable():
+    """Children started inside get SIGINT with its default action, whatever this process got.
+
+    A process inherits ignored signals and its signal mask. A job started with ``&`` by a
+    shell without job control (a script, ``cmd | tee log &``) has SIGINT ignored, and so has
+    every child it starts: Python then installs no KeyboardInterrupt handler, and the SIGINT
+    the test sends is dropped (the run goes on to its end, exit 0, or past the timeout). The
+    full run of 2026-12-15 20:27 met exactly that: all six SIGINT cases. Here SIGINT gets a
+    handler for the moment of the fork (a handled signal is reset to its default by exec),
+    and is unblocked.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.getsignal(signal.SIGINT)
+    blocked = signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    if old == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    if blocked:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT])
+    try:
+        yield
+    finally:
+        if blocked:
+            signal.pthread_sigmask(signal.SIG_BLOCK, [signal.SIGINT])
+        if old == signal.SIG_IGN:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _sigint(d: Path, args: list, *, wait_line: bool) -> None:
     """SIGINT in the middle of a run: exit 130, the lines so far flushed, no traceback."""
-    p = subprocess.Popen([sys.executable, "-m", "vpaccel", *args], cwd=d, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+    with _sigint_deliverable():
+        p = subprocess.Popen([sys.executable, "-m", "vpaccel", *args], cwd=d, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
     first = p.stdout.readline() if wait_line else ""
     time.sleep(0.3 if wait_line else 4.0)
+    ended_first = p.poll() is not None  # then exit 0 would be right: the harness was late
     p.send_signal(signal.SIGINT)
     try:
         rest, err = p.communicate(timeout=30)
@@ -779,12 +811,17 @@ def _sigint(d: Path, args: list, *, wait_line: bool) -> None:
         err = "hang after SIGINT " + err
     lines = [ln for ln in (first + rest).splitlines() if ln.startswith("{")]
     bad = None
-    if "Traceback" in err or "hang" in err:
+    summary = [json.loads(ln)["summary"] for ln in lines if ln.startswith('{"summary"')]
+    if ended_first:
+        bad = f"the run ended (exit {p.returncode}) before the SIGINT was sent: this case's input is too short"
+    elif "Traceback" in err or "hang" in err:
         bad = f"traceback or hang after SIGINT: {err.splitlines()[-1:]}"
     elif p.returncode != 130:
         bad = f"exit {p.returncode} after SIGINT, wanted 130"
     elif wait_line and (not lines or any(json.loads(ln) is None for ln in lines)):
         bad = "no JSON lines flushed before SIGINT"
+    elif args[0] == "detect" and (len(summary) != 1 or summary[0]["frames"] != len(lines) - 1):
+        bad = f"no summary, or one that does not count the {len(lines) - 1} frames reported, after SIGINT: {summary}"
     elif "--out" in args:
         import cv2
 
@@ -878,11 +915,14 @@ def _first_use_from_threads() -> None:
     """Warp's first use (module load, kernels from the cache) from four threads at once, in a
     fresh process: the answers against one thread's."""
     entry = "threads first Warp use"
-    p = subprocess.run([sys.executable, "-c", _FIRST_USE.format(bench=str(Path(__file__).parent))],
-                       capture_output=True, text=True, timeout=600)
+    # -X faulthandler: a crash (it was seen once, exit -11, on a loaded machine) names its frames
+    code = _FIRST_USE.format(bench=str(Path(__file__).parent))
+    p = subprocess.run([sys.executable, "-X", "faulthandler", "-c", code], capture_output=True, text=True, timeout=600)
     if p.returncode != 0 or p.stdout.strip() != "same":
+        crash = re.split(r"\n(?=Thread 0x|Current thread 0x)", p.stderr)
+        where = [c for c in crash if c.startswith("Current thread")][:1] or [p.stderr.strip().splitlines()[-1:]]
         _defect("threads", entry, "4 threads in a fresh process",
-                f"exit {p.returncode}: {p.stdout.strip()[-200:]} {p.stderr.strip().splitlines()[-1:]}")
+                f"exit {p.returncode}: {p.stdout.strip()[-200:]} {' / '.join(str(where[0]).splitlines()[:6])}")
     else:
         OUTCOMES[entry]["same as serial"] += 4
 
@@ -1080,6 +1120,20 @@ def run_device(quick: bool) -> None:
                  else OUTCOMES[entry].update(["result" if want == "ok" else "usage/input error"]))
 
 
+def _cache_fallback_verdict(err: str, *, must_warn: bool) -> str | None:
+    """An unwritable kernel cache: one ``vpaccel: warning:`` line naming the temporary
+    folder used instead, and that folder gone once the process has ended."""
+    said = [ln for ln in err.splitlines() if "kernel cache" in ln and "cannot be written" in ln]
+    if not said:
+        return "an unwritable kernel cache without a warning" if must_warn else None
+    if len(said) != 1 or not said[0].startswith("vpaccel: warning: "):
+        return f"the cache warning is not one `vpaccel: warning:` line: {said}"
+    m = re.search(r"using '([^']+)'", said[0])
+    if m is None or os.path.exists(m.group(1)):
+        return f"the temporary kernel cache outlived its process: {m.group(1) if m else said[0]}"
+    return None
+
+
 def run_env(quick: bool) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
@@ -1106,9 +1160,9 @@ def run_env(quick: bool) -> None:
             ("env read-only cwd", ["bench", "-q", "--sizes", "256x144", "--backends", "opencv-1t", "--presets", "default",
                                    "--stages", "detect", "--time", "0.01", "--out", "b.json"], {}, "65534", d / "rodir", "error"),
         ]
-        for entry, args, env, user, cwd, want in cases:
+        for k, (entry, args, env, user, cwd, want) in enumerate(cases):
             rc, out, err = _vpaccel(args, cwd=cwd, env=env, user=user)
-            why = _cli_verdict(rc, out, err, want)
+            why = _cli_verdict(rc, out, err, want) or _cache_fallback_verdict(err, must_warn=k < 3)
             what = " ".join(f"{k}={v!r}" for k, v in env.items()) + (" as nobody " if user else " ") + "vpaccel " + " ".join(args)
             (_defect("env", entry, what, why) if why else OUTCOMES[entry].update(["result" if want == "ok" else "usage/input error"]))
         p = subprocess.run([sys.executable, "-c", "import vpaccel, sys; print('warp' in sys.modules)"], cwd=d / "rodir",
@@ -1140,6 +1194,11 @@ def table() -> str:
     return "\n".join(rows)
 
 
+def _inputs() -> int:
+    """Inputs answered so far, over every entry point (``other`` is the table's own sum)."""
+    return sum(n for c in OUTCOMES.values() for k, n in c.items() if k != "other")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--only", default=",".join(SECTIONS), help="comma-separated sections: " + ",".join(SECTIONS))
@@ -1149,10 +1208,20 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     os.environ.setdefault("VPACCEL_KERNEL_CACHE", str(Path(tempfile.gettempdir()) / "vpaccel-hostile-cache"))
     t0 = time.perf_counter()
+    sections = {}
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        print("note: this run inherited SIGINT ignored (a background job); the SIGINT cases restore it for their "
+              "children", file=sys.stderr, flush=True)
     for name in args.only.split(","):
         print(f"== {name}", file=sys.stderr, flush=True)
+        before, n_def, t1 = _inputs(), len(DEFECTS), time.perf_counter()
         SECTIONS[name](args.quick)
+        sections[name] = {"inputs": _inputs() - before, "defects": len(DEFECTS) - n_def,
+                          "seconds": round(time.perf_counter() - t1, 1)}
     print(table())
+    print("\n| section | inputs | defects | seconds |\n|---|---:|---:|---:|")
+    for name, c in sections.items():
+        print(f"| {name} | {c['inputs']} | {c['defects']} | {c['seconds']} |")
     print(f"\n{len(DEFECTS)} defects in {time.perf_counter() - t0:.0f} s"
           f" ({time.strftime('%Y-%m-%d %H:%M')}, `python bench/hostile_run.py {' '.join(argv or sys.argv[1:])}`)")
     for d in DEFECTS[: args.max_defects]:
@@ -1168,7 +1237,8 @@ def main(argv=None) -> int:
               + (" (a known limit: JPEG has no checksum)" if c["clean, pixels differ"] else " (its CRCs catch them)"))
     if args.json:
         Path(args.json).write_text(json.dumps({"outcomes": {k: dict(v) for k, v in OUTCOMES.items()},
-                                               "defects": DEFECTS, "byte_flips": FLIPS}, indent=1))
+                                               "defects": DEFECTS, "byte_flips": FLIPS, "sections": sections},
+                                              indent=1))
     return 1 if DEFECTS else 0
 
 
