@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # A device run for batches (issue 8, deliverable 4) and the changes since the last H100 run,
-# most telling first; results under $OUT. Usage: bash bench/device_batch.sh [main|soak|final]
+# most telling first; results under $OUT. Usage: bash bench/device_batch.sh [main|soak|final|check]
 # (main: about 5 minutes; soak: a million frames through batches of 64, about 3-5 minutes;
-# final: the CUDA tests, the 576x324 frame and batch tables, kernel times, then the soak)
+# check: the CUDA tests, the 576x324 frame and batch tables, kernel times; final: check + soak)
 set -uo pipefail
 part=${1:-main}
 out=${OUT:-/tmp/out}; mkdir -p "$out"
@@ -13,14 +13,14 @@ OUT=/tmp/logs timeout 90 bash bench/device_run.sh none > /tmp/install.txt 2>&1
 export PYTHONPATH=/tmp/vp:/tmp/site VPACCEL_KERNEL_CACHE=/tmp/warpcache PYTHONUNBUFFERED=1
 git -C "$repo" log --oneline -1 2>/dev/null
 cd /tmp
-if [ "$part" = main ] || [ "$part" = final ]; then
+if [ "$part" = main ] || [ "$part" = final ] || [ "$part" = check ]; then
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
 # 1. correctness of the new paths on CUDA (batches with stream branches, merge_block, ties)
-(cd "$repo" && OUT=/tmp/logs timeout 110 bash bench/device_run.sh tests -rf -x \
+(cd "$repo" && OUT=/tmp/logs timeout 100 bash bench/device_run.sh tests -rf -x \
     -k "cuda and (test_batch or test_graph or test_vp_device or test_device_lines or find_runs)" \
     2>&1) | tail -15
 # 2. batches against frames one by one
-sizes=576x324,1920x1080; batches=1,16,64; [ "$part" = final ] && sizes=576x324 && batches=16,64
+sizes=576x324,1920x1080; batches=1,16,64; [ "$part" != main ] && sizes=576x324 && batches=16,64
 timeout 130 python3 "$repo/bench/batch_time.py" --sizes $sizes --batches $batches --reps 8 \
     --json "$out/batch.json" 2>&1
 # 3. one frame, after merge_block and the tie rule
