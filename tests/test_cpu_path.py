@@ -78,8 +78,14 @@ def frame_points():
     return rh.compact_edges(edges, gx=gx, gy=gy), edges.shape, gx, gy
 
 
+@pytest.mark.parametrize("dense_share, sparse_max", [(1e9, 20000), (0.0, 20000), (0.0, 10)])
 @pytest.mark.parametrize("radius", [0, 1, 2, 3])
-def test_sparse_chain_peaks_equal_dense_peaks(frame_points, radius):
+def test_sparse_chain_peaks_equal_dense_peaks(monkeypatch, frame_points, radius, dense_share, sparse_max):
+    """The chain's peaks, from sorted votes (few) or counted ones (many; with many cells
+    over the threshold pruned by the dilation first), equal the public ops' on dense
+    accumulators."""
+    monkeypatch.setattr(rh, "_DENSE_SHARE", dense_share)
+    monkeypatch.setattr(rh, "_SPARSE_MAX", sparse_max)
     ep, shape, _, _ = frame_points
     geo = vh.dual_geometry(shape)
     sin2 = vh._gate_sin2(4.0)

@@ -13,9 +13,11 @@ change a result (``tests/test_cpu_path.py`` checks each against brute force):
   ``(|g_u|, |g_v|) <= 1020`` per gate, filled from that function on first use, the signs by
   the gate's exact symmetry (:func:`_gate_lookup`);
   the bins come from a per-geometry table (``S | K``), both spaces in one pass;
-* :func:`hough_lines` keeps no dense accumulators: the sorted flat votes give the voted
-  cells and their counts, written into a padded per-thread scratch accumulator where the
-  window test and the 3x3 neighbourhoods of the few cells over the threshold are read;
+* :func:`hough_lines` keeps no dense accumulators for few votes: the sorted flat votes
+  give the voted cells and their counts, written into a padded per-thread scratch
+  accumulator where the window test and the 3x3 neighbourhoods of the few cells over the
+  threshold are read; many votes (real photos) are counted into dense padded
+  accumulators (``np.bincount``), read the same way;
 * :func:`hough_peaks` tests the window only on the cells over the threshold (a float32
   dilation prunes them first when there are many);
 * refinement: the float64 inlier tests on candidate pairs only (found in float32 with a
@@ -610,18 +612,15 @@ def _scratch(n: int, dtype) -> np.ndarray:
     return buf
 
 
-def _peaks_sparse(buf: np.ndarray, cells: np.ndarray, votes: np.ndarray, cand: np.ndarray, base: int, shape,
-                  pad: int, r: int, k: int, cap: int, how: str):
-    """:func:`_peaks` of one accumulator held sparsely: its voted ``cells`` (sorted flat
-    indices of a layout where it lies from ``base`` with ``pad >= max(r, 1)`` cells of
-    border), their ``votes``, and ``cand`` the indices of those over the threshold, whose
-    votes are written in the zeroed scratch ``buf`` of that layout. The window test reads
-    only those (a cell under the threshold cannot block one over it; neither can the
-    border); the peaks' 3x3 neighbourhoods are looked up in ``cells`` (zero elsewhere, as
-    the kernel's outside)."""
+def _peaks_padded(buf: np.ndarray, at_c: np.ndarray, v: np.ndarray, base: int, shape, pad: int, r: int, k: int,
+                  cap: int, how: str, hood_of):
+    """:func:`_peaks` of one accumulator laid out from ``base`` with ``pad >= max(r, 1)``
+    cells of border: ``at_c`` the flat cells over the threshold (raster order), ``v`` their
+    votes, ``buf`` that layout holding at least those votes (a cell under the threshold
+    cannot block one over it; neither can the zero border), ``hood_of(q)`` the votes of
+    cells ``q`` (zero off the accumulator, as the kernel's outside)."""
     R, C = shape
     Cp = C + 2 * pad
-    at_c, v = cells[cand].astype(np.int64), votes[cand]  # raster order
     if r > 0 and at_c.size:
         dr, dc, before = _window(r)
         off = (dr * Cp + dc)[:, None]
@@ -633,27 +632,70 @@ def _peaks_sparse(buf: np.ndarray, cells: np.ndarray, votes: np.ndarray, cand: n
     n = v.size
     at_c, v = at_c[:cap], v[:cap]
     off3 = (np.array([-1, -1, -1, 0, 0, 0, 1, 1, 1]) * Cp + np.array([-1, 0, 1, -1, 0, 1, -1, 0, 1]))
-    q = at_c[:, None] + off3
-    if cells.size:
-        i = np.minimum(np.searchsorted(cells, q), cells.size - 1)
-        hood = np.where(cells[i] == q, votes[i], 0)
-    else:
-        hood = np.zeros(q.shape, np.int32)
+    hood = hood_of(at_c[:, None] + off3)
     rows, cols = np.divmod(at_c - base, Cp)
     return _finish_peaks(n, np.stack([rows - pad, cols - pad], axis=1), v, hood, k, how, (R, C))
+
+
+def _peaks_sparse(buf: np.ndarray, cells: np.ndarray, votes: np.ndarray, cand: np.ndarray, base: int, shape,
+                  pad: int, r: int, k: int, cap: int, how: str):
+    """:func:`_peaks_padded` of one accumulator held sparsely: its voted ``cells`` (sorted
+    flat indices), their ``votes``, and ``cand`` the indices of those over the threshold,
+    whose votes are written in the zeroed scratch ``buf`` of that layout; the peaks' 3x3
+    neighbourhoods are looked up in ``cells``."""
+
+    def hood_of(q):
+        if not cells.size:
+            return np.zeros(q.shape, np.int32)
+        i = np.minimum(np.searchsorted(cells, q), cells.size - 1)
+        return np.where(cells[i] == q, votes[i], 0)
+
+    return _peaks_padded(buf, cells[cand].astype(np.int64), votes[cand], base, shape, pad, r, k, cap, how, hood_of)
 
 
 # most cells over the threshold for the chain's sparse peak search (else dense accumulators)
 _SPARSE_MAX = 20000
 
+# votes per cell of the padded accumulators from which the chain counts them in a dense
+# accumulator (``np.bincount``) rather than by sorting them: the chain's votes to peaks,
+# A/B on one core, 576x324: 0.79x on real photos (YUD cropped to 16:9, ~14k edge points,
+# ~590k votes), 1.10x on the renders (~3k points, 134k votes); equal at ~4k points, ~0.2
+# votes per cell (bench/NOTES-cpu.md)
+_DENSE_SHARE = 0.2
+
+
+def _peaks_counted(acc: np.ndarray, geo: DualGeometry, pad: int, t: int, r: int, k: int, cap: int, how: str):
+    """Peaks of both spaces from their padded accumulators ``acc`` laid end to end (the
+    layout of :func:`_bin_table`)."""
+    (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
+    n0 = (R0 + 2 * pad) * (C0 + 2 * pad)
+    at = np.flatnonzero(acc >= t)  # raster order
+    if at.size > _SPARSE_MAX:  # the window tests of every candidate would be large: prune them first
+        spaces = (acc[:n0].reshape(R0 + 2 * pad, C0 + 2 * pad), acc[n0:].reshape(R1 + 2 * pad, C1 + 2 * pad))
+        return tuple(_peaks(a[pad:-pad, pad:-pad], t, r, k, cap, how) for a in spaces)
+    v = acc.take(at).astype(np.int32)
+    cut = int(np.searchsorted(at, n0))
+
+    def hood_of(q):
+        return acc.take(q).astype(np.int32)
+
+    return (_peaks_padded(acc, at[:cut], v[:cut], 0, (R0, C0), pad, r, k, cap, how, hood_of),
+            _peaks_padded(acc, at[cut:], v[cut:], n0, (R1, C1), pad, r, k, cap, how, hood_of))
+
 
 def _dual_peaks(pts, grads, geo: DualGeometry, sin2, gate_deg, t, r, k, cap, how):
-    """Peaks of both spaces, without dense accumulators when the bin table applies: the
-    sorted flat votes (in padded accumulators) give the voted cells and their counts."""
+    """Peaks of both spaces by the bin table when it applies: the votes counted in dense
+    padded accumulators when they are many, else sorted (the voted cells and their counts,
+    without dense accumulators)."""
     pad = max(r, 1)
     table = _bin_table(geo, pad) if pts.shape[0] else None
     if table is not None:
         flat = _votes_table(pts, grads, geo, table, sin2, gate_deg)
+        (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
+        n0 = (R0 + 2 * pad) * (C0 + 2 * pad)
+        ncell = n0 + (R1 + 2 * pad) * (C1 + 2 * pad)
+        if flat.size >= _DENSE_SHARE * ncell:
+            return _peaks_counted(np.bincount(flat, minlength=ncell), geo, pad, t, r, k, cap, how)
         flat.sort()  # in place: the votes are this function's own array
         # run lengths: the breaks between cells, with both ends, in one boolean pass
         brk = np.empty(flat.size + 1, bool)
@@ -664,10 +706,8 @@ def _dual_peaks(pts, grads, geo: DualGeometry, sin2, gate_deg, t, r, k, cap, how
         votes = np.diff(starts).astype(np.int32)
         cand = np.flatnonzero(votes >= t)
         if cand.size <= _SPARSE_MAX:
-            (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
-            n0 = (R0 + 2 * pad) * (C0 + 2 * pad)
             # a cell has at most one vote per point
-            buf = _scratch(n0 + (R1 + 2 * pad) * (C1 + 2 * pad), np.int16 if pts.shape[0] < 2**15 else np.int32)
+            buf = _scratch(ncell, np.int16 if pts.shape[0] < 2**15 else np.int32)
             at = cells[cand]
             buf[at] = votes[cand]
             try:
