@@ -402,19 +402,31 @@ def _both(pts, grads):
     return u, v, np.concatenate([gx, gy]), np.concatenate([gy, gx])
 
 
-def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.ndarray:
-    """Flat indices (both spaces end to end) of every vote, by the bin table."""
-    K, J = geo.slopes, 2 * geo.slopes + 1
+def _vote_intervals(pts, grads, geo: DualGeometry, sin2, gate_deg):
+    """Each (point, space) entry's row of the bin table, ``v K / S`` (int32) and its
+    passing slopes ``klo..khi`` (the gate's extra pairs ``pi``, ``pk`` apart)."""
+    K = geo.slopes
     n = pts.shape[0]
     u, v, gu, gv = _both(pts, grads)
     row = u.astype(np.int64)
     row[n:] += geo.width  # the steep space's rows of the table
     vq = v.astype(np.int32) * np.int32(K // geo.step)
     if sin2 is None:
+        full = np.full(2 * n, K, np.int64)
+        none = np.zeros(0, np.int64)
+        return row, vq, -full, full, none, none
+    return (row, vq) + tuple(_gate_lookup(gu, gv, K, sin2, gate_deg))
+
+
+def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.ndarray:
+    """Flat indices (both spaces end to end) of every vote, by the bin table."""
+    K, J = geo.slopes, 2 * geo.slopes + 1
+    if sin2 is None:
+        row, vq = _vote_intervals(pts, grads, geo, sin2, gate_deg)[:2]
         out = table.reshape(-1, J)[row]
         out += vq[:, None]
         return out.ravel()
-    klo, khi, pi, pk = _gate_lookup(gu, gv, K, sin2, gate_deg)
+    row, vq, klo, khi, pi, pk = _vote_intervals(pts, grads, geo, sin2, gate_deg)
     cnt = np.maximum(khi - klo + 1, 0)
     total = int(cnt.sum())
     csum = np.cumsum(cnt) - cnt
@@ -423,10 +435,34 @@ def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.nda
     flat = table.take(pos)
     flat += np.repeat(vq, cnt)
     if pi.size:
-        extra = table.take(row[pi] * J + (pk + K))
-        extra += vq[pi]
-        flat = np.concatenate([flat, extra])
+        flat = np.concatenate([flat, _extra_votes(table, J, K, row, vq, pi, pk)])
     return flat
+
+
+def _extra_votes(table, J: int, K: int, row, vq, pi, pk) -> np.ndarray:
+    """Flat indices of the gate's extra (point, slope) pairs (none from Sobel gradients)."""
+    extra = table.take(row[pi] * J + (pk + K))
+    extra += vq[pi]
+    return extra
+
+
+#: A compiled vote counter, ``counter(table, row, vq, klo, khi, J, K, ncell, t)`` -> the
+#: counts of the padded accumulators and their cells with at least ``t`` votes (sorted),
+#: installed by :func:`vpaccel.cpu_votes.enable` (None: numpy counts them). This module
+#: never imports Warp; that one hands it a function.
+_COUNTER = None
+
+
+def _counted(pts, grads, geo: DualGeometry, table, sin2, gate_deg, ncell: int, t: int, counter):
+    """Every vote counted by ``counter`` into the padded accumulators (the gate's extra
+    pairs added here) and the cells over the threshold."""
+    K, J = geo.slopes, 2 * geo.slopes + 1
+    row, vq, klo, khi, pi, pk = _vote_intervals(pts, grads, geo, sin2, gate_deg)
+    acc, at = counter(table, row, vq, klo, khi, J, K, ncell, t)
+    if pi.size:
+        np.add.at(acc, _extra_votes(table, J, K, row, vq, pi, pk), 1)
+        at = np.flatnonzero(acc >= t)
+    return acc, at
 
 
 def _votes_space(pts, grads, geo: DualGeometry, space: int, sin2, gate_deg) -> np.ndarray:
@@ -664,12 +700,15 @@ _SPARSE_MAX = 20000
 _DENSE_SHARE = 0.2
 
 
-def _peaks_counted(acc: np.ndarray, geo: DualGeometry, pad: int, t: int, r: int, k: int, cap: int, how: str):
+def _peaks_counted(acc: np.ndarray, geo: DualGeometry, pad: int, t: int, r: int, k: int, cap: int, how: str,
+                   at: np.ndarray | None = None):
     """Peaks of both spaces from their padded accumulators ``acc`` laid end to end (the
-    layout of :func:`_bin_table`)."""
+    layout of :func:`_bin_table`); ``at`` the cells with at least ``t`` votes (sorted)
+    when known."""
     (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
     n0 = (R0 + 2 * pad) * (C0 + 2 * pad)
-    at = np.flatnonzero(acc >= t)  # raster order
+    if at is None:
+        at = np.flatnonzero(acc >= t)  # raster order
     if at.size > _SPARSE_MAX:  # the window tests of every candidate would be large: prune them first
         spaces = (acc[:n0].reshape(R0 + 2 * pad, C0 + 2 * pad), acc[n0:].reshape(R1 + 2 * pad, C1 + 2 * pad))
         return tuple(_peaks(a[pad:-pad, pad:-pad], t, r, k, cap, how) for a in spaces)
@@ -690,10 +729,14 @@ def _dual_peaks(pts, grads, geo: DualGeometry, sin2, gate_deg, t, r, k, cap, how
     pad = max(r, 1)
     table = _bin_table(geo, pad) if pts.shape[0] else None
     if table is not None:
-        flat = _votes_table(pts, grads, geo, table, sin2, gate_deg)
         (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
         n0 = (R0 + 2 * pad) * (C0 + 2 * pad)
         ncell = n0 + (R1 + 2 * pad) * (C1 + 2 * pad)
+        counter = _COUNTER
+        if counter is not None:
+            acc, at = _counted(pts, grads, geo, table, sin2, gate_deg, ncell, t, counter)
+            return _peaks_counted(acc, geo, pad, t, r, k, cap, how, at)
+        flat = _votes_table(pts, grads, geo, table, sin2, gate_deg)
         if flat.size >= _DENSE_SHARE * ncell:
             return _peaks_counted(np.bincount(flat, minlength=ncell), geo, pad, t, r, k, cap, how)
         flat.sort()  # in place: the votes are this function's own array
