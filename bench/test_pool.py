@@ -22,6 +22,7 @@ thread's rate beside one detecting thread, against its rate alone; meaningful on
 counter has a core of its own):
 
     python bench/test_pool.py --seconds 3 --rounds 5
+    python bench/test_pool.py --frames DIR --cpu-votes --processes   # real photos; Warp votes; processes
 """
 
 from __future__ import annotations
@@ -41,7 +42,17 @@ BATCH = 16
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
-def _frames() -> tuple[list, str | None]:
+def _frames(folder: str | None = None) -> tuple[list, str | None]:
+    """``BATCH`` frames: 8 renders repeated, or the first ``BATCH`` images of ``folder``."""
+    if folder:
+        import glob
+
+        import cv2
+
+        names = sorted(glob.glob(os.path.join(folder, "*.png")) + glob.glob(os.path.join(folder, "*.jpg")))
+        imgs = [cv2.imread(f) for f in names[:BATCH]]
+        shapes = {im.shape for im in imgs}
+        return imgs, (None if imgs and len(shapes) == 1 else f"{folder}: no images, or of several shapes")
     sys.path.insert(0, HERE)
     from eval_accuracy import render_frames
 
@@ -154,12 +165,20 @@ def main(argv=None) -> int:
     ap.add_argument("--cv-threads", type=int, default=1, help="cv2.setNumThreads during the run")
     ap.add_argument("--backend", default="reference", choices=("reference", "warp"),
                     help="warp: Warp's CPU backend (device cpu)")
+    ap.add_argument("--frames", help="time the images of this folder (one shape) instead of renders")
+    ap.add_argument("--cpu-votes", action="store_true", help="votes by the Warp CPU kernel (vpaccel.cpu_votes)")
+    ap.add_argument("--processes", action="store_true",
+                    help="also vpaccel.processes.DetectorProcesses with 1 and 2 workers")
     args = ap.parse_args(argv)
     opts = {"backend": args.backend, "device": "cpu" if args.backend == "warp" else None}
-    frames, why = _frames()
+    frames, why = _frames(args.frames)
     if why:
         raise SystemExit(f"test_pool: {why}")
     cv2.setNumThreads(args.cv_threads)
+    if args.cpu_votes:
+        import vpaccel.cpu_votes
+
+        vpaccel.cpu_votes.enable()
     want = [vpaccel.detect(f, **opts).vp for f in frames]
     shared = vpaccel.Detector(frames[0].shape, **opts)
     pooled = lambda f: vpaccel.detect(f, **opts)  # noqa: E731
@@ -181,6 +200,16 @@ def main(argv=None) -> int:
     modes = {"pool, 1 thread": (pooled, 1), "pool, 2 threads": (pooled, 2),
              "one Detector, 2 threads": (shared.detect, 2),
              "GIL-free blur, 1 thread": (blur, 1), "GIL-free blur, 2 threads": (blur, 2)}
+    workers = []
+    if args.processes:
+        from vpaccel.processes import DetectorProcesses
+
+        for n in (1, 2):
+            w = DetectorProcesses(processes=n, cpu_votes=args.cpu_votes, **opts)
+            got = list(w.map(frames))
+            assert all((g.vp is None) == (x is None) and (g.vp is None or g.vp == x) for g, x in zip(got, want))
+            workers.append(w)
+            modes[f"processes, {n}"] = (w.detect, n)
     load0 = os.getloadavg()
     fps = {m: [] for m in modes}
     free = []
@@ -189,6 +218,8 @@ def main(argv=None) -> int:
             fps[m].append(_fps(call, frames, n, args.seconds))
         free.append(_gil_free_share(args.seconds, pooled, frames))
     load1 = os.getloadavg()
+    for w in workers:
+        w.close()
     print(f"{os.cpu_count()} CPUs; load average {load0[0]:.2f} before, {load1[0]:.2f} after; "
           f"backend {args.backend}, {len(frames)} frames {frames[0].shape[1]}x{frames[0].shape[0]}, "
           f"cv2 threads {args.cv_threads}, "
@@ -201,6 +232,9 @@ def main(argv=None) -> int:
           f"GIL-free blur {med['GIL-free blur, 2 threads'] / med['GIL-free blur, 1 thread']:.2f}x "
           f"(what this machine gives two threads now); pool / one Detector at 2 threads: "
           f"{med['pool, 2 threads'] / med['one Detector, 2 threads']:.2f}x")
+    if args.processes:
+        print(f"  2 worker processes / 1 thread in process: {med['processes, 2'] / med['pool, 1 thread']:.2f}x; "
+              f"1 worker / in process: {med['processes, 1'] / med['pool, 1 thread']:.2f}x (its transfers)")
     print(f"  GIL released during a frame (sampled by a waking thread): {statistics.median(free):.2f} "
           f"(rounds: {', '.join(f'{x:.2f}' for x in free)}); the most 2 threads can give with that "
           f"share held: {1 / (1 - statistics.median(free) / 2):.2f}x")
