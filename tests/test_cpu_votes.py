@@ -151,3 +151,17 @@ def test_import_vpaccel_and_twins_stay_warp_free():
     code = ("import sys, vpaccel, vpaccel.reference, vpaccel.cpu_votes, vpaccel.stages; "
             "assert 'warp' not in sys.modules, 'warp imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_threads_get_the_serial_answers(frame, warp_votes):
+    """Kernel launches from several threads at once (the pool of vpaccel.detect)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    rng = np.random.default_rng(5)
+    frames = [np.clip(frame.astype(np.int16) + rng.integers(-6, 7, frame.shape), 0, 255).astype(np.uint8)
+              for _ in range(6)]
+    want = [vpaccel.detect(f, backend="reference").vp for f in frames]
+    with ThreadPoolExecutor(4) as ex:
+        got = list(ex.map(lambda f: vpaccel.detect(f, backend="reference").vp, frames * 4))
+    assert got == want * 4
+    assert sum(v is not None for v in want) >= 4
