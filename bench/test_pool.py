@@ -7,7 +7,9 @@ Python threads:
 * ``pool``: every thread calls ``vpaccel.detect(frame)``, which lends each thread its own
   detector of the shape (up to :data:`vpaccel.detector.POOL_SIZE`), so frames run side by side;
 * ``shared``: every thread calls one ``Detector.detect``, which serves one frame at a time
-  (its lock), the behaviour ``detect()`` had before the pool.
+  (its lock), the behaviour ``detect()`` had before the pool;
+* ``test_processes``: :class:`vpaccel.processes.DetectorProcesses` with 1 and 2 worker
+  processes (no GIL shared between frames).
 
 OpenCV runs one thread per call here (``cv2.setNumThreads(1)``, restored afterwards) so that
 the speed-up measured is the pool's, not OpenCV's own parallel loops. The benchmark's
@@ -101,6 +103,28 @@ def test_threads(benchmark, frames, one_cv_thread, mode, threads):
     assert len(got) == BATCH
     for g, w in zip(got, want):
         assert (g is None) == (w is None) and (g is None or np.allclose(g, w, atol=1e-9))
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_processes(benchmark, frames, workers):
+    """The same batch through :class:`vpaccel.processes.DetectorProcesses` (``workers``
+    spawned processes, fed from as many threads)."""
+    import vpaccel
+    from vpaccel.processes import DetectorProcesses
+
+    want = [vpaccel.detect(f, backend="reference").vp for f in frames]
+    with DetectorProcesses(processes=workers, backend="reference") as pool, ThreadPoolExecutor(workers) as ex:
+        list(ex.map(pool.detect, frames))  # warm-up: each worker makes its detector
+
+        def batch():
+            return [d.vp for d in ex.map(pool.detect, frames)]
+
+        got = benchmark.pedantic(batch, rounds=5 if benchmark.enabled else 1, iterations=1, warmup_rounds=0)
+    benchmark.group = "threads"
+    if benchmark.enabled:
+        benchmark.extra_info["ms_per_frame"] = round(benchmark.stats.stats.median * 1e3 / BATCH, 2)
+    benchmark.extra_info.update({"batch": BATCH, "workers": workers, "mode": "processes", "cpu_count": os.cpu_count()})
+    assert got == want
 
 
 # ---- frames/s, side by side (python bench/test_pool.py) ----
