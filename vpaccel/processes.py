@@ -13,7 +13,9 @@ numpy calls, which hold the GIL (``docs/readme-threads.md``). Processes have a G
 Each worker is a fresh interpreter (``spawn``: safe whatever threads, Warp or OpenCV the
 parent runs) that calls :func:`vpaccel.detect` with the pool's options on one core
 (OpenCV and OpenBLAS one thread each, set before the worker imports numpy), so a frame's
-answer is the one :func:`vpaccel.detect` gives in this process with those options. A numpy
+answer is the one :func:`vpaccel.detect` gives in this process with those options. As with
+any ``spawn`` pool, a script makes it under ``if __name__ == "__main__":`` (the workers
+import the script's module). A numpy
 frame goes through a shared-memory buffer of its worker (one copy), the answer back pickled
 (some 3 kB).
 """
