@@ -76,8 +76,11 @@ def test_counts_equal_numpy_bincount(frame, warp_votes):
     assert want.max() > 25
 
 
+@pytest.mark.parametrize("sparse_max", [20000, 10])
 @pytest.mark.parametrize("radius", [0, 1, 2, 3])
-def test_chain_peaks_equal_numpy(frame, radius):
+def test_chain_peaks_equal_numpy(frame, radius, sparse_max, monkeypatch):
+    """Also with many cells over the threshold (pruned by the dilation on int16 counts)."""
+    monkeypatch.setattr(rh, "_SPARSE_MAX", sparse_max)
     ep, shape = _points(frame)
     for t in (3, 25):
         want = _chain_peaks(ep, shape, t, radius)
