@@ -17,7 +17,8 @@ change a result (``tests/test_cpu_path.py`` checks each against brute force):
   give the voted cells and their counts, written into a padded per-thread scratch
   accumulator where the window test and the 3x3 neighbourhoods of the few cells over the
   threshold are read; many votes (real photos) are counted into dense padded
-  accumulators (``np.bincount``), read the same way;
+  accumulators (``np.bincount``), read the same way, or by a compiled counter handed to
+  this module (``_COUNTER``, :mod:`vpaccel.cpu_votes`; this module never imports Warp);
 * :func:`hough_peaks` tests the window only on the cells over the threshold (a float32
   dilation prunes them first when there are many);
 * refinement: the float64 inlier tests on candidate pairs only (found in float32 with a
