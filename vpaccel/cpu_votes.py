@@ -28,6 +28,7 @@ __all__ = ["enable", "disable", "enabled"]
 
 _lock = threading.Lock()
 _kernel = None
+_CHUNK = 256  # (point, space) entries per kernel thread
 
 
 def _build_kernel():
@@ -39,21 +40,24 @@ def _build_kernel():
     def make(dtype, name):
         def vote_intervals(table: wp.array(dtype=wp.int32), row: wp.array(dtype=wp.int32),
                            klo: wp.array(dtype=wp.int32), khi: wp.array(dtype=wp.int32),
-                           vq: wp.array(dtype=wp.int32), J: int, K: int, t: int, acc: wp.array(dtype=dtype),
-                           over: wp.array(dtype=wp.int32), n_over: wp.array(dtype=wp.int32)):
+                           vq: wp.array(dtype=wp.int32), n: int, chunk: int, J: int, K: int, t: int,
+                           acc: wp.array(dtype=dtype), over: wp.array(dtype=wp.int32),
+                           n_over: wp.array(dtype=wp.int32)):
             # entry i votes for slopes klo..khi: bins table[row J + K + k] + v K / S; a cell
-            # is listed in `over` when its count reaches t (once: counts only grow)
-            i = wp.tid()
-            b = row[i] * J + K
-            q = vq[i]
-            for j in range(b + klo[i], b + khi[i] + 1):
-                c = table[j] + q
-                x = int(acc[c]) + 1
-                acc[c] = dtype(x)  # CPU launches run their threads one after another
-                if x == t:
-                    m = n_over[0]
-                    over[m] = c
-                    n_over[0] = m + 1
+            # is listed in `over` when its count reaches t (once: counts only grow). A thread
+            # takes `chunk` entries (a CPU thread's start costs about as much as 20 votes).
+            first = wp.tid() * chunk
+            for i in range(first, wp.min(first + chunk, n)):
+                b = row[i] * J + K
+                q = vq[i]
+                for j in range(b + klo[i], b + khi[i] + 1):
+                    c = table[j] + q
+                    x = int(acc[c]) + 1
+                    acc[c] = dtype(x)  # CPU launches run their threads one after another
+                    if x == t:
+                        m = n_over[0]
+                        over[m] = c
+                        n_over[0] = m + 1
 
         return wp.kernel(vote_intervals, name=name, enable_backward=False, module="unique")
 
@@ -77,8 +81,8 @@ def _count(table: np.ndarray, row: np.ndarray, vq: np.ndarray, klo: np.ndarray, 
         ints = [np.ascontiguousarray(a, dtype=np.int32) for a in (table, row, klo, khi, vq)]
         arrs = [wp.array(a, dtype=wp.int32, device="cpu", copy=False) for a in ints]
         wdt = wp.int16 if dtype is np.int16 else wp.int32
-        wp.launch(kernels[dtype], dim=n, device="cpu",
-                  inputs=arrs + [int(J), int(K), int(t), wp.array(acc, dtype=wdt, device="cpu", copy=False),
+        wp.launch(kernels[dtype], dim=(n + _CHUNK - 1) // _CHUNK, device="cpu",
+                  inputs=arrs + [n, _CHUNK, int(J), int(K), int(t), wp.array(acc, dtype=wdt, device="cpu", copy=False),
                                  wp.array(over, dtype=wp.int32, device="cpu", copy=False),
                                  wp.array(n_over, dtype=wp.int32, device="cpu", copy=False)])
     cells = over[:int(n_over[0])].astype(np.int64)
