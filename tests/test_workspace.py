@@ -136,3 +136,30 @@ def test_workspace_on_another_device_is_refused(images, cuda_device):
     ws = H.HoughWorkspace.allocate(edges.shape, device=cuda_device)
     with pytest.raises(DeviceError):
         H.compact_edges(_dev(edges, "cpu"), workspace=ws)
+
+
+def test_packed_arrays_are_disjoint_aligned_zeroed_views_read_back_together(device):
+    """``devices.packed_arrays``: each view starts on 16 bytes, none overlaps another, all
+    start zeroed and live in the owner; a HostMirror of them reads what kernels wrote."""
+    import warp as wp
+
+    from vpaccel.devices import HostMirror, packed_arrays
+
+    specs = {"a": (3, wp.int32), "b": (5, wp.vec3d), "c": ((4, 2), wp.float32), "d": (1, wp.int64)}
+    owner, views = packed_arrays(specs, device)
+    spans = []
+    for name, (shape, dtype) in specs.items():
+        v = views[name]
+        assert v.dtype == dtype and v.shape == ((shape,) if isinstance(shape, int) else shape)
+        off = v.ptr - owner.ptr
+        size = v.size * wp.types.type_size_in_bytes(dtype)
+        assert off % 16 == 0 and 0 <= off and off + size <= owner.shape[0]
+        spans.append((off, off + size))
+        assert not v.numpy().any()
+    spans.sort()
+    assert all(e <= s for (_, e), (s, _) in zip(spans, spans[1:]))
+    views["a"].fill_(7)
+    views["c"].fill_(1.5)
+    mirror = HostMirror({}, packed=(owner, views))
+    a, c, b = mirror.fetch(("a", 3), ("c", 4), ("b", 5))
+    assert a.tolist() == [7, 7, 7] and np.all(c == 1.5) and not b.any()
