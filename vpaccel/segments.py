@@ -285,10 +285,9 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     Parameters
     ----------
     lines : (L, 3) float array of (a, b, c), Lines, or DeviceLines
-        Candidate lines in the points' pixels (for example :func:`vpaccel.hough.hough_lines`
-        with ``scale=1``), host data; or the lines :func:`vpaccel.hough.device_lines` left
-        on the device (with Warp ``points`` and ``workspace``): then the lines never visit
-        the host, and the segments are fitted on the device and read back once.
+        Candidate lines in the points' pixels (e.g. :func:`vpaccel.hough.hough_lines`, ``scale=1``);
+        or :func:`vpaccel.hough.device_lines`' (with Warp ``points`` and ``workspace``): then
+        the segments are fitted on the device and read back once.
     points : (N, 2) integer numpy array, ``wp.vec2i`` array, or EdgePoints
         Edge points (:func:`vpaccel.hough.compact_edges`), inside the image.
     shape : (H, W)
@@ -301,30 +300,21 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
         their de-duplication: each is described in this module's docstring, section
         "Options of line_segments".
     gx, gy : (H, W) float32 arrays, optional
-        The gradient images the points came from (numpy, or Warp on the points' device):
-        with them (and ``grads``) the fits use sub-pixel positions (Devernay's parabola
-        across the edge, at most half a pixel; see the module docstring).
+        The points' gradient images (numpy, or Warp on the points' device): with them (and
+        ``grads``) the fits use sub-pixel positions (the module docstring).
     scale : float or (sx, sy)
-        Output pixels per point pixel, as :func:`vpaccel.hough.lines_from_peaks` (lines
-        and endpoints are mapped as ``cv2.resize`` maps pixel centres).
+        Output pixels per point pixel, pixel centres mapped as ``cv2.resize`` maps them.
     device : None, "cpu", "cuda" or "cuda:N"
     workspace : SegmentWorkspace, optional
         Run on its arrays (Warp ``points``; at most its ``max_lines`` lines) instead of
         allocating; the same segments.
     defer : bool
-        With :class:`~vpaccel.hough.DeviceLines`: return a :class:`PendingSegments` at once
-        (launched, nothing waited for); its ``result()`` gives the segments.
+        With DeviceLines: return a :class:`PendingSegments` at once (its ``result()``).
 
     Returns
     -------
     Segments
-        Host numpy, ordered by candidate line then position; identical on every device
-        and equal to the numpy twin's.
-
-    Notes
-    -----
-    Bins, endpoints and fixed-point moments: the module docstring. References: thesis
-    chapter 7.5; Grompone von Gioi et al., LSD, TPAMI 2010.
+        Host numpy, ordered by line then position; the same on every device and the twin.
 
     Examples
     --------

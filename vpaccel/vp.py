@@ -523,10 +523,9 @@ def vp_robust(lines: Any, votes: Any = None, *, camera: Any = None, image_shape:
         residuals are measured from it. Default: the foot of the perpendicular from the
         image centre (or from the centre of the lines when no shape is given).
     target : {"auto", "forward", "dominant"}
-        ``"forward"``: the best-supported VP within the forward region (the corridor's
-        VP); VPs at infinity and far off-axis are not candidates. ``"dominant"``: the
-        best-supported VP anywhere, infinity included. ``"auto"``: forward when
-        ``camera`` or ``image_shape`` is given, else dominant.
+        ``"forward"``: the best-supported VP in the forward region (the corridor's; no VP at
+        infinity); ``"dominant"``: anywhere, infinity included; ``"auto"``: forward when
+        ``camera`` or ``image_shape`` is given.
     sigma_px, sigma_deg, chi, forward_deg, forward_radius, max_pair_lines, n_vps, forward_share,
     orth_deg, manhattan, min_scale, min_inliers, max_iter
         The method's tuning: noise model and inlier threshold, forward region, candidate
@@ -541,15 +540,8 @@ def vp_robust(lines: Any, votes: Any = None, *, camera: Any = None, image_shape:
 
     Notes
     -----
-    The method step by step (normalisation, candidate pairs, consensus, IRLS, dominant VPs,
-    Manhattan triplets, the forward VP, adaptive scale, confidence and ``sigma_px``) is in
-    this module's docstring, section "The robust estimator". Deterministic: no random
-    sampling, ties broken by index. Pixel coordinates, origin top-left, x right, y down.
-
-    References
-    ----------
-    Thesis, chapter 3 (the median-of-intersections rule this replaces). Hartley and
-    Zisserman, *Multiple View Geometry*, 2nd ed., 2.2 and 4.4.
+    The method step by step: this module's docstring, "The robust estimator" (references
+    there). Deterministic: ties broken by index. Pixels: origin top-left, x right, y down.
 
     Examples
     --------

@@ -152,13 +152,8 @@ def thesis_pipeline(
 
     Notes
     -----
-    Pixel coordinates, origin top-left, x right, y down, pixel centres at integers. The VP is
-    integer-valued in the resized image (``int()`` of the medians); scaled back to the
-    input it is a multiple of ``W / w_r`` plus an offset.
-
-    References
-    ----------
-    Thesis, chapter 3 and Appendix B (``HoughDetect_May13``).
+    The VP is integer-valued in the resized image (``int()`` of the medians: thesis
+    chapter 3 and Appendix B, ``HoughDetect_May13``), scaled back to the input's pixels.
 
     Examples
     --------
