@@ -232,8 +232,10 @@ class Detector:
     per frame: the edge-point list holds a quarter of the working pixels (a frame with more
     edge pixels grows it to every pixel, once, and is redone), the accumulators, the
     candidate-peak tables and the segment tables are sized for the preset's ``max_lines``.
-    For the default preset only the final segments come back to the host, once per frame
-    (other presets: the count, peak and segment tables); the VP runs on the host.
+    For the default preset only the final segments and the VP's record come back to the
+    host, once per frame (other presets: the count, peak and segment tables; with a camera
+    the VP's Manhattan step runs on the host). :meth:`detect_batch` keeps a workspace per
+    frame of a batch (up to two sets of ``batch_size``), allocated on its first call.
 
     One detector serves one frame at a time: :meth:`detect` and :meth:`run` take its lock,
     so threads sharing a detector wait for each other. For frames side by side, give each
