@@ -11,11 +11,9 @@ Each case times one batch call and then checks every detection against ``detect`
 from __future__ import annotations
 
 import numpy as np
-import pytest
+from batch_time import _frames  # (bench/ is on the path: pytest puts the test file's folder there)
 
-from vpaccel.camera import Camera, Pose
 from vpaccel.detector import Detector
-from vpaccel.sim import Corridor, render_frame
 
 
 def _cases():
@@ -33,20 +31,12 @@ def pytest_generate_tests(metafunc):
         metafunc.parametrize("batch_case", cases, ids=["-".join(map(str, c)) for c in cases])
 
 
-def _frames(device: str, size: str, n: int) -> np.ndarray:
-    w, h = (int(v) for v in size.split("x"))
-    cam = Camera.ardrone2(w, h)
-    made = [render_frame(Corridor(seed=11 + i), cam, Pose(x=1.5 + 0.4 * i, y=0.25 * np.sin(i), z=1.2,
-                                                          yaw=0.12 * np.cos(1.7 * i)),
-                         device=device, supersample=1).image for i in range(min(n, 16))]
-    return np.stack([made[i % len(made)] for i in range(n)])
-
-
 def test_detect_batch(benchmark, batch_case):
     import warp as wp
 
     device, size, b, source = batch_case
-    host = _frames(device, size, b)
+    w, h = (int(v) for v in size.split("x"))
+    host = _frames(w, h, b, device)
     frames = host if source == "numpy" else wp.array(host, dtype=wp.uint8, device=device)
     det = Detector(host.shape[1:], device=device, backend="warp", graph=True, batch_size=b)
     det.detect_batch(frames)  # compiles, captures

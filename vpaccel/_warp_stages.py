@@ -229,6 +229,16 @@ def _vp_warp(st: State) -> None:
 _DEVICE_PART = ("image resizing", "noise removal", "image gradients", "thresholding")
 
 
+def _staging(dst: Any) -> tuple:
+    """Where host frames for ``dst`` (a uint8 device array) are written: a pinned twin on
+    CUDA (copied over asynchronously), ``dst`` itself on the CPU; and its numpy view, made
+    once (Warp's assign would build a temporary array every frame)."""
+    if dst.device.is_cpu:
+        return None, dst.numpy()
+    staging = init().empty(dst.shape, dtype=init().uint8, device="cpu", pinned=True)
+    return staging, staging.numpy()
+
+
 class FrameGraph:
     """The device part of a frame -- the image stages, compaction and the Hough votes
     (about twenty launches) and, for the default preset, the device lines, the segments,
@@ -253,10 +263,7 @@ class FrameGraph:
         self.ws = ws
         self.points = ws.hough.points
         dev = ws.frame.device
-        self.staging = None if dev.is_cpu else wp.empty(ws.frame.shape, dtype=wp.uint8, device="cpu", pinned=True)
-        # where a host frame is written: the CPU workspace itself, or the pinned staging array
-        # (numpy views made once: Warp's assign would build a temporary array every frame)
-        self._host_view = (ws.frame if dev.is_cpu else self.staging).numpy()
+        self.staging, self._host_view = _staging(ws.frame)
         self._device_part(st)
         scratch = State(st.preset, st.frame, st.work_shape, camera=st.camera, device=st.device, buffers=ws)
         with wp.ScopedCapture(device=dev, force_module_load=False) as cap:
@@ -313,8 +320,7 @@ class BatchGraph:
         dev = frames.device
         self.ws, self.frames = workspaces, frames
         self.points = [w.hough.points for w in workspaces]
-        self.staging = None if dev.is_cpu else wp.empty(frames.shape, dtype=wp.uint8, device="cpu", pinned=True)
-        self._host_view = (frames if dev.is_cpu else self.staging).numpy()
+        self.staging, self._host_view = _staging(frames)
         self.streams = [] if dev.is_cpu else [wp.Stream(dev) for _ in workspaces]
         self._event = None if dev.is_cpu else wp.Event(dev)
         self.upload(batch)
