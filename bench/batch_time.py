@@ -21,8 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
-import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
@@ -33,17 +31,11 @@ from vpaccel.detector import Detector  # noqa: E402
 from vpaccel.devices import init  # noqa: E402
 from vpaccel.sim import Corridor, render_frame  # noqa: E402
 
+from gpu_frame import _median_ms  # noqa: E402  (bench/ is on the path: run as a script or from bench/test_batch.py)
+
 
 def _median_s(fn, reps: int, sync) -> float:
-    fn()
-    sync()
-    ts = []
-    for _ in range(reps):
-        t = time.perf_counter()
-        fn()
-        sync()
-        ts.append(time.perf_counter() - t)
-    return statistics.median(ts)
+    return _median_ms(fn, reps, sync) / 1e3
 
 
 def _frames(w: int, h: int, n: int, device: str, distinct: int = 16) -> np.ndarray:

@@ -191,17 +191,8 @@ def test_warp_cpu_detectors_of_their_own_in_four_threads_equal_serial():
     frames = _frames(16)
     dets = [Detector(frames[0].shape, backend="warp", device="cpu") for _ in range(4)]
     want = [dets[0].detect(f) for f in frames]
-    got = [None] * len(frames)
-
-    def work(k):
-        for i in range(k, len(frames), 4):
-            got[i] = dets[k].detect(frames[i])
-
-    ts = [threading.Thread(target=work, args=(k,)) for k in range(4)]
-    for t in ts:
-        t.start()
-    for t in ts:
-        t.join()
+    # (_threads gives item i to thread i % 4: each detector serves one thread)
+    got = _threads(lambda i: dets[i % 4].detect(frames[i]), list(range(len(frames))))
     for g, w in zip(got, want):
         _same(g, w)
     lines = [d.lines for d in want if len(d.lines) >= 2]
