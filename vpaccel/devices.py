@@ -47,7 +47,7 @@ __all__ = [
     "is_warp_array",
     "cuda_driver_devices",
     "device_name",
-    "HostMirror", "packed_arrays",
+    "HostMirror", "packed_arrays", "as_batch",
     "Io",
     "as_array",
 ]
@@ -347,22 +347,54 @@ def capture_launch(graph, device) -> None:
         init().capture_launch(graph)
 
 
-def packed_arrays(specs: dict, device) -> tuple[Any, dict]:
+def packed_arrays(specs: dict, device, batch: int | None = None) -> tuple[Any, dict]:
     """Several device arrays as views of one zeroed allocation: ``specs`` maps a name to
     ``(shape, dtype)``; returns the owning uint8 array and the views by name. One copy then
     reads them all back (:class:`HostMirror` with ``packed=``), one memset zeroes them all:
     in a captured graph, one node instead of one per array. The views do not own memory:
-    keep the owner as long as they are used."""
+    keep the owner as long as they are used.
+
+    With ``batch=B`` each view is ``(B, *shape)``: frame b's arrays lie together in the
+    b-th of B equal blocks of the owner (strided views), so that a frame's read-back is one
+    contiguous block and the batch's is one copy."""
     wp = init()
     layout, size = {}, 0
     for name, (shape, dtype) in specs.items():
         shape = (shape,) if isinstance(shape, int) else tuple(shape)
         layout[name] = (size, shape, dtype)
         size += -(-int(np.prod(shape, dtype=np.int64)) * wp.types.type_size_in_bytes(dtype) // 16) * 16
-    base = wp.zeros(max(16, size), dtype=wp.uint8, device=device)
-    views = {name: wp.array(ptr=base.ptr + off, dtype=dtype, shape=shape, device=base.device)
-             for name, (off, shape, dtype) in layout.items()}
-    return base, views
+    size = max(16, size)
+    base = wp.zeros(size * (batch or 1), dtype=wp.uint8, device=device)
+    return base, {name: _packed_view(base, off, shape, dtype, size, batch) for name, (off, shape, dtype) in layout.items()}
+
+
+def _packed_view(base: Any, offset: int, shape: tuple, dtype: Any, block: int, batch: int | None) -> Any:
+    """The view of ``packed_arrays``: ``shape`` at byte ``offset`` of ``base`` (or of each of
+    its ``batch`` blocks of ``block`` bytes, as a leading axis)."""
+    wp = init()
+    if batch is None:
+        return wp.array(ptr=base.ptr + offset, dtype=dtype, shape=shape, device=base.device)
+    item = wp.types.type_size_in_bytes(dtype)
+    strides = [item]
+    for n in reversed(shape[1:]):
+        strides.insert(0, strides[0] * n)
+    return wp.array(ptr=base.ptr + offset, dtype=dtype, shape=(batch, *shape), strides=(block, *strides),
+                    device=base.device)
+
+
+def as_batch(a: Any, ndim: int) -> Any:
+    """``a`` with a leading batch axis: a view ``(1, *a.shape)`` of a per-frame Warp array of
+    ``ndim`` dimensions, ``a`` itself when it has ``ndim + 1`` (a batch already). The kernels
+    of the device chain take every per-frame array with a leading batch axis (frame ``b``
+    of launch index ``b``); single frames are batches of one."""
+    if a.ndim == ndim + 1:
+        return a
+    if a.ndim != ndim:
+        raise ValueError(f"expected a {ndim}-d array or a batch of them ({ndim + 1}-d); got shape {tuple(a.shape)}")
+    if a.is_contiguous:
+        return a.reshape((1, *a.shape))
+    return init().array(ptr=a.ptr, dtype=a.dtype, shape=(1, *a.shape), strides=(a.strides[0] * a.shape[0], *a.strides),
+                        device=a.device)
 
 
 class HostMirror:
@@ -392,7 +424,7 @@ class HostMirror:
                      for k, a in arrays.items()}
         if self._owner_host is not None:  # the packed arrays' pinned twins: views of one pinned buffer
             self.host.update({k: wp.array(ptr=self._owner_host.ptr + (v.ptr - owner.ptr), dtype=v.dtype,
-                                          shape=v.shape, device="cpu") for k, v in views.items()})
+                                          shape=v.shape, strides=v.strides, device="cpu") for k, v in views.items()})
         else:
             self.host.update({k: None for k in views})
         # numpy views made once (a Warp slice or .numpy() per frame costs tens of microseconds)
@@ -420,16 +452,20 @@ class HostMirror:
                 if n and k not in self._packed:
                     wp.copy(self.host[k], self.arrays[k], count=n * self._row[k])
 
-    def read(self, *items: tuple[str, int], wait: bool = True) -> list[np.ndarray]:
+    def read(self, *items: tuple[str, int], wait: bool = True, frame: int | None = None) -> list[np.ndarray]:
         """Wait for the device, then the host copies of what :meth:`queue` started
         (``wait=False``: the caller synchronised the device after the copies were queued,
-        e.g. by reading another mirror whose copies were queued after these)."""
+        e.g. by reading another mirror whose copies were queued after these). ``frame``:
+        arrays with a leading batch axis (``packed_arrays(batch=)``), frame ``frame``'s first
+        rows."""
         if wait and self.device is not None and not self.device.is_cpu:
             event, self.event = self.event, None
             if event is not None:
                 init().synchronize_event(event)
             else:
                 init().synchronize_device(self.device)
+        if frame is not None:
+            return [self._views[k][frame][:n].copy() for k, n in items]
         return [self._views[k][:n].copy() for k, n in items]
 
 
