@@ -17,9 +17,12 @@ GRAY_B = wp.constant(0.114)
 
 
 @wp.kernel
-def gray_u8(src: wp.array3d(dtype=wp.uint8), blue: int, dst: wp.array2d(dtype=wp.uint8)):
-    """``blue`` is the channel index of blue: 0 for BGR(A), 2 for RGB(A)."""
-    y, x = wp.tid()
+def gray_u8(src_b: wp.array4d(dtype=wp.uint8), blue: int, dst_b: wp.array3d(dtype=wp.uint8)):
+    """``blue`` is the channel index of blue: 0 for BGR(A), 2 for RGB(A). Batched: frame
+    ``b`` of ``src_b`` (B, H, W, C) into ``dst_b`` (B, H, W), launch dim (B, H, W)."""
+    f, y, x = wp.tid()
+    src = src_b[f]
+    dst = dst_b[f]
     b = int(src[y, x, blue])
     g = int(src[y, x, 1])
     r = int(src[y, x, 2 - blue])
@@ -28,6 +31,8 @@ def gray_u8(src: wp.array3d(dtype=wp.uint8), blue: int, dst: wp.array2d(dtype=wp
 
 
 @wp.kernel
-def gray_f32(src: wp.array3d(dtype=wp.float32), blue: int, dst: wp.array2d(dtype=wp.float32)):
-    y, x = wp.tid()
+def gray_f32(src_b: wp.array4d(dtype=wp.float32), blue: int, dst_b: wp.array3d(dtype=wp.float32)):
+    f, y, x = wp.tid()
+    src = src_b[f]
+    dst = dst_b[f]
     dst[y, x] = src[y, x, blue] * GRAY_B + src[y, x, 1] * GRAY_G + src[y, x, 2 - blue] * GRAY_R

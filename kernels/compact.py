@@ -43,8 +43,12 @@ def point_and_gradient(points: wp.array(dtype=wp.vec2i), grads: wp.array(dtype=w
 
 
 @wp.kernel
-def count_chunks(edges: wp.array2d(dtype=wp.uint8), nchunk: int, counts: wp.array(dtype=wp.int32)):
-    tid = wp.tid()
+def count_chunks(edges_b: wp.array3d(dtype=wp.uint8), nchunk: int, counts_b: wp.array2d(dtype=wp.int32)):
+    """The edge pixels of each run of ``CHUNK`` pixels of a row. Batched: ``edges_b``
+    (B, H, W), ``counts_b`` (B, H * nchunk), launch dim (B, H * nchunk)."""
+    f, tid = wp.tid()
+    edges = edges_b[f]
+    counts = counts_b[f]
     y = tid // nchunk
     x0 = (tid - y * nchunk) * CHUNK
     x1 = wp.min(x0 + CHUNK, edges.shape[1])
@@ -57,23 +61,38 @@ def count_chunks(edges: wp.array2d(dtype=wp.uint8), nchunk: int, counts: wp.arra
 
 @wp.kernel
 def write_points(
-    edges: wp.array2d(dtype=wp.uint8),
-    gx: wp.array2d(dtype=wp.float32),
-    gy: wp.array2d(dtype=wp.float32),
+    edges_b: wp.array3d(dtype=wp.uint8),
+    gx_b: wp.array3d(dtype=wp.float32),
+    gy_b: wp.array3d(dtype=wp.float32),
     use_grad: int,
     nchunk: int,
-    counts: wp.array(dtype=wp.int32),
-    offsets: wp.array(dtype=wp.int32),
+    counts_b: wp.array2d(dtype=wp.int32),
+    offsets_b: wp.array2d(dtype=wp.int32),
     capacity: int,
-    points: wp.array(dtype=wp.vec2i),
-    grads: wp.array(dtype=wp.vec2f),
-    total: wp.array(dtype=wp.int32),
+    points_b: wp.array2d(dtype=wp.vec2i),
+    grads_b: wp.array2d(dtype=wp.vec2f),
+    total_b: wp.array2d(dtype=wp.int32),
 ):
     """Each run writes its points from its offset; with ``use_grad`` also (gx, gy) per point
-    (else ``gx``, ``gy`` and ``grads`` may be empty). Slots past ``capacity`` are counted in
-    ``total`` but not written."""
-    tid = wp.tid()
-    slot = offsets[tid]
+    (else ``gx``, ``gy`` and ``grads`` may be empty, one row for every frame). Slots past
+    ``capacity`` are counted in ``total`` but not written.
+
+    Batched: frame ``f`` of every array, launch dim (B, H * nchunk); ``offsets_b`` is the
+    exclusive scan of the whole (B, runs) ``counts_b`` (one scan for the batch), so a
+    frame's slots start at its first offset."""
+    f, tid = wp.tid()
+    edges = edges_b[f]
+    counts = counts_b[f]
+    offsets = offsets_b[f]
+    points = points_b[f]
+    total = total_b[f]
+    g = int(0)  # the gradient arrays may be placeholders of one frame without use_grad
+    if use_grad != 0:
+        g = f
+    gx = gx_b[g]
+    gy = gy_b[g]
+    grads = grads_b[g]
+    slot = offsets[tid] - offsets[0]
     if tid == counts.shape[0] - 1:
         total[0] = slot + counts[tid]
     if counts[tid] == 0:

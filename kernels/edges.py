@@ -21,18 +21,22 @@ def mag_at(gx: wp.array2d(dtype=wp.float32), gy: wp.array2d(dtype=wp.float32), y
 
 @wp.kernel
 def nms_edges(
-    gx: wp.array2d(dtype=wp.float32),
-    gy: wp.array2d(dtype=wp.float32),
+    gx_b: wp.array3d(dtype=wp.float32),
+    gy_b: wp.array3d(dtype=wp.float32),
     threshold: float,
-    dst: wp.array2d(dtype=wp.uint8),
+    dst_b: wp.array3d(dtype=wp.uint8),
 ):
     """255 where |g| >= threshold and |g| is a maximum across the edge, else 0.
 
     The gradient direction is quantised to 0, 45, 90 or 135 degrees; the pixel must beat
     the neighbour behind it strictly and match or beat the one ahead (ties kept once).
-    Neighbours outside the image are replicated.
+    Neighbours outside the image are replicated. Batched: (B, H, W) images, launch dim
+    (B, H, W).
     """
-    y, x = wp.tid()
+    f, y, x = wp.tid()
+    gx = gx_b[f]
+    gy = gy_b[f]
+    dst = dst_b[f]
     a = gx[y, x]
     b = gy[y, x]
     m = wp.sqrt(a * a + b * b)

@@ -186,14 +186,19 @@ def _blurred(src: wp.array2d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), bord
 
 
 @wp.kernel
-def blur_sobel(src: wp.array2d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int,
+def blur_sobel(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int,
                deriv: wp.array(dtype=wp.float32), smooth: wp.array(dtype=wp.float32),
-               blurred: wp.array2d(dtype=wp.uint8), gx: wp.array2d(dtype=wp.float32),
-               gy: wp.array2d(dtype=wp.float32)):
+               blurred_b: wp.array3d(dtype=wp.uint8), gx_b: wp.array3d(dtype=wp.float32),
+               gy_b: wp.array3d(dtype=wp.float32)):
     """``blurred`` = the Q8 Gaussian of ``src``; ``gx`` = rows ``deriv`` then columns
     ``smooth`` of ``blurred``, ``gy`` = rows ``smooth`` then columns ``deriv`` (3 taps),
-    with the same border rule at every step."""
-    y, x = wp.tid()
+    with the same border rule at every step. Batched: every image (B, H, W), launch dim
+    (B, H, W)."""
+    f, y, x = wp.tid()
+    src = src_b[f]
+    blurred = blurred_b[f]
+    gx = gx_b[f]
+    gy = gy_b[f]
     h = src.shape[0]
     w = src.shape[1]
     b = wp.mat33f()

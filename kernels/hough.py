@@ -78,18 +78,24 @@ def _vote(acc: wp.array2d(dtype=wp.int32), j: int, b: int):
 
 @wp.kernel
 def vote_dual(
-    points: wp.array(dtype=wp.vec2i),
-    count: wp.array(dtype=wp.int32),
+    points_b: wp.array2d(dtype=wp.vec2i),
+    count_b: wp.array2d(dtype=wp.int32),
     slopes: int,
     step: int,
     centre_shallow: int,
     centre_steep: int,
     offset_shallow: int,
     offset_steep: int,
-    acc_shallow: wp.array2d(dtype=wp.int32),
-    acc_steep: wp.array2d(dtype=wp.int32),
+    acc_shallow_b: wp.array3d(dtype=wp.int32),
+    acc_steep_b: wp.array3d(dtype=wp.int32),
 ):
-    i, space, chunk = wp.tid()
+    # batched: frame f's points (B, N), count (B, k) (its first element) and accumulators
+    # (B, 2K + 1, n); launch dim (B, N, 2, chunks)
+    f, i, space, chunk = wp.tid()
+    points = points_b[f]
+    count = count_b[f]
+    acc_shallow = acc_shallow_b[f]
+    acc_steep = acc_steep_b[f]
     if i >= _n_valid(points, count):
         return
     p = points[i]
@@ -114,9 +120,9 @@ def _gate(gu: float, gv: float, k: int, slopes: int, sin2: float) -> bool:
 
 @wp.kernel
 def vote_dual_gated(
-    points: wp.array(dtype=wp.vec2i),
-    grads: wp.array(dtype=wp.vec2f),
-    count: wp.array(dtype=wp.int32),
+    points_b: wp.array2d(dtype=wp.vec2i),
+    grads_b: wp.array2d(dtype=wp.vec2f),
+    count_b: wp.array2d(dtype=wp.int32),
     slopes: int,
     step: int,
     centre_shallow: int,
@@ -124,10 +130,16 @@ def vote_dual_gated(
     offset_shallow: int,
     offset_steep: int,
     sin2: wp.float32,
-    acc_shallow: wp.array2d(dtype=wp.int32),
-    acc_steep: wp.array2d(dtype=wp.int32),
+    acc_shallow_b: wp.array3d(dtype=wp.int32),
+    acc_steep_b: wp.array3d(dtype=wp.int32),
 ):
-    i, space, chunk = wp.tid()
+    # batched as vote_dual
+    f, i, space, chunk = wp.tid()
+    points = points_b[f]
+    grads = grads_b[f]
+    count = count_b[f]
+    acc_shallow = acc_shallow_b[f]
+    acc_steep = acc_steep_b[f]
     if i >= _n_valid(points, count):
         return
     p = points[i]

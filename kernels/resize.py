@@ -39,15 +39,17 @@ def linear_taps(xofs: wp.array(dtype=wp.int32), yofs: wp.array(dtype=wp.int32), 
 
 @wp.kernel
 def linear_u8(
-    src: wp.array3d(dtype=wp.uint8),
+    src_b: wp.array4d(dtype=wp.uint8),
     xofs: wp.array(dtype=wp.int32),
     xw: wp.array2d(dtype=wp.int32),
     yofs: wp.array(dtype=wp.int32),
     yw: wp.array2d(dtype=wp.int32),
-    dst: wp.array3d(dtype=wp.uint8),
+    dst_b: wp.array4d(dtype=wp.uint8),
 ):
     """Two-tap interpolation with Q11 weights; rows outside the image are replicated."""
-    y, x = wp.tid()
+    f, y, x = wp.tid()
+    src = src_b[f]
+    dst = dst_b[f]
     sx0, sx1, sy0, sy1 = linear_taps(xofs, yofs, src.shape[0], src.shape[1], x, y)
     a0 = xw[x, 0]
     a1 = xw[x, 1]
@@ -63,14 +65,16 @@ def linear_u8(
 
 @wp.kernel
 def linear_f32(
-    src: wp.array3d(dtype=wp.float32),
+    src_b: wp.array4d(dtype=wp.float32),
     xofs: wp.array(dtype=wp.int32),
     xw: wp.array2d(dtype=wp.float32),
     yofs: wp.array(dtype=wp.int32),
     yw: wp.array2d(dtype=wp.float32),
-    dst: wp.array3d(dtype=wp.float32),
+    dst_b: wp.array4d(dtype=wp.float32),
 ):
-    y, x = wp.tid()
+    f, y, x = wp.tid()
+    src = src_b[f]
+    dst = dst_b[f]
     sx0, sx1, sy0, sy1 = linear_taps(xofs, yofs, src.shape[0], src.shape[1], x, y)
     for c in range(src.shape[2]):
         r0 = src[sy0, sx0, c] * xw[x, 0] + src[sy0, sx1, c] * xw[x, 1]
@@ -79,9 +83,11 @@ def linear_f32(
 
 
 @wp.kernel
-def area_int(src: wp.array3d(dtype=Any), sx: int, sy: int, dst: wp.array3d(dtype=Any)):
+def area_int(src_b: wp.array4d(dtype=Any), sx: int, sy: int, dst_b: wp.array4d(dtype=Any)):
     """Integer-factor decimation: the mean of each sy x sx block (OpenCV's resizeAreaFast)."""
-    y, x = wp.tid()
+    f, y, x = wp.tid()
+    src = src_b[f]
+    dst = dst_b[f]
     inv = 1.0 / float(sx * sy)
     for c in range(src.shape[2]):
         acc = float(0.0)
@@ -92,9 +98,11 @@ def area_int(src: wp.array3d(dtype=Any), sx: int, sy: int, dst: wp.array3d(dtype
 
 
 @wp.kernel
-def area_2x2_u8(src: wp.array3d(dtype=wp.uint8), dst: wp.array3d(dtype=wp.uint8)):
+def area_2x2_u8(src_b: wp.array4d(dtype=wp.uint8), dst_b: wp.array4d(dtype=wp.uint8)):
     """2x2 decimation with OpenCV's SIMD rounding, (a + b + c + d + 2) >> 2."""
-    y, x = wp.tid()
+    f, y, x = wp.tid()
+    src = src_b[f]
+    dst = dst_b[f]
     for c in range(src.shape[2]):
         s = int(src[2 * y, 2 * x, c]) + int(src[2 * y, 2 * x + 1, c])
         s += int(src[2 * y + 1, 2 * x, c]) + int(src[2 * y + 1, 2 * x + 1, c])
@@ -103,21 +111,23 @@ def area_2x2_u8(src: wp.array3d(dtype=wp.uint8), dst: wp.array3d(dtype=wp.uint8)
 
 @wp.kernel
 def area_general(
-    src: wp.array3d(dtype=Any),
+    src_b: wp.array4d(dtype=Any),
     xstart: wp.array(dtype=wp.int32),
     xsrc: wp.array(dtype=wp.int32),
     xalpha: wp.array(dtype=wp.float32),
     ystart: wp.array(dtype=wp.int32),
     ysrc: wp.array(dtype=wp.int32),
     yalpha: wp.array(dtype=wp.float32),
-    dst: wp.array3d(dtype=Any),
+    dst_b: wp.array4d(dtype=Any),
 ):
     """Fractional-factor area averaging with OpenCV's tables (CSR: start[i]..start[i+1]).
 
     The sums run in OpenCV's order (each source row weighted across, then rows weighted
     down), without FMA contraction, so that float32 rounding matches OpenCV's.
     """
-    y, x = wp.tid()
+    f, y, x = wp.tid()
+    src = src_b[f]
+    dst = dst_b[f]
     for c in range(src.shape[2]):
         acc = float(0.0)
         for j in range(ystart[y], ystart[y + 1]):
@@ -128,8 +138,8 @@ def area_general(
         store3(dst, y, x, c, acc)
 
 
-_U8 = wp.array3d(dtype=wp.uint8)
-_F32 = wp.array3d(dtype=wp.float32)
+_U8 = wp.array4d(dtype=wp.uint8)
+_F32 = wp.array4d(dtype=wp.float32)
 for _t in (_U8, _F32):
-    wp.overload(area_int, {"src": _t, "dst": _t})
-    wp.overload(area_general, {"src": _t, "dst": _t})
+    wp.overload(area_int, {"src_b": _t, "dst_b": _t})
+    wp.overload(area_general, {"src_b": _t, "dst_b": _t})

@@ -246,6 +246,6 @@ def test_hough_point_overflow_grows_the_list(device, corridor_frame, preset):
     n_edges = int(np.count_nonzero(st.data["edges"].numpy()))
     assert n_edges > 16
     h, w = det.work_shape
-    assert det._buffers.hough.points.shape[0] == h * w
+    assert det._buffers.hough.points.shape[1] == h * w  # (batch, capacity)
     _assert_same_hough(st.data, _public_hough(st))
     assert len(st.data["lines"].lines) > 0

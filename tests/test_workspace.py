@@ -47,7 +47,7 @@ def test_dual_chain_equals_the_allocating_ops(device, images, capacity, prefetch
     pts = H.compact_edges(e, gx=x, gy=y, workspace=ws)
     ref = H.compact_edges(e, gx=x, gy=y)
     n = int(ref.count.numpy()[0])
-    assert pts.points is ws.points and int(pts.count.numpy()[0]) == n
+    assert pts.points is ws.points0 and int(pts.count.numpy()[0]) == n
     m = min(n, ws.capacity)
     assert np.array_equal(pts.points.numpy()[:m], ref.points.numpy()[:m])
     kw = dict(threshold=15, radius=2, max_lines=16, gate_deg=4.0, refine=True)
@@ -76,7 +76,7 @@ def test_votes_and_peaks_land_in_the_workspace(device, images):
     ws = H.HoughWorkspace.allocate(edges.shape, device=device)
     pts = H.compact_edges(_dev(edges, device), workspace=ws)
     votes = H.hough_dual(pts.points, edges.shape, count=pts.count, workspace=ws)
-    assert votes.shallow is ws.acc[0] and votes.steep is ws.acc[1]
+    assert votes.shallow is ws.acc0[0] and votes.steep is ws.acc0[1]
     ref = H.hough_dual(np.argwhere(edges)[:, ::-1].astype(np.int32), edges.shape, device=device)
     assert np.array_equal(votes.shallow.numpy(), ref.shallow) and np.array_equal(votes.steep.numpy(), ref.steep)
     for s, acc in enumerate(votes[:2]):
@@ -95,7 +95,7 @@ def test_polar_in_a_workspace(device, images):
     ws = H.HoughWorkspace.allocate(edges.shape, device=device, method="polar")
     got = H.hough_polar(_dev(edges, device), workspace=ws)
     want = H.hough_polar(edges, device=device)
-    assert got.votes is ws.acc[0] and np.array_equal(got.votes.numpy(), want.votes)
+    assert got.votes is ws.acc0[0] and np.array_equal(got.votes.numpy(), want.votes)
     pk = H.hough_peaks(got.votes, threshold=40, workspace=ws)
     assert np.array_equal(pk.cells, H.hough_peaks(want.votes, threshold=40, device=device).cells)
     assert ws.total == int(np.count_nonzero(edges))

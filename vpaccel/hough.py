@@ -80,8 +80,8 @@ from .core.hough import (  # noqa: F401  (the Warp-free half, shared with the nu
     lines_from_peaks,
     polar_geometry,
 )
-from .devices import (DeviceError, HostMirror, Io, cpu_tile_scope, exclusive_scan, init, is_warp_array, resolve_device,
-                      scan_storage)
+from .devices import (DeviceError, HostMirror, Io, as_batch, cpu_tile_scope, exclusive_scan, init, is_warp_array,
+                      resolve_device, scan_storage)
 
 __all__ = [
     "DEFAULT_SLOPE_STEPS",
@@ -207,10 +207,17 @@ class HoughWorkspace:
     points; :attr:`overflowed` tells when a frame had more edge pixels (the caller then
     calls :meth:`grow` and runs the frame again; see ``vpaccel.stages``).
 
-    Create it with :meth:`allocate`. ``counts`` is int32 (3,): the edge-pixel total of the
-    last compaction and the candidate peaks found in space 0 and 1; ``total`` is the edge
-    total as last read back (-1 until then); ``merge`` (dual space) the tables of
-    :func:`device_lines`.
+    Create it with :meth:`allocate`. ``counts`` is int32 (B, 3): per frame the edge-pixel
+    total of the last compaction and the candidate peaks found in space 0 and 1; ``total``
+    is the edge total as last read back (-1 until then); ``merge`` (dual space) the tables
+    of :func:`device_lines`.
+
+    **Batches.** ``batch`` frames (default 1) of one shape: the point list ``points`` and
+    ``grads`` (B, capacity), the compaction's run counts and offsets ``runc``/``runo``
+    (B, runs), ``counts`` and the accumulators ``acc`` (B, rows, bins) carry a leading
+    batch axis, so that :func:`_compact_batch` and :func:`_votes_batch` launch once for
+    all frames. The public ops take a workspace of one frame and return frame 0's views
+    (``points0``, ``grads0``, ``acc0``, ``count_views``: made once).
     """
 
     shape: tuple
@@ -232,24 +239,35 @@ class HoughWorkspace:
     total: int = -1
     merge: "_LineTables | None" = None
     scan_tmp: Any = None
+    batch: int = 1
 
     def __post_init__(self):
-        # one-element views of ``counts`` made once (a Warp slice costs tens of microseconds)
-        self.count_views = tuple(self.counts[i:i + 1] for i in range(3))
+        # views made once (a Warp slice costs tens of microseconds): frame 0's one-element
+        # counters, every frame's counters as (B, 1) columns, frame 0's lists and votes
+        self.count_views = tuple(self.counts[0, i:i + 1] for i in range(3))
+        self.count_cols = tuple(self.counts[:, i:i + 1] for i in range(3))
+        self.acc0 = tuple(a[0] for a in self.acc)
+        self._list_views()
+
+    def _list_views(self) -> None:
+        self.points0 = self.points[0]
+        self.grads0 = None if self.grads is None else self.grads[0]
 
     @classmethod
     def allocate(cls, shape: Any, *, device: Any = None, method: str = "dual", gradients: bool = True,
                  capacity: int | None = None, slope_steps: int = DEFAULT_SLOPE_STEPS, intercept_step: float = 1.0,
                  rho: float = 1.0, theta: float = np.pi / 180, max_lines: int = 32,
-                 peak_capacity: int = PeakOptions().capacity) -> "HoughWorkspace":
+                 peak_capacity: int = PeakOptions().capacity, batch: int = 1) -> "HoughWorkspace":
         """Arrays for images of ``shape`` (H, W) on ``device``.
 
         ``method`` "dual" (with the dual geometry of ``slope_steps``, ``intercept_step``,
         gradients kept with the points when ``gradients``) or "polar" (``rho``,
         ``theta``, points only); ``capacity`` points (default every pixel); candidate-peak
-        tables of ``peak_capacity``; refinement tables for ``max_lines`` lines.
+        tables of ``peak_capacity``; refinement tables for ``max_lines`` lines; ``batch``
+        frames of the compaction and votes (see the class).
         """
         h, w = _check_shape(shape)
+        nb = check_int(batch, "batch", lo=1, hi=65536)
         method = check_choice(method, "method", ("dual", "polar"))
         cap = h * w if capacity is None else check_int(capacity, "capacity", lo=1, hi=2**31 - 1)
         ml = check_int(max_lines, "max_lines", lo=1)
@@ -258,14 +276,14 @@ class HoughWorkspace:
         dual = method == "dual"
         if dual:
             geo = dual_geometry((h, w), slope_steps=slope_steps, intercept_step=intercept_step)
-            acc = tuple(wp.zeros(geo.shape(s), dtype=wp.int32, device=dev) for s in (0, 1))
+            acc = tuple(wp.zeros((nb, *geo.shape(s)), dtype=wp.int32, device=dev) for s in (0, 1))
             tables = None
         else:
             geo = polar_geometry((h, w), rho=rho, theta=theta, **PolarOptions()._asdict())
-            acc = (wp.zeros((geo.numangle, geo.numrho), dtype=wp.int32, device=dev),)
+            acc = (wp.zeros((nb, geo.numangle, geo.numrho), dtype=wp.int32, device=dev),)
             tables = tuple(wp.array(t, dtype=wp.float32, device=dev) for t in geo.tables()[1:])
         nrun = h * _n_chunks(w)
-        counts = wp.zeros(3, dtype=wp.int32, device=dev)
+        counts = wp.zeros((nb, 3), dtype=wp.int32, device=dev)
         cells = tuple(wp.empty(pcap, dtype=wp.vec2i, device=dev) for _ in acc)
         pv = tuple(wp.empty(pcap, dtype=wp.int32, device=dev) for _ in acc)
         hood = tuple(wp.empty((pcap, 9), dtype=wp.int32, device=dev) for _ in acc)
@@ -275,11 +293,11 @@ class HoughWorkspace:
         back = {"counts": counts, **({"rmom": rmom, **merge.read_back()} if dual else {})}
         for s in range(len(acc)):
             back.update({f"cells{s}": cells[s], f"pv{s}": pv[s], f"hood{s}": hood[s]})
-        return cls((h, w), geo, wp.empty(cap, dtype=wp.vec2i, device=dev),
-                   wp.empty(cap, dtype=wp.vec2f, device=dev) if (dual and gradients) else None,
-                   wp.empty(nrun, dtype=wp.int32, device=dev), wp.empty(nrun, dtype=wp.int32, device=dev), counts,
-                   acc, cells, pv, hood, tables, rlines, rmom, HostMirror(back), merge=merge,
-                   scan_tmp=scan_storage(nrun, dev))
+        return cls((h, w), geo, wp.empty((nb, cap), dtype=wp.vec2i, device=dev),
+                   wp.empty((nb, cap), dtype=wp.vec2f, device=dev) if (dual and gradients) else None,
+                   wp.empty((nb, nrun), dtype=wp.int32, device=dev), wp.empty((nb, nrun), dtype=wp.int32, device=dev),
+                   counts, acc, cells, pv, hood, tables, rlines, rmom, HostMirror(back), merge=merge,
+                   scan_tmp=scan_storage(nb * nrun, dev), batch=nb)
 
     @property
     def device(self):
@@ -287,7 +305,7 @@ class HoughWorkspace:
 
     @property
     def capacity(self) -> int:
-        return self.points.shape[0]
+        return self.points.shape[1]
 
     @property
     def overflowed(self) -> bool:
@@ -298,13 +316,14 @@ class HoughWorkspace:
         """Replace the point list by one of ``capacity`` points (default every pixel)."""
         h, w = self.shape
         cap = h * w if capacity is None else check_int(capacity, "capacity", lo=1, hi=2**31 - 1)
-        self.points = wp.empty(cap, dtype=wp.vec2i, device=self.device)
+        self.points = wp.empty((self.batch, cap), dtype=wp.vec2i, device=self.device)
         if self.grads is not None:
-            self.grads = wp.empty(cap, dtype=wp.vec2f, device=self.device)
+            self.grads = wp.empty((self.batch, cap), dtype=wp.vec2f, device=self.device)
+        self._list_views()
 
     def space_of(self, votes: Any) -> int:
-        for s, a in enumerate(self.acc):
-            if votes is a:
+        for s, (a, a0) in enumerate(zip(self.acc, self.acc0)):
+            if votes is a or votes is a0:
                 return s
         raise ValueError("`votes` must be an accumulator of this `workspace` (`workspace.acc[s]`)")
 
@@ -331,19 +350,33 @@ def _on_workspace(x: Any, name: str, ws: HoughWorkspace):
 # ============================================================================ compaction
 
 
-def _launch_compact(edges, gx, gy, counts, offsets, points, grads, total, scan_tmp=None) -> None:
+def _launch_compact(edges, gx, gy, counts, offsets, points, grads, total, scan_tmp=None, batched: bool = False) -> None:
     """Compaction launches on ready arrays (``counts``/``offsets``: H * ceil(W/32) int32;
-    ``scan_tmp``: the scan's storage, :func:`vpaccel.devices.scan_storage`)."""
-    nchunk = _n_chunks(edges.shape[1])
+    ``scan_tmp``: the scan's storage, :func:`vpaccel.devices.scan_storage`; ``total`` a
+    one-element int32 array). ``batched``: every array with a leading batch axis (edges
+    and gradients (B, H, W), counts/offsets (B, runs), points/grads (B, capacity), total
+    (B, 1)): two launches and one scan for all frames."""
+    if not batched:
+        edges, counts, offsets, points, total = (as_batch(edges, 2), as_batch(counts, 1), as_batch(offsets, 1),
+                                                 as_batch(points, 1), as_batch(total, 1))
+        if grads is not None:
+            gx, gy, grads = as_batch(gx, 2), as_batch(gy, 2), as_batch(grads, 1)
+    nchunk = _n_chunks(edges.shape[2])
     dev = edges.device
-    wp.launch(_kc.count_chunks, dim=counts.shape[0], inputs=[edges, nchunk], outputs=[counts], device=dev)
-    exclusive_scan(counts, offsets, scan_tmp)
+    wp.launch(_kc.count_chunks, dim=counts.shape, inputs=[edges, nchunk], outputs=[counts], device=dev)
+    # one scan of the whole batch: write_points subtracts each frame's first offset
+    exclusive_scan(_flat(counts), _flat(offsets), scan_tmp)
     use_grad = grads is not None
     if not use_grad:
         gx, gy, grads = _no_gradients(dev)
-    wp.launch(_kc.write_points, dim=counts.shape[0],
-              inputs=[edges, gx, gy, int(use_grad), nchunk, counts, offsets, points.shape[0]],
+    wp.launch(_kc.write_points, dim=counts.shape,
+              inputs=[edges, gx, gy, int(use_grad), nchunk, counts, offsets, points.shape[1]],
               outputs=[points, grads, total], device=dev)
+
+
+def _flat(a):
+    """A contiguous (B, n) array as (B * n,) (a view; ``a`` itself when 1-d)."""
+    return a if a.ndim == 1 else a.reshape((a.shape[0] * a.shape[1],))
 
 
 _empty_gradients: dict = {}
@@ -352,9 +385,9 @@ _empty_gradients: dict = {}
 def _no_gradients(device):
     """Empty (gx, gy, grads) placeholders for a compaction without gradients, one set per device."""
     hit = _empty_gradients.get(device.alias)
-    if hit is None:
-        hit = (wp.empty((0, 0), dtype=wp.float32, device=device), wp.empty((0, 0), dtype=wp.float32, device=device),
-               wp.empty(0, dtype=wp.vec2f, device=device))
+    if hit is None:  # (a batch of one empty frame)
+        hit = (wp.empty((1, 0, 0), dtype=wp.float32, device=device), wp.empty((1, 0, 0), dtype=wp.float32, device=device),
+               wp.empty((1, 0), dtype=wp.vec2f, device=device))
         _empty_gradients[device.alias] = hit
     return hit
 
@@ -446,32 +479,56 @@ def compact_edges(edges: Any, *, gx: Any = None, gy: Any = None, capacity: int |
     return EdgePoints(pts, grd, n)
 
 
+def _one_frame(ws: HoughWorkspace) -> HoughWorkspace:
+    if ws.batch != 1:
+        raise ValueError(f"`workspace` holds a batch of {ws.batch} frames; this op takes a workspace of one "
+                         "(HoughWorkspace.allocate(..., batch=1))")
+    return ws
+
+
 def _compact_ws(edges, gx, gy, info, ws: HoughWorkspace) -> EdgePoints:
-    """``compact_edges`` into a workspace (its counts are zeroed: a frame starts here)."""
+    """``compact_edges`` into a workspace of one frame (its counts are zeroed: a frame starts here)."""
     use_grad = gx is not None
     if use_grad and ws.grads is None:
         raise ValueError("`gx`/`gy` need a `workspace` that keeps gradients (allocate(..., gradients=True))")
     io = Io(ws.device, False)
-    src = _on_workspace(edges, "edges", ws)
-    wgx = _as_grad(gx, "gx", info, io) if use_grad else None
-    wgy = _as_grad(gy, "gy", info, io) if use_grad else None
-    ws.counts.zero_()
+    src = as_batch(_on_workspace(edges, "edges", _one_frame(ws)), 2)
+    wgx = as_batch(_as_grad(gx, "gx", info, io), 2) if use_grad else None
+    wgy = as_batch(_as_grad(gy, "gy", info, io), 2) if use_grad else None
+    _compact_batch(ws, src, wgx, wgy)
     total = ws.count_views[0]
-    _launch_compact(src, wgx, wgy, ws.runc, ws.runo, ws.points, ws.grads if use_grad else None, total, ws.scan_tmp)
     # CPU launches are synchronous: the count is known now (not while capturing a graph)
     ws.total = int(total.numpy()[0]) if (ws.device.is_cpu and not ws.device.is_capturing) else -1
-    return EdgePoints(ws.points, ws.grads if use_grad else None, total)
+    return EdgePoints(ws.points0, ws.grads0 if use_grad else None, total)
+
+
+def _compact_batch(ws: HoughWorkspace, edges, gx=None, gy=None) -> None:
+    """The batched entry point of the compaction: ``edges`` (B, H, W) uint8 and, for a
+    list with gradients, ``gx``/``gy`` (B, H, W) float32 Warp arrays on the workspace's
+    device (B = ``ws.batch``) into ``ws.points``/``ws.grads`` (B, capacity), each frame's
+    edge total in ``ws.counts[:, 0]`` (zeroed here with the other counters). Three
+    launches and one scan whatever B; capturable (no synchronisation, no allocation)."""
+    ws.counts.zero_()
+    use_grad = gx is not None
+    _launch_compact(edges, gx, gy, ws.runc, ws.runo, ws.points, ws.grads if use_grad else None, ws.count_cols[0],
+                    ws.scan_tmp, batched=True)
 
 
 # ============================================================================ voting
 
 
 def _launch_dual(points, count, geo: DualGeometry, acc_shallow, acc_steep, n_launch: int, grads=None,
-                 sin2=None) -> None:
-    """Dual-space vote on ready arrays (accumulators must be zeroed by the caller)."""
+                 sin2=None, batched: bool = False) -> None:
+    """Dual-space vote on ready arrays (accumulators must be zeroed by the caller).
+    ``batched``: points/grads (B, N), count (B, k) (each frame's first element), the
+    accumulators (B, rows, bins): one launch for all frames."""
     if n_launch <= 0:
         return
-    dim = (n_launch, 2, (geo.n_slopes + _kh.RUN - 1) // _kh.RUN)
+    if not batched:
+        points, count, acc_shallow, acc_steep = (as_batch(points, 1), as_batch(count, 1), as_batch(acc_shallow, 2),
+                                                 as_batch(acc_steep, 2))
+        grads = None if grads is None else as_batch(grads, 1)
+    dim = (points.shape[0], n_launch, 2, (geo.n_slopes + _kh.RUN - 1) // _kh.RUN)
     dev = points.device
     if grads is None:
         wp.launch(_kh.vote_dual, dim=dim,
@@ -567,11 +624,29 @@ def _dual_ws(pts, cnt, grd, on_warp: bool, geo: DualGeometry, sin2, ws: HoughWor
         raise TypeError("`points` with a `workspace` must be Warp arrays (from compact_edges(..., workspace=))")
     if ws.geometry != geo:
         raise ValueError(f"`workspace` holds the dual geometry {ws.geometry}; the arguments give {geo}")
+    _one_frame(ws)
+    if pts is ws.points0 and (grd is None or grd is ws.grads0):  # the workspace's own list (a detector)
+        _votes_batch(ws, sin2, cnt if is_warp_array(cnt) else None, _launch_size(pts, cnt))
+    else:
+        for acc in ws.acc:
+            acc.zero_()
+        _launch_dual(pts, _count_array(Io(ws.device, False), cnt), geo, ws.acc0[0], ws.acc0[1], _launch_size(pts, cnt),
+                     grads=grd if sin2 is not None else None, sin2=sin2)
+    return DualVotes(ws.acc0[0], ws.acc0[1], geo)
+
+
+def _votes_batch(ws: HoughWorkspace, sin2=None, count=None, n_launch: int | None = None) -> None:
+    """The batched entry point of the dual votes: every frame's point list of ``ws``
+    (after :func:`_compact_batch`; its count ``count``, default the frames' edge totals
+    ``ws.counts[:, 0]``) into the zeroed accumulators ``ws.acc`` (B, rows, bins), gated
+    by ``sin2`` (the squared sine of the gate, None: no gate) with the list's gradients.
+    ``n_launch`` threads per frame (default the capacity: threads past a frame's count
+    return). Three launches whatever B; capturable."""
     for acc in ws.acc:
         acc.zero_()
-    _launch_dual(pts, _count_array(Io(ws.device, False), cnt), geo, ws.acc[0], ws.acc[1], _launch_size(pts, cnt),
-                 grads=grd if sin2 is not None else None, sin2=sin2)
-    return DualVotes(ws.acc[0], ws.acc[1], geo)
+    cnt = ws.count_cols[0] if count is None else as_batch(count, 1)
+    _launch_dual(ws.points, cnt, ws.geometry, ws.acc[0], ws.acc[1], ws.capacity if n_launch is None else n_launch,
+                 grads=ws.grads if sin2 is not None else None, sin2=sin2, batched=True)
 
 
 def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min_theta: float = 0.0,
@@ -636,9 +711,9 @@ def _polar_ws(edges, geo: PolarGeometry, ws: HoughWorkspace) -> PolarVotes:
         raise ValueError(f"`workspace` holds the polar geometry {ws.geometry}; the arguments give {geo}")
     pts = _compact_ws(edges, None, None, None, ws)
     ws.acc[0].zero_()
-    _launch_polar(pts.points, pts.count, ws.tables[0], ws.tables[1], geo.rho_offset, ws.acc[0],
+    _launch_polar(pts.points, pts.count, ws.tables[0], ws.tables[1], geo.rho_offset, ws.acc0[0],
                   _launch_size(pts.points, pts.count))
-    return PolarVotes(ws.acc[0], geo)
+    return PolarVotes(ws.acc0[0], geo)
 
 
 # ============================================================================ peaks
@@ -732,10 +807,11 @@ def _peaks_ws(ws: HoughWorkspace, spaces: tuple, t: int, r: int, k: int, how: st
     for s in spaces:
         n = ws.count_views[s + 1]
         n.zero_()
-        _launch_peaks(ws.acc[s], t, r, n, ws.cells[s], ws.pv[s], ws.hood[s])
+        _launch_peaks(ws.acc0[s], t, r, n, ws.cells[s], ws.pv[s], ws.hood[s])
     pre = min(PEAK_PREFETCH, ws.cells[0].shape[0])
     names = [[f"{name}{s}" for name in ("cells", "pv", "hood")] for s in spaces]
-    counts, *tabs = ws.mirror.fetch(("counts", 3), *[(nm, pre) for group in names for nm in group])
+    counts, *tabs = ws.mirror.fetch(("counts", 1), *[(nm, pre) for group in names for nm in group])
+    counts = counts[0]  # (frame 0's row)
     ws.total = int(counts[0])
     if stop_on_overflow and ws.overflowed:
         return None
@@ -743,7 +819,7 @@ def _peaks_ws(ws: HoughWorkspace, spaces: tuple, t: int, r: int, k: int, how: st
     m = [min(n, ws.cells[s].shape[0]) for n, s in zip(found, spaces)]
     if max(m) > pre:
         tabs = ws.mirror.fetch(*[(nm, ms) for ms, group in zip(m, names) for nm in group])
-    return [_finish_peaks(n, *[tab[:ms] for tab in tabs[3 * i:3 * i + 3]], k, how, tuple(ws.acc[s].shape))
+    return [_finish_peaks(n, *[tab[:ms] for tab in tabs[3 * i:3 * i + 3]], k, how, tuple(ws.acc0[s].shape))
             for i, (n, ms, s) in enumerate(zip(found, m, spaces))]
 
 
@@ -804,7 +880,7 @@ def device_lines(votes: DualVotes, *, threshold: int = 20, radius: int = 2, max_
     ws = _check_workspace(workspace, None, None)
     if ws.merge is None:
         raise ValueError("`workspace` must be a dual-space HoughWorkspace (method='dual')")
-    if not isinstance(votes, DualVotes) or votes.shallow is not ws.acc[0] or votes.steep is not ws.acc[1]:
+    if not isinstance(votes, DualVotes) or votes.shallow is not ws.acc0[0] or votes.steep is not ws.acc0[1]:
         raise ValueError("`votes` must be the DualVotes of `workspace` (hough_dual(..., workspace=))")
     ml = check_int(max_lines, "max_lines", lo=1, hi=ws.merge.max_lines)
     t, r, k, _, how = _check_peak_args(threshold, radius, 4 * ml, PeakOptions().capacity, refine)
@@ -824,9 +900,9 @@ def _launch_device_lines(ws: HoughWorkspace, t: int, r: int, ml: int, how: int, 
         for s in (0, 1):
             n = ws.count_views[s + 1]
             n.zero_()
-            _launch_peaks(ws.acc[s], t, r, n, ws.cells[s], ws.pv[s], ws.hood[s])
+            _launch_peaks(ws.acc0[s], t, r, n, ws.cells[s], ws.pv[s], ws.hood[s])
         for s in (0, 1):
-            rows, cols = ws.acc[s].shape
+            rows, cols = ws.acc0[s].shape
             u0 = geo.centre(s)
             span = geo._uv(s)[0] - 1 - u0
             wp.launch(_kl.rank_peaks, dim=ws.cells[s].shape[0],
@@ -851,7 +927,7 @@ def _fetch_lines(ws: HoughWorkspace, ml: int) -> Lines | None:
     None when the point list overflowed."""
     counts, merged, lines, votes = ws.mirror.fetch(("counts", 1), ("merge_counts", 4), ("merge_lines", ml),
                                                    ("merge_votes", ml))
-    ws.total = int(counts[0])
+    ws.total = int(counts[0, 0])  # (frame 0's edge total)
     if ws.overflowed:
         return None
     n = min(int(merged[3]), ml)
@@ -1003,7 +1079,7 @@ def lines_from_votes(votes: DualVotes, points: Any, *, count: Any = None, grads:
                    for acc in (votes.shallow, votes.steep))
     else:
         ws = _check_workspace(workspace, None, device)
-        if votes.shallow is not ws.acc[0] or votes.steep is not ws.acc[1]:
+        if votes.shallow is not ws.acc0[0] or votes.steep is not ws.acc0[1]:
             raise ValueError("`votes` must be the accumulators of `workspace` (hough_dual(..., workspace=))")
         if not refine and ws.merge is not None and ml <= ws.merge.max_lines:
             # the lines on the device, one read-back

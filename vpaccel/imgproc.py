@@ -34,7 +34,7 @@ from .core.imgproc import (  # noqa: F401  (the Warp-free argument rules, shared
     _sobel_args,
     resize_shape,
 )
-from .devices import DeviceError, Io, init
+from .devices import DeviceError, Io, as_batch, init
 
 __all__ = ["BORDERS", "THRESHOLD_KINDS", *OPS]
 
@@ -53,9 +53,11 @@ from .kernels import threshold as _kt  # noqa: E402
 # ----------------------------------------------------------------------------- colour
 
 
-def _launch_gray(src, dst, blue: int) -> None:
+def _launch_gray(src, dst, blue: int, batched: bool = False) -> None:
+    """``src`` HxWxC into ``dst`` HxW; ``batched``: (B, H, W, C) into (B, H, W), one launch."""
     kernel = _kc.gray_u8 if src.dtype == wp.uint8 else _kc.gray_f32
-    wp.launch(kernel, dim=dst.shape, inputs=[src, blue], outputs=[dst], device=dst.device)
+    s, d = (src, dst) if batched else (as_batch(src, 3), as_batch(dst, 2))
+    wp.launch(kernel, dim=d.shape, inputs=[s, blue], outputs=[d], device=dst.device)
 
 
 def to_gray(image: Any, *, order: str = "bgr", device: Any = None):
@@ -172,34 +174,39 @@ def _device_tables(key: tuple, make, device):
     return hit
 
 
-def _as3d(arr):
-    """View an HxW Warp array as HxWx1 (no copy)."""
-    return arr if arr.ndim == 3 else arr.reshape((arr.shape[0], arr.shape[1], 1))
+def _as4d(arr, batched: bool):
+    """An HxW or HxWxC Warp array as (1, H, W, C), a batch (B, H, W) or (B, H, W, C) as
+    (B, H, W, C) (views, no copy): the resize kernels' layout."""
+    if not batched:
+        arr = as_batch(arr, arr.ndim)
+    return arr if arr.ndim == 4 else arr.reshape((*arr.shape, 1))
 
 
-def _launch_resize(src, dst, interpolation: str) -> None:
-    """``src``/``dst``: HxW or HxWxC Warp arrays of one dtype; sizes from their shapes."""
-    s3, d3 = _as3d(src), _as3d(dst)
-    (sh, sw), (dh, dw) = s3.shape[:2], d3.shape[:2]
+def _launch_resize(src, dst, interpolation: str, batched: bool = False) -> None:
+    """``src``/``dst``: HxW or HxWxC Warp arrays of one dtype; sizes from their shapes
+    (``batched``: (B, ...) arrays of such frames, one launch for all)."""
+    s3, d3 = _as4d(src, batched), _as4d(dst, batched)
+    (sh, sw), (dh, dw) = s3.shape[1:3], d3.shape[1:3]
+    dim = (d3.shape[0], dh, dw)
     dev, u8 = dst.device, src.dtype == wp.uint8
     scale_x, scale_y = sw / dw, sh / dh
     if interpolation == "area" and scale_x >= 1 and scale_y >= 1:
         ix, iy = int(round(scale_x)), int(round(scale_y))
         if abs(scale_x - ix) < np.finfo(float).eps and abs(scale_y - iy) < np.finfo(float).eps:
             if u8 and ix == 2 and iy == 2:
-                wp.launch(_kr.area_2x2_u8, dim=(dh, dw), inputs=[s3], outputs=[d3], device=dev)
+                wp.launch(_kr.area_2x2_u8, dim=dim, inputs=[s3], outputs=[d3], device=dev)
             else:
-                wp.launch(_kr.area_int, dim=(dh, dw), inputs=[s3, ix, iy], outputs=[d3], device=dev)
+                wp.launch(_kr.area_int, dim=dim, inputs=[s3, ix, iy], outputs=[d3], device=dev)
             return
         xt = _device_tables(("area", sw, dw), lambda: _area_table(sw, dw), dev)
         yt = _device_tables(("area", sh, dh), lambda: _area_table(sh, dh), dev)
-        wp.launch(_kr.area_general, dim=(dh, dw), inputs=[s3, *xt, *yt], outputs=[d3], device=dev)
+        wp.launch(_kr.area_general, dim=dim, inputs=[s3, *xt, *yt], outputs=[d3], device=dev)
         return
     area_mode = interpolation == "area"  # INTER_AREA when enlarging: OpenCV's own weights
     xt = _device_tables(("lin", sw, dw, area_mode, True, u8), lambda: _linear_table(sw, dw, area_mode, True, u8), dev)
     yt = _device_tables(("lin", sh, dh, area_mode, False, u8), lambda: _linear_table(sh, dh, area_mode, False, u8), dev)
     kernel = _kr.linear_u8 if u8 else _kr.linear_f32
-    wp.launch(kernel, dim=(dh, dw), inputs=[s3, *xt, *yt], outputs=[d3], device=dev)
+    wp.launch(kernel, dim=dim, inputs=[s3, *xt, *yt], outputs=[d3], device=dev)
 
 
 def resize(image: Any, dsize=None, *, fx=None, fy=None, interpolation: str = "area", device: Any = None):
@@ -345,10 +352,12 @@ def _launch_gaussian_u8(src, tmp, dst, kx, ky, border: int) -> None:
     wp.launch(_kf.sep_cols_q8, dim=dst.shape, inputs=[tmp, ky, border], outputs=[dst], device=dev)
 
 
-def _launch_blur_sobel(src, q8, border: int, deriv, smooth, blurred, gx, gy) -> None:
+def _launch_blur_sobel(src, q8, border: int, deriv, smooth, blurred, gx, gy, batched: bool = False) -> None:
     """``_launch_gaussian_u8`` then the two ``_launch_sep`` Sobel passes (3 taps) in one
-    kernel: the same images, bit for bit (kernels/filters.py ``blur_sobel``)."""
-    wp.launch(_kf.blur_sobel, dim=src.shape, inputs=[src, q8, border, deriv, smooth], outputs=[blurred, gx, gy],
+    kernel: the same images, bit for bit (kernels/filters.py ``blur_sobel``); ``batched``:
+    (B, H, W) images, one launch."""
+    imgs = (src, blurred, gx, gy) if batched else tuple(as_batch(a, 2) for a in (src, blurred, gx, gy))
+    wp.launch(_kf.blur_sobel, dim=imgs[0].shape, inputs=[imgs[0], q8, border, deriv, smooth], outputs=list(imgs[1:]),
               device=src.device)
 
 
@@ -580,8 +589,10 @@ def thesis_edges(gy: Any, *, level: int = 10, device: Any = None):
     return io.out(dst)
 
 
-def _launch_nms_edges(gx, gy, dst, threshold: float) -> None:
-    wp.launch(_ke.nms_edges, dim=dst.shape, inputs=[gx, gy, float(threshold)], outputs=[dst], device=dst.device)
+def _launch_nms_edges(gx, gy, dst, threshold: float, batched: bool = False) -> None:
+    """``batched``: (B, H, W) images, one launch."""
+    a, b, d = (gx, gy, dst) if batched else (as_batch(gx, 2), as_batch(gy, 2), as_batch(dst, 2))
+    wp.launch(_ke.nms_edges, dim=d.shape, inputs=[a, b, float(threshold)], outputs=[d], device=dst.device)
 
 
 def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None):

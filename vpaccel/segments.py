@@ -414,7 +414,7 @@ def _device_line_arrays(ws: SegmentWorkspace, dl: DeviceLines, a) -> tuple:
     wp.launch(_ks.line_origins, dim=L, inputs=[dl.lines, float(w - 1), float(h - 1), float(a.bin_px)],
               outputs=[wl, wt0], device=ws.device)
     # the kept count and the edge total join the one read-back (one launch, not four nodes)
-    wp.launch(_ks.start_info, dim=1, inputs=[dl.count, dl.workspace.counts], outputs=[ws.info], device=ws.device)
+    wp.launch(_ks.start_info, dim=1, inputs=[dl.count, dl.workspace.count_views[0]], outputs=[ws.info], device=ws.device)
     if full:
         return wl, wt0, ws.hist, ws.runs, ws.nruns, ws.moments
     return wl, wt0, ws.hist[:L], ws.runs[:L], ws.nruns[:L], ws.moments[:L * R]
