@@ -64,35 +64,42 @@ class Workspace:
     hough: _hough.HoughWorkspace
     segments: _segments.SegmentWorkspace | None
     vp: Any = None
+    batch: int | None = None
 
     @classmethod
-    def allocate(cls, shape: tuple, work_shape: tuple, p: Preset, device) -> "Workspace":
+    def allocate(cls, shape: tuple, work_shape: tuple, p: Preset, device, batch: int | None = None) -> "Workspace":
+        """The arrays of one frame, or with ``batch=B`` of B frames for :class:`BatchedGraph`
+        (every image and list with a leading batch axis; the sub-workspaces of ``batch`` B)."""
         wp = init()
         h, w = work_shape
         c = shape[2] if len(shape) == 3 else 0
+        lead = () if batch is None else (batch,)
 
         def img(dtype=wp.uint8):
-            return wp.empty((h, w), dtype=dtype, device=device)
+            return wp.empty((*lead, h, w), dtype=dtype, device=device)
 
-        small = wp.empty((h, w, c) if c else (h, w), dtype=wp.uint8, device=device) if (h, w) != shape[:2] else None
+        small = wp.empty((*lead, h, w, c) if c else (*lead, h, w), dtype=wp.uint8, device=device) \
+            if (h, w) != shape[:2] else None
         kx, ky = _weights.sobel_kernels(1, 0, 3)
         dual = p.hough != "polar"
+        nb = {} if batch is None else {"batch": batch}
         hough = _hough.HoughWorkspace.allocate(
             (h, w), device=device, method="dual" if dual else "polar", gradients=dual,
             capacity=max(1, int(math.ceil(_POINT_SHARE.get(p.edges, 1.0) * h * w))), slope_steps=p.slope_steps,
-            intercept_step=p.intercept_step, rho=p.rho, theta=p.theta, max_lines=p.max_lines)
-        seg = _segments.SegmentWorkspace.allocate((h, w), device=device, max_lines=p.max_lines) \
+            intercept_step=p.intercept_step, rho=p.rho, theta=p.theta, max_lines=p.max_lines, **nb)
+        seg = _segments.SegmentWorkspace.allocate((h, w), device=device, max_lines=p.max_lines, **nb) \
             if (dual and p.segments) else None
         vp = None
         if on_device(p, hough) and p.vp == "robust":
             from .vp_device import VPWorkspace
 
-            vp = VPWorkspace.allocate(seg.fits.out_lines.shape[0], device=device, **SEGMENT_VP_ARGS)
-        return cls(wp.empty(shape, dtype=wp.uint8, device=device), small, img(), img(), img(), img(), img(wp.int32),
-                   img(wp.float32), img(wp.float32), img(wp.float32), wp.zeros(1, dtype=wp.float32, device=device),
+            vp = VPWorkspace.allocate(seg.fits.out_lines.shape[-1], device=device, **SEGMENT_VP_ARGS, **nb)
+        return cls(wp.empty((*lead, *shape), dtype=wp.uint8, device=device), small, img(), img(), img(), img(),
+                   img(wp.int32), img(wp.float32), img(wp.float32), img(wp.float32),
+                   wp.zeros(1, dtype=wp.float32, device=device),
                    wp.array(_weights.gaussian_kernel_q8(max(p.gauss_ksize, 1)), dtype=wp.int32, device=device),
                    wp.array(kx.astype(np.float32), dtype=wp.float32, device=device),
-                   wp.array(ky.astype(np.float32), dtype=wp.float32, device=device), hough, seg, vp)
+                   wp.array(ky.astype(np.float32), dtype=wp.float32, device=device), hough, seg, vp, batch)
 
 
 def _resize_warp(st: State) -> None:
@@ -381,6 +388,31 @@ class BatchGraph:
                     w.segments.mirror.event = event
         for st, products in zip(states, self.products):
             st.data.update(products)
+
+
+def batched(p: Preset) -> bool:
+    """The preset's device part runs as one chain of batched launches (:class:`BatchedGraph`):
+    the default preset's stages (a fused Q8 Gaussian and Sobel, thinned edges, gated dual
+    votes, the device lines and their segments)."""
+    return _fusable(p) and p.edges == "nms" and p.hough == "dual" and p.segments and not p.refine
+
+
+def batch_device_part(ws: Workspace, p: Preset, vp: bool) -> None:
+    """The device part of ``ws.batch`` frames (``ws`` from ``Workspace.allocate(...,
+    batch=B)``, its ``frame`` uploaded): each step one launch (or a few) for all frames,
+    the same kernels as a single frame's. The segments' and (with ``vp``) the device VP's
+    read-backs are queued at the end; capturable."""
+    src = ws.frame
+    if ws.small is not None:
+        _ops._launch_resize(src, ws.small, "area", batched=True)
+        src = ws.small
+    if src.ndim == 4:
+        _ops._launch_gray(src, ws.gray, 0, batched=True)
+        src = ws.gray
+    _ops._launch_blur_sobel(src, ws.gauss_q8, 4, ws.sobel_d, ws.sobel_s, ws.denoised, ws.gx, ws.gy, batched=True)
+    _ops._launch_nms_edges(ws.gx, ws.gy, ws.edges, p.edge_threshold, batched=True)
+    _hough._compact_batch(ws.hough, ws.edges, ws.gx, ws.gy)
+    _hough._votes_batch(ws.hough, _hough._gate_sin2(p.gate_deg))
 
 
 #: The Warp implementation of each stage of :data:`vpaccel.stages.STAGES`, by name.
