@@ -24,7 +24,7 @@ from . import segments as _segments
 from .devices import capture_launch, init, is_warp_array
 from .stages import SEGMENT_VP_ARGS, Preset, State, _hough_stage, _peak_args, _segments_of, _vp, on_device
 
-__all__ = ["STAGE_FUNCTIONS", "BatchGraph", "FrameGraph", "Workspace"]
+__all__ = ["STAGE_FUNCTIONS", "BatchGraph", "BatchedGraph", "FrameGraph", "Workspace", "batch_device_part", "batched"]
 
 #: Edge-point capacity of a detector, as a share of the working pixels, by ``Preset.edges``:
 #: thinned edges are a few percent of the pixels; the thesis's unthinned |gy| bands are
@@ -246,6 +246,29 @@ def _staging(dst: Any) -> tuple:
     return staging, staging.numpy()
 
 
+def _upload_batch(dst: Any, staging: Any, host_view: np.ndarray, frames: Any) -> None:
+    """``frames`` (n <= B: one (n, ...) array or a sequence of numpy or Warp frames on the
+    device) into the first n frames of ``dst`` (B, ...), through ``staging`` (see
+    :func:`_staging`): one copy where the frames are one array or all numpy."""
+    wp = init()
+    n, frame_size = len(frames), int(np.prod(dst.shape[1:]))
+    if is_warp_array(frames):
+        wp.copy(dst, frames, count=n * frame_size)
+        return
+    if isinstance(frames, np.ndarray) or all(isinstance(f, np.ndarray) for f in frames):
+        for view, f in zip(host_view, frames):
+            np.copyto(view, f)
+        if staging is not None:
+            wp.copy(dst, staging, count=n * frame_size)
+        return
+    for i, f in enumerate(frames):  # numpy and device frames mixed: frame by frame
+        if isinstance(f, np.ndarray):
+            np.copyto(host_view[i], f)
+            f = staging[i] if staging is not None else None
+        if f is not None:
+            wp.copy(dst[i], f)
+
+
 class FrameGraph:
     """The device part of a frame -- the image stages, compaction and the Hough votes
     (about twenty launches) and, for the default preset, the device lines, the segments,
@@ -358,22 +381,7 @@ class BatchGraph:
     def upload(self, frames: Any) -> None:
         """The B frames (one (B, ...) array or a sequence of frames, numpy or Warp arrays on
         this device) into the workspaces: one copy per batch where the frames are one array."""
-        wp = init()
-        if is_warp_array(frames):
-            wp.copy(self.frames, frames)
-            return
-        if isinstance(frames, np.ndarray) or all(isinstance(f, np.ndarray) for f in frames):
-            for view, f in zip(self._host_view, frames):
-                np.copyto(view, f)
-            if self.staging is not None:
-                wp.copy(self.frames, self.staging)
-            return
-        for i, f in enumerate(frames):  # numpy and device frames mixed: frame by frame
-            if isinstance(f, np.ndarray):
-                np.copyto(self._host_view[i], f)
-                f = self.staging[i] if self.staging is not None else None
-            if f is not None:
-                wp.copy(self.ws[i].frame, f)
+        _upload_batch(self.frames, self.staging, self._host_view, frames)
 
     def replay(self, states: list) -> None:
         """Queue the captured device parts; each ``states[i].data`` gets frame i's products.
@@ -388,6 +396,47 @@ class BatchGraph:
                     w.segments.mirror.event = event
         for st, products in zip(states, self.products):
             st.data.update(products)
+
+
+class BatchedGraph:
+    """The device part of B frames as one chain of batched launches (:func:`batch_device_part`
+    on a workspace of ``batch`` B), captured once (a CUDA graph of ~55 nodes whatever B; a
+    Warp CPU graph on the CPU device) and replayed for every later batch: one upload of the
+    B frames through pinned memory, one replay, and per frame a host part that reads its
+    rows of the batch's one read-back. Fewer frames than B run in the first slots (the
+    rest compute what they last held, unread). Valid until the point list grows."""
+
+    def __init__(self, ws: Workspace, st: State, frames: Any):
+        """Upload ``frames`` (<= B), run the device part once (this loads the kernels), then
+        capture it; ``st`` gives the preset and the camera (the device VP runs without one)."""
+        wp = init()
+        dev = ws.frame.device
+        self.ws, self.preset = ws, st.preset
+        self.points = ws.hough.points
+        self.vp = ws.vp is not None and st.camera is None
+        self.staging, self._host_view = _staging(ws.frame)
+        self._event = None if dev.is_cpu else wp.Event(dev)
+        self.upload(frames)
+        batch_device_part(ws, self.preset, self.vp)
+        with wp.ScopedCapture(device=dev, force_module_load=False) as cap:
+            batch_device_part(ws, self.preset, self.vp)
+        self.graph = cap.graph
+
+    def valid(self) -> bool:
+        return self.ws.hough.points is self.points
+
+    def upload(self, frames: Any) -> None:
+        """Frames 0..n-1 of the batch (one (n, ...) array or a sequence; numpy or Warp)."""
+        _upload_batch(self.ws.frame, self.staging, self._host_view, frames)
+
+    def replay(self) -> None:
+        """Queue the captured device part; on CUDA the frames' read-backs wait for an event
+        recorded after it (not for the device: the next chunk may run by then)."""
+        wp = init()
+        capture_launch(self.graph, self.ws.frame.device)
+        if self._event is not None:
+            event = wp.get_stream(self.ws.frame.device).record_event(self._event)
+            self.ws.segments.mirror.event = event
 
 
 def batched(p: Preset) -> bool:

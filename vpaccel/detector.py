@@ -22,7 +22,7 @@ from ._checks import CHANNEL_ORDERS, check_choice, check_flag, check_int, descri
 from .camera import camera_matrix
 from .confidence import calibrate
 from .devices import DeviceError, as_array, device_name, init, is_warp_array, resolve_device
-from .stages import PRESETS, STAGES, Preset, State
+from .stages import PRESETS, STAGES, Preset, State, _vp
 
 __all__ = ["Detection", "Detector", "PendingDetection", "detect", "BACKENDS", "SlowFrameWarning", "LARGE_WORK_PIXELS", "POOL_SIZE"]
 
@@ -288,6 +288,7 @@ class Detector:
         self._batch_ws: list = []  # detect_batch's workspaces and graphs, made on first use
         self._batch_buffer = None
         self._batch_graphs: dict = {}
+        self._batched: dict = {}  # detect_batch's batched graphs by (set, chunk size)
 
     def _setup_default(self, backend: str) -> None:
         """``device=None``: the default device, and the CPU when a CUDA one does not work."""
@@ -483,9 +484,13 @@ class Detector:
         if profile or not (self.backend == "warp" and self.graph) or not frames:
             return [self.detect(f, profile=profile) for f in frames]
         n = len(frames)
+        from ._warp_stages import batched
+
         with self._lock:
             self._complete_pending()
             step = self._batch_step(n)
+            if batched(self.preset):
+                return self._detect_batched(frames, whole, min(n, step))
             self._batch_workspaces(n if n <= step else 2 * step)
             out: list[Detection] = []
             pending = None
@@ -496,6 +501,61 @@ class Detector:
                     out += self._finish_batch(pending)  # beside this chunk's device part
                 pending = states
             return out + self._finish_batch(pending)
+
+    def _detect_batched(self, frames: list, whole: Any, chunk: int) -> list[Detection]:
+        """``detect_batch`` for a preset of batched launches (:class:`~vpaccel._warp_stages.BatchedGraph`):
+        chunks of ``chunk`` frames on one workspace of that batch (two, alternating, when
+        there are more chunks), each chunk's host part beside the next one's device part."""
+        n = len(frames)
+        sets = 1 if n <= chunk else 2
+        out: list[Detection] = []
+        pending = None
+        for k, i in enumerate(range(0, n, chunk)):
+            j = min(n, i + chunk)
+            g = self._batched_graph(k % sets, chunk, whole[i:j] if whole is not None else frames[i:j])
+            if pending is not None:
+                out += self._finish_batched(*pending)  # beside this chunk's device part
+            pending = (g, frames[i:j])
+        return out + self._finish_batched(*pending)
+
+    def _batched_graph(self, slot: int, chunk: int, frames: Any):
+        """The graph of workspace set ``slot`` for chunks of ``chunk`` frames (captured on
+        first use and after its point list grew; sets of other chunk sizes are dropped),
+        ``frames`` uploaded and the device part queued."""
+        from ._warp_stages import BatchedGraph, Workspace
+
+        key = (slot, chunk)
+        if any(k[1] != chunk for k in self._batched):
+            self._batched.clear()
+        g = self._batched.get(key)
+        if g is not None and g.valid():
+            g.upload(frames)
+        else:
+            ws = g.ws if g is not None else Workspace.allocate(self.shape, self.work_shape, self.preset, self.device,
+                                                               batch=chunk)
+            st = State(self.preset, frames[0], self.work_shape, camera=self.K, device=self.device)
+            g = self._batched[key] = BatchedGraph(ws, st, frames)
+        g.replay()
+        return g
+
+    def _finish_batched(self, g: Any, frames: list) -> list[Detection]:
+        """Each frame's host part from the chunk's read-back; a frame whose edge pixels
+        overflowed the batch's point list is run again alone (and the list grows)."""
+        from ._warp_stages import read_batch_frame
+
+        out, grow = [], False
+        for b, f in enumerate(frames):
+            st = State(self.preset, f, self.work_shape, camera=self.K, device=self.device)
+            st.data["_timings"] = {}
+            if read_batch_frame(g, b, st.data):
+                _vp(st)
+                out.append(self._detection(st))
+            else:
+                grow = True
+                out.append(self._detection(self._run(f)))
+        if grow:
+            g.ws.hough.grow()  # (the graph is then invalid: captured again for the next chunk)
+        return out
 
     def _batch_step(self, n: int) -> int:
         """Frames per chunk: :attr:`batch_size`, fewer where the device cannot hold the
