@@ -857,14 +857,13 @@ def _same(a: Any, b: Any) -> bool:
     return a == b
 
 
-def _threaded(entry: str, items: list, fn: Callable[[Any], Any], *, n_threads: int = 4, rounds: int = 3) -> None:
-    """``fn`` on every item from ``n_threads`` threads at once (each in its own order), the
-    answers against one thread's."""
-    try:
-        serial = [fn(x) for x in items]
-    except Exception as exc:  # noqa: BLE001
-        _defect("threads", entry, "serial run", f"{type(exc).__name__}: {exc}{_where(exc)}")
-        return
+def threads_agree(fn: Callable[[Any], Any], items: list, *, n_threads: int = 4, rounds: int = 3,
+                  timeout: float = 120.0) -> tuple[list, list, bool]:
+    """``fn`` on every item from ``n_threads`` threads at once (each starting at its own
+    item), each answer against one thread's (:func:`_same`). Returns the indices of the
+    wrong answers, the errors raised (as text) and whether a thread hung past ``timeout``
+    seconds. The serial run's own error propagates. (tests/test_hostile.py uses it too.)"""
+    serial = [fn(x) for x in items]
     barrier = threading.Barrier(n_threads)
     wrong, errors = [], []
 
@@ -885,9 +884,19 @@ def _threaded(entry: str, items: list, fn: Callable[[Any], Any], *, n_threads: i
     for th in threads:
         th.start()
     for th in threads:
-        th.join(120)
+        th.join(timeout)
+    return wrong, errors, any(th.is_alive() for th in threads)
+
+
+def _threaded(entry: str, items: list, fn: Callable[[Any], Any], *, n_threads: int = 4, rounds: int = 3) -> None:
+    """:func:`threads_agree`, its outcome recorded as defects of ``entry``."""
+    try:
+        wrong, errors, hung = threads_agree(fn, items, n_threads=n_threads, rounds=rounds)
+    except Exception as exc:  # noqa: BLE001
+        _defect("threads", entry, "serial run", f"{type(exc).__name__}: {exc}{_where(exc)}")
+        return
     n = n_threads * rounds * len(items)
-    if any(th.is_alive() for th in threads):
+    if hung:
         _defect("threads", entry, f"{n_threads} threads", "hang: a thread did not finish in 120 s")
     if errors:
         _defect("threads", entry, f"{n_threads} threads", f"{len(errors)} of {n} calls raised: {errors[0]}")

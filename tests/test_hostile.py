@@ -62,29 +62,11 @@ def _named(exc: BaseException) -> bool:
 # ----------------------------------------------------------------------------- threads
 
 
-def _threads_agree(fn, items, n_threads=4, rounds=8):
-    serial = [fn(x) for x in items]
-    wrong, errors = [], []
-    barrier = threading.Barrier(n_threads)
-
-    def work(t):
-        barrier.wait()
-        for _ in range(rounds):
-            for i in range(t % len(items), t % len(items) + len(items)):
-                i %= len(items)
-                try:
-                    got = fn(items[i])
-                except Exception as exc:  # noqa: BLE001 - any error from a thread fails the test
-                    errors.append(exc)
-                    continue
-                if not (np.array_equal(got, serial[i]) if isinstance(got, np.ndarray) else got == serial[i]):
-                    wrong.append(i)
-
-    ts = [threading.Thread(target=work, args=(t,)) for t in range(n_threads)]
-    for t in ts:
-        t.start()
-    for t in ts:
-        t.join(60)
+def _threads_agree(fn, items, rounds=8):
+    """The harness's own check (bench/hostile_run.py ``threads_agree``): the wrong answers'
+    count and the errors of four threads against one."""
+    wrong, errors, hung = _hostile().threads_agree(fn, items, n_threads=4, rounds=rounds, timeout=60.0)
+    assert not hung, "a thread did not finish in 60 s"
     return len(wrong), errors
 
 
