@@ -24,6 +24,13 @@ the segments, and the lines equal the host's bit for bit.
    runs in order and one round decides everything).
 4. ``compact_kept``: the kept lines in order into the output, the first ``max_lines``;
    slots past them hold a line that meets no pixel.
+
+Batched (the batch axis of the device chain): every per-frame array has a leading axis of
+B frames, the batch index is the first launch index (``b, i = wp.tid()``; ``merge_block``
+runs one block per frame), and each kernel takes frame b's 1-d views at its top, so the
+bodies are those of one frame. Counters are (B, k) (``kn``: ranked peaks of space 0 and 1,
+lines of both, lines kept; ``n_all``/``n_kept`` (B, 1) columns of it). A single frame is a
+batch of one.
 """
 
 import warp as wp
@@ -98,10 +105,10 @@ def canonical(a: wp.float64, b: wp.float64, c: wp.float64) -> wp.vec3d:
 
 @wp.kernel
 def rank_peaks(
-    count: wp.array(dtype=wp.int32),
-    cells: wp.array(dtype=wp.vec2i),
-    votes: wp.array(dtype=wp.int32),
-    hood: wp.array2d(dtype=wp.int32),
+    count_b: wp.array2d(dtype=wp.int32),
+    cells_b: wp.array2d(dtype=wp.vec2i),
+    votes_b: wp.array2d(dtype=wp.int32),
+    hood_b: wp.array3d(dtype=wp.int32),
     space: int,
     k: int,
     how: int,
@@ -111,12 +118,19 @@ def rank_peaks(
     step: int,
     centre: int,
     span: int,
-    kn: wp.array(dtype=wp.int32),
-    out_lines: wp.array(dtype=wp.vec3d),
-    out_votes: wp.array(dtype=wp.int32),
+    kn_b: wp.array2d(dtype=wp.int32),
+    out_lines_b: wp.array2d(dtype=wp.vec3d),
+    out_votes_b: wp.array2d(dtype=wp.int32),
 ):
-    i = wp.tid()
-    n = wp.min(count[0], cells.shape[0])
+    b, i = wp.tid()
+    count = count_b[b]
+    cells = cells_b[b]
+    votes = votes_b[b]
+    hood = hood_b[b]
+    kn = kn_b[b]
+    out_lines = out_lines_b[b]
+    out_votes = out_votes_b[b]
+    n = wp.min(count[space], cells.shape[0])
     if i == 0:
         kn[space] = wp.min(n, k)
     if i >= n:
@@ -155,18 +169,25 @@ def rank_peaks(
 
 @wp.kernel
 def merge_order(
-    kn: wp.array(dtype=wp.int32),
-    lines: wp.array(dtype=wp.vec3d),
-    votes: wp.array(dtype=wp.int32),
+    kn_b: wp.array2d(dtype=wp.int32),
+    lines_b: wp.array2d(dtype=wp.vec3d),
+    votes_b: wp.array2d(dtype=wp.int32),
     k: int,
     cx: wp.float64,
     cy: wp.float64,
-    n_all: wp.array(dtype=wp.int32),
-    out_lines: wp.array(dtype=wp.vec3d),
-    out_votes: wp.array(dtype=wp.int32),
-    out_rc: wp.array(dtype=wp.float64),
+    n_all_b: wp.array2d(dtype=wp.int32),
+    out_lines_b: wp.array2d(dtype=wp.vec3d),
+    out_votes_b: wp.array2d(dtype=wp.int32),
+    out_rc_b: wp.array2d(dtype=wp.float64),
 ):
-    t = wp.tid()
+    b, t = wp.tid()
+    kn = kn_b[b]
+    lines = lines_b[b]
+    votes = votes_b[b]
+    n_all = n_all_b[b]
+    out_lines = out_lines_b[b]
+    out_votes = out_votes_b[b]
+    out_rc = out_rc_b[b]
     s = t // k
     p = t - s * k
     if t == 0:
@@ -217,18 +238,24 @@ def _decide(lines: wp.array(dtype=wp.vec3d), rc: wp.array(dtype=wp.float64), sta
 
 @wp.kernel
 def merge_block(
-    n_all: wp.array(dtype=wp.int32),
-    lines: wp.array(dtype=wp.vec3d),
-    rc: wp.array(dtype=wp.float64),
+    n_all_b: wp.array2d(dtype=wp.int32),
+    lines_b: wp.array2d(dtype=wp.vec3d),
+    rc_b: wp.array2d(dtype=wp.float64),
     cos_tol: wp.float64,
     merge_px: wp.float64,
-    state: wp.array(dtype=wp.int32),
+    state_b: wp.array2d(dtype=wp.int32),
 ):
-    # one block (wp.launch_tiled): rounds until every line is decided, each round a pass of
-    # the block's threads over the undecided lines, then a block reduction of the lines
-    # still undecided (also the barrier between rounds). The lowest undecided line has
-    # every earlier line decided, so each round decides at least one: it ends.
-    _b, t = wp.tid()
+    # one block per frame (wp.launch_tiled, dim [B]: block b, lane t): rounds until every
+    # line is decided, each round a pass of the block's threads over the undecided lines,
+    # then a block reduction of the lines still undecided (also the barrier between rounds).
+    # The lowest undecided line has every earlier line decided, so each round decides at
+    # least one: it ends. (Every thread of a block loops the same rounds: the reduction's
+    # result is the block's.)
+    b, t = wp.tid()
+    n_all = n_all_b[b]
+    lines = lines_b[b]
+    rc = rc_b[b]
+    state = state_b[b]
     nt = wp.block_dim()
     n = n_all[0]
     left = int(1)
@@ -247,16 +274,23 @@ def merge_block(
 
 @wp.kernel
 def compact_kept(
-    n_all: wp.array(dtype=wp.int32),
-    lines: wp.array(dtype=wp.vec3d),
-    votes: wp.array(dtype=wp.int32),
-    state: wp.array(dtype=wp.int32),
+    n_all_b: wp.array2d(dtype=wp.int32),
+    lines_b: wp.array2d(dtype=wp.vec3d),
+    votes_b: wp.array2d(dtype=wp.int32),
+    state_b: wp.array2d(dtype=wp.int32),
     max_lines: int,
-    n_kept: wp.array(dtype=wp.int32),
-    out_lines: wp.array(dtype=wp.vec3d),
-    out_votes: wp.array(dtype=wp.int32),
+    n_kept_b: wp.array2d(dtype=wp.int32),
+    out_lines_b: wp.array2d(dtype=wp.vec3d),
+    out_votes_b: wp.array2d(dtype=wp.int32),
 ):
-    i = wp.tid()
+    b, i = wp.tid()
+    n_all = n_all_b[b]
+    lines = lines_b[b]
+    votes = votes_b[b]
+    state = state_b[b]
+    n_kept = n_kept_b[b]
+    out_lines = out_lines_b[b]
+    out_votes = out_votes_b[b]
     if i >= n_all[0] or state[i] != KEEP:
         return
     wp.atomic_add(n_kept, 0, 1)
@@ -270,8 +304,10 @@ def compact_kept(
 
 
 @wp.kernel
-def pad_lines(out_lines: wp.array(dtype=wp.vec3d), out_votes: wp.array(dtype=wp.int32)):
+def pad_lines(out_lines_b: wp.array2d(dtype=wp.vec3d), out_votes_b: wp.array2d(dtype=wp.int32)):
     # a line that meets no pixel: the segment kernels find no point on it
-    i = wp.tid()
+    b, i = wp.tid()
+    out_lines = out_lines_b[b]
+    out_votes = out_votes_b[b]
     out_lines[i] = wp.vec3d(wp.float64(0.0), wp.float64(1.0), wp.float64(-1.0e9))
     out_votes[i] = 0

@@ -6,7 +6,9 @@ raster order (a peak must beat the cells before it and equal-or-beat the cells a
 OpenCV's rule in ``HoughLinesStandard`` extended to a window), so a plateau gives one peak.
 Peaks are appended to a small list through one atomic counter, each with its 3x3
 neighbourhood of votes (zeros outside the accumulator) for sub-bin refinement on the host.
-The list's order depends on the device; its set does not (the host sorts it).
+The list's order depends on the device; its set does not (the host sorts it). Batched: the
+accumulators are (B, R, C), the lists (B, capacity, ...) and the counters (B, spaces), one
+launch of (B, R, C) threads for the batch (a single frame is a batch of one).
 
 ``line_moments``: for every (point, line) pair whose point lies within ``tol`` pixels of
 the line and, with gradients, whose gradient is within the angle of the line's normal,
@@ -24,16 +26,23 @@ wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
 @wp.kernel
 def find_peaks(
-    acc: wp.array2d(dtype=wp.int32),
+    acc_b: wp.array3d(dtype=wp.int32),
     threshold: int,
     radius: int,
+    space: int,
     capacity: int,
-    count: wp.array(dtype=wp.int32),
-    cells: wp.array(dtype=wp.vec2i),
-    votes: wp.array(dtype=wp.int32),
-    hood: wp.array2d(dtype=wp.int32),
+    count_b: wp.array2d(dtype=wp.int32),
+    cells_b: wp.array2d(dtype=wp.vec2i),
+    votes_b: wp.array2d(dtype=wp.int32),
+    hood_b: wp.array3d(dtype=wp.int32),
 ):
-    r, c = wp.tid()
+    # frame b of the batch (launch dim (B, R, C)); its candidates counted in count_b[b, space]
+    b, r, c = wp.tid()
+    acc = acc_b[b]
+    count = count_b[b]
+    cells = cells_b[b]
+    votes = votes_b[b]
+    hood = hood_b[b]
     v = acc[r, c]
     if v < threshold:
         return
@@ -53,7 +62,7 @@ def find_peaks(
                     return
             elif w > v:
                 return
-    slot = wp.atomic_add(count, 0, 1)
+    slot = wp.atomic_add(count, space, 1)
     if slot >= capacity:
         return
     cells[slot] = wp.vec2i(r, c)

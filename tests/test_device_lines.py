@@ -96,13 +96,13 @@ def _merged(edges, gx, gy):
     ws = H.HoughWorkspace.allocate(edges.shape, device="cpu", max_lines=128)
     _, votes = _votes(ws, *_on("cpu", edges, gx, gy))
     H.device_lines(votes, threshold=10, radius=1, max_lines=128, workspace=ws)
-    return ws.merge, int(ws.merge.counts.numpy()[2])
+    return ws.merge, int(ws.merge.counts.numpy()[0, 2])  # (frame 0 of the tables' batch axis)
 
 
 def test_device_lines_merge_duplicates_like_the_greedy_pass(scenes):
     """Frames whose candidates include duplicates: some lines are dropped, as the host drops them."""
     tb, n_all = _merged(*scenes[0])
-    state = tb.state.numpy()[:n_all]
+    state = tb.state.numpy()[0, :n_all]
     assert (state == 2).sum() > 0 and (state == 1).sum() > 0 and (state == 0).sum() == 0
 
 
@@ -117,12 +117,12 @@ def test_the_merge_block_from_all_undecided_is_the_greedy_pass(scenes, monkeypat
     monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
     for edges, gx, gy in scenes[:2]:
         tb, n_all = _merged(edges, gx, gy)
-        lines, lv = tb.lines.numpy()[:n_all].copy(), tb.votes.numpy()[:n_all].copy()
+        lines, lv = tb.lines.numpy()[0, :n_all].copy(), tb.votes.numpy()[0, :n_all].copy()
         tb.state.zero_()
         cos_tol = math.cos(math.radians(1.0))
         wp.launch_tiled(K.merge_block, dim=[1], block_dim=block_dim, device="cpu",
                         inputs=[tb.views[2], tb.lines, tb.rc, cos_tol, 2.0, tb.state])
-        state = tb.state.numpy()[:n_all]
+        state = tb.state.numpy()[0, :n_all]
         assert (state != 0).all()
         want, _ = _merge_lines(lines, lv.astype(np.int64), edges.shape, 1.0, 2.0, None)
         assert np.array_equal(lines[state == 1], want)

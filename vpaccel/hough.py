@@ -80,8 +80,8 @@ from .core.hough import (  # noqa: F401  (the Warp-free half, shared with the nu
     lines_from_peaks,
     polar_geometry,
 )
-from .devices import (DeviceError, HostMirror, Io, cpu_tile_scope, exclusive_scan, init, is_warp_array, resolve_device,
-                      scan_storage)
+from .devices import (DeviceError, HostMirror, Io, as_batch, cpu_tile_scope, exclusive_scan, init, is_warp_array,
+                      packed_arrays, resolve_device, scan_storage)
 
 __all__ = [
     "DEFAULT_SLOPE_STEPS",
@@ -155,11 +155,19 @@ def _count_array(io: Io, count: Any):
 
 @dataclass(eq=False)
 class _LineTables:
-    """Device tables of :func:`device_lines` for up to ``max_lines`` lines (4 x that many
-    ranked peaks per space): the ranked peaks' lines and votes of both spaces, the merged
-    order with each line's offset ``rc`` at the image centre and its merge state, the kept
-    lines (the output), and the counters ``counts`` (int32: ranked peaks of space 0 and 1,
-    lines of both, lines kept), with one-element views made once."""
+    """Device tables of :func:`device_lines` for a batch of B frames of up to ``max_lines``
+    (M) lines each (4 x that many ranked peaks per space), every array with the leading
+    batch axis (also for B = 1): the ranked peaks' lines and votes of both spaces
+    (``peak_lines`` (B, 8 M) ``wp.vec3d``, ``peak_votes`` (B, 8 M) int32), the merged order
+    with each line's offset ``rc`` at the image centre and its merge state (``lines``,
+    ``votes``, ``rc`` float64, ``state`` int32: (B, 8 M) each), the kept lines (the output:
+    ``out_lines`` (B, M) ``wp.vec3d``, ``out_votes`` (B, M) int32) and the counters
+    ``counts`` (B, 4) int32: ranked peaks of space 0 and 1, lines of both, lines kept.
+
+    ``counts``, ``out_lines`` and ``out_votes`` are views of one allocation
+    (:func:`vpaccel.devices.packed_arrays`, frame b's a block of it) read back by
+    ``mirror`` in one copy for the batch. Made once: ``views``, the four (B, 1) columns of
+    ``counts``; ``frame0``, frame 0's (M,) lines, (M,) votes and one-element kept count."""
 
     peak_lines: Any
     peak_votes: Any
@@ -170,28 +178,33 @@ class _LineTables:
     out_lines: Any
     out_votes: Any
     counts: Any
+    mirror: HostMirror
     views: tuple = ()
+    frame0: tuple = ()
 
     def __post_init__(self):
-        self.views = tuple(self.counts[i:i + 1] for i in range(4))
+        self.views = tuple(self.counts[:, i:i + 1] for i in range(4))
+        self.frame0 = (self.out_lines[0], self.out_votes[0], self.counts[0][3:4])
 
     @classmethod
-    def allocate(cls, max_lines: int, device) -> "_LineTables":
+    def allocate(cls, max_lines: int, device, batch: int = 1) -> "_LineTables":
         n = 8 * max_lines
 
-        def a(dtype, m=n):
-            return wp.empty(m, dtype=dtype, device=device)
+        def a(dtype):
+            return wp.empty((batch, n), dtype=dtype, device=device)
 
+        owner, out = packed_arrays({"merge_counts": (4, wp.int32), "merge_lines": (max_lines, wp.vec3d),
+                                    "merge_votes": (max_lines, wp.int32)}, device, batch=batch)
         return cls(a(wp.vec3d), a(wp.int32), a(wp.vec3d), a(wp.int32), a(wp.float64), a(wp.int32),
-                   a(wp.vec3d, max_lines), a(wp.int32, max_lines), wp.zeros(4, dtype=wp.int32, device=device))
+                   out["merge_lines"], out["merge_votes"], out["merge_counts"], HostMirror({}, packed=(owner, out)))
 
     @property
     def max_lines(self) -> int:
-        return self.out_lines.shape[0]
+        return self.out_lines.shape[1]
 
-    def read_back(self) -> dict:
-        """The arrays a host read-back of the lines needs, by mirror name."""
-        return {"merge_counts": self.counts, "merge_lines": self.out_lines, "merge_votes": self.out_votes}
+    @property
+    def batch(self) -> int:
+        return self.counts.shape[0]
 
 
 @dataclass(eq=False)
@@ -208,9 +221,14 @@ class HoughWorkspace:
     calls :meth:`grow` and runs the frame again; see ``vpaccel.stages``).
 
     Create it with :meth:`allocate`. ``counts`` is int32 (3,): the edge-pixel total of the
-    last compaction and the candidate peaks found in space 0 and 1; ``total`` is the edge
-    total as last read back (-1 until then); ``merge`` (dual space) the tables of
-    :func:`device_lines`.
+    last compaction (the rest unused); ``total`` is the edge total as last read back (-1
+    until then).
+
+    The peaks' and the device lines' arrays carry a leading batch axis of ``batch`` frames
+    (B; also for B = 1): ``cells`` (B, P) ``wp.vec2i``, ``pv`` (B, P) int32 and ``hood``
+    (B, P, 9) int32 per space, the candidate peaks (P the peak capacity), and
+    ``peak_counts`` (B, spaces) int32, the candidates found per frame and space; ``merge``
+    (dual space) the tables of :func:`device_lines` (:class:`_LineTables`, (B, ...)).
     """
 
     shape: tuple
@@ -232,6 +250,7 @@ class HoughWorkspace:
     total: int = -1
     merge: "_LineTables | None" = None
     scan_tmp: Any = None
+    peak_counts: Any = None
 
     def __post_init__(self):
         # one-element views of ``counts`` made once (a Warp slice costs tens of microseconds)
@@ -241,19 +260,21 @@ class HoughWorkspace:
     def allocate(cls, shape: Any, *, device: Any = None, method: str = "dual", gradients: bool = True,
                  capacity: int | None = None, slope_steps: int = DEFAULT_SLOPE_STEPS, intercept_step: float = 1.0,
                  rho: float = 1.0, theta: float = np.pi / 180, max_lines: int = 32,
-                 peak_capacity: int = PeakOptions().capacity) -> "HoughWorkspace":
+                 peak_capacity: int = PeakOptions().capacity, batch: int = 1) -> "HoughWorkspace":
         """Arrays for images of ``shape`` (H, W) on ``device``.
 
         ``method`` "dual" (with the dual geometry of ``slope_steps``, ``intercept_step``,
         gradients kept with the points when ``gradients``) or "polar" (``rho``,
         ``theta``, points only); ``capacity`` points (default every pixel); candidate-peak
-        tables of ``peak_capacity``; refinement tables for ``max_lines`` lines.
+        tables of ``peak_capacity``; refinement tables for ``max_lines`` lines; the peaks'
+        and device lines' tables for ``batch`` frames (:func:`_launch_device_lines`).
         """
         h, w = _check_shape(shape)
         method = check_choice(method, "method", ("dual", "polar"))
         cap = h * w if capacity is None else check_int(capacity, "capacity", lo=1, hi=2**31 - 1)
         ml = check_int(max_lines, "max_lines", lo=1)
         pcap = check_int(peak_capacity, "peak_capacity", lo=1)
+        nb = check_int(batch, "batch", lo=1)
         dev = resolve_device(device)
         dual = method == "dual"
         if dual:
@@ -266,20 +287,21 @@ class HoughWorkspace:
             tables = tuple(wp.array(t, dtype=wp.float32, device=dev) for t in geo.tables()[1:])
         nrun = h * _n_chunks(w)
         counts = wp.zeros(3, dtype=wp.int32, device=dev)
-        cells = tuple(wp.empty(pcap, dtype=wp.vec2i, device=dev) for _ in acc)
-        pv = tuple(wp.empty(pcap, dtype=wp.int32, device=dev) for _ in acc)
-        hood = tuple(wp.empty((pcap, 9), dtype=wp.int32, device=dev) for _ in acc)
+        cells = tuple(wp.empty((nb, pcap), dtype=wp.vec2i, device=dev) for _ in acc)
+        pv = tuple(wp.empty((nb, pcap), dtype=wp.int32, device=dev) for _ in acc)
+        hood = tuple(wp.empty((nb, pcap, 9), dtype=wp.int32, device=dev) for _ in acc)
+        npk = wp.zeros((nb, len(acc)), dtype=wp.int32, device=dev)
         rlines = wp.empty(ml, dtype=wp.vec3d, device=dev) if dual else None
         rmom = wp.empty((ml, 6), dtype=wp.int64, device=dev) if dual else None
-        merge = _LineTables.allocate(ml, dev) if dual else None
-        back = {"counts": counts, **({"rmom": rmom, **merge.read_back()} if dual else {})}
-        for s in range(len(acc)):
-            back.update({f"cells{s}": cells[s], f"pv{s}": pv[s], f"hood{s}": hood[s]})
+        merge = _LineTables.allocate(ml, dev, nb) if dual else None
+        back = {"counts": counts, "peak_counts": npk, **({"rmom": rmom} if dual else {})}
+        for s in range(len(acc)):  # (the host path's peaks: frame 0's tables)
+            back.update({f"cells{s}": cells[s][0], f"pv{s}": pv[s][0], f"hood{s}": hood[s][0]})
         return cls((h, w), geo, wp.empty(cap, dtype=wp.vec2i, device=dev),
                    wp.empty(cap, dtype=wp.vec2f, device=dev) if (dual and gradients) else None,
                    wp.empty(nrun, dtype=wp.int32, device=dev), wp.empty(nrun, dtype=wp.int32, device=dev), counts,
                    acc, cells, pv, hood, tables, rlines, rmom, HostMirror(back), merge=merge,
-                   scan_tmp=scan_storage(nrun, dev))
+                   scan_tmp=scan_storage(nrun, dev), peak_counts=npk)
 
     @property
     def device(self):
@@ -288,6 +310,11 @@ class HoughWorkspace:
     @property
     def capacity(self) -> int:
         return self.points.shape[0]
+
+    @property
+    def batch(self) -> int:
+        """Frames of the peaks' and device lines' tables."""
+        return self.peak_counts.shape[0]
 
     @property
     def overflowed(self) -> bool:
@@ -644,9 +671,15 @@ def _polar_ws(edges, geo: PolarGeometry, ws: HoughWorkspace) -> PolarVotes:
 # ============================================================================ peaks
 
 
-def _launch_peaks(acc, threshold: int, radius: int, count, cells, votes, hood) -> None:
-    """Peak search on ready arrays (``count`` zeroed by the caller)."""
-    wp.launch(_kp.find_peaks, dim=acc.shape, inputs=[acc, threshold, radius, cells.shape[0]],
+def _launch_peaks(acc, threshold: int, radius: int, count, space: int, cells, votes, hood) -> None:
+    """Peak search on ready arrays, every frame of a batch in one launch.
+
+    ``acc`` (B, R, C) int32 accumulators of one space (or (R, C): one frame); ``count``
+    (B, spaces) int32, zeroed by the caller, column ``space`` counting each frame's
+    candidates; ``cells`` (B, P) ``wp.vec2i``, ``votes`` (B, P) int32 and ``hood``
+    (B, P, 9) int32 the candidate tables of P rows."""
+    acc = as_batch(acc, 2)
+    wp.launch(_kp.find_peaks, dim=acc.shape, inputs=[acc, threshold, radius, space, cells.shape[1]],
               outputs=[count, cells, votes, hood], device=acc.device)
 
 
@@ -705,18 +738,18 @@ def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: 
     info = check_image(votes, "votes", dtypes=(np.int32,))
     io = Io.of(votes, device, name="votes")
     acc = io.put(votes)
-    count = wp.zeros(1, dtype=wp.int32, device=io.device)
-    cells = wp.empty(cap, dtype=wp.vec2i, device=io.device)
-    pv = wp.empty(cap, dtype=wp.int32, device=io.device)
-    hood = wp.empty((cap, 9), dtype=wp.int32, device=io.device)
-    _launch_peaks(acc, t, r, count, cells, pv, hood)
-    n = int(count.numpy()[0])
+    count = wp.zeros((1, 1), dtype=wp.int32, device=io.device)
+    cells = wp.empty((1, cap), dtype=wp.vec2i, device=io.device)
+    pv = wp.empty((1, cap), dtype=wp.int32, device=io.device)
+    hood = wp.empty((1, cap, 9), dtype=wp.int32, device=io.device)
+    _launch_peaks(acc, t, r, count, 0, cells, pv, hood)
+    n = int(count.numpy()[0, 0])
     m = min(n, cap)
     if m == 0:
         return _finish_peaks(0, np.zeros((0, 2), np.int32), np.zeros(0, np.int32), np.zeros((0, 9), np.int32), k, how,
                              (info.h, info.w))
     # only the m candidates cross to the host
-    return _finish_peaks(n, cells[:m].numpy(), pv[:m].numpy(), hood[:m].numpy(), k, how, (info.h, info.w))
+    return _finish_peaks(n, cells[0][:m].numpy(), pv[0][:m].numpy(), hood[0][:m].numpy(), k, how, (info.h, info.w))
 
 
 #: Candidate-table rows read back with the counts, in the same synchronisation (corridor
@@ -726,35 +759,47 @@ PEAK_PREFETCH = 256
 
 def _peaks_ws(ws: HoughWorkspace, spaces: tuple, t: int, r: int, k: int, how: str,
               stop_on_overflow: bool = False) -> list[Peaks] | None:
-    """Peaks of the workspace's ``spaces``: the counts (with the edge total) and the first
-    :data:`PEAK_PREFETCH` rows of every candidate table in one read-back, the rest (rarely)
-    in a second; None when ``stop_on_overflow`` and the point list overflowed."""
+    """Peaks of the workspace's ``spaces`` (searched in every frame of its accumulators, read
+    back for frame 0: the host path runs one frame): the counts (with the edge total) and
+    the first :data:`PEAK_PREFETCH` rows of every candidate table in one read-back, the
+    rest (rarely) in a second; None when ``stop_on_overflow`` and the point list
+    overflowed."""
+    ws.peak_counts.zero_()
     for s in spaces:
-        n = ws.count_views[s + 1]
-        n.zero_()
-        _launch_peaks(ws.acc[s], t, r, n, ws.cells[s], ws.pv[s], ws.hood[s])
-    pre = min(PEAK_PREFETCH, ws.cells[0].shape[0])
+        _launch_peaks(ws.acc[s], t, r, ws.peak_counts, s, ws.cells[s], ws.pv[s], ws.hood[s])
+    pre = min(PEAK_PREFETCH, ws.cells[0].shape[1])
     names = [[f"{name}{s}" for name in ("cells", "pv", "hood")] for s in spaces]
-    counts, *tabs = ws.mirror.fetch(("counts", 3), *[(nm, pre) for group in names for nm in group])
-    ws.total = int(counts[0])
+    counts, npk, *tabs = ws.mirror.fetch(("counts", 1), ("peak_counts", 1),
+                                         *[(nm, pre) for group in names for nm in group])
+    ws.total = _edge_total(counts, 0)
     if stop_on_overflow and ws.overflowed:
         return None
-    found = [int(counts[s + 1]) for s in spaces]
-    m = [min(n, ws.cells[s].shape[0]) for n, s in zip(found, spaces)]
+    found = [int(npk[0, s]) for s in spaces]
+    m = [min(n, ws.cells[s].shape[1]) for n, s in zip(found, spaces)]
     if max(m) > pre:
         tabs = ws.mirror.fetch(*[(nm, ms) for ms, group in zip(m, names) for nm in group])
-    return [_finish_peaks(n, *[tab[:ms] for tab in tabs[3 * i:3 * i + 3]], k, how, tuple(ws.acc[s].shape))
+    return [_finish_peaks(n, *[tab[:ms] for tab in tabs[3 * i:3 * i + 3]], k, how, tuple(ws.acc[s].shape[-2:]))
             for i, (n, ms, s) in enumerate(zip(found, m, spaces))]
+
+
+def _edge_total(counts: np.ndarray, frame: int) -> int:
+    """Frame ``frame``'s edge total in the first rows read back of ``workspace.counts``
+    ((3,) for one frame, or (B, 3) rows with a batch axis)."""
+    return int(counts[frame, 0] if counts.ndim == 2 else counts[0])
 
 
 class DeviceLines(NamedTuple):
     """Image lines left on the device by :func:`device_lines` (working-image pixels).
 
-    ``lines`` (M,) ``wp.vec3d`` and ``votes`` (M,) int32, strongest first, M the
-    workspace's ``max_lines``; ``count`` a one-element int32 device array: the lines kept
-    before ``max_lines`` cut them (the first ``min(count, max_lines)`` rows are lines, the
-    rest meet no pixel); ``max_lines`` the cut; ``workspace`` the HoughWorkspace (its
-    ``counts[0]`` is the edge-pixel total of the compaction they came from)."""
+    Of a batch (:func:`_launch_device_lines`; B frames): ``lines`` (B, M) ``wp.vec3d`` and
+    ``votes`` (B, M) int32, each frame's strongest first, M the workspace's ``max_lines``;
+    ``count`` (B, 1) int32 (a strided column view): each frame's lines kept before
+    ``max_lines`` cut them (frame b's first ``min(count[b, 0], max_lines)`` rows are lines,
+    the rest meet no pixel). Of one frame (:func:`device_lines` on a workspace of batch
+    1): frame 0's rows, ``lines`` (M,), ``votes`` (M,), ``count`` (1,) (what
+    :func:`vpaccel.devices.as_batch` makes a batch of one again). ``max_lines`` the cut;
+    ``workspace`` the HoughWorkspace (its ``counts`` hold the edge-pixel totals of the
+    compaction they came from)."""
 
     lines: Any
     votes: Any
@@ -800,6 +845,7 @@ def device_lines(votes: DualVotes, *, threshold: int = 20, radius: int = 2, max_
     Returns
     -------
     DeviceLines
+        One frame's (M,) arrays for a workspace of batch 1, else the batch's (B, M).
     """
     ws = _check_workspace(workspace, None, None)
     if ws.merge is None:
@@ -810,48 +856,75 @@ def device_lines(votes: DualVotes, *, threshold: int = 20, radius: int = 2, max_
     t, r, k, _, how = _check_peak_args(threshold, radius, 4 * ml, PeakOptions().capacity, refine)
     md = check_number(merge_deg, "merge_deg", lo=0.0)
     mp = check_number(merge_px, "merge_px", lo=0.0)
-    _launch_device_lines(ws, t, r, ml, _HOW[how], math.cos(math.radians(md)), mp)
-    tb = ws.merge
-    return DeviceLines(tb.out_lines, tb.out_votes, tb.views[3], ml, ws)
+    dl = _launch_device_lines(ws, t, r, ml, _HOW[how], math.cos(math.radians(md)), mp)
+    return DeviceLines(*ws.merge.frame0, ml, ws) if ws.merge.batch == 1 else dl
 
 
-def _launch_device_lines(ws: HoughWorkspace, t: int, r: int, ml: int, how: int, cos_tol: float,
-                         merge_px: float) -> None:
-    """The launches of :func:`device_lines` on ready arrays (capturable)."""
-    with cpu_tile_scope(ws.device):  # (a tile module: one thread at a time on Warp's CPU)
-        tb, geo, dev = ws.merge, ws.geometry, ws.device
-        k = 4 * ml
+def _launch_device_lines(ws: HoughWorkspace, t: int, r: int, ml: int, how: int, cos_tol: float, merge_px: float,
+                         acc: tuple | None = None) -> DeviceLines:
+    """The launches of :func:`device_lines` for a batch of frames, on ready arrays
+    (capturable: no host synchronisation, no allocation): the same launches for B frames
+    as for one.
+
+    Parameters
+    ----------
+    ws : HoughWorkspace
+        A dual-space workspace of batch B (``HoughWorkspace.allocate(..., batch=B)``).
+    t, r, ml : int
+        Checked threshold, radius and ``max_lines`` (at most the workspace's).
+    how : int
+        Refinement, a value of ``_HOW``.
+    cos_tol, merge_px : float
+        The duplicate test: ``cos(merge_deg)`` and ``merge_px``.
+    acc : (shallow, steep), optional
+        The accumulators, each (B, R, C) int32 (or (R, C) when B = 1); default
+        ``ws.acc``.
+
+    Returns
+    -------
+    DeviceLines
+        The batch's (B, M) lines and votes and (B, 1) kept counts (views of ``ws.merge``).
+    """
+    tb, geo, dev = ws.merge, ws.geometry, ws.device
+    acc = tuple(as_batch(a, 2) for a in (ws.acc if acc is None else acc))
+    nb = tb.batch
+    if any(a.shape[0] != nb for a in acc):
+        raise ValueError(f"`acc` must hold the workspace's {nb} frames; got {[a.shape[0] for a in acc]}")
+    k = 4 * ml
+    n_all, kept = tb.views[2], tb.views[3]
+    with cpu_tile_scope(dev):  # (a tile module: one thread at a time on Warp's CPU)
+        ws.peak_counts.zero_()
         for s in (0, 1):
-            n = ws.count_views[s + 1]
-            n.zero_()
-            _launch_peaks(ws.acc[s], t, r, n, ws.cells[s], ws.pv[s], ws.hood[s])
+            _launch_peaks(acc[s], t, r, ws.peak_counts, s, ws.cells[s], ws.pv[s], ws.hood[s])
         for s in (0, 1):
-            rows, cols = ws.acc[s].shape
             u0 = geo.centre(s)
-            span = geo._uv(s)[0] - 1 - u0
-            wp.launch(_kl.rank_peaks, dim=ws.cells[s].shape[0],
-                      inputs=[ws.count_views[s + 1], ws.cells[s], ws.pv[s], ws.hood[s], s, k, how, rows, cols,
-                              geo.slopes, geo.step, u0, span], outputs=[tb.counts, tb.peak_lines, tb.peak_votes],
-                      device=dev)
+            wp.launch(_kl.rank_peaks, dim=(nb, ws.cells[s].shape[1]),
+                      inputs=[ws.peak_counts, ws.cells[s], ws.pv[s], ws.hood[s], s, k, how, *acc[s].shape[1:],
+                              geo.slopes, geo.step, u0, geo._uv(s)[0] - 1 - u0],
+                      outputs=[tb.counts, tb.peak_lines, tb.peak_votes], device=dev)
         cx, cy = (geo.width - 1) / 2.0, (geo.height - 1) / 2.0
-        n_all, kept = tb.views[2], tb.views[3]
-        wp.launch(_kl.merge_order, dim=2 * k, inputs=[tb.counts, tb.peak_lines, tb.peak_votes, k, cx, cy],
+        wp.launch(_kl.merge_order, dim=(nb, 2 * k), inputs=[tb.counts, tb.peak_lines, tb.peak_votes, k, cx, cy],
                   outputs=[n_all, tb.lines, tb.votes, tb.rc], device=dev)
         tb.state.zero_()
         kept.zero_()
-        wp.launch_tiled(_kl.merge_block, dim=[1], block_dim=min(MERGE_BLOCK, 32 * -(-2 * k // 32)), device=dev,
+        wp.launch_tiled(_kl.merge_block, dim=[nb], block_dim=min(MERGE_BLOCK, 32 * -(-2 * k // 32)), device=dev,
                         inputs=[n_all, tb.lines, tb.rc, cos_tol, merge_px, tb.state])
-        wp.launch(_kl.pad_lines, dim=tb.max_lines, outputs=[tb.out_lines, tb.out_votes], device=dev)
-        wp.launch(_kl.compact_kept, dim=2 * k, inputs=[n_all, tb.lines, tb.votes, tb.state, ml],
+        wp.launch(_kl.pad_lines, dim=(nb, tb.max_lines), outputs=[tb.out_lines, tb.out_votes], device=dev)
+        wp.launch(_kl.compact_kept, dim=(nb, 2 * k), inputs=[n_all, tb.lines, tb.votes, tb.state, ml],
                   outputs=[kept, tb.out_lines, tb.out_votes], device=dev)
+    return DeviceLines(tb.out_lines, tb.out_votes, kept, ml, ws)
 
 
-def _fetch_lines(ws: HoughWorkspace, ml: int) -> Lines | None:
-    """:func:`device_lines`' lines read back (one synchronisation, with the edge total);
-    None when the point list overflowed."""
-    counts, merged, lines, votes = ws.mirror.fetch(("counts", 1), ("merge_counts", 4), ("merge_lines", ml),
-                                                   ("merge_votes", ml))
-    ws.total = int(counts[0])
+def _fetch_lines(ws: HoughWorkspace, ml: int, frame: int = 0) -> Lines | None:
+    """Frame ``frame``'s lines of :func:`device_lines` read back (one synchronisation, with
+    the edge total; the line tables' copy is the batch's); None when the point list
+    overflowed."""
+    tb = ws.merge
+    tb.mirror.queue(("merge_counts", 4))  # (packed: all the tables in one copy)
+    counts, = ws.mirror.fetch(("counts", min(frame + 1, ws.counts.shape[0])))
+    merged, lines, votes = tb.mirror.read(("merge_counts", 4), ("merge_lines", ml), ("merge_votes", ml), wait=False,
+                                          frame=frame)
+    ws.total = _edge_total(counts, frame)
     if ws.overflowed:
         return None
     n = min(int(merged[3]), ml)
