@@ -19,7 +19,8 @@ step:
 :func:`device_lines` does steps 3 and 4 (without refinement) on the device instead,
 leaving the lines there for :func:`vpaccel.segments.line_segments` (``kernels/peaklines.py``;
 the same lines, bit for bit): the default preset's path, with nothing read back before the
-segments.
+segments. On a workspace of ``batch`` B (``HoughWorkspace.allocate(..., batch=B)``),
+:func:`_launch_device_lines` runs B frames' peaks and lines in the launches of one frame.
 
 Each op checks its arguments, takes numpy or Warp input and returns numpy for numpy input
 and Warp arrays for Warp input (points, accumulators); peaks and lines are small and are
