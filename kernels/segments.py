@@ -21,6 +21,13 @@ Three launches between the Hough lines and the VP (see :mod:`vpaccel.segments`):
    precision first (Devernay's parabola of the gradient magnitude across the edge, along x
    or y) and the moments are taken in fixed point, ``q`` steps per pixel.
 
+Batches: every per-frame array has a leading frame axis (``(B, ...)``; one frame is a
+batch of one) and the frame is the first launch index (``f, i = wp.tid()``, launch dims
+``(B, n)``); each kernel takes frame ``f``'s views at the top, so the bodies are the
+per-frame ones. The frame's counters are the columns of ``info`` (B, 4) (:data:`INFO_LINES`
+... :data:`INFO_SEGMENTS`); the two scans of the fits run once over the flattened
+``(B * n,)`` tables, each consumer subtracting its frame's first offset.
+
 Compiled without FMA contraction, so the float64 tests and bins equal numpy's evaluated
 operation for operation (``(a x + b y) + c``, ``b x - a y``, ``floor((t - t0) / bin)``).
 """
@@ -31,6 +38,10 @@ from .compact import point_and_gradient
 from .peaklines import canonical
 
 wp.set_module_options({"enable_backward": False, "fuse_fp": False})
+
+#: The columns of ``info`` (B, 4) int32, a frame's read-back record: the device lines'
+#: kept count, the edge total, the valid run slots and the segments written.
+INFO_LINES, INFO_EDGES, INFO_VALID, INFO_SEGMENTS = 0, 1, 2, 3
 
 
 @wp.func
@@ -64,34 +75,41 @@ def _bin_of(
 
 
 @wp.kernel
-def start_info(count: wp.array(dtype=wp.int32), counts: wp.array(dtype=wp.int32), info: wp.array(dtype=wp.int32)):
-    # the frame's read-back record: the device lines' kept count, the edge total, and the
-    # valid runs and segments written (zero until the fits write them)
-    info[0] = count[0]
-    info[1] = counts[0]
-    info[2] = 0
-    info[3] = 0
+def start_info(count: wp.array2d(dtype=wp.int32), counts: wp.array2d(dtype=wp.int32),
+               info: wp.array2d(dtype=wp.int32)):
+    # frame f's read-back record: the device lines' kept count (count[f, 0]), the edge total
+    # (counts[f, 0]), and the valid runs and segments written (zero until the fits write them)
+    f = wp.tid()
+    info[f, INFO_LINES] = count[f, 0]
+    info[f, INFO_EDGES] = counts[f, 0]
+    info[f, INFO_VALID] = 0
+    info[f, INFO_SEGMENTS] = 0
 
 
 @wp.kernel
 def occupancy(
-    points: wp.array(dtype=wp.vec2i),
-    grads: wp.array(dtype=wp.vec2f),
+    points_b: wp.array2d(dtype=wp.vec2i),
+    grads_b: wp.array2d(dtype=wp.vec2f),
     use_grad: int,
-    count: wp.array(dtype=wp.int32),
-    lines: wp.array(dtype=wp.vec3d),
-    t0: wp.array(dtype=wp.float64),
+    count_b: wp.array2d(dtype=wp.int32),
+    lines_b: wp.array2d(dtype=wp.vec3d),
+    t0_b: wp.array2d(dtype=wp.float64),
     tol: wp.float64,
     cos2: wp.float64,
     weight_scale: wp.float64,
     bin_px: wp.float64,
-    hist: wp.array2d(dtype=wp.int32),
+    hist_b: wp.array3d(dtype=wp.int32),
 ):
     # one thread per point, looping over the lines (a few hundred at most): the launch may
-    # be sized for the list's capacity on CUDA, threads past the count return
-    i = wp.tid()
-    if i >= wp.min(count[0], points.shape[0]):
+    # be sized for the list's capacity on CUDA, threads past the count (count[f, 0]) return
+    f, i = wp.tid()
+    points = points_b[f]
+    if i >= wp.min(count_b[f, 0], points.shape[0]):
         return
+    grads = grads_b[f]
+    lines = lines_b[f]
+    t0 = t0_b[f]
+    hist = hist_b[f]
     x, y, gx, gy = point_and_gradient(points, grads, use_grad, i)
     nbins = hist.shape[1]
     for l in range(lines.shape[0]):
@@ -150,19 +168,22 @@ def _run_step(
 
 @wp.kernel
 def find_runs(
-    hist: wp.array2d(dtype=wp.int32),
+    hist_b: wp.array3d(dtype=wp.int32),
     max_gap: int,
     min_bins: int,
     min_fill: wp.float64,
     max_runs: int,
-    runs: wp.array2d(dtype=wp.vec2i),
-    nruns: wp.array(dtype=wp.int32),
+    runs_b: wp.array3d(dtype=wp.vec2i),
+    nruns_b: wp.array2d(dtype=wp.int32),
 ):
     # one thread per line: a row is a few hundred bins, and only L threads run, so a
     # sequential walk beats a segmented scan over lines x bins at these sizes. The walk
     # loads 8 bins before it uses them: 8 loads in flight instead of one dependent load a
     # bin (the walk was latency-bound: ~0.12 ms for ~700 bins on the H100)
-    l = wp.tid()
+    f, l = wp.tid()
+    hist = hist_b[f]
+    runs = runs_b[f]
+    nruns = nruns_b[f]
     n = int(0)
     start = int(-1)
     last = int(-1)
@@ -212,30 +233,39 @@ def _peak_offset(mm: wp.float64, m0: wp.float64, mp: wp.float64) -> wp.float64:
 
 @wp.kernel
 def run_moments(
-    points: wp.array(dtype=wp.vec2i),
-    grads: wp.array(dtype=wp.vec2f),
+    points_b: wp.array2d(dtype=wp.vec2i),
+    grads_b: wp.array2d(dtype=wp.vec2f),
     use_grad: int,
-    count: wp.array(dtype=wp.int32),
-    lines: wp.array(dtype=wp.vec3d),
-    t0: wp.array(dtype=wp.float64),
+    count_b: wp.array2d(dtype=wp.int32),
+    lines_b: wp.array2d(dtype=wp.vec3d),
+    t0_b: wp.array2d(dtype=wp.float64),
     tol: wp.float64,
     cos2: wp.float64,
     weight_scale: wp.float64,
     bin_px: wp.float64,
     nbins: int,
-    runs: wp.array2d(dtype=wp.vec2i),
-    nruns: wp.array(dtype=wp.int32),
+    runs_b: wp.array3d(dtype=wp.vec2i),
+    nruns_b: wp.array2d(dtype=wp.int32),
     ox: int,
     oy: int,
-    gxi: wp.array2d(dtype=wp.float32),
-    gyi: wp.array2d(dtype=wp.float32),
+    gxi_b: wp.array3d(dtype=wp.float32),
+    gyi_b: wp.array3d(dtype=wp.float32),
     subpixel: int,
     q: wp.float64,
-    moments: wp.array2d(dtype=wp.int64),
+    moments_b: wp.array3d(dtype=wp.int64),
 ):
-    i = wp.tid()
-    if i >= wp.min(count[0], points.shape[0]):
+    f, i = wp.tid()
+    points = points_b[f]
+    if i >= wp.min(count_b[f, 0], points.shape[0]):
         return
+    grads = grads_b[f]
+    lines = lines_b[f]
+    t0 = t0_b[f]
+    runs = runs_b[f]
+    nruns = nruns_b[f]
+    gxi = gxi_b[f]
+    gyi = gyi_b[f]
+    moments = moments_b[f]
     p = points[i]
     x, y, gx, gy = point_and_gradient(points, grads, use_grad, i)
     # sub-pixel position (Devernay): the gradient magnitude's parabola across the edge,
@@ -281,18 +311,20 @@ def run_moments(
 
 @wp.kernel
 def line_origins(
-    src: wp.array(dtype=wp.vec3d),
+    src_b: wp.array2d(dtype=wp.vec3d),
     w1: wp.float64,
     h1: wp.float64,
     bin_px: wp.float64,
-    lines: wp.array(dtype=wp.vec3d),
-    t0: wp.array(dtype=wp.float64),
+    lines_b: wp.array2d(dtype=wp.vec3d),
+    t0_b: wp.array2d(dtype=wp.float64),
 ):
     # candidate lines from the device (vpaccel.hough.device_lines): canonical as the host's
     # _check_segment_args makes them, and the position t0 of bin 0 as core.segments._origins
     # computes it (half a bin before the least b x - a y over the image corners)
-    i = wp.tid()
-    s = src[i]
+    f, i = wp.tid()
+    lines = lines_b[f]
+    t0 = t0_b[f]
+    s = src_b[f, i]
     ln = canonical(s[0], s[1], s[2])
     lines[i] = ln
     zero = wp.float64(0.0)
@@ -306,7 +338,9 @@ def line_origins(
 # launches and two scans, operation for operation in float64 (no FMA contraction), so the
 # segments equal the host's bit for bit: fit_runs (one thread per run slot), a scan of the
 # valid slots, cover (one thread per valid segment against all others), a scan of the kept
-# ones, write_segments (scaled into the output).
+# ones, write_segments (scaled into the output). Launch dims (B, n), n the run slots of a
+# frame; the scans run over the flattened (B * n,) tables, so a frame's own offsets are
+# ``offsets[f, s] - offsets[f, 0]``.
 
 
 @wp.func
@@ -330,28 +364,38 @@ def fit_direction(sxx: wp.float64, sxy: wp.float64, syy: wp.float64) -> wp.vec2d
 
 @wp.kernel
 def fit_runs(
-    moments: wp.array2d(dtype=wp.int64),
-    runs: wp.array2d(dtype=wp.vec2i),
-    nruns: wp.array(dtype=wp.int32),
-    lines: wp.array(dtype=wp.vec3d),
-    t0: wp.array(dtype=wp.float64),
-    n_lines: wp.array(dtype=wp.int32),
+    moments_b: wp.array3d(dtype=wp.int64),
+    runs_b: wp.array3d(dtype=wp.vec2i),
+    nruns_b: wp.array2d(dtype=wp.int32),
+    lines_b: wp.array2d(dtype=wp.vec3d),
+    t0_b: wp.array2d(dtype=wp.float64),
+    info: wp.array2d(dtype=wp.int32),
     min_support: wp.int64,
     q: wp.float64,
     ox: wp.float64,
     oy: wp.float64,
     bin_px: wp.float64,
-    valid: wp.array(dtype=wp.int32),
-    seg_lines: wp.array(dtype=wp.vec3d),
-    seg_ends: wp.array(dtype=wp.vec4d),
-    seg_res: wp.array(dtype=wp.float64),
+    valid_b: wp.array2d(dtype=wp.int32),
+    seg_lines_b: wp.array2d(dtype=wp.vec3d),
+    seg_ends_b: wp.array2d(dtype=wp.vec4d),
+    seg_res_b: wp.array2d(dtype=wp.float64),
 ):
-    s = wp.tid()
+    # the frame's count of lines: info[f, INFO_LINES]
+    f, s = wp.tid()
+    moments = moments_b[f]
+    runs = runs_b[f]
+    nruns = nruns_b[f]
+    lines = lines_b[f]
+    t0 = t0_b[f]
+    valid = valid_b[f]
+    seg_lines = seg_lines_b[f]
+    seg_ends = seg_ends_b[f]
+    seg_res = seg_res_b[f]
     R = runs.shape[1]
     li = s // R
     r = s - li * R
     valid[s] = 0
-    if li >= wp.min(n_lines[0], lines.shape[0]) or r >= wp.min(nruns[li], R):
+    if li >= wp.min(info[f, INFO_LINES], lines.shape[0]) or r >= wp.min(nruns[li], R):
         return
     if not (moments[s, 1] >= min_support and moments[s, 0] >= wp.int64(2)):
         return
@@ -396,12 +440,13 @@ def fit_runs(
 
 
 @wp.kernel
-def gather_valid(valid: wp.array(dtype=wp.int32), offsets: wp.array(dtype=wp.int32),
-                 dense: wp.array(dtype=wp.int32), n_valid: wp.array(dtype=wp.int32)):
-    s = wp.tid()
-    if valid[s] != 0:
-        dense[offsets[s]] = s
-        wp.atomic_add(n_valid, 0, 1)
+def gather_valid(valid: wp.array2d(dtype=wp.int32), offsets: wp.array2d(dtype=wp.int32),
+                 dense: wp.array2d(dtype=wp.int32), info: wp.array2d(dtype=wp.int32)):
+    # frame f's valid slots, in order, into its dense list; their count into info[f, INFO_VALID]
+    f, s = wp.tid()
+    if valid[f, s] != 0:
+        dense[f, offsets[f, s] - offsets[f, 0]] = s
+        wp.atomic_add(info, f, INFO_VALID, 1)
 
 
 @wp.func
@@ -430,11 +475,16 @@ def _covers(k: int, i: int, lines: wp.array(dtype=wp.vec3d), ends: wp.array(dtyp
 
 
 @wp.kernel
-def cover(dense: wp.array(dtype=wp.int32), n_valid: wp.array(dtype=wp.int32), lines: wp.array(dtype=wp.vec3d),
-          ends: wp.array(dtype=wp.vec4d), moments: wp.array2d(dtype=wp.int64), merge_cos: wp.float64,
-          merge_px: wp.float64, merge_overlap: wp.float64, dedupe: int, kept: wp.array(dtype=wp.int32)):
-    j = wp.tid()
-    n = n_valid[0]
+def cover(dense_b: wp.array2d(dtype=wp.int32), info: wp.array2d(dtype=wp.int32), lines_b: wp.array2d(dtype=wp.vec3d),
+          ends_b: wp.array2d(dtype=wp.vec4d), moments_b: wp.array3d(dtype=wp.int64), merge_cos: wp.float64,
+          merge_px: wp.float64, merge_overlap: wp.float64, dedupe: int, kept_b: wp.array2d(dtype=wp.int32)):
+    f, j = wp.tid()
+    dense = dense_b[f]
+    lines = lines_b[f]
+    ends = ends_b[f]
+    moments = moments_b[f]
+    kept = kept_b[f]
+    n = info[f, INFO_VALID]
     if j >= n:
         kept[j] = 0
         return
@@ -452,23 +502,24 @@ def cover(dense: wp.array(dtype=wp.int32), n_valid: wp.array(dtype=wp.int32), li
 
 
 @wp.kernel
-def write_segments(dense: wp.array(dtype=wp.int32), kept: wp.array(dtype=wp.int32),
-                   offsets: wp.array(dtype=wp.int32), R: int, lines: wp.array(dtype=wp.vec3d),
-                   ends: wp.array(dtype=wp.vec4d), res: wp.array(dtype=wp.float64),
-                   moments: wp.array2d(dtype=wp.int64), sx: wp.float64, sy: wp.float64,
-                   n_out: wp.array(dtype=wp.int32), out_lines: wp.array(dtype=wp.vec3d),
-                   out_ends: wp.array(dtype=wp.vec4d), out_len: wp.array(dtype=wp.float64),
-                   out_cw: wp.array(dtype=wp.vec2l), out_res: wp.array(dtype=wp.float64),
-                   out_parent: wp.array(dtype=wp.int32)):
-    # the kept segments in order, in output pixels (core.segments._scale_segments)
-    j = wp.tid()
-    if kept[j] == 0:
+def write_segments(dense: wp.array2d(dtype=wp.int32), kept: wp.array2d(dtype=wp.int32),
+                   offsets: wp.array2d(dtype=wp.int32), R: int, lines_b: wp.array2d(dtype=wp.vec3d),
+                   ends_b: wp.array2d(dtype=wp.vec4d), res_b: wp.array2d(dtype=wp.float64),
+                   moments_b: wp.array3d(dtype=wp.int64), sx: wp.float64, sy: wp.float64,
+                   info: wp.array2d(dtype=wp.int32), out_lines_b: wp.array2d(dtype=wp.vec3d),
+                   out_ends_b: wp.array2d(dtype=wp.vec4d), out_len_b: wp.array2d(dtype=wp.float64),
+                   out_cw_b: wp.array2d(dtype=wp.vec2l), out_res_b: wp.array2d(dtype=wp.float64),
+                   out_parent_b: wp.array2d(dtype=wp.int32)):
+    # frame f's kept segments in order, in output pixels (core.segments._scale_segments);
+    # their count into info[f, INFO_SEGMENTS]
+    f, j = wp.tid()
+    if kept[f, j] == 0:
         return
-    wp.atomic_add(n_out, 0, 1)
-    o = offsets[j]
-    s = dense[j]
-    e = ends[s]
-    ln = lines[s]
+    wp.atomic_add(info, f, INFO_SEGMENTS, 1)
+    o = offsets[f, j] - offsets[f, 0]
+    s = dense[f, j]
+    e = ends_b[f, s]
+    ln = lines_b[f, s]
     half = wp.float64(0.5)
     if not (sx == wp.float64(1.0) and sy == wp.float64(1.0)):
         e = wp.vec4d((e[0] + half) * sx - half, (e[1] + half) * sy - half, (e[2] + half) * sx - half,
@@ -476,9 +527,9 @@ def write_segments(dense: wp.array(dtype=wp.int32), kept: wp.array(dtype=wp.int3
         ln = canonical(ln[0] / sx, ln[1] / sy, ln[2] + ln[0] * (half / sx - half) + ln[1] * (half / sy - half))
     dx = e[2] - e[0]
     dy = e[3] - e[1]
-    out_lines[o] = ln
-    out_ends[o] = e
-    out_len[o] = wp.sqrt(dx * dx + dy * dy)
-    out_cw[o] = wp.vec2l(moments[s, 0], moments[s, 1])
-    out_res[o] = res[s]
-    out_parent[o] = s // R
+    out_lines_b[f, o] = ln
+    out_ends_b[f, o] = e
+    out_len_b[f, o] = wp.sqrt(dx * dx + dy * dy)
+    out_cw_b[f, o] = wp.vec2l(moments_b[f, s, 0], moments_b[f, s, 1])
+    out_res_b[f, o] = res_b[f, s]
+    out_parent_b[f, o] = s // R

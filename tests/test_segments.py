@@ -542,13 +542,14 @@ def test_find_runs_kernel_equals_the_twins_runs(device, rng, nbins):
         a = SimpleNamespace(nbins=nbins, max_runs=max_runs, max_gap=max_gap, min_bins=min_bins, min_fill=min_fill)
         key = np.flatnonzero(hist.ravel())
         want_runs, want_n, _ = _find_runs(key, L, a)
-        runs = wp.zeros((L, max_runs), dtype=wp.vec2i, device=device)
-        nruns = wp.zeros(L, dtype=wp.int32, device=device)
-        wp.launch(ks.find_runs, dim=L, inputs=[wp.array(hist.astype(np.int32), dtype=wp.int32, device=device),
-                                              max_gap, min_bins, float(min_fill), max_runs],
+        runs = wp.zeros((1, L, max_runs), dtype=wp.vec2i, device=device)  # (a batch of one frame)
+        nruns = wp.zeros((1, L), dtype=wp.int32, device=device)
+        wp.launch(ks.find_runs, dim=(1, L), inputs=[wp.array(hist[None].astype(np.int32), dtype=wp.int32,
+                                                             device=device), max_gap, min_bins, float(min_fill),
+                                                    max_runs],
                   outputs=[runs, nruns], device=device)
-        got_n = nruns.numpy()
+        got_n = nruns.numpy()[0]
         assert np.array_equal(got_n, want_n)
-        got = runs.numpy()
+        got = runs.numpy()[0]
         for li in range(L):
             assert np.array_equal(got[li, :got_n[li]], want_runs[li, :got_n[li]])

@@ -95,6 +95,7 @@ control", IEEE TPAMI 32(4), 2010 (segments as the better evidence for vanishing 
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -113,12 +114,12 @@ from .core.segments import (  # noqa: F401  (the Warp-free half, shared with the
     SegmentOptions,
     n_bins,
 )
-from ._checks import check_int, check_number
-from .devices import (DeviceError, HostMirror, exclusive_scan, init, is_warp_array, packed_arrays, resolve_device,
-                      scan_storage)
-from .hough import DeviceLines, _check_points, _count_array, _device_of, _points_on
+from ._checks import check_int, check_number, describe
+from .devices import (DeviceError, HostMirror, as_batch, exclusive_scan, init, is_warp_array, packed_arrays,
+                      resolve_device, scan_storage)
+from .hough import DeviceLines, EdgePoints, _check_points, _count_array, _device_of, _points_on
 
-__all__ = ["SUBPIXEL_STEPS", "Segments", "SegmentWorkspace", "PendingSegments", "line_segments"]
+__all__ = ["SUBPIXEL_STEPS", "Segments", "SegmentWorkspace", "PendingSegments", "line_segments", "device_segments"]
 
 wp = init()
 
@@ -128,35 +129,38 @@ from .kernels import segments as _ks  # noqa: E402  (Warp must be initialised qu
 def _launch_segments(points, grads, use_grad: bool, count, lines, t0, tol: float, cos2: float, weight_scale: float,
                      bin_px: float, max_gap: int, min_bins: int, min_fill: float, origin: tuple, gxi, gyi,
                      subpixel: bool, q: int, hist, runs, nruns, moments, n_launch: int) -> None:
-    """The three segment launches on ready arrays.
+    """The three segment launches on ready arrays, for a batch of B frames at once.
 
-    ``lines`` (L,) vec3d and ``t0`` (L,) float64 on the device; ``hist`` (L, nbins) int32
-    and ``moments`` (L * R, 7) int64 are zeroed here (memsets, capturable); ``runs`` (L, R)
-    vec2i and ``nruns`` (L,) int32 are written; ``origin`` is the integer ``(ox, oy)`` of
-    the moments, taken in ``q`` steps per pixel; with ``subpixel`` the points' positions
-    are refined on the gradient images ``gxi``, ``gyi`` (H, W) float32 (any 2-D float32
-    arrays otherwise). ``grads`` may be any vec2f array when ``use_grad`` is False;
-    ``weight_scale`` 0 means unit weights. ``n_launch`` threads run over the points
-    (threads past the device ``count`` return). For buffers of a fixed size (a captured
-    graph), pad ``lines`` with lines that meet no point, e.g. ``(0, 1, -1e9)``: they get
-    no run and no segment.
+    Every per-frame array has the leading frame axis (one frame: a batch of one):
+    ``points`` (B, N) vec2i, ``grads`` (B, N) vec2f, ``count`` (B, k) int32 (frame b's
+    point count in ``count[b, 0]``), ``lines`` (B, L) vec3d and ``t0`` (B, L) float64 on
+    the device; ``hist`` (B, L, nbins) int32 and ``moments`` (B, L * R, 7) int64 are zeroed
+    here (one memset each, capturable); ``runs`` (B, L, R) vec2i and ``nruns`` (B, L) int32
+    are written; ``origin`` is the integer ``(ox, oy)`` of the moments, taken in ``q`` steps
+    per pixel; with ``subpixel`` the points' positions are refined on the gradient images
+    ``gxi``, ``gyi`` (B, H, W) float32 (any 3-D float32 arrays of B frames otherwise).
+    ``grads`` may be any (B, n) vec2f array when ``use_grad`` is False; ``weight_scale`` 0
+    means unit weights. ``n_launch`` threads a frame run over the points (threads past the
+    frame's device count return). For buffers of a fixed size (a captured graph), pad
+    ``lines`` with lines that meet no point, e.g. ``(0, 1, -1e9)``: they get no run and no
+    segment.
     """
     hist.zero_()
     moments.zero_()
-    L = lines.shape[0]
+    B, L = lines.shape
     if L == 0:
         return
     dev = points.device
     ug = 1 if use_grad else 0
     common = [float(tol), float(cos2), float(weight_scale), float(bin_px)]
     if n_launch > 0:
-        wp.launch(_ks.occupancy, dim=n_launch, inputs=[points, grads, ug, count, lines, t0, *common],
+        wp.launch(_ks.occupancy, dim=(B, n_launch), inputs=[points, grads, ug, count, lines, t0, *common],
                   outputs=[hist], device=dev)
-    wp.launch(_ks.find_runs, dim=L, inputs=[hist, int(max_gap), int(min_bins), float(min_fill), runs.shape[1]],
+    wp.launch(_ks.find_runs, dim=(B, L), inputs=[hist, int(max_gap), int(min_bins), float(min_fill), runs.shape[2]],
               outputs=[runs, nruns], device=dev)
     if n_launch > 0:
-        wp.launch(_ks.run_moments, dim=n_launch,
-                  inputs=[points, grads, ug, count, lines, t0, *common, hist.shape[1], runs, nruns, int(origin[0]),
+        wp.launch(_ks.run_moments, dim=(B, n_launch),
+                  inputs=[points, grads, ug, count, lines, t0, *common, hist.shape[2], runs, nruns, int(origin[0]),
                           int(origin[1]), gxi, gyi, 1 if subpixel else 0, float(q)],
                   outputs=[moments], device=dev)
 
@@ -168,9 +172,12 @@ _OUT_TABLES = {"seg_lines": wp.vec3d, "seg_ends": wp.vec4d, "seg_len": wp.float6
 
 @dataclass(eq=False)
 class _FitTables:
-    """Device tables of the segment fits on the device, one row per run slot (``max_lines``
-    x ``max_runs``): the valid flags and their scan, the dense list of valid slots, the
-    kept flags and their scan, the fits, and the output segments (read back once)."""
+    """Device tables of the segment fits on the device, for B frames of ``n`` run slots
+    (``max_lines`` x ``max_runs``) each, all (B, n): the valid flags and their scan, the
+    dense list of valid slots, the kept flags and their scan, the fits, and the output
+    segments (read back once; views of the workspace's packed allocation). ``flat``: the
+    (B * n,) views of the four scanned tables (valid, offsets, kept, kept_offsets), made
+    once, for the one scan of the batch."""
 
     valid: Any
     offsets: Any
@@ -186,12 +193,16 @@ class _FitTables:
     out_cw: Any
     out_res: Any
     out_parent: Any
+    flat: tuple = ()
+
+    def __post_init__(self):
+        self.flat = tuple(a.flatten() for a in (self.valid, self.offsets, self.kept, self.kept_offsets))
 
     @classmethod
-    def allocate(cls, n: int, device, out: dict) -> "_FitTables":
+    def allocate(cls, n: int, batch: int, device, out: dict) -> "_FitTables":
         """``out``: the output tables (views of the workspace's packed read-back)."""
         types = (wp.int32,) * 5 + (wp.vec3d, wp.vec4d, wp.float64)
-        return cls(*(wp.empty(n, dtype=t, device=device) for t in types), *(out[k] for k in _OUT_TABLES))
+        return cls(*(wp.empty((batch, n), dtype=t, device=device) for t in types), *(out[k] for k in _OUT_TABLES))
 
     def read_back(self) -> dict:
         return {"seg_lines": self.out_lines, "seg_ends": self.out_ends, "seg_len": self.out_len,
@@ -200,10 +211,25 @@ class _FitTables:
 
 @dataclass(eq=False)
 class SegmentWorkspace:
-    """Device arrays of :func:`line_segments` for one image shape, kept across frames:
-    up to ``max_lines`` candidate lines of ``max_runs`` runs each, histograms of
-    ``bin_px`` bins, pinned host mirrors for the run table and the moments. Create it
-    with :meth:`allocate` and pass it as ``workspace=``."""
+    """Device arrays of :func:`line_segments` and :func:`device_segments` for one image
+    shape and a batch of ``batch`` frames, kept across frames: up to ``max_lines``
+    candidate lines of ``max_runs`` runs each, histograms of ``bin_px`` bins, the fit
+    tables, pinned host mirrors for the read-backs. Create it with :meth:`allocate` and
+    pass it as ``workspace=``.
+
+    Every per-frame array has the leading frame axis, also for ``batch=1`` (B = ``batch``,
+    ML = ``max_lines``, R = ``max_runs``, n = ML * R, nbins = :func:`n_bins` of the shape):
+    ``lines`` (B, ML) vec3d, ``t0`` (B, ML) float64, ``hist`` (B, ML, nbins) int32, ``runs``
+    (B, ML, R) vec2i, ``nruns`` (B, ML) int32, ``moments`` (B, n, 7) int64, ``no_grads``
+    (B, 1) vec2f and ``no_image`` (B, 1, 1) float32 (stand-ins when there are no gradients);
+    the fit tables ``fits`` (:class:`_FitTables`, all (B, n)); and the read-back, one
+    allocation (``packed``) whose frame b is one contiguous block: ``info`` (B, 4) int32
+    (columns ``kernels.segments.INFO_*``: the device lines' kept count, the edge total,
+    the valid run slots, the segments written) and the output tables (:attr:`tables`)
+    ``seg_lines`` (B, n) vec3d, ``seg_ends`` (B, n) vec4d (x0, y0, x1, y1), ``seg_len``
+    (B, n) float64, ``seg_cw`` (B, n) vec2l (count, weight), ``seg_res`` (B, n) float64,
+    ``seg_parent`` (B, n) int32, frame b's first ``info[b, 3]`` rows the segments. The
+    mirror's ``runs``/``nruns``/``moments`` are frame 0's (the host-lines path)."""
 
     shape: tuple
     bin_px: float
@@ -218,49 +244,61 @@ class SegmentWorkspace:
     mirror: HostMirror
     info: Any = None
     fits: _FitTables | None = None
-    info_views: tuple = ()
     scan_tmp: Any = None
     packed: Any = None  # the allocation that ``info`` and the fits' output tables are views of
 
-    def __post_init__(self):
-        if self.info is not None:  # one-element views made once (a Warp slice costs tens of microseconds)
-            self.info_views = tuple(self.info[i:i + 1] for i in range(self.info.shape[0]))
-
     @classmethod
     def allocate(cls, shape: Any, *, device: Any = None, max_lines: int = 64,
-                 max_runs: int = SegmentOptions().max_runs, bin_px: float = SegmentOptions().bin_px
-                 ) -> "SegmentWorkspace":
+                 max_runs: int = SegmentOptions().max_runs, bin_px: float = SegmentOptions().bin_px,
+                 batch: int = 1) -> "SegmentWorkspace":
+        """Arrays for ``batch`` frames of ``shape`` (H, W) on ``device`` (see the class)."""
         h, w = (check_int(shape[0], "shape[0]", lo=1), check_int(shape[1], "shape[1]", lo=1))
         ml = check_int(max_lines, "max_lines", lo=1)
         mr = check_int(max_runs, "max_runs", lo=1, hi=256)
         bpx = check_number(bin_px, "bin_px", lo=0.25, hi=16.0)
+        B = check_int(batch, "batch", lo=1)
         dev = resolve_device(device)
-        runs = wp.empty((ml, mr), dtype=wp.vec2i, device=dev)
-        nruns = wp.empty(ml, dtype=wp.int32, device=dev)
-        moments = wp.empty((ml * mr, _NMOM), dtype=wp.int64, device=dev)
-        lines, t0 = wp.empty(ml, dtype=wp.vec3d, device=dev), wp.empty(ml, dtype=wp.float64, device=dev)
+        runs = wp.empty((B, ml, mr), dtype=wp.vec2i, device=dev)
+        nruns = wp.empty((B, ml), dtype=wp.int32, device=dev)
+        moments = wp.empty((B, ml * mr, _NMOM), dtype=wp.int64, device=dev)
+        lines, t0 = wp.empty((B, ml), dtype=wp.vec3d, device=dev), wp.empty((B, ml), dtype=wp.float64, device=dev)
         # info: the device lines' kept count, the edge total, the valid runs and the segments
-        # written, read back with the segments: all of them one allocation, one copy a frame
-        packed = packed_arrays({"info": (4, wp.int32), **{k: (ml * mr, t) for k, t in _OUT_TABLES.items()}}, dev)
-        info = packed[1]["info"]
-        fits = _FitTables.allocate(ml * mr, dev, packed[1])
-        return cls((h, w), bpx, lines, t0, wp.empty((ml, n_bins((h, w), bpx)), dtype=wp.int32, device=dev), runs,
-                   nruns, moments, wp.empty(1, dtype=wp.vec2f, device=dev),
-                   wp.empty((1, 1), dtype=wp.float32, device=dev),
-                   HostMirror({"runs": runs, "nruns": nruns, "moments": moments}, packed=packed),
-                   info, fits, scan_tmp=scan_storage(ml * mr, dev), packed=packed[0])
+        # written, read back with the segments: all of them one allocation, one copy a batch
+        packed = packed_arrays({"info": (4, wp.int32), **{k: (ml * mr, t) for k, t in _OUT_TABLES.items()}}, dev,
+                               batch=B)
+        fits = _FitTables.allocate(ml * mr, B, dev, packed[1])
+        hist = wp.empty((B, ml, n_bins((h, w), bpx)), dtype=wp.int32, device=dev)
+        mirror = HostMirror({"runs": runs[0], "nruns": nruns[0], "moments": moments[0]}, packed=packed)
+        return cls((h, w), bpx, lines, t0, hist, runs, nruns, moments, wp.empty((B, 1), dtype=wp.vec2f, device=dev),
+                   wp.empty((B, 1, 1), dtype=wp.float32, device=dev), mirror, packed[1]["info"], fits,
+                   scan_tmp=scan_storage(B * ml * mr, dev), packed=packed[0])
 
     @property
     def device(self):
         return self.runs.device
 
     @property
-    def max_lines(self) -> int:
+    def batch(self) -> int:
+        """Frames of the batch (the leading axis of every per-frame array)."""
         return self.runs.shape[0]
 
     @property
-    def max_runs(self) -> int:
+    def max_lines(self) -> int:
         return self.runs.shape[1]
+
+    @property
+    def max_runs(self) -> int:
+        return self.runs.shape[2]
+
+    @property
+    def capacity(self) -> int:
+        """Rows of a frame's output tables: ``max_lines * max_runs`` (the most segments)."""
+        return self.runs.shape[1] * self.runs.shape[2]
+
+    @property
+    def tables(self) -> dict:
+        """The read-back tables by name, each (B, ...): ``info`` and the ``seg_*`` tables."""
+        return {"info": self.info, **self.fits.read_back()}
 
     def check(self, a, n_lines: int, device) -> "SegmentWorkspace":
         """This workspace for checked arguments ``a`` and ``n_lines`` lines on ``device``."""
@@ -336,25 +374,71 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     g = _launch_inputs(a, L, points, count, grads, gx, gy, device, workspace)
     if L == 0:
         return _empty()
-    ws, R = g.ws, a.max_runs
-    if dl is None:
-        t0 = _origins(a.abc, a.shape, a.bin_px)
-        wl, wt0, hist, runs, nruns, mom = _line_arrays(ws, a, t0, g.device)
-    else:
-        wl, wt0, hist, runs, nruns, mom = _device_line_arrays(ws, dl, a)
-    _launch_segments(g.points, g.grads, g.use_grad, g.count, wl, wt0, a.tol, a.cos2 if g.use_grad else 0.0,
-                     g.weight_scale, a.bin_px, a.max_gap, a.min_bins, a.min_fill, _moment_origin(a.shape), g.gx, g.gy,
-                     g.q > 1, g.q, hist, runs, nruns, mom, g.n_launch)
-    if dl is not None:  # fitted on the device too: the segments are the one read-back
-        _launch_fits(ws, wl, wt0, a, g.q, ws.info_views[0])
-        pending = PendingSegments(ws, dl.workspace)
+    if dl is not None:  # fitted on the device too: the segments are the one read-back (a batch of one)
+        pending, = _queue_device(g.ws, a, _as_frames(g), dl)
         return pending if defer else pending.result()
-    # only the run table and the moments cross to the host
-    if ws is not None:
-        mom, runs, nruns = ws.mirror.fetch(("moments", L * R), ("runs", L), ("nruns", L))
-    else:
-        mom, runs, nruns = mom.numpy(), runs.numpy(), nruns.numpy()
-    return _finish(mom, runs.reshape(L, R, 2), nruns, a, t0, g.q)
+    return _host_line_segments(a, g)
+
+
+def device_segments(lines: DeviceLines, points: Any, shape: Any, *, count: Any = None, grads: Any = None,
+                    gx: Any = None, gy: Any = None, workspace: SegmentWorkspace, **options: Any
+                    ) -> tuple["PendingSegments", ...]:
+    """The segments of B frames' device lines, all B frames queued at once: the batched
+    form of :func:`line_segments` with DeviceLines and ``defer=True``.
+
+    Every frame's work runs in the launches of one frame (each launch carries the B
+    frames: 13 launches and memsets, and on CUDA one copy of the batch's read-back),
+    with no host synchronisation and no allocation on the device, so a graph capture
+    records it. Frame b's segments equal ``line_segments`` of frame b alone, bit for bit.
+
+    Parameters
+    ----------
+    lines : DeviceLines
+        :func:`vpaccel.hough.device_lines`' lines, ``lines`` (B, M) vec3d (or (M,) for one
+        frame), ``count`` (B, k) int32 with frame b's kept count at ``[b, 0]`` (or (1,)),
+        ``workspace.counts`` (B, k) int32 with the edge total at ``[b, 0]`` (or (3,)).
+    points : (B, N) ``wp.vec2i`` Warp array, or EdgePoints of such arrays
+        Frame b's edge points in row b (a (N,) array for one frame).
+    shape : (H, W)
+        Image shape of the points (every frame's).
+    count : (B, k) int32 Warp array
+        Frame b's point count at ``[b, 0]`` (e.g. the Hough workspace's counts); taken from
+        EdgePoints when given.
+    grads : (B, N) ``wp.vec2f`` Warp array, optional
+        The points' gradients (weights and the angle test, as in :func:`line_segments`).
+    gx, gy : (B, H, W) float32 Warp arrays, optional
+        The frames' gradient images (sub-pixel positions; need ``grads``).
+    workspace : SegmentWorkspace
+        Of ``batch`` B, the shape, ``max_runs`` and ``bin_px`` of the options, at least the
+        lines' ``max_lines`` lines, on the points' device.
+    **options
+        The options of :func:`line_segments` by keyword (``distance`` ... ``merge_overlap``,
+        ``scale``; the module docstring), with its defaults.
+
+    Returns
+    -------
+    tuple of B PendingSegments
+        Frame b's ``result()`` (one synchronisation; the first one waits for the batch). The
+        device tables are ``workspace.tables`` (the :class:`SegmentWorkspace` docstring).
+    """
+    a = _segment_options(shape, options)
+    return _queue_device(_as_segment_workspace(workspace), a, _batch_inputs(a, workspace, points, count, grads, gx, gy),
+                         lines)
+
+
+#: The options of line_segments (its keywords after the data, before ``device``).
+_OPTIONS = ("distance", "max_angle_deg", "bin_px", "max_gap", "min_length", "min_fill", "max_runs", "weights",
+            "weight_scale", "min_support", "merge_px", "merge_deg", "merge_overlap", "scale")
+
+
+def _segment_options(shape, options: dict):
+    """The checked arguments of ``options`` (line_segments' keywords, its defaults)."""
+    unknown = sorted(set(options) - set(_OPTIONS))
+    if unknown:
+        raise TypeError(f"unknown segment option(s) {', '.join(map(repr, unknown))}; the options are "
+                        f"{', '.join(_OPTIONS)}")
+    defaults = inspect.signature(line_segments).parameters
+    return _check_segment_args(_NO_LINES, shape, *(options.get(k, defaults[k].default) for k in _OPTIONS))
 
 
 class _Inputs(NamedTuple):
@@ -393,79 +477,189 @@ def _launch_inputs(a, L: int, points, count, grads, gx, gy, device, workspace) -
         gxi, gyi = io.put(gxi), io.put(gyi)
     else:
         gxi = gyi = ws.no_image if ws is not None else wp.empty((1, 1), dtype=wp.float32, device=dev)
-    return _Inputs(dev, wpts, wgrd, _count_array(io, cnt), n_launch, use_grad,
-                   a.weight_scale if (use_grad and a.wmode == "gradient") else 0.0, gxi, gyi,
+    return _Inputs(dev, wpts, wgrd, _count_array(io, cnt), n_launch, use_grad, _weight_scale(a, use_grad), gxi, gyi,
                    SUBPIXEL_STEPS if sub else 1, ws)
+
+
+def _weight_scale(a, use_grad: bool) -> float:
+    """The kernels' weight scale: the option with gradient weights (and ``grads``), else 0."""
+    return a.weight_scale if (use_grad and a.wmode == "gradient") else 0.0
+
+
+def _as_frames(g: _Inputs) -> _Inputs:
+    """``g``'s per-frame arrays as batches of one (those of a workspace are batches already)."""
+    return g._replace(points=as_batch(g.points, 1), grads=as_batch(g.grads, 1), count=as_batch(g.count, 1),
+                      gx=as_batch(g.gx, 2), gy=as_batch(g.gy, 2))
+
+
+def _batch_inputs(a, workspace, points, count, grads, gx, gy) -> _Inputs:
+    """:func:`device_segments`' Warp inputs checked against the arguments ``a`` and the
+    workspace (its batch, device), as (B, ...) arrays."""
+    ws = _as_segment_workspace(workspace)
+    if isinstance(points, EdgePoints):
+        count = points.count if count is None else count
+        grads = points.grads if grads is None else grads
+        points = points.points
+    if count is None:
+        raise ValueError("`count` (the frames' point counts, (B, k) int32 on the device) is needed")
+    pts = _frames(points, "points", 1, wp.vec2i, ws)
+    ws.check(a, 0, pts.device)
+    cnt = _frames(count, "count", 1, wp.int32, ws)
+    grd = None if grads is None else _frames(grads, "grads", 1, wp.vec2f, ws)
+    if grd is not None and grd.shape[1] < pts.shape[1]:
+        raise ValueError(f"`grads` must be at least as long as `points` ({pts.shape[1]} a frame); got {grd.shape[1]}")
+    if (gx is None) != (gy is None):
+        raise ValueError("`gx` and `gy` must be given together (both or neither)")
+    sub = gx is not None
+    if sub and grd is None:
+        raise ValueError("`gx`/`gy` (sub-pixel positions) need `grads`")
+    gxi, gyi = (ws.no_image, ws.no_image) if not sub else (_frames(g, n, 2, wp.float32, ws) for g, n in
+                                                            ((gx, "gx"), (gy, "gy")))
+    if sub and (tuple(gxi.shape[1:]) != a.shape or tuple(gyi.shape[1:]) != a.shape):
+        raise ValueError(f"`gx`/`gy` must be (B, H, W) images of `shape` {a.shape}; got {tuple(gxi.shape)} and "
+                         f"{tuple(gyi.shape)}")
+    n_launch = pts.shape[1]
+    if pts.device.is_cpu and not pts.device.is_capturing:  # (CPU launches are synchronous: the counts are known)
+        n_launch = min(int(cnt.numpy()[:, 0].max()), n_launch)
+    return _Inputs(pts.device, pts, ws.no_grads if grd is None else grd, cnt, n_launch, grd is not None,
+                   _weight_scale(a, grd is not None), gxi, gyi, SUBPIXEL_STEPS if sub else 1, ws)
+
+
+def _frames(x, name: str, ndim: int, dtype, ws: SegmentWorkspace):
+    """``x``, a Warp array of ``dtype`` of ``ndim`` dimensions a frame, as ``(B, ...)`` on the
+    workspace's device, B its batch."""
+    if not is_warp_array(x) or x.dtype != dtype or x.ndim not in (ndim, ndim + 1):
+        raise TypeError(f"`{name}` must be a ({'B, ' if ndim == 1 else 'B, H, '}...) Warp array of "
+                        f"{dtype.__name__}; got {describe(x)}")
+    if x.device != ws.device:
+        raise DeviceError(f"`{name}` lives on {x.device.alias} but `workspace` on {ws.device.alias}")
+    xb = as_batch(x, ndim)
+    if xb.shape[0] != ws.batch:
+        raise ValueError(f"`{name}` holds {xb.shape[0]} frame(s); `workspace` is for a batch of {ws.batch}")
+    return xb
 
 
 #: A placeholder for the argument checks when the lines are on the device.
 _NO_LINES = np.zeros((0, 3))
 
 
+def _launch_frames(f: _Inputs, a, lines, t0, hist, runs, nruns, moments) -> None:
+    """The three segment launches (:func:`_launch_segments`) of batched inputs ``f``."""
+    _launch_segments(f.points, f.grads, f.use_grad, f.count, lines, t0, a.tol, a.cos2 if f.use_grad else 0.0,
+                     f.weight_scale, a.bin_px, a.max_gap, a.min_bins, a.min_fill, _moment_origin(a.shape), f.gx, f.gy,
+                     f.q > 1, f.q, hist, runs, nruns, moments, f.n_launch)
+
+
+def _host_line_segments(a, g: _Inputs) -> Segments:
+    """Segments of host lines: the launches on frame 0 (of the workspace, or new arrays),
+    only the run table and the moments cross to the host, the fits run there."""
+    L, R, ws = a.abc.shape[0], a.max_runs, g.ws
+    t0 = _origins(a.abc, a.shape, a.bin_px)
+    wl, wt0, hist, runs, nruns, mom = _line_arrays(ws, a, t0, g.device)
+    _launch_frames(_as_frames(g), a, wl, wt0, hist, runs, nruns, mom)
+    if ws is not None:
+        mom, runs, nruns = ws.mirror.fetch(("moments", L * R), ("runs", L), ("nruns", L))
+    else:
+        mom, runs, nruns = mom.numpy()[0], runs.numpy()[0], nruns.numpy()[0]
+    return _finish(mom, runs.reshape(L, R, 2), nruns, a, t0, g.q)
+
+
+def _queue_device(ws: SegmentWorkspace, a, f: _Inputs, dl: DeviceLines) -> tuple["PendingSegments", ...]:
+    """Segments of device lines for the batched inputs ``f`` (B = the workspace's batch):
+    every launch, the fits and the read-back's queued copy; frame b's PendingSegments."""
+    if not isinstance(dl, DeviceLines):
+        raise TypeError(f"`lines` must be DeviceLines (vpaccel.hough.device_lines); got {type(dl).__name__}")
+    if f.points.shape[0] != ws.batch:
+        raise ValueError(f"`workspace` is for a batch of {ws.batch} frames; the points give {f.points.shape[0]} "
+                         "(line_segments runs one frame: a workspace of batch 1, or device_segments)")
+    wl, wt0, hist, runs, nruns, mom = _device_line_arrays(ws, dl, a)
+    _launch_frames(f, a, wl, wt0, hist, runs, nruns, mom)
+    _launch_fits(ws, wl, wt0, a, f.q)
+    items = _read_items(ws)
+    ws.mirror.queue(*items)  # the whole batch's read-back: one copy
+    return tuple(PendingSegments(ws, dl.workspace, frame=b, queued=True) for b in range(ws.batch))
+
+
 def _device_line_arrays(ws: SegmentWorkspace, dl: DeviceLines, a) -> tuple:
-    """The launch's per-line arrays for device lines: the lines made canonical and their
-    origins on the device (``max_lines`` of them, unused rows meeting no pixel)."""
-    L, R = dl.max_lines, a.max_runs
+    """The launch's per-line arrays for device lines, all (B, ...): the lines made
+    canonical and their origins on the device (``max_lines`` of them a frame, unused rows
+    meeting no pixel), and the frames' ``info`` records started."""
+    L, R, B = dl.max_lines, a.max_runs, ws.batch
     if L > ws.max_lines:
         raise ValueError(f"`workspace` holds {ws.max_lines} lines; the device lines have {L}")
+    src, kept, edges = as_batch(dl.lines, 1), as_batch(dl.count, 1), as_batch(dl.workspace.counts, 1)
+    if not src.shape[0] == kept.shape[0] == edges.shape[0] == B:
+        raise ValueError(f"`lines` (DeviceLines) hold {src.shape[0]} frame(s) (counts of {kept.shape[0]}, edge "
+                         f"totals of {edges.shape[0]}); `workspace` is for a batch of {B}")
     full = L == ws.max_lines  # (a Warp slice costs tens of microseconds: none for the usual case)
-    wl, wt0 = (ws.lines, ws.t0) if full else (ws.lines[:L], ws.t0[:L])
+    wl, wt0 = (ws.lines, ws.t0) if full else (ws.lines[:, :L], ws.t0[:, :L])
     h, w = a.shape
-    wp.launch(_ks.line_origins, dim=L, inputs=[dl.lines, float(w - 1), float(h - 1), float(a.bin_px)],
+    wp.launch(_ks.line_origins, dim=(B, L), inputs=[src, float(w - 1), float(h - 1), float(a.bin_px)],
               outputs=[wl, wt0], device=ws.device)
     # the kept count and the edge total join the one read-back (one launch, not four nodes)
-    wp.launch(_ks.start_info, dim=1, inputs=[dl.count, dl.workspace.counts], outputs=[ws.info], device=ws.device)
+    wp.launch(_ks.start_info, dim=B, inputs=[kept, edges], outputs=[ws.info], device=ws.device)
     if full:
         return wl, wt0, ws.hist, ws.runs, ws.nruns, ws.moments
-    return wl, wt0, ws.hist[:L], ws.runs[:L], ws.nruns[:L], ws.moments[:L * R]
+    return wl, wt0, ws.hist[:, :L], ws.runs[:, :L], ws.nruns[:, :L], ws.moments[:, :L * R]
 
 
-def _launch_fits(ws: SegmentWorkspace, wl, wt0, a, q: int, n_lines) -> None:
-    """The host's ``_finish`` (fit, de-duplicate, scale) on the device, into the fit tables
-    (``n_lines``: the device count of lines; capturable)."""
-    ft, dev, n = ws.fits, ws.device, ws.runs.shape[0] * ws.runs.shape[1]
+def _launch_fits(ws: SegmentWorkspace, wl, wt0, a, q: int) -> None:
+    """The host's ``_finish`` (fit, de-duplicate, scale) on the device for the batch, into
+    the fit tables (each frame's count of lines in ``ws.info[b, 0]``; capturable). The two
+    scans run once over the flattened (B * n,) tables (the kernels take each frame's own
+    offsets)."""
+    ft, dev = ws.fits, ws.device
+    dim = tuple(ft.valid.shape)
+    valid, offsets, kept, kept_offsets = ft.flat
     ox, oy = _moment_origin(a.shape)
-    wp.launch(_ks.fit_runs, dim=n, inputs=[ws.moments, ws.runs, ws.nruns, wl, wt0, n_lines, a.min_support, float(q),
-                                           float(ox), float(oy), float(a.bin_px)],
+    wp.launch(_ks.fit_runs, dim=dim, inputs=[ws.moments, ws.runs, ws.nruns, wl, wt0, ws.info, a.min_support,
+                                             float(q), float(ox), float(oy), float(a.bin_px)],
               outputs=[ft.valid, ft.lines, ft.ends, ft.res], device=dev)
-    exclusive_scan(ft.valid, ft.offsets, ws.scan_tmp)
-    wp.launch(_ks.gather_valid, dim=n, inputs=[ft.valid, ft.offsets], outputs=[ft.dense, ws.info_views[2]],
-              device=dev)
+    exclusive_scan(valid, offsets, ws.scan_tmp)
+    wp.launch(_ks.gather_valid, dim=dim, inputs=[ft.valid, ft.offsets], outputs=[ft.dense, ws.info], device=dev)
     dedupe = int(a.merge_px > 0)
-    wp.launch(_ks.cover, dim=n, inputs=[ft.dense, ws.info_views[2], ft.lines, ft.ends, ws.moments, a.merge_cos,
-                                        a.merge_px, a.merge_overlap, dedupe], outputs=[ft.kept], device=dev)
-    exclusive_scan(ft.kept, ft.kept_offsets, ws.scan_tmp)
+    wp.launch(_ks.cover, dim=dim, inputs=[ft.dense, ws.info, ft.lines, ft.ends, ws.moments, a.merge_cos,
+                                          a.merge_px, a.merge_overlap, dedupe], outputs=[ft.kept], device=dev)
+    exclusive_scan(kept, kept_offsets, ws.scan_tmp)
     sx, sy = a.scale
-    wp.launch(_ks.write_segments, dim=n,
-              inputs=[ft.dense, ft.kept, ft.kept_offsets, ws.runs.shape[1], ft.lines, ft.ends, ft.res, ws.moments,
+    wp.launch(_ks.write_segments, dim=dim,
+              inputs=[ft.dense, ft.kept, ft.kept_offsets, ws.max_runs, ft.lines, ft.ends, ft.res, ws.moments,
                       float(sx), float(sy)],
-              outputs=[ws.info_views[3], ft.out_lines, ft.out_ends, ft.out_len, ft.out_cw, ft.out_res,
-                       ft.out_parent], device=dev)
+              outputs=[ws.info, ft.out_lines, ft.out_ends, ft.out_len, ft.out_cw, ft.out_res, ft.out_parent],
+              device=dev)
+
+
+def _read_items(ws: SegmentWorkspace) -> tuple:
+    """The read-back's ``(name, rows)`` items: ``info`` and the output tables."""
+    return (("info", 4), *((name, ws.capacity) for name in ws.fits.read_back()))
 
 
 class PendingSegments:
     """Segments of device lines, fitted on the device and their read-back queued (on CUDA)
     but not waited for: :meth:`result` synchronises once. A captured graph records the
     launches and copies; every replay refreshes what :meth:`result` reads, so it may be
-    called once per replay."""
+    called once per replay. ``frame``: which frame of the workspace's batch this is
+    (``queued``: the batch's read-back was queued already, by :func:`device_segments`)."""
 
-    def __init__(self, ws: SegmentWorkspace, hough_workspace):
+    def __init__(self, ws: SegmentWorkspace, hough_workspace, frame: int = 0, *, queued: bool = False):
         self.ws, self.hough_workspace = ws, hough_workspace
-        rows = ws.runs.shape[0] * ws.runs.shape[1]
-        self.items = (("info", 4), *((name, rows) for name in ws.fits.read_back()))
-        ws.mirror.queue(*self.items)
+        self.frame = check_int(frame, "frame", lo=0, hi=ws.batch - 1)
+        self.items = _read_items(ws)
+        if not queued:
+            ws.mirror.queue(*self.items)
 
     def result(self) -> Segments:
         """The segments (empty when the point list overflowed: ``workspace.overflowed`` of
         the Hough workspace is then True)."""
-        info, = self.ws.mirror.read(self.items[0])
+        info, = self.ws.mirror.read(self.items[0], frame=self.frame)
         hws = self.hough_workspace
-        hws.total = int(info[1])
-        n = int(info[3])
+        hws.total = int(info[_ks.INFO_EDGES])
+        n = int(info[_ks.INFO_SEGMENTS])
         if hws.overflowed or n == 0:
             return _empty()
         # only the n rows of the segments are copied out of the pinned tables
-        lines, ends, lengths, cw, res, parent = self.ws.mirror.read(*((k, n) for k, _ in self.items[1:]), wait=False)
+        lines, ends, lengths, cw, res, parent = self.ws.mirror.read(*((k, n) for k, _ in self.items[1:]), wait=False,
+                                                                    frame=self.frame)
         cw = cw[:n].reshape(n, 2)
         return Segments(lines[:n].reshape(n, 3), ends[:n].reshape(n, 4), lengths[:n], cw[:, 0].astype(np.int64),
                         cw[:, 1].astype(np.int64), res[:n], parent[:n].astype(np.int64))
@@ -473,16 +667,18 @@ class PendingSegments:
 
 def _line_arrays(ws: SegmentWorkspace | None, a, t0: np.ndarray, dev) -> tuple:
     """The launch's per-line arrays (lines, origins, histograms, runs, run counts,
-    moments): the workspace's first rows, or new ones without a workspace."""
+    moments) as batches of one: the first rows of the workspace's frame 0, or new ones
+    without a workspace."""
     L, R = a.abc.shape[0], a.max_runs
     if ws is not None:
-        wl, wt0 = ws.lines[:L], ws.t0[:L]
+        wl, wt0 = ws.lines[0][:L], ws.t0[0][:L]
         wl.assign(a.abc)
         wt0.assign(t0)
-        return wl, wt0, ws.hist[:L], ws.runs[:L], ws.nruns[:L], ws.moments[:L * R]
-    return (wp.array(a.abc, dtype=wp.vec3d, device=dev), wp.array(t0, dtype=wp.float64, device=dev),
-            wp.empty((L, a.nbins), dtype=wp.int32, device=dev), wp.empty((L, R), dtype=wp.vec2i, device=dev),
-            wp.empty(L, dtype=wp.int32, device=dev), wp.empty((L * R, _NMOM), dtype=wp.int64, device=dev))
+        return tuple(as_batch(x, x.ndim) for x in (wl, wt0, ws.hist[0][:L], ws.runs[0][:L], ws.nruns[0][:L],
+                                                    ws.moments[0][:L * R]))
+    return (wp.array(a.abc[None], dtype=wp.vec3d, device=dev), wp.array(t0[None], dtype=wp.float64, device=dev),
+            wp.empty((1, L, a.nbins), dtype=wp.int32, device=dev), wp.empty((1, L, R), dtype=wp.vec2i, device=dev),
+            wp.empty((1, L), dtype=wp.int32, device=dev), wp.empty((1, L * R, _NMOM), dtype=wp.int64, device=dev))
 
 
 def _as_segment_workspace(ws: Any) -> SegmentWorkspace:
