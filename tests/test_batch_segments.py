@@ -97,7 +97,7 @@ def test_a_batch_of_three_frames_equals_three_single_frames(frames, with_grads):
         assert len(want.lines) > 0
         _assert_same(got[b], want)
     # the frames differ (so that a mix-up of frames would show)
-    assert len({len(g.lines) for g in got}) > 1 or not all(np.array_equal(got[0].lines, g.lines) for g in got)
+    assert all(not np.array_equal(got[0].endpoints, g.endpoints) for g in got[1:])
     # the batched tables: frame b's first info[b, 3] rows are its segments
     info = sws.info.numpy()
     assert sws.info.shape == (3, 4) and sws.fits.out_lines.shape == (3, sws.capacity)

@@ -38,6 +38,13 @@ segments, bit for bit. ``_launch_segments`` takes ready Warp arrays and
 only launches (no checks, no allocation, no host sync), for a ``Detector`` that reuses
 buffers and captures CUDA graphs.
 
+Batches: the device kernels take every per-frame array with a leading frame axis, and a
+:class:`SegmentWorkspace` of ``batch=B`` holds B frames' arrays (always with that axis; one
+frame is a batch of one). :func:`device_segments` queues B frames' segments of device lines
+in the launches of one frame (one graph node per launch for the whole batch), each frame's
+segments those of :func:`line_segments` of that frame alone, bit for bit; the public op runs
+its one frame through the same launches.
+
 Conventions: images are HxW, origin top-left, x right, y down, pixel centres at integer
 coordinates; points are ``(x, y)`` int32 pairs; lines are ``(a, b, c)`` with ``a x + b y +
 c = 0``, ``a^2 + b^2 = 1`` (canonical: ``(a, b) = (cos t, sin t)``, ``t`` in ``[0, pi)``);
@@ -429,6 +436,8 @@ def device_segments(lines: DeviceLines, points: Any, shape: Any, *, count: Any =
 #: The options of line_segments (its keywords after the data, before ``device``).
 _OPTIONS = ("distance", "max_angle_deg", "bin_px", "max_gap", "min_length", "min_fill", "max_runs", "weights",
             "weight_scale", "min_support", "merge_px", "merge_deg", "merge_overlap", "scale")
+#: Their defaults (line_segments' own: one place for them).
+_DEFAULTS = {k: inspect.signature(line_segments).parameters[k].default for k in _OPTIONS}
 
 
 def _segment_options(shape, options: dict):
@@ -437,8 +446,7 @@ def _segment_options(shape, options: dict):
     if unknown:
         raise TypeError(f"unknown segment option(s) {', '.join(map(repr, unknown))}; the options are "
                         f"{', '.join(_OPTIONS)}")
-    defaults = inspect.signature(line_segments).parameters
-    return _check_segment_args(_NO_LINES, shape, *(options.get(k, defaults[k].default) for k in _OPTIONS))
+    return _check_segment_args(_NO_LINES, shape, *(options.get(k, _DEFAULTS[k]) for k in _OPTIONS))
 
 
 class _Inputs(NamedTuple):
