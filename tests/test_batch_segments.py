@@ -106,6 +106,17 @@ def test_a_batch_of_three_frames_equals_three_single_frames(frames, with_grads):
         assert np.array_equal(sws.fits.out_ends.numpy()[b, :info[b, 3]], got[b].endpoints)
 
 
+def test_a_workspace_of_more_lines_than_the_device_lines_gives_the_same(frames):
+    """The workspace's first rows of every frame (strided views of the batch) when the
+    device lines are fewer than its ``max_lines``."""
+    shape, points, grads, counts, gx, gy, dl = _batch(frames)
+    sws = S.SegmentWorkspace.allocate(shape, device="cpu", max_lines=MAX_LINES + 16, batch=3)
+    pend = S.device_segments(dl, points, shape, count=counts, grads=grads, gx=gx, gy=gy, workspace=sws)
+    for p, frame in zip(pend, frames):
+        _assert_same(p.result(), _single(frame))
+        assert p.total == frame[5].total > 0  # the frame's edge total
+
+
 def test_a_batch_of_one_through_device_segments_equals_line_segments(frames):
     """Per-frame upstream arrays (no batch axis) are a batch of one."""
     shape, pts, x, y, dl, hws = frames[1]

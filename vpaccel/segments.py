@@ -647,11 +647,13 @@ class PendingSegments:
     but not waited for: :meth:`result` synchronises once. A captured graph records the
     launches and copies; every replay refreshes what :meth:`result` reads, so it may be
     called once per replay. ``frame``: which frame of the workspace's batch this is
-    (``queued``: the batch's read-back was queued already, by :func:`device_segments`)."""
+    (``queued``: the batch's read-back was queued already, by :func:`device_segments`);
+    ``total``: the frame's edge total, once :meth:`result` has read it (-1 before)."""
 
     def __init__(self, ws: SegmentWorkspace, hough_workspace, frame: int = 0, *, queued: bool = False):
         self.ws, self.hough_workspace = ws, hough_workspace
         self.frame = check_int(frame, "frame", lo=0, hi=ws.batch - 1)
+        self.total = -1
         self.items = _read_items(ws)
         if not queued:
             ws.mirror.queue(*self.items)
@@ -661,7 +663,7 @@ class PendingSegments:
         the Hough workspace is then True)."""
         info, = self.ws.mirror.read(self.items[0], frame=self.frame)
         hws = self.hough_workspace
-        hws.total = int(info[_ks.INFO_EDGES])
+        hws.total = self.total = int(info[_ks.INFO_EDGES])  # (this frame's edge total, also kept here)
         n = int(info[_ks.INFO_SEGMENTS])
         if hws.overflowed or n == 0:
             return _empty()
