@@ -91,7 +91,7 @@ def test_a_batch_of_three_frames_equals_three_single_frames(frames, with_grads):
     sws = S.SegmentWorkspace.allocate(shape, device="cpu", max_lines=MAX_LINES, batch=len(frames))
     pend = S.device_segments(dl, points, shape, count=counts, grads=grads, gx=gx, gy=gy, workspace=sws, scale=SCALE)
     assert len(pend) == len(frames) and [p.frame for p in pend] == [0, 1, 2]
-    got = [p.result() for p in pend]
+    got = [p.result(wait=b == 0) for b, p in enumerate(pend)]
     for b, frame in enumerate(frames):
         want = _single(frame, with_grads, scale=SCALE)
         assert len(want.lines) > 0

@@ -425,8 +425,9 @@ def device_segments(lines: DeviceLines, points: Any, shape: Any, *, count: Any =
     Returns
     -------
     tuple of B PendingSegments
-        Frame b's ``result()`` (one synchronisation; the first one waits for the batch). The
-        device tables are ``workspace.tables`` (the :class:`SegmentWorkspace` docstring).
+        Frame b's ``result()`` (one synchronisation: after the first frame's, the others
+        may pass ``wait=False``). The device tables are ``workspace.tables`` (the
+        :class:`SegmentWorkspace` docstring).
     """
     a = _segment_options(shape, options)
     return _queue_device(_as_segment_workspace(workspace), a, _batch_inputs(a, workspace, points, count, grads, gx, gy),
@@ -658,10 +659,12 @@ class PendingSegments:
         if not queued:
             ws.mirror.queue(*self.items)
 
-    def result(self) -> Segments:
+    def result(self, wait: bool = True) -> Segments:
         """The segments (empty when the point list overflowed: ``workspace.overflowed`` of
-        the Hough workspace is then True)."""
-        info, = self.ws.mirror.read(self.items[0], frame=self.frame)
+        the Hough workspace is then True). ``wait=False``: the caller has synchronised since
+        the read-back ran (e.g. another frame's ``result()`` of the same batch, the same run
+        or replay): no second wait (which, on CUDA, would wait for all the device's work)."""
+        info, = self.ws.mirror.read(self.items[0], wait=wait, frame=self.frame)
         hws = self.hough_workspace
         hws.total = self.total = int(info[_ks.INFO_EDGES])  # (this frame's edge total, also kept here)
         n = int(info[_ks.INFO_SEGMENTS])
