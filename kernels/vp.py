@@ -13,17 +13,24 @@ the image centre (``image_shape``, no camera), step for step in float64:
    order): the pair's intersection (unit, ``W >= 0``) and whether it lies in the forward
    region; ``vp_rho`` (one thread per pair and line): the consensus kernel
    ``max(0, 1 - (r / chi)^2)`` of every line at every candidate.
-4. ``vp_solve`` (one block, ``wp.launch_tiled``): the dominant VPs one after the other
+4. ``vp_solve`` (one block a frame, ``wp.launch_tiled``): the dominant VPs one after the other
    (scores ``rho @ w``, the first maximum, IRLS with Tukey weights, inliers), the forward
    choice, the final fit with the adaptive scale (a median by rank counting), inliers,
    confidence and ``sigma_px``, into a small record read back with the segments. Threads
-   own lines ``j = t, t + B, ...`` and pairs the same way; block reductions
+   own lines ``j = t, t + nt, ...`` (``nt`` threads a block) and pairs the same way; block reductions
    (``wp.tile_sum`` of per-thread partials) give every thread the same totals, so that
    every thread takes the same branch and computes the same VP, and they are the
    barriers between a step that writes per-line values and one that reads all of them.
-5. ``quality_features`` (one block): the calibrated confidence's features of that VP on
+5. ``quality_features`` (one block a frame): the calibrated confidence's features of that VP on
    the segments (``vpaccel.confidence.features``), so that the host only applies the
    logistic model.
+
+Every kernel takes a batch of frames (contract of issue 8): each per-frame array has a
+leading batch axis (``array2d`` (B, n), ``rho`` ``array3d`` (B, n, pairs)), the first launch
+index is the frame (``b, j = wp.tid()`` for launch dims ``(B, n)``; the tiled kernels run
+one block a frame, ``launch_tiled(dim=[B])``, ``b, t = wp.tid()``), and the bodies work on
+in-kernel views of frame ``b``'s rows taken at the top. A single frame is a batch of one.
+Parameters (``VPParams``) are the same for every frame.
 
 The smallest eigenvector of the 3x3 IRLS normal matrix comes from cyclic Jacobi
 rotations (the host uses LAPACK), and block sums add in another order than numpy: the
@@ -176,14 +183,24 @@ def smallest_eigvec(m: wp.mat33d, start: wp.mat33d):
 
 
 @wp.kernel
-def segment_inputs(count: wp.array(dtype=wp.int32), slot: int, seg_lines: wp.array(dtype=wp.vec3d),
-                   seg_ends: wp.array(dtype=wp.vec4d), seg_len: wp.array(dtype=wp.float64),
-                   seg_cw: wp.array(dtype=wp.vec2l), n_out: wp.array(dtype=wp.int32),
-                   lines: wp.array(dtype=wp.vec3d), votes: wp.array(dtype=wp.float64),
-                   points: wp.array(dtype=wp.vec2d)):
+def segment_inputs(info_b: wp.array2d(dtype=wp.int32), slot: int, seg_lines_b: wp.array2d(dtype=wp.vec3d),
+                   seg_ends_b: wp.array2d(dtype=wp.vec4d), seg_len_b: wp.array2d(dtype=wp.float64),
+                   seg_cw_b: wp.array2d(dtype=wp.vec2l), n_out_b: wp.array2d(dtype=wp.int32),
+                   lines_b: wp.array2d(dtype=wp.vec3d), votes_b: wp.array2d(dtype=wp.float64),
+                   points_b: wp.array2d(dtype=wp.vec2d)):
     # the detector's VP inputs from the device segments: the segment lines, votes
-    # sqrt(length x fit weight), points the midpoints (vpaccel.stages._vp)
-    j = wp.tid()
+    # sqrt(length x fit weight), points the midpoints (vpaccel.stages._vp); frame b's
+    # segment count is info_b[b, slot]
+    b, j = wp.tid()
+    count = info_b[b]
+    seg_lines = seg_lines_b[b]
+    seg_ends = seg_ends_b[b]
+    seg_len = seg_len_b[b]
+    seg_cw = seg_cw_b[b]
+    n_out = n_out_b[b]
+    lines = lines_b[b]
+    votes = votes_b[b]
+    points = points_b[b]
     if j == 0:
         n_out[0] = count[slot]
     if j >= count[slot]:
@@ -196,13 +213,29 @@ def segment_inputs(count: wp.array(dtype=wp.int32), slot: int, seg_lines: wp.arr
 
 
 @wp.kernel
-def vp_prepare(count: wp.array(dtype=wp.int32), lines: wp.array(dtype=wp.vec3d),
-               votes: wp.array(dtype=wp.float64), points: wp.array(dtype=wp.vec2d), p: VPParams,
-               unit: wp.array(dtype=wp.vec3d), ln: wp.array(dtype=wp.vec3d), basis: wp.array(dtype=wp.vec4d),
-               w_raw: wp.array(dtype=wp.float64), ok: wp.array(dtype=wp.int32)):
-    j = wp.tid()
+def vp_prepare(count_b: wp.array2d(dtype=wp.int32), lines_b: wp.array2d(dtype=wp.vec3d),
+               votes_b: wp.array2d(dtype=wp.float64), points_b: wp.array2d(dtype=wp.vec2d), p: VPParams,
+               unit_b: wp.array2d(dtype=wp.vec3d), ln_b: wp.array2d(dtype=wp.vec3d),
+               basis_b: wp.array2d(dtype=wp.vec4d), w_raw_b: wp.array2d(dtype=wp.float64),
+               ok_b: wp.array2d(dtype=wp.int32), n_out_b: wp.array2d(dtype=wp.int32)):
+    # n_out: the line count that the kernels after this one read (and the read-back):
+    # count, at most the rows of the inputs (the same array as count where the inputs are
+    # the workspace's: thread 0 writes the value every thread reads)
+    b, j = wp.tid()
+    count = count_b[b]
+    lines = lines_b[b]
+    votes = votes_b[b]
+    points = points_b[b]
+    unit = unit_b[b]
+    ln = ln_b[b]
+    basis = basis_b[b]
+    w_raw = w_raw_b[b]
+    ok = ok_b[b]
+    n = wp.min(count[0], lines.shape[0])
+    if j == 0:
+        n_out_b[b, 0] = n
     zero = wp.float64(0.0)
-    if j >= count[0]:
+    if j >= n:
         ok[j] = 0
         w_raw[j] = zero
         return
@@ -228,11 +261,17 @@ def vp_prepare(count: wp.array(dtype=wp.int32), lines: wp.array(dtype=wp.vec3d),
 
 
 @wp.kernel
-def vp_rank(count: wp.array(dtype=wp.int32), ok: wp.array(dtype=wp.int32), w_raw: wp.array(dtype=wp.float64),
-            max_pair_lines: int, sel: wp.array(dtype=wp.int32), meta: wp.array(dtype=wp.int32),
-            w_max: wp.array(dtype=wp.float64)):
+def vp_rank(count_b: wp.array2d(dtype=wp.int32), ok_b: wp.array2d(dtype=wp.int32),
+            w_raw_b: wp.array2d(dtype=wp.float64), max_pair_lines: int, sel_b: wp.array2d(dtype=wp.int32),
+            meta_b: wp.array2d(dtype=wp.int32), w_max_b: wp.array2d(dtype=wp.float64)):
     # meta: [0] lines that count, [1] candidate lines
-    j = wp.tid()
+    b, j = wp.tid()
+    count = count_b[b]
+    ok = ok_b[b]
+    w_raw = w_raw_b[b]
+    sel = sel_b[b]
+    meta = meta_b[b]
+    w_max = w_max_b[b]
     sel[j] = 0
     n = count[0]
     if j >= n or ok[j] == 0:
@@ -253,25 +292,42 @@ def vp_rank(count: wp.array(dtype=wp.int32), ok: wp.array(dtype=wp.int32), w_raw
 
 
 @wp.kernel
-def vp_candidates(count: wp.array(dtype=wp.int32), sel: wp.array(dtype=wp.int32),
-                  offsets: wp.array(dtype=wp.int32), w_raw: wp.array(dtype=wp.float64),
-                  w_max: wp.array(dtype=wp.float64), cand: wp.array(dtype=wp.int32),
-                  wts: wp.array(dtype=wp.float64)):
-    j = wp.tid()
+def vp_candidates(count_b: wp.array2d(dtype=wp.int32), sel_b: wp.array2d(dtype=wp.int32),
+                  offsets_b: wp.array2d(dtype=wp.int32), w_raw_b: wp.array2d(dtype=wp.float64),
+                  w_max_b: wp.array2d(dtype=wp.float64), cand_b: wp.array2d(dtype=wp.int32),
+                  wts_b: wp.array2d(dtype=wp.float64)):
+    # offsets: one exclusive scan of all frames' selection flags (flattened): frame b's own
+    # offsets are offsets[b, j] - offsets[b, 0]
+    b, j = wp.tid()
+    count = count_b[b]
+    sel = sel_b[b]
+    offsets = offsets_b[b]
+    w_raw = w_raw_b[b]
+    w_max = w_max_b[b]
+    cand = cand_b[b]
+    wts = wts_b[b]
     if j >= count[0]:
         wts[j] = wp.float64(0.0)
         return
     wts[j] = w_raw[j] / w_max[0]  # zero where the line does not count
     if sel[j] != 0:
-        cand[offsets[j]] = j
+        cand[offsets[j] - offsets[0]] = j
 
 
 @wp.kernel
-def vp_pairs(meta: wp.array(dtype=wp.int32), cand: wp.array(dtype=wp.int32), ln: wp.array(dtype=wp.vec3d),
-             p: VPParams, V: wp.array(dtype=wp.vec3d), good: wp.array(dtype=wp.int32),
-             inside: wp.array(dtype=wp.int32), pair: wp.array(dtype=wp.vec2i)):
+def vp_pairs(meta_b: wp.array2d(dtype=wp.int32), cand_b: wp.array2d(dtype=wp.int32),
+             ln_b: wp.array2d(dtype=wp.vec3d), p: VPParams, V_b: wp.array2d(dtype=wp.vec3d),
+             good_b: wp.array2d(dtype=wp.int32), inside_b: wp.array2d(dtype=wp.int32),
+             pair_b: wp.array2d(dtype=wp.vec2i)):
     # pair q of the candidates in np.triu_indices(m, k=1) order
-    q = wp.tid()
+    f, q = wp.tid()  # (f: the frame; b is the pair's second candidate)
+    meta = meta_b[f]
+    cand = cand_b[f]
+    ln = ln_b[f]
+    V = V_b[f]
+    good = good_b[f]
+    inside = inside_b[f]
+    pair = pair_b[f]
     good[q] = 0
     inside[q] = 0
     m = meta[1]
@@ -300,10 +356,16 @@ def vp_pairs(meta: wp.array(dtype=wp.int32), cand: wp.array(dtype=wp.int32), ln:
 
 
 @wp.kernel
-def vp_rho(count: wp.array(dtype=wp.int32), good: wp.array(dtype=wp.int32), V: wp.array(dtype=wp.vec3d),
-           ln: wp.array(dtype=wp.vec3d), basis: wp.array(dtype=wp.vec4d), p: VPParams,
-           rho: wp.array2d(dtype=wp.float64)):
-    j, q = wp.tid()  # rho[j, q]: the threads of a warp read neighbouring pairs of one line
+def vp_rho(count_b: wp.array2d(dtype=wp.int32), good_b: wp.array2d(dtype=wp.int32),
+           V_b: wp.array2d(dtype=wp.vec3d), ln_b: wp.array2d(dtype=wp.vec3d), basis_b: wp.array2d(dtype=wp.vec4d),
+           p: VPParams, rho_b: wp.array3d(dtype=wp.float64)):
+    b, j, q = wp.tid()  # rho[j, q]: the threads of a warp read neighbouring pairs of one line
+    count = count_b[b]
+    good = good_b[b]
+    V = V_b[b]
+    ln = ln_b[b]
+    basis = basis_b[b]
+    rho = rho_b[b]
     if good[q] == 0 or j >= count[0]:
         return
     rho[j, q] = _rho(V[q], ln[j], basis[j], p)
@@ -646,15 +708,40 @@ def _fit_weights(v: wp.vec3d, chosen: int, t: int, nt: int, n: int, p: VPParams,
 
 
 @wp.kernel
-def vp_solve(count: wp.array(dtype=wp.int32), meta: wp.array(dtype=wp.int32), n_pairs: int, p: VPParams,
-             ok: wp.array(dtype=wp.int32), wts: wp.array(dtype=wp.float64), unit: wp.array(dtype=wp.vec3d),
-             ln: wp.array(dtype=wp.vec3d), basis: wp.array(dtype=wp.vec4d), points: wp.array(dtype=wp.vec2d),
-             V: wp.array(dtype=wp.vec3d), good: wp.array(dtype=wp.int32), inside: wp.array(dtype=wp.int32),
-             pair: wp.array(dtype=wp.vec2i), rho: wp.array2d(dtype=wp.float64), w_left: wp.array(dtype=wp.float64),
-             w_fit: wp.array(dtype=wp.float64), label: wp.array(dtype=wp.int32), absr: wp.array(dtype=wp.float64),
-             found_pair: wp.array(dtype=wp.int32), inl: wp.array(dtype=wp.int32), rec: wp.array(dtype=wp.float64),
-             score: wp.array(dtype=wp.float64)):
-    _b, t = wp.tid()
+def vp_solve(count_b: wp.array2d(dtype=wp.int32), meta_b: wp.array2d(dtype=wp.int32), n_pairs: int, p: VPParams,
+             ok_b: wp.array2d(dtype=wp.int32), wts_b: wp.array2d(dtype=wp.float64),
+             unit_b: wp.array2d(dtype=wp.vec3d), ln_b: wp.array2d(dtype=wp.vec3d),
+             basis_b: wp.array2d(dtype=wp.vec4d), points_b: wp.array2d(dtype=wp.vec2d),
+             V_b: wp.array2d(dtype=wp.vec3d), good_b: wp.array2d(dtype=wp.int32),
+             inside_b: wp.array2d(dtype=wp.int32), pair_b: wp.array2d(dtype=wp.vec2i),
+             rho_b: wp.array3d(dtype=wp.float64), w_left_b: wp.array2d(dtype=wp.float64),
+             w_fit_b: wp.array2d(dtype=wp.float64), label_b: wp.array2d(dtype=wp.int32),
+             absr_b: wp.array2d(dtype=wp.float64), found_pair_b: wp.array2d(dtype=wp.int32),
+             inl_b: wp.array2d(dtype=wp.int32), rec_b: wp.array2d(dtype=wp.float64),
+             score_b: wp.array2d(dtype=wp.float64)):
+    # one block a frame: launch_tiled(dim=[B]) gives (block = frame b, thread t of the block)
+    b, t = wp.tid()
+    count = count_b[b]
+    meta = meta_b[b]
+    ok = ok_b[b]
+    wts = wts_b[b]
+    unit = unit_b[b]
+    ln = ln_b[b]
+    basis = basis_b[b]
+    points = points_b[b]
+    V = V_b[b]
+    good = good_b[b]
+    inside = inside_b[b]
+    pair = pair_b[b]
+    rho = rho_b[b]
+    w_left = w_left_b[b]
+    w_fit = w_fit_b[b]
+    label = label_b[b]
+    absr = absr_b[b]
+    found_pair = found_pair_b[b]
+    inl = inl_b[b]
+    rec = rec_b[b]
+    score = score_b[b]
     nt = wp.block_dim()
     n = count[0]
     if t == 0:
@@ -740,13 +827,18 @@ def _support_sums(vx: wp.float64, vy: wp.float64, t: int, nt: int, n: int, unit:
 
 
 @wp.kernel
-def quality_features(count: wp.array(dtype=wp.int32), unit: wp.array(dtype=wp.vec3d),
-                     seg_cw: wp.array(dtype=wp.vec2l), rec: wp.array(dtype=wp.float64), p: VPParams,
+def quality_features(count_b: wp.array2d(dtype=wp.int32), unit_b: wp.array2d(dtype=wp.vec3d),
+                     seg_cw_b: wp.array2d(dtype=wp.vec2l), rec_b: wp.array2d(dtype=wp.float64), p: VPParams,
                      work_scale: wp.float64, support_px: wp.float64, near_px: wp.float64, floor_px: wp.float64,
-                     out: wp.array(dtype=wp.float64)):
+                     out_b: wp.array2d(dtype=wp.float64)):
     # vpaccel.confidence.features of the VP in `rec` and the segments (votes: their point
-    # counts), thesis = 0
-    _b, t = wp.tid()
+    # counts), thesis = 0; one block a frame (f: the frame; b is a moment below)
+    f, t = wp.tid()
+    count = count_b[f]
+    unit = unit_b[f]
+    seg_cw = seg_cw_b[f]
+    rec = rec_b[f]
+    out = out_b[f]
     v = wp.vec3d(rec[R_V], rec[R_V + 1], rec[R_V + 2])
     found = rec[R_STATUS] != wp.float64(0.0)
     vx = wp.float64(0.0)

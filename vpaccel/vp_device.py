@@ -12,6 +12,12 @@ graph) and returns a :class:`PendingVP`.
 The detector's default preset runs it on the segments of the frame on the device
 (:func:`segments_vp`): the whole frame is then one graph and one read-back.
 
+Batches: a :class:`VPWorkspace` of ``batch=B`` holds B frames (every per-frame array has
+the leading batch axis, also for one frame), and :func:`segments_vp_batch` and
+:func:`device_vp_batch` queue all B frames' VPs in the launches of one frame, with one
+read-back copy for the batch and a :class:`PendingVP` per frame (``frame=b``). The
+single-frame ops run a batch of one through them.
+
 It equals the host estimator to within about 1e-9 px (the sums of a block add in another
 order, and the 3x3 eigenvectors come from Jacobi rotations rather than LAPACK), tested in
 ``tests/test_vp_device.py``; with ``camera`` (the Manhattan step) the host estimator runs.
@@ -20,17 +26,17 @@ order, and the 3x3 eigenvectors come from Jacobi rotations rather than LAPACK), 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ._checks import check_int
-from .devices import (HostMirror, cpu_tile_scope, exclusive_scan, init, is_warp_array, packed_arrays,
+from .devices import (HostMirror, as_batch, cpu_tile_scope, exclusive_scan, init, is_warp_array, packed_arrays,
                       resolve_device, scan_storage)
 from .vp import VPEstimate, _as_rows, _image_shape, _robust_options, _pixels_of, _to_pixel_point, _votes
 
-__all__ = ["VPWorkspace", "PendingVP", "device_vp", "segments_vp"]
+__all__ = ["VPWorkspace", "PendingVP", "device_vp", "device_vp_batch", "segments_vp", "segments_vp_batch"]
 
 wp = init()
 
@@ -43,10 +49,19 @@ BLOCK_DIM = 128
 
 @dataclass(eq=False)
 class VPWorkspace:
-    """Device arrays of :func:`device_vp` for up to ``capacity`` lines, candidate pairs of
-    up to ``max_pair_lines`` lines and up to ``n_vps`` dominant VPs, kept across frames
-    (about ``capacity x max_pair_lines^2 / 2`` float64 of consensus kernel). Create it with
-    :meth:`allocate` and pass it as ``workspace=``."""
+    """Device arrays of :func:`device_vp` for a batch of ``batch`` frames (one, for the
+    single-frame ops), each of up to ``capacity`` lines, candidate pairs of up to
+    ``max_pair_lines`` lines and up to ``n_vps`` dominant VPs, kept across frames (about
+    ``batch x capacity x max_pair_lines^2 / 2`` float64 of consensus kernel). Create it
+    with :meth:`allocate` and pass it as ``workspace=``.
+
+    Every per-frame array has a leading batch axis, also for ``batch=1``: ``lines``,
+    ``votes``, ``points`` and the ``per_line`` arrays (B, capacity), the ``per_pair``
+    arrays (B, pairs), ``rho`` (B, capacity, pairs), ``meta`` (B, 2), ``w_max`` (B, 1),
+    ``found_pair`` (B, n_vps). The read-back -- ``rec`` (B, RECORD + 4 n_vps), ``inl``
+    (B, capacity), ``count`` (B, 1), ``quality`` (B, QUALITY) -- are views of one
+    allocation (``packed``, frame b's tables one block: ``packed_arrays(batch=B)``) that
+    ``mirror`` copies back in one copy for the whole batch."""
 
     max_pair_lines: int
     n_vps: int
@@ -65,41 +80,66 @@ class VPWorkspace:
     quality: Any = None
     scan_tmp: Any = None
     packed: Any = None  # the allocation that the read-back arrays (rec, inl, count, quality) are views of
+    scan: tuple = ()  # (B * capacity,) views of per_line["sel"] and per_line["offsets"]: one scan a batch
+    views: dict = field(default_factory=dict)  # batch-of-one views of upstream per-frame arrays, made once
 
     @classmethod
     def allocate(cls, capacity: int, *, device: Any = None, max_pair_lines: int = 48,
-                 n_vps: int = 3) -> "VPWorkspace":
+                 n_vps: int = 3, batch: int = 1) -> "VPWorkspace":
+        """Allocate for ``batch`` frames (an int >= 1) of up to ``capacity`` lines."""
         n = check_int(capacity, "capacity", lo=2, hi=2**20)
         m = check_int(max_pair_lines, "max_pair_lines", lo=2)
         k = check_int(n_vps, "n_vps", lo=1, hi=16)
+        B = check_int(batch, "batch", lo=1, hi=2**16)
         dev = resolve_device(device)
         pairs = m * (m - 1) // 2
         f64, i32 = wp.float64, wp.int32
         # what is read back (the record, the inlier flags, the line count, the confidence's
-        # features): one allocation, one copy
+        # features): one allocation, one copy for the batch
         packed = packed_arrays({"rec": (_kv.RECORD + 4 * k, f64), "inl": (n, i32), "count": (1, i32),
-                                "quality": (_kv.QUALITY, f64)}, dev)
+                                "quality": (_kv.QUALITY, f64)}, dev, batch=B)
         out = packed[1]
-        per_line = {name: wp.zeros(n, dtype=t, device=dev) for name, t in (
+
+        def zeros(shape, dtype):
+            return wp.zeros((B, *shape), dtype=dtype, device=dev)
+
+        per_line = {name: zeros((n,), t) for name, t in (
             ("unit", wp.vec3d), ("ln", wp.vec3d), ("basis", wp.vec4d), ("w_raw", f64), ("ok", i32),
             ("sel", i32), ("offsets", i32), ("cand", i32), ("wts", f64), ("w_left", f64), ("w_fit", f64),
             ("label", i32), ("absr", f64))}
         per_line["inl"] = out["inl"]
-        per_pair = {name: wp.zeros(pairs, dtype=t, device=dev) for name, t in (
+        per_pair = {name: zeros((pairs,), t) for name, t in (
             ("V", wp.vec3d), ("good", i32), ("inside", i32), ("pair", wp.vec2i), ("score", f64))}
-        return cls(m, k, out["count"], wp.zeros(n, dtype=wp.vec3d, device=dev), wp.zeros(n, dtype=f64, device=dev),
-                   wp.zeros(n, dtype=wp.vec2d, device=dev), per_line, per_pair,
-                   wp.zeros((n, pairs), dtype=f64, device=dev), wp.zeros(2, dtype=i32, device=dev),
-                   wp.zeros(1, dtype=f64, device=dev), wp.zeros(k, dtype=i32, device=dev), out["rec"],
-                   HostMirror({}, packed=packed), out["quality"], scan_storage(n, dev), packed[0])
+        scan = tuple(per_line[name].flatten() for name in ("sel", "offsets"))
+        return cls(m, k, out["count"], zeros((n,), wp.vec3d), zeros((n,), f64), zeros((n,), wp.vec2d), per_line,
+                   per_pair, zeros((n, pairs), f64), zeros((2,), i32), zeros((1,), f64), zeros((k,), i32),
+                   out["rec"], HostMirror({}, packed=packed), out["quality"], scan_storage(B * n, dev), packed[0],
+                   scan)
+
+    @property
+    def batch(self) -> int:
+        """Frames of the batch (the leading axis of every per-frame array)."""
+        return self.lines.shape[0]
 
     @property
     def capacity(self) -> int:
-        return self.lines.shape[0]
+        return self.lines.shape[1]
 
     @property
     def device(self):
         return self.lines.device
+
+    def batched(self, a: Any, ndim: int) -> Any:
+        """``devices.as_batch(a, ndim)``, the view of a per-frame array made once per array."""
+        if a.ndim == ndim + 1:
+            return a
+        key = (a.ptr, tuple(a.shape), tuple(a.strides), a.dtype)
+        view = self.views.get(key)
+        if view is None:
+            if len(self.views) > 64:  # (arrays come and go: keep the memo small)
+                self.views.clear()
+            view = self.views[key] = as_batch(a, ndim)
+        return view
 
 
 class _Setup:
@@ -137,50 +177,59 @@ _OPTIONS = ("sigma_px", "sigma_deg", "chi", "forward_radius", "max_pair_lines", 
 
 
 def _launch(ws: VPWorkspace, s: _Setup, lines, votes, points, count) -> None:
-    """The kernels on ready arrays (``count``: a one-element device array); no checks, no
-    allocation, no host synchronisation: capturable."""
+    """The kernels on ready (B, N) arrays of the batch (``count``: (B, 1) int32, clamped
+    to N), in the same launches for any B; no checks, no allocation, no host
+    synchronisation: capturable."""
     with cpu_tile_scope(ws.device):  # (Warp's CPU tile modules: one thread at a time)
         L, P = ws.per_line, ws.per_pair
-        n, dev, p = ws.capacity, ws.device, s.params
-        n_pairs = P["V"].shape[0]
+        B, n, dev, p = ws.batch, ws.capacity, ws.device, s.params
+        n_pairs = P["V"].shape[1]
         ws.meta.zero_()
-        wp.launch(_kv.vp_prepare, dim=n, inputs=[count, lines, votes, points, p],
-                  outputs=[L["unit"], L["ln"], L["basis"], L["w_raw"], L["ok"]], device=dev)
-        wp.launch(_kv.vp_rank, dim=n, inputs=[count, L["ok"], L["w_raw"], p.max_pair_lines],
+        wp.launch(_kv.vp_prepare, dim=(B, n), inputs=[count, lines, votes, points, p],
+                  outputs=[L["unit"], L["ln"], L["basis"], L["w_raw"], L["ok"], ws.count], device=dev)
+        wp.launch(_kv.vp_rank, dim=(B, n), inputs=[ws.count, L["ok"], L["w_raw"], p.max_pair_lines],
                   outputs=[L["sel"], ws.meta, ws.w_max], device=dev)
-        exclusive_scan(L["sel"], L["offsets"], ws.scan_tmp)
-        wp.launch(_kv.vp_candidates, dim=n, inputs=[count, L["sel"], L["offsets"], L["w_raw"], ws.w_max],
+        exclusive_scan(ws.scan[0], ws.scan[1], ws.scan_tmp)  # all frames' flags at once
+        wp.launch(_kv.vp_candidates, dim=(B, n), inputs=[ws.count, L["sel"], L["offsets"], L["w_raw"], ws.w_max],
                   outputs=[L["cand"], L["wts"]], device=dev)
-        wp.launch(_kv.vp_pairs, dim=n_pairs, inputs=[ws.meta, L["cand"], L["ln"], p],
+        wp.launch(_kv.vp_pairs, dim=(B, n_pairs), inputs=[ws.meta, L["cand"], L["ln"], p],
                   outputs=[P["V"], P["good"], P["inside"], P["pair"]], device=dev)
-        wp.launch(_kv.vp_rho, dim=(n, n_pairs), inputs=[count, P["good"], P["V"], L["ln"], L["basis"], p],
+        wp.launch(_kv.vp_rho, dim=(B, n, n_pairs), inputs=[ws.count, P["good"], P["V"], L["ln"], L["basis"], p],
                   outputs=[ws.rho], device=dev)
-        wp.launch_tiled(_kv.vp_solve, dim=[1], block_dim=BLOCK_DIM, device=dev, inputs=[
-            count, ws.meta, n_pairs, p, L["ok"], L["wts"], L["unit"], L["ln"], L["basis"], points, P["V"], P["good"],
-            P["inside"], P["pair"], ws.rho, L["w_left"], L["w_fit"], L["label"], L["absr"], ws.found_pair, L["inl"],
-            ws.rec, P["score"]])
+        wp.launch_tiled(_kv.vp_solve, dim=[B], block_dim=BLOCK_DIM, device=dev, inputs=[
+            ws.count, ws.meta, n_pairs, p, L["ok"], L["wts"], L["unit"], L["ln"], L["basis"], points, P["V"],
+            P["good"], P["inside"], P["pair"], ws.rho, L["w_left"], L["w_fit"], L["label"], L["absr"], ws.found_pair,
+            L["inl"], ws.rec, P["score"]])
 
 
 class PendingVP:
     """A device VP whose record's copy is queued (on CUDA) but not waited for: :meth:`result`
     synchronises once (nothing more when the frame's segments were read back already). A
     captured graph records the launches and copies; every replay refreshes what
-    :meth:`result` reads."""
+    :meth:`result` reads. ``frame``: which frame of the workspace's batch this is (the
+    batch's read-back is one copy, queued once: ``queue=False`` for the other frames')."""
 
-    def __init__(self, ws: VPWorkspace, setup: _Setup, quality: bool = False):
-        self.ws, self.setup = ws, setup
-        self.items = (("rec", ws.rec.shape[0]), ("inl", ws.capacity), ("count", 1)) + \
+    def __init__(self, ws: VPWorkspace, setup: _Setup, quality: bool = False, frame: int = 0, *,
+                 queue: bool = True):
+        self.ws, self.setup, self.frame = ws, setup, frame
+        self.items = (("rec", ws.rec.shape[1]), ("inl", ws.capacity), ("count", 1)) + \
             ((("quality", _kv.QUALITY),) if quality else ())
-        ws.mirror.queue(*self.items)
+        if queue:
+            ws.mirror.queue(*self.items)
 
     def result(self, *, wait: bool = True) -> VPEstimate:
         """The estimate (``wait=False``: the device was synchronised after this VP's copies
         were queued, as by the frame's segment read-back queued before them)."""
-        rec, inl, count, *q = self.ws.mirror.read(*self.items, wait=wait)
+        rec, inl, count, *q = self.ws.mirror.read(*self.items, wait=wait, frame=self.frame)
         est = _estimate(rec, inl[:int(count[0])].astype(bool), self.setup)
         if q:
             est.info["quality"] = _quality(q[0])
         return est
+
+
+def _pending(ws: VPWorkspace, s: _Setup, quality: bool = False) -> list[PendingVP]:
+    """The batch's read-back queued (one copy) and a :class:`PendingVP` for each frame."""
+    return [PendingVP(ws, s, quality, b, queue=b == 0) for b in range(ws.batch)]
 
 
 def _quality(f: np.ndarray):
@@ -226,7 +275,8 @@ def device_vp(lines: Any, votes: Any = None, *, image_shape: Any, points: Any = 
     image_shape : (height, width)
         Sets the normalisation and the forward region.
     workspace : VPWorkspace
-        The device arrays (and the device the VP runs on).
+        The device arrays (and the device the VP runs on); of batch 1 (a batch of frames:
+        :func:`device_vp_batch`).
     defer : bool
         Return a :class:`PendingVP` with the read-back queued, not waited for.
     **options
@@ -240,23 +290,100 @@ def device_vp(lines: Any, votes: Any = None, *, image_shape: Any, points: Any = 
     VPEstimate or PendingVP
         The estimate (``sigma_angle`` None: no camera), or its pending read-back.
     """
-    ws = _as_workspace(workspace)
-    unknown = sorted(set(options) - set(_OPTIONS))
-    if unknown:
-        raise TypeError(f"device_vp() got unexpected options {', '.join(map(repr, unknown))}; it takes "
-                        f"{', '.join(_OPTIONS)} (a camera needs vpaccel.vp.vp_robust)")
+    ws = _single_frame(workspace, "device_vp", "device_vp_batch")
+    _check_options(options, "device_vp")
     s = _Setup(image_shape, ws, options)
     if is_warp_array(lines):
         _put_device_inputs(ws, lines, votes, points)
     else:
         _put_host_inputs(ws, s, lines, votes, points)
-    _launch(ws, s, ws.lines, ws.votes, ws.points, ws.count)
-    pending = PendingVP(ws, s)
+    pending = _queue_lines(ws, s, ws.lines, ws.votes, ws.points, ws.count)[0]
     return pending if defer else pending.result()
 
 
+def device_vp_batch(lines: Any, votes: Any, points: Any, counts: Any, *, image_shape: Any, workspace: VPWorkspace,
+                    **options: Any) -> list[PendingVP]:
+    """:func:`device_vp` of a batch of B frames' device lines at once: the same launches as
+    one frame (each carries all B frames) and one read-back copy for the batch, queued, not
+    waited for. Capturable (no allocation, no host synchronisation; the checks look at
+    shapes and dtypes only).
+
+    Parameters
+    ----------
+    lines, votes, points : Warp arrays
+        (B, N) ``vec3d`` lines, (B, N) ``float64`` votes and (B, N) ``vec2d`` points of
+        every frame (frame b's in row b, its first ``counts[b]`` entries), on the
+        workspace's device; N up to ``workspace.capacity``. Lines of zero normal or votes
+        not positive and finite do not count, as on the host. Not copied: the kernels read
+        them, and a captured graph reads them again at every replay.
+    counts : Warp array
+        (B,) or (B, 1) ``int32``: each frame's line count (at most N; a larger one counts
+        as N).
+    image_shape : (height, width)
+        Of every frame of the batch.
+    workspace : VPWorkspace
+        Allocated with ``batch=B``.
+    **options
+        :func:`device_vp`'s, the same for every frame.
+
+    Returns
+    -------
+    list of PendingVP
+        Frame b's pending estimate at index b (``frame=b``); ``result()`` of any one
+        synchronises once.
+    """
+    ws = _as_workspace(workspace)
+    _check_options(options, "device_vp_batch")
+    s = _Setup(image_shape, ws, options)
+    L, w, P, c = _batch_line_inputs(ws, lines, votes, points, counts)
+    return _queue_lines(ws, s, L, w, P, c)
+
+
+def _queue_lines(ws: VPWorkspace, s: _Setup, lines, votes, points, count) -> list[PendingVP]:
+    """The batch's VP kernels on ready (B, N) line arrays and its read-back queued."""
+    _launch(ws, s, lines, votes, points, count)
+    return _pending(ws, s)
+
+
+def _check_options(options: dict, fn: str) -> None:
+    unknown = sorted(set(options) - set(_OPTIONS))
+    if unknown:
+        raise TypeError(f"{fn}() got unexpected options {', '.join(map(repr, unknown))}; it takes "
+                        f"{', '.join(_OPTIONS)} (a camera needs vpaccel.vp.vp_robust)")
+
+
+def _batch_line_inputs(ws: VPWorkspace, lines, votes, points, counts) -> tuple:
+    """The checked (B, N) inputs of :func:`device_vp_batch` and the counts as (B, 1)."""
+    B = ws.batch
+    specs = (("lines", lines, wp.vec3d), ("votes", votes, wp.float64), ("points", points, wp.vec2d))
+    for name, x, dtype in specs:
+        if not is_warp_array(x) or x.dtype != dtype or x.ndim != 2:
+            raise TypeError(f"`{name}` must be a (B, N) Warp array of {dtype.__name__}; got {_describe(x)}")
+        if x.device != ws.device:
+            raise ValueError(f"`{name}` must be on the workspace's device {ws.device}; got {x.device}")
+        if tuple(x.shape) != (B, lines.shape[1]):
+            raise ValueError(f"`{name}` must have shape ({B}, {lines.shape[1]}) (the workspace's batch, and "
+                             f"`lines`' rows); got {tuple(x.shape)}")
+    if not 1 <= lines.shape[1] <= ws.capacity:
+        raise ValueError(f"`lines` has {lines.shape[1]} rows a frame; the workspace holds 1 to {ws.capacity}")
+    if not is_warp_array(counts) or counts.dtype != wp.int32 or tuple(counts.shape) not in ((B,), (B, 1)):
+        raise TypeError(f"`counts` must be a ({B},) or ({B}, 1) Warp array of int32; got {_describe(counts)}")
+    if counts.device != ws.device:
+        raise ValueError(f"`counts` must be on the workspace's device {ws.device}; got {counts.device}")
+    if counts.ndim == 1:
+        counts = wp.array(ptr=counts.ptr, dtype=wp.int32, shape=(B, 1), strides=(counts.strides[0], 4),
+                          device=counts.device)
+    return lines, votes, points, counts
+
+
+def _describe(x: Any) -> str:
+    if is_warp_array(x):
+        return f"dtype {getattr(x.dtype, '__name__', x.dtype)} and shape {tuple(x.shape)}"
+    return type(x).__name__
+
+
 def _put_host_inputs(ws: VPWorkspace, s: _Setup, lines, votes, points) -> None:
-    """Checked numpy inputs into the workspace (the checks of vp_robust)."""
+    """Checked numpy inputs into the workspace's frame 0 (the checks of vp_robust)."""
     for name, x in (("votes", votes), ("points", points)):
         if is_warp_array(x):
             raise TypeError(f"`{name}` must be numpy like `lines` (or all three Warp arrays); got a Warp array")
@@ -274,17 +401,16 @@ def _put_host_inputs(ws: VPWorkspace, s: _Setup, lines, votes, points) -> None:
             raise ValueError(f"`points` must have one row per line, shape ({n}, 2); got shape {P.shape}")
     for dst, src in ((ws.lines, L), (ws.votes, w), (ws.points, P)):
         if n:
-            dst[:n].assign(np.ascontiguousarray(src))
-    ws.count.assign(np.array([n], dtype=np.int32))
+            dst[0, :n].assign(np.ascontiguousarray(src))
+    ws.count.fill_(n)
 
 
 def _put_device_inputs(ws: VPWorkspace, lines, votes, points) -> None:
-    """Warp inputs on the workspace's device, copied there device to device: ``lines`` (N,)
-    vec3d or (N, 3) float64, ``votes`` (N,) float64, ``points`` (N,) vec2d or (N, 2) float64
-    (votes and points required: no host step to default them). Values are not inspected
-    (that would read them back): lines of zero normal or non-positive or non-finite votes
-    do not count, as on the host."""
-    wp = init()
+    """Warp inputs on the workspace's device, copied into its frame 0 device to device:
+    ``lines`` (N,) vec3d or (N, 3) float64, ``votes`` (N,) float64, ``points`` (N,) vec2d or
+    (N, 2) float64 (votes and points required: no host step to default them). Values are
+    not inspected (that would read them back): lines of zero normal or non-positive or
+    non-finite votes do not count, as on the host."""
     specs = (("lines", lines, wp.vec3d, 3, ws.lines), ("votes", votes, wp.float64, 1, ws.votes),
              ("points", points, wp.vec2d, 2, ws.points))
     n = None
@@ -307,7 +433,7 @@ def _put_device_inputs(ws: VPWorkspace, lines, votes, points) -> None:
             raise ValueError(f"`{name}` must be contiguous")
         if n:
             src = x if flat else wp.array(ptr=x.ptr, dtype=vec, shape=(n,), device=x.device, copy=False)
-            wp.copy(dst, src, count=n)
+            wp.copy(dst[0], src, count=n)
     ws.count.fill_(n)
 
 
@@ -318,30 +444,85 @@ def segments_vp(seg_workspace: Any, *, image_shape: Any, workspace: VPWorkspace,
     ``vp_robust(seg.lines, sqrt(seg.lengths * seg.weights), points=seg.midpoints,
     image_shape=image_shape, **options)`` without the segments leaving the device.
     Capturable (no checks past the first, no allocation, no host synchronisation).
+    ``workspace`` is of batch 1 (a batch of frames: :func:`segments_vp_batch`).
 
     ``work_scale`` (working pixels per input pixel): also the calibrated confidence of the
     VP on the segments, ``vpaccel.confidence.vp_quality(vp, seg.lines, seg.counts,
     work_scale=work_scale)`` with its features computed on the device, in the estimate's
     ``info["quality"]``."""
+    ws = _single_frame(workspace, "segments_vp", "segments_vp_batch")
+    pending = segments_vp_batch(seg_workspace, image_shape=image_shape, workspace=ws, work_scale=work_scale,
+                                **options)[0]
+    return pending if defer else pending.result()
+
+
+def segments_vp_batch(seg_workspace: Any, *, image_shape: Any, workspace: VPWorkspace,
+                      work_scale: float | None = None, **options: Any) -> list[PendingVP]:
+    """:func:`segments_vp` of a batch of B frames' device segments at once: the same
+    launches as one frame (each carries all B frames) and one read-back copy for the batch,
+    queued, not waited for. Capturable (no allocation, no host synchronisation; the checks
+    look at shapes only).
+
+    Parameters
+    ----------
+    seg_workspace : SegmentWorkspace
+        Its output tables ``fits.out_lines`` (vec3d), ``fits.out_ends`` (vec4d),
+        ``fits.out_len`` (float64), ``fits.out_cw`` (vec2l), each (B, N) -- or (N,) for
+        one frame -- and ``info`` (B, 4) or (4,) int32 with frame b's segment count in
+        ``info[b, 3]``; on the workspace's device, N up to ``workspace.capacity``.
+    image_shape : (height, width)
+        Of every frame of the batch.
+    workspace : VPWorkspace
+        Allocated with ``batch=B``.
+    work_scale : float, optional
+        As for :func:`segments_vp`: also each frame's calibrated confidence features.
+    **options
+        :func:`device_vp`'s, the same for every frame.
+
+    Returns
+    -------
+    list of PendingVP
+        Frame b's pending estimate at index b (``frame=b``); ``result()`` of any one
+        synchronises once.
+    """
     ws = _as_workspace(workspace)
     s = _Setup(image_shape, ws, options)
-    ft = seg_workspace.fits
-    if ft.out_lines.shape[0] > ws.capacity or ft.out_lines.device != ws.device:
-        raise ValueError(f"`workspace` holds {ws.capacity} lines on {ws.device}; the segments are "
-                         f"{ft.out_lines.shape[0]} rows on {ft.out_lines.device}")
+    info, seg_lines, seg_ends, seg_len, seg_cw = _segment_tables(ws, seg_workspace)
     with cpu_tile_scope(ws.device):  # (Warp's CPU tile modules: one thread at a time)
-        wp.launch(_kv.segment_inputs, dim=ft.out_lines.shape[0],
-                  inputs=[seg_workspace.info, 3, ft.out_lines, ft.out_ends, ft.out_len, ft.out_cw],
+        wp.launch(_kv.segment_inputs, dim=seg_lines.shape, inputs=[info, 3, seg_lines, seg_ends, seg_len, seg_cw],
                   outputs=[ws.count, ws.lines, ws.votes, ws.points], device=ws.device)
         _launch(ws, s, ws.lines, ws.votes, ws.points, ws.count)
         if work_scale is not None:
             from .confidence import _FLOOR_PX, _NEAR_PX, _SUPPORT_PX
 
-            wp.launch_tiled(_kv.quality_features, dim=[1], block_dim=BLOCK_DIM, device=ws.device, inputs=[
-                ws.count, ws.per_line["unit"], ft.out_cw, ws.rec, s.params, float(work_scale), _SUPPORT_PX,
+            wp.launch_tiled(_kv.quality_features, dim=[ws.batch], block_dim=BLOCK_DIM, device=ws.device, inputs=[
+                ws.count, ws.per_line["unit"], seg_cw, ws.rec, s.params, float(work_scale), _SUPPORT_PX,
                 _NEAR_PX, _FLOOR_PX, ws.quality])
-    pending = PendingVP(ws, s, quality=work_scale is not None)
-    return pending if defer else pending.result()
+    return _pending(ws, s, quality=work_scale is not None)
+
+
+def _segment_tables(ws: VPWorkspace, seg: Any) -> tuple:
+    """A segment workspace's count table and output tables as (B, ...) views, checked
+    against the VP workspace (batch, rows, device)."""
+    ft = seg.fits
+    info = ws.batched(seg.info, 1)
+    tables = [ws.batched(a, 1) for a in (ft.out_lines, ft.out_ends, ft.out_len, ft.out_cw)]
+    B, n = tables[0].shape
+    if n > ws.capacity or tables[0].device != ws.device:
+        raise ValueError(f"`workspace` holds {ws.capacity} lines on {ws.device}; the segments are "
+                         f"{n} rows on {tables[0].device}")
+    if B != ws.batch or info.shape[0] != B:
+        raise ValueError(f"`workspace` is of batch {ws.batch}; the segments' tables are of batch {B} "
+                         f"(`info` {info.shape[0]})")
+    return (info, *tables)
+
+
+def _single_frame(ws: Any, fn: str, batched: str) -> VPWorkspace:
+    """The workspace of a single-frame op: a VPWorkspace of batch 1."""
+    ws = _as_workspace(ws)
+    if ws.batch != 1:
+        raise ValueError(f"`workspace` is of batch {ws.batch}: {fn} runs one frame (a batch: {batched})")
+    return ws
 
 
 def _as_workspace(ws: Any) -> VPWorkspace:
