@@ -219,8 +219,8 @@ def vp_prepare(count_b: wp.array2d(dtype=wp.int32), lines_b: wp.array2d(dtype=wp
                basis_b: wp.array2d(dtype=wp.vec4d), w_raw_b: wp.array2d(dtype=wp.float64),
                ok_b: wp.array2d(dtype=wp.int32), n_out_b: wp.array2d(dtype=wp.int32)):
     # n_out: the line count that the kernels after this one read (and the read-back):
-    # count, at most the rows of the inputs (the same array as count where the inputs are
-    # the workspace's: thread 0 writes the value every thread reads)
+    # count within [0, the rows of the inputs] (the same array as count where the inputs
+    # are the workspace's: thread 0 then writes the value every thread reads)
     b, j = wp.tid()
     count = count_b[b]
     lines = lines_b[b]
@@ -231,7 +231,7 @@ def vp_prepare(count_b: wp.array2d(dtype=wp.int32), lines_b: wp.array2d(dtype=wp
     basis = basis_b[b]
     w_raw = w_raw_b[b]
     ok = ok_b[b]
-    n = wp.min(count[0], lines.shape[0])
+    n = wp.max(wp.min(count[0], lines.shape[0]), 0)
     if j == 0:
         n_out_b[b, 0] = n
     zero = wp.float64(0.0)

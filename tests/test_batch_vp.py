@@ -286,3 +286,23 @@ def test_mismatched_batches_are_refused_by_name(segment_frames):
         device_vp_batch(lines, w, pts, wp.zeros(B, dtype=wp.int64), image_shape=SHAPE, workspace=ws3)
     with pytest.raises(TypeError, match="camera"):
         device_vp_batch(lines, w, pts, counts, image_shape=SHAPE, workspace=ws3, camera=np.eye(3))
+
+
+def test_counts_beyond_the_rows_are_clamped():
+    """A count above the arrays' N rows counts N lines (each frame's row as Warp inputs
+    to device_vp: the reference), a negative one none."""
+    import warp as wp
+
+    from vpaccel.vp_device import VPWorkspace, device_vp, device_vp_batch
+
+    lines, votes, points, _ = _stack("cpu", _line_sets(12), 40)  # rows past a frame's lines: junk
+    ws = VPWorkspace.allocate(64, device="cpu", max_pair_lines=24, batch=B)
+    counts = wp.array([500, -3, 40], dtype=wp.int32, device="cpu")
+    got = [p.result() for p in device_vp_batch(lines, votes, points, counts, image_shape=SHAPE, workspace=ws,
+                                               max_pair_lines=24)]
+    one = VPWorkspace.allocate(64, device="cpu", max_pair_lines=24)
+    for b in (0, 2):
+        want = device_vp(lines[b], votes[b], points=points[b], image_shape=SHAPE, workspace=one, max_pair_lines=24)
+        assert want.inliers.shape == (40,)
+        _same_estimate(got[b], want)
+    assert got[1].vp is None and got[1].inliers.shape == (0,)

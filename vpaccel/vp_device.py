@@ -178,8 +178,8 @@ _OPTIONS = ("sigma_px", "sigma_deg", "chi", "forward_radius", "max_pair_lines", 
 
 def _launch(ws: VPWorkspace, s: _Setup, lines, votes, points, count) -> None:
     """The kernels on ready (B, N) arrays of the batch (``count``: (B, 1) int32, clamped
-    to N), in the same launches for any B; no checks, no allocation, no host
-    synchronisation: capturable."""
+    to [0, N] into ``ws.count``), in the same launches for any B; no checks, no
+    allocation, no host synchronisation: capturable."""
     with cpu_tile_scope(ws.device):  # (Warp's CPU tile modules: one thread at a time)
         L, P = ws.per_line, ws.per_pair
         B, n, dev, p = ws.batch, ws.capacity, ws.device, s.params
@@ -318,7 +318,7 @@ def device_vp_batch(lines: Any, votes: Any, points: Any, counts: Any, *, image_s
         them, and a captured graph reads them again at every replay.
     counts : Warp array
         (B,) or (B, 1) ``int32``: each frame's line count (at most N; a larger one counts
-        as N).
+        as N, a negative one as 0).
     image_shape : (height, width)
         Of every frame of the batch.
     workspace : VPWorkspace
