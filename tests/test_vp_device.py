@@ -165,7 +165,7 @@ def test_segments_vp_on_rendered_corridors_equals_the_host(device):
         h, w = e.shape
         hws = H.HoughWorkspace.allocate((h, w), device=device, method="dual", gradients=True, max_lines=48)
         sws = S.SegmentWorkspace.allocate((h, w), device=device, max_lines=48)
-        vws = VPWorkspace.allocate(sws.fits.out_lines.shape[0], device=device, max_pair_lines=48)
+        vws = VPWorkspace.allocate(sws.fits.out_lines.shape[-1], device=device, max_pair_lines=48)
         pts = H.compact_edges(e, gx=gx, gy=gy, workspace=hws)
         votes = H.hough_dual(pts.points, (h, w), count=pts.count, grads=pts.grads, gate_deg=4.0, workspace=hws)
         dl = H.device_lines(votes, threshold=25, radius=2, max_lines=48, workspace=hws)
