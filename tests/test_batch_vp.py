@@ -102,9 +102,12 @@ def test_a_block_a_frame_with_cooperative_blocks(monkeypatch, block_dim):
 
 
 def _segment_frames(device):
-    """Three rendered corridors' device segments (one frame at a time), each frame's
-    single-frame segments_vp (the reference) and their tables."""
+    """Three rendered corridors' device segments (one frame at a time): each frame's
+    segment workspace, single-frame segments_vp (the reference: estimate, record,
+    confidence features) and its upstream arrays (shape, points, gx, gy, lines, Hough
+    workspace)."""
     import cv2
+    import warp as wp
 
     from vpaccel import hough as H
     from vpaccel import segments as S
@@ -124,7 +127,8 @@ def _segment_frames(device):
         dl = H.device_lines(votes, threshold=25, radius=2, max_lines=48, workspace=hws)
         S.line_segments(dl, pts.points, e.shape, count=pts.count, grads=pts.grads, gx=gx, gy=gy, workspace=sws)
         est = segments_vp(sws, image_shape=e.shape, workspace=vws, max_pair_lines=48, work_scale=0.5)
-        frames.append((sws, est, _records(vws)[0], vws.quality.numpy()[0].copy()))
+        upstream = (e.shape, pts, *(wp.array(g, dtype=wp.float32, device=device) for g in (gx, gy)), dl, hws)
+        frames.append((sws, est, _records(vws)[0], vws.quality.numpy()[0].copy(), upstream))
     return frames
 
 
@@ -162,7 +166,7 @@ def test_segments_vp_batch_equals_single_frames(segment_frames):
     ws = VPWorkspace.allocate(tables.fits.out_lines.shape[1], device="cpu", max_pair_lines=48, batch=B)
     pending = segments_vp_batch(tables, image_shape=(h, w), workspace=ws, max_pair_lines=48, work_scale=0.5)
     rec, quality = _records(ws), ws.quality.numpy()
-    for b, (_sws, want, want_rec, want_q) in enumerate(segment_frames):
+    for b, (_sws, want, want_rec, want_q, _up) in enumerate(segment_frames):
         assert want.vp is not None
         np.testing.assert_array_equal(rec[b], want_rec)
         np.testing.assert_array_equal(quality[b], want_q)
@@ -174,7 +178,7 @@ def test_segments_vp_batch_of_one_takes_per_frame_and_batched_tables(segment_fra
     as (1, N) views give the single-frame answer."""
     from vpaccel.vp_device import VPWorkspace, segments_vp, segments_vp_batch
 
-    sws, want, want_rec, _ = segment_frames[1]
+    sws, want, want_rec, *_ = segment_frames[1]
     ws = VPWorkspace.allocate(sws.fits.out_lines.shape[-1], device="cpu", max_pair_lines=48)
     one = _stacked_tables("cpu", [sws])
     for src in (sws, one):
@@ -182,6 +186,28 @@ def test_segments_vp_batch_of_one_takes_per_frame_and_batched_tables(segment_fra
         _same_estimate(p.result(), want)
         np.testing.assert_array_equal(_records(ws)[0], want_rec)
         _same_estimate(segments_vp(src, image_shape=SHAPE, workspace=ws, max_pair_lines=48, work_scale=0.5), want)
+
+
+def test_the_batched_segments_feed_the_batched_vp(segment_frames):
+    """The chain of the batch: the three corridors' lines through the batched segments
+    (vpaccel.segments.device_segments, a SegmentWorkspace of batch 3), its (3, ...) tables
+    straight into segments_vp_batch: each frame's single-frame VP exactly."""
+    from vpaccel import segments as S
+    from vpaccel.vp_device import VPWorkspace, segments_vp_batch
+
+    if not hasattr(S, "device_segments"):
+        pytest.skip("the batched device segments (vpaccel.segments.device_segments) are not here yet")
+    from test_batch_segments import _batch
+
+    shape, points, grads, counts, gx, gy, dl = _batch([f[4] for f in segment_frames])
+    sws = S.SegmentWorkspace.allocate(shape, device="cpu", max_lines=48, batch=B)
+    S.device_segments(dl, points, shape, count=counts, grads=grads, gx=gx, gy=gy, workspace=sws)
+    ws = VPWorkspace.allocate(sws.fits.out_lines.shape[-1], device="cpu", max_pair_lines=48, batch=B)
+    pending = segments_vp_batch(sws, image_shape=shape, workspace=ws, max_pair_lines=48, work_scale=0.5)
+    rec = _records(ws)
+    for b, (_sws, want, want_rec, _q, _up) in enumerate(segment_frames):
+        np.testing.assert_array_equal(rec[b], want_rec)
+        _same_estimate(pending[b].result(), want)
 
 
 def _count_calls(monkeypatch):
