@@ -58,7 +58,7 @@ def main(argv=None) -> int:
         dev = a.device
         hws = H.HoughWorkspace.allocate(shape, device=dev, method="dual", gradients=True, max_lines=48)
         sws = S.SegmentWorkspace.allocate(shape, device=dev, max_lines=48)
-        vws = VPWorkspace.allocate(sws.fits.out_lines.shape[0], device=dev, max_pair_lines=48)
+        vws = VPWorkspace.allocate(sws.capacity, device=dev, max_pair_lines=48)
         wgx, wgy = (wp.array(g, dtype=wp.float32, device=dev) for g in (gx, gy))
         pts = H.compact_edges(wp.array(e, dtype=wp.uint8, device=dev), gx=wgx, gy=wgy, workspace=hws)
         votes = H.hough_dual(pts.points, shape, count=pts.count, grads=pts.grads, gate_deg=4.0, workspace=hws)

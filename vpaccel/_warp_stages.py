@@ -22,7 +22,7 @@ from . import hough as _hough
 from . import imgproc as _ops
 from . import segments as _segments
 from .devices import capture_launch, init, is_warp_array
-from .stages import SEGMENT_VP_ARGS, Preset, State, _hough_stage, _peak_args, _segments_of, _vp, on_device
+from .stages import SEGMENT_VP_ARGS, Preset, State, _hough_stage, _peak_args, _segments_of, _vp, on_device, segment_options
 
 __all__ = ["STAGE_FUNCTIONS", "BatchGraph", "BatchedGraph", "FrameGraph", "Workspace", "batch_device_part", "batched"]
 
@@ -93,7 +93,7 @@ class Workspace:
         if on_device(p, hough) and p.vp == "robust":
             from .vp_device import VPWorkspace
 
-            vp = VPWorkspace.allocate(seg.fits.out_lines.shape[-1], device=device, **SEGMENT_VP_ARGS, **nb)
+            vp = VPWorkspace.allocate(seg.capacity, device=device, **SEGMENT_VP_ARGS, **nb)
         return cls(wp.empty((*lead, *shape), dtype=wp.uint8, device=device), small, img(), img(), img(), img(),
                    img(wp.int32), img(wp.float32), img(wp.float32), img(wp.float32),
                    wp.zeros(1, dtype=wp.float32, device=device),
@@ -411,15 +411,16 @@ class BatchedGraph:
         capture it; ``st`` gives the preset and the camera (the device VP runs without one)."""
         wp = init()
         dev = ws.frame.device
-        self.ws, self.preset = ws, st.preset
+        self.ws = ws
         self.points = ws.hough.points
-        self.vp = ws.vp is not None and st.camera is None
         self.staging, self._host_view = _staging(ws.frame)
         self._event = None if dev.is_cpu else wp.Event(dev)
         self.upload(frames)
-        batch_device_part(ws, self.preset, self.vp)
+        vp = ws.vp is not None and st.camera is None
+        batch_device_part(ws, st, vp)
         with wp.ScopedCapture(device=dev, force_module_load=False) as cap:
-            batch_device_part(ws, self.preset, self.vp)
+            #: the frames' pending segments and VPs (None: the VP on the host), read per replay
+            self.segments, self.vps = batch_device_part(ws, st, vp and ws.vp is not None)
         self.graph = cap.graph
 
     def valid(self) -> bool:
@@ -439,6 +440,21 @@ class BatchedGraph:
             self.ws.segments.mirror.event = event
 
 
+def read_batch_frame(g: BatchedGraph, b: int, data: dict) -> bool:
+    """Frame ``b``'s products of the last replay of ``g`` into ``data`` (``segments``,
+    ``lines`` and, with the VP on the device, ``device_vp``): the first read waits for the
+    replay, the others for nothing. False when the frame's edge pixels overflowed the point
+    list (its segments are then incomplete)."""
+    pending = g.segments[b]
+    segs = pending.result(wait=b == 0)
+    if g.ws.hough.overflowed:
+        return False
+    data["segments"], data["lines"] = segs, segs.as_lines()
+    if g.vps is not None:
+        data["device_vp"] = g.vps[b].result(wait=False)
+    return True
+
+
 def batched(p: Preset) -> bool:
     """The preset's device part runs as one chain of batched launches (:class:`BatchedGraph`):
     the default preset's stages (a fused Q8 Gaussian and Sobel, thinned edges, gated dual
@@ -446,11 +462,16 @@ def batched(p: Preset) -> bool:
     return _fusable(p) and p.edges == "nms" and p.hough == "dual" and p.segments and not p.refine
 
 
-def batch_device_part(ws: Workspace, p: Preset, vp: bool) -> None:
+def batch_device_part(ws: Workspace, st: State, vp: bool) -> tuple:
     """The device part of ``ws.batch`` frames (``ws`` from ``Workspace.allocate(...,
-    batch=B)``, its ``frame`` uploaded): each step one launch (or a few) for all frames,
-    the same kernels as a single frame's. The segments' and (with ``vp``) the device VP's
-    read-backs are queued at the end; capturable."""
+    batch=B)``, its ``frame`` uploaded; ``st`` a state of the batch's first frame, for the
+    preset and the shapes): each step one launch (or a few) for all frames, the same
+    kernels as a single frame's. The segments' and (with ``vp``) the device VP's
+    read-backs are queued at the end: returns the frames' PendingSegments and PendingVP
+    (None without ``vp``); capturable."""
+    from .vp_device import segments_vp_batch
+
+    p = st.preset
     src = ws.frame
     if ws.small is not None:
         _ops._launch_resize(src, ws.small, "area", batched=True)
@@ -462,6 +483,19 @@ def batch_device_part(ws: Workspace, p: Preset, vp: bool) -> None:
     _ops._launch_nms_edges(ws.gx, ws.gy, ws.edges, p.edge_threshold, batched=True)
     _hough._compact_batch(ws.hough, ws.edges, ws.gx, ws.gy)
     _hough._votes_batch(ws.hough, _hough._gate_sin2(p.gate_deg))
+    dl = _hough._launch_device_lines(ws.hough, *_hough._device_lines_args(ws.hough, **_peak_args(p)))
+    pts = _hough.EdgePoints(ws.hough.points, ws.hough.grads, ws.hough.counts)
+    seg = _segments.device_segments(dl, pts, st.work_shape, workspace=ws.segments, **segment_options(st, ws.gx, ws.gy))
+    if not vp or ws.vp is None:
+        return seg, None
+    try:
+        return seg, segments_vp_batch(ws.segments, image_shape=st.frame.shape[:2], workspace=ws.vp,
+                                      work_scale=st.work_shape[1] / st.frame.shape[1], **SEGMENT_VP_ARGS)
+    except RuntimeError as exc:  # as _segments_vp: the device refuses the solve's block
+        ws.vp = None
+        warnings.warn(f"{ws.frame.device}: the VP could not run on the device ({exc}); it runs on the host",
+                      RuntimeWarning, stacklevel=2)
+        return seg, None
 
 
 #: The Warp implementation of each stage of :data:`vpaccel.stages.STAGES`, by name.

@@ -919,12 +919,20 @@ def device_lines(votes: DualVotes, *, threshold: int = 20, radius: int = 2, max_
         raise ValueError("`workspace` must be a dual-space HoughWorkspace (method='dual')")
     if not isinstance(votes, DualVotes) or votes.shallow is not ws.acc0[0] or votes.steep is not ws.acc0[1]:
         raise ValueError("`votes` must be the DualVotes of `workspace` (hough_dual(..., workspace=))")
+    args = _device_lines_args(ws, threshold, radius, max_lines, refine, merge_deg, merge_px)
+    dl = _launch_device_lines(ws, *args)
+    return DeviceLines(*ws.merge.frame0, args[2], ws) if ws.merge.batch == 1 else dl
+
+
+def _device_lines_args(ws: HoughWorkspace, threshold: int = 20, radius: int = 2, max_lines: int = 32,
+                       refine: str = "parabola", merge_deg: float = 1.0, merge_px: float = 2.0) -> tuple:
+    """:func:`device_lines`' options checked, as :func:`_launch_device_lines` takes them
+    (``t, r, ml, how, cos_tol, merge_px``)."""
     ml = check_int(max_lines, "max_lines", lo=1, hi=ws.merge.max_lines)
     t, r, k, _, how = _check_peak_args(threshold, radius, 4 * ml, PeakOptions().capacity, refine)
     md = check_number(merge_deg, "merge_deg", lo=0.0)
     mp = check_number(merge_px, "merge_px", lo=0.0)
-    dl = _launch_device_lines(ws, t, r, ml, _HOW[how], math.cos(math.radians(md)), mp)
-    return DeviceLines(*ws.merge.frame0, ml, ws) if ws.merge.batch == 1 else dl
+    return t, r, ml, _HOW[how], math.cos(math.radians(md)), mp
 
 
 def _launch_device_lines(ws: HoughWorkspace, t: int, r: int, ml: int, how: int, cos_tol: float, merge_px: float,

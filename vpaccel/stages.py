@@ -267,12 +267,19 @@ def _peak_args(p: Preset) -> dict:
 
 def _segments_of(st: State, seg_mod, lines, pts, seg_workspace, defer: bool = False):
     """The candidate lines' segments (``seg_mod.line_segments`` with the preset's options)."""
-    p, d = st.preset, st.data
+    d = st.data
     return seg_mod.line_segments(
-        lines, pts.points, st.work_shape, count=pts.count, grads=pts.grads, distance=p.seg_distance,
-        max_angle_deg=p.seg_angle_deg, max_gap=p.seg_max_gap, min_length=p.seg_min_length, min_fill=p.seg_min_fill,
-        gx=d["gx"] if p.seg_subpixel else None, gy=d["gy"] if p.seg_subpixel else None, scale=st.scale,
+        lines, pts.points, st.work_shape, count=pts.count, grads=pts.grads, **segment_options(st, d["gx"], d["gy"]),
         **({} if seg_workspace is None else {"workspace": seg_workspace}), **({"defer": True} if defer else {}))
+
+
+def segment_options(st: State, gx: Any, gy: Any) -> dict:
+    """The preset's segment options (``line_segments``' keywords; ``gx``/``gy`` passed on
+    for sub-pixel positions only), for one frame or a batch."""
+    p = st.preset
+    return dict(distance=p.seg_distance, max_angle_deg=p.seg_angle_deg, max_gap=p.seg_max_gap,
+                min_length=p.seg_min_length, min_fill=p.seg_min_fill, gx=gx if p.seg_subpixel else None,
+                gy=gy if p.seg_subpixel else None, scale=st.scale)
 
 
 def _hough_ref(st: State) -> None:
