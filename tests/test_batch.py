@@ -1,7 +1,9 @@
-"""``Detector.detect_batch`` with a captured graph: B frames' device parts in one graph (B
-workspaces, B independent branches on CUDA), replayed for every later batch of that size;
-the detections equal ``detect`` frame by frame on every device present, through chunks,
-mixed inputs, conversions, a point-list growth, and without allocating after the capture."""
+"""``Detector.detect_batch`` with a captured graph: for the default preset B frames' device
+parts as one chain of batched launches (``BatchedGraph``: one workspace of batch B), for
+other presets B workspaces as B branches of one graph (``BatchGraph``), replayed for every
+later batch; the detections equal ``detect`` frame by frame on every device present,
+through chunks, mixed inputs, conversions, a point-list growth, and without allocating
+after the capture."""
 
 from __future__ import annotations
 
@@ -36,23 +38,35 @@ def _same(got, want):
 
 
 def test_batches_equal_frame_by_frame_in_chunks(device, frames, want):
-    """Five frames in chunks of two on two alternating sets of workspaces (0-1, 2-3, then
-    0 again): graphs of two, two and one frames, each replayed again."""
+    """Five frames in chunks of two on two alternating workspaces of a batch of two (0-1,
+    2-3, then 4 in the first again, its second slot unread): one graph each, replayed
+    again."""
     if device != "cpu":  # CUDA and the CPU give the same lines and VP: compare with CUDA's own
         plain = Detector(SHAPE, device=device, backend="warp", graph=False)
         want = [plain.detect(f) for f in frames]
     det = Detector(SHAPE, device=device, backend="warp", graph=True, batch_size=2)
     for _ in range(2):
         _same(det.detect_batch(np.stack(frames)), want)
-    assert sorted(det._batch_graphs) == [(0, 1), (0, 2), (2, 2)]
-    assert all(g.valid() for g in det._batch_graphs.values()) and len(det._batch_ws) == 4
+    assert sorted(det._batched) == [(0, 2), (1, 2)] and det._batch_ws == []
+    assert all(g.valid() and g.ws.batch == 2 for g in det._batched.values())
+
+
+def test_other_presets_run_as_branches_of_one_graph(frames):
+    """A preset without batched launches (the thesis's) keeps a workspace per frame and
+    captures their device parts as branches of one graph (BatchGraph)."""
+    small = [f[:72, :128] for f in frames[:3]]
+    plain = Detector(small[0].shape, device="cpu", backend="warp", preset="thesis", graph=False)
+    det = Detector(small[0].shape, device="cpu", backend="warp", preset="thesis", graph=True, batch_size=2)
+    for _ in range(2):
+        _same(det.detect_batch(small), [plain.detect(f) for f in small])
+    assert sorted(det._batch_graphs) == [(0, 2), (2, 1)] and len(det._batch_ws) == 4 and det._batched == {}
 
 
 def test_one_replay_per_batch_then_each_frames_host_part(monkeypatch, frames, want):
     """With a camera the VP (the Manhattan step) runs on the host after the batch's one
     replay; without one the VP is in the graph and no host VP runs."""
     from vpaccel import stages
-    from vpaccel._warp_stages import BatchGraph
+    from vpaccel._warp_stages import BatchedGraph
 
     for cam in (Camera.ardrone2(SHAPE[1], SHAPE[0]).K, None):
         ref = want if cam is None else [Detector(SHAPE, device="cpu", backend="warp", graph=False, camera=cam)
@@ -60,8 +74,8 @@ def test_one_replay_per_batch_then_each_frames_host_part(monkeypatch, frames, wa
         det = Detector(SHAPE, device="cpu", backend="warp", graph=True, camera=cam)
         det.detect_batch(frames)  # captures
         log = []
-        replay, vp = BatchGraph.replay, stages.vp_robust
-        monkeypatch.setattr(BatchGraph, "replay", lambda self, sts: (log.append("replay"), replay(self, sts))[1])
+        replay, vp = BatchedGraph.replay, stages.vp_robust
+        monkeypatch.setattr(BatchedGraph, "replay", lambda self: (log.append("replay"), replay(self))[1])
         monkeypatch.setattr(stages, "vp_robust", lambda *a, **k: (log.append("vp"), vp(*a, **k))[1])
         _same(det.detect_batch(frames), ref)
         assert log == ["replay"] + (["vp"] * len(frames) if cam is not None else []), log
@@ -69,16 +83,16 @@ def test_one_replay_per_batch_then_each_frames_host_part(monkeypatch, frames, wa
 
 
 def test_each_chunks_host_part_runs_beside_the_next_chunks_device_part(monkeypatch, frames, want):
-    from vpaccel._warp_stages import BatchGraph
+    from vpaccel._warp_stages import BatchedGraph
 
     det = Detector(SHAPE, device="cpu", backend="warp", graph=True, batch_size=2)
     log = []
-    replay, finish = BatchGraph.replay, Detector._finish_batch
-    monkeypatch.setattr(BatchGraph, "replay", lambda self, sts: (log.append(f"device {len(sts)}"), replay(self, sts))[1])
-    monkeypatch.setattr(Detector, "_finish_batch",
-                        lambda self, sts: (log.append(f"host {len(sts)}"), finish(self, sts))[1])
+    replay, finish = BatchedGraph.replay, Detector._finish_batched
+    monkeypatch.setattr(BatchedGraph, "replay", lambda self: (log.append(f"device {self.ws.batch}"), replay(self))[1])
+    monkeypatch.setattr(Detector, "_finish_batched",
+                        lambda self, g, fs: (log.append(f"host {len(fs)}"), finish(self, g, fs))[1])
     _same(det.detect_batch(frames), want)
-    assert log == ["device 2", "device 2", "host 2", "device 1", "host 2", "host 1"], log
+    assert log == ["device 2", "device 2", "host 2", "device 2", "host 2", "host 1"], log
 
 
 def test_mixed_and_converted_frames(device, frames, want):
@@ -98,16 +112,18 @@ def test_mixed_and_converted_frames(device, frames, want):
 
 
 def test_a_batch_frame_that_overflows_grows_and_recaptures(frames, want):
+    """Frames whose edge pixels overflow the batch's point list are run again alone; the
+    list then grows and the next batch captures its graph again."""
     det = Detector(SHAPE, device="cpu", backend="warp", graph=True)
     _same(det.detect_batch(frames[:3]), want[:3])
-    g = det._batch_graphs[0, 3]
-    det._batch_ws[1].hough.grow(16)  # frame 1 of the next batch overflows: it is redone alone
+    g = det._batched[0, 3]
+    g.ws.hough.grow(16)  # every frame of the next batch overflows: each is redone alone
     assert not g.valid()
     _same(det.detect_batch(frames[:3]), want[:3])
     _same(det.detect_batch(frames[:3]), want[:3])
-    assert det._batch_graphs[0, 3] is not g and det._batch_graphs[0, 3].valid()
+    assert det._batched[0, 3] is not g and det._batched[0, 3].valid()
     h, w = det.work_shape
-    assert det._batch_ws[1].hough.capacity == h * w
+    assert det._batched[0, 3].ws.hough.capacity == h * w
 
 
 def test_replayed_batches_allocate_nothing(monkeypatch, frames):
@@ -139,7 +155,7 @@ def test_empty_and_bad_batches(frames):
         det.detect_batch([frames[0], frames[0][:, :100]])
     with pytest.raises(TypeError, match="`frames` must be"):
         det.detect_batch(7)
-    assert det._batch_graphs == {}
+    assert det._batch_graphs == {} and det._batched == {}
     for bad, err in ((0, ValueError), (2.0, TypeError), (True, TypeError)):
         with pytest.raises(err, match="`batch_size`"):
             Detector(SHAPE, device="cpu", backend="warp", batch_size=bad)
@@ -151,5 +167,5 @@ def test_a_batch_larger_than_the_device_holds_runs_in_chunks_that_fit(monkeypatc
     det = Detector(SHAPE, device="cpu", backend="warp", graph=True)
     one = detector._need_bytes(det.shape, det.work_shape) + int(np.prod(det.shape))
     monkeypatch.setattr(detector, "_available_bytes", lambda device: int(2.6 * one / 0.8))
-    _same(det.detect_batch(frames), want)  # room for two workspaces: chunks of one, alternating
-    assert sorted(det._batch_graphs) == [(0, 1), (1, 1)] and len(det._batch_ws) == 2
+    _same(det.detect_batch(frames), want)  # room for two frames: chunks of one, alternating
+    assert sorted(det._batched) == [(0, 1), (1, 1)]

@@ -57,12 +57,12 @@ def frames():
 
 def _batch(frames, with_grads: bool = True):
     """The frames stacked into the batched upstream arrays: points, grads, counts, gx, gy,
-    and DeviceLines of (B, M) lines, (B, 1) kept counts and (B, 3) edge counts."""
+    and DeviceLines of (B, M) lines, (B, 1) kept counts and (B, 1) edge counts."""
     wp = init()
     shape = frames[0][0]
     points = _stack([f[1].points for f in frames], wp.vec2i)
     grads = _stack([f[1].grads for f in frames], wp.vec2f) if with_grads else None
-    counts = _stack([f[5].counts for f in frames], wp.int32)
+    counts = _stack([f[5].count_views[0] for f in frames], wp.int32)  # (B, 1): the edge totals
     gx = _stack([f[2] for f in frames], wp.float32) if with_grads else None
     gy = _stack([f[3] for f in frames], wp.float32) if with_grads else None
     dls = [f[4] for f in frames]

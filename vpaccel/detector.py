@@ -562,10 +562,11 @@ class Detector:
         workspaces (one chunk: n of them; more: two sets of a chunk each); at least one."""
         step = self.batch_size
         want = n if n <= step else 2 * step
-        free = _available_bytes(self.device) if want > len(self._batch_ws) else None
+        held = len(self._batch_ws) + sum(g.ws.batch for g in self._batched.values())  # frames' workspaces
+        free = _available_bytes(self.device) if want > held else None
         if free is not None:
             need = _need_bytes(self.shape, self.work_shape) + int(np.prod(self.shape))
-            fit = len(self._batch_ws) + int(0.8 * free) // need
+            fit = held + int(0.8 * free) // need
             if fit < want:
                 step = max(1, min(step, fit // 2))
         return step
