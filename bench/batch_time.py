@@ -1,11 +1,12 @@
 """Batches on the GPU: ``Detector.detect_batch`` (B frames' device parts in one captured
-graph of B branches) against the frames one after the other, in frames per second.
+graph whose launches carry all B frames) against the designs before it, in frames per second.
 
 For each working size and batch size B: B distinct rendered corridors as one (B, H, W, 3)
 array on the device (Warp) and on the host (numpy); the batch's graph replay alone (the
-device part of B frames: B branches, read-backs; no upload, no host part); the same B
-frames as two chunks of B/2 (the first chunk's host part beside the second's device part); the design before
-(frames one after the other through one workspace, ``submit`` pipelining frame i's host
+device part of B frames and the read-back; no upload, no host part); the same B frames as
+two chunks of B/2 (the first chunk's host part beside the second's device part); the
+design of 2026-12-15 (B branches of per-frame launches in one graph, ``BatchGraph``);
+frames one after the other through one workspace (``submit`` pipelining frame i's host
 part beside frame i + 1's device part); and ``detect`` frame by frame. Checks that every
 batch detection equals ``detect``'s. Medians of ``--reps`` batches after a warm-up. Prints
 Markdown; ``--json PATH`` writes the numbers.
@@ -19,6 +20,7 @@ Usage (on the device machine, see bench/device_run.sh)::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 
@@ -58,6 +60,18 @@ def _one_by_one(det: Detector, frames) -> list:
     return out + [prev.result()]
 
 
+@contextlib.contextmanager
+def _branches():
+    """``detect_batch`` as B branches of per-frame launches (``BatchGraph``) meanwhile."""
+    from vpaccel import _warp_stages
+
+    batched, _warp_stages.batched = _warp_stages.batched, (lambda p: False)
+    try:
+        yield
+    finally:
+        _warp_stages.batched = batched
+
+
 def measure(size: str, batches: list[int], reps: int, device: str) -> list[dict]:
     wp = init()
     w, h = (int(v) for v in size.split("x"))
@@ -71,13 +85,19 @@ def measure(size: str, batches: list[int], reps: int, device: str) -> list[dict]
         det = Detector(host.shape[1:], device=device, backend="warp", graph=True, batch_size=b)
         got = det.detect_batch(dev[:b])
         same = all(a.vp == c.vp and np.array_equal(a.lines, c.lines) for a, c in zip(got, want[:b]))
-        g = det._batch_graphs[0, b]
+        g = det._batched[0, b]
         row = {"size": size, "batch": b, "equal_to_detect": same,
                "device_fps": b / _median_s(lambda: det.detect_batch(dev[:b]), reps, sync),
                "host_fps": b / _median_s(lambda: det.detect_batch(host[:b]), reps, sync),
                "replay_only_fps": b / _median_s(lambda: wp.capture_launch(g.graph), reps, sync),
                "one_by_one_fps": b / _median_s(lambda: _one_by_one(single, [dev[i] for i in range(b)]), reps, sync),
                "detect_fps": b / _median_s(lambda: [single.detect(dev[i]) for i in range(b)], reps, sync)}
+        with _branches():  # the design before: B branches of per-frame launches
+            old = Detector(host.shape[1:], device=device, backend="warp", graph=True, batch_size=b)
+            got = old.detect_batch(dev[:b])
+            row["equal_to_detect"] &= all(a.vp == c.vp for a, c in zip(got, want[:b]))
+            row["branches_fps"] = b / _median_s(lambda: old.detect_batch(dev[:b]), reps, sync)
+            del old
         if b >= 2:  # the same B frames as two chunks of B/2: the first's host part beside the second's device part
             halves = Detector(host.shape[1:], device=device, backend="warp", graph=True, batch_size=b // 2)
             got = halves.detect_batch(dev[:b])
@@ -92,13 +112,13 @@ def measure(size: str, batches: list[int], reps: int, device: str) -> list[dict]
 def markdown(rows: list[dict], card: str) -> str:
     out = [f"Card: {card}. Frames per second, medians; preset `default`; distinct rendered corridors.", "",
            "| working size | B | batch, frames on the device | batch, numpy frames | graph replay alone "
-           "| two chunks of B/2, overlapped, frames on the device | one by one, pipelined (before) "
-           "| `detect` frame by frame | equal to `detect` |",
-           "|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+           "| two chunks of B/2, overlapped, frames on the device | B branches (2026-12-15), frames on the device "
+           "| one by one, pipelined | `detect` frame by frame | equal to `detect` |",
+           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
         out.append(f"| {r['size']} | {r['batch']} | {r['device_fps']:.0f} | {r['host_fps']:.0f} | "
                    f"{r['replay_only_fps']:.0f} | {r.get('two_chunks_fps', float('nan')):.0f} | "
-                   f"{r['one_by_one_fps']:.0f} | {r['detect_fps']:.0f} | "
+                   f"{r['branches_fps']:.0f} | {r['one_by_one_fps']:.0f} | {r['detect_fps']:.0f} | "
                    f"{'yes' if r['equal_to_detect'] else 'NO'} |")
     return "\n".join(out)
 

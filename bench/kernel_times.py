@@ -1,13 +1,15 @@
 """Device time of a detector frame, kernel by kernel (Warp's CUDA activity timing).
 
-    python bench/kernel_times.py [--size 576x324] [--frames 10] [--top 22] [--json out.json]
+    python bench/kernel_times.py [--size 576x324] [--frames 10] [--top 22] [--batch B] [--json out.json]
 
 A `Detector(graph=False)` (launches one by one, so that each kernel, memset and copy is
 timed on its own) runs ``--frames`` frames of a rendered corridor, already on the device,
 between ``wp.timing_begin(cuda_filter=wp.TIMING_ALL)`` and ``wp.timing_end()``; prints the
 device milliseconds per frame of each item, largest first. It is how the H100 run of
 2026-12-15 found what holds the frame back (`bench/NOTES.md`; `bench/device_quick.sh`
-runs it). CUDA only.
+runs it). With ``--batch B`` it times instead the batched device part of ``detect_batch``
+(``vpaccel._warp_stages.batch_device_part`` on a workspace of B frames, launched without a
+graph): each item's device time per batch of B frames. CUDA only.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--top", type=int, default=22)
     ap.add_argument("--preset", default="default")
+    ap.add_argument("--batch", type=int, default=0, help="time the batched device part of B frames")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
     from vpaccel.camera import Camera, Pose
@@ -42,12 +45,13 @@ def main(argv=None) -> int:
                          device="cuda", supersample=1).image
     on_dev = wp.array(frame, dtype=wp.uint8, device="cuda")
     det = Detector(frame.shape, device="cuda", preset=a.preset, backend="warp", graph=False)
+    run = (lambda: det.detect(on_dev)) if not a.batch else _batch_part(det, frame, a.batch)
     for _ in range(5):  # compile, allocate, settle
-        det.detect(on_dev)
+        run()
     wp.synchronize()
     wp.timing_begin(cuda_filter=wp.TIMING_ALL)
     for _ in range(a.frames):
-        det.detect(on_dev)
+        run()
     results = wp.timing_end()
     total, count = collections.defaultdict(float), collections.Counter()
     for r in results:
@@ -56,7 +60,8 @@ def main(argv=None) -> int:
         total[name] += r.elapsed
         count[name] += 1
     rows = sorted(total.items(), key=lambda kv: -kv[1])
-    print(f"{a.size}, preset {a.preset}: {sum(total.values()) / a.frames:.4f} ms of device work a frame")
+    what = f"a batch of {a.batch} frames" if a.batch else "a frame"
+    print(f"{a.size}, preset {a.preset}: {sum(total.values()) / a.frames:.4f} ms of device work {what}")
     for name, ms in rows[:a.top]:
         print(f"{ms / a.frames:8.4f} ms  x{count[name] // a.frames:<3d} {name}")
     if a.json:
@@ -65,6 +70,20 @@ def main(argv=None) -> int:
                        "ms_per_frame": {k: v / a.frames for k, v in rows},
                        "launches_per_frame": {k: count[k] // a.frames for k, _ in rows}}, f, indent=1)
     return 0
+
+
+def _batch_part(det, frame, batch: int):
+    """The batched device part of ``batch`` copies of ``frame`` on ``det``'s device (a
+    callable launching it once)."""
+    import numpy as np
+
+    from vpaccel._warp_stages import Workspace, batch_device_part
+    from vpaccel.stages import State
+
+    ws = Workspace.allocate(det.shape, det.work_shape, det.preset, det.device, batch=batch)
+    ws.frame.assign(np.stack([frame] * batch))
+    st = State(det.preset, frame, det.work_shape, camera=None, device=det.device)
+    return lambda: batch_device_part(ws, st, True)
 
 
 if __name__ == "__main__":

@@ -212,7 +212,7 @@ class Detector:
         read-back) once as a graph and replay it (default: on CUDA). ``profile=True`` and
         ``run(upto=...)`` run the stages one by one instead.
     batch_size : int
-        Frames per graph of :meth:`detect_batch` (each holds a workspace of its own; fewer
+        Frames per graph of :meth:`detect_batch` (a workspace of that many frames; fewer
         where the device cannot hold that many).
 
     Raises
@@ -234,8 +234,10 @@ class Detector:
     candidate-peak tables and the segment tables are sized for the preset's ``max_lines``.
     For the default preset only the final segments and the VP's record come back to the
     host, once per frame (other presets: the count, peak and segment tables; with a camera
-    the VP's Manhattan step runs on the host). :meth:`detect_batch` keeps a workspace per
-    frame of a batch (up to two sets of ``batch_size``), allocated on its first call.
+    the VP's Manhattan step runs on the host). :meth:`detect_batch` keeps, for the default
+    preset, up to two workspaces of a batch of ``batch_size`` frames (each launch of its
+    graph carries every frame of the batch), for other presets a workspace per frame (up
+    to two sets of ``batch_size``), allocated on its first call.
 
     One detector serves one frame at a time: :meth:`detect` and :meth:`run` take its lock,
     so threads sharing a detector wait for each other. For frames side by side, give each
@@ -473,11 +475,13 @@ class Detector:
 
         ``frames``: a (B, H, W[, C]) array (numpy, Warp, PyTorch, CuPy) or a sequence of
         frames. With a captured graph (the Warp backend on CUDA by default) up to
-        :attr:`batch_size` frames run as one graph: one upload, one replay of B independent
-        branches (the frames side by side on the GPU), then each frame's host part. Longer
-        batches run in chunks on two alternating sets of workspaces, each chunk's host part
-        beside the next chunk's device part. Elsewhere (and with ``profile=True``) the
-        frames run one by one. The detections equal those of :meth:`detect` frame by frame.
+        :attr:`batch_size` frames run as one graph: one upload, one replay, then each
+        frame's host part. For the default preset each launch of that graph carries all
+        the frames (the same ~55 launches as one frame); other presets' graphs hold B
+        independent branches (the frames side by side on the GPU). Longer batches run in
+        chunks on two alternating workspaces, each chunk's host part beside the next
+        chunk's device part. Elsewhere (and with ``profile=True``) the frames run one by
+        one. The detections equal those of :meth:`detect` frame by frame.
         """
         frames, whole = self._batch_frames(frames)
         profile = check_flag(profile, "profile")
