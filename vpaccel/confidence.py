@@ -62,6 +62,7 @@ MODEL = {
     "weights": (-3.0227, -1.9834, 0.3244, 5.8323, 0.0131, -5.6096, 8.5758),
     "sigma_factor": 0.7999,
 }
+_WEIGHTS = np.asarray(MODEL["weights"], np.float64)  # (made once: quality_of runs every frame)
 
 
 @dataclass(frozen=True)
@@ -181,7 +182,8 @@ def quality_of(x: np.ndarray, cov: np.ndarray | None, n_support: int, *, model: 
     """The calibrated :class:`VPQuality` of a feature vector ``x`` and covariance ``cov``
     (:func:`features`'s, or the device's: ``vpaccel.vp_device``)."""
     m = MODEL if model is None else model
-    z = float(np.dot(np.asarray(m["weights"], np.float64), x))
+    w = _WEIGHTS if model is None else np.asarray(m["weights"], np.float64)
+    z = float(np.dot(w, x))
     p = 1.0 / (1.0 + math.exp(-min(max(z, -40.0), 40.0)))
     sigma = None
     if cov is not None:

@@ -460,15 +460,17 @@ class Detector:
         """The host result of a finished state."""
         est = st.data["vp"]
         lines = st.data["lines"]
+        q = est.info.get("quality")  # (computed on the device with the VP: no calibration to run)
         det = Detection(
             vp=est.vp, lines=lines.lines, votes=np.asarray(lines.votes, np.int64), inliers=est.inliers,
-            confidence=float(est.confidence), vp_h=est.vp_h, sigma_px=est.sigma_px, preset=self.preset.name,
-            backend=self.backend, device=self.device_name, timings=dict(st.data["_timings"]),
-            segments=st.data.get("segments"),
+            confidence=float(est.confidence) if q is None else q.confidence, vp_h=est.vp_h,
+            sigma_px=est.sigma_px if q is None else q.sigma_px, preset=self.preset.name, backend=self.backend,
+            device=self.device_name, timings=dict(st.data["_timings"]), segments=st.data.get("segments"),
         )
+        if q is not None:  # (what calibrate(det, quality=q) gives, without a second Detection)
+            return det
         # confidence: P(VP within 3 working px), the same meaning for every preset (vpaccel.confidence)
-        return calibrate(det, work_scale=self.work_shape[1] / self.shape[1], thesis=self.preset.vp == "thesis",
-                         quality=est.info.get("quality"))  # (computed on the device with the VP)
+        return calibrate(det, work_scale=self.work_shape[1] / self.shape[1], thesis=self.preset.vp == "thesis")
 
     def detect_batch(self, frames: Any, *, profile: bool = False) -> list[Detection]:
         """Detections of several frames of this detector's shape, in order.
