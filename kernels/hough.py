@@ -35,6 +35,10 @@ wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 # point and return; looping over a run of bins per thread keeps those idle threads 32x
 # fewer than one thread per (point, bin), at the same work per point.
 RUN = wp.constant(32)
+#: Threads per frame (and space and run of slopes) of the dual votes at most; each loops
+#: over the points ``t, t + VOTE_THREADS, ...``: a captured graph launches for the point
+#: list's capacity (a quarter of the pixels), of which a few percent are edge points.
+VOTE_THREADS = 4096
 
 
 @wp.func
@@ -86,27 +90,31 @@ def vote_dual(
     centre_steep: int,
     offset_shallow: int,
     offset_steep: int,
+    stride: int,
     acc_shallow_b: wp.array3d(dtype=wp.int32),
     acc_steep_b: wp.array3d(dtype=wp.int32),
 ):
     # batched: frame f's points (B, N), count (B, k) (its first element) and accumulators
-    # (B, 2K + 1, n); launch dim (B, N, 2, chunks)
-    f, i, space, chunk = wp.tid()
+    # (B, 2K + 1, n); launch dim (B, stride, 2, chunks): thread t votes for the points
+    # t, t + stride, ... below the count (a launch sized by a capacity stays small)
+    f, t, space, chunk = wp.tid()
     points = points_b[f]
     count = count_b[f]
     acc_shallow = acc_shallow_b[f]
     acc_steep = acc_steep_b[f]
-    if i >= _n_valid(points, count):
-        return
-    p = points[i]
+    n = _n_valid(points, count)
     j0 = chunk * RUN
     j1 = wp.min(j0 + RUN, 2 * slopes + 1)
-    if space == 0:
-        for j in range(j0, j1):
-            _vote(acc_shallow, j, _dual_bin(p[0], p[1], j - slopes, slopes, step, centre_shallow, offset_shallow))
-    else:
-        for j in range(j0, j1):
-            _vote(acc_steep, j, _dual_bin(p[1], p[0], j - slopes, slopes, step, centre_steep, offset_steep))
+    i = t
+    while i < n:
+        p = points[i]
+        if space == 0:
+            for j in range(j0, j1):
+                _vote(acc_shallow, j, _dual_bin(p[0], p[1], j - slopes, slopes, step, centre_shallow, offset_shallow))
+        else:
+            for j in range(j0, j1):
+                _vote(acc_steep, j, _dual_bin(p[1], p[0], j - slopes, slopes, step, centre_steep, offset_steep))
+        i += stride
 
 
 @wp.func
@@ -130,27 +138,31 @@ def vote_dual_gated(
     offset_shallow: int,
     offset_steep: int,
     sin2: wp.float32,
+    stride: int,
     acc_shallow_b: wp.array3d(dtype=wp.int32),
     acc_steep_b: wp.array3d(dtype=wp.int32),
 ):
-    # batched as vote_dual
-    f, i, space, chunk = wp.tid()
+    # batched and strided as vote_dual
+    f, t, space, chunk = wp.tid()
     points = points_b[f]
     grads = grads_b[f]
     count = count_b[f]
     acc_shallow = acc_shallow_b[f]
     acc_steep = acc_steep_b[f]
-    if i >= _n_valid(points, count):
-        return
-    p = points[i]
-    g = grads[i]
+    n = _n_valid(points, count)
     j0 = chunk * RUN
     j1 = wp.min(j0 + RUN, 2 * slopes + 1)
-    if space == 0:
-        for j in range(j0, j1):
-            if _gate(g[0], g[1], j - slopes, slopes, sin2):
-                _vote(acc_shallow, j, _dual_bin(p[0], p[1], j - slopes, slopes, step, centre_shallow, offset_shallow))
-    else:
-        for j in range(j0, j1):
-            if _gate(g[1], g[0], j - slopes, slopes, sin2):
-                _vote(acc_steep, j, _dual_bin(p[1], p[0], j - slopes, slopes, step, centre_steep, offset_steep))
+    i = t
+    while i < n:
+        p = points[i]
+        g = grads[i]
+        if space == 0:
+            for j in range(j0, j1):
+                if _gate(g[0], g[1], j - slopes, slopes, sin2):
+                    _vote(acc_shallow, j,
+                          _dual_bin(p[0], p[1], j - slopes, slopes, step, centre_shallow, offset_shallow))
+        else:
+            for j in range(j0, j1):
+                if _gate(g[1], g[0], j - slopes, slopes, sin2):
+                    _vote(acc_steep, j, _dual_bin(p[1], p[0], j - slopes, slopes, step, centre_steep, offset_steep))
+        i += stride

@@ -288,6 +288,23 @@ def test_dual_warp_in_with_device_count(device, rng):
     np.testing.assert_array_equal(dv.steep.numpy(), ref.steep)
 
 
+@pytest.mark.parametrize("gate", [None, 10.0])
+def test_dual_votes_of_more_points_than_vote_threads_equal_twin(device, rng, gate):
+    """More points than ``VOTE_THREADS``: each thread of the vote loops over several points
+    (t, t + stride, ...); the votes are still every point's."""
+    from vpaccel.kernels import hough as kh
+
+    n = 3 * kh.VOTE_THREADS + 17
+    pts = np.stack([rng.integers(0, 400, n), rng.integers(0, 300, n)], axis=1).astype(np.int32)
+    grads = rng.normal(size=(n, 2)).astype(np.float32)
+    a = vh.hough_dual(pts, (300, 400), grads=grads, slope_steps=32, gate_deg=gate, device=device)
+    b = rh.hough_dual(pts, (300, 400), grads=grads, slope_steps=32, gate_deg=gate)
+    np.testing.assert_array_equal(a.shallow, b.shallow)
+    np.testing.assert_array_equal(a.steep, b.steep)
+    if gate is None:
+        assert a.shallow.sum() == n * 65
+
+
 def test_dual_no_points(device):
     dv = vh.hough_dual(np.zeros((0, 2), np.int32), (30, 40), device=device)
     assert dv.shallow.sum() == 0 and dv.steep.sum() == 0

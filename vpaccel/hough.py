@@ -547,17 +547,15 @@ def _launch_dual(points, count, geo: DualGeometry, acc_shallow, acc_steep, n_lau
         points, count, acc_shallow, acc_steep = (as_batch(points, 1), as_batch(count, 1), as_batch(acc_shallow, 2),
                                                  as_batch(acc_steep, 2))
         grads = None if grads is None else as_batch(grads, 1)
-    dim = (points.shape[0], n_launch, 2, (geo.n_slopes + _kh.RUN - 1) // _kh.RUN)
+    stride = min(n_launch, _kh.VOTE_THREADS)
+    dim = (points.shape[0], stride, 2, (geo.n_slopes + _kh.RUN - 1) // _kh.RUN)
     dev = points.device
+    geom = [geo.slopes, geo.step, geo.centre(0), geo.centre(1), geo.offset(0), geo.offset(1)]
     if grads is None:
-        wp.launch(_kh.vote_dual, dim=dim,
-                  inputs=[points, count, geo.slopes, geo.step, geo.centre(0), geo.centre(1), geo.offset(0),
-                          geo.offset(1)],
-                  outputs=[acc_shallow, acc_steep], device=dev)
+        wp.launch(_kh.vote_dual, dim=dim, inputs=[points, count, *geom, stride], outputs=[acc_shallow, acc_steep],
+                  device=dev)
     else:
-        wp.launch(_kh.vote_dual_gated, dim=dim,
-                  inputs=[points, grads, count, geo.slopes, geo.step, geo.centre(0), geo.centre(1), geo.offset(0),
-                          geo.offset(1), float(sin2)],
+        wp.launch(_kh.vote_dual_gated, dim=dim, inputs=[points, grads, count, *geom, float(sin2), stride],
                   outputs=[acc_shallow, acc_steep], device=dev)
 
 
