@@ -20,8 +20,8 @@ nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
     -k "cuda and (test_batch or test_graph or test_vp_device or test_device_lines or find_runs or test_detect)" \
     2>&1) | tail -15
 # 2. batches (batched launches) against B branches and frames one by one
-sizes=576x324,1920x1080; batches=16,64,128; [ "$part" != main ] && sizes=576x324 && batches=16,64
-timeout 200 python3 "$repo/bench/batch_time.py" --sizes $sizes --batches $batches --reps 8 \
+sizes=576x324,1920x1080; batches=16,64; [ "$part" != main ] && sizes=576x324 && batches=16,64
+timeout 200 python3 "$repo/bench/batch_time.py" --sizes $sizes --batches $batches --reps 6 \
     --json "$out/batch.json" 2>&1
 # 3. one frame (batches of one through the batched kernels), and the batched device part's kernels
 timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 20 --json "$out/gpu-frame-576.json" 2>&1 | head -8
