@@ -11,7 +11,7 @@ the image centre (``image_shape``, no camera), step for step in float64:
    order (after a scan of the selection flags) and normalises the weights.
 3. ``vp_pairs`` (one thread per pair ``i < j`` of the candidates, in ``np.triu_indices``
    order): the pair's intersection (unit, ``W >= 0``) and whether it lies in the forward
-   region; ``vp_rho`` (one thread per pair and line): the consensus kernel
+   region; ``vp_rho`` (a thread per pair and ``RHO_LINES`` lines): the consensus kernel
    ``max(0, 1 - (r / chi)^2)`` of every line at every candidate.
 4. ``vp_solve`` (one block a frame, ``wp.launch_tiled``): the dominant VPs one after the other
    (scores ``rho @ w``, the first maximum, IRLS with Tukey weights, inliers), the forward
@@ -56,6 +56,8 @@ R_SIGMA = wp.constant(12)  # -1: none
 R_N_FOUND = wp.constant(13)
 R_FOUND = wp.constant(14)  # 4 entries per dominant VP: v (3) and its score
 RECORD = 14  # + 4 * n_vps
+#: Line threads of ``vp_rho`` per frame and pair at most (each loops over lines t, t + stride, ...).
+RHO_LINES = 256
 
 BIG = wp.constant(2147483647)
 TIE_REL = wp.constant(wp.float64(1e-9))  # vpaccel.vp.TIE_REL
@@ -358,17 +360,23 @@ def vp_pairs(meta_b: wp.array2d(dtype=wp.int32), cand_b: wp.array2d(dtype=wp.int
 @wp.kernel
 def vp_rho(count_b: wp.array2d(dtype=wp.int32), good_b: wp.array2d(dtype=wp.int32),
            V_b: wp.array2d(dtype=wp.vec3d), ln_b: wp.array2d(dtype=wp.vec3d), basis_b: wp.array2d(dtype=wp.vec4d),
-           p: VPParams, rho_b: wp.array3d(dtype=wp.float64)):
-    b, j, q = wp.tid()  # rho[j, q]: the threads of a warp read neighbouring pairs of one line
+           p: VPParams, stride: int, rho_b: wp.array3d(dtype=wp.float64)):
+    # launch dim (B, stride, pairs): thread (t, q) fills rho[j, q] for the lines j = t,
+    # t + stride, ... below the count (the threads of a warp read neighbouring pairs of one
+    # line; a launch sized by the capacity stays small)
+    b, t, q = wp.tid()
     count = count_b[b]
     good = good_b[b]
     V = V_b[b]
     ln = ln_b[b]
     basis = basis_b[b]
     rho = rho_b[b]
-    if good[q] == 0 or j >= count[0]:
+    if good[q] == 0:
         return
-    rho[j, q] = _rho(V[q], ln[j], basis[j], p)
+    j = t
+    while j < count[0]:
+        rho[j, q] = _rho(V[q], ln[j], basis[j], p)
+        j += stride
 
 
 # ----------------------------------------------------------------------------- the solve

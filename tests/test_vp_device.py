@@ -78,6 +78,21 @@ def test_device_vp_equals_the_host_estimator(device, workspaces):
     assert found >= 30  # and it is the true VP (exact ground truth), not only the host's answer
 
 
+def test_more_lines_than_the_consensus_threads_give_the_host_estimate(device):
+    """More lines than ``RHO_LINES``: each consensus thread loops over several lines."""
+    from vpaccel.kernels import vp as kv
+    from vpaccel.vp_device import VPWorkspace, device_vp
+
+    rng = np.random.default_rng(8)
+    ws = VPWorkspace.allocate(3 * kv.RHO_LINES, device=device, max_pair_lines=48)
+    for _ in range(3):
+        L, votes, P, vp = _scene(rng, n_vp=(300, 400), n_clutter=(300, 360))
+        assert len(L) > 2 * kv.RHO_LINES
+        host = vp_robust(L, votes, points=P, image_shape=SHAPE, max_pair_lines=48)
+        _assert_same(host, device_vp(L, votes, points=P, image_shape=SHAPE, workspace=ws, max_pair_lines=48))
+        assert host.vp is not None and np.hypot(*np.subtract(host.vp, vp)) < 2.0
+
+
 @pytest.mark.parametrize("options", [dict(), dict(n_vps=1, chi=2.0), dict(min_inliers=6, forward_radius=0.4),
                                      dict(sigma_px=3.0, sigma_deg=1.0, min_scale=0.5, forward_share=0.9)])
 def test_device_vp_follows_the_options(device, workspaces, options):

@@ -194,7 +194,9 @@ def _launch(ws: VPWorkspace, s: _Setup, lines, votes, points, count) -> None:
                   outputs=[L["cand"], L["wts"]], device=dev)
         wp.launch(_kv.vp_pairs, dim=(B, n_pairs), inputs=[ws.meta, L["cand"], L["ln"], p],
                   outputs=[P["V"], P["good"], P["inside"], P["pair"]], device=dev)
-        wp.launch(_kv.vp_rho, dim=(B, n, n_pairs), inputs=[ws.count, P["good"], P["V"], L["ln"], L["basis"], p],
+        stride = min(n, _kv.RHO_LINES)
+        wp.launch(_kv.vp_rho, dim=(B, stride, n_pairs),
+                  inputs=[ws.count, P["good"], P["V"], L["ln"], L["basis"], p, stride],
                   outputs=[ws.rho], device=dev)
         wp.launch_tiled(_kv.vp_solve, dim=[B], block_dim=BLOCK_DIM, device=dev, inputs=[
             ws.count, ws.meta, n_pairs, p, L["ok"], L["wts"], L["unit"], L["ln"], L["basis"], points, P["V"],
