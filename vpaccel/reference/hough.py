@@ -649,6 +649,25 @@ def _scratch(n: int, dtype) -> np.ndarray:
     return buf
 
 
+# candidates from which the window test of :func:`_peaks_padded` first drops those beaten
+# by one of their four direct neighbours (real photos: ~6k candidates over the threshold,
+# ~1.6k left, ~400 peaks)
+_CROSS_MIN = 256
+
+
+def _cross_maxima(buf: np.ndarray, at_c: np.ndarray, v: np.ndarray, Cp: int):
+    """The cells ``at_c`` (votes ``v``) of a padded layout of rows of ``Cp`` that the
+    window rule does not drop by their four direct neighbours alone: the left and upper
+    ones (before in raster order) must have fewer votes, the right and lower ones no
+    more. Those neighbours lie in every window of radius >= 1, so the cells dropped here
+    are dropped by the full test too, and the order of the others is kept."""
+    keep = buf.take(at_c - 1) < v
+    keep &= buf.take(at_c + 1) <= v
+    keep &= buf.take(at_c - Cp) < v
+    keep &= buf.take(at_c + Cp) <= v
+    return at_c[keep], v[keep]
+
+
 def _peaks_padded(buf: np.ndarray, at_c: np.ndarray, v: np.ndarray, base: int, shape, pad: int, r: int, k: int,
                   cap: int, how: str, hood_of):
     """:func:`_peaks` of one accumulator laid out from ``base`` with ``pad >= max(r, 1)``
@@ -659,6 +678,8 @@ def _peaks_padded(buf: np.ndarray, at_c: np.ndarray, v: np.ndarray, base: int, s
     R, C = shape
     Cp = C + 2 * pad
     if r > 0 and at_c.size:
+        if at_c.size > _CROSS_MIN:
+            at_c, v = _cross_maxima(buf, at_c, v, Cp)
         dr, dc, before = _window(r)
         off = (dr * Cp + dc)[:, None]
         # the kernel's rule: no cell before it in raster order with >= votes, none after with more

@@ -154,10 +154,10 @@ def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, gra
     row = row.take(m)
     # the kernel's fixed-point positions; integers (as float64), like the weights
     px, py = x.take(m), y.take(m)
-    if sub:
-        sx, sy = _subpixel(pts, grd, gxi, gyi)
+    if sub:  # the offsets of the pairs' points only (elementwise: those of every point, taken)
         pm = pi.take(m)
-        px, py = px + sx.take(pm), py + sy.take(pm)
+        sx, sy = _subpixel(pts.take(pm, axis=0), grd.take(pm, axis=0), gxi, gyi)
+        px, py = px + sx, py + sy
     wv = np.rint(np.abs(gn.take(m)) * wscale) if wscale > 0 else np.ones(m.size)
     mom = _run_moments(row, px, py, wv, _moment_origin(a.shape), q, L * a.max_runs)
     return _finish(mom, runs, nruns, a, t0, q)

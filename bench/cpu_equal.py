@@ -1,0 +1,130 @@
+"""Snapshot every detection of the CPU path, or compare it with a snapshot, bit for bit.
+
+For each frame of the folders given (YUD-style folders of one sub-folder per photo, or
+folders of ``.png``/``.jpg`` frames) and for each frame set, ``Detector.detect`` with
+``backend="reference"`` (preset ``default``); with ``--crop169`` each photo is also cut to
+16:9 (the middle 640x360 rows of a 640x480 photo, generally the centred 16:9 band) and
+resized to 576x324 with ``INTER_AREA`` (the issue's frame size; the frames are made in
+memory, never written). Saved per frame: the VP, ``vp_h``, lines, votes, inliers,
+confidence, ``sigma_px`` and the segments' arrays; with ``--warp`` the same again with
+the Warp CPU vote counter (:mod:`vpaccel.cpu_votes`).
+
+    OPENBLAS_NUM_THREADS=1 python bench/cpu_equal.py save SNAP.npz FOLDER [FOLDER ...] [--crop169] [--warp]
+    OPENBLAS_NUM_THREADS=1 python bench/cpu_equal.py check SNAP.npz FOLDER [FOLDER ...] [--crop169] [--warp]
+
+``check`` prints the frames whose outputs differ in any bit (NaN equal to NaN) and exits
+1 if there is one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import os
+import sys
+
+import numpy as np
+
+
+def frames(folders, crop169: bool):
+    """(name, BGR image) of every frame of ``folders``, and its 16:9 576x324 cut."""
+    import cv2
+
+    for folder in folders:
+        sub = [d for d in sorted(os.listdir(folder)) if os.path.isdir(os.path.join(folder, d))]
+        if sub:
+            names = [f for d in sub for f in sorted(glob.glob(os.path.join(folder, d, "*.jpg")))]
+        else:
+            names = sorted(glob.glob(os.path.join(folder, "*.png")) + glob.glob(os.path.join(folder, "*.jpg")))
+        for f in names:
+            img = cv2.imread(f)
+            key = os.path.basename(f)
+            yield key, img
+            if crop169 and img.shape[1] * 9 != img.shape[0] * 16:
+                yield key + "@576x324", crop_169(img)
+
+
+def crop_169(img: np.ndarray, size=(576, 324)) -> np.ndarray:
+    """The centred 16:9 band of ``img`` resized to ``size`` (w, h) by ``INTER_AREA``."""
+    import cv2
+
+    h, w = img.shape[:2]
+    if w * 9 < h * 16:
+        hh = w * 9 // 16
+        img = img[(h - hh) // 2:(h - hh) // 2 + hh]
+    else:
+        ww = h * 16 // 9
+        img = img[:, (w - ww) // 2:(w - ww) // 2 + ww]
+    return cv2.resize(img, size, interpolation=cv2.INTER_AREA)
+
+
+def fields(det) -> dict:
+    """The arrays of a Detection to compare (every result, no timings)."""
+    out = {"vp": np.array(det.vp if det.vp is not None else (np.nan, np.nan), np.float64),
+           "vp_h": np.array(det.vp_h if det.vp_h is not None else (np.nan,) * 3, np.float64),
+           "lines": det.lines, "votes": det.votes, "inliers": det.inliers,
+           "confidence": np.float64(det.confidence),
+           "sigma": np.float64(np.nan if det.sigma_px is None else det.sigma_px)}
+    seg = det.segments
+    if seg is not None:
+        for name, v in seg._asdict().items():
+            out["seg." + name] = np.asarray(v)
+    return out
+
+
+def snapshot(folders, crop169: bool, warp: bool) -> dict:
+    import cv2
+
+    import vpaccel
+
+    cv2.setNumThreads(1)
+    modes = [False, True] if warp else [False]
+    res, dets = {}, {}
+    for key, img in frames(folders, crop169):
+        det = dets.setdefault(img.shape, vpaccel.Detector(img.shape, backend="reference"))
+        for w in modes:
+            if w:
+                import vpaccel.cpu_votes as cv
+
+                cv.enable()
+            try:
+                d = det.detect(img)
+            finally:
+                if w:
+                    cv.disable()
+            for name, v in fields(d).items():
+                res[f"{key}|{'warp' if w else 'numpy'}|{name}"] = np.asarray(v)
+    return res
+
+
+def same(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal shape, dtype and bits (NaN equal to NaN of the same bits)."""
+    a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("what", choices=("save", "check"))
+    ap.add_argument("snapshot")
+    ap.add_argument("folders", nargs="+")
+    ap.add_argument("--crop169", action="store_true", help="also the 16:9 cut of each photo at 576x324")
+    ap.add_argument("--warp", action="store_true", help="also with the Warp CPU vote counter")
+    args = ap.parse_args(argv)
+    res = snapshot(args.folders, args.crop169, args.warp)
+    nframes = len({k.split("|")[0] for k in res})
+    if args.what == "save":
+        np.savez_compressed(args.snapshot, **res)
+        print(f"saved {len(res)} arrays of {nframes} frames to {args.snapshot}")
+        return 0
+    old = dict(np.load(args.snapshot))
+    bad = sorted({k.rsplit("|", 1)[0] for k in set(old) | set(res)
+                  if k not in old or k not in res or not same(old[k], res[k])})
+    for k in bad:
+        print("DIFFERENT:", k)
+    print(f"{nframes} frames, {len(res)} arrays: {len(bad)} (frame, mode) results differ")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
