@@ -419,8 +419,10 @@ def _vote_intervals(pts, grads, geo: DualGeometry, sin2, gate_deg):
     return (row, vq) + tuple(_gate_lookup(gu, gv, K, sin2, gate_deg))
 
 
-def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.ndarray:
-    """Flat indices (both spaces end to end) of every vote, by the bin table."""
+def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg, wide_at: float = 0.0) -> np.ndarray:
+    """Flat indices (both spaces end to end) of every vote, by the bin table: intp when
+    there are at least ``wide_at`` votes (for ``np.bincount``, which converts int32 to
+    intp first: 1.9 against 1.2 ms for 540k votes), else int32 (for a sort)."""
     K, J = geo.slopes, 2 * geo.slopes + 1
     if sin2 is None:
         row, vq = _vote_intervals(pts, grads, geo, sin2, gate_deg)[:2]
@@ -434,7 +436,10 @@ def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.nda
     pos = np.repeat(row * J + (klo + K) - csum, cnt)  # intp: what take would convert int32 indices to
     pos += np.arange(total)
     flat = table.take(pos)
-    flat += np.repeat(vq, cnt)
+    if total >= wide_at:  # the positions' array, no longer needed, takes the intp votes
+        flat = np.add(flat, np.repeat(vq, cnt), out=pos)
+    else:
+        flat += np.repeat(vq, cnt)
     if pi.size:
         flat = np.concatenate([flat, _extra_votes(table, J, K, row, vq, pi, pk)])
     return flat
@@ -758,7 +763,7 @@ def _dual_peaks(pts, grads, geo: DualGeometry, sin2, gate_deg, t, r, k, cap, how
         if counter is not None:
             acc, at = _counted(pts, grads, geo, table, sin2, gate_deg, ncell, t, counter)
             return _peaks_counted(acc, geo, pad, t, r, k, cap, how, at)
-        flat = _votes_table(pts, grads, geo, table, sin2, gate_deg)
+        flat = _votes_table(pts, grads, geo, table, sin2, gate_deg, wide_at=_DENSE_SHARE * ncell)
         if flat.size >= _DENSE_SHARE * ncell:
             return _peaks_counted(np.bincount(flat, minlength=ncell), geo, pad, t, r, k, cap, how)
         flat.sort()  # in place: the votes are this function's own array
