@@ -464,15 +464,28 @@ def _merge_lines(abc: np.ndarray, votes: np.ndarray, shape: tuple[int, int], mer
     abc, votes = abc[order], votes[order]
     cx, cy = (shape[1] - 1) / 2.0, (shape[0] - 1) / 2.0
     rc = abc[:, 0] * cx + abc[:, 1] * cy + abc[:, 2]
+    # a line's fate depends on the stronger lines only: a prefix that keeps max_lines
+    # decides the answer (a cluttered photo: ~600 peaks, 128 lines kept from the first ~150)
+    m = n if max_lines is None else min(n, 2 * max_lines)
+    while True:
+        kk = np.flatnonzero(_merge_keep(abc[:m], rc[:m], merge_deg, merge_px))
+        if max_lines is None or kk.size >= max_lines or m == n:
+            break
+        m = min(n, 2 * m)
+    if max_lines is not None:
+        kk = kk[:max_lines]
+    return abc[kk], votes[kk]
+
+
+def _merge_keep(abc: np.ndarray, rc: np.ndarray, merge_deg: float, merge_px: float) -> np.ndarray:
+    """Which of the lines ``abc`` (strongest first; ``rc`` their values at the image
+    centre) the greedy pass of :func:`_merge_lines` keeps."""
     cos_tol = math.cos(math.radians(merge_deg))
     j, i = _angle_pairs(abc, merge_deg)  # j < i
     dot = abc[i, 0] * abc[j, 0] + abc[i, 1] * abc[j, 1]  # (the loop's a_i a_j + b_i b_j)
     sign = np.where(dot < 0, -1.0, 1.0)
     dup = (np.abs(dot) >= cos_tol) & (np.abs(rc[j] - sign * rc[i]) < merge_px)
-    kk = np.flatnonzero(_greedy_keep(n, j[dup], i[dup]))
-    if max_lines is not None:
-        kk = kk[:max_lines]
-    return abc[kk], votes[kk]
+    return _greedy_keep(abc.shape[0], j[dup], i[dup])
 
 
 def _angle_pairs(abc: np.ndarray, merge_deg: float) -> tuple[np.ndarray, np.ndarray]:
