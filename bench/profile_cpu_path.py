@@ -2,17 +2,19 @@
 
 Renders corridor frames at 576x324 (clean, or with ``--effects`` the imaging effects of
 frames the project did not render: sensor noise, defocus or motion blur, JPEG), or reads
-them from a folder (``--frames``), runs the reference detector and prints the
-milliseconds per stage and of the whole ``detect``, then the steps of the stages this
-script watches: the thresholding twin ``nms_edges``, and inside "Hough detection" the
-compaction, dual voting, peaks of both spaces, lines, refinement, the stage's
-``hough_lines`` call and (when the preset has them) the line segments. With several
-frames the table gives the median and the 90th percentile over the frames.
+them from a folder (``--frames``: image files, or one sub-folder per photo as the YUD
+photos; ``--crop169`` times each photo's centred 16:9 cut at 576x324), runs the
+reference detector and prints the milliseconds per stage and of the whole ``detect``,
+then the steps of the stages this script watches: the thresholding twin ``nms_edges``,
+and inside "Hough detection" the compaction, dual voting, peaks of both spaces, lines,
+refinement, the stage's ``hough_lines`` call and (when the preset has them) the line
+segments. With several frames the table gives the median and the 90th percentile over
+the frames.
 
 Usage::
 
     python bench/profile_cpu_path.py [--runs N] [--blocks B] [--seeds 2 5] [--all-poses]
-        [--effects] [--frames DIR] [--per-frame] [--quick]
+        [--effects] [--frames DIR [--crop169]] [--per-frame] [--quick]
         [--preset default|thesis|legacy] [--baseline-hough F.py] [--baseline-imgproc F.py]
         [--baseline-segments F.py] [--interleave]
 
@@ -182,10 +184,12 @@ _DETECTORS: dict = {}
 def _frames(a) -> list[tuple[str, np.ndarray]]:
     """(name, BGR image) of the frames to time."""
     if a.frames:
-        names = sorted(n for n in os.listdir(a.frames) if n.lower().endswith((".png", ".jpg", ".jpeg")))
-        if not names:
+        from cpu_equal import frames  # bench/: YUD-style folders too, and the 16:9 cuts
+
+        got = [(n, im) for n, im in frames([a.frames], a.crop169) if not a.crop169 or "@" in n]
+        if not got:
             raise SystemExit(f"no .png/.jpg frames in {a.frames!r}")
-        return [(n, cv2.imread(os.path.join(a.frames, n), cv2.IMREAD_COLOR)) for n in names[:a.limit]]
+        return got[:a.limit]
     cam = Camera.ardrone2(576, 324)
     out = []
     for s in a.seeds:
@@ -262,6 +266,8 @@ def main() -> None:
     ap.add_argument("--effects", action="store_true", help="render with noise, blur and JPEG (EFFECTS)")
     ap.add_argument("--frames", help="time the images of this folder instead of rendering")
     ap.add_argument("--limit", type=int, default=None, help="only the first N frames of --frames")
+    ap.add_argument("--crop169", action="store_true",
+                    help="with --frames: each photo's centred 16:9 cut at 576x324 (bench/cpu_equal.py)")
     ap.add_argument("--quick", action="store_true", help="only detect and its stages (no steps)")
     ap.add_argument("--per-frame", action="store_true", help="print every frame's table too")
     ap.add_argument("--interleave", action="store_true",
