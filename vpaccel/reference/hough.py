@@ -720,11 +720,12 @@ def _peaks_sparse(buf: np.ndarray, cells: np.ndarray, votes: np.ndarray, cand: n
 _SPARSE_MAX = 20000
 
 # votes per cell of the padded accumulators from which the chain counts them in a dense
-# accumulator (``np.bincount``) rather than by sorting them: the chain's votes to peaks,
-# A/B on one core, 576x324: 0.79x on real photos (YUD cropped to 16:9, ~14k edge points,
-# ~590k votes), 1.10x on the renders (~3k points, 134k votes); equal at ~4k points, ~0.2
-# votes per cell (bench/NOTES-cpu.md)
-_DENSE_SHARE = 0.2
+# accumulator (:func:`_count_votes`) rather than by sorting them. Counted by
+# ``np.bincount`` (int64, 7.5 MB at 576x324) the crossover was ~0.2 (~4k points); by
+# ``np.add.at`` into int16 cells it is ~0.03 (~28k votes, ~700 points; bench/NOTES-cpu.md,
+# 2026-12-22): ``detect`` A/B 0.93-0.95x on the renders (~3k points, 134k votes) against
+# their sort, the real photos counted either way
+_DENSE_SHARE = 0.03
 
 
 def _count_votes(flat: np.ndarray, ncell: int, npts: int) -> np.ndarray:
