@@ -16,8 +16,9 @@ change a result (``tests/test_cpu_path.py`` checks each against brute force):
 * :func:`hough_lines` keeps no dense accumulators for few votes: the sorted flat votes
   give the voted cells and their counts, written into a padded per-thread scratch
   accumulator where the window test and the 3x3 neighbourhoods of the few cells over the
-  threshold are read; many votes (real photos) are counted into dense padded
-  accumulators (``np.bincount``), read the same way, or by a compiled counter handed to
+  threshold are read; many votes (real photos, most renders) are counted into dense
+  padded int16 accumulators (``np.add.at`` of a typed one: numpy's indexed fast path),
+  read the same way, or by a compiled counter handed to
   this module (``_COUNTER``, :mod:`vpaccel.cpu_votes`; this module never imports Warp);
 * :func:`hough_peaks` tests the window only on the cells over the threshold (a float32
   dilation prunes them first when there are many);
@@ -421,8 +422,9 @@ def _vote_intervals(pts, grads, geo: DualGeometry, sin2, gate_deg):
 
 def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg, wide_at: float = 0.0) -> np.ndarray:
     """Flat indices (both spaces end to end) of every vote, by the bin table: intp when
-    there are at least ``wide_at`` votes (for ``np.bincount``, which converts int32 to
-    intp first: 1.9 against 1.2 ms for 540k votes), else int32 (for a sort)."""
+    there are at least ``wide_at`` votes (to be counted: ``np.add.at`` and ``np.bincount``
+    convert int32 indices to intp first, ``bincount`` 1.9 against 1.2 ms for 540k votes),
+    else int32 (to be sorted)."""
     K, J = geo.slopes, 2 * geo.slopes + 1
     if sin2 is None:
         row, vq = _vote_intervals(pts, grads, geo, sin2, gate_deg)[:2]
