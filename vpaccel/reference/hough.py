@@ -16,8 +16,9 @@ change a result (``tests/test_cpu_path.py`` checks each against brute force):
 * :func:`hough_lines` keeps no dense accumulators for few votes: the sorted flat votes
   give the voted cells and their counts, written into a padded per-thread scratch
   accumulator where the window test and the 3x3 neighbourhoods of the few cells over the
-  threshold are read; many votes (real photos) are counted into dense padded
-  accumulators (``np.bincount``), read the same way, or by a compiled counter handed to
+  threshold are read; many votes (real photos, most renders) are counted into dense
+  padded int16 accumulators (``np.add.at`` of a typed one: numpy's indexed fast path),
+  read the same way, or by a compiled counter handed to
   this module (``_COUNTER``, :mod:`vpaccel.cpu_votes`; this module never imports Warp);
 * :func:`hough_peaks` tests the window only on the cells over the threshold (a float32
   dilation prunes them first when there are many);
@@ -419,8 +420,11 @@ def _vote_intervals(pts, grads, geo: DualGeometry, sin2, gate_deg):
     return (row, vq) + tuple(_gate_lookup(gu, gv, K, sin2, gate_deg))
 
 
-def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.ndarray:
-    """Flat indices (both spaces end to end) of every vote, by the bin table."""
+def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg, wide_at: float = 0.0) -> np.ndarray:
+    """Flat indices (both spaces end to end) of every vote, by the bin table: intp when
+    there are at least ``wide_at`` votes (to be counted: ``np.add.at`` and ``np.bincount``
+    convert int32 indices to intp first, ``bincount`` 1.9 against 1.2 ms for 540k votes),
+    else int32 (to be sorted)."""
     K, J = geo.slopes, 2 * geo.slopes + 1
     if sin2 is None:
         row, vq = _vote_intervals(pts, grads, geo, sin2, gate_deg)[:2]
@@ -434,7 +438,10 @@ def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg) -> np.nda
     pos = np.repeat(row * J + (klo + K) - csum, cnt)  # intp: what take would convert int32 indices to
     pos += np.arange(total)
     flat = table.take(pos)
-    flat += np.repeat(vq, cnt)
+    if total >= wide_at:  # the positions' array, no longer needed, takes the intp votes
+        flat = np.add(flat, np.repeat(vq, cnt), out=pos)
+    else:
+        flat += np.repeat(vq, cnt)
     if pi.size:
         flat = np.concatenate([flat, _extra_votes(table, J, K, row, vq, pi, pk)])
     return flat
@@ -649,6 +656,25 @@ def _scratch(n: int, dtype) -> np.ndarray:
     return buf
 
 
+# candidates from which the window test of :func:`_peaks_padded` first drops those beaten
+# by one of their four direct neighbours (real photos: ~6k candidates over the threshold,
+# ~1.6k left, ~400 peaks)
+_CROSS_MIN = 256
+
+
+def _cross_maxima(buf: np.ndarray, at_c: np.ndarray, v: np.ndarray, Cp: int):
+    """The cells ``at_c`` (votes ``v``) of a padded layout of rows of ``Cp`` that the
+    window rule does not drop by their four direct neighbours alone: the left and upper
+    ones (before in raster order) must have fewer votes, the right and lower ones no
+    more. Those neighbours lie in every window of radius >= 1, so the cells dropped here
+    are dropped by the full test too, and the order of the others is kept."""
+    keep = buf.take(at_c - 1) < v
+    keep &= buf.take(at_c + 1) <= v
+    keep &= buf.take(at_c - Cp) < v
+    keep &= buf.take(at_c + Cp) <= v
+    return at_c[keep], v[keep]
+
+
 def _peaks_padded(buf: np.ndarray, at_c: np.ndarray, v: np.ndarray, base: int, shape, pad: int, r: int, k: int,
                   cap: int, how: str, hood_of):
     """:func:`_peaks` of one accumulator laid out from ``base`` with ``pad >= max(r, 1)``
@@ -659,6 +685,8 @@ def _peaks_padded(buf: np.ndarray, at_c: np.ndarray, v: np.ndarray, base: int, s
     R, C = shape
     Cp = C + 2 * pad
     if r > 0 and at_c.size:
+        if at_c.size > _CROSS_MIN:
+            at_c, v = _cross_maxima(buf, at_c, v, Cp)
         dr, dc, before = _window(r)
         off = (dr * Cp + dc)[:, None]
         # the kernel's rule: no cell before it in raster order with >= votes, none after with more
@@ -694,11 +722,24 @@ def _peaks_sparse(buf: np.ndarray, cells: np.ndarray, votes: np.ndarray, cand: n
 _SPARSE_MAX = 20000
 
 # votes per cell of the padded accumulators from which the chain counts them in a dense
-# accumulator (``np.bincount``) rather than by sorting them: the chain's votes to peaks,
-# A/B on one core, 576x324: 0.79x on real photos (YUD cropped to 16:9, ~14k edge points,
-# ~590k votes), 1.10x on the renders (~3k points, 134k votes); equal at ~4k points, ~0.2
-# votes per cell (bench/NOTES-cpu.md)
-_DENSE_SHARE = 0.2
+# accumulator (:func:`_count_votes`) rather than by sorting them. Counted by
+# ``np.bincount`` (int64, 7.5 MB at 576x324) the crossover was ~0.2 (~4k points); by
+# ``np.add.at`` into int16 cells it is ~0.03 (~28k votes, ~700 points; bench/NOTES-cpu.md,
+# 2026-12-22): ``detect`` A/B 0.93-0.95x on the renders (~3k points, 134k votes) against
+# their sort, the real photos counted either way
+_DENSE_SHARE = 0.03
+
+
+def _count_votes(flat: np.ndarray, ncell: int, npts: int) -> np.ndarray:
+    """The votes per cell of the flat vote list ``flat`` (intp) in ``ncell`` cells: int16
+    when there are fewer than 2^15 points (a cell has at most one vote per point), else
+    int32. ``np.add.at`` of a one of the counts' own dtype takes numpy's fast path: on real
+    photos (590k votes) it and the threshold scan cost 0.77x of ``np.bincount``'s int64
+    counts (7.5 MB against 1.9 MB)."""
+    dtype = np.int16 if npts < 2**15 else np.int32
+    acc = np.zeros(ncell, dtype)
+    np.add.at(acc, flat, dtype(1))
+    return acc
 
 
 def _peaks_counted(acc: np.ndarray, geo: DualGeometry, pad: int, t: int, r: int, k: int, cap: int, how: str,
@@ -737,9 +778,9 @@ def _dual_peaks(pts, grads, geo: DualGeometry, sin2, gate_deg, t, r, k, cap, how
         if counter is not None:
             acc, at = _counted(pts, grads, geo, table, sin2, gate_deg, ncell, t, counter)
             return _peaks_counted(acc, geo, pad, t, r, k, cap, how, at)
-        flat = _votes_table(pts, grads, geo, table, sin2, gate_deg)
+        flat = _votes_table(pts, grads, geo, table, sin2, gate_deg, wide_at=_DENSE_SHARE * ncell)
         if flat.size >= _DENSE_SHARE * ncell:
-            return _peaks_counted(np.bincount(flat, minlength=ncell), geo, pad, t, r, k, cap, how)
+            return _peaks_counted(_count_votes(flat, ncell, pts.shape[0]), geo, pad, t, r, k, cap, how)
         flat.sort()  # in place: the votes are this function's own array
         # run lengths: the breaks between cells, with both ends, in one boolean pass
         brk = np.empty(flat.size + 1, bool)
