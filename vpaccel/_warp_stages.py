@@ -440,19 +440,23 @@ class BatchedGraph:
             self.ws.segments.mirror.event = event
 
 
-def read_batch_frame(g: BatchedGraph, b: int, data: dict) -> bool:
-    """Frame ``b``'s products of the last replay of ``g`` into ``data`` (``segments``,
-    ``lines`` and, with the VP on the device, ``device_vp``): the first read waits for the
-    replay, the others for nothing. False when the frame's edge pixels overflowed the point
-    list (its segments are then incomplete)."""
-    pending = g.segments[b]
-    segs = pending.result(wait=b == 0)
-    if g.ws.hough.overflowed:
-        return False
-    data["segments"], data["lines"] = segs, segs.as_lines()
+def read_batch(g: BatchedGraph, n: int) -> list[dict | None]:
+    """The products of frames 0..n-1 of the last replay of ``g``, one dict a frame
+    (``segments``, ``lines`` and, with the VP on the device, ``device_vp``; the VPs of the
+    batch made together, ``vp_device.estimates``), None for a frame whose edge pixels
+    overflowed the point list (its segments are then incomplete). The first read waits for
+    the replay, the others for nothing."""
+    from .vp_device import estimates
+
+    out = []
+    for b in range(n):
+        segs = g.segments[b].result(wait=b == 0)
+        out.append(None if g.ws.hough.overflowed else {"segments": segs, "lines": segs.as_lines()})
     if g.vps is not None:
-        data["device_vp"] = g.vps[b].result(wait=False)
-    return True
+        for d, est in zip(out, estimates(g.vps[:n], wait=False)):
+            if d is not None:
+                d["device_vp"] = est
+    return out
 
 
 def batched(p: Preset) -> bool:

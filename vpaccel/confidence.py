@@ -62,7 +62,7 @@ MODEL = {
     "weights": (-3.0227, -1.9834, 0.3244, 5.8323, 0.0131, -5.6096, 8.5758),
     "sigma_factor": 0.7999,
 }
-_WEIGHTS = np.asarray(MODEL["weights"], np.float64)  # (made once: quality_of runs every frame)
+_WEIGHTS = tuple(float(v) for v in MODEL["weights"])  # (made once: quality_of runs every frame)
 
 
 @dataclass(frozen=True)
@@ -180,16 +180,21 @@ def vp_quality(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool =
 
 def quality_of(x: np.ndarray, cov: np.ndarray | None, n_support: int, *, model: dict | None = None) -> VPQuality:
     """The calibrated :class:`VPQuality` of a feature vector ``x`` and covariance ``cov``
-    (:func:`features`'s, or the device's: ``vpaccel.vp_device``)."""
+    (:func:`features`'s, or the device's: ``vpaccel.vp_device``). In Python floats (a
+    frame's handful of numbers: faster than numpy calls, and the same arithmetic for a
+    frame alone and for each frame of a batch)."""
     m = MODEL if model is None else model
-    w = _WEIGHTS if model is None else np.asarray(m["weights"], np.float64)
-    z = float(np.dot(w, x))
+    w = _WEIGHTS if model is None else tuple(float(v) for v in m["weights"])
+    z = 0.0
+    for xj, wj in zip(np.asarray(x, np.float64).tolist(), w):
+        z += xj * wj
     p = 1.0 / (1.0 + math.exp(-min(max(z, -40.0), 40.0)))
-    sigma = None
-    if cov is not None:
-        cov = cov * m["sigma_factor"] ** 2
-        sigma = math.sqrt(max(_eig2(cov[0, 0], cov[0, 1], cov[1, 1])[1], 0.0))
-    return VPQuality(float(p), sigma, cov, int(n_support))
+    if cov is None:
+        return VPQuality(p, None, None, int(n_support))
+    f2 = float(m["sigma_factor"]) ** 2
+    a, b, d = float(cov[0, 0]) * f2, float(cov[0, 1]) * f2, float(cov[1, 1]) * f2
+    sigma = math.sqrt(max(_eig2(a, b, d)[1], 0.0))
+    return VPQuality(p, sigma, np.array([[a, b], [b, d]]), int(n_support))
 
 
 def calibrate(detection: Any, *, work_scale: float, thesis: bool | None = None, model: dict | None = None,

@@ -547,18 +547,18 @@ class Detector:
     def _finish_batched(self, g: Any, frames: list) -> list[Detection]:
         """Each frame's host part from the chunk's read-back; a frame whose edge pixels
         overflowed the batch's point list is run again alone (and the list grows)."""
-        from ._warp_stages import read_batch_frame
+        from ._warp_stages import read_batch
 
         out, grow = [], False
-        for b, f in enumerate(frames):
-            st = State(self.preset, f, self.work_shape, camera=self.K, device=self.device)
-            st.data["_timings"] = {}
-            if read_batch_frame(g, b, st.data):
-                _vp(st)
-                out.append(self._detection(st))
-            else:
+        for f, data in zip(frames, read_batch(g, len(frames))):
+            if data is None:
                 grow = True
                 out.append(self._detection(self._run(f)))
+                continue
+            st = State(self.preset, f, self.work_shape, camera=self.K, device=self.device)
+            st.data.update(data, _timings={})
+            _vp(st)
+            out.append(self._detection(st))
         if grow:
             g.ws.hough.grow()  # (the graph is then invalid: captured again for the next chunk)
         return out

@@ -468,6 +468,12 @@ class HostMirror:
             return [self._views[k][frame][:n].copy() for k, n in items]
         return [self._views[k][:n].copy() for k, n in items]
 
+    def read_frames(self, *items: tuple[str, int], frames: slice, wait: bool = True) -> list[np.ndarray]:
+        """:meth:`read` of several frames of batched arrays at once: ``(len(frames), n, ...)``
+        copies of the first ``n`` rows of each frame in ``frames``."""
+        self.read(wait=wait)
+        return [self._views[k][frames, :n].copy() for k, n in items]
+
 
 def as_array(x: Any) -> Any:
     """An image array as vpaccel takes it, without a copy where the library allows:

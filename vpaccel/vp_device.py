@@ -34,7 +34,7 @@ import numpy as np
 from ._checks import check_int
 from .devices import (HostMirror, as_batch, cpu_tile_scope, exclusive_scan, init, is_warp_array, packed_arrays,
                       resolve_device, scan_storage)
-from .vp import VPEstimate, _as_rows, _image_shape, _robust_options, _pixels_of, _to_pixel_point, _votes
+from .vp import VPEstimate, _as_rows, _image_shape, _robust_options, _to_pixel_point, _votes
 
 __all__ = ["VPWorkspace", "PendingVP", "device_vp", "device_vp_batch", "segments_vp", "segments_vp_batch"]
 
@@ -222,11 +222,23 @@ class PendingVP:
     def result(self, *, wait: bool = True) -> VPEstimate:
         """The estimate (``wait=False``: the device was synchronised after this VP's copies
         were queued, as by the frame's segment read-back queued before them)."""
-        rec, inl, count, *q = self.ws.mirror.read(*self.items, wait=wait, frame=self.frame)
-        est = _estimate(rec, inl[:int(count[0])].astype(bool), self.setup)
+        return estimates([self], wait=wait)[0]
+
+
+def estimates(pending: list, *, wait: bool = True) -> list[VPEstimate]:
+    """The estimates of consecutive frames of one batch (``pending``: :class:`PendingVP` of
+    one workspace and setup, frames f, f + 1, ... in order) from one read of the batch's
+    records. ``PendingVP.result`` is this for one frame (the same arithmetic a frame)."""
+    first = pending[0]
+    s, f0, n = first.setup, first.frame, len(pending)
+    rec, inl, count, *q = first.ws.mirror.read_frames(*first.items, frames=slice(f0, f0 + n), wait=wait)
+    out = []
+    for i in range(n):
+        est = _estimate(rec[i], inl[i, :int(count[i, 0])].astype(bool), s)
         if q:
-            est.info["quality"] = _quality(q[0])
-        return est
+            est.info["quality"] = _quality(q[0][i])
+        out.append(est)
+    return out
 
 
 def _pending(ws: VPWorkspace, s: _Setup, quality: bool = False) -> list[PendingVP]:
@@ -242,23 +254,36 @@ def _quality(f: np.ndarray):
         return VPQuality(0.0, None, None, 0)
     a, b, d = f[_kv.Q_COV:_kv.Q_COV + 3]
     cov = None if np.isnan(a) else np.array([[a, b], [b, d]])
-    return quality_of(f[_kv.Q_X:_kv.Q_X + 7].copy(), cov, int(f[_kv.Q_N]))
+    return quality_of(f[_kv.Q_X:_kv.Q_X + 7], cov, int(f[_kv.Q_N]))
+
+
+def _pixel_point(v: list, centre: tuple, scale: float) -> np.ndarray:
+    """A normalised homogeneous point ``v`` (Hartley's ``centre``, ``scale``) as homogeneous
+    pixels of unit norm, W >= 0 (the first non-zero of X, Y positive when W == 0): what
+    ``vpaccel.vp._pixels_of`` gives (within rounding), in Python floats (faster for one
+    point than numpy calls)."""
+    X, Y, W = scale * v[0] + centre[0] * v[2], scale * v[1] + centre[1] * v[2], v[2]
+    norm = math.sqrt(X * X + Y * Y + W * W)
+    X, Y, W = X / norm, Y / norm, W / norm
+    lead = W if W != 0 else (X if X != 0 else Y)
+    return np.array([-X, -Y, -W] if lead < 0 else [X, Y, W])
 
 
 def _estimate(rec: np.ndarray, inliers: np.ndarray, s: _Setup) -> VPEstimate:
     """The host's VPEstimate of a device record (the same fields as vp_robust's)."""
     if rec[_kv.R_STATUS] == 0:
         return VPEstimate(None, None, np.zeros(len(inliers), dtype=bool), 0.0, method="robust")
-    vp_h = _pixels_of(rec[1:4], s.centre, s.scale)
+    r = rec.tolist()
+    c = (float(s.centre[0]), float(s.centre[1]))
+    vp_h = _pixel_point(r[1:4], c, s.scale)
     vp, at_inf = _to_pixel_point(vp_h)
-    n_found = int(rec[_kv.R_N_FOUND])
-    found = rec[_kv.RECORD:_kv.RECORD + 4 * n_found].reshape(n_found, 4)
-    sigma = float(rec[_kv.R_SIGMA])
-    info = {"score": float(rec[_kv.R_SCORE]), "pair": (int(rec[_kv.R_PAIR_I]), int(rec[_kv.R_PAIR_J])),
-            "n_inliers": int(rec[_kv.R_N_IN]), "share": float(rec[_kv.R_SHARE]),
-            "spread": float(rec[_kv.R_SPREAD]), "scale": float(rec[_kv.R_SCALE]),
-            "dominant": [(_pixels_of(f[:3], s.centre, s.scale), float(f[3])) for f in found]}
-    return VPEstimate(vp, vp_h, inliers, float(rec[_kv.R_CONF]), sigma if sigma >= 0 else None, None, at_inf,
+    n_found = int(r[_kv.R_N_FOUND])
+    found = [r[_kv.RECORD + 4 * k:_kv.RECORD + 4 * k + 4] for k in range(n_found)]
+    sigma = r[_kv.R_SIGMA]
+    info = {"score": r[_kv.R_SCORE], "pair": (int(r[_kv.R_PAIR_I]), int(r[_kv.R_PAIR_J])),
+            "n_inliers": int(r[_kv.R_N_IN]), "share": r[_kv.R_SHARE], "spread": r[_kv.R_SPREAD],
+            "scale": r[_kv.R_SCALE], "dominant": [(_pixel_point(f, c, s.scale), f[3]) for f in found]}
+    return VPEstimate(vp, vp_h, inliers, r[_kv.R_CONF], sigma if sigma >= 0 else None, None, at_inf,
                       "robust", info=info)
 
 
