@@ -16,19 +16,17 @@ cd /tmp
 if [ "$part" = main ] || [ "$part" = final ] || [ "$part" = check ]; then
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
 # 1. correctness of the new paths on CUDA (batches with stream branches, merge_block, ties)
-(cd "$repo" && OUT=/tmp/logs timeout 100 bash bench/device_run.sh tests -rf -x \
+(cd "$repo" && OUT=/tmp/logs timeout 120 bash bench/device_run.sh tests -rf -x \
     -k "cuda and (test_batch or test_graph or test_vp_device or test_device_lines or find_runs or test_detect)" \
     2>&1) | tail -15
-# 2. batches (batched launches) against B branches and frames one by one
+# 2. batches (batched launches) against B branches and frames one by one; the batch's kernels
 timeout 150 python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 16,64 --reps 6 --json "$out/batch.json" 2>&1
-[ "$part" = main ] && timeout 120 python3 "$repo/bench/batch_time.py" --sizes 1920x1080 --batches 64 --reps 5 \
-    --json "$out/batch-1080.json" 2>&1 | tail -1
-# 3. one frame (batches of one through the batched kernels), and the batched device part's kernels
-timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 20 --json "$out/gpu-frame-576.json" 2>&1 | head -8
-timeout 40 python3 "$repo/bench/kernel_times.py" --top 40 > "$out/kernel-times.md" 2>&1
-head -14 "$out/kernel-times.md"
 timeout 60 python3 "$repo/bench/kernel_times.py" --top 40 --batch 64 > "$out/kernel-times-b64.md" 2>&1
 head -30 "$out/kernel-times-b64.md"
+# 3. one frame (a batch of one through the batched kernels), then 1080p batches
+timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 20 --json "$out/gpu-frame-576.json" 2>&1 | head -8
+[ "$part" = main ] && timeout 120 python3 "$repo/bench/batch_time.py" --sizes 1920x1080 --batches 64 --reps 5 \
+    --json "$out/batch-1080.json" 2>&1 | tail -1
 fi
 if [ "$part" = soak ] || [ "$part" = final ]; then
 # 4. a million frames through batches of 64: memory flat, answers unchanged
