@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # A device run for batches (issue 8, deliverable 4) and the changes since the last H100 run,
-# most telling first; results under $OUT. Usage: bash bench/device_batch.sh [main|soak|final|check]
+# most telling first; results under $OUT. Usage: bash bench/device_batch.sh [main|soak|final|check|quick]
 # (main: about 5 minutes; soak: a million frames through batches of 64, about 3-5 minutes;
-# check: the CUDA tests, the 576x324 frame and batch tables, kernel times; final: check + soak)
+# check: the CUDA tests, the 576x324 frame and batch tables, kernel times; final: check + soak;
+# quick: the batch tests, B = 64 at 576x324 and its kernels, about 2 minutes)
 set -uo pipefail
 part=${1:-main}
 out=${OUT:-/tmp/out}; mkdir -p "$out"
@@ -27,6 +28,13 @@ head -30 "$out/kernel-times-b64.md"
 timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 20 --json "$out/gpu-frame-576.json" 2>&1 | head -8
 [ "$part" = main ] && timeout 120 python3 "$repo/bench/batch_time.py" --sizes 1920x1080 --batches 64 --reps 5 \
     --json "$out/batch-1080.json" 2>&1 | tail -1
+fi
+if [ "$part" = quick ]; then
+# the least that tells: the batched chain's CUDA tests, B = 64 against B branches, its kernels
+(cd "$repo" && OUT=/tmp/logs timeout 100 bash bench/device_run.sh tests -rf -x -k "cuda and test_batch" 2>&1) | tail -6
+timeout 100 python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 --json "$out/batch.json" 2>&1
+timeout 60 python3 "$repo/bench/kernel_times.py" --top 30 --batch 64 > "$out/kernel-times-b64.md" 2>&1
+head -24 "$out/kernel-times-b64.md"
 fi
 if [ "$part" = soak ] || [ "$part" = final ]; then
 # 4. a million frames through batches of 64: memory flat, answers unchanged
