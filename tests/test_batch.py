@@ -169,3 +169,18 @@ def test_a_batch_larger_than_the_device_holds_runs_in_chunks_that_fit(monkeypatc
     monkeypatch.setattr(detector, "_available_bytes", lambda device: int(2.6 * one / 0.8))
     _same(det.detect_batch(frames), want)  # room for two frames: chunks of one, alternating
     assert sorted(det._batched) == [(0, 1), (1, 1)]
+
+
+@pytest.mark.parametrize("shape", [(648, 1152, 3), (400, 720, 3), (270, 720)], ids=["2x", "1.25x", "gray 1.25x"])
+def test_frames_larger_than_the_working_size_are_resized_in_the_batch(shape):
+    """Frames wider than the working width shrink on the device, all B in one launch (the
+    2x2 and the general area kernels; colour and gray): the same detections as ``detect``."""
+    cam = Camera.ardrone2(shape[1], shape[0])
+    frames = [render_frame(Corridor(seed=7 + i), cam, Pose(x=1.5 + i, z=1.1, yaw=0.05 * i), device="cpu",
+                           supersample=1).image for i in range(2)]
+    if len(shape) == 2:
+        frames = [f.mean(axis=2).astype(np.uint8) for f in frames]
+    plain = Detector(shape, device="cpu", backend="warp", graph=False)
+    det = Detector(shape, device="cpu", backend="warp", graph=True)
+    assert det.work_shape != shape[:2]
+    _same(det.detect_batch(np.stack(frames)), [plain.detect(f) for f in frames])
