@@ -22,7 +22,8 @@ from . import hough as _hough
 from . import imgproc as _ops
 from . import segments as _segments
 from .devices import capture_launch, init, is_warp_array
-from .stages import SEGMENT_VP_ARGS, Preset, State, _hough_stage, _peak_args, _segments_of, _vp, on_device, segment_options
+from .stages import (SEGMENT_VP_ARGS, Preset, State, _hough_stage, _peak_args, _segments_of, _vp, on_device,
+                     segment_options)
 
 __all__ = ["STAGE_FUNCTIONS", "BatchGraph", "BatchedGraph", "FrameGraph", "Workspace", "batch_device_part", "batched"]
 

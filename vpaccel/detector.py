@@ -494,35 +494,31 @@ class Detector:
 
         with self._lock:
             self._complete_pending()
-            step = self._batch_step(n)
-            if batched(self.preset):
-                return self._detect_batched(frames, whole, min(n, step))
-            self._batch_workspaces(n if n <= step else 2 * step)
-            out: list[Detection] = []
-            pending = None
-            for k, i in enumerate(range(0, n, step)):
-                j = min(n, i + step)
-                states = self._launch_batch(whole[i:j] if whole is not None else frames[i:j], (k % 2) * step)
-                if pending is not None:
-                    out += self._finish_batch(pending)  # beside this chunk's device part
-                pending = states
-            return out + self._finish_batch(pending)
+            step = min(n, self._batch_step(n))
+            if batched(self.preset):  # a workspace of a chunk's frames; two, alternating, for more chunks
+                sets = 1 if n <= step else 2
+                return self._pipelined(frames, whole, step,
+                                       lambda k, c, fs: (self._batched_graph(k % sets, step, c), fs),
+                                       lambda pending: self._finish_batched(*pending))
+            self._batch_workspaces(n if n <= step else 2 * step)  # (B branches: a workspace a frame)
+            return self._pipelined(frames, whole, step, lambda k, c, fs: self._launch_batch(c, (k % 2) * step),
+                                   self._finish_batch)
 
-    def _detect_batched(self, frames: list, whole: Any, chunk: int) -> list[Detection]:
-        """``detect_batch`` for a preset of batched launches (:class:`~vpaccel._warp_stages.BatchedGraph`):
-        chunks of ``chunk`` frames on one workspace of that batch (two, alternating, when
-        there are more chunks), each chunk's host part beside the next one's device part."""
-        n = len(frames)
-        sets = 1 if n <= chunk else 2
+    @staticmethod
+    def _pipelined(frames: list, whole: Any, step: int, launch, finish) -> list[Detection]:
+        """The frames in chunks of ``step``: ``launch(k, chunk, frames)`` uploads chunk k
+        (``whole``'s rows where the batch is one array) and queues its device part, and
+        returns what ``finish`` turns into its detections; each chunk's host part runs
+        beside the next chunk's device part."""
         out: list[Detection] = []
         pending = None
-        for k, i in enumerate(range(0, n, chunk)):
-            j = min(n, i + chunk)
-            g = self._batched_graph(k % sets, chunk, whole[i:j] if whole is not None else frames[i:j])
+        for k, i in enumerate(range(0, len(frames), step)):
+            j = min(len(frames), i + step)
+            launched = launch(k, whole[i:j] if whole is not None else frames[i:j], frames[i:j])
             if pending is not None:
-                out += self._finish_batched(*pending)  # beside this chunk's device part
-            pending = (g, frames[i:j])
-        return out + self._finish_batched(*pending)
+                out += finish(pending)  # beside this chunk's device part
+            pending = launched
+        return out + finish(pending)
 
     def _batched_graph(self, slot: int, chunk: int, frames: Any):
         """The graph of workspace set ``slot`` for chunks of ``chunk`` frames (captured on

@@ -365,7 +365,8 @@ def packed_arrays(specs: dict, device, batch: int | None = None) -> tuple[Any, d
         size += -(-int(np.prod(shape, dtype=np.int64)) * wp.types.type_size_in_bytes(dtype) // 16) * 16
     size = max(16, size)
     base = wp.zeros(size * (batch or 1), dtype=wp.uint8, device=device)
-    return base, {name: _packed_view(base, off, shape, dtype, size, batch) for name, (off, shape, dtype) in layout.items()}
+    return base, {name: _packed_view(base, off, shape, dtype, size, batch)
+                  for name, (off, shape, dtype) in layout.items()}
 
 
 def _packed_view(base: Any, offset: int, shape: tuple, dtype: Any, block: int, batch: int | None) -> Any:

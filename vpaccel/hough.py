@@ -405,8 +405,8 @@ def _no_gradients(device):
     """Empty (gx, gy, grads) placeholders for a compaction without gradients, one set per device."""
     hit = _empty_gradients.get(device.alias)
     if hit is None:  # (a batch of one empty frame)
-        hit = (wp.empty((1, 0, 0), dtype=wp.float32, device=device), wp.empty((1, 0, 0), dtype=wp.float32, device=device),
-               wp.empty((1, 0), dtype=wp.vec2f, device=device))
+        hit = (wp.empty((1, 0, 0), dtype=wp.float32, device=device),
+               wp.empty((1, 0, 0), dtype=wp.float32, device=device), wp.empty((1, 0), dtype=wp.vec2f, device=device))
         _empty_gradients[device.alias] = hit
     return hit
 
@@ -641,14 +641,10 @@ def _dual_ws(pts, cnt, grd, on_warp: bool, geo: DualGeometry, sin2, ws: HoughWor
         raise TypeError("`points` with a `workspace` must be Warp arrays (from compact_edges(..., workspace=))")
     if ws.geometry != geo:
         raise ValueError(f"`workspace` holds the dual geometry {ws.geometry}; the arguments give {geo}")
-    _one_frame(ws)
-    if pts is ws.points0 and (grd is None or grd is ws.grads0):  # the workspace's own list (a detector)
-        _votes_batch(ws, sin2, cnt if is_warp_array(cnt) else None, _launch_size(pts, cnt))
-    else:
-        for acc in ws.acc:
-            acc.zero_()
-        _launch_dual(pts, _count_array(Io(ws.device, False), cnt), geo, ws.acc0[0], ws.acc0[1], _launch_size(pts, cnt),
-                     grads=grd if sin2 is not None else None, sin2=sin2)
+    for acc in _one_frame(ws).acc:
+        acc.zero_()
+    _launch_dual(pts, _count_array(Io(ws.device, False), cnt), geo, ws.acc0[0], ws.acc0[1], _launch_size(pts, cnt),
+                 grads=grd if sin2 is not None else None, sin2=sin2)
     return DualVotes(ws.acc0[0], ws.acc0[1], geo)
 
 
