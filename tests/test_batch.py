@@ -7,6 +7,8 @@ after the capture."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -184,3 +186,26 @@ def test_frames_larger_than_the_working_size_are_resized_in_the_batch(shape):
     det = Detector(shape, device="cpu", backend="warp", graph=True)
     assert det.work_shape != shape[:2]
     _same(det.detect_batch(np.stack(frames)), [plain.detect(f) for f in frames])
+
+
+def test_a_device_that_refuses_the_batch_vp_kernels_falls_back_to_the_host(monkeypatch, frames):
+    """A launch error of the batched device VP: one warning, then the host VP for every
+    frame of the batch, the same answers as ``detect`` with the host VP."""
+    from vpaccel import vp_device
+
+    def refuse(*a, **k):
+        raise RuntimeError("too many resources requested for launch")
+
+    monkeypatch.setattr(vp_device, "segments_vp_batch", refuse)
+    monkeypatch.setattr(vp_device, "segments_vp", refuse)
+    plain = Detector(SHAPE, device="cpu", backend="warp", graph=False)
+    with pytest.warns(RuntimeWarning, match="VP could not run on the device"):
+        want = [plain.detect(f) for f in frames[:3]]
+    det = Detector(SHAPE, device="cpu", backend="warp", graph=True)
+    with pytest.warns(RuntimeWarning, match="VP could not run on the device"):
+        _same(det.detect_batch(frames[:3]), want)
+    g = det._batched[0, 3]
+    assert g.ws.vp is None and g.vps is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no second warning: the host VP from now on
+        _same(det.detect_batch(frames[:3]), want)

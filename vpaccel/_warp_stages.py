@@ -204,16 +204,18 @@ def _vp_on_device(st: State) -> bool:
     return ws is not None and ws.vp is not None and st.camera is None
 
 
-def _segments_vp(st: State, defer: bool = False):
-    """The device VP of the workspace's segments; if the device refuses its kernels (a
+def _segments_vp(st: State, defer: bool = False, batch: bool = False):
+    """The device VP of the workspace's segments (``batch``: of every frame of a batched
+    workspace, ``vp_device.segments_vp_batch``); if the device refuses its kernels (a
     launch error: the solve's block needs more resources than a device offers), the
     detector warns once and keeps the host VP from then on (None is returned)."""
-    from .vp_device import segments_vp
+    from .vp_device import segments_vp, segments_vp_batch
 
     ws = st.buffers
+    args = dict(image_shape=st.frame.shape[:2], workspace=ws.vp, work_scale=st.work_shape[1] / st.frame.shape[1],
+                **SEGMENT_VP_ARGS)
     try:
-        return segments_vp(ws.segments, image_shape=st.frame.shape[:2], workspace=ws.vp, defer=defer,
-                           work_scale=st.work_shape[1] / st.frame.shape[1], **SEGMENT_VP_ARGS)
+        return segments_vp_batch(ws.segments, **args) if batch else segments_vp(ws.segments, defer=defer, **args)
     except RuntimeError as exc:
         ws.vp = None
         warnings.warn(f"{ws.frame.device}: the VP could not run on the device ({exc}); it runs on the host",
@@ -474,8 +476,6 @@ def batch_device_part(ws: Workspace, st: State, vp: bool) -> tuple:
     kernels as a single frame's. The segments' and (with ``vp``) the device VP's
     read-backs are queued at the end: returns the frames' PendingSegments and PendingVP
     (None without ``vp``); capturable."""
-    from .vp_device import segments_vp_batch
-
     p = st.preset
     src = ws.frame
     if ws.small is not None:
@@ -493,14 +493,8 @@ def batch_device_part(ws: Workspace, st: State, vp: bool) -> tuple:
     seg = _segments.device_segments(dl, pts, st.work_shape, workspace=ws.segments, **segment_options(st, ws.gx, ws.gy))
     if not vp or ws.vp is None:
         return seg, None
-    try:
-        return seg, segments_vp_batch(ws.segments, image_shape=st.frame.shape[:2], workspace=ws.vp,
-                                      work_scale=st.work_shape[1] / st.frame.shape[1], **SEGMENT_VP_ARGS)
-    except RuntimeError as exc:  # as _segments_vp: the device refuses the solve's block
-        ws.vp = None
-        warnings.warn(f"{ws.frame.device}: the VP could not run on the device ({exc}); it runs on the host",
-                      RuntimeWarning, stacklevel=2)
-        return seg, None
+    batch_state = State(p, st.frame, st.work_shape, camera=None, device=st.device, buffers=ws)
+    return seg, _segments_vp(batch_state, batch=True)
 
 
 #: The Warp implementation of each stage of :data:`vpaccel.stages.STAGES`, by name.
