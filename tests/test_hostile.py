@@ -539,7 +539,8 @@ def test_regression_frames_decoded_from_a_damaged_frame_are_damaged(tmp_path, fr
             if seen and f.image is not None and not np.array_equal(f.image, ref.image):
                 named += f.damaged is not None
                 missed += f.damaged is None
-    # FFmpeg decodes with frame threads, so the complaint can land a frame or two away from
-    # the frame it is about: a few changed frames may pass unnamed (0-4 of ~35 seen). Before
-    # the fix most of them did (207 of 258 in the hostile run).
-    assert named > 10 and missed * 4 < named, (named, missed)
+    # FFmpeg decodes with one thread (vpaccel.io._open_capture), so that a complaint comes
+    # during the read of the frame it is about: every changed frame is named. Before the fix
+    # most of them passed (207 of 258 in the hostile run); with FFmpeg's frame threads 4-10
+    # of ~30 still did, a different number every run (2026-12-22).
+    assert named > 10 and missed == 0, (named, missed)

@@ -451,7 +451,10 @@ def _open_capture(src: Source, tap: _StderrTap, timeout_s: float):
     import cv2
 
     ms = int(max(1.0, timeout_s * 1000))
-    params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms]
+    # one decoding thread: FFmpeg's frame threads log a damaged frame's complaint while
+    # later frames are read, or between reads (untapped), so that frames decoded from it
+    # passed as clean (2026-12-22: 4-10 of ~30 changed frames, varying from run to run)
+    params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms, cv2.CAP_PROP_N_THREADS, 1]
     api = cv2.CAP_FFMPEG if src.kind == "stream" else cv2.CAP_ANY
     cap, said = tap.call(cv2.VideoCapture, src.target, api, params, interruptible=src.live)
     if cap.isOpened():
