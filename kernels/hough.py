@@ -80,43 +80,6 @@ def _vote(acc: wp.array2d(dtype=wp.int32), j: int, b: int):
         wp.atomic_add(acc, j, b, 1)
 
 
-@wp.kernel
-def vote_dual(
-    points_b: wp.array2d(dtype=wp.vec2i),
-    count_b: wp.array2d(dtype=wp.int32),
-    slopes: int,
-    step: int,
-    centre_shallow: int,
-    centre_steep: int,
-    offset_shallow: int,
-    offset_steep: int,
-    stride: int,
-    acc_shallow_b: wp.array3d(dtype=wp.int32),
-    acc_steep_b: wp.array3d(dtype=wp.int32),
-):
-    # batched: frame f's points (B, N), count (B, k) (its first element) and accumulators
-    # (B, 2K + 1, n); launch dim (B, stride, 2, chunks): thread t votes for the points
-    # t, t + stride, ... below the count (a launch sized by a capacity stays small)
-    f, t, space, chunk = wp.tid()
-    points = points_b[f]
-    count = count_b[f]
-    acc_shallow = acc_shallow_b[f]
-    acc_steep = acc_steep_b[f]
-    n = _n_valid(points, count)
-    j0 = chunk * RUN
-    j1 = wp.min(j0 + RUN, 2 * slopes + 1)
-    i = t
-    while i < n:
-        p = points[i]
-        if space == 0:
-            for j in range(j0, j1):
-                _vote(acc_shallow, j, _dual_bin(p[0], p[1], j - slopes, slopes, step, centre_shallow, offset_shallow))
-        else:
-            for j in range(j0, j1):
-                _vote(acc_steep, j, _dual_bin(p[1], p[0], j - slopes, slopes, step, centre_steep, offset_steep))
-        i += stride
-
-
 @wp.func
 def _gate(gu: float, gv: float, k: int, slopes: int, sin2: float) -> bool:
     # |g . (K, k)|^2 <= sin^2(delta) |g|^2 |(K, k)|^2, float32, un-fused (numpy replays it)
@@ -127,7 +90,7 @@ def _gate(gu: float, gv: float, k: int, slopes: int, sin2: float) -> bool:
 
 
 @wp.kernel
-def vote_dual_gated(
+def vote_dual(
     points_b: wp.array2d(dtype=wp.vec2i),
     grads_b: wp.array2d(dtype=wp.vec2f),
     count_b: wp.array2d(dtype=wp.int32),
@@ -137,32 +100,42 @@ def vote_dual_gated(
     centre_steep: int,
     offset_shallow: int,
     offset_steep: int,
+    gated: int,
     sin2: wp.float32,
     stride: int,
     acc_shallow_b: wp.array3d(dtype=wp.int32),
     acc_steep_b: wp.array3d(dtype=wp.int32),
 ):
-    # batched and strided as vote_dual
+    # batched: frame f's points (B, N), count (B, k) (its first element) and accumulators
+    # (B, 2K + 1, n); launch dim (B, stride, 2, chunks): thread t votes for the points
+    # t, t + stride, ... below the count (a launch sized by a capacity stays small). With
+    # ``gated`` a point votes only for the slopes that pass its gradient's gate (``grads_b``
+    # (B, N)); without, ``grads_b`` is not read (a placeholder of one empty frame).
     f, t, space, chunk = wp.tid()
     points = points_b[f]
-    grads = grads_b[f]
     count = count_b[f]
     acc_shallow = acc_shallow_b[f]
     acc_steep = acc_steep_b[f]
+    fg = int(0)  # (the placeholder's one frame without a gate)
+    if gated != 0:
+        fg = f
+    grads = grads_b[fg]
     n = _n_valid(points, count)
     j0 = chunk * RUN
     j1 = wp.min(j0 + RUN, 2 * slopes + 1)
     i = t
     while i < n:
         p = points[i]
-        g = grads[i]
+        g = wp.vec2f(0.0, 0.0)
+        if gated != 0:
+            g = grads[i]
         if space == 0:
             for j in range(j0, j1):
-                if _gate(g[0], g[1], j - slopes, slopes, sin2):
+                if gated == 0 or _gate(g[0], g[1], j - slopes, slopes, sin2):
                     _vote(acc_shallow, j,
                           _dual_bin(p[0], p[1], j - slopes, slopes, step, centre_shallow, offset_shallow))
         else:
             for j in range(j0, j1):
-                if _gate(g[1], g[0], j - slopes, slopes, sin2):
+                if gated == 0 or _gate(g[1], g[0], j - slopes, slopes, sin2):
                     _vote(acc_steep, j, _dual_bin(p[1], p[0], j - slopes, slopes, step, centre_steep, offset_steep))
         i += stride

@@ -402,7 +402,8 @@ _empty_gradients: dict = {}
 
 
 def _no_gradients(device):
-    """Empty (gx, gy, grads) placeholders for a compaction without gradients, one set per device."""
+    """Empty (gx, gy, grads) placeholders for a compaction or dual votes without gradients,
+    one set per device."""
     hit = _empty_gradients.get(device.alias)
     if hit is None:  # (a batch of one empty frame)
         hit = (wp.empty((1, 0, 0), dtype=wp.float32, device=device),
@@ -550,13 +551,13 @@ def _launch_dual(points, count, geo: DualGeometry, acc_shallow, acc_steep, n_lau
     stride = min(n_launch, _kh.VOTE_THREADS)
     dim = (points.shape[0], stride, 2, (geo.n_slopes + _kh.RUN - 1) // _kh.RUN)
     dev = points.device
-    geom = [geo.slopes, geo.step, geo.centre(0), geo.centre(1), geo.offset(0), geo.offset(1)]
-    if grads is None:
-        wp.launch(_kh.vote_dual, dim=dim, inputs=[points, count, *geom, stride], outputs=[acc_shallow, acc_steep],
-                  device=dev)
-    else:
-        wp.launch(_kh.vote_dual_gated, dim=dim, inputs=[points, grads, count, *geom, float(sin2), stride],
-                  outputs=[acc_shallow, acc_steep], device=dev)
+    gated = grads is not None
+    if not gated:
+        grads = _no_gradients(dev)[2]
+    wp.launch(_kh.vote_dual, dim=dim,
+              inputs=[points, grads, count, geo.slopes, geo.step, geo.centre(0), geo.centre(1), geo.offset(0),
+                      geo.offset(1), int(gated), float(sin2) if gated else 0.0, stride],
+              outputs=[acc_shallow, acc_steep], device=dev)
 
 
 def hough_dual(points: Any, shape: Any, *, count: Any = None, grads: Any = None,
