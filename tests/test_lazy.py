@@ -1,4 +1,4 @@
-"""Import discipline: ``import vpaccel`` loads neither Warp nor OpenCV, the OpenCV/numpy
+"""Import discipline: ``import vpaccel`` loads neither Warp nor OpenCV nor numba, the OpenCV/numpy
 twins never import Warp, and the Warp side's host steps use the public ops' defaults."""
 
 from __future__ import annotations
@@ -24,10 +24,10 @@ def _run(code: str, **env) -> subprocess.CompletedProcess:
                               env={**os.environ, **env}, timeout=120, cwd=cwd)
 
 
-def test_import_loads_no_warp_no_cv2_and_prints_nothing():
+def test_import_loads_no_warp_no_cv2_no_numba_and_prints_nothing():
     r = _run("""
         import sys, vpaccel
-        print(sorted(m for m in ("warp", "cv2") if m in sys.modules))
+        print(sorted(m for m in ("warp", "cv2", "numba") if m in sys.modules))
     """)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]"
