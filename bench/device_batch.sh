@@ -3,7 +3,8 @@
 # most telling first; results under $OUT. Usage: bash bench/device_batch.sh [main|soak|final|check|quick]
 # (main: about 5 minutes; soak: a million frames through batches of 64, about 3-5 minutes;
 # check: the CUDA tests, the 576x324 frame and batch tables, kernel times; final: check + soak;
-# quick: the batch tests, B = 64 at 576x324 and its kernels, about 2 minutes)
+# quick: the batch tests, B = 64 at 576x324 and its kernels, about 2 minutes;
+# s7: quick, then the soak, the parity run and one frame, most telling first, about 6-9 minutes)
 set -uo pipefail
 part=${1:-main}
 out=${OUT:-/tmp/out}; mkdir -p "$out"
@@ -29,16 +30,22 @@ timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 20 --json "
 [ "$part" = main ] && timeout 120 python3 "$repo/bench/batch_time.py" --sizes 1920x1080 --batches 64 --reps 5 \
     --json "$out/batch-1080.json" 2>&1 | tail -1
 fi
-if [ "$part" = quick ]; then
+if [ "$part" = quick ] || [ "$part" = s7 ]; then
 # the least that tells: the batched chain's CUDA tests, B = 64 against B branches, its kernels
 (cd "$repo" && OUT=/tmp/logs timeout 100 bash bench/device_run.sh tests -rf -x -k "cuda and test_batch" 2>&1) | tail -6
 timeout 100 python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 --json "$out/batch.json" 2>&1
 timeout 60 python3 "$repo/bench/kernel_times.py" --top 30 --batch 64 > "$out/kernel-times-b64.md" 2>&1
 head -24 "$out/kernel-times-b64.md"
 fi
-if [ "$part" = soak ] || [ "$part" = final ]; then
+if [ "$part" = soak ] || [ "$part" = final ] || [ "$part" = s7 ]; then
 # 4. a million frames through batches of 64: memory flat, answers unchanged
 timeout 360 python3 "$repo/bench/soak.py" --frames 1000000 --device cuda --api batch --batch 128 --chunk 64 --on-device --every 50000 \
     --progress --json "$out/soak-batch.json" --md "$out/soak-batch.md" > /dev/null 2> "$out/soak-progress.txt"
 tail -3 "$out/soak-progress.txt"; cat "$out/soak-batch.md" 2>/dev/null
+fi
+if [ "$part" = s7 ]; then
+# 5. parity of the batched kernels (a frame is a batch of one) against the OpenCV/numpy twins
+timeout 150 python3 "$repo/bench/parity.py" --frames 1000 --json "$out/parity-1000.json" --md "$out/parity-1000.md" \
+    > /dev/null 2>&1; tail -12 "$out/parity-1000.md" 2>/dev/null
+timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324,1920x1080 --reps 20 --json "$out/gpu-frame.json" 2>&1 | head -12
 fi
