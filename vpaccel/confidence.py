@@ -179,20 +179,22 @@ def vp_quality(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool =
 
 
 def quality_of(x: np.ndarray, cov: np.ndarray | None, n_support: int, *, model: dict | None = None) -> VPQuality:
-    """The calibrated :class:`VPQuality` of a feature vector ``x`` and covariance ``cov``
-    (:func:`features`'s, or the device's: ``vpaccel.vp_device``). In Python floats (a
+    """The calibrated :class:`VPQuality` of a feature vector ``x`` and 2x2 covariance ``cov``
+    (:func:`features`'s, or the device's: ``vpaccel.vp_device``; arrays or nested
+    sequences, None without). In Python floats (a
     frame's handful of numbers: faster than numpy calls, and the same arithmetic for a
     frame alone and for each frame of a batch)."""
     m = MODEL if model is None else model
     w = _WEIGHTS if model is None else tuple(float(v) for v in m["weights"])
     z = 0.0
-    for xj, wj in zip(np.asarray(x, np.float64).tolist(), w):
+    for xj, wj in zip(x if type(x) is list else np.asarray(x, np.float64).tolist(), w):
         z += xj * wj
     p = 1.0 / (1.0 + math.exp(-min(max(z, -40.0), 40.0)))
     if cov is None:
         return VPQuality(p, None, None, int(n_support))
     f2 = float(m["sigma_factor"]) ** 2
-    a, b, d = float(cov[0, 0]) * f2, float(cov[0, 1]) * f2, float(cov[1, 1]) * f2
+    (a, b), (_, d) = np.asarray(cov, np.float64).tolist()
+    a, b, d = a * f2, b * f2, d * f2
     sigma = math.sqrt(max(_eig2(a, b, d)[1], 0.0))
     return VPQuality(p, sigma, np.array([[a, b], [b, d]]), int(n_support))
 

@@ -250,10 +250,11 @@ def _quality(f: np.ndarray):
     """The calibrated confidence of the device's features (vpaccel.confidence.quality_of)."""
     from .confidence import VPQuality, quality_of
 
+    f = f.tolist()  # (Python floats: a handful of numbers)
     if f[_kv.Q_N] < 0:
         return VPQuality(0.0, None, None, 0)
     a, b, d = f[_kv.Q_COV:_kv.Q_COV + 3]
-    cov = None if np.isnan(a) else np.array([[a, b], [b, d]])
+    cov = None if math.isnan(a) else ((a, b), (b, d))
     return quality_of(f[_kv.Q_X:_kv.Q_X + 7], cov, int(f[_kv.Q_N]))
 
 
