@@ -11,17 +11,14 @@ change a result (``tests/test_cpu_path.py`` checks each against brute force):
   fixed by the kernel's float32 test on a few slopes about each end (:func:`_gate_ranges`);
   for integer gradients (Sobel of 8-bit images) the intervals come from a table of every
   ``(|g_u|, |g_v|) <= 1020`` per gate, filled from that function on first use, the signs by
-  the gate's exact symmetry (:func:`_gate_lookup`);
-  the bins come from a per-geometry table (``S | K``), both spaces in one pass;
-* :func:`hough_lines` keeps no dense accumulators for few votes: the sorted flat votes
-  give the voted cells and their counts, written into a padded per-thread scratch
-  accumulator where the window test and the 3x3 neighbourhoods of the few cells over the
-  threshold are read; many votes (real photos, most renders) are counted into dense
-  padded int16 accumulators (``np.add.at`` of a typed one: numpy's indexed fast path),
-  read the same way, or by a compiled counter handed to
-  this module (``_COUNTER``, :mod:`vpaccel.cpu_votes`; this module never imports Warp);
-* :func:`hough_peaks` tests the window only on the cells over the threshold (a float32
-  dilation prunes them first when there are many);
+  the gate's exact symmetry (:func:`_gate_lookup`, a compiled loop);
+* :func:`hough_lines` counts the votes of each interval into padded int16 accumulators
+  (int32 from 2^15 points) in a compiled loop that lists the cells as their count reaches
+  the threshold (:mod:`._hough_loops`, numba, imported on first use; or a compiled counter
+  handed to this module, ``_COUNTER``, :mod:`vpaccel.cpu_votes`: this module never imports
+  Warp); the bins are the per-geometry table's formula (``S | K``), both spaces in one pass;
+* :func:`hough_peaks` and the chain test the window only on the cells over the threshold,
+  in a compiled loop, the accumulator held in a zero border;
 * refinement: the float64 inlier tests on candidate pairs only (found in float32 with a
   slack, reused while a line moves less than a margin), exact integer moments;
 * polar votes: blocks of angles of cache size.
@@ -33,7 +30,6 @@ from __future__ import annotations
 
 import functools
 import math
-import threading
 from typing import Any
 
 import cv2
@@ -322,54 +318,62 @@ def _gate_update(codes: np.ndarray, done: np.ndarray, missing: np.ndarray, K: in
 
 def _gate_lookup(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: float):
     """:func:`_gate_ranges` by the gate's look-up table when every gradient is an integer
-    of at most ``_GATE_MAX`` (else computed). The float32 gate is symmetric: ``(-g_u,
-    -g_v)`` passes the slopes of ``(g_u, g_v)``, and ``(g_u, -g_v)`` their negatives (IEEE
-    negation is exact), so the table holds ``(|g_u|, |g_v|)`` only. Empty intervals may
-    come as ``klo = khi + 1`` other than ``(0, -1)``."""
-    au, av = np.abs(gu), np.abs(gv)
-    with np.errstate(invalid="ignore"):
-        fits = (np.maximum(au, av) <= _GATE_MAX) & (np.rint(au) == au) & (np.rint(av) == av)
-    if K >= 32767 or not fits.all():
+    of at most ``_GATE_MAX`` (else computed), in a compiled loop. The float32 gate is
+    symmetric: ``(-g_u, -g_v)`` passes the slopes of ``(g_u, g_v)``, and ``(g_u, -g_v)``
+    their negatives (IEEE negation is exact), so the table holds ``(|g_u|, |g_v|)`` only.
+    Empty intervals may come as ``klo = khi + 1`` other than ``(0, -1)``."""
+    if K >= 32767:
         return _gate_ranges(gu, gv, K, sin2, gate_deg)
+    from . import _hough_loops
+
     codes, done = _gate_table(K, sin2, gate_deg)
-    key = au.astype(np.intp) * (_GATE_MAX + 1) + av.astype(np.intp)
-    c = codes.take(key)
-    miss = np.flatnonzero(c < 0)
-    if miss.size:
-        _gate_update(codes, done, key[miss], K, sin2, gate_deg)
-        c[miss] = codes.take(key[miss])
-        miss = miss[c[miss] < 0]  # gradients the table cannot hold (none from Sobel)
-    lo = (c >> 16).astype(np.int64) - K
-    hi = (c & 0xFFFF).astype(np.int64) - (K + 1)
-    flip = ((gu < 0) != (gv < 0)) & (gu != 0) & (gv != 0)
-    klo, khi = np.where(flip, -hi, lo), np.where(flip, -lo, hi)
-    if miss.size:
-        mlo, mhi, pi, pk = _gate_ranges(gu[miss], gv[miss], K, sin2, gate_deg)
-        klo[miss], khi[miss] = mlo, mhi
-        return klo, khi, miss[pi], pk
+    fits, klo, khi, miss = _hough_loops.gate_intervals(gu, gv, codes, K, _GATE_MAX)
+    if not fits:
+        return _gate_ranges(gu, gv, K, sin2, gate_deg)
     none = np.zeros(0, np.int64)
+    if miss.size:  # cells not filled yet (the first frames)
+        gm, vm = gu[miss], gv[miss]
+        _gate_update(codes, done, np.abs(gm).astype(np.intp) * (_GATE_MAX + 1) + np.abs(vm).astype(np.intp),
+                     K, sin2, gate_deg)
+        _, klo[miss], khi[miss], again = _hough_loops.gate_intervals(gm, vm, codes, K, _GATE_MAX)
+        if again.size:  # gradients the table cannot hold (none from Sobel)
+            miss = miss[again]
+            mlo, mhi, pi, pk = _gate_ranges(gu[miss], gv[miss], K, sin2, gate_deg)
+            klo[miss], khi[miss] = mlo, mhi
+            return klo, khi, miss[pi], pk
     return klo, khi, none, none
+
+
+def _layout(geo: DualGeometry, pad: int):
+    """The sizes of both padded accumulators laid end to end (``Rp Cp`` cells each, ``Rp
+    = R + 2 pad``, ``Cp = C + 2 pad``) when their bins are a table's (the step ``S``
+    divides ``K``, int32 indices), else None."""
+    K, S = geo.slopes, geo.step
+    sizes = [(geo.shape(s)[0] + 2 * pad) * (geo.shape(s)[1] + 2 * pad) for s in (0, 1)]
+    if K % S or (geo.width + geo.height) * (2 * K + 1) > 1 << 22 or sum(sizes) >= 2**31 - 1:
+        return None
+    return sizes
 
 
 _TABLES: dict = {}
 
 
 def _bin_table(geo: DualGeometry, pad: int = 0) -> np.ndarray | None:
-    """Flat bins of both spaces when the step ``S`` divides ``K``, None otherwise (or when
-    big). The two accumulators are laid end to end, each with ``pad`` cells of border
-    (``Rp = R + 2 pad`` rows of ``Cp = C + 2 pad``): ``T[u, j] = base + (j + pad) Cp + pad +
-    (off - (j - K)(u' - u0)) // S`` with ``u' = u`` for the shallow space (table rows
-    ``u < W``) and ``u' = u - W`` for the steep one (``base = Rp (C0 + 2 pad)``); a vote's
-    index is ``T[u, j] + v K / S`` (``v K`` is then a multiple of ``S``)."""
-    K, S = geo.slopes, geo.step
-    J = 2 * K + 1
-    sizes = [(geo.shape(s)[0] + 2 * pad) * (geo.shape(s)[1] + 2 * pad) for s in (0, 1)]
-    if K % S or (geo.width + geo.height) * J > 1 << 22 or sum(sizes) >= 2**31 - 1:
+    """Flat bins of both spaces when :func:`_layout` applies, None otherwise. The two
+    accumulators are laid end to end, each with ``pad`` cells of border (``Rp = R + 2 pad``
+    rows of ``Cp = C + 2 pad``): ``T[u, j] = base + (j + pad) Cp + pad + (off - (j - K)(u' -
+    u0)) // S`` with ``u' = u`` for the shallow space (table rows ``u < W``) and ``u' = u -
+    W`` for the steep one (``base = Rp (C0 + 2 pad)``); a vote's index is ``T[u, j] + v K /
+    S`` (``v K`` is then a multiple of ``S``). The compiled counter evaluates the same
+    formula; the table is for a counter installed as ``_COUNTER``."""
+    sizes = _layout(geo, pad)
+    if sizes is None:
         return None
     key = (geo, pad)
     t = _TABLES.get(key)
     if t is None:
-        j = np.arange(J, dtype=np.int64)[None, :]
+        K, S = geo.slopes, geo.step
+        j = np.arange(2 * K + 1, dtype=np.int64)[None, :]
         parts = []
         for space, base in ((0, 0), (1, sizes[0])):
             U = geo.width if space == 0 else geo.height
@@ -406,7 +410,8 @@ def _both(pts, grads):
 
 def _vote_intervals(pts, grads, geo: DualGeometry, sin2, gate_deg):
     """Each (point, space) entry's row of the bin table, ``v K / S`` (int32) and its
-    passing slopes ``klo..khi`` (the gate's extra pairs ``pi``, ``pk`` apart)."""
+    passing slopes ``klo..khi``; the gate's extra (point, slope) pairs (none from Sobel
+    gradients) follow as entries of one slope each."""
     K = geo.slopes
     n = pts.shape[0]
     u, v, gu, gv = _both(pts, grads)
@@ -415,61 +420,41 @@ def _vote_intervals(pts, grads, geo: DualGeometry, sin2, gate_deg):
     vq = v.astype(np.int32) * np.int32(K // geo.step)
     if sin2 is None:
         full = np.full(2 * n, K, np.int64)
-        none = np.zeros(0, np.int64)
-        return row, vq, -full, full, none, none
-    return (row, vq) + tuple(_gate_lookup(gu, gv, K, sin2, gate_deg))
-
-
-def _votes_table(pts, grads, geo: DualGeometry, table, sin2, gate_deg, wide_at: float = 0.0) -> np.ndarray:
-    """Flat indices (both spaces end to end) of every vote, by the bin table: intp when
-    there are at least ``wide_at`` votes (to be counted: ``np.add.at`` and ``np.bincount``
-    convert int32 indices to intp first, ``bincount`` 1.9 against 1.2 ms for 540k votes),
-    else int32 (to be sorted)."""
-    K, J = geo.slopes, 2 * geo.slopes + 1
-    if sin2 is None:
-        row, vq = _vote_intervals(pts, grads, geo, sin2, gate_deg)[:2]
-        out = table.reshape(-1, J)[row]
-        out += vq[:, None]
-        return out.ravel()
-    row, vq, klo, khi, pi, pk = _vote_intervals(pts, grads, geo, sin2, gate_deg)
-    cnt = np.maximum(khi - klo + 1, 0)
-    total = int(cnt.sum())
-    csum = np.cumsum(cnt) - cnt
-    pos = np.repeat(row * J + (klo + K) - csum, cnt)  # intp: what take would convert int32 indices to
-    pos += np.arange(total)
-    flat = table.take(pos)
-    if total >= wide_at:  # the positions' array, no longer needed, takes the intp votes
-        flat = np.add(flat, np.repeat(vq, cnt), out=pos)
-    else:
-        flat += np.repeat(vq, cnt)
+        return row, vq, -full, full
+    klo, khi, pi, pk = _gate_lookup(gu, gv, K, sin2, gate_deg)
     if pi.size:
-        flat = np.concatenate([flat, _extra_votes(table, J, K, row, vq, pi, pk)])
-    return flat
-
-
-def _extra_votes(table, J: int, K: int, row, vq, pi, pk) -> np.ndarray:
-    """Flat indices of the gate's extra (point, slope) pairs (none from Sobel gradients)."""
-    extra = table.take(row[pi] * J + (pk + K))
-    extra += vq[pi]
-    return extra
+        return np.concatenate([row, row[pi]]), np.concatenate([vq, vq[pi]]), np.concatenate([klo, pk]), \
+            np.concatenate([khi, pk])
+    return row, vq, klo, khi
 
 
 #: A compiled vote counter, ``counter(table, row, vq, klo, khi, J, K, ncell, t)`` -> the
 #: counts of the padded accumulators and their cells with at least ``t`` votes (sorted),
-#: installed by :func:`vpaccel.cpu_votes.enable` (None: numpy counts them). This module
-#: never imports Warp; that one hands it a function.
+#: installed by :func:`vpaccel.cpu_votes.enable` (None: this module's numba loop counts
+#: them). This module never imports Warp; that one hands it a function.
 _COUNTER = None
 
 
-def _counted(pts, grads, geo: DualGeometry, table, sin2, gate_deg, ncell: int, t: int, counter):
-    """Every vote counted by ``counter`` into the padded accumulators (the gate's extra
-    pairs added here) and the cells over the threshold."""
-    K, J = geo.slopes, 2 * geo.slopes + 1
-    row, vq, klo, khi, pi, pk = _vote_intervals(pts, grads, geo, sin2, gate_deg)
-    acc, at = counter(table, row, vq, klo, khi, J, K, ncell, t)
-    if pi.size:
-        np.add.at(acc, _extra_votes(table, J, K, row, vq, pi, pk), 1)
-        at = np.flatnonzero(acc >= t)
+def _counted(pts, grads, geo: DualGeometry, pad: int, sin2, gate_deg, t: int):
+    """Every vote counted into the padded accumulators of :func:`_layout` (which must
+    apply; int16 counts when there are fewer than 2^15 points: a cell has at most one vote
+    per point, else int32) and the cells with at least ``t`` votes, ascending (none for
+    ``t < 1``): by the compiled loop (:func:`._hough_loops.count_votes`, the bin table's
+    formula), or by ``_COUNTER`` when one is installed."""
+    K = geo.slopes
+    (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
+    cp0, cp1 = C0 + 2 * pad, C1 + 2 * pad
+    n0 = (R0 + 2 * pad) * cp0
+    ncell = n0 + (R1 + 2 * pad) * cp1
+    row, vq, klo, khi = _vote_intervals(pts, grads, geo, sin2, gate_deg)
+    counter = _COUNTER
+    if counter is not None:
+        return counter(_bin_table(geo, pad), row, vq, klo, khi, 2 * K + 1, K, ncell, t)
+    from . import _hough_loops
+
+    acc = np.zeros(ncell, np.int16 if pts.shape[0] < 2**15 else np.int32)
+    at = _hough_loops.count_votes(row, vq, klo, khi, geo.width, K, geo.step, pad, cp0, cp1, n0, geo.offset(0),
+                                  geo.offset(1), geo.centre(0), geo.centre(1), acc, t)
     return acc, at
 
 
@@ -503,15 +488,13 @@ def _votes_space(pts, grads, geo: DualGeometry, space: int, sin2, gate_deg) -> n
 
 
 def _dual_counts(pts, grads, geo: DualGeometry, sin2, gate_deg) -> tuple[np.ndarray, np.ndarray]:
-    """Both spaces' votes, int64 (``np.bincount`` of flat indices)."""
+    """Both spaces' votes (integer counts): counted by :func:`_counted` when the bins are
+    a table's, else ``np.bincount`` of every vote's flat index."""
     s0, s1 = geo.shape(0), geo.shape(1)
     n0, n1 = s0[0] * s0[1], s1[0] * s1[1]
-    if pts.shape[0] == 0:
-        return np.zeros(s0, np.int64), np.zeros(s1, np.int64)
-    table = _bin_table(geo)
-    if table is not None:
-        both = np.bincount(_votes_table(pts, grads, geo, table, sin2, gate_deg), minlength=n0 + n1)
-        return both[:n0].reshape(s0), both[n0:].reshape(s1)
+    if _layout(geo, 0) is not None:
+        acc, _ = _counted(pts, grads, geo, 0, sin2, gate_deg, 0)
+        return acc[:n0].reshape(s0), acc[n0:].reshape(s1)
     return tuple(np.bincount(_votes_space(pts, grads, geo, s, sin2, gate_deg), minlength=n).reshape(shp)
                  for s, n, shp in ((0, n0, s0), (1, n1, s1)))
 
@@ -532,11 +515,12 @@ def _dual_prepare(points, shape, count, grads, slope_steps, intercept_step, gate
 def hough_dual(points: Any, shape: Any, *, count: Any = None, grads: Any = None,
                slope_steps: int = DEFAULT_SLOPE_STEPS, intercept_step: float = 1.0,
                gate_deg: float | None = None, device: Any = None) -> DualVotes:
-    """Dual-space votes by ``np.bincount`` of the integer bins of every (point, slope).
+    """Dual-space votes: the integer bins of every (point, slope), counted.
 
     With a gate, each point's passing slopes are one interval found analytically, the
-    float32 gate applied only at its ends (:func:`_gate_ranges`); with ``S | K`` a bin is a
-    table look-up plus ``v K / S``.
+    float32 gate applied only at its ends (:func:`_gate_ranges`); with ``S | K`` the votes
+    of each interval are counted by a compiled loop (the bin table's formula), else by
+    ``np.bincount`` of every vote's flat index.
     """
     pts, grd, geo, sin2, g = _dual_prepare(points, shape, count, grads, slope_steps, intercept_step, gate_deg)
     return DualVotes(*(c.astype(np.int32) for c in _dual_counts(pts, grd, geo, sin2, g)), geo)
@@ -577,232 +561,44 @@ def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min
     return PolarVotes(out, geo)
 
 
-_WINDOWS: dict = {}
+def _window_peaks(acc: np.ndarray, at: np.ndarray, base: int, shape, pad: int, r: int, k: int, cap: int, how: str):
+    """:func:`hough_peaks` of one accumulator laid out in the flat ``acc`` from ``base``
+    with ``pad >= max(r, 1)`` cells of zero border (``C + 2 pad`` a row): ``at`` its cells
+    with at least the threshold's votes (ascending). The window rule, in a compiled loop
+    (:func:`._hough_loops.window_peaks`): no cell of the window before the peak in raster
+    order with as many votes, none after it with more; cells under the threshold cannot
+    block one over it, nor can the border (the kernel's outside)."""
+    from . import _hough_loops
 
-
-def _window(r: int):
-    """The (dr, dc) offsets of a (2r+1)^2 window but the centre, and which come before it
-    in raster order (those a peak must beat strictly); cached, read-only."""
-    got = _WINDOWS.get(r)
-    if got is not None:
-        return got
-    off = [(dr, dc) for dr in range(-r, r + 1) for dc in range(-r, r + 1) if (dr, dc) != (0, 0)]
-    dr = np.array([o[0] for o in off], np.int64)
-    dc = np.array([o[1] for o in off], np.int64)
-    before = (dr < 0) | ((dr == 0) & (dc < 0))
-    for a in (dr, dc, before):
-        a.flags.writeable = False  # shared by every call
-    if len(_WINDOWS) > 16:
-        _WINDOWS.clear()
-    _WINDOWS[r] = dr, dc, before
-    return dr, dc, before
-
-
-def _gather(acc_flat: np.ndarray, rows: np.ndarray, cols: np.ndarray, dr, dc, shape, fill: int):
-    """``acc[rows + dr, cols + dc]`` for every (cell, offset), ``fill`` outside."""
     R, C = shape
-    rr = rows[:, None] + dr[None, :]
-    cc = cols[:, None] + dc[None, :]
-    inside = (rr >= 0) & (rr < R) & (cc >= 0) & (cc < C)
-    w = acc_flat.take(np.where(inside, rr * C + cc, 0))
-    return np.where(inside, w, fill)
-
-
-# candidates up to which the window test runs on all cells over the threshold; beyond,
-# a float32 dilation prunes them to the window maxima first
-_DIRECT_MAX = 3000
+    Cp = C + 2 * pad
+    n, cells, votes, hood = _hough_loops.window_peaks(acc, at, Cp, r, cap)
+    rows, cols = np.divmod(cells - base, Cp)
+    return _finish_peaks(n, np.stack([rows - pad, cols - pad], axis=1), votes, hood, k, how, (R, C))
 
 
 def _peaks(acc: np.ndarray, t: int, r: int, k: int, cap: int, how: str):
-    """:func:`hough_peaks` on a checked int accumulator (int32 or int64)."""
-    R, C = acc.shape
-    flat = acc.ravel()
-    cand = np.flatnonzero(flat >= t)  # raster order
-    if r > 0 and cand.size > _DIRECT_MAX and int(flat[cand].max()) < 2**24:
-        # window maxima by a float32 dilation (exact below 2^24 votes)
-        f = acc.astype(np.float32)
-        big = cv2.dilate(f, np.ones((2 * r + 1, 2 * r + 1), np.uint8), borderType=cv2.BORDER_CONSTANT,
-                         borderValue=-1.0)
-        cand = cand[f.ravel()[cand] >= big.ravel()[cand]]
-    rows, cols = np.divmod(cand, C)
-    v = flat[cand]
-    if r > 0 and cand.size:
-        # the kernel's rule: no cell of the window before it in raster order with >= votes,
-        # none after it with more (cells outside the accumulator never block)
-        dr, dc, before = _window(r)
-        w = _gather(flat, rows, cols, dr, dc, (R, C), -1)
-        vv = v[:, None]
-        keep = ~((w > vv) | ((w == vv) & before[None, :])).any(axis=1)
-        rows, cols, v = rows[keep], cols[keep], v[keep]
-    n = rows.size
-    rows, cols, v = rows[:cap], cols[:cap], v[:cap]  # the device keeps an arbitrary `cap`; same when n <= cap
-    d3 = np.array([-1, -1, -1, 0, 0, 0, 1, 1, 1], np.int64)
-    c3 = np.array([-1, 0, 1, -1, 0, 1, -1, 0, 1], np.int64)
-    hood = _gather(flat, rows, cols, d3, c3, (R, C), 0)
-    return _finish_peaks(n, np.stack([rows, cols], axis=1), v, hood, k, how, (R, C))
-
-
-_LOCAL = threading.local()
-
-
-def _scratch(n: int, dtype) -> np.ndarray:
-    """A zeroed buffer of at least ``n`` cells, kept per thread and dtype (the caller
-    zeroes what it wrote): no fresh pages per frame, a small cache footprint."""
-    key = "buf_" + np.dtype(dtype).name
-    buf = getattr(_LOCAL, key, None)
-    if buf is None or buf.size < n:
-        buf = np.zeros(n, dtype)
-        setattr(_LOCAL, key, buf)
-    return buf
-
-
-# candidates from which the window test of :func:`_peaks_padded` first drops those beaten
-# by one of their four direct neighbours (real photos: ~6k candidates over the threshold,
-# ~1.6k left, ~400 peaks)
-_CROSS_MIN = 256
-
-
-def _cross_maxima(buf: np.ndarray, at_c: np.ndarray, v: np.ndarray, Cp: int):
-    """The cells ``at_c`` (votes ``v``) of a padded layout of rows of ``Cp`` that the
-    window rule does not drop by their four direct neighbours alone: the left and upper
-    ones (before in raster order) must have fewer votes, the right and lower ones no
-    more. Those neighbours lie in every window of radius >= 1, so the cells dropped here
-    are dropped by the full test too, and the order of the others is kept."""
-    keep = buf.take(at_c - 1) < v
-    keep &= buf.take(at_c + 1) <= v
-    keep &= buf.take(at_c - Cp) < v
-    keep &= buf.take(at_c + Cp) <= v
-    return at_c[keep], v[keep]
-
-
-def _peaks_padded(buf: np.ndarray, at_c: np.ndarray, v: np.ndarray, base: int, shape, pad: int, r: int, k: int,
-                  cap: int, how: str, hood_of):
-    """:func:`_peaks` of one accumulator laid out from ``base`` with ``pad >= max(r, 1)``
-    cells of border: ``at_c`` the flat cells over the threshold (raster order), ``v`` their
-    votes, ``buf`` that layout holding at least those votes (a cell under the threshold
-    cannot block one over it; neither can the zero border), ``hood_of(q)`` the votes of
-    cells ``q`` (zero off the accumulator, as the kernel's outside)."""
-    R, C = shape
-    Cp = C + 2 * pad
-    if r > 0 and at_c.size:
-        if at_c.size > _CROSS_MIN:
-            at_c, v = _cross_maxima(buf, at_c, v, Cp)
-        dr, dc, before = _window(r)
-        off = (dr * Cp + dc)[:, None]
-        # the kernel's rule: no cell before it in raster order with >= votes, none after with more
-        wb = buf.take(off[before] + at_c).max(axis=0)
-        wa = buf.take(off[~before] + at_c).max(axis=0)
-        keep = (wb < v) & (wa <= v)
-        at_c, v = at_c[keep], v[keep]
-    n = v.size
-    at_c, v = at_c[:cap], v[:cap]
-    off3 = (np.array([-1, -1, -1, 0, 0, 0, 1, 1, 1]) * Cp + np.array([-1, 0, 1, -1, 0, 1, -1, 0, 1]))
-    hood = hood_of(at_c[:, None] + off3)
-    rows, cols = np.divmod(at_c - base, Cp)
-    return _finish_peaks(n, np.stack([rows - pad, cols - pad], axis=1), v, hood, k, how, (R, C))
-
-
-def _peaks_sparse(buf: np.ndarray, cells: np.ndarray, votes: np.ndarray, cand: np.ndarray, base: int, shape,
-                  pad: int, r: int, k: int, cap: int, how: str):
-    """:func:`_peaks_padded` of one accumulator held sparsely: its voted ``cells`` (sorted
-    flat indices), their ``votes``, and ``cand`` the indices of those over the threshold,
-    whose votes are written in the zeroed scratch ``buf`` of that layout; the peaks' 3x3
-    neighbourhoods are looked up in ``cells``."""
-
-    def hood_of(q):
-        if not cells.size:
-            return np.zeros(q.shape, np.int32)
-        i = np.minimum(np.searchsorted(cells, q), cells.size - 1)
-        return np.where(cells[i] == q, votes[i], 0)
-
-    return _peaks_padded(buf, cells[cand].astype(np.int64), votes[cand], base, shape, pad, r, k, cap, how, hood_of)
-
-
-# most cells over the threshold for the chain's sparse peak search (else dense accumulators)
-_SPARSE_MAX = 20000
-
-# votes per cell of the padded accumulators from which the chain counts them in a dense
-# accumulator (:func:`_count_votes`) rather than by sorting them. Counted by
-# ``np.bincount`` (int64, 7.5 MB at 576x324) the crossover was ~0.2 (~4k points); by
-# ``np.add.at`` into int16 cells it is ~0.03 (~28k votes, ~700 points; bench/NOTES-cpu.md,
-# 2026-12-22): ``detect`` A/B 0.93-0.95x on the renders (~3k points, 134k votes) against
-# their sort, the real photos counted either way
-_DENSE_SHARE = 0.03
-
-
-def _count_votes(flat: np.ndarray, ncell: int, npts: int) -> np.ndarray:
-    """The votes per cell of the flat vote list ``flat`` (intp) in ``ncell`` cells: int16
-    when there are fewer than 2^15 points (a cell has at most one vote per point), else
-    int32. ``np.add.at`` of a one of the counts' own dtype takes numpy's fast path: on real
-    photos (590k votes) it and the threshold scan cost 0.77x of ``np.bincount``'s int64
-    counts (7.5 MB against 1.9 MB)."""
-    dtype = np.int16 if npts < 2**15 else np.int32
-    acc = np.zeros(ncell, dtype)
-    np.add.at(acc, flat, dtype(1))
-    return acc
-
-
-def _peaks_counted(acc: np.ndarray, geo: DualGeometry, pad: int, t: int, r: int, k: int, cap: int, how: str,
-                   at: np.ndarray | None = None):
-    """Peaks of both spaces from their padded accumulators ``acc`` laid end to end (the
-    layout of :func:`_bin_table`); ``at`` the cells with at least ``t`` votes (sorted)
-    when known."""
-    (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
-    n0 = (R0 + 2 * pad) * (C0 + 2 * pad)
-    if at is None:
-        at = np.flatnonzero(acc >= t)  # raster order
-    if at.size > _SPARSE_MAX:  # the window tests of every candidate would be large: prune them first
-        spaces = (acc[:n0].reshape(R0 + 2 * pad, C0 + 2 * pad), acc[n0:].reshape(R1 + 2 * pad, C1 + 2 * pad))
-        return tuple(_peaks(a[pad:-pad, pad:-pad], t, r, k, cap, how) for a in spaces)
-    v = acc.take(at).astype(np.int32)
-    cut = int(np.searchsorted(at, n0))
-
-    def hood_of(q):
-        return acc.take(q).astype(np.int32)
-
-    return (_peaks_padded(acc, at[:cut], v[:cut], 0, (R0, C0), pad, r, k, cap, how, hood_of),
-            _peaks_padded(acc, at[cut:], v[cut:], n0, (R1, C1), pad, r, k, cap, how, hood_of))
+    """:func:`hough_peaks` on a checked integer accumulator: copied into a zero border."""
+    pad = max(r, 1)
+    buf = np.zeros((acc.shape[0] + 2 * pad, acc.shape[1] + 2 * pad), acc.dtype)
+    buf[pad:-pad, pad:-pad] = acc
+    flat = buf.ravel()
+    return _window_peaks(flat, np.flatnonzero(flat >= t), 0, acc.shape, pad, r, k, cap, how)
 
 
 def _dual_peaks(pts, grads, geo: DualGeometry, sin2, gate_deg, t, r, k, cap, how):
-    """Peaks of both spaces by the bin table when it applies: the votes counted in dense
-    padded accumulators when they are many, else sorted (the voted cells and their counts,
-    without dense accumulators)."""
+    """Peaks of both spaces: the votes counted into padded accumulators with the cells
+    over the threshold listed (:func:`_counted`) when the bins are a table's, else from
+    the dense counts."""
     pad = max(r, 1)
-    table = _bin_table(geo, pad) if pts.shape[0] else None
-    if table is not None:
-        (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
-        n0 = (R0 + 2 * pad) * (C0 + 2 * pad)
-        ncell = n0 + (R1 + 2 * pad) * (C1 + 2 * pad)
-        counter = _COUNTER
-        if counter is not None:
-            acc, at = _counted(pts, grads, geo, table, sin2, gate_deg, ncell, t, counter)
-            return _peaks_counted(acc, geo, pad, t, r, k, cap, how, at)
-        flat = _votes_table(pts, grads, geo, table, sin2, gate_deg, wide_at=_DENSE_SHARE * ncell)
-        if flat.size >= _DENSE_SHARE * ncell:
-            return _peaks_counted(_count_votes(flat, ncell, pts.shape[0]), geo, pad, t, r, k, cap, how)
-        flat.sort()  # in place: the votes are this function's own array
-        # run lengths: the breaks between cells, with both ends, in one boolean pass
-        brk = np.empty(flat.size + 1, bool)
-        brk[0] = brk[-1] = True
-        np.not_equal(flat[1:], flat[:-1], out=brk[1:-1])
-        starts = np.flatnonzero(brk)
-        cells = flat.take(starts[:-1])
-        votes = np.diff(starts).astype(np.int32)
-        cand = np.flatnonzero(votes >= t)
-        if cand.size <= _SPARSE_MAX:
-            # a cell has at most one vote per point
-            buf = _scratch(ncell, np.int16 if pts.shape[0] < 2**15 else np.int32)
-            at = cells[cand]
-            buf[at] = votes[cand]
-            try:
-                cut, cc = int(np.searchsorted(cells, n0)), int(np.searchsorted(at, n0))
-                return (_peaks_sparse(buf, cells[:cut], votes[:cut], cand[:cc], 0, (R0, C0), pad, r, k, cap, how),
-                        _peaks_sparse(buf, cells[cut:], votes[cut:], cand[cc:] - cut, n0, (R1, C1), pad, r, k, cap,
-                                      how))
-            finally:
-                buf[at] = 0
-    return tuple(_peaks(c, t, r, k, cap, how) for c in _dual_counts(pts, grads, geo, sin2, gate_deg))
+    if _layout(geo, pad) is None:
+        return tuple(_peaks(c, t, r, k, cap, how) for c in _dual_counts(pts, grads, geo, sin2, gate_deg))
+    acc, at = _counted(pts, grads, geo, pad, sin2, gate_deg, t)
+    (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
+    n0 = (R0 + 2 * pad) * (C0 + 2 * pad)
+    cut = int(np.searchsorted(at, n0))
+    return (_window_peaks(acc, at[:cut], 0, (R0, C0), pad, r, k, cap, how),
+            _window_peaks(acc, at[cut:], n0, (R1, C1), pad, r, k, cap, how))
 
 
 def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: int = 64,
