@@ -3,7 +3,7 @@ their shortcuts against brute force written here, and against the Warp kernels.
 
 * gradient gate: each point's slope interval (analytic, float32 test only at its ends)
   against the kernel's float32 test on every slope, evaluated here;
-* the chain's sparse peak search against dense accumulators and the Warp chain;
+* the chain's counted votes and peaks against dense accumulators and the Warp chain;
 * the refinement's candidate pairs against the moments of every (line, point) pair;
 * the vectorized line merge against :func:`vpaccel.hough.lines_from_peaks`;
 * ``nms_edges`` against the Warp kernel, including the tie that ``cv2.magnitude`` broke.
@@ -78,22 +78,18 @@ def frame_points():
     return rh.compact_edges(edges, gx=gx, gy=gy), edges.shape, gx, gy
 
 
-@pytest.mark.parametrize("dense_share, sparse_max", [(1e9, 20000), (0.0, 20000), (0.0, 10)])
 @pytest.mark.parametrize("radius", [0, 1, 2, 3])
-def test_sparse_chain_peaks_equal_dense_peaks(monkeypatch, frame_points, radius, dense_share, sparse_max):
-    """The chain's peaks, from sorted votes (few) or counted ones (many; with many cells
-    over the threshold pruned by the dilation first), equal the public ops' on dense
-    accumulators."""
-    monkeypatch.setattr(rh, "_DENSE_SHARE", dense_share)
-    monkeypatch.setattr(rh, "_SPARSE_MAX", sparse_max)
+def test_chain_peaks_equal_dense_peaks(frame_points, radius):
+    """The chain's peaks, from the votes counted with the cells over the threshold listed,
+    equal the public ops' on dense accumulators."""
     ep, shape, _, _ = frame_points
     geo = vh.dual_geometry(shape)
     sin2 = vh._gate_sin2(4.0)
     for t in (3, 25):
-        sparse = rh._dual_peaks(ep.points, ep.grads, geo, sin2, 4.0, t, radius, 100, 4096, "parabola")
+        chain = rh._dual_peaks(ep.points, ep.grads, geo, sin2, 4.0, t, radius, 100, 4096, "parabola")
         dv = rh.hough_dual(ep, shape, gate_deg=4.0)
         dense = [rh.hough_peaks(a, threshold=t, radius=radius, max_peaks=100) for a in (dv.shallow, dv.steep)]
-        for a, b in zip(sparse, dense):
+        for a, b in zip(chain, dense):
             assert a.count == b.count
             for x, y in zip(a[:4], b[:4]):
                 np.testing.assert_array_equal(x, y)
@@ -110,17 +106,18 @@ def test_sparse_chain_equals_warp_chain_on_a_rendered_frame(device, frame_points
     assert b.lines.shape[0] > 20
 
 
-def test_chain_dense_fallback_equals_the_sparse_search(monkeypatch, frame_points):
-    """With more cells over the threshold than the sparse search takes, the chain falls
-    back to dense accumulators: the same lines."""
+def test_chain_dense_fallback_equals_the_counted_votes(monkeypatch, frame_points):
+    """Where the bins are no table's, the chain counts every vote's flat index by
+    ``np.bincount`` into dense accumulators: forced on a geometry whose bins are, the same
+    lines."""
     ep, shape, _, _ = frame_points
     kw = dict(gate_deg=4.0, threshold=15, max_lines=128, refine=False)
-    sparse = rh.hough_lines(ep, shape, **kw)
-    monkeypatch.setattr(rh, "_SPARSE_MAX", 0)
+    counted = rh.hough_lines(ep, shape, **kw)
+    monkeypatch.setattr(rh, "_layout", lambda geo, pad: None)
     dense = rh.hough_lines(ep, shape, **kw)
-    np.testing.assert_array_equal(sparse.lines, dense.lines)
-    np.testing.assert_array_equal(sparse.votes, dense.votes)
-    assert sparse.lines.shape[0] > 40
+    np.testing.assert_array_equal(counted.lines, dense.lines)
+    np.testing.assert_array_equal(counted.votes, dense.votes)
+    assert counted.lines.shape[0] > 40
 
 
 def _moments_every_pair(abc, pts, grads, tol, cos2, wscale):

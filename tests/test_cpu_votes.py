@@ -1,6 +1,6 @@
-"""``vpaccel.cpu_votes``: the CPU path's votes counted by a Warp CPU kernel give the numpy
-twins' counts, peaks, lines and detections bit for bit, and leave ``import vpaccel`` and
-the twins Warp-free."""
+"""``vpaccel.cpu_votes``: the CPU path's votes counted by a Warp CPU kernel give the
+twins' counts (those of their compiled loop), peaks, lines and detections bit for bit, and
+leave ``import vpaccel`` and the twins Warp-free."""
 
 import subprocess
 import sys
@@ -61,26 +61,33 @@ def test_enable_and_disable():
     assert not cpu_votes.enabled() and rh._COUNTER is None
 
 
-def test_counts_equal_numpy_bincount(frame, warp_votes):
+def _padded_counts(ep, geo, pad, sin2, gate):
+    """Every vote's flat index by the kernel's integer formula (``_votes_space``, no bin
+    table), counted into the padded layout of both spaces."""
+    out = []
+    for s in (0, 1):
+        R, C = geo.shape(s)
+        rows, cols = np.divmod(rh._votes_space(ep.points, ep.grads, geo, s, sin2, gate).astype(np.int64), C)
+        acc = np.zeros((R + 2 * pad, C + 2 * pad), np.int64)
+        np.add.at(acc, (rows + pad, cols + pad), 1)
+        out.append(acc.ravel())
+    return np.concatenate(out)
+
+
+def test_counts_equal_the_bin_formula(frame, warp_votes):
     ep, shape = _points(frame)
     geo = vh.dual_geometry(shape)
-    pad = 2
-    table = rh._bin_table(geo, pad)
-    ncell = sum((geo.shape(s)[0] + 2 * pad) * (geo.shape(s)[1] + 2 * pad) for s in (0, 1))
     sin2 = vh._gate_sin2(4.0)
-    want = np.bincount(rh._votes_table(ep.points, ep.grads, geo, table, sin2, 4.0), minlength=ncell)
+    want = _padded_counts(ep, geo, 2, sin2, 4.0)
     for t in (1, 7, 25):
-        acc, at = rh._counted(ep.points, ep.grads, geo, table, sin2, 4.0, ncell, t, rh._COUNTER)
+        acc, at = rh._counted(ep.points, ep.grads, geo, 2, sin2, 4.0, t)
         np.testing.assert_array_equal(acc, want)
         np.testing.assert_array_equal(at, np.flatnonzero(want >= t))
     assert want.max() > 25
 
 
-@pytest.mark.parametrize("sparse_max", [20000, 10])
 @pytest.mark.parametrize("radius", [0, 1, 2, 3])
-def test_chain_peaks_equal_numpy(frame, radius, sparse_max, monkeypatch):
-    """Also with many cells over the threshold (pruned by the dilation on int16 counts)."""
-    monkeypatch.setattr(rh, "_SPARSE_MAX", sparse_max)
+def test_chain_peaks_equal_numpy(frame, radius):
     ep, shape = _points(frame)
     for t in (3, 25):
         want = _chain_peaks(ep, shape, t, radius)
