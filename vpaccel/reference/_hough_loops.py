@@ -60,33 +60,30 @@ def gate_intervals(gu, gv, codes, K, gmax):
 
 
 @njit
-def count_votes(row, vq, klo, khi, W, K, S, pad, cp0, cp1, base1, off0, off1, u00, u01, acc, t):
+def count_votes(row, vq, klo, khi, W, K, S, pad, cp0, cp1, base1, off0, off1, u00, u01, acc):
     """Add every vote of the (point, space) entries into the padded accumulators ``acc``
-    (both spaces end to end, :func:`vpaccel.reference.hough._bin_table`'s layout) and list
-    the cells whose count reaches ``t`` (once each: counts only grow; none for ``t < 1``).
+    (both spaces end to end, :func:`vpaccel.reference.hough._bin_table`'s layout); returns
+    the number of votes.
 
     Entry ``i`` votes for the slopes ``k = klo[i] .. khi[i]``: table row ``j = k + K``,
     intercept ``(off - k du) // S + vq[i]`` with ``du = u - u0``, where ``u = row[i]``
     (``< W``: the shallow space) or ``row[i] - W`` (the steep space), the bin formula of the
     table, evaluated here in int64 (the floor division by a shift when ``S`` is a power
-    of two). Returns the listed cells, ascending (int64).
+    of two). The cells are indexed unsigned (no negative-index wraparound in the loop);
+    nothing else is read from the counts while counting (a test of each new count costs
+    half the loop's time again).
     """
-    total = 0
-    for i in range(row.size):
-        if khi[i] >= klo[i]:
-            total += khi[i] - klo[i] + 1
-    cap = total // t + 1 if t >= 1 else 0
-    over = np.empty(min(cap, acc.size), np.int64)
-    m = 0
     shift = 0
     while (1 << shift) < S:
         shift += 1
     if (1 << shift) != S:
         shift = -1  # not a power of two: floor division
+    total = 0
     for i in range(row.size):
         lo, hi = klo[i], khi[i]
         if hi < lo:
             continue
+        total += hi - lo + 1
         u = row[i]
         if u < W:
             du, base, cp, off = u - u00, 0, cp0, off0
@@ -95,17 +92,35 @@ def count_votes(row, vq, klo, khi, W, K, S, pad, cp0, cp1, base1, off0, off1, u0
         num = off - lo * du  # off - k du, k = lo first
         cell = base + (lo + K + pad) * cp + pad + vq[i]  # the row's first cell and the vote's v K / S
         for _ in range(hi - lo + 1):
-            c = cell + ((num >> shift) if shift >= 0 else num // S)
-            x = acc[c] + 1
-            acc[c] = x
-            if x == t:
-                over[m] = c
-                m += 1
+            acc[np.uint64(cell + ((num >> shift) if shift >= 0 else num // S))] += 1
             num -= du
             cell += cp
-    out = over[:m]
-    out.sort()
-    return out
+    return total
+
+
+_BLOCK = 64  # cells of the threshold scan's blocks
+
+
+@njit
+def cells_over(acc, t, cap):
+    """The cells of ``acc`` with at least ``t`` votes, ascending (int64), of which there
+    are at most ``cap``: blocks of ``_BLOCK`` cells by their maximum (a vectorised pass),
+    the cells of the blocks that reach ``t`` without branches."""
+    n = acc.size
+    over = np.empty(cap + 1, np.int64)
+    m = 0
+    for b in range(0, n, _BLOCK):
+        e = min(b + _BLOCK, n)
+        blk = acc[b:e]
+        mx = blk[0]
+        for q in range(e - b):
+            v = blk[q]
+            mx = v if v > mx else mx
+        if mx >= t:
+            for q in range(e - b):
+                over[m] = b + q  # kept only where the cell counts
+                m += blk[q] >= t
+    return over[:m].copy()
 
 
 @njit

@@ -13,8 +13,8 @@ change a result (``tests/test_cpu_path.py`` checks each against brute force):
   ``(|g_u|, |g_v|) <= 1020`` per gate, filled from that function on first use, the signs by
   the gate's exact symmetry (:func:`_gate_lookup`, a compiled loop);
 * :func:`hough_lines` counts the votes of each interval into padded int16 accumulators
-  (int32 from 2^15 points) in a compiled loop that lists the cells as their count reaches
-  the threshold (:mod:`._hough_loops`, numba, imported on first use; or a compiled counter
+  (int32 from 2^15 points) in a compiled loop, and lists the cells over the threshold in
+  another (:mod:`._hough_loops`, numba, imported on first use; or a compiled counter
   handed to this module, ``_COUNTER``, :mod:`vpaccel.cpu_votes`: this module never imports
   Warp); the bins are the per-geometry table's formula (``S | K``), both spaces in one pass;
 * :func:`hough_peaks` and the chain test the window only on the cells over the threshold,
@@ -439,8 +439,9 @@ def _counted(pts, grads, geo: DualGeometry, pad: int, sin2, gate_deg, t: int):
     """Every vote counted into the padded accumulators of :func:`_layout` (which must
     apply; int16 counts when there are fewer than 2^15 points: a cell has at most one vote
     per point, else int32) and the cells with at least ``t`` votes, ascending (none for
-    ``t < 1``): by the compiled loop (:func:`._hough_loops.count_votes`, the bin table's
-    formula), or by ``_COUNTER`` when one is installed."""
+    ``t < 1``): by the compiled loops (:func:`._hough_loops.count_votes`, the bin table's
+    formula, then :func:`._hough_loops.cells_over`), or by ``_COUNTER`` when one is
+    installed."""
     K = geo.slopes
     (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
     cp0, cp1 = C0 + 2 * pad, C1 + 2 * pad
@@ -453,9 +454,11 @@ def _counted(pts, grads, geo: DualGeometry, pad: int, sin2, gate_deg, t: int):
     from . import _hough_loops
 
     acc = np.zeros(ncell, np.int16 if pts.shape[0] < 2**15 else np.int32)
-    at = _hough_loops.count_votes(row, vq, klo, khi, geo.width, K, geo.step, pad, cp0, cp1, n0, geo.offset(0),
-                                  geo.offset(1), geo.centre(0), geo.centre(1), acc, t)
-    return acc, at
+    total = _hough_loops.count_votes(row, vq, klo, khi, geo.width, K, geo.step, pad, cp0, cp1, n0, geo.offset(0),
+                                     geo.offset(1), geo.centre(0), geo.centre(1), acc)
+    if t < 1:
+        return acc, np.zeros(0, np.int64)
+    return acc, _hough_loops.cells_over(acc, t, min(total // t, ncell))  # a listed cell holds >= t votes
 
 
 def _votes_space(pts, grads, geo: DualGeometry, space: int, sin2, gate_deg) -> np.ndarray:
