@@ -169,27 +169,16 @@ def thesis_edges(gy: Any, *, level: int = 10, device: Any = None) -> np.ndarray:
     return np.where(scale_abs_u8(gy) >= level, np.uint8(255), np.uint8(0))
 
 
-def _sqrt_bound(t: np.float32) -> np.float32:
-    """The least float32 ``s`` with ``float32 sqrt(s) >= t`` (t > 0)."""
-    with np.errstate(over="ignore"):
-        s = np.float32(np.float64(t) * np.float64(t))
-    lo = np.float32(0.0)
-    while np.sqrt(s) < t:  # a few ulps at most
-        s = np.nextafter(s, np.float32(np.inf))
-    while s > lo and np.sqrt(np.nextafter(s, lo)) >= t:
-        s = np.nextafter(s, lo)
-    return s
-
-
 def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) -> np.ndarray:
     """numpy twin of :func:`vpaccel.imgproc.nms_edges` (the same sectors and tie rule).
 
-    The magnitude is the kernel's ``sqrt(gx * gx + gy * gy)`` in float32 (IEEE, equal to
-    the kernel's bit for bit; ``cv2.magnitude`` is not: its vector and scalar paths can
-    differ by an ulp, which flips the tie rule), taken only where compared: the threshold
-    is applied to the squares (the float32 square root is monotonic). The finiteness check
-    of the inputs is folded into the squares (a NaN or infinity there sends the inputs
-    through the op's own checks, for its error).
+    Compiled loops (:mod:`._imgproc_loops`): the magnitude is the kernel's ``sqrt(gx * gx
+    + gy * gy)`` in float32 (IEEE, equal to the kernel's bit for bit; ``cv2.magnitude`` is
+    not: its vector and scalar paths can differ by an ulp, which flips the tie rule), held
+    with a border of one replicated pixel (the kernel's clamped neighbours), then the
+    kernel's tests pixel by pixel. The finiteness check of the inputs is folded into the
+    squares (a NaN or infinity there sends the inputs through the op's own checks, for its
+    error).
     """
     _cpu(device)
     try:  # shapes, dtypes, layout; the NaN/inf scan is done by the magnitude below
@@ -200,24 +189,18 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
         light = False
     if not light:
         _ops._gradient_pair(gx, gy, warp=False)  # raises the op's own error
+    from . import _imgproc_loops
+
     gx = np.ascontiguousarray(gx, dtype=np.float32)
     gy = np.ascontiguousarray(gy, dtype=np.float32)
     h, w = gx.shape
-    with np.errstate(over="ignore", invalid="ignore"):
-        sq = gx * gx
-        sq += gy * gy  # the kernel's a * a + b * b (float32)
-        finite = bool(np.isfinite(sq.max()))
-    if not finite:
+    mag = np.empty((h + 2, w + 2), np.float32)
+    if not _imgproc_loops.magnitudes(gx, gy, mag):
         _ops._gradient_pair(gx, gy, warp=False)  # NaN or infinite input: the op's error (else squares overflowed)
     threshold = check_number(threshold, "threshold", lo=0.0)
     out = np.zeros((h, w), np.uint8)
-    # the kernel: m = sqrt(sq) >= threshold (a float32 argument) and m > 0; the float32 sqrt
-    # is monotonic, so that is sq >= the least float32 whose sqrt reaches the threshold
-    t32 = np.float32(threshold)
-    sqf = sq.ravel()
-    idx = np.flatnonzero(sqf >= _sqrt_bound(t32)) if t32 > 0 else np.flatnonzero(sqf > 0)
-    if idx.size == 0:
-        return out
+    _imgproc_loops.nms(gx, gy, mag, np.float32(threshold), out)  # the kernel's float32 threshold
+    return out
     a, b = gx.ravel().take(idx), gy.ravel().take(idx)
     ax, ay = np.abs(a), np.abs(b)
     horiz = ay <= ax * np.float32(0.41421356237309503)
