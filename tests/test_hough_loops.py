@@ -102,6 +102,27 @@ def test_counts_of_no_one_and_corner_points(rng, pts):
     assert _count(pts, None, geo, 1, None, 0)[1].size == 0  # t < 1: nothing listed
 
 
+def test_votes_outside_the_accumulators_raise():
+    """Intervals past the slopes or columns past the layout (no input of the twins makes
+    them) raise instead of writing outside the counts."""
+    geo = vh.dual_geometry((37, 53), slope_steps=32)
+    pad, K = 1, geo.slopes
+    (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
+    cp0, cp1 = C0 + 2 * pad, C1 + 2 * pad
+    n0 = (R0 + 2 * pad) * cp0
+    acc = np.zeros(n0 + (R1 + 2 * pad) * cp1, np.int16)
+    one = np.ones(1, np.int64)
+
+    def count(u, v, lo, hi):
+        return hl.count_votes(one * u, (one * v).astype(np.int32), one * lo, one * hi, geo.width, K, geo.step, pad,
+                              cp0, cp1, n0, geo.offset(0), geo.offset(1), geo.centre(0), geo.centre(1), acc)
+
+    assert count(5, 7, -K, K) == 2 * K + 1
+    for args in ((5, 7, -K - 1, 0), (5, 7, 0, K + 1), (5, 10**6, 0, 0), (5, -10**6, 0, 0), (10**6, 7, -K, K)):
+        with pytest.raises(IndexError):
+            count(*args)
+
+
 def test_int32_counts_from_32768_points():
     """A cell may get more votes than int16 holds: int32 counts from 2^15 points."""
     n = 40000

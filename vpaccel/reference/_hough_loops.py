@@ -71,7 +71,8 @@ def count_votes(row, vq, klo, khi, W, K, S, pad, cp0, cp1, base1, off0, off1, u0
     table, evaluated here in int64 (the floor division by a shift when ``S`` is a power
     of two). The cells are indexed unsigned (no negative-index wraparound in the loop);
     nothing else is read from the counts while counting (a test of each new count costs
-    half the loop's time again).
+    half the loop's time again). An entry whose votes would leave the layout raises
+    ``IndexError`` (checked at its two ends).
     """
     shift = 0
     while (1 << shift) < S:
@@ -90,6 +91,13 @@ def count_votes(row, vq, klo, khi, W, K, S, pad, cp0, cp1, base1, off0, off1, u0
         else:
             du, base, cp, off = u - W - u01, base1, cp1, off1
         num = off - lo * du  # off - k du, k = lo first
+        # the column is linear in k: both ends in the layout keep every vote in it (no
+        # bounds checks in the loop below)
+        end = off - hi * du
+        c0 = pad + vq[i] + ((num >> shift) if shift >= 0 else num // S)
+        c1 = pad + vq[i] + ((end >> shift) if shift >= 0 else end // S)
+        if lo < -K or hi > K or min(c0, c1) < 0 or max(c0, c1) >= cp:
+            raise IndexError("a vote outside the accumulators")
         cell = base + (lo + K + pad) * cp + pad + vq[i]  # the row's first cell and the vote's v K / S
         for _ in range(hi - lo + 1):
             acc[np.uint64(cell + ((num >> shift) if shift >= 0 else num // S))] += 1
