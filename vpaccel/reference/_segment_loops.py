@@ -1,0 +1,247 @@
+"""Compiled loops of the segments' twin (numba, see :mod:`vpaccel._jit`): each candidate
+line walks the band of pixels around it once, tests the points found there, finds its
+runs and sums their moments, with the kernels' float64 operations in their order.
+
+Imported by :func:`vpaccel.reference.segments.line_segments` on its first call (never by
+``import vpaccel``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import njit
+
+__all__ = ["segment_moments"]
+
+
+@njit
+def index_image(pts, h, w, pad):
+    """Image of the point listed at each pixel, with a border of ``pad`` pixels (flat,
+    ``(h + 2 pad) x (w + 2 pad)`` int32; -1 for none; a pixel listed twice holds its last
+    index), and the indices of the other copies (the kernels count each copy, so those
+    are tested against every line)."""
+    wp = w + 2 * pad
+    idx = np.full((h + 2 * pad) * wp, -1, np.int32)
+    n = pts.shape[0]
+    for i in range(n):
+        idx[(pts[i, 1] + pad) * wp + pts[i, 0] + pad] = i
+    extra = np.empty(n, np.int64)
+    ne = 0
+    for i in range(n):
+        if idx[(pts[i, 1] + pad) * wp + pts[i, 0] + pad] != i:
+            extra[ne] = i
+            ne += 1
+    return idx, extra[:ne]
+
+
+@njit
+def band_radius(a, b, c, tol, h, w):
+    """(shallow?, r) of a line: its band's half width ``r`` along the minor axis (``tol /
+    |cos|`` widened by a hair and by the float32 band starts' rounding; see
+    :func:`walk_band`), float64 in the order of the twin's vectorised form."""
+    shallow = abs(b) >= abs(a)
+    p, q, major = (a, b, w) if shallow else (b, a, h)
+    slope, off = -p / q, -c / q
+    r = tol / abs(q) + 1e-6
+    r += 2e-6 * (abs(slope) * major + abs(off) + r + 1.0)
+    return shallow, r
+
+
+@njit
+def walk_band(a, b, c, r, k, pad, idx, h, w, out):
+    """Write to ``out`` the points of the band of a line (``idx``: :func:`index_image`
+    with a border of ``pad``); returns their number. Each pair once; a superset of the
+    points within ``tol``.
+
+    The line walks its major axis ``u`` (x for lines within 45 degrees of horizontal, y
+    otherwise) and reads the ``k = floor(2 r) + 1`` pixels from ``ceil(minor(u) - r)`` on
+    (``k`` that of the widest band of the lines of its axis). The band start is float32
+    (``slope u + (off - r)``), its rounding covered by the widening of ``r``; it is clipped
+    to ``[-pad, minor + pad - k]`` (``pad`` at least ``k``): only bands wholly off the
+    image move, and every pixel read lies in the bordered image.
+    """
+    shallow = abs(b) >= abs(a)
+    p, q, major, minor = (a, b, w, h) if shallow else (b, a, h, w)
+    wp = w + 2 * pad
+    su, sm = (1, wp) if shallow else (wp, 1)  # flat steps along u and the minor axis
+    s32 = np.float32(-p / q)
+    o32 = np.float32(-c / q - r)
+    lo_min, lo_max = np.float32(-pad), np.float32(minor + pad - k)
+    n = 0
+    at = pad * wp + pad
+    for u in range(major):
+        v = np.ceil(s32 * np.float32(u) + o32)
+        m0 = int(min(max(v, lo_min), lo_max))  # np.clip: maximum first, then minimum
+        f = at + u * su + m0 * sm
+        for j in range(k):
+            i = idx[f + j * sm]
+            out[n] = i
+            n += i >= 0
+    return n
+
+
+@njit
+def subpixel_offset(x, y, gx, gy, fx, fy, h, w):
+    """The kernel's sub-pixel offset (dx, dy) of the point (x, y) with gradient (gx, gy):
+    the parabola of the gradient magnitude (of the images ``fx``, ``fy``, flat) along x
+    or y, whichever the gradient leans to; 0 at the border or without a maximum."""
+    horiz = abs(gx) >= abs(gy)
+    if horiz:
+        inside, step = 0 < x < w - 1, 1
+    else:
+        inside, step = 0 < y < h - 1, w
+    if not inside:
+        return 0.0, 0.0
+    at = y * w + x
+    am, bm = np.float64(fx[at - step]), np.float64(fy[at - step])
+    a0, b0 = np.float64(fx[at]), np.float64(fy[at])
+    ap, bp = np.float64(fx[at + step]), np.float64(fy[at + step])
+    mm, m0, mp = math.sqrt(am * am + bm * bm), math.sqrt(a0 * a0 + b0 * b0), math.sqrt(ap * ap + bp * bp)
+    den = mm - 2.0 * m0 + mp
+    if not den < 0.0:
+        return 0.0, 0.0
+    off = min(max(0.5 * (mm - mp) / den, -0.5), 0.5)
+    return (off, 0.0) if horiz else (0.0, off)
+
+
+@njit
+def line_runs(occ, lo, hi, max_gap, min_bins, min_fill, runs, slot):
+    """The kernel's ``find_runs`` on the occupied bins ``occ[lo:hi + 1]`` of one line:
+    more than ``max_gap`` empty bins between two end a run; a run is kept when it spans
+    ``min_bins`` and ``min_fill`` of its span is occupied; the first ``len(runs)`` kept
+    runs get slots (``runs[s] = (first bin, last bin)``). Writes every occupied bin's
+    slot (-1 for none) to ``slot``; returns the number of slots used."""
+    R = runs.shape[0]
+    nk = 0
+    b = lo
+    while b <= hi:
+        if not occ[b]:
+            b += 1
+            continue
+        start = last = b
+        nocc = 1
+        b += 1
+        while b <= hi and b - last <= max_gap + 1:
+            if occ[b]:
+                last = b
+                nocc += 1
+            b += 1
+        span = last - start + 1
+        s = -1
+        if span >= min_bins and np.float64(nocc) >= min_fill * np.float64(span):
+            if nk < R:
+                runs[nk, 0], runs[nk, 1] = start, last
+                s = nk
+            nk += 1
+        for j in range(start, last + 1):
+            if occ[j]:
+                slot[j] = s
+    return min(nk, R)
+
+
+@njit
+def keep_pairs(a, b, c, t0, cand, n, pts, grd, tol, cos2, wscale, bin_px, nbins, bins, gns):
+    """The kernel's tests of the pairs of one line and its points ``cand[:n]``, in its
+    float64 order: distance, then (with gradients, ``grd`` not empty) the angle and a
+    weight over 0 (``wscale > 0``). Compacts the passing points in ``cand`` with their
+    bins (``bins``) and ``g . n`` (``gns``); returns their number."""
+    use_grad = grd.shape[0] > 0
+    m = 0
+    for j in range(n):
+        i = cand[j]
+        x, y = np.float64(pts[i, 0]), np.float64(pts[i, 1])
+        if not abs(a * x + b * y + c) <= tol:
+            continue
+        gn = 0.0
+        if use_grad:
+            gx, gy = np.float64(grd[i, 0]), np.float64(grd[i, 1])
+            gn = gx * a + gy * b
+            if gn * gn < cos2 * (gx * gx + gy * gy):
+                continue
+            if wscale > 0 and not np.rint(abs(gn) * wscale) > 0.0:
+                continue
+        t = b * x - a * y
+        cand[m] = i
+        bins[m] = min(max(int(np.floor((t - t0) / bin_px)), 0), nbins - 1)
+        gns[m] = gn
+        m += 1
+    return m
+
+
+@njit
+def add_moments(mom, row, x, y, wv, ox, oy, q):
+    """Add a point's count and weighted moments of its fixed-point position (``q`` steps
+    per pixel about ``(ox, oy)``) to ``mom[row]`` (int64: the float64 sums of the same
+    integers are exact below 2^53, and int64 arithmetic wraps the same in any order)."""
+    dx = np.int64(np.rint((x - ox) * q))
+    dy = np.int64(np.rint((y - oy) * q))
+    wi = np.int64(wv)
+    mom[row, 0] += 1
+    mom[row, 1] += wi
+    mom[row, 2] += wi * dx
+    mom[row, 3] += wi * dy
+    mom[row, 4] += wi * dx * dx
+    mom[row, 5] += wi * dx * dy
+    mom[row, 6] += wi * dy * dy
+
+
+@njit
+def segment_moments(abc, t0, pts, grd, gxi, gyi, h, w, tol, cos2, wscale, bin_px, nbins, max_gap, min_bins,
+                    min_fill, R, q, ox, oy):
+    """The runs of every line and their moments (the kernels' ``run_moments``).
+
+    Empty ``grd``: no gradient tests and unit weights; empty ``gxi``: pixel positions
+    (else sub-pixel ones, ``q`` steps per pixel). Returns the ``(L * R, 7)`` int64
+    moments, the ``(L, R, 2)`` int32 runs, the ``(L,)`` int32 runs per line and the
+    number of pairs that passed the tests.
+    """
+    L = abc.shape[0]
+    pad = int(math.floor(2.0 * (tol * math.sqrt(2.0) + 1e-6))) + 1
+    sub = gxi.size > 0
+    fx, fy = gxi.ravel(), gyi.ravel()
+    shallow = np.empty(L, np.bool_)
+    r = np.empty(L)
+    kmaj = np.zeros(2, np.int64)  # k of the widest band of each axis (shallow, steep)
+    for li in range(L):
+        shallow[li], r[li] = band_radius(abc[li, 0], abc[li, 1], abc[li, 2], tol, h, w)
+        g = 0 if shallow[li] else 1
+        kmaj[g] = max(kmaj[g], int(math.floor(2.0 * r[li])) + 1)
+    pad = max(pad, kmaj[0], kmaj[1])  # (the band's widening may cross an integer)
+    idx, extra = index_image(pts, h, w, pad)
+    cap = max(w * kmaj[0], h * kmaj[1]) + extra.size
+    cand, bins, gns = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap)
+    occ, slot = np.zeros(nbins, np.bool_), np.empty(nbins, np.int64)
+    mom = np.zeros((L * R, 7), np.int64)
+    runs = np.zeros((L, R, 2), np.int32)
+    nruns = np.zeros(L, np.int32)
+    total = 0
+    for li in range(L):
+        a, b, c = abc[li, 0], abc[li, 1], abc[li, 2]
+        n = walk_band(a, b, c, r[li], kmaj[0 if shallow[li] else 1], pad, idx, h, w, cand)
+        cand[n:n + extra.size] = extra
+        m = keep_pairs(a, b, c, t0[li], cand, n + extra.size, pts, grd, tol, cos2, wscale, bin_px, nbins, bins, gns)
+        if m == 0:
+            continue
+        total += m
+        lo, hi = nbins, -1
+        for j in range(m):
+            occ[bins[j]] = True
+            lo, hi = min(lo, bins[j]), max(hi, bins[j])
+        nruns[li] = line_runs(occ, lo, hi, max_gap, min_bins, min_fill, runs[li], slot)
+        for j in range(m):
+            occ[bins[j]] = False
+            s = slot[bins[j]]
+            if s < 0:
+                continue
+            i = cand[j]
+            x, y = np.float64(pts[i, 0]), np.float64(pts[i, 1])
+            if sub:
+                sx, sy = subpixel_offset(pts[i, 0], pts[i, 1], np.float64(grd[i, 0]), np.float64(grd[i, 1]), fx, fy,
+                                         h, w)
+                x, y = x + sx, y + sy
+            wv = np.rint(abs(gns[j]) * wscale) if wscale > 0 else 1.0
+            add_moments(mom, li * R + s, x, y, wv, ox, oy, q)
+    return mom, runs, nruns, total
