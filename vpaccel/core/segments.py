@@ -163,63 +163,18 @@ def _moment_origin(shape: tuple) -> tuple[int, int]:
 
 def _fit_runs(mom: np.ndarray, runs: np.ndarray, nruns: np.ndarray, a: _Args, t0: np.ndarray, q: int) -> Segments:
     """Segments (point pixels) from the run table and the (L * R, 7) int64 run moments
-    (coordinates in ``q`` steps per pixel about the moment origin)."""
+    (coordinates in ``q`` steps per pixel about the moment origin): a compiled loop over
+    the runs (:func:`vpaccel.core._finish_loops.fit_runs`)."""
+    from . import _finish_loops
+
     L, R = a.abc.shape[0], a.max_runs
-    slot = np.arange(R)[None, :] < np.minimum(nruns, R)[:, None]  # (L, R)
-    rows = np.flatnonzero(slot.ravel())
-    m = mom.reshape(L * R, _NMOM)[rows]
-    ok = (m[:, 1] >= a.min_support) & (m[:, 0] >= 2)
-    rows, m = rows[ok], m[ok]
-    if rows.size == 0:
-        return _empty()
-    li = rows // R
-    se = runs.reshape(L * R, 2)[rows].astype(np.float64)
     ox, oy = _moment_origin(a.shape)
-    f = m.astype(np.float64)
-    wt = f[:, 1]
-    mx, my = f[:, 2] / wt, f[:, 3] / wt
-    sxx = f[:, 4] / wt - mx * mx
-    sxy = f[:, 5] / wt - mx * my
-    syy = f[:, 6] / wt - my * my
-    if q != 1:  # back to pixels (the direction does not depend on the scale)
-        mx, my, sxx, sxy, syy = mx / q, my / q, sxx / (q * q), sxy / (q * q), syy / (q * q)
-    cs, sn = _fit_direction(sxx, sxy, syy)  # direction of the fitted line
-    nx, ny = -sn, cs
-    par = a.abc[li]
-    flip = nx * par[:, 0] + ny * par[:, 1] < 0
-    nx, ny = np.where(flip, -nx, nx), np.where(flip, -ny, ny)
-    fc = -(nx * (mx + ox) + ny * (my + oy))
-    lam = 0.5 * (sxx + syy - np.sqrt((sxx - syy) ** 2 + 4.0 * sxy * sxy))
-    resid = np.sqrt(np.maximum(lam, 0.0))
-    # endpoints: the outer edges of the run's first and last bins on the candidate line,
-    # projected on the fit
-    pa, pb, pc = par[:, 0], par[:, 1], par[:, 2]
-    ends = []
-    for t in (t0[li] + se[:, 0] * a.bin_px, t0[li] + (se[:, 1] + 1.0) * a.bin_px):
-        x, y = -pc * pa + t * pb, -pc * pb - t * pa
-        d = nx * x + ny * y + fc
-        ends += [x - d * nx, y - d * ny]
-    ends = np.stack(ends, axis=1)
-    return Segments(_canonical(np.stack([nx, ny, fc], axis=1), hypot=False), ends, _lengths(ends),
-                    m[:, 0].astype(np.int64), m[:, 1].astype(np.int64), resid, li.astype(np.int64))
-
-
-def _fit_direction(sxx: np.ndarray, sxy: np.ndarray, syy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(cos a, sin a) of the covariance's major axis, ``tan 2a = 2 sxy / (sxx - syy)``, up to
-    sign, without trigonometry: the half angle of ``(d, e)`` is the angle of ``(r + d, e)``,
-    or of ``(e, r - d)`` when ``d < 0`` (no cancellation either way); ``(1, 0)`` for an
-    isotropic spread. The operations of ``kernels/segments.py``'s ``fit_direction``, so
-    that device fits equal these bit for bit."""
-    d = sxx - syy
-    e = 2.0 * sxy
-    r = np.sqrt(d * d + e * e)
-    pos = d >= 0.0
-    u = np.where(pos, r + d, e)
-    v = np.where(pos, e, r - d)
-    n = np.sqrt(u * u + v * v)
-    ok = n > 0.0
-    n = np.where(ok, n, 1.0)
-    return np.where(ok, u / n, 1.0), np.where(ok, v / n, 0.0)
+    seg = Segments(*_finish_loops.fit_runs(np.ascontiguousarray(mom.reshape(L * R, _NMOM), dtype=np.int64),
+                                           np.ascontiguousarray(runs.reshape(L, R, 2), dtype=np.int32),
+                                           np.ascontiguousarray(nruns, dtype=np.int32), np.ascontiguousarray(a.abc),
+                                           np.ascontiguousarray(t0, dtype=np.float64), a.bin_px, a.min_support, q,
+                                           ox, oy))
+    return seg if seg.lines.shape[0] else _empty()
 
 
 def _lengths(ends: np.ndarray) -> np.ndarray:
@@ -228,87 +183,19 @@ def _lengths(ends: np.ndarray) -> np.ndarray:
     return np.sqrt(dx * dx + dy * dy)
 
 
-def _cover_pairs(seg: Segments, cos_min: float, px: float, centre: tuple) -> tuple[np.ndarray, np.ndarray]:
-    """Index pairs ``(k, i)``, ``k != i``, that may pass the cover test of :func:`_dedupe`:
-    lines within ``acos(cos_min)`` of each other (tested exactly) and a superset of those
-    with i's midpoint within ``px`` of k's line.
-
-    Found through the lines sorted by (direction bucket, value ``rho`` of the line at the
-    image centre): the line of k at i's midpoint ``m`` is ``rho_k - rho_i + (n_k - n_i) .
-    (m - centre)``, so it can be within ``px`` only when ``|rho_k - rho_i| <= px + angle *
-    |m - centre|``. The cost follows the number of close pairs, not ``n^2`` (hundreds of
-    vertical segments in a photo share one direction bucket but not one offset). Up to
-    160 lines a dense direction test is cheaper and gives the same pairs' outcome.
-    """
-    Ln = seg.lines
-    n = Ln.shape[0]
-    half = math.acos(min(1.0, cos_min))
-    if n <= 160 or half >= math.pi / 8:  # few lines or wide windows: all pairs by direction
-        cosang = np.abs(Ln[:, 0:1] * Ln[None, :, 0] + Ln[:, 1:2] * Ln[None, :, 1])
-        np.fill_diagonal(cosang, -1.0)
-        return np.nonzero(cosang >= cos_min)
-    else:
-        wnd = half + 1e-6  # a hair wider: the exact tests follow
-        # direction in [0, pi) and rho for the normal (cos th, sin th): flip both together
-        th = np.arctan2(Ln[:, 1], Ln[:, 0])
-        rho = Ln[:, 0] * centre[0] + Ln[:, 1] * centre[1] + Ln[:, 2]
-        for flip, turn in ((th < 0, np.pi), (None, -np.pi)):  # th + pi may round to pi
-            flip = th >= np.pi if flip is None else flip
-            th = np.where(flip, th + turn, th)
-            rho = np.where(flip, -rho, rho)
-        mid = seg.midpoints
-        reach = px + 1e-6 + 2.0 * math.sin(0.5 * wnd) * np.hypot(mid[:, 0] - centre[0], mid[:, 1] - centre[1])
-        # near 0 and pi the same line is (theta +- pi, -rho): add those copies
-        lo_w, hi_w = np.flatnonzero(th < wnd), np.flatnonzero(th > np.pi - wnd)
-        src = np.concatenate([np.arange(n), lo_w, hi_w])
-        eth = np.concatenate([th, th[lo_w] + np.pi, th[hi_w] - np.pi])
-        erho = np.concatenate([rho, -rho[lo_w], -rho[hi_w]])
-        q = np.floor((eth + np.pi) / wnd)  # buckets of the window's width
-        big = 4.0 * (np.abs(erho).max() + reach.max() + 1.0)
-        key = q * big + erho
-        order = np.argsort(key, kind="stable")
-        skey = key[order]
-        qi = np.floor((th + np.pi) / wnd)
-        los, cnts = [], []
-        for dq in (-1.0, 0.0, 1.0):
-            base = (qi + dq) * big + rho
-            lo = np.searchsorted(skey, base - reach, side="left")
-            los.append(lo)
-            cnts.append(np.searchsorted(skey, base + reach, side="right") - lo)
-        lo, cnt = np.concatenate(los), np.concatenate(cnts)
-        i = np.repeat(np.tile(np.arange(n), 3), cnt)
-        k = src[order[np.arange(int(cnt.sum())) + np.repeat(lo - (np.cumsum(cnt) - cnt), cnt)]]
-        keep = k != i
-        k, i = k[keep], i[keep]
-    cosang = np.abs(Ln[k, 0] * Ln[i, 0] + Ln[k, 1] * Ln[i, 1])
-    ok = cosang >= cos_min
-    return k[ok], i[ok]
-
-
 def _dedupe(seg: Segments, a: _Args) -> Segments:
     """Drop the segments that a stronger one covers: within ``merge_deg`` of its direction,
     both endpoints within ``merge_px`` of its line, and more than ``merge_overlap`` of the
     length inside its extent. Stronger: more weight, ties to the lower index. One pass over
-    all pairs (a segment covered by a dropped one is dropped too: they are one edge)."""
+    all pairs (a segment covered by a dropped one is dropped too: they are one edge), in a
+    compiled loop (:func:`vpaccel.core._finish_loops.dedupe_keep`)."""
     n = seg.lines.shape[0]
     if n < 2 or a.merge_px <= 0:
         return seg
-    Ln, E, w = seg.lines, seg.endpoints, seg.weights
-    h, w_ = a.shape
-    k, i = _cover_pairs(seg, a.merge_cos, a.merge_px, ((w_ - 1) / 2.0, (h - 1) / 2.0))
-    lk = Ln[k]
-    d1 = np.abs(lk[:, 0] * E[i, 0] + lk[:, 1] * E[i, 1] + lk[:, 2])
-    d2 = np.abs(lk[:, 0] * E[i, 2] + lk[:, 1] * E[i, 3] + lk[:, 2])
-    # extents along k's direction (b, -a)
-    k0 = lk[:, 1] * E[k, 0] - lk[:, 0] * E[k, 1]
-    k1 = lk[:, 1] * E[k, 2] - lk[:, 0] * E[k, 3]
-    i0 = lk[:, 1] * E[i, 0] - lk[:, 0] * E[i, 1]
-    i1 = lk[:, 1] * E[i, 2] - lk[:, 0] * E[i, 3]
-    inter = np.minimum(np.maximum(k0, k1), np.maximum(i0, i1)) - np.maximum(np.minimum(k0, k1), np.minimum(i0, i1))
-    stronger = (w[k] > w[i]) | ((w[k] == w[i]) & (k < i))
-    cover = stronger & (d1 <= a.merge_px) & (d2 <= a.merge_px) & (inter > a.merge_overlap * np.abs(i1 - i0))
-    keep = np.ones(n, bool)
-    keep[i[cover]] = False
+    from . import _finish_loops
+
+    keep = _finish_loops.dedupe_keep(seg.lines, seg.endpoints, seg.weights, a.merge_cos, a.merge_px,
+                                     a.merge_overlap)
     return Segments(*(x[keep] for x in seg))
 
 

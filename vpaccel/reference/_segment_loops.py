@@ -51,10 +51,10 @@ def band_radius(a, b, c, tol, h, w):
 
 
 @njit
-def walk_band(a, b, c, r, k, pad, idx, h, w, out):
+def walk_band(a, b, c, r, k, pad, idx, h, w, out, lo):
     """Write to ``out`` the points of the band of a line (``idx``: :func:`index_image`
     with a border of ``pad``); returns their number. Each pair once; a superset of the
-    points within ``tol``.
+    points within ``tol``. ``lo``: scratch, ``max(h, w)`` int32.
 
     The line walks its major axis ``u`` (x for lines within 45 degrees of horizontal, y
     otherwise) and reads the ``k = floor(2 r) + 1`` pixels from ``ceil(minor(u) - r)`` on
@@ -65,21 +65,22 @@ def walk_band(a, b, c, r, k, pad, idx, h, w, out):
     """
     shallow = abs(b) >= abs(a)
     p, q, major, minor = (a, b, w, h) if shallow else (b, a, h, w)
-    wp = w + 2 * pad
-    su, sm = (1, wp) if shallow else (wp, 1)  # flat steps along u and the minor axis
     s32 = np.float32(-p / q)
     o32 = np.float32(-c / q - r)
     lo_min, lo_max = np.float32(-pad), np.float32(minor + pad - k)
-    n = 0
+    for u in range(major):  # the starts first: this loop runs in SIMD lanes
+        lo[u] = np.int32(min(max(np.ceil(s32 * np.float32(u) + o32), lo_min), lo_max))  # (np.clip's order)
+    wp = w + 2 * pad
+    su, sm = (1, wp) if shallow else (wp, 1)  # flat steps along u and the minor axis
     at = pad * wp + pad
+    n = 0
     for u in range(major):
-        v = np.ceil(s32 * np.float32(u) + o32)
-        m0 = int(min(max(v, lo_min), lo_max))  # np.clip: maximum first, then minimum
-        f = at + u * su + m0 * sm
+        f = at + u * su + lo[u] * sm
         for j in range(k):
             i = idx[f + j * sm]
-            out[n] = i
-            n += i >= 0
+            if i >= 0:
+                out[n] = i
+                n += 1
     return n
 
 
@@ -214,23 +215,24 @@ def segment_moments(abc, t0, pts, grd, gxi, gyi, h, w, tol, cos2, wscale, bin_px
     cap = max(w * kmaj[0], h * kmaj[1]) + extra.size
     cand, bins, gns = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap)
     occ, slot = np.zeros(nbins, np.bool_), np.empty(nbins, np.int64)
+    lo = np.empty(max(h, w), np.int32)
     mom = np.zeros((L * R, 7), np.int64)
     runs = np.zeros((L, R, 2), np.int32)
     nruns = np.zeros(L, np.int32)
     total = 0
     for li in range(L):
         a, b, c = abc[li, 0], abc[li, 1], abc[li, 2]
-        n = walk_band(a, b, c, r[li], kmaj[0 if shallow[li] else 1], pad, idx, h, w, cand)
+        n = walk_band(a, b, c, r[li], kmaj[0 if shallow[li] else 1], pad, idx, h, w, cand, lo)
         cand[n:n + extra.size] = extra
         m = keep_pairs(a, b, c, t0[li], cand, n + extra.size, pts, grd, tol, cos2, wscale, bin_px, nbins, bins, gns)
         if m == 0:
             continue
         total += m
-        lo, hi = nbins, -1
+        first, last = nbins, -1
         for j in range(m):
             occ[bins[j]] = True
-            lo, hi = min(lo, bins[j]), max(hi, bins[j])
-        nruns[li] = line_runs(occ, lo, hi, max_gap, min_bins, min_fill, runs[li], slot)
+            first, last = min(first, bins[j]), max(last, bins[j])
+        nruns[li] = line_runs(occ, first, last, max_gap, min_bins, min_fill, runs[li], slot)
         for j in range(m):
             occ[bins[j]] = False
             s = slot[bins[j]]

@@ -1,25 +1,24 @@
-"""numpy twin of :mod:`vpaccel.segments` (CPU, numpy in and out), vectorised.
+"""numpy twin of :mod:`vpaccel.segments` (CPU, numpy in and out), a compiled loop.
 
 Same name, signature and output as the Warp op; ``device`` is accepted for signature
 parity and ignored. It replays the kernels' float64 tests and bins operation for operation
 and sums the same integer moments, so the segments equal the Warp ones exactly.
 
 Speed: the kernels test every (point, line) pair; here each line only tests the points of
-the pixels in its band, found through an index image (see :func:`_band_pairs`). Measured
-on one core at 576x324 (60 renders, up to 128 candidate lines): 1.4-1.7 ms median per
-frame, 3 ms for the heaviest.
+the pixels in its band, found through an index image, and finds its runs and sums their
+moments in the same pass (:mod:`vpaccel.reference._segment_loops`, numba, compiled on the
+first call). Measured on one core at 576x324 (YUD photos cut to 16:9, 128 candidate
+lines, ~25k band pixels with a point, ~10k pairs passing): see ``bench/NOTES-cpu-nbseg.md``.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
 from ..core.hough import _check_points
 from ..core.segments import (
-    _NMOM,
     SUBPIXEL_STEPS,
     Segments,
     _check_gradient_images,
@@ -31,6 +30,7 @@ from ..core.segments import (
 )
 
 __all__ = ["line_segments"]
+
 
 def line_segments(lines: Any, points: Any, shape: Any, *, count: Any = None, grads: Any = None,
                   distance: float = 1.0, max_angle_deg: float = 6.0, bin_px: float = 1.0, max_gap: float = 3.0,
