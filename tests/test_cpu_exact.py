@@ -1,7 +1,6 @@
 """Shortcuts of the CPU path for real photos (many edge points) against the routes they
 skip: the peaks' four-neighbour cut against the window test alone, the intp vote list
-against the int32 one, the segments' sub-pixel offsets of the pairs' points against those
-of every point."""
+against the int32 one. (The segments' loops: ``tests/test_segment_loops.py``.)"""
 
 import cv2
 import numpy as np
@@ -10,7 +9,6 @@ import pytest
 import vpaccel.hough as vh
 import vpaccel.reference.hough as rh
 import vpaccel.reference.imgproc as ri
-import vpaccel.reference.segments as rs
 from vpaccel.camera import Camera, Pose
 from vpaccel.sim import Corridor, render_frame
 from vpaccel.sim.effects import Effects
@@ -56,12 +54,3 @@ def test_wide_vote_list_equals_the_int32_one(noisy_points):
     wide = rh._votes_table(ep.points, ep.grads, geo, table, sin2, 4.0, wide_at=0.0)
     assert narrow.dtype == np.int32 and wide.dtype == np.intp and narrow.size > 10000
     np.testing.assert_array_equal(narrow, wide)
-
-
-def test_subpixel_offsets_of_some_points_equal_those_of_all(noisy_points, rng):
-    ep, _, gx, gy = noisy_points
-    sx, sy = rs._subpixel(ep.points, ep.grads, gx, gy)
-    pick = rng.integers(0, ep.count, 5000)
-    tx, ty = rs._subpixel(ep.points[pick], ep.grads[pick], gx, gy)
-    np.testing.assert_array_equal(tx, sx[pick])
-    np.testing.assert_array_equal(ty, sy[pick])

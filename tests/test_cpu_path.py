@@ -259,27 +259,6 @@ def test_nms_edges_equals_the_kernel_on_thin_images(device, rng, shape):
                                           ri.nms_edges(a, b, threshold=thr))
 
 
-def test_band_pairs_hold_every_pair_within_the_distance(rng):
-    """The segment twin's candidate pairs (float32 band starts, widened by their rounding)
-    against every (line, point) pair, on two image shapes in turn and with points listed
-    twice."""
-    import vpaccel.reference.segments as rs
-
-    for h, w in ((40, 70), (90, 30), (40, 70)):
-        pts = np.stack([rng.integers(0, w, 400), rng.integers(0, h, 400)], axis=1).astype(np.int32)
-        pts = np.concatenate([pts, pts[:7]])  # copies: each pairs with every line
-        ang = rng.uniform(0, np.pi, 25)
-        abc = np.stack([np.cos(ang), np.sin(ang), np.zeros(25)], axis=1)
-        abc[:, 2] = -(abc[:, 0] * rng.uniform(-5, w + 5, 25) + abc[:, 1] * rng.uniform(-5, h + 5, 25))
-        for tol in (0.5, 1.0, 2.0):
-            li, pi = rs._band_pairs(abc, pts, (h, w), tol)
-            got = set(zip(li.tolist(), pi.tolist()))
-            assert len(got) == li.size  # each pair once
-            d = np.abs(abc[:, 0:1] * pts[:, 0] + abc[:, 1:2] * pts[:, 1] + abc[:, 2:3])
-            want = set(zip(*(v.tolist() for v in np.nonzero(d <= tol))))
-            assert want <= got
-
-
 def _passing(klo, khi, pi, pk, K):
     k = np.arange(-K, K + 1)
     got = (k[None, :] >= klo[:, None]) & (k[None, :] <= khi[:, None])

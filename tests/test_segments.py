@@ -525,13 +525,12 @@ def test_twin_refuses_warp_points():
 @pytest.mark.parametrize("nbins", [1, 7, 8, 9, 64, 701])
 def test_find_runs_kernel_equals_the_twins_runs(device, rng, nbins):
     """The kernel's walk (8 bins loaded at a time, then the rest) against the twin's
-    vectorised runs, on random occupancy of every density, gaps and run limits."""
-    from types import SimpleNamespace
-
+    compiled runs (one line at a time), on random occupancy of every density, gaps and run
+    limits."""
     import warp as wp
 
     from vpaccel.kernels import segments as ks
-    from vpaccel.reference.segments import _find_runs
+    from vpaccel.reference._segment_loops import line_runs
 
     L = 12
     for max_gap, min_bins, min_fill, max_runs in ((0, 1, 0.0, 16), (2, 3, 0.5, 4), (5, 1, 0.9, 1)):
@@ -539,9 +538,10 @@ def test_find_runs_kernel_equals_the_twins_runs(device, rng, nbins):
         hist = (rng.random((L, nbins)) < dens) * rng.integers(1, 5, size=(L, nbins))
         hist[0] = 0
         hist[1] = 1
-        a = SimpleNamespace(nbins=nbins, max_runs=max_runs, max_gap=max_gap, min_bins=min_bins, min_fill=min_fill)
-        key = np.flatnonzero(hist.ravel())
-        want_runs, want_n, _ = _find_runs(key, L, a)
+        want_runs, want_n = np.zeros((L, max_runs, 2), np.int32), np.zeros(L, np.int32)
+        for li in range(L):
+            want_n[li] = line_runs(hist[li] > 0, 0, nbins - 1, max_gap, min_bins, min_fill, want_runs[li],
+                                   np.empty(nbins, np.int64))
         runs = wp.zeros((1, L, max_runs), dtype=wp.vec2i, device=device)  # (a batch of one frame)
         nruns = wp.zeros((1, L), dtype=wp.int32, device=device)
         wp.launch(ks.find_runs, dim=(1, L), inputs=[wp.array(hist[None].astype(np.int32), dtype=wp.int32,
