@@ -591,12 +591,20 @@ def test_line_runs_equal_the_numpy_runs(rng, nbins):
         for li in range(L):
             runs, slot = np.full((R, 2), -7, np.int32), np.full(nbins, -9, np.int64)
             on = np.flatnonzero(occ[li])
-            lo, hi = (on[0], on[-1]) if on.size else (nbins, -1)
-            n = sl.line_runs(occ[li], lo, hi, max_gap, min_bins, min_fill, runs, slot)
+            n = sl.line_runs(on, on.size, max_gap, min_bins, min_fill, runs, slot)
             assert n == want_n[li]
             np.testing.assert_array_equal(runs[:n], want_runs[li, :n])
             row = want_row.reshape(L, nbins)[li, on]
             np.testing.assert_array_equal(slot[on], np.where(row >= 0, row - li * R, -1))
+
+
+def test_sorted_bins_are_the_distinct_bins_ascending(rng):
+    ub = np.empty(300, np.int64)
+    for bins in (np.arange(100) // 3, np.arange(100)[::-1] // 2, rng.integers(0, 50, 300), np.zeros(1, np.int64),
+                 np.zeros(0, np.int64), np.r_[np.arange(40) // 2, 3, 90, 0][::-1]):
+        bins = np.ascontiguousarray(bins, dtype=np.int64)
+        nu = sl.sorted_bins(bins, bins.size, ub)
+        np.testing.assert_array_equal(ub[:nu], np.unique(bins))
 
 
 def test_subpixel_offsets_equal_the_numpy_ones(photo_like, rng):

@@ -540,8 +540,8 @@ def test_find_runs_kernel_equals_the_twins_runs(device, rng, nbins):
         hist[1] = 1
         want_runs, want_n = np.zeros((L, max_runs, 2), np.int32), np.zeros(L, np.int32)
         for li in range(L):
-            want_n[li] = line_runs(hist[li] > 0, 0, nbins - 1, max_gap, min_bins, min_fill, want_runs[li],
-                                   np.empty(nbins, np.int64))
+            on = np.flatnonzero(hist[li])
+            want_n[li] = line_runs(on, on.size, max_gap, min_bins, min_fill, want_runs[li], np.empty(nbins, np.int64))
         runs = wp.zeros((1, L, max_runs), dtype=wp.vec2i, device=device)  # (a batch of one frame)
         nruns = wp.zeros((1, L), dtype=wp.int32, device=device)
         wp.launch(ks.find_runs, dim=(1, L), inputs=[wp.array(hist[None].astype(np.int32), dtype=wp.int32,

@@ -109,38 +109,53 @@ def subpixel_offset(x, y, gx, gy, fx, fy, h, w):
 
 
 @njit
-def line_runs(occ, lo, hi, max_gap, min_bins, min_fill, runs, slot):
-    """The kernel's ``find_runs`` on the occupied bins ``occ[lo:hi + 1]`` of one line:
-    more than ``max_gap`` empty bins between two end a run; a run is kept when it spans
-    ``min_bins`` and ``min_fill`` of its span is occupied; the first ``len(runs)`` kept
-    runs get slots (``runs[s] = (first bin, last bin)``). Writes every occupied bin's
-    slot (-1 for none) to ``slot``; returns the number of slots used."""
+def line_runs(ub, nu, max_gap, min_bins, min_fill, runs, slot):
+    """The kernel's ``find_runs`` on the occupied bins ``ub[:nu]`` (ascending, distinct)
+    of one line: more than ``max_gap`` empty bins between two end a run; a run is kept
+    when it spans ``min_bins`` and ``min_fill`` of its span is occupied; the first
+    ``len(runs)`` kept runs get slots (``runs[s] = (first bin, last bin)``). Writes every
+    occupied bin's slot (-1 for none) to ``slot``; returns the number of slots used."""
     R = runs.shape[0]
     nk = 0
-    b = lo
-    while b <= hi:
-        if not occ[b]:
-            b += 1
-            continue
-        start = last = b
-        nocc = 1
-        b += 1
-        while b <= hi and b - last <= max_gap + 1:
-            if occ[b]:
-                last = b
-                nocc += 1
-            b += 1
-        span = last - start + 1
+    j = 0
+    while j < nu:
+        e = j  # the run: ub[j:e + 1]
+        while e + 1 < nu and ub[e + 1] - ub[e] <= max_gap + 1:
+            e += 1
+        span = ub[e] - ub[j] + 1
         s = -1
-        if span >= min_bins and np.float64(nocc) >= min_fill * np.float64(span):
+        if span >= min_bins and np.float64(e - j + 1) >= min_fill * np.float64(span):
             if nk < R:
-                runs[nk, 0], runs[nk, 1] = start, last
+                runs[nk, 0], runs[nk, 1] = ub[j], ub[e]
                 s = nk
             nk += 1
-        for j in range(start, last + 1):
-            if occ[j]:
-                slot[j] = s
+        for jj in range(j, e + 1):
+            slot[ub[jj]] = s
+        j = e + 1
     return min(nk, R)
+
+
+@njit
+def sorted_bins(bins, m, ub):
+    """The distinct values of ``bins[:m]`` ascending, into ``ub``; returns their number.
+    The pairs come in the walk's order, so their bins are nearly monotone: reversed where
+    they fall, then an insertion sort (about linear)."""
+    ub[:m] = bins[:m]
+    if m > 1 and ub[0] > ub[m - 1]:
+        ub[:m] = ub[:m][::-1]
+    for j in range(1, m):
+        v = ub[j]
+        i = j - 1
+        while i >= 0 and ub[i] > v:
+            ub[i + 1] = ub[i]
+            i -= 1
+        ub[i + 1] = v
+    nu = 0
+    for j in range(m):
+        if nu == 0 or ub[j] != ub[nu - 1]:
+            ub[nu] = ub[j]
+            nu += 1
+    return nu
 
 
 @njit
@@ -148,27 +163,26 @@ def keep_pairs(a, b, c, t0, cand, n, pts, grd, tol, cos2, wscale, bin_px, nbins,
     """The kernel's tests of the pairs of one line and its points ``cand[:n]``, in its
     float64 order: distance, then (with gradients, ``grd`` not empty) the angle and a
     weight over 0 (``wscale > 0``). Compacts the passing points in ``cand`` with their
-    bins (``bins``) and ``g . n`` (``gns``); returns their number."""
+    bins (``bins``) and ``g . n`` (``gns``); returns their number. Without branches (half
+    the pairs fail at random)."""
     use_grad = grd.shape[0] > 0
     m = 0
     for j in range(n):
         i = cand[j]
         x, y = np.float64(pts[i, 0]), np.float64(pts[i, 1])
-        if not abs(a * x + b * y + c) <= tol:
-            continue
+        ok = abs(a * x + b * y + c) <= tol
         gn = 0.0
         if use_grad:
             gx, gy = np.float64(grd[i, 0]), np.float64(grd[i, 1])
             gn = gx * a + gy * b
-            if gn * gn < cos2 * (gx * gx + gy * gy):
-                continue
-            if wscale > 0 and not np.rint(abs(gn) * wscale) > 0.0:
-                continue
+            ok &= not gn * gn < cos2 * (gx * gx + gy * gy)
+            if wscale > 0:
+                ok &= np.rint(abs(gn) * wscale) > 0.0
         t = b * x - a * y
         cand[m] = i
         bins[m] = min(max(int(np.floor((t - t0) / bin_px)), 0), nbins - 1)
         gns[m] = gn
-        m += 1
+        m += ok
     return m
 
 
@@ -214,7 +228,7 @@ def segment_moments(abc, t0, pts, grd, gxi, gyi, h, w, tol, cos2, wscale, bin_px
     idx, extra = index_image(pts, h, w, pad)
     cap = max(w * kmaj[0], h * kmaj[1]) + extra.size
     cand, bins, gns = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap)
-    occ, slot = np.zeros(nbins, np.bool_), np.empty(nbins, np.int64)
+    ub, slot = np.empty(cap, np.int64), np.empty(nbins, np.int64)
     lo = np.empty(max(h, w), np.int32)
     mom = np.zeros((L * R, 7), np.int64)
     runs = np.zeros((L, R, 2), np.int32)
@@ -228,13 +242,9 @@ def segment_moments(abc, t0, pts, grd, gxi, gyi, h, w, tol, cos2, wscale, bin_px
         if m == 0:
             continue
         total += m
-        first, last = nbins, -1
+        nu = sorted_bins(bins, m, ub)
+        nruns[li] = line_runs(ub, nu, max_gap, min_bins, min_fill, runs[li], slot)
         for j in range(m):
-            occ[bins[j]] = True
-            first, last = min(first, bins[j]), max(last, bins[j])
-        nruns[li] = line_runs(occ, first, last, max_gap, min_bins, min_fill, runs[li], slot)
-        for j in range(m):
-            occ[bins[j]] = False
             s = slot[bins[j]]
             if s < 0:
                 continue
