@@ -111,30 +111,55 @@ def fit_runs(mom, runs, nruns, abc, t0, bin_px, min_support, q, ox, oy):
 
 
 @njit
-def _covers(k, i, Ln, E, px, overlap):
-    """Whether segment k's line holds both endpoints of segment i within ``px`` and more
-    than ``overlap`` of i's extent (along k's direction) lies inside k's."""
-    a, b, c = Ln[k, 0], Ln[k, 1], Ln[k, 2]
-    if not abs(a * E[i, 0] + b * E[i, 1] + c) <= px or not abs(a * E[i, 2] + b * E[i, 3] + c) <= px:
+def _covers(a, b, c, k0x, k0y, k1x, k1y, i0x, i0y, i1x, i1y, px, overlap):
+    """Whether the line ``(a, b, c)`` of segment k (endpoints ``k0``, ``k1``) holds both
+    endpoints of segment i within ``px`` and more than ``overlap`` of i's extent (along
+    k's direction ``(b, -a)``) lies inside k's. (Scalars: a jitted call with array
+    arguments costs the arrays' reference counts, in a loop of pairs most of the time.)"""
+    if not abs(a * i0x + b * i0y + c) <= px:
         return False
-    k0, k1 = b * E[k, 0] - a * E[k, 1], b * E[k, 2] - a * E[k, 3]
-    i0, i1 = b * E[i, 0] - a * E[i, 1], b * E[i, 2] - a * E[i, 3]
+    if not abs(a * i1x + b * i1y + c) <= px:
+        return False
+    k0, k1 = b * k0x - a * k0y, b * k1x - a * k1y
+    i0, i1 = b * i0x - a * i0y, b * i1x - a * i1y
     inter = _fmin(_fmax(k0, k1), _fmax(i0, i1)) - _fmax(_fmin(k0, k1), _fmin(i0, i1))
     return inter > overlap * abs(i1 - i0)
 
 
 @njit
 def dedupe_keep(Ln, E, w, cos_min, px, overlap):
-    """The segments that no stronger one covers (within ``acos(cos_min)`` of its direction
-    and :func:`_covers`); stronger: more weight, ties to the lower index. Every pair is
-    tested (a segment covered by a dropped one is dropped too)."""
+    """The segments that no stronger one covers: more weight, ties to the lower index;
+    within ``acos(cos_min)`` of its direction and :func:`_covers`. Every pair's outcome
+    counts (a segment covered by a dropped one is dropped too).
+
+    Only pairs of directions within the window can pass: the lines sorted by the angle
+    of their normals (in ``[0, pi]``, canonical lines), each pair within the window a
+    hair wider (the exact test follows) once, across ``pi`` too. Windows of ``pi / 4``
+    and more: every pair.
+    """
     n = Ln.shape[0]
-    keep = np.ones(n, np.bool_)
-    for i in range(n):
-        for k in range(n):
-            if k == i or w[k] < w[i] or (w[k] == w[i] and k > i):
-                continue
-            if abs(Ln[k, 0] * Ln[i, 0] + Ln[k, 1] * Ln[i, 1]) >= cos_min and _covers(k, i, Ln, E, px, overlap):
-                keep[i] = False
+    half = math.acos(min(1.0, cos_min)) + 1e-6
+    th = np.zeros(n)  # all pairs within the window (the wide windows)
+    if half < math.pi / 4:
+        for i in range(n):
+            th[i] = math.atan2(Ln[i, 1], Ln[i, 0])
+    o = np.argsort(th, kind="mergesort")
+    th, L, P, wo = th[o], Ln[o], E[o], w[o]  # in the window's order (o: the segments' own indices)
+    drop = np.zeros(n, np.bool_)
+    for p in range(n):
+        for qq in range(p + 1, p + n):  # ahead up to the window's end, then across pi
+            q = qq if qq < n else qq - n
+            if (th[q] if qq < n else th[q] + math.pi) - th[p] > half:
                 break
+            if (wo[q] > wo[p]) | ((wo[q] == wo[p]) & (o[q] < o[p])):  # s, the stronger, may cover t
+                s, t = q, p
+            else:
+                s, t = p, q
+            if not drop[t]:
+                if abs(L[s, 0] * L[t, 0] + L[s, 1] * L[t, 1]) >= cos_min:
+                    if _covers(L[s, 0], L[s, 1], L[s, 2], P[s, 0], P[s, 1], P[s, 2], P[s, 3], P[t, 0], P[t, 1],
+                               P[t, 2], P[t, 3], px, overlap):
+                        drop[t] = True
+    keep = np.ones(n, np.bool_)
+    keep[o[drop]] = False
     return keep
