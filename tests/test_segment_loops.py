@@ -614,12 +614,12 @@ def test_subpixel_offsets_equal_the_numpy_ones(photo_like, rng):
     pts = np.concatenate([ep.points[:3000], border])
     grd = np.concatenate([ep.grads[:3000], np.float32([[1, 0], [1, 0], [0, 1], [0, 1], [1, 1], [0, -1]])])
     sx, sy = _subpixel(pts, grd, gx, gy)
-    fx, fy = gx.ravel(), gy.ravel()
-    got = np.array([sl.subpixel_offset(p[0], p[1], np.float64(g[0]), np.float64(g[1]), fx, fy, h, w)
-                    for p, g in zip(pts, grd)])
+    n = pts.shape[0]
+    got = np.full((2, n), np.nan)
+    sl.subpixel_offsets(np.arange(n), n, pts, grd, gx.ravel(), gy.ravel(), h, w, got[0], got[1])
     assert np.count_nonzero(sx) > 100 and np.count_nonzero(sy) > 100
-    np.testing.assert_array_equal(got[:, 0], sx)
-    np.testing.assert_array_equal(got[:, 1], sy)
+    np.testing.assert_array_equal(got[0], sx)
+    np.testing.assert_array_equal(got[1], sy)
 
 
 def _args(abc, shape=(324, 576), **kw) -> _Args:

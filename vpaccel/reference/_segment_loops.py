@@ -85,27 +85,40 @@ def walk_band(a, b, c, r, k, pad, idx, h, w, out, lo):
 
 
 @njit
-def subpixel_offset(x, y, gx, gy, fx, fy, h, w):
-    """The kernel's sub-pixel offset (dx, dy) of the point (x, y) with gradient (gx, gy):
-    the parabola of the gradient magnitude (of the images ``fx``, ``fy``, flat) along x
-    or y, whichever the gradient leans to; 0 at the border or without a maximum."""
-    horiz = abs(gx) >= abs(gy)
-    if horiz:
-        inside, step = 0 < x < w - 1, 1
-    else:
-        inside, step = 0 < y < h - 1, w
-    if not inside:
-        return 0.0, 0.0
-    at = y * w + x
-    am, bm = np.float64(fx[at - step]), np.float64(fy[at - step])
-    a0, b0 = np.float64(fx[at]), np.float64(fy[at])
-    ap, bp = np.float64(fx[at + step]), np.float64(fy[at + step])
-    mm, m0, mp = math.sqrt(am * am + bm * bm), math.sqrt(a0 * a0 + b0 * b0), math.sqrt(ap * ap + bp * bp)
-    den = mm - 2.0 * m0 + mp
-    if not den < 0.0:
-        return 0.0, 0.0
-    off = min(max(0.5 * (mm - mp) / den, -0.5), 0.5)
-    return (off, 0.0) if horiz else (0.0, off)
+def _magnitude(gx, gy):
+    """float64 gradient magnitude of float32 components."""
+    a, b = np.float64(gx), np.float64(gy)
+    return math.sqrt(a * a + b * b)
+
+
+@njit
+def subpixel_offsets(cand, n, pts, grd, fx, fy, h, w, sx, sy):
+    """The kernel's sub-pixel offsets ``(sx, sy)[:n]`` of the points ``cand[:n]``: the
+    parabola of the gradient magnitude (of the images ``fx``, ``fy``, flat) along x or y,
+    whichever the point's gradient leans to; 0 at the border or without a maximum."""
+    for j in range(n):
+        i = cand[j]
+        x, y = pts[i, 0], pts[i, 1]
+        sx[j] = sy[j] = 0.0
+        horiz = abs(np.float64(grd[i, 0])) >= abs(np.float64(grd[i, 1]))
+        if horiz:
+            if not 0 < x < w - 1:
+                continue
+            step = 1
+        else:
+            if not 0 < y < h - 1:
+                continue
+            step = w
+        at = y * w + x
+        mm, m0 = _magnitude(fx[at - step], fy[at - step]), _magnitude(fx[at], fy[at])
+        mp = _magnitude(fx[at + step], fy[at + step])
+        den = mm - 2.0 * m0 + mp
+        if den < 0.0:
+            off = min(max(0.5 * (mm - mp) / den, -0.5), 0.5)  # (np.clip's order)
+            if horiz:
+                sx[j] = off
+            else:
+                sy[j] = off
 
 
 @njit
@@ -187,20 +200,25 @@ def keep_pairs(a, b, c, t0, cand, n, pts, grd, tol, cos2, wscale, bin_px, nbins,
 
 
 @njit
-def add_moments(mom, row, x, y, wv, ox, oy, q):
-    """Add a point's count and weighted moments of its fixed-point position (``q`` steps
-    per pixel about ``(ox, oy)``) to ``mom[row]`` (int64: the float64 sums of the same
-    integers are exact below 2^53, and int64 arithmetic wraps the same in any order)."""
-    dx = np.int64(np.rint((x - ox) * q))
-    dy = np.int64(np.rint((y - oy) * q))
-    wi = np.int64(wv)
-    mom[row, 0] += 1
-    mom[row, 1] += wi
-    mom[row, 2] += wi * dx
-    mom[row, 3] += wi * dy
-    mom[row, 4] += wi * dx * dx
-    mom[row, 5] += wi * dx * dy
-    mom[row, 6] += wi * dy * dy
+def add_moments(mom, cand, rows, gns, sx, sy, n, pts, wscale, q, ox, oy):
+    """Add the pairs ``[:n]`` (points ``cand``, run rows ``rows``, ``g . n`` ``gns``,
+    sub-pixel offsets ``sx``, ``sy``) to the moments: count and the weights' sums of the
+    fixed-point positions (``q`` steps per pixel about ``(ox, oy)``) and their products,
+    int64 (the float64 sums of the same integers are exact below 2^53, and int64
+    arithmetic wraps the same in any order)."""
+    for j in range(n):
+        i, row = cand[j], rows[j]
+        x, y = np.float64(pts[i, 0]) + sx[j], np.float64(pts[i, 1]) + sy[j]  # (+ 0.0: the same x, y >= 0)
+        dx = np.int64(np.rint((x - ox) * q))
+        dy = np.int64(np.rint((y - oy) * q))
+        wi = np.int64(np.rint(abs(gns[j]) * wscale)) if wscale > 0 else np.int64(1)
+        mom[row, 0] += 1
+        mom[row, 1] += wi
+        mom[row, 2] += wi * dx
+        mom[row, 3] += wi * dy
+        mom[row, 4] += wi * dx * dx
+        mom[row, 5] += wi * dx * dy
+        mom[row, 6] += wi * dy * dy
 
 
 @njit
@@ -228,7 +246,8 @@ def segment_moments(abc, t0, pts, grd, gxi, gyi, h, w, tol, cos2, wscale, bin_px
     idx, extra = index_image(pts, h, w, pad)
     cap = max(w * kmaj[0], h * kmaj[1]) + extra.size
     cand, bins, gns = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap)
-    ub, slot = np.empty(cap, np.int64), np.empty(nbins, np.int64)
+    ub, slot, rows = np.empty(cap, np.int64), np.empty(nbins, np.int64), np.empty(cap, np.int64)
+    sx, sy = np.zeros(cap), np.zeros(cap)  # (zero without sub-pixel positions)
     lo = np.empty(max(h, w), np.int32)
     mom = np.zeros((L * R, 7), np.int64)
     runs = np.zeros((L, R, 2), np.int32)
@@ -244,16 +263,12 @@ def segment_moments(abc, t0, pts, grd, gxi, gyi, h, w, tol, cos2, wscale, bin_px
         total += m
         nu = sorted_bins(bins, m, ub)
         nruns[li] = line_runs(ub, nu, max_gap, min_bins, min_fill, runs[li], slot)
+        k = 0  # the pairs in runs, with their rows
         for j in range(m):
             s = slot[bins[j]]
-            if s < 0:
-                continue
-            i = cand[j]
-            x, y = np.float64(pts[i, 0]), np.float64(pts[i, 1])
-            if sub:
-                sx, sy = subpixel_offset(pts[i, 0], pts[i, 1], np.float64(grd[i, 0]), np.float64(grd[i, 1]), fx, fy,
-                                         h, w)
-                x, y = x + sx, y + sy
-            wv = np.rint(abs(gns[j]) * wscale) if wscale > 0 else 1.0
-            add_moments(mom, li * R + s, x, y, wv, ox, oy, q)
+            cand[k], rows[k], gns[k] = cand[j], li * R + s, gns[j]
+            k += s >= 0
+        if sub:
+            subpixel_offsets(cand, k, pts, grd, fx, fy, h, w, sx, sy)
+        add_moments(mom, cand, rows, gns, sx, sy, k, pts, wscale, q, ox, oy)
     return mom, runs, nruns, total
