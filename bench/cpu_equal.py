@@ -13,7 +13,10 @@ the Warp CPU vote counter (:mod:`vpaccel.cpu_votes`).
     OPENBLAS_NUM_THREADS=1 python bench/cpu_equal.py check SNAP.npz FOLDER [FOLDER ...] [--crop169] [--warp]
 
 ``check`` prints the frames whose outputs differ in any bit (NaN equal to NaN) and exits
-1 if there is one.
+1 if there is one. With ``--tol PX`` the VP (``vp``, ``vp_h``) may differ by up to ``PX``
+and ``confidence``, ``sigma_px`` by ``--rtol`` relative (default 1e-12), NaN where NaN (the
+same frames without a VP); every other array still bit for bit. ``check`` then prints the
+largest differences over the frames.
 """
 
 from __future__ import annotations
@@ -103,6 +106,41 @@ def same(a: np.ndarray, b: np.ndarray) -> bool:
     return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
 
 
+#: The results that ``--tol`` (absolute, pixels) and ``--rtol`` (relative) apply to.
+TOL_ABS = ("vp", "vp_h")
+TOL_REL = ("confidence", "sigma")
+
+
+def close(a: np.ndarray, b: np.ndarray, tol: float, rel: bool) -> tuple[bool, float]:
+    """Within ``tol`` (absolute, or relative to ``|a|``), NaN where NaN, and the difference."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    if a.shape != b.shape or not np.array_equal(np.isnan(a), np.isnan(b)):
+        return False, np.inf
+    d = np.abs(a - b)[~np.isnan(a)]
+    if rel:
+        d = d / np.maximum(np.abs(a[~np.isnan(a)]), np.finfo(np.float64).tiny)
+    dmax = float(d.max()) if d.size else 0.0
+    return dmax <= tol, dmax
+
+
+def compare(old: dict, res: dict, tol: float | None, rtol: float) -> tuple[list, dict]:
+    """The (frame, mode) keys whose results differ, and the largest difference of each result
+    that ``tol`` applies to (with ``tol``)."""
+    bad, worst = set(), {}
+    for k in set(old) | set(res):
+        name = k.rsplit("|", 1)[1]
+        if k not in old or k not in res:
+            ok = False
+        elif tol is not None and name in TOL_ABS + TOL_REL:
+            ok, d = close(old[k], res[k], tol if name in TOL_ABS else rtol, name in TOL_REL)
+            worst[name] = max(worst.get(name, 0.0), d)
+        else:
+            ok = same(old[k], res[k])
+        if not ok:
+            bad.add(k.rsplit("|", 1)[0])
+    return sorted(bad), worst
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("what", choices=("save", "check"))
@@ -110,6 +148,8 @@ def main(argv=None) -> int:
     ap.add_argument("folders", nargs="+")
     ap.add_argument("--crop169", action="store_true", help="also the 16:9 cut of each photo at 576x324")
     ap.add_argument("--warp", action="store_true", help="also with the Warp CPU vote counter")
+    ap.add_argument("--tol", type=float, default=None, help="check: the VP may differ by this many pixels")
+    ap.add_argument("--rtol", type=float, default=1e-12, help="check with --tol: confidence, sigma_px relative")
     args = ap.parse_args(argv)
     res = snapshot(args.folders, args.crop169, args.warp)
     nframes = len({k.split("|")[0] for k in res})
@@ -118,10 +158,12 @@ def main(argv=None) -> int:
         print(f"saved {len(res)} arrays of {nframes} frames to {args.snapshot}")
         return 0
     old = dict(np.load(args.snapshot))
-    bad = sorted({k.rsplit("|", 1)[0] for k in set(old) | set(res)
-                  if k not in old or k not in res or not same(old[k], res[k])})
+    bad, worst = compare(old, res, args.tol, args.rtol)
     for k in bad:
         print("DIFFERENT:", k)
+    if worst:
+        print("largest differences:", ", ".join(f"{k} {v:.3g}{' (relative)' if k in TOL_REL else ''}"
+                                                for k, v in sorted(worst.items())))
     print(f"{nframes} frames, {len(res)} arrays: {len(bad)} (frame, mode) results differ")
     return 1 if bad else 0
 

@@ -157,12 +157,6 @@ TILTED_MARGIN = 0.2
 SNAP_DEG = 6.0
 SNAP_GAIN = 1.25
 
-try:  # np.linalg.eigh without its per-call wrapper (same LAPACK routine, same result)
-    from numpy.linalg._umath_linalg import eigh_lo as _eigh_lo
-except ImportError:  # pragma: no cover - other numpy versions
-    _eigh_lo = np.linalg.eigh
-
-
 @dataclass(frozen=True)
 class VPEstimate:
     """A vanishing point estimate.
@@ -634,17 +628,15 @@ class _RobustVP:
         self.wts = wts / wts.max()
         # The residual of line k at candidate V is (l_k . V) / sqrt(var_k(V)) with
         # var_k = (W s_px)^2 + |(X, Y) - W p_k|^2 s_th^2, a quadratic form in V that is linear in
-        # the per-line constants (1, p_x, p_y, |p|^2): numerators and variances of M candidates
-        # against all lines are two matrix products.
+        # the per-line constants B_k = (1, p_x, p_y, |p|^2); the compiled loops of
+        # vpaccel._vp_loops take the lines and their B (imported here: import vpaccel loads no numba)
+        from . import _vp_loops
+
+        self.loops = _vp_loops
         self.s_th2 = o.s_th * o.s_th
         self.s_pxn2 = (o.s_px / self.scale) ** 2
-        self.LnT = np.ascontiguousarray(Ln.T)
         Pn = self.Pn
-        self.BT = np.ascontiguousarray(np.vstack([np.ones(n), Pn[:, 0], Pn[:, 1], Pn[:, 0] ** 2 + Pn[:, 1] ** 2]))
-        self.GT = np.vstack([self.LnT, self.BT])  # (7, N)
-        # the lines' outer products l_k l_k^T as rows: a weighted normal matrix is one product
-        self.O = np.ascontiguousarray((Ln[:, :, None] * Ln[:, None, :]).reshape(n, 9))
-        self.WT = np.zeros((2, 7))  # [v, 0; 0, q(v)], rewritten for each single candidate
+        self.B = np.column_stack([np.ones(n), Pn[:, 0], Pn[:, 1], Pn[:, 0] ** 2 + Pn[:, 1] ** 2])
         self.c_tukey = o.chi * 4.685 / 3.0
 
     @staticmethod
@@ -661,43 +653,19 @@ class _RobustVP:
 
     # -- residuals ------------------------------------------------------------------------
 
-    def num_var(self, V: np.ndarray) -> tuple:
-        """(M, 3) unit candidates -> (M, N) numerators ``l . V`` and variances."""
-        s_th2, s_pxn2 = self.s_th2, self.s_pxn2
-        X, Y, W = V[:, 0:1], V[:, 1:2], V[:, 2:3]
-        tw = (-2.0 * s_th2) * W
-        Q = np.hstack([s_th2 * (X * X + Y * Y) + s_pxn2 * (W * W), tw * X, tw * Y, s_th2 * (W * W)])
-        return V @ self.LnT, Q @ self.BT
-
-    def _single(self, v0: float, v1: float, v2: float, k: float = 1.0) -> tuple:
-        """Numerators and ``k`` times the variances of one candidate: one product."""
-        s_th2, WT = self.s_th2, self.WT
-        tw = -2.0 * s_th2 * v2
-        WT[0, :3] = v0, v1, v2
-        WT[1, 3:] = (k * (s_th2 * (v0 * v0 + v1 * v1) + self.s_pxn2 * v2 * v2), k * (tw * v0), k * (tw * v1),
-                     k * (s_th2 * v2 * v2))
-        num, var = WT @ self.GT
-        return num, var
-
     def residuals(self, v: np.ndarray) -> np.ndarray:
         """(3,) unit candidate -> (N,) normalised residuals."""
-        num, var = self._single(*v.tolist())
-        np.sqrt(var, out=var)
-        num /= var
-        return num
+        return self.loops.residuals(v, self.Ln, self.B, self.s_th2, self.s_pxn2)
 
     def kernel(self, V: np.ndarray) -> np.ndarray:
-        """(M, 3) unit candidates -> (M, N) consensus kernel ``max(0, 1 - (r / chi)^2)``."""
-        num, var = self.num_var(V)
-        num *= num
-        var *= self.o.chi * self.o.chi
-        num /= var
-        np.subtract(1.0, num, out=num)
-        return np.maximum(num, 0.0, out=num)
+        """(M, 3) unit candidates -> (M, N) consensus kernel ``max(0, 1 - (r / chi)^2)``
+        (a transposed view: the loops store it by line)."""
+        return self.loops.kernel_t(np.ascontiguousarray(V.T), self.Ln, self.B, self.s_th2, self.s_pxn2,
+                                   self.o.chi).T
 
     def support(self, r: np.ndarray, w: np.ndarray) -> float:
         """Consensus of residuals ``r`` under line weights ``w``."""
-        return float((w * np.clip(1.0 - (r / self.o.chi) ** 2, 0.0, None)).sum())
+        return self.loops.support(r, w, self.o.chi)
 
     # -- candidates -----------------------------------------------------------------------
 
@@ -719,10 +687,12 @@ class _RobustVP:
             return False
         V = V / nv[:, None]
         self.V = V * np.where(V[:, 2:3] < 0, -1.0, 1.0)
+        self.VT = np.ascontiguousarray(self.V.T)
         self.cand_lines = cand
         self.inside = self.in_region(self.V) if self.target == "forward" else None
-        # the dominant VPs are then matrix-vector products
-        self.rho_all = self.kernel(self.V) if len(self.V) * self.n <= 4_000_000 else None
+        # the kernel of every candidate against every line, (N, M), when it fits in memory: the
+        # scores under each set of weights are then a weighted sum of its rows
+        self.rho_t = self.kernel(self.V).T if len(self.V) * self.n <= 4_000_000 else None
         return True
 
     def best_candidate(self, w: np.ndarray, allowed: np.ndarray | None) -> tuple:
@@ -730,12 +700,7 @@ class _RobustVP:
         pair index) whose score is within ``TIE_REL`` of the best, so that candidates of
         equal support (duplicated or exactly concurrent lines) are told apart by index and
         not by the rounding of their sums, which differs between BLAS and the device."""
-        if self.rho_all is not None:
-            score = self.rho_all @ w
-        else:
-            score = np.empty(len(self.V))
-            for start in range(0, len(self.V), 4096):  # bounded memory for many lines
-                score[start:start + 4096] = (self.kernel(self.V[start:start + 4096]) * w).sum(axis=1)
+        score = self.candidate_scores(w)
         if allowed is not None:
             score = np.where(allowed, score, -1.0)
         top = float(score.max())
@@ -752,35 +717,13 @@ class _RobustVP:
         Each step is the smallest eigenvector of the 3x3 weighted normal matrix
         ``sum_k omega_k / s_k^2 l_k l_k^T`` (the smallest right singular vector of the stacked
         rows ``sqrt(omega_k) l_k / s_k``)."""
-        ks = s * s * self.c_tukey * self.c_tukey  # 1 / k2
-        O = self.O
-        v0, v1, v2 = (float(t) for t in v)
-        for _ in range(self.o.max_iter):
-            num, var = self._single(v0, v1, v2, ks)  # var / k2: same eigenvectors, scaled matrix
-            t = num * num
-            t /= var
-            np.subtract(1.0, t, out=t)
-            np.maximum(t, 0.0, out=t)
-            t *= t
-            t *= w  # omega, the Tukey weights
-            if np.count_nonzero(t) < 2:
-                break
-            t /= var
-            M = (t @ O).reshape(3, 3)  # sum_k t_k l_k l_k^T
-            ev, vec = _eigh_lo(M)
-            e0, e1, e2 = vec[:, 0].tolist()
-            if not (math.isfinite(e0) and math.isfinite(e1) and math.isfinite(e2)):
-                ev, vec = np.linalg.eigh(M)  # raises LinAlgError
-                e0, e1, e2 = vec[:, 0].tolist()
-            if ev[1] <= RANK_REL * ev[2]:
-                break  # the weighted lines are one line (duplicates): no point to move to
-            if e0 * v0 + e1 * v1 + e2 * v2 < 0:
-                e0, e1, e2 = -e0, -e1, -e2
-            step = math.sqrt((e0 - v0) ** 2 + (e1 - v1) ** 2 + (e2 - v2) ** 2)
-            v0, v1, v2 = e0, e1, e2
-            if step < tol:  # 1e-10 on a unit vector: far below a millionth of a pixel
-                break
-        return np.array([v0, v1, v2])
+        ks = s * s * self.c_tukey * self.c_tukey  # var / k2: the same eigenvectors, a scaled matrix
+        # (tol 1e-10 on a unit vector: far below a millionth of a pixel)
+        v, finite = self.loops.refine(np.asarray(v, np.float64), w, self.Ln, self.B, self.s_th2, self.s_pxn2, ks,
+                                      self.o.max_iter, tol, RANK_REL)
+        if not finite:
+            raise np.linalg.LinAlgError("vp_robust: the weighted normal matrix of the refinement is not finite")
+        return v
 
     # -- geometry of the forward region -----------------------------------------------------
 
@@ -858,9 +801,9 @@ class _RobustVP:
 
     def candidate_scores(self, w: np.ndarray) -> np.ndarray:
         """Consensus of every candidate under line weights ``w``."""
-        if self.rho_all is not None:
-            return self.rho_all @ w
-        return np.concatenate([self.kernel(self.V[s:s + 4096]) @ w for s in range(0, len(self.V), 4096)])
+        if self.rho_t is not None:
+            return self.loops.scores(self.rho_t, w)
+        return self.loops.scores_direct(self.VT, w, self.Ln, self.B, self.s_th2, self.s_pxn2, self.o.chi)
 
     def cand_dirs(self) -> np.ndarray:
         """Unit camera directions of the candidates (computed once)."""

@@ -1,0 +1,242 @@
+"""Compiled loops of :func:`vpaccel.vp.vp_robust` (numba): the consensus kernel of the
+candidate intersections, their scores, residuals, supports and the IRLS refinement.
+
+Imported by :mod:`vpaccel.vp` on first use (``import vpaccel`` loads no numba). The line
+constants are those of ``_RobustVP``: ``Ln`` (N, 3) normalised unit lines and ``B`` (N, 4)
+their basis ``(1, p_x, p_y, |p|^2)`` of the point ``p`` where each line's evidence lies, so
+that line k's residual variance at a candidate ``v`` is ``q(v) . B[k]``
+(:func:`_variance_form`).
+
+The arithmetic of each line's term is numpy's of the code these loops replaced; the sums
+(the normal matrix, the scores, the supports) are sequential over the lines, where numpy's
+matrix products and ``sum`` blocked them, and the smallest eigenvector of the 3x3 normal
+matrix comes from cyclic Jacobi rotations (``kernels/vp.py``'s ``smallest_eigvec``), not
+LAPACK: the results differ from numpy's in the last bits only (about 1e-16 relative).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import njit
+
+__all__ = ["kernel_t", "scores", "scores_direct", "residuals", "support", "refine"]
+
+
+@njit
+def _variance_form(v0, v1, v2, s_th2, s_pxn2, k):
+    """``k`` times the quadratic form ``q(v)`` of the residual variance: line k's variance
+    at ``v`` is ``q . (1, p_x, p_y, |p|^2)`` = ``(W s_px)^2 + |(X, Y) - W p|^2 s_th^2``."""
+    tw = -2.0 * s_th2 * v2
+    return (k * (s_th2 * (v0 * v0 + v1 * v1) + s_pxn2 * v2 * v2), k * (tw * v0), k * (tw * v1),
+            k * (s_th2 * v2 * v2))
+
+
+@njit
+def _forms(VT, s_th2, s_pxn2):
+    """(4, M) variance forms of the (3, M) candidates ``VT``."""
+    m = VT.shape[1]
+    QT = np.empty((4, m))
+    for q in range(m):
+        QT[0, q], QT[1, q], QT[2, q], QT[3, q] = _variance_form(VT[0, q], VT[1, q], VT[2, q], s_th2, s_pxn2, 1.0)
+    return QT
+
+
+@njit
+def kernel_t(VT, Ln, B, s_th2, s_pxn2, chi):
+    """(N, M) consensus kernel ``max(0, 1 - (r / chi)^2)`` of the (3, M) unit candidates
+    ``VT`` against every line (lines as rows: the scores then vectorise over candidates)."""
+    m, n = VT.shape[1], Ln.shape[0]
+    QT = _forms(VT, s_th2, s_pxn2)
+    chi2 = chi * chi
+    out = np.empty((n, m))
+    for j in range(n):
+        l0, l1, l2 = Ln[j, 0], Ln[j, 1], Ln[j, 2]
+        b0, b1, b2, b3 = B[j, 0], B[j, 1], B[j, 2], B[j, 3]
+        for q in range(m):
+            num = VT[0, q] * l0 + VT[1, q] * l1 + VT[2, q] * l2
+            var = QT[0, q] * b0 + QT[1, q] * b1 + QT[2, q] * b2 + QT[3, q] * b3
+            t = 1.0 - (num * num) / (var * chi2)
+            out[j, q] = t if t > 0.0 else 0.0
+    return out
+
+
+@njit
+def scores(rho_t, w):
+    """(M,) consensus scores ``sum_k w_k rho[k, q]`` of an (N, M) kernel, summed over the
+    lines in order (lines of zero weight add nothing and are skipped)."""
+    n, m = rho_t.shape
+    out = np.zeros(m)
+    for j in range(n):
+        wj = w[j]
+        if wj == 0.0:
+            continue
+        for q in range(m):
+            out[q] += rho_t[j, q] * wj
+    return out
+
+
+@njit
+def scores_direct(VT, w, Ln, B, s_th2, s_pxn2, chi):
+    """:func:`scores` of :func:`kernel_t` without storing the kernel (many lines): the same
+    arithmetic, the same order."""
+    m, n = VT.shape[1], Ln.shape[0]
+    QT = _forms(VT, s_th2, s_pxn2)
+    chi2 = chi * chi
+    out = np.zeros(m)
+    for j in range(n):
+        wj = w[j]
+        if wj == 0.0:
+            continue
+        l0, l1, l2 = Ln[j, 0], Ln[j, 1], Ln[j, 2]
+        b0, b1, b2, b3 = B[j, 0], B[j, 1], B[j, 2], B[j, 3]
+        for q in range(m):
+            num = VT[0, q] * l0 + VT[1, q] * l1 + VT[2, q] * l2
+            var = QT[0, q] * b0 + QT[1, q] * b1 + QT[2, q] * b2 + QT[3, q] * b3
+            t = 1.0 - (num * num) / (var * chi2)
+            out[q] += (t if t > 0.0 else 0.0) * wj
+    return out
+
+
+@njit
+def residuals(v, Ln, B, s_th2, s_pxn2):
+    """(N,) normalised residuals ``(l . v) / sqrt(var)`` of the unit candidate ``v``."""
+    q0, q1, q2, q3 = _variance_form(v[0], v[1], v[2], s_th2, s_pxn2, 1.0)
+    n = Ln.shape[0]
+    r = np.empty(n)
+    for j in range(n):
+        num = v[0] * Ln[j, 0] + v[1] * Ln[j, 1] + v[2] * Ln[j, 2]
+        var = q0 * B[j, 0] + q1 * B[j, 1] + q2 * B[j, 2] + q3 * B[j, 3]
+        r[j] = num / math.sqrt(var)
+    return r
+
+
+@njit
+def support(r, w, chi):
+    """Consensus ``sum_k w_k max(0, 1 - (r_k / chi)^2)`` of residuals ``r``."""
+    acc = 0.0
+    for j in range(r.shape[0]):
+        t = r[j] / chi
+        t = 1.0 - t * t
+        acc += w[j] * (t if t > 0.0 else 0.0)
+    return acc
+
+
+@njit
+def _rotate(a, vec, i, j):
+    """One Jacobi rotation zeroing ``a[i, j]`` of the symmetric ``a``: ``a <- J^T a J``,
+    ``vec <- vec J`` (in place)."""
+    aij = a[i, j]
+    if aij == 0.0:
+        return
+    theta = (a[j, j] - a[i, i]) / (2.0 * aij)
+    t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+    if theta < 0.0:
+        t = -t
+    c = 1.0 / math.sqrt(t * t + 1.0)
+    s = t * c
+    for r in range(3):
+        ai, aj = a[r, i], a[r, j]
+        a[r, i], a[r, j] = c * ai - s * aj, s * ai + c * aj
+    for r in range(3):
+        ai, aj = a[i, r], a[j, r]
+        a[i, r], a[j, r] = c * ai - s * aj, s * ai + c * aj
+    a[i, j] = a[j, i] = 0.0
+    for r in range(3):
+        vi, vj = vec[r, i], vec[r, j]
+        vec[r, i], vec[r, j] = c * vi - s * vj, s * vi + c * vj
+
+
+@njit
+def _smallest_eigvec(m, vec):
+    """Index of the smallest eigenvalue of the symmetric 3x3 ``m`` and the middle and
+    largest eigenvalues, by cyclic Jacobi rotations started from the orthonormal ``vec``
+    (the previous step's eigenvectors: the matrix is then nearly diagonal); ``vec`` becomes
+    the eigenvectors (columns)."""
+    a = _congruence(m, vec)
+    for _sweep in range(24):
+        off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
+        diag = a[0, 0] * a[0, 0] + a[1, 1] * a[1, 1] + a[2, 2] * a[2, 2]
+        if off <= 1e-36 * diag or off == 0.0:
+            break
+        _rotate(a, vec, 0, 1)
+        _rotate(a, vec, 0, 2)
+        _rotate(a, vec, 1, 2)
+    d0, d1, d2 = a[0, 0], a[1, 1], a[2, 2]
+    if d0 <= d1 and d0 <= d2:
+        return 0, min(d1, d2), max(d1, d2)
+    if d1 <= d2:
+        return 1, min(d0, d2), max(d0, d2)
+    return 2, min(d0, d1), max(d0, d1)
+
+
+@njit
+def _congruence(m, vec):
+    """``vec^T m vec`` of 3x3 arrays."""
+    mv = np.zeros((3, 3))
+    for r in range(3):
+        for c in range(3):
+            mv[r, c] = m[r, 0] * vec[0, c] + m[r, 1] * vec[1, c] + m[r, 2] * vec[2, c]
+    a = np.zeros((3, 3))
+    for r in range(3):
+        for c in range(3):
+            a[r, c] = vec[0, r] * mv[0, c] + vec[1, r] * mv[1, c] + vec[2, r] * mv[2, c]
+    return a
+
+
+@njit
+def _normal_matrix(v0, v1, v2, w, Ln, B, s_th2, s_pxn2, ks, m):
+    """The Tukey-weighted normal matrix ``sum_k omega_k / s_k^2 l_k l_k^T`` at ``v`` into
+    ``m`` (3x3); returns how many lines have a non-zero weight. ``ks`` scales the variances
+    (``1 / k^2`` of Tukey's constant: the same eigenvectors)."""
+    q0, q1, q2, q3 = _variance_form(v0, v1, v2, s_th2, s_pxn2, ks)
+    m[:, :] = 0.0
+    count = 0
+    for j in range(Ln.shape[0]):
+        l0, l1, l2 = Ln[j, 0], Ln[j, 1], Ln[j, 2]
+        num = v0 * l0 + v1 * l1 + v2 * l2
+        var = q0 * B[j, 0] + q1 * B[j, 1] + q2 * B[j, 2] + q3 * B[j, 3]
+        t = 1.0 - (num * num) / var
+        if t <= 0.0:  # (NaN goes on: it makes the matrix non-finite)
+            continue
+        t = t * t * w[j]  # omega, the Tukey weight
+        if t == 0.0:
+            continue
+        count += 1
+        t /= var
+        m[0, 0] += t * (l0 * l0)
+        m[0, 1] += t * (l0 * l1)
+        m[0, 2] += t * (l0 * l2)
+        m[1, 1] += t * (l1 * l1)
+        m[1, 2] += t * (l1 * l2)
+        m[2, 2] += t * (l2 * l2)
+    m[1, 0], m[2, 0], m[2, 1] = m[0, 1], m[0, 2], m[1, 2]
+    return count
+
+
+@njit
+def refine(v, w, Ln, B, s_th2, s_pxn2, ks, max_iter, tol, rank_rel):
+    """IRLS of :meth:`vpaccel.vp._RobustVP.refine` from the unit candidate ``v``; returns
+    ``(v, ok)``, ``ok`` False when a normal matrix was not finite (then ``v`` is the last
+    finite estimate)."""
+    v0, v1, v2 = v[0], v[1], v[2]
+    m = np.empty((3, 3))
+    vec = np.eye(3)
+    for _ in range(max_iter):
+        if _normal_matrix(v0, v1, v2, w, Ln, B, s_th2, s_pxn2, ks, m) < 2:
+            break
+        if not np.isfinite(m).all():
+            return np.array([v0, v1, v2]), False
+        k, lo, hi = _smallest_eigvec(m, vec)
+        if lo <= rank_rel * hi:
+            break  # the weighted lines are one line (duplicates): no point to move to
+        e0, e1, e2 = vec[0, k], vec[1, k], vec[2, k]
+        if e0 * v0 + e1 * v1 + e2 * v2 < 0:
+            e0, e1, e2 = -e0, -e1, -e2
+        step = math.sqrt((e0 - v0) ** 2 + (e1 - v1) ** 2 + (e2 - v2) ** 2)
+        v0, v1, v2 = e0, e1, e2
+        if step < tol:
+            break
+    return np.array([v0, v1, v2]), True
