@@ -283,12 +283,9 @@ def test_answer_is_the_svd_irls_fixed_point(vp, rng):
 
 
 def test_fast_helpers_match_numpy(rng):
-    from vpaccel.vp import _cross, _median
+    from vpaccel.vp import _median
 
     for n in (1, 2, 7, 50):
-        a, b = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
-        assert np.array_equal(_cross(a, b), np.cross(a, b))  # bitwise: the same arithmetic
-        assert np.array_equal(_cross(a[:1], b), np.cross(a[:1], b))
         x = rng.normal(size=n)
         assert _median(x) == float(np.median(x))
 

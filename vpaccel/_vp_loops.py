@@ -12,6 +12,8 @@ The arithmetic of each line's term is numpy's of the code these loops replaced; 
 matrix products and ``sum`` blocked them, and the smallest eigenvector of the 3x3 normal
 matrix comes from cyclic Jacobi rotations (``kernels/vp.py``'s ``smallest_eigvec``), not
 LAPACK: the results differ from numpy's in the last bits only (about 1e-16 relative).
+Compiled with numpy's error model (a division by zero gives inf or NaN, as numpy's did, and
+no test for it stops the loops over candidates from vectorising).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from ._jit import njit
 __all__ = ["kernel_t", "scores", "scores_direct", "residuals", "support", "refine"]
 
 
-@njit
+@njit(error_model="numpy")
 def _variance_form(v0, v1, v2, s_th2, s_pxn2, k):
     """``k`` times the quadratic form ``q(v)`` of the residual variance: line k's variance
     at ``v`` is ``q . (1, p_x, p_y, |p|^2)`` = ``(W s_px)^2 + |(X, Y) - W p|^2 s_th^2``."""
@@ -34,7 +36,7 @@ def _variance_form(v0, v1, v2, s_th2, s_pxn2, k):
             k * (s_th2 * v2 * v2))
 
 
-@njit
+@njit(error_model="numpy")
 def _forms(VT, s_th2, s_pxn2):
     """(4, M) variance forms of the (3, M) candidates ``VT``."""
     m = VT.shape[1]
@@ -44,7 +46,7 @@ def _forms(VT, s_th2, s_pxn2):
     return QT
 
 
-@njit
+@njit(error_model="numpy")
 def kernel_t(VT, Ln, B, s_th2, s_pxn2, chi):
     """(N, M) consensus kernel ``max(0, 1 - (r / chi)^2)`` of the (3, M) unit candidates
     ``VT`` against every line (lines as rows: the scores then vectorise over candidates)."""
@@ -63,7 +65,7 @@ def kernel_t(VT, Ln, B, s_th2, s_pxn2, chi):
     return out
 
 
-@njit
+@njit(error_model="numpy")
 def scores(rho_t, w):
     """(M,) consensus scores ``sum_k w_k rho[k, q]`` of an (N, M) kernel, summed over the
     lines in order (lines of zero weight add nothing and are skipped)."""
@@ -78,7 +80,7 @@ def scores(rho_t, w):
     return out
 
 
-@njit
+@njit(error_model="numpy")
 def scores_direct(VT, w, Ln, B, s_th2, s_pxn2, chi):
     """:func:`scores` of :func:`kernel_t` without storing the kernel (many lines): the same
     arithmetic, the same order."""
@@ -100,7 +102,7 @@ def scores_direct(VT, w, Ln, B, s_th2, s_pxn2, chi):
     return out
 
 
-@njit
+@njit(error_model="numpy")
 def residuals(v, Ln, B, s_th2, s_pxn2):
     """(N,) normalised residuals ``(l . v) / sqrt(var)`` of the unit candidate ``v``."""
     q0, q1, q2, q3 = _variance_form(v[0], v[1], v[2], s_th2, s_pxn2, 1.0)
@@ -113,7 +115,7 @@ def residuals(v, Ln, B, s_th2, s_pxn2):
     return r
 
 
-@njit
+@njit(error_model="numpy")
 def support(r, w, chi):
     """Consensus ``sum_k w_k max(0, 1 - (r_k / chi)^2)`` of residuals ``r``."""
     acc = 0.0
@@ -124,7 +126,7 @@ def support(r, w, chi):
     return acc
 
 
-@njit
+@njit(error_model="numpy")
 def _rotate(a, vec, i, j):
     """One Jacobi rotation zeroing ``a[i, j]`` of the symmetric ``a``: ``a <- J^T a J``,
     ``vec <- vec J`` (in place)."""
@@ -149,7 +151,7 @@ def _rotate(a, vec, i, j):
         vec[r, i], vec[r, j] = c * vi - s * vj, s * vi + c * vj
 
 
-@njit
+@njit(error_model="numpy")
 def _smallest_eigvec(m, vec):
     """Index of the smallest eigenvalue of the symmetric 3x3 ``m`` and the middle and
     largest eigenvalues, by cyclic Jacobi rotations started from the orthonormal ``vec``
@@ -172,7 +174,7 @@ def _smallest_eigvec(m, vec):
     return 2, min(d0, d1), max(d0, d1)
 
 
-@njit
+@njit(error_model="numpy")
 def _congruence(m, vec):
     """``vec^T m vec`` of 3x3 arrays."""
     mv = np.zeros((3, 3))
@@ -186,7 +188,7 @@ def _congruence(m, vec):
     return a
 
 
-@njit
+@njit(error_model="numpy")
 def _normal_matrix(v0, v1, v2, w, Ln, B, s_th2, s_pxn2, ks, m):
     """The Tukey-weighted normal matrix ``sum_k omega_k / s_k^2 l_k l_k^T`` at ``v`` into
     ``m`` (3x3); returns how many lines have a non-zero weight. ``ks`` scales the variances
@@ -216,7 +218,7 @@ def _normal_matrix(v0, v1, v2, w, Ln, B, s_th2, s_pxn2, ks, m):
     return count
 
 
-@njit
+@njit(error_model="numpy")
 def refine(v, w, Ln, B, s_th2, s_pxn2, ks, max_iter, tol, rank_rel):
     """IRLS of :meth:`vpaccel.vp._RobustVP.refine` from the unit candidate ``v``; returns
     ``(v, ok)``, ``ok`` False when a normal matrix was not finite (then ``v`` is the last
@@ -240,3 +242,69 @@ def refine(v, w, Ln, B, s_th2, s_pxn2, ks, max_iter, tol, rank_rel):
         if step < tol:
             break
     return np.array([v0, v1, v2]), True
+
+
+@njit(error_model="numpy")
+def pairs(Ln, cand):
+    """The candidate intersections of all pairs ``i < j`` of the lines ``cand`` (sorted
+    indices into ``Ln``): ``(V, ii, jj)``, ``V`` (M, 3) the unit cross products with
+    ``W >= 0``, of the pairs whose cross product is longer than 1e-12 (identical lines give
+    no point), in the order of ``np.triu_indices``."""
+    c = cand.shape[0]
+    m = c * (c - 1) // 2
+    V = np.empty((m, 3))
+    ii = np.empty(m, np.int64)
+    jj = np.empty(m, np.int64)
+    k = 0
+    for a in range(c):
+        i = cand[a]
+        a0, a1, a2 = Ln[i, 0], Ln[i, 1], Ln[i, 2]
+        for b in range(a + 1, c):
+            j = cand[b]
+            b0, b1, b2 = Ln[j, 0], Ln[j, 1], Ln[j, 2]
+            x = a1 * b2 - a2 * b1
+            y = a2 * b0 - a0 * b2
+            z = a0 * b1 - a1 * b0
+            nv = math.sqrt(x * x + y * y + z * z)
+            if not nv > 1e-12:
+                continue
+            x, y, z = x / nv, y / nv, z / nv
+            if z < 0.0:
+                x, y, z = -x, -y, -z
+            V[k, 0], V[k, 1], V[k, 2] = x, y, z
+            ii[k], jj[k] = i, j
+            k += 1
+    return V[:k], ii[:k], jj[:k]
+
+
+@njit(error_model="numpy")
+def in_disc(V, centre, scale, c, radius):
+    """Which normalised homogeneous points ``V`` (M, 3), in pixels ``(scale x + centre W,
+    scale y + centre W, W)``, lie within ``radius`` pixels of the pixel ``c`` (``W >= 0``:
+    none at infinity)."""
+    out = np.empty(V.shape[0], np.bool_)
+    for q in range(V.shape[0]):
+        W = V[q, 2]
+        dx = (scale * V[q, 0] + centre[0] * W) - c[0] * W
+        dy = (scale * V[q, 1] + centre[1] * W) - c[1] * W
+        out[q] = math.hypot(dx, dy) <= radius * W
+    return out
+
+
+@njit(error_model="numpy")
+def best_index(score, allowed, tie_rel):
+    """Index and score of the best of ``score`` where ``allowed`` (an empty ``allowed``:
+    everywhere): the first within ``tie_rel`` (relative) of the best; ``(-1, -1.0)`` when
+    none is allowed or every allowed score is negative."""
+    top = -1.0
+    for q in range(score.shape[0]):
+        s = score[q] if allowed.shape[0] == 0 or allowed[q] else -1.0
+        if s > top:
+            top = s
+    if top < 0.0:
+        return -1, -1.0
+    floor = top - tie_rel * abs(top)
+    for q in range(score.shape[0]):
+        if (allowed.shape[0] == 0 or allowed[q]) and score[q] >= floor:
+            return q, score[q]
+    return -1, -1.0

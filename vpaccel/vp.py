@@ -299,20 +299,6 @@ def _unit_lines(lines: np.ndarray) -> tuple:
     return out, ok
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (M, 3) / (1, 3) arrays, the same arithmetic as ``np.cross``."""
-    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
-    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
-    out = np.empty((max(len(a), len(b)), 3))
-    np.multiply(a1, b2, out=out[:, 0])
-    out[:, 0] -= a2 * b1
-    np.multiply(a2, b0, out=out[:, 1])
-    out[:, 1] -= a0 * b2
-    np.multiply(a0, b1, out=out[:, 2])
-    out[:, 2] -= a1 * b0
-    return out
-
-
 def _median(x: np.ndarray) -> float:
     """``float(np.median(x))`` of a non-empty 1-D array, without its overhead."""
     s = np.sort(x)
@@ -677,16 +663,9 @@ class _RobustVP:
         if len(cand) > self.o.max_pair_lines:
             order = np.lexsort((cand, -wts[cand]))  # most votes first, ties by index
             cand = np.sort(cand[order[:self.o.max_pair_lines]])
-        ii, jj = np.triu_indices(len(cand), k=1)
-        ii, jj = cand[ii], cand[jj]
-        V = _cross(Ln[ii], Ln[jj])
-        nv = np.linalg.norm(V, axis=1)
-        good = nv > 1e-12  # identical lines give no point
-        V, self.ii, self.jj, nv = V[good], ii[good], jj[good], nv[good]
-        if len(V) == 0:
+        self.V, self.ii, self.jj = self.loops.pairs(Ln, cand)
+        if len(self.V) == 0:
             return False
-        V = V / nv[:, None]
-        self.V = V * np.where(V[:, 2:3] < 0, -1.0, 1.0)
         self.VT = np.ascontiguousarray(self.V.T)
         self.cand_lines = cand
         self.inside = self.in_region(self.V) if self.target == "forward" else None
@@ -700,14 +679,8 @@ class _RobustVP:
         pair index) whose score is within ``TIE_REL`` of the best, so that candidates of
         equal support (duplicated or exactly concurrent lines) are told apart by index and
         not by the rounding of their sums, which differs between BLAS and the device."""
-        score = self.candidate_scores(w)
-        if allowed is not None:
-            score = np.where(allowed, score, -1.0)
-        top = float(score.max())
-        if top < 0:
-            return -1, -1.0
-        k = int(np.argmax(score >= top - TIE_REL * abs(top)))
-        return k, float(score[k])
+        everywhere = np.zeros(0, dtype=bool)
+        return self.loops.best_index(self.candidate_scores(w), everywhere if allowed is None else allowed, TIE_REL)
 
     def refine(self, v: np.ndarray, w: np.ndarray, s: float = 1.0, tol: float = 1e-10) -> np.ndarray:
         """IRLS with Tukey weights (residuals in units of ``s`` times the prior noise);
@@ -1119,15 +1092,15 @@ def _axis_cost(v, K, centre, scale) -> float:
 
 def _forward_mask(V, K, centre, scale, fwd_cos, fwd_r, shape) -> np.ndarray:
     """Which normalised candidates lie in the forward region."""
-    X = scale * V[:, 0] + centre[0] * V[:, 2]
-    Y = scale * V[:, 1] + centre[1] * V[:, 2]
-    W = V[:, 2]
     if K is not None:
-        D = np.linalg.solve(K, np.vstack([X, Y, W])).T
+        X = scale * V[:, 0] + centre[0] * V[:, 2]
+        Y = scale * V[:, 1] + centre[1] * V[:, 2]
+        D = np.linalg.solve(K, np.vstack([X, Y, V[:, 2]])).T
         cosz = np.abs(D[:, 2]) / np.linalg.norm(D, axis=1)
         return cosz >= fwd_cos
+    from . import _vp_loops
+
     h, w = shape
     half_diag = 0.5 * math.hypot(h, w)
     c = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
-    dx, dy = X - c[0] * W, Y - c[1] * W
-    return np.hypot(dx, dy) <= fwd_r * half_diag * W
+    return _vp_loops.in_disc(V, centre, scale, c, fwd_r * half_diag)
