@@ -282,14 +282,6 @@ def test_answer_is_the_svd_irls_fixed_point(vp, rng):
     assert np.linalg.norm(v_svd - v) < 1e-9
 
 
-def test_fast_helpers_match_numpy(rng):
-    from vpaccel.vp import _median
-
-    for n in (1, 2, 7, 50):
-        x = rng.normal(size=n)
-        assert _median(x) == float(np.median(x))
-
-
 def test_many_lines_use_the_strongest_for_pairs(rng):
     good, _ = lines_through((320.0, 200.0), rng.uniform(0, np.pi, 60), rng=rng)
     lines = np.vstack([good, random_lines(rng, 140)])

@@ -308,3 +308,120 @@ def best_index(score, allowed, tie_rel):
         if (allowed.shape[0] == 0 or allowed[q]) and score[q] >= floor:
             return q, score[q]
     return -1, -1.0
+
+
+@njit(error_model="numpy")
+def candidate_scores(rho_t, VT, w, Ln, B, s_th2, s_pxn2, chi):
+    """Consensus scores of the candidates ``VT`` under line weights ``w``: from the stored
+    kernel ``rho_t`` (N, M), or, when it is empty (too many lines to store it), computed
+    on the way (the same sums)."""
+    if rho_t.shape[0] == 0:
+        return scores_direct(VT, w, Ln, B, s_th2, s_pxn2, chi)
+    return scores(rho_t, w)
+
+
+@njit(error_model="numpy")
+def dominant(rho_t, VT, wts, Ln, B, s_th2, s_pxn2, chi, ks, n_vps, max_iter, tol, tie_rel, rank_rel):
+    """The dominant VPs one after the other (:meth:`vpaccel.vp._RobustVP.dominant_vps`):
+    the best candidate under the weights left, refined (:func:`refine`, variances scaled by
+    ``ks``, to ``tol``), its inlier lines (``|r| < chi`` among those left) taken away.
+    Returns ``(V, pair, score, inliers, finite)`` of the ``k <= n_vps`` found, ``score`` their
+    support under ``wts``; ``finite`` False when a refinement met a non-finite matrix."""
+    n = Ln.shape[0]
+    V = np.zeros((n_vps, 3))
+    pair = np.zeros(n_vps, np.int64)
+    score = np.zeros(n_vps)
+    inl = np.zeros((n_vps, n), np.bool_)
+    w_left = wts.copy()
+    everywhere = np.zeros(0, np.bool_)
+    k_found = 0
+    for f in range(n_vps):
+        if np.count_nonzero(w_left > 0) < 2:
+            break
+        k, sc = best_index(candidate_scores(rho_t, VT, w_left, Ln, B, s_th2, s_pxn2, chi), everywhere, tie_rel)
+        if k < 0 or sc <= 0:
+            break
+        v, finite = refine(VT[:, k].copy(), w_left, Ln, B, s_th2, s_pxn2, ks, max_iter, tol, rank_rel)
+        if not finite:
+            return V[:k_found], pair[:k_found], score[:k_found], inl[:k_found], False
+        r = residuals(v, Ln, B, s_th2, s_pxn2)
+        for j in range(n):
+            inl[f, j] = abs(r[j]) < chi and w_left[j] > 0
+            if inl[f, j]:
+                w_left[j] = 0.0
+        V[f], pair[f], score[f] = v, k, support(r, wts, chi)
+        k_found += 1
+    return V[:k_found], pair[:k_found], score[:k_found], inl[:k_found], True
+
+
+@njit(error_model="numpy")
+def band_median(r, eligible, band):
+    """How many of the lines ``eligible`` have ``|r| < band``, and the median of their
+    ``|r|`` (0.0 when none)."""
+    a = np.abs(r[eligible & (np.abs(r) < band)])
+    m = a.shape[0]
+    if m == 0:
+        return 0, 0.0
+    a.sort()
+    h = m // 2
+    return m, a[h] if m % 2 else (a[h - 1] + a[h]) / 2.0
+
+
+@njit(error_model="numpy")
+def eigvalsh2(a, b, d):
+    """Eigenvalues ``(lo, hi)`` of the symmetric 2x2 ``[[a, b], [b, d]]``, by LAPACK's
+    ``dlae2`` (what ``np.linalg.eigvalsh`` does for 2x2: ``dsyevd`` -> ``dsterf`` ->
+    ``dlae2``, after ``dsterf``'s two tests for a negligible ``b``)."""
+    eps = 1.1102230246251565e-16  # dlamch("E")
+    if abs(b) <= (math.sqrt(abs(a)) * math.sqrt(abs(d))) * eps or b * b <= eps * eps * abs(a * d):
+        return min(a, d), max(a, d)  # dsterf splits the matrix: its diagonal
+    sm, df, tb = a + d, a - d, b + b
+    adf, ab = abs(df), abs(tb)
+    acmx, acmn = (a, d) if abs(a) > abs(d) else (d, a)
+    if adf > ab:
+        rt = adf * math.sqrt(1.0 + (ab / adf) ** 2)
+    elif adf < ab:
+        rt = ab * math.sqrt(1.0 + (adf / ab) ** 2)
+    else:
+        rt = ab * math.sqrt(2.0)
+    if sm == 0.0:
+        return -0.5 * rt, 0.5 * rt
+    rt1 = 0.5 * (sm - rt) if sm < 0.0 else 0.5 * (sm + rt)
+    rt2 = (acmx / rt1) * acmn - (b / rt1) * b
+    return min(rt1, rt2), max(rt1, rt2)
+
+
+@njit(error_model="numpy")
+def confidence_sums(L, wts, ok, inl):
+    """``(sum of wts[inl], sum of wts[ok], a, b, d)``: the inlier lines' vote-weighted
+    normal matrix ``[[a, b], [b, d]]`` of their unit normals ``L[:, :2]``."""
+    w_in = w_ok = a = b = d = 0.0
+    for k in range(L.shape[0]):
+        if ok[k]:
+            w_ok += wts[k]
+        if inl[k]:
+            w = wts[k]
+            nx, ny = L[k, 0], L[k, 1]
+            w_in += w
+            a += (nx * w) * nx
+            b += (ny * w) * nx
+            d += (ny * w) * ny
+    return w_in, w_ok, a, b, d
+
+
+@njit(error_model="numpy")
+def uncertainty_sums(L, Pn, inl, r, pv0, pv1, centre, scale, s_px2, s_th):
+    """``(a, b, d, rss)``: the inlier lines' normal matrix ``[[a, b], [b, d]]`` of their
+    unit normals over their variances at the VP ``(pv0, pv1)`` (pixels), and the sum of
+    their squared residuals ``r``."""
+    a = b = d = rss = 0.0
+    for k in range(L.shape[0]):
+        if inl[k]:
+            lk = math.hypot(pv0 - (Pn[k, 0] * scale + centre[0]), pv1 - (Pn[k, 1] * scale + centre[1])) * s_th
+            var = s_px2 + lk * lk
+            nx, ny = L[k, 0], L[k, 1]
+            a += (nx / var) * nx
+            b += (ny / var) * nx
+            d += (ny / var) * ny
+            rss += r[k] * r[k]
+    return a, b, d, rss

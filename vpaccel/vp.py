@@ -299,13 +299,6 @@ def _unit_lines(lines: np.ndarray) -> tuple:
     return out, ok
 
 
-def _median(x: np.ndarray) -> float:
-    """``float(np.median(x))`` of a non-empty 1-D array, without its overhead."""
-    s = np.sort(x)
-    m = len(s) // 2
-    return float(s[m]) if len(s) % 2 else float((s[m - 1] + s[m]) / 2.0)
-
-
 def _to_pixel_point(v: np.ndarray) -> tuple:
     """(X, Y, W) homogeneous pixel point -> ((x, y) or None, at_infinity)."""
     X, Y, W = (float(t) for t in v)
@@ -588,6 +581,9 @@ def _robust_options(sigma_px, sigma_deg, chi, forward_deg, forward_radius, max_p
                     int(min_inliers), max_iter)
 
 
+_NOT_FINITE = "vp_robust: the weighted normal matrix of the refinement is not finite"
+
+
 class _Dominant(NamedTuple):
     """A VP found on the lines: normalised homogeneous ``v``, the candidate pair it came
     from, its consensus score and its inlier lines."""
@@ -695,7 +691,7 @@ class _RobustVP:
         v, finite = self.loops.refine(np.asarray(v, np.float64), w, self.Ln, self.B, self.s_th2, self.s_pxn2, ks,
                                       self.o.max_iter, tol, RANK_REL)
         if not finite:
-            raise np.linalg.LinAlgError("vp_robust: the weighted normal matrix of the refinement is not finite")
+            raise np.linalg.LinAlgError(_NOT_FINITE)
         return v
 
     # -- geometry of the forward region -----------------------------------------------------
@@ -729,21 +725,15 @@ class _RobustVP:
     def dominant_vps(self) -> None:
         """The dominant VPs one after the other, each taking its inlier lines away: a
         corridor's forward VP competes with the vertical family and the lateral one."""
-        self.found: list[_Dominant] = []
-        w_left = self.wts.copy()
-        for _ in range(self.o.n_vps):
-            if (w_left > 0).sum() < 2:
-                break
-            k, sc = self.best_candidate(w_left, None)
-            if k < 0 or sc <= 0:
-                break
-            # to 1e-7 (~1e-4 px near the image): these take lines away and seed the choice;
-            # the chosen VP is refitted to 1e-10 in final_fit
-            v = self.refine(self.V[k].copy(), w_left, tol=1e-7)
-            r = self.residuals(v)
-            inl = (np.abs(r) < self.o.chi) & (w_left > 0)
-            self.found.append(_Dominant(v, k, self.support(r, self.wts), inl))
-            w_left = np.where(inl, 0.0, w_left)
+        # refined to 1e-7 (~1e-4 px near the image): these take lines away and seed the
+        # choice; the chosen VP is refitted to 1e-10 in final_fit
+        V, pair, score, inl, finite = self.loops.dominant(
+            self._rho(), self.VT, self.wts, self.Ln, self.B, self.s_th2, self.s_pxn2, self.o.chi,
+            self.c_tukey * self.c_tukey, self.o.n_vps, self.o.max_iter, 1e-7, TIE_REL, RANK_REL)
+        if not finite:
+            raise np.linalg.LinAlgError(_NOT_FINITE)
+        self.found: list[_Dominant] = [_Dominant(V[f], int(pair[f]), float(score[f]), inl[f])
+                                       for f in range(len(V))]
 
     def triplet_seeds(self) -> list:
         """Seeds of the Manhattan triplets, ``(v, pair)``: the dominant VPs, then the
@@ -774,9 +764,12 @@ class _RobustVP:
 
     def candidate_scores(self, w: np.ndarray) -> np.ndarray:
         """Consensus of every candidate under line weights ``w``."""
-        if self.rho_t is not None:
-            return self.loops.scores(self.rho_t, w)
-        return self.loops.scores_direct(self.VT, w, self.Ln, self.B, self.s_th2, self.s_pxn2, self.o.chi)
+        return self.loops.candidate_scores(self._rho(), self.VT, w, self.Ln, self.B, self.s_th2, self.s_pxn2,
+                                           self.o.chi)
+
+    def _rho(self) -> np.ndarray:
+        """The stored (N, M) kernel, or an empty one where none is stored (many lines)."""
+        return self.rho_t if self.rho_t is not None else np.zeros((0, 0))
 
     def cand_dirs(self) -> np.ndarray:
         """Unit camera directions of the candidates (computed once)."""
@@ -933,12 +926,12 @@ class _RobustVP:
         if self.forward_ok(v_fit):
             v = v_fit
         s_fit, chi = 1.0, self.o.chi
+        eligible = self.ok & (w_fit > 0)
         for _ in range(2):
-            r = self.residuals(v)
-            cur = self.ok & (w_fit > 0) & (np.abs(r) < chi * s_fit)
-            if cur.sum() < 4:
+            m, med = self.loops.band_median(self.residuals(v), eligible, chi * s_fit)
+            if m < 4:
                 break
-            s_new = min(max(1.4826 * _median(np.abs(r[cur])), self.o.min_scale), 1.0)
+            s_new = min(max(1.4826 * med, self.o.min_scale), 1.0)
             if s_new >= s_fit * 0.95:
                 break
             v_new = self.refine(v, w_fit, s_new)
@@ -949,11 +942,10 @@ class _RobustVP:
 
     def confidence(self, inl: np.ndarray) -> tuple[float, float, float]:
         """``(confidence, vote share, direction spread)`` of an inlier set (see Notes)."""
-        wts = self.wts
-        share = float(wts[inl].sum() / wts[self.ok].sum())
-        support = 1.0 - math.exp(-(int(inl.sum()) - 2) / 2.0)
-        nrm = self.L[inl, :2]
-        ev = np.linalg.eigvalsh((nrm * wts[inl, None]).T @ nrm)
+        w_in, w_ok, a, b, d = self.loops.confidence_sums(self.L, self.wts, self.ok, inl)
+        share = float(w_in / w_ok)
+        support = 1.0 - math.exp(-(int(np.count_nonzero(inl)) - 2) / 2.0)
+        ev = self.loops.eigvalsh2(a, b, d)
         spread = math.sqrt(max(ev[0], 0.0) / ev[1]) if ev[1] > 0 else 0.0
         cond = min(1.0, spread / math.sin(math.radians(5.0)))
         return float(np.clip(share * support * cond, 0.0, 1.0)), share, spread
@@ -961,18 +953,17 @@ class _RobustVP:
     def uncertainty(self, vp: tuple, inl: np.ndarray, r: np.ndarray, s_fit: float) -> tuple:
         """``(sigma_px, sigma_angle)`` from the inverse normal matrix, scaled by the residuals."""
         o, K = self.o, self.K
-        pv = np.array(vp)
-        nrm = self.L[inl, :2]
-        Lk = np.hypot(*(pv - (self.Pn * self.scale + self.centre)[inl]).T)
-        var = o.s_px ** 2 + (Lk * o.s_th) ** 2
-        evh = np.linalg.eigvalsh((nrm / var[:, None]).T @ nrm)
+        x, y = vp
+        a, b, d, rss = self.loops.uncertainty_sums(self.L, self.Pn, inl, r, x, y, self.centre, self.scale,
+                                                   o.s_px ** 2, o.s_th)
+        evh = self.loops.eigvalsh2(a, b, d)
         if evh[0] <= 0:
             return None, None
-        s2 = max(s_fit ** 2, float((r[inl] ** 2).sum()) / max(1, int(inl.sum()) - 2))
+        s2 = max(s_fit ** 2, rss / max(1, int(np.count_nonzero(inl)) - 2))
         sig_px = float(math.sqrt(s2 / evh[0]))
         if K is None:
             return sig_px, None
-        return sig_px, sig_px / math.hypot(K[0, 0], math.hypot(pv[0] - K[0, 2], pv[1] - K[1, 2]))
+        return sig_px, sig_px / math.hypot(K[0, 0], math.hypot(x - K[0, 2], y - K[1, 2]))
 
     def finish(self, chosen: _Dominant) -> VPEstimate | None:
         """The estimate from a chosen VP, or None when it does not hold up."""
