@@ -280,8 +280,8 @@ def pairs(Ln, cand):
 @njit(error_model="numpy")
 def in_disc(V, centre, scale, c, radius):
     """Which normalised homogeneous points ``V`` (M, 3), in pixels ``(scale x + centre W,
-    scale y + centre W, W)``, lie within ``radius`` pixels of the pixel ``c`` (``W >= 0``:
-    none at infinity)."""
+    scale y + centre W, W)``, lie within ``radius`` pixels of the pixel ``c`` (a pair;
+    ``W >= 0``: none at infinity)."""
     out = np.empty(V.shape[0], np.bool_)
     for q in range(V.shape[0]):
         W = V[q, 2]

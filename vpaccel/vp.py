@@ -253,6 +253,8 @@ def _pos(value: Any, name: str) -> float:
 
 def _camera_matrix(camera: Any) -> np.ndarray | None:
     """K (3x3) of a ``camera=`` argument, checked as :func:`vpaccel.detect` checks it."""
+    if camera is None:
+        return None
     from .camera import camera_matrix
 
     return camera_matrix(camera)
@@ -570,8 +572,32 @@ class _Options(NamedTuple):
     max_iter: int
 
 
+#: Checked options by their values (a detector passes the same ones every frame); at most
+#: ``_OPTIONS_KEEP`` kept.
+_OPTIONS: dict = {}
+_OPTIONS_KEEP = 64
+
+
 def _robust_options(sigma_px, sigma_deg, chi, forward_deg, forward_radius, max_pair_lines, n_vps, forward_share,
                     orth_deg, manhattan, min_scale, min_inliers, max_iter) -> _Options:
+    args = (sigma_px, sigma_deg, chi, forward_deg, forward_radius, max_pair_lines, n_vps, forward_share, orth_deg,
+            manhattan, min_scale, min_inliers, max_iter)
+    key = tuple((type(a), a) for a in args)  # (1, 1.0 and True are different options)
+    try:
+        return _OPTIONS[key]
+    except (KeyError, TypeError):  # new, or unhashable (then refused by the checks, or kept unhashed)
+        pass
+    o = _check_options(*args)
+    if len(_OPTIONS) < _OPTIONS_KEEP:
+        try:
+            _OPTIONS[key] = o
+        except TypeError:
+            pass
+    return o
+
+
+def _check_options(sigma_px, sigma_deg, chi, forward_deg, forward_radius, max_pair_lines, n_vps, forward_share,
+                   orth_deg, manhattan, min_scale, min_inliers, max_iter) -> _Options:
     for name, value in (("max_pair_lines", max_pair_lines), ("min_inliers", min_inliers)):
         if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 2:
             raise ValueError(f"`{name}` must be an integer >= 2; got {value!r}")
@@ -579,6 +605,19 @@ def _robust_options(sigma_px, sigma_deg, chi, forward_deg, forward_radius, max_p
                     math.cos(math.radians(_pos(forward_deg, "forward_deg"))), _pos(forward_radius, "forward_radius"),
                     int(max_pair_lines), max(1, int(n_vps)), forward_share, orth_deg, bool(manhattan), min_scale,
                     int(min_inliers), max_iter)
+
+
+_LOOPS = None
+
+
+def _loops():
+    """:mod:`vpaccel._vp_loops`, imported on first use (``import vpaccel`` loads no numba)."""
+    global _LOOPS
+    if _LOOPS is None:
+        from . import _vp_loops
+
+        _LOOPS = _vp_loops
+    return _LOOPS
 
 
 _NOT_FINITE = "vp_robust: the weighted normal matrix of the refinement is not finite"
@@ -611,10 +650,8 @@ class _RobustVP:
         # The residual of line k at candidate V is (l_k . V) / sqrt(var_k(V)) with
         # var_k = (W s_px)^2 + |(X, Y) - W p_k|^2 s_th^2, a quadratic form in V that is linear in
         # the per-line constants B_k = (1, p_x, p_y, |p|^2); the compiled loops of
-        # vpaccel._vp_loops take the lines and their B (imported here: import vpaccel loads no numba)
-        from . import _vp_loops
-
-        self.loops = _vp_loops
+        # vpaccel._vp_loops take the lines and their B
+        self.loops = _loops()
         self.s_th2 = o.s_th * o.s_th
         self.s_pxn2 = (o.s_px / self.scale) ** 2
         Pn = self.Pn
@@ -1089,9 +1126,5 @@ def _forward_mask(V, K, centre, scale, fwd_cos, fwd_r, shape) -> np.ndarray:
         D = np.linalg.solve(K, np.vstack([X, Y, V[:, 2]])).T
         cosz = np.abs(D[:, 2]) / np.linalg.norm(D, axis=1)
         return cosz >= fwd_cos
-    from . import _vp_loops
-
     h, w = shape
-    half_diag = 0.5 * math.hypot(h, w)
-    c = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
-    return _vp_loops.in_disc(V, centre, scale, c, fwd_r * half_diag)
+    return _loops().in_disc(V, centre, scale, ((w - 1) / 2.0, (h - 1) / 2.0), fwd_r * (0.5 * math.hypot(h, w)))
