@@ -2,9 +2,9 @@
 candidate intersections, their scores, residuals, supports and the IRLS refinement.
 
 Imported by :mod:`vpaccel.vp` on first use (``import vpaccel`` loads no numba). The line
-constants are those of ``_RobustVP``: ``Ln`` (N, 3) normalised unit lines and ``B`` (N, 4)
-their basis ``(1, p_x, p_y, |p|^2)`` of the point ``p`` where each line's evidence lies, so
-that line k's residual variance at a candidate ``v`` is ``q(v) . B[k]``
+constants are those of ``_RobustVP``: ``Ln`` (N, 3) normalised unit lines and ``B`` (N, 3)
+the terms ``(p_x, p_y, |p|^2)`` of the point ``p`` where each line's evidence lies, so that
+line k's residual variance at a candidate ``v`` is ``q(v) . (1, B[k])``
 (:func:`_variance_form`).
 
 The arithmetic of each line's term is numpy's of the code these loops replaced; the sums
@@ -30,10 +30,17 @@ __all__ = ["kernel_t", "scores", "scores_direct", "residuals", "support", "refin
 @njit(error_model="numpy")
 def _variance_form(v0, v1, v2, s_th2, s_pxn2, k):
     """``k`` times the quadratic form ``q(v)`` of the residual variance: line k's variance
-    at ``v`` is ``q . (1, p_x, p_y, |p|^2)`` = ``(W s_px)^2 + |(X, Y) - W p|^2 s_th^2``."""
+    at ``v`` is ``q . (1, p_x, p_y, |p|^2)`` = ``(W s_px)^2 + |(X, Y) - W p|^2 s_th^2``
+    (:func:`_variance`)."""
     tw = -2.0 * s_th2 * v2
     return (k * (s_th2 * (v0 * v0 + v1 * v1) + s_pxn2 * v2 * v2), k * (tw * v0), k * (tw * v1),
             k * (s_th2 * v2 * v2))
+
+
+@njit(error_model="numpy")
+def _variance(q0, q1, q2, q3, B, j):
+    """Line ``j``'s variance under the form ``q`` (:func:`_variance_form`)."""
+    return q0 + q1 * B[j, 0] + q2 * B[j, 1] + q3 * B[j, 2]
 
 
 @njit(error_model="numpy")
@@ -56,10 +63,10 @@ def kernel_t(VT, Ln, B, s_th2, s_pxn2, chi):
     out = np.empty((n, m))
     for j in range(n):
         l0, l1, l2 = Ln[j, 0], Ln[j, 1], Ln[j, 2]
-        b0, b1, b2, b3 = B[j, 0], B[j, 1], B[j, 2], B[j, 3]
+        b1, b2, b3 = B[j, 0], B[j, 1], B[j, 2]
         for q in range(m):
             num = VT[0, q] * l0 + VT[1, q] * l1 + VT[2, q] * l2
-            var = QT[0, q] * b0 + QT[1, q] * b1 + QT[2, q] * b2 + QT[3, q] * b3
+            var = QT[0, q] + QT[1, q] * b1 + QT[2, q] * b2 + QT[3, q] * b3
             t = 1.0 - (num * num) / (var * chi2)
             out[j, q] = t if t > 0.0 else 0.0
     return out
@@ -93,10 +100,10 @@ def scores_direct(VT, w, Ln, B, s_th2, s_pxn2, chi):
         if wj == 0.0:
             continue
         l0, l1, l2 = Ln[j, 0], Ln[j, 1], Ln[j, 2]
-        b0, b1, b2, b3 = B[j, 0], B[j, 1], B[j, 2], B[j, 3]
+        b1, b2, b3 = B[j, 0], B[j, 1], B[j, 2]
         for q in range(m):
             num = VT[0, q] * l0 + VT[1, q] * l1 + VT[2, q] * l2
-            var = QT[0, q] * b0 + QT[1, q] * b1 + QT[2, q] * b2 + QT[3, q] * b3
+            var = QT[0, q] + QT[1, q] * b1 + QT[2, q] * b2 + QT[3, q] * b3
             t = 1.0 - (num * num) / (var * chi2)
             out[q] += (t if t > 0.0 else 0.0) * wj
     return out
@@ -110,7 +117,7 @@ def residuals(v, Ln, B, s_th2, s_pxn2):
     r = np.empty(n)
     for j in range(n):
         num = v[0] * Ln[j, 0] + v[1] * Ln[j, 1] + v[2] * Ln[j, 2]
-        var = q0 * B[j, 0] + q1 * B[j, 1] + q2 * B[j, 2] + q3 * B[j, 3]
+        var = _variance(q0, q1, q2, q3, B, j)
         r[j] = num / math.sqrt(var)
     return r
 
@@ -199,7 +206,7 @@ def _normal_matrix(v0, v1, v2, w, Ln, B, s_th2, s_pxn2, ks, m):
     for j in range(Ln.shape[0]):
         l0, l1, l2 = Ln[j, 0], Ln[j, 1], Ln[j, 2]
         num = v0 * l0 + v1 * l1 + v2 * l2
-        var = q0 * B[j, 0] + q1 * B[j, 1] + q2 * B[j, 2] + q3 * B[j, 3]
+        var = _variance(q0, q1, q2, q3, B, j)
         t = 1.0 - (num * num) / var
         if t <= 0.0:  # (NaN goes on: it makes the matrix non-finite)
             continue
@@ -287,7 +294,18 @@ def in_disc(V, centre, scale, c, radius):
         W = V[q, 2]
         dx = (scale * V[q, 0] + centre[0] * W) - c[0] * W
         dy = (scale * V[q, 1] + centre[1] * W) - c[1] * W
-        out[q] = math.hypot(dx, dy) <= radius * W
+        rw = radius * W
+        # hypot(dx, dy) <= rw, decided on the squares (a tenth of hypot's time) where they
+        # are far from overflow and underflow and further apart than their rounding
+        d2, r2 = dx * dx + dy * dy, rw * rw
+        if rw > 0.0 and 1e-290 < r2 < 1e290 and d2 < 1e290:
+            if d2 < r2 * (1.0 - 1e-9):
+                out[q] = True
+                continue
+            if d2 > r2 * (1.0 + 1e-9):
+                out[q] = False
+                continue
+        out[q] = math.hypot(dx, dy) <= rw
     return out
 
 

@@ -545,13 +545,12 @@ def vp_robust(lines: Any, votes: Any = None, *, camera: Any = None, image_shape:
         target = "forward" if (K is not None or shape is not None) else "dominant"
     if target == "forward" and K is None and shape is None:
         raise ValueError("`target` 'forward' needs `camera` or `image_shape` (where is forward?)")
-    none = VPEstimate(None, None, np.zeros(n, dtype=bool), 0.0, method="robust")
     L, ok = _unit_lines(L0)
     ok &= w_all > 0
-    if ok.sum() < 2:
-        return none
-    est = _RobustVP(L, ok, w_all, P, K, shape, target, o).estimate()
-    return none if est is None else est  # (an estimate at infinity is falsy but kept)
+    est = _RobustVP(L, ok, w_all, P, K, shape, target, o).estimate() if np.count_nonzero(ok) >= 2 else None
+    if est is None:  # (an estimate at infinity is falsy but kept)
+        return VPEstimate(None, None, np.zeros(n, dtype=bool), 0.0, method="robust")
+    return est
 
 
 class _Options(NamedTuple):
@@ -649,13 +648,13 @@ class _RobustVP:
         self.wts = wts / wts.max()
         # The residual of line k at candidate V is (l_k . V) / sqrt(var_k(V)) with
         # var_k = (W s_px)^2 + |(X, Y) - W p_k|^2 s_th^2, a quadratic form in V that is linear in
-        # the per-line constants B_k = (1, p_x, p_y, |p|^2); the compiled loops of
-        # vpaccel._vp_loops take the lines and their B
+        # the per-line constants (1, p_x, p_y, |p|^2); the compiled loops of vpaccel._vp_loops
+        # take the lines and B_k = (p_x, p_y, |p|^2)
         self.loops = _loops()
         self.s_th2 = o.s_th * o.s_th
         self.s_pxn2 = (o.s_px / self.scale) ** 2
         Pn = self.Pn
-        self.B = np.column_stack([np.ones(n), Pn[:, 0], Pn[:, 1], Pn[:, 0] ** 2 + Pn[:, 1] ** 2])
+        self.B = np.column_stack([Pn[:, 0], Pn[:, 1], Pn[:, 0] ** 2 + Pn[:, 1] ** 2])
         self.c_tukey = o.chi * 4.685 / 3.0
 
     @staticmethod
@@ -704,7 +703,8 @@ class _RobustVP:
         self.inside = self.in_region(self.V) if self.target == "forward" else None
         # the kernel of every candidate against every line, (N, M), when it fits in memory: the
         # scores under each set of weights are then a weighted sum of its rows
-        self.rho_t = self.kernel(self.V).T if len(self.V) * self.n <= 4_000_000 else None
+        fits = len(self.V) * self.n <= 4_000_000
+        self.rho_t = self.loops.kernel_t(self.VT, Ln, self.B, self.s_th2, self.s_pxn2, self.o.chi) if fits else None
         return True
 
     def best_candidate(self, w: np.ndarray, allowed: np.ndarray | None) -> tuple:
