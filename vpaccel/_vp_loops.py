@@ -24,7 +24,9 @@ import numpy as np
 
 from ._jit import njit
 
-__all__ = ["kernel_t", "scores", "scores_direct", "residuals", "support", "refine"]
+__all__ = ["kernel_t", "scores", "scores_direct", "candidate_scores", "residuals", "support", "refine", "pairs",
+           "point_in_disc", "in_disc", "best_index", "dominant", "band_median", "eigvalsh2", "confidence_sums",
+           "uncertainty_sums"]
 
 
 @njit(error_model="numpy")
@@ -285,27 +287,31 @@ def pairs(Ln, cand):
 
 
 @njit(error_model="numpy")
-def in_disc(V, centre, scale, c, radius):
-    """Which normalised homogeneous points ``V`` (M, 3), in pixels ``(scale x + centre W,
-    scale y + centre W, W)``, lie within ``radius`` pixels of the pixel ``c`` (a pair;
+def point_in_disc(v, centre, scale, c, radius):
+    """Whether the normalised homogeneous point ``v``, in pixels ``(scale x + centre W,
+    scale y + centre W, W)``, lies within ``radius`` pixels of the pixel ``c`` (a pair;
     ``W >= 0``: none at infinity)."""
+    W = v[2]
+    dx = (scale * v[0] + centre[0] * W) - c[0] * W
+    dy = (scale * v[1] + centre[1] * W) - c[1] * W
+    rw = radius * W
+    # hypot(dx, dy) <= rw, decided on the squares (a tenth of hypot's time) where they are
+    # far from overflow and underflow and further apart than their rounding
+    d2, r2 = dx * dx + dy * dy, rw * rw
+    if rw > 0.0 and 1e-290 < r2 < 1e290 and d2 < 1e290:
+        if d2 < r2 * (1.0 - 1e-9):
+            return True
+        if d2 > r2 * (1.0 + 1e-9):
+            return False
+    return math.hypot(dx, dy) <= rw
+
+
+@njit(error_model="numpy")
+def in_disc(V, centre, scale, c, radius):
+    """:func:`point_in_disc` of each row of ``V`` (M, 3)."""
     out = np.empty(V.shape[0], np.bool_)
     for q in range(V.shape[0]):
-        W = V[q, 2]
-        dx = (scale * V[q, 0] + centre[0] * W) - c[0] * W
-        dy = (scale * V[q, 1] + centre[1] * W) - c[1] * W
-        rw = radius * W
-        # hypot(dx, dy) <= rw, decided on the squares (a tenth of hypot's time) where they
-        # are far from overflow and underflow and further apart than their rounding
-        d2, r2 = dx * dx + dy * dy, rw * rw
-        if rw > 0.0 and 1e-290 < r2 < 1e290 and d2 < 1e290:
-            if d2 < r2 * (1.0 - 1e-9):
-                out[q] = True
-                continue
-            if d2 > r2 * (1.0 + 1e-9):
-                out[q] = False
-                continue
-        out[q] = math.hypot(dx, dy) <= rw
+        out[q] = point_in_disc(V[q], centre, scale, c, radius)
     return out
 
 

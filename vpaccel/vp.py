@@ -737,7 +737,8 @@ class _RobustVP:
         return _forward_mask(V, self.K, self.centre, self.scale, self.o.fwd_cos, self.o.fwd_r, self.shape)
 
     def forward_ok(self, v: np.ndarray) -> bool:
-        return self.target != "forward" or bool(self.in_region(v[None])[0])
+        return self.target != "forward" or _forward_point(v, self.K, self.centre, self.scale, self.o.fwd_cos,
+                                                          self.o.fwd_r, self.shape)
 
     def to_dir(self, Vn: np.ndarray) -> np.ndarray:
         """Normalised homogeneous points (M, 3) -> unit camera directions (M, 3)."""
@@ -1073,8 +1074,11 @@ def _break_tie(triplets: list, tie: float):
     return triplets[int(np.argmax(np.where(pool, score, -np.inf)))]
 
 
-def _forward_ok(v, target, K, centre, scale, fwd_cos, fwd_r, shape) -> bool:
-    return target != "forward" or bool(_forward_mask(v[None], K, centre, scale, fwd_cos, fwd_r, shape)[0])
+def _forward_point(v, K, centre, scale, fwd_cos, fwd_r, shape) -> bool:
+    """Whether one normalised candidate ``v`` lies in the forward region (:func:`_forward_mask`)."""
+    if K is not None:
+        return bool(_forward_mask(v[None], K, centre, scale, fwd_cos, fwd_r, shape)[0])
+    return _loops().point_in_disc(v, centre, scale, *_disc(shape, fwd_r))
 
 
 def _direction(v, K, centre, scale) -> np.ndarray:
@@ -1088,7 +1092,7 @@ def _choose_forward(found, K, centre, scale, fwd_cos, fwd_r, shape, share, orth_
     """The forward VP among the dominant ones: inside the forward region, supported (a
     ``share`` of the best in-region support, or, with K, orthogonal within ``orth_deg`` to
     one of the two best-supported VPs: a Manhattan partner), nearest the optical axis."""
-    ins = [f for f in found if _forward_mask(f[0][None], K, centre, scale, fwd_cos, fwd_r, shape)[0]]
+    ins = [f for f in found if _forward_point(f[0], K, centre, scale, fwd_cos, fwd_r, shape)]
     if not ins:
         return None
     top = max(f[2] for f in ins)
@@ -1126,5 +1130,11 @@ def _forward_mask(V, K, centre, scale, fwd_cos, fwd_r, shape) -> np.ndarray:
         D = np.linalg.solve(K, np.vstack([X, Y, V[:, 2]])).T
         cosz = np.abs(D[:, 2]) / np.linalg.norm(D, axis=1)
         return cosz >= fwd_cos
+    return _loops().in_disc(V, centre, scale, *_disc(shape, fwd_r))
+
+
+def _disc(shape, fwd_r) -> tuple:
+    """The forward region without a camera: its centre (the image's) and radius (``fwd_r``
+    half-diagonals), pixels."""
     h, w = shape
-    return _loops().in_disc(V, centre, scale, ((w - 1) / 2.0, (h - 1) / 2.0), fwd_r * (0.5 * math.hypot(h, w)))
+    return ((w - 1) / 2.0, (h - 1) / 2.0), fwd_r * (0.5 * math.hypot(h, w))
