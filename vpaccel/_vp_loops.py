@@ -200,10 +200,11 @@ def _congruence(m, vec):
 @njit(error_model="numpy")
 def _normal_matrix(v0, v1, v2, w, Ln, B, s_th2, s_pxn2, ks, m):
     """The Tukey-weighted normal matrix ``sum_k omega_k / s_k^2 l_k l_k^T`` at ``v`` into
-    ``m`` (3x3); returns how many lines have a non-zero weight. ``ks`` scales the variances
-    (``1 / k^2`` of Tukey's constant: the same eigenvectors)."""
+    ``m`` (3x3); returns how many lines have a non-zero weight and whether the matrix is
+    finite. ``ks`` scales the variances (``1 / k^2`` of Tukey's constant: the same
+    eigenvectors)."""
     q0, q1, q2, q3 = _variance_form(v0, v1, v2, s_th2, s_pxn2, ks)
-    m[:, :] = 0.0
+    m00 = m01 = m02 = m11 = m12 = m22 = 0.0
     count = 0
     for j in range(Ln.shape[0]):
         l0, l1, l2 = Ln[j, 0], Ln[j, 1], Ln[j, 2]
@@ -217,14 +218,19 @@ def _normal_matrix(v0, v1, v2, w, Ln, B, s_th2, s_pxn2, ks, m):
             continue
         count += 1
         t /= var
-        m[0, 0] += t * (l0 * l0)
-        m[0, 1] += t * (l0 * l1)
-        m[0, 2] += t * (l0 * l2)
-        m[1, 1] += t * (l1 * l1)
-        m[1, 2] += t * (l1 * l2)
-        m[2, 2] += t * (l2 * l2)
-    m[1, 0], m[2, 0], m[2, 1] = m[0, 1], m[0, 2], m[1, 2]
-    return count
+        m00 += t * (l0 * l0)
+        m01 += t * (l0 * l1)
+        m02 += t * (l0 * l2)
+        m11 += t * (l1 * l1)
+        m12 += t * (l1 * l2)
+        m22 += t * (l2 * l2)
+    m[0, 0], m[1, 1], m[2, 2] = m00, m11, m22
+    m[0, 1] = m[1, 0] = m01
+    m[0, 2] = m[2, 0] = m02
+    m[1, 2] = m[2, 1] = m12
+    finite = (math.isfinite(m00) and math.isfinite(m01) and math.isfinite(m02) and math.isfinite(m11)
+              and math.isfinite(m12) and math.isfinite(m22))
+    return count, finite
 
 
 @njit(error_model="numpy")
@@ -232,14 +238,17 @@ def refine(v, w, Ln, B, s_th2, s_pxn2, ks, max_iter, tol, rank_rel):
     """IRLS of :meth:`vpaccel.vp._RobustVP.refine` from the unit candidate ``v``; returns
     ``(v, ok)``, ``ok`` False when a normal matrix was not finite (then ``v`` is the last
     finite estimate)."""
-    v0, v1, v2 = v[0], v[1], v[2]
+    out = np.empty(3)
+    out[0], out[1], out[2] = v0, v1, v2 = v[0], v[1], v[2]
     m = np.empty((3, 3))
-    vec = np.eye(3)
+    vec = np.zeros((3, 3))
+    vec[0, 0] = vec[1, 1] = vec[2, 2] = 1.0
     for _ in range(max_iter):
-        if _normal_matrix(v0, v1, v2, w, Ln, B, s_th2, s_pxn2, ks, m) < 2:
+        count, finite = _normal_matrix(v0, v1, v2, w, Ln, B, s_th2, s_pxn2, ks, m)
+        if count < 2:
             break
-        if not np.isfinite(m).all():
-            return np.array([v0, v1, v2]), False
+        if not finite:
+            return out, False
         k, lo, hi = _smallest_eigvec(m, vec)
         if lo <= rank_rel * hi:
             break  # the weighted lines are one line (duplicates): no point to move to
@@ -247,10 +256,10 @@ def refine(v, w, Ln, B, s_th2, s_pxn2, ks, max_iter, tol, rank_rel):
         if e0 * v0 + e1 * v1 + e2 * v2 < 0:
             e0, e1, e2 = -e0, -e1, -e2
         step = math.sqrt((e0 - v0) ** 2 + (e1 - v1) ** 2 + (e2 - v2) ** 2)
-        v0, v1, v2 = e0, e1, e2
+        out[0], out[1], out[2] = v0, v1, v2 = e0, e1, e2
         if step < tol:
             break
-    return np.array([v0, v1, v2]), True
+    return out, True
 
 
 @njit(error_model="numpy")
@@ -360,7 +369,10 @@ def dominant(rho_t, VT, wts, Ln, B, s_th2, s_pxn2, chi, ks, n_vps, max_iter, tol
     everywhere = np.zeros(0, np.bool_)
     k_found = 0
     for f in range(n_vps):
-        if np.count_nonzero(w_left > 0) < 2:
+        left = 0
+        for j in range(n):
+            left += w_left[j] > 0
+        if left < 2:
             break
         k, sc = best_index(candidate_scores(rho_t, VT, w_left, Ln, B, s_th2, s_pxn2, chi), everywhere, tie_rel)
         if k < 0 or sc <= 0:
@@ -382,11 +394,19 @@ def dominant(rho_t, VT, wts, Ln, B, s_th2, s_pxn2, chi, ks, n_vps, max_iter, tol
 def band_median(r, eligible, band):
     """How many of the lines ``eligible`` have ``|r| < band``, and the median of their
     ``|r|`` (0.0 when none)."""
-    a = np.abs(r[eligible & (np.abs(r) < band)])
-    m = a.shape[0]
+    a = np.empty(r.shape[0])
+    m = 0
+    for j in range(r.shape[0]):
+        x = abs(r[j])
+        if eligible[j] and x < band:
+            i = m  # insertion sort: a few dozen lines
+            while i > 0 and a[i - 1] > x:
+                a[i] = a[i - 1]
+                i -= 1
+            a[i] = x
+            m += 1
     if m == 0:
         return 0, 0.0
-    a.sort()
     h = m // 2
     return m, a[h] if m % 2 else (a[h - 1] + a[h]) / 2.0
 

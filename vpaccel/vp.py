@@ -986,7 +986,7 @@ class _RobustVP:
         ev = self.loops.eigvalsh2(a, b, d)
         spread = math.sqrt(max(ev[0], 0.0) / ev[1]) if ev[1] > 0 else 0.0
         cond = min(1.0, spread / math.sin(math.radians(5.0)))
-        return float(np.clip(share * support * cond, 0.0, 1.0)), share, spread
+        return min(max(share * support * cond, 0.0), 1.0), share, spread  # (np.clip's, without its overhead)
 
     def uncertainty(self, vp: tuple, inl: np.ndarray, r: np.ndarray, s_fit: float) -> tuple:
         """``(sigma_px, sigma_angle)`` from the inverse normal matrix, scaled by the residuals."""
