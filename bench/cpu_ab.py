@@ -13,8 +13,9 @@ and the frame's time of each is the smallest (``time.perf_counter``, ms); the ta
 the median and p90 over the frames, frames per second of the medians, and the median of
 the per-frame ratios new / baseline (the figure that a shared machine's load hits least).
 ``--crop169`` times each photo's 16:9 cut at 576x324 (``bench/cpu_equal.py``) instead of
-the photo itself. Every frame's VP must be equal in both (bit for bit). ``--warp``: both
-count their votes with the Warp CPU kernel (:mod:`vpaccel.cpu_votes`).
+the photo itself. Every frame's VP must be equal in both (bit for bit; with ``--tol PX``,
+within ``PX`` pixels, and a VP in both or in neither). ``--warp``: both count their votes
+with the Warp CPU kernel (:mod:`vpaccel.cpu_votes`).
 """
 
 from __future__ import annotations
@@ -57,7 +58,14 @@ def time_pair(dets, img, rounds: int) -> tuple[list, list]:
     return [b * 1e3 for b in best], vps
 
 
-def run(folders, crop169: bool, rounds: int, base, warp: bool) -> np.ndarray:
+def same_vp(a, b, tol: float | None) -> bool:
+    """Equal VPs (bit for bit, or within ``tol`` pixels), or None in both."""
+    if tol is None or a is None or b is None:
+        return a == b
+    return max(abs(a[0] - b[0]), abs(a[1] - b[1])) <= tol
+
+
+def run(folders, crop169: bool, rounds: int, base, warp: bool, tol: float | None = None) -> np.ndarray:
     """(frames, 2) ms of (baseline, package) per frame of ``folders``."""
     import vpaccel
 
@@ -71,7 +79,7 @@ def run(folders, crop169: bool, rounds: int, base, warp: bool) -> np.ndarray:
             continue  # the cut only
         pair = dets.setdefault(img.shape, [m.Detector(img.shape, backend="reference") for m in mods])
         ms, vps = time_pair(pair, img, rounds)
-        if vps[0] != vps[1]:
+        if not same_vp(vps[0], vps[1], tol):
             raise SystemExit(f"{key}: VP {vps[1]} differs from the baseline's {vps[0]}")
         out.append(ms)
     return np.array(out)
@@ -86,11 +94,12 @@ def main(argv=None) -> int:
     ap.add_argument("--crop169", action="store_true", help="the photos' 16:9 cut at 576x324")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--warp", action="store_true", help="votes counted by the Warp CPU kernel in both")
+    ap.add_argument("--tol", type=float, default=None, help="VPs may differ by this many pixels (default: none)")
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
     base = load_baseline(os.path.abspath(args.baseline))
     load0 = os.getloadavg()[0]
-    ms = run(args.folders, args.crop169, args.rounds, base, args.warp)
+    ms = run(args.folders, args.crop169, args.rounds, base, args.warp, args.tol)
     print(f"{len(ms)} frames of {', '.join(args.folders)}{' (16:9 cut, 576x324)' if args.crop169 else ''}; "
           f"load {load0:.2f} -> {os.getloadavg()[0]:.2f}; best of {args.rounds} alternating rounds per frame")
     print("| code | median ms | frames/s | p90 ms |")
