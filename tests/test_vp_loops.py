@@ -55,7 +55,7 @@ def rng():
 def test_kernel_residuals_support_match_numpy(rng):
     Ln, _, B = _lines(rng, 57)
     V = _unit(rng, 203)
-    rho = lp.kernel_t(np.ascontiguousarray(V.T), Ln, B, S_TH2, S_PXN2, CHI)
+    rho, _ = lp.kernel_t(np.ascontiguousarray(V.T), Ln, B, S_TH2, S_PXN2, CHI, np.zeros(57))
     num, var = _num_var_ref(V, Ln, B)
     ref = np.maximum(1.0 - num * num / (var * CHI * CHI), 0.0)
     np.testing.assert_allclose(rho, ref.T, rtol=0, atol=1e-13)
@@ -75,14 +75,15 @@ def test_kernel_residuals_support_match_numpy(rng):
 def test_scores_sum_lines_in_order_and_skip_zero_weights(rng):
     Ln, _, B = _lines(rng, 40)
     VT = np.ascontiguousarray(_unit(rng, 77).T)
-    rho = lp.kernel_t(VT, Ln, B, S_TH2, S_PXN2, CHI)
     w = rng.uniform(size=40)
     w[::3] = 0.0
+    rho, with_rho = lp.kernel_t(VT, Ln, B, S_TH2, S_PXN2, CHI, w)
     expect = np.zeros(77)
     for j in range(40):
         expect = expect + rho[j] * w[j]  # line by line, elementwise: the same order
     got = lp.scores(rho, w)
     np.testing.assert_array_equal(got, expect)
+    np.testing.assert_array_equal(with_rho, got)  # summed with the kernel: the same sums
     np.testing.assert_allclose(got, w @ rho, rtol=1e-13)
     # computed on the way: the same sums bit for bit
     np.testing.assert_array_equal(lp.scores_direct(VT, w, Ln, B, S_TH2, S_PXN2, CHI), got)
@@ -269,10 +270,10 @@ def test_dominant_is_the_pieces_in_sequence(rng):
     wts = rng.uniform(0.2, 1.0, 50)
     V, _, _ = lp.pairs(Ln, np.arange(20))
     VT = np.ascontiguousarray(V.T)
-    rho = lp.kernel_t(VT, Ln, B, S_TH2, S_PXN2, CHI)
+    rho, s0 = lp.kernel_t(VT, Ln, B, S_TH2, S_PXN2, CHI, wts)
     ks = (CHI * 4.685 / 3.0) ** 2
-    Vd, pair, score, inl, finite = lp.dominant(rho, VT, wts, Ln, B, S_TH2, S_PXN2, CHI, ks, 3, 20, 1e-7, TIE_REL,
-                                               RANK_REL)
+    Vd, pair, score, inl, finite = lp.dominant(rho, VT, wts, s0, Ln, B, S_TH2, S_PXN2, CHI, ks, 3, 20, 1e-7,
+                                               TIE_REL, RANK_REL)
     assert finite and 1 <= len(Vd) <= 3
     w_left = wts.copy()
     for f in range(len(Vd)):
@@ -283,6 +284,7 @@ def test_dominant_is_the_pieces_in_sequence(rng):
         np.testing.assert_array_equal(inl[f], (np.abs(r) < CHI) & (w_left > 0))
         w_left = np.where(inl[f], 0.0, w_left)
     # the same without a stored kernel
-    again = lp.dominant(np.zeros((0, 0)), VT, wts, Ln, B, S_TH2, S_PXN2, CHI, ks, 3, 20, 1e-7, TIE_REL, RANK_REL)
+    again = lp.dominant(np.zeros((0, 0)), VT, wts, s0, Ln, B, S_TH2, S_PXN2, CHI, ks, 3, 20, 1e-7, TIE_REL,
+                        RANK_REL)
     for a, b in zip(again, (Vd, pair, score, inl, finite)):
         np.testing.assert_array_equal(a, b)

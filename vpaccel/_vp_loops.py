@@ -56,13 +56,16 @@ def _forms(VT, s_th2, s_pxn2):
 
 
 @njit(error_model="numpy")
-def kernel_t(VT, Ln, B, s_th2, s_pxn2, chi):
+def kernel_t(VT, Ln, B, s_th2, s_pxn2, chi, w):
     """(N, M) consensus kernel ``max(0, 1 - (r / chi)^2)`` of the (3, M) unit candidates
-    ``VT`` against every line (lines as rows: the scores then vectorise over candidates)."""
+    ``VT`` against every line (lines as rows: the scores then vectorise over candidates),
+    and the candidates' scores under line weights ``w`` (:func:`scores`, summed while each
+    row is in cache)."""
     m, n = VT.shape[1], Ln.shape[0]
     QT = _forms(VT, s_th2, s_pxn2)
     chi2 = chi * chi
     out = np.empty((n, m))
+    score = np.zeros(m)
     for j in range(n):
         l0, l1, l2 = Ln[j, 0], Ln[j, 1], Ln[j, 2]
         b1, b2, b3 = B[j, 0], B[j, 1], B[j, 2]
@@ -71,7 +74,11 @@ def kernel_t(VT, Ln, B, s_th2, s_pxn2, chi):
             var = QT[0, q] + QT[1, q] * b1 + QT[2, q] * b2 + QT[3, q] * b3
             t = 1.0 - (num * num) / (var * chi2)
             out[j, q] = t if t > 0.0 else 0.0
-    return out
+        wj = w[j]
+        if wj != 0.0:
+            for q in range(m):
+                score[q] += out[j, q] * wj
+    return out, score
 
 
 @njit(error_model="numpy")
@@ -354,11 +361,11 @@ def candidate_scores(rho_t, VT, w, Ln, B, s_th2, s_pxn2, chi):
 
 
 @njit(error_model="numpy")
-def dominant(rho_t, VT, wts, Ln, B, s_th2, s_pxn2, chi, ks, n_vps, max_iter, tol, tie_rel, rank_rel):
+def dominant(rho_t, VT, wts, score_wts, Ln, B, s_th2, s_pxn2, chi, ks, n_vps, max_iter, tol, tie_rel, rank_rel):
     """The dominant VPs one after the other (:meth:`vpaccel.vp._RobustVP.dominant_vps`):
     the best candidate under the weights left, refined (:func:`refine`, variances scaled by
-    ``ks``, to ``tol``), its inlier lines (``|r| < chi`` among those left) taken away.
-    Returns ``(V, pair, score, inliers, finite)`` of the ``k <= n_vps`` found, ``score`` their
+    ``ks``, to ``tol``), its inlier lines (``|r| < chi`` among those left) taken away;
+    ``score_wts``: the candidates' scores under ``wts`` (the first VP's). Returns ``(V, pair, score, inliers, finite)`` of the ``k <= n_vps`` found, ``score`` their
     support under ``wts``; ``finite`` False when a refinement met a non-finite matrix."""
     n = Ln.shape[0]
     V = np.zeros((n_vps, 3))
@@ -374,7 +381,8 @@ def dominant(rho_t, VT, wts, Ln, B, s_th2, s_pxn2, chi, ks, n_vps, max_iter, tol
             left += w_left[j] > 0
         if left < 2:
             break
-        k, sc = best_index(candidate_scores(rho_t, VT, w_left, Ln, B, s_th2, s_pxn2, chi), everywhere, tie_rel)
+        score_left = score_wts if f == 0 else candidate_scores(rho_t, VT, w_left, Ln, B, s_th2, s_pxn2, chi)
+        k, sc = best_index(score_left, everywhere, tie_rel)
         if k < 0 or sc <= 0:
             break
         v, finite = refine(VT[:, k].copy(), w_left, Ln, B, s_th2, s_pxn2, ks, max_iter, tol, rank_rel)

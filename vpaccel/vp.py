@@ -312,17 +312,19 @@ def _to_pixel_point(v: np.ndarray) -> tuple:
 def _pixels_of(v: np.ndarray, centre: np.ndarray, scale: float) -> np.ndarray:
     """A normalised homogeneous point (Hartley's ``centre``, ``scale``) in homogeneous pixels,
     unit norm, ``W >= 0``."""
-    c, s = centre, scale
-    return _canon_sign(np.array([s * v[0] + c[0] * v[2], s * v[1] + c[1] * v[2], v[2]]))
+    (c0, c1), (x, y, w) = centre.tolist(), v.tolist()
+    return _canon_sign(np.array([scale * x + c0 * w, scale * y + c1 * w, w]))
 
 
 def _canon_sign(v: np.ndarray) -> np.ndarray:
     """Unit norm and W >= 0 (or the first non-zero entry positive when W == 0)."""
-    v = v / math.sqrt(float(v @ v))  # (np.linalg.norm's arithmetic, without its overhead)
-    for t in (v[2], v[0], v[1]):
+    x, y, w = v.tolist()  # Python floats: numpy's arithmetic, without its per-call overhead
+    n = math.sqrt(x * x + y * y + w * w)  # (v @ v of three entries: in order)
+    x, y, w = x / n, y / n, w / n
+    for t in (w, x, y):
         if t != 0:
-            return v if t > 0 else -v
-    return v
+            return np.array([x, y, w] if t > 0 else [-x, -y, -w])
+    return np.array([x, y, w])
 
 
 # ----------------------------------------------------------------------------- thesis
@@ -656,6 +658,7 @@ class _RobustVP:
         Pn = self.Pn
         self.B = np.column_stack([Pn[:, 0], Pn[:, 1], Pn[:, 0] ** 2 + Pn[:, 1] ** 2])
         self.c_tukey = o.chi * 4.685 / 3.0
+        self.score_wts = None  # the candidates' scores under wts (candidates())
 
     @staticmethod
     def _normalisation(L, ok, K, shape) -> tuple[np.ndarray, float]:
@@ -679,7 +682,7 @@ class _RobustVP:
         """(M, 3) unit candidates -> (M, N) consensus kernel ``max(0, 1 - (r / chi)^2)``
         (a transposed view: the loops store it by line)."""
         return self.loops.kernel_t(np.ascontiguousarray(V.T), self.Ln, self.B, self.s_th2, self.s_pxn2,
-                                   self.o.chi).T
+                                   self.o.chi, np.zeros(self.n))[0].T
 
     def support(self, r: np.ndarray, w: np.ndarray) -> float:
         """Consensus of residuals ``r`` under line weights ``w``."""
@@ -702,9 +705,14 @@ class _RobustVP:
         self.cand_lines = cand
         self.inside = self.in_region(self.V) if self.target == "forward" else None
         # the kernel of every candidate against every line, (N, M), when it fits in memory: the
-        # scores under each set of weights are then a weighted sum of its rows
-        fits = len(self.V) * self.n <= 4_000_000
-        self.rho_t = self.loops.kernel_t(self.VT, Ln, self.B, self.s_th2, self.s_pxn2, self.o.chi) if fits else None
+        # scores under each set of weights are then a weighted sum of its rows; those under
+        # the lines' own weights (the first dominant VP's, the seeds', the region's) come with it
+        self.rho_t = None
+        if len(self.V) * self.n <= 4_000_000:
+            self.rho_t, self.score_wts = self.loops.kernel_t(self.VT, Ln, self.B, self.s_th2, self.s_pxn2,
+                                                             self.o.chi, wts)
+        else:
+            self.score_wts = self.candidate_scores(wts)
         return True
 
     def best_candidate(self, w: np.ndarray, allowed: np.ndarray | None) -> tuple:
@@ -766,7 +774,7 @@ class _RobustVP:
         # refined to 1e-7 (~1e-4 px near the image): these take lines away and seed the
         # choice; the chosen VP is refitted to 1e-10 in final_fit
         V, pair, score, inl, finite = self.loops.dominant(
-            self._rho(), self.VT, self.wts, self.Ln, self.B, self.s_th2, self.s_pxn2, self.o.chi,
+            self._rho(), self.VT, self.wts, self.score_wts, self.Ln, self.B, self.s_th2, self.s_pxn2, self.o.chi,
             self.c_tukey * self.c_tukey, self.o.n_vps, self.o.max_iter, 1e-7, TIE_REL, RANK_REL)
         if not finite:
             raise np.linalg.LinAlgError(_NOT_FINITE)
@@ -802,6 +810,8 @@ class _RobustVP:
 
     def candidate_scores(self, w: np.ndarray) -> np.ndarray:
         """Consensus of every candidate under line weights ``w``."""
+        if w is self.wts and self.score_wts is not None:
+            return self.score_wts
         return self.loops.candidate_scores(self._rho(), self.VT, w, self.Ln, self.B, self.s_th2, self.s_pxn2,
                                            self.o.chi)
 
