@@ -288,3 +288,18 @@ def test_dominant_is_the_pieces_in_sequence(rng):
                         RANK_REL)
     for a, b in zip(again, (Vd, pair, score, inl, finite)):
         np.testing.assert_array_equal(a, b)
+
+
+def test_unit_lines_equal_the_masked_division(rng):
+    from vpaccel.vp import _unit_lines
+
+    L = rng.normal(size=(200, 3))
+    L[::7, :2] = 0.0
+    L[::11, :2] = 1e-13  # below the threshold: a row of zeros
+    for lines in (L, L[1:3], L[:0]):
+        n = np.hypot(lines[:, 0], lines[:, 1])
+        ok = n > 1e-12
+        want = np.zeros_like(lines)
+        want[ok] = lines[ok] / n[ok, None]
+        got, got_ok = _unit_lines(lines)
+        assert got.tobytes() == want.tobytes() and np.array_equal(got_ok, ok)

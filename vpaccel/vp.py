@@ -294,10 +294,13 @@ def segments_to_lines(segments: Any) -> np.ndarray:
 
 
 def _unit_lines(lines: np.ndarray) -> tuple:
+    """Lines scaled to ``a^2 + b^2 = 1``, rows of zeros where ``(a, b)`` is about 0, and
+    which rows are lines."""
     n = np.hypot(lines[:, 0], lines[:, 1])
     ok = n > 1e-12
-    out = np.zeros_like(lines)
-    out[ok] = lines[ok] / n[ok, None]
+    out = lines / np.where(ok, n, 1.0)[:, None]
+    if not ok.all():
+        out[~ok] = 0.0
     return out, ok
 
 
