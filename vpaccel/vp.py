@@ -1,8 +1,9 @@
 """Vanishing points from lines: the thesis's rule and a robust, accurate estimator.
 
-Lines are a few dozen per frame, so this runs on the host in numpy float64 whatever the
-detector's device: the same input gives the same answer on every machine (no randomness;
-ties go to the lower index).
+Lines are a few dozen per frame, so this runs on the host in float64 whatever the
+detector's device (numpy, and the compiled loops of :mod:`vpaccel._vp_loops` for the
+consensus, the refinement and their sums): the same input gives the same answer on every
+machine (no randomness; ties go to the lower index).
 
 * :func:`vp_thesis` is the thesis's rule (chapter 3, Appendix B ``HoughDetect``): keep lines
   with 0.2 < |angle| < 1.3 rad, intersect consecutive lines, keep intersections with
@@ -107,6 +108,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import operator
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -608,7 +610,7 @@ def _check_options(sigma_px, sigma_deg, chi, forward_deg, forward_radius, max_pa
     return _Options(_pos(sigma_px, "sigma_px"), math.radians(_pos(sigma_deg, "sigma_deg")), _pos(chi, "chi"),
                     math.cos(math.radians(_pos(forward_deg, "forward_deg"))), _pos(forward_radius, "forward_radius"),
                     int(max_pair_lines), max(1, int(n_vps)), forward_share, orth_deg, bool(manhattan), min_scale,
-                    int(min_inliers), max_iter)
+                    int(min_inliers), operator.index(max_iter))  # (the compiled loops need an integer)
 
 
 _LOOPS = None
@@ -722,7 +724,7 @@ class _RobustVP:
         """Index and score of the best candidate under line weights ``w``: the first (lowest
         pair index) whose score is within ``TIE_REL`` of the best, so that candidates of
         equal support (duplicated or exactly concurrent lines) are told apart by index and
-        not by the rounding of their sums, which differs between BLAS and the device."""
+        not by the rounding of their sums, which differs between the host and the device."""
         everywhere = np.zeros(0, dtype=bool)
         return self.loops.best_index(self.candidate_scores(w), everywhere if allowed is None else allowed, TIE_REL)
 
