@@ -1,5 +1,6 @@
-"""Compiled loops of :func:`vpaccel.vp.vp_robust` (numba): the consensus kernel of the
-candidate intersections, their scores, residuals, supports and the IRLS refinement.
+"""Compiled loops of :func:`vpaccel.vp.vp_robust` (numba): the candidate intersections, their
+consensus kernel, scores and tie rule, residuals, supports, the IRLS refinement, the dominant
+VPs, the forward disc, the adaptive scale's median and the sums of the confidence and sigma.
 
 Imported by :mod:`vpaccel.vp` on first use (``import vpaccel`` loads no numba). The line
 constants are those of ``_RobustVP``: ``Ln`` (N, 3) normalised unit lines and ``B`` (N, 3)
@@ -11,7 +12,9 @@ The arithmetic of each line's term is numpy's of the code these loops replaced; 
 (the normal matrix, the scores, the supports) are sequential over the lines, where numpy's
 matrix products and ``sum`` blocked them, and the smallest eigenvector of the 3x3 normal
 matrix comes from cyclic Jacobi rotations (``kernels/vp.py``'s ``smallest_eigvec``), not
-LAPACK: the results differ from numpy's in the last bits only (about 1e-16 relative).
+LAPACK: the results differ from numpy's in the last bits only (about 1e-16 relative). The
+candidate pairs, the forward disc's decisions, the tie rule, the median and the 2x2
+eigenvalues (:func:`eigvalsh2`, LAPACK's own formula) are numpy's bit for bit.
 Compiled with numpy's error model (a division by zero gives inf or NaN, as numpy's did, and
 no test for it stops the loops over candidates from vectorising).
 """
