@@ -1,8 +1,9 @@
 """Vanishing points from lines: the thesis's rule and a robust, accurate estimator.
 
-Lines are a few dozen per frame, so this runs on the host in numpy float64 whatever the
-detector's device: the same input gives the same answer on every machine (no randomness;
-ties go to the lower index).
+Lines are a few dozen per frame, so this runs on the host in float64 whatever the
+detector's device (numpy, and the compiled loops of :mod:`vpaccel._vp_loops` for the
+consensus, the refinement and their sums): the same input gives the same answer on every
+machine (no randomness; ties go to the lower index).
 
 * :func:`vp_thesis` is the thesis's rule (chapter 3, Appendix B ``HoughDetect``): keep lines
   with 0.2 < |angle| < 1.3 rad, intersect consecutive lines, keep intersections with
@@ -107,6 +108,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import operator
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -156,12 +158,6 @@ TILTED_MARGIN = 0.2
 #: degrees of it with ``SNAP_GAIN`` times its support (:meth:`_RobustVP.locate_forward`).
 SNAP_DEG = 6.0
 SNAP_GAIN = 1.25
-
-try:  # np.linalg.eigh without its per-call wrapper (same LAPACK routine, same result)
-    from numpy.linalg._umath_linalg import eigh_lo as _eigh_lo
-except ImportError:  # pragma: no cover - other numpy versions
-    _eigh_lo = np.linalg.eigh
-
 
 @dataclass(frozen=True)
 class VPEstimate:
@@ -259,6 +255,8 @@ def _pos(value: Any, name: str) -> float:
 
 def _camera_matrix(camera: Any) -> np.ndarray | None:
     """K (3x3) of a ``camera=`` argument, checked as :func:`vpaccel.detect` checks it."""
+    if camera is None:
+        return None
     from .camera import camera_matrix
 
     return camera_matrix(camera)
@@ -298,32 +296,14 @@ def segments_to_lines(segments: Any) -> np.ndarray:
 
 
 def _unit_lines(lines: np.ndarray) -> tuple:
+    """Lines scaled to ``a^2 + b^2 = 1``, rows of zeros where ``(a, b)`` is about 0, and
+    which rows are lines."""
     n = np.hypot(lines[:, 0], lines[:, 1])
     ok = n > 1e-12
-    out = np.zeros_like(lines)
-    out[ok] = lines[ok] / n[ok, None]
+    out = lines / np.where(ok, n, 1.0)[:, None]
+    if not ok.all():
+        out[~ok] = 0.0
     return out, ok
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (M, 3) / (1, 3) arrays, the same arithmetic as ``np.cross``."""
-    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
-    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
-    out = np.empty((max(len(a), len(b)), 3))
-    np.multiply(a1, b2, out=out[:, 0])
-    out[:, 0] -= a2 * b1
-    np.multiply(a2, b0, out=out[:, 1])
-    out[:, 1] -= a0 * b2
-    np.multiply(a0, b1, out=out[:, 2])
-    out[:, 2] -= a1 * b0
-    return out
-
-
-def _median(x: np.ndarray) -> float:
-    """``float(np.median(x))`` of a non-empty 1-D array, without its overhead."""
-    s = np.sort(x)
-    m = len(s) // 2
-    return float(s[m]) if len(s) % 2 else float((s[m - 1] + s[m]) / 2.0)
 
 
 def _to_pixel_point(v: np.ndarray) -> tuple:
@@ -337,17 +317,19 @@ def _to_pixel_point(v: np.ndarray) -> tuple:
 def _pixels_of(v: np.ndarray, centre: np.ndarray, scale: float) -> np.ndarray:
     """A normalised homogeneous point (Hartley's ``centre``, ``scale``) in homogeneous pixels,
     unit norm, ``W >= 0``."""
-    c, s = centre, scale
-    return _canon_sign(np.array([s * v[0] + c[0] * v[2], s * v[1] + c[1] * v[2], v[2]]))
+    (c0, c1), (x, y, w) = centre.tolist(), v.tolist()
+    return _canon_sign(np.array([scale * x + c0 * w, scale * y + c1 * w, w]))
 
 
 def _canon_sign(v: np.ndarray) -> np.ndarray:
     """Unit norm and W >= 0 (or the first non-zero entry positive when W == 0)."""
-    v = v / math.sqrt(float(v @ v))  # (np.linalg.norm's arithmetic, without its overhead)
-    for t in (v[2], v[0], v[1]):
+    x, y, w = v.tolist()  # Python floats: numpy's arithmetic, without its per-call overhead
+    n = math.sqrt(x * x + y * y + w * w)  # (v @ v of three entries: in order)
+    x, y, w = x / n, y / n, w / n
+    for t in (w, x, y):
         if t != 0:
-            return v if t > 0 else -v
-    return v
+            return np.array([x, y, w] if t > 0 else [-x, -y, -w])
+    return np.array([x, y, w])
 
 
 # ----------------------------------------------------------------------------- thesis
@@ -570,13 +552,12 @@ def vp_robust(lines: Any, votes: Any = None, *, camera: Any = None, image_shape:
         target = "forward" if (K is not None or shape is not None) else "dominant"
     if target == "forward" and K is None and shape is None:
         raise ValueError("`target` 'forward' needs `camera` or `image_shape` (where is forward?)")
-    none = VPEstimate(None, None, np.zeros(n, dtype=bool), 0.0, method="robust")
     L, ok = _unit_lines(L0)
     ok &= w_all > 0
-    if ok.sum() < 2:
-        return none
-    est = _RobustVP(L, ok, w_all, P, K, shape, target, o).estimate()
-    return none if est is None else est  # (an estimate at infinity is falsy but kept)
+    est = _RobustVP(L, ok, w_all, P, K, shape, target, o).estimate() if np.count_nonzero(ok) >= 2 else None
+    if est is None:  # (an estimate at infinity is falsy but kept)
+        return VPEstimate(None, None, np.zeros(n, dtype=bool), 0.0, method="robust")
+    return est
 
 
 class _Options(NamedTuple):
@@ -597,15 +578,55 @@ class _Options(NamedTuple):
     max_iter: int
 
 
+#: Checked options by their values (a detector passes the same ones every frame); at most
+#: ``_OPTIONS_KEEP`` kept.
+_OPTIONS: dict = {}
+_OPTIONS_KEEP = 64
+
+
 def _robust_options(sigma_px, sigma_deg, chi, forward_deg, forward_radius, max_pair_lines, n_vps, forward_share,
                     orth_deg, manhattan, min_scale, min_inliers, max_iter) -> _Options:
+    args = (sigma_px, sigma_deg, chi, forward_deg, forward_radius, max_pair_lines, n_vps, forward_share, orth_deg,
+            manhattan, min_scale, min_inliers, max_iter)
+    key = tuple((type(a), a) for a in args)  # (1, 1.0 and True are different options)
+    try:
+        return _OPTIONS[key]
+    except (KeyError, TypeError):  # new, or unhashable (then refused by the checks, or kept unhashed)
+        pass
+    o = _check_options(*args)
+    if len(_OPTIONS) < _OPTIONS_KEEP:
+        try:
+            _OPTIONS[key] = o
+        except TypeError:
+            pass
+    return o
+
+
+def _check_options(sigma_px, sigma_deg, chi, forward_deg, forward_radius, max_pair_lines, n_vps, forward_share,
+                   orth_deg, manhattan, min_scale, min_inliers, max_iter) -> _Options:
     for name, value in (("max_pair_lines", max_pair_lines), ("min_inliers", min_inliers)):
         if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 2:
             raise ValueError(f"`{name}` must be an integer >= 2; got {value!r}")
     return _Options(_pos(sigma_px, "sigma_px"), math.radians(_pos(sigma_deg, "sigma_deg")), _pos(chi, "chi"),
                     math.cos(math.radians(_pos(forward_deg, "forward_deg"))), _pos(forward_radius, "forward_radius"),
                     int(max_pair_lines), max(1, int(n_vps)), forward_share, orth_deg, bool(manhattan), min_scale,
-                    int(min_inliers), max_iter)
+                    int(min_inliers), operator.index(max_iter))  # (the compiled loops need an integer)
+
+
+_LOOPS = None
+
+
+def _loops():
+    """:mod:`vpaccel._vp_loops`, imported on first use (``import vpaccel`` loads no numba)."""
+    global _LOOPS
+    if _LOOPS is None:
+        from . import _vp_loops
+
+        _LOOPS = _vp_loops
+    return _LOOPS
+
+
+_NOT_FINITE = "vp_robust: the weighted normal matrix of the refinement is not finite"
 
 
 class _Dominant(NamedTuple):
@@ -634,18 +655,15 @@ class _RobustVP:
         self.wts = wts / wts.max()
         # The residual of line k at candidate V is (l_k . V) / sqrt(var_k(V)) with
         # var_k = (W s_px)^2 + |(X, Y) - W p_k|^2 s_th^2, a quadratic form in V that is linear in
-        # the per-line constants (1, p_x, p_y, |p|^2): numerators and variances of M candidates
-        # against all lines are two matrix products.
+        # the per-line constants (1, p_x, p_y, |p|^2); the compiled loops of vpaccel._vp_loops
+        # take the lines and B_k = (p_x, p_y, |p|^2)
+        self.loops = _loops()
         self.s_th2 = o.s_th * o.s_th
         self.s_pxn2 = (o.s_px / self.scale) ** 2
-        self.LnT = np.ascontiguousarray(Ln.T)
         Pn = self.Pn
-        self.BT = np.ascontiguousarray(np.vstack([np.ones(n), Pn[:, 0], Pn[:, 1], Pn[:, 0] ** 2 + Pn[:, 1] ** 2]))
-        self.GT = np.vstack([self.LnT, self.BT])  # (7, N)
-        # the lines' outer products l_k l_k^T as rows: a weighted normal matrix is one product
-        self.O = np.ascontiguousarray((Ln[:, :, None] * Ln[:, None, :]).reshape(n, 9))
-        self.WT = np.zeros((2, 7))  # [v, 0; 0, q(v)], rewritten for each single candidate
+        self.B = np.column_stack([Pn[:, 0], Pn[:, 1], Pn[:, 0] ** 2 + Pn[:, 1] ** 2])
         self.c_tukey = o.chi * 4.685 / 3.0
+        self.score_wts = None  # the candidates' scores under wts (candidates())
 
     @staticmethod
     def _normalisation(L, ok, K, shape) -> tuple[np.ndarray, float]:
@@ -661,43 +679,19 @@ class _RobustVP:
 
     # -- residuals ------------------------------------------------------------------------
 
-    def num_var(self, V: np.ndarray) -> tuple:
-        """(M, 3) unit candidates -> (M, N) numerators ``l . V`` and variances."""
-        s_th2, s_pxn2 = self.s_th2, self.s_pxn2
-        X, Y, W = V[:, 0:1], V[:, 1:2], V[:, 2:3]
-        tw = (-2.0 * s_th2) * W
-        Q = np.hstack([s_th2 * (X * X + Y * Y) + s_pxn2 * (W * W), tw * X, tw * Y, s_th2 * (W * W)])
-        return V @ self.LnT, Q @ self.BT
-
-    def _single(self, v0: float, v1: float, v2: float, k: float = 1.0) -> tuple:
-        """Numerators and ``k`` times the variances of one candidate: one product."""
-        s_th2, WT = self.s_th2, self.WT
-        tw = -2.0 * s_th2 * v2
-        WT[0, :3] = v0, v1, v2
-        WT[1, 3:] = (k * (s_th2 * (v0 * v0 + v1 * v1) + self.s_pxn2 * v2 * v2), k * (tw * v0), k * (tw * v1),
-                     k * (s_th2 * v2 * v2))
-        num, var = WT @ self.GT
-        return num, var
-
     def residuals(self, v: np.ndarray) -> np.ndarray:
         """(3,) unit candidate -> (N,) normalised residuals."""
-        num, var = self._single(*v.tolist())
-        np.sqrt(var, out=var)
-        num /= var
-        return num
+        return self.loops.residuals(v, self.Ln, self.B, self.s_th2, self.s_pxn2)
 
     def kernel(self, V: np.ndarray) -> np.ndarray:
-        """(M, 3) unit candidates -> (M, N) consensus kernel ``max(0, 1 - (r / chi)^2)``."""
-        num, var = self.num_var(V)
-        num *= num
-        var *= self.o.chi * self.o.chi
-        num /= var
-        np.subtract(1.0, num, out=num)
-        return np.maximum(num, 0.0, out=num)
+        """(M, 3) unit candidates -> (M, N) consensus kernel ``max(0, 1 - (r / chi)^2)``
+        (a transposed view: the loops store it by line)."""
+        return self.loops.kernel_t(np.ascontiguousarray(V.T), self.Ln, self.B, self.s_th2, self.s_pxn2,
+                                   self.o.chi, np.zeros(self.n))[0].T
 
     def support(self, r: np.ndarray, w: np.ndarray) -> float:
         """Consensus of residuals ``r`` under line weights ``w``."""
-        return float((w * np.clip(1.0 - (r / self.o.chi) ** 2, 0.0, None)).sum())
+        return self.loops.support(r, w, self.o.chi)
 
     # -- candidates -----------------------------------------------------------------------
 
@@ -709,40 +703,30 @@ class _RobustVP:
         if len(cand) > self.o.max_pair_lines:
             order = np.lexsort((cand, -wts[cand]))  # most votes first, ties by index
             cand = np.sort(cand[order[:self.o.max_pair_lines]])
-        ii, jj = np.triu_indices(len(cand), k=1)
-        ii, jj = cand[ii], cand[jj]
-        V = _cross(Ln[ii], Ln[jj])
-        nv = np.linalg.norm(V, axis=1)
-        good = nv > 1e-12  # identical lines give no point
-        V, self.ii, self.jj, nv = V[good], ii[good], jj[good], nv[good]
-        if len(V) == 0:
+        self.V, self.ii, self.jj = self.loops.pairs(Ln, cand)
+        if len(self.V) == 0:
             return False
-        V = V / nv[:, None]
-        self.V = V * np.where(V[:, 2:3] < 0, -1.0, 1.0)
+        self.VT = np.ascontiguousarray(self.V.T)
         self.cand_lines = cand
         self.inside = self.in_region(self.V) if self.target == "forward" else None
-        # the dominant VPs are then matrix-vector products
-        self.rho_all = self.kernel(self.V) if len(self.V) * self.n <= 4_000_000 else None
+        # the kernel of every candidate against every line, (N, M), when it fits in memory: the
+        # scores under each set of weights are then a weighted sum of its rows; those under
+        # the lines' own weights (the first dominant VP's, the seeds', the region's) come with it
+        self.rho_t = None
+        if len(self.V) * self.n <= 4_000_000:
+            self.rho_t, self.score_wts = self.loops.kernel_t(self.VT, Ln, self.B, self.s_th2, self.s_pxn2,
+                                                             self.o.chi, wts)
+        else:
+            self.score_wts = self.candidate_scores(wts)
         return True
 
     def best_candidate(self, w: np.ndarray, allowed: np.ndarray | None) -> tuple:
         """Index and score of the best candidate under line weights ``w``: the first (lowest
         pair index) whose score is within ``TIE_REL`` of the best, so that candidates of
         equal support (duplicated or exactly concurrent lines) are told apart by index and
-        not by the rounding of their sums, which differs between BLAS and the device."""
-        if self.rho_all is not None:
-            score = self.rho_all @ w
-        else:
-            score = np.empty(len(self.V))
-            for start in range(0, len(self.V), 4096):  # bounded memory for many lines
-                score[start:start + 4096] = (self.kernel(self.V[start:start + 4096]) * w).sum(axis=1)
-        if allowed is not None:
-            score = np.where(allowed, score, -1.0)
-        top = float(score.max())
-        if top < 0:
-            return -1, -1.0
-        k = int(np.argmax(score >= top - TIE_REL * abs(top)))
-        return k, float(score[k])
+        not by the rounding of their sums, which differs between the host and the device."""
+        everywhere = np.zeros(0, dtype=bool)
+        return self.loops.best_index(self.candidate_scores(w), everywhere if allowed is None else allowed, TIE_REL)
 
     def refine(self, v: np.ndarray, w: np.ndarray, s: float = 1.0, tol: float = 1e-10) -> np.ndarray:
         """IRLS with Tukey weights (residuals in units of ``s`` times the prior noise);
@@ -752,35 +736,13 @@ class _RobustVP:
         Each step is the smallest eigenvector of the 3x3 weighted normal matrix
         ``sum_k omega_k / s_k^2 l_k l_k^T`` (the smallest right singular vector of the stacked
         rows ``sqrt(omega_k) l_k / s_k``)."""
-        ks = s * s * self.c_tukey * self.c_tukey  # 1 / k2
-        O = self.O
-        v0, v1, v2 = (float(t) for t in v)
-        for _ in range(self.o.max_iter):
-            num, var = self._single(v0, v1, v2, ks)  # var / k2: same eigenvectors, scaled matrix
-            t = num * num
-            t /= var
-            np.subtract(1.0, t, out=t)
-            np.maximum(t, 0.0, out=t)
-            t *= t
-            t *= w  # omega, the Tukey weights
-            if np.count_nonzero(t) < 2:
-                break
-            t /= var
-            M = (t @ O).reshape(3, 3)  # sum_k t_k l_k l_k^T
-            ev, vec = _eigh_lo(M)
-            e0, e1, e2 = vec[:, 0].tolist()
-            if not (math.isfinite(e0) and math.isfinite(e1) and math.isfinite(e2)):
-                ev, vec = np.linalg.eigh(M)  # raises LinAlgError
-                e0, e1, e2 = vec[:, 0].tolist()
-            if ev[1] <= RANK_REL * ev[2]:
-                break  # the weighted lines are one line (duplicates): no point to move to
-            if e0 * v0 + e1 * v1 + e2 * v2 < 0:
-                e0, e1, e2 = -e0, -e1, -e2
-            step = math.sqrt((e0 - v0) ** 2 + (e1 - v1) ** 2 + (e2 - v2) ** 2)
-            v0, v1, v2 = e0, e1, e2
-            if step < tol:  # 1e-10 on a unit vector: far below a millionth of a pixel
-                break
-        return np.array([v0, v1, v2])
+        ks = s * s * self.c_tukey * self.c_tukey  # var / k2: the same eigenvectors, a scaled matrix
+        # (tol 1e-10 on a unit vector: far below a millionth of a pixel)
+        v, finite = self.loops.refine(np.asarray(v, np.float64), w, self.Ln, self.B, self.s_th2, self.s_pxn2, ks,
+                                      self.o.max_iter, tol, RANK_REL)
+        if not finite:
+            raise np.linalg.LinAlgError(_NOT_FINITE)
+        return v
 
     # -- geometry of the forward region -----------------------------------------------------
 
@@ -788,7 +750,8 @@ class _RobustVP:
         return _forward_mask(V, self.K, self.centre, self.scale, self.o.fwd_cos, self.o.fwd_r, self.shape)
 
     def forward_ok(self, v: np.ndarray) -> bool:
-        return self.target != "forward" or bool(self.in_region(v[None])[0])
+        return self.target != "forward" or _forward_point(v, self.K, self.centre, self.scale, self.o.fwd_cos,
+                                                          self.o.fwd_r, self.shape)
 
     def to_dir(self, Vn: np.ndarray) -> np.ndarray:
         """Normalised homogeneous points (M, 3) -> unit camera directions (M, 3)."""
@@ -813,21 +776,15 @@ class _RobustVP:
     def dominant_vps(self) -> None:
         """The dominant VPs one after the other, each taking its inlier lines away: a
         corridor's forward VP competes with the vertical family and the lateral one."""
-        self.found: list[_Dominant] = []
-        w_left = self.wts.copy()
-        for _ in range(self.o.n_vps):
-            if (w_left > 0).sum() < 2:
-                break
-            k, sc = self.best_candidate(w_left, None)
-            if k < 0 or sc <= 0:
-                break
-            # to 1e-7 (~1e-4 px near the image): these take lines away and seed the choice;
-            # the chosen VP is refitted to 1e-10 in final_fit
-            v = self.refine(self.V[k].copy(), w_left, tol=1e-7)
-            r = self.residuals(v)
-            inl = (np.abs(r) < self.o.chi) & (w_left > 0)
-            self.found.append(_Dominant(v, k, self.support(r, self.wts), inl))
-            w_left = np.where(inl, 0.0, w_left)
+        # refined to 1e-7 (~1e-4 px near the image): these take lines away and seed the
+        # choice; the chosen VP is refitted to 1e-10 in final_fit
+        V, pair, score, inl, finite = self.loops.dominant(
+            self._rho(), self.VT, self.wts, self.score_wts, self.Ln, self.B, self.s_th2, self.s_pxn2, self.o.chi,
+            self.c_tukey * self.c_tukey, self.o.n_vps, self.o.max_iter, 1e-7, TIE_REL, RANK_REL)
+        if not finite:
+            raise np.linalg.LinAlgError(_NOT_FINITE)
+        self.found: list[_Dominant] = [_Dominant(V[f], int(pair[f]), float(score[f]), inl[f])
+                                       for f in range(len(V))]
 
     def triplet_seeds(self) -> list:
         """Seeds of the Manhattan triplets, ``(v, pair)``: the dominant VPs, then the
@@ -858,9 +815,14 @@ class _RobustVP:
 
     def candidate_scores(self, w: np.ndarray) -> np.ndarray:
         """Consensus of every candidate under line weights ``w``."""
-        if self.rho_all is not None:
-            return self.rho_all @ w
-        return np.concatenate([self.kernel(self.V[s:s + 4096]) @ w for s in range(0, len(self.V), 4096)])
+        if w is self.wts and self.score_wts is not None:
+            return self.score_wts
+        return self.loops.candidate_scores(self._rho(), self.VT, w, self.Ln, self.B, self.s_th2, self.s_pxn2,
+                                           self.o.chi)
+
+    def _rho(self) -> np.ndarray:
+        """The stored (N, M) kernel, or an empty one where none is stored (many lines)."""
+        return self.rho_t if self.rho_t is not None else np.zeros((0, 0))
 
     def cand_dirs(self) -> np.ndarray:
         """Unit camera directions of the candidates (computed once)."""
@@ -1017,12 +979,12 @@ class _RobustVP:
         if self.forward_ok(v_fit):
             v = v_fit
         s_fit, chi = 1.0, self.o.chi
+        eligible = self.ok & (w_fit > 0)
         for _ in range(2):
-            r = self.residuals(v)
-            cur = self.ok & (w_fit > 0) & (np.abs(r) < chi * s_fit)
-            if cur.sum() < 4:
+            m, med = self.loops.band_median(self.residuals(v), eligible, chi * s_fit)
+            if m < 4:
                 break
-            s_new = min(max(1.4826 * _median(np.abs(r[cur])), self.o.min_scale), 1.0)
+            s_new = min(max(1.4826 * med, self.o.min_scale), 1.0)
             if s_new >= s_fit * 0.95:
                 break
             v_new = self.refine(v, w_fit, s_new)
@@ -1033,30 +995,28 @@ class _RobustVP:
 
     def confidence(self, inl: np.ndarray) -> tuple[float, float, float]:
         """``(confidence, vote share, direction spread)`` of an inlier set (see Notes)."""
-        wts = self.wts
-        share = float(wts[inl].sum() / wts[self.ok].sum())
-        support = 1.0 - math.exp(-(int(inl.sum()) - 2) / 2.0)
-        nrm = self.L[inl, :2]
-        ev = np.linalg.eigvalsh((nrm * wts[inl, None]).T @ nrm)
+        w_in, w_ok, a, b, d = self.loops.confidence_sums(self.L, self.wts, self.ok, inl)
+        share = float(w_in / w_ok)
+        support = 1.0 - math.exp(-(int(np.count_nonzero(inl)) - 2) / 2.0)
+        ev = self.loops.eigvalsh2(a, b, d)
         spread = math.sqrt(max(ev[0], 0.0) / ev[1]) if ev[1] > 0 else 0.0
         cond = min(1.0, spread / math.sin(math.radians(5.0)))
-        return float(np.clip(share * support * cond, 0.0, 1.0)), share, spread
+        return min(max(share * support * cond, 0.0), 1.0), share, spread  # (np.clip's, without its overhead)
 
     def uncertainty(self, vp: tuple, inl: np.ndarray, r: np.ndarray, s_fit: float) -> tuple:
         """``(sigma_px, sigma_angle)`` from the inverse normal matrix, scaled by the residuals."""
         o, K = self.o, self.K
-        pv = np.array(vp)
-        nrm = self.L[inl, :2]
-        Lk = np.hypot(*(pv - (self.Pn * self.scale + self.centre)[inl]).T)
-        var = o.s_px ** 2 + (Lk * o.s_th) ** 2
-        evh = np.linalg.eigvalsh((nrm / var[:, None]).T @ nrm)
+        x, y = vp
+        a, b, d, rss = self.loops.uncertainty_sums(self.L, self.Pn, inl, r, x, y, self.centre, self.scale,
+                                                   o.s_px ** 2, o.s_th)
+        evh = self.loops.eigvalsh2(a, b, d)
         if evh[0] <= 0:
             return None, None
-        s2 = max(s_fit ** 2, float((r[inl] ** 2).sum()) / max(1, int(inl.sum()) - 2))
+        s2 = max(s_fit ** 2, rss / max(1, int(np.count_nonzero(inl)) - 2))
         sig_px = float(math.sqrt(s2 / evh[0]))
         if K is None:
             return sig_px, None
-        return sig_px, sig_px / math.hypot(K[0, 0], math.hypot(pv[0] - K[0, 2], pv[1] - K[1, 2]))
+        return sig_px, sig_px / math.hypot(K[0, 0], math.hypot(x - K[0, 2], y - K[1, 2]))
 
     def finish(self, chosen: _Dominant) -> VPEstimate | None:
         """The estimate from a chosen VP, or None when it does not hold up."""
@@ -1129,8 +1089,11 @@ def _break_tie(triplets: list, tie: float):
     return triplets[int(np.argmax(np.where(pool, score, -np.inf)))]
 
 
-def _forward_ok(v, target, K, centre, scale, fwd_cos, fwd_r, shape) -> bool:
-    return target != "forward" or bool(_forward_mask(v[None], K, centre, scale, fwd_cos, fwd_r, shape)[0])
+def _forward_point(v, K, centre, scale, fwd_cos, fwd_r, shape) -> bool:
+    """Whether one normalised candidate ``v`` lies in the forward region (:func:`_forward_mask`)."""
+    if K is not None:
+        return bool(_forward_mask(v[None], K, centre, scale, fwd_cos, fwd_r, shape)[0])
+    return _loops().point_in_disc(v, centre, scale, *_disc(shape, fwd_r))
 
 
 def _direction(v, K, centre, scale) -> np.ndarray:
@@ -1144,7 +1107,7 @@ def _choose_forward(found, K, centre, scale, fwd_cos, fwd_r, shape, share, orth_
     """The forward VP among the dominant ones: inside the forward region, supported (a
     ``share`` of the best in-region support, or, with K, orthogonal within ``orth_deg`` to
     one of the two best-supported VPs: a Manhattan partner), nearest the optical axis."""
-    ins = [f for f in found if _forward_mask(f[0][None], K, centre, scale, fwd_cos, fwd_r, shape)[0]]
+    ins = [f for f in found if _forward_point(f[0], K, centre, scale, fwd_cos, fwd_r, shape)]
     if not ins:
         return None
     top = max(f[2] for f in ins)
@@ -1176,15 +1139,17 @@ def _axis_cost(v, K, centre, scale) -> float:
 
 def _forward_mask(V, K, centre, scale, fwd_cos, fwd_r, shape) -> np.ndarray:
     """Which normalised candidates lie in the forward region."""
-    X = scale * V[:, 0] + centre[0] * V[:, 2]
-    Y = scale * V[:, 1] + centre[1] * V[:, 2]
-    W = V[:, 2]
     if K is not None:
-        D = np.linalg.solve(K, np.vstack([X, Y, W])).T
+        X = scale * V[:, 0] + centre[0] * V[:, 2]
+        Y = scale * V[:, 1] + centre[1] * V[:, 2]
+        D = np.linalg.solve(K, np.vstack([X, Y, V[:, 2]])).T
         cosz = np.abs(D[:, 2]) / np.linalg.norm(D, axis=1)
         return cosz >= fwd_cos
+    return _loops().in_disc(V, centre, scale, *_disc(shape, fwd_r))
+
+
+def _disc(shape, fwd_r) -> tuple:
+    """The forward region without a camera: its centre (the image's) and radius (``fwd_r``
+    half-diagonals), pixels."""
     h, w = shape
-    half_diag = 0.5 * math.hypot(h, w)
-    c = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
-    dx, dy = X - c[0] * W, Y - c[1] * W
-    return np.hypot(dx, dy) <= fwd_r * half_diag * W
+    return ((w - 1) / 2.0, (h - 1) / 2.0), fwd_r * (0.5 * math.hypot(h, w))
