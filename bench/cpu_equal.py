@@ -6,11 +6,10 @@ folders of ``.png``/``.jpg`` frames) and for each frame set, ``Detector.detect``
 16:9 (the middle 640x360 rows of a 640x480 photo, generally the centred 16:9 band) and
 resized to 576x324 with ``INTER_AREA`` (the issue's frame size; the frames are made in
 memory, never written). Saved per frame: the VP, ``vp_h``, lines, votes, inliers,
-confidence, ``sigma_px`` and the segments' arrays; with ``--warp`` the same again with
-the Warp CPU vote counter (:mod:`vpaccel.cpu_votes`).
+confidence, ``sigma_px`` and the segments' arrays.
 
-    OPENBLAS_NUM_THREADS=1 python bench/cpu_equal.py save SNAP.npz FOLDER [FOLDER ...] [--crop169] [--warp]
-    OPENBLAS_NUM_THREADS=1 python bench/cpu_equal.py check SNAP.npz FOLDER [FOLDER ...] [--crop169] [--warp]
+    OPENBLAS_NUM_THREADS=1 python bench/cpu_equal.py save SNAP.npz FOLDER [FOLDER ...] [--crop169]
+    OPENBLAS_NUM_THREADS=1 python bench/cpu_equal.py check SNAP.npz FOLDER [FOLDER ...] [--crop169]
 
 ``check`` prints the frames whose outputs differ in any bit (NaN equal to NaN) and exits
 1 if there is one. With ``--tol PX`` the VP (``vp``, ``vp_h``) may differ by up to ``PX``
@@ -75,28 +74,17 @@ def fields(det) -> dict:
     return out
 
 
-def snapshot(folders, crop169: bool, warp: bool) -> dict:
+def snapshot(folders, crop169: bool) -> dict:
     import cv2
 
     import vpaccel
 
     cv2.setNumThreads(1)
-    modes = [False, True] if warp else [False]
     res, dets = {}, {}
     for key, img in frames(folders, crop169):
         det = dets.setdefault(img.shape, vpaccel.Detector(img.shape, backend="reference"))
-        for w in modes:
-            if w:
-                import vpaccel.cpu_votes as cv
-
-                cv.enable()
-            try:
-                d = det.detect(img)
-            finally:
-                if w:
-                    cv.disable()
-            for name, v in fields(d).items():
-                res[f"{key}|{'warp' if w else 'numpy'}|{name}"] = np.asarray(v)
+        for name, v in fields(det.detect(img)).items():
+            res[f"{key}|numpy|{name}"] = np.asarray(v)  # ("numpy": the key of older snapshots)
     return res
 
 
@@ -147,11 +135,10 @@ def main(argv=None) -> int:
     ap.add_argument("snapshot")
     ap.add_argument("folders", nargs="+")
     ap.add_argument("--crop169", action="store_true", help="also the 16:9 cut of each photo at 576x324")
-    ap.add_argument("--warp", action="store_true", help="also with the Warp CPU vote counter")
     ap.add_argument("--tol", type=float, default=None, help="check: the VP may differ by this many pixels")
     ap.add_argument("--rtol", type=float, default=1e-12, help="check with --tol: confidence, sigma_px relative")
     args = ap.parse_args(argv)
-    res = snapshot(args.folders, args.crop169, args.warp)
+    res = snapshot(args.folders, args.crop169)
     nframes = len({k.split("|")[0] for k in res})
     if args.what == "save":
         np.savez_compressed(args.snapshot, **res)

@@ -24,7 +24,7 @@ thread's rate beside one detecting thread, against its rate alone; meaningful on
 counter has a core of its own):
 
     python bench/test_pool.py --seconds 3 --rounds 5
-    python bench/test_pool.py --frames DIR --cpu-votes --processes   # real photos; Warp votes; processes
+    python bench/test_pool.py --frames DIR --processes   # real photos; worker processes too
 """
 
 from __future__ import annotations
@@ -190,7 +190,6 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", default="reference", choices=("reference", "warp"),
                     help="warp: Warp's CPU backend (device cpu)")
     ap.add_argument("--frames", help="time the images of this folder (one shape) instead of renders")
-    ap.add_argument("--cpu-votes", action="store_true", help="votes by the Warp CPU kernel (vpaccel.cpu_votes)")
     ap.add_argument("--processes", action="store_true",
                     help="also vpaccel.processes.DetectorProcesses with 1 and 2 workers")
     args = ap.parse_args(argv)
@@ -199,10 +198,6 @@ def main(argv=None) -> int:
     if why:
         raise SystemExit(f"test_pool: {why}")
     cv2.setNumThreads(args.cv_threads)
-    if args.cpu_votes:
-        import vpaccel.cpu_votes
-
-        vpaccel.cpu_votes.enable()
     want = [vpaccel.detect(f, **opts).vp for f in frames]
     shared = vpaccel.Detector(frames[0].shape, **opts)
     pooled = lambda f: vpaccel.detect(f, **opts)  # noqa: E731
@@ -229,7 +224,7 @@ def main(argv=None) -> int:
         from vpaccel.processes import DetectorProcesses
 
         for n in (1, 2):
-            w = DetectorProcesses(processes=n, cpu_votes=args.cpu_votes, **opts)
+            w = DetectorProcesses(processes=n, **opts)
             got = list(w.map(frames))
             assert all((g.vp is None) == (x is None) and (g.vp is None or g.vp == x) for g, x in zip(got, want))
             workers.append(w)

@@ -37,7 +37,7 @@ _ONE_THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 _env_lock = threading.Lock()
 
 
-def _worker(conn, options: dict, cpu_votes: bool) -> None:
+def _worker(conn, options: dict) -> None:
     """A worker's loop. Messages: ``("attach", name)`` a new shared frame buffer,
     ``("frame", shape, dtype)`` a frame in it, ``("object", x)`` anything else (checked and
     refused by :func:`vpaccel.detect` as in process), ``None`` the end. Answers:
@@ -50,10 +50,6 @@ def _worker(conn, options: dict, cpu_votes: bool) -> None:
     import vpaccel
 
     cv2.setNumThreads(1)
-    if cpu_votes:
-        from . import cpu_votes as _cv
-
-        _cv.enable()
     conn.send((True, "ready"))
     shm = None
     while True:
@@ -80,8 +76,6 @@ class DetectorProcesses:
     ----------
     processes : int, optional
         Workers (default: the CPUs, at most 8).
-    cpu_votes : bool
-        Workers count the votes with the Warp CPU kernel (:mod:`vpaccel.cpu_votes`).
     **options
         Keyword options of :func:`vpaccel.detect` (``preset``, ``camera``,
         ``channel_order``, ``backend``; ``device`` must be the CPU or None).
@@ -93,7 +87,7 @@ class DetectorProcesses:
     (:meth:`close`, or use it as a context manager) to end the workers.
     """
 
-    def __init__(self, *, processes: int | None = None, cpu_votes: bool = False, **options: Any):
+    def __init__(self, *, processes: int | None = None, **options: Any):
         import multiprocessing as mp
 
         n = check_int(processes, "processes", lo=1, hi=256) if processes is not None else min(8, os.cpu_count() or 1)
@@ -110,7 +104,7 @@ class DetectorProcesses:
         try:
             for _ in range(n):
                 here, there = ctx.Pipe()
-                p = ctx.Process(target=_worker, args=(there, dict(options), bool(cpu_votes)), daemon=True)
+                p = ctx.Process(target=_worker, args=(there, dict(options)), daemon=True)
                 self._start(p)
                 there.close()
                 self._workers.append((p, here))

@@ -62,7 +62,7 @@ def gate_intervals(gu, gv, codes, K, gmax):
 @njit
 def count_votes(row, vq, klo, khi, W, K, S, pad, cp0, cp1, base1, off0, off1, u00, u01, acc):
     """Add every vote of the (point, space) entries into the padded accumulators ``acc``
-    (both spaces end to end, :func:`vpaccel.reference.hough._bin_table`'s layout); returns
+    (both spaces end to end, :func:`vpaccel.reference.hough._layout`); returns
     the number of votes.
 
     Entry ``i`` votes for the slopes ``k = klo[i] .. khi[i]``: table row ``j = k + K``,

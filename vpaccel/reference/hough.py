@@ -14,9 +14,8 @@ change a result (``tests/test_cpu_path.py`` checks each against brute force):
   the gate's exact symmetry (:func:`_gate_lookup`, a compiled loop);
 * :func:`hough_lines` counts the votes of each interval into padded int16 accumulators
   (int32 from 2^15 points) in a compiled loop, and lists the cells over the threshold in
-  another (:mod:`._hough_loops`, numba, imported on first use; or a compiled counter
-  handed to this module, ``_COUNTER``, :mod:`vpaccel.cpu_votes`: this module never imports
-  Warp); the bins are the per-geometry table's formula (``S | K``), both spaces in one pass;
+  another (:mod:`._hough_loops`, numba, imported on first use; this module never imports
+  Warp); the bins are the kernel's integer formula (``S | K``), both spaces in one pass;
 * :func:`hough_peaks` and the chain test the window only on the cells over the threshold,
   in a compiled loop, the accumulator held in a zero border;
 * refinement: the float64 inlier tests on candidate pairs only (found in float32 with a
@@ -355,38 +354,6 @@ def _layout(geo: DualGeometry, pad: int):
     return sizes
 
 
-_TABLES: dict = {}
-
-
-def _bin_table(geo: DualGeometry, pad: int = 0) -> np.ndarray | None:
-    """Flat bins of both spaces when :func:`_layout` applies, None otherwise. The two
-    accumulators are laid end to end, each with ``pad`` cells of border (``Rp = R + 2 pad``
-    rows of ``Cp = C + 2 pad``): ``T[u, j] = base + (j + pad) Cp + pad + (off - (j - K)(u' -
-    u0)) // S`` with ``u' = u`` for the shallow space (table rows ``u < W``) and ``u' = u -
-    W`` for the steep one (``base = Rp (C0 + 2 pad)``); a vote's index is ``T[u, j] + v K /
-    S`` (``v K`` is then a multiple of ``S``). The compiled counter evaluates the same
-    formula; the table is for a counter installed as ``_COUNTER``."""
-    sizes = _layout(geo, pad)
-    if sizes is None:
-        return None
-    key = (geo, pad)
-    t = _TABLES.get(key)
-    if t is None:
-        K, S = geo.slopes, geo.step
-        j = np.arange(2 * K + 1, dtype=np.int64)[None, :]
-        parts = []
-        for space, base in ((0, 0), (1, sizes[0])):
-            U = geo.width if space == 0 else geo.height
-            du = np.arange(U, dtype=np.int64)[:, None] - geo.centre(space)
-            cp = geo.shape(space)[1] + 2 * pad
-            parts.append(base + (j + pad) * cp + pad + (geo.offset(space) - (j - K) * du) // S)
-        t = np.concatenate(parts).astype(np.int32).ravel()
-        if len(_TABLES) > 8:
-            _TABLES.clear()
-        _TABLES[key] = t
-    return t
-
-
 def _ranges(starts: np.ndarray, counts: np.ndarray):
     """Concatenation of the integer ranges ``starts[i] + (0 .. counts[i] - 1)`` and the
     index ``i`` of each element's range (counts >= 0)."""
@@ -428,29 +395,18 @@ def _vote_intervals(pts, grads, geo: DualGeometry, sin2, gate_deg):
     return row, vq, klo, khi
 
 
-#: A compiled vote counter, ``counter(table, row, vq, klo, khi, J, K, ncell, t)`` -> the
-#: counts of the padded accumulators and their cells with at least ``t`` votes (sorted),
-#: installed by :func:`vpaccel.cpu_votes.enable` (None: this module's numba loop counts
-#: them). This module never imports Warp; that one hands it a function.
-_COUNTER = None
-
-
 def _counted(pts, grads, geo: DualGeometry, pad: int, sin2, gate_deg, t: int):
     """Every vote counted into the padded accumulators of :func:`_layout` (which must
     apply; int16 counts when there are fewer than 2^15 points: a cell has at most one vote
     per point, else int32) and the cells with at least ``t`` votes, ascending (none for
     ``t < 1``): by the compiled loops (:func:`._hough_loops.count_votes`, the bin table's
-    formula, then :func:`._hough_loops.cells_over`), or by ``_COUNTER`` when one is
-    installed."""
+    formula, then :func:`._hough_loops.cells_over`)."""
     K = geo.slopes
     (R0, C0), (R1, C1) = geo.shape(0), geo.shape(1)
     cp0, cp1 = C0 + 2 * pad, C1 + 2 * pad
     n0 = (R0 + 2 * pad) * cp0
     ncell = n0 + (R1 + 2 * pad) * cp1
     row, vq, klo, khi = _vote_intervals(pts, grads, geo, sin2, gate_deg)
-    counter = _COUNTER
-    if counter is not None:
-        return counter(_bin_table(geo, pad), row, vq, klo, khi, 2 * K + 1, K, ncell, t)
     from . import _hough_loops
 
     acc = np.zeros(ncell, np.int16 if pts.shape[0] < 2**15 else np.int32)
