@@ -4,7 +4,8 @@
 # (main: about 5 minutes; soak: a million frames through batches of 64, about 3-5 minutes;
 # check: the CUDA tests, the 576x324 frame and batch tables, kernel times; final: check + soak;
 # quick: the batch tests, B = 64 at 576x324 and its kernels, about 2 minutes;
-# s7: quick, then the soak, the parity run and one frame, most telling first, about 6-9 minutes)
+# s7: quick, then the soak, the parity run and one frame, most telling first, about 6-9 minutes;
+# SOAK_FRAMES: the soak's frames, default 1,000,000)
 set -uo pipefail
 part=${1:-main}
 out=${OUT:-/tmp/out}; mkdir -p "$out"
@@ -39,7 +40,7 @@ head -24 "$out/kernel-times-b64.md"
 fi
 if [ "$part" = soak ] || [ "$part" = final ] || [ "$part" = s7 ]; then
 # 4. a million frames through batches of 64: memory flat, answers unchanged
-timeout 360 python3 "$repo/bench/soak.py" --frames 1000000 --device cuda --api batch --batch 128 --chunk 64 --on-device --every 50000 \
+timeout 360 python3 "$repo/bench/soak.py" --frames ${SOAK_FRAMES:-1000000} --device cuda --api batch --batch 128 --chunk 64 --on-device --every 50000 \
     --progress --json "$out/soak-batch.json" --md "$out/soak-batch.md" > /dev/null 2> "$out/soak-progress.txt"
 tail -3 "$out/soak-progress.txt"; cat "$out/soak-batch.md" 2>/dev/null
 fi
