@@ -22,6 +22,7 @@ import argparse
 import importlib
 import importlib.util
 import json
+import math
 import os
 import signal
 import sys
@@ -32,7 +33,7 @@ from typing import Callable, Sequence
 
 from . import __version__
 
-__all__ = ["main", "COMMANDS", "COMMON_OPTIONS", "Stop", "stop_of", "device_words"]
+__all__ = ["main", "COMMANDS", "COMMON_OPTIONS", "Stop", "stop_of", "device_words", "json_text", "out_option"]
 
 PRESETS = ("default", "thesis")  # kept equal to vpaccel.stages.PRESETS (a test checks)
 BACKENDS = ("auto", "warp", "reference")
@@ -40,6 +41,35 @@ BACKENDS = ("auto", "warp", "reference")
 
 class UsageError(ValueError):
     """A user mistake found while running (exit 2)."""
+
+
+# ----------------------------------------------------------------------------- output helpers
+
+
+def json_text(obj, *, indent: int | None = None) -> str:
+    """``obj`` as strict JSON (one line unless ``indent``): every command's ``--json`` line
+    and JSON file. A number that is not finite (a miss's infinite error, a NaN) becomes
+    ``null``, since ``Infinity`` and ``NaN`` are not JSON (jq and strict parsers refuse them)."""
+    return json.dumps(_finite(obj), indent=indent, allow_nan=False, default=str)
+
+
+def _finite(v):
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: _finite(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_finite(x) for x in v]
+    return v
+
+
+def out_option(args, option: str = "out") -> str | None:
+    """The value of ``--out`` (or another path option), None when not given; an empty
+    value (an unset ``$VAR``) is a usage error naming the option, never "no output"."""
+    value = getattr(args, option, None)
+    if value is not None and not str(value).strip():
+        raise UsageError(f"`--{option.replace('_', '-')}` must not be empty; got {value!r}")
+    return value
 
 
 # ----------------------------------------------------------------------------- argument types
@@ -422,7 +452,8 @@ def _demo(args) -> int:
     import numpy as np
 
     w, h = args.size
-    writer = FrameWriter.plan(args.out, force=args.force, single_image=True, fps=10.0) if args.out else None
+    out = out_option(args)
+    writer = FrameWriter.plan(out, force=args.force, single_image=True, fps=10.0) if out is not None else None
     corridor = Corridor(seed=args.seed)
     camera = Camera.ardrone2(w, h)
     poses = sideways_sweep(corridor, n_frames=args.frames)
@@ -446,12 +477,16 @@ def _demo(args) -> int:
         if not errs:
             return 0
     e = np.array(errs)
-    summary = {"frames": len(e), "median_error_px": round(float(np.median(e)), 3), "max_error_px":
-               round(float(e.max()), 3), "misses": int(np.isinf(e).sum()), "backend": det.backend,
+    summary = {"frames": len(e), "median_error_px": _r(np.median(e)), "max_error_px": _r(e.max()),
+               "misses": int(np.isinf(e).sum()), "backend": det.backend,
                "device": det.device.alias if det.device is not None else "cpu"}
-    print(json.dumps({"summary": summary}) if args.json else
-          f"{summary['frames']} frames: median error {summary['median_error_px']:.2f} px, "
-          f"max {summary['max_error_px']:.2f} px, misses {summary['misses']} ({det.backend} on {summary['device']})",
+
+    def px(v):  # an infinite error is a miss: no number to print
+        return f"{v:.2f} px" if math.isfinite(v) else "none (misses)"
+
+    print(json_text({"summary": summary}) if args.json else
+          f"{summary['frames']} frames: median error {px(summary['median_error_px'])}, "
+          f"max {px(summary['max_error_px'])}, misses {summary['misses']} ({det.backend} on {summary['device']})",
           flush=True)
     return 0
 
@@ -475,7 +510,7 @@ def _demo_frames(args, det, corridor, camera, poses, writer, errs: list, stop: S
         rec = _record(f"sweep:{i}", d, ms, truth=frame.truth.vp)
         errs.append(np.inf if rec["error_px"] is None else rec["error_px"])
         if not args.quiet or args.json:
-            print(json.dumps(rec) if args.json else _text_line(rec), flush=True)
+            print(json_text(rec) if args.json else _text_line(rec), flush=True)
         if writer is not None:
             writer.write(0, draw_detection(frame.image, d, truth_vp=frame.truth.vp, truth_lines=frame.truth.lines,
                                            ms=ms, label=f"sweep frame {i}"), name=f"sweep:{i}")
@@ -593,7 +628,8 @@ class DetectRun:
 
         self.args, self.detect_fn, self.say = args, detect_fn, say
         self.sources = expand_sources(args.sources)  # ValueError (exit 2) before anything opens
-        self.writer = FrameWriter.plan(args.out, force=args.force, sources=self.sources) if args.out else None
+        out = out_option(args)
+        self.writer = FrameWriter.plan(out, force=args.force, sources=self.sources) if out is not None else None
         self.window = _Window() if args.show else None
         self.ms: list = []
         self.n_vp = self.n_miss = self.n_damaged = 0
@@ -650,7 +686,7 @@ class DetectRun:
             what = "cannot read" if frame.index < 0 else "damaged"
             print(f"vpaccel: {what}: {where}: {frame.damaged}; skipped", file=sys.stderr, flush=True)  # even with -q
             if a.json:
-                bar.line(json.dumps({"frame": frame.name, "source": frame.source, "index": frame.index,
+                bar.line(json_text({"frame": frame.name, "source": frame.source, "index": frame.index,
                                      "damaged": frame.damaged, "skipped": True}))
             return not a.strict
         t0 = time.perf_counter()
@@ -664,7 +700,7 @@ class DetectRun:
             self.n_vp += 1
         rec = _record(frame.name, det, ms, frame=frame)
         if a.json:
-            bar.line(json.dumps(rec))
+            bar.line(json_text(rec))
         elif not a.quiet:
             bar.line(_text_line(rec))
         if self.writer is None and self.window is None:
@@ -684,7 +720,7 @@ class DetectRun:
              "damaged": self.n_damaged, "median_ms": _r(np.median(self.ms), 2) if done else None,
              "fps": _r(done / wall, 1) if done and wall > 0 else None, "wall_s": _r(wall, 2)}
         if self.args.json:
-            print(json.dumps({"summary": s}), flush=True)
+            print(json_text({"summary": s}), flush=True)
             return
         med = f"; median {s['median_ms']:.2f} ms per frame, {s['fps']:.1f} fps" if done else ""
         print(f"{s['frames']} frame{'' if s['frames'] == 1 else 's'}: {self.n_vp} with a VP, {self.n_miss} "
@@ -741,7 +777,7 @@ def _info(args) -> int:
     except (ValueError, RuntimeError) as exc:
         info["default_device"] = None
         print(f"vpaccel info: warning: {exc} (check VPACCEL_DEVICE)", file=sys.stderr)
-    print(json.dumps(info, indent=2))
+    print(json_text(info))  # one object on one line, as every --json output
     if len(dists) > 1:
         print(f"vpaccel info: warning: {len(dists)} OpenCV distributions are installed ({', '.join(dists)}); they "
               "overwrite each other's cv2 folder. Keep one: pip uninstall -y "
@@ -757,17 +793,31 @@ def _items(text) -> list[str]:
     return [t.strip() for t in str(text).split(",") if t.strip()]
 
 
+def _listed(args, option: str) -> list[str] | None:
+    """A comma-separated option's items, None when not given; an empty list (``''``, an
+    unset ``$VAR``) is a usage error, never "all"."""
+    text = getattr(args, option)
+    if text is None:
+        return None
+    items = _items(text)
+    if not items:
+        raise UsageError(f"--{option} must name at least one item; got {text!r} (leave it out for the default)")
+    return items
+
+
 def _bench_cases(args, B, PRESETS_):
-    sizes = _items(args.sizes) if args.sizes else (list(B.SIZES) if args.full else ["576x324", "1280x720"])
+    sizes, backends, presets, stages = (_listed(args, o) for o in ("sizes", "backends", "presets", "stages"))
+    sizes = sizes or (list(B.SIZES) if args.full else ["576x324", "1280x720"])
     for s in sizes:
         try:
             B.parse_size(s)
         except ValueError as e:
             raise UsageError(f"--sizes: {e}") from None
     present = B.available_backends()
-    backends = _items(args.backends) if args.backends else present
-    for name, got, valid in (("--backends", backends, B.BACKENDS), ("--presets", _items(args.presets), tuple(PRESETS_)),
-                             ("--stages", [t.replace("_", " ") for t in _items(args.stages or "")], B.case_names())):
+    backends = backends or present
+    stages = None if stages is None else [t.replace("_", " ") for t in stages]
+    for name, got, valid in (("--backends", backends, B.BACKENDS), ("--presets", presets, tuple(PRESETS_)),
+                             ("--stages", stages or [], B.case_names())):
         bad = [g for g in got if g not in valid]
         if bad:
             raise UsageError(f"{name} must be among {', '.join(valid)}; got {', '.join(bad)}")
@@ -775,8 +825,7 @@ def _bench_cases(args, B, PRESETS_):
     if missing:
         raise UsageError(f"--backends: {', '.join(missing)} not available on this machine "
                          f"(present: {', '.join(present)})")
-    stages = [t.replace("_", " ") for t in _items(args.stages)] if args.stages else None
-    return B.grid(sizes, backends, _items(args.presets), stages,
+    return B.grid(sizes, backends, presets, stages,
                   warp_cpu_max_mpx=B.WARP_CPU_MAX_MPX if args.full else 0.2)
 
 
@@ -817,6 +866,7 @@ def _bench(args) -> int:
     from . import bench as B
     from .stages import PRESETS as PRESETS_
 
+    out = out_option(args)
     cases = _bench_cases(args, B, PRESETS_)
     budget = args.time if args.time is not None else (0.3 if args.full else 0.15)
 
@@ -835,11 +885,11 @@ def _bench(args) -> int:
              "v_max_onboard_m_s": round(B.safe_speed(r.median_ms / 1e3), 3)} for r in records if r.stage == B.DETECT]
     blob = {"machine": machine, "command": command, "records": [r.as_dict() for r in records], "safe_speed": safe,
             "link_ms": args.link_ms, "failures": [{"case": list(k), "error": e} for k, e in failures]}
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(blob, f, indent=1)
+    if out is not None:
+        with open(out, "w") as f:
+            f.write(json_text(blob, indent=1) + "\n")
     if args.json:
-        print(json.dumps(blob))
+        print(json_text(blob))
     else:
         notes = [f"{len(records)} cases in {machine['wall_s']} s; Warp CPU at "
                  f"{B.WARP_CPU_MAX_MPX if args.full else 0.2} Mpx and below"]

@@ -12,7 +12,6 @@ frame in hand, with no summary and nothing written (exit 130, or 143).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 __all__ = ["HELP", "add_arguments", "run"]
@@ -53,6 +52,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-time", type=float, default=None, help="simulated seconds before giving up")
     parser.add_argument("--out", default=None, help="folder for flight.csv, summary.json and the PNG plots")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--force", action="store_true", help="overwrite the files of an earlier flight in --out")
+
+
+#: What ``--out DIR`` receives (the plots only with matplotlib and without --no-plots).
+_FILES = ("flight.csv", "summary.json", "trajectory.png", "vp.png")
+
+
+def _check_out(args):
+    """``--out`` checked before the flight, as ``detect`` checks it: a folder, whose files
+    of an earlier flight are refused unless ``--force``."""
+    from pathlib import Path
+
+    from .cli import out_option
+    from .io import check_out
+
+    out = out_option(args)
+    if out is None:
+        return None
+    if Path(out).exists() and not Path(out).is_dir():
+        raise ValueError(f"`--out` {out!r} is a file, not a folder")
+    files = [Path(out) / f for f in (_FILES if not args.no_plots else _FILES[:2])]
+    return check_out(out, files, force=bool(getattr(args, "force", False)))
 
 
 def _config(args: argparse.Namespace):
@@ -96,11 +117,13 @@ class _Progress:
 def _write_outputs(result, out: str, plots: bool) -> list[str]:
     from pathlib import Path
 
+    from .cli import json_text
+
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
     written = [str(result.write_csv(d / "flight.csv"))]
     with open(d / "summary.json", "w") as f:
-        json.dump({"summary": result.summary, "config": result.config.to_dict()}, f, indent=1, default=str)
+        f.write(json_text({"summary": result.summary, "config": result.config.to_dict()}, indent=1) + "\n")
     written.append(str(d / "summary.json"))
     if plots:
         from .sim.plots import have_matplotlib, plot_flight
@@ -120,6 +143,7 @@ def run(args: argparse.Namespace) -> int:
     from .cli import stop_of
 
     config = _config(args)
+    out = _check_out(args)
     quiet = bool(getattr(args, "quiet", False))
     as_json = bool(getattr(args, "json", False))
     bar = _Progress(config.goal_x, config.start_x, enabled=sys.stderr.isatty() and not quiet)
@@ -149,7 +173,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         stop.armed = False
         bar.close()
-    written = _write_outputs(result, args.out, not args.no_plots) if args.out else []
+    written = _write_outputs(result, out, not args.no_plots) if out is not None else []
     s = result.summary
     if not as_json:
         print(f"{s['controller']} controller, {s['dynamics']} dynamics, {s['distance_m']} m at {s['speed_mps']} m/s, "
@@ -161,5 +185,5 @@ def run(args: argparse.Namespace) -> int:
         for p in written:
             print(f"  wrote {p}")
     else:
-        print(json.dumps(s))
+        print(json_text(s))
     return 0

@@ -8,7 +8,6 @@ module adds its own. Nothing heavy is imported at module level.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -33,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="corridor width in metres: offset and height in metres (else the offset ratio only)")
     parser.add_argument("--fps", type=float, default=30.0, help="frame rate of the source (for the filter's dt)")
     parser.add_argument("--out", default=None, help="write an overlay video here (.avi, .mp4 or .mkv)")
+    parser.add_argument("--force", action="store_true", help="overwrite an existing --out (never the input)")
     parser.add_argument("--max-frames", type=int, default=0, help="stop after this many frames (0: all)")
 
 
@@ -153,9 +153,13 @@ def run(args: argparse.Namespace) -> int:
     closed with every frame reported, and ``vpaccel`` exits 130 (143).
     """
     _check(args)
-    from .cli import stop_of
+    from .cli import out_option, stop_of
+    from .io import check_out, expand_sources
 
-    run_ = _Run(args)
+    sources = expand_sources([args.source])  # ValueError (exit 2) before anything opens
+    if out_option(args) is not None:  # as ``detect``: never the input, an existing file only with --force
+        check_out(args.out, force=bool(getattr(args, "force", False)), sources=sources)
+    run_ = _Run(args, sources)
     stop = stop_of(args)
     try:
         run_.frames(stop)
@@ -179,8 +183,8 @@ def run(args: argparse.Namespace) -> int:
 class _Run:
     """One ``vpaccel track`` run: the detector, tracker and writer, made at the first frame."""
 
-    def __init__(self, args):
-        self.args = args
+    def __init__(self, args, sources=None):
+        self.args, self.sources = args, sources
         self.as_json = bool(getattr(args, "json", False))
         self.quiet = bool(getattr(args, "q", False) or getattr(args, "quiet", False))
         self.preset = getattr(args, "preset", None) or "default"
@@ -189,16 +193,17 @@ class _Run:
 
     def frames(self, stop) -> None:
         """Every frame of the source, until it ends, ``--max-frames`` or a stop."""
+        from .cli import json_text
         from .io import iter_frames
 
-        for i, fr in enumerate(iter_frames([self.args.source])):
+        for i, fr in enumerate(iter_frames(self.sources or [self.args.source])):
             if stop.requested or (self.args.max_frames and i >= self.args.max_frames):
                 return
             if not fr.ok:  # damaged or unreadable: named, skipped, never tracked as clean
                 self.damaged += 1
                 print(f"vpaccel track: {fr.name}: {fr.damaged}; skipped", file=sys.stderr)
                 if self.as_json:
-                    print(json.dumps({"frame": fr.name, "damaged": fr.damaged, "skipped": True}), flush=True)
+                    print(json_text({"frame": fr.name, "damaged": fr.damaged, "skipped": True}), flush=True)
                 continue
             self.one(fr.name, fr.image, stop)
 
@@ -222,6 +227,8 @@ class _Run:
 
     def one(self, name: str, frame, stop) -> None:
         """Detect, track, report and write one frame."""
+        from .cli import json_text
+
         a = self.args
         t0 = time.perf_counter()
         if self.det is None:
@@ -236,7 +243,7 @@ class _Run:
         ms = (time.perf_counter() - t0) * 1e3
         rec = _record(name, det, upd, self.pose, ms)
         if self.as_json:
-            print(json.dumps(rec), flush=True)
+            print(json_text(rec), flush=True)
         elif not self.quiet:
             print(_text(rec), flush=True)
         if a.out:

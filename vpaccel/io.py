@@ -48,6 +48,7 @@ __all__ = [
     "FOURCC",
     "FrameWriter",
     "WRITE_IMAGE_SUFFIXES",
+    "check_out",
     "expand_sources",
     "frame_count",
     "iter_frames",
@@ -139,8 +140,9 @@ def expand_sources(items: Sequence[str | os.PathLike | int], *, stdin: Iterable[
     Raises
     ------
     ValueError
-        Naming every input that does not exist, matches nothing or holds no frames; before
-        anything is opened, so that a typo costs nothing.
+        Naming every input that does not exist, matches nothing or holds no frames, and an
+        empty input (``''``: the current folder is ``'.'``); before anything is opened, so
+        that a typo costs nothing.
     """
     if isinstance(items, (str, os.PathLike, int)) and not isinstance(items, bool):
         items = [items]
@@ -149,6 +151,8 @@ def expand_sources(items: Sequence[str | os.PathLike | int], *, stdin: Iterable[
     for item in items:
         if isinstance(item, bool) or not isinstance(item, (str, os.PathLike, int)):
             raise TypeError(f"`source` items must be paths, URLs or camera indices (str, path or int); got {describe(item)}")
+        if not isinstance(item, int) and not os.fspath(item).strip():  # an unset $VAR: never "the current folder"
+            raise ValueError(f"`source` must not be empty; got {os.fspath(item)!r} (for the current folder, give '.')")
     out: list[Source] = []
     bad: list[str] = []
     for item in items:
@@ -393,6 +397,8 @@ def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tup
     tap = _StderrTap() if own else tap
     try:
         img, said = tap.call(cv2.imdecode, data, cv2.IMREAD_COLOR)
+    except cv2.error as exc:  # a header OpenCV refuses (a 74-byte PNG that claims 100000x100000)
+        return None, f"not decodable as an image ({_cv_reason(exc)})"
     finally:
         if own:
             tap.close()
@@ -402,6 +408,15 @@ def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tup
     if img is None:
         return None, "not decodable as an image" + (f" ({said})" if said else "")
     return img, f"decoder: {said}" if said else None
+
+
+def _cv_reason(exc: Exception) -> str:
+    """A ``cv2.error`` in a few words, on one line: the failed check, not OpenCV's file path."""
+    err = str(getattr(exc, "err", "") or "").strip()
+    if "CV_IO_MAX_IMAGE_PIXELS" in err or "CV_IO_MAX_IMAGE_WIDTH" in err or "CV_IO_MAX_IMAGE_HEIGHT" in err:
+        return "its header declares a size above OpenCV's limit, CV_IO_MAX_IMAGE_PIXELS: damaged or hostile file"
+    text = err or " ".join(str(exc).split())
+    return "OpenCV: " + (text if len(text) <= 160 else text[:157] + "...")
 
 
 # ----------------------------------------------------------------------------- iteration
@@ -456,7 +471,10 @@ def _open_capture(src: Source, tap: _StderrTap, timeout_s: float):
     # passed as clean (2026-12-22: 4-10 of ~30 changed frames, varying from run to run)
     params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms, cv2.CAP_PROP_N_THREADS, 1]
     api = cv2.CAP_FFMPEG if src.kind == "stream" else cv2.CAP_ANY
-    cap, said = tap.call(cv2.VideoCapture, src.target, api, params, interruptible=src.live)
+    try:
+        cap, said = tap.call(cv2.VideoCapture, src.target, api, params, interruptible=src.live)
+    except cv2.error as exc:
+        return None, f"cannot be opened ({_cv_reason(exc)})"
     if cap.isOpened():
         return cap, None
     said = _complaint(said)
@@ -488,7 +506,10 @@ def _video_frames(src: Source, tap: _StderrTap, timeout_s: float, max_frames: in
         pending: Frame | None = None  # one frame of look-ahead: a short read damages the last one
         i, said, damage = 0, "", _Damage(src.name)
         while max_frames is None or i < max_frames:
-            ok, said = tap.call(cap.read, interruptible=src.live)
+            try:
+                ok, said = tap.call(cap.read, interruptible=src.live)
+            except cv2.error as exc:  # a frame header OpenCV refuses: the source ends here, named
+                said, ok = f"decoder: {_cv_reason(exc)}", (False, None)
             ok, img = ok
             said = _complaint(said)
             if not ok:
@@ -584,6 +605,7 @@ class FrameWriter:
         self._sizes: dict = {}
         self._written: list = []
         self._taken = {p for p in targets.values()}
+        self._closed = False
 
     @classmethod
     def plan(cls, out: str | os.PathLike, *, force: bool = False, sources: Sequence[Source] | None = None,
@@ -597,18 +619,15 @@ class FrameWriter:
             raise TypeError(f"`--out` must be a path; got {describe(out)}")
         force, single_image = check_flag(force, "force"), check_flag(single_image, "single_image")
         fps = check_number(fps, "fps", positive=True, hi=1e4)
-        path = Path(os.fspath(out))
+        path = check_out(out, [], sources=sources)  # the empty path and the type; the files below
         suffix = path.suffix.lower()
-        inputs = {Path(str(s.target)).resolve() for s in sources or [] if not s.live}
         if suffix in FOURCC and not path.is_dir():
             mode, targets = "video", {}
-            clash = [path] if path.exists() else []
         elif suffix in WRITE_IMAGE_SUFFIXES and not path.is_dir():
             if not single_image and (sources is None or len(sources) != 1 or sources[0].kind != "image"):
                 raise ValueError(f"`--out` {str(path)!r} is one image, but the input has several frames: give a "
                                  f"folder or a video file ({', '.join(FOURCC)})")
             mode, targets = "image", {}
-            clash = [path] if path.exists() else []
         elif suffix and not path.is_dir() and not suffix[1:].isdigit():
             raise ValueError(f"`--out` {str(path)!r}: unknown extension {suffix!r}; give a folder, a video "
                              f"({', '.join(FOURCC)}) or an image ({', '.join(WRITE_IMAGE_SUFFIXES)})")
@@ -616,13 +635,7 @@ class FrameWriter:
             if path.exists() and not path.is_dir():
                 raise ValueError(f"`--out` {str(path)!r} is a file, not a folder")
             mode, targets = "folder", _folder_targets(path, sources or [])
-            clash = [p for p in targets.values() if p.exists()]
-        mine = [p for p in ([path] if mode != "folder" else list(targets.values())) if p.resolve() in inputs]
-        if mine:
-            raise ValueError(f"`--out` would overwrite its own input {str(mine[0])!r}; choose another name or folder")
-        if clash and not force:
-            raise ValueError(f"`--out`: {str(clash[0])!r} exists" + (f" (and {len(clash) - 1} more)" if len(clash) > 1
-                                                                      else "") + "; pass --force to overwrite")
+        check_out(path, [path] if mode != "folder" else list(targets.values()), force=force, sources=sources)
         return cls(mode, path, targets, fps)
 
     def write(self, source: str, image: np.ndarray, *, name: str, fps: float | None = None) -> None:
@@ -630,9 +643,16 @@ class FrameWriter:
 
         ``image``: uint8 (H, W), (H, W, 3) BGR or (H, W, 4) BGRA, not empty; a video gets
         it as BGR (resized to the video's first frame size).
+
+        Raises
+        ------
+        ValueError
+            After :meth:`close` (the finished files are never reopened), or a bad ``image``.
         """
         import cv2
 
+        if self._closed:  # reopening would truncate the finished video
+            raise ValueError(f"this FrameWriter for {str(self.out)!r} is closed; plan a new one to write more")
         if not isinstance(name, str):
             raise TypeError(f"`name` must be a str; got {describe(name)}")
         try:
@@ -667,7 +687,9 @@ class FrameWriter:
         vw.write(np.ascontiguousarray(image))
 
     def close(self) -> list[str]:
-        """Finish the videos; return every path written."""
+        """Finish the videos; return every path written. Writing after this is an error;
+        closing again returns the same paths."""
+        self._closed = True
         for vw in self._videos.values():
             vw.release()
         self._videos.clear()
@@ -703,6 +725,61 @@ class FrameWriter:
             raise OSError(f"could not open {str(path)!r} for writing with codec {code}")
         self._written.append(path)
         return vw
+
+
+def check_out(out: str | os.PathLike, files: Sequence[Path] | None = None, *, force: bool = False,
+              sources: Sequence[Source] | None = None, option: str = "--out") -> Path:
+    """Check an output path before anything runs; return it as a :class:`Path`.
+
+    The one rule of every command's ``--out`` (``detect``, ``demo``, ``track``, ``fly``):
+    an empty path is refused, a file that is one of the inputs is refused (compared by
+    device and inode, so that a symlink or a hard link to an input is caught too), and an
+    existing file is refused unless ``force``.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The option's value.
+    files : sequence of Path, optional
+        The files that will be written (a folder's contents); default ``[out]``.
+    force : bool
+        Overwrite existing files (never an input).
+    sources : sequence of :class:`Source`, optional
+        The inputs; live ones (streams, cameras) are not files.
+    option : str
+        The option named in the messages.
+
+    Raises
+    ------
+    TypeError
+        ``out`` is not a path.
+    ValueError
+        Naming ``option``: an empty path, an input, or existing files without ``force``.
+    """
+    if not isinstance(out, (str, os.PathLike)):
+        raise TypeError(f"`{option}` must be a path; got {describe(out)}")
+    if not os.fspath(out):
+        raise ValueError(f"`{option}` must not be empty; got ''")
+    path = Path(os.fspath(out))
+    files = [path] if files is None else list(files)
+    inputs = {_inode(str(s.target)) for s in sources or [] if not s.live} - {None}
+    mine = [p for p in files if _inode(p) in inputs]
+    if mine:
+        raise ValueError(f"`{option}` would overwrite its own input {str(mine[0])!r}; choose another name or folder")
+    clash = [p for p in files if os.path.lexists(p)]
+    if clash and not force:
+        raise ValueError(f"`{option}`: {str(clash[0])!r} exists" + (f" (and {len(clash) - 1} more)" if len(clash) > 1
+                                                                     else "") + "; pass --force to overwrite")
+    return path
+
+
+def _inode(path: str | os.PathLike) -> tuple[int, int] | None:
+    """(device, inode) of the file ``path`` names (links followed), None if there is none."""
+    try:
+        st = os.stat(path)
+    except (OSError, ValueError):
+        return None
+    return st.st_dev, st.st_ino
 
 
 def _safe_name(name: str) -> str:
