@@ -467,3 +467,90 @@ def test_common_options_table_matches_the_library():
     parser = cli.build_parser()
     args = parser.parse_args(["detect", "x.png", "-q", "-vv", "--device", "CUDA:0", "--camera", "500,320,240"])
     assert args.quiet and args.verbose == 2 and args.device == "cuda:0" and args.camera == [500.0, 320.0, 240.0]
+
+
+# ----------------------------------------------------------------------------- regressions (hostile s7)
+
+
+def _strict_json(line):
+    def refuse(name):
+        raise ValueError(f"not JSON: {name}")
+
+    return json.loads(line, parse_constant=refuse)
+
+
+def test_regression_demo_json_has_no_infinity(tmp_path):
+    """Regression (hostile s7 #7): a sweep that misses every frame wrote Infinity."""
+    r = run("demo", "--size", "16x16", "--frames", "3", "--json", "--backend", "reference", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    s = _strict_json(r.stdout.splitlines()[-1])["summary"]
+    assert s["misses"] == 3 and s["median_error_px"] is None and s["max_error_px"] is None
+    r = run("demo", "--size", "16x16", "--frames", "3", "--backend", "reference", "-q", cwd=tmp_path)
+    assert r.returncode == 0 and "inf" not in r.stdout, r.stdout
+
+
+def test_regression_info_json_is_one_line(tmp_path):
+    """Regression (hostile s7 #7): `info --json` printed one object over 14 lines."""
+    r = run("info", "--json", cwd=tmp_path)
+    assert r.returncode == 0 and len(r.stdout.splitlines()) == 1
+    assert "warp" in _strict_json(r.stdout)
+
+
+def test_regression_json_text_writes_null_for_non_finite():
+    """Regression (hostile s7 #7): the one helper of every --json output."""
+    from vpaccel.cli import json_text
+
+    text = json_text({"a": float("inf"), "b": [float("nan"), 1.5, (-float("inf"),)], "c": "x"})
+    assert _strict_json(text) == {"a": None, "b": [None, 1.5, [None]], "c": "x"} and "\n" not in text
+
+
+@pytest.mark.parametrize("args, words", [
+    (("detect", ""), ("`source`", "empty")),
+    (("detect", "{img}", "--out", ""), ("--out", "empty")),
+    (("demo", "--out", ""), ("--out", "empty")),
+    (("bench", "--backends", ""), ("--backends",)),
+    (("bench", "--stages", " , "), ("--stages",)),
+    (("bench", "--sizes", ""), ("--sizes",)),
+    (("bench", "--out", ""), ("--out", "empty")),
+])
+def test_regression_empty_values_are_usage_errors(tmp_path, args, words):
+    """Regression (hostile s7 #8): '' meant the current folder, no output or "all"."""
+    img = tmp_path / "a.png"
+    cv2.imwrite(str(img), corridor_image())
+    r = run(*[str(a).format(img=img) for a in args], cwd=tmp_path)
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    assert_one_line_error(r, *words)
+
+
+def test_regression_huge_header_is_named_and_the_run_goes_on(tmp_path):
+    """Regression (hostile s7 #3): a PNG whose header claims 100000x100000 stopped the run
+    with an unnamed two-line cv2.error."""
+    import struct
+    import zlib
+
+    def chunk(t, d):
+        return struct.pack(">I", len(d)) + t + d + struct.pack(">I", zlib.crc32(t + d) & 0xFFFFFFFF)
+
+    good, huge = tmp_path / "a.png", tmp_path / "huge.png"
+    cv2.imwrite(str(good), corridor_image())
+    huge.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 100000, 100000, 8, 2, 0, 0, 0))
+                     + chunk(b"IDAT", zlib.compress(b"\0" * 1000)) + chunk(b"IEND", b""))
+    r = run("detect", good, huge, good, "--json", "--backend", "reference", cwd=tmp_path)
+    assert r.returncode == 1, r.stderr
+    assert "Traceback" not in r.stderr and "error:" not in r.stderr, r.stderr
+    (line,) = [ln for ln in r.stderr.splitlines() if "huge.png" in ln]
+    assert "damaged" in line and "skipped" in line
+    frames, summary = records(r.stdout)
+    assert summary["frames"] == 3 and summary["detected"] == 2 and summary["damaged"] == 1
+
+
+def test_regression_detect_out_hard_link_to_its_input(tmp_path):
+    """Regression (hostile s7 #2): --force overwrote the input through a hard link."""
+    good = tmp_path / "good.png"
+    cv2.imwrite(str(good), corridor_image())
+    (tmp_path / "hard.png").hardlink_to(good)
+    before = good.read_bytes()
+    r = run("detect", tmp_path / "hard.png", "--out", good, "--force", cwd=tmp_path)
+    assert r.returncode == 2
+    assert_one_line_error(r, "--out", "own input")
+    assert good.read_bytes() == before

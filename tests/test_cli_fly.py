@@ -68,3 +68,20 @@ def test_module_is_light():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
     assert isinstance(cli_fly.HELP, str) and callable(cli_fly.add_arguments) and callable(cli_fly.run)
+
+
+def test_regression_second_flight_into_the_same_folder_needs_force(tmp_path, capsys):
+    """Regression (hostile s7 #2): `fly --out DIR` twice overwrote the first flight's files."""
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "flight.csv").write_text("an earlier flight")
+    with pytest.raises(ValueError, match="--out.*flight.csv.*exists.*--force"):  # refused before flying
+        cli_fly.run(parse(SHORT + ["--out", str(out), "--no-plots"]))
+    assert (out / "flight.csv").read_text() == "an earlier flight"
+    assert cli_fly.run(parse(SHORT + ["--out", str(out), "--no-plots", "--force"])) == 0
+    assert (out / "flight.csv").read_text() != "an earlier flight"
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(ValueError, match="--out.*not a folder"):
+        cli_fly.run(parse(SHORT + ["--out", str(tmp_path / "file")]))
+    with pytest.raises(ValueError, match="--out.*empty"):
+        cli_fly.run(parse(SHORT + ["--out", ""]))

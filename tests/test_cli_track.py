@@ -125,3 +125,48 @@ def test_missing_source(tmp_path):
     args = _parser().parse_args([str(tmp_path / "nope.mp4")])
     with pytest.raises(ValueError, match="source"):
         cli_track.run(args)
+
+
+# ----------------------------------------------------------------------------- regressions (hostile s7)
+
+
+def _avi(path, frames_folder, n=3):
+    import cv2
+
+    imgs = [cv2.imread(str(p)) for p in sorted(frames_folder.glob("*.png"))[:n]]
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, imgs[0].shape[1::-1])
+    for im in imgs:
+        vw.write(im)
+    vw.release()
+    return path
+
+
+def test_regression_out_is_never_the_input_and_needs_force(frames, tmp_path, capsys):
+    """Regression (hostile s7 #2): `track IN --out IN` overwrote the input while reading
+    it, and any existing --out was overwritten without --force."""
+    folder, _ = frames
+    src = _avi(tmp_path / "in.avi", folder)
+    before = src.read_bytes()
+    (tmp_path / "link.avi").symlink_to(src)
+    (tmp_path / "hard.avi").hardlink_to(src)
+    for out in ("in.avi", "link.avi", "hard.avi"):
+        args = _parser().parse_args([str(src), "--out", str(tmp_path / out), "--force", "-q"])
+        with pytest.raises(ValueError, match="--out.*own input"):
+            cli_track.run(args)
+    assert src.read_bytes() == before
+    other = tmp_path / "other.avi"
+    other.write_bytes(b"mine")
+    with pytest.raises(ValueError, match="--out.*exists.*--force"):
+        cli_track.run(_parser().parse_args([str(src), "--out", str(other), "-q"]))
+    assert other.read_bytes() == b"mine"
+    assert cli_track.run(_parser().parse_args([str(src), "--out", str(other), "--force", "-q"])) == 0
+    assert other.read_bytes() != b"mine"
+
+
+def test_regression_empty_source_and_out(frames):
+    """Regression (hostile s7 #8): '' as the source meant the current folder."""
+    folder, _ = frames
+    with pytest.raises(ValueError, match="`source` must not be empty"):
+        cli_track.run(_parser().parse_args([""]))
+    with pytest.raises(ValueError, match="--out"):
+        cli_track.run(_parser().parse_args([str(folder), "--out", ""]))

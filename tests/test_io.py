@@ -191,3 +191,68 @@ def test_unwritable_output_is_an_oserror(tmp_path):
     w = FrameWriter.plan(tmp_path / "file" / "x.png", single_image=True)
     with pytest.raises(OSError):
         w.write("s", _img(), name="s")
+
+
+# ----------------------------------------------------------------------------- regressions (hostile s7)
+
+
+def _huge_png(path, side=100000):
+    """A 74-byte PNG whose IHDR claims side x side pixels (over CV_IO_MAX_IMAGE_PIXELS)."""
+    import struct
+    import zlib
+
+    def chunk(t, d):
+        return struct.pack(">I", len(d)) + t + d + struct.pack(">I", zlib.crc32(t + d) & 0xFFFFFFFF)
+
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", side, side, 8, 2, 0, 0, 0))
+                     + chunk(b"IDAT", zlib.compress(b"\0" * 1000)) + chunk(b"IEND", b""))
+    return path
+
+
+def test_regression_huge_header_is_damaged_not_a_cv2_error(tmp_path):
+    """Regression (hostile s7 #3): cv2.error escaped read_image and iter_frames."""
+    huge = _huge_png(tmp_path / "b.png")
+    cv2.imwrite(str(tmp_path / "a.png"), _img())
+    cv2.imwrite(str(tmp_path / "c.png"), _img(1))
+    img, why = read_image(huge)
+    assert img is None and "not decodable" in why and "CV_IO_MAX_IMAGE_PIXELS" in why and "\n" not in why
+    got = [(f.name, f.ok) for f in iter_frames([str(tmp_path)])]
+    assert got == [("a.png", True), ("b.png", False), ("c.png", True)]  # the run goes on
+
+
+def test_regression_closed_writer_refuses_to_write(tmp_path):
+    """Regression (hostile s7 #10): write() after close() reopened and truncated the video."""
+    w = FrameWriter.plan(tmp_path / "o.avi")
+    for i in range(4):
+        w.write("s", _img(i), name=f"s:{i}")
+    assert w.close() == [str(tmp_path / "o.avi")]
+    with pytest.raises(ValueError, match="closed"):
+        w.write("s", _img(), name="s:4")
+    assert w.close() == [str(tmp_path / "o.avi")]
+    assert int(cv2.VideoCapture(str(tmp_path / "o.avi")).get(cv2.CAP_PROP_FRAME_COUNT)) == 4
+
+
+def test_regression_empty_source_and_out_are_refused(tmp_path):
+    """Regression (hostile s7 #8): '' meant the current folder; FrameWriter.plan('') was taken."""
+    for items in ([""], "", ["  "], [str(tmp_path), ""]):
+        with pytest.raises(ValueError, match="`source` must not be empty"):
+            expand_sources(items)
+    with pytest.raises(ValueError, match="`--out` must not be empty"):
+        FrameWriter.plan("")
+
+
+def test_regression_out_that_is_a_hard_link_to_an_input(tmp_path):
+    """Regression (hostile s7 #2): the own-input check compared paths, not inodes."""
+    from vpaccel.io import check_out
+
+    good = tmp_path / "good.png"
+    cv2.imwrite(str(good), _img())
+    (tmp_path / "hard.png").hardlink_to(good)
+    (src,) = expand_sources([str(tmp_path / "hard.png")])
+    with pytest.raises(ValueError, match="own input"):
+        FrameWriter.plan(good, force=True, sources=[src])
+    with pytest.raises(ValueError, match="own input"):
+        check_out(tmp_path / "x", [tmp_path / "x" / "a.csv", good], force=True, sources=[src])
+    with pytest.raises(ValueError, match="exists.*--force"):
+        check_out(good, sources=[])
+    assert check_out(good, force=True, sources=[]) == good
