@@ -140,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
     """Fly one run; print the errors (or the JSON summary) and write the outputs."""
     from .sim.flight import Flight
 
-    from .cli import stop_of
+    from .cli import json_text, stop_of
 
     config = _config(args)
     out = _check_out(args)
