@@ -554,3 +554,26 @@ def test_regression_detect_out_hard_link_to_its_input(tmp_path):
     assert r.returncode == 2
     assert_one_line_error(r, "--out", "own input")
     assert good.read_bytes() == before
+
+
+def test_regression_bench_sizes_and_out_checked_up_front(tmp_path):
+    """Regression (hostile s7 #11): --sizes 99999x99999 died in Warp's allocator, and
+    --out /proc/b.json failed only after every case had run."""
+    r = run("bench", "--sizes", "99999x99999", "--backends", "opencv-1t", cwd=tmp_path)
+    assert r.returncode == 2 and "[  1/" not in r.stderr
+    assert_one_line_error(r, "--sizes", "99999x99999")
+    if Path("/proc/self").is_dir():
+        r = run("bench", "--out", "/proc/b.json", cwd=tmp_path)
+        assert r.returncode == 2 and "[  1/" not in r.stderr
+        assert_one_line_error(r, "--out", "/proc")
+
+
+def test_regression_newline_in_a_file_name_stays_one_line(tmp_path):
+    """Regression (hostile s7 #11/#12): a newline in a file name split the text line."""
+    d = tmp_path / "nl"
+    d.mkdir()
+    cv2.imwrite(str(d / "new\nline.png"), corridor_image())
+    r = run("detect", d, "--backend", "reference", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    (line, summary) = r.stdout.splitlines()
+    assert "new\\nline.png" in line and " vp " in line and summary.startswith("1 frame")

@@ -170,3 +170,30 @@ def test_regression_empty_source_and_out(frames):
         cli_track.run(_parser().parse_args([""]))
     with pytest.raises(ValueError, match="--out"):
         cli_track.run(_parser().parse_args([str(folder), "--out", ""]))
+
+
+def test_regression_exit_codes_and_options_named(frames, tmp_path, capsys):
+    """Regression (hostile s7 #11): damaged input exited 2 ("gave no frames"), not 1 as in
+    ``detect``; --fps inf named `dt`, --hfov 179.9999 named `camera`; --out /proc/t.avi
+    failed only after the run; a newline in a file name split the frame's text line."""
+    import shutil
+
+    folder, _ = frames
+    bad = tmp_path / "trunc.avi"
+    bad.write_bytes(b"RIFF\x00\x01\x00\x00AVI LIST" + b"\x00" * 64)
+    assert cli_track.run(_parser().parse_args([str(bad), "-q"])) == 1
+    assert "trunc.avi" in capsys.readouterr().err
+    for argv, words in ((["--fps", "inf"], "`--fps`"), (["--hfov", "179.9999"], "`--hfov 179.9999`"),
+                        (["--hfov", "1e-9"], "`--hfov 1e-09`")):
+        with pytest.raises(ValueError, match=words):
+            cli_track.run(_parser().parse_args([str(folder), "-q", *argv]))
+    if __import__("os").path.isdir("/proc/self"):
+        with pytest.raises(ValueError, match="--out.*cannot write"):
+            cli_track.run(_parser().parse_args([str(folder), "-q", "--out", "/proc/t.avi"]))
+        assert capsys.readouterr().out == ""  # refused before the first frame
+    nl = tmp_path / "nl"
+    nl.mkdir()
+    shutil.copy(sorted(folder.glob("*.png"))[0], nl / "new\nline.png")
+    assert cli_track.run(_parser().parse_args([str(nl)])) == 0
+    (line,) = capsys.readouterr().out.splitlines()
+    assert "new\\nline.png" in line and "tracked" in line

@@ -187,10 +187,24 @@ def test_video_writer_round_trip(tmp_path, ext):
 
 
 def test_unwritable_output_is_an_oserror(tmp_path):
-    (tmp_path / "file").write_text("a file where a folder should be")
-    w = FrameWriter.plan(tmp_path / "file" / "x.png", single_image=True)
+    out = tmp_path / "sub"
+    w = FrameWriter.plan(out / "x.png", single_image=True)
+    out.write_text("a file where a folder should be, made after the plan")
     with pytest.raises(OSError):
         w.write("s", _img(), name="s")
+
+
+def test_regression_unwritable_output_is_refused_before_the_run(tmp_path):
+    """Regression (hostile s7 #11): /proc/x and a file where a folder should be failed
+    only at the first write, after the run."""
+    (tmp_path / "file").write_text("a file where a folder should be")
+    with pytest.raises(ValueError, match="--out.*not a folder"):
+        FrameWriter.plan(tmp_path / "file" / "x.png", single_image=True)
+    if Path("/proc/self").is_dir():
+        with pytest.raises(ValueError, match="--out.*cannot write in '/proc'"):
+            FrameWriter.plan("/proc/x.mp4")
+    with pytest.raises(ValueError, match="`path` must not contain a NUL byte"):
+        read_image("a\x00b")
 
 
 # ----------------------------------------------------------------------------- regressions (hostile s7)

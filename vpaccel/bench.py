@@ -130,6 +130,10 @@ INPUT_FACTOR = 0.9
 WARP_CPU_MAX_MPX = 0.45
 
 
+#: The largest side :func:`parse_size` takes (the CLI's ``--size`` takes the same).
+MAX_SIDE = 8192
+
+
 def parse_size(text: str) -> tuple[int, int]:
     """``"WxH"`` -> ``(W, H)``; ValueError naming the argument otherwise."""
     try:
@@ -138,6 +142,8 @@ def parse_size(text: str) -> tuple[int, int]:
         raise ValueError(f"`size` must be WxH, e.g. 576x324; got {text!r}") from None
     if w < 16 or h < 16:
         raise ValueError(f"`size` must be at least 16x16; got {text!r}")
+    if w > MAX_SIDE or h > MAX_SIDE:  # refused before a case allocates 37 GB and fails in Warp
+        raise ValueError(f"`size` sides must be at most {MAX_SIDE} (4K is 3840x2160); got {text!r}")
     return w, h
 
 

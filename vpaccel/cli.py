@@ -33,7 +33,7 @@ from typing import Callable, Sequence
 
 from . import __version__
 
-__all__ = ["main", "COMMANDS", "COMMON_OPTIONS", "Stop", "stop_of", "device_words", "json_text", "out_option"]
+__all__ = ["main", "COMMANDS", "COMMON_OPTIONS", "Stop", "stop_of", "device_words", "json_text", "out_option", "printable"]
 
 PRESETS = ("default", "thesis")  # kept equal to vpaccel.stages.PRESETS (a test checks)
 BACKENDS = ("auto", "warp", "reference")
@@ -61,6 +61,13 @@ def _finite(v):
     if isinstance(v, (list, tuple)):
         return [_finite(x) for x in v]
     return v
+
+
+def printable(text: str) -> str:
+    """``text`` for a text line: control characters (a newline in a file name) escaped as
+    Python writes them, so that one frame stays one line; other characters, accents
+    included, as they are."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
 
 
 def out_option(args, option: str = "out") -> str | None:
@@ -542,7 +549,7 @@ def _record(name, det, ms, *, truth=None, frame=None) -> dict:
 def _text_line(rec: dict) -> str:
     vp = "none" if rec["vp"] is None else f"({rec['vp'][0]:8.2f}, {rec['vp'][1]:8.2f})"
     sig = f" +-{rec['sigma_px']:5.2f} px" if rec.get("sigma_px") is not None else " " * 11
-    s = f"{rec['frame']:>16s}  vp {vp}{sig}  conf {rec['confidence']:.2f}  lines {rec['lines']:3d}  {rec['ms']:7.2f} ms"
+    s = f"{printable(rec['frame']):>16s}  vp {vp}{sig}  conf {rec['confidence']:.2f}  lines {rec['lines']:3d}  {rec['ms']:7.2f} ms"
     if "truth" in rec:
         err = "miss" if rec["error_px"] is None else f"{rec['error_px']:.2f} px"
         s += f"  truth ({rec['truth'][0]:8.2f}, {rec['truth'][1]:8.2f})  error {err}"
@@ -684,7 +691,8 @@ class DetectRun:
             self.n_damaged += 1
             where = frame.source if frame.index < 0 or frame.kind == "image" else f"{frame.source} frame {frame.index}"
             what = "cannot read" if frame.index < 0 else "damaged"
-            print(f"vpaccel: {what}: {where}: {frame.damaged}; skipped", file=sys.stderr, flush=True)  # even with -q
+            print(f"vpaccel: {what}: {printable(where)}: {frame.damaged}; skipped", file=sys.stderr,
+                  flush=True)  # even with -q
             if a.json:
                 bar.line(json_text({"frame": frame.name, "source": frame.source, "index": frame.index,
                                      "damaged": frame.damaged, "skipped": True}))
@@ -866,7 +874,11 @@ def _bench(args) -> int:
     from . import bench as B
     from .stages import PRESETS as PRESETS_
 
+    from .io import check_out
+
     out = out_option(args)
+    if out is not None:  # rewritten, as before, but a folder that cannot be written is refused before the run
+        check_out(out, force=True)
     cases = _bench_cases(args, B, PRESETS_)
     budget = args.time if args.time is not None else (0.3 if args.full else 0.15)
 

@@ -73,8 +73,8 @@ def _camera(args, shape):
 
 
 def _check(args) -> None:
-    if args.fps is None or not args.fps > 0:
-        raise ValueError(f"`--fps` must be > 0; got {args.fps}")
+    if args.fps is None or not 0 < args.fps <= 1e4:  # inf would make the filter's dt 0
+        raise ValueError(f"`--fps` must be > 0 and at most 10000 frames per second; got {args.fps}")
     if args.width is not None and not args.width > 0:
         raise ValueError(f"`--width` must be > 0 metres; got {args.width}")
     if args.max_frames is None or args.max_frames < 0:
@@ -104,13 +104,15 @@ def _record(name, det, upd, pose, ms) -> dict:
 
 
 def _text(rec: dict) -> str:
+    from .cli import printable
+
     def f(v, fmt):
         return "   --" if v is None else format(v, fmt)
 
     m = rec["measured_vp"]
     ms = "      none      " if m is None else f"({m[0]:7.1f},{m[1]:7.1f})"
     t = rec["tracked_vp"]
-    return (f"{rec['frame']:>16s}  measured {ms}  tracked ({t[0]:7.1f},{t[1]:7.1f})  "
+    return (f"{printable(rec['frame']):>16s}  measured {ms}  tracked ({t[0]:7.1f},{t[1]:7.1f})  "
             f"heading {f(rec['heading_deg'], '6.2f')} deg  offset {f(rec['offset_ratio'], '6.3f')} W"
             f" {f(rec['offset_m'], '6.3f')} m  height {f(rec['height_m'], '5.2f')} m  {rec['ms']:6.1f} ms")
 
@@ -173,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
     if stop.requested:
         print(f"vpaccel track: {stop.notice(f'stopped after {run_.n + run_.damaged} frames')}", file=sys.stderr,
               flush=True)
-    elif run_.n == 0:
+    elif run_.n == 0 and not run_.damaged:  # damaged or unreachable input is exit 1, as in ``detect``
         raise ValueError(f"`source` {args.source!r} gave no frames")
     if args.out and not run_.quiet and run_.n:
         print(f"wrote {args.out} ({run_.n} frames)", file=sys.stderr)
@@ -193,7 +195,7 @@ class _Run:
 
     def frames(self, stop) -> None:
         """Every frame of the source, until it ends, ``--max-frames`` or a stop."""
-        from .cli import json_text
+        from .cli import json_text, printable
         from .io import iter_frames
 
         for i, fr in enumerate(iter_frames(self.sources or [self.args.source])):
@@ -201,7 +203,7 @@ class _Run:
                 return
             if not fr.ok:  # damaged or unreadable: named, skipped, never tracked as clean
                 self.damaged += 1
-                print(f"vpaccel track: {fr.name}: {fr.damaged}; skipped", file=sys.stderr)
+                print(f"vpaccel track: {printable(fr.name)}: {fr.damaged}; skipped", file=sys.stderr)
                 if self.as_json:
                     print(json_text({"frame": fr.name, "damaged": fr.damaged, "skipped": True}), flush=True)
                 continue
@@ -214,9 +216,16 @@ class _Run:
         a = self.args
         self.shape = frame.shape
         self.K, self.dist = _camera(a, frame.shape)
-        self.det = Detector(frame.shape, device=getattr(a, "device", None), preset=self.preset,
-                            backend=getattr(a, "backend", None) or "auto", camera=self.K)
-        self.tracker = VPTracker(frame.shape[:2], mode=a.mode, camera=self.K, dt=1.0 / a.fps)
+        try:
+            self.det = Detector(frame.shape, device=getattr(a, "device", None), preset=self.preset,
+                                backend=getattr(a, "backend", None) or "auto", camera=self.K)
+            self.tracker = VPTracker(frame.shape[:2], mode=a.mode, camera=self.K, dt=1.0 / a.fps)
+        except ValueError as exc:  # a camera the library refuses: name the option that made it
+            if not str(exc).startswith("`camera`"):
+                raise
+            opt = f"--camera {a.camera}" if a.camera is not None else f"--hfov {a.hfov}"
+            raise ValueError(f"`{opt}` gives a camera that cannot be used for {frame.shape[1]}x{frame.shape[0]} "
+                             f"frames ({str(exc)[len('`camera` '):]})") from None
         if not self.quiet and getattr(a, "verbose", 0) >= 1:
             from .cli import device_words
 

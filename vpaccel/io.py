@@ -385,6 +385,8 @@ def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tup
 
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"`path` must be a str or os.PathLike; got {describe(path)}")
+    if "\0" in os.fsdecode(path):
+        raise ValueError(f"`path` must not contain a NUL byte; got {os.fsdecode(path)!r}")
     try:
         if not stat.S_ISREG(os.stat(path).st_mode):  # a FIFO would block the read forever
             return None, "not a regular file (a FIFO, device or socket); not read"
@@ -733,8 +735,9 @@ def check_out(out: str | os.PathLike, files: Sequence[Path] | None = None, *, fo
 
     The one rule of every command's ``--out`` (``detect``, ``demo``, ``track``, ``fly``):
     an empty path is refused, a file that is one of the inputs is refused (compared by
-    device and inode, so that a symlink or a hard link to an input is caught too), and an
-    existing file is refused unless ``force``.
+    device and inode, so that a symlink or a hard link to an input is caught too), an
+    existing file is refused unless ``force``, and so is a folder that cannot be written
+    (before the run, not after it).
 
     Parameters
     ----------
@@ -754,7 +757,8 @@ def check_out(out: str | os.PathLike, files: Sequence[Path] | None = None, *, fo
     TypeError
         ``out`` is not a path.
     ValueError
-        Naming ``option``: an empty path, an input, or existing files without ``force``.
+        Naming ``option``: an empty path, an input, existing files without ``force``, or a
+        folder that cannot be written.
     """
     if not isinstance(out, (str, os.PathLike)):
         raise TypeError(f"`{option}` must be a path; got {describe(out)}")
@@ -770,7 +774,25 @@ def check_out(out: str | os.PathLike, files: Sequence[Path] | None = None, *, fo
     if clash and not force:
         raise ValueError(f"`{option}`: {str(clash[0])!r} exists" + (f" (and {len(clash) - 1} more)" if len(clash) > 1
                                                                      else "") + "; pass --force to overwrite")
+    for folder in {p.parent for p in files}:
+        _check_writable(folder, option)
     return path
+
+
+def _check_writable(folder: Path, option: str) -> None:
+    """Refuse, before a run, an output folder that cannot be made or written (``/proc``,
+    a read-only mount, a file where a folder should be): its nearest existing ancestor
+    must be a folder that takes a new file (tried: root may write where ``os.access``
+    says so, yet ``/proc`` refuses)."""
+    base = folder
+    while not os.path.lexists(base) and base != base.parent:
+        base = base.parent
+    if not base.is_dir():
+        raise ValueError(f"`{option}`: {str(base)!r} is not a folder, so {str(folder)!r} cannot be made")
+    try:
+        tempfile.TemporaryFile(dir=base).close()
+    except OSError as exc:
+        raise ValueError(f"`{option}`: cannot write in {str(base)!r} ({exc.strerror or exc})") from None
 
 
 def _inode(path: str | os.PathLike) -> tuple[int, int] | None:
