@@ -161,6 +161,8 @@ def test_regression_out_is_never_the_input_and_needs_force(frames, tmp_path, cap
     assert other.read_bytes() == b"mine"
     assert cli_track.run(_parser().parse_args([str(src), "--out", str(other), "--force", "-q"])) == 0
     assert other.read_bytes() != b"mine"
+    deep = tmp_path / "new" / "dir" / "o.avi"  # missing folders are made, as in ``detect``
+    assert cli_track.run(_parser().parse_args([str(src), "--out", str(deep), "-q"])) == 0 and deep.stat().st_size
 
 
 def test_regression_empty_source_and_out(frames):

@@ -420,7 +420,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _error(args, getattr(args, "cmd", None), f"{exc.strerror or exc}"
                       + (f": {exc.filename}" if getattr(exc, "filename", None) else ""), 1)
     except Exception as exc:  # noqa: BLE001 - last resort: one line, not a traceback
-        return _error(args, getattr(args, "cmd", None), f"{type(exc).__name__}: {exc}", 1)
+        kind = type(exc).__qualname__ if type(exc).__module__ == "builtins" else \
+            f"{type(exc).__module__}.{type(exc).__qualname__}"  # "cv2.error", not "error: error:"
+        return _error(args, getattr(args, "cmd", None), f"{kind}: {' '.join(str(exc).split())}", 1)
 
 
 def _detect_fn(args, say: Callable | None = None) -> Callable:

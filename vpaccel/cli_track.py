@@ -264,7 +264,10 @@ class _Run:
 def _open_writer(path, fps, shape):
     import cv2
 
+    from pathlib import Path
+
     code = {".avi": "MJPG", ".mp4": "mp4v", ".mkv": "MJPG"}[str(path).lower()[-4:]]
+    Path(path).parent.mkdir(parents=True, exist_ok=True)  # as ``detect``: missing folders are made
     w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*code), float(fps), (shape[1], shape[0]))
     if not w.isOpened():
         raise OSError(f"OpenCV cannot open a {code} video writer for `--out` {path!r}")
