@@ -874,9 +874,8 @@ def _bench_run(args, B, cases, budget, budget_for) -> tuple[list, list, int]:
 
 def _bench(args) -> int:
     from . import bench as B
-    from .stages import PRESETS as PRESETS_
-
     from .io import check_out
+    from .stages import PRESETS as PRESETS_
 
     out = out_option(args)
     if out is not None:  # rewritten, as before, but a folder that cannot be written is refused before the run
