@@ -125,3 +125,77 @@ def test_missing_source(tmp_path):
     args = _parser().parse_args([str(tmp_path / "nope.mp4")])
     with pytest.raises(ValueError, match="source"):
         cli_track.run(args)
+
+
+# ----------------------------------------------------------------------------- regressions (hostile s7)
+
+
+def _avi(path, frames_folder, n=3):
+    import cv2
+
+    imgs = [cv2.imread(str(p)) for p in sorted(frames_folder.glob("*.png"))[:n]]
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, imgs[0].shape[1::-1])
+    for im in imgs:
+        vw.write(im)
+    vw.release()
+    return path
+
+
+def test_regression_out_is_never_the_input_and_needs_force(frames, tmp_path, capsys):
+    """Regression (hostile s7 #2): `track IN --out IN` overwrote the input while reading
+    it, and any existing --out was overwritten without --force."""
+    folder, _ = frames
+    src = _avi(tmp_path / "in.avi", folder)
+    before = src.read_bytes()
+    (tmp_path / "link.avi").symlink_to(src)
+    (tmp_path / "hard.avi").hardlink_to(src)
+    for out in ("in.avi", "link.avi", "hard.avi"):
+        args = _parser().parse_args([str(src), "--out", str(tmp_path / out), "--force", "-q"])
+        with pytest.raises(ValueError, match="--out.*own input"):
+            cli_track.run(args)
+    assert src.read_bytes() == before
+    other = tmp_path / "other.avi"
+    other.write_bytes(b"mine")
+    with pytest.raises(ValueError, match="--out.*exists.*--force"):
+        cli_track.run(_parser().parse_args([str(src), "--out", str(other), "-q"]))
+    assert other.read_bytes() == b"mine"
+    assert cli_track.run(_parser().parse_args([str(src), "--out", str(other), "--force", "-q"])) == 0
+    assert other.read_bytes() != b"mine"
+    deep = tmp_path / "new" / "dir" / "o.avi"  # missing folders are made, as in ``detect``
+    assert cli_track.run(_parser().parse_args([str(src), "--out", str(deep), "-q"])) == 0 and deep.stat().st_size
+
+
+def test_regression_empty_source_and_out(frames):
+    """Regression (hostile s7 #8): '' as the source meant the current folder."""
+    folder, _ = frames
+    with pytest.raises(ValueError, match="`source` must not be empty"):
+        cli_track.run(_parser().parse_args([""]))
+    with pytest.raises(ValueError, match="--out"):
+        cli_track.run(_parser().parse_args([str(folder), "--out", ""]))
+
+
+def test_regression_exit_codes_and_options_named(frames, tmp_path, capsys):
+    """Regression (hostile s7 #11): damaged input exited 2 ("gave no frames"), not 1 as in
+    ``detect``; --fps inf named `dt`, --hfov 179.9999 named `camera`; --out /proc/t.avi
+    failed only after the run; a newline in a file name split the frame's text line."""
+    import shutil
+
+    folder, _ = frames
+    bad = tmp_path / "trunc.avi"
+    bad.write_bytes(b"RIFF\x00\x01\x00\x00AVI LIST" + b"\x00" * 64)
+    assert cli_track.run(_parser().parse_args([str(bad), "-q"])) == 1
+    assert "trunc.avi" in capsys.readouterr().err
+    for argv, words in ((["--fps", "inf"], "`--fps`"), (["--hfov", "179.9999"], "`--hfov 179.9999`"),
+                        (["--hfov", "1e-9"], "`--hfov 1e-09`")):
+        with pytest.raises(ValueError, match=words):
+            cli_track.run(_parser().parse_args([str(folder), "-q", *argv]))
+    if __import__("os").path.isdir("/proc/self"):
+        with pytest.raises(ValueError, match="--out.*cannot write"):
+            cli_track.run(_parser().parse_args([str(folder), "-q", "--out", "/proc/t.avi"]))
+        assert capsys.readouterr().out == ""  # refused before the first frame
+    nl = tmp_path / "nl"
+    nl.mkdir()
+    shutil.copy(sorted(folder.glob("*.png"))[0], nl / "new\nline.png")
+    assert cli_track.run(_parser().parse_args([str(nl)])) == 0
+    (line,) = capsys.readouterr().out.splitlines()
+    assert "new\\nline.png" in line and "tracked" in line

@@ -8,7 +8,6 @@ module adds its own. Nothing heavy is imported at module level.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -33,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="corridor width in metres: offset and height in metres (else the offset ratio only)")
     parser.add_argument("--fps", type=float, default=30.0, help="frame rate of the source (for the filter's dt)")
     parser.add_argument("--out", default=None, help="write an overlay video here (.avi, .mp4 or .mkv)")
+    parser.add_argument("--force", action="store_true", help="overwrite an existing --out (never the input)")
     parser.add_argument("--max-frames", type=int, default=0, help="stop after this many frames (0: all)")
 
 
@@ -73,8 +73,8 @@ def _camera(args, shape):
 
 
 def _check(args) -> None:
-    if args.fps is None or not args.fps > 0:
-        raise ValueError(f"`--fps` must be > 0; got {args.fps}")
+    if args.fps is None or not 0 < args.fps <= 1e4:  # inf would make the filter's dt 0
+        raise ValueError(f"`--fps` must be > 0 and at most 10000 frames per second; got {args.fps}")
     if args.width is not None and not args.width > 0:
         raise ValueError(f"`--width` must be > 0 metres; got {args.width}")
     if args.max_frames is None or args.max_frames < 0:
@@ -104,13 +104,15 @@ def _record(name, det, upd, pose, ms) -> dict:
 
 
 def _text(rec: dict) -> str:
+    from .cli import printable
+
     def f(v, fmt):
         return "   --" if v is None else format(v, fmt)
 
     m = rec["measured_vp"]
     ms = "      none      " if m is None else f"({m[0]:7.1f},{m[1]:7.1f})"
     t = rec["tracked_vp"]
-    return (f"{rec['frame']:>16s}  measured {ms}  tracked ({t[0]:7.1f},{t[1]:7.1f})  "
+    return (f"{printable(rec['frame']):>16s}  measured {ms}  tracked ({t[0]:7.1f},{t[1]:7.1f})  "
             f"heading {f(rec['heading_deg'], '6.2f')} deg  offset {f(rec['offset_ratio'], '6.3f')} W"
             f" {f(rec['offset_m'], '6.3f')} m  height {f(rec['height_m'], '5.2f')} m  {rec['ms']:6.1f} ms")
 
@@ -153,9 +155,13 @@ def run(args: argparse.Namespace) -> int:
     closed with every frame reported, and ``vpaccel`` exits 130 (143).
     """
     _check(args)
-    from .cli import stop_of
+    from .cli import out_option, stop_of
+    from .io import check_out, expand_sources
 
-    run_ = _Run(args)
+    sources = expand_sources([args.source])  # ValueError (exit 2) before anything opens
+    if out_option(args) is not None:  # as ``detect``: never the input, an existing file only with --force
+        check_out(args.out, force=bool(getattr(args, "force", False)), sources=sources)
+    run_ = _Run(args, sources)
     stop = stop_of(args)
     try:
         run_.frames(stop)
@@ -169,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
     if stop.requested:
         print(f"vpaccel track: {stop.notice(f'stopped after {run_.n + run_.damaged} frames')}", file=sys.stderr,
               flush=True)
-    elif run_.n == 0:
+    elif run_.n == 0 and not run_.damaged:  # damaged or unreachable input is exit 1, as in ``detect``
         raise ValueError(f"`source` {args.source!r} gave no frames")
     if args.out and not run_.quiet and run_.n:
         print(f"wrote {args.out} ({run_.n} frames)", file=sys.stderr)
@@ -179,8 +185,8 @@ def run(args: argparse.Namespace) -> int:
 class _Run:
     """One ``vpaccel track`` run: the detector, tracker and writer, made at the first frame."""
 
-    def __init__(self, args):
-        self.args = args
+    def __init__(self, args, sources=None):
+        self.args, self.sources = args, sources
         self.as_json = bool(getattr(args, "json", False))
         self.quiet = bool(getattr(args, "q", False) or getattr(args, "quiet", False))
         self.preset = getattr(args, "preset", None) or "default"
@@ -189,16 +195,17 @@ class _Run:
 
     def frames(self, stop) -> None:
         """Every frame of the source, until it ends, ``--max-frames`` or a stop."""
+        from .cli import json_text, printable
         from .io import iter_frames
 
-        for i, fr in enumerate(iter_frames([self.args.source])):
+        for i, fr in enumerate(iter_frames(self.sources or [self.args.source])):
             if stop.requested or (self.args.max_frames and i >= self.args.max_frames):
                 return
             if not fr.ok:  # damaged or unreadable: named, skipped, never tracked as clean
                 self.damaged += 1
-                print(f"vpaccel track: {fr.name}: {fr.damaged}; skipped", file=sys.stderr)
+                print(f"vpaccel track: {printable(fr.name)}: {fr.damaged}; skipped", file=sys.stderr)
                 if self.as_json:
-                    print(json.dumps({"frame": fr.name, "damaged": fr.damaged, "skipped": True}), flush=True)
+                    print(json_text({"frame": fr.name, "damaged": fr.damaged, "skipped": True}), flush=True)
                 continue
             self.one(fr.name, fr.image, stop)
 
@@ -209,9 +216,16 @@ class _Run:
         a = self.args
         self.shape = frame.shape
         self.K, self.dist = _camera(a, frame.shape)
-        self.det = Detector(frame.shape, device=getattr(a, "device", None), preset=self.preset,
-                            backend=getattr(a, "backend", None) or "auto", camera=self.K)
-        self.tracker = VPTracker(frame.shape[:2], mode=a.mode, camera=self.K, dt=1.0 / a.fps)
+        try:
+            self.det = Detector(frame.shape, device=getattr(a, "device", None), preset=self.preset,
+                                backend=getattr(a, "backend", None) or "auto", camera=self.K)
+            self.tracker = VPTracker(frame.shape[:2], mode=a.mode, camera=self.K, dt=1.0 / a.fps)
+        except ValueError as exc:  # a camera the library refuses: name the option that made it
+            if not str(exc).startswith("`camera`"):
+                raise
+            opt = f"--camera {a.camera}" if a.camera is not None else f"--hfov {a.hfov}"
+            raise ValueError(f"`{opt}` gives a camera that cannot be used for {frame.shape[1]}x{frame.shape[0]} "
+                             f"frames ({str(exc)[len('`camera` '):]})") from None
         if not self.quiet and getattr(a, "verbose", 0) >= 1:
             from .cli import device_words
 
@@ -222,6 +236,8 @@ class _Run:
 
     def one(self, name: str, frame, stop) -> None:
         """Detect, track, report and write one frame."""
+        from .cli import json_text
+
         a = self.args
         t0 = time.perf_counter()
         if self.det is None:
@@ -236,7 +252,7 @@ class _Run:
         ms = (time.perf_counter() - t0) * 1e3
         rec = _record(name, det, upd, self.pose, ms)
         if self.as_json:
-            print(json.dumps(rec), flush=True)
+            print(json_text(rec), flush=True)
         elif not self.quiet:
             print(_text(rec), flush=True)
         if a.out:
@@ -248,7 +264,10 @@ class _Run:
 def _open_writer(path, fps, shape):
     import cv2
 
+    from pathlib import Path
+
     code = {".avi": "MJPG", ".mp4": "mp4v", ".mkv": "MJPG"}[str(path).lower()[-4:]]
+    Path(path).parent.mkdir(parents=True, exist_ok=True)  # as ``detect``: missing folders are made
     w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*code), float(fps), (shape[1], shape[0]))
     if not w.isOpened():
         raise OSError(f"OpenCV cannot open a {code} video writer for `--out` {path!r}")
