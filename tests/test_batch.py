@@ -209,3 +209,27 @@ def test_a_device_that_refuses_the_batch_vp_kernels_falls_back_to_the_host(monke
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no second warning: the host VP from now on
         _same(det.detect_batch(frames[:3]), want)
+
+
+@pytest.mark.parametrize("channels", [3, 4])
+@pytest.mark.parametrize("order", ["bgr", "rgb"])
+def test_regression_every_batch_path_honours_channel_order(frames, order, channels):
+    """Regression (hostile s7 #1): off the captured-graph path (the reference backend, Warp
+    with ``graph=False``, ``profile=True``) ``detect_batch`` prepared its frames twice, so
+    an RGB(A) frame's channels were swapped back and it was read as BGR. Every path, on a
+    list and on one array, must equal ``detect`` frame by frame, and the BGR answer."""
+    bgr = [f if channels == 3 else np.dstack([f, np.full(f.shape[:2], 200, np.uint8)]) for f in frames[:2]]
+    given = [np.ascontiguousarray(f[..., [2, 1, 0, 3][:channels]]) if order == "rgb" else f for f in bgr]
+    shape = bgr[0].shape
+    paths = [(dict(backend="reference"), False), (dict(backend="warp", device="cpu", graph=False), False),
+             (dict(backend="warp", device="cpu", graph=True), False), (dict(backend="warp", device="cpu", graph=True), True)]
+    truth = {}
+    for kw, profile in paths:
+        kind = kw["backend"]
+        if kind not in truth:  # the BGR frames on a BGR detector of this backend
+            truth[kind] = [Detector(shape, **kw).detect(f) for f in bgr]
+        det = Detector(shape, channel_order=order, **kw)
+        single = [det.detect(f, profile=profile) for f in given]
+        _same(single, truth[kind])
+        _same(det.detect_batch(given, profile=profile), single)
+        _same(det.detect_batch(np.stack(given), profile=profile), single)

@@ -267,7 +267,7 @@ def prepare_frame(x: Any, name: str = "image", *, channel_order: str = "bgr", ho
         0..255, as OpenCV's ``convertScaleAbs(x, alpha=1/256)`` up to rounding); float16/32/64
         must lie in [0, 1] (scikit-image's convention) and becomes ``rint(x * 255)``; NaN,
         infinite or out-of-range floats raise ``ValueError``. (H, W, 1) is gray. Strided
-        views (crops, ``x[..., ::-1]``) are copied.
+        views (crops, ``x[..., ::-1]``) and big-endian arrays (``>u2``) are copied.
     name : str
         The argument's name in error messages.
     channel_order : {"bgr", "rgb"}
@@ -295,6 +295,8 @@ def prepare_frame(x: Any, name: str = "image", *, channel_order: str = "bgr", ho
     elif not isinstance(x, np.ndarray):
         raise TypeError(f"`{name}` must be a numpy or Warp array (H, W), (H, W, 1), (H, W, 3) or (H, W, 4); "
                         f"got {type(x).__name__}")
+    elif not x.dtype.isnative and x.dtype.newbyteorder("=") in FRAME_DTYPES:
+        x = x.astype(x.dtype.newbyteorder("="))  # the same values (np.stack of such frames does this too)
     _check_frame_layout(x.shape, x.dtype, name)
     if x.ndim == 3 and x.shape[2] == 1:
         x = x[:, :, 0]

@@ -247,7 +247,7 @@ class Detector:
     def __init__(self, shape, *, device: Any = None, preset: Any = "default", backend: str = "auto",
                  camera: Any = None, channel_order: str = "bgr", graph: bool | None = None, batch_size: int = 64):
         shape = _check_shape(shape)
-        self._graph_option = graph
+        self._graph_option = None if graph is None else check_flag(graph, "graph")  # (bool("no") is True)
         self.batch_size = check_int(batch_size, "batch_size", lo=1)
         if isinstance(preset, str):
             preset = PRESETS[check_choice(preset, "preset", tuple(PRESETS))]
@@ -451,7 +451,11 @@ class Detector:
     def detect(self, frame: Any, *, profile: bool = False) -> Detection:
         """Find the vanishing point in ``frame`` (this detector's shape; see the class notes)."""
         profile = check_flag(profile, "profile")
-        frame = self._prepare(frame)
+        return self._detect_prepared(self._prepare(frame), profile)
+
+    def _detect_prepared(self, frame: Any, profile: bool) -> Detection:
+        """:meth:`detect` of a frame that :meth:`_prepare` gave (preparing it again would
+        swap an RGB frame's channels back)."""
         with self._lock:  # the buffers serve one frame at a time
             st = self._run(frame, profile=profile)
             return self._detection(st)
@@ -488,7 +492,7 @@ class Detector:
         frames, whole = self._batch_frames(frames)
         profile = check_flag(profile, "profile")
         if profile or not (self.backend == "warp" and self.graph) or not frames:
-            return [self.detect(f, profile=profile) for f in frames]
+            return [self._detect_prepared(f, profile) for f in frames]  # (frames already prepared)
         n = len(frames)
         from ._warp_stages import batched
 
@@ -579,8 +583,10 @@ class Detector:
         frames = as_array(frames)
         whole = None
         if isinstance(frames, np.ndarray) or is_warp_array(frames):
-            if frames.ndim != len(self.shape) + 1:
-                raise ValueError(f"`frames` must be (B, {', '.join(map(str, self.shape))}); got shape "
+            dims = ", ".join(map(str, self.shape))
+            gray = len(self.shape) == 2  # (B, H, W, 1) too, as detect takes (H, W, 1)
+            if frames.ndim != len(self.shape) + 1 and not (gray and frames.ndim == 4 and frames.shape[3] == 1):
+                raise ValueError(f"`frames` must be (B, {dims}){f' or (B, {dims}, 1)' if gray else ''}; got shape "
                                  f"{tuple(frames.shape)}")
             whole = frames
             frames = [frames[i] for i in range(frames.shape[0])]

@@ -61,11 +61,18 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import check_choice, check_number, real_array
+from ._checks import check_choice, check_number, describe, real_array
 
-__all__ = ["VPTracker", "TrackUpdate", "TRACKER_MODES", "wrap_half_pi"]
+__all__ = ["VPTracker", "TrackUpdate", "TRACKER_MODES", "COORD_LIMIT", "RATE_LIMIT", "wrap_half_pi"]
 
 TRACKER_MODES = ("default", "thesis")
+
+#: Measured coordinates (segment end points, points on lines, a detection's VP) must lie
+#: within +-this many pixels, and the state is held there: ten times the distance beyond
+#: which :mod:`vpaccel.vp` reports a VP at infinity, and far below where squares overflow.
+COORD_LIMIT = 1e8
+#: The largest body rate (rad/s) :meth:`VPTracker.predict` takes, about 160 turns a second.
+RATE_LIMIT = 1e3
 
 _HALF_PI = 0.5 * math.pi
 _SWAP = np.array([[-1.0], [1.0]])  # (dy, dx) -> (-dy, dx)
@@ -150,11 +157,13 @@ def _chords(lines: np.ndarray, shape: tuple) -> tuple:
             t1, t2 = (low - fk) / dk, (high - fk) / dk
             par = dk == 0
             inside = (fk >= low) & (fk <= high)
-            t1 = np.where(par, np.where(inside, -np.inf, np.inf), t1)
-            t2 = np.where(par, np.where(inside, np.inf, -np.inf), t2)
-            lo = np.maximum(lo, np.minimum(t1, t2))
+            t1 = np.where(par, -np.inf, t1)
+            t2 = np.where(par, np.inf, t2)
+            # (a parallel line outside the band misses: min/max of (inf, -inf) would not say so)
+            lo = np.where(par & ~inside, np.inf, np.maximum(lo, np.minimum(t1, t2)))
             hi = np.minimum(hi, np.maximum(t1, t2))
     miss = ~(hi > lo)
+    lo, hi = np.where(miss, 0.0, lo), np.where(miss, 0.0, hi)  # (then NaN below, without inf * 0)
     p1 = foot + lo[:, None] * d
     p2 = foot + hi[:, None] * d
     p1[miss] = np.nan
@@ -162,11 +171,20 @@ def _chords(lines: np.ndarray, shape: tuple) -> tuple:
     return p1, p2
 
 
+def _check_coords(values: np.ndarray, what: str) -> None:
+    """Refuse coordinates beyond :data:`COORD_LIMIT` (their squares and cross products would
+    overflow, and the state with them)."""
+    if values.size and not float(np.max(np.abs(values))) <= COORD_LIMIT:
+        raise ValueError(f"`measurement` {what} must lie within +-{COORD_LIMIT:g} px; got "
+                         f"{float(np.max(np.abs(values))):g}")
+
+
 def _from_array(arr: np.ndarray, shape: tuple, points: Any = None) -> _Lines:
     if arr.ndim != 2 or arr.shape[1] not in (3, 4) or not np.isfinite(arr).all():
         raise ValueError(f"`measurement` must be (N, 3) lines or (N, 4) segments of finite values; "
                          f"got shape {arr.shape}")
     if arr.shape[1] == 4:
+        _check_coords(arr, "segment end points")
         p1, p2 = arr[:, :2], arr[:, 2:]
         length = np.hypot(*(p2 - p1).T)
         if not np.all(length > 0):
@@ -174,10 +192,12 @@ def _from_array(arr: np.ndarray, shape: tuple, points: Any = None) -> _Lines:
         lines = _unit_rows(np.cross(np.c_[p1, np.ones(len(arr))], np.c_[p2, np.ones(len(arr))]), "measurement")
         return _Lines(lines, 0.5 * (p1 + p2), length, start=p1, segments=True)
     lines = _unit_rows(arr, "measurement")
+    _check_coords(lines[:, 2], "lines' distances from the origin (c of unit (a, b, c))")
     if points is not None:
         pts = real_array(points, "measurement", finite=False)
         if pts.shape != (len(arr), 2) or not np.isfinite(pts).all():
             raise ValueError(f"`measurement` points must be finite (N, 2) = ({len(arr)}, 2); got {pts.shape}")
+        _check_coords(pts, "points")
         return _Lines(lines, pts, np.full(len(arr), np.nan), start=pts)
     p1, p2 = _chords(lines, shape)
     ok = np.isfinite(p1[:, 0])
@@ -192,20 +212,22 @@ def as_lines(measurement: Any, shape: tuple) -> _Lines | None:
     if measurement is None:
         return None
     if hasattr(measurement, "lines") and hasattr(measurement, "vp"):
-        seg = getattr(measurement, "segments", None)
-        vp = measurement.vp
-        if seg is not None and len(seg.lines):
-            out = _Lines(np.asarray(seg.lines, np.float64), 0.5 * (seg.endpoints[:, :2] + seg.endpoints[:, 2:]),
-                         np.asarray(seg.lengths, np.float64), start=np.asarray(seg.endpoints[:, :2], np.float64),
-                         segments=True)
+        vp, seg = _detection_parts(measurement)
+        if seg is not None and len(seg[0]):
+            lines, ends, lengths = seg
+            out = _Lines(lines, 0.5 * (ends[:, :2] + ends[:, 2:]), lengths, start=ends[:, :2], segments=True)
         else:
-            ln = np.asarray(measurement.lines, np.float64).reshape(-1, 3)
+            ln = real_array(measurement.lines, "measurement", finite=False,
+                            what="a Detection whose `lines` are (N, 3)")
+            if ln.size and (ln.ndim != 2 or ln.shape[1] != 3):
+                raise ValueError(f"`measurement` Detection's `lines` must be (N, 3); got shape {ln.shape}")
+            ln = ln.reshape(-1, 3)
             out = _from_array(ln, shape) if len(ln) else _Lines(np.zeros((0, 3)), np.zeros((0, 2)), np.zeros(0),
                                                                start=np.zeros((0, 2)))
             votes = np.asarray(getattr(measurement, "votes", []), np.float64)
             if len(votes) == len(ln) and len(ln) == len(out.lines):
                 out.length = votes  # Hough votes of a full line: about its edge pixels
-        out.vp = None if vp is None else (float(vp[0]), float(vp[1]))
+        out.vp = vp
         sp = getattr(measurement, "sigma_px", None)
         out.sigma = None if sp is None or not math.isfinite(sp) else float(sp)
         return out
@@ -215,6 +237,37 @@ def as_lines(measurement: Any, shape: tuple) -> _Lines | None:
     if arr.size == 0:
         return _Lines(np.zeros((0, 3)), np.zeros((0, 2)), np.zeros(0), start=np.zeros((0, 2)))
     return _from_array(arr, shape)
+
+
+def _detection_parts(det: Any) -> tuple:
+    """A Detection's VP (None or a finite point within :data:`COORD_LIMIT`) and its segments
+    as (lines (N, 3), end points (N, 4), lengths (N,)) or None, checked: a hand-built or
+    edited Detection must not steer the filter with a NaN VP or fail deep inside it."""
+    vp = det.vp
+    if vp is not None:
+        try:
+            p = np.asarray(vp, dtype=np.float64)
+        except (TypeError, ValueError):
+            p = None
+        if p is None or p.shape != (2,) or not np.isfinite(p).all():
+            raise ValueError(f"`measurement` Detection's `vp` must be None or a finite (x, y); got {describe(vp)}")
+        _check_coords(p, "VP")
+        vp = (float(p[0]), float(p[1]))
+    seg = getattr(det, "segments", None)
+    if seg is None:
+        return vp, None
+    if not all(hasattr(seg, k) for k in ("lines", "endpoints", "lengths")):
+        raise TypeError(f"`measurement` Detection's `segments` must be None or a vpaccel Segments (lines, "
+                        f"endpoints, lengths); got {describe(seg)}")
+    lines = real_array(seg.lines, "measurement", what="a Detection whose segments' `lines` are (N, 3)")
+    n = len(lines) if lines.ndim else -1
+    ends = real_array(seg.endpoints, "measurement", what="a Detection whose segments' `endpoints` are (N, 4)")
+    lengths = real_array(seg.lengths, "measurement", what="a Detection whose segments' `lengths` are (N,)")
+    if lines.shape != (n, 3) or ends.shape != (n, 4) or lengths.shape != (n,):
+        raise ValueError(f"`measurement` Detection's segments must have lines (N, 3), endpoints (N, 4) and "
+                         f"lengths (N,); got shapes {lines.shape}, {ends.shape} and {lengths.shape}")
+    _check_coords(ends, "segment end points")
+    return vp, (lines, ends, lengths)
 
 
 # ----------------------------------------------------------------------------- the tracker
@@ -332,6 +385,8 @@ class VPTracker:
             x = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
         else:
             x = real_array(x0, "x0", shape=((2,),), what="a finite (vx, vy)")
+            if not float(np.max(np.abs(x))) <= COORD_LIMIT:
+                raise ValueError(f"`x0` must lie within +-{COORD_LIMIT:g} px; got {tuple(x.tolist())}")
         if self.mode == "thesis":
             p0 = base["p0"]
         else:
@@ -380,21 +435,28 @@ class VPTracker:
         pitch_rate : float, optional
             The body's pitch rate, rad/s, positive nose down: the VP moves up by
             ``fy (1 + v^2) pitch_rate dt``, ``v = (vy - cy) / fy`` (small roll assumed).
+
+        Raises
+        ------
+        ValueError
+            A rate outside +-:data:`RATE_LIMIT` rad/s. (The VP is held within
+            +-:data:`COORD_LIMIT` px, so the state stays finite over any run of rates.)
         """
         dt = self.dt if dt is None else check_number(dt, "dt", positive=True)
         if self.mode == "default":
             for name, rate in (("yaw_rate", yaw_rate), ("pitch_rate", pitch_rate)):
                 if rate is None:
                     continue
-                r = check_number(rate, name)
+                r = check_number(rate, name, lo=-RATE_LIMIT, hi=RATE_LIMIT)
                 if self.fx is None:
                     raise ValueError(f"`{name}` needs the tracker's `camera` (its focal length)")
-                if name == "yaw_rate":
-                    u = (self.x[0] - self.cx) / self.fx
-                    self.x = self.x + np.array([self.fx * (1.0 + u * u) * r * dt, 0.0])
-                else:
-                    v = (self.x[1] - self.cy) / self.fy
-                    self.x = self.x - np.array([0.0, self.fy * (1.0 + v * v) * r * dt])
+                with np.errstate(over="ignore", invalid="ignore"):
+                    if name == "yaw_rate":
+                        u = (self.x[0] - self.cx) / self.fx
+                        self.x = self._held(self.x + np.array([self.fx * (1.0 + u * u) * r * dt, 0.0]))
+                    else:
+                        v = (self.x[1] - self.cy) / self.fy
+                        self.x = self._held(self.x - np.array([0.0, self.fy * (1.0 + v * v) * r * dt]))
             q = self.tuning["q"] * self.shape[1] ** 2 * dt
             P = self.P.copy()
             P[0, 0] += q
@@ -404,10 +466,18 @@ class VPTracker:
                 self._ceiling()
         self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
 
+    def _held(self, x: np.ndarray) -> np.ndarray:
+        """``x`` held within +-:data:`COORD_LIMIT` (a VP that far is as good as at infinity; an
+        overflowing prediction stays where it was): the state stays finite whatever the rates."""
+        x = np.where(np.isnan(x), self.x, x)
+        return np.clip(x, -COORD_LIMIT, COORD_LIMIT)
+
     def _ceiling(self) -> None:
         """Cap the variances at the initial one (a VP is never less known than 'somewhere')."""
         m = max(self.P[0, 0], self.P[1, 1])
-        if m > self._p0:
+        if not math.isfinite(m):  # (a huge `q` times `dt`)
+            self.P = np.eye(2) * self._p0
+        elif m > self._p0:
             self.P = self.P * (self._p0 / m)
 
     # ------------------------------------------------------------------ update
@@ -417,7 +487,10 @@ class VPTracker:
         Parameters
         ----------
         measurement : Detection, (N, 3) lines, (N, 4) segments, (lines, points) or None
-            ``None`` or no lines: nothing to correct (the prediction stands).
+            ``None`` or no lines: nothing to correct (the prediction stands). Segment end
+            points, points and a Detection's VP must be finite and within
+            +-:data:`COORD_LIMIT` px (else ``ValueError``); a Detection's ``segments`` must
+            be None or a :class:`vpaccel.core.segments.Segments` (else ``TypeError``).
 
         Returns
         -------
@@ -430,6 +503,7 @@ class VPTracker:
         else:
             used, rej, nis, meas = self._update_default(m)
         self.nis = list(nis)
+        self.x = self._held(self.x)
         self.x_post, self.P_post = self.x.copy(), self.P.copy()
         return TrackUpdate(self.vp, self.P.copy(), used, rej, tuple(nis), meas)
 
@@ -533,7 +607,7 @@ class VPTracker:
             if meas is None:
                 return 0, len(m.lines), [], None
             sig = m.sigma if m.sigma is not None else 0.02 * self.shape[1]
-            self.x = np.array(meas, dtype=np.float64)
+            self.x = self._held(np.array(meas, dtype=np.float64))  # (near-parallel lines meet far away)
             self.P = np.eye(2) * max(2.0 * sig, 1.0) ** 2
             self._misses = 0
         point = self.measurement == "vp" and m.vp is not None and m.sigma is not None and meas is None
