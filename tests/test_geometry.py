@@ -228,6 +228,25 @@ def test_thesis_calibration_recovers_a_linear_factor():
         calibrate_vp_offset([1.0, 2.0, 3.0], [0.1, 0.2])
 
 
+def test_regression_calibration_is_finite_or_refused():
+    """Regression (hostile s7 #6, #12): huge finite values gave ``residual_std=inf``, and a
+    constant ``vp_x`` gave ``px_per_m=1.2e-13`` (a calibration that cannot be inverted)."""
+    with pytest.raises(ValueError, match=r"`vp_x` must lie within \+-1e\+07 px; got 1e\+300"):
+        calibrate_vp_offset([1e300, -1e300, 0], [1e300, 0, 1])
+    with pytest.raises(ValueError, match=r"`offsets` must lie within \+-10000 m; got 1e\+300"):
+        calibrate_vp_offset([1.0, 2.0, 3.0], [1e300, 0, 1])
+    with pytest.raises(ValueError, match=r"`offsets` must hold at least two .* 1e-06 m apart"):
+        calibrate_vp_offset([1.0, 2.0], [0.0, 1e-300])
+    for vx, off in (([1e7, -1e7, 0.0], [1e4, -1e4, 0.0]), ([1e7, -1e7, 0.0], [1e-6, 0.0, 5e-7]),
+                    ([0.0, 1e-300, 0.0], [0.0, 1.0, 2.0]), ([-1e7, 1e7, -1e7], [1e4, 0.0, -1e4])):
+        cal = calibrate_vp_offset(vx, off)
+        assert all(math.isfinite(v) for v in (cal.px_per_m, cal.vx0, cal.residual_std)), cal
+    cal = calibrate_vp_offset([100.0, 100.0, 100.0], [0.1, 0.2, 0.3])
+    assert cal.px_per_m == 0.0 and cal.vx0 == 100.0 and cal.residual_std == pytest.approx(np.std([0.1, 0.2, 0.3]))
+    with pytest.raises(ValueError, match="px_per_m = 0"):
+        cal.offset(100.0)
+
+
 def test_bad_arguments():
     segs = np.array(_corners(CAM, POSES[0]))
     with pytest.raises(ValueError, match="camera"):

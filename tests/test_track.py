@@ -322,3 +322,90 @@ def test_bad_arguments():
         trk.update(np.zeros((3, 5)))
     with pytest.raises(ValueError, match="measurement"):
         trk.update(np.array([[0.0, 0.0, 0.0]]))
+
+
+def _detection(rng, vp=(300.0, 170.0)):
+    """A Detection of segments through ``vp`` (as the detector gives it)."""
+    from vpaccel.core.segments import Segments
+    from vpaccel.detector import Detection
+
+    ends = _segments(vp, rng)
+    p1, p2 = np.c_[ends[:, :2], np.ones(len(ends))], np.c_[ends[:, 2:], np.ones(len(ends))]
+    lines = np.cross(p1, p2)
+    lines /= np.hypot(lines[:, 0], lines[:, 1])[:, None]
+    n = len(ends)
+    seg = Segments(lines, ends, np.hypot(*(ends[:, 2:] - ends[:, :2]).T), np.full(n, 50), np.full(n, 50),
+                   np.zeros(n), np.arange(n))
+    return Detection(vp=vp, lines=lines, votes=np.full(n, 50), inliers=np.ones(n, bool), confidence=0.9,
+                     sigma_px=0.5, segments=seg)
+
+
+@pytest.mark.parametrize("mode", ["default", "thesis"])
+def test_regression_huge_finite_inputs_never_give_inf(mode, rng):
+    """Regression (hostile s7 #6): finite but huge segments (1e200) gave vp=(inf, inf), and a
+    huge yaw rate drove the VP to 9e300 and then inf. Such inputs are refused with a
+    ValueError naming the argument and the range; accepted ones keep the state finite."""
+    import warnings
+
+    cam = Camera.ardrone2(SHAPE[1], SHAPE[0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # (no overflow RuntimeWarning either)
+        trk = VPTracker(SHAPE, mode=mode, camera=cam)
+        for bad in (np.array([[0, 0, 1e200, 1e200], [0, 1e200, 1e200, 0]]),
+                    np.array([[1.0, 0.0, -1e200], [0.0, 1.0, -1e200]])):
+            with pytest.raises(ValueError, match=r"`measurement`.*within \+-1e\+08 px; got 1e\+200"):
+                trk.step(bad)
+        with pytest.raises(ValueError, match=r"`measurement`.*points.*1e\+08"):
+            trk.step((np.array([[1.0, 0.0, -10.0]]), np.array([[10.0, 1e300]])))
+        with pytest.raises(ValueError, match=r"`x0` must lie within"):
+            VPTracker(SHAPE, x0=(1e300, 0.0))
+        for name in ("yaw_rate", "pitch_rate"):
+            with pytest.raises(ValueError, match=rf"`{name}` must be in \[-1000, 1000\]; got 1e\+300"):
+                trk.step(None, **{name: 1e300})
+        # the largest rates accepted, over a long outage and a huge dt: finite, then it recovers
+        for _ in range(200):
+            trk.step(None, dt=1e300, yaw_rate=1e3, pitch_rate=-1e3)
+        assert np.isfinite(trk.x).all() and np.isfinite(trk.P).all()
+        assert np.all(np.abs(trk.x) <= 1e8)
+        segs = _segments((300.0, 170.0), rng)
+        for _ in range(10):
+            u = trk.step(segs)
+        assert np.isfinite(u.vp).all() and np.isfinite(u.vp_cov).all()
+        if mode == "default":
+            assert abs(u.vp[0] - 300.0) < 1.0 and abs(u.vp[1] - 170.0) < 1.0
+        # near-parallel segments meet far away: the state is held, finite
+        far = np.array([[0.0, 10.0, 600.0, 10.0 + 1e-7], [0.0, 300.0, 600.0, 300.0 - 1e-7]])
+        u = VPTracker(SHAPE, mode=mode).step(far)
+        assert np.isfinite(u.vp).all() and np.isfinite(u.vp_cov).all()
+
+
+def test_regression_lines_outside_the_image_are_not_measured():
+    """Regression: a line parallel to an image axis outside the image (x = 1000 in a
+    640-wide frame) was taken as crossing it."""
+    u = VPTracker(SHAPE).step(np.array([[1.0, 0.0, -1000.0], [0.0, 1.0, -1000.0]]))
+    assert u.used == 0 and u.measured is None and u.vp == ((SHAPE[1] - 1) / 2, (SHAPE[0] - 1) / 2)
+
+
+def test_regression_hand_built_detections_are_checked(rng):
+    """Regression (hostile s7 #12): a Detection edited to a NaN VP steered the filter to
+    (379.8, 22470.1), and ``segments="junk"`` raised AttributeError from inside it."""
+    import dataclasses
+
+    det = _detection(rng)
+    good = VPTracker(SHAPE).step(det)
+    assert abs(good.vp[0] - 300.0) < 1.0
+    for mode in ("default", "thesis"):
+        trk = VPTracker(SHAPE, mode=mode)
+        for vp in ((math.nan, 1.0), (math.inf, 1.0), "junk", (1.0, 2.0, 3.0)):
+            with pytest.raises(ValueError, match="`measurement` Detection's `vp` must be None or a finite"):
+                trk.step(dataclasses.replace(det, vp=vp))
+        with pytest.raises(ValueError, match=r"`measurement` VP must lie within"):
+            trk.step(dataclasses.replace(det, vp=(1e300, 1.0)))
+        with pytest.raises(TypeError, match="`measurement` Detection's `segments` must be None or a vpaccel Segments"):
+            trk.step(dataclasses.replace(det, segments="junk"))
+        with pytest.raises(TypeError, match="`measurement`"):
+            trk.step(dataclasses.replace(det, segments=None, lines="junk"))
+        with pytest.raises(ValueError, match="`measurement` Detection's segments must have"):
+            trk.step(dataclasses.replace(det, segments=det.segments._replace(lengths=det.segments.lengths[:2])))
+        assert trk.frames == 0  # nothing was applied
+    assert VPTracker(SHAPE).step(dataclasses.replace(det, vp=None)).vp is not None

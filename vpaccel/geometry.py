@@ -50,6 +50,7 @@ import numpy as np
 
 from ._checks import check_number, check_point, real_array
 from .camera import CAM_FROM_BODY, Camera, Pose, camera_matrix
+from .vp import MAX_COORD
 
 __all__ = [
     "CorridorPose",
@@ -751,6 +752,12 @@ def _reclassify(chosen, segs, lengths, vv, K, R2):
 # ----------------------------------------------------------------------------- the thesis's method
 
 
+#: :func:`calibrate_vp_offset`'s range of offsets (metres) and their least span: a corridor
+#: is metres wide, and a sweep of offsets closer than a micrometre calibrates nothing.
+MAX_OFFSET_M = 1e4
+MIN_OFFSET_SPAN_M = 1e-6
+
+
 @dataclass(frozen=True)
 class VPOffsetCalibration:
     """The thesis's offset from the VP (chapter 3): ``offset = (vx - vx0) / px_per_m``.
@@ -802,6 +809,12 @@ def calibrate_vp_offset(vp_x: Any, offsets: Any) -> VPOffsetCalibration:
     translation does not move a true vanishing point, so what this calibrates is whatever
     the measured VP does with the offset (line-selection bias, small rotations); on an ideal
     sweep ``px_per_m`` is about 0 and the factor is meaningless (``offset`` then raises).
+    A VP that moves by less than rounding over the sweep (a constant ``vp_x``) gives
+    ``px_per_m = 0`` exactly, and then ``residual_std`` is the RMS of the offsets about
+    their mean (a calibration that cannot tell them apart misses each by that much).
+    Pairs with a NaN or infinite value are left out; the finite ones must lie within
+    ``+-MAX_COORD`` px (:data:`vpaccel.vp.MAX_COORD`: a VP beyond is at infinity) and
+    ``+-MAX_OFFSET_M`` metres, and the offsets must span at least ``MIN_OFFSET_SPAN_M``.
     """
     x = real_array(vp_x, "vp_x", finite=False).reshape(-1)
     o = real_array(offsets, "offsets", finite=False).reshape(-1)
@@ -809,10 +822,17 @@ def calibrate_vp_offset(vp_x: Any, offsets: Any) -> VPOffsetCalibration:
         raise ValueError(f"`vp_x` and `offsets` must be two equal-length sequences of >= 2 values; got {x.shape} "
                          f"and {o.shape}")
     ok = np.isfinite(x) & np.isfinite(o)
-    if ok.sum() < 2 or np.ptp(o[ok]) == 0:
-        raise ValueError("`offsets` must hold at least two different finite values with finite `vp_x`")
-    A = np.c_[np.ones(ok.sum()), o[ok]]
-    (vx0, k), *_ = np.linalg.lstsq(A, x[ok], rcond=None)
-    res = x[ok] - A @ np.array([vx0, k])
-    rs = float(np.sqrt(np.mean(res ** 2)) / abs(k)) if k != 0 else math.inf
-    return VPOffsetCalibration(float(k), float(vx0), rs, int(ok.sum()))
+    x, o = x[ok], o[ok]
+    if len(x) < 2 or np.ptp(o) < MIN_OFFSET_SPAN_M:
+        raise ValueError(f"`offsets` must hold at least two finite values (with finite `vp_x`) at least "
+                         f"{MIN_OFFSET_SPAN_M:g} m apart; got {len(x)} spanning {np.ptp(o) if len(x) else 0.0:g} m")
+    for name, v, lim, unit in (("vp_x", x, MAX_COORD, "px"), ("offsets", o, MAX_OFFSET_M, "m")):
+        if np.max(np.abs(v)) > lim:  # (their products would overflow: residual_std = inf)
+            raise ValueError(f"`{name}` must lie within +-{lim:g} {unit}; got {float(np.max(np.abs(v))):g}")
+    A = np.c_[np.ones(len(o)), o]
+    (vx0, k), *_ = np.linalg.lstsq(A, x, rcond=None)
+    if abs(k) * np.ptp(o) <= 1e-9 * max(1.0, float(np.max(np.abs(x)))):  # the VP did not move
+        return VPOffsetCalibration(0.0, float(np.mean(x)), float(np.sqrt(np.mean((o - o.mean()) ** 2))), len(x))
+    res = x - A @ np.array([vx0, k])
+    rs = float(np.sqrt(np.mean(res ** 2)) / abs(k))
+    return VPOffsetCalibration(float(k), float(vx0), rs, len(x))

@@ -443,11 +443,12 @@ class VPTracker:
             +-:data:`COORD_LIMIT` px, so the state stays finite over any run of rates.)
         """
         dt = self.dt if dt is None else check_number(dt, "dt", positive=True)
+        rates = {name: None if rate is None else check_number(rate, name, lo=-RATE_LIMIT, hi=RATE_LIMIT)
+                 for name, rate in (("yaw_rate", yaw_rate), ("pitch_rate", pitch_rate))}  # (checked in both modes)
         if self.mode == "default":
-            for name, rate in (("yaw_rate", yaw_rate), ("pitch_rate", pitch_rate)):
-                if rate is None:
+            for name, r in rates.items():
+                if r is None:
                     continue
-                r = check_number(rate, name, lo=-RATE_LIMIT, hi=RATE_LIMIT)
                 if self.fx is None:
                     raise ValueError(f"`{name}` needs the tracker's `camera` (its focal length)")
                 with np.errstate(over="ignore", invalid="ignore"):
