@@ -139,6 +139,41 @@ def test_bad_options():
         Detector((40, 60, 3), backend="reference", device="cuda")
 
 
+def test_regression_graph_is_checked_as_a_flag():
+    """Regression (hostile s7 #12): ``graph="no"`` was taken as ``bool("no") == True``."""
+    for bad in ("no", "False", 1, 0.0):
+        with pytest.raises(TypeError, match="`graph` must be True or False; got"):
+            Detector((40, 60, 3), backend="warp", device="cpu", graph=bad)
+    assert Detector((40, 60, 3), backend="warp", device="cpu", graph=np.bool_(False)).graph is False
+    assert Detector((40, 60, 3), backend="warp", device="cpu", graph=None).graph is False  # (CPU default)
+
+
+@pytest.mark.parametrize("backend", ["reference", "warp"])
+def test_regression_gray_batches_and_big_endian_frames(corridor_frame, backend):
+    """Regression (hostile s7 #12): a gray ``Detector((H, W, 1))`` refused a (B, H, W, 1)
+    batch array but took a list of the same frames; ``detect`` refused big-endian frames
+    (``>u2``, ``>f4``) that ``detect_batch`` of their stack took. Both take both now, with
+    the answers of the native uint8 frames."""
+    import cv2
+
+    kw = dict(backend=backend) if backend == "reference" else dict(backend=backend, device="cpu", graph=True)
+    g1 = cv2.cvtColor(corridor_frame.image, cv2.COLOR_BGR2GRAY)[:, :, None]
+    gray = Detector(g1.shape, **kw)
+    want = gray.detect(g1)
+    got = gray.detect_batch(np.stack([g1, g1])) + gray.detect_batch([g1, g1]) + gray.detect_batch(np.stack([g1[..., 0]]))
+    assert all(d.vp == want.vp and np.array_equal(d.lines, want.lines) for d in got)
+    with pytest.raises(ValueError, match=r"`frames` must be \(B, 144, 256\) or \(B, 144, 256, 1\); got shape"):
+        gray.detect_batch(np.stack([g1, g1])[..., [0, 0]])
+    f = corridor_frame.image
+    det = Detector(f.shape, **kw)
+    want = det.detect(f)
+    for big in ((f.astype(np.uint16) * 257).astype(">u2"), (f / 255.0).astype(">f4"), (f / 255.0).astype(">f8")):
+        assert not big.dtype.isnative
+        for d in [det.detect(big), vpaccel.detect(big, **{k: v for k, v in kw.items() if k != "graph"}),
+                  *det.detect_batch([big, big]), *det.detect_batch(np.stack([big]).astype(big.dtype))]:
+            assert d.vp == want.vp and np.array_equal(d.lines, want.lines)
+
+
 # ----------------------------------------------------------------------------- buffer reuse
 
 

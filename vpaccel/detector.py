@@ -203,10 +203,12 @@ class Detector:
         Warp's CPU backend runs each launch on one core and is far slower than OpenCV.
     camera : optional intrinsics in input pixels: a :class:`vpaccel.Camera`, a 3x3 K, or
         (f, cx, cy) / (fx, fy, cx, cy), checked by :func:`vpaccel.camera.camera_matrix`; the
-        VP search then knows the optical axis (the forward direction).
+        VP search then knows the optical axis (the forward direction). Presets whose VP rule
+        is the thesis's (``preset.vp == "thesis"``, the ``"thesis"`` preset: the median of
+        the lines' intersections) take no camera: it is checked and has no effect there.
     channel_order : {"bgr", "rgb"}
         Of colour frames (OpenCV gives BGR; scikit-image and PIL give RGB).
-    graph : bool, optional
+    graph : bool or None, optional
         Warp backend: capture the device part of a frame (image stages, compaction, Hough
         votes; for the default preset also the lines and fitted segments, up to the one
         read-back) once as a graph and replay it (default: on CUDA). ``profile=True`` and
@@ -740,7 +742,8 @@ def detect(image: Any, *, device: Any = None, preset: Any = "default", camera: A
     device : None, "cpu", "cuda" or "cuda:N"
         None: a Warp array's own device, else CUDA when it works, else the CPU.
     preset : {"default", "thesis"} or a Preset
-    camera : optional intrinsics (a Camera, a 3x3 K, or (f, cx, cy) / (fx, fy, cx, cy))
+    camera : optional intrinsics (a Camera, a 3x3 K, or (f, cx, cy) / (fx, fy, cx, cy));
+        no effect with the thesis's VP rule (the ``"thesis"`` preset), see :class:`Detector`
     backend : {"auto", "warp", "reference"}; see :class:`Detector`
     channel_order : {"bgr", "rgb"}
 
