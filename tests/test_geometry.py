@@ -180,6 +180,18 @@ def test_full_line_detections_give_angles_only():
     assert r.heading == pytest.approx(pose.yaw, abs=1e-9) and r.offset is None
 
 
+def test_regression_junk_segments_are_refused():
+    """Regression (hostile s7 #12): ``segments="junk"`` in a hand-built Detection raised
+    AttributeError ("'str' object has no attribute 'endpoints'") from corridor_pose."""
+    from vpaccel.detector import Detection
+
+    vp = CAM.vanishing_point(pose=POSES[1])
+    det = Detection(vp=tuple(vp), lines=np.array([[1.0, 0.0, -10.0]]), votes=np.array([300]),
+                    inliers=np.array([True]), confidence=0.5, sigma_px=0.5, segments="junk")
+    with pytest.raises(TypeError, match=r"`detection`'s `segments` must be None or a vpaccel Segments .*got str"):
+        corridor_pose(det, CAM, width=W)
+
+
 def test_no_vp_no_pose_and_no_lines_no_offset():
     assert corridor_pose(np.zeros((0, 4)), CAM, vp=(np.inf, 10.0)) is None
     r = corridor_pose(np.zeros((0, 4)), CAM, vp=(400.0, 150.0))

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import check_number, check_point, real_array
+from ._checks import check_number, check_point, describe, real_array
 from .camera import CAM_FROM_BODY, Camera, Pose, camera_matrix
 from .vp import MAX_COORD
 
@@ -242,6 +242,9 @@ def _segments_of(detection: Any) -> tuple[np.ndarray, np.ndarray]:
     """(N, 4) segments and (N,) lengths of a Detection, segments array or (N, 3) lines."""
     seg = getattr(detection, "segments", None)
     if seg is not None:
+        if not (hasattr(seg, "endpoints") and hasattr(seg, "lengths")):  # (a hand-built Detection)
+            raise TypeError(f"`detection`'s `segments` must be None or a vpaccel Segments (endpoints, lengths); "
+                            f"got {describe(seg)}")
         e = np.asarray(seg.endpoints, np.float64).reshape(-1, 4)
         return e, np.asarray(seg.lengths, np.float64).reshape(-1)
     if hasattr(detection, "lines") and hasattr(detection, "vp"):
