@@ -310,6 +310,22 @@ def test_thesis_rule_no_gradient(device):
     assert not ops.thesis_edges(flat, device=device).any()
 
 
+@pytest.mark.parametrize("level", [0, 1, 10, 255, 256])
+def test_regression_thesis_rule_level_0_on_a_flat_gradient(device, rng, level):
+    """Regression (hostile s7 #5): with ``level=0`` the kernel marked no pixel of an all-zero
+    gradient and the twin every pixel (``0 >= 0``). A flat gradient has no edges on both;
+    a non-flat one at level 0 is every pixel on both."""
+    flat = np.zeros((4, 8), np.float32)
+    assert not ops.thesis_edges(flat, level=level, device=device).any()
+    assert not ref.thesis_edges(flat, level=level).any()
+    gy = rng.normal(0, 10, (9, 13)).astype(np.float32)
+    gy[0, 0] = 0.0
+    got = ops.thesis_edges(gy, level=level, device=device)
+    assert np.array_equal(got, ref.thesis_edges(gy, level=level))
+    if level == 0:
+        assert got.all()
+
+
 # ----------------------------------------------------------------------------- 1080p
 
 

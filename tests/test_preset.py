@@ -28,3 +28,17 @@ def test_the_shipped_presets_and_their_variants_are_valid():
     for p in PRESETS.values():
         assert dataclasses.replace(p, name=p.name + "-copy") != p
     assert Preset("off", median_ksize=0, gauss_ksize=1, gate_deg=None).gate_deg is None
+
+
+def test_regression_thesis_level_0_backends_agree_on_a_flat_frame():
+    """Regression (hostile s7 #5): a valid preset with ``thesis_level=0`` gave 62 lines and
+    a VP on the reference backend and nothing on Warp for a uniform grey frame."""
+    import numpy as np
+
+    import vpaccel
+
+    p = dataclasses.replace(PRESETS["thesis"], thesis_level=0)
+    flat = np.full((324, 576, 3), 128, np.uint8)
+    ref = vpaccel.detect(flat, preset=p, backend="reference")
+    warp = vpaccel.detect(flat, preset=p, backend="warp", device="cpu")
+    assert ref.vp is None and warp.vp is None and len(ref.lines) == len(warp.lines) == 0

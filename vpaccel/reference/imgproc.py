@@ -164,9 +164,13 @@ def scale_abs_u8(gradient: Any, *, device: Any = None) -> np.ndarray:
 
 
 def thesis_edges(gy: Any, *, level: int = 10, device: Any = None) -> np.ndarray:
-    """255 where the thesis's |gy|8u >= level."""
+    """255 where the thesis's |gy|8u >= level; none where ``gy`` is 0 everywhere (the kernel's
+    rule: a flat gradient has no edges, whatever the level, ``level=0`` included)."""
     _cpu(device)
-    return np.where(scale_abs_u8(gy) >= level, np.uint8(255), np.uint8(0))
+    g8 = scale_abs_u8(gy)
+    if not np.any(gy):  # (|gy|8u is 0 there; 0 >= 0 would mark every pixel at level 0)
+        return np.zeros(g8.shape, np.uint8)
+    return np.where(g8 >= level, np.uint8(255), np.uint8(0))
 
 
 def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) -> np.ndarray:
