@@ -173,10 +173,10 @@ def _chords(lines: np.ndarray, shape: tuple) -> tuple:
 
 def _check_coords(values: np.ndarray, what: str) -> None:
     """Refuse coordinates beyond :data:`COORD_LIMIT` (their squares and cross products would
-    overflow, and the state with them)."""
-    if values.size and not float(np.max(np.abs(values))) <= COORD_LIMIT:
+    overflow, and the state with them), and NaN."""
+    if values.size and not float(np.abs(values).max()) <= COORD_LIMIT:
         raise ValueError(f"`measurement` {what} must lie within +-{COORD_LIMIT:g} px; got "
-                         f"{float(np.max(np.abs(values))):g}")
+                         f"{float(np.abs(values).max()):g}")
 
 
 def _from_array(arr: np.ndarray, shape: tuple, points: Any = None) -> _Lines:
@@ -246,28 +246,33 @@ def _detection_parts(det: Any) -> tuple:
     vp = det.vp
     if vp is not None:
         try:
-            p = np.asarray(vp, dtype=np.float64)
+            vx, vy = (float(v) for v in vp)
         except (TypeError, ValueError):
-            p = None
-        if p is None or p.shape != (2,) or not np.isfinite(p).all():
+            vx = vy = math.nan
+        if not (abs(vx) <= COORD_LIMIT and abs(vy) <= COORD_LIMIT):  # (NaN fails too)
+            if math.isfinite(vx) and math.isfinite(vy):
+                _check_coords(np.array([vx, vy]), "VP")
             raise ValueError(f"`measurement` Detection's `vp` must be None or a finite (x, y); got {describe(vp)}")
-        _check_coords(p, "VP")
-        vp = (float(p[0]), float(p[1]))
+        vp = (vx, vy)
     seg = getattr(det, "segments", None)
     if seg is None:
         return vp, None
     if not all(hasattr(seg, k) for k in ("lines", "endpoints", "lengths")):
         raise TypeError(f"`measurement` Detection's `segments` must be None or a vpaccel Segments (lines, "
                         f"endpoints, lengths); got {describe(seg)}")
-    lines = real_array(seg.lines, "measurement", what="a Detection whose segments' `lines` are (N, 3)")
+    parts = (seg.lines, seg.endpoints, seg.lengths)
+    if not all(isinstance(a, np.ndarray) and a.dtype == np.float64 for a in parts):  # (the detector's are)
+        parts = tuple(real_array(a, "measurement", what=f"a Detection whose segments' `{k}` are an array")
+                      for a, k in zip(parts, ("lines", "endpoints", "lengths")))
+    lines, ends, lengths = parts
     n = len(lines) if lines.ndim else -1
-    ends = real_array(seg.endpoints, "measurement", what="a Detection whose segments' `endpoints` are (N, 4)")
-    lengths = real_array(seg.lengths, "measurement", what="a Detection whose segments' `lengths` are (N,)")
     if lines.shape != (n, 3) or ends.shape != (n, 4) or lengths.shape != (n,):
         raise ValueError(f"`measurement` Detection's segments must have lines (N, 3), endpoints (N, 4) and "
                          f"lengths (N,); got shapes {lines.shape}, {ends.shape} and {lengths.shape}")
+    if n and not (np.isfinite(lines).all() and np.isfinite(lengths).all()):
+        raise ValueError("`measurement` Detection's segments must hold finite values; got NaN or infinite values")
     _check_coords(ends, "segment end points")
-    return vp, (lines, ends, lengths)
+    return vp, parts
 
 
 # ----------------------------------------------------------------------------- the tracker
@@ -451,13 +456,13 @@ class VPTracker:
                     continue
                 if self.fx is None:
                     raise ValueError(f"`{name}` needs the tracker's `camera` (its focal length)")
-                with np.errstate(over="ignore", invalid="ignore"):
-                    if name == "yaw_rate":
-                        u = (self.x[0] - self.cx) / self.fx
-                        self.x = self._held(self.x + np.array([self.fx * (1.0 + u * u) * r * dt, 0.0]))
-                    else:
-                        v = (self.x[1] - self.cy) / self.fy
-                        self.x = self._held(self.x - np.array([0.0, self.fy * (1.0 + v * v) * r * dt]))
+                vx, vy = self.x.tolist()  # (Python floats overflow to inf quietly; _held holds it)
+                if name == "yaw_rate":
+                    u = (vx - self.cx) / self.fx
+                    self.x = self._held(np.array([vx + self.fx * (1.0 + u * u) * r * dt, vy]))
+                else:
+                    v = (vy - self.cy) / self.fy
+                    self.x = self._held(np.array([vx, vy - self.fy * (1.0 + v * v) * r * dt]))
             q = self.tuning["q"] * self.shape[1] ** 2 * dt
             P = self.P.copy()
             P[0, 0] += q
@@ -470,6 +475,8 @@ class VPTracker:
     def _held(self, x: np.ndarray) -> np.ndarray:
         """``x`` held within +-:data:`COORD_LIMIT` (a VP that far is as good as at infinity; an
         overflowing prediction stays where it was): the state stays finite whatever the rates."""
+        if -COORD_LIMIT <= x[0] <= COORD_LIMIT and -COORD_LIMIT <= x[1] <= COORD_LIMIT:
+            return x  # (the usual case, in a fraction of the clip's time)
         x = np.where(np.isnan(x), self.x, x)
         return np.clip(x, -COORD_LIMIT, COORD_LIMIT)
 
