@@ -203,10 +203,12 @@ class Detector:
         Warp's CPU backend runs each launch on one core and is far slower than OpenCV.
     camera : optional intrinsics in input pixels: a :class:`vpaccel.Camera`, a 3x3 K, or
         (f, cx, cy) / (fx, fy, cx, cy), checked by :func:`vpaccel.camera.camera_matrix`; the
-        VP search then knows the optical axis (the forward direction).
+        VP search then knows the optical axis (the forward direction). Presets whose VP rule
+        is the thesis's (``preset.vp == "thesis"``, the ``"thesis"`` preset: the median of
+        the lines' intersections) take no camera: it is checked and has no effect there.
     channel_order : {"bgr", "rgb"}
         Of colour frames (OpenCV gives BGR; scikit-image and PIL give RGB).
-    graph : bool, optional
+    graph : bool or None, optional
         Warp backend: capture the device part of a frame (image stages, compaction, Hough
         votes; for the default preset also the lines and fitted segments, up to the one
         read-back) once as a graph and replay it (default: on CUDA). ``profile=True`` and
@@ -247,7 +249,7 @@ class Detector:
     def __init__(self, shape, *, device: Any = None, preset: Any = "default", backend: str = "auto",
                  camera: Any = None, channel_order: str = "bgr", graph: bool | None = None, batch_size: int = 64):
         shape = _check_shape(shape)
-        self._graph_option = graph
+        self._graph_option = None if graph is None else check_flag(graph, "graph")  # (bool("no") is True)
         self.batch_size = check_int(batch_size, "batch_size", lo=1)
         if isinstance(preset, str):
             preset = PRESETS[check_choice(preset, "preset", tuple(PRESETS))]
@@ -451,7 +453,11 @@ class Detector:
     def detect(self, frame: Any, *, profile: bool = False) -> Detection:
         """Find the vanishing point in ``frame`` (this detector's shape; see the class notes)."""
         profile = check_flag(profile, "profile")
-        frame = self._prepare(frame)
+        return self._detect_prepared(self._prepare(frame), profile)
+
+    def _detect_prepared(self, frame: Any, profile: bool) -> Detection:
+        """:meth:`detect` of a frame that :meth:`_prepare` gave (preparing it again would
+        swap an RGB frame's channels back)."""
         with self._lock:  # the buffers serve one frame at a time
             st = self._run(frame, profile=profile)
             return self._detection(st)
@@ -488,7 +494,7 @@ class Detector:
         frames, whole = self._batch_frames(frames)
         profile = check_flag(profile, "profile")
         if profile or not (self.backend == "warp" and self.graph) or not frames:
-            return [self.detect(f, profile=profile) for f in frames]
+            return [self._detect_prepared(f, profile) for f in frames]  # (frames already prepared)
         n = len(frames)
         from ._warp_stages import batched
 
@@ -579,8 +585,10 @@ class Detector:
         frames = as_array(frames)
         whole = None
         if isinstance(frames, np.ndarray) or is_warp_array(frames):
-            if frames.ndim != len(self.shape) + 1:
-                raise ValueError(f"`frames` must be (B, {', '.join(map(str, self.shape))}); got shape "
+            dims = ", ".join(map(str, self.shape))
+            gray = len(self.shape) == 2  # (B, H, W, 1) too, as detect takes (H, W, 1)
+            if frames.ndim != len(self.shape) + 1 and not (gray and frames.ndim == 4 and frames.shape[3] == 1):
+                raise ValueError(f"`frames` must be (B, {dims}){f' or (B, {dims}, 1)' if gray else ''}; got shape "
                                  f"{tuple(frames.shape)}")
             whole = frames
             frames = [frames[i] for i in range(frames.shape[0])]
@@ -734,7 +742,8 @@ def detect(image: Any, *, device: Any = None, preset: Any = "default", camera: A
     device : None, "cpu", "cuda" or "cuda:N"
         None: a Warp array's own device, else CUDA when it works, else the CPU.
     preset : {"default", "thesis"} or a Preset
-    camera : optional intrinsics (a Camera, a 3x3 K, or (f, cx, cy) / (fx, fy, cx, cy))
+    camera : optional intrinsics (a Camera, a 3x3 K, or (f, cx, cy) / (fx, fy, cx, cy));
+        no effect with the thesis's VP rule (the ``"thesis"`` preset), see :class:`Detector`
     backend : {"auto", "warp", "reference"}; see :class:`Detector`
     channel_order : {"bgr", "rgb"}
 
