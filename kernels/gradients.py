@@ -55,7 +55,8 @@ def thesis_edges(
     level: int,
     dst: wp.array2d(dtype=wp.uint8),
 ):
-    """255 where uint8(|g| / max|g| * 255) >= level, else 0 (thesis ch. 3, Appendix B)."""
+    """255 where uint8(|g| / max|g| * 255) >= level, else 0 (thesis ch. 3, Appendix B); all 0
+    where max|g| is 0 (a flat gradient has no edges, at any level)."""
     y, x = wp.tid()
     m = wp.float64(amax[0])
     out = wp.uint8(0)

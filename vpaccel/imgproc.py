@@ -568,7 +568,8 @@ def _launch_thesis_edges(gy, amax, dst, level: int) -> None:
 
 
 def thesis_edges(gy: Any, *, level: int = 10, device: Any = None):
-    """The thesis's edge rule: 255 where ``scale_abs_u8(gy) >= level`` (10), else 0.
+    """The thesis's edge rule: 255 where ``scale_abs_u8(gy) >= level`` (10), else 0; no edges
+    where ``gy`` is 0 everywhere (at any level, 0 included).
 
     Parameters
     ----------
