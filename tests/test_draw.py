@@ -83,3 +83,15 @@ def test_no_vp():
     det = Detection(vp=None, lines=det.lines, votes=det.votes, inliers=np.zeros(3, bool), confidence=0.0)
     out = draw_detection(np.zeros((120, 240, 3), np.uint8), det)
     assert out.shape == (120, 240, 3)
+
+
+@pytest.mark.parametrize("segs, exc, what", [("junk", TypeError, "vpaccel Segments"),
+                                             (type("S", (), {"endpoints": np.zeros((2, 3))})(), ValueError, "endpoints")])
+def test_regression_bad_segments_are_named(segs, exc, what):
+    """Hostile review 2026-12-22: a hand-built Detection with ``segments="junk"`` raised
+    AttributeError from inside the drawing."""
+    import dataclasses
+
+    det = dataclasses.replace(_detection(), segments=segs)
+    with pytest.raises(exc, match=rf"detection\.segments.*{what}|{what}.*detection\.segments"):
+        draw_detection(np.zeros((120, 240, 3), np.uint8), det)

@@ -72,6 +72,12 @@ def _check_detection(detection: Any) -> None:
         raise ValueError(f"`detection.inliers` must be ({len(lines)},), one flag per line; got shape "
                          f"{np.shape(detection.inliers)}")
     check_number(detection.confidence, "detection.confidence", lo=0.0, hi=1.0)
+    segs = getattr(detection, "segments", None)
+    if segs is not None:
+        ends = getattr(segs, "endpoints", None)
+        if ends is None:
+            raise TypeError(f"`detection.segments` must be None or a vpaccel Segments (endpoints); got {describe(segs)}")
+        real_array(ends, "detection.segments.endpoints", shape=((None, 4),))
 
 
 def _as_bgr(image: np.ndarray) -> np.ndarray:
