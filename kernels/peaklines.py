@@ -2,8 +2,8 @@
 greedy duplicate removal, compaction (see :func:`vpaccel.hough.device_lines`).
 
 The host path (``vpaccel.core.hough``: ``_finish_peaks``, ``DualGeometry.lines``,
-``_canonical``, ``_merge_lines``) sorts, refines and merges a few hundred candidate peaks in
-numpy; these kernels compute the same lines, operation for operation in float64 (compiled
+``_canonical``, ``_merge_lines``) sorts, refines and merges a few hundred candidate peaks on
+the host; these kernels compute the same lines, operation for operation in float64 (compiled
 without FMA contraction), so that a frame needs no host round trip between the votes and
 the segments, and the lines equal the host's bit for bit.
 

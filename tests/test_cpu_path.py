@@ -280,7 +280,7 @@ def test_gate_lookup_equals_the_computed_intervals(rng, K, gate):
 
 def test_line_merge_equals_the_loop_across_the_wrap_and_wide_windows(rng):
     """Lines near 0 and pi (the same direction, opposite normals), chains of near-equal
-    lines, windows from 0.5 to 60 degrees: the sparse pairs and the rounds give the loop's
+    lines, windows from 0.5 to 60 degrees: the compiled merge gives the plain loop's
     answer."""
     from vpaccel.core.hough import _canonical, _merge_lines
 

@@ -448,84 +448,24 @@ def _merge_lines(abc: np.ndarray, votes: np.ndarray, shape: tuple[int, int], mer
                  merge_px: float, max_lines: int | None) -> tuple[np.ndarray, np.ndarray]:
     """Greedy duplicate removal, strongest first: drop a line whose angle is within
     ``merge_deg`` of a kept one and whose distance from the image centre differs by less
-    than ``merge_px``.
+    than ``merge_px``; at most ``max_lines`` kept.
 
-    The duplicate pairs come from the lines sorted by angle (only pairs within the angle
-    window are tested, exactly as the loop tests them), and the greedy pass is decided in
-    rounds, as the device does it (``kernels/peaklines.py``): a line is dropped when a kept
-    earlier line duplicates it, kept when every earlier duplicate is dropped; decisions
-    depend only on earlier, decided lines, so the rounds give the loop's answer (the loop
-    form is in tests/test_cpu_path.py). Cost: the close pairs, not ``n^2`` (a cluttered
-    photo has ~1000 candidate lines)."""
+    A compiled loop over the kept lines (:func:`._merge_loops.merge_keep`; a cluttered photo
+    has ~600-1000 candidates, of which the first ~150 decide the 128 kept). The device
+    decides the same pass in rounds over the close pairs (``kernels/peaklines.py``); both
+    give the plain loop's answer (tests/test_cpu_path.py)."""
     n = abc.shape[0]
     if n == 0:
         return abc, votes
+    from . import _merge_loops
+
     order = np.argsort(-votes, kind="stable")
     abc, votes = abc[order], votes[order]
     cx, cy = (shape[1] - 1) / 2.0, (shape[0] - 1) / 2.0
     rc = abc[:, 0] * cx + abc[:, 1] * cy + abc[:, 2]
-    # a line's fate depends on the stronger lines only: a prefix that keeps max_lines
-    # decides the answer (a cluttered photo: ~600 peaks, 128 lines kept from the first ~150)
-    m = n if max_lines is None else min(n, 2 * max_lines)
-    while True:
-        kk = np.flatnonzero(_merge_keep(abc[:m], rc[:m], merge_deg, merge_px))
-        if max_lines is None or kk.size >= max_lines or m == n:
-            break
-        m = min(n, 2 * m)
-    if max_lines is not None:
-        kk = kk[:max_lines]
+    kk = _merge_loops.merge_keep(np.ascontiguousarray(abc, np.float64), rc, math.cos(math.radians(merge_deg)),
+                                 float(merge_px), n if max_lines is None else int(max_lines))
     return abc[kk], votes[kk]
-
-
-def _merge_keep(abc: np.ndarray, rc: np.ndarray, merge_deg: float, merge_px: float) -> np.ndarray:
-    """Which of the lines ``abc`` (strongest first; ``rc`` their values at the image
-    centre) the greedy pass of :func:`_merge_lines` keeps."""
-    cos_tol = math.cos(math.radians(merge_deg))
-    j, i = _angle_pairs(abc, merge_deg)  # j < i
-    dot = abc[i, 0] * abc[j, 0] + abc[i, 1] * abc[j, 1]  # (the loop's a_i a_j + b_i b_j)
-    sign = np.where(dot < 0, -1.0, 1.0)
-    dup = (np.abs(dot) >= cos_tol) & (np.abs(rc[j] - sign * rc[i]) < merge_px)
-    return _greedy_keep(abc.shape[0], j[dup], i[dup])
-
-
-def _angle_pairs(abc: np.ndarray, merge_deg: float) -> tuple[np.ndarray, np.ndarray]:
-    """Index pairs ``(j, i)``, ``j < i``, of canonical lines whose directions may lie within
-    ``merge_deg`` (mod pi): a superset of the duplicate test's angle condition (the window
-    is a hair wider), found on the lines sorted by angle, with the ends near 0 and pi
-    joined. Wide windows take every pair."""
-    n = abc.shape[0]
-    if merge_deg >= 30.0:
-        j, i = np.triu_indices(n, k=1)
-        return j, i
-    w = math.radians(merge_deg) + 1e-9
-    t = np.arctan2(abc[:, 1], abc[:, 0])  # canonical lines: t in [0, pi)
-    lo, hi = np.flatnonzero(t < w), np.flatnonzero(t > math.pi - w)
-    src = np.concatenate([np.arange(n), lo, hi])
-    ext = np.concatenate([t, t[lo] + math.pi, t[hi] - math.pi])
-    srt = np.argsort(ext, kind="stable")
-    es = ext[srt]
-    a = np.searchsorted(es, t - w, side="left")
-    cnt = np.searchsorted(es, t + w, side="right") - a
-    i = np.repeat(np.arange(n), cnt)
-    j = src[srt[np.arange(int(cnt.sum())) + np.repeat(a - (np.cumsum(cnt) - cnt), cnt)]]
-    keep = j < i
-    return j[keep], i[keep]
-
-
-def _greedy_keep(n: int, j: np.ndarray, i: np.ndarray) -> np.ndarray:
-    """Which of ``n`` lines the greedy pass keeps, given the pairs ``(j, i)``, ``j < i``,
-    where line i duplicates the earlier line j: decided in rounds (each round decides at
-    least the first undecided line, whose earlier lines are all decided)."""
-    state = np.zeros(n, np.int8)  # 0 undecided, 1 kept, 2 dropped
-    while True:
-        und = state == 0
-        if not und.any():
-            return state == 1
-        sj = state[j]
-        kept_dup = np.bincount(i[sj == 1], minlength=n) > 0
-        open_dup = np.bincount(i[sj != 2], minlength=n) > 0
-        state[und & kept_dup] = 2
-        state[und & ~open_dup] = 1
 
 
 def lines_from_peaks(peaks: Any, geometry: Any, *, scale: Any = 1.0, max_lines: int | None = None,
