@@ -14,6 +14,11 @@ if [ ! -d /tmp/site/warp ]; then
   fi
 fi
 [ -d /tmp/site/warp ] || { echo 'warp is missing: bring the parts over again'; exit 3; }
+# numba and llvmlite (the CPU path's compiled loops; bench/stage_numba.sh), where carried
+if [ ! -d /tmp/site/numba ] && ls /tmp/w/numba-*.whl /tmp/w/llvmlite-*.whl >/dev/null 2>&1; then
+  python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site /tmp/w/numba-*.whl \
+    /tmp/w/llvmlite-*.whl || echo 'numba could not be installed: the CPU path will fail'
+fi
 rm -rf /tmp/vp && python3 -m pip install -q --no-deps --no-build-isolation --target /tmp/vp . >"$out/install.log" 2>&1 || { cat "$out/install.log"; exit 4; }
 export PYTHONPATH=/tmp/vp:/tmp/site PYTHONUNBUFFERED=1 VPACCEL_KERNEL_CACHE=/tmp/warpcache
 repo=$(pwd)
