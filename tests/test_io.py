@@ -270,3 +270,39 @@ def test_regression_out_that_is_a_hard_link_to_an_input(tmp_path):
     with pytest.raises(ValueError, match="exists.*--force"):
         check_out(good, sources=[])
     assert check_out(good, force=True, sources=[]) == good
+
+
+def test_regression_names_that_are_not_utf8_are_refused_not_a_crash(tmp_path):
+    """Regression (hostile retest s7, N1): OpenCV crashes the process (SIGSEGV) when
+    ``VideoCapture``/``VideoWriter``/``imwrite`` get a name that is not UTF-8 (Python's
+    surrogate-escaped bytes). Run in a child process: the old code dies there, not here."""
+    import os
+    import subprocess
+    import sys
+    import textwrap
+
+    folder = os.fsencode(str(tmp_path))
+    _video(os.fsdecode(folder + b"/a.avi"), 3)
+    os.rename(folder + b"/a.avi", folder + b"/vid\xfe.avi")
+    cv2.imwrite(str(tmp_path / "b.png"), _img())
+    code = textwrap.dedent(f"""
+        import os
+        from vpaccel.io import check_out, frame_count, iter_frames, expand_sources
+        folder = {str(tmp_path)!r}
+        got = [(f.name, f.ok, f.damaged) for f in iter_frames([folder])]
+        print(repr(got))
+        print(frame_count(expand_sources([os.fsdecode(os.fsencode(folder) + b"/vid\\xfe.avi")])[0]))
+        try:
+            check_out(os.fsdecode(os.fsencode(folder) + b"/out\\xff.png"))
+        except ValueError as e:
+            print("refused:", e)
+    """)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
+    frames_line, count_line, refused = r.stdout.strip().splitlines()
+    got = eval(frames_line)  # noqa: S307 (our own repr of (str, bool, str|None) tuples)
+    assert ("b.png", True, None) in [(n, ok, err) for n, ok, err in got]
+    bad = [g for g in got if not g[1]]
+    assert len(bad) == 1 and "not UTF-8" in bad[0][2]
+    assert count_line == "None"
+    assert refused.startswith("refused: `--out`") and "not a UTF-8 name" in refused

@@ -473,6 +473,8 @@ def _open_capture(src: Source, tap: _StderrTap, timeout_s: float):
     # passed as clean (2026-12-22: 4-10 of ~30 changed frames, varying from run to run)
     params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms, cv2.CAP_PROP_N_THREADS, 1]
     api = cv2.CAP_FFMPEG if src.kind == "stream" else cv2.CAP_ANY
+    if isinstance(src.target, str) and not opencv_name(src.target):
+        return None, "cannot be opened (its name is not UTF-8, which OpenCV cannot open; rename it)"
     try:
         cap, said = tap.call(cv2.VideoCapture, src.target, api, params, interruptible=src.live)
     except cv2.error as exc:
@@ -709,7 +711,7 @@ class FrameWriter:
         import cv2
 
         path.parent.mkdir(parents=True, exist_ok=True)
-        if not cv2.imwrite(str(path), image):
+        if not opencv_name(path) or not cv2.imwrite(str(path), image):
             raise OSError(f"could not write the image {str(path)!r}")
         self._written.append(path)
 
@@ -718,6 +720,8 @@ class FrameWriter:
 
         path.parent.mkdir(parents=True, exist_ok=True)
         code = FOURCC[path.suffix.lower()]
+        if not opencv_name(path):
+            raise OSError(f"could not open {ascii(str(path))} for writing: not a UTF-8 name")
         tap = _StderrTap()  # FFmpeg's chatter about tags it remaps is not the user's business
         try:
             vw, _ = tap.call(cv2.VideoWriter, str(path), cv2.VideoWriter_fourcc(*code), float(fps), (w, h))
@@ -766,6 +770,10 @@ def check_out(out: str | os.PathLike, files: Sequence[Path] | None = None, *, fo
         raise ValueError(f"`{option}` must not be empty; got ''")
     path = Path(os.fspath(out))
     files = [path] if files is None else list(files)
+    bad = [p for p in files if not opencv_name(p)]
+    if bad:
+        raise ValueError(f"`{option}`: {ascii(str(bad[0]))} is not a UTF-8 name, which OpenCV cannot write; "
+                         f"choose another name")
     inputs = {_inode(str(s.target)) for s in sources or [] if not s.live} - {None}
     mine = [p for p in files if _inode(p) in inputs]
     if mine:
@@ -793,6 +801,17 @@ def _check_writable(folder: Path, option: str) -> None:
         tempfile.TemporaryFile(dir=base).close()
     except OSError as exc:
         raise ValueError(f"`{option}`: cannot write in {str(base)!r} ({exc.strerror or exc})") from None
+
+
+def opencv_name(path: str | os.PathLike) -> bool:
+    """Whether OpenCV can be given ``path`` by name: its C++ side takes UTF-8, and a name
+    that is not (undecodable bytes, kept by Python as lone surrogates) crashes the process
+    inside ``cv2.VideoCapture``/``VideoWriter``/``imwrite``."""
+    try:
+        os.fspath(path).encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
 
 
 def _inode(path: str | os.PathLike) -> tuple[int, int] | None:
@@ -834,6 +853,8 @@ def frame_count(source: Source) -> int | None:
     if source.kind == "image":
         return 1
     if source.live:
+        return None
+    if not opencv_name(str(source.target)):
         return None
     import cv2
 
