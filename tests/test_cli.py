@@ -577,3 +577,19 @@ def test_regression_newline_in_a_file_name_stays_one_line(tmp_path):
     assert r.returncode == 0, r.stderr
     (line, summary) = r.stdout.splitlines()
     assert "new\\nline.png" in line and " vp " in line and summary.startswith("1 frame")
+
+
+def test_regression_bench_out_refuses_an_existing_file_without_force(tmp_path):
+    """Regression (hostile retest s7, N2): ``bench --out FILE`` overwrote any existing file
+    (a video became a JSON file), and bench had no --force."""
+    keep = tmp_path / "keep.avi"
+    keep.write_bytes(b"not json: a video")
+    r = run("bench", "--out", keep, "--sizes", "64x36", "--backends", "opencv-1t", "--presets", "default",
+            "--stages", "detect", "--time", "0.01", cwd=tmp_path)
+    assert r.returncode == 2 and "[  1/" not in r.stderr
+    assert_one_line_error(r, "--out", "exists", "--force")
+    assert keep.read_bytes() == b"not json: a video"
+    r = run("bench", "--out", keep, "--force", "--sizes", "256x144", "--backends", "opencv-1t", "--presets", "default",
+            "--stages", "image_gradients", "--time", "0.01", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-800:]
+    assert json.loads(keep.read_text())

@@ -208,6 +208,7 @@ def _bench_args(b: argparse.ArgumentParser) -> None:
                    help="seconds of timed rounds per case (default: 0.15; 0.3 with --full)")
     b.add_argument("--link-ms", type=positive_float, default=50.0, help="radio link time for eq. 5.1's safe speed")
     b.add_argument("--out", default=None, help="also write the records and machine facts to this JSON file")
+    b.add_argument("--force", action="store_true", help="overwrite an existing --out file")
 
 
 #: name -> (help, add_arguments, run, common options it takes). Each ``run`` imports what it
@@ -878,8 +879,8 @@ def _bench(args) -> int:
     from .stages import PRESETS as PRESETS_
 
     out = out_option(args)
-    if out is not None:  # rewritten, as before, but a folder that cannot be written is refused before the run
-        check_out(out, force=True)
+    if out is not None:  # before the run: an existing file (without --force), a folder that cannot be written
+        check_out(out, force=bool(getattr(args, "force", False)))
     cases = _bench_cases(args, B, PRESETS_)
     budget = args.time if args.time is not None else (0.3 if args.full else 0.15)
 
