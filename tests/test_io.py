@@ -306,3 +306,25 @@ def test_regression_names_that_are_not_utf8_are_refused_not_a_crash(tmp_path):
     assert len(bad) == 1 and "not UTF-8" in bad[0][2]
     assert count_line == "None"
     assert refused.startswith("refused: `--out`") and "not a UTF-8 name" in refused
+
+
+def test_regression_folder_writer_refuses_existing_files_of_unplanned_sources(tmp_path):
+    """Regression (hostile retest s7, N3): in folder mode a frame of a source not planned
+    for (``vpaccel demo --out FOLDER``) overwrote an existing file (or a symlink's target)
+    without ``force``."""
+    (tmp_path / "sweep_0.png").write_bytes(b"keep")
+    (tmp_path / "target.txt").write_bytes(b"keep too")
+    (tmp_path / "sweep_1.png").symlink_to(tmp_path / "target.txt")
+    w = FrameWriter.plan(tmp_path)
+    for name in ("sweep_0", "sweep_1"):
+        with pytest.raises(ValueError, match=r"`--out`.*exists.*--force"):
+            w.write("render", _img(), name=name)
+    w.write("render", _img(), name="sweep_2")  # a free name is written
+    assert (tmp_path / "sweep_0.png").read_bytes() == b"keep"
+    assert (tmp_path / "target.txt").read_bytes() == b"keep too"
+    w.close()
+    forced = FrameWriter.plan(tmp_path, force=True)
+    forced.write("render", _img(), name="sweep_0")
+    forced.close()
+    assert cv2.imread(str(tmp_path / "sweep_0.png")) is not None
+    assert (tmp_path / "sweep_2.png").exists()

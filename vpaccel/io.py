@@ -603,8 +603,8 @@ class FrameWriter:
     Existing files are an error unless ``force``; missing parent folders are created.
     """
 
-    def __init__(self, mode: str, out: Path, targets: dict, fps: float):
-        self.mode, self.out, self.targets, self.fps = mode, out, targets, fps
+    def __init__(self, mode: str, out: Path, targets: dict, fps: float, force: bool = False):
+        self.mode, self.out, self.targets, self.fps, self.force = mode, out, targets, fps, force
         self._videos: dict = {}
         self._sizes: dict = {}
         self._written: list = []
@@ -640,7 +640,7 @@ class FrameWriter:
                 raise ValueError(f"`--out` {str(path)!r} is a file, not a folder")
             mode, targets = "folder", _folder_targets(path, sources or [])
         check_out(path, [path] if mode != "folder" else list(targets.values()), force=force, sources=sources)
-        return cls(mode, path, targets, fps)
+        return cls(mode, path, targets, fps, force)
 
     def write(self, source: str, image: np.ndarray, *, name: str, fps: float | None = None) -> None:
         """Add one annotated frame of ``source`` (its target string) named ``name``.
@@ -675,7 +675,11 @@ class FrameWriter:
                 self._imwrite(self.out, image)
             return
         if self.mode == "folder" and (source not in self.targets or self.targets[source].suffix == ".png"):
-            target = self.targets.get(source) or self._unique(self.out / (_safe_name(name) + ".png"))
+            target = self.targets.get(source)
+            if target is None:  # a source not planned for: its name is checked now
+                target = self._unique(self.out / (_safe_name(name) + ".png"))
+                if not self.force and os.path.lexists(target):
+                    raise ValueError(f"`--out`: {str(target)!r} exists; pass --force to overwrite")
             self._imwrite(target, image)
             return
         key = "all" if self.mode == "video" else source
