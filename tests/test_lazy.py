@@ -122,3 +122,27 @@ def test_cuda_driver_probe_agrees_with_warp():
     assert isinstance(n, int) and n >= 0
     if n == 0:
         assert vpaccel.cuda_devices() == []
+
+
+def test_regression_warp_initialised_first_keeps_its_kernel_cache(tmp_path):
+    """Regression (hostile review s7 #9): with Warp initialised by the caller first, vpaccel
+    set ``wp.config.kernel_cache_dir`` again afterwards, so that later kernels went to the
+    root of ``$VPACCEL_KERNEL_CACHE`` (and every later process warned about artifacts of
+    another Warp version)."""
+    own = os.environ.get("VPACCEL_KERNEL_CACHE")  # the suite's warm cache (or Warp's default)
+    other = tmp_path / "other-cache"
+    r = _run(f"""
+        import warp as wp
+        own = {own!r}
+        if own:
+            wp.config.kernel_cache_dir = own
+        wp.config.quiet = True
+        wp.init()
+        before = wp.config.kernel_cache_dir
+        import numpy as np, vpaccel
+        vpaccel.detect(np.zeros((36, 64, 3), np.uint8), backend="warp", device="cpu")
+        print(before == wp.config.kernel_cache_dir)
+    """, VPACCEL_KERNEL_CACHE=str(other))
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.split()[-1] == "True"
+    assert not other.exists() or not any(other.iterdir())

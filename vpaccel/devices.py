@@ -98,8 +98,20 @@ def _kernel_cache_dir(wp) -> str | None:
     return fallback
 
 
+def _warp_running(wp) -> bool:
+    """Whether Warp was initialised already (by the caller, before vpaccel): its kernel
+    cache is then fixed, and changing ``wp.config.kernel_cache_dir`` afterwards would only
+    send later kernels to the wrong folder."""
+    try:
+        from warp._src import context  # type: ignore[attr-defined]
+    except ImportError:  # pragma: no cover - other Warp versions
+        context = getattr(wp, "context", None)
+    return getattr(context, "runtime", None) is not None
+
+
 def init():
-    """Import and initialise Warp once, quietly; return the ``warp`` module."""
+    """Import and initialise Warp once, quietly; return the ``warp`` module. Where the
+    caller initialised Warp first, its settings (kernel cache, log level) are kept."""
     global _initialised
     if _initialised:
         return sys.modules["warp"]
@@ -107,11 +119,12 @@ def init():
         import warp as wp
 
         if not _initialised:
-            wp.config.log_level = wp.LOG_WARNING
-            wp.config.quiet = True  # older Warp releases read this instead of log_level
-            cache = _kernel_cache_dir(wp)
-            if cache:
-                wp.config.kernel_cache_dir = cache
+            if not _warp_running(wp):  # (the caller's own wp.init() keeps its cache and its log level)
+                wp.config.log_level = wp.LOG_WARNING
+                wp.config.quiet = True  # older Warp releases read this instead of log_level
+                cache = _kernel_cache_dir(wp)
+                if cache:
+                    wp.config.kernel_cache_dir = cache
             wp.init()
             _initialised = True
     return wp
