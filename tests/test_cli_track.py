@@ -199,3 +199,29 @@ def test_regression_exit_codes_and_options_named(frames, tmp_path, capsys):
     assert cli_track.run(_parser().parse_args([str(nl)])) == 0
     (line,) = capsys.readouterr().out.splitlines()
     assert "new\\nline.png" in line and "tracked" in line
+
+
+def test_regression_no_heading_before_anything_was_measured(frames, tmp_path, capsys):
+    """Regression (hostile retest s7, N4): on frames with no VP the tracker's prior guess
+    (the image centre, sigma ~144 px) was reported as a tracked VP with heading -0.00 deg:
+    "straight ahead" for a controller reading --json."""
+    import cv2
+
+    folder, truths = frames
+    mixed = tmp_path / "mixed"
+    mixed.mkdir()
+    for i in range(3):  # flat frames first, then the corridor
+        cv2.imwrite(str(mixed / f"a{i}.png"), np.full((180, 320, 3), 128, np.uint8))
+    src = sorted(folder.glob("*.png"))[0]
+    (mixed / "b0.png").write_bytes(src.read_bytes())
+    args = _parser().parse_args([str(mixed), "--json", "--width", "1.5", "--fps", "2"])
+    assert cli_track.run(args) == 0
+    recs = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    for r in recs[:3]:
+        assert r["measured_vp"] is None and r["tracked_vp"] is None
+        assert r["heading_deg"] is None and r["pitch_deg"] is None and r["offset_m"] is None
+    assert recs[3]["tracked_vp"] is not None and recs[3]["heading_deg"] is not None
+    args = _parser().parse_args([str(mixed), "--width", "1.5", "--fps", "2"])
+    assert cli_track.run(args) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert "tracked       none" in lines[0] and "heading    -- deg" in lines[0]

@@ -87,11 +87,11 @@ def _rnd(v, nd=3):
     return None if v is None else round(float(v), nd)
 
 
-def _record(name, det, upd, pose, ms) -> dict:
+def _record(name, det, upd, pose, ms, tracked: bool = True) -> dict:
     rec = {
         "frame": name,
         "measured_vp": None if det.vp is None else [_rnd(v) for v in det.vp],
-        "tracked_vp": [_rnd(v) for v in upd.vp],
+        "tracked_vp": [_rnd(v) for v in upd.vp] if tracked else None,  # (None: nothing measured yet)
         "lines": int(len(det.lines)), "used": upd.used, "rejected": upd.rejected,
         "heading_deg": None, "pitch_deg": None, "offset_ratio": None, "offset_m": None, "height_m": None,
         "ms": round(ms, 2),
@@ -112,7 +112,8 @@ def _text(rec: dict) -> str:
     m = rec["measured_vp"]
     ms = "      none      " if m is None else f"({m[0]:7.1f},{m[1]:7.1f})"
     t = rec["tracked_vp"]
-    return (f"{printable(rec['frame']):>16s}  measured {ms}  tracked ({t[0]:7.1f},{t[1]:7.1f})  "
+    ts = "      none      " if t is None else f"({t[0]:7.1f},{t[1]:7.1f})"
+    return (f"{printable(rec['frame']):>16s}  measured {ms}  tracked {ts}  "
             f"heading {f(rec['heading_deg'], '6.2f')} deg  offset {f(rec['offset_ratio'], '6.3f')} W"
             f" {f(rec['offset_m'], '6.3f')} m  height {f(rec['height_m'], '5.2f')} m  {rec['ms']:6.1f} ms")
 
@@ -248,9 +249,11 @@ class _Run:
         stop.armed = True  # detections flow: a Ctrl-C now ends the run after this frame's outputs
         upd = self.tracker.step(det)
         cam = self.K if self.dist is None else (self.K, self.dist)
-        self.pose = _pose(det, cam, a.width, upd, self.pose, a.fps)
+        # no pose from a tracker that has measured nothing yet (its VP is the prior guess)
+        tracked = self.tracker.initialized
+        self.pose = _pose(det, cam, a.width, upd, self.pose, a.fps) if tracked else None
         ms = (time.perf_counter() - t0) * 1e3
-        rec = _record(name, det, upd, self.pose, ms)
+        rec = _record(name, det, upd, self.pose, ms, tracked)
         if self.as_json:
             print(json_text(rec), flush=True)
         elif not self.quiet:
