@@ -328,3 +328,17 @@ def test_regression_folder_writer_refuses_existing_files_of_unplanned_sources(tm
     forced.close()
     assert cv2.imread(str(tmp_path / "sweep_0.png")) is not None
     assert (tmp_path / "sweep_2.png").exists()
+
+
+def test_regression_an_output_that_cannot_be_opened_names_out(tmp_path):
+    """Regression (hostile retest s7, N6): a 1x1 first frame into an .mp4 failed with a
+    message that did not name ``--out`` (nor the size that OpenCV refused)."""
+    w = FrameWriter.plan(tmp_path / "v.mp4", sources=None)
+    try:
+        w.write("x", np.zeros((1, 1, 3), np.uint8), name="x:0")
+    except OSError as e:
+        assert str(e).startswith("`--out`") and "1x1" in str(e) and "v.mp4" in str(e)
+    else:
+        pytest.skip("this OpenCV/FFmpeg build writes 1x1 MPEG-4 frames: no failure to name")
+    finally:
+        w.close()

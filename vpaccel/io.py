@@ -716,7 +716,7 @@ class FrameWriter:
 
         path.parent.mkdir(parents=True, exist_ok=True)
         if not opencv_name(path) or not cv2.imwrite(str(path), image):
-            raise OSError(f"could not write the image {str(path)!r}")
+            raise OSError(f"`--out`: could not write the image {str(path)!r}")
         self._written.append(path)
 
     def _open_video(self, path: Path, w: int, h: int, fps: float):
@@ -725,14 +725,15 @@ class FrameWriter:
         path.parent.mkdir(parents=True, exist_ok=True)
         code = FOURCC[path.suffix.lower()]
         if not opencv_name(path):
-            raise OSError(f"could not open {ascii(str(path))} for writing: not a UTF-8 name")
+            raise OSError(f"`--out`: could not open {ascii(str(path))} for writing: not a UTF-8 name")
         tap = _StderrTap()  # FFmpeg's chatter about tags it remaps is not the user's business
         try:
             vw, _ = tap.call(cv2.VideoWriter, str(path), cv2.VideoWriter_fourcc(*code), float(fps), (w, h))
         finally:
             tap.close()
         if not vw.isOpened():
-            raise OSError(f"could not open {str(path)!r} for writing with codec {code}")
+            raise OSError(f"`--out`: could not open {str(path)!r} for writing with codec {code} at {w}x{h} "
+                          f"(the first frame's size)")
         self._written.append(path)
         return vw
 
