@@ -205,24 +205,3 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
     out = np.zeros((h, w), np.uint8)
     _imgproc_loops.nms(gx, gy, mag, np.float32(threshold), out)  # the kernel's float32 threshold
     return out
-    a, b = gx.ravel().take(idx), gy.ravel().take(idx)
-    ax, ay = np.abs(a), np.abs(b)
-    horiz = ay <= ax * np.float32(0.41421356237309503)
-    vert = ~horiz & (ay >= ax * np.float32(2.414213562373095))
-    diag_up = ~horiz & ~vert & ((a > 0) != (b > 0))
-    # neighbours outside the image are the kernel's clamped ones: those of a border of one
-    # replicated pixel (each axis clamped on its own), so no pixel needs a special case
-    pad = cv2.copyMakeBorder(sq, 1, 1, 1, 1, cv2.BORDER_REPLICATE)
-    wp = w + 2
-    # flat step to the neighbour ahead: (dy, dx) = (0, 1), (1, 0), (-1, 1) or (1, 1)
-    step = np.array([wp + 1, 1, wp, 0, 1 - wp], np.intp).take(horiz + 2 * vert + 4 * diag_up)
-    at = idx + (idx // w) * 2 + (wp + 1)  # the pixel in the padded layout
-    pf = pad.ravel()
-    back = pf.take(at - step)
-    ahead = pf.take(at + step)
-    # magnitudes where compared (ties are ties of the rounded square roots)
-    mv = np.sqrt(sqf.take(idx))
-    back = np.sqrt(back, out=back)
-    ahead = np.sqrt(ahead, out=ahead)
-    out.ravel()[idx[(mv > back) & (mv >= ahead)]] = 255
-    return out
