@@ -142,6 +142,29 @@ def test_undistort_inverts_distort_and_matches_opencv(rng, k1, k2):
     np.testing.assert_allclose(cam.undistort(obs), cv, atol=1e-5)
 
 
+def test_regression_undistort_beyond_the_fold_is_nan(rng):
+    """A strong barrel lens (k1 = -0.5) folds back at r = 1/sqrt(1.5): observed radii over
+    the fold's have no ideal point. They came back as finite points that distort to
+    somewhere else (602 px off; hostile retest N7); now NaN, and the rest still invert."""
+    cam = Camera(576, 324, 300, 300, 288, 162, k1=-0.5)
+    assert cam.fold_radius() == pytest.approx(1.0 / np.sqrt(1.5), rel=1e-12)
+    r_max = cam.fold_radius() * (1 - 0.5 * cam.fold_radius() ** 2)  # the largest observed radius
+    obs = rng.uniform([0, 0], [575, 323], size=(400, 2))
+    rd = np.hypot((obs[:, 0] - cam.cx) / cam.fx, (obs[:, 1] - cam.cy) / cam.fy)
+    out = cam.undistort(obs)
+    beyond = rd > r_max
+    assert beyond.any() and (~beyond).any()
+    assert np.isnan(out[beyond]).all() and np.isfinite(out[~beyond]).all()
+    np.testing.assert_allclose(cam.distort(out[~beyond]), obs[~beyond], atol=1e-7)
+    # the ideal points found lie inside the fold (the lens's own branch)
+    ri = np.hypot((out[~beyond, 0] - cam.cx) / cam.fx, (out[~beyond, 1] - cam.cy) / cam.fy)
+    assert (ri <= cam.fold_radius() + 1e-12).all()
+    # no fold: a pincushion lens, and a barrel whose k2 keeps r_d monotonic
+    assert Camera.ardrone2(576, 324, k1=0.15, k2=0.01).fold_radius() == np.inf
+    assert Camera.ardrone2(576, 324, k1=-0.1, k2=0.01).fold_radius() == np.inf
+    assert Camera.ardrone2(576, 324, k1=-0.1).fold_radius() == pytest.approx(np.sqrt(10 / 3))
+
+
 def test_pixel_rays_project_back(rng):
     cam = Camera.ardrone2(320, 180, k1=-0.1)
     pose = random_pose(rng)

@@ -223,13 +223,19 @@ def _huge_png(path, side=100000):
     return path
 
 
-def test_regression_huge_header_is_damaged_not_a_cv2_error(tmp_path):
+def test_regression_huge_header_is_damaged_not_a_cv2_error(tmp_path, monkeypatch):
     """Regression (hostile s7 #3): cv2.error escaped read_image and iter_frames."""
+    import vpaccel.io as vio
+
     huge = _huge_png(tmp_path / "b.png")
     cv2.imwrite(str(tmp_path / "a.png"), _img())
     cv2.imwrite(str(tmp_path / "c.png"), _img(1))
-    img, why = read_image(huge)
-    assert img is None and "not decodable" in why and "CV_IO_MAX_IMAGE_PIXELS" in why and "\n" not in why
+    img, why = read_image(huge)  # refused by its header (vpaccel.io.MAX_IMAGE_PIXELS)
+    assert img is None and "100000x100000" in why and "\n" not in why
+    with monkeypatch.context() as m:  # past that: OpenCV's own refusal, as a damaged file
+        m.setattr(vio, "MAX_IMAGE_PIXELS", 10 ** 12)
+        img, why = read_image(huge)
+        assert img is None and "not decodable" in why and "CV_IO_MAX_IMAGE_PIXELS" in why and "\n" not in why
     got = [(f.name, f.ok) for f in iter_frames([str(tmp_path)])]
     assert got == [("a.png", True), ("b.png", False), ("c.png", True)]  # the run goes on
 
@@ -342,3 +348,83 @@ def test_regression_an_output_that_cannot_be_opened_names_out(tmp_path):
         pytest.skip("this OpenCV/FFmpeg build writes 1x1 MPEG-4 frames: no failure to name")
     finally:
         w.close()
+
+
+def _jpeg_claiming(path, w, h):
+    """A small real JPEG whose frame header (SOF0) is rewritten to claim ``w`` x ``h``."""
+    data = bytearray(cv2.imencode(".jpg", _img(3, 36, 64))[1].tobytes())
+    i = data.find(b"\xff\xc0")
+    data[i + 5:i + 7], data[i + 7:i + 9] = h.to_bytes(2, "big"), w.to_bytes(2, "big")
+    Path(path).write_bytes(bytes(data))
+    return path
+
+
+def test_declared_size_reads_png_and_jpeg_headers(tmp_path):
+    from vpaccel.io import declared_size
+
+    for shape in ((36, 64), (7, 9, 3), (1, 1000)):
+        img = np.zeros(shape, np.uint8)
+        for ext in (".png", ".jpg"):
+            assert declared_size(cv2.imencode(ext, img)[1]) == (shape[1], shape[0]), (shape, ext)
+    # an EXIF block (its own SOI/SOF-like bytes inside) before the frame header is skipped
+    jpg = cv2.imencode(".jpg", np.zeros((20, 30), np.uint8))[1].tobytes()
+    app1 = b"\xff\xe1" + (2 + 12).to_bytes(2, "big") + b"Exif\x00\x00\xff\xc0\x00\x11\x08\x00"
+    assert declared_size(jpg[:2] + app1 + jpg[2:]) == (30, 20)
+    assert declared_size(cv2.imencode(".bmp", np.zeros((5, 5), np.uint8))[1]) is None
+    assert declared_size(b"\xff\xd8\xff\xda") is None and declared_size(b"") is None
+
+
+def test_regression_huge_jpeg_header_is_refused_before_decoding(tmp_path, monkeypatch):
+    """Regression (hostile retest s7, N8): a 29 kB JPEG claiming 30000x30000 (under
+    OpenCV's own pixel limit) was decoded in full, 5 GB and 8 s, before it was called
+    damaged. Its header is now read first; cv2.imdecode is never called for it."""
+    import vpaccel.io as vio
+
+    huge = _jpeg_claiming(tmp_path / "huge.jpg", 30000, 30000)
+    calls = []
+    real = cv2.imdecode
+    monkeypatch.setattr(cv2, "imdecode", lambda *a: calls.append(1) or real(*a))
+    img, why = read_image(huge)
+    assert img is None and "30000x30000" in why and "MAX_IMAGE_PIXELS" in why and not calls
+    ok = _jpeg_claiming(tmp_path / "ok.jpg", 64, 36)  # the same bytes, the true size: decoded
+    img, why = read_image(ok)
+    assert img is not None and img.shape == (36, 64, 3) and why is None and calls
+    monkeypatch.setattr(vio, "MAX_IMAGE_PIXELS", 64 * 36 - 1)
+    assert read_image(ok)[0] is None
+
+
+def test_regression_out_folder_in_the_way_and_long_names_refused_up_front(tmp_path):
+    """Regression (hostile retest s7, N6): a folder where an output file goes (with
+    --force) and a name over 255 bytes failed only at the first frame's write, the
+    latter with OSError's words that did not name --out."""
+    from vpaccel.io import check_out
+
+    (tmp_path / "o" / "good.png").mkdir(parents=True)
+    cv2.imwrite(str(tmp_path / "good.png"), _img())
+    src = expand_sources([str(tmp_path / "good.png")])
+    with pytest.raises(ValueError, match="`--out`: .*good.png' is a folder"):
+        FrameWriter.plan(tmp_path / "o", force=True, sources=src)
+    for out in (tmp_path / ("x" * 300 + ".png"), tmp_path / ("y" * 300) / "a.mp4", tmp_path / ("z" * 300)):
+        with pytest.raises(ValueError, match=r"`--out`: the name .* bytes long, over the \d+"):
+            FrameWriter.plan(out, sources=src)
+    with pytest.raises(ValueError, match="bytes long"):
+        check_out(tmp_path / ("w" * 256), [])
+    assert check_out(tmp_path / ("v" * 200 + ".png"), []).name.startswith("v")  # long but allowed
+
+
+def test_regression_second_frame_into_one_image_is_an_error(tmp_path):
+    """Regression (hostile retest s7): a second frame written to a single-image --out was
+    dropped without a word. For one image source it is an error; planned with
+    ``single_image=True`` (demo's preview) the first frame is kept, as documented."""
+    cv2.imwrite(str(tmp_path / "in.png"), _img())
+    w = FrameWriter.plan(tmp_path / "o.png", sources=expand_sources([str(tmp_path / "in.png")]))
+    w.write("a", _img(1), name="a")
+    with pytest.raises(ValueError, match="one image and holds a frame already"):
+        w.write("a", _img(2), name="b")
+    assert w.close() == [str(tmp_path / "o.png")]
+    np.testing.assert_array_equal(cv2.imread(str(tmp_path / "o.png")), _img(1))
+    w = FrameWriter.plan(tmp_path / "p.png", single_image=True)
+    for i in range(3):
+        w.write("a", _img(i), name=f"a:{i}")
+    assert w.close() == [str(tmp_path / "p.png")]
+    np.testing.assert_array_equal(cv2.imread(str(tmp_path / "p.png")), _img(0))

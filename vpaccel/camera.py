@@ -455,11 +455,31 @@ class Camera:
         out[far] = p[far]
         return out
 
+    def fold_radius(self) -> float:
+        """The normalised ideal radius where the distortion folds back (``inf`` if never).
+
+        ``r_d = r (1 + k1 r^2 + k2 r^4)`` grows with ``r`` up to the first positive root of
+        ``1 + 3 k1 r^2 + 5 k2 r^4``; beyond it, larger ideal radii look nearer the centre
+        (a strong barrel lens's mirror image). Observed radii above ``r_d`` at the fold have
+        no ideal point.
+        """
+        a, b = 5.0 * self.k2, 3.0 * self.k1  # 1 + b u + a u^2 = 0 in u = r^2
+        if a == 0.0:
+            roots = [-1.0 / b] if b < 0 else []
+        else:
+            disc = b * b - 4.0 * a
+            roots = [] if disc < 0 else [(-b - s * math.sqrt(disc)) / (2.0 * a) for s in (1.0, -1.0)]
+        roots = [u for u in roots if u > 0]
+        return math.sqrt(min(roots)) if roots else math.inf
+
     def undistort(self, pixels: Any, *, iterations: int = 20) -> np.ndarray:
         """Observed pixel coordinates (N, 2) to ideal ones: Newton's method on the radius.
 
         The renderer uses the same inversion per sample (``kernels/render.py``). Pixels so
         far out that the polynomial overflows (as :meth:`distort`) come back unchanged.
+        Pixels beyond the fold of the distortion (observed radii over the one at
+        :meth:`fold_radius`: a strong barrel lens maps no ideal point there) come back as
+        NaN.
         """
         from ._checks import check_int
 
@@ -471,14 +491,21 @@ class Camera:
         yd = (p[:, 1] - self.cy) / self.fy
         rd = np.hypot(xd, yd)
         r = rd.copy()
+        fold = self.fold_radius()
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # far pixels: handled below
             for _ in range(iterations):
                 r2 = r * r
                 f = r * (1.0 + self.k1 * r2 + self.k2 * r2 * r2) - rd
                 df = 1.0 + 3.0 * self.k1 * r2 + 5.0 * self.k2 * r2 * r2
                 r = r - f / df
+                if fold < math.inf:  # stay on the branch that the observed radii come from
+                    r = np.clip(r, 0.0, fold)
             scale = np.where(rd > 0, r / np.where(rd > 0, rd, 1.0), 1.0)
             out = np.stack([xd * scale * self.fx + self.cx, yd * scale * self.fy + self.cy], axis=1)
+        if fold < math.inf:
+            f2 = fold * fold
+            out[~(rd <= fold * (1.0 + self.k1 * f2 + self.k2 * f2 * f2))] = np.nan  # no ideal point
+            return out
         far = ~np.isfinite(out).all(axis=1)  # as in distort: far points pass unchanged
         out[far] = p[far]
         return out

@@ -70,6 +70,7 @@ def _check_out(args):
     out = out_option(args)
     if out is None:
         return None
+    check_out(out, [])  # the name itself (empty, too long) before it is looked at
     if Path(out).exists() and not Path(out).is_dir():
         raise ValueError(f"`--out` {out!r} is a file, not a folder")
     files = [Path(out) / f for f in (_FILES if not args.no_plots else _FILES[:2])]

@@ -373,13 +373,46 @@ def _jpeg_truncated(data: np.ndarray) -> bool:
     return not (eoi > 0 and raw.find(b"ftyp", eoi, eoi + 16) > 0)
 
 
+#: Largest image (pixels) that :func:`read_image` decodes: 2**28 (268 Mpx, 0.8 GB as BGR;
+#: a 200 Mpx phone photo passes). A file whose header declares more is named damaged before
+#: any decoding (a 29 kB JPEG that claims 30000x30000 would take 5 GB; OpenCV's own limit,
+#: ``CV_IO_MAX_IMAGE_PIXELS``, is 2**30).
+MAX_IMAGE_PIXELS = 2 ** 28
+_JPEG_SOF = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}  # frame headers; not DHT, JPG, DAC
+
+
+def declared_size(data: bytes | np.ndarray) -> tuple[int, int] | None:
+    """``(width, height)`` that a PNG's IHDR or a JPEG's frame header declares; None for
+    other formats or a header that cannot be found in the first 1 MB."""
+    head = bytes(data[:1 << 20])
+    if head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR" and len(head) >= 24:
+        return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+    if head[:2] != b"\xff\xd8":
+        return None
+    i = 2
+    while i + 4 <= len(head):
+        if head[i] != 0xFF:
+            return None
+        m = head[i + 1]
+        if m == 0xFF:  # fill byte
+            i += 1
+            continue
+        if m in _JPEG_SOF and i + 9 <= len(head):
+            return int.from_bytes(head[i + 7:i + 9], "big"), int.from_bytes(head[i + 5:i + 7], "big")
+        if m == 0xDA:  # the scan starts: no frame header before it
+            return None
+        i += 2 if (m == 0x01 or 0xD0 <= m <= 0xD8) else 2 + int.from_bytes(head[i + 2:i + 4], "big")
+    return None
+
+
 def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tuple[np.ndarray | None, str | None]:
     """Decode an image file as BGR uint8; return ``(image, damaged)``.
 
     ``damaged`` is None for a clean decode, else the reason: unreadable, not decodable,
     decoder complaints (a cut JPEG decodes to a grey-filled frame with libjpeg's "Premature
-    end of JPEG file"), or a JPEG without its end-of-image marker. A partly decoded image is
-    returned with its reason, never as clean.
+    end of JPEG file"), a JPEG without its end-of-image marker, or a header that declares
+    more than :data:`MAX_IMAGE_PIXELS` (not decoded). A partly decoded image is returned
+    with its reason, never as clean.
     """
     import cv2
 
@@ -395,6 +428,10 @@ def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tup
         return None, f"cannot be read: {exc.strerror or exc}"
     if data.size == 0:
         return None, "empty file"
+    size = declared_size(data)
+    if size is not None and size[0] * size[1] > MAX_IMAGE_PIXELS:
+        return None, (f"its header declares {size[0]}x{size[1]} pixels, over vpaccel's limit of "
+                      f"{MAX_IMAGE_PIXELS} (vpaccel.io.MAX_IMAGE_PIXELS): damaged or hostile file; not decoded")
     own = tap is None
     tap = _StderrTap() if own else tap
     try:
@@ -595,7 +632,9 @@ class FrameWriter:
         every frame goes into one video, codec from the extension, at the first source's
         frame rate; frames of another size are resized to the first one's.
     ``"image"`` (``out`` ends in an image extension)
-        one image: allowed for a single image source (or ``single_image=True``).
+        one image: allowed for a single image source, whose one frame it takes (a second
+        frame is an error), or with ``single_image=True``, where it keeps the first frame
+        of many (the ``demo`` command's preview).
     ``"folder"`` (anything else without an extension, or an existing folder)
         one PNG per input image, named after its path below the folder it came from, and
         one ``.mp4`` per video or stream; clashing names get ``-2``, ``-3``.
@@ -603,8 +642,10 @@ class FrameWriter:
     Existing files are an error unless ``force``; missing parent folders are created.
     """
 
-    def __init__(self, mode: str, out: Path, targets: dict, fps: float, force: bool = False):
+    def __init__(self, mode: str, out: Path, targets: dict, fps: float, force: bool = False,
+                 first_only: bool = False):
         self.mode, self.out, self.targets, self.fps, self.force = mode, out, targets, fps, force
+        self.first_only = first_only
         self._videos: dict = {}
         self._sizes: dict = {}
         self._written: list = []
@@ -640,7 +681,7 @@ class FrameWriter:
                 raise ValueError(f"`--out` {str(path)!r} is a file, not a folder")
             mode, targets = "folder", _folder_targets(path, sources or [])
         check_out(path, [path] if mode != "folder" else list(targets.values()), force=force, sources=sources)
-        return cls(mode, path, targets, fps, force)
+        return cls(mode, path, targets, fps, force, first_only=single_image)
 
     def write(self, source: str, image: np.ndarray, *, name: str, fps: float | None = None) -> None:
         """Add one annotated frame of ``source`` (its target string) named ``name``.
@@ -651,7 +692,8 @@ class FrameWriter:
         Raises
         ------
         ValueError
-            After :meth:`close` (the finished files are never reopened), or a bad ``image``.
+            After :meth:`close` (the finished files are never reopened), a bad ``image``, or
+            a second frame for one image (unless planned with ``single_image=True``).
         """
         import cv2
 
@@ -671,6 +713,9 @@ class FrameWriter:
         if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] not in (3, 4)) or 0 in image.shape:
             raise ValueError(f"{want}; got shape {image.shape}")
         if self.mode == "image":
+            if self._written and not self.first_only:  # silently dropped, it would be lost
+                raise ValueError(f"`--out` {str(self.out)!r} is one image and holds a frame already; plan a "
+                                 "folder or a video for several frames")
             if not self._written:
                 self._imwrite(self.out, image)
             return
@@ -783,6 +828,12 @@ def check_out(out: str | os.PathLike, files: Sequence[Path] | None = None, *, fo
     mine = [p for p in files if _inode(p) in inputs]
     if mine:
         raise ValueError(f"`{option}` would overwrite its own input {str(mine[0])!r}; choose another name or folder")
+    for p in [path, *files]:
+        _check_name_lengths(p, option)
+    folders = [p for p in files if p.is_dir()]
+    if folders:  # --force overwrites files, never a folder (the write would fail mid-run)
+        raise ValueError(f"`{option}`: {str(folders[0])!r} is a folder where a file is to be written; "
+                         "move it or choose another name")
     clash = [p for p in files if os.path.lexists(p)]
     if clash and not force:
         raise ValueError(f"`{option}`: {str(clash[0])!r} exists" + (f" (and {len(clash) - 1} more)" if len(clash) > 1
@@ -790,6 +841,22 @@ def check_out(out: str | os.PathLike, files: Sequence[Path] | None = None, *, fo
     for folder in {p.parent for p in files}:
         _check_writable(folder, option)
     return path
+
+
+def _check_name_lengths(path: Path, option: str) -> None:
+    """Refuse, before a run, a path with a part longer than its file system allows (255
+    bytes on most), which would fail only at the first frame's write."""
+    base = path
+    while not os.path.lexists(base) and base != base.parent:
+        base = base.parent
+    try:
+        limit = os.pathconf(base if base.is_dir() else base.parent, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    for part in path.parts:
+        if len(os.fsencode(part)) > limit:
+            raise ValueError(f"`{option}`: the name {part[:40]!r}... is {len(os.fsencode(part))} bytes long, over "
+                             f"the {limit} its file system allows; choose a shorter name")
 
 
 def _check_writable(folder: Path, option: str) -> None:
