@@ -4,7 +4,9 @@
 # (main: about 5 minutes; soak: a million frames through batches of 64, about 3-5 minutes;
 # check: the CUDA tests, the 576x324 frame and batch tables, kernel times; final: check + soak;
 # quick: the batch tests, B = 64 at 576x324 and its kernels, about 2 minutes;
-# s7: quick, then the soak, the parity run and one frame, most telling first, about 6-9 minutes;
+# s7: quick, then the soak, most telling first, about 5-8 minutes;
+# rest: the parity run, one frame at 576x324 and 1080p, 1080p batches, the CUDA tests of the
+# detector's paths, about 5-8 minutes (the call after s7, on the warm machine);
 # SOAK_FRAMES: the soak's frames, default 1,000,000)
 set -uo pipefail
 part=${1:-main}
@@ -33,20 +35,24 @@ timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 20 --json "
 fi
 if [ "$part" = quick ] || [ "$part" = s7 ]; then
 # the least that tells: the batched chain's CUDA tests, B = 64 against B branches, its kernels
-(cd "$repo" && OUT=/tmp/logs timeout 100 bash bench/device_run.sh tests -rf -x -k "cuda and test_batch" 2>&1) | tail -6
+(cd "$repo" && OUT=/tmp/logs timeout 150 bash bench/device_run.sh tests -rf -x -k "cuda and test_batch" 2>&1) | tail -6
 timeout 100 python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 --json "$out/batch.json" 2>&1
 timeout 60 python3 "$repo/bench/kernel_times.py" --top 30 --batch 64 > "$out/kernel-times-b64.md" 2>&1
 head -24 "$out/kernel-times-b64.md"
 fi
 if [ "$part" = soak ] || [ "$part" = final ] || [ "$part" = s7 ]; then
 # 4. a million frames through batches of 64: memory flat, answers unchanged
-timeout 360 python3 "$repo/bench/soak.py" --frames ${SOAK_FRAMES:-1000000} --device cuda --api batch --batch 128 --chunk 64 --on-device --every 50000 \
+left=$(( ${CALL_S:-570} - SECONDS )); [ "$left" -gt 360 ] && left=360  # inside the call's limit (CALL_S)
+timeout "$left" python3 "$repo/bench/soak.py" --frames ${SOAK_FRAMES:-1000000} --device cuda --api batch --batch 128 --chunk 64 --on-device --every 50000 \
     --progress --json "$out/soak-batch.json" --md "$out/soak-batch.md" > /dev/null 2> "$out/soak-progress.txt"
 tail -3 "$out/soak-progress.txt"; cat "$out/soak-batch.md" 2>/dev/null
 fi
-if [ "$part" = s7 ]; then
+if [ "$part" = rest ]; then
 # 5. parity of the batched kernels (a frame is a batch of one) against the OpenCV/numpy twins
 timeout 150 python3 "$repo/bench/parity.py" --frames 1000 --json "$out/parity-1000.json" --md "$out/parity-1000.md" \
     > /dev/null 2>&1; tail -12 "$out/parity-1000.md" 2>/dev/null
 timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324,1920x1080 --reps 20 --json "$out/gpu-frame.json" 2>&1 | head -12
+timeout 100 python3 "$repo/bench/batch_time.py" --sizes 1920x1080 --batches 64 --reps 5 --json "$out/batch-1080.json" 2>&1 | tail -3
+(cd "$repo" && OUT=/tmp/logs timeout 150 bash bench/device_run.sh tests -rf \
+    -k "cuda and (test_graph or test_vp_device or test_device_lines or find_runs or test_detect or parity)" 2>&1) | tail -8
 fi
