@@ -7,6 +7,8 @@
 # s7: quick, then the soak, most telling first, about 5-8 minutes;
 # rest: the parity run, one frame at 576x324 and 1080p, 1080p batches, the CUDA tests of the
 # detector's paths, about 5-8 minutes (the call after s7, on the warm machine);
+# s8: everything that issues 8 and 12 wait for in one call of CALL_S (570) seconds, each step
+# capped to what is left: the batch tests, B = 64, the parity run, the soak, the kernels;
 # SOAK_FRAMES: the soak's frames, default 1,000,000)
 set -uo pipefail
 part=${1:-main}
@@ -18,6 +20,22 @@ OUT=/tmp/logs timeout 90 bash bench/device_run.sh none > /tmp/install.txt 2>&1
 export PYTHONPATH=/tmp/vp:/tmp/site VPACCEL_KERNEL_CACHE=/tmp/warpcache PYTHONUNBUFFERED=1
 git -C "$repo" log --oneline -1 2>/dev/null
 cd /tmp
+cap() { local left=$(( ${CALL_S:-570} - SECONDS - ${2:-0} )); [ "$left" -gt "$1" ] && left=$1; [ "$left" -lt 5 ] && left=5; echo "$left"; }
+if [ "$part" = s8 ]; then
+nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
+(cd "$repo" && OUT=/tmp/logs timeout "$(cap 150)" bash bench/device_run.sh tests -rf -x -k "cuda and test_batch" 2>&1) | tail -6
+timeout "$(cap 90)" python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 --json "$out/batch.json" 2>&1
+echo "parity at ${SECONDS}s"
+timeout "$(cap 150 60)" python3 "$repo/bench/parity.py" --frames 1000 --json "$out/parity-1000.json" --md "$out/parity-1000.md" \
+    > /dev/null 2>&1; tail -12 "$out/parity-1000.md" 2>/dev/null
+echo "soak at ${SECONDS}s"
+timeout "$(cap 330 40)" python3 "$repo/bench/soak.py" --frames ${SOAK_FRAMES:-1000000} --device cuda --api batch --batch 128 --chunk 64 \
+    --on-device --every 50000 --progress --json "$out/soak-batch.json" --md "$out/soak-batch.md" > /dev/null 2> "$out/soak-progress.txt"
+tail -3 "$out/soak-progress.txt"; cat "$out/soak-batch.md" 2>/dev/null
+echo "kernels at ${SECONDS}s"
+timeout "$(cap 60)" python3 "$repo/bench/kernel_times.py" --top 30 --batch 64 > "$out/kernel-times-b64.md" 2>&1
+head -24 "$out/kernel-times-b64.md"
+fi
 if [ "$part" = main ] || [ "$part" = final ] || [ "$part" = check ]; then
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
 # 1. correctness of the new paths on CUDA (batches with stream branches, merge_block, ties)
