@@ -4,7 +4,7 @@
 Usage::
 
     python bench/calibrate_confidence.py [--renders 400] [--check 300] \\
-        [--yud ../shared/data/yud-train] [--markdown FILE]
+        [--negatives 480] [--negatives-check 240] [--yud ../shared/data/yud-train] [--markdown FILE]
 
 1. ``--renders`` corridor frames (576x324, poses and imaging effects from
    ``bench/eval_accuracy.render_frames``: exposure, vignetting, noise, defocus, motion blur,
@@ -17,6 +17,10 @@ Usage::
    chance). Without the harder kinds every render is easy and the fit trusts photos too
    much. Each is run through both presets, with and without the camera intrinsics (the
    CLI's usual case has none): twelve samples per rendered frame.
+   ``--negatives`` frames without a corridor (:mod:`vpaccel.sim.negatives`: noise, texture,
+   walls, random line clutter, frontal grids, shapes, some JPEG'd; seed 1, every kind in
+   turn), with and without the AR.Drone camera, through both presets: a VP found there is
+   an error (none is right), so each is a "not within 3 px" sample.
 2. A logistic regression (Newton's method, small L2 penalty, numpy) of "error under 3
    working pixels" on :func:`vpaccel.confidence.features` gives the weights; the sigma factor
    makes the median of error / sigma over the frames within 10 px equal to the Rayleigh
@@ -25,7 +29,9 @@ Usage::
    the York Urban photos (``--yud``; skipped when absent), which are never fitted on (no
    weight, feature or effect was chosen by them): mean confidence against the observed share
    within 3 px, the log loss, and a reliability table (confidence bin, samples, mean
-   confidence, observed share within 3 px, median error) for the README.
+   confidence, observed share within 3 px, median error) for the README; and on
+   ``--negatives-check`` other negative frames (seed 2): by kind and preset, the share with
+   a VP and with a confidence above 0.5 and 0.8 (0 is right).
 
 It prints the ``MODEL`` dict to paste into ``vpaccel/confidence.py`` and the tables.
 Single process, CPU (OpenCV twins), a few minutes for the default sizes.
@@ -49,7 +55,8 @@ RAYLEIGH_MEDIAN = math.sqrt(2 * math.log(2))
 
 
 def _samples(frames):
-    """(features, error in working px, covariance) for every frame, preset and camera case."""
+    """(features, error in working px, covariance, preset) for every frame, preset and camera
+    case; the error is infinite without a VP and for every VP of a negative frame."""
     import vpaccel
     from vpaccel.confidence import features, work_scale
 
@@ -63,7 +70,8 @@ def _samples(frames):
                     rows.append((None, math.inf, None, preset))
                     continue
                 x, _, cov = features(d.vp, d.lines, d.votes, work_scale=sc, thesis=preset == "thesis")
-                err = float(np.hypot(d.vp[0] - f.gt_px[0], d.vp[1] - f.gt_px[1])) * sc
+                # a negative frame (no ground truth) has no right VP: any VP is an error
+                err = math.inf if f.gt_px is None else float(np.hypot(d.vp[0] - f.gt_px[0], d.vp[1] - f.gt_px[1])) * sc
                 rows.append((x, err, cov, preset))
     return rows
 
@@ -215,6 +223,18 @@ def render_set(n: int, seed0: int, kinds=KINDS):
     return frames
 
 
+def negative_set(n: int, seed: int):
+    """``n`` frames without a corridor (:func:`vpaccel.sim.negatives.negative_frames`, 576x324)
+    as :class:`eval_accuracy.Frame` with no ground truth (``group`` the kind) and the
+    AR.Drone camera, so that :func:`_samples` runs them with and without it."""
+    from eval_accuracy import Frame
+    from vpaccel.camera import Camera
+    from vpaccel.sim.negatives import negative_frames
+
+    K = Camera.ardrone2(576, 324).K
+    return [Frame(f.id, f.image, K, None, None, f.kind, f.tags) for f in negative_frames(n, seed)]
+
+
 def fit_logistic(X: np.ndarray, y: np.ndarray, l2: float = 1e-2) -> np.ndarray:
     w = np.zeros(X.shape[1])
     for _ in range(100):
@@ -322,6 +342,24 @@ def sigma_table(title: str, groups: dict, model) -> str:
     return "\n".join(lines) + "\n"
 
 
+def negative_table(title: str, frames, rows, model) -> str:
+    """Negative frames by kind and preset: the share with a VP, with a confidence above 0.5
+    and 0.8, and the mean confidence (0 is right everywhere)."""
+    p = _probabilities(rows, model)
+    found = np.array([r[0] is not None for r in rows])
+    kind = np.repeat([f.group for f in frames], 4)  # four samples a frame (_samples)
+    preset = np.array([r[3] for r in rows])
+    lines = [f"**{title}**", "", "| kind | preset | samples | with a VP | confidence > 0.5 | > 0.8 | mean confidence |",
+             "|---|---|---:|---:|---:|---:|---:|"]
+    for pr in ("default", "thesis"):
+        for k in sorted(set(kind)) + ["all"]:
+            m = (preset == pr) & ((kind == k) | (k == "all"))
+            if m.any():
+                lines.append(f"| {k} | {pr} | {int(m.sum())} | {found[m].mean():.3f} | {(p[m] > 0.5).mean():.3f} | "
+                             f"{(p[m] > 0.8).mean():.3f} | {p[m].mean():.3f} |")
+    return "\n".join(lines) + "\n"
+
+
 def _by_kind(frames, rows) -> dict:
     """``rows`` (four per frame, in :func:`_samples` order) grouped by the frame's kind."""
     kind = [next((k for k in KINDS[1:] if f.id.endswith("-" + k.split("-")[0])), KINDS[0]) for f in frames]
@@ -331,33 +369,31 @@ def _by_kind(frames, rows) -> dict:
     return {**groups, "all": list(rows)}
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--renders", type=int, default=400, help="calibration renders (each in every kind)")
-    ap.add_argument("--check", type=int, default=300, help="held-out renders")
-    ap.add_argument("--yud", default=os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "yud-train"))
-    ap.add_argument("--markdown", default=None, help="also write the tables to this file")
-    a = ap.parse_args(argv)
+def _fit_model(a) -> dict:
+    """The model fitted on ``a.renders`` renders and ``a.negatives`` negative frames."""
     train_frames = render_set(a.renders, 1000)
     train = _samples(train_frames)
     # sigma_px is scaled on the renders as rendered and with clutter only (as before the
     # photo-like kind came): the tracker weighs each VP by it, and the harder kinds are
     # reported below rather than folded in.
     kinds = _by_kind(train_frames, train)
-    model = fit(train, kinds["rendered"] + kinds["clutter"])
-    print("MODEL =", model)
+    negatives = _samples(negative_set(a.negatives, 1))
+    return fit(train + negatives, kinds["rendered"] + kinds["clutter"])
+
+
+def _check_tables(a, model) -> list:
+    """The held-out tables of ``model``: renders, negative frames, York Urban."""
     check_frames = render_set(a.check, 5000)
     check = _samples(check_frames)
-    parts = [f"Fitted {datetime.date.today()} on {a.renders} renders x ({', '.join(KINDS)}) x 2 presets x "
-             "(with, without camera), "
-             f"{platform.processor() or platform.machine()}, `python bench/calibrate_confidence.py "
-             f"--renders {a.renders} --check {a.check}`.\n",
-             summary_table(f"Held-out renders ({a.check} x {len(KINDS)} kinds x 2 presets x 2)",
+    neg_frames = negative_set(a.negatives_check, 2)
+    parts = [summary_table(f"Held-out renders ({a.check} x {len(KINDS)} kinds x 2 presets x 2)",
                            _by_kind(check_frames, check), model),
              table("Held-out renders, every kind", reliability(check, model)),
              sigma_table("sigma_px, held-out renders, default preset",
                          {k: [r for r in v if r[3] == "default"] for k, v in _by_kind(check_frames, check).items()},
-                         model)]
+                         model),
+             negative_table(f"Held-out frames without a corridor ({a.negatives_check} x 2 presets x 2)",
+                            neg_frames, _samples(neg_frames), model)]
     if a.yud and os.path.isdir(a.yud):  # a check only: nothing is fitted on the photos
         yud = _samples(yud_set(a.yud))
         groups = {f"York Urban, {p} preset": [r for r in yud if r[3] == p] for p in ("default", "thesis")}
@@ -365,7 +401,29 @@ def main(argv=None) -> int:
         parts.append(table("York Urban, default preset", reliability(groups["York Urban, default preset"], model)))
         parts.append(sigma_table("sigma_px, York Urban", {"York Urban, default preset":
                                                          groups["York Urban, default preset"]}, model))
-    text = "\n".join(parts)
+    return parts
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--renders", type=int, default=400, help="calibration renders (each in every kind)")
+    ap.add_argument("--check", type=int, default=300, help="held-out renders")
+    ap.add_argument("--negatives", type=int, default=480, help="frames without a corridor to fit on (seed 1)")
+    ap.add_argument("--negatives-check", type=int, default=240, help="held-out frames without a corridor (seed 2)")
+    ap.add_argument("--no-fit", action="store_true", help="check the current MODEL only (nothing is fitted)")
+    ap.add_argument("--yud", default=os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "yud-train"))
+    ap.add_argument("--markdown", default=None, help="also write the tables to this file")
+    a = ap.parse_args(argv)
+    from vpaccel.confidence import MODEL
+
+    model = MODEL if a.no_fit else _fit_model(a)
+    print("MODEL =", model)
+    how = (f"The current MODEL checked {datetime.date.today()}" if a.no_fit else
+           f"Fitted {datetime.date.today()} on {a.renders} renders x ({', '.join(KINDS)}) and {a.negatives} "
+           "frames without a corridor, x 2 presets x (with, without camera)")
+    cmd = " --no-fit" if a.no_fit else f" --renders {a.renders} --negatives {a.negatives}"
+    text = "\n".join([f"{how}, {platform.processor() or platform.machine()}, `python bench/calibrate_confidence.py"
+                      f"{cmd} --check {a.check} --negatives-check {a.negatives_check}`.\n", *_check_tables(a, model)])
     print(text)
     if a.markdown:
         with open(a.markdown, "w") as fh:

@@ -1,5 +1,6 @@
-"""Simulation: the ground-truth corridor renderer, imaging effects, camera paths, and the
-closed-loop flight of a simulated AR.Drone 2.0 (dynamics, disturbances, sensors).
+"""Simulation: the ground-truth corridor renderer, imaging effects, camera paths, frames
+without a corridor (:mod:`vpaccel.sim.negatives`), and the closed-loop flight of a
+simulated AR.Drone 2.0 (dynamics, disturbances, sensors).
 
 Names load on first use, so that ``import vpaccel.sim.dynamics`` (plain numpy and scipy)
 does not start Warp; the renderer's names import Warp when first touched.
@@ -35,6 +36,9 @@ _EXPORTS = {
     "render_sequence": ("paths", "render_sequence"),
     "sideways_sweep": ("paths", "sideways_sweep"),
     "write_video": ("paths", "write_video"),
+    "NEGATIVE_KINDS": ("negatives", "NEGATIVE_KINDS"),
+    "negative_frame": ("negatives", "negative_frame"),
+    "negative_frames": ("negatives", "negative_frames"),
     "CORRIDOR_PRESETS": ("world", "CORRIDOR_PRESETS"),
     "Disturbances": ("world", "Disturbances"),
     "corridor_preset": ("world", "corridor_preset"),
