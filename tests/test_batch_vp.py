@@ -27,10 +27,8 @@ def _same_estimate(a, b):
     for key in ("score", "pair", "n_inliers", "share", "spread", "scale"):
         assert a.info.get(key) == b.info.get(key), key
     assert len(a.info.get("dominant", ())) == len(b.info.get("dominant", ()))
-    if "quality" in a.info or "quality" in b.info:
-        qa, qb = a.info["quality"], b.info["quality"]
-        assert (qa.confidence, qa.sigma_px, qa.n_support) == (qb.confidence, qb.sigma_px, qb.n_support)
-        np.testing.assert_array_equal(qa.cov, qb.cov)
+    if "quality_features" in a.info or "quality_features" in b.info:
+        assert a.info["quality_features"] == b.info["quality_features"]  # (x, cov, n_support): Python floats
 
 
 def _line_sets(seed: int):

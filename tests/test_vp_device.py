@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vpaccel.confidence import vp_quality
+from vpaccel.confidence import device_quality, vp_quality
 from vpaccel.vp import vp_robust
 
 SHAPE = (324, 576)
@@ -193,7 +193,7 @@ def test_segments_vp_on_rendered_corridors_equals_the_host(device):
         _assert_same(host, dev)
         # the calibrated confidence from features computed on the device
         want = vp_quality(host.vp, seg.lines, seg.counts, work_scale=0.5)
-        got = dev.info["quality"]
+        got = device_quality(*dev.info["quality_features"], dev.vp, seg.lines, work_scale=0.5)
         assert got.n_support == want.n_support and got.confidence == pytest.approx(want.confidence, abs=1e-9)
         assert got.sigma_px == pytest.approx(want.sigma_px, rel=1e-9)
         np.testing.assert_allclose(got.cov, want.cov, rtol=1e-9)

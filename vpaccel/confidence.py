@@ -38,7 +38,8 @@ import numpy as np
 
 from ._checks import check_choice, check_flag, check_number, describe, real_array
 
-__all__ = ["TOLERANCE_PX", "MODEL", "VPQuality", "vp_quality", "quality_of", "calibrate", "features", "work_scale"]
+__all__ = ["TOLERANCE_PX", "MODEL", "DEVICE_FEATURES", "VPQuality", "vp_quality", "quality_of", "device_quality",
+           "calibrate", "features", "line_features", "directions", "work_scale"]
 
 #: The radius (working-size pixels) that ``confidence`` is the probability of being within.
 TOLERANCE_PX = 3.0
@@ -52,14 +53,26 @@ _SUPPORT_PX = 2.0
 _NEAR_PX = 10.0
 # Residual floor (working pixels): a perfect fit of two lines is not a perfect VP.
 _FLOOR_PX = 0.35
+# Support lines whose directions differ by less than this (degrees) are one direction: the
+# two edges of a painted line, a line broken into collinear segments by whatever crosses it
+# (a grid), are one line through the VP, not independent evidence of it. Without this the
+# crossing of two grid lines or of two or three spurious lines of noise looked like a VP
+# (README, "Confidence"). 2 degrees: a 20 px segment's direction is good to about 1 degree.
+_SAME_DIRECTION_DEG = 2.0
+#: How many of :data:`MODEL`'s features the device computes (kernel ``quality_features``);
+#: the rest (:func:`line_features`) the host adds, on both paths the same way.
+DEVICE_FEATURES = 7
 
 #: Logistic model: ``confidence = 1 / (1 + exp(-(w . features)))`` with the features of
-#: :func:`features`. Fitted 2026-12-15 by ``python bench/calibrate_confidence.py --renders
-#: 400`` (400 renders, each as rendered, with clutter and photo-like, x 2 presets x with and
-#: without camera; ``sigma_factor`` on the rendered and cluttered kinds only).
+#: :func:`features`. Fitted 2026-12-22 by ``python bench/calibrate_confidence.py --renders
+#: 400 --negatives 480`` (400 renders, each as rendered, with clutter and photo-like, and 480
+#: frames without a corridor, ``vpaccel.sim.negatives``, whose every VP counts as an error;
+#: x 2 presets x with and without camera; ``sigma_factor`` on the rendered and cluttered
+#: kinds only, unchanged by the negatives). ``directions`` (log1p of the support's distinct
+#: directions) came with the negatives: README, "Confidence".
 MODEL = {
-    "names": ("bias", "log_sigma", "log_support", "share", "conditioning", "thesis", "near_share"),
-    "weights": (-3.0227, -1.9834, 0.3244, 5.8323, 0.0131, -5.6096, 8.5758),
+    "names": ("bias", "log_sigma", "log_support", "share", "conditioning", "thesis", "near_share", "directions"),
+    "weights": (-10.3232, -0.9042, -0.2223, 3.3986, 1.4359, -3.2306, 7.4667, 4.7323),
     "sigma_factor": 0.7999,
 }
 _WEIGHTS = tuple(float(v) for v in MODEL["weights"])  # (made once: quality_of runs every frame)
@@ -118,6 +131,38 @@ def _eig2(a: float, b: float, d: float) -> tuple[float, float]:
     return half - rad, half + rad
 
 
+def _support(vp: tuple, lines: np.ndarray, votes, work_scale: float) -> tuple:
+    """``(L, w, r, sup)``: the unit lines (those with a direction), their weights (>= 0),
+    signed distances from ``vp`` (working pixels) and which of them support it."""
+    L, ok = _unit(lines)
+    w = np.ones(len(ok)) if votes is None else votes
+    w = np.maximum(w[ok], 0)
+    r = (L @ np.array([vp[0], vp[1], 1.0])) * work_scale
+    return L, w, r, np.abs(r) < _SUPPORT_PX
+
+
+def directions(normals: np.ndarray) -> int:
+    """How many distinct directions (more than ``_SAME_DIRECTION_DEG`` apart) ``normals``
+    ((n, 2) line normals, any length > 0) hold: sorted by angle modulo 180 degrees, a
+    direction ends at every circular gap wider than that; 0 for no lines.
+
+    >>> a = np.radians([10.0, 10.5, 11.0, 60.0, 179.5])
+    >>> directions(np.column_stack([np.cos(a), np.sin(a)]))  # 179.5 and 10 are 10.5 apart
+    3
+    """
+    if len(normals) == 0:
+        return 0
+    a = np.sort(np.mod(np.arctan2(normals[:, 1], normals[:, 0]), math.pi))
+    gaps = np.diff(a, append=a[0] + math.pi)
+    return max(1, int(np.count_nonzero(gaps > math.radians(_SAME_DIRECTION_DEG))))
+
+
+def line_features(L: np.ndarray, sup: np.ndarray) -> list:
+    """The features after the first :data:`DEVICE_FEATURES` (computed on the host on both
+    paths): ``log1p`` of the support's distinct :func:`directions`."""
+    return [math.log1p(directions(L[sup, :2]))]
+
+
 def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = False):
     """The model's feature vector for a VP and its frame's lines, with the support data.
 
@@ -127,12 +172,7 @@ def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = F
     """
     vp, lines, votes, work_scale = _check_args(vp, lines, votes, work_scale)
     thesis = check_flag(thesis, "thesis")
-    L, ok = _unit(lines)
-    w = np.ones(len(ok)) if votes is None else votes
-    w = np.maximum(w[ok], 0)
-    v = np.array([vp[0], vp[1], 1.0])
-    r = (L @ v) * work_scale  # signed distances, working pixels
-    sup = np.abs(r) < _SUPPORT_PX
+    L, w, r, sup = _support(vp, lines, votes, work_scale)  # r: signed distances, working pixels
     n = int(sup.sum())
     share = float(w[sup].sum() / w.sum()) if w.sum() > 0 else 0.0
     near = float(((np.abs(r) >= _SUPPORT_PX) & (np.abs(r) < _NEAR_PX)).sum()) / max(1, len(r))
@@ -148,7 +188,8 @@ def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = F
             s2 = max(_FLOOR_PX ** 2, float((r[sup] ** 2).sum()) / max(1, n - 2))
             sigma_w = math.sqrt(s2 / lo)  # worst axis of s2 (N^T N)^-1
             cov = (s2 / (a * d - b * b) / work_scale ** 2) * np.array([[d, -b], [-b, a]])
-    x = np.array([1.0, math.log(min(max(sigma_w, 1e-3), 1e3)), math.log1p(n), share, cond, float(thesis), near])
+    x = np.array([1.0, math.log(min(max(sigma_w, 1e-3), 1e3)), math.log1p(n), share, cond, float(thesis), near,
+                  *line_features(L, sup)])
     return x, sup, cov
 
 
@@ -178,6 +219,18 @@ def vp_quality(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool =
     return quality_of(x, cov, int(sup.sum()), model=model)
 
 
+def device_quality(x, cov, n_support: int, vp, lines, *, work_scale: float, model: dict | None = None) -> VPQuality:
+    """:func:`quality_of` of the device's features (``x``: the first :data:`DEVICE_FEATURES`,
+    ``cov``, ``n_support``: ``vpaccel.vp_device``'s ``info["quality_features"]``) completed
+    by :func:`line_features` of ``vp`` and ``lines`` (those the device saw), as
+    :func:`vp_quality` computes them; 0 without a VP."""
+    if vp is None:
+        return VPQuality(0.0, None, None, 0)
+    vp, L, _, ws = _check_args(vp, lines, None, work_scale)
+    L, _, _, sup = _support(vp, L, None, ws)
+    return quality_of(list(x) + line_features(L, sup), cov, n_support, model=model)
+
+
 def quality_of(x: np.ndarray, cov: np.ndarray | None, n_support: int, *, model: dict | None = None) -> VPQuality:
     """The calibrated :class:`VPQuality` of a feature vector ``x`` and 2x2 covariance ``cov``
     (:func:`features`'s, or the device's: ``vpaccel.vp_device``; arrays or nested
@@ -186,8 +239,11 @@ def quality_of(x: np.ndarray, cov: np.ndarray | None, n_support: int, *, model: 
     frame alone and for each frame of a batch)."""
     m = MODEL if model is None else model
     w = _WEIGHTS if model is None else tuple(float(v) for v in m["weights"])
+    x = x if type(x) is list else np.asarray(x, np.float64).tolist()
+    if len(x) != len(w):
+        raise ValueError(f"`x` must hold the model's {len(w)} features; got {len(x)}")
     z = 0.0
-    for xj, wj in zip(x if type(x) is list else np.asarray(x, np.float64).tolist(), w):
+    for xj, wj in zip(x, w):
         z += xj * wj
     p = 1.0 / (1.0 + math.exp(-min(max(z, -40.0), 40.0)))
     if cov is None:

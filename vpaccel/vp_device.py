@@ -236,7 +236,7 @@ def estimates(pending: list, *, wait: bool = True) -> list[VPEstimate]:
     for i in range(n):
         est = _estimate(rec[i], inl[i, :int(count[i, 0])].astype(bool), s)
         if q:
-            est.info["quality"] = _quality(q[0][i])
+            est.info["quality_features"] = _quality_features(q[0][i])
         out.append(est)
     return out
 
@@ -246,16 +246,17 @@ def _pending(ws: VPWorkspace, s: _Setup, quality: bool = False) -> list[PendingV
     return [PendingVP(ws, s, quality, b, queue=b == 0) for b in range(ws.batch)]
 
 
-def _quality(f: np.ndarray):
-    """The calibrated confidence of the device's features (vpaccel.confidence.quality_of)."""
-    from .confidence import VPQuality, quality_of
+def _quality_features(f: np.ndarray) -> tuple | None:
+    """The device's confidence features of a frame, ``(x, cov, n_support)`` (None without a
+    VP), for ``vpaccel.confidence.device_quality`` to complete with the host's."""
+    from .confidence import DEVICE_FEATURES
 
     f = f.tolist()  # (Python floats: a handful of numbers)
     if f[_kv.Q_N] < 0:
-        return VPQuality(0.0, None, None, 0)
+        return None
     a, b, d = f[_kv.Q_COV:_kv.Q_COV + 3]
     cov = None if math.isnan(a) else ((a, b), (b, d))
-    return quality_of(f[_kv.Q_X:_kv.Q_X + 7], cov, int(f[_kv.Q_N]))
+    return f[_kv.Q_X:_kv.Q_X + DEVICE_FEATURES], cov, int(f[_kv.Q_N])
 
 
 def _pixel_point(v: list, centre: tuple, scale: float) -> np.ndarray:
@@ -474,10 +475,12 @@ def segments_vp(seg_workspace: Any, *, image_shape: Any, workspace: VPWorkspace,
     Capturable (no checks past the first, no allocation, no host synchronisation).
     ``workspace`` is of batch 1 (a batch of frames: :func:`segments_vp_batch`).
 
-    ``work_scale`` (working pixels per input pixel): also the calibrated confidence of the
-    VP on the segments, ``vpaccel.confidence.vp_quality(vp, seg.lines, seg.counts,
-    work_scale=work_scale)`` with its features computed on the device, in the estimate's
-    ``info["quality"]``."""
+    ``work_scale`` (working pixels per input pixel): also the calibrated confidence's
+    features of the VP on the segments, computed on the device, in the estimate's
+    ``info["quality_features"]`` (None without a VP):
+    ``vpaccel.confidence.device_quality(*info["quality_features"], vp, seg.lines,
+    work_scale=work_scale)`` equals ``vp_quality(vp, seg.lines, seg.counts,
+    work_scale=work_scale)``."""
     ws = _single_frame(workspace, "segments_vp", "segments_vp_batch")
     pending = segments_vp_batch(seg_workspace, image_shape=image_shape, workspace=ws, work_scale=work_scale,
                                 **options)[0]
