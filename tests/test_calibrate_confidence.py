@@ -53,3 +53,22 @@ def test_photo_like_keeps_the_frame_and_moves_only_what_it_says():
         assert g.image.shape == f.image.shape and g.image.dtype == np.uint8
         assert g.id.endswith("-photo") and "photo-like" in g.tags
         assert np.all(np.isfinite(g.gt_px)) and g.K.shape == (3, 3)
+
+
+
+def test_negative_samples_are_errors_and_tabled_by_kind():
+    """Every sample of a frame without a corridor is "not within 3 px" (an infinite error),
+    with its VP or without; the table has a row per kind and preset and the shares agree."""
+    from vpaccel.confidence import MODEL
+    from vpaccel.sim.negatives import NEGATIVE_KINDS
+
+    frames = C.negative_set(8, 1)
+    assert [f.group for f in frames] == list(NEGATIVE_KINDS)
+    assert all(f.gt_px is None and f.K.shape == (3, 3) for f in frames)
+    rows = C._samples(frames)
+    assert len(rows) == 4 * len(frames) and all(np.isinf(r[1]) for r in rows)
+    text = C.negative_table("t", frames, rows, MODEL)
+    body = [line.split(" | ") for line in text.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    assert len(body) == 2 * (len(frames) + 1)  # each kind once a preset, and "all"
+    found = np.mean([r[0] is not None for r in rows if r[3] == "default"])
+    assert [b for b in body if b[0] == "| all" and b[1] == "default"][0][3] == f"{found:.3f}"

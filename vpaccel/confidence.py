@@ -3,13 +3,17 @@
 ``confidence`` is the **probability that the VP lies within 3 pixels of the true one at the
 detector's working size** (the frame as the pipeline sees it after its resize: at most 640
 px wide for the default preset, the input size for the thesis preset). It is a logistic function of
-the geometry of the lines that pass near the VP, fitted by ``bench/calibrate_confidence.py``
-on rendered corridors with imaging effects (noise, blur, exposure, JPEG), each also with
-clutter drawn in and made photo-like (texture, occluders, shadow, lens distortion), and
-checked, never fitted, on the York Urban photos; the README's tables compare it with the
-observed error. It is a probability for frames like those: on the photos its mean is right
-(0.32 predicted, 0.31 observed) while some of its bins are optimistic, and ``sigma_px`` is
-too small there (README, "Confidence").
+the geometry of the lines that pass near the VP and of how many distinct directions they
+have (collinear pieces of one line, or the two edges of a painted one, are one direction),
+fitted by ``bench/calibrate_confidence.py`` on rendered corridors with imaging effects
+(noise, blur, exposure, JPEG), each also with clutter drawn in and made photo-like
+(texture, occluders, shadow, lens distortion), and on frames without a corridor
+(:mod:`vpaccel.sim.negatives`: noise, texture, walls, random line clutter, frontal grids,
+shapes), where any VP counts as an error; it is checked, never fitted, on the York Urban
+photos. The README's tables compare it with the observed error. It is a probability for
+frames like those: on the photos its mean is about right (0.34 predicted, 0.31 observed)
+while some of its bins are off, on held-out frames without a corridor 2 % of the default
+preset's get more than 0.5, and ``sigma_px`` is too small on photos (README, "Confidence").
 
 ``sigma_px`` is the one-sigma uncertainty of the VP along its worst axis, in input-image
 pixels, from the covariance of a least-squares intersection of those lines, scaled by a
@@ -17,7 +21,9 @@ factor fitted on the same renders (so that errors spread as the covariance says)
 
 Both come from public quantities only (``vp``, ``lines``, ``votes``, ``segments`` of a
 :class:`vpaccel.Detection`, or a :class:`vpaccel.VPEstimate` and its lines), in plain numpy:
-this module imports neither Warp nor OpenCV.
+this module imports neither Warp nor OpenCV. On the Warp path the device computes the
+first :data:`DEVICE_FEATURES` features with the VP and :func:`device_quality` adds the rest
+(:func:`line_features`) on the host, the same function that :func:`features` calls.
 
 >>> import numpy as np
 >>> ang = np.radians([20, 50, 130, 160, 75, 105])
@@ -67,9 +73,10 @@ DEVICE_FEATURES = 7
 #: :func:`features`. Fitted 2026-12-22 by ``python bench/calibrate_confidence.py --renders
 #: 400 --negatives 480`` (400 renders, each as rendered, with clutter and photo-like, and 480
 #: frames without a corridor, ``vpaccel.sim.negatives``, whose every VP counts as an error;
-#: x 2 presets x with and without camera; ``sigma_factor`` on the rendered and cluttered
-#: kinds only, unchanged by the negatives). ``directions`` (log1p of the support's distinct
-#: directions) came with the negatives: README, "Confidence".
+#: x 2 presets x with and without camera). ``directions`` (log1p of the support's distinct
+#: directions) came with the negatives: README, "Confidence". ``sigma_factor`` (fitted on
+#: the rendered and cluttered kinds only, which the negatives do not touch) is kept from the
+#: fit of 2026-12-15 (0.7999; the same renders give 0.7979 today), so ``sigma_px`` is as it was.
 MODEL = {
     "names": ("bias", "log_sigma", "log_support", "share", "conditioning", "thesis", "near_share", "directions"),
     "weights": (-10.3232, -0.9042, -0.2223, 3.3986, 1.4359, -3.2306, 7.4667, 4.7323),
