@@ -159,9 +159,11 @@ def directions(normals: np.ndarray) -> int:
     """
     if len(normals) == 0:
         return 0
-    a = np.sort(np.mod(np.arctan2(normals[:, 1], normals[:, 0]), math.pi))
-    gaps = np.diff(a, append=a[0] + math.pi)
-    return max(1, int(np.count_nonzero(gaps > math.radians(_SAME_DIRECTION_DEG))))
+    a = np.arctan2(normals[:, 1], normals[:, 0]) % math.pi
+    a.sort()
+    tol = math.radians(_SAME_DIRECTION_DEG)
+    wrap = a[0] + math.pi - a[-1] > tol  # the gap from the last direction round to the first
+    return max(1, int(np.count_nonzero(a[1:] - a[:-1] > tol)) + int(wrap))
 
 
 def line_features(L: np.ndarray, sup: np.ndarray) -> list:
