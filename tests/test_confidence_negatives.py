@@ -177,8 +177,8 @@ def test_warp_path_gives_the_host_confidence(monkeypatch):
     from vpaccel.sim import Corridor, render_frame
 
     calls = []
-    real = D.device_quality
-    monkeypatch.setattr(D, "device_quality", lambda *a, **k: calls.append(1) or real(*a, **k))
+    real = D._completed  # (the detector's call of device_quality's body)
+    monkeypatch.setattr(D, "_completed", lambda *a, **k: calls.append(1) or real(*a, **k))
     h, w = SMALL
     frame = render_frame(Corridor(seed=3), Camera.ardrone2(w, h), Pose(x=3.0, z=1.0), device="cpu")
     images = [np.ascontiguousarray(np.asarray(frame.image)[..., :3])]

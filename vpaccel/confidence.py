@@ -113,11 +113,12 @@ def work_scale(preset: Any, image_shape: tuple) -> float:
     return max(1, int(round(w * p.r))) / w
 
 
-def _unit(lines: np.ndarray) -> np.ndarray:
+def _unit(lines: np.ndarray) -> tuple:
+    """The lines with a direction, scaled to unit normals, and which those are."""
     L = np.asarray(lines, np.float64).reshape(-1, 3)
     n = np.hypot(L[:, 0], L[:, 1])
     ok = n > 0
-    return L[ok] / n[ok, None], ok
+    return (L / n[:, None] if ok.all() else L[ok] / n[ok, None]), ok  # (the same numbers; no copy)
 
 
 def _check_args(vp, lines, votes, work_scale) -> tuple:
@@ -138,14 +139,11 @@ def _eig2(a: float, b: float, d: float) -> tuple[float, float]:
     return half - rad, half + rad
 
 
-def _support(vp: tuple, lines: np.ndarray, votes, work_scale: float) -> tuple:
-    """``(L, w, r, sup)``: the unit lines (those with a direction), their weights (>= 0),
-    signed distances from ``vp`` (working pixels) and which of them support it."""
-    L, ok = _unit(lines)
-    w = np.ones(len(ok)) if votes is None else votes
-    w = np.maximum(w[ok], 0)
+def _support(vp: tuple, L: np.ndarray, work_scale: float) -> tuple:
+    """``(r, sup)``: the signed distances (working pixels) of unit lines ``L`` from ``vp``
+    and which of them support it (the one definition for both paths)."""
     r = (L @ np.array([vp[0], vp[1], 1.0])) * work_scale
-    return L, w, r, np.abs(r) < _SUPPORT_PX
+    return r, np.abs(r) < _SUPPORT_PX
 
 
 def directions(normals: np.ndarray) -> int:
@@ -181,7 +179,9 @@ def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = F
     """
     vp, lines, votes, work_scale = _check_args(vp, lines, votes, work_scale)
     thesis = check_flag(thesis, "thesis")
-    L, w, r, sup = _support(vp, lines, votes, work_scale)  # r: signed distances, working pixels
+    L, ok = _unit(lines)
+    w = np.maximum((np.ones(len(ok)) if votes is None else votes)[ok], 0)
+    r, sup = _support(vp, L, work_scale)  # r: signed distances, working pixels
     n = int(sup.sum())
     share = float(w[sup].sum() / w.sum()) if w.sum() > 0 else 0.0
     near = float(((np.abs(r) >= _SUPPORT_PX) & (np.abs(r) < _NEAR_PX)).sum()) / max(1, len(r))
@@ -236,7 +236,15 @@ def device_quality(x, cov, n_support: int, vp, lines, *, work_scale: float, mode
     if vp is None:
         return VPQuality(0.0, None, None, 0)
     vp, L, _, ws = _check_args(vp, lines, None, work_scale)
-    L, _, _, sup = _support(vp, L, None, ws)
+    return _completed(x, cov, n_support, vp, L, ws, model)
+
+
+def _completed(x, cov, n_support: int, vp: tuple, lines: np.ndarray, work_scale: float,
+               model: dict | None = None) -> VPQuality:
+    """:func:`device_quality` of checked arguments (the detector's own VP and lines: the
+    checks would cost as much as the rest)."""
+    L, _ = _unit(lines)
+    _, sup = _support(vp, L, work_scale)
     return quality_of(list(x) + line_features(L, sup), cov, n_support, model=model)
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from ._checks import CHANNEL_ORDERS, check_choice, check_flag, check_int, describe, prepare_frame
 from .camera import camera_matrix
-from .confidence import VPQuality, calibrate, device_quality
+from .confidence import VPQuality, _completed, calibrate
 from .devices import DeviceError, as_array, device_name, init, is_warp_array, resolve_device
 from .stages import PRESETS, STAGES, Preset, State, _vp
 
@@ -469,8 +469,8 @@ class Detector:
         q = None
         if "quality_features" in est.info:  # (features computed on the device with the VP, completed here)
             qf = est.info["quality_features"]
-            q = VPQuality(0.0, None, None, 0) if qf is None else device_quality(
-                *qf, est.vp, lines.lines, work_scale=self.work_shape[1] / self.shape[1])
+            q = VPQuality(0.0, None, None, 0) if qf is None or est.vp is None else _completed(
+                *qf, est.vp, lines.lines, self.work_shape[1] / self.shape[1])
         det = Detection(
             vp=est.vp, lines=lines.lines, votes=np.asarray(lines.votes, np.int64), inliers=est.inliers,
             confidence=float(est.confidence) if q is None else q.confidence, vp_h=est.vp_h,
