@@ -141,7 +141,7 @@ def _eig2(a: float, b: float, d: float) -> tuple[float, float]:
 
 def _support(vp: tuple, L: np.ndarray, work_scale: float) -> tuple:
     """``(r, sup)``: the signed distances (working pixels) of unit lines ``L`` from ``vp``
-    and which of them support it (the one definition for both paths)."""
+    and which of them support it."""
     r = (L @ np.array([vp[0], vp[1], 1.0])) * work_scale
     return r, np.abs(r) < _SUPPORT_PX
 
@@ -155,19 +155,24 @@ def directions(normals: np.ndarray) -> int:
     >>> directions(np.column_stack([np.cos(a), np.sin(a)]))  # 179.5 and 10 are 10.5 apart
     3
     """
-    if len(normals) == 0:
-        return 0
-    a = np.arctan2(normals[:, 1], normals[:, 0]) % math.pi
-    a.sort()
-    tol = math.radians(_SAME_DIRECTION_DEG)
-    wrap = a[0] + math.pi - a[-1] > tol  # the gap from the last direction round to the first
-    return max(1, int(np.count_nonzero(a[1:] - a[:-1] > tol)) + int(wrap))
+    N = real_array(normals, "normals", shape=((None, 2),), what="(n, 2) line normals").reshape(-1, 2)
+    lines = np.column_stack([N, np.zeros(len(N))])  # lines through the origin: every one supports it
+    return _count_directions(lines, (0.0, 0.0), 1.0)
 
 
-def line_features(L: np.ndarray, sup: np.ndarray) -> list:
+def _count_directions(lines: np.ndarray, vp: tuple, work_scale: float) -> int:
+    """:func:`directions` of the ``lines`` that support ``vp`` (one compiled pass)."""
+    from ._confidence_loops import support_directions
+
+    return int(support_directions(np.ascontiguousarray(lines, np.float64), float(vp[0]), float(vp[1]),
+                                  float(work_scale), _SUPPORT_PX, math.radians(_SAME_DIRECTION_DEG)))
+
+
+def line_features(vp: tuple, lines: np.ndarray, work_scale: float) -> list:
     """The features after the first :data:`DEVICE_FEATURES` (computed on the host on both
-    paths): ``log1p`` of the support's distinct :func:`directions`."""
-    return [math.log1p(directions(L[sup, :2]))]
+    paths, from the frame's ``lines`` (n, 3) as found, in input pixels): ``log1p`` of the
+    :func:`directions` of the lines within 2 working pixels of ``vp``."""
+    return [math.log1p(_count_directions(lines, vp, work_scale))]
 
 
 def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = False):
@@ -198,7 +203,7 @@ def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = F
             sigma_w = math.sqrt(s2 / lo)  # worst axis of s2 (N^T N)^-1
             cov = (s2 / (a * d - b * b) / work_scale ** 2) * np.array([[d, -b], [-b, a]])
     x = np.array([1.0, math.log(min(max(sigma_w, 1e-3), 1e3)), math.log1p(n), share, cond, float(thesis), near,
-                  *line_features(L, sup)])
+                  *line_features(vp, lines, work_scale)])
     return x, sup, cov
 
 
@@ -243,9 +248,7 @@ def _completed(x, cov, n_support: int, vp: tuple, lines: np.ndarray, work_scale:
                model: dict | None = None) -> VPQuality:
     """:func:`device_quality` of checked arguments (the detector's own VP and lines: the
     checks would cost as much as the rest)."""
-    L, _ = _unit(lines)
-    _, sup = _support(vp, L, work_scale)
-    return quality_of(list(x) + line_features(L, sup), cov, n_support, model=model)
+    return quality_of(list(x) + line_features(vp, lines, work_scale), cov, n_support, model=model)
 
 
 def quality_of(x: np.ndarray, cov: np.ndarray | None, n_support: int, *, model: dict | None = None) -> VPQuality:
