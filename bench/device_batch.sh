@@ -21,15 +21,18 @@ export PYTHONPATH=/tmp/vp:/tmp/site VPACCEL_KERNEL_CACHE=/tmp/warpcache PYTHONUN
 git -C "$repo" log --oneline -1 2>/dev/null
 cd /tmp
 cap() { local left=$(( ${CALL_S:-570} - SECONDS - ${2:-0} )); [ "$left" -gt "$1" ] && left=$1; [ "$left" -lt 5 ] && left=5; echo "$left"; }
-if [ "$part" = s8 ]; then
+if [ "$part" = s8 ] || [ "$part" = s8a ]; then
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
 (cd "$repo" && OUT=/tmp/logs timeout "$(cap 150)" bash bench/device_run.sh tests -rf -x -k "cuda and test_batch" 2>&1) | tail -6
 timeout "$(cap 90)" python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 --json "$out/batch.json" 2>&1
 echo "parity at ${SECONDS}s"
-timeout "$(cap 150 60)" python3 "$repo/bench/parity.py" --frames 1000 --json "$out/parity-1000.json" --md "$out/parity-1000.md" \
+timeout "$(cap 150 20)" python3 "$repo/bench/parity.py" --frames 1000 --json "$out/parity-1000.json" --md "$out/parity-1000.md" \
     > /dev/null 2>&1; tail -12 "$out/parity-1000.md" 2>/dev/null
+echo "done at ${SECONDS}s"
+fi
+if [ "$part" = s8 ] || [ "$part" = s8b ]; then
 echo "soak at ${SECONDS}s"
-timeout "$(cap 330 40)" python3 "$repo/bench/soak.py" --frames ${SOAK_FRAMES:-1000000} --device cuda --api batch --batch 128 --chunk 64 \
+timeout "$(cap 400 40)" python3 "$repo/bench/soak.py" --frames ${SOAK_FRAMES:-1000000} --device cuda --api batch --batch 128 --chunk 64 \
     --on-device --every 50000 --progress --json "$out/soak-batch.json" --md "$out/soak-batch.md" > /dev/null 2> "$out/soak-progress.txt"
 tail -3 "$out/soak-progress.txt"; cat "$out/soak-batch.md" 2>/dev/null
 echo "kernels at ${SECONDS}s"
