@@ -160,12 +160,12 @@ def sep_cols_q8(tmp: wp.array2d(dtype=wp.int32), ky: wp.array(dtype=wp.int32), b
     dst[y, x] = wp.uint8(wp.min((acc + 32768) >> 16, 255))
 
 
-# The default preset's denoise and gradients in one pass (thesis 7.4's fusion): OpenCV's
-# fixed-point Gaussian and the 3x3 Sobel pair of its result, without the intermediate
-# images' round trips through memory. Each thread recomputes the blurred 3x3 neighbourhood
-# it needs (a few hundred integer operations a pixel, from the cache); every sum is exact
-# (integers, in float32 below 2^24), so the results equal sep_rows_q8 / sep_cols_q8 then
-# sep_rows / sep_cols bit for bit.
+# The default preset's denoise and gradients in two launches: OpenCV's fixed-point Gaussian
+# of each pixel in one pass (the row sums of its k x k window, then their column sum), then
+# the 3x3 Sobel pair of the result. Every sum is exact (integers, in float32 below 2^24), so
+# the results equal sep_rows_q8 / sep_cols_q8 then sep_rows / sep_cols bit for bit. (Until
+# 2026-12-22 one kernel did both, each thread recomputing the blurred 3x3 neighbourhood it
+# needed: nine Gaussians a pixel, 5.9 ms of a 9.1 ms batch of 64 frames on the H200.)
 @wp.func
 def _blurred(src: wp.array2d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int, y: int, x: int) -> float:
     # sep_cols_q8 of sep_rows_q8 at (y, x): the column pass reads row sums of border rows
@@ -173,6 +173,15 @@ def _blurred(src: wp.array2d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), bord
     w = src.shape[1]
     k = q8.shape[0]
     acc = int(0)
+    y0 = y - k // 2
+    x0 = x - k // 2
+    if y0 >= 0 and x0 >= 0 and y0 + k <= h and x0 + k <= w:  # inside: no border rule to apply
+        for i in range(k):
+            row = int(0)
+            for j in range(k):
+                row += q8[j] * int(src[y0 + i, x0 + j])
+            acc += q8[i] * row
+        return float(wp.min((acc + 32768) >> 16, 255))
     for i in range(k):
         yy = border_index(y - k // 2 + i, h, border)
         if yy >= 0:
@@ -186,21 +195,25 @@ def _blurred(src: wp.array2d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), bord
 
 
 @wp.kernel
-def blur_sobel(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int,
-               deriv: wp.array(dtype=wp.float32), smooth: wp.array(dtype=wp.float32),
-               blurred_b: wp.array3d(dtype=wp.uint8), gx_b: wp.array3d(dtype=wp.float32),
-               gy_b: wp.array3d(dtype=wp.float32)):
-    """``blurred`` = the Q8 Gaussian of ``src``; ``gx`` = rows ``deriv`` then columns
-    ``smooth`` of ``blurred``, ``gy`` = rows ``smooth`` then columns ``deriv`` (3 taps),
-    with the same border rule at every step. Batched: every image (B, H, W), launch dim
-    (B, H, W)."""
+def blur_q8(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int,
+            blurred_b: wp.array3d(dtype=wp.uint8)):
+    """``blurred`` = the Q8 Gaussian of ``src`` (weights ``q8`` in both directions).
+    Batched: every image (B, H, W), launch dim (B, H, W)."""
     f, y, x = wp.tid()
-    src = src_b[f]
+    blurred_b[f][y, x] = wp.uint8(_blurred(src_b[f], q8, border, y, x))
+
+
+@wp.kernel
+def sobel3(blurred_b: wp.array3d(dtype=wp.uint8), border: int, deriv: wp.array(dtype=wp.float32),
+           smooth: wp.array(dtype=wp.float32), gx_b: wp.array3d(dtype=wp.float32),
+           gy_b: wp.array3d(dtype=wp.float32)):
+    """``gx`` = rows ``deriv`` then columns ``smooth`` of ``blurred``, ``gy`` = rows
+    ``smooth`` then columns ``deriv`` (3 taps), with the border rule of the blur. Batched:
+    every image (B, H, W), launch dim (B, H, W)."""
+    f, y, x = wp.tid()
     blurred = blurred_b[f]
-    gx = gx_b[f]
-    gy = gy_b[f]
-    h = src.shape[0]
-    w = src.shape[1]
+    h = blurred.shape[0]
+    w = blurred.shape[1]
     b = wp.mat33f()
     for i in range(3):
         yy = border_index(y - 1 + i, h, border)
@@ -208,7 +221,7 @@ def blur_sobel(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), 
             xx = border_index(x - 1 + j, w, border)
             v = float(0.0)  # (a constant border of the blurred image is 0 for the Sobel pass)
             if yy >= 0 and xx >= 0:
-                v = _blurred(src, q8, border, yy, xx)
+                v = float(blurred[yy, xx])
             b[i, j] = v
     ax = float(0.0)
     ay = float(0.0)
@@ -220,6 +233,5 @@ def blur_sobel(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), 
             ry += smooth[j] * b[i, j]
         ax += smooth[i] * rx
         ay += deriv[i] * ry
-    blurred[y, x] = wp.uint8(b[1, 1])
-    gx[y, x] = ax
-    gy[y, x] = ay
+    gx_b[f][y, x] = ax
+    gy_b[f][y, x] = ay

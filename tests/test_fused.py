@@ -1,7 +1,7 @@
-"""The fused denoise + gradients kernel (kernels/filters.py ``blur_sobel``, the default
-preset's captured frame) equals the separate Q8 Gaussian and Sobel passes bit for bit, on
-every device present, every border rule and Gaussian size, and odd shapes down to 1x1; and
-a captured frame's products equal the stage-by-stage ones."""
+"""The default preset's denoise + gradients launch (kernels/filters.py ``blur_q8`` then
+``sobel3``, the captured frame's and the batch's way) equals the separate Q8 Gaussian and
+Sobel passes bit for bit, on every device present, every border rule and Gaussian size, and
+odd shapes down to 1x1; and a captured frame's products equal the stage-by-stage ones."""
 
 from __future__ import annotations
 

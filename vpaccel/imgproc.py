@@ -353,12 +353,14 @@ def _launch_gaussian_u8(src, tmp, dst, kx, ky, border: int) -> None:
 
 
 def _launch_blur_sobel(src, q8, border: int, deriv, smooth, blurred, gx, gy, batched: bool = False) -> None:
-    """``_launch_gaussian_u8`` then the two ``_launch_sep`` Sobel passes (3 taps) in one
-    kernel: the same images, bit for bit (kernels/filters.py ``blur_sobel``); ``batched``:
-    (B, H, W) images, one launch."""
+    """``_launch_gaussian_u8`` then the two ``_launch_sep`` Sobel passes (3 taps) in two
+    kernels without temporaries (kernels/filters.py ``blur_q8``, ``sobel3``): the same
+    images, bit for bit; ``batched``: (B, H, W) images, one launch each."""
     imgs = (src, blurred, gx, gy) if batched else tuple(as_batch(a, 2) for a in (src, blurred, gx, gy))
-    wp.launch(_kf.blur_sobel, dim=imgs[0].shape, inputs=[imgs[0], q8, border, deriv, smooth], outputs=list(imgs[1:]),
-              device=src.device)
+    dev = src.device
+    wp.launch(_kf.blur_q8, dim=imgs[0].shape, inputs=[imgs[0], q8, border], outputs=[imgs[1]], device=dev)
+    wp.launch(_kf.sobel3, dim=imgs[0].shape, inputs=[imgs[1], border, deriv, smooth], outputs=list(imgs[2:]),
+              device=dev)
 
 
 def sep_filter2d(image: Any, kx, ky, *, border: str = "reflect101", border_value: float = 0.0, device: Any = None):
