@@ -329,7 +329,7 @@ class Detector:
 
     def _prepare(self, frame: Any) -> Any:
         """The frame as uint8 BGR of this detector's shape (numpy, or a Warp array on its device)."""
-        frame = prepare_frame(as_array(frame), "frame", channel_order=self.channel_order, host=self.backend != "warp")
+        frame = prepare_frame(as_array(frame, "frame"), "frame", channel_order=self.channel_order, host=self.backend != "warp")
         shape = tuple(frame.shape)
         if shape != self.shape:
             raise ValueError(f"`frame` must have this detector's shape {self.shape}; got {shape}")
@@ -586,7 +586,7 @@ class Detector:
     def _batch_frames(self, frames: Any) -> tuple[list, Any]:
         """The frames checked one by one, and the batch as one array when it can be copied
         to the device in one go (uint8, contiguous, this detector's shape, BGR or gray)."""
-        frames = as_array(frames)
+        frames = as_array(frames, "frames")
         whole = None
         if isinstance(frames, np.ndarray) or is_warp_array(frames):
             dims = ", ".join(map(str, self.shape))

@@ -489,25 +489,76 @@ class HostMirror:
         return [self._views[k][frames, :n].copy() for k, n in items]
 
 
-def as_array(x: Any) -> Any:
+def as_array(x: Any, name: str = "image") -> Any:
     """An image array as vpaccel takes it, without a copy where the library allows:
     numpy and Warp arrays as they are; a PyTorch tensor as numpy (CPU, ``Tensor.numpy``)
     or a Warp array sharing its memory (CUDA, ``warp.from_torch``); any other array with
     ``__dlpack__`` (CuPy, JAX, ...) as numpy (CPU, ``np.from_dlpack``) or Warp
     (``warp.from_dlpack``); one with only ``__cuda_array_interface__`` as a Warp alias on the current CUDA device.
-    Anything else is returned unchanged (the checks then name what it is)."""
+    Anything else is returned unchanged (the checks then name what it is).
+
+    Raises
+    ------
+    DeviceError
+        For CUDA memory (DLPack or ``__cuda_array_interface__``) where CUDA does not work.
+    TypeError
+        For an object whose array protocol is malformed (a ``__dlpack_device__`` that is
+        not ``(type, id)``, a ``__dlpack__`` that fails, a tensor-like object of a module
+        named ``torch`` without ``detach``), naming ``name``.
+    """
     if x is None or isinstance(x, np.ndarray) or is_warp_array(x):
         return x
     if type(x).__module__.split(".")[0] == "torch" and hasattr(x, "device"):
-        x = x.detach()
-        if x.device.type == "cpu":
-            return x.numpy()
-        return init().from_torch(x)
+        return _from_torch(x, name)
     if hasattr(x, "__dlpack__") and hasattr(x, "__dlpack_device__"):
-        if int(x.__dlpack_device__()[0]) in (1, 3):  # kDLCPU, kDLCUDAHost
-            return np.from_dlpack(x)
-        return init().from_dlpack(x)
+        return _from_dlpack(x, name)
     if hasattr(x, "__cuda_array_interface__"):  # no device id in the protocol: the current CUDA device
+        cai = x.__cuda_array_interface__
+        if not isinstance(cai, dict) or not {"shape", "typestr", "data"} <= set(cai):
+            raise TypeError(f"`{name}`.__cuda_array_interface__ must be a dict with 'shape', 'typestr' and "
+                            f"'data'; got {type(cai).__name__} {str(cai)[:60]}")
+        _need_cuda(name, "__cuda_array_interface__")
         wp = init()
         return wp.array(x, device=wp.get_cuda_device(), copy=False)
     return x
+
+
+def _need_cuda(name: str, what: str) -> None:
+    """Raise :class:`DeviceError` when ``name``'s memory is CUDA memory and CUDA does not work."""
+    if not cuda_devices():
+        raise DeviceError(f"`{name}` is CUDA memory ({what}), but CUDA is not available on this machine "
+                          "(pass a host array)")
+
+
+def _from_torch(x: Any, name: str) -> Any:
+    """A PyTorch tensor as numpy (CPU) or a Warp alias (CUDA)."""
+    if not callable(getattr(x, "detach", None)) or not hasattr(getattr(x, "device", None), "type"):
+        raise TypeError(f"`{name}` must be a numpy, Warp or PyTorch array; got a {type(x).__name__} of module "
+                        f"{type(x).__module__!r} without torch.Tensor's `detach` and `device.type`")
+    x = x.detach()
+    if x.device.type == "cpu":
+        return x.numpy()
+    _need_cuda(name, f"a torch tensor on {x.device}")
+    return init().from_torch(x)
+
+
+def _from_dlpack(x: Any, name: str) -> Any:
+    """A DLPack producer as numpy (host memory) or a Warp alias (CUDA)."""
+    dev = x.__dlpack_device__()
+    if (not isinstance(dev, tuple) or len(dev) != 2
+            or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in dev)):
+        raise TypeError(f"`{name}`.__dlpack_device__() must return (device_type, device_id) integers; "
+                        f"got {type(dev).__name__} {str(dev)[:60]}")
+    kind = int(dev[0])
+    if kind not in (1, 2, 3, 13):  # kDLCPU, kDLCUDA, kDLCUDAHost, kDLCUDAManaged
+        raise TypeError(f"`{name}` lives on DLPack device type {kind}; vpaccel takes host (1, 3) or "
+                        "CUDA (2, 13) memory")
+    try:
+        if kind in (1, 3):
+            return np.from_dlpack(x)
+        _need_cuda(name, f"DLPack device {tuple(int(v) for v in dev)}")
+        return init().from_dlpack(x)
+    except DeviceError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - the producer's own failure, named
+        raise TypeError(f"`{name}` could not be read through DLPack: {type(exc).__name__}: {exc}") from exc
