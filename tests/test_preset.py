@@ -12,7 +12,7 @@ from vpaccel.stages import PRESETS, Preset
     ("max_lines", 0, ValueError), ("max_lines", 2.5, TypeError), ("gauss_ksize", 4, ValueError),
     ("median_ksize", 2, ValueError), ("r", -1.0, ValueError), ("gate_deg", 120.0, ValueError),
     ("peak_threshold", 0, ValueError), ("seg_min_fill", 1.5, ValueError), ("work_width", 0, ValueError),
-    ("edge_threshold", float("nan"), ValueError), ("name", "", TypeError),
+    ("edge_threshold", float("nan"), ValueError), ("name", "", ValueError),
 ])
 def test_bad_field_is_named(field, value, err):
     with pytest.raises(err, match=f"`{field}`"):

@@ -69,3 +69,47 @@ def test_regression_malformed_array_protocols_are_type_errors(obj):
         vpaccel.detect(obj, backend="reference")
     with pytest.raises(TypeError, match=r"`frame`"):
         vpaccel.Detector((32, 32), backend="reference").detect(obj)
+
+
+# ----------------------------------------------------------------------------- D10
+
+# field -> (a value of a wrong type, a value of the right type out of range; None: no range)
+_PRESET_BAD = {
+    "name": (5, ""), "work_width": ("640", 4), "r": ("1", 5.0), "median_ksize": ("5", 4),
+    "gauss_ksize": ("5", 33), "edges": (1, "canny"), "edge_threshold": ("60", 0.0), "thesis_level": ("10", 256),
+    "hough": (None, "cartesian"), "slope_steps": (256.0, 0), "intercept_step": ("1", 1e9),
+    "gate_deg": ("4", 91.0), "rho": ("1", 0.0), "theta": ("0.01", 4.0), "peak_threshold": (15.0, 0),
+    "peak_radius": ("2", 33), "max_lines": ("48", 0), "refine": ("no", None), "segments": ("no", None),
+    "seg_distance": ("1", float("nan")), "seg_angle_deg": ("6", 91.0), "seg_max_gap": ("3", -1.0),
+    "seg_min_length": ("12", float("inf")), "seg_min_fill": ("0.3", 1.5), "seg_subpixel": ("no", None),
+    "vp": (0, "median"),
+}
+
+
+def test_regression_every_preset_field_is_checked_when_made():
+    """Hostile s8 D10: Preset fields were not all checked when made (``gauss_ksize='5'`` an
+    unnamed TypeError, ``refine='no'`` taken as True, ``intercept_step=1e9`` refused only at
+    the first frame). Every field, from ``dataclasses.fields``: a new field without an entry
+    here (and a check) fails this test."""
+    import dataclasses
+
+    from vpaccel.stages import PRESETS, Preset
+
+    assert {f.name for f in dataclasses.fields(Preset)} == set(_PRESET_BAD)
+    base = PRESETS["default"]
+    for field, (wrong_type, out_of_range) in _PRESET_BAD.items():
+        for value, error in ((wrong_type, TypeError), (out_of_range, ValueError)):
+            if value is None and error is ValueError:
+                continue
+            with pytest.raises(error, match=f"`{field}`"):
+                dataclasses.replace(base, **{field: value})
+
+
+def test_regression_preset_choices_and_flags_are_normalised():
+    """Hostile s8 D10: ``Preset`` keeps its words in lower case and its flags as bool."""
+    import dataclasses
+
+    from vpaccel.stages import PRESETS
+
+    p = dataclasses.replace(PRESETS["thesis"], edges="THESIS", refine=np.bool_(True))
+    assert p.edges == "thesis" and p.refine is True

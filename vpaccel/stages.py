@@ -23,7 +23,8 @@ from typing import Any, Callable
 import numpy as np
 
 from . import reference as _ref
-from ._checks import check_choice, check_int, check_ksize, check_number
+from ._checks import check_choice, check_flag, check_int, check_ksize, check_number, describe
+from .core.hough import MAX_INTERCEPT_STEP, MAX_SLOPE_STEPS, MIN_RHO, MIN_THETA
 from .reference import hough as _ref_hough
 from .reference import segments as _ref_segments
 from .vp import vp_robust, vp_thesis
@@ -76,27 +77,32 @@ class Preset:
 
     def __post_init__(self):
         """Checked once, here, so that a bad preset fails when it is made, naming the field
-        (not frames later inside a kernel)."""
-        if not isinstance(self.name, str) or not self.name:
-            raise TypeError(f"`name` must be a non-empty string; got {self.name!r}")
+        (not frames later inside a kernel). Every field is checked; choices are kept in
+        lower case and flags as ``bool``. Limits that depend on the frame size (the Hough
+        spaces' size) are checked when a :class:`vpaccel.Detector` is made."""
+        if not isinstance(self.name, str):
+            raise TypeError(f"`name` must be a non-empty string; got {describe(self.name)}")
+        if not self.name:
+            raise ValueError("`name` must be a non-empty string; got ''")
         if self.work_width is not None:
             check_int(self.work_width, "work_width", lo=8)
         check_number(self.r, "r", positive=True, hi=4.0)
-        if self.median_ksize:
+        if check_int(self.median_ksize, "median_ksize", lo=0):
             check_ksize(self.median_ksize, "median_ksize", lo=3, hi=255)
-        if self.gauss_ksize > 1:
+        if check_int(self.gauss_ksize, "gauss_ksize", lo=0) > 1:
             check_ksize(self.gauss_ksize, "gauss_ksize", lo=3, hi=31)
-        check_choice(self.edges, "edges", ("nms", "thesis"))
+        for name, choices in _PRESET_CHOICES.items():
+            object.__setattr__(self, name, check_choice(getattr(self, name), name, choices))
+        for name in ("refine", "segments", "seg_subpixel"):  # (bool("no") is True)
+            object.__setattr__(self, name, check_flag(getattr(self, name), name))
         check_number(self.edge_threshold, "edge_threshold", positive=True)
         check_int(self.thesis_level, "thesis_level", lo=0, hi=255)
-        check_choice(self.hough, "hough", ("dual", "polar"))
-        check_choice(self.vp, "vp", ("robust", "thesis"))
-        check_int(self.slope_steps, "slope_steps", lo=1, hi=4096)
-        check_number(self.intercept_step, "intercept_step", positive=True)
+        check_int(self.slope_steps, "slope_steps", lo=1, hi=MAX_SLOPE_STEPS)
+        check_number(self.intercept_step, "intercept_step", positive=True, hi=MAX_INTERCEPT_STEP)
         if self.gate_deg is not None:
             check_number(self.gate_deg, "gate_deg", positive=True, hi=90.0)
-        check_number(self.rho, "rho", positive=True)
-        check_number(self.theta, "theta", positive=True)
+        check_number(self.rho, "rho", lo=MIN_RHO)
+        check_number(self.theta, "theta", lo=MIN_THETA, hi=float(np.pi))
         check_int(self.peak_threshold, "peak_threshold", lo=1)
         check_int(self.peak_radius, "peak_radius", lo=0, hi=32)
         check_int(self.max_lines, "max_lines", lo=1, hi=4096)
@@ -107,6 +113,10 @@ class Preset:
         check_number(self.seg_max_gap, "seg_max_gap", lo=0.0)
         check_number(self.seg_min_length, "seg_min_length", lo=0.0)
         check_number(self.seg_min_fill, "seg_min_fill", lo=0.0, hi=1.0)
+
+
+#: The preset's fields that take one of a few words.
+_PRESET_CHOICES = {"edges": ("nms", "thesis"), "hough": ("dual", "polar"), "vp": ("robust", "thesis")}
 
 
 PRESETS: dict[str, Preset] = {

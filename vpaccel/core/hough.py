@@ -52,6 +52,13 @@ COMPACT_CHUNK = 32
 #: Default slope resolution ``K``: slopes ``k / K`` for ``k = -K..K`` in each dual space.
 DEFAULT_SLOPE_STEPS = 256
 
+#: Limits of the Hough options that do not depend on the frame (checked by
+#: :class:`vpaccel.stages.Preset` when made and by the geometry functions here).
+MAX_SLOPE_STEPS = 4096
+MAX_INTERCEPT_STEP = 1e6
+MIN_RHO = 1e-3
+MIN_THETA = 1e-6
+
 
 class EdgePoints(NamedTuple):
     """Compacted edge points.
@@ -347,8 +354,8 @@ def dual_geometry(shape: Any, *, slope_steps: int = DEFAULT_SLOPE_STEPS, interce
     one such unit), so that every bin is an exact integer computation.
     """
     h, w = _check_shape(shape)
-    k = check_int(slope_steps, "slope_steps", lo=1, hi=4096)
-    dc = check_number(intercept_step, "intercept_step", positive=True, hi=1e6)
+    k = check_int(slope_steps, "slope_steps", lo=1, hi=MAX_SLOPE_STEPS)
+    dc = check_number(intercept_step, "intercept_step", positive=True, hi=MAX_INTERCEPT_STEP)
     step = max(1, int(round(dc * k)))
     if (h + 2 * w) * k >= 2**31 - 1 or (w + 2 * h) * k >= 2**31 - 1:
         raise ValueError(f"`slope_steps`={k} is too large for an image of shape {(h, w)} (int32 bins)")
@@ -385,13 +392,16 @@ def polar_geometry(shape: Any, *, rho: float = 1.0, theta: float = np.pi / 180, 
         raise ValueError(f"`max_theta` must be >= `min_theta`; got {hi} < {lo}")
     r32 = float(np.float32(r))
     t32 = float(np.float32(t))
-    if r32 < 1e-3 or t32 < 1e-6 or (hi - lo) / t32 > 2**28 or (2 * (w + h) + 1) / r32 > 2**28:
+    if r32 < MIN_RHO or t32 < MIN_THETA or (hi - lo) / t32 > 2**28 or (2 * (w + h) + 1) / r32 > 2**28:
         raise ValueError(f"`rho`={r} / `theta`={t} give an accumulator too large to hold; use rho >= 1e-3 px and "
                          "theta >= 1e-6 rad")
     numangle = math.floor((hi - lo) / t32) + 1
     if numangle > 1 and abs(math.pi - (numangle - 1) * t32) < t32 / 2:
         numangle -= 1
     numrho = int(np.rint(np.float32(2 * (w + h) + 1) / np.float32(r32)))
+    if numrho < 1:  # (an empty accumulator: no line could be found)
+        raise ValueError(f"`rho`={r} is larger than the range of distances of an image of shape {(h, w)}: "
+                         f"use rho <= {2 * (w + h) + 1} px (1 px is usual)")
     if numangle * numrho > 2**28:
         raise ValueError(f"`rho`/`theta` give an accumulator of {numangle} x {numrho} cells; too large")
     return PolarGeometry(h, w, r32, t32, float(lo), int(numangle), int(numrho))
