@@ -113,3 +113,68 @@ def test_regression_preset_choices_and_flags_are_normalised():
 
     p = dataclasses.replace(PRESETS["thesis"], edges="THESIS", refine=np.bool_(True))
     assert p.edges == "thesis" and p.refine is True
+
+
+# ----------------------------------------------------------------------------- D7
+
+
+def _advised_size(text: str) -> tuple[int, int]:
+    import re
+
+    m = re.search(r"frames up to about (\d+)x(\d+)", text)
+    assert m, text
+    return int(m.group(1)), int(m.group(2))
+
+
+@pytest.mark.parametrize("shape", [(9_000_000, 1), (300_000_000, 1), (2**40, 3)])
+def test_regression_tall_frame_is_refused_up_front(shape):
+    """Hostile s8 D7: a 9,000,000x1 frame passed the size check and failed at its first
+    frame naming `slope_steps`; now refused when the detector is made, naming `shape`, with
+    a frame size that fits (positive sides) that is itself accepted."""
+    with pytest.raises(ValueError, match=r"`shape`.*Hough space") as e:
+        vpaccel.Detector(shape, backend="reference")
+    w, h = _advised_size(str(e.value))
+    assert w >= 1 and h >= 1
+    vpaccel.Detector((h, w), backend="reference")
+
+
+def test_regression_tall_frame_detect_refused_before_work():
+    """Hostile s8 D7: ``vpaccel.detect`` of a 9e6x1 frame worked 1.3 s before failing."""
+    with pytest.raises(ValueError, match=r"`shape` \(9000000, 1\)"):
+        vpaccel.detect(np.zeros((9_000_000, 1), np.uint8), backend="reference")
+
+
+def test_regression_polar_rho_too_large_for_frame_is_refused_up_front():
+    """Hostile s8 D10/D7: thesis ``rho=1e6`` was accepted and the first frame failed with
+    "`votes` must not be empty"; now the detector refuses it, naming `rho`."""
+    import dataclasses
+
+    from vpaccel.stages import PRESETS
+
+    with pytest.raises(ValueError, match=r"`shape` \(64, 64\).*`rho`"):
+        vpaccel.Detector((64, 64), preset=dataclasses.replace(PRESETS["thesis"], rho=1e6), backend="reference")
+
+
+def test_regression_warp_limit_message_gives_a_valid_size():
+    """Hostile s8 D7 and s7 N7: the Warp 32-bit limit said "frames up to about 0x1518500249"
+    (and "0x70368744161280" for (2**63, 2)); the size advised now has positive sides."""
+    from vpaccel.detector import _MAX_ELEMENTS, _check_fits
+    from vpaccel.stages import PRESETS
+
+    for shape in [(2**31, 1), (2**63, 2), (1, 2**33), (46341, 46341)]:
+        with pytest.raises(ValueError, match=r"32-bit") as e:
+            _check_fits(shape, PRESETS["default"], None, True)
+        w, h = _advised_size(str(e.value))
+        assert w >= 1 and h >= 1 and 2 * w * h <= _MAX_ELEMENTS
+
+
+def test_regression_slow_frame_advice_changes_something():
+    """Hostile s8 D7: the SlowFrameWarning advised ``work_width=640``, the default's own
+    value (a tall frame is never shrunk); the advice is now a width that shrinks the frame,
+    or says that a narrow frame is not shrunk."""
+    from vpaccel.detector import SlowFrameWarning
+
+    with pytest.warns(SlowFrameWarning, match=r"not shrunk"):
+        vpaccel.Detector((4_000_000, 1), backend="reference")
+    with pytest.warns(SlowFrameWarning, match=r"work_width=1280\)"):
+        vpaccel.Detector((1080, 1920, 3), preset="thesis", backend="reference")

@@ -21,6 +21,7 @@ import numpy as np
 from ._checks import CHANNEL_ORDERS, check_choice, check_flag, check_int, describe, prepare_frame
 from .camera import camera_matrix
 from .confidence import VPQuality, _completed, calibrate
+from .core.hough import dual_geometry, polar_geometry
 from .devices import DeviceError, as_array, device_name, init, is_warp_array, resolve_device
 from .stages import PRESETS, STAGES, Preset, State, _vp
 
@@ -153,35 +154,74 @@ def _available_bytes(device: Any) -> int | None:
         return None
 
 
+def _largest_fit(shape: tuple, fits) -> str:
+    """The largest frame of ``shape``'s aspect ratio (each side at least 1) for which
+    ``fits(h, w)`` holds, as advice ``"frames up to about WxH fit"``; "" when none does."""
+    h, w = shape[:2]
+    if not fits(1, 1):
+        return ""
+    lo, hi = 0.0, 1.0
+    for _ in range(64):  # (2**-64 of a 2**63 side is still a pixel)
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if fits(max(1, int(h * mid)), max(1, int(w * mid))) else (lo, mid)
+    return f": frames up to about {max(1, int(w * lo))}x{max(1, int(h * lo))} (WxH) fit"
+
+
+def _hough_fits(h: int, w: int, preset: Preset) -> str:
+    """"" when the preset's Hough space holds the working frame of an HxW frame, else why not."""
+    work = _work_shape(h, w, preset)
+    try:
+        if preset.hough == "dual":
+            dual_geometry(work, slope_steps=preset.slope_steps, intercept_step=preset.intercept_step)
+        else:
+            polar_geometry(work, rho=preset.rho, theta=preset.theta)
+    except ValueError as exc:
+        return str(exc)
+    return ""
+
+
+def _check_hough_space(shape: tuple, preset: Preset) -> None:
+    """Refuse up front a frame whose working size the preset's Hough space cannot take (a
+    frame of an extreme aspect ratio overflows the dual space's int32 bins; a polar
+    ``rho`` larger than a small frame leaves no distance bin), not at its first frame."""
+    h, w = shape[:2]
+    why = _hough_fits(h, w, preset)
+    if why:
+        work = _work_shape(h, w, preset)
+        advice = _largest_fit(shape, lambda hh, ww: not _hough_fits(hh, ww, preset))
+        raise ValueError(f"`shape` {shape} (a working frame of {work[1]}x{work[0]}) does not fit the Hough space of "
+                         f"preset {preset.name!r} ({why}){advice}")
+
+
 def _check_fits(shape: tuple, preset: Preset, device: Any, warp: bool) -> None:
     """Refuse, before anything is allocated, a frame shape that this device cannot hold."""
     h, w = shape[:2]
     where = device.alias if device is not None else "cpu"
-    if warp and max(int(np.prod(shape)), 2 * h * w) > _MAX_ELEMENTS:  # the point list holds (x, y) per pixel
-        s = (_MAX_ELEMENTS / max(int(np.prod(shape)), 2 * h * w)) ** 0.5
-        raise ValueError(f"`shape` {shape} is too large for the Warp backend (32-bit indices): frames up to "
-                         f"about {int(w * s)}x{int(h * s)} fit at this aspect ratio")
+    c = shape[2] if len(shape) == 3 else 1
+    if warp and max(c, 2) * h * w > _MAX_ELEMENTS:  # the point list holds (x, y) per pixel
+        raise ValueError(f"`shape` {shape} is too large for the Warp backend (32-bit indices)"
+                         + _largest_fit(shape, lambda hh, ww: max(c, 2) * hh * ww <= _MAX_ELEMENTS))
     free = _available_bytes(device if warp else None)
     need = _need_bytes(shape, _work_shape(h, w, preset))
     if free is None or need <= free:
         return
-    lo, hi = 0.0, 1.0  # the largest scale of this shape that fits
-    for _ in range(40):
-        mid = (lo + hi) / 2
-        hh, ww = max(1, int(h * mid)), max(1, int(w * mid))
-        lo, hi = (mid, hi) if _need_bytes((hh, ww) + shape[2:], _work_shape(hh, ww, preset)) <= free else (lo, mid)
+    advice = _largest_fit(shape, lambda hh, ww: _need_bytes((hh, ww) + shape[2:], _work_shape(hh, ww, preset)) <= free)
     raise ValueError(f"`shape` {shape} needs about {need / 2**20:,.0f} MiB on {where} for preset "
-                     f"{preset.name!r} but {free / 2**20:,.0f} MiB is free: frames up to about "
-                     f"{max(1, int(w * lo))}x{max(1, int(h * lo))} fit")
+                     f"{preset.name!r} but {free / 2**20:,.0f} MiB is free{advice or ': no frame of this shape fits'}")
 
 
 def _warn_if_slow(shape: tuple, work: tuple, preset: Preset) -> None:
-    if work[0] * work[1] > LARGE_WORK_PIXELS:
-        warnings.warn(
-            f"preset {preset.name!r} works on {work[1]}x{work[0]} pixels of a {shape[1]}x{shape[0]} frame: "
-            f"expect seconds per frame (about 20 ms at 576x324); give the preset a working size, e.g. "
-            f"preset=dataclasses.replace(vpaccel.stages.PRESETS[{preset.name!r}], work_width=640)",
-            SlowFrameWarning, stacklevel=3)
+    if work[0] * work[1] <= LARGE_WORK_PIXELS:
+        return
+    # the working width that brings the working frame under the limit (the height follows)
+    ww = int((LARGE_WORK_PIXELS * shape[1] / shape[0]) ** 0.5)
+    if 8 <= ww < work[1]:
+        advice = (f"give the preset a working size, e.g. preset=dataclasses.replace(vpaccel.stages.PRESETS"
+                  f"[{preset.name!r}], work_width={ww})")
+    else:  # a tall, narrow frame: `work_width` limits the width only
+        advice = "a frame this narrow is not shrunk (`work_width` limits the width only): crop or resize it"
+    warnings.warn(f"preset {preset.name!r} works on {work[1]}x{work[0]} pixels of a {shape[1]}x{shape[0]} frame: "
+                  f"expect seconds per frame (about 20 ms at 576x324); {advice}", SlowFrameWarning, stacklevel=3)
 
 
 class Detector:
@@ -261,6 +301,7 @@ class Detector:
         self.preset = preset
         self.K = camera_matrix(camera)
         self.work_shape = _work_shape(shape[0], shape[1], preset)
+        _check_hough_space(shape, preset)
         self._lock = threading.Lock()
         self._pending = None  # a submitted frame whose host part has not run
         if backend == "reference":
