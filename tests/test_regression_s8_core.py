@@ -126,6 +126,7 @@ def _advised_size(text: str) -> tuple[int, int]:
     return int(m.group(1)), int(m.group(2))
 
 
+@pytest.mark.filterwarnings("ignore::UserWarning")  # (the advised size is a slow one)
 @pytest.mark.parametrize("shape", [(9_000_000, 1), (300_000_000, 1), (2**40, 3)])
 def test_regression_tall_frame_is_refused_up_front(shape):
     """Hostile s8 D7: a 9,000,000x1 frame passed the size check and failed at its first
@@ -178,3 +179,69 @@ def test_regression_slow_frame_advice_changes_something():
         vpaccel.Detector((4_000_000, 1), backend="reference")
     with pytest.warns(SlowFrameWarning, match=r"work_width=1280\)"):
         vpaccel.Detector((1080, 1920, 3), preset="thesis", backend="reference")
+
+
+# ----------------------------------------------------------------------------- D5
+
+
+def test_regression_processes_replace_a_dead_worker():
+    """Hostile s8 D5: a killed DetectorProcesses worker stayed in the pool and every second
+    call raised BrokenPipeError for ever; now it is replaced and every call answers."""
+    import os
+    import signal
+
+    from vpaccel.processes import DetectorProcesses
+
+    f = np.zeros((64, 64, 3), np.uint8)
+    with DetectorProcesses(processes=2, backend="reference") as pool:
+        old = pool._workers[0][0]
+        os.kill(old.pid, signal.SIGKILL)
+        old.join(timeout=10)
+        for _ in range(6):
+            assert pool.detect(f).vp is None
+        assert pool.processes == 2 and all(p.is_alive() for p, _ in pool._workers)
+        assert old not in [p for p, _ in pool._workers]
+
+
+def test_regression_processes_frame_in_flight_on_a_dying_worker():
+    """Hostile s8 D5: the frame a worker held when it died gets a WorkerDiedError (not a
+    hang, not a BrokenPipeError), and the pool goes on with a fresh worker."""
+    import os
+    import signal
+    import threading
+
+    from vpaccel.processes import DetectorProcesses, WorkerDiedError
+
+    big = np.random.default_rng(5).integers(0, 256, (1500, 2000), np.uint8)
+    with DetectorProcesses(processes=1, backend="reference", preset="thesis") as pool:
+        pid = pool._workers[0][0].pid
+        killer = threading.Timer(0.5, os.kill, (pid, signal.SIGKILL))
+        killer.start()
+        with pytest.raises(WorkerDiedError, match=r"signal 9.*replaced"):
+            pool.detect(big)
+        killer.join()
+        assert pool.detect(np.zeros((64, 64), np.uint8)).vp is None
+        assert pool._workers[0][0].pid != pid
+
+
+@pytest.mark.parametrize("options, error, name", [
+    (dict(preset="nope"), ValueError, "preset"), (dict(camera="x"), TypeError, "camera"),
+    (dict(backend="gpu"), ValueError, "backend"), (dict(channel_order="bgra"), ValueError, "channel_order")])
+def test_regression_processes_check_options_when_made(options, error, name):
+    """Hostile s8 D5: bad options were accepted when the pool was made (each frame failed)."""
+    from vpaccel.processes import DetectorProcesses
+
+    with pytest.raises((TypeError, ValueError), match=f"`{name}`"):
+        DetectorProcesses(processes=1, **options)
+
+
+def test_regression_processes_refuse_non_frames_like_detect():
+    """Hostile s8 D5: a generator or a lambda gave pickling errors (TypeError "cannot pickle",
+    AttributeError), not the `image` error of vpaccel.detect."""
+    from vpaccel.processes import DetectorProcesses
+
+    with DetectorProcesses(processes=1, backend="reference") as pool:
+        for bad in ((x for x in range(3)), lambda: 0):
+            with pytest.raises(TypeError, match="`image`"):
+                pool.detect(bad)
+        assert pool.detect(np.zeros((30, 40), np.uint8)).vp is None

@@ -291,15 +291,11 @@ class Detector:
         shape = _check_shape(shape)
         self._graph_option = None if graph is None else check_flag(graph, "graph")  # (bool("no") is True)
         self.batch_size = check_int(batch_size, "batch_size", lo=1)
-        if isinstance(preset, str):
-            preset = PRESETS[check_choice(preset, "preset", tuple(PRESETS))]
-        elif not isinstance(preset, Preset):
-            raise TypeError(f"`preset` must be one of {tuple(PRESETS)} or a Preset; got {type(preset).__name__}")
-        backend = check_choice(backend, "backend", BACKENDS)
-        self.channel_order = check_choice(channel_order, "channel_order", CHANNEL_ORDERS)
+        preset, self.K, backend, self.channel_order = check_options(
+            preset=preset, camera=camera, backend=backend, channel_order=channel_order)
+        preset = PRESETS[preset] if isinstance(preset, str) else preset
         self.shape = shape
         self.preset = preset
-        self.K = camera_matrix(camera)
         self.work_shape = _work_shape(shape[0], shape[1], preset)
         _check_hough_space(shape, preset)
         self._lock = threading.Lock()
@@ -805,12 +801,7 @@ def detect(image: Any, *, device: Any = None, preset: Any = "default", camera: A
     frame = prepare_frame(as_array(image), "image", channel_order=channel_order)
     if device is None and is_warp_array(frame):
         device = frame.device
-    K = camera_matrix(camera)
-    if isinstance(preset, str):
-        preset = check_choice(preset, "preset", tuple(PRESETS))
-    elif not isinstance(preset, Preset):  # (before it goes into the pool's key)
-        raise TypeError(f"`preset` must be one of {', '.join(map(repr, PRESETS))} or a Preset; got {describe(preset)}")
-    backend = check_choice(backend, "backend", BACKENDS)
+    preset, K, backend, _ = check_options(preset=preset, camera=camera, backend=backend, channel_order=channel_order)
     shape = tuple(frame.shape)
     key = (shape, str(device), preset, backend, None if K is None else K.tobytes())
     size = 1 if _on_cuda(device, backend) else POOL_SIZE
@@ -824,6 +815,25 @@ def detect(image: Any, *, device: Any = None, preset: Any = "default", camera: A
         return det.detect(frame)
     finally:
         pool.release(det)
+
+
+def check_options(*, preset: Any, camera: Any, backend: Any, channel_order: Any) -> tuple:
+    """The options of :func:`detect` and :class:`Detector`, checked (one rule for both and
+    for :class:`vpaccel.processes.DetectorProcesses`).
+
+    Returns
+    -------
+    (preset, K, backend, channel_order)
+        ``preset`` a preset name (lower case) or the :class:`Preset` given, ``K`` the 3x3
+        camera matrix or None, ``backend`` and ``channel_order`` in lower case.
+    """
+    if isinstance(preset, str):
+        preset = check_choice(preset, "preset", tuple(PRESETS))
+    elif not isinstance(preset, Preset):  # (before it goes into the pool's key)
+        raise TypeError(f"`preset` must be one of {', '.join(map(repr, PRESETS))} or a Preset; got {describe(preset)}")
+    K = camera_matrix(camera)
+    return (preset, K, check_choice(backend, "backend", BACKENDS),
+            check_choice(channel_order, "channel_order", CHANNEL_ORDERS))
 
 
 def _on_cuda(device: Any, backend: str) -> bool:

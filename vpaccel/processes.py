@@ -28,9 +28,16 @@ import threading
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Iterable, Iterator
 
+import numpy as np
+
 from ._checks import check_int
 
-__all__ = ["DetectorProcesses"]
+__all__ = ["DetectorProcesses", "WorkerDiedError"]
+
+
+class WorkerDiedError(RuntimeError):
+    """A worker process of :class:`DetectorProcesses` died while it held a frame (the
+    frame was not detected; the pool replaced the worker)."""
 
 # one core per worker: the pool provides the parallelism (OpenBLAS reads these at load)
 _ONE_THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -78,17 +85,32 @@ class DetectorProcesses:
         Workers (default: the CPUs, at most 8).
     **options
         Keyword options of :func:`vpaccel.detect` (``preset``, ``camera``,
-        ``channel_order``, ``backend``; ``device`` must be the CPU or None).
+        ``channel_order``, ``backend``; ``device`` must be the CPU or None), checked here
+        as :func:`vpaccel.detect` checks them.
+
+    Raises
+    ------
+    ValueError, TypeError
+        For bad options, when the pool is made.
 
     Notes
     -----
     :meth:`detect` is safe from any number of threads: a call takes an idle worker (or
     waits for one), so as many threads as workers run frames side by side. Close the pool
     (:meth:`close`, or use it as a context manager) to end the workers.
+
+    A worker that dies (the OOM killer, a signal) is replaced by a fresh one, so that a
+    long-running pool (a camera server) keeps its size: found dead when a call takes it,
+    it is replaced and the frame goes to the new worker; dead while it held a frame, it
+    is replaced and that one call raises :class:`WorkerDiedError` (the frame is not
+    detected: call again; it is not retried by itself, since the frame may be what killed
+    the worker).
     """
 
     def __init__(self, *, processes: int | None = None, **options: Any):
         import multiprocessing as mp
+
+        from .detector import check_options
 
         n = check_int(processes, "processes", lo=1, hi=256) if processes is not None else min(8, os.cpu_count() or 1)
         device = options.get("device")
@@ -97,23 +119,43 @@ class DetectorProcesses:
         bad = set(options) - {"device", "preset", "camera", "backend", "channel_order"}
         if bad:
             raise TypeError(f"unexpected options for vpaccel.detect: {', '.join(sorted(bad))}")
-        ctx = mp.get_context("spawn")
+        checked = dict(zip(("preset", "camera", "backend", "channel_order"), check_options(
+            preset=options.get("preset", "default"), camera=options.get("camera"),
+            backend=options.get("backend", "auto"), channel_order=options.get("channel_order", "bgr"))))
+        self._options = {**options, **checked}
+        self._channel_order = checked["channel_order"]
+        self._ctx = mp.get_context("spawn")
         self._workers, self._idle = [], queue.Queue()
         self._shm = [None] * n  # each worker's shared frame buffer, made on its first frame
         self._closed = False
         try:
-            for _ in range(n):
-                here, there = ctx.Pipe()
-                p = ctx.Process(target=_worker, args=(there, dict(options)), daemon=True)
-                self._start(p)
-                there.close()
-                self._workers.append((p, here))
+            self._workers = [self._spawn() for _ in range(n)]
             for i, (_, conn) in enumerate(self._workers):
                 self._answer(conn)  # ready (or the worker's start-up error)
                 self._idle.put(i)
         except BaseException:
             self.close()
             raise
+
+    def _spawn(self) -> tuple:
+        """A new worker process and the parent's end of its pipe (not yet ready)."""
+        here, there = self._ctx.Pipe()
+        p = self._ctx.Process(target=_worker, args=(there, dict(self._options)), daemon=True)
+        self._start(p)
+        there.close()
+        return p, here
+
+    def _replace(self, i: int) -> None:
+        """Put a fresh worker in slot ``i`` (its process died); its frame buffer goes too."""
+        p, conn = self._workers[i]
+        conn.close()
+        p.join(timeout=1)
+        shm, self._shm[i] = self._shm[i], None
+        if shm is not None:
+            shm.close()
+            shm.unlink()
+        self._workers[i] = self._spawn()
+        self._answer(self._workers[i][1])
 
     @staticmethod
     def _start(p) -> None:
@@ -132,8 +174,8 @@ class DetectorProcesses:
     def _answer(conn):
         try:
             ok, value = conn.recv()
-        except EOFError:
-            raise RuntimeError("a vpaccel worker process ended unexpectedly") from None
+        except (EOFError, OSError):
+            raise WorkerDiedError("a vpaccel worker process ended unexpectedly") from None
         if not ok:
             raise value
         return value
@@ -143,22 +185,54 @@ class DetectorProcesses:
         return len(self._workers)
 
     def detect(self, image: Any):
-        """:func:`vpaccel.detect` of one numpy frame in a worker (blocks until done)."""
+        """:func:`vpaccel.detect` of one numpy frame in a worker (blocks until done).
+
+        Raises
+        ------
+        WorkerDiedError
+            When the worker died while it held this frame (it is replaced; call again).
+        """
         if self._closed:
             raise RuntimeError("the DetectorProcesses pool is closed")
+        image = self._host_frame(image)
         i = self._idle.get()
         try:
-            conn = self._workers[i][1]
-            conn.send(self._message(i, image))
-            return self._answer(conn)
+            if not self._workers[i][0].is_alive():
+                self._replace(i)
+            try:
+                self._workers[i][1].send(self._message(i, image))
+            except (BrokenPipeError, ConnectionResetError):  # died before it got the frame
+                self._replace(i)
+                self._workers[i][1].send(self._message(i, image))
+            try:
+                return self._answer(self._workers[i][1])
+            except WorkerDiedError:
+                dead = self._workers[i][0]
+                dead.join(timeout=1)
+                code = dead.exitcode
+                self._replace(i)
+                how = f"killed by signal {-code}" if code is not None and code < 0 else f"exit status {code}"
+                raise WorkerDiedError(f"the vpaccel worker process died ({how}) while it detected this frame; "
+                                      "it was replaced, the frame was not detected (call again)") from None
         finally:
             self._idle.put(i)
+
+    def _host_frame(self, image: Any) -> Any:
+        """``image`` as a host array where :func:`vpaccel.devices.as_array` makes one
+        (DLPack, PyTorch CPU); anything that is not an array is refused here, by the checks
+        of :func:`vpaccel.detect` (a generator or a lambda cannot go to a worker)."""
+        from ._checks import prepare_frame
+        from .devices import as_array, is_warp_array
+
+        x = as_array(image)
+        if isinstance(x, np.ndarray):
+            return x
+        prepare_frame(x, "image", channel_order=self._channel_order)  # raises for what is not a frame
+        return x.numpy() if is_warp_array(x) else x
 
     def _message(self, i: int, image: Any) -> tuple:
         """The message for worker ``i``: a numpy frame copied into its shared buffer (a new
         one when too small), anything else pickled as it is."""
-        import numpy as np
-
         if not isinstance(image, np.ndarray) or image.dtype.hasobject or image.nbytes == 0:
             return ("object", image)
         shm = self._shm[i]
