@@ -245,3 +245,43 @@ def test_regression_processes_refuse_non_frames_like_detect():
             with pytest.raises(TypeError, match="`image`"):
                 pool.detect(bad)
         assert pool.detect(np.zeros((30, 40), np.uint8)).vp is None
+
+
+# ----------------------------------------------------------------------------- D11
+
+
+@pytest.mark.parametrize("value, match", [("garbage", r"`\$VPACCEL_DEVICE` must be .*got 'garbage'"),
+                                          ("cuda:7", r"`\$VPACCEL_DEVICE`='cuda:7'")])
+def test_regression_bad_env_device_is_named(monkeypatch, value, match):
+    """Hostile s8 D11: a bad ``$VPACCEL_DEVICE`` was reported as a bad `device` argument
+    that the user never gave; the message now names the variable and its value."""
+    if value.startswith("cuda") and "cuda:7" in devices.cuda_devices():
+        pytest.skip("this machine has a cuda:7")
+    monkeypatch.setenv("VPACCEL_DEVICE", value)
+    with pytest.raises(ValueError, match=match):
+        vpaccel.detect(np.zeros((32, 32), np.uint8))
+    with pytest.raises(ValueError, match=match):
+        devices.default_device()
+
+
+def _run_cli(*args, env=None, cwd=None):
+    import os
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "vpaccel", *args], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, **(env or {})}, cwd=cwd)
+
+
+def test_regression_cli_cuda_without_cuda_is_one_line(tmp_path):
+    """Hostile s8 D11: ``--device cuda`` without CUDA printed Warp's start-up lines ("CUDA
+    driver not found", a kernel-cache warning) before the one-line error."""
+    import cv2
+
+    if devices.cuda_driver_devices():
+        pytest.skip("a CUDA driver is present")
+    cv2.imwrite(str(tmp_path / "a.png"), np.zeros((40, 60, 3), np.uint8))
+    r = _run_cli("detect", str(tmp_path / "a.png"), "--device", "cuda")
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == ["vpaccel detect: error: `device`='cuda' asks for CUDA, but no CUDA "
+                                             "device is present on this machine"], r.stderr

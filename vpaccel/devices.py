@@ -178,8 +178,8 @@ def default_device_choice() -> tuple[str, str]:
     ``vpaccel -v``): ``$VPACCEL_DEVICE``, CUDA working, no CUDA driver, or a driver whose
     devices Warp cannot use."""
     env = os.environ.get(DEVICE_ENV)
-    if env:
-        return device_name(env), f"${DEVICE_ENV}={env}"
+    if env:  # (its errors name the variable: the user gave no `device`)
+        return _alias(env, f"`${DEVICE_ENV}`"), f"${DEVICE_ENV}={env}"
     n = cuda_driver_devices()
     if not n:
         return "cpu", "no CUDA driver or device on this machine"
@@ -189,14 +189,32 @@ def default_device_choice() -> tuple[str, str]:
     return cuda[0], f"CUDA works ({len(cuda)} device(s))"
 
 
-def _check_device_arg(device: Any) -> str:
+def _check_device_arg(device: Any, label: str = "`device`") -> str:
+    """The lower-case name of a device string; ``label`` names it in errors."""
     if not isinstance(device, str):
         raise TypeError(
-            f"`device` must be None, 'cpu', 'cuda', 'cuda:N' or a warp Device; got {type(device).__name__}"
+            f"{label} must be None, 'cpu', 'cuda', 'cuda:N' or a warp Device; got {type(device).__name__}"
         )
     name = device.strip().lower()
     if name != "cpu" and name != "cuda" and not name.startswith("cuda:"):
-        raise ValueError(f"`device` must be 'cpu', 'cuda' or 'cuda:N'; got {device!r}")
+        raise ValueError(f"{label} must be 'cpu', 'cuda' or 'cuda:N'; got {device!r}")
+    return name
+
+
+def _alias(device: str, label: str = "`device`") -> str:
+    """The alias of a device string (``"cpu"``, ``"cuda:0"``, ...), checked against the
+    CUDA devices present; no Warp import (nor its start-up lines) where there is no CUDA
+    driver, so that asking for CUDA there fails with one line."""
+    name = _check_device_arg(device, label)
+    if name == "cpu":
+        return name
+    present = cuda_devices()
+    if not present:
+        raise DeviceError(f"{label}={device!r} asks for CUDA, but no CUDA device is present on this machine")
+    if name == "cuda":
+        return present[0]
+    if name not in present:
+        raise DeviceError(f"{label}={device!r} is not present; CUDA devices here: {', '.join(present)}")
     return name
 
 
@@ -210,9 +228,7 @@ def device_name(device: Any = None, *, like: Any = None) -> str:
     device_type = _warp_attr("Device")
     if device_type is not None and isinstance(device, device_type):
         return device.alias
-    if _check_device_arg(device) == "cpu":
-        return "cpu"
-    return resolve_device(device).alias
+    return _alias(device)
 
 
 def resolve_device(device: Any = None, *, like: Any = None):
@@ -225,25 +241,19 @@ def resolve_device(device: Any = None, *, like: Any = None):
         :func:`default_device`.
     like : optional
         An input array whose device decides when ``device`` is None.
+
+    Raises
+    ------
+    DeviceError
+        For a CUDA device that is not present (checked before Warp starts).
     """
-    wp = init()
-    if device is None:
-        if is_warp_array(like):
-            return like.device
-        device = default_device()
-    if isinstance(device, wp.Device):
+    if device is None and is_warp_array(like):
+        return like.device
+    device_type = _warp_attr("Device")
+    if device_type is not None and isinstance(device, device_type):
         return device
-    name = _check_device_arg(device)
-    if name == "cpu":
-        return wp.get_device("cpu")
-    present = cuda_devices()
-    if not present:
-        raise DeviceError(f"`device`={device!r} asks for CUDA, but no CUDA device is present on this machine")
-    if name == "cuda":
-        return wp.get_device(present[0])
-    if name not in present:
-        raise DeviceError(f"`device`={device!r} is not present; CUDA devices here: {', '.join(present)}")
-    return wp.get_device(name)
+    alias = default_device() if device is None else _alias(device)
+    return init().get_device(alias)
 
 
 def is_warp_array(x: Any) -> bool:
