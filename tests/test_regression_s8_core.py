@@ -285,3 +285,46 @@ def test_regression_cli_cuda_without_cuda_is_one_line(tmp_path):
     assert r.returncode == 2
     assert r.stderr.strip().splitlines() == ["vpaccel detect: error: `device`='cuda' asks for CUDA, but no CUDA "
                                              "device is present on this machine"], r.stderr
+
+
+# ----------------------------------------------------------------------------- D12
+
+
+def test_regression_track_width_inf_names_the_option(tmp_path):
+    """Hostile s8 D12: ``vpaccel track v.avi --width inf`` said "`width` must be finite" (the
+    API's name), while ``--width 0`` named `--width`."""
+    import cv2
+
+    vw = cv2.VideoWriter(str(tmp_path / "v.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (64, 40))
+    for _ in range(3):
+        vw.write(np.zeros((40, 64, 3), np.uint8))
+    vw.release()
+    for value in ("inf", "nan", "0"):
+        r = _run_cli("track", str(tmp_path / "v.avi"), "--width", value)
+        assert r.returncode == 2 and "`--width` must be a finite number > 0 metres" in r.stderr, r.stderr
+        assert "`width`" not in r.stderr
+
+
+def test_regression_bench_failure_names_the_case_once(monkeypatch):
+    """Hostile s8 D12: ``vpaccel bench`` printed "check failed: default 32x18 warp-cpu Hough
+    detection: default 32x18 warp-cpu Hough detection: 1 lines found"."""
+    from vpaccel import bench
+
+    key = ("default", "32x18", "warp-cpu", "Hough detection")
+
+    def failing(case, **kw):
+        raise AssertionError(f"{' '.join(key)}: 1 lines found")
+
+    monkeypatch.setattr(bench, "measure", failing)
+    wb = type("Bench", (), {"case": lambda self, *k: k})()
+    _, fails = bench.run_cases([key], workbench=wb)
+    assert fails == [(key, "1 lines found")]
+
+
+def test_regression_counts_are_singular_for_one():
+    """Hostile s8 D12: the ``track`` stop line said "stopped after 1 frames"; every count of
+    the CLI now goes through one rule."""
+    from vpaccel.cli import plural
+
+    assert plural(1, "frame") == "1 frame" and plural(2, "frame") == "2 frames"
+    assert plural(0, "miss", "misses") == "0 misses" and plural(1, "miss", "misses") == "1 miss"

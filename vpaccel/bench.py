@@ -604,6 +604,7 @@ def run_cases(cases: Iterable[tuple[str, str, str, str]], *, budget_s: float = 0
             recs.append(rec)
         except AssertionError as e:
             err = str(e).splitlines()[0] if str(e) else "check failed"
+            err = err.removeprefix(f"{' '.join(map(str, key))}: ")  # (the case goes with it, once)
             fails.append((key, err))
         if progress is not None:
             progress(i, len(cases), key, rec, err)

@@ -33,7 +33,8 @@ from typing import Callable, Sequence
 
 from . import __version__
 
-__all__ = ["main", "COMMANDS", "COMMON_OPTIONS", "Stop", "stop_of", "device_words", "json_text", "out_option", "printable"]
+__all__ = ["main", "COMMANDS", "COMMON_OPTIONS", "Stop", "stop_of", "device_words", "json_text", "out_option", "plural",
+           "printable"]
 
 PRESETS = ("default", "thesis")  # kept equal to vpaccel.stages.PRESETS (a test checks)
 BACKENDS = ("auto", "warp", "reference")
@@ -61,6 +62,11 @@ def _finite(v):
     if isinstance(v, (list, tuple)):
         return [_finite(x) for x in v]
     return v
+
+
+def plural(n: int, word: str, many: str | None = None) -> str:
+    """``"1 frame"``, ``"2 frames"``: a count and its noun (``many``: an irregular plural)."""
+    return f"{n} {word if n == 1 else (many or word + 's')}"
 
 
 def printable(text: str) -> str:
@@ -680,7 +686,7 @@ class DetectRun:
                 self.say(f"wrote {path}")
         if stop.requested:
             n = len(self.ms) + self.n_damaged
-            print(f"vpaccel: {stop.notice(f'stopped after {n} frame' + ('' if n == 1 else 's'))}",
+            print(f"vpaccel: {stop.notice('stopped after ' + plural(n, 'frame'))}",
                   file=sys.stderr, flush=True)  # even with -q
         elif stopped:
             self.say(stopped)
@@ -734,8 +740,8 @@ class DetectRun:
             print(json_text({"summary": s}), flush=True)
             return
         med = f"; median {s['median_ms']:.2f} ms per frame, {s['fps']:.1f} fps" if done else ""
-        print(f"{s['frames']} frame{'' if s['frames'] == 1 else 's'}: {self.n_vp} with a VP, {self.n_miss} "
-              f"miss{'' if self.n_miss == 1 else 'es'}, {self.n_damaged} damaged or unreadable (skipped){med}",
+        print(f"{plural(s['frames'], 'frame')}: {self.n_vp} with a VP, {plural(self.n_miss, 'miss', 'misses')}, "
+              f"{self.n_damaged} damaged or unreadable (skipped){med}",
               flush=True)
 
 

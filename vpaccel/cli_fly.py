@@ -141,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
     """Fly one run; print the errors (or the JSON summary) and write the outputs."""
     from .sim.flight import Flight
 
-    from .cli import json_text, stop_of
+    from .cli import json_text, plural, stop_of
 
     config = _config(args)
     out = _check_out(args)
@@ -168,7 +168,8 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         if not stop.requested:
             raise
-        print(f"\nvpaccel fly: {stop.notice(f'flight cut short after {seen[0]} frames; nothing written')}",
+        cut = f"flight cut short after {plural(seen[0], 'frame')}; nothing written"
+        print(f"\nvpaccel fly: {stop.notice(cut)}",
               file=sys.stderr, flush=True)
         return stop.code
     finally:

@@ -75,8 +75,8 @@ def _camera(args, shape):
 def _check(args) -> None:
     if args.fps is None or not 0 < args.fps <= 1e4:  # inf would make the filter's dt 0
         raise ValueError(f"`--fps` must be > 0 and at most 10000 frames per second; got {args.fps}")
-    if args.width is not None and not args.width > 0:
-        raise ValueError(f"`--width` must be > 0 metres; got {args.width}")
+    if args.width is not None and not (math.isfinite(args.width) and args.width > 0):
+        raise ValueError(f"`--width` must be a finite number > 0 metres; got {args.width}")
     if args.max_frames is None or args.max_frames < 0:
         raise ValueError(f"`--max-frames` must be >= 0; got {args.max_frames}")
     if args.out is not None and not str(args.out).lower().endswith((".avi", ".mp4", ".mkv")):
@@ -156,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
     closed with every frame reported, and ``vpaccel`` exits 130 (143).
     """
     _check(args)
-    from .cli import out_option, stop_of
+    from .cli import out_option, plural, stop_of
     from .io import check_out, expand_sources
 
     sources = expand_sources([args.source])  # ValueError (exit 2) before anything opens
@@ -174,12 +174,13 @@ def run(args: argparse.Namespace) -> int:
         if run_.writer is not None:
             run_.writer.release()
     if stop.requested:
-        print(f"vpaccel track: {stop.notice(f'stopped after {run_.n + run_.damaged} frames')}", file=sys.stderr,
+        done = plural(run_.n + run_.damaged, "frame")
+        print(f"vpaccel track: {stop.notice(f'stopped after {done}')}", file=sys.stderr,
               flush=True)
     elif run_.n == 0 and not run_.damaged:  # damaged or unreachable input is exit 1, as in ``detect``
         raise ValueError(f"`source` {args.source!r} gave no frames")
     if args.out and not run_.quiet and run_.n:
-        print(f"wrote {args.out} ({run_.n} frames)", file=sys.stderr)
+        print(f"wrote {args.out} ({plural(run_.n, 'frame')})", file=sys.stderr)
     return 1 if run_.damaged else 0  # as ``detect``: damaged input is exit 1, its good frames kept
 
 
