@@ -366,7 +366,8 @@ class Detector:
 
     def _prepare(self, frame: Any) -> Any:
         """The frame as uint8 BGR of this detector's shape (numpy, or a Warp array on its device)."""
-        frame = prepare_frame(as_array(frame, "frame"), "frame", channel_order=self.channel_order, host=self.backend != "warp")
+        frame = prepare_frame(as_array(frame, "frame"), "frame", channel_order=self.channel_order,
+                              host=self.backend != "warp")
         shape = tuple(frame.shape)
         if shape != self.shape:
             raise ValueError(f"`frame` must have this detector's shape {self.shape}; got {shape}")
