@@ -1,6 +1,8 @@
 """Frame sources and writers (vpaccel.io): expansion, integrity of decoded frames, outputs."""
 
 import io as _io
+import os
+import time
 from pathlib import Path
 
 import cv2
@@ -428,3 +430,77 @@ def test_regression_second_frame_into_one_image_is_an_error(tmp_path):
         w.write("a", _img(i), name=f"a:{i}")
     assert w.close() == [str(tmp_path / "p.png")]
     np.testing.assert_array_equal(cv2.imread(str(tmp_path / "p.png")), _img(0))
+
+
+# ----------------------------------------------------------------------------- stderr of other threads
+
+
+def test_regression_other_threads_stderr_is_neither_damage_nor_lost(tmp_path, capfd):
+    """Regression (hostile s8 D2): the decoder tap redirects fd 2, one per process, around
+    each decode; another thread's stderr output in that window (a log line, vpaccel's own
+    SlowFrameWarning) became a clean frame's "damage" and never reached the terminal. Only
+    decoder lines are a complaint now; every other line is written on to the real stderr."""
+    import sys
+    import threading
+    import warnings
+
+    from vpaccel.detector import SlowFrameWarning
+
+    good = tmp_path / "good.png"
+    cv2.imwrite(str(good), _img(2, 120, 160))
+    cv2.imwrite(str(tmp_path / "a.jpg"), _img(3, 240, 320), [cv2.IMWRITE_JPEG_QUALITY, 90])
+    data = (tmp_path / "a.jpg").read_bytes()
+    (tmp_path / "cut.jpg").write_bytes(data[: int(len(data) * 0.7)])
+    slow = warnings.formatwarning(SlowFrameWarning("preset 'thesis' works on 1920x1084 pixels"),
+                                  SlowFrameWarning, "x.py", 1)
+    stop, sent = threading.Event(), []
+
+    def log():
+        k = 0
+        while not stop.is_set() or k < 30:
+            line = f"app: battery {k}%\n"
+            if k % 3 == 0:
+                os.write(2, line.encode())
+            elif k % 3 == 1:
+                sys.__stderr__.write(line)
+                sys.__stderr__.flush()
+            else:
+                line = slow
+                os.write(2, line.encode())
+            sent.append(line)
+            k += 1
+            time.sleep(0.0005)
+
+    t = threading.Thread(target=log)
+    t.start()
+    try:
+        clean = [read_image(good)[1] for _ in range(60)]
+        cut = [read_image(tmp_path / "cut.jpg")[1] for _ in range(5)]
+        frames = [f.damaged for f in iter_frames([str(good)] * 20)]
+    finally:
+        stop.set()
+        t.join()
+    assert clean == [None] * 60 and frames == [None] * 20
+    assert all(why is not None and "app:" not in why and "Warning" not in why for why in cut)
+    err = capfd.readouterr().err
+    pos = -1
+    for line in sent:  # each one, in the order written
+        pos = err.find(line, pos + 1)
+        assert pos >= 0, line
+
+
+def test_regression_nested_tap_in_one_thread_keeps_both_captures():
+    """Regression (hostile s8 D2): a tapped call made inside another call of the same tap
+    (one thread) truncated the outer capture; each now gets its own."""
+    from vpaccel.io import _StderrTap
+
+    tap = _StderrTap()
+    try:
+        def inner():
+            os.write(2, b"libpng warning: inner\n")
+            return tap.call(os.write, 2, b"libpng warning: nested\n")[1]
+
+        nested, outer = tap.call(inner)
+    finally:
+        tap.close()
+    assert nested == "libpng warning: nested" and outer == "libpng warning: inner"

@@ -9,7 +9,8 @@ with ``cv2.imdecode``; folders are searched recursively, in sorted order; a patt
 Integrity: a frame is yielded with ``damaged`` set (and, where nothing could be decoded,
 ``image=None``) when the decoder complained (libjpeg's "Premature end of JPEG file",
 FFmpeg's "overread", "ac-tex damaged", ...: their messages on the process's standard error
-are captured around each decode), when a JPEG lacks its end-of-image marker, or when a video
+are captured around each decode; other lines written there meanwhile, by other threads, are
+passed on unchanged), when a JPEG lacks its end-of-image marker, or when a video
 file ends before the frame count its container declares (``CAP_PROP_FRAME_COUNT``: then
 the last frame read is marked too, since a cut file usually ends inside it, and one more
 record names the frames that are missing). A damaged frame is never passed off as clean.
@@ -246,24 +247,60 @@ def _file_source(path: Path, name: str, group: str | None = None) -> Source:
 
 
 #: File descriptor 2 is one per process: two taps redirecting it at once would swap their
-#: captures (a thread's "Premature end of JPEG file" read as another's), passing a damaged
-#: frame off as clean. Every tapped call holds this lock (re-entrant: a decoder may log).
+#: captures (a thread's "Premature end of JPEG file" read as another's) or restore each
+#: other's saved descriptor, passing a damaged frame off as clean. Every tapped call holds
+#: this lock (re-entrant: a nested call of the same thread gets a capture of its own).
 _FD2_LOCK = threading.RLock()
+
+#: The lines that decoders write to stderr, and only those, are a frame's complaint; any
+#: other line captured during a decode (another thread's log, a Python warning) is passed
+#: on to the real stderr. libjpeg's warnings (``jerror.h``), libpng's, OpenCV's log lines
+#: of its image and video I/O (``loadsave.cpp``, ``grfmt_*.cpp``, ``cap_*.cpp``: libtiff's
+#: complaints come through OpenCV's ``grfmt_tiff.cpp``), FFmpeg's ``[h264 @ 0x...]``.
+_DECODER_LINE = re.compile(
+    r"^(Corrupt JPEG data|Premature end of JPEG file|Invalid JPEG file structure|Invalid SOS parameters"
+    r"|Inconsistent progression sequence|Application transferred too|Not a JPEG file|Bogus |Unsupported JPEG"
+    r"|Unsupported marker|Unknown Adobe color transform|Quantization table|Huffman table|JPEG datastream"
+    r"|Empty JPEG image|Maximum supported image dimension|Sampling factors|Warning: (unknown JFIF|thumbnail)"
+    r"|libpng (warning|error)|TIFF\w*: "
+    r"|\[\s*(WARN|ERROR|INFO|DEBUG)[^\]]*\][^\n]*(imgcodecs|videoio|loadsave|grfmt_|bitstrm|exif|cap_|cap\.cpp"
+    r"|backend_plugin|container_avi|plugin_)"
+    r"|\[[\w,.:-]+ @ 0x[0-9a-f]+\]|\s+Last message repeated)")
+
+
+def _split_capture(raw: bytes) -> tuple[str, bytes]:
+    """Split what fd 2 received during a tapped call into the decoders' lines (decoded
+    text) and everything else (the bytes as written, in order, for the real stderr). A
+    blank line right after a decoder's line is the decoder's (OpenCV ends errors so)."""
+    said, other, theirs = [], [], False
+    for line in raw.splitlines(keepends=True):
+        text = line.decode("utf-8", "replace").rstrip("\r\n")
+        if _DECODER_LINE.match(text) or (theirs and not text.strip()):
+            said.append(text)
+            theirs = True
+        else:
+            other.append(line)
+            theirs = False
+    return "\n".join(said), b"".join(other)
 
 
 class _StderrTap:
     """Captures what C libraries (libjpeg, libpng, FFmpeg, OpenCV's log) write to file
     descriptor 2 during a call: their warnings are how a damaged frame shows itself.
 
-    The descriptor is redirected only for the duration of :meth:`call` (one decode), so
-    Python's own messages, the progress bar included, are never swallowed. Where fd 2 cannot
-    be redirected (no such descriptor), calls run untapped and nothing is captured. Tapped
-    calls of all threads take turns (:data:`_FD2_LOCK`): decodes from several threads are
-    serialised, so that each one's complaints are its own.
+    The descriptor is redirected only for the duration of :meth:`call` (one decode), and
+    of what it received there only the decoders' lines (:data:`_DECODER_LINE`) are kept:
+    every other line (another thread's log, a warning) is written on to the real stderr
+    after the call, unchanged and in order, so that no line of the application is lost or
+    taken for damage. Where fd 2 cannot be redirected (no such descriptor), calls run
+    untapped and nothing is captured. Tapped calls of all threads take turns
+    (:data:`_FD2_LOCK`): decodes from several threads are serialised, so that each one's
+    complaints are its own.
     """
 
     def __init__(self):
         self._file = None
+        self._busy = False
         try:
             self._file = tempfile.TemporaryFile()
             os.fstat(2)
@@ -271,14 +308,24 @@ class _StderrTap:
             self._file = None
 
     def call(self, fn, *args, interruptible: bool = False) -> tuple[Any, str]:
-        """``fn(*args)`` and what it wrote to fd 2. ``interruptible``: run it in a worker
-        thread, so that Ctrl-C stops a blocking open or read of a stream at once (the C call
-        cannot be interrupted; it is left to finish, or to time out, on its own)."""
+        """``fn(*args)`` and the decoder lines it wrote to fd 2. ``interruptible``: run it in
+        a worker thread, so that Ctrl-C stops a blocking open or read of a stream at once
+        (the C call cannot be interrupted; it is left to finish, or to time out, on its own)."""
         run = _interruptibly if interruptible else (lambda f, *a: f(*a))
         if self._file is None:
             return run(fn, *args), ""
         with _FD2_LOCK:
-            return self._tapped(run, fn, args)
+            if self._busy:  # nested in this thread: its own capture, not a truncation of ours
+                inner = _StderrTap()
+                try:
+                    return inner.call(fn, *args, interruptible=interruptible)
+                finally:
+                    inner.close()
+            self._busy = True
+            try:
+                return self._tapped(run, fn, args)
+            finally:
+                self._busy = False
 
     def _tapped(self, run, fn, args) -> tuple[Any, str]:
         fd = self._file.fileno()
@@ -297,13 +344,31 @@ class _StderrTap:
                 os.dup2(saved, 2)
         finally:
             os.close(saved)
-        os.lseek(fd, 0, os.SEEK_SET)
-        return result, os.read(fd, 1 << 16).decode("utf-8", "replace")
+        said, other = _split_capture(_read_all(fd))
+        _write_all(2, other)
+        return result, said
 
     def close(self) -> None:
         if self._file is not None:
             self._file.close()
             self._file = None
+
+
+def _read_all(fd: int) -> bytes:
+    os.lseek(fd, 0, os.SEEK_SET)
+    chunks = []
+    while chunk := os.read(fd, 1 << 16):
+        chunks.append(chunk)
+    return b"".join(chunks)
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    """Write ``data`` to ``fd``; a closed or full stderr loses it, as it would have anyway."""
+    try:
+        while data:
+            data = data[os.write(fd, data):]
+    except OSError:
+        pass
 
 
 #: How many times the main thread is waiting in :func:`_interruptibly` (0 or 1): a signal
