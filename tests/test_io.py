@@ -504,3 +504,28 @@ def test_regression_nested_tap_in_one_thread_keeps_both_captures():
     finally:
         tap.close()
     assert nested == "libpng warning: nested" and outer == "libpng warning: inner"
+
+
+def _with_thumbnail(jpeg: bytes, thumb: bytes) -> bytes:
+    """``jpeg`` with an APP1 (EXIF-like) segment after SOI that holds ``thumb``, a whole JPEG."""
+    body = b"Exif\x00\x00" + thumb
+    return jpeg[:2] + b"\xff\xe1" + (len(body) + 2).to_bytes(2, "big") + body + jpeg[2:]
+
+
+def test_regression_jpeg_with_bytes_after_its_end_is_complete(tmp_path):
+    """Regression (hostile s8 D9): a complete JPEG with bytes after its end-of-image marker
+    was called truncated and skipped (only phone trailers were let pass). The file is now
+    complete when an EOI follows the main image's scan; an EXIF thumbnail's EOI, inside
+    APP1 before that scan, still does not make a cut file complete."""
+    data = cv2.imencode(".jpg", _img(3, 120, 160))[1].tobytes()
+    thumb = cv2.imencode(".jpg", _img(4, 16, 16))[1].tobytes()
+    for k, trailer in enumerate((b"\x00\x01 trailer written by some camera tool" * 4, b"\xff\xd8junk", bytes(3000))):
+        p = tmp_path / f"t{k}.jpg"
+        p.write_bytes(_with_thumbnail(data, thumb) + trailer)
+        img, why = read_image(p)
+        assert why is None and img.shape == (120, 160, 3), k
+    for keep in (0.3, 0.8, -2):
+        cut = _with_thumbnail(data, thumb)
+        p = tmp_path / f"cut{keep}.jpg"
+        p.write_bytes(cut[: int(len(cut) * keep)] if keep > 0 else cut[:keep])
+        assert "end-of-image" in (read_image(p)[1] or ""), keep

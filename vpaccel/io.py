@@ -424,18 +424,16 @@ def _complaint(text: str) -> str:
 
 
 def _jpeg_truncated(data: np.ndarray) -> bool:
-    """A JPEG (starts with SOI ``FF D8``) whose last bytes, trailing padding aside, are not
-    the EOI marker ``FF D9``. An EOI inside the file proves nothing (EXIF thumbnails have
-    their own), so only the end is looked at; the trailers phones append after the image
-    (a motion photo's MP4 with its ``ftyp`` box, Samsung's ``SEFT`` block) are let pass."""
+    """A JPEG (starts with SOI ``FF D8``) without an EOI marker ``FF D9`` after the start of
+    its main image's scan: cut. The EOI of an EXIF thumbnail lies inside APP1, before that
+    scan, so it does not count; bytes after the EOI (a phone's motion-photo MP4 or ``SEFT``
+    block, a tool's trailer) are not damage (the decoder's complaints still are)."""
     if data.size < 4 or data[0] != 0xFF or data[1] != 0xD8:
         return False
-    tail = bytes(data[-4096:]).rstrip(b"\x00\r\n ")
-    if tail.endswith(b"\xff\xd9") or tail.endswith(b"SEFT"):
-        return False
     raw = data.tobytes()
-    eoi = raw.rfind(b"\xff\xd9")
-    return not (eoi > 0 and raw.find(b"ftyp", eoi, eoi + 16) > 0)
+    scan = next((end for m, _, end in _jpeg_segments(raw) if m == 0xDA), None)
+    # in the scan's entropy-coded data an FF byte is stuffed (FF 00): FF D9 there is the EOI
+    return scan is None or raw.find(b"\xff\xd9", scan) < 0
 
 
 #: Largest image (pixels) that :func:`read_image` decodes: 2**28 (268 Mpx, 0.8 GB as BGR;
@@ -446,6 +444,27 @@ MAX_IMAGE_PIXELS = 2 ** 28
 _JPEG_SOF = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}  # frame headers; not DHT, JPG, DAC
 
 
+def _jpeg_segments(raw: bytes) -> Iterator[tuple[int, int, int]]:
+    """``(marker, start, end)`` of each marker segment of a JPEG, from the one after SOI up
+    to and including the first SOS (start of scan; its ``end`` is where the scan's data
+    begins). Stops early at bytes that are no marker or at the end of ``raw``."""
+    i = 2
+    while i + 4 <= len(raw):
+        if raw[i] != 0xFF:
+            return
+        m = raw[i + 1]
+        if m == 0xFF:  # fill byte
+            i += 1
+            continue
+        end = i + 2 if (m == 0x01 or 0xD0 <= m <= 0xD8) else i + 2 + int.from_bytes(raw[i + 2:i + 4], "big")
+        if end > len(raw):
+            return
+        yield m, i, end
+        if m == 0xDA:
+            return
+        i = end
+
+
 def declared_size(data: bytes | np.ndarray) -> tuple[int, int] | None:
     """``(width, height)`` that a PNG's IHDR or a JPEG's frame header declares; None for
     other formats or a header that cannot be found in the first 1 MB."""
@@ -454,19 +473,9 @@ def declared_size(data: bytes | np.ndarray) -> tuple[int, int] | None:
         return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
     if head[:2] != b"\xff\xd8":
         return None
-    i = 2
-    while i + 4 <= len(head):
-        if head[i] != 0xFF:
-            return None
-        m = head[i + 1]
-        if m == 0xFF:  # fill byte
-            i += 1
-            continue
-        if m in _JPEG_SOF and i + 9 <= len(head):
+    for m, i, end in _jpeg_segments(head):
+        if m in _JPEG_SOF and end >= i + 9:
             return int.from_bytes(head[i + 7:i + 9], "big"), int.from_bytes(head[i + 5:i + 7], "big")
-        if m == 0xDA:  # the scan starts: no frame header before it
-            return None
-        i += 2 if (m == 0x01 or 0xD0 <= m <= 0xD8) else 2 + int.from_bytes(head[i + 2:i + 4], "big")
     return None
 
 
