@@ -372,7 +372,7 @@ def test_declared_size_reads_png_and_jpeg_headers(tmp_path):
     jpg = cv2.imencode(".jpg", np.zeros((20, 30), np.uint8))[1].tobytes()
     app1 = b"\xff\xe1" + (2 + 12).to_bytes(2, "big") + b"Exif\x00\x00\xff\xc0\x00\x11\x08\x00"
     assert declared_size(jpg[:2] + app1 + jpg[2:]) == (30, 20)
-    assert declared_size(cv2.imencode(".bmp", np.zeros((5, 5), np.uint8))[1]) is None
+    assert declared_size(cv2.imencode(".bmp", np.zeros((5, 5), np.uint8))[1]) == (5, 5)
     assert declared_size(b"\xff\xd8\xff\xda") is None and declared_size(b"") is None
 
 
@@ -529,3 +529,69 @@ def test_regression_jpeg_with_bytes_after_its_end_is_complete(tmp_path):
         p = tmp_path / f"cut{keep}.jpg"
         p.write_bytes(cut[: int(len(cut) * keep)] if keep > 0 else cut[:keep])
         assert "end-of-image" in (read_image(p)[1] or ""), keep
+
+
+# ----------------------------------------------------------------------------- headers of other formats
+
+
+def _encodings(shape):
+    """``(label, bytes)`` of one image of ``shape`` (H, W) in every format vpaccel reads
+    whose header declares its size (WebP lossy without and with alpha, lossless)."""
+    g = np.random.default_rng(shape[0]).integers(0, 256, shape, dtype=np.uint8)
+    c, a = np.dstack([g, g[::-1], 255 - g]), np.dstack([g, g, g, g[::-1]])
+    cases = [(".tif", c, []), (".tif", g, [cv2.IMWRITE_TIFF_COMPRESSION, 1]), (".webp", c, [cv2.IMWRITE_WEBP_QUALITY, 90]),
+             (".webp", a, [cv2.IMWRITE_WEBP_QUALITY, 90]), (".webp", c, [cv2.IMWRITE_WEBP_QUALITY, 101]),
+             (".bmp", c, []), (".bmp", g, []), (".ppm", c, []), (".pgm", g, []), (".pbm", g, []),
+             (".pgm", g.astype(np.uint16) * 200, [])]
+    return [(f"{ext}{img.shape}{p}", cv2.imencode(ext, img, p)[1].tobytes()) for ext, img, p in cases]
+
+
+def test_regression_declared_size_reads_tiff_webp_bmp_and_pnm(tmp_path):
+    """Regression (hostile s8 D8): only PNG and JPEG headers were read, so MAX_IMAGE_PIXELS
+    did not hold for TIFF, WebP, BMP or PNM. Each is read now, against OpenCV's encoder."""
+    from vpaccel.io import declared_size
+
+    for shape in ((36, 64), (7, 9), (1, 1000), (333, 17)):
+        for label, data in _encodings(shape):
+            assert declared_size(data) == (shape[1], shape[0]), label
+    assert declared_size(b"P3\n# a comment\n 7\t5 255\n0 0 0") == (7, 5)
+    assert declared_size(b"P6\n12") is None and declared_size(b"II*\x00\x08") is None
+
+
+def _tiff_claiming(w, h, order="little", kind=3):
+    size = {3: 2, 4: 4}[kind]
+    u = lambda v, n: v.to_bytes(n, order)  # noqa: E731
+    entry = lambda tag, v: u(tag, 2) + u(kind, 2) + u(1, 4) + u(v, size) + bytes(4 - size)  # noqa: E731
+    return (b"II*\x00" if order == "little" else b"MM\x00*") + u(8, 4) + u(2, 2) + entry(256, w) + entry(257, h) + bytes(4)
+
+
+def _huge_headers():
+    riff = lambda chunk, body: b"RIFF" + (4 + 8 + len(body)).to_bytes(4, "little") + b"WEBP" + chunk + \
+        len(body).to_bytes(4, "little") + body  # noqa: E731
+    vp8x = b"\x00" * 4 + (20000 - 1).to_bytes(3, "little") + (30000 - 1).to_bytes(3, "little")
+    bmp = (b"BM" + (54 + 64).to_bytes(4, "little") + bytes(4) + (54).to_bytes(4, "little") + (40).to_bytes(4, "little")
+           + (20000).to_bytes(4, "little") + (-20000).to_bytes(4, "little", signed=True) + (1).to_bytes(2, "little")
+           + (24).to_bytes(2, "little") + bytes(24) + bytes(64))
+    return {"tiff-le-short": _tiff_claiming(17000, 17000), "tiff-be-short": _tiff_claiming(17000, 17000, "big"),
+            "tiff-le-long": _tiff_claiming(70000, 9000, kind=4), "tiff-be-long": _tiff_claiming(70000, 9000, "big", 4),
+            "webp-vp8x": riff(b"VP8X", vp8x), "bmp-top-down": bmp, "ppm": b"P6\n# big\n20000 20000\n255\n" + bytes(64),
+            "pgm": b"P5 17000 17000 65535\n" + bytes(64)}
+
+
+def test_regression_huge_headers_of_other_formats_are_not_decoded(tmp_path, monkeypatch):
+    """Regression (hostile s8 D8): a 763 kB TIFF decoded to 17000x17000 pixels (1.6 GB)
+    although MAX_IMAGE_PIXELS is 2**28. TIFF, WebP, BMP and PNM headers over the limit are
+    now refused before cv2.imdecode is called."""
+    import vpaccel.io as vio
+
+    calls = []
+    monkeypatch.setattr(cv2, "imdecode", lambda *a: calls.append(1))
+    for label, data in _huge_headers().items():
+        p = tmp_path / f"{label}.bin"
+        p.write_bytes(data)
+        img, why = read_image(p)
+        assert img is None and "MAX_IMAGE_PIXELS" in (why or "") and not calls, (label, why)
+    monkeypatch.setattr(vio, "MAX_IMAGE_PIXELS", 36 * 64 - 1)  # VP8 and VP8L stop at 16383x16383, under 2**28
+    for label, data in _encodings((36, 64)):
+        (tmp_path / "x").write_bytes(data)
+        assert "MAX_IMAGE_PIXELS" in (read_image(tmp_path / "x")[1] or "") and not calls, label

@@ -423,14 +423,13 @@ def _complaint(text: str) -> str:
 # ----------------------------------------------------------------------------- images
 
 
-def _jpeg_truncated(data: np.ndarray) -> bool:
+def _jpeg_truncated(raw: bytes) -> bool:
     """A JPEG (starts with SOI ``FF D8``) without an EOI marker ``FF D9`` after the start of
     its main image's scan: cut. The EOI of an EXIF thumbnail lies inside APP1, before that
     scan, so it does not count; bytes after the EOI (a phone's motion-photo MP4 or ``SEFT``
     block, a tool's trailer) are not damage (the decoder's complaints still are)."""
-    if data.size < 4 or data[0] != 0xFF or data[1] != 0xD8:
+    if len(raw) < 4 or raw[:2] != b"\xff\xd8":
         return False
-    raw = data.tobytes()
     scan = next((end for m, _, end in _jpeg_segments(raw) if m == 0xDA), None)
     # in the scan's entropy-coded data an FF byte is stuffed (FF 00): FF D9 there is the EOI
     return scan is None or raw.find(b"\xff\xd9", scan) < 0
@@ -466,17 +465,132 @@ def _jpeg_segments(raw: bytes) -> Iterator[tuple[int, int, int]]:
 
 
 def declared_size(data: bytes | np.ndarray) -> tuple[int, int] | None:
-    """``(width, height)`` that a PNG's IHDR or a JPEG's frame header declares; None for
-    other formats or a header that cannot be found in the first 1 MB."""
-    head = bytes(data[:1 << 20])
-    if head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR" and len(head) >= 24:
-        return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
-    if head[:2] != b"\xff\xd8":
-        return None
-    for m, i, end in _jpeg_segments(head):
-        if m in _JPEG_SOF and end >= i + 9:
-            return int.from_bytes(head[i + 7:i + 9], "big"), int.from_bytes(head[i + 5:i + 7], "big")
+    """``(width, height)`` that an image file's header declares: PNG (IHDR), JPEG (frame
+    header), TIFF (first IFD, either byte order), WebP (VP8, VP8L, VP8X), BMP, PNM
+    (PBM/PGM/PPM); None for other formats or a header that cannot be read."""
+    found = _declared(_as_bytes(data))
+    return None if found is None else found[:2]
+
+
+def _as_bytes(data: bytes | np.ndarray) -> bytes:
+    return data if isinstance(data, bytes) else np.ascontiguousarray(data, dtype=np.uint8).tobytes()
+
+
+def _declared(raw: bytes) -> tuple[int, int, int | None] | None:
+    """``(width, height, end)`` from an image's header; ``end`` is the least length the
+    header implies the file has (pixel data, strips, chunk sizes), None where it does not
+    say (PNG, JPEG, ASCII PNM: their ends are checked otherwise, or not at all)."""
+    for magic, parse in _HEADERS:
+        if raw.startswith(magic):
+            try:
+                return parse(raw)
+            except (IndexError, ValueError):  # a header cut short: the decoder names it
+                return None
     return None
+
+
+def _u(raw: bytes, at: int, n: int, order: str = "little") -> int:
+    if at + n > len(raw):
+        raise IndexError(at)
+    return int.from_bytes(raw[at:at + n], order)
+
+
+def _png_header(raw: bytes) -> tuple[int, int, None] | None:
+    if raw[12:16] != b"IHDR":
+        return None
+    return _u(raw, 16, 4, "big"), _u(raw, 20, 4, "big"), None
+
+
+def _jpeg_header(raw: bytes) -> tuple[int, int, None] | None:
+    for m, i, end in _jpeg_segments(raw[:1 << 20]):
+        if m in _JPEG_SOF and end >= i + 9:
+            return _u(raw, i + 7, 2, "big"), _u(raw, i + 5, 2, "big"), None
+    return None
+
+
+def _tiff_header(raw: bytes) -> tuple[int, int, int] | None:
+    """Width and height of the first IFD, and the end of its last strip or tile (or of
+    the IFD itself, when that lies past the end of the file)."""
+    order = "little" if raw[:2] == b"II" else "big"
+    ifd = _u(raw, 4, 4, order)
+    if ifd + 2 > len(raw):
+        return 0, 0, ifd + 2
+    n = _u(raw, ifd, 2, order)
+    if ifd + 2 + 12 * n > len(raw):
+        return 0, 0, ifd + 2 + 12 * n
+    tags: dict = {}
+    for e in range(ifd + 2, ifd + 2 + 12 * n, 12):
+        tag, kind, count = _u(raw, e, 2, order), _u(raw, e + 2, 2, order), _u(raw, e + 4, 4, order)
+        size = {3: 2, 4: 4}.get(kind)
+        if size is None or tag not in (256, 257, 273, 279, 324, 325):
+            continue
+        at = e + 8 if count * size <= 4 else _u(raw, e + 8, 4, order)
+        if at + count * size > len(raw):  # an offsets array past the end of the file
+            return 0, 0, at + count * size
+        tags[tag] = [_u(raw, at + k * size, size, order) for k in range(count)]
+    if 256 not in tags or 257 not in tags:
+        return None
+    starts, counts = tags.get(273) or tags.get(324) or [], tags.get(279) or tags.get(325) or []
+    end = max((o + c for o, c in zip(starts, counts)), default=0)
+    return tags[256][0], tags[257][0], end
+
+
+def _webp_header(raw: bytes) -> tuple[int, int, int] | None:
+    if raw[8:12] != b"WEBP":
+        return None
+    end, chunk = 8 + _u(raw, 4, 4), raw[12:16]
+    if chunk == b"VP8 " and raw[23:26] == b"\x9d\x01\x2a":
+        return _u(raw, 26, 2) & 0x3FFF, _u(raw, 28, 2) & 0x3FFF, end
+    if chunk == b"VP8L" and raw[20:21] == b"\x2f":
+        bits = _u(raw, 21, 4)
+        return (bits & 0x3FFF) + 1, ((bits >> 14) & 0x3FFF) + 1, end
+    if chunk == b"VP8X":
+        return _u(raw, 24, 3) + 1, _u(raw, 27, 3) + 1, end
+    return None
+
+
+def _bmp_header(raw: bytes) -> tuple[int, int, int | None] | None:
+    """BITMAPINFOHEADER and later (40+ bytes; a negative height is a top-down image) or the
+    OS/2 core header (12). Uncompressed pixels end at their offset plus the rows (each
+    padded to 4 bytes); a compressed (RLE) file ends at the size it declares."""
+    offset, header = _u(raw, 10, 4), _u(raw, 14, 4)
+    if header == 12:
+        w, h, bpp, compression = _u(raw, 18, 2), _u(raw, 20, 2), _u(raw, 24, 2), 0
+    elif header >= 40:
+        w, h = _u(raw, 18, 4), abs(int.from_bytes(raw[22:26], "little", signed=True))
+        bpp, compression = _u(raw, 28, 2), _u(raw, 30, 4)
+    else:
+        return None
+    if compression in (0, 3, 6):  # BI_RGB, BI_BITFIELDS, BI_ALPHABITFIELDS
+        return w, h, offset + (w * bpp + 31) // 32 * 4 * h
+    return w, h, _u(raw, 2, 4) or None
+
+
+_PNM_FIELD = re.compile(rb"(?:\s|#[^\n\r]*[\n\r])*(\d+)")
+
+
+def _pnm_header(raw: bytes) -> tuple[int, int, int | None] | None:
+    """PBM/PGM/PPM (P1-P6): width, height, maxval in ASCII after the magic, comments
+    allowed; binary pixels (P4-P6) follow one whitespace byte."""
+    kind = raw[1:2]
+    if kind not in b"123456" or not kind:
+        return None
+    fields, at = [], 2
+    for _ in range(2 if kind in b"14" else 3):
+        m = _PNM_FIELD.match(raw, at, at + 4096)
+        if m is None:
+            return None
+        fields.append(int(m.group(1)))
+        at = m.end()
+    w, h = fields[:2]
+    if kind in b"123":
+        return w, h, None
+    per_row = (w + 7) // 8 if kind == b"4" else w * (3 if kind == b"6" else 1) * (2 if fields[2] > 255 else 1)
+    return w, h, at + 1 + per_row * h
+
+
+_HEADERS = ((b"\x89PNG\r\n\x1a\n", _png_header), (b"\xff\xd8", _jpeg_header), (b"II*\x00", _tiff_header),
+            (b"MM\x00*", _tiff_header), (b"RIFF", _webp_header), (b"BM", _bmp_header), (b"P", _pnm_header))
 
 
 def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tuple[np.ndarray | None, str | None]:
@@ -497,30 +611,43 @@ def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tup
     try:
         if not stat.S_ISREG(os.stat(path).st_mode):  # a FIFO would block the read forever
             return None, "not a regular file (a FIFO, device or socket); not read"
-        data = np.fromfile(os.fspath(path), dtype=np.uint8)
+        with open(path, "rb") as f:
+            raw = f.read()
     except OSError as exc:
         return None, f"cannot be read: {exc.strerror or exc}"
-    if data.size == 0:
+    if not raw:
         return None, "empty file"
-    size = declared_size(data)
-    if size is not None and size[0] * size[1] > MAX_IMAGE_PIXELS:
-        return None, (f"its header declares {size[0]}x{size[1]} pixels, over vpaccel's limit of "
+    header = _declared(raw)
+    if header is not None and header[0] * header[1] > MAX_IMAGE_PIXELS:
+        return None, (f"its header declares {header[0]}x{header[1]} pixels, over vpaccel's limit of "
                       f"{MAX_IMAGE_PIXELS} (vpaccel.io.MAX_IMAGE_PIXELS): damaged or hostile file; not decoded")
     own = tap is None
     tap = _StderrTap() if own else tap
     try:
-        img, said = tap.call(cv2.imdecode, data, cv2.IMREAD_COLOR)
+        img, said = tap.call(cv2.imdecode, np.frombuffer(raw, np.uint8), cv2.IMREAD_COLOR)
     except cv2.error as exc:  # a header OpenCV refuses (a 74-byte PNG that claims 100000x100000)
         return None, f"not decodable as an image ({_cv_reason(exc)})"
     finally:
         if own:
             tap.close()
     said = _complaint(said)
-    if _jpeg_truncated(data):
-        return img, "JPEG ends without its end-of-image marker (truncated file)" + (f"; {said}" if said else "")
+    cut = _cut(raw, header)
+    if cut:
+        return img, cut + (f"; {said}" if said else "")
     if img is None:
         return None, "not decodable as an image" + (f" ({said})" if said else "")
     return img, f"decoder: {said}" if said else None
+
+
+def _cut(raw: bytes, header: tuple[int, int, int | None] | None) -> str | None:
+    """Why ``raw`` is a cut file, or None: a JPEG without its end-of-image marker, or a
+    file shorter than its header declares (a BMP's pixel rows, a PNM's samples, a WebP's
+    RIFF size, a TIFF's strips). The decoders of these formats may say nothing."""
+    if _jpeg_truncated(raw):
+        return "JPEG ends without its end-of-image marker (truncated file)"
+    if header is not None and header[2] is not None and header[2] > len(raw):
+        return f"file ends after {len(raw)} bytes, before the {header[2]} its header declares (truncated file)"
+    return None
 
 
 def _cv_reason(exc: Exception) -> str:
