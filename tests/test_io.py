@@ -595,3 +595,16 @@ def test_regression_huge_headers_of_other_formats_are_not_decoded(tmp_path, monk
     for label, data in _encodings((36, 64)):
         (tmp_path / "x").write_bytes(data)
         assert "MAX_IMAGE_PIXELS" in (read_image(tmp_path / "x")[1] or "") and not calls, label
+
+
+@pytest.mark.parametrize("keep", [0.5, 0.9, 0.99, -1])
+def test_regression_files_shorter_than_their_header_are_damaged(tmp_path, keep):
+    """Regression (hostile s8 D1): a cut WebP decoded without a word from libwebp and was
+    read as a clean frame (BMP, PNM and TIFF decoders may be as silent). A file shorter
+    than its header declares (RIFF size, pixel rows, samples, strips) is named cut now."""
+    for label, data in _encodings((120, 160)):
+        p = tmp_path / "cut"
+        p.write_bytes(data[: int(len(data) * keep)] if keep > 0 else data[:keep])
+        img, why = read_image(p)
+        assert why is not None, label
+        assert "its header declares (truncated file)" in why or (img is None and "not decodable" in why), (label, why)
