@@ -598,10 +598,15 @@ def test_regression_huge_headers_of_other_formats_are_not_decoded(tmp_path, monk
 
 
 @pytest.mark.parametrize("keep", [0.5, 0.9, 0.99, -1])
-def test_regression_files_shorter_than_their_header_are_damaged(tmp_path, keep):
-    """Regression (hostile s8 D1): a cut WebP decoded without a word from libwebp and was
-    read as a clean frame (BMP, PNM and TIFF decoders may be as silent). A file shorter
-    than its header declares (RIFF size, pixel rows, samples, strips) is named cut now."""
+@pytest.mark.parametrize("decoder", ["opencv", "silent"])
+def test_regression_files_shorter_than_their_header_are_damaged(tmp_path, monkeypatch, keep, decoder):
+    """Regression (hostile s8 D1): a damaged WebP decoded without a word from libwebp and
+    was read as a clean frame, and BMP, PNM and TIFF decoders may be as silent (``silent``:
+    a decoder that fills in what is missing and says nothing). A file shorter than its
+    header declares (RIFF size, pixel rows, samples, strips) is named cut, whatever the
+    decoder says."""
+    if decoder == "silent":
+        monkeypatch.setattr(cv2, "imdecode", lambda *a: np.zeros((120, 160, 3), np.uint8))
     for label, data in _encodings((120, 160)):
         p = tmp_path / "cut"
         p.write_bytes(data[: int(len(data) * keep)] if keep > 0 else data[:keep])

@@ -508,31 +508,34 @@ def _jpeg_header(raw: bytes) -> tuple[int, int, None] | None:
     return None
 
 
+#: Bytes per value of each TIFF field type (BYTE, ASCII, SHORT, LONG, RATIONAL, SBYTE,
+#: UNDEFINED, SSHORT, SLONG, SRATIONAL, FLOAT, DOUBLE).
+_TIFF_SIZES = {1: 1, 2: 1, 3: 2, 4: 4, 5: 8, 6: 1, 7: 1, 8: 2, 9: 4, 10: 8, 11: 4, 12: 8}
+
+
 def _tiff_header(raw: bytes) -> tuple[int, int, int] | None:
-    """Width and height of the first IFD, and the end of its last strip or tile (or of
-    the IFD itself, when that lies past the end of the file)."""
+    """Width and height of the first IFD, and the end of what it points at: its strips or
+    tiles, and its values stored outside it (an IFD past the end of the file: its end)."""
     order = "little" if raw[:2] == b"II" else "big"
     ifd = _u(raw, 4, 4, order)
     if ifd + 2 > len(raw):
         return 0, 0, ifd + 2
     n = _u(raw, ifd, 2, order)
-    if ifd + 2 + 12 * n > len(raw):
-        return 0, 0, ifd + 2 + 12 * n
+    end = ifd + 6 + 12 * n  # the entries and the next IFD's offset
+    if end > len(raw):
+        return 0, 0, end
     tags: dict = {}
     for e in range(ifd + 2, ifd + 2 + 12 * n, 12):
         tag, kind, count = _u(raw, e, 2, order), _u(raw, e + 2, 2, order), _u(raw, e + 4, 4, order)
-        size = {3: 2, 4: 4}.get(kind)
-        if size is None or tag not in (256, 257, 273, 279, 324, 325):
-            continue
+        size = _TIFF_SIZES.get(kind, 0)
         at = e + 8 if count * size <= 4 else _u(raw, e + 8, 4, order)
-        if at + count * size > len(raw):  # an offsets array past the end of the file
-            return 0, 0, at + count * size
-        tags[tag] = [_u(raw, at + k * size, size, order) for k in range(count)]
+        end = max(end, at + count * size)
+        if tag in (256, 257, 273, 279, 324, 325) and kind in (3, 4) and at + count * size <= len(raw):
+            tags[tag] = [_u(raw, at + k * size, size, order) for k in range(count)]
     if 256 not in tags or 257 not in tags:
         return None
     starts, counts = tags.get(273) or tags.get(324) or [], tags.get(279) or tags.get(325) or []
-    end = max((o + c for o, c in zip(starts, counts)), default=0)
-    return tags[256][0], tags[257][0], end
+    return tags[256][0], tags[257][0], max([end] + [o + c for o, c in zip(starts, counts)])
 
 
 def _webp_header(raw: bytes) -> tuple[int, int, int] | None:
