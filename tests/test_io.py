@@ -613,3 +613,71 @@ def test_regression_files_shorter_than_their_header_are_damaged(tmp_path, monkey
         img, why = read_image(p)
         assert why is not None, label
         assert "its header declares (truncated file)" in why or (img is None and "not decodable" in why), (label, why)
+
+
+# ----------------------------------------------------------------------------- FIFOs
+
+
+def _within(seconds, fn, unblock):
+    """``fn()`` in a thread; fails (after ``unblock()`` frees the thread) if it takes longer."""
+    import threading
+
+    box = {}
+    t = threading.Thread(target=lambda: box.update(result=fn()), daemon=True)
+    t.start()
+    t.join(seconds)
+    if t.is_alive():
+        unblock()
+        t.join(10)
+        pytest.fail(f"still blocked after {seconds} s")
+    return box["result"]
+
+
+def _unblock_fifo(path):
+    """Open the FIFO ``path`` for writing and close it, so that a reader blocked on it goes on."""
+    def unblock():
+        try:
+            os.close(os.open(path, os.O_WRONLY | os.O_NONBLOCK))
+        except OSError:
+            pass
+    return unblock
+
+
+def test_regression_fifo_video_source_is_refused_not_a_hang(tmp_path):
+    """Regression (hostile s8 D3): a FIFO named like a video, in a source folder or given
+    directly, blocked ``detect``/``track`` for ever in FFmpeg's open (Ctrl-C and SIGTERM
+    did not stop it). A video source that is not a regular file is now named and skipped,
+    as an image already was; a camera device path is still opened as a camera."""
+    cv2.imwrite(str(tmp_path / "good.png"), _img())
+    fifo = tmp_path / "cam.mp4"
+    os.mkfifo(fifo)
+    sources = expand_sources([str(tmp_path)])
+    assert [s.kind for s in sources] == ["video", "image"]
+    frames = _within(20, lambda: list(iter_frames(sources)), _unblock_fifo(fifo))
+    assert "not a regular file" in frames[0].damaged and frames[0].image is None and frames[1].ok
+    direct = expand_sources([str(fifo)])
+    assert _within(20, lambda: frame_count(direct[0]), _unblock_fifo(fifo)) is None
+    assert "not a regular file" in _within(20, lambda: next(iter_frames(direct)).damaged, _unblock_fifo(fifo))
+    dev = expand_sources(["/dev/null"])  # a device path is a camera (as /dev/video0): not refused as a file
+    assert dev[0].kind == "camera"
+    assert "not a regular file" not in next(iter_frames(dev)).damaged
+
+
+def test_regression_out_fifo_is_refused_even_with_force(tmp_path):
+    """Regression (hostile s8 D4): ``--out`` naming an existing FIFO with ``--force`` blocked
+    in the open (a SIGTERM did not stop it). ``check_out`` refuses a FIFO, socket or device
+    whatever ``force`` says, naming ``--out``."""
+    from vpaccel.io import check_out
+
+    cv2.imwrite(str(tmp_path / "in.png"), _img())
+    for name in ("out.png", "out.mp4"):
+        os.mkfifo(tmp_path / name)
+        for force in (False, True):
+            with pytest.raises(ValueError, match=r"`--out`.*not a regular file"):
+                FrameWriter.plan(tmp_path / name, force=force, sources=expand_sources([str(tmp_path / "in.png")]))
+    (tmp_path / "dir").mkdir()
+    os.mkfifo(tmp_path / "dir" / "in.png")  # a folder's target
+    with pytest.raises(ValueError, match=r"`--out`.*not a regular file"):
+        FrameWriter.plan(tmp_path / "dir", force=True, sources=expand_sources([str(tmp_path / "in.png")]))
+    with pytest.raises(ValueError, match=r"`--track-out`.*not a regular file"):
+        check_out(tmp_path / "out.png", force=True, option="--track-out")

@@ -596,6 +596,16 @@ _HEADERS = ((b"\x89PNG\r\n\x1a\n", _png_header), (b"\xff\xd8", _jpeg_header), (b
             (b"MM\x00*", _tiff_header), (b"RIFF", _webp_header), (b"BM", _bmp_header), (b"P", _pnm_header))
 
 
+_NOT_REGULAR = "not a regular file (a FIFO, device or socket)"
+
+
+def _regular(path: str | os.PathLike) -> bool:
+    """Whether ``path`` (links followed) is a regular file: a FIFO, socket or device would
+    block its open or read until a writer comes, beyond the reach of Ctrl-C (FFmpeg's open
+    of a FIFO named ``cam.mp4`` too). Raises OSError where it cannot be looked at."""
+    return stat.S_ISREG(os.stat(path).st_mode)
+
+
 def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tuple[np.ndarray | None, str | None]:
     """Decode an image file as BGR uint8; return ``(image, damaged)``.
 
@@ -612,8 +622,8 @@ def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tup
     if "\0" in os.fsdecode(path):
         raise ValueError(f"`path` must not contain a NUL byte; got {os.fsdecode(path)!r}")
     try:
-        if not stat.S_ISREG(os.stat(path).st_mode):  # a FIFO would block the read forever
-            return None, "not a regular file (a FIFO, device or socket); not read"
+        if not _regular(path):  # a FIFO would block the read forever
+            return None, _NOT_REGULAR + "; not read"
         with open(path, "rb") as f:
             raw = f.read()
     except OSError as exc:
@@ -716,6 +726,12 @@ def _open_capture(src: Source, tap: _StderrTap, timeout_s: float):
     api = cv2.CAP_FFMPEG if src.kind == "stream" else cv2.CAP_ANY
     if isinstance(src.target, str) and not opencv_name(src.target):
         return None, "cannot be opened (its name is not UTF-8, which OpenCV cannot open; rename it)"
+    if src.kind == "video":  # a file; cameras (/dev/video0) and streams are opened as they are
+        try:
+            if not _regular(src.target):
+                return None, _NOT_REGULAR + "; not opened"
+        except OSError as exc:
+            return None, f"cannot be opened: {exc.strerror or exc}"
     try:
         cap, said = tap.call(cv2.VideoCapture, src.target, api, params, interruptible=src.live)
     except cv2.error as exc:
@@ -926,9 +942,7 @@ class FrameWriter:
         if self.mode == "folder" and (source not in self.targets or self.targets[source].suffix == ".png"):
             target = self.targets.get(source)
             if target is None:  # a source not planned for: its name is checked now
-                target = self._unique(self.out / (_safe_name(name) + ".png"))
-                if not self.force and os.path.lexists(target):
-                    raise ValueError(f"`--out`: {str(target)!r} exists; pass --force to overwrite")
+                target = check_out(self._unique(self.out / (_safe_name(name) + ".png")), force=self.force)
             self._imwrite(target, image)
             return
         key = "all" if self.mode == "video" else source
@@ -994,7 +1008,7 @@ def check_out(out: str | os.PathLike, files: Sequence[Path] | None = None, *, fo
     The one rule of every command's ``--out`` (``detect``, ``demo``, ``track``, ``fly``):
     an empty path is refused, a file that is one of the inputs is refused (compared by
     device and inode, so that a symlink or a hard link to an input is caught too), an
-    existing file is refused unless ``force``, and so is a folder that cannot be written
+    existing file is refused unless ``force``, a FIFO, socket or device always, and so is a folder that cannot be written
     (before the run, not after it).
 
     Parameters
@@ -1015,8 +1029,8 @@ def check_out(out: str | os.PathLike, files: Sequence[Path] | None = None, *, fo
     TypeError
         ``out`` is not a path.
     ValueError
-        Naming ``option``: an empty path, an input, existing files without ``force``, or a
-        folder that cannot be written.
+        Naming ``option``: an empty path, an input, existing files without ``force``, a
+        FIFO, socket or device (even with ``force``), or a folder that cannot be written.
     """
     if not isinstance(out, (str, os.PathLike)):
         raise TypeError(f"`{option}` must be a path; got {describe(out)}")
@@ -1038,6 +1052,10 @@ def check_out(out: str | os.PathLike, files: Sequence[Path] | None = None, *, fo
     if folders:  # --force overwrites files, never a folder (the write would fail mid-run)
         raise ValueError(f"`{option}`: {str(folders[0])!r} is a folder where a file is to be written; "
                          "move it or choose another name")
+    odd = [p for p in files if os.path.exists(p) and not _regular(p)]
+    if odd:  # --force or not: the open of a FIFO waits for a reader, beyond the reach of signals
+        raise ValueError(f"`{option}`: {str(odd[0])!r} is {_NOT_REGULAR}, where a file is to be written; "
+                         "choose another name")
     clash = [p for p in files if os.path.lexists(p)]
     if clash and not force:
         raise ValueError(f"`{option}`: {str(clash[0])!r} exists" + (f" (and {len(clash) - 1} more)" if len(clash) > 1
@@ -1131,6 +1149,11 @@ def frame_count(source: Source) -> int | None:
     if source.live:
         return None
     if not opencv_name(str(source.target)):
+        return None
+    try:
+        if not _regular(source.target):  # its open would block (a FIFO); iter_frames names it
+            return None
+    except OSError:
         return None
     import cv2
 
