@@ -593,3 +593,17 @@ def test_regression_bench_out_refuses_an_existing_file_without_force(tmp_path):
             "--stages", "image_gradients", "--time", "0.01", cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-800:]
     assert json.loads(keep.read_text())
+
+
+def test_regression_out_fifo_and_dash_are_usage_errors(tmp_path):
+    """Regression (hostile s8 D4, D12): ``detect --out FIFO --force`` blocked in the open of
+    the FIFO (a SIGTERM did not stop it), and ``--out -`` wrote a folder named ``-``. Both
+    are usage errors now (exit 2), naming ``--out``, before any frame."""
+    cv2.imwrite(str(tmp_path / "good.png"), corridor_image())
+    os.mkfifo(tmp_path / "out.png")
+    r = run("detect", "good.png", "--out", "out.png", "--force", cwd=tmp_path, timeout=120)
+    assert r.returncode == 2
+    assert_one_line_error(r, "`--out`", "not a regular file")
+    r = run("detect", "good.png", "--out", "-", cwd=tmp_path, timeout=120)
+    assert r.returncode == 2 and not (tmp_path / "-").exists()
+    assert_one_line_error(r, "`--out` '-'")

@@ -681,3 +681,19 @@ def test_regression_out_fifo_is_refused_even_with_force(tmp_path):
         FrameWriter.plan(tmp_path / "dir", force=True, sources=expand_sources([str(tmp_path / "in.png")]))
     with pytest.raises(ValueError, match=r"`--track-out`.*not a regular file"):
         check_out(tmp_path / "out.png", force=True, option="--track-out")
+
+
+def test_regression_out_dash_and_an_input_given_twice_are_refused(tmp_path):
+    """Regression (hostile s8 D12): ``--out -`` made a folder named ``-`` (for a source,
+    ``-`` is stdin), and an input given twice into an ``--out`` folder wrote its one output
+    twice. Both are refused up front, naming ``--out``; a folder named ``-`` is ``./-``."""
+    from vpaccel.io import check_out
+
+    cv2.imwrite(str(tmp_path / "good.png"), _img())
+    with pytest.raises(ValueError, match=r"`--out` '-' is not an output"):
+        check_out("-")
+    twice = expand_sources([str(tmp_path / "good.png"), str(tmp_path / "." / "good.png")])
+    with pytest.raises(ValueError, match=r"`--out` folder .* given twice"):
+        FrameWriter.plan(tmp_path / "out", sources=twice)
+    assert FrameWriter.plan(tmp_path / "out.mp4", sources=twice).mode == "video"  # one video takes both
+    assert FrameWriter.plan(str(tmp_path / "-"), sources=twice[:1]).mode == "folder"

@@ -857,7 +857,8 @@ class FrameWriter:
         of many (the ``demo`` command's preview).
     ``"folder"`` (anything else without an extension, or an existing folder)
         one PNG per input image, named after its path below the folder it came from, and
-        one ``.mp4`` per video or stream; clashing names get ``-2``, ``-3``.
+        one ``.mp4`` per video or stream; clashing names get ``-2``, ``-3``; an input given
+        twice is an error (its output would be written twice).
 
     Existing files are an error unless ``force``; missing parent folders are created.
     """
@@ -878,7 +879,8 @@ class FrameWriter:
         """Check ``out`` (the ``--out`` option) and decide where every source's frames go.
 
         Raises ``ValueError`` naming ``--out`` for an unknown extension, an image file for
-        several frames, or files that exist (without ``force``).
+        several frames, files that exist (without ``force``), or, for a folder, an input
+        given twice.
         """
         if not isinstance(out, (str, os.PathLike)):
             raise TypeError(f"`--out` must be a path; got {describe(out)}")
@@ -1036,6 +1038,9 @@ def check_out(out: str | os.PathLike, files: Sequence[Path] | None = None, *, fo
         raise TypeError(f"`{option}` must be a path; got {describe(out)}")
     if not os.fspath(out):
         raise ValueError(f"`{option}` must not be empty; got ''")
+    if isinstance(out, str) and out == "-":  # for a source, '-' is stdin; a Path('-') is a name
+        raise ValueError(f"`{option}` '-' is not an output (frames are not written to stdout); give a file or "
+                         "folder name (for a folder named '-': './-')")
     path = Path(os.fspath(out))
     files = [path] if files is None else list(files)
     bad = [p for p in files if not opencv_name(p)]
@@ -1128,8 +1133,9 @@ def _folder_targets(folder: Path, sources: Sequence[Source]) -> dict:
     taken: set = set()
     for s in sources:
         key = str(s.target)
-        if key in targets:
-            continue
+        if key in targets:  # its frames would be written over its own output
+            raise ValueError(f"`--out` folder {str(folder)!r}: the input {key!r} is given twice, so its output "
+                             f"{str(targets[key])!r} would be written twice; give each input once")
         stem = _safe_name(s.name)
         stem = stem.rsplit(".", 1)[0] if "." in stem.rsplit("/", 1)[-1] else stem
         p = folder / (stem + (".png" if s.kind == "image" else ".mp4"))
