@@ -10,7 +10,8 @@ Integrity: a frame is yielded with ``damaged`` set (and, where nothing could be 
 ``image=None``) when the decoder complained (libjpeg's "Premature end of JPEG file",
 FFmpeg's "overread", "ac-tex damaged", ...: their messages on the process's standard error
 are captured around each decode; other lines written there meanwhile, by other threads, are
-passed on unchanged), when a JPEG lacks its end-of-image marker, or when a video
+passed on unchanged), when a JPEG lacks its end-of-image marker, when a file is shorter
+than its header declares, or when a video
 file ends before the frame count its container declares (``CAP_PROP_FRAME_COUNT``: then
 the last frame read is marked too, since a cut file usually ends inside it, and one more
 record names the frames that are missing). A damaged frame is never passed off as clean.
@@ -344,8 +345,8 @@ class _StderrTap:
                 os.dup2(saved, 2)
         finally:
             os.close(saved)
-        said, other = _split_capture(_read_all(fd))
-        _write_all(2, other)
+            said, other = _split_capture(_read_all(fd))
+            _write_all(2, other)  # other threads' lines, also when the call raised (Ctrl-C)
         return result, said
 
     def close(self) -> None:
@@ -609,11 +610,14 @@ def _regular(path: str | os.PathLike) -> bool:
 def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tuple[np.ndarray | None, str | None]:
     """Decode an image file as BGR uint8; return ``(image, damaged)``.
 
-    ``damaged`` is None for a clean decode, else the reason: unreadable, not decodable,
-    decoder complaints (a cut JPEG decodes to a grey-filled frame with libjpeg's "Premature
-    end of JPEG file"), a JPEG without its end-of-image marker, or a header that declares
-    more than :data:`MAX_IMAGE_PIXELS` (not decoded). A partly decoded image is returned
-    with its reason, never as clean.
+    ``damaged`` is None for a clean decode, else the reason: unreadable, not a regular file,
+    not decodable, decoder complaints (a cut JPEG decodes to a grey-filled frame with
+    libjpeg's "Premature end of JPEG file"), a JPEG without an end-of-image marker after its
+    scan, a file shorter than its header declares (BMP, PNM, TIFF, WebP), or a header that
+    declares more than :data:`MAX_IMAGE_PIXELS` (not decoded; see :func:`declared_size`).
+    A partly decoded image is returned with its reason, never as clean. Bytes changed
+    inside a file of the right length pass where the format has no checksum (JPEG, WebP,
+    BMP, PNM, TIFF) and the decoder does not complain.
     """
     import cv2
 
