@@ -483,10 +483,11 @@ def test_regression_other_threads_stderr_is_neither_damage_nor_lost(tmp_path, ca
     assert clean == [None] * 60 and frames == [None] * 20
     assert all(why is not None and "app:" not in why and "Warning" not in why for why in cut)
     err = capfd.readouterr().err
-    pos = -1
-    for line in sent:  # each one, in the order written
-        pos = err.find(line, pos + 1)
-        assert pos >= 0, line
+    # each one, whole (a line written during a decode comes out when the decode ends, so a
+    # line written just after it may come first)
+    assert sorted(ln + "\n" for ln in err.splitlines() if ln.startswith("app:")) == \
+        sorted(ln for ln in sent if ln.startswith("app:"))
+    assert err.count(slow) == sent.count(slow)
 
 
 def test_regression_nested_tap_in_one_thread_keeps_both_captures():
@@ -697,3 +698,21 @@ def test_regression_out_dash_and_an_input_given_twice_are_refused(tmp_path):
         FrameWriter.plan(tmp_path / "out", sources=twice)
     assert FrameWriter.plan(tmp_path / "out.mp4", sources=twice).mode == "video"  # one video takes both
     assert FrameWriter.plan(str(tmp_path / "-"), sources=twice[:1]).mode == "folder"
+
+
+def test_regression_a_write_that_lands_after_the_capture_was_read_is_passed_on(capfd):
+    """Regression (hostile s8 D2): a write another thread began while fd 2 still pointed
+    into the capture can end after the capture was read; the next call's truncation lost
+    it. What came in late is passed on to stderr, at the next call or at close."""
+    from vpaccel.io import _StderrTap
+
+    tap = _StderrTap()
+    try:
+        tap.call(os.write, 2, b"app: during\n")
+        os.write(tap._file.fileno(), b"app: late one\n")  # as the late write lands
+        tap.call(len, b"")
+        os.write(tap._file.fileno(), b"app: late two\n")
+    finally:
+        tap.close()
+    err = capfd.readouterr().err
+    assert err.count("app: during\n") == 1 and "app: late one\n" in err and "app: late two\n" in err

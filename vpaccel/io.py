@@ -302,6 +302,7 @@ class _StderrTap:
     def __init__(self):
         self._file = None
         self._busy = False
+        self._read = 0  # bytes of the last capture read and sorted
         try:
             self._file = tempfile.TemporaryFile()
             os.fstat(2)
@@ -330,6 +331,7 @@ class _StderrTap:
 
     def _tapped(self, run, fn, args) -> tuple[Any, str]:
         fd = self._file.fileno()
+        self._pass_late()
         os.ftruncate(fd, 0)
         os.lseek(fd, 0, os.SEEK_SET)
         try:
@@ -345,12 +347,24 @@ class _StderrTap:
                 os.dup2(saved, 2)
         finally:
             os.close(saved)
-            said, other = _split_capture(_read_all(fd))
+            raw = _read_all(fd)
+            self._read = len(raw)
+            said, other = _split_capture(raw)
             _write_all(2, other)  # other threads' lines, also when the call raised (Ctrl-C)
         return result, said
 
+    def _pass_late(self) -> None:
+        """Pass on what came into the capture after it was read: a write another thread
+        began while fd 2 still pointed here ends after the restore."""
+        fd = self._file.fileno()
+        if os.fstat(fd).st_size > self._read:
+            _write_all(2, _split_capture(_read_all(fd)[self._read:])[1])
+        self._read = 0
+
     def close(self) -> None:
         if self._file is not None:
+            with _FD2_LOCK:
+                self._pass_late()
             self._file.close()
             self._file = None
 
