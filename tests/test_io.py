@@ -1,6 +1,8 @@
 """Frame sources and writers (vpaccel.io): expansion, integrity of decoded frames, outputs."""
 
 import io as _io
+import os
+import time
 from pathlib import Path
 
 import cv2
@@ -370,7 +372,7 @@ def test_declared_size_reads_png_and_jpeg_headers(tmp_path):
     jpg = cv2.imencode(".jpg", np.zeros((20, 30), np.uint8))[1].tobytes()
     app1 = b"\xff\xe1" + (2 + 12).to_bytes(2, "big") + b"Exif\x00\x00\xff\xc0\x00\x11\x08\x00"
     assert declared_size(jpg[:2] + app1 + jpg[2:]) == (30, 20)
-    assert declared_size(cv2.imencode(".bmp", np.zeros((5, 5), np.uint8))[1]) is None
+    assert declared_size(cv2.imencode(".bmp", np.zeros((5, 5), np.uint8))[1]) == (5, 5)
     assert declared_size(b"\xff\xd8\xff\xda") is None and declared_size(b"") is None
 
 
@@ -428,3 +430,289 @@ def test_regression_second_frame_into_one_image_is_an_error(tmp_path):
         w.write("a", _img(i), name=f"a:{i}")
     assert w.close() == [str(tmp_path / "p.png")]
     np.testing.assert_array_equal(cv2.imread(str(tmp_path / "p.png")), _img(0))
+
+
+# ----------------------------------------------------------------------------- stderr of other threads
+
+
+def test_regression_other_threads_stderr_is_neither_damage_nor_lost(tmp_path, capfd):
+    """Regression (hostile s8 D2): the decoder tap redirects fd 2, one per process, around
+    each decode; another thread's stderr output in that window (a log line, vpaccel's own
+    SlowFrameWarning) became a clean frame's "damage" and never reached the terminal. Only
+    decoder lines are a complaint now; every other line is written on to the real stderr."""
+    import sys
+    import threading
+    import warnings
+
+    from vpaccel.detector import SlowFrameWarning
+
+    good = tmp_path / "good.png"
+    cv2.imwrite(str(good), _img(2, 120, 160))
+    cv2.imwrite(str(tmp_path / "a.jpg"), _img(3, 240, 320), [cv2.IMWRITE_JPEG_QUALITY, 90])
+    data = (tmp_path / "a.jpg").read_bytes()
+    (tmp_path / "cut.jpg").write_bytes(data[: int(len(data) * 0.7)])
+    slow = warnings.formatwarning(SlowFrameWarning("preset 'thesis' works on 1920x1084 pixels"),
+                                  SlowFrameWarning, "x.py", 1)
+    stop, sent = threading.Event(), []
+
+    def log():
+        k = 0
+        while not stop.is_set() or k < 30:
+            line = f"app: battery {k}%\n"
+            if k % 3 == 0:
+                os.write(2, line.encode())
+            elif k % 3 == 1:
+                sys.__stderr__.write(line)
+                sys.__stderr__.flush()
+            else:
+                line = slow
+                os.write(2, line.encode())
+            sent.append(line)
+            k += 1
+            time.sleep(0.0005)
+
+    t = threading.Thread(target=log)
+    t.start()
+    try:
+        clean = [read_image(good)[1] for _ in range(60)]
+        cut = [read_image(tmp_path / "cut.jpg")[1] for _ in range(5)]
+        frames = [f.damaged for f in iter_frames([str(good)] * 20)]
+    finally:
+        stop.set()
+        t.join()
+    assert clean == [None] * 60 and frames == [None] * 20
+    assert all(why is not None and "app:" not in why and "Warning" not in why for why in cut)
+    err = capfd.readouterr().err
+    # each one, whole (a line written during a decode comes out when the decode ends, so a
+    # line written just after it may come first)
+    assert sorted(ln + "\n" for ln in err.splitlines() if ln.startswith("app:")) == \
+        sorted(ln for ln in sent if ln.startswith("app:"))
+    assert err.count(slow) == sent.count(slow)
+
+
+def test_regression_nested_tap_in_one_thread_keeps_both_captures():
+    """Regression (hostile s8 D2): a tapped call made inside another call of the same tap
+    (one thread) truncated the outer capture; each now gets its own."""
+    from vpaccel.io import _StderrTap
+
+    tap = _StderrTap()
+    try:
+        def inner():
+            os.write(2, b"libpng warning: inner\n")
+            return tap.call(os.write, 2, b"libpng warning: nested\n")[1]
+
+        nested, outer = tap.call(inner)
+    finally:
+        tap.close()
+    assert nested == "libpng warning: nested" and outer == "libpng warning: inner"
+
+
+def _with_thumbnail(jpeg: bytes, thumb: bytes) -> bytes:
+    """``jpeg`` with an APP1 (EXIF-like) segment after SOI that holds ``thumb``, a whole JPEG."""
+    body = b"Exif\x00\x00" + thumb
+    return jpeg[:2] + b"\xff\xe1" + (len(body) + 2).to_bytes(2, "big") + body + jpeg[2:]
+
+
+def test_regression_jpeg_with_bytes_after_its_end_is_complete(tmp_path):
+    """Regression (hostile s8 D9): a complete JPEG with bytes after its end-of-image marker
+    was called truncated and skipped (only phone trailers were let pass). The file is now
+    complete when an EOI follows the main image's scan; an EXIF thumbnail's EOI, inside
+    APP1 before that scan, still does not make a cut file complete."""
+    data = cv2.imencode(".jpg", _img(3, 120, 160))[1].tobytes()
+    thumb = cv2.imencode(".jpg", _img(4, 16, 16))[1].tobytes()
+    for k, trailer in enumerate((b"\x00\x01 trailer written by some camera tool" * 4, b"\xff\xd8junk", bytes(3000))):
+        p = tmp_path / f"t{k}.jpg"
+        p.write_bytes(_with_thumbnail(data, thumb) + trailer)
+        img, why = read_image(p)
+        assert why is None and img.shape == (120, 160, 3), k
+    for keep in (0.3, 0.8, -2):
+        cut = _with_thumbnail(data, thumb)
+        p = tmp_path / f"cut{keep}.jpg"
+        p.write_bytes(cut[: int(len(cut) * keep)] if keep > 0 else cut[:keep])
+        assert "end-of-image" in (read_image(p)[1] or ""), keep
+
+
+# ----------------------------------------------------------------------------- headers of other formats
+
+
+def _encodings(shape):
+    """``(label, bytes)`` of one image of ``shape`` (H, W) in every format vpaccel reads
+    whose header declares its size (WebP lossy without and with alpha, lossless)."""
+    g = np.random.default_rng(shape[0]).integers(0, 256, shape, dtype=np.uint8)
+    c, a = np.dstack([g, g[::-1], 255 - g]), np.dstack([g, g, g, g[::-1]])
+    cases = [(".tif", c, []), (".tif", g, [cv2.IMWRITE_TIFF_COMPRESSION, 1]), (".webp", c, [cv2.IMWRITE_WEBP_QUALITY, 90]),
+             (".webp", a, [cv2.IMWRITE_WEBP_QUALITY, 90]), (".webp", c, [cv2.IMWRITE_WEBP_QUALITY, 101]),
+             (".bmp", c, []), (".bmp", g, []), (".ppm", c, []), (".pgm", g, []), (".pbm", g, []),
+             (".pgm", g.astype(np.uint16) * 200, [])]
+    return [(f"{ext}{img.shape}{p}", cv2.imencode(ext, img, p)[1].tobytes()) for ext, img, p in cases]
+
+
+def test_regression_declared_size_reads_tiff_webp_bmp_and_pnm(tmp_path):
+    """Regression (hostile s8 D8): only PNG and JPEG headers were read, so MAX_IMAGE_PIXELS
+    did not hold for TIFF, WebP, BMP or PNM. Each is read now, against OpenCV's encoder."""
+    from vpaccel.io import declared_size
+
+    for shape in ((36, 64), (7, 9), (1, 1000), (333, 17)):
+        for label, data in _encodings(shape):
+            assert declared_size(data) == (shape[1], shape[0]), label
+    assert declared_size(b"P3\n# a comment\n 7\t5 255\n0 0 0") == (7, 5)
+    assert declared_size(b"P6\n12") is None and declared_size(b"II*\x00\x08") is None
+
+
+def _tiff_claiming(w, h, order="little", kind=3):
+    size = {3: 2, 4: 4}[kind]
+    u = lambda v, n: v.to_bytes(n, order)  # noqa: E731
+    entry = lambda tag, v: u(tag, 2) + u(kind, 2) + u(1, 4) + u(v, size) + bytes(4 - size)  # noqa: E731
+    return (b"II*\x00" if order == "little" else b"MM\x00*") + u(8, 4) + u(2, 2) + entry(256, w) + entry(257, h) + bytes(4)
+
+
+def _huge_headers():
+    riff = lambda chunk, body: b"RIFF" + (4 + 8 + len(body)).to_bytes(4, "little") + b"WEBP" + chunk + \
+        len(body).to_bytes(4, "little") + body  # noqa: E731
+    vp8x = b"\x00" * 4 + (20000 - 1).to_bytes(3, "little") + (30000 - 1).to_bytes(3, "little")
+    bmp = (b"BM" + (54 + 64).to_bytes(4, "little") + bytes(4) + (54).to_bytes(4, "little") + (40).to_bytes(4, "little")
+           + (20000).to_bytes(4, "little") + (-20000).to_bytes(4, "little", signed=True) + (1).to_bytes(2, "little")
+           + (24).to_bytes(2, "little") + bytes(24) + bytes(64))
+    return {"tiff-le-short": _tiff_claiming(17000, 17000), "tiff-be-short": _tiff_claiming(17000, 17000, "big"),
+            "tiff-le-long": _tiff_claiming(70000, 9000, kind=4), "tiff-be-long": _tiff_claiming(70000, 9000, "big", 4),
+            "webp-vp8x": riff(b"VP8X", vp8x), "bmp-top-down": bmp, "ppm": b"P6\n# big\n20000 20000\n255\n" + bytes(64),
+            "pgm": b"P5 17000 17000 65535\n" + bytes(64)}
+
+
+def test_regression_huge_headers_of_other_formats_are_not_decoded(tmp_path, monkeypatch):
+    """Regression (hostile s8 D8): a 763 kB TIFF decoded to 17000x17000 pixels (1.6 GB)
+    although MAX_IMAGE_PIXELS is 2**28. TIFF, WebP, BMP and PNM headers over the limit are
+    now refused before cv2.imdecode is called."""
+    import vpaccel.io as vio
+
+    calls = []
+    monkeypatch.setattr(cv2, "imdecode", lambda *a: calls.append(1))
+    for label, data in _huge_headers().items():
+        p = tmp_path / f"{label}.bin"
+        p.write_bytes(data)
+        img, why = read_image(p)
+        assert img is None and "MAX_IMAGE_PIXELS" in (why or "") and not calls, (label, why)
+    monkeypatch.setattr(vio, "MAX_IMAGE_PIXELS", 36 * 64 - 1)  # VP8 and VP8L stop at 16383x16383, under 2**28
+    for label, data in _encodings((36, 64)):
+        (tmp_path / "x").write_bytes(data)
+        assert "MAX_IMAGE_PIXELS" in (read_image(tmp_path / "x")[1] or "") and not calls, label
+
+
+@pytest.mark.parametrize("keep", [0.5, 0.9, 0.99, -1])
+@pytest.mark.parametrize("decoder", ["opencv", "silent"])
+def test_regression_files_shorter_than_their_header_are_damaged(tmp_path, monkeypatch, keep, decoder):
+    """Regression (hostile s8 D1): a damaged WebP decoded without a word from libwebp and
+    was read as a clean frame, and BMP, PNM and TIFF decoders may be as silent (``silent``:
+    a decoder that fills in what is missing and says nothing). A file shorter than its
+    header declares (RIFF size, pixel rows, samples, strips) is named cut, whatever the
+    decoder says."""
+    if decoder == "silent":
+        monkeypatch.setattr(cv2, "imdecode", lambda *a: np.zeros((120, 160, 3), np.uint8))
+    for label, data in _encodings((120, 160)):
+        p = tmp_path / "cut"
+        p.write_bytes(data[: int(len(data) * keep)] if keep > 0 else data[:keep])
+        img, why = read_image(p)
+        assert why is not None, label
+        assert "its header declares (truncated file)" in why or (img is None and "not decodable" in why), (label, why)
+
+
+# ----------------------------------------------------------------------------- FIFOs
+
+
+def _within(seconds, fn, unblock):
+    """``fn()`` in a thread; fails (after ``unblock()`` frees the thread) if it takes longer."""
+    import threading
+
+    box = {}
+    t = threading.Thread(target=lambda: box.update(result=fn()), daemon=True)
+    t.start()
+    t.join(seconds)
+    if t.is_alive():
+        unblock()
+        t.join(10)
+        pytest.fail(f"still blocked after {seconds} s")
+    return box["result"]
+
+
+def _unblock_fifo(path):
+    """Open the FIFO ``path`` for writing and close it, so that a reader blocked on it goes on."""
+    def unblock():
+        try:
+            os.close(os.open(path, os.O_WRONLY | os.O_NONBLOCK))
+        except OSError:
+            pass
+    return unblock
+
+
+def test_regression_fifo_video_source_is_refused_not_a_hang(tmp_path):
+    """Regression (hostile s8 D3): a FIFO named like a video, in a source folder or given
+    directly, blocked ``detect``/``track`` for ever in FFmpeg's open (Ctrl-C and SIGTERM
+    did not stop it). A video source that is not a regular file is now named and skipped,
+    as an image already was; a camera device path is still opened as a camera."""
+    cv2.imwrite(str(tmp_path / "good.png"), _img())
+    fifo = tmp_path / "cam.mp4"
+    os.mkfifo(fifo)
+    sources = expand_sources([str(tmp_path)])
+    assert [s.kind for s in sources] == ["video", "image"]
+    frames = _within(20, lambda: list(iter_frames(sources)), _unblock_fifo(fifo))
+    assert "not a regular file" in frames[0].damaged and frames[0].image is None and frames[1].ok
+    direct = expand_sources([str(fifo)])
+    assert _within(20, lambda: frame_count(direct[0]), _unblock_fifo(fifo)) is None
+    assert "not a regular file" in _within(20, lambda: next(iter_frames(direct)).damaged, _unblock_fifo(fifo))
+    dev = expand_sources(["/dev/null"])  # a device path is a camera (as /dev/video0): not refused as a file
+    assert dev[0].kind == "camera"
+    assert "not a regular file" not in next(iter_frames(dev)).damaged
+
+
+def test_regression_out_fifo_is_refused_even_with_force(tmp_path):
+    """Regression (hostile s8 D4): ``--out`` naming an existing FIFO with ``--force`` blocked
+    in the open (a SIGTERM did not stop it). ``check_out`` refuses a FIFO, socket or device
+    whatever ``force`` says, naming ``--out``."""
+    from vpaccel.io import check_out
+
+    cv2.imwrite(str(tmp_path / "in.png"), _img())
+    for name in ("out.png", "out.mp4"):
+        os.mkfifo(tmp_path / name)
+        for force in (False, True):
+            with pytest.raises(ValueError, match=r"`--out`.*not a regular file"):
+                FrameWriter.plan(tmp_path / name, force=force, sources=expand_sources([str(tmp_path / "in.png")]))
+    (tmp_path / "dir").mkdir()
+    os.mkfifo(tmp_path / "dir" / "in.png")  # a folder's target
+    with pytest.raises(ValueError, match=r"`--out`.*not a regular file"):
+        FrameWriter.plan(tmp_path / "dir", force=True, sources=expand_sources([str(tmp_path / "in.png")]))
+    with pytest.raises(ValueError, match=r"`--track-out`.*not a regular file"):
+        check_out(tmp_path / "out.png", force=True, option="--track-out")
+
+
+def test_regression_out_dash_and_an_input_given_twice_are_refused(tmp_path):
+    """Regression (hostile s8 D12): ``--out -`` made a folder named ``-`` (for a source,
+    ``-`` is stdin), and an input given twice into an ``--out`` folder wrote its one output
+    twice. Both are refused up front, naming ``--out``; a folder named ``-`` is ``./-``."""
+    from vpaccel.io import check_out
+
+    cv2.imwrite(str(tmp_path / "good.png"), _img())
+    with pytest.raises(ValueError, match=r"`--out` '-' is not an output"):
+        check_out("-")
+    twice = expand_sources([str(tmp_path / "good.png"), str(tmp_path / "." / "good.png")])
+    with pytest.raises(ValueError, match=r"`--out` folder .* given twice"):
+        FrameWriter.plan(tmp_path / "out", sources=twice)
+    assert FrameWriter.plan(tmp_path / "out.mp4", sources=twice).mode == "video"  # one video takes both
+    assert FrameWriter.plan(str(tmp_path / "-"), sources=twice[:1]).mode == "folder"
+
+
+def test_regression_a_write_that_lands_after_the_capture_was_read_is_passed_on(capfd):
+    """Regression (hostile s8 D2): a write another thread began while fd 2 still pointed
+    into the capture can end after the capture was read; the next call's truncation lost
+    it. What came in late is passed on to stderr, at the next call or at close."""
+    from vpaccel.io import _StderrTap
+
+    tap = _StderrTap()
+    try:
+        tap.call(os.write, 2, b"app: during\n")
+        os.write(tap._file.fileno(), b"app: late one\n")  # as the late write lands
+        tap.call(len, b"")
+        os.write(tap._file.fileno(), b"app: late two\n")
+    finally:
+        tap.close()
+    err = capfd.readouterr().err
+    assert err.count("app: during\n") == 1 and "app: late one\n" in err and "app: late two\n" in err

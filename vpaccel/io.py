@@ -9,7 +9,9 @@ with ``cv2.imdecode``; folders are searched recursively, in sorted order; a patt
 Integrity: a frame is yielded with ``damaged`` set (and, where nothing could be decoded,
 ``image=None``) when the decoder complained (libjpeg's "Premature end of JPEG file",
 FFmpeg's "overread", "ac-tex damaged", ...: their messages on the process's standard error
-are captured around each decode), when a JPEG lacks its end-of-image marker, or when a video
+are captured around each decode; other lines written there meanwhile, by other threads, are
+passed on unchanged), when a JPEG lacks its end-of-image marker, when a file is shorter
+than its header declares, or when a video
 file ends before the frame count its container declares (``CAP_PROP_FRAME_COUNT``: then
 the last frame read is marked too, since a cut file usually ends inside it, and one more
 record names the frames that are missing). A damaged frame is never passed off as clean.
@@ -246,24 +248,61 @@ def _file_source(path: Path, name: str, group: str | None = None) -> Source:
 
 
 #: File descriptor 2 is one per process: two taps redirecting it at once would swap their
-#: captures (a thread's "Premature end of JPEG file" read as another's), passing a damaged
-#: frame off as clean. Every tapped call holds this lock (re-entrant: a decoder may log).
+#: captures (a thread's "Premature end of JPEG file" read as another's) or restore each
+#: other's saved descriptor, passing a damaged frame off as clean. Every tapped call holds
+#: this lock (re-entrant: a nested call of the same thread gets a capture of its own).
 _FD2_LOCK = threading.RLock()
+
+#: The lines that decoders write to stderr, and only those, are a frame's complaint; any
+#: other line captured during a decode (another thread's log, a Python warning) is passed
+#: on to the real stderr. libjpeg's warnings (``jerror.h``), libpng's, OpenCV's log lines
+#: of its image and video I/O (``loadsave.cpp``, ``grfmt_*.cpp``, ``cap_*.cpp``: libtiff's
+#: complaints come through OpenCV's ``grfmt_tiff.cpp``), FFmpeg's ``[h264 @ 0x...]``.
+_DECODER_LINE = re.compile(
+    r"^(Corrupt JPEG data|Premature end of JPEG file|Invalid JPEG file structure|Invalid SOS parameters"
+    r"|Inconsistent progression sequence|Application transferred too|Not a JPEG file|Bogus |Unsupported JPEG"
+    r"|Unsupported marker|Unknown Adobe color transform|Quantization table|Huffman table|JPEG datastream"
+    r"|Empty JPEG image|Maximum supported image dimension|Sampling factors|Warning: (unknown JFIF|thumbnail)"
+    r"|libpng (warning|error)|TIFF\w*: "
+    r"|\[\s*(WARN|ERROR|INFO|DEBUG)[^\]]*\][^\n]*(imgcodecs|videoio|loadsave|grfmt_|bitstrm|exif|cap_|cap\.cpp"
+    r"|backend_plugin|container_avi|plugin_)"
+    r"|\[[\w,.:-]+ @ 0x[0-9a-f]+\]|\s+Last message repeated)")
+
+
+def _split_capture(raw: bytes) -> tuple[str, bytes]:
+    """Split what fd 2 received during a tapped call into the decoders' lines (decoded
+    text) and everything else (the bytes as written, in order, for the real stderr). A
+    blank line right after a decoder's line is the decoder's (OpenCV ends errors so)."""
+    said, other, theirs = [], [], False
+    for line in raw.splitlines(keepends=True):
+        text = line.decode("utf-8", "replace").rstrip("\r\n")
+        if _DECODER_LINE.match(text) or (theirs and not text.strip()):
+            said.append(text)
+            theirs = True
+        else:
+            other.append(line)
+            theirs = False
+    return "\n".join(said), b"".join(other)
 
 
 class _StderrTap:
     """Captures what C libraries (libjpeg, libpng, FFmpeg, OpenCV's log) write to file
     descriptor 2 during a call: their warnings are how a damaged frame shows itself.
 
-    The descriptor is redirected only for the duration of :meth:`call` (one decode), so
-    Python's own messages, the progress bar included, are never swallowed. Where fd 2 cannot
-    be redirected (no such descriptor), calls run untapped and nothing is captured. Tapped
-    calls of all threads take turns (:data:`_FD2_LOCK`): decodes from several threads are
-    serialised, so that each one's complaints are its own.
+    The descriptor is redirected only for the duration of :meth:`call` (one decode), and
+    of what it received there only the decoders' lines (:data:`_DECODER_LINE`) are kept:
+    every other line (another thread's log, a warning) is written on to the real stderr
+    after the call, unchanged and in order, so that no line of the application is lost or
+    taken for damage. Where fd 2 cannot be redirected (no such descriptor), calls run
+    untapped and nothing is captured. Tapped calls of all threads take turns
+    (:data:`_FD2_LOCK`): decodes from several threads are serialised, so that each one's
+    complaints are its own.
     """
 
     def __init__(self):
         self._file = None
+        self._busy = False
+        self._read = 0  # bytes of the last capture read and sorted
         try:
             self._file = tempfile.TemporaryFile()
             os.fstat(2)
@@ -271,17 +310,28 @@ class _StderrTap:
             self._file = None
 
     def call(self, fn, *args, interruptible: bool = False) -> tuple[Any, str]:
-        """``fn(*args)`` and what it wrote to fd 2. ``interruptible``: run it in a worker
-        thread, so that Ctrl-C stops a blocking open or read of a stream at once (the C call
-        cannot be interrupted; it is left to finish, or to time out, on its own)."""
+        """``fn(*args)`` and the decoder lines it wrote to fd 2. ``interruptible``: run it in
+        a worker thread, so that Ctrl-C stops a blocking open or read of a stream at once
+        (the C call cannot be interrupted; it is left to finish, or to time out, on its own)."""
         run = _interruptibly if interruptible else (lambda f, *a: f(*a))
         if self._file is None:
             return run(fn, *args), ""
         with _FD2_LOCK:
-            return self._tapped(run, fn, args)
+            if self._busy:  # nested in this thread: its own capture, not a truncation of ours
+                inner = _StderrTap()
+                try:
+                    return inner.call(fn, *args, interruptible=interruptible)
+                finally:
+                    inner.close()
+            self._busy = True
+            try:
+                return self._tapped(run, fn, args)
+            finally:
+                self._busy = False
 
     def _tapped(self, run, fn, args) -> tuple[Any, str]:
         fd = self._file.fileno()
+        self._pass_late()
         os.ftruncate(fd, 0)
         os.lseek(fd, 0, os.SEEK_SET)
         try:
@@ -297,13 +347,43 @@ class _StderrTap:
                 os.dup2(saved, 2)
         finally:
             os.close(saved)
-        os.lseek(fd, 0, os.SEEK_SET)
-        return result, os.read(fd, 1 << 16).decode("utf-8", "replace")
+            raw = _read_all(fd)
+            self._read = len(raw)
+            said, other = _split_capture(raw)
+            _write_all(2, other)  # other threads' lines, also when the call raised (Ctrl-C)
+        return result, said
+
+    def _pass_late(self) -> None:
+        """Pass on what came into the capture after it was read: a write another thread
+        began while fd 2 still pointed here ends after the restore."""
+        fd = self._file.fileno()
+        if os.fstat(fd).st_size > self._read:
+            _write_all(2, _split_capture(_read_all(fd)[self._read:])[1])
+        self._read = 0
 
     def close(self) -> None:
         if self._file is not None:
+            with _FD2_LOCK:
+                self._pass_late()
             self._file.close()
             self._file = None
+
+
+def _read_all(fd: int) -> bytes:
+    os.lseek(fd, 0, os.SEEK_SET)
+    chunks = []
+    while chunk := os.read(fd, 1 << 16):
+        chunks.append(chunk)
+    return b"".join(chunks)
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    """Write ``data`` to ``fd``; a closed or full stderr loses it, as it would have anyway."""
+    try:
+        while data:
+            data = data[os.write(fd, data):]
+    except OSError:
+        pass
 
 
 #: How many times the main thread is waiting in :func:`_interruptibly` (0 or 1): a signal
@@ -358,19 +438,16 @@ def _complaint(text: str) -> str:
 # ----------------------------------------------------------------------------- images
 
 
-def _jpeg_truncated(data: np.ndarray) -> bool:
-    """A JPEG (starts with SOI ``FF D8``) whose last bytes, trailing padding aside, are not
-    the EOI marker ``FF D9``. An EOI inside the file proves nothing (EXIF thumbnails have
-    their own), so only the end is looked at; the trailers phones append after the image
-    (a motion photo's MP4 with its ``ftyp`` box, Samsung's ``SEFT`` block) are let pass."""
-    if data.size < 4 or data[0] != 0xFF or data[1] != 0xD8:
+def _jpeg_truncated(raw: bytes) -> bool:
+    """A JPEG (starts with SOI ``FF D8``) without an EOI marker ``FF D9`` after the start of
+    its main image's scan: cut. The EOI of an EXIF thumbnail lies inside APP1, before that
+    scan, so it does not count; bytes after the EOI (a phone's motion-photo MP4 or ``SEFT``
+    block, a tool's trailer) are not damage (the decoder's complaints still are)."""
+    if len(raw) < 4 or raw[:2] != b"\xff\xd8":
         return False
-    tail = bytes(data[-4096:]).rstrip(b"\x00\r\n ")
-    if tail.endswith(b"\xff\xd9") or tail.endswith(b"SEFT"):
-        return False
-    raw = data.tobytes()
-    eoi = raw.rfind(b"\xff\xd9")
-    return not (eoi > 0 and raw.find(b"ftyp", eoi, eoi + 16) > 0)
+    scan = next((end for m, _, end in _jpeg_segments(raw) if m == 0xDA), None)
+    # in the scan's entropy-coded data an FF byte is stuffed (FF 00): FF D9 there is the EOI
+    return scan is None or raw.find(b"\xff\xd9", scan) < 0
 
 
 #: Largest image (pixels) that :func:`read_image` decodes: 2**28 (268 Mpx, 0.8 GB as BGR;
@@ -381,38 +458,180 @@ MAX_IMAGE_PIXELS = 2 ** 28
 _JPEG_SOF = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}  # frame headers; not DHT, JPG, DAC
 
 
-def declared_size(data: bytes | np.ndarray) -> tuple[int, int] | None:
-    """``(width, height)`` that a PNG's IHDR or a JPEG's frame header declares; None for
-    other formats or a header that cannot be found in the first 1 MB."""
-    head = bytes(data[:1 << 20])
-    if head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR" and len(head) >= 24:
-        return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
-    if head[:2] != b"\xff\xd8":
-        return None
+def _jpeg_segments(raw: bytes) -> Iterator[tuple[int, int, int]]:
+    """``(marker, start, end)`` of each marker segment of a JPEG, from the one after SOI up
+    to and including the first SOS (start of scan; its ``end`` is where the scan's data
+    begins). Stops early at bytes that are no marker or at the end of ``raw``."""
     i = 2
-    while i + 4 <= len(head):
-        if head[i] != 0xFF:
-            return None
-        m = head[i + 1]
+    while i + 4 <= len(raw):
+        if raw[i] != 0xFF:
+            return
+        m = raw[i + 1]
         if m == 0xFF:  # fill byte
             i += 1
             continue
-        if m in _JPEG_SOF and i + 9 <= len(head):
-            return int.from_bytes(head[i + 7:i + 9], "big"), int.from_bytes(head[i + 5:i + 7], "big")
-        if m == 0xDA:  # the scan starts: no frame header before it
-            return None
-        i += 2 if (m == 0x01 or 0xD0 <= m <= 0xD8) else 2 + int.from_bytes(head[i + 2:i + 4], "big")
+        end = i + 2 if (m == 0x01 or 0xD0 <= m <= 0xD8) else i + 2 + int.from_bytes(raw[i + 2:i + 4], "big")
+        if end > len(raw):
+            return
+        yield m, i, end
+        if m == 0xDA:
+            return
+        i = end
+
+
+def declared_size(data: bytes | np.ndarray) -> tuple[int, int] | None:
+    """``(width, height)`` that an image file's header declares: PNG (IHDR), JPEG (frame
+    header), TIFF (first IFD, either byte order), WebP (VP8, VP8L, VP8X), BMP, PNM
+    (PBM/PGM/PPM); None for other formats or a header that cannot be read."""
+    found = _declared(_as_bytes(data))
+    return None if found is None else found[:2]
+
+
+def _as_bytes(data: bytes | np.ndarray) -> bytes:
+    return data if isinstance(data, bytes) else np.ascontiguousarray(data, dtype=np.uint8).tobytes()
+
+
+def _declared(raw: bytes) -> tuple[int, int, int | None] | None:
+    """``(width, height, end)`` from an image's header; ``end`` is the least length the
+    header implies the file has (pixel data, strips, chunk sizes), None where it does not
+    say (PNG, JPEG, ASCII PNM: their ends are checked otherwise, or not at all)."""
+    for magic, parse in _HEADERS:
+        if raw.startswith(magic):
+            try:
+                return parse(raw)
+            except (IndexError, ValueError):  # a header cut short: the decoder names it
+                return None
     return None
+
+
+def _u(raw: bytes, at: int, n: int, order: str = "little") -> int:
+    if at + n > len(raw):
+        raise IndexError(at)
+    return int.from_bytes(raw[at:at + n], order)
+
+
+def _png_header(raw: bytes) -> tuple[int, int, None] | None:
+    if raw[12:16] != b"IHDR":
+        return None
+    return _u(raw, 16, 4, "big"), _u(raw, 20, 4, "big"), None
+
+
+def _jpeg_header(raw: bytes) -> tuple[int, int, None] | None:
+    for m, i, end in _jpeg_segments(raw[:1 << 20]):
+        if m in _JPEG_SOF and end >= i + 9:
+            return _u(raw, i + 7, 2, "big"), _u(raw, i + 5, 2, "big"), None
+    return None
+
+
+#: Bytes per value of each TIFF field type (BYTE, ASCII, SHORT, LONG, RATIONAL, SBYTE,
+#: UNDEFINED, SSHORT, SLONG, SRATIONAL, FLOAT, DOUBLE).
+_TIFF_SIZES = {1: 1, 2: 1, 3: 2, 4: 4, 5: 8, 6: 1, 7: 1, 8: 2, 9: 4, 10: 8, 11: 4, 12: 8}
+
+
+def _tiff_header(raw: bytes) -> tuple[int, int, int] | None:
+    """Width and height of the first IFD, and the end of what it points at: its strips or
+    tiles, and its values stored outside it (an IFD past the end of the file: its end)."""
+    order = "little" if raw[:2] == b"II" else "big"
+    ifd = _u(raw, 4, 4, order)
+    if ifd + 2 > len(raw):
+        return 0, 0, ifd + 2
+    n = _u(raw, ifd, 2, order)
+    end = ifd + 6 + 12 * n  # the entries and the next IFD's offset
+    if end > len(raw):
+        return 0, 0, end
+    tags: dict = {}
+    for e in range(ifd + 2, ifd + 2 + 12 * n, 12):
+        tag, kind, count = _u(raw, e, 2, order), _u(raw, e + 2, 2, order), _u(raw, e + 4, 4, order)
+        size = _TIFF_SIZES.get(kind, 0)
+        at = e + 8 if count * size <= 4 else _u(raw, e + 8, 4, order)
+        end = max(end, at + count * size)
+        if tag in (256, 257, 273, 279, 324, 325) and kind in (3, 4) and at + count * size <= len(raw):
+            tags[tag] = [_u(raw, at + k * size, size, order) for k in range(count)]
+    if 256 not in tags or 257 not in tags:
+        return None
+    starts, counts = tags.get(273) or tags.get(324) or [], tags.get(279) or tags.get(325) or []
+    return tags[256][0], tags[257][0], max([end] + [o + c for o, c in zip(starts, counts)])
+
+
+def _webp_header(raw: bytes) -> tuple[int, int, int] | None:
+    if raw[8:12] != b"WEBP":
+        return None
+    end, chunk = 8 + _u(raw, 4, 4), raw[12:16]
+    if chunk == b"VP8 " and raw[23:26] == b"\x9d\x01\x2a":
+        return _u(raw, 26, 2) & 0x3FFF, _u(raw, 28, 2) & 0x3FFF, end
+    if chunk == b"VP8L" and raw[20:21] == b"\x2f":
+        bits = _u(raw, 21, 4)
+        return (bits & 0x3FFF) + 1, ((bits >> 14) & 0x3FFF) + 1, end
+    if chunk == b"VP8X":
+        return _u(raw, 24, 3) + 1, _u(raw, 27, 3) + 1, end
+    return None
+
+
+def _bmp_header(raw: bytes) -> tuple[int, int, int | None] | None:
+    """BITMAPINFOHEADER and later (40+ bytes; a negative height is a top-down image) or the
+    OS/2 core header (12). Uncompressed pixels end at their offset plus the rows (each
+    padded to 4 bytes); a compressed (RLE) file ends at the size it declares."""
+    offset, header = _u(raw, 10, 4), _u(raw, 14, 4)
+    if header == 12:
+        w, h, bpp, compression = _u(raw, 18, 2), _u(raw, 20, 2), _u(raw, 24, 2), 0
+    elif header >= 40:
+        w, h = _u(raw, 18, 4), abs(int.from_bytes(raw[22:26], "little", signed=True))
+        bpp, compression = _u(raw, 28, 2), _u(raw, 30, 4)
+    else:
+        return None
+    if compression in (0, 3, 6):  # BI_RGB, BI_BITFIELDS, BI_ALPHABITFIELDS
+        return w, h, offset + (w * bpp + 31) // 32 * 4 * h
+    return w, h, _u(raw, 2, 4) or None
+
+
+_PNM_FIELD = re.compile(rb"(?:\s|#[^\n\r]*[\n\r])*(\d+)")
+
+
+def _pnm_header(raw: bytes) -> tuple[int, int, int | None] | None:
+    """PBM/PGM/PPM (P1-P6): width, height, maxval in ASCII after the magic, comments
+    allowed; binary pixels (P4-P6) follow one whitespace byte."""
+    kind = raw[1:2]
+    if kind not in b"123456" or not kind:
+        return None
+    fields, at = [], 2
+    for _ in range(2 if kind in b"14" else 3):
+        m = _PNM_FIELD.match(raw, at, at + 4096)
+        if m is None:
+            return None
+        fields.append(int(m.group(1)))
+        at = m.end()
+    w, h = fields[:2]
+    if kind in b"123":
+        return w, h, None
+    per_row = (w + 7) // 8 if kind == b"4" else w * (3 if kind == b"6" else 1) * (2 if fields[2] > 255 else 1)
+    return w, h, at + 1 + per_row * h
+
+
+_HEADERS = ((b"\x89PNG\r\n\x1a\n", _png_header), (b"\xff\xd8", _jpeg_header), (b"II*\x00", _tiff_header),
+            (b"MM\x00*", _tiff_header), (b"RIFF", _webp_header), (b"BM", _bmp_header), (b"P", _pnm_header))
+
+
+_NOT_REGULAR = "not a regular file (a FIFO, device or socket)"
+
+
+def _regular(path: str | os.PathLike) -> bool:
+    """Whether ``path`` (links followed) is a regular file: a FIFO, socket or device would
+    block its open or read until a writer comes, beyond the reach of Ctrl-C (FFmpeg's open
+    of a FIFO named ``cam.mp4`` too). Raises OSError where it cannot be looked at."""
+    return stat.S_ISREG(os.stat(path).st_mode)
 
 
 def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tuple[np.ndarray | None, str | None]:
     """Decode an image file as BGR uint8; return ``(image, damaged)``.
 
-    ``damaged`` is None for a clean decode, else the reason: unreadable, not decodable,
-    decoder complaints (a cut JPEG decodes to a grey-filled frame with libjpeg's "Premature
-    end of JPEG file"), a JPEG without its end-of-image marker, or a header that declares
-    more than :data:`MAX_IMAGE_PIXELS` (not decoded). A partly decoded image is returned
-    with its reason, never as clean.
+    ``damaged`` is None for a clean decode, else the reason: unreadable, not a regular file,
+    not decodable, decoder complaints (a cut JPEG decodes to a grey-filled frame with
+    libjpeg's "Premature end of JPEG file"), a JPEG without an end-of-image marker after its
+    scan, a file shorter than its header declares (BMP, PNM, TIFF, WebP), or a header that
+    declares more than :data:`MAX_IMAGE_PIXELS` (not decoded; see :func:`declared_size`).
+    A partly decoded image is returned with its reason, never as clean. Bytes changed
+    inside a file of the right length pass where the format has no checksum (JPEG, WebP,
+    BMP, PNM, TIFF) and the decoder does not complain.
     """
     import cv2
 
@@ -421,32 +640,45 @@ def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tup
     if "\0" in os.fsdecode(path):
         raise ValueError(f"`path` must not contain a NUL byte; got {os.fsdecode(path)!r}")
     try:
-        if not stat.S_ISREG(os.stat(path).st_mode):  # a FIFO would block the read forever
-            return None, "not a regular file (a FIFO, device or socket); not read"
-        data = np.fromfile(os.fspath(path), dtype=np.uint8)
+        if not _regular(path):  # a FIFO would block the read forever
+            return None, _NOT_REGULAR + "; not read"
+        with open(path, "rb") as f:
+            raw = f.read()
     except OSError as exc:
         return None, f"cannot be read: {exc.strerror or exc}"
-    if data.size == 0:
+    if not raw:
         return None, "empty file"
-    size = declared_size(data)
-    if size is not None and size[0] * size[1] > MAX_IMAGE_PIXELS:
-        return None, (f"its header declares {size[0]}x{size[1]} pixels, over vpaccel's limit of "
+    header = _declared(raw)
+    if header is not None and header[0] * header[1] > MAX_IMAGE_PIXELS:
+        return None, (f"its header declares {header[0]}x{header[1]} pixels, over vpaccel's limit of "
                       f"{MAX_IMAGE_PIXELS} (vpaccel.io.MAX_IMAGE_PIXELS): damaged or hostile file; not decoded")
     own = tap is None
     tap = _StderrTap() if own else tap
     try:
-        img, said = tap.call(cv2.imdecode, data, cv2.IMREAD_COLOR)
+        img, said = tap.call(cv2.imdecode, np.frombuffer(raw, np.uint8), cv2.IMREAD_COLOR)
     except cv2.error as exc:  # a header OpenCV refuses (a 74-byte PNG that claims 100000x100000)
         return None, f"not decodable as an image ({_cv_reason(exc)})"
     finally:
         if own:
             tap.close()
     said = _complaint(said)
-    if _jpeg_truncated(data):
-        return img, "JPEG ends without its end-of-image marker (truncated file)" + (f"; {said}" if said else "")
+    cut = _cut(raw, header)
+    if cut:
+        return img, cut + (f"; {said}" if said else "")
     if img is None:
         return None, "not decodable as an image" + (f" ({said})" if said else "")
     return img, f"decoder: {said}" if said else None
+
+
+def _cut(raw: bytes, header: tuple[int, int, int | None] | None) -> str | None:
+    """Why ``raw`` is a cut file, or None: a JPEG without its end-of-image marker, or a
+    file shorter than its header declares (a BMP's pixel rows, a PNM's samples, a WebP's
+    RIFF size, a TIFF's strips). The decoders of these formats may say nothing."""
+    if _jpeg_truncated(raw):
+        return "JPEG ends without its end-of-image marker (truncated file)"
+    if header is not None and header[2] is not None and header[2] > len(raw):
+        return f"file ends after {len(raw)} bytes, before the {header[2]} its header declares (truncated file)"
+    return None
 
 
 def _cv_reason(exc: Exception) -> str:
@@ -512,6 +744,12 @@ def _open_capture(src: Source, tap: _StderrTap, timeout_s: float):
     api = cv2.CAP_FFMPEG if src.kind == "stream" else cv2.CAP_ANY
     if isinstance(src.target, str) and not opencv_name(src.target):
         return None, "cannot be opened (its name is not UTF-8, which OpenCV cannot open; rename it)"
+    if src.kind == "video":  # a file; cameras (/dev/video0) and streams are opened as they are
+        try:
+            if not _regular(src.target):
+                return None, _NOT_REGULAR + "; not opened"
+        except OSError as exc:
+            return None, f"cannot be opened: {exc.strerror or exc}"
     try:
         cap, said = tap.call(cv2.VideoCapture, src.target, api, params, interruptible=src.live)
     except cv2.error as exc:
@@ -637,7 +875,8 @@ class FrameWriter:
         of many (the ``demo`` command's preview).
     ``"folder"`` (anything else without an extension, or an existing folder)
         one PNG per input image, named after its path below the folder it came from, and
-        one ``.mp4`` per video or stream; clashing names get ``-2``, ``-3``.
+        one ``.mp4`` per video or stream; clashing names get ``-2``, ``-3``; an input given
+        twice is an error (its output would be written twice).
 
     Existing files are an error unless ``force``; missing parent folders are created.
     """
@@ -658,7 +897,8 @@ class FrameWriter:
         """Check ``out`` (the ``--out`` option) and decide where every source's frames go.
 
         Raises ``ValueError`` naming ``--out`` for an unknown extension, an image file for
-        several frames, or files that exist (without ``force``).
+        several frames, files that exist (without ``force``), or, for a folder, an input
+        given twice.
         """
         if not isinstance(out, (str, os.PathLike)):
             raise TypeError(f"`--out` must be a path; got {describe(out)}")
@@ -722,9 +962,7 @@ class FrameWriter:
         if self.mode == "folder" and (source not in self.targets or self.targets[source].suffix == ".png"):
             target = self.targets.get(source)
             if target is None:  # a source not planned for: its name is checked now
-                target = self._unique(self.out / (_safe_name(name) + ".png"))
-                if not self.force and os.path.lexists(target):
-                    raise ValueError(f"`--out`: {str(target)!r} exists; pass --force to overwrite")
+                target = check_out(self._unique(self.out / (_safe_name(name) + ".png")), force=self.force)
             self._imwrite(target, image)
             return
         key = "all" if self.mode == "video" else source
@@ -790,7 +1028,7 @@ def check_out(out: str | os.PathLike, files: Sequence[Path] | None = None, *, fo
     The one rule of every command's ``--out`` (``detect``, ``demo``, ``track``, ``fly``):
     an empty path is refused, a file that is one of the inputs is refused (compared by
     device and inode, so that a symlink or a hard link to an input is caught too), an
-    existing file is refused unless ``force``, and so is a folder that cannot be written
+    existing file is refused unless ``force``, a FIFO, socket or device always, and so is a folder that cannot be written
     (before the run, not after it).
 
     Parameters
@@ -811,13 +1049,16 @@ def check_out(out: str | os.PathLike, files: Sequence[Path] | None = None, *, fo
     TypeError
         ``out`` is not a path.
     ValueError
-        Naming ``option``: an empty path, an input, existing files without ``force``, or a
-        folder that cannot be written.
+        Naming ``option``: an empty path, an input, existing files without ``force``, a
+        FIFO, socket or device (even with ``force``), or a folder that cannot be written.
     """
     if not isinstance(out, (str, os.PathLike)):
         raise TypeError(f"`{option}` must be a path; got {describe(out)}")
     if not os.fspath(out):
         raise ValueError(f"`{option}` must not be empty; got ''")
+    if isinstance(out, str) and out == "-":  # for a source, '-' is stdin; a Path('-') is a name
+        raise ValueError(f"`{option}` '-' is not an output (frames are not written to stdout); give a file or "
+                         "folder name (for a folder named '-': './-')")
     path = Path(os.fspath(out))
     files = [path] if files is None else list(files)
     bad = [p for p in files if not opencv_name(p)]
@@ -834,6 +1075,10 @@ def check_out(out: str | os.PathLike, files: Sequence[Path] | None = None, *, fo
     if folders:  # --force overwrites files, never a folder (the write would fail mid-run)
         raise ValueError(f"`{option}`: {str(folders[0])!r} is a folder where a file is to be written; "
                          "move it or choose another name")
+    odd = [p for p in files if os.path.exists(p) and not _regular(p)]
+    if odd:  # --force or not: the open of a FIFO waits for a reader, beyond the reach of signals
+        raise ValueError(f"`{option}`: {str(odd[0])!r} is {_NOT_REGULAR}, where a file is to be written; "
+                         "choose another name")
     clash = [p for p in files if os.path.lexists(p)]
     if clash and not force:
         raise ValueError(f"`{option}`: {str(clash[0])!r} exists" + (f" (and {len(clash) - 1} more)" if len(clash) > 1
@@ -906,8 +1151,9 @@ def _folder_targets(folder: Path, sources: Sequence[Source]) -> dict:
     taken: set = set()
     for s in sources:
         key = str(s.target)
-        if key in targets:
-            continue
+        if key in targets:  # its frames would be written over its own output
+            raise ValueError(f"`--out` folder {str(folder)!r}: the input {key!r} is given twice, so its output "
+                             f"{str(targets[key])!r} would be written twice; give each input once")
         stem = _safe_name(s.name)
         stem = stem.rsplit(".", 1)[0] if "." in stem.rsplit("/", 1)[-1] else stem
         p = folder / (stem + (".png" if s.kind == "image" else ".mp4"))
@@ -927,6 +1173,11 @@ def frame_count(source: Source) -> int | None:
     if source.live:
         return None
     if not opencv_name(str(source.target)):
+        return None
+    try:
+        if not _regular(source.target):  # its open would block (a FIFO); iter_frames names it
+            return None
+    except OSError:
         return None
     import cv2
 
