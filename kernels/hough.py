@@ -89,6 +89,34 @@ def _gate(gu: float, gv: float, k: int, slopes: int, sin2: float) -> bool:
     return not (t * t > sin2 * ((gu * gu + gv * gv) * (big * big + kf * kf)))
 
 
+@wp.func
+def _gate_span(gu: float, gv: float, slopes: int, margin: int, d: wp.float64, far: wp.float64) -> wp.vec2i:
+    # The slopes k that a point's gate may pass, lo..hi (empty: lo > hi): the analytic
+    # interval of the directions within ``d`` of the line normal to (gu, gv), padded by
+    # ``margin`` slopes each side (vpaccel.core.hough.gate_margin: outside the padding the
+    # float32 gate cannot pass). Every slope for a zero gradient, for gradients whose
+    # float32 squares could under- or overflow (NaN and inf included: the comparisons
+    # fail), and when ``margin`` < 0. The same rule as the numpy twin's ``_gate_ranges``.
+    if margin < 0 or (gu == 0.0 and gv == 0.0):
+        return wp.vec2i(-slopes, slopes)
+    amax = wp.max(wp.abs(gu), wp.abs(gv))
+    if not (amax >= 1.0e-10 and amax <= 1.0e15):
+        return wp.vec2i(-slopes, slopes)
+    half_pi = wp.float64(1.5707963267948966)
+    q = wp.float64(0.7853981633974483)
+    phi = wp.atan2(wp.float64(gu), -wp.float64(gv))  # the line normal to g, (-pi, pi]
+    if phi > half_pi:
+        phi = phi - wp.float64(2.0) * half_pi
+    elif phi <= -half_pi:
+        phi = phi + wp.float64(2.0) * half_pi
+    if phi - d > far or phi + d < -far:
+        return wp.vec2i(1, 0)
+    big = wp.float64(slopes)
+    lo = int(wp.floor(big * wp.tan(wp.clamp(phi - d, -q, q)))) - margin
+    hi = int(wp.ceil(big * wp.tan(wp.clamp(phi + d, -q, q)))) + margin
+    return wp.vec2i(wp.max(lo, -slopes), wp.min(hi, slopes))
+
+
 @wp.kernel
 def vote_dual(
     points_b: wp.array2d(dtype=wp.vec2i),
@@ -102,40 +130,59 @@ def vote_dual(
     offset_steep: int,
     gated: int,
     sin2: wp.float32,
+    margin: int,
+    gate_d: wp.float64,
+    gate_far: wp.float64,
     stride: int,
+    runs: int,
     acc_shallow_b: wp.array3d(dtype=wp.int32),
     acc_steep_b: wp.array3d(dtype=wp.int32),
 ):
     # batched: frame f's points (B, N), count (B, k) (its first element) and accumulators
-    # (B, 2K + 1, n); launch dim (B, stride, 2, chunks): thread t votes for the points
-    # t, t + stride, ... below the count (a launch sized by a capacity stays small). With
-    # ``gated`` a point votes only for the slopes that pass its gradient's gate (``grads_b``
-    # (B, N)); without, ``grads_b`` is not read (a placeholder of one empty frame).
-    f, t, space, chunk = wp.tid()
+    # (B, 2K + 1, n); launch dim (B, stride, 2, runs): thread (t, space, r) votes for the
+    # points t, t + stride, ... below the count (a launch sized by a capacity stays small),
+    # in the runs of RUN slopes r, r + runs, ... of the point's span. Without ``gated`` the
+    # span is every slope and ``grads_b`` is not read (a placeholder of one empty frame);
+    # with it, the span is the gate's padded interval (_gate_span) and each of its slopes
+    # is tested by the float32 gate, so that the votes equal those of testing every slope.
+    f, t, space, run = wp.tid()
     points = points_b[f]
     count = count_b[f]
-    acc_shallow = acc_shallow_b[f]
-    acc_steep = acc_steep_b[f]
     fg = int(0)  # (the placeholder's one frame without a gate)
     if gated != 0:
         fg = f
     grads = grads_b[fg]
     n = _n_valid(points, count)
-    j0 = chunk * RUN
-    j1 = wp.min(j0 + RUN, 2 * slopes + 1)
     i = t
     while i < n:
         p = points[i]
-        g = wp.vec2f(0.0, 0.0)
+        u = p[0]
+        v = p[1]
+        centre = centre_shallow
+        offset = offset_shallow
+        if space != 0:
+            u = p[1]
+            v = p[0]
+            centre = centre_steep
+            offset = offset_steep
+        gu = float(0.0)
+        gv = float(0.0)
+        span = wp.vec2i(-slopes, slopes)
         if gated != 0:
             g = grads[i]
-        if space == 0:
-            for j in range(j0, j1):
-                if gated == 0 or _gate(g[0], g[1], j - slopes, slopes, sin2):
-                    _vote(acc_shallow, j,
-                          _dual_bin(p[0], p[1], j - slopes, slopes, step, centre_shallow, offset_shallow))
-        else:
-            for j in range(j0, j1):
-                if gated == 0 or _gate(g[1], g[0], j - slopes, slopes, sin2):
-                    _vote(acc_steep, j, _dual_bin(p[1], p[0], j - slopes, slopes, step, centre_steep, offset_steep))
+            gu = g[0]
+            gv = g[1]
+            if space != 0:
+                gu = g[1]
+                gv = g[0]
+            span = _gate_span(gu, gv, slopes, margin, gate_d, gate_far)
+        j0 = span[0] + run * RUN
+        while j0 <= span[1]:
+            for k in range(j0, wp.min(j0 + RUN, span[1] + 1)):
+                if gated == 0 or _gate(gu, gv, k, slopes, sin2):
+                    if space == 0:
+                        _vote(acc_shallow_b[f], k + slopes, _dual_bin(u, v, k, slopes, step, centre, offset))
+                    else:
+                        _vote(acc_steep_b[f], k + slopes, _dual_bin(u, v, k, slopes, step, centre, offset))
+            j0 += runs * RUN
         i += stride

@@ -62,6 +62,49 @@ def test_gate_intervals_equal_every_slope_tested(rng, K, gate):
             np.testing.assert_array_equal(got, want, err_msg=f"{kind} K={K} gate={gate}")
 
 
+def _brute_votes(pts, grads, geo, sin2):
+    """Every (point, slope) tested by the float32 gate and binned here: the dual
+    accumulators (shallow, steep) in int64."""
+    K = geo.slopes
+    out = []
+    for space in (0, 1):
+        u, v = (pts[:, 0], pts[:, 1]) if space == 0 else (pts[:, 1], pts[:, 0])
+        gu, gv = (grads[:, 0], grads[:, 1]) if space == 0 else (grads[:, 1], grads[:, 0])
+        with np.errstate(over="ignore", invalid="ignore"):
+            ok = _gate_all(gu, gv, K, sin2)
+        i, j = np.nonzero(ok)
+        k = j - K
+        b = (v[i].astype(np.int64) * K - k * (u[i].astype(np.int64) - geo.centre(space)) + geo.offset(space)) // geo.step
+        acc = np.zeros(geo.shape(space), np.int64)
+        keep = (b >= 0) & (b < acc.shape[1])
+        np.add.at(acc, (j[keep], b[keep]), 1)
+        out.append(acc)
+    return out
+
+
+@pytest.mark.parametrize("busy", [False, True])
+@pytest.mark.parametrize("K,gate", [(7, 30.0), (64, 4.0), (256, 4.0), (256, 0.5), (256, 40.0), (64, 60.0),
+                                    (256, 0.001)])
+def test_gated_kernel_votes_equal_every_slope_tested(device, rng, monkeypatch, K, gate, busy):
+    """The vote kernel tests only the gate's padded analytic span per point; its votes
+    equal those of testing every slope, for gradients at the gate's edges, tiny, huge
+    (squares that under- or overflow float32) and zero, with one thread per (point, space) (``busy``, a batch's launch) or
+    several."""
+    if busy:
+        monkeypatch.setattr(vh, "_VOTE_BUSY", 0)
+    shape = (90, 130)
+    kinds = [_gradients(rng, 300, K, gate, kind) for kind in ("sobel", "scales", "edges", "small")]
+    special = np.array([[0, 0], [1e-30, 0], [1e-44, 1e-44], [3e38, -3e38], [1e20, 1], [0, 5], [5, 0], [1, 1],
+                        [1, -1]], np.float32)  # (`grads` must be finite: hough_dual refuses NaN and inf)
+    grads = np.concatenate(kinds + [special])
+    n = len(grads)
+    pts = np.stack([rng.integers(0, shape[1], n), rng.integers(0, shape[0], n)], axis=1).astype(np.int32)
+    dv = vh.hough_dual(pts, shape, grads=grads, slope_steps=K, gate_deg=gate, device=device)
+    want = _brute_votes(pts, grads, dv.geometry, vh._gate_sin2(gate))
+    np.testing.assert_array_equal(dv.shallow, want[0])
+    np.testing.assert_array_equal(dv.steep, want[1])
+
+
 def test_gate_intervals_need_no_extra_tests_for_sobel_gradients(rng):
     g = rng.integers(-1020, 1021, (5000, 2)).astype(np.float32)
     _, _, pi, _ = rh._gate_ranges(g[:, 0], g[:, 1], 256, vh._gate_sin2(4.0), 4.0)

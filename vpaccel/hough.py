@@ -73,6 +73,7 @@ from .core.hough import (  # noqa: F401  (the Warp-free half, shared with the nu
     _finish_peaks,
     _fit_moments,
     _gate_sin2,
+    gate_band,
     _merge_lines,
     _n_chunks,
     _refine_offsets,
@@ -549,15 +550,33 @@ def _launch_dual(points, count, geo: DualGeometry, acc_shallow, acc_steep, n_lau
                                                  as_batch(acc_steep, 2))
         grads = None if grads is None else as_batch(grads, 1)
     stride = min(n_launch, _kh.VOTE_THREADS)
-    dim = (points.shape[0], stride, 2, (geo.n_slopes + _kh.RUN - 1) // _kh.RUN)
     dev = points.device
     gated = grads is not None
+    margin, d, far = gate_band(geo.slopes, sin2) if gated else (-1, 0.0, 0.0)
+    runs = _vote_runs(geo.slopes, margin, d, points.shape[0] * stride * 2)
     if not gated:
         grads = _no_gradients(dev)[2]
-    wp.launch(_kh.vote_dual, dim=dim,
+    wp.launch(_kh.vote_dual, dim=(points.shape[0], stride, 2, runs),
               inputs=[points, grads, count, geo.slopes, geo.step, geo.centre(0), geo.centre(1), geo.offset(0),
-                      geo.offset(1), int(gated), float(sin2) if gated else 0.0, stride],
+                      geo.offset(1), int(gated), float(sin2) if gated else 0.0, margin, d, far, stride, runs],
               outputs=[acc_shallow, acc_steep], device=dev)
+
+
+#: Threads of a dual vote launch from which each (point, space) walks its gate's span alone.
+_VOTE_BUSY = 1 << 17
+
+
+def _vote_runs(slopes: int, margin: int, d: float, threads: int) -> int:
+    """Threads per (point, space) of the dual vote, each taking every ``runs``-th run of
+    ``RUN`` slopes of the point's span: all the runs of the widest span (the slopes within
+    ``d`` of 45 degrees, padded), or one when the launch has threads enough (a batch)."""
+    if margin < 0:
+        widest = 2 * slopes + 1
+    else:
+        widest = min(2 * slopes + 1, math.ceil(slopes * (1.0 - math.tan(max(0.0, math.pi / 4 - 2 * d)))) + 2 * margin + 3)
+        if threads >= _VOTE_BUSY:
+            return 1
+    return (widest + _kh.RUN - 1) // _kh.RUN
 
 
 def hough_dual(points: Any, shape: Any, *, count: Any = None, grads: Any = None,

@@ -371,6 +371,38 @@ def _gate_sin2(gate_deg: Any) -> float | None:
     return float(np.float32(math.sin(math.radians(g)) ** 2))
 
 
+def gate_margin(slopes: int, sin2: float) -> int | None:
+    """Slopes tested on either side of each analytic end of a point's gate interval.
+
+    A slope ``m + 1`` or more steps (``>= (m + 1) / (2 K)`` rad of direction) from an end
+    has ``|sin^2(delta) - cos^2(theta)| >= sin(delta) sin((m + 1) / (2 K)) >= 1e-4`` (theta:
+    the angle between the gradient and the slope's direction), some 100 times the float32
+    rounding of the gate (< 2e-6 of ``|g|^2 |(K, k)|^2``): the kernel's test cannot flip
+    there, so such slopes pass inside the interval and fail outside it without a test.
+    None when no margin gives that (a gate under about 0.006 degrees).
+    """
+    s = math.sqrt(sin2)
+    if not 0.0 < s < 1.0 or 1e-4 / s >= 1.0:
+        return None
+    return max(2, math.ceil(2.0 * slopes * math.asin(1e-4 / s)) - 1)
+
+
+#: Gates wider than this (radians) may pass two intervals of slopes: every slope is tested.
+MAX_BANDED_GATE = math.radians(40.0) + 1e-6
+
+
+def gate_band(slopes: int, sin2: float) -> tuple[int, float, float]:
+    """The gated vote's interval rule for the kernel: ``(m, delta, far)``, the margin of
+    :func:`gate_margin`, the gate's half-angle (radians, from the float32 ``sin2``) and the
+    direction beyond which no slope of a space (+-45 degrees) can pass; ``m = -1``: test
+    every slope (a gate under ~0.006 or over 40 degrees)."""
+    m = gate_margin(slopes, sin2)
+    d = math.asin(math.sqrt(sin2))
+    if m is None or d > MAX_BANDED_GATE:
+        return -1, 0.0, 0.0
+    return m, d, math.pi / 4 + (m + 1) / (2.0 * slopes)
+
+
 def polar_geometry(shape: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min_theta: float = 0.0,
                    max_theta: float = np.pi) -> PolarGeometry:
     """OpenCV's polar accumulator size for an image ``shape``: ``numangle`` x ``numrho``.

@@ -110,22 +110,6 @@ def _gate_ok(gu: np.ndarray, gv: np.ndarray, k: np.ndarray, slopes: int, sin2: f
     return ~(t * t > np.float32(sin2) * ((gu * gu + gv * gv) * (big * big + kf * kf)))
 
 
-def _band_margin(slopes: int, sin2: float) -> int | None:
-    """Slopes tested on either side of each analytic end of a point's gate interval.
-
-    A slope ``m + 1`` or more steps (``>= (m + 1) / (2 K)`` rad of direction) from an end
-    has ``|sin^2(delta) - cos^2(theta)| >= sin(delta) sin((m + 1) / (2 K)) >= 1e-4`` (theta:
-    the angle between the gradient and the slope's direction), some 100 times the float32
-    rounding of the gate (< 2e-6 of ``|g|^2 |(K, k)|^2``): the kernel's test cannot flip
-    there, so such slopes pass inside the interval and fail outside it without a test.
-    None when no margin gives that (a gate under about 0.006 degrees).
-    """
-    s = math.sqrt(sin2)
-    if not 0.0 < s < 1.0 or 1e-4 / s >= 1.0:
-        return None
-    return max(2, math.ceil(2.0 * slopes * math.asin(1e-4 / s)) - 1)
-
-
 def _brute_ranges(gu, gv, K, sin2):
     """(point index, k) pairs of every slope that passes the gate (all 2K + 1 tested)."""
     k = np.arange(-K, K + 1)
@@ -217,28 +201,25 @@ def _gate_ranges(gu: np.ndarray, gv: np.ndarray, K: int, sin2: float, gate_deg: 
     (empty when ``klo > khi``) and for the extra pairs ``(pi, pk)``. The interval is the
     analytic one (the directions within ``delta`` of the normal of the gradient, float64,
     ``delta`` from the float32 ``sin2``), the float32 test applied to the ``2 m + 2``
-    slopes about each end (:func:`_band_margin`): the slopes between the bands pass, those
+    slopes about each end (:func:`vpaccel.core.hough.gate_margin`): the slopes between the bands pass, those
     beyond fail. A point whose tested slopes do not form one interval with the untested
     inner ones (none seen), or a wide band, gets every slope of its padded interval
     tested; gradients whose float32 squares could under- or overflow, and gates over 40
     degrees (whose slopes may form two intervals), get all ``2 K + 1`` slopes tested.
     """
     n = gu.size
-    m = _band_margin(K, sin2) if gate_deg <= 40.0 else None
-    klo = np.zeros(n, np.int64)
+    m, d, far = _hough.gate_band(K, sin2)  # far: the closest slope direction (+-45 deg) lies
+    klo = np.zeros(n, np.int64)            # m + 1 steps or more outside the arc: no slope passes
     khi = np.full(n, -1, np.int64)
-    if m is None:
+    if m < 0:
         pi, pk = _brute_ranges(gu, gv, K, sin2)
         return klo, khi, pi, pk
     zero = (gu == 0) & (gv == 0)
     klo[zero], khi[zero] = -K, K
     amax = np.maximum(np.abs(gu), np.abs(gv))
     dom = (amax >= np.float32(1e-10)) & (amax <= np.float32(1e15))  # float32 squares stay normal
-    d = math.asin(math.sqrt(sin2))
     phi = np.arctan2(gu.astype(np.float64), -gv.astype(np.float64))  # the line normal to g, (-pi, pi]
     phi = np.where(phi > np.pi / 2, phi - np.pi, np.where(phi <= -np.pi / 2, phi + np.pi, phi))
-    # the closest slope direction (+-45 deg) lies m + 1 steps or more outside the arc: no slope passes
-    far = math.pi / 4 + (m + 1) / (2.0 * K)
     sel = np.flatnonzero(dom & (phi - d <= far) & (phi + d >= -far))
     extra = []
     if sel.size:
