@@ -7,7 +7,9 @@ device part of B frames and the read-back; no upload, no host part); the same B 
 two chunks of B/2 (the first chunk's host part beside the second's device part); the
 design of 2026-12-15 (B branches of per-frame launches in one graph, ``BatchGraph``);
 frames one after the other through one workspace (``submit`` pipelining frame i's host
-part beside frame i + 1's device part); and ``detect`` frame by frame. Checks that every
+part beside frame i + 1's device part); ``detect`` frame by frame; and a stream of 8 B
+frames in one call (chunks of B on two workspaces, each chunk's host part beside the next
+one's device part: the rate of a server of many cameras). Checks that every
 batch detection equals ``detect``'s. Medians of ``--reps`` batches after a warm-up. Prints
 Markdown; ``--json PATH`` writes the numbers.
 
@@ -72,10 +74,14 @@ def _branches():
         _warp_stages.batched = batched
 
 
+#: Chunks of B frames in the stream column.
+STREAM = 8
+
+
 def measure(size: str, batches: list[int], reps: int, device: str) -> list[dict]:
     wp = init()
     w, h = (int(v) for v in size.split("x"))
-    host = _frames(w, h, max(batches), device)
+    host = _frames(w, h, STREAM * max(batches), device)
     dev = wp.array(host, dtype=wp.uint8, device=device)
     sync = (lambda: wp.synchronize_device(device))
     single = Detector(host.shape[1:], device=device, backend="warp", graph=True)
@@ -104,6 +110,12 @@ def measure(size: str, batches: list[int], reps: int, device: str) -> list[dict]
             row["equal_to_detect"] &= all(a.vp == c.vp for a, c in zip(got, want[:b]))
             row["two_chunks_fps"] = b / _median_s(lambda: halves.detect_batch(dev[:b]), reps, sync)
             del halves
+        # a stream: STREAM chunks of B in one call (two workspaces, each chunk's host part
+        # beside the next one's device part): the rate that a server of many cameras sees
+        n = STREAM * b
+        got = det.detect_batch(dev[:n])
+        row["equal_to_detect"] &= all(a.vp == c.vp for a, c in zip(got, want[:n]))
+        row["stream_fps"] = n / _median_s(lambda: det.detect_batch(dev[:n]), max(2, reps // 2), sync)
         rows.append(row)
         del det, g
     return rows
@@ -113,13 +125,14 @@ def markdown(rows: list[dict], card: str) -> str:
     out = [f"Card: {card}. Frames per second, medians; preset `default`; distinct rendered corridors.", "",
            "| working size | B | batch, frames on the device | batch, numpy frames | graph replay alone "
            "| two chunks of B/2, overlapped, frames on the device | B branches (2026-12-15), frames on the device "
-           "| one by one, pipelined | `detect` frame by frame | equal to `detect` |",
-           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+           "| one by one, pipelined | `detect` frame by frame | a stream of 8 B frames in chunks of B "
+           "| equal to `detect` |",
+           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
         out.append(f"| {r['size']} | {r['batch']} | {r['device_fps']:.0f} | {r['host_fps']:.0f} | "
                    f"{r['replay_only_fps']:.0f} | {r.get('two_chunks_fps', float('nan')):.0f} | "
                    f"{r['branches_fps']:.0f} | {r['one_by_one_fps']:.0f} | {r['detect_fps']:.0f} | "
-                   f"{'yes' if r['equal_to_detect'] else 'NO'} |")
+                   f"{r.get('stream_fps', float('nan')):.0f} | {'yes' if r['equal_to_detect'] else 'NO'} |")
     return "\n".join(out)
 
 

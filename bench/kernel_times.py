@@ -1,6 +1,7 @@
 """Device time of a detector frame, kernel by kernel (Warp's CUDA activity timing).
 
-    python bench/kernel_times.py [--size 576x324] [--frames 10] [--top 22] [--batch B] [--json out.json]
+    python bench/kernel_times.py [--size 576x324] [--frames 10] [--top 22] [--batch B] [--vp-block-dim N]
+        [--json out.json]
 
 A `Detector(graph=False)` (launches one by one, so that each kernel, memset and copy is
 timed on its own) runs ``--frames`` frames of a rendered corridor, already on the device,
@@ -29,8 +30,14 @@ def main(argv=None) -> int:
     ap.add_argument("--top", type=int, default=22)
     ap.add_argument("--preset", default="default")
     ap.add_argument("--batch", type=int, default=0, help="time the batched device part of B frames")
+    ap.add_argument("--vp-block-dim", type=int, default=0,
+                    help="threads of the device VP's one-block kernels (vp_device.BLOCK_DIM; 0: the default)")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
+    if a.vp_block_dim:
+        import vpaccel.vp_device as vd
+
+        vd.BLOCK_DIM = a.vp_block_dim
     from vpaccel.camera import Camera, Pose
     from vpaccel.detector import Detector
     from vpaccel.devices import cuda_devices, init

@@ -81,6 +81,18 @@ def _vote(acc: wp.array2d(dtype=wp.int32), j: int, b: int):
 
 
 @wp.func
+def _vote_listed(acc: wp.array2d(dtype=wp.int32), j: int, b: int, at: int, listed: wp.array(dtype=wp.vec2i),
+                 listed_count: wp.array(dtype=wp.int32), space: int):
+    # a vote; the cell is listed when its count reaches ``at`` (each cell once: its votes
+    # are increments of one), so that the peak search reads only the listed cells
+    if b >= 0 and b < acc.shape[1]:
+        if wp.atomic_add(acc, j, b, 1) + 1 == at:
+            slot = wp.atomic_add(listed_count, space, 1)
+            if slot < listed.shape[0]:
+                listed[slot] = wp.vec2i(j, b)
+
+
+@wp.func
 def _gate(gu: float, gv: float, k: int, slopes: int, sin2: float) -> bool:
     # |g . (K, k)|^2 <= sin^2(delta) |g|^2 |(K, k)|^2, float32, un-fused (numpy replays it)
     kf = float(k)
@@ -135,8 +147,12 @@ def vote_dual(
     gate_far: wp.float64,
     stride: int,
     runs: int,
+    list_at: int,
     acc_shallow_b: wp.array3d(dtype=wp.int32),
     acc_steep_b: wp.array3d(dtype=wp.int32),
+    listed_shallow_b: wp.array2d(dtype=wp.vec2i),
+    listed_steep_b: wp.array2d(dtype=wp.vec2i),
+    listed_count_b: wp.array2d(dtype=wp.int32),
 ):
     # batched: frame f's points (B, N), count (B, k) (its first element) and accumulators
     # (B, 2K + 1, n); launch dim (B, stride, 2, runs): thread (t, space, r) votes for the
@@ -145,6 +161,9 @@ def vote_dual(
     # span is every slope and ``grads_b`` is not read (a placeholder of one empty frame);
     # with it, the span is the gate's padded interval (_gate_span) and each of its slopes
     # is tested by the float32 gate, so that the votes equal those of testing every slope.
+    # With ``list_at`` > 0 each cell that reaches ``list_at`` votes is appended to its
+    # space's list (``listed_*_b`` (B, L), counted in ``listed_count_b`` (B, 2), also past
+    # L: the peak search then scans the frame's whole space); 0: no lists (placeholders).
     f, t, space, run = wp.tid()
     points = points_b[f]
     count = count_b[f]
@@ -180,9 +199,15 @@ def vote_dual(
         while j0 <= span[1]:
             for k in range(j0, wp.min(j0 + RUN, span[1] + 1)):
                 if gated == 0 or _gate(gu, gv, k, slopes, sin2):
-                    if space == 0:
-                        _vote(acc_shallow_b[f], k + slopes, _dual_bin(u, v, k, slopes, step, centre, offset))
+                    b = _dual_bin(u, v, k, slopes, step, centre, offset)
+                    if list_at <= 0:
+                        if space == 0:
+                            _vote(acc_shallow_b[f], k + slopes, b)
+                        else:
+                            _vote(acc_steep_b[f], k + slopes, b)
+                    elif space == 0:
+                        _vote_listed(acc_shallow_b[f], k + slopes, b, list_at, listed_shallow_b[f], listed_count_b[f], 0)
                     else:
-                        _vote(acc_steep_b[f], k + slopes, _dual_bin(u, v, k, slopes, step, centre, offset))
+                        _vote_listed(acc_steep_b[f], k + slopes, b, list_at, listed_steep_b[f], listed_count_b[f], 1)
             j0 += runs * RUN
         i += stride

@@ -9,6 +9,9 @@ neighbourhood of votes (zeros outside the accumulator) for sub-bin refinement on
 The list's order depends on the device; its set does not (the host sorts it). Batched: the
 accumulators are (B, R, C), the lists (B, capacity, ...) and the counters (B, spaces), one
 launch of (B, R, C) threads for the batch (a single frame is a batch of one).
+``find_listed_peaks`` applies the same test to the cells that the dual votes listed as they
+reached the threshold (``kernels/hough.py``), the same set of candidates without a pass
+over the accumulators; ``find_overflowed_peaks`` scans the frames whose list overflowed.
 
 ``line_moments``: for every (point, line) pair whose point lies within ``tol`` pixels of
 the line and, with gradients, whose gradient is within the angle of the line's normal,
@@ -24,25 +27,11 @@ from .compact import point_and_gradient
 wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
 
-@wp.kernel
-def find_peaks(
-    acc_b: wp.array3d(dtype=wp.int32),
-    threshold: int,
-    radius: int,
-    space: int,
-    capacity: int,
-    count_b: wp.array2d(dtype=wp.int32),
-    cells_b: wp.array2d(dtype=wp.vec2i),
-    votes_b: wp.array2d(dtype=wp.int32),
-    hood_b: wp.array3d(dtype=wp.int32),
-):
-    # frame b of the batch (launch dim (B, R, C)); its candidates counted in count_b[b, space]
-    b, r, c = wp.tid()
-    acc = acc_b[b]
-    count = count_b[b]
-    cells = cells_b[b]
-    votes = votes_b[b]
-    hood = hood_b[b]
+@wp.func
+def _peak_at(acc: wp.array2d(dtype=wp.int32), r: int, c: int, threshold: int, radius: int, space: int,
+             capacity: int, count: wp.array(dtype=wp.int32), cells: wp.array(dtype=wp.vec2i),
+             votes: wp.array(dtype=wp.int32), hood: wp.array2d(dtype=wp.int32)):
+    # cell (r, c) appended to the candidates when it is a peak (see the module's docstring)
     v = acc[r, c]
     if v < threshold:
         return
@@ -75,6 +64,79 @@ def find_peaks(
             if rr >= 0 and rr < rows and cc >= 0 and cc < cols:
                 w = acc[rr, cc]
             hood[slot, (dr + 1) * 3 + dc + 1] = w
+
+
+@wp.kernel
+def find_peaks(
+    acc_b: wp.array3d(dtype=wp.int32),
+    threshold: int,
+    radius: int,
+    space: int,
+    capacity: int,
+    count_b: wp.array2d(dtype=wp.int32),
+    cells_b: wp.array2d(dtype=wp.vec2i),
+    votes_b: wp.array2d(dtype=wp.int32),
+    hood_b: wp.array3d(dtype=wp.int32),
+):
+    # frame b of the batch (launch dim (B, R, C)); its candidates counted in count_b[b, space]
+    b, r, c = wp.tid()
+    _peak_at(acc_b[b], r, c, threshold, radius, space, capacity, count_b[b], cells_b[b], votes_b[b], hood_b[b])
+
+
+@wp.kernel
+def find_listed_peaks(
+    acc_b: wp.array3d(dtype=wp.int32),
+    listed_b: wp.array2d(dtype=wp.vec2i),
+    listed_count_b: wp.array2d(dtype=wp.int32),
+    threshold: int,
+    radius: int,
+    space: int,
+    capacity: int,
+    count_b: wp.array2d(dtype=wp.int32),
+    cells_b: wp.array2d(dtype=wp.vec2i),
+    votes_b: wp.array2d(dtype=wp.int32),
+    hood_b: wp.array3d(dtype=wp.int32),
+):
+    # find_peaks on the cells that the votes listed (every cell with ``threshold`` votes or
+    # more, ``listed_b`` (B, L)); launch dim (B, L). A frame whose list overflowed is left
+    # to find_overflowed_peaks.
+    b, i = wp.tid()
+    n = listed_count_b[b, space]
+    if n > listed_b.shape[1] or i >= n:
+        return
+    rc = listed_b[b, i]
+    _peak_at(acc_b[b], rc[0], rc[1], threshold, radius, space, capacity, count_b[b], cells_b[b], votes_b[b],
+             hood_b[b])
+
+
+@wp.kernel
+def find_overflowed_peaks(
+    acc_b: wp.array3d(dtype=wp.int32),
+    listed_count_b: wp.array2d(dtype=wp.int32),
+    list_capacity: int,
+    threshold: int,
+    radius: int,
+    space: int,
+    capacity: int,
+    stride: int,
+    count_b: wp.array2d(dtype=wp.int32),
+    cells_b: wp.array2d(dtype=wp.vec2i),
+    votes_b: wp.array2d(dtype=wp.int32),
+    hood_b: wp.array3d(dtype=wp.int32),
+):
+    # find_peaks over every cell of the frames whose list overflowed (more than
+    # ``list_capacity`` cells reached the threshold); launch dim (B, stride), each thread
+    # the cells t, t + stride, ... (a few threads a frame, which return at once elsewhere)
+    b, t = wp.tid()
+    if listed_count_b[b, space] <= list_capacity:
+        return
+    acc = acc_b[b]
+    cols = acc.shape[1]
+    i = t
+    while i < acc.shape[0] * cols:
+        _peak_at(acc, i // cols, i % cols, threshold, radius, space, capacity, count_b[b], cells_b[b], votes_b[b],
+                 hood_b[b])
+        i += stride
 
 
 @wp.kernel

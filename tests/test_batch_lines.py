@@ -94,6 +94,41 @@ def test_a_batch_of_three_equals_three_single_frames_bit_for_bit(device, frames,
                                                                                       want["fetched"].votes)
 
 
+@pytest.mark.parametrize("list_capacity", [None, 4000, 3])
+@pytest.mark.parametrize("threshold", [15, 40])
+def test_peaks_of_the_listed_cells_equal_the_scan_of_the_spaces(device, frames, monkeypatch, list_capacity,
+                                                                 threshold):
+    """The chain's votes list the cells that reach the peak threshold, and the peak search
+    tests only those (``find_listed_peaks``), or scans the spaces of a frame whose list
+    overflowed (``find_overflowed_peaks``, forced here by a smaller ``LIST_CAPACITY``: 4000
+    overflows some frames' spaces, 3 all): the
+    tables of the single-frame op that scans every cell, bit for bit."""
+    if list_capacity is not None:
+        monkeypatch.setattr(H, "LIST_CAPACITY", list_capacity)
+        monkeypatch.setattr(H, "OVERFLOW_THREADS", 7)  # (each scanning thread loops over many cells)
+    refs = _single(device, frames, 32, threshold, "parabola")
+    wp = init()
+    ws = H.HoughWorkspace.allocate(frames[0][0].shape, device=device, max_lines=32, batch=len(frames))
+    edges, gx, gy = (wp.array(np.stack([f[i] for f in frames]), device=device) for i in range(3))
+    H._compact_batch(ws, edges, gx, gy)
+    H._votes_batch(ws, H._gate_sin2(4.0), list_at=threshold)
+    assert ws.listed_for(0, threshold) is not None and ws.listed_for(0, threshold + 1) is None
+    listed = ws.listed_counts.numpy()
+    for b, want in enumerate(refs):  # every cell with `threshold` votes listed, once
+        assert listed[b].tolist() == [int((a >= threshold).sum()) for a in want["acc"]]
+    cap = ws.listed[0].shape[1]
+    assert {None: not (listed > cap).any(), 3: (listed > cap).all()}.get(list_capacity, True)
+    dl = H._launch_device_lines(ws, threshold, 2, 32, H._HOW["parabola"], COS, 2.0)
+    for b, want in enumerate(refs):
+        got = _tables(dl, b)
+        for name in ("lines", "votes", "count", "counts", "peaks", "merged", "rc", "state"):
+            assert np.array_equal(got[name], want[name]), (b, name)
+        for s in (0, 1):
+            if listed[b, s] <= cap:
+                cells = {tuple(c) for c in ws.listed[s].numpy()[b, :listed[b, s]]}
+                assert cells == {tuple(c) for c in np.argwhere(want["acc"][s] >= threshold)}
+
+
 def test_a_batch_of_one_takes_per_frame_accumulators(device, frames):
     """B = 1 through the batched entry point with (R, C) accumulators (made a batch of one
     by ``as_batch``): the public op's lines."""

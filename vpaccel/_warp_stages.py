@@ -487,8 +487,9 @@ def batch_device_part(ws: Workspace, st: State, vp: bool) -> tuple:
     _ops._launch_blur_sobel(src, ws.gauss_q8, 4, ws.sobel_d, ws.sobel_s, ws.denoised, ws.gx, ws.gy, batched=True)
     _ops._launch_nms_edges(ws.gx, ws.gy, ws.edges, p.edge_threshold, batched=True)
     _hough._compact_batch(ws.hough, ws.edges, ws.gx, ws.gy)
-    _hough._votes_batch(ws.hough, _hough._gate_sin2(p.gate_deg))
-    dl = _hough._launch_device_lines(ws.hough, *_hough._device_lines_args(ws.hough, **_peak_args(p)))
+    lines_args = _hough._device_lines_args(ws.hough, **_peak_args(p))
+    _hough._votes_batch(ws.hough, _hough._gate_sin2(p.gate_deg), list_at=lines_args[0])  # (cells listed at t)
+    dl = _hough._launch_device_lines(ws.hough, *lines_args)
     pts = _hough.EdgePoints(ws.hough.points, ws.hough.grads, ws.hough.counts)
     seg = _segments.device_segments(dl, pts, st.work_shape, workspace=ws.segments, **segment_options(st, ws.gx, ws.gy))
     if not vp or ws.vp is None:

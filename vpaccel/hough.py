@@ -259,6 +259,10 @@ class HoughWorkspace:
     scan_tmp: Any = None
     peak_counts: Any = None
     batch: int = 1
+    listed: tuple = ()
+    listed_counts: Any = None
+    #: The threshold at which the last votes into ``acc`` listed cells (0: not listed).
+    listed_at: int = 0
 
     def __post_init__(self):
         # views made once (a Warp slice costs tens of microseconds): frame 0's one-element
@@ -267,6 +271,13 @@ class HoughWorkspace:
         self.count_cols = (self.counts,)
         self.acc0 = tuple(a[0] for a in self.acc)
         self._list_views()
+
+    def listed_for(self, space: int, threshold: int) -> tuple | None:
+        """(list, counts) of the cells of ``acc[space]`` that reached ``threshold`` votes,
+        when the last votes listed them at that threshold (:func:`_votes_batch`)."""
+        if self.listed and threshold > 0 and self.listed_at == threshold:
+            return self.listed[space], self.listed_counts
+        return None
 
     def _list_views(self) -> None:
         self.points0 = self.points[0]
@@ -310,6 +321,9 @@ class HoughWorkspace:
         rlines = wp.empty(ml, dtype=wp.vec3d, device=dev) if dual else None
         rmom = wp.empty((ml, 6), dtype=wp.int64, device=dev) if dual else None
         merge = _LineTables.allocate(ml, dev, nb) if dual else None
+        # the cells that reach the peak threshold, listed by the votes (dual: the chain's peaks)
+        listed = tuple(wp.empty((nb, min(LIST_CAPACITY, int(np.prod(geo.shape(s))))), dtype=wp.vec2i, device=dev)
+                       for s in (0, 1)) if dual else ()
         back = {"counts": counts, "peak_counts": npk, **({"rmom": rmom} if dual else {})}
         for s in range(len(acc)):  # (the host path's peaks: frame 0's tables)
             back.update({f"cells{s}": cells[s][0], f"pv{s}": pv[s][0], f"hood{s}": hood[s][0]})
@@ -317,7 +331,8 @@ class HoughWorkspace:
                    wp.empty((nb, cap), dtype=wp.vec2f, device=dev) if (dual and gradients) else None,
                    wp.empty((nb, nrun), dtype=wp.int32, device=dev), wp.empty((nb, nrun), dtype=wp.int32, device=dev),
                    counts, acc, cells, pv, hood, tables, rlines, rmom, HostMirror(back), merge=merge,
-                   scan_tmp=scan_storage(nb * nrun, dev), peak_counts=npk, batch=nb)
+                   scan_tmp=scan_storage(nb * nrun, dev), peak_counts=npk, batch=nb, listed=listed,
+                   listed_counts=wp.zeros((nb, 2), dtype=wp.int32, device=dev) if dual else None)
 
     @property
     def device(self):
@@ -539,10 +554,12 @@ def _compact_batch(ws: HoughWorkspace, edges, gx=None, gy=None) -> None:
 
 
 def _launch_dual(points, count, geo: DualGeometry, acc_shallow, acc_steep, n_launch: int, grads=None,
-                 sin2=None, batched: bool = False) -> None:
+                 sin2=None, batched: bool = False, list_at: int = 0, listed: tuple = ()) -> None:
     """Dual-space vote on ready arrays (accumulators must be zeroed by the caller).
     ``batched``: points/grads (B, N), count (B, k) (each frame's first element), the
-    accumulators (B, rows, bins): one launch for all frames."""
+    accumulators (B, rows, bins): one launch for all frames. ``list_at`` > 0 (batched):
+    the cells that reach ``list_at`` votes are listed in ``listed`` (the two spaces' (B, L)
+    lists and their (B, 2) counts, zeroed by the caller)."""
     if n_launch <= 0:
         return
     if not batched:
@@ -556,10 +573,31 @@ def _launch_dual(points, count, geo: DualGeometry, acc_shallow, acc_steep, n_lau
     runs = _vote_runs(geo.slopes, margin, d, points.shape[0] * stride * 2)
     if not gated:
         grads = _no_gradients(dev)[2]
+    if list_at <= 0:
+        listed = _no_lists(dev)
     wp.launch(_kh.vote_dual, dim=(points.shape[0], stride, 2, runs),
               inputs=[points, grads, count, geo.slopes, geo.step, geo.centre(0), geo.centre(1), geo.offset(0),
-                      geo.offset(1), int(gated), float(sin2) if gated else 0.0, margin, d, far, stride, runs],
-              outputs=[acc_shallow, acc_steep], device=dev)
+                      geo.offset(1), int(gated), float(sin2) if gated else 0.0, margin, d, far, stride, runs,
+                      max(int(list_at), 0)],
+              outputs=[acc_shallow, acc_steep, *listed], device=dev)
+
+
+#: Cells per space and frame that the chain's votes list as they reach the peak threshold
+#: (corridor photos at 640 px: up to ~8,000; more: that frame's peak search scans the space).
+LIST_CAPACITY = 16384
+#: Threads per frame of the peak search of a frame whose list overflowed.
+OVERFLOW_THREADS = 1024
+_empty_lists: dict = {}
+
+
+def _no_lists(device) -> tuple:
+    """Placeholders (shallow list, steep list, counts) for dual votes that list nothing."""
+    hit = _empty_lists.get(device.alias)
+    if hit is None:
+        hit = _empty_lists[device.alias] = (wp.empty((1, 0), dtype=wp.vec2i, device=device),
+                                            wp.empty((1, 0), dtype=wp.vec2i, device=device),
+                                            wp.zeros((1, 2), dtype=wp.int32, device=device))
+    return hit
 
 
 #: Threads of a dual vote launch from which each (point, space) walks its gate's span alone.
@@ -663,23 +701,30 @@ def _dual_ws(pts, cnt, grd, on_warp: bool, geo: DualGeometry, sin2, ws: HoughWor
         raise ValueError(f"`workspace` holds the dual geometry {ws.geometry}; the arguments give {geo}")
     for acc in _one_frame(ws).acc:
         acc.zero_()
+    ws.listed_at = 0
     _launch_dual(pts, _count_array(Io(ws.device, False), cnt), geo, ws.acc0[0], ws.acc0[1], _launch_size(pts, cnt),
                  grads=grd if sin2 is not None else None, sin2=sin2)
     return DualVotes(ws.acc0[0], ws.acc0[1], geo)
 
 
-def _votes_batch(ws: HoughWorkspace, sin2=None, count=None, n_launch: int | None = None) -> None:
+def _votes_batch(ws: HoughWorkspace, sin2=None, count=None, n_launch: int | None = None, list_at: int = 0) -> None:
     """The batched entry point of the dual votes: every frame's point list of ``ws``
     (after :func:`_compact_batch`; its count ``count``, default the frames' edge totals
     ``ws.counts[:, 0]``) into the zeroed accumulators ``ws.acc`` (B, rows, bins), gated
     by ``sin2`` (the squared sine of the gate, None: no gate) with the list's gradients.
     ``n_launch`` threads per frame (default the capacity: threads past a frame's count
-    return). Three launches whatever B; capturable."""
+    return). ``list_at`` > 0: the cells that reach it are listed for the peak search at
+    that threshold (:meth:`HoughWorkspace.listed_for`). Three or four launches whatever
+    B; capturable."""
     for acc in ws.acc:
         acc.zero_()
+    ws.listed_at = max(int(list_at), 0)
+    if ws.listed_at:
+        ws.listed_counts.zero_()
     cnt = ws.count_cols[0] if count is None else as_batch(count, 1)
     _launch_dual(ws.points, cnt, ws.geometry, ws.acc[0], ws.acc[1], ws.capacity if n_launch is None else n_launch,
-                 grads=ws.grads if sin2 is not None else None, sin2=sin2, batched=True)
+                 grads=ws.grads if sin2 is not None else None, sin2=sin2, batched=True, list_at=ws.listed_at,
+                 listed=(*ws.listed, ws.listed_counts))
 
 
 def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min_theta: float = 0.0,
@@ -752,16 +797,28 @@ def _polar_ws(edges, geo: PolarGeometry, ws: HoughWorkspace) -> PolarVotes:
 # ============================================================================ peaks
 
 
-def _launch_peaks(acc, threshold: int, radius: int, count, space: int, cells, votes, hood) -> None:
+def _launch_peaks(acc, threshold: int, radius: int, count, space: int, cells, votes, hood,
+                  listed: tuple | None = None) -> None:
     """Peak search on ready arrays, every frame of a batch in one launch.
 
     ``acc`` (B, R, C) int32 accumulators of one space (or (R, C): one frame); ``count``
     (B, spaces) int32, zeroed by the caller, column ``space`` counting each frame's
     candidates; ``cells`` (B, P) ``wp.vec2i``, ``votes`` (B, P) int32 and ``hood``
-    (B, P, 9) int32 the candidate tables of P rows."""
+    (B, P, 9) int32 the candidate tables of P rows. ``listed``: (list, counts) of the
+    cells that reached ``threshold`` (:meth:`HoughWorkspace.listed_for`): only those are
+    tested (the same candidates), and the whole space of a frame whose list overflowed."""
     acc = as_batch(acc, 2)
-    wp.launch(_kp.find_peaks, dim=acc.shape, inputs=[acc, threshold, radius, space, cells.shape[1]],
-              outputs=[count, cells, votes, hood], device=acc.device)
+    tabs = [count, cells, votes, hood]
+    if listed is None:
+        wp.launch(_kp.find_peaks, dim=acc.shape, inputs=[acc, threshold, radius, space, cells.shape[1]],
+                  outputs=tabs, device=acc.device)
+        return
+    cl, lc = listed
+    wp.launch(_kp.find_listed_peaks, dim=cl.shape, inputs=[acc, cl, lc, threshold, radius, space, cells.shape[1]],
+              outputs=tabs, device=acc.device)
+    wp.launch(_kp.find_overflowed_peaks, dim=(acc.shape[0], OVERFLOW_THREADS),
+              inputs=[acc, lc, cl.shape[1], threshold, radius, space, cells.shape[1], OVERFLOW_THREADS],
+              outputs=tabs, device=acc.device)
 
 
 def hough_peaks(votes: Any, *, threshold: int = 20, radius: int = 2, max_peaks: int = 64,
@@ -847,7 +904,7 @@ def _peaks_ws(ws: HoughWorkspace, spaces: tuple, t: int, r: int, k: int, how: st
     overflowed."""
     ws.peak_counts.zero_()
     for s in spaces:
-        _launch_peaks(ws.acc[s], t, r, ws.peak_counts, s, ws.cells[s], ws.pv[s], ws.hood[s])
+        _launch_peaks(ws.acc[s], t, r, ws.peak_counts, s, ws.cells[s], ws.pv[s], ws.hood[s], ws.listed_for(s, t))
     pre = min(PEAK_PREFETCH, ws.cells[0].shape[1])
     names = [[f"{name}{s}" for name in ("cells", "pv", "hood")] for s in spaces]
     counts, npk, *tabs = ws.mirror.fetch(("counts", 1), ("peak_counts", 1),
@@ -975,6 +1032,7 @@ def _launch_device_lines(ws: HoughWorkspace, t: int, r: int, ml: int, how: int, 
         The batch's (B, M) lines and votes and (B, 1) kept counts (views of ``ws.merge``).
     """
     tb, geo, dev = ws.merge, ws.geometry, ws.device
+    own = acc is None  # (the workspace's accumulators: their listed cells, when listed at t)
     acc = tuple(as_batch(a, 2) for a in (ws.acc if acc is None else acc))
     nb = tb.batch
     if any(a.shape[0] != nb for a in acc):
@@ -984,7 +1042,8 @@ def _launch_device_lines(ws: HoughWorkspace, t: int, r: int, ml: int, how: int, 
     with cpu_tile_scope(dev):  # (a tile module: one thread at a time on Warp's CPU)
         ws.peak_counts.zero_()
         for s in (0, 1):
-            _launch_peaks(acc[s], t, r, ws.peak_counts, s, ws.cells[s], ws.pv[s], ws.hood[s])
+            _launch_peaks(acc[s], t, r, ws.peak_counts, s, ws.cells[s], ws.pv[s], ws.hood[s],
+                          ws.listed_for(s, t) if own else None)
         for s in (0, 1):
             u0 = geo.centre(s)
             wp.launch(_kl.rank_peaks, dim=(nb, ws.cells[s].shape[1]),
