@@ -9,7 +9,7 @@
 # detector's paths, about 5-8 minutes (the call after s7, on the warm machine);
 # s8: everything that issues 8 and 12 wait for in one call of CALL_S (570) seconds, each step
 # capped to what is left: the batch tests, B = 64, the parity run, the soak, the kernels;
-# SOAK_FRAMES: the soak's frames, default 1,000,000)
+# s9a, s9b: session 9 (see there); SOAK_FRAMES: the soak's frames, default 1,000,000)
 set -uo pipefail
 part=${1:-main}
 out=${OUT:-/tmp/out}; mkdir -p "$out"
@@ -76,4 +76,46 @@ timeout 60 python3 "$repo/bench/gpu_frame.py" --sizes 576x324,1920x1080 --reps 2
 timeout 100 python3 "$repo/bench/batch_time.py" --sizes 1920x1080 --batches 64 --reps 5 --json "$out/batch-1080.json" 2>&1 | tail -3
 (cd "$repo" && OUT=/tmp/logs timeout 150 bash bench/device_run.sh tests -rf \
     -k "cuda and (test_graph or test_vp_device or test_device_lines or find_runs or test_detect or parity)" 2>&1) | tail -8
+fi
+if [ "$part" = s9a ]; then
+# session 9: the gate's span in vote_dual and the listed peaks (commits 20f1e2a, 9fb983a)
+# against the tree before them (devbase/: a copy of commit 837c9ec, carried untracked for
+# this run), side by side on one machine, most telling first
+nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
+base=/tmp/vpbase
+if [ -d "$repo/devbase" ]; then
+  rm -rf "$base" && (cd "$repo/devbase" && python3 -m pip install -q --no-deps --no-build-isolation --target "$base" . \
+    > /tmp/logs/base-install.log 2>&1) || echo "the baseline did not install"
+fi
+for who in base new; do
+  pp=/tmp/vp:/tmp/site; [ "$who" = base ] && pp=$base:/tmp/site
+  echo "== $who: kernels of a batch of 64 at ${SECONDS}s"
+  PYTHONPATH=$pp timeout "$(cap 80)" python3 "$repo/bench/kernel_times.py" --top 16 --batch 64 > "$out/kernels-b64-$who.md" 2>&1
+  head -20 "$out/kernels-b64-$who.md"
+  echo "== $who: batches at ${SECONDS}s"
+  PYTHONPATH=$pp timeout "$(cap 100)" python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 \
+      --json "$out/batch-$who.json" 2>&1 | tail -1
+done
+echo "== CUDA tests at ${SECONDS}s"
+(cd "$repo" && OUT=/tmp/logs timeout "$(cap 170 60)" bash bench/device_run.sh tests -rf -x \
+    -k "cuda and (test_batch or test_cpu_path or test_hough or test_device_lines or test_fused or test_graph)" 2>&1) | tail -6
+echo "== one frame at ${SECONDS}s"
+timeout "$(cap 60 30)" python3 "$repo/bench/gpu_frame.py" --sizes 576x324,1920x1080 --reps 20 --json "$out/gpu-frame.json" 2>&1 | head -10
+timeout "$(cap 40)" python3 "$repo/bench/kernel_times.py" --top 12 > "$out/kernels-b1.md" 2>&1; head -14 "$out/kernels-b1.md"
+echo "done at ${SECONDS}s"
+fi
+if [ "$part" = s9b ]; then
+# the warm machine's second call: the VP block of 32 threads, parity, 1080p batches, the soak
+timeout "$(cap 70)" python3 "$repo/bench/kernel_times.py" --top 8 --vp-block-dim 32 > "$out/kernels-b1-vp32.md" 2>&1
+head -10 "$out/kernels-b1-vp32.md"
+echo "parity at ${SECONDS}s"
+timeout "$(cap 170 20)" python3 "$repo/bench/parity.py" --frames 1000 --json "$out/parity-1000.json" --md "$out/parity-1000.md" \
+    > /dev/null 2>&1; tail -12 "$out/parity-1000.md" 2>/dev/null
+echo "1080p at ${SECONDS}s"
+timeout "$(cap 100 30)" python3 "$repo/bench/batch_time.py" --sizes 1920x1080 --batches 64 --reps 3 --json "$out/batch-1080.json" 2>&1 | tail -1
+echo "soak at ${SECONDS}s"
+timeout "$(cap 200 10)" python3 "$repo/bench/soak.py" --frames ${SOAK_FRAMES:-1000000} --device cuda --api batch --batch 128 --chunk 64 \
+    --on-device --every 50000 --progress --json "$out/soak-batch.json" --md "$out/soak-batch.md" > /dev/null 2> "$out/soak-progress.txt"
+tail -3 "$out/soak-progress.txt"; cat "$out/soak-batch.md" 2>/dev/null
+echo "done at ${SECONDS}s"
 fi
