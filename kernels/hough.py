@@ -75,21 +75,25 @@ def _dual_bin(u: int, v: int, k: int, slopes: int, step: int, centre: int, offse
 
 
 @wp.func
-def _vote(acc: wp.array2d(dtype=wp.int32), j: int, b: int):
+def _vote(acc: wp.array2d(dtype=wp.int32), j: int, b: int, at: int, listed: wp.array(dtype=wp.vec2i),
+          listed_count: wp.array(dtype=wp.int32), space: int):
+    # a vote; with ``at`` > 0 the cell is listed when its count reaches ``at`` (each cell
+    # once: its votes are increments of one), so that the peak search reads only those
     if b >= 0 and b < acc.shape[1]:  # points outside the image must not write out of bounds
-        wp.atomic_add(acc, j, b, 1)
-
-
-@wp.func
-def _vote_listed(acc: wp.array2d(dtype=wp.int32), j: int, b: int, at: int, listed: wp.array(dtype=wp.vec2i),
-                 listed_count: wp.array(dtype=wp.int32), space: int):
-    # a vote; the cell is listed when its count reaches ``at`` (each cell once: its votes
-    # are increments of one), so that the peak search reads only the listed cells
-    if b >= 0 and b < acc.shape[1]:
         if wp.atomic_add(acc, j, b, 1) + 1 == at:
             slot = wp.atomic_add(listed_count, space, 1)
             if slot < listed.shape[0]:
                 listed[slot] = wp.vec2i(j, b)
+
+
+@wp.func
+def _vote_in(space: int, acc_shallow: wp.array2d(dtype=wp.int32), acc_steep: wp.array2d(dtype=wp.int32), j: int,
+             b: int, at: int, listed_shallow: wp.array(dtype=wp.vec2i), listed_steep: wp.array(dtype=wp.vec2i),
+             listed_count: wp.array(dtype=wp.int32)):
+    if space == 0:
+        _vote(acc_shallow, j, b, at, listed_shallow, listed_count, 0)
+    else:
+        _vote(acc_steep, j, b, at, listed_steep, listed_count, 1)
 
 
 @wp.func
@@ -166,48 +170,42 @@ def vote_dual(
     # L: the peak search then scans the frame's whole space); 0: no lists (placeholders).
     f, t, space, run = wp.tid()
     points = points_b[f]
-    count = count_b[f]
-    fg = int(0)  # (the placeholder's one frame without a gate)
+    n = _n_valid(points, count_b[f])
+    fg = int(0)  # (the placeholders' one frame: no gradients, no lists)
     if gated != 0:
         fg = f
+    fl = int(0)
+    if list_at > 0:
+        fl = f
     grads = grads_b[fg]
-    n = _n_valid(points, count)
+    acc_shallow = acc_shallow_b[f]
+    acc_steep = acc_steep_b[f]
+    listed_shallow = listed_shallow_b[fl]
+    listed_steep = listed_steep_b[fl]
+    listed_count = listed_count_b[fl]
+    centre = centre_shallow
+    offset = offset_shallow
+    if space != 0:
+        centre = centre_steep
+        offset = offset_steep
     i = t
     while i < n:
         p = points[i]
-        u = p[0]
-        v = p[1]
-        centre = centre_shallow
-        offset = offset_shallow
-        if space != 0:
-            u = p[1]
-            v = p[0]
-            centre = centre_steep
-            offset = offset_steep
+        u = p[space]  # (the steep space is the shallow one on swapped coordinates)
+        v = p[1 - space]
         gu = float(0.0)
         gv = float(0.0)
         span = wp.vec2i(-slopes, slopes)
         if gated != 0:
             g = grads[i]
-            gu = g[0]
-            gv = g[1]
-            if space != 0:
-                gu = g[1]
-                gv = g[0]
+            gu = g[space]
+            gv = g[1 - space]
             span = _gate_span(gu, gv, slopes, margin, gate_d, gate_far)
         j0 = span[0] + run * RUN
         while j0 <= span[1]:
             for k in range(j0, wp.min(j0 + RUN, span[1] + 1)):
                 if gated == 0 or _gate(gu, gv, k, slopes, sin2):
-                    b = _dual_bin(u, v, k, slopes, step, centre, offset)
-                    if list_at <= 0:
-                        if space == 0:
-                            _vote(acc_shallow_b[f], k + slopes, b)
-                        else:
-                            _vote(acc_steep_b[f], k + slopes, b)
-                    elif space == 0:
-                        _vote_listed(acc_shallow_b[f], k + slopes, b, list_at, listed_shallow_b[f], listed_count_b[f], 0)
-                    else:
-                        _vote_listed(acc_steep_b[f], k + slopes, b, list_at, listed_steep_b[f], listed_count_b[f], 1)
+                    _vote_in(space, acc_shallow, acc_steep, k + slopes, _dual_bin(u, v, k, slopes, step, centre, offset),
+                             list_at, listed_shallow, listed_steep, listed_count)
             j0 += runs * RUN
         i += stride
