@@ -128,6 +128,25 @@ def test_a_batch_frame_that_overflows_grows_and_recaptures(frames, want):
     assert det._batched[0, 3].ws.hough.capacity == h * w
 
 
+def test_a_batch_of_overflowed_and_fitting_frames_reads_each_right(frames, want):
+    """A point list that holds some frames' edge pixels and not others' (and a blank frame
+    of no segments): the fitting frames are read from the batch's one read-back (the
+    tables' rows of the most segments of a fitting frame), the others are redone alone."""
+    blank = np.zeros(SHAPE, np.uint8)
+    mixed = [frames[0], blank, *frames[1:]]
+    want = [want[0], Detector(SHAPE, device="cpu", backend="warp", graph=False).detect(blank), *want[1:]]
+    det = Detector(SHAPE, device="cpu", backend="warp", graph=True)
+    _same(det.detect_batch(mixed), want)
+    g = det._batched[0, len(mixed)]
+    totals = [p.total for p in g.segments[:len(mixed)]]
+    cap = sorted(totals)[len(totals) // 2]  # the blank frame and others fit, the rest overflow
+    assert totals[1] == 0 and 1 <= sum(t > cap for t in totals) <= len(totals) - 2
+    g.ws.hough.grow(cap)
+    _same(det.detect_batch(mixed), want)
+    h, w = det.work_shape
+    assert det._batched[0, len(mixed)].ws.hough.capacity == h * w  # (grown again after the overflow)
+
+
 def test_replayed_batches_allocate_nothing(monkeypatch, frames):
     from test_detect import _AllocCounter
 

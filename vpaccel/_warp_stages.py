@@ -447,14 +447,14 @@ def read_batch(g: BatchedGraph, n: int) -> list[dict | None]:
     """The products of frames 0..n-1 of the last replay of ``g``, one dict a frame
     (``segments``, ``lines`` and, with the VP on the device, ``device_vp``; the VPs of the
     batch made together, ``vp_device.estimates``), None for a frame whose edge pixels
-    overflowed the point list (its segments are then incomplete). The first read waits for
-    the replay, the others for nothing."""
+    overflowed the point list (its segments are then incomplete). One wait for the replay,
+    one read of the frames' segments and one of their VPs."""
+    from .segments import results
     from .vp_device import estimates
 
-    out = []
-    for b in range(n):
-        segs = g.segments[b].result(wait=b == 0)
-        out.append(None if g.ws.hough.overflowed else {"segments": segs, "lines": segs.as_lines()})
+    cap = g.ws.hough.capacity
+    out = [None if p.total > cap else {"segments": segs, "lines": segs.as_lines()}
+           for p, segs in zip(g.segments[:n], results(g.segments[:n]))]
     if g.vps is not None:
         for d, est in zip(out, estimates(g.vps[:n], wait=False)):
             if d is not None:

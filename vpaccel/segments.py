@@ -664,18 +664,33 @@ class PendingSegments:
         the Hough workspace is then True). ``wait=False``: the caller has synchronised since
         the read-back ran (e.g. another frame's ``result()`` of the same batch, the same run
         or replay): no second wait (which, on CUDA, would wait for all the device's work)."""
-        info, = self.ws.mirror.read(self.items[0], wait=wait, frame=self.frame)
-        hws = self.hough_workspace
-        hws.total = self.total = int(info[_ks.INFO_EDGES])  # (this frame's edge total, also kept here)
-        n = int(info[_ks.INFO_SEGMENTS])
-        if hws.overflowed or n == 0:
-            return _empty()
-        # only the n rows of the segments are copied out of the pinned tables
-        lines, ends, lengths, cw, res, parent = self.ws.mirror.read(*((k, n) for k, _ in self.items[1:]), wait=False,
-                                                                    frame=self.frame)
-        cw = cw[:n].reshape(n, 2)
-        return Segments(lines[:n].reshape(n, 3), ends[:n].reshape(n, 4), lengths[:n], cw[:, 0].astype(np.int64),
-                        cw[:, 1].astype(np.int64), res[:n], parent[:n].astype(np.int64))
+        return results([self], wait=wait)[0]
+
+
+def results(pending: list[PendingSegments], *, wait: bool = True) -> list[Segments]:
+    """The segments of consecutive frames of one batch (``pending``: frames f, f + 1, ...
+    of one workspace, in order) from one read of their counts and one of their tables (the
+    rows of the most segments of a frame); each frame's arrays are views of those copies.
+    :meth:`PendingSegments.result` is this for one frame; ``wait`` as there."""
+    first = pending[0]
+    ws, hws, n = first.ws, first.hough_workspace, len(pending)
+    frames = slice(first.frame, first.frame + n)
+    info, = ws.mirror.read_frames(first.items[0], frames=frames, wait=wait)
+    totals, counts = info[:, _ks.INFO_EDGES].tolist(), info[:, _ks.INFO_SEGMENTS].tolist()
+    for p, total in zip(pending, totals):
+        p.total = total  # (each frame's edge total; the workspace keeps the last one's)
+    hws.total = totals[-1]
+    m = max((c for c, t in zip(counts, totals) if t <= hws.capacity), default=0)
+    if m == 0:
+        return [_empty() for _ in pending]
+    # only the first m rows of each frame's segments are copied out of the pinned tables
+    lines, ends, lengths, cw, res, parent = ws.mirror.read_frames(*((k, m) for k, _ in first.items[1:]), frames=frames,
+                                                                  wait=False)
+    lines, ends, cw = lines.reshape(n, m, 3), ends.reshape(n, m, 4), cw.reshape(n, m, 2).astype(np.int64)
+    parent = parent.astype(np.int64)
+    return [_empty() if t > hws.capacity or c == 0 else
+            Segments(lines[i, :c], ends[i, :c], lengths[i, :c], cw[i, :c, 0], cw[i, :c, 1], res[i, :c], parent[i, :c])
+            for i, (c, t) in enumerate(zip(counts, totals))]
 
 
 def _line_arrays(ws: SegmentWorkspace | None, a, t0: np.ndarray, dev) -> tuple:
