@@ -79,8 +79,9 @@ timeout 100 python3 "$repo/bench/batch_time.py" --sizes 1920x1080 --batches 64 -
 fi
 if [ "$part" = s9a ]; then
 # session 9: the gate's span in vote_dual and the listed peaks (commits 20f1e2a, 9fb983a)
-# against the tree before them (devbase/: a copy of commit 837c9ec, carried untracked for
-# this run), side by side on one machine, most telling first
+# against the tree before them (devbase/, untracked, made before the run with
+# `mkdir devbase && git archive 837c9ec vpaccel kernels pyproject.toml build_support MANIFEST.in README.md | tar -x -C devbase`
+# and removed after it), side by side on one machine, most telling first
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
 base=/tmp/vpbase
 if [ -d "$repo/devbase" ]; then
