@@ -205,7 +205,8 @@ def vote_dual(
         while j0 <= span[1]:
             for k in range(j0, wp.min(j0 + RUN, span[1] + 1)):
                 if gated == 0 or _gate(gu, gv, k, slopes, sin2):
-                    _vote_in(space, acc_shallow, acc_steep, k + slopes, _dual_bin(u, v, k, slopes, step, centre, offset),
-                             list_at, listed_shallow, listed_steep, listed_count)
+                    b = _dual_bin(u, v, k, slopes, step, centre, offset)
+                    _vote_in(space, acc_shallow, acc_steep, k + slopes, b, list_at, listed_shallow, listed_steep,
+                             listed_count)
             j0 += runs * RUN
         i += stride

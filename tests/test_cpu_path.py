@@ -74,7 +74,8 @@ def _brute_votes(pts, grads, geo, sin2):
             ok = _gate_all(gu, gv, K, sin2)
         i, j = np.nonzero(ok)
         k = j - K
-        b = (v[i].astype(np.int64) * K - k * (u[i].astype(np.int64) - geo.centre(space)) + geo.offset(space)) // geo.step
+        ui, vi = u[i].astype(np.int64), v[i].astype(np.int64)
+        b = (vi * K - k * (ui - geo.centre(space)) + geo.offset(space)) // geo.step
         acc = np.zeros(geo.shape(space), np.int64)
         keep = (b >= 0) & (b < acc.shape[1])
         np.add.at(acc, (j[keep], b[keep]), 1)
@@ -88,8 +89,8 @@ def _brute_votes(pts, grads, geo, sin2):
 def test_gated_kernel_votes_equal_every_slope_tested(device, rng, monkeypatch, K, gate, busy):
     """The vote kernel tests only the gate's padded analytic span per point; its votes
     equal those of testing every slope, for gradients at the gate's edges, tiny, huge
-    (squares that under- or overflow float32) and zero, with one thread per (point, space) (``busy``, a batch's launch) or
-    several."""
+    (squares that under- or overflow float32) and zero, with one thread per (point, space)
+    (``busy``, a batch's launch) or several."""
     if busy:
         monkeypatch.setattr(vh, "_VOTE_BUSY", 0)
     shape = (90, 130)

@@ -611,7 +611,8 @@ def _vote_runs(slopes: int, margin: int, d: float, threads: int) -> int:
     if margin < 0:
         widest = 2 * slopes + 1
     else:
-        widest = min(2 * slopes + 1, math.ceil(slopes * (1.0 - math.tan(max(0.0, math.pi / 4 - 2 * d)))) + 2 * margin + 3)
+        steep_end = math.ceil(slopes * (1.0 - math.tan(max(0.0, math.pi / 4 - 2 * d))))  # the span nearest 45 deg
+        widest = min(2 * slopes + 1, steep_end + 2 * margin + 3)
         if threads >= _VOTE_BUSY:
             return 1
     return (widest + _kh.RUN - 1) // _kh.RUN
