@@ -208,6 +208,44 @@ def check_text(value: Any, name: str, *, optional: bool = False) -> str | None:
     return value
 
 
+#: The largest value of the int32 arguments of the kernels.
+INT32_MAX = 2**31 - 1
+
+#: Deepest nesting of sequences that :func:`as_sequence_array` hands to numpy.
+MAX_NESTING = 32
+
+
+def nesting_depth(value: Any, limit: int = MAX_NESTING) -> int:
+    """How deep ``value`` nests sequences, following first items (an ndarray, a string or
+    a scalar ends it; an empty sequence counts one level), counted up to ``limit + 1``: a
+    sequence that contains itself would otherwise send numpy's shape discovery after all
+    the memory there is."""
+    depth, x = 0, value
+    while depth <= limit:
+        if isinstance(x, (str, bytes, np.ndarray)) or not (hasattr(x, "__len__") and hasattr(x, "__getitem__")):
+            return depth
+        try:
+            if len(x) == 0:
+                return depth + 1
+            x = x[0]
+        except Exception:  # noqa: BLE001 - numpy then names what it cannot read
+            return depth
+        depth += 1
+    return depth
+
+
+def as_sequence_array(value: Any, want: str, limit: int = MAX_NESTING) -> np.ndarray:
+    """``np.asarray(value)`` for a user's array-like, refusing (``TypeError``, ``want`` the
+    message's start) sequences nested deeper than ``limit`` before numpy walks them, and
+    ragged ones."""
+    if not isinstance(value, np.ndarray) and nesting_depth(value, limit) > limit:
+        raise TypeError(f"{want}; got a sequence nested more than {limit} deep ({describe(value)})")
+    try:
+        return np.asarray(value)
+    except (ValueError, TypeError):
+        raise TypeError(f"{want}; got a ragged sequence ({describe(value)})") from None
+
+
 def real_array(value: Any, name: str, *, shape: Sequence = (), finite: bool = True, what: str | None = None) -> np.ndarray:
     """``value`` (array-like of real numbers) as a float64 numpy array, checked.
 
@@ -225,10 +263,7 @@ def real_array(value: Any, name: str, *, shape: Sequence = (), finite: bool = Tr
         value = value.numpy()
     if value is None or isinstance(value, (str, bytes, dict, set)):
         raise TypeError(f"{want}; got {describe(value)}")
-    try:
-        a = np.asarray(value)
-    except (ValueError, TypeError):
-        raise TypeError(f"{want}; got a ragged sequence ({describe(value)})") from None
+    a = as_sequence_array(value, want, max((len(sh) for sh in shapes), default=MAX_NESTING))
     if a.dtype.kind == "O":
         try:
             a = a.astype(np.float64)

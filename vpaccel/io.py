@@ -455,6 +455,10 @@ def _jpeg_truncated(raw: bytes) -> bool:
 #: any decoding (a 29 kB JPEG that claims 30000x30000 would take 5 GB; OpenCV's own limit,
 #: ``CV_IO_MAX_IMAGE_PIXELS``, is 2**30).
 MAX_IMAGE_PIXELS = 2 ** 28
+# The same limit for OpenCV's own decoders (formats whose headers vpaccel does not read:
+# JPEG 2000, Radiance HDR, ...), unless the environment sets it: OpenCV reads it once, at
+# its first decode in the process.
+os.environ.setdefault("OPENCV_IO_MAX_IMAGE_PIXELS", str(MAX_IMAGE_PIXELS))
 _JPEG_SOF = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}  # frame headers; not DHT, JPG, DAC
 
 
@@ -482,7 +486,8 @@ def _jpeg_segments(raw: bytes) -> Iterator[tuple[int, int, int]]:
 def declared_size(data: bytes | np.ndarray) -> tuple[int, int] | None:
     """``(width, height)`` that an image file's header declares: PNG (IHDR), JPEG (frame
     header), TIFF (first IFD, either byte order), WebP (VP8, VP8L, VP8X), BMP, PNM
-    (PBM/PGM/PPM); None for other formats or a header that cannot be read."""
+    (PBM/PGM/PPM), PFM, PAM, GIF (the screen or its first image), Sun raster; None for
+    other formats or a header that cannot be read."""
     found = _declared(_as_bytes(data))
     return None if found is None else found[:2]
 
@@ -517,7 +522,7 @@ def _png_header(raw: bytes) -> tuple[int, int, None] | None:
 
 
 def _jpeg_header(raw: bytes) -> tuple[int, int, None] | None:
-    for m, i, end in _jpeg_segments(raw[:1 << 20]):
+    for m, i, end in _jpeg_segments(raw):  # (however many segments come before the frame header)
         if m in _JPEG_SOF and end >= i + 9:
             return _u(raw, i + 7, 2, "big"), _u(raw, i + 5, 2, "big"), None
     return None
@@ -607,8 +612,49 @@ def _pnm_header(raw: bytes) -> tuple[int, int, int | None] | None:
     return w, h, at + 1 + per_row * h
 
 
+def _pfm_header(raw: bytes) -> tuple[int, int, int] | None:
+    """PFM (``PF`` colour, ``Pf`` grey): width, height, then the scale (a real number);
+    float32 samples follow one whitespace byte."""
+    m = _PFM_FIELDS.match(raw, 2, 2 + 4096)
+    if m is None:
+        return None
+    w, h = int(m.group(1)), int(m.group(2))
+    return w, h, m.end() + 1 + w * h * 4 * (3 if raw[1:2] == b"F" else 1)
+
+
+def _pam_header(raw: bytes) -> tuple[int, int, None] | None:
+    """PAM (``P7``): ``WIDTH`` and ``HEIGHT`` lines before ``ENDHDR``."""
+    head = raw[:raw.find(b"ENDHDR", 0, 4096)]
+    w, h = (re.search(rb"(?m)^\s*" + key + rb"\s+(\d+)", head) for key in (b"WIDTH", b"HEIGHT"))
+    return (int(w.group(1)), int(h.group(1)), None) if w and h else None
+
+
+def _gif_header(raw: bytes) -> tuple[int, int, None] | None:
+    """GIF: the logical screen, or the first image where it reaches further."""
+    w, h = _u(raw, 6, 2), _u(raw, 8, 2)
+    at = 13 + (3 << ((raw[10] & 7) + 1) if raw[10] & 0x80 else 0)  # past the global colour table
+    while at < len(raw) and raw[at] == 0x21:  # extension blocks before the first image
+        at += 2
+        while at < len(raw) and raw[at]:
+            at += raw[at] + 1
+        at += 1
+    if at < len(raw) and raw[at] == 0x2C:  # image descriptor: left, top, width, height
+        w = max(w, _u(raw, at + 1, 2) + _u(raw, at + 5, 2))
+        h = max(h, _u(raw, at + 3, 2) + _u(raw, at + 7, 2))
+    return w, h, None
+
+
+def _ras_header(raw: bytes) -> tuple[int, int, None]:
+    """Sun raster: width and height, big-endian, after the magic."""
+    return _u(raw, 4, 4, "big"), _u(raw, 8, 4, "big"), None
+
+
+_PFM_FIELDS = re.compile(rb"\s+(\d+)\s+(\d+)\s+[-+0-9.eE]+")
+
 _HEADERS = ((b"\x89PNG\r\n\x1a\n", _png_header), (b"\xff\xd8", _jpeg_header), (b"II*\x00", _tiff_header),
-            (b"MM\x00*", _tiff_header), (b"RIFF", _webp_header), (b"BM", _bmp_header), (b"P", _pnm_header))
+            (b"MM\x00*", _tiff_header), (b"RIFF", _webp_header), (b"BM", _bmp_header), (b"PF", _pfm_header),
+            (b"Pf", _pfm_header), (b"P7", _pam_header), (b"P", _pnm_header), (b"GIF87a", _gif_header),
+            (b"GIF89a", _gif_header), (b"\x59\xa6\x6a\x95", _ras_header))
 
 
 _NOT_REGULAR = "not a regular file (a FIFO, device or socket)"

@@ -23,8 +23,9 @@ from typing import Any, Callable
 import numpy as np
 
 from . import reference as _ref
-from ._checks import check_choice, check_flag, check_int, check_ksize, check_number, describe
+from ._checks import INT32_MAX, check_choice, check_flag, check_int, check_ksize, check_number, describe
 from .core.hough import MAX_INTERCEPT_STEP, MAX_SLOPE_STEPS, MIN_RHO, MIN_THETA
+from .core.segments import MAX_DISTANCE as MAX_SEG_DISTANCE
 from .reference import hough as _ref_hough
 from .reference import segments as _ref_segments
 from .vp import vp_robust, vp_thesis
@@ -103,12 +104,12 @@ class Preset:
             check_number(self.gate_deg, "gate_deg", positive=True, hi=90.0)
         check_number(self.rho, "rho", lo=MIN_RHO)
         check_number(self.theta, "theta", lo=MIN_THETA, hi=float(np.pi))
-        check_int(self.peak_threshold, "peak_threshold", lo=1)
+        check_int(self.peak_threshold, "peak_threshold", lo=1, hi=INT32_MAX)
         check_int(self.peak_radius, "peak_radius", lo=0, hi=32)
         check_int(self.max_lines, "max_lines", lo=1, hi=4096)
         if self.segments and self.hough == "polar":
             raise ValueError("`segments` needs `hough`='dual' (segments split the dual-space lines)")
-        check_number(self.seg_distance, "seg_distance", positive=True)
+        check_number(self.seg_distance, "seg_distance", positive=True, hi=MAX_SEG_DISTANCE)
         check_number(self.seg_angle_deg, "seg_angle_deg", lo=0.0, hi=90.0)
         check_number(self.seg_max_gap, "seg_max_gap", lo=0.0)
         check_number(self.seg_min_length, "seg_min_length", lo=0.0)

@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._checks import check_choice, check_image, check_int, check_number, real_array
+from .._checks import INT32_MAX, check_choice, check_image, check_int, check_number, real_array
 from ..devices import DeviceError, is_warp_array
 
 #: The Hough ops, by name: the same names in vpaccel.hough (Warp) and vpaccel.reference.hough.
@@ -478,9 +478,9 @@ def _finish_peaks(n: int, cells: np.ndarray, votes: np.ndarray, hood: np.ndarray
 
 
 def _check_peak_args(threshold, radius, max_peaks, capacity, refine):
-    t = check_int(threshold, "threshold", lo=1)
+    t = check_int(threshold, "threshold", lo=1, hi=INT32_MAX)
     r = check_int(radius, "radius", lo=0, hi=32)
-    k = check_int(max_peaks, "max_peaks", lo=1)
+    k = check_int(max_peaks, "max_peaks", lo=1, hi=INT32_MAX)
     cap = check_int(capacity, "capacity", lo=1, hi=2**31 - 1)
     how = check_choice(refine, "refine", _PEAK_REFINE)
     return t, r, k, cap, how

@@ -104,6 +104,11 @@ def _empty(n: int = 0) -> Segments:
                     np.zeros(n), np.zeros(n, np.int64))
 
 
+#: Largest inlier distance of a segment's points (pixels): the host's band index pads the
+#: image by ~3 distances, and a band wider than a frame is no band.
+MAX_DISTANCE = 100.0
+
+
 def _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, min_length, min_fill, max_runs,
                         weights, weight_scale, min_support, merge_px, merge_deg, merge_overlap, scale) -> _Args:
     if isinstance(lines, Lines):
@@ -121,7 +126,7 @@ def _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, 
     if arr.shape[0] and (np.hypot(arr[:, 0], arr[:, 1]) == 0).any():
         raise ValueError("`lines` must have (a, b) != (0, 0) in every row")
     shp = _check_shape(shape)
-    tol = check_number(distance, "distance", positive=True)
+    tol = check_number(distance, "distance", positive=True, hi=MAX_DISTANCE)
     ang = check_number(max_angle_deg, "max_angle_deg", lo=0.0, hi=90.0)
     bpx = check_number(bin_px, "bin_px", lo=0.25, hi=16.0)  # pixels
     gap = check_number(max_gap, "max_gap", lo=0.0)
@@ -139,9 +144,11 @@ def _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, 
     nbins = n_bins((h, w), bpx)
     if arr.shape[0] * nbins >= 2**31 - 1:
         raise ValueError(f"`lines` ({arr.shape[0]}) x bins ({nbins}) is too large for one histogram")
-    return _Args(_canonical(arr, hypot=False), shp, tol, math.cos(math.radians(ang)) ** 2, bpx, nbins,
-                 int(math.floor(gap / bpx + 1e-9)), max(1, int(math.ceil(mlen / bpx - 1e-9))), fill, mr, wmode, ws,
-                 ms, mpx, math.cos(math.radians(mdeg)), mov, sc)
+    # in bins, at most what a line holds: a longer gap is no limit, a longer segment none
+    gap_bins = int(min(math.floor(gap / bpx + 1e-9), nbins))
+    min_bins = int(min(max(1, math.ceil(mlen / bpx - 1e-9)), nbins + 1))
+    return _Args(_canonical(arr, hypot=False), shp, tol, math.cos(math.radians(ang)) ** 2, bpx, nbins, gap_bins,
+                 min_bins, fill, mr, wmode, ws, ms, mpx, math.cos(math.radians(mdeg)), mov, sc)
 
 
 def _origins(abc: np.ndarray, shape: tuple, bin_px: float) -> np.ndarray:

@@ -1,0 +1,180 @@
+"""Regression tests for the third hostile review's defects (session 9, 2026-12-22; the
+tester's report in the README, reliability section): each test names its defect and
+failed before the fix."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import struct
+import subprocess
+import sys
+import textwrap
+
+import cv2
+import numpy as np
+import pytest
+
+import vpaccel
+from vpaccel import io as vio
+from vpaccel.camera import Camera, Pose
+from vpaccel.sim import Corridor, render_frame
+from vpaccel.stages import PRESETS
+
+
+def _in_child(code: str) -> subprocess.CompletedProcess:
+    """``code`` in a fresh interpreter with 3 GiB of address space: a defect that eats
+    memory ends in a MemoryError there, not in the machine's OOM killer."""
+    head = "import resource\nresource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))\n"
+    return subprocess.run([sys.executable, "-c", head + textwrap.dedent(code)], capture_output=True, text=True,
+                          timeout=120, env={**os.environ, "PYTHONPATH": os.getcwd()})
+
+
+# ----------------------------------------------------------------------------- a sequence that holds itself
+
+
+def test_a_self_nesting_sequence_is_refused_by_name_without_numpy_walking_it():
+    """A camera (or any array argument) that is a sequence holding itself: numpy's shape
+    discovery took all the memory there was (the OOM killer ended the process); now a
+    TypeError naming the argument, before numpy sees it."""
+    run = _in_child("""
+        import numpy as np, vpaccel
+        from vpaccel.camera import camera_matrix
+        from vpaccel._checks import real_array
+        class Deep:
+            def __len__(self): return 1
+            def __getitem__(self, i):
+                if i: raise IndexError(i)
+                return self
+        for f in (lambda: camera_matrix(Deep()), lambda: real_array(Deep(), "x"),
+                  lambda: real_array(Deep(), "lines", shape=((None, 3),)),
+                  lambda: vpaccel.detect(np.zeros((48, 64), np.uint8), camera=Deep())):
+            try:
+                f()
+                print("accepted")
+            except TypeError as e:
+                print("TypeError", e)
+    """)
+    assert run.returncode == 0, run.stderr[-2000:]
+    lines = run.stdout.split("\n")[:4]
+    cam = "TypeError `camera` must be a Camera, a 3x3 K, (f, cx, cy) or (fx, fy, cx, cy) of real numbers; "
+    for line, start in zip(lines, [cam, "TypeError `x` must be an array of real numbers; ",
+                                   "TypeError `lines` must be a (N, 3) array of real numbers; ", cam]):
+        assert line.startswith(start) and "nested more than" in line, line
+
+
+def test_nested_lists_of_the_usual_depths_still_pass():
+    from vpaccel._checks import nesting_depth, real_array
+
+    assert nesting_depth([[1, 2, 3], [4, 5, 6]]) == 2 and nesting_depth([]) == 1 and nesting_depth(3.0) == 0
+    assert real_array([[1, 2, 3]], "x", shape=((None, 3),)).shape == (1, 3)
+    assert vpaccel.camera.camera_matrix([[500, 0, 10], [0, 500, 10], [0, 0, 1]])[0, 0] == 500.0
+
+
+# ----------------------------------------------------------------------------- headers over MAX_IMAGE_PIXELS
+
+_W = _H = 18000  # 324 Mpx: over vpaccel's 2**28, under OpenCV's default 2**30
+
+
+def _hostile_files() -> dict:
+    small = cv2.imencode(".jpg", np.zeros((8, 8, 3), np.uint8))[1].tobytes()
+    app = b"".join(b"\xff\xef" + struct.pack(">H", 65535) + bytes(65533) for _ in range(17))  # 1.1 MB of APP15
+    jpg = small[:2] + app + small[2:]
+    i = jpg.find(b"\xff\xc0")
+    jpg = jpg[:i + 5] + struct.pack(">HH", _H, _W) + jpg[i + 9:]
+    gif = b"GIF89a" + struct.pack("<HH", 16, 16) + b"\x80\x00\x00" + bytes(3) + b"\xff" * 3
+    gif += b"," + struct.pack("<HHHH", 0, 0, _W, _H) + b"\x00\x02\x02\x44\x01\x00;"  # an image beyond the screen
+    return {"app_segments.jpg": jpg, "huge.gif": gif,
+            "huge.ras": struct.pack(">8I", 0x59A66A95, _W, _H, 8, 10, 1, 0, 0) + bytes(10),
+            "huge.pfm": b"Pf\n%d %d\n-1.0\n" % (_W, _H) + bytes(16),
+            "huge.pam": b"P7\nWIDTH %d\nHEIGHT %d\nDEPTH 3\nMAXVAL 255\nTUPLTYPE RGB\nENDHDR\n" % (_W, _H) + bytes(9)}
+
+
+@pytest.mark.parametrize("name", sorted(_hostile_files()))
+def test_headers_over_the_limit_are_named_before_decoding(tmp_path, name):
+    """A JPEG whose frame header comes after 1 MiB of other segments, and GIF, Sun
+    raster, PFM and PAM headers, that declare 18000x18000 pixels: decoded before (up to
+    1.3 GB of memory), now named damaged without a decode."""
+    raw = _hostile_files()[name]
+    assert vio.declared_size(raw) == (_W, _H)
+    p = tmp_path / name
+    p.write_bytes(raw)
+    img, damaged = vio.read_image(p)
+    assert img is None and "over vpaccel's limit" in damaged
+
+
+@pytest.mark.parametrize("ext", [".pfm", ".pam", ".ras", ".gif"])
+def test_the_newly_read_headers_of_clean_files_pass(tmp_path, ext):
+    img = np.random.default_rng(3).integers(0, 255, (37, 53, 3)).astype(np.uint8)
+    p = str(tmp_path / f"clean{ext}")
+    assert cv2.imwrite(p, img.astype(np.float32) / 255 if ext == ".pfm" else img)
+    raw = open(p, "rb").read()
+    assert vio.declared_size(raw) == (53, 37)
+    got, damaged = vio.read_image(p)
+    assert damaged is None and got.shape == (37, 53, 3)
+    if ext == ".pfm":  # its header gives the file's length: a cut one is named so
+        cut = tmp_path / "cut.pfm"
+        cut.write_bytes(raw[:len(raw) // 2])
+        assert "truncated file" in vio.read_image(cut)[1]
+
+
+def test_opencvs_own_limit_is_vpaccels_for_other_formats():
+    """Formats whose headers vpaccel does not read (JPEG 2000, Radiance HDR) meet the same
+    limit in OpenCV, unless the environment sets its own."""
+    code = "import vpaccel.io, os; print(os.environ['OPENCV_IO_MAX_IMAGE_PIXELS'])"
+    assert _in_child(code).stdout.strip() == str(vio.MAX_IMAGE_PIXELS)
+    env = {**os.environ, "OPENCV_IO_MAX_IMAGE_PIXELS": "1000", "PYTHONPATH": os.getcwd()}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
+    assert out.stdout.strip() == "1000"
+
+
+# ----------------------------------------------------------------------------- preset values the kernels wrap
+
+
+@pytest.fixture(scope="module")
+def frame():
+    cam = Camera.ardrone2(160, 90)
+    return render_frame(Corridor(seed=4), cam, Pose(x=2.0, y=0.1, z=1.2, yaw=0.05), device="cpu", supersample=1).image
+
+
+def test_a_peak_threshold_beyond_int32_is_refused_by_name(frame):
+    """``peak_threshold=2**31`` wrapped in the Warp kernels' int32 (lines found) while the
+    twins found none; now refused when the preset is made, and by ``hough_peaks``."""
+    with pytest.raises(ValueError, match="`peak_threshold` must be in \\[1, 2147483647\\]"):
+        dataclasses.replace(PRESETS["default"], peak_threshold=2**31)
+    top = dataclasses.replace(PRESETS["default"], peak_threshold=2**31 - 1)
+    got = [vpaccel.detect(frame, preset=top, backend=b, device="cpu") for b in ("reference", "warp")]
+    assert [len(d.lines) for d in got] == [0, 0]
+    with pytest.raises(ValueError, match="`threshold`"):
+        vpaccel.hough.hough_peaks(np.zeros((5, 5), np.int32), threshold=2**31, device="cpu")
+
+
+@pytest.mark.parametrize("field, value", [("seg_max_gap", 1e12), ("seg_max_gap", 1e19), ("seg_min_length", 1e15),
+                                          ("seg_min_length", 1e39)])
+def test_huge_segment_gaps_and_lengths_give_one_answer(frame, field, value):
+    """A gap or a least length beyond any line's bins: before, the twins raised a bare
+    OverflowError and the Warp kernels wrapped (59 lines with a least length of 1e39);
+    now both take them as no limit / no segment, the same answer."""
+    p = dataclasses.replace(PRESETS["default"], **{field: value})
+    ref, warp = (vpaccel.detect(frame, preset=p, backend=b, device="cpu") for b in ("reference", "warp"))
+    assert np.array_equal(ref.lines, warp.lines)
+    assert (ref.vp is None) == (warp.vp is None) and (ref.vp is None or np.allclose(ref.vp, warp.vp, rtol=0, atol=1e-9))
+    base = vpaccel.detect(frame, backend="reference", device="cpu")
+    if field == "seg_min_length":
+        assert len(ref.lines) == 0
+    else:
+        assert len(ref.lines) >= len(base.lines) > 0
+
+
+def test_a_segment_distance_over_its_limit_is_refused_by_name():
+    """``seg_distance=1e4`` took 27 s and 12.9 GB in the twins (their band index pads the
+    frame by the distance); 1e5 a MemoryError. Now refused, naming the field."""
+    from vpaccel.reference import segments as twins
+    from vpaccel.segments import line_segments
+
+    with pytest.raises(ValueError, match="`seg_distance` must be <= 100"):
+        dataclasses.replace(PRESETS["default"], seg_distance=1e4)
+    for f in (line_segments, twins.line_segments):
+        with pytest.raises(ValueError, match="`distance` must be <= 100"):
+            f(np.array([[0.0, 1.0, -5.0]]), np.zeros((0, 2), np.int32), (10, 10), distance=1e4)
+    assert dataclasses.replace(PRESETS["default"], seg_distance=100.0).seg_distance == 100.0
