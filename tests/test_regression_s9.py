@@ -10,6 +10,7 @@ import struct
 import subprocess
 import sys
 import textwrap
+import warnings
 
 import cv2
 import numpy as np
@@ -178,3 +179,51 @@ def test_a_segment_distance_over_its_limit_is_refused_by_name():
         with pytest.raises(ValueError, match="`distance` must be <= 100"):
             f(np.array([[0.0, 1.0, -5.0]]), np.zeros((0, 2), np.int32), (10, 10), distance=1e4)
     assert dataclasses.replace(PRESETS["default"], seg_distance=100.0).seg_distance == 100.0
+
+
+# ----------------------------------------------------------------------------- cameras, the command line, io
+
+
+def test_a_camera_with_lens_distortion_is_not_dropped_without_a_word(frame):
+    """``camera=Camera(..., k1=-0.3)``: the distortion was dropped silently (the same answer
+    for k1 = 0, -0.3, +0.5); now a LensDistortionWarning says that K alone is used."""
+    from vpaccel.detector import LensDistortionWarning
+
+    h, w = frame.shape[:2]
+    bent = Camera(w, h, 150.0, 150.0, w / 2, h / 2, k1=-0.3)
+    with pytest.warns(LensDistortionWarning, match="k1=-0.3, k2=0.*undistort"):
+        vpaccel.detect(frame, camera=bent)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        vpaccel.detect(frame, camera=dataclasses.replace(bent, k1=0.0))  # no distortion: no word
+
+
+def test_a_camera_index_beyond_a_c_int_is_a_usage_error():
+    """``vpaccel detect 2147483648`` passed OpenCV's four-line overload error on as the
+    frame's damage (exit 1); now a one-line usage error naming the source (exit 2)."""
+    with pytest.raises(ValueError, match=r"camera index must be in \[0, 2147483647\]; got 2147483648"):
+        vio.expand_sources(["2147483648"])
+    with pytest.raises(ValueError, match="got -1"):
+        vio.expand_sources([-1])
+    assert vio.expand_sources(["7"])[0].target == 7
+    with pytest.raises(ValueError, match="does not exist"):
+        vio.expand_sources(["\u00b2"])  # (a digit to str.isdigit, not to int())
+
+
+def test_a_closed_stdout_does_not_end_the_run_in_an_internal_error(tmp_path):
+    """``vpaccel detect IMG >&-`` (a service without stdout) ended with "AttributeError:
+    'NoneType' object has no attribute 'flush'", exit 1, after the work; now the output
+    that has nowhere to go is dropped and the run ends as it would (exit 0)."""
+    img = tmp_path / "f.png"
+    cv2.imwrite(str(img), np.zeros((40, 60, 3), np.uint8))
+    code = "import sys; sys.stdout = None; from vpaccel.cli import main; sys.exit(main(['detect', sys.argv[1]]))"
+    run = subprocess.run([sys.executable, "-c", code, str(img)], capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "PYTHONPATH": os.getcwd()})
+    assert run.returncode == 0 and "Error" not in run.stderr, run.stderr
+
+
+def test_declared_size_names_its_argument():
+    for bad in ("abc", 1.5, None, np.zeros(4, np.float32)):
+        with pytest.raises(TypeError, match="`data` must be the bytes of an image file"):
+            vio.declared_size(bad)
+    assert vio.declared_size(bytearray(cv2.imencode(".png", np.zeros((3, 5), np.uint8))[1].tobytes())) == (5, 3)

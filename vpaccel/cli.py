@@ -400,8 +400,17 @@ def _quiet_pipe() -> None:
         pass
 
 
+def _open_streams() -> None:
+    """A closed stdout or stderr (a service started with ``>&-``; Python then has None
+    there) writes to the null device: what would go there is dropped, the run goes on."""
+    for name in ("stdout", "stderr"):
+        if getattr(sys, name) is None:
+            setattr(sys, name, open(os.devnull, "w"))  # noqa: SIM115 - for the process's life
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``vpaccel`` command; return its exit code."""
+    _open_streams()
     args = None
     stop = Stop()
     try:

@@ -25,7 +25,8 @@ from .core.hough import dual_geometry, polar_geometry
 from .devices import DeviceError, as_array, device_name, init, is_warp_array, resolve_device
 from .stages import PRESETS, STAGES, Preset, State, _vp
 
-__all__ = ["Detection", "Detector", "PendingDetection", "detect", "BACKENDS", "SlowFrameWarning", "LARGE_WORK_PIXELS", "POOL_SIZE"]
+__all__ = ["Detection", "Detector", "PendingDetection", "detect", "BACKENDS", "SlowFrameWarning", "LensDistortionWarning",
+           "LARGE_WORK_PIXELS", "POOL_SIZE"]
 
 BACKENDS = ("auto", "warp", "reference")
 
@@ -50,6 +51,10 @@ _MAX_ELEMENTS = 2**31 - 1
 
 class SlowFrameWarning(UserWarning):
     """A preset works on a frame so large that each one takes seconds."""
+
+
+class LensDistortionWarning(UserWarning):
+    """A ``camera=`` with lens distortion: the detector uses its K only."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -833,6 +838,11 @@ def check_options(*, preset: Any, camera: Any, backend: Any, channel_order: Any)
     elif not isinstance(preset, Preset):  # (before it goes into the pool's key)
         raise TypeError(f"`preset` must be one of {', '.join(map(repr, PRESETS))} or a Preset; got {describe(preset)}")
     K = camera_matrix(camera)
+    if getattr(camera, "distorted", False) is True:  # (a vpaccel.Camera with k1 or k2)
+        warnings.warn(f"`camera` has lens distortion (k1={camera.k1:g}, k2={camera.k2:g}); the detector uses its K "
+                      "only, on the frames as they are: undistort them first for straight lines and a VP in the "
+                      "camera's pinhole pixels (cv2.undistort(frame, camera.K, camera.dist))",
+                      LensDistortionWarning, stacklevel=3)
     return (preset, K, check_choice(backend, "backend", BACKENDS),
             check_choice(channel_order, "channel_order", CHANNEL_ORDERS))
 

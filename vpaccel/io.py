@@ -39,7 +39,7 @@ from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 
-from ._checks import check_flag, check_int, check_number, describe
+from ._checks import INT32_MAX, check_flag, check_int, check_number, describe
 
 __all__ = [
     "IMAGE_SUFFIXES",
@@ -192,9 +192,15 @@ def _short_name(item: Any) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
+_DIGITS = re.compile(r"[0-9]+")
+
+
 def _expand_path(item: str | os.PathLike | int) -> list[Source]:
-    if isinstance(item, int) or (isinstance(item, str) and item.isdigit()):
-        return [Source("camera", int(item), f"camera{int(item)}")]
+    if isinstance(item, int) or (isinstance(item, str) and _DIGITS.fullmatch(item)):
+        index = int(item)
+        if not 0 <= index <= INT32_MAX:  # (OpenCV's index is a C int)
+            raise ValueError(f"`source` camera index must be in [0, {INT32_MAX}]; got {index}")
+        return [Source("camera", index, f"camera{index}")]
     text = os.fspath(item)
     if _URL.match(text):  # kept verbatim: Path() would collapse the `//`
         return [Source("stream", text, text)]
@@ -493,7 +499,14 @@ def declared_size(data: bytes | np.ndarray) -> tuple[int, int] | None:
 
 
 def _as_bytes(data: bytes | np.ndarray) -> bytes:
-    return data if isinstance(data, bytes) else np.ascontiguousarray(data, dtype=np.uint8).tobytes()
+    if isinstance(data, bytes):
+        return data
+    if isinstance(data, (bytearray, memoryview)):
+        return bytes(data)
+    if isinstance(data, np.ndarray) and data.dtype == np.uint8:
+        return np.ascontiguousarray(data).tobytes()
+    raise TypeError(f"`data` must be the bytes of an image file (bytes, bytearray or a uint8 array); "
+                    f"got {describe(data)}")
 
 
 def _declared(raw: bytes) -> tuple[int, int, int | None] | None:
