@@ -11,7 +11,7 @@ accumulators are (B, R, C), the lists (B, capacity, ...) and the counters (B, sp
 launch of (B, R, C) threads for the batch (a single frame is a batch of one).
 ``find_listed_peaks`` applies the same test to the cells that the dual votes listed as they
 reached the threshold (``kernels/hough.py``), the same set of candidates without a pass
-over the accumulators; ``find_overflowed_peaks`` scans the frames whose list overflowed.
+over the accumulators, and scans the spaces of a frame whose list overflowed.
 
 ``line_moments``: for every (point, line) pair whose point lies within ``tol`` pixels of
 the line and, with gradients, whose gradient is within the angle of the line's normal,
@@ -98,45 +98,24 @@ def find_listed_peaks(
     hood_b: wp.array3d(dtype=wp.int32),
 ):
     # find_peaks on the cells that the votes listed (every cell with ``threshold`` votes or
-    # more, ``listed_b`` (B, L)); launch dim (B, L). A frame whose list overflowed is left
-    # to find_overflowed_peaks.
+    # more, ``listed_b`` (B, L)); launch dim (B, L). In a frame whose list overflowed
+    # (more than L cells reached the threshold) thread i tests the cells i, i + L, ...
     b, i = wp.tid()
     n = listed_count_b[b, space]
-    if n > listed_b.shape[1] or i >= n:
-        return
-    rc = listed_b[b, i]
-    _peak_at(acc_b[b], rc[0], rc[1], threshold, radius, space, capacity, count_b[b], cells_b[b], votes_b[b],
-             hood_b[b])
-
-
-@wp.kernel
-def find_overflowed_peaks(
-    acc_b: wp.array3d(dtype=wp.int32),
-    listed_count_b: wp.array2d(dtype=wp.int32),
-    list_capacity: int,
-    threshold: int,
-    radius: int,
-    space: int,
-    capacity: int,
-    stride: int,
-    count_b: wp.array2d(dtype=wp.int32),
-    cells_b: wp.array2d(dtype=wp.vec2i),
-    votes_b: wp.array2d(dtype=wp.int32),
-    hood_b: wp.array3d(dtype=wp.int32),
-):
-    # find_peaks over every cell of the frames whose list overflowed (more than
-    # ``list_capacity`` cells reached the threshold); launch dim (B, stride), each thread
-    # the cells t, t + stride, ... (a few threads a frame, which return at once elsewhere)
-    b, t = wp.tid()
-    if listed_count_b[b, space] <= list_capacity:
-        return
+    stride = listed_b.shape[1]
     acc = acc_b[b]
+    if n <= stride:
+        if i < n:
+            rc = listed_b[b, i]
+            _peak_at(acc, rc[0], rc[1], threshold, radius, space, capacity, count_b[b], cells_b[b], votes_b[b],
+                     hood_b[b])
+        return
     cols = acc.shape[1]
-    i = t
-    while i < acc.shape[0] * cols:
-        _peak_at(acc, i // cols, i % cols, threshold, radius, space, capacity, count_b[b], cells_b[b], votes_b[b],
+    j = i
+    while j < acc.shape[0] * cols:
+        _peak_at(acc, j // cols, j % cols, threshold, radius, space, capacity, count_b[b], cells_b[b], votes_b[b],
                  hood_b[b])
-        i += stride
+        j += stride
 
 
 @wp.kernel

@@ -100,12 +100,11 @@ def test_peaks_of_the_listed_cells_equal_the_scan_of_the_spaces(device, frames, 
                                                                  threshold):
     """The chain's votes list the cells that reach the peak threshold, and the peak search
     tests only those (``find_listed_peaks``), or scans the spaces of a frame whose list
-    overflowed (``find_overflowed_peaks``, forced here by a smaller ``LIST_CAPACITY``: 4000
+    overflowed (forced here by a smaller ``LIST_CAPACITY``: 4000
     overflows some frames' spaces, 3 all): the
     tables of the single-frame op that scans every cell, bit for bit."""
     if list_capacity is not None:
-        monkeypatch.setattr(H, "LIST_CAPACITY", list_capacity)
-        monkeypatch.setattr(H, "OVERFLOW_THREADS", 7)  # (each scanning thread loops over many cells)
+        monkeypatch.setattr(H, "LIST_CAPACITY", list_capacity)  # (3: each thread scans a third of a space)
     refs = _single(device, frames, 32, threshold, "parabola")
     wp = init()
     ws = H.HoughWorkspace.allocate(frames[0][0].shape, device=device, max_lines=32, batch=len(frames))

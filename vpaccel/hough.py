@@ -585,8 +585,6 @@ def _launch_dual(points, count, geo: DualGeometry, acc_shallow, acc_steep, n_lau
 #: Cells per space and frame that the chain's votes list as they reach the peak threshold
 #: (corridor photos at 640 px: up to ~8,000; more: that frame's peak search scans the space).
 LIST_CAPACITY = 16384
-#: Threads per frame of the peak search of a frame whose list overflowed.
-OVERFLOW_THREADS = 1024
 _empty_lists: dict = {}
 
 
@@ -816,9 +814,6 @@ def _launch_peaks(acc, threshold: int, radius: int, count, space: int, cells, vo
         return
     cl, lc = listed
     wp.launch(_kp.find_listed_peaks, dim=cl.shape, inputs=[acc, cl, lc, threshold, radius, space, cells.shape[1]],
-              outputs=tabs, device=acc.device)
-    wp.launch(_kp.find_overflowed_peaks, dim=(acc.shape[0], OVERFLOW_THREADS),
-              inputs=[acc, lc, cl.shape[1], threshold, radius, space, cells.shape[1], OVERFLOW_THREADS],
               outputs=tabs, device=acc.device)
 
 
