@@ -263,7 +263,7 @@ def real_array(value: Any, name: str, *, shape: Sequence = (), finite: bool = Tr
         value = value.numpy()
     if value is None or isinstance(value, (str, bytes, dict, set)):
         raise TypeError(f"{want}; got {describe(value)}")
-    a = as_sequence_array(value, want, max((len(sh) for sh in shapes), default=MAX_NESTING))
+    a = as_sequence_array(value, want)
     if a.dtype.kind == "O":
         try:
             a = a.astype(np.float64)

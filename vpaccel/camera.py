@@ -85,10 +85,10 @@ def _real(value: Any, name: str) -> float:
 def _real_array(x: Any, name: str, want: str) -> np.ndarray:
     """``x`` as a float64 array of any shape, or a ValueError (ragged nesting) / TypeError
     (values that are not real numbers) naming ``name``; ``want`` says what was expected."""
-    from ._checks import nesting_depth
+    from ._checks import MAX_NESTING, nesting_depth
 
-    if not isinstance(x, np.ndarray) and nesting_depth(x, 2) > 2:  # (a K is 3x3: a self-nesting sequence is not)
-        raise TypeError(f"`{name}` must be {want}; got a sequence nested more than 2 deep {_short(x)}")
+    if not isinstance(x, np.ndarray) and nesting_depth(x) > MAX_NESTING:  # (a sequence that holds itself)
+        raise TypeError(f"`{name}` must be {want}; got a sequence nested more than {MAX_NESTING} deep {_short(x)}")
     try:
         a = np.asarray(x)
     except ValueError:  # ragged nesting
