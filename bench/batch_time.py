@@ -9,7 +9,8 @@ design of 2026-12-15 (B branches of per-frame launches in one graph, ``BatchGrap
 frames one after the other through one workspace (``submit`` pipelining frame i's host
 part beside frame i + 1's device part); ``detect`` frame by frame; and a stream of 8 B
 frames in one call (chunks of B on two workspaces, each chunk's host part beside the next
-one's device part: the rate of a server of many cameras). Checks that every
+one's device part: the rate of a server of many cameras), and the same stream as 8 calls of
+``submit_batch``, each batch read after the next one is queued. Checks that every
 batch detection equals ``detect``'s. Medians of ``--reps`` batches after a warm-up. Prints
 Markdown; ``--json PATH`` writes the numbers.
 
@@ -60,6 +61,18 @@ def _one_by_one(det: Detector, frames) -> list:
             out.append(prev.result())
         prev = handle
     return out + [prev.result()]
+
+
+def _submitted(det: Detector, frames, b: int, n: int) -> list:
+    """``n`` frames as calls of ``submit_batch`` of ``b`` frames, each batch's result read
+    after the next one is submitted (a server's loop over its cameras' batches)."""
+    out, prev = [], None
+    for i in range(0, n, b):
+        handle = det.submit_batch(frames[i:i + b])
+        if prev is not None:
+            out += prev.result()
+        prev = handle
+    return out + prev.result()
 
 
 @contextlib.contextmanager
@@ -116,6 +129,10 @@ def measure(size: str, batches: list[int], reps: int, device: str) -> list[dict]
         got = det.detect_batch(dev[:n])
         row["equal_to_detect"] &= all(a.vp == c.vp for a, c in zip(got, want[:n]))
         row["stream_fps"] = n / _median_s(lambda: det.detect_batch(dev[:n]), max(2, reps // 2), sync)
+        # the same stream as one call a batch: submit_batch, the previous batch read meanwhile
+        got = _submitted(det, dev, b, n)
+        row["equal_to_detect"] &= all(a.vp == c.vp for a, c in zip(got, want[:n]))
+        row["submitted_fps"] = n / _median_s(lambda: _submitted(det, dev, b, n), max(2, reps // 2), sync)
         rows.append(row)
         del det, g
     return rows
@@ -126,13 +143,14 @@ def markdown(rows: list[dict], card: str) -> str:
            "| working size | B | batch, frames on the device | batch, numpy frames | graph replay alone "
            "| two chunks of B/2, overlapped, frames on the device | B branches (2026-12-15), frames on the device "
            "| one by one, pipelined | `detect` frame by frame | a stream of 8 B frames in chunks of B "
-           "| equal to `detect` |",
-           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+           "| 8 calls of `submit_batch` | equal to `detect` |",
+           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
         out.append(f"| {r['size']} | {r['batch']} | {r['device_fps']:.0f} | {r['host_fps']:.0f} | "
                    f"{r['replay_only_fps']:.0f} | {r.get('two_chunks_fps', float('nan')):.0f} | "
                    f"{r['branches_fps']:.0f} | {r['one_by_one_fps']:.0f} | {r['detect_fps']:.0f} | "
-                   f"{r.get('stream_fps', float('nan')):.0f} | {'yes' if r['equal_to_detect'] else 'NO'} |")
+                   f"{r.get('stream_fps', float('nan')):.0f} | {r.get('submitted_fps', float('nan')):.0f} | "
+                   f"{'yes' if r['equal_to_detect'] else 'NO'} |")
     return "\n".join(out)
 
 

@@ -252,3 +252,59 @@ def test_regression_every_batch_path_honours_channel_order(frames, order, channe
         _same(single, truth[kind])
         _same(det.detect_batch(given, profile=profile), single)
         _same(det.detect_batch(np.stack(given), profile=profile), single)
+
+
+def test_submitted_batches_equal_detect_and_alternate_workspaces(device, frames, want):
+    """``submit_batch``: each handle's detections are ``detect``'s; batches alternate
+    between two workspaces, a third finishes the first one's (its handle keeps them), and
+    ``detect`` / ``detect_batch`` finish what is pending."""
+    if device != "cpu":
+        plain = Detector(SHAPE, device=device, backend="warp", graph=False)
+        want = [plain.detect(f) for f in frames]
+    det = Detector(SHAPE, device=device, backend="warp", graph=True, batch_size=2)
+    chunks = [frames[0:2], frames[2:4], frames[4:5], frames[1:3]]
+    wants = [want[0:2], want[2:4], want[4:5], want[1:3]]
+    h0 = det.submit_batch(np.stack(chunks[0]))
+    h1 = det.submit_batch(chunks[1])
+    assert not h0.done and not h1.done and sorted(det._pending_batches) == [0, 1]
+    _same(h0.result(), wants[0])  # (batch 1 still pending: the stream's order)
+    h2 = det.submit_batch(chunks[2])  # back on the first workspace
+    h3 = det.submit_batch(chunks[3])  # takes batch 1's workspace: batch 1 is finished first
+    assert h1.done and not h3.done
+    _same(h1.result(), wants[1])
+    _same([det.detect(frames[0])], want[:1])  # finishes batches 2 and 3 first
+    assert h2.done and h3.done and det._pending_batches == {}
+    _same(h2.result(), wants[2])
+    _same(h3.result(), wants[3])
+    assert h3.result() is h3.result()
+    h4 = det.submit_batch(chunks[0])
+    _same(det.detect_batch(frames), want)
+    _same(h4.result(), wants[0])
+
+
+def test_submit_batch_elsewhere_runs_at_once_and_refuses_too_many(frames):
+    ref = Detector(SHAPE, device="cpu", backend="reference", batch_size=2)
+    h = ref.submit_batch(frames[:2])
+    assert h.done
+    _same(h.result(), [ref.detect(f) for f in frames[:2]])
+    with pytest.raises(ValueError, match=r"at most `batch_size` \(2\) frames; got 3"):
+        ref.submit_batch(frames[:3])
+    assert ref.submit_batch([]).result() == []
+
+
+def test_a_submitted_batch_that_overflows_beside_a_submitted_frame(frames, want):
+    """A submitted batch whose frames overflow the point list is redone frame by frame when
+    its result is read, while a frame submitted alone is pending on the detector's own
+    workspace: both handles give ``detect``'s detections."""
+    det = Detector(SHAPE, device="cpu", backend="warp", graph=True, batch_size=3)
+    _same(det.submit_batch(frames[:3]).result(), want[:3])  # on the first workspace
+    det._batched[0, 3].ws.hough.grow(16)  # every frame of its next batch overflows
+    hb = det.submit_batch(frames[1:4])  # the second workspace: fits
+    hb0 = det.submit_batch(frames[2:5])  # the first: overflows
+    hf = det.submit(frames[4])
+    assert sorted(det._pending_batches) == [0, 1]
+    _same(hb0.result(), want[2:5])
+    h, w = det.work_shape
+    assert det._batched[0, 3].ws.hough.capacity == h * w  # (it overflowed, and the list grew)
+    _same([hf.result()], want[4:5])
+    _same(hb.result(), want[1:4])

@@ -25,8 +25,8 @@ from .core.hough import dual_geometry, polar_geometry
 from .devices import DeviceError, as_array, device_name, init, is_warp_array, resolve_device
 from .stages import PRESETS, STAGES, Preset, State, _vp
 
-__all__ = ["Detection", "Detector", "PendingDetection", "detect", "BACKENDS", "SlowFrameWarning", "LensDistortionWarning",
-           "LARGE_WORK_PIXELS", "POOL_SIZE"]
+__all__ = ["Detection", "Detector", "PendingBatch", "PendingDetection", "detect", "BACKENDS", "SlowFrameWarning",
+           "LensDistortionWarning", "LARGE_WORK_PIXELS", "POOL_SIZE"]
 
 BACKENDS = ("auto", "warp", "reference")
 
@@ -305,6 +305,8 @@ class Detector:
         _check_hough_space(shape, preset)
         self._lock = threading.Lock()
         self._pending = None  # a submitted frame whose host part has not run
+        self._pending_batches: dict = {}  # workspace set -> a submitted batch whose host part has not run
+        self._next_set = 0
         if backend == "reference":
             if device is not None and str(device) != "cpu":
                 raise DeviceError(f"`backend`='reference' runs on the CPU; got `device`={describe(device)}")
@@ -471,6 +473,8 @@ class Detector:
         pending, self._pending = self._pending, None
         if pending is not None:
             pending._complete()
+        while self._pending_batches:  # (a batch's completion may run a frame, which comes here again)
+            self._pending_batches.pop(next(iter(self._pending_batches)))._complete()
 
     def _replay_device_part(self, st: State, frame: Any) -> tuple:
         """The frame's device part from the captured graph (captured on the first frame, and
@@ -542,20 +546,63 @@ class Detector:
         profile = check_flag(profile, "profile")
         if profile or not (self.backend == "warp" and self.graph) or not frames:
             return [self._detect_prepared(f, profile) for f in frames]  # (frames already prepared)
-        n = len(frames)
+        with self._lock:
+            return self._detect_batch_locked(frames, whole)
+
+    def _detect_batch_locked(self, frames: list, whole: Any) -> list[Detection]:
+        """:meth:`detect_batch` of prepared frames, with a graph, under the detector's lock."""
         from ._warp_stages import batched
 
+        n = len(frames)
+        self._complete_pending()
+        step = min(n, self._batch_step(n))
+        if batched(self.preset):  # a workspace of a chunk's frames; two, alternating, for more chunks
+            sets = 1 if n <= step else 2
+            return self._pipelined(frames, whole, step,
+                                   lambda k, c, fs: (self._batched_graph(k % sets, step, c), fs),
+                                   lambda pending: self._finish_batched(*pending))
+        self._batch_workspaces(n if n <= step else 2 * step)  # (B branches: a workspace a frame)
+        return self._pipelined(frames, whole, step, lambda k, c, fs: self._launch_batch(c, (k % 2) * step),
+                               self._finish_batch)
+
+    def submit_batch(self, frames: Any) -> "PendingBatch":
+        """Start up to :attr:`batch_size` frames and return at once: a handle whose
+        :meth:`~PendingBatch.result` gives their detections, in order (those of
+        :meth:`detect_batch`).
+
+        With a captured graph of the default preset's batched launches (the Warp backend on
+        CUDA by default) the upload and the batch's device part are queued and its host
+        part runs when the result is asked for. Batches alternate between two workspaces,
+        so ``h1 = submit_batch(b1); d0 = h0.result()`` makes batch 0's detections while
+        batch 1 runs on the GPU: the rate of a stream of batches (many cameras, one call
+        per batch). A third batch first finishes the one on the workspace it takes (its
+        handle keeps the result); :meth:`detect`, :meth:`detect_batch` and :meth:`run`
+        finish every pending batch first. Elsewhere the frames run here."""
+        frames, whole = self._batch_frames(frames)
+        if len(frames) > self.batch_size:
+            raise ValueError(f"`frames` must hold at most `batch_size` ({self.batch_size}) frames; got "
+                             f"{len(frames)} (detect_batch takes any number)")
+        from ._warp_stages import batched
+
+        if not (frames and self.backend == "warp" and self.graph and batched(self.preset)):
+            return PendingBatch(self, None, [self._detect_prepared(f, False) for f in frames])
         with self._lock:
-            self._complete_pending()
-            step = min(n, self._batch_step(n))
-            if batched(self.preset):  # a workspace of a chunk's frames; two, alternating, for more chunks
-                sets = 1 if n <= step else 2
-                return self._pipelined(frames, whole, step,
-                                       lambda k, c, fs: (self._batched_graph(k % sets, step, c), fs),
-                                       lambda pending: self._finish_batched(*pending))
-            self._batch_workspaces(n if n <= step else 2 * step)  # (B branches: a workspace a frame)
-            return self._pipelined(frames, whole, step, lambda k, c, fs: self._launch_batch(c, (k % 2) * step),
-                                   self._finish_batch)
+            step = self._batch_step(2 * self.batch_size)  # (two sets of batch_size frames, fewer where they do not fit)
+            if len(frames) > step:
+                return PendingBatch(self, None, self._detect_batch_locked(frames, whole))
+            self._complete_pending_frame()
+            slot, self._next_set = self._next_set, 1 - self._next_set
+            older = self._pending_batches.pop(slot, None)
+            if older is not None:  # (its workspace is the one this batch takes)
+                older._complete()
+            g = self._batched_graph(slot, step, whole if whole is not None else frames)
+            pending = self._pending_batches[slot] = PendingBatch(self, (g, frames))
+            return pending
+
+    def _complete_pending_frame(self) -> None:
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            pending._complete()
 
     @staticmethod
     def _pipelined(frames: list, whole: Any, step: int, launch, finish) -> list[Detection]:
@@ -727,6 +774,34 @@ class PendingDetection:
                     det._pending = None
                 self._complete()
         return self._detection
+
+
+class PendingBatch:
+    """Frames started by :meth:`Detector.submit_batch`; :meth:`result` gives their
+    Detections, in order."""
+
+    def __init__(self, detector: Detector, launched: tuple | None, detections: list | None = None):
+        self._detector, self._launched, self._detections = detector, launched, detections
+
+    @property
+    def done(self) -> bool:
+        return self._detections is not None
+
+    def _complete(self) -> None:
+        if self._detections is None:  # (under the detector's lock)
+            self._detections = self._detector._finish_batched(*self._launched)
+            self._launched = None
+
+    def result(self) -> list[Detection]:
+        """The detections (runs the batch's host part now if it has not run yet)."""
+        if self._detections is None:
+            det = self._detector
+            with det._lock:
+                for slot, pending in list(det._pending_batches.items()):
+                    if pending is self:
+                        del det._pending_batches[slot]
+                self._complete()
+        return self._detections
 
 
 class _Pool:
