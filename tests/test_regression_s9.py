@@ -119,14 +119,46 @@ def test_the_newly_read_headers_of_clean_files_pass(tmp_path, ext):
         assert "truncated file" in vio.read_image(cut)[1]
 
 
-def test_opencvs_own_limit_is_vpaccels_for_other_formats():
-    """Formats whose headers vpaccel does not read (JPEG 2000, Radiance HDR) meet the same
-    limit in OpenCV, unless the environment sets its own."""
-    code = "import vpaccel.io, os; print(os.environ['OPENCV_IO_MAX_IMAGE_PIXELS'])"
-    assert _in_child(code).stdout.strip() == str(vio.MAX_IMAGE_PIXELS)
-    env = {**os.environ, "OPENCV_IO_MAX_IMAGE_PIXELS": "1000", "PYTHONPATH": os.getcwd()}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
-    assert out.stdout.strip() == "1000"
+def _huge_jpeg2000() -> bytes:
+    b = cv2.imencode(".jp2", np.full((64, 64, 3), 128, np.uint8))[1].tobytes()
+    i = b.find(b"\xff\x51")  # SIZ: Xsiz, Ysiz at +6, the tile size at +22
+    b = b[:i + 6] + struct.pack(">II", 16000, 16000) + b[i + 14:]
+    b = b[:i + 22] + struct.pack(">II", 16000, 16000) + b[i + 30:]
+    j = b.find(b"ihdr")
+    return b[:j + 4] + struct.pack(">II", 16000, 16000) + b[j + 12:]
+
+
+def test_more_hostile_headers_of_the_second_retest(tmp_path):
+    """A JPEG with one stray byte between two segments (libjpeg skips it, with a warning)
+    hid its frame header; a JPEG 2000 of 16000x16000, under 2**28 pixels, took 3.8 GB (its
+    decoder holds ~15 bytes a pixel); Radiance HDR and AVIF headers were not read."""
+    jpg = cv2.imencode(".jpg", np.full((64, 64, 3), 128, np.uint8))[1].tobytes()
+    k = jpg.find(b"\xff\xc0")
+    jpg = jpg[:k + 5] + struct.pack(">HH", 20000, 20000) + jpg[k + 9:]
+    k = jpg.find(b"\xff\xdb")
+    hdr = cv2.imencode(".hdr", np.ones((8, 8, 3), np.float32))[1].tobytes().replace(b"-Y 8 +X 8", b"-Y 9000 +X 40000")
+    avif = cv2.imencode(".avif", np.zeros((8, 8, 3), np.uint8))[1].tobytes()
+    k2 = avif.find(b"ispe")
+    avif = avif[:k2 + 8] + struct.pack(">II", 40000, 9000) + avif[k2 + 16:]
+    cases = {"junk.jpg": (jpg[:k] + b"\x00" + jpg[k:], (20000, 20000)), "big.jp2": (_huge_jpeg2000(), (16000, 16000)),
+             "big.hdr": (hdr, (40000, 9000)), "big.avif": (avif, (40000, 9000))}
+    for name, (raw, size) in cases.items():
+        assert vio.declared_size(raw) == size, name
+        p = tmp_path / name
+        p.write_bytes(raw)
+        img, damaged = vio.read_image(p)
+        assert img is None and "over vpaccel's limit" in damaged, (name, damaged)
+    assert "/ 5 for JPEG 2000" in vio.read_image(tmp_path / "big.jp2")[1]
+
+
+@pytest.mark.parametrize("ext", [".jp2", ".hdr", ".avif"])
+def test_clean_jpeg2000_hdr_and_avif_pass(tmp_path, ext):
+    img = np.random.default_rng(5).integers(0, 255, (37, 53, 3)).astype(np.uint8)
+    raw = cv2.imencode(ext, img.astype(np.float32) / 255 if ext == ".hdr" else img)[1].tobytes()
+    assert vio.declared_size(raw) == (53, 37)
+    (tmp_path / f"c{ext}").write_bytes(raw)
+    got, damaged = vio.read_image(tmp_path / f"c{ext}")
+    assert damaged is None and got.shape == (37, 53, 3)
 
 
 # ----------------------------------------------------------------------------- preset values the kernels wrap
@@ -165,6 +197,26 @@ def test_huge_segment_gaps_and_lengths_give_one_answer(frame, field, value):
         assert len(ref.lines) == 0
     else:
         assert len(ref.lines) >= len(base.lines) > 0
+
+
+def test_values_beyond_float32_are_refused_by_name_not_by_a_cast_warning():
+    """``edge_threshold=1e300`` or a polar ``rho=1e300`` made numpy warn "overflow encountered
+    in cast" inside vpaccel (an error under ``-W error``); now refused by name."""
+    import vpaccel.hough
+    import vpaccel.imgproc
+    import vpaccel.reference.imgproc
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match="`edge_threshold` must be <= 3.40"):
+            dataclasses.replace(PRESETS["default"], edge_threshold=1e300)
+        with pytest.raises(ValueError, match=r"`rho` must be in \[0.001, 1e\+06\]"):
+            dataclasses.replace(PRESETS["thesis"], rho=1e300)
+        with pytest.raises(ValueError, match=r"`rho` must be <= 1000000.0; got 1e\+300"):
+            vpaccel.hough.polar_geometry((10, 10), rho=1e300)
+        for nms in (vpaccel.imgproc.nms_edges, vpaccel.reference.imgproc.nms_edges):
+            with pytest.raises(ValueError, match="`threshold` must be in"):
+                nms(np.zeros((4, 4), np.float32), np.zeros((4, 4), np.float32), threshold=1e300)
 
 
 def test_a_segment_distance_over_its_limit_is_refused_by_name():

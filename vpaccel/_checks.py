@@ -210,6 +210,8 @@ def check_text(value: Any, name: str, *, optional: bool = False) -> str | None:
 
 #: The largest value of the int32 arguments of the kernels.
 INT32_MAX = 2**31 - 1
+#: The largest float32 (thresholds and steps that the kernels take as float32).
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 #: Deepest nesting of sequences that :func:`as_sequence_array` hands to numpy.
 MAX_NESTING = 32

@@ -21,7 +21,7 @@ import numpy as np
 import functools
 
 from . import _weights
-from ._checks import check_choice, check_image, check_int, check_ksize, check_number, real_array
+from ._checks import FLOAT32_MAX, check_choice, check_image, check_int, check_ksize, check_number, real_array
 from .core.imgproc import (  # noqa: F401  (the Warp-free argument rules, shared with the twins; re-exported)
     BORDERS,
     INTERPOLATIONS,
@@ -615,7 +615,7 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None):
     crossing gives sharp Hough peaks and unbiased line fits.
     """
     info = _gradient_pair(gx, gy)
-    threshold = check_number(threshold, "threshold", lo=0.0)
+    threshold = check_number(threshold, "threshold", lo=0.0, hi=FLOAT32_MAX)
     io = Io.of(gx, device, "gx")
     a, b = io.put(gx), io.put(gy)
     _same_device(io, b, "gy")

@@ -461,24 +461,30 @@ def _jpeg_truncated(raw: bytes) -> bool:
 #: any decoding (a 29 kB JPEG that claims 30000x30000 would take 5 GB; OpenCV's own limit,
 #: ``CV_IO_MAX_IMAGE_PIXELS``, is 2**30).
 MAX_IMAGE_PIXELS = 2 ** 28
-# The same limit for OpenCV's own decoders (formats whose headers vpaccel does not read:
-# JPEG 2000, Radiance HDR, ...), unless the environment sets it: OpenCV reads it once, at
-# its first decode in the process.
-os.environ.setdefault("OPENCV_IO_MAX_IMAGE_PIXELS", str(MAX_IMAGE_PIXELS))
+#: JPEG 2000's decoder (OpenJPEG) takes ~15 bytes a pixel: its images may have a fifth.
+JPEG2000_PIXEL_SHARE = 5
 _JPEG_SOF = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}  # frame headers; not DHT, JPG, DAC
 
 
 def _jpeg_segments(raw: bytes) -> Iterator[tuple[int, int, int]]:
     """``(marker, start, end)`` of each marker segment of a JPEG, from the one after SOI up
     to and including the first SOS (start of scan; its ``end`` is where the scan's data
-    begins). Stops early at bytes that are no marker or at the end of ``raw``."""
+    begins). Bytes between segments that are no marker are skipped to the next marker, as
+    libjpeg does (a frame header after them is still the frame's); stops at the end of
+    ``raw``."""
     i = 2
     while i + 4 <= len(raw):
-        if raw[i] != 0xFF:
-            return
+        if raw[i] != 0xFF:  # bytes that are no marker: libjpeg skips them to the next FF (with a warning)
+            i = raw.find(b"\xff", i)
+            if i < 0:
+                return
+            continue
         m = raw[i + 1]
         if m == 0xFF:  # fill byte
             i += 1
+            continue
+        if m == 0x00:  # FF 00 is no marker either: libjpeg looks on
+            i += 2
             continue
         end = i + 2 if (m == 0x01 or 0xD0 <= m <= 0xD8) else i + 2 + int.from_bytes(raw[i + 2:i + 4], "big")
         if end > len(raw):
@@ -492,8 +498,9 @@ def _jpeg_segments(raw: bytes) -> Iterator[tuple[int, int, int]]:
 def declared_size(data: bytes | np.ndarray) -> tuple[int, int] | None:
     """``(width, height)`` that an image file's header declares: PNG (IHDR), JPEG (frame
     header), TIFF (first IFD, either byte order), WebP (VP8, VP8L, VP8X), BMP, PNM
-    (PBM/PGM/PPM), PFM, PAM, GIF (the screen or its first image), Sun raster; None for
-    other formats or a header that cannot be read."""
+    (PBM/PGM/PPM), PFM, PAM, GIF (the screen or its first image), Sun raster, JPEG 2000,
+    Radiance HDR and AVIF: every raster format that vpaccel's OpenCV decodes; None for other
+    formats or a header that cannot be read."""
     found = _declared(_as_bytes(data))
     return None if found is None else found[:2]
 
@@ -513,13 +520,13 @@ def _declared(raw: bytes) -> tuple[int, int, int | None] | None:
     """``(width, height, end)`` from an image's header; ``end`` is the least length the
     header implies the file has (pixel data, strips, chunk sizes), None where it does not
     say (PNG, JPEG, ASCII PNM: their ends are checked otherwise, or not at all)."""
-    for magic, parse in _HEADERS:
-        if raw.startswith(magic):
-            try:
-                return parse(raw)
-            except (IndexError, ValueError):  # a header cut short: the decoder names it
-                return None
-    return None
+    parse = next((p for magic, p in _HEADERS if raw.startswith(magic)), None)
+    if parse is None and raw[4:8] == b"ftyp":  # ISOBMFF: a box size, then the file type
+        parse = _isobmff_header
+    try:
+        return None if parse is None else parse(raw)
+    except (IndexError, ValueError):  # a header cut short: the decoder names it
+        return None
 
 
 def _u(raw: bytes, at: int, n: int, order: str = "little") -> int:
@@ -662,12 +669,44 @@ def _ras_header(raw: bytes) -> tuple[int, int, None]:
     return _u(raw, 4, 4, "big"), _u(raw, 8, 4, "big"), None
 
 
+def _j2k_header(raw: bytes) -> tuple[int, int, None] | None:
+    """JPEG 2000: the codestream's SIZ segment (the image area less its offset), in a JP2
+    file or bare; a JP2 without one in its first 64 kB: its ``ihdr`` box."""
+    at = raw.find(b"\xff\x4f\xff\x51", 0, 1 << 16)
+    if at >= 0:
+        return _u(raw, at + 8, 4, "big") - _u(raw, at + 16, 4, "big"), \
+            _u(raw, at + 12, 4, "big") - _u(raw, at + 20, 4, "big"), None
+    at = raw.find(b"ihdr", 0, 1 << 16)
+    return None if at < 0 else (_u(raw, at + 8, 4, "big"), _u(raw, at + 4, 4, "big"), None)
+
+
+def _hdr_header(raw: bytes) -> tuple[int, int, None] | None:
+    """Radiance HDR: the resolution line after the header's blank line ("-Y 480 +X 640")."""
+    m = _HDR_SIZE.search(raw, 0, 1 << 16)
+    if m is None:
+        return None
+    a, b = int(m.group(2)), int(m.group(4))
+    return (b, a, None) if m.group(1) == b"Y" else (a, b, None)
+
+
+def _isobmff_header(raw: bytes) -> tuple[int, int, None] | None:
+    """AVIF (HEIF): the largest ``ispe`` (image spatial extents) property in its first 64 kB."""
+    sizes, at = [], raw.find(b"ispe", 0, 1 << 16)
+    while at >= 0:
+        sizes.append((_u(raw, at + 8, 4, "big"), _u(raw, at + 12, 4, "big")))
+        at = raw.find(b"ispe", at + 4, 1 << 16)
+    return (*max(sizes, key=lambda wh: wh[0] * wh[1]), None) if sizes else None
+
+
 _PFM_FIELDS = re.compile(rb"\s+(\d+)\s+(\d+)\s+[-+0-9.eE]+")
+_HDR_SIZE = re.compile(rb"\n\s*\n[-+]([YX]) +(\d+) +[-+]([YX]) +(\d+)")
+_JPEG2000 = (b"\x00\x00\x00\x0cjP  \r\n\x87\n", b"\xff\x4f\xff\x51")
 
 _HEADERS = ((b"\x89PNG\r\n\x1a\n", _png_header), (b"\xff\xd8", _jpeg_header), (b"II*\x00", _tiff_header),
             (b"MM\x00*", _tiff_header), (b"RIFF", _webp_header), (b"BM", _bmp_header), (b"PF", _pfm_header),
             (b"Pf", _pfm_header), (b"P7", _pam_header), (b"P", _pnm_header), (b"GIF87a", _gif_header),
-            (b"GIF89a", _gif_header), (b"\x59\xa6\x6a\x95", _ras_header))
+            (b"GIF89a", _gif_header), (b"\x59\xa6\x6a\x95", _ras_header), *((m, _j2k_header) for m in _JPEG2000),
+            (b"#?RADIANCE", _hdr_header), (b"#?RGBE", _hdr_header))
 
 
 _NOT_REGULAR = "not a regular file (a FIFO, device or socket)"
@@ -708,9 +747,12 @@ def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tup
     if not raw:
         return None, "empty file"
     header = _declared(raw)
-    if header is not None and header[0] * header[1] > MAX_IMAGE_PIXELS:
+    share = JPEG2000_PIXEL_SHARE if raw.startswith(_JPEG2000) else 1
+    if header is not None and header[0] * header[1] > MAX_IMAGE_PIXELS // share:
+        limit = "" if share == 1 else f" / {share} for JPEG 2000, whose decoder takes ~15 bytes a pixel"
         return None, (f"its header declares {header[0]}x{header[1]} pixels, over vpaccel's limit of "
-                      f"{MAX_IMAGE_PIXELS} (vpaccel.io.MAX_IMAGE_PIXELS): damaged or hostile file; not decoded")
+                      f"{MAX_IMAGE_PIXELS // share} (vpaccel.io.MAX_IMAGE_PIXELS{limit}): damaged or hostile file; "
+                      "not decoded")
     own = tap is None
     tap = _StderrTap() if own else tap
     try:

@@ -23,8 +23,8 @@ from typing import Any, Callable
 import numpy as np
 
 from . import reference as _ref
-from ._checks import INT32_MAX, check_choice, check_flag, check_int, check_ksize, check_number, describe
-from .core.hough import MAX_INTERCEPT_STEP, MAX_SLOPE_STEPS, MIN_RHO, MIN_THETA
+from ._checks import FLOAT32_MAX, INT32_MAX, check_choice, check_flag, check_int, check_ksize, check_number, describe
+from .core.hough import MAX_INTERCEPT_STEP, MAX_RHO, MAX_SLOPE_STEPS, MIN_RHO, MIN_THETA
 from .core.segments import MAX_DISTANCE as MAX_SEG_DISTANCE
 from .reference import hough as _ref_hough
 from .reference import segments as _ref_segments
@@ -96,13 +96,13 @@ class Preset:
             object.__setattr__(self, name, check_choice(getattr(self, name), name, choices))
         for name in ("refine", "segments", "seg_subpixel"):  # (bool("no") is True)
             object.__setattr__(self, name, check_flag(getattr(self, name), name))
-        check_number(self.edge_threshold, "edge_threshold", positive=True)
+        check_number(self.edge_threshold, "edge_threshold", positive=True, hi=FLOAT32_MAX)
         check_int(self.thesis_level, "thesis_level", lo=0, hi=255)
         check_int(self.slope_steps, "slope_steps", lo=1, hi=MAX_SLOPE_STEPS)
         check_number(self.intercept_step, "intercept_step", positive=True, hi=MAX_INTERCEPT_STEP)
         if self.gate_deg is not None:
             check_number(self.gate_deg, "gate_deg", positive=True, hi=90.0)
-        check_number(self.rho, "rho", lo=MIN_RHO)
+        check_number(self.rho, "rho", lo=MIN_RHO, hi=MAX_RHO)
         check_number(self.theta, "theta", lo=MIN_THETA, hi=float(np.pi))
         check_int(self.peak_threshold, "peak_threshold", lo=1, hi=INT32_MAX)
         check_int(self.peak_radius, "peak_radius", lo=0, hi=32)

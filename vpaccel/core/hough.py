@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._checks import INT32_MAX, check_choice, check_image, check_int, check_number, real_array
+from .._checks import FLOAT32_MAX, INT32_MAX, check_choice, check_image, check_int, check_number, real_array
 from ..devices import DeviceError, is_warp_array
 
 #: The Hough ops, by name: the same names in vpaccel.hough (Warp) and vpaccel.reference.hough.
@@ -57,6 +57,8 @@ DEFAULT_SLOPE_STEPS = 256
 MAX_SLOPE_STEPS = 4096
 MAX_INTERCEPT_STEP = 1e6
 MIN_RHO = 1e-3
+#: Largest polar ``rho`` (pixels; taken as float32, as OpenCV does).
+MAX_RHO = 1e6
 MIN_THETA = 1e-6
 
 
@@ -412,8 +414,8 @@ def polar_geometry(shape: Any, *, rho: float = 1.0, theta: float = np.pi / 180, 
     ``rho`` and ``theta`` are used as float32, as OpenCV does.
     """
     h, w = _check_shape(shape)
-    r = check_number(rho, "rho")
-    t = check_number(theta, "theta")
+    r = check_number(rho, "rho", hi=MAX_RHO)
+    t = check_number(theta, "theta", hi=FLOAT32_MAX)
     lo = check_number(min_theta, "min_theta")
     hi = check_number(max_theta, "max_theta")
     if r <= 0:

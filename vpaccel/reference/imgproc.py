@@ -12,7 +12,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .._checks import check_choice, check_number
+from .._checks import FLOAT32_MAX, check_choice, check_number
 from .._checks import check_image as _check_image
 from ..core import imgproc as _ops
 
@@ -201,7 +201,7 @@ def nms_edges(gx: Any, gy: Any, *, threshold: float = 40.0, device: Any = None) 
     mag = np.empty((h + 2, w + 2), np.float32)
     if not _imgproc_loops.magnitudes(gx, gy, mag):
         _ops._gradient_pair(gx, gy, warp=False)  # NaN or infinite input: the op's error (else squares overflowed)
-    threshold = check_number(threshold, "threshold", lo=0.0)
+    threshold = check_number(threshold, "threshold", lo=0.0, hi=FLOAT32_MAX)
     out = np.zeros((h, w), np.uint8)
     _imgproc_loops.nms(gx, gy, mag, np.float32(threshold), out)  # the kernel's float32 threshold
     return out
