@@ -279,3 +279,31 @@ def test_declared_size_names_its_argument():
         with pytest.raises(TypeError, match="`data` must be the bytes of an image file"):
             vio.declared_size(bad)
     assert vio.declared_size(bytearray(cv2.imencode(".png", np.zeros((3, 5), np.uint8))[1].tobytes())) == (5, 3)
+
+
+# ----------------------------------------------------------------------------- resize
+
+
+@pytest.mark.parametrize("ssize", [10, 26, 100])
+def test_resize_equals_opencv_at_every_size_where_d_times_scale_is_whole(ssize):
+    """INTER_AREA enlarging 100 -> 104 or 130 px differed from OpenCV in whole rows and
+    columns (up to 249 grey levels; then the backends' lines and VPs differed under a
+    preset with r > 1): the table took ``ssize / dsize`` for OpenCV's ``1. / (dsize /
+    ssize)``, which differ in the last bit where ``d * scale`` is a whole number. Every
+    size from a fifth to 2.5 times, both axes, both interpolations, uint8, to the
+    precision that ``resize`` promises (float32 images are not promised OpenCV's bits)."""
+    from vpaccel.imgproc import resize
+
+    rng = np.random.default_rng(ssize)
+    x = rng.integers(0, 256, (3, ssize), dtype=np.uint8)
+    for img in (x,):
+        for dsize in range(max(1, ssize // 5), int(2.5 * ssize) + 1):
+            for how, flag in (("area", cv2.INTER_AREA), ("linear", cv2.INTER_LINEAR)):
+                for src, size in ((img, (dsize, 3)), (np.ascontiguousarray(img.T), (3, dsize))):
+                    want = cv2.resize(src, size, interpolation=flag)
+                    got = np.asarray(resize(src, size, interpolation=how, device="cpu"))
+                    msg = f"{src.shape} -> {size} {how} {src.dtype}"
+                    if how == "area" and dsize < ssize:  # shrinking: float32 sums, within one level
+                        assert np.abs(got.astype(int) - want).max() <= 1, msg
+                    else:  # uint8 linear, enlarging area: OpenCV's Q11 fixed point, bit for bit
+                        np.testing.assert_array_equal(got, want, err_msg=msg)

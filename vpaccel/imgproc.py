@@ -104,6 +104,12 @@ def _same_device(io: Io, arr, name: str) -> None:
 # ----------------------------------------------------------------------------- resize
 
 
+def _cv_scale(ssize: int, dsize: int) -> float:
+    """OpenCV's ``scale_x`` of ``cv::resize``: ``1. / (dsize / ssize)``, not ``ssize / dsize``
+    (they differ in the last bit, which moves ``floor(d * scale)`` where it is an integer)."""
+    return 1.0 / (dsize / ssize)
+
+
 @functools.lru_cache(maxsize=64)
 def _linear_table(ssize: int, dsize: int, area_mode: bool, clamp_edges: bool, fixed: bool):
     """Source offset and two weights per output index, as OpenCV's resize builds them.
@@ -112,7 +118,7 @@ def _linear_table(ssize: int, dsize: int, area_mode: bool, clamp_edges: bool, fi
     rule (offsets and weights pinned at the borders; the y axis only clamps rows).
     ``fixed`` gives Q11 integer weights (uint8 path), else float32.
     """
-    scale = ssize / dsize
+    scale = _cv_scale(ssize, dsize)
     inv = dsize / ssize
     d = np.arange(dsize, dtype=np.float64)
     if area_mode:
@@ -137,7 +143,7 @@ def _linear_table(ssize: int, dsize: int, area_mode: bool, clamp_edges: bool, fi
 @functools.lru_cache(maxsize=64)
 def _area_table(ssize: int, dsize: int):
     """OpenCV's computeResizeAreaTab as CSR arrays (start, source index, weight)."""
-    scale = ssize / dsize
+    scale = _cv_scale(ssize, dsize)
     start, src, alpha = [0], [], []
     for dx in range(dsize):
         fsx1 = dx * scale
@@ -189,7 +195,7 @@ def _launch_resize(src, dst, interpolation: str, batched: bool = False) -> None:
     (sh, sw), (dh, dw) = s3.shape[1:3], d3.shape[1:3]
     dim = (d3.shape[0], dh, dw)
     dev, u8 = dst.device, src.dtype == wp.uint8
-    scale_x, scale_y = sw / dw, sh / dh
+    scale_x, scale_y = _cv_scale(sw, dw), _cv_scale(sh, dh)
     if interpolation == "area" and scale_x >= 1 and scale_y >= 1:
         ix, iy = int(round(scale_x)), int(round(scale_y))
         if abs(scale_x - ix) < np.finfo(float).eps and abs(scale_y - iy) < np.finfo(float).eps:
