@@ -307,3 +307,43 @@ def test_resize_equals_opencv_at_every_size_where_d_times_scale_is_whole(ssize):
                         assert np.abs(got.astype(int) - want).max() <= 1, msg
                     else:  # uint8 linear, enlarging area: OpenCV's Q11 fixed point, bit for bit
                         np.testing.assert_array_equal(got, want, err_msg=msg)
+
+
+def test_the_command_gives_opencv_vpaccels_pixel_limit_before_it_imports_cv2(tmp_path):
+    """OpenCV reads ``OPENCV_IO_MAX_IMAGE_PIXELS`` when cv2 is imported: the command sets it
+    (to vpaccel.io.MAX_IMAGE_PIXELS) first, so that a header that vpaccel cannot read (here:
+    every header, by a stub) still meets that limit in OpenCV's decoders."""
+    jpg = cv2.imencode(".jpg", np.full((64, 64, 3), 128, np.uint8))[1].tobytes()
+    k = jpg.find(b"\xff\xc0")
+    p = tmp_path / "huge.jpg"
+    p.write_bytes(jpg[:k + 5] + struct.pack(">HH", 20000, 20000) + jpg[k + 9:])  # 400 Mpx < OpenCV's 2**30
+    run = _in_child(f"""
+        import os, sys
+        from vpaccel import cli
+        cli.main(["info"])  # (the first command of the process: cv2 not imported yet)
+        from vpaccel import io as vio
+        vio._declared = lambda raw: None  # as for a format whose header vpaccel does not read
+        assert os.environ["OPENCV_IO_MAX_IMAGE_PIXELS"] == str(vio.MAX_IMAGE_PIXELS)
+        print(vio.read_image({str(p)!r}))
+    """)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "(None, \"not decodable as an image (its header declares a size above OpenCV's limit" in run.stdout
+
+
+@pytest.mark.parametrize("kind", [8, 9, 16])
+def test_tiff_sizes_of_other_integer_types_are_read(kind):
+    """ImageWidth/ImageLength typed SSHORT, SLONG or LONG8, which libtiff reads: the header
+    check read only SHORT and LONG, so a 20000x20000 deflate TIFF of 389 kB was decoded."""
+    side = 30000 if kind == 8 else 20000  # (SSHORT: at most 32767)
+    ents = [(256, kind, side), (257, kind, side), (258, 3, 8), (262, 3, 1), (273, 4, 0), (277, 3, 1), (279, 4, 10)]
+    n = len(ents)
+    out, after = b"", 8 + 2 + 12 * n + 4  # LONG8 values (8 bytes) are stored past the IFD
+    extra = b""
+    for tag, k, v in ents:
+        if k == 16:
+            out += struct.pack("<HHII", tag, k, 1, after + len(extra))
+            extra += struct.pack("<Q", v)
+        else:
+            out += struct.pack({3: "<HHIHxx", 4: "<HHII", 8: "<HHIhxx", 9: "<HHIi"}[k], tag, k, 1, v)
+    raw = b"II*\x00" + struct.pack("<IH", 8, n) + out + struct.pack("<I", 0) + extra + bytes(10)
+    assert vio.declared_size(raw) == (side, side)

@@ -411,6 +411,10 @@ def _open_streams() -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``vpaccel`` command; return its exit code."""
     _open_streams()
+    # OpenCV's own pixel limit for every decoder, vpaccel.io.MAX_IMAGE_PIXELS (2**28), unless
+    # the environment sets one: OpenCV reads it when cv2 is imported, which the command has
+    # not done yet (a library caller's process keeps its own)
+    os.environ.setdefault("OPENCV_IO_MAX_IMAGE_PIXELS", str(2**28))
     args = None
     stop = Stop()
     try:

@@ -549,8 +549,12 @@ def _jpeg_header(raw: bytes) -> tuple[int, int, None] | None:
 
 
 #: Bytes per value of each TIFF field type (BYTE, ASCII, SHORT, LONG, RATIONAL, SBYTE,
-#: UNDEFINED, SSHORT, SLONG, SRATIONAL, FLOAT, DOUBLE).
-_TIFF_SIZES = {1: 1, 2: 1, 3: 2, 4: 4, 5: 8, 6: 1, 7: 1, 8: 2, 9: 4, 10: 8, 11: 4, 12: 8}
+#: UNDEFINED, SSHORT, SLONG, SRATIONAL, FLOAT, DOUBLE, LONG8, SLONG8, IFD8).
+_TIFF_SIZES = {1: 1, 2: 1, 3: 2, 4: 4, 5: 8, 6: 1, 7: 1, 8: 2, 9: 4, 10: 8, 11: 4, 12: 8, 16: 8, 17: 8, 18: 8}
+#: The integer types that libtiff reads a size or an offset from (BYTE, SHORT, LONG, their
+#: signed forms, LONG8, SLONG8, IFD8); signed values are read as unsigned (a negative size
+#: is then over any limit).
+_TIFF_INTEGERS = frozenset({1, 3, 4, 6, 8, 9, 16, 17, 18})
 
 
 def _tiff_header(raw: bytes) -> tuple[int, int, int] | None:
@@ -570,7 +574,7 @@ def _tiff_header(raw: bytes) -> tuple[int, int, int] | None:
         size = _TIFF_SIZES.get(kind, 0)
         at = e + 8 if count * size <= 4 else _u(raw, e + 8, 4, order)
         end = max(end, at + count * size)
-        if tag in (256, 257, 273, 279, 324, 325) and kind in (3, 4) and at + count * size <= len(raw):
+        if tag in (256, 257, 273, 279, 324, 325) and kind in _TIFF_INTEGERS and at + count * size <= len(raw):
             tags[tag] = [_u(raw, at + k * size, size, order) for k in range(count)]
     if 256 not in tags or 257 not in tags:
         return None
