@@ -130,9 +130,11 @@ def measure(size: str, batches: list[int], reps: int, device: str) -> list[dict]
         row["equal_to_detect"] &= all(a.vp == c.vp for a, c in zip(got, want[:n]))
         row["stream_fps"] = n / _median_s(lambda: det.detect_batch(dev[:n]), max(2, reps // 2), sync)
         # the same stream as one call a batch: submit_batch, the previous batch read meanwhile
-        got = _submitted(det, dev, b, n)
-        row["equal_to_detect"] &= all(a.vp == c.vp for a, c in zip(got, want[:n]))
-        row["submitted_fps"] = n / _median_s(lambda: _submitted(det, dev, b, n), max(2, reps // 2), sync)
+        # (absent before session 9: a run of an older tree leaves the column empty)
+        if hasattr(det, "submit_batch"):
+            got = _submitted(det, dev, b, n)
+            row["equal_to_detect"] &= all(a.vp == c.vp for a, c in zip(got, want[:n]))
+            row["submitted_fps"] = n / _median_s(lambda: _submitted(det, dev, b, n), max(2, reps // 2), sync)
         rows.append(row)
         del det, g
     return rows
