@@ -308,3 +308,23 @@ def test_a_submitted_batch_that_overflows_beside_a_submitted_frame(frames, want)
     assert det._batched[0, 3].ws.hough.capacity == h * w  # (it overflowed, and the list grew)
     _same([hf.result()], want[4:5])
     _same(hb.result(), want[1:4])
+
+
+def test_a_submitted_batch_is_its_frames_as_submitted_and_sized_by_them(frames, want):
+    """The caller's buffers may be reused once ``submit_batch`` returns: a frame that
+    overflows the point list is redone from its uploaded copy, not from the caller's array
+    as it is at ``result()`` (before: the next frame's detection, silently). The workspace
+    holds the frames given, not ``batch_size`` of them (before: 9.6 GB for 2 frames with
+    ``batch_size=1000``)."""
+    det = Detector(SHAPE, device="cpu", backend="warp", graph=True, batch_size=64)
+    bufs = np.stack(frames[:2]).copy()
+    det.submit_batch(bufs).result()
+    g = det._batched[0, 2]
+    assert g.ws.batch == 2
+    g.ws.hough.grow(16)  # its next batch overflows: both frames are redone alone
+    det.submit_batch(np.zeros((2, *SHAPE), np.uint8)).result()  # (the other workspace, the same size)
+    handle = det.submit_batch(bufs)
+    bufs[:] = frames[3]  # the next capture, into the same buffers
+    _same(handle.result(), want[:2])
+    h, w = det.work_shape
+    assert det._batched[0, 2].ws.hough.capacity == h * w  # (it did overflow, and its list grew)

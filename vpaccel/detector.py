@@ -577,7 +577,11 @@ class Detector:
         batch 1 runs on the GPU: the rate of a stream of batches (many cameras, one call
         per batch). A third batch first finishes the one on the workspace it takes (its
         handle keeps the result); :meth:`detect`, :meth:`detect_batch` and :meth:`run`
-        finish every pending batch first. Elsewhere the frames run here."""
+        finish every pending batch first. The frames are copied when they are submitted
+        (through pinned memory, or by a device copy queued on the detector's stream), so
+        the caller may reuse its buffers once this returns; the workspaces hold as many
+        frames as the batch (a batch of another size captures them again). Elsewhere the
+        frames run here."""
         frames, whole = self._batch_frames(frames)
         if len(frames) > self.batch_size:
             raise ValueError(f"`frames` must hold at most `batch_size` ({self.batch_size}) frames; got "
@@ -587,8 +591,9 @@ class Detector:
         if not (frames and self.backend == "warp" and self.graph and batched(self.preset)):
             return PendingBatch(self, None, [self._detect_prepared(f, False) for f in frames])
         with self._lock:
-            step = self._batch_step(2 * self.batch_size)  # (two sets of batch_size frames, fewer where they do not fit)
-            if len(frames) > step:
+            n = len(frames)  # a workspace of the frames given: two of them, fewer frames where they do not fit
+            step = min(n, self._batch_step(2 * n))
+            if n > step:
                 return PendingBatch(self, None, self._detect_batch_locked(frames, whole))
             self._complete_pending_frame()
             slot, self._next_set = self._next_set, 1 - self._next_set
@@ -646,10 +651,10 @@ class Detector:
         from ._warp_stages import read_batch
 
         out, grow = [], False
-        for f, data in zip(frames, read_batch(g, len(frames))):
-            if data is None:
+        for i, (f, data) in enumerate(zip(frames, read_batch(g, len(frames)))):
+            if data is None:  # again from its uploaded copy (the caller may have reused its buffer since)
                 grow = True
-                out.append(self._detection(self._run(f)))
+                out.append(self._detection(self._run(g.ws.frame[i])))
                 continue
             st = State(self.preset, f, self.work_shape, camera=self.K, device=self.device)
             st.data.update(data, _timings={})
