@@ -347,3 +347,61 @@ def test_tiff_sizes_of_other_integer_types_are_read(kind):
             out += struct.pack({3: "<HHIHxx", 4: "<HHII", 8: "<HHIhxx", 9: "<HHIi"}[k], tag, k, 1, v)
     raw = b"II*\x00" + struct.pack("<IH", 8, n) + out + struct.pack("<I", 0) + extra + bytes(10)
     assert vio.declared_size(raw) == (side, side)
+
+
+# ----------------------------------------------------------------------------- the third retest (G2, G3)
+
+
+def _bmp36(w: int, h: int) -> bytes:
+    pal, data = bytes([0, 0, 200, 0]) * 256, b"\x00\x01"  # RLE8: "end of bitmap" at once
+    head = struct.pack("<IiiHHIIiiI", 36, w, h, 1, 8, 1, len(data), 2835, 2835, 256)
+    off = 14 + 36 + len(pal)
+    return b"BM" + struct.pack("<IHHI", off + len(data), 0, 0, off) + head + pal + data
+
+
+def _hdr(w: int, h: int, sep: str = " ", sign: str = "", pad: int = 0) -> bytes:
+    return (b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n" + b"# pad\n" * pad + b"\n"
+            + f"-Y{sep}{sign}{h}{sep}+X{sep}{sign}{w}\n".encode() + b"\x80" * 4 * w * h)
+
+
+def _jp2_with_xml(side: int, pad: int) -> bytes:
+    b = cv2.imencode(".jp2", np.full((64, 64, 3), 128, np.uint8))[1].tobytes()
+    i = b.find(b"\xff\x51")
+    b = b[:i + 6] + struct.pack(">II", side, side) + b[i + 14:]
+    b = b[:i + 22] + struct.pack(">II", side, side) + b[i + 30:]
+    j = b.find(b"ihdr")
+    b = b[:j + 4] + struct.pack(">II", side, side) + b[j + 12:]
+    k = b.find(b"jp2h") - 4  # a top-level XML box before the header box
+    xml = b"<x>" + b" " * pad + b"</x>"
+    return b[:k] + struct.pack(">I", 8 + len(xml)) + b"xml " + xml + b[k:]
+
+
+def test_header_forms_that_opencv_reads_are_read_too():
+    """A BMP info header of 36-39 bytes, a PNM comment over 4 kB, a Radiance size line with
+    tabs or signs or after a header over 64 kB, a JPEG 2000 whose size comes after a 70 kB
+    box: OpenCV decodes each, and declared_size gave None (a 1,076-byte BMP was decoded as a
+    clean 17000x17000 frame at 1.7 GB)."""
+    forms = {"bmp36": _bmp36(64, 48), "hdr tabs": _hdr(64, 48, "\t"), "hdr signs": _hdr(64, 48, " ", "+"),
+             "hdr 72 kB": _hdr(64, 48, pad=12000), "pgm comment": b"P5\n#" + b"x" * 5000 + b"\n64 48\n255\n" + bytes(3072),
+             "jp2 xml": _jp2_with_xml(64, 70000)}
+    for name, raw in forms.items():
+        assert cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_COLOR).shape == (48 if name != "jp2 xml" else 64,
+                                                                                      64, 3), name
+        assert vio.declared_size(raw) == ((64, 48) if name != "jp2 xml" else (64, 64)), name
+    assert vio.declared_size(_bmp36(17000, 17000)) == (17000, 17000)
+    assert vio.declared_size(_jp2_with_xml(9000, 70000)) == (9000, 9000)
+
+
+def test_image_files_of_other_names_are_read_as_images(tmp_path):
+    """``vpaccel detect x.jp2`` opened the file with FFmpeg as a video, past read_image's
+    header check (a 244-byte 16000x16000 JPEG 2000 took 2.9 GB): every image suffix of
+    OpenCV is an image, and a file of unknown suffix whose bytes are an image format's is
+    one too; other files are still tried as videos."""
+    for name, raw in (("a.jp2", _jp2_with_xml(64, 0)), ("b.dat", _bmp36(8, 8)), ("c.hdr", _hdr(4, 4)),
+                      ("d.bin", b"RIFF\x00\x00\x00\x00AVI LIST")):
+        (tmp_path / name).write_bytes(raw)
+    kinds = {s.name: s.kind for s in vio.expand_sources([str(tmp_path / n) for n in ("a.jp2", "b.dat", "c.hdr", "d.bin")])}
+    assert kinds == {"a.jp2": "image", "b.dat": "image", "c.hdr": "image", "d.bin": "video"}
+    (tmp_path / "big.jp2").write_bytes(_jp2_with_xml(9000, 0))
+    frames = list(vio.iter_frames(vio.expand_sources([str(tmp_path / "big.jp2")])))
+    assert len(frames) == 1 and frames[0].image is None and "over vpaccel's limit" in frames[0].damaged

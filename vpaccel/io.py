@@ -57,7 +57,9 @@ __all__ = [
     "read_image",
 ]
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm", ".pnm")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".jpe", ".bmp", ".dib", ".tif", ".tiff", ".webp", ".pbm", ".pgm", ".ppm",
+                  ".pnm", ".pxm", ".pam", ".pfm", ".sr", ".ras", ".hdr", ".pic", ".jp2", ".j2k", ".jpf", ".jpx", ".gif",
+                  ".avif")
 VIDEO_SUFFIXES = (".avi", ".mp4", ".m4v", ".mov", ".mkv", ".webm", ".mpg", ".mpeg", ".ts", ".flv", ".wmv",
                   ".h264", ".264", ".mjpg", ".mjpeg", ".ogv", ".3gp")
 #: The AR.Drone 2.0's front-camera stream (PaVE-framed H.264 on TCP port 5555; FFmpeg reads it).
@@ -246,8 +248,32 @@ def _folder_files(folder: Path) -> list[Path]:
 
 
 def _file_source(path: Path, name: str, group: str | None = None) -> Source:
-    # A file of unknown suffix is tried as a video: that is what VideoCapture opens.
-    return Source("image" if _suffix_kind(path) == "image" else "video", str(path), name, group)
+    # A file of unknown suffix is an image when its first bytes are an image format's that
+    # read_image checks (a JPEG 2000 named x.dat would otherwise reach FFmpeg unchecked),
+    # else it is tried as a video: that is what VideoCapture opens.
+    kind = _suffix_kind(path)
+    if kind is None and _image_bytes(path):
+        kind = "image"
+    return Source("image" if kind == "image" else "video", str(path), name, group)
+
+
+def _image_bytes(path: Path) -> bool:
+    """Whether a regular file starts as one of the image formats that :func:`declared_size`
+    reads (:data:`_IMAGE_START`); False for what cannot be read."""
+    try:
+        if not _regular(path):
+            return False
+        with open(path, "rb") as f:
+            return _IMAGE_START.match(f.read(16)) is not None
+    except OSError:
+        return False
+
+
+#: The first bytes of PNG, JPEG, TIFF, WebP (not other RIFF: AVI), BMP, PNM/PAM/PFM, GIF, Sun
+#: raster, JPEG 2000 (JP2 or bare), Radiance HDR and AVIF files.
+_IMAGE_START = re.compile(rb"\x89PNG|\xff\xd8\xff|II\*\x00|MM\x00\*|RIFF....WEBP|BM....\x00\x00\x00\x00|P[1-7Ff]\s|"
+                          rb"GIF8[79]a|\x59\xa6\x6a\x95|\x00\x00\x00\x0cjP  |\xff\x4f\xff\x51|#\?(?:RADIANCE|RGBE)|"
+                          rb"....ftypavi[fs]", re.S)
 
 
 # ----------------------------------------------------------------------------- decoder complaints
@@ -597,13 +623,14 @@ def _webp_header(raw: bytes) -> tuple[int, int, int] | None:
 
 
 def _bmp_header(raw: bytes) -> tuple[int, int, int | None] | None:
-    """BITMAPINFOHEADER and later (40+ bytes; a negative height is a top-down image) or the
-    OS/2 core header (12). Uncompressed pixels end at their offset plus the rows (each
-    padded to 4 bytes); a compressed (RLE) file ends at the size it declares."""
+    """BITMAPINFOHEADER and its later and shorter forms (36+ bytes, as OpenCV reads them; a
+    negative height is a top-down image) or the OS/2 core header (12). Uncompressed pixels
+    end at their offset plus the rows (each padded to 4 bytes); a compressed (RLE) file
+    ends at the size it declares."""
     offset, header = _u(raw, 10, 4), _u(raw, 14, 4)
     if header == 12:
         w, h, bpp, compression = _u(raw, 18, 2), _u(raw, 20, 2), _u(raw, 24, 2), 0
-    elif header >= 40:
+    elif header >= 36:
         w, h = _u(raw, 18, 4), abs(int.from_bytes(raw[22:26], "little", signed=True))
         bpp, compression = _u(raw, 28, 2), _u(raw, 30, 4)
     else:
@@ -624,7 +651,7 @@ def _pnm_header(raw: bytes) -> tuple[int, int, int | None] | None:
         return None
     fields, at = [], 2
     for _ in range(2 if kind in b"14" else 3):
-        m = _PNM_FIELD.match(raw, at, at + 4096)
+        m = _PNM_FIELD.match(raw, at)  # (comments and spaces of any length, as OpenCV skips them)
         if m is None:
             return None
         fields.append(int(m.group(1)))
@@ -674,23 +701,47 @@ def _ras_header(raw: bytes) -> tuple[int, int, None]:
 
 
 def _j2k_header(raw: bytes) -> tuple[int, int, None] | None:
-    """JPEG 2000: the codestream's SIZ segment (the image area less its offset), in a JP2
-    file or bare; a JP2 without one in its first 64 kB: its ``ihdr`` box."""
-    at = raw.find(b"\xff\x4f\xff\x51", 0, 1 << 16)
-    if at >= 0:
-        return _u(raw, at + 8, 4, "big") - _u(raw, at + 16, 4, "big"), \
-            _u(raw, at + 12, 4, "big") - _u(raw, at + 20, 4, "big"), None
-    at = raw.find(b"ihdr", 0, 1 << 16)
-    return None if at < 0 else (_u(raw, at + 8, 4, "big"), _u(raw, at + 4, 4, "big"), None)
+    """JPEG 2000: the codestream's SIZ segment (the image area less its offset), bare or in
+    a JP2's ``jp2c`` box, found by walking the boxes (however long those before it are);
+    the larger of it and the ``ihdr`` box of ``jp2h``."""
+    if raw.startswith(b"\xff\x4f\xff\x51"):
+        return _siz(raw, 0)
+    sizes = []
+    for kind, start, end in _jp2_boxes(raw, 0, len(raw)):
+        if kind == b"jp2c" and raw.startswith(b"\xff\x4f\xff\x51", start):
+            sizes.append(_siz(raw, start))
+        elif kind == b"jp2h":
+            sizes += [(_u(raw, s + 4, 4, "big"), _u(raw, s, 4, "big"), None)
+                      for k, s, _ in _jp2_boxes(raw, start, end) if k == b"ihdr"]
+    return max(sizes, key=lambda wh: wh[0] * wh[1]) if sizes else None
+
+
+def _siz(raw: bytes, at: int) -> tuple[int, int, None]:
+    """The image area of the SIZ segment after the SOC marker at ``at``."""
+    return _u(raw, at + 8, 4, "big") - _u(raw, at + 16, 4, "big"), \
+        _u(raw, at + 12, 4, "big") - _u(raw, at + 20, 4, "big"), None
+
+
+def _jp2_boxes(raw: bytes, at: int, stop: int) -> Iterator[tuple[bytes, int, int]]:
+    """``(type, content start, end)`` of the JP2 boxes from ``at`` to ``stop``."""
+    while at + 8 <= stop:
+        size, kind, head = _u(raw, at, 4, "big"), raw[at + 4:at + 8], 8
+        if size == 1:  # a 64-bit size follows
+            size, head = _u(raw, at + 8, 8, "big"), 16
+        elif size == 0:  # to the end
+            size = stop - at
+        if size < head:
+            return
+        yield kind, at + head, min(at + size, stop)
+        at += size
 
 
 def _hdr_header(raw: bytes) -> tuple[int, int, None] | None:
-    """Radiance HDR: the resolution line after the header's blank line ("-Y 480 +X 640")."""
-    m = _HDR_SIZE.search(raw, 0, 1 << 16)
-    if m is None:
-        return None
-    a, b = int(m.group(2)), int(m.group(4))
-    return (b, a, None) if m.group(1) == b"Y" else (a, b, None)
+    """Radiance HDR: the line after the header's first blank line, read as OpenCV's reader
+    does (``sscanf(line, "-Y %d +X %d")``: any spaces or tabs, signed numbers)."""
+    blank = raw.find(b"\n\n")
+    m = None if blank < 0 else _HDR_SIZE.match(raw, blank + 2)
+    return None if m is None else (int(m.group(2)), int(m.group(1)), None)
 
 
 def _isobmff_header(raw: bytes) -> tuple[int, int, None] | None:
@@ -703,7 +754,7 @@ def _isobmff_header(raw: bytes) -> tuple[int, int, None] | None:
 
 
 _PFM_FIELDS = re.compile(rb"\s+(\d+)\s+(\d+)\s+[-+0-9.eE]+")
-_HDR_SIZE = re.compile(rb"\n\s*\n[-+]([YX]) +(\d+) +[-+]([YX]) +(\d+)")
+_HDR_SIZE = re.compile(rb"-Y\s*([-+]?\d+)\s*\+X\s*([-+]?\d+)")
 _JPEG2000 = (b"\x00\x00\x00\x0cjP  \r\n\x87\n", b"\xff\x4f\xff\x51")
 
 _HEADERS = ((b"\x89PNG\r\n\x1a\n", _png_header), (b"\xff\xd8", _jpeg_header), (b"II*\x00", _tiff_header),
