@@ -405,3 +405,16 @@ def test_image_files_of_other_names_are_read_as_images(tmp_path):
     (tmp_path / "big.jp2").write_bytes(_jp2_with_xml(9000, 0))
     frames = list(vio.iter_frames(vio.expand_sources([str(tmp_path / "big.jp2")])))
     assert len(frames) == 1 and frames[0].image is None and "over vpaccel's limit" in frames[0].damaged
+
+
+def test_a_complete_jpeg_with_stray_bytes_or_a_reserved_marker_is_not_called_cut(tmp_path):
+    """Both are damaged, but they have their end-of-image marker: the reason was "truncated
+    file" (the segment walk stopped early); now the decoder's (or "not decodable")."""
+    jpg = cv2.imencode(".jpg", np.random.default_rng(2).integers(0, 255, (64, 64, 3)).astype(np.uint8))[1].tobytes()
+    k = jpg.find(b"\xff\xdb")
+    for name, raw in (("stray.jpg", jpg[:k] + b"\x00\x00" + jpg[k:]), ("reserved.jpg", jpg[:k] + b"\xff\x02\x00\x04ab" + jpg[k:])):
+        (tmp_path / name).write_bytes(raw)
+        damaged = vio.read_image(tmp_path / name)[1]
+        assert damaged and "truncated" not in damaged, (name, damaged)
+    (tmp_path / "cut.jpg").write_bytes(jpg[:len(jpg) // 2])
+    assert "truncated file" in vio.read_image(tmp_path / "cut.jpg")[1]

@@ -477,9 +477,12 @@ def _jpeg_truncated(raw: bytes) -> bool:
     block, a tool's trailer) are not damage (the decoder's complaints still are)."""
     if len(raw) < 4 or raw[:2] != b"\xff\xd8":
         return False
-    scan = next((end for m, _, end in _jpeg_segments(raw) if m == 0xDA), None)
-    # in the scan's entropy-coded data an FF byte is stuffed (FF 00): FF D9 there is the EOI
-    return scan is None or raw.find(b"\xff\xd9", scan) < 0
+    last, scan = 2, None
+    for m, _, end in _jpeg_segments(raw):
+        last, scan = end, (end if m == 0xDA else scan)
+    # in the scan's entropy-coded data an FF byte is stuffed (FF 00): FF D9 there is the EOI;
+    # without a scan (the walk stopped at a marker libjpeg does not take): an EOI after that
+    return raw.find(b"\xff\xd9", last if scan is None else scan) < 0
 
 
 #: Largest image (pixels) that :func:`read_image` decodes: 2**28 (268 Mpx, 0.8 GB as BGR;
@@ -496,8 +499,8 @@ def _jpeg_segments(raw: bytes) -> Iterator[tuple[int, int, int]]:
     """``(marker, start, end)`` of each marker segment of a JPEG, from the one after SOI up
     to and including the first SOS (start of scan; its ``end`` is where the scan's data
     begins). Bytes between segments that are no marker are skipped to the next marker, as
-    libjpeg does (a frame header after them is still the frame's); stops at the end of
-    ``raw``."""
+    libjpeg does (a frame header after them is still the frame's); stops at a reserved
+    marker (which libjpeg refuses) or at the end of ``raw``."""
     i = 2
     while i + 4 <= len(raw):
         if raw[i] != 0xFF:  # bytes that are no marker: libjpeg skips them to the next FF (with a warning)
@@ -512,6 +515,8 @@ def _jpeg_segments(raw: bytes) -> Iterator[tuple[int, int, int]]:
         if m == 0x00:  # FF 00 is no marker either: libjpeg looks on
             i += 2
             continue
+        if 0x02 <= m <= 0xBF:  # a reserved marker: libjpeg stops there too ("Unsupported marker type")
+            return
         end = i + 2 if (m == 0x01 or 0xD0 <= m <= 0xD8) else i + 2 + int.from_bytes(raw[i + 2:i + 4], "big")
         if end > len(raw):
             return
