@@ -418,3 +418,51 @@ def test_a_complete_jpeg_with_stray_bytes_or_a_reserved_marker_is_not_called_cut
         assert damaged and "truncated" not in damaged, (name, damaged)
     (tmp_path / "cut.jpg").write_bytes(jpg[:len(jpg) // 2])
     assert "truncated file" in vio.read_image(tmp_path / "cut.jpg")[1]
+
+
+# ----------------------------------------------------------------------------- the fourth retest (H1, H2)
+
+
+@pytest.mark.parametrize("name", ["big.avi", "big.mp4", "big.mjpeg"])
+def test_an_image_under_a_video_name_meets_the_pixel_limit(tmp_path, name):
+    """A JPEG 2000 (or JPEG) named .avi or .mp4 went to FFmpeg, past read_image's header
+    check: a 244-byte file declaring 9000x9000 was decoded (1.3 GB) and passed as a clean
+    frame. A video file whose first bytes are an image's is checked the same way."""
+    if name.endswith(".mjpeg"):
+        jpg = cv2.imencode(".jpg", np.full((64, 64, 3), 128, np.uint8))[1].tobytes()
+        k = jpg.find(b"\xff\xc0")
+        raw = jpg[:k + 5] + struct.pack(">HH", 20000, 20000) + jpg[k + 9:]
+    else:
+        raw = _jp2_with_xml(9000, 0)
+    (tmp_path / name).write_bytes(raw)
+    src = vio.expand_sources([str(tmp_path / name)])
+    assert src[0].kind == "video"
+    frames = list(vio.iter_frames(src))
+    assert len(frames) == 1 and frames[0].image is None and "over vpaccel's limit" in frames[0].damaged
+
+
+def test_damage_in_a_stateful_intra_codec_lasts_to_the_end(tmp_path):
+    """FFV1 calls every frame intra but carries its coder's state between key frames: after
+    a slice CRC error every later frame decoded differently from the intact file, and all
+    but the next one passed as clean. Now every frame after the error is named."""
+    cam = Camera.ardrone2(160, 120)
+    frames = [render_frame(Corridor(seed=s), cam, Pose(x=1.0 + s, z=1.2), device="cpu", supersample=1).image
+              for s in range(8)]
+    clean = tmp_path / "clean.mkv"
+    w = cv2.VideoWriter(str(clean), cv2.VideoWriter_fourcc(*"FFV1"), 10, (160, 120))
+    if not w.isOpened():
+        pytest.skip("this OpenCV writes no FFV1")
+    for f in frames:
+        w.write(f)
+    w.release()
+    raw = bytearray(clean.read_bytes())
+    at = int(len(raw) * 0.2)
+    raw[at:at + 200] = bytes(200)
+    bad = tmp_path / "bad.mkv"
+    bad.write_bytes(bytes(raw))
+    intact = [f.image for f in vio.iter_frames([str(clean)])]
+    got = list(vio.iter_frames([str(bad)]))
+    first = next(i for i, f in enumerate(got) if f.damaged)
+    assert all(f.damaged for f in got[first:])
+    changed = [i for i, f in enumerate(got) if f.image is not None and not np.array_equal(f.image, intact[i])]
+    assert changed and all(got[i].damaged for i in changed)

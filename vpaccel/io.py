@@ -807,12 +807,9 @@ def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tup
     if not raw:
         return None, "empty file"
     header = _declared(raw)
-    share = JPEG2000_PIXEL_SHARE if raw.startswith(_JPEG2000) else 1
-    if header is not None and header[0] * header[1] > MAX_IMAGE_PIXELS // share:
-        limit = "" if share == 1 else f" / {share} for JPEG 2000, whose decoder takes ~15 bytes a pixel"
-        return None, (f"its header declares {header[0]}x{header[1]} pixels, over vpaccel's limit of "
-                      f"{MAX_IMAGE_PIXELS // share} (vpaccel.io.MAX_IMAGE_PIXELS{limit}): damaged or hostile file; "
-                      "not decoded")
+    over = _over_limit(raw, header)
+    if over:
+        return None, over
     own = tap is None
     tap = _StderrTap() if own else tap
     try:
@@ -829,6 +826,18 @@ def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tup
     if img is None:
         return None, "not decodable as an image" + (f" ({said})" if said else "")
     return img, f"decoder: {said}" if said else None
+
+
+def _over_limit(raw: bytes, header: tuple | None = None) -> str | None:
+    """Why ``raw``'s header (:func:`_declared`'s, given or read here) is not decoded: more
+    pixels than :data:`MAX_IMAGE_PIXELS` (a fifth of it for JPEG 2000); None when it is not."""
+    header = _declared(raw) if header is None else header
+    share = JPEG2000_PIXEL_SHARE if raw.startswith(_JPEG2000) else 1
+    if header is None or header[0] * header[1] <= MAX_IMAGE_PIXELS // share:
+        return None
+    limit = "" if share == 1 else f" / {share} for JPEG 2000, whose decoder takes ~15 bytes a pixel"
+    return (f"its header declares {header[0]}x{header[1]} pixels, over vpaccel's limit of {MAX_IMAGE_PIXELS // share} "
+            f"(vpaccel.io.MAX_IMAGE_PIXELS{limit}): damaged or hostile file; not decoded")
 
 
 def _cut(raw: bytes, header: tuple[int, int, int | None] | None) -> str | None:
@@ -909,8 +918,13 @@ def _open_capture(src: Source, tap: _StderrTap, timeout_s: float):
         try:
             if not _regular(src.target):
                 return None, _NOT_REGULAR + "; not opened"
+            with open(src.target, "rb") as f:
+                head = f.read(1 << 20)
         except OSError as exc:
             return None, f"cannot be opened: {exc.strerror or exc}"
+        over = _over_limit(head) if _IMAGE_START.match(head) else None  # an image (or MJPEG) under a video's name:
+        if over:                                                           # FFmpeg decodes it past read_image's check
+            return None, over
     try:
         cap, said = tap.call(cv2.VideoCapture, src.target, api, params, interruptible=src.live)
     except cv2.error as exc:
@@ -944,7 +958,8 @@ def _video_frames(src: Source, tap: _StderrTap, timeout_s: float, max_frames: in
         fps = cap.get(cv2.CAP_PROP_FPS)
         fps = float(fps) if 0 < fps < 1000 else None
         pending: Frame | None = None  # one frame of look-ahead: a short read damages the last one
-        i, said, damage = 0, "", _Damage(src.name)
+        code = int(cap.get(cv2.CAP_PROP_FOURCC)) & 0xFFFFFFFF
+        i, said, damage = 0, "", _Damage(src.name, code.to_bytes(4, "little").decode("latin-1"))
         while max_frames is None or i < max_frames:
             try:
                 ok, said = tap.call(cap.read, interruptible=src.live)
@@ -966,6 +981,8 @@ def _video_frames(src: Source, tap: _StderrTap, timeout_s: float, max_frames: in
 
 
 _PREDICTED = (80.0, 66.0)  # CAP_PROP_FRAME_TYPE of P and B frames: ord("P"), ord("B")
+#: FourCCs of codecs whose "intra" frames depend on earlier ones (FFV1; FFmpeg's HuffYUV).
+_STATEFUL_CODECS = frozenset({"FFV1", "FFVH", "HFYU"})
 
 
 class _Damage:
@@ -979,16 +996,20 @@ class _Damage:
     Measured on 20 MPEG-4 files (30 frames, three bytes changed each): 226 of the 278
     changed frames are named (18 when only the complaining frames were); the other 52
     decoded without any complaint before them.
+
+    Some codecs call every frame intra but carry their coder's state from frame to frame
+    between key frames, which OpenCV does not tell (FFV1, FFmpeg's HuffYUV with adaptive
+    tables): after an error there, every later frame of the stream is damaged.
     """
 
-    def __init__(self, name: str):
-        self.name, self.hurt = name, None
+    def __init__(self, name: str, fourcc: str = ""):
+        self.name, self.hurt, self.carried = name, None, fourcc.upper() in _STATEFUL_CODECS
 
     def of(self, i: int, said: str, frame_type: float) -> str | None:
         if said:
-            self.hurt = i
+            self.hurt = i if self.hurt is None or not self.carried else self.hurt
             return f"decoder: {said}"
-        if self.hurt is not None and (frame_type in _PREDICTED or i == self.hurt + 1):
+        if self.hurt is not None and (self.carried or frame_type in _PREDICTED or i == self.hurt + 1):
             return f"decoded from damaged frames (decoder error at {self.name}:{self.hurt})"
         self.hurt = None
         return None
