@@ -466,3 +466,54 @@ def test_damage_in_a_stateful_intra_codec_lasts_to_the_end(tmp_path):
     assert all(f.damaged for f in got[first:])
     changed = [i for i, f in enumerate(got) if f.image is not None and not np.array_equal(f.image, intact[i])]
     assert changed and all(got[i].damaged for i in changed)
+
+
+def test_a_radiance_size_is_read_as_opencvs_sscanf_stores_it():
+    """``-Y -4294950296 +X 17000``: vpaccel read a negative height (never over the limit),
+    OpenCV's ``sscanf("%d")`` wraps it to 17000 and decoded 289 Mpx of floats."""
+    hdr = _hdr(64, 48).replace(b"-Y 48 +X 64", b"-Y -4294967248 +X 64")
+    assert cv2.imdecode(np.frombuffer(hdr, np.uint8), cv2.IMREAD_COLOR).shape == (48, 64, 3)
+    assert vio.declared_size(hdr) == (64, 48)
+    big = b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y %d +X 17000\n" % (17000 - 2**32)
+    assert vio.declared_size(big) == (17000, 17000)
+    assert "over vpaccel's limit" in vio._over_limit(big)
+
+
+@pytest.mark.parametrize("key, value", [("p0", 1e200), ("p0", 0), ("reinit", 1e200), ("sigma_angle", 1e200),
+                                        ("tukey", 1e-300), ("huber", 1e300), ("iterations", 1e6),
+                                        ("iterations", 2.5), ("lost_after", -1), ("gates", "x")])
+def test_tracker_tuning_is_checked_when_the_tracker_is_made(key, value):
+    """Each tuning value had only ``>= 0``: OverflowError, ZeroDivisionError or numpy warnings
+    at the first step, ``iterations=1e6`` 20 s a frame (1e300: for ever)."""
+    from vpaccel.track import VPTracker
+
+    mode = "thesis" if key == "gates" else "default"
+    with pytest.raises((ValueError, TypeError), match=f"`{key}`"):
+        VPTracker((120, 160), mode=mode, **{key: value})
+    VPTracker((120, 160), iterations=3.0, tukey=0, lost_after=5)  # (the usual forms pass)
+
+
+def test_controller_and_tracker_inputs_are_named():
+    """A degenerate measurement line, a wrong `fusion` or `target`, an overflowing target, a
+    huge odometry noise and 1e300-scale identification data ended in a RuntimeWarning, an
+    OverflowError or an AttributeError; now each is a ValueError/TypeError naming it."""
+    from vpaccel.control import LateralFusion, PositionController, Target, identify
+    from vpaccel.track import VPTracker
+
+    step = dict(pose=None, velocity_body=(0.1, 0, 0, 0), altitude_m=1.0, dt=1 / 30)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match="`measurement` lines"):
+            VPTracker((120, 160)).update(np.array([[1e-300, 1e-300, 1], [1e-310, 0, 1]]))
+        with pytest.raises(ValueError, match="`odom_std`"):
+            LateralFusion(odom_std=1e200)
+        with pytest.raises(TypeError, match="`fusion`"):
+            PositionController(fusion="x")
+        with pytest.raises(TypeError, match="`target`"):
+            PositionController().update(**step, target="x")
+        with pytest.raises(ValueError, match="`target`"):
+            PositionController().update(**step, target=Target.cruise(1e300, speed=1e300))
+        rng = np.random.default_rng(0)
+        with pytest.raises(ValueError, match="`commands` and `velocities` must be within 1e6"):
+            identify(rng.random((50, 4)) * 1e300, rng.random((50, 4)) * 1e300, 0.1)
+        assert PositionController().update(**step, target=Target.cruise(2.0)) is not None

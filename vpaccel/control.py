@@ -28,7 +28,9 @@ Thesis, chapter 5 and Appendix B; Parrot AR.Drone 2.0 SDK (configuration default
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -328,6 +330,9 @@ def identify(commands: Any, velocities: Any, dt: Any) -> LinearModel:
         raise ValueError(f"`commands` and `velocities` must both be (N, 4); got {U.shape} and {V.shape}")
     if len(U) < 5 or not (np.isfinite(U).all() and np.isfinite(V).all()):
         raise ValueError(f"`commands` and `velocities` must hold >= 5 finite samples; got {len(U)}")
+    if np.abs(U).max() > 1e6 or np.abs(V).max() > 1e6:  # (their least-squares products must stay finite)
+        raise ValueError("`commands` and `velocities` must be within 1e6 (commands in [-1, 1], m/s and rad/s); "
+                         f"got up to {max(np.abs(U).max(), np.abs(V).max()):g}")
     a, _, idx = _accelerations(V, dt)
     # the mean of the right-hand side over [t-1, t+1]: commands held from sample i to i+1
     u_m = 0.5 * (U[idx - 1] + U[idx])
@@ -380,6 +385,17 @@ class Target:
         return cls(x=speed * t, y=y, z=z, vx=speed)
 
 
+def _check_target(target: Any) -> None:
+    """A :class:`Target` whose every field is finite and within 1e6 (metres, radians and
+    their rates): the control law's products of them stay finite."""
+    if not isinstance(target, Target):
+        raise TypeError(f"`target` must be a Target or None; got {describe(target)}")
+    bad = {k: v for k, v in dataclasses.asdict(target).items()
+           if not (isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v) and abs(v) <= 1e6)}
+    if bad:
+        raise ValueError(f"`target` must hold finite numbers within 1e6; got {bad}")
+
+
 class LateralFusion:
     """The lateral position from odometry and the vision estimate (eq. 5.15, and better).
 
@@ -397,17 +413,17 @@ class LateralFusion:
             raise ValueError(f"`mode` must be 'kalman' or 'thesis'; got {mode!r}")
         self.mode = mode
         self.weight = check_number(weight, "weight", lo=0.0, hi=1.0)
-        self.odom_std = check_number(odom_std, "odom_std", lo=0.0)
-        self.y = check_number(y0, "y0")
-        self.p = check_number(p0, "p0", lo=0.0)
+        self.odom_std = check_number(odom_std, "odom_std", lo=0.0, hi=1e6)  # m/s per sqrt(s): squared below
+        self.y = check_number(y0, "y0", lo=-1e6, hi=1e6)
+        self.p = check_number(p0, "p0", lo=0.0, hi=1e12)
 
     def update(self, *, vy: float, dt: float, y_vp: float | None = None, y_vp_std: float | None = None) -> float:
         """Advance by the odometry's lateral velocity ``vy`` (world frame, m/s) and fuse ``y_vp``."""
-        self.y += check_number(vy, "vy") * check_number(dt, "dt", lo=0.0)
+        self.y += check_number(vy, "vy", lo=-1e6, hi=1e6) * check_number(dt, "dt", lo=0.0, hi=1e6)
         self.p += self.odom_std ** 2 * dt
         if y_vp is None:
             return self.y
-        y_vp = check_number(y_vp, "y_vp")
+        y_vp = check_number(y_vp, "y_vp", lo=-1e6, hi=1e6)
         if self.mode == "thesis":
             self.y = self.weight * self.y + (1.0 - self.weight) * y_vp
             return self.y
@@ -444,6 +460,8 @@ class PositionController:
         self.kd = real_array(kd, "kd").reshape(-1)
         if self.kp.shape != (4,) or self.kd.shape != (4,) or (self.kp <= 0).any() or (self.kd < 0).any():
             raise ValueError("`kp` must be 4 gains > 0 and `kd` 4 gains >= 0 (x, y, z, yaw)")
+        if fusion is not None and not isinstance(fusion, LateralFusion):
+            raise TypeError(f"`fusion` must be a LateralFusion or None; got {describe(fusion)}")
         self.fusion = LateralFusion() if fusion is None else fusion
         self.x = 0.0  # along-corridor position from odometry
         self.t = 0.0
@@ -476,6 +494,8 @@ class PositionController:
             raise TypeError(f"`pose` must be a CorridorPose (with `heading`) or None; got {describe(pose)}")
         if altitude_m is not None:
             altitude_m = check_number(altitude_m, "altitude_m")
+        if target is not None:
+            _check_target(target)
         self.t += dt
         tgt = Target.cruise(self.t) if target is None else target
         heading = 0.0 if pose is None else check_number(pose.heading, "pose.heading")

@@ -746,7 +746,14 @@ def _hdr_header(raw: bytes) -> tuple[int, int, None] | None:
     does (``sscanf(line, "-Y %d +X %d")``: any spaces or tabs, signed numbers)."""
     blank = raw.find(b"\n\n")
     m = None if blank < 0 else _HDR_SIZE.match(raw, blank + 2)
-    return None if m is None else (int(m.group(2)), int(m.group(1)), None)
+    return None if m is None else (_c_int(m.group(2)), _c_int(m.group(1)), None)
+
+
+def _c_int(digits: bytes) -> int:
+    """A number as ``sscanf("%d")`` stores it in a C int on glibc: read as a 64-bit long
+    (saturated), then wrapped to 32 bits (-4294950296 is 17000)."""
+    v = min(max(int(digits), -2**63), 2**63 - 1)
+    return (v + 2**31) % 2**32 - 2**31
 
 
 def _isobmff_header(raw: bytes) -> tuple[int, int, None] | None:
@@ -833,7 +840,7 @@ def _over_limit(raw: bytes, header: tuple | None = None) -> str | None:
     pixels than :data:`MAX_IMAGE_PIXELS` (a fifth of it for JPEG 2000); None when it is not."""
     header = _declared(raw) if header is None else header
     share = JPEG2000_PIXEL_SHARE if raw.startswith(_JPEG2000) else 1
-    if header is None or header[0] * header[1] <= MAX_IMAGE_PIXELS // share:
+    if header is None or abs(header[0] * header[1]) <= MAX_IMAGE_PIXELS // share:  # (a negative side: no smaller)
         return None
     limit = "" if share == 1 else f" / {share} for JPEG 2000, whose decoder takes ~15 bytes a pixel"
     return (f"its header declares {header[0]}x{header[1]} pixels, over vpaccel's limit of {MAX_IMAGE_PIXELS // share} "

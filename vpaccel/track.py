@@ -61,7 +61,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import check_choice, check_number, describe, real_array
+from ._checks import check_choice, check_int, check_number, describe, real_array
 
 __all__ = ["VPTracker", "TrackUpdate", "TRACKER_MODES", "COORD_LIMIT", "RATE_LIMIT", "wrap_half_pi"]
 
@@ -136,9 +136,11 @@ class _Lines:
 
 def _unit_rows(lines: np.ndarray, name: str) -> np.ndarray:
     n = np.hypot(lines[:, 0], lines[:, 1])
-    if not np.all(n > 0):
-        raise ValueError(f"`{name}` lines must have (a, b) != (0, 0)")
-    return lines / n[:, None]
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        unit = lines / n[:, None]
+    if not (np.all(n > 0) and np.isfinite(unit).all()):  # ((1e-310, 0, 1) lies beyond every float)
+        raise ValueError(f"`{name}` lines must have (a, b) != (0, 0) and a finite distance from the origin")
+    return unit
 
 
 def _chords(lines: np.ndarray, shape: tuple) -> tuple:
@@ -327,6 +329,37 @@ _THESIS_TUNING = {"p0": 1000.0, "reset": 1250.0, "r": 0.01, "gates": (1.0, 0.2),
                   "min_angle": 0.2, "max_angle": 1.3, "min_length": 20.0}
 
 
+#: The range of each tuning value (the same for both modes where a key is in both): wide
+#: enough for any corridor, narrow enough that squares and quotients stay finite; the
+#: integer ones and the positive ones are named apart (``tukey`` 0 is off).
+_TUNING_RANGE = {"p0": (1e-12, 1e12), "reset": (0.0, 1e12), "r": (1e-12, 1e6), "q": (0.0, 1e6), "reinit": (0.0, 1e3),
+                 "sigma_angle": (0.0, 10.0), "sigma_px": (0.0, 1e6), "sigma_perp": (0.0, 1e6), "gate": (0.0, 1e6),
+                 "huber": (1e-6, 1e6), "tukey": (0.0, 1e6), "min_distance": (0.0, 1e6), "max_innovation": (0.0, 10.0),
+                 "min_angle": (0.0, 10.0), "max_angle": (0.0, 10.0), "min_length": (0.0, 1e6)}
+_TUNING_INTEGERS = {"lost_after": (0, 10**6), "iterations": (1, 100), "first": (0, 10**6)}
+
+
+def _check_tuning(key: str, value: Any) -> Any:
+    """A tuning value checked, naming its key: within :data:`_TUNING_RANGE` (``tukey``: 0 or
+    at least 1e-6), an integer where it counts (:data:`_TUNING_INTEGERS`), ``gates`` two
+    NIS gates >= 0."""
+    if key == "gates":
+        g = real_array(value, "gates", shape=((2,),), what="two NIS gates (first frames, later)")
+        if not ((g >= 0) & (g <= 1e6)).all():
+            raise ValueError(f"`gates` must be two values in [0, 1e6]; got {g.tolist()}")
+        return tuple(float(x) for x in g)
+    if key in _TUNING_INTEGERS:
+        lo, hi = _TUNING_INTEGERS[key]
+        if isinstance(value, float) and value.is_integer() and abs(value) <= 2**53:  # (3.0 as 3)
+            value = int(value)
+        return check_int(value, key, lo=lo, hi=hi)
+    lo, hi = _TUNING_RANGE[key]
+    v = check_number(value, key, lo=lo if key != "tukey" else 0.0, hi=hi)
+    if key == "tukey" and 0.0 < v < 1e-6:
+        raise ValueError(f"`tukey` must be 0 (off) or in [1e-06, {hi:g}]; got {v}")
+    return v
+
+
 class VPTracker:
     """EKF of a corridor's vanishing point (see the module notes for the two modes).
 
@@ -383,7 +416,7 @@ class VPTracker:
         for k, v in tuning.items():
             if k not in base:
                 raise TypeError(f"unknown tuning option `{k}` for mode {self.mode!r}; valid: {', '.join(sorted(base))}")
-            base[k] = v if k == "gates" else check_number(v, k, lo=0.0)
+            base[k] = _check_tuning(k, v)
         self.tuning = base
         h, w = self.shape
         if x0 is None:
