@@ -5,6 +5,7 @@ failed before the fix."""
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import struct
 import subprocess
@@ -517,3 +518,54 @@ def test_controller_and_tracker_inputs_are_named():
         with pytest.raises(ValueError, match="`commands` and `velocities` must be within 1e6"):
             identify(rng.random((50, 4)) * 1e300, rng.random((50, 4)) * 1e300, 0.1)
         assert PositionController().update(**step, target=Target.cruise(2.0)) is not None
+
+
+# ----------------------------------------------------------------------------- the fifth retest (I1-I5)
+
+
+def test_numbers_beyond_every_float_and_below_every_scale_are_named():
+    """``10**400`` gave OverflowError from ``float()`` in every number check; 5e-324 passed
+    "> 0" and divided by zero (``work_scale``, ``hfov_deg``); complex features warned."""
+    from vpaccel import confidence
+    from vpaccel._checks import check_number, real_array
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match="`x` must be a finite number; got an integer too large"):
+            check_number(10**400, "x")
+        with pytest.raises(ValueError, match="integer too large for a float"):
+            real_array([1, 10**400], "v")
+        with pytest.raises(ValueError, match="`width`|`fx`|`cx`"):
+            Camera(64, 48, 10**400, 50.0, 32.0, 24.0)
+        with pytest.raises(ValueError, match="`hfov_deg`"):
+            Camera.from_hfov(64, 48, 5e-324)
+        lines = np.array([[1.0, 0.0, -10.0], [0.0, 1.0, -10.0], [1.0, 1.0, -20.0]])
+        for f in (lambda: confidence.vp_quality((10.0, 10.0), lines, work_scale=5e-324),
+                  lambda: confidence.line_features((10.0, 10.0), lines, 5e-324)):
+            with pytest.raises(ValueError, match="`work_scale`"):
+                f()
+        with pytest.raises((TypeError, ValueError), match="`lines`"):
+            confidence.line_features((10.0, 10.0), "lines", 1.0)
+        with pytest.raises(TypeError, match="`x`"):
+            confidence.quality_of(np.ones(8) * (1 + 1j), None, 3)
+        assert confidence.line_features((10.0, 10.0), lines, 1.0) == [math.log1p(3)]
+
+
+def test_a_tracker_without_line_noise_and_huge_control_inputs_are_refused():
+    """All three line-noise terms 0: the first update divided by zero (a VP of NaN without
+    -W error); huge gains, altitudes, velocities and intervals overflowed in the control law."""
+    from vpaccel.control import LinearModel, PositionController, identify
+    from vpaccel.track import VPTracker
+
+    with pytest.raises(ValueError, match="`sigma_angle`, `sigma_px`, `sigma_perp`"):
+        VPTracker((120, 160), sigma_angle=0, sigma_px=0, sigma_perp=0)
+    with pytest.raises(ValueError, match="`ka`"):
+        LinearModel(ka=(1e300, 1, 1, 1))
+    step = dict(pose=None, velocity_body=(0.1, 0, 0, 0), altitude_m=1.0, dt=1 / 30)
+    for change, name in ((dict(altitude_m=1e300), "altitude_m"), (dict(velocity_body=(1e300, 0, 0, 0)), "velocity_body"),
+                         (dict(dt=1e300), "dt")):
+        with pytest.raises(ValueError, match=f"`{name}`"):
+            PositionController().update(**{**step, **change})
+    rng = np.random.default_rng(0)
+    with pytest.raises(ValueError, match="`dt`"):
+        identify(rng.random((20, 4)), rng.random((20, 4)), 1e300)

@@ -167,7 +167,10 @@ def check_number(value: Any, name: str, *, lo: float | None = None, hi: float | 
     """A real number (not bool), finite; > 0 when ``positive``; within [lo, hi] when given."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"`{name}` must be a real number; got {describe(value)}")
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # (an int beyond every float: 10**400)
+        raise ValueError(f"`{name}` must be a finite number; got an integer too large for a float") from None
     if finite and not np.isfinite(v):
         raise ValueError(f"`{name}` must be finite; got {v}")
     if positive and not v > 0:
@@ -269,6 +272,8 @@ def real_array(value: Any, name: str, *, shape: Sequence = (), finite: bool = Tr
     if a.dtype.kind == "O":
         try:
             a = a.astype(np.float64)
+        except OverflowError:  # (an int beyond every float)
+            raise ValueError(f"{want}; got an integer too large for a float") from None
         except (ValueError, TypeError):
             raise TypeError(f"{want}; got {describe(value)}") from None
     if a.dtype.kind not in "iuf":

@@ -74,12 +74,9 @@ CORRIDOR_DIRECTION.setflags(write=False)
 
 
 def _real(value: Any, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"`{name}` must be a real number; got {type(value).__name__} {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"`{name}` must be finite; got {v}")
-    return v
+    from ._checks import check_number  # (the one number check; an int beyond every float is named too)
+
+    return check_number(value, name)
 
 
 def _real_array(x: Any, name: str, want: str) -> np.ndarray:
@@ -379,8 +376,8 @@ class Camera:
             if v < 1:
                 raise ValueError(f"`{name}` must be >= 1; got {v}")
         h = _real(hfov_deg, "hfov_deg")
-        if not 0.0 < h < 180.0:
-            raise ValueError(f"`hfov_deg` must be in (0, 180); got {h}")
+        if not 1e-3 <= h < 180.0:  # (a smaller field of view's focal length exceeds FOCAL_RANGE_PX)
+            raise ValueError(f"`hfov_deg` must be in [0.001, 180); got {h}")
         f = (width / 2.0) / math.tan(math.radians(h) / 2.0)
         return cls(int(width), int(height), f, f, (width - 1) / 2.0, (height - 1) / 2.0, k1, k2)
 

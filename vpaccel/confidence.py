@@ -129,7 +129,7 @@ def _check_args(vp, lines, votes, work_scale) -> tuple:
         votes = real_array(votes, "votes", what=f"({len(L)},) line weights").reshape(-1)
         if votes.shape != (len(L),) or (votes < 0).any():
             raise ValueError(f"`votes` must be ({len(L)},) weights >= 0, one per line; got {describe(votes)}")
-    ws = check_number(work_scale, "work_scale", positive=True, hi=1e6)
+    ws = check_number(work_scale, "work_scale", lo=1e-6, hi=1e6)
     return (float(v[0]), float(v[1])), L, votes, ws
 
 
@@ -172,6 +172,13 @@ def line_features(vp: tuple, lines: np.ndarray, work_scale: float) -> list:
     """The features after the first :data:`DEVICE_FEATURES` (computed on the host on both
     paths, from the frame's ``lines`` (n, 3) as found, in input pixels): ``log1p`` of the
     :func:`directions` of the lines within 2 working pixels of ``vp``."""
+    vp, lines, _, work_scale = _check_args(vp, lines, None, work_scale)
+    return _line_features(vp, lines, work_scale)
+
+
+def _line_features(vp: tuple, lines: np.ndarray, work_scale: float) -> list:
+    """:func:`line_features` of checked arguments (the detector's own: the checks would cost
+    as much as the rest)."""
     return [math.log1p(_count_directions(lines, vp, work_scale))]
 
 
@@ -203,7 +210,7 @@ def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = F
             sigma_w = math.sqrt(s2 / lo)  # worst axis of s2 (N^T N)^-1
             cov = (s2 / (a * d - b * b) / work_scale ** 2) * np.array([[d, -b], [-b, a]])
     x = np.array([1.0, math.log(min(max(sigma_w, 1e-3), 1e3)), math.log1p(n), share, cond, float(thesis), near,
-                  *line_features(vp, lines, work_scale)])
+                  *_line_features(vp, lines, work_scale)])
     return x, sup, cov
 
 
@@ -248,7 +255,7 @@ def _completed(x, cov, n_support: int, vp: tuple, lines: np.ndarray, work_scale:
                model: dict | None = None) -> VPQuality:
     """:func:`device_quality` of checked arguments (the detector's own VP and lines: the
     checks would cost as much as the rest)."""
-    return quality_of(list(x) + line_features(vp, lines, work_scale), cov, n_support, model=model)
+    return quality_of(list(x) + _line_features(vp, lines, work_scale), cov, n_support, model=model)
 
 
 def quality_of(x: np.ndarray, cov: np.ndarray | None, n_support: int, *, model: dict | None = None) -> VPQuality:
@@ -259,7 +266,7 @@ def quality_of(x: np.ndarray, cov: np.ndarray | None, n_support: int, *, model: 
     frame alone and for each frame of a batch)."""
     m = MODEL if model is None else model
     w = _WEIGHTS if model is None else tuple(float(v) for v in m["weights"])
-    x = x if type(x) is list else np.asarray(x, np.float64).tolist()
+    x = x if type(x) is list else real_array(x, "x", finite=False).ravel().tolist()
     if len(x) != len(w):
         raise ValueError(f"`x` must hold the model's {len(w)} features; got {len(x)}")
     z = 0.0
@@ -269,7 +276,7 @@ def quality_of(x: np.ndarray, cov: np.ndarray | None, n_support: int, *, model: 
     if cov is None:
         return VPQuality(p, None, None, int(n_support))
     f2 = float(m["sigma_factor"]) ** 2
-    (a, b), (_, d) = np.asarray(cov, np.float64).tolist()
+    (a, b), (_, d) = (cov if type(cov) is tuple else real_array(cov, "cov", shape=((2, 2),)).tolist())
     a, b, d = a * f2, b * f2, d * f2
     sigma = math.sqrt(max(_eig2(a, b, d)[1], 0.0))
     return VPQuality(p, sigma, np.array([[a, b], [b, d]]), int(n_support))

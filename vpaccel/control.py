@@ -237,8 +237,10 @@ class LinearModel:
         for name in ("ka", "kb"):
             v = real_array(getattr(self, name), name, shape=((4,),), what="4 finite values (x, y, z, yaw)")
             object.__setattr__(self, name, tuple(float(x) for x in v))
-        if any(k == 0 for k in self.ka):
-            raise ValueError(f"`ka` must be non-zero on every axis (the controller inverts it); got {self.ka}")
+        if not all(1e-6 <= abs(k) <= 1e6 for k in self.ka):
+            raise ValueError(f"`ka` must be in 1e-6..1e6 in size on every axis (the controller inverts it); got {self.ka}")
+        if not all(abs(k) <= 1e6 for k in self.kb):
+            raise ValueError(f"`kb` must be within 1e6 on every axis; got {self.kb}")
 
     @classmethod
     def thesis(cls) -> "LinearModel":
@@ -290,10 +292,10 @@ def _axes4(x: Any, name: str) -> np.ndarray:
 def _accelerations(vel: np.ndarray, dt: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Central-difference accelerations at the interior samples, with the velocities there."""
     if np.ndim(dt) == 0:
-        t = np.arange(len(vel)) * check_number(dt, "dt", positive=True)
+        t = np.arange(len(vel)) * check_number(dt, "dt", lo=1e-9, hi=1e6)
     else:
         t = real_array(dt, "dt").reshape(-1)
-        if t.shape != (len(vel),) or not np.all(np.diff(t) > 0):
+        if t.shape != (len(vel),) or not np.all(np.diff(t) >= 1e-9) or np.abs(t).max() > 1e12:
             raise ValueError(f"`dt` must be a positive interval or ({len(vel)},) increasing times; got {np.shape(dt)}")
     a = (vel[2:] - vel[:-2]) / (t[2:] - t[:-2])[:, None]
     return a, vel[1:-1], np.arange(1, len(vel) - 1)
@@ -488,12 +490,14 @@ class PositionController:
         -------
         Command
         """
-        dt = check_number(dt, "dt", positive=True)
+        dt = check_number(dt, "dt", lo=1e-9, hi=1e6)
         v = real_array(velocity_body, "velocity_body", shape=((4,),), what="4 finite values (vx, vy, vz, yaw rate)")
+        if np.abs(v).max() > 1e6:
+            raise ValueError(f"`velocity_body` must be within 1e6 (m/s, rad/s); got {v.tolist()}")
         if pose is not None and not hasattr(pose, "heading"):
             raise TypeError(f"`pose` must be a CorridorPose (with `heading`) or None; got {describe(pose)}")
         if altitude_m is not None:
-            altitude_m = check_number(altitude_m, "altitude_m")
+            altitude_m = check_number(altitude_m, "altitude_m", lo=-1e6, hi=1e6)
         if target is not None:
             _check_target(target)
         self.t += dt

@@ -417,6 +417,9 @@ class VPTracker:
             if k not in base:
                 raise TypeError(f"unknown tuning option `{k}` for mode {self.mode!r}; valid: {', '.join(sorted(base))}")
             base[k] = _check_tuning(k, v)
+        if self.mode == "default" and max(base["sigma_angle"], base["sigma_px"], base["sigma_perp"]) < 1e-9:
+            raise ValueError("one of `sigma_angle`, `sigma_px`, `sigma_perp` must be >= 1e-9 (the lines' noise); "
+                             f"got {base['sigma_angle']}, {base['sigma_px']}, {base['sigma_perp']}")
         self.tuning = base
         h, w = self.shape
         if x0 is None:
