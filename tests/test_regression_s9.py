@@ -569,3 +569,41 @@ def test_a_tracker_without_line_noise_and_huge_control_inputs_are_refused():
     rng = np.random.default_rng(0)
     with pytest.raises(ValueError, match="`dt`"):
         identify(rng.random((20, 4)), rng.random((20, 4)), 1e300)
+
+
+def test_geometry_of_points_beyond_every_scale_is_named_not_overflowed():
+    """I5: a VP or segments at 1e308 px overflowed inside ``rotation_from_vp``,
+    ``angular_error_deg`` and ``classify_boundaries`` (RuntimeWarning, then NaN or a wrong
+    class); a rotation of huge entries passed ``R R^T = I`` as inf; a pose of height 1e308
+    reached the control law."""
+    import types
+
+    from vpaccel.control import PositionController
+    from vpaccel.datasets import angular_error_deg
+    from vpaccel.geometry import classify_boundaries, rotation_from_vp
+
+    K = Camera.from_hfov(160, 120, 60.0).K
+    seg = np.array([[0.0, 0.0, 50.0, 50.0], [10.0, 100.0, 60.0, 60.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match="`vp` must be within 1e\\+12 px"):
+            rotation_from_vp((1e308, 1e308), K)
+        with pytest.raises(ValueError, match="`segments` must be within"):
+            classify_boundaries(seg * 1e306, np.ones(2), (80.0, 60.0), K, np.eye(3))
+        with pytest.raises(ValueError, match="`R` must be a rotation"):
+            classify_boundaries(seg, np.ones(2), (80.0, 60.0), K, np.full((3, 3), 1e200))
+        # a homogeneous VP's scale is free: huge and tiny scales give the same angle, no overflow
+        d = (0.1, -0.05, 1.0)
+        a = angular_error_deg((1e307, 2e306, 1e307), d, K)
+        assert math.isfinite(a) and a == pytest.approx(angular_error_deg((1.0, 0.2, 1.0), d, K), abs=1e-9)
+        assert angular_error_deg((80.0, 60.0), (1e308, 0.0, 1e308), K) == pytest.approx(
+            angular_error_deg((80.0, 60.0), (1.0, 0.0, 1.0), K), abs=1e-9)
+        pose = types.SimpleNamespace(height=1e308, offset=0.0, offset_std=0.1, heading=0.0)
+        with pytest.raises(ValueError, match="`pose.height`"):
+            PositionController().update(pose=pose, velocity_body=(0.1, 0, 0, 0), altitude_m=None, dt=1 / 30)
+        yaw, pitch, R = rotation_from_vp((K[0, 2], K[1, 2]), K)
+        assert abs(yaw) < 1e-12 and abs(pitch) < 1e-12 and np.allclose(R @ R.T, np.eye(3))
+        ctl = PositionController()
+        with pytest.raises(ValueError, match="`pose.height`"):
+            ctl.update(pose=pose, velocity_body=(0.1, 0, 0, 0), altitude_m=None, dt=1 / 30)
+        assert ctl.t == 0.0 and ctl.x == 0.0  # a refused call changes nothing

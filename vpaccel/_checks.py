@@ -286,11 +286,18 @@ def real_array(value: Any, name: str, *, shape: Sequence = (), finite: bool = Tr
     return a
 
 
+#: The largest coordinate of an image point that the checks take (pixels): their squares
+#: and products stay finite.
+MAX_POINT_PX = 1e12
+
+
 def check_point(value: Any, name: str, *, optional: bool = False) -> tuple | None:
     """A finite image point ``(x, y)`` as a tuple of floats (None passes when ``optional``)."""
     if value is None and optional:
         return None
     p = real_array(value, name, shape=((2,),), what="a finite point (x, y)")
+    if np.abs(p).max() > MAX_POINT_PX:  # (a VP beyond vpaccel.vp.MAX_COORD is at infinity anyway)
+        raise ValueError(f"`{name}` must be within {MAX_POINT_PX:g} px; got {p.tolist()}")
     return float(p[0]), float(p[1])
 
 

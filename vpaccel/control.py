@@ -496,8 +496,9 @@ class PositionController:
             raise ValueError(f"`velocity_body` must be within 1e6 (m/s, rad/s); got {v.tolist()}")
         if pose is not None and not hasattr(pose, "heading"):
             raise TypeError(f"`pose` must be a CorridorPose (with `heading`) or None; got {describe(pose)}")
-        if altitude_m is not None:
-            altitude_m = check_number(altitude_m, "altitude_m", lo=-1e6, hi=1e6)
+        z = altitude_m if altitude_m is not None else (getattr(pose, "height", None) if pose is not None else None)
+        if z is not None:  # (checked before any state changes)
+            z = check_number(z, "altitude_m" if altitude_m is not None else "pose.height", lo=-1e6, hi=1e6)
         if target is not None:
             _check_target(target)
         self.t += dt
@@ -509,8 +510,7 @@ class PositionController:
         y_vp = None if pose is None else getattr(pose, "offset", None)
         y_std = None if pose is None else getattr(pose, "offset_std", None)
         y = self.fusion.update(vy=vw[1], dt=dt, y_vp=y_vp, y_vp_std=y_std)
-        z = altitude_m if altitude_m is not None else (getattr(pose, "height", None) if pose is not None else None)
-        z = tgt.z if z is None else float(z)
+        z = tgt.z if z is None else z
         e = np.array([tgt.x - self.x, tgt.y - y, tgt.z - z, _wrap(tgt.yaw - heading)])
         de = np.array([tgt.vx - vw[0], tgt.vy - vw[1], tgt.vz - v[2], tgt.yaw_rate - v[3]])
         a_w = np.array([tgt.ax, tgt.ay, tgt.az, tgt.yaw_acc]) + self.kp * e + self.kd * de

@@ -183,9 +183,10 @@ def angular_error_deg(vp: Any, direction: Any, K: Any) -> float:
     if p.size == 3 and not np.any(p):
         raise ValueError("`vp` must not be (0, 0, 0)")
     p = np.append(p, 1.0) if p.size == 2 else p
-    d = np.linalg.solve(camera_matrix(K, "K", required=True), p)
+    d = np.linalg.solve(camera_matrix(K, "K", required=True), p / np.abs(p).max())  # (the scale is free: no overflow)
     g = real_array(direction, "direction", shape=((3,),))
     if not np.any(g):
         raise ValueError("`direction` must not be (0, 0, 0)")
+    g = g / np.abs(g).max()
     c = abs(float(d @ g)) / (float(np.linalg.norm(d)) * float(np.linalg.norm(g)))
     return math.degrees(math.acos(min(1.0, c)))

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import check_number, check_point, describe, real_array
+from ._checks import MAX_POINT_PX, check_number, check_point, describe, real_array
 from .camera import CAM_FROM_BODY, Camera, Pose, camera_matrix
 from .vp import MAX_COORD
 
@@ -328,12 +328,14 @@ def classify_boundaries(segments: np.ndarray, lengths: np.ndarray, vp: tuple, K:
 def _boundary_args(segments, lengths, vp, K, R) -> tuple:
     """:func:`classify_boundaries`' arrays, checked: finite, of matching lengths."""
     seg = real_array(segments, "segments", shape=((None, 4),))
+    if seg.size and np.abs(seg).max() > MAX_POINT_PX:
+        raise ValueError(f"`segments` must be within {MAX_POINT_PX:g} px")
     L = real_array(lengths, "lengths", shape=((len(seg),),), what=f"({len(seg)},) lengths, one per segment")
     if (L < 0).any():
         raise ValueError("`lengths` must be >= 0")
     K = camera_matrix(K, "K", required=True)
     R = real_array(R, "R", shape=((3, 3),))
-    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6):
+    if np.abs(R).max() > 1.0 + 1e-6 or not np.allclose(R @ R.T, np.eye(3), atol=1e-6):  # (entries of a rotation: <= 1)
         raise ValueError("`R` must be a rotation matrix (R R^T = I)")
     return seg, L, np.array(check_point(vp, "vp")), K, R
 
