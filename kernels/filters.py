@@ -203,6 +203,173 @@ def blur_q8(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), bor
     blurred_b[f][y, x] = wp.uint8(_blurred(src_b[f], q8, border, y, x))
 
 
+# The same two passes in one launch for Gaussians of up to 5 taps (the default preset's):
+# each thread walks a strip of STRIP rows of one column, keeps the Q8 row sums of the five
+# source rows under its window for columns x-1, x, x+1 (seven loads a row, each row summed
+# once as the strip slides down) and the blurred rows above, at and below the pixel, so the
+# Sobel pair needs no second pass over the blurred image. Every sum is the same integer sum
+# as blur_q8's and sobel3's (zero weights pad a 3-tap kernel to 5), so the images are equal
+# bit for bit (tests/test_fused.py). The strips' edge columns (x < 3, x > W - 4), where the
+# border rule applies across columns, take sobel3's way with blur_q8's Gaussian.
+STRIP = wp.constant(16)
+vec5i = wp.types.vector(length=5, dtype=wp.int32)
+
+
+@wp.func
+def _row_sums3(src: wp.array2d(dtype=wp.uint8), q: vec5i, s: int, x: int) -> wp.vec3i:
+    # row s's 5-tap sums at columns x - 1, x, x + 1 (3 <= x < width - 3: no border rule)
+    p0 = int(src[s, x - 3])
+    p1 = int(src[s, x - 2])
+    p2 = int(src[s, x - 1])
+    p3 = int(src[s, x])
+    p4 = int(src[s, x + 1])
+    p5 = int(src[s, x + 2])
+    p6 = int(src[s, x + 3])
+    return wp.vec3i(q[0] * p0 + q[1] * p1 + q[2] * p2 + q[3] * p3 + q[4] * p4,
+                    q[0] * p1 + q[1] * p2 + q[2] * p3 + q[3] * p4 + q[4] * p5,
+                    q[0] * p2 + q[1] * p3 + q[2] * p4 + q[3] * p5 + q[4] * p6)
+
+
+@wp.func
+def _round_q16(a: wp.vec3i) -> wp.vec3f:
+    return wp.vec3f(float(wp.min((a[0] + 32768) >> 16, 255)), float(wp.min((a[1] + 32768) >> 16, 255)),
+                    float(wp.min((a[2] + 32768) >> 16, 255)))
+
+
+@wp.func
+def _sobel_rows(top: wp.vec3f, mid: wp.vec3f, bot: wp.vec3f, deriv: wp.array(dtype=wp.float32),
+                smooth: wp.array(dtype=wp.float32)) -> wp.vec2f:
+    # sobel3's sums of the 3x3 blurred neighbourhood (rows top, mid, bot; columns x-1, x, x+1)
+    ax = float(0.0)
+    ay = float(0.0)
+    for i in range(3):
+        b = top
+        if i == 1:
+            b = mid
+        if i == 2:
+            b = bot
+        rx = float(0.0)
+        ry = float(0.0)
+        for j in range(3):
+            rx += deriv[j] * b[j]
+            ry += smooth[j] * b[j]
+        ax += smooth[i] * rx
+        ay += deriv[i] * ry
+    return wp.vec2f(ax, ay)
+
+
+@wp.func
+def _strip_edge_column(src: wp.array2d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int,
+                       deriv: wp.array(dtype=wp.float32), smooth: wp.array(dtype=wp.float32), y0: int, y1: int,
+                       x: int, blurred: wp.array2d(dtype=wp.uint8), gx: wp.array2d(dtype=wp.float32),
+                       gy: wp.array2d(dtype=wp.float32)):
+    # blur_q8 then sobel3 at (y, x) for y in [y0, y1), each blurred neighbour computed
+    h = src.shape[0]
+    w = src.shape[1]
+    for y in range(y0, y1):
+        rows = wp.mat33f()
+        for i in range(3):
+            yy = border_index(y - 1 + i, h, border)
+            for j in range(3):
+                xx = border_index(x - 1 + j, w, border)
+                if yy >= 0 and xx >= 0:
+                    rows[i, j] = _blurred(src, q8, border, yy, xx)
+        g = _sobel_rows(rows[0], rows[1], rows[2], deriv, smooth)
+        blurred[y, x] = wp.uint8(_blurred(src, q8, border, y, x))
+        gx[y, x] = g[0]
+        gy[y, x] = g[1]
+
+
+@wp.func
+def _strip_neighbour(k: int, y: int, below: wp.vec3f, at: wp.vec3f, above: wp.vec3f) -> wp.vec3f:
+    # the blurred row that the Sobel border rule puts at row k (k = border_index(y +- 1)): 0 for -1
+    if k == y - 1:
+        return below
+    if k == y:
+        return at
+    if k == y + 1:
+        return above
+    return wp.vec3f()
+
+
+@wp.func
+def _strip_store(y: int, h: int, border: int, below: wp.vec3f, at: wp.vec3f, above: wp.vec3f,
+                 deriv: wp.array(dtype=wp.float32), smooth: wp.array(dtype=wp.float32), x: int,
+                 blurred: wp.array2d(dtype=wp.uint8), gx: wp.array2d(dtype=wp.float32),
+                 gy: wp.array2d(dtype=wp.float32)):
+    # row y's outputs from its blurred rows y - 1, y, y + 1 (the Sobel border rule picks among them)
+    top = _strip_neighbour(border_index(y - 1, h, border), y, below, at, above)
+    bot = _strip_neighbour(border_index(y + 1, h, border), y, below, at, above)
+    g = _sobel_rows(top, at, bot, deriv, smooth)
+    blurred[y, x] = wp.uint8(at[1])
+    gx[y, x] = g[0]
+    gy[y, x] = g[1]
+
+
+@wp.kernel
+def blur_sobel_strip(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int,
+                     deriv: wp.array(dtype=wp.float32), smooth: wp.array(dtype=wp.float32),
+                     blurred_b: wp.array3d(dtype=wp.uint8), gx_b: wp.array3d(dtype=wp.float32),
+                     gy_b: wp.array3d(dtype=wp.float32)):
+    """``blur_q8`` then ``sobel3`` for a Gaussian of 3 or 5 taps, in one launch of dim
+    (B, ceil(H / STRIP), W): thread (f, s, x) makes rows [s * STRIP, (s + 1) * STRIP) of
+    column x of image f."""
+    f, sy, x = wp.tid()
+    src = src_b[f]
+    blurred = blurred_b[f]
+    gx = gx_b[f]
+    gy = gy_b[f]
+    h = src.shape[0]
+    w = src.shape[1]
+    y0 = sy * STRIP
+    y1 = wp.min(y0 + STRIP, h)
+    if x < 3 or x + 3 >= w:
+        _strip_edge_column(src, q8, border, deriv, smooth, y0, y1, x, blurred, gx, gy)
+        return
+    q = vec5i()
+    pad = (5 - q8.shape[0]) // 2
+    for i in range(q8.shape[0]):
+        q[i + pad] = q8[i]
+    r0 = wp.vec3i()  # row sums of rows r - 2 .. r + 2 of the last interior blurred row r
+    r1 = wp.vec3i()
+    r2 = wp.vec3i()
+    r3 = wp.vec3i()
+    r4 = wp.vec3i()
+    last = int(-9)  # the row that r0..r4 are for (-9: none)
+    below = wp.vec3f()  # blurred rows y - 1, y, y + 1 at columns x - 1, x, x + 1
+    at = wp.vec3f()
+    above = wp.vec3f()
+    for r in range(wp.max(y0 - 1, 0), wp.min(y1 + 1, h)):  # every blurred row the strip's Sobel reads
+        acc = wp.vec3i()
+        if r >= 2 and r + 2 < h:  # inside: slide the row sums down by one row, or fill them
+            if last == r - 1:
+                r0 = r1
+                r1 = r2
+                r2 = r3
+                r3 = r4
+                r4 = _row_sums3(src, q, r + 2, x)
+            else:
+                r0 = _row_sums3(src, q, r - 2, x)
+                r1 = _row_sums3(src, q, r - 1, x)
+                r2 = _row_sums3(src, q, r, x)
+                r3 = _row_sums3(src, q, r + 1, x)
+                r4 = _row_sums3(src, q, r + 2, x)
+            last = r
+            acc = q[0] * r0 + q[1] * r1 + q[2] * r2 + q[3] * r3 + q[4] * r4
+        else:  # the top and bottom rows: the border rule across rows
+            for i in range(5):
+                yy = border_index(r - 2 + i, h, border)
+                if yy >= 0:
+                    acc += q[i] * _row_sums3(src, q, yy, x)
+        below = at
+        at = above
+        above = _round_q16(acc)
+        if r - 1 >= y0:  # row r - 1 has its rows below and above: r - 2, r
+            _strip_store(r - 1, h, border, below, at, above, deriv, smooth, x, blurred, gx, gy)
+        if r == h - 1 and r >= y0 and r < y1:  # the image's last row: the border rule gives its row above
+            _strip_store(r, h, border, at, above, wp.vec3f(), deriv, smooth, x, blurred, gx, gy)
+
+
 @wp.kernel
 def sobel3(blurred_b: wp.array3d(dtype=wp.uint8), border: int, deriv: wp.array(dtype=wp.float32),
            smooth: wp.array(dtype=wp.float32), gx_b: wp.array3d(dtype=wp.float32),

@@ -64,3 +64,29 @@ def test_captured_frame_products_equal_stage_by_stage(device):
     for key in ("denoised", "gx", "gy", "edges"):
         x, y = st.data[key], sb.data[key]
         np.testing.assert_array_equal(x.numpy() if hasattr(x, "numpy") else x, y.numpy() if hasattr(y, "numpy") else y)
+
+
+@pytest.mark.parametrize("shape", [(1, 9), (2, 7), (3, 8), (4, 6), (5, 7), (15, 11), (16, 12), (17, 13), (18, 7),
+                                   (31, 40), (33, 9), (48, 64)])
+@pytest.mark.parametrize("border", [0, 1, 2, 4])
+@pytest.mark.parametrize("ksize", [3, 5])
+def test_the_strip_kernel_equals_blur_q8_then_sobel3(device, shape, border, ksize):
+    """``blur_sobel_strip`` (one launch, each column's row sums slid down a strip of rows)
+    gives blur_q8 + sobel3's images bit for bit: strips that end inside the image and at
+    its last row, heights of one strip and less, the columns where the border rule applies,
+    a batch of three images in one launch."""
+    wp = init()
+    rng = np.random.default_rng(hash((shape, border, ksize, 1)) % 2**32)
+    img = rng.integers(0, 256, (3, *shape), dtype=np.uint8)
+    img[:, : shape[0] // 3] //= 9
+    src = wp.array(img, dtype=wp.uint8, device=device)
+    q8 = wp.array(_weights.gaussian_kernel_q8(ksize), dtype=wp.int32, device=device)
+    kd, ks = (wp.array(k.astype(np.float32), dtype=wp.float32, device=device) for k in _weights.sobel_kernels(1, 0, 3))
+    outs = {}
+    for strip in (False, True):
+        o = (wp.zeros(img.shape, dtype=wp.uint8, device=device), wp.full(img.shape, 7.0, dtype=wp.float32, device=device),
+             wp.full(img.shape, 7.0, dtype=wp.float32, device=device))
+        ops._launch_blur_sobel(src, q8, border, kd, ks, *o, batched=True, strip=strip)
+        outs[strip] = [a.numpy() for a in o]
+    for a, b in zip(outs[False], outs[True]):
+        np.testing.assert_array_equal(b, a)

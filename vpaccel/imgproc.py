@@ -358,12 +358,20 @@ def _launch_gaussian_u8(src, tmp, dst, kx, ky, border: int) -> None:
     wp.launch(_kf.sep_cols_q8, dim=dst.shape, inputs=[tmp, ky, border], outputs=[dst], device=dev)
 
 
-def _launch_blur_sobel(src, q8, border: int, deriv, smooth, blurred, gx, gy, batched: bool = False) -> None:
-    """``_launch_gaussian_u8`` then the two ``_launch_sep`` Sobel passes (3 taps) in two
-    kernels without temporaries (kernels/filters.py ``blur_q8``, ``sobel3``): the same
-    images, bit for bit; ``batched``: (B, H, W) images, one launch each."""
+def _launch_blur_sobel(src, q8, border: int, deriv, smooth, blurred, gx, gy, batched: bool = False,
+                       strip: bool = True) -> None:
+    """``_launch_gaussian_u8`` then the two ``_launch_sep`` Sobel passes (3 taps) without
+    temporaries: the same images, bit for bit. Gaussians of up to 5 taps (``strip``) in one
+    launch that slides each column's row sums down a strip of rows (kernels/filters.py
+    ``blur_sobel_strip``), wider ones in two (``blur_q8``, ``sobel3``); ``batched``:
+    (B, H, W) images, one launch for all."""
     imgs = (src, blurred, gx, gy) if batched else tuple(as_batch(a, 2) for a in (src, blurred, gx, gy))
     dev = src.device
+    if strip and q8.shape[0] <= 5:
+        b, h, w = imgs[0].shape
+        wp.launch(_kf.blur_sobel_strip, dim=(b, -(-h // _kf.STRIP), w), inputs=[imgs[0], q8, border, deriv, smooth],
+                  outputs=list(imgs[1:]), device=dev)
+        return
     wp.launch(_kf.blur_q8, dim=imgs[0].shape, inputs=[imgs[0], q8, border], outputs=[imgs[1]], device=dev)
     wp.launch(_kf.sobel3, dim=imgs[0].shape, inputs=[imgs[1], border, deriv, smooth], outputs=list(imgs[2:]),
               device=dev)
