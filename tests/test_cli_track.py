@@ -186,7 +186,7 @@ def test_regression_exit_codes_and_options_named(frames, tmp_path, capsys):
     assert cli_track.run(_parser().parse_args([str(bad), "-q"])) == 1
     assert "trunc.avi" in capsys.readouterr().err
     for argv, words in ((["--fps", "inf"], "`--fps`"), (["--hfov", "179.9999"], "`--hfov 179.9999`"),
-                        (["--hfov", "1e-9"], "`--hfov 1e-09`")):
+                        (["--hfov", "1e-9"], "`--hfov` must be in \\[0.001, 180\\) degrees; got 1e-09")):
         with pytest.raises(ValueError, match=words):
             cli_track.run(_parser().parse_args([str(folder), "-q", *argv]))
     if __import__("os").path.isdir("/proc/self"):

@@ -58,8 +58,8 @@ def _camera(args, shape):
     vals = _floats(getattr(args, "camera", None), "--camera", (3, 4))
     if vals is None:
         hfov = float(args.hfov)
-        if not 0 < hfov < 180:
-            raise ValueError(f"`--hfov` must be in (0, 180) degrees; got {hfov}")
+        if not 1e-3 <= hfov < 180:  # (Camera.from_hfov's range)
+            raise ValueError(f"`--hfov` must be in [0.001, 180) degrees; got {hfov}")
         K = Camera.from_hfov(w, h, hfov).K
     else:
         fx, fy, cx, cy = (vals[0], vals[0], vals[1], vals[2]) if len(vals) == 3 else vals
