@@ -509,9 +509,13 @@ def write_segments(dense: wp.array2d(dtype=wp.int32), kept: wp.array2d(dtype=wp.
                    info: wp.array2d(dtype=wp.int32), out_lines_b: wp.array2d(dtype=wp.vec3d),
                    out_ends_b: wp.array2d(dtype=wp.vec4d), out_len_b: wp.array2d(dtype=wp.float64),
                    out_cw_b: wp.array2d(dtype=wp.vec2l), out_res_b: wp.array2d(dtype=wp.float64),
-                   out_parent_b: wp.array2d(dtype=wp.int32)):
+                   out_parent_b: wp.array2d(dtype=wp.int32), head_rows: int, head_lines_b: wp.array2d(dtype=wp.vec3d),
+                   head_ends_b: wp.array2d(dtype=wp.vec4d), head_len_b: wp.array2d(dtype=wp.float64),
+                   head_cw_b: wp.array2d(dtype=wp.vec2l), head_res_b: wp.array2d(dtype=wp.float64),
+                   head_parent_b: wp.array2d(dtype=wp.int32)):
     # frame f's kept segments in order, in output pixels (core.segments._scale_segments);
-    # their count into info[f, INFO_SEGMENTS]
+    # their count into info[f, INFO_SEGMENTS]; the first head_rows of them also into the
+    # head tables (the read-back of a batch: a few hundred rows a frame, not every slot)
     f, j = wp.tid()
     if kept[f, j] == 0:
         return
@@ -527,9 +531,20 @@ def write_segments(dense: wp.array2d(dtype=wp.int32), kept: wp.array2d(dtype=wp.
         ln = canonical(ln[0] / sx, ln[1] / sy, ln[2] + ln[0] * (half / sx - half) + ln[1] * (half / sy - half))
     dx = e[2] - e[0]
     dy = e[3] - e[1]
+    length = wp.sqrt(dx * dx + dy * dy)
+    cw = wp.vec2l(moments_b[f, s, 0], moments_b[f, s, 1])
+    res = res_b[f, s]
+    parent = s // R
     out_lines_b[f, o] = ln
     out_ends_b[f, o] = e
-    out_len_b[f, o] = wp.sqrt(dx * dx + dy * dy)
-    out_cw_b[f, o] = wp.vec2l(moments_b[f, s, 0], moments_b[f, s, 1])
-    out_res_b[f, o] = res_b[f, s]
-    out_parent_b[f, o] = s // R
+    out_len_b[f, o] = length
+    out_cw_b[f, o] = cw
+    out_res_b[f, o] = res
+    out_parent_b[f, o] = parent
+    if o < head_rows:
+        head_lines_b[f, o] = ln
+        head_ends_b[f, o] = e
+        head_len_b[f, o] = length
+        head_cw_b[f, o] = cw
+        head_res_b[f, o] = res
+        head_parent_b[f, o] = parent

@@ -195,3 +195,35 @@ def test_a_captured_batch_replays_to_the_same_segments(frames):
     wp.capture_launch(cap.graph)
     for p, want in zip(pend, direct):
         _assert_same(p.result(), want)
+
+
+@pytest.mark.parametrize("head", ["1", "5", "40", "middle", "max", "max+1", "1e6"])
+def test_a_read_back_of_the_first_rows_gives_every_segment(frames, head):
+    """A batch's read-back copies only each frame's first ``head_rows`` segments (the
+    default on CUDA: ``HEAD_ROWS``); a frame with more reads the rest from the device's
+    tables: the same segments as the full read-back, frame by frame, for heads under, at
+    and over the frames' counts; and the head is what the read-back holds."""
+    shape, points, grads, counts, gx, gy, dl = _batch(frames)
+    kw = dict(count=counts, grads=grads, gx=gx, gy=gy, scale=SCALE)
+    full = S.SegmentWorkspace.allocate(shape, device="cpu", max_lines=MAX_LINES, batch=3)
+    want = [p.result() for p in S.device_segments(dl, points, shape, workspace=full, **kw)]
+    counts_ = sorted(len(w.lines) for w in want)
+    assert counts_[0] > 40 and counts_[0] < counts_[2]  # heads of 1, 5 and 40 rows cut every frame, "middle" some
+    head_rows = {"middle": counts_[2] - 1, "max": counts_[2], "max+1": counts_[2] + 1}.get(head) or int(float(head))
+    sws = S.SegmentWorkspace.allocate(shape, device="cpu", max_lines=MAX_LINES, batch=3, head_rows=head_rows)
+    got = [p.result(wait=b == 0) for b, p in enumerate(S.device_segments(dl, points, shape, workspace=sws, **kw))]
+    for g, w in zip(got, want):
+        _assert_same(g, w)
+    rows = head_rows if head_rows < sws.capacity else sws.capacity
+    assert sws.mirror.arrays["seg_ends"].shape == (3, rows)
+    for b, w in enumerate(want):
+        n = min(rows, len(w.lines))
+        assert np.array_equal(sws.mirror.arrays["seg_ends"].numpy()[b, :n], w.endpoints[:n])
+
+
+def test_head_rows_is_checked_by_name():
+    with pytest.raises(ValueError, match="`head_rows`"):
+        S.SegmentWorkspace.allocate((40, 60), device="cpu", batch=2, head_rows=-1)
+    with pytest.raises(TypeError, match="`head_rows`"):
+        S.SegmentWorkspace.allocate((40, 60), device="cpu", batch=2, head_rows=2.5)
+    assert S.SegmentWorkspace.allocate((40, 60), device="cpu", batch=2).fits.head is None  # (CPU: every row)

@@ -200,20 +200,44 @@ class _FitTables:
     out_cw: Any
     out_res: Any
     out_parent: Any
+    head: dict | None = None  # the first rows of the output tables, as read back (None: all rows)
     flat: tuple = ()
 
     def __post_init__(self):
         self.flat = tuple(a.flatten() for a in (self.valid, self.offsets, self.kept, self.kept_offsets))
 
     @classmethod
-    def allocate(cls, n: int, batch: int, device, out: dict) -> "_FitTables":
-        """``out``: the output tables (views of the workspace's packed read-back)."""
+    def allocate(cls, n: int, batch: int, device, out: dict, head: dict | None = None) -> "_FitTables":
+        """``out``: the output tables (views of the workspace's packed read-back, or with
+        ``head`` arrays of their own, ``head`` then the read-back's views of their first rows)."""
         types = (wp.int32,) * 5 + (wp.vec3d, wp.vec4d, wp.float64)
-        return cls(*(wp.empty((batch, n), dtype=t, device=device) for t in types), *(out[k] for k in _OUT_TABLES))
+        return cls(*(wp.empty((batch, n), dtype=t, device=device) for t in types), *(out[k] for k in _OUT_TABLES),
+                   head=None if head is None else {k: head[k] for k in _OUT_TABLES})
 
     def read_back(self) -> dict:
         return {"seg_lines": self.out_lines, "seg_ends": self.out_ends, "seg_len": self.out_len,
                 "seg_cw": self.out_cw, "seg_res": self.out_res, "seg_parent": self.out_parent}
+
+    def head_args(self) -> list:
+        """``write_segments``' head arguments: the rows and the tables (the output tables
+        themselves and 0 rows when every row is read back)."""
+        if self.head is None:
+            return [0, *self.read_back().values()]
+        return [self.head["seg_lines"].shape[1], *self.head.values()]
+
+
+#: The segments of each frame of a CUDA batch that the batch's read-back copies (real
+#: 576x324 photos have up to ~360; a frame's table holds max_lines x max_runs, 2,048 rows
+#: by default, ~190 kB a frame): a frame with more reads the rest from the device.
+HEAD_ROWS = 512
+
+
+def _head_rows(head_rows: int | None, rows: int, batch: int, device) -> int:
+    """The head's rows (0: the read-back copies every row)."""
+    if head_rows is None:
+        head_rows = HEAD_ROWS if batch > 1 and not device.is_cpu else 0
+    head_rows = check_int(head_rows, "head_rows", lo=0)
+    return head_rows if 0 < head_rows < rows else 0
 
 
 @dataclass(eq=False)
@@ -236,7 +260,10 @@ class SegmentWorkspace:
     ``seg_lines`` (B, n) vec3d, ``seg_ends`` (B, n) vec4d (x0, y0, x1, y1), ``seg_len``
     (B, n) float64, ``seg_cw`` (B, n) vec2l (count, weight), ``seg_res`` (B, n) float64,
     ``seg_parent`` (B, n) int32, frame b's first ``info[b, 3]`` rows the segments. The
-    mirror's ``runs``/``nruns``/``moments`` are frame 0's (the host-lines path)."""
+    mirror's ``runs``/``nruns``/``moments`` are frame 0's (the host-lines path). With a head
+    (``head_rows``; a CUDA batch's default) the packed read-back holds ``info`` and the first
+    ``head_rows`` rows of each output table (written beside the full tables, which are then
+    arrays of their own): a batch copies ~a quarter of the bytes."""
 
     shape: tuple
     bin_px: float
@@ -257,8 +284,11 @@ class SegmentWorkspace:
     @classmethod
     def allocate(cls, shape: Any, *, device: Any = None, max_lines: int = 64,
                  max_runs: int = SegmentOptions().max_runs, bin_px: float = SegmentOptions().bin_px,
-                 batch: int = 1) -> "SegmentWorkspace":
-        """Arrays for ``batch`` frames of ``shape`` (H, W) on ``device`` (see the class)."""
+                 batch: int = 1, head_rows: int | None = None) -> "SegmentWorkspace":
+        """Arrays for ``batch`` frames of ``shape`` (H, W) on ``device`` (see the class).
+        ``head_rows``: the segments of a frame that its read-back copies (a frame with more
+        reads the rest from the device when asked for); default :data:`HEAD_ROWS` for a batch
+        on CUDA, every row otherwise (0: every row)."""
         h, w = (check_int(shape[0], "shape[0]", lo=1), check_int(shape[1], "shape[1]", lo=1))
         ml = check_int(max_lines, "max_lines", lo=1)
         mr = check_int(max_runs, "max_runs", lo=1, hi=256)
@@ -270,10 +300,14 @@ class SegmentWorkspace:
         moments = wp.empty((B, ml * mr, _NMOM), dtype=wp.int64, device=dev)
         lines, t0 = wp.empty((B, ml), dtype=wp.vec3d, device=dev), wp.empty((B, ml), dtype=wp.float64, device=dev)
         # info: the device lines' kept count, the edge total, the valid runs and the segments
-        # written, read back with the segments: all of them one allocation, one copy a batch
-        packed = packed_arrays({"info": (4, wp.int32), **{k: (ml * mr, t) for k, t in _OUT_TABLES.items()}}, dev,
+        # written, read back with the segments: all of them one allocation, one copy a batch;
+        # of a CUDA batch only the first head_rows segments of each frame (the rest on demand)
+        rows = ml * mr
+        hr = _head_rows(head_rows, rows, B, dev)
+        packed = packed_arrays({"info": (4, wp.int32), **{k: (hr or rows, t) for k, t in _OUT_TABLES.items()}}, dev,
                                batch=B)
-        fits = _FitTables.allocate(ml * mr, B, dev, packed[1])
+        full = packed[1] if not hr else {k: wp.empty((B, rows), dtype=t, device=dev) for k, t in _OUT_TABLES.items()}
+        fits = _FitTables.allocate(rows, B, dev, full, head=packed[1] if hr else None)
         hist = wp.empty((B, ml, n_bins((h, w), bpx)), dtype=wp.int32, device=dev)
         mirror = HostMirror({"runs": runs[0], "nruns": nruns[0], "moments": moments[0]}, packed=packed)
         return cls((h, w), bpx, lines, t0, hist, runs, nruns, moments, wp.empty((B, 1), dtype=wp.vec2f, device=dev),
@@ -634,8 +668,8 @@ def _launch_fits(ws: SegmentWorkspace, wl, wt0, a, q: int) -> None:
     wp.launch(_ks.write_segments, dim=dim,
               inputs=[ft.dense, ft.kept, ft.kept_offsets, ws.max_runs, ft.lines, ft.ends, ft.res, ws.moments,
                       float(sx), float(sy)],
-              outputs=[ws.info, ft.out_lines, ft.out_ends, ft.out_len, ft.out_cw, ft.out_res, ft.out_parent],
-              device=dev)
+              outputs=[ws.info, ft.out_lines, ft.out_ends, ft.out_len, ft.out_cw, ft.out_res, ft.out_parent,
+                       *ft.head_args()], device=dev)
 
 
 def _read_items(ws: SegmentWorkspace) -> tuple:
@@ -680,7 +714,8 @@ def results(pending: list[PendingSegments], *, wait: bool = True) -> list[Segmen
     for p, total in zip(pending, totals):
         p.total = total  # (each frame's edge total; the workspace keeps the last one's)
     hws.total = totals[-1]
-    m = max((c for c, t in zip(counts, totals) if t <= hws.capacity), default=0)
+    head = ws.fits.head_args()[0] or ws.capacity
+    m = min(head, max((c for c, t in zip(counts, totals) if t <= hws.capacity), default=0))
     if m == 0:
         return [_empty() for _ in pending]
     # only the first m rows of each frame's segments are copied out of the pinned tables
@@ -689,8 +724,18 @@ def results(pending: list[PendingSegments], *, wait: bool = True) -> list[Segmen
     lines, ends, cw = lines.reshape(n, m, 3), ends.reshape(n, m, 4), cw.reshape(n, m, 2).astype(np.int64)
     parent = parent.astype(np.int64)
     return [_empty() if t > hws.capacity or c == 0 else
+            _all_rows(ws, first.frame + i, c) if c > head else
             Segments(lines[i, :c], ends[i, :c], lengths[i, :c], cw[i, :c, 0], cw[i, :c, 1], res[i, :c], parent[i, :c])
             for i, (c, t) in enumerate(zip(counts, totals))]
+
+
+def _all_rows(ws: SegmentWorkspace, frame: int, count: int) -> Segments:
+    """Frame ``frame``'s ``count`` segments, more than its read-back's head: copied from the
+    device's tables now (they hold the frame until its workspace runs again)."""
+    lines, ends, lengths, cw, res, parent = (t[frame].numpy()[:count] for t in ws.fits.read_back().values())
+    cw = cw.reshape(count, 2).astype(np.int64)
+    return Segments(lines.reshape(count, 3), ends.reshape(count, 4), lengths, cw[:, 0], cw[:, 1], res,
+                    parent.astype(np.int64))
 
 
 def _line_arrays(ws: SegmentWorkspace | None, a, t0: np.ndarray, dev) -> tuple:
