@@ -328,3 +328,23 @@ def test_a_submitted_batch_is_its_frames_as_submitted_and_sized_by_them(frames, 
     _same(handle.result(), want[:2])
     h, w = det.work_shape
     assert det._batched[0, 2].ws.hough.capacity == h * w  # (it did overflow, and its list grew)
+
+
+def test_a_batch_read_back_of_a_few_rows_a_frame_reads_the_rest_from_the_device(device, monkeypatch, frames, want):
+    """A batch's read-back copies each frame's first segments only (``segments.HEAD_ROWS``
+    on CUDA); here 8 a frame, on every device, so that every frame has more and reads the
+    rest from the device's tables: the detections of ``detect``, segments and all."""
+    from vpaccel import segments as S
+
+    if device != "cpu":
+        plain = Detector(SHAPE, device=device, backend="warp", graph=False)
+        want = [plain.detect(f) for f in frames]
+    monkeypatch.setattr(S, "_head_rows", lambda head_rows, rows, batch, dev: 8 if batch > 1 else 0)
+    det = Detector(SHAPE, device=device, backend="warp", graph=True, batch_size=5)
+    got = det.detect_batch(np.stack(frames))
+    _same(got, want)
+    (g,) = det._batched.values()
+    assert g.ws.segments.fits.head is not None and g.ws.segments.mirror.arrays["seg_ends"].shape == (5, 8)
+    for a, b in zip(got, want):
+        assert len(b.segments.lengths) > 8
+        assert all(np.array_equal(x, y) for x, y in zip(a.segments, b.segments))
