@@ -21,8 +21,10 @@ def test_command_clips_and_limits():
     assert ARDRONE2_LIMITS.max_tilt == 0.21 and ARDRONE2_LIMITS.max_vz == 0.7 and ARDRONE2_LIMITS.max_yaw_rate == 1.75
     ph = ARDRONE2_LIMITS.physical(c)
     assert ph["roll"] == pytest.approx(0.21) and ph["vz"] == pytest.approx(0.35)
-    with pytest.raises(TypeError, match="roll"):
+    with pytest.raises(ValueError, match="`roll` must be finite"):
         Command(roll=float("nan"))
+    with pytest.raises(TypeError, match="`roll`"):
+        Command(roll="0.5")
 
 
 def test_thesis_flight_law_matches_the_listing():

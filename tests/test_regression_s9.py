@@ -607,3 +607,108 @@ def test_geometry_of_points_beyond_every_scale_is_named_not_overflowed():
         with pytest.raises(ValueError, match="`pose.height`"):
             ctl.update(pose=pose, velocity_body=(0.1, 0, 0, 0), altitude_m=None, dt=1 / 30)
         assert ctl.t == 0.0 and ctl.x == 0.0  # a refused call changes nothing
+
+
+# ----------------------------------------------------------------------------- the sixth review (session 10, J1-J7)
+
+
+def test_control_and_simulation_values_beyond_their_ranges_are_named():
+    """J1, J6, J7: ``Command(roll=10**400)`` gave OverflowError; ``forward_flight`` with a
+    speed or fps of 5e-324 overflowed (OverflowError, RuntimeWarning), drift and yaw rates of
+    1e308 ended in a NaN pose naming `y`; ``Limits``, ``Environment`` and ``Airframe`` kept
+    NaN and inf (``physical`` gave NaN); an array as a mode, junction or dynamics name
+    gave numpy's ambiguous-truth ValueError."""
+    from vpaccel import control, sim
+    from vpaccel.sim.dynamics import Airframe, Environment, make_dynamics
+    from vpaccel.sim.flight import FlightConfig
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for field in ("roll", "pitch", "vz", "yaw_rate"):
+            with pytest.raises(ValueError, match=f"`{field}` must be a finite number; got an integer too large"):
+                control.Command(**{field: -(10**400)})
+        for kw, name in ((dict(speed=5e-324), "speed"), (dict(fps=5e-324), "fps"), (dict(drift=1e308), "drift"),
+                         (dict(yaw_rate=1e308), "yaw_rate"), (dict(speed=1e-6, fps=1e4), "distance")):
+            with pytest.raises(ValueError, match=f"`{name}`"):
+                sim.forward_flight(**kw)
+        for make, name in ((lambda: control.Limits(max_tilt=float("nan")), "max_tilt"),
+                           (lambda: control.Limits(max_vz=-1.0), "max_vz"),
+                           (lambda: Environment(wind=(float("inf"), 0.0, 0.0)), "wind"),
+                           (lambda: Environment(yaw_bias=1e300), "yaw_bias"),
+                           (lambda: Airframe(mass=0.0), "mass")):
+            with pytest.raises(ValueError, match=f"`{name}`"):
+                make()
+        arr = np.array([1.0, 2.0])
+        for make, name in ((lambda: control.LateralFusion(mode=arr), "mode"), (lambda: sim.Corridor(junction=arr),
+                                                                                "junction"),
+                           (lambda: make_dynamics(name=arr), "dynamics"),
+                           (lambda: FlightConfig(junction=arr), "junction")):
+            with pytest.raises(TypeError, match=f"`{name}` must be one of"):
+                make()
+        assert control.Limits().physical(control.Command(roll=0.5))["roll"] == pytest.approx(0.105)
+        assert Environment(wind=np.array([1.0, 0.0, 0.0])).wind == (1.0, 0.0, 0.0)
+        assert len(sim.forward_flight(distance=1.0)) == 61
+
+
+def test_a_tracker_given_extreme_detection_fields_names_them(frame):
+    """J3: a Detection whose ``sigma_px`` was 1e300 or 10**400 overflowed inside the tracker,
+    a ``vp`` of 10**400 gave OverflowError, a string ``sigma_px`` a bare TypeError."""
+    from vpaccel.track import VPTracker
+
+    d = vpaccel.detect(frame)
+    assert d.vp is not None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for mode, meas in (("default", "lines"), ("default", "vp"), ("thesis", "lines")):
+            make = (lambda: VPTracker(frame.shape[:2], mode=mode, measurement=meas)) if mode == "default" else \
+                (lambda: VPTracker(frame.shape[:2], mode=mode))
+            for sp in (1e300, 10**400, float("inf"), float("nan")):  # no information: as if unknown
+                est = make().step(dataclasses.replace(d, sigma_px=sp))
+                assert est.vp is not None and all(math.isfinite(v) for v in est.vp)
+            with pytest.raises(ValueError, match="`vp` must be None or a finite"):
+                make().step(dataclasses.replace(d, vp=(10**400, 1.0)))
+            with pytest.raises(TypeError, match="`sigma_px` must be None or a real number"):
+                make().step(dataclasses.replace(d, sigma_px="abc"))
+            with pytest.raises(ValueError, match="`sigma_px` must be >= 0"):
+                make().step(dataclasses.replace(d, sigma_px=-1.0))
+
+
+def test_io_edges_of_the_sixth_review(tmp_path):
+    """J2: a 20 GB sparse file named .jpg was read whole (MemoryError under a limit, the OOM
+    killer without one): now refused by its size before it is read. J4: ``frame_count`` of a
+    path gave AttributeError. J5: ``FrameWriter(fps=inf)`` hung at the first write."""
+    import pathlib
+
+    big = tmp_path / "big.jpg"
+    with open(big, "wb") as f:
+        f.truncate(vio.MAX_IMAGE_PIXELS * vio.MAX_FILE_BYTES_PER_PIXEL + 1)  # sparse: no disk
+    img, why = vio.read_image(big)
+    assert img is None and "not read" in why and "MAX_IMAGE_PIXELS" in why
+    with pytest.raises(ValueError, match="`fps`"):
+        vio.FrameWriter("video", pathlib.Path(tmp_path / "t.mp4"), {}, float("inf"), force=True)
+    with pytest.raises(ValueError, match="`fps`"):
+        vio.FrameWriter("video", pathlib.Path(tmp_path / "t.mp4"), {}, 0.0, force=True)
+    with pytest.raises(TypeError, match="`mode`"):
+        vio.FrameWriter(np.array([1]), pathlib.Path(tmp_path / "t.mp4"), {}, 30.0)
+    png = tmp_path / "a.png"
+    cv2.imwrite(str(png), np.zeros((8, 8, 3), np.uint8))
+    assert vio.frame_count(str(png)) == 1 and vio.frame_count(png) == 1
+    with pytest.raises(TypeError, match="`source`"):
+        vio.frame_count(3.5)
+    cv2.imwrite(str(tmp_path / "b.png"), np.zeros((8, 8, 3), np.uint8))
+    with pytest.raises(ValueError, match="`source` must name one"):
+        vio.frame_count(str(tmp_path))
+
+
+def test_a_detector_refuses_to_be_copied_or_pickled_by_name():
+    """N3 of the sixth review: deepcopy and pickle gave "cannot pickle '_thread.lock' object";
+    copy.copy made a second detector sharing the first one's workspaces."""
+    import copy
+    import pickle
+
+    from vpaccel.detector import Detector
+
+    det = Detector((48, 64, 3))
+    for f in (copy.copy, copy.deepcopy, pickle.dumps):
+        with pytest.raises(TypeError, match="a Detector cannot be copied or pickled"):
+            f(det)

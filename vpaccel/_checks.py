@@ -185,6 +185,17 @@ def check_number(value: Any, name: str, *, lo: float | None = None, hi: float | 
     return v
 
 
+def check_member(value: Any, name: str, choices: Sequence) -> Any:
+    """One of ``choices`` (strings or None, compared exactly): a value of another type is a
+    TypeError before any comparison (an array compared with a string has no truth value)."""
+    listed = ", ".join(map(repr, choices))
+    if not (value is None or isinstance(value, str)):
+        raise TypeError(f"`{name}` must be one of {listed}; got {describe(value)}")
+    if value not in choices:
+        raise ValueError(f"`{name}` must be one of {listed}; got {value!r}")
+    return value
+
+
 def check_choice(value: Any, name: str, choices: Sequence[str]) -> str:
     """One of ``choices`` (strings, case-insensitive)."""
     if not isinstance(value, str):

@@ -373,10 +373,10 @@ class Workbench:
 
     def case(self, preset: str, size: str, backend: str, stage: str) -> Case:
         """The :class:`Case` of one (preset, size, backend, stage); ``stage`` may be "detect"."""
-        if backend not in BACKENDS:
-            raise ValueError(f"`backend` must be one of {', '.join(BACKENDS)}; got {backend!r}")
-        if stage not in case_names():
-            raise ValueError(f"`stage` must be one of {', '.join(map(repr, case_names()))}; got {stage!r}")
+        from ._checks import check_member
+
+        check_member(backend, "backend", BACKENDS)
+        check_member(stage, "stage", case_names())
         if backend == "warp-cuda" and "warp-cuda" not in available_backends():
             raise ValueError("`backend`='warp-cuda' needs a CUDA device; none is present")
         det = self.detector(preset, size, backend)

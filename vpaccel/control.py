@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import check_flag, check_int, check_number, check_point, describe, real_array
+from ._checks import check_flag, check_int, check_member, check_number, check_point, describe, real_array
 
 __all__ = [
     "Command",
@@ -76,10 +76,7 @@ class Command:
 
     def __post_init__(self):
         for name in ("roll", "pitch", "vz", "yaw_rate"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
-                raise TypeError(f"`{name}` must be a finite real number; got {describe(v)}")
-            object.__setattr__(self, name, _clip1(v))
+            object.__setattr__(self, name, _clip1(check_number(getattr(self, name), name)))
         object.__setattr__(self, "land", check_flag(self.land, "land"))
 
     def as_array(self) -> np.ndarray:
@@ -94,6 +91,13 @@ class Limits:
     max_tilt: float = 0.21
     max_vz: float = 0.7
     max_yaw_rate: float = 1.75
+
+    def __post_init__(self):
+        for name, hi in (("max_tilt", math.pi / 2), ("max_vz", 100.0), ("max_yaw_rate", 100.0)):
+            v = check_number(getattr(self, name), name, lo=0.0, hi=hi)
+            if v <= 0:
+                raise ValueError(f"`{name}` must be > 0; got {v}")
+            object.__setattr__(self, name, v)
 
     def physical(self, cmd: Command) -> dict:
         """A command in physical units: roll and pitch angles, climb rate, yaw rate."""
@@ -411,9 +415,7 @@ class LateralFusion:
 
     def __init__(self, *, mode: str = "kalman", weight: float = 0.1, odom_std: float = 0.05, y0: float = 0.0,
                  p0: float = 1.0):
-        if mode not in ("kalman", "thesis"):
-            raise ValueError(f"`mode` must be 'kalman' or 'thesis'; got {mode!r}")
-        self.mode = mode
+        self.mode = check_member(mode, "mode", ("kalman", "thesis"))
         self.weight = check_number(weight, "weight", lo=0.0, hi=1.0)
         self.odom_std = check_number(odom_std, "odom_std", lo=0.0, hi=1e6)  # m/s per sqrt(s): squared below
         self.y = check_number(y0, "y0", lo=-1e6, hi=1e6)

@@ -357,6 +357,12 @@ class Detector:
                 + (", camera=K" if self.K is not None else "")
                 + (f", channel_order={self.channel_order!r}" if self.channel_order != "bgr" else "") + ")")
 
+    def __reduce_ex__(self, protocol):
+        # (copy, deepcopy and pickle: a copy would share or lose the workspaces, graphs and lock)
+        raise TypeError("a Detector cannot be copied or pickled (it holds device memory, captured graphs and a "
+                        "lock): make one per process or thread from its shape, preset and camera, or use "
+                        "vpaccel.processes.DetectorProcesses")
+
     @property
     def device_name(self) -> str:
         """Where the frames run: ``"cpu"`` or ``"cuda:N"``."""

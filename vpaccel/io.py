@@ -39,7 +39,7 @@ from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 
-from ._checks import INT32_MAX, check_flag, check_int, check_number, describe
+from ._checks import INT32_MAX, check_flag, check_int, check_member, check_number, describe
 
 __all__ = [
     "IMAGE_SUFFIXES",
@@ -492,6 +492,9 @@ def _jpeg_truncated(raw: bytes) -> bool:
 MAX_IMAGE_PIXELS = 2 ** 28
 #: JPEG 2000's decoder (OpenJPEG) takes ~15 bytes a pixel: its images may have a fifth.
 JPEG2000_PIXEL_SHARE = 5
+#: Bytes a pixel that the largest image file of MAX_IMAGE_PIXELS may take (four float32
+#: channels: a PFM or TIFF): a larger file is named damaged before it is read.
+MAX_FILE_BYTES_PER_PIXEL = 16
 _JPEG_SOF = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}  # frame headers; not DHT, JPG, DAC
 
 
@@ -808,9 +811,15 @@ def read_image(path: str | os.PathLike, *, tap: _StderrTap | None = None) -> tup
         if not _regular(path):  # a FIFO would block the read forever
             return None, _NOT_REGULAR + "; not read"
         with open(path, "rb") as f:
+            size, most = os.fstat(f.fileno()).st_size, MAX_IMAGE_PIXELS * MAX_FILE_BYTES_PER_PIXEL
+            if size > most:
+                return None, (f"a file of {size} bytes, over the {most} that an image of vpaccel's limit of "
+                              f"{MAX_IMAGE_PIXELS} pixels may take (vpaccel.io.MAX_IMAGE_PIXELS): not read")
             raw = f.read()
     except OSError as exc:
         return None, f"cannot be read: {exc.strerror or exc}"
+    except MemoryError:
+        return None, "cannot be read: not enough memory for the file"
     if not raw:
         return None, "empty file"
     header = _declared(raw)
@@ -1072,6 +1081,8 @@ class FrameWriter:
 
     def __init__(self, mode: str, out: Path, targets: dict, fps: float, force: bool = False,
                  first_only: bool = False):
+        mode = check_member(mode, "mode", ("video", "image", "folder"))
+        fps = check_number(fps, "fps", lo=1e-3, hi=1e4)  # (plan's and write's range)
         self.mode, self.out, self.targets, self.fps, self.force = mode, out, targets, fps, force
         self.first_only = first_only
         self._videos: dict = {}
@@ -1092,7 +1103,7 @@ class FrameWriter:
         if not isinstance(out, (str, os.PathLike)):
             raise TypeError(f"`--out` must be a path; got {describe(out)}")
         force, single_image = check_flag(force, "force"), check_flag(single_image, "single_image")
-        fps = check_number(fps, "fps", positive=True, hi=1e4)
+        fps = check_number(fps, "fps", lo=1e-3, hi=1e4)
         path = check_out(out, [], sources=sources)  # the empty path and the type; the files below
         suffix = path.suffix.lower()
         if suffix in FOURCC and not path.is_dir():
@@ -1135,7 +1146,7 @@ class FrameWriter:
         except TypeError:
             raise TypeError(f"`source` must be its source's target (a str or int); got {describe(source)}") from None
         if fps is not None:
-            fps = check_number(fps, "fps", positive=True, hi=1e4)
+            fps = check_number(fps, "fps", lo=1e-3, hi=1e4)
         want = "`image` must be a uint8 numpy array (H, W), (H, W, 3) or (H, W, 4), not empty"
         if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
             raise TypeError(f"{want}; got {describe(image)}")
@@ -1355,8 +1366,17 @@ def _folder_targets(folder: Path, sources: Sequence[Source]) -> dict:
     return targets
 
 
-def frame_count(source: Source) -> int | None:
-    """The number of frames ``source`` declares (1 for an image), None when unknown."""
+def frame_count(source: Source | str | os.PathLike) -> int | None:
+    """The number of frames ``source`` declares (1 for an image), None when unknown.
+    ``source``: a :class:`Source`, or one input for :func:`expand_sources` that names one."""
+    if isinstance(source, (str, os.PathLike)):
+        found = expand_sources([source])
+        if len(found) != 1:
+            raise ValueError(f"`source` must name one image, video or stream; {os.fsdecode(source)!r} gives "
+                             f"{len(found)}")
+        source = found[0]
+    if not isinstance(source, Source):
+        raise TypeError(f"`source` must be a Source or a path; got {describe(source)}")
     if source.kind == "image":
         return 1
     if source.live:

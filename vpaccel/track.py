@@ -230,8 +230,7 @@ def as_lines(measurement: Any, shape: tuple) -> _Lines | None:
             if len(votes) == len(ln) and len(ln) == len(out.lines):
                 out.length = votes  # Hough votes of a full line: about its edge pixels
         out.vp = vp
-        sp = getattr(measurement, "sigma_px", None)
-        out.sigma = None if sp is None or not math.isfinite(sp) else float(sp)
+        out.sigma = _detection_sigma(getattr(measurement, "sigma_px", None))
         return out
     if isinstance(measurement, tuple) and len(measurement) == 2:
         return _from_array(real_array(measurement[0], "measurement", finite=False), shape, points=measurement[1])
@@ -239,6 +238,22 @@ def as_lines(measurement: Any, shape: tuple) -> _Lines | None:
     if arr.size == 0:
         return _Lines(np.zeros((0, 3)), np.zeros((0, 2)), np.zeros(0), start=np.zeros((0, 2)))
     return _from_array(arr, shape)
+
+
+def _detection_sigma(sp: Any) -> float | None:
+    """A Detection's ``sigma_px``: None (unknown) for None, NaN, inf and beyond
+    :data:`COORD_LIMIT` (no information), else a number >= 0; another type is refused."""
+    if sp is None:
+        return None
+    if isinstance(sp, bool) or not isinstance(sp, numbers.Real):
+        raise TypeError(f"`measurement` Detection's `sigma_px` must be None or a real number; got {describe(sp)}")
+    try:
+        sp = float(sp)
+    except OverflowError:  # (an int beyond every float: no information either)
+        return None
+    if sp < 0:
+        raise ValueError(f"`measurement` Detection's `sigma_px` must be >= 0; got {sp}")
+    return sp if sp <= COORD_LIMIT else None
 
 
 def _detection_parts(det: Any) -> tuple:
@@ -249,7 +264,7 @@ def _detection_parts(det: Any) -> tuple:
     if vp is not None:
         try:
             vx, vy = (float(v) for v in vp)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             vx = vy = math.nan
         if not (abs(vx) <= COORD_LIMIT and abs(vy) <= COORD_LIMIT):  # (NaN fails too)
             if math.isfinite(vx) and math.isfinite(vy):

@@ -76,6 +76,16 @@ class Environment:
     drift: tuple = (0.0, 0.0, 0.0)
     yaw_bias: float = 0.0
 
+    def __post_init__(self):
+        from .._checks import check_number, real_array
+
+        for name in ("wind", "drift"):
+            v = real_array(getattr(self, name), name, shape=((3,),), what="3 finite values (m/s, world frame)")
+            if np.abs(v).max() > 1e3:
+                raise ValueError(f"`{name}` must be within 1e3 m/s; got {v.tolist()}")
+            object.__setattr__(self, name, tuple(float(x) for x in v))
+        object.__setattr__(self, "yaw_bias", check_number(self.yaw_bias, "yaw_bias", lo=-100.0, hi=100.0))
+
     @property
     def air(self) -> np.ndarray:
         """Wind plus drift: the velocity the drag relaxes the drone towards, world frame."""
@@ -247,6 +257,15 @@ class Airframe:
     attitude_zeta: float = 0.9  # their damping ratio
     yaw_gain: float = 10.0  # 1/s, yaw-rate loop (before the model's K_b,yaw is matched)
 
+    def __post_init__(self):
+        from .._checks import check_number
+
+        for name in ("mass", "ixx", "iyy", "izz", "attitude_omega", "attitude_zeta", "yaw_gain"):
+            v = check_number(getattr(self, name), name, lo=0.0, hi=1e4)
+            if v < 1e-9:
+                raise ValueError(f"`{name}` must be >= 1e-9; got {v}")
+            object.__setattr__(self, name, v)
+
 
 class NewtonEulerDrone:
     """The quadrotor rigid-body model (eqs. 5.2-5.7) under the firmware's inner loops.
@@ -349,6 +368,9 @@ class NewtonEulerDrone:
 
 def make_dynamics(name: str = "linear", *, model: Any = None, limits: Any = None):
     """A :class:`LinearDrone` or a :class:`NewtonEulerDrone` by name (see :data:`DYNAMICS`)."""
+    from .._checks import check_member
+
+    check_member(name, "dynamics", DYNAMICS)
     if name == "linear":
         return LinearDrone(model, limits=limits)
     if name == "newton-euler":

@@ -33,11 +33,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .._checks import check_choice, check_int, check_number
+from .._checks import check_choice, check_int, check_member, check_number
 from . import _frontend
 from .dynamics import DYNAMICS, Environment, integrate, make_dynamics
 from .sensors import FPS, Sensors
-from .world import CORRIDOR_PRESETS, Disturbances, corridor_preset
+from .world import CORRIDOR_PRESETS, JUNCTIONS, Disturbances, corridor_preset
 
 __all__ = ["CONTROLLERS", "LOG_COLUMNS", "Flight", "FlightConfig", "FlightResult", "fly", "parse_resolution"]
 
@@ -211,6 +211,7 @@ class FlightConfig:
         s(self, "corridor", check_choice(self.corridor, "corridor", tuple(CORRIDOR_PRESETS)))
         s(self, "start_x", check_number(self.start_x, "start_x", lo=_frontend.DRONE_HALF_WIDTH, positive=True))
         s(self, "altitude", check_number(self.altitude, "altitude", lo=0.0, positive=True))
+        s(self, "junction", check_member(self.junction, "junction", JUNCTIONS))
         s(self, "end_gap", check_number(self.end_gap, "end_gap", lo=-1.0 if self.junction else 0.3))
         s(self, "start_y", check_number(self.start_y, "start_y"))
         s(self, "start_yaw", check_number(self.start_yaw, "start_yaw", lo=-1.0, hi=1.0))

@@ -47,11 +47,11 @@ MAX_POSES = 10_000_000
 
 
 def _pose_count(dist: float, speed: float, fps: float) -> int:
-    n = int(math.ceil(dist / speed * fps)) + 1
-    if n > MAX_POSES:
-        raise ValueError(f"`distance` / `speed` * `fps` must give at most {MAX_POSES} poses; got {n} "
+    steps = dist / speed * fps
+    if not steps <= MAX_POSES - 1:  # (as a float first: a tiny speed or a huge fps gives inf)
+        raise ValueError(f"`distance` / `speed` * `fps` must give at most {MAX_POSES} poses; got {steps + 1:g} "
                          f"({dist:g} m at {speed:g} m/s and {fps:g} fps)")
-    return n
+    return int(math.ceil(steps)) + 1
 
 
 def sideways_sweep(
@@ -158,8 +158,9 @@ def forward_flight(
     """
     cor = _corridor(corridor)
     start, dist, speed, fps, lim = _flight_limits(cor, start, distance, speed, fps, margin)
-    for name, v in (("z", z), ("y0", y0), ("drift", drift), ("yaw0", yaw0), ("yaw_rate", yaw_rate)):
-        check_number(v, name)
+    for name, v, hi in (("z", z, 1e6), ("y0", y0, 1e6), ("drift", drift, 1e3), ("yaw0", yaw0, 1e6),
+                        ("yaw_rate", yaw_rate, 1e3)):  # (m, m/s, rad, rad/s: products with t stay finite)
+        check_number(v, name, lo=-hi, hi=hi)
     wobble = check_number(wobble, "wobble", lo=0.0)
     seed = check_int(seed, "seed", lo=0)
     n = _pose_count(dist, speed, fps)
@@ -187,12 +188,8 @@ def forward_flight(
 def _flight_limits(cor: Corridor, start, distance, speed, fps, margin) -> tuple:
     """``forward_flight``'s checked start, distance, speed, fps and lateral limit (m)."""
     start = check_number(start, "start", lo=0.0)
-    speed = check_number(speed, "speed", lo=0.0)
-    if speed <= 0:
-        raise ValueError(f"`speed` must be > 0; got {speed}")
-    fps = check_number(fps, "fps", lo=0.0, hi=1e4)
-    if fps <= 0:
-        raise ValueError(f"`fps` must be > 0; got {fps}")
+    speed = check_number(speed, "speed", lo=1e-6, hi=1e3)
+    fps = check_number(fps, "fps", lo=1e-3, hi=1e4)
     dist = cor.length - 2.0 - start if distance is None else check_number(distance, "distance", lo=0.0)
     if start + dist >= cor.length or dist <= 0:
         raise ValueError(f"`start` + `distance` must lie inside the corridor (0, {cor.length}); got {start} + {dist}")

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import check_choice, check_int, check_number
+from .._checks import check_choice, check_int, check_member, check_number
 from ..camera import CORRIDOR_DIRECTION, Camera, Pose, dehomogenize, normalize_line
 from ..devices import init, is_warp_array, resolve_device
 from .effects import Effects, _check_effects, gaussian_weights, jpeg_roundtrip
@@ -62,8 +62,7 @@ LINE_NAMES = ("floor_left", "floor_right", "ceiling_left", "ceiling_right")
 
 _MAX_DOORS = 256
 
-#: :attr:`Corridor.junction` values: a closed end, a T-junction, a turn left or right.
-JUNCTIONS = (None, "t", "left", "right")
+from .world import JUNCTIONS  # noqa: E402  (Warp-free: the flight configuration checks it too)
 
 
 def _srgb(*c: float) -> tuple[float, float, float]:
@@ -177,8 +176,7 @@ class Corridor:
         object.__setattr__(self, "lights_off", lo)
         for name in ("light_intensity", "ambient", "falloff"):
             object.__setattr__(self, name, _real(getattr(self, name), name, 0.0))
-        if self.junction not in JUNCTIONS:
-            raise ValueError(f"`junction` must be one of {JUNCTIONS}; got {self.junction!r}")
+        check_member(self.junction, "junction", JUNCTIONS)
         if self.junction_width is not None:
             object.__setattr__(self, "junction_width", _real(self.junction_width, "junction_width", 0.0, strict=True))
         object.__setattr__(self, "arm_length", _real(self.arm_length, "arm_length", 0.0, strict=True))
@@ -339,8 +337,7 @@ class GroundTruth:
 
     def line(self, name: str) -> np.ndarray:
         """One boundary line by name (see :data:`LINE_NAMES`)."""
-        if name not in LINE_NAMES:
-            raise ValueError(f"`name` must be one of {', '.join(map(repr, LINE_NAMES))}; got {name!r}")
+        check_member(name, "name", LINE_NAMES)
         return self.lines[LINE_NAMES.index(name)]
 
 

@@ -21,6 +21,9 @@ from .dynamics import Environment
 
 __all__ = ["CORRIDOR_PRESETS", "Disturbances", "corridor_preset"]
 
+#: :attr:`vpaccel.sim.Corridor.junction` values: a closed end, a T-junction, a turn left or right.
+JUNCTIONS = (None, "t", "left", "right")
+
 #: Corridor presets: keyword arguments of :class:`vpaccel.sim.Corridor`. "thesis" is the
 #: thesis's 150 cm corridor (chapter 3's sweep, chapter 6's Gazebo world); "office" a
 #: common 2 m office corridor; "narrow" 1.2 m; "dim" the thesis corridor with a third of
