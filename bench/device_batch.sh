@@ -78,8 +78,8 @@ timeout 100 python3 "$repo/bench/batch_time.py" --sizes 1920x1080 --batches 64 -
     -k "cuda and (test_graph or test_vp_device or test_device_lines or find_runs or test_detect or parity)" 2>&1) | tail -8
 fi
 if [ "$part" = s9a ]; then
-# session 9: the gate's span in vote_dual and the listed peaks (commits 20f1e2a, 9fb983a)
-# against the tree before them (devbase/, untracked, made before the run with
+# session 9: the gate's span in vote_dual and the listed peaks (commits 20f1e2a, 9fb983a), and
+# session 10's blur_sobel_strip (5d1a246) and 512-row segment read-back (d144239), against the tree before them (devbase/, untracked, made before the run with
 # `mkdir devbase && git archive 837c9ec vpaccel kernels pyproject.toml build_support MANIFEST.in README.md | tar -x -C devbase`
 # and removed after it), side by side on one machine, most telling first
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
