@@ -712,3 +712,18 @@ def test_a_detector_refuses_to_be_copied_or_pickled_by_name():
     for f in (copy.copy, copy.deepcopy, pickle.dumps):
         with pytest.raises(TypeError, match="a Detector cannot be copied or pickled"):
             f(det)
+
+
+@pytest.mark.parametrize("k1, k2", [(-0.3, 0.1), (-0.05, 0.0), (0.2, 0.05), (0.1, -0.02)])
+def test_undistorted_points_reach_the_ideal_pixels_to_the_corners(k1, k2):
+    """N2 of the sixth review: ``geometry.undistort_points`` stopped after OpenCV's default
+    five iterations: a corner pixel of an ordinary barrel lens (k1 = -0.3, k2 = 0.1) came back
+    ~19 px off. Ideal pixels over the whole frame, distorted by the model (``Camera.distort``),
+    now come back within 1e-6 px."""
+    from vpaccel.geometry import undistort_points
+
+    cam = Camera(640, 480, 300.0, 300.0, 320.0, 240.0, k1=k1, k2=k2)
+    obs = np.stack(np.meshgrid(np.linspace(0, 639, 9), np.linspace(0, 479, 7)), -1).reshape(-1, 2)
+    ideal = cam.undistort(obs, iterations=500)  # observed pixels of the frame, and their ideal pixels
+    assert np.isfinite(ideal).all() and np.abs(cam.distort(ideal) - obs).max() < 1e-6
+    np.testing.assert_allclose(undistort_points(obs, cam.K, cam.dist), ideal, atol=1e-6)

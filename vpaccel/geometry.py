@@ -159,6 +159,10 @@ def _distortion(dist: Any, name: str) -> np.ndarray | None:
 FAR_PX = 1e8
 
 
+#: cv2.undistortPoints' stopping rule here: 200 iterations or a step under 1e-12 (normalised units).
+_UNDISTORT_CRITERIA = (3, 200, 1e-12)  # (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, ...)
+
+
 def undistort_points(points: Any, K: np.ndarray, dist: np.ndarray | None) -> np.ndarray:
     """Observed pixels (N, 2) to ideal pinhole pixels with OpenCV's full distortion model
     (points beyond :data:`FAR_PX` from the principal point unchanged)."""
@@ -175,7 +179,10 @@ def undistort_points(points: Any, K: np.ndarray, dist: np.ndarray | None) -> np.
     out = p.copy()
     near = np.hypot(p[:, 0] - K[0, 2], p[:, 1] - K[1, 2]) <= FAR_PX
     if near.any():
-        out[near] = cv2.undistortPoints(p[near].reshape(-1, 1, 2), K, dist, P=K).reshape(-1, 2)
+        # to convergence: OpenCV's default of 5 iterations leaves corner pixels of an ordinary
+        # lens (k1 = -0.3, k2 = 0.1, 300 px focal length) ~19 px off
+        out[near] = cv2.undistortPoints(p[near].reshape(-1, 1, 2), K, dist, None, None, K, _UNDISTORT_CRITERIA
+                                        ).reshape(-1, 2)
     return out
 
 
