@@ -501,6 +501,20 @@ def cover(dense_b: wp.array2d(dtype=wp.int32), info: wp.array2d(dtype=wp.int32),
                 return
 
 
+@wp.func
+def _segment_row(lines_b: wp.array2d(dtype=wp.vec3d), ends_b: wp.array2d(dtype=wp.vec4d),
+                 len_b: wp.array2d(dtype=wp.float64), cw_b: wp.array2d(dtype=wp.vec2l),
+                 res_b: wp.array2d(dtype=wp.float64), parent_b: wp.array2d(dtype=wp.int32), f: int, o: int,
+                 ln: wp.vec3d, e: wp.vec4d, length: wp.float64, cw: wp.vec2l, res: wp.float64, parent: int):
+    # row o of frame f's output tables
+    lines_b[f, o] = ln
+    ends_b[f, o] = e
+    len_b[f, o] = length
+    cw_b[f, o] = cw
+    res_b[f, o] = res
+    parent_b[f, o] = parent
+
+
 @wp.kernel
 def write_segments(dense: wp.array2d(dtype=wp.int32), kept: wp.array2d(dtype=wp.int32),
                    offsets: wp.array2d(dtype=wp.int32), R: int, lines_b: wp.array2d(dtype=wp.vec3d),
@@ -535,16 +549,8 @@ def write_segments(dense: wp.array2d(dtype=wp.int32), kept: wp.array2d(dtype=wp.
     cw = wp.vec2l(moments_b[f, s, 0], moments_b[f, s, 1])
     res = res_b[f, s]
     parent = s // R
-    out_lines_b[f, o] = ln
-    out_ends_b[f, o] = e
-    out_len_b[f, o] = length
-    out_cw_b[f, o] = cw
-    out_res_b[f, o] = res
-    out_parent_b[f, o] = parent
+    _segment_row(out_lines_b, out_ends_b, out_len_b, out_cw_b, out_res_b, out_parent_b, f, o, ln, e, length, cw, res,
+                 parent)
     if o < head_rows:
-        head_lines_b[f, o] = ln
-        head_ends_b[f, o] = e
-        head_len_b[f, o] = length
-        head_cw_b[f, o] = cw
-        head_res_b[f, o] = res
-        head_parent_b[f, o] = parent
+        _segment_row(head_lines_b, head_ends_b, head_len_b, head_cw_b, head_res_b, head_parent_b, f, o, ln, e, length,
+                     cw, res, parent)
