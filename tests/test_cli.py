@@ -584,7 +584,7 @@ def test_regression_bench_out_refuses_an_existing_file_without_force(tmp_path):
     (a video became a JSON file), and bench had no --force."""
     keep = tmp_path / "keep.avi"
     keep.write_bytes(b"not json: a video")
-    r = run("bench", "--out", keep, "--sizes", "64x36", "--backends", "opencv-1t", "--presets", "default",
+    r = run("bench", "--out", keep, "--sizes", "128x72", "--backends", "opencv-1t", "--presets", "default",
             "--stages", "detect", "--time", "0.01", cwd=tmp_path)
     assert r.returncode == 2 and "[  1/" not in r.stderr
     assert_one_line_error(r, "--out", "exists", "--force")

@@ -727,3 +727,149 @@ def test_undistorted_points_reach_the_ideal_pixels_to_the_corners(k1, k2):
     ideal = cam.undistort(obs, iterations=500)  # observed pixels of the frame, and their ideal pixels
     assert np.isfinite(ideal).all() and np.abs(cam.distort(ideal) - obs).max() < 1e-6
     np.testing.assert_allclose(undistort_points(obs, cam.K, cam.dist), ideal, atol=1e-6)
+
+
+# ----------------------------------------------------------------------------- the seventh review (session 10, K1-K14)
+
+
+def test_thesis_tracker_with_a_segment_starting_at_the_state():
+    """K1: a kept segment that starts exactly at the state divided by zero."""
+    from vpaccel.track import VPTracker
+
+    t = VPTracker((100, 100), mode="thesis", x0=(10, 10))
+    est = t.update(np.array([[10, 10, 60, 40], [10, 10, 40, 60.0]]))
+    assert est is not None and np.isfinite(t.x).all()
+
+
+def test_lines_far_beyond_the_image_and_huge_weights_do_not_overflow():
+    """K2-K5: a line 1e160 px away ended vp_robust in LinAlgError; votes of 1e308 gave a NaN
+    confidence; camera helpers and segments_to_lines overflowed to inf; line_segments and
+    refine_lines took a scale of 1e308 and lines of a 5e-324 normal."""
+    from vpaccel import camera as Cm
+    from vpaccel.confidence import vp_quality
+    from vpaccel.core.hough import check_line_rows
+    from vpaccel.vp import segments_to_lines, vp_robust
+
+    ang = np.radians([20, 50, 130, 160, 75])
+    good = np.column_stack([np.sin(ang), -np.cos(ang), -(np.sin(ang) * 320.0 - np.cos(ang) * 200.0)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        want = vp_robust(good, image_shape=(480, 640)).vp
+        for extra in ([[1.0, 0.0, -1e160]], [[1.7e308, 1.7e308, 1.0]]):
+            assert vp_robust(np.vstack([good, extra]), image_shape=(480, 640)).vp == pytest.approx(want, abs=1e-9)
+        assert vp_robust(good * 1e200, image_shape=(480, 640)).vp == pytest.approx(want, abs=1e-9)
+        assert vp_robust(np.vstack([good, [[0.0, 0.0, 1.0]]]), camera=(500, 320, 240)).vp == pytest.approx(want,
+                                                                                                           abs=1e-6)
+        q = vp_quality((320.0, 200.0), good, np.full(5, 1e308))
+        assert 0 <= q.confidence <= 1 and q.confidence == vp_quality((320.0, 200.0), good, np.ones(5)).confidence
+        with pytest.raises(ValueError, match="`line` must lie within"):
+            Cm.normalize_line((5e-324, 0, 1))
+        assert np.allclose(Cm.normalize_line((1e200, 1e200, 0.0)), [2 ** -0.5, 2 ** -0.5, 0.0])
+        assert np.isfinite(Cm.intersect_lines((1e200, 1, 1), (1, 1e200, 1))).all()
+        assert np.isinf(Cm.dehomogenize((1e200, 1, 1e-200))[0])  # beyond every float: at infinity
+        with pytest.raises(ValueError, match="`q` must be within"):
+            Cm.line_through((0, 0), (1e200, 1))
+        with pytest.raises(ValueError, match="`segments` must be within"):
+            segments_to_lines(np.array([[0, 0, 1e200, 1e200]]))
+        with pytest.raises(ValueError, match="`lines` must lie within"):
+            check_line_rows(np.array([[5e-324, 0.0, 1.0]]))
+        from vpaccel.core.hough import _check_scale
+
+        with pytest.raises(ValueError, match="`scale`"):
+            _check_scale(1e308)
+
+
+def test_calibration_sizes_and_huge_accumulators_are_named(tmp_path):
+    """K6, K8, K10: VPOffsetCalibration.offset checked nothing; Camera.resized and
+    line_endpoints overflowed on 10**400; hough_dual allocated 4 GB for five points."""
+    from vpaccel import hough as H
+    from vpaccel.draw import line_endpoints
+    from vpaccel.geometry import calibrate_vp_offset
+    from vpaccel.reference import hough as RH
+
+    c = calibrate_vp_offset([100, 110, 120], [0, 0.5, 1.0])
+    assert c.offset(110) == pytest.approx(0.5) and c.offset((110, 5)) == pytest.approx(0.5)
+    for bad, exc in (([], ValueError), (10**400, ValueError), ("abc", TypeError), (None, TypeError),
+                     (np.inf, ValueError), ([[1, 2], [3, 4]], ValueError)):
+        with pytest.raises(exc, match="`vp`"):
+            c.offset(bad)
+    with pytest.raises(ValueError, match="`width`"):
+        Camera.from_hfov(640, 480, 60).resized(10**400, 3)
+    with pytest.raises(ValueError, match="`width`"):
+        line_endpoints((1, 1, -50), 10**400, 2)
+    for mod in (H, RH):
+        with pytest.raises(ValueError, match="`shape` .* accumulator cells"):
+            mod.hough_dual(np.zeros((5, 2), np.int32), (10**6, 10**6))
+
+
+def test_doctored_yud_folders_are_named(tmp_path):
+    """K7: a YUD folder without `focal`, with pixelSize 0, NaN or negative focal lengths, a
+    cut .mat file or zero directions gave KeyError, ZeroDivisionError, MatReadError, NaN or
+    a negative K."""
+    sio = pytest.importorskip("scipy.io")
+    from vpaccel.datasets import yud_images
+
+    good = dict(focal=np.array([[6.05]]), pixelSize=np.array([[0.009]]), pp=np.array([[307.5, 251.5]]))
+    for change, words in ((dict(focal=None), "no field 'focal'"), (dict(pixelSize=np.array([[0.0]])), "pixelSize"),
+                          (dict(focal=np.array([[np.nan]])), "finite"), (dict(focal=np.array([[-5.0]])), "camera"),
+                          (dict(pp=np.array([[1.0]])), "'pp' must hold 2")):
+        root = tmp_path / f"r{len(list(tmp_path.iterdir()))}"
+        (root / "X1").mkdir(parents=True)
+        fields = {k: v for k, v in {**good, **change}.items() if v is not None}
+        sio.savemat(root / "cameraParameters.mat", fields)
+        sio.savemat(root / "X1" / "X1GroundTruthVP_CamParams.mat", dict(vp=np.eye(3)))
+        with pytest.raises(ValueError, match=words):
+            yud_images(root)
+    root = tmp_path / "cut"
+    (root / "X1").mkdir(parents=True)
+    sio.savemat(root / "cameraParameters.mat", good)
+    for vp, words in ((np.zeros((3, 3)), "non-zero directions"), (np.ones((2, 3)), "9 finite values"), (np.ones((3, 4)), "3x3")):
+        sio.savemat(root / "X1" / "X1GroundTruthVP_CamParams.mat", dict(vp=vp))
+        with pytest.raises(ValueError, match=words):
+            yud_images(root)
+    (root / "X1" / "X1GroundTruthVP_CamParams.mat").write_bytes(b"MATLAB 5.0 MAT-file" + b"\0" * 20)
+    with pytest.raises(ValueError, match="not a readable .mat file"):
+        yud_images(root)
+    sio.savemat(root / "X1" / "X1GroundTruthVP_CamParams.mat", dict(vp=np.eye(3)))
+    (im,) = yud_images(root)
+    assert np.isfinite(im.K).all() and im.K[0, 0] > 0
+
+
+def test_simulator_amplitudes_logs_and_models_are_named(tmp_path):
+    """K9, K11-K13: a Detection's sigma_px of 10**400 crashed corridor_pose and draw_detection;
+    exposure_schedule(flicker=1e3) gave inf and 0 factors, forward_flight(wobble=1e300)
+    tumbling poses; read_csv of an empty file gave IndexError; vp_quality(model={}) KeyError."""
+    from vpaccel import sim
+    from vpaccel.confidence import MODEL, vp_quality
+    from vpaccel.draw import draw_detection
+    from vpaccel.geometry import corridor_pose
+    from vpaccel.sim.flight import read_csv
+
+    cam = Camera.ardrone2(160, 90)
+    img = render_frame(Corridor(seed=4), cam, Pose(x=2.0, y=0.1, z=1.2, yaw=0.05), device="cpu", supersample=1).image
+    d = vpaccel.detect(img)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for sp in (10**400, 1e300):
+            corridor_pose(dataclasses.replace(d, sigma_px=sp), cam)
+            draw_detection(img, dataclasses.replace(d, sigma_px=sp))
+        with pytest.raises(ValueError, match="`sigma_px` must be >= 0"):
+            corridor_pose(dataclasses.replace(d, sigma_px=-1.0), cam)
+        for kw in (dict(flicker=1e3), dict(drift=1e300), dict(high=1e300)):
+            with pytest.raises(ValueError, match=f"`{next(iter(kw))}`"):
+                sim.exposure_schedule(6, **kw)
+        with pytest.raises(ValueError, match="`wobble`"):
+            sim.forward_flight(wobble=1e300)
+        (tmp_path / "e.csv").write_text("")
+        (tmp_path / "r.csv").write_text("a,b\n1,2\n3\n")
+        (tmp_path / "x.csv").write_text("a,b\n1,x\n")
+        for name, words in (("e.csv", "no header"), ("r.csv", "row 3 has 1 cells"), ("x.csv", "not a number")):
+            with pytest.raises(ValueError, match=words):
+                read_csv(tmp_path / name)
+        lines = np.array([[1.0, 0.0, -10.0], [0.0, 1.0, -10.0], [1.0, 1.0, -20.0]])
+        for model, exc in (({}, TypeError), ({"weights": [1.0], "sigma_factor": 1.0}, ValueError),
+                           ({**MODEL, "sigma_factor": 1e308}, ValueError), ({**MODEL, "sigma_factor": np.nan}, ValueError)):
+            with pytest.raises(exc, match="`model"):
+                vp_quality((10.0, 10.0), lines, model=model)
+        a, b = vp_quality((10.0, 10.0), lines, model=MODEL), vp_quality((10.0, 10.0), lines)
+        assert (a.confidence, a.sigma_px) == (b.confidence, b.sigma_px)

@@ -185,6 +185,28 @@ def check_number(value: Any, name: str, *, lo: float | None = None, hi: float | 
     return v
 
 
+#: A standard deviation in pixels beyond this carries no information (read as unknown).
+MAX_SIGMA_PX = 1e8
+
+
+def check_sigma(value: Any, name: str) -> float | None:
+    """A Detection's ``sigma_px`` as the front end reads it: None (unknown) for None, NaN,
+    inf, an integer beyond every float and anything over :data:`MAX_SIGMA_PX` (no
+    information); else a number >= 0. Another type is a TypeError, a negative value a
+    ValueError, both naming ``name``."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"`{name}` must be None or a real number; got {describe(value)}")
+    try:
+        v = float(value)
+    except OverflowError:
+        return None
+    if v < 0:
+        raise ValueError(f"`{name}` must be >= 0; got {v}")
+    return v if v <= MAX_SIGMA_PX else None
+
+
 def check_member(value: Any, name: str, choices: Sequence) -> Any:
     """One of ``choices`` (strings or None, compared exactly): a value of another type is a
     TypeError before any comparison (an array compared with a string has no truth value)."""

@@ -44,6 +44,8 @@ from typing import Any
 
 import numpy as np
 
+from ._checks import MAX_POINT_PX as _MAX_POINT_PX  # noqa: E402
+
 __all__ = [
     "ARDRONE2_HFOV_DEG",
     "CAM_FROM_BODY",
@@ -133,6 +135,8 @@ def _points(x: Any, name: str, dim: int) -> np.ndarray:
 #: Focal lengths (and |skew|, |principal point|) accepted by :func:`camera_matrix`, pixels:
 #: from a fisheye on a thumbnail to a long telephoto on an 8K sensor, with room on both sides.
 FOCAL_RANGE_PX = (1e-3, 1e7)
+#: The largest image side a Camera describes, pixels.
+MAX_SIDE_PX = 10 ** 6
 
 
 def camera_matrix(camera: Any, name: str = "camera", *, required: bool = False) -> np.ndarray | None:
@@ -352,8 +356,8 @@ class Camera:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, numbers.Integral):
                 raise TypeError(f"`{name}` must be an integer; got {type(v).__name__} {v!r}")
-            if v < 1:
-                raise ValueError(f"`{name}` must be >= 1; got {v}")
+            if not 1 <= v <= MAX_SIDE_PX:
+                raise ValueError(f"`{name}` must be in [1, {MAX_SIDE_PX}]; got {v}")
             object.__setattr__(self, name, int(v))
         for name in ("fx", "fy", "cx", "cy", "k1", "k2"):
             object.__setattr__(self, name, _real(getattr(self, name), name))
@@ -373,8 +377,8 @@ class Camera:
         for name, v in (("width", width), ("height", height)):
             if isinstance(v, bool) or not isinstance(v, numbers.Integral):
                 raise TypeError(f"`{name}` must be an integer; got {type(v).__name__} {v!r}")
-            if v < 1:
-                raise ValueError(f"`{name}` must be >= 1; got {v}")
+            if not 1 <= v <= MAX_SIDE_PX:
+                raise ValueError(f"`{name}` must be in [1, {MAX_SIDE_PX}]; got {v}")
         h = _real(hfov_deg, "hfov_deg")
         if not 1e-3 <= h < 180.0:  # (a smaller field of view's focal length exceeds FOCAL_RANGE_PX)
             raise ValueError(f"`hfov_deg` must be in [0.001, 180); got {h}")
@@ -398,7 +402,8 @@ class Camera:
         """The same camera imaging at another resolution (pixel-centre aware scaling)."""
         from ._checks import check_int
 
-        width, height = check_int(width, "width", lo=1), check_int(height, "height", lo=1)
+        width, height = (check_int(width, "width", lo=1, hi=MAX_SIDE_PX),
+                         check_int(height, "height", lo=1, hi=MAX_SIDE_PX))
         sx, sy = width / self.width, height / self.height
         return Camera(int(width), int(height), self.fx * sx, self.fy * sy,
                       (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5, self.k1, self.k2)
@@ -583,10 +588,14 @@ def normalize_line(line: Any) -> np.ndarray:
     the line at infinity (``a = b = 0``).
     """
     l = _vector(line, "line", 3)
-    n = math.hypot(l[0], l[1])
-    if not n > 0 or not math.isfinite(n):
+    m = max(abs(l[0]), abs(l[1]))
+    if not m > 0:
         raise ValueError(f"`line` must have (a, b) != (0, 0); got {l!r}")
-    l = l / n
+    if not abs(l[2]) <= _MAX_POINT_PX * m:  # (its normalised c would overflow: no image point is near it)
+        raise ValueError(f"`line` must lie within {_MAX_POINT_PX:g} px of the origin; got {l!r}")
+    if not 1e-150 < m < 1e150:  # (scaled first: (a, b) of 1e200 or 5e-324 normalise without over- or underflow)
+        l = l / m
+    l = l / math.hypot(l[0], l[1])
     if l[0] < 0 or (l[0] == 0 and l[1] < 0):
         l = -l
     return l
@@ -595,22 +604,31 @@ def normalize_line(line: Any) -> np.ndarray:
 def line_through(p: Any, q: Any) -> np.ndarray:
     """The normalised line ``(a, b, c)`` through two image points (x, y)."""
     pp, qq = _vector(p, "p", 2), _vector(q, "q", 2)
+    for name, v in (("p", pp), ("q", qq)):
+        if np.abs(v).max() > _MAX_POINT_PX:  # (the cross product would overflow)
+            raise ValueError(f"`{name}` must be within {_MAX_POINT_PX:g} px; got {v.tolist()}")
     if np.allclose(pp, qq, rtol=0, atol=0):
         raise ValueError(f"`p` and `q` must differ; both are {pp!r}")
     return normalize_line(np.cross([pp[0], pp[1], 1.0], [qq[0], qq[1], 1.0]))
 
 
 def intersect_lines(l1: Any, l2: Any) -> np.ndarray:
-    """Homogeneous intersection ``l1 x l2`` of two lines, (3,); see :func:`dehomogenize`."""
-    return np.cross(_vector(l1, "l1", 3), _vector(l2, "l2", 3))
+    """Homogeneous intersection ``l1 x l2`` of two lines, (3,); see :func:`dehomogenize`.
+    Lines with entries over 1e150 are scaled first (a homogeneous line's scale is free),
+    so that the product cannot overflow."""
+    a, b = _vector(l1, "l1", 3), _vector(l2, "l2", 3)
+    a, b = (v / np.abs(v).max() if np.abs(v).max() > 1e150 else v for v in (a, b))
+    return np.cross(a, b)
 
 
 def dehomogenize(h: Any) -> np.ndarray:
     """``(x / w, y / w)`` of a homogeneous image point; a point at infinity (``w == 0``)
-    gives ``inf`` with the sign of its direction (``nan`` for a zero component)."""
+    gives ``inf`` with the sign of its direction (``nan`` for a zero component), as does a
+    point whose coordinates are beyond every float."""
     h = _vector(h, "h", 3)
     if h[2] != 0.0:
-        return h[:2] / h[2]
+        with np.errstate(over="ignore"):  # (beyond every float: at infinity, as w == 0)
+            return h[:2] / h[2]
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(h[:2] == 0.0, np.nan, np.sign(h[:2]) * np.inf)
 
@@ -618,5 +636,7 @@ def dehomogenize(h: Any) -> np.ndarray:
 def point_line_distance(points: Any, line: Any) -> np.ndarray:
     """Signed distances (N,) of points (N, 2) from a line (normalised inside)."""
     p = _points(points, "points", 2)
+    if p.size and np.abs(p).max() > _MAX_POINT_PX:
+        raise ValueError(f"`points` must be within {_MAX_POINT_PX:g} px")
     l = normalize_line(line)
     return p[:, 0] * l[0] + p[:, 1] * l[1] + l[2]

@@ -840,9 +840,13 @@ def _bench_cases(args, B, PRESETS_):
     sizes = sizes or (list(B.SIZES) if args.full else ["576x324", "1280x720"])
     for s in sizes:
         try:
-            B.parse_size(s)
+            w, h = B.parse_size(s)
         except ValueError as e:
             raise UsageError(f"--sizes: {e}") from None
+        if w < 128 or h < 72:  # (smaller renders hold too few pixels for the checks of every case's result)
+            raise UsageError(f"--sizes: each size must be at least 128x72 (the benchmark's corridor frames); got {s}")
+    if getattr(args, "link_ms", 50.0) > 1e5:
+        raise UsageError(f"--link-ms must be at most 1e5 ms; got {args.link_ms:g}")
     present = B.available_backends()
     backends = backends or present
     stages = None if stages is None else [t.replace("_", " ") for t in stages]

@@ -193,6 +193,8 @@ def features(vp, lines, votes=None, *, work_scale: float = 1.0, thesis: bool = F
     thesis = check_flag(thesis, "thesis")
     L, ok = _unit(lines)
     w = np.maximum((np.ones(len(ok)) if votes is None else votes)[ok], 0)
+    if w.size and w.max() > 1e150:  # (only their shares count: scaled so that the sum cannot overflow)
+        w = w / w.max()
     r, sup = _support(vp, L, work_scale)  # r: signed distances, working pixels
     n = int(sup.sum())
     share = float(w[sup].sum() / w.sum()) if w.sum() > 0 else 0.0
@@ -258,14 +260,30 @@ def _completed(x, cov, n_support: int, vp: tuple, lines: np.ndarray, work_scale:
     return quality_of(list(x) + _line_features(vp, lines, work_scale), cov, n_support, model=model)
 
 
+def _check_model(model: Any) -> dict:
+    """A calibration ``model`` (as :data:`MODEL`): ``weights``, one finite number per
+    feature, and a finite ``sigma_factor`` in (0, 1e6]."""
+    if not isinstance(model, dict) or not {"weights", "sigma_factor"} <= set(model):
+        raise TypeError(f"`model` must be a dict with 'weights' and 'sigma_factor' (as vpaccel.confidence.MODEL); "
+                        f"got {describe(model)}")
+    w = real_array(model["weights"], "model['weights']", shape=((len(_WEIGHTS),),),
+                   what=f"{len(_WEIGHTS)} finite weights, one per feature")
+    if np.abs(w).max() > 1e6:
+        raise ValueError(f"`model['weights']` must be within 1e6; got {w.tolist()}")
+    sf = check_number(model["sigma_factor"], "model['sigma_factor']", lo=0.0, hi=1e6)
+    if sf <= 0:
+        raise ValueError(f"`model['sigma_factor']` must be > 0; got {sf}")
+    return {**model, "weights": w.tolist(), "sigma_factor": sf}
+
+
 def quality_of(x: np.ndarray, cov: np.ndarray | None, n_support: int, *, model: dict | None = None) -> VPQuality:
     """The calibrated :class:`VPQuality` of a feature vector ``x`` and 2x2 covariance ``cov``
     (:func:`features`'s, or the device's: ``vpaccel.vp_device``; arrays or nested
     sequences, None without). In Python floats (a
     frame's handful of numbers: faster than numpy calls, and the same arithmetic for a
     frame alone and for each frame of a batch)."""
-    m = MODEL if model is None else model
-    w = _WEIGHTS if model is None else tuple(float(v) for v in m["weights"])
+    m = MODEL if model is None else _check_model(model)
+    w = _WEIGHTS if model is None else tuple(m["weights"])
     x = x if type(x) is list else real_array(x, "x", finite=False).ravel().tolist()
     if len(x) != len(w):
         raise ValueError(f"`x` must hold the model's {len(w)} features; got {len(x)}")

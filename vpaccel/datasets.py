@@ -45,7 +45,26 @@ def _loadmat(path: str) -> dict:
         from scipy.io import loadmat
     except ImportError:  # pragma: no cover - depends on the environment
         raise ImportError("reading YUD's .mat files needs scipy: `pip install scipy`") from None
-    return loadmat(path)
+    try:
+        return loadmat(path)
+    except Exception as exc:  # (scipy's MatReadError, a cut file's ValueError, ...)
+        raise ValueError(f"{path!r} is not a readable .mat file ({type(exc).__name__}: {exc})") from None
+
+
+def _mat_field(m: dict, key: str, path: str, n: int) -> np.ndarray:
+    """The first ``n`` values of field ``key`` of a loaded .mat file, finite reals."""
+    if key not in m:
+        raise ValueError(f"{path!r} has no field {key!r}")
+    try:
+        v = np.asarray(m[key])
+        if np.iscomplexobj(v):
+            raise TypeError
+        v = v.astype(np.float64).ravel()
+    except (TypeError, ValueError):
+        raise ValueError(f"{path!r}: field {key!r} must hold real numbers; got {describe(m[key])}") from None
+    if v.size < n or not np.isfinite(v[:n]).all():
+        raise ValueError(f"{path!r}: field {key!r} must hold {n} finite values; got {v[:8].tolist()}")
+    return v[:n]
 
 
 @dataclass(frozen=True)
@@ -116,10 +135,15 @@ def yud_camera(root: str) -> np.ndarray:
     p = os.path.join(os.fspath(root), "cameraParameters.mat")
     if not os.path.isfile(p):
         raise FileNotFoundError(f"`root` must be a YUD folder with cameraParameters.mat; not found in {root!r}")
+    from .camera import camera_matrix  # the one check of calibration matrices
+
     m = _loadmat(p)
-    f = float(np.ravel(m["focal"])[0]) / float(np.ravel(m["pixelSize"])[0])
-    ppx, ppy = (float(t) - 1.0 for t in np.ravel(m["pp"])[:2])
-    return np.array([[f, 0.0, ppx], [0.0, f, ppy], [0.0, 0.0, 1.0]])
+    focal, pixel = _mat_field(m, "focal", p, 1)[0], _mat_field(m, "pixelSize", p, 1)[0]
+    if not pixel > 0:
+        raise ValueError(f"{p!r}: `pixelSize` must be > 0; got {pixel}")
+    ppx, ppy = (float(t) - 1.0 for t in _mat_field(m, "pp", p, 2))
+    K = np.array([[focal / pixel, 0.0, ppx], [0.0, focal / pixel, ppy], [0.0, 0.0, 1.0]])
+    return camera_matrix(K, f"{p!r}: the camera", required=True)  # (the one check of calibration matrices)
 
 
 def yud_images(root: str, *, ids: Any = None) -> list:
@@ -142,6 +166,9 @@ def yud_images(root: str, *, ids: Any = None) -> list:
         ``root`` is not a path, or ``ids`` not an iterable of str.
     FileNotFoundError
         ``root`` is not a folder, or has no ``cameraParameters.mat``.
+    ValueError
+        A .mat file that cannot be read, lacks a field or holds values that are no camera
+        or no directions (the file is named).
     """
     if not isinstance(root, (str, os.PathLike)):
         raise TypeError(f"`root` must be a path; got {describe(root)}")
@@ -161,9 +188,21 @@ def yud_images(root: str, *, ids: Any = None) -> list:
         names = [d for d in names if d in want]
     out = []
     for d in names:
-        m = _loadmat(os.path.join(root, d, f"{d}GroundTruthVP_CamParams.mat"))
-        dirs = _FLIP @ np.asarray(m["vp"], dtype=np.float64)
-        dirs = dirs / np.linalg.norm(dirs, axis=0)
+        path = os.path.join(root, d, f"{d}GroundTruthVP_CamParams.mat")
+        m = _loadmat(path)
+        vp = _mat_field(m, "vp", path, 9)
+        if np.asarray(m["vp"]).shape != (3, 3):
+            raise ValueError(f"{path!r}: field 'vp' must be 3x3 (three directions); got {np.asarray(m['vp']).shape}")
+        dirs = _FLIP @ vp.reshape(3, 3)
+        mx = np.abs(dirs).max(axis=0)
+        if not (mx > 0).all():
+            raise ValueError(f"{path!r}: field 'vp' must hold three non-zero directions; got {vp.tolist()}")
+        with np.errstate(over="ignore"):
+            norms = np.linalg.norm(dirs, axis=0)
+        if not np.isfinite(norms).all():  # (entries near 1e308: scaled first)
+            dirs = dirs / mx
+            norms = np.linalg.norm(dirs, axis=0)
+        dirs = dirs / norms
         vh = K @ dirs
         vh = vh / np.linalg.norm(vh, axis=0)
         fwd = int(np.argmax(np.abs(dirs[2])))

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import check_flag, check_int, check_number, check_point, check_text, describe, real_array
+from ._checks import check_flag, check_int, check_number, check_point, check_sigma, check_text, describe, real_array
 
 __all__ = ["line_endpoints", "draw_detection", "draw_legend", "legend_lines"]
 
@@ -26,7 +26,7 @@ GREEN, RED, YELLOW, BLUE, WHITE = (0, 200, 0), (0, 0, 255), (0, 255, 255), (255,
 def line_endpoints(line, width: int, height: int):
     """The two points where ``a x + b y + c = 0`` crosses the image border, or None."""
     a, b, c = (float(v) for v in real_array(line, "line", shape=((3,),), what="a line (a, b, c)"))
-    width, height = check_int(width, "width", lo=1), check_int(height, "height", lo=1)
+    width, height = check_int(width, "width", lo=1, hi=2**31), check_int(height, "height", lo=1, hi=2**31)
     pts = []
     if abs(b) > 1e-12:
         for x in (0.0, width - 1.0):
@@ -170,7 +170,7 @@ def legend_lines(detection: Any, *, time_s: float | None = None, ms: float | Non
     ms = None if ms is None else check_number(ms, "ms", finite=False)
     label = check_text(label, "label", optional=True)
     vp = detection.vp
-    sig = getattr(detection, "sigma_px", None)
+    sig = check_sigma(getattr(detection, "sigma_px", None), "detection` `sigma_px")
     first = "no VP" if vp is None else f"VP ({vp[0]:.1f}, {vp[1]:.1f})" + (f" +-{sig:.1f} px" if sig else "")
     out = [first, f"confidence {detection.confidence:.2f} (P err<3px)"]
     timing = []
@@ -220,7 +220,7 @@ def draw_detection(image: np.ndarray, detection: Any, *, truth_vp=None, truth_li
         cv2.circle(out, _pt(truth_vp), 7, BLUE, 2, cv2.LINE_AA)
     if detection.vp is not None:
         cov = vp_quality(detection.vp, detection.lines, detection.votes).cov
-        sig = getattr(detection, "sigma_px", None)
+        sig = check_sigma(getattr(detection, "sigma_px", None), "detection` `sigma_px")
         if cov is not None and sig:  # the ellipse's shape, the detection's own worst-axis sigma
             cov = cov * (sig ** 2 / max(float(np.linalg.eigvalsh(cov)[-1]), 1e-12))
         elif sig:  # no shape known: a circle of the detection's sigma

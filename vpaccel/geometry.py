@@ -43,12 +43,13 @@ from __future__ import annotations
 
 import itertools
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from ._checks import MAX_POINT_PX, check_number, check_point, describe, real_array
+from ._checks import MAX_POINT_PX, MAX_SIGMA_PX, check_number, check_point, check_sigma, describe, real_array
 from .camera import CAM_FROM_BODY, Camera, Pose, camera_matrix
 from .vp import MAX_COORD
 
@@ -585,9 +586,11 @@ def _vp_of(detection: Any, vp: Any, K: np.ndarray, dist) -> tuple | None:
 def _vp_covariance(detection: Any, vp_cov: Any) -> np.ndarray:
     if vp_cov is not None:
         c = real_array(vp_cov, "vp_cov", shape=((2, 2),), what="a finite (2, 2) covariance")
+        if np.abs(c).max() > MAX_SIGMA_PX ** 2:
+            raise ValueError(f"`vp_cov` must be within {MAX_SIGMA_PX ** 2:g} px^2; got {c.tolist()}")
         return 0.5 * (c + c.T)
-    s = getattr(detection, "sigma_px", None)
-    s = 1.0 if s is None or not math.isfinite(s) else max(float(s), 0.25)
+    s = check_sigma(getattr(detection, "sigma_px", None), "detection` `sigma_px")
+    s = 1.0 if s is None else max(s, 0.25)
     return np.eye(2) * s * s
 
 
@@ -794,7 +797,10 @@ class VPOffsetCalibration:
 
     def offset(self, vp: Any) -> float:
         """Lateral offset (metres, + left) of a VP ``(vx, vy)`` or of ``vx`` alone."""
-        vx = float(np.asarray(vp, dtype=np.float64).reshape(-1)[0])
+        if isinstance(vp, numbers.Real) and not isinstance(vp, bool):
+            vx = check_number(vp, "vp", lo=-MAX_POINT_PX, hi=MAX_POINT_PX)
+        else:
+            vx = check_point(vp, "vp")[0]
         if self.px_per_m == 0:
             raise ValueError("the calibration has px_per_m = 0 (the VP did not move): it cannot give an offset")
         return (vx - self.vx0) / self.px_per_m

@@ -50,6 +50,8 @@ import numpy as np
 from ._checks import check_choice, check_image, check_int, check_number
 from .core.hough import (  # noqa: F401  (the Warp-free half, shared with the numpy twins; re-exported)
     COMPACT_CHUNK,
+    MAX_ACCUMULATOR_CELLS,
+    check_cells,
     DEFAULT_SLOPE_STEPS,
     OPS,
     DualGeometry,
@@ -674,6 +676,7 @@ def hough_dual(points: Any, shape: Any, *, count: Any = None, grads: Any = None,
         raise ValueError("`gate_deg` needs `grads` (the gradient of every point)")
     if workspace is not None:
         return _dual_ws(pts, cnt, grd, on_warp, geo, sin2, _check_workspace(workspace, shp, device))
+    check_cells((geo.shape(0), geo.shape(1)), shp)
     io = _device_of(on_warp, pts, device)
     acc0 = wp.zeros(geo.shape(0), dtype=wp.int32, device=io.device)
     acc1 = wp.zeros(geo.shape(1), dtype=wp.int32, device=io.device)
@@ -767,6 +770,7 @@ def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min
     _, tc, ts = geo.tables()
     tab_cos = wp.array(tc, dtype=wp.float32, device=io.device)
     tab_sin = wp.array(ts, dtype=wp.float32, device=io.device)
+    check_cells(((geo.numangle, geo.numrho),), (info.h, info.w))
     acc = wp.zeros((geo.numangle, geo.numrho), dtype=wp.int32, device=io.device)
     # compact and vote on the device; only the accumulator comes back
     nrun = info.h * _n_chunks(info.w)

@@ -61,7 +61,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import check_choice, check_int, check_number, describe, real_array
+from ._checks import check_choice, check_int, check_number, check_sigma, describe, real_array
 
 __all__ = ["VPTracker", "TrackUpdate", "TRACKER_MODES", "COORD_LIMIT", "RATE_LIMIT", "wrap_half_pi"]
 
@@ -230,7 +230,7 @@ def as_lines(measurement: Any, shape: tuple) -> _Lines | None:
             if len(votes) == len(ln) and len(ln) == len(out.lines):
                 out.length = votes  # Hough votes of a full line: about its edge pixels
         out.vp = vp
-        out.sigma = _detection_sigma(getattr(measurement, "sigma_px", None))
+        out.sigma = check_sigma(getattr(measurement, "sigma_px", None), "measurement` Detection's `sigma_px")
         return out
     if isinstance(measurement, tuple) and len(measurement) == 2:
         return _from_array(real_array(measurement[0], "measurement", finite=False), shape, points=measurement[1])
@@ -238,22 +238,6 @@ def as_lines(measurement: Any, shape: tuple) -> _Lines | None:
     if arr.size == 0:
         return _Lines(np.zeros((0, 3)), np.zeros((0, 2)), np.zeros(0), start=np.zeros((0, 2)))
     return _from_array(arr, shape)
-
-
-def _detection_sigma(sp: Any) -> float | None:
-    """A Detection's ``sigma_px``: None (unknown) for None, NaN, inf and beyond
-    :data:`COORD_LIMIT` (no information), else a number >= 0; another type is refused."""
-    if sp is None:
-        return None
-    if isinstance(sp, bool) or not isinstance(sp, numbers.Real):
-        raise TypeError(f"`measurement` Detection's `sigma_px` must be None or a real number; got {describe(sp)}")
-    try:
-        sp = float(sp)
-    except OverflowError:  # (an int beyond every float: no information either)
-        return None
-    if sp < 0:
-        raise ValueError(f"`measurement` Detection's `sigma_px` must be >= 0; got {sp}")
-    return sp if sp <= COORD_LIMIT else None
 
 
 def _detection_parts(det: Any) -> tuple:
@@ -602,6 +586,8 @@ class VPTracker:
             z = math.atan2(my - y1, mx - x1)
             y = z - math.atan2(vy - y1, vx - x1)
             d2 = (vx - x1) ** 2 + (vy - y1) ** 2
+            if d2 < 1e-12:  # a segment that starts at the state: no direction to it, no information
+                continue
             h0, h1 = -(vy - y1) / d2, (vx - x1) / d2
             w = abs(mx - vx)
             r = (math.fmod(w / 3.0 * math.pi, math.pi - 0.01)) ** 2 + t["r"] if w > 3 else t["r"]

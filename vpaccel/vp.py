@@ -114,7 +114,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ._checks import check_choice, check_number
+from ._checks import MAX_POINT_PX, check_choice, check_number
 
 __all__ = [
     "VPEstimate",
@@ -285,6 +285,8 @@ def segments_to_lines(segments: Any) -> np.ndarray:
     [[0.0, 1.0, 0.0]]
     """
     s = _as_rows(segments, "segments", (4,))
+    if s.size and np.abs(s).max() > MAX_POINT_PX:  # (their cross products would overflow)
+        raise ValueError(f"`segments` must be within {MAX_POINT_PX:g} px")
     p1 = np.column_stack([s[:, :2], np.ones(len(s))])
     p2 = np.column_stack([s[:, 2:], np.ones(len(s))])
     l = np.cross(p1, p2)
@@ -296,11 +298,21 @@ def segments_to_lines(segments: Any) -> np.ndarray:
 
 
 def _unit_lines(lines: np.ndarray) -> tuple:
-    """Lines scaled to ``a^2 + b^2 = 1``, rows of zeros where ``(a, b)`` is about 0, and
+    """Lines scaled to ``a^2 + b^2 = 1``, rows of zeros where ``(a, b)`` is about 0 or the
+    line lies over :data:`MAX_POINT_PX` from the origin (no image point is near it), and
     which rows are lines."""
-    n = np.hypot(lines[:, 0], lines[:, 1])
-    ok = n > 1e-12
-    out = lines / np.where(ok, n, 1.0)[:, None]
+    m = np.abs(lines[:, :2]).max(axis=1) if len(lines) else np.zeros(0)
+    ok = m > 1e-12
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # (huge rows: scaled first)
+        s = lines / np.where(ok, m, 1.0)[:, None]
+        n = np.hypot(s[:, 0], s[:, 1])
+        out = s / n[:, None]
+    ok &= np.abs(out[:, 2]) <= MAX_POINT_PX  # (NaN and inf fail too)
+    if not (m > 1e150).any():  # the usual rows: the same rounding as hypot of the raw (a, b)
+        n = np.hypot(lines[:, 0], lines[:, 1])
+        ok &= n > 1e-12
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out = lines / np.where(ok, n, 1.0)[:, None]
     if not ok.all():
         out[~ok] = 0.0
     return out, ok
@@ -842,7 +854,8 @@ class _RobustVP:
         c, s = self.centre, self.scale
         G = np.linalg.solve(self.K, np.array([[s, 0.0, c[0]], [0.0, s, c[1]], [0.0, 0.0, 1.0]]))
         Nk = np.linalg.solve(G.T, self.Ln.T).T  # interpretation-plane normals, G^-T l
-        Nk = Nk / np.linalg.norm(Nk, axis=1, keepdims=True)
+        nn = np.linalg.norm(Nk, axis=1, keepdims=True)
+        Nk = Nk / np.where(nn > 0, nn, 1.0)  # (rows of zeros: no line)
         seeds = self.triplet_seeds()
         S = np.array([v for v, _ in seeds])  # all seeds' candidate triplets at once
         D1 = self.to_dir(S)

@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._checks import FLOAT32_MAX, INT32_MAX, check_choice, check_image, check_int, check_number, real_array
+from .._checks import FLOAT32_MAX, INT32_MAX, MAX_POINT_PX, check_choice, check_image, check_int, check_number, real_array
 from ..devices import DeviceError, is_warp_array
 
 #: The Hough ops, by name: the same names in vpaccel.hough (Warp) and vpaccel.reference.hough.
@@ -254,6 +254,19 @@ def _check_shape(shape: Any, name: str = "shape") -> tuple[int, int]:
     return check_int(shape[0], f"{name}[0]", lo=1), check_int(shape[1], f"{name}[1]", lo=1)
 
 
+#: The most accumulator cells (int32) that one Hough op allocates: 1 GiB.
+MAX_ACCUMULATOR_CELLS = 2 ** 28
+
+
+def check_cells(shapes: tuple, image_shape: tuple) -> None:
+    """Refuse accumulators of more than :data:`MAX_ACCUMULATOR_CELLS` cells, naming ``shape``."""
+    cells = sum(int(np.prod(s, dtype=np.int64)) for s in shapes)
+    if cells > MAX_ACCUMULATOR_CELLS:
+        raise ValueError(f"`shape` {tuple(image_shape)} needs {cells} accumulator cells ({cells * 4 / 2**20:.0f} MiB), "
+                         f"over the {MAX_ACCUMULATOR_CELLS} that one Hough op allocates "
+                         "(vpaccel.core.hough.MAX_ACCUMULATOR_CELLS); vote at a working size")
+
+
 def _check_scale(scale: Any) -> tuple[float, float]:
     if isinstance(scale, (tuple, list, np.ndarray)):
         vals = list(np.asarray(scale).ravel())
@@ -261,10 +274,26 @@ def _check_scale(scale: Any) -> tuple[float, float]:
             raise ValueError(f"`scale` must be a number or a pair (sx, sy); got {scale!r}")
     else:
         vals = [scale, scale]
-    sx, sy = (check_number(v, "scale") for v in vals)
-    if sx <= 0 or sy <= 0:
-        raise ValueError(f"`scale` must be positive; got {scale!r}")
+    sx, sy = (check_number(v, "scale", lo=1e-6, hi=1e6) for v in vals)  # (products with pixels stay finite)
     return sx, sy
+
+
+def check_line_rows(arr: np.ndarray) -> np.ndarray:
+    """``lines`` (n, 3) as the public ops take them: finite, (a, b) != (0, 0) and within
+    MAX_POINT_PX of the origin (``|c| / max(|a|, |b|)``: a line farther out meets no image
+    point, and its normalised ``c`` would overflow)."""
+    if not np.isfinite(arr).all():
+        raise ValueError("`lines` must hold finite values")
+    if arr.shape[0]:
+        m = np.abs(arr[:, :2]).max(axis=1)
+        if (m == 0).any():
+            raise ValueError("`lines` must have (a, b) != (0, 0) in every row")
+        with np.errstate(over="ignore"):
+            far = ~(np.abs(arr[:, 2]) <= MAX_POINT_PX * m)
+        if far.any():
+            raise ValueError(f"`lines` must lie within {MAX_POINT_PX:g} px of the origin (|c| / max(|a|, |b|)); "
+                             f"row {int(np.argmax(far))} is {arr[int(np.argmax(far))].tolist()}")
+    return arr
 
 
 def _scale_lines(abc: np.ndarray, scale: tuple[float, float]) -> np.ndarray:
@@ -591,8 +620,7 @@ def _check_refine_args(lines, distance, max_angle_deg, iterations, weights, weig
     if arr is None or arr.ndim != 2 or arr.shape[1] != 3:
         got = getattr(lines, "shape", type(lines).__name__)
         raise ValueError(f"`lines` must be an (n, 3) array of (a, b, c) or Lines; got {got}")
-    if not np.isfinite(arr).all():
-        raise ValueError("`lines` must hold finite values")
+    check_line_rows(arr)
     d = check_number(distance, "distance", positive=True)
     a = check_number(max_angle_deg, "max_angle_deg", lo=0.0, hi=90.0)
     it = check_int(iterations, "iterations", lo=1, hi=20)

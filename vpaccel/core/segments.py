@@ -14,7 +14,7 @@ import numpy as np
 
 from .._checks import check_choice, check_int, check_number, real_array
 from ..devices import DeviceError, is_warp_array
-from .hough import Lines, _canonical, _check_scale, _check_shape, _scale_lines
+from .hough import Lines, _canonical, _check_scale, _check_shape, _scale_lines, check_line_rows
 
 
 def n_bins(shape: tuple, bin_px: float) -> int:
@@ -121,10 +121,7 @@ def _check_segment_args(lines, shape, distance, max_angle_deg, bin_px, max_gap, 
     if arr is None or arr.ndim != 2 or arr.shape[1] != 3:
         got = getattr(arr if arr is not None else lines, "shape", type(lines).__name__)
         raise ValueError(f"`lines` must be an (n, 3) array of (a, b, c) or Lines; got {got}")
-    if not np.isfinite(arr).all():
-        raise ValueError("`lines` must hold finite values")
-    if arr.shape[0] and (np.hypot(arr[:, 0], arr[:, 1]) == 0).any():
-        raise ValueError("`lines` must have (a, b) != (0, 0) in every row")
+    check_line_rows(arr)
     shp = _check_shape(shape)
     tol = check_number(distance, "distance", positive=True, hi=MAX_DISTANCE)
     ang = check_number(max_angle_deg, "max_angle_deg", lo=0.0, hi=90.0)

@@ -39,6 +39,8 @@ from .._checks import check_int, check_number
 from ..core import hough as _hough
 from ..core.hough import (  # lines_from_peaks is host numpy on both sides: one implementation
     DEFAULT_SLOPE_STEPS,
+    MAX_ACCUMULATOR_CELLS,
+    check_cells,
     lines_from_peaks,
     DualGeometry,
     DualVotes,
@@ -445,6 +447,7 @@ def _dual_prepare(points, shape, count, grads, slope_steps, intercept_step, gate
     if on_warp:
         raise TypeError("`points` must be numpy for the numpy twin")
     geo = dual_geometry(shp, slope_steps=slope_steps, intercept_step=intercept_step)
+    check_cells((geo.shape(0), geo.shape(1)), shp)
     sin2 = _gate_sin2(gate_deg)
     if sin2 is not None and grd is None:
         raise ValueError("`gate_deg` needs `grads` (the gradient of every point)")
@@ -473,9 +476,10 @@ def hough_polar(edges: Any, *, rho: float = 1.0, theta: float = np.pi / 180, min
     if not isinstance(edges, np.ndarray):
         raise TypeError("`edges` must be a numpy array for the numpy twin")
     geo = polar_geometry((info.h, info.w), rho=rho, theta=theta, min_theta=min_theta, max_theta=max_theta)
+    shape = (geo.numangle, geo.numrho)
+    check_cells((shape,), (info.h, info.w))
     _, tab_cos, tab_sin = geo.tables()
     found = cv2.findNonZero(edges)
-    shape = (geo.numangle, geo.numrho)
     if found is None:
         return PolarVotes(np.zeros(shape, np.int32), geo)
     xy = found.reshape(-1, 2).astype(np.float32)  # exact: coordinates < 2^24

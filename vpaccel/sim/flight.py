@@ -265,7 +265,16 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
     """A log written by :meth:`FlightResult.write_csv`, as float64 columns."""
     with open(path, newline="") as fh:
         rows = list(csv.reader(fh))
-    head, body = rows[0], np.array(rows[1:], dtype=np.float64).reshape(-1, len(rows[0]))
+    if not rows or not rows[0]:
+        raise ValueError(f"`path` {str(path)!r} holds no header row: not a flight log")
+    head = rows[0]
+    bad = next((i for i, r in enumerate(rows[1:], 2) if len(r) != len(head)), None)
+    if bad is not None:
+        raise ValueError(f"`path` {str(path)!r}: row {bad} has {len(rows[bad - 1])} cells, the header {len(head)}")
+    try:
+        body = np.array(rows[1:], dtype=np.float64).reshape(-1, len(head))
+    except ValueError as exc:
+        raise ValueError(f"`path` {str(path)!r} holds a cell that is not a number ({exc})") from None
     return {c: body[:, i] for i, c in enumerate(head)}
 
 

@@ -161,7 +161,7 @@ def forward_flight(
     for name, v, hi in (("z", z, 1e6), ("y0", y0, 1e6), ("drift", drift, 1e3), ("yaw0", yaw0, 1e6),
                         ("yaw_rate", yaw_rate, 1e3)):  # (m, m/s, rad, rad/s: products with t stay finite)
         check_number(v, name, lo=-hi, hi=hi)
-    wobble = check_number(wobble, "wobble", lo=0.0)
+    wobble = check_number(wobble, "wobble", lo=0.0, hi=0.5)  # (rad: an attitude wobble, not a tumble)
     seed = check_int(seed, "seed", lo=0)
     n = _pose_count(dist, speed, fps)
     t = np.arange(n) / fps
@@ -228,13 +228,13 @@ def exposure_schedule(
     """
     n = check_int(n_frames, "n_frames", lo=1, hi=MAX_POSES)
     seed = check_int(seed, "seed", lo=0)
-    low = check_number(low, "low", lo=0.0)
-    high = check_number(high, "high", lo=0.0)
+    low = check_number(low, "low", lo=0.0, hi=1e3)  # (exposure factors: 1 is the scene as rendered)
+    high = check_number(high, "high", lo=0.0, hi=1e3)
     if not 0 < low <= high:
         raise ValueError(f"`low` and `high` must satisfy 0 < low <= high; got {low}, {high}")
     step_every = check_number(step_every, "step_every", lo=1.0)
-    drift = check_number(drift, "drift", lo=0.0)
-    flicker = check_number(flicker, "flicker", lo=0.0)
+    drift = check_number(drift, "drift", lo=0.0, hi=10.0)  # (relative; the factor is kept >= 0.05)
+    flicker = check_number(flicker, "flicker", lo=0.0, hi=2.0)  # (log-normal sigma: e^(2 x 4) at most)
     rng = np.random.default_rng([seed, 0xE4B0])
     jumps = rng.random(n) < 1.0 / step_every
     jumps[0] = True
