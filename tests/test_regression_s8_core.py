@@ -176,6 +176,8 @@ def test_regression_slow_frame_advice_changes_something():
     from vpaccel.detector import SlowFrameWarning
 
     with pytest.warns(SlowFrameWarning, match=r"not shrunk"):
+        vpaccel.Detector((250_000, 4), backend="reference")
+    with pytest.raises(ValueError, match="accumulator cells"):  # (its Hough space would need 16 GB: refused)
         vpaccel.Detector((4_000_000, 1), backend="reference")
     with pytest.warns(SlowFrameWarning, match=r"work_width=1280\)"):
         vpaccel.Detector((1080, 1920, 3), preset="thesis", backend="reference")

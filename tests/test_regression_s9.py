@@ -11,6 +11,7 @@ import struct
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 import warnings
 
 import cv2
@@ -110,7 +111,7 @@ def test_the_newly_read_headers_of_clean_files_pass(tmp_path, ext):
     img = np.random.default_rng(3).integers(0, 255, (37, 53, 3)).astype(np.uint8)
     p = str(tmp_path / f"clean{ext}")
     assert cv2.imwrite(p, img.astype(np.float32) / 255 if ext == ".pfm" else img)
-    raw = open(p, "rb").read()
+    raw = Path(p).read_bytes()
     assert vio.declared_size(raw) == (53, 37)
     got, damaged = vio.read_image(p)
     assert damaged is None and got.shape == (37, 53, 3)
@@ -873,3 +874,61 @@ def test_simulator_amplitudes_logs_and_models_are_named(tmp_path):
                 vp_quality((10.0, 10.0), lines, model=model)
         a, b = vp_quality((10.0, 10.0), lines, model=MODEL), vp_quality((10.0, 10.0), lines)
         assert (a.confidence, a.sigma_px) == (b.confidence, b.sigma_px)
+
+
+# ----------------------------------------------------------------------------- the eighth review (session 10, L1-L5)
+
+
+def test_the_eighth_reviews_calibration_identification_and_presets():
+    """L1: calibrate_vp_offset overflowed in np.ptp before its range check; L4: a Warp
+    Detector of a preset whose Hough space needs 18 GB raised Warp's RuntimeError from its
+    allocator (the reference one was made and failed every frame); L5: identify of tiny
+    data gave NaN R^2 and infinite standard errors without a word."""
+    from vpaccel.control import identify
+    from vpaccel.detector import Detector
+    from vpaccel.geometry import calibrate_vp_offset
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match="`offsets` must lie within"):
+            calibrate_vp_offset([1, 2, 3], [0, 1e308, -1e308])
+        with pytest.raises(ValueError, match="at least two finite"):
+            calibrate_vp_offset([np.nan, np.nan], [0.0, 1.0])
+        p = dataclasses.replace(PRESETS["default"], slope_steps=4096, intercept_step=1e-3)
+        for backend in ("warp", "reference"):
+            with pytest.raises(ValueError, match="accumulator cells"):
+                Detector((240, 320, 3), backend=backend, device="cpu", preset=p)
+        rng = np.random.default_rng(0)
+        U = rng.uniform(-1, 1, (200, 4))
+        V = np.cumsum(U, 0) * 0.01
+        want = identify(U, V, 0.05).fits[0]
+        for f in (1e-160, 1e-300):
+            got = identify(U * f, V * f, 0.05).fits[0]
+            assert got.k_a == pytest.approx(want.k_a, rel=1e-12) and got.r2 == pytest.approx(want.r2, rel=1e-12)
+            assert all(math.isfinite(s) for s in got.std) and got.rms == pytest.approx(want.rms * f, rel=1e-12)
+        with pytest.raises(ValueError, match="excite"):
+            identify(U * 0, V * 0, 0.05)
+
+
+def test_a_state_built_by_hand_runs_every_stage_and_is_checked(frame):
+    """L2, L3: a State built by hand (its docstring: "the Warp ops then allocate their own")
+    ended every Warp stage in AttributeError; a preset given by name or a list frame ended
+    the reference stages in AttributeError."""
+    from vpaccel.stages import STAGES, State
+
+    a = State(PRESETS["default"], frame, frame.shape[:2], device="cpu")
+    b = State("default", frame, frame.shape[:2])
+    for s in STAGES:
+        s.warp(a)
+        s.reference(b)
+    assert np.array_equal(a.data["edges"].numpy(), b.data["edges"])
+    assert a.data["vp"].vp == pytest.approx(b.data["vp"].vp, abs=1e-3)
+    for make, exc, name in ((lambda: State(3, frame, (90, 160)), TypeError, "preset"),
+                            (lambda: State("nope", frame, (90, 160)), ValueError, "preset"),
+                            (lambda: State("default", [[0] * 20] * 20, (20, 20)), TypeError, "frame"),
+                            (lambda: State("default", frame, (0, 5)), ValueError, "work_shape"),
+                            (lambda: State("default", frame, [90, 160]), TypeError, "work_shape")):
+        with pytest.raises(exc, match=f"`{name}"):
+            make()
+    with pytest.raises(TypeError, match="must be uint8"):
+        STAGES[0].warp(State("default", frame.astype(np.float32), frame.shape[:2], device="cpu"))

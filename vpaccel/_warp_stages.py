@@ -21,6 +21,7 @@ from . import _weights
 from . import hough as _hough
 from . import imgproc as _ops
 from . import segments as _segments
+from ._checks import describe
 from .devices import capture_launch, init, is_warp_array
 from .stages import (SEGMENT_VP_ARGS, Preset, State, _hough_stage, _peak_args, _segments_of, _vp, on_device,
                      segment_options)
@@ -101,6 +102,24 @@ class Workspace:
                    wp.array(_weights.gaussian_kernel_q8(max(p.gauss_ksize, 1)), dtype=wp.int32, device=device),
                    wp.array(kx.astype(np.float32), dtype=wp.float32, device=device),
                    wp.array(ky.astype(np.float32), dtype=wp.float32, device=device), hough, seg, vp, batch)
+
+
+def hand_built_buffers(st: State) -> None:
+    """``st.buffers`` for a State built by hand (not by a Detector): a workspace of its
+    frame's shape on its device, the frame uploaded (a uint8 frame, as a Detector prepares)."""
+    from .devices import resolve_device
+
+    wp = init()
+    frame = st.frame
+    if not (frame.dtype == wp.uint8 if is_warp_array(frame) else getattr(frame, "dtype", None) == np.uint8):
+        raise TypeError(f"`frame` of a State built by hand for the Warp stages must be uint8 (H, W) or (H, W, 3), "
+                        f"as a Detector prepares it; got {describe(frame)}")
+    ws = Workspace.allocate(tuple(frame.shape), st.work_shape, st.preset, resolve_device(st.device))
+    if is_warp_array(frame):
+        wp.copy(ws.frame, frame)
+    else:
+        ws.frame.assign(np.ascontiguousarray(frame))
+    st.buffers = ws
 
 
 def _resize_warp(st: State) -> None:

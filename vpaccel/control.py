@@ -339,6 +339,10 @@ def identify(commands: Any, velocities: Any, dt: Any) -> LinearModel:
     if np.abs(U).max() > 1e6 or np.abs(V).max() > 1e6:  # (their least-squares products must stay finite)
         raise ValueError("`commands` and `velocities` must be within 1e6 (commands in [-1, 1], m/s and rad/s); "
                          f"got up to {max(np.abs(U).max(), np.abs(V).max()):g}")
+    c = max(float(np.abs(U).max()), float(np.abs(V).max()))
+    scale = 1.0
+    if 0 < c < 1e-100:  # (tiny data: scaled up so that their squares do not underflow; the gains are scale-free)
+        scale, U, V = c, U / c, V / c
     a, _, idx = _accelerations(V, dt)
     # the mean of the right-hand side over [t-1, t+1]: commands held from sample i to i+1
     u_m = 0.5 * (U[idx - 1] + U[idx])
@@ -358,7 +362,8 @@ def identify(commands: Any, velocities: Any, dt: Any) -> LinearModel:
         r2 = 1.0 - float(np.mean(res ** 2)) / var if var > 0 else math.nan
         ka.append(float(coef[0]))
         kb.append(float(coef[1]))
-        fits.append(AxisFit(float(coef[0]), float(coef[1]), float(np.sqrt(np.mean(res ** 2))), r2, std, len(res)))
+        fits.append(AxisFit(float(coef[0]), float(coef[1]), float(np.sqrt(np.mean(res ** 2))) * scale, r2, std,
+                            len(res)))
     if any(abs(k) < 1e-9 for k in ka):
         raise ValueError("`commands` must excite every axis (a fitted K_a is 0: that axis was never commanded)")
     return LinearModel(tuple(ka), tuple(kb), tuple(fits))

@@ -175,11 +175,15 @@ def _largest_fit(shape: tuple, fits) -> str:
 def _hough_fits(h: int, w: int, preset: Preset) -> str:
     """"" when the preset's Hough space holds the working frame of an HxW frame, else why not."""
     work = _work_shape(h, w, preset)
+    from .core.hough import check_cells
+
     try:
         if preset.hough == "dual":
-            dual_geometry(work, slope_steps=preset.slope_steps, intercept_step=preset.intercept_step)
+            g = dual_geometry(work, slope_steps=preset.slope_steps, intercept_step=preset.intercept_step)
+            check_cells((g.shape(0), g.shape(1)), work)
         else:
-            polar_geometry(work, rho=preset.rho, theta=preset.theta)
+            g = polar_geometry(work, rho=preset.rho, theta=preset.theta)
+            check_cells(((g.numangle, g.numrho),), work)
     except ValueError as exc:
         return str(exc)
     return ""

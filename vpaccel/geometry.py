@@ -841,12 +841,12 @@ def calibrate_vp_offset(vp_x: Any, offsets: Any) -> VPOffsetCalibration:
                          f"and {o.shape}")
     ok = np.isfinite(x) & np.isfinite(o)
     x, o = x[ok], o[ok]
+    for name, v, lim, unit in (("vp_x", x, MAX_COORD, "px"), ("offsets", o, MAX_OFFSET_M, "m")):
+        if v.size and np.max(np.abs(v)) > lim:  # (their products would overflow: residual_std = inf)
+            raise ValueError(f"`{name}` must lie within +-{lim:g} {unit}; got {float(np.max(np.abs(v))):g}")
     if len(x) < 2 or np.ptp(o) < MIN_OFFSET_SPAN_M:
         raise ValueError(f"`offsets` must hold at least two finite values (with finite `vp_x`) at least "
                          f"{MIN_OFFSET_SPAN_M:g} m apart; got {len(x)} spanning {np.ptp(o) if len(x) else 0.0:g} m")
-    for name, v, lim, unit in (("vp_x", x, MAX_COORD, "px"), ("offsets", o, MAX_OFFSET_M, "m")):
-        if np.max(np.abs(v)) > lim:  # (their products would overflow: residual_std = inf)
-            raise ValueError(f"`{name}` must lie within +-{lim:g} {unit}; got {float(np.max(np.abs(v))):g}")
     A = np.c_[np.ones(len(o)), o]
     (vx0, k), *_ = np.linalg.lstsq(A, x, rcond=None)
     if abs(k) * np.ptp(o) <= 1e-9 * max(1.0, float(np.max(np.abs(x)))):  # the VP did not move

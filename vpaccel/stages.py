@@ -165,6 +165,20 @@ class State:
     buffers: Any = None
     data: dict = field(default_factory=dict)
 
+    def __post_init__(self):
+        # (cheap checks: a Detector makes a State for every frame)
+        if isinstance(self.preset, str):
+            self.preset = PRESETS[check_choice(self.preset, "preset", tuple(PRESETS))]
+        elif not isinstance(self.preset, Preset):
+            raise TypeError(f"`preset` must be a Preset or one of {', '.join(PRESETS)}; got {describe(self.preset)}")
+        shape = getattr(self.frame, "shape", None)
+        if not isinstance(shape, tuple) or len(shape) not in (2, 3):
+            raise TypeError(f"`frame` must be an (H, W) or (H, W, C) numpy or Warp array; got {describe(self.frame)}")
+        ws = self.work_shape
+        if not isinstance(ws, tuple) or len(ws) != 2:
+            raise TypeError(f"`work_shape` must be a tuple (H, W); got {describe(ws)}")
+        self.work_shape = (check_int(ws[0], "work_shape[0]", lo=1), check_int(ws[1], "work_shape[1]", lo=1))
+
     @property
     def scale(self) -> tuple[float, float]:
         """Input pixels per working pixel, (x, y)."""
@@ -336,8 +350,10 @@ def _on_warp(name: str) -> Callable[[State], None]:
     no Warp code, so the OpenCV/numpy path never imports Warp)."""
 
     def run(st: State) -> None:
-        from ._warp_stages import STAGE_FUNCTIONS
+        from ._warp_stages import STAGE_FUNCTIONS, hand_built_buffers
 
+        if st.buffers is None:  # a state built by hand: the workspace a Detector would give it
+            hand_built_buffers(st)
         STAGE_FUNCTIONS[name](st)
 
     run.__name__ = run.__qualname__ = f"warp[{name}]"
