@@ -932,3 +932,91 @@ def test_a_state_built_by_hand_runs_every_stage_and_is_checked(frame):
             make()
     with pytest.raises(TypeError, match="must be uint8"):
         STAGES[0].warp(State("default", frame.astype(np.float32), frame.shape[:2], device="cpu"))
+
+
+# ----------------------------------------------------------------------------- the ninth review (session 10, M1-M9)
+
+
+def test_the_ninth_reviews_control_flight_and_lens_edges():
+    """M1: tiny commands beside ordinary velocities warned (sqrt of a negative variance) and
+    were refused for a false reason; M2: a flight of 1e308 m or at 5e-324 m/s raised
+    OverflowError; M3: distortion coefficients of 1e308 were taken and undistorted points
+    disagreed with Camera.undistort beyond the lens's fold; M7: wrap_half_pi(inf) warned."""
+    from vpaccel.control import identify
+    from vpaccel.geometry import undistort_points
+    from vpaccel.sim.flight import Flight, FlightConfig
+    from vpaccel.track import wrap_half_pi
+
+    rng = np.random.default_rng(0)
+    u, v = rng.standard_normal((50, 4)), rng.standard_normal((50, 4))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for f in (1e-200, 1e-310, 5e-324):
+            with pytest.raises(ValueError, match="`commands` of axis 0 stay within"):
+                identify(u * f, v, 0.03)
+        for kw in (dict(distance=1e308), dict(speed=5e-324), dict(max_time_s=1e308), dict(distance=1e7)):
+            with pytest.raises(ValueError, match="may last .* over the"):
+                Flight(FlightConfig(**kw))
+        with pytest.raises(ValueError, match="`k1` must be within"):
+            Camera(640, 480, 500.0, 500.0, 319.5, 239.5, k1=1e308)
+        K = np.array([[500.0, 0, 319.5], [0, 500.0, 239.5], [0, 0, 1]])
+        with pytest.raises(ValueError, match="distortion coefficients must be within"):
+            undistort_points([[345.8, 274.2]], K, np.array([1e308, 1e308, 0, 0, 0]))
+        p = np.array([[345.8, 274.2], [600.0, 400.0], [10.0, 10.0]])
+        for k1, k2 in ((-1e3, 0.0), (1e3, -1e3), (-0.3, 0.1)):  # radial only: one model, NaN beyond its fold
+            cam = Camera(640, 480, 500.0, 500.0, 319.5, 239.5, k1=k1, k2=k2)
+            a, b = undistort_points(p, K, cam.dist), cam.undistort(p, iterations=500)
+            assert np.array_equal(np.isnan(a), np.isnan(b)) and np.allclose(a[~np.isnan(a)], b[~np.isnan(b)])
+        assert math.isnan(wrap_half_pi(float("inf")))
+
+
+def test_the_ninth_reviews_simulator_and_bench_helpers():
+    """M4-M6, M8, M9: SensorModel, integrate and the bench helpers checked nothing
+    (AttributeError, IndexError, OverflowError, NaN and inf speeds); negative_frames(10**19)
+    ran for ever; ground_truth(near=1e-100) lost visible end points; as_batch of numpy
+    raised AttributeError."""
+    from vpaccel import bench as B
+    from vpaccel.devices import as_batch
+    from vpaccel.sim import negatives
+    from vpaccel.sim.dynamics import LinearDrone, integrate
+    from vpaccel.sim.render import ground_truth
+    from vpaccel.sim.sensors import SensorModel, Sensors
+    from vpaccel.control import Command
+
+    with pytest.raises(TypeError, match="`sensors`"):
+        SensorModel(0, seed=0, fps=30.0, n_frames=10)
+    sm = SensorModel(Sensors(), seed=0, fps=30.0, n_frames=10)
+    for call, exc, name in ((lambda: sm.velocity(0), ValueError, "v_body"), (lambda: sm.effects(float("nan")), TypeError, "k"),
+                            (lambda: sm.altitude(float("nan")), ValueError, "z"), (lambda: sm.roll(float("inf")), ValueError,
+                                                                                   "angle"),
+                            (lambda: sm.altitude("x"), TypeError, "z"), (lambda: sm.altitude(10**19), ValueError, "z")):
+        with pytest.raises(exc, match=f"`{name}`"):
+            call()
+    assert len(sm.velocity((0.3, 0.0, 0.0, 0.0))) == 3
+    ld = LinearDrone()
+    s0 = ld.initial_state(x=0.0, y=0.0, z=1.0)
+    cmds = [(0.0, Command())]
+    for call, exc, name in ((lambda: integrate(0, s0, 0.0, 0.1, cmds), TypeError, "dynamics"),
+                            (lambda: integrate(ld, [1, 2], 0.0, 0.1, cmds), ValueError, "state"),
+                            (lambda: integrate(ld, s0, 10**19, 0.1, cmds), ValueError, "t0"),
+                            (lambda: integrate(ld, s0, 0.0, 1e308, cmds), ValueError, "t1"),
+                            (lambda: integrate(ld, s0, 0.0, -np.inf, cmds), ValueError, "t1"),
+                            (lambda: integrate(ld, s0, 0.0, 0.1, np.float32(np.nan)), TypeError, "commands")):
+        with pytest.raises(exc, match=f"`{name}`"):
+            call()
+    for call, exc, name in ((lambda: B.input_size(float("inf"), 360), TypeError, "width"),
+                            (lambda: B.input_size(-1, -5), ValueError, "width"),
+                            (lambda: B.rounds_for(0.1, 1e308), ValueError, "budget_s"),
+                            (lambda: B.rounds_for(0.1, 1.0, min_rounds=-5), ValueError, "min_rounds"),
+                            (lambda: B.safe_speed(0.1, corridor_width=float("nan")), ValueError, "corridor_width"),
+                            (lambda: B.safe_speed(0.1, drift_deg_s=-20), ValueError, "drift_deg_s"),
+                            (lambda: B.bench_preset("x", 640), ValueError, "preset"),
+                            (lambda: B.records_from_pytest_json(None), TypeError, "data"),
+                            (lambda: B.grid(["640x360"], ["nosuch"], ["default"]), ValueError, "backends"),
+                            (lambda: negatives.negative_frames(10**19, 0), ValueError, "n"),
+                            (lambda: as_batch(np.zeros((2, 4, 4), np.uint8), 3), TypeError, "a")):
+        with pytest.raises(exc, match=f"`{name}`"):
+            call()
+    assert B.rounds_for(5e-324, 1.0) == 1000 and B.safe_speed(0.080, 0.050) == pytest.approx(0.97, abs=0.01)
+    with pytest.raises(ValueError, match="`near`"):
+        ground_truth(Corridor(), Camera(64, 36, 50.0, 50.0, 32.0, 18.0), Pose(x=1.0), near=1e-100)

@@ -156,6 +156,9 @@ def _size(label: str) -> Size:
 
 def input_size(width: int, height: int) -> tuple[int, int]:
     """The frame size (W, H) given to the detector for a working size (``/ INPUT_FACTOR``)."""
+    from ._checks import check_int
+
+    width, height = check_int(width, "width", lo=1, hi=MAX_SIDE), check_int(height, "height", lo=1, hi=MAX_SIDE)
     return int(round(width / INPUT_FACTOR)), int(round(height / INPUT_FACTOR))
 
 
@@ -193,7 +196,17 @@ def available_backends() -> list[str]:
 def grid(sizes: Iterable[str], backends: Iterable[str], presets: Iterable[str], stages: Iterable[str] | None = None,
          *, warp_cpu_max_mpx: float | None = WARP_CPU_MAX_MPX) -> list[tuple[str, str, str, str]]:
     """The (preset, size, backend, stage) cases, Warp CPU dropped above ``warp_cpu_max_mpx``."""
+    from ._checks import check_member
+    from .stages import PRESETS
+
     stages = list(case_names() if stages is None else stages)
+    backends, presets = list(backends), list(presets)
+    for b in backends:
+        check_member(b, "backends", BACKENDS)
+    for p in presets:
+        check_member(p, "presets", tuple(PRESETS))
+    for st in stages:
+        check_member(st, "stages", case_names())
     out = []
     for preset in presets:
         for size in sizes:
@@ -210,7 +223,10 @@ def bench_preset(preset: Any, width: int):
     """``preset`` (a name or Preset) working at ``width`` (the frame is shrunk to it)."""
     from .stages import PRESETS, Preset
 
-    p = PRESETS[preset] if isinstance(preset, str) else preset
+    from ._checks import check_choice, check_int
+
+    p = PRESETS[check_choice(preset, "preset", tuple(PRESETS))] if isinstance(preset, str) else preset
+    width = check_int(width, "width", lo=16, hi=MAX_SIDE)
     if not isinstance(p, Preset):
         raise TypeError(f"`preset` must be one of {tuple(PRESETS)} or a Preset; got {type(preset).__name__}")
     return dataclasses.replace(p, work_width=int(width), r=1.0)
@@ -550,7 +566,13 @@ def _sanity(stage: str, st, fr, preset: str, work_shape: tuple, label: str) -> N
 
 def rounds_for(seconds_per_call: float, budget_s: float, *, min_rounds: int = 3, max_rounds: int = 1000) -> int:
     """Rounds that fill ``budget_s`` at ``seconds_per_call``, within [min_rounds, max_rounds]."""
-    if seconds_per_call <= 0:
+    from ._checks import check_int, check_number
+
+    seconds_per_call = check_number(seconds_per_call, "seconds_per_call", lo=0.0, hi=1e9)
+    budget_s = check_number(budget_s, "budget_s", lo=0.0, hi=1e9)
+    min_rounds = check_int(min_rounds, "min_rounds", lo=1, hi=10**9)
+    max_rounds = check_int(max_rounds, "max_rounds", lo=min_rounds, hi=10**9)
+    if seconds_per_call < 1e-12:  # (no time measured: as many rounds as allowed)
         return max_rounds
     return int(max(min_rounds, min(max_rounds, math.floor(budget_s / seconds_per_call + 1e-9))))
 
@@ -645,6 +667,8 @@ def _record_keys(info: dict) -> dict:
 
 def records_from_pytest_json(data: dict) -> tuple[list[Record], dict]:
     """pytest-benchmark's JSON -> (records, machine). Benchmarks without our extra_info are skipped."""
+    if not isinstance(data, dict):
+        raise TypeError(f"`data` must be pytest-benchmark's JSON as a dict; got {type(data).__name__}")
     recs = []
     machine = dict((data.get("machine_info") or {}).get("vpaccel") or {})
     for b in data.get("benchmarks", []):
@@ -799,9 +823,16 @@ def safe_speed(t_image_s: float, t_link_s: float = 0.0, *, corridor_width: float
     >>> round(safe_speed(0.080, 0.050), 2), round(safe_speed(0.01143, 0.050), 2), round(safe_speed(0.03021), 2)
     (0.97, 2.0, 4.04)
     """
+    from ._checks import check_number
+
     for name, v in (("t_image_s", t_image_s), ("t_link_s", t_link_s)):
         if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:
             raise ValueError(f"`{name}` must be a finite time >= 0 in seconds; got {v!r}")
+    corridor_width = check_number(corridor_width, "corridor_width", lo=0.0, hi=1e3)
+    drone_width = check_number(drone_width, "drone_width", lo=0.0, hi=1e3)
+    error = check_number(error, "error", lo=0.0, hi=1e3)
+    drift_deg_s = check_number(drift_deg_s, "drift_deg_s", lo=0.0, hi=1e6)
+    cycles = check_number(cycles, "cycles", lo=0.0, hi=1e6)
     margin = corridor_width / 2 - drone_width / 2 - error
     if margin <= 0:
         raise ValueError(f"the lateral margin W_C/2 - W_D/2 - Y_M must be positive; got {margin:.3f} m")

@@ -137,6 +137,9 @@ def _points(x: Any, name: str, dim: int) -> np.ndarray:
 FOCAL_RANGE_PX = (1e-3, 1e7)
 #: The largest image side a Camera describes, pixels.
 MAX_SIDE_PX = 10 ** 6
+#: The largest distortion coefficient taken (real lenses: |k| of a few; OpenCV's rational
+#: model tens): beyond it the polynomial is no lens.
+MAX_DISTORTION = 1e3
 
 
 def camera_matrix(camera: Any, name: str = "camera", *, required: bool = False) -> np.ndarray | None:
@@ -364,6 +367,9 @@ class Camera:
         for name in ("fx", "fy"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"`{name}` must be > 0; got {getattr(self, name)}")
+        for name in ("k1", "k2"):
+            if abs(getattr(self, name)) > MAX_DISTORTION:
+                raise ValueError(f"`{name}` must be within +-{MAX_DISTORTION:g}; got {getattr(self, name)}")
 
     # ------------------------------------------------------------------ construction
     @classmethod

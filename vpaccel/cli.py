@@ -847,6 +847,8 @@ def _bench_cases(args, B, PRESETS_):
             raise UsageError(f"--sizes: each size must be at least 128x72 (the benchmark's corridor frames); got {s}")
     if getattr(args, "link_ms", 50.0) > 1e5:
         raise UsageError(f"--link-ms must be at most 1e5 ms; got {args.link_ms:g}")
+    if getattr(args, "time", None) is not None and args.time > 3600:
+        raise UsageError(f"--time must be at most 3600 s a case; got {args.time:g}")
     present = B.available_backends()
     backends = backends or present
     stages = None if stages is None else [t.replace("_", " ") for t in stages]

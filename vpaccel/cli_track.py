@@ -73,8 +73,8 @@ def _camera(args, shape):
 
 
 def _check(args) -> None:
-    if args.fps is None or not 0 < args.fps <= 1e4:  # inf would make the filter's dt 0
-        raise ValueError(f"`--fps` must be > 0 and at most 10000 frames per second; got {args.fps}")
+    if args.fps is None or not 1e-3 <= args.fps <= 1e4:  # inf would make the filter's dt 0, 5e-324 inf
+        raise ValueError(f"`--fps` must be in [0.001, 10000] frames per second; got {args.fps}")
     if args.width is not None and not (math.isfinite(args.width) and args.width > 0):
         raise ValueError(f"`--width` must be a finite number > 0 metres; got {args.width}")
     if args.max_frames is None or args.max_frames < 0:

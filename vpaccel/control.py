@@ -339,7 +339,12 @@ def identify(commands: Any, velocities: Any, dt: Any) -> LinearModel:
     if np.abs(U).max() > 1e6 or np.abs(V).max() > 1e6:  # (their least-squares products must stay finite)
         raise ValueError("`commands` and `velocities` must be within 1e6 (commands in [-1, 1], m/s and rad/s); "
                          f"got up to {max(np.abs(U).max(), np.abs(V).max()):g}")
-    c = max(float(np.abs(U).max()), float(np.abs(V).max()))
+    cu, cv = np.abs(U).max(axis=0), np.abs(V).max(axis=0)
+    if ((cu > 0) & (cu < 1e-9 * np.maximum(cv, 1e-300))).any():  # (commands live in [-1, 1])
+        k = int(np.argmax((cu > 0) & (cu < 1e-9 * np.maximum(cv, 1e-300))))
+        raise ValueError(f"`commands` of axis {k} stay within {cu[k]:.3g}, under 1e-9 of its velocities' "
+                         f"{cv[k]:.3g}: no gain can be told from them (commands are in [-1, 1])")
+    c = max(float(cu.max()), float(cv.max()))
     scale = 1.0
     if 0 < c < 1e-100:  # (tiny data: scaled up so that their squares do not underflow; the gains are scale-free)
         scale, U, V = c, U / c, V / c
@@ -355,7 +360,8 @@ def identify(commands: Any, velocities: Any, dt: Any) -> LinearModel:
         dof = max(len(res) - 2, 1)
         s2 = float(res @ res) / dof
         try:
-            std = tuple(float(s) for s in np.sqrt(np.diag(s2 * np.linalg.inv(A.T @ A))))
+            d = np.diag(s2 * np.linalg.inv(A.T @ A))
+            std = tuple(float(np.sqrt(v)) if v >= 0 else math.inf for v in d)  # (< 0: too ill-conditioned)
         except np.linalg.LinAlgError:
             std = (math.inf, math.inf)
         var = float(np.var(a[:, k]))

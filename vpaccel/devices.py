@@ -411,6 +411,10 @@ def as_batch(a: Any, ndim: int) -> Any:
     ``ndim`` dimensions, ``a`` itself when it has ``ndim + 1`` (a batch already). The kernels
     of the device chain take every per-frame array with a leading batch axis (frame ``b``
     of launch index ``b``); single frames are batches of one."""
+    if not is_warp_array(a):
+        raise TypeError(f"`a` must be a Warp array; got {type(a).__name__}")
+    if isinstance(ndim, bool) or not isinstance(ndim, int) or not 1 <= ndim <= 3:
+        raise TypeError(f"`ndim` must be 1, 2 or 3; got {ndim!r}")
     if a.ndim == ndim + 1:
         return a
     if a.ndim != ndim:

@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 
 from ._checks import MAX_POINT_PX, MAX_SIGMA_PX, check_number, check_point, check_sigma, describe, real_array
-from .camera import CAM_FROM_BODY, Camera, Pose, camera_matrix
+from .camera import CAM_FROM_BODY, MAX_DISTORTION, Camera, Pose, camera_matrix
 from .vp import MAX_COORD
 
 __all__ = [
@@ -151,6 +151,8 @@ def _distortion(dist: Any, name: str) -> np.ndarray | None:
     d = real_array(dist, name, what="OpenCV's 4, 5, 8, 12 or 14 distortion coefficients").reshape(-1)
     if d.size not in (4, 5, 8, 12, 14):
         raise ValueError(f"`{name}` distortion must be OpenCV's 4, 5, 8, 12 or 14 coefficients; got {d.size}")
+    if np.abs(d).max() > MAX_DISTORTION:
+        raise ValueError(f"`{name}` distortion coefficients must be within +-{MAX_DISTORTION:g}; got {d.tolist()}")
     return d if d.any() else None
 
 
@@ -158,6 +160,11 @@ def _distortion(dist: Any, name: str) -> np.ndarray | None:
 #: :func:`undistort_points`: the distortion polynomial means nothing there (OpenCV's
 #: iteration diverges to inf), and a VP that far is one near infinity either way.
 FAR_PX = 1e8
+
+
+def _beyond_radial(dist: np.ndarray) -> bool:
+    """Whether OpenCV coefficients ``dist`` hold more than the radial k1, k2."""
+    return bool(np.any(dist[2:]))
 
 
 #: cv2.undistortPoints' stopping rule here: 200 iterations or a step under 1e-12 (normalised units).
@@ -177,6 +184,9 @@ def undistort_points(points: Any, K: np.ndarray, dist: np.ndarray | None) -> np.
         return p.copy()
     import cv2
 
+    if not _beyond_radial(dist):  # radial k1, k2 only: the Camera's inversion (one model, its fold check)
+        cam = Camera(1, 1, K[0, 0], K[1, 1], K[0, 2], K[1, 2], float(dist[0]), float(dist[1]))
+        return cam.undistort(p, iterations=100)
     out = p.copy()
     near = np.hypot(p[:, 0] - K[0, 2], p[:, 1] - K[1, 2]) <= FAR_PX
     if near.any():
@@ -580,6 +590,8 @@ def _vp_of(detection: Any, vp: Any, K: np.ndarray, dist) -> tuple | None:
     if not np.isfinite(v).all():
         return None
     v = undistort_points(v, K, dist)[0]
+    if not np.isfinite(v).all():  # (beyond the lens's fold: no ideal point)
+        return None
     return float(v[0]), float(v[1])
 
 
@@ -667,6 +679,8 @@ def corridor_pose(detection: Any, camera: Any, *, width: float | None = None, vp
     h_std, p_std = _angles_std(v, K, roll, cov)
     segs, lengths = _segments_of(detection)
     segs = undistort_segments(segs, (K, dist))
+    seen = np.isfinite(segs).all(axis=1)  # (segments beyond the lens's fold have no ideal line)
+    segs, lengths = segs[seen], lengths[seen]
     vp_sigma = math.sqrt(max(np.linalg.eigvalsh(cov)[-1], 0.0))
     cands = classify_boundaries(segs, lengths, v, K, R, vp_sigma=vp_sigma)
     opts = _choice_options(W, altitude, altitude_std, ceiling_height, prior, prior_std, margin)

@@ -109,9 +109,11 @@ class TrackUpdate:
 
 
 def wrap_half_pi(angle):
-    """Angles wrapped to ``(-pi/2, pi/2]`` (a line's direction is defined modulo pi)."""
+    """Angles wrapped to ``(-pi/2, pi/2]`` (a line's direction is defined modulo pi); NaN
+    for NaN and infinite angles."""
     a = real_array(angle, "angle", finite=False)
-    w = _HALF_PI - np.mod(_HALF_PI - a, math.pi)
+    with np.errstate(invalid="ignore"):
+        w = _HALF_PI - np.mod(_HALF_PI - a, math.pi)
     return float(w) if w.ndim == 0 else w
 
 

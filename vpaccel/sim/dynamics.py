@@ -414,6 +414,15 @@ def integrate(dynamics, state: np.ndarray, t0: float, t1: float, commands: Seque
     """
     from scipy.integrate import solve_ivp
 
+    from .._checks import check_number, real_array
+
+    if not (hasattr(dynamics, "derivative") and hasattr(dynamics, "size")):
+        raise TypeError(f"`dynamics` must be a LinearDrone or NewtonEulerDrone; got {type(dynamics).__name__}")
+    state = real_array(state, "state", shape=((dynamics.size,),), what=f"({dynamics.size},) finite state values")
+    t0 = check_number(t0, "t0", lo=-1e9, hi=1e9)
+    t1 = check_number(t1, "t1", lo=t0, hi=t0 + 1e6)  # (seconds: one interval of a flight)
+    if not isinstance(commands, (list, tuple)) or not all(isinstance(c, tuple) and len(c) == 2 for c in commands):
+        raise TypeError(f"`commands` must be a sequence of (t_start, command) pairs; got {type(commands).__name__}")
     if not commands or commands[0][0] > t0 + 1e-12:
         raise ValueError(f"`commands` must start at or before t0={t0}; got {[c[0] for c in commands][:3]}")
     names = list(events or {})

@@ -118,6 +118,10 @@ def parse_resolution(value: Any) -> tuple[int, int]:
     return w, int(round(w * 9 / 16))
 
 
+#: The longest flight, seconds of simulated time (9 million frames at 30 fps).
+MAX_FLIGHT_S = 3e5
+
+
 @dataclass(frozen=True)
 class FlightConfig:
     """One flight's settings (all keyword; validated here).
@@ -218,6 +222,13 @@ class FlightConfig:
         s(self, "supersample", check_int(self.supersample, "supersample", lo=1, hi=8))
         if self.max_time_s is not None:
             s(self, "max_time_s", check_number(self.max_time_s, "max_time_s", positive=True))
+        t = self.max_time_s if self.max_time_s is not None else 3.0 * self.distance / self.speed + 10.0
+        if not t <= MAX_FLIGHT_S:  # (the sensors' and the log's frames are counted up front)
+            raise ValueError(f"a flight of `distance` {self.distance:g} m at `speed` {self.speed:g} m/s"
+                             + (f" and `max_time_s` {self.max_time_s:g}" if self.max_time_s is not None else "")
+                             + f" may last {t:g} s, over the {MAX_FLIGHT_S:g} s a flight may take "
+                               f"({MAX_FLIGHT_S * FPS:g} frames at {FPS:g} fps): fly less far or faster, or set a "
+                               "shorter max_time_s")
         for name, cls in (("disturbances", Disturbances), ("sensors", Sensors)):
             v = getattr(self, name)
             if v is not None and not isinstance(v, cls):

@@ -185,4 +185,4 @@ def negative_frame(seed: int, index: int, *, shape: tuple = (324, 576), kind: st
 
 def negative_frames(n: int, seed: int, *, shape: tuple = (324, 576)) -> list[NegativeFrame]:
     """``n`` negative frames of ``seed`` (indices 0 to n - 1: every kind in turn)."""
-    return [negative_frame(seed, i, shape=shape) for i in range(check_int(n, "n", lo=0))]
+    return [negative_frame(seed, i, shape=shape) for i in range(check_int(n, "n", lo=0, hi=100_000))]

@@ -344,7 +344,7 @@ class GroundTruth:
 def ground_truth(corridor: Corridor, camera: Camera, pose: Pose, *, near: float = 0.01) -> GroundTruth:
     """The exact :class:`GroundTruth` of a view, without rendering it."""
     _check_scene(corridor, camera, pose)
-    near = check_number(near, "near", positive=True)
+    near = check_number(near, "near", lo=1e-9, hi=1e6)  # (metres: a clip plane, not a rounding error)
     vp_h = camera.vanishing_point_h(CORRIDOR_DIRECTION, pose)
     vp = dehomogenize(vp_h)
     vp_d = camera.distort(vp)[0] if camera.distorted and np.isfinite(vp).all() else vp.copy()

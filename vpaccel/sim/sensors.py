@@ -14,7 +14,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .._checks import check_int, check_number
+from .._checks import check_int, check_number, real_array
 from .effects import Effects
 
 __all__ = ["FPS", "Sensors", "SensorModel"]
@@ -78,9 +78,11 @@ class SensorModel:
     """The seeded sensor streams of one flight (call in frame order)."""
 
     def __init__(self, sensors: Sensors, *, seed: int, fps: float, n_frames: int):
+        if not isinstance(sensors, Sensors):
+            raise TypeError(f"`sensors` must be a Sensors; got {type(sensors).__name__}")
         self.sensors = sensors
         self.seed = check_int(seed, "seed", lo=0)
-        self.dt = 1.0 / check_number(fps, "fps", lo=0.0, positive=True)
+        self.dt = 1.0 / check_number(fps, "fps", lo=1e-3, hi=1e4)
         self._rng = np.random.default_rng([self.seed, 0x5E5])
         self._bias = self._rng.standard_normal(2) * sensors.velocity_bias
         self._n = check_int(n_frames, "n_frames", lo=1)
@@ -94,6 +96,7 @@ class SensorModel:
     def altitude(self, z: float) -> float:
         """Ultrasonic height above the floor, m, rounded to navdata's mm."""
         s = self.sensors
+        z = check_number(z, "z", lo=-1e6, hi=1e6)
         return round(z + s.altitude_sigma * float(self._rng.standard_normal()), 3)
 
     def velocity(self, v_body) -> np.ndarray:
@@ -101,7 +104,12 @@ class SensorModel:
         walks on the horizontal axes (the optical-flow odometry)."""
         s = self.sensors
         self._bias = self._bias + s.velocity_bias_walk * math.sqrt(self.dt) * self._rng.standard_normal(2)
-        v = np.asarray(v_body, np.float64)[:3] + s.velocity_sigma * self._rng.standard_normal(3)
+        v = real_array(v_body, "v_body", what="the body velocity (forward, left, up, ...)").reshape(-1)
+        if v.size < 3:
+            raise ValueError(f"`v_body` must hold at least (forward, left, up); got {v.size} values")
+        if np.abs(v).max() > 1e6:
+            raise ValueError(f"`v_body` must be within 1e6 m/s; got {v.tolist()}")
+        v = v[:3] + s.velocity_sigma * self._rng.standard_normal(3)
         v[:2] += self._bias
         return v
 
@@ -110,14 +118,17 @@ class SensorModel:
         return self._bias.copy()
 
     def yaw_rate(self, r: float) -> float:
+        r = check_number(r, "r", lo=-1e6, hi=1e6)
         return float(r + self.sensors.gyro_sigma * self._rng.standard_normal())
 
     def roll(self, angle: float) -> float:
         """The IMU's roll or pitch, rad."""
+        angle = check_number(angle, "angle", lo=-1e6, hi=1e6)
         return float(angle + self.sensors.attitude_sigma * self._rng.standard_normal())
 
     def effects(self, k: int) -> Effects:
         """The camera's imaging effects of frame ``k``: exposure and noise (seeded per frame)."""
+        k = check_int(k, "k", lo=0)
         exposure = 1.0 if self._exposure is None else float(self._exposure[min(k, self._n - 1)])
         return Effects(exposure=exposure, noise_sigma=self.sensors.image_noise,
                        noise_seed=(self.seed * 1_000_003 + k) % (2**31 - 1))
