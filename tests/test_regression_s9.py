@@ -1020,3 +1020,17 @@ def test_the_ninth_reviews_simulator_and_bench_helpers():
     assert B.rounds_for(5e-324, 1.0) == 1000 and B.safe_speed(0.080, 0.050) == pytest.approx(0.97, abs=0.01)
     with pytest.raises(ValueError, match="`near`"):
         ground_truth(Corridor(), Camera(64, 36, 50.0, 50.0, 32.0, 18.0), Pose(x=1.0), near=1e-100)
+
+
+def test_lines_of_huge_normals_are_checked_without_overflow():
+    """The far-line checks divide rather than multiply: a row of 1e308 everywhere (a line
+    through (-1, 0)) passes under -W error; one whose c / max(|a|, |b|) exceeds 1e12 does not."""
+    from vpaccel import camera as Cm
+    from vpaccel.core.hough import check_line_rows
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_line_rows(np.array([[1e308, 1e308, 1e308]]))
+        assert np.allclose(Cm.normalize_line((1e308, 1e308, 1e308)), [2 ** -0.5] * 3)
+        with pytest.raises(ValueError, match="`lines` must lie within"):
+            check_line_rows(np.array([[1.0, 0.0, 1e13]]))

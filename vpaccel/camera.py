@@ -597,7 +597,7 @@ def normalize_line(line: Any) -> np.ndarray:
     m = max(abs(l[0]), abs(l[1]))
     if not m > 0:
         raise ValueError(f"`line` must have (a, b) != (0, 0); got {l!r}")
-    if not abs(l[2]) <= _MAX_POINT_PX * m:  # (its normalised c would overflow: no image point is near it)
+    if not abs(l[2]) / _MAX_POINT_PX <= m:  # (its normalised c would overflow: no image point is near it)
         raise ValueError(f"`line` must lie within {_MAX_POINT_PX:g} px of the origin; got {l!r}")
     if not 1e-150 < m < 1e150:  # (scaled first: (a, b) of 1e200 or 5e-324 normalise without over- or underflow)
         l = l / m

@@ -288,8 +288,7 @@ def check_line_rows(arr: np.ndarray) -> np.ndarray:
         m = np.abs(arr[:, :2]).max(axis=1)
         if (m == 0).any():
             raise ValueError("`lines` must have (a, b) != (0, 0) in every row")
-        with np.errstate(over="ignore"):
-            far = ~(np.abs(arr[:, 2]) <= MAX_POINT_PX * m)
+        far = ~(np.abs(arr[:, 2]) / MAX_POINT_PX <= m)  # (divided: no overflow for any finite row)
         if far.any():
             raise ValueError(f"`lines` must lie within {MAX_POINT_PX:g} px of the origin (|c| / max(|a|, |b|)); "
                              f"row {int(np.argmax(far))} is {arr[int(np.argmax(far))].tolist()}")
