@@ -340,8 +340,9 @@ def identify(commands: Any, velocities: Any, dt: Any) -> LinearModel:
         raise ValueError("`commands` and `velocities` must be within 1e6 (commands in [-1, 1], m/s and rad/s); "
                          f"got up to {max(np.abs(U).max(), np.abs(V).max()):g}")
     cu, cv = np.abs(U).max(axis=0), np.abs(V).max(axis=0)
-    if ((cu > 0) & (cu < 1e-9 * np.maximum(cv, 1e-300))).any():  # (commands live in [-1, 1])
-        k = int(np.argmax((cu > 0) & (cu < 1e-9 * np.maximum(cv, 1e-300))))
+    small = (cu > 0) & (cu < 1e-9 * np.maximum(cv, 1e-300))  # (commands live in [-1, 1])
+    if small.any():
+        k = int(np.argmax(small))
         raise ValueError(f"`commands` of axis {k} stay within {cu[k]:.3g}, under 1e-9 of its velocities' "
                          f"{cv[k]:.3g}: no gain can be told from them (commands are in [-1, 1])")
     c = max(float(cu.max()), float(cv.max()))

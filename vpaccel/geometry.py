@@ -182,11 +182,11 @@ def undistort_points(points: Any, K: np.ndarray, dist: np.ndarray | None) -> np.
     dist = _distortion(dist, "dist")
     if dist is None or len(p) == 0 or K is None:
         return p.copy()
-    import cv2
-
     if not _beyond_radial(dist):  # radial k1, k2 only: the Camera's inversion (one model, its fold check)
         cam = Camera(1, 1, K[0, 0], K[1, 1], K[0, 2], K[1, 2], float(dist[0]), float(dist[1]))
         return cam.undistort(p, iterations=100)
+    import cv2
+
     out = p.copy()
     near = np.hypot(p[:, 0] - K[0, 2], p[:, 1] - K[1, 2]) <= FAR_PX
     if near.any():

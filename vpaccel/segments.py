@@ -218,12 +218,15 @@ class _FitTables:
         return {"seg_lines": self.out_lines, "seg_ends": self.out_ends, "seg_len": self.out_len,
                 "seg_cw": self.out_cw, "seg_res": self.out_res, "seg_parent": self.out_parent}
 
+    @property
+    def head_rows(self) -> int:
+        """The rows of each frame that the read-back holds (0: every row)."""
+        return 0 if self.head is None else self.head["seg_lines"].shape[1]
+
     def head_args(self) -> list:
         """``write_segments``' head arguments: the rows and the tables (the output tables
         themselves and 0 rows when every row is read back)."""
-        if self.head is None:
-            return [0, *self.read_back().values()]
-        return [self.head["seg_lines"].shape[1], *self.head.values()]
+        return [self.head_rows, *(self.read_back() if self.head is None else self.head).values()]
 
 
 #: The segments of each frame of a CUDA batch that the batch's read-back copies (real
@@ -714,7 +717,7 @@ def results(pending: list[PendingSegments], *, wait: bool = True) -> list[Segmen
     for p, total in zip(pending, totals):
         p.total = total  # (each frame's edge total; the workspace keeps the last one's)
     hws.total = totals[-1]
-    head = ws.fits.head_args()[0] or ws.capacity
+    head = ws.fits.head_rows or ws.capacity
     m = min(head, max((c for c, t in zip(counts, totals) if t <= hws.capacity), default=0))
     if m == 0:
         return [_empty() for _ in pending]

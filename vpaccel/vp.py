@@ -301,18 +301,15 @@ def _unit_lines(lines: np.ndarray) -> tuple:
     """Lines scaled to ``a^2 + b^2 = 1``, rows of zeros where ``(a, b)`` is about 0 or the
     line lies over :data:`MAX_POINT_PX` from the origin (no image point is near it), and
     which rows are lines."""
-    m = np.abs(lines[:, :2]).max(axis=1) if len(lines) else np.zeros(0)
-    ok = m > 1e-12
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # (huge rows: scaled first)
-        s = lines / np.where(ok, m, 1.0)[:, None]
-        n = np.hypot(s[:, 0], s[:, 1])
-        out = s / n[:, None]
-    ok &= np.abs(out[:, 2]) <= MAX_POINT_PX  # (NaN and inf fail too)
-    if not (m > 1e150).any():  # the usual rows: the same rounding as hypot of the raw (a, b)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # (far and huge rows: handled below)
         n = np.hypot(lines[:, 0], lines[:, 1])
-        ok &= n > 1e-12
-        with np.errstate(invalid="ignore", divide="ignore"):
-            out = lines / np.where(ok, n, 1.0)[:, None]
+        ok = n > 1e-12
+        out = lines / np.where(ok, n, 1.0)[:, None]
+        huge = np.isinf(n)  # ((a, b) near 1e308: hypot overflows; such rows are scaled first)
+        if huge.any():
+            s = lines[huge] / np.abs(lines[huge, :2]).max(axis=1)[:, None]
+            out[huge] = s / np.hypot(s[:, 0], s[:, 1])[:, None]
+    ok &= np.abs(out[:, 2]) <= MAX_POINT_PX  # (NaN and inf fail too)
     if not ok.all():
         out[~ok] = 0.0
     return out, ok
