@@ -9,7 +9,7 @@
 # detector's paths, about 5-8 minutes (the call after s7, on the warm machine);
 # s8: everything that issues 8 and 12 wait for in one call of CALL_S (570) seconds, each step
 # capped to what is left: the batch tests, B = 64, the parity run, the soak, the kernels;
-# s9a, s9b: session 9 (see there); SOAK_FRAMES: the soak's frames, default 1,000,000)
+# s9a, s9b: session 9 (see there); s11: session 11 (see there); SOAK_FRAMES: the soak's frames, default 1,000,000)
 set -uo pipefail
 part=${1:-main}
 out=${OUT:-/tmp/out}; mkdir -p "$out"
@@ -118,5 +118,40 @@ echo "soak at ${SECONDS}s"
 timeout "$(cap 200 10)" python3 "$repo/bench/soak.py" --frames ${SOAK_FRAMES:-1000000} --device cuda --api batch --batch 128 --chunk 64 \
     --on-device --every 50000 --progress --json "$out/soak-batch.json" --md "$out/soak-batch.md" > /dev/null 2> "$out/soak-progress.txt"
 tail -3 "$out/soak-progress.txt"; cat "$out/soak-batch.md" 2>/dev/null
+echo "done at ${SECONDS}s"
+fi
+if [ "$part" = s11 ]; then
+# session 11, one call: blur_sobel_strip with its edge columns in a launch of their own and its
+# rows per thread (the one-kernel form ran 11 ms a batch of 64 on the H100), the fused and
+# batch CUDA tests, batches against the baseline (devbase/, as in s9a), parity, the soak, a frame
+nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
+for rows in 0 4 8 16 32; do
+  echo "== strip rows $rows (0: blur_q8 + sobel3), a batch of 64 at ${SECONDS}s"
+  timeout "$(cap 40)" python3 "$repo/bench/kernel_times.py" --top 5 --batch 64 --strip-rows "$rows" 2>&1 | head -6 | tee -a "$out/strip-rows.md"
+done
+for rows in 0 16; do
+  echo "== strip rows $rows, one frame"
+  timeout "$(cap 30)" python3 "$repo/bench/kernel_times.py" --top 3 --strip-rows "$rows" 2>&1 | head -4 | tee -a "$out/strip-rows.md"
+done
+echo "== CUDA tests at ${SECONDS}s"
+(cd "$repo" && OUT=/tmp/logs timeout "$(cap 120 300)" bash bench/device_run.sh tests -rf -x -k "cuda and (test_fused or test_batch)" 2>&1) | tail -4
+base=/tmp/vpbase
+[ -d "$repo/devbase" ] && rm -rf "$base" && (cd "$repo/devbase" && python3 -m pip install -q --no-deps --no-build-isolation \
+    --target "$base" . > /tmp/logs/base-install.log 2>&1)
+for who in base new; do
+  pp=/tmp/vp:/tmp/site; [ "$who" = base ] && pp=$base:/tmp/site
+  echo "== $who: batches at ${SECONDS}s"
+  PYTHONPATH=$pp timeout "$(cap 60 280)" python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 \
+      --json "$out/batch-$who.json" 2>&1 | tail -1
+done
+echo "== parity at ${SECONDS}s"
+timeout "$(cap 170 230)" python3 "$repo/bench/parity.py" --frames 1000 --json /tmp/logs/parity-1000.json --md "$out/parity-1000.md" \
+    > /dev/null 2>&1; tail -12 "$out/parity-1000.md" 2>/dev/null
+echo "== soak at ${SECONDS}s"
+timeout "$(cap 200 30)" python3 "$repo/bench/soak.py" --frames ${SOAK_FRAMES:-1000000} --device cuda --api batch --batch 128 --chunk 64 \
+    --on-device --every 50000 --progress --json "$out/soak-batch.json" --md "$out/soak-batch.md" > /dev/null 2> "$out/soak-progress.txt"
+tail -2 "$out/soak-progress.txt"; cat "$out/soak-batch.md" 2>/dev/null
+echo "== one frame at ${SECONDS}s"
+timeout "$(cap 40)" python3 "$repo/bench/gpu_frame.py" --sizes 576x324,1920x1080 --reps 20 --json "$out/gpu-frame.json" 2>&1 | head -8
 echo "done at ${SECONDS}s"
 fi

@@ -204,15 +204,25 @@ def blur_q8(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), bor
 
 
 # The same two passes in one launch for Gaussians of up to 5 taps (the default preset's):
-# each thread walks a strip of STRIP rows of one column, keeps the Q8 row sums of the five
-# source rows under its window for columns x-1, x, x+1 (seven loads a row, each row summed
-# once as the strip slides down) and the blurred rows above, at and below the pixel, so the
-# Sobel pair needs no second pass over the blurred image. Every sum is the same integer sum
-# as blur_q8's and sobel3's (zero weights pad a 3-tap kernel to 5), so the images are equal
-# bit for bit (tests/test_fused.py). The strips' edge columns (x < 3, x > W - 4), where the
-# border rule applies across columns, take sobel3's way with blur_q8's Gaussian.
-STRIP = wp.constant(16)
+# each thread walks a strip of rows of one column, keeps the Q8 row sums of the five source
+# rows under its window for columns x-1, x, x+1 (seven loads a row, each row summed once as
+# the strip slides down) and the blurred rows above, at and below the pixel, so the Sobel
+# pair needs no second pass over the blurred image. Every sum is the same integer sum as
+# blur_q8's and sobel3's (zero weights pad a 3-tap kernel to 5), so the images are equal bit
+# for bit (tests/test_fused.py). The six edge columns (x < 3, x > W - 4), where the border
+# rule applies across columns, are a launch of their own (blur_sobel_edges): inside the
+# strip kernel, their threads' 25-load Gaussians held back the warps they share with
+# interior columns and their code the registers of all (an H100 measured the one-kernel
+# form at 11 ms a batch of 64 frames against 0.75 for blur_q8 + sobel3).
 vec5i = wp.types.vector(length=5, dtype=wp.int32)
+
+
+@wp.func
+def _q5(q8: wp.array(dtype=wp.int32)) -> vec5i:
+    # the 3- or 5-tap Q8 weights as 5 taps (zeros either side of a 3-tap kernel), in registers
+    if q8.shape[0] == 5:
+        return vec5i(q8[0], q8[1], q8[2], q8[3], q8[4])
+    return vec5i(0, q8[0], q8[1], q8[2], 0)
 
 
 @wp.func
@@ -258,26 +268,32 @@ def _sobel_rows(top: wp.vec3f, mid: wp.vec3f, bot: wp.vec3f, deriv: wp.array(dty
     return wp.vec2f(ax, ay)
 
 
-@wp.func
-def _strip_edge_column(src: wp.array2d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int,
-                       deriv: wp.array(dtype=wp.float32), smooth: wp.array(dtype=wp.float32), y0: int, y1: int,
-                       x: int, blurred: wp.array2d(dtype=wp.uint8), gx: wp.array2d(dtype=wp.float32),
-                       gy: wp.array2d(dtype=wp.float32)):
-    # blur_q8 then sobel3 at (y, x) for y in [y0, y1), each blurred neighbour computed
+@wp.kernel
+def blur_sobel_edges(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int,
+                     deriv: wp.array(dtype=wp.float32), smooth: wp.array(dtype=wp.float32),
+                     blurred_b: wp.array3d(dtype=wp.uint8), gx_b: wp.array3d(dtype=wp.float32),
+                     gy_b: wp.array3d(dtype=wp.float32)):
+    """``blur_q8`` then ``sobel3`` at the edge columns that ``blur_sobel_strip`` leaves (the
+    first three and the last three; every column of an image of up to six), each blurred
+    neighbour computed; launch dim (B, H, min(W, 6))."""
+    f, y, j = wp.tid()
+    src = src_b[f]
     h = src.shape[0]
     w = src.shape[1]
-    for y in range(y0, y1):
-        rows = wp.mat33f()
-        for i in range(3):
-            yy = border_index(y - 1 + i, h, border)
-            for j in range(3):
-                xx = border_index(x - 1 + j, w, border)
-                if yy >= 0 and xx >= 0:
-                    rows[i, j] = _blurred(src, q8, border, yy, xx)
-        g = _sobel_rows(rows[0], rows[1], rows[2], deriv, smooth)
-        blurred[y, x] = wp.uint8(_blurred(src, q8, border, y, x))
-        gx[y, x] = g[0]
-        gy[y, x] = g[1]
+    x = j
+    if j >= 3:
+        x = w - wp.min(w, 6) + j
+    rows = wp.mat33f()
+    for i in range(3):
+        yy = border_index(y - 1 + i, h, border)
+        for k in range(3):
+            xx = border_index(x - 1 + k, w, border)
+            if yy >= 0 and xx >= 0:
+                rows[i, k] = _blurred(src, q8, border, yy, xx)
+    g = _sobel_rows(rows[0], rows[1], rows[2], deriv, smooth)
+    blurred_b[f][y, x] = wp.uint8(_blurred(src, q8, border, y, x))
+    gx_b[f][y, x] = g[0]
+    gy_b[f][y, x] = g[1]
 
 
 @wp.func
@@ -308,28 +324,22 @@ def _strip_store(y: int, h: int, border: int, below: wp.vec3f, at: wp.vec3f, abo
 
 @wp.kernel
 def blur_sobel_strip(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int,
-                     deriv: wp.array(dtype=wp.float32), smooth: wp.array(dtype=wp.float32),
+                     deriv: wp.array(dtype=wp.float32), smooth: wp.array(dtype=wp.float32), strip: int,
                      blurred_b: wp.array3d(dtype=wp.uint8), gx_b: wp.array3d(dtype=wp.float32),
                      gy_b: wp.array3d(dtype=wp.float32)):
-    """``blur_q8`` then ``sobel3`` for a Gaussian of 3 or 5 taps, in one launch of dim
-    (B, ceil(H / STRIP), W): thread (f, s, x) makes rows [s * STRIP, (s + 1) * STRIP) of
-    column x of image f."""
-    f, sy, x = wp.tid()
+    """``blur_q8`` then ``sobel3`` for a Gaussian of 3 or 5 taps at the interior columns
+    3 <= x < W - 3, in one launch of dim (B, ceil(H / strip), W - 6): thread (f, s, i) makes
+    rows [s * strip, (s + 1) * strip) of column i + 3 of image f."""
+    f, sy, i = wp.tid()
+    x = i + 3
     src = src_b[f]
     blurred = blurred_b[f]
     gx = gx_b[f]
     gy = gy_b[f]
     h = src.shape[0]
-    w = src.shape[1]
-    y0 = sy * STRIP
-    y1 = wp.min(y0 + STRIP, h)
-    if x < 3 or x + 3 >= w:
-        _strip_edge_column(src, q8, border, deriv, smooth, y0, y1, x, blurred, gx, gy)
-        return
-    q = vec5i()
-    pad = (5 - q8.shape[0]) // 2
-    for i in range(q8.shape[0]):
-        q[i + pad] = q8[i]
+    y0 = sy * strip
+    y1 = wp.min(y0 + strip, h)
+    q = _q5(q8)
     r0 = wp.vec3i()  # row sums of rows r - 2 .. r + 2 of the last interior blurred row r
     r1 = wp.vec3i()
     r2 = wp.vec3i()
@@ -357,10 +367,10 @@ def blur_sobel_strip(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.in
             last = r
             acc = q[0] * r0 + q[1] * r1 + q[2] * r2 + q[3] * r3 + q[4] * r4
         else:  # the top and bottom rows: the border rule across rows
-            for i in range(5):
-                yy = border_index(r - 2 + i, h, border)
+            for k in range(5):
+                yy = border_index(r - 2 + k, h, border)
                 if yy >= 0:
-                    acc += q[i] * _row_sums3(src, q, yy, x)
+                    acc += q[k] * _row_sums3(src, q, yy, x)
         below = at
         at = above
         above = _round_q16(acc)

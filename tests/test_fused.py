@@ -66,16 +66,19 @@ def test_captured_frame_products_equal_stage_by_stage(device):
         np.testing.assert_array_equal(x.numpy() if hasattr(x, "numpy") else x, y.numpy() if hasattr(y, "numpy") else y)
 
 
-@pytest.mark.parametrize("shape", [(1, 9), (2, 7), (3, 8), (4, 6), (5, 7), (15, 11), (16, 12), (17, 13), (18, 7),
-                                   (31, 40), (33, 9), (48, 64)])
+@pytest.mark.parametrize("shape", [(1, 9), (2, 7), (3, 8), (4, 6), (5, 7), (6, 3), (15, 11), (16, 12), (17, 13),
+                                   (18, 7), (31, 40), (33, 9), (48, 64)])
 @pytest.mark.parametrize("border", [0, 1, 2, 4])
 @pytest.mark.parametrize("ksize", [3, 5])
-def test_the_strip_kernel_equals_blur_q8_then_sobel3(device, shape, border, ksize):
-    """``blur_sobel_strip`` (one launch, each column's row sums slid down a strip of rows)
-    gives blur_q8 + sobel3's images bit for bit: strips that end inside the image and at
-    its last row, heights of one strip and less, the columns where the border rule applies,
-    a batch of three images in one launch."""
+@pytest.mark.parametrize("rows", [1, 4, 16, 32])
+def test_the_strip_kernel_equals_blur_q8_then_sobel3(device, shape, border, ksize, rows, monkeypatch):
+    """``blur_sobel_strip`` (each column's row sums slid down a strip of ``rows`` rows) and
+    ``blur_sobel_edges`` give blur_q8 + sobel3's images bit for bit: strips that end inside
+    the image and at its last row, heights of one strip and less, the columns where the
+    border rule applies (images of up to six columns have only those), a batch of three
+    images in one launch."""
     wp = init()
+    monkeypatch.setitem(ops.STRIP_ROWS, "cuda" if wp.get_device(device).is_cuda else "cpu", rows)
     rng = np.random.default_rng(hash((shape, border, ksize, 1)) % 2**32)
     img = rng.integers(0, 256, (3, *shape), dtype=np.uint8)
     img[:, : shape[0] // 3] //= 9
