@@ -9,7 +9,7 @@
 # detector's paths, about 5-8 minutes (the call after s7, on the warm machine);
 # s8: everything that issues 8 and 12 wait for in one call of CALL_S (570) seconds, each step
 # capped to what is left: the batch tests, B = 64, the parity run, the soak, the kernels;
-# s9a, s9b: session 9 (see there); s11: session 11 (see there); SOAK_FRAMES: the soak's frames, default 1,000,000)
+# s9a, s9b: session 9 (see there); s11, s11b: session 11 (see there); SOAK_FRAMES: the soak's frames, default 1,000,000)
 set -uo pipefail
 part=${1:-main}
 out=${OUT:-/tmp/out}; mkdir -p "$out"
@@ -153,5 +153,53 @@ timeout "$(cap 200 30)" python3 "$repo/bench/soak.py" --frames ${SOAK_FRAMES:-10
 tail -2 "$out/soak-progress.txt"; cat "$out/soak-batch.md" 2>/dev/null
 echo "== one frame at ${SECONDS}s"
 timeout "$(cap 40)" python3 "$repo/bench/gpu_frame.py" --sizes 576x324,1920x1080 --reps 20 --json "$out/gpu-frame.json" 2>&1 | head -8
+echo "done at ${SECONDS}s"
+fi
+if [ "$part" = s11b ]; then
+# session 11's second call: blur_sobel_strip in one launch again (the edge columns' row sums
+# through the border rule) against bd977bb (devbase/: its two launches), the host part of a
+# batch trimmed, the CUDA tests, the goal table (one frame at three sizes), the peers of the
+# same run (CuPy + PyTorch; OpenCV on all cores), 1080p batches, a 100,000-frame soak of detect
+nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
+base=/tmp/vpbase
+[ -d "$repo/devbase" ] && rm -rf "$base" && (cd "$repo/devbase" && python3 -m pip install -q --no-deps --no-build-isolation \
+    --target "$base" . > /tmp/logs/base-install.log 2>&1)
+k="$out/kernels.md"
+for who in new base; do
+  pp=/tmp/vp:/tmp/site; [ "$who" = base ] && pp=$base:/tmp/site
+  echo "== $who: a batch of 64 at ${SECONDS}s" | tee -a "$k"
+  PYTHONPATH=$pp timeout "$(cap 60)" python3 "$repo/bench/kernel_times.py" --top 8 --batch 64 2>&1 | head -9 | tee -a "$k"
+done
+echo "== new, strip rows 32, a batch of 64" | tee -a "$k"
+timeout "$(cap 30)" python3 "$repo/bench/kernel_times.py" --top 3 --batch 64 --strip-rows 32 2>&1 | head -4 | tee -a "$k"
+echo "== CUDA tests at ${SECONDS}s"
+(cd "$repo" && OUT=/tmp/logs timeout "$(cap 150 330)" bash bench/device_run.sh tests -rf -x \
+    -k "cuda and (test_fused or test_batch or test_vp_device or test_graph or test_detect)" 2>&1) | tail -4
+for who in base new; do
+  pp=/tmp/vp:/tmp/site; [ "$who" = base ] && pp=$base:/tmp/site
+  echo "== $who: batches at ${SECONDS}s"
+  PYTHONPATH=$pp timeout "$(cap 60 250)" python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 \
+      --json "$out/batch-$who.json" 2>&1 | tail -1
+done
+echo "== one frame at ${SECONDS}s"
+timeout "$(cap 70 180)" python3 "$repo/bench/gpu_frame.py" --sizes 576x324,1920x1080,3840x2160 --reps 20 \
+    --json "$out/gpu-frame.json" 2>&1 | head -9
+echo "== one frame's kernels" | tee -a "$k"
+timeout "$(cap 30 150)" python3 "$repo/bench/kernel_times.py" --top 14 2>&1 | head -15 | tee -a "$k"
+for bd in 64 256; do
+  echo "== VP block of $bd, one frame" | tee -a "$k"
+  timeout "$(cap 25 150)" python3 "$repo/bench/kernel_times.py" --top 2 --vp-block-dim $bd 2>&1 | head -3 | tee -a "$k"
+done
+echo "== peers at ${SECONDS}s"
+mkdir -p /tmp/peer/probe && cp "$repo"/bench/peers/gpu/*.py /tmp/peer/probe/ && \
+  (cd /tmp/peer && timeout "$(cap 90 120)" python3 probe/gpu_peers.py > "$out/gpu-peers.log" 2>&1); tail -12 "$out/gpu-peers.log"
+echo "== OpenCV on all cores, Warp CUDA: detect at ${SECONDS}s"
+timeout "$(cap 90 60)" python3 -m vpaccel bench --sizes 576x324,1920x1080,3840x2160 --backends opencv-mt,warp-cuda \
+    --stages detect --time 0.3 -q --out "$out/bench-detect.json" 2>&1 | tail -22
+echo "== 1080p batches at ${SECONDS}s"
+timeout "$(cap 60 40)" python3 "$repo/bench/batch_time.py" --sizes 1920x1080 --batches 64 --reps 3 --json "$out/batch-1080.json" 2>&1 | tail -1
+echo "== soak of detect at ${SECONDS}s"
+timeout "$(cap 200 5)" python3 "$repo/bench/soak.py" --frames 100000 --device cuda --every 10000 --md "$out/soak-detect.md" \
+    > /dev/null 2>&1; cat "$out/soak-detect.md" 2>/dev/null
 echo "done at ${SECONDS}s"
 fi

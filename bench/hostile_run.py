@@ -978,7 +978,7 @@ def run_threads(quick: bool) -> None:
         fs = frames if backend == "reference" else frames[:3]
         r = 3 if backend == "reference" else 1
         _threaded(f"threads Detector.detect[{backend}]", fs, shared.detect, rounds=r)
-        _threaded(f"threads Detector.run[{backend}]", fs, lambda f, d=shared: d._detection(d.run(f)), rounds=r)
+        _threaded(f"threads Detector.run[{backend}]", fs, lambda f, d=shared: d._detection(d.run(f).data), rounds=r)
         _threaded(f"threads Detector.submit[{backend}]", fs, lambda f, d=shared: d.submit(f).result(), rounds=r)
         _threaded(f"threads Detector.detect_batch[{backend}]", [fs[:2], fs[1:3]], shared.detect_batch, rounds=r)
     dets = [v.detect(f) for f in frames]

@@ -209,11 +209,11 @@ def blur_q8(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), bor
 # the strip slides down) and the blurred rows above, at and below the pixel, so the Sobel
 # pair needs no second pass over the blurred image. Every sum is the same integer sum as
 # blur_q8's and sobel3's (zero weights pad a 3-tap kernel to 5), so the images are equal bit
-# for bit (tests/test_fused.py). The six edge columns (x < 3, x > W - 4), where the border
-# rule applies across columns, are a launch of their own (blur_sobel_edges): inside the
-# strip kernel, their threads' 25-load Gaussians held back the warps they share with
-# interior columns and their code the registers of all (an H100 measured the one-kernel
-# form at 11 ms a batch of 64 frames against 0.75 for blur_q8 + sobel3).
+# for bit (tests/test_fused.py). At the six edge columns (x < 3, x > W - 4) the border rule
+# applies across columns: there the row sums read their columns through it (15 loads a row,
+# not 7). (The first form computed each edge pixel's nine blurred neighbours from scratch,
+# 250 loads; with the weights read into a dynamically indexed vector, an H100 measured it
+# at 11 ms a batch of 64 frames against 0.75 for blur_q8 + sobel3: bench/NOTES.md.)
 vec5i = wp.types.vector(length=5, dtype=wp.int32)
 
 
@@ -238,6 +238,30 @@ def _row_sums3(src: wp.array2d(dtype=wp.uint8), q: vec5i, s: int, x: int) -> wp.
     return wp.vec3i(q[0] * p0 + q[1] * p1 + q[2] * p2 + q[3] * p3 + q[4] * p4,
                     q[0] * p1 + q[1] * p2 + q[2] * p3 + q[3] * p4 + q[4] * p5,
                     q[0] * p2 + q[1] * p3 + q[2] * p4 + q[3] * p5 + q[4] * p6)
+
+
+@wp.func
+def _row_sum_at(src: wp.array2d(dtype=wp.uint8), q: vec5i, s: int, c: int, border: int) -> int:
+    # row s's 5-tap sum at column c through the border rule (c = -1, a constant border's column: 0)
+    acc = int(0)
+    if c >= 0:
+        w = src.shape[1]
+        for k in range(5):
+            xx = border_index(c - 2 + k, w, border)
+            if xx >= 0:
+                acc += q[k] * int(src[s, xx])
+    return acc
+
+
+@wp.func
+def _strip_sums(src: wp.array2d(dtype=wp.uint8), q: vec5i, s: int, x: int, border: int) -> wp.vec3i:
+    # row s's 5-tap sums at the columns that the Sobel pair reads around x: x - 1, x, x + 1,
+    # mapped by the border rule at the edge columns
+    w = src.shape[1]
+    if x >= 3 and x + 3 < w:
+        return _row_sums3(src, q, s, x)
+    return wp.vec3i(_row_sum_at(src, q, s, border_index(x - 1, w, border), border), _row_sum_at(src, q, s, x, border),
+                    _row_sum_at(src, q, s, border_index(x + 1, w, border), border))
 
 
 @wp.func
@@ -266,34 +290,6 @@ def _sobel_rows(top: wp.vec3f, mid: wp.vec3f, bot: wp.vec3f, deriv: wp.array(dty
         ax += smooth[i] * rx
         ay += deriv[i] * ry
     return wp.vec2f(ax, ay)
-
-
-@wp.kernel
-def blur_sobel_edges(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int,
-                     deriv: wp.array(dtype=wp.float32), smooth: wp.array(dtype=wp.float32),
-                     blurred_b: wp.array3d(dtype=wp.uint8), gx_b: wp.array3d(dtype=wp.float32),
-                     gy_b: wp.array3d(dtype=wp.float32)):
-    """``blur_q8`` then ``sobel3`` at the edge columns that ``blur_sobel_strip`` leaves (the
-    first three and the last three; every column of an image of up to six), each blurred
-    neighbour computed; launch dim (B, H, min(W, 6))."""
-    f, y, j = wp.tid()
-    src = src_b[f]
-    h = src.shape[0]
-    w = src.shape[1]
-    x = j
-    if j >= 3:
-        x = w - wp.min(w, 6) + j
-    rows = wp.mat33f()
-    for i in range(3):
-        yy = border_index(y - 1 + i, h, border)
-        for k in range(3):
-            xx = border_index(x - 1 + k, w, border)
-            if yy >= 0 and xx >= 0:
-                rows[i, k] = _blurred(src, q8, border, yy, xx)
-    g = _sobel_rows(rows[0], rows[1], rows[2], deriv, smooth)
-    blurred_b[f][y, x] = wp.uint8(_blurred(src, q8, border, y, x))
-    gx_b[f][y, x] = g[0]
-    gy_b[f][y, x] = g[1]
 
 
 @wp.func
@@ -327,11 +323,10 @@ def blur_sobel_strip(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.in
                      deriv: wp.array(dtype=wp.float32), smooth: wp.array(dtype=wp.float32), strip: int,
                      blurred_b: wp.array3d(dtype=wp.uint8), gx_b: wp.array3d(dtype=wp.float32),
                      gy_b: wp.array3d(dtype=wp.float32)):
-    """``blur_q8`` then ``sobel3`` for a Gaussian of 3 or 5 taps at the interior columns
-    3 <= x < W - 3, in one launch of dim (B, ceil(H / strip), W - 6): thread (f, s, i) makes
-    rows [s * strip, (s + 1) * strip) of column i + 3 of image f."""
-    f, sy, i = wp.tid()
-    x = i + 3
+    """``blur_q8`` then ``sobel3`` for a Gaussian of 3 or 5 taps, in one launch of dim
+    (B, ceil(H / strip), W): thread (f, s, x) makes rows [s * strip, (s + 1) * strip) of
+    column x of image f."""
+    f, sy, x = wp.tid()
     src = src_b[f]
     blurred = blurred_b[f]
     gx = gx_b[f]
@@ -357,20 +352,20 @@ def blur_sobel_strip(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.in
                 r1 = r2
                 r2 = r3
                 r3 = r4
-                r4 = _row_sums3(src, q, r + 2, x)
+                r4 = _strip_sums(src, q, r + 2, x, border)
             else:
-                r0 = _row_sums3(src, q, r - 2, x)
-                r1 = _row_sums3(src, q, r - 1, x)
-                r2 = _row_sums3(src, q, r, x)
-                r3 = _row_sums3(src, q, r + 1, x)
-                r4 = _row_sums3(src, q, r + 2, x)
+                r0 = _strip_sums(src, q, r - 2, x, border)
+                r1 = _strip_sums(src, q, r - 1, x, border)
+                r2 = _strip_sums(src, q, r, x, border)
+                r3 = _strip_sums(src, q, r + 1, x, border)
+                r4 = _strip_sums(src, q, r + 2, x, border)
             last = r
             acc = q[0] * r0 + q[1] * r1 + q[2] * r2 + q[3] * r3 + q[4] * r4
         else:  # the top and bottom rows: the border rule across rows
             for k in range(5):
                 yy = border_index(r - 2 + k, h, border)
                 if yy >= 0:
-                    acc += q[k] * _row_sums3(src, q, yy, x)
+                    acc += q[k] * _strip_sums(src, q, yy, x, border)
         below = at
         at = above
         above = _round_q16(acc)

@@ -348,3 +348,24 @@ def test_the_device_defaults_are_vp_robusts():
     sig = inspect.signature(vp_robust).parameters
     assert vp_device._DEFAULTS == {k: sig[k].default for k in vp_device._DEFAULTS}
     assert set(vp_device._OPTIONS) - {"max_pair_lines"} <= set(vp_device._DEFAULTS)
+
+
+def test_a_batch_of_points_in_pixels_equals_the_host_estimators_conversion():
+    """``vp_device._pixel_points`` (a batch's VPs and dominant VPs in one go) gives what the
+    host estimator's ``_pixels_of`` gives each point, bit for bit: finite points, points at
+    infinity (W = 0) with either sign, X = 0 at infinity, negative W."""
+    from vpaccel.vp import _pixels_of
+    from vpaccel.vp_device import _pixel_points
+
+    rng = np.random.default_rng(7)
+    v = rng.normal(size=(40, 4, 3))
+    v[:5, :, 2] = 0.0  # at infinity
+    v[5:8, :, :2] = 0.0  # on the axis (only W)
+    v[8:10, :, 0] = 0.0
+    v[8:10, :, 2] = 0.0  # at infinity along Y
+    v[10:14] *= -1.0
+    centre, scale = (288.25, 161.5), 0.003125
+    got = _pixel_points(v, centre, scale)
+    want = np.array([[_pixels_of(p, np.array(centre), scale) for p in row] for row in v])
+    np.testing.assert_array_equal(got, want)
+    assert np.all(got[..., 2] >= 0)

@@ -14,11 +14,12 @@ import time
 import warnings
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from ._checks import CHANNEL_ORDERS, check_choice, check_flag, check_int, describe, prepare_frame
+from ._checks import CHANNEL_ORDERS, _np_dtype_of, check_choice, check_flag, check_int, describe, prepare_frame
 from .camera import camera_matrix
 from .confidence import VPQuality, _completed, calibrate
 from .core.hough import dual_geometry, polar_geometry
@@ -517,12 +518,12 @@ class Detector:
         swap an RGB frame's channels back)."""
         with self._lock:  # the buffers serve one frame at a time
             st = self._run(frame, profile=profile)
-            return self._detection(st)
+            return self._detection(st.data)
 
-    def _detection(self, st: State) -> Detection:
-        """The host result of a finished state."""
-        est = st.data["vp"]
-        lines = st.data["lines"]
+    def _detection(self, data: dict) -> Detection:
+        """The host result of a finished state's products (``State.data``)."""
+        est = data["vp"]
+        lines = data["lines"]
         q = None
         if "quality_features" in est.info:  # (features computed on the device with the VP, completed here)
             qf = est.info["quality_features"]
@@ -532,7 +533,7 @@ class Detector:
             vp=est.vp, lines=lines.lines, votes=np.asarray(lines.votes, np.int64), inliers=est.inliers,
             confidence=float(est.confidence) if q is None else q.confidence, vp_h=est.vp_h,
             sigma_px=est.sigma_px if q is None else q.sigma_px, preset=self.preset.name, backend=self.backend,
-            device=self.device_name, timings=dict(st.data["_timings"]), segments=st.data.get("segments"),
+            device=self.device_name, timings=dict(data["_timings"]), segments=data.get("segments"),
         )
         if q is not None:  # (what calibrate(det, quality=q) gives, without a second Detection)
             return det
@@ -661,15 +662,20 @@ class Detector:
         from ._warp_stages import read_batch
 
         out, grow = [], False
-        for i, (f, data) in enumerate(zip(frames, read_batch(g, len(frames)))):
+        for i, data in enumerate(read_batch(g, len(frames))):
             if data is None:  # again from its uploaded copy (the caller may have reused its buffer since)
                 grow = True
-                out.append(self._detection(self._run(g.ws.frame[i])))
+                out.append(self._detection(self._run(g.ws.frame[i]).data))
                 continue
-            st = State(self.preset, f, self.work_shape, camera=self.K, device=self.device)
-            st.data.update(data, _timings={})
-            _vp(st)
-            out.append(self._detection(st))
+            data["_timings"] = {}
+            if "device_vp" in data:  # (what _vp gives a state of these products)
+                data["vp"] = data["device_vp"]
+            else:
+                st = State(self.preset, frames[i], self.work_shape, camera=self.K, device=self.device)
+                st.data.update(data)
+                _vp(st)
+                data = st.data
+            out.append(self._detection(data))
         if grow:
             g.ws.hough.grow()  # (the graph is then invalid: captured again for the next chunk)
         return out
@@ -688,9 +694,10 @@ class Detector:
                 step = max(1, min(step, fit // 2))
         return step
 
-    def _batch_frames(self, frames: Any) -> tuple[list, Any]:
-        """The frames checked one by one, and the batch as one array when it can be copied
-        to the device in one go (uint8, contiguous, this detector's shape, BGR or gray)."""
+    def _batch_frames(self, frames: Any) -> tuple[Sequence, Any]:
+        """The frames checked one by one (the rows of a uint8 array, all alike, by its
+        first), and the batch as one array when it can be copied to the device in one go
+        (uint8, contiguous, this detector's shape, BGR or gray)."""
         frames = as_array(frames, "frames")
         whole = None
         if isinstance(frames, np.ndarray) or is_warp_array(frames):
@@ -700,6 +707,12 @@ class Detector:
                 raise ValueError(f"`frames` must be (B, {dims}){f' or (B, {dims}, 1)' if gray else ''}; got shape "
                                  f"{tuple(frames.shape)}")
             whole = frames
+            if frames.shape[0] and _np_dtype_of(frames) == np.uint8:  # rows alike: one checked, views made when read
+                first = frames[0]
+                if self._prepare(first) is first:
+                    if is_warp_array(whole) and not whole.is_contiguous:
+                        whole = None
+                    return _FrameRows(frames), whole
             frames = [frames[i] for i in range(frames.shape[0])]
         elif not isinstance(frames, (list, tuple)):
             raise TypeError(f"`frames` must be an array of frames or a sequence of frames; got {type(frames).__name__}")
@@ -736,7 +749,7 @@ class Detector:
     def _finish_batch(self, states: list[State]) -> list[Detection]:
         """The host part of a launched chunk (its read-back waits for that chunk only)."""
         stages = tuple(s for s in STAGES if s.name in ("Hough detection", "vanishing point"))
-        return [self._detection(self._finish(st, stages)) for st in states]
+        return [self._detection(self._finish(st, stages).data) for st in states]
 
     def _batch_workspaces(self, n: int) -> None:
         """At least ``n`` workspaces whose frames are views of one device array."""
@@ -751,6 +764,24 @@ class Detector:
             self._batch_graphs.clear()  # they read the old frame array
 
     __call__ = detect
+
+
+class _FrameRows(Sequence):
+    """The frames of a (B, ...) batch array, each row's view made only when it is read (a
+    Warp array's row costs ~10 us to make: most of a batched frame's host time)."""
+
+    def __init__(self, batch: Any):
+        self.batch = batch
+
+    def __len__(self) -> int:
+        return self.batch.shape[0]
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return _FrameRows(self.batch[i])
+        if not -len(self) <= i < len(self):
+            raise IndexError(i)
+        return self.batch[i]
 
 
 class PendingDetection:
@@ -777,7 +808,7 @@ class PendingDetection:
         if self._detection is None:  # (under the detector's lock)
             det = self._detector
             self._release()
-            self._detection = det._detection(det._finish(self._st, self._host_stages))
+            self._detection = det._detection(det._finish(self._st, self._host_stages).data)
             self._st = None
 
     def result(self) -> Detection:

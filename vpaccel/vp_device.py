@@ -232,9 +232,13 @@ def estimates(pending: list, *, wait: bool = True) -> list[VPEstimate]:
     first = pending[0]
     s, f0, n = first.setup, first.frame, len(pending)
     rec, inl, count, *q = first.ws.mirror.read_frames(*first.items, frames=slice(f0, f0 + n), wait=wait)
+    # every frame's VP and dominant VPs (record columns 1-3, then RECORD + 4 k) in pixels, in one go
+    k = (rec.shape[1] - _kv.RECORD) // 4
+    pts = _pixel_points(np.concatenate([rec[:, None, 1:4], rec[:, _kv.RECORD:].reshape(n, k, 4)[..., :3]], axis=1),
+                        (float(s.centre[0]), float(s.centre[1])), s.scale)
     out = []
     for i in range(n):
-        est = _estimate(rec[i], inl[i, :int(count[i, 0])].astype(bool), s)
+        est = _estimate(rec[i], pts[i], inl[i, :int(count[i, 0])].astype(bool))
         if q:
             est.info["quality_features"] = _quality_features(q[0][i])
         out.append(est)
@@ -259,32 +263,33 @@ def _quality_features(f: np.ndarray) -> tuple | None:
     return f[_kv.Q_X:_kv.Q_X + DEVICE_FEATURES], cov, int(f[_kv.Q_N])
 
 
-def _pixel_point(v: list, centre: tuple, scale: float) -> np.ndarray:
-    """A normalised homogeneous point ``v`` (Hartley's ``centre``, ``scale``) as homogeneous
-    pixels of unit norm, W >= 0 (the first non-zero of X, Y positive when W == 0): what
-    ``vpaccel.vp._pixels_of`` gives (within rounding), in Python floats (faster for one
-    point than numpy calls)."""
-    X, Y, W = scale * v[0] + centre[0] * v[2], scale * v[1] + centre[1] * v[2], v[2]
-    norm = math.sqrt(X * X + Y * Y + W * W)
-    X, Y, W = X / norm, Y / norm, W / norm
-    lead = W if W != 0 else (X if X != 0 else Y)
-    return np.array([-X, -Y, -W] if lead < 0 else [X, Y, W])
+def _pixel_points(v: np.ndarray, centre: tuple, scale: float) -> np.ndarray:
+    """Normalised homogeneous points ``v`` (..., 3) (Hartley's ``centre``, ``scale``) as
+    homogeneous pixels of unit norm, W >= 0 (the first non-zero of X, Y positive when W ==
+    0): what ``vpaccel.vp._pixels_of`` gives (within rounding) a point, for a batch's
+    points at once. (Rows of frames without a VP hold anything: unread.)"""
+    with np.errstate(all="ignore"):
+        X, Y, W = scale * v[..., 0] + centre[0] * v[..., 2], scale * v[..., 1] + centre[1] * v[..., 2], v[..., 2]
+        norm = np.sqrt(X * X + Y * Y + W * W)
+        p = np.stack([X / norm, Y / norm, W / norm], axis=-1)
+    lead = np.where(p[..., 2] != 0, p[..., 2], np.where(p[..., 0] != 0, p[..., 0], p[..., 1]))
+    p[lead < 0] *= -1.0
+    return p
 
 
-def _estimate(rec: np.ndarray, inliers: np.ndarray, s: _Setup) -> VPEstimate:
-    """The host's VPEstimate of a device record (the same fields as vp_robust's)."""
+def _estimate(rec: np.ndarray, pts: np.ndarray, inliers: np.ndarray) -> VPEstimate:
+    """The host's VPEstimate of a device record (the same fields as vp_robust's); ``pts``:
+    its VP and dominant VPs in pixels (``_pixel_points`` of its columns 1-3 and RECORD + 4 k)."""
     if rec[_kv.R_STATUS] == 0:
         return VPEstimate(None, None, np.zeros(len(inliers), dtype=bool), 0.0, method="robust")
     r = rec.tolist()
-    c = (float(s.centre[0]), float(s.centre[1]))
-    vp_h = _pixel_point(r[1:4], c, s.scale)
+    vp_h = pts[0]
     vp, at_inf = _to_pixel_point(vp_h)
     n_found = int(r[_kv.R_N_FOUND])
-    found = [r[_kv.RECORD + 4 * k:_kv.RECORD + 4 * k + 4] for k in range(n_found)]
     sigma = r[_kv.R_SIGMA]
     info = {"score": r[_kv.R_SCORE], "pair": (int(r[_kv.R_PAIR_I]), int(r[_kv.R_PAIR_J])),
             "n_inliers": int(r[_kv.R_N_IN]), "share": r[_kv.R_SHARE], "spread": r[_kv.R_SPREAD],
-            "scale": r[_kv.R_SCALE], "dominant": [(_pixel_point(f, c, s.scale), f[3]) for f in found]}
+            "scale": r[_kv.R_SCALE], "dominant": [(pts[1 + k], r[_kv.RECORD + 4 * k + 3]) for k in range(n_found)]}
     return VPEstimate(vp, vp_h, inliers, r[_kv.R_CONF], sigma if sigma >= 0 else None, None, at_inf,
                       "robust", info=info)
 
