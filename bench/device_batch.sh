@@ -9,7 +9,7 @@
 # detector's paths, about 5-8 minutes (the call after s7, on the warm machine);
 # s8: everything that issues 8 and 12 wait for in one call of CALL_S (570) seconds, each step
 # capped to what is left: the batch tests, B = 64, the parity run, the soak, the kernels;
-# s9a, s9b: session 9 (see there); s11, s11b: session 11 (see there); SOAK_FRAMES: the soak's frames, default 1,000,000)
+# s9a, s9b: session 9 (see there); s11, s11b, s11c: session 11 (see there); SOAK_FRAMES: the soak's frames, default 1,000,000)
 set -uo pipefail
 part=${1:-main}
 out=${OUT:-/tmp/out}; mkdir -p "$out"
@@ -201,5 +201,29 @@ timeout "$(cap 60 40)" python3 "$repo/bench/batch_time.py" --sizes 1920x1080 --b
 echo "== soak of detect at ${SECONDS}s"
 timeout "$(cap 200 5)" python3 "$repo/bench/soak.py" --frames 100000 --device cuda --every 10000 --md "$out/soak-detect.md" \
     > /dev/null 2>&1; cat "$out/soak-detect.md" 2>/dev/null
+echo "done at ${SECONDS}s"
+fi
+if [ "$part" = s11c ]; then
+# session 11's third call: blur_sobel_strip and blur_sobel_strip_edges (two launches, one loop)
+# against bd977bb (devbase/), the fused and batch CUDA tests, batches, one frame
+nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
+base=/tmp/vpbase
+[ -d "$repo/devbase" ] && rm -rf "$base" && (cd "$repo/devbase" && python3 -m pip install -q --no-deps --no-build-isolation \
+    --target "$base" . > /tmp/logs/base-install.log 2>&1)
+for who in new base; do
+  pp=/tmp/vp:/tmp/site; [ "$who" = base ] && pp=$base:/tmp/site
+  echo "== $who: a batch of 64 at ${SECONDS}s" | tee -a "$out/kernels.md"
+  PYTHONPATH=$pp timeout "$(cap 60)" python3 "$repo/bench/kernel_times.py" --top 8 --batch 64 2>&1 | head -9 | tee -a "$out/kernels.md"
+done
+echo "== CUDA tests at ${SECONDS}s"
+(cd "$repo" && OUT=/tmp/logs timeout "$(cap 120 150)" bash bench/device_run.sh tests -rf -x -k "cuda and (test_fused or test_batch)" 2>&1) | tail -4
+for who in base new; do
+  pp=/tmp/vp:/tmp/site; [ "$who" = base ] && pp=$base:/tmp/site
+  echo "== $who: batches at ${SECONDS}s"
+  PYTHONPATH=$pp timeout "$(cap 60 40)" python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 \
+      --json "$out/batch-$who.json" 2>&1 | tail -1
+done
+echo "== one frame at ${SECONDS}s"
+timeout "$(cap 40)" python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 20 --json "$out/gpu-frame.json" 2>&1 | sed -n 5p
 echo "done at ${SECONDS}s"
 fi

@@ -211,9 +211,9 @@ def blur_q8(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), bor
 # blur_q8's and sobel3's (zero weights pad a 3-tap kernel to 5), so the images are equal bit
 # for bit (tests/test_fused.py). At the six edge columns (x < 3, x > W - 4) the border rule
 # applies across columns: there the row sums read their columns through it (15 loads a row,
-# not 7). (The first form computed each edge pixel's nine blurred neighbours from scratch,
-# 250 loads; with the weights read into a dynamically indexed vector, an H100 measured it
-# at 11 ms a batch of 64 frames against 0.75 for blur_q8 + sobel3: bench/NOTES.md.)
+# not 7), in a launch of their own (blur_sobel_strip_edges): in one launch, the warps that
+# hold an edge column wait for it, and a block for its slowest warp (an H100 measured one
+# launch at 1.17 ms a batch of 64 frames against 0.34 + 0.17 for two; bench/NOTES.md).
 vec5i = wp.types.vector(length=5, dtype=wp.int32)
 
 
@@ -254,12 +254,12 @@ def _row_sum_at(src: wp.array2d(dtype=wp.uint8), q: vec5i, s: int, c: int, borde
 
 
 @wp.func
-def _strip_sums(src: wp.array2d(dtype=wp.uint8), q: vec5i, s: int, x: int, border: int) -> wp.vec3i:
+def _strip_sums(src: wp.array2d(dtype=wp.uint8), q: vec5i, s: int, x: int, border: int, edge: bool) -> wp.vec3i:
     # row s's 5-tap sums at the columns that the Sobel pair reads around x: x - 1, x, x + 1,
     # mapped by the border rule at the edge columns
-    w = src.shape[1]
-    if x >= 3 and x + 3 < w:
+    if not edge:
         return _row_sums3(src, q, s, x)
+    w = src.shape[1]
     return wp.vec3i(_row_sum_at(src, q, s, border_index(x - 1, w, border), border), _row_sum_at(src, q, s, x, border),
                     _row_sum_at(src, q, s, border_index(x + 1, w, border), border))
 
@@ -318,23 +318,14 @@ def _strip_store(y: int, h: int, border: int, below: wp.vec3f, at: wp.vec3f, abo
     gy[y, x] = g[1]
 
 
-@wp.kernel
-def blur_sobel_strip(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int,
-                     deriv: wp.array(dtype=wp.float32), smooth: wp.array(dtype=wp.float32), strip: int,
-                     blurred_b: wp.array3d(dtype=wp.uint8), gx_b: wp.array3d(dtype=wp.float32),
-                     gy_b: wp.array3d(dtype=wp.float32)):
-    """``blur_q8`` then ``sobel3`` for a Gaussian of 3 or 5 taps, in one launch of dim
-    (B, ceil(H / strip), W): thread (f, s, x) makes rows [s * strip, (s + 1) * strip) of
-    column x of image f."""
-    f, sy, x = wp.tid()
-    src = src_b[f]
-    blurred = blurred_b[f]
-    gx = gx_b[f]
-    gy = gy_b[f]
+@wp.func
+def _strip_column(src: wp.array2d(dtype=wp.uint8), q: vec5i, border: int, deriv: wp.array(dtype=wp.float32),
+                  smooth: wp.array(dtype=wp.float32), y0: int, strip: int, x: int, edge: bool,
+                  blurred: wp.array2d(dtype=wp.uint8), gx: wp.array2d(dtype=wp.float32),
+                  gy: wp.array2d(dtype=wp.float32)):
+    # rows [y0, y0 + strip) of column x (``edge``: one of the six where the border rule applies across columns)
     h = src.shape[0]
-    y0 = sy * strip
     y1 = wp.min(y0 + strip, h)
-    q = _q5(q8)
     r0 = wp.vec3i()  # row sums of rows r - 2 .. r + 2 of the last interior blurred row r
     r1 = wp.vec3i()
     r2 = wp.vec3i()
@@ -352,20 +343,20 @@ def blur_sobel_strip(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.in
                 r1 = r2
                 r2 = r3
                 r3 = r4
-                r4 = _strip_sums(src, q, r + 2, x, border)
+                r4 = _strip_sums(src, q, r + 2, x, border, edge)
             else:
-                r0 = _strip_sums(src, q, r - 2, x, border)
-                r1 = _strip_sums(src, q, r - 1, x, border)
-                r2 = _strip_sums(src, q, r, x, border)
-                r3 = _strip_sums(src, q, r + 1, x, border)
-                r4 = _strip_sums(src, q, r + 2, x, border)
+                r0 = _strip_sums(src, q, r - 2, x, border, edge)
+                r1 = _strip_sums(src, q, r - 1, x, border, edge)
+                r2 = _strip_sums(src, q, r, x, border, edge)
+                r3 = _strip_sums(src, q, r + 1, x, border, edge)
+                r4 = _strip_sums(src, q, r + 2, x, border, edge)
             last = r
             acc = q[0] * r0 + q[1] * r1 + q[2] * r2 + q[3] * r3 + q[4] * r4
         else:  # the top and bottom rows: the border rule across rows
             for k in range(5):
                 yy = border_index(r - 2 + k, h, border)
                 if yy >= 0:
-                    acc += q[k] * _strip_sums(src, q, yy, x, border)
+                    acc += q[k] * _strip_sums(src, q, yy, x, border, edge)
         below = at
         at = above
         above = _round_q16(acc)
@@ -373,6 +364,35 @@ def blur_sobel_strip(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.in
             _strip_store(r - 1, h, border, below, at, above, deriv, smooth, x, blurred, gx, gy)
         if r == h - 1 and r >= y0 and r < y1:  # the image's last row: the border rule gives its row above
             _strip_store(r, h, border, at, above, wp.vec3f(), deriv, smooth, x, blurred, gx, gy)
+
+
+@wp.kernel
+def blur_sobel_strip(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int,
+                     deriv: wp.array(dtype=wp.float32), smooth: wp.array(dtype=wp.float32), strip: int,
+                     blurred_b: wp.array3d(dtype=wp.uint8), gx_b: wp.array3d(dtype=wp.float32),
+                     gy_b: wp.array3d(dtype=wp.float32)):
+    """``blur_q8`` then ``sobel3`` for a Gaussian of 3 or 5 taps at the interior columns
+    3 <= x < W - 3, launch dim (B, ceil(H / strip), W - 6): thread (f, s, i) makes rows
+    [s * strip, (s + 1) * strip) of column i + 3 of image f."""
+    f, sy, i = wp.tid()
+    _strip_column(src_b[f], _q5(q8), border, deriv, smooth, sy * strip, strip, i + 3, False, blurred_b[f], gx_b[f],
+                  gy_b[f])
+
+
+@wp.kernel
+def blur_sobel_strip_edges(src_b: wp.array3d(dtype=wp.uint8), q8: wp.array(dtype=wp.int32), border: int,
+                           deriv: wp.array(dtype=wp.float32), smooth: wp.array(dtype=wp.float32), strip: int,
+                           blurred_b: wp.array3d(dtype=wp.uint8), gx_b: wp.array3d(dtype=wp.float32),
+                           gy_b: wp.array3d(dtype=wp.float32)):
+    """``blur_sobel_strip`` at the edge columns (the first three and the last three; every
+    column of an image of up to six), launch dim (B, ceil(H / strip), min(W, 6))."""
+    f, sy, j = wp.tid()
+    w = src_b.shape[2]
+    x = j
+    if j >= 3:
+        x = w - wp.min(w, 6) + j
+    _strip_column(src_b[f], _q5(q8), border, deriv, smooth, sy * strip, strip, x, True, blurred_b[f], gx_b[f],
+                  gy_b[f])
 
 
 @wp.kernel

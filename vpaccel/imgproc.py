@@ -368,15 +368,17 @@ def _launch_blur_sobel(src, q8, border: int, deriv, smooth, blurred, gx, gy, bat
     """``_launch_gaussian_u8`` then the two ``_launch_sep`` Sobel passes (3 taps) without
     temporaries: the same images, bit for bit. Gaussians of up to 5 taps (``strip``) slide
     each column's row sums down a strip of ``STRIP_ROWS`` rows (kernels/filters.py
-    ``blur_sobel_strip``), wider ones take two kernels (``blur_q8``, ``sobel3``); ``batched``: (B, H, W) images, one launch
+    ``blur_sobel_strip``, ``blur_sobel_strip_edges``), wider ones take two kernels (``blur_q8``, ``sobel3``); ``batched``: (B, H, W) images, one launch
     for all."""
     imgs = (src, blurred, gx, gy) if batched else tuple(as_batch(a, 2) for a in (src, blurred, gx, gy))
     dev = src.device
     rows = STRIP_ROWS.get("cuda" if dev.is_cuda else "cpu", 0)
     if strip and rows > 0 and q8.shape[0] <= 5:
         b, h, w = imgs[0].shape
-        wp.launch(_kf.blur_sobel_strip, dim=(b, -(-h // rows), w), inputs=[imgs[0], q8, border, deriv, smooth, rows],
-                  outputs=list(imgs[1:]), device=dev)
+        args, n = [imgs[0], q8, border, deriv, smooth, rows], -(-h // rows)
+        if w > 6:  # the interior columns, then the six edge columns (every column of a narrower image)
+            wp.launch(_kf.blur_sobel_strip, dim=(b, n, w - 6), inputs=args, outputs=list(imgs[1:]), device=dev)
+        wp.launch(_kf.blur_sobel_strip_edges, dim=(b, n, min(w, 6)), inputs=args, outputs=list(imgs[1:]), device=dev)
         return
     wp.launch(_kf.blur_q8, dim=imgs[0].shape, inputs=[imgs[0], q8, border], outputs=[imgs[1]], device=dev)
     wp.launch(_kf.sobel3, dim=imgs[0].shape, inputs=[imgs[1], border, deriv, smooth], outputs=list(imgs[2:]),
