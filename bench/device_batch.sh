@@ -9,7 +9,7 @@
 # detector's paths, about 5-8 minutes (the call after s7, on the warm machine);
 # s8: everything that issues 8 and 12 wait for in one call of CALL_S (570) seconds, each step
 # capped to what is left: the batch tests, B = 64, the parity run, the soak, the kernels;
-# s9a, s9b: session 9 (see there); s11, s11b, s11c: session 11 (see there); SOAK_FRAMES: the soak's frames, default 1,000,000)
+# s9a, s9b: session 9 (see there); s11, s11b, s11c, s11d: session 11 (see there); SOAK_FRAMES: the soak's frames, default 1,000,000)
 set -uo pipefail
 part=${1:-main}
 out=${OUT:-/tmp/out}; mkdir -p "$out"
@@ -225,5 +225,28 @@ for who in base new; do
 done
 echo "== one frame at ${SECONDS}s"
 timeout "$(cap 40)" python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 20 --json "$out/gpu-frame.json" 2>&1 | sed -n 5p
+echo "done at ${SECONDS}s"
+fi
+if [ "$part" = s11d ]; then
+# session 11's last call: the host part's directions feature in one call a batch, the edge
+# launch's strips of one row, against 56de06c (devbase/), batches alternating base/new twice
+nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
+base=/tmp/vpbase
+[ -d "$repo/devbase" ] && rm -rf "$base" && (cd "$repo/devbase" && python3 -m pip install -q --no-deps --no-build-isolation \
+    --target "$base" . > /tmp/logs/base-install.log 2>&1)
+for er in 1 4 16; do
+  echo "== edge rows $er, a batch of 64 at ${SECONDS}s" | tee -a "$out/kernels.md"
+  timeout "$(cap 90 100)" python3 "$repo/bench/kernel_times.py" --top 6 --batch 64 --edge-rows $er 2>&1 | head -7 | tee -a "$out/kernels.md"
+done
+echo "== CUDA tests at ${SECONDS}s"
+(cd "$repo" && OUT=/tmp/logs timeout "$(cap 120 80)" bash bench/device_run.sh tests -rf -x -k "cuda and (test_fused or test_batch)" 2>&1) | tail -3
+for rep in 1 2; do
+  for who in base new; do
+    pp=/tmp/vp:/tmp/site; [ "$who" = base ] && pp=$base:/tmp/site
+    echo "== $who ($rep): batches at ${SECONDS}s"
+    PYTHONPATH=$pp timeout "$(cap 40 5)" python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 \
+        --json "$out/batch-$who-$rep.json" 2>&1 | tail -1
+  done
+done
 echo "done at ${SECONDS}s"
 fi

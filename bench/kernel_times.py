@@ -1,7 +1,7 @@
 """Device time of a detector frame, kernel by kernel (Warp's CUDA activity timing).
 
     python bench/kernel_times.py [--size 576x324] [--frames 10] [--top 22] [--batch B] [--vp-block-dim N]
-        [--strip-rows N] [--json out.json]
+        [--strip-rows N] [--edge-rows N] [--json out.json]
 
 A `Detector(graph=False)` (launches one by one, so that each kernel, memset and copy is
 timed on its own) runs ``--frames`` frames of a rendered corridor, already on the device,
@@ -34,12 +34,16 @@ def main(argv=None) -> int:
                     help="threads of the device VP's one-block kernels (vp_device.BLOCK_DIM; 0: the default)")
     ap.add_argument("--strip-rows", type=int, default=-1,
                     help="rows a thread of blur_sobel_strip walks on CUDA (imgproc.STRIP_ROWS; 0: blur_q8 + sobel3)")
+    ap.add_argument("--edge-rows", type=int, default=0,
+                    help="rows a thread of blur_sobel_strip_edges walks on CUDA (imgproc.EDGE_STRIP_ROWS)")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
-    if a.strip_rows >= 0:
-        import vpaccel.imgproc as ops
+    import vpaccel.imgproc as ops
 
+    if a.strip_rows >= 0:
         ops.STRIP_ROWS["cuda"] = a.strip_rows
+    if a.edge_rows > 0:
+        ops.EDGE_STRIP_ROWS["cuda"] = a.edge_rows
     if a.vp_block_dim:
         import vpaccel.vp_device as vd
 

@@ -122,3 +122,28 @@ def test_near_share_counts_the_lines_passing_2_to_10_px_away():
     # at the working size: half the input's pixels, so the same lines are nearer
     x2, sup2, _ = features(vp, L, work_scale=0.5)
     assert sup2.sum() == 4 and x2[names.index("near_share")] == pytest.approx(3 / 8)  # 3->1.5 supports; 12->6 near
+
+
+def test_the_batch_directions_count_equals_each_frames():
+    """``_count_directions_batch`` (a batch's frames in one compiled call, as the detector's
+    batches use it) gives each frame's ``_count_directions``: frames with no lines, with
+    lines of a = b = 0, with every line through the VP, and random clutter."""
+    from vpaccel.confidence import _count_directions, _count_directions_batch
+
+    rng = np.random.default_rng(11)
+    frames, vps = [], []
+    for f in range(40):
+        n = int(rng.integers(0, 60)) if f % 7 else 0
+        vp = (float(rng.uniform(0, 576)), float(rng.uniform(0, 324)))
+        t = rng.uniform(0, np.pi, n)
+        a, b = np.cos(t), np.sin(t)
+        c = -(a * vp[0] + b * vp[1]) + rng.normal(0, 3.0, n) * (f % 3)
+        lines = np.column_stack([a, b, c]) * rng.uniform(0.5, 4.0, (n, 1))
+        if n > 2 and f % 5 == 0:
+            lines[1, :2] = 0.0
+        frames.append(lines.reshape(-1, 3))
+        vps.append(vp)
+    want = [_count_directions(x, v, 0.5) for x, v in zip(frames, vps)]
+    assert _count_directions_batch(frames, vps, 0.5) == want
+    assert len(set(want)) > 3  # (the frames differ)
+    assert _count_directions_batch([], [], 0.5) == []

@@ -13,7 +13,7 @@ import numpy as np
 
 from ._jit import njit
 
-__all__ = ["support_directions"]
+__all__ = ["support_directions", "support_directions_batch"]
 
 
 @njit
@@ -43,3 +43,11 @@ def support_directions(lines, vx, vy, work_scale, support_px, tol):
     if s[0] + math.pi - s[k - 1] > tol:  # the gap from the last direction round to the first
         count += 1
     return max(1, count)
+
+
+@njit
+def support_directions_batch(lines, starts, vps, work_scale, support_px, tol, out):
+    """:func:`support_directions` of several frames in one call: frame f's lines are rows
+    ``starts[f]:starts[f + 1]`` of ``lines``, its VP row f of ``vps`` (n, 2); into ``out[f]``."""
+    for f in range(out.shape[0]):
+        out[f] = support_directions(lines[starts[f]:starts[f + 1]], vps[f, 0], vps[f, 1], work_scale, support_px, tol)

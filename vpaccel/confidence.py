@@ -168,6 +168,21 @@ def _count_directions(lines: np.ndarray, vp: tuple, work_scale: float) -> int:
                                   float(work_scale), _SUPPORT_PX, math.radians(_SAME_DIRECTION_DEG)))
 
 
+def _count_directions_batch(lines: list, vps: list, work_scale: float) -> list[int]:
+    """:func:`_count_directions` of several frames (``lines``: each frame's (n, 3) array,
+    ``vps`` its VP) in one compiled call: the same counts."""
+    from ._confidence_loops import support_directions_batch
+
+    starts = np.zeros(len(lines) + 1, np.int64)
+    np.cumsum([len(x) for x in lines], out=starts[1:])
+    out = np.zeros(len(lines), np.int64)
+    if len(lines):
+        support_directions_batch(np.ascontiguousarray(np.concatenate(lines), np.float64).reshape(-1, 3), starts,
+                                 np.array(vps, np.float64).reshape(-1, 2), float(work_scale), _SUPPORT_PX,
+                                 math.radians(_SAME_DIRECTION_DEG), out)
+    return out.tolist()
+
+
 def line_features(vp: tuple, lines: np.ndarray, work_scale: float) -> list:
     """The features after the first :data:`DEVICE_FEATURES` (computed on the host on both
     paths, from the frame's ``lines`` (n, 3) as found, in input pixels): ``log1p`` of the
@@ -254,10 +269,12 @@ def device_quality(x, cov, n_support: int, vp, lines, *, work_scale: float, mode
 
 
 def _completed(x, cov, n_support: int, vp: tuple, lines: np.ndarray, work_scale: float,
-               model: dict | None = None) -> VPQuality:
+               model: dict | None = None, directions: int | None = None) -> VPQuality:
     """:func:`device_quality` of checked arguments (the detector's own VP and lines: the
-    checks would cost as much as the rest)."""
-    return quality_of(list(x) + _line_features(vp, lines, work_scale), cov, n_support, model=model)
+    checks would cost as much as the rest); ``directions``: their count, where known
+    (``_count_directions_batch``)."""
+    more = _line_features(vp, lines, work_scale) if directions is None else [math.log1p(directions)]
+    return quality_of(list(x) + more, cov, n_support, model=model)
 
 
 def _check_model(model: Any) -> dict:

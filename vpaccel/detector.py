@@ -21,7 +21,7 @@ import numpy as np
 
 from ._checks import CHANNEL_ORDERS, _np_dtype_of, check_choice, check_flag, check_int, describe, prepare_frame
 from .camera import camera_matrix
-from .confidence import VPQuality, _completed, calibrate
+from .confidence import VPQuality, _completed, _count_directions_batch, calibrate
 from .core.hough import dual_geometry, polar_geometry
 from .devices import DeviceError, as_array, device_name, init, is_warp_array, resolve_device
 from .stages import PRESETS, STAGES, Preset, State, _vp
@@ -520,15 +520,16 @@ class Detector:
             st = self._run(frame, profile=profile)
             return self._detection(st.data)
 
-    def _detection(self, data: dict) -> Detection:
-        """The host result of a finished state's products (``State.data``)."""
+    def _detection(self, data: dict, directions: int | None = None) -> Detection:
+        """The host result of a finished state's products (``State.data``); ``directions``:
+        the confidence's directions count of its VP and lines, where known."""
         est = data["vp"]
         lines = data["lines"]
         q = None
         if "quality_features" in est.info:  # (features computed on the device with the VP, completed here)
             qf = est.info["quality_features"]
             q = VPQuality(0.0, None, None, 0) if qf is None or est.vp is None else _completed(
-                *qf, est.vp, lines.lines, self.work_shape[1] / self.shape[1])
+                *qf, est.vp, lines.lines, self.work_shape[1] / self.shape[1], directions=directions)
         det = Detection(
             vp=est.vp, lines=lines.lines, votes=np.asarray(lines.votes, np.int64), inliers=est.inliers,
             confidence=float(est.confidence) if q is None else q.confidence, vp_h=est.vp_h,
@@ -661,11 +662,10 @@ class Detector:
         overflowed the batch's point list is run again alone (and the list grows)."""
         from ._warp_stages import read_batch
 
-        out, grow = [], False
-        for i, data in enumerate(read_batch(g, len(frames))):
+        datas, done = read_batch(g, len(frames)), {}
+        for i, data in enumerate(datas):
             if data is None:  # again from its uploaded copy (the caller may have reused its buffer since)
-                grow = True
-                out.append(self._detection(self._run(g.ws.frame[i]).data))
+                done[i] = self._detection(self._run(g.ws.frame[i]).data)
                 continue
             data["_timings"] = {}
             if "device_vp" in data:  # (what _vp gives a state of these products)
@@ -674,9 +674,15 @@ class Detector:
                 st = State(self.preset, frames[i], self.work_shape, camera=self.K, device=self.device)
                 st.data.update(data)
                 _vp(st)
-                data = st.data
-            out.append(self._detection(data))
-        if grow:
+                datas[i] = st.data
+        # the confidence's directions feature of the frames with device features, in one call
+        dev = [i for i, d in enumerate(datas) if i not in done and d["vp"].vp is not None
+               and d["vp"].info.get("quality_features")]
+        counts = dict(zip(dev, _count_directions_batch([datas[i]["lines"].lines for i in dev],
+                                                       [datas[i]["vp"].vp for i in dev],
+                                                       self.work_shape[1] / self.shape[1])))
+        out = [done[i] if i in done else self._detection(d, counts.get(i)) for i, d in enumerate(datas)]
+        if done:
             g.ws.hough.grow()  # (the graph is then invalid: captured again for the next chunk)
         return out
 

@@ -359,8 +359,10 @@ def _launch_gaussian_u8(src, tmp, dst, kx, ky, border: int) -> None:
 
 
 # Rows that a thread of kernels/filters.py ``blur_sobel_strip`` walks, by device kind (0: the
-# two kernels blur_q8 + sobel3); measured with bench/kernel_times.py --strip-rows (bench/NOTES.md).
+# two kernels blur_q8 + sobel3), and of ``blur_sobel_strip_edges`` (on CUDA its six columns
+# need short strips to fill the card); measured with bench/kernel_times.py (bench/NOTES.md).
 STRIP_ROWS = {"cpu": 32, "cuda": 16}
+EDGE_STRIP_ROWS = {"cpu": 32, "cuda": 1}
 
 
 def _launch_blur_sobel(src, q8, border: int, deriv, smooth, blurred, gx, gy, batched: bool = False,
@@ -372,13 +374,16 @@ def _launch_blur_sobel(src, q8, border: int, deriv, smooth, blurred, gx, gy, bat
     for all."""
     imgs = (src, blurred, gx, gy) if batched else tuple(as_batch(a, 2) for a in (src, blurred, gx, gy))
     dev = src.device
-    rows = STRIP_ROWS.get("cuda" if dev.is_cuda else "cpu", 0)
+    kind = "cuda" if dev.is_cuda else "cpu"
+    rows, edge_rows = STRIP_ROWS.get(kind, 0), max(1, EDGE_STRIP_ROWS.get(kind, 1))
     if strip and rows > 0 and q8.shape[0] <= 5:
         b, h, w = imgs[0].shape
-        args, n = [imgs[0], q8, border, deriv, smooth, rows], -(-h // rows)
+        args = [imgs[0], q8, border, deriv, smooth]
         if w > 6:  # the interior columns, then the six edge columns (every column of a narrower image)
-            wp.launch(_kf.blur_sobel_strip, dim=(b, n, w - 6), inputs=args, outputs=list(imgs[1:]), device=dev)
-        wp.launch(_kf.blur_sobel_strip_edges, dim=(b, n, min(w, 6)), inputs=args, outputs=list(imgs[1:]), device=dev)
+            wp.launch(_kf.blur_sobel_strip, dim=(b, -(-h // rows), w - 6), inputs=[*args, rows], outputs=list(imgs[1:]),
+                      device=dev)
+        wp.launch(_kf.blur_sobel_strip_edges, dim=(b, -(-h // edge_rows), min(w, 6)), inputs=[*args, edge_rows],
+                  outputs=list(imgs[1:]), device=dev)
         return
     wp.launch(_kf.blur_q8, dim=imgs[0].shape, inputs=[imgs[0], q8, border], outputs=[imgs[1]], device=dev)
     wp.launch(_kf.sobel3, dim=imgs[0].shape, inputs=[imgs[1], border, deriv, smooth], outputs=list(imgs[2:]),

@@ -34,6 +34,7 @@ import numpy as np
 from ._checks import check_int
 from .devices import (HostMirror, as_batch, cpu_tile_scope, exclusive_scan, init, is_warp_array, packed_arrays,
                       resolve_device, scan_storage)
+from .confidence import DEVICE_FEATURES as _DEVICE_FEATURES
 from .vp import VPEstimate, _as_rows, _image_shape, _robust_options, _to_pixel_point, _votes
 
 __all__ = ["VPWorkspace", "PendingVP", "device_vp", "device_vp_batch", "segments_vp", "segments_vp_batch"]
@@ -236,11 +237,14 @@ def estimates(pending: list, *, wait: bool = True) -> list[VPEstimate]:
     k = (rec.shape[1] - _kv.RECORD) // 4
     pts = _pixel_points(np.concatenate([rec[:, None, 1:4], rec[:, _kv.RECORD:].reshape(n, k, 4)[..., :3]], axis=1),
                         (float(s.centre[0]), float(s.centre[1])), s.scale)
+    # (one conversion of the batch's arrays, views and Python lists a frame)
+    recs, ptl, inl, counts = rec.tolist(), pts.tolist(), inl.astype(bool), count[:, 0].tolist()
+    feats = q[0].tolist() if q else None
     out = []
     for i in range(n):
-        est = _estimate(rec[i], pts[i], inl[i, :int(count[i, 0])].astype(bool))
-        if q:
-            est.info["quality_features"] = _quality_features(q[0][i])
+        est = _estimate(recs[i], pts[i], ptl[i][0], inl[i, :counts[i]])
+        if feats is not None:
+            est.info["quality_features"] = _quality_features(feats[i])
         out.append(est)
     return out
 
@@ -250,17 +254,15 @@ def _pending(ws: VPWorkspace, s: _Setup, quality: bool = False) -> list[PendingV
     return [PendingVP(ws, s, quality, b, queue=b == 0) for b in range(ws.batch)]
 
 
-def _quality_features(f: np.ndarray) -> tuple | None:
-    """The device's confidence features of a frame, ``(x, cov, n_support)`` (None without a
-    VP), for ``vpaccel.confidence.device_quality`` to complete with the host's."""
-    from .confidence import DEVICE_FEATURES
-
-    f = f.tolist()  # (Python floats: a handful of numbers)
+def _quality_features(f: list) -> tuple | None:
+    """The device's confidence features of a frame (its row of the batch's features, as
+    Python floats), ``(x, cov, n_support)`` (None without a VP), for
+    ``vpaccel.confidence.device_quality`` to complete with the host's."""
     if f[_kv.Q_N] < 0:
         return None
     a, b, d = f[_kv.Q_COV:_kv.Q_COV + 3]
     cov = None if math.isnan(a) else ((a, b), (b, d))
-    return f[_kv.Q_X:_kv.Q_X + DEVICE_FEATURES], cov, int(f[_kv.Q_N])
+    return f[_kv.Q_X:_kv.Q_X + _DEVICE_FEATURES], cov, int(f[_kv.Q_N])
 
 
 def _pixel_points(v: np.ndarray, centre: tuple, scale: float) -> np.ndarray:
@@ -277,20 +279,19 @@ def _pixel_points(v: np.ndarray, centre: tuple, scale: float) -> np.ndarray:
     return p
 
 
-def _estimate(rec: np.ndarray, pts: np.ndarray, inliers: np.ndarray) -> VPEstimate:
-    """The host's VPEstimate of a device record (the same fields as vp_robust's); ``pts``:
-    its VP and dominant VPs in pixels (``_pixel_points`` of its columns 1-3 and RECORD + 4 k)."""
-    if rec[_kv.R_STATUS] == 0:
+def _estimate(r: list, pts: np.ndarray, vp_h: list, inliers: np.ndarray) -> VPEstimate:
+    """The host's VPEstimate of a device record ``r`` (its row of the batch's records, as
+    Python floats; the same fields as vp_robust's); ``pts``: its VP and dominant VPs in
+    pixels (``_pixel_points`` of columns 1-3 and RECORD + 4 k), ``vp_h`` the first as a list."""
+    if r[_kv.R_STATUS] == 0:
         return VPEstimate(None, None, np.zeros(len(inliers), dtype=bool), 0.0, method="robust")
-    r = rec.tolist()
-    vp_h = pts[0]
     vp, at_inf = _to_pixel_point(vp_h)
     n_found = int(r[_kv.R_N_FOUND])
     sigma = r[_kv.R_SIGMA]
     info = {"score": r[_kv.R_SCORE], "pair": (int(r[_kv.R_PAIR_I]), int(r[_kv.R_PAIR_J])),
             "n_inliers": int(r[_kv.R_N_IN]), "share": r[_kv.R_SHARE], "spread": r[_kv.R_SPREAD],
             "scale": r[_kv.R_SCALE], "dominant": [(pts[1 + k], r[_kv.RECORD + 4 * k + 3]) for k in range(n_found)]}
-    return VPEstimate(vp, vp_h, inliers, r[_kv.R_CONF], sigma if sigma >= 0 else None, None, at_inf,
+    return VPEstimate(vp, pts[0], inliers, r[_kv.R_CONF], sigma if sigma >= 0 else None, None, at_inf,
                       "robust", info=info)
 
 
