@@ -359,10 +359,11 @@ def _launch_gaussian_u8(src, tmp, dst, kx, ky, border: int) -> None:
 
 
 # Rows that a thread of kernels/filters.py ``blur_sobel_strip`` walks, by device kind (0: the
-# two kernels blur_q8 + sobel3), and of ``blur_sobel_strip_edges`` (on CUDA its six columns
-# need short strips to fill the card); measured with bench/kernel_times.py (bench/NOTES.md).
+# two kernels blur_q8 + sobel3), and of ``blur_sobel_strip_edges`` (its six columns: on the
+# H100 strips of 1 / 4 / 16 rows took 0.22 / 0.14 / 0.18 ms a batch of 64); measured with
+# bench/kernel_times.py --strip-rows / --edge-rows (bench/NOTES.md, session 11).
 STRIP_ROWS = {"cpu": 32, "cuda": 16}
-EDGE_STRIP_ROWS = {"cpu": 32, "cuda": 1}
+EDGE_STRIP_ROWS = {"cpu": 32, "cuda": 4}
 
 
 def _launch_blur_sobel(src, q8, border: int, deriv, smooth, blurred, gx, gy, batched: bool = False,
