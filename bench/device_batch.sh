@@ -9,7 +9,7 @@
 # detector's paths, about 5-8 minutes (the call after s7, on the warm machine);
 # s8: everything that issues 8 and 12 wait for in one call of CALL_S (570) seconds, each step
 # capped to what is left: the batch tests, B = 64, the parity run, the soak, the kernels;
-# s9a, s9b: session 9 (see there); s11, s11b, s11c, s11d: session 11 (see there); SOAK_FRAMES: the soak's frames, default 1,000,000)
+# s9a, s9b: session 9 (see there); s11, s11b, s11c, s11d, s11e: session 11 (see there); SOAK_FRAMES: the soak's frames, default 1,000,000)
 set -uo pipefail
 part=${1:-main}
 out=${OUT:-/tmp/out}; mkdir -p "$out"
@@ -19,6 +19,7 @@ export OPENBLAS_NUM_THREADS=1
 OUT=/tmp/logs timeout 90 bash bench/device_run.sh none > /tmp/install.txt 2>&1
 export PYTHONPATH=/tmp/vp:/tmp/site VPACCEL_KERNEL_CACHE=/tmp/warpcache PYTHONUNBUFFERED=1
 git -C "$repo" log --oneline -1 2>/dev/null
+grep -m1 "model name" /proc/cpuinfo  # (the host-bound columns depend on it)
 cd /tmp
 cap() { local left=$(( ${CALL_S:-570} - SECONDS - ${2:-0} )); [ "$left" -gt "$1" ] && left=$1; [ "$left" -lt 5 ] && left=5; echo "$left"; }
 if [ "$part" = s8 ] || [ "$part" = s8a ]; then
@@ -248,5 +249,17 @@ for rep in 1 2; do
         --json "$out/batch-$who-$rep.json" 2>&1 | tail -1
   done
 done
+echo "done at ${SECONDS}s"
+fi
+if [ "$part" = s11e ]; then
+# session 11's closing call: the 1,000,000-frame batch soak and the parity run on the final tree
+nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
+echo "== soak at ${SECONDS}s"
+timeout "$(cap 170 20)" python3 "$repo/bench/soak.py" --frames ${SOAK_FRAMES:-1000000} --device cuda --api batch --batch 128 --chunk 64 \
+    --on-device --every 50000 --progress --json "$out/soak-batch.json" --md "$out/soak-batch.md" > /dev/null 2> "$out/soak-progress.txt"
+tail -2 "$out/soak-progress.txt"; cat "$out/soak-batch.md" 2>/dev/null
+echo "== parity at ${SECONDS}s"
+timeout "$(cap 150 3)" python3 "$repo/bench/parity.py" --frames ${PARITY_FRAMES:-1000} --json /tmp/logs/parity.json --md "$out/parity.md" \
+    > /dev/null 2>&1; tail -8 "$out/parity.md" 2>/dev/null
 echo "done at ${SECONDS}s"
 fi

@@ -80,7 +80,7 @@ def test_the_strip_kernel_equals_blur_q8_then_sobel3(device, shape, border, ksiz
     wp = init()
     kind = "cuda" if wp.get_device(device).is_cuda else "cpu"
     monkeypatch.setitem(ops.STRIP_ROWS, kind, rows)
-    monkeypatch.setitem(ops.EDGE_STRIP_ROWS, kind, 33 - rows)  # (the edge columns' strips of other lengths)
+    monkeypatch.setitem(ops.EDGE_STRIP_ROWS, kind, {1: 4, 4: 1, 16: 32, 32: 16}[rows])  # (the edge columns' own)
     rng = np.random.default_rng(hash((shape, border, ksize, 1)) % 2**32)
     img = rng.integers(0, 256, (3, *shape), dtype=np.uint8)
     img[:, : shape[0] // 3] //= 9
