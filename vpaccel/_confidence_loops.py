@@ -26,10 +26,15 @@ def support_directions(lines, vx, vy, work_scale, support_px, tol):
     ang = np.empty(n, np.float64)
     k = 0
     for i in range(n):
-        h = math.hypot(lines[i, 0], lines[i, 1])
+        a, b, c = lines[i, 0], lines[i, 1], lines[i, 2]
+        h = math.hypot(a, b)
+        if h == math.inf and abs(a) < math.inf and abs(b) < math.inf:  # (finite normals beyond ~1.3e308: scaled first)
+            s = max(abs(a), abs(b))
+            a, b, c = a / s, b / s, c / s
+            h = math.hypot(a, b)
         if not h > 0:
             continue
-        a, b, c = lines[i, 0] / h, lines[i, 1] / h, lines[i, 2] / h
+        a, b, c = a / h, b / h, c / h
         if abs((a * vx + b * vy + c) * work_scale) < support_px:
             ang[k] = math.atan2(b, a) % math.pi
             k += 1

@@ -186,13 +186,21 @@ def _hough_warp(st: State) -> None:
     if ws is None:
         _hough_stage(st, _hough, _segments)  # Warp arrays in: every op runs on their device
         return
+    redone = False
     while True:
         _hough_stage(st, _hough, _segments, ws.hough, ws.segments)
         if not ws.hough.overflowed:
-            return
+            break
         ws.hough.grow()  # more edge pixels than the list holds: every pixel from now on, and redo
         for key in ("points", "votes", "pending", "pending_vp", "device_vp"):
             st.data.pop(key, None)
+        redone = True
+    if redone and "segments" in st.data and _vp_on_device(st):
+        # the device VP of the redone segments now, while the workspace holds them: the VP
+        # stage of a submitted frame runs after the next frame's device part (Detector.submit)
+        est = _segments_vp(st)
+        if est is not None:
+            st.data["device_vp"] = est
 
 
 def _hough_votes(st: State) -> None:

@@ -713,6 +713,8 @@ class Detector:
                 raise ValueError(f"`frames` must be (B, {dims}){f' or (B, {dims}, 1)' if gray else ''}; got shape "
                                  f"{tuple(frames.shape)}")
             whole = frames
+            if not frames.shape[0] and tuple(frames.shape[1:]) not in (self.shape, (*self.shape, 1)):
+                raise ValueError(f"`frames` must be (B, {dims}); got shape {tuple(frames.shape)}")  # (no row to check)
             if frames.shape[0] and _np_dtype_of(frames) == np.uint8:  # rows alike: one checked, views made when read
                 first = frames[0]
                 if self._prepare(first) is first:
