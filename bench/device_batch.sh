@@ -22,6 +22,22 @@ git -C "$repo" log --oneline -1 2>/dev/null
 grep -m1 "model name" /proc/cpuinfo  # (the host-bound columns depend on it)
 cd /tmp
 cap() { local left=$(( ${CALL_S:-570} - SECONDS - ${2:-0} )); [ "$left" -gt "$1" ] && left=$1; [ "$left" -lt 5 ] && left=5; echo "$left"; }
+# the baseline tree (devbase/, untracked: `git archive COMMIT vpaccel kernels pyproject.toml
+# build_support MANIFEST.in README.md | tar -x -C devbase`, removed after the run) installed
+# beside the new one; pp_of WHO: the PYTHONPATH of "base" or "new"; batches WHO JSON CAP
+# RESERVE: batch_time.py's B = 64 row at 576x324 for that tree
+base=/tmp/vpbase
+install_base() {
+  [ -d "$repo/devbase" ] || return 0
+  rm -rf "$base" && (cd "$repo/devbase" && python3 -m pip install -q --no-deps --no-build-isolation --target "$base" . \
+    > /tmp/logs/base-install.log 2>&1) || echo "the baseline did not install"
+}
+pp_of() { if [ "$1" = base ]; then echo "$base:/tmp/site"; else echo /tmp/vp:/tmp/site; fi; }
+batches() {
+  echo "== $1: batches at ${SECONDS}s"
+  PYTHONPATH=$(pp_of "$1") timeout "$(cap "$3" "${4:-0}")" python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 \
+      --reps 5 --json "$2" 2>&1 | tail -1
+}
 if [ "$part" = s8 ] || [ "$part" = s8a ]; then
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
 (cd "$repo" && OUT=/tmp/logs timeout "$(cap 150)" bash bench/device_run.sh tests -rf -x -k "cuda and test_batch" 2>&1) | tail -6
@@ -84,19 +100,13 @@ if [ "$part" = s9a ]; then
 # `mkdir devbase && git archive 837c9ec vpaccel kernels pyproject.toml build_support MANIFEST.in README.md | tar -x -C devbase`
 # and removed after it), side by side on one machine, most telling first
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
-base=/tmp/vpbase
-if [ -d "$repo/devbase" ]; then
-  rm -rf "$base" && (cd "$repo/devbase" && python3 -m pip install -q --no-deps --no-build-isolation --target "$base" . \
-    > /tmp/logs/base-install.log 2>&1) || echo "the baseline did not install"
-fi
+install_base
 for who in base new; do
-  pp=/tmp/vp:/tmp/site; [ "$who" = base ] && pp=$base:/tmp/site
   echo "== $who: kernels of a batch of 64 at ${SECONDS}s"
-  PYTHONPATH=$pp timeout "$(cap 80)" python3 "$repo/bench/kernel_times.py" --top 16 --batch 64 > "$out/kernels-b64-$who.md" 2>&1
+  PYTHONPATH=$(pp_of $who) timeout "$(cap 80)" python3 "$repo/bench/kernel_times.py" --top 16 --batch 64 \
+      > "$out/kernels-b64-$who.md" 2>&1
   head -20 "$out/kernels-b64-$who.md"
-  echo "== $who: batches at ${SECONDS}s"
-  PYTHONPATH=$pp timeout "$(cap 100)" python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 \
-      --json "$out/batch-$who.json" 2>&1 | tail -1
+  batches $who "$out/batch-$who.json" 100
 done
 echo "== CUDA tests at ${SECONDS}s"
 (cd "$repo" && OUT=/tmp/logs timeout "$(cap 170 60)" bash bench/device_run.sh tests -rf -x \
@@ -136,14 +146,9 @@ for rows in 0 16; do
 done
 echo "== CUDA tests at ${SECONDS}s"
 (cd "$repo" && OUT=/tmp/logs timeout "$(cap 120 300)" bash bench/device_run.sh tests -rf -x -k "cuda and (test_fused or test_batch)" 2>&1) | tail -4
-base=/tmp/vpbase
-[ -d "$repo/devbase" ] && rm -rf "$base" && (cd "$repo/devbase" && python3 -m pip install -q --no-deps --no-build-isolation \
-    --target "$base" . > /tmp/logs/base-install.log 2>&1)
+install_base
 for who in base new; do
-  pp=/tmp/vp:/tmp/site; [ "$who" = base ] && pp=$base:/tmp/site
-  echo "== $who: batches at ${SECONDS}s"
-  PYTHONPATH=$pp timeout "$(cap 60 280)" python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 \
-      --json "$out/batch-$who.json" 2>&1 | tail -1
+  batches $who "$out/batch-$who.json" 60 280
 done
 echo "== parity at ${SECONDS}s"
 timeout "$(cap 170 230)" python3 "$repo/bench/parity.py" --frames 1000 --json /tmp/logs/parity-1000.json --md "$out/parity-1000.md" \
@@ -162,14 +167,11 @@ if [ "$part" = s11b ]; then
 # batch trimmed, the CUDA tests, the goal table (one frame at three sizes), the peers of the
 # same run (CuPy + PyTorch; OpenCV on all cores), 1080p batches, a 100,000-frame soak of detect
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
-base=/tmp/vpbase
-[ -d "$repo/devbase" ] && rm -rf "$base" && (cd "$repo/devbase" && python3 -m pip install -q --no-deps --no-build-isolation \
-    --target "$base" . > /tmp/logs/base-install.log 2>&1)
+install_base
 k="$out/kernels.md"
 for who in new base; do
-  pp=/tmp/vp:/tmp/site; [ "$who" = base ] && pp=$base:/tmp/site
   echo "== $who: a batch of 64 at ${SECONDS}s" | tee -a "$k"
-  PYTHONPATH=$pp timeout "$(cap 60)" python3 "$repo/bench/kernel_times.py" --top 8 --batch 64 2>&1 | head -9 | tee -a "$k"
+  PYTHONPATH=$(pp_of $who) timeout "$(cap 60)" python3 "$repo/bench/kernel_times.py" --top 8 --batch 64 2>&1 | head -9 | tee -a "$k"
 done
 echo "== new, strip rows 32, a batch of 64" | tee -a "$k"
 timeout "$(cap 30)" python3 "$repo/bench/kernel_times.py" --top 3 --batch 64 --strip-rows 32 2>&1 | head -4 | tee -a "$k"
@@ -177,10 +179,7 @@ echo "== CUDA tests at ${SECONDS}s"
 (cd "$repo" && OUT=/tmp/logs timeout "$(cap 150 330)" bash bench/device_run.sh tests -rf -x \
     -k "cuda and (test_fused or test_batch or test_vp_device or test_graph or test_detect)" 2>&1) | tail -4
 for who in base new; do
-  pp=/tmp/vp:/tmp/site; [ "$who" = base ] && pp=$base:/tmp/site
-  echo "== $who: batches at ${SECONDS}s"
-  PYTHONPATH=$pp timeout "$(cap 60 250)" python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 \
-      --json "$out/batch-$who.json" 2>&1 | tail -1
+  batches $who "$out/batch-$who.json" 60 250
 done
 echo "== one frame at ${SECONDS}s"
 timeout "$(cap 70 180)" python3 "$repo/bench/gpu_frame.py" --sizes 576x324,1920x1080,3840x2160 --reps 20 \
@@ -208,21 +207,15 @@ if [ "$part" = s11c ]; then
 # session 11's third call: blur_sobel_strip and blur_sobel_strip_edges (two launches, one loop)
 # against bd977bb (devbase/), the fused and batch CUDA tests, batches, one frame
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
-base=/tmp/vpbase
-[ -d "$repo/devbase" ] && rm -rf "$base" && (cd "$repo/devbase" && python3 -m pip install -q --no-deps --no-build-isolation \
-    --target "$base" . > /tmp/logs/base-install.log 2>&1)
+install_base
 for who in new base; do
-  pp=/tmp/vp:/tmp/site; [ "$who" = base ] && pp=$base:/tmp/site
   echo "== $who: a batch of 64 at ${SECONDS}s" | tee -a "$out/kernels.md"
-  PYTHONPATH=$pp timeout "$(cap 60)" python3 "$repo/bench/kernel_times.py" --top 8 --batch 64 2>&1 | head -9 | tee -a "$out/kernels.md"
+  PYTHONPATH=$(pp_of $who) timeout "$(cap 60)" python3 "$repo/bench/kernel_times.py" --top 8 --batch 64 2>&1 | head -9 | tee -a "$out/kernels.md"
 done
 echo "== CUDA tests at ${SECONDS}s"
 (cd "$repo" && OUT=/tmp/logs timeout "$(cap 120 150)" bash bench/device_run.sh tests -rf -x -k "cuda and (test_fused or test_batch)" 2>&1) | tail -4
 for who in base new; do
-  pp=/tmp/vp:/tmp/site; [ "$who" = base ] && pp=$base:/tmp/site
-  echo "== $who: batches at ${SECONDS}s"
-  PYTHONPATH=$pp timeout "$(cap 60 40)" python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 \
-      --json "$out/batch-$who.json" 2>&1 | tail -1
+  batches $who "$out/batch-$who.json" 60 40
 done
 echo "== one frame at ${SECONDS}s"
 timeout "$(cap 40)" python3 "$repo/bench/gpu_frame.py" --sizes 576x324 --reps 20 --json "$out/gpu-frame.json" 2>&1 | sed -n 5p
@@ -232,9 +225,7 @@ if [ "$part" = s11d ]; then
 # session 11's last call: the host part's directions feature in one call a batch, the edge
 # launch's strips of one row, against 56de06c (devbase/), batches alternating base/new twice
 nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
-base=/tmp/vpbase
-[ -d "$repo/devbase" ] && rm -rf "$base" && (cd "$repo/devbase" && python3 -m pip install -q --no-deps --no-build-isolation \
-    --target "$base" . > /tmp/logs/base-install.log 2>&1)
+install_base
 for er in 1 4 16; do
   echo "== edge rows $er, a batch of 64 at ${SECONDS}s" | tee -a "$out/kernels.md"
   timeout "$(cap 90 100)" python3 "$repo/bench/kernel_times.py" --top 6 --batch 64 --edge-rows $er 2>&1 | head -7 | tee -a "$out/kernels.md"
@@ -243,10 +234,7 @@ echo "== CUDA tests at ${SECONDS}s"
 (cd "$repo" && OUT=/tmp/logs timeout "$(cap 120 80)" bash bench/device_run.sh tests -rf -x -k "cuda and (test_fused or test_batch)" 2>&1) | tail -3
 for rep in 1 2; do
   for who in base new; do
-    pp=/tmp/vp:/tmp/site; [ "$who" = base ] && pp=$base:/tmp/site
-    echo "== $who ($rep): batches at ${SECONDS}s"
-    PYTHONPATH=$pp timeout "$(cap 40 5)" python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 \
-        --json "$out/batch-$who-$rep.json" 2>&1 | tail -1
+    batches $who "$out/batch-$who-$rep.json" 40 5
   done
 done
 echo "done at ${SECONDS}s"
