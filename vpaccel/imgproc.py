@@ -371,8 +371,9 @@ def _launch_blur_sobel(src, q8, border: int, deriv, smooth, blurred, gx, gy, bat
     """``_launch_gaussian_u8`` then the two ``_launch_sep`` Sobel passes (3 taps) without
     temporaries: the same images, bit for bit. Gaussians of up to 5 taps (``strip``) slide
     each column's row sums down a strip of ``STRIP_ROWS`` rows (kernels/filters.py
-    ``blur_sobel_strip``, ``blur_sobel_strip_edges``), wider ones take two kernels (``blur_q8``, ``sobel3``); ``batched``: (B, H, W) images, one launch
-    for all."""
+    ``blur_sobel_strip``, then ``blur_sobel_strip_edges`` for the six edge columns), wider
+    ones take two kernels (``blur_q8``, ``sobel3``); ``batched``: (B, H, W) images, one
+    launch (or two) for all."""
     imgs = (src, blurred, gx, gy) if batched else tuple(as_batch(a, 2) for a in (src, blurred, gx, gy))
     dev = src.device
     kind = "cuda" if dev.is_cuda else "cpu"

@@ -268,8 +268,8 @@ def _quality_features(f: list) -> tuple | None:
 def _pixel_points(v: np.ndarray, centre: tuple, scale: float) -> np.ndarray:
     """Normalised homogeneous points ``v`` (..., 3) (Hartley's ``centre``, ``scale``) as
     homogeneous pixels of unit norm, W >= 0 (the first non-zero of X, Y positive when W ==
-    0): what ``vpaccel.vp._pixels_of`` gives (within rounding) a point, for a batch's
-    points at once. (Rows of frames without a VP hold anything: unread.)"""
+    0): what ``vpaccel.vp._pixels_of`` gives a point (the same arithmetic, bit for bit), for
+    a batch's points at once. (Rows of frames without a VP hold anything: unread.)"""
     with np.errstate(all="ignore"):
         X, Y, W = scale * v[..., 0] + centre[0] * v[..., 2], scale * v[..., 1] + centre[1] * v[..., 2], v[..., 2]
         norm = np.sqrt(X * X + Y * Y + W * W)
