@@ -54,7 +54,8 @@ def test_n3_an_empty_batch_of_the_wrong_shape_is_refused():
     """N3: an empty batch of frames of another shape returned [] where a non-empty one is
     refused; both are refused now, and an empty batch of the right shape gives []."""
     det = Detector((H, W, 3), backend="warp", device="cpu")
-    for bad in (np.zeros((0, 5, 5, 3), np.uint8), np.zeros((0, H, W), np.uint8), np.zeros((0, W, H, 3), np.float32)):
+    for bad in (np.zeros((0, 5, 5, 3), np.uint8), np.zeros((0, H, W), np.uint8), np.zeros((0, W, H, 3), np.float32),
+                np.zeros((), np.uint8), np.zeros((0,), np.uint8)):  # (and arrays of too few axes to have rows)
         with pytest.raises(ValueError, match="`frames` must be"):
             det.detect_batch(bad)
         with pytest.raises(ValueError, match="`frames` must be"):

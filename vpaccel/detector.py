@@ -705,28 +705,28 @@ class Detector:
         first), and the batch as one array when it can be copied to the device in one go
         (uint8, contiguous, this detector's shape, BGR or gray)."""
         frames = as_array(frames, "frames")
-        whole = None
+        whole = prepared = None
         if isinstance(frames, np.ndarray) or is_warp_array(frames):
             dims = ", ".join(map(str, self.shape))
             gray = len(self.shape) == 2  # (B, H, W, 1) too, as detect takes (H, W, 1)
-            if frames.ndim != len(self.shape) + 1 and not (gray and frames.ndim == 4 and frames.shape[3] == 1):
+            rank_ok = frames.ndim == len(self.shape) + 1 or (gray and frames.ndim == 4 and frames.shape[3] == 1)
+            rows_ok = rank_ok and (frames.shape[0] or tuple(frames.shape[1:]) in (
+                (self.shape, (*self.shape, 1)) if gray else (self.shape,)))  # (an empty batch: no row to check)
+            if not rows_ok:
                 raise ValueError(f"`frames` must be (B, {dims}){f' or (B, {dims}, 1)' if gray else ''}; got shape "
                                  f"{tuple(frames.shape)}")
             whole = frames
-            if not frames.shape[0] and tuple(frames.shape[1:]) not in (self.shape, (*self.shape, 1)):
-                raise ValueError(f"`frames` must be (B, {dims}); got shape {tuple(frames.shape)}")  # (no row to check)
-            if frames.shape[0] and _np_dtype_of(frames) == np.uint8:  # rows alike: one checked, views made when read
-                first = frames[0]
-                if self._prepare(first) is first:
-                    if is_warp_array(whole) and not whole.is_contiguous:
-                        whole = None
-                    return _FrameRows(frames), whole
-            frames = [frames[i] for i in range(frames.shape[0])]
+            first = frames[0] if frames.shape[0] and _np_dtype_of(frames) == np.uint8 else None
+            if first is not None and self._prepare(first) is first:  # rows alike: one checked, views made when read
+                prepared = _FrameRows(frames)
+            else:
+                frames = [frames[i] for i in range(frames.shape[0])]
         elif not isinstance(frames, (list, tuple)):
             raise TypeError(f"`frames` must be an array of frames or a sequence of frames; got {type(frames).__name__}")
-        prepared = [self._prepare(f) for f in frames]
-        if whole is not None and not all(p is f for p, f in zip(prepared, frames)):
-            whole = None  # converted or reordered frame by frame: uploaded frame by frame
+        if prepared is None:
+            prepared = [self._prepare(f) for f in frames]
+            if whole is not None and not all(p is f for p, f in zip(prepared, frames)):
+                whole = None  # converted or reordered frame by frame: uploaded frame by frame
         if is_warp_array(whole) and (whole.device != self.device or not whole.is_contiguous):
             whole = None
         return prepared, whole

@@ -377,7 +377,7 @@ def _launch_blur_sobel(src, q8, border: int, deriv, smooth, blurred, gx, gy, bat
     imgs = (src, blurred, gx, gy) if batched else tuple(as_batch(a, 2) for a in (src, blurred, gx, gy))
     dev = src.device
     kind = "cuda" if dev.is_cuda else "cpu"
-    rows, edge_rows = STRIP_ROWS.get(kind, 0), max(1, EDGE_STRIP_ROWS.get(kind, 1))
+    rows, edge_rows = STRIP_ROWS[kind], max(1, EDGE_STRIP_ROWS[kind])
     if strip and rows > 0 and q8.shape[0] <= 5:
         b, h, w = imgs[0].shape
         args = [imgs[0], q8, border, deriv, smooth]
