@@ -70,7 +70,7 @@ def run(folders, crop169: bool, rounds: int, base, tol: float | None = None) -> 
 
     mods = (base, vpaccel)
     out, dets = [], {}
-    for key, img in frames(folders, crop169):
+    for key, img, _ in frames(folders, crop169):
         if crop169 and "@" not in key and img.shape[1] * 9 != img.shape[0] * 16:
             continue  # the cut only
         pair = dets.setdefault(img.shape, [m.Detector(img.shape, backend="reference") for m in mods])

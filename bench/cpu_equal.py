@@ -6,10 +6,13 @@ folders of ``.png``/``.jpg`` frames) and for each frame set, ``Detector.detect``
 16:9 (the middle 640x360 rows of a 640x480 photo, generally the centred 16:9 band) and
 resized to 576x324 with ``INTER_AREA`` (the issue's frame size; the frames are made in
 memory, never written). Saved per frame: the VP, ``vp_h``, lines, votes, inliers,
-confidence, ``sigma_px`` and the segments' arrays.
+confidence, ``sigma_px`` and the segments' arrays. ``--camera F,CX,CY`` (pixels of the
+frames as read) runs every frame with that camera (the VP's Manhattan step), the 16:9 cut
+with the same camera cut and scaled.
 
     OPENBLAS_NUM_THREADS=1 python bench/cpu_equal.py save SNAP.npz FOLDER [FOLDER ...] [--crop169]
     OPENBLAS_NUM_THREADS=1 python bench/cpu_equal.py check SNAP.npz FOLDER [FOLDER ...] [--crop169]
+        [--camera F,CX,CY]
 
 ``check`` prints the frames whose outputs differ in any bit (NaN equal to NaN) and exits
 1 if there is one. With ``--tol PX`` the VP (``vp``, ``vp_h``) may differ by up to ``PX``
@@ -28,8 +31,9 @@ import sys
 import numpy as np
 
 
-def frames(folders, crop169: bool):
-    """(name, BGR image) of every frame of ``folders``, and its 16:9 576x324 cut."""
+def frames(folders, crop169: bool, camera=None):
+    """(name, BGR image, K or None) of every frame of ``folders``, and its 16:9 576x324 cut;
+    ``camera``: (f, cx, cy) of the frames as read."""
     import cv2
 
     for folder in folders:
@@ -41,9 +45,9 @@ def frames(folders, crop169: bool):
         for f in names:
             img = cv2.imread(f)
             key = os.path.basename(f)
-            yield key, img
+            yield key, img, None if camera is None else _k(*camera)
             if crop169 and img.shape[1] * 9 != img.shape[0] * 16:
-                yield key + "@576x324", crop_169(img)
+                yield key + "@576x324", crop_169(img), None if camera is None else crop_169_camera(camera, img.shape)
 
 
 def crop_169(img: np.ndarray, size=(576, 324)) -> np.ndarray:
@@ -60,6 +64,20 @@ def crop_169(img: np.ndarray, size=(576, 324)) -> np.ndarray:
     return cv2.resize(img, size, interpolation=cv2.INTER_AREA)
 
 
+def _k(f: float, cx: float, cy: float) -> np.ndarray:
+    return np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+
+
+def crop_169_camera(camera, shape, size=(576, 324)) -> np.ndarray:
+    """K of :func:`crop_169`'s frame of an image of ``shape`` taken with ``camera`` (f, cx,
+    cy): the band's offset, then the resize's scale (pixel centres: x' = (x + 0.5) s - 0.5)."""
+    f, cx, cy = camera
+    h, w = shape[:2]
+    x0, y0, ww = (0, (h - w * 9 // 16) // 2, w) if w * 9 < h * 16 else ((w - h * 16 // 9) // 2, 0, h * 16 // 9)
+    s = size[0] / ww
+    return _k(f * s, (cx - x0 + 0.5) * s - 0.5, (cy - y0 + 0.5) * s - 0.5)
+
+
 def fields(det) -> dict:
     """The arrays of a Detection to compare (every result, no timings)."""
     out = {"vp": np.array(det.vp if det.vp is not None else (np.nan, np.nan), np.float64),
@@ -74,15 +92,16 @@ def fields(det) -> dict:
     return out
 
 
-def snapshot(folders, crop169: bool) -> dict:
+def snapshot(folders, crop169: bool, camera=None) -> dict:
     import cv2
 
     import vpaccel
 
     cv2.setNumThreads(1)
     res, dets = {}, {}
-    for key, img in frames(folders, crop169):
-        det = dets.setdefault(img.shape, vpaccel.Detector(img.shape, backend="reference"))
+    for key, img, K in frames(folders, crop169, camera):
+        key_k = (img.shape, None if K is None else K.tobytes())
+        det = dets.setdefault(key_k, vpaccel.Detector(img.shape, backend="reference", camera=K))
         for name, v in fields(det.detect(img)).items():
             res[f"{key}|numpy|{name}"] = np.asarray(v)  # ("numpy": the key of older snapshots)
     return res
@@ -129,16 +148,30 @@ def compare(old: dict, res: dict, tol: float | None, rtol: float) -> tuple[list,
     return sorted(bad), worst
 
 
+def parse_camera(ap: argparse.ArgumentParser, text: str | None) -> tuple | None:
+    """``--camera F,CX,CY`` as three floats (None without)."""
+    if text is None:
+        return None
+    try:
+        camera = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        camera = ()
+    if len(camera) != 3:
+        ap.error(f"--camera must be F,CX,CY; got {text!r}")
+    return camera
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("what", choices=("save", "check"))
     ap.add_argument("snapshot")
     ap.add_argument("folders", nargs="+")
     ap.add_argument("--crop169", action="store_true", help="also the 16:9 cut of each photo at 576x324")
+    ap.add_argument("--camera", default=None, help="F,CX,CY: the frames' camera (pixels of the frames as read)")
     ap.add_argument("--tol", type=float, default=None, help="check: the VP may differ by this many pixels")
     ap.add_argument("--rtol", type=float, default=1e-12, help="check with --tol: confidence, sigma_px relative")
     args = ap.parse_args(argv)
-    res = snapshot(args.folders, args.crop169)
+    res = snapshot(args.folders, args.crop169, parse_camera(ap, args.camera))
     nframes = len({k.split("|")[0] for k in res})
     if args.what == "save":
         np.savez_compressed(args.snapshot, **res)

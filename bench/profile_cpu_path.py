@@ -186,7 +186,7 @@ def _frames(a) -> list[tuple[str, np.ndarray]]:
     if a.frames:
         from cpu_equal import frames  # bench/: YUD-style folders too, and the 16:9 cuts
 
-        got = [(n, im) for n, im in frames([a.frames], a.crop169) if not a.crop169 or "@" in n]
+        got = [(n, im) for n, im, _ in frames([a.frames], a.crop169) if not a.crop169 or "@" in n]
         if not got:
             raise SystemExit(f"no .png/.jpg frames in {a.frames!r}")
         return got[:a.limit]

@@ -8,7 +8,9 @@ of the ``vpaccel`` package of another commit (``bench/cpu_ab.py``)::
 
     mkdir -p /tmp/base && git archive REV vpaccel | tar -x -C /tmp/base
     OPENBLAS_NUM_THREADS=1 python bench/vp_ab.py /tmp/base/vpaccel FOLDER [FOLDER ...] [--crop169]
-        [--rounds 7] [--tol 1e-9] [--rtol 1e-12] [--cut-only]
+        [--rounds 7] [--tol 1e-9] [--rtol 1e-12] [--cut-only] [--camera F,CX,CY]
+
+With ``--camera`` (``cpu_equal.py``'s) the frames run with that camera: the Manhattan step.
 
 Per call, both estimates must agree: a VP in both or in neither, the VP (pixels) within
 ``--tol``, ``vp_h`` within ``--tol``, the same inliers, the same chosen candidate pair, the
@@ -33,10 +35,10 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from cpu_ab import load_baseline  # noqa: E402
-from cpu_equal import frames  # noqa: E402
+from cpu_equal import frames, parse_camera  # noqa: E402
 
 
-def vp_inputs(folders, crop169: bool, cut_only: bool) -> list:
+def vp_inputs(folders, crop169: bool, cut_only: bool, camera=None) -> list:
     """``(frame, args, kwargs)`` of every ``vp_robust`` call of the CPU path on the frames."""
     import vpaccel
     import vpaccel.stages as stages
@@ -50,10 +52,11 @@ def vp_inputs(folders, crop169: bool, cut_only: bool) -> list:
 
     stages.vp_robust = record
     try:
-        for key, img in frames(folders, crop169):
+        for key, img, K in frames(folders, crop169, camera):
             if cut_only and "@" not in key:
                 continue
-            det = dets.setdefault(img.shape, vpaccel.Detector(img.shape, backend="reference"))
+            det = dets.setdefault((img.shape, None if K is None else K.tobytes()),
+                                  vpaccel.Detector(img.shape, backend="reference", camera=K))
             det.detect(img)
     finally:
         stages.vp_robust = orig
@@ -100,6 +103,7 @@ def main(argv=None) -> int:
     ap.add_argument("--crop169", action="store_true", help="also the photos' 16:9 cut at 576x324")
     ap.add_argument("--cut-only", action="store_true", help="with --crop169: the cuts only")
     ap.add_argument("--rounds", type=int, default=7)
+    ap.add_argument("--camera", default=None, help="F,CX,CY: the frames' camera (bench/cpu_equal.py)")
     ap.add_argument("--tol", type=float, default=1e-9, help="VP and vp_h, absolute (pixels)")
     ap.add_argument("--rtol", type=float, default=1e-12, help="confidence, sigma_px, score, relative")
     args = ap.parse_args(argv)
@@ -108,7 +112,7 @@ def main(argv=None) -> int:
     import vpaccel.vp as new
 
     fns = (base.vp_robust, new.vp_robust)
-    calls = vp_inputs(args.folders, args.crop169, args.cut_only)
+    calls = vp_inputs(args.folders, args.crop169, args.cut_only, parse_camera(ap, args.camera))
     load0 = os.getloadavg()[0]
     ms, worst, n_bad = [], {}, 0
     for key, a, k in calls:

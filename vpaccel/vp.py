@@ -635,6 +635,13 @@ def _loops():
     return _LOOPS
 
 
+def _manhattan_loops():
+    """:mod:`vpaccel._manhattan_loops` (the Manhattan step's loops), imported on first use."""
+    from . import _manhattan_loops
+
+    return _manhattan_loops
+
+
 _NOT_FINITE = "vp_robust: the weighted normal matrix of the refinement is not finite"
 
 
@@ -764,18 +771,12 @@ class _RobustVP:
 
     def to_dir(self, Vn: np.ndarray) -> np.ndarray:
         """Normalised homogeneous points (M, 3) -> unit camera directions (M, 3)."""
-        c, s = self.centre, self.scale
-        Vp = np.column_stack([s * Vn[:, 0] + c[0] * Vn[:, 2], s * Vn[:, 1] + c[1] * Vn[:, 2], Vn[:, 2]])
-        D = np.linalg.solve(self.K, Vp.T).T
-        return D / np.linalg.norm(D, axis=1, keepdims=True)
+        return _manhattan_loops().camera_dirs(np.ascontiguousarray(Vn, np.float64), self.K, self.centre, self.scale)
 
     def from_dir(self, D: np.ndarray) -> np.ndarray:
         """Unit camera directions (M, 3) -> normalised homogeneous points (M, 3), W >= 0."""
-        c, s = self.centre, self.scale
-        Vp = (self.K @ D.T).T
-        Vn = np.column_stack([(Vp[:, 0] - c[0] * Vp[:, 2]) / s, (Vp[:, 1] - c[1] * Vp[:, 2]) / s, Vp[:, 2]])
-        Vn = Vn / np.linalg.norm(Vn, axis=1, keepdims=True)
-        return Vn * np.where(Vn[:, 2:3] < 0, -1.0, 1.0)
+        return _manhattan_loops().from_camera_dirs(np.ascontiguousarray(D, np.float64), self.K, self.centre,
+                                                   self.scale)
 
     def to_pixels(self, v: np.ndarray) -> np.ndarray:
         return _pixels_of(v, self.centre, self.scale)
@@ -808,19 +809,11 @@ class _RobustVP:
         seeds = [(f.v, int(f.pair)) for f in self.found]
         if EXTRA_SEEDS <= 0:
             return seeds
-        score = self.candidate_scores(self.wts)
-        D = self.cand_dirs()
         cos_sep = math.cos(math.radians(SEED_SEP_DEG))
-        alive = score > 0
-        for v, _ in seeds:
-            alive &= np.abs(D @ self.to_dir(v[None])[0]) < cos_sep
-        for _ in range(EXTRA_SEEDS):
-            if not alive.any():
-                break
-            k = int(np.argmax(np.where(alive, score, -1.0)))  # first maximum: ties by index
-            seeds.append((self.V[k], k))
-            alive &= np.abs(D @ D[k]) < cos_sep
-        return seeds
+        dirs = self.to_dir(np.array([v for v, _ in seeds]).reshape(-1, 3))
+        extra = _manhattan_loops().seed_indices(self.candidate_scores(self.wts), self.cand_dirs(), dirs, cos_sep,
+                                                EXTRA_SEEDS)
+        return seeds + [(self.V[k], int(k)) for k in extra]
 
     def candidate_scores(self, w: np.ndarray) -> np.ndarray:
         """Consensus of every candidate under line weights ``w``."""
@@ -856,35 +849,18 @@ class _RobustVP:
         seeds = self.triplet_seeds()
         S = np.array([v for v, _ in seeds])  # all seeds' candidate triplets at once
         D1 = self.to_dir(S)
-        rho1 = self.kernel(S)  # (S, N)
         Nc = Nk[self.cand_lines]
-        D2 = np.cross(D1[:, None, :], Nc[None, :, :])  # (S, M, 3)
-        n2 = np.linalg.norm(D2, axis=2)
-        use = n2 > 1e-6
+        strong = np.ones(len(Nc), dtype=bool)
         if EXTRA_SEED_LINES < len(Nc):  # the extra seeds' d2 on the strongest lines only
             wc = self.wts[self.cand_lines]
-            weak = np.lexsort((np.arange(len(wc)), -wc))[EXTRA_SEED_LINES:]
-            use[len(self.found):, weak] = False
-        if not use.any():
+            strong[np.lexsort((np.arange(len(wc)), -wc))[EXTRA_SEED_LINES:]] = False
+        si, k, score, tilt, D2, D3 = _manhattan_loops().triplets(
+            D1, np.ascontiguousarray(Nc), strong, len(self.found), np.ascontiguousarray(self.kernel(S)), self.wts,
+            self.Ln, self.B, self.s_th2, self.s_pxn2, self.o.chi, self.K, self.centre, self.scale, MAX_TILT_DEG)
+        if len(si) == 0:
             return None
-        D2 = D2 / np.where(use, n2, 1.0)[:, :, None]
-        D3 = np.cross(D1[:, None, :], D2)
-        si_, k_ = np.nonzero(use)  # the triplets that exist, scored against every line
-        u = len(si_)
-        R = self.kernel(self.from_dir(np.vstack([D2[si_, k_], D3[si_, k_]])))
-        score = np.full(use.shape, -1.0)  # (S, M)
-        score[si_, k_] = (np.maximum(np.maximum(R[:u], R[u:]), rho1[si_]) * self.wts).sum(axis=1)
-        upright = _tilts(D1[:, None, :], D2, D3) <= MAX_TILT_DEG
-        best = []
-        for si in range(len(D1)):
-            if not use[si].any():
-                continue
-            # the seed's best triplet, and its best upright one (a tilted best may give way)
-            ks = [int(np.argmax(score[si]))]
-            if not upright[si, ks[0]] and (upright[si] & use[si]).any():
-                ks.append(int(np.argmax(np.where(upright[si] & use[si], score[si], -1.0))))
-            best += [(float(score[si, k]), seeds[si][1], D1[si], D2[si, k], D3[si, k]) for k in ks]
-        return _break_tie(best, TRIPLET_TIE)[1:]
+        best = [(float(score[i]), seeds[si[i]][1], D1[si[i]], D2[si[i], k[i]], D3[si[i], k[i]]) for i in range(len(si))]
+        return _break_tie(best, TRIPLET_TIE, tilt)[1:]
 
     def manhattan_forward(self):
         """The forward member of the best Manhattan triplet (the member nearest the optical
@@ -1077,7 +1053,7 @@ def _tilts(D1: np.ndarray, D2: np.ndarray, D3: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.minimum(1.0, Y.max(axis=-1))))
 
 
-def _break_tie(triplets: list, tie: float):
+def _break_tie(triplets: list, tie: float, tilt: np.ndarray | None = None):
     """The most plausible of ``(score, pair, d1, d2, d3)`` triplets for an upright camera.
 
     A camera is held, or flown, nearly upright, while its heading against the corridor is
@@ -1087,10 +1063,11 @@ def _break_tie(triplets: list, tie: float):
     (:func:`_tilts`), the upright ones scoring within ``TILTED_MARGIN`` of it compete in
     its place; of the competitors within ``tie`` (a fraction) of their best score, those
     within ``UPRIGHT_DEG`` of the most upright one's tilt; of them, the best score (ties
-    by order).
+    by order). ``tilt``: the triplets' :func:`_tilts`, where known.
     """
     score = np.array([t[0] for t in triplets])
-    tilt = _tilts(*(np.array([t[j] for t in triplets]) for j in (2, 3, 4)))
+    if tilt is None:
+        tilt = _tilts(*(np.array([t[j] for t in triplets]) for j in (2, 3, 4)))
     pool = (tilt <= MAX_TILT_DEG) & (score >= (1.0 - TILTED_MARGIN) * score.max())
     if not pool.any():
         pool[:] = True
