@@ -53,6 +53,18 @@ def test_directions_match_numpy(seed):
     np.testing.assert_allclose(np.abs(P @ Vn.T).diagonal(), 1.0, atol=1e-12)
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_forward_cone_matches_numpy(seed):
+    rng = np.random.default_rng(50 + seed)
+    K, c, s = _K(rng), rng.uniform(100, 300, 2), rng.uniform(100, 400)
+    Vn = _unit_rows(rng, 500)
+    cos_min = math.cos(math.radians(rng.uniform(10, 60)))
+    D = np.linalg.solve(K, np.vstack([s * Vn[:, 0] + c[0] * Vn[:, 2], s * Vn[:, 1] + c[1] * Vn[:, 2], Vn[:, 2]])).T
+    want = np.abs(D[:, 2]) / np.linalg.norm(D, axis=1) >= cos_min
+    assert 0 < want.sum() < len(want)
+    np.testing.assert_array_equal(ml.in_cone(Vn, K, c, s, cos_min), want)
+
+
 def _seeds_numpy(score, D, seed_dirs, cos_sep, extra):
     alive = score > 0
     for d in seed_dirs:

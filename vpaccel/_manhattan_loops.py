@@ -1,7 +1,8 @@
-"""Compiled loops of the Manhattan step of :func:`vpaccel.vp.vp_robust` (numba; with a
-camera): the camera directions of normalised points and back, the triplets' seeds, and
-every seed's candidate triplets scored against every line with the tilt of their vertical
-member, without the (seeds x lines x lines) arrays that numpy needed.
+"""Compiled loops of :func:`vpaccel.vp.vp_robust` with a camera (numba): the camera
+directions of normalised points and back, the forward cone, and the Manhattan step's
+triplets: their seeds, and every seed's candidate triplets scored against every line with
+the tilt of their vertical member, without the (seeds x lines x lines) arrays that numpy
+needed.
 
 Imported with :mod:`vpaccel._vp_loops` on first use. ``K`` is a calibration matrix as
 :func:`vpaccel.camera.camera_matrix` gives it (upper triangular, last row ``(0, 0, 1)``):
@@ -22,7 +23,7 @@ import numpy as np
 from ._jit import njit
 from ._vp_loops import _variance_form
 
-__all__ = ["camera_dirs", "from_camera_dirs", "seed_indices", "triplets"]
+__all__ = ["camera_dirs", "from_camera_dirs", "in_cone", "seed_indices", "triplets"]
 
 
 @njit(error_model="numpy")
@@ -55,6 +56,16 @@ def camera_dirs(V, K, centre, scale):
     for q in range(V.shape[0]):
         D[q, 0], D[q, 1], D[q, 2] = _dir_of(V[q, 0], V[q, 1], V[q, 2], K, centre[0], centre[1], scale)
     return D
+
+
+@njit(error_model="numpy")
+def in_cone(V, K, centre, scale, cos_min):
+    """Which of the (M, 3) normalised points ``V`` have a camera direction within
+    ``acos(cos_min)`` of the optical axis (``|z|`` of the unit direction ``>= cos_min``)."""
+    out = np.empty(V.shape[0], np.bool_)
+    for q in range(V.shape[0]):
+        out[q] = abs(_dir_of(V[q, 0], V[q, 1], V[q, 2], K, centre[0], centre[1], scale)[2]) >= cos_min
+    return out
 
 
 @njit(error_model="numpy")

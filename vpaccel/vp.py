@@ -1084,10 +1084,7 @@ def _forward_point(v, K, centre, scale, fwd_cos, fwd_r, shape) -> bool:
 
 
 def _direction(v, K, centre, scale) -> np.ndarray:
-    X = scale * v[0] + centre[0] * v[2]
-    Y = scale * v[1] + centre[1] * v[2]
-    D = np.linalg.solve(K, np.array([X, Y, v[2]]))
-    return D / np.linalg.norm(D)
+    return _manhattan_loops().camera_dirs(np.ascontiguousarray(v[None], np.float64), K, centre, scale)[0]
 
 
 def _choose_forward(found, K, centre, scale, fwd_cos, fwd_r, shape, share, orth_deg):
@@ -1113,12 +1110,11 @@ def _choose_forward(found, K, centre, scale, fwd_cos, fwd_r, shape, share, orth_
 
 def _axis_cost(v, K, centre, scale) -> float:
     """Angle to the optical axis (with K) or normalised distance to the centre of a VP."""
+    if K is not None:
+        return math.acos(min(1.0, abs(float(_direction(v, K, centre, scale)[2]))))
     X = scale * v[0] + centre[0] * v[2]
     Y = scale * v[1] + centre[1] * v[2]
     W = v[2]
-    if K is not None:
-        D = np.linalg.solve(K, np.array([X, Y, W]))
-        return math.acos(min(1.0, abs(D[2]) / float(np.linalg.norm(D))))
     if abs(W) < 1e-15:
         return math.inf
     return math.hypot(X / W - centre[0], Y / W - centre[1]) / scale
@@ -1127,11 +1123,7 @@ def _axis_cost(v, K, centre, scale) -> float:
 def _forward_mask(V, K, centre, scale, fwd_cos, fwd_r, shape) -> np.ndarray:
     """Which normalised candidates lie in the forward region."""
     if K is not None:
-        X = scale * V[:, 0] + centre[0] * V[:, 2]
-        Y = scale * V[:, 1] + centre[1] * V[:, 2]
-        D = np.linalg.solve(K, np.vstack([X, Y, V[:, 2]])).T
-        cosz = np.abs(D[:, 2]) / np.linalg.norm(D, axis=1)
-        return cosz >= fwd_cos
+        return _manhattan_loops().in_cone(np.ascontiguousarray(V, np.float64), K, centre, scale, fwd_cos)
     return _loops().in_disc(V, centre, scale, *_disc(shape, fwd_r))
 
 
