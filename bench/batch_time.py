@@ -36,7 +36,7 @@ from vpaccel.detector import Detector  # noqa: E402
 from vpaccel.devices import init  # noqa: E402
 from vpaccel.sim import Corridor, render_frame  # noqa: E402
 
-from gpu_frame import _median_ms  # noqa: E402  (bench/ is on the path: run as a script or from bench/test_batch.py)
+from gpu_frame import _median_ms, _serial_copy  # noqa: E402  (bench/ is on the path: run as a script or from bench/test_batch.py)
 
 
 def _median_s(fn, reps: int, sync) -> float:
@@ -87,6 +87,12 @@ def _branches():
         _warp_stages.batched = batched
 
 
+def _serial(fn):
+    """``fn()`` with the host copies into pinned memory in one thread (as before session 12)."""
+    with _serial_copy():
+        return fn()
+
+
 #: Chunks of B frames in the stream column.
 STREAM = 8
 
@@ -108,6 +114,7 @@ def measure(size: str, batches: list[int], reps: int, device: str) -> list[dict]
         row = {"size": size, "batch": b, "equal_to_detect": same,
                "device_fps": b / _median_s(lambda: det.detect_batch(dev[:b]), reps, sync),
                "host_fps": b / _median_s(lambda: det.detect_batch(host[:b]), reps, sync),
+               "host_fps_serial_copy": _serial(lambda: b / _median_s(lambda: det.detect_batch(host[:b]), reps, sync)),
                "replay_only_fps": b / _median_s(lambda: wp.capture_launch(g.graph), reps, sync),
                "one_by_one_fps": b / _median_s(lambda: _one_by_one(single, [dev[i] for i in range(b)]), reps, sync),
                "detect_fps": b / _median_s(lambda: [single.detect(dev[i]) for i in range(b)], reps, sync)}
@@ -142,13 +149,15 @@ def measure(size: str, batches: list[int], reps: int, device: str) -> list[dict]
 
 def markdown(rows: list[dict], card: str) -> str:
     out = [f"Card: {card}. Frames per second, medians; preset `default`; distinct rendered corridors.", "",
-           "| working size | B | batch, frames on the device | batch, numpy frames | graph replay alone "
+           "| working size | B | batch, frames on the device | batch, numpy frames | the same, host copy in one "
+           "thread | graph replay alone "
            "| two chunks of B/2, overlapped, frames on the device | B branches (2026-12-15), frames on the device "
            "| one by one, pipelined | `detect` frame by frame | a stream of 8 B frames in chunks of B "
            "| 8 calls of `submit_batch` | equal to `detect` |",
-           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
         out.append(f"| {r['size']} | {r['batch']} | {r['device_fps']:.0f} | {r['host_fps']:.0f} | "
+                   f"{r.get('host_fps_serial_copy', float('nan')):.0f} | "
                    f"{r['replay_only_fps']:.0f} | {r.get('two_chunks_fps', float('nan')):.0f} | "
                    f"{r['branches_fps']:.0f} | {r['one_by_one_fps']:.0f} | {r['detect_fps']:.0f} | "
                    f"{r.get('stream_fps', float('nan')):.0f} | {r.get('submitted_fps', float('nan')):.0f} | "

@@ -3,7 +3,9 @@
 For each working size: the whole ``Detector.detect`` with the frame already on the device
 (a Warp array) and from a numpy frame on the host (upload and result included), with the
 device part captured as a graph and without, and (side by side) with the lines and the
-segment fits on the host, the design before they moved to the device; 64 frames back to back (frames per second);
+segment fits on the host, the design before they moved to the device; the numpy frame's host copy
+into pinned memory in one thread (``vpaccel._hostcopy`` splits large ones over threads); the
+frame with the renderer's camera (the VP's Manhattan step on the host); 64 frames back to back (frames per second);
 and the per-stage split (``profile=True``: a synchronisation after every stage, so the
 sum is above the frame time). Frames are rendered corridors at the working size (no
 resize), preset ``default`` unless ``--preset``. Medians of ``--reps`` calls after a
@@ -61,6 +63,18 @@ def _host_vp():
 
 
 @contextlib.contextmanager
+def _serial_copy():
+    """Host copies into pinned memory in the calling thread only (as before session 12)."""
+    from vpaccel import _hostcopy
+
+    saved, _hostcopy.PARALLEL_BYTES = _hostcopy.PARALLEL_BYTES, 1 << 62
+    try:
+        yield
+    finally:
+        _hostcopy.PARALLEL_BYTES = saved
+
+
+@contextlib.contextmanager
 def _host_lines():
     """The Hough lines and the segment fits on the host (two read-backs a frame): the
     design before the lines moved to the device, for an A/B in the same run."""
@@ -77,8 +91,9 @@ def _host_lines():
 def measure(size: str, preset: str, reps: int, device: str) -> dict:
     wp = init()
     w, h = (int(v) for v in size.split("x"))
-    frame = render_frame(Corridor(seed=5), Camera.ardrone2(w, h), Pose(x=3.0, y=0.2, z=1.2, yaw=0.08),
-                         device=device, supersample=1).image
+    cam = Camera.ardrone2(w, h)
+    frame = render_frame(Corridor(seed=5), cam, Pose(x=3.0, y=0.2, z=1.2, yaw=0.08), device=device,
+                         supersample=1).image
     on_dev = wp.array(frame, dtype=wp.uint8, device=device)
     sync = (lambda: wp.synchronize_device(device))
     row: dict = {"size": size, "preset": preset}
@@ -91,6 +106,12 @@ def measure(size: str, preset: str, reps: int, device: str) -> dict:
         det = Detector(frame.shape, device=device, preset=preset, backend="warp", graph=True)
         row["host_frame_ms_graph_host_vp"] = _median_ms(lambda: det.detect(frame), reps, sync)
         row["device_frame_ms_graph_host_vp"] = _median_ms(lambda: det.detect(on_dev), reps, sync)
+    with _serial_copy():  # the host copy in one thread, side by side
+        det = Detector(frame.shape, device=device, preset=preset, backend="warp", graph=True)
+        row["host_frame_ms_graph_serial_copy"] = _median_ms(lambda: det.detect(frame), reps, sync)
+    det = Detector(frame.shape, device=device, preset=preset, backend="warp", graph=True, camera=cam.K)
+    row["device_frame_ms_graph_camera"] = _median_ms(lambda: det.detect(on_dev), reps, sync)
+    row["host_frame_ms_graph_camera"] = _median_ms(lambda: det.detect(frame), reps, sync)
     with _host_lines():  # the design before: lines and segment fits on the host
         det = Detector(frame.shape, device=device, preset=preset, backend="warp", graph=True)
         row["host_frame_ms_graph_host_lines"] = _median_ms(lambda: det.detect(frame), reps, sync)
@@ -106,16 +127,21 @@ def measure(size: str, preset: str, reps: int, device: str) -> dict:
 
 
 def markdown(rows: list[dict], card: str) -> str:
+    nan = float("nan")  # (the columns an older run's JSON lacks)
     out = [f"Card: {card}. Medians; `detect` returns a host `Detection` (one read-back of the results).", "",
            "| working size | frame on the device, graph (ms) | same, no graph (ms) | numpy frame, graph (ms) "
            "| numpy frame, no graph (ms) | device frame, graph, VP on the host (ms) | numpy frame, graph, VP on "
-           "the host (ms) | numpy frame, graph, lines on the host (ms) | 64 frames back to back (fps) |",
-           "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+           "the host (ms) | numpy frame, graph, lines on the host (ms) | numpy frame, graph, host copy in one "
+           "thread (ms) | device frame, graph, with a camera (ms) | numpy frame, graph, with a camera (ms) "
+           "| 64 frames back to back (fps) |",
+           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         out.append(f"| {r['size']} | {r['device_frame_ms_graph']:.3f} | {r['device_frame_ms_nograph']:.3f} | "
                    f"{r['host_frame_ms_graph']:.3f} | {r['host_frame_ms_nograph']:.3f} | "
                    f"{r['device_frame_ms_graph_host_vp']:.3f} | {r['host_frame_ms_graph_host_vp']:.3f} | "
-                   f"{r['host_frame_ms_graph_host_lines']:.3f} | {r['batch64_fps']:.0f} |")
+                   f"{r['host_frame_ms_graph_host_lines']:.3f} | {r.get('host_frame_ms_graph_serial_copy', nan):.3f} | "
+                   f"{r.get('device_frame_ms_graph_camera', nan):.3f} | {r.get('host_frame_ms_graph_camera', nan):.3f} | "
+                   f"{r['batch64_fps']:.0f} |")
     out += ["", "Per stage (`profile=True`, a synchronisation after each stage), ms:", ""]
     names = list(rows[0]["stages_ms"])
     out.append("| working size | " + " | ".join(names) + " |")

@@ -22,6 +22,7 @@ from . import hough as _hough
 from . import imgproc as _ops
 from . import segments as _segments
 from ._checks import describe
+from ._hostcopy import copy_frames
 from .devices import capture_launch, init, is_warp_array
 from .stages import (SEGMENT_VP_ARGS, Preset, State, _hough_stage, _peak_args, _segments_of, _vp, on_device,
                      segment_options)
@@ -286,8 +287,10 @@ def _upload_batch(dst: Any, staging: Any, host_view: np.ndarray, frames: Any) ->
         wp.copy(dst, frames, count=n * frame_size)
         return
     if isinstance(frames, np.ndarray) or all(isinstance(f, np.ndarray) for f in frames):
-        for view, f in zip(host_view, frames):
-            np.copyto(view, f)
+        if isinstance(frames, np.ndarray) and frames.shape == host_view[:n].shape:
+            copy_frames([host_view[:n]], [frames])  # (a large batch in parts on the copy pool)
+        else:
+            copy_frames(host_view[:n], frames)
         if staging is not None:
             wp.copy(dst, staging, count=n * frame_size)
         return
@@ -350,7 +353,7 @@ class FrameGraph:
         if not isinstance(frame, np.ndarray):
             wp.copy(self.ws.frame, frame)
             return
-        np.copyto(self._host_view, frame)
+        copy_frames([self._host_view], [frame])  # (a large frame in parts on the copy pool)
         if self.staging is not None:
             wp.copy(self.ws.frame, self.staging)
 

@@ -1,0 +1,88 @@
+"""Host copies into staging memory (``vpaccel._hostcopy``): equal to ``np.copyto`` whether
+they run in the calling thread or in parts on the copy pool, errors raised, and the
+detector's uploads through it unchanged in their results."""
+
+import threading
+
+import numpy as np
+import pytest
+
+from vpaccel import _hostcopy
+
+
+@pytest.fixture
+def small_parts(monkeypatch):
+    """Parts of 4 KiB from 16 KiB on: the pool's path for test-sized frames."""
+    monkeypatch.setattr(_hostcopy, "PARALLEL_BYTES", 16 << 10)
+    monkeypatch.setattr(_hostcopy, "PART_BYTES", 4 << 10)
+
+
+def _spy(monkeypatch) -> set:
+    """The names of the threads that run copies."""
+    names, inner = set(), _hostcopy._copy_all
+
+    def copy_all(pairs):
+        names.add(threading.current_thread().name)
+        inner(pairs)
+
+    monkeypatch.setattr(_hostcopy, "_copy_all", copy_all)
+    return names
+
+
+@pytest.mark.parametrize("shape", [(97, 131, 3), (5, 40, 61), (3,), (1, 2000, 3)])
+def test_one_frame_in_parts_equals_copyto(small_parts, monkeypatch, rng, shape):
+    src = rng.integers(0, 256, shape, dtype=np.uint8)
+    dst = np.zeros_like(src)
+    names = _spy(monkeypatch)
+    _hostcopy.copy_frames([dst], [src])
+    np.testing.assert_array_equal(dst, src)
+    if src.nbytes >= 16 << 10 and shape[0] >= 2:
+        assert any(n.startswith("vpaccel-copy") for n in names) or _hostcopy.os.cpu_count() == 1
+
+
+def test_frames_in_groups_equal_copyto(small_parts, monkeypatch, rng):
+    srcs = [rng.integers(0, 256, (60, 80, 3), dtype=np.uint8) for _ in range(9)]
+    dsts = np.zeros((9, 60, 80, 3), np.uint8)
+    names = _spy(monkeypatch)
+    _hostcopy.copy_frames(dsts, srcs)
+    np.testing.assert_array_equal(dsts, np.stack(srcs))
+    assert len(names) >= min(2, _hostcopy.os.cpu_count())
+
+
+def test_small_copies_stay_in_the_calling_thread(monkeypatch, rng):
+    names = _spy(monkeypatch)
+    src = rng.integers(0, 256, (324, 576, 3), dtype=np.uint8)  # 0.56 MB: below PARALLEL_BYTES
+    dst = np.empty_like(src)
+    _hostcopy.copy_frames([dst], [src])
+    np.testing.assert_array_equal(dst, src)
+    assert names == {threading.current_thread().name}
+
+
+def test_broadcasting_and_errors_as_copyto(small_parts, rng):
+    src = rng.integers(0, 256, (200, 100, 1), dtype=np.uint8)
+    dst = np.zeros((200, 100, 3), np.uint8)
+    _hostcopy.copy_frames([dst], [src])  # (broadcast: copied whole, as np.copyto does)
+    np.testing.assert_array_equal(dst, np.broadcast_to(src, dst.shape))
+    with pytest.raises(ValueError):
+        _hostcopy.copy_frames([np.zeros((200, 100, 3), np.uint8)], [np.zeros((100, 100, 3), np.uint8)])
+    bad = [np.zeros((50, 100, 3), np.uint8) for _ in range(6)]
+    with pytest.raises(ValueError):  # one frame of a group of the pool's does not fit
+        _hostcopy.copy_frames(bad, bad[:5] + [np.zeros((10, 100, 3), np.uint8)])
+
+
+def test_detect_batch_through_the_pool_equals_detect(small_parts, monkeypatch, rng):
+    """The Warp CPU graph's batch upload in parts gives the detections of ``detect``."""
+    from vpaccel.camera import Camera, Pose
+    from vpaccel.detector import Detector
+    from vpaccel.sim import Corridor, render_frame
+
+    cam = Camera.ardrone2(160, 90)
+    frames = np.stack([render_frame(Corridor(seed=3 + i), cam, Pose(x=1.0 + i, z=1.2, yaw=0.05 * i),
+                                    supersample=1).image for i in range(3)])
+    names = _spy(monkeypatch)
+    det = Detector(frames.shape[1:], backend="warp", device="cpu", graph=True)
+    got = det.detect_batch(frames) + [det.detect(f) for f in frames]
+    want = [Detector(frames.shape[1:], backend="warp", device="cpu", graph=False).detect(f) for f in frames]
+    for a, b in zip(got, want + want):
+        assert a.vp == b.vp and np.array_equal(a.lines, b.lines)
+    assert any(n.startswith("vpaccel-copy") for n in names) or _hostcopy.os.cpu_count() == 1
