@@ -50,12 +50,17 @@ def test_frames_in_groups_equal_copyto(small_parts, monkeypatch, rng):
 
 
 def test_small_copies_stay_in_the_calling_thread(monkeypatch, rng):
-    names = _spy(monkeypatch)
+    def no_pool():
+        raise AssertionError("a small copy reached the copy pool")
+
+    monkeypatch.setattr(_hostcopy, "_executor", no_pool)
     src = rng.integers(0, 256, (324, 576, 3), dtype=np.uint8)  # 0.56 MB: below PARALLEL_BYTES
     dst = np.empty_like(src)
     _hostcopy.copy_frames([dst], [src])
     np.testing.assert_array_equal(dst, src)
-    assert names == {threading.current_thread().name}
+    dsts = np.zeros((4, 324, 576, 3), np.uint8)  # 2.2 MB in four frames
+    _hostcopy.copy_frames(dsts, [src] * 4)
+    np.testing.assert_array_equal(dsts, np.broadcast_to(src, dsts.shape))
 
 
 def test_broadcasting_and_errors_as_copyto(small_parts, rng):
