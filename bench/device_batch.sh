@@ -9,7 +9,8 @@
 # detector's paths, about 5-8 minutes (the call after s7, on the warm machine);
 # s8: everything that issues 8 and 12 wait for in one call of CALL_S (570) seconds, each step
 # capped to what is left: the batch tests, B = 64, the parity run, the soak, the kernels;
-# s9a, s9b: session 9 (see there); s11, s11b, s11c, s11d, s11e: session 11 (see there); SOAK_FRAMES: the soak's frames, default 1,000,000)
+# s9a, s9b: session 9 (see there); s11, s11b, s11c, s11d, s11e: session 11 (see there); s12: session
+# 12's changes, never run on CUDA (see there); SOAK_FRAMES: the soak's frames, default 1,000,000)
 set -uo pipefail
 part=${1:-main}
 out=${OUT:-/tmp/out}; mkdir -p "$out"
@@ -249,5 +250,29 @@ tail -2 "$out/soak-progress.txt"; cat "$out/soak-batch.md" 2>/dev/null
 echo "== parity at ${SECONDS}s"
 timeout "$(cap 150 3)" python3 "$repo/bench/parity.py" --frames ${PARITY_FRAMES:-1000} --json /tmp/logs/parity.json --md "$out/parity.md" \
     > /dev/null 2>&1; tail -8 "$out/parity.md" 2>/dev/null
+echo "done at ${SECONDS}s"
+fi
+if [ "$part" = s12 ]; then
+# session 12's changes, for the first H100 call after it (session 12 had no device time):
+# the CUDA tests of the detector's paths, one frame at three sizes (the numpy frame's host
+# copy on threads against one thread, the camera's Manhattan step now compiled), batches of
+# numpy frames (threads against one thread), and, with devbase/ (8b87294), the camera path
+# of the tree before: `vpaccel bench` detect with the render's camera, side by side
+nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
+install_base
+echo "== CUDA tests at ${SECONDS}s"
+(cd "$repo" && OUT=/tmp/logs timeout "$(cap 150 300)" bash bench/device_run.sh tests -rf -x \
+    -k "cuda and (test_batch or test_detect or test_graph or test_hostcopy or test_vp_device)" 2>&1) | tail -4
+echo "== one frame at ${SECONDS}s"
+timeout "$(cap 90 200)" python3 "$repo/bench/gpu_frame.py" --sizes 576x324,1920x1080,3840x2160 --reps 20 \
+    --json "$out/gpu-frame.json" 2>&1 | head -6
+echo "== batches of numpy frames at ${SECONDS}s"
+timeout "$(cap 80 110)" python3 "$repo/bench/batch_time.py" --sizes 576x324 --batches 64 --reps 5 \
+    --json "$out/batch-new.json" 2>&1 | tail -1
+for who in base new; do
+  echo "== $who: detect with the camera at ${SECONDS}s"
+  PYTHONPATH=$(pp_of $who) timeout "$(cap 50 5)" python3 -m vpaccel bench --sizes 576x324,1920x1080 \
+      --backends warp-cuda --stages detect --time 0.3 -q --out "$out/bench-detect-$who.json" 2>&1 | tail -6
+done
 echo "done at ${SECONDS}s"
 fi
