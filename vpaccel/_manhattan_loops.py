@@ -7,11 +7,15 @@ needed.
 Imported with :mod:`vpaccel._vp_loops` on first use. ``K`` is a calibration matrix as
 :func:`vpaccel.camera.camera_matrix` gives it (upper triangular, last row ``(0, 0, 1)``):
 ``K^-1`` is applied by back substitution. The arithmetic is numpy's of the code these
-loops replaced, in the order written, except that the sums (a dot product of three terms,
-a triplet's score over the lines) run in order where numpy's BLAS and ``sum`` blocked or
-fused them: results differ from numpy's in the last bits (about 1e-16 relative), and the
-decisions (a seed's separation, a line's use, the best triplet) are the same but where two
-values tie within those bits.
+loops replaced, in the order written, except for the steps numpy handed to LAPACK and BLAS
+(the solve with K, the products ``K d`` and ``D d``) and the sums that its ``sum`` blocked
+(a triplet's score over the lines): those run in order here, without fused multiply-adds,
+and differ from numpy's in the last bits (about 1e-16 relative). The decisions (a seed's
+separation, a line's use, the best triplet) are the same but where two values tie within
+those bits; a VP refined from a member that moved by a last bit stops within the
+refinement's tolerance (1e-10 on the unit vector) of where it stopped before: up to ~1e-8
+px near the image (a hostile run of 5,540 detections with odd cameras and poses: 16 beyond
+1e-9 px, the largest 1e-7; README, speed section, "With a camera").
 """
 
 from __future__ import annotations

@@ -316,8 +316,9 @@ def _unit_lines(lines: np.ndarray) -> tuple:
 
 
 def _to_pixel_point(v: np.ndarray) -> tuple:
-    """(X, Y, W) homogeneous pixel point -> ((x, y) or None, at_infinity)."""
-    X, Y, W = (float(t) for t in v)
+    """(X, Y, W) homogeneous pixel point (an array, or a list of Python floats) -> ((x, y) or
+    None, at_infinity)."""
+    X, Y, W = v.tolist() if isinstance(v, np.ndarray) else v
     if abs(W) * MAX_COORD > math.hypot(X, Y):
         return (X / W, Y / W), False
     return None, True

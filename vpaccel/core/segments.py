@@ -75,8 +75,8 @@ class Segments(NamedTuple):
 
     def as_lines(self) -> Lines:
         """The segments as :class:`vpaccel.hough.Lines`: ``votes`` the point counts,
-        ``support`` the fit weights."""
-        return Lines(self.lines, self.counts.astype(np.int64), self.weights.astype(np.int64))
+        ``support`` the fit weights (int64; the same arrays where they are int64 already)."""
+        return Lines(self.lines, self.counts.astype(np.int64, copy=False), self.weights.astype(np.int64, copy=False))
 
 
 class _Args(NamedTuple):
