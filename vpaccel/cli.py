@@ -357,6 +357,36 @@ def _say(args, text: str, *, level: int = 0) -> None:
     print(f"vpaccel: {text}", file=sys.stderr, flush=True)
 
 
+#: A first frame slower than this (seconds) gets a notice: it compiles the Warp kernels and
+#: the CPU loops, once per machine (cached on disk after: README, "The price is numba's start").
+SLOW_START_S = 3.0
+
+
+class SlowStart:
+    """A context for a detector's first frame: when it takes over :data:`SLOW_START_S`, one
+    notice on stderr (unless ``quiet``) says why, while it runs; nothing for a fast one."""
+
+    def __init__(self, quiet: bool, what: str = "the first frame"):
+        text = (f"vpaccel: {what} compiles vpaccel's kernels and CPU loops: about 30-60 s, once per "
+                f"machine (cached after)")
+        self._timer = None if quiet else threading.Timer(SLOW_START_S, _notice, (text,))
+
+    def __enter__(self) -> "SlowStart":
+        if self._timer is not None:
+            self._timer.daemon = True
+            self._timer.start()
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        if self._timer is not None:
+            self._timer.cancel()
+        return False
+
+
+def _notice(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
 def device_words(device: str | None) -> str:
     """``--device`` in words for ``-v``: the one given, or what ``device=None`` picks and why
     (``device cpu (auto: no CUDA driver or device on this machine)``)."""
@@ -455,14 +485,19 @@ def _detect_fn(args, say: Callable | None = None) -> Callable:
 
     def run(image):
         det = detectors.get(image.shape)
-        if det is None:
+        first = det is None
+        if first:
             det = detectors[image.shape] = Detector(image.shape, device=args.device, preset=args.preset,
                                                     backend=args.backend, camera=args.camera)
             if say is not None:
                 where = det.device.alias if det.device is not None else "cpu"
                 say(f"detector for {image.shape[1]}x{image.shape[0]}: {det.backend} backend on {where}, "
                     f"working size {det.work_shape[1]}x{det.work_shape[0]}", level=1)
-        d = det.detect(image, profile=profile)
+        if first and len(detectors) == 1:
+            with SlowStart(getattr(args, "quiet", False)):
+                d = det.detect(image, profile=profile)
+        else:
+            d = det.detect(image, profile=profile)
         if profile:
             say("  ".join(f"{k} {v:.2f}" for k, v in d.timings.items()) + " ms", level=2)
         return d
@@ -531,7 +566,8 @@ def _demo_frames(args, det, corridor, camera, poses, writer, errs: list, stop: S
     for i, frame in enumerate(render_sequence(corridor, camera, poses, device=args.device)):
         if stop.requested:
             return
-        det.detect(frame.image)  # warm-up (kernel compilation) stays out of the timing
+        with SlowStart(getattr(args, "quiet", False) or i > 0):
+            det.detect(frame.image)  # warm-up (kernel compilation) stays out of the timing
         t0 = time.perf_counter()
         d = det.detect(frame.image)
         ms = (time.perf_counter() - t0) * 1e3

@@ -242,11 +242,18 @@ class _Run:
 
         a = self.args
         t0 = time.perf_counter()
-        if self.det is None:
+        first = self.det is None
+        if first:
             self._setup(frame)
         elif frame.shape != self.shape:
             raise ValueError(f"`source` frames must all have one size; frame {name} is {frame.shape}")
-        det = self.det.detect(frame)
+        if first:
+            from .cli import SlowStart
+
+            with SlowStart(self.quiet):
+                det = self.det.detect(frame)
+        else:
+            det = self.det.detect(frame)
         stop.armed = True  # detections flow: a Ctrl-C now ends the run after this frame's outputs
         upd = self.tracker.step(det)
         cam = self.K if self.dist is None else (self.K, self.dist)
