@@ -7,6 +7,7 @@ Messages name the argument, what was expected and what came, e.g.
 
 from __future__ import annotations
 
+import math
 import numbers
 from typing import Any, Iterable, Sequence
 
@@ -77,31 +78,33 @@ def check_image(
     cost a host round trip per call.) ``warp=False`` refuses Warp arrays with a
     ``TypeError`` (the OpenCV twins take numpy only).
     """
-    dtypes = tuple(np.dtype(d) for d in dtypes)
     ch = tuple(channels)
-    multi = tuple(c for c in ch if c != 1)
-    want_shape = " or ".join((["HxW"] if 1 in ch else []) + ([f"HxWxC with C in {multi}"] if multi else []))
-    want = f"`{name}` must be a {want_shape} array of dtype {_fmt_dtypes(dtypes)}"
+
+    def want() -> str:  # (the message's start, made only for a message: it costs more than the checks)
+        multi = tuple(c for c in ch if c != 1)
+        want_shape = " or ".join((["HxW"] if 1 in ch else []) + ([f"HxWxC with C in {multi}"] if multi else []))
+        return f"`{name}` must be a {want_shape} array of dtype {_fmt_dtypes(dtypes)}"
+
     if is_warp_array(x):
         if not warp:
-            raise TypeError(f"{want} in numpy (the OpenCV twins run on the host); got a Warp array on "
+            raise TypeError(f"{want()} in numpy (the OpenCV twins run on the host); got a Warp array on "
                             f"{x.device.alias} (pass `{name}`.numpy())")
         shape = tuple(x.shape)
         contiguous = x.is_contiguous
         dtype = _np_dtype_of(x)
         if x.dtype not in _scalar_warp_types():
-            raise TypeError(f"{want}; got a Warp array of dtype {x.dtype.__name__} (use a scalar dtype, shape HxWxC)")
+            raise TypeError(f"{want()}; got a Warp array of dtype {x.dtype.__name__} (use a scalar dtype, shape HxWxC)")
     elif isinstance(x, np.ndarray):
         shape, dtype, contiguous = x.shape, x.dtype, x.flags.c_contiguous
     else:
-        raise TypeError(f"{want}; got {type(x).__name__}")
+        raise TypeError(f"{want()}; got {type(x).__name__}")
 
     if len(shape) not in (2, 3) or (len(shape) == 2 and 1 not in ch) or (len(shape) == 3 and shape[2] not in ch):
-        raise ValueError(f"{want}; got shape {shape} and dtype {dtype}")
+        raise ValueError(f"{want()}; got shape {shape} and dtype {dtype}")
     if len(shape) == 3 and shape[2] == 1:  # one channel is HxW here: the kernels index two axes
-        raise ValueError(f"{want}; got shape {shape} (pass `{name}`[..., 0] for one channel)")
-    if dtype not in dtypes:
-        raise TypeError(f"{want}; got shape {shape} and dtype {dtype}")
+        raise ValueError(f"{want()}; got shape {shape} (pass `{name}`[..., 0] for one channel)")
+    if dtype not in dtypes:  # (np.dtype == a scalar type or a dtype: the same test as over dtype objects)
+        raise TypeError(f"{want()}; got shape {shape} and dtype {dtype}")
     if shape[0] == 0 or shape[1] == 0:
         raise ValueError(f"`{name}` must not be empty; got shape {shape}")
     if not contiguous:
@@ -145,9 +148,12 @@ def describe(value: Any, limit: int = 60) -> str:
 
 def check_int(value: Any, name: str, *, lo: int | None = None, hi: int | None = None) -> int:
     """An integer (not bool) within [lo, hi]."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+    if type(value) is int:  # (the common case, without the abstract classes' checks)
+        v = value
+    elif isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise TypeError(f"`{name}` must be an integer; got {describe(value)}")
-    v = int(value)
+    else:
+        v = int(value)
     if (lo is not None and v < lo) or (hi is not None and v > hi):
         rng = f"in [{lo}, {hi}]" if lo is not None and hi is not None else (f">= {lo}" if lo is not None else f"<= {hi}")
         raise ValueError(f"`{name}` must be {rng}; got {v}")
@@ -165,13 +171,13 @@ def check_ksize(value: Any, name: str = "ksize", *, lo: int = 1, hi: int = 31, o
 def check_number(value: Any, name: str, *, lo: float | None = None, hi: float | None = None,
                  positive: bool = False, finite: bool = True) -> float:
     """A real number (not bool), finite; > 0 when ``positive``; within [lo, hi] when given."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    if type(value) is not float and (isinstance(value, bool) or not isinstance(value, numbers.Real)):
         raise TypeError(f"`{name}` must be a real number; got {describe(value)}")
     try:
         v = float(value)
     except OverflowError:  # (an int beyond every float: 10**400)
         raise ValueError(f"`{name}` must be a finite number; got an integer too large for a float") from None
-    if finite and not np.isfinite(v):
+    if finite and not math.isfinite(v):
         raise ValueError(f"`{name}` must be finite; got {v}")
     if positive and not v > 0:
         raise ValueError(f"`{name}` must be > 0; got {v}")
@@ -294,25 +300,29 @@ def real_array(value: Any, name: str, *, shape: Sequence = (), finite: bool = Tr
     ``ValueError``. ``what``: the expectation in words for the message (default from ``shape``).
     """
     shapes = [tuple(sh) for sh in shape]
-    want = what or (" or ".join("(" + ", ".join("N" if n is None else str(n) for n in sh) + ("," if len(sh) == 1 else "") + ")"
-                                for sh in shapes) + " array" if shapes else "an array")
-    want = f"`{name}` must be {'a ' if shapes and not what else ''}{want} of real numbers"
+
+    def want() -> str:  # (the message's start, made only for a message)
+        text = what or (" or ".join("(" + ", ".join("N" if n is None else str(n) for n in sh)
+                                    + ("," if len(sh) == 1 else "") + ")" for sh in shapes) + " array"
+                        if shapes else "an array")
+        return f"`{name}` must be {'a ' if shapes and not what else ''}{text} of real numbers"
+
     if is_warp_array(value):
         value = value.numpy()
     if value is None or isinstance(value, (str, bytes, dict, set)):
-        raise TypeError(f"{want}; got {describe(value)}")
-    a = as_sequence_array(value, want)
+        raise TypeError(f"{want()}; got {describe(value)}")
+    a = value if isinstance(value, np.ndarray) else as_sequence_array(value, want())
     if a.dtype.kind == "O":
         try:
             a = a.astype(np.float64)
         except OverflowError:  # (an int beyond every float)
-            raise ValueError(f"{want}; got an integer too large for a float") from None
+            raise ValueError(f"{want()}; got an integer too large for a float") from None
         except (ValueError, TypeError):
-            raise TypeError(f"{want}; got {describe(value)}") from None
+            raise TypeError(f"{want()}; got {describe(value)}") from None
     if a.dtype.kind not in "iuf":
-        raise TypeError(f"{want}; got {describe(a)}")
+        raise TypeError(f"{want()}; got {describe(a)}")
     if shapes and not any(len(sh) == a.ndim and all(n is None or n == m for n, m in zip(sh, a.shape)) for sh in shapes):
-        raise ValueError(f"{want}; got shape {a.shape}")
+        raise ValueError(f"{want()}; got shape {a.shape}")
     a = a.astype(np.float64, copy=False)
     if finite and not np.isfinite(a).all():
         raise ValueError(f"`{name}` must hold finite values; got {'NaN' if np.isnan(a).any() else 'infinite values'}")
