@@ -3,6 +3,8 @@ they run in the calling thread or in parts on the copy pool, errors raised, and 
 detector's uploads through it unchanged in their results."""
 
 import threading
+import time
+import warnings
 
 import numpy as np
 import pytest
@@ -91,3 +93,39 @@ def test_detect_batch_through_the_pool_equals_detect(small_parts, monkeypatch, r
     for a, b in zip(got, want + want):
         assert a.vp == b.vp and np.array_equal(a.lines, b.lines)
     assert any(n.startswith("vpaccel-copy") for n in names) or _hostcopy.os.cpu_count() == 1
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="no fork on this platform")
+def test_a_forked_child_makes_its_own_pool(small_parts, rng):
+    """The parent's pool threads do not exist in a forked child: its copies must not wait
+    on them (they would wait for ever)."""
+    import os
+
+    src = rng.integers(0, 256, (200, 100, 3), dtype=np.uint8)
+    dst = np.zeros_like(src)
+    _hostcopy.copy_frames([dst], [src])  # the parent's pool exists now, its threads idle
+    assert _hostcopy._pool is not None or _hostcopy._THREADS == 1
+    r, w = os.pipe()
+    with warnings.catch_warnings():  # (Python 3.12 warns of fork in a threaded process: the case under test)
+        warnings.simplefilter("ignore", DeprecationWarning)
+        pid = os.fork()
+    if pid == 0:  # the child: copy through the pool, report, leave at once
+        try:
+            out = np.zeros_like(src)
+            _hostcopy.copy_frames([out], [src])
+            os.write(w, b"ok" if np.array_equal(out, src) else b"no")
+        finally:
+            os._exit(0)
+    os.close(w)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        done, _ = os.waitpid(pid, os.WNOHANG)
+        if done:
+            break
+        time.sleep(0.05)
+    else:
+        os.kill(pid, 9)
+        os.waitpid(pid, 0)
+        pytest.fail("the forked child's copy hung on the parent's pool")
+    assert os.read(r, 2) == b"ok"
+    os.close(r)

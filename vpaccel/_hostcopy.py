@@ -44,6 +44,17 @@ def _executor():
         return _pool
 
 
+def _forget_pool() -> None:
+    """In a forked child: the parent's pool threads do not exist there (work queued on its
+    pool would wait for ever); the child makes its own on first use."""
+    global _pool, _pool_lock
+    _pool, _pool_lock = None, threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool)
+
+
 def _copy_all(pairs: list) -> None:
     for dst, src in pairs:
         np.copyto(dst, src)
