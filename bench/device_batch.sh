@@ -262,7 +262,7 @@ nvidia-smi --query-gpu=name,driver_version,clocks.sm --format=csv,noheader
 install_base
 echo "== CUDA tests at ${SECONDS}s"
 (cd "$repo" && OUT=/tmp/logs timeout "$(cap 150 300)" bash bench/device_run.sh tests -rf -x \
-    -k "cuda and (test_batch or test_detect or test_graph or test_hostcopy or test_vp_device)" 2>&1) | tail -4
+    -k "cuda and (test_batch or test_detect or test_graph or test_hostcopy or test_vp_device or test_threads_warp)" 2>&1) | tail -4
 echo "== one frame at ${SECONDS}s"
 timeout "$(cap 90 200)" python3 "$repo/bench/gpu_frame.py" --sizes 576x324,1920x1080,3840x2160 --reps 20 \
     --json "$out/gpu-frame.json" 2>&1 | head -6

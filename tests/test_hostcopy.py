@@ -129,3 +129,27 @@ def test_a_forked_child_makes_its_own_pool(small_parts, rng):
         pytest.fail("the forked child's copy hung on the parent's pool")
     assert os.read(r, 2) == b"ok"
     os.close(r)
+
+
+def test_overlapping_and_non_array_sources_as_copyto(small_parts):
+    a = np.arange(6000, dtype=np.uint8).reshape(200, 30)
+    want = a.copy()
+    np.copyto(want, want[::-1])
+    _hostcopy.copy_frames([a], [a[::-1]])  # (overlap: numpy's own copy, not parts)
+    np.testing.assert_array_equal(a, want)
+    d = np.zeros((200, 100), np.uint8)
+    _hostcopy.copy_frames([d], [9])
+    assert (d == 9).all()
+
+
+def test_copies_after_the_pool_refuses_work(small_parts, monkeypatch, rng):
+    """At interpreter shutdown the pool takes no new work: the calling thread copies it all."""
+    class Closed:
+        def submit(self, *a, **k):
+            raise RuntimeError("cannot schedule new futures after shutdown")
+
+    monkeypatch.setattr(_hostcopy, "_executor", lambda: Closed())
+    src = rng.integers(0, 256, (300, 100, 3), dtype=np.uint8)
+    dst = np.zeros_like(src)
+    _hostcopy.copy_frames([dst], [src])
+    np.testing.assert_array_equal(dst, src)

@@ -67,18 +67,26 @@ def _parts(dst: np.ndarray, src: np.ndarray, k: int) -> list:
     return [(dst[a:b], src[a:b]) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
 
 
+def _separate(pairs: list) -> bool:
+    """Every pair two arrays that do not share memory (a split copy of overlapping arrays
+    would not be numpy's)."""
+    return all(isinstance(s, np.ndarray) and isinstance(d, np.ndarray) and not np.may_share_memory(d, s)
+               for d, s in pairs)
+
+
 def copy_frames(dsts: Sequence[np.ndarray], srcs: Sequence[np.ndarray]) -> None:
     """``np.copyto(d, s)`` for each pair (numpy arrays, the same shape each, or ``s``
-    broadcasting to ``d``): in the calling thread when they are small, else in parts on
-    the copy pool (the calling thread copying the last part), back when all are done."""
+    broadcasting to ``d``): in the calling thread when they are small (or share memory, or
+    a source is not an array), else in parts on the copy pool (the calling thread copying
+    the last part; all of them once the interpreter shuts down), back when all are done."""
     if len(dsts) == 1 and dsts[0].nbytes < PARALLEL_BYTES:  # (a frame's usual case: no list, no sums)
         np.copyto(dsts[0], srcs[0])
         return
     pairs = list(zip(dsts, srcs))
     total = sum(d.nbytes for d, _ in pairs)
     k = min(_THREADS, total // PART_BYTES)
-    if total < PARALLEL_BYTES or k < 2:
-        _copy_all(pairs)
+    if total < PARALLEL_BYTES or k < 2 or not _separate(pairs):
+        _copy_all(pairs)  # (np.copyto's own handling of overlap and of non-array sources)
         return
     if len(pairs) == 1:  # one large frame: its rows in k parts
         d, s = pairs[0]
@@ -89,10 +97,16 @@ def copy_frames(dsts: Sequence[np.ndarray], srcs: Sequence[np.ndarray]) -> None:
     if len(groups) == 1:
         _copy_all(groups[0])
         return
-    pool = _executor()
-    futures = [pool.submit(_copy_all, g) for g in groups[:-1]]
+    futures = []
     try:
-        _copy_all(groups[-1])
+        pool = _executor()
+        for g in groups[:-1]:
+            futures.append(pool.submit(_copy_all, g))
+    except RuntimeError:  # (the interpreter is shutting down: no new threads, no new work for the pool)
+        pass
+    try:
+        for g in groups[len(futures):]:
+            _copy_all(g)
     finally:
         for f in futures:
             f.result()  # (a failed part's exception is raised here, after every part has ended)

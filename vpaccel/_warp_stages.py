@@ -23,7 +23,7 @@ from . import imgproc as _ops
 from . import segments as _segments
 from ._checks import describe
 from ._hostcopy import copy_frames
-from .devices import capture_launch, init, is_warp_array
+from .devices import capture_launch, capture_scope, init, is_warp_array
 from .stages import (SEGMENT_VP_ARGS, Preset, State, _hough_stage, _peak_args, _segments_of, _vp, on_device,
                      segment_options)
 
@@ -329,7 +329,7 @@ class FrameGraph:
         self.staging, self._host_view = _staging(ws.frame)
         self._device_part(st)
         scratch = State(st.preset, st.frame, st.work_shape, camera=st.camera, device=st.device, buffers=ws)
-        with wp.ScopedCapture(device=dev, force_module_load=False) as cap:
+        with capture_scope(dev), wp.ScopedCapture(device=dev, force_module_load=False) as cap:
             self._device_part(scratch)
         self.graph = cap.graph
         self.products = dict(scratch.data)
@@ -390,7 +390,7 @@ class BatchGraph:
         FrameGraph._device_part(states[0])
         scratch = [State(s.preset, s.frame, s.work_shape, camera=s.camera, device=s.device, buffers=s.buffers)
                    for s in states]
-        with wp.ScopedCapture(device=dev, force_module_load=False) as cap:
+        with capture_scope(dev), wp.ScopedCapture(device=dev, force_module_load=False) as cap:
             self._branches(scratch)
         self.graph = cap.graph
         self.products = [dict(s.data) for s in scratch]
@@ -451,7 +451,7 @@ class BatchedGraph:
         self.upload(frames)
         vp = ws.vp is not None and st.camera is None
         batch_device_part(ws, st, vp)
-        with wp.ScopedCapture(device=dev, force_module_load=False) as cap:
+        with capture_scope(dev), wp.ScopedCapture(device=dev, force_module_load=False) as cap:
             #: the frames' pending segments and VPs (None: the VP on the host), read per replay
             self.segments, self.vps = batch_device_part(ws, st, vp and ws.vp is not None)
         self.graph = cap.graph

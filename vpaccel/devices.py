@@ -364,6 +364,63 @@ def cpu_tile_scope(device) -> Any:
     return _CPU_TILE_LOCK if device.is_cpu else contextlib.nullcontext()
 
 
+class CaptureGate:
+    """Warp's CPU graph capture is process-wide: while one thread captures, another thread's
+    Warp CPU launch is recorded into that graph or refused, and a second capture is refused.
+    Warp CPU detectors hold this gate shared for each frame (side by side with each other);
+    a CPU capture holds it alone (:meth:`exclusive`), setting its own thread's shared holds
+    aside while it waits, so that two detectors capturing at once take turns instead of
+    waiting on each other."""
+
+    def __init__(self):
+        self._cond = threading.Condition()
+        self._readers = 0
+        self._writer: int | None = None  # the capturing thread
+        self._mine = threading.local()
+
+    def acquire_shared(self) -> None:
+        me = threading.get_ident()
+        with self._cond:
+            depth = getattr(self._mine, "n", 0)
+            while depth == 0 and self._writer not in (None, me):
+                self._cond.wait()
+            self._readers += 1
+            self._mine.n = depth + 1
+
+    def release_shared(self) -> None:
+        with self._cond:
+            self._readers -= 1
+            self._mine.n -= 1
+            self._cond.notify_all()
+
+    @contextlib.contextmanager
+    def exclusive(self):
+        me = threading.get_ident()
+        with self._cond:
+            mine = getattr(self._mine, "n", 0)
+            self._readers -= mine
+            while self._writer is not None or self._readers > 0:
+                self._cond.wait()
+            self._writer = me
+        try:
+            yield
+        finally:
+            with self._cond:
+                self._writer = None
+                self._readers += mine
+                self._cond.notify_all()
+
+
+#: The process's gate of Warp CPU graph captures (:class:`CaptureGate`).
+CPU_CAPTURE_GATE = CaptureGate()
+
+
+def capture_scope(device) -> Any:
+    """A context for a graph capture on ``device``: :data:`CPU_CAPTURE_GATE` held alone on
+    the CPU; nothing on CUDA (a CUDA capture is its stream's)."""
+    return CPU_CAPTURE_GATE.exclusive() if device.is_cpu else contextlib.nullcontext()
+
+
 def capture_launch(graph, device) -> None:
     """``wp.capture_launch``, one thread at a time for CPU graphs (see ``_CPU_TILE_LOCK``)."""
     with cpu_tile_scope(device):

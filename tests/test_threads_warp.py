@@ -1,0 +1,136 @@
+"""Warp detectors used from several threads at once, each with its own detector, their
+first frames' graphs captured at the same moment: every answer that of a detector used
+alone. On the CPU device Warp's graph capture is process-wide (another thread's CPU launch
+during it would be recorded into it, or refused), so Warp CPU detectors share one lock;
+on CUDA each capture is the capturing stream's (run where CUDA is)."""
+
+import threading
+
+import numpy as np
+import pytest
+
+from vpaccel.camera import Camera, Pose
+from vpaccel.detector import Detector
+from vpaccel.sim import Corridor, render_frame
+
+W, H = 96, 54
+
+
+def _frames(n=6):
+    cam = Camera.ardrone2(W, H)
+    return np.stack([render_frame(Corridor(seed=20 + i), cam, Pose(x=1.0 + 0.5 * i, z=1.2, yaw=0.04 * i),
+                                  supersample=1).image for i in range(n)])
+
+
+def _side_by_side(device: str, threads: int = 3):
+    frames = _frames()
+    want = [Detector((H, W, 3), backend="warp", device=device, graph=False).detect(f) for f in frames]
+    start = threading.Barrier(threads)
+    errors, got = [], {}
+
+    def work(k):
+        try:
+            det = Detector((H, W, 3), backend="warp", device=device, graph=True, batch_size=2 + k)
+            start.wait()  # the first captures of every thread at once
+            out = det.detect_batch(frames) + [det.detect(f) for f in frames]
+            out += det.submit_batch(frames[: 2 + k]).result()
+            got[k] = out
+        except Exception as exc:  # noqa: BLE001 - reported below with its thread
+            errors.append((k, repr(exc)))
+
+    ts = [threading.Thread(target=work, args=(k,), daemon=True) for k in range(threads)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join(timeout=600)
+    assert not any(t.is_alive() for t in ts), "a thread hung"
+    assert not errors, errors
+    for k, out in got.items():
+        ref = want + want + want[: 2 + k]
+        for i, (a, b) in enumerate(zip(out, ref)):
+            assert a.vp == b.vp and np.array_equal(a.lines, b.lines) and a.confidence == b.confidence, (k, i)
+    assert len(got) == threads
+
+
+def test_warp_cpu_detectors_in_threads():
+    _side_by_side("cpu")
+
+
+def test_warp_cuda_detectors_in_threads(cuda_device):
+    _side_by_side(str(cuda_device))
+
+
+def test_the_capture_gate_shares_and_excludes():
+    from vpaccel.devices import CaptureGate
+
+    gate = CaptureGate()
+    inside, log = threading.Barrier(2, timeout=5), []
+
+    def reader(k):
+        gate.acquire_shared()
+        try:
+            inside.wait()  # two readers in at once (a lock would break the barrier)
+            log.append(("read", k))
+        finally:
+            gate.release_shared()
+
+    ts = [threading.Thread(target=reader, args=(k,), daemon=True) for k in range(2)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join(10)
+    assert sorted(log) == [("read", 0), ("read", 1)]
+    log.clear()
+
+    # a capture waits for the other thread's frame; the capturing thread's own hold is set aside
+    held, released = threading.Event(), threading.Event()
+
+    def other_frame():
+        gate.acquire_shared()
+        held.set()
+        released.wait(5)
+        log.append("other frame ends")
+        gate.release_shared()
+
+    def capturing_frame():
+        held.wait(5)
+        gate.acquire_shared()  # this thread's own frame
+        threading.Timer(0.3, released.set).start()
+        with gate.exclusive():
+            log.append("capture")
+            gate.acquire_shared()  # (a shared hold inside its own capture does not wait)
+            gate.release_shared()
+        gate.release_shared()
+
+    ts = [threading.Thread(target=other_frame, daemon=True), threading.Thread(target=capturing_frame, daemon=True)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join(10)
+    assert not any(t.is_alive() for t in ts), "the capture waited for its own thread's frame"
+    assert log == ["other frame ends", "capture"]
+
+
+def test_two_threads_capturing_from_their_frames_take_turns():
+    from vpaccel.devices import CaptureGate
+
+    gate, order = CaptureGate(), []
+    both_in = threading.Barrier(2, timeout=5)
+
+    def frame(k):
+        gate.acquire_shared()
+        try:
+            both_in.wait()  # both hold the gate shared, then both want to capture
+            with gate.exclusive():
+                order.append(("start", k))
+                order.append(("end", k))
+        finally:
+            gate.release_shared()
+
+    ts = [threading.Thread(target=frame, args=(k,), daemon=True) for k in range(2)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join(10)
+    assert not any(t.is_alive() for t in ts), "the two captures waited on each other"
+    assert [o[0] for o in order] == ["start", "end", "start", "end"]
