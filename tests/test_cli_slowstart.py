@@ -76,3 +76,15 @@ def test_the_notice_comes_while_the_frame_runs(capsys, monkeypatch):
         pass
     time.sleep(0.2)
     assert NOTICE not in capsys.readouterr().err  # a fast frame's timer is cancelled
+
+
+def test_fly_explains_its_slow_first_frame_and_nothing_after(capsys, slow_first_frame):
+    from vpaccel import cli_fly
+    from vpaccel.cli import build_parser
+
+    short = ["--distance", "0.6", "--speed", "0.5", "--resolution", "160x90", "--device", "cpu", "--seed", "7"]
+    assert cli_fly.run(build_parser().parse_args(["fly", *short])) == 0
+    assert capsys.readouterr().err.count(NOTICE) == 1
+    slow_first_frame.clear()  # a slow first frame again, but -q
+    assert cli_fly.run(build_parser().parse_args(["fly", "-q", *short])) == 0
+    assert NOTICE not in capsys.readouterr().err

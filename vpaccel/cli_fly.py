@@ -141,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
     """Fly one run; print the errors (or the JSON summary) and write the outputs."""
     from .sim.flight import Flight
 
-    from .cli import json_text, plural, stop_of
+    from .cli import SlowStart, json_text, plural, stop_of
 
     config = _config(args)
     out = _check_out(args)
@@ -155,8 +155,11 @@ def run(args: argparse.Namespace) -> int:
               f"{config.resolution[0]}x{config.resolution[1]}", file=sys.stderr, flush=True)
     stop = stop_of(args)
     seen = [0]
+    slow = SlowStart(quiet).__enter__()  # (ends at the first frame's progress, or with the run)
 
     def progress(k: int, row: dict) -> None:
+        if k == 0:
+            slow.__exit__()
         seen[0] = k + 1
         stop.armed = True  # after the first frame (and the first compiles): stop at a frame's end
         bar(k, row)
@@ -173,6 +176,7 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr, flush=True)
         return stop.code
     finally:
+        slow.__exit__()
         stop.armed = False
         bar.close()
     written = _write_outputs(result, out, not args.no_plots) if out is not None else []
