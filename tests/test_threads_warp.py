@@ -134,3 +134,45 @@ def test_two_threads_capturing_from_their_frames_take_turns():
         t.join(10)
     assert not any(t.is_alive() for t in ts), "the two captures waited on each other"
     assert [o[0] for o in order] == ["start", "end", "start", "end"]
+
+
+def test_rendering_on_the_cpu_waits_for_a_cpu_capture():
+    """The renderer's Warp CPU launches wait for another thread's CPU graph capture (Warp
+    would record them into that graph, or refuse them): a frame rendered while a capture is
+    open comes after it, and is the frame rendered alone."""
+    import warp as wp
+
+    from vpaccel.devices import capture_scope
+    from vpaccel.sim import Renderer
+
+    cam = Camera.ardrone2(W, H)
+    renderer = Renderer(cam, device="cpu", supersample=1)
+    pose = Pose(x=1.5, z=1.2, yaw=0.02)
+    want = renderer.render(Corridor(seed=4), pose).image
+    opened, close, got, errors = threading.Event(), threading.Event(), [], []
+    buf = wp.zeros(16, dtype=wp.float32, device="cpu")
+
+    def capture():
+        with capture_scope(wp.get_device("cpu")), wp.ScopedCapture(device="cpu", force_module_load=False):
+            buf.fill_(1.0)
+            opened.set()
+            close.wait(10)
+
+    def render():
+        opened.wait(10)
+        try:
+            got.append(renderer.render(Corridor(seed=4), pose).image)
+        except Exception as exc:  # noqa: BLE001
+            errors.append(repr(exc))
+
+    ts = [threading.Thread(target=capture, daemon=True), threading.Thread(target=render, daemon=True)]
+    for t in ts:
+        t.start()
+    opened.wait(10)
+    ts[1].join(1.0)
+    assert ts[1].is_alive() and not got, "the render ran inside another thread's capture"
+    close.set()
+    for t in ts:
+        t.join(30)
+    assert not errors, errors
+    assert len(got) == 1 and np.array_equal(got[0], want)

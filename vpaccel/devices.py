@@ -411,8 +411,23 @@ class CaptureGate:
                 self._cond.notify_all()
 
 
+    @contextlib.contextmanager
+    def shared(self):
+        self.acquire_shared()
+        try:
+            yield
+        finally:
+            self.release_shared()
+
+
 #: The process's gate of Warp CPU graph captures (:class:`CaptureGate`).
 CPU_CAPTURE_GATE = CaptureGate()
+
+
+def cpu_work_scope(device) -> Any:
+    """A context for Warp work on ``device`` outside a capture: :data:`CPU_CAPTURE_GATE`
+    held shared on the CPU (no other thread's CPU capture meanwhile); nothing on CUDA."""
+    return CPU_CAPTURE_GATE.shared() if device.is_cpu else contextlib.nullcontext()
 
 
 def capture_scope(device) -> Any:
