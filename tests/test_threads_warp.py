@@ -1,8 +1,10 @@
 """Warp detectors used from several threads at once, each with its own detector, their
 first frames' graphs captured at the same moment: every answer that of a detector used
-alone. On the CPU device Warp's graph capture is process-wide (another thread's CPU launch
-during it would be recorded into it, or refused), so Warp CPU detectors share one lock;
-on CUDA each capture is the capturing stream's (run where CUDA is)."""
+alone. A capture records the other threads' work on its device (Warp's CPU capture is
+process-wide; a CUDA capture takes what is queued on its stream, the device's), so the
+detectors and the renderer hold their device's capture gate shared for each frame and a
+capture holds it alone (``vpaccel.devices.CaptureGate``); the CUDA variant runs where CUDA
+is."""
 
 import threading
 

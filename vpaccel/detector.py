@@ -23,7 +23,7 @@ from ._checks import CHANNEL_ORDERS, _np_dtype_of, check_choice, check_flag, che
 from .camera import camera_matrix
 from .confidence import VPQuality, _completed, _count_directions_batch, calibrate
 from .core.hough import dual_geometry, polar_geometry
-from .devices import CPU_CAPTURE_GATE, DeviceError, as_array, device_name, init, is_warp_array, resolve_device
+from .devices import DeviceError, as_array, capture_gate, device_name, init, is_warp_array, resolve_device
 from .stages import PRESETS, STAGES, Preset, State, _vp
 
 __all__ = ["Detection", "Detector", "PendingBatch", "PendingDetection", "detect", "BACKENDS", "SlowFrameWarning",
@@ -332,8 +332,8 @@ class Detector:
         _check_fits(self.shape, self.preset, device if warp else None, warp)
         self.device = device if warp else None
         self.backend = backend
-        if warp and not device.is_cuda:  # Warp's CPU graph capture records every CPU launch of the process
-            self._lock = _GatedLock()
+        if warp:  # (a capture on the device records the other threads' work there)
+            self._lock = _GatedLock(device)
         self._buffers = self._allocate() if warp else None
         # the device part of a frame as one captured graph: CUDA only by default (on the CPU
         # device Warp's graphs work but save nothing; the tests switch them on there)
@@ -892,26 +892,25 @@ class _Pool:
 
 _cache: OrderedDict = OrderedDict()  # key -> _Pool, least recently used first
 class _GatedLock:
-    """The lock of a Warp detector on the CPU device: its own, then a shared hold of
-    ``devices.CPU_CAPTURE_GATE`` (Warp's CPU graph capture is process-wide: such detectors
-    run frames side by side, and one of them captures alone). (A CUDA capture is the
-    capturing stream's, in Warp's thread-local mode; ``tests/test_threads_warp.py`` checks
-    detectors in threads there on the device.)"""
+    """The lock of a Warp detector: its own, then a shared hold of its device's capture gate
+    (``devices.CaptureGate``: Warp detectors run frames side by side, and one of them
+    captures a graph alone)."""
 
-    def __init__(self):
+    def __init__(self, device: Any):
         self._own = threading.Lock()
+        self._gate = capture_gate(device)
 
     def __enter__(self) -> "_GatedLock":
         self._own.acquire()
         try:
-            CPU_CAPTURE_GATE.acquire_shared()
+            self._gate.acquire_shared()
         except BaseException:
             self._own.release()
             raise
         return self
 
     def __exit__(self, *exc) -> bool:
-        CPU_CAPTURE_GATE.release_shared()
+        self._gate.release_shared()
         self._own.release()
         return False
 

@@ -365,12 +365,15 @@ def cpu_tile_scope(device) -> Any:
 
 
 class CaptureGate:
-    """Warp's CPU graph capture is process-wide: while one thread captures, another thread's
-    Warp CPU launch is recorded into that graph or refused, and a second capture is refused.
-    Warp CPU detectors hold this gate shared for each frame (side by side with each other);
-    a CPU capture holds it alone (:meth:`exclusive`), setting its own thread's shared holds
-    aside while it waits, so that two detectors capturing at once take turns instead of
-    waiting on each other."""
+    """Graph captures of one device, against the other threads' work on it. Warp's CPU
+    capture is process-wide: while one thread captures, another thread's CPU launch is
+    recorded into that graph or refused, and a second capture is refused. A CUDA capture is
+    its stream's, and the detectors capture on the device's stream: another thread's work
+    queued there meanwhile would be captured, not run. So the detectors and the renderer
+    hold their device's gate shared for each frame (side by side with each other), and a
+    capture holds it alone (:meth:`exclusive`), setting its own thread's shared holds aside
+    while it waits, so that two detectors capturing at once take turns instead of waiting
+    on each other."""
 
     def __init__(self):
         self._cond = threading.Condition()
@@ -394,6 +397,14 @@ class CaptureGate:
             self._cond.notify_all()
 
     @contextlib.contextmanager
+    def shared(self):
+        self.acquire_shared()
+        try:
+            yield
+        finally:
+            self.release_shared()
+
+    @contextlib.contextmanager
     def exclusive(self):
         me = threading.get_ident()
         with self._cond:
@@ -411,29 +422,25 @@ class CaptureGate:
                 self._cond.notify_all()
 
 
-    @contextlib.contextmanager
-    def shared(self):
-        self.acquire_shared()
-        try:
-            yield
-        finally:
-            self.release_shared()
+_gates: dict = {}
+_gates_lock = threading.Lock()
 
 
-#: The process's gate of Warp CPU graph captures (:class:`CaptureGate`).
-CPU_CAPTURE_GATE = CaptureGate()
-
-
-def cpu_work_scope(device) -> Any:
-    """A context for Warp work on ``device`` outside a capture: :data:`CPU_CAPTURE_GATE`
-    held shared on the CPU (no other thread's CPU capture meanwhile); nothing on CUDA."""
-    return CPU_CAPTURE_GATE.shared() if device.is_cpu else contextlib.nullcontext()
+def capture_gate(device) -> CaptureGate:
+    """The :class:`CaptureGate` of ``device`` (a Warp device; one per device alias)."""
+    with _gates_lock:
+        return _gates.setdefault(str(getattr(device, "alias", device)), CaptureGate())
 
 
 def capture_scope(device) -> Any:
-    """A context for a graph capture on ``device``: :data:`CPU_CAPTURE_GATE` held alone on
-    the CPU; nothing on CUDA (a CUDA capture is its stream's)."""
-    return CPU_CAPTURE_GATE.exclusive() if device.is_cpu else contextlib.nullcontext()
+    """A context for a graph capture on ``device``: its gate held alone."""
+    return capture_gate(device).exclusive()
+
+
+def work_scope(device) -> Any:
+    """A context for a frame's Warp work on ``device`` outside a capture: its gate held
+    shared (no other thread's capture on the device meanwhile)."""
+    return capture_gate(device).shared()
 
 
 def capture_launch(graph, device) -> None:

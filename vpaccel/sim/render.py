@@ -37,7 +37,7 @@ import numpy as np
 
 from .._checks import check_choice, check_int, check_member, check_number
 from ..camera import CORRIDOR_DIRECTION, Camera, Pose, dehomogenize, normalize_line
-from ..devices import cpu_work_scope, init, is_warp_array, resolve_device
+from ..devices import init, is_warp_array, resolve_device, work_scope
 from .effects import Effects, _check_effects, gaussian_weights, jpeg_roundtrip
 
 __all__ = [
@@ -571,9 +571,9 @@ class Renderer:
             if out.device != self.device:
                 raise ValueError(f"`out` lives on {out.device.alias} but the renderer on {self.device.alias}")
             output = "warp"
-        # the scene, the buffers and ``_u8`` are shared until the copy out; on the CPU device
-        # no other thread's CPU graph capture meanwhile (it would record these launches)
-        with self._lock, cpu_work_scope(self.device):
+        # the scene, the buffers and ``_u8`` are shared until the copy out; no other thread's
+        # graph capture on the device meanwhile (it would record these launches)
+        with self._lock, work_scope(self.device):
             return self._render(corridor, pose, eff, truth, output, out, index)
 
     def _render(self, corridor, pose, eff, truth, output, out, index) -> Frame:
