@@ -178,3 +178,100 @@ def test_rendering_on_the_cpu_waits_for_a_cpu_capture():
         t.join(30)
     assert not errors, errors
     assert len(got) == 1 and np.array_equal(got[0], want)
+
+
+def test_a_capture_is_not_starved_by_frames_in_other_threads():
+    """Threads running frames back to back hold the gate shared without a gap; a waiting
+    capture holds new frames back, so a new detector's first frame gets in."""
+    f = _frames(1)[0]
+    stop, counts = threading.Event(), [0, 0]
+
+    def frames(k):
+        d = Detector((H, W, 3), backend="warp", device="cpu", graph=False)
+        while not stop.is_set():
+            d.detect(f)
+            counts[k] += 1
+
+    ts = [threading.Thread(target=frames, args=(k,), daemon=True) for k in range(2)]
+    for t in ts:
+        t.start()
+    done = threading.Event()
+
+    def first():
+        Detector((H, W, 3), backend="warp", device="cpu", graph=True).detect(f)
+        done.set()
+
+    try:
+        while sum(counts) < 4:
+            threading.Event().wait(0.05)
+        c = threading.Thread(target=first, daemon=True)
+        c.start()
+        c.join(30)
+        assert done.is_set(), "the capture waited behind the other threads' frames"
+    finally:
+        stop.set()
+        for t in ts:
+            t.join(30)
+
+
+def test_an_interrupted_capture_wait_gives_its_holds_back():
+    from vpaccel.devices import CaptureGate
+
+    gate = CaptureGate()
+    gate.acquire_shared()  # this thread's frame
+    held, release = threading.Event(), threading.Event()
+
+    def other():
+        gate.acquire_shared()
+        held.set()
+        release.wait(10)
+        gate.release_shared()
+
+    t = threading.Thread(target=other, daemon=True)
+    t.start()
+    held.wait(5)
+    wait = gate._cond.wait
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    gate._cond.wait = interrupted
+    with pytest.raises(KeyboardInterrupt):
+        with gate.exclusive():
+            pytest.fail("captured while another thread held the gate")
+    gate._cond.wait = wait
+    assert (gate._readers, gate._writer, gate._waiting) == (2, None, 0)
+    release.set()
+    t.join(5)
+    gate.release_shared()
+    assert gate._readers == 0
+    with gate.exclusive():  # and the gate works on
+        assert gate._writer == threading.get_ident()
+
+
+def test_detectors_made_while_another_thread_captures():
+    """Warp allocations during another thread's CPU capture corrupted Warp's bookkeeping
+    (glibc aborts in a hostile run): a detector's allocation holds the gate shared."""
+    f = _frames(1)[0]
+    stop, errors, made = threading.Event(), [], [0]
+
+    def make():
+        try:
+            while not stop.is_set():
+                Detector((H, W, 3), backend="warp", device="cpu", graph=False)
+                made[0] += 1
+        except Exception as exc:  # noqa: BLE001
+            errors.append(repr(exc))
+
+    t = threading.Thread(target=make, daemon=True)
+    t.start()
+    try:
+        want = Detector((H, W, 3), backend="warp", device="cpu", graph=False).detect(f)
+        for _ in range(6):  # each a capture
+            got = Detector((H, W, 3), backend="warp", device="cpu", graph=True).detect(f)
+            assert got.vp == want.vp and np.array_equal(got.lines, want.lines)
+    finally:
+        stop.set()
+        t.join(30)
+    assert not errors, errors
+    assert made[0] > 0

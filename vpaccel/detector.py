@@ -23,7 +23,8 @@ from ._checks import CHANNEL_ORDERS, _np_dtype_of, check_choice, check_flag, che
 from .camera import camera_matrix
 from .confidence import VPQuality, _completed, _count_directions_batch, calibrate
 from .core.hough import dual_geometry, polar_geometry
-from .devices import DeviceError, as_array, capture_gate, device_name, init, is_warp_array, resolve_device
+from .devices import (DeviceError, as_array, capture_gate, device_name, init, is_warp_array, resolve_device,
+                      work_scope)
 from .stages import PRESETS, STAGES, Preset, State, _vp
 
 __all__ = ["Detection", "Detector", "PendingBatch", "PendingDetection", "detect", "BACKENDS", "SlowFrameWarning",
@@ -332,9 +333,12 @@ class Detector:
         _check_fits(self.shape, self.preset, device if warp else None, warp)
         self.device = device if warp else None
         self.backend = backend
-        if warp:  # (a capture on the device records the other threads' work there)
+        if warp:  # (a capture on the device must not meet the other threads' work there)
             self._lock = _GatedLock(device)
-        self._buffers = self._allocate() if warp else None
+            with work_scope(device):  # (nor their allocations)
+                self._buffers = self._allocate()
+        else:
+            self._buffers = None
         # the device part of a frame as one captured graph: CUDA only by default (on the CPU
         # device Warp's graphs work but save nothing; the tests switch them on there)
         opt = self._graph_option

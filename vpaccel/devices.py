@@ -366,26 +366,29 @@ def cpu_tile_scope(device) -> Any:
 
 class CaptureGate:
     """Graph captures of one device, against the other threads' work on it. Warp's CPU
-    capture is process-wide: while one thread captures, another thread's CPU launch is
-    recorded into that graph or refused, and a second capture is refused. A CUDA capture is
-    its stream's, and the detectors capture on the device's stream: another thread's work
-    queued there meanwhile would be captured, not run. So the detectors and the renderer
-    hold their device's gate shared for each frame (side by side with each other), and a
-    capture holds it alone (:meth:`exclusive`), setting its own thread's shared holds aside
-    while it waits, so that two detectors capturing at once take turns instead of waiting
-    on each other."""
+    capture is process-wide: a second capture meanwhile is refused, a CPU graph replay is
+    refused, and another thread's Warp allocations corrupt its bookkeeping (glibc aborts
+    and "APIC error" in a hostile run; Warp 1.20.1). A CUDA capture is its stream's, and
+    the detectors capture on the device's stream: another thread's work queued there
+    meanwhile would be captured, not run. So the detectors and the renderer hold their
+    device's gate shared for each frame and while they allocate (side by side with each
+    other), and a capture holds it alone (:meth:`exclusive`), setting its own thread's
+    shared holds aside while it waits, so that two detectors capturing at once take turns
+    instead of waiting on each other; a waiting capture holds new frames back (writer
+    preference: a stream of frames in other threads cannot starve it)."""
 
     def __init__(self):
         self._cond = threading.Condition()
         self._readers = 0
         self._writer: int | None = None  # the capturing thread
+        self._waiting = 0  # captures waiting: new frames wait behind them (no capture starves)
         self._mine = threading.local()
 
     def acquire_shared(self) -> None:
         me = threading.get_ident()
         with self._cond:
             depth = getattr(self._mine, "n", 0)
-            while depth == 0 and self._writer not in (None, me):
+            while depth == 0 and (self._writer not in (None, me) or (self._waiting and self._writer is None)):
                 self._cond.wait()
             self._readers += 1
             self._mine.n = depth + 1
@@ -410,8 +413,16 @@ class CaptureGate:
         with self._cond:
             mine = getattr(self._mine, "n", 0)
             self._readers -= mine
-            while self._writer is not None or self._readers > 0:
-                self._cond.wait()
+            self._waiting += 1
+            try:
+                while self._writer is not None or self._readers > 0:
+                    self._cond.wait()
+            except BaseException:  # (a Ctrl-C while waiting: the holds back, nothing captured)
+                self._readers += mine
+                self._cond.notify_all()
+                raise
+            finally:
+                self._waiting -= 1
             self._writer = me
         try:
             yield

@@ -455,7 +455,8 @@ class Renderer:
         self.device = resolve_device(device)
         self.supersample = check_int(supersample, "supersample", lo=1, hi=8)
         h, w = camera.height, camera.width
-        self._u8 = wp.empty((h, w, 3), dtype=wp.uint8, device=self.device)
+        with work_scope(self.device):  # (no allocation during another thread's capture)
+            self._u8 = wp.empty((h, w, 3), dtype=wp.uint8, device=self.device)
         self._lin = None
         self._tmp = None
         self._tmp2 = None
