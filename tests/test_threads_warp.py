@@ -275,3 +275,31 @@ def test_detectors_made_while_another_thread_captures():
         t.join(30)
     assert not errors, errors
     assert made[0] > 0
+
+
+def test_an_interrupted_read_back_is_not_a_later_frames_answer(monkeypatch):
+    """A Ctrl-C in a pending frame's read-back (run by the next submit) left its handle to
+    read the workspace later, when it held another frame: a wrong answer, silently. The
+    handle now says so."""
+    frames = _frames(3)
+    det = Detector((H, W, 3), backend="warp", device="cpu", graph=True)
+    det.detect(frames[2])
+    h0 = det.submit(frames[0])
+    finish, once = Detector._finish, [True]
+
+    def interrupted(self, *a, **k):
+        if once[0]:
+            once[0] = False
+            raise KeyboardInterrupt
+        return finish(self, *a, **k)
+
+    monkeypatch.setattr(Detector, "_finish", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        det.submit(frames[1])  # (its first step: frame 0's read-back)
+    monkeypatch.setattr(Detector, "_finish", finish)
+    det.detect(frames[2])
+    with pytest.raises(RuntimeError, match="submit the frame again"):
+        h0.result()
+    want = Detector((H, W, 3), backend="warp", device="cpu", graph=False).detect(frames[0])
+    again = det.submit(frames[0]).result()
+    assert again.vp == want.vp and np.array_equal(again.lines, want.lines)

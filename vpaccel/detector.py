@@ -807,18 +807,27 @@ class PendingDetection:
         cut = next((i + 1 for i, s in enumerate(stages) if s.name == "Hough detection"), len(stages))
         self._device_stages, self._host_stages = stages[:cut], stages[cut:]
         self._detection: Detection | None = None
+        self._failed: BaseException | None = None  # a read-back that did not finish
 
     @property
     def done(self) -> bool:
         return self._detection is not None
 
     def _release(self) -> None:
-        """Run the stages that read the workspace (under the detector's lock)."""
+        """Run the stages that read the workspace (under the detector's lock), once: if they
+        fail (a Ctrl-C), the workspace then serves other frames and cannot be read again."""
         if self._device_stages:
-            self._detector._finish(self._st, self._device_stages)
-            self._device_stages = ()
+            stages, self._device_stages = self._device_stages, ()
+            try:
+                self._detector._finish(self._st, stages)
+            except BaseException as exc:
+                self._failed = exc
+                raise
 
     def _complete(self) -> None:
+        if self._failed is not None:
+            raise RuntimeError(f"this frame's read-back was interrupted ({type(self._failed).__name__}) and its "
+                               "workspace has served other frames since: submit the frame again") from self._failed
         if self._detection is None:  # (under the detector's lock)
             det = self._detector
             self._release()
