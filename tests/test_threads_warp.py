@@ -24,6 +24,14 @@ def _frames(n=6):
                                   supersample=1).image for i in range(n)])
 
 
+def _run(ts, timeout=10.0) -> None:
+    """Start the threads, then wait for each (up to ``timeout`` seconds)."""
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join(timeout)
+
+
 def _side_by_side(device: str, threads: int = 3):
     frames = _frames()
     want = [Detector((H, W, 3), backend="warp", device=device, graph=False).detect(f) for f in frames]
@@ -41,10 +49,7 @@ def _side_by_side(device: str, threads: int = 3):
             errors.append((k, repr(exc)))
 
     ts = [threading.Thread(target=work, args=(k,), daemon=True) for k in range(threads)]
-    for t in ts:
-        t.start()
-    for t in ts:
-        t.join(timeout=600)
+    _run(ts, 600)
     assert not any(t.is_alive() for t in ts), "a thread hung"
     assert not errors, errors
     for k, out in got.items():
@@ -76,11 +81,7 @@ def test_the_capture_gate_shares_and_excludes():
         finally:
             gate.release_shared()
 
-    ts = [threading.Thread(target=reader, args=(k,), daemon=True) for k in range(2)]
-    for t in ts:
-        t.start()
-    for t in ts:
-        t.join(10)
+    _run([threading.Thread(target=reader, args=(k,), daemon=True) for k in range(2)])
     assert sorted(log) == [("read", 0), ("read", 1)]
     log.clear()
 
@@ -105,10 +106,7 @@ def test_the_capture_gate_shares_and_excludes():
         gate.release_shared()
 
     ts = [threading.Thread(target=other_frame, daemon=True), threading.Thread(target=capturing_frame, daemon=True)]
-    for t in ts:
-        t.start()
-    for t in ts:
-        t.join(10)
+    _run(ts)
     assert not any(t.is_alive() for t in ts), "the capture waited for its own thread's frame"
     assert log == ["other frame ends", "capture"]
 
@@ -130,10 +128,7 @@ def test_two_threads_capturing_from_their_frames_take_turns():
             gate.release_shared()
 
     ts = [threading.Thread(target=frame, args=(k,), daemon=True) for k in range(2)]
-    for t in ts:
-        t.start()
-    for t in ts:
-        t.join(10)
+    _run(ts)
     assert not any(t.is_alive() for t in ts), "the two captures waited on each other"
     assert [o[0] for o in order] == ["start", "end", "start", "end"]
 

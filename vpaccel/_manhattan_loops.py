@@ -54,12 +54,21 @@ def _point_of(d0, d1, d2, K, c0, c1, scale):
 
 
 @njit(error_model="numpy")
+def _map_rows(X, K, centre, scale, to_dirs):
+    """:func:`_dir_of` (``to_dirs``) or :func:`_point_of` of every row of the (M, 3) ``X``."""
+    out = np.empty((X.shape[0], 3))
+    for q in range(X.shape[0]):
+        if to_dirs:
+            out[q, 0], out[q, 1], out[q, 2] = _dir_of(X[q, 0], X[q, 1], X[q, 2], K, centre[0], centre[1], scale)
+        else:
+            out[q, 0], out[q, 1], out[q, 2] = _point_of(X[q, 0], X[q, 1], X[q, 2], K, centre[0], centre[1], scale)
+    return out
+
+
+@njit(error_model="numpy")
 def camera_dirs(V, K, centre, scale):
     """(M, 3) unit camera directions of the (M, 3) normalised homogeneous points ``V``."""
-    D = np.empty((V.shape[0], 3))
-    for q in range(V.shape[0]):
-        D[q, 0], D[q, 1], D[q, 2] = _dir_of(V[q, 0], V[q, 1], V[q, 2], K, centre[0], centre[1], scale)
-    return D
+    return _map_rows(V, K, centre, scale, True)
 
 
 @njit(error_model="numpy")
@@ -75,10 +84,7 @@ def in_cone(V, K, centre, scale, cos_min):
 @njit(error_model="numpy")
 def from_camera_dirs(D, K, centre, scale):
     """(M, 3) normalised homogeneous points (unit, W >= 0) of the (M, 3) directions ``D``."""
-    V = np.empty((D.shape[0], 3))
-    for q in range(D.shape[0]):
-        V[q, 0], V[q, 1], V[q, 2] = _point_of(D[q, 0], D[q, 1], D[q, 2], K, centre[0], centre[1], scale)
-    return V
+    return _map_rows(D, K, centre, scale, False)
 
 
 @njit(error_model="numpy")
