@@ -493,10 +493,7 @@ def _detect_fn(args, say: Callable | None = None) -> Callable:
                 where = det.device.alias if det.device is not None else "cpu"
                 say(f"detector for {image.shape[1]}x{image.shape[0]}: {det.backend} backend on {where}, "
                     f"working size {det.work_shape[1]}x{det.work_shape[0]}", level=1)
-        if first and len(detectors) == 1:
-            with SlowStart(getattr(args, "quiet", False)):
-                d = det.detect(image, profile=profile)
-        else:
+        with SlowStart(getattr(args, "quiet", False) or not (first and len(detectors) == 1)):
             d = det.detect(image, profile=profile)
         if profile:
             say("  ".join(f"{k} {v:.2f}" for k, v in d.timings.items()) + " ms", level=2)

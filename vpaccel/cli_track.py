@@ -247,12 +247,9 @@ class _Run:
             self._setup(frame)
         elif frame.shape != self.shape:
             raise ValueError(f"`source` frames must all have one size; frame {name} is {frame.shape}")
-        if first:
-            from .cli import SlowStart
+        from .cli import SlowStart
 
-            with SlowStart(self.quiet):
-                det = self.det.detect(frame)
-        else:
+        with SlowStart(self.quiet or not first):  # (only a first frame can compile)
             det = self.det.detect(frame)
         stop.armed = True  # detections flow: a Ctrl-C now ends the run after this frame's outputs
         upd = self.tracker.step(det)

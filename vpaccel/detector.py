@@ -798,6 +798,30 @@ class _FrameRows(Sequence):
         return self.batch[i]
 
 
+class _GatedLock:
+    """The lock of a Warp detector: its own, then a shared hold of its device's capture gate
+    (``devices.CaptureGate``: Warp detectors run frames side by side, and one of them
+    captures a graph alone)."""
+
+    def __init__(self, device: Any):
+        self._own = threading.Lock()
+        self._gate = capture_gate(device)
+
+    def __enter__(self) -> "_GatedLock":
+        self._own.acquire()
+        try:
+            self._gate.acquire_shared()
+        except BaseException:
+            self._own.release()
+            raise
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        self._gate.release_shared()
+        self._own.release()
+        return False
+
+
 class PendingDetection:
     """A frame started by :meth:`Detector.submit`; :meth:`result` gives its Detection."""
 
@@ -904,30 +928,6 @@ class _Pool:
 
 
 _cache: OrderedDict = OrderedDict()  # key -> _Pool, least recently used first
-class _GatedLock:
-    """The lock of a Warp detector: its own, then a shared hold of its device's capture gate
-    (``devices.CaptureGate``: Warp detectors run frames side by side, and one of them
-    captures a graph alone)."""
-
-    def __init__(self, device: Any):
-        self._own = threading.Lock()
-        self._gate = capture_gate(device)
-
-    def __enter__(self) -> "_GatedLock":
-        self._own.acquire()
-        try:
-            self._gate.acquire_shared()
-        except BaseException:
-            self._own.release()
-            raise
-        return self
-
-    def __exit__(self, *exc) -> bool:
-        self._gate.release_shared()
-        self._own.release()
-        return False
-
-
 _cache_lock = threading.Lock()
 _MAX_KEYS = 8
 

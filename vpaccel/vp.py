@@ -772,7 +772,7 @@ class _RobustVP:
 
     def to_dir(self, Vn: np.ndarray) -> np.ndarray:
         """Normalised homogeneous points (M, 3) -> unit camera directions (M, 3)."""
-        return _manhattan_loops().camera_dirs(np.ascontiguousarray(Vn, np.float64), self.K, self.centre, self.scale)
+        return _directions(Vn, self.K, self.centre, self.scale)
 
     def from_dir(self, D: np.ndarray) -> np.ndarray:
         """Unit camera directions (M, 3) -> normalised homogeneous points (M, 3), W >= 0."""
@@ -1084,8 +1084,13 @@ def _forward_point(v, K, centre, scale, fwd_cos, fwd_r, shape) -> bool:
     return _loops().point_in_disc(v, centre, scale, *_disc(shape, fwd_r))
 
 
+def _directions(V, K, centre, scale) -> np.ndarray:
+    """Unit camera directions (M, 3) of normalised homogeneous points ``V`` (M, 3)."""
+    return _manhattan_loops().camera_dirs(np.ascontiguousarray(V, np.float64), K, centre, scale)
+
+
 def _direction(v, K, centre, scale) -> np.ndarray:
-    return _manhattan_loops().camera_dirs(np.ascontiguousarray(v[None], np.float64), K, centre, scale)[0]
+    return _directions(v[None], K, centre, scale)[0]
 
 
 def _choose_forward(found, K, centre, scale, fwd_cos, fwd_r, shape, share, orth_deg):
